@@ -1,0 +1,64 @@
+// Command-line flags for every Facecast executable: `--name value` or `--name=value`, a generated
+// `--help`, and one-line errors that name the flag and what was expected.
+//
+//   FlagParser flags("facecast-token", "--key KEY_FILE --out TOKEN_FILE [options]",
+//                    "Issues a connect token.");
+//   flags.AddString("key", &key_path, "KEY_FILE", "the shared key", FlagParser::kRequired);
+//   if (auto exit = flags.Parse(argc, argv)) return *exit;   // --help, or a bad flag
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace facecast {
+
+class FlagParser {
+ public:
+  enum Requirement { kOptional, kRequired };
+
+  FlagParser(std::string program, std::string usage, std::string description);
+
+  // `value_name` is what --help shows after the flag (e.g. "HOST:PORT").
+  void AddString(std::string name, std::string* out, std::string value_name, std::string help,
+                 Requirement requirement = kOptional);
+  // Repeatable: each occurrence appends; `--avatar a.glb --avatar b.glb` or `--avatar a.glb b.glb`
+  // (values up to the next word that starts with "--").
+  void AddStringList(std::string name, std::vector<std::string>* out, std::string value_name,
+                     std::string help);
+  void AddInt(std::string name, std::int64_t* out, std::string value_name, std::string help,
+              Requirement requirement = kOptional);
+  void AddDouble(std::string name, double* out, std::string value_name, std::string help,
+                 Requirement requirement = kOptional);
+  // A switch without a value: `--verbose`.
+  void AddBool(std::string name, bool* out, std::string help);
+
+  // Parses argv[first..argc). On --help prints the help to stdout and returns 0; on a bad or
+  // missing flag prints "PROGRAM: REASON (see --help)" to stderr and returns 2; otherwise nullopt.
+  std::optional<int> Parse(int argc, char** argv, int first = 1);
+
+  std::string Help() const;
+  // True when the flag was given on the command line (as opposed to left at its default).
+  bool Given(const std::string& name) const;
+
+ private:
+  struct Flag {
+    std::string name;
+    std::string value_name;  // Empty for switches.
+    std::string help;
+    bool required = false;
+    bool repeatable = false;
+    bool given = false;
+    std::function<bool(const std::string&, std::string* why)> set;
+  };
+  Flag* Find(const std::string& name);
+
+  std::string program_;
+  std::string usage_;
+  std::string description_;
+  std::vector<Flag> flags_;
+};
+
+}  // namespace facecast
