@@ -33,8 +33,10 @@ Status WriteFileAtomically(const std::filesystem::path& path, std::string_view c
   std::filesystem::path folder = path.parent_path();
   if (folder.empty()) folder = ".";
   std::random_device entropy;
-  std::filesystem::path temporary =
-      folder / ("." + path.filename().string() + ".tmp" + std::to_string(entropy()));
+  std::string temporary_name = path.filename().string();
+  temporary_name.insert(0, 1, '.');
+  temporary_name.append(".tmp").append(std::to_string(entropy()));
+  std::filesystem::path temporary = folder / temporary_name;
   int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, mode);
   if (fd < 0) return Status::Error(Describe(temporary, "cannot create"));
   const char* data = contents.data();
