@@ -61,7 +61,7 @@ bool IsBlank(const std::vector<std::string>& cells) {
 
 }  // namespace
 
-Result<CsvTable> CsvTable::Parse(std::string_view text, std::string source) {
+Result<CsvTable> CsvTable::Parse(std::string_view text, std::string source, Options options) {
   CsvTable table;
   table.source_ = std::move(source);
   if (text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);
@@ -92,6 +92,10 @@ Result<CsvTable> CsvTable::Parse(std::string_view text, std::string source) {
     int here = line;
     FACECAST_RETURN_IF_ERROR(SplitRecord(text, &pos, &line, table.source_, &cells));
     if (IsBlank(cells)) continue;
+    std::size_t real_cells = cells.size();
+    if (options.allow_short_rows && cells.size() < table.header_.size()) {
+      cells.resize(table.header_.size());
+    }
     if (cells.size() != table.header_.size()) {
       return Status::Error(table.source_ + ":" + std::to_string(here) + ": expected " +
                            std::to_string(table.header_.size()) + " cells as in the header, got " +
@@ -99,14 +103,15 @@ Result<CsvTable> CsvTable::Parse(std::string_view text, std::string source) {
     }
     table.rows_.push_back(cells);
     table.lines_.push_back(here);
+    table.cell_counts_.push_back(real_cells);
   }
   return table;
 }
 
-Result<CsvTable> CsvTable::Load(const std::filesystem::path& path) {
+Result<CsvTable> CsvTable::Load(const std::filesystem::path& path, Options options) {
   Result<std::string> text = ReadFile(path);
   if (!text.ok()) return text.status();
-  return Parse(*text, path.string());
+  return Parse(*text, path.string(), options);
 }
 
 std::optional<std::size_t> CsvTable::Column(std::string_view name) const {

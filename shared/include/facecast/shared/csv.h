@@ -11,17 +11,30 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "facecast/shared/status.h"
 
 namespace facecast {
 
+struct CsvOptions {
+  // Accept rows with fewer cells than the header (Live Link Face writes `<timecode>,0` when
+  // tracking is lost); they are padded with empty cells and CsvTable::CellCount() tells how many
+  // were real.
+  bool allow_short_rows = false;
+};
+
 class CsvTable {
  public:
+  using Options = CsvOptions;
+
   // `source` names the text in error messages (usually the file path).
-  static Result<CsvTable> Parse(std::string_view text, std::string source);
-  static Result<CsvTable> Load(const std::filesystem::path& path);
+  static Result<CsvTable> Parse(std::string_view text, std::string source, Options options);
+  static Result<CsvTable> Parse(std::string_view text, std::string source) {
+    return Parse(text, std::move(source), Options{});
+  }
+  static Result<CsvTable> Load(const std::filesystem::path& path, Options options = Options{});
 
   const std::string& source() const { return source_; }
   const std::vector<std::string>& header() const { return header_; }
@@ -32,6 +45,8 @@ class CsvTable {
     return rows_[row][column];
   }
   int LineOf(std::size_t row) const { return lines_[row]; }  // 1-based line in the source.
+  // Cells the row really had (== column_count() unless Options::allow_short_rows padded it).
+  std::size_t CellCount(std::size_t row) const { return cell_counts_[row]; }
 
   // The cell as a finite double, or an error naming source, line and column. NaN and inf are errors.
   Result<double> Number(std::size_t row, std::size_t column) const;
@@ -45,6 +60,7 @@ class CsvTable {
   std::vector<std::string> header_;
   std::vector<std::vector<std::string>> rows_;
   std::vector<int> lines_;
+  std::vector<std::size_t> cell_counts_;
 };
 
 // Builds CSV text row by row; numbers are written with enough digits to round-trip a float (%.9g)
