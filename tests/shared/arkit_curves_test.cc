@@ -74,8 +74,8 @@ TEST(ArkitCurves, LoadsTheReferenceRecordings) {
   std::filesystem::path curves_dir = std::filesystem::path(root) / "curves";
   auto live_link = LoadArkitCurves(curves_dir / "livelinkface/alex_rom_3.csv");
   ASSERT_TRUE(live_link.ok()) << live_link.message();
-  EXPECT_EQ(live_link->time_s.size(), 4029u);
-  EXPECT_NEAR(live_link->duration_s(), 134.3, 0.2);
+  EXPECT_EQ(live_link->time_s.size(), 4030u);
+  EXPECT_NEAR(live_link->duration_s(), 134.3, 0.2);  // 4030 rows at ~30 Hz
   int present = 0;
   for (bool p : live_link->present) present += p;
   EXPECT_EQ(present, kChannelCount) << "Live Link Face has every one of our 28 channels";
