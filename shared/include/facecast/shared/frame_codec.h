@@ -17,8 +17,9 @@
 
 namespace facecast {
 
-// The largest encoded FramePayload for any Frame (all fields at their largest values).
-inline constexpr std::size_t kMaxFramePayloadBytes = 72;
+// The largest encoded FramePayload for any Frame (every field at its largest): 5 + 6 + 9 + 37 + 13
+// + 3. A data packet adds at most 23 bytes (header and AEAD tag), so a frame datagram is <= 96 bytes.
+inline constexpr std::size_t kMaxFramePayloadBytes = 73;
 
 enum class DecodeError : std::uint8_t {
   kNone = 0,
@@ -32,6 +33,7 @@ enum class DecodeError : std::uint8_t {
   kOutOfRange,         // A value outside its field's range (e.g. participant id over 32 bits).
   kMissingField,       // A required field (weights) is absent.
   kDuplicateField,     // A non-repeated field appears twice.
+  kUnknownSchema,      // The frame is of a schema this build does not know.
 };
 
 std::string_view ToString(DecodeError error);
