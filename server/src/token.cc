@@ -1,0 +1,296 @@
+#include "facecast/server/token.h"
+
+#include <sodium.h>
+#include <sys/stat.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+
+#include "facecast/server/wire.h"
+#include "facecast/shared/files.h"
+
+namespace facecast::net {
+namespace {
+
+bool g_crypto_ready = false;
+
+void CheckReady() { FACECAST_CHECK(g_crypto_ready); }
+
+constexpr std::uint8_t kTokenMagic[8] = {'F', 'C', 'T', 'O', 'K', 'E', 'N', '1'};
+constexpr std::size_t kMaxAddressBytes = 63;
+
+std::array<std::uint8_t, 24> TokenAd(std::uint64_t expire_unix_s) {
+  std::array<std::uint8_t, 24> ad{};
+  std::memcpy(ad.data(), kVersionInfo.data(), 8);
+  PutU64(ad.data() + 8, kProtocolId);
+  PutU64(ad.data() + 16, expire_unix_s);
+  return ad;
+}
+
+int HexValue(char c) {
+  if (c >= '0' && c <= '9') return c - '0';
+  if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+  if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+  return -1;
+}
+
+}  // namespace
+
+bool InitCrypto() {
+  if (sodium_init() < 0) return false;
+  g_crypto_ready = true;
+  return true;
+}
+
+void RandomBytes(std::span<std::uint8_t> out) {
+  CheckReady();
+  randombytes_buf(out.data(), out.size());
+}
+
+Key RandomKey() {
+  Key key;
+  RandomBytes(key);
+  return key;
+}
+
+std::string_view ToString(Role role) {
+  return role == Role::kSubscribe ? "subscribe" : "publish";
+}
+
+bool ParseRole(std::string_view word, Role* role) {
+  if (word == "publish") {
+    *role = Role::kPublish;
+  } else if (word == "subscribe") {
+    *role = Role::kSubscribe;
+  } else {
+    return false;
+  }
+  return true;
+}
+
+Status WriteKeyFile(const std::filesystem::path& path, const Key& key) {
+  static constexpr char kHex[] = "0123456789abcdef";
+  std::string text;
+  for (std::uint8_t b : key) {
+    text += kHex[b >> 4];
+    text += kHex[b & 15];
+  }
+  text += '\n';
+  return WriteFileAtomically(path, text, 0600);
+}
+
+Result<Key> ReadKeyFile(const std::filesystem::path& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) {
+    return Status::Error(path.string() + ": cannot read the key file (create one with --generate-key)");
+  }
+  if ((st.st_mode & 077) != 0) {
+    char mode[8];
+    std::snprintf(mode, sizeof mode, "%03o", static_cast<unsigned>(st.st_mode & 0777));
+    return Status::Error(path.string() + ": key file mode is " + mode +
+                         ", readable by group or others; expected owner-only (chmod 600)");
+  }
+  Result<std::string> text = ReadFile(path);
+  if (!text.ok()) return text.status();
+  std::string_view s = *text;
+  while (!s.empty() && (s.back() == '\n' || s.back() == '\r' || s.back() == ' ')) s.remove_suffix(1);
+  if (s.size() != 2 * kKeyBytes) {
+    return Status::Error(path.string() + ":1: expected 64 hex characters (a 32-byte key), got " +
+                         std::to_string(s.size()) + " characters");
+  }
+  Key key{};
+  for (std::size_t i = 0; i < kKeyBytes; ++i) {
+    const int hi = HexValue(s[2 * i]);
+    const int lo = HexValue(s[2 * i + 1]);
+    if (hi < 0 || lo < 0) {
+      return Status::Error(path.string() + ":1:" + std::to_string(2 * i + 1) +
+                           ": expected a hex digit");
+    }
+    key[i] = static_cast<std::uint8_t>(hi * 16 + lo);
+  }
+  return key;
+}
+
+std::uint64_t SessionIdFromName(std::string_view name) {
+  CheckReady();
+  std::uint8_t hash[32];
+  crypto_generichash(hash, sizeof hash, reinterpret_cast<const unsigned char*>(name.data()),
+                     name.size(), nullptr, 0);
+  return GetU64(hash);
+}
+
+SealedPrivateToken SealPrivateToken(const PrivateToken& token, std::uint64_t expire_unix_s,
+                                    const TokenNonce& nonce, const Key& shared_key) {
+  CheckReady();
+  std::array<std::uint8_t, kPrivateTokenBytes> plain{};
+  PutU64(&plain[0], token.session_id);
+  PutU32(&plain[8], token.participant_id);
+  plain[12] = static_cast<std::uint8_t>(token.role);
+  PutU32(&plain[16], token.timeout_s);
+  std::memcpy(&plain[20], token.client_to_server_key.data(), kKeyBytes);
+  std::memcpy(&plain[52], token.server_to_client_key.data(), kKeyBytes);
+  const auto ad = TokenAd(expire_unix_s);
+  SealedPrivateToken sealed{};
+  unsigned long long sealed_len = 0;
+  crypto_aead_xchacha20poly1305_ietf_encrypt(sealed.data(), &sealed_len, plain.data(), plain.size(),
+                                             ad.data(), ad.size(), nullptr, nonce.data(),
+                                             shared_key.data());
+  FACECAST_CHECK(sealed_len == sealed.size());
+  sodium_memzero(plain.data(), plain.size());
+  return sealed;
+}
+
+bool OpenPrivateToken(std::span<const std::uint8_t, kSealedPrivateTokenBytes> sealed,
+                      std::uint64_t expire_unix_s, const TokenNonce& nonce, const Key& shared_key,
+                      PrivateToken* out) {
+  CheckReady();
+  std::array<std::uint8_t, kPrivateTokenBytes> plain{};
+  unsigned long long plain_len = 0;
+  const auto ad = TokenAd(expire_unix_s);
+  if (crypto_aead_xchacha20poly1305_ietf_decrypt(plain.data(), &plain_len, nullptr, sealed.data(),
+                                                 sealed.size(), ad.data(), ad.size(), nonce.data(),
+                                                 shared_key.data()) != 0) {
+    return false;
+  }
+  out->session_id = GetU64(&plain[0]);
+  out->participant_id = GetU32(&plain[8]);
+  const std::uint8_t role = plain[12];
+  out->timeout_s = GetU32(&plain[16]);
+  std::memcpy(out->client_to_server_key.data(), &plain[20], kKeyBytes);
+  std::memcpy(out->server_to_client_key.data(), &plain[52], kKeyBytes);
+  sodium_memzero(plain.data(), plain.size());
+  if (role != 1 && role != 2) return false;
+  out->role = static_cast<Role>(role);
+  return out->participant_id != 0 && out->timeout_s >= 1 && out->timeout_s <= 3600;
+}
+
+bool TokenRequest::IsValid(std::string* why) const {
+  auto fail = [&](std::string message) {
+    *why = std::move(message);
+    return false;
+  };
+  if (server_address.empty() || server_address.size() > kMaxAddressBytes ||
+      server_address.find(':') == std::string::npos) {
+    return fail("--server: expected HOST:PORT of at most 63 bytes");
+  }
+  if (session_name.empty() || session_name.size() > kMaxAddressBytes) {
+    return fail("--session: expected a name of 1 to 63 bytes");
+  }
+  if (participant_id == 0) return fail("--participant: expected an id from 1 to 4294967295");
+  if (ttl_s < 1 || ttl_s > 366ull * 24 * 3600) return fail("--ttl: expected 1 s to 366 days");
+  if (timeout_s < 1 || timeout_s > 3600) return fail("--timeout: expected 1 to 3600 s");
+  return true;
+}
+
+Result<ConnectToken> IssueToken(const TokenRequest& request, const Key& shared_key,
+                                std::uint64_t now_unix_s) {
+  std::string why;
+  if (!request.IsValid(&why)) return Status::Error(why);
+  ConnectToken token;
+  token.create_unix_s = now_unix_s;
+  token.expire_unix_s = now_unix_s + request.ttl_s;
+  RandomBytes(token.nonce);
+  token.client_to_server_key = RandomKey();
+  token.server_to_client_key = RandomKey();
+  token.timeout_s = request.timeout_s;
+  token.participant_id = request.participant_id;
+  token.role = request.role;
+  token.server_address = request.server_address;
+  token.session_name = request.session_name;
+  PrivateToken priv;
+  priv.session_id = SessionIdFromName(request.session_name);
+  priv.participant_id = request.participant_id;
+  priv.role = request.role;
+  priv.timeout_s = request.timeout_s;
+  priv.client_to_server_key = token.client_to_server_key;
+  priv.server_to_client_key = token.server_to_client_key;
+  token.sealed = SealPrivateToken(priv, token.expire_unix_s, token.nonce, shared_key);
+  return token;
+}
+
+std::array<std::uint8_t, kConnectTokenBytes> SerializeToken(const ConnectToken& token) {
+  std::array<std::uint8_t, kConnectTokenBytes> b{};
+  FACECAST_CHECK(token.server_address.size() <= kMaxAddressBytes);
+  FACECAST_CHECK(token.session_name.size() <= kMaxAddressBytes);
+  std::memcpy(&b[0], kTokenMagic, 8);
+  std::memcpy(&b[8], kVersionInfo.data(), 8);
+  PutU64(&b[16], kProtocolId);
+  PutU64(&b[24], token.create_unix_s);
+  PutU64(&b[32], token.expire_unix_s);
+  std::memcpy(&b[40], token.nonce.data(), kTokenNonceBytes);
+  std::memcpy(&b[64], token.sealed.data(), kSealedPrivateTokenBytes);
+  PutU32(&b[176], token.timeout_s);
+  std::memcpy(&b[180], token.client_to_server_key.data(), kKeyBytes);
+  std::memcpy(&b[212], token.server_to_client_key.data(), kKeyBytes);
+  PutU32(&b[244], token.participant_id);
+  b[248] = static_cast<std::uint8_t>(token.role);
+  b[249] = static_cast<std::uint8_t>(token.server_address.size());
+  std::memcpy(&b[250], token.server_address.data(), token.server_address.size());
+  b[314] = static_cast<std::uint8_t>(token.session_name.size());
+  std::memcpy(&b[315], token.session_name.data(), token.session_name.size());
+  return b;
+}
+
+Result<ConnectToken> ParseToken(std::span<const std::uint8_t> b) {
+  if (b.size() != kConnectTokenBytes) {
+    return Status::Error("connect token: expected " + std::to_string(kConnectTokenBytes) +
+                         " bytes, got " + std::to_string(b.size()));
+  }
+  if (std::memcmp(&b[0], kTokenMagic, 8) != 0) {
+    return Status::Error("connect token: bytes 0-7: expected magic FCTOKEN1");
+  }
+  if (std::memcmp(&b[8], kVersionInfo.data(), 8) != 0 || GetU64(&b[16]) != kProtocolId) {
+    return Status::Error("connect token: bytes 8-23: another protocol version (expected FCAST001)");
+  }
+  ConnectToken t;
+  t.create_unix_s = GetU64(&b[24]);
+  t.expire_unix_s = GetU64(&b[32]);
+  std::memcpy(t.nonce.data(), &b[40], kTokenNonceBytes);
+  std::memcpy(t.sealed.data(), &b[64], kSealedPrivateTokenBytes);
+  t.timeout_s = GetU32(&b[176]);
+  std::memcpy(t.client_to_server_key.data(), &b[180], kKeyBytes);
+  std::memcpy(t.server_to_client_key.data(), &b[212], kKeyBytes);
+  t.participant_id = GetU32(&b[244]);
+  if (b[248] != 1 && b[248] != 2) return Status::Error("connect token: byte 248: role must be 1 or 2");
+  t.role = static_cast<Role>(b[248]);
+  if (b[249] == 0 || b[249] > kMaxAddressBytes) {
+    return Status::Error("connect token: byte 249: server address length must be 1..63");
+  }
+  if (b[314] == 0 || b[314] > kMaxAddressBytes) {
+    return Status::Error("connect token: byte 314: session name length must be 1..63");
+  }
+  t.server_address.assign(reinterpret_cast<const char*>(&b[250]), b[249]);
+  t.session_name.assign(reinterpret_cast<const char*>(&b[315]), b[314]);
+  if (t.expire_unix_s < t.create_unix_s) {
+    return Status::Error("connect token: bytes 24-39: expires before it was created");
+  }
+  if (t.participant_id == 0) return Status::Error("connect token: bytes 244-247: participant id 0");
+  if (t.timeout_s < 1 || t.timeout_s > 3600) {
+    return Status::Error("connect token: bytes 176-179: timeout must be 1..3600 s");
+  }
+  return t;
+}
+
+Status WriteTokenFile(const std::filesystem::path& path, const ConnectToken& token) {
+  const auto bytes = SerializeToken(token);
+  return WriteFileAtomically(
+      path, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()), 0600);
+}
+
+Result<ConnectToken> ReadTokenFile(const std::filesystem::path& path) {
+  Result<std::string> bytes = ReadFile(path);
+  if (!bytes.ok()) return bytes.status();
+  Result<ConnectToken> token = ParseToken(std::span<const std::uint8_t>(
+      reinterpret_cast<const std::uint8_t*>(bytes->data()), bytes->size()));
+  if (!token.ok()) return Status::Error(path.string() + ": " + token.message());
+  return token;
+}
+
+std::uint64_t UnixNowSeconds() {
+  return static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::seconds>(
+                                        std::chrono::system_clock::now().time_since_epoch())
+                                        .count());
+}
+
+}  // namespace facecast::net

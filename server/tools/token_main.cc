@@ -1,0 +1,91 @@
+// facecast-token: issues a connect token from the shared key (what a session host's back end calls).
+//   facecast-token --key KEY_FILE --server HOST:PORT --session NAME --participant ID
+//                  --role publish|subscribe [--ttl SECONDS] --out TOKEN_FILE
+//   facecast-token --generate-key KEY_FILE
+#include <cstdio>
+#include <string>
+
+#include "facecast/server/token.h"
+#include "facecast/shared/flags.h"
+
+using namespace facecast;
+
+int main(int argc, char** argv) {
+  std::string key_path, server, session, role_word, out, generate;
+  std::int64_t participant = 0, ttl = 3600, timeout = 5;
+  FlagParser flags("facecast-token",
+                   "--key KEY_FILE --server HOST:PORT --session NAME --participant ID "
+                   "--role publish|subscribe [--ttl SECONDS] --out TOKEN_FILE\n"
+                   "       facecast-token --generate-key KEY_FILE",
+                   "Issues a connect token (a 384-byte file, owner-readable only) that lets one "
+                   "participant join one session on a Facecast server until it expires. Token layout: "
+                   "shared/PROTOCOL.md.");
+  flags.AddString("generate-key", &generate, "KEY_FILE",
+                  "write a new random shared key (mode 0600) and exit");
+  flags.AddString("key", &key_path, "KEY_FILE", "the shared key, as the server's --key");
+  flags.AddString("server", &server, "HOST:PORT", "the server address the client will connect to");
+  flags.AddString("session", &session, "NAME", "session name (1..63 bytes)");
+  flags.AddInt("participant", &participant, "ID", "participant id, 1..4294967295, unique in the session");
+  flags.AddString("role", &role_word, "publish|subscribe", "publish frames, or only watch (viewer)");
+  flags.AddInt("ttl", &ttl, "SECONDS", "token lifetime from now (default 3600)");
+  flags.AddInt("timeout", &timeout, "SECONDS", "connection timeout the server applies (default 5)");
+  flags.AddString("out", &out, "TOKEN_FILE", "where to write the token");
+  if (auto exit = flags.Parse(argc, argv)) return *exit;
+  if (!net::InitCrypto()) {
+    std::fprintf(stderr, "facecast-token: libsodium failed to initialise\n");
+    return 1;
+  }
+  if (!generate.empty()) {
+    Status s = net::WriteKeyFile(generate, net::RandomKey());
+    if (!s.ok()) {
+      std::fprintf(stderr, "facecast-token: %s\n", s.message().c_str());
+      return 1;
+    }
+    std::fprintf(stderr, "facecast-token: wrote a new key to %s (mode 0600)\n", generate.c_str());
+    return 0;
+  }
+  for (const char* name : {"key", "server", "session", "participant", "role", "out"}) {
+    if (!flags.Given(name)) {
+      std::fprintf(stderr, "facecast-token: --%s is required (see --help)\n", name);
+      return 2;
+    }
+  }
+  net::TokenRequest request;
+  request.server_address = server;
+  request.session_name = session;
+  if (participant < 1 || participant > 0xffffffffll) {
+    std::fprintf(stderr, "facecast-token: --participant: expected 1..4294967295 (see --help)\n");
+    return 2;
+  }
+  request.participant_id = static_cast<std::uint32_t>(participant);
+  if (!net::ParseRole(role_word, &request.role)) {
+    std::fprintf(stderr, "facecast-token: --role: expected publish or subscribe, got '%s'\n",
+                 role_word.c_str());
+    return 2;
+  }
+  if (ttl < 1 || timeout < 1 || timeout > 3600) {
+    std::fprintf(stderr, "facecast-token: --ttl must be >= 1 and --timeout 1..3600 (see --help)\n");
+    return 2;
+  }
+  request.ttl_s = static_cast<std::uint64_t>(ttl);
+  request.timeout_s = static_cast<std::uint32_t>(timeout);
+  Result<net::Key> key = net::ReadKeyFile(key_path);
+  if (!key.ok()) {
+    std::fprintf(stderr, "facecast-token: %s\n", key.message().c_str());
+    return 1;
+  }
+  Result<net::ConnectToken> token = net::IssueToken(request, *key, net::UnixNowSeconds());
+  if (!token.ok()) {
+    std::fprintf(stderr, "facecast-token: %s\n", token.message().c_str());
+    return 2;
+  }
+  Status s = net::WriteTokenFile(out, *token);
+  if (!s.ok()) {
+    std::fprintf(stderr, "facecast-token: %s\n", s.message().c_str());
+    return 1;
+  }
+  std::fprintf(stderr, "facecast-token: %s: session '%s' participant %u role %s, expires in %lld s\n",
+               out.c_str(), session.c_str(), request.participant_id,
+               std::string(net::ToString(request.role)).c_str(), static_cast<long long>(ttl));
+  return 0;
+}

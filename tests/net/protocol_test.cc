@@ -1,0 +1,335 @@
+// Unit tests of the wire format, tokens, keys, replay window and rate limiter.
+#include <sys/stat.h>
+
+#include <cstring>
+#include <filesystem>
+#include <random>
+#include <set>
+
+#include <gtest/gtest.h>
+
+#include "facecast/server/rate_limiter.h"
+#include "facecast/server/replay_window.h"
+#include "facecast/server/token.h"
+#include "facecast/server/wire.h"
+
+namespace facecast::net {
+namespace {
+
+class Protocol : public ::testing::Test {
+ protected:
+  void SetUp() override { ASSERT_TRUE(InitCrypto()); }
+  static TokenRequest Request() {
+    TokenRequest r;
+    r.server_address = "127.0.0.1:40000";
+    r.session_name = "room";
+    r.participant_id = 7;
+    r.role = Role::kSubscribe;
+    r.ttl_s = 60;
+    return r;
+  }
+};
+
+TEST_F(Protocol, TokenSealOpenRoundTrip) {
+  const Key key = RandomKey();
+  Result<ConnectToken> t = IssueToken(Request(), key, 1000);
+  ASSERT_TRUE(t.ok()) << t.message();
+  EXPECT_EQ(t->expire_unix_s, 1060u);
+  PrivateToken p;
+  ASSERT_TRUE(OpenPrivateToken(t->sealed, t->expire_unix_s, t->nonce, key, &p));
+  EXPECT_EQ(p.session_id, SessionIdFromName("room"));
+  EXPECT_NE(p.session_id, SessionIdFromName("room2"));
+  EXPECT_EQ(p.participant_id, 7u);
+  EXPECT_EQ(p.role, Role::kSubscribe);
+  EXPECT_EQ(p.client_to_server_key, t->client_to_server_key);
+  EXPECT_EQ(p.server_to_client_key, t->server_to_client_key);
+  EXPECT_NE(p.client_to_server_key, p.server_to_client_key);
+}
+
+TEST_F(Protocol, TokenForgeryIsRejected) {
+  const Key key = RandomKey();
+  ConnectToken t = *IssueToken(Request(), key, 1000);
+  PrivateToken p;
+  // Another key.
+  EXPECT_FALSE(OpenPrivateToken(t.sealed, t.expire_unix_s, t.nonce, RandomKey(), &p));
+  // An extended expiry (the expiry is in the associated data).
+  EXPECT_FALSE(OpenPrivateToken(t.sealed, t.expire_unix_s + 1, t.nonce, key, &p));
+  // Any flipped bit in the sealed bytes or nonce.
+  for (std::size_t i = 0; i < t.sealed.size(); i += 7) {
+    SealedPrivateToken bad = t.sealed;
+    bad[i] ^= 0x01;
+    EXPECT_FALSE(OpenPrivateToken(bad, t.expire_unix_s, t.nonce, key, &p)) << "byte " << i;
+  }
+  TokenNonce nonce = t.nonce;
+  nonce[3] ^= 0x80;
+  EXPECT_FALSE(OpenPrivateToken(t.sealed, t.expire_unix_s, nonce, key, &p));
+}
+
+TEST_F(Protocol, TokenFileRoundTripAndErrors) {
+  const Key key = RandomKey();
+  ConnectToken t = *IssueToken(Request(), key, 1234);
+  const auto bytes = SerializeToken(t);
+  Result<ConnectToken> back = ParseToken(bytes);
+  ASSERT_TRUE(back.ok()) << back.message();
+  EXPECT_EQ(back->server_address, "127.0.0.1:40000");
+  EXPECT_EQ(back->session_name, "room");
+  EXPECT_EQ(back->create_unix_s, 1234u);
+  EXPECT_EQ(back->sealed, t.sealed);
+  EXPECT_EQ(back->nonce, t.nonce);
+  EXPECT_FALSE(ParseToken(std::span(bytes).first(100)).ok());
+  auto bad = bytes;
+  bad[0] = 'X';
+  EXPECT_NE(ParseToken(bad).message().find("magic"), std::string::npos);
+  bad = bytes;
+  bad[248] = 9;
+  EXPECT_NE(ParseToken(bad).message().find("role"), std::string::npos);
+}
+
+TEST_F(Protocol, TokenRequestValidation) {
+  std::string why;
+  TokenRequest r = Request();
+  EXPECT_TRUE(r.IsValid(&why));
+  r.participant_id = 0;
+  EXPECT_FALSE(r.IsValid(&why));
+  EXPECT_NE(why.find("--participant"), std::string::npos);
+  r = Request();
+  r.server_address = "nocolon";
+  EXPECT_FALSE(r.IsValid(&why));
+  r = Request();
+  r.session_name = std::string(64, 'a');
+  EXPECT_FALSE(r.IsValid(&why));
+}
+
+TEST_F(Protocol, KeyFileIsOwnerOnlyAndRoundTrips) {
+  const auto dir = std::filesystem::temp_directory_path() / ("fc_key_" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  const auto path = dir / "server.key";
+  const Key key = RandomKey();
+  ASSERT_TRUE(WriteKeyFile(path, key).ok());
+  struct stat st {};
+  ASSERT_EQ(::stat(path.c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 0777, 0600u);
+  Result<Key> back = ReadKeyFile(path);
+  ASSERT_TRUE(back.ok()) << back.message();
+  EXPECT_EQ(*back, key);
+  ::chmod(path.c_str(), 0644);
+  Result<Key> loose = ReadKeyFile(path);
+  ASSERT_FALSE(loose.ok());
+  EXPECT_NE(loose.message().find("644"), std::string::npos) << loose.message();
+  ::chmod(path.c_str(), 0600);
+  {
+    std::FILE* f = std::fopen(path.c_str(), "w");
+    std::fputs("abcd\n", f);
+    std::fclose(f);
+  }
+  EXPECT_NE(ReadKeyFile(path).message().find("64 hex"), std::string::npos);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ReplayWindowTest, AcceptsEachOnceWithinWindow) {
+  ReplayWindow w;
+  EXPECT_TRUE(w.Accept(1));
+  EXPECT_FALSE(w.Accept(1));
+  EXPECT_TRUE(w.Accept(5));
+  EXPECT_TRUE(w.Accept(3));  // Reordered but new.
+  EXPECT_FALSE(w.Accept(3));
+  EXPECT_TRUE(w.Accept(300));
+  EXPECT_FALSE(w.Check(300 - 256));  // Too old.
+  EXPECT_TRUE(w.Check(300 - 255));
+  EXPECT_FALSE(w.Accept(5));         // Old and outside the window now.
+  EXPECT_TRUE(w.Accept(299));
+  EXPECT_FALSE(w.Accept(299));
+  // A jump larger than the window clears it; the new highest is taken once.
+  EXPECT_TRUE(w.Accept(100000));
+  EXPECT_FALSE(w.Accept(100000));
+  EXPECT_TRUE(w.Accept(99999));
+}
+
+TEST(ReplayWindowTest, MatchesSetReferenceOnRandomStream) {
+  std::mt19937_64 rng(12345);
+  std::printf("seed 12345\n");
+  ReplayWindow w;
+  std::set<std::uint64_t> seen;
+  std::uint64_t highest = 0;
+  bool any = false;
+  for (int i = 0; i < 20000; ++i) {
+    const std::uint64_t base = i / 2 + 1;
+    std::uint64_t s = base + (rng() % 600);
+    s = s > 300 ? s - 300 : 1;
+    const bool expect = !seen.count(s) && (!any || s > highest || highest - s < 256);
+    ASSERT_EQ(w.Accept(s), expect) << "i=" << i << " s=" << s;
+    if (expect) {
+      seen.insert(s);
+      if (!any || s > highest) highest = s;
+      any = true;
+    }
+  }
+}
+
+TEST(RateLimiter, TokenBucketRefillsAtRate) {
+  TokenBucket b(10.0, 5.0);  // 10/s, burst 5
+  b.Reset(0);
+  int taken = 0;
+  for (int i = 0; i < 20; ++i) taken += b.Take(0);
+  EXPECT_EQ(taken, 5);
+  EXPECT_FALSE(b.Take(50'000));   // 0.5 token after 50 ms.
+  EXPECT_TRUE(b.Take(100'000));   // 1 token after 100 ms.
+  EXPECT_FALSE(b.Take(100'000));
+  // Over 10 s at most 5 + 100 packets pass, however hard one pushes.
+  taken = 0;
+  for (std::uint64_t t = 100'000; t <= 10'100'000; t += 1'000) taken += b.Take(t);
+  EXPECT_GE(taken, 99);
+  EXPECT_LE(taken, 101);
+}
+
+TEST(RateLimiter, SourcesAreIndependent) {
+  ASSERT_TRUE(InitCrypto());
+  SourceRateLimiter limiter(1024, 1.0, 3.0, 42);
+  std::uint8_t a[18] = {1}, b[18] = {2};
+  int a_ok = 0, b_ok = 0;
+  for (int i = 0; i < 100; ++i) a_ok += limiter.Allow(a, sizeof a, 1);
+  for (int i = 0; i < 100; ++i) b_ok += limiter.Allow(b, sizeof b, 1);
+  EXPECT_EQ(a_ok, 3);
+  EXPECT_EQ(b_ok, 3);  // Flooding a did not use up b's bucket (1024 buckets: no collision here).
+}
+
+TEST_F(Protocol, EncryptedPacketRoundTripAndTamper) {
+  const Key key = RandomKey();
+  std::uint8_t plain[72];
+  for (int i = 0; i < 72; ++i) plain[i] = static_cast<std::uint8_t>(i * 3);
+  std::uint8_t out[kMaxDatagramBytes];
+  for (std::uint64_t seq : {1ull, 255ull, 256ull, 70000ull, 1ull << 40, ~0ull}) {
+    for (bool c2s : {true, false}) {
+      const std::size_t n = WriteEncrypted(PacketType::kFrame, c2s, 513, seq, plain, key, out);
+      EXPECT_EQ(n, 1 + (c2s ? 2 : 0) + SequenceBytes(seq) + 72 + kAeadTagBytes);
+      Header h;
+      ASSERT_EQ(ReadHeader(std::span(out, n), c2s, &h), DropReason::kNone);
+      EXPECT_EQ(h.sequence, seq);
+      EXPECT_EQ(h.type, PacketType::kFrame);
+      if (c2s) {
+        EXPECT_EQ(h.connection_id, 513);
+      }
+      std::uint8_t back[kMaxDatagramBytes];
+      ASSERT_EQ(OpenEncrypted(std::span(out, n), h, key, back), 72);
+      EXPECT_EQ(std::memcmp(back, plain, 72), 0);
+      for (std::size_t i = 0; i < n; ++i) {  // Header and body are authenticated.
+        out[i] ^= 0x10;
+        Header h2;
+        if (ReadHeader(std::span(out, n), c2s, &h2) == DropReason::kNone) {
+          EXPECT_EQ(OpenEncrypted(std::span(out, n), h2, key, back), -1) << "byte " << i;
+        }
+        out[i] ^= 0x10;
+      }
+    }
+  }
+}
+
+// The issue's bound: a whole frame datagram (header + largest payload + tag) is at most 96 bytes, in
+// both directions, for the first 2^40 packets of a connection (over 300 years at 90 Hz).
+TEST_F(Protocol, FrameDatagramAtMost96Bytes) {
+  const Key key = RandomKey();
+  std::uint8_t plain[1 + kMaxFramePayload] = {};
+  std::uint8_t out[kMaxDatagramBytes];
+  const std::uint64_t seq = (1ull << 40) - 1;
+  EXPECT_LE(WriteEncrypted(PacketType::kFrame, true, 65535, seq, std::span(plain, kMaxFramePayload),
+                           key, out), 96u);
+  EXPECT_LE(WriteEncrypted(PacketType::kFrame, false, 0, seq, std::span(plain, 1 + kMaxFramePayload),
+                           key, out), 96u);
+}
+
+TEST_F(Protocol, HeaderRejectsWrongDirectionAndBadPrefix) {
+  Header h;
+  std::uint8_t d[40] = {};
+  d[0] = static_cast<std::uint8_t>(PacketType::kControl) | (1 << 4);
+  EXPECT_EQ(ReadHeader(std::span(d, 40), true, &h), DropReason::kBadPrefix);  // s->c only
+  EXPECT_EQ(ReadHeader(std::span(d, 40), false, &h), DropReason::kNone);
+  d[0] = 0x0f;
+  EXPECT_EQ(ReadHeader(std::span(d, 40), true, &h), DropReason::kBadPrefix);
+  d[0] = static_cast<std::uint8_t>(PacketType::kFrame);  // 0 sequence bytes on an encrypted type
+  EXPECT_EQ(ReadHeader(std::span(d, 40), true, &h), DropReason::kBadPrefix);
+  d[0] = static_cast<std::uint8_t>(PacketType::kFrame) | (9 << 4);
+  EXPECT_EQ(ReadHeader(std::span(d, 40), true, &h), DropReason::kBadPrefix);
+  d[0] = static_cast<std::uint8_t>(PacketType::kFrame) | (1 << 4);
+  EXPECT_EQ(ReadHeader(std::span(d, 10), true, &h), DropReason::kTooSmall);
+  EXPECT_EQ(ReadHeader(std::span(d, 0), true, &h), DropReason::kTooSmall);
+}
+
+TEST_F(Protocol, HandshakeRoundTripBindsAddress) {
+  const Key shared = RandomKey();
+  ConnectToken t = *IssueToken(Request(), shared, UnixNowSeconds());
+  ConnectionRequest req;
+  req.expire_unix_s = t.expire_unix_s;
+  req.token_nonce = t.nonce;
+  req.sealed_token = t.sealed;
+  RandomBytes(req.client_salt);
+  std::uint8_t buf[kMaxDatagramBytes];
+  ASSERT_EQ(WriteConnectionRequest(req, buf), kConnectionRequestBytes);
+  ConnectionRequest got;
+  ASSERT_EQ(ReadConnectionRequest(std::span(buf, kConnectionRequestBytes), &got), DropReason::kNone);
+  EXPECT_EQ(ReadConnectionRequest(std::span(buf, 255), &got), DropReason::kBadSize);
+  PrivateToken p;
+  ASSERT_TRUE(OpenPrivateToken(got.sealed_token, got.expire_unix_s, got.token_nonce, shared, &p));
+
+  const Key challenge_key = RandomKey();
+  const std::uint8_t ip[4] = {127, 0, 0, 1};
+  const AddressBytes addr = MakeAddressBytes(ip, true, 5000);
+  ChallengeToken c{p, got.expire_unix_s, 99, got.client_salt};
+  ChallengeNonce nonce;
+  RandomBytes(nonce);
+  const std::size_t n = WriteChallenge(c, nonce, challenge_key, addr, buf);
+  EXPECT_EQ(n, kChallengeBytes);
+  EXPECT_LE(n, kConnectionRequestBytes);  // No amplification.
+  ChallengeNonce n2;
+  std::array<std::uint8_t, kSealedChallengeBytes> sealed;
+  ASSERT_EQ(ReadChallengeBytes(std::span(buf, n), PacketType::kChallenge, &n2, &sealed),
+            DropReason::kNone);
+  ChallengeToken back;
+  ASSERT_TRUE(OpenChallenge(n2, sealed, challenge_key, addr, &back));
+  EXPECT_EQ(back.token.participant_id, 7u);
+  EXPECT_EQ(back.issued_us, 99u);
+  EXPECT_EQ(back.client_salt, req.client_salt);
+  // A response from another port does not open.
+  EXPECT_FALSE(OpenChallenge(n2, sealed, challenge_key, MakeAddressBytes(ip, true, 5001), &back));
+
+  std::uint8_t denied[kDeniedBytes];
+  ASSERT_EQ(WriteDenied(DenyReason::kSessionFull, nonce, t.server_to_client_key, denied), kDeniedBytes);
+  DenyReason reason;
+  ASSERT_TRUE(ReadDenied(denied, t.server_to_client_key, &reason));
+  EXPECT_EQ(reason, DenyReason::kSessionFull);
+  EXPECT_FALSE(ReadDenied(denied, t.client_to_server_key, &reason));
+
+  const ConnectionKeys k1 = DeriveConnectionKeys(p.client_to_server_key, p.server_to_client_key,
+                                                 req.client_salt, nonce);
+  ChallengeNonce other = nonce;
+  other[0] ^= 1;
+  const ConnectionKeys k2 = DeriveConnectionKeys(p.client_to_server_key, p.server_to_client_key,
+                                                 req.client_salt, other);
+  EXPECT_NE(k1.client_to_server, k2.client_to_server);  // Fresh keys per handshake.
+  EXPECT_NE(k1.client_to_server, k1.server_to_client);
+}
+
+TEST_F(Protocol, ControlRoundTripAndMalformed) {
+  RosterMessage m[3] = {{RosterKind::kJoin, 0, Role::kPublish, 11},
+                        {RosterKind::kLeave, 4, Role::kSubscribe, 12},
+                        {RosterKind::kTimeout, 2, Role::kPublish, 13}};
+  std::uint8_t buf[128];
+  const std::size_t n = WriteControl(65534, m, buf);
+  EXPECT_EQ(n, 3 + 3 * kRosterMessageBytes);
+  std::vector<std::pair<std::uint16_t, RosterMessage>> got;
+  ASSERT_TRUE(ReadControl(std::span(buf, n), [&](std::uint16_t id, const RosterMessage& r) {
+    got.push_back({id, r});
+  }));
+  ASSERT_EQ(got.size(), 3u);
+  EXPECT_EQ(got[0].first, 65534);
+  EXPECT_EQ(got[2].first, 0);  // Ids wrap.
+  EXPECT_EQ(got[1].second.participant_id, 12u);
+  EXPECT_EQ(got[2].second.kind, RosterKind::kTimeout);
+  got.clear();
+  EXPECT_FALSE(ReadControl(std::span(buf, n - 1), [&](auto, auto) { got.push_back({}); }));
+  buf[3] = 9;  // Unknown kind.
+  EXPECT_FALSE(ReadControl(std::span(buf, n), [&](auto, auto) { got.push_back({}); }));
+  EXPECT_TRUE(got.empty());  // Nothing delivered from a malformed packet.
+}
+
+}  // namespace
+}  // namespace facecast::net
