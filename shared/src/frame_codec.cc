@@ -24,7 +24,9 @@ enum Field : std::uint32_t {
 constexpr std::size_t kWeightsBytes = (kChannelCount * 10 + 7) / 8;  // 35
 constexpr std::size_t kPoseBytes = 11;
 constexpr int kRotationBits = 12;
-constexpr std::uint32_t kRotationMax = (1u << kRotationBits) - 1;
+// An even code count would leave 0 between two codes; 4094 as the top code puts 0 exactly at 2047,
+// so an unrotated head (the common case) decodes to exactly identity. Code 4095 is invalid.
+constexpr std::uint32_t kRotationMax = (1u << kRotationBits) - 2;
 constexpr std::uint32_t kStatusLimit = 1u << 14;
 constexpr std::uint8_t kKnownFlags = (1u << 6) - 1;
 constexpr float kInvSqrt2 = 0.70710678118654752f;
@@ -164,6 +166,7 @@ DecodeError UnpackPose(std::span<const std::uint8_t> in, HeadPose* pose) {
   const std::uint8_t* bytes = in.data();
   for (int i = 0; i < 3; ++i) {
     auto mm = static_cast<std::int16_t>(static_cast<std::uint16_t>(GetBits(bytes, 16 * i, 16)));
+    if (mm == -32768) return DecodeError::kOutOfRange;  // The encoder's range is symmetric.
     pose->position_m[i] = static_cast<float>(mm) / 1000.0f;
   }
   if (GetBits(bytes, 86, 2) != 0) return DecodeError::kBadRotation;
@@ -172,7 +175,9 @@ DecodeError UnpackPose(std::span<const std::uint8_t> in, HeadPose* pose) {
   std::size_t bit = 50;
   for (int i = 0; i < 4; ++i) {
     if (i == largest) continue;
-    float unit = static_cast<float>(GetBits(bytes, bit, kRotationBits)) / kRotationMax;
+    std::uint32_t code = GetBits(bytes, bit, kRotationBits);
+    if (code > kRotationMax) return DecodeError::kBadRotation;
+    float unit = static_cast<float>(code) / kRotationMax;
     float c = (unit * 2.0f - 1.0f) * kInvSqrt2;
     pose->rotation_wxyz[i] = c;
     sum += c * c;

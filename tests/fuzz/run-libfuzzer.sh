@@ -25,6 +25,11 @@ cmake --build "$build" --target "$target" >/dev/null
 flock -u 9
 corpus=$(mktemp -d)
 trap 'rm -rf "$corpus"' EXIT
-"$build/fuzz/$target" -max_total_time="$seconds" -print_final_stats=1 -seed=1 "$corpus" 2>&1 |
-  grep -E 'stat::number_of_executed_units|stat::peak_rss|ERROR|SUMMARY|Done' || true
-test "${PIPESTATUS[0]}" -eq 0
+log=$corpus.log
+status=0
+"$build/fuzz/$target" -max_total_time="$seconds" -print_final_stats=1 -seed=1 \
+  -artifact_prefix="$build/fuzz/$target-" "$corpus" >"$log" 2>&1 || status=$?
+grep -E 'stat::number_of_executed_units|stat::peak_rss|ERROR|SUMMARY|Test unit written|^0x' "$log" || true
+rm -f "$log"
+[ "$status" -eq 0 ] && echo "libFuzzer: $target ran ${seconds}s without a failure"
+exit "$status"

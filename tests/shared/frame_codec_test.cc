@@ -138,8 +138,12 @@ TEST(FrameCodec, ReadsWhatLibprotobufWritesAndSkipsUnknownFields) {
   weights[1] = 0x0f;  // Bits 8-9 finish channel 0; bits 10-11 make channel 1 = 3.
   message.set_weights(weights);
   std::string pose(11, '\0');  // Position 0; largest = w; the other three codes -> 0.
-  // Code 2048 of 4095 is ~0 for x, y, z: set bit 11 of each 12-bit field (bits 50+11, 62+11, 74+11).
-  for (int bit : {61, 73, 85}) pose[bit / 8] = static_cast<char>(pose[bit / 8] | (1 << (bit % 8)));
+  // Code 2047 (0x7ff) is exactly 0 for x, y, z: set bits 0-10 of each 12-bit field at 50, 62, 74.
+  for (int field : {50, 62, 74}) {
+    for (int bit = field; bit < field + 11; ++bit) {
+      pose[bit / 8] = static_cast<char>(pose[bit / 8] | (1 << (bit % 8)));
+    }
+  }
   message.set_pose(pose);
   message.set_status(255 | (kLowerFaceLost << 8));
   std::string bytes;
@@ -156,8 +160,15 @@ TEST(FrameCodec, ReadsWhatLibprotobufWritesAndSkipsUnknownFields) {
   EXPECT_FLOAT_EQ(out.weights[1], 3.0f / 1023.0f);
   EXPECT_FLOAT_EQ(out.confidence, 1.0f);
   EXPECT_EQ(out.flags, kLowerFaceLost);
-  EXPECT_NEAR(out.head.rotation_wxyz[0], 1.0f, 1e-6f);
-  EXPECT_NEAR(out.head.rotation_wxyz[1], 0.0f, 2e-4f);
+  EXPECT_EQ(out.head.rotation_wxyz, (std::array<float, 4>{1, 0, 0, 0})) << "identity is exact";
+
+  // And the encoder writes the same pose bytes for the identity.
+  Frame still;
+  std::uint8_t buffer[kMaxFramePayloadBytes];
+  std::size_t size = EncodeFrame(still, buffer);
+  wire::FramePayload parsed;
+  ASSERT_TRUE(parsed.ParseFromArray(buffer, static_cast<int>(size)));
+  EXPECT_EQ(parsed.pose(), pose);
 }
 
 std::vector<std::uint8_t> Bytes(std::initializer_list<int> values) {
@@ -205,6 +216,24 @@ TEST(FrameCodec, RejectsMalformedPayloadsWithAReason) {
     }
   }
   EXPECT_EQ(DecodeFrame(bad_pose, &frame), DecodeError::kBadRotation);
+
+  // Values the encoder never writes: position -32768 mm (found by libFuzzer: it re-encoded as
+  // -32767) and rotation code 4095.
+  wire::FramePayload message;
+  message.set_weights(std::string(35, '\0'));
+  std::string pose(11, '\0');
+  pose[0] = 0x00;
+  pose[1] = static_cast<char>(0x80);
+  message.set_pose(pose);
+  std::string bytes = message.SerializeAsString();
+  EXPECT_EQ(DecodeFrame({reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()}, &frame),
+            DecodeError::kOutOfRange);
+  pose.assign(11, '\0');
+  for (int bit = 50; bit < 62; ++bit) pose[bit / 8] = static_cast<char>(pose[bit / 8] | (1 << (bit % 8)));
+  message.set_pose(pose);
+  bytes = message.SerializeAsString();
+  EXPECT_EQ(DecodeFrame({reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()}, &frame),
+            DecodeError::kBadRotation);
 }
 
 TEST(FrameCodec, QuantisersClampHostileValues) {

@@ -3,7 +3,7 @@
 // bounds-checked. shared/PROTOCOL.md documents it to the byte, with test vectors.
 //
 // Quantisation: weights 10 bits each (error <= 1/2046), position 1 mm steps within +-32.767 m (error
-// <= 0.5 mm), rotation smallest-three at 12 bits per component (error < 0.05 degrees).
+// <= 0.5 mm), rotation smallest-three at 12 bits per component (worst error about 0.075 degrees).
 //
 // Thread-safety: free functions on caller-owned data; safe from any thread.
 #pragma once
