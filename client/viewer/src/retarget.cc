@@ -1,0 +1,283 @@
+#include "facecast/viewer/retarget.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <nlohmann/json.hpp>
+
+#include "facecast/shared/files.h"
+
+namespace facecast::viewer {
+namespace {
+
+// The eye sources are ARKit names outside the 28-channel schema (the headset does not see the eyes).
+constexpr std::array<std::string_view, kEyeSourceCount> kEyeSourceNames = {
+    "eyeBlinkLeft",    "eyeBlinkRight",    "eyeLookUpLeft", "eyeLookUpRight", "eyeLookDownLeft",
+    "eyeLookDownRight", "eyeLookInLeft",   "eyeLookInRight", "eyeLookOutLeft", "eyeLookOutRight",
+};
+
+using Json = nlohmann::json;
+
+Status EntryError(const std::string& source, const std::string& target, const std::string& what) {
+  return Status::Error(source + ": target '" + target + "': " + what);
+}
+
+Result<float> Number(const Json& value, const std::string& source, const std::string& target, const std::string& field) {
+  if (!value.is_number()) return EntryError(source, target, "'" + field + "' must be a number, got " + value.dump());
+  const double v = value.get<double>();
+  if (!std::isfinite(v)) return EntryError(source, target, "'" + field + "' must be finite");
+  return static_cast<float>(v);
+}
+
+Status ParseCurve(const Json& value, const std::string& source, const std::string& target, Curve* curve) {
+  if (value.is_string()) {
+    const std::string name = value.get<std::string>();
+    if (name == "linear") curve->kind = Curve::Kind::kLinear;
+    else if (name == "smoothstep") curve->kind = Curve::Kind::kSmoothstep;
+    else return EntryError(source, target, "'curve' must be \"linear\", \"smoothstep\", {\"gamma\": g} or {\"points\": [[x, y], ...]}, got \"" + name + "\"");
+    return Status::Ok();
+  }
+  if (!value.is_object() || value.size() != 1) {
+    return EntryError(source, target, "'curve' must be \"linear\", \"smoothstep\", {\"gamma\": g} or {\"points\": [[x, y], ...]}");
+  }
+  if (value.contains("gamma")) {
+    Result<float> gamma = Number(value["gamma"], source, target, "curve.gamma");
+    if (!gamma.ok()) return gamma.status();
+    if (*gamma <= 0.0f) return EntryError(source, target, "'curve.gamma' must be > 0");
+    curve->kind = Curve::Kind::kGamma;
+    curve->gamma = *gamma;
+    return Status::Ok();
+  }
+  if (value.contains("points")) {
+    const Json& points = value["points"];
+    if (!points.is_array() || points.size() < 2 || points.size() > Curve::kMaxPoints) {
+      return EntryError(source, target, "'curve.points' must be an array of 2 to " + std::to_string(Curve::kMaxPoints) + " [x, y] pairs");
+    }
+    curve->kind = Curve::Kind::kPoints;
+    curve->point_count = 0;
+    for (const Json& point : points) {
+      if (!point.is_array() || point.size() != 2 || !point[0].is_number() || !point[1].is_number()) {
+        return EntryError(source, target, "'curve.points' entries must be [x, y] number pairs, got " + point.dump());
+      }
+      auto& p = curve->points[static_cast<std::size_t>(curve->point_count++)];
+      p = {point[0].get<float>(), point[1].get<float>()};
+      if (curve->point_count > 1 && p[0] <= curve->points[static_cast<std::size_t>(curve->point_count - 2)][0]) {
+        return EntryError(source, target, "'curve.points' x values must increase");
+      }
+    }
+    return Status::Ok();
+  }
+  return EntryError(source, target, "'curve' object must have 'gamma' or 'points'");
+}
+
+Result<MappingEntry> ParseEntry(const std::string& target, const Json& value, const std::string& source) {
+  MappingEntry entry;
+  entry.target = target;
+  if (!value.is_object()) return EntryError(source, target, "must be an object with 'from'");
+  for (const auto& [key, field] : value.items()) {
+    if (key == "from") {
+      if (!field.is_object() || field.empty()) {
+        return EntryError(source, target, "'from' must be a non-empty object {\"channelName\": weight, ...}");
+      }
+      for (const auto& [name, weight] : field.items()) {
+        const std::optional<int> found = FindSource(name);
+        if (!found) {
+          return EntryError(source, target, "'from': '" + name + "' is not a channel of shared/channels.h nor an eye source (eyeBlinkLeft, eyeLookUpLeft, ...)");
+        }
+        Result<float> w = Number(weight, source, target, "from." + name);
+        if (!w.ok()) return w.status();
+        entry.terms.push_back({*found, *w});
+      }
+    } else if (key == "gain") {
+      Result<float> gain = Number(field, source, target, "gain");
+      if (!gain.ok()) return gain.status();
+      entry.gain = *gain;
+    } else if (key == "clamp") {
+      if (!field.is_array() || field.size() != 2 || !field[0].is_number() || !field[1].is_number()) {
+        return EntryError(source, target, "'clamp' must be [min, max]");
+      }
+      entry.clamp_min = field[0].get<float>();
+      entry.clamp_max = field[1].get<float>();
+      if (!(entry.clamp_min <= entry.clamp_max)) return EntryError(source, target, "'clamp' min must not exceed max");
+    } else if (key == "curve") {
+      FACECAST_RETURN_IF_ERROR(ParseCurve(field, source, target, &entry.curve));
+    } else {
+      return EntryError(source, target, "unknown field '" + key + "' (expected from, gain, clamp, curve)");
+    }
+  }
+  if (entry.terms.empty()) return EntryError(source, target, "has no 'from'");
+  return entry;
+}
+
+}  // namespace
+
+std::string_view SourceName(int source) {
+  FACECAST_CHECK(source >= 0 && source < kSourceCount);
+  if (source < kChannelCount) return kChannels[static_cast<std::size_t>(source)].name;
+  return kEyeSourceNames[static_cast<std::size_t>(source - kFirstEyeSource)];
+}
+
+std::optional<int> FindSource(std::string_view spelling) {
+  if (std::optional<int> channel = FindChannel(spelling)) return channel;
+  const std::optional<std::string_view> arkit = CanonicalArkitName(spelling);
+  if (!arkit) return std::nullopt;
+  for (int i = 0; i < kEyeSourceCount; ++i) {
+    if (kEyeSourceNames[static_cast<std::size_t>(i)] == *arkit) return kFirstEyeSource + i;
+  }
+  return std::nullopt;
+}
+
+float Curve::Evaluate(float x) const {
+  switch (kind) {
+    case Kind::kLinear: return x;
+    case Kind::kSmoothstep: {
+      const float t = std::clamp(x, 0.0f, 1.0f);
+      return t * t * (3.0f - 2.0f * t);
+    }
+    case Kind::kGamma: return std::copysign(std::pow(std::fabs(x), gamma), x);
+    case Kind::kPoints: {
+      if (point_count == 0) return x;
+      if (x <= points[0][0]) return points[0][1];
+      for (int i = 1; i < point_count; ++i) {
+        const auto& a = points[static_cast<std::size_t>(i - 1)];
+        const auto& b = points[static_cast<std::size_t>(i)];
+        if (x <= b[0]) return a[1] + (b[1] - a[1]) * (x - a[0]) / (b[0] - a[0]);
+      }
+      return points[static_cast<std::size_t>(point_count - 1)][1];
+    }
+  }
+  return x;
+}
+
+Result<MappingSpec> ParseMappingSpec(std::string_view text, const std::string& source) {
+  Json json;
+  try {
+    json = Json::parse(text.begin(), text.end());
+  } catch (const Json::parse_error& e) {
+    // nlohmann's message carries "at line L, column C".
+    return Status::Error(source + ": not valid JSON: " + e.what());
+  }
+  if (!json.is_object()) return Status::Error(source + ": the mapping must be a JSON object {\"targets\": {...}}");
+  MappingSpec spec;
+  spec.source = source;
+  for (const auto& [key, value] : json.items()) {
+    if (key == "auto") {
+      if (!value.is_boolean()) return Status::Error(source + ": 'auto' must be true or false");
+      spec.automatic = value.get<bool>();
+    } else if (key == "targets") {
+      if (!value.is_object()) return Status::Error(source + ": 'targets' must be an object keyed by morph-target name");
+      for (const auto& [target, entry] : value.items()) {
+        Result<MappingEntry> parsed = ParseEntry(target, entry, source);
+        if (!parsed.ok()) return parsed.status();
+        spec.entries.push_back(std::move(parsed).value());
+      }
+    } else if (key == "comment" || key == "$schema") {
+      continue;
+    } else {
+      return Status::Error(source + ": unknown top-level field '" + key + "' (expected auto, targets, comment)");
+    }
+  }
+  return spec;
+}
+
+Result<MappingSpec> LoadMappingSpec(const std::filesystem::path& path) {
+  Result<std::string> text = ReadFile(path);
+  if (!text.ok()) return text.status();
+  return ParseMappingSpec(*text, path.string());
+}
+
+RetargetMap RetargetMap::Build(const AvatarAsset& asset, const MappingSpec* spec) {
+  RetargetMap map;
+  map.defaults_.assign(static_cast<std::size_t>(asset.target_count), 0.0f);
+  std::vector<bool> matched_entry(spec ? spec->entries.size() : 0, false);
+  for (const Mesh& mesh : asset.meshes) {
+    for (std::size_t t = 0; t < mesh.target_names.size(); ++t) {
+      const int target = mesh.first_target + static_cast<int>(t);
+      map.defaults_[static_cast<std::size_t>(target)] = mesh.default_weights[t];
+      const std::string& name = mesh.target_names[t];
+      Rule rule;
+      rule.target = target;
+      rule.first_term = static_cast<int>(map.terms_.size());
+      const MappingEntry* entry = nullptr;
+      if (spec) {
+        for (std::size_t e = 0; e < spec->entries.size(); ++e) {
+          if (spec->entries[e].target != name) continue;
+          entry = &spec->entries[e];
+          matched_entry[e] = true;
+          break;
+        }
+      }
+      if (entry) {
+        map.terms_.insert(map.terms_.end(), entry->terms.begin(), entry->terms.end());
+        rule.gain = entry->gain;
+        rule.clamp_min = entry->clamp_min;
+        rule.clamp_max = entry->clamp_max;
+        rule.curve = entry->curve;
+      } else if (!spec || spec->automatic) {
+        const std::optional<int> source = FindSource(name);
+        if (!source) continue;
+        map.terms_.push_back({*source, 1.0f});
+      } else {
+        continue;
+      }
+      rule.term_count = static_cast<int>(map.terms_.size()) - rule.first_term;
+      map.rules_.push_back(rule);
+    }
+  }
+  // The report.
+  std::array<bool, kSourceCount> used{};
+  std::vector<bool> driven(static_cast<std::size_t>(asset.target_count), false);
+  for (const Rule& rule : map.rules_) {
+    driven[static_cast<std::size_t>(rule.target)] = true;
+    for (const MappingTerm& term : map.TermsOf(rule)) used[static_cast<std::size_t>(term.source)] = true;
+  }
+  for (int c = 0; c < kChannelCount; ++c) {
+    if (!used[static_cast<std::size_t>(c)]) map.report_.idle_channels.push_back(c);
+  }
+  for (int s = kFirstEyeSource; s < kSourceCount; ++s) map.report_.uses_eye_sources |= used[static_cast<std::size_t>(s)];
+  for (int t = 0; t < asset.target_count; ++t) {
+    if (!driven[static_cast<std::size_t>(t)]) map.report_.undriven_targets.push_back(t);
+  }
+  map.report_.driven_target_count = static_cast<int>(map.rules_.size());
+  for (std::size_t e = 0; e < matched_entry.size(); ++e) {
+    if (!matched_entry[e]) map.report_.unmatched_entries.push_back(spec->entries[e].target);
+  }
+  return map;
+}
+
+void RetargetMap::Apply(const SourceWeights& sources, std::span<float> target_weights) const {
+  FACECAST_CHECK(target_weights.size() == defaults_.size());
+  std::copy(defaults_.begin(), defaults_.end(), target_weights.begin());
+  for (const Rule& rule : rules_) {
+    float sum = 0.0f;
+    for (const MappingTerm& term : TermsOf(rule)) sum += term.weight * sources[static_cast<std::size_t>(term.source)];
+    const float shaped = rule.curve.Evaluate(rule.gain * sum);
+    target_weights[static_cast<std::size_t>(rule.target)] = std::clamp(shaped, rule.clamp_min, rule.clamp_max);
+  }
+}
+
+const RetargetMap::Rule* RetargetMap::RuleOf(int target) const {
+  for (const Rule& rule : rules_) {
+    if (rule.target == target) return &rule;
+  }
+  return nullptr;
+}
+
+std::string RetargetReport::ToString(const AvatarAsset& asset) const {
+  std::string text = asset.source + ": " + std::to_string(driven_target_count) + " of " +
+                     std::to_string(asset.target_count) + " morph targets driven";
+  if (uses_eye_sources) text += " (some by the procedural eyes)";
+  text += "\n  channels that drive nothing (" + std::to_string(idle_channels.size()) + "):";
+  if (idle_channels.empty()) text += " none";
+  for (int c : idle_channels) text.append(" ").append(kChannels[static_cast<std::size_t>(c)].name);
+  text += "\n  targets nothing drives (" + std::to_string(undriven_targets.size()) + "):";
+  if (undriven_targets.empty()) text += " none";
+  for (int t : undriven_targets) text.append(" ").append(asset.TargetLabel(t));
+  if (!unmatched_entries.empty()) {
+    text += "\n  mapping entries whose target this avatar lacks:";
+    for (const std::string& name : unmatched_entries) text.append(" ").append(name);
+  }
+  return text;
+}
+
+}  // namespace facecast::viewer
