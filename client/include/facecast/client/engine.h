@@ -1,0 +1,164 @@
+// The single-threaded protocol engine behind Client: one UDP socket, the handshake and reconnect state
+// machine, the control channel, clock estimation, the roster and one JitterBuffer per member.
+// Client wraps it with a thread and a mutex; tools that drive many simulated participants from one
+// thread (facecast-loadgen) use it directly: call Update(now) when fd() is readable or a few
+// milliseconds have passed.
+//
+// Thread-safety: none; one thread at a time. Nothing here allocates per packet or per frame; the
+// roster is sized from the server's Welcome (once per connection).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "facecast/client/jitter_buffer.h"
+#include "facecast/server/replay_window.h"
+#include "facecast/server/token.h"
+#include "facecast/server/wire.h"
+#include "facecast/shared/frame.h"
+#include "facecast/shared/status.h"
+
+namespace facecast::client {
+
+struct EngineOptions {
+  net::ConnectToken token;
+  std::string server_override;  // HOST:PORT to use instead of the token's (a proxy in tests).
+  JitterOptions jitter;
+  int handshake_resend_ms = 100;  // Requests/responses are repeated this often until answered.
+  int handshake_timeout_ms = 3000;  // Give up one attempt after this long and back off.
+  int keepalive_ms = 100;          // Keepalive (ping + control ack) interval.
+  int reconnect_delay_ms = 250;    // Wait before reconnecting after a disconnect.
+  bool auto_reconnect = true;
+  bool IsValid(std::string* why) const;
+};
+
+enum class State : std::uint8_t {
+  kConnecting,    // Sending connection requests.
+  kChallenged,    // Sending challenge responses.
+  kConnected,
+  kWaiting,       // Disconnected; reconnecting after reconnect_delay_ms.
+  kNeedToken,     // The token expired: SetToken() to go on.
+  kClosed,
+};
+const char* ToString(State state);
+
+struct Event {
+  enum Kind : std::uint8_t {
+    kConnected,     // participant_id = our own id.
+    kDisconnected,  // reason: why (server stopping, timeout, replaced...).
+    kJoined,        // Another member is in the session (also sent for everyone there when we join).
+    kLeft,
+    kTimedOut,
+    kDenied,        // deny_reason: the server refused us (session or server full); we retry.
+    kNeedToken,     // The token expired; nothing more happens until SetToken().
+  };
+  Kind kind = kConnected;
+  std::uint32_t participant_id = 0;
+  net::Role role = net::Role::kPublish;
+  net::DisconnectReason reason = net::DisconnectReason::kClientLeft;
+  net::DenyReason deny_reason = net::DenyReason::kSessionFull;
+  std::uint64_t time_us = 0;
+};
+const char* ToString(Event::Kind kind);
+
+struct Member {
+  std::uint32_t participant_id = 0;
+  net::Role role = net::Role::kPublish;
+};
+
+struct ClockEstimate {
+  bool valid = false;
+  std::int64_t offset_us = 0;  // server clock - local clock
+  std::int64_t rtt_us = 0;     // of the sample the estimate comes from (the smallest recent RTT)
+  int samples = 0;
+};
+
+struct EngineStats {
+  std::uint64_t packets_in = 0, packets_out = 0, frames_sent = 0, frames_received = 0;
+  std::uint64_t dropped = 0;  // Datagrams that failed to parse, authenticate or were replayed.
+  std::uint64_t connects = 0, events_dropped = 0;
+};
+
+class Engine {
+ public:
+  static constexpr int kEventQueue = 256;
+  // Called for every frame accepted from the network, before the jitter buffer; capture_time_us is
+  // already in the local clock. For measurement tools; must not block.
+  using FrameHook = std::function<void(const Frame& frame, std::uint64_t arrival_us)>;
+
+  explicit Engine(const EngineOptions& options);
+  ~Engine();
+  Engine(const Engine&) = delete;
+  Engine& operator=(const Engine&) = delete;
+
+  // Creates the socket and starts connecting.
+  Status Open(std::uint64_t now_us);
+  int fd() const { return fd_; }
+  // Receives everything pending, then runs the timers (resends, keepalives, timeouts, reconnects).
+  void Update(std::uint64_t now_us);
+  bool Publish(const Frame& frame, std::uint64_t now_us);
+  bool Sample(std::uint32_t participant_id, std::uint64_t now_us, Frame* out, SampleState* state);
+  bool PollEvent(Event* out);
+  void Roster(std::vector<Member>* out) const;
+  void SetToken(const net::ConnectToken& token, std::uint64_t now_us);
+  void Close(std::uint64_t now_us);
+  Status Rebind();
+  void set_frame_hook(FrameHook hook) { frame_hook_ = std::move(hook); }
+
+  State state() const { return state_; }
+  const ClockEstimate& clock() const { return clock_; }
+  const EngineStats& stats() const { return stats_; }
+  std::uint32_t participant_id() const { return options_.token.participant_id; }
+
+ private:
+  struct Slot {
+    bool used = false;
+    Member member;
+    JitterBuffer buffer;
+  };
+  void StartConnecting(std::uint64_t now_us);
+  void Disconnected(net::DisconnectReason reason, std::uint64_t now_us);
+  void Receive(std::uint64_t now_us);
+  void HandleDatagram(std::span<const std::uint8_t> d, std::uint64_t now_us);
+  void HandleEncrypted(std::span<const std::uint8_t> d, const net::Header& h, std::uint64_t now_us);
+  void ApplyRoster(const net::RosterMessage& m, std::uint64_t now_us);
+  void SendKeepalive(std::uint64_t now_us);
+  void SendEncrypted(net::PacketType type, std::span<const std::uint8_t> plaintext, std::uint64_t now_us);
+  void SendRaw(std::span<const std::uint8_t> bytes);
+  void PushEvent(const Event& e);
+  void ClockSample(std::uint64_t sent_local, std::uint64_t server, std::uint64_t now_us);
+  Slot* FindMember(std::uint32_t participant_id);
+
+  EngineOptions options_;
+  int fd_ = -1;
+  std::array<std::uint8_t, 28> server_address_{};  // sockaddr_in or sockaddr_in6
+  unsigned server_address_len_ = 0;
+  State state_ = State::kClosed;
+  std::uint64_t state_since_us_ = 0, wait_until_us_ = 0, last_send_us_ = 0, last_recv_us_ = 0, last_handshake_send_us_ = 0;
+  net::Salt client_salt_{};
+  net::ChallengeNonce challenge_nonce_{};
+  std::array<std::uint8_t, net::kSealedChallengeBytes> challenge_sealed_{};
+  net::ConnectionKeys keys_;
+  std::uint16_t connection_id_ = 0;
+  std::uint8_t own_slot_ = 0;
+  std::uint64_t timeout_us_ = 5'000'000;
+  std::uint64_t send_sequence_ = 1;
+  net::ReplayWindow replay_;
+  std::uint16_t next_control_id_ = 0;
+  std::vector<Slot> slots_;
+  std::array<Event, kEventQueue> events_{};
+  int event_head_ = 0, event_count_ = 0;
+  std::array<std::pair<std::int64_t, std::int64_t>, 16> clock_samples_{};  // (rtt, offset)
+  int clock_next_ = 0, clock_count_ = 0;
+  ClockEstimate clock_;
+  EngineStats stats_;
+  FrameHook frame_hook_;
+  std::array<std::uint8_t, net::kMaxDatagramBytes + 1> recv_buffer_{};
+  std::array<std::uint8_t, net::kMaxDatagramBytes> plain_{};
+  std::array<std::uint8_t, net::kMaxDatagramBytes> send_buffer_{};
+};
+
+}  // namespace facecast::client

@@ -1,0 +1,479 @@
+#include "facecast/client/engine.h"
+
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+
+#include "facecast/shared/frame_codec.h"
+#include "facecast/shared/log.h"
+
+namespace facecast::client {
+
+using net::PacketType;
+
+const char* ToString(State state) {
+  switch (state) {
+    case State::kConnecting: return "connecting";
+    case State::kChallenged: return "challenged";
+    case State::kConnected: return "connected";
+    case State::kWaiting: return "waiting";
+    case State::kNeedToken: return "need_token";
+    case State::kClosed: return "closed";
+  }
+  return "?";
+}
+
+const char* ToString(Event::Kind kind) {
+  switch (kind) {
+    case Event::kConnected: return "connected";
+    case Event::kDisconnected: return "disconnected";
+    case Event::kJoined: return "joined";
+    case Event::kLeft: return "left";
+    case Event::kTimedOut: return "timed_out";
+    case Event::kDenied: return "denied";
+    case Event::kNeedToken: return "need_token";
+  }
+  return "?";
+}
+
+bool EngineOptions::IsValid(std::string* why) const {
+  if (token.participant_id == 0) {
+    *why = "token: no participant id (was a token file read?)";
+    return false;
+  }
+  if (handshake_resend_ms < 10 || handshake_timeout_ms < handshake_resend_ms || keepalive_ms < 10 ||
+      reconnect_delay_ms < 0) {
+    *why = "timers: expected handshake_resend_ms >= 10, handshake_timeout_ms >= it, keepalive_ms >= 10";
+    return false;
+  }
+  return jitter.IsValid(why);
+}
+
+Engine::Engine(const EngineOptions& options) : options_(options) {}
+
+Engine::~Engine() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+namespace {
+
+bool ResolveHostPort(const std::string& text, std::array<std::uint8_t, 28>* out, unsigned* len) {
+  std::string host, port_text;
+  if (!text.empty() && text[0] == '[') {
+    const auto close = text.find(']');
+    if (close == std::string::npos || close + 2 > text.size()) return false;
+    host = text.substr(1, close - 1);
+    port_text = text.substr(close + 2);
+  } else {
+    const auto colon = text.rfind(':');
+    if (colon == std::string::npos) return false;
+    host = text.substr(0, colon);
+    port_text = text.substr(colon + 1);
+  }
+  if (host == "localhost") host = "127.0.0.1";
+  char* end = nullptr;
+  const long port = std::strtol(port_text.c_str(), &end, 10);
+  if (port_text.empty() || *end != '\0' || port < 1 || port > 65535) return false;
+  out->fill(0);
+  sockaddr_in v4{};
+  if (inet_pton(AF_INET, host.c_str(), &v4.sin_addr) == 1) {
+    v4.sin_family = AF_INET;
+    v4.sin_port = htons(static_cast<std::uint16_t>(port));
+    std::memcpy(out->data(), &v4, sizeof v4);
+    *len = sizeof v4;
+    return true;
+  }
+  sockaddr_in6 v6{};
+  if (inet_pton(AF_INET6, host.c_str(), &v6.sin6_addr) == 1) {
+    v6.sin6_family = AF_INET6;
+    v6.sin6_port = htons(static_cast<std::uint16_t>(port));
+    std::memcpy(out->data(), &v6, sizeof v6);
+    *len = sizeof v6;
+    return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+Status Engine::Open(std::uint64_t now_us) {
+  std::string why;
+  if (!options_.IsValid(&why)) return Status::Error(why);
+  if (!net::InitCrypto()) return Status::Error("libsodium failed to initialise");
+  const std::string& address =
+      options_.server_override.empty() ? options_.token.server_address : options_.server_override;
+  if (!ResolveHostPort(address, &server_address_, &server_address_len_)) {
+    return Status::Error("server address '" + address + "': expected IP:PORT");
+  }
+  FACECAST_RETURN_IF_ERROR(Rebind());
+  StartConnecting(now_us);
+  return Status::Ok();
+}
+
+Status Engine::Rebind() {
+  const int family = reinterpret_cast<const sockaddr*>(server_address_.data())->sa_family;
+  const int fd = ::socket(family, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
+  if (fd < 0) return Status::Error(std::string("socket: ") + std::strerror(errno));
+  // connect(): the kernel then delivers datagrams from the server only.
+  if (::connect(fd, reinterpret_cast<const sockaddr*>(server_address_.data()), server_address_len_) != 0) {
+    const int e = errno;
+    ::close(fd);
+    return Status::Error(std::string("connect: ") + std::strerror(e));
+  }
+  if (fd_ >= 0) ::close(fd_);
+  fd_ = fd;
+  return Status::Ok();
+}
+
+void Engine::PushEvent(const Event& e) {
+  if (event_count_ == kEventQueue) {
+    event_head_ = (event_head_ + 1) % kEventQueue;
+    --event_count_;
+    ++stats_.events_dropped;
+  }
+  events_[(event_head_ + event_count_) % kEventQueue] = e;
+  ++event_count_;
+}
+
+bool Engine::PollEvent(Event* out) {
+  if (event_count_ == 0) return false;
+  *out = events_[event_head_];
+  event_head_ = (event_head_ + 1) % kEventQueue;
+  --event_count_;
+  return true;
+}
+
+void Engine::StartConnecting(std::uint64_t now_us) {
+  if (options_.token.expire_unix_s <= net::UnixNowSeconds()) {
+    state_ = State::kNeedToken;
+    state_since_us_ = now_us;
+    PushEvent({.kind = Event::kNeedToken, .participant_id = participant_id(), .time_us = now_us});
+    return;
+  }
+  net::RandomBytes(client_salt_);
+  state_ = State::kConnecting;
+  state_since_us_ = now_us;
+  last_handshake_send_us_ = 0;
+}
+
+void Engine::Disconnected(net::DisconnectReason reason, std::uint64_t now_us) {
+  for (Slot& s : slots_) s.used = false;
+  Event e;
+  e.kind = Event::kDisconnected;
+  e.participant_id = participant_id();
+  e.reason = reason;
+  e.time_us = now_us;
+  PushEvent(e);
+  state_ = options_.auto_reconnect ? State::kWaiting : State::kClosed;
+  state_since_us_ = now_us;
+  wait_until_us_ = now_us + std::uint64_t(options_.reconnect_delay_ms) * 1000;
+}
+
+void Engine::SendRaw(std::span<const std::uint8_t> bytes) {
+  if (::send(fd_, bytes.data(), bytes.size(), MSG_DONTWAIT) == static_cast<ssize_t>(bytes.size())) {
+    ++stats_.packets_out;
+  }
+}
+
+void Engine::SendEncrypted(PacketType type, std::span<const std::uint8_t> plaintext, std::uint64_t now_us) {
+  const std::size_t n = net::WriteEncrypted(type, true, connection_id_, send_sequence_++, plaintext,
+                                            keys_.client_to_server, send_buffer_);
+  SendRaw(std::span(send_buffer_.data(), n));
+  last_send_us_ = now_us;
+}
+
+void Engine::SendKeepalive(std::uint64_t now_us) {
+  std::uint8_t b[net::kClientKeepaliveBytes];
+  net::PutU64(b, now_us);
+  net::PutU16(b + 8, next_control_id_);
+  SendEncrypted(PacketType::kKeepalive, b, now_us);
+}
+
+void Engine::Update(std::uint64_t now_us) {
+  if (state_ == State::kClosed || fd_ < 0) return;
+  Receive(now_us);
+  switch (state_) {
+    case State::kConnecting:
+    case State::kChallenged: {
+      if (now_us - state_since_us_ > std::uint64_t(options_.handshake_timeout_ms) * 1000) {
+        state_ = State::kWaiting;  // Nobody answered: back off, then start over with a fresh salt.
+        state_since_us_ = now_us;
+        wait_until_us_ = now_us + std::uint64_t(options_.reconnect_delay_ms) * 1000;
+        break;
+      }
+      if (last_handshake_send_us_ != 0 &&
+          now_us - last_handshake_send_us_ < std::uint64_t(options_.handshake_resend_ms) * 1000) {
+        break;
+      }
+      last_handshake_send_us_ = now_us;
+      if (state_ == State::kConnecting) {
+        net::ConnectionRequest r;
+        r.expire_unix_s = options_.token.expire_unix_s;
+        r.token_nonce = options_.token.nonce;
+        r.sealed_token = options_.token.sealed;
+        r.client_salt = client_salt_;
+        SendRaw(std::span(send_buffer_.data(), net::WriteConnectionRequest(r, send_buffer_)));
+      } else {
+        SendRaw(std::span(send_buffer_.data(),
+                          net::WriteChallengeResponse(challenge_nonce_, challenge_sealed_, send_buffer_)));
+      }
+      break;
+    }
+    case State::kConnected:
+      if (now_us - last_recv_us_ > timeout_us_) {
+        Disconnected(net::DisconnectReason::kTimedOut, now_us);
+        break;
+      }
+      if (now_us - last_send_us_ >= std::uint64_t(options_.keepalive_ms) * 1000) SendKeepalive(now_us);
+      break;
+    case State::kWaiting:
+      if (now_us >= wait_until_us_) StartConnecting(now_us);
+      break;
+    case State::kNeedToken:
+    case State::kClosed:
+      break;
+  }
+}
+
+void Engine::Receive(std::uint64_t now_us) {
+  for (int i = 0; i < 256; ++i) {
+    const ssize_t n = ::recv(fd_, recv_buffer_.data(), recv_buffer_.size(), MSG_DONTWAIT);
+    if (n < 0) {
+      if (errno == EAGAIN || errno == EWOULDBLOCK) return;
+      continue;  // ECONNREFUSED (nobody at the server port yet) and the like: try again later.
+    }
+    ++stats_.packets_in;
+    HandleDatagram(std::span<const std::uint8_t>(recv_buffer_.data(), static_cast<std::size_t>(n)), now_us);
+  }
+}
+
+void Engine::HandleDatagram(std::span<const std::uint8_t> d, std::uint64_t now_us) {
+  net::Header h;
+  if (d.size() > net::kMaxDatagramBytes || net::ReadHeader(d, false, &h) != net::DropReason::kNone) {
+    ++stats_.dropped;
+    return;
+  }
+  switch (h.type) {
+    case PacketType::kChallenge: {
+      if (state_ != State::kConnecting) return;
+      if (net::ReadChallengeBytes(d, PacketType::kChallenge, &challenge_nonce_, &challenge_sealed_) !=
+          net::DropReason::kNone) {
+        ++stats_.dropped;
+        return;
+      }
+      state_ = State::kChallenged;
+      last_handshake_send_us_ = 0;  // Answer at once.
+      keys_ = net::DeriveConnectionKeys(options_.token.client_to_server_key,
+                                        options_.token.server_to_client_key, client_salt_,
+                                        challenge_nonce_);
+      return;
+    }
+    case PacketType::kDenied: {
+      net::DenyReason reason;
+      if ((state_ != State::kConnecting && state_ != State::kChallenged) ||
+          !net::ReadDenied(d, options_.token.server_to_client_key, &reason)) {
+        ++stats_.dropped;
+        return;
+      }
+      if (reason == net::DenyReason::kTokenExpired) {
+        state_ = State::kNeedToken;
+        PushEvent({.kind = Event::kNeedToken, .participant_id = participant_id(), .time_us = now_us});
+        return;
+      }
+      Event e;
+      e.kind = Event::kDenied;
+      e.deny_reason = reason;
+      e.time_us = now_us;
+      PushEvent(e);
+      state_ = State::kWaiting;
+      state_since_us_ = now_us;
+      wait_until_us_ = now_us + 1'000'000;  // Back off a second before asking again.
+      return;
+    }
+    default: return HandleEncrypted(d, h, now_us);
+  }
+}
+
+void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const net::Header& h, std::uint64_t now_us) {
+  if (state_ == State::kChallenged && h.type == PacketType::kWelcome) {
+    // The first packet of a new connection: a fresh replay window for the fresh keys.
+    replay_.Reset();
+  } else if (state_ != State::kConnected) {
+    ++stats_.dropped;
+    return;
+  }
+  if (!replay_.Check(h.sequence)) {
+    ++stats_.dropped;
+    return;
+  }
+  const int n = net::OpenEncrypted(d, h, keys_.server_to_client, plain_);
+  if (n < 0) {
+    ++stats_.dropped;
+    return;
+  }
+  replay_.Accept(h.sequence);
+  last_recv_us_ = now_us;
+  const std::span<const std::uint8_t> p(plain_.data(), static_cast<std::size_t>(n));
+  switch (h.type) {
+    case PacketType::kWelcome: {
+      net::Welcome w;
+      if (state_ != State::kChallenged || !net::ReadWelcome(p, &w)) return;
+      connection_id_ = w.connection_id;
+      own_slot_ = w.slot;
+      timeout_us_ = std::uint64_t(w.timeout_ms) * 1000;
+      send_sequence_ = 1;
+      next_control_id_ = 0;
+      if (slots_.size() != w.max_participants) slots_.resize(w.max_participants, Slot{false, {}, JitterBuffer(options_.jitter)});
+      for (Slot& s : slots_) s.used = false;
+      state_ = State::kConnected;
+      state_since_us_ = now_us;
+      ++stats_.connects;
+      // A first clock estimate from the Welcome (error at most one round trip).
+      if (clock_count_ == 0) {
+        clock_.valid = true;
+        clock_.offset_us = static_cast<std::int64_t>(w.server_time_us) - static_cast<std::int64_t>(now_us);
+        clock_.rtt_us = static_cast<std::int64_t>(now_us - last_handshake_send_us_);
+      }
+      PushEvent({.kind = Event::kConnected, .participant_id = participant_id(),
+                 .role = options_.token.role, .time_us = now_us});
+      SendKeepalive(now_us);
+      return;
+    }
+    case PacketType::kControl: {
+      const bool ok = net::ReadControl(p, [&](std::uint16_t id, const net::RosterMessage& m) {
+        if (id != next_control_id_) return;  // Old (already applied) or after a gap (resent later).
+        ApplyRoster(m, now_us);
+        ++next_control_id_;
+      });
+      if (!ok) ++stats_.dropped;
+      SendKeepalive(now_us);  // Ack at once.
+      return;
+    }
+    case PacketType::kKeepalive: {
+      if (n != static_cast<int>(net::kServerKeepaliveBytes)) return;
+      const std::uint64_t echoed = net::GetU64(p.data());
+      if (echoed != 0 && echoed <= now_us) ClockSample(echoed, net::GetU64(p.data() + 8), now_us);
+      return;
+    }
+    case PacketType::kFrame: {
+      if (n < 2 || p[0] >= slots_.size() || !slots_[p[0]].used) {
+        ++stats_.dropped;
+        return;
+      }
+      Slot& slot = slots_[p[0]];
+      Frame frame;
+      if (DecodeFrame(p.subspan(1), &frame) != DecodeError::kNone) {
+        ++stats_.dropped;
+        return;
+      }
+      frame.participant_id = slot.member.participant_id;  // The server's word, not the sender's.
+      // On the wire capture times are in the server clock; back to ours.
+      frame.capture_time_us = static_cast<std::uint64_t>(static_cast<std::int64_t>(frame.capture_time_us) -
+                                                         clock_.offset_us);
+      ++stats_.frames_received;
+      if (frame_hook_) frame_hook_(frame, now_us);
+      slot.buffer.Insert(frame, now_us);
+      return;
+    }
+    case PacketType::kDisconnect: {
+      const auto reason = n == 1 ? static_cast<net::DisconnectReason>(p[0]) : net::DisconnectReason::kServerStopping;
+      Disconnected(reason, now_us);
+      return;
+    }
+    default: ++stats_.dropped; return;
+  }
+}
+
+void Engine::ApplyRoster(const net::RosterMessage& m, std::uint64_t now_us) {
+  if (m.slot >= slots_.size() || m.slot == own_slot_) return;
+  Slot& s = slots_[m.slot];
+  Event e;
+  e.participant_id = m.participant_id;
+  e.role = m.role;
+  e.time_us = now_us;
+  if (m.kind == net::RosterKind::kJoin) {
+    if (s.used && s.member.participant_id == m.participant_id) return;
+    s.used = true;
+    s.member = {m.participant_id, m.role};
+    s.buffer.Reset();
+    e.kind = Event::kJoined;
+  } else {
+    if (!s.used || s.member.participant_id != m.participant_id) return;
+    s.used = false;
+    e.kind = m.kind == net::RosterKind::kTimeout ? Event::kTimedOut : Event::kLeft;
+  }
+  PushEvent(e);
+}
+
+void Engine::ClockSample(std::uint64_t sent_local, std::uint64_t server, std::uint64_t now_us) {
+  const std::int64_t rtt = static_cast<std::int64_t>(now_us - sent_local);
+  const std::int64_t offset = static_cast<std::int64_t>(server) -
+                              static_cast<std::int64_t>(sent_local + (now_us - sent_local) / 2);
+  clock_samples_[clock_next_] = {rtt, offset};
+  clock_next_ = (clock_next_ + 1) % static_cast<int>(clock_samples_.size());
+  clock_count_ = std::min<int>(clock_count_ + 1, clock_samples_.size());
+  // NTP's idea: the sample with the smallest round trip has the smallest asymmetry error.
+  int best = 0;
+  for (int i = 1; i < clock_count_; ++i) {
+    if (clock_samples_[i].first < clock_samples_[best].first) best = i;
+  }
+  clock_.valid = true;
+  clock_.rtt_us = clock_samples_[best].first;
+  clock_.offset_us = clock_samples_[best].second;
+  clock_.samples = clock_count_;
+}
+
+bool Engine::Publish(const Frame& frame, std::uint64_t now_us) {
+  if (state_ != State::kConnected || options_.token.role != net::Role::kPublish) return false;
+  Frame wire = frame;
+  wire.participant_id = participant_id();
+  wire.capture_time_us = static_cast<std::uint64_t>(static_cast<std::int64_t>(frame.capture_time_us) +
+                                                    clock_.offset_us);
+  std::uint8_t payload[kMaxFramePayloadBytes];
+  const std::size_t n = EncodeFrame(wire, payload);
+  if (n == 0) return false;
+  SendEncrypted(PacketType::kFrame, std::span(payload, n), now_us);
+  ++stats_.frames_sent;
+  return true;
+}
+
+Engine::Slot* Engine::FindMember(std::uint32_t participant_id) {
+  for (Slot& s : slots_) {
+    if (s.used && s.member.participant_id == participant_id) return &s;
+  }
+  return nullptr;
+}
+
+bool Engine::Sample(std::uint32_t participant_id, std::uint64_t now_us, Frame* out, SampleState* state) {
+  Slot* s = FindMember(participant_id);
+  return s != nullptr && s->buffer.Sample(now_us, out, state);
+}
+
+void Engine::Roster(std::vector<Member>* out) const {
+  out->clear();
+  for (const Slot& s : slots_) {
+    if (s.used) out->push_back(s.member);
+  }
+}
+
+void Engine::SetToken(const net::ConnectToken& token, std::uint64_t now_us) {
+  if (state_ == State::kConnected) Close(now_us);
+  options_.token = token;
+  for (Slot& s : slots_) s.used = false;
+  StartConnecting(now_us);
+}
+
+void Engine::Close(std::uint64_t now_us) {
+  if (state_ == State::kConnected) {
+    const std::uint8_t reason = static_cast<std::uint8_t>(net::DisconnectReason::kClientLeft);
+    for (int i = 0; i < 3; ++i) SendEncrypted(PacketType::kDisconnect, std::span(&reason, 1), now_us);
+  }
+  state_ = State::kClosed;
+}
+
+}  // namespace facecast::client
