@@ -1,0 +1,260 @@
+// glTF avatar writer and the ARKit-named glTF loader (tinygltf).
+#include "facecast/capture/face/gltf_avatar.h"
+
+#include <algorithm>
+#include <cstring>
+#include <sstream>
+
+#include <tiny_gltf.h>
+
+#include "facecast/shared/files.h"
+#include "facecast/shared/log.h"
+
+namespace facecast::capture::face {
+namespace {
+
+class GltfBuilder {
+ public:
+  explicit GltfBuilder(tinygltf::Model* model) : model_(model) { model_->buffers.resize(1); }
+
+  // Appends `count` elements of `components` floats; returns the accessor index.
+  int AddFloats(const float* data, std::size_t count, int components, int type, bool min_max, int target) {
+    int view = AddView(data, count * components * sizeof(float), target);
+    tinygltf::Accessor a;
+    a.bufferView = view;
+    a.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
+    a.count = count;
+    a.type = type;
+    if (min_max) {
+      a.minValues.assign(components, 1e30);
+      a.maxValues.assign(components, -1e30);
+      for (std::size_t i = 0; i < count; ++i) {
+        for (int c = 0; c < components; ++c) {
+          double v = data[i * components + c];
+          a.minValues[c] = std::min(a.minValues[c], v);
+          a.maxValues[c] = std::max(a.maxValues[c], v);
+        }
+      }
+    }
+    model_->accessors.push_back(a);
+    return static_cast<int>(model_->accessors.size() - 1);
+  }
+
+  int AddIndices(const std::vector<std::uint32_t>& indices, std::size_t vertex_count) {
+    int view = AddView(indices.data(), indices.size() * sizeof(std::uint32_t), TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
+    tinygltf::Accessor a;
+    a.bufferView = view;
+    a.componentType = TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT;
+    a.count = indices.size();
+    a.type = TINYGLTF_TYPE_SCALAR;
+    a.minValues = {0.0};
+    a.maxValues = {static_cast<double>(vertex_count - 1)};
+    model_->accessors.push_back(a);
+    return static_cast<int>(model_->accessors.size() - 1);
+  }
+
+ private:
+  int AddView(const void* data, std::size_t bytes, int target) {
+    std::vector<unsigned char>& buf = model_->buffers[0].data;
+    tinygltf::BufferView v;
+    v.buffer = 0;
+    v.byteOffset = buf.size();
+    v.byteLength = bytes;
+    v.target = target;
+    const auto* p = static_cast<const unsigned char*>(data);
+    buf.insert(buf.end(), p, p + bytes);
+    while (buf.size() % 4 != 0) buf.push_back(0);
+    model_->bufferViews.push_back(v);
+    return static_cast<int>(model_->bufferViews.size() - 1);
+  }
+  tinygltf::Model* model_;
+};
+
+const float* Floats(const std::vector<Eigen::Vector3f>& v) { return v.empty() ? nullptr : v[0].data(); }
+
+// Reads a float VEC3/VEC2 accessor (tight or strided, not sparse) into `out`.
+template <int N>
+Status ReadAccessor(const tinygltf::Model& m, int index, std::vector<Eigen::Matrix<float, N, 1>>* out,
+                    const std::string& what) {
+  if (index < 0 || index >= static_cast<int>(m.accessors.size())) return Status::Error(what + ": bad accessor");
+  const tinygltf::Accessor& a = m.accessors[index];
+  const int type = N == 3 ? TINYGLTF_TYPE_VEC3 : TINYGLTF_TYPE_VEC2;
+  if (a.componentType != TINYGLTF_COMPONENT_TYPE_FLOAT || a.type != type) {
+    return Status::Error(what + ": expected a float VEC" + std::to_string(N) + " accessor");
+  }
+  out->assign(a.count, Eigen::Matrix<float, N, 1>::Zero());
+  if (a.bufferView < 0) return Status::Ok();  // All zeros (sparse-only accessors are not read).
+  if (a.sparse.isSparse) return Status::Error(what + ": sparse accessors are not supported");
+  const tinygltf::BufferView& v = m.bufferViews[a.bufferView];
+  const tinygltf::Buffer& b = m.buffers[v.buffer];
+  const std::size_t stride = v.byteStride ? v.byteStride : sizeof(float) * N;
+  const std::size_t start = v.byteOffset + a.byteOffset;
+  if (a.count > 0 && start + stride * (a.count - 1) + sizeof(float) * N > b.data.size()) {
+    return Status::Error(what + ": accessor runs past its buffer");
+  }
+  for (std::size_t i = 0; i < a.count; ++i) std::memcpy((*out)[i].data(), &b.data[start + stride * i], sizeof(float) * N);
+  return Status::Ok();
+}
+
+Status ReadIndices(const tinygltf::Model& m, const tinygltf::Primitive& p, std::size_t vertex_count,
+                   std::vector<std::uint32_t>* out) {
+  out->clear();
+  if (p.indices < 0) {
+    for (std::size_t i = 0; i < vertex_count; ++i) out->push_back(static_cast<std::uint32_t>(i));
+    return Status::Ok();
+  }
+  const tinygltf::Accessor& a = m.accessors[p.indices];
+  const tinygltf::BufferView& v = m.bufferViews[a.bufferView];
+  const tinygltf::Buffer& b = m.buffers[v.buffer];
+  const int size = tinygltf::GetComponentSizeInBytes(a.componentType);
+  if (size != 1 && size != 2 && size != 4) return Status::Error("unsupported index type");
+  const std::size_t stride = v.byteStride ? v.byteStride : size;
+  const std::size_t start = v.byteOffset + a.byteOffset;
+  if (a.count > 0 && start + stride * (a.count - 1) + size > b.data.size()) {
+    return Status::Error("index accessor runs past its buffer");
+  }
+  for (std::size_t i = 0; i < a.count; ++i) {
+    const unsigned char* q = &b.data[start + stride * i];
+    std::uint32_t idx = size == 1 ? q[0] : size == 2 ? static_cast<std::uint32_t>(q[0] | (q[1] << 8))
+                                                     : static_cast<std::uint32_t>(q[0] | (q[1] << 8) | (q[2] << 16) | (q[3] << 24));
+    if (idx >= vertex_count) return Status::Error("index " + std::to_string(idx) + " out of range");
+    out->push_back(idx);
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Result<std::string> EncodeGlbAvatar(const FaceModel& model, const GltfAvatarOptions& options) {
+  FACECAST_RETURN_IF_ERROR(ValidateFaceModel(model));
+  tinygltf::Model gltf;
+  gltf.asset.version = "2.0";
+  gltf.asset.generator = "facecast-capture make-face";
+  GltfBuilder b(&gltf);
+  const FaceMesh& mesh = model.neutral;
+  const std::size_t n = mesh.positions.size();
+
+  // COLOR_0 multiplies baseColorFactor (glTF 2.0 spec): store albedo / skin, clamped to [0, 1].
+  std::vector<Eigen::Vector3f> tint(n);
+  for (std::size_t v = 0; v < n; ++v) {
+    tint[v] = mesh.colors[v].cwiseQuotient(options.skin).cwiseMin(1.0f).cwiseMax(0.0f);
+  }
+  tinygltf::Primitive prim;
+  prim.mode = TINYGLTF_MODE_TRIANGLES;
+  prim.attributes["POSITION"] = b.AddFloats(Floats(mesh.positions), n, 3, TINYGLTF_TYPE_VEC3, true, TINYGLTF_TARGET_ARRAY_BUFFER);
+  prim.attributes["NORMAL"] = b.AddFloats(Floats(mesh.normals), n, 3, TINYGLTF_TYPE_VEC3, false, TINYGLTF_TARGET_ARRAY_BUFFER);
+  prim.attributes["TEXCOORD_0"] = b.AddFloats(mesh.uvs[0].data(), n, 2, TINYGLTF_TYPE_VEC2, false, TINYGLTF_TARGET_ARRAY_BUFFER);
+  prim.attributes["COLOR_0"] = b.AddFloats(Floats(tint), n, 3, TINYGLTF_TYPE_VEC3, false, TINYGLTF_TARGET_ARRAY_BUFFER);
+  prim.indices = b.AddIndices(mesh.indices, n);
+  prim.material = 0;
+
+  tinygltf::Value::Array names;
+  std::vector<Eigen::Vector3f> moved(n), normals, normal_delta(n);
+  for (int c = 0; c < kChannelCount; ++c) {
+    if (!model.has_expression[c]) continue;
+    for (std::size_t v = 0; v < n; ++v) moved[v] = mesh.positions[v] + model.expressions[c][v];
+    ComputeNormals(moved, mesh.indices, &normals);
+    for (std::size_t v = 0; v < n; ++v) {
+      normal_delta[v] = model.expressions[c][v].isZero(0.0f) ? Eigen::Vector3f::Zero() : Eigen::Vector3f(normals[v] - mesh.normals[v]);
+    }
+    std::map<std::string, int> target;
+    target["POSITION"] = b.AddFloats(Floats(model.expressions[c]), n, 3, TINYGLTF_TYPE_VEC3, true, TINYGLTF_TARGET_ARRAY_BUFFER);
+    target["NORMAL"] = b.AddFloats(Floats(normal_delta), n, 3, TINYGLTF_TYPE_VEC3, false, TINYGLTF_TARGET_ARRAY_BUFFER);
+    prim.targets.push_back(target);
+    names.emplace_back(std::string(kChannels[c].name));
+  }
+
+  tinygltf::Mesh gmesh;
+  gmesh.name = options.name;
+  gmesh.primitives.push_back(prim);
+  gmesh.weights.assign(prim.targets.size(), 0.0);
+  tinygltf::Value::Object extras;
+  extras["targetNames"] = tinygltf::Value(names);
+  gmesh.extras = tinygltf::Value(extras);
+  gltf.meshes.push_back(gmesh);
+
+  tinygltf::Material mat;
+  mat.name = options.name + "_skin";
+  mat.pbrMetallicRoughness.baseColorFactor = {options.skin.x(), options.skin.y(), options.skin.z(), 1.0};
+  mat.pbrMetallicRoughness.metallicFactor = 0.0;
+  mat.pbrMetallicRoughness.roughnessFactor = 0.6;
+  gltf.materials.push_back(mat);
+
+  tinygltf::Node head;
+  head.name = "head";
+  head.mesh = 0;
+  gltf.nodes.push_back(head);
+  tinygltf::Scene scene;
+  scene.name = options.name;
+  scene.nodes = {0};
+  gltf.scenes.push_back(scene);
+  gltf.defaultScene = 0;
+
+  tinygltf::TinyGLTF writer;
+  std::ostringstream out;
+  if (!writer.WriteGltfSceneToStream(&gltf, out, false, true)) return Status::Error("tinygltf could not serialise the avatar");
+  return out.str();
+}
+
+Status WriteGlbAvatar(const FaceModel& model, const GltfAvatarOptions& options, const std::filesystem::path& path) {
+  Result<std::string> bytes = EncodeGlbAvatar(model, options);
+  if (!bytes.ok()) return bytes.status();
+  return WriteFileAtomically(path, *bytes);
+}
+
+Result<FaceModel> LoadFaceModelAny(const std::filesystem::path& path) {
+  std::string ext = path.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  if (ext != ".glb" && ext != ".gltf") return LoadFaceModel(path);
+
+  tinygltf::TinyGLTF loader;
+  tinygltf::Model m;
+  std::string err, warn;
+  bool ok = ext == ".glb" ? loader.LoadBinaryFromFile(&m, &err, &warn, path.string())
+                          : loader.LoadASCIIFromFile(&m, &err, &warn, path.string());
+  if (!ok) return Status::Error(path.string() + ": not a readable glTF: " + err);
+  for (const tinygltf::Mesh& mesh : m.meshes) {
+    for (const tinygltf::Primitive& prim : mesh.primitives) {
+      if (prim.targets.empty() || !prim.attributes.count("POSITION")) continue;
+      std::vector<std::string> names;
+      if (mesh.extras.Has("targetNames") && mesh.extras.Get("targetNames").IsArray()) {
+        const tinygltf::Value& arr = mesh.extras.Get("targetNames");
+        for (std::size_t i = 0; i < arr.ArrayLen(); ++i) names.push_back(arr.Get(static_cast<int>(i)).Get<std::string>());
+      }
+      if (names.size() != prim.targets.size()) {
+        return Status::Error(path.string() + ": mesh '" + mesh.name + "' has " + std::to_string(prim.targets.size()) +
+                             " morph targets but " + std::to_string(names.size()) + " extras.targetNames");
+      }
+      const std::string where = path.string() + ": mesh '" + mesh.name + "'";
+      FaceModel out;
+      FACECAST_RETURN_IF_ERROR(ReadAccessor<3>(m, prim.attributes.at("POSITION"), &out.neutral.positions, where + " POSITION"));
+      const std::size_t n = out.neutral.positions.size();
+      FACECAST_RETURN_IF_ERROR(ReadIndices(m, prim, n, &out.neutral.indices));
+      if (prim.attributes.count("TEXCOORD_0")) {
+        FACECAST_RETURN_IF_ERROR(ReadAccessor<2>(m, prim.attributes.at("TEXCOORD_0"), &out.neutral.uvs, where + " TEXCOORD_0"));
+      } else {
+        out.neutral.uvs.assign(n, Eigen::Vector2f::Zero());
+      }
+      ComputeNormals(out.neutral.positions, out.neutral.indices, &out.neutral.normals);
+      out.neutral.colors.assign(n, Eigen::Vector3f(0.8f, 0.6f, 0.5f));
+      out.parts.assign(n, VertexPart::kSkin);
+      for (auto& e : out.expressions) e.assign(n, Eigen::Vector3f::Zero());
+      int used = 0;
+      for (std::size_t t = 0; t < prim.targets.size(); ++t) {
+        std::optional<int> channel = FindChannel(names[t]);
+        if (!channel || !prim.targets[t].count("POSITION")) continue;
+        FACECAST_RETURN_IF_ERROR(ReadAccessor<3>(m, prim.targets[t].at("POSITION"), &out.expressions[*channel],
+                                                 where + " target '" + names[t] + "'"));
+        if (out.expressions[*channel].size() != n) return Status::Error(where + ": target '" + names[t] + "' has the wrong count");
+        out.has_expression[*channel] = true;
+        ++used;
+      }
+      FACECAST_LOG_INFO("%s: %d of %zu morph targets map to channels", path.string().c_str(), used, prim.targets.size());
+      FACECAST_RETURN_IF_ERROR(ValidateFaceModel(out));
+      return out;
+    }
+  }
+  return Status::Error(path.string() + ": no mesh primitive with morph targets");
+}
+
+}  // namespace facecast::capture::face

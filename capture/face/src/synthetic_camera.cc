@@ -1,0 +1,147 @@
+#include "facecast/capture/face/synthetic_camera.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "rasterizer.h"
+
+namespace facecast::capture::face {
+
+struct SyntheticCamera::Impl {
+  RasterOutput raster;
+};
+
+bool SyntheticCameraOptions::IsValid(std::string* why) const {
+  if (!intrinsics.IsValid(why)) return false;
+  if (!(distance_m > 0.02 && distance_m < 5.0)) {
+    *why = "distance_m must be in (0.02, 5)";
+    return false;
+  }
+  if (depth_noise_mm < 0 || grazing_cos < 0 || grazing_cos >= 1 || dropout < 0 || dropout >= 1 ||
+      light_variation < 0 || light_variation > 1 || image_noise < 0) {
+    *why = "noise, grazing, dropout and lighting parameters out of range";
+    return false;
+  }
+  return true;
+}
+
+Eigen::Vector3f MouthCentre(const FaceModel& model) {
+  if (model.landmarks.size() >= 2) {
+    // The generator's first two landmarks are the mouth corners.
+    return 0.5f * (model.neutral.positions[model.landmarks[0]] + model.neutral.positions[model.landmarks[1]]);
+  }
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  double weight = 0.0;
+  for (const char* name : {"mouthFunnel", "mouthPucker", "mouthRollLower", "mouthRollUpper"}) {
+    const int c = *ChannelIndex(name);
+    if (!model.has_expression[c]) continue;
+    for (std::size_t v = 0; v < model.neutral.positions.size(); ++v) {
+      const double w = model.expressions[c][v].squaredNorm();
+      sum += w * model.neutral.positions[v].cast<double>();
+      weight += w;
+    }
+  }
+  if (weight == 0.0) {
+    for (const auto& p : model.neutral.positions) sum += p.cast<double>();
+    return (sum / static_cast<double>(model.neutral.positions.size())).cast<float>();
+  }
+  return (sum / weight).cast<float>();
+}
+
+SyntheticCamera::SyntheticCamera(const FaceModel& model, const SyntheticCameraOptions& options)
+    : model_(model), options_(options), rng_(options.seed), impl_(std::make_unique<Impl>()) {
+  std::string why;
+  FACECAST_CHECK(options.IsValid(&why));
+  // Camera on the face's +Z axis in front of the mouth, looking back along -Z, image y = model -Y.
+  const Eigen::Vector3f centre = MouthCentre(model_) + Eigen::Vector3f(0.0f, 0.0f, static_cast<float>(options.distance_m));
+  Eigen::Matrix3f r;
+  r << 1, 0, 0, 0, -1, 0, 0, 0, -1;
+  camera_from_model_.linear() = r;
+  camera_from_model_.translation() = -r * centre;
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  const float v = static_cast<float>(options.light_variation);
+  // Light from above-front, direction and gain varying per sequence (model frame, towards the light).
+  light_dir_ = Eigen::Vector3f(0.3f * u(rng_) * v * 2.0f, 0.5f + 0.3f * u(rng_) * v, 1.0f).normalized();
+  light_gain_ = 1.0f + 0.5f * v * u(rng_);
+  const std::size_t n = model_.neutral.positions.size();
+  deformed_.resize(n);
+  cam_pos_.resize(n);
+  cam_nrm_.resize(n);
+  shaded_.resize(n);
+}
+
+SyntheticCamera::~SyntheticCamera() = default;
+
+void SyntheticCamera::Render(const std::array<float, kChannelCount>& weights, const Eigen::Isometry3f& head_motion,
+                             double time_s, RgbdFrame* out) {
+  const FaceMesh& mesh = model_.neutral;
+  const std::size_t n = mesh.positions.size();
+  deformed_ = mesh.positions;
+  for (int c = 0; c < kChannelCount; ++c) {
+    const float w = std::clamp(weights[c], 0.0f, 1.0f);
+    if (w == 0.0f || !model_.has_expression[c]) continue;
+    for (std::size_t v = 0; v < n; ++v) deformed_[v] += w * model_.expressions[c][v];
+  }
+  for (auto& p : deformed_) p = head_motion * p;
+  std::vector<Eigen::Vector3f> normals;
+  ComputeNormals(deformed_, mesh.indices, &normals);
+  // Lighting drifts slowly within a sequence.
+  const float drift = 1.0f + 0.08f * static_cast<float>(options_.light_variation) * std::sin(static_cast<float>(time_s) * 0.7f);
+  for (std::size_t v = 0; v < n; ++v) {
+    cam_pos_[v] = camera_from_model_ * deformed_[v];
+    cam_nrm_[v] = camera_from_model_.linear() * normals[v];
+    const float diffuse = std::max(0.0f, normals[v].dot(light_dir_));
+    shaded_[v] = mesh.colors[v] * (0.35f + 0.75f * diffuse) * light_gain_ * drift;
+  }
+  Pinhole cam;
+  const CameraIntrinsics& k = options_.intrinsics;
+  cam.width = k.width;
+  cam.height = k.height;
+  cam.fx = k.fx;
+  cam.fy = k.fy;
+  cam.cx = k.cx;
+  cam.cy = k.cy;
+  RasterOutput& r = impl_->raster;
+  Rasterize(cam, cam_pos_, cam_nrm_, shaded_, mesh.indices, &r);
+
+  out->time_s = time_s;
+  out->depth.create(k.height, k.width, CV_16UC1);
+  out->color.create(k.height, k.width, CV_8UC3);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  const double max_steps = 65535.0;
+  for (int y = 0; y < k.height; ++y) {
+    const float* z = r.depth_m.ptr<float>(y);
+    const float* nz = r.normal_z.ptr<float>(y);
+    const cv::Vec3f* col = r.color.ptr<cv::Vec3f>(y);
+    std::uint16_t* d = out->depth.ptr<std::uint16_t>(y);
+    cv::Vec3b* bgr = out->color.ptr<cv::Vec3b>(y);
+    for (int x = 0; x < k.width; ++x) {
+      // Colour: background a dim grey-blue; 8-bit with noise, BGR.
+      cv::Vec3f c = z[x] > 0.0f ? col[x] : cv::Vec3f(0.10f, 0.10f, 0.12f);
+      for (int ch = 0; ch < 3; ++ch) {
+        double value = 255.0 * std::pow(std::clamp(static_cast<double>(c[2 - ch]), 0.0, 1.0), 1.0 / 2.2);
+        if (options_.image_noise > 0) value += options_.image_noise * gauss(rng_);
+        bgr[x][ch] = static_cast<std::uint8_t>(std::clamp(std::lround(value), 0L, 255L));
+      }
+      // Depth: holes at grazing angles and random drop-outs, noise ~ z^2, quantised.
+      double depth = z[x];
+      if (depth <= 0.0 || nz[x] < options_.grazing_cos || (options_.dropout > 0 && uniform(rng_) < options_.dropout)) {
+        d[x] = 0;
+        continue;
+      }
+      if (options_.depth_noise_mm > 0) {
+        const double s = depth / 0.15;
+        depth += 0.001 * options_.depth_noise_mm * s * s * gauss(rng_);
+      }
+      d[x] = static_cast<std::uint16_t>(std::clamp(std::round(depth / k.depth_unit_m), 0.0, max_steps));
+    }
+  }
+  landmarks_.clear();
+  for (std::int32_t l : model_.landmarks) {
+    const Eigen::Vector3f& p = cam_pos_[l];
+    landmarks_.emplace_back(static_cast<float>(k.fx * p.x() / p.z() + k.cx), static_cast<float>(k.fy * p.y() / p.z() + k.cy));
+  }
+}
+
+}  // namespace facecast::capture::face

@@ -1,0 +1,73 @@
+// The synthetic head-mounted RGB-D camera: renders depth (mm) and colour of a blendshape face model
+// through a pinhole camera in front of the mouth, with depth noise (growing with z^2), 1 mm
+// quantisation, holes at grazing angles and random drop-outs, and lighting that varies per sequence
+// and drifts per frame. Deterministic for a given seed.
+//
+// Geometry: the model is in glTF coordinates (face looking +Z); the camera sits `distance_m` in front of
+// the mouth centre on the face's +Z axis and looks back at it (camera x = model +X, y = model -Y).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <random>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "facecast/capture/face/face_model.h"
+#include "facecast/capture/face/rgbd.h"
+#include "facecast/shared/channels.h"
+
+namespace facecast::capture::face {
+
+struct SyntheticCameraOptions {
+  CameraIntrinsics intrinsics;
+  double distance_m = 0.15;        // Camera centre to the mouth centre.
+  double depth_noise_mm = 0.6;     // Depth noise sigma at 15 cm (scales with (z / 0.15 m)^2); 0 = none.
+  double grazing_cos = 0.2;        // Pixels whose |normal . ray| is below this are holes; 0 = none.
+  double dropout = 0.002;          // Probability of a random hole per pixel.
+  double light_variation = 0.3;    // Per-sequence light direction/intensity spread; 0 = fixed light.
+  double image_noise = 2.0;        // Colour noise sigma in 8-bit steps.
+  std::uint64_t seed = 1;
+  bool IsValid(std::string* why) const;
+};
+
+class SyntheticCamera {
+ public:
+  // `model` is the face to render (identity already applied); its colours are used as albedo.
+  SyntheticCamera(const FaceModel& model, const SyntheticCameraOptions& options);
+  ~SyntheticCamera();
+
+  // Renders the face with channel weights `weights` (kChannels order, clamped to [0, 1]) and the head
+  // displaced by `head_motion` (model frame, applied to the face; identity = at rest).
+  void Render(const std::array<float, kChannelCount>& weights, const Eigen::Isometry3f& head_motion,
+              double time_s, RgbdFrame* out);
+
+  // Model frame -> camera frame (OpenCV convention), the rigid pose the tracker must recover.
+  const Eigen::Isometry3f& CameraFromModel() const { return camera_from_model_; }
+  const CameraIntrinsics& intrinsics() const { return options_.intrinsics; }
+  // Pixel positions of the model's lip landmarks in the last rendered frame.
+  const std::vector<Eigen::Vector2f>& landmarks() const { return landmarks_; }
+  // The deformed model-frame vertex positions of the last rendered frame.
+  const std::vector<Eigen::Vector3f>& vertices() const { return deformed_; }
+
+ private:
+  struct Impl;
+  FaceModel model_;
+  SyntheticCameraOptions options_;
+  Eigen::Isometry3f camera_from_model_;
+  std::mt19937_64 rng_;
+  Eigen::Vector3f light_dir_;
+  float light_gain_ = 1.0f;
+  std::vector<Eigen::Vector3f> deformed_, cam_pos_, cam_nrm_, shaded_;
+  std::vector<Eigen::Vector2f> landmarks_;
+  std::unique_ptr<Impl> impl_;
+};
+
+// The mouth centre of a model (mean of its lip-line landmarks, or of the front-most vertices'
+// neighbourhood for a model without landmarks), where the camera aims.
+Eigen::Vector3f MouthCentre(const FaceModel& model);
+
+}  // namespace facecast::capture::face
