@@ -1,0 +1,644 @@
+// GPU-free parts of the viewer: glTF -> avatar model, retargeting, CSV playback, procedural eyes,
+// layout and head pose, CPU morphing and skinning. No GL context anywhere in this binary.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+
+#include <glm/gtc/matrix_transform.hpp>
+#include <glm/gtc/quaternion.hpp>
+
+#include "facecast/shared/channels.h"
+#include "facecast/viewer/avatar_asset.h"
+#include "facecast/viewer/avatar_state.h"
+#include "facecast/viewer/coeff_playback.h"
+#include "facecast/viewer/label_text.h"
+#include "facecast/viewer/procedural_eyes.h"
+#include "facecast/viewer/retarget.h"
+#include "facecast/viewer/scene_layout.h"
+#include "test_gltf.h"
+
+namespace facecast::viewer {
+namespace {
+
+using testing::FacePlane;
+using testing::GltfBuilder;
+using testing::WriteTemp;
+
+std::filesystem::path AssetsRef() {
+  const char* env = std::getenv("FACECAST_ASSETS_REF");
+  return env ? std::filesystem::path(env) : std::filesystem::path();
+}
+
+#define SKIP_WITHOUT_ASSETS_REF()                                                  \
+  if (AssetsRef().empty() || !std::filesystem::exists(AssetsRef() / "gltf")) {     \
+    GTEST_SKIP() << "FACECAST_ASSETS_REF (../shared/assets-ref) is absent";        \
+  }
+
+AvatarAsset LoadPlane(bool glb = false, bool normals = true) {
+  GltfBuilder b = FacePlane::Build(normals);
+  const auto path = WriteTemp(glb ? "plane.glb" : "plane.gltf", glb ? b.ToGlb() : b.ToGltf());
+  Result<AvatarAsset> asset = LoadAvatarAsset(path);
+  EXPECT_TRUE(asset.ok()) << asset.message();
+  return std::move(asset).value();
+}
+
+Status LoadError(const std::string& name, const std::string& bytes) {
+  Result<AvatarAsset> asset = LoadAvatarAsset(WriteTemp(name, bytes));
+  EXPECT_FALSE(asset.ok()) << name << " loaded but should not have";
+  return asset.ok() ? Status::Ok() : asset.status();
+}
+
+// --- Asset -----------------------------------------------------------------------------------------
+
+TEST(AvatarAsset, LoadsTheFacePlaneAsGltfAndGlbIdentically) {
+  for (bool glb : {false, true}) {
+    const AvatarAsset a = LoadPlane(glb);
+    ASSERT_EQ(a.meshes.size(), 1u);
+    const Mesh& mesh = a.meshes[0];
+    EXPECT_EQ(mesh.name, "Face");
+    EXPECT_EQ(mesh.target_names, (std::vector<std::string>{"jawOpen", "Face.eyeBlink_L", "MouthWide"}));
+    EXPECT_EQ(mesh.default_weights, (std::vector<float>{0.0f, 0.0f, 0.5f}));
+    EXPECT_EQ(a.target_count, 3);
+    ASSERT_EQ(mesh.primitives.size(), 1u);
+    const Primitive& p = mesh.primitives[0];
+    EXPECT_EQ(p.positions, FacePlane::Positions());
+    EXPECT_EQ(p.indices, FacePlane::Indices());
+    ASSERT_EQ(p.position_deltas.size(), 3u);
+    EXPECT_EQ(p.position_deltas[0], FacePlane::JawDelta());
+    EXPECT_EQ(p.position_deltas[2], FacePlane::WideDelta());
+    // Target 1 has no NORMAL: zeros.
+    for (const glm::vec3& d : p.normal_deltas[1]) EXPECT_EQ(d, glm::vec3(0.0f));
+    ASSERT_EQ(a.materials.size(), 1u);
+    EXPECT_FLOAT_EQ(a.materials[0].base_color_factor.r, 0.9f);
+    EXPECT_EQ(p.material, 0);
+    // Hierarchy: head (root, +0.5 y) -> face.
+    ASSERT_EQ(a.nodes.size(), 2u);
+    const int head = a.FindNode("head");
+    const int face = a.FindNode("face");
+    ASSERT_GE(head, 0);
+    ASSERT_GE(face, 0);
+    EXPECT_EQ(a.nodes[static_cast<std::size_t>(face)].parent, head);
+    EXPECT_EQ(a.roots, std::vector<int>{head});
+    EXPECT_EQ(a.node_order, (std::vector<int>{head, face}));
+    // Bounds in scene space include the head's translation.
+    EXPECT_NEAR(a.bounds_min.y, 0.0f, 1e-6);
+    EXPECT_NEAR(a.bounds_max.y, 1.0f, 1e-6);
+    EXPECT_NEAR(a.bounds_min.x, -0.5f, 1e-6);
+    EXPECT_EQ(a.TargetLabel(1), "Face/Face.eyeBlink_L");
+  }
+}
+
+TEST(AvatarAsset, ComputesNormalsWhenTheFileHasNone) {
+  const AvatarAsset a = LoadPlane(false, /*normals=*/false);
+  for (const glm::vec3& n : a.meshes[0].primitives[0].normals) {
+    EXPECT_NEAR(n.z, 1.0f, 1e-6);  // Counter-clockwise triangles in the z = 0 plane face +z.
+  }
+}
+
+TEST(AvatarAsset, NodeWorldMatricesFollowTheHierarchy) {
+  const AvatarAsset a = LoadPlane();
+  AvatarState state(a);
+  const glm::mat4 placement = glm::translate(glm::mat4(1.0f), glm::vec3(2, 0, 0));
+  state.Update(placement);
+  const glm::vec4 p = state.NodeWorld(a.FindNode("face")) * glm::vec4(0, 0, 0, 1);
+  EXPECT_NEAR(p.x, 2.0f, 1e-6);
+  EXPECT_NEAR(p.y, 0.5f, 1e-6);
+  // Default weights reach the state.
+  EXPECT_FLOAT_EQ(state.target_weights()[2], 0.5f);
+}
+
+TEST(AvatarAsset, RefusesRequiredExtensionsByName) {
+  GltfBuilder b = FacePlane::Build();
+  b.doc()["extensionsUsed"] = {"EXT_meshopt_compression", "KHR_texture_basisu"};
+  b.doc()["extensionsRequired"] = {"EXT_meshopt_compression", "KHR_texture_basisu"};
+  const Status error = LoadError("meshopt.glb", b.ToGlb());
+  EXPECT_NE(error.message().find("meshopt.glb"), std::string::npos) << error.message();
+  EXPECT_NE(error.message().find("EXT_meshopt_compression, KHR_texture_basisu"), std::string::npos) << error.message();
+}
+
+TEST(AvatarAsset, AcceptsASupportedRequiredExtensionAndOptionalOnes) {
+  GltfBuilder b = FacePlane::Build();
+  b.doc()["extensionsUsed"] = {"KHR_mesh_quantization", "KHR_materials_variants"};
+  b.doc()["extensionsRequired"] = {"KHR_mesh_quantization"};
+  Result<AvatarAsset> a = LoadAvatarAsset(WriteTemp("quantized.gltf", b.ToGltf()));
+  EXPECT_TRUE(a.ok()) << a.message();
+}
+
+TEST(AvatarAsset, ReadsNormalisedIntegerAccessors) {
+  // KHR_mesh_quantization-style: the jaw delta stored as normalised shorts (-0.25 * 32767).
+  GltfBuilder b = FacePlane::Build();
+  std::vector<std::int16_t> shorts;
+  for (const glm::vec3& d : FacePlane::JawDelta()) {
+    for (int c = 0; c < 3; ++c) shorts.push_back(static_cast<std::int16_t>(std::lround(d[c] * 32767.0f)));
+  }
+  const int accessor = b.AddRaw(shorts.data(), shorts.size() * 2, 5122, "VEC3", FacePlane::Positions().size(), true);
+  b.doc()["meshes"][0]["primitives"][0]["targets"][0]["POSITION"] = accessor;
+  Result<AvatarAsset> a = LoadAvatarAsset(WriteTemp("normalized.gltf", b.ToGltf()));
+  ASSERT_TRUE(a.ok()) << a.message();
+  const auto& d = a->meshes[0].primitives[0].position_deltas[0];
+  const auto expected = FacePlane::JawDelta();
+  for (std::size_t i = 0; i < d.size(); ++i) EXPECT_NEAR(d[i].y, expected[i].y, 1e-4);
+}
+
+TEST(AvatarAsset, MalformedFilesGiveTheirError) {
+  struct Case {
+    std::string name;
+    std::string bytes;
+    std::string expect;
+  };
+  std::vector<Case> cases;
+  const std::string glb = FacePlane::Build().ToGlb();
+  cases.push_back({"truncated.glb", glb.substr(0, glb.size() - 10), "truncated"});
+  cases.push_back({"tiny.glb", glb.substr(0, 12), "truncated"});
+  std::string version3 = glb;
+  version3[4] = 3;
+  cases.push_back({"version3.glb", version3, "GLB version 3"});
+  cases.push_back({"garbage.gltf", "{ this is not json", "not a JSON object"});
+  cases.push_back({"array.gltf", "[1, 2]", "not a JSON object"});
+  cases.push_back({"noasset.gltf", R"({"meshes": []})", "no asset.version"});
+  cases.push_back({"v1.gltf", R"({"asset": {"version": "1.0"}})", "asset.version"});
+  cases.push_back({"empty.gltf", R"({"asset": {"version": "2.0"}})", "nothing to draw"});
+  {
+    GltfBuilder b = FacePlane::Build();
+    b.doc()["accessors"][0]["count"] = 100000;  // POSITION runs past its bufferView.
+    cases.push_back({"overrun.gltf", b.ToGltf(), "bufferView"});
+  }
+  {
+    GltfBuilder b = FacePlane::Build();
+    b.doc()["meshes"][0]["primitives"][0]["attributes"].erase("POSITION");
+    cases.push_back({"noposition.gltf", b.ToGltf(), "no POSITION"});
+  }
+  {
+    GltfBuilder b = FacePlane::Build();
+    const std::vector<std::uint32_t> bad = {0, 1, 5000};
+    b.doc()["meshes"][0]["primitives"][0]["indices"] = b.AddIndices(bad);
+    cases.push_back({"badindex.gltf", b.ToGltf(), "index 5000 out of range (81 vertices)"});
+  }
+  {
+    GltfBuilder b = FacePlane::Build();
+    b.doc()["meshes"][0]["extras"]["targetNames"] = {"only", "two"};
+    cases.push_back({"names.gltf", b.ToGltf(), "2 names for 3 morph targets"});
+  }
+  {
+    GltfBuilder b = FacePlane::Build();
+    b.doc()["nodes"][0]["children"] = {1};  // face -> head, head -> face: a cycle with two parents.
+    cases.push_back({"cycle.gltf", b.ToGltf(), "parent"});
+  }
+  {
+    GltfBuilder b = FacePlane::Build();
+    b.doc()["meshes"][0]["primitives"][0]["targets"][0]["POSITION"] = 999;
+    cases.push_back({"target.gltf", b.ToGltf(), "accessor 999"});
+  }
+  for (const Case& c : cases) {
+    const Status error = LoadError(c.name, c.bytes);
+    EXPECT_NE(error.message().find(c.name), std::string::npos) << c.name << ": " << error.message();
+    EXPECT_NE(error.message().find(c.expect), std::string::npos) << c.name << ": " << error.message();
+  }
+  const Status missing = LoadAvatarAsset("/nonexistent/avatar.glb").status();
+  EXPECT_NE(missing.message().find("/nonexistent/avatar.glb"), std::string::npos);
+}
+
+TEST(AvatarAsset, LoadsEveryReferenceModel) {
+  SKIP_WITHOUT_ASSETS_REF();
+  struct Expect {
+    const char* path;
+    int targets;
+  };
+  for (const Expect& e : {Expect{"gltf/facecap/facecap_plain.glb", 52}, Expect{"gltf/facecap/facecap_head_generic_mit.glb", 52},
+                          Expect{"gltf/khronos/SimpleMorph/SimpleMorph.glb", 2},
+                          Expect{"gltf/khronos/SimpleMorph/glTF/SimpleMorph.gltf", 2},
+                          Expect{"gltf/khronos/MorphPrimitivesTest/MorphPrimitivesTest.glb", 1},
+                          Expect{"gltf/khronos/MorphPrimitivesTest/glTF/MorphPrimitivesTest.gltf", 1},
+                          Expect{"gltf/khronos/MorphStressTest/MorphStressTest.glb", 8},
+                          Expect{"gltf/khronos/AnimatedMorphSphere/AnimatedMorphSphere.glb", 2},
+                          Expect{"gltf/khronos/AnimatedMorphCube/AnimatedMorphCube.glb", 2},
+                          Expect{"gltf/khronos/AnimatedMorphCube/glTF/AnimatedMorphCube.gltf", 2}}) {
+    Result<AvatarAsset> a = LoadAvatarAsset(AssetsRef() / e.path);
+    ASSERT_TRUE(a.ok()) << a.message();
+    EXPECT_EQ(a->target_count, e.targets) << e.path;
+    EXPECT_LT(a->bounds_min.x, a->bounds_max.x) << e.path;
+  }
+  // Names from accessors when there are no extras.targetNames (AnimatedMorphCube: "thin", "angle").
+  Result<AvatarAsset> cube = LoadAvatarAsset(AssetsRef() / "gltf/khronos/AnimatedMorphCube/AnimatedMorphCube.glb");
+  ASSERT_TRUE(cube.ok());
+  EXPECT_EQ(cube->meshes[0].target_names, (std::vector<std::string>{"thin", "angle"}));
+  // The textured models decode their base-colour images.
+  Result<AvatarAsset> prims = LoadAvatarAsset(AssetsRef() / "gltf/khronos/MorphPrimitivesTest/glTF/MorphPrimitivesTest.gltf");
+  ASSERT_TRUE(prims.ok());
+  ASSERT_EQ(prims->images.size(), 1u);
+  EXPECT_GT(prims->images[0].width, 0);
+  EXPECT_EQ(prims->images[0].rgba.size(), static_cast<std::size_t>(prims->images[0].width * prims->images[0].height * 4));
+  EXPECT_EQ(prims->materials[0].base_color_image, 0);
+  EXPECT_EQ(prims->meshes[0].default_weights, std::vector<float>{0.5f});
+}
+
+TEST(AvatarAsset, FacecapPlainNeedsNoExtensionAndNamesAllTargets) {
+  SKIP_WITHOUT_ASSETS_REF();
+  Result<AvatarAsset> a = LoadAvatarAsset(AssetsRef() / "gltf/facecap/facecap_plain.glb");
+  ASSERT_TRUE(a.ok()) << a.message();
+  int named = 0;
+  for (const Mesh& mesh : a->meshes) {
+    for (const std::string& name : mesh.target_names) named += CanonicalArkitName(name).has_value();
+  }
+  EXPECT_EQ(named, 52);
+  EXPECT_GE(a->FindNode("head"), 0);
+}
+
+// --- Retargeting -----------------------------------------------------------------------------------
+
+TEST(Retarget, SourcesAreTheChannelsThenTheEyes) {
+  for (int c = 0; c < kChannelCount; ++c) {
+    EXPECT_EQ(SourceName(c), kChannels[static_cast<std::size_t>(c)].name);
+    EXPECT_EQ(FindSource(SourceName(c)), c);
+  }
+  for (int s = kFirstEyeSource; s < kSourceCount; ++s) {
+    EXPECT_EQ(CanonicalArkitName(SourceName(s)), SourceName(s)) << "eye sources are ARKit names";
+    EXPECT_EQ(FindSource(SourceName(s)), s);
+  }
+  EXPECT_EQ(FindSource("eyeBlink_L"), kFirstEyeSource + kEyeBlinkLeft);
+  EXPECT_EQ(FindSource("EyeLookOutRight"), kFirstEyeSource + kEyeLookOutRight);
+  EXPECT_FALSE(FindSource("tongueOut").has_value());
+  EXPECT_FALSE(FindSource("Key 1").has_value());
+}
+
+TEST(Retarget, AutomaticByArkitSpellingsWithPrefixes) {
+  const AvatarAsset a = LoadPlane();
+  const RetargetMap map = RetargetMap::Build(a, nullptr);
+  const int jaw = *ChannelIndex("jawOpen");
+  SourceWeights s{};
+  s[static_cast<std::size_t>(jaw)] = 0.7f;
+  s[static_cast<std::size_t>(kFirstEyeSource + kEyeBlinkLeft)] = 0.4f;
+  std::vector<float> w(3);
+  map.Apply(s, w);
+  EXPECT_FLOAT_EQ(w[0], 0.7f);  // "jawOpen"
+  EXPECT_FLOAT_EQ(w[1], 0.4f);  // "Face.eyeBlink_L"
+  EXPECT_FLOAT_EQ(w[2], 0.5f);  // "MouthWide": undriven, keeps mesh.weights.
+  const RetargetReport& report = map.report();
+  EXPECT_EQ(report.driven_target_count, 2);
+  EXPECT_EQ(report.undriven_targets, std::vector<int>{2});
+  EXPECT_EQ(report.idle_channels.size(), static_cast<std::size_t>(kChannelCount - 1));
+  EXPECT_TRUE(report.uses_eye_sources);
+  const std::string text = report.ToString(a);
+  EXPECT_NE(text.find("Face/MouthWide"), std::string::npos) << text;
+  EXPECT_NE(text.find("mouthSmileLeft"), std::string::npos) << text;
+}
+
+TEST(Retarget, AllSpellingsTheIssueNames) {
+  for (const char* spelling : {"eyeBlinkLeft", "eyeBlink_L", "EyeBlinkLeft", "eyeblinkleft", "Head_Mesh.eyeBlink_L",
+                               "blendShape1.EyeBlinkLeft"}) {
+    EXPECT_EQ(FindSource(spelling), kFirstEyeSource + kEyeBlinkLeft) << spelling;
+  }
+  for (const char* spelling : {"mouthSmileLeft", "mouthSmile_L", "MouthSmileLeft", "Face.mouthSmile_L", "head:mouthSmileLeft"}) {
+    EXPECT_EQ(FindSource(spelling), ChannelIndex("mouthSmileLeft")) << spelling;
+  }
+}
+
+TEST(Retarget, MappingFileManyToManyWithGainClampAndCurves) {
+  const AvatarAsset a = LoadPlane();
+  Result<MappingSpec> spec = ParseMappingSpec(R"({
+    "comment": "test map",
+    "targets": {
+      "MouthWide": {"from": {"mouthStretchLeft": 0.5, "mouthStretch_R": 0.5, "jawOpen": 0.25}, "gain": 2.0,
+                    "clamp": [0.0, 0.9], "curve": {"gamma": 2.0}},
+      "jawOpen": {"from": {"jawOpen": 1.0}, "curve": {"points": [[0, 0], [0.5, 0.8], [1, 1]]}},
+      "NotInThisAvatar": {"from": {"cheekPuff": 1}}
+    }
+  })", "test.json");
+  ASSERT_TRUE(spec.ok()) << spec.message();
+  const RetargetMap map = RetargetMap::Build(a, &*spec);
+  auto channel = [](const char* name) { return static_cast<std::size_t>(*ChannelIndex(name)); };
+  std::vector<float> w(3);
+  for (float jaw : {0.0f, 0.1f, 0.25f, 0.5f, 0.75f, 1.0f}) {
+    for (float stretch : {0.0f, 0.3f, 1.0f}) {
+      SourceWeights s{};
+      s[channel("jawOpen")] = jaw;
+      s[channel("mouthStretchLeft")] = stretch;
+      s[channel("mouthStretchRight")] = stretch * 0.5f;
+      map.Apply(s, w);
+      // Independent closed forms.
+      const double sum = 0.5 * stretch + 0.5 * stretch * 0.5 + 0.25 * jaw;
+      const double wide = std::min(0.9, std::pow(2.0 * sum, 2.0));
+      EXPECT_NEAR(w[2], wide, 1e-5) << jaw << " " << stretch;
+      const double jaw_curve = jaw <= 0.5 ? 1.6 * jaw : 0.8 + 0.4 * (jaw - 0.5);
+      EXPECT_NEAR(w[0], jaw_curve, 1e-5) << jaw;
+      EXPECT_FLOAT_EQ(w[1], 0.0f);  // Auto rule for Face.eyeBlink_L still there; eyes at 0.
+    }
+  }
+  EXPECT_EQ(map.report().unmatched_entries, std::vector<std::string>{"NotInThisAvatar"});
+  EXPECT_TRUE(map.report().undriven_targets.empty());
+  // With "auto": false only the file's targets are driven.
+  Result<MappingSpec> manual = ParseMappingSpec(R"({"auto": false, "targets": {"MouthWide": {"from": {"jawOpen": 1}}}})", "m.json");
+  ASSERT_TRUE(manual.ok()) << manual.message();
+  const RetargetMap only = RetargetMap::Build(a, &*manual);
+  EXPECT_EQ(only.report().driven_target_count, 1);
+  EXPECT_EQ(only.report().undriven_targets, (std::vector<int>{0, 1}));
+}
+
+TEST(Retarget, SmoothstepAndClampBelowZero) {
+  Curve smooth;
+  smooth.kind = Curve::Kind::kSmoothstep;
+  for (float x : {-0.5f, 0.0f, 0.2f, 0.5f, 0.9f, 1.0f, 1.5f}) {
+    const float t = std::clamp(x, 0.0f, 1.0f);
+    EXPECT_NEAR(smooth.Evaluate(x), t * t * (3 - 2 * t), 1e-6);
+  }
+  const AvatarAsset a = LoadPlane();
+  Result<MappingSpec> spec = ParseMappingSpec(
+      R"({"targets": {"MouthWide": {"from": {"mouthClose": -1.0}, "clamp": [-0.5, 1], "curve": "smoothstep"},
+                      "jawOpen": {"from": {"mouthClose": -1.0}, "clamp": [-0.5, 1]}}})", "s.json");
+  ASSERT_TRUE(spec.ok()) << spec.message();
+  const RetargetMap map = RetargetMap::Build(a, &*spec);
+  SourceWeights s{};
+  s[static_cast<std::size_t>(*ChannelIndex("mouthClose"))] = 0.8f;
+  std::vector<float> w(3);
+  map.Apply(s, w);
+  EXPECT_FLOAT_EQ(w[0], -0.5f);  // Linear -0.8 clamped to -0.5.
+  EXPECT_FLOAT_EQ(w[2], 0.0f);   // Smoothstep of a negative input is 0.
+}
+
+TEST(Retarget, MappingErrorsNameFileTargetAndField) {
+  struct Case {
+    const char* text;
+    const char* expect;
+  };
+  for (const Case& c : {Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": 1}}}, }", "line 1"},
+                        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpne\": 1}}}}", "target 'A': 'from': 'jawOpne' is not a channel"},
+                        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": \"x\"}}}}", "'from.jawOpen' must be a number"},
+                        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": 1}, \"gain\": true}}}", "'gain' must be a number"},
+                        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": 1}, \"clamp\": [1, 0]}}}", "'clamp' min must not exceed max"},
+                        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": 1}, \"curve\": \"cubic\"}}}", "'curve' must be"},
+                        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": 1}, \"curve\": {\"gamma\": -1}}}}", "'curve.gamma' must be > 0"},
+                        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": 1}, \"curve\": {\"points\": [[0,0],[0,1]]}}}}", "x values must increase"},
+                        Case{"{\"targets\": {\"A\": {\"gain\": 1}}}", "has no 'from'"},
+                        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": 1}, \"weight\": 1}}}", "unknown field 'weight'"},
+                        Case{"{\"mapping\": {}}", "unknown top-level field 'mapping'"},
+                        Case{"{\"auto\": 1}", "'auto' must be true or false"}}) {
+    Result<MappingSpec> spec = ParseMappingSpec(c.text, "bad.json");
+    ASSERT_FALSE(spec.ok()) << c.text;
+    EXPECT_NE(spec.message().find("bad.json"), std::string::npos) << spec.message();
+    EXPECT_NE(spec.message().find(c.expect), std::string::npos) << spec.message();
+  }
+}
+
+TEST(Retarget, TheExampleMapInTheReadmeParses) {
+  const char* source = std::getenv("FACECAST_SOURCE_DIR");
+  ASSERT_NE(source, nullptr);
+  const std::filesystem::path example = std::filesystem::path(source) / "client/viewer/maps/example.json";
+  Result<MappingSpec> spec = LoadMappingSpec(example);
+  ASSERT_TRUE(spec.ok()) << spec.message();
+  EXPECT_FALSE(spec->entries.empty());
+}
+
+TEST(Retarget, FacecapAutoMappingDrivesAllChannels) {
+  SKIP_WITHOUT_ASSETS_REF();
+  Result<AvatarAsset> a = LoadAvatarAsset(AssetsRef() / "gltf/facecap/facecap_plain.glb");
+  ASSERT_TRUE(a.ok()) << a.message();
+  const RetargetMap map = RetargetMap::Build(*a, nullptr);
+  EXPECT_TRUE(map.report().idle_channels.empty());
+  // 28 channels + 10 eye sources have a target each; eyeSquint, eyeWide, noseSneer, jaw sideways etc. don't.
+  EXPECT_EQ(map.report().driven_target_count, kSourceCount);
+  EXPECT_EQ(map.report().undriven_targets.size(), static_cast<std::size_t>(52 - kSourceCount));
+}
+
+// --- CSV playback ----------------------------------------------------------------------------------
+
+TEST(CoeffPlayback, InterpolatesBetweenRowsAndLoops) {
+  Result<CoeffPlayback> p = CoeffPlayback::Parse("t,x.jawOpen,x.browInnerUp,other\n1.0,0.0,1.0,5\n1.5,1.0,0.5,6\n2.0,0.5,0.0,7\n", "c.csv");
+  ASSERT_TRUE(p.ok()) << p.message();
+  EXPECT_DOUBLE_EQ(p->duration(), 1.0);
+  const std::size_t jaw = static_cast<std::size_t>(*ChannelIndex("jawOpen"));
+  const std::size_t brow = static_cast<std::size_t>(*ChannelIndex("browInnerUp"));
+  EXPECT_TRUE(p->has_channel(static_cast<int>(jaw)));
+  EXPECT_FALSE(p->has_channel(*ChannelIndex("cheekPuff")));
+  ChannelWeights w{};
+  p->Sample(0.25, false, &w);
+  EXPECT_NEAR(w[jaw], 0.5, 1e-6);
+  EXPECT_NEAR(w[brow], 0.75, 1e-6);
+  p->Sample(0.75, false, &w);
+  EXPECT_NEAR(w[jaw], 0.75, 1e-6);
+  p->Sample(5.0, false, &w);  // Holds the last row.
+  EXPECT_NEAR(w[jaw], 0.5, 1e-6);
+  p->Sample(1.25, true, &w);  // Loops: 1.25 -> 0.25.
+  EXPECT_NEAR(w[jaw], 0.5, 1e-6);
+  p->Sample(-0.75, true, &w);  // -0.75 -> 0.25.
+  EXPECT_NEAR(w[jaw], 0.5, 1e-6);
+  EXPECT_FLOAT_EQ(w[static_cast<std::size_t>(*ChannelIndex("cheekPuff"))], 0.0f);
+}
+
+TEST(CoeffPlayback, AcceptsArkitSpellingsInColumnNames) {
+  Result<CoeffPlayback> p = CoeffPlayback::Parse("t,x.mouthSmile_L,x.BrowDownRight\n0,0.2,0.3\n", "c.csv");
+  ASSERT_TRUE(p.ok()) << p.message();
+  EXPECT_TRUE(p->has_channel(*ChannelIndex("mouthSmileLeft")));
+  EXPECT_TRUE(p->has_channel(*ChannelIndex("browDownRight")));
+}
+
+TEST(CoeffPlayback, ErrorsNameFileLineAndColumn) {
+  struct Case {
+    const char* text;
+    const char* expect;
+  };
+  for (const Case& c : {Case{"x.jawOpen\n0.5\n", "'t'"}, Case{"t,x.jawOpne\n0,0.5\n", "c.csv:1: column 'x.jawOpne'"},
+                        Case{"t,x.jawOpen,x.JawOpen\n0,1,1\n", "appears twice"}, Case{"t,y\n0,1\n", "no 'x.<channel>' columns"},
+                        Case{"t,x.jawOpen\n0,0.5\n1,abc\n", "c.csv:3"}, Case{"t,x.jawOpen\n0,0.5\n0,0.6\n", "c.csv:3"},
+                        Case{"t,x.jawOpen\n", "no data rows"}}) {
+    Result<CoeffPlayback> p = CoeffPlayback::Parse(c.text, "c.csv");
+    ASSERT_FALSE(p.ok()) << c.text;
+    EXPECT_NE(p.message().find(c.expect), std::string::npos) << p.message();
+  }
+}
+
+// --- Procedural eyes -------------------------------------------------------------------------------
+
+TEST(ProceduralEyes, BlinkRateAndShapeMatchTheOptions) {
+  ProceduralEyesOptions options;
+  options.seed = 7;
+  ProceduralEyes eyes(options);
+  SourceWeights s{};
+  s[0] = 0.42f;
+  const double dt = 1.0 / 240.0;
+  const double seconds = 600.0;
+  double closed_time = 0.0;
+  float peak = 0.0f;
+  for (int i = 0; i < static_cast<int>(seconds / dt); ++i) {
+    eyes.Update(dt, &s);
+    const float blink = s[static_cast<std::size_t>(kFirstEyeSource + kEyeBlinkLeft)];
+    EXPECT_EQ(blink, s[static_cast<std::size_t>(kFirstEyeSource + kEyeBlinkRight)]);
+    ASSERT_GE(blink, 0.0f);
+    ASSERT_LE(blink, 1.0f);
+    peak = std::max(peak, blink);
+    closed_time += blink * dt;
+    for (int k = kFirstEyeSource + 2; k < kSourceCount; ++k) {
+      ASSERT_LE(s[static_cast<std::size_t>(k)], options.amplitude + 1e-6);
+    }
+  }
+  EXPECT_FLOAT_EQ(s[0], 0.42f) << "channels are left alone";
+  // Mean interval 4 s -> ~150 blinks in 600 s; the count of a renewal process with uniform [2, 6]
+  // intervals has sd ~ sqrt(150) * (1.15 / 4) ~ 3.5.
+  EXPECT_NEAR(eyes.blink_count(), 150, 20);
+  EXPECT_GT(peak, 0.95f);
+  // Each blink is a triangle of area duration / 2.
+  EXPECT_NEAR(closed_time, eyes.blink_count() * options.blink_duration_s / 2.0, 0.05 * closed_time);
+  // Mean fixation 1.2 s -> ~500 saccades.
+  EXPECT_NEAR(eyes.saccade_count(), 500, 50);
+}
+
+TEST(ProceduralEyes, SameSeedSameEyesOtherSeedOtherEyes) {
+  ProceduralEyesOptions options;
+  ProceduralEyes a(options), b(options);
+  options.seed = 2;
+  ProceduralEyes c(options);
+  SourceWeights sa{}, sb{}, sc{};
+  bool differ = false;
+  for (int i = 0; i < 2000; ++i) {
+    a.Update(0.01, &sa);
+    b.Update(0.01, &sb);
+    c.Update(0.01, &sc);
+    ASSERT_EQ(sa, sb);
+    differ = differ || sa != sc;
+  }
+  EXPECT_TRUE(differ);
+}
+
+TEST(ProceduralEyes, OptionsAreValidated) {
+  ProceduralEyesOptions options;
+  std::string why;
+  EXPECT_TRUE(options.IsValid(&why));
+  options.amplitude = 2.0;
+  EXPECT_FALSE(options.IsValid(&why));
+  EXPECT_NE(why.find("amplitude"), std::string::npos);
+}
+
+// --- Morphing, skinning, selection -----------------------------------------------------------------
+
+TEST(MorphCpu, MatchesTheClosedFormOfTheFacePlane) {
+  const AvatarAsset a = LoadPlane();
+  const Primitive& p = a.meshes[0].primitives[0];
+  std::vector<glm::vec3> pos(p.vertex_count()), nrm(p.vertex_count());
+  const std::vector<float> w = {0.6f, 1.0f, 0.5f};
+  MorphCpu(p, w, pos, nrm);
+  const auto base = FacePlane::Positions();
+  for (std::size_t v = 0; v < base.size(); ++v) {
+    glm::vec3 expected = base[v];
+    if (base[v].y < 0) expected += glm::vec3(0.5f * 0.2f * base[v].x, -0.6f * 0.25f, 0.0f);
+    if (v == (FacePlane::kGrid - 1) * FacePlane::kGrid) expected.x += 0.1f;
+    EXPECT_NEAR(pos[v].x, expected.x, 1e-6);
+    EXPECT_NEAR(pos[v].y, expected.y, 1e-6);
+    EXPECT_NEAR(glm::length(nrm[v]), 1.0f, 1e-6);
+  }
+}
+
+TEST(SkinCpu, TwoJointsBlendLinearly) {
+  Primitive p;
+  p.positions = {glm::vec3(1, 0, 0), glm::vec3(1, 0, 0)};
+  p.normals = {glm::vec3(0, 0, 1), glm::vec3(0, 0, 1)};
+  p.joints = {glm::u16vec4(0, 1, 0, 0), glm::u16vec4(1, 0, 0, 0)};
+  p.joint_weights = {glm::vec4(0.5f, 0.5f, 0, 0), glm::vec4(1, 0, 0, 0)};
+  const std::vector<glm::mat4> joints = {glm::mat4(1.0f), glm::translate(glm::mat4(1.0f), glm::vec3(0, 2, 0))};
+  std::vector<glm::vec3> pos = p.positions, nrm = p.normals;
+  SkinCpu(p, joints, pos, nrm);
+  EXPECT_NEAR(pos[0].y, 1.0f, 1e-6);
+  EXPECT_NEAR(pos[1].y, 2.0f, 1e-6);
+}
+
+TEST(SelectActiveTargets, KeepsNonZeroAndTheStrongestWhenFull) {
+  const std::vector<float> w = {0.0f, 0.3f, -0.9f, 0.0f, 0.5f, 0.1f};
+  std::vector<int> scratch(w.size()), idx(3);
+  std::vector<float> aw(3);
+  const int n = SelectActiveTargets(w, 1e-5f, scratch, idx, aw);
+  ASSERT_EQ(n, 3);
+  std::vector<int> got(idx.begin(), idx.end());
+  std::sort(got.begin(), got.end());
+  EXPECT_EQ(got, (std::vector<int>{1, 2, 4}));  // 0.1 is the weakest of four non-zero.
+  for (int i = 0; i < n; ++i) EXPECT_EQ(aw[static_cast<std::size_t>(i)], w[static_cast<std::size_t>(idx[static_cast<std::size_t>(i)])]);
+  std::vector<int> idx6(6);
+  std::vector<float> aw6(6);
+  EXPECT_EQ(SelectActiveTargets(w, 1e-5f, scratch, idx6, aw6), 4);
+}
+
+// --- Layout and head pose --------------------------------------------------------------------------
+
+TEST(SceneLayout, SlotsAreCentredAndAvatarsNormalised) {
+  const AvatarAsset a = LoadPlane();
+  EXPECT_FLOAT_EQ(SlotCentre(0, 1).x, 0.0f);
+  EXPECT_FLOAT_EQ(SlotCentre(0, 2).x, -0.5f * kSlotSpacing);
+  EXPECT_FLOAT_EQ(SlotCentre(1, 2).x, 0.5f * kSlotSpacing);
+  const glm::mat4 m = SlotPlacement(a, 1, 3, glm::mat4(1.0f));
+  // The plane's centre (0, 0.5, 0) lands on the slot centre; its 1-unit extent stays 1.
+  const glm::vec4 centre = m * glm::vec4(0, 0.5f, 0, 1);
+  EXPECT_NEAR(centre.x, SlotCentre(1, 3).x, 1e-6);
+  EXPECT_NEAR(centre.y, 0.0f, 1e-6);
+  const glm::vec4 top = m * glm::vec4(0, 1.0f, 0, 1);
+  EXPECT_NEAR(top.y, 0.5f, 1e-6);
+}
+
+TEST(HeadPose, IdentityIsIdentityAndYawTurnsTheAvatarToItsLeft) {
+  HeadPose pose;
+  const glm::vec3 pivot(0, 0.5f, 0);
+  const glm::mat4 identity = HeadPoseTransform(pose, pose, pivot, 4.0f);
+  for (int c = 0; c < 4; ++c) {
+    for (int r = 0; r < 4; ++r) EXPECT_NEAR(identity[c][r], c == r ? 1.0f : 0.0f, 1e-6);
+  }
+  // The participant turns 90 degrees to their left (about +y): their nose (-z) points to -x.
+  const glm::quat q = glm::angleAxis(glm::radians(90.0f), glm::vec3(0, 1, 0));
+  EXPECT_NEAR((q * glm::vec3(0, 0, -1)).x, -1.0f, 1e-6);
+  pose.rotation_wxyz = {q.w, q.x, q.y, q.z};
+  const glm::mat4 turned = HeadPoseTransform(pose, HeadPose{}, pivot, 4.0f);
+  // The avatar faces the viewer (+z); its left is the viewer's right (+x): its nose goes to +x.
+  const glm::vec3 nose = glm::vec3(turned * glm::vec4(pivot + glm::vec3(0, 0, 1), 1.0f)) - pivot;
+  EXPECT_NEAR(nose.x, 1.0f, 1e-5);
+  // Looking down (pitch about +x by -30 degrees: the nose goes to -y): the avatar looks down too.
+  const glm::quat down = glm::angleAxis(glm::radians(-30.0f), glm::vec3(1, 0, 0));
+  EXPECT_LT((down * glm::vec3(0, 0, -1)).y, 0.0f);
+  pose.rotation_wxyz = {down.w, down.x, down.y, down.z};
+  const glm::vec3 nose_down = glm::vec3(HeadPoseTransform(pose, HeadPose{}, pivot, 4.0f) * glm::vec4(pivot + glm::vec3(0, 0, 1), 1.0f)) - pivot;
+  EXPECT_NEAR(nose_down.y, -0.5f, 1e-5);
+  // Position: relative to the reference, mirrored like the rotation, clamped, scaled.
+  HeadPose moved, reference;
+  moved.position_m = {0.05f, 1.70f, 2.0f};
+  reference.position_m = {0.0f, 1.60f, 0.0f};
+  const glm::vec3 offset = glm::vec3(HeadPoseTransform(moved, reference, pivot, 4.0f) * glm::vec4(pivot, 1.0f)) - pivot;
+  EXPECT_NEAR(offset.x, -0.2f, 1e-5);
+  EXPECT_NEAR(offset.y, 0.4f, 1e-5);
+  EXPECT_NEAR(offset.z, -1.2f, 1e-5);  // 2 m clamped to 0.3 m, mirrored, x4.
+}
+
+TEST(OrbitCamera, FramesAllSlotsAndOrbits) {
+  OrbitCamera camera;
+  camera.Frame(4, 16.0f / 9.0f);
+  const glm::mat4 vp = camera.Projection(16.0f / 9.0f) * camera.View();
+  for (int slot = 0; slot < 4; ++slot) {
+    for (float dx : {-0.5f, 0.5f}) {
+      const glm::vec4 clip = vp * glm::vec4(SlotCentre(slot, 4) + glm::vec3(dx, 0.5f, 0), 1.0f);
+      EXPECT_LT(std::fabs(clip.x / clip.w), 1.0f);
+      EXPECT_LT(std::fabs(clip.y / clip.w), 1.0f);
+    }
+  }
+  const float distance = glm::length(camera.Eye() - camera.target);
+  camera.Rotate(300.0f, 100.0f);
+  EXPECT_NEAR(glm::length(camera.Eye() - camera.target), distance, 1e-4);
+  EXPECT_NEAR(camera.yaw_deg, -90.0f, 1e-4);
+  camera.Zoom(1.0f);
+  EXPECT_NEAR(camera.distance, distance * 0.9f, 1e-4);
+}
+
+TEST(LabelBuilder, TrianglesCoverTheTextWidth) {
+  LabelBuilder builder;
+  std::vector<LabelVertex> out(4096);
+  const int n = builder.Build("alice", 10.0f, 20.0f, 2.0f, out, 0);
+  ASSERT_GT(n, 0);
+  EXPECT_EQ(n % 6, 0);
+  float lo = 1e9f, hi = -1e9f;
+  for (int i = 0; i < n; ++i) {
+    lo = std::min(lo, out[static_cast<std::size_t>(i)].x);
+    hi = std::max(hi, out[static_cast<std::size_t>(i)].x);
+  }
+  EXPECT_GE(lo, 10.0f);
+  EXPECT_NEAR(hi - 10.0f, LabelBuilder::Width("alice", 2.0f), 2.0f * 2.0f);
+  // Never past the buffer.
+  std::vector<LabelVertex> small(12);
+  EXPECT_LE(builder.Build("a long label", 0, 0, 1, small, 0), 12);
+}
+
+}  // namespace
+}  // namespace facecast::viewer
