@@ -48,6 +48,33 @@ Eigen::Vector3f MouthCentre(const FaceModel& model) {
   return (sum / weight).cast<float>();
 }
 
+std::vector<std::array<float, kChannelCount>> RandomPerformance(std::uint64_t seed, int frames, double fps,
+                                                                double activity) {
+  std::vector<std::array<float, kChannelCount>> out(frames);
+  std::mt19937_64 rng(seed * 7919 + 17);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const double duration = frames / fps;
+  for (int c = 0; c < kChannelCount; ++c) {
+    const double amplitude = kChannels[c].region == Region::kUpperFace ? 0.33 : 1.0;
+    std::vector<double> key_t = {0.0}, key_v = {0.0};
+    while (key_t.back() <= duration) {
+      key_t.push_back(key_t.back() + 0.4 + 0.6 * u(rng));
+      key_v.push_back(u(rng) < activity ? amplitude * u(rng) : 0.0);
+    }
+    std::size_t k = 0;
+    for (int f = 0; f < frames; ++f) {
+      const double t = f / fps;
+      while (k + 2 < key_t.size() && key_t[k + 1] <= t) ++k;
+      const double s = std::clamp((t - key_t[k]) / (key_t[k + 1] - key_t[k]), 0.0, 1.0);
+      const double w = 0.5 - 0.5 * std::cos(3.14159265358979323846 * s);
+      out[f][c] = static_cast<float>(key_v[k] + w * (key_v[k + 1] - key_v[k]));
+    }
+  }
+  const int jaw = *ChannelIndex("jawOpen"), close = *ChannelIndex("mouthClose");
+  for (auto& w : out) w[close] = std::min(w[close], w[jaw]);
+  return out;
+}
+
 SyntheticCamera::SyntheticCamera(const FaceModel& model, const SyntheticCameraOptions& options)
     : model_(model), options_(options), rng_(options.seed), impl_(std::make_unique<Impl>()) {
   std::string why;

@@ -66,6 +66,13 @@ class SyntheticCamera {
   std::unique_ptr<Impl> impl_;
 };
 
+// A random but plausible performance for tests and training: every channel moves between random
+// keyframes (about every 0.4-1 s; a channel is active at a keyframe with probability `activity`) with
+// smooth (cosine) interpolation, frames at `fps`. mouthClose never exceeds jawOpen (ARKit semantics).
+// Upper-face channels get a third of the amplitude. Deterministic for a seed.
+std::vector<std::array<float, kChannelCount>> RandomPerformance(std::uint64_t seed, int frames, double fps,
+                                                                double activity = 0.35);
+
 // The mouth centre of a model (mean of its lip-line landmarks, or of the front-most vertices'
 // neighbourhood for a model without landmarks), where the camera aims.
 Eigen::Vector3f MouthCentre(const FaceModel& model);
