@@ -31,11 +31,7 @@ struct Client::Impl {
   }
 };
 
-std::uint64_t Client::NowUs() {
-  return static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::microseconds>(
-                                        std::chrono::steady_clock::now().time_since_epoch())
-                                        .count());
-}
+std::uint64_t Client::NowUs() { return SteadyNowUs(); }
 
 Client::Client(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 

@@ -6,7 +6,9 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <chrono>
 #include <cstring>
 
 #include "facecast/shared/frame_codec.h"
@@ -39,6 +41,12 @@ const char* ToString(Event::Kind kind) {
     case Event::kNeedToken: return "need_token";
   }
   return "?";
+}
+
+std::uint64_t SteadyNowUs() {
+  return static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::microseconds>(
+                                        std::chrono::steady_clock::now().time_since_epoch())
+                                        .count());
 }
 
 bool EngineOptions::IsValid(std::string* why) const {
@@ -192,11 +200,14 @@ void Engine::SendKeepalive(std::uint64_t now_us) {
   net::PutU64(b, now_us);
   net::PutU16(b + 8, next_control_id_);
   SendEncrypted(PacketType::kKeepalive, b, now_us);
+  last_keepalive_us_ = now_us;
 }
 
 void Engine::Update(std::uint64_t now_us) {
   if (state_ == State::kClosed || fd_ < 0) return;
   Receive(now_us);
+  // Timers run on a clock no older than any datagram's stamp (unsigned differences below).
+  now_us = std::max(now_us, last_stamp_us_);
   switch (state_) {
     case State::kConnecting:
     case State::kChallenged: {
@@ -229,7 +240,9 @@ void Engine::Update(std::uint64_t now_us) {
         Disconnected(net::DisconnectReason::kTimedOut, now_us);
         break;
       }
-      if (now_us - last_send_us_ >= std::uint64_t(options_.keepalive_ms) * 1000) SendKeepalive(now_us);
+      // Keepalives carry the clock pings and the control ack, so they go out on schedule even while
+      // frames flow.
+      if (now_us - last_keepalive_us_ >= std::uint64_t(options_.keepalive_ms) * 1000) SendKeepalive(now_us);
       break;
     case State::kWaiting:
       if (now_us >= wait_until_us_) StartConnecting(now_us);
@@ -248,7 +261,11 @@ void Engine::Receive(std::uint64_t now_us) {
       continue;  // ECONNREFUSED (nobody at the server port yet) and the like: try again later.
     }
     ++stats_.packets_in;
-    HandleDatagram(std::span<const std::uint8_t>(recv_buffer_.data(), static_cast<std::size_t>(n)), now_us);
+    // Stamp each datagram when it is read: round trips for the clock estimate must not include the
+    // time this loop spent on earlier datagrams.
+    const std::uint64_t at = std::max(now_us, SteadyNowUs());
+    last_stamp_us_ = at;
+    HandleDatagram(std::span<const std::uint8_t>(recv_buffer_.data(), static_cast<std::size_t>(n)), at);
   }
 }
 
@@ -336,8 +353,10 @@ void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const net::Header&
       // A first clock estimate from the Welcome (error at most one round trip).
       if (clock_count_ == 0) {
         clock_.valid = true;
-        clock_.offset_us = static_cast<std::int64_t>(w.server_time_us) - static_cast<std::int64_t>(now_us);
-        clock_.rtt_us = static_cast<std::int64_t>(now_us - last_handshake_send_us_);
+        const std::uint64_t sent = last_handshake_send_us_ != 0 ? last_handshake_send_us_ : now_us;
+        clock_.offset_us = static_cast<std::int64_t>(w.server_time_us) -
+                           static_cast<std::int64_t>(sent + (now_us - sent) / 2);
+        clock_.rtt_us = static_cast<std::int64_t>(now_us - sent);
       }
       PushEvent({.kind = Event::kConnected, .participant_id = participant_id(),
                  .role = options_.token.role, .time_us = now_us});

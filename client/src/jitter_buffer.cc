@@ -17,6 +17,7 @@ bool JitterOptions::IsValid(std::string* why) const {
   if (!(interval_factor >= 0 && jitter_factor >= 0)) return fail("jitter factors must be >= 0");
   if (!(hold_ms >= 0 && fade_ms >= 0)) return fail("hold_ms and fade_ms must be >= 0");
   if (!(transit_window_ms >= 100)) return fail("transit_window_ms must be >= 100");
+  if (!(dry_probability > 0 && dry_probability < 1)) return fail("dry_probability must be in (0, 1)");
   return true;
 }
 
@@ -40,16 +41,20 @@ bool JitterBuffer::Insert(const Frame& frame, std::uint64_t arrival_us) {
   const std::int64_t transit =
       static_cast<std::int64_t>(arrival_us) - static_cast<std::int64_t>(frame.capture_time_us);
   if (any_) {
+    // Sequence and capture time of one sender move together; when they disagree the sender
+    // restarted (its sequence began again) if the frame is newer in time, else it is a straggler.
     const std::int32_t ahead = static_cast<std::int32_t>(frame.sequence - newest_sequence_);
-    if (ahead <= -kCapacity || ahead > 100000) {
-      // Far outside the window: the sender restarted (sequence reset) if the frame is newer in
-      // time than what we have; otherwise it is a stale straggler.
-      const Entry& newest = ring_[newest_sequence_ % kCapacity];
-      if (frame.capture_time_us <= newest.frame.capture_time_us) {
+    const std::uint64_t newest_capture = ring_[newest_sequence_ % kCapacity].frame.capture_time_us;
+    const bool consistent = ahead == 0 || (ahead > 0) == (frame.capture_time_us > newest_capture);
+    if (!consistent) {
+      if (frame.capture_time_us <= newest_capture) {
         ++stats_.too_old;
         return false;
       }
       Reset();
+    } else if (ahead <= -kCapacity) {
+      ++stats_.too_old;
+      return false;
     }
   }
   if (any_) {
@@ -74,6 +79,8 @@ bool JitterBuffer::Insert(const Frame& frame, std::uint64_t arrival_us) {
     }
   } else {
     newest_sequence_ = frame.sequence;
+    loss_base_sequence_ = frame.sequence;
+    loss_received_ = 0;
     min_current_ = transit;
     window_start_us_ = arrival_us;
     any_ = true;
@@ -97,8 +104,19 @@ bool JitterBuffer::Insert(const Frame& frame, std::uint64_t arrival_us) {
   }
   last_transit_ = transit;
   have_last_transit_ = true;
-  const double target = std::clamp(options_.interval_factor * interval_us_ +
-                                       options_.jitter_factor * jitter_us_,
+  // Loss over spans of >= 100 expected frames (RFC 3550's expected vs received).
+  ++loss_received_;
+  const std::int32_t expected = static_cast<std::int32_t>(newest_sequence_ - loss_base_sequence_);
+  if (expected >= 100) {
+    const double fraction = std::clamp(1.0 - static_cast<double>(loss_received_) / expected, 0.0, 0.95);
+    loss_ = have_loss_ ? loss_ + (fraction - loss_) * 0.5 : fraction;
+    have_loss_ = true;
+    loss_base_sequence_ = newest_sequence_;
+    loss_received_ = 0;
+  }
+  double intervals = options_.interval_factor;
+  if (loss_ > 0.001) intervals = std::max(intervals, std::log(options_.dry_probability) / std::log(loss_));
+  const double target = std::clamp(intervals * interval_us_ + options_.jitter_factor * jitter_us_,
                                    options_.min_delay_ms * 1000.0, options_.max_delay_ms * 1000.0);
   // Move slowly towards the target so the playout clock does not jump.
   delay_us_ += (target - delay_us_) / 32.0;

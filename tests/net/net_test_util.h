@@ -10,6 +10,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <deque>
 #include <functional>
@@ -107,6 +108,9 @@ inline Frame TestFrame(std::uint32_t id, std::uint32_t seq, std::uint64_t captur
   f.capture_time_us = capture_us;
   f.weights[0] = static_cast<float>(id) / 100.0f;
   f.weights[1] = value;
+  // The sender's capture time in ms modulo 30 s, as position (1 mm steps = 1 ms) for checks that
+  // must not depend on the clock mapping.
+  f.head.position_m[0] = static_cast<float>((capture_us / 1000) % 30000) / 1000.0f - 15.0f;
   return f;
 }
 
@@ -254,6 +258,10 @@ class Publisher {
   }
   std::uint64_t sent() const { return sent_.load(); }
   // The value a frame captured at `t_us` carries: a 1 Hz triangle wave in [0, 1].
+  static float RampMs(double t_ms) {
+    const double phase = std::fmod(t_ms, 1000.0) / 1000.0;
+    return static_cast<float>(phase < 0.5 ? 2 * phase : 2 - 2 * phase);
+  }
   static float Ramp(std::uint64_t t_us) {
     const double phase = static_cast<double>(t_us % 1'000'000) / 1e6;
     return static_cast<float>(phase < 0.5 ? 2 * phase : 2 - 2 * phase);

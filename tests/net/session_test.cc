@@ -86,6 +86,15 @@ TEST_F(Session, ThreeParticipantsAndViewerSeeEachOtherAndNobodyElse) {
   // Room frames go to 3 others each; the other session has nobody to relay to.
   EXPECT_EQ(counters.frames_relayed.Get(), 3 * (pub1.sent() + pub2.sent() + pub3.sent()));
   EXPECT_EQ(counters.drops[static_cast<int>(net::DropReason::kForbidden)].Get(), 0u);
+  // Clock offset: server and clients share this machine's steady clock, so the truth is 0 and the
+  // estimate's error is bounded by half the round trip of the sample it came from.
+  for (Client* c : room) {
+    const auto clock = c->clock();
+    EXPECT_TRUE(clock.valid);
+    EXPECT_GE(clock.samples, 4);  // Pings go on while frames flow.
+    EXPECT_LT(clock.rtt_us, 20'000);
+    EXPECT_LE(std::abs(clock.offset_us), clock.rtt_us / 2 + 50) << "rtt " << clock.rtt_us;
+  }
 }
 
 TEST_F(Session, JoinLeaveAndTimeoutReachEveryone) {

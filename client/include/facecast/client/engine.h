@@ -23,6 +23,9 @@
 
 namespace facecast::client {
 
+// The local monotonic clock in microseconds (steady_clock), the time base of the whole library.
+std::uint64_t SteadyNowUs();
+
 struct EngineOptions {
   net::ConnectToken token;
   std::string server_override;  // HOST:PORT to use instead of the token's (a proxy in tests).
@@ -98,6 +101,7 @@ class Engine {
   Status Open(std::uint64_t now_us);
   int fd() const { return fd_; }
   // Receives everything pending, then runs the timers (resends, keepalives, timeouts, reconnects).
+  // `now_us` is SteadyNowUs() (== Client::NowUs()); each datagram is stamped when it is read.
   void Update(std::uint64_t now_us);
   bool Publish(const Frame& frame, std::uint64_t now_us);
   bool Sample(std::uint32_t participant_id, std::uint64_t now_us, Frame* out, SampleState* state);
@@ -137,7 +141,7 @@ class Engine {
   std::array<std::uint8_t, 28> server_address_{};  // sockaddr_in or sockaddr_in6
   unsigned server_address_len_ = 0;
   State state_ = State::kClosed;
-  std::uint64_t state_since_us_ = 0, wait_until_us_ = 0, last_send_us_ = 0, last_recv_us_ = 0, last_handshake_send_us_ = 0;
+  std::uint64_t state_since_us_ = 0, wait_until_us_ = 0, last_send_us_ = 0, last_keepalive_us_ = 0, last_stamp_us_ = 0, last_recv_us_ = 0, last_handshake_send_us_ = 0;
   net::Salt client_salt_{};
   net::ChallengeNonce challenge_nonce_{};
   std::array<std::uint8_t, net::kSealedChallengeBytes> challenge_sealed_{};

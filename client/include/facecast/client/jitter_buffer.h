@@ -27,6 +27,9 @@ struct JitterOptions {
   double max_delay_ms = 300.0;
   double interval_factor = 1.5; // delay target = interval_factor * interval + jitter_factor * jitter
   double jitter_factor = 3.0;
+  // Under packet loss the delay also covers runs of lost frames: it is at least n intervals, where
+  // n solves loss^n = dry_probability (the chance that every frame in the delay window was lost).
+  double dry_probability = 0.01;
   double hold_ms = 150.0;       // Hold the newest frame this long past its time when frames stop.
   double fade_ms = 350.0;       // Then fade to neutral over this long.
   double transit_window_ms = 2000.0;  // Window of the minimum-transit clock mapping.
@@ -61,6 +64,7 @@ class JitterBuffer {
   double delay_us() const { return delay_us_; }
   double jitter_us() const { return jitter_us_; }
   double interval_us() const { return interval_us_; }
+  double loss() const { return loss_; }  // Estimated fraction of frames lost (not counting reorder).
   const JitterStats& stats() const { return stats_; }
   bool empty() const { return !any_; }
 
@@ -83,6 +87,10 @@ class JitterBuffer {
   double jitter_us_ = 0.0;
   double interval_us_ = 0.0;
   double delay_us_ = 0.0;
+  double loss_ = 0.0;
+  std::uint32_t loss_base_sequence_ = 0;
+  int loss_received_ = 0;
+  bool have_loss_ = false;
   JitterStats stats_;
 };
 

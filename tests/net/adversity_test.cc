@@ -1,0 +1,234 @@
+// Integration tests under adversity, on loopback with real sockets: 20% loss, duplication and
+// reordering through a userspace UDP proxy; forged tokens, replayed packets and floods.
+#include <cstring>
+
+#include "facecast/server/wire.h"
+#include "net_test_util.h"
+
+namespace facecast::testing {
+namespace {
+
+using client::Client;
+using client::Event;
+using net::DropReason;
+using net::Role;
+
+class Adversity : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ASSERT_TRUE(net::InitCrypto());
+    key_ = net::RandomKey();
+    server_ = std::make_unique<TestServer>(key_);
+    server_->Start();
+  }
+  net::ConnectToken Token(const std::string& session, std::uint32_t id, Role role = Role::kPublish) {
+    return MakeToken(key_, server_->address(), session, id, role);
+  }
+  static void Drain(Client& c, std::vector<Event>* log) {
+    Event e;
+    while (c.PollEvent(&e)) log->push_back(e);
+  }
+  static bool Has(const std::vector<Event>& log, Event::Kind kind, std::uint32_t id) {
+    for (const Event& e : log) {
+      if (e.kind == kind && e.participant_id == id) return true;
+    }
+    return false;
+  }
+  net::Key key_;
+  std::unique_ptr<TestServer> server_;
+};
+
+// Both publisher and receiver sit behind their own lossy proxy (20% loss, 20% duplicates, 0-30 ms
+// delay = reordering, both directions). The receiver's samples must follow the sender's signal
+// continuously: interpolated (not held or faded) nearly always, and close to the true value at the
+// sampled time.
+TEST_F(Adversity, TwentyPercentLossReorderDuplicationStreamStaysContinuous) {
+  LossyProxy proxy_a(server_->port(), 0.2, 0.2, 30, 4242);
+  LossyProxy proxy_b(server_->port(), 0.2, 0.2, 30, 4343);
+  auto a = Connect(Token("room", 1), proxy_a.address());
+  auto b = Connect(Token("room", 2), proxy_b.address());
+  ASSERT_TRUE(WaitFor([&] { return b->Roster().size() == 1 && a->Roster().size() == 1; }, 8000));
+  Publisher pub(a.get(), 1, 100);
+  ASSERT_TRUE(WaitFor([&] { return b->stats().frames_received > 100; }, 5000));
+  int samples = 0, interpolated = 0;
+  double max_error = 0, sum_error = 0;
+  const std::uint64_t end = NowUs() + 2'500'000;
+  while (NowUs() < end) {
+    Frame f;
+    client::SampleState s;
+    ASSERT_TRUE(b->Sample(1, NowUs(), &f, &s));
+    ++samples;
+    if (s == client::SampleState::kInterpolated) {
+      ++interpolated;
+      // The sender's capture time travels in head.position_m[0] (ms modulo 30 s, 1 mm = 1 ms), so the
+      // check does not depend on the clock mapping. 10-bit quantisation and the wave's corners (where
+      // linear interpolation cuts the tip) bound the difference.
+      const double t_ms = (f.head.position_m[0] + 15.0) * 1000.0;
+      if (t_ms < 100 || t_ms > 29900) continue;  // Interpolation across the modulo wrap.
+      const double err = std::abs(f.weights[1] - Publisher::RampMs(t_ms));
+      max_error = std::max(max_error, err);
+      sum_error += err;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(11));
+  }
+  pub.Stop();
+  std::printf("samples %d interpolated %d mean error %.4f max error %.4f delay over lossy link\n", samples,
+              interpolated, sum_error / std::max(1, interpolated), max_error);
+  EXPECT_GT(samples, 100);
+  EXPECT_GE(interpolated, samples * 95 / 100);
+  EXPECT_LT(sum_error / interpolated, 0.01);
+  EXPECT_LT(max_error, 0.06);
+  // Both clocks are this machine's steady clock: the true offset is 0. Through two 0-30 ms random
+  // delays the estimate (smallest round trip of 16) is off by at most half the delay spread.
+  std::printf("clock offset estimates: a %lld us (rtt %lld), b %lld us (rtt %lld)\n",
+              static_cast<long long>(a->clock().offset_us), static_cast<long long>(a->clock().rtt_us),
+              static_cast<long long>(b->clock().offset_us), static_cast<long long>(b->clock().rtt_us));
+  EXPECT_LT(std::abs(a->clock().offset_us), 15'000);
+  EXPECT_LT(std::abs(b->clock().offset_us), 15'000);
+  // Loss really happened: b got clearly fewer frames than were sent... and duplicates were rejected.
+  const auto received = b->stats().frames_received;
+  EXPECT_LT(received, pub.sent());
+  EXPECT_GT(received, pub.sent() / 2);
+  EXPECT_GT(server_->drops(DropReason::kReplayed), 0u);  // The duplicates the proxies made.
+}
+
+// Roster updates travel on the acked control channel: through 50% loss each way they still arrive,
+// in order, and the server had to retransmit.
+TEST_F(Adversity, ControlChannelRetransmitsUntilAcked) {
+  LossyProxy proxy(server_->port(), 0.0, 0.0, 5, 777);
+  auto a = Connect(Token("room", 1), proxy.address());
+  ASSERT_TRUE(WaitFor([&] { return a->state() == client::State::kConnected; }, 10000));
+  // Cut a off completely while five others join, then let 50% through each way: only
+  // retransmission can bring the roster messages sent during the cut.
+  proxy.set_loss(1.0);
+  std::vector<std::unique_ptr<Client>> others;
+  for (std::uint32_t id = 2; id <= 6; ++id) others.push_back(Connect(Token("room", id)));
+  ASSERT_TRUE(WaitFor([&] { return others.back()->Roster().size() == 5; }, 5000));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_TRUE(a->Roster().empty());
+  proxy.set_loss(0.5);
+  std::vector<Event> log;
+  ASSERT_TRUE(WaitFor([&] {
+    Drain(*a, &log);
+    return a->Roster().size() == 5;
+  }, 10000));
+  others[1]->Close();  // id 3 leaves
+  ASSERT_TRUE(WaitFor([&] {
+    Drain(*a, &log);
+    return Has(log, Event::kLeft, 3);
+  }, 10000));
+  for (std::uint32_t id = 2; id <= 6; ++id) EXPECT_TRUE(Has(log, Event::kJoined, id)) << id;
+  // In order: 3 joined before it left, exactly once each.
+  int joined3 = 0, left3 = 0;
+  for (const Event& e : log) {
+    if (e.participant_id != 3) continue;
+    if (e.kind == Event::kJoined) {
+      EXPECT_EQ(left3, 0);
+      ++joined3;
+    }
+    if (e.kind == Event::kLeft) ++left3;
+  }
+  EXPECT_EQ(joined3, 1);
+  EXPECT_EQ(left3, 1);
+  EXPECT_GT(server_->get().counters().control_retransmits.Get(), 0u);
+}
+
+TEST_F(Adversity, ForgedTokenGetsNothing) {
+  const int fd = BindLoopback();
+  const sockaddr_in server = Loopback(server_->port());
+  net::ConnectToken t = Token("room", 1);
+  // Forged: sealed with another key.
+  net::ConnectToken forged = MakeToken(net::RandomKey(), server_->address(), "room", 1);
+  // Altered: expiry pushed out (it is in the token's associated data).
+  net::ConnectionRequest altered{t.expire_unix_s + 3600, t.nonce, t.sealed, {}};
+  net::ConnectionRequest bad{forged.expire_unix_s, forged.nonce, forged.sealed, {}};
+  std::uint8_t buf[net::kConnectionRequestBytes];
+  for (const auto& r : {bad, altered}) {
+    net::WriteConnectionRequest(r, buf);
+    ::sendto(fd, buf, sizeof buf, 0, reinterpret_cast<const sockaddr*>(&server), sizeof server);
+  }
+  ASSERT_TRUE(WaitFor([&] { return server_->drops(DropReason::kTokenInvalid) == 2; }, 2000));
+  std::uint8_t reply[2048];
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  EXPECT_LT(::recv(fd, reply, sizeof reply, 0), 0);  // Not a single byte back.
+  EXPECT_EQ(server_->get().counters().challenges_sent.Get(), 0u);
+  // A spoofed challenge response (random bytes where the sealed challenge goes) opens nothing.
+  std::uint8_t response[net::kChallengeResponseBytes];
+  net::RandomBytes(response);
+  response[0] = static_cast<std::uint8_t>(net::PacketType::kChallengeResponse);
+  ::sendto(fd, response, sizeof response, 0, reinterpret_cast<const sockaddr*>(&server), sizeof server);
+  ASSERT_TRUE(WaitFor([&] { return server_->drops(DropReason::kChallengeInvalid) == 1; }, 2000));
+  EXPECT_EQ(server_->get().counters().participants.Get(), 0u);
+  ::close(fd);
+}
+
+// A legitimate pair keeps talking while (1) every datagram the publisher sent is replayed from
+// another socket and (2) one source floods the server with garbage and connection requests.
+TEST_F(Adversity, ReplayAndFloodAreRejectedWhileTheSessionContinues) {
+  LossyProxy tap(server_->port(), 0.0, 0.0, 0, 1);  // A lossless tap that records a's datagrams.
+  auto a = Connect(Token("room", 1), tap.address());
+  auto b = Connect(Token("room", 2));
+  ASSERT_TRUE(WaitFor([&] { return b->Roster().size() == 1; }, 5000));
+  Publisher pub(a.get(), 1, 100);
+  ASSERT_TRUE(WaitFor([&] { return b->stats().frames_received > 50; }, 3000));
+
+  // (1) Replay everything recorded so far, from the attacker's own socket and from the tap itself.
+  const auto recorded = tap.Recorded();
+  const int attacker = BindLoopback();
+  const sockaddr_in server = Loopback(server_->port());
+  const std::uint64_t relayed_before = server_->get().counters().frames_relayed.Get();
+  const std::uint64_t sent_before = pub.sent();
+  for (const auto& d : recorded) {
+    ::sendto(attacker, d.data(), d.size(), 0, reinterpret_cast<const sockaddr*>(&server), sizeof server);
+  }
+  std::printf("replaying %zu datagrams\n", recorded.size());
+  // All but the connection request (answered with a challenge bound to the attacker's address,
+  // which nobody answers) and the challenge response (which does not open from another address).
+  const bool replayed = WaitFor([&] { return server_->drops(DropReason::kReplayed) >= recorded.size() - 2; }, 3000);
+  for (int r = 1; r < net::kDropReasonCount; ++r) {
+    std::printf("drop %s = %llu\n", net::ToString(static_cast<DropReason>(r)),
+                static_cast<unsigned long long>(server_->drops(static_cast<DropReason>(r))));
+  }
+  ASSERT_TRUE(replayed);
+  // Replays moved nothing: relayed frames grew only by what a published meanwhile.
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  EXPECT_LE(server_->get().counters().frames_relayed.Get() - relayed_before, pub.sent() - sent_before + 5);
+  EXPECT_EQ(server_->get().counters().address_changes.Get(), 0u);  // Nobody was redirected.
+
+  // (2) Flood: 30000 datagrams from one source as fast as it can: garbage, oversized, truncated,
+  // connection requests with the legitimate token (replayed) and frames for a's connection id.
+  const std::uint64_t received_before = b->stats().frames_received;
+  const std::uint64_t t0 = NowUs();
+  std::uint8_t junk[1500];
+  for (int i = 0; i < 30000; ++i) {
+    net::RandomBytes(std::span(junk, 64));
+    std::size_t n = 1 + static_cast<std::size_t>(junk[0]) % 200;
+    switch (i % 4) {
+      case 0: break;                                  // Garbage.
+      case 1: n = 1400; break;                        // Oversized.
+      case 2: std::memcpy(junk, recorded.front().data(), recorded.front().size()); n = recorded.front().size(); break;
+      case 3: junk[0] = 0x15; junk[1] = 0; junk[2] = 0; n = 60; break;  // A frame for connection 0.
+    }
+    ::sendto(attacker, junk, n, 0, reinterpret_cast<const sockaddr*>(&server), sizeof server);
+  }
+  const double flood_s = static_cast<double>(NowUs() - t0) / 1e6;
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  const double window_s = static_cast<double>(NowUs() - t0) / 1e6;
+  const std::uint64_t during = b->stats().frames_received - received_before;
+  std::printf("flood of 30000 datagrams took %.3f s; b received %llu frames in %.3f s (~%.0f/s)\n", flood_s,
+              static_cast<unsigned long long>(during), window_s, during / window_s);
+  // The publisher runs at 100 Hz (sleep-paced, so a little less); b must keep most of it.
+  EXPECT_GT(during / window_s, 60.0);
+  const auto& c = server_->get().counters();
+  EXPECT_GT(c.drops[static_cast<int>(DropReason::kRateLimited)].Get(), 0u);
+  EXPECT_EQ(c.participants.Get(), 2u);
+  EXPECT_EQ(a->state(), client::State::kConnected);
+  EXPECT_EQ(b->state(), client::State::kConnected);
+  // The flood got no amplification: the server sent the attacker at most what it sent to anyone
+  // replying to handshakes (challenges only for the replayed request, rate-limited).
+  EXPECT_LE(c.challenges_sent.Get(), 60u);
+  ::close(attacker);
+}
+
+}  // namespace
+}  // namespace facecast::testing

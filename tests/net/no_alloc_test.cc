@@ -1,0 +1,78 @@
+// Hot paths allocate nothing: with a counting global operator new in this binary, a steady stream of
+// frames from one engine through a real server (its relay path, control channel, keepalives, timers)
+// into another engine's jitter buffer, sampled every step, performs zero heap allocations in the
+// whole process.
+#include <atomic>
+#include <cstdlib>
+#include <new>
+
+#include "net_test_util.h"
+
+namespace {
+std::atomic<long> g_allocations{0};
+}
+
+void* operator new(std::size_t n) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) { return operator new(n); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+namespace facecast::testing {
+namespace {
+
+TEST(NoAlloc, RelayAndReceivePathsAllocateNothing) {
+  ASSERT_TRUE(net::InitCrypto());
+  const net::Key key = net::RandomKey();
+  TestServer server(key);
+  server.Start();
+  client::EngineOptions oa, ob, oc;
+  oa.token = MakeToken(key, server.address(), "room", 1);
+  ob.token = MakeToken(key, server.address(), "room", 2);
+  oc.token = MakeToken(key, server.address(), "room", 3, net::Role::kSubscribe);
+  client::Engine a(oa), b(ob), c(oc);
+  ASSERT_TRUE(a.Open(NowUs()).ok());
+  ASSERT_TRUE(b.Open(NowUs()).ok());
+  ASSERT_TRUE(c.Open(NowUs()).ok());
+  std::uint64_t received = 0;
+  b.set_frame_hook([&received](const Frame&, std::uint64_t) { ++received; });
+  std::vector<client::Member> roster;
+  ASSERT_TRUE(WaitFor([&] {
+    a.Update(NowUs());
+    b.Update(NowUs());
+    c.Update(NowUs());
+    b.Roster(&roster);
+    return roster.size() == 2;
+  }, 5000));
+  std::uint32_t seq = 0;
+  Frame sampled;
+  auto step = [&] {
+    const std::uint64_t now = NowUs();
+    a.Publish(TestFrame(1, seq++, now, 0.5f), now);
+    a.Update(now);
+    b.Update(now);
+    c.Update(now);
+    b.Sample(1, now, &sampled, nullptr);
+    c.Sample(1, now, &sampled, nullptr);
+    std::this_thread::sleep_for(std::chrono::milliseconds(3));
+  };
+  for (int i = 0; i < 100; ++i) step();  // Warm-up: first-use allocations (asio handler memory...).
+  const long before = g_allocations.load();
+  const std::uint64_t received_before = received;
+  const std::uint64_t relayed_before = server.get().counters().frames_relayed.Get();
+  for (int i = 0; i < 400; ++i) step();
+  const long allocations = g_allocations.load() - before;
+  EXPECT_EQ(allocations, 0);
+  // And the stream really flowed meanwhile, through the relay, to both receivers.
+  EXPECT_GT(received - received_before, 350u);
+  EXPECT_GT(server.get().counters().frames_relayed.Get() - relayed_before, 700u);
+  EXPECT_GT(server.get().counters().control_sent.Get(), 0u);
+}
+
+}  // namespace
+}  // namespace facecast::testing
