@@ -32,7 +32,7 @@ SimulatorOptions Options(int subject, int wearing) {
 
 TEST(Simulator, DeterministicPerSeedAndDifferentPerWearing) {
   const Performance p = ExpressionSequence(100, 3);
-  EXPECT_NEAR(p.time_s.back(), 21, 2.5);
+  EXPECT_NEAR(p.time_s.back(), 28, 3);
   const std::string a = FormatRecording(SimulatedHeadset(Options(0, 0)).Record(p, 1));
   const std::string b = FormatRecording(SimulatedHeadset(Options(0, 0)).Record(p, 1));
   const std::string c = FormatRecording(SimulatedHeadset(Options(0, 1)).Record(p, 1));

@@ -81,6 +81,8 @@ const std::vector<Expression>& Expressions() {
       {"browRight", {{kBrowOuterUpR, 0.8}, {kBrowInnerUp, 0.2}}},
       {"fear", {{kBrowInnerUp, 0.8}, {kBrowDownL, 0.3}, {kBrowDownR, 0.3},
                 {kMouthStretchL, 0.6}, {kMouthStretchR, 0.6}, {kJawOpen, 0.2}}},
+      {"winkLeft", {{kCheekSquintL, 0.85}, {kBrowDownL, 0.5}, {kMouthSmileL, 0.3}}},
+      {"winkRight", {{kCheekSquintR, 0.85}, {kBrowDownR, 0.5}, {kMouthSmileR, 0.3}}},
   };
   return kExpressions;
 }
@@ -139,8 +141,10 @@ Performance Render(const std::vector<Key>& keys, double duration_s, double rate_
 
 Performance ExpressionSequence(double rate_hz, std::uint64_t seed) {
   Rng rng(MixSeed({seed, 0x5e9}));
-  const char* order[] = {"neutral", "smile", "surprise", "sadness", "anger",
-                         "squint",  "puff",  "neutral"};
+  // The paper's four expressions first, then enough more that the poses excite every gauge
+  // direction, left and right apart (else the calibration cannot tell those directions apart).
+  const char* order[] = {"neutral",  "smile",    "surprise",  "sadness",  "anger",    "puff",
+                         "browLeft", "browRight", "winkLeft", "winkRight", "neutral"};
   std::vector<Key> keys;
   double t = 0;
   for (const char* name : order) {
@@ -200,6 +204,11 @@ Performance CurvePerformance(const ArkitCurves& curves, double rate_hz) {
     for (int c = 0; c < kChannelCount; ++c) p.face[i](c) = std::clamp<double>(w[c], 0.0, 1.0);
   }
   return p;
+}
+
+std::uint64_t TakeSeed(std::uint64_t seed, int subject, int wearing, int what) {
+  return MixSeed({seed, static_cast<std::uint64_t>(subject), static_cast<std::uint64_t>(wearing),
+                  static_cast<std::uint64_t>(what)});
 }
 
 bool SimulatorOptions::IsValid(std::string* why) const {

@@ -29,15 +29,21 @@ struct Performance {
   std::vector<FaceVector> face;  // Ground-truth weights, kChannels order.
 };
 
-// The end-of-training / calibration sequence: neutral, smile, surprise, sadness, anger, squint,
-// puff, neutral — each held about 2 s with smooth transitions (about 21 s), intensities and timing
-// jittered per take by `seed`.
+// The end-of-training / calibration sequence: neutral, smile, surprise, sadness, anger, puff, left
+// and right brow raise, left and right wink, neutral — each held about 2 s with smooth transitions
+// (about 28 s), intensities and timing jittered per take by `seed`. The asymmetric poses are there
+// so that every gauge direction moves: a sequence of symmetric expressions leaves the left-right
+// differences unobserved and the full calibration transform undetermined along them.
 Performance ExpressionSequence(double rate_hz, std::uint64_t seed);
 // A free performance: random blends of the expressions, independent brow/cheek movements and
 // speech-like jaw and mouth motion, for `duration_s`.
 Performance FreePerformance(double duration_s, double rate_hz, std::uint64_t seed);
 // Recorded ARKit curves resampled at `rate_hz` (channels the file lacks stay at 0).
 Performance CurvePerformance(const ArkitCurves& curves, double rate_hz);
+
+// The seed of one take of a participant (what: 1 free performance, 2 expression sequence, 3 test
+// performance), so that the CLI and the evaluation perform the same takes for the same seed.
+std::uint64_t TakeSeed(std::uint64_t seed, int subject, int wearing, int what);
 
 struct SimulatorOptions {
   int subject = 0;
