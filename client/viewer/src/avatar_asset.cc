@@ -489,15 +489,32 @@ Status ReadNodesAndSkins(const tinygltf::Model& model, const Reader& reader, Ava
 
 void ComputeBounds(AvatarAsset* asset) {
   std::vector<glm::mat4> world(asset->nodes.size(), glm::mat4(1.0f));
+  for (int n : asset->node_order) {
+    const Node& node = asset->nodes[static_cast<std::size_t>(n)];
+    world[static_cast<std::size_t>(n)] = (node.parent >= 0 ? world[static_cast<std::size_t>(node.parent)] : glm::mat4(1.0f)) * node.LocalMatrix();
+  }
   glm::vec3 lo(std::numeric_limits<float>::max());
   glm::vec3 hi(-std::numeric_limits<float>::max());
   for (int n : asset->node_order) {
     const Node& node = asset->nodes[static_cast<std::size_t>(n)];
-    world[static_cast<std::size_t>(n)] = (node.parent >= 0 ? world[static_cast<std::size_t>(node.parent)] : glm::mat4(1.0f)) * node.LocalMatrix();
     if (node.mesh < 0) continue;
+    std::vector<glm::mat4> joints;
+    if (node.skin >= 0) {
+      const Skin& skin = asset->skins[static_cast<std::size_t>(node.skin)];
+      for (std::size_t j = 0; j < skin.joints.size(); ++j) {
+        joints.push_back(world[static_cast<std::size_t>(skin.joints[j])] * skin.inverse_bind[j]);
+      }
+    }
     for (const Primitive& p : asset->meshes[static_cast<std::size_t>(node.mesh)].primitives) {
-      for (const glm::vec3& v : p.positions) {
-        const glm::vec3 w = glm::vec3(world[static_cast<std::size_t>(n)] * glm::vec4(v, 1.0f));
+      const bool skinned = !joints.empty() && !p.joints.empty();
+      for (std::uint32_t index : p.indices) {
+        glm::mat4 m = world[static_cast<std::size_t>(n)];
+        if (skinned) {
+          // A skinned mesh ignores its node's transform (glTF): its bind pose is where the joints put it.
+          m = glm::mat4(0.0f);
+          for (int k = 0; k < 4; ++k) m += p.joint_weights[index][k] * joints[p.joints[index][k]];
+        }
+        const glm::vec3 w = glm::vec3(m * glm::vec4(p.positions[index], 1.0f));
         lo = glm::min(lo, w);
         hi = glm::max(hi, w);
       }

@@ -91,7 +91,8 @@ struct AvatarAsset {
   std::vector<Image> images;
   std::vector<Skin> skins;
   int target_count = 0;  // All morph targets of all meshes (see Mesh::first_target).
-  // Bind-pose bounds of all drawn geometry, in scene space.
+  // Bind-pose bounds of the vertices triangles use, in scene space (skinned meshes as their joints
+  // place them).
   glm::vec3 bounds_min{0.0f};
   glm::vec3 bounds_max{0.0f};
 

@@ -1,0 +1,138 @@
+// Frame time of the viewer's render path with 1, 4 and 8 avatars: morphing on the GPU against the
+// CPU-morphing baseline, in the same process and window. Every frame sets new weights on every
+// channel (so both paths do full work), retargets, updates poses, draws, swaps and waits for the
+// GL to finish. Prints per configuration the median and 90th percentile in ms and the CPU/GPU ratio.
+//
+//   xvfb-run -a build/bin/viewer_frame_bench [--avatar FILE.glb] [--frames 120] [--size 1280x720]
+#include <GL/gl.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "facecast/shared/flags.h"
+#include "facecast/viewer/avatar_asset.h"
+#include "facecast/viewer/avatar_state.h"
+#include "facecast/viewer/gl_window.h"
+#include "facecast/viewer/renderer.h"
+#include "facecast/viewer/retarget.h"
+#include "facecast/viewer/scene_layout.h"
+
+namespace fv = facecast::viewer;
+
+namespace {
+
+struct Figures {
+  double median_ms = 0;
+  double p90_ms = 0;
+};
+
+Figures Measure(fv::GlWindow& window, fv::Renderer& renderer, const fv::AvatarAsset& asset, int count, fv::MorphMode mode,
+                int frames, int width, int height) {
+  std::vector<std::unique_ptr<fv::GpuAvatar>> gpu;
+  std::vector<std::unique_ptr<fv::AvatarState>> states;
+  const fv::RetargetMap map = fv::RetargetMap::Build(asset, nullptr);
+  for (int i = 0; i < count; ++i) {
+    auto uploaded = renderer.Upload(asset);
+    if (!uploaded.ok()) {
+      std::fprintf(stderr, "%s\n", uploaded.message().c_str());
+      std::exit(1);
+    }
+    gpu.push_back(std::move(uploaded).value());
+    states.push_back(std::make_unique<fv::AvatarState>(asset));
+  }
+  fv::OrbitCamera camera;
+  camera.Frame(count, static_cast<float>(width) / static_cast<float>(height));
+  fv::ViewParams view;
+  view.view = camera.View();
+  view.projection = camera.Projection(static_cast<float>(width) / static_cast<float>(height));
+  view.eye = camera.Eye();
+  std::vector<double> times;
+  const int warmup = 10;
+  fv::SourceWeights sources{};
+  for (int frame = 0; frame < warmup + frames; ++frame) {
+    const auto start = std::chrono::steady_clock::now();
+    renderer.BeginFrame(width, height, glm::vec3(0.1f));
+    for (int i = 0; i < count; ++i) {
+      for (int s = 0; s < fv::kSourceCount; ++s) {
+        sources[static_cast<std::size_t>(s)] = 0.5f + 0.5f * std::sin(0.1f * static_cast<float>(frame) + static_cast<float>(s + i));
+      }
+      map.Apply(sources, states[static_cast<std::size_t>(i)]->target_weights());
+      states[static_cast<std::size_t>(i)]->Update(fv::SlotPlacement(asset, i, count, glm::mat4(1.0f)));
+      renderer.Draw(*gpu[static_cast<std::size_t>(i)], *states[static_cast<std::size_t>(i)], view, mode);
+    }
+    window.SwapBuffers();
+    glFinish();
+    window.PollEvents();
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    if (frame >= warmup) times.push_back(ms);
+  }
+  std::sort(times.begin(), times.end());
+  Figures f;
+  f.median_ms = times[times.size() / 2];
+  f.p90_ms = times[std::min(times.size() - 1, times.size() * 9 / 10)];
+  gpu.clear();
+  return f;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string avatar;
+  std::int64_t frames = 120;
+  std::string size = "1280x720";
+  facecast::FlagParser flags("viewer_frame_bench", "[--avatar FILE.glb] [--frames N] [--size WxH]",
+                             "Frame time with 1, 4 and 8 avatars, GPU morphing vs the CPU-morphing baseline (run under xvfb-run -a).");
+  flags.AddString("avatar", &avatar, "FILE.glb", "avatar to replicate (default: assets/face/facecast_face_a.glb)");
+  flags.AddInt("frames", &frames, "N", "measured frames per configuration (default 120, after 10 warm-up frames)");
+  flags.AddString("size", &size, "WxH", "window size (default 1280x720)");
+  if (auto exit = flags.Parse(argc, argv)) return *exit;
+  if (avatar.empty()) avatar = FACECAST_DEFAULT_AVATAR;
+  int width = 0, height = 0;
+  if (std::sscanf(size.c_str(), "%dx%d", &width, &height) != 2 || width <= 0 || height <= 0 || frames < 1) {
+    std::fprintf(stderr, "viewer_frame_bench: bad --size or --frames\n");
+    return 2;
+  }
+  auto asset = fv::LoadAvatarAsset(avatar);
+  if (!asset.ok()) {
+    std::fprintf(stderr, "viewer_frame_bench: %s\n", asset.message().c_str());
+    return 1;
+  }
+  fv::WindowOptions options;
+  options.width = width;
+  options.height = height;
+  auto window = fv::GlWindow::Create(options);
+  if (!window.ok()) {
+    std::fprintf(stderr, "viewer_frame_bench: %s\n", window.message().c_str());
+    return 1;
+  }
+  auto renderer = fv::Renderer::Create();
+  if (!renderer.ok()) {
+    std::fprintf(stderr, "viewer_frame_bench: %s\n", renderer.message().c_str());
+    return 1;
+  }
+  std::size_t vertices = 0;
+  for (const auto& mesh : asset->meshes) {
+    for (const auto& p : mesh.primitives) vertices += p.vertex_count();
+  }
+  std::printf("renderer: %s\navatar: %s (%zu vertices, %d morph targets)\nwindow %dx%d, %lld frames per configuration\n\n",
+              (*window)->RendererName().c_str(), avatar.c_str(), vertices, asset->target_count, width, height,
+              static_cast<long long>(frames));
+  std::printf("%8s  %14s  %14s  %14s  %14s  %10s\n", "avatars", "gpu median ms", "gpu p90 ms", "cpu median ms", "cpu p90 ms",
+              "cpu/gpu");
+  for (int count : {1, 4, 8}) {
+    std::fprintf(stderr, "measuring %d avatar(s)...\n", count);
+    const Figures g = Measure(**window, **renderer, *asset, count, fv::MorphMode::kGpu, static_cast<int>(frames), width, height);
+    const Figures c = Measure(**window, **renderer, *asset, count, fv::MorphMode::kCpu, static_cast<int>(frames), width, height);
+    std::printf("%8d  %14.2f  %14.2f  %14.2f  %14.2f  %10.2f\n", count, g.median_ms, g.p90_ms, c.median_ms, c.p90_ms,
+                c.median_ms / g.median_ms);
+    std::fflush(stdout);
+  }
+  renderer->reset();
+  return 0;
+}

@@ -1,0 +1,485 @@
+// Rendering under a private Xvfb (llvmpipe): what the GPU draws is checked against what the CPU
+// computes independently (CPU morphing + skinning + projection -> the expected screen rectangle;
+// CPU-morphed draw vs GPU-morphed draw), and jawOpen changes pixels in the mouth region only.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <functional>
+#include <optional>
+#include <random>
+
+#include <glm/gtc/matrix_transform.hpp>
+#include <glm/gtc/quaternion.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "facecast/viewer/avatar_asset.h"
+#include "facecast/viewer/avatar_state.h"
+#include "facecast/viewer/gl_window.h"
+#include "facecast/viewer/renderer.h"
+#include "facecast/viewer/retarget.h"
+#include "facecast/viewer/scene_layout.h"
+#include "facecast/viewer/screenshot.h"
+#include "test_gltf.h"
+#include "xvfb.h"
+
+namespace facecast::viewer {
+namespace {
+
+using testing::FacePlane;
+using testing::Xvfb;
+
+constexpr int kWidth = 640;
+constexpr int kHeight = 480;
+// Magenta: no lit geometry comes out exactly (255, 0, 255), even black-textured geometry.
+const glm::vec3 kClear(1.0f, 0.0f, 1.0f);
+
+std::filesystem::path AssetsRef() {
+  const char* env = std::getenv("FACECAST_ASSETS_REF");
+  return env ? std::filesystem::path(env) : std::filesystem::path();
+}
+std::filesystem::path SourceDir() {
+  const char* env = std::getenv("FACECAST_SOURCE_DIR");
+  return env ? std::filesystem::path(env) : std::filesystem::path(".");
+}
+
+struct Rect {
+  int x0 = 1 << 30, y0 = 1 << 30, x1 = -1, y1 = -1;
+  bool empty() const { return x1 < x0; }
+  void Add(int x, int y) {
+    x0 = std::min(x0, x);
+    y0 = std::min(y0, y);
+    x1 = std::max(x1, x);
+    y1 = std::max(y1, y);
+  }
+};
+
+class RenderTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    std::string why;
+    xvfb_ = Xvfb::Start(&why).release();
+    if (!xvfb_) {
+      setup_error_ = new std::string(why);
+      return;
+    }
+    WindowOptions options;
+    options.width = kWidth;
+    options.height = kHeight;
+    options.visible = true;
+    Result<std::unique_ptr<GlWindow>> window = GlWindow::Create(options);
+    if (!window.ok()) {
+      setup_error_ = new std::string(window.message());
+      return;
+    }
+    window_ = std::move(window).value().release();
+    Result<std::unique_ptr<Renderer>> renderer = Renderer::Create();
+    if (!renderer.ok()) {
+      setup_error_ = new std::string(renderer.message());
+      return;
+    }
+    renderer_ = std::move(renderer).value().release();
+  }
+  static void TearDownTestSuite() {
+    delete renderer_;
+    delete window_;
+    delete xvfb_;
+    renderer_ = nullptr;
+    window_ = nullptr;
+    xvfb_ = nullptr;
+  }
+  void SetUp() override { ASSERT_EQ(setup_error_, nullptr) << *setup_error_; }
+
+  struct Placed {
+    const AvatarAsset* asset;
+    std::vector<float> weights;  // Empty: the mesh defaults.
+    glm::mat4 head{1.0f};
+  };
+
+  float pitch_deg_ = 0.0f;  // Camera elevation for the next renders.
+  ViewParams View(int count) const {
+    OrbitCamera camera;
+    camera.Frame(count, static_cast<float>(kWidth) / kHeight);
+    camera.pitch_deg = pitch_deg_;
+    ViewParams view;
+    view.view = camera.View();
+    view.projection = camera.Projection(static_cast<float>(kWidth) / kHeight);
+    view.eye = camera.Eye();
+    return view;
+  }
+
+  // Renders the avatars side by side; also returns, through `expected`, the screen rectangle that
+  // the CPU-morphed (and CPU-skinned) vertices project to.
+  RgbImage Render(const std::vector<Placed>& placed, MorphMode mode, Rect* expected = nullptr) {
+    const ViewParams view = View(static_cast<int>(placed.size()));
+    renderer_->BeginFrame(kWidth, kHeight, kClear);
+    for (std::size_t i = 0; i < placed.size(); ++i) {
+      const AvatarAsset& asset = *placed[i].asset;
+      Result<std::unique_ptr<GpuAvatar>> gpu = renderer_->Upload(asset);
+      EXPECT_TRUE(gpu.ok()) << gpu.message();
+      if (!gpu.ok()) return {};
+      AvatarState state(asset);
+      if (!placed[i].weights.empty()) std::copy(placed[i].weights.begin(), placed[i].weights.end(), state.target_weights().begin());
+      state.Update(SlotPlacement(asset, static_cast<int>(i), static_cast<int>(placed.size()), placed[i].head));
+      renderer_->Draw(**gpu, state, view, mode);
+      if (expected) ProjectCpu(asset, state, view, expected);
+    }
+    return ReadFramebuffer(kWidth, kHeight);
+  }
+
+  static void ProjectCpu(const AvatarAsset& asset, const AvatarState& state, const ViewParams& view, Rect* rect,
+                         bool skin = true) {
+    const glm::mat4 vp = view.projection * view.view;
+    for (int n : asset.node_order) {
+      const Node& node = asset.nodes[static_cast<std::size_t>(n)];
+      if (node.mesh < 0) continue;
+      const Mesh& mesh = asset.meshes[static_cast<std::size_t>(node.mesh)];
+      const auto weights = state.target_weights().subspan(static_cast<std::size_t>(mesh.first_target), mesh.target_names.size());
+      for (const Primitive& p : mesh.primitives) {
+        std::vector<glm::vec3> pos(p.vertex_count()), nrm(p.vertex_count());
+        MorphCpu(p, weights, pos, nrm);
+        const bool skinned = skin && node.skin >= 0 && !p.joints.empty();
+        if (skinned) SkinCpu(p, state.JointMatrices(node.skin), pos, nrm);
+        for (std::uint32_t index : p.indices) {  // Only what triangles use is drawn.
+          const glm::vec3& v = pos[index];
+          const glm::vec4 clip = vp * (skinned ? glm::vec4(v, 1.0f) : state.NodeWorld(n) * glm::vec4(v, 1.0f));
+          const float x = (clip.x / clip.w * 0.5f + 0.5f) * kWidth;
+          const float y = (0.5f - clip.y / clip.w * 0.5f) * kHeight;
+          rect->Add(static_cast<int>(std::lround(x)), static_cast<int>(std::lround(y)));
+        }
+      }
+    }
+  }
+
+  static Rect Drawn(const RgbImage& image) {
+    Rect r;
+    for (int y = 0; y < image.height; ++y) {
+      for (int x = 0; x < image.width; ++x) {
+        const std::uint8_t* p = image.At(x, y);
+        if (p[0] != 255 || p[1] != 0 || p[2] != 255) r.Add(x, y);
+      }
+    }
+    return r;
+  }
+
+  static void ExpectRectNear(const Rect& drawn, const Rect& expected, int tolerance, const std::string& what) {
+    ASSERT_FALSE(drawn.empty()) << what << ": nothing drawn";
+    // Geometry beyond the window is clipped.
+    Rect clipped = expected;
+    clipped.x0 = std::clamp(clipped.x0, 0, kWidth - 1);
+    clipped.x1 = std::clamp(clipped.x1, 0, kWidth - 1);
+    clipped.y0 = std::clamp(clipped.y0, 0, kHeight - 1);
+    clipped.y1 = std::clamp(clipped.y1, 0, kHeight - 1);
+    ExpectRectNearUnclipped(drawn, clipped, tolerance, what);
+  }
+  static void ExpectRectNearUnclipped(const Rect& drawn, const Rect& expected, int tolerance, const std::string& what) {
+    EXPECT_NEAR(drawn.x0, expected.x0, tolerance) << what;
+    EXPECT_NEAR(drawn.x1, expected.x1, tolerance) << what;
+    EXPECT_NEAR(drawn.y0, expected.y0, tolerance) << what;
+    EXPECT_NEAR(drawn.y1, expected.y1, tolerance) << what;
+  }
+
+  static void SaveOnFailure(const RgbImage& image, const std::string& name) {
+    if (!::testing::Test::HasFailure()) return;
+    const auto path = std::filesystem::temp_directory_path() / ("facecast_render_" + name + ".png");
+    (void)WritePng(path, image);
+    std::fprintf(stderr, "saved %s\n", path.c_str());
+  }
+
+  static Xvfb* xvfb_;
+  static GlWindow* window_;
+  static Renderer* renderer_;
+  static std::string* setup_error_;
+};
+
+Xvfb* RenderTest::xvfb_ = nullptr;
+GlWindow* RenderTest::window_ = nullptr;
+Renderer* RenderTest::renderer_ = nullptr;
+std::string* RenderTest::setup_error_ = nullptr;
+
+AvatarAsset Load(const std::filesystem::path& path) {
+  Result<AvatarAsset> asset = LoadAvatarAsset(path);
+  EXPECT_TRUE(asset.ok()) << asset.message();
+  return asset.ok() ? std::move(asset).value() : AvatarAsset{};
+}
+
+AvatarAsset Plane(const std::string& texture_png = "") {
+  return Load(testing::WriteTemp(texture_png.empty() ? "render_plane.glb" : "render_plane_tex.glb", FacePlane::Build(true, texture_png).ToGlb()));
+}
+
+TEST_F(RenderTest, MorphedPlaneCoversWhatTheCpuProjects) {
+  const AvatarAsset plane = Plane();
+  for (MorphMode mode : {MorphMode::kGpu, MorphMode::kCpu}) {
+    for (float jaw : {0.0f, 1.0f}) {
+      Rect expected;
+      const RgbImage image = Render({{&plane, {jaw, 1.0f, 1.0f}, glm::mat4(1.0f)}}, mode, &expected);
+      ExpectRectNear(Drawn(image), expected, 2, std::string(mode == MorphMode::kGpu ? "gpu" : "cpu") + " jaw " + std::to_string(jaw));
+      // Red base colour factor, lit.
+      const std::uint8_t* centre = image.At((expected.x0 + expected.x1) / 2, (expected.y0 + expected.y1) / 2);
+      EXPECT_GT(centre[0], 3 * std::max<int>(centre[1], centre[2]) + 20);
+      SaveOnFailure(image, "plane");
+    }
+  }
+  // jawOpen 1 moves the lower edge down by a quarter of the plane's height (1 unit -> 1.25).
+  Rect closed, open;
+  Render({{&plane, {0.0f, 0.0f, 0.0f}}}, MorphMode::kGpu, &closed);
+  Render({{&plane, {1.0f, 0.0f, 0.0f}}}, MorphMode::kGpu, &open);
+  EXPECT_NEAR(open.y1 - open.y0, 1.25 * (closed.y1 - closed.y0), 3.0);
+  EXPECT_NEAR(open.y0, closed.y0, 2.0);  // The top edge stays: placement uses the bind-pose bounds.
+}
+
+TEST_F(RenderTest, HeadPoseTurnsTheAvatar) {
+  const AvatarAsset plane = Plane();
+  HeadPose pose;
+  const glm::quat q = glm::angleAxis(glm::radians(50.0f), glm::vec3(0, 1, 0));
+  pose.rotation_wxyz = {q.w, q.x, q.y, q.z};
+  const glm::mat4 head = HeadPoseTransform(pose, HeadPose{}, AssetCentre(plane), AssetUnitsPerMetre(plane));
+  Rect straight, turned;
+  Render({{&plane, {}, glm::mat4(1.0f)}}, MorphMode::kGpu, &straight);
+  const RgbImage image = Render({{&plane, {}, head}}, MorphMode::kGpu, &turned);
+  ExpectRectNear(Drawn(image), turned, 2, "turned");
+  const double ratio = double(turned.x1 - turned.x0) / (straight.x1 - straight.x0);
+  EXPECT_NEAR(ratio, std::cos(glm::radians(50.0)), 0.08);
+}
+
+TEST_F(RenderTest, BaseColourTextureIsSampled) {
+  // 8x8 texture: red, green / blue, white quadrants (top row first).
+  cv::Mat bgr(8, 8, CV_8UC3);
+  for (int y = 0; y < 8; ++y) {
+    for (int x = 0; x < 8; ++x) {
+      cv::Vec3b c = y < 4 ? (x < 4 ? cv::Vec3b(0, 0, 255) : cv::Vec3b(0, 255, 0)) : (x < 4 ? cv::Vec3b(255, 0, 0) : cv::Vec3b(255, 255, 255));
+      bgr.at<cv::Vec3b>(y, x) = c;
+    }
+  }
+  std::vector<std::uint8_t> png;
+  ASSERT_TRUE(cv::imencode(".png", bgr, png));
+  const AvatarAsset plane = Plane(std::string(png.begin(), png.end()));
+  ASSERT_EQ(plane.images.size(), 1u);
+  Rect r;
+  const RgbImage image = Render({{&plane, {0.0f, 0.0f, 0.0f}}}, MorphMode::kGpu, &r);
+  const int qx[2] = {r.x0 + (r.x1 - r.x0) / 4, r.x0 + 3 * (r.x1 - r.x0) / 4};
+  const int qy[2] = {r.y0 + (r.y1 - r.y0) / 4, r.y0 + 3 * (r.y1 - r.y0) / 4};
+  auto dominant = [&](int x, int y) {
+    const std::uint8_t* p = image.At(x, y);
+    return static_cast<int>(std::max_element(p, p + 3) - p);
+  };
+  EXPECT_EQ(dominant(qx[0], qy[0]), 0) << "top-left red";
+  EXPECT_EQ(dominant(qx[1], qy[0]), 1) << "top-right green";
+  EXPECT_EQ(dominant(qx[0], qy[1]), 2) << "bottom-left blue";
+  const std::uint8_t* white = image.At(qx[1], qy[1]);
+  EXPECT_LT(std::max({white[0], white[1], white[2]}) - std::min({white[0], white[1], white[2]}), 40) << "bottom-right white";
+  SaveOnFailure(image, "texture");
+}
+
+TEST_F(RenderTest, SkinnedMeshFollowsItsJoints) {
+  testing::GltfBuilder b = FacePlane::Build();
+  std::vector<std::uint16_t> joints;
+  std::vector<float> weights;
+  for (const glm::vec3& p : FacePlane::Positions()) {
+    joints.insert(joints.end(), {0, 1, 0, 0});
+    const float w = p.y > 0.0f ? 1.0f : 0.0f;
+    weights.insert(weights.end(), {1.0f - w, w, 0.0f, 0.0f});
+  }
+  auto& attributes = b.doc()["meshes"][0]["primitives"][0]["attributes"];
+  attributes["JOINTS_0"] = b.AddJoints(joints);
+  attributes["WEIGHTS_0"] = b.AddFloats(weights, 4);
+  // Skinned vertices are in skin space (glTF ignores the mesh node's transform): the plane spans
+  // y in [-0.5, 0.5] there. j1 sits at its centre and is rolled 60 degrees about z.
+  const glm::quat roll = glm::angleAxis(glm::radians(60.0f), glm::vec3(0, 0, 1));
+  const int j1 = b.AddNode({{"name", "j1"}, {"rotation", {roll.x, roll.y, roll.z, roll.w}}}, false);
+  const int j0 = b.AddNode({{"name", "j0"}, {"children", {j1}}}, true);
+  // Inverse bind matrices: both joints at the origin in bind pose; the second one shifted by 0.1 in x
+  // so that a wrong joint matrix upload shows.
+  const glm::mat4 inverse_bind_1 = glm::translate(glm::mat4(1.0f), glm::vec3(0.1f, 0.0f, 0.0f));
+  std::vector<float> ibm(32, 0.0f);
+  for (int i = 0; i < 16; ++i) ibm[static_cast<std::size_t>(i)] = (i % 5 == 0) ? 1.0f : 0.0f;
+  std::memcpy(&ibm[16], &inverse_bind_1[0][0], 64);
+  b.doc()["skins"] = {{{"name", "rig"}, {"joints", {j0, j1}}, {"inverseBindMatrices", b.AddFloats(ibm, 16)}}};
+  b.doc()["nodes"][0]["skin"] = 0;
+  const AvatarAsset asset = Load(testing::WriteTemp("skinned_render.glb", b.ToGlb()));
+  ASSERT_EQ(asset.skins.size(), 1u);
+  for (MorphMode mode : {MorphMode::kGpu, MorphMode::kCpu}) {
+    Rect expected;
+    const RgbImage image = Render({{&asset, {0.5f, 0.0f, 0.0f}}}, mode, &expected);
+    ExpectRectNear(Drawn(image), expected, 2, "skinned");
+    SaveOnFailure(image, "skinned");
+  }
+  // Without skinning the same vertices would land elsewhere: the check above could not pass by
+  // ignoring the skin.
+  AvatarState state(asset);
+  state.Update(SlotPlacement(asset, 0, 1, glm::mat4(1.0f)));
+  Rect skinned, rigid;
+  ProjectCpu(asset, state, View(1), &skinned, true);
+  ProjectCpu(asset, state, View(1), &rigid, false);
+  EXPECT_GT(std::max({std::abs(skinned.x0 - rigid.x0), std::abs(skinned.x1 - rigid.x1), std::abs(skinned.y0 - rigid.y0),
+                      std::abs(skinned.y1 - rigid.y1)}),
+            20);
+}
+
+TEST_F(RenderTest, GpuMorphingMatchesCpuMorphing) {
+  std::vector<std::filesystem::path> models = {testing::WriteTemp("match_plane.glb", FacePlane::Build().ToGlb())};
+  if (!AssetsRef().empty() && std::filesystem::exists(AssetsRef() / "gltf")) {
+    models.push_back(AssetsRef() / "gltf/facecap/facecap_plain.glb");
+    models.push_back(AssetsRef() / "gltf/khronos/MorphStressTest/MorphStressTest.glb");
+  }
+  const std::filesystem::path own = SourceDir() / "assets/face/facecast_face_a.glb";
+  if (std::filesystem::exists(own)) models.push_back(own);
+  std::mt19937 rng(12345);
+  std::uniform_real_distribution<float> uniform(0.0f, 1.0f);
+  std::printf("seed 12345\n");
+  for (const auto& path : models) {
+    const AvatarAsset asset = Load(path);
+    std::vector<float> weights(static_cast<std::size_t>(asset.target_count));
+    for (float& w : weights) w = uniform(rng) < 0.5f ? uniform(rng) : 0.0f;
+    const RgbImage gpu = Render({{&asset, weights}}, MorphMode::kGpu);
+    const RgbImage cpu = Render({{&asset, weights}}, MorphMode::kCpu);
+    const RgbImage neutral = Render({{&asset, std::vector<float>(weights.size(), 0.0f)}}, MorphMode::kGpu);
+    ASSERT_EQ(gpu.rgb.size(), cpu.rgb.size());
+    std::size_t differ = 0, moved = 0;
+    for (std::size_t i = 0; i < gpu.rgb.size(); i += 3) {
+      int d = 0, m = 0;
+      for (int c = 0; c < 3; ++c) {
+        d = std::max(d, std::abs(gpu.rgb[i + c] - cpu.rgb[i + c]));
+        m = std::max(m, std::abs(gpu.rgb[i + c] - neutral.rgb[i + c]));
+      }
+      differ += d > 12;
+      moved += m > 12;
+    }
+    // The weights change the image a lot; the two morphing paths agree up to rasterisation noise.
+    EXPECT_GT(moved, 200u) << path;
+    EXPECT_LT(differ, moved / 50 + 20) << path << ": " << differ << " pixels differ, " << moved << " moved";
+    if (::testing::Test::HasFailure()) {
+      SaveOnFailure(gpu, "gpu");
+      SaveOnFailure(cpu, "cpu");
+    }
+  }
+}
+
+// jawOpen at 0 and 1: changed pixels must lie where the jawOpen target moves vertices (the CPU
+// projection of the vertices the target displaces, in both poses, plus a small margin) and must not
+// reach the upper half of the face.
+void ExpectJawChangesOnlyTheMouth(RenderTest* test, const AvatarAsset& asset, const std::function<RgbImage(const std::vector<float>&)>& render,
+                                  const std::function<void(const std::vector<float>&, Rect*)>& project_moving, Rect face) {
+  (void)test;
+  std::optional<int> jaw_target;
+  for (const Mesh& mesh : asset.meshes) {
+    for (std::size_t t = 0; t < mesh.target_names.size(); ++t) {
+      if (FindSource(mesh.target_names[t]) == ChannelIndex("jawOpen")) jaw_target = mesh.first_target + static_cast<int>(t);
+    }
+  }
+  ASSERT_TRUE(jaw_target.has_value()) << asset.source << " has no jawOpen target";
+  std::vector<float> closed(static_cast<std::size_t>(asset.target_count), 0.0f), open = closed;
+  open[static_cast<std::size_t>(*jaw_target)] = 1.0f;
+  const RgbImage a = render(closed);
+  const RgbImage b = render(open);
+  Rect moving;
+  project_moving(closed, &moving);
+  project_moving(open, &moving);
+  ASSERT_FALSE(moving.empty());
+  const int margin = std::max(4, (face.y1 - face.y0) / 20);
+  std::size_t changed = 0, outside = 0, upper = 0;
+  const int face_middle = (face.y0 + face.y1) / 2;
+  for (int y = 0; y < a.height; ++y) {
+    for (int x = 0; x < a.width; ++x) {
+      const std::uint8_t* p = a.At(x, y);
+      const std::uint8_t* q = b.At(x, y);
+      if (std::max({std::abs(p[0] - q[0]), std::abs(p[1] - q[1]), std::abs(p[2] - q[2])}) <= 8) continue;
+      ++changed;
+      if (x < moving.x0 - margin || x > moving.x1 + margin || y < moving.y0 - margin || y > moving.y1 + margin) ++outside;
+      if (y < face_middle - (face.y1 - face.y0) / 10) ++upper;
+    }
+  }
+  EXPECT_GT(changed, 300u) << asset.source << ": jawOpen changed too few pixels";
+  EXPECT_LE(outside, changed / 100) << asset.source << ": " << outside << " of " << changed << " changed pixels are outside the mouth region";
+  EXPECT_EQ(upper, 0u) << asset.source << ": jawOpen changed pixels in the upper face";
+  if (::testing::Test::HasFailure()) {
+    (void)WritePng(std::filesystem::temp_directory_path() / "facecast_jaw_closed.png", a);
+    (void)WritePng(std::filesystem::temp_directory_path() / "facecast_jaw_open.png", b);
+  }
+}
+
+TEST_F(RenderTest, JawOpenChangesPixelsInTheMouthRegionOnly) {
+  std::vector<std::filesystem::path> models;
+  for (const char* name : {"assets/face/facecast_face_a.glb", "assets/face/facecast_face_b.glb"}) {
+    if (std::filesystem::exists(SourceDir() / name)) models.push_back(SourceDir() / name);
+  }
+  if (!AssetsRef().empty() && std::filesystem::exists(AssetsRef() / "gltf")) {
+    models.push_back(AssetsRef() / "gltf/facecap/facecap_plain.glb");
+  }
+  if (models.empty()) GTEST_SKIP() << "neither the project's avatars nor the reference models are present";
+  for (const auto& path : models) {
+    const AvatarAsset asset = Load(path);
+    auto render = [&](const std::vector<float>& w) { return Render({{&asset, w}}, MorphMode::kGpu); };
+    // The moving part: project only the vertices the jaw target displaces.
+    auto project_moving = [&](const std::vector<float>& w, Rect* rect) {
+      const ViewParams view = View(1);
+      AvatarState state(asset);
+      std::copy(w.begin(), w.end(), state.target_weights().begin());
+      state.Update(SlotPlacement(asset, 0, 1, glm::mat4(1.0f)));
+      const glm::mat4 vp = view.projection * view.view;
+      for (int n : asset.node_order) {
+        const Node& node = asset.nodes[static_cast<std::size_t>(n)];
+        if (node.mesh < 0) continue;
+        const Mesh& mesh = asset.meshes[static_cast<std::size_t>(node.mesh)];
+        for (std::size_t t = 0; t < mesh.target_names.size(); ++t) {
+          if (FindSource(mesh.target_names[t]) != ChannelIndex("jawOpen")) continue;
+          for (const Primitive& p : mesh.primitives) {
+            float largest = 0.0f;
+            for (const glm::vec3& d : p.position_deltas[t]) largest = std::max(largest, glm::length(d));
+            std::vector<glm::vec3> pos(p.vertex_count()), nrm(p.vertex_count());
+            MorphCpu(p, state.target_weights().subspan(static_cast<std::size_t>(mesh.first_target), mesh.target_names.size()), pos, nrm);
+            for (std::size_t v = 0; v < p.vertex_count(); ++v) {
+              if (glm::length(p.position_deltas[t][v]) < 0.02f * largest) continue;
+              const glm::vec4 clip = vp * state.NodeWorld(n) * glm::vec4(pos[v], 1.0f);
+              rect->Add(static_cast<int>((clip.x / clip.w * 0.5f + 0.5f) * kWidth), static_cast<int>((0.5f - clip.y / clip.w * 0.5f) * kHeight));
+            }
+          }
+        }
+      }
+    };
+    Rect face;
+    Render({{&asset, std::vector<float>(static_cast<std::size_t>(asset.target_count), 0.0f)}}, MorphMode::kGpu, &face);
+    ExpectJawChangesOnlyTheMouth(this, asset, render, project_moving, face);
+  }
+}
+
+TEST_F(RenderTest, EveryReferenceModelRendersInBothModes) {
+  if (AssetsRef().empty() || !std::filesystem::exists(AssetsRef() / "gltf")) GTEST_SKIP() << "FACECAST_ASSETS_REF is absent";
+  pitch_deg_ = 25.0f;  // From above: MorphPrimitivesTest is a flat square, edge-on at pitch 0.
+  for (const char* name : {"gltf/facecap/facecap_plain.glb", "gltf/facecap/facecap_head_generic_mit.glb",
+                           "gltf/khronos/SimpleMorph/SimpleMorph.glb", "gltf/khronos/MorphPrimitivesTest/MorphPrimitivesTest.glb",
+                           "gltf/khronos/MorphPrimitivesTest/glTF/MorphPrimitivesTest.gltf",
+                           "gltf/khronos/MorphStressTest/MorphStressTest.glb", "gltf/khronos/AnimatedMorphSphere/AnimatedMorphSphere.glb",
+                           "gltf/khronos/AnimatedMorphCube/AnimatedMorphCube.glb"}) {
+    const AvatarAsset asset = Load(AssetsRef() / name);
+    for (MorphMode mode : {MorphMode::kGpu, MorphMode::kCpu}) {
+      Rect expected;
+      const RgbImage image = Render({{&asset, {}}}, mode, &expected);
+      // What is drawn is where the CPU says the geometry is (default weights, e.g. MorphPrimitivesTest's 0.5).
+      ExpectRectNear(Drawn(image), expected, 3, name);
+    }
+  }
+}
+
+TEST_F(RenderTest, LabelsAreDrawnWhereAsked) {
+  renderer_->BeginFrame(kWidth, kHeight, kClear);
+  renderer_->DrawLabel("participant 42", glm::vec2(320, 400), 2.0f, glm::vec4(0, 1, 0, 1));
+  const RgbImage image = ReadFramebuffer(kWidth, kHeight);
+  Rect green;
+  for (int y = 0; y < kHeight; ++y) {
+    for (int x = 0; x < kWidth; ++x) {
+      const std::uint8_t* p = image.At(x, y);
+      if (p[1] > 200 && p[0] < 60) green.Add(x, y);
+    }
+  }
+  ASSERT_FALSE(green.empty());
+  const float width = LabelBuilder::Width("participant 42", 2.0f);
+  EXPECT_NEAR((green.x0 + green.x1) / 2.0, 320.0, 3.0);
+  EXPECT_NEAR(green.x1 - green.x0, width, 6.0);
+  EXPECT_NEAR((green.y0 + green.y1) / 2.0, 400.0, 6.0);
+}
+
+}  // namespace
+}  // namespace facecast::viewer
