@@ -351,7 +351,7 @@ void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const net::Header&
       state_since_us_ = now_us;
       ++stats_.connects;
       // A first clock estimate from the Welcome (error at most one round trip).
-      if (clock_count_ == 0) {
+      if (clock_count_ == 0 && options_.estimate_clock) {
         clock_.valid = true;
         const std::uint64_t sent = last_handshake_send_us_ != 0 ? last_handshake_send_us_ : now_us;
         clock_.offset_us = static_cast<std::int64_t>(w.server_time_us) -
@@ -430,6 +430,7 @@ void Engine::ApplyRoster(const net::RosterMessage& m, std::uint64_t now_us) {
 }
 
 void Engine::ClockSample(std::uint64_t sent_local, std::uint64_t server, std::uint64_t now_us) {
+  if (!options_.estimate_clock) return;
   const std::int64_t rtt = static_cast<std::int64_t>(now_us - sent_local);
   const std::int64_t offset = static_cast<std::int64_t>(server) -
                               static_cast<std::int64_t>(sent_local + (now_us - sent_local) / 2);

@@ -14,7 +14,7 @@ using namespace facecast;
 int main(int argc, char** argv) try {
   server::Config config;
   std::string config_file, generate, log_level = "info";
-  std::int64_t max_sessions = 0, max_participants = 0, timeout_ms = 0, heartbeat_ms = 0;
+  std::int64_t max_sessions = 0, max_participants = 0, timeout_ms = 0, heartbeat_ms = 0, stats_s = 0;
   double source_rate = 0, handshake_rate = 0, participant_rate = 0;
   FlagParser flags("facecast-server",
                    "--listen HOST:PORT --key KEY_FILE [--metrics HOST:PORT] [--config FILE]\n"
@@ -35,6 +35,7 @@ int main(int argc, char** argv) try {
   flags.AddDouble("source-rate", &source_rate, "PPS", "packets/s from one address (default 2000)");
   flags.AddDouble("handshake-rate", &handshake_rate, "PPS", "handshake packets/s from one address (default 20)");
   flags.AddDouble("participant-rate", &participant_rate, "PPS", "packets/s from one member (default 400)");
+  flags.AddInt("stats-interval-s", &stats_s, "S", "log the counters every S seconds, 0 = never (default 30)");
   flags.AddString("log-level", &log_level, "LEVEL", "debug, info, warning, error or off (default info)");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   if (!net::InitCrypto()) {
@@ -67,6 +68,7 @@ int main(int argc, char** argv) try {
   if (flags.Given("max-participants")) config.max_participants = static_cast<int>(max_participants);
   if (flags.Given("timeout-ms")) config.timeout_ms = static_cast<int>(timeout_ms);
   if (flags.Given("heartbeat-ms")) config.heartbeat_ms = static_cast<int>(heartbeat_ms);
+  if (flags.Given("stats-interval-s")) config.stats_interval_s = static_cast<int>(stats_s);
   if (flags.Given("source-rate")) config.source_rate = source_rate;
   if (flags.Given("handshake-rate")) config.handshake_rate = handshake_rate;
   if (flags.Given("participant-rate")) config.participant_rate = participant_rate;

@@ -35,6 +35,9 @@ struct EngineOptions {
   int keepalive_ms = 100;          // Keepalive (ping + control ack) interval.
   int reconnect_delay_ms = 250;    // Wait before reconnecting after a disconnect.
   bool auto_reconnect = true;
+  // False: keep the clock offset at 0 (capture times go out and come in unconverted). For tools on
+  // the server's own machine (facecast-loadgen), where the clocks are one and the same.
+  bool estimate_clock = true;
   bool IsValid(std::string* why) const;
 };
 
