@@ -410,7 +410,7 @@ int RunEvaluate(int argc, char** argv) {
   csv.push_back('\n');
   for (const auto* group : {&report->calibration, &report->regression, &report->modalities}) {
     for (const auto& row : *group) {
-      csv.append(row.name);
+      csv.append("\"").append(row.name).append("\"");
       for (double v : row.rmse) {
         char b[32];
         std::snprintf(b, sizeof b, ",%.6f", v);
