@@ -792,6 +792,20 @@ std::uint16_t Server::metrics_port() const {
 }
 
 const Counters& Server::counters() const { return impl_->counters; }
+
+void Server::InjectForTest(std::span<const std::uint8_t> datagram, std::uint16_t source_port) {
+  RawAddress from;
+  auto* a = reinterpret_cast<sockaddr_in*>(&from.storage);
+  a->sin_family = AF_INET;
+  a->sin_port = htons(source_port);
+  a->sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  from.length = sizeof(sockaddr_in);
+  const std::uint64_t now = NowUs();
+  impl_->batch_recv_us = now;
+  impl_->HandleDatagram(datagram, false, from, now);
+  impl_->FlushDirty(now);
+  impl_->FlushSends();
+}
 std::string Server::PrometheusText() const { return impl_->PrometheusText(); }
 
 }  // namespace facecast::server

@@ -114,6 +114,10 @@ class Engine {
   void Close(std::uint64_t now_us);
   Status Rebind();
   void set_frame_hook(FrameHook hook) { frame_hook_ = std::move(hook); }
+  // Testing aid (fuzz targets): handles `datagram` as if it came from the server.
+  void InjectForTest(std::span<const std::uint8_t> datagram, std::uint64_t now_us) {
+    HandleDatagram(datagram, now_us);
+  }
 
   State state() const { return state_; }
   const ClockEstimate& clock() const { return clock_; }

@@ -14,6 +14,7 @@
 #include <atomic>
 #include <cstdint>
 #include <memory>
+#include <span>
 #include <string>
 
 #include "facecast/server/config.h"
@@ -66,6 +67,10 @@ class Server {
   std::uint16_t metrics_port() const;  // 0 when metrics are off.
   const Counters& counters() const;
   std::string PrometheusText() const;
+
+  // Testing aid (fuzz targets): handles `datagram` as if it came from 127.0.0.1:`source_port`, and
+  // sends what it would send. Only while Run() is not running.
+  void InjectForTest(std::span<const std::uint8_t> datagram, std::uint16_t source_port);
 
  private:
   struct Impl;

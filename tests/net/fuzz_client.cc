@@ -1,0 +1,56 @@
+// Fuzz target: the client engine's datagram path on arbitrary bytes "from the server", in every
+// handshake state the bytes can drive it into. It must never crash.
+#include <vector>
+
+#include "facecast/client/engine.h"
+#include "facecast/server/token.h"
+#include "facecast/server/wire.h"
+
+using namespace facecast;
+
+namespace {
+net::ConnectToken Token() {
+  net::InitCrypto();
+  net::Key key{};
+  net::TokenRequest r;
+  r.server_address = "127.0.0.1:9";
+  r.session_name = "fuzz";
+  r.participant_id = 1;
+  return *net::IssueToken(r, key, net::UnixNowSeconds());
+}
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  static const net::ConnectToken token = Token();
+  client::EngineOptions o;
+  o.token = token;
+  client::Engine engine(o);
+  if (!engine.Open(client::SteadyNowUs()).ok()) return 0;
+  // Split the input into up to 4 datagrams at 0xff 0xfe markers, so sequences of packets are tried.
+  std::size_t start = 0;
+  for (std::size_t i = 0; i + 1 <= size; ++i) {
+    const bool cut = i + 1 < size && data[i] == 0xff && data[i + 1] == 0xfe;
+    if (cut || i + 1 == size) {
+      const std::size_t end = cut ? i : size;
+      engine.InjectForTest(std::span(data + start, end - start), client::SteadyNowUs());
+      start = end + 2;
+      if (cut) ++i;
+    }
+  }
+  client::Event e;
+  while (engine.PollEvent(&e)) {}
+  Frame f;
+  (void)engine.Sample(2, client::SteadyNowUs(), &f, nullptr);
+  return 0;
+}
+
+std::vector<std::vector<std::uint8_t>> FuzzSeeds() {
+  std::vector<std::vector<std::uint8_t>> seeds;
+  std::uint8_t buf[net::kMaxDatagramBytes];
+  net::ChallengeToken c{};
+  seeds.emplace_back(buf, buf + net::WriteChallenge(c, net::ChallengeNonce{}, net::Key{}, net::AddressBytes{}, buf));
+  seeds.emplace_back(buf, buf + net::WriteDenied(net::DenyReason::kTokenExpired, net::TokenNonce{}, Token().server_to_client_key, buf));
+  const std::uint8_t payload[20] = {};
+  seeds.emplace_back(buf, buf + net::WriteEncrypted(net::PacketType::kWelcome, false, 0, 1, payload, net::Key{}, buf));
+  return seeds;
+}

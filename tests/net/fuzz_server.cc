@@ -1,0 +1,66 @@
+// Fuzz target: the server's whole datagram path (rate limits, header, handshake, decryption, relay)
+// on arbitrary bytes from a few source ports. The server must never die and never answer with more
+// bytes than it was sent unless the sender authenticated.
+#include <vector>
+
+#include "facecast/server/server.h"
+#include "facecast/server/token.h"
+#include "facecast/server/wire.h"
+
+using namespace facecast;
+
+namespace {
+const net::Key& FixedKey() {
+  static const net::Key key = [] {
+    net::Key k{};
+    k[0] = 42;
+    return k;
+  }();
+  return key;
+}
+server::Server& TheServer() {
+  static std::unique_ptr<server::Server> s = [] {
+    net::InitCrypto();
+    SetLogLevel(LogLevel::kOff);
+    server::Config c;
+    c.listen = "127.0.0.1:0";
+    c.key_file = "(fuzz)";
+    c.max_sessions = 4;
+    c.max_participants = 4;
+    c.control_queue = 16;
+    c.source_rate = c.source_burst = c.handshake_rate = c.handshake_burst = 1e7;
+    return std::move(server::Server::Create(c, FixedKey()).value());
+  }();
+  return *s;
+}
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  server::Server& s = TheServer();
+  const std::uint16_t port = size > 0 ? static_cast<std::uint16_t>(40000 + data[size - 1] % 4) : 40000;
+  const std::uint64_t out_before = s.counters().bytes_out.Get();
+  const std::uint64_t accepted_before = s.counters().connections_accepted.Get();
+  s.InjectForTest(std::span(data, size), port);
+  if (s.counters().connections_accepted.Get() == accepted_before) {
+    // No amplification: an unauthenticated datagram gets at most as many bytes back.
+    FACECAST_CHECK(s.counters().bytes_out.Get() - out_before <= size);
+  }
+  return 0;
+}
+
+std::vector<std::vector<std::uint8_t>> FuzzSeeds() {
+  net::InitCrypto();
+  std::vector<std::vector<std::uint8_t>> seeds;
+  net::TokenRequest r;
+  r.server_address = "127.0.0.1:1";
+  r.session_name = "fuzz";
+  r.participant_id = 1;
+  auto token = net::IssueToken(r, FixedKey(), net::UnixNowSeconds());
+  net::ConnectionRequest req{token->expire_unix_s, token->nonce, token->sealed, {}};
+  std::uint8_t buf[net::kMaxDatagramBytes];
+  seeds.emplace_back(buf, buf + net::WriteConnectionRequest(req, buf));
+  const std::uint8_t payload[30] = {};
+  seeds.emplace_back(buf, buf + net::WriteEncrypted(net::PacketType::kFrame, true, 0, 1, payload, net::Key{}, buf));
+  seeds.emplace_back(buf, buf + net::WriteEncrypted(net::PacketType::kKeepalive, true, 0, 1, std::span(payload, 10), net::Key{}, buf));
+  return seeds;
+}
