@@ -14,6 +14,7 @@
 #include "facecast/viewer/avatar_state.h"
 #include "facecast/viewer/coeff_playback.h"
 #include "facecast/viewer/label_text.h"
+#include "facecast/viewer/participant_roster.h"
 #include "facecast/viewer/procedural_eyes.h"
 #include "facecast/viewer/retarget.h"
 #include "facecast/viewer/scene_layout.h"
@@ -638,6 +639,26 @@ TEST(LabelBuilder, TrianglesCoverTheTextWidth) {
   // Never past the buffer.
   std::vector<LabelVertex> small(12);
   EXPECT_LE(builder.Build("a long label", 0, 0, 1, small, 0), 12);
+}
+
+TEST(ParticipantRoster, AssignsAvatarsRoundRobinInJoinOrderAndKeepsThem) {
+  ParticipantRoster roster(2);
+  EXPECT_TRUE(roster.Join(7));
+  EXPECT_TRUE(roster.Join(3));
+  EXPECT_FALSE(roster.Join(7));
+  EXPECT_TRUE(roster.Join(9));
+  ASSERT_EQ(roster.entries().size(), 3u);
+  EXPECT_EQ(roster.entries()[0].avatar, 0);
+  EXPECT_EQ(roster.entries()[1].avatar, 1);
+  EXPECT_EQ(roster.entries()[2].avatar, 0);
+  EXPECT_EQ(roster.entries()[1].label, "participant 3");
+  EXPECT_TRUE(roster.Leave(3));
+  EXPECT_FALSE(roster.Leave(3));
+  // 9 keeps its avatar; the next to join continues the round.
+  EXPECT_EQ(roster.entries()[1].participant_id, 9u);
+  EXPECT_EQ(roster.entries()[1].avatar, 0);
+  EXPECT_TRUE(roster.Join(11));
+  EXPECT_EQ(roster.entries()[2].avatar, 1);
 }
 
 }  // namespace

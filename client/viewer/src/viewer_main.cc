@@ -8,14 +8,19 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <map>
 #include <memory>
 #include <optional>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <glm/gtc/quaternion.hpp>
+
+#ifdef FACECAST_VIEWER_HAS_CLIENT
+#include "facecast/client/client.h"
+#include "facecast/server/token.h"
+#endif
 
 #include "facecast/shared/channels.h"
 #include "facecast/shared/flags.h"
@@ -24,6 +29,7 @@
 #include "facecast/viewer/avatar_state.h"
 #include "facecast/viewer/coeff_playback.h"
 #include "facecast/viewer/gl_window.h"
+#include "facecast/viewer/participant_roster.h"
 #include "facecast/viewer/procedural_eyes.h"
 #include "facecast/viewer/renderer.h"
 #include "facecast/viewer/retarget.h"
@@ -60,15 +66,114 @@ struct Options {
   std::string log_level = "info";
 };
 
-struct Slot {
-  const fv::AvatarAsset* asset = nullptr;
+// One loaded avatar of the --avatar list: uploaded once, shared by every participant shown with it.
+struct AvatarKind {
+  std::string path;
+  std::unique_ptr<fv::AvatarAsset> asset;
   std::unique_ptr<fv::GpuAvatar> gpu;
   std::unique_ptr<fv::RetargetMap> map;
+};
+
+// One avatar on screen.
+struct Shown {
+  int kind = 0;
+  std::uint32_t participant_id = 0;  // 0 without a session.
   std::unique_ptr<fv::AvatarState> state;
   std::unique_ptr<fv::ProceduralEyes> eyes;
   std::string label;
-  facecast::HeadPose reference;
 };
+
+#ifdef FACECAST_VIEWER_HAS_CLIENT
+// A subscribe-only member of a live session: roster events in, jitter-buffered frames out.
+class Session {
+ public:
+  static Result<std::unique_ptr<Session>> Open(const std::string& server, const std::string& token_path) {
+    if (!facecast::net::InitCrypto()) return Status::Error("libsodium failed to initialise");
+    Result<facecast::net::ConnectToken> token = facecast::net::ReadTokenFile(token_path);
+    if (!token.ok()) return token.status();
+    if (token->role != facecast::net::Role::kSubscribe) {
+      FACECAST_LOG_WARNING("%s: the token's role is publish; the viewer only subscribes", token_path.c_str());
+    }
+    facecast::client::EngineOptions options;
+    options.token = *token;
+    options.server_override = server;
+    std::string why;
+    if (!options.IsValid(&why)) return Status::Error(token_path + ": " + why);
+    Result<std::unique_ptr<facecast::client::Client>> client = facecast::client::Client::Create(options);
+    if (!client.ok()) return client.status();
+    FACECAST_LOG_INFO("joining session '%s' at %s as participant %u", token->session_name.c_str(), server.c_str(),
+                      token->participant_id);
+    auto session = std::unique_ptr<Session>(new Session());
+    session->client_ = std::move(client).value();
+    return session;
+  }
+  // Applies pending roster events; true when the roster changed.
+  bool Poll(fv::ParticipantRoster* roster) {
+    bool changed = false;
+    facecast::client::Event event;
+    while (client_->PollEvent(&event)) {
+      using Kind = facecast::client::Event::Kind;
+      switch (event.kind) {
+        case Kind::kConnected: {
+          FACECAST_LOG_INFO("connected as participant %u", event.participant_id);
+          // The roster of the session as we find it (on the first connect and after a reconnect,
+          // when it may have changed while we were away).
+          std::vector<std::uint32_t> ids;
+          for (const auto& member : client_->Roster()) {
+            if (member.role == facecast::net::Role::kPublish) ids.push_back(member.participant_id);
+          }
+          std::vector<std::uint32_t> gone;
+          for (const auto& entry : roster->entries()) {
+            if (std::find(ids.begin(), ids.end(), entry.participant_id) == ids.end()) gone.push_back(entry.participant_id);
+          }
+          for (std::uint32_t id : gone) {
+            roster->Leave(id);
+            FACECAST_LOG_INFO("participant %u left", id);
+            changed = true;
+          }
+          for (std::uint32_t id : ids) {
+            if (!roster->Join(id)) continue;
+            FACECAST_LOG_INFO("participant %u joined", id);
+            changed = true;
+          }
+          break;
+        }
+        case Kind::kJoined:
+          if (event.role != facecast::net::Role::kPublish) break;  // Other viewers have no face to show.
+          if (roster->Join(event.participant_id)) {
+            FACECAST_LOG_INFO("participant %u joined", event.participant_id);
+            changed = true;
+          }
+          break;
+        case Kind::kLeft:
+        case Kind::kTimedOut:
+          if (roster->Leave(event.participant_id)) {
+            FACECAST_LOG_INFO("participant %u %s", event.participant_id, event.kind == Kind::kLeft ? "left" : "timed out");
+            changed = true;
+          }
+          break;
+        case Kind::kDisconnected:
+          FACECAST_LOG_WARNING("disconnected from the server; reconnecting");
+          break;
+        case Kind::kDenied:
+          FACECAST_LOG_WARNING("the server denied the connection; retrying");
+          break;
+        case Kind::kNeedToken:
+          FACECAST_LOG_ERROR("the connect token has expired: start the viewer with a new --token");
+          break;
+      }
+    }
+    return changed;
+  }
+  bool Sample(std::uint32_t participant_id, facecast::Frame* frame) {
+    return client_->Sample(participant_id, facecast::client::Client::NowUs(), frame);
+  }
+
+ private:
+  Session() = default;
+  std::unique_ptr<facecast::client::Client> client_;
+};
+#endif
 
 struct Input {
   fv::OrbitCamera camera;
@@ -77,6 +182,7 @@ struct Input {
   bool paused = false;
   fv::MorphMode morph = fv::MorphMode::kGpu;
   double last_x = 0, last_y = 0;
+  bool camera_moved = false;  // The user orbited, panned or zoomed: roster changes keep the view.
   int viewport_height = 1;
 };
 
@@ -153,7 +259,10 @@ void InstallCallbacks(GLFWwindow* window, Input* input) {
     switch (key) {
       case GLFW_KEY_ESCAPE:
       case GLFW_KEY_Q: glfwSetWindowShouldClose(w, GLFW_TRUE); break;
-      case GLFW_KEY_R: in->camera = in->initial; break;
+      case GLFW_KEY_R:
+        in->camera = in->initial;
+        in->camera_moved = false;
+        break;
       case GLFW_KEY_E: in->eyes = !in->eyes; break;
       case GLFW_KEY_SPACE: in->paused = !in->paused; break;
       case GLFW_KEY_M: in->morph = in->morph == fv::MorphMode::kGpu ? fv::MorphMode::kCpu : fv::MorphMode::kGpu; break;
@@ -166,14 +275,20 @@ void InstallCallbacks(GLFWwindow* window, Input* input) {
     const auto dy = static_cast<float>(y - in->last_y);
     in->last_x = x;
     in->last_y = y;
-    if (glfwGetMouseButton(w, GLFW_MOUSE_BUTTON_LEFT) == GLFW_PRESS) in->camera.Rotate(dx, dy);
+    if (glfwGetMouseButton(w, GLFW_MOUSE_BUTTON_LEFT) == GLFW_PRESS) {
+      in->camera.Rotate(dx, dy);
+      in->camera_moved = true;
+    }
     if (glfwGetMouseButton(w, GLFW_MOUSE_BUTTON_RIGHT) == GLFW_PRESS ||
         glfwGetMouseButton(w, GLFW_MOUSE_BUTTON_MIDDLE) == GLFW_PRESS) {
       in->camera.Pan(dx, dy, in->viewport_height);
+      in->camera_moved = true;
     }
   });
   glfwSetScrollCallback(window, [](GLFWwindow* w, double, double dy) {
-    static_cast<Input*>(glfwGetWindowUserPointer(w))->camera.Zoom(static_cast<float>(dy));
+    auto* in = static_cast<Input*>(glfwGetWindowUserPointer(w));
+    in->camera.Zoom(static_cast<float>(dy));
+    in->camera_moved = true;
   });
 }
 
@@ -201,11 +316,13 @@ int Run(const Options& options, bool frames_given) {
   if (!options.camera.empty()) {
     if (Status s = ParseTriple("--camera", options.camera, 2, camera_angles); !s.ok()) return Fail(s);
   }
-  if (!options.server.empty() || !options.token.empty()) {
-    // The client library (client/include/facecast/client/) is not in the tree yet; see README.md.
-    return Fail(Status::Error("--server/--token: live sessions need the Facecast client library, which this build "
-                              "does not have yet; use --play COEFFS.csv or --set name=value"));
+  const bool live = !options.server.empty();
+#ifndef FACECAST_VIEWER_HAS_CLIENT
+  if (live) {
+    return Fail(Status::Error("--server: this build has no client library (client/include/facecast/client/); "
+                              "use --play COEFFS.csv or --set name=value"));
   }
+#endif
 
   std::vector<std::string> avatar_paths = options.avatars.empty() ? DefaultAvatars() : options.avatars;
   if (avatar_paths.empty()) {
@@ -213,12 +330,12 @@ int Run(const Options& options, bool frames_given) {
                               FACECAST_DEFAULT_AVATAR_DIR + " are not there)"));
   }
   // Load everything before opening a window, so that file errors come first and fast.
-  std::map<std::string, std::unique_ptr<fv::AvatarAsset>> assets;
-  for (const std::string& path : avatar_paths) {
-    if (assets.count(path)) continue;
-    Result<fv::AvatarAsset> asset = fv::LoadAvatarAsset(path);
+  std::vector<AvatarKind> kinds(avatar_paths.size());
+  for (std::size_t i = 0; i < kinds.size(); ++i) {
+    kinds[i].path = avatar_paths[i];
+    Result<fv::AvatarAsset> asset = fv::LoadAvatarAsset(avatar_paths[i]);
     if (!asset.ok()) return Fail(asset.status());
-    assets[path] = std::make_unique<fv::AvatarAsset>(std::move(asset).value());
+    kinds[i].asset = std::make_unique<fv::AvatarAsset>(std::move(asset).value());
   }
   std::optional<fv::MappingSpec> spec;
   if (!options.map.empty()) {
@@ -233,6 +350,14 @@ int Run(const Options& options, bool frames_given) {
     playback = std::move(loaded).value();
     FACECAST_LOG_INFO("%s: %zu rows, %.2f s", options.play.c_str(), playback->row_count(), playback->duration());
   }
+#ifdef FACECAST_VIEWER_HAS_CLIENT
+  std::unique_ptr<Session> session;
+  if (live) {
+    Result<std::unique_ptr<Session>> opened = Session::Open(options.server, options.token);
+    if (!opened.ok()) return Fail(opened.status());
+    session = std::move(opened).value();
+  }
+#endif
 
   fv::WindowOptions window_options;
   window_options.width = width;
@@ -244,49 +369,88 @@ int Run(const Options& options, bool frames_given) {
   FACECAST_LOG_INFO("OpenGL: %s", (*window)->RendererName().c_str());
   Result<std::unique_ptr<fv::Renderer>> renderer = fv::Renderer::Create();
   if (!renderer.ok()) return Fail(renderer.status());
-
-  std::vector<Slot> slots(avatar_paths.size());
-  for (std::size_t i = 0; i < slots.size(); ++i) {
-    Slot& slot = slots[i];
-    slot.asset = assets[avatar_paths[i]].get();
-    Result<std::unique_ptr<fv::GpuAvatar>> gpu = (*renderer)->Upload(*slot.asset);
+  for (AvatarKind& kind : kinds) {
+    Result<std::unique_ptr<fv::GpuAvatar>> gpu = (*renderer)->Upload(*kind.asset);
     if (!gpu.ok()) return Fail(gpu.status());
-    slot.gpu = std::move(gpu).value();
-    slot.map = std::make_unique<fv::RetargetMap>(fv::RetargetMap::Build(*slot.asset, spec ? &*spec : nullptr));
-    slot.state = std::make_unique<fv::AvatarState>(*slot.asset);
+    kind.gpu = std::move(gpu).value();
+    kind.map = std::make_unique<fv::RetargetMap>(fv::RetargetMap::Build(*kind.asset, spec ? &*spec : nullptr));
+    FACECAST_LOG_INFO("%s", kind.map->report().ToString(*kind.asset).c_str());
+  }
+
+  // Who is on screen: the avatars themselves without a session, the roster's participants with one.
+  fv::ParticipantRoster roster(static_cast<int>(kinds.size()));
+  std::vector<Shown> shown;
+  auto make_shown = [&](int kind, std::uint32_t participant, std::string label, std::size_t index) {
+    Shown s;
+    s.kind = kind;
+    s.participant_id = participant;
+    s.state = std::make_unique<fv::AvatarState>(*kinds[static_cast<std::size_t>(kind)].asset);
     fv::ProceduralEyesOptions eye_options;
-    eye_options.seed = static_cast<std::uint32_t>(options.seed) + static_cast<std::uint32_t>(i);
-    slot.eyes = std::make_unique<fv::ProceduralEyes>(eye_options);
-    slot.label = i < options.labels.size() ? options.labels[i] : std::filesystem::path(avatar_paths[i]).stem().string();
-    FACECAST_LOG_INFO("%s", slot.map->report().ToString(*slot.asset).c_str());
+    eye_options.seed = static_cast<std::uint32_t>(options.seed) + (participant ? participant : static_cast<std::uint32_t>(index));
+    s.eyes = std::make_unique<fv::ProceduralEyes>(eye_options);
+    s.label = std::move(label);
+    return s;
+  };
+  auto rebuild_from_roster = [&]() {
+    std::vector<Shown> next;
+    for (const auto& entry : roster.entries()) {
+      // Keep the state of those already shown (their eyes go on blinking where they were).
+      auto it = std::find_if(shown.begin(), shown.end(), [&](const Shown& s) { return s.participant_id == entry.participant_id; });
+      if (it != shown.end()) {
+        next.push_back(std::move(*it));
+      } else {
+        next.push_back(make_shown(entry.avatar, entry.participant_id, entry.label, next.size()));
+        FACECAST_LOG_INFO("%s shown as %s", entry.label.c_str(), kinds[static_cast<std::size_t>(entry.avatar)].path.c_str());
+      }
+    }
+    shown = std::move(next);
+  };
+  if (!live) {
+    for (std::size_t i = 0; i < kinds.size(); ++i) {
+      std::string label = i < options.labels.size() ? options.labels[i] : std::filesystem::path(kinds[i].path).stem().string();
+      shown.push_back(make_shown(static_cast<int>(i), 0, std::move(label), i));
+    }
   }
 
   Input input;
   input.eyes = options.eyes;
   input.morph = options.morph == "cpu" ? fv::MorphMode::kCpu : fv::MorphMode::kGpu;
-  input.camera.Frame(static_cast<int>(slots.size()), static_cast<float>(width) / static_cast<float>(height));
+  const float initial_aspect = static_cast<float>(width) / static_cast<float>(height);
+  input.camera.Frame(std::max<int>(static_cast<int>(shown.size()), 1), initial_aspect);
   input.camera.yaw_deg = camera_angles[0];
   input.camera.pitch_deg = camera_angles[1];
   input.initial = input.camera;
   InstallCallbacks((*window)->handle(), &input);
 
-  // Headless runs (--frames N) use a fixed clock of 1/fps per frame, so that screenshots repeat.
+  // Headless runs (--frames N) without a session use a fixed clock of 1/fps per frame, so that
+  // screenshots repeat. A live session runs on the wall clock, paced at --fps when --frames is given.
   const double fixed_dt = 1.0 / options.fps;
   const auto start = std::chrono::steady_clock::now();
   double clock = options.start;
   double previous_wall = 0.0;
   fv::ChannelWeights channels{};
   fv::SourceWeights sources{};
+  facecast::Frame frame_in;
   for (std::int64_t frame = 0; !(*window)->ShouldClose(); ++frame) {
     if (frames_given && frame >= options.frames) break;
+    if (live && frames_given) std::this_thread::sleep_until(start + std::chrono::microseconds(static_cast<std::int64_t>(frame * 1e6 / options.fps)));
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    const double dt = frames_given ? (frame == 0 ? 0.0 : fixed_dt) : wall - previous_wall;
+    const double dt = frames_given && !live ? (frame == 0 ? 0.0 : fixed_dt) : wall - previous_wall;
     previous_wall = wall;
     if (!input.paused) clock += dt;
+#ifdef FACECAST_VIEWER_HAS_CLIENT
+    if (session && session->Poll(&roster)) {
+      rebuild_from_roster();
+      if (!input.camera_moved) {
+        input.camera.Frame(std::max<int>(static_cast<int>(shown.size()), 1), initial_aspect);
+        input.camera.yaw_deg = camera_angles[0];
+        input.camera.pitch_deg = camera_angles[1];
+        input.initial = input.camera;
+      }
+    }
+#endif
     channels.fill(0.0f);
     if (playback) playback->Sample(clock, !options.no_loop, &channels);
-    for (const auto& [channel, value] : pins) channels[static_cast<std::size_t>(channel)] = value;
-    const facecast::HeadPose head = pinned_head ? *pinned_head : facecast::HeadPose{};
 
     int fb_width = width, fb_height = height;
     (*window)->FramebufferSize(&fb_width, &fb_height);
@@ -297,37 +461,61 @@ int Run(const Options& options, bool frames_given) {
     view.projection = input.camera.Projection(aspect);
     view.eye = input.camera.Eye();
     (*renderer)->BeginFrame(fb_width, fb_height, glm::vec3(0.11f, 0.12f, 0.14f));
-    for (std::size_t i = 0; i < slots.size(); ++i) {
-      Slot& slot = slots[i];
+    const int count = static_cast<int>(shown.size());
+    for (int i = 0; i < count; ++i) {
+      Shown& s = shown[static_cast<std::size_t>(i)];
+      const AvatarKind& kind = kinds[static_cast<std::size_t>(s.kind)];
+      facecast::HeadPose head = pinned_head ? *pinned_head : facecast::HeadPose{};
+      facecast::HeadPose reference;
       std::copy(channels.begin(), channels.end(), sources.begin());
+#ifdef FACECAST_VIEWER_HAS_CLIENT
+      if (session) {
+        fv::ParticipantRoster::Entry& entry = roster.entries()[static_cast<std::size_t>(i)];
+        if (session->Sample(s.participant_id, &frame_in)) {
+          std::copy(frame_in.weights.begin(), frame_in.weights.end(), sources.begin());
+          if (!pinned_head) head = frame_in.head;
+          if (!entry.has_reference && !(frame_in.flags & facecast::kHeadPoseLost)) {
+            entry.reference = frame_in.head;
+            entry.has_reference = true;
+          }
+        }
+        if (!pinned_head) reference = entry.reference;
+      }
+#endif
+      for (const auto& [channel, value] : pins) sources[static_cast<std::size_t>(channel)] = value;
       std::fill(sources.begin() + fv::kFirstEyeSource, sources.end(), 0.0f);
-      if (input.eyes) slot.eyes->Update(input.paused ? 0.0 : dt, &sources);
-      slot.map->Apply(sources, slot.state->target_weights());
-      const glm::mat4 head_transform = fv::HeadPoseTransform(head, slot.reference, fv::AssetCentre(*slot.asset),
-                                                             fv::AssetUnitsPerMetre(*slot.asset));
-      slot.state->Update(fv::SlotPlacement(*slot.asset, static_cast<int>(i), static_cast<int>(slots.size()), head_transform));
-      (*renderer)->Draw(*slot.gpu, *slot.state, view, input.morph);
+      if (input.eyes) s.eyes->Update(input.paused ? 0.0 : dt, &sources);
+      kind.map->Apply(sources, s.state->target_weights());
+      const glm::mat4 head_transform =
+          fv::HeadPoseTransform(head, reference, fv::AssetCentre(*kind.asset), fv::AssetUnitsPerMetre(*kind.asset));
+      s.state->Update(fv::SlotPlacement(*kind.asset, i, count, head_transform));
+      (*renderer)->Draw(*kind.gpu, *s.state, view, input.morph);
     }
     const float label_scale = std::max(1.0f, static_cast<float>(fb_height) / 360.0f);
-    for (std::size_t i = 0; i < slots.size(); ++i) {
-      const glm::vec3 anchor = fv::SlotCentre(static_cast<int>(i), static_cast<int>(slots.size())) + glm::vec3(0.0f, -0.6f, 0.0f);
+    const glm::vec4 label_colour(0.95f, 0.95f, 0.9f, 1.0f);
+    for (int i = 0; i < count; ++i) {
+      const glm::vec3 anchor = fv::SlotCentre(i, count) + glm::vec3(0.0f, -0.6f, 0.0f);
       const glm::vec4 clip = view.projection * view.view * glm::vec4(anchor, 1.0f);
       if (clip.w <= 0.0f) continue;
-      const glm::vec2 ndc(clip.x / clip.w, clip.y / clip.w);
-      const glm::vec2 pixel((ndc.x * 0.5f + 0.5f) * static_cast<float>(fb_width),
-                            (0.5f - ndc.y * 0.5f) * static_cast<float>(fb_height));
-      (*renderer)->DrawLabel(slots[i].label, pixel, label_scale, glm::vec4(0.95f, 0.95f, 0.9f, 1.0f));
+      const glm::vec2 pixel((clip.x / clip.w * 0.5f + 0.5f) * static_cast<float>(fb_width),
+                            (0.5f - clip.y / clip.w * 0.5f) * static_cast<float>(fb_height));
+      (*renderer)->DrawLabel(shown[static_cast<std::size_t>(i)].label, pixel, label_scale, label_colour);
+    }
+    if (live && count == 0) {
+      (*renderer)->DrawLabel("waiting for participants...", glm::vec2(0.5f * static_cast<float>(fb_width), 0.5f * static_cast<float>(fb_height)),
+                             label_scale, label_colour);
     }
     const bool last = frames_given && frame + 1 == options.frames;
     if (last && !options.screenshot.empty()) {
       const fv::RgbImage image = fv::ReadFramebuffer(fb_width, fb_height);
-      if (Status s = fv::WritePng(options.screenshot, image); !s.ok()) return Fail(s);
-      FACECAST_LOG_INFO("wrote %s (%dx%d)", options.screenshot.c_str(), fb_width, fb_height);
+      if (Status st = fv::WritePng(options.screenshot, image); !st.ok()) return Fail(st);
+      FACECAST_LOG_INFO("wrote %s (%dx%d, %d avatar(s))", options.screenshot.c_str(), fb_width, fb_height, count);
     }
     (*window)->SwapBuffers();
     (*window)->PollEvents();
   }
-  slots.clear();  // GPU objects go before the renderer and the context.
+  shown.clear();
+  kinds.clear();  // GPU objects go before the renderer and the context.
   renderer->reset();
   return 0;
 }

@@ -1,0 +1,189 @@
+// facecast-viewer in a live session on loopback: a real facecast server (in process, 127.0.0.1),
+// two publishing participants through the client library, and the viewer as a subscribe-only member
+// under a private Xvfb. The viewer must show one avatar per publisher, follow their frames through the
+// jitter buffer (jawOpen of the one who publishes it), and drop the one who leaves.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+
+#include <array>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include "facecast/client/client.h"
+#include "facecast/server/server.h"
+#include "facecast/server/token.h"
+#include "facecast/shared/channels.h"
+#include "facecast/viewer/screenshot.h"
+#include "test_gltf.h"
+#include "xvfb.h"
+
+namespace facecast::viewer {
+namespace {
+
+net::ConnectToken Token(const net::Key& key, const std::string& address, std::uint32_t id, net::Role role) {
+  net::TokenRequest request;
+  request.server_address = address;
+  request.session_name = "viewer-test";
+  request.participant_id = id;
+  request.role = role;
+  request.ttl_s = 600;
+  Result<net::ConnectToken> token = net::IssueToken(request, key, net::UnixNowSeconds());
+  EXPECT_TRUE(token.ok()) << token.message();
+  return *token;
+}
+
+std::unique_ptr<client::Client> Connect(const net::ConnectToken& token) {
+  client::EngineOptions options;
+  options.token = token;
+  Result<std::unique_ptr<client::Client>> c = client::Client::Create(options);
+  EXPECT_TRUE(c.ok()) << c.message();
+  return c.ok() ? std::move(c).value() : nullptr;
+}
+
+bool WaitFor(const std::function<bool()>& condition, int timeout_ms) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
+  while (std::chrono::steady_clock::now() < end) {
+    if (condition()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return condition();
+}
+
+// Red rows and columns of a screenshot (the face plane is red), per half-open x range.
+struct Extent {
+  int x0 = 1 << 30, x1 = -1, y0 = 1 << 30, y1 = -1;
+  int width() const { return x1 - x0; }
+  int height() const { return y1 - y0; }
+};
+Extent RedExtent(const RgbImage& image, int from_x, int to_x) {
+  Extent e;
+  for (int y = 0; y < image.height; ++y) {
+    for (int x = from_x; x < to_x; ++x) {
+      const std::uint8_t* p = image.At(x, y);
+      if (p[0] > 60 && p[0] > 2 * p[1] + 20 && p[0] > 2 * p[2] + 20) {
+        e.x0 = std::min(e.x0, x);
+        e.x1 = std::max(e.x1, x);
+        e.y0 = std::min(e.y0, y);
+        e.y1 = std::max(e.y1, y);
+      }
+    }
+  }
+  return e;
+}
+
+TEST(ViewerSession, ShowsOneAvatarPerPublisherFollowsFramesAndDropsWhoLeaves) {
+  std::string why;
+  std::unique_ptr<testing::Xvfb> xvfb = testing::Xvfb::Start(&why);
+  ASSERT_NE(xvfb, nullptr) << why;
+  ASSERT_TRUE(net::InitCrypto());
+
+  const net::Key key = net::RandomKey();
+  server::Config config;
+  config.listen = "127.0.0.1:0";
+  config.key_file = "(in memory)";
+  config.stats_interval_s = 0;
+  Result<std::unique_ptr<server::Server>> created = server::Server::Create(config, key);
+  ASSERT_TRUE(created.ok()) << created.message();
+  std::unique_ptr<server::Server> srv = std::move(created).value();
+  std::thread server_thread([&] { srv->Run(false); });
+  const std::string address = "127.0.0.1:" + std::to_string(srv->port());
+
+  // Two publishers: 7 opens the jaw, 8 keeps it closed.
+  std::unique_ptr<client::Client> a = Connect(Token(key, address, 7, net::Role::kPublish));
+  std::unique_ptr<client::Client> b = Connect(Token(key, address, 8, net::Role::kPublish));
+  ASSERT_TRUE(a && b);
+  ASSERT_TRUE(WaitFor([&] { return a->state() == client::State::kConnected && b->state() == client::State::kConnected; }, 5000));
+  std::atomic<bool> publishing{true};
+  std::atomic<bool> b_publishing{true};
+  std::thread publisher([&] {
+    std::uint32_t sequence = 0;
+    while (publishing) {
+      Frame frame;
+      frame.sequence = sequence++;
+      frame.capture_time_us = client::Client::NowUs();
+      frame.weights[static_cast<std::size_t>(*ChannelIndex("jawOpen"))] = 1.0f;
+      a->Publish(frame);
+      frame.weights.fill(0.0f);
+      if (b_publishing) b->Publish(frame);
+      std::this_thread::sleep_for(std::chrono::milliseconds(16));
+    }
+  });
+
+  const auto token_path = testing::WriteTemp("viewer.token", "");
+  ASSERT_TRUE(net::WriteTokenFile(token_path, Token(key, address, 100, net::Role::kSubscribe)).ok());
+  const auto plane = testing::WriteTemp("session_plane.glb", testing::FacePlane::Build().ToGlb());
+  const auto both_png = testing::WriteTemp("session_both.png", "");
+  const auto one_png = testing::WriteTemp("session_one.png", "");
+  const char* bin = std::getenv("FACECAST_BIN_DIR");
+  const std::string viewer = std::string(bin ? bin : ".") + "/facecast-viewer";
+
+  // Run 1: both publishers, a screenshot after 2 s.
+  auto run_viewer = [&](const std::filesystem::path& png, int frames, std::string* output, std::mutex* mutex) {
+    const std::string command = viewer + " --server " + address + " --token " + token_path.string() + " --avatar " +
+                                plane.string() + " --size 640x360 --msaa 0 --fps 30 --frames " + std::to_string(frames) +
+                                " --screenshot " + png.string() + " 2>&1";
+    FILE* pipe = ::popen(command.c_str(), "r");
+    if (!pipe) return -1;
+    std::array<char, 256> buffer;
+    while (std::fgets(buffer.data(), buffer.size(), pipe)) {
+      std::lock_guard<std::mutex> lock(*mutex);
+      output->append(buffer.data());
+    }
+    const int status = ::pclose(pipe);
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  };
+  std::mutex mutex;
+  std::string output;
+  ASSERT_EQ(run_viewer(both_png, 60, &output, &mutex), 0) << output;
+  EXPECT_NE(output.find("participant 7 joined"), std::string::npos) << output;
+  EXPECT_NE(output.find("participant 8 joined"), std::string::npos) << output;
+  EXPECT_NE(output.find("2 avatar(s)"), std::string::npos) << output;
+  Result<RgbImage> both = ReadPng(both_png);
+  ASSERT_TRUE(both.ok()) << both.message();
+  const Extent left = RedExtent(*both, 0, 320);
+  const Extent right = RedExtent(*both, 320, 640);
+  ASSERT_GT(left.width(), 20);
+  ASSERT_GT(right.width(), 20);
+  // One of the two has its jaw open: its lower edge reaches 1.25 times as far (the plane's jawOpen
+  // target moves the lower half down by a quarter of the height).
+  const double ratio = static_cast<double>(std::max(left.height(), right.height())) / std::min(left.height(), right.height());
+  EXPECT_NEAR(ratio, 1.25, 0.06) << left.height() << " vs " << right.height();
+
+  // Run 2: participant 8 leaves while the viewer watches; at the end one avatar, centred, jaw open.
+  output.clear();
+  std::thread leaver([&] {
+    WaitFor([&] {
+      std::lock_guard<std::mutex> lock(mutex);
+      return output.find("participant 8 joined") != std::string::npos;
+    }, 10000);
+    b_publishing = false;
+    b->Close();
+  });
+  const int exit_code = run_viewer(one_png, 120, &output, &mutex);
+  leaver.join();
+  ASSERT_EQ(exit_code, 0) << output;
+  EXPECT_NE(output.find("participant 8 left"), std::string::npos) << output;
+  EXPECT_NE(output.find("1 avatar(s)"), std::string::npos) << output;
+  Result<RgbImage> one = ReadPng(one_png);
+  ASSERT_TRUE(one.ok()) << one.message();
+  const Extent single = RedExtent(*one, 0, 640);
+  ASSERT_GT(single.width(), 20);
+  EXPECT_NEAR((single.x0 + single.x1) / 2.0, 320.0, 6.0);
+  // Height 1.25 (jaw open) over width 1.1 (the undriven MouthWide target keeps its default 0.5,
+  // widening the lower half by 10 %).
+  EXPECT_NEAR(static_cast<double>(single.height()) / single.width(), 1.25 / 1.1, 0.05) << "participant 7's jaw is open";
+
+  publishing = false;
+  publisher.join();
+  a->Close();
+  srv->Stop();
+  server_thread.join();
+}
+
+}  // namespace
+}  // namespace facecast::viewer
