@@ -645,7 +645,11 @@ struct Server::Impl {
   void AcceptMetrics() {
     auto client = std::make_shared<HttpClient>(io);
     metrics_acceptor.async_accept(client->socket, [this, client](const std::error_code& ec) {
-      if (ec || stopping) return;
+      if (stopping || ec == asio::error::operation_aborted) return;
+      if (ec) {
+        AcceptMetrics();  // A failed accept (e.g. out of descriptors) must not end the service.
+        return;
+      }
       client->socket.async_read_some(asio::buffer(client->request), [this, client](const std::error_code& rec, std::size_t) {
         if (rec) return;
         const std::string body = PrometheusText();

@@ -41,7 +41,7 @@ double Percentile(const std::vector<std::uint32_t>& sorted, double p) {
 
 int main(int argc, char** argv) {
   std::string server, key_path;
-  std::int64_t sessions = 0, participants = 0, seconds = 0;
+  std::int64_t sessions = 0, participants = 0, seconds = 0, connect_seconds = 15;
   double rate = 0;
   FlagParser flags("facecast-loadgen",
                    "--server HOST:PORT --key KEY_FILE --sessions N --participants M --rate HZ --seconds T",
@@ -55,6 +55,7 @@ int main(int argc, char** argv) {
   flags.AddInt("participants", &participants, "M", "participants per session (2..255)", FlagParser::kRequired);
   flags.AddDouble("rate", &rate, "HZ", "frames per second per participant (1..1000)", FlagParser::kRequired);
   flags.AddInt("seconds", &seconds, "T", "how long to publish (1..3600)", FlagParser::kRequired);
+  flags.AddInt("connect-seconds", &connect_seconds, "S", "give up connecting after S seconds (default 15)");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   if (!IsLoopback(server)) {
     std::fprintf(stderr, "facecast-loadgen: --server: only loopback addresses are allowed, got '%s'\n", server.c_str());
@@ -118,9 +119,19 @@ int main(int argc, char** argv) {
   // Connect everyone (and let the rosters fill), at most 15 s.
   std::vector<client::Member> roster;
   int ready = 0;
-  while (client::SteadyNowUs() - start_connect < 15'000'000) {
+  int denied = 0;
+  while (client::SteadyNowUs() - start_connect < static_cast<std::uint64_t>(connect_seconds) * 1'000'000) {
     pump(2);
     ready = 0;
+    for (const Sim& s : sims) {
+      client::Event e;
+      while (s.engine->PollEvent(&e)) denied += e.kind == client::Event::kDenied;
+    }
+    if (denied > 0) {
+      std::fprintf(stderr, "facecast-loadgen: the server refused %d connection attempts (session or server "
+                   "full: check its --max-sessions and --max-participants)\n", denied);
+      return 1;
+    }
     for (const Sim& s : sims) {
       s.engine->Roster(&roster);
       ready += s.engine->state() == client::State::kConnected && static_cast<int>(roster.size()) == participants - 1;
