@@ -165,7 +165,8 @@ void CmllrAccumulator::Merge(const CmllrAccumulator& other) {
 }
 
 Result<CmllrUpdateResult> UpdateCmllr(const CmllrAccumulator& stats, const Gmm& gmm,
-                                      TransformForm form, AffineTransform* transform) {
+                                      TransformForm form, AffineTransform* transform,
+                                      int newton_steps) {
   FACECAST_CHECK(stats.frames() > 0);
   const Auxiliary aux = BuildAuxiliary(stats, gmm);
   const std::vector<int> free = FreeEntries(form);
@@ -177,7 +178,7 @@ Result<CmllrUpdateResult> UpdateCmllr(const CmllrAccumulator& stats, const Gmm& 
   CmllrUpdateResult result;
   Eigen::VectorXd grad(p);
   Eigen::MatrixXd neg_hess(p, p);
-  for (int it = 0; it < 100; ++it) {
+  for (int it = 0; it < newton_steps; ++it) {
     const GaugeMatrix h_inv = Unpack(w).matrix.inverse();
     WVector full_grad = aux.l - aux.a * w;
     for (int j = 0; j < kD; ++j) {
@@ -314,7 +315,7 @@ CalibrationResult RunEm(const Gmm& gmm, std::span<const GaugeVector> signals, Tr
     previous = ll;
     if (it == options.max_iterations) break;
     run.iterations = it + 1;
-    auto step = UpdateCmllr(stats, gmm, form, &run.transform);
+    auto step = UpdateCmllr(stats, gmm, form, &run.transform, options.newton_iterations);
     if (!step.ok()) {
       *error = step.status();
       return run;

@@ -53,7 +53,7 @@ struct CalibrationOptions {
   bool try_moment_matched = true;
   int max_iterations = 100;
   double tolerance = 1e-6;        // Per-frame log-likelihood gain below which EM stops.
-  int newton_iterations = 20;     // Per M-step.
+  int newton_iterations = 3;      // Newton steps per M-step (generalised EM).
   // A gauge whose spread over the sequence is below this fraction of the mixture's spread for that
   // gauge is "constant": stuck, disconnected or unplugged, and calibration refuses it.
   double min_relative_spread = 1e-3;
@@ -112,9 +112,12 @@ struct CmllrUpdateResult {
   int newton_steps = 0;
 };
 
-// The M-step: improves `transform` (entries outside `form` are left as they are).
+// The M-step: improves `transform` (entries outside `form` are left as they are) by at most
+// `newton_steps` Newton steps. EM needs only an increase of Q, not its maximum (generalised EM), so a
+// few steps per iteration suffice; the next E-step would move the target anyway.
 Result<CmllrUpdateResult> UpdateCmllr(const CmllrAccumulator& stats, const Gmm& gmm,
-                                      TransformForm form, AffineTransform* transform);
+                                      TransformForm form, AffineTransform* transform,
+                                      int newton_steps = 20);
 
 // L(H, h) in total (not per frame), and its analytic gradient when the pointers are non-null.
 double CalibrationObjective(const Gmm& gmm, std::span<const GaugeVector> signals,
