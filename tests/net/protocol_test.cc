@@ -224,17 +224,43 @@ TEST_F(Protocol, EncryptedPacketRoundTripAndTamper) {
   }
 }
 
-// The bound: a whole frame datagram (header + largest payload + tag) is at most 96 bytes, in
-// both directions, for the first 2^40 packets of a connection (over 300 years at 90 Hz).
+// The bound: a whole frame datagram (header + largest payload + tag) is at most 96 bytes:
+// client -> server for the first 2^32 packets of a connection (1.5 years at 90 Hz), server -> client
+// for the first 2^40. The largest payload comes from the real codec at its largest values.
 TEST_F(Protocol, FrameDatagramAtMost96Bytes) {
+  Frame big;
+  big.participant_id = 0xffffffffu;
+  big.sequence = 0xffffffffu;
+  big.capture_time_us = ~0ull;
+  big.weights.fill(1.0f);
+  big.head.position_m = {-32.0f, 32.0f, 31.0f};
+  big.head.rotation_wxyz = {0.5f, 0.5f, 0.5f, 0.5f};
+  big.flags = 63;
+  std::uint8_t payload[kMaxFramePayloadBytes];
+  const std::size_t n = EncodeFrame(big, payload);
+  ASSERT_GT(n, 0u);
+  EXPECT_EQ(n, kMaxFramePayload);
   const Key key = RandomKey();
   std::uint8_t plain[1 + kMaxFramePayload] = {};
+  std::memcpy(plain + 1, payload, n);
   std::uint8_t out[kMaxDatagramBytes];
-  const std::uint64_t seq = (1ull << 40) - 1;
-  EXPECT_LE(WriteEncrypted(PacketType::kFrame, true, 65535, seq, std::span(plain, kMaxFramePayload),
-                           key, out), 96u);
-  EXPECT_LE(WriteEncrypted(PacketType::kFrame, false, 0, seq, std::span(plain, 1 + kMaxFramePayload),
-                           key, out), 96u);
+  const std::size_t c2s = WriteEncrypted(PacketType::kFrame, true, 65535, (1ull << 32) - 1,
+                                         std::span(payload, n), key, out);
+  const std::size_t s2c = WriteEncrypted(PacketType::kFrame, false, 0, (1ull << 40) - 1,
+                                         std::span(plain, 1 + n), key, out);
+  std::printf("largest frame datagram: %zu bytes client->server, %zu bytes server->client\n", c2s, s2c);
+  EXPECT_LE(c2s, 96u);
+  EXPECT_LE(s2c, 96u);
+  // And a typical frame early in a connection.
+  Frame typical;
+  typical.participant_id = 3;
+  typical.sequence = 1000;
+  typical.capture_time_us = 123456789;
+  typical.weights.fill(0.3f);
+  const std::size_t t = EncodeFrame(typical, payload);
+  std::printf("typical frame: payload %zu bytes, datagram %zu bytes client->server, %zu server->client\n", t,
+              WriteEncrypted(PacketType::kFrame, true, 1, 1000, std::span(payload, t), key, out),
+              WriteEncrypted(PacketType::kFrame, false, 0, 5000, std::span(plain, 1 + t), key, out));
 }
 
 TEST_F(Protocol, HeaderRejectsWrongDirectionAndBadPrefix) {

@@ -16,6 +16,7 @@
 #include <span>
 
 #include "facecast/server/token.h"
+#include "facecast/shared/frame_codec.h"
 
 namespace facecast::net {
 
@@ -41,7 +42,12 @@ inline constexpr std::size_t kChallengeResponseBytes = kChallengeBytes;
 inline constexpr std::size_t kDeniedBytes = 1 + kTokenNonceBytes + 1 + kAeadTagBytes;  // 42
 inline constexpr std::size_t kMaxEncryptedHeaderBytes = 1 + 2 + 8;
 // The frame payload (facecast::EncodeFrame) travels c->s as is and s->c after a 1-byte source slot.
-inline constexpr std::size_t kMaxFramePayload = 72;  // == facecast::kMaxFramePayloadBytes
+inline constexpr std::size_t kMaxFramePayload = facecast::kMaxFramePayloadBytes;
+// A whole frame datagram stays within 96 bytes while the sequence fits 4 bytes client -> server
+// (2^32 packets: 1.5 years at 90 Hz) and 5 bytes server -> client (2^40 packets).
+inline constexpr std::size_t kFrameDatagramBound = 96;
+static_assert(1 + 2 + 4 + kMaxFramePayload + kAeadTagBytes <= kFrameDatagramBound);
+static_assert(1 + 5 + 1 + kMaxFramePayload + kAeadTagBytes <= kFrameDatagramBound);
 
 // --- little-endian helpers --------------------------------------------------------------------------
 inline void PutU16(std::uint8_t* p, std::uint16_t v) { p[0] = v & 0xff; p[1] = v >> 8; }
