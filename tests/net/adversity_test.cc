@@ -133,6 +133,37 @@ TEST_F(Adversity, ControlChannelRetransmitsUntilAcked) {
   EXPECT_GT(server_->get().counters().control_retransmits.Get(), 0u);
 }
 
+// A client cut off for longer than its timeout: the server times it out (the others are told), the
+// client notices on its own, reconnects when the link is back, and everyone sees it again.
+TEST_F(Adversity, ClientReconnectsByItselfAfterATimeout) {
+  LossyProxy proxy(server_->port(), 0.0, 0.0, 0, 99);
+  auto a = Connect(MakeToken(key_, server_->address(), "room", 1, Role::kPublish, /*timeout_s=*/1), proxy.address());
+  auto b = Connect(Token("room", 2));
+  ASSERT_TRUE(WaitFor([&] { return b->Roster().size() == 1 && a->Roster().size() == 1; }, 5000));
+  std::vector<Event> log_a, log_b;
+  proxy.set_loss(1.0);
+  ASSERT_TRUE(WaitFor([&] {
+    Drain(*b, &log_b);
+    return Has(log_b, Event::kTimedOut, 1);
+  }, 5000));
+  ASSERT_TRUE(WaitFor([&] {
+    Drain(*a, &log_a);
+    return Has(log_a, Event::kDisconnected, 1);
+  }, 5000));
+  proxy.set_loss(0.0);
+  ASSERT_TRUE(WaitFor([&] { return a->state() == client::State::kConnected && a->Roster().size() == 1; }, 8000));
+  ASSERT_TRUE(WaitFor([&] {
+    Drain(*b, &log_b);
+    int joins = 0;
+    for (const Event& e : log_b) joins += e.kind == Event::kJoined && e.participant_id == 1;
+    return joins == 2;
+  }, 5000));
+  EXPECT_EQ(a->stats().connects, 2u);
+  Publisher pub(a.get(), 1, 100);
+  Frame f;
+  EXPECT_TRUE(WaitFor([&] { return b->Sample(1, NowUs(), &f); }, 3000));
+}
+
 TEST_F(Adversity, ForgedTokenGetsNothing) {
   const int fd = BindLoopback();
   const sockaddr_in server = Loopback(server_->port());
