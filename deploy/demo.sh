@@ -1,7 +1,87 @@
 #!/usr/bin/env bash
-# The main job: a session with simulated participants on loopback, no hardware needed.
-# Expects a build in build/ (deploy/quickstart.sh demo makes it).
+# The main job: a live Facecast session with two simulated participants and a viewer, on loopback,
+# no hardware needed. Expects a build in build/ (deploy/quickstart.sh demo makes it).
+#
+#  1. Capture, for two simulated people (subjects A and B): a training session (simulated strain
+#     gauges + camera + ground truth) -> train the per-user model -> a new wearing of the headset ->
+#     calibrate it -> map that wearing's performance to the 28 channels.
+#  2. A rendezvous server on 127.0.0.1 with a fresh key, and connect tokens for two publishing
+#     participants and one subscribe-only viewer.
+#  3. Both participants publish their mapped channels in real time; each receives the other's.
+#  4. The viewer joins, shows one avatar per participant, and writes two screenshots a few seconds
+#     apart (headless under Xvfb when there is no $DISPLAY).
+#
+# Environment: FACECAST_DEMO_DIR (default build/demo), FACECAST_BIN_DIR (default build/bin),
+# FACECAST_DEMO_PORT (default 47000; the
+# metrics port is one above).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bin=build/bin
-"$bin/facecast-capture" --help
+bin=${FACECAST_BIN_DIR:-$PWD/build/bin}
+out=${FACECAST_DEMO_DIR:-$PWD/build/demo}
+port=${FACECAST_DEMO_PORT:-47000}
+server=127.0.0.1:$port
+metrics=127.0.0.1:$((port + 1))
+rm -rf "$out"
+mkdir -p "$out"
+pids=()
+cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; }
+trap cleanup EXIT
+step() { printf '\n== %s\n' "$*"; }
+
+step "1. capture: train, calibrate and map two simulated participants"
+for subject in 0 1; do
+  name=$([ $subject = 0 ] && echo A || echo B)
+  d=$out/$name
+  "$bin/facecast-capture" simulate --out "$d/training" --subject $subject --wearing 0 --duration 60
+  "$bin/facecast-capture" train --recording "$d/training/performance.csv" \
+    --reference "$d/training/sequence.csv" --out "$d/user.model"
+  "$bin/facecast-capture" simulate --out "$d/wearing1" --subject $subject --wearing 1 --duration 30
+  "$bin/facecast-capture" calibrate --model "$d/user.model" --recording "$d/wearing1/sequence.csv" \
+    --out "$d/wearing1.calib"
+  "$bin/facecast-capture" map --model "$d/user.model" --calibration "$d/wearing1.calib" \
+    --recording "$d/wearing1/performance.csv" --out "$d/coefficients.csv"
+done
+
+step "2. server on $server (metrics on http://$metrics/metrics) and tokens"
+"$bin/facecast-server" --generate-key "$out/server.key"
+"$bin/facecast-server" --listen "$server" --key "$out/server.key" --metrics "$metrics" \
+  >"$out/server.log" 2>&1 &
+pids+=($!)
+for id in 1 2; do
+  "$bin/facecast-token" --key "$out/server.key" --server "$server" --session demo \
+    --participant $id --role publish --out "$out/participant$id.token"
+done
+"$bin/facecast-token" --key "$out/server.key" --server "$server" --session demo \
+  --participant 100 --role subscribe --out "$out/viewer.token"
+
+step "3. participants 1 (A) and 2 (B) publish in real time"
+publishers=()
+for id in 1 2; do
+  name=$([ $id = 1 ] && echo A || echo B)
+  "$bin/facecast-capture" publish --token "$out/participant$id.token" \
+    --play "$out/$name/coefficients.csv" --loop --seconds 120 --head-sway $((6 + 4 * id)) --quiet \
+    >"$out/participant$id.out" 2>&1 &
+  publishers+=($!)
+  pids+=($!)
+done
+sleep 1
+
+step "4. the viewer joins and takes screenshots"
+viewer=("$bin/facecast-viewer" --server "$server" --token "$out/viewer.token" --size 1280x720 --eyes)
+run_viewer() {
+  if [ -n "${DISPLAY:-}" ]; then "${viewer[@]}" "$@"; else xvfb-run -a "${viewer[@]}" "$@"; fi
+}
+run_viewer --frames 90 --screenshot "$out/session-1.png" 2>"$out/viewer-1.log"
+sleep 2
+run_viewer --frames 30 --screenshot "$out/session-2.png" 2>"$out/viewer-2.log"
+grep -E "joined|shown as|wrote" "$out/viewer-1.log" || true
+
+step "summary"
+kill -INT "${publishers[@]}"
+wait "${publishers[@]}" || true
+for id in 1 2; do printf 'participant %s: ' $id; tail -n 1 "$out/participant$id.out"; done
+if command -v curl >/dev/null; then
+  curl -s "http://$metrics/metrics" | grep -E '^facecast_(packets|bytes)_(in|out)_total|^facecast_relayed' || true
+fi
+printf 'screenshots: %s %s\nlogs and files: %s\n' "$out/session-1.png" "$out/session-2.png" "$out"
+grep -q "2 avatar" "$out/viewer-1.log" || { echo "demo: the viewer did not show both participants" >&2; exit 1; }

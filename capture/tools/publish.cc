@@ -3,8 +3,10 @@
 //
 // The recording is any curve file LoadArkitCurves reads: the `t,x.<name>` output of
 // `facecast-capture map`, a `t,b.<name>` track, Live Link Face's CSV or a `time,<names>` CSV.
+#include <atomic>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <string>
 #include <thread>
@@ -18,6 +20,10 @@ namespace facecast::capture {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
+
+// SIGINT/SIGTERM end the loop, so the client says goodbye to the server and the summary is printed.
+std::atomic<bool> g_stop{false};
+extern "C" void RequestStop(int) { g_stop.store(true); }
 
 // A slow, small head motion (yaw and pitch, a few degrees) so that a viewer shows the pose path
 // working; the recordings carry no head pose of their own.
@@ -41,7 +47,8 @@ int RunPublish(int argc, char** argv) {
   FlagParser flags(argv[0], "--server HOST:PORT --token FILE --play COEFFS.csv [options]",
                    "Joins a Facecast session with a connect token and publishes the 28-channel\n"
                    "coefficients of a recording in real time (the t,x.<name> output of `map`, or any\n"
-                   "ARKit curve CSV). Prints progress once a second and a summary at the end.");
+                   "ARKit curve CSV). Prints progress once a second and a summary at the end;\n"
+                   "SIGINT or SIGTERM leave the session cleanly.");
   flags.AddString("server", &server, "HOST:PORT", "the rendezvous server (default: the token's)");
   flags.AddString("token", &token_path, "FILE", "connect token from facecast-token (role publish)",
                   FlagParser::kRequired);
@@ -86,7 +93,9 @@ int RunPublish(int argc, char** argv) {
   Frame frame;
   ChannelWeights weights;
   std::uint64_t published = 0, not_connected = 0;
-  for (std::uint64_t tick = 0;; ++tick) {
+  std::signal(SIGINT, RequestStop);
+  std::signal(SIGTERM, RequestStop);
+  for (std::uint64_t tick = 0; !g_stop.load(); ++tick) {
     auto due = start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(period * tick);
     std::this_thread::sleep_until(due);
     double t = std::chrono::duration<double>(due - start).count();
