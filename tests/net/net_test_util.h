@@ -61,6 +61,7 @@ class TestServer {
     server_.reset();
   }
   server::Server& get() { return *server_; }
+  std::thread& thread() { return thread_; }
   std::uint16_t port() const { return server_->port(); }
   std::string address() const { return "127.0.0.1:" + std::to_string(port()); }
   server::Config& config() { return config_; }

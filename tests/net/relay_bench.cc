@@ -12,6 +12,9 @@
 #include <poll.h>
 #include <sys/socket.h>
 
+#include <pthread.h>
+#include <time.h>
+
 #include <algorithm>
 #include <cstring>
 #include <thread>
@@ -71,13 +74,18 @@ bool Handshake(Member* m, const net::ConnectToken& t, std::uint16_t port) {
 // The baseline: receive a batch, send each datagram to the other members of the sender's group.
 class BareForwarder {
  public:
-  BareForwarder() : fd_(BindLoopback()) {}
+  BareForwarder() : fd_(BindLoopback()) {
+    const int size = 4 << 20;  // As facecast-server sets its own.
+    ::setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &size, sizeof size);
+    ::setsockopt(fd_, SOL_SOCKET, SO_SNDBUF, &size, sizeof size);
+  }
   ~BareForwarder() {
     running_ = false;
     if (thread_.joinable()) thread_.join();
     ::close(fd_);
   }
   std::uint16_t port() const { return PortOf(fd_); }
+  std::thread& thread() { return thread_; }
   void AddMember(std::uint16_t member_port, int group) { members_.push_back({member_port, group}); }
   void Start() {
     running_ = true;
@@ -219,6 +227,16 @@ double Blast(std::vector<Member>& members, const std::vector<std::vector<std::ve
   return static_cast<double>(delivered) / seconds;
 }
 
+// CPU seconds a thread has used: throughput per CPU second is what contention on a shared machine
+// does not distort.
+double ThreadCpuSeconds(std::thread& t) {
+  clockid_t id;
+  if (pthread_getcpuclockid(t.native_handle(), &id) != 0) return 0;
+  timespec ts{};
+  clock_gettime(id, &ts);
+  return static_cast<double>(ts.tv_sec) + ts.tv_nsec * 1e-9;
+}
+
 double Median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return v[v.size() / 2];
@@ -257,6 +275,8 @@ int main(int argc, char** argv) {
   BareForwarder bare;
   for (int i = 0; i < total; ++i) {
     members[i].fd = BindLoopback();
+    const int size = 1 << 20;
+    ::setsockopt(members[i].fd, SOL_SOCKET, SO_RCVBUF, &size, sizeof size);
     members[i].session = i / static_cast<int>(participants);
     const auto token = MakeToken(key, ours.address(), "bench-" + std::to_string(members[i].session),
                                  static_cast<std::uint32_t>(i % participants + 1), net::Role::kPublish, 60);
@@ -293,23 +313,31 @@ int main(int argc, char** argv) {
   std::printf("relay bench: %lld sessions x %lld members, fan-out %d, %zu-byte datagrams, %lld datagrams/run, window %lld\n",
               static_cast<long long>(sessions), static_cast<long long>(participants), fanout,
               generate(1)[0][0].size(), static_cast<long long>(packets), static_cast<long long>(window));
-  std::vector<double> ours_rates, bare_rates;
+  std::vector<double> ours_rates, bare_rates, ours_cpu, bare_cpu;
   std::uint64_t ours_lost = 0, bare_lost = 0;
   for (int r = 0; r < repeats; ++r) {
     auto traffic = generate(1000 + static_cast<std::uint64_t>(r) * per_member_per_run);
     std::uint64_t delivered, lost;
+    double c0 = ThreadCpuSeconds(ours.thread());
     ours_rates.push_back(Blast(members, traffic, ours.port(), fanout, static_cast<int>(window), &delivered, &lost));
+    ours_cpu.push_back(static_cast<double>(delivered) / (ThreadCpuSeconds(ours.thread()) - c0));
     ours_lost += lost;
+    c0 = ThreadCpuSeconds(bare.thread());
     bare_rates.push_back(Blast(members, traffic, bare.port(), fanout, static_cast<int>(window), &delivered, &lost));
+    bare_cpu.push_back(static_cast<double>(delivered) / (ThreadCpuSeconds(bare.thread()) - c0));
     bare_lost += lost;
-    std::fprintf(stderr, "run %d: facecast %.0f/s, bare %.0f/s\n", r + 1, ours_rates.back(), bare_rates.back());
+    std::fprintf(stderr, "run %d: facecast %.0f/s (%.0f per CPU s), bare %.0f/s (%.0f per CPU s)\n", r + 1,
+                 ours_rates.back(), ours_cpu.back(), bare_rates.back(), bare_cpu.back());
   }
   const double mo = Median(ours_rates), mb = Median(bare_rates);
-  std::printf("facecast-server relay  median %.0f deliveries/s (%.0f frames in/s), lost %llu\n", mo, mo / fanout,
+  const double co = Median(ours_cpu), cb = Median(bare_cpu);
+  std::printf("                        wall clock: deliveries/s    per forwarder-thread CPU second\n");
+  std::printf("facecast-server relay   median %10.0f            median %10.0f   (lost %llu)\n", mo, co,
               static_cast<unsigned long long>(ours_lost));
-  std::printf("bare recvmmsg/sendmmsg median %.0f deliveries/s (%.0f frames in/s), lost %llu\n", mb, mb / fanout,
+  std::printf("bare recvmmsg/sendmmsg  median %10.0f            median %10.0f   (lost %llu)\n", mb, cb,
               static_cast<unsigned long long>(bare_lost));
-  std::printf("ratio facecast/bare    %.3f\n", mo / mb);
+  std::printf("ratio facecast/bare            %10.3f                   %10.3f\n", mo / mb, co / cb);
+  std::printf("(per CPU second is the stable figure on a shared machine: the forwarder's own cost per datagram)\n");
   const auto& c = ours.get().counters();
   std::printf("server: frames relayed %llu, dropped %llu\n", static_cast<unsigned long long>(c.frames_relayed.Get()),
               static_cast<unsigned long long>(c.Dropped()));
