@@ -162,7 +162,7 @@ FaceModel WithIdentity(const FaceModel& model, const std::vector<double>& coeffi
   return out;
 }
 
-Status SaveFaceModel(const FaceModel& m, const std::filesystem::path& path) {
+Result<std::string> EncodeFaceModel(const FaceModel& m) {
   FACECAST_RETURN_IF_ERROR(ValidateFaceModel(m));
   Writer w;
   w.Bytes(kMagic, sizeof kMagic);
@@ -187,14 +187,23 @@ Status SaveFaceModel(const FaceModel& m, const std::filesystem::path& path) {
   for (const auto& comp : m.identity) w.Vectors(comp);
   for (std::int32_t l : m.landmarks) w.Pod(l);
   w.Pod(Fnv1a(w.out()));
-  return WriteFileAtomically(path, w.out());
+  return std::move(w.out());
+}
+
+Status SaveFaceModel(const FaceModel& m, const std::filesystem::path& path) {
+  Result<std::string> bytes = EncodeFaceModel(m);
+  if (!bytes.ok()) return bytes.status();
+  return WriteFileAtomically(path, *bytes);
 }
 
 Result<FaceModel> LoadFaceModel(const std::filesystem::path& path) {
   Result<std::string> bytes = ReadFile(path);
   if (!bytes.ok()) return bytes.status();
-  const std::string& data = *bytes;
-  Reader r(data, path.string());
+  return DecodeFaceModel(*bytes, path.string());
+}
+
+Result<FaceModel> DecodeFaceModel(std::string_view data, const std::string& source) {
+  Reader r(data, source);
   char magic[8];
   FACECAST_RETURN_IF_ERROR(r.Bytes(magic, sizeof magic, "magic"));
   if (std::memcmp(magic, kMagic, sizeof magic) != 0) return r.Error("not a .fcface file (bad magic)");
@@ -256,7 +265,7 @@ Result<FaceModel> LoadFaceModel(const std::filesystem::path& path) {
   if (checksum != Fnv1a(std::string_view(data).substr(0, body))) return r.Error("checksum mismatch (corrupt file)");
   if (r.pos() != data.size()) return r.Error("trailing bytes after the checksum");
   Status valid = ValidateFaceModel(m);
-  if (!valid.ok()) return Status::Error(path.string() + ": " + valid.message());
+  if (!valid.ok()) return Status::Error(source + ": " + valid.message());
   return m;
 }
 

@@ -14,6 +14,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <Eigen/Core>
@@ -74,6 +75,9 @@ FaceModel WithIdentity(const FaceModel& model, const std::vector<double>& coeffi
 // inconsistent sizes with the file name and the byte offset.
 Status SaveFaceModel(const FaceModel& model, const std::filesystem::path& path);
 Result<FaceModel> LoadFaceModel(const std::filesystem::path& path);
+// The same bytes in memory; `source` names them in errors.
+Result<std::string> EncodeFaceModel(const FaceModel& model);
+Result<FaceModel> DecodeFaceModel(std::string_view bytes, const std::string& source);
 
 // Loads a .fcface, or the first mesh primitive with morph targets of a .glb/.gltf whose targets
 // carry ARKit names (mesh.extras.targetNames in any spelling FindChannel accepts). Targets with other

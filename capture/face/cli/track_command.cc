@@ -1,0 +1,182 @@
+// facecast-capture track: per-frame lower-face tracking of a recorded sequence.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+#include "command.h"
+#include "facecast/capture/face/face_generator.h"
+#include "facecast/capture/face/lip_regressor.h"
+#include "facecast/capture/face/personalize.h"
+#include "facecast/capture/face/sequence.h"
+#include "facecast/capture/face/tracker.h"
+#include "facecast/shared/csv.h"
+#include "facecast/shared/flags.h"
+
+namespace facecast::capture::face {
+namespace {
+
+int Fail(const char* program, const std::string& message) {
+  std::fprintf(stderr, "%s: %s\n", program, message.c_str());
+  return 1;
+}
+
+// Per-channel error of `estimate` rows against SEQ_DIR/truth.csv (matched by row), on stderr.
+void ReportAccuracy(const std::filesystem::path& truth_path, const std::vector<double>& times,
+                    const std::vector<std::array<float, kChannelCount>>& estimate) {
+  Result<CsvTable> truth = CsvTable::Load(truth_path);
+  if (!truth.ok()) return;
+  std::fprintf(stderr, "track: accuracy against %s (mean abs error, RMS error, max error):\n", truth_path.c_str());
+  double total = 0.0;
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+    std::string column = "b.";
+    auto col = truth->Column(column.append(kChannels[c].name));
+    if (!col) continue;
+    double abs_sum = 0.0, sq = 0.0, worst = 0.0;
+    int n = 0;
+    for (std::size_t i = 0; i < estimate.size() && i < truth->row_count(); ++i) {
+      if (std::isnan(times[i])) continue;
+      Result<double> want = truth->Number(i, *col);
+      if (!want.ok()) continue;
+      const double e = estimate[i][c] - *want;
+      abs_sum += std::abs(e);
+      sq += e * e;
+      worst = std::max(worst, std::abs(e));
+      ++n;
+    }
+    if (n == 0) continue;
+    total += abs_sum / n;
+    std::fprintf(stderr, "  %-20s %.3f %.3f %.3f\n", std::string(kChannels[c].name).c_str(), abs_sum / n, std::sqrt(sq / n), worst);
+  }
+  std::fprintf(stderr, "  %-20s %.3f\n", "mean over channels", total / kLowerChannelCount);
+}
+
+int RunTrack(int argc, char** argv) {
+  std::string face_path, sequence, out;
+  std::int64_t identity = -1;
+  bool no_landmarks = false;
+  std::string regressor_path;
+  FlagParser flags(argv[0], "--face FACE.model --sequence SEQ_DIR --out B.csv [options]",
+                   "Tracks the 20 lower-face channels in every frame of a recorded sequence and writes them as\n"
+                   "t + b.<name> (one row per frame that could be read; a missing or corrupt frame is reported\n"
+                   "and skipped). --face takes a personalised FACE.model (facecast-capture personalize) or a\n"
+                   "generic model (.fcface, or any ARKit-named .glb) used as it is. When SEQ_DIR has truth.csv,\n"
+                   "the per-channel error is reported on stderr.");
+  flags.AddString("face", &face_path, "FACE.model", "personalised (or generic) face model", FlagParser::kRequired);
+  flags.AddString("sequence", &sequence, "SEQ_DIR", "recorded sequence folder", FlagParser::kRequired);
+  flags.AddString("out", &out, "B.csv", "output weights", FlagParser::kRequired);
+  flags.AddInt("identity", &identity, "K", "apply generated identity K to a generic .fcface (oracle, for evaluation)");
+  flags.AddString("regressor", &regressor_path, "LIPS.sdm", "lip landmark regressor (default: none, depth only)");
+  flags.AddBool("no-landmarks", &no_landmarks, "ignore the lip landmark regressor (depth terms only)");
+  bool oracle_landmarks = false;
+  flags.AddBool("truth-landmarks", &oracle_landmarks, "use SEQ_DIR/landmarks.csv as the lip features (oracle, for evaluation)");
+  double prior_sigma = TrackerOptions{}.prior_sigma;  // (Flag below.)
+  flags.AddDouble("prior-sigma", &prior_sigma, "S", "pull of every weight towards 0 (default " + std::to_string(prior_sigma) + ")");
+  if (auto exit = flags.Parse(argc, argv)) return *exit;
+
+  Result<PersonalFace> face = LoadAnyFace(face_path);
+  if (!face.ok()) return Fail(argv[0], face.message());
+  if (identity >= 0) {
+    if (face->model.identity.empty()) return Fail(argv[0], "--identity needs a model with an identity basis (.fcface)");
+    face->model = MakeAvatar(face->model, static_cast<std::uint64_t>(identity));
+    face->camera_from_model = NominalCameraFromModel(face->model);
+  }
+  Result<std::unique_ptr<SequenceReader>> reader = SequenceReader::Open(sequence);
+  if (!reader.ok()) return Fail(argv[0], reader.message());
+  Result<std::unique_ptr<FaceTracker>> tracker =
+      FaceTracker::Create(face->model, (*reader)->intrinsics(), face->camera_from_model, [&] {
+        TrackerOptions o;
+        o.prior_sigma = prior_sigma;
+        return o;
+      }());
+  if (!tracker.ok()) return Fail(argv[0], tracker.message());
+  std::unique_ptr<LipRegressor> regressor;
+  if (!no_landmarks && !regressor_path.empty()) {
+    Result<std::unique_ptr<LipRegressor>> loaded = LipRegressor::Load(regressor_path);
+    if (!loaded.ok()) return Fail(argv[0], loaded.message());
+    regressor = std::move(*loaded);
+    if (regressor->landmark_count() != (*tracker)->landmark_count()) {
+      return Fail(argv[0], regressor_path + ": regressor has " + std::to_string(regressor->landmark_count()) +
+                               " landmarks, the face model " + std::to_string((*tracker)->landmark_count()));
+    }
+  }
+  std::vector<std::vector<Eigen::Vector2f>> truth_marks;
+  if (oracle_landmarks) {
+    Result<CsvTable> table = CsvTable::Load(std::filesystem::path(sequence) / "landmarks.csv");
+    if (!table.ok()) return Fail(argv[0], table.message());
+    for (std::size_t r = 0; r < table->row_count(); ++r) {
+      std::vector<Eigen::Vector2f> row;
+      for (std::size_t c = 1; c + 1 < table->column_count(); c += 2) {
+        Result<double> u = table->Number(r, c), v = table->Number(r, c + 1);
+        if (!u.ok()) return Fail(argv[0], u.message());
+        if (!v.ok()) return Fail(argv[0], v.message());
+        row.emplace_back(static_cast<float>(*u), static_cast<float>(*v));
+      }
+      truth_marks.push_back(std::move(row));
+    }
+  }
+
+  std::vector<std::string> header = {"t"};
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+    std::string name = "b.";
+    header.push_back(name.append(kChannels[c].name));
+  }
+  CsvWriter csv(header);
+  std::vector<double> times;
+  std::vector<std::array<float, kChannelCount>> estimates;
+  RgbdFrame frame;
+  TrackResult result;
+  std::vector<Eigen::Vector2f> start, marks;
+  bool locked = false;
+  int skipped = 0;
+  double seconds = 0.0;
+  const int n = (*reader)->frame_count();
+  for (int i = 0; i < n; ++i) {
+    Status s = (*reader)->Read(i, &frame);
+    if (!s.ok()) {
+      std::fprintf(stderr, "track: frame %d skipped: %s\n", i, s.message().c_str());
+      ++skipped;
+      times.push_back(std::nan(""));
+      estimates.push_back({});
+      continue;
+    }
+    if (!locked) {
+      IcpResult icp = (*tracker)->LockPose(frame);
+      std::fprintf(stderr, "track: pose locked after %d ICP iterations: fitness %.3f, inlier RMSE %.2f mm\n", icp.iterations,
+                   icp.fitness, icp.inlier_rmse * 1000.0);
+      locked = true;
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::vector<Eigen::Vector2f>* landmarks = nullptr;
+    if (regressor) {
+      (*tracker)->ProjectLandmarks(result.x, &start);
+      regressor->Predict(frame.color, start, &marks);
+      landmarks = &marks;
+    }
+    if (oracle_landmarks && static_cast<std::size_t>(i) < truth_marks.size()) landmarks = &truth_marks[i];
+    (*tracker)->Track(frame, landmarks, &result);
+    seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::vector<double> row = {frame.time_s};
+    for (int c = kFirstLowerChannel; c < kChannelCount; ++c) row.push_back(result.weights[c]);
+    csv.AddRow(row);
+    times.push_back(frame.time_s);
+    estimates.push_back(result.weights);
+    if ((i + 1) % 30 == 0 || i + 1 == n) {
+      std::fprintf(stderr, "track: %d/%d frames, residual %.2f mm, confidence %.2f\r", i + 1, n, result.rms_residual_m * 1000.0,
+                   result.confidence);
+    }
+  }
+  std::fprintf(stderr, "\n");
+  if (Status s = csv.Save(out); !s.ok()) return Fail(argv[0], s.message());
+  const int tracked = n - skipped;
+  std::fprintf(stderr, "track: wrote %s: %d frames tracked, %d skipped, %.3f ms per frame\n", out.c_str(), tracked, skipped,
+               tracked > 0 ? 1000.0 * seconds / tracked : 0.0);
+  ReportAccuracy(std::filesystem::path(sequence) / "truth.csv", times, estimates);
+  return 0;
+}
+
+const CommandRegistration kTrack{{"track", "track the lower-face channels in a recorded sequence", &RunTrack}};
+
+}  // namespace
+}  // namespace facecast::capture::face

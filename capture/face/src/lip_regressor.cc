@@ -1,0 +1,211 @@
+#include "facecast/capture/face/lip_regressor.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include <Eigen/Cholesky>
+
+#include "facecast/shared/files.h"
+#include "facecast/shared/log.h"
+
+namespace facecast::capture::face {
+namespace {
+
+constexpr char kMagic[8] = {'F', 'C', 'L', 'I', 'P', 'S', '\0', '\0'};
+constexpr std::uint32_t kVersion = 1;
+constexpr float kPi = 3.14159265358979323846f;
+
+std::uint32_t Fnv1a(std::string_view bytes) {
+  std::uint32_t h = 2166136261u;
+  for (char c : bytes) {
+    h ^= static_cast<std::uint8_t>(c);
+    h *= 16777619u;
+  }
+  return h;
+}
+
+inline float Grey(const cv::Mat& bgr, int x, int y) {
+  x = std::clamp(x, 0, bgr.cols - 1);
+  y = std::clamp(y, 0, bgr.rows - 1);
+  const cv::Vec3b& p = bgr.ptr<cv::Vec3b>(y)[x];
+  return 0.114f * p[0] + 0.587f * p[1] + 0.299f * p[2];
+}
+
+}  // namespace
+
+double MeanLandmarkError(const std::vector<Eigen::Vector2f>& predicted, const std::vector<Eigen::Vector2f>& truth) {
+  FACECAST_CHECK(predicted.size() == truth.size() && !truth.empty());
+  double sum = 0.0;
+  for (std::size_t i = 0; i < truth.size(); ++i) sum += (predicted[i] - truth[i]).norm();
+  return sum / truth.size();
+}
+
+void LipRegressor::Features(const cv::Mat& bgr, const std::vector<Eigen::Vector2f>& shape, const LipFeatureOptions& o,
+                            float* out) {
+  const int side = o.cells * o.cell_px;
+  const int dims = o.dims_per_landmark();
+  for (std::size_t l = 0; l < shape.size(); ++l) {
+    float* d = out + l * dims;
+    std::fill(d, d + dims, 0.0f);
+    const int x0 = static_cast<int>(std::lround(shape[l].x())) - side / 2;
+    const int y0 = static_cast<int>(std::lround(shape[l].y())) - side / 2;
+    for (int py = 0; py < side; ++py) {
+      const int cy = py / o.cell_px;
+      for (int px = 0; px < side; ++px) {
+        const int x = x0 + px, y = y0 + py;
+        const float gx = Grey(bgr, x + 1, y) - Grey(bgr, x - 1, y);
+        const float gy = Grey(bgr, x, y + 1) - Grey(bgr, x, y - 1);
+        const float m = std::sqrt(gx * gx + gy * gy);
+        if (m == 0.0f) continue;
+        float angle = std::atan2(gy, gx);
+        if (angle < 0.0f) angle += kPi;  // Unsigned orientation in [0, pi].
+        const float b = angle / kPi * o.bins - 0.5f;
+        const int b0 = static_cast<int>(std::floor(b));
+        const float w1 = b - b0;
+        const int cell = (cy * o.cells + px / o.cell_px) * o.bins;
+        d[cell + (b0 + o.bins) % o.bins] += m * (1.0f - w1);
+        d[cell + (b0 + 1) % o.bins] += m * w1;
+      }
+    }
+    float norm = 0.0f;
+    for (int i = 0; i < dims; ++i) norm += d[i] * d[i];
+    norm = std::sqrt(norm) + 1e-3f;
+    for (int i = 0; i < dims; ++i) d[i] /= norm;
+  }
+}
+
+Result<std::unique_ptr<LipRegressor>> LipRegressor::Train(const std::vector<LipTrainingSample>& samples,
+                                                          const LipTrainingOptions& options) {
+  if (samples.size() < 10) return Status::Error("need at least 10 training samples");
+  const int l = static_cast<int>(samples[0].truth.size());
+  for (const auto& s : samples) {
+    if (static_cast<int>(s.truth.size()) != l || static_cast<int>(s.start.size()) != l || s.color.type() != CV_8UC3) {
+      return Status::Error("training samples must all have the same landmark count and BGR images");
+    }
+  }
+  std::unique_ptr<LipRegressor> reg(new LipRegressor());
+  reg->features_ = options.features;
+  reg->landmarks_ = l;
+  const int n = static_cast<int>(samples.size());
+  const int dims = l * options.features.dims_per_landmark();
+  std::vector<std::vector<Eigen::Vector2f>> shapes(n);
+  for (int i = 0; i < n; ++i) shapes[i] = samples[i].start;
+  Eigen::MatrixXf x(n, dims + 1);
+  Eigen::MatrixXf y(n, 2 * l);
+  for (int stage = 0; stage < options.stages; ++stage) {
+    double before = 0.0;
+    for (int i = 0; i < n; ++i) {
+      Eigen::VectorXf phi(dims);
+      Features(samples[i].color, shapes[i], options.features, phi.data());
+      x.row(i).head(dims) = phi.transpose();
+      x(i, dims) = 1.0f;
+      for (int k = 0; k < l; ++k) {
+        y(i, 2 * k) = samples[i].truth[k].x() - shapes[i][k].x();
+        y(i, 2 * k + 1) = samples[i].truth[k].y() - shapes[i][k].y();
+      }
+      before += MeanLandmarkError(shapes[i], samples[i].truth);
+    }
+    // Ridge regression in double: (X^T X + lambda I) W = X^T Y (the bias column unpenalised).
+    Eigen::MatrixXd xd = x.cast<double>();
+    Eigen::MatrixXd xtx = xd.transpose() * xd;
+    const double lambda = options.ridge * n * 1e-3;
+    xtx.diagonal().head(dims).array() += lambda;
+    Eigen::MatrixXd w = xtx.ldlt().solve(xd.transpose() * y.cast<double>());
+    Stage s;
+    s.r = w.topRows(dims).transpose().cast<float>();
+    s.offset = w.row(dims).transpose().cast<float>();
+    double after = 0.0;
+    for (int i = 0; i < n; ++i) {
+      const Eigen::VectorXf step = s.r * x.row(i).head(dims).transpose() + s.offset;
+      for (int k = 0; k < l; ++k) shapes[i][k] += Eigen::Vector2f(step[2 * k], step[2 * k + 1]);
+      after += MeanLandmarkError(shapes[i], samples[i].truth);
+    }
+    FACECAST_LOG_INFO("lip regressor: stage %d: training error %.3f -> %.3f px", stage + 1, before / n, after / n);
+    reg->stages_.push_back(std::move(s));
+  }
+  reg->phi_.resize(dims);
+  reg->delta_.resize(2 * l);
+  return reg;
+}
+
+void LipRegressor::Predict(const cv::Mat& bgr, const std::vector<Eigen::Vector2f>& start, std::vector<Eigen::Vector2f>* out) {
+  FACECAST_CHECK(static_cast<int>(start.size()) == landmarks_);
+  if (out->size() != start.size()) out->resize(start.size());
+  std::copy(start.begin(), start.end(), out->begin());
+  for (const Stage& s : stages_) {
+    Features(bgr, *out, features_, phi_.data());
+    delta_.noalias() = s.r * phi_;
+    delta_ += s.offset;
+    for (int k = 0; k < landmarks_; ++k) (*out)[k] += Eigen::Vector2f(delta_[2 * k], delta_[2 * k + 1]);
+  }
+}
+
+Status LipRegressor::Save(const std::filesystem::path& path) const {
+  std::string out(kMagic, sizeof kMagic);
+  auto put = [&](auto v) { out.append(reinterpret_cast<const char*>(&v), sizeof v); };
+  put(kVersion);
+  put(static_cast<std::uint32_t>(landmarks_));
+  put(static_cast<std::uint32_t>(features_.cells));
+  put(static_cast<std::uint32_t>(features_.cell_px));
+  put(static_cast<std::uint32_t>(features_.bins));
+  put(static_cast<std::uint32_t>(stages_.size()));
+  for (const Stage& s : stages_) {
+    for (int r = 0; r < s.r.rows(); ++r) {
+      for (int c = 0; c < s.r.cols(); ++c) put(s.r(r, c));  // Row-major.
+    }
+    for (int r = 0; r < s.offset.size(); ++r) put(s.offset[r]);
+  }
+  put(Fnv1a(out));
+  return WriteFileAtomically(path, out);
+}
+
+Result<std::unique_ptr<LipRegressor>> LipRegressor::Load(const std::filesystem::path& path) {
+  Result<std::string> bytes = ReadFile(path);
+  if (!bytes.ok()) return bytes.status();
+  const std::string_view data = *bytes;
+  std::size_t pos = 0;
+  auto fail = [&](const std::string& what) { return Status::Error(path.string() + ": byte " + std::to_string(pos) + ": " + what); };
+  if (data.size() < sizeof kMagic + 4 || std::memcmp(data.data(), kMagic, sizeof kMagic) != 0) return fail("not a lip regressor (bad magic)");
+  std::uint32_t stored;
+  std::memcpy(&stored, data.data() + data.size() - 4, 4);
+  if (stored != Fnv1a(data.substr(0, data.size() - 4))) return fail("checksum mismatch (corrupt or truncated file)");
+  pos = sizeof kMagic;
+  auto get = [&](auto* v) {
+    if (data.size() - 4 - pos < sizeof *v) return false;
+    std::memcpy(v, data.data() + pos, sizeof *v);
+    pos += sizeof *v;
+    return true;
+  };
+  std::uint32_t version, l, cells, cell_px, bins, stages;
+  if (!get(&version) || version != kVersion) return fail("unsupported version");
+  if (!get(&l) || !get(&cells) || !get(&cell_px) || !get(&bins) || !get(&stages)) return fail("truncated header");
+  if (l == 0 || l > 256 || cells == 0 || cells > 8 || cell_px == 0 || cell_px > 32 || bins == 0 || bins > 32 || stages > 16) {
+    return fail("implausible header values");
+  }
+  std::unique_ptr<LipRegressor> reg(new LipRegressor());
+  reg->landmarks_ = static_cast<int>(l);
+  reg->features_ = {static_cast<int>(cells), static_cast<int>(cell_px), static_cast<int>(bins)};
+  const int dims = reg->landmarks_ * reg->features_.dims_per_landmark();
+  for (std::uint32_t s = 0; s < stages; ++s) {
+    Stage st;
+    st.r.resize(2 * l, dims);
+    st.offset.resize(2 * l);
+    for (int r = 0; r < st.r.rows(); ++r) {
+      for (int c = 0; c < dims; ++c) {
+        if (!get(&st.r(r, c))) return fail("truncated stage " + std::to_string(s));
+      }
+    }
+    for (int r = 0; r < st.offset.size(); ++r) {
+      if (!get(&st.offset[r])) return fail("truncated stage " + std::to_string(s));
+    }
+    if (!st.r.allFinite() || !st.offset.allFinite()) return fail("non-finite coefficients");
+    reg->stages_.push_back(std::move(st));
+  }
+  if (pos != data.size() - 4) return fail("trailing bytes");
+  reg->phi_.resize(dims);
+  reg->delta_.resize(2 * l);
+  return reg;
+}
+
+}  // namespace facecast::capture::face

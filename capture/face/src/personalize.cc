@@ -1,0 +1,346 @@
+#include "facecast/capture/face/personalize.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include <Eigen/Cholesky>
+#include <Eigen/LU>
+#include <Eigen/SparseCholesky>
+
+#include "facecast/capture/face/tracker.h"
+#include "facecast/shared/files.h"
+#include "facecast/shared/log.h"
+
+namespace facecast::capture::face {
+namespace {
+
+constexpr char kMagic[8] = {'F', 'C', 'U', 'S', 'E', 'R', '\0', '\0'};
+constexpr std::uint32_t kVersion = 1;
+
+std::uint32_t Fnv1a(std::string_view bytes) {
+  std::uint32_t h = 2166136261u;
+  for (char c : bytes) {
+    h ^= static_cast<std::uint8_t>(c);
+    h *= 16777619u;
+  }
+  return h;
+}
+
+template <typename T>
+void Put(std::string* out, T v) {
+  out->append(reinterpret_cast<const char*>(&v), sizeof v);
+}
+
+template <typename T>
+bool Get(std::string_view data, std::size_t* pos, T* v) {
+  if (data.size() - *pos < sizeof *v) return false;
+  std::memcpy(v, data.data() + *pos, sizeof *v);
+  *pos += sizeof *v;
+  return true;
+}
+
+}  // namespace
+
+Status SavePersonalFace(const PersonalFace& face, const std::filesystem::path& path) {
+  Result<std::string> model = EncodeFaceModel(face.model);
+  if (!model.ok()) return model.status();
+  std::string out(kMagic, sizeof kMagic);
+  Put<std::uint32_t>(&out, kVersion);
+  const Eigen::Matrix4d pose = face.camera_from_model.matrix().cast<double>();
+  for (int i = 0; i < 16; ++i) Put<double>(&out, pose.data()[i]);  // Column-major.
+  Put<double>(&out, face.icp_fitness);
+  Put<double>(&out, face.icp_inlier_rmse_m);
+  Put<std::uint32_t>(&out, static_cast<std::uint32_t>(face.identity.size()));
+  for (double a : face.identity) Put<double>(&out, a);
+  Put<std::uint64_t>(&out, model->size());
+  out += *model;
+  Put<std::uint32_t>(&out, Fnv1a(out));
+  return WriteFileAtomically(path, out);
+}
+
+Result<PersonalFace> LoadPersonalFace(const std::filesystem::path& path) {
+  Result<std::string> bytes = ReadFile(path);
+  if (!bytes.ok()) return bytes.status();
+  const std::string_view data = *bytes;
+  const std::string where = path.string();
+  auto error = [&](std::size_t pos, const std::string& what) {
+    return Status::Error(where + ": byte " + std::to_string(pos) + ": " + what);
+  };
+  if (data.size() < sizeof kMagic + 8 || std::memcmp(data.data(), kMagic, sizeof kMagic) != 0) {
+    return error(0, "not a FACE.model file (bad magic)");
+  }
+  if (Fnv1a(data.substr(0, data.size() - 4)) != [&] {
+        std::uint32_t c;
+        std::memcpy(&c, data.data() + data.size() - 4, 4);
+        return c;
+      }()) {
+    return error(data.size() - 4, "checksum mismatch (corrupt or truncated file)");
+  }
+  std::size_t pos = sizeof kMagic;
+  std::uint32_t version = 0, k = 0;
+  PersonalFace face;
+  if (!Get(data, &pos, &version) || version != kVersion) return error(pos, "unsupported version " + std::to_string(version));
+  Eigen::Matrix4d pose;
+  for (int i = 0; i < 16; ++i) {
+    if (!Get(data, &pos, &pose.data()[i])) return error(pos, "truncated pose");
+  }
+  if (!pose.allFinite() || std::abs(pose.topLeftCorner<3, 3>().determinant() - 1.0) > 1e-3) return error(pos, "pose is not a rotation");
+  face.camera_from_model.matrix() = pose.cast<float>();
+  if (!Get(data, &pos, &face.icp_fitness) || !Get(data, &pos, &face.icp_inlier_rmse_m) || !Get(data, &pos, &k) || k > 1000) {
+    return error(pos, "truncated or bad header");
+  }
+  face.identity.resize(k);
+  for (double& a : face.identity) {
+    if (!Get(data, &pos, &a)) return error(pos, "truncated identity");
+  }
+  std::uint64_t length = 0;
+  if (!Get(data, &pos, &length) || length != data.size() - 4 - pos) return error(pos, "embedded model length does not match the file");
+  Result<FaceModel> model = DecodeFaceModel(data.substr(pos, length), where + " (embedded model)");
+  if (!model.ok()) return model.status();
+  face.model = std::move(*model);
+  return face;
+}
+
+Result<PersonalFace> LoadAnyFace(const std::filesystem::path& path) {
+  Result<std::string> head = ReadFile(path);
+  if (!head.ok()) return head.status();
+  if (head->size() >= sizeof kMagic && std::memcmp(head->data(), kMagic, sizeof kMagic) == 0) return LoadPersonalFace(path);
+  Result<FaceModel> model = LoadFaceModelAny(path);
+  if (!model.ok()) return model.status();
+  PersonalFace face;
+  face.model = std::move(*model);
+  face.camera_from_model = NominalCameraFromModel(face.model);
+  return face;
+}
+
+bool PersonalizeOptions::IsValid(std::string* why) const {
+  if (rounds < 1 || rounds > 50) {
+    *why = "rounds must be in [1, 50]";
+    return false;
+  }
+  if (!(depth_sigma_m > 0)) {
+    *why = "depth_sigma_m must be positive";
+    return false;
+  }
+  return icp.IsValid(why);
+}
+
+std::vector<Eigen::Vector3d> DepthPoints(const std::vector<RgbdFrame>& frames, const CameraIntrinsics& k, int stride) {
+  std::vector<Eigen::Vector3d> points;
+  std::vector<std::uint16_t> values;
+  if (frames.empty()) return points;
+  for (int y = 0; y < k.height; y += stride) {
+    for (int x = 0; x < k.width; x += stride) {
+      values.clear();
+      for (const RgbdFrame& f : frames) {
+        const std::uint16_t d = f.depth.at<std::uint16_t>(y, x);
+        if (d != 0) values.push_back(d);
+      }
+      if (values.size() * 2 < frames.size() || values.empty()) continue;  // Mostly holes: skip.
+      std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+      const double z = values[values.size() / 2] * k.depth_unit_m;
+      points.emplace_back((x - k.cx) / k.fx * z, (y - k.cy) / k.fy * z, z);
+    }
+  }
+  return points;
+}
+
+namespace {
+
+// Front-facing, non-interior vertices of `positions` with normals, for ICP targets.
+void FrontTargets(const FaceModel& m, const std::vector<Eigen::Vector3f>& positions, std::vector<Eigen::Vector3d>* points,
+                  std::vector<Eigen::Vector3d>* normals, std::vector<int>* vertex) {
+  std::vector<Eigen::Vector3f> n;
+  ComputeNormals(positions, m.neutral.indices, &n);
+  points->clear();
+  normals->clear();
+  vertex->clear();
+  for (int v = 0; v < static_cast<int>(positions.size()); ++v) {
+    if (m.parts[v] == VertexPart::kMouthInterior || n[v].z() < 0.0f) continue;
+    points->push_back(positions[v].cast<double>());
+    normals->push_back(n[v].cast<double>());
+    vertex->push_back(v);
+  }
+}
+
+}  // namespace
+
+Result<PersonalizeResult> Personalize(const FaceModel& generic, const std::vector<Eigen::Vector3d>& depth_points,
+                                      const PersonalizeOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) return Status::Error("personalize options: " + why);
+  FACECAST_RETURN_IF_ERROR(ValidateFaceModel(generic));
+  if (depth_points.size() < 100) return Status::Error("too few depth points (" + std::to_string(depth_points.size()) + ")");
+  if (options.fit_identity && generic.identity.empty()) return Status::Error("the face model has no identity basis to fit");
+  const int kc = options.fit_identity ? static_cast<int>(generic.identity.size()) : 0;
+  PersonalizeResult result;
+  Eigen::VectorXd a = Eigen::VectorXd::Zero(kc);
+  Eigen::Isometry3d model_from_camera = NominalCameraFromModel(generic).inverse().cast<double>();
+  std::vector<Eigen::Vector3f> shape = generic.neutral.positions;
+  std::vector<Eigen::Vector3d> points, normals;
+  std::vector<int> vertex;
+  for (int round = 0; round < options.rounds; ++round) {
+    FrontTargets(generic, shape, &points, &normals, &vertex);
+    PointToPlaneIcp icp(points, normals, options.icp.max_correspondence_distance_m);
+    result.icp = icp.Align(depth_points, model_from_camera, options.icp);
+    if (result.icp.termination == IcpTermination::kNoCorrespondences) {
+      return Status::Error("ICP found no overlap between the face model and the depth data (fitness " +
+                           std::to_string(result.icp.fitness) + ")");
+    }
+    model_from_camera = result.icp.transformation;
+    FACECAST_LOG_INFO("personalize: round %d: ICP fitness %.3f, inlier RMSE %.2f mm after %d iterations", round + 1,
+                      result.icp.fitness, result.icp.inlier_rmse * 1000.0, result.icp.iterations);
+    if (kc == 0) break;
+    // Identity fit: point-to-plane residuals of the model vertices nearest to each depth point,
+    // n^T (mean + U a - q), regularised by ||a||^2 (unit prior variance).
+    Eigen::MatrixXd jtj = Eigen::MatrixXd::Identity(kc, kc);
+    Eigen::VectorXd jtr = Eigen::VectorXd::Zero(kc);
+    const double w = 1.0 / (options.depth_sigma_m * options.depth_sigma_m);
+    double sum = 0.0;
+    int count = 0;
+    Eigen::VectorXd j(kc);
+    for (const Eigen::Vector3d& p : depth_points) {
+      const Eigen::Vector3d q = model_from_camera * p;
+      const int t = icp.Nearest(q, options.icp.max_correspondence_distance_m);
+      if (t < 0) continue;
+      const int v = vertex[t];
+      const Eigen::Vector3d& n = normals[t];
+      const Eigen::Vector3d mean = generic.neutral.positions[v].cast<double>();
+      for (int c = 0; c < kc; ++c) j[c] = n.dot(generic.identity[c][v].cast<double>());
+      const double r0 = n.dot(mean - q);  // Residual at a = 0.
+      jtj.noalias() += w * j * j.transpose();
+      jtr.noalias() += w * j * r0;
+      const double r = r0 + j.dot(a);
+      sum += r * r;
+      ++count;
+    }
+    a = jtj.ldlt().solve(-jtr);
+    std::vector<double> coefficients(a.data(), a.data() + kc);
+    shape = IdentityShape(generic, coefficients);
+    result.fit_rmse_m.push_back(count > 0 ? std::sqrt(sum / count) : 0.0);
+  }
+
+  PersonalFace& face = result.face;
+  face.identity.assign(a.data(), a.data() + kc);
+  face.model = generic;
+  face.model.identity.clear();
+  face.model.neutral.positions = shape;
+  ComputeNormals(face.model.neutral.positions, face.model.neutral.indices, &face.model.neutral.normals);
+  face.camera_from_model = model_from_camera.inverse().cast<float>();
+  face.icp_fitness = result.icp.fitness;
+  face.icp_inlier_rmse_m = result.icp.inlier_rmse;
+  if (kc > 0) {
+    std::vector<std::vector<Eigen::Vector3f>> deltas(generic.expressions.begin(), generic.expressions.end());
+    std::vector<std::vector<Eigen::Vector3f>> transferred =
+        TransferDeformations(generic.neutral.positions, deltas, shape, generic.neutral.indices);
+    for (int c = 0; c < kChannelCount; ++c) {
+      if (generic.has_expression[c]) face.model.expressions[c] = std::move(transferred[c]);
+    }
+  }
+  return result;
+}
+
+std::vector<std::vector<Eigen::Vector3f>> TransferDeformations(
+    const std::vector<Eigen::Vector3f>& source_neutral, const std::vector<std::vector<Eigen::Vector3f>>& source_deltas,
+    const std::vector<Eigen::Vector3f>& target_neutral, const std::vector<std::uint32_t>& indices) {
+  FACECAST_CHECK(source_neutral.size() == target_neutral.size());
+  const int nv = static_cast<int>(source_neutral.size());
+  // Edge matrix [v2-v1, v3-v1, v4-v1] with v4 = v1 + n / sqrt(|n|), n = (v2-v1) x (v3-v1).
+  auto edges = [](const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
+    const Eigen::Vector3d e1 = b - a, e2 = c - a, n = e1.cross(e2);
+    Eigen::Matrix3d m;
+    m.col(0) = e1;
+    m.col(1) = e2;
+    m.col(2) = n / std::sqrt(n.norm());
+    return m;
+  };
+  auto fourth = [](const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
+    const Eigen::Vector3d n = (b - a).cross(c - a);
+    return Eigen::Vector3d(a + n / std::sqrt(n.norm()));
+  };
+  struct Tri {
+    int v[4];
+    Eigen::Matrix<double, 4, 3> d;  // X (3 x 4 unknowns) * d = target deformation gradient.
+    Eigen::Matrix3d source_inverse;
+  };
+  std::vector<Tri> tris;
+  const int nt = static_cast<int>(indices.size() / 3);
+  for (int t = 0; t < nt; ++t) {
+    const int i0 = static_cast<int>(indices[3 * t]), i1 = static_cast<int>(indices[3 * t + 1]), i2 = static_cast<int>(indices[3 * t + 2]);
+    const Eigen::Vector3d s0 = source_neutral[i0].cast<double>(), s1 = source_neutral[i1].cast<double>(), s2 = source_neutral[i2].cast<double>();
+    const Eigen::Vector3d t0 = target_neutral[i0].cast<double>(), t1 = target_neutral[i1].cast<double>(), t2 = target_neutral[i2].cast<double>();
+    const double area_s = (s1 - s0).cross(s2 - s0).norm(), area_t = (t1 - t0).cross(t2 - t0).norm();
+    if (area_s < 1e-12 || area_t < 1e-12) continue;
+    Tri tri;
+    tri.v[0] = i0;
+    tri.v[1] = i1;
+    tri.v[2] = i2;
+    tri.v[3] = nv + static_cast<int>(tris.size());
+    Eigen::Matrix<double, 4, 3> e;
+    e << -1, -1, -1, 1, 0, 0, 0, 1, 0, 0, 0, 1;
+    tri.d = e * edges(t0, t1, t2).inverse();
+    tri.source_inverse = edges(s0, s1, s2).inverse();
+    tris.push_back(tri);
+  }
+  const int unknowns = nv + static_cast<int>(tris.size());
+  // K = sum_j P_j^T d_j d_j^T P_j + eps I  (one matrix for all channels and coordinates).
+  const double eps = 1e-6;
+  std::vector<Eigen::Triplet<double>> triplets;
+  triplets.reserve(tris.size() * 16 + unknowns);
+  for (const Tri& t : tris) {
+    const Eigen::Matrix4d dd = t.d * t.d.transpose();
+    for (int r = 0; r < 4; ++r) {
+      for (int c = 0; c < 4; ++c) triplets.emplace_back(t.v[r], t.v[c], dd(r, c));
+    }
+  }
+  for (int i = 0; i < unknowns; ++i) triplets.emplace_back(i, i, eps);
+  Eigen::SparseMatrix<double> k(unknowns, unknowns);
+  k.setFromTriplets(triplets.begin(), triplets.end());
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(k);
+  FACECAST_CHECK(solver.info() == Eigen::Success);
+
+  std::vector<std::vector<Eigen::Vector3f>> out(source_deltas.size());
+  Eigen::MatrixXd rhs(unknowns, 3);
+  for (std::size_t e = 0; e < source_deltas.size(); ++e) {
+    const std::vector<Eigen::Vector3f>& delta = source_deltas[e];
+    if (delta.empty()) continue;
+    FACECAST_CHECK(static_cast<int>(delta.size()) == nv);
+    bool moves = false;
+    for (const auto& d : delta) moves = moves || !d.isZero(0.0f);
+    out[e].assign(nv, Eigen::Vector3f::Zero());
+    if (!moves) continue;
+    // The tiny pull towards target + source delta (and its fourth vertices) fixes the null space.
+    rhs.setZero();
+    for (int v = 0; v < nv; ++v) rhs.row(v) = eps * (target_neutral[v] + delta[v]).cast<double>().transpose();
+    for (const Tri& t : tris) {
+      const Eigen::Vector3d s0 = (source_neutral[t.v[0]] + delta[t.v[0]]).cast<double>();
+      const Eigen::Vector3d s1 = (source_neutral[t.v[1]] + delta[t.v[1]]).cast<double>();
+      const Eigen::Vector3d s2 = (source_neutral[t.v[2]] + delta[t.v[2]]).cast<double>();
+      const Eigen::Matrix3d gradient = edges(s0, s1, s2) * t.source_inverse;  // Source deformation gradient.
+      // Row r of X (coordinate r of the 4 vertices) times d should be row r of the gradient:
+      // the normal equations add d * gradient^T to the rows of the 4 unknowns.
+      const Eigen::Matrix<double, 4, 3> contribution = t.d * gradient.transpose();
+      for (int r = 0; r < 4; ++r) rhs.row(t.v[r]) += contribution.row(r);
+      const Eigen::Vector3d t0 = (target_neutral[t.v[0]] + delta[t.v[0]]).cast<double>();
+      const Eigen::Vector3d t1 = (target_neutral[t.v[1]] + delta[t.v[1]]).cast<double>();
+      const Eigen::Vector3d t2 = (target_neutral[t.v[2]] + delta[t.v[2]]).cast<double>();
+      rhs.row(t.v[3]) += eps * fourth(t0, t1, t2).transpose();
+    }
+    const Eigen::MatrixXd x = solver.solve(rhs);
+    // The energy does not see translations; choose the one that keeps the vertices the source does not
+    // move where they are (when there are any).
+    Eigen::Vector3d shift = Eigen::Vector3d::Zero();
+    int still = 0;
+    for (int v = 0; v < nv; ++v) {
+      if (!delta[v].isZero(0.0f)) continue;
+      shift += x.row(v).transpose() - target_neutral[v].cast<double>();
+      ++still;
+    }
+    if (still > 0) shift /= still;
+    for (int v = 0; v < nv; ++v) out[e][v] = (x.row(v).transpose() - target_neutral[v].cast<double>() - shift).cast<float>();
+  }
+  return out;
+}
+
+}  // namespace facecast::capture::face

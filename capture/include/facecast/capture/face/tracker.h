@@ -1,0 +1,108 @@
+// Per-frame lower-face tracking against a (personalised) blendshape model v(x) = b0 + B x, x in [0,1]^20
+// (the 20 lower-face channels, kChannels order from kFirstLowerChannel).
+//
+// Start: LockPose() runs a few point-to-plane ICP iterations of the model's current shape against the
+// first frame's depth points, from the nominal headset pose, and locks the camera pose (the camera is
+// fixed to the head). Every frame, Track() takes `gauss_newton_iterations` steps of
+//
+//   min_x  sum_i (n_i^T (p_i(x) - q_i))^2 / sd^2  +  sum_j ||pi(p_j(x)) - u_j||^2 / sl^2
+//          + ||x - x_prev||^2 / st^2 + ||x||^2 / sp^2          subject to 0 <= x <= 1
+//
+// where p_i(x) = R v_i(x) + t are sampled model vertices in the camera frame, q_i the depth point
+// they project onto (projective association; pairs further apart than max_depth_gap_m are dropped),
+// n_i the model normal, u_j the 2D lip landmarks (optional) and pi the pinhole projection. Each step
+// is a 20-variable box QP (box_qp.h, active set) warm-started from the previous frame.
+// Track() allocates nothing (buffers are sized in Create; tested with a counting allocator).
+// Thread-safety: one tracker per thread.
+#pragma once
+
+#include <array>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "facecast/capture/face/box_qp.h"
+#include "facecast/capture/face/face_model.h"
+#include "facecast/capture/face/icp.h"
+#include "facecast/capture/face/rgbd.h"
+#include "facecast/shared/channels.h"
+
+namespace facecast::capture::face {
+
+inline constexpr int kTrackedCount = kLowerChannelCount;
+using TrackedWeights = Eigen::Matrix<double, kTrackedCount, 1>;
+
+struct TrackerOptions {
+  int max_samples = 800;              // Model vertices in the depth term.
+  int gauss_newton_iterations = 3;    // Re-associations per frame.
+  double max_depth_gap_m = 0.008;     // Association rejected beyond this point-to-point distance.
+  double depth_sigma_m = 0.001;       // sd: depth noise.
+  double landmark_sigma_px = 2.0;     // sl: lip landmark error.
+  double temporal_sigma = 0.35;       // st: expected change of a weight between frames.
+  double prior_sigma = 0.4;           // sp: pull of every weight towards 0 (depth alone is ambiguous).
+  int lock_icp_iterations = 5;
+  double lock_icp_distance_m = 0.012;
+  BoxQpOptions qp;
+  bool IsValid(std::string* why) const;
+};
+
+struct TrackResult {
+  std::array<float, kChannelCount> weights{};  // Upper-face channels 0; lower ones = x.
+  TrackedWeights x = TrackedWeights::Zero();
+  double rms_residual_m = 0.0;   // Point-to-plane RMS over the associated samples, last step.
+  double landmark_rms_px = 0.0;  // Reprojection RMS of the landmarks (0 without landmarks).
+  double confidence = 0.0;       // In [0, 1]: associated fraction x residual quality.
+  int associated = 0;            // Samples with a depth partner in the last step.
+  int qp_iterations = 0;         // Active-set steps, summed over the Gauss-Newton steps.
+};
+
+// The nominal headset pose: the camera `distance_m` in front of the model's mouth centre on +Z,
+// looking back (camera x = model +X, y = model -Y). The synthetic camera renders from it.
+Eigen::Isometry3f NominalCameraFromModel(const FaceModel& model, double distance_m = 0.15);
+
+class FaceTracker {
+ public:
+  // `model` holds b0 (neutral) and B (the lower-face expressions); its landmarks (if any) are the
+  // vertices the 2D lip features refer to, in order.
+  static Result<std::unique_ptr<FaceTracker>> Create(const FaceModel& model, const CameraIntrinsics& intrinsics,
+                                                     const Eigen::Isometry3f& camera_from_model_guess,
+                                                     const TrackerOptions& options);
+
+  // Point-to-plane ICP of the model (at the current weights) against the frame's depth; locks the
+  // result as the camera pose and re-selects the samples visible from it.
+  IcpResult LockPose(const RgbdFrame& frame);
+
+  // One frame. `landmarks` (pixels, model.landmarks order) may be null. Never fails on content: a
+  // frame without usable depth gives confidence 0 and keeps the previous weights.
+  void Track(const RgbdFrame& frame, const std::vector<Eigen::Vector2f>* landmarks, TrackResult* out);
+
+  void Reset();  // Weights back to 0 (the next frame is not warm-started).
+  const Eigen::Isometry3f& camera_from_model() const { return camera_from_model_; }
+  int sample_count() const { return static_cast<int>(samples_.size()); }
+  int landmark_count() const { return static_cast<int>(landmark_vertices_.size()); }
+  // Landmark pixels of the model at weights x under the locked pose (for the regressor's start shape).
+  void ProjectLandmarks(const TrackedWeights& x, std::vector<Eigen::Vector2f>* out) const;
+
+ private:
+  FaceTracker() = default;
+  void SelectSamples();
+  struct Sample {
+    Eigen::Matrix<float, 3, kTrackedCount> c;  // R * B_i.
+    Eigen::Vector3f p0;                        // R * b0_i + t.
+    Eigen::Vector3f n;                         // R * normal_i.
+  };
+  FaceModel model_;
+  CameraIntrinsics k_;
+  TrackerOptions options_;
+  Eigen::Isometry3f camera_from_model_ = Eigen::Isometry3f::Identity();
+  std::vector<int> sample_vertices_;
+  std::vector<Sample> samples_;
+  std::vector<int> landmark_vertices_;
+  std::vector<Sample> landmark_samples_;
+  TrackedWeights x_ = TrackedWeights::Zero();
+};
+
+}  // namespace facecast::capture::face

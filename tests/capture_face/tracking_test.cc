@@ -1,0 +1,310 @@
+// ICP, deformation transfer, personalisation, FACE.model, per-frame tracking accuracy on synthetic
+// renders of known coefficients, and the allocation-free hot path (counting operator new).
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <new>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "facecast/capture/face/face_generator.h"
+#include "facecast/capture/face/lip_regressor.h"
+#include "facecast/capture/face/personalize.h"
+#include "facecast/capture/face/synthetic_camera.h"
+#include "facecast/capture/face/tracker.h"
+#include "facecast/shared/files.h"
+
+// The replaced operator new/delete pair below is malloc/free on both sides; GCC's inliner cannot see
+// that through std::allocator and warns.
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+
+namespace {
+std::atomic<long> g_allocations{0};
+std::atomic<bool> g_counting{false};
+}  // namespace
+
+void* operator new(std::size_t size) {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+
+namespace facecast::capture::face {
+namespace {
+
+const FaceModel& Generic() {
+  static const FaceModel model = GenerateFaceModel();
+  return model;
+}
+
+SyntheticCameraOptions Clean() {
+  SyntheticCameraOptions o;
+  o.depth_noise_mm = o.grazing_cos = o.dropout = o.light_variation = o.image_noise = 0.0;
+  return o;
+}
+
+TEST(Icp, RecoversAKnownRigidTransform) {
+  std::vector<Eigen::Vector3d> points, normals, source;
+  const FaceMesh& m = Generic().neutral;
+  for (int v = 0; v < m.vertex_count(); ++v) {
+    if (m.positions[v].z() < 0.03f || Generic().parts[v] == VertexPart::kMouthInterior) continue;
+    points.push_back(m.positions[v].cast<double>());
+    normals.push_back(m.normals[v].cast<double>());
+  }
+  Eigen::Isometry3d truth = Eigen::Isometry3d::Identity();
+  truth.linear() = (Eigen::AngleAxisd(0.05, Eigen::Vector3d(0.3, 1.0, 0.2).normalized())).toRotationMatrix();
+  truth.translation() = Eigen::Vector3d(0.004, -0.003, 0.002);
+  for (std::size_t i = 0; i < points.size(); i += 3) source.push_back(truth.inverse() * points[i]);
+  PointToPlaneIcp icp(points, normals, 0.01);
+  IcpOptions options;
+  const IcpResult r = icp.Align(source, Eigen::Isometry3d::Identity(), options);
+  EXPECT_NE(r.termination, IcpTermination::kNoCorrespondences);
+  EXPECT_GT(r.fitness, 0.99);
+  EXPECT_LT(r.inlier_rmse, 1e-5);
+  EXPECT_LT((r.transformation.translation() - truth.translation()).norm(), 1e-4);
+  EXPECT_LT(Eigen::AngleAxisd(r.transformation.linear().transpose() * truth.linear()).angle(), 1e-3);
+}
+
+TEST(Icp, DegradesGracefullyWithoutOverlap) {
+  std::vector<Eigen::Vector3d> points = {{0, 0, 0}, {0.01, 0, 0}, {0, 0.01, 0}}, normals(3, Eigen::Vector3d::UnitZ());
+  PointToPlaneIcp icp(points, normals, 0.01);
+  std::vector<Eigen::Vector3d> far(50, Eigen::Vector3d(1.0, 1.0, 1.0));
+  Eigen::Isometry3d initial = Eigen::Isometry3d::Identity();
+  initial.translation() = Eigen::Vector3d(0.5, 0, 0);
+  const IcpResult r = icp.Align(far, initial, IcpOptions{});
+  EXPECT_EQ(r.termination, IcpTermination::kNoCorrespondences);
+  EXPECT_EQ(r.fitness, 0.0);
+  EXPECT_EQ(r.correspondences, 0);
+  EXPECT_TRUE(r.transformation.isApprox(initial));
+}
+
+TEST(Icp, AlignsTheModelToRenderedDepthFromANearbyPose) {
+  const FaceModel avatar = MakeAvatar(Generic(), 4);
+  SyntheticCamera camera(avatar, SyntheticCameraOptions{});
+  RgbdFrame frame;
+  camera.Render({}, Eigen::Isometry3f::Identity(), 0.0, &frame);
+  Eigen::Isometry3f guess = camera.CameraFromModel();
+  guess.translation() += Eigen::Vector3f(0.003, -0.002, 0.004);
+  guess.linear() = Eigen::AngleAxisf(0.03f, Eigen::Vector3f::UnitY()).toRotationMatrix() * guess.linear();
+  TrackerOptions options;
+  options.lock_icp_iterations = 15;
+  auto tracker = FaceTracker::Create(avatar, camera.intrinsics(), guess, options);
+  ASSERT_TRUE(tracker.ok()) << tracker.message();
+  const IcpResult r = (*tracker)->LockPose(frame);
+  EXPECT_GT(r.fitness, 0.9);
+  EXPECT_LT(r.inlier_rmse, 0.001);
+  const Eigen::Isometry3f error = (*tracker)->camera_from_model() * camera.CameraFromModel().inverse();
+  EXPECT_LT(error.translation().norm(), 0.0007f);
+  EXPECT_LT(Eigen::AngleAxisf(error.linear()).angle(), 0.005f);
+}
+
+TEST(DeformationTransfer, OntoTheSourceReproducesTheSourceExpressions) {
+  const FaceModel& m = Generic();
+  std::vector<std::vector<Eigen::Vector3f>> deltas(m.expressions.begin(), m.expressions.end());
+  const auto out = TransferDeformations(m.neutral.positions, deltas, m.neutral.positions, m.neutral.indices);
+  ASSERT_EQ(out.size(), deltas.size());
+  for (int c = 0; c < kChannelCount; ++c) {
+    float worst = 0.0f;
+    for (int v = 0; v < m.neutral.vertex_count(); ++v) worst = std::max(worst, (out[c][v] - deltas[c][v]).norm());
+    EXPECT_LT(worst, 1e-5f) << kChannels[c].name;  // 10 micrometres (float round trip of ~0.1 m).
+  }
+}
+
+TEST(DeformationTransfer, OntoAScaledAndShiftedSourceScalesTheDeltas) {
+  // Deformation gradients are invariant to uniform scale and translation, so the exact transfer onto
+  // s * source + t is s * delta: an independent closed form.
+  const FaceModel& m = Generic();
+  std::vector<Eigen::Vector3f> target = m.neutral.positions;
+  for (auto& p : target) p = 1.1f * p + Eigen::Vector3f(0.01f, -0.02f, 0.005f);
+  const int jaw = *ChannelIndex("jawOpen"), smile = *ChannelIndex("mouthSmileLeft");
+  std::vector<std::vector<Eigen::Vector3f>> deltas = {m.expressions[jaw], m.expressions[smile]};
+  const auto out = TransferDeformations(m.neutral.positions, deltas, target, m.neutral.indices);
+  for (int e = 0; e < 2; ++e) {
+    float worst = 0.0f;
+    for (int v = 0; v < m.neutral.vertex_count(); ++v) worst = std::max(worst, (out[e][v] - 1.1f * deltas[e][v]).norm());
+    EXPECT_LT(worst, 2e-5f);
+  }
+}
+
+TEST(Personalize, FitsIdentityAndPoseFromANeutralCapture) {
+  const std::uint64_t identity = 7;
+  const FaceModel truth = MakeAvatar(Generic(), identity);
+  SyntheticCamera camera(truth, SyntheticCameraOptions{});
+  std::vector<RgbdFrame> frames(5);
+  for (int f = 0; f < 5; ++f) camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &frames[f]);
+  const auto points = DepthPoints(frames, camera.intrinsics());
+  Result<PersonalizeResult> r = Personalize(Generic(), points, PersonalizeOptions{});
+  ASSERT_TRUE(r.ok()) << r.message();
+  EXPECT_GT(r->icp.fitness, 0.95);
+  EXPECT_LT(r->icp.inlier_rmse, 0.001);
+  ASSERT_GE(r->fit_rmse_m.size(), 2u);
+  EXPECT_LE(r->fit_rmse_m.back(), r->fit_rmse_m.front() + 1e-6) << "the identity fit must not make the fit worse";
+  // On the vertices the camera sees, b0 is closer to the true face than the mean face is.
+  double err_mean = 0.0, err_fit = 0.0;
+  int n = 0;
+  const Eigen::Isometry3f pose = camera.CameraFromModel();
+  const Eigen::Isometry3f fitted = r->face.camera_from_model;
+  for (int v = 0; v < truth.neutral.vertex_count(); ++v) {
+    const Eigen::Vector3f p = pose * truth.neutral.positions[v];
+    if (truth.parts[v] == VertexPart::kMouthInterior || truth.neutral.normals[v].z() < 0.5f || std::abs(p.x()) > 0.04f ||
+        std::abs(p.y()) > 0.03f) {
+      continue;
+    }
+    err_mean += (pose * Generic().neutral.positions[v] - p).norm();
+    err_fit += (fitted * r->face.model.neutral.positions[v] - p).norm();
+    ++n;
+  }
+  ASSERT_GT(n, 200);
+  std::printf("personalize: mean face %.3f mm, fitted %.3f mm from the true face (seen region)\n", 1000 * err_mean / n, 1000 * err_fit / n);
+  EXPECT_LT(err_fit / n, 0.6 * err_mean / n);
+  EXPECT_LT(err_fit / n, 0.0008);
+  // The transferred expressions are those of the generic model where the shape did not change much.
+  const int jaw = *ChannelIndex("jawOpen");
+  EXPECT_GT(r->face.model.expressions[jaw][truth.landmarks[16]].norm(), 0.01f);
+
+  // FACE.model round trip and corruption.
+  const auto path = std::filesystem::temp_directory_path() / ("facecast_face_" + std::to_string(::getpid()) + ".model");
+  ASSERT_TRUE(SavePersonalFace(r->face, path).ok());
+  Result<PersonalFace> back = LoadPersonalFace(path);
+  ASSERT_TRUE(back.ok()) << back.message();
+  EXPECT_EQ(back->model.neutral.positions, r->face.model.neutral.positions);
+  EXPECT_EQ(back->identity, r->face.identity);
+  EXPECT_TRUE(back->camera_from_model.isApprox(r->face.camera_from_model));
+  std::string bytes = *ReadFile(path);
+  bytes[bytes.size() / 3] ^= 1;
+  ASSERT_TRUE(WriteFileAtomically(path, bytes).ok());
+  Result<PersonalFace> bad = LoadPersonalFace(path);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.message().find("checksum"), std::string::npos) << bad.message();
+  std::filesystem::remove(path);
+}
+
+struct Accuracy {
+  double mean_abs = 0.0;
+  std::array<double, kChannelCount> per_channel{};
+};
+
+// Renders `frames` of a random performance of avatar `identity` and tracks them with the true model.
+Accuracy TrackSynthetic(std::uint64_t identity, int frames, bool noisy, bool landmarks, long* allocations = nullptr) {
+  const FaceModel avatar = MakeAvatar(Generic(), identity);
+  SyntheticCamera camera(avatar, noisy ? SyntheticCameraOptions{} : Clean());
+  const auto performance = RandomPerformance(identity, frames, 30.0);
+  auto tracker = FaceTracker::Create(avatar, camera.intrinsics(), NominalCameraFromModel(avatar), TrackerOptions{});
+  EXPECT_TRUE(tracker.ok()) << tracker.message();
+  Accuracy acc;
+  RgbdFrame frame;
+  TrackResult result;
+  std::vector<Eigen::Vector2f> marks;
+  for (int f = 0; f < frames; ++f) {
+    camera.Render(performance[f], Eigen::Isometry3f::Identity(), f / 30.0, &frame);
+    marks = camera.landmarks();
+    if (f == 0) (*tracker)->LockPose(frame);
+    if (allocations && f == 2) g_counting = true;
+    (*tracker)->Track(frame, landmarks ? &marks : nullptr, &result);
+    if (allocations && f == 2) {
+      g_counting = false;
+      *allocations = g_allocations.exchange(0);
+    }
+    for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+      const double e = std::abs(result.weights[c] - performance[f][c]);
+      acc.per_channel[c] += e / frames;
+      acc.mean_abs += e / frames / kLowerChannelCount;
+    }
+    EXPECT_GE(result.x.minCoeff(), 0.0);
+    EXPECT_LE(result.x.maxCoeff(), 1.0);
+  }
+  return acc;
+}
+
+TEST(Tracking, RecoversKnownCoefficientsNoiseFreeWithLipFeatures) {
+  const Accuracy a = TrackSynthetic(11, 60, false, true);
+  std::printf("noise-free, true lip features: mean abs error %.3f\n", a.mean_abs);
+  EXPECT_LT(a.mean_abs, 0.08);
+  EXPECT_LT(a.per_channel[*ChannelIndex("jawOpen")], 0.03);
+}
+
+TEST(Tracking, RecoversKnownCoefficientsWithNoiseAndLipFeatures) {
+  const Accuracy a = TrackSynthetic(12, 60, true, true);
+  std::printf("noisy, true lip features: mean abs error %.3f\n", a.mean_abs);
+  EXPECT_LT(a.mean_abs, 0.09);
+  EXPECT_LT(a.per_channel[*ChannelIndex("jawOpen")], 0.04);
+}
+
+TEST(Tracking, DepthAloneTracksTheJaw) {
+  const Accuracy a = TrackSynthetic(13, 60, true, false);
+  std::printf("noisy, depth only: mean abs error %.3f, jawOpen %.3f\n", a.mean_abs, a.per_channel[*ChannelIndex("jawOpen")]);
+  EXPECT_LT(a.per_channel[*ChannelIndex("jawOpen")], 0.06);
+  EXPECT_LT(a.mean_abs, 0.3);
+}
+
+TEST(Tracking, TrackAllocatesNothing) {
+  long allocations = -1;
+  TrackSynthetic(14, 4, true, true, &allocations);
+  EXPECT_EQ(allocations, 0);
+}
+
+TEST(Tracking, FrameWithoutDepthKeepsTheWeightsWithZeroConfidence) {
+  const FaceModel avatar = MakeAvatar(Generic(), 2);
+  SyntheticCamera camera(avatar, Clean());
+  auto tracker = FaceTracker::Create(avatar, camera.intrinsics(), NominalCameraFromModel(avatar), TrackerOptions{});
+  ASSERT_TRUE(tracker.ok());
+  RgbdFrame frame;
+  std::array<float, kChannelCount> w{};
+  w[*ChannelIndex("jawOpen")] = 0.3f;
+  camera.Render(w, Eigen::Isometry3f::Identity(), 0.0, &frame);
+  TrackResult r;
+  for (int i = 0; i < 5; ++i) (*tracker)->Track(frame, nullptr, &r);
+  const TrackedWeights before = r.x;
+  frame.depth.setTo(0);
+  (*tracker)->Track(frame, nullptr, &r);
+  EXPECT_EQ(r.confidence, 0.0);
+  EXPECT_EQ(r.associated, 0);
+  EXPECT_TRUE(r.x.isApprox(before));
+}
+
+TEST(LipRegressor, LearnsFromRendersAndGeneralisesToNewIdentities) {
+  LipDataOptions train;
+  train.images = 120;
+  train.first_identity = 500;
+  LipDataOptions test = train;
+  test.images = 25;
+  test.first_identity = 700000;
+  test.starts_per_image = 1;
+  const auto samples = RenderLipTrainingSamples(Generic(), train);
+  const auto held = RenderLipTrainingSamples(Generic(), test);
+  Result<std::unique_ptr<LipRegressor>> reg = LipRegressor::Train(samples, LipTrainingOptions{});
+  ASSERT_TRUE(reg.ok()) << reg.message();
+  double before = 0.0, after = 0.0;
+  std::vector<Eigen::Vector2f> out;
+  for (const auto& s : held) {
+    (*reg)->Predict(s.color, s.start, &out);
+    before += MeanLandmarkError(s.start, s.truth) / held.size();
+    after += MeanLandmarkError(out, s.truth) / held.size();
+  }
+  std::printf("lip regressor (120 renders): held-out %.2f px -> %.2f px\n", before, after);
+  EXPECT_LT(after, 0.7 * before);
+  // Save/load gives the same predictions; Predict allocates nothing.
+  const auto path = std::filesystem::temp_directory_path() / ("facecast_lips_" + std::to_string(::getpid()) + ".sdm");
+  ASSERT_TRUE((*reg)->Save(path).ok());
+  Result<std::unique_ptr<LipRegressor>> back = LipRegressor::Load(path);
+  ASSERT_TRUE(back.ok()) << back.message();
+  std::vector<Eigen::Vector2f> again(held[0].start.size());
+  (*reg)->Predict(held[0].color, held[0].start, &out);
+  g_counting = true;
+  (*back)->Predict(held[0].color, held[0].start, &again);
+  g_counting = false;
+  EXPECT_EQ(g_allocations.exchange(0), 0);
+  for (std::size_t k = 0; k < out.size(); ++k) EXPECT_EQ(out[k], again[k]);
+  std::string bytes = *ReadFile(path);
+  ASSERT_TRUE(WriteFileAtomically(path, bytes.substr(0, bytes.size() / 2)).ok());
+  EXPECT_FALSE(LipRegressor::Load(path).ok());
+  std::filesystem::remove(path);
+}
+
+}  // namespace
+}  // namespace facecast::capture::face
