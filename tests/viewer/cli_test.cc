@@ -54,7 +54,7 @@ class ViewerCli : public ::testing::Test {
     delete xvfb_;
     xvfb_ = nullptr;
   }
-  void SetUp() override { ASSERT_EQ(error_, nullptr) << *error_; }
+  void SetUp() override { ASSERT_TRUE(error_ == nullptr) << *error_; }
   static std::filesystem::path Temp(const std::string& name) {
     const auto dir = std::filesystem::temp_directory_path() / ("facecast_cli_" + std::to_string(::getpid()));
     std::filesystem::create_directories(dir);

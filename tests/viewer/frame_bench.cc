@@ -1,10 +1,14 @@
 // Frame time of the viewer's render path with 1, 4 and 8 avatars: morphing on the GPU against the
 // CPU-morphing baseline, in the same process and window. Every frame sets new weights on every
-// channel (so both paths do full work), retargets, updates poses, draws, swaps and waits for the
-// GL to finish. Prints per configuration the median and 90th percentile in ms and the CPU/GPU ratio.
+// channel (so both paths do full work), retargets, updates poses, morphs (all avatars' GPU passes
+// first, as the viewer does), draws, swaps and waits for the
+// GL to finish. Prints per configuration the median and 90th percentile of the wall time, the median
+// process CPU time, in ms, and the CPU-morphing / GPU-morphing ratios (> 1: the GPU path is faster).
 //
 //   xvfb-run -a build/bin/viewer_frame_bench [--avatar FILE.glb] [--frames 120] [--size 1280x720]
 #include <GL/gl.h>
+
+#include <time.h>
 
 #include <algorithm>
 #include <chrono>
@@ -28,9 +32,22 @@ namespace fv = facecast::viewer;
 namespace {
 
 struct Figures {
-  double median_ms = 0;
+  double median_ms = 0;      // Wall time per frame.
   double p90_ms = 0;
+  double cpu_median_ms = 0;  // Process CPU time per frame (all threads, llvmpipe's included): steadier
+                             // than wall time on a shared machine.
 };
+
+double ProcessCpuMs() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) * 1e3 + static_cast<double>(t.tv_nsec) * 1e-6;
+}
+
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
 
 Figures Measure(fv::GlWindow& window, fv::Renderer& renderer, const fv::AvatarAsset& asset, int count, fv::MorphMode mode,
                 int frames, int width, int height) {
@@ -52,11 +69,13 @@ Figures Measure(fv::GlWindow& window, fv::Renderer& renderer, const fv::AvatarAs
   view.view = camera.View();
   view.projection = camera.Projection(static_cast<float>(width) / static_cast<float>(height));
   view.eye = camera.Eye();
-  std::vector<double> times;
+  std::vector<double> times, cpu_times;
   const int warmup = 10;
   fv::SourceWeights sources{};
+  std::vector<fv::MorphHandle> handles(static_cast<std::size_t>(count));
   for (int frame = 0; frame < warmup + frames; ++frame) {
     const auto start = std::chrono::steady_clock::now();
+    const double cpu_start = ProcessCpuMs();
     renderer.BeginFrame(width, height, glm::vec3(0.1f));
     for (int i = 0; i < count; ++i) {
       for (int s = 0; s < fv::kSourceCount; ++s) {
@@ -64,17 +83,27 @@ Figures Measure(fv::GlWindow& window, fv::Renderer& renderer, const fv::AvatarAs
       }
       map.Apply(sources, states[static_cast<std::size_t>(i)]->target_weights());
       states[static_cast<std::size_t>(i)]->Update(fv::SlotPlacement(asset, i, count, glm::mat4(1.0f)));
-      renderer.Draw(*gpu[static_cast<std::size_t>(i)], *states[static_cast<std::size_t>(i)], view, mode);
+      if (mode == fv::MorphMode::kGpu) {
+        handles[static_cast<std::size_t>(i)] = renderer.PrepareMorph(*gpu[static_cast<std::size_t>(i)], *states[static_cast<std::size_t>(i)]);
+      }
+    }
+    for (int i = 0; i < count; ++i) {
+      renderer.Draw(*gpu[static_cast<std::size_t>(i)], *states[static_cast<std::size_t>(i)], view, mode,
+                    handles[static_cast<std::size_t>(i)]);
     }
     window.SwapBuffers();
     glFinish();
     window.PollEvents();
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-    if (frame >= warmup) times.push_back(ms);
+    if (frame >= warmup) {
+      times.push_back(ms);
+      cpu_times.push_back(ProcessCpuMs() - cpu_start);
+    }
   }
   std::sort(times.begin(), times.end());
   Figures f;
   f.median_ms = times[times.size() / 2];
+  f.cpu_median_ms = Median(cpu_times);
   f.p90_ms = times[std::min(times.size() - 1, times.size() * 9 / 10)];
   gpu.clear();
   return f;
@@ -123,14 +152,16 @@ int main(int argc, char** argv) {
   std::printf("renderer: %s\navatar: %s (%zu vertices, %d morph targets)\nwindow %dx%d, %lld frames per configuration\n\n",
               (*window)->RendererName().c_str(), avatar.c_str(), vertices, asset->target_count, width, height,
               static_cast<long long>(frames));
-  std::printf("%8s  %14s  %14s  %14s  %14s  %10s\n", "avatars", "gpu median ms", "gpu p90 ms", "cpu median ms", "cpu p90 ms",
-              "cpu/gpu");
+  std::printf("wall: median and 90th percentile of the frame time; proc: median process CPU time per frame\n");
+  std::printf("%8s  %10s  %10s  %10s  %10s  %10s  %10s  %9s  %9s\n", "avatars", "gpu wall", "gpu p90", "gpu proc",
+              "cpu wall", "cpu p90", "cpu proc", "wall c/g", "proc c/g");
   for (int count : {1, 4, 8}) {
     std::fprintf(stderr, "measuring %d avatar(s)...\n", count);
     const Figures g = Measure(**window, **renderer, *asset, count, fv::MorphMode::kGpu, static_cast<int>(frames), width, height);
     const Figures c = Measure(**window, **renderer, *asset, count, fv::MorphMode::kCpu, static_cast<int>(frames), width, height);
-    std::printf("%8d  %14.2f  %14.2f  %14.2f  %14.2f  %10.2f\n", count, g.median_ms, g.p90_ms, c.median_ms, c.p90_ms,
-                c.median_ms / g.median_ms);
+    std::printf("%8d  %10.2f  %10.2f  %10.2f  %10.2f  %10.2f  %10.2f  %9.2f  %9.2f\n", count, g.median_ms, g.p90_ms,
+                g.cpu_median_ms, c.median_ms, c.p90_ms, c.cpu_median_ms, c.median_ms / g.median_ms,
+                c.cpu_median_ms / g.cpu_median_ms);
     std::fflush(stdout);
   }
   renderer->reset();

@@ -90,7 +90,7 @@ class RenderTest : public ::testing::Test {
     window_ = nullptr;
     xvfb_ = nullptr;
   }
-  void SetUp() override { ASSERT_EQ(setup_error_, nullptr) << *setup_error_; }
+  void SetUp() override { ASSERT_TRUE(setup_error_ == nullptr) << *setup_error_; }
 
   struct Placed {
     const AvatarAsset* asset;
@@ -461,6 +461,65 @@ TEST_F(RenderTest, EveryReferenceModelRendersInBothModes) {
       ExpectRectNear(Drawn(image), expected, 3, name);
     }
   }
+}
+
+// The viewer's order: every avatar's morph pass into the shared atlas first, then every draw. With
+// more instances than the atlas holds, the overflow is morphed on the CPU that frame and the atlas is
+// larger the next: the picture is the same in every case.
+TEST_F(RenderTest, BatchedMorphAtlasMatchesCpuAndGrowsWhenFull) {
+  const AvatarAsset plane = Plane();
+  const int count = 140;  // One atlas row each; the atlas starts with 128.
+  std::vector<std::unique_ptr<GpuAvatar>> gpu;
+  std::vector<std::unique_ptr<AvatarState>> states;
+  Result<std::unique_ptr<GpuAvatar>> uploaded = renderer_->Upload(plane);
+  ASSERT_TRUE(uploaded.ok()) << uploaded.message();
+  for (int i = 0; i < count; ++i) {
+    states.push_back(std::make_unique<AvatarState>(plane));
+    const float w = static_cast<float>(i % 7) / 6.0f;
+    std::vector<float> weights = {w, 1.0f - w, 0.5f};
+    std::copy(weights.begin(), weights.end(), states.back()->target_weights().begin());
+    // A 14 x 10 grid of small avatars.
+    const glm::mat4 place = glm::translate(glm::mat4(1.0f), glm::vec3((i % 14 - 6.5f) * 0.55f, (i / 14 - 4.5f) * 0.4f, 0.0f)) *
+                            glm::scale(glm::mat4(1.0f), glm::vec3(0.3f));
+    states.back()->Update(place);
+  }
+  OrbitCamera camera;
+  camera.distance = 9.0f;
+  ViewParams view;
+  view.view = camera.View();
+  view.projection = camera.Projection(static_cast<float>(kWidth) / kHeight);
+  view.eye = camera.Eye();
+  auto frame = [&](MorphMode mode, int* overflowed) {
+    renderer_->BeginFrame(kWidth, kHeight, kClear);
+    std::vector<MorphHandle> handles(count);
+    for (int i = 0; i < count; ++i) {
+      if (mode == MorphMode::kGpu) handles[static_cast<std::size_t>(i)] = renderer_->PrepareMorph(**uploaded, *states[static_cast<std::size_t>(i)]);
+    }
+    *overflowed = 0;
+    for (int i = 0; i < count; ++i) {
+      *overflowed += mode == MorphMode::kGpu && handles[static_cast<std::size_t>(i)].first_row < 0;
+      renderer_->Draw(**uploaded, *states[static_cast<std::size_t>(i)], view, mode, handles[static_cast<std::size_t>(i)]);
+    }
+    return ReadFramebuffer(kWidth, kHeight);
+  };
+  int overflowed = 0;
+  const RgbImage cpu = frame(MorphMode::kCpu, &overflowed);
+  const RgbImage first = frame(MorphMode::kGpu, &overflowed);
+  EXPECT_EQ(overflowed, count - 128);
+  const RgbImage second = frame(MorphMode::kGpu, &overflowed);
+  EXPECT_EQ(overflowed, 0) << "the atlas grew";
+  for (const RgbImage* image : {&first, &second}) {
+    std::size_t differ = 0, drawn = 0;
+    for (std::size_t i = 0; i < cpu.rgb.size(); i += 3) {
+      drawn += cpu.rgb[i] != 255 || cpu.rgb[i + 1] != 0;
+      int d = 0;
+      for (int c = 0; c < 3; ++c) d = std::max(d, std::abs(cpu.rgb[i + c] - image->rgb[i + c]));
+      differ += d > 12;
+    }
+    EXPECT_GT(drawn, 20000u);
+    EXPECT_LT(differ, drawn / 100) << differ << " of " << drawn;
+  }
+  uploaded->reset();
 }
 
 TEST_F(RenderTest, LabelsAreDrawnWhereAsked) {

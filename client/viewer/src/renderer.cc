@@ -14,6 +14,8 @@
 namespace facecast::viewer {
 namespace {
 
+constexpr float kActiveThreshold = 1e-5f;  // |weight| at or below this: the target is skipped.
+
 constexpr const char* kMeshVertexShader = R"(#version 330 core
 layout(location = 0) in vec3 a_position;
 layout(location = 1) in vec3 a_normal;
@@ -23,11 +25,11 @@ layout(location = 4) in vec4 a_weights;
 uniform mat4 u_model;
 uniform mat3 u_normal_matrix;
 uniform mat4 u_view_projection;
-uniform samplerBuffer u_morph;
-uniform int u_vertex_count;
-uniform int u_active_count;
-uniform ivec4 u_targets[32];
-uniform vec4 u_weights[32];
+uniform bool u_morphed;
+uniform sampler2D u_morphed_position;
+uniform sampler2D u_morphed_normal;
+uniform int u_morph_width;
+uniform int u_morph_row;
 uniform bool u_skinned;
 uniform mat4 u_joints[64];
 out vec3 v_normal;
@@ -36,12 +38,10 @@ out vec3 v_world;
 void main() {
   vec3 p = a_position;
   vec3 n = a_normal;
-  for (int i = 0; i < u_active_count; ++i) {
-    int t = u_targets[i >> 2][i & 3];
-    float w = u_weights[i >> 2][i & 3];
-    int texel = (t * u_vertex_count + gl_VertexID) * 2;
-    p += w * texelFetch(u_morph, texel).xyz;
-    n += w * texelFetch(u_morph, texel + 1).xyz;
+  if (u_morphed) {
+    ivec2 texel = ivec2(gl_VertexID % u_morph_width, u_morph_row + gl_VertexID / u_morph_width);
+    p = texelFetch(u_morphed_position, texel, 0).xyz;
+    n = texelFetch(u_morphed_normal, texel, 0).xyz;
   }
   vec4 world;
   vec3 world_normal;
@@ -83,6 +83,51 @@ void main() {
   o_colour = vec4(base.rgb * (ambient + 0.8 * diffuse) + vec3(specular), 1.0);
 }
 )";
+
+// The morph pass: one fragment per vertex (vertex v at texel (v % width, v / width)) blends the base
+// and the active targets' deltas into two RGBA32F targets, read back by the mesh vertex shader. Done
+// as a fragment pass so every vertex is morphed exactly once, in parallel (llvmpipe shades fragments
+// on all cores, vertices on one), instead of once per use in the vertex shader.
+constexpr const char* kMorphVertexShader = R"(#version 330 core
+void main() {
+  vec2 corner = vec2((gl_VertexID << 1) & 2, gl_VertexID & 2);
+  gl_Position = vec4(corner * 2.0 - 1.0, 0.0, 1.0);
+}
+)";
+
+constexpr const char* kMorphFragmentShader = R"(#version 330 core
+uniform samplerBuffer u_morph;  // Texel (t * vertex_count + v) * 2 (+1): position (normal) delta; t = target_count: base.
+uniform int u_vertex_count;
+uniform int u_target_count;
+uniform int u_width;
+uniform int u_row;  // First atlas row of this primitive.
+uniform int u_active_count;
+uniform ivec4 u_targets[32];
+uniform vec4 u_weights[32];
+layout(location = 0) out vec4 o_position;
+layout(location = 1) out vec4 o_normal;
+void main() {
+  ivec2 c = ivec2(gl_FragCoord.xy);
+  int v = (c.y - u_row) * u_width + c.x;
+  if (v >= u_vertex_count) discard;
+  int base = (u_target_count * u_vertex_count + v) * 2;
+  vec3 p = texelFetch(u_morph, base).xyz;
+  vec3 n = texelFetch(u_morph, base + 1).xyz;
+  for (int i = 0; i < u_active_count; ++i) {
+    int texel = (u_targets[i >> 2][i & 3] * u_vertex_count + v) * 2;
+    float w = u_weights[i >> 2][i & 3];
+    p += w * texelFetch(u_morph, texel).xyz;
+    n += w * texelFetch(u_morph, texel + 1).xyz;
+  }
+  o_position = vec4(p, 1.0);
+  o_normal = vec4(n, 0.0);
+}
+)";
+
+constexpr int kMorphWidth = 1024;       // Texels per row of the morph atlas.
+constexpr int kInitialAtlasRows = 128;  // Grows (between frames) when a frame needs more.
+
+int RowsFor(std::size_t vertices) { return static_cast<int>((vertices + kMorphWidth - 1) / kMorphWidth); }
 
 constexpr const char* kLabelVertexShader = R"(#version 330 core
 layout(location = 0) in vec2 a_position;
@@ -140,14 +185,22 @@ Result<GLuint> Link(const char* vertex, const char* fragment, const char* name) 
 
 struct Renderer::Programs {
   GLuint mesh = 0;
+  GLuint morph = 0;
+  GLuint morph_vao = 0;
+  struct {
+    GLint morph, vertex_count, target_count, width, row, active_count, targets, weights;
+  } m{};
+  // The frame's morph atlas: two RGBA32F render targets, one texel per morphed vertex.
+  GLuint atlas_fbo = 0;
+  GLuint atlas_position = 0;
+  GLuint atlas_normal = 0;
+  int atlas_rows = 0;
   GLuint label = 0;
   GLuint label_vao = 0;
   GLuint label_vbo = 0;
-  GLuint empty_morph_buffer = 0;
-  GLuint empty_morph_texture = 0;
   struct {
-    GLint model, normal_matrix, view_projection, morph, vertex_count, active_count, targets, weights, skinned, joints,
-        base_colour, has_texture, texture, eye;
+    GLint model, normal_matrix, view_projection, morphed, morphed_position, morphed_normal, morph_width, morph_row, skinned,
+        joints, base_colour, has_texture, texture, eye;
   } u{};
   GLint label_viewport = -1;
   GLint label_colour = -1;
@@ -168,11 +221,11 @@ Result<std::unique_ptr<Renderer>> Renderer::Create() {
   u.model = glGetUniformLocation(p, "u_model");
   u.normal_matrix = glGetUniformLocation(p, "u_normal_matrix");
   u.view_projection = glGetUniformLocation(p, "u_view_projection");
-  u.morph = glGetUniformLocation(p, "u_morph");
-  u.vertex_count = glGetUniformLocation(p, "u_vertex_count");
-  u.active_count = glGetUniformLocation(p, "u_active_count");
-  u.targets = glGetUniformLocation(p, "u_targets");
-  u.weights = glGetUniformLocation(p, "u_weights");
+  u.morphed = glGetUniformLocation(p, "u_morphed");
+  u.morphed_position = glGetUniformLocation(p, "u_morphed_position");
+  u.morphed_normal = glGetUniformLocation(p, "u_morphed_normal");
+  u.morph_width = glGetUniformLocation(p, "u_morph_width");
+  u.morph_row = glGetUniformLocation(p, "u_morph_row");
   u.skinned = glGetUniformLocation(p, "u_skinned");
   u.joints = glGetUniformLocation(p, "u_joints");
   u.base_colour = glGetUniformLocation(p, "u_base_colour");
@@ -182,8 +235,27 @@ Result<std::unique_ptr<Renderer>> Renderer::Create() {
   gl.label_viewport = glGetUniformLocation(gl.label, "u_viewport");
   gl.label_colour = glGetUniformLocation(gl.label, "u_colour");
   glUseProgram(p);
-  glUniform1i(u.morph, 0);
   glUniform1i(u.texture, 1);
+  glUniform1i(u.morphed_position, 2);
+  glUniform1i(u.morphed_normal, 3);
+  Result<GLuint> morph = Link(kMorphVertexShader, kMorphFragmentShader, "morph");
+  if (!morph.ok()) return morph.status();
+  gl.morph = *morph;
+  auto& m = gl.m;
+  m.morph = glGetUniformLocation(gl.morph, "u_morph");
+  m.vertex_count = glGetUniformLocation(gl.morph, "u_vertex_count");
+  m.target_count = glGetUniformLocation(gl.morph, "u_target_count");
+  m.width = glGetUniformLocation(gl.morph, "u_width");
+  m.row = glGetUniformLocation(gl.morph, "u_row");
+  m.active_count = glGetUniformLocation(gl.morph, "u_active_count");
+  m.targets = glGetUniformLocation(gl.morph, "u_targets");
+  m.weights = glGetUniformLocation(gl.morph, "u_weights");
+  glUseProgram(gl.morph);
+  glUniform1i(m.morph, 0);
+  glUniform1i(m.width, kMorphWidth);
+  glGenVertexArrays(1, &gl.morph_vao);
+  glGenFramebuffers(1, &gl.atlas_fbo);
+  if (Status st = renderer->GrowAtlas(kInitialAtlasRows); !st.ok()) return st;
 
   glGenVertexArrays(1, &gl.label_vao);
   glGenBuffers(1, &gl.label_vbo);
@@ -195,15 +267,6 @@ Result<std::unique_ptr<Renderer>> Renderer::Create() {
   glBindVertexArray(0);
   renderer->label_vertices_.resize(kLabelCapacity);
 
-  // A one-texel morph buffer bound for primitives without targets (a sampler must see a texture).
-  const float zero[4] = {0, 0, 0, 0};
-  glGenBuffers(1, &gl.empty_morph_buffer);
-  glBindBuffer(GL_TEXTURE_BUFFER, gl.empty_morph_buffer);
-  glBufferData(GL_TEXTURE_BUFFER, sizeof zero, zero, GL_STATIC_DRAW);
-  glGenTextures(1, &gl.empty_morph_texture);
-  glBindTexture(GL_TEXTURE_BUFFER, gl.empty_morph_texture);
-  glTexBuffer(GL_TEXTURE_BUFFER, GL_RGBA32F, gl.empty_morph_buffer);
-  glBindTexture(GL_TEXTURE_BUFFER, 0);
   if (const GLenum error = glGetError(); error != GL_NO_ERROR) {
     return Status::Error("OpenGL error " + std::to_string(error) + " while creating the renderer");
   }
@@ -216,8 +279,11 @@ Renderer::~Renderer() {
   glDeleteProgram(gl_->label);
   glDeleteVertexArrays(1, &gl_->label_vao);
   glDeleteBuffers(1, &gl_->label_vbo);
-  glDeleteTextures(1, &gl_->empty_morph_texture);
-  glDeleteBuffers(1, &gl_->empty_morph_buffer);
+  glDeleteProgram(gl_->morph);
+  glDeleteVertexArrays(1, &gl_->morph_vao);
+  GLuint atlas[] = {gl_->atlas_position, gl_->atlas_normal};
+  glDeleteTextures(2, atlas);
+  glDeleteFramebuffers(1, &gl_->atlas_fbo);
 }
 
 GpuAvatar::~GpuAvatar() {
@@ -327,7 +393,8 @@ Result<std::unique_ptr<GpuAvatar>> Renderer::Upload(const AvatarAsset& asset) {
         glBindVertexArray(0);
       }
       if (g.target_count > 0) {
-        const std::size_t texels = static_cast<std::size_t>(g.target_count) * n * 2;
+        // The targets' deltas, then the base (layer target_count).
+        const std::size_t texels = (static_cast<std::size_t>(g.target_count) + 1) * n * 2;
         if (texels > static_cast<std::size_t>(max_texels)) {
           return Status::Error(asset.source + ": mesh '" + mesh.name + "' needs " + std::to_string(texels) +
                                " morph texels; this GL allows " + std::to_string(max_texels) + " (use --morph cpu)");
@@ -339,6 +406,11 @@ Result<std::unique_ptr<GpuAvatar>> Renderer::Upload(const AvatarAsset& asset) {
             deltas[(t * n + v) * 2 + 1] = glm::vec4(p.normal_deltas[t][v], 0.0f);
           }
         }
+        const std::size_t base = static_cast<std::size_t>(g.target_count) * n * 2;
+        for (std::size_t v = 0; v < n; ++v) {
+          deltas[base + v * 2] = glm::vec4(p.positions[v], 1.0f);
+          deltas[base + v * 2 + 1] = glm::vec4(p.normals[v], 0.0f);
+        }
         glGenBuffers(1, &g.morph_buffer);
         glBindBuffer(GL_TEXTURE_BUFFER, g.morph_buffer);
         glBufferData(GL_TEXTURE_BUFFER, static_cast<GLsizeiptr>(deltas.size() * sizeof(glm::vec4)), deltas.data(), GL_STATIC_DRAW);
@@ -346,6 +418,9 @@ Result<std::unique_ptr<GpuAvatar>> Renderer::Upload(const AvatarAsset& asset) {
         glBindTexture(GL_TEXTURE_BUFFER, g.morph_texture);
         glTexBuffer(GL_TEXTURE_BUFFER, GL_RGBA32F, g.morph_buffer);
         glBindTexture(GL_TEXTURE_BUFFER, 0);
+        g.morph_rows = RowsFor(n);
+        g.atlas_offset = avatar->morph_rows_;  // Meshes in asset order, then primitives in order.
+        avatar->morph_rows_ += g.morph_rows;
       }
       g.cpu_positions.resize(n);
       g.cpu_normals.resize(n);
@@ -370,6 +445,17 @@ Result<std::unique_ptr<GpuAvatar>> Renderer::Upload(const AvatarAsset& asset) {
 void Renderer::BeginFrame(int width, int height, const glm::vec3& clear_colour) {
   width_ = std::max(width, 1);
   height_ = std::max(height, 1);
+  if (atlas_needed_ > gl_->atlas_rows) {
+    // The last frame ran out of atlas: grow it now, between frames (rare; allocates).
+    int rows = gl_->atlas_rows;
+    while (rows < atlas_needed_) rows *= 2;
+    if (Status st = GrowAtlas(rows); !st.ok()) FACECAST_LOG_ERROR("%s", st.message().c_str());
+    else FACECAST_LOG_INFO("GPU morph atlas grown to %d rows of %d vertices", rows, kMorphWidth);
+  }
+  atlas_used_ = 0;
+  atlas_needed_ = 0;
+  atlas_bound_ = false;
+  glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &frame_framebuffer_);
   glViewport(0, 0, width_, height_);
   glClearColor(clear_colour.r, clear_colour.g, clear_colour.b, 1.0f);
   glClearDepth(1.0);
@@ -380,35 +466,124 @@ void Renderer::BeginFrame(int width, int height, const glm::vec3& clear_colour) 
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
 }
 
+Status Renderer::GrowAtlas(int rows) {
+  Programs& gl = *gl_;
+  GLuint textures[] = {gl.atlas_position, gl.atlas_normal};
+  glDeleteTextures(2, textures);
+  glBindFramebuffer(GL_FRAMEBUFFER, gl.atlas_fbo);
+  GLuint* outputs[] = {&gl.atlas_position, &gl.atlas_normal};
+  for (int k = 0; k < 2; ++k) {
+    glGenTextures(1, outputs[k]);
+    glBindTexture(GL_TEXTURE_2D, *outputs[k]);
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, kMorphWidth, rows, 0, GL_RGBA, GL_FLOAT, nullptr);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    glFramebufferTexture2D(GL_FRAMEBUFFER, static_cast<GLenum>(GL_COLOR_ATTACHMENT0 + k), GL_TEXTURE_2D, *outputs[k], 0);
+  }
+  const GLenum status = glCheckFramebufferStatus(GL_FRAMEBUFFER);
+  glBindFramebuffer(GL_FRAMEBUFFER, 0);
+  glBindTexture(GL_TEXTURE_2D, 0);
+  if (status != GL_FRAMEBUFFER_COMPLETE) {
+    return Status::Error("this OpenGL cannot render to RGBA32F targets, which GPU morphing needs (use --morph cpu)");
+  }
+  gl.atlas_rows = rows;
+  return Status::Ok();
+}
+
+MorphHandle Renderer::PrepareMorph(GpuAvatar& avatar, const AvatarState& state) {
+  const Programs& gl = *gl_;
+  const AvatarAsset& asset = *avatar.asset_;
+  if (avatar.morph_rows_ == 0) return MorphHandle{0};
+  if (atlas_used_ + avatar.morph_rows_ > gl.atlas_rows) {
+    atlas_needed_ = std::max(atlas_needed_, atlas_used_ + avatar.morph_rows_);
+    return MorphHandle{-1};  // Full this frame: Draw morphs this one on the CPU; BeginFrame grows it.
+  }
+  const MorphHandle handle{atlas_used_};
+  atlas_used_ += avatar.morph_rows_;
+  // Consecutive PrepareMorph calls keep the atlas bound: the GL switches render targets (which makes
+  // llvmpipe flush) once per frame, not once per avatar.
+  if (!atlas_bound_) {
+    glBindFramebuffer(GL_DRAW_FRAMEBUFFER, gl.atlas_fbo);
+    static constexpr GLenum kBuffers[] = {GL_COLOR_ATTACHMENT0, GL_COLOR_ATTACHMENT1};
+    glDrawBuffers(2, kBuffers);
+    glDisable(GL_DEPTH_TEST);
+    atlas_bound_ = true;
+  }
+  glUseProgram(gl.morph);
+  glBindVertexArray(gl.morph_vao);
+  glActiveTexture(GL_TEXTURE0);
+  for (const Mesh& mesh : asset.meshes) {
+    GpuAvatar::MeshGl& mesh_gl = avatar.meshes_[static_cast<std::size_t>(&mesh - asset.meshes.data())];
+    if (mesh.target_names.empty()) continue;
+    const auto weights = state.target_weights().subspan(static_cast<std::size_t>(mesh.first_target), mesh.target_names.size());
+    const int active = SelectActiveTargets(weights, kActiveThreshold, avatar.select_scratch_, avatar.active_indices_,
+                                           avatar.active_weights_);
+    glUniform1i(gl.m.active_count, active);
+    if (active > 0) {
+      glUniform4iv(gl.m.targets, (active + 3) / 4, avatar.active_indices_.data());
+      glUniform4fv(gl.m.weights, (active + 3) / 4, avatar.active_weights_.data());
+    }
+    for (GpuAvatar::PrimitiveGl& g : mesh_gl.primitives) {
+      if (g.target_count == 0) continue;
+      if (active > 0) {
+        glUniform1i(gl.m.vertex_count, static_cast<GLint>(g.primitive->vertex_count()));
+        glUniform1i(gl.m.target_count, g.target_count);
+        const int row = handle.first_row + g.atlas_offset;
+        glUniform1i(gl.m.row, row);
+        glBindTexture(GL_TEXTURE_BUFFER, g.morph_texture);
+        glViewport(0, row, kMorphWidth, g.morph_rows);
+        glDrawArrays(GL_TRIANGLES, 0, 3);
+      }
+    }
+  }
+  glBindVertexArray(0);
+  return handle;
+}
+
+void Renderer::LeaveAtlas() {
+  if (!atlas_bound_) return;
+  glBindFramebuffer(GL_DRAW_FRAMEBUFFER, static_cast<GLuint>(frame_framebuffer_));
+  glViewport(0, 0, width_, height_);
+  glEnable(GL_DEPTH_TEST);
+  atlas_bound_ = false;
+}
+
 void Renderer::Draw(GpuAvatar& avatar, const AvatarState& state, const ViewParams& view, MorphMode mode) {
+  const MorphHandle handle = mode == MorphMode::kGpu ? PrepareMorph(avatar, state) : MorphHandle{-1};
+  Draw(avatar, state, view, mode, handle);
+}
+
+void Renderer::Draw(GpuAvatar& avatar, const AvatarState& state, const ViewParams& view, MorphMode mode,
+                    MorphHandle handle) {
   const Programs& gl = *gl_;
   const AvatarAsset& asset = *avatar.asset_;
   FACECAST_CHECK(&state.asset() == &asset);
-  glUseProgram(gl.mesh);
+  LeaveAtlas();
+  // GPU morphing reads what PrepareMorph wrote; without a place in the atlas, the CPU morphs.
+  const bool gpu = mode == MorphMode::kGpu && handle.first_row >= 0;
   const glm::mat4 view_projection = view.projection * view.view;
-  glUniformMatrix4fv(gl.u.view_projection, 1, GL_FALSE, glm::value_ptr(view_projection));
-  glUniform3fv(gl.u.eye, 1, glm::value_ptr(view.eye));
   const std::span<const float> all_weights = state.target_weights();
   for (int n : asset.node_order) {
     const Node& node = asset.nodes[static_cast<std::size_t>(n)];
     if (node.mesh < 0) continue;
     const Mesh& mesh = asset.meshes[static_cast<std::size_t>(node.mesh)];
     GpuAvatar::MeshGl& mesh_gl = avatar.meshes_[static_cast<std::size_t>(node.mesh)];
+    const std::span<const float> weights =
+        all_weights.subspan(static_cast<std::size_t>(mesh.first_target), mesh.target_names.size());
+    int active = 0;
+    if (gpu && !mesh.target_names.empty()) {
+      // The same selection PrepareMorph made (same weights), to know whether it morphed this mesh.
+      active = SelectActiveTargets(weights, kActiveThreshold, avatar.select_scratch_, avatar.active_indices_,
+                                   avatar.active_weights_);
+    }
+    glUseProgram(gl.mesh);
+    glUniformMatrix4fv(gl.u.view_projection, 1, GL_FALSE, glm::value_ptr(view_projection));
+    glUniform3fv(gl.u.eye, 1, glm::value_ptr(view.eye));
     const glm::mat4& model = state.NodeWorld(n);
     const glm::mat3 normal_matrix = glm::inverseTranspose(glm::mat3(model));
     glUniformMatrix4fv(gl.u.model, 1, GL_FALSE, glm::value_ptr(model));
     glUniformMatrix3fv(gl.u.normal_matrix, 1, GL_FALSE, glm::value_ptr(normal_matrix));
-    const std::span<const float> weights =
-        all_weights.subspan(static_cast<std::size_t>(mesh.first_target), mesh.target_names.size());
-    int active = 0;
-    if (mode == MorphMode::kGpu) {
-      active = SelectActiveTargets(weights, 1e-5f, avatar.select_scratch_, avatar.active_indices_, avatar.active_weights_);
-      if (active > 0) {
-        glUniform4iv(gl.u.targets, (active + 3) / 4, avatar.active_indices_.data());
-        glUniform4fv(gl.u.weights, (active + 3) / 4, avatar.active_weights_.data());
-      }
-    }
-    glUniform1i(gl.u.active_count, active);
+    glUniform1i(gl.u.morph_width, kMorphWidth);
     for (GpuAvatar::PrimitiveGl& g : mesh_gl.primitives) {
       const Primitive& p = *g.primitive;
       const bool skinned = node.skin >= 0 && !p.joints.empty();
@@ -417,9 +592,14 @@ void Renderer::Draw(GpuAvatar& avatar, const AvatarState& state, const ViewParam
         const std::span<const glm::mat4> joints = state.JointMatrices(node.skin);
         glUniformMatrix4fv(gl.u.joints, static_cast<GLsizei>(joints.size()), GL_FALSE, glm::value_ptr(joints[0]));
       }
-      glUniform1i(gl.u.vertex_count, static_cast<GLint>(p.vertex_count()));
-      glActiveTexture(GL_TEXTURE0);
-      glBindTexture(GL_TEXTURE_BUFFER, g.morph_texture ? g.morph_texture : gl.empty_morph_texture);
+      glUniform1i(gl.u.morphed, active > 0 && g.target_count > 0 ? 1 : 0);
+      if (active > 0 && g.target_count > 0) {
+        glUniform1i(gl.u.morph_row, handle.first_row + g.atlas_offset);
+        glActiveTexture(GL_TEXTURE2);
+        glBindTexture(GL_TEXTURE_2D, gl.atlas_position);
+        glActiveTexture(GL_TEXTURE3);
+        glBindTexture(GL_TEXTURE_2D, gl.atlas_normal);
+      }
       const Material* material = p.material >= 0 ? &asset.materials[static_cast<std::size_t>(p.material)] : nullptr;
       const glm::vec4 colour = material ? material->base_color_factor : glm::vec4(0.8f, 0.8f, 0.8f, 1.0f);
       glUniform4fv(gl.u.base_colour, 1, glm::value_ptr(colour));
@@ -429,7 +609,7 @@ void Renderer::Draw(GpuAvatar& avatar, const AvatarState& state, const ViewParam
       glUniform1i(gl.u.has_texture, texture ? 1 : 0);
       glActiveTexture(GL_TEXTURE1);
       glBindTexture(GL_TEXTURE_2D, texture);
-      if (mode == MorphMode::kCpu && g.target_count > 0) {
+      if (!gpu && g.target_count > 0) {
         MorphCpu(p, weights, g.cpu_positions, g.cpu_normals);
         for (std::size_t v = 0; v < p.vertex_count(); ++v) {
           std::memcpy(&g.cpu_interleaved[v * 6], &g.cpu_positions[v], 12);
@@ -450,6 +630,7 @@ void Renderer::Draw(GpuAvatar& avatar, const AvatarState& state, const ViewParam
 
 void Renderer::DrawLabel(std::string_view text, const glm::vec2& centre_px, float scale, const glm::vec4& colour) {
   const Programs& gl = *gl_;
+  LeaveAtlas();
   const float width = LabelBuilder::Width(text, scale);
   const float height = LabelBuilder::Height(scale);
   const float x = centre_px.x - 0.5f * width;

@@ -81,6 +81,7 @@ struct Shown {
   std::unique_ptr<fv::AvatarState> state;
   std::unique_ptr<fv::ProceduralEyes> eyes;
   std::string label;
+  fv::MorphHandle morph;  // This frame's place in the GPU morph atlas.
 };
 
 #ifdef FACECAST_VIEWER_HAS_CLIENT
@@ -489,7 +490,12 @@ int Run(const Options& options, bool frames_given) {
       const glm::mat4 head_transform =
           fv::HeadPoseTransform(head, reference, fv::AssetCentre(*kind.asset), fv::AssetUnitsPerMetre(*kind.asset));
       s.state->Update(fv::SlotPlacement(*kind.asset, i, count, head_transform));
-      (*renderer)->Draw(*kind.gpu, *s.state, view, input.morph);
+      // All morph passes first, then all draws: the GL switches render targets once per frame.
+      s.morph = input.morph == fv::MorphMode::kGpu ? (*renderer)->PrepareMorph(*kind.gpu, *s.state) : fv::MorphHandle{};
+    }
+    for (const Shown& s : shown) {
+      const AvatarKind& kind = kinds[static_cast<std::size_t>(s.kind)];
+      (*renderer)->Draw(*kind.gpu, *s.state, view, input.morph, s.morph);
     }
     const float label_scale = std::max(1.0f, static_cast<float>(fb_height) / 360.0f);
     const glm::vec4 label_colour(0.95f, 0.95f, 0.9f, 1.0f);
