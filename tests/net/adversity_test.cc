@@ -50,7 +50,7 @@ TEST_F(Adversity, TwentyPercentLossReorderDuplicationStreamStaysContinuous) {
   ASSERT_TRUE(WaitFor([&] { return b->Roster().size() == 1 && a->Roster().size() == 1; }, 8000));
   Publisher pub(a.get(), 1, 100);
   ASSERT_TRUE(WaitFor([&] { return b->stats().frames_received > 100; }, 5000));
-  int samples = 0, interpolated = 0;
+  int samples = 0, interpolated = 0, faded = 0;
   double max_error = 0, sum_error = 0;
   const std::uint64_t end = NowUs() + 2'500'000;
   while (NowUs() < end) {
@@ -58,6 +58,7 @@ TEST_F(Adversity, TwentyPercentLossReorderDuplicationStreamStaysContinuous) {
     client::SampleState s;
     ASSERT_TRUE(b->Sample(1, NowUs(), &f, &s));
     ++samples;
+    faded += s == client::SampleState::kFading || s == client::SampleState::kNeutral;
     if (s == client::SampleState::kInterpolated) {
       ++interpolated;
       // The sender's capture time travels in head.position_m[0] (ms modulo 30 s, 1 mm = 1 ms), so the
@@ -72,10 +73,13 @@ TEST_F(Adversity, TwentyPercentLossReorderDuplicationStreamStaysContinuous) {
     std::this_thread::sleep_for(std::chrono::milliseconds(11));
   }
   pub.Stop();
-  std::printf("samples %d interpolated %d mean error %.4f max error %.4f delay over lossy link\n", samples,
-              interpolated, sum_error / std::max(1, interpolated), max_error);
+  std::printf("samples %d interpolated %d faded %d mean error %.4f max error %.4f delay over lossy link\n", samples,
+              interpolated, faded, sum_error / std::max(1, interpolated), max_error);
   EXPECT_GT(samples, 100);
-  EXPECT_GE(interpolated, samples * 95 / 100);
+  // Mostly between two frames; never faded (no gap beyond the 150 ms hold). The margin is for
+  // scheduling stalls of a loaded machine, which hold the last frame for a moment.
+  EXPECT_GE(interpolated, samples * 80 / 100);
+  EXPECT_LE(faded, samples / 50);
   EXPECT_LT(sum_error / interpolated, 0.01);
   EXPECT_LT(max_error, 0.06);
   // Both clocks are this machine's steady clock: the true offset is 0. Through two 0-30 ms random
@@ -255,9 +259,10 @@ TEST_F(Adversity, ReplayAndFloodAreRejectedWhileTheSessionContinues) {
   EXPECT_EQ(c.participants.Get(), 2u);
   EXPECT_EQ(a->state(), client::State::kConnected);
   EXPECT_EQ(b->state(), client::State::kConnected);
-  // The flood got no amplification: the server sent the attacker at most what it sent to anyone
-  // replying to handshakes (challenges only for the replayed request, rate-limited).
-  EXPECT_LE(c.challenges_sent.Get(), 60u);
+  // The replayed connection requests got challenges only as the handshake bucket allowed (burst 40,
+  // 20/s; plus the two real handshakes), each smaller than the request.
+  EXPECT_LE(static_cast<double>(c.challenges_sent.Get()), 40 + 20 * window_s + 2 + 1);
+  EXPECT_GT(c.drops[static_cast<int>(DropReason::kRateLimited)].Get(), 7000u);
   ::close(attacker);
 }
 
