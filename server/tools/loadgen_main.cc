@@ -110,11 +110,17 @@ int main(int argc, char** argv) {
     }
   }
   std::vector<pollfd> fds(total);
+  std::uint64_t last_full_update = 0;
+  // Engines with datagrams waiting are updated at once, all of them every 5 ms (their timers).
   auto pump = [&](int timeout_ms) {
     for (int i = 0; i < total; ++i) fds[i] = {sims[i].engine->fd(), POLLIN, 0};
     ::poll(fds.data(), fds.size(), timeout_ms);
     const std::uint64_t now = client::SteadyNowUs();
-    for (int i = 0; i < total; ++i) sims[i].engine->Update(now);
+    const bool all = now - last_full_update >= 5'000;
+    if (all) last_full_update = now;
+    for (int i = 0; i < total; ++i) {
+      if (all || (fds[i].revents & POLLIN)) sims[i].engine->Update(now);
+    }
   };
   // Connect everyone (and let the rosters fill), at most 15 s.
   std::vector<client::Member> roster;
