@@ -177,5 +177,58 @@ TEST_F(Session, ExpiredTokenAsksForANewOne) {
   EXPECT_TRUE(WaitFor([&] { return c->state() == client::State::kConnected; }, 3000));
 }
 
+TEST_F(Session, ServerDeniesExpiredTokensAndFullSessions) {
+  // An expired token that is otherwise genuine: the server answers Denied(token expired), 42 bytes
+  // (less than the 256-byte request), readable only with the token's server-to-client key.
+  const int fd = BindLoopback();
+  const sockaddr_in server = Loopback(server_->port());
+  net::TokenRequest r;
+  r.server_address = server_->address();
+  r.session_name = "room";
+  r.participant_id = 5;
+  r.ttl_s = 10;
+  const net::ConnectToken old = *net::IssueToken(r, key_, net::UnixNowSeconds() - 100);
+  std::uint8_t buf[net::kMaxDatagramBytes];
+  const net::ConnectionRequest request{old.expire_unix_s, old.nonce, old.sealed, {}};
+  ::sendto(fd, buf, net::WriteConnectionRequest(request, buf), 0, reinterpret_cast<const sockaddr*>(&server), sizeof server);
+  pollfd p{fd, POLLIN, 0};
+  ASSERT_EQ(::poll(&p, 1, 2000), 1);
+  const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+  ASSERT_EQ(n, static_cast<ssize_t>(net::kDeniedBytes));
+  net::DenyReason reason;
+  ASSERT_TRUE(net::ReadDenied(std::span(buf, static_cast<std::size_t>(n)), old.server_to_client_key, &reason));
+  EXPECT_EQ(reason, net::DenyReason::kTokenExpired);
+  EXPECT_FALSE(net::ReadDenied(std::span(buf, static_cast<std::size_t>(n)), old.client_to_server_key, &reason));
+  ::close(fd);
+
+  // A full session: the third member of a two-member session is told so, and retries.
+  server_->Stop();
+  server::Config config;
+  config.max_participants = 2;
+  config.control_queue = 8;
+  server_ = std::make_unique<TestServer>(key_, config);
+  server_->Start();
+  auto a = Connect(Token("room", 1));
+  auto b = Connect(Token("room", 2));
+  ASSERT_TRUE(WaitFor([&] { return a->Roster().size() == 1; }, 5000));
+  auto c = Connect(Token("room", 3));
+  std::vector<Event> log;
+  ASSERT_TRUE(WaitFor([&] {
+    Event e;
+    while (c->PollEvent(&e)) log.push_back(e);
+    for (const Event& x : log) {
+      if (x.kind == Event::kDenied && x.deny_reason == net::DenyReason::kSessionFull) return true;
+    }
+    return false;
+  }, 3000));
+  EXPECT_NE(c->state(), client::State::kConnected);
+  // Another session on the same server is not affected.
+  auto d = Connect(Token("other", 3));
+  EXPECT_TRUE(WaitFor([&] { return d->state() == client::State::kConnected; }, 3000));
+  // When a member leaves, the waiting one gets in on its next try.
+  b->Close();
+  EXPECT_TRUE(WaitFor([&] { return c->state() == client::State::kConnected && c->Roster().size() == 1; }, 5000));
+}
+
 }  // namespace
 }  // namespace facecast::testing
