@@ -61,11 +61,10 @@ TEST_F(Adversity, TwentyPercentLossReorderDuplicationStreamStaysContinuous) {
     faded += s == client::SampleState::kFading || s == client::SampleState::kNeutral;
     if (s == client::SampleState::kInterpolated) {
       ++interpolated;
-      // The sender's capture time travels in head.position_m[0] (ms modulo 30 s, 1 mm = 1 ms), so the
+      // The sender's capture time travels in head.position_m[0] (ms since the test began), so the
       // check does not depend on the clock mapping. 10-bit quantisation and the wave's corners (where
       // linear interpolation cuts the tip) bound the difference.
-      const double t_ms = (f.head.position_m[0] + 15.0) * 1000.0;
-      if (t_ms < 100 || t_ms > 29900) continue;  // Interpolation across the modulo wrap.
+      const double t_ms = (f.head.position_m[0] + 15.0) * 1000.0 + static_cast<double>(TestEpochUs()) / 1000.0;
       const double err = std::abs(f.weights[1] - Publisher::RampMs(t_ms));
       max_error = std::max(max_error, err);
       sum_error += err;

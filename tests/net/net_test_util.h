@@ -29,6 +29,11 @@
 namespace facecast::testing {
 
 inline std::uint64_t NowUs() { return client::Client::NowUs(); }
+// When this test process started (the origin of the capture times TestFrame writes into the pose).
+inline std::uint64_t TestEpochUs() {
+  static const std::uint64_t epoch = NowUs();
+  return epoch;
+}
 
 // Polls `pred` every 5 ms for up to `timeout_ms`.
 inline bool WaitFor(const std::function<bool()>& pred, int timeout_ms) {
@@ -109,9 +114,11 @@ inline Frame TestFrame(std::uint32_t id, std::uint32_t seq, std::uint64_t captur
   f.capture_time_us = capture_us;
   f.weights[0] = static_cast<float>(id) / 100.0f;
   f.weights[1] = value;
-  // The sender's capture time in ms modulo 30 s, as position (1 mm steps = 1 ms) for checks that
-  // must not depend on the clock mapping.
-  f.head.position_m[0] = static_cast<float>((capture_us / 1000) % 30000) / 1000.0f - 15.0f;
+  // The sender's capture time in ms since the test process started, as position (1 mm steps = 1 ms,
+  // 30 s before it wraps), for checks that must not depend on the clock mapping.
+  const std::uint64_t epoch = TestEpochUs();
+  const std::uint64_t since = capture_us > epoch ? capture_us - epoch : 0;
+  f.head.position_m[0] = static_cast<float>((since / 1000) % 30000) / 1000.0f - 15.0f;
   return f;
 }
 
@@ -240,6 +247,7 @@ class LossyProxy {
 class Publisher {
  public:
   Publisher(client::Client* c, std::uint32_t id, int hz) : client_(c), id_(id), hz_(hz) {
+    TestEpochUs();  // Fix the origin before the first frame's capture time is taken.
     running_ = true;
     thread_ = std::thread([this] {
       std::uint32_t seq = 0;
