@@ -30,6 +30,8 @@ int RunPersonalize(int argc, char** argv) {
   flags.AddString("face", &face_path, "GENERIC.fcface", "generic model with identity basis (default: generated)");
   flags.AddInt("frames", &frames, "N", "frames to take the median depth of (default 10)");
   flags.AddBool("rigid-only", &rigid_only, "only the ICP (no identity fit, no transfer)");
+  bool no_transfer = false;
+  flags.AddBool("no-transfer", &no_transfer, "keep the generic expression deltas on b0 (no deformation transfer)");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   if (frames < 1) return Fail(argv[0], "--frames: expected a positive count (see --help)");
 
@@ -57,6 +59,7 @@ int RunPersonalize(int argc, char** argv) {
   std::fprintf(stderr, "personalize: %zu depth points from %zu frames\n", points.size(), neutral.size());
   PersonalizeOptions options;
   options.fit_identity = !rigid_only && !generic.identity.empty();
+  options.transfer_expressions = !no_transfer;
   Result<PersonalizeResult> result = Personalize(generic, points, options);
   if (!result.ok()) return Fail(argv[0], result.message());
   for (std::size_t r = 0; r < result->fit_rmse_m.size(); ++r) {

@@ -21,7 +21,7 @@ int RunRender(int argc, char** argv) {
   std::string out, curves_path, face_path;
   std::int64_t seed = 1, frames = -1;
   double fps = 30.0, jitter_mm = 0.0, jitter_deg = 0.0, activity = 0.35;
-  bool neutral = false, clean = false;
+  bool neutral = false, clean = false, generic_deltas = false;
   FlagParser flags(argv[0], "--out SEQ_DIR [--curves X.csv] [--seed S] [options]",
                    "Renders the synthetic head-mounted RGB-D camera (320x240, 15 cm from the mouth) into a\n"
                    "recorded sequence folder (capture/face/README.md), with truth.csv (the 28 weights actually\n"
@@ -35,6 +35,7 @@ int RunRender(int argc, char** argv) {
   flags.AddInt("frames", &frames, "N", "number of frames (default: the curves' duration, or 90)");
   flags.AddDouble("fps", &fps, "HZ", "frame rate (default 30)");
   flags.AddString("face", &face_path, "PATH", "face model (.fcface or ARKit-named .glb; default: the generated one)");
+  flags.AddBool("generic-deltas", &generic_deltas, "give the person the generic expression deltas (no transfer)");
   flags.AddBool("neutral", &neutral, "render a neutral face (all weights 0), as personalize wants");
   flags.AddBool("noise-free", &clean, "no depth noise, holes, drop-outs, image noise or lighting variation");
   flags.AddDouble("jitter-mm", &jitter_mm, "MM", "random head translation per frame, sigma (default 0)");
@@ -46,7 +47,8 @@ int RunRender(int argc, char** argv) {
 
   FaceModel face;
   if (face_path.empty()) {
-    face = MakeAvatar(GenerateFaceModel(), static_cast<std::uint64_t>(seed));
+    // The person's expressions: the generic ones transferred onto their face (as personalize models it).
+    face = MakeAvatar(GenerateFaceModel(), static_cast<std::uint64_t>(seed), /*transfer_expressions=*/!generic_deltas);
   } else {
     Result<FaceModel> loaded = LoadFaceModelAny(face_path);
     if (!loaded.ok()) return Fail(argv[0], loaded.message());

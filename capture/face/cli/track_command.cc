@@ -79,7 +79,7 @@ int RunTrack(int argc, char** argv) {
   if (!face.ok()) return Fail(argv[0], face.message());
   if (identity >= 0) {
     if (face->model.identity.empty()) return Fail(argv[0], "--identity needs a model with an identity basis (.fcface)");
-    face->model = MakeAvatar(face->model, static_cast<std::uint64_t>(identity));
+    face->model = MakeAvatar(face->model, static_cast<std::uint64_t>(identity), /*transfer_expressions=*/true);
     face->camera_from_model = NominalCameraFromModel(face->model);
   }
   Result<std::unique_ptr<SequenceReader>> reader = SequenceReader::Open(sequence);

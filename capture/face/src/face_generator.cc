@@ -9,6 +9,7 @@
 
 #include <Eigen/Geometry>
 
+#include "facecast/capture/face/personalize.h"
 #include "facecast/shared/status.h"
 
 namespace facecast::capture::face {
@@ -546,9 +547,14 @@ FaceModel GenerateFaceModel(const FaceGeneratorOptions& options) {
   return model;
 }
 
-FaceModel MakeAvatar(const FaceModel& generic, std::uint64_t identity) {
+FaceModel MakeAvatar(const FaceModel& generic, std::uint64_t identity, bool transfer_expressions) {
   FaceModel avatar = WithIdentity(generic, IdentityCoefficients(identity, static_cast<int>(generic.identity.size())));
   avatar.neutral.colors = VertexColors(generic, SkinTone(identity));
+  if (transfer_expressions && identity != 0) {
+    std::vector<std::vector<Eigen::Vector3f>> deltas(generic.expressions.begin(), generic.expressions.end());
+    auto transferred = TransferDeformations(generic.neutral.positions, deltas, avatar.neutral.positions, generic.neutral.indices);
+    for (int c = 0; c < kChannelCount; ++c) avatar.expressions[c] = std::move(transferred[c]);
+  }
   return avatar;
 }
 

@@ -180,45 +180,70 @@ Result<PersonalizeResult> Personalize(const FaceModel& generic, const std::vecto
   std::vector<Eigen::Vector3f> shape = generic.neutral.positions;
   std::vector<Eigen::Vector3d> points, normals;
   std::vector<int> vertex;
-  for (int round = 0; round < options.rounds; ++round) {
-    FrontTargets(generic, shape, &points, &normals, &vertex);
+  // Rigid alignment of the mean face first (ICP from the nominal headset pose) ...
+  FrontTargets(generic, shape, &points, &normals, &vertex);
+  {
     PointToPlaneIcp icp(points, normals, options.icp.max_correspondence_distance_m);
     result.icp = icp.Align(depth_points, model_from_camera, options.icp);
-    if (result.icp.termination == IcpTermination::kNoCorrespondences) {
-      return Status::Error("ICP found no overlap between the face model and the depth data (fitness " +
-                           std::to_string(result.icp.fitness) + ")");
-    }
-    model_from_camera = result.icp.transformation;
-    FACECAST_LOG_INFO("personalize: round %d: ICP fitness %.3f, inlier RMSE %.2f mm after %d iterations", round + 1,
-                      result.icp.fitness, result.icp.inlier_rmse * 1000.0, result.icp.iterations);
-    if (kc == 0) break;
-    // Identity fit: point-to-plane residuals of the model vertices nearest to each depth point,
-    // n^T (mean + U a - q), regularised by ||a||^2 (unit prior variance).
-    Eigen::MatrixXd jtj = Eigen::MatrixXd::Identity(kc, kc);
-    Eigen::VectorXd jtr = Eigen::VectorXd::Zero(kc);
-    const double w = 1.0 / (options.depth_sigma_m * options.depth_sigma_m);
+  }
+  if (result.icp.termination == IcpTermination::kNoCorrespondences) {
+    return Status::Error("ICP found no overlap between the face model and the depth data (fitness " +
+                         std::to_string(result.icp.fitness) + ")");
+  }
+  model_from_camera = result.icp.transformation;
+  FACECAST_LOG_INFO("personalize: ICP fitness %.3f, inlier RMSE %.2f mm after %d iterations", result.icp.fitness,
+                    result.icp.inlier_rmse * 1000.0, result.icp.iterations);
+  // ... then Gauss-Newton on pose and identity together (the global shape components - width, length,
+  // depth - trade off against the pose, so fitting them in turn converges slowly): residuals
+  // n^T (mean + U a - exp(w, t) T q), unknowns (a, w, t), prior ||a||^2, correspondences renewed per round.
+  const double w = 1.0 / (options.depth_sigma_m * options.depth_sigma_m);
+  const int unknowns = kc + 6;
+  for (int round = 0; round < options.rounds && kc > 0; ++round) {
+    FrontTargets(generic, shape, &points, &normals, &vertex);
+    PointToPlaneIcp nearest(points, normals, options.icp.max_correspondence_distance_m);
+    Eigen::MatrixXd jtj = Eigen::MatrixXd::Zero(unknowns, unknowns);
+    Eigen::VectorXd jtr = Eigen::VectorXd::Zero(unknowns);
+    jtj.topLeftCorner(kc, kc).setIdentity();
+    jtr.head(kc) = a;  // Gradient of the prior 1/2 ||a||^2.
+    Eigen::VectorXd j(unknowns);
     double sum = 0.0;
     int count = 0;
-    Eigen::VectorXd j(kc);
     for (const Eigen::Vector3d& p : depth_points) {
       const Eigen::Vector3d q = model_from_camera * p;
-      const int t = icp.Nearest(q, options.icp.max_correspondence_distance_m);
+      const int t = nearest.Nearest(q, options.icp.max_correspondence_distance_m);
       if (t < 0) continue;
       const int v = vertex[t];
       const Eigen::Vector3d& n = normals[t];
-      const Eigen::Vector3d mean = generic.neutral.positions[v].cast<double>();
       for (int c = 0; c < kc; ++c) j[c] = n.dot(generic.identity[c][v].cast<double>());
-      const double r0 = n.dot(mean - q);  // Residual at a = 0.
+      j.segment<3>(kc) = -q.cross(n);
+      j.segment<3>(kc + 3) = -n;
+      const double r = n.dot(points[t] - q);
       jtj.noalias() += w * j * j.transpose();
-      jtr.noalias() += w * j * r0;
-      const double r = r0 + j.dot(a);
+      jtr.noalias() += w * j * r;
       sum += r * r;
       ++count;
     }
-    a = jtj.ldlt().solve(-jtr);
+    if (count < unknowns) return Status::Error("too few correspondences for the identity fit");
+    const Eigen::VectorXd step = jtj.ldlt().solve(-jtr);
+    a += step.head(kc);
+    Eigen::Isometry3d update = Eigen::Isometry3d::Identity();
+    const Eigen::Vector3d omega = step.segment<3>(kc);
+    if (omega.norm() > 0.0) update.linear() = Eigen::AngleAxisd(omega.norm(), omega.normalized()).toRotationMatrix();
+    update.translation() = step.segment<3>(kc + 3);
+    model_from_camera = update * model_from_camera;
     std::vector<double> coefficients(a.data(), a.data() + kc);
     shape = IdentityShape(generic, coefficients);
-    result.fit_rmse_m.push_back(count > 0 ? std::sqrt(sum / count) : 0.0);
+    result.fit_rmse_m.push_back(std::sqrt(sum / count));
+    FACECAST_LOG_INFO("personalize: round %d: point-to-plane RMSE %.3f mm over %d points", round + 1,
+                      1000.0 * result.fit_rmse_m.back(), count);
+  }
+  if (kc > 0) {
+    FrontTargets(generic, shape, &points, &normals, &vertex);
+    PointToPlaneIcp icp(points, normals, options.icp.max_correspondence_distance_m);
+    IcpOptions last = options.icp;
+    last.max_iterations = 1;
+    result.icp = icp.Align(depth_points, model_from_camera, last);  // Fitness and RMSE of the final model.
+    result.icp.transformation = model_from_camera;
   }
 
   PersonalFace& face = result.face;
@@ -230,7 +255,7 @@ Result<PersonalizeResult> Personalize(const FaceModel& generic, const std::vecto
   face.camera_from_model = model_from_camera.inverse().cast<float>();
   face.icp_fitness = result.icp.fitness;
   face.icp_inlier_rmse_m = result.icp.inlier_rmse;
-  if (kc > 0) {
+  if (kc > 0 && options.transfer_expressions) {
     std::vector<std::vector<Eigen::Vector3f>> deltas(generic.expressions.begin(), generic.expressions.end());
     std::vector<std::vector<Eigen::Vector3f>> transferred =
         TransferDeformations(generic.neutral.positions, deltas, shape, generic.neutral.indices);

@@ -51,7 +51,10 @@ std::vector<double> IdentityCoefficients(std::uint64_t identity, int count = kId
 Eigen::Vector3f SkinTone(std::uint64_t identity);
 
 // Avatar number `identity` of a generated model: its identity shape, with the albedo of SkinTone(identity).
-FaceModel MakeAvatar(const FaceModel& generic, std::uint64_t identity);
+// With `transfer_expressions`, its expressions are the generic ones deformation-transferred onto its
+// shape (personalize.h; about a second), which is how personalisation models a person; otherwise the
+// generic deltas are reused unchanged (the glTF avatars, the lip regressor's training renders).
+FaceModel MakeAvatar(const FaceModel& generic, std::uint64_t identity, bool transfer_expressions = false);
 
 // The albedo of every vertex of the generated (mean) `model` for a skin tone (lips, mouth, eyes, brows
 // tinted by position on the mean face).

@@ -2,7 +2,8 @@
 //   1. rigid alignment of the mean face to the depth points (point-to-plane ICP, icp.h), from the
 //      nominal headset pose;
 //   2. fit of the identity model: b0 = mean + U a, minimising point-to-plane distances to the
-//      depth points plus ||a||^2 (regularised least squares, a ~ N(0, I)), alternating with 1;
+//      depth points plus ||a||^2 (regularised least squares, a ~ N(0, I)), jointly with the pose
+//      (Gauss-Newton rounds with renewed correspondences);
 //   3. deformation transfer (Sumner & Popovic 2004) of the generic expressions onto b0 (B).
 // The result is saved per user as FACE.model (format in capture/face/README.md), atomically.
 #pragma once
@@ -34,10 +35,11 @@ Result<PersonalFace> LoadPersonalFace(const std::filesystem::path& path);
 Result<PersonalFace> LoadAnyFace(const std::filesystem::path& path);
 
 struct PersonalizeOptions {
-  int rounds = 4;                    // ICP + identity fit alternations.
+  int rounds = 12;                   // Joint pose + identity Gauss-Newton rounds after the ICP.
   IcpOptions icp;                    // Per round.
   double depth_sigma_m = 0.001;      // Point-to-plane noise in the identity fit.
   bool fit_identity = true;
+  bool transfer_expressions = true;  // Deformation transfer onto b0; false keeps the generic deltas.
   bool IsValid(std::string* why) const;
 };
 
