@@ -40,7 +40,7 @@ double Percentile(const std::vector<std::uint32_t>& sorted, double p) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string server, key_path;
+  std::string server, key_path, prefix = "loadgen-";
   std::int64_t sessions = 0, participants = 0, seconds = 0, connect_seconds = 15;
   double rate = 0;
   FlagParser flags("facecast-loadgen",
@@ -55,6 +55,9 @@ int main(int argc, char** argv) {
   flags.AddInt("participants", &participants, "M", "participants per session (2..255)", FlagParser::kRequired);
   flags.AddDouble("rate", &rate, "HZ", "frames per second per participant (1..1000)", FlagParser::kRequired);
   flags.AddInt("seconds", &seconds, "T", "how long to publish (1..3600)", FlagParser::kRequired);
+  flags.AddString("session-prefix", &prefix, "NAME",
+                  "sessions are named NAME0, NAME1, ... (default loadgen-); participant ids are 1..M, so a "
+                  "viewer with another id can watch one");
   flags.AddInt("connect-seconds", &connect_seconds, "S", "give up connecting after S seconds (default 15)");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   if (!IsLoopback(server)) {
@@ -84,7 +87,7 @@ int main(int argc, char** argv) {
   for (int i = 0; i < total; ++i) {
     net::TokenRequest r;
     r.server_address = server;
-    r.session_name = "loadgen-" + std::to_string(i / participants);
+    r.session_name = prefix + std::to_string(i / participants);
     r.participant_id = static_cast<std::uint32_t>(i % participants + 1);
     r.ttl_s = static_cast<std::uint64_t>(seconds) + 120;
     Result<net::ConnectToken> token = net::IssueToken(r, *key, net::UnixNowSeconds());
@@ -140,7 +143,8 @@ int main(int argc, char** argv) {
     }
     for (const Sim& s : sims) {
       s.engine->Roster(&roster);
-      ready += s.engine->state() == client::State::kConnected && static_cast<int>(roster.size()) == participants - 1;
+      // At least the other simulated members (a viewer may have joined too).
+      ready += s.engine->state() == client::State::kConnected && static_cast<int>(roster.size()) >= participants - 1;
     }
     if (ready == total) break;
   }
