@@ -1,0 +1,104 @@
+// The subcommands end to end through the real executable: render -> personalize -> track, with a
+// corrupt frame in the sequence (reported and skipped, not fatal), --help, and bad flags.
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "facecast/shared/csv.h"
+#include "facecast/shared/files.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct CliRun {
+  int code = -1;
+  std::string err;
+  std::string out;
+};
+
+CliRun Capture(const std::string& args) {
+  const char* bin = std::getenv("FACECAST_BIN_DIR");
+  const fs::path dir = fs::temp_directory_path() / ("facecast_cli_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string cmd = std::string(bin ? bin : ".") + "/facecast-capture " + args + " >" + (dir / "out").string() + " 2>" +
+                          (dir / "err").string();
+  CliRun r;
+  const int status = std::system(cmd.c_str());
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.out = facecast::ReadFile(dir / "out").ok() ? *facecast::ReadFile(dir / "out") : "";
+  r.err = facecast::ReadFile(dir / "err").ok() ? *facecast::ReadFile(dir / "err") : "";
+  return r;
+}
+
+class CaptureFaceCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (std::getenv("FACECAST_BIN_DIR") == nullptr || !fs::exists(fs::path(std::getenv("FACECAST_BIN_DIR")) / "facecast-capture")) {
+      GTEST_SKIP() << "facecast-capture not built (FACECAST_BIN_DIR)";
+    }
+    dir_ = fs::temp_directory_path() / ("facecast_cli_data_" + std::to_string(::getpid()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  fs::path dir_;
+};
+
+TEST_F(CaptureFaceCli, EveryCommandHasHelp) {
+  for (const char* command : {"make-face", "render", "personalize", "track", "train-lips"}) {
+    const CliRun r = Capture(std::string(command) + " --help");
+    EXPECT_EQ(r.code, 0) << command;
+    EXPECT_NE(r.out.find("--"), std::string::npos) << command;
+  }
+  const CliRun bad = Capture("track --face /nonexistent.model --sequence /nonexistent --out /tmp/x.csv");
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.err.find("/nonexistent"), std::string::npos) << bad.err;
+}
+
+TEST_F(CaptureFaceCli, RenderPersonalizeTrackWithACorruptFrame) {
+  const std::string neutral = (dir_ / "neutral").string(), seq = (dir_ / "seq").string();
+  const std::string model = (dir_ / "FACE.model").string(), out = (dir_ / "B.csv").string();
+  ASSERT_EQ(Capture("render --out " + neutral + " --seed 77 --neutral --frames 4").code, 0);
+  CliRun r = Capture("personalize --sequence " + neutral + " --out " + model);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("fitness"), std::string::npos);
+  r = Capture("render --out " + seq + " --seed 77 --frames 12");
+  ASSERT_EQ(r.code, 0) << r.err;
+  ASSERT_TRUE(facecast::WriteFileAtomically(dir_ / "seq/depth/000005.png", "garbage").ok());
+  const char* source = std::getenv("FACECAST_SOURCE_DIR");
+  std::string regressor;
+  if (source && fs::exists(fs::path(source) / "assets/face/facecast_lips.sdm")) {
+    regressor = " --regressor " + (fs::path(source) / "assets/face/facecast_lips.sdm").string();
+  }
+  r = Capture("track --face " + model + " --sequence " + seq + " --out " + out + regressor);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("frame 5 skipped"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("000005.png"), std::string::npos) << r.err;
+  auto table = facecast::CsvTable::Load(out);
+  ASSERT_TRUE(table.ok()) << table.message();
+  EXPECT_EQ(table->row_count(), 11u);
+  EXPECT_TRUE(table->Column("t").has_value());
+  EXPECT_TRUE(table->Column("b.jawOpen").has_value());
+  EXPECT_TRUE(table->Column("b.mouthRollUpper").has_value());
+  EXPECT_FALSE(table->Column("b.browInnerUp").has_value()) << "only the 20 lower-face channels are tracked";
+  auto truth = facecast::CsvTable::Load(dir_ / "seq/truth.csv");
+  ASSERT_TRUE(truth.ok());
+  EXPECT_EQ(truth->column_count(), 29u);
+}
+
+TEST_F(CaptureFaceCli, RenderTakesArkitCurves) {
+  const char* ref = std::getenv("FACECAST_ASSETS_REF");
+  const fs::path curves = fs::path(ref ? ref : "") / "curves/livelinkface/facial.csv";
+  if (!fs::exists(curves)) GTEST_SKIP() << "no reference curves";
+  const CliRun r = Capture("render --out " + (dir_ / "curves").string() + " --curves " + curves.string() + " --frames 5");
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto truth = facecast::CsvTable::Load(dir_ / "curves/truth.csv");
+  ASSERT_TRUE(truth.ok());
+  EXPECT_EQ(truth->row_count(), 5u);
+}
+
+}  // namespace

@@ -1,0 +1,101 @@
+// Per-frame cost of lower-face tracking at 320x240 on one core: lip features (SDM regressor on HOG
+// features), the bounded blendshape fit, and both together. Run pinned: taskset -c 0 capture_face_bench.
+// Frames are rendered once up front (a held-out identity, noise on), then replayed in a loop.
+#include <cstdlib>
+#include <filesystem>
+#include <memory>
+#include <vector>
+
+#include <benchmark/benchmark.h>
+
+#include "facecast/capture/face/face_generator.h"
+#include "facecast/capture/face/lip_regressor.h"
+#include "facecast/capture/face/synthetic_camera.h"
+#include "facecast/capture/face/tracker.h"
+
+namespace facecast::capture::face {
+namespace {
+
+struct Fixture {
+  FaceModel avatar;
+  std::vector<RgbdFrame> frames;
+  std::unique_ptr<FaceTracker> tracker;
+  std::unique_ptr<LipRegressor> regressor;
+  CameraIntrinsics intrinsics;
+};
+
+Fixture& Get() {
+  static Fixture* f = [] {
+    auto* fx = new Fixture;
+    fx->avatar = MakeAvatar(GenerateFaceModel(), 4242, true);
+    SyntheticCamera camera(fx->avatar, SyntheticCameraOptions{});
+    fx->intrinsics = camera.intrinsics();
+    const auto performance = RandomPerformance(4242, 60, 30.0);
+    fx->frames.resize(performance.size());
+    for (std::size_t i = 0; i < performance.size(); ++i) camera.Render(performance[i], Eigen::Isometry3f::Identity(), i / 30.0, &fx->frames[i]);
+    auto created = FaceTracker::Create(fx->avatar, fx->intrinsics, NominalCameraFromModel(fx->avatar), TrackerOptions{});
+    fx->tracker = std::move(*created);
+    fx->tracker->LockPose(fx->frames[0]);
+    const char* source = std::getenv("FACECAST_SOURCE_DIR");
+    const std::filesystem::path path = std::filesystem::path(source ? source : ".") / "assets/face/facecast_lips.sdm";
+    auto reg = LipRegressor::Load(path);
+    if (reg.ok()) fx->regressor = std::move(*reg);
+    return fx;
+  }();
+  return *f;
+}
+
+void BM_LipFeatures(benchmark::State& state) {
+  Fixture& f = Get();
+  if (!f.regressor) {
+    state.SkipWithError("assets/face/facecast_lips.sdm not found (set FACECAST_SOURCE_DIR)");
+    return;
+  }
+  std::vector<Eigen::Vector2f> start, out;
+  f.tracker->ProjectLandmarks(TrackedWeights::Zero(), &start);
+  std::size_t i = 0;
+  for (auto _ : state) {
+    f.regressor->Predict(f.frames[i++ % f.frames.size()].color, start, &out);
+    benchmark::DoNotOptimize(out.data());
+  }
+}
+
+void BM_BlendshapeFit(benchmark::State& state) {
+  Fixture& f = Get();
+  std::vector<Eigen::Vector2f> marks;
+  f.tracker->ProjectLandmarks(TrackedWeights::Zero(), &marks);
+  TrackResult r;
+  std::size_t i = 0;
+  for (auto _ : state) {
+    f.tracker->Track(f.frames[i++ % f.frames.size()], &marks, &r);
+    benchmark::DoNotOptimize(r.x.data());
+  }
+}
+
+void BM_FeaturesAndFit(benchmark::State& state) {
+  Fixture& f = Get();
+  if (!f.regressor) {
+    state.SkipWithError("assets/face/facecast_lips.sdm not found (set FACECAST_SOURCE_DIR)");
+    return;
+  }
+  std::vector<Eigen::Vector2f> start, marks;
+  TrackResult r;
+  f.tracker->Reset();
+  std::size_t i = 0;
+  for (auto _ : state) {
+    const RgbdFrame& frame = f.frames[i++ % f.frames.size()];
+    f.tracker->ProjectLandmarks(r.x, &start);
+    f.regressor->Predict(frame.color, start, &marks);
+    f.tracker->Track(frame, &marks, &r);
+    benchmark::DoNotOptimize(r.x.data());
+  }
+}
+
+BENCHMARK(BM_LipFeatures)->Unit(benchmark::kMicrosecond)->Repetitions(9)->ReportAggregatesOnly(true);
+BENCHMARK(BM_BlendshapeFit)->Unit(benchmark::kMicrosecond)->Repetitions(9)->ReportAggregatesOnly(true);
+BENCHMARK(BM_FeaturesAndFit)->Unit(benchmark::kMicrosecond)->Repetitions(9)->ReportAggregatesOnly(true);
+
+}  // namespace
+}  // namespace facecast::capture::face
+
+BENCHMARK_MAIN();
