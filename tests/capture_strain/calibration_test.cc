@@ -64,6 +64,7 @@ TEST(Calibration, RecoversKnownFullDistortionWithMonotoneLikelihood) {
   const auto s = Distort(Sample(gmm, 3000, &rng), truth);
   CalibrationOptions options;
   options.form = TransformForm::kFull;
+  options.off_diagonal_penalty = 0;  // Plain ML: the truth maximises the expected likelihood.
   auto result = Calibrate(gmm, s, options);
   ASSERT_TRUE(result.ok()) << result.message();
   for (std::size_t i = 1; i < result->history.size(); ++i) {
@@ -78,6 +79,33 @@ TEST(Calibration, RecoversKnownFullDistortionWithMonotoneLikelihood) {
   EXPECT_GE(result->log_likelihood, at_truth - 1e-6);
 }
 
+TEST(Calibration, OffDiagonalPenaltyShrinksCrossTermsAndStaysMonotone) {
+  std::mt19937_64 rng(testing::Seed(37));
+  Gmm gmm = RandomGmm(8, 2.0, &rng);
+  const AffineTransform truth = RandomTransform(&rng, 0.15, 1.0);
+  const auto s = Distort(Sample(gmm, 1500, &rng), truth);
+  auto off_diagonal = [](const GaugeMatrix& h) {
+    return std::sqrt(h.squaredNorm() - h.diagonal().squaredNorm());
+  };
+  CalibrationOptions options;
+  options.form = TransformForm::kFull;
+  options.off_diagonal_penalty = 0;
+  auto ml = Calibrate(gmm, s, options);
+  options.off_diagonal_penalty = 100;
+  auto map = Calibrate(gmm, s, options);
+  ASSERT_TRUE(ml.ok() && map.ok());
+  for (std::size_t i = 1; i < map->history.size(); ++i) {
+    EXPECT_GE(map->history[i], map->history[i - 1] - 1e-12) << "iteration " << i;
+  }
+  EXPECT_LT(off_diagonal(map->transform.matrix), 0.5 * off_diagonal(ml->transform.matrix));
+  // The penalised objective reported is the likelihood minus the penalty.
+  const GaugeMatrix& h = map->transform.matrix;
+  const double penalty = 0.5 * 100 * (h.squaredNorm() - h.diagonal().squaredNorm());
+  EXPECT_NEAR(map->log_likelihood,
+              CalibrationObjective(gmm, s, map->transform, nullptr, nullptr) / s.size() - penalty,
+              1e-6);
+}
+
 TEST(Calibration, MomentMatchedStartRescuesFarShifts) {
   std::mt19937_64 rng(testing::Seed(33));
   Gmm gmm = RandomGmm(8, 1.0, &rng);
@@ -87,6 +115,7 @@ TEST(Calibration, MomentMatchedStartRescuesFarShifts) {
   const auto s = Distort(Sample(gmm, 2000, &rng), truth);
   CalibrationOptions options;
   options.form = TransformForm::kFull;
+  options.off_diagonal_penalty = 0;
   auto result = Calibrate(gmm, s, options);
   ASSERT_TRUE(result.ok()) << result.message();
   EXPECT_LT((result->transform.matrix - truth.matrix).norm() / truth.matrix.norm(), 0.05);

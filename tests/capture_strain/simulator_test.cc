@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/LU>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -86,6 +87,40 @@ TEST(Simulator, CalibrationLowersMappingErrorAtANewWearing) {
   EXPECT_LT(cal, 0.6 * raw);
   EXPECT_LT(cal, 2.0 * same + 0.02);
   EXPECT_GT(calibrated->details.log_likelihood, calibrated->details.uncalibrated_log_likelihood);
+}
+
+// The calibration against the simulator's own ground truth: the placement change between the
+// training wearing and a new one, ε₀ = P₀·P₁⁻¹·(ε₁ − o₁) + o₀, in the model's normalised space.
+TEST(Simulator, CalibrationApproachesTheTruePlacementChange) {
+  const SimulatedHeadset w0(Options(0, 0));
+  const SimulatedHeadset w1(Options(0, 2));
+  const Recording train = w0.Record(FreePerformance(120, 100, 11), 1);
+  const Recording reference = w0.Record(ExpressionSequence(100, 12), 2);
+  const Recording sequence = w1.Record(ExpressionSequence(100, 13), 3);
+  const Recording test = w1.Record(FreePerformance(40, 100, 14), 4);
+  auto trained = TrainUserModel(train, reference, {});
+  ASSERT_TRUE(trained.ok()) << trained.message();
+  const UserModel& model = trained->model;
+  const GaugeMatrix a = w0.placement() * w1.placement().inverse();
+  const GaugeVector b = w0.offset() - a * w1.offset();
+  const GaugeVector mean = model.normalisation.mean, scale = model.normalisation.scale;
+  WearingCalibration truth;
+  truth.transform.matrix = scale.cwiseInverse().asDiagonal() * a * scale.asDiagonal();
+  truth.transform.bias = scale.cwiseInverse().asDiagonal() * (a * mean + b - mean);
+  auto found = CalibrateWearing(model, sequence, {});
+  ASSERT_TRUE(found.ok()) << found.message();
+  const double rmse_truth = UpperRmse(MapRecording(OnlineMapper(model, &truth), test), test);
+  const double rmse_found =
+      UpperRmse(MapRecording(OnlineMapper(model, &found->calibration), test), test);
+  const double rmse_raw = UpperRmse(MapRecording(OnlineMapper(model), test), test);
+  std::printf("upper-face RMSE: true transform %.4f, calibrated %.4f, uncalibrated %.4f; "
+              "|H − H_true| = %.3f\n",
+              rmse_truth, rmse_found, rmse_raw,
+              (found->calibration.transform.matrix - truth.transform.matrix).norm());
+  EXPECT_LT(rmse_found, 1.5 * rmse_truth);
+  EXPECT_LT(rmse_truth, 0.4 * rmse_raw);
+  EXPECT_LT((found->calibration.transform.matrix - truth.transform.matrix).norm(),
+            0.5 * truth.transform.matrix.norm());
 }
 
 TEST(Simulator, DisconnectedGaugeIsRejected) {

@@ -175,6 +175,7 @@ int RunTrain(int argc, char** argv) {
 int RunCalibrate(int argc, char** argv) {
   std::string model_path, recording, out, form = "auto";
   std::int64_t max_iterations = 100;
+  double penalty = CalibrationOptions{}.off_diagonal_penalty;
   FlagParser flags(argv[0], "--model USER.model --recording CAL.csv --out WEARING.calib",
                    "Calibrates a wearing: finds ŝ = H·s + h maximising the likelihood of CAL.csv's\n"
                    "gauge signals (the expression sequence, at this wearing) under the model's GMM\n"
@@ -187,8 +188,12 @@ int RunCalibrate(int argc, char** argv) {
                   "auto (by length, default), full, diagonal or bias (restricted forms for short "
                   "sequences)");
   flags.AddInt("max-iterations", &max_iterations, "N", "EM iterations per start, default 100");
+  flags.AddDouble("penalty", &penalty, "TAU",
+                  "MAP shrinkage of H's off-diagonal entries (0: plain maximum likelihood), default " +
+                      std::to_string(static_cast<int>(penalty)));
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   CalibrationOptions options;
+  options.off_diagonal_penalty = penalty;
   if (form != "auto") {
     TransformForm f;
     if (!ParseTransformForm(form, &f)) {
@@ -303,7 +308,7 @@ int RunMap(int argc, char** argv) {
     t[n] = static_cast<double>(sample.device_time_us) * 1e-6;
     mapper.Map(sample.volts, neutral, &x[n]);
     ++n;
-    if (n % 500 == 0) Progress(argv[0], "mapped " + std::to_string(n) + " samples");
+    if (n % 500 == 0) std::fprintf(stderr, "[%s] mapped %zu samples\n", argv[0], n);  // No allocation.
   }
   t.resize(n);
   x.resize(n);

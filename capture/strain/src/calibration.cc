@@ -55,6 +55,7 @@ double LogAbsDet(const GaugeMatrix& h) {
 }
 
 // The auxiliary function in vector form: Q(w) = β·log|det H| − ½·wᵀAw + lᵀw.
+// With the off-diagonal penalty folded into A: ½·τ·β·Σ_{i≠j} H_ij² is a quadratic in w.
 struct Auxiliary {
   double beta = 0;
   WMatrix a = WMatrix::Zero();
@@ -65,6 +66,20 @@ struct Auxiliary {
     return beta * log_det - 0.5 * w.dot(a * w) + l.dot(w);
   }
 };
+
+void AddOffDiagonalPenalty(double penalty, Auxiliary* aux) {
+  if (penalty <= 0) return;
+  for (int j = 0; j < kD; ++j) {
+    for (int i = 0; i < kD; ++i) {
+      if (i != j) aux->a(i + kD * j, i + kD * j) += penalty * aux->beta;
+    }
+  }
+}
+
+double OffDiagonalPenalty(double penalty, double frames, const GaugeMatrix& h) {
+  if (penalty <= 0) return 0;
+  return 0.5 * penalty * frames * (h.squaredNorm() - h.diagonal().squaredNorm());
+}
 
 Auxiliary BuildAuxiliary(const CmllrAccumulator& stats, const Gmm& gmm) {
   Auxiliary aux;
@@ -124,6 +139,8 @@ bool CalibrationOptions::IsValid(std::string* why) const {
     *why = "tolerance must be non-negative";
   } else if (!(min_relative_spread >= 0)) {
     *why = "min_relative_spread must be non-negative";
+  } else if (!(off_diagonal_penalty >= 0)) {
+    *why = "off_diagonal_penalty must be non-negative";
   } else {
     return true;
   }
@@ -166,9 +183,10 @@ void CmllrAccumulator::Merge(const CmllrAccumulator& other) {
 
 Result<CmllrUpdateResult> UpdateCmllr(const CmllrAccumulator& stats, const Gmm& gmm,
                                       TransformForm form, AffineTransform* transform,
-                                      int newton_steps) {
+                                      int newton_steps, double off_diagonal_penalty) {
   FACECAST_CHECK(stats.frames() > 0);
-  const Auxiliary aux = BuildAuxiliary(stats, gmm);
+  Auxiliary aux = BuildAuxiliary(stats, gmm);
+  AddOffDiagonalPenalty(off_diagonal_penalty, &aux);
   const std::vector<int> free = FreeEntries(form);
   const int p = static_cast<int>(free.size());
   WVector w = Pack(*transform);
@@ -305,7 +323,9 @@ CalibrationResult RunEm(const Gmm& gmm, std::span<const GaugeVector> signals, Tr
   for (int it = 0; it <= options.max_iterations; ++it) {
     CmllrAccumulator stats(gmm.size());
     for (const auto& s : signals) stats.Accumulate(gmm, run.transform, s);
-    const double ll = (stats.log_likelihood() + n * LogAbsDet(run.transform.matrix.eval())) / n;
+    const double ll = (stats.log_likelihood() + n * LogAbsDet(run.transform.matrix.eval()) -
+                       OffDiagonalPenalty(options.off_diagonal_penalty, n,
+                                          run.transform.matrix)) / n;
     run.history.push_back(ll);
     run.log_likelihood = ll;
     if (ll - previous < options.tolerance) {
@@ -315,7 +335,8 @@ CalibrationResult RunEm(const Gmm& gmm, std::span<const GaugeVector> signals, Tr
     previous = ll;
     if (it == options.max_iterations) break;
     run.iterations = it + 1;
-    auto step = UpdateCmllr(stats, gmm, form, &run.transform, options.newton_iterations);
+    auto step = UpdateCmllr(stats, gmm, form, &run.transform, options.newton_iterations,
+                            options.off_diagonal_penalty);
     if (!step.ok()) {
       *error = step.status();
       return run;
@@ -379,6 +400,7 @@ Result<CalibrationResult> Calibrate(const Gmm& gmm, std::span<const GaugeVector>
   best.form = form;
   best.form_automatic = !options.form.has_value();
   best.frames = signals.size();
+  // At H = I the off-diagonal penalty is zero: this is the same objective, before calibration.
   best.uncalibrated_log_likelihood =
       CalibrationObjective(gmm, signals, AffineTransform{}, nullptr, nullptr) / frames;
   return best;

@@ -57,6 +57,14 @@ struct CalibrationOptions {
   // A gauge whose spread over the sequence is below this fraction of the mixture's spread for that
   // gauge is "constant": stuck, disconnected or unplugged, and calibration refuses it.
   double min_relative_spread = 1e-3;
+  // MAP shrinkage of H's off-diagonal entries towards 0: the objective maximised becomes
+  // L(H, h) − ½·τ·N·Σ_{i≠j} H_ij² (τ = this; only the full form has off-diagonal entries). A full
+  // transform has 72 unknowns, and the mixture of one take of the expression sequence is sharper than
+  // the take-to-take variation of the poses, so plain ML (τ = 0) bends H to the new take's
+  // intensities: on the simulator its likelihood beats the true transform's while its mapping error
+  // is 1.3–1.9× the true transform's. τ = 10 brought that to 1.0–1.3× over simulator seeds 1, 5, 9
+  // (capture/strain/README.md). EM stays monotone in the penalised objective.
+  double off_diagonal_penalty = 10;
 
   bool IsValid(std::string* why) const;
 };
@@ -74,7 +82,7 @@ struct CalibrationResult {
   TransformForm form = TransformForm::kFull;
   bool form_automatic = false;                  // True when chosen by length.
   StartPoint start = StartPoint::kIdentity;     // The start that won.
-  double log_likelihood = 0;                    // Per frame, with the Jacobian term.
+  double log_likelihood = 0;  // Per frame, with the Jacobian term (and minus the penalty, if any).
   double uncalibrated_log_likelihood = 0;       // Per frame at H = I, h = 0.
   std::vector<double> history;                  // Per-frame log-likelihood per iteration (winner).
   int iterations = 0;
@@ -117,7 +125,7 @@ struct CmllrUpdateResult {
 // few steps per iteration suffice; the next E-step would move the target anyway.
 Result<CmllrUpdateResult> UpdateCmllr(const CmllrAccumulator& stats, const Gmm& gmm,
                                       TransformForm form, AffineTransform* transform,
-                                      int newton_steps = 20);
+                                      int newton_steps = 20, double off_diagonal_penalty = 0);
 
 // L(H, h) in total (not per frame), and its analytic gradient when the pointers are non-null.
 double CalibrationObjective(const Gmm& gmm, std::span<const GaugeVector> signals,

@@ -69,6 +69,10 @@ class SimulatedHeadset {
   GaugeVector Strain(const FaceVector& x) const;
 
   const SimulatorOptions& options() const { return options_; }
+  // The wearing's placement, strain = placement·(rest + face strain) + offset (drift aside): the
+  // ground truth a calibration should undo (tests and the evaluation compare against it).
+  const GaugeMatrix& placement() const { return placement_; }
+  const GaugeVector& offset() const { return offset_; }
 
  private:
   SimulatorOptions options_;
