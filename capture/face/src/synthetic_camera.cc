@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "facecast/capture/face/tracker.h"
 #include "rasterizer.h"
 
 namespace facecast::capture::face {
@@ -80,11 +81,7 @@ SyntheticCamera::SyntheticCamera(const FaceModel& model, const SyntheticCameraOp
   std::string why;
   FACECAST_CHECK(options.IsValid(&why));
   // Camera on the face's +Z axis in front of the mouth, looking back along -Z, image y = model -Y.
-  const Eigen::Vector3f centre = MouthCentre(model_) + Eigen::Vector3f(0.0f, 0.0f, static_cast<float>(options.distance_m));
-  Eigen::Matrix3f r;
-  r << 1, 0, 0, 0, -1, 0, 0, 0, -1;
-  camera_from_model_.linear() = r;
-  camera_from_model_.translation() = -r * centre;
+  camera_from_model_ = NominalCameraFromModel(model_, options.distance_m);
   std::uniform_real_distribution<float> u(-1.0f, 1.0f);
   const float v = static_cast<float>(options.light_variation);
   // Light from above-front, direction and gain varying per sequence (model frame, towards the light).
