@@ -11,6 +11,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
 
@@ -220,12 +221,12 @@ TEST_F(Cli, LiveMappingOverUdp) {
                              " 2>" + P("live.err");
   FILE* mapper = popen(listen.c_str(), "r");
   ASSERT_NE(mapper, nullptr);
-  // Wait until it listens (its first progress line), then stream 5 s at 10x speed.
+  // Wait until it listens (its first progress line), then stream 5 s at 5x speed.
   for (int i = 0; i < 100 && Slurp(P("live.err")).find("listening") == std::string::npos; ++i) {
     usleep(50000);
   }
   Outcome stream = Capture("simulate --out " + P("w2") + " --wearing 2 --duration 5 --stream " +
-                       endpoint + " --speed 10");
+                       endpoint + " --speed 5");
   EXPECT_EQ(stream.exit_code, 0) << stream.err;
   const int status = pclose(mapper);
   ASSERT_TRUE(WIFEXITED(status));
@@ -245,13 +246,24 @@ TEST_F(Cli, LiveMappingOverUdp) {
                     " --out " + P("offline.csv")).exit_code, 0);
   auto offline = CsvTable::Load(P("offline.csv"));
   ASSERT_TRUE(offline.ok());
-  for (std::size_t r = 0; r < live->row_count(); r += 37) {
-    EXPECT_NEAR(*live->Number(r, 0), *offline->Number(r, 0), 1e-6);
+  // Rows are matched by time: on a loaded machine loopback UDP may drop a datagram (the receiver
+  // counts it as lost), so row numbers need not line up.
+  std::map<long, std::size_t> offline_row;
+  for (std::size_t r = 0; r < offline->row_count(); ++r) {
+    offline_row[std::lround(*offline->Number(r, 0) * 100)] = r;
+  }
+  int compared = 0;
+  for (std::size_t r = 0; r < live->row_count(); r += 7) {
+    const auto it = offline_row.find(std::lround(*live->Number(r, 0) * 100));
+    ASSERT_NE(it, offline_row.end()) << "live time " << *live->Number(r, 0);
+    EXPECT_NEAR(*live->Number(r, 0), *offline->Number(it->second, 0), 1e-6);
     for (std::size_t c = 1; c < live->column_count(); ++c) {
       // The datagram carries ADC codes: the same quantised volts as the file, so the same weights.
-      EXPECT_NEAR(*live->Number(r, c), *offline->Number(r, c), 1e-6) << r << "," << c;
+      EXPECT_NEAR(*live->Number(r, c), *offline->Number(it->second, c), 1e-6) << r << "," << c;
     }
+    ++compared;
   }
+  EXPECT_GT(compared, 40);
 }
 
 TEST_F(Cli, EvaluateWritesTablesAndPlots) {
