@@ -5,6 +5,9 @@
 #include <cstdio>
 #include <string>
 
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
 #include "command.h"
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/lip_regressor.h"
@@ -12,6 +15,7 @@
 #include "facecast/capture/face/sequence.h"
 #include "facecast/capture/face/tracker.h"
 #include "facecast/shared/csv.h"
+#include "facecast/shared/files.h"
 #include "facecast/shared/flags.h"
 
 namespace facecast::capture::face {
@@ -52,6 +56,39 @@ void ReportAccuracy(const std::filesystem::path& truth_path, const std::vector<d
   std::fprintf(stderr, "  %-20s %.3f\n", "mean over channels", total / kLowerChannelCount);
 }
 
+// Truth (grey) and estimate (colour) over time for a few channels, one strip each.
+Status PlotTraces(const std::filesystem::path& truth_path, const std::vector<double>& times,
+                  const std::vector<std::array<float, kChannelCount>>& estimate, const std::string& png) {
+  Result<CsvTable> truth = CsvTable::Load(truth_path);
+  if (!truth.ok()) return truth.status();
+  const char* names[] = {"jawOpen", "mouthFunnel", "mouthPucker", "mouthSmileLeft", "mouthLowerDownRight", "mouthRollLower"};
+  constexpr int kW = 900, kStrip = 90;
+  cv::Mat image(kStrip * 6, kW, CV_8UC3, cv::Scalar(255, 255, 255));
+  const int n = static_cast<int>(estimate.size());
+  for (int k = 0; k < 6; ++k) {
+    const int c = *ChannelIndex(names[k]);
+    std::string column = "b.";
+    auto col = truth->Column(column.append(names[k]));
+    const int top = k * kStrip;
+    cv::line(image, {0, top + kStrip - 1}, {kW, top + kStrip - 1}, cv::Scalar(200, 200, 200));
+    cv::putText(image, names[k], {4, top + 14}, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1);
+    auto y = [&](double w) { return top + kStrip - 5 - static_cast<int>(w * (kStrip - 20)); };
+    for (int i = 1; i < n; ++i) {
+      const int x0 = (i - 1) * kW / n, x1 = i * kW / n;
+      if (col && static_cast<std::size_t>(i) < truth->row_count()) {
+        Result<double> a = truth->Number(i - 1, *col), b = truth->Number(i, *col);
+        if (a.ok() && b.ok()) cv::line(image, {x0, y(*a)}, {x1, y(*b)}, cv::Scalar(160, 160, 160), 2);
+      }
+      if (!std::isnan(times[i]) && !std::isnan(times[i - 1])) {
+        cv::line(image, {x0, y(estimate[i - 1][c])}, {x1, y(estimate[i][c])}, cv::Scalar(200, 80, 0), 1);
+      }
+    }
+  }
+  std::vector<unsigned char> bytes;
+  if (!cv::imencode(".png", image, bytes)) return Status::Error(png + ": PNG encoding failed");
+  return WriteFileAtomically(png, std::string(bytes.begin(), bytes.end()));
+}
+
 int RunTrack(int argc, char** argv) {
   std::string face_path, sequence, out;
   std::int64_t identity = -1;
@@ -70,6 +107,10 @@ int RunTrack(int argc, char** argv) {
   flags.AddString("regressor", &regressor_path, "LIPS.sdm", "lip landmark regressor (default: none, depth only)");
   flags.AddBool("no-landmarks", &no_landmarks, "ignore the lip landmark regressor (depth terms only)");
   bool oracle_landmarks = false;
+  std::string diagnostics_path, plot_path;
+  flags.AddString("diagnostics", &diagnostics_path, "D.csv",
+                  "also write t,residual_mm,landmark_rms_px,confidence,associated,qp_iterations per frame");
+  flags.AddString("plot", &plot_path, "PNG", "with truth.csv: truth vs estimate traces of six channels");
   flags.AddBool("truth-landmarks", &oracle_landmarks, "use SEQ_DIR/landmarks.csv as the lip features (oracle, for evaluation)");
   double prior_sigma = TrackerOptions{}.prior_sigma;  // (Flag below.)
   flags.AddDouble("prior-sigma", &prior_sigma, "S", "pull of every weight towards 0 (default " + std::to_string(prior_sigma) + ")");
@@ -123,6 +164,7 @@ int RunTrack(int argc, char** argv) {
     header.push_back(name.append(kChannels[c].name));
   }
   CsvWriter csv(header);
+  CsvWriter diagnostics({"t", "residual_mm", "landmark_rms_px", "confidence", "associated", "qp_iterations"});
   std::vector<double> times;
   std::vector<std::array<float, kChannelCount>> estimates;
   RgbdFrame frame;
@@ -160,6 +202,9 @@ int RunTrack(int argc, char** argv) {
     std::vector<double> row = {frame.time_s};
     for (int c = kFirstLowerChannel; c < kChannelCount; ++c) row.push_back(result.weights[c]);
     csv.AddRow(row);
+    const double diag[] = {frame.time_s, result.rms_residual_m * 1000.0, result.landmark_rms_px, result.confidence,
+                           static_cast<double>(result.associated), static_cast<double>(result.qp_iterations)};
+    diagnostics.AddRow(diag, 6);
     times.push_back(frame.time_s);
     estimates.push_back(result.weights);
     if ((i + 1) % 30 == 0 || i + 1 == n) {
@@ -169,10 +214,18 @@ int RunTrack(int argc, char** argv) {
   }
   std::fprintf(stderr, "\n");
   if (Status s = csv.Save(out); !s.ok()) return Fail(argv[0], s.message());
+  if (!diagnostics_path.empty()) {
+    if (Status s = diagnostics.Save(diagnostics_path); !s.ok()) return Fail(argv[0], s.message());
+  }
   const int tracked = n - skipped;
   std::fprintf(stderr, "track: wrote %s: %d frames tracked, %d skipped, %.3f ms per frame\n", out.c_str(), tracked, skipped,
                tracked > 0 ? 1000.0 * seconds / tracked : 0.0);
   ReportAccuracy(std::filesystem::path(sequence) / "truth.csv", times, estimates);
+  if (!plot_path.empty()) {
+    if (Status s = PlotTraces(std::filesystem::path(sequence) / "truth.csv", times, estimates, plot_path); !s.ok()) {
+      return Fail(argv[0], s.message());
+    }
+  }
   return 0;
 }
 
