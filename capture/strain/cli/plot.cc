@@ -40,7 +40,7 @@ std::string Number(double v) {
 cv::Mat Axes(const Frame& f, const std::string& title, const std::string& x_label,
              const std::string& y_label, bool x_ticks) {
   cv::Mat img(kHeight, kWidth, CV_8UC3, cv::Scalar(255, 255, 255));
-  Text(&img, title, {kLeft, 30}, 0.65);
+  Text(&img, title, {kLeft, 22}, 0.65);
   cv::rectangle(img, f.At(f.x0, f.y1), f.At(f.x1, f.y0), {0, 0, 0}, 1);
   for (int i = 0; i <= 5; ++i) {
     const double y = f.y0 + (f.y1 - f.y0) * i / 5;
@@ -54,7 +54,7 @@ cv::Mat Axes(const Frame& f, const std::string& title, const std::string& x_labe
     }
   }
   Text(&img, x_label, {kWidth / 2 - 60, kHeight - kBottom + 45});
-  Text(&img, y_label, {8, kTop - 10});
+  Text(&img, y_label, {8, kTop - 6});
   return img;
 }
 
