@@ -130,7 +130,7 @@ class Reader {
 void PackPose(const HeadPose& pose, std::uint8_t out[kPoseBytes]) {
   std::memset(out, 0, kPoseBytes);
   for (int i = 0; i < 3; ++i) {
-    PutBits(out, 16 * i, 16,
+    PutBits(out, 16 * static_cast<std::size_t>(i), 16,
             static_cast<std::uint16_t>(QuantizePositionMm(pose.position_m[i])));
   }
   float q[4];
@@ -165,7 +165,7 @@ DecodeError UnpackPose(std::span<const std::uint8_t> in, HeadPose* pose) {
   if (in.size() != kPoseBytes) return DecodeError::kBadPoseLength;
   const std::uint8_t* bytes = in.data();
   for (int i = 0; i < 3; ++i) {
-    auto mm = static_cast<std::int16_t>(static_cast<std::uint16_t>(GetBits(bytes, 16 * i, 16)));
+    auto mm = static_cast<std::int16_t>(static_cast<std::uint16_t>(GetBits(bytes, 16 * static_cast<std::size_t>(i), 16)));
     if (mm == -32768) return DecodeError::kOutOfRange;  // The encoder's range is symmetric.
     pose->position_m[i] = static_cast<float>(mm) / 1000.0f;
   }
