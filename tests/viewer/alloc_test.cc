@@ -47,7 +47,10 @@ AvatarAsset SkinnedPlane() {
   attributes["JOINTS_0"] = b.AddJoints(joints);
   attributes["WEIGHTS_0"] = b.AddFloats(weights, 4);
   (void)n;
-  const int j1 = b.AddNode({{"name", "j1"}, {"translation", {0.0, 0.5, 0.0}}, {"rotation", {0.0, 0.0, 0.3826834, 0.9238795}}}, false);
+  const int j1 = b.AddNode({{"name", "j1"},
+                            {"translation", {0.0, 0.5, 0.0}},
+                            {"rotation", {0.0, 0.0, 0.3826834, 0.9238795}}},
+                           false);
   const int j0 = b.AddNode({{"name", "j0"}, {"children", {j1}}}, true);
   b.doc()["skins"] = {{{"name", "rig"}, {"joints", {j0, j1}}}};
   b.doc()["nodes"][0]["skin"] = 0;
@@ -59,10 +62,12 @@ AvatarAsset SkinnedPlane() {
 TEST(PerFrameUpdate, AllocatesNothing) {
   const AvatarAsset asset = SkinnedPlane();
   ASSERT_EQ(asset.skins.size(), 1u);
-  Result<CoeffPlayback> playback = CoeffPlayback::Parse("t,x.jawOpen,x.mouthStretchLeft\n0,0,0\n0.5,1,0.5\n1,0,1\n", "c.csv");
+  Result<CoeffPlayback> playback =
+      CoeffPlayback::Parse("t,x.jawOpen,x.mouthStretchLeft\n0,0,0\n0.5,1,0.5\n1,0,1\n", "c.csv");
   ASSERT_TRUE(playback.ok()) << playback.message();
   Result<MappingSpec> spec = ParseMappingSpec(
-      R"({"targets": {"MouthWide": {"from": {"mouthStretchLeft": 1, "jawOpen": 0.5}, "curve": {"points": [[0,0],[1,1]]}}}})", "m.json");
+      R"({"targets": {"MouthWide": {"from": {"mouthStretchLeft": 1, "jawOpen": 0.5}, "curve": {"points": [[0,0],[1,1]]}}}})",
+      "m.json");
   ASSERT_TRUE(spec.ok()) << spec.message();
   const RetargetMap map = RetargetMap::Build(asset, &*spec);
   AvatarState state(asset);
@@ -89,7 +94,8 @@ TEST(PerFrameUpdate, AllocatesNothing) {
     map.Apply(sources, state.target_weights());
     HeadPose pose;
     pose.rotation_wxyz = {0.99f, 0.1f, 0.0f, 0.0f};
-    const glm::mat4 head = HeadPoseTransform(pose, HeadPose{}, AssetCentre(asset), AssetUnitsPerMetre(asset));
+    const glm::mat4 head =
+        HeadPoseTransform(pose, HeadPose{}, AssetCentre(asset), AssetUnitsPerMetre(asset));
     state.Update(SlotPlacement(asset, frame % 2, 2, head));
     const int count = SelectActiveTargets(state.target_weights(), 1e-5f, scratch, indices, active);
     MorphCpu(primitive, state.target_weights(), positions, normals);

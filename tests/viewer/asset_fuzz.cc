@@ -1,13 +1,12 @@
 // Fuzz target: the glTF/GLB loader (ParseAvatarAsset) on hostile bytes. Whatever the input, it
-// returns an avatar or an error; it never crashes, hangs or reads out of bounds (the sanitizer build
-// and the libFuzzer run check the latter). Seeds reach the GLB header, the JSON, accessors, skins
-// and a data-URI image.
+// returns an avatar or an error; it never crashes, hangs or reads out of bounds (the sanitizer
+// build and the libFuzzer run check the latter). Seeds reach the GLB header, the JSON, accessors,
+// skins and a data-URI image.
 #include <cstdint>
-#include <string>
-#include <vector>
-
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <string>
+#include <vector>
 
 #include "facecast/shared/log.h"
 #include "facecast/viewer/avatar_asset.h"
@@ -52,18 +51,22 @@ facecast::viewer::testing::GltfBuilder Triangle(bool textured, bool skinned) {
     std::vector<std::uint8_t> png;
     cv::imencode(".png", image, png);
     attributes["TEXCOORD_0"] = b.AddFloats({0, 0, 1, 0, 0, 1}, 2);
-    material["pbrMetallicRoughness"]["baseColorTexture"] = {{"index", b.AddPngTexture(std::string(png.begin(), png.end()))}};
+    material["pbrMetallicRoughness"]["baseColorTexture"] = {
+        {"index", b.AddPngTexture(std::string(png.begin(), png.end()))}};
   }
   if (skinned) {
     attributes["JOINTS_0"] = b.AddJoints({0, 1, 0, 0, 0, 1, 0, 0, 1, 0, 0, 0});
     attributes["WEIGHTS_0"] = b.AddFloats({1, 0, 0, 0, 0.5f, 0.5f, 0, 0, 1, 0, 0, 0}, 4);
   }
   const int m = b.AddMaterial(material);
-  const int mesh = b.AddMesh({{"name", "tri"},
-                              {"primitives", {{{"attributes", attributes}, {"indices", b.AddIndices({0, 1, 2})},
-                                               {"material", m},
-                                               {"targets", {{{"POSITION", b.AddVec3({{0, 0, 0}, {0, -0.5f, 0}, {0, 0, 0}})}}}}}}},
-                              {"extras", {{"targetNames", {"jawOpen"}}}}});
+  const int mesh = b.AddMesh(
+      {{"name", "tri"},
+       {"primitives",
+        {{{"attributes", attributes},
+          {"indices", b.AddIndices({0, 1, 2})},
+          {"material", m},
+          {"targets", {{{"POSITION", b.AddVec3({{0, 0, 0}, {0, -0.5f, 0}, {0, 0, 0}})}}}}}}},
+       {"extras", {{"targetNames", {"jawOpen"}}}}});
   const int child = b.AddNode({{"name", "face"}, {"mesh", mesh}}, false);
   b.AddNode({{"name", "head"}, {"translation", {0.0, 0.5, 0.0}}, {"children", {child}}}, true);
   if (skinned) {
@@ -77,7 +80,8 @@ facecast::viewer::testing::GltfBuilder Triangle(bool textured, bool skinned) {
 
 std::vector<std::vector<std::uint8_t>> FuzzSeeds() {
   std::vector<std::vector<std::uint8_t>> seeds;
-  for (const std::string& bytes : {Triangle(false, false).ToGlb(), Triangle(true, false).ToGltf(), Triangle(false, true).ToGlb()}) {
+  for (const std::string& bytes : {Triangle(false, false).ToGlb(), Triangle(true, false).ToGltf(),
+                                   Triangle(false, true).ToGlb()}) {
     seeds.emplace_back(bytes.begin(), bytes.end());
   }
   return seeds;

@@ -5,7 +5,6 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
-
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtc/quaternion.hpp>
 
@@ -32,9 +31,9 @@ std::filesystem::path AssetsRef() {
   return env ? std::filesystem::path(env) : std::filesystem::path();
 }
 
-#define SKIP_WITHOUT_ASSETS_REF()                                                  \
-  if (AssetsRef().empty() || !std::filesystem::exists(AssetsRef() / "gltf")) {     \
-    GTEST_SKIP() << "FACECAST_ASSETS_REF (../shared/assets-ref) is absent";        \
+#define SKIP_WITHOUT_ASSETS_REF()                                              \
+  if (AssetsRef().empty() || !std::filesystem::exists(AssetsRef() / "gltf")) { \
+    GTEST_SKIP() << "FACECAST_ASSETS_REF (../shared/assets-ref) is absent";    \
   }
 
 AvatarAsset LoadPlane(bool glb = false, bool normals = true) {
@@ -51,7 +50,8 @@ Status LoadError(const std::string& name, const std::string& bytes) {
   return asset.ok() ? Status::Ok() : asset.status();
 }
 
-// --- Asset -----------------------------------------------------------------------------------------
+// --- Asset
+// -----------------------------------------------------------------------------------------
 
 TEST(AvatarAsset, LoadsTheFacePlaneAsGltfAndGlbIdentically) {
   for (bool glb : {false, true}) {
@@ -59,7 +59,8 @@ TEST(AvatarAsset, LoadsTheFacePlaneAsGltfAndGlbIdentically) {
     ASSERT_EQ(a.meshes.size(), 1u);
     const Mesh& mesh = a.meshes[0];
     EXPECT_EQ(mesh.name, "Face");
-    EXPECT_EQ(mesh.target_names, (std::vector<std::string>{"jawOpen", "Face.eyeBlink_L", "MouthWide"}));
+    EXPECT_EQ(mesh.target_names,
+              (std::vector<std::string>{"jawOpen", "Face.eyeBlink_L", "MouthWide"}));
     EXPECT_EQ(mesh.default_weights, (std::vector<float>{0.0f, 0.0f, 0.5f}));
     EXPECT_EQ(a.target_count, 3);
     ASSERT_EQ(mesh.primitives.size(), 1u);
@@ -116,7 +117,8 @@ TEST(AvatarAsset, RefusesRequiredExtensionsByName) {
   b.doc()["extensionsRequired"] = {"EXT_meshopt_compression", "KHR_texture_basisu"};
   const Status error = LoadError("meshopt.glb", b.ToGlb());
   EXPECT_NE(error.message().find("meshopt.glb"), std::string::npos) << error.message();
-  EXPECT_NE(error.message().find("EXT_meshopt_compression, KHR_texture_basisu"), std::string::npos) << error.message();
+  EXPECT_NE(error.message().find("EXT_meshopt_compression, KHR_texture_basisu"), std::string::npos)
+      << error.message();
 }
 
 TEST(AvatarAsset, AcceptsASupportedRequiredExtensionAndOptionalOnes) {
@@ -132,9 +134,11 @@ TEST(AvatarAsset, ReadsNormalisedIntegerAccessors) {
   GltfBuilder b = FacePlane::Build();
   std::vector<std::int16_t> shorts;
   for (const glm::vec3& d : FacePlane::JawDelta()) {
-    for (int c = 0; c < 3; ++c) shorts.push_back(static_cast<std::int16_t>(std::lround(d[c] * 32767.0f)));
+    for (int c = 0; c < 3; ++c)
+      shorts.push_back(static_cast<std::int16_t>(std::lround(d[c] * 32767.0f)));
   }
-  const int accessor = b.AddRaw(shorts.data(), shorts.size() * 2, 5122, "VEC3", FacePlane::Positions().size(), true);
+  const int accessor =
+      b.AddRaw(shorts.data(), shorts.size() * 2, 5122, "VEC3", FacePlane::Positions().size(), true);
   b.doc()["meshes"][0]["primitives"][0]["targets"][0]["POSITION"] = accessor;
   Result<AvatarAsset> a = LoadAvatarAsset(WriteTemp("normalized.gltf", b.ToGltf()));
   ASSERT_TRUE(a.ok()) << a.message();
@@ -195,7 +199,8 @@ TEST(AvatarAsset, MalformedFilesGiveTheirError) {
   for (const Case& c : cases) {
     const Status error = LoadError(c.name, c.bytes);
     EXPECT_NE(error.message().find(c.name), std::string::npos) << c.name << ": " << error.message();
-    EXPECT_NE(error.message().find(c.expect), std::string::npos) << c.name << ": " << error.message();
+    EXPECT_NE(error.message().find(c.expect), std::string::npos)
+        << c.name << ": " << error.message();
   }
   const Status missing = LoadAvatarAsset("/nonexistent/avatar.glb").status();
   EXPECT_NE(missing.message().find("/nonexistent/avatar.glb"), std::string::npos);
@@ -207,30 +212,35 @@ TEST(AvatarAsset, LoadsEveryReferenceModel) {
     const char* path;
     int targets;
   };
-  for (const Expect& e : {Expect{"gltf/facecap/facecap_plain.glb", 52}, Expect{"gltf/facecap/facecap_head_generic_mit.glb", 52},
-                          Expect{"gltf/khronos/SimpleMorph/SimpleMorph.glb", 2},
-                          Expect{"gltf/khronos/SimpleMorph/glTF/SimpleMorph.gltf", 2},
-                          Expect{"gltf/khronos/MorphPrimitivesTest/MorphPrimitivesTest.glb", 1},
-                          Expect{"gltf/khronos/MorphPrimitivesTest/glTF/MorphPrimitivesTest.gltf", 1},
-                          Expect{"gltf/khronos/MorphStressTest/MorphStressTest.glb", 8},
-                          Expect{"gltf/khronos/AnimatedMorphSphere/AnimatedMorphSphere.glb", 2},
-                          Expect{"gltf/khronos/AnimatedMorphCube/AnimatedMorphCube.glb", 2},
-                          Expect{"gltf/khronos/AnimatedMorphCube/glTF/AnimatedMorphCube.gltf", 2}}) {
+  for (const Expect& e :
+       {Expect{"gltf/facecap/facecap_plain.glb", 52},
+        Expect{"gltf/facecap/facecap_head_generic_mit.glb", 52},
+        Expect{"gltf/khronos/SimpleMorph/SimpleMorph.glb", 2},
+        Expect{"gltf/khronos/SimpleMorph/glTF/SimpleMorph.gltf", 2},
+        Expect{"gltf/khronos/MorphPrimitivesTest/MorphPrimitivesTest.glb", 1},
+        Expect{"gltf/khronos/MorphPrimitivesTest/glTF/MorphPrimitivesTest.gltf", 1},
+        Expect{"gltf/khronos/MorphStressTest/MorphStressTest.glb", 8},
+        Expect{"gltf/khronos/AnimatedMorphSphere/AnimatedMorphSphere.glb", 2},
+        Expect{"gltf/khronos/AnimatedMorphCube/AnimatedMorphCube.glb", 2},
+        Expect{"gltf/khronos/AnimatedMorphCube/glTF/AnimatedMorphCube.gltf", 2}}) {
     Result<AvatarAsset> a = LoadAvatarAsset(AssetsRef() / e.path);
     ASSERT_TRUE(a.ok()) << a.message();
     EXPECT_EQ(a->target_count, e.targets) << e.path;
     EXPECT_LT(a->bounds_min.x, a->bounds_max.x) << e.path;
   }
   // Names from accessors when there are no extras.targetNames (AnimatedMorphCube: "thin", "angle").
-  Result<AvatarAsset> cube = LoadAvatarAsset(AssetsRef() / "gltf/khronos/AnimatedMorphCube/AnimatedMorphCube.glb");
+  Result<AvatarAsset> cube =
+      LoadAvatarAsset(AssetsRef() / "gltf/khronos/AnimatedMorphCube/AnimatedMorphCube.glb");
   ASSERT_TRUE(cube.ok());
   EXPECT_EQ(cube->meshes[0].target_names, (std::vector<std::string>{"thin", "angle"}));
   // The textured models decode their base-colour images.
-  Result<AvatarAsset> prims = LoadAvatarAsset(AssetsRef() / "gltf/khronos/MorphPrimitivesTest/glTF/MorphPrimitivesTest.gltf");
+  Result<AvatarAsset> prims = LoadAvatarAsset(
+      AssetsRef() / "gltf/khronos/MorphPrimitivesTest/glTF/MorphPrimitivesTest.gltf");
   ASSERT_TRUE(prims.ok());
   ASSERT_EQ(prims->images.size(), 1u);
   EXPECT_GT(prims->images[0].width, 0);
-  EXPECT_EQ(prims->images[0].rgba.size(), static_cast<std::size_t>(prims->images[0].width * prims->images[0].height * 4));
+  EXPECT_EQ(prims->images[0].rgba.size(),
+            static_cast<std::size_t>(prims->images[0].width * prims->images[0].height * 4));
   EXPECT_EQ(prims->materials[0].base_color_image, 0);
   EXPECT_EQ(prims->meshes[0].default_weights, std::vector<float>{0.5f});
 }
@@ -247,7 +257,8 @@ TEST(AvatarAsset, FacecapPlainNeedsNoExtensionAndNamesAllTargets) {
   EXPECT_GE(a->FindNode("head"), 0);
 }
 
-// --- Retargeting -----------------------------------------------------------------------------------
+// --- Retargeting
+// -----------------------------------------------------------------------------------
 
 TEST(Retarget, SourcesAreTheChannelsThenTheEyes) {
   for (int c = 0; c < kChannelCount; ++c) {
@@ -287,11 +298,12 @@ TEST(Retarget, AutomaticByArkitSpellingsWithPrefixes) {
 }
 
 TEST(Retarget, AllSpellingsTheIssueNames) {
-  for (const char* spelling : {"eyeBlinkLeft", "eyeBlink_L", "EyeBlinkLeft", "eyeblinkleft", "Head_Mesh.eyeBlink_L",
-                               "blendShape1.EyeBlinkLeft"}) {
+  for (const char* spelling : {"eyeBlinkLeft", "eyeBlink_L", "EyeBlinkLeft", "eyeblinkleft",
+                               "Head_Mesh.eyeBlink_L", "blendShape1.EyeBlinkLeft"}) {
     EXPECT_EQ(FindSource(spelling), kFirstEyeSource + kEyeBlinkLeft) << spelling;
   }
-  for (const char* spelling : {"mouthSmileLeft", "mouthSmile_L", "MouthSmileLeft", "Face.mouthSmile_L", "head:mouthSmileLeft"}) {
+  for (const char* spelling : {"mouthSmileLeft", "mouthSmile_L", "MouthSmileLeft",
+                               "Face.mouthSmile_L", "head:mouthSmileLeft"}) {
     EXPECT_EQ(FindSource(spelling), ChannelIndex("mouthSmileLeft")) << spelling;
   }
 }
@@ -306,7 +318,8 @@ TEST(Retarget, MappingFileManyToManyWithGainClampAndCurves) {
       "jawOpen": {"from": {"jawOpen": 1.0}, "curve": {"points": [[0, 0], [0.5, 0.8], [1, 1]]}},
       "NotInThisAvatar": {"from": {"cheekPuff": 1}}
     }
-  })", "test.json");
+  })",
+                                              "test.json");
   ASSERT_TRUE(spec.ok()) << spec.message();
   const RetargetMap map = RetargetMap::Build(a, &*spec);
   auto channel = [](const char* name) { return static_cast<std::size_t>(*ChannelIndex(name)); };
@@ -330,7 +343,8 @@ TEST(Retarget, MappingFileManyToManyWithGainClampAndCurves) {
   EXPECT_EQ(map.report().unmatched_entries, std::vector<std::string>{"NotInThisAvatar"});
   EXPECT_TRUE(map.report().undriven_targets.empty());
   // With "auto": false only the file's targets are driven.
-  Result<MappingSpec> manual = ParseMappingSpec(R"({"auto": false, "targets": {"MouthWide": {"from": {"jawOpen": 1}}}})", "m.json");
+  Result<MappingSpec> manual = ParseMappingSpec(
+      R"({"auto": false, "targets": {"MouthWide": {"from": {"jawOpen": 1}}}})", "m.json");
   ASSERT_TRUE(manual.ok()) << manual.message();
   const RetargetMap only = RetargetMap::Build(a, &*manual);
   EXPECT_EQ(only.report().driven_target_count, 1);
@@ -347,7 +361,8 @@ TEST(Retarget, SmoothstepAndClampBelowZero) {
   const AvatarAsset a = LoadPlane();
   Result<MappingSpec> spec = ParseMappingSpec(
       R"({"targets": {"MouthWide": {"from": {"mouthClose": -1.0}, "clamp": [-0.5, 1], "curve": "smoothstep"},
-                      "jawOpen": {"from": {"mouthClose": -1.0}, "clamp": [-0.5, 1]}}})", "s.json");
+                      "jawOpen": {"from": {"mouthClose": -1.0}, "clamp": [-0.5, 1]}}})",
+      "s.json");
   ASSERT_TRUE(spec.ok()) << spec.message();
   const RetargetMap map = RetargetMap::Build(a, &*spec);
   SourceWeights s{};
@@ -363,18 +378,28 @@ TEST(Retarget, MappingErrorsNameFileTargetAndField) {
     const char* text;
     const char* expect;
   };
-  for (const Case& c : {Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": 1}}}, }", "line 1"},
-                        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpne\": 1}}}}", "target 'A': 'from': 'jawOpne' is not a channel"},
-                        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": \"x\"}}}}", "'from.jawOpen' must be a number"},
-                        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": 1}, \"gain\": true}}}", "'gain' must be a number"},
-                        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": 1}, \"clamp\": [1, 0]}}}", "'clamp' min must not exceed max"},
-                        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": 1}, \"curve\": \"cubic\"}}}", "'curve' must be"},
-                        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": 1}, \"curve\": {\"gamma\": -1}}}}", "'curve.gamma' must be > 0"},
-                        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": 1}, \"curve\": {\"points\": [[0,0],[0,1]]}}}}", "x values must increase"},
-                        Case{"{\"targets\": {\"A\": {\"gain\": 1}}}", "has no 'from'"},
-                        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": 1}, \"weight\": 1}}}", "unknown field 'weight'"},
-                        Case{"{\"mapping\": {}}", "unknown top-level field 'mapping'"},
-                        Case{"{\"auto\": 1}", "'auto' must be true or false"}}) {
+  for (const Case& c :
+       {Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": 1}}}, }", "line 1"},
+        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpne\": 1}}}}",
+             "target 'A': 'from': 'jawOpne' is not a channel"},
+        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": \"x\"}}}}",
+             "'from.jawOpen' must be a number"},
+        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": 1}, \"gain\": true}}}",
+             "'gain' must be a number"},
+        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": 1}, \"clamp\": [1, 0]}}}",
+             "'clamp' min must not exceed max"},
+        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": 1}, \"curve\": \"cubic\"}}}",
+             "'curve' must be"},
+        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": 1}, \"curve\": {\"gamma\": -1}}}}",
+             "'curve.gamma' must be > 0"},
+        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": 1}, \"curve\": {\"points\": "
+             "[[0,0],[0,1]]}}}}",
+             "x values must increase"},
+        Case{"{\"targets\": {\"A\": {\"gain\": 1}}}", "has no 'from'"},
+        Case{"{\"targets\": {\"A\": {\"from\": {\"jawOpen\": 1}, \"weight\": 1}}}",
+             "unknown field 'weight'"},
+        Case{"{\"mapping\": {}}", "unknown top-level field 'mapping'"},
+        Case{"{\"auto\": 1}", "'auto' must be true or false"}}) {
     Result<MappingSpec> spec = ParseMappingSpec(c.text, "bad.json");
     ASSERT_FALSE(spec.ok()) << c.text;
     EXPECT_NE(spec.message().find("bad.json"), std::string::npos) << spec.message();
@@ -385,7 +410,8 @@ TEST(Retarget, MappingErrorsNameFileTargetAndField) {
 TEST(Retarget, TheExampleMapInTheReadmeParses) {
   const char* source = std::getenv("FACECAST_SOURCE_DIR");
   ASSERT_NE(source, nullptr);
-  const std::filesystem::path example = std::filesystem::path(source) / "client/viewer/maps/example.json";
+  const std::filesystem::path example =
+      std::filesystem::path(source) / "client/viewer/maps/example.json";
   Result<MappingSpec> spec = LoadMappingSpec(example);
   ASSERT_TRUE(spec.ok()) << spec.message();
   EXPECT_FALSE(spec->entries.empty());
@@ -397,15 +423,18 @@ TEST(Retarget, FacecapAutoMappingDrivesAllChannels) {
   ASSERT_TRUE(a.ok()) << a.message();
   const RetargetMap map = RetargetMap::Build(*a, nullptr);
   EXPECT_TRUE(map.report().idle_channels.empty());
-  // 28 channels + 10 eye sources have a target each; eyeSquint, eyeWide, noseSneer, jaw sideways etc. don't.
+  // 28 channels + 10 eye sources have a target each; eyeSquint, eyeWide, noseSneer, jaw sideways
+  // etc. don't.
   EXPECT_EQ(map.report().driven_target_count, kSourceCount);
   EXPECT_EQ(map.report().undriven_targets.size(), static_cast<std::size_t>(52 - kSourceCount));
 }
 
-// --- CSV playback ----------------------------------------------------------------------------------
+// --- CSV playback
+// ----------------------------------------------------------------------------------
 
 TEST(CoeffPlayback, InterpolatesBetweenRowsAndLoops) {
-  Result<CoeffPlayback> p = CoeffPlayback::Parse("t,x.jawOpen,x.browInnerUp,other\n1.0,0.0,1.0,5\n1.5,1.0,0.5,6\n2.0,0.5,0.0,7\n", "c.csv");
+  Result<CoeffPlayback> p = CoeffPlayback::Parse(
+      "t,x.jawOpen,x.browInnerUp,other\n1.0,0.0,1.0,5\n1.5,1.0,0.5,6\n2.0,0.5,0.0,7\n", "c.csv");
   ASSERT_TRUE(p.ok()) << p.message();
   EXPECT_DOUBLE_EQ(p->duration(), 1.0);
   const std::size_t jaw = static_cast<std::size_t>(*ChannelIndex("jawOpen"));
@@ -428,7 +457,8 @@ TEST(CoeffPlayback, InterpolatesBetweenRowsAndLoops) {
 }
 
 TEST(CoeffPlayback, AcceptsArkitSpellingsInColumnNames) {
-  Result<CoeffPlayback> p = CoeffPlayback::Parse("t,x.mouthSmile_L,x.BrowDownRight\n0,0.2,0.3\n", "c.csv");
+  Result<CoeffPlayback> p =
+      CoeffPlayback::Parse("t,x.mouthSmile_L,x.BrowDownRight\n0,0.2,0.3\n", "c.csv");
   ASSERT_TRUE(p.ok()) << p.message();
   EXPECT_TRUE(p->has_channel(*ChannelIndex("mouthSmileLeft")));
   EXPECT_TRUE(p->has_channel(*ChannelIndex("browDownRight")));
@@ -439,17 +469,21 @@ TEST(CoeffPlayback, ErrorsNameFileLineAndColumn) {
     const char* text;
     const char* expect;
   };
-  for (const Case& c : {Case{"x.jawOpen\n0.5\n", "'t'"}, Case{"t,x.jawOpne\n0,0.5\n", "c.csv:1: column 'x.jawOpne'"},
-                        Case{"t,x.jawOpen,x.JawOpen\n0,1,1\n", "appears twice"}, Case{"t,y\n0,1\n", "no 'x.<channel>' columns"},
-                        Case{"t,x.jawOpen\n0,0.5\n1,abc\n", "c.csv:3"}, Case{"t,x.jawOpen\n0,0.5\n0,0.6\n", "c.csv:3"},
-                        Case{"t,x.jawOpen\n", "no data rows"}}) {
+  for (const Case& c :
+       {Case{"x.jawOpen\n0.5\n", "'t'"},
+        Case{"t,x.jawOpne\n0,0.5\n", "c.csv:1: column 'x.jawOpne'"},
+        Case{"t,x.jawOpen,x.JawOpen\n0,1,1\n", "appears twice"},
+        Case{"t,y\n0,1\n", "no 'x.<channel>' columns"},
+        Case{"t,x.jawOpen\n0,0.5\n1,abc\n", "c.csv:3"},
+        Case{"t,x.jawOpen\n0,0.5\n0,0.6\n", "c.csv:3"}, Case{"t,x.jawOpen\n", "no data rows"}}) {
     Result<CoeffPlayback> p = CoeffPlayback::Parse(c.text, "c.csv");
     ASSERT_FALSE(p.ok()) << c.text;
     EXPECT_NE(p.message().find(c.expect), std::string::npos) << p.message();
   }
 }
 
-// --- Procedural eyes -------------------------------------------------------------------------------
+// --- Procedural eyes
+// -------------------------------------------------------------------------------
 
 TEST(ProceduralEyes, BlinkRateAndShapeMatchTheOptions) {
   ProceduralEyesOptions options;
@@ -510,7 +544,8 @@ TEST(ProceduralEyes, OptionsAreValidated) {
   EXPECT_NE(why.find("amplitude"), std::string::npos);
 }
 
-// --- Morphing, skinning, selection -----------------------------------------------------------------
+// --- Morphing, skinning, selection
+// -----------------------------------------------------------------
 
 TEST(MorphCpu, MatchesTheClosedFormOfTheFacePlane) {
   const AvatarAsset a = LoadPlane();
@@ -535,7 +570,8 @@ TEST(SkinCpu, TwoJointsBlendLinearly) {
   p.normals = {glm::vec3(0, 0, 1), glm::vec3(0, 0, 1)};
   p.joints = {glm::u16vec4(0, 1, 0, 0), glm::u16vec4(1, 0, 0, 0)};
   p.joint_weights = {glm::vec4(0.5f, 0.5f, 0, 0), glm::vec4(1, 0, 0, 0)};
-  const std::vector<glm::mat4> joints = {glm::mat4(1.0f), glm::translate(glm::mat4(1.0f), glm::vec3(0, 2, 0))};
+  const std::vector<glm::mat4> joints = {glm::mat4(1.0f),
+                                         glm::translate(glm::mat4(1.0f), glm::vec3(0, 2, 0))};
   std::vector<glm::vec3> pos = p.positions, nrm = p.normals;
   SkinCpu(p, joints, pos, nrm);
   EXPECT_NEAR(pos[0].y, 1.0f, 1e-6);
@@ -551,13 +587,16 @@ TEST(SelectActiveTargets, KeepsNonZeroAndTheStrongestWhenFull) {
   std::vector<int> got(idx.begin(), idx.end());
   std::sort(got.begin(), got.end());
   EXPECT_EQ(got, (std::vector<int>{1, 2, 4}));  // 0.1 is the weakest of four non-zero.
-  for (int i = 0; i < n; ++i) EXPECT_EQ(aw[static_cast<std::size_t>(i)], w[static_cast<std::size_t>(idx[static_cast<std::size_t>(i)])]);
+  for (int i = 0; i < n; ++i)
+    EXPECT_EQ(aw[static_cast<std::size_t>(i)],
+              w[static_cast<std::size_t>(idx[static_cast<std::size_t>(i)])]);
   std::vector<int> idx6(6);
   std::vector<float> aw6(6);
   EXPECT_EQ(SelectActiveTargets(w, 1e-5f, scratch, idx6, aw6), 4);
 }
 
-// --- Layout and head pose --------------------------------------------------------------------------
+// --- Layout and head pose
+// --------------------------------------------------------------------------
 
 TEST(SceneLayout, SlotsAreCentredAndAvatarsNormalised) {
   const AvatarAsset a = LoadPlane();
@@ -592,13 +631,16 @@ TEST(HeadPose, IdentityIsIdentityAndYawTurnsTheAvatarToItsLeft) {
   const glm::quat down = glm::angleAxis(glm::radians(-30.0f), glm::vec3(1, 0, 0));
   EXPECT_LT((down * glm::vec3(0, 0, -1)).y, 0.0f);
   pose.rotation_wxyz = {down.w, down.x, down.y, down.z};
-  const glm::vec3 nose_down = glm::vec3(HeadPoseTransform(pose, HeadPose{}, pivot, 4.0f) * glm::vec4(pivot + glm::vec3(0, 0, 1), 1.0f)) - pivot;
+  const glm::vec3 nose_down = glm::vec3(HeadPoseTransform(pose, HeadPose{}, pivot, 4.0f) *
+                                        glm::vec4(pivot + glm::vec3(0, 0, 1), 1.0f)) -
+                              pivot;
   EXPECT_NEAR(nose_down.y, -0.5f, 1e-5);
   // Position: relative to the reference, mirrored like the rotation, clamped, scaled.
   HeadPose moved, reference;
   moved.position_m = {0.05f, 1.70f, 2.0f};
   reference.position_m = {0.0f, 1.60f, 0.0f};
-  const glm::vec3 offset = glm::vec3(HeadPoseTransform(moved, reference, pivot, 4.0f) * glm::vec4(pivot, 1.0f)) - pivot;
+  const glm::vec3 offset =
+      glm::vec3(HeadPoseTransform(moved, reference, pivot, 4.0f) * glm::vec4(pivot, 1.0f)) - pivot;
   EXPECT_NEAR(offset.x, -0.2f, 1e-5);
   EXPECT_NEAR(offset.y, 0.4f, 1e-5);
   EXPECT_NEAR(offset.z, -1.2f, 1e-5);  // 2 m clamped to 0.3 m, mirrored, x4.

@@ -1,7 +1,6 @@
 // facecast-viewer as scripts use it: the CLI contract, headless screenshots under a private Xvfb,
 // playback and pinned channels changing what is drawn, and clear errors for bad files and flags.
 #include <gtest/gtest.h>
-
 #include <sys/wait.h>
 
 #include <array>
@@ -37,7 +36,8 @@ Outcome Execute(const std::string& arguments) {
   FILE* pipe = ::popen((Viewer() + " " + arguments + " 2>&1").c_str(), "r");
   if (!pipe) return run;
   std::array<char, 4096> buffer;
-  while (std::size_t n = std::fread(buffer.data(), 1, buffer.size(), pipe)) run.output.append(buffer.data(), n);
+  while (std::size_t n = std::fread(buffer.data(), 1, buffer.size(), pipe))
+    run.output.append(buffer.data(), n);
   const int status = ::pclose(pipe);
   run.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return run;
@@ -56,7 +56,8 @@ class ViewerCli : public ::testing::Test {
   }
   void SetUp() override { ASSERT_TRUE(error_ == nullptr) << *error_; }
   static std::filesystem::path Temp(const std::string& name) {
-    const auto dir = std::filesystem::temp_directory_path() / ("facecast_cli_" + std::to_string(::getpid()));
+    const auto dir =
+        std::filesystem::temp_directory_path() / ("facecast_cli_" + std::to_string(::getpid()));
     std::filesystem::create_directories(dir);
     return dir / name;
   }
@@ -69,7 +70,9 @@ std::string* ViewerCli::error_ = nullptr;
 std::size_t DiffPixels(const RgbImage& a, const RgbImage& b) {
   std::size_t n = 0;
   for (std::size_t i = 0; i + 2 < a.rgb.size() && i + 2 < b.rgb.size(); i += 3) {
-    n += std::abs(a.rgb[i] - b.rgb[i]) + std::abs(a.rgb[i + 1] - b.rgb[i + 1]) + std::abs(a.rgb[i + 2] - b.rgb[i + 2]) > 24;
+    n += std::abs(a.rgb[i] - b.rgb[i]) + std::abs(a.rgb[i + 1] - b.rgb[i + 1]) +
+             std::abs(a.rgb[i + 2] - b.rgb[i + 2]) >
+         24;
   }
   return n;
 }
@@ -77,19 +80,23 @@ std::size_t DiffPixels(const RgbImage& a, const RgbImage& b) {
 TEST_F(ViewerCli, HelpShowsTheContract) {
   const Outcome run = Execute("--help");
   EXPECT_EQ(run.exit_code, 0);
-  for (const char* flag : {"--server", "--token", "--avatar", "--map", "--play", "--set", "--size", "--frames", "--screenshot"}) {
+  for (const char* flag : {"--server", "--token", "--avatar", "--map", "--play", "--set", "--size",
+                           "--frames", "--screenshot"}) {
     EXPECT_NE(run.output.find(flag), std::string::npos) << flag << "\n" << run.output;
   }
 }
 
 TEST_F(ViewerCli, ScreenshotOfTheDefaultAvatarsShowsTwoFacesAndPinnedJawMovesPixels) {
-  if (!std::filesystem::exists(SourceDir() / "assets/face/facecast_face_a.glb")) GTEST_SKIP() << "project avatars absent";
+  if (!std::filesystem::exists(SourceDir() / "assets/face/facecast_face_a.glb"))
+    GTEST_SKIP() << "project avatars absent";
   const auto closed = Temp("closed.png");
   const auto open = Temp("open.png");
   const Outcome a = Execute("--size 640x360 --frames 2 --msaa 0 --screenshot " + closed.string());
   ASSERT_EQ(a.exit_code, 0) << a.output;
-  EXPECT_NE(a.output.find("facecast_face_a.glb: 28 of 28 morph targets driven"), std::string::npos) << a.output;
-  const Outcome b = Execute("--size 640x360 --frames 2 --msaa 0 --set jawOpen=1 --screenshot " + open.string());
+  EXPECT_NE(a.output.find("facecast_face_a.glb: 28 of 28 morph targets driven"), std::string::npos)
+      << a.output;
+  const Outcome b =
+      Execute("--size 640x360 --frames 2 --msaa 0 --set jawOpen=1 --screenshot " + open.string());
   ASSERT_EQ(b.exit_code, 0) << b.output;
   Result<RgbImage> ia = ReadPng(closed);
   Result<RgbImage> ib = ReadPng(open);
@@ -118,12 +125,14 @@ TEST_F(ViewerCli, PlaysACoefficientCsv) {
   const auto at0 = Temp("t0.png");
   const auto at1 = Temp("t1.png");
   const auto at1_again = Temp("t1b.png");
-  const std::string common = "--avatar " + plane.string() + " --play " + csv.string() + " --size 320x240 --msaa 0";
+  const std::string common =
+      "--avatar " + plane.string() + " --play " + csv.string() + " --size 320x240 --msaa 0";
   ASSERT_EQ(Execute(common + " --frames 1 --screenshot " + at0.string()).exit_code, 0);
   // 61 frames at 60 fps: t = 1 s, jawOpen = 1.
   const Outcome r = Execute(common + " --frames 61 --screenshot " + at1.string());
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  ASSERT_EQ(Execute(common + " --frames 1 --start 1.0 --screenshot " + at1_again.string()).exit_code, 0);
+  ASSERT_EQ(
+      Execute(common + " --frames 1 --start 1.0 --screenshot " + at1_again.string()).exit_code, 0);
   Result<RgbImage> a = ReadPng(at0), b = ReadPng(at1), c = ReadPng(at1_again);
   ASSERT_TRUE(a.ok() && b.ok() && c.ok());
   EXPECT_GT(DiffPixels(*a, *b), 200u);
@@ -131,7 +140,8 @@ TEST_F(ViewerCli, PlaysACoefficientCsv) {
 }
 
 TEST_F(ViewerCli, MalformedAvatarNamesTheFileAndProblem) {
-  const auto truncated = testing::WriteTemp("cli_truncated.glb", testing::FacePlane::Build().ToGlb().substr(0, 100));
+  const auto truncated =
+      testing::WriteTemp("cli_truncated.glb", testing::FacePlane::Build().ToGlb().substr(0, 100));
   Outcome run = Execute("--avatar " + truncated.string() + " --frames 1");
   EXPECT_EQ(run.exit_code, 1);
   EXPECT_NE(run.output.find(truncated.string()), std::string::npos) << run.output;
@@ -163,14 +173,14 @@ TEST_F(ViewerCli, BadFlagsAndFilesAreRefusedClearly) {
   std::ofstream(bad_map) << "{\"targets\": {\"jawOpen\": {\"from\": {\"noSuchChannel\": 1}}}}";
   const auto bad_csv = Temp("bad.csv");
   std::ofstream(bad_csv) << "t,x.jawOpen\n0,0.1\n0.5,oops\n";
-  for (const Case& c : {Case{avatar + " --set jawOpne=1", 1, "'jawOpne' is not a channel"},
-                        Case{avatar + " --set jawOpen=x", 1, "expected a number"},
-                        Case{avatar + " --size 12by3", 1, "--size"},
-                        Case{avatar + " --morph fpga", 1, "--morph"},
-                        Case{avatar + " --map " + bad_map.string(), 1, "bad_map.json: target 'jawOpen'"},
-                        Case{avatar + " --play " + bad_csv.string(), 1, "bad.csv:3"},
-                        Case{avatar + " --server 127.0.0.1:1", 2, "--server and --token go together"},
-                        Case{avatar + " --frames", 2, "--frames needs a value"}}) {
+  for (const Case& c :
+       {Case{avatar + " --set jawOpne=1", 1, "'jawOpne' is not a channel"},
+        Case{avatar + " --set jawOpen=x", 1, "expected a number"},
+        Case{avatar + " --size 12by3", 1, "--size"}, Case{avatar + " --morph fpga", 1, "--morph"},
+        Case{avatar + " --map " + bad_map.string(), 1, "bad_map.json: target 'jawOpen'"},
+        Case{avatar + " --play " + bad_csv.string(), 1, "bad.csv:3"},
+        Case{avatar + " --server 127.0.0.1:1", 2, "--server and --token go together"},
+        Case{avatar + " --frames", 2, "--frames needs a value"}}) {
     const Outcome run = Execute(c.arguments);
     EXPECT_EQ(run.exit_code, c.exit_code) << c.arguments << "\n" << run.output;
     EXPECT_NE(run.output.find(c.expect), std::string::npos) << c.arguments << "\n" << run.output;
@@ -179,15 +189,21 @@ TEST_F(ViewerCli, BadFlagsAndFilesAreRefusedClearly) {
 
 TEST_F(ViewerCli, MappingFileDrivesAnAvatarWithOtherTargetNames) {
   const char* ref = std::getenv("FACECAST_ASSETS_REF");
-  if (!ref || !std::filesystem::exists(std::filesystem::path(ref) / "gltf")) GTEST_SKIP() << "FACECAST_ASSETS_REF absent";
-  const std::string model = (std::filesystem::path(ref) / "gltf/khronos/MorphStressTest/MorphStressTest.glb").string();
+  if (!ref || !std::filesystem::exists(std::filesystem::path(ref) / "gltf"))
+    GTEST_SKIP() << "FACECAST_ASSETS_REF absent";
+  const std::string model =
+      (std::filesystem::path(ref) / "gltf/khronos/MorphStressTest/MorphStressTest.glb").string();
   const std::string map = (SourceDir() / "client/viewer/maps/example.json").string();
   const auto a = Temp("stress0.png");
   const auto b = Temp("stress1.png");
-  const Outcome without = Execute("--avatar " + model + " --size 320x240 --msaa 0 --set jawOpen=1 --screenshot " + a.string());
+  const Outcome without = Execute(
+      "--avatar " + model + " --size 320x240 --msaa 0 --set jawOpen=1 --screenshot " + a.string());
   ASSERT_EQ(without.exit_code, 0) << without.output;
-  EXPECT_NE(without.output.find("0 of 8 morph targets driven"), std::string::npos) << without.output;
-  const Outcome with = Execute("--avatar " + model + " --map " + map + " --size 320x240 --msaa 0 --set jawOpen=1 --screenshot " + b.string());
+  EXPECT_NE(without.output.find("0 of 8 morph targets driven"), std::string::npos)
+      << without.output;
+  const Outcome with =
+      Execute("--avatar " + model + " --map " + map +
+              " --size 320x240 --msaa 0 --set jawOpen=1 --screenshot " + b.string());
   ASSERT_EQ(with.exit_code, 0) << with.output;
   EXPECT_NE(with.output.find("8 of 8 morph targets driven"), std::string::npos) << with.output;
   Result<RgbImage> ia = ReadPng(a), ib = ReadPng(b);

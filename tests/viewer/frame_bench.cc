@@ -2,12 +2,12 @@
 // CPU-morphing baseline, in the same process and window. Every frame sets new weights on every
 // channel (so both paths do full work), retargets, updates poses, morphs (all avatars' GPU passes
 // first, as the viewer does), draws, swaps and waits for the
-// GL to finish. Prints per configuration the median and 90th percentile of the wall time, the median
-// process CPU time, in ms, and the CPU-morphing / GPU-morphing ratios (> 1: the GPU path is faster).
+// GL to finish. Prints per configuration the median and 90th percentile of the wall time, the
+// median process CPU time, in ms, and the CPU-morphing / GPU-morphing ratios (> 1: the GPU path is
+// faster).
 //
 //   xvfb-run -a build/bin/viewer_frame_bench [--avatar FILE.glb] [--frames 120] [--size 1280x720]
 #include <GL/gl.h>
-
 #include <time.h>
 
 #include <algorithm>
@@ -32,10 +32,10 @@ namespace fv = facecast::viewer;
 namespace {
 
 struct Figures {
-  double median_ms = 0;      // Wall time per frame.
+  double median_ms = 0;  // Wall time per frame.
   double p90_ms = 0;
-  double cpu_median_ms = 0;  // Process CPU time per frame (all threads, llvmpipe's included): steadier
-                             // than wall time on a shared machine.
+  double cpu_median_ms = 0;  // Process CPU time per frame (all threads, llvmpipe's included):
+                             // steadier than wall time on a shared machine.
 };
 
 double ProcessCpuMs() {
@@ -49,8 +49,8 @@ double Median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
-Figures Measure(fv::GlWindow& window, fv::Renderer& renderer, const fv::AvatarAsset& asset, int count, fv::MorphMode mode,
-                int frames, int width, int height) {
+Figures Measure(fv::GlWindow& window, fv::Renderer& renderer, const fv::AvatarAsset& asset,
+                int count, fv::MorphMode mode, int frames, int width, int height) {
   std::vector<std::unique_ptr<fv::GpuAvatar>> gpu;
   std::vector<std::unique_ptr<fv::AvatarState>> states;
   const fv::RetargetMap map = fv::RetargetMap::Build(asset, nullptr);
@@ -79,22 +79,26 @@ Figures Measure(fv::GlWindow& window, fv::Renderer& renderer, const fv::AvatarAs
     renderer.BeginFrame(width, height, glm::vec3(0.1f));
     for (int i = 0; i < count; ++i) {
       for (int s = 0; s < fv::kSourceCount; ++s) {
-        sources[static_cast<std::size_t>(s)] = 0.5f + 0.5f * std::sin(0.1f * static_cast<float>(frame) + static_cast<float>(s + i));
+        sources[static_cast<std::size_t>(s)] =
+            0.5f + 0.5f * std::sin(0.1f * static_cast<float>(frame) + static_cast<float>(s + i));
       }
       map.Apply(sources, states[static_cast<std::size_t>(i)]->target_weights());
-      states[static_cast<std::size_t>(i)]->Update(fv::SlotPlacement(asset, i, count, glm::mat4(1.0f)));
+      states[static_cast<std::size_t>(i)]->Update(
+          fv::SlotPlacement(asset, i, count, glm::mat4(1.0f)));
       if (mode == fv::MorphMode::kGpu) {
-        handles[static_cast<std::size_t>(i)] = renderer.PrepareMorph(*gpu[static_cast<std::size_t>(i)], *states[static_cast<std::size_t>(i)]);
+        handles[static_cast<std::size_t>(i)] = renderer.PrepareMorph(
+            *gpu[static_cast<std::size_t>(i)], *states[static_cast<std::size_t>(i)]);
       }
     }
     for (int i = 0; i < count; ++i) {
-      renderer.Draw(*gpu[static_cast<std::size_t>(i)], *states[static_cast<std::size_t>(i)], view, mode,
-                    handles[static_cast<std::size_t>(i)]);
+      renderer.Draw(*gpu[static_cast<std::size_t>(i)], *states[static_cast<std::size_t>(i)], view,
+                    mode, handles[static_cast<std::size_t>(i)]);
     }
     window.SwapBuffers();
     glFinish();
     window.PollEvents();
-    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    const double ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     if (frame >= warmup) {
       times.push_back(ms);
       cpu_times.push_back(ProcessCpuMs() - cpu_start);
@@ -116,14 +120,18 @@ int main(int argc, char** argv) {
   std::int64_t frames = 120;
   std::string size = "1280x720";
   facecast::FlagParser flags("viewer_frame_bench", "[--avatar FILE.glb] [--frames N] [--size WxH]",
-                             "Frame time with 1, 4 and 8 avatars, GPU morphing vs the CPU-morphing baseline (run under xvfb-run -a).");
-  flags.AddString("avatar", &avatar, "FILE.glb", "avatar to replicate (default: assets/face/facecast_face_a.glb)");
-  flags.AddInt("frames", &frames, "N", "measured frames per configuration (default 120, after 10 warm-up frames)");
+                             "Frame time with 1, 4 and 8 avatars, GPU morphing vs the CPU-morphing "
+                             "baseline (run under xvfb-run -a).");
+  flags.AddString("avatar", &avatar, "FILE.glb",
+                  "avatar to replicate (default: assets/face/facecast_face_a.glb)");
+  flags.AddInt("frames", &frames, "N",
+               "measured frames per configuration (default 120, after 10 warm-up frames)");
   flags.AddString("size", &size, "WxH", "window size (default 1280x720)");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   if (avatar.empty()) avatar = FACECAST_DEFAULT_AVATAR;
   int width = 0, height = 0;
-  if (std::sscanf(size.c_str(), "%dx%d", &width, &height) != 2 || width <= 0 || height <= 0 || frames < 1) {
+  if (std::sscanf(size.c_str(), "%dx%d", &width, &height) != 2 || width <= 0 || height <= 0 ||
+      frames < 1) {
     std::fprintf(stderr, "viewer_frame_bench: bad --size or --frames\n");
     return 2;
   }
@@ -149,19 +157,25 @@ int main(int argc, char** argv) {
   for (const auto& mesh : asset->meshes) {
     for (const auto& p : mesh.primitives) vertices += p.vertex_count();
   }
-  std::printf("renderer: %s\navatar: %s (%zu vertices, %d morph targets)\nwindow %dx%d, %lld frames per configuration\n\n",
-              (*window)->RendererName().c_str(), avatar.c_str(), vertices, asset->target_count, width, height,
-              static_cast<long long>(frames));
-  std::printf("wall: median and 90th percentile of the frame time; proc: median process CPU time per frame\n");
-  std::printf("%8s  %10s  %10s  %10s  %10s  %10s  %10s  %9s  %9s\n", "avatars", "gpu wall", "gpu p90", "gpu proc",
-              "cpu wall", "cpu p90", "cpu proc", "wall c/g", "proc c/g");
+  std::printf(
+      "renderer: %s\navatar: %s (%zu vertices, %d morph targets)\nwindow %dx%d, %lld frames per "
+      "configuration\n\n",
+      (*window)->RendererName().c_str(), avatar.c_str(), vertices, asset->target_count, width,
+      height, static_cast<long long>(frames));
+  std::printf(
+      "wall: median and 90th percentile of the frame time; proc: median process CPU time per "
+      "frame\n");
+  std::printf("%8s  %10s  %10s  %10s  %10s  %10s  %10s  %9s  %9s\n", "avatars", "gpu wall",
+              "gpu p90", "gpu proc", "cpu wall", "cpu p90", "cpu proc", "wall c/g", "proc c/g");
   for (int count : {1, 4, 8}) {
     std::fprintf(stderr, "measuring %d avatar(s)...\n", count);
-    const Figures g = Measure(**window, **renderer, *asset, count, fv::MorphMode::kGpu, static_cast<int>(frames), width, height);
-    const Figures c = Measure(**window, **renderer, *asset, count, fv::MorphMode::kCpu, static_cast<int>(frames), width, height);
-    std::printf("%8d  %10.2f  %10.2f  %10.2f  %10.2f  %10.2f  %10.2f  %9.2f  %9.2f\n", count, g.median_ms, g.p90_ms,
-                g.cpu_median_ms, c.median_ms, c.p90_ms, c.cpu_median_ms, c.median_ms / g.median_ms,
-                c.cpu_median_ms / g.cpu_median_ms);
+    const Figures g = Measure(**window, **renderer, *asset, count, fv::MorphMode::kGpu,
+                              static_cast<int>(frames), width, height);
+    const Figures c = Measure(**window, **renderer, *asset, count, fv::MorphMode::kCpu,
+                              static_cast<int>(frames), width, height);
+    std::printf("%8d  %10.2f  %10.2f  %10.2f  %10.2f  %10.2f  %10.2f  %9.2f  %9.2f\n", count,
+                g.median_ms, g.p90_ms, g.cpu_median_ms, c.median_ms, c.p90_ms, c.cpu_median_ms,
+                c.median_ms / g.median_ms, c.cpu_median_ms / g.cpu_median_ms);
     std::fflush(stdout);
   }
   renderer->reset();

@@ -45,7 +45,8 @@ TEST(RenderPath, AllocatesNothingPerFrame) {
   ASSERT_TRUE(window.ok()) << window.message();
   Result<std::unique_ptr<Renderer>> renderer = Renderer::Create();
   ASSERT_TRUE(renderer.ok()) << renderer.message();
-  Result<AvatarAsset> asset = LoadAvatarAsset(testing::WriteTemp("alloc_plane.glb", testing::FacePlane::Build().ToGlb()));
+  Result<AvatarAsset> asset =
+      LoadAvatarAsset(testing::WriteTemp("alloc_plane.glb", testing::FacePlane::Build().ToGlb()));
   ASSERT_TRUE(asset.ok()) << asset.message();
   Result<std::unique_ptr<GpuAvatar>> gpu = (*renderer)->Upload(*asset);
   ASSERT_TRUE(gpu.ok()) << gpu.message();
@@ -67,14 +68,22 @@ TEST(RenderPath, AllocatesNothingPerFrame) {
     const MorphMode mode = (n / 10) % 2 == 0 ? MorphMode::kGpu : MorphMode::kCpu;
     (*renderer)->BeginFrame(320, 240, glm::vec3(0.1f));
     for (int i = 0; i < kAvatars; ++i) {
-      sources[static_cast<std::size_t>(*ChannelIndex("jawOpen"))] = static_cast<float>((n + i) % 10) / 10.0f;
+      sources[static_cast<std::size_t>(*ChannelIndex("jawOpen"))] =
+          static_cast<float>((n + i) % 10) / 10.0f;
       map.Apply(sources, states[static_cast<std::size_t>(i)]->target_weights());
-      states[static_cast<std::size_t>(i)]->Update(SlotPlacement(*asset, i, kAvatars, glm::mat4(1.0f)));
-      handles[static_cast<std::size_t>(i)] = mode == MorphMode::kGpu ? (*renderer)->PrepareMorph(**gpu, *states[static_cast<std::size_t>(i)]) : MorphHandle{};
+      states[static_cast<std::size_t>(i)]->Update(
+          SlotPlacement(*asset, i, kAvatars, glm::mat4(1.0f)));
+      handles[static_cast<std::size_t>(i)] =
+          mode == MorphMode::kGpu
+              ? (*renderer)->PrepareMorph(**gpu, *states[static_cast<std::size_t>(i)])
+              : MorphHandle{};
     }
     for (int i = 0; i < kAvatars; ++i) {
-      (*renderer)->Draw(**gpu, *states[static_cast<std::size_t>(i)], view, mode, handles[static_cast<std::size_t>(i)]);
-      (*renderer)->DrawLabel("participant 1", glm::vec2(60.0f + 100.0f * static_cast<float>(i), 220.0f), 1.0f, glm::vec4(1.0f));
+      (*renderer)->Draw(**gpu, *states[static_cast<std::size_t>(i)], view, mode,
+                        handles[static_cast<std::size_t>(i)]);
+      (*renderer)->DrawLabel("participant 1",
+                             glm::vec2(60.0f + 100.0f * static_cast<float>(i), 220.0f), 1.0f,
+                             glm::vec4(1.0f));
     }
     glReadPixels(0, 0, 320, 240, GL_RGB, GL_UNSIGNED_BYTE, pixels.data());
     checksum += pixels[320 * 120 * 3 + 160 * 3];

@@ -8,12 +8,11 @@
 #include <cstdlib>
 #include <cstring>
 #include <functional>
-#include <optional>
-#include <random>
-
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtc/quaternion.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <optional>
+#include <random>
 
 #include "facecast/viewer/avatar_asset.h"
 #include "facecast/viewer/avatar_state.h"
@@ -121,22 +120,26 @@ class RenderTest : public ::testing::Test {
       EXPECT_TRUE(gpu.ok()) << gpu.message();
       if (!gpu.ok()) return {};
       AvatarState state(asset);
-      if (!placed[i].weights.empty()) std::copy(placed[i].weights.begin(), placed[i].weights.end(), state.target_weights().begin());
-      state.Update(SlotPlacement(asset, static_cast<int>(i), static_cast<int>(placed.size()), placed[i].head));
+      if (!placed[i].weights.empty())
+        std::copy(placed[i].weights.begin(), placed[i].weights.end(),
+                  state.target_weights().begin());
+      state.Update(SlotPlacement(asset, static_cast<int>(i), static_cast<int>(placed.size()),
+                                 placed[i].head));
       renderer_->Draw(**gpu, state, view, mode);
       if (expected) ProjectCpu(asset, state, view, expected);
     }
     return ReadFramebuffer(kWidth, kHeight);
   }
 
-  static void ProjectCpu(const AvatarAsset& asset, const AvatarState& state, const ViewParams& view, Rect* rect,
-                         bool skin = true) {
+  static void ProjectCpu(const AvatarAsset& asset, const AvatarState& state, const ViewParams& view,
+                         Rect* rect, bool skin = true) {
     const glm::mat4 vp = view.projection * view.view;
     for (int n : asset.node_order) {
       const Node& node = asset.nodes[static_cast<std::size_t>(n)];
       if (node.mesh < 0) continue;
       const Mesh& mesh = asset.meshes[static_cast<std::size_t>(node.mesh)];
-      const auto weights = state.target_weights().subspan(static_cast<std::size_t>(mesh.first_target), mesh.target_names.size());
+      const auto weights = state.target_weights().subspan(
+          static_cast<std::size_t>(mesh.first_target), mesh.target_names.size());
       for (const Primitive& p : mesh.primitives) {
         std::vector<glm::vec3> pos(p.vertex_count()), nrm(p.vertex_count());
         MorphCpu(p, weights, pos, nrm);
@@ -144,7 +147,8 @@ class RenderTest : public ::testing::Test {
         if (skinned) SkinCpu(p, state.JointMatrices(node.skin), pos, nrm);
         for (std::uint32_t index : p.indices) {  // Only what triangles use is drawn.
           const glm::vec3& v = pos[index];
-          const glm::vec4 clip = vp * (skinned ? glm::vec4(v, 1.0f) : state.NodeWorld(n) * glm::vec4(v, 1.0f));
+          const glm::vec4 clip =
+              vp * (skinned ? glm::vec4(v, 1.0f) : state.NodeWorld(n) * glm::vec4(v, 1.0f));
           const float x = (clip.x / clip.w * 0.5f + 0.5f) * kWidth;
           const float y = (0.5f - clip.y / clip.w * 0.5f) * kHeight;
           rect->Add(static_cast<int>(std::lround(x)), static_cast<int>(std::lround(y)));
@@ -164,7 +168,8 @@ class RenderTest : public ::testing::Test {
     return r;
   }
 
-  static void ExpectRectNear(const Rect& drawn, const Rect& expected, int tolerance, const std::string& what) {
+  static void ExpectRectNear(const Rect& drawn, const Rect& expected, int tolerance,
+                             const std::string& what) {
     ASSERT_FALSE(drawn.empty()) << what << ": nothing drawn";
     // Geometry beyond the window is clipped.
     Rect clipped = expected;
@@ -174,7 +179,8 @@ class RenderTest : public ::testing::Test {
     clipped.y1 = std::clamp(clipped.y1, 0, kHeight - 1);
     ExpectRectNearUnclipped(drawn, clipped, tolerance, what);
   }
-  static void ExpectRectNearUnclipped(const Rect& drawn, const Rect& expected, int tolerance, const std::string& what) {
+  static void ExpectRectNearUnclipped(const Rect& drawn, const Rect& expected, int tolerance,
+                                      const std::string& what) {
     EXPECT_NEAR(drawn.x0, expected.x0, tolerance) << what;
     EXPECT_NEAR(drawn.x1, expected.x1, tolerance) << what;
     EXPECT_NEAR(drawn.y0, expected.y0, tolerance) << what;
@@ -206,7 +212,8 @@ AvatarAsset Load(const std::filesystem::path& path) {
 }
 
 AvatarAsset Plane(const std::string& texture_png = "") {
-  return Load(testing::WriteTemp(texture_png.empty() ? "render_plane.glb" : "render_plane_tex.glb", FacePlane::Build(true, texture_png).ToGlb()));
+  return Load(testing::WriteTemp(texture_png.empty() ? "render_plane.glb" : "render_plane_tex.glb",
+                                 FacePlane::Build(true, texture_png).ToGlb()));
 }
 
 TEST_F(RenderTest, MorphedPlaneCoversWhatTheCpuProjects) {
@@ -214,10 +221,14 @@ TEST_F(RenderTest, MorphedPlaneCoversWhatTheCpuProjects) {
   for (MorphMode mode : {MorphMode::kGpu, MorphMode::kCpu}) {
     for (float jaw : {0.0f, 1.0f}) {
       Rect expected;
-      const RgbImage image = Render({{&plane, {jaw, 1.0f, 1.0f}, glm::mat4(1.0f)}}, mode, &expected);
-      ExpectRectNear(Drawn(image), expected, 2, std::string(mode == MorphMode::kGpu ? "gpu" : "cpu") + " jaw " + std::to_string(jaw));
+      const RgbImage image =
+          Render({{&plane, {jaw, 1.0f, 1.0f}, glm::mat4(1.0f)}}, mode, &expected);
+      ExpectRectNear(
+          Drawn(image), expected, 2,
+          std::string(mode == MorphMode::kGpu ? "gpu" : "cpu") + " jaw " + std::to_string(jaw));
       // Red base colour factor, lit.
-      const std::uint8_t* centre = image.At((expected.x0 + expected.x1) / 2, (expected.y0 + expected.y1) / 2);
+      const std::uint8_t* centre =
+          image.At((expected.x0 + expected.x1) / 2, (expected.y0 + expected.y1) / 2);
       EXPECT_GT(centre[0], 3 * std::max<int>(centre[1], centre[2]) + 20);
       SaveOnFailure(image, "plane");
     }
@@ -235,7 +246,8 @@ TEST_F(RenderTest, HeadPoseTurnsTheAvatar) {
   HeadPose pose;
   const glm::quat q = glm::angleAxis(glm::radians(50.0f), glm::vec3(0, 1, 0));
   pose.rotation_wxyz = {q.w, q.x, q.y, q.z};
-  const glm::mat4 head = HeadPoseTransform(pose, HeadPose{}, AssetCentre(plane), AssetUnitsPerMetre(plane));
+  const glm::mat4 head =
+      HeadPoseTransform(pose, HeadPose{}, AssetCentre(plane), AssetUnitsPerMetre(plane));
   Rect straight, turned;
   Render({{&plane, {}, glm::mat4(1.0f)}}, MorphMode::kGpu, &straight);
   const RgbImage image = Render({{&plane, {}, head}}, MorphMode::kGpu, &turned);
@@ -249,7 +261,8 @@ TEST_F(RenderTest, BaseColourTextureIsSampled) {
   cv::Mat bgr(8, 8, CV_8UC3);
   for (int y = 0; y < 8; ++y) {
     for (int x = 0; x < 8; ++x) {
-      cv::Vec3b c = y < 4 ? (x < 4 ? cv::Vec3b(0, 0, 255) : cv::Vec3b(0, 255, 0)) : (x < 4 ? cv::Vec3b(255, 0, 0) : cv::Vec3b(255, 255, 255));
+      cv::Vec3b c = y < 4 ? (x < 4 ? cv::Vec3b(0, 0, 255) : cv::Vec3b(0, 255, 0))
+                          : (x < 4 ? cv::Vec3b(255, 0, 0) : cv::Vec3b(255, 255, 255));
       bgr.at<cv::Vec3b>(y, x) = c;
     }
   }
@@ -269,7 +282,8 @@ TEST_F(RenderTest, BaseColourTextureIsSampled) {
   EXPECT_EQ(dominant(qx[1], qy[0]), 1) << "top-right green";
   EXPECT_EQ(dominant(qx[0], qy[1]), 2) << "bottom-left blue";
   const std::uint8_t* white = image.At(qx[1], qy[1]);
-  EXPECT_LT(std::max({white[0], white[1], white[2]}) - std::min({white[0], white[1], white[2]}), 40) << "bottom-right white";
+  EXPECT_LT(std::max({white[0], white[1], white[2]}) - std::min({white[0], white[1], white[2]}), 40)
+      << "bottom-right white";
   SaveOnFailure(image, "texture");
 }
 
@@ -290,13 +304,14 @@ TEST_F(RenderTest, SkinnedMeshFollowsItsJoints) {
   const glm::quat roll = glm::angleAxis(glm::radians(60.0f), glm::vec3(0, 0, 1));
   const int j1 = b.AddNode({{"name", "j1"}, {"rotation", {roll.x, roll.y, roll.z, roll.w}}}, false);
   const int j0 = b.AddNode({{"name", "j0"}, {"children", {j1}}}, true);
-  // Inverse bind matrices: both joints at the origin in bind pose; the second one shifted by 0.1 in x
-  // so that a wrong joint matrix upload shows.
+  // Inverse bind matrices: both joints at the origin in bind pose; the second one shifted by 0.1 in
+  // x so that a wrong joint matrix upload shows.
   const glm::mat4 inverse_bind_1 = glm::translate(glm::mat4(1.0f), glm::vec3(0.1f, 0.0f, 0.0f));
   std::vector<float> ibm(32, 0.0f);
   for (int i = 0; i < 16; ++i) ibm[static_cast<std::size_t>(i)] = (i % 5 == 0) ? 1.0f : 0.0f;
   std::memcpy(&ibm[16], &inverse_bind_1[0][0], 64);
-  b.doc()["skins"] = {{{"name", "rig"}, {"joints", {j0, j1}}, {"inverseBindMatrices", b.AddFloats(ibm, 16)}}};
+  b.doc()["skins"] = {
+      {{"name", "rig"}, {"joints", {j0, j1}}, {"inverseBindMatrices", b.AddFloats(ibm, 16)}}};
   b.doc()["nodes"][0]["skin"] = 0;
   const AvatarAsset asset = Load(testing::WriteTemp("skinned_render.glb", b.ToGlb()));
   ASSERT_EQ(asset.skins.size(), 1u);
@@ -313,13 +328,14 @@ TEST_F(RenderTest, SkinnedMeshFollowsItsJoints) {
   Rect skinned, rigid;
   ProjectCpu(asset, state, View(1), &skinned, true);
   ProjectCpu(asset, state, View(1), &rigid, false);
-  EXPECT_GT(std::max({std::abs(skinned.x0 - rigid.x0), std::abs(skinned.x1 - rigid.x1), std::abs(skinned.y0 - rigid.y0),
-                      std::abs(skinned.y1 - rigid.y1)}),
+  EXPECT_GT(std::max({std::abs(skinned.x0 - rigid.x0), std::abs(skinned.x1 - rigid.x1),
+                      std::abs(skinned.y0 - rigid.y0), std::abs(skinned.y1 - rigid.y1)}),
             20);
 }
 
 TEST_F(RenderTest, GpuMorphingMatchesCpuMorphing) {
-  std::vector<std::filesystem::path> models = {testing::WriteTemp("match_plane.glb", FacePlane::Build().ToGlb())};
+  std::vector<std::filesystem::path> models = {
+      testing::WriteTemp("match_plane.glb", FacePlane::Build().ToGlb())};
   if (!AssetsRef().empty() && std::filesystem::exists(AssetsRef() / "gltf")) {
     models.push_back(AssetsRef() / "gltf/facecap/facecap_plain.glb");
     models.push_back(AssetsRef() / "gltf/khronos/MorphStressTest/MorphStressTest.glb");
@@ -335,7 +351,8 @@ TEST_F(RenderTest, GpuMorphingMatchesCpuMorphing) {
     for (float& w : weights) w = uniform(rng) < 0.5f ? uniform(rng) : 0.0f;
     const RgbImage gpu = Render({{&asset, weights}}, MorphMode::kGpu);
     const RgbImage cpu = Render({{&asset, weights}}, MorphMode::kCpu);
-    const RgbImage neutral = Render({{&asset, std::vector<float>(weights.size(), 0.0f)}}, MorphMode::kGpu);
+    const RgbImage neutral =
+        Render({{&asset, std::vector<float>(weights.size(), 0.0f)}}, MorphMode::kGpu);
     ASSERT_EQ(gpu.rgb.size(), cpu.rgb.size());
     std::size_t differ = 0, moved = 0;
     for (std::size_t i = 0; i < gpu.rgb.size(); i += 3) {
@@ -349,7 +366,8 @@ TEST_F(RenderTest, GpuMorphingMatchesCpuMorphing) {
     }
     // The weights change the image a lot; the two morphing paths agree up to rasterisation noise.
     EXPECT_GT(moved, 200u) << path;
-    EXPECT_LT(differ, moved / 50 + 20) << path << ": " << differ << " pixels differ, " << moved << " moved";
+    EXPECT_LT(differ, moved / 50 + 20)
+        << path << ": " << differ << " pixels differ, " << moved << " moved";
     if (::testing::Test::HasFailure()) {
       SaveOnFailure(gpu, "gpu");
       SaveOnFailure(cpu, "cpu");
@@ -360,13 +378,16 @@ TEST_F(RenderTest, GpuMorphingMatchesCpuMorphing) {
 // jawOpen at 0 and 1: changed pixels must lie where the jawOpen target moves vertices (the CPU
 // projection of the vertices the target displaces, in both poses, plus a small margin) and must not
 // reach the upper half of the face.
-void ExpectJawChangesOnlyTheMouth(RenderTest* test, const AvatarAsset& asset, const std::function<RgbImage(const std::vector<float>&)>& render,
-                                  const std::function<void(const std::vector<float>&, Rect*)>& project_moving, Rect face) {
+void ExpectJawChangesOnlyTheMouth(
+    RenderTest* test, const AvatarAsset& asset,
+    const std::function<RgbImage(const std::vector<float>&)>& render,
+    const std::function<void(const std::vector<float>&, Rect*)>& project_moving, Rect face) {
   (void)test;
   std::optional<int> jaw_target;
   for (const Mesh& mesh : asset.meshes) {
     for (std::size_t t = 0; t < mesh.target_names.size(); ++t) {
-      if (FindSource(mesh.target_names[t]) == ChannelIndex("jawOpen")) jaw_target = mesh.first_target + static_cast<int>(t);
+      if (FindSource(mesh.target_names[t]) == ChannelIndex("jawOpen"))
+        jaw_target = mesh.first_target + static_cast<int>(t);
     }
   }
   ASSERT_TRUE(jaw_target.has_value()) << asset.source << " has no jawOpen target";
@@ -385,14 +406,18 @@ void ExpectJawChangesOnlyTheMouth(RenderTest* test, const AvatarAsset& asset, co
     for (int x = 0; x < a.width; ++x) {
       const std::uint8_t* p = a.At(x, y);
       const std::uint8_t* q = b.At(x, y);
-      if (std::max({std::abs(p[0] - q[0]), std::abs(p[1] - q[1]), std::abs(p[2] - q[2])}) <= 8) continue;
+      if (std::max({std::abs(p[0] - q[0]), std::abs(p[1] - q[1]), std::abs(p[2] - q[2])}) <= 8)
+        continue;
       ++changed;
-      if (x < moving.x0 - margin || x > moving.x1 + margin || y < moving.y0 - margin || y > moving.y1 + margin) ++outside;
+      if (x < moving.x0 - margin || x > moving.x1 + margin || y < moving.y0 - margin ||
+          y > moving.y1 + margin)
+        ++outside;
       if (y < face_middle - (face.y1 - face.y0) / 10) ++upper;
     }
   }
   EXPECT_GT(changed, 300u) << asset.source << ": jawOpen changed too few pixels";
-  EXPECT_LE(outside, changed / 100) << asset.source << ": " << outside << " of " << changed << " changed pixels are outside the mouth region";
+  EXPECT_LE(outside, changed / 100) << asset.source << ": " << outside << " of " << changed
+                                    << " changed pixels are outside the mouth region";
   EXPECT_EQ(upper, 0u) << asset.source << ": jawOpen changed pixels in the upper face";
   if (::testing::Test::HasFailure()) {
     (void)WritePng(std::filesystem::temp_directory_path() / "facecast_jaw_closed.png", a);
@@ -408,10 +433,13 @@ TEST_F(RenderTest, JawOpenChangesPixelsInTheMouthRegionOnly) {
   if (!AssetsRef().empty() && std::filesystem::exists(AssetsRef() / "gltf")) {
     models.push_back(AssetsRef() / "gltf/facecap/facecap_plain.glb");
   }
-  if (models.empty()) GTEST_SKIP() << "neither the project's avatars nor the reference models are present";
+  if (models.empty())
+    GTEST_SKIP() << "neither the project's avatars nor the reference models are present";
   for (const auto& path : models) {
     const AvatarAsset asset = Load(path);
-    auto render = [&](const std::vector<float>& w) { return Render({{&asset, w}}, MorphMode::kGpu); };
+    auto render = [&](const std::vector<float>& w) {
+      return Render({{&asset, w}}, MorphMode::kGpu);
+    };
     // The moving part: project only the vertices the jaw target displaces.
     auto project_moving = [&](const std::vector<float>& w, Rect* rect) {
       const ViewParams view = View(1);
@@ -427,45 +455,56 @@ TEST_F(RenderTest, JawOpenChangesPixelsInTheMouthRegionOnly) {
           if (FindSource(mesh.target_names[t]) != ChannelIndex("jawOpen")) continue;
           for (const Primitive& p : mesh.primitives) {
             float largest = 0.0f;
-            for (const glm::vec3& d : p.position_deltas[t]) largest = std::max(largest, glm::length(d));
+            for (const glm::vec3& d : p.position_deltas[t])
+              largest = std::max(largest, glm::length(d));
             std::vector<glm::vec3> pos(p.vertex_count()), nrm(p.vertex_count());
-            MorphCpu(p, state.target_weights().subspan(static_cast<std::size_t>(mesh.first_target), mesh.target_names.size()), pos, nrm);
+            MorphCpu(p,
+                     state.target_weights().subspan(static_cast<std::size_t>(mesh.first_target),
+                                                    mesh.target_names.size()),
+                     pos, nrm);
             for (std::size_t v = 0; v < p.vertex_count(); ++v) {
               if (glm::length(p.position_deltas[t][v]) < 0.02f * largest) continue;
               const glm::vec4 clip = vp * state.NodeWorld(n) * glm::vec4(pos[v], 1.0f);
-              rect->Add(static_cast<int>((clip.x / clip.w * 0.5f + 0.5f) * kWidth), static_cast<int>((0.5f - clip.y / clip.w * 0.5f) * kHeight));
+              rect->Add(static_cast<int>((clip.x / clip.w * 0.5f + 0.5f) * kWidth),
+                        static_cast<int>((0.5f - clip.y / clip.w * 0.5f) * kHeight));
             }
           }
         }
       }
     };
     Rect face;
-    Render({{&asset, std::vector<float>(static_cast<std::size_t>(asset.target_count), 0.0f)}}, MorphMode::kGpu, &face);
+    Render({{&asset, std::vector<float>(static_cast<std::size_t>(asset.target_count), 0.0f)}},
+           MorphMode::kGpu, &face);
     ExpectJawChangesOnlyTheMouth(this, asset, render, project_moving, face);
   }
 }
 
 TEST_F(RenderTest, EveryReferenceModelRendersInBothModes) {
-  if (AssetsRef().empty() || !std::filesystem::exists(AssetsRef() / "gltf")) GTEST_SKIP() << "FACECAST_ASSETS_REF is absent";
+  if (AssetsRef().empty() || !std::filesystem::exists(AssetsRef() / "gltf"))
+    GTEST_SKIP() << "FACECAST_ASSETS_REF is absent";
   pitch_deg_ = 25.0f;  // From above: MorphPrimitivesTest is a flat square, edge-on at pitch 0.
-  for (const char* name : {"gltf/facecap/facecap_plain.glb", "gltf/facecap/facecap_head_generic_mit.glb",
-                           "gltf/khronos/SimpleMorph/SimpleMorph.glb", "gltf/khronos/MorphPrimitivesTest/MorphPrimitivesTest.glb",
-                           "gltf/khronos/MorphPrimitivesTest/glTF/MorphPrimitivesTest.gltf",
-                           "gltf/khronos/MorphStressTest/MorphStressTest.glb", "gltf/khronos/AnimatedMorphSphere/AnimatedMorphSphere.glb",
-                           "gltf/khronos/AnimatedMorphCube/AnimatedMorphCube.glb"}) {
+  for (const char* name :
+       {"gltf/facecap/facecap_plain.glb", "gltf/facecap/facecap_head_generic_mit.glb",
+        "gltf/khronos/SimpleMorph/SimpleMorph.glb",
+        "gltf/khronos/MorphPrimitivesTest/MorphPrimitivesTest.glb",
+        "gltf/khronos/MorphPrimitivesTest/glTF/MorphPrimitivesTest.gltf",
+        "gltf/khronos/MorphStressTest/MorphStressTest.glb",
+        "gltf/khronos/AnimatedMorphSphere/AnimatedMorphSphere.glb",
+        "gltf/khronos/AnimatedMorphCube/AnimatedMorphCube.glb"}) {
     const AvatarAsset asset = Load(AssetsRef() / name);
     for (MorphMode mode : {MorphMode::kGpu, MorphMode::kCpu}) {
       Rect expected;
       const RgbImage image = Render({{&asset, {}}}, mode, &expected);
-      // What is drawn is where the CPU says the geometry is (default weights, e.g. MorphPrimitivesTest's 0.5).
+      // What is drawn is where the CPU says the geometry is (default weights, e.g.
+      // MorphPrimitivesTest's 0.5).
       ExpectRectNear(Drawn(image), expected, 3, name);
     }
   }
 }
 
 // The viewer's order: every avatar's morph pass into the shared atlas first, then every draw. With
-// more instances than the atlas holds, the overflow is morphed on the CPU that frame and the atlas is
-// larger the next: the picture is the same in every case.
+// more instances than the atlas holds, the overflow is morphed on the CPU that frame and the atlas
+// is larger the next: the picture is the same in every case.
 TEST_F(RenderTest, BatchedMorphAtlasMatchesCpuAndGrowsWhenFull) {
   const AvatarAsset plane = Plane();
   const int count = 140;  // One atlas row each; the atlas starts with 128.
@@ -479,8 +518,10 @@ TEST_F(RenderTest, BatchedMorphAtlasMatchesCpuAndGrowsWhenFull) {
     std::vector<float> weights = {w, 1.0f - w, 0.5f};
     std::copy(weights.begin(), weights.end(), states.back()->target_weights().begin());
     // A 14 x 10 grid of small avatars.
-    const glm::mat4 place = glm::translate(glm::mat4(1.0f), glm::vec3((i % 14 - 6.5f) * 0.55f, (i / 14 - 4.5f) * 0.4f, 0.0f)) *
-                            glm::scale(glm::mat4(1.0f), glm::vec3(0.3f));
+    const glm::mat4 place =
+        glm::translate(glm::mat4(1.0f),
+                       glm::vec3((i % 14 - 6.5f) * 0.55f, (i / 14 - 4.5f) * 0.4f, 0.0f)) *
+        glm::scale(glm::mat4(1.0f), glm::vec3(0.3f));
     states.back()->Update(place);
   }
   OrbitCamera camera;
@@ -493,12 +534,15 @@ TEST_F(RenderTest, BatchedMorphAtlasMatchesCpuAndGrowsWhenFull) {
     renderer_->BeginFrame(kWidth, kHeight, kClear);
     std::vector<MorphHandle> handles(count);
     for (int i = 0; i < count; ++i) {
-      if (mode == MorphMode::kGpu) handles[static_cast<std::size_t>(i)] = renderer_->PrepareMorph(**uploaded, *states[static_cast<std::size_t>(i)]);
+      if (mode == MorphMode::kGpu)
+        handles[static_cast<std::size_t>(i)] =
+            renderer_->PrepareMorph(**uploaded, *states[static_cast<std::size_t>(i)]);
     }
     *overflowed = 0;
     for (int i = 0; i < count; ++i) {
       *overflowed += mode == MorphMode::kGpu && handles[static_cast<std::size_t>(i)].first_row < 0;
-      renderer_->Draw(**uploaded, *states[static_cast<std::size_t>(i)], view, mode, handles[static_cast<std::size_t>(i)]);
+      renderer_->Draw(**uploaded, *states[static_cast<std::size_t>(i)], view, mode,
+                      handles[static_cast<std::size_t>(i)]);
     }
     return ReadFramebuffer(kWidth, kHeight);
   };

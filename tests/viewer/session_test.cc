@@ -1,9 +1,8 @@
 // facecast-viewer in a live session on loopback: a real facecast server (in process, 127.0.0.1),
 // two publishing participants through the client library, and the viewer as a subscribe-only member
-// under a private Xvfb. The viewer must show one avatar per publisher, follow their frames through the
-// jitter buffer (jawOpen of the one who publishes it), and drop the one who leaves.
+// under a private Xvfb. The viewer must show one avatar per publisher, follow their frames through
+// the jitter buffer (jawOpen of the one who publishes it), and drop the one who leaves.
 #include <gtest/gtest.h>
-
 #include <sys/wait.h>
 
 #include <array>
@@ -25,7 +24,8 @@
 namespace facecast::viewer {
 namespace {
 
-net::ConnectToken Token(const net::Key& key, const std::string& address, std::uint32_t id, net::Role role) {
+net::ConnectToken Token(const net::Key& key, const std::string& address, std::uint32_t id,
+                        net::Role role) {
   net::TokenRequest request;
   request.server_address = address;
   request.session_name = "viewer-test";
@@ -97,7 +97,11 @@ TEST(ViewerSession, ShowsOneAvatarPerPublisherFollowsFramesAndDropsWhoLeaves) {
   std::unique_ptr<client::Client> a = Connect(Token(key, address, 7, net::Role::kPublish));
   std::unique_ptr<client::Client> b = Connect(Token(key, address, 8, net::Role::kPublish));
   ASSERT_TRUE(a && b);
-  ASSERT_TRUE(WaitFor([&] { return a->state() == client::State::kConnected && b->state() == client::State::kConnected; }, 5000));
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        return a->state() == client::State::kConnected && b->state() == client::State::kConnected;
+      },
+      5000));
   std::atomic<bool> publishing{true};
   std::atomic<bool> b_publishing{true};
   std::thread publisher([&] {
@@ -115,7 +119,8 @@ TEST(ViewerSession, ShowsOneAvatarPerPublisherFollowsFramesAndDropsWhoLeaves) {
   });
 
   const auto token_path = testing::WriteTemp("viewer.token", "");
-  ASSERT_TRUE(net::WriteTokenFile(token_path, Token(key, address, 100, net::Role::kSubscribe)).ok());
+  ASSERT_TRUE(
+      net::WriteTokenFile(token_path, Token(key, address, 100, net::Role::kSubscribe)).ok());
   const auto plane = testing::WriteTemp("session_plane.glb", testing::FacePlane::Build().ToGlb());
   const auto both_png = testing::WriteTemp("session_both.png", "");
   const auto one_png = testing::WriteTemp("session_one.png", "");
@@ -123,10 +128,12 @@ TEST(ViewerSession, ShowsOneAvatarPerPublisherFollowsFramesAndDropsWhoLeaves) {
   const std::string viewer = std::string(bin ? bin : ".") + "/facecast-viewer";
 
   // Run 1: both publishers, a screenshot after 2 s.
-  auto run_viewer = [&](const std::filesystem::path& png, int frames, std::string* output, std::mutex* mutex) {
-    const std::string command = viewer + " --server " + address + " --token " + token_path.string() + " --avatar " +
-                                plane.string() + " --size 640x360 --msaa 0 --fps 30 --frames " + std::to_string(frames) +
-                                " --screenshot " + png.string() + " 2>&1";
+  auto run_viewer = [&](const std::filesystem::path& png, int frames, std::string* output,
+                        std::mutex* mutex) {
+    const std::string command = viewer + " --server " + address + " --token " +
+                                token_path.string() + " --avatar " + plane.string() +
+                                " --size 640x360 --msaa 0 --fps 30 --frames " +
+                                std::to_string(frames) + " --screenshot " + png.string() + " 2>&1";
     FILE* pipe = ::popen(command.c_str(), "r");
     if (!pipe) return -1;
     std::array<char, 256> buffer;
@@ -151,16 +158,19 @@ TEST(ViewerSession, ShowsOneAvatarPerPublisherFollowsFramesAndDropsWhoLeaves) {
   ASSERT_GT(right.width(), 20);
   // One of the two has its jaw open: its lower edge reaches 1.25 times as far (the plane's jawOpen
   // target moves the lower half down by a quarter of the height).
-  const double ratio = static_cast<double>(std::max(left.height(), right.height())) / std::min(left.height(), right.height());
+  const double ratio = static_cast<double>(std::max(left.height(), right.height())) /
+                       std::min(left.height(), right.height());
   EXPECT_NEAR(ratio, 1.25, 0.06) << left.height() << " vs " << right.height();
 
   // Run 2: participant 8 leaves while the viewer watches; at the end one avatar, centred, jaw open.
   output.clear();
   std::thread leaver([&] {
-    WaitFor([&] {
-      std::lock_guard<std::mutex> lock(mutex);
-      return output.find("participant 8 joined") != std::string::npos;
-    }, 10000);
+    WaitFor(
+        [&] {
+          std::lock_guard<std::mutex> lock(mutex);
+          return output.find("participant 8 joined") != std::string::npos;
+        },
+        10000);
     b_publishing = false;
     b->Close();
   });
@@ -176,7 +186,8 @@ TEST(ViewerSession, ShowsOneAvatarPerPublisherFollowsFramesAndDropsWhoLeaves) {
   EXPECT_NEAR((single.x0 + single.x1) / 2.0, 320.0, 6.0);
   // Height 1.25 (jaw open) over width 1.1 (the undriven MouthWide target keeps its default 0.5,
   // widening the lower half by 10 %).
-  EXPECT_NEAR(static_cast<double>(single.height()) / single.width(), 1.25 / 1.1, 0.05) << "participant 7's jaw is open";
+  EXPECT_NEAR(static_cast<double>(single.height()) / single.width(), 1.25 / 1.1, 0.05)
+      << "participant 7's jaw is open";
 
   publishing = false;
   publisher.join();

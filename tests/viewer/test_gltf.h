@@ -3,17 +3,16 @@
 // or .glb, and a canned "face plane" avatar.
 #pragma once
 
+#include <unistd.h>
+
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <string>
-#include <vector>
-
-#include <unistd.h>
-
 #include <glm/glm.hpp>
 #include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
 
 namespace facecast::viewer::testing {
 
@@ -22,15 +21,18 @@ inline std::string Base64(const std::string& bytes) {
   std::string out;
   std::size_t i = 0;
   for (; i + 2 < bytes.size(); i += 3) {
-    const unsigned v = (static_cast<unsigned char>(bytes[i]) << 16) | (static_cast<unsigned char>(bytes[i + 1]) << 8) |
+    const unsigned v = (static_cast<unsigned char>(bytes[i]) << 16) |
+                       (static_cast<unsigned char>(bytes[i + 1]) << 8) |
                        static_cast<unsigned char>(bytes[i + 2]);
-    out += {kDigits[(v >> 18) & 63], kDigits[(v >> 12) & 63], kDigits[(v >> 6) & 63], kDigits[v & 63]};
+    out +=
+        {kDigits[(v >> 18) & 63], kDigits[(v >> 12) & 63], kDigits[(v >> 6) & 63], kDigits[v & 63]};
   }
   if (i + 1 == bytes.size()) {
     const unsigned v = static_cast<unsigned char>(bytes[i]) << 16;
     out += {kDigits[(v >> 18) & 63], kDigits[(v >> 12) & 63], '=', '='};
   } else if (i + 2 == bytes.size()) {
-    const unsigned v = (static_cast<unsigned char>(bytes[i]) << 16) | (static_cast<unsigned char>(bytes[i + 1]) << 8);
+    const unsigned v = (static_cast<unsigned char>(bytes[i]) << 16) |
+                       (static_cast<unsigned char>(bytes[i + 1]) << 8);
     out += {kDigits[(v >> 18) & 63], kDigits[(v >> 12) & 63], kDigits[(v >> 6) & 63], '='};
   }
   return out;
@@ -41,15 +43,25 @@ class GltfBuilder {
   using Json = nlohmann::json;
   GltfBuilder() {
     doc_ = {{"asset", {{"version", "2.0"}, {"generator", "facecast tests"}}},
-            {"accessors", Json::array()}, {"bufferViews", Json::array()}, {"meshes", Json::array()},
-            {"nodes", Json::array()}, {"scenes", Json::array({Json{{"nodes", Json::array()}}})}, {"scene", 0}};
+            {"accessors", Json::array()},
+            {"bufferViews", Json::array()},
+            {"meshes", Json::array()},
+            {"nodes", Json::array()},
+            {"scenes", Json::array({Json{{"nodes", Json::array()}}})},
+            {"scene", 0}};
   }
   Json& doc() { return doc_; }
 
   int AddFloats(const std::vector<float>& values, int components, const std::string& name = "") {
     const int view = AddView(values.data(), values.size() * 4);
-    Json accessor = {{"bufferView", view}, {"componentType", 5126}, {"count", values.size() / static_cast<std::size_t>(components)},
-                     {"type", components == 1 ? "SCALAR" : components == 2 ? "VEC2" : components == 3 ? "VEC3" : components == 4 ? "VEC4" : "MAT4"}};
+    Json accessor = {{"bufferView", view},
+                     {"componentType", 5126},
+                     {"count", values.size() / static_cast<std::size_t>(components)},
+                     {"type", components == 1   ? "SCALAR"
+                              : components == 2 ? "VEC2"
+                              : components == 3 ? "VEC3"
+                              : components == 4 ? "VEC4"
+                                                : "MAT4"}};
     if (components == 3) {
       glm::vec3 lo(1e30f), hi(-1e30f);
       for (std::size_t i = 0; i + 2 < values.size(); i += 3) {
@@ -70,20 +82,29 @@ class GltfBuilder {
   }
   int AddIndices(const std::vector<std::uint32_t>& indices) {
     const int view = AddView(indices.data(), indices.size() * 4);
-    doc_["accessors"].push_back({{"bufferView", view}, {"componentType", 5125}, {"count", indices.size()}, {"type", "SCALAR"}});
+    doc_["accessors"].push_back({{"bufferView", view},
+                                 {"componentType", 5125},
+                                 {"count", indices.size()},
+                                 {"type", "SCALAR"}});
     return static_cast<int>(doc_["accessors"].size()) - 1;
   }
   int AddJoints(const std::vector<std::uint16_t>& joints) {
     const int view = AddView(joints.data(), joints.size() * 2);
-    doc_["accessors"].push_back({{"bufferView", view}, {"componentType", 5123}, {"count", joints.size() / 4}, {"type", "VEC4"}});
+    doc_["accessors"].push_back({{"bufferView", view},
+                                 {"componentType", 5123},
+                                 {"count", joints.size() / 4},
+                                 {"type", "VEC4"}});
     return static_cast<int>(doc_["accessors"].size()) - 1;
   }
   // Any accessor from raw little-endian bytes.
-  int AddRaw(const void* data, std::size_t bytes, int component_type, const std::string& type, std::size_t count,
-             bool normalized) {
+  int AddRaw(const void* data, std::size_t bytes, int component_type, const std::string& type,
+             std::size_t count, bool normalized) {
     const int view = AddView(data, bytes);
-    doc_["accessors"].push_back({{"bufferView", view}, {"componentType", component_type}, {"count", count},
-                                 {"type", type}, {"normalized", normalized}});
+    doc_["accessors"].push_back({{"bufferView", view},
+                                 {"componentType", component_type},
+                                 {"count", count},
+                                 {"type", type},
+                                 {"normalized", normalized}});
     return static_cast<int>(doc_["accessors"].size()) - 1;
   }
   int AddMesh(const Json& mesh) {
@@ -111,7 +132,9 @@ class GltfBuilder {
 
   std::string ToGltf() const {
     Json doc = doc_;
-    doc["buffers"] = Json::array({{{"byteLength", bin_.size()}, {"uri", "data:application/octet-stream;base64," + Base64(bin_)}}});
+    doc["buffers"] =
+        Json::array({{{"byteLength", bin_.size()},
+                      {"uri", "data:application/octet-stream;base64," + Base64(bin_)}}});
     return doc.dump(1);
   }
   std::string ToGlb() const {
@@ -152,13 +175,15 @@ class GltfBuilder {
 //   0 "jawOpen"        every vertex with y < 0 moves down by 0.25 (its normal delta is zero)
 //   1 "Face.eyeBlink_L" the top-left vertex moves right by 0.1
 //   2 "MouthWide"      (no ARKit name) vertices with y < 0 move outward in x by 0.2 * x
-// and mesh.weights [0, 0, 0.5]. In scene space the plane spans y in [0, 1] (the head's translation).
+// and mesh.weights [0, 0, 0.5]. In scene space the plane spans y in [0, 1] (the head's
+// translation).
 struct FacePlane {
   static constexpr int kGrid = 9;
   static std::vector<glm::vec3> Positions() {
     std::vector<glm::vec3> p;
     for (int j = 0; j < kGrid; ++j) {
-      for (int i = 0; i < kGrid; ++i) p.emplace_back(-0.5f + i / float(kGrid - 1), -0.5f + j / float(kGrid - 1), 0.0f);
+      for (int i = 0; i < kGrid; ++i)
+        p.emplace_back(-0.5f + i / float(kGrid - 1), -0.5f + j / float(kGrid - 1), 0.0f);
     }
     return p;
   }
@@ -184,7 +209,8 @@ struct FacePlane {
   }
   static std::vector<glm::vec3> WideDelta() {
     std::vector<glm::vec3> d;
-    for (const glm::vec3& p : Positions()) d.emplace_back(p.y < 0.0f ? 0.2f * p.x : 0.0f, 0.0f, 0.0f);
+    for (const glm::vec3& p : Positions())
+      d.emplace_back(p.y < 0.0f ? 0.2f * p.x : 0.0f, 0.0f, 0.0f);
     return d;
   }
 
@@ -195,24 +221,31 @@ struct FacePlane {
     const std::vector<glm::vec3> zero(Positions().size(), glm::vec3(0.0f));
     nlohmann::json attributes = {{"POSITION", b.AddVec3(Positions())}};
     if (with_normals) attributes["NORMAL"] = b.AddVec3(normals);
-    nlohmann::json material = {{"name", "skin"}, {"pbrMetallicRoughness", {{"baseColorFactor", {0.9, 0.1, 0.1, 1.0}}}}};
+    nlohmann::json material = {
+        {"name", "skin"}, {"pbrMetallicRoughness", {{"baseColorFactor", {0.9, 0.1, 0.1, 1.0}}}}};
     if (!texture_png.empty()) {
       std::vector<float> uv;
       for (const glm::vec3& p : Positions()) uv.insert(uv.end(), {p.x + 0.5f, 0.5f - p.y});
       attributes["TEXCOORD_0"] = b.AddFloats(uv, 2);
       material["pbrMetallicRoughness"]["baseColorFactor"] = {1.0, 1.0, 1.0, 1.0};
-      material["pbrMetallicRoughness"]["baseColorTexture"] = {{"index", b.AddPngTexture(texture_png)}};
+      material["pbrMetallicRoughness"]["baseColorTexture"] = {
+          {"index", b.AddPngTexture(texture_png)}};
     }
     const int material_index = b.AddMaterial(material);
     nlohmann::json targets = nlohmann::json::array();
-    targets.push_back({{"POSITION", b.AddVec3(JawDelta(), "jaw accessor")}, {"NORMAL", b.AddVec3(zero)}});
+    targets.push_back(
+        {{"POSITION", b.AddVec3(JawDelta(), "jaw accessor")}, {"NORMAL", b.AddVec3(zero)}});
     targets.push_back({{"POSITION", b.AddVec3(BlinkDelta())}});
     targets.push_back({{"POSITION", b.AddVec3(WideDelta())}});
-    const int mesh = b.AddMesh({{"name", "Face"},
-                                {"primitives", {{{"attributes", attributes}, {"indices", b.AddIndices(Indices())},
-                                                 {"material", material_index}, {"targets", targets}}}},
-                                {"weights", {0.0, 0.0, 0.5}},
-                                {"extras", {{"targetNames", {"jawOpen", "Face.eyeBlink_L", "MouthWide"}}}}});
+    const int mesh =
+        b.AddMesh({{"name", "Face"},
+                   {"primitives",
+                    {{{"attributes", attributes},
+                      {"indices", b.AddIndices(Indices())},
+                      {"material", material_index},
+                      {"targets", targets}}}},
+                   {"weights", {0.0, 0.0, 0.5}},
+                   {"extras", {{"targetNames", {"jawOpen", "Face.eyeBlink_L", "MouthWide"}}}}});
     const int face = b.AddNode({{"name", "face"}, {"mesh", mesh}}, false);
     b.AddNode({{"name", "head"}, {"translation", {0.0, 0.5, 0.0}}, {"children", {face}}}, true);
     return b;
@@ -220,7 +253,8 @@ struct FacePlane {
 };
 
 inline std::filesystem::path WriteTemp(const std::string& name, const std::string& bytes) {
-  const std::filesystem::path dir = std::filesystem::temp_directory_path() / ("facecast_viewer_test_" + std::to_string(::getpid()));
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() /
+                                    ("facecast_viewer_test_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   const std::filesystem::path path = dir / name;
   std::ofstream(path, std::ios::binary) << bytes;

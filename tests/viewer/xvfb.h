@@ -30,13 +30,15 @@ class Xvfb {
         continue;
       }
       const std::string name = ":" + std::to_string(display);
-      const char* argv[] = {"Xvfb", name.c_str(), "-screen", "0", "1920x1200x24", "-nolisten", "tcp", "-noreset", nullptr};
+      const char* argv[] = {"Xvfb",      name.c_str(), "-screen",  "0",    "1920x1200x24",
+                            "-nolisten", "tcp",        "-noreset", nullptr};
       pid_t pid = 0;
       posix_spawn_file_actions_t actions;
       posix_spawn_file_actions_init(&actions);
       posix_spawn_file_actions_addopen(&actions, 1, "/dev/null", O_WRONLY, 0);
       posix_spawn_file_actions_addopen(&actions, 2, "/dev/null", O_WRONLY, 0);
-      const int rc = posix_spawnp(&pid, "Xvfb", &actions, nullptr, const_cast<char**>(argv), environ);
+      const int rc =
+          posix_spawnp(&pid, "Xvfb", &actions, nullptr, const_cast<char**>(argv), environ);
       posix_spawn_file_actions_destroy(&actions);
       if (rc != 0) {
         *why = "cannot start Xvfb (is the xvfb package installed?)";
@@ -45,7 +47,8 @@ class Xvfb {
       const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
       while (std::chrono::steady_clock::now() < deadline) {
         int status = 0;
-        if (::waitpid(pid, &status, WNOHANG) == pid) break;  // Lost a race for the number: next one.
+        if (::waitpid(pid, &status, WNOHANG) == pid)
+          break;  // Lost a race for the number: next one.
         if (std::filesystem::exists("/tmp/.X11-unix/X" + std::to_string(display))) {
           std::this_thread::sleep_for(std::chrono::milliseconds(100));
           ::setenv("DISPLAY", name.c_str(), 1);

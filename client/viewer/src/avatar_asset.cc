@@ -1,15 +1,15 @@
 #include "facecast/viewer/avatar_asset.h"
 
+#include <tiny_gltf.h>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstring>
-#include <limits>
-
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtc/type_ptr.hpp>
+#include <limits>
 #include <nlohmann/json.hpp>
-#include <tiny_gltf.h>
 
 #include "facecast/shared/files.h"
 #include "facecast/shared/log.h"
@@ -23,13 +23,15 @@ constexpr std::string_view kSupportedRequired[] = {"KHR_mesh_quantization"};
 // naming the file and the element instead of reading out of bounds.
 class Reader {
  public:
-  Reader(const tinygltf::Model& model, std::string source) : model_(model), source_(std::move(source)) {}
+  Reader(const tinygltf::Model& model, std::string source)
+      : model_(model), source_(std::move(source)) {}
 
   Status Error(const std::string& what) const { return Status::Error(source_ + ": " + what); }
 
   // Reads accessor `index` as floats, `components` per element (normalised integers are scaled to
   // [0,1] or [-1,1] as glTF defines, other integers converted). Sparse accessors are applied.
-  Status ReadFloats(int index, int components, const std::string& what, std::vector<float>* out) const {
+  Status ReadFloats(int index, int components, const std::string& what,
+                    std::vector<float>* out) const {
     out->clear();
     if (index < 0 || index >= static_cast<int>(model_.accessors.size())) {
       return Error(what + ": accessor " + std::to_string(index) + " does not exist");
@@ -39,28 +41,32 @@ class Reader {
     if (tinygltf::GetNumComponentsInType(static_cast<std::uint32_t>(accessor.type)) != components) {
       return Error(where + ": expected " + std::to_string(components) + " components per element");
     }
-    const int component_size = tinygltf::GetComponentSizeInBytes(static_cast<std::uint32_t>(accessor.componentType));
+    const int component_size =
+        tinygltf::GetComponentSizeInBytes(static_cast<std::uint32_t>(accessor.componentType));
     if (component_size <= 0 || accessor.componentType == TINYGLTF_COMPONENT_TYPE_DOUBLE) {
-      return Error(where + ": unsupported component type " + std::to_string(accessor.componentType));
+      return Error(where + ": unsupported component type " +
+                   std::to_string(accessor.componentType));
     }
-    if (accessor.count > (std::size_t{1} << 26)) return Error(where + ": implausible count " + std::to_string(accessor.count));
+    if (accessor.count > (std::size_t{1} << 26))
+      return Error(where + ": implausible count " + std::to_string(accessor.count));
     out->assign(accessor.count * static_cast<std::size_t>(components), 0.0f);
     if (accessor.bufferView >= 0) {
-      FACECAST_RETURN_IF_ERROR(ReadElements(accessor.bufferView, accessor.byteOffset, accessor.count, components,
-                                            accessor.componentType, accessor.normalized, where, out->data()));
+      FACECAST_RETURN_IF_ERROR(ReadElements(accessor.bufferView, accessor.byteOffset,
+                                            accessor.count, components, accessor.componentType,
+                                            accessor.normalized, where, out->data()));
     }
     if (!accessor.sparse.isSparse) return Status::Ok();
     const auto count = static_cast<std::size_t>(std::max(accessor.sparse.count, 0));
     std::vector<float> indices(count);
-    FACECAST_RETURN_IF_ERROR(ReadElements(accessor.sparse.indices.bufferView,
-                                          static_cast<std::size_t>(accessor.sparse.indices.byteOffset), count, 1,
-                                          accessor.sparse.indices.componentType, false, where + " sparse indices",
-                                          indices.data()));
+    FACECAST_RETURN_IF_ERROR(ReadElements(
+        accessor.sparse.indices.bufferView,
+        static_cast<std::size_t>(accessor.sparse.indices.byteOffset), count, 1,
+        accessor.sparse.indices.componentType, false, where + " sparse indices", indices.data()));
     std::vector<float> values(count * static_cast<std::size_t>(components));
-    FACECAST_RETURN_IF_ERROR(ReadElements(accessor.sparse.values.bufferView,
-                                          static_cast<std::size_t>(accessor.sparse.values.byteOffset), count, components,
-                                          accessor.componentType, accessor.normalized, where + " sparse values",
-                                          values.data()));
+    FACECAST_RETURN_IF_ERROR(ReadElements(
+        accessor.sparse.values.bufferView,
+        static_cast<std::size_t>(accessor.sparse.values.byteOffset), count, components,
+        accessor.componentType, accessor.normalized, where + " sparse values", values.data()));
     for (std::size_t i = 0; i < count; ++i) {
       const auto target = static_cast<std::size_t>(indices[i]);
       if (indices[i] < 0 || target >= accessor.count) {
@@ -79,7 +85,8 @@ class Reader {
     }
     const tinygltf::Accessor& accessor = model_.accessors[static_cast<std::size_t>(index)];
     const int type = accessor.componentType;
-    if (type != TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE && type != TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT &&
+    if (type != TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE &&
+        type != TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT &&
         type != TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT) {
       return Error(what + ": indices must be unsigned byte, short or int");
     }
@@ -87,18 +94,22 @@ class Reader {
     const tinygltf::BufferView* view = nullptr;
     const std::uint8_t* base = nullptr;
     std::size_t stride = 0;
-    FACECAST_RETURN_IF_ERROR(Locate(accessor.bufferView, accessor.byteOffset, accessor.count, 1, type, what,
-                                    &view, &base, &stride));
+    FACECAST_RETURN_IF_ERROR(Locate(accessor.bufferView, accessor.byteOffset, accessor.count, 1,
+                                    type, what, &view, &base, &stride));
     out->resize(accessor.count);
     for (std::size_t i = 0; i < accessor.count; ++i) {
       const std::uint8_t* p = base + i * stride;
       std::uint32_t v = 0;
       if (type == TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE) v = *p;
-      if (type == TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT) { std::uint16_t s; std::memcpy(&s, p, 2); v = s; }
+      if (type == TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT) {
+        std::uint16_t s;
+        std::memcpy(&s, p, 2);
+        v = s;
+      }
       if (type == TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT) std::memcpy(&v, p, 4);
       if (v >= vertex_count) {
-        return Error(what + ": index " + std::to_string(v) + " out of range (" + std::to_string(vertex_count) +
-                     " vertices)");
+        return Error(what + ": index " + std::to_string(v) + " out of range (" +
+                     std::to_string(vertex_count) + " vertices)");
       }
       (*out)[i] = v;
     }
@@ -106,9 +117,9 @@ class Reader {
   }
 
  private:
-  Status Locate(int view_index, std::size_t byte_offset, std::size_t count, int components, int component_type,
-                const std::string& where, const tinygltf::BufferView** view_out, const std::uint8_t** base,
-                std::size_t* stride) const {
+  Status Locate(int view_index, std::size_t byte_offset, std::size_t count, int components,
+                int component_type, const std::string& where, const tinygltf::BufferView** view_out,
+                const std::uint8_t** base, std::size_t* stride) const {
     if (view_index < 0 || view_index >= static_cast<int>(model_.bufferViews.size())) {
       return Error(where + ": bufferView " + std::to_string(view_index) + " does not exist");
     }
@@ -117,18 +128,21 @@ class Reader {
       return Error(where + ": buffer " + std::to_string(view.buffer) + " does not exist");
     }
     const tinygltf::Buffer& buffer = model_.buffers[static_cast<std::size_t>(view.buffer)];
-    if (view.byteOffset > buffer.data.size() || view.byteLength > buffer.data.size() - view.byteOffset) {
-      return Error(where + ": bufferView " + std::to_string(view_index) + " runs past the end of buffer " +
-                   std::to_string(view.buffer) + " (" + std::to_string(buffer.data.size()) + " bytes)");
+    if (view.byteOffset > buffer.data.size() ||
+        view.byteLength > buffer.data.size() - view.byteOffset) {
+      return Error(where + ": bufferView " + std::to_string(view_index) +
+                   " runs past the end of buffer " + std::to_string(view.buffer) + " (" +
+                   std::to_string(buffer.data.size()) + " bytes)");
     }
-    const auto element = static_cast<std::size_t>(tinygltf::GetComponentSizeInBytes(static_cast<std::uint32_t>(component_type))) *
+    const auto element = static_cast<std::size_t>(tinygltf::GetComponentSizeInBytes(
+                             static_cast<std::uint32_t>(component_type))) *
                          static_cast<std::size_t>(components);
     *stride = view.byteStride != 0 ? view.byteStride : element;
     if (count > 0) {
       const std::size_t need = byte_offset + (count - 1) * *stride + element;
       if (need > view.byteLength) {
-        return Error(where + ": needs " + std::to_string(need) + " bytes but bufferView " + std::to_string(view_index) +
-                     " has " + std::to_string(view.byteLength));
+        return Error(where + ": needs " + std::to_string(need) + " bytes but bufferView " +
+                     std::to_string(view_index) + " has " + std::to_string(view.byteLength));
       }
     }
     *view_out = &view;
@@ -136,28 +150,62 @@ class Reader {
     return Status::Ok();
   }
 
-  Status ReadElements(int view_index, std::size_t byte_offset, std::size_t count, int components, int type,
-                      bool normalized, const std::string& where, float* out) const {
+  Status ReadElements(int view_index, std::size_t byte_offset, std::size_t count, int components,
+                      int type, bool normalized, const std::string& where, float* out) const {
     const tinygltf::BufferView* view = nullptr;
     const std::uint8_t* base = nullptr;
     std::size_t stride = 0;
-    FACECAST_RETURN_IF_ERROR(Locate(view_index, byte_offset, count, components, type, where, &view, &base, &stride));
+    FACECAST_RETURN_IF_ERROR(
+        Locate(view_index, byte_offset, count, components, type, where, &view, &base, &stride));
     const int size = tinygltf::GetComponentSizeInBytes(static_cast<std::uint32_t>(type));
     for (std::size_t i = 0; i < count; ++i) {
       for (int c = 0; c < components; ++c) {
         const std::uint8_t* p = base + i * stride + static_cast<std::size_t>(c * size);
         float v = 0.0f;
         switch (type) {
-          case TINYGLTF_COMPONENT_TYPE_FLOAT: std::memcpy(&v, p, 4); break;
-          case TINYGLTF_COMPONENT_TYPE_BYTE: { std::int8_t x; std::memcpy(&x, p, 1); v = normalized ? std::max(x / 127.0f, -1.0f) : x; break; }
-          case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: { std::uint8_t x = *p; v = normalized ? x / 255.0f : x; break; }
-          case TINYGLTF_COMPONENT_TYPE_SHORT: { std::int16_t x; std::memcpy(&x, p, 2); v = normalized ? std::max(x / 32767.0f, -1.0f) : x; break; }
-          case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: { std::uint16_t x; std::memcpy(&x, p, 2); v = normalized ? x / 65535.0f : x; break; }
-          case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: { std::uint32_t x; std::memcpy(&x, p, 4); v = static_cast<float>(x); break; }
-          case TINYGLTF_COMPONENT_TYPE_INT: { std::int32_t x; std::memcpy(&x, p, 4); v = static_cast<float>(x); break; }
-          default: return Error(where + ": unsupported component type");
+          case TINYGLTF_COMPONENT_TYPE_FLOAT:
+            std::memcpy(&v, p, 4);
+            break;
+          case TINYGLTF_COMPONENT_TYPE_BYTE: {
+            std::int8_t x;
+            std::memcpy(&x, p, 1);
+            v = normalized ? std::max(x / 127.0f, -1.0f) : x;
+            break;
+          }
+          case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: {
+            std::uint8_t x = *p;
+            v = normalized ? x / 255.0f : x;
+            break;
+          }
+          case TINYGLTF_COMPONENT_TYPE_SHORT: {
+            std::int16_t x;
+            std::memcpy(&x, p, 2);
+            v = normalized ? std::max(x / 32767.0f, -1.0f) : x;
+            break;
+          }
+          case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: {
+            std::uint16_t x;
+            std::memcpy(&x, p, 2);
+            v = normalized ? x / 65535.0f : x;
+            break;
+          }
+          case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: {
+            std::uint32_t x;
+            std::memcpy(&x, p, 4);
+            v = static_cast<float>(x);
+            break;
+          }
+          case TINYGLTF_COMPONENT_TYPE_INT: {
+            std::int32_t x;
+            std::memcpy(&x, p, 4);
+            v = static_cast<float>(x);
+            break;
+          }
+          default:
+            return Error(where + ": unsupported component type");
         }
-        if (!std::isfinite(v)) return Error(where + ": element " + std::to_string(i) + " is not a finite number");
+        if (!std::isfinite(v))
+          return Error(where + ": element " + std::to_string(i) + " is not a finite number");
         out[i * static_cast<std::size_t>(components) + static_cast<std::size_t>(c)] = v;
       }
     }
@@ -191,17 +239,22 @@ void ComputeNormals(Primitive* p) {
   }
 }
 
-Status ToTriangles(int mode, const std::string& where, const Reader& reader, std::vector<std::uint32_t>* indices) {
+Status ToTriangles(int mode, const std::string& where, const Reader& reader,
+                   std::vector<std::uint32_t>* indices) {
   if (mode == TINYGLTF_MODE_TRIANGLES) {
-    if (indices->size() % 3 != 0) return reader.Error(where + ": triangle list with " + std::to_string(indices->size()) + " indices (not a multiple of 3)");
+    if (indices->size() % 3 != 0)
+      return reader.Error(where + ": triangle list with " + std::to_string(indices->size()) +
+                          " indices (not a multiple of 3)");
     return Status::Ok();
   }
   std::vector<std::uint32_t> list;
   const std::vector<std::uint32_t>& in = *indices;
   for (std::size_t i = 2; i < in.size(); ++i) {
     if (mode == TINYGLTF_MODE_TRIANGLE_STRIP) {
-      if (i % 2 == 0) list.insert(list.end(), {in[i - 2], in[i - 1], in[i]});
-      else list.insert(list.end(), {in[i - 1], in[i - 2], in[i]});
+      if (i % 2 == 0)
+        list.insert(list.end(), {in[i - 2], in[i - 1], in[i]});
+      else
+        list.insert(list.end(), {in[i - 1], in[i - 2], in[i]});
     } else {
       list.insert(list.end(), {in[0], in[i - 1], in[i]});
     }
@@ -222,8 +275,8 @@ std::vector<std::string> TargetNamesFromExtras(const tinygltf::Mesh& mesh) {
   return names;
 }
 
-Status ReadPrimitive(const tinygltf::Model& model, const Reader& reader, const tinygltf::Primitive& in,
-                     const std::string& where, Primitive* out) {
+Status ReadPrimitive(const tinygltf::Model& model, const Reader& reader,
+                     const tinygltf::Primitive& in, const std::string& where, Primitive* out) {
   auto attribute = [&](const char* name) {
     auto it = in.attributes.find(name);
     return it == in.attributes.end() ? -1 : it->second;
@@ -236,10 +289,12 @@ Status ReadPrimitive(const tinygltf::Model& model, const Reader& reader, const t
   const std::size_t n = out->positions.size();
   if (n == 0) return reader.Error(where + ": POSITION has no vertices");
 
-  auto read_matching = [&](int accessor, int components, const char* what, std::vector<float>* values) -> Status {
+  auto read_matching = [&](int accessor, int components, const char* what,
+                           std::vector<float>* values) -> Status {
     FACECAST_RETURN_IF_ERROR(reader.ReadFloats(accessor, components, where + " " + what, values));
     if (values->size() != n * static_cast<std::size_t>(components)) {
-      return reader.Error(where + " " + what + ": " + std::to_string(values->size() / static_cast<std::size_t>(components)) +
+      return reader.Error(where + " " + what + ": " +
+                          std::to_string(values->size() / static_cast<std::size_t>(components)) +
                           " elements, expected " + std::to_string(n) + " (one per vertex)");
     }
     return Status::Ok();
@@ -264,12 +319,14 @@ Status ReadPrimitive(const tinygltf::Model& model, const Reader& reader, const t
   }
   const int joints = attribute("JOINTS_0");
   const int weights = attribute("WEIGHTS_0");
-  if ((joints >= 0) != (weights >= 0)) return reader.Error(where + ": JOINTS_0 and WEIGHTS_0 must come together");
+  if ((joints >= 0) != (weights >= 0))
+    return reader.Error(where + ": JOINTS_0 and WEIGHTS_0 must come together");
   if (joints >= 0) {
     FACECAST_RETURN_IF_ERROR(read_matching(joints, 4, "JOINTS_0", &flat));
     out->joints.resize(n);
     for (std::size_t i = 0; i < n; ++i) {
-      for (int c = 0; c < 4; ++c) out->joints[i][c] = static_cast<std::uint16_t>(flat[i * 4 + static_cast<std::size_t>(c)]);
+      for (int c = 0; c < 4; ++c)
+        out->joints[i][c] = static_cast<std::uint16_t>(flat[i * 4 + static_cast<std::size_t>(c)]);
     }
     FACECAST_RETURN_IF_ERROR(read_matching(weights, 4, "WEIGHTS_0", &flat));
     Unpack<glm::vec4, 4>(flat, &out->joint_weights);
@@ -283,11 +340,12 @@ Status ReadPrimitive(const tinygltf::Model& model, const Reader& reader, const t
     auto& dp = out->position_deltas.emplace_back(n, glm::vec3(0.0f));
     auto& dn = out->normal_deltas.emplace_back(n, glm::vec3(0.0f));
     for (const auto& [name, accessor] : in.targets[t]) {
-      if (name != "POSITION" && name != "NORMAL") continue;  // TANGENT deltas are not used by our shading.
+      if (name != "POSITION" && name != "NORMAL")
+        continue;  // TANGENT deltas are not used by our shading.
       FACECAST_RETURN_IF_ERROR(reader.ReadFloats(accessor, 3, target_where + " " + name, &flat));
       if (flat.size() != n * 3) {
-        return reader.Error(target_where + " " + name + ": " + std::to_string(flat.size() / 3) + " elements, expected " +
-                            std::to_string(n));
+        return reader.Error(target_where + " " + name + ": " + std::to_string(flat.size() / 3) +
+                            " elements, expected " + std::to_string(n));
       }
       Unpack<glm::vec3, 3>(flat, name == "POSITION" ? &dp : &dn);
     }
@@ -305,31 +363,37 @@ Status ReadMeshes(const tinygltf::Model& model, const Reader& reader, AvatarAsse
     for (std::size_t p = 0; p < in.primitives.size(); ++p) {
       const tinygltf::Primitive& primitive = in.primitives[p];
       const std::string primitive_where = where + " primitive " + std::to_string(p);
-      if (primitive.mode != TINYGLTF_MODE_TRIANGLES && primitive.mode != TINYGLTF_MODE_TRIANGLE_STRIP &&
+      if (primitive.mode != TINYGLTF_MODE_TRIANGLES &&
+          primitive.mode != TINYGLTF_MODE_TRIANGLE_STRIP &&
           primitive.mode != TINYGLTF_MODE_TRIANGLE_FAN) {
-        FACECAST_LOG_WARNING("%s: %s: mode %d (points or lines) is not drawn", asset->source.c_str(),
-                             primitive_where.c_str(), primitive.mode);
+        FACECAST_LOG_WARNING("%s: %s: mode %d (points or lines) is not drawn",
+                             asset->source.c_str(), primitive_where.c_str(), primitive.mode);
         continue;
       }
       if (!mesh.primitives.empty() && primitive.targets.size() != target_count) {
         return reader.Error(primitive_where + ": has " + std::to_string(primitive.targets.size()) +
-                            " morph targets but the mesh's other primitives have " + std::to_string(target_count));
+                            " morph targets but the mesh's other primitives have " +
+                            std::to_string(target_count));
       }
       target_count = primitive.targets.size();
-      FACECAST_RETURN_IF_ERROR(ReadPrimitive(model, reader, primitive, primitive_where, &mesh.primitives.emplace_back()));
+      FACECAST_RETURN_IF_ERROR(ReadPrimitive(model, reader, primitive, primitive_where,
+                                             &mesh.primitives.emplace_back()));
     }
     mesh.target_names = TargetNamesFromExtras(in);
     if (!mesh.target_names.empty() && mesh.target_names.size() != target_count) {
-      return reader.Error(where + ": extras.targetNames has " + std::to_string(mesh.target_names.size()) +
-                          " names for " + std::to_string(target_count) + " morph targets");
+      return reader.Error(where + ": extras.targetNames has " +
+                          std::to_string(mesh.target_names.size()) + " names for " +
+                          std::to_string(target_count) + " morph targets");
     }
     mesh.target_names.resize(target_count);
     for (std::size_t t = 0; t < target_count; ++t) {
       if (!mesh.target_names[t].empty()) continue;
-      const auto& targets = in.primitives.empty() ? std::vector<std::map<std::string, int>>() : in.primitives[0].targets;
+      const auto& targets = in.primitives.empty() ? std::vector<std::map<std::string, int>>()
+                                                  : in.primitives[0].targets;
       if (t < targets.size()) {
         auto it = targets[t].find("POSITION");
-        if (it != targets[t].end() && it->second >= 0 && it->second < static_cast<int>(model.accessors.size())) {
+        if (it != targets[t].end() && it->second >= 0 &&
+            it->second < static_cast<int>(model.accessors.size())) {
           mesh.target_names[t] = model.accessors[static_cast<std::size_t>(it->second)].name;
         }
       }
@@ -346,12 +410,14 @@ Status ReadMeshes(const tinygltf::Model& model, const Reader& reader, AvatarAsse
   return Status::Ok();
 }
 
-Status ReadMaterialsAndImages(const tinygltf::Model& model, const Reader& reader, const LoadOptions& options,
-                              AvatarAsset* asset) {
+Status ReadMaterialsAndImages(const tinygltf::Model& model, const Reader& reader,
+                              const LoadOptions& options, AvatarAsset* asset) {
   for (const tinygltf::Image& in : model.images) {
     Image image;
-    if (options.decode_images && !in.image.empty() && in.width > 0 && in.height > 0 && in.component > 0) {
-      const std::size_t pixels = static_cast<std::size_t>(in.width) * static_cast<std::size_t>(in.height);
+    if (options.decode_images && !in.image.empty() && in.width > 0 && in.height > 0 &&
+        in.component > 0) {
+      const std::size_t pixels =
+          static_cast<std::size_t>(in.width) * static_cast<std::size_t>(in.height);
       const std::size_t bytes_per_channel = in.bits == 16 ? 2 : 1;
       const auto channels = static_cast<std::size_t>(in.component);
       if (in.image.size() >= pixels * channels * bytes_per_channel) {
@@ -361,8 +427,10 @@ Status ReadMaterialsAndImages(const tinygltf::Model& model, const Reader& reader
         for (std::size_t i = 0; i < pixels; ++i) {
           for (std::size_t c = 0; c < 4; ++c) {
             std::uint8_t v = 255;
-            if (c < channels) v = in.image[(i * channels + c) * bytes_per_channel + (bytes_per_channel - 1)];
-            else if (c < 3) v = in.image[(i * channels) * bytes_per_channel + (bytes_per_channel - 1)];  // grey
+            if (c < channels)
+              v = in.image[(i * channels + c) * bytes_per_channel + (bytes_per_channel - 1)];
+            else if (c < 3)
+              v = in.image[(i * channels) * bytes_per_channel + (bytes_per_channel - 1)];  // grey
             image.rgba[i * 4 + c] = v;
           }
         }
@@ -374,11 +442,13 @@ Status ReadMaterialsAndImages(const tinygltf::Model& model, const Reader& reader
     Material material;
     material.name = in.name;
     const auto& factor = in.pbrMetallicRoughness.baseColorFactor;
-    if (factor.size() == 4) material.base_color_factor = glm::vec4(factor[0], factor[1], factor[2], factor[3]);
+    if (factor.size() == 4)
+      material.base_color_factor = glm::vec4(factor[0], factor[1], factor[2], factor[3]);
     const int texture = in.pbrMetallicRoughness.baseColorTexture.index;
     if (texture >= 0) {
       if (texture >= static_cast<int>(model.textures.size())) {
-        return reader.Error("material '" + in.name + "': texture " + std::to_string(texture) + " does not exist");
+        return reader.Error("material '" + in.name + "': texture " + std::to_string(texture) +
+                            " does not exist");
       }
       const int source = model.textures[static_cast<std::size_t>(texture)].source;
       if (source >= 0 && source < static_cast<int>(asset->images.size()) &&
@@ -386,8 +456,9 @@ Status ReadMaterialsAndImages(const tinygltf::Model& model, const Reader& reader
         material.base_color_image = source;
       }
       if (in.pbrMetallicRoughness.baseColorTexture.texCoord != 0) {
-        FACECAST_LOG_WARNING("%s: material '%s' uses TEXCOORD_%d; TEXCOORD_0 is used instead", asset->source.c_str(),
-                             in.name.c_str(), in.pbrMetallicRoughness.baseColorTexture.texCoord);
+        FACECAST_LOG_WARNING("%s: material '%s' uses TEXCOORD_%d; TEXCOORD_0 is used instead",
+                             asset->source.c_str(), in.name.c_str(),
+                             in.pbrMetallicRoughness.baseColorTexture.texCoord);
       }
     }
     asset->materials.push_back(std::move(material));
@@ -404,35 +475,48 @@ Status ReadNodesAndSkins(const tinygltf::Model& model, const Reader& reader, Ava
     node.name = in.name;
     if (in.matrix.size() == 16) {
       node.has_matrix = true;
-      for (int k = 0; k < 16; ++k) glm::value_ptr(node.matrix)[k] = static_cast<float>(in.matrix[static_cast<std::size_t>(k)]);
+      for (int k = 0; k < 16; ++k)
+        glm::value_ptr(node.matrix)[k] = static_cast<float>(in.matrix[static_cast<std::size_t>(k)]);
     }
-    if (in.translation.size() == 3) node.translation = glm::vec3(in.translation[0], in.translation[1], in.translation[2]);
+    if (in.translation.size() == 3)
+      node.translation = glm::vec3(in.translation[0], in.translation[1], in.translation[2]);
     if (in.rotation.size() == 4) {
-      node.rotation = glm::normalize(glm::quat(static_cast<float>(in.rotation[3]), static_cast<float>(in.rotation[0]),
-                                               static_cast<float>(in.rotation[1]), static_cast<float>(in.rotation[2])));
+      node.rotation = glm::normalize(
+          glm::quat(static_cast<float>(in.rotation[3]), static_cast<float>(in.rotation[0]),
+                    static_cast<float>(in.rotation[1]), static_cast<float>(in.rotation[2])));
     }
     if (in.scale.size() == 3) node.scale = glm::vec3(in.scale[0], in.scale[1], in.scale[2]);
-    if (in.mesh >= static_cast<int>(model.meshes.size())) return reader.Error("node " + std::to_string(i) + ": mesh " + std::to_string(in.mesh) + " does not exist");
-    if (in.skin >= static_cast<int>(model.skins.size())) return reader.Error("node " + std::to_string(i) + ": skin " + std::to_string(in.skin) + " does not exist");
+    if (in.mesh >= static_cast<int>(model.meshes.size()))
+      return reader.Error("node " + std::to_string(i) + ": mesh " + std::to_string(in.mesh) +
+                          " does not exist");
+    if (in.skin >= static_cast<int>(model.skins.size()))
+      return reader.Error("node " + std::to_string(i) + ": skin " + std::to_string(in.skin) +
+                          " does not exist");
     node.mesh = in.mesh;
     node.skin = in.skin;
     for (int child : in.children) {
       if (child < 0 || child >= count || child == i) {
-        return reader.Error("node " + std::to_string(i) + ": child " + std::to_string(child) + " does not exist");
+        return reader.Error("node " + std::to_string(i) + ": child " + std::to_string(child) +
+                            " does not exist");
       }
       Node& c = asset->nodes[static_cast<std::size_t>(child)];
-      if (c.parent >= 0) return reader.Error("node " + std::to_string(child) + " has two parents (" + std::to_string(c.parent) + " and " + std::to_string(i) + ")");
+      if (c.parent >= 0)
+        return reader.Error("node " + std::to_string(child) + " has two parents (" +
+                            std::to_string(c.parent) + " and " + std::to_string(i) + ")");
       c.parent = i;
       node.children.push_back(child);
     }
   }
   // Roots of the displayed scene.
   const int scene = model.defaultScene >= 0 ? model.defaultScene : (model.scenes.empty() ? -1 : 0);
-  if (scene >= static_cast<int>(model.scenes.size())) return reader.Error("default scene " + std::to_string(scene) + " does not exist");
+  if (scene >= static_cast<int>(model.scenes.size()))
+    return reader.Error("default scene " + std::to_string(scene) + " does not exist");
   if (scene >= 0) {
     for (int root : model.scenes[static_cast<std::size_t>(scene)].nodes) {
-      if (root < 0 || root >= count) return reader.Error("scene node " + std::to_string(root) + " does not exist");
-      if (asset->nodes[static_cast<std::size_t>(root)].parent >= 0) return reader.Error("scene root " + std::to_string(root) + " has a parent");
+      if (root < 0 || root >= count)
+        return reader.Error("scene node " + std::to_string(root) + " does not exist");
+      if (asset->nodes[static_cast<std::size_t>(root)].parent >= 0)
+        return reader.Error("scene root " + std::to_string(root) + " has a parent");
       asset->roots.push_back(root);
     }
   } else {
@@ -440,14 +524,15 @@ Status ReadNodesAndSkins(const tinygltf::Model& model, const Reader& reader, Ava
       if (asset->nodes[static_cast<std::size_t>(i)].parent < 0) asset->roots.push_back(i);
     }
   }
-  // Parents before children; a cycle leaves nodes unreached, which a root-less cycle cannot cause harm
-  // with since only reached nodes are drawn.
+  // Parents before children; a cycle leaves nodes unreached, which a root-less cycle cannot cause
+  // harm with since only reached nodes are drawn.
   std::vector<int> stack(asset->roots.rbegin(), asset->roots.rend());
   std::vector<bool> seen(model.nodes.size(), false);
   while (!stack.empty()) {
     const int n = stack.back();
     stack.pop_back();
-    if (seen[static_cast<std::size_t>(n)]) return reader.Error("node " + std::to_string(n) + " is reached twice (cycle)");
+    if (seen[static_cast<std::size_t>(n)])
+      return reader.Error("node " + std::to_string(n) + " is reached twice (cycle)");
     seen[static_cast<std::size_t>(n)] = true;
     asset->node_order.push_back(n);
     const auto& children = asset->nodes[static_cast<std::size_t>(n)].children;
@@ -457,15 +542,21 @@ Status ReadNodesAndSkins(const tinygltf::Model& model, const Reader& reader, Ava
     Skin skin;
     skin.name = in.name;
     for (int joint : in.joints) {
-      if (joint < 0 || joint >= count) return reader.Error("skin '" + in.name + "': joint node " + std::to_string(joint) + " does not exist");
+      if (joint < 0 || joint >= count)
+        return reader.Error("skin '" + in.name + "': joint node " + std::to_string(joint) +
+                            " does not exist");
       skin.joints.push_back(joint);
     }
     skin.inverse_bind.assign(skin.joints.size(), glm::mat4(1.0f));
     if (in.inverseBindMatrices >= 0) {
       std::vector<float> flat;
-      FACECAST_RETURN_IF_ERROR(reader.ReadFloats(in.inverseBindMatrices, 16, "skin '" + in.name + "' inverseBindMatrices", &flat));
-      if (flat.size() != skin.joints.size() * 16) return reader.Error("skin '" + in.name + "': inverseBindMatrices count differs from joint count");
-      for (std::size_t j = 0; j < skin.joints.size(); ++j) std::memcpy(glm::value_ptr(skin.inverse_bind[j]), &flat[j * 16], 64);
+      FACECAST_RETURN_IF_ERROR(reader.ReadFloats(
+          in.inverseBindMatrices, 16, "skin '" + in.name + "' inverseBindMatrices", &flat));
+      if (flat.size() != skin.joints.size() * 16)
+        return reader.Error("skin '" + in.name +
+                            "': inverseBindMatrices count differs from joint count");
+      for (std::size_t j = 0; j < skin.joints.size(); ++j)
+        std::memcpy(glm::value_ptr(skin.inverse_bind[j]), &flat[j * 16], 64);
     }
     asset->skins.push_back(std::move(skin));
   }
@@ -473,13 +564,16 @@ Status ReadNodesAndSkins(const tinygltf::Model& model, const Reader& reader, Ava
   for (const Node& node : asset->nodes) {
     if (node.mesh < 0) continue;
     const Mesh& mesh = asset->meshes[static_cast<std::size_t>(node.mesh)];
-    const std::size_t joint_count = node.skin >= 0 ? asset->skins[static_cast<std::size_t>(node.skin)].joints.size() : 0;
+    const std::size_t joint_count =
+        node.skin >= 0 ? asset->skins[static_cast<std::size_t>(node.skin)].joints.size() : 0;
     for (const Primitive& p : mesh.primitives) {
       if (p.joints.empty()) continue;
       if (node.skin < 0) continue;  // Drawn rigidly, as glTF viewers do.
       for (const glm::u16vec4& j : p.joints) {
         for (int c = 0; c < 4; ++c) {
-          if (j[c] >= joint_count) return reader.Error("mesh '" + mesh.name + "': joint " + std::to_string(j[c]) + " out of range (skin has " + std::to_string(joint_count) + ")");
+          if (j[c] >= joint_count)
+            return reader.Error("mesh '" + mesh.name + "': joint " + std::to_string(j[c]) +
+                                " out of range (skin has " + std::to_string(joint_count) + ")");
         }
       }
     }
@@ -491,7 +585,9 @@ void ComputeBounds(AvatarAsset* asset) {
   std::vector<glm::mat4> world(asset->nodes.size(), glm::mat4(1.0f));
   for (int n : asset->node_order) {
     const Node& node = asset->nodes[static_cast<std::size_t>(n)];
-    world[static_cast<std::size_t>(n)] = (node.parent >= 0 ? world[static_cast<std::size_t>(node.parent)] : glm::mat4(1.0f)) * node.LocalMatrix();
+    world[static_cast<std::size_t>(n)] =
+        (node.parent >= 0 ? world[static_cast<std::size_t>(node.parent)] : glm::mat4(1.0f)) *
+        node.LocalMatrix();
   }
   glm::vec3 lo(std::numeric_limits<float>::max());
   glm::vec3 hi(-std::numeric_limits<float>::max());
@@ -510,7 +606,8 @@ void ComputeBounds(AvatarAsset* asset) {
       for (std::uint32_t index : p.indices) {
         glm::mat4 m = world[static_cast<std::size_t>(n)];
         if (skinned) {
-          // A skinned mesh ignores its node's transform (glTF): its bind pose is where the joints put it.
+          // A skinned mesh ignores its node's transform (glTF): its bind pose is where the joints
+          // put it.
           m = glm::mat4(0.0f);
           for (int k = 0; k < 4; ++k) m += p.joint_weights[index][k] * joints[p.joints[index][k]];
         }
@@ -530,19 +627,24 @@ void ComputeBounds(AvatarAsset* asset) {
 Result<std::string_view> JsonPart(std::string_view bytes, const std::string& source, bool* binary) {
   *binary = bytes.size() >= 4 && bytes.substr(0, 4) == "glTF";
   if (!*binary) return bytes;
-  if (bytes.size() < 20) return Status::Error(source + ": GLB truncated: " + std::to_string(bytes.size()) + " bytes, the header needs 20");
+  if (bytes.size() < 20)
+    return Status::Error(source + ": GLB truncated: " + std::to_string(bytes.size()) +
+                         " bytes, the header needs 20");
   std::uint32_t version = 0, length = 0, chunk_length = 0, chunk_type = 0;
   std::memcpy(&version, bytes.data() + 4, 4);
   std::memcpy(&length, bytes.data() + 8, 4);
   std::memcpy(&chunk_length, bytes.data() + 12, 4);
   std::memcpy(&chunk_type, bytes.data() + 16, 4);
-  if (version != 2) return Status::Error(source + ": GLB version " + std::to_string(version) + ", expected 2");
+  if (version != 2)
+    return Status::Error(source + ": GLB version " + std::to_string(version) + ", expected 2");
   if (length != bytes.size()) {
-    return Status::Error(source + ": GLB header says " + std::to_string(length) + " bytes but the file has " +
-                         std::to_string(bytes.size()) + " (truncated or padded)");
+    return Status::Error(source + ": GLB header says " + std::to_string(length) +
+                         " bytes but the file has " + std::to_string(bytes.size()) +
+                         " (truncated or padded)");
   }
   if (chunk_type != 0x4E4F534Au) return Status::Error(source + ": GLB's first chunk is not JSON");
-  if (chunk_length > bytes.size() - 20) return Status::Error(source + ": GLB JSON chunk runs past the end of the file");
+  if (chunk_length > bytes.size() - 20)
+    return Status::Error(source + ": GLB JSON chunk runs past the end of the file");
   return bytes.substr(20, chunk_length);
 }
 
@@ -550,7 +652,8 @@ Result<std::string_view> JsonPart(std::string_view bytes, const std::string& sou
 
 glm::mat4 Node::LocalMatrix() const {
   if (has_matrix) return matrix;
-  return glm::translate(glm::mat4(1.0f), translation) * glm::mat4_cast(rotation) * glm::scale(glm::mat4(1.0f), scale);
+  return glm::translate(glm::mat4(1.0f), translation) * glm::mat4_cast(rotation) *
+         glm::scale(glm::mat4(1.0f), scale);
 }
 
 std::string AvatarAsset::TargetLabel(int target) const {
@@ -563,7 +666,8 @@ std::string AvatarAsset::TargetLabel(int target) const {
 int AvatarAsset::MeshOfTarget(int target) const {
   for (std::size_t m = 0; m < meshes.size(); ++m) {
     const int first = meshes[m].first_target;
-    if (target >= first && target < first + static_cast<int>(meshes[m].target_names.size())) return static_cast<int>(m);
+    if (target >= first && target < first + static_cast<int>(meshes[m].target_names.size()))
+      return static_cast<int>(m);
   }
   return -1;
 }
@@ -578,7 +682,8 @@ int AvatarAsset::FindNode(std::string_view name) const {
 std::span<const std::string_view> SupportedRequiredExtensions() { return kSupportedRequired; }
 
 Result<AvatarAsset> ParseAvatarAsset(std::string_view bytes, const std::string& source,
-                                     const std::filesystem::path& base_dir, const LoadOptions& options) {
+                                     const std::filesystem::path& base_dir,
+                                     const LoadOptions& options) {
   bool binary = false;
   Result<std::string_view> json_text = JsonPart(bytes, source, &binary);
   if (!json_text.ok()) return json_text.status();
@@ -586,47 +691,54 @@ Result<AvatarAsset> ParseAvatarAsset(std::string_view bytes, const std::string& 
   // basisu) cannot be read by a plain loader, and saying which extension is the useful message.
   nlohmann::json json = nlohmann::json::parse(json_text->begin(), json_text->end(), nullptr, false);
   if (json.is_discarded() || !json.is_object()) {
-    return Status::Error(source + ": not glTF: the " + std::string(binary ? "GLB JSON chunk" : "file") +
-                         " is not a JSON object");
+    return Status::Error(source + ": not glTF: the " +
+                         std::string(binary ? "GLB JSON chunk" : "file") + " is not a JSON object");
   }
   if (auto it = json.find("extensionsRequired"); it != json.end() && it->is_array()) {
     std::string unsupported;
     for (const auto& name : *it) {
       const std::string extension = name.is_string() ? name.get<std::string>() : name.dump();
-      if (std::find(std::begin(kSupportedRequired), std::end(kSupportedRequired), extension) == std::end(kSupportedRequired)) {
+      if (std::find(std::begin(kSupportedRequired), std::end(kSupportedRequired), extension) ==
+          std::end(kSupportedRequired)) {
         unsupported += (unsupported.empty() ? "" : ", ") + extension;
       }
     }
     if (!unsupported.empty()) {
-      return Status::Error(source + ": requires glTF extension(s) this viewer does not support: " + unsupported +
-                           " (supported: KHR_mesh_quantization; convert the file to core glTF 2.0, e.g. with "
-                           "gltf-transform's 'copy' after decoding)");
+      return Status::Error(
+          source + ": requires glTF extension(s) this viewer does not support: " + unsupported +
+          " (supported: KHR_mesh_quantization; convert the file to core glTF 2.0, e.g. with "
+          "gltf-transform's 'copy' after decoding)");
     }
   }
-  if (auto asset = json.find("asset"); asset == json.end() || !asset->is_object() || !asset->contains("version")) {
+  if (auto asset = json.find("asset");
+      asset == json.end() || !asset->is_object() || !asset->contains("version")) {
     return Status::Error(source + ": not glTF: no asset.version");
-  } else if (const auto& version = (*asset)["version"]; !version.is_string() || version.get<std::string>().rfind("2.", 0) != 0) {
+  } else if (const auto& version = (*asset)["version"];
+             !version.is_string() || version.get<std::string>().rfind("2.", 0) != 0) {
     return Status::Error(source + ": glTF asset.version " + version.dump() + ", expected \"2.x\"");
   }
 
   tinygltf::TinyGLTF loader;
   loader.SetPreserveImageChannels(false);
   if (!options.decode_images) {
-    loader.SetImageLoader([](tinygltf::Image*, const int, std::string*, std::string*, int, int, const unsigned char*,
-                             int, void*) { return true; },
+    loader.SetImageLoader([](tinygltf::Image*, const int, std::string*, std::string*, int, int,
+                             const unsigned char*, int, void*) { return true; },
                           nullptr);
   }
   tinygltf::Model model;
   std::string error, warning;
   const std::string base = base_dir.string();
   const bool loaded =
-      binary ? loader.LoadBinaryFromMemory(&model, &error, &warning, reinterpret_cast<const unsigned char*>(bytes.data()),
+      binary ? loader.LoadBinaryFromMemory(&model, &error, &warning,
+                                           reinterpret_cast<const unsigned char*>(bytes.data()),
                                            static_cast<unsigned int>(bytes.size()), base)
-             : loader.LoadASCIIFromString(&model, &error, &warning, bytes.data(), static_cast<unsigned int>(bytes.size()), base);
+             : loader.LoadASCIIFromString(&model, &error, &warning, bytes.data(),
+                                          static_cast<unsigned int>(bytes.size()), base);
   if (!warning.empty()) FACECAST_LOG_WARNING("%s: %s", source.c_str(), warning.c_str());
   if (!loaded) {
     while (!error.empty() && (error.back() == '\n' || error.back() == ' ')) error.pop_back();
-    return Status::Error(source + ": malformed glTF: " + (error.empty() ? std::string("tinygltf gave no reason") : error));
+    return Status::Error(source + ": malformed glTF: " +
+                         (error.empty() ? std::string("tinygltf gave no reason") : error));
   }
 
   AvatarAsset asset;
@@ -636,8 +748,10 @@ Result<AvatarAsset> ParseAvatarAsset(std::string_view bytes, const std::string& 
   FACECAST_RETURN_IF_ERROR(ReadMeshes(model, reader, &asset));
   FACECAST_RETURN_IF_ERROR(ReadNodesAndSkins(model, reader, &asset));
   bool drawable = false;
-  for (int n : asset.node_order) drawable = drawable || asset.nodes[static_cast<std::size_t>(n)].mesh >= 0;
-  if (!drawable) return Status::Error(source + ": the scene has no node with a mesh: nothing to draw");
+  for (int n : asset.node_order)
+    drawable = drawable || asset.nodes[static_cast<std::size_t>(n)].mesh >= 0;
+  if (!drawable)
+    return Status::Error(source + ": the scene has no node with a mesh: nothing to draw");
   ComputeBounds(&asset);
   return asset;
 }

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtc/quaternion.hpp>
 
@@ -10,12 +9,13 @@ namespace facecast::viewer {
 
 glm::mat4 HeadPoseTransform(const HeadPose& pose, const HeadPose& reference, const glm::vec3& pivot,
                             float units_per_metre, float max_offset_m) {
-  const glm::quat q = glm::normalize(
-      glm::quat(pose.rotation_wxyz[0], pose.rotation_wxyz[1], pose.rotation_wxyz[2], pose.rotation_wxyz[3]));
+  const glm::quat q = glm::normalize(glm::quat(pose.rotation_wxyz[0], pose.rotation_wxyz[1],
+                                               pose.rotation_wxyz[2], pose.rotation_wxyz[3]));
   // Conjugating by a half turn about +y maps the participant's frame (facing -z) onto the avatar's
   // (facing +z): x and z components of the rotation axis flip sign, y stays.
   const glm::quat turned(q.w, -q.x, q.y, -q.z);
-  glm::vec3 offset(pose.position_m[0] - reference.position_m[0], pose.position_m[1] - reference.position_m[1],
+  glm::vec3 offset(pose.position_m[0] - reference.position_m[0],
+                   pose.position_m[1] - reference.position_m[1],
                    pose.position_m[2] - reference.position_m[2]);
   offset = glm::clamp(offset, glm::vec3(-max_offset_m), glm::vec3(max_offset_m));
   offset = glm::vec3(-offset.x, offset.y, -offset.z) * units_per_metre;
@@ -43,24 +43,27 @@ AvatarState::AvatarState(const AvatarAsset& asset)
 void AvatarState::Update(const glm::mat4& placement) {
   for (int n : asset_->node_order) {
     const Node& node = asset_->nodes[static_cast<std::size_t>(n)];
-    const glm::mat4& parent = node.parent >= 0 ? world_[static_cast<std::size_t>(node.parent)] : placement;
+    const glm::mat4& parent =
+        node.parent >= 0 ? world_[static_cast<std::size_t>(node.parent)] : placement;
     world_[static_cast<std::size_t>(n)] = parent * node.LocalMatrix();
   }
   for (std::size_t s = 0; s < asset_->skins.size(); ++s) {
     const Skin& skin = asset_->skins[s];
     for (std::size_t j = 0; j < skin.joints.size(); ++j) {
-      joints_[joint_first_[s] + j] = world_[static_cast<std::size_t>(skin.joints[j])] * skin.inverse_bind[j];
+      joints_[joint_first_[s] + j] =
+          world_[static_cast<std::size_t>(skin.joints[j])] * skin.inverse_bind[j];
     }
   }
 }
 
 std::span<const glm::mat4> AvatarState::JointMatrices(int skin) const {
   const auto s = static_cast<std::size_t>(skin);
-  return std::span<const glm::mat4>(joints_).subspan(joint_first_[s], joint_first_[s + 1] - joint_first_[s]);
+  return std::span<const glm::mat4>(joints_).subspan(joint_first_[s],
+                                                     joint_first_[s + 1] - joint_first_[s]);
 }
 
-void MorphCpu(const Primitive& primitive, std::span<const float> weights, std::span<glm::vec3> positions,
-              std::span<glm::vec3> normals) {
+void MorphCpu(const Primitive& primitive, std::span<const float> weights,
+              std::span<glm::vec3> positions, std::span<glm::vec3> normals) {
   const std::size_t n = primitive.vertex_count();
   FACECAST_CHECK(positions.size() >= n && normals.size() >= n);
   FACECAST_CHECK(weights.size() >= primitive.position_deltas.size());
@@ -82,12 +85,13 @@ void MorphCpu(const Primitive& primitive, std::span<const float> weights, std::s
   }
 }
 
-void SkinCpu(const Primitive& primitive, std::span<const glm::mat4> joint_matrices, std::span<glm::vec3> positions,
-             std::span<glm::vec3> normals) {
+void SkinCpu(const Primitive& primitive, std::span<const glm::mat4> joint_matrices,
+             std::span<glm::vec3> positions, std::span<glm::vec3> normals) {
   if (primitive.joints.empty()) return;
   for (std::size_t v = 0; v < primitive.vertex_count(); ++v) {
     glm::mat4 m(0.0f);
-    for (int k = 0; k < 4; ++k) m += primitive.joint_weights[v][k] * joint_matrices[primitive.joints[v][k]];
+    for (int k = 0; k < 4; ++k)
+      m += primitive.joint_weights[v][k] * joint_matrices[primitive.joints[v][k]];
     positions[v] = glm::vec3(m * glm::vec4(positions[v], 1.0f));
     const glm::vec3 n = glm::mat3(m) * normals[v];
     const float length = glm::length(n);
@@ -107,7 +111,8 @@ int SelectActiveTargets(std::span<const float> weights, float threshold, std::sp
     // More targets than a draw can blend: keep the strongest.
     std::nth_element(scratch.begin(), scratch.begin() + static_cast<std::ptrdiff_t>(indices.size()),
                      scratch.begin() + static_cast<std::ptrdiff_t>(count), [&](int a, int b) {
-                       return std::fabs(weights[static_cast<std::size_t>(a)]) > std::fabs(weights[static_cast<std::size_t>(b)]);
+                       return std::fabs(weights[static_cast<std::size_t>(a)]) >
+                              std::fabs(weights[static_cast<std::size_t>(b)]);
                      });
     count = indices.size();
   }

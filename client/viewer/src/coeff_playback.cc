@@ -33,7 +33,8 @@ Result<CoeffPlayback> CoeffPlayback::FromTable(const CsvTable& table) {
     }
     if (playback.present_[static_cast<std::size_t>(*channel)]) {
       return Status::Error(table.source() + ":1: column '" + name + "': channel " +
-                           std::string(kChannels[static_cast<std::size_t>(*channel)].name) + " appears twice");
+                           std::string(kChannels[static_cast<std::size_t>(*channel)].name) +
+                           " appears twice");
     }
     playback.present_[static_cast<std::size_t>(*channel)] = true;
     columns.emplace_back(c, *channel);
@@ -46,8 +47,9 @@ Result<CoeffPlayback> CoeffPlayback::FromTable(const CsvTable& table) {
     Result<double> t = table.Number(r, *time_column);
     if (!t.ok()) return t.status();
     if (!playback.times_.empty() && !(*t > playback.times_.back())) {
-      return Status::Error(table.Where(r, *time_column) + ": time " + table.Cell(r, *time_column) +
-                           " does not increase (previous row: " + std::to_string(playback.times_.back()) + ")");
+      return Status::Error(
+          table.Where(r, *time_column) + ": time " + table.Cell(r, *time_column) +
+          " does not increase (previous row: " + std::to_string(playback.times_.back()) + ")");
     }
     ChannelWeights row{};
     for (const auto& [column, channel] : columns) {
@@ -79,7 +81,8 @@ void CoeffPlayback::Sample(double seconds, bool loop, ChannelWeights* out) const
   const double a = times_[i - 1];
   const double b = times_[i];
   const auto f = static_cast<float>((t - a) / (b - a));
-  for (std::size_t c = 0; c < out->size(); ++c) (*out)[c] = rows_[i - 1][c] + f * (rows_[i][c] - rows_[i - 1][c]);
+  for (std::size_t c = 0; c < out->size(); ++c)
+    (*out)[c] = rows_[i - 1][c] + f * (rows_[i][c] - rows_[i - 1][c]);
 }
 
 }  // namespace facecast::viewer

@@ -18,14 +18,16 @@ void OnGlfwError(int code, const char* description) {
 }  // namespace
 
 Result<std::unique_ptr<GlWindow>> GlWindow::Create(const WindowOptions& options) {
-  if (options.width <= 0 || options.height <= 0 || options.width > 16384 || options.height > 16384) {
-    return Status::Error("window size " + std::to_string(options.width) + "x" + std::to_string(options.height) +
-                         " is out of range (1..16384)");
+  if (options.width <= 0 || options.height <= 0 || options.width > 16384 ||
+      options.height > 16384) {
+    return Status::Error("window size " + std::to_string(options.width) + "x" +
+                         std::to_string(options.height) + " is out of range (1..16384)");
   }
   glfwSetErrorCallback(OnGlfwError);
   if (!glfwInit()) {
-    return Status::Error("cannot open a window: " + last_glfw_error +
-                         " (is DISPLAY set? for a headless run use xvfb-run -a facecast-viewer ...)");
+    return Status::Error(
+        "cannot open a window: " + last_glfw_error +
+        " (is DISPLAY set? for a headless run use xvfb-run -a facecast-viewer ...)");
   }
   glfwDefaultWindowHints();
   glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 3);
@@ -34,7 +36,8 @@ Result<std::unique_ptr<GlWindow>> GlWindow::Create(const WindowOptions& options)
   glfwWindowHint(GLFW_OPENGL_FORWARD_COMPAT, GLFW_TRUE);
   glfwWindowHint(GLFW_VISIBLE, options.visible ? GLFW_TRUE : GLFW_FALSE);
   glfwWindowHint(GLFW_SAMPLES, options.msaa_samples);
-  GLFWwindow* window = glfwCreateWindow(options.width, options.height, options.title.c_str(), nullptr, nullptr);
+  GLFWwindow* window =
+      glfwCreateWindow(options.width, options.height, options.title.c_str(), nullptr, nullptr);
   if (!window) {
     glfwTerminate();
     return Status::Error("cannot create an OpenGL 3.3 core window: " + last_glfw_error);
@@ -52,7 +55,9 @@ GlWindow::~GlWindow() {
 bool GlWindow::ShouldClose() const { return glfwWindowShouldClose(window_) != 0; }
 void GlWindow::SwapBuffers() { glfwSwapBuffers(window_); }
 void GlWindow::PollEvents() { glfwPollEvents(); }
-void GlWindow::FramebufferSize(int* width, int* height) const { glfwGetFramebufferSize(window_, width, height); }
+void GlWindow::FramebufferSize(int* width, int* height) const {
+  glfwGetFramebufferSize(window_, width, height);
+}
 
 std::string GlWindow::RendererName() const {
   const auto* renderer = reinterpret_cast<const char*>(glGetString(GL_RENDERER));

@@ -12,15 +12,19 @@ bool ProceduralEyesOptions::IsValid(std::string* why) const {
     if (why) *why = text;
     return false;
   };
-  if (!(min_blink_interval_s > 0 && max_blink_interval_s >= min_blink_interval_s)) return fail("blink interval must be 0 < min <= max");
-  if (!(blink_duration_s > 0 && blink_duration_s < min_blink_interval_s)) return fail("blink duration must be in (0, min interval)");
-  if (!(min_fixation_s > 0 && max_fixation_s >= min_fixation_s)) return fail("fixation must be 0 < min <= max");
+  if (!(min_blink_interval_s > 0 && max_blink_interval_s >= min_blink_interval_s))
+    return fail("blink interval must be 0 < min <= max");
+  if (!(blink_duration_s > 0 && blink_duration_s < min_blink_interval_s))
+    return fail("blink duration must be in (0, min interval)");
+  if (!(min_fixation_s > 0 && max_fixation_s >= min_fixation_s))
+    return fail("fixation must be 0 < min <= max");
   if (!(amplitude > 0 && amplitude <= 1)) return fail("amplitude must be in (0, 1]");
   if (!(saccade_tau_s > 0)) return fail("saccade_tau_s must be > 0");
   return true;
 }
 
-ProceduralEyes::ProceduralEyes(const ProceduralEyesOptions& options) : options_(options), rng_(options.seed) {
+ProceduralEyes::ProceduralEyes(const ProceduralEyesOptions& options)
+    : options_(options), rng_(options.seed) {
   std::string why;
   FACECAST_CHECK(options_.IsValid(&why));
   next_blink_ = Uniform(options_.min_blink_interval_s, options_.max_blink_interval_s);
@@ -31,7 +35,8 @@ void ProceduralEyes::Update(double dt, SourceWeights* sources) {
   FACECAST_CHECK(dt >= 0.0);
   auto& s = *sources;
   auto set = [&s](int eye_source, double value) {
-    s[static_cast<std::size_t>(kFirstEyeSource + eye_source)] = static_cast<float>(std::clamp(value, 0.0, 1.0));
+    s[static_cast<std::size_t>(kFirstEyeSource + eye_source)] =
+        static_cast<float>(std::clamp(value, 0.0, 1.0));
   };
   // Blink.
   double blink = 0.0;
@@ -46,8 +51,9 @@ void ProceduralEyes::Update(double dt, SourceWeights* sources) {
     if (blink_phase_ >= options_.blink_duration_s) blink_phase_ = -1.0;
     if (blink_phase_ >= 0.0) {
       const double close = 0.4 * options_.blink_duration_s;
-      blink = blink_phase_ < close ? blink_phase_ / close
-                                   : 1.0 - (blink_phase_ - close) / (options_.blink_duration_s - close);
+      blink = blink_phase_ < close
+                  ? blink_phase_ / close
+                  : 1.0 - (blink_phase_ - close) / (options_.blink_duration_s - close);
     }
   }
   set(kEyeBlinkLeft, blink);

@@ -4,10 +4,9 @@
 
 #include <algorithm>
 #include <cstring>
-#include <string>
-
 #include <glm/gtc/matrix_inverse.hpp>
 #include <glm/gtc/type_ptr.hpp>
+#include <string>
 
 #include "facecast/shared/log.h"
 
@@ -84,10 +83,10 @@ void main() {
 }
 )";
 
-// The morph pass: one fragment per vertex (vertex v at texel (v % width, v / width)) blends the base
-// and the active targets' deltas into two RGBA32F targets, read back by the mesh vertex shader. Done
-// as a fragment pass so every vertex is morphed exactly once, in parallel (llvmpipe shades fragments
-// on all cores, vertices on one), instead of once per use in the vertex shader.
+// The morph pass: one fragment per vertex (vertex v at texel (v % width, v / width)) blends the
+// base and the active targets' deltas into two RGBA32F targets, read back by the mesh vertex
+// shader. Done as a fragment pass so every vertex is morphed exactly once, in parallel (llvmpipe
+// shades fragments on all cores, vertices on one), instead of once per use in the vertex shader.
 constexpr const char* kMorphVertexShader = R"(#version 330 core
 void main() {
   vec2 corner = vec2((gl_VertexID << 1) & 2, gl_VertexID & 2);
@@ -127,7 +126,9 @@ void main() {
 constexpr int kMorphWidth = 1024;       // Texels per row of the morph atlas.
 constexpr int kInitialAtlasRows = 128;  // Grows (between frames) when a frame needs more.
 
-int RowsFor(std::size_t vertices) { return static_cast<int>((vertices + kMorphWidth - 1) / kMorphWidth); }
+int RowsFor(std::size_t vertices) {
+  return static_cast<int>((vertices + kMorphWidth - 1) / kMorphWidth);
+}
 
 constexpr const char* kLabelVertexShader = R"(#version 330 core
 layout(location = 0) in vec2 a_position;
@@ -199,8 +200,8 @@ struct Renderer::Programs {
   GLuint label_vao = 0;
   GLuint label_vbo = 0;
   struct {
-    GLint model, normal_matrix, view_projection, morphed, morphed_position, morphed_normal, morph_width, morph_row, skinned,
-        joints, base_colour, has_texture, texture, eye;
+    GLint model, normal_matrix, view_projection, morphed, morphed_position, morphed_normal,
+        morph_width, morph_row, skinned, joints, base_colour, has_texture, texture, eye;
   } u{};
   GLint label_viewport = -1;
   GLint label_colour = -1;
@@ -261,7 +262,8 @@ Result<std::unique_ptr<Renderer>> Renderer::Create() {
   glGenBuffers(1, &gl.label_vbo);
   glBindVertexArray(gl.label_vao);
   glBindBuffer(GL_ARRAY_BUFFER, gl.label_vbo);
-  glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(kLabelCapacity * sizeof(LabelVertex)), nullptr, GL_STREAM_DRAW);
+  glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(kLabelCapacity * sizeof(LabelVertex)),
+               nullptr, GL_STREAM_DRAW);
   glEnableVertexAttribArray(0);
   glVertexAttribPointer(0, 2, GL_FLOAT, GL_FALSE, sizeof(LabelVertex), nullptr);
   glBindVertexArray(0);
@@ -311,7 +313,8 @@ Result<std::unique_ptr<GpuAvatar>> Renderer::Upload(const AvatarAsset& asset) {
       glGenTextures(1, &texture);
       glBindTexture(GL_TEXTURE_2D, texture);
       glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
-      glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, image.width, image.height, 0, GL_RGBA, GL_UNSIGNED_BYTE, image.rgba.data());
+      glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, image.width, image.height, 0, GL_RGBA,
+                   GL_UNSIGNED_BYTE, image.rgba.data());
       glGenerateMipmap(GL_TEXTURE_2D);
       glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR_MIPMAP_LINEAR);
       glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
@@ -342,7 +345,9 @@ Result<std::unique_ptr<GpuAvatar>> Renderer::Upload(const AvatarAsset& asset) {
       std::size_t offset = 0;
       auto put = [&](const void* data, std::size_t bytes) {
         const std::size_t at = offset;
-        if (bytes) glBufferSubData(GL_ARRAY_BUFFER, static_cast<GLintptr>(at), static_cast<GLsizeiptr>(bytes), data);
+        if (bytes)
+          glBufferSubData(GL_ARRAY_BUFFER, static_cast<GLintptr>(at),
+                          static_cast<GLsizeiptr>(bytes), data);
         offset += bytes;
         return reinterpret_cast<const void*>(at);
       };
@@ -353,7 +358,8 @@ Result<std::unique_ptr<GpuAvatar>> Renderer::Upload(const AvatarAsset& asset) {
       const void* weight_at = put(p.joint_weights.data(), weight_bytes);
       glGenBuffers(1, &g.vbo_dynamic);
       glBindBuffer(GL_ARRAY_BUFFER, g.vbo_dynamic);
-      glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(n * 6 * sizeof(float)), nullptr, GL_DYNAMIC_DRAW);
+      glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(n * 6 * sizeof(float)), nullptr,
+                   GL_DYNAMIC_DRAW);
       glGenBuffers(1, &g.ibo);
       for (int dynamic = 0; dynamic < 2; ++dynamic) {
         GLuint& vao = dynamic ? g.vao_dynamic : g.vao_static;
@@ -362,7 +368,8 @@ Result<std::unique_ptr<GpuAvatar>> Renderer::Upload(const AvatarAsset& asset) {
         if (dynamic) {
           glBindBuffer(GL_ARRAY_BUFFER, g.vbo_dynamic);
           glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float), nullptr);
-          glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float), reinterpret_cast<const void*>(3 * sizeof(float)));
+          glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float),
+                                reinterpret_cast<const void*>(3 * sizeof(float)));
         } else {
           glBindBuffer(GL_ARRAY_BUFFER, g.vbo_static);
           glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 0, pos_at);
@@ -385,7 +392,8 @@ Result<std::unique_ptr<GpuAvatar>> Renderer::Upload(const AvatarAsset& asset) {
         }
         if (dynamic == 0) {
           glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, g.ibo);
-          glBufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(p.indices.size() * sizeof(std::uint32_t)),
+          glBufferData(GL_ELEMENT_ARRAY_BUFFER,
+                       static_cast<GLsizeiptr>(p.indices.size() * sizeof(std::uint32_t)),
                        p.indices.data(), GL_STATIC_DRAW);
         } else {
           glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, g.ibo);
@@ -396,8 +404,9 @@ Result<std::unique_ptr<GpuAvatar>> Renderer::Upload(const AvatarAsset& asset) {
         // The targets' deltas, then the base (layer target_count).
         const std::size_t texels = (static_cast<std::size_t>(g.target_count) + 1) * n * 2;
         if (texels > static_cast<std::size_t>(max_texels)) {
-          return Status::Error(asset.source + ": mesh '" + mesh.name + "' needs " + std::to_string(texels) +
-                               " morph texels; this GL allows " + std::to_string(max_texels) + " (use --morph cpu)");
+          return Status::Error(asset.source + ": mesh '" + mesh.name + "' needs " +
+                               std::to_string(texels) + " morph texels; this GL allows " +
+                               std::to_string(max_texels) + " (use --morph cpu)");
         }
         std::vector<glm::vec4> deltas(texels);
         for (std::size_t t = 0; t < static_cast<std::size_t>(g.target_count); ++t) {
@@ -413,7 +422,8 @@ Result<std::unique_ptr<GpuAvatar>> Renderer::Upload(const AvatarAsset& asset) {
         }
         glGenBuffers(1, &g.morph_buffer);
         glBindBuffer(GL_TEXTURE_BUFFER, g.morph_buffer);
-        glBufferData(GL_TEXTURE_BUFFER, static_cast<GLsizeiptr>(deltas.size() * sizeof(glm::vec4)), deltas.data(), GL_STATIC_DRAW);
+        glBufferData(GL_TEXTURE_BUFFER, static_cast<GLsizeiptr>(deltas.size() * sizeof(glm::vec4)),
+                     deltas.data(), GL_STATIC_DRAW);
         glGenTextures(1, &g.morph_texture);
         glBindTexture(GL_TEXTURE_BUFFER, g.morph_texture);
         glTexBuffer(GL_TEXTURE_BUFFER, GL_RGBA32F, g.morph_buffer);
@@ -432,12 +442,14 @@ Result<std::unique_ptr<GpuAvatar>> Renderer::Upload(const AvatarAsset& asset) {
   avatar->active_weights_.resize(kMaxActiveTargets);
   for (const Skin& skin : asset.skins) {
     if (skin.joints.size() > static_cast<std::size_t>(kMaxJoints)) {
-      return Status::Error(asset.source + ": skin '" + skin.name + "' has " + std::to_string(skin.joints.size()) +
-                           " joints; the viewer supports " + std::to_string(kMaxJoints));
+      return Status::Error(asset.source + ": skin '" + skin.name + "' has " +
+                           std::to_string(skin.joints.size()) + " joints; the viewer supports " +
+                           std::to_string(kMaxJoints));
     }
   }
   if (const GLenum error = glGetError(); error != GL_NO_ERROR) {
-    return Status::Error(asset.source + ": OpenGL error " + std::to_string(error) + " while uploading");
+    return Status::Error(asset.source + ": OpenGL error " + std::to_string(error) +
+                         " while uploading");
   }
   return avatar;
 }
@@ -449,8 +461,10 @@ void Renderer::BeginFrame(int width, int height, const glm::vec3& clear_colour) 
     // The last frame ran out of atlas: grow it now, between frames (rare; allocates).
     int rows = gl_->atlas_rows;
     while (rows < atlas_needed_) rows *= 2;
-    if (Status st = GrowAtlas(rows); !st.ok()) FACECAST_LOG_ERROR("%s", st.message().c_str());
-    else FACECAST_LOG_INFO("GPU morph atlas grown to %d rows of %d vertices", rows, kMorphWidth);
+    if (Status st = GrowAtlas(rows); !st.ok())
+      FACECAST_LOG_ERROR("%s", st.message().c_str());
+    else
+      FACECAST_LOG_INFO("GPU morph atlas grown to %d rows of %d vertices", rows, kMorphWidth);
   }
   atlas_used_ = 0;
   atlas_needed_ = 0;
@@ -478,13 +492,15 @@ Status Renderer::GrowAtlas(int rows) {
     glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, kMorphWidth, rows, 0, GL_RGBA, GL_FLOAT, nullptr);
     glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
     glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
-    glFramebufferTexture2D(GL_FRAMEBUFFER, static_cast<GLenum>(GL_COLOR_ATTACHMENT0 + k), GL_TEXTURE_2D, *outputs[k], 0);
+    glFramebufferTexture2D(GL_FRAMEBUFFER, static_cast<GLenum>(GL_COLOR_ATTACHMENT0 + k),
+                           GL_TEXTURE_2D, *outputs[k], 0);
   }
   const GLenum status = glCheckFramebufferStatus(GL_FRAMEBUFFER);
   glBindFramebuffer(GL_FRAMEBUFFER, 0);
   glBindTexture(GL_TEXTURE_2D, 0);
   if (status != GL_FRAMEBUFFER_COMPLETE) {
-    return Status::Error("this OpenGL cannot render to RGBA32F targets, which GPU morphing needs (use --morph cpu)");
+    return Status::Error(
+        "this OpenGL cannot render to RGBA32F targets, which GPU morphing needs (use --morph cpu)");
   }
   gl.atlas_rows = rows;
   return Status::Ok();
@@ -496,12 +512,13 @@ MorphHandle Renderer::PrepareMorph(GpuAvatar& avatar, const AvatarState& state) 
   if (avatar.morph_rows_ == 0) return MorphHandle{0};
   if (atlas_used_ + avatar.morph_rows_ > gl.atlas_rows) {
     atlas_needed_ = std::max(atlas_needed_, atlas_used_ + avatar.morph_rows_);
-    return MorphHandle{-1};  // Full this frame: Draw morphs this one on the CPU; BeginFrame grows it.
+    return MorphHandle{
+        -1};  // Full this frame: Draw morphs this one on the CPU; BeginFrame grows it.
   }
   const MorphHandle handle{atlas_used_};
   atlas_used_ += avatar.morph_rows_;
-  // Consecutive PrepareMorph calls keep the atlas bound: the GL switches render targets (which makes
-  // llvmpipe flush) once per frame, not once per avatar.
+  // Consecutive PrepareMorph calls keep the atlas bound: the GL switches render targets (which
+  // makes llvmpipe flush) once per frame, not once per avatar.
   if (!atlas_bound_) {
     glBindFramebuffer(GL_DRAW_FRAMEBUFFER, gl.atlas_fbo);
     static constexpr GLenum kBuffers[] = {GL_COLOR_ATTACHMENT0, GL_COLOR_ATTACHMENT1};
@@ -513,11 +530,13 @@ MorphHandle Renderer::PrepareMorph(GpuAvatar& avatar, const AvatarState& state) 
   glBindVertexArray(gl.morph_vao);
   glActiveTexture(GL_TEXTURE0);
   for (const Mesh& mesh : asset.meshes) {
-    GpuAvatar::MeshGl& mesh_gl = avatar.meshes_[static_cast<std::size_t>(&mesh - asset.meshes.data())];
+    GpuAvatar::MeshGl& mesh_gl =
+        avatar.meshes_[static_cast<std::size_t>(&mesh - asset.meshes.data())];
     if (mesh.target_names.empty()) continue;
-    const auto weights = state.target_weights().subspan(static_cast<std::size_t>(mesh.first_target), mesh.target_names.size());
-    const int active = SelectActiveTargets(weights, kActiveThreshold, avatar.select_scratch_, avatar.active_indices_,
-                                           avatar.active_weights_);
+    const auto weights = state.target_weights().subspan(static_cast<std::size_t>(mesh.first_target),
+                                                        mesh.target_names.size());
+    const int active = SelectActiveTargets(weights, kActiveThreshold, avatar.select_scratch_,
+                                           avatar.active_indices_, avatar.active_weights_);
     glUniform1i(gl.m.active_count, active);
     if (active > 0) {
       glUniform4iv(gl.m.targets, (active + 3) / 4, avatar.active_indices_.data());
@@ -548,13 +567,15 @@ void Renderer::LeaveAtlas() {
   atlas_bound_ = false;
 }
 
-void Renderer::Draw(GpuAvatar& avatar, const AvatarState& state, const ViewParams& view, MorphMode mode) {
-  const MorphHandle handle = mode == MorphMode::kGpu ? PrepareMorph(avatar, state) : MorphHandle{-1};
+void Renderer::Draw(GpuAvatar& avatar, const AvatarState& state, const ViewParams& view,
+                    MorphMode mode) {
+  const MorphHandle handle =
+      mode == MorphMode::kGpu ? PrepareMorph(avatar, state) : MorphHandle{-1};
   Draw(avatar, state, view, mode, handle);
 }
 
-void Renderer::Draw(GpuAvatar& avatar, const AvatarState& state, const ViewParams& view, MorphMode mode,
-                    MorphHandle handle) {
+void Renderer::Draw(GpuAvatar& avatar, const AvatarState& state, const ViewParams& view,
+                    MorphMode mode, MorphHandle handle) {
   const Programs& gl = *gl_;
   const AvatarAsset& asset = *avatar.asset_;
   FACECAST_CHECK(&state.asset() == &asset);
@@ -573,8 +594,8 @@ void Renderer::Draw(GpuAvatar& avatar, const AvatarState& state, const ViewParam
     int active = 0;
     if (gpu && !mesh.target_names.empty()) {
       // The same selection PrepareMorph made (same weights), to know whether it morphed this mesh.
-      active = SelectActiveTargets(weights, kActiveThreshold, avatar.select_scratch_, avatar.active_indices_,
-                                   avatar.active_weights_);
+      active = SelectActiveTargets(weights, kActiveThreshold, avatar.select_scratch_,
+                                   avatar.active_indices_, avatar.active_weights_);
     }
     glUseProgram(gl.mesh);
     glUniformMatrix4fv(gl.u.view_projection, 1, GL_FALSE, glm::value_ptr(view_projection));
@@ -590,7 +611,8 @@ void Renderer::Draw(GpuAvatar& avatar, const AvatarState& state, const ViewParam
       glUniform1i(gl.u.skinned, skinned ? 1 : 0);
       if (skinned) {
         const std::span<const glm::mat4> joints = state.JointMatrices(node.skin);
-        glUniformMatrix4fv(gl.u.joints, static_cast<GLsizei>(joints.size()), GL_FALSE, glm::value_ptr(joints[0]));
+        glUniformMatrix4fv(gl.u.joints, static_cast<GLsizei>(joints.size()), GL_FALSE,
+                           glm::value_ptr(joints[0]));
       }
       glUniform1i(gl.u.morphed, active > 0 && g.target_count > 0 ? 1 : 0);
       if (active > 0 && g.target_count > 0) {
@@ -600,12 +622,15 @@ void Renderer::Draw(GpuAvatar& avatar, const AvatarState& state, const ViewParam
         glActiveTexture(GL_TEXTURE3);
         glBindTexture(GL_TEXTURE_2D, gl.atlas_normal);
       }
-      const Material* material = p.material >= 0 ? &asset.materials[static_cast<std::size_t>(p.material)] : nullptr;
-      const glm::vec4 colour = material ? material->base_color_factor : glm::vec4(0.8f, 0.8f, 0.8f, 1.0f);
+      const Material* material =
+          p.material >= 0 ? &asset.materials[static_cast<std::size_t>(p.material)] : nullptr;
+      const glm::vec4 colour =
+          material ? material->base_color_factor : glm::vec4(0.8f, 0.8f, 0.8f, 1.0f);
       glUniform4fv(gl.u.base_colour, 1, glm::value_ptr(colour));
-      const GLuint texture = material && material->base_color_image >= 0 && !p.uvs.empty()
-                                 ? avatar.textures_[static_cast<std::size_t>(material->base_color_image)]
-                                 : 0;
+      const GLuint texture =
+          material && material->base_color_image >= 0 && !p.uvs.empty()
+              ? avatar.textures_[static_cast<std::size_t>(material->base_color_image)]
+              : 0;
       glUniform1i(gl.u.has_texture, texture ? 1 : 0);
       glActiveTexture(GL_TEXTURE1);
       glBindTexture(GL_TEXTURE_2D, texture);
@@ -616,7 +641,8 @@ void Renderer::Draw(GpuAvatar& avatar, const AvatarState& state, const ViewParam
           std::memcpy(&g.cpu_interleaved[v * 6 + 3], &g.cpu_normals[v], 12);
         }
         glBindBuffer(GL_ARRAY_BUFFER, g.vbo_dynamic);
-        glBufferSubData(GL_ARRAY_BUFFER, 0, static_cast<GLsizeiptr>(g.cpu_interleaved.size() * sizeof(float)),
+        glBufferSubData(GL_ARRAY_BUFFER, 0,
+                        static_cast<GLsizeiptr>(g.cpu_interleaved.size() * sizeof(float)),
                         g.cpu_interleaved.data());
         glBindVertexArray(g.vao_dynamic);
       } else {
@@ -628,7 +654,8 @@ void Renderer::Draw(GpuAvatar& avatar, const AvatarState& state, const ViewParam
   glBindVertexArray(0);
 }
 
-void Renderer::DrawLabel(std::string_view text, const glm::vec2& centre_px, float scale, const glm::vec4& colour) {
+void Renderer::DrawLabel(std::string_view text, const glm::vec2& centre_px, float scale,
+                         const glm::vec4& colour) {
   const Programs& gl = *gl_;
   LeaveAtlas();
   const float width = LabelBuilder::Width(text, scale);
@@ -636,8 +663,9 @@ void Renderer::DrawLabel(std::string_view text, const glm::vec2& centre_px, floa
   const float x = centre_px.x - 0.5f * width;
   const float y = centre_px.y - 0.5f * height;
   const float pad = 3.0f * scale;
-  const LabelVertex box[6] = {{x - pad, y - pad}, {x + width + pad, y - pad}, {x + width + pad, y + height + pad},
-                              {x - pad, y - pad}, {x + width + pad, y + height + pad}, {x - pad, y + height + pad}};
+  const LabelVertex box[6] = {
+      {x - pad, y - pad}, {x + width + pad, y - pad},          {x + width + pad, y + height + pad},
+      {x - pad, y - pad}, {x + width + pad, y + height + pad}, {x - pad, y + height + pad}};
   std::copy(std::begin(box), std::end(box), label_vertices_.begin());
   const int count = labels_.Build(text, x, y + scale, scale, label_vertices_, 6);
   glDisable(GL_DEPTH_TEST);
@@ -647,7 +675,8 @@ void Renderer::DrawLabel(std::string_view text, const glm::vec2& centre_px, floa
   glUniform2f(gl.label_viewport, static_cast<float>(width_), static_cast<float>(height_));
   glBindVertexArray(gl.label_vao);
   glBindBuffer(GL_ARRAY_BUFFER, gl.label_vbo);
-  glBufferSubData(GL_ARRAY_BUFFER, 0, static_cast<GLsizeiptr>(static_cast<std::size_t>(count) * sizeof(LabelVertex)),
+  glBufferSubData(GL_ARRAY_BUFFER, 0,
+                  static_cast<GLsizeiptr>(static_cast<std::size_t>(count) * sizeof(LabelVertex)),
                   label_vertices_.data());
   glUniform4f(gl.label_colour, 0.05f, 0.05f, 0.08f, 0.7f);
   glDrawArrays(GL_TRIANGLES, 0, 6);

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-
 #include <nlohmann/json.hpp>
 
 #include "facecast/shared/files.h"
@@ -10,10 +9,11 @@
 namespace facecast::viewer {
 namespace {
 
-// The eye sources are ARKit names outside the 28-channel schema (the headset does not see the eyes).
+// The eye sources are ARKit names outside the 28-channel schema (the headset does not see the
+// eyes).
 constexpr std::array<std::string_view, kEyeSourceCount> kEyeSourceNames = {
-    "eyeBlinkLeft",    "eyeBlinkRight",    "eyeLookUpLeft", "eyeLookUpRight", "eyeLookDownLeft",
-    "eyeLookDownRight", "eyeLookInLeft",   "eyeLookInRight", "eyeLookOutLeft", "eyeLookOutRight",
+    "eyeBlinkLeft",     "eyeBlinkRight", "eyeLookUpLeft",  "eyeLookUpRight", "eyeLookDownLeft",
+    "eyeLookDownRight", "eyeLookInLeft", "eyeLookInRight", "eyeLookOutLeft", "eyeLookOutRight",
 };
 
 using Json = nlohmann::json;
@@ -22,23 +22,34 @@ Status EntryError(const std::string& source, const std::string& target, const st
   return Status::Error(source + ": target '" + target + "': " + what);
 }
 
-Result<float> Number(const Json& value, const std::string& source, const std::string& target, const std::string& field) {
-  if (!value.is_number()) return EntryError(source, target, "'" + field + "' must be a number, got " + value.dump());
+Result<float> Number(const Json& value, const std::string& source, const std::string& target,
+                     const std::string& field) {
+  if (!value.is_number())
+    return EntryError(source, target, "'" + field + "' must be a number, got " + value.dump());
   const double v = value.get<double>();
   if (!std::isfinite(v)) return EntryError(source, target, "'" + field + "' must be finite");
   return static_cast<float>(v);
 }
 
-Status ParseCurve(const Json& value, const std::string& source, const std::string& target, Curve* curve) {
+Status ParseCurve(const Json& value, const std::string& source, const std::string& target,
+                  Curve* curve) {
   if (value.is_string()) {
     const std::string name = value.get<std::string>();
-    if (name == "linear") curve->kind = Curve::Kind::kLinear;
-    else if (name == "smoothstep") curve->kind = Curve::Kind::kSmoothstep;
-    else return EntryError(source, target, "'curve' must be \"linear\", \"smoothstep\", {\"gamma\": g} or {\"points\": [[x, y], ...]}, got \"" + name + "\"");
+    if (name == "linear")
+      curve->kind = Curve::Kind::kLinear;
+    else if (name == "smoothstep")
+      curve->kind = Curve::Kind::kSmoothstep;
+    else
+      return EntryError(source, target,
+                        "'curve' must be \"linear\", \"smoothstep\", {\"gamma\": g} or "
+                        "{\"points\": [[x, y], ...]}, got \"" +
+                            name + "\"");
     return Status::Ok();
   }
   if (!value.is_object() || value.size() != 1) {
-    return EntryError(source, target, "'curve' must be \"linear\", \"smoothstep\", {\"gamma\": g} or {\"points\": [[x, y], ...]}");
+    return EntryError(source, target,
+                      "'curve' must be \"linear\", \"smoothstep\", {\"gamma\": g} or {\"points\": "
+                      "[[x, y], ...]}");
   }
   if (value.contains("gamma")) {
     Result<float> gamma = Number(value["gamma"], source, target, "curve.gamma");
@@ -51,17 +62,23 @@ Status ParseCurve(const Json& value, const std::string& source, const std::strin
   if (value.contains("points")) {
     const Json& points = value["points"];
     if (!points.is_array() || points.size() < 2 || points.size() > Curve::kMaxPoints) {
-      return EntryError(source, target, "'curve.points' must be an array of 2 to " + std::to_string(Curve::kMaxPoints) + " [x, y] pairs");
+      return EntryError(source, target,
+                        "'curve.points' must be an array of 2 to " +
+                            std::to_string(Curve::kMaxPoints) + " [x, y] pairs");
     }
     curve->kind = Curve::Kind::kPoints;
     curve->point_count = 0;
     for (const Json& point : points) {
-      if (!point.is_array() || point.size() != 2 || !point[0].is_number() || !point[1].is_number()) {
-        return EntryError(source, target, "'curve.points' entries must be [x, y] number pairs, got " + point.dump());
+      if (!point.is_array() || point.size() != 2 || !point[0].is_number() ||
+          !point[1].is_number()) {
+        return EntryError(
+            source, target,
+            "'curve.points' entries must be [x, y] number pairs, got " + point.dump());
       }
       auto& p = curve->points[static_cast<std::size_t>(curve->point_count++)];
       p = {point[0].get<float>(), point[1].get<float>()};
-      if (curve->point_count > 1 && p[0] <= curve->points[static_cast<std::size_t>(curve->point_count - 2)][0]) {
+      if (curve->point_count > 1 &&
+          p[0] <= curve->points[static_cast<std::size_t>(curve->point_count - 2)][0]) {
         return EntryError(source, target, "'curve.points' x values must increase");
       }
     }
@@ -70,19 +87,24 @@ Status ParseCurve(const Json& value, const std::string& source, const std::strin
   return EntryError(source, target, "'curve' object must have 'gamma' or 'points'");
 }
 
-Result<MappingEntry> ParseEntry(const std::string& target, const Json& value, const std::string& source) {
+Result<MappingEntry> ParseEntry(const std::string& target, const Json& value,
+                                const std::string& source) {
   MappingEntry entry;
   entry.target = target;
   if (!value.is_object()) return EntryError(source, target, "must be an object with 'from'");
   for (const auto& [key, field] : value.items()) {
     if (key == "from") {
       if (!field.is_object() || field.empty()) {
-        return EntryError(source, target, "'from' must be a non-empty object {\"channelName\": weight, ...}");
+        return EntryError(source, target,
+                          "'from' must be a non-empty object {\"channelName\": weight, ...}");
       }
       for (const auto& [name, weight] : field.items()) {
         const std::optional<int> found = FindSource(name);
         if (!found) {
-          return EntryError(source, target, "'from': '" + name + "' is not a channel of shared/channels.h nor an eye source (eyeBlinkLeft, eyeLookUpLeft, ...)");
+          return EntryError(source, target,
+                            "'from': '" + name +
+                                "' is not a channel of shared/channels.h nor an eye source "
+                                "(eyeBlinkLeft, eyeLookUpLeft, ...)");
         }
         Result<float> w = Number(weight, source, target, "from." + name);
         if (!w.ok()) return w.status();
@@ -93,16 +115,19 @@ Result<MappingEntry> ParseEntry(const std::string& target, const Json& value, co
       if (!gain.ok()) return gain.status();
       entry.gain = *gain;
     } else if (key == "clamp") {
-      if (!field.is_array() || field.size() != 2 || !field[0].is_number() || !field[1].is_number()) {
+      if (!field.is_array() || field.size() != 2 || !field[0].is_number() ||
+          !field[1].is_number()) {
         return EntryError(source, target, "'clamp' must be [min, max]");
       }
       entry.clamp_min = field[0].get<float>();
       entry.clamp_max = field[1].get<float>();
-      if (!(entry.clamp_min <= entry.clamp_max)) return EntryError(source, target, "'clamp' min must not exceed max");
+      if (!(entry.clamp_min <= entry.clamp_max))
+        return EntryError(source, target, "'clamp' min must not exceed max");
     } else if (key == "curve") {
       FACECAST_RETURN_IF_ERROR(ParseCurve(field, source, target, &entry.curve));
     } else {
-      return EntryError(source, target, "unknown field '" + key + "' (expected from, gain, clamp, curve)");
+      return EntryError(source, target,
+                        "unknown field '" + key + "' (expected from, gain, clamp, curve)");
     }
   }
   if (entry.terms.empty()) return EntryError(source, target, "has no 'from'");
@@ -129,12 +154,14 @@ std::optional<int> FindSource(std::string_view spelling) {
 
 float Curve::Evaluate(float x) const {
   switch (kind) {
-    case Kind::kLinear: return x;
+    case Kind::kLinear:
+      return x;
     case Kind::kSmoothstep: {
       const float t = std::clamp(x, 0.0f, 1.0f);
       return t * t * (3.0f - 2.0f * t);
     }
-    case Kind::kGamma: return std::copysign(std::pow(std::fabs(x), gamma), x);
+    case Kind::kGamma:
+      return std::copysign(std::pow(std::fabs(x), gamma), x);
     case Kind::kPoints: {
       if (point_count == 0) return x;
       if (x <= points[0][0]) return points[0][1];
@@ -157,7 +184,8 @@ Result<MappingSpec> ParseMappingSpec(std::string_view text, const std::string& s
     // nlohmann's message carries "at line L, column C".
     return Status::Error(source + ": not valid JSON: " + e.what());
   }
-  if (!json.is_object()) return Status::Error(source + ": the mapping must be a JSON object {\"targets\": {...}}");
+  if (!json.is_object())
+    return Status::Error(source + ": the mapping must be a JSON object {\"targets\": {...}}");
   MappingSpec spec;
   spec.source = source;
   for (const auto& [key, value] : json.items()) {
@@ -165,7 +193,8 @@ Result<MappingSpec> ParseMappingSpec(std::string_view text, const std::string& s
       if (!value.is_boolean()) return Status::Error(source + ": 'auto' must be true or false");
       spec.automatic = value.get<bool>();
     } else if (key == "targets") {
-      if (!value.is_object()) return Status::Error(source + ": 'targets' must be an object keyed by morph-target name");
+      if (!value.is_object())
+        return Status::Error(source + ": 'targets' must be an object keyed by morph-target name");
       for (const auto& [target, entry] : value.items()) {
         Result<MappingEntry> parsed = ParseEntry(target, entry, source);
         if (!parsed.ok()) return parsed.status();
@@ -174,7 +203,8 @@ Result<MappingSpec> ParseMappingSpec(std::string_view text, const std::string& s
     } else if (key == "comment" || key == "$schema") {
       continue;
     } else {
-      return Status::Error(source + ": unknown top-level field '" + key + "' (expected auto, targets, comment)");
+      return Status::Error(source + ": unknown top-level field '" + key +
+                           "' (expected auto, targets, comment)");
     }
   }
   return spec;
@@ -229,12 +259,14 @@ RetargetMap RetargetMap::Build(const AvatarAsset& asset, const MappingSpec* spec
   std::vector<bool> driven(static_cast<std::size_t>(asset.target_count), false);
   for (const Rule& rule : map.rules_) {
     driven[static_cast<std::size_t>(rule.target)] = true;
-    for (const MappingTerm& term : map.TermsOf(rule)) used[static_cast<std::size_t>(term.source)] = true;
+    for (const MappingTerm& term : map.TermsOf(rule))
+      used[static_cast<std::size_t>(term.source)] = true;
   }
   for (int c = 0; c < kChannelCount; ++c) {
     if (!used[static_cast<std::size_t>(c)]) map.report_.idle_channels.push_back(c);
   }
-  for (int s = kFirstEyeSource; s < kSourceCount; ++s) map.report_.uses_eye_sources |= used[static_cast<std::size_t>(s)];
+  for (int s = kFirstEyeSource; s < kSourceCount; ++s)
+    map.report_.uses_eye_sources |= used[static_cast<std::size_t>(s)];
   for (int t = 0; t < asset.target_count; ++t) {
     if (!driven[static_cast<std::size_t>(t)]) map.report_.undriven_targets.push_back(t);
   }
@@ -250,9 +282,11 @@ void RetargetMap::Apply(const SourceWeights& sources, std::span<float> target_we
   std::copy(defaults_.begin(), defaults_.end(), target_weights.begin());
   for (const Rule& rule : rules_) {
     float sum = 0.0f;
-    for (const MappingTerm& term : TermsOf(rule)) sum += term.weight * sources[static_cast<std::size_t>(term.source)];
+    for (const MappingTerm& term : TermsOf(rule))
+      sum += term.weight * sources[static_cast<std::size_t>(term.source)];
     const float shaped = rule.curve.Evaluate(rule.gain * sum);
-    target_weights[static_cast<std::size_t>(rule.target)] = std::clamp(shaped, rule.clamp_min, rule.clamp_max);
+    target_weights[static_cast<std::size_t>(rule.target)] =
+        std::clamp(shaped, rule.clamp_min, rule.clamp_max);
   }
 }
 

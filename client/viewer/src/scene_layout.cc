@@ -2,13 +2,13 @@
 
 #include <algorithm>
 #include <cmath>
-
 #include <glm/gtc/matrix_transform.hpp>
 
 namespace facecast::viewer {
 
 glm::vec3 SlotCentre(int slot, int count) {
-  return glm::vec3((static_cast<float>(slot) - 0.5f * static_cast<float>(count - 1)) * kSlotSpacing, 0.0f, 0.0f);
+  return glm::vec3((static_cast<float>(slot) - 0.5f * static_cast<float>(count - 1)) * kSlotSpacing,
+                   0.0f, 0.0f);
 }
 
 float NormalisingScale(const AvatarAsset& asset) {
@@ -17,13 +17,18 @@ float NormalisingScale(const AvatarAsset& asset) {
   return largest > 0.0f ? 1.0f / largest : 1.0f;
 }
 
-glm::vec3 AssetCentre(const AvatarAsset& asset) { return 0.5f * (asset.bounds_min + asset.bounds_max); }
+glm::vec3 AssetCentre(const AvatarAsset& asset) {
+  return 0.5f * (asset.bounds_min + asset.bounds_max);
+}
 
-float AssetUnitsPerMetre(const AvatarAsset& asset) { return 1.0f / (NormalisingScale(asset) * kAssumedHeadSizeM); }
+float AssetUnitsPerMetre(const AvatarAsset& asset) {
+  return 1.0f / (NormalisingScale(asset) * kAssumedHeadSizeM);
+}
 
 glm::mat4 SlotPlacement(const AvatarAsset& asset, int slot, int count, const glm::mat4& head) {
   const float s = NormalisingScale(asset);
-  return glm::translate(glm::mat4(1.0f), SlotCentre(slot, count)) * glm::scale(glm::mat4(1.0f), glm::vec3(s)) *
+  return glm::translate(glm::mat4(1.0f), SlotCentre(slot, count)) *
+         glm::scale(glm::mat4(1.0f), glm::vec3(s)) *
          glm::translate(glm::mat4(1.0f), -AssetCentre(asset)) * head;
 }
 
@@ -42,7 +47,9 @@ void OrbitCamera::Rotate(float dx_px, float dy_px) {
   pitch_deg = std::clamp(pitch_deg + 0.3f * dy_px, -85.0f, 85.0f);
 }
 
-void OrbitCamera::Zoom(float wheel_steps) { distance = std::clamp(distance * std::pow(0.9f, wheel_steps), 0.2f, 100.0f); }
+void OrbitCamera::Zoom(float wheel_steps) {
+  distance = std::clamp(distance * std::pow(0.9f, wheel_steps), 0.2f, 100.0f);
+}
 
 void OrbitCamera::Pan(float dx_px, float dy_px, int viewport_height) {
   const float units_per_px = 2.0f * distance * std::tan(glm::radians(fov_y_deg) * 0.5f) /
@@ -56,10 +63,13 @@ void OrbitCamera::Pan(float dx_px, float dy_px, int viewport_height) {
 glm::vec3 OrbitCamera::Eye() const {
   const float yaw = glm::radians(yaw_deg);
   const float pitch = glm::radians(pitch_deg);
-  return target + distance * glm::vec3(std::sin(yaw) * std::cos(pitch), std::sin(pitch), std::cos(yaw) * std::cos(pitch));
+  return target + distance * glm::vec3(std::sin(yaw) * std::cos(pitch), std::sin(pitch),
+                                       std::cos(yaw) * std::cos(pitch));
 }
 
-glm::mat4 OrbitCamera::View() const { return glm::lookAt(Eye(), target, glm::vec3(0.0f, 1.0f, 0.0f)); }
+glm::mat4 OrbitCamera::View() const {
+  return glm::lookAt(Eye(), target, glm::vec3(0.0f, 1.0f, 0.0f));
+}
 
 glm::mat4 OrbitCamera::Projection(float aspect) const {
   return glm::perspective(glm::radians(fov_y_deg), aspect, 0.05f, 200.0f);

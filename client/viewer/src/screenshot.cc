@@ -19,7 +19,8 @@ RgbImage ReadFramebuffer(int width, int height) {
   glReadPixels(0, 0, width, height, GL_RGB, GL_UNSIGNED_BYTE, bottom_up.data());
   const std::size_t row = static_cast<std::size_t>(width) * 3;
   for (int y = 0; y < height; ++y) {
-    std::copy_n(&bottom_up[static_cast<std::size_t>(height - 1 - y) * row], row, &image.rgb[static_cast<std::size_t>(y) * row]);
+    std::copy_n(&bottom_up[static_cast<std::size_t>(height - 1 - y) * row], row,
+                &image.rgb[static_cast<std::size_t>(y) * row]);
   }
   return image;
 }
@@ -30,8 +31,10 @@ Status WritePng(const std::filesystem::path& path, const RgbImage& image) {
   cv::Mat bgr;
   cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
   std::vector<std::uint8_t> png;
-  if (!cv::imencode(".png", bgr, png)) return Status::Error(path.string() + ": PNG encoding failed");
-  return WriteFileAtomically(path, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
+  if (!cv::imencode(".png", bgr, png))
+    return Status::Error(path.string() + ": PNG encoding failed");
+  return WriteFileAtomically(
+      path, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
 }
 
 Result<RgbImage> ReadPng(const std::filesystem::path& path) {

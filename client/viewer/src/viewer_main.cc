@@ -8,14 +8,13 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <glm/gtc/quaternion.hpp>
 #include <memory>
 #include <optional>
 #include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
-
-#include <glm/gtc/quaternion.hpp>
 
 #ifdef FACECAST_VIEWER_HAS_CLIENT
 #include "facecast/client/client.h"
@@ -88,22 +87,25 @@ struct Shown {
 // A subscribe-only member of a live session: roster events in, jitter-buffered frames out.
 class Session {
  public:
-  static Result<std::unique_ptr<Session>> Open(const std::string& server, const std::string& token_path) {
+  static Result<std::unique_ptr<Session>> Open(const std::string& server,
+                                               const std::string& token_path) {
     if (!facecast::net::InitCrypto()) return Status::Error("libsodium failed to initialise");
     Result<facecast::net::ConnectToken> token = facecast::net::ReadTokenFile(token_path);
     if (!token.ok()) return token.status();
     if (token->role != facecast::net::Role::kSubscribe) {
-      FACECAST_LOG_WARNING("%s: the token's role is publish; the viewer only subscribes", token_path.c_str());
+      FACECAST_LOG_WARNING("%s: the token's role is publish; the viewer only subscribes",
+                           token_path.c_str());
     }
     facecast::client::EngineOptions options;
     options.token = *token;
     options.server_override = server;
     std::string why;
     if (!options.IsValid(&why)) return Status::Error(token_path + ": " + why);
-    Result<std::unique_ptr<facecast::client::Client>> client = facecast::client::Client::Create(options);
+    Result<std::unique_ptr<facecast::client::Client>> client =
+        facecast::client::Client::Create(options);
     if (!client.ok()) return client.status();
-    FACECAST_LOG_INFO("joining session '%s' at %s as participant %u", token->session_name.c_str(), server.c_str(),
-                      token->participant_id);
+    FACECAST_LOG_INFO("joining session '%s' at %s as participant %u", token->session_name.c_str(),
+                      server.c_str(), token->participant_id);
     auto session = std::unique_ptr<Session>(new Session());
     session->client_ = std::move(client).value();
     return session;
@@ -125,7 +127,8 @@ class Session {
           }
           std::vector<std::uint32_t> gone;
           for (const auto& entry : roster->entries()) {
-            if (std::find(ids.begin(), ids.end(), entry.participant_id) == ids.end()) gone.push_back(entry.participant_id);
+            if (std::find(ids.begin(), ids.end(), entry.participant_id) == ids.end())
+              gone.push_back(entry.participant_id);
           }
           for (std::uint32_t id : gone) {
             roster->Leave(id);
@@ -140,7 +143,8 @@ class Session {
           break;
         }
         case Kind::kJoined:
-          if (event.role != facecast::net::Role::kPublish) break;  // Other viewers have no face to show.
+          if (event.role != facecast::net::Role::kPublish)
+            break;  // Other viewers have no face to show.
           if (roster->Join(event.participant_id)) {
             FACECAST_LOG_INFO("participant %u joined", event.participant_id);
             changed = true;
@@ -149,7 +153,8 @@ class Session {
         case Kind::kLeft:
         case Kind::kTimedOut:
           if (roster->Leave(event.participant_id)) {
-            FACECAST_LOG_INFO("participant %u %s", event.participant_id, event.kind == Kind::kLeft ? "left" : "timed out");
+            FACECAST_LOG_INFO("participant %u %s", event.participant_id,
+                              event.kind == Kind::kLeft ? "left" : "timed out");
             changed = true;
           }
           break;
@@ -190,7 +195,8 @@ struct Input {
 Status ParseSize(const std::string& text, int* width, int* height) {
   unsigned w = 0, h = 0;
   char extra = 0;
-  if (std::sscanf(text.c_str(), "%ux%u%c", &w, &h, &extra) != 2 || w == 0 || h == 0 || w > 16384 || h > 16384) {
+  if (std::sscanf(text.c_str(), "%ux%u%c", &w, &h, &extra) != 2 || w == 0 || h == 0 || w > 16384 ||
+      h > 16384) {
     return Status::Error("--size: expected WIDTHxHEIGHT such as 1280x720, got '" + text + "'");
   }
   *width = static_cast<int>(w);
@@ -206,11 +212,14 @@ Status ParseTriple(const std::string& flag, const std::string& text, int wanted,
     char* end = nullptr;
     const float value = std::strtof(part.c_str(), &end);
     if (part.empty() || *end != '\0' || !std::isfinite(value) || count >= wanted) {
-      return Status::Error(flag + ": expected " + std::to_string(wanted) + " comma-separated numbers (degrees), got '" + text + "'");
+      return Status::Error(flag + ": expected " + std::to_string(wanted) +
+                           " comma-separated numbers (degrees), got '" + text + "'");
     }
     out[count++] = value;
   }
-  if (count != wanted) return Status::Error(flag + ": expected " + std::to_string(wanted) + " comma-separated numbers, got '" + text + "'");
+  if (count != wanted)
+    return Status::Error(flag + ": expected " + std::to_string(wanted) +
+                         " comma-separated numbers, got '" + text + "'");
   return Status::Ok();
 }
 
@@ -218,14 +227,18 @@ Status ParseTriple(const std::string& flag, const std::string& text, int wanted,
 Status ParseSets(const std::vector<std::string>& sets, std::vector<std::pair<int, float>>* pins) {
   for (const std::string& set : sets) {
     const auto eq = set.find('=');
-    if (eq == std::string::npos) return Status::Error("--set: expected name=value, got '" + set + "'");
+    if (eq == std::string::npos)
+      return Status::Error("--set: expected name=value, got '" + set + "'");
     const std::string name = set.substr(0, eq);
     const std::optional<int> channel = facecast::FindChannel(name);
-    if (!channel) return Status::Error("--set: '" + name + "' is not a channel (names as in shared/channels.h, e.g. jawOpen)");
+    if (!channel)
+      return Status::Error("--set: '" + name +
+                           "' is not a channel (names as in shared/channels.h, e.g. jawOpen)");
     char* end = nullptr;
     const float value = std::strtof(set.c_str() + eq + 1, &end);
     if (eq + 1 == set.size() || *end != '\0' || !std::isfinite(value)) {
-      return Status::Error("--set " + name + ": expected a number, got '" + set.substr(eq + 1) + "'");
+      return Status::Error("--set " + name + ": expected a number, got '" + set.substr(eq + 1) +
+                           "'");
     }
     pins->emplace_back(*channel, value);
   }
@@ -259,15 +272,24 @@ void InstallCallbacks(GLFWwindow* window, Input* input) {
     auto* in = static_cast<Input*>(glfwGetWindowUserPointer(w));
     switch (key) {
       case GLFW_KEY_ESCAPE:
-      case GLFW_KEY_Q: glfwSetWindowShouldClose(w, GLFW_TRUE); break;
+      case GLFW_KEY_Q:
+        glfwSetWindowShouldClose(w, GLFW_TRUE);
+        break;
       case GLFW_KEY_R:
         in->camera = in->initial;
         in->camera_moved = false;
         break;
-      case GLFW_KEY_E: in->eyes = !in->eyes; break;
-      case GLFW_KEY_SPACE: in->paused = !in->paused; break;
-      case GLFW_KEY_M: in->morph = in->morph == fv::MorphMode::kGpu ? fv::MorphMode::kCpu : fv::MorphMode::kGpu; break;
-      default: break;
+      case GLFW_KEY_E:
+        in->eyes = !in->eyes;
+        break;
+      case GLFW_KEY_SPACE:
+        in->paused = !in->paused;
+        break;
+      case GLFW_KEY_M:
+        in->morph = in->morph == fv::MorphMode::kGpu ? fv::MorphMode::kCpu : fv::MorphMode::kGpu;
+        break;
+      default:
+        break;
     }
   });
   glfwSetCursorPosCallback(window, [](GLFWwindow* w, double x, double y) {
@@ -303,9 +325,11 @@ int Run(const Options& options, bool frames_given) {
   if (Status s = ParseSize(options.size, &width, &height); !s.ok()) return Fail(s);
   std::vector<std::pair<int, float>> pins;
   if (Status s = ParseSets(options.sets, &pins); !s.ok()) return Fail(s);
-  if (options.morph != "gpu" && options.morph != "cpu") return Fail(Status::Error("--morph: expected gpu or cpu, got '" + options.morph + "'"));
+  if (options.morph != "gpu" && options.morph != "cpu")
+    return Fail(Status::Error("--morph: expected gpu or cpu, got '" + options.morph + "'"));
   if (options.frames < 0) return Fail(Status::Error("--frames: expected N >= 0"));
-  if (!(options.fps > 0.0 && options.fps <= 1000.0)) return Fail(Status::Error("--fps: expected a rate in (0, 1000]"));
+  if (!(options.fps > 0.0 && options.fps <= 1000.0))
+    return Fail(Status::Error("--fps: expected a rate in (0, 1000]"));
   if (options.msaa < 0 || options.msaa > 16) return Fail(Status::Error("--msaa: expected 0..16"));
   std::optional<facecast::HeadPose> pinned_head;
   if (!options.head.empty()) {
@@ -315,20 +339,24 @@ int Run(const Options& options, bool frames_given) {
   }
   float camera_angles[2] = {0.0f, 0.0f};
   if (!options.camera.empty()) {
-    if (Status s = ParseTriple("--camera", options.camera, 2, camera_angles); !s.ok()) return Fail(s);
+    if (Status s = ParseTriple("--camera", options.camera, 2, camera_angles); !s.ok())
+      return Fail(s);
   }
   const bool live = !options.server.empty();
 #ifndef FACECAST_VIEWER_HAS_CLIENT
   if (live) {
-    return Fail(Status::Error("--server: this build has no client library (client/include/facecast/client/); "
-                              "use --play COEFFS.csv or --set name=value"));
+    return Fail(Status::Error(
+        "--server: this build has no client library (client/include/facecast/client/); "
+        "use --play COEFFS.csv or --set name=value"));
   }
 #endif
 
-  std::vector<std::string> avatar_paths = options.avatars.empty() ? DefaultAvatars() : options.avatars;
+  std::vector<std::string> avatar_paths =
+      options.avatars.empty() ? DefaultAvatars() : options.avatars;
   if (avatar_paths.empty()) {
-    return Fail(Status::Error(std::string("no avatars: give --avatar FILE.glb (the default ones in ") +
-                              FACECAST_DEFAULT_AVATAR_DIR + " are not there)"));
+    return Fail(
+        Status::Error(std::string("no avatars: give --avatar FILE.glb (the default ones in ") +
+                      FACECAST_DEFAULT_AVATAR_DIR + " are not there)"));
   }
   // Load everything before opening a window, so that file errors come first and fast.
   std::vector<AvatarKind> kinds(avatar_paths.size());
@@ -349,7 +377,8 @@ int Run(const Options& options, bool frames_given) {
     Result<fv::CoeffPlayback> loaded = fv::CoeffPlayback::Load(options.play);
     if (!loaded.ok()) return Fail(loaded.status());
     playback = std::move(loaded).value();
-    FACECAST_LOG_INFO("%s: %zu rows, %.2f s", options.play.c_str(), playback->row_count(), playback->duration());
+    FACECAST_LOG_INFO("%s: %zu rows, %.2f s", options.play.c_str(), playback->row_count(),
+                      playback->duration());
   }
 #ifdef FACECAST_VIEWER_HAS_CLIENT
   std::unique_ptr<Session> session;
@@ -374,7 +403,8 @@ int Run(const Options& options, bool frames_given) {
     Result<std::unique_ptr<fv::GpuAvatar>> gpu = (*renderer)->Upload(*kind.asset);
     if (!gpu.ok()) return Fail(gpu.status());
     kind.gpu = std::move(gpu).value();
-    kind.map = std::make_unique<fv::RetargetMap>(fv::RetargetMap::Build(*kind.asset, spec ? &*spec : nullptr));
+    kind.map = std::make_unique<fv::RetargetMap>(
+        fv::RetargetMap::Build(*kind.asset, spec ? &*spec : nullptr));
     FACECAST_LOG_INFO("%s", kind.map->report().ToString(*kind.asset).c_str());
   }
 
@@ -387,7 +417,8 @@ int Run(const Options& options, bool frames_given) {
     s.participant_id = participant;
     s.state = std::make_unique<fv::AvatarState>(*kinds[static_cast<std::size_t>(kind)].asset);
     fv::ProceduralEyesOptions eye_options;
-    eye_options.seed = static_cast<std::uint32_t>(options.seed) + (participant ? participant : static_cast<std::uint32_t>(index));
+    eye_options.seed = static_cast<std::uint32_t>(options.seed) +
+                       (participant ? participant : static_cast<std::uint32_t>(index));
     s.eyes = std::make_unique<fv::ProceduralEyes>(eye_options);
     s.label = std::move(label);
     return s;
@@ -396,19 +427,24 @@ int Run(const Options& options, bool frames_given) {
     std::vector<Shown> next;
     for (const auto& entry : roster.entries()) {
       // Keep the state of those already shown (their eyes go on blinking where they were).
-      auto it = std::find_if(shown.begin(), shown.end(), [&](const Shown& s) { return s.participant_id == entry.participant_id; });
+      auto it = std::find_if(shown.begin(), shown.end(), [&](const Shown& s) {
+        return s.participant_id == entry.participant_id;
+      });
       if (it != shown.end()) {
         next.push_back(std::move(*it));
       } else {
         next.push_back(make_shown(entry.avatar, entry.participant_id, entry.label, next.size()));
-        FACECAST_LOG_INFO("%s shown as %s", entry.label.c_str(), kinds[static_cast<std::size_t>(entry.avatar)].path.c_str());
+        FACECAST_LOG_INFO("%s shown as %s", entry.label.c_str(),
+                          kinds[static_cast<std::size_t>(entry.avatar)].path.c_str());
       }
     }
     shown = std::move(next);
   };
   if (!live) {
     for (std::size_t i = 0; i < kinds.size(); ++i) {
-      std::string label = i < options.labels.size() ? options.labels[i] : std::filesystem::path(kinds[i].path).stem().string();
+      std::string label = i < options.labels.size()
+                              ? options.labels[i]
+                              : std::filesystem::path(kinds[i].path).stem().string();
       shown.push_back(make_shown(static_cast<int>(i), 0, std::move(label), i));
     }
   }
@@ -424,7 +460,8 @@ int Run(const Options& options, bool frames_given) {
   InstallCallbacks((*window)->handle(), &input);
 
   // Headless runs (--frames N) without a session use a fixed clock of 1/fps per frame, so that
-  // screenshots repeat. A live session runs on the wall clock, paced at --fps when --frames is given.
+  // screenshots repeat. A live session runs on the wall clock, paced at --fps when --frames is
+  // given.
   const double fixed_dt = 1.0 / options.fps;
   const auto start = std::chrono::steady_clock::now();
   double clock = options.start;
@@ -434,8 +471,11 @@ int Run(const Options& options, bool frames_given) {
   facecast::Frame frame_in;
   for (std::int64_t frame = 0; !(*window)->ShouldClose(); ++frame) {
     if (frames_given && frame >= options.frames) break;
-    if (live && frames_given) std::this_thread::sleep_until(start + std::chrono::microseconds(static_cast<std::int64_t>(frame * 1e6 / options.fps)));
-    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (live && frames_given)
+      std::this_thread::sleep_until(
+          start + std::chrono::microseconds(static_cast<std::int64_t>(frame * 1e6 / options.fps)));
+    const double wall =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     const double dt = frames_given && !live ? (frame == 0 ? 0.0 : fixed_dt) : wall - previous_wall;
     previous_wall = wall;
     if (!input.paused) clock += dt;
@@ -487,11 +527,12 @@ int Run(const Options& options, bool frames_given) {
       std::fill(sources.begin() + fv::kFirstEyeSource, sources.end(), 0.0f);
       if (input.eyes) s.eyes->Update(input.paused ? 0.0 : dt, &sources);
       kind.map->Apply(sources, s.state->target_weights());
-      const glm::mat4 head_transform =
-          fv::HeadPoseTransform(head, reference, fv::AssetCentre(*kind.asset), fv::AssetUnitsPerMetre(*kind.asset));
+      const glm::mat4 head_transform = fv::HeadPoseTransform(
+          head, reference, fv::AssetCentre(*kind.asset), fv::AssetUnitsPerMetre(*kind.asset));
       s.state->Update(fv::SlotPlacement(*kind.asset, i, count, head_transform));
       // All morph passes first, then all draws: the GL switches render targets once per frame.
-      s.morph = input.morph == fv::MorphMode::kGpu ? (*renderer)->PrepareMorph(*kind.gpu, *s.state) : fv::MorphHandle{};
+      s.morph = input.morph == fv::MorphMode::kGpu ? (*renderer)->PrepareMorph(*kind.gpu, *s.state)
+                                                   : fv::MorphHandle{};
     }
     for (const Shown& s : shown) {
       const AvatarKind& kind = kinds[static_cast<std::size_t>(s.kind)];
@@ -505,17 +546,21 @@ int Run(const Options& options, bool frames_given) {
       if (clip.w <= 0.0f) continue;
       const glm::vec2 pixel((clip.x / clip.w * 0.5f + 0.5f) * static_cast<float>(fb_width),
                             (0.5f - clip.y / clip.w * 0.5f) * static_cast<float>(fb_height));
-      (*renderer)->DrawLabel(shown[static_cast<std::size_t>(i)].label, pixel, label_scale, label_colour);
+      (*renderer)->DrawLabel(shown[static_cast<std::size_t>(i)].label, pixel, label_scale,
+                             label_colour);
     }
     if (live && count == 0) {
-      (*renderer)->DrawLabel("waiting for participants...", glm::vec2(0.5f * static_cast<float>(fb_width), 0.5f * static_cast<float>(fb_height)),
-                             label_scale, label_colour);
+      (*renderer)->DrawLabel(
+          "waiting for participants...",
+          glm::vec2(0.5f * static_cast<float>(fb_width), 0.5f * static_cast<float>(fb_height)),
+          label_scale, label_colour);
     }
     const bool last = frames_given && frame + 1 == options.frames;
     if (last && !options.screenshot.empty()) {
       const fv::RgbImage image = fv::ReadFramebuffer(fb_width, fb_height);
       if (Status st = fv::WritePng(options.screenshot, image); !st.ok()) return Fail(st);
-      FACECAST_LOG_INFO("wrote %s (%dx%d, %d avatar(s))", options.screenshot.c_str(), fb_width, fb_height, count);
+      FACECAST_LOG_INFO("wrote %s (%dx%d, %d avatar(s))", options.screenshot.c_str(), fb_width,
+                        fb_height, count);
     }
     (*window)->SwapBuffers();
     (*window)->PollEvents();
@@ -532,38 +577,61 @@ int main(int argc, char** argv) {
   Options options;
   facecast::FlagParser flags(
       "facecast-viewer",
-      "[--server HOST:PORT --token FILE] [--avatar FILE.glb ...] [--map MAP.json] [--play COEFFS.csv] "
+      "[--server HOST:PORT --token FILE] [--avatar FILE.glb ...] [--map MAP.json] [--play "
+      "COEFFS.csv] "
       "[--set name=value ...] [--size WxH] [--frames N] [--screenshot OUT.png]",
-      "Shows glTF avatars driven by Facecast's 28 face channels: from a coefficient CSV (--play), pinned values\n"
-      "(--set), or a live session (--server). Headless: run under xvfb-run -a with --frames and --screenshot.\n"
-      "Mouse: left-drag orbits, right/middle-drag pans, wheel zooms. Keys: Esc/Q quit, R reset camera,\n"
-      "E procedural eyes on/off, M GPU/CPU morphing, Space pause. Details: client/viewer/README.md.");
-  flags.AddString("server", &options.server, "HOST:PORT", "rendezvous server of a live session (needs --token)");
+      "Shows glTF avatars driven by Facecast's 28 face channels: from a coefficient CSV (--play), "
+      "pinned values\n"
+      "(--set), or a live session (--server). Headless: run under xvfb-run -a with --frames and "
+      "--screenshot.\n"
+      "Mouse: left-drag orbits, right/middle-drag pans, wheel zooms. Keys: Esc/Q quit, R reset "
+      "camera,\n"
+      "E procedural eyes on/off, M GPU/CPU morphing, Space pause. Details: "
+      "client/viewer/README.md.");
+  flags.AddString("server", &options.server, "HOST:PORT",
+                  "rendezvous server of a live session (needs --token)");
   flags.AddString("token", &options.token, "FILE", "connect token file for --server");
-  flags.AddStringList("avatar", &options.avatars, "FILE.glb",
-                      "avatars (.glb or .gltf), one slot each; default: assets/face/facecast_face_{a,b}.glb");
-  flags.AddString("map", &options.map, "MAP.json", "retargeting map (format in client/viewer/README.md)");
-  flags.AddString("play", &options.play, "COEFFS.csv", "play a `t` + `x.<channel>` coefficient CSV (loops)");
-  flags.AddStringList("set", &options.sets, "name=value", "pin a channel, e.g. --set jawOpen=1 (repeatable)");
+  flags.AddStringList(
+      "avatar", &options.avatars, "FILE.glb",
+      "avatars (.glb or .gltf), one slot each; default: assets/face/facecast_face_{a,b}.glb");
+  flags.AddString("map", &options.map, "MAP.json",
+                  "retargeting map (format in client/viewer/README.md)");
+  flags.AddString("play", &options.play, "COEFFS.csv",
+                  "play a `t` + `x.<channel>` coefficient CSV (loops)");
+  flags.AddStringList("set", &options.sets, "name=value",
+                      "pin a channel, e.g. --set jawOpen=1 (repeatable)");
   flags.AddString("size", &options.size, "WxH", "window size in pixels (default 1280x720)");
-  flags.AddInt("frames", &options.frames, "N", "render N frames on a fixed 1/fps clock, then exit (0: until closed)");
-  flags.AddString("screenshot", &options.screenshot, "OUT.png", "write the last of --frames N frames as PNG");
-  flags.AddString("morph", &options.morph, "gpu|cpu", "where morph targets are blended (default gpu)");
-  flags.AddBool("eyes", &options.eyes, "procedural blinks and saccades (the headset does not see the eyes)");
-  flags.AddInt("seed", &options.seed, "N", "seed of the procedural eyes (avatar i uses N+i; default 1)");
-  flags.AddString("head", &options.head, "YAW,PITCH,ROLL", "pin the head pose, degrees (yaw + = turn left)");
+  flags.AddInt("frames", &options.frames, "N",
+               "render N frames on a fixed 1/fps clock, then exit (0: until closed)");
+  flags.AddString("screenshot", &options.screenshot, "OUT.png",
+                  "write the last of --frames N frames as PNG");
+  flags.AddString("morph", &options.morph, "gpu|cpu",
+                  "where morph targets are blended (default gpu)");
+  flags.AddBool("eyes", &options.eyes,
+                "procedural blinks and saccades (the headset does not see the eyes)");
+  flags.AddInt("seed", &options.seed, "N",
+               "seed of the procedural eyes (avatar i uses N+i; default 1)");
+  flags.AddString("head", &options.head, "YAW,PITCH,ROLL",
+                  "pin the head pose, degrees (yaw + = turn left)");
   flags.AddString("camera", &options.camera, "YAW,PITCH", "initial orbit angles, degrees");
-  flags.AddStringList("label", &options.labels, "TEXT", "labels of the avatars without --server (default: file names)");
-  flags.AddDouble("fps", &options.fps, "RATE", "frame rate of the fixed clock used with --frames (default 60)");
-  flags.AddDouble("start", &options.start, "SECONDS", "playback time of the first frame (default 0)");
-  flags.AddInt("msaa", &options.msaa, "N", "multisample anti-aliasing samples (default 4, 0 = off)");
+  flags.AddStringList("label", &options.labels, "TEXT",
+                      "labels of the avatars without --server (default: file names)");
+  flags.AddDouble("fps", &options.fps, "RATE",
+                  "frame rate of the fixed clock used with --frames (default 60)");
+  flags.AddDouble("start", &options.start, "SECONDS",
+                  "playback time of the first frame (default 0)");
+  flags.AddInt("msaa", &options.msaa, "N",
+               "multisample anti-aliasing samples (default 4, 0 = off)");
   flags.AddBool("no-loop", &options.no_loop, "hold the last CSV row instead of looping");
-  flags.AddBool("hidden", &options.hidden, "do not show the window (still needs a display, e.g. Xvfb)");
-  flags.AddString("log-level", &options.log_level, "LEVEL", "debug, info, warning, error or off (default info)");
+  flags.AddBool("hidden", &options.hidden,
+                "do not show the window (still needs a display, e.g. Xvfb)");
+  flags.AddString("log-level", &options.log_level, "LEVEL",
+                  "debug, info, warning, error or off (default info)");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   facecast::LogLevel level;
   if (!facecast::ParseLogLevel(options.log_level, &level)) {
-    std::fprintf(stderr, "facecast-viewer: --log-level: expected debug, info, warning, error or off\n");
+    std::fprintf(stderr,
+                 "facecast-viewer: --log-level: expected debug, info, warning, error or off\n");
     return 2;
   }
   facecast::SetLogLevel(level);

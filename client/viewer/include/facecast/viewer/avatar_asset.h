@@ -1,22 +1,22 @@
-// A glTF 2.0 avatar (.gltf with its files, or .glb) turned into a GPU-free model: the node hierarchy,
-// triangle meshes with their morph targets (POSITION and NORMAL deltas), base-colour materials and
-// decoded images, and skins. Loading needs no GL context; the renderer uploads an AvatarAsset as is.
+// A glTF 2.0 avatar (.gltf with its files, or .glb) turned into a GPU-free model: the node
+// hierarchy, triangle meshes with their morph targets (POSITION and NORMAL deltas), base-colour
+// materials and decoded images, and skins. Loading needs no GL context; the renderer uploads an
+// AvatarAsset as is.
 //
 // Every error names the file and the problem ("a.glb: mesh 'Face' primitive 0: index 7031 out of
-// range (2694 vertices)"); a file that requires an extension we do not implement is refused by name.
-// Thread-safety: a loaded asset is immutable and may be shared between threads.
+// range (2694 vertices)"); a file that requires an extension we do not implement is refused by
+// name. Thread-safety: a loaded asset is immutable and may be shared between threads.
 #pragma once
 
 #include <cstdint>
 #include <filesystem>
+#include <glm/glm.hpp>
+#include <glm/gtc/quaternion.hpp>
+#include <glm/gtc/type_precision.hpp>
 #include <span>
 #include <string>
 #include <string_view>
 #include <vector>
-
-#include <glm/glm.hpp>
-#include <glm/gtc/quaternion.hpp>
-#include <glm/gtc/type_precision.hpp>
 
 #include "facecast/shared/status.h"
 
@@ -27,8 +27,8 @@ struct Primitive {
   std::vector<glm::vec3> normals;    // Unit length; computed from the faces when the file has none.
   std::vector<glm::vec2> uvs;        // TEXCOORD_0, or empty.
   std::vector<std::uint32_t> indices;  // Triangle list (strips and fans are converted).
-  // Skinning (JOINTS_0 / WEIGHTS_0), empty when the primitive is not skinned. Joint numbers index the
-  // owning node's Skin::joints.
+  // Skinning (JOINTS_0 / WEIGHTS_0), empty when the primitive is not skinned. Joint numbers index
+  // the owning node's Skin::joints.
   std::vector<glm::u16vec4> joints;
   std::vector<glm::vec4> joint_weights;
   // Morph targets: [target][vertex]. A target without NORMAL deltas has zeros there.
@@ -41,11 +41,11 @@ struct Primitive {
 struct Mesh {
   std::string name;
   std::vector<Primitive> primitives;
-  // One name per morph target (shared by all primitives, as glTF requires): mesh.extras.targetNames,
-  // else the POSITION accessor's name, else "target<i>".
+  // One name per morph target (shared by all primitives, as glTF requires):
+  // mesh.extras.targetNames, else the POSITION accessor's name, else "target<i>".
   std::vector<std::string> target_names;
   std::vector<float> default_weights;  // mesh.weights, or zeros.
-  int first_target = 0;                // Offset of this mesh's targets in the avatar-wide weight array.
+  int first_target = 0;  // Offset of this mesh's targets in the avatar-wide weight array.
 };
 
 struct Material {
@@ -62,8 +62,8 @@ struct Image {
 
 struct Skin {
   std::string name;
-  std::vector<int> joints;                // Node indices.
-  std::vector<glm::mat4> inverse_bind;    // One per joint (identity when the file has none).
+  std::vector<int> joints;              // Node indices.
+  std::vector<glm::mat4> inverse_bind;  // One per joint (identity when the file has none).
 };
 
 struct Node {
@@ -84,8 +84,8 @@ struct Node {
 struct AvatarAsset {
   std::string source;  // The path it was loaded from, for messages.
   std::vector<Node> nodes;
-  std::vector<int> roots;        // Root nodes of the displayed scene.
-  std::vector<int> node_order;   // Every reachable node, parents before children.
+  std::vector<int> roots;       // Root nodes of the displayed scene.
+  std::vector<int> node_order;  // Every reachable node, parents before children.
   std::vector<Mesh> meshes;
   std::vector<Material> materials;
   std::vector<Image> images;
@@ -111,7 +111,8 @@ struct LoadOptions {
 // The glTF extensions that a file may list in extensionsRequired and still load.
 std::span<const std::string_view> SupportedRequiredExtensions();
 
-Result<AvatarAsset> LoadAvatarAsset(const std::filesystem::path& path, const LoadOptions& options = {});
+Result<AvatarAsset> LoadAvatarAsset(const std::filesystem::path& path,
+                                    const LoadOptions& options = {});
 // From bytes already in memory; `source` names them in errors, `base_dir` resolves relative URIs.
 Result<AvatarAsset> ParseAvatarAsset(std::string_view bytes, const std::string& source,
                                      const std::filesystem::path& base_dir,

@@ -1,13 +1,12 @@
 // The per-frame, GPU-free state of one avatar on screen: its morph-target weights, its placement,
-// the world matrix of every node and the joint matrices of every skin. Buffers are sized once in the
-// constructor from the asset; Update() and the helpers below allocate nothing (tests/viewer proves it
-// with a counting allocator), so the render loop can run them every frame.
+// the world matrix of every node and the joint matrices of every skin. Buffers are sized once in
+// the constructor from the asset; Update() and the helpers below allocate nothing (tests/viewer
+// proves it with a counting allocator), so the render loop can run them every frame.
 #pragma once
 
+#include <glm/glm.hpp>
 #include <span>
 #include <vector>
-
-#include <glm/glm.hpp>
 
 #include "facecast/shared/frame.h"
 #include "facecast/viewer/avatar_asset.h"
@@ -44,23 +43,23 @@ class AvatarState {
   const AvatarAsset* asset_;
   std::vector<float> target_weights_;
   std::vector<glm::mat4> world_;
-  std::vector<glm::mat4> joints_;       // All skins, concatenated.
+  std::vector<glm::mat4> joints_;         // All skins, concatenated.
   std::vector<std::size_t> joint_first_;  // Per skin.
 };
 
 // CPU morphing: out = base + sum_t(weights[t] * delta[t]) for positions and normals (normals
-// re-normalised). `weights` are the mesh's own targets (Mesh::first_target onward). The reference the
-// GPU path is tested against, and the benchmark's baseline.
-void MorphCpu(const Primitive& primitive, std::span<const float> weights, std::span<glm::vec3> positions,
-              std::span<glm::vec3> normals);
+// re-normalised). `weights` are the mesh's own targets (Mesh::first_target onward). The reference
+// the GPU path is tested against, and the benchmark's baseline.
+void MorphCpu(const Primitive& primitive, std::span<const float> weights,
+              std::span<glm::vec3> positions, std::span<glm::vec3> normals);
 
 // CPU linear-blend skinning of already-morphed positions and normals.
-void SkinCpu(const Primitive& primitive, std::span<const glm::mat4> joint_matrices, std::span<glm::vec3> positions,
-             std::span<glm::vec3> normals);
+void SkinCpu(const Primitive& primitive, std::span<const glm::mat4> joint_matrices,
+             std::span<glm::vec3> positions, std::span<glm::vec3> normals);
 
 // The targets a draw has to blend: the indices and weights of those with |w| > threshold, at most
-// `indices.size()` of them (the largest by |w| when there are more). Returns the count. Uses `scratch`
-// (size >= weights.size()) and allocates nothing.
+// `indices.size()` of them (the largest by |w| when there are more). Returns the count. Uses
+// `scratch` (size >= weights.size()) and allocates nothing.
 int SelectActiveTargets(std::span<const float> weights, float threshold, std::span<int> scratch,
                         std::span<int> indices, std::span<float> active_weights);
 

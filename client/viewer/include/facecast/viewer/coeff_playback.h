@@ -1,7 +1,7 @@
 // Playback of a coefficient CSV without a server: the `t` + `x.<name>` format that the strain
-// capture writes (one row per frame; `t` in seconds, strictly increasing; `x.<name>` a channel weight
-// with <name> any spelling FindChannel accepts). Other columns are ignored; channels the file lacks
-// stay at 0 and are listed by has_channel().
+// capture writes (one row per frame; `t` in seconds, strictly increasing; `x.<name>` a channel
+// weight with <name> any spelling FindChannel accepts). Other columns are ignored; channels the
+// file lacks stay at 0 and are listed by has_channel().
 //
 // Sample() interpolates linearly between rows and allocates nothing.
 #pragma once

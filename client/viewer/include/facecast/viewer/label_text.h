@@ -19,7 +19,8 @@ class LabelBuilder {
   LabelBuilder();
   // Appends the triangles of `text` (top-left at x, y; glyphs `scale` times the font's 7-px height)
   // to out[offset...]; returns the new vertex count (never past out.size()). Allocates nothing.
-  int Build(std::string_view text, float x, float y, float scale, std::span<LabelVertex> out, int offset);
+  int Build(std::string_view text, float x, float y, float scale, std::span<LabelVertex> out,
+            int offset);
   // Width and height in pixels of `text` at `scale`.
   static float Width(std::string_view text, float scale);
   static float Height(float scale) { return 8.0f * scale; }

@@ -1,7 +1,8 @@
-// Who is shown: one avatar slot per remote participant of a session, in join order, each assigned an
-// avatar from the --avatar list round-robin (the k-th participant to join gets avatar k mod n, so a
-// participant keeps its avatar while others come and go). GPU-free and network-free: the viewer feeds
-// it the client library's roster events. Join/Leave allocate (rarely); nothing else does.
+// Who is shown: one avatar slot per remote participant of a session, in join order, each assigned
+// an avatar from the --avatar list round-robin (the k-th participant to join gets avatar k mod n,
+// so a participant keeps its avatar while others come and go). GPU-free and network-free: the
+// viewer feeds it the client library's roster events. Join/Leave allocate (rarely); nothing else
+// does.
 #pragma once
 
 #include <cstdint>
@@ -16,9 +17,10 @@ class ParticipantRoster {
  public:
   struct Entry {
     std::uint32_t participant_id = 0;
-    int avatar = 0;             // Index into the avatar list.
-    std::string label;          // "participant 7".
-    bool has_reference = false; // The first head pose seen, that later poses are taken relative to.
+    int avatar = 0;     // Index into the avatar list.
+    std::string label;  // "participant 7".
+    bool has_reference =
+        false;  // The first head pose seen, that later poses are taken relative to.
     HeadPose reference;
   };
 

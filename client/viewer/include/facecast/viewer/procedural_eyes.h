@@ -40,7 +40,9 @@ class ProceduralEyes {
   double gaze_pitch() const { return pitch_; }     // + = up.
 
  private:
-  double Uniform(double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng_); }
+  double Uniform(double lo, double hi) {
+    return std::uniform_real_distribution<double>(lo, hi)(rng_);
+  }
   ProceduralEyesOptions options_;
   std::mt19937 rng_;
   double next_blink_ = 0.0;

@@ -3,23 +3,23 @@
 // with the same context current.
 //
 // Morphing on the GPU: each primitive's base vertices and target deltas live in a texture buffer
-// (RGBA32F, two texels per target and vertex: position delta, normal delta); per draw the CPU selects
-// the targets with non-zero weight (at most kMaxActiveTargets, the strongest when there are more), a
-// fragment pass blends only those into the frame's morph atlas (two RGBA32F render targets, one
-// texel per vertex, shared by all avatars of the frame), and the mesh vertex shader reads its vertex
-// from there. Every vertex is morphed once per frame however many triangles share it. Morphing on the CPU (the benchmark's baseline, and the reference the
-// GPU path is tested against): MorphCpu into a preallocated array, uploaded with glBufferSubData.
-// Skins (at most kMaxJoints joints) are applied in the vertex shader in both modes.
+// (RGBA32F, two texels per target and vertex: position delta, normal delta); per draw the CPU
+// selects the targets with non-zero weight (at most kMaxActiveTargets, the strongest when there are
+// more), a fragment pass blends only those into the frame's morph atlas (two RGBA32F render
+// targets, one texel per vertex, shared by all avatars of the frame), and the mesh vertex shader
+// reads its vertex from there. Every vertex is morphed once per frame however many triangles share
+// it. Morphing on the CPU (the benchmark's baseline, and the reference the GPU path is tested
+// against): MorphCpu into a preallocated array, uploaded with glBufferSubData. Skins (at most
+// kMaxJoints joints) are applied in the vertex shader in both modes.
 //
-// Shading: base colour factor x base-colour texture, Lambert key light plus a sky/ground ambient and a
-// small Blinn specular; no culling (double-sided). Draw() and DrawLabel() allocate nothing.
+// Shading: base colour factor x base-colour texture, Lambert key light plus a sky/ground ambient
+// and a small Blinn specular; no culling (double-sided). Draw() and DrawLabel() allocate nothing.
 #pragma once
 
+#include <glm/glm.hpp>
 #include <memory>
 #include <string_view>
 #include <vector>
-
-#include <glm/glm.hpp>
 
 #include "facecast/shared/status.h"
 #include "facecast/viewer/avatar_asset.h"
@@ -64,7 +64,7 @@ class GpuAvatar {
     unsigned vbo_static = 0;
     unsigned vbo_dynamic = 0;
     unsigned ibo = 0;
-    unsigned morph_buffer = 0;      // Deltas and base, RGBA32F texels (see renderer.cc).
+    unsigned morph_buffer = 0;  // Deltas and base, RGBA32F texels (see renderer.cc).
     unsigned morph_texture = 0;
     int morph_rows = 0;    // Rows of the morph atlas this primitive needs...
     int atlas_offset = 0;  // ...from this row of the avatar's part of the atlas.
@@ -99,15 +99,17 @@ class Renderer {
   Result<std::unique_ptr<GpuAvatar>> Upload(const AvatarAsset& asset);
 
   void BeginFrame(int width, int height, const glm::vec3& clear_colour);
-  // GPU morphing of one avatar instance into this frame's morph atlas. Call it for every avatar before
-  // drawing any (so the GL switches render targets once per frame, not once per avatar), then pass the
-  // handle to Draw. A handle is valid until the next BeginFrame.
+  // GPU morphing of one avatar instance into this frame's morph atlas. Call it for every avatar
+  // before drawing any (so the GL switches render targets once per frame, not once per avatar),
+  // then pass the handle to Draw. A handle is valid until the next BeginFrame.
   MorphHandle PrepareMorph(GpuAvatar& avatar, const AvatarState& state);
-  void Draw(GpuAvatar& avatar, const AvatarState& state, const ViewParams& view, MorphMode mode, MorphHandle handle);
+  void Draw(GpuAvatar& avatar, const AvatarState& state, const ViewParams& view, MorphMode mode,
+            MorphHandle handle);
   // The same, morphing on the spot (PrepareMorph then Draw) in kGpu mode.
   void Draw(GpuAvatar& avatar, const AvatarState& state, const ViewParams& view, MorphMode mode);
   // Text centred on `centre_px` (pixels, origin top-left) over a dark box.
-  void DrawLabel(std::string_view text, const glm::vec2& centre_px, float scale, const glm::vec4& colour);
+  void DrawLabel(std::string_view text, const glm::vec2& centre_px, float scale,
+                 const glm::vec4& colour);
 
  private:
   Renderer() = default;
@@ -119,10 +121,10 @@ class Renderer {
   std::vector<LabelVertex> label_vertices_;
   int width_ = 1;
   int height_ = 1;
-  int atlas_used_ = 0;    // Rows of the morph atlas used this frame.
-  bool atlas_bound_ = false;  // PrepareMorph left the atlas bound; the next Draw goes back.
-  int frame_framebuffer_ = 0; // The framebuffer the frame draws into (bound at BeginFrame).
-  int atlas_needed_ = 0;  // Rows this frame wanted (> capacity: grow at the next BeginFrame).
+  int atlas_used_ = 0;         // Rows of the morph atlas used this frame.
+  bool atlas_bound_ = false;   // PrepareMorph left the atlas bound; the next Draw goes back.
+  int frame_framebuffer_ = 0;  // The framebuffer the frame draws into (bound at BeginFrame).
+  int atlas_needed_ = 0;       // Rows this frame wanted (> capacity: grow at the next BeginFrame).
 };
 
 }  // namespace facecast::viewer

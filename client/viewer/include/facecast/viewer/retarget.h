@@ -5,10 +5,12 @@
 // ProceduralEyes since the headset does not capture the eyes).
 //
 // Every target gets at most one rule:  weight = clamp(curve(gain * sum_i(w_i * source_i)), lo, hi).
-//  - Automatic rules (on unless the map says "auto": false): a target whose name is any common ARKit
+//  - Automatic rules (on unless the map says "auto": false): a target whose name is any common
+//  ARKit
 //    spelling of a source (FindChannel / CanonicalArkitName: "jawOpen", "jawOpen_L"-style sides,
 //    "JawOpen", "Face.jawOpen", case-insensitive) gets {source: 1}, gain 1, linear, clamp [0, 1].
-//  - The JSON mapping file (format in client/viewer/README.md) overrides or adds rules by target name.
+//  - The JSON mapping file (format in client/viewer/README.md) overrides or adds rules by target
+//  name.
 // Targets without a rule keep the mesh's default weight.
 //
 // Apply() allocates nothing and may run on any thread for a const map.
@@ -36,8 +38,16 @@ using SourceWeights = std::array<float, kSourceCount>;
 
 // The eye sources by offset from kFirstEyeSource.
 enum EyeSource : int {
-  kEyeBlinkLeft = 0, kEyeBlinkRight, kEyeLookUpLeft, kEyeLookUpRight, kEyeLookDownLeft, kEyeLookDownRight,
-  kEyeLookInLeft, kEyeLookInRight, kEyeLookOutLeft, kEyeLookOutRight,
+  kEyeBlinkLeft = 0,
+  kEyeBlinkRight,
+  kEyeLookUpLeft,
+  kEyeLookUpRight,
+  kEyeLookDownLeft,
+  kEyeLookDownRight,
+  kEyeLookInLeft,
+  kEyeLookInRight,
+  kEyeLookOutLeft,
+  kEyeLookOutRight,
 };
 
 // The ARKit name of a source ("jawOpen", "eyeBlinkLeft").
@@ -78,15 +88,16 @@ struct MappingSpec {
   std::vector<MappingEntry> entries;
 };
 
-// Parses the JSON mapping format; errors name the file, the JSON line/column or the entry and field.
+// Parses the JSON mapping format; errors name the file, the JSON line/column or the entry and
+// field.
 Result<MappingSpec> ParseMappingSpec(std::string_view text, const std::string& source);
 Result<MappingSpec> LoadMappingSpec(const std::filesystem::path& path);
 
 // What binding found at load time.
 struct RetargetReport {
-  std::vector<int> idle_channels;             // Channels (0..kChannelCount) that drive no target.
-  std::vector<int> undriven_targets;          // Avatar-wide targets no rule drives.
-  std::vector<std::string> unmatched_entries; // Mapping entries whose target the avatar lacks.
+  std::vector<int> idle_channels;              // Channels (0..kChannelCount) that drive no target.
+  std::vector<int> undriven_targets;           // Avatar-wide targets no rule drives.
+  std::vector<std::string> unmatched_entries;  // Mapping entries whose target the avatar lacks.
   int driven_target_count = 0;
   bool uses_eye_sources = false;  // Some target follows the procedural eyes.
   // Multi-line human text: "avatar.glb: 27 of 52 targets driven; channels driving nothing: ...".

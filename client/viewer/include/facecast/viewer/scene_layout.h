@@ -16,8 +16,8 @@ inline constexpr float kAssumedHeadSizeM = 0.25f;  // What one scene unit stands
 glm::vec3 SlotCentre(int slot, int count);
 // Scale from the asset's units to scene units (1 / largest extent).
 float NormalisingScale(const AvatarAsset& asset);
-// Asset scene space -> world: slot translation * normalising scale * recentring * `head`, where `head`
-// is a transform in asset space (HeadPoseTransform with pivot = asset centre).
+// Asset scene space -> world: slot translation * normalising scale * recentring * `head`, where
+// `head` is a transform in asset space (HeadPoseTransform with pivot = asset centre).
 glm::mat4 SlotPlacement(const AvatarAsset& asset, int slot, int count, const glm::mat4& head);
 // Asset units per metre of head movement (so a 5 cm nod moves a fifth of a head).
 float AssetUnitsPerMetre(const AvatarAsset& asset);
@@ -25,9 +25,9 @@ glm::vec3 AssetCentre(const AvatarAsset& asset);
 
 class OrbitCamera {
  public:
-  float yaw_deg = 0.0f;     // About +y; 0 looks along -z (from +z towards the avatars).
-  float pitch_deg = 0.0f;   // + looks down from above.
-  float distance = 3.0f;    // Scene units from the target.
+  float yaw_deg = 0.0f;    // About +y; 0 looks along -z (from +z towards the avatars).
+  float pitch_deg = 0.0f;  // + looks down from above.
+  float distance = 3.0f;   // Scene units from the target.
   glm::vec3 target{0.0f};
   float fov_y_deg = 30.0f;
 
