@@ -50,7 +50,10 @@ class Xvfb {
         if (::waitpid(pid, &status, WNOHANG) == pid)
           break;  // Lost a race for the number: next one.
         if (std::filesystem::exists("/tmp/.X11-unix/X" + std::to_string(display))) {
-          std::this_thread::sleep_for(std::chrono::milliseconds(100));
+          // The socket may be another Xvfb's that won the race for this number: ours then exits
+          // ("server already active"); only a child still running is ours.
+          std::this_thread::sleep_for(std::chrono::milliseconds(200));
+          if (::waitpid(pid, &status, WNOHANG) == pid) break;
           ::setenv("DISPLAY", name.c_str(), 1);
           return std::unique_ptr<Xvfb>(new Xvfb(pid, name));
         }
