@@ -14,6 +14,8 @@ case "$job" in
 esac
 
 deploy/install-deps.sh
+# ccache (when installed) then reuses objects across clones of the repository.
+export CCACHE_BASEDIR=$PWD
 preset=release
 [ "${CI:-}" = "true" ] && preset=ci
 cmake --preset "$preset" >/dev/null
