@@ -25,11 +25,16 @@ class Xvfb {
   static std::unique_ptr<Xvfb> Start(std::string* why) {
     for (int attempt = 0; attempt < 40; ++attempt) {
       const int display = 100 + static_cast<int>((::getpid() + attempt * 7) % 400);
-      if (std::filesystem::exists("/tmp/.X11-unix/X" + std::to_string(display)) ||
-          std::filesystem::exists("/tmp/.X" + std::to_string(display) + "-lock")) {
+      const std::string number = std::to_string(display);
+      std::string socket = "/tmp/.X11-unix/X";
+      socket += number;
+      std::string lock = "/tmp/.X";
+      lock.append(number).append("-lock");
+      if (std::filesystem::exists(socket) || std::filesystem::exists(lock)) {
         continue;
       }
-      const std::string name = ":" + std::to_string(display);
+      std::string name = ":";
+      name += number;
       const char* argv[] = {"Xvfb",      name.c_str(), "-screen",  "0",    "1920x1200x24",
                             "-nolisten", "tcp",        "-noreset", nullptr};
       pid_t pid = 0;
@@ -49,7 +54,7 @@ class Xvfb {
         int status = 0;
         if (::waitpid(pid, &status, WNOHANG) == pid)
           break;  // Lost a race for the number: next one.
-        if (std::filesystem::exists("/tmp/.X11-unix/X" + std::to_string(display))) {
+        if (std::filesystem::exists(socket)) {
           // The socket may be another Xvfb's that won the race for this number: ours then exits
           // ("server already active"); only a child still running is ours.
           std::this_thread::sleep_for(std::chrono::milliseconds(200));
