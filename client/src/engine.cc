@@ -196,10 +196,8 @@ void Engine::SendEncrypted(PacketType type, std::span<const std::uint8_t> plaint
 }
 
 void Engine::SendKeepalive(std::uint64_t now_us) {
-  std::uint8_t b[net::kClientKeepaliveBytes];
-  net::PutU64(b, now_us);
-  net::PutU16(b + 8, next_control_id_);
-  SendEncrypted(PacketType::kKeepalive, b, now_us);
+  const std::size_t size = codec_.WriteClientKeepalive({now_us, next_control_id_}, control_plain_);
+  SendEncrypted(PacketType::kKeepalive, std::span(control_plain_.data(), size), now_us);
   last_keepalive_us_ = now_us;
 }
 
@@ -293,7 +291,7 @@ void Engine::HandleDatagram(std::span<const std::uint8_t> d, std::uint64_t now_u
     case PacketType::kDenied: {
       net::DenyReason reason;
       if ((state_ != State::kConnecting && state_ != State::kChallenged) ||
-          !net::ReadDenied(d, options_.token.server_to_client_key, &reason)) {
+          !codec_.ReadDenied(d, options_.token.server_to_client_key, &reason)) {
         ++stats_.dropped;
         return;
       }
@@ -339,7 +337,11 @@ void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const net::Header&
   switch (h.type) {
     case PacketType::kWelcome: {
       net::Welcome w;
-      if (state_ != State::kChallenged || !net::ReadWelcome(p, &w)) return;
+      if (state_ != State::kChallenged) return;
+      if (!codec_.ReadWelcome(p, &w)) {
+        ++stats_.dropped;
+        return;
+      }
       connection_id_ = w.connection_id;
       own_slot_ = w.slot;
       timeout_us_ = std::uint64_t(w.timeout_ms) * 1000;
@@ -364,19 +366,28 @@ void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const net::Header&
       return;
     }
     case PacketType::kControl: {
-      const bool ok = net::ReadControl(p, [&](std::uint16_t id, const net::RosterMessage& m) {
-        if (id != next_control_id_) return;  // Old (already applied) or after a gap (resent later).
-        ApplyRoster(m, now_us);
-        ++next_control_id_;
-      });
-      if (!ok) ++stats_.dropped;
+      net::ControlPacket control;
+      if (codec_.ReadControl(p, static_cast<int>(slots_.size()), &control)) {
+        for (int i = 0; i < control.count; ++i) {
+          const auto id = static_cast<std::uint16_t>(control.first_id + i);
+          if (id != next_control_id_) continue;  // Old (already applied) or after a gap (resent later).
+          ApplyRoster(control.messages[i], now_us);
+          ++next_control_id_;
+        }
+      } else {
+        ++stats_.dropped;
+      }
       SendKeepalive(now_us);  // Ack at once.
       return;
     }
     case PacketType::kKeepalive: {
-      if (n != static_cast<int>(net::kServerKeepaliveBytes)) return;
-      const std::uint64_t echoed = net::GetU64(p.data());
-      if (echoed != 0 && echoed <= now_us) ClockSample(echoed, net::GetU64(p.data() + 8), now_us);
+      net::ServerKeepalive pong;
+      if (!codec_.ReadServerKeepalive(p, &pong)) {
+        ++stats_.dropped;
+        return;
+      }
+      const std::uint64_t echoed = pong.echoed_client_time_us;
+      if (echoed != 0 && echoed <= now_us) ClockSample(echoed, pong.server_time_us, now_us);
       return;
     }
     case PacketType::kFrame: {
@@ -400,7 +411,11 @@ void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const net::Header&
       return;
     }
     case PacketType::kDisconnect: {
-      const auto reason = n == 1 ? static_cast<net::DisconnectReason>(p[0]) : net::DisconnectReason::kServerStopping;
+      net::DisconnectReason reason;
+      if (!codec_.ReadDisconnect(p, &reason)) {
+        ++stats_.dropped;
+        return;
+      }
       Disconnected(reason, now_us);
       return;
     }
@@ -490,8 +505,10 @@ void Engine::SetToken(const net::ConnectToken& token, std::uint64_t now_us) {
 
 void Engine::Close(std::uint64_t now_us) {
   if (state_ == State::kConnected) {
-    const std::uint8_t reason = static_cast<std::uint8_t>(net::DisconnectReason::kClientLeft);
-    for (int i = 0; i < 3; ++i) SendEncrypted(PacketType::kDisconnect, std::span(&reason, 1), now_us);
+    const std::size_t size = codec_.WriteDisconnect(net::DisconnectReason::kClientLeft, control_plain_);
+    for (int i = 0; i < 3; ++i) {
+      SendEncrypted(PacketType::kDisconnect, std::span(control_plain_.data(), size), now_us);
+    }
   }
   state_ = State::kClosed;
 }

@@ -128,6 +128,8 @@ struct Server::Impl {
   std::uint64_t batch_recv_us = 0;
   std::uint64_t pending_latency_frames = 0;
   std::array<std::uint8_t, net::kMaxDatagramBytes> plain{};
+  std::array<std::uint8_t, net::kMaxDatagramBytes> control_plain{};  // Plaintexts we write.
+  net::PlaintextCodec codec;  // Reused protobuf messages: no allocation once warm.
   std::array<std::uint8_t, net::kMaxDatagramBytes> relay_plain{};
 
   explicit Impl(const Config& c, const net::Key& key)
@@ -223,8 +225,10 @@ struct Server::Impl {
     c.last_send_us = now;
   }
   void SendDisconnect(Connection& c, net::DisconnectReason reason, std::uint64_t now, int copies) {
-    const std::uint8_t r = static_cast<std::uint8_t>(reason);
-    for (int i = 0; i < copies; ++i) SendEncrypted(c, PacketType::kDisconnect, std::span(&r, 1), now);
+    const std::size_t size = codec.WriteDisconnect(reason, control_plain);
+    for (int i = 0; i < copies; ++i) {
+      SendEncrypted(c, PacketType::kDisconnect, std::span(control_plain.data(), size), now);
+    }
   }
   void SendWelcome(Connection& c, std::uint64_t now) {
     net::Welcome w;
@@ -234,15 +238,14 @@ struct Server::Impl {
     w.timeout_ms = static_cast<std::uint32_t>(c.timeout_us / 1000);
     w.heartbeat_ms = static_cast<std::uint32_t>(config.heartbeat_ms);
     w.server_time_us = now;
-    std::array<std::uint8_t, net::kWelcomeBytes> b;
-    net::WriteWelcome(w, b);
-    SendEncrypted(c, PacketType::kWelcome, b, now);
+    const std::size_t size = codec.WriteWelcome(w, control_plain);
+    SendEncrypted(c, PacketType::kWelcome, std::span(control_plain.data(), size), now);
   }
   void SendDenied(net::DenyReason reason, const net::Key& s2c_token_key, const RawAddress& to) {
     net::TokenNonce nonce;
     net::RandomBytes(nonce);
     auto buf = BeginSend();
-    CommitSend(to, net::WriteDenied(reason, nonce, s2c_token_key, buf));
+    CommitSend(to, codec.WriteDenied(reason, nonce, s2c_token_key, buf));
     counters.denied_sent.Add();
   }
 
@@ -264,8 +267,8 @@ struct Server::Impl {
     const int n = std::min(c.queue_count, net::kMaxControlMessagesPerPacket);
     net::RosterMessage messages[net::kMaxControlMessagesPerPacket];
     for (int i = 0; i < n; ++i) messages[i] = c.queue[(c.queue_head + i) % config.control_queue];
-    const std::size_t size = net::WriteControl(c.queue_first_id, std::span(messages, n), plain);
-    SendEncrypted(c, PacketType::kControl, std::span(plain.data(), size), now);
+    const std::size_t size = codec.WriteControl(c.queue_first_id, std::span(messages, n), control_plain);
+    SendEncrypted(c, PacketType::kControl, std::span(control_plain.data(), size), now);
     c.last_control_send_us = now;
     counters.control_sent.Add();
   }
@@ -524,16 +527,22 @@ struct Server::Impl {
     switch (h.type) {
       case PacketType::kFrame: return Relay(c, std::span(plain.data(), n), from, now);
       case PacketType::kKeepalive: {
-        if (n != static_cast<int>(net::kClientKeepaliveBytes)) return Drop(DropReason::kMalformed, from);
-        Ack(c, net::GetU16(&plain[8]));
-        std::uint8_t pong[net::kServerKeepaliveBytes];
-        std::memcpy(pong, plain.data(), 8);
-        net::PutU64(pong + 8, now);
-        return SendEncrypted(c, PacketType::kKeepalive, pong, now);
+        net::ClientKeepalive ping;
+        if (!codec.ReadClientKeepalive(std::span(plain.data(), n), &ping)) {
+          return Drop(DropReason::kMalformed, from);
+        }
+        Ack(c, ping.next_control_id);
+        const std::size_t size = codec.WriteServerKeepalive({ping.client_time_us, now}, control_plain);
+        return SendEncrypted(c, PacketType::kKeepalive, std::span(control_plain.data(), size), now);
       }
-      case PacketType::kDisconnect:
+      case PacketType::kDisconnect: {
+        net::DisconnectReason reason;
+        if (!codec.ReadDisconnect(std::span(plain.data(), n), &reason)) {
+          return Drop(DropReason::kMalformed, from);
+        }
         counters.disconnects.Add();
         return RemoveConnection(c, net::RosterKind::kLeave, now);
+      }
       default: return Drop(DropReason::kBadPrefix, from);
     }
   }
@@ -609,9 +618,8 @@ struct Server::Impl {
         counters.control_retransmits.Add();
       }
       if (now - c.last_send_us >= std::uint64_t(config.heartbeat_ms) * 1000) {
-        std::uint8_t beat[net::kServerKeepaliveBytes] = {};
-        net::PutU64(beat + 8, now);
-        SendEncrypted(c, PacketType::kKeepalive, beat, now);
+        const std::size_t size = codec.WriteServerKeepalive({0, now}, control_plain);
+        SendEncrypted(c, PacketType::kKeepalive, std::span(control_plain.data(), size), now);
       }
     }
     FlushDirty(now);

@@ -1,8 +1,12 @@
 #include "facecast/server/wire.h"
 
+#include <google/protobuf/io/coded_stream.h>
+#include <google/protobuf/wire_format_lite.h>
 #include <sodium.h>
 
 #include <cstring>
+
+#include "transport.pb.h"
 
 namespace facecast::net {
 namespace {
@@ -252,37 +256,6 @@ bool OpenChallenge(const ChallengeNonce& nonce,
   return true;
 }
 
-std::size_t WriteDenied(DenyReason reason, const TokenNonce& nonce, const Key& key,
-                        std::span<std::uint8_t> out) {
-  FACECAST_CHECK(out.size() >= kDeniedBytes);
-  out[0] = static_cast<std::uint8_t>(PacketType::kDenied);
-  std::memcpy(&out[1], nonce.data(), kTokenNonceBytes);
-  std::uint8_t ad[9];
-  PutU64(ad, kProtocolId);
-  ad[8] = out[0];
-  const std::uint8_t plain = static_cast<std::uint8_t>(reason);
-  unsigned long long len = 0;
-  crypto_aead_xchacha20poly1305_ietf_encrypt(&out[25], &len, &plain, 1, ad, sizeof ad, nullptr,
-                                             nonce.data(), key.data());
-  return kDeniedBytes;
-}
-
-bool ReadDenied(std::span<const std::uint8_t> d, const Key& key, DenyReason* out) {
-  if (d.size() != kDeniedBytes || d[0] != static_cast<std::uint8_t>(PacketType::kDenied)) return false;
-  std::uint8_t ad[9];
-  PutU64(ad, kProtocolId);
-  ad[8] = d[0];
-  std::uint8_t plain = 0;
-  unsigned long long len = 0;
-  if (crypto_aead_xchacha20poly1305_ietf_decrypt(&plain, &len, nullptr, &d[25], 1 + kAeadTagBytes,
-                                                 ad, sizeof ad, &d[1], key.data()) != 0) {
-    return false;
-  }
-  if (plain < 1 || plain > 3) return false;
-  *out = static_cast<DenyReason>(plain);
-  return true;
-}
-
 ConnectionKeys DeriveConnectionKeys(const Key& c2s_token_key, const Key& s2c_token_key,
                                     const Salt& client_salt, const ChallengeNonce& nonce) {
   std::uint8_t msg[12 + kSaltBytes + kTokenNonceBytes];
@@ -298,54 +271,213 @@ ConnectionKeys DeriveConnectionKeys(const Key& c2s_token_key, const Key& s2c_tok
   return keys;
 }
 
-void WriteWelcome(const Welcome& w, std::span<std::uint8_t, kWelcomeBytes> out) {
-  PutU16(&out[0], w.connection_id);
-  out[2] = w.slot;
-  out[3] = w.max_participants;
-  PutU32(&out[4], w.timeout_ms);
-  PutU32(&out[8], w.heartbeat_ms);
-  PutU64(&out[12], w.server_time_us);
-}
+// --- protobuf plaintexts ----------------------------------------------------------------------------
+namespace pb = facecast::wire;
 
-bool ReadWelcome(std::span<const std::uint8_t> in, Welcome* w) {
-  if (in.size() != kWelcomeBytes) return false;
-  w->connection_id = GetU16(&in[0]);
-  w->slot = in[2];
-  w->max_participants = in[3];
-  w->timeout_ms = GetU32(&in[4]);
-  w->heartbeat_ms = GetU32(&in[8]);
-  w->server_time_us = GetU64(&in[12]);
-  return w->max_participants >= 1 && w->slot < w->max_participants && w->timeout_ms > 0 &&
-         w->heartbeat_ms > 0;
-}
+struct PlaintextCodec::Messages {
+  pb::Welcome welcome;
+  pb::Control control;
+  pb::ClientKeepalive client_keepalive;
+  pb::ServerKeepalive server_keepalive;
+  pb::Disconnect disconnect;
+  pb::Denied denied;
+};
 
-std::size_t WriteControl(std::uint16_t first_id, std::span<const RosterMessage> messages,
-                         std::span<std::uint8_t> out) {
-  FACECAST_CHECK(!messages.empty() && messages.size() <= kMaxControlMessagesPerPacket);
-  const std::size_t size = 3 + messages.size() * kRosterMessageBytes;
-  FACECAST_CHECK(out.size() >= size);
-  PutU16(&out[0], first_id);
-  out[2] = static_cast<std::uint8_t>(messages.size());
-  for (std::size_t i = 0; i < messages.size(); ++i) {
-    std::uint8_t* p = &out[3 + i * kRosterMessageBytes];
-    p[0] = static_cast<std::uint8_t>(messages[i].kind);
-    p[1] = messages[i].slot;
-    p[2] = static_cast<std::uint8_t>(messages[i].role);
-    p[3] = 0;
-    PutU32(p + 4, messages[i].participant_id);
-  }
+namespace {
+
+template <typename M>
+std::size_t Serialize(const M& m, std::span<std::uint8_t> out, std::size_t max_bytes) {
+  FACECAST_CHECK(out.size() >= max_bytes);
+  const std::size_t size = m.ByteSizeLong();
+  FACECAST_CHECK(size <= max_bytes);
+  FACECAST_CHECK(m.SerializeToArray(out.data(), static_cast<int>(size)));
   return size;
 }
 
-bool ParseRosterMessage(const std::uint8_t* p, RosterMessage* out) {
-  if (p[0] < 1 || p[0] > 3) return false;
-  if (p[2] != 1 && p[2] != 2) return false;
-  const std::uint32_t id = GetU32(p + 4);
-  if (id == 0) return false;
-  out->kind = static_cast<RosterKind>(p[0]);
-  out->slot = p[1];
-  out->role = static_cast<Role>(p[2]);
-  out->participant_id = id;
+template <typename M>
+bool Parse(std::span<const std::uint8_t> in, M* m) {
+  // ParseFromArray clears the message first and reads exactly `in`: never past its end.
+  return in.size() <= kMaxDatagramBytes && m->ParseFromArray(in.data(), static_cast<int>(in.size()));
+}
+
+// How many times top-level field `number` occurs in `in`, counting at most `limit + 1`; -1 when
+// `in` is not a well-formed sequence of fields. Walks the bytes without allocating.
+int CountField(std::span<const std::uint8_t> in, int number, int limit) {
+  using google::protobuf::internal::WireFormatLite;
+  google::protobuf::io::CodedInputStream s(in.data(), static_cast<int>(in.size()));
+  int count = 0;
+  while (true) {
+    const std::uint32_t tag = s.ReadTag();
+    if (tag == 0) return s.ConsumedEntireMessage() ? count : -1;  // The end, or a bad tag.
+    if (static_cast<int>(WireFormatLite::GetTagFieldNumber(tag)) == number && ++count > limit) return count;
+    if (!WireFormatLite::SkipField(&s, tag)) return -1;
+  }
+}
+
+bool ValidRole(int role) { return role == 1 || role == 2; }
+
+}  // namespace
+
+PlaintextCodec::PlaintextCodec() : m_(std::make_unique<Messages>()) {}
+PlaintextCodec::~PlaintextCodec() = default;
+
+std::size_t PlaintextCodec::WriteWelcome(const Welcome& w, std::span<std::uint8_t> out) {
+  pb::Welcome& m = m_->welcome;
+  m.Clear();  // Also drops unknown fields a previous Read kept.
+  m.set_connection_id(w.connection_id);
+  m.set_slot(w.slot);
+  m.set_max_participants(w.max_participants);
+  m.set_timeout_ms(w.timeout_ms);
+  m.set_heartbeat_ms(w.heartbeat_ms);
+  m.set_server_time_us(w.server_time_us);
+  return Serialize(m, out, kMaxWelcomeBytes);
+}
+
+bool PlaintextCodec::ReadWelcome(std::span<const std::uint8_t> in, Welcome* w) {
+  pb::Welcome& m = m_->welcome;
+  if (!Parse(in, &m)) return false;
+  if (m.connection_id() > 0xffff || m.max_participants() < 1 || m.max_participants() > 255 ||
+      m.slot() >= m.max_participants() || m.timeout_ms() < 1 || m.timeout_ms() > kMaxTimeoutMs ||
+      m.heartbeat_ms() < 1 || m.heartbeat_ms() > kMaxTimeoutMs) {
+    return false;
+  }
+  w->connection_id = static_cast<std::uint16_t>(m.connection_id());
+  w->slot = static_cast<std::uint8_t>(m.slot());
+  w->max_participants = static_cast<std::uint8_t>(m.max_participants());
+  w->timeout_ms = m.timeout_ms();
+  w->heartbeat_ms = m.heartbeat_ms();
+  w->server_time_us = m.server_time_us();
+  return true;
+}
+
+std::size_t PlaintextCodec::WriteControl(std::uint16_t first_id, std::span<const RosterMessage> messages,
+                                         std::span<std::uint8_t> out) {
+  FACECAST_CHECK(!messages.empty() && messages.size() <= kMaxControlMessagesPerPacket);
+  pb::Control& m = m_->control;
+  m.Clear();  // Drops unknown fields a Read kept; keeps the entry objects for add_entries().
+  m.set_first_id(first_id);
+  for (const RosterMessage& r : messages) {
+    pb::RosterEntry* e = m.add_entries();
+    e->set_kind(static_cast<pb::RosterKind>(r.kind));
+    e->set_slot(r.slot);
+    e->set_role(static_cast<pb::Role>(r.role));
+    e->set_participant_id(r.participant_id);
+  }
+  return Serialize(m, out, kMaxControlBytes);
+}
+
+bool PlaintextCodec::ReadControl(std::span<const std::uint8_t> in, int max_slots, ControlPacket* out) {
+  if (in.size() > kMaxDatagramBytes) return false;
+  const int count = CountField(in, pb::Control::kEntriesFieldNumber, kMaxControlMessagesPerPacket);
+  if (count < 1 || count > kMaxControlMessagesPerPacket) return false;
+  pb::Control& m = m_->control;
+  if (!Parse(in, &m)) return false;
+  if (m.first_id() > 0xffff || m.entries_size() != count) return false;
+  for (int i = 0; i < count; ++i) {
+    const pb::RosterEntry& e = m.entries(i);
+    const int kind = e.kind();
+    if (kind < 1 || kind > 3 || !ValidRole(e.role()) || e.participant_id() == 0 ||
+        e.slot() >= static_cast<std::uint32_t>(max_slots)) {
+      return false;
+    }
+  }
+  out->first_id = static_cast<std::uint16_t>(m.first_id());
+  out->count = count;
+  for (int i = 0; i < count; ++i) {
+    const pb::RosterEntry& e = m.entries(i);
+    out->messages[i] = {static_cast<RosterKind>(e.kind()), static_cast<std::uint8_t>(e.slot()),
+                        static_cast<Role>(e.role()), e.participant_id()};
+  }
+  return true;
+}
+
+std::size_t PlaintextCodec::WriteClientKeepalive(const ClientKeepalive& k, std::span<std::uint8_t> out) {
+  pb::ClientKeepalive& m = m_->client_keepalive;
+  m.Clear();  // Also drops unknown fields a previous Read kept.
+  m.set_client_time_us(k.client_time_us);
+  m.set_next_control_id(k.next_control_id);
+  return Serialize(m, out, kMaxClientKeepaliveBytes);
+}
+
+bool PlaintextCodec::ReadClientKeepalive(std::span<const std::uint8_t> in, ClientKeepalive* out) {
+  pb::ClientKeepalive& m = m_->client_keepalive;
+  if (!Parse(in, &m) || m.next_control_id() > 0xffff) return false;
+  out->client_time_us = m.client_time_us();
+  out->next_control_id = static_cast<std::uint16_t>(m.next_control_id());
+  return true;
+}
+
+std::size_t PlaintextCodec::WriteServerKeepalive(const ServerKeepalive& k, std::span<std::uint8_t> out) {
+  pb::ServerKeepalive& m = m_->server_keepalive;
+  m.Clear();  // Also drops unknown fields a previous Read kept.
+  m.set_echoed_client_time_us(k.echoed_client_time_us);
+  m.set_server_time_us(k.server_time_us);
+  return Serialize(m, out, kMaxServerKeepaliveBytes);
+}
+
+bool PlaintextCodec::ReadServerKeepalive(std::span<const std::uint8_t> in, ServerKeepalive* out) {
+  pb::ServerKeepalive& m = m_->server_keepalive;
+  if (!Parse(in, &m)) return false;
+  out->echoed_client_time_us = m.echoed_client_time_us();
+  out->server_time_us = m.server_time_us();
+  return true;
+}
+
+std::size_t PlaintextCodec::WriteDisconnect(DisconnectReason reason, std::span<std::uint8_t> out) {
+  pb::Disconnect& m = m_->disconnect;
+  m.Clear();  // Also drops unknown fields a previous Read kept.
+  m.set_reason(static_cast<pb::DisconnectReason>(reason));
+  return Serialize(m, out, kMaxDisconnectBytes);
+}
+
+bool PlaintextCodec::ReadDisconnect(std::span<const std::uint8_t> in, DisconnectReason* out) {
+  pb::Disconnect& m = m_->disconnect;
+  if (!Parse(in, &m) || m.reason() < 1 || m.reason() > 4) return false;
+  *out = static_cast<DisconnectReason>(m.reason());
+  return true;
+}
+
+std::size_t PlaintextCodec::WriteDenied(DenyReason reason, const TokenNonce& nonce, const Key& key,
+                                        std::span<std::uint8_t> out) {
+  FACECAST_CHECK(out.size() >= kDeniedBytes);
+  pb::Denied& m = m_->denied;
+  m.Clear();  // Also drops unknown fields a previous Read kept.
+  m.set_reason(static_cast<pb::DenyReason>(reason));
+  std::uint8_t plain[kMaxDeniedPlainBytes];
+  const std::size_t plain_len = Serialize(m, plain, kMaxDeniedPlainBytes);
+  FACECAST_CHECK(kDeniedFramingBytes + plain_len == kDeniedBytes);
+  out[0] = static_cast<std::uint8_t>(PacketType::kDenied);
+  std::memcpy(&out[1], nonce.data(), kTokenNonceBytes);
+  std::uint8_t ad[9];
+  PutU64(ad, kProtocolId);
+  ad[8] = out[0];
+  unsigned long long len = 0;
+  crypto_aead_xchacha20poly1305_ietf_encrypt(&out[1 + kTokenNonceBytes], &len, plain, plain_len, ad,
+                                             sizeof ad, nullptr, nonce.data(), key.data());
+  return 1 + kTokenNonceBytes + static_cast<std::size_t>(len);
+}
+
+bool PlaintextCodec::ReadDenied(std::span<const std::uint8_t> d, const Key& key, DenyReason* out) {
+  if (d.size() < kDeniedFramingBytes || d.size() > kMaxDeniedBytes ||
+      d[0] != static_cast<std::uint8_t>(PacketType::kDenied)) {
+    return false;
+  }
+  std::uint8_t ad[9];
+  PutU64(ad, kProtocolId);
+  ad[8] = d[0];
+  std::uint8_t plain[kMaxDeniedPlainBytes];
+  unsigned long long len = 0;
+  if (crypto_aead_xchacha20poly1305_ietf_decrypt(plain, &len, nullptr, &d[1 + kTokenNonceBytes],
+                                                 d.size() - 1 - kTokenNonceBytes, ad, sizeof ad,
+                                                 &d[1], key.data()) != 0) {
+    return false;
+  }
+  pb::Denied& m = m_->denied;
+  if (!Parse(std::span<const std::uint8_t>(plain, static_cast<std::size_t>(len)), &m) ||
+      m.reason() < 1 || m.reason() > 3) {
+    return false;
+  }
+  *out = static_cast<DenyReason>(m.reason());
   return true;
 }
 

@@ -49,8 +49,10 @@ std::vector<std::vector<std::uint8_t>> FuzzSeeds() {
   std::uint8_t buf[net::kMaxDatagramBytes];
   net::ChallengeToken c{};
   seeds.emplace_back(buf, buf + net::WriteChallenge(c, net::ChallengeNonce{}, net::Key{}, net::AddressBytes{}, buf));
-  seeds.emplace_back(buf, buf + net::WriteDenied(net::DenyReason::kTokenExpired, net::TokenNonce{}, Token().server_to_client_key, buf));
-  const std::uint8_t payload[20] = {};
-  seeds.emplace_back(buf, buf + net::WriteEncrypted(net::PacketType::kWelcome, false, 0, 1, payload, net::Key{}, buf));
+  net::PlaintextCodec codec;
+  seeds.emplace_back(buf, buf + codec.WriteDenied(net::DenyReason::kTokenExpired, net::TokenNonce{}, Token().server_to_client_key, buf));
+  std::uint8_t plain[net::kMaxWelcomeBytes];
+  const std::size_t pn = codec.WriteWelcome({1, 0, 4, 5000, 250, 123}, plain);
+  seeds.emplace_back(buf, buf + net::WriteEncrypted(net::PacketType::kWelcome, false, 0, 1, std::span(plain, pn), net::Key{}, buf));
   return seeds;
 }

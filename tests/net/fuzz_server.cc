@@ -61,6 +61,9 @@ std::vector<std::vector<std::uint8_t>> FuzzSeeds() {
   seeds.emplace_back(buf, buf + net::WriteConnectionRequest(req, buf));
   const std::uint8_t payload[30] = {};
   seeds.emplace_back(buf, buf + net::WriteEncrypted(net::PacketType::kFrame, true, 0, 1, payload, net::Key{}, buf));
-  seeds.emplace_back(buf, buf + net::WriteEncrypted(net::PacketType::kKeepalive, true, 0, 1, std::span(payload, 10), net::Key{}, buf));
+  net::PlaintextCodec codec;
+  std::uint8_t plain[net::kMaxClientKeepaliveBytes];
+  const std::size_t pn = codec.WriteClientKeepalive({123456, 1}, plain);
+  seeds.emplace_back(buf, buf + net::WriteEncrypted(net::PacketType::kKeepalive, true, 0, 1, std::span(plain, pn), net::Key{}, buf));
   return seeds;
 }

@@ -48,18 +48,53 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       (void)OpenChallenge(nonce, sealed, FixedKey(), AddressBytes{}, &c);
     }
   }
+  // The protobuf plaintexts: what a Read accepts is in range, and writing it again and reading that
+  // back gives the same values (nothing accepted that our writer could not express).
+  static PlaintextCodec codec;  // Reused, as the server and the engine reuse theirs.
+  std::uint8_t rewritten[kMaxDatagramBytes];
   DenyReason reason;
-  (void)ReadDenied(d, FixedKey(), &reason);
+  if (codec.ReadDenied(d, FixedKey(), &reason)) {
+    FACECAST_CHECK(static_cast<int>(reason) >= 1 && static_cast<int>(reason) <= 3);
+  }
   Welcome w;
-  if (ReadWelcome(d, &w)) FACECAST_CHECK(w.slot < w.max_participants);
-  int delivered = 0;
-  if (ReadControl(d, [&](std::uint16_t, const RosterMessage& m) {
-        FACECAST_CHECK(m.participant_id != 0);
-        ++delivered;
-      })) {
-    FACECAST_CHECK(delivered >= 1 && delivered <= kMaxControlMessagesPerPacket);
-  } else {
-    FACECAST_CHECK(delivered == 0);
+  if (codec.ReadWelcome(d, &w)) {
+    FACECAST_CHECK(w.slot < w.max_participants && w.timeout_ms > 0 && w.heartbeat_ms > 0);
+    Welcome w2;
+    FACECAST_CHECK(codec.ReadWelcome(std::span(rewritten, codec.WriteWelcome(w, rewritten)), &w2));
+    FACECAST_CHECK(w2.connection_id == w.connection_id && w2.slot == w.slot &&
+                   w2.max_participants == w.max_participants && w2.timeout_ms == w.timeout_ms &&
+                   w2.heartbeat_ms == w.heartbeat_ms && w2.server_time_us == w.server_time_us);
+  }
+  ControlPacket control;
+  const int max_slots = size > 0 ? 1 + data[0] : 1;
+  if (codec.ReadControl(d, max_slots, &control)) {
+    FACECAST_CHECK(control.count >= 1 && control.count <= kMaxControlMessagesPerPacket);
+    ControlPacket c2;
+    const std::size_t n = codec.WriteControl(control.first_id, std::span(control.messages.data(), control.count), rewritten);
+    FACECAST_CHECK(n <= kMaxControlBytes && codec.ReadControl(std::span(rewritten, n), max_slots, &c2));
+    FACECAST_CHECK(c2.first_id == control.first_id && c2.count == control.count);
+    for (int i = 0; i < control.count; ++i) {
+      const RosterMessage& m = control.messages[i];
+      FACECAST_CHECK(m.participant_id != 0 && m.slot < max_slots);
+      FACECAST_CHECK(c2.messages[i].kind == m.kind && c2.messages[i].slot == m.slot &&
+                     c2.messages[i].role == m.role && c2.messages[i].participant_id == m.participant_id);
+    }
+  }
+  ClientKeepalive ping;
+  if (codec.ReadClientKeepalive(d, &ping)) {
+    ClientKeepalive p2;
+    FACECAST_CHECK(codec.ReadClientKeepalive(std::span(rewritten, codec.WriteClientKeepalive(ping, rewritten)), &p2));
+    FACECAST_CHECK(p2.client_time_us == ping.client_time_us && p2.next_control_id == ping.next_control_id);
+  }
+  ServerKeepalive pong;
+  if (codec.ReadServerKeepalive(d, &pong)) {
+    ServerKeepalive p2;
+    FACECAST_CHECK(codec.ReadServerKeepalive(std::span(rewritten, codec.WriteServerKeepalive(pong, rewritten)), &p2));
+    FACECAST_CHECK(p2.echoed_client_time_us == pong.echoed_client_time_us && p2.server_time_us == pong.server_time_us);
+  }
+  DisconnectReason why;
+  if (codec.ReadDisconnect(d, &why)) {
+    FACECAST_CHECK(static_cast<int>(why) >= 1 && static_cast<int>(why) <= 4);
   }
   auto token = ParseToken(d);
   if (token.ok()) {
@@ -86,13 +121,15 @@ std::vector<std::vector<std::uint8_t>> FuzzSeeds() {
   seeds.emplace_back(buf, buf + WriteConnectionRequest(r, buf));
   ChallengeToken c{};
   seeds.emplace_back(buf, buf + WriteChallenge(c, ChallengeNonce{}, FixedKey(), AddressBytes{}, buf));
-  seeds.emplace_back(buf, buf + WriteDenied(DenyReason::kSessionFull, TokenNonce{}, FixedKey(), buf));
+  PlaintextCodec codec;
+  seeds.emplace_back(buf, buf + codec.WriteDenied(DenyReason::kSessionFull, TokenNonce{}, FixedKey(), buf));
   RosterMessage m[2] = {{RosterKind::kJoin, 1, Role::kPublish, 5}, {RosterKind::kLeave, 1, Role::kPublish, 5}};
-  seeds.emplace_back(buf, buf + WriteControl(7, m, buf));
+  seeds.emplace_back(buf, buf + codec.WriteControl(7, m, buf));
   Welcome w{1, 0, 4, 5000, 250, 123};
-  std::array<std::uint8_t, kWelcomeBytes> wb;
-  WriteWelcome(w, wb);
-  seeds.emplace_back(wb.begin(), wb.end());
+  seeds.emplace_back(buf, buf + codec.WriteWelcome(w, buf));
+  seeds.emplace_back(buf, buf + codec.WriteClientKeepalive({123456789, 65535}, buf));
+  seeds.emplace_back(buf, buf + codec.WriteServerKeepalive({123456789, 987654321}, buf));
+  seeds.emplace_back(buf, buf + codec.WriteDisconnect(DisconnectReason::kReplaced, buf));
   TokenRequest tr;
   tr.server_address = "127.0.0.1:40000";
   tr.session_name = "fuzz-session";

@@ -317,12 +317,17 @@ TEST_F(Protocol, HandshakeRoundTripBindsAddress) {
   // A response from another port does not open.
   EXPECT_FALSE(OpenChallenge(n2, sealed, challenge_key, MakeAddressBytes(ip, true, 5001), &back));
 
-  std::uint8_t denied[kDeniedBytes];
-  ASSERT_EQ(WriteDenied(DenyReason::kSessionFull, nonce, t.server_to_client_key, denied), kDeniedBytes);
+  PlaintextCodec codec;
+  std::uint8_t denied[kMaxDeniedBytes];
+  ASSERT_EQ(codec.WriteDenied(DenyReason::kSessionFull, nonce, t.server_to_client_key, denied), kDeniedBytes);
+  EXPECT_LE(kMaxDeniedBytes, kConnectionRequestBytes);  // No amplification, whatever a reader accepts.
   DenyReason reason;
-  ASSERT_TRUE(ReadDenied(denied, t.server_to_client_key, &reason));
+  ASSERT_TRUE(codec.ReadDenied(std::span(denied, kDeniedBytes), t.server_to_client_key, &reason));
   EXPECT_EQ(reason, DenyReason::kSessionFull);
-  EXPECT_FALSE(ReadDenied(denied, t.client_to_server_key, &reason));
+  EXPECT_FALSE(codec.ReadDenied(std::span(denied, kDeniedBytes), t.client_to_server_key, &reason));
+  EXPECT_FALSE(codec.ReadDenied(std::span(denied, kDeniedBytes - 1), t.server_to_client_key, &reason));
+  denied[kDeniedBytes - 1] ^= 1;  // The tag.
+  EXPECT_FALSE(codec.ReadDenied(std::span(denied, kDeniedBytes), t.server_to_client_key, &reason));
 
   const ConnectionKeys k1 = DeriveConnectionKeys(p.client_to_server_key, p.server_to_client_key,
                                                  req.client_salt, nonce);
@@ -335,26 +340,40 @@ TEST_F(Protocol, HandshakeRoundTripBindsAddress) {
 }
 
 TEST_F(Protocol, ControlRoundTripAndMalformed) {
+  PlaintextCodec codec;
   RosterMessage m[3] = {{RosterKind::kJoin, 0, Role::kPublish, 11},
                         {RosterKind::kLeave, 4, Role::kSubscribe, 12},
                         {RosterKind::kTimeout, 2, Role::kPublish, 13}};
-  std::uint8_t buf[128];
-  const std::size_t n = WriteControl(65534, m, buf);
-  EXPECT_EQ(n, 3 + 3 * kRosterMessageBytes);
-  std::vector<std::pair<std::uint16_t, RosterMessage>> got;
-  ASSERT_TRUE(ReadControl(std::span(buf, n), [&](std::uint16_t id, const RosterMessage& r) {
-    got.push_back({id, r});
-  }));
-  ASSERT_EQ(got.size(), 3u);
-  EXPECT_EQ(got[0].first, 65534);
-  EXPECT_EQ(got[2].first, 0);  // Ids wrap.
-  EXPECT_EQ(got[1].second.participant_id, 12u);
-  EXPECT_EQ(got[2].second.kind, RosterKind::kTimeout);
-  got.clear();
-  EXPECT_FALSE(ReadControl(std::span(buf, n - 1), [&](auto, auto) { got.push_back({}); }));
-  buf[3] = 9;  // Unknown kind.
-  EXPECT_FALSE(ReadControl(std::span(buf, n), [&](auto, auto) { got.push_back({}); }));
-  EXPECT_TRUE(got.empty());  // Nothing delivered from a malformed packet.
+  std::uint8_t buf[kMaxControlBytes];
+  const std::size_t n = codec.WriteControl(65534, m, buf);
+  // first_id 65534 (1 + 3) + three entries (2 + 6, 2 + 8, 2 + 8): the protobuf encoding.
+  EXPECT_EQ(n, 4u + 8u + 10u + 10u);
+  ControlPacket got;
+  ASSERT_TRUE(codec.ReadControl(std::span(buf, n), 16, &got));
+  ASSERT_EQ(got.count, 3);
+  EXPECT_EQ(got.first_id, 65534);
+  EXPECT_EQ(static_cast<std::uint16_t>(got.first_id + 2), 0);  // Ids wrap.
+  EXPECT_EQ(got.messages[1].participant_id, 12u);
+  EXPECT_EQ(got.messages[1].slot, 4);
+  EXPECT_EQ(got.messages[1].role, Role::kSubscribe);
+  EXPECT_EQ(got.messages[2].kind, RosterKind::kTimeout);
+  ControlPacket untouched;
+  untouched.count = -7;
+  EXPECT_FALSE(codec.ReadControl(std::span(buf, n - 1), 16, &untouched));  // Truncated.
+  EXPECT_FALSE(codec.ReadControl(std::span(buf, n), 4, &untouched));       // Slot 4 of 4 slots.
+  EXPECT_FALSE(codec.ReadControl(std::span(buf, std::size_t{4}), 16, &untouched));  // No entries.
+  ASSERT_EQ(buf[4], 0x12);  // Entry 0: field 2, length-delimited...
+  ASSERT_EQ(buf[6], 0x08);  // ... its kind (field 1, varint) ...
+  buf[7] = 9;               // ... becomes an unknown kind.
+  EXPECT_FALSE(codec.ReadControl(std::span(buf, n), 16, &untouched));
+  EXPECT_EQ(untouched.count, -7);  // Nothing delivered from a malformed packet.
+  // At most 16 entries per packet.
+  RosterMessage many[kMaxControlMessagesPerPacket];
+  for (int i = 0; i < kMaxControlMessagesPerPacket; ++i) many[i] = {RosterKind::kJoin, 255, Role::kSubscribe, 0xffffffffu};
+  const std::size_t big = codec.WriteControl(65535, many, buf);
+  EXPECT_EQ(big, kMaxControlBytes);  // Every field at its widest: the documented bound is tight.
+  ASSERT_TRUE(codec.ReadControl(std::span(buf, big), 256, &got));
+  EXPECT_EQ(got.count, kMaxControlMessagesPerPacket);
 }
 
 }  // namespace

@@ -6,12 +6,14 @@
 #include <fstream>
 #include <map>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
 #include "facecast/server/token.h"
 #include "facecast/server/wire.h"
 #include "facecast/shared/frame_codec.h"
+#include "transport.pb.h"
 
 namespace facecast::net {
 namespace {
@@ -31,6 +33,14 @@ std::string Hex(std::span<const std::uint8_t> b) {
     s += d[x & 15];
   }
   return s;
+}
+
+std::vector<std::uint8_t> Bytes(const std::string& h) {
+  std::vector<std::uint8_t> b;
+  for (std::size_t i = 0; i + 1 < h.size(); i += 2) {
+    b.push_back(static_cast<std::uint8_t>(std::stoi(h.substr(i, 2), nullptr, 16)));
+  }
+  return b;
 }
 
 // The inputs as PROTOCOL.md lists them.
@@ -62,16 +72,22 @@ std::map<std::string, std::string> Compute() {
   ChallengeToken challenge{priv, expire, 1000000, client_salt};
   v["challenge"] = Hex(std::span(buf, WriteChallenge(challenge, challenge_nonce, challenge_key, client, buf)));
 
-  v["denied"] = Hex(std::span(buf, WriteDenied(DenyReason::kSessionFull, challenge_nonce, s2c_token, buf)));
+  PlaintextCodec codec;
+  v["denied"] = Hex(std::span(buf, codec.WriteDenied(DenyReason::kSessionFull, challenge_nonce, s2c_token, buf)));
 
   const ConnectionKeys keys = DeriveConnectionKeys(c2s_token, s2c_token, client_salt, challenge_nonce);
   v["connection-key-c2s"] = Hex(keys.client_to_server);
   v["connection-key-s2c"] = Hex(keys.server_to_client);
 
   Welcome w{3, 1, 16, 5000, 250, 2000000};
-  std::array<std::uint8_t, kWelcomeBytes> wb;
-  WriteWelcome(w, wb);
-  v["welcome"] = Hex(std::span(buf, WriteEncrypted(PacketType::kWelcome, false, 0, 1, wb, keys.server_to_client, buf)));
+  std::uint8_t plain[kMaxDatagramBytes];
+  // Each encrypted control packet: its protobuf plaintext (`plain-<name>`) and the datagram.
+  const auto both = [&](const std::string& name, PacketType type, bool c2s, std::uint64_t sequence,
+                        std::size_t plain_len, const Key& key) {
+    v["plain-" + name] = Hex(std::span(plain, plain_len));
+    v[name] = Hex(std::span(buf, WriteEncrypted(type, c2s, c2s ? 3 : 0, sequence, std::span(plain, plain_len), key, buf)));
+  };
+  both("welcome", PacketType::kWelcome, false, 1, codec.WriteWelcome(w, plain), keys.server_to_client);
 
   Frame f;
   f.participant_id = 1;
@@ -85,23 +101,17 @@ std::map<std::string, std::string> Compute() {
   v["frame-s2c"] = Hex(std::span(buf, WriteEncrypted(PacketType::kFrame, false, 0, 300, std::span(payload, n + 1),
                                                       keys.server_to_client, buf)));
 
-  std::uint8_t ka[kClientKeepaliveBytes];
-  PutU64(ka, 5000000);
-  PutU16(ka + 8, 4);
-  v["keepalive-c2s"] = Hex(std::span(buf, WriteEncrypted(PacketType::kKeepalive, true, 3, 2, ka, keys.client_to_server, buf)));
-  std::uint8_t pong[kServerKeepaliveBytes];
-  PutU64(pong, 5000000);
-  PutU64(pong + 8, 5000150);
-  v["keepalive-s2c"] = Hex(std::span(buf, WriteEncrypted(PacketType::kKeepalive, false, 0, 302, pong, keys.server_to_client, buf)));
+  both("keepalive-c2s", PacketType::kKeepalive, true, 2, codec.WriteClientKeepalive({5000000, 4}, plain),
+       keys.client_to_server);
+  both("keepalive-s2c", PacketType::kKeepalive, false, 302,
+       codec.WriteServerKeepalive({5000000, 5000150}, plain), keys.server_to_client);
+  both("heartbeat-s2c", PacketType::kKeepalive, false, 303, codec.WriteServerKeepalive({0, 5000250}, plain),
+       keys.server_to_client);
 
   RosterMessage m[2] = {{RosterKind::kJoin, 0, Role::kPublish, 9}, {RosterKind::kJoin, 2, Role::kSubscribe, 50}};
-  std::uint8_t control[64];
-  const std::size_t cn = WriteControl(0, m, control);
-  v["control-s2c"] = Hex(std::span(buf, WriteEncrypted(PacketType::kControl, false, 0, 301, std::span(control, cn),
-                                                        keys.server_to_client, buf)));
-  const std::uint8_t reason = static_cast<std::uint8_t>(DisconnectReason::kClientLeft);
-  v["disconnect-c2s"] = Hex(std::span(buf, WriteEncrypted(PacketType::kDisconnect, true, 3, 3, std::span(&reason, 1),
-                                                           keys.client_to_server, buf)));
+  both("control-s2c", PacketType::kControl, false, 301, codec.WriteControl(0, m, plain), keys.server_to_client);
+  both("disconnect-c2s", PacketType::kDisconnect, true, 3, codec.WriteDisconnect(DisconnectReason::kClientLeft, plain),
+       keys.client_to_server);
   return v;
 }
 
@@ -130,13 +140,8 @@ TEST(TransportVectors, DocumentMatchesCodeByteForByte) {
   }
   for (const auto& [name, hex] : documented) EXPECT_TRUE(computed.count(name)) << "unknown vector net-" << name;
   // The decrypting side: the documented client -> server frame opens with the documented key.
-  const auto bytes = [](const std::string& h) {
-    std::vector<std::uint8_t> b;
-    for (std::size_t i = 0; i + 1 < h.size(); i += 2) b.push_back(static_cast<std::uint8_t>(std::stoi(h.substr(i, 2), nullptr, 16)));
-    return b;
-  };
-  const auto frame = bytes(computed.at("frame-c2s"));
-  const auto key_bytes = bytes(computed.at("connection-key-c2s"));
+  const auto frame = Bytes(computed.at("frame-c2s"));
+  const auto key_bytes = Bytes(computed.at("connection-key-c2s"));
   Key key;
   std::copy(key_bytes.begin(), key_bytes.end(), key.begin());
   Header h;
@@ -149,6 +154,69 @@ TEST(TransportVectors, DocumentMatchesCodeByteForByte) {
   Frame f;
   ASSERT_EQ(DecodeFrame(std::span(plain, n), &f), DecodeError::kNone);
   EXPECT_EQ(f.capture_time_us, 1000000u);
+}
+
+// Every encrypted control vector opens to its plain- vector, and every plain- vector is the protobuf
+// message PROTOCOL.md says it is, read here by libprotobuf (not by our codec) field by field.
+TEST(TransportVectors, PlaintextsAreTheDocumentedProtobufMessages) {
+  ASSERT_TRUE(InitCrypto());
+  const auto v = Compute();
+  const ConnectionKeys keys = DeriveConnectionKeys(Counting<32>(0xa0), Counting<32>(0xc0), Counting<16>(0xe0),
+                                                   Counting<24>(0x60));
+  for (const char* name : {"welcome", "keepalive-c2s", "keepalive-s2c", "heartbeat-s2c", "control-s2c", "disconnect-c2s"}) {
+    const bool c2s = std::string(name).find("c2s") != std::string::npos;
+    const auto datagram = Bytes(v.at(name));
+    Header h;
+    ASSERT_EQ(ReadHeader(datagram, c2s, &h), DropReason::kNone) << name;
+    std::uint8_t plain[kMaxDatagramBytes];
+    const int n = OpenEncrypted(datagram, h, c2s ? keys.client_to_server : keys.server_to_client, plain);
+    ASSERT_GE(n, 0) << name;
+    EXPECT_EQ(Hex(std::span(plain, static_cast<std::size_t>(n))), v.at(std::string("plain-") + name)) << name;
+  }
+  const auto parse = [&](const std::string& name, google::protobuf::MessageLite* m) {
+    const auto b = Bytes(v.at("plain-" + name));
+    EXPECT_TRUE(m->ParseFromArray(b.data(), static_cast<int>(b.size()))) << name;
+  };
+  wire::Welcome w;
+  parse("welcome", &w);
+  EXPECT_EQ(w.connection_id(), 3u);
+  EXPECT_EQ(w.slot(), 1u);
+  EXPECT_EQ(w.max_participants(), 16u);
+  EXPECT_EQ(w.timeout_ms(), 5000u);
+  EXPECT_EQ(w.heartbeat_ms(), 250u);
+  EXPECT_EQ(w.server_time_us(), 2000000u);
+  wire::ClientKeepalive ping;
+  parse("keepalive-c2s", &ping);
+  EXPECT_EQ(ping.client_time_us(), 5000000u);
+  EXPECT_EQ(ping.next_control_id(), 4u);
+  wire::ServerKeepalive pong, beat;
+  parse("keepalive-s2c", &pong);
+  EXPECT_EQ(pong.echoed_client_time_us(), 5000000u);
+  EXPECT_EQ(pong.server_time_us(), 5000150u);
+  parse("heartbeat-s2c", &beat);
+  EXPECT_EQ(beat.echoed_client_time_us(), 0u);
+  EXPECT_EQ(beat.server_time_us(), 5000250u);
+  wire::Control c;
+  parse("control-s2c", &c);
+  EXPECT_EQ(c.first_id(), 0u);
+  ASSERT_EQ(c.entries_size(), 2);
+  EXPECT_EQ(c.entries(0).kind(), wire::ROSTER_JOIN);
+  EXPECT_EQ(c.entries(0).slot(), 0u);
+  EXPECT_EQ(c.entries(0).role(), wire::ROLE_PUBLISH);
+  EXPECT_EQ(c.entries(0).participant_id(), 9u);
+  EXPECT_EQ(c.entries(1).slot(), 2u);
+  EXPECT_EQ(c.entries(1).role(), wire::ROLE_SUBSCRIBE);
+  EXPECT_EQ(c.entries(1).participant_id(), 50u);
+  wire::Disconnect d;
+  parse("disconnect-c2s", &d);
+  EXPECT_EQ(d.reason(), wire::DISCONNECT_CLIENT_LEFT);
+  // The Denied vector: fixed framing (41 bytes) around the sealed Denied message.
+  const auto denied = Bytes(v.at("denied"));
+  ASSERT_EQ(denied.size(), kDeniedBytes);
+  PlaintextCodec codec;
+  DenyReason reason;
+  ASSERT_TRUE(codec.ReadDenied(denied, Counting<32>(0xc0), &reason));
+  EXPECT_EQ(reason, DenyReason::kSessionFull);
 }
 
 }  // namespace

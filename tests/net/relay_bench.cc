@@ -63,7 +63,8 @@ bool Handshake(Member* m, const net::ConnectToken& t, std::uint16_t port) {
     if (net::ReadHeader(d, false, &h) != net::DropReason::kNone || h.type != net::PacketType::kWelcome) continue;
     const int k = net::OpenEncrypted(d, h, m->keys.server_to_client, plain);
     net::Welcome w;
-    if (k > 0 && net::ReadWelcome(std::span(plain, k), &w)) {
+    net::PlaintextCodec codec;
+    if (k > 0 && codec.ReadWelcome(std::span(plain, k), &w)) {
       m->connection_id = w.connection_id;
       return true;
     }

@@ -196,9 +196,10 @@ TEST_F(Session, ServerDeniesExpiredTokensAndFullSessions) {
   const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
   ASSERT_EQ(n, static_cast<ssize_t>(net::kDeniedBytes));
   net::DenyReason reason;
-  ASSERT_TRUE(net::ReadDenied(std::span(buf, static_cast<std::size_t>(n)), old.server_to_client_key, &reason));
+  net::PlaintextCodec codec;
+  ASSERT_TRUE(codec.ReadDenied(std::span(buf, static_cast<std::size_t>(n)), old.server_to_client_key, &reason));
   EXPECT_EQ(reason, net::DenyReason::kTokenExpired);
-  EXPECT_FALSE(net::ReadDenied(std::span(buf, static_cast<std::size_t>(n)), old.client_to_server_key, &reason));
+  EXPECT_FALSE(codec.ReadDenied(std::span(buf, static_cast<std::size_t>(n)), old.client_to_server_key, &reason));
   ::close(fd);
 
   // A full session: the third member of a two-member session is told so, and retries.

@@ -170,6 +170,8 @@ class Engine {
   std::array<std::uint8_t, net::kMaxDatagramBytes + 1> recv_buffer_{};
   std::array<std::uint8_t, net::kMaxDatagramBytes> plain_{};
   std::array<std::uint8_t, net::kMaxDatagramBytes> send_buffer_{};
+  std::array<std::uint8_t, net::kMaxDatagramBytes> control_plain_{};  // Plaintexts we write.
+  net::PlaintextCodec codec_;  // Reused protobuf messages: no allocation once warm.
 };
 
 }  // namespace facecast::client

@@ -6,13 +6,20 @@
 // bytes) | ChaCha20-Poly1305-IETF ciphertext | 16-byte tag, with nonce = sequence (u64 LE) | 0000 and
 // associated data = protocol id (u64 LE) | the header bytes.
 //
-// Each packet kind has one Write and one Read function, both bounds-checked; Read never trusts input.
-// Thread-safety: free functions on caller-owned data.
+// The handshake packets, the header and the AEAD framing are fixed layouts (their sizes are what
+// enforces "no amplification" and the stateless challenge). The plaintexts of the encrypted control
+// packets (Welcome, Control, Keepalive, Disconnect, and Denied inside its fixed framing) are the
+// protobuf messages of shared/proto/transport.proto, written and parsed by a PlaintextCodec.
+//
+// Each packet kind has one Write and one Read function, both bounds-checked; Read never trusts input
+// and validates every field after parsing.
+// Thread-safety: free functions on caller-owned data; a PlaintextCodec belongs to one thread.
 #pragma once
 
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <span>
 
 #include "facecast/server/token.h"
@@ -39,7 +46,13 @@ inline constexpr std::size_t kChallengePlainBytes = 120;
 inline constexpr std::size_t kSealedChallengeBytes = kChallengePlainBytes + kAeadTagBytes;  // 136
 inline constexpr std::size_t kChallengeBytes = 1 + kTokenNonceBytes + kSealedChallengeBytes;  // 161
 inline constexpr std::size_t kChallengeResponseBytes = kChallengeBytes;
-inline constexpr std::size_t kDeniedBytes = 1 + kTokenNonceBytes + 1 + kAeadTagBytes;  // 42
+// Denied: prefix | nonce (24) | sealed Denied message | tag. Facecast writes a 2-byte message (43 bytes
+// in all); readers accept messages up to kMaxDeniedPlainBytes (later versions may add fields). Either
+// way far below the 256-byte ConnectionRequest it answers.
+inline constexpr std::size_t kDeniedFramingBytes = 1 + kTokenNonceBytes + kAeadTagBytes;  // 41
+inline constexpr std::size_t kDeniedBytes = kDeniedFramingBytes + 2;                       // 43
+inline constexpr std::size_t kMaxDeniedPlainBytes = 23;
+inline constexpr std::size_t kMaxDeniedBytes = kDeniedFramingBytes + kMaxDeniedPlainBytes;  // 64
 inline constexpr std::size_t kMaxEncryptedHeaderBytes = 1 + 2 + 8;
 // The frame payload (facecast::EncodeFrame) travels c->s as is and s->c after a 1-byte source slot.
 inline constexpr std::size_t kMaxFramePayload = facecast::kMaxFramePayloadBytes;
@@ -160,9 +173,6 @@ enum class DenyReason : std::uint8_t {
   kSessionFull = 2,
   kServerFull = 3,
 };
-std::size_t WriteDenied(DenyReason reason, const TokenNonce& nonce, const Key& s2c_token_key,
-                        std::span<std::uint8_t> out);
-bool ReadDenied(std::span<const std::uint8_t> datagram, const Key& s2c_token_key, DenyReason* out);
 
 // The per-connection packet keys: BLAKE2b-256 keyed with the token key over a label, the client salt
 // and the challenge nonce, so every connection has fresh keys and sequence numbers can restart at 1
@@ -174,7 +184,7 @@ struct ConnectionKeys {
 ConnectionKeys DeriveConnectionKeys(const Key& c2s_token_key, const Key& s2c_token_key,
                                     const Salt& client_salt, const ChallengeNonce& nonce);
 
-// --- encrypted payloads -----------------------------------------------------------------------------
+// --- encrypted payloads (protobuf messages of shared/proto/transport.proto) -------------------------
 struct Welcome {
   std::uint16_t connection_id = 0;
   std::uint8_t slot = 0;  // This client's slot in its session (0..max_participants-1).
@@ -183,9 +193,9 @@ struct Welcome {
   std::uint32_t heartbeat_ms = 0;
   std::uint64_t server_time_us = 0;
 };
-inline constexpr std::size_t kWelcomeBytes = 20;
-void WriteWelcome(const Welcome& w, std::span<std::uint8_t, kWelcomeBytes> out);
-bool ReadWelcome(std::span<const std::uint8_t> in, Welcome* out);
+// Largest encoding of each message (every field at its maximum); give Write at least this much.
+inline constexpr std::size_t kMaxWelcomeBytes = 34;  // >= 4 + 3 + 3 + 6 + 6 + 11 (tag + varint each)
+inline constexpr std::uint32_t kMaxTimeoutMs = 3'600'000;
 
 enum class RosterKind : std::uint8_t { kJoin = 1, kLeave = 2, kTimeout = 3 };
 struct RosterMessage {
@@ -194,20 +204,28 @@ struct RosterMessage {
   Role role = Role::kPublish;
   std::uint32_t participant_id = 0;
 };
-inline constexpr std::size_t kRosterMessageBytes = 8;
 inline constexpr int kMaxControlMessagesPerPacket = 16;
-// Control plaintext: first message id u16 | count u8 | count x 8-byte RosterMessage.
-std::size_t WriteControl(std::uint16_t first_id, std::span<const RosterMessage> messages,
-                         std::span<std::uint8_t> out);
-// Calls `deliver(id, message)` for each message; false when malformed (nothing delivered then).
-template <typename F>
-bool ReadControl(std::span<const std::uint8_t> in, F&& deliver);
-bool ParseRosterMessage(const std::uint8_t* p, RosterMessage* out);
+// One entry: kind 2 + slot 3 + role 2 + participant id 6, plus its tag and length 2.
+inline constexpr std::size_t kMaxRosterEntryBytes = 15;
+inline constexpr std::size_t kMaxControlBytes = 4 + kMaxControlMessagesPerPacket * kMaxRosterEntryBytes;  // 244
+// A parsed Control packet: messages[k] has control id first_id + k (mod 2^16).
+struct ControlPacket {
+  std::uint16_t first_id = 0;
+  int count = 0;
+  std::array<RosterMessage, kMaxControlMessagesPerPacket> messages{};
+};
 
-// Keepalive plaintext. c->s: client time u64 | next expected control id u16 (10 bytes).
-// s->c: echoed client time u64 | server time u64 (16 bytes); echoed time 0 for an idle heartbeat.
-inline constexpr std::size_t kClientKeepaliveBytes = 10;
-inline constexpr std::size_t kServerKeepaliveBytes = 16;
+// Keepalive: the clock ping and control ack (c->s) and the pong or idle heartbeat (s->c).
+struct ClientKeepalive {
+  std::uint64_t client_time_us = 0;
+  std::uint16_t next_control_id = 0;  // Acks every control id before it.
+};
+struct ServerKeepalive {
+  std::uint64_t echoed_client_time_us = 0;  // 0 for an unprompted heartbeat.
+  std::uint64_t server_time_us = 0;
+};
+inline constexpr std::size_t kMaxClientKeepaliveBytes = 1 + 10 + 1 + 3;  // 15
+inline constexpr std::size_t kMaxServerKeepaliveBytes = 2 * (1 + 10);    // 22
 
 enum class DisconnectReason : std::uint8_t {
   kClientLeft = 1,
@@ -215,25 +233,53 @@ enum class DisconnectReason : std::uint8_t {
   kTimedOut = 3,
   kReplaced = 4,  // The same participant connected again from elsewhere.
 };
+inline constexpr std::size_t kMaxDisconnectBytes = 2;
+
+// Writes and reads the protobuf plaintexts. It owns one reusable message object per kind, so after
+// the first use of each kind (the Control message's entries grow to their count once) writing and
+// reading allocate nothing, as long as the input has no unknown fields (libprotobuf keeps those,
+// which allocates; Facecast's writers never send any). Every Read parses with bounds (the span only),
+// validates every field (ranges, enum values, counts) and returns false, touching nothing useful,
+// when the plaintext is not a valid message. Write FACECAST_CHECKs that `out` holds the kMax*Bytes
+// of its message and returns the bytes written.
+class PlaintextCodec {
+ public:
+  PlaintextCodec();
+  ~PlaintextCodec();
+  PlaintextCodec(const PlaintextCodec&) = delete;
+  PlaintextCodec& operator=(const PlaintextCodec&) = delete;
+
+  std::size_t WriteWelcome(const Welcome& w, std::span<std::uint8_t> out);
+  bool ReadWelcome(std::span<const std::uint8_t> in, Welcome* out);
+
+  // `messages`: 1..kMaxControlMessagesPerPacket.
+  std::size_t WriteControl(std::uint16_t first_id, std::span<const RosterMessage> messages,
+                           std::span<std::uint8_t> out);
+  // Rejects a packet of 0 or more than kMaxControlMessagesPerPacket entries (counted before parsing,
+  // so garbage cannot make it allocate entries), any entry of an unknown kind or role, participant id
+  // 0, or a slot >= max_slots (the Welcome's max_participants).
+  bool ReadControl(std::span<const std::uint8_t> in, int max_slots, ControlPacket* out);
+
+  std::size_t WriteClientKeepalive(const ClientKeepalive& k, std::span<std::uint8_t> out);
+  bool ReadClientKeepalive(std::span<const std::uint8_t> in, ClientKeepalive* out);
+  std::size_t WriteServerKeepalive(const ServerKeepalive& k, std::span<std::uint8_t> out);
+  bool ReadServerKeepalive(std::span<const std::uint8_t> in, ServerKeepalive* out);
+
+  std::size_t WriteDisconnect(DisconnectReason reason, std::span<std::uint8_t> out);
+  bool ReadDisconnect(std::span<const std::uint8_t> in, DisconnectReason* out);
+
+  // The whole Denied datagram (fixed framing around the protobuf Denied message), sealed under the
+  // token's server-to-client key; `out` needs kDeniedBytes.
+  std::size_t WriteDenied(DenyReason reason, const TokenNonce& nonce, const Key& s2c_token_key,
+                          std::span<std::uint8_t> out);
+  bool ReadDenied(std::span<const std::uint8_t> datagram, const Key& s2c_token_key, DenyReason* out);
+
+ private:
+  struct Messages;
+  std::unique_ptr<Messages> m_;
+};
 
 // AddressBytes for an IPv4 (mapped) or IPv6 address and port.
 AddressBytes MakeAddressBytes(std::span<const std::uint8_t> ip, bool is_v4, std::uint16_t port);
-
-template <typename F>
-bool ReadControl(std::span<const std::uint8_t> in, F&& deliver) {
-  if (in.size() < 3) return false;
-  const std::uint16_t first = GetU16(in.data());
-  const std::size_t count = in[2];
-  if (count == 0 || count > kMaxControlMessagesPerPacket) return false;
-  if (in.size() != 3 + count * kRosterMessageBytes) return false;
-  RosterMessage messages[kMaxControlMessagesPerPacket];
-  for (std::size_t i = 0; i < count; ++i) {
-    if (!ParseRosterMessage(in.data() + 3 + i * kRosterMessageBytes, &messages[i])) return false;
-  }
-  for (std::size_t i = 0; i < count; ++i) {
-    deliver(static_cast<std::uint16_t>(first + i), messages[i]);
-  }
-  return true;
-}
 
 }  // namespace facecast::net
