@@ -266,6 +266,10 @@ TEST(GltfAvatar, LoadsArkitNamedFacecapModel) {
   int present = 0;
   for (int c = 0; c < kChannelCount; ++c) present += m->has_expression[c];
   EXPECT_EQ(present, kChannelCount);
+  // Through the node transforms and scaled to a human head in metres.
+  float lo = 1e9f, hi = -1e9f;
+  for (const auto& p : m->neutral.positions) lo = std::min(lo, p.x()), hi = std::max(hi, p.x());
+  EXPECT_NEAR(hi - lo, kNominalHeadWidthM, 1e-4f);
   // ARKit's "Left" is the subject's left, which is +X for a model facing +Z, as in ours.
   for (const char* name : {"mouthSmileLeft", "browDownLeft", "mouthFrownLeft"}) {
     const int c = *ChannelIndex(name);

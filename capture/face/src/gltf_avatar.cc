@@ -3,7 +3,11 @@
 
 #include <algorithm>
 #include <cstring>
+#include <functional>
+#include <limits>
 #include <sstream>
+
+#include <Eigen/Geometry>
 
 #include <tiny_gltf.h>
 
@@ -213,48 +217,107 @@ Result<FaceModel> LoadFaceModelAny(const std::filesystem::path& path) {
   bool ok = ext == ".glb" ? loader.LoadBinaryFromFile(&m, &err, &warn, path.string())
                           : loader.LoadASCIIFromFile(&m, &err, &warn, path.string());
   if (!ok) return Status::Error(path.string() + ": not a readable glTF: " + err);
-  for (const tinygltf::Mesh& mesh : m.meshes) {
-    for (const tinygltf::Primitive& prim : mesh.primitives) {
+  // World transforms of the mesh nodes of the default scene (or of every root when there is none).
+  std::vector<std::pair<int, Eigen::Matrix4d>> instances;  // (mesh, world matrix)
+  std::function<void(int, const Eigen::Matrix4d&, int)> visit = [&](int node, const Eigen::Matrix4d& parent, int depth) {
+    if (node < 0 || node >= static_cast<int>(m.nodes.size()) || depth > 64) return;
+    const tinygltf::Node& n = m.nodes[node];
+    Eigen::Matrix4d local = Eigen::Matrix4d::Identity();
+    if (n.matrix.size() == 16) {
+      for (int i = 0; i < 16; ++i) local.data()[i] = n.matrix[i];  // Column-major, as glTF.
+    } else {
+      Eigen::Affine3d t = Eigen::Affine3d::Identity();
+      if (n.translation.size() == 3) t.translate(Eigen::Vector3d(n.translation[0], n.translation[1], n.translation[2]));
+      if (n.rotation.size() == 4) t.rotate(Eigen::Quaterniond(n.rotation[3], n.rotation[0], n.rotation[1], n.rotation[2]).normalized());
+      if (n.scale.size() == 3) t.scale(Eigen::Vector3d(n.scale[0], n.scale[1], n.scale[2]));
+      local = t.matrix();
+    }
+    const Eigen::Matrix4d world = parent * local;
+    if (n.mesh >= 0 && n.mesh < static_cast<int>(m.meshes.size())) instances.emplace_back(n.mesh, world);
+    for (int child : n.children) visit(child, world, depth + 1);
+  };
+  const int scene = m.defaultScene >= 0 ? m.defaultScene : 0;
+  if (scene < static_cast<int>(m.scenes.size())) {
+    for (int root : m.scenes[scene].nodes) visit(root, Eigen::Matrix4d::Identity(), 0);
+  }
+  if (instances.empty()) {
+    for (int i = 0; i < static_cast<int>(m.meshes.size()); ++i) instances.emplace_back(i, Eigen::Matrix4d::Identity());
+  }
+  // The primitive whose targets map to the most channels (the face, not the eyes or the teeth).
+  int best_instance = -1, best_primitive = -1, best_count = 0;
+  std::vector<std::string> best_names;
+  for (int k = 0; k < static_cast<int>(instances.size()); ++k) {
+    const tinygltf::Mesh& mesh = m.meshes[instances[k].first];
+    std::vector<std::string> names;
+    if (mesh.extras.Has("targetNames") && mesh.extras.Get("targetNames").IsArray()) {
+      const tinygltf::Value& arr = mesh.extras.Get("targetNames");
+      for (std::size_t i = 0; i < arr.ArrayLen(); ++i) names.push_back(arr.Get(static_cast<int>(i)).Get<std::string>());
+    }
+    for (int p = 0; p < static_cast<int>(mesh.primitives.size()); ++p) {
+      const tinygltf::Primitive& prim = mesh.primitives[p];
       if (prim.targets.empty() || !prim.attributes.count("POSITION")) continue;
-      std::vector<std::string> names;
-      if (mesh.extras.Has("targetNames") && mesh.extras.Get("targetNames").IsArray()) {
-        const tinygltf::Value& arr = mesh.extras.Get("targetNames");
-        for (std::size_t i = 0; i < arr.ArrayLen(); ++i) names.push_back(arr.Get(static_cast<int>(i)).Get<std::string>());
-      }
       if (names.size() != prim.targets.size()) {
         return Status::Error(path.string() + ": mesh '" + mesh.name + "' has " + std::to_string(prim.targets.size()) +
                              " morph targets but " + std::to_string(names.size()) + " extras.targetNames");
       }
-      const std::string where = path.string() + ": mesh '" + mesh.name + "'";
-      FaceModel out;
-      FACECAST_RETURN_IF_ERROR(ReadAccessor<3>(m, prim.attributes.at("POSITION"), &out.neutral.positions, where + " POSITION"));
-      const std::size_t n = out.neutral.positions.size();
-      FACECAST_RETURN_IF_ERROR(ReadIndices(m, prim, n, &out.neutral.indices));
-      if (prim.attributes.count("TEXCOORD_0")) {
-        FACECAST_RETURN_IF_ERROR(ReadAccessor<2>(m, prim.attributes.at("TEXCOORD_0"), &out.neutral.uvs, where + " TEXCOORD_0"));
-      } else {
-        out.neutral.uvs.assign(n, Eigen::Vector2f::Zero());
-      }
-      ComputeNormals(out.neutral.positions, out.neutral.indices, &out.neutral.normals);
-      out.neutral.colors.assign(n, Eigen::Vector3f(0.8f, 0.6f, 0.5f));
-      out.parts.assign(n, VertexPart::kSkin);
-      for (auto& e : out.expressions) e.assign(n, Eigen::Vector3f::Zero());
-      int used = 0;
-      for (std::size_t t = 0; t < prim.targets.size(); ++t) {
-        std::optional<int> channel = FindChannel(names[t]);
-        if (!channel || !prim.targets[t].count("POSITION")) continue;
-        FACECAST_RETURN_IF_ERROR(ReadAccessor<3>(m, prim.targets[t].at("POSITION"), &out.expressions[*channel],
-                                                 where + " target '" + names[t] + "'"));
-        if (out.expressions[*channel].size() != n) return Status::Error(where + ": target '" + names[t] + "' has the wrong count");
-        out.has_expression[*channel] = true;
-        ++used;
-      }
-      FACECAST_LOG_INFO("%s: %d of %zu morph targets map to channels", path.string().c_str(), used, prim.targets.size());
-      FACECAST_RETURN_IF_ERROR(ValidateFaceModel(out));
-      return out;
+      int count = 0;
+      for (const std::string& name : names) count += FindChannel(name).has_value();
+      if (count > best_count) best_count = count, best_instance = k, best_primitive = p, best_names = names;
     }
   }
-  return Status::Error(path.string() + ": no mesh primitive with morph targets");
+  if (best_instance < 0) return Status::Error(path.string() + ": no mesh primitive with ARKit-named morph targets");
+  const tinygltf::Mesh& mesh = m.meshes[instances[best_instance].first];
+  const tinygltf::Primitive& prim = mesh.primitives[best_primitive];
+  const Eigen::Matrix4d& world = instances[best_instance].second;
+  const Eigen::Matrix3f linear = world.topLeftCorner<3, 3>().cast<float>();
+  const Eigen::Vector3f offset = world.topRightCorner<3, 1>().cast<float>();
+  const std::vector<std::string>& names = best_names;
+  const std::string where = path.string() + ": mesh '" + mesh.name + "'";
+  FaceModel out;
+  FACECAST_RETURN_IF_ERROR(ReadAccessor<3>(m, prim.attributes.at("POSITION"), &out.neutral.positions, where + " POSITION"));
+  const std::size_t n = out.neutral.positions.size();
+  for (auto& p : out.neutral.positions) p = linear * p + offset;  // Into the scene's frame (metres).
+  FACECAST_RETURN_IF_ERROR(ReadIndices(m, prim, n, &out.neutral.indices));
+  if (prim.attributes.count("TEXCOORD_0")) {
+    FACECAST_RETURN_IF_ERROR(ReadAccessor<2>(m, prim.attributes.at("TEXCOORD_0"), &out.neutral.uvs, where + " TEXCOORD_0"));
+    if (out.neutral.uvs.size() != n) return Status::Error(where + ": TEXCOORD_0 has the wrong count");
+  } else {
+    out.neutral.uvs.assign(n, Eigen::Vector2f::Zero());
+  }
+  // A mirroring transform flips the winding; keep triangles counter-clockwise seen from outside.
+  if (linear.determinant() < 0.0f) {
+    for (std::size_t k = 0; k + 2 < out.neutral.indices.size(); k += 3) std::swap(out.neutral.indices[k + 1], out.neutral.indices[k + 2]);
+  }
+  ComputeNormals(out.neutral.positions, out.neutral.indices, &out.neutral.normals);
+  out.neutral.colors.assign(n, Eigen::Vector3f(0.8f, 0.6f, 0.5f));
+  out.parts.assign(n, VertexPart::kSkin);
+  for (auto& e : out.expressions) e.assign(n, Eigen::Vector3f::Zero());
+  int used = 0;
+  for (std::size_t t = 0; t < prim.targets.size(); ++t) {
+    std::optional<int> channel = FindChannel(names[t]);
+    if (!channel || !prim.targets[t].count("POSITION")) continue;
+    FACECAST_RETURN_IF_ERROR(ReadAccessor<3>(m, prim.targets[t].at("POSITION"), &out.expressions[*channel],
+                                             where + " target '" + names[t] + "'"));
+    if (out.expressions[*channel].size() != n) return Status::Error(where + ": target '" + names[t] + "' has the wrong count");
+    for (auto& d : out.expressions[*channel]) d = linear * d;
+    out.has_expression[*channel] = true;
+    ++used;
+  }
+  // Avatars come in any unit; the tracker and the camera work in metres on a human-sized head.
+  Eigen::Vector3f lo = Eigen::Vector3f::Constant(std::numeric_limits<float>::max()), hi = -lo;
+  for (const auto& p : out.neutral.positions) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+  const float width = hi.x() - lo.x();
+  if (width > 0.0f && (width < 0.10f || width > 0.25f)) {
+    const float scale = kNominalHeadWidthM / width;
+    for (auto& p : out.neutral.positions) p *= scale;
+    for (auto& e : out.expressions) {
+      for (auto& d : e) d *= scale;
+    }
+    FACECAST_LOG_INFO("%s: head %.3g units wide, scaled by %.3g to %.2f m", path.string().c_str(), width, scale, kNominalHeadWidthM);
+  }
+  FACECAST_LOG_INFO("%s: %d of %zu morph targets map to channels", path.string().c_str(), used, prim.targets.size());
+  FACECAST_RETURN_IF_ERROR(ValidateFaceModel(out));
+  return out;
 }
 
 }  // namespace facecast::capture::face

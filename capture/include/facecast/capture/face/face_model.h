@@ -79,9 +79,12 @@ Result<FaceModel> LoadFaceModel(const std::filesystem::path& path);
 Result<std::string> EncodeFaceModel(const FaceModel& model);
 Result<FaceModel> DecodeFaceModel(std::string_view bytes, const std::string& source);
 
-// Loads a .fcface, or the first mesh primitive with morph targets of a .glb/.gltf whose targets
+// Loads a .fcface, or the mesh primitive of a .glb/.gltf with the most morph targets that
 // carry ARKit names (mesh.extras.targetNames in any spelling FindChannel accepts). Targets with other
-// names are ignored; channels without a target get zeros.
+// names are ignored; channels without a target get zeros. Positions and deltas are taken through the
+// node's world transform of the default scene; a head whose width is outside 0.10-0.25 (not metres)
+// is scaled to kNominalHeadWidthM.
+inline constexpr float kNominalHeadWidthM = 0.15f;
 Result<FaceModel> LoadFaceModelAny(const std::filesystem::path& path);
 
 }  // namespace facecast::capture::face
