@@ -541,7 +541,7 @@ int Run(const Options& options, bool frames_given) {
     const float label_scale = std::max(1.0f, static_cast<float>(fb_height) / 360.0f);
     const glm::vec4 label_colour(0.95f, 0.95f, 0.9f, 1.0f);
     for (int i = 0; i < count; ++i) {
-      const glm::vec3 anchor = fv::SlotCentre(i, count) + glm::vec3(0.0f, -0.6f, 0.0f);
+      const glm::vec3 anchor = fv::SlotCentre(i, count) + glm::vec3(0.0f, -0.68f, 0.0f);
       const glm::vec4 clip = view.projection * view.view * glm::vec4(anchor, 1.0f);
       if (clip.w <= 0.0f) continue;
       const glm::vec2 pixel((clip.x / clip.w * 0.5f + 0.5f) * static_cast<float>(fb_width),
