@@ -242,6 +242,42 @@ TEST(Tracking, DepthAloneTracksTheJaw) {
   EXPECT_LT(a.mean_abs, 0.3);
 }
 
+TEST(Tracking, EndToEndOnAHeldOutPersonWithPersonalisationAndTheCommittedRegressor) {
+  // The whole per-user path: neutral capture -> personalize -> track with the regressed lip features,
+  // for a person (identity 31337, expressions transferred onto their face) the regressor never saw.
+  const char* source = std::getenv("FACECAST_SOURCE_DIR");
+  const std::filesystem::path sdm = std::filesystem::path(source ? source : "") / "assets/face/facecast_lips.sdm";
+  if (!std::filesystem::exists(sdm)) GTEST_SKIP() << sdm << " not found";
+  Result<std::unique_ptr<LipRegressor>> regressor = LipRegressor::Load(sdm);
+  ASSERT_TRUE(regressor.ok()) << regressor.message();
+  const FaceModel person = MakeAvatar(Generic(), 31337, true);
+  SyntheticCamera camera(person, SyntheticCameraOptions{});
+  std::vector<RgbdFrame> neutral(5);
+  for (int f = 0; f < 5; ++f) camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &neutral[f]);
+  Result<PersonalizeResult> personal = Personalize(Generic(), DepthPoints(neutral, camera.intrinsics()), PersonalizeOptions{});
+  ASSERT_TRUE(personal.ok()) << personal.message();
+  auto tracker = FaceTracker::Create(personal->face.model, camera.intrinsics(), personal->face.camera_from_model, TrackerOptions{});
+  ASSERT_TRUE(tracker.ok()) << tracker.message();
+  const int frames = 90;
+  const auto performance = RandomPerformance(31337, frames, 30.0);
+  RgbdFrame frame;
+  TrackResult r;
+  std::vector<Eigen::Vector2f> start, marks;
+  double error = 0.0, landmark_error = 0.0;
+  for (int f = 0; f < frames; ++f) {
+    camera.Render(performance[f], Eigen::Isometry3f::Identity(), f / 30.0, &frame);
+    if (f == 0) (*tracker)->LockPose(frame);
+    (*tracker)->ProjectLandmarks(r.x, &start);
+    (*regressor)->Predict(frame.color, start, &marks);
+    landmark_error += MeanLandmarkError(marks, camera.landmarks()) / frames;
+    (*tracker)->Track(frame, &marks, &r);
+    for (int c = kFirstLowerChannel; c < kChannelCount; ++c) error += std::abs(r.weights[c] - performance[f][c]) / (frames * kLowerChannelCount);
+  }
+  std::printf("end to end (personalised, regressed lips): mean abs error %.3f, landmark error %.2f px\n", error, landmark_error);
+  EXPECT_LT(error, 0.12);
+  EXPECT_LT(landmark_error, 4.0);
+}
+
 TEST(Tracking, TrackAllocatesNothing) {
   long allocations = -1;
   TrackSynthetic(14, 4, true, true, &allocations);

@@ -63,16 +63,19 @@ Status WritePreview(const FaceModel& model, const std::string& path) {
 int RunMakeFace(int argc, char** argv) {
   std::string out;
   std::vector<std::string> avatars;
-  FlagParser flags(argv[0], "--out DIR [--avatar NAME=K ...]",
+  FlagParser flags(argv[0], "--out DIR [--identity K] [--avatar NAME=K ...]",
                    "Generates the face model deterministically and writes DIR/facecast_face.fcface (mean\n"
                    "face, 28 generic expressions, identity model) and one glTF avatar per --avatar:\n"
                    "DIR/facecast_face_NAME.glb with identity number K (0 = mean face).");
   flags.AddString("out", &out, "DIR", "output folder (must exist)", FlagParser::kRequired);
   flags.AddStringList("avatar", &avatars, "NAME=K", "avatars to write (default: a=1 b=2)");
+  std::int64_t identity = -1;
+  flags.AddInt("identity", &identity, "K", "also write DIR/facecast_face_K.glb, avatar number K");
   bool preview = false;
   flags.AddBool("preview", &preview, "also write DIR/facecast_face_NAME_preview.png (face + every channel)");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   if (avatars.empty()) avatars = {"a=1", "b=2"};
+  if (identity >= 0) avatars.push_back(std::to_string(identity) + "=" + std::to_string(identity));
 
   std::fprintf(stderr, "make-face: generating the face model...\n");
   const FaceModel model = GenerateFaceModel();
