@@ -8,6 +8,7 @@
 #include <array>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <mutex>
 #include <string>
@@ -104,6 +105,7 @@ TEST(ViewerSession, ShowsOneAvatarPerPublisherFollowsFramesAndDropsWhoLeaves) {
       5000));
   std::atomic<bool> publishing{true};
   std::atomic<bool> b_publishing{true};
+  std::atomic<bool> a_turned{false};  // Participant 7 turns 45 degrees to their left.
   std::thread publisher([&] {
     std::uint32_t sequence = 0;
     while (publishing) {
@@ -111,6 +113,7 @@ TEST(ViewerSession, ShowsOneAvatarPerPublisherFollowsFramesAndDropsWhoLeaves) {
       frame.sequence = sequence++;
       frame.capture_time_us = client::Client::NowUs();
       frame.weights[static_cast<std::size_t>(*ChannelIndex("jawOpen"))] = 1.0f;
+      if (a_turned) frame.head.rotation_wxyz = {0.9238795f, 0.0f, 0.3826834f, 0.0f};
       a->Publish(frame);
       frame.weights.fill(0.0f);
       if (b_publishing) b->Publish(frame);
@@ -188,6 +191,19 @@ TEST(ViewerSession, ShowsOneAvatarPerPublisherFollowsFramesAndDropsWhoLeaves) {
   // widening the lower half by 10 %).
   EXPECT_NEAR(static_cast<double>(single.height()) / single.width(), 1.25 / 1.1, 0.05)
       << "participant 7's jaw is open";
+
+  // Run 3: participant 7 turns the head 45 degrees: the head pose travels with the frames and turns
+  // the avatar (its width on screen shrinks by about cos 45 degrees).
+  a_turned = true;
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  const auto turned_png = testing::WriteTemp("session_turned.png", "");
+  output.clear();
+  ASSERT_EQ(run_viewer(turned_png, 45, &output, &mutex), 0) << output;
+  Result<RgbImage> turned = ReadPng(turned_png);
+  ASSERT_TRUE(turned.ok()) << turned.message();
+  const Extent turned_extent = RedExtent(*turned, 0, 640);
+  EXPECT_NEAR(static_cast<double>(turned_extent.width()) / single.width(),
+              std::cos(0.25 * 3.14159265), 0.08);
 
   publishing = false;
   publisher.join();
