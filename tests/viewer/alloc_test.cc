@@ -35,7 +35,6 @@ namespace {
 // Builds an avatar with a skin as well as morph targets: the face plane, skinned to two joints.
 AvatarAsset SkinnedPlane() {
   testing::GltfBuilder b = testing::FacePlane::Build();
-  const std::size_t n = testing::FacePlane::Positions().size();
   std::vector<std::uint16_t> joints;
   std::vector<float> weights;
   for (const glm::vec3& p : testing::FacePlane::Positions()) {
@@ -46,7 +45,6 @@ AvatarAsset SkinnedPlane() {
   auto& attributes = b.doc()["meshes"][0]["primitives"][0]["attributes"];
   attributes["JOINTS_0"] = b.AddJoints(joints);
   attributes["WEIGHTS_0"] = b.AddFloats(weights, 4);
-  (void)n;
   const int j1 = b.AddNode({{"name", "j1"},
                             {"translation", {0.0, 0.5, 0.0}},
                             {"rotation", {0.0, 0.0, 0.3826834, 0.9238795}}},

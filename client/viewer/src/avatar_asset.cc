@@ -91,11 +91,10 @@ class Reader {
       return Error(what + ": indices must be unsigned byte, short or int");
     }
     if (accessor.bufferView < 0) return Error(what + ": indices have no bufferView");
-    const tinygltf::BufferView* view = nullptr;
     const std::uint8_t* base = nullptr;
     std::size_t stride = 0;
     FACECAST_RETURN_IF_ERROR(Locate(accessor.bufferView, accessor.byteOffset, accessor.count, 1,
-                                    type, what, &view, &base, &stride));
+                                    type, what, &base, &stride));
     out->resize(accessor.count);
     for (std::size_t i = 0; i < accessor.count; ++i) {
       const std::uint8_t* p = base + i * stride;
@@ -118,8 +117,8 @@ class Reader {
 
  private:
   Status Locate(int view_index, std::size_t byte_offset, std::size_t count, int components,
-                int component_type, const std::string& where, const tinygltf::BufferView** view_out,
-                const std::uint8_t** base, std::size_t* stride) const {
+                int component_type, const std::string& where, const std::uint8_t** base,
+                std::size_t* stride) const {
     if (view_index < 0 || view_index >= static_cast<int>(model_.bufferViews.size())) {
       return Error(where + ": bufferView " + std::to_string(view_index) + " does not exist");
     }
@@ -145,18 +144,16 @@ class Reader {
                      std::to_string(view_index) + " has " + std::to_string(view.byteLength));
       }
     }
-    *view_out = &view;
     *base = buffer.data.data() + view.byteOffset + byte_offset;
     return Status::Ok();
   }
 
   Status ReadElements(int view_index, std::size_t byte_offset, std::size_t count, int components,
                       int type, bool normalized, const std::string& where, float* out) const {
-    const tinygltf::BufferView* view = nullptr;
     const std::uint8_t* base = nullptr;
     std::size_t stride = 0;
     FACECAST_RETURN_IF_ERROR(
-        Locate(view_index, byte_offset, count, components, type, where, &view, &base, &stride));
+        Locate(view_index, byte_offset, count, components, type, where, &base, &stride));
     const int size = tinygltf::GetComponentSizeInBytes(static_cast<std::uint32_t>(type));
     for (std::size_t i = 0; i < count; ++i) {
       for (int c = 0; c < components; ++c) {
