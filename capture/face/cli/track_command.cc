@@ -114,6 +114,12 @@ int RunTrack(int argc, char** argv) {
   flags.AddBool("truth-landmarks", &oracle_landmarks, "use SEQ_DIR/landmarks.csv as the lip features (oracle, for evaluation)");
   double prior_sigma = TrackerOptions{}.prior_sigma;  // (Flag below.)
   flags.AddDouble("prior-sigma", &prior_sigma, "S", "pull of every weight towards 0 (default " + std::to_string(prior_sigma) + ")");
+  TrackerOptions defaults;
+  double temporal_sigma = defaults.temporal_sigma, landmark_sigma = defaults.landmark_sigma_px;
+  std::int64_t iterations = defaults.gauss_newton_iterations;
+  flags.AddDouble("temporal-sigma", &temporal_sigma, "S", "expected change of a weight per frame (default 0.35)");
+  flags.AddDouble("landmark-sigma", &landmark_sigma, "PX", "lip landmark error sigma in pixels (default 2)");
+  flags.AddInt("iterations", &iterations, "N", "Gauss-Newton steps per frame (default 3)");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
 
   Result<PersonalFace> face = LoadAnyFace(face_path);
@@ -129,6 +135,9 @@ int RunTrack(int argc, char** argv) {
       FaceTracker::Create(face->model, (*reader)->intrinsics(), face->camera_from_model, [&] {
         TrackerOptions o;
         o.prior_sigma = prior_sigma;
+        o.temporal_sigma = temporal_sigma;
+        o.landmark_sigma_px = landmark_sigma;
+        o.gauss_newton_iterations = static_cast<int>(iterations);
         return o;
       }());
   if (!tracker.ok()) return Fail(argv[0], tracker.message());
