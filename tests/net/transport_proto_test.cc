@@ -4,6 +4,7 @@
 // what libprotobuf writes and parses back; garbage, out-of-range fields and bad counts are rejected;
 // and a warm codec reads and writes without allocating (a counting operator new in this binary).
 #include <atomic>
+#include <cstdio>
 #include <cstdlib>
 #include <new>
 #include <random>
@@ -297,6 +298,20 @@ TEST(TransportProto, WarmCodecAllocatesNothing) {
     ok &= codec.ReadDisconnect(std::span(buf, codec.WriteDisconnect(DisconnectReason::kTimedOut, buf)), &reason);
     return ok;
   };
+  // Cold, the first Control read allocates its entry objects (and the repeated field's array);
+  // measured here so the report can say what warming costs, and bounded so it cannot grow unseen.
+  {
+    PlaintextCodec cold;
+    const std::size_t n = codec.WriteControl(7, std::span(m, kMaxControlMessagesPerPacket), buf);
+    ControlPacket c;
+    const long cold_before = g_allocations.load();
+    ASSERT_TRUE(cold.ReadControl(std::span(buf, n), 16, &c));
+    const long cold_allocations = g_allocations.load() - cold_before;
+    RecordProperty("cold_control_read_allocations", static_cast<int>(cold_allocations));
+    std::fprintf(stderr, "cold 16-entry Control read: %ld allocations\n", cold_allocations);
+    EXPECT_GE(cold_allocations, 1);
+    EXPECT_LE(cold_allocations, kMaxControlMessagesPerPacket + 8);
+  }
   ASSERT_TRUE(round(kMaxControlMessagesPerPacket));  // Warm-up: the 16 entry objects.
   const long before = g_allocations.load();
   for (int i = 0; i < 1000; ++i) ASSERT_TRUE(round(1 + i % kMaxControlMessagesPerPacket));
