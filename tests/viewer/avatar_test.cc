@@ -703,5 +703,33 @@ TEST(ParticipantRoster, AssignsAvatarsRoundRobinInJoinOrderAndKeepsThem) {
   EXPECT_EQ(roster.entries()[2].avatar, 1);
 }
 
+TEST(ParticipantRoster, LostGroupsAndHeadPoseHoldTheirLastGoodValues) {
+  ParticipantRoster::Entry entry;
+  Frame frame;
+  frame.weights.fill(0.25f);
+  frame.head.position_m = {0.1f, 1.6f, 0.0f};
+  ParticipantRoster::Apply(frame, &entry);
+  EXPECT_FLOAT_EQ(entry.weights[0], 0.25f);
+  EXPECT_TRUE(entry.has_reference);
+  EXPECT_FLOAT_EQ(entry.reference.position_m[1], 1.6f);
+  // The camera loses the mouth and the head tracker drops: the lower face and the pose hold.
+  frame.weights.fill(0.75f);
+  frame.head.position_m = {9.0f, 9.0f, 9.0f};
+  frame.flags = kLowerFaceLost | kHeadPoseLost;
+  ParticipantRoster::Apply(frame, &entry);
+  EXPECT_FLOAT_EQ(entry.weights[0], 0.75f);  // upper: new
+  EXPECT_FLOAT_EQ(entry.weights[static_cast<std::size_t>(kFirstLowerChannel)],
+                  0.25f);  // lower: held
+  EXPECT_FLOAT_EQ(entry.head.position_m[0], 0.1f);
+  // The gauges lose contact instead.
+  frame.weights.fill(0.5f);
+  frame.flags = kUpperFaceNoContact;
+  ParticipantRoster::Apply(frame, &entry);
+  EXPECT_FLOAT_EQ(entry.weights[0], 0.75f);
+  EXPECT_FLOAT_EQ(entry.weights[static_cast<std::size_t>(kChannelCount - 1)], 0.5f);
+  EXPECT_FLOAT_EQ(entry.head.position_m[0], 9.0f);
+  EXPECT_FLOAT_EQ(entry.reference.position_m[0], 0.1f) << "the reference is the first pose";
+}
+
 }  // namespace
 }  // namespace facecast::viewer

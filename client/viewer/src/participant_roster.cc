@@ -10,6 +10,21 @@ ParticipantRoster::ParticipantRoster(int avatar_count) : avatar_count_(avatar_co
   FACECAST_CHECK(avatar_count > 0);
 }
 
+void ParticipantRoster::Apply(const Frame& frame, Entry* entry) {
+  const bool upper_lost = (frame.flags & kUpperFaceNoContact) != 0;
+  const bool lower_lost = (frame.flags & kLowerFaceLost) != 0;
+  for (int c = 0; c < kChannelCount; ++c) {
+    if (c < kFirstLowerChannel ? upper_lost : lower_lost) continue;
+    entry->weights[static_cast<std::size_t>(c)] = frame.weights[static_cast<std::size_t>(c)];
+  }
+  if (frame.flags & kHeadPoseLost) return;
+  entry->head = frame.head;
+  if (!entry->has_reference) {
+    entry->reference = frame.head;
+    entry->has_reference = true;
+  }
+}
+
 bool ParticipantRoster::Join(std::uint32_t participant_id) {
   for (const Entry& e : entries_) {
     if (e.participant_id == participant_id) return false;

@@ -512,15 +512,13 @@ int Run(const Options& options, bool frames_given) {
 #ifdef FACECAST_VIEWER_HAS_CLIENT
       if (session) {
         fv::ParticipantRoster::Entry& entry = roster.entries()[static_cast<std::size_t>(i)];
-        if (session->Sample(s.participant_id, &frame_in)) {
-          std::copy(frame_in.weights.begin(), frame_in.weights.end(), sources.begin());
-          if (!pinned_head) head = frame_in.head;
-          if (!entry.has_reference && !(frame_in.flags & facecast::kHeadPoseLost)) {
-            entry.reference = frame_in.head;
-            entry.has_reference = true;
-          }
+        if (session->Sample(s.participant_id, &frame_in))
+          fv::ParticipantRoster::Apply(frame_in, &entry);
+        std::copy(entry.weights.begin(), entry.weights.end(), sources.begin());
+        if (!pinned_head) {
+          head = entry.head;
+          reference = entry.reference;
         }
-        if (!pinned_head) reference = entry.reference;
       }
 #endif
       for (const auto& [channel, value] : pins) sources[static_cast<std::size_t>(channel)] = value;

@@ -5,6 +5,7 @@
 // does.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -19,10 +20,17 @@ class ParticipantRoster {
     std::uint32_t participant_id = 0;
     int avatar = 0;     // Index into the avatar list.
     std::string label;  // "participant 7".
-    bool has_reference =
-        false;  // The first head pose seen, that later poses are taken relative to.
+    // The first tracked head pose, that later positions are taken relative to.
+    bool has_reference = false;
     HeadPose reference;
+    // What is shown: the last frame's values, except for the groups that frame marks as lost
+    // (kUpperFaceNoContact, kLowerFaceLost, kHeadPoseLost), which hold their last good values.
+    std::array<float, kChannelCount> weights{};
+    HeadPose head;
   };
+
+  // Takes a sampled frame into `entry` as described above. Allocates nothing.
+  static void Apply(const Frame& frame, Entry* entry);
 
   explicit ParticipantRoster(int avatar_count);
   // False when already present.
