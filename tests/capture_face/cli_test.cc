@@ -54,6 +54,11 @@ TEST_F(CaptureFaceCli, EveryCommandHasHelp) {
     EXPECT_EQ(r.code, 0) << command;
     EXPECT_NE(r.out.find("--"), std::string::npos) << command;
   }
+  // Live capture says which depth backends this OpenCV has (Debian's has none).
+  const CliRun live = Capture("track --face /nonexistent.model --live 0 --out /tmp/x.csv");
+  EXPECT_NE(live.code, 0);
+  const CliRun usage = Capture("track --out /tmp/x.csv");
+  EXPECT_EQ(usage.code, 2) << usage.err;
   const CliRun bad = Capture("track --face /nonexistent.model --sequence /nonexistent --out /tmp/x.csv");
   EXPECT_NE(bad.code, 0);
   EXPECT_NE(bad.err.find("/nonexistent"), std::string::npos) << bad.err;

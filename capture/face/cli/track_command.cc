@@ -89,19 +89,61 @@ Status PlotTraces(const std::filesystem::path& truth_path, const std::vector<dou
   return WriteFileAtomically(png, std::string(bytes.begin(), bytes.end()));
 }
 
+std::vector<std::string> OutputHeader() {
+  std::vector<std::string> header = {"t"};
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+    std::string name = "b.";
+    header.push_back(name.append(kChannels[c].name));
+  }
+  return header;
+}
+
+// Live RGB-D camera (depth only): says at once when this OpenCV has no depth backend.
+int TrackLive(const char* program, const PersonalFace& face, int index, std::int64_t frames, const std::string& out) {
+  std::fprintf(stderr, "track: %s\n", DescribeDepthBackends().c_str());
+  Result<std::unique_ptr<RgbdSource>> camera = OpenLiveDepthCamera(index);
+  if (!camera.ok()) return Fail(program, camera.message());
+  Result<std::unique_ptr<FaceTracker>> tracker =
+      FaceTracker::Create(face.model, (*camera)->intrinsics(), face.camera_from_model, TrackerOptions{});
+  if (!tracker.ok()) return Fail(program, tracker.message());
+  CsvWriter csv(OutputHeader());
+  RgbdFrame frame;
+  TrackResult result;
+  bool locked = false;
+  for (std::int64_t i = 0; i < frames; ++i) {
+    bool end = false;
+    Status s = (*camera)->Next(&frame, &end);
+    if (end) break;
+    if (!s.ok()) {
+      std::fprintf(stderr, "track: live frame %lld skipped: %s\n", static_cast<long long>(i), s.message().c_str());
+      continue;
+    }
+    if (!locked) locked = ((*tracker)->LockPose(frame), true);
+    (*tracker)->Track(frame, nullptr, &result);
+    std::vector<double> row = {frame.time_s};
+    for (int c = kFirstLowerChannel; c < kChannelCount; ++c) row.push_back(result.weights[c]);
+    csv.AddRow(row);
+  }
+  if (Status s = csv.Save(out); !s.ok()) return Fail(program, s.message());
+  return 0;
+}
+
 int RunTrack(int argc, char** argv) {
   std::string face_path, sequence, out;
   std::int64_t identity = -1;
   bool no_landmarks = false;
   std::string regressor_path;
-  FlagParser flags(argv[0], "--face FACE.model --sequence SEQ_DIR --out B.csv [options]",
+  FlagParser flags(argv[0], "--face FACE.model (--sequence SEQ_DIR | --live INDEX) --out B.csv [options]",
                    "Tracks the 20 lower-face channels in every frame of a recorded sequence and writes them as\n"
                    "t + b.<name> (one row per frame that could be read; a missing or corrupt frame is reported\n"
                    "and skipped). --face takes a personalised FACE.model (facecast-capture personalize) or a\n"
                    "generic model (.fcface, or any ARKit-named .glb) used as it is. When SEQ_DIR has truth.csv,\n"
                    "the per-channel error is reported on stderr.");
   flags.AddString("face", &face_path, "FACE.model", "personalised (or generic) face model", FlagParser::kRequired);
-  flags.AddString("sequence", &sequence, "SEQ_DIR", "recorded sequence folder", FlagParser::kRequired);
+  flags.AddString("sequence", &sequence, "SEQ_DIR", "recorded sequence folder (or --live)");
+  std::int64_t live = -1, live_frames = 300;
+  flags.AddInt("live", &live, "INDEX", "track live camera INDEX through OpenCV's depth backends instead");
+  flags.AddInt("live-frames", &live_frames, "N", "with --live: frames to track (default 300)");
   flags.AddString("out", &out, "B.csv", "output weights", FlagParser::kRequired);
   flags.AddInt("identity", &identity, "K", "apply generated identity K to a generic .fcface (oracle, for evaluation)");
   flags.AddString("regressor", &regressor_path, "LIPS.sdm", "lip landmark regressor (default: none, depth only)");
@@ -128,6 +170,11 @@ int RunTrack(int argc, char** argv) {
     if (face->model.identity.empty()) return Fail(argv[0], "--identity needs a model with an identity basis (.fcface)");
     face->model = MakeAvatar(face->model, static_cast<std::uint64_t>(identity), /*transfer_expressions=*/true);
     face->camera_from_model = NominalCameraFromModel(face->model);
+  }
+  if (live >= 0) return TrackLive(argv[0], *face, static_cast<int>(live), live_frames, out);
+  if (sequence.empty()) {
+    std::fprintf(stderr, "%s: --sequence SEQ_DIR or --live INDEX is required (see --help)\n", argv[0]);
+    return 2;
   }
   Result<std::unique_ptr<SequenceReader>> reader = SequenceReader::Open(sequence);
   if (!reader.ok()) return Fail(argv[0], reader.message());
@@ -167,12 +214,7 @@ int RunTrack(int argc, char** argv) {
     }
   }
 
-  std::vector<std::string> header = {"t"};
-  for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
-    std::string name = "b.";
-    header.push_back(name.append(kChannels[c].name));
-  }
-  CsvWriter csv(header);
+  CsvWriter csv(OutputHeader());
   CsvWriter diagnostics({"t", "residual_mm", "landmark_rms_px", "confidence", "associated", "qp_iterations"});
   std::vector<double> times;
   std::vector<std::array<float, kChannelCount>> estimates;
