@@ -2,6 +2,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
 #include <cstdio>
 #include <string>
 
@@ -89,6 +91,21 @@ Status PlotTraces(const std::filesystem::path& truth_path, const std::vector<dou
   return WriteFileAtomically(png, std::string(bytes.begin(), bytes.end()));
 }
 
+// The committed regressor: $FACECAST_LIPS, else assets/face/facecast_lips.sdm next to the source tree
+// the executable was built in (BIN/../../assets/face) or under the working directory; "" if none.
+std::string DefaultRegressorPath() {
+  if (const char* env = std::getenv("FACECAST_LIPS"); env != nullptr && *env != '\0') return env;
+  std::error_code ec;
+  const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+  std::vector<std::filesystem::path> candidates;
+  if (!ec) candidates.push_back(exe.parent_path() / "../../assets/face/facecast_lips.sdm");
+  candidates.push_back("assets/face/facecast_lips.sdm");
+  for (const auto& c : candidates) {
+    if (std::filesystem::exists(c, ec)) return std::filesystem::weakly_canonical(c, ec).string();
+  }
+  return "";
+}
+
 std::vector<std::string> OutputHeader() {
   std::vector<std::string> header = {"t"};
   for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
@@ -146,7 +163,8 @@ int RunTrack(int argc, char** argv) {
   flags.AddInt("live-frames", &live_frames, "N", "with --live: frames to track (default 300)");
   flags.AddString("out", &out, "B.csv", "output weights", FlagParser::kRequired);
   flags.AddInt("identity", &identity, "K", "apply generated identity K to a generic .fcface (oracle, for evaluation)");
-  flags.AddString("regressor", &regressor_path, "LIPS.sdm", "lip landmark regressor (default: none, depth only)");
+  flags.AddString("regressor", &regressor_path, "LIPS.sdm",
+                  "lip landmark regressor (default: $FACECAST_LIPS or the committed assets/face/facecast_lips.sdm)");
   flags.AddBool("no-landmarks", &no_landmarks, "ignore the lip landmark regressor (depth terms only)");
   bool oracle_landmarks = false;
   std::string diagnostics_path, plot_path;
@@ -188,8 +206,11 @@ int RunTrack(int argc, char** argv) {
         return o;
       }());
   if (!tracker.ok()) return Fail(argv[0], tracker.message());
+  if (!no_landmarks && regressor_path.empty() && !flags.Given("regressor")) regressor_path = DefaultRegressorPath();
+  if (no_landmarks || regressor_path.empty()) std::fprintf(stderr, "track: no lip regressor: depth terms only\n");
   std::unique_ptr<LipRegressor> regressor;
   if (!no_landmarks && !regressor_path.empty()) {
+    std::fprintf(stderr, "track: lip regressor %s\n", regressor_path.c_str());
     Result<std::unique_ptr<LipRegressor>> loaded = LipRegressor::Load(regressor_path);
     if (!loaded.ok()) return Fail(argv[0], loaded.message());
     regressor = std::move(*loaded);
