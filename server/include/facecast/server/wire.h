@@ -196,6 +196,9 @@ struct Welcome {
 // Largest encoding of each message (every field at its maximum); give Write at least this much.
 inline constexpr std::size_t kMaxWelcomeBytes = 34;  // >= 4 + 3 + 3 + 6 + 6 + 11 (tag + varint each)
 inline constexpr std::uint32_t kMaxTimeoutMs = 3'600'000;
+// No amplification with protobuf plaintexts either: the answers to handshake packets stay smaller.
+static_assert(kMaxDeniedBytes <= kConnectionRequestBytes);
+static_assert(kMaxEncryptedHeaderBytes + kMaxWelcomeBytes + kAeadTagBytes <= kChallengeResponseBytes);
 
 enum class RosterKind : std::uint8_t { kJoin = 1, kLeave = 2, kTimeout = 3 };
 struct RosterMessage {
