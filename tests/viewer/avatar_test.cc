@@ -9,6 +9,7 @@
 #include <glm/gtc/quaternion.hpp>
 
 #include "facecast/shared/channels.h"
+#include "facecast/shared/csv.h"
 #include "facecast/viewer/avatar_asset.h"
 #include "facecast/viewer/avatar_state.h"
 #include "facecast/viewer/coeff_playback.h"
@@ -480,6 +481,44 @@ TEST(CoeffPlayback, ErrorsNameFileLineAndColumn) {
     ASSERT_FALSE(p.ok()) << c.text;
     EXPECT_NE(p.message().find(c.expect), std::string::npos) << p.message();
   }
+}
+
+TEST(CoeffPlayback, ReadsArkitCurveExportsToo) {
+  // Face Cap style: `time,<names>` with _L/_R spellings; non-channel columns (eyes) ignored.
+  Result<CoeffPlayback> p = CoeffPlayback::Parse(
+      "time,jawOpen,mouthSmile_L,eyeBlink_L\n0.5,0.0,0.2,1\n1.5,1.0,0.4,0\n", "facecap.csv");
+  ASSERT_TRUE(p.ok()) << p.message();
+  EXPECT_DOUBLE_EQ(p->duration(), 1.0);
+  ChannelWeights w{};
+  p->Sample(0.25, false, &w);
+  EXPECT_NEAR(w[static_cast<std::size_t>(*ChannelIndex("jawOpen"))], 0.25, 1e-6);
+  EXPECT_NEAR(w[static_cast<std::size_t>(*ChannelIndex("mouthSmileLeft"))], 0.25, 1e-6);
+  EXPECT_FALSE(p->has_channel(*ChannelIndex("cheekPuff")));
+  // Neither format: the error names the file.
+  Result<CoeffPlayback> bad = CoeffPlayback::Parse("a,b\n1,2\n", "what.csv");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.message().find("what.csv"), std::string::npos) << bad.message();
+}
+
+TEST(CoeffPlayback, PlaysTheReferenceTakes) {
+  SKIP_WITHOUT_ASSETS_REF();
+  // A Live Link Face export: the first sample is the first row's JawOpen cell.
+  const auto path = AssetsRef() / "curves/livelinkface/alex_rom_3.csv";
+  Result<CoeffPlayback> take = CoeffPlayback::Load(path);
+  ASSERT_TRUE(take.ok()) << take.message();
+  EXPECT_GT(take->duration(), 100.0);
+  Result<CsvTable> table = CsvTable::Load(path);
+  ASSERT_TRUE(table.ok());
+  const auto jaw_column = table->Column("JawOpen");
+  ASSERT_TRUE(jaw_column.has_value());
+  ChannelWeights w{};
+  take->Sample(0.0, false, &w);
+  EXPECT_NEAR(w[static_cast<std::size_t>(*ChannelIndex("jawOpen"))],
+              std::stod(table->Cell(0, *jaw_column)), 1e-6);
+  Result<CoeffPlayback> facecap =
+      CoeffPlayback::Load(AssetsRef() / "curves/facecap/facecap_weights.csv");
+  ASSERT_TRUE(facecap.ok()) << facecap.message();
+  EXPECT_TRUE(facecap->has_channel(*ChannelIndex("browDownLeft")));
 }
 
 // --- Procedural eyes

@@ -8,13 +8,40 @@ namespace facecast::viewer {
 Result<CoeffPlayback> CoeffPlayback::Load(const std::filesystem::path& path) {
   Result<CsvTable> table = CsvTable::Load(path);
   if (!table.ok()) return table.status();
-  return FromTable(*table);
+  return FromAnyTable(*table);
 }
 
 Result<CoeffPlayback> CoeffPlayback::Parse(std::string_view text, const std::string& source) {
   Result<CsvTable> table = CsvTable::Parse(text, source);
   if (!table.ok()) return table.status();
-  return FromTable(*table);
+  return FromAnyTable(*table);
+}
+
+Result<CoeffPlayback> CoeffPlayback::FromAnyTable(const CsvTable& table) {
+  const bool coefficients =
+      std::any_of(table.header().begin(), table.header().end(),
+                  [](const std::string& name) { return name.rfind("x.", 0) == 0; });
+  if (coefficients || table.Column("t")) return FromTable(table);
+  // Not the `t` + `x.<name>` format: an ARKit curve export (Live Link Face, or `time,<names>`).
+  Result<ArkitCurves> curves = ParseArkitCurves(table);
+  if (!curves.ok()) return curves.status();
+  CoeffPlayback playback;
+  playback.times_ = curves->time_s;
+  playback.rows_ = curves->weights;
+  playback.present_ = curves->present;
+  if (playback.times_.empty()) return Status::Error(table.source() + ": no data rows");
+  // Rows at the same instant (allowed there) would divide by zero when interpolating: keep the
+  // last.
+  std::size_t kept = 0;
+  for (std::size_t i = 0; i < playback.times_.size(); ++i) {
+    if (kept > 0 && playback.times_[i] <= playback.times_[kept - 1]) --kept;
+    playback.times_[kept] = playback.times_[i];
+    playback.rows_[kept] = playback.rows_[i];
+    ++kept;
+  }
+  playback.times_.resize(kept);
+  playback.rows_.resize(kept);
+  return playback;
 }
 
 Result<CoeffPlayback> CoeffPlayback::FromTable(const CsvTable& table) {

@@ -595,12 +595,13 @@ int main(int argc, char** argv) {
   flags.AddString("map", &options.map, "MAP.json",
                   "retargeting map (format in client/viewer/README.md)");
   flags.AddString("play", &options.play, "COEFFS.csv",
-                  "play a `t` + `x.<channel>` coefficient CSV (loops)");
+                  "play a `t` + `x.<channel>` coefficient CSV or an ARKit take (loops)");
   flags.AddStringList("set", &options.sets, "name=value",
                       "pin a channel, e.g. --set jawOpen=1 (repeatable)");
   flags.AddString("size", &options.size, "WxH", "window size in pixels (default 1280x720)");
-  flags.AddInt("frames", &options.frames, "N",
-               "render N frames on a fixed 1/fps clock, then exit (0: until closed)");
+  flags.AddInt(
+      "frames", &options.frames, "N",
+      "render N frames, then exit (0: until closed); without --server on a fixed 1/fps clock");
   flags.AddString("screenshot", &options.screenshot, "OUT.png",
                   "write the last of --frames N frames as PNG");
   flags.AddString("morph", &options.morph, "gpu|cpu",

@@ -3,6 +3,10 @@
 // weight with <name> any spelling FindChannel accepts). Other columns are ignored; channels the
 // file lacks stay at 0 and are listed by has_channel().
 //
+// A file without `x.` columns and without `t` is read as an ARKit curve export instead
+// (shared/arkit_curves.h: Live Link Face's CSV, or `time,<names>` such as Face Cap's), so recorded
+// takes play too; rows where such a take lost tracking hold the last tracked weights.
+//
 // Sample() interpolates linearly between rows and allocates nothing.
 #pragma once
 
@@ -11,13 +15,14 @@
 #include <string>
 #include <vector>
 
+#include "facecast/shared/arkit_curves.h"
 #include "facecast/shared/channels.h"
 #include "facecast/shared/csv.h"
 #include "facecast/shared/status.h"
 
 namespace facecast::viewer {
 
-using ChannelWeights = std::array<float, kChannelCount>;
+using ChannelWeights = facecast::ChannelWeights;  // shared/arkit_curves.h
 
 class CoeffPlayback {
  public:
@@ -37,6 +42,7 @@ class CoeffPlayback {
 
  private:
   static Result<CoeffPlayback> FromTable(const CsvTable& table);
+  static Result<CoeffPlayback> FromAnyTable(const CsvTable& table);
   std::vector<double> times_;
   std::vector<ChannelWeights> rows_;
   std::array<bool, kChannelCount> present_{};
