@@ -2,82 +2,36 @@
 #include "facecast/capture/face/face_model.h"
 
 #include <cmath>
-#include <cstring>
 #include <string_view>
 
 #include <Eigen/Geometry>
 
+#include "facecast/shared/binary_io.h"
 #include "facecast/shared/files.h"
 
 namespace facecast::capture::face {
 namespace {
 
-constexpr char kMagic[8] = {'F', 'C', 'F', 'A', 'C', 'E', '\0', '\0'};
-constexpr std::uint32_t kVersion = 1;
+constexpr BinaryFormat kFormat{std::string_view("FCFACE\0\0", 8), 1, ".fcface"};
 
-std::uint32_t Fnv1a(std::string_view bytes) {
-  std::uint32_t h = 2166136261u;
-  for (char c : bytes) {
-    h ^= static_cast<std::uint8_t>(c);
-    h *= 16777619u;
-  }
-  return h;
+template <int N>
+void PutVectors(const std::vector<Eigen::Matrix<float, N, 1>>& v, BinaryWriter* w) {
+  for (const auto& x : v) w->PodArray(x.data(), N);
 }
 
-class Writer {
- public:
-  void Bytes(const void* p, std::size_t n) { out_.append(static_cast<const char*>(p), n); }
-  template <typename T>
-  void Pod(T v) {
-    Bytes(&v, sizeof v);
+// Checks the size before allocating, and that every value is finite.
+template <int N>
+Status GetVectors(std::size_t count, std::vector<Eigen::Matrix<float, N, 1>>* v, const char* what, BinaryReader* r) {
+  if (r->remaining() / (sizeof(float) * N) < count) {
+    return r->Error(std::string("truncated reading '") + what + "' (" + std::to_string(count) + " vectors)");
   }
-  template <int N>
-  void Vectors(const std::vector<Eigen::Matrix<float, N, 1>>& v) {
-    for (const auto& x : v) Bytes(x.data(), sizeof(float) * N);
+  v->resize(count);
+  for (auto& x : *v) FACECAST_RETURN_IF_ERROR(r->PodArray(x.data(), N, what));
+  for (const auto& x : *v) {
+    if (!x.allFinite()) return r->Error(std::string("non-finite value in ") + what);
   }
-  std::string& out() { return out_; }
-
- private:
-  std::string out_;
-};
-
-class Reader {
- public:
-  Reader(std::string_view bytes, std::string source) : bytes_(bytes), source_(std::move(source)) {}
-  Status Bytes(void* p, std::size_t n, const char* what) {
-    if (bytes_.size() - pos_ < n) {
-      return Status::Error(source_ + ": truncated at byte " + std::to_string(pos_) + " reading " + what);
-    }
-    std::memcpy(p, bytes_.data() + pos_, n);
-    pos_ += n;
-    return Status::Ok();
-  }
-  template <typename T>
-  Status Pod(T* v, const char* what) {
-    return Bytes(v, sizeof *v, what);
-  }
-  template <int N>
-  Status Vectors(std::size_t count, std::vector<Eigen::Matrix<float, N, 1>>* v, const char* what) {
-    if ((bytes_.size() - pos_) / (sizeof(float) * N) < count) {
-      return Status::Error(source_ + ": truncated at byte " + std::to_string(pos_) + " reading " + what);
-    }
-    v->resize(count);
-    for (auto& x : *v) FACECAST_RETURN_IF_ERROR(Bytes(x.data(), sizeof(float) * N, what));
-    for (const auto& x : *v) {
-      if (!x.allFinite()) return Error(std::string("non-finite value in ") + what);
-    }
-    return Status::Ok();
-  }
-  Status Error(const std::string& what) const {
-    return Status::Error(source_ + ": byte " + std::to_string(pos_) + ": " + what);
-  }
-  std::size_t pos() const { return pos_; }
-
- private:
-  std::string_view bytes_;
-  std::string source_;
-  std::size_t pos_ = 0;
-};
+  return Status::Ok();
+}
 
 template <typename T>
 bool AllFinite(const std::vector<T>& v) {
@@ -164,30 +118,27 @@ FaceModel WithIdentity(const FaceModel& model, const std::vector<double>& coeffi
 
 Result<std::string> EncodeFaceModel(const FaceModel& m) {
   FACECAST_RETURN_IF_ERROR(ValidateFaceModel(m));
-  Writer w;
-  w.Bytes(kMagic, sizeof kMagic);
-  w.Pod<std::uint32_t>(kVersion);
+  BinaryWriter w(kFormat);
   w.Pod<std::uint32_t>(static_cast<std::uint32_t>(m.neutral.positions.size()));
   w.Pod<std::uint32_t>(static_cast<std::uint32_t>(m.neutral.indices.size() / 3));
   w.Pod<std::uint32_t>(kChannelCount);
   w.Pod<std::uint32_t>(static_cast<std::uint32_t>(m.identity.size()));
   w.Pod<std::uint32_t>(static_cast<std::uint32_t>(m.landmarks.size()));
-  w.Vectors(m.neutral.positions);
-  w.Vectors(m.neutral.normals);
-  w.Vectors(m.neutral.uvs);
-  w.Vectors(m.neutral.colors);
+  PutVectors(m.neutral.positions, &w);
+  PutVectors(m.neutral.normals, &w);
+  PutVectors(m.neutral.uvs, &w);
+  PutVectors(m.neutral.colors, &w);
   for (VertexPart p : m.parts) w.Pod(static_cast<std::uint8_t>(p));
-  for (std::uint32_t i : m.neutral.indices) w.Pod(i);
+  w.PodArray(m.neutral.indices.data(), m.neutral.indices.size());
   for (int c = 0; c < kChannelCount; ++c) {
     w.Pod(static_cast<std::uint8_t>(kChannels[c].name.size()));
-    w.Bytes(kChannels[c].name.data(), kChannels[c].name.size());
+    w.Bytes(kChannels[c].name);
     w.Pod<std::uint8_t>(m.has_expression[c] ? 1 : 0);
-    w.Vectors(m.expressions[c]);
+    PutVectors(m.expressions[c], &w);
   }
-  for (const auto& comp : m.identity) w.Vectors(comp);
-  for (std::int32_t l : m.landmarks) w.Pod(l);
-  w.Pod(Fnv1a(w.out()));
-  return std::move(w.out());
+  for (const auto& comp : m.identity) PutVectors(comp, &w);
+  w.PodArray(m.landmarks.data(), m.landmarks.size());
+  return std::move(w).Finish();
 }
 
 Status SaveFaceModel(const FaceModel& m, const std::filesystem::path& path) {
@@ -203,15 +154,10 @@ Result<FaceModel> LoadFaceModel(const std::filesystem::path& path) {
 }
 
 Result<FaceModel> DecodeFaceModel(std::string_view data, const std::string& source) {
-  Reader r(data, source);
-  char magic[8];
-  FACECAST_RETURN_IF_ERROR(r.Bytes(magic, sizeof magic, "magic"));
-  if (std::memcmp(magic, kMagic, sizeof magic) != 0) return r.Error("not a .fcface file (bad magic)");
-  std::uint32_t version, nv, nt, nc, nk, nl;
-  FACECAST_RETURN_IF_ERROR(r.Pod(&version, "version"));
-  if (version != kVersion) {
-    return r.Error("unsupported version " + std::to_string(version) + " (expected " + std::to_string(kVersion) + ")");
-  }
+  Result<BinaryReader> opened = OpenBinary(data, kFormat, source);
+  if (!opened.ok()) return opened.status();
+  BinaryReader& r = *opened;
+  std::uint32_t nv = 0, nt = 0, nc = 0, nk = 0, nl = 0;
   FACECAST_RETURN_IF_ERROR(r.Pod(&nv, "vertex count"));
   FACECAST_RETURN_IF_ERROR(r.Pod(&nt, "triangle count"));
   FACECAST_RETURN_IF_ERROR(r.Pod(&nc, "channel count"));
@@ -224,46 +170,42 @@ Result<FaceModel> DecodeFaceModel(std::string_view data, const std::string& sour
     return r.Error("channel count " + std::to_string(nc) + ", expected " + std::to_string(kChannelCount));
   }
   if (nv == 0 || nt == 0) return r.Error("empty mesh in the header");
-  if (need > data.size()) {
-    return r.Error("truncated: the header promises at least " + std::to_string(need) + " bytes, the file has " +
-                   std::to_string(data.size()));
+  if (need > r.remaining()) {
+    return r.Error("truncated: the header promises at least " + std::to_string(need) + " more bytes, the file has " +
+                   std::to_string(r.remaining()));
   }
   FaceModel m;
-  FACECAST_RETURN_IF_ERROR(r.Vectors(nv, &m.neutral.positions, "positions"));
-  FACECAST_RETURN_IF_ERROR(r.Vectors(nv, &m.neutral.normals, "normals"));
-  FACECAST_RETURN_IF_ERROR(r.Vectors(nv, &m.neutral.uvs, "uvs"));
-  FACECAST_RETURN_IF_ERROR(r.Vectors(nv, &m.neutral.colors, "colors"));
+  FACECAST_RETURN_IF_ERROR(GetVectors(nv, &m.neutral.positions, "positions", &r));
+  FACECAST_RETURN_IF_ERROR(GetVectors(nv, &m.neutral.normals, "normals", &r));
+  FACECAST_RETURN_IF_ERROR(GetVectors(nv, &m.neutral.uvs, "uvs", &r));
+  FACECAST_RETURN_IF_ERROR(GetVectors(nv, &m.neutral.colors, "colors", &r));
   m.parts.resize(nv);
   for (auto& p : m.parts) {
-    std::uint8_t b;
+    std::uint8_t b = 0;
     FACECAST_RETURN_IF_ERROR(r.Pod(&b, "vertex part"));
     if (b > static_cast<std::uint8_t>(VertexPart::kEye)) return r.Error("bad vertex part " + std::to_string(b));
     p = static_cast<VertexPart>(b);
   }
   m.neutral.indices.resize(std::size_t{nt} * 3);
-  for (auto& i : m.neutral.indices) FACECAST_RETURN_IF_ERROR(r.Pod(&i, "indices"));
+  FACECAST_RETURN_IF_ERROR(r.PodArray(m.neutral.indices.data(), m.neutral.indices.size(), "indices"));
   for (int c = 0; c < kChannelCount; ++c) {
-    std::uint8_t len, has;
-    char name[256];
+    std::uint8_t len = 0, has = 0;
+    std::string_view name;
     FACECAST_RETURN_IF_ERROR(r.Pod(&len, "channel name length"));
-    FACECAST_RETURN_IF_ERROR(r.Bytes(name, len, "channel name"));
-    if (std::string_view(name, len) != kChannels[c].name) {
-      return r.Error("channel " + std::to_string(c) + " is '" + std::string(name, len) + "', expected '" +
+    FACECAST_RETURN_IF_ERROR(r.View(len, &name, "channel name"));
+    if (name != kChannels[c].name) {
+      return r.Error("channel " + std::to_string(c) + " is '" + std::string(name) + "', expected '" +
                      std::string(kChannels[c].name) + "'");
     }
     FACECAST_RETURN_IF_ERROR(r.Pod(&has, "has_expression"));
     m.has_expression[c] = has != 0;
-    FACECAST_RETURN_IF_ERROR(r.Vectors(nv, &m.expressions[c], "expression deltas"));
+    FACECAST_RETURN_IF_ERROR(GetVectors(nv, &m.expressions[c], "expression deltas", &r));
   }
   m.identity.resize(nk);
-  for (auto& comp : m.identity) FACECAST_RETURN_IF_ERROR(r.Vectors(nv, &comp, "identity component"));
+  for (auto& comp : m.identity) FACECAST_RETURN_IF_ERROR(GetVectors(nv, &comp, "identity component", &r));
   m.landmarks.resize(nl);
-  for (auto& l : m.landmarks) FACECAST_RETURN_IF_ERROR(r.Pod(&l, "landmarks"));
-  const std::size_t body = r.pos();
-  std::uint32_t checksum;
-  FACECAST_RETURN_IF_ERROR(r.Pod(&checksum, "checksum"));
-  if (checksum != Fnv1a(std::string_view(data).substr(0, body))) return r.Error("checksum mismatch (corrupt file)");
-  if (r.pos() != data.size()) return r.Error("trailing bytes after the checksum");
+  FACECAST_RETURN_IF_ERROR(r.PodArray(m.landmarks.data(), m.landmarks.size(), "landmarks"));
+  FACECAST_RETURN_IF_ERROR(r.ExpectEnd());
   Status valid = ValidateFaceModel(m);
   if (!valid.ok()) return Status::Error(source + ": " + valid.message());
   return m;

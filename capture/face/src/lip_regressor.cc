@@ -2,28 +2,20 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
+#include <string>
+#include <string_view>
 
 #include <Eigen/Cholesky>
 
+#include "facecast/shared/binary_io.h"
 #include "facecast/shared/files.h"
 #include "facecast/shared/log.h"
 
 namespace facecast::capture::face {
 namespace {
 
-constexpr char kMagic[8] = {'F', 'C', 'L', 'I', 'P', 'S', '\0', '\0'};
-constexpr std::uint32_t kVersion = 1;
+constexpr BinaryFormat kFormat{std::string_view("FCLIPS\0\0", 8), 1, ".sdm lip regressor"};
 constexpr float kPi = 3.14159265358979323846f;
-
-std::uint32_t Fnv1a(std::string_view bytes) {
-  std::uint32_t h = 2166136261u;
-  for (char c : bytes) {
-    h ^= static_cast<std::uint8_t>(c);
-    h *= 16777619u;
-  }
-  return h;
-}
 
 inline float Grey(const cv::Mat& bgr, int x, int y) {
   x = std::clamp(x, 0, bgr.cols - 1);
@@ -142,67 +134,53 @@ void LipRegressor::Predict(const cv::Mat& bgr, const std::vector<Eigen::Vector2f
 }
 
 Status LipRegressor::Save(const std::filesystem::path& path) const {
-  std::string out(kMagic, sizeof kMagic);
-  auto put = [&](auto v) { out.append(reinterpret_cast<const char*>(&v), sizeof v); };
-  put(kVersion);
-  put(static_cast<std::uint32_t>(landmarks_));
-  put(static_cast<std::uint32_t>(features_.cells));
-  put(static_cast<std::uint32_t>(features_.cell_px));
-  put(static_cast<std::uint32_t>(features_.bins));
-  put(static_cast<std::uint32_t>(stages_.size()));
+  BinaryWriter w(kFormat);
+  w.Pod(static_cast<std::uint32_t>(landmarks_));
+  w.Pod(static_cast<std::uint32_t>(features_.cells));
+  w.Pod(static_cast<std::uint32_t>(features_.cell_px));
+  w.Pod(static_cast<std::uint32_t>(features_.bins));
+  w.Pod(static_cast<std::uint32_t>(stages_.size()));
   for (const Stage& s : stages_) {
     for (int r = 0; r < s.r.rows(); ++r) {
-      for (int c = 0; c < s.r.cols(); ++c) put(s.r(r, c));  // Row-major.
+      for (int c = 0; c < s.r.cols(); ++c) w.Pod(s.r(r, c));  // Row-major.
     }
-    for (int r = 0; r < s.offset.size(); ++r) put(s.offset[r]);
+    w.PodArray(s.offset.data(), static_cast<std::size_t>(s.offset.size()));
   }
-  put(Fnv1a(out));
-  return WriteFileAtomically(path, out);
+  return WriteFileAtomically(path, std::move(w).Finish());
 }
 
 Result<std::unique_ptr<LipRegressor>> LipRegressor::Load(const std::filesystem::path& path) {
   Result<std::string> bytes = ReadFile(path);
   if (!bytes.ok()) return bytes.status();
-  const std::string_view data = *bytes;
-  std::size_t pos = 0;
-  auto fail = [&](const std::string& what) { return Status::Error(path.string() + ": byte " + std::to_string(pos) + ": " + what); };
-  if (data.size() < sizeof kMagic + 4 || std::memcmp(data.data(), kMagic, sizeof kMagic) != 0) return fail("not a lip regressor (bad magic)");
-  std::uint32_t stored;
-  std::memcpy(&stored, data.data() + data.size() - 4, 4);
-  if (stored != Fnv1a(data.substr(0, data.size() - 4))) return fail("checksum mismatch (corrupt or truncated file)");
-  pos = sizeof kMagic;
-  auto get = [&](auto* v) {
-    if (data.size() - 4 - pos < sizeof *v) return false;
-    std::memcpy(v, data.data() + pos, sizeof *v);
-    pos += sizeof *v;
-    return true;
-  };
-  std::uint32_t version, l, cells, cell_px, bins, stages;
-  if (!get(&version) || version != kVersion) return fail("unsupported version");
-  if (!get(&l) || !get(&cells) || !get(&cell_px) || !get(&bins) || !get(&stages)) return fail("truncated header");
+  Result<BinaryReader> opened = OpenBinary(*bytes, kFormat, path.string());
+  if (!opened.ok()) return opened.status();
+  BinaryReader& r = *opened;
+  std::uint32_t l = 0, cells = 0, cell_px = 0, bins = 0, stages = 0;
+  FACECAST_RETURN_IF_ERROR(r.Pod(&l, "landmark count"));
+  FACECAST_RETURN_IF_ERROR(r.Pod(&cells, "cells"));
+  FACECAST_RETURN_IF_ERROR(r.Pod(&cell_px, "cell_px"));
+  FACECAST_RETURN_IF_ERROR(r.Pod(&bins, "bins"));
+  FACECAST_RETURN_IF_ERROR(r.Pod(&stages, "stage count"));
   if (l == 0 || l > 256 || cells == 0 || cells > 8 || cell_px == 0 || cell_px > 32 || bins == 0 || bins > 32 || stages > 16) {
-    return fail("implausible header values");
+    return r.Error("implausible header values");
   }
   std::unique_ptr<LipRegressor> reg(new LipRegressor());
   reg->landmarks_ = static_cast<int>(l);
   reg->features_ = {static_cast<int>(cells), static_cast<int>(cell_px), static_cast<int>(bins)};
   const int dims = reg->landmarks_ * reg->features_.dims_per_landmark();
   for (std::uint32_t s = 0; s < stages; ++s) {
+    const std::string what = "stage " + std::to_string(s);
     Stage st;
     st.r.resize(2 * l, dims);
     st.offset.resize(2 * l);
-    for (int r = 0; r < st.r.rows(); ++r) {
-      for (int c = 0; c < dims; ++c) {
-        if (!get(&st.r(r, c))) return fail("truncated stage " + std::to_string(s));
-      }
+    for (int row = 0; row < st.r.rows(); ++row) {
+      for (int c = 0; c < dims; ++c) FACECAST_RETURN_IF_ERROR(r.Pod(&st.r(row, c), what + " matrix"));
     }
-    for (int r = 0; r < st.offset.size(); ++r) {
-      if (!get(&st.offset[r])) return fail("truncated stage " + std::to_string(s));
-    }
-    if (!st.r.allFinite() || !st.offset.allFinite()) return fail("non-finite coefficients");
+    FACECAST_RETURN_IF_ERROR(r.PodArray(st.offset.data(), static_cast<std::size_t>(st.offset.size()), what + " offset"));
+    if (!st.r.allFinite() || !st.offset.allFinite()) return r.Error("non-finite coefficients in " + what);
     reg->stages_.push_back(std::move(st));
   }
-  if (pos != data.size() - 4) return fail("trailing bytes");
+  FACECAST_RETURN_IF_ERROR(r.ExpectEnd());
   reg->phi_.resize(dims);
   reg->delta_.resize(2 * l);
   return reg;

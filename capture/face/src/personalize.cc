@@ -2,101 +2,67 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
+#include <string_view>
 
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
 #include <Eigen/SparseCholesky>
 
 #include "facecast/capture/face/tracker.h"
+#include "facecast/shared/binary_io.h"
 #include "facecast/shared/files.h"
 #include "facecast/shared/log.h"
 
 namespace facecast::capture::face {
 namespace {
 
-constexpr char kMagic[8] = {'F', 'C', 'U', 'S', 'E', 'R', '\0', '\0'};
-constexpr std::uint32_t kVersion = 1;
-
-std::uint32_t Fnv1a(std::string_view bytes) {
-  std::uint32_t h = 2166136261u;
-  for (char c : bytes) {
-    h ^= static_cast<std::uint8_t>(c);
-    h *= 16777619u;
-  }
-  return h;
-}
-
-template <typename T>
-void Put(std::string* out, T v) {
-  out->append(reinterpret_cast<const char*>(&v), sizeof v);
-}
-
-template <typename T>
-bool Get(std::string_view data, std::size_t* pos, T* v) {
-  if (data.size() - *pos < sizeof *v) return false;
-  std::memcpy(v, data.data() + *pos, sizeof *v);
-  *pos += sizeof *v;
-  return true;
-}
+constexpr BinaryFormat kFormat{std::string_view("FCUSER\0\0", 8), 1, "FACE.model"};
+constexpr std::uint32_t kMaxIdentity = 1000;
 
 }  // namespace
 
 Status SavePersonalFace(const PersonalFace& face, const std::filesystem::path& path) {
   Result<std::string> model = EncodeFaceModel(face.model);
   if (!model.ok()) return model.status();
-  std::string out(kMagic, sizeof kMagic);
-  Put<std::uint32_t>(&out, kVersion);
+  BinaryWriter w(kFormat);
   const Eigen::Matrix4d pose = face.camera_from_model.matrix().cast<double>();
-  for (int i = 0; i < 16; ++i) Put<double>(&out, pose.data()[i]);  // Column-major.
-  Put<double>(&out, face.icp_fitness);
-  Put<double>(&out, face.icp_inlier_rmse_m);
-  Put<std::uint32_t>(&out, static_cast<std::uint32_t>(face.identity.size()));
-  for (double a : face.identity) Put<double>(&out, a);
-  Put<std::uint64_t>(&out, model->size());
-  out += *model;
-  Put<std::uint32_t>(&out, Fnv1a(out));
-  return WriteFileAtomically(path, out);
+  w.PodArray(pose.data(), 16);  // Column-major.
+  w.Pod<double>(face.icp_fitness);
+  w.Pod<double>(face.icp_inlier_rmse_m);
+  w.Pod<std::uint32_t>(static_cast<std::uint32_t>(face.identity.size()));
+  w.PodArray(face.identity.data(), face.identity.size());
+  w.Pod<std::uint64_t>(model->size());
+  w.Bytes(*model);
+  return WriteFileAtomically(path, std::move(w).Finish());
 }
 
 Result<PersonalFace> LoadPersonalFace(const std::filesystem::path& path) {
   Result<std::string> bytes = ReadFile(path);
   if (!bytes.ok()) return bytes.status();
-  const std::string_view data = *bytes;
   const std::string where = path.string();
-  auto error = [&](std::size_t pos, const std::string& what) {
-    return Status::Error(where + ": byte " + std::to_string(pos) + ": " + what);
-  };
-  if (data.size() < sizeof kMagic + 8 || std::memcmp(data.data(), kMagic, sizeof kMagic) != 0) {
-    return error(0, "not a FACE.model file (bad magic)");
-  }
-  if (Fnv1a(data.substr(0, data.size() - 4)) != [&] {
-        std::uint32_t c;
-        std::memcpy(&c, data.data() + data.size() - 4, 4);
-        return c;
-      }()) {
-    return error(data.size() - 4, "checksum mismatch (corrupt or truncated file)");
-  }
-  std::size_t pos = sizeof kMagic;
-  std::uint32_t version = 0, k = 0;
+  Result<BinaryReader> opened = OpenBinary(*bytes, kFormat, where);
+  if (!opened.ok()) return opened.status();
+  BinaryReader& r = *opened;
   PersonalFace face;
-  if (!Get(data, &pos, &version) || version != kVersion) return error(pos, "unsupported version " + std::to_string(version));
   Eigen::Matrix4d pose;
-  for (int i = 0; i < 16; ++i) {
-    if (!Get(data, &pos, &pose.data()[i])) return error(pos, "truncated pose");
+  FACECAST_RETURN_IF_ERROR(r.PodArray(pose.data(), 16, "pose"));
+  if (!pose.allFinite() || std::abs(pose.topLeftCorner<3, 3>().determinant() - 1.0) > 1e-3) {
+    return r.Error("pose is not a rotation");
   }
-  if (!pose.allFinite() || std::abs(pose.topLeftCorner<3, 3>().determinant() - 1.0) > 1e-3) return error(pos, "pose is not a rotation");
   face.camera_from_model.matrix() = pose.cast<float>();
-  if (!Get(data, &pos, &face.icp_fitness) || !Get(data, &pos, &face.icp_inlier_rmse_m) || !Get(data, &pos, &k) || k > 1000) {
-    return error(pos, "truncated or bad header");
-  }
+  std::uint32_t k = 0;
+  FACECAST_RETURN_IF_ERROR(r.Pod(&face.icp_fitness, "ICP fitness"));
+  FACECAST_RETURN_IF_ERROR(r.Pod(&face.icp_inlier_rmse_m, "ICP inlier RMSE"));
+  FACECAST_RETURN_IF_ERROR(r.Pod(&k, "identity count"));
+  if (k > kMaxIdentity) return r.Error("identity count " + std::to_string(k) + " is over " + std::to_string(kMaxIdentity));
   face.identity.resize(k);
-  for (double& a : face.identity) {
-    if (!Get(data, &pos, &a)) return error(pos, "truncated identity");
-  }
+  FACECAST_RETURN_IF_ERROR(r.PodArray(face.identity.data(), k, "identity"));
   std::uint64_t length = 0;
-  if (!Get(data, &pos, &length) || length != data.size() - 4 - pos) return error(pos, "embedded model length does not match the file");
-  Result<FaceModel> model = DecodeFaceModel(data.substr(pos, length), where + " (embedded model)");
+  FACECAST_RETURN_IF_ERROR(r.Pod(&length, "embedded model length"));
+  if (length != r.remaining()) return r.Error("embedded model length does not match the file");
+  std::string_view embedded;
+  FACECAST_RETURN_IF_ERROR(r.View(length, &embedded, "embedded model"));
+  Result<FaceModel> model = DecodeFaceModel(embedded, where + " (embedded model)");
   if (!model.ok()) return model.status();
   face.model = std::move(*model);
   return face;
@@ -105,7 +71,7 @@ Result<PersonalFace> LoadPersonalFace(const std::filesystem::path& path) {
 Result<PersonalFace> LoadAnyFace(const std::filesystem::path& path) {
   Result<std::string> head = ReadFile(path);
   if (!head.ok()) return head.status();
-  if (head->size() >= sizeof kMagic && std::memcmp(head->data(), kMagic, sizeof kMagic) == 0) return LoadPersonalFace(path);
+  if (std::string_view(*head).substr(0, kFormat.magic.size()) == kFormat.magic) return LoadPersonalFace(path);
   Result<FaceModel> model = LoadFaceModelAny(path);
   if (!model.ok()) return model.status();
   PersonalFace face;
