@@ -460,10 +460,14 @@ int Run(const Options& options, bool frames_given) {
   InstallCallbacks((*window)->handle(), &input);
 
   // Headless runs (--frames N) without a session use a fixed clock of 1/fps per frame, so that
-  // screenshots repeat. A live session runs on the wall clock, paced at --fps when --frames is
-  // given.
+  // screenshots repeat. Otherwise (a live session, or a window until it is closed) the wall clock,
+  // paced at --fps.
   const double fixed_dt = 1.0 / options.fps;
   const auto start = std::chrono::steady_clock::now();
+  const bool paced = live || !frames_given;
+  const auto period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+      std::chrono::duration<double>(1.0 / options.fps));
+  auto next_frame = start;
   double clock = options.start;
   double previous_wall = 0.0;
   fv::ChannelWeights channels{};
@@ -471,9 +475,12 @@ int Run(const Options& options, bool frames_given) {
   facecast::Frame frame_in;
   for (std::int64_t frame = 0; !(*window)->ShouldClose(); ++frame) {
     if (frames_given && frame >= options.frames) break;
-    if (live && frames_given)
-      std::this_thread::sleep_until(
-          start + std::chrono::microseconds(static_cast<std::int64_t>(frame * 1e6 / options.fps)));
+    if (paced) {
+      // At most --fps frames a second (no vsync under Xvfb); a late frame moves the schedule
+      // instead of making the next ones burst.
+      std::this_thread::sleep_until(next_frame);
+      next_frame = std::max(next_frame, std::chrono::steady_clock::now()) + period;
+    }
     const double wall =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     const double dt = frames_given && !live ? (frame == 0 ? 0.0 : fixed_dt) : wall - previous_wall;
@@ -616,7 +623,8 @@ int main(int argc, char** argv) {
   flags.AddStringList("label", &options.labels, "TEXT",
                       "labels of the avatars without --server (default: file names)");
   flags.AddDouble("fps", &options.fps, "RATE",
-                  "frame rate of the fixed clock used with --frames (default 60)");
+                  "frames per second: the fixed clock of --frames without --server, else the pace "
+                  "(default 60)");
   flags.AddDouble("start", &options.start, "SECONDS",
                   "playback time of the first frame (default 0)");
   flags.AddInt("msaa", &options.msaa, "N",
