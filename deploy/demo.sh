@@ -67,7 +67,7 @@ done
 sleep 1
 
 step "4. the viewer joins and takes screenshots"
-viewer=("$bin/facecast-viewer" --server "$server" --token "$out/viewer.token" --size 1280x720 --eyes)
+viewer=("$bin/facecast-viewer" --server "$server" --token "$out/viewer.token" --size 1280x720)
 run_viewer() {
   if [ -n "${DISPLAY:-}" ]; then "${viewer[@]}" "$@"; else xvfb-run -a "${viewer[@]}" "$@"; fi
 }
