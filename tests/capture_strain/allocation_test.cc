@@ -10,20 +10,34 @@
 #include "facecast/capture/strain/pipeline.h"
 #include "facecast/capture/strain/simulator.h"
 
-extern "C" void* __libc_malloc(std::size_t size);  // glibc's own allocator.
-
 namespace {
 std::atomic<bool> g_counting{false};
 std::atomic<long> g_allocations{0};
 }  // namespace
 
+// AddressSanitizer owns malloc itself (the `dev` preset): replacing it there would hand ASan blocks it
+// never allocated, so the sanitizer build skips these tests and the Release build runs them.
+#if defined(__SANITIZE_ADDRESS__)
+#define FACECAST_COUNTING_MALLOC 0
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define FACECAST_COUNTING_MALLOC 0
+#endif
+#endif
+#ifndef FACECAST_COUNTING_MALLOC
+#define FACECAST_COUNTING_MALLOC 1
+extern "C" void* __libc_malloc(std::size_t size);  // glibc's own allocator.
 extern "C" void* malloc(std::size_t size) {
   if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1);
   return __libc_malloc(size);
 }
+#endif
 
 namespace facecast::capture::strain {
 namespace {
+
+#define SKIP_WITHOUT_COUNTING_MALLOC()                                             \
+  if (!FACECAST_COUNTING_MALLOC) GTEST_SKIP() << "malloc is AddressSanitizer's in this build"
 
 class CountAllocations {
  public:
@@ -36,6 +50,7 @@ class CountAllocations {
 };
 
 TEST(Allocation, CountingWorks) {
+  SKIP_WITHOUT_COUNTING_MALLOC();
   CountAllocations counter;
   void* volatile p = std::malloc(16);
   std::free(p);
@@ -43,6 +58,7 @@ TEST(Allocation, CountingWorks) {
 }
 
 TEST(Allocation, OnlineMappingAllocatesNothing) {
+  SKIP_WITHOUT_COUNTING_MALLOC();
   SimulatorOptions o;
   const SimulatedHeadset headset(o);
   const Recording train = headset.Record(FreePerformance(30, 100, 1), 1);
@@ -68,6 +84,7 @@ TEST(Allocation, OnlineMappingAllocatesNothing) {
 }
 
 TEST(Allocation, ReceivingDatagramsAllocatesNothing) {
+  SKIP_WITHOUT_COUNTING_MALLOC();
   auto receiver = StrainReceiver::Open({});
   ASSERT_TRUE(receiver.ok()) << receiver.message();
   auto sender = StrainSender::Open("127.0.0.1:" + std::to_string((*receiver)->port()), {});
