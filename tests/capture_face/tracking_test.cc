@@ -1,38 +1,20 @@
 // ICP, deformation transfer, personalisation, FACE.model, per-frame tracking accuracy on synthetic
 // renders of known coefficients, and the allocation-free hot path (counting operator new).
-#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <new>
 #include <random>
 
 #include <gtest/gtest.h>
 
+#include "counting_allocator.h"
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/personalize.h"
 #include "facecast/capture/face/synthetic_camera.h"
 #include "facecast/capture/face/tracker.h"
 #include "facecast/shared/files.h"
-
-// The replaced operator new/delete pair below is malloc/free on both sides; GCC's inliner cannot see
-// that through std::allocator and warns.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-
-namespace {
-std::atomic<long> g_allocations{0};
-std::atomic<bool> g_counting{false};
-}  // namespace
-
-void* operator new(std::size_t size) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace facecast::capture::face {
 namespace {
@@ -204,11 +186,10 @@ Accuracy TrackSynthetic(std::uint64_t identity, int frames, bool noisy, bool lan
     camera.Render(performance[f], Eigen::Isometry3f::Identity(), f / 30.0, &frame);
     marks = camera.landmarks();
     if (f == 0) (*tracker)->LockPose(frame);
-    if (allocations && f == 2) g_counting = true;
+    const long before = facecast::testing::AllocationCount();
     (*tracker)->Track(frame, landmarks ? &marks : nullptr, &result);
     if (allocations && f == 2) {
-      g_counting = false;
-      *allocations = g_allocations.exchange(0);
+      *allocations = facecast::testing::AllocationCount() - before;
     }
     for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
       const double e = std::abs(result.weights[c] - performance[f][c]);
@@ -331,10 +312,9 @@ TEST(LipRegressor, LearnsFromRendersAndGeneralisesToNewIdentities) {
   ASSERT_TRUE(back.ok()) << back.message();
   std::vector<Eigen::Vector2f> again(held[0].start.size());
   (*reg)->Predict(held[0].color, held[0].start, &out);
-  g_counting = true;
+  const long allocations_before = facecast::testing::AllocationCount();
   (*back)->Predict(held[0].color, held[0].start, &again);
-  g_counting = false;
-  EXPECT_EQ(g_allocations.exchange(0), 0);
+  EXPECT_EQ(facecast::testing::AllocationCount() - allocations_before, 0);
   for (std::size_t k = 0; k < out.size(); ++k) EXPECT_EQ(out[k], again[k]);
   std::string bytes = *ReadFile(path);
   ASSERT_TRUE(WriteFileAtomically(path, bytes.substr(0, bytes.size() / 2)).ok());

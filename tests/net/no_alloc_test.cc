@@ -2,26 +2,9 @@
 // frames from one engine through a real server (its relay path, control channel, keepalives, timers)
 // into another engine's jitter buffer, sampled every step, performs zero heap allocations in the
 // whole process.
-#include <atomic>
-#include <cstdlib>
-#include <new>
-
+#include "counting_allocator.h"
 #include "net_test_util.h"
 
-namespace {
-std::atomic<long> g_allocations{0};
-}
-
-void* operator new(std::size_t n) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) { return operator new(n); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
 
 namespace facecast::testing {
 namespace {
@@ -62,11 +45,11 @@ TEST(NoAlloc, RelayAndReceivePathsAllocateNothing) {
     std::this_thread::sleep_for(std::chrono::milliseconds(3));
   };
   for (int i = 0; i < 100; ++i) step();  // Warm-up: first-use allocations (asio handler memory...).
-  const long before = g_allocations.load();
+  const long before = facecast::testing::AllocationCount();
   const std::uint64_t received_before = received;
   const std::uint64_t relayed_before = server.get().counters().frames_relayed.Get();
   for (int i = 0; i < 400; ++i) step();
-  const long allocations = g_allocations.load() - before;
+  const long allocations = facecast::testing::AllocationCount() - before;
   EXPECT_EQ(allocations, 0);
   // And the stream really flowed meanwhile, through the relay, to both receivers.
   EXPECT_GT(received - received_before, 350u);

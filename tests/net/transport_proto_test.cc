@@ -14,27 +14,11 @@
 #include <gtest/gtest.h>
 #include <sodium.h>
 
+#include "counting_allocator.h"
 #include "facecast/server/token.h"
 #include "facecast/server/wire.h"
 #include "transport.pb.h"
 
-// GCC sees the vectors' new and our free-based delete inline together and warns; they match here.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-
-namespace {
-std::atomic<long> g_allocations{0};
-}
-
-void* operator new(std::size_t n) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) { return operator new(n); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
 
 namespace facecast::net {
 namespace {
@@ -304,27 +288,27 @@ TEST(TransportProto, WarmCodecAllocatesNothing) {
     PlaintextCodec cold;
     const std::size_t n = codec.WriteControl(7, std::span(m, kMaxControlMessagesPerPacket), buf);
     ControlPacket c;
-    const long cold_before = g_allocations.load();
+    const long cold_before = facecast::testing::AllocationCount();
     ASSERT_TRUE(cold.ReadControl(std::span(buf, n), 16, &c));
-    const long cold_allocations = g_allocations.load() - cold_before;
+    const long cold_allocations = facecast::testing::AllocationCount() - cold_before;
     RecordProperty("cold_control_read_allocations", static_cast<int>(cold_allocations));
     std::fprintf(stderr, "cold 16-entry Control read: %ld allocations\n", cold_allocations);
     EXPECT_GE(cold_allocations, 1);
     EXPECT_LE(cold_allocations, kMaxControlMessagesPerPacket + 8);
   }
   ASSERT_TRUE(round(kMaxControlMessagesPerPacket));  // Warm-up: the 16 entry objects.
-  const long before = g_allocations.load();
+  const long before = facecast::testing::AllocationCount();
   for (int i = 0; i < 1000; ++i) ASSERT_TRUE(round(1 + i % kMaxControlMessagesPerPacket));
-  EXPECT_EQ(g_allocations.load() - before, 0);
+  EXPECT_EQ(facecast::testing::AllocationCount() - before, 0);
   // What an unknown field costs (documented, not hidden): a warm codec reading a Welcome with an
   // unknown length-delimited field allocates.
   Bytes w = Of(LibWelcome(3, 1, 16, 5000, 250, 9));
   w.insert(w.end(), {0x3a, 0x02, 0xaa, 0xbb});
   Welcome got;
   ASSERT_TRUE(codec.ReadWelcome(S(w), &got));
-  const long unknown_before = g_allocations.load();
+  const long unknown_before = facecast::testing::AllocationCount();
   ASSERT_TRUE(codec.ReadWelcome(S(w), &got));
-  EXPECT_GT(g_allocations.load() - unknown_before, 0);
+  EXPECT_GT(facecast::testing::AllocationCount() - unknown_before, 0);
 }
 
 }  // namespace

@@ -1,23 +1,9 @@
 // The codec sits on the per-packet path: encoding and decoding must not allocate.
 #include <gtest/gtest.h>
 
-#include <atomic>
-#include <cstdlib>
-#include <new>
-
+#include "counting_allocator.h"
 #include "facecast/shared/frame_codec.h"
 
-namespace {
-std::atomic<long> g_allocations{0};
-}  // namespace
-
-void* operator new(std::size_t size) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size ? size : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace facecast {
 namespace {
@@ -30,7 +16,7 @@ TEST(NoAllocation, EncodeAndDecodeAllocateNothing) {
   Frame out;
   std::uint8_t garbage[64];
   for (std::size_t i = 0; i < sizeof garbage; ++i) garbage[i] = static_cast<std::uint8_t>(i * 37);
-  long before = g_allocations.load();
+  long before = facecast::testing::AllocationCount();
   for (int i = 0; i < 1000; ++i) {
     frame.sequence = static_cast<std::uint32_t>(i);
     std::size_t size = EncodeFrame(frame, buffer);
@@ -39,10 +25,10 @@ TEST(NoAllocation, EncodeAndDecodeAllocateNothing) {
     ASSERT_NE(rejected, DecodeError::kNone);
     (void)ToString(rejected);
   }
-  EXPECT_EQ(g_allocations.load() - before, 0);
+  EXPECT_EQ(facecast::testing::AllocationCount() - before, 0);
   // The counter works: a real allocation is seen.
   auto* probe = new int(3);
-  EXPECT_GT(g_allocations.load() - before, 0);
+  EXPECT_GT(facecast::testing::AllocationCount() - before, 0);
   delete probe;
 }
 

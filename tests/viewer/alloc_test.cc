@@ -3,10 +3,7 @@
 // triangles, run for many frames under a counting global operator new.
 #include <gtest/gtest.h>
 
-#include <atomic>
-#include <cstdlib>
-#include <new>
-
+#include "counting_allocator.h"
 #include "facecast/viewer/avatar_asset.h"
 #include "facecast/viewer/avatar_state.h"
 #include "facecast/viewer/coeff_playback.h"
@@ -15,19 +12,6 @@
 #include "facecast/viewer/retarget.h"
 #include "facecast/viewer/scene_layout.h"
 #include "test_gltf.h"
-
-namespace {
-std::atomic<bool> counting{false};
-std::atomic<long> allocations{0};
-}  // namespace
-
-[[gnu::noinline]] void* operator new(std::size_t size) {
-  if (counting.load(std::memory_order_relaxed)) allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-[[gnu::noinline]] void operator delete(void* p) noexcept { std::free(p); }
-[[gnu::noinline]] void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace facecast::viewer {
 namespace {
@@ -82,8 +66,7 @@ TEST(PerFrameUpdate, AllocatesNothing) {
   camera.Frame(2, 1.5f);
 
   float checksum = 0.0f;
-  allocations = 0;
-  counting = true;
+  const long before = facecast::testing::AllocationCount();
   for (int frame = 0; frame < 500; ++frame) {
     const double t = frame / 60.0;
     playback->Sample(t, true, &channels);
@@ -102,15 +85,14 @@ TEST(PerFrameUpdate, AllocatesNothing) {
     const glm::mat4 vp = camera.Projection(1.5f) * camera.View();
     checksum += static_cast<float>(count + vertices) + positions[0].x + vp[0][0];
   }
-  counting = false;
-  EXPECT_EQ(allocations.load(), 0) << "the per-frame path allocated";
+  EXPECT_EQ(facecast::testing::AllocationCount() - before, 0) << "the per-frame path allocated";
   EXPECT_TRUE(std::isfinite(checksum));
   // The counter itself works (else the assertion above proves nothing).
-  counting = true;
+  const long probe_before = facecast::testing::AllocationCount();
   std::vector<int>* probe = new std::vector<int>(10);
-  counting = false;
+  const long probe_after = facecast::testing::AllocationCount();
   delete probe;
-  EXPECT_GE(allocations.load(), 1);
+  EXPECT_GE(probe_after - probe_before, 1);
 }
 
 }  // namespace

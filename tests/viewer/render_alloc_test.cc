@@ -5,10 +5,7 @@
 #include <GL/gl.h>
 #include <gtest/gtest.h>
 
-#include <atomic>
-#include <cstdlib>
-#include <new>
-
+#include "counting_allocator.h"
 #include "facecast/viewer/avatar_asset.h"
 #include "facecast/viewer/avatar_state.h"
 #include "facecast/viewer/gl_window.h"
@@ -17,19 +14,6 @@
 #include "facecast/viewer/scene_layout.h"
 #include "test_gltf.h"
 #include "xvfb.h"
-
-namespace {
-std::atomic<bool> counting{false};
-std::atomic<long> allocations{0};
-}  // namespace
-
-[[gnu::noinline]] void* operator new(std::size_t size) {
-  if (counting.load(std::memory_order_relaxed)) allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-[[gnu::noinline]] void operator delete(void* p) noexcept { std::free(p); }
-[[gnu::noinline]] void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace facecast::viewer {
 namespace {
@@ -90,18 +74,16 @@ TEST(RenderPath, AllocatesNothingPerFrame) {
     (*window)->SwapBuffers();
   };
   for (int n = 0; n < 40; ++n) frame(n);  // Warm up: both modes, every shader variant.
-  allocations = 0;
-  counting = true;
+  const long before = facecast::testing::AllocationCount();
   for (int n = 0; n < 200; ++n) frame(n);
-  counting = false;
-  EXPECT_EQ(allocations.load(), 0);
+  EXPECT_EQ(facecast::testing::AllocationCount() - before, 0);
   EXPECT_GT(checksum, 0);
   // The counter works.
-  counting = true;
+  const long probe_before = facecast::testing::AllocationCount();
   auto* probe = new std::vector<int>(3);
-  counting = false;
+  const long probe_after = facecast::testing::AllocationCount();
   delete probe;
-  EXPECT_GE(allocations.load(), 1);
+  EXPECT_GE(probe_after - probe_before, 1);
   gpu->reset();
 }
 
