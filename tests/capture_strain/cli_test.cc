@@ -5,6 +5,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include <cstdio>
@@ -17,6 +18,7 @@
 
 #include "facecast/capture/strain/acquisition.h"
 #include "facecast/capture/strain/recording.h"
+#include "facecast/shared/arkit_curves.h"
 
 namespace facecast::capture::strain {
 namespace {
@@ -264,6 +266,98 @@ TEST_F(Cli, LiveMappingOverUdp) {
     ++compared;
   }
   EXPECT_GT(compared, 40);
+}
+
+// Live mapping with the lower face from a `t,b.<name>` track: each strain sample is mapped with the
+// track's latest b. The trained T passes the camera's b through to x's lower channels, so x follows
+// b; with b neutral it does not.
+TEST_F(Cli, LiveMappingTakesTheLowerFaceFromATrack) {
+  Prepare();
+  // Wearing 2, calibrated, performs; its camera track is the b the live mapper is given. Streaming
+  // simulates the same wearing again (deterministic), so strain and track are one performance.
+  ASSERT_EQ(Capture("simulate --out " + P("w2") + " --wearing 2 --duration 5").exit_code, 0);
+  Outcome calibrate = Capture("calibrate --model " + P("a.model") + " --recording " +
+                              P("w2/sequence.csv") + " --out " + P("w2.calib"));
+  ASSERT_EQ(calibrate.exit_code, 0) << calibrate.err;
+  auto source = LoadRecording(P("w2/performance.csv"));
+  ASSERT_TRUE(source.ok()) << source.message();
+  ASSERT_TRUE(source->has_lower());
+  std::vector<std::string> header{"t"};
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+    header.push_back("b." + std::string(kChannels[c].name));
+  }
+  CsvWriter track(header);
+  for (std::size_t r = 0; r < source->size(); ++r) {
+    std::vector<double> row{source->time_s[r] - source->time_s[0]};
+    for (int i = 0; i < kLowerChannelCount; ++i) {
+      row.push_back(std::clamp(source->lower[r](i), 0.0, 1.0));
+    }
+    track.AddRow(row);
+  }
+  ASSERT_TRUE(track.Save(P("lower.csv")).ok());
+
+  auto probe = StrainReceiver::Open({});
+  ASSERT_TRUE(probe.ok());
+  const std::string endpoint = "127.0.0.1:" + std::to_string((*probe)->port());
+  probe->reset();
+  const std::string listen = binary_.string() + " map --model " + P("a.model") + " --calibration " +
+                             P("w2.calib") + " --listen " + endpoint + " --lower-face " +
+                             P("lower.csv") +
+                             " --samples 300 --timeout-ms 10000 --out " + P("live.csv") + " 2>" +
+                             P("live.err");
+  FILE* mapper = popen(listen.c_str(), "r");
+  ASSERT_NE(mapper, nullptr);
+  for (int i = 0; i < 100 && Slurp(P("live.err")).find("listening") == std::string::npos; ++i) {
+    usleep(50000);
+  }
+  Outcome stream = Capture("simulate --out " + P("w2s") + " --wearing 2 --duration 5 --stream " +
+                           endpoint + " --speed 5");
+  EXPECT_EQ(stream.exit_code, 0) << stream.err;
+  const int status = pclose(mapper);
+  ASSERT_TRUE(WIFEXITED(status));
+  ASSERT_EQ(WEXITSTATUS(status), 0) << Slurp(P("live.err"));
+
+  auto live = CsvTable::Load(P("live.csv"));
+  ASSERT_TRUE(live.ok()) << live.message();
+  ASSERT_GT(live->row_count(), 100u);
+  auto b = LoadArkitCurves(P("lower.csv"));
+  ASSERT_TRUE(b.ok()) << b.message();
+  const int jaw = *ChannelIndex("jawOpen");
+  const std::size_t jaw_column = *live->Column("x.jawOpen");
+  const double t0 = *live->Number(0, 0);
+  double error_with = 0, error_neutral = 0;
+  ChannelWeights expected;
+  for (std::size_t r = 0; r < live->row_count(); ++r) {
+    b->Sample(*live->Number(r, 0) - t0, &expected);
+    error_with += std::fabs(*live->Number(r, jaw_column) - expected[jaw]);
+    error_neutral += std::fabs(0.0 - expected[jaw]);
+  }
+  error_with /= live->row_count();
+  error_neutral /= live->row_count();
+  std::printf("x.jawOpen vs the track's b.jawOpen: %.4f with --lower-face, %.4f if b were ignored\n",
+              error_with, error_neutral);
+  EXPECT_LT(error_with, 0.05);
+  EXPECT_GT(error_neutral, 0.1) << "the track must move the jaw for this test to mean anything";
+
+  // Offline mapping of the same strain with the same track gives the same weights.
+  auto rec = LoadRecording(P("w2/performance.csv"));
+  ASSERT_TRUE(rec.ok());
+  Recording strain_only = *rec;
+  strain_only.lower.clear();
+  strain_only.face.clear();
+  ASSERT_TRUE(SaveRecording(P("w2/strain.csv"), strain_only).ok());
+  ASSERT_EQ(Capture("map --model " + P("a.model") + " --calibration " + P("w2.calib") +
+                    " --recording " + P("w2/strain.csv") + " --lower-face " + P("lower.csv") +
+                    " --out " + P("offline.csv")).exit_code, 0);
+  auto offline = CsvTable::Load(P("offline.csv"));
+  ASSERT_TRUE(offline.ok());
+  if (std::fabs(*offline->Number(0, 0) - t0) > 1e-9) {
+    GTEST_SKIP() << "the first datagram was lost: the two runs' time origins differ";
+  }
+  for (std::size_t r = 0; r < live->row_count() && r < offline->row_count(); r += 11) {
+    if (std::fabs(*live->Number(r, 0) - *offline->Number(r, 0)) > 1e-9) break;  // A later loss.
+    EXPECT_NEAR(*live->Number(r, jaw_column), *offline->Number(r, jaw_column), 1e-6) << r;
+  }
 }
 
 TEST_F(Cli, EvaluateWritesTablesAndPlots) {

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -241,22 +242,51 @@ Status WriteMapped(const std::string& path, const std::vector<double>& t,
   return writer.Save(path);
 }
 
+// The lower-face coefficients b of a `t,b.<name>` track (facecast-capture track's output, or any
+// curve file LoadArkitCurves reads), sampled on the strain stream's clock from its first sample.
+class LowerFaceTrack {
+ public:
+  static Result<LowerFaceTrack> Load(const std::string& path) {
+    Result<ArkitCurves> curves = LoadArkitCurves(path);
+    if (!curves.ok()) return curves.status();
+    bool any = false;
+    for (int c = kFirstLowerChannel; c < kChannelCount; ++c) any |= curves->present[c];
+    if (!any) return Status::Error(path + ": no lower-face channel columns (b.<name>)");
+    LowerFaceTrack track;
+    track.curves_ = std::move(*curves);
+    return track;
+  }
+  // b at `t_s` seconds after the stream's first sample; allocation-free.
+  void Sample(double t_s, LowerVector* b) const {
+    ChannelWeights w;
+    curves_.Sample(t_s, &w);
+    for (int i = 0; i < kLowerChannelCount; ++i) (*b)(i) = w[kFirstLowerChannel + i];
+  }
+
+ private:
+  ArkitCurves curves_;
+};
+
 int RunMap(int argc, char** argv) {
-  std::string model_path, calibration_path, recording, out, listen;
+  std::string model_path, calibration_path, recording, out, listen, lower_face_path;
   std::int64_t samples = 0, timeout_ms = 3000;
   FlagParser flags(argv[0],
                    "--model USER.model [--calibration WEARING.calib] --recording IN.csv --out OUT.csv",
                    "Maps gauge signals to the 28 channels, x = clamp(T·[H·s + h; b] + c, 0, 1), and\n"
                    "writes t and x.<name>. From a recording (b from its b.* columns, else neutral),\n"
                    "or live with --listen: the real-time loop over the acquisition unit's UDP\n"
-                   "datagrams (b neutral), until --samples have arrived or --timeout-ms passes\n"
-                   "without one.");
+                   "datagrams, until --samples have arrived or --timeout-ms passes without one.\n"
+                   "--lower-face B.csv supplies b instead (the t,b.<name> output of `track`), the\n"
+                   "latest b for each strain sample on the clock of the strain stream's first\n"
+                   "sample; live without it, b is neutral.");
   flags.AddString("model", &model_path, "USER.model", "per-user model", FlagParser::kRequired);
   flags.AddString("calibration", &calibration_path, "WEARING.calib",
                   "this wearing's calibration (none: H = I, h = 0)");
   flags.AddString("recording", &recording, "IN.csv", "recording to map");
   flags.AddString("out", &out, "OUT.csv", "mapped weights to write", FlagParser::kRequired);
   flags.AddString("listen", &listen, "HOST:PORT", "map live datagrams arriving here instead");
+  flags.AddString("lower-face", &lower_face_path, "B.csv",
+                  "lower-face coefficients t,b.<name> to use for b (instead of the recording's)");
   flags.AddInt("samples", &samples, "N", "with --listen: stop after N samples (default 0: until "
                "the timeout)");
   flags.AddInt("timeout-ms", &timeout_ms, "MS", "with --listen: stop after MS without data, "
@@ -277,12 +307,25 @@ int RunMap(int argc, char** argv) {
     calibration = *loaded;
   }
   const OnlineMapper mapper(*model, calibration ? &*calibration : nullptr);
+  std::optional<LowerFaceTrack> lower_face;
+  if (!lower_face_path.empty()) {
+    auto loaded = LowerFaceTrack::Load(lower_face_path);
+    if (!loaded.ok()) return Fail(argv[0], loaded.message());
+    lower_face = std::move(*loaded);
+  }
   if (!recording.empty()) {
     auto rec = LoadRecording(recording);
     if (!rec.ok()) return Fail(argv[0], rec.message());
     auto checked = NormalisedSignals(*rec, model->normalisation);  // Rail and NaN checks.
     if (!checked.ok()) return Fail(argv[0], checked.message());
-    if (!rec->has_lower()) Progress(argv[0], recording + " has no b.* columns: lower face neutral");
+    if (lower_face) {
+      rec->lower.resize(rec->size());
+      for (std::size_t r = 0; r < rec->size(); ++r) {
+        lower_face->Sample(rec->time_s[r] - rec->time_s[0], &rec->lower[r]);
+      }
+    } else if (!rec->has_lower()) {
+      Progress(argv[0], recording + " has no b.* columns: lower face neutral");
+    }
     const auto mapped = MapRecording(mapper, *rec);
     if (auto s = WriteMapped(out, rec->time_s, mapped); !s.ok()) return Fail(argv[0], s.message());
     std::printf("wrote %s: %zu samples%s\n", out.c_str(), mapped.size(),
@@ -300,13 +343,14 @@ int RunMap(int argc, char** argv) {
   const std::size_t capacity = samples > 0 ? static_cast<std::size_t>(samples) : 360000;
   std::vector<double> t(capacity);
   std::vector<FaceVector> x(capacity);
-  const LowerVector neutral = LowerVector::Zero();
+  LowerVector lower = LowerVector::Zero();
   std::size_t n = 0;
   StrainSample sample;
   while (n < capacity &&
          (*receiver)->Receive(std::chrono::milliseconds(timeout_ms), &sample)) {
     t[n] = static_cast<double>(sample.device_time_us) * 1e-6;
-    mapper.Map(sample.volts, neutral, &x[n]);
+    if (lower_face) lower_face->Sample(t[n] - t[0], &lower);
+    mapper.Map(sample.volts, lower, &x[n]);
     ++n;
     if (n % 500 == 0) std::fprintf(stderr, "[%s] mapped %zu samples\n", argv[0], n);  // No allocation.
   }
