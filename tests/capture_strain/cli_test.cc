@@ -77,6 +77,33 @@ class Cli : public ::testing::Test {
     ASSERT_EQ(train.exit_code, 0) << train.err;
   }
 
+  // Runs `map --listen` on a free loopback port with `map_args` (output live.csv, log live.err,
+  // 300 samples), streams wearing 2 for 5 s at 5x speed into it (`simulate --out STREAM_DIR`), and
+  // returns the mapper's exit code, or -1 when it did not exit normally.
+  int MapLive(const std::string& map_args, const std::string& stream_dir) {
+    // A free port on loopback (bound and released; the receiver binds it a moment later).
+    auto probe = StrainReceiver::Open({});
+    EXPECT_TRUE(probe.ok());
+    if (!probe.ok()) return -1;
+    const std::string endpoint = "127.0.0.1:" + std::to_string((*probe)->port());
+    probe->reset();
+    const std::string listen = binary_.string() + " map " + map_args + " --listen " + endpoint +
+                               " --samples 300 --timeout-ms 10000 --out " + P("live.csv") + " 2>" +
+                               P("live.err");
+    FILE* mapper = popen(listen.c_str(), "r");
+    EXPECT_NE(mapper, nullptr);
+    if (!mapper) return -1;
+    // Wait until it listens (its first progress line), then stream.
+    for (int i = 0; i < 100 && Slurp(P("live.err")).find("listening") == std::string::npos; ++i) {
+      usleep(50000);
+    }
+    Outcome stream = Capture("simulate --out " + P(stream_dir) +
+                             " --wearing 2 --duration 5 --stream " + endpoint + " --speed 5");
+    EXPECT_EQ(stream.exit_code, 0) << stream.err;
+    const int status = pclose(mapper);
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
+
   fs::path binary_;
   fs::path dir_;
 };
@@ -213,26 +240,7 @@ TEST_F(Cli, BadInputsFailWithOneLineReasons) {
 
 TEST_F(Cli, LiveMappingOverUdp) {
   Prepare();
-  // A free port on loopback (bound and released; the receiver binds it a moment later).
-  auto probe = StrainReceiver::Open({});
-  ASSERT_TRUE(probe.ok());
-  const std::string endpoint = "127.0.0.1:" + std::to_string((*probe)->port());
-  probe->reset();
-  const std::string listen = binary_.string() + " map --model " + P("a.model") + " --listen " +
-                             endpoint + " --samples 300 --timeout-ms 10000 --out " + P("live.csv") +
-                             " 2>" + P("live.err");
-  FILE* mapper = popen(listen.c_str(), "r");
-  ASSERT_NE(mapper, nullptr);
-  // Wait until it listens (its first progress line), then stream 5 s at 5x speed.
-  for (int i = 0; i < 100 && Slurp(P("live.err")).find("listening") == std::string::npos; ++i) {
-    usleep(50000);
-  }
-  Outcome stream = Capture("simulate --out " + P("w2") + " --wearing 2 --duration 5 --stream " +
-                       endpoint + " --speed 5");
-  EXPECT_EQ(stream.exit_code, 0) << stream.err;
-  const int status = pclose(mapper);
-  ASSERT_TRUE(WIFEXITED(status));
-  EXPECT_EQ(WEXITSTATUS(status), 0) << Slurp(P("live.err"));
+  ASSERT_EQ(MapLive("--model " + P("a.model"), "w2"), 0) << Slurp(P("live.err"));
   auto live = CsvTable::Load(P("live.csv"));
   ASSERT_TRUE(live.ok()) << live.message();
   EXPECT_EQ(live->row_count(), 300u);
@@ -296,27 +304,11 @@ TEST_F(Cli, LiveMappingTakesTheLowerFaceFromATrack) {
   }
   ASSERT_TRUE(track.Save(P("lower.csv")).ok());
 
-  auto probe = StrainReceiver::Open({});
-  ASSERT_TRUE(probe.ok());
-  const std::string endpoint = "127.0.0.1:" + std::to_string((*probe)->port());
-  probe->reset();
-  const std::string listen = binary_.string() + " map --model " + P("a.model") + " --calibration " +
-                             P("w2.calib") + " --listen " + endpoint + " --lower-face " +
-                             P("lower.csv") +
-                             " --samples 300 --timeout-ms 10000 --out " + P("live.csv") + " 2>" +
-                             P("live.err");
-  FILE* mapper = popen(listen.c_str(), "r");
-  ASSERT_NE(mapper, nullptr);
-  for (int i = 0; i < 100 && Slurp(P("live.err")).find("listening") == std::string::npos; ++i) {
-    usleep(50000);
-  }
-  Outcome stream = Capture("simulate --out " + P("w2s") + " --wearing 2 --duration 5 --stream " +
-                           endpoint + " --speed 5");
-  EXPECT_EQ(stream.exit_code, 0) << stream.err;
-  const int status = pclose(mapper);
-  ASSERT_TRUE(WIFEXITED(status));
-  ASSERT_EQ(WEXITSTATUS(status), 0) << Slurp(P("live.err"));
-
+  ASSERT_EQ(MapLive("--model " + P("a.model") + " --calibration " + P("w2.calib") +
+                        " --lower-face " + P("lower.csv"),
+                    "w2s"),
+            0)
+      << Slurp(P("live.err"));
   auto live = CsvTable::Load(P("live.csv"));
   ASSERT_TRUE(live.ok()) << live.message();
   ASSERT_GT(live->row_count(), 100u);
