@@ -46,7 +46,14 @@ step "2. server on $server (metrics on http://$metrics/metrics) and tokens"
 "$bin/facecast-server" --generate-key "$out/server.key"
 "$bin/facecast-server" --listen "$server" --key "$out/server.key" --metrics "$metrics" \
   >"$out/server.log" 2>&1 &
-pids+=($!)
+server_pid=$!
+pids+=($server_pid)
+sleep 0.3
+if ! kill -0 "$server_pid" 2>/dev/null; then
+  echo "demo: the server did not start (port $port taken? set FACECAST_DEMO_PORT):" >&2
+  cat "$out/server.log" >&2
+  exit 1
+fi
 for id in 1 2; do
   "$bin/facecast-token" --key "$out/server.key" --server "$server" --session demo \
     --participant $id --role publish --out "$out/participant$id.token"
@@ -85,3 +92,10 @@ if command -v curl >/dev/null; then
 fi
 printf 'screenshots: %s %s\nlogs and files: %s\n' "$out/session-1.png" "$out/session-2.png" "$out"
 grep -q "2 avatar" "$out/viewer-1.log" || { echo "demo: the viewer did not show both participants" >&2; exit 1; }
+for id in 1 2; do
+  # "published N frames (M while not connected), received K frames from others": N and K above 0.
+  if ! grep -Eq '^published [1-9][0-9]* frames .*received [1-9][0-9]* frames' "$out/participant$id.out"; then
+    echo "demo: participant $id did not both publish and receive frames" >&2
+    exit 1
+  fi
+done
