@@ -9,7 +9,8 @@
 
 namespace facecast::testing {
 
-// Calls of any global operator new (scalar or array) since the process started.
+// Calls of any global operator new (scalar or array, throwing or nothrow; not the over-aligned
+// forms, which stay the library's own pair) since the process started.
 long AllocationCount();
 
 }  // namespace facecast::testing
