@@ -13,30 +13,7 @@ using client::Event;
 using net::DropReason;
 using net::Role;
 
-class Adversity : public ::testing::Test {
- protected:
-  void SetUp() override {
-    ASSERT_TRUE(net::InitCrypto());
-    key_ = net::RandomKey();
-    server_ = std::make_unique<TestServer>(key_);
-    server_->Start();
-  }
-  net::ConnectToken Token(const std::string& session, std::uint32_t id, Role role = Role::kPublish) {
-    return MakeToken(key_, server_->address(), session, id, role);
-  }
-  static void Drain(Client& c, std::vector<Event>* log) {
-    Event e;
-    while (c.PollEvent(&e)) log->push_back(e);
-  }
-  static bool Has(const std::vector<Event>& log, Event::Kind kind, std::uint32_t id) {
-    for (const Event& e : log) {
-      if (e.kind == kind && e.participant_id == id) return true;
-    }
-    return false;
-  }
-  net::Key key_;
-  std::unique_ptr<TestServer> server_;
-};
+class Adversity : public ServerFixture {};
 
 // Both publisher and receiver sit behind their own lossy proxy (20% loss, 20% duplicates, 0-30 ms
 // delay = reordering, both directions). The receiver's samples must follow the sender's signal

@@ -285,4 +285,34 @@ class Publisher {
   std::thread thread_;
 };
 
+// A real server on 127.0.0.1 with a fresh key, started per test, and the helpers the session and
+// adversity tests share.
+class ServerFixture : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ASSERT_TRUE(net::InitCrypto());
+    key_ = net::RandomKey();
+    server_ = std::make_unique<TestServer>(key_);
+    server_->Start();
+  }
+  net::ConnectToken Token(const std::string& session, std::uint32_t id,
+                          net::Role role = net::Role::kPublish, std::uint32_t timeout_s = 5) {
+    return MakeToken(key_, server_->address(), session, id, role, timeout_s);
+  }
+  // Appends every pending event of `c` to `log`.
+  static void Drain(client::Client& c, std::vector<client::Event>* log) {
+    client::Event e;
+    while (c.PollEvent(&e)) log->push_back(e);
+  }
+  static bool Has(const std::vector<client::Event>& log, client::Event::Kind kind,
+                  std::uint32_t id) {
+    for (const client::Event& e : log) {
+      if (e.kind == kind && e.participant_id == id) return true;
+    }
+    return false;
+  }
+  net::Key key_;
+  std::unique_ptr<TestServer> server_;
+};
+
 }  // namespace facecast::testing

@@ -10,33 +10,17 @@ using client::Client;
 using client::Event;
 using net::Role;
 
-class Session : public ::testing::Test {
+class Session : public ServerFixture {
  protected:
-  void SetUp() override {
-    ASSERT_TRUE(net::InitCrypto());
-    key_ = net::RandomKey();
-    server_ = std::make_unique<TestServer>(key_);
-    server_->Start();
-  }
-  net::ConnectToken Token(const std::string& session, std::uint32_t id, Role role = Role::kPublish,
-                          std::uint32_t timeout_s = 5) {
-    return MakeToken(key_, server_->address(), session, id, role, timeout_s);
-  }
   static std::set<std::uint32_t> RosterIds(Client& c) {
     std::set<std::uint32_t> ids;
     for (const auto& m : c.Roster()) ids.insert(m.participant_id);
     return ids;
   }
   static bool SawEvent(Client& c, Event::Kind kind, std::uint32_t id, std::vector<Event>* log) {
-    Event e;
-    while (c.PollEvent(&e)) log->push_back(e);
-    for (const Event& x : *log) {
-      if (x.kind == kind && x.participant_id == id) return true;
-    }
-    return false;
+    Drain(c, log);
+    return Has(*log, kind, id);
   }
-  net::Key key_;
-  std::unique_ptr<TestServer> server_;
 };
 
 TEST_F(Session, ThreeParticipantsAndViewerSeeEachOtherAndNobodyElse) {
