@@ -1,6 +1,7 @@
 // The main() of every test binary: GoogleTest's, plus the environment that tests find their files
-// through. ctest's ENVIRONMENT property cannot carry several variables through gtest_discover_tests,
-// so the build bakes in defaults here; a variable already set in the environment wins.
+// through. ctest's ENVIRONMENT property cannot carry several variables through
+// gtest_discover_tests, so the build bakes in defaults here; a variable already set in the
+// environment wins.
 #include <gtest/gtest.h>
 
 #include <cstdlib>

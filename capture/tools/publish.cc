@@ -44,20 +44,23 @@ int RunPublish(int argc, char** argv) {
   std::string server, token_path, play;
   double rate = 60, seconds = 0, sway = 0;
   bool loop = false, quiet = false;
-  FlagParser flags(argv[0], "--server HOST:PORT --token FILE --play COEFFS.csv [options]",
-                   "Joins a Facecast session with a connect token and publishes the 28-channel\n"
-                   "coefficients of a recording in real time (the t,x.<name> output of `map`, or any\n"
-                   "ARKit curve CSV). Prints progress once a second and a summary at the end;\n"
-                   "SIGINT or SIGTERM leave the session cleanly.");
+  FlagParser flags(
+      argv[0], "--server HOST:PORT --token FILE --play COEFFS.csv [options]",
+      "Joins a Facecast session with a connect token and publishes the 28-channel\n"
+      "coefficients of a recording in real time (the t,x.<name> output of `map`, or any\n"
+      "ARKit curve CSV). Prints progress once a second and a summary at the end;\n"
+      "SIGINT or SIGTERM leave the session cleanly.");
   flags.AddString("server", &server, "HOST:PORT", "the rendezvous server (default: the token's)");
   flags.AddString("token", &token_path, "FILE", "connect token from facecast-token (role publish)",
                   FlagParser::kRequired);
-  flags.AddString("play", &play, "COEFFS.csv", "the coefficients to publish", FlagParser::kRequired);
+  flags.AddString("play", &play, "COEFFS.csv", "the coefficients to publish",
+                  FlagParser::kRequired);
   flags.AddDouble("rate", &rate, "HZ", "frames per second to publish (default 60)");
   flags.AddDouble("seconds", &seconds, "T",
                   "stop after T seconds (default: the recording's length, or forever with --loop)");
   flags.AddBool("loop", &loop, "start the recording again when it ends");
-  flags.AddDouble("head-sway", &sway, "DEGREES", "add a slow head motion of this amplitude (default 0)");
+  flags.AddDouble("head-sway", &sway, "DEGREES",
+                  "add a slow head motion of this amplitude (default 0)");
   flags.AddBool("quiet", &quiet, "no progress lines, only the summary");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   if (!(rate > 0 && rate <= 1000)) {
@@ -96,7 +99,8 @@ int RunPublish(int argc, char** argv) {
   std::signal(SIGINT, RequestStop);
   std::signal(SIGTERM, RequestStop);
   for (std::uint64_t tick = 0; !g_stop.load(); ++tick) {
-    auto due = start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(period * tick);
+    auto due =
+        start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(period * tick);
     std::this_thread::sleep_until(due);
     double t = std::chrono::duration<double>(due - start).count();
     if (t > seconds) break;
@@ -130,10 +134,10 @@ int RunPublish(int argc, char** argv) {
   }
   client::EngineStats stats = session.stats();
   session.Close();
-  std::printf("published %llu frames (%llu while not connected), received %llu frames from others\n",
-              static_cast<unsigned long long>(published),
-              static_cast<unsigned long long>(not_connected),
-              static_cast<unsigned long long>(stats.frames_received));
+  std::printf(
+      "published %llu frames (%llu while not connected), received %llu frames from others\n",
+      static_cast<unsigned long long>(published), static_cast<unsigned long long>(not_connected),
+      static_cast<unsigned long long>(stats.frames_received));
   return published > 0 ? 0 : 1;
 }
 

@@ -58,7 +58,8 @@ bool Client::Publish(const Frame& frame) {
   return impl_->engine.Publish(frame, NowUs());
 }
 
-bool Client::Sample(std::uint32_t participant_id, std::uint64_t now_us, Frame* out, SampleState* state) {
+bool Client::Sample(std::uint32_t participant_id, std::uint64_t now_us, Frame* out,
+                    SampleState* state) {
   std::lock_guard lock(impl_->mutex);
   return impl_->engine.Sample(participant_id, now_us, out, state);
 }

@@ -20,25 +20,38 @@ using net::PacketType;
 
 const char* ToString(State state) {
   switch (state) {
-    case State::kConnecting: return "connecting";
-    case State::kChallenged: return "challenged";
-    case State::kConnected: return "connected";
-    case State::kWaiting: return "waiting";
-    case State::kNeedToken: return "need_token";
-    case State::kClosed: return "closed";
+    case State::kConnecting:
+      return "connecting";
+    case State::kChallenged:
+      return "challenged";
+    case State::kConnected:
+      return "connected";
+    case State::kWaiting:
+      return "waiting";
+    case State::kNeedToken:
+      return "need_token";
+    case State::kClosed:
+      return "closed";
   }
   return "?";
 }
 
 const char* ToString(Event::Kind kind) {
   switch (kind) {
-    case Event::kConnected: return "connected";
-    case Event::kDisconnected: return "disconnected";
-    case Event::kJoined: return "joined";
-    case Event::kLeft: return "left";
-    case Event::kTimedOut: return "timed_out";
-    case Event::kDenied: return "denied";
-    case Event::kNeedToken: return "need_token";
+    case Event::kConnected:
+      return "connected";
+    case Event::kDisconnected:
+      return "disconnected";
+    case Event::kJoined:
+      return "joined";
+    case Event::kLeft:
+      return "left";
+    case Event::kTimedOut:
+      return "timed_out";
+    case Event::kDenied:
+      return "denied";
+    case Event::kNeedToken:
+      return "need_token";
   }
   return "?";
 }
@@ -56,7 +69,9 @@ bool EngineOptions::IsValid(std::string* why) const {
   }
   if (handshake_resend_ms < 10 || handshake_timeout_ms < handshake_resend_ms || keepalive_ms < 10 ||
       reconnect_delay_ms < 0) {
-    *why = "timers: expected handshake_resend_ms >= 10, handshake_timeout_ms >= it, keepalive_ms >= 10";
+    *why =
+        "timers: expected handshake_resend_ms >= 10, handshake_timeout_ms >= it, keepalive_ms >= "
+        "10";
     return false;
   }
   return jitter.IsValid(why);
@@ -128,7 +143,8 @@ Status Engine::Rebind() {
   const int fd = ::socket(family, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
   if (fd < 0) return Status::Error(std::string("socket: ") + std::strerror(errno));
   // connect(): the kernel then delivers datagrams from the server only.
-  if (::connect(fd, reinterpret_cast<const sockaddr*>(server_address_.data()), server_address_len_) != 0) {
+  if (::connect(fd, reinterpret_cast<const sockaddr*>(server_address_.data()),
+                server_address_len_) != 0) {
     const int e = errno;
     ::close(fd);
     return Status::Error(std::string("connect: ") + std::strerror(e));
@@ -188,7 +204,8 @@ void Engine::SendRaw(std::span<const std::uint8_t> bytes) {
   }
 }
 
-void Engine::SendEncrypted(PacketType type, std::span<const std::uint8_t> plaintext, std::uint64_t now_us) {
+void Engine::SendEncrypted(PacketType type, std::span<const std::uint8_t> plaintext,
+                           std::uint64_t now_us) {
   const std::size_t n = net::WriteEncrypted(type, true, connection_id_, send_sequence_++, plaintext,
                                             keys_.client_to_server, send_buffer_);
   SendRaw(std::span(send_buffer_.data(), n));
@@ -228,8 +245,9 @@ void Engine::Update(std::uint64_t now_us) {
         r.client_salt = client_salt_;
         SendRaw(std::span(send_buffer_.data(), net::WriteConnectionRequest(r, send_buffer_)));
       } else {
-        SendRaw(std::span(send_buffer_.data(),
-                          net::WriteChallengeResponse(challenge_nonce_, challenge_sealed_, send_buffer_)));
+        SendRaw(std::span(
+            send_buffer_.data(),
+            net::WriteChallengeResponse(challenge_nonce_, challenge_sealed_, send_buffer_)));
       }
       break;
     }
@@ -240,7 +258,8 @@ void Engine::Update(std::uint64_t now_us) {
       }
       // Keepalives carry the clock pings and the control ack, so they go out on schedule even while
       // frames flow.
-      if (now_us - last_keepalive_us_ >= std::uint64_t(options_.keepalive_ms) * 1000) SendKeepalive(now_us);
+      if (now_us - last_keepalive_us_ >= std::uint64_t(options_.keepalive_ms) * 1000)
+        SendKeepalive(now_us);
       break;
     case State::kWaiting:
       if (now_us >= wait_until_us_) StartConnecting(now_us);
@@ -263,21 +282,23 @@ void Engine::Receive(std::uint64_t now_us) {
     // time this loop spent on earlier datagrams.
     const std::uint64_t at = std::max(now_us, SteadyNowUs());
     last_stamp_us_ = at;
-    HandleDatagram(std::span<const std::uint8_t>(recv_buffer_.data(), static_cast<std::size_t>(n)), at);
+    HandleDatagram(std::span<const std::uint8_t>(recv_buffer_.data(), static_cast<std::size_t>(n)),
+                   at);
   }
 }
 
 void Engine::HandleDatagram(std::span<const std::uint8_t> d, std::uint64_t now_us) {
   net::Header h;
-  if (d.size() > net::kMaxDatagramBytes || net::ReadHeader(d, false, &h) != net::DropReason::kNone) {
+  if (d.size() > net::kMaxDatagramBytes ||
+      net::ReadHeader(d, false, &h) != net::DropReason::kNone) {
     ++stats_.dropped;
     return;
   }
   switch (h.type) {
     case PacketType::kChallenge: {
       if (state_ != State::kConnecting) return;
-      if (net::ReadChallengeBytes(d, PacketType::kChallenge, &challenge_nonce_, &challenge_sealed_) !=
-          net::DropReason::kNone) {
+      if (net::ReadChallengeBytes(d, PacketType::kChallenge, &challenge_nonce_,
+                                  &challenge_sealed_) != net::DropReason::kNone) {
         ++stats_.dropped;
         return;
       }
@@ -297,7 +318,8 @@ void Engine::HandleDatagram(std::span<const std::uint8_t> d, std::uint64_t now_u
       }
       if (reason == net::DenyReason::kTokenExpired) {
         state_ = State::kNeedToken;
-        PushEvent({.kind = Event::kNeedToken, .participant_id = participant_id(), .time_us = now_us});
+        PushEvent(
+            {.kind = Event::kNeedToken, .participant_id = participant_id(), .time_us = now_us});
         return;
       }
       Event e;
@@ -310,11 +332,13 @@ void Engine::HandleDatagram(std::span<const std::uint8_t> d, std::uint64_t now_u
       wait_until_us_ = now_us + 1'000'000;  // Back off a second before asking again.
       return;
     }
-    default: return HandleEncrypted(d, h, now_us);
+    default:
+      return HandleEncrypted(d, h, now_us);
   }
 }
 
-void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const net::Header& h, std::uint64_t now_us) {
+void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const net::Header& h,
+                             std::uint64_t now_us) {
   if (state_ == State::kChallenged && h.type == PacketType::kWelcome) {
     // The first packet of a new connection: a fresh replay window for the fresh keys.
     replay_.Reset();
@@ -347,7 +371,8 @@ void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const net::Header&
       timeout_us_ = std::uint64_t(w.timeout_ms) * 1000;
       send_sequence_ = 1;
       next_control_id_ = 0;
-      if (slots_.size() != w.max_participants) slots_.resize(w.max_participants, Slot{false, {}, JitterBuffer(options_.jitter)});
+      if (slots_.size() != w.max_participants)
+        slots_.resize(w.max_participants, Slot{false, {}, JitterBuffer(options_.jitter)});
       for (Slot& s : slots_) s.used = false;
       state_ = State::kConnected;
       state_since_us_ = now_us;
@@ -360,8 +385,10 @@ void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const net::Header&
                            static_cast<std::int64_t>(sent + (now_us - sent) / 2);
         clock_.rtt_us = static_cast<std::int64_t>(now_us - sent);
       }
-      PushEvent({.kind = Event::kConnected, .participant_id = participant_id(),
-                 .role = options_.token.role, .time_us = now_us});
+      PushEvent({.kind = Event::kConnected,
+                 .participant_id = participant_id(),
+                 .role = options_.token.role,
+                 .time_us = now_us});
       SendKeepalive(now_us);
       return;
     }
@@ -370,7 +397,8 @@ void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const net::Header&
       if (codec_.ReadControl(p, static_cast<int>(slots_.size()), &control)) {
         for (int i = 0; i < control.count; ++i) {
           const auto id = static_cast<std::uint16_t>(control.first_id + i);
-          if (id != next_control_id_) continue;  // Old (already applied) or after a gap (resent later).
+          if (id != next_control_id_)
+            continue;  // Old (already applied) or after a gap (resent later).
           ApplyRoster(control.messages[i], now_us);
           ++next_control_id_;
         }
@@ -403,8 +431,8 @@ void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const net::Header&
       }
       frame.participant_id = slot.member.participant_id;  // The server's word, not the sender's.
       // On the wire capture times are in the server clock; back to ours.
-      frame.capture_time_us = static_cast<std::uint64_t>(static_cast<std::int64_t>(frame.capture_time_us) -
-                                                         clock_.offset_us);
+      frame.capture_time_us = static_cast<std::uint64_t>(
+          static_cast<std::int64_t>(frame.capture_time_us) - clock_.offset_us);
       ++stats_.frames_received;
       if (frame_hook_) frame_hook_(frame, now_us);
       slot.buffer.Insert(frame, now_us);
@@ -419,7 +447,9 @@ void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const net::Header&
       Disconnected(reason, now_us);
       return;
     }
-    default: ++stats_.dropped; return;
+    default:
+      ++stats_.dropped;
+      return;
   }
 }
 
@@ -467,8 +497,8 @@ bool Engine::Publish(const Frame& frame, std::uint64_t now_us) {
   if (state_ != State::kConnected || options_.token.role != net::Role::kPublish) return false;
   Frame wire = frame;
   wire.participant_id = participant_id();
-  wire.capture_time_us = static_cast<std::uint64_t>(static_cast<std::int64_t>(frame.capture_time_us) +
-                                                    clock_.offset_us);
+  wire.capture_time_us = static_cast<std::uint64_t>(
+      static_cast<std::int64_t>(frame.capture_time_us) + clock_.offset_us);
   std::uint8_t payload[kMaxFramePayloadBytes];
   const std::size_t n = EncodeFrame(wire, payload);
   if (n == 0) return false;
@@ -484,7 +514,8 @@ Engine::Slot* Engine::FindMember(std::uint32_t participant_id) {
   return nullptr;
 }
 
-bool Engine::Sample(std::uint32_t participant_id, std::uint64_t now_us, Frame* out, SampleState* state) {
+bool Engine::Sample(std::uint32_t participant_id, std::uint64_t now_us, Frame* out,
+                    SampleState* state) {
   Slot* s = FindMember(participant_id);
   return s != nullptr && s->buffer.Sample(now_us, out, state);
 }
@@ -505,7 +536,8 @@ void Engine::SetToken(const net::ConnectToken& token, std::uint64_t now_us) {
 
 void Engine::Close(std::uint64_t now_us) {
   if (state_ == State::kConnected) {
-    const std::size_t size = codec_.WriteDisconnect(net::DisconnectReason::kClientLeft, control_plain_);
+    const std::size_t size =
+        codec_.WriteDisconnect(net::DisconnectReason::kClientLeft, control_plain_);
     for (int i = 0; i < 3; ++i) {
       SendEncrypted(PacketType::kDisconnect, std::span(control_plain_.data(), size), now_us);
     }

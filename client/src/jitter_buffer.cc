@@ -17,7 +17,8 @@ bool JitterOptions::IsValid(std::string* why) const {
   if (!(interval_factor >= 0 && jitter_factor >= 0)) return fail("jitter factors must be >= 0");
   if (!(hold_ms >= 0 && fade_ms >= 0)) return fail("hold_ms and fade_ms must be >= 0");
   if (!(transit_window_ms >= 100)) return fail("transit_window_ms must be >= 100");
-  if (!(dry_probability > 0 && dry_probability < 1)) return fail("dry_probability must be in (0, 1)");
+  if (!(dry_probability > 0 && dry_probability < 1))
+    return fail("dry_probability must be in (0, 1)");
   return true;
 }
 
@@ -108,14 +109,16 @@ bool JitterBuffer::Insert(const Frame& frame, std::uint64_t arrival_us) {
   ++loss_received_;
   const std::int32_t expected = static_cast<std::int32_t>(newest_sequence_ - loss_base_sequence_);
   if (expected >= 100) {
-    const double fraction = std::clamp(1.0 - static_cast<double>(loss_received_) / expected, 0.0, 0.95);
+    const double fraction =
+        std::clamp(1.0 - static_cast<double>(loss_received_) / expected, 0.0, 0.95);
     loss_ = have_loss_ ? loss_ + (fraction - loss_) * 0.5 : fraction;
     have_loss_ = true;
     loss_base_sequence_ = newest_sequence_;
     loss_received_ = 0;
   }
   double intervals = options_.interval_factor;
-  if (loss_ > 0.001) intervals = std::max(intervals, std::log(options_.dry_probability) / std::log(loss_));
+  if (loss_ > 0.001)
+    intervals = std::max(intervals, std::log(options_.dry_probability) / std::log(loss_));
   const double target = std::clamp(intervals * interval_us_ + options_.jitter_factor * jitter_us_,
                                    options_.min_delay_ms * 1000.0, options_.max_delay_ms * 1000.0);
   // Move slowly towards the target so the playout clock does not jump.
@@ -149,7 +152,8 @@ std::array<float, 4> Slerp(const std::array<float, 4>& a, const std::array<float
   }
   norm = std::sqrt(norm);
   std::array<float, 4> out;
-  for (int i = 0; i < 4; ++i) out[i] = static_cast<float>(norm > 0 ? r[i] / norm : (i == 0 ? 1 : 0));
+  for (int i = 0; i < 4; ++i)
+    out[i] = static_cast<float>(norm > 0 ? r[i] / norm : (i == 0 ? 1 : 0));
   return out;
 }
 
@@ -175,12 +179,15 @@ bool JitterBuffer::Sample(std::uint64_t now_us, Frame* out, SampleState* state) 
   if (before && after) {
     const Frame& a = before->frame;
     const Frame& b = after->frame;
-    const float alpha = static_cast<float>((t - static_cast<double>(a.capture_time_us)) /
-                                           static_cast<double>(b.capture_time_us - a.capture_time_us));
+    const float alpha =
+        static_cast<float>((t - static_cast<double>(a.capture_time_us)) /
+                           static_cast<double>(b.capture_time_us - a.capture_time_us));
     *out = alpha < 0.5f ? a : b;
-    for (int i = 0; i < kChannelCount; ++i) out->weights[i] = a.weights[i] + alpha * (b.weights[i] - a.weights[i]);
+    for (int i = 0; i < kChannelCount; ++i)
+      out->weights[i] = a.weights[i] + alpha * (b.weights[i] - a.weights[i]);
     for (int i = 0; i < 3; ++i) {
-      out->head.position_m[i] = a.head.position_m[i] + alpha * (b.head.position_m[i] - a.head.position_m[i]);
+      out->head.position_m[i] =
+          a.head.position_m[i] + alpha * (b.head.position_m[i] - a.head.position_m[i]);
     }
     out->head.rotation_wxyz = Slerp(a.head.rotation_wxyz, b.head.rotation_wxyz, alpha);
     out->confidence = a.confidence + alpha * (b.confidence - a.confidence);
@@ -194,7 +201,8 @@ bool JitterBuffer::Sample(std::uint64_t now_us, Frame* out, SampleState* state) 
     if (since_ms <= options_.hold_ms) {
       s = SampleState::kHeld;
     } else {
-      const double f = options_.fade_ms > 0 ? (since_ms - options_.hold_ms) / options_.fade_ms : 1.0;
+      const double f =
+          options_.fade_ms > 0 ? (since_ms - options_.hold_ms) / options_.fade_ms : 1.0;
       const float keep = static_cast<float>(std::max(0.0, 1.0 - f));
       for (float& w : out->weights) w *= keep;
       out->confidence *= keep;

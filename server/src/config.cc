@@ -36,7 +36,8 @@ bool ParseHostPort(const std::string& text, std::string* host, std::uint16_t* po
   std::string p;
   if (!text.empty() && text[0] == '[') {
     const auto close = text.find(']');
-    if (close == std::string::npos || close + 1 >= text.size() || text[close + 1] != ':') return false;
+    if (close == std::string::npos || close + 1 >= text.size() || text[close + 1] != ':')
+      return false;
     h = text.substr(1, close - 1);
     p = text.substr(close + 2);
   } else {
@@ -60,13 +61,15 @@ bool Config::IsValid(std::string* why) const {
   };
   std::string host;
   std::uint16_t port = 0;
-  if (!ParseHostPort(listen, &host, &port)) return fail("listen: expected HOST:PORT, got '" + listen + "'");
+  if (!ParseHostPort(listen, &host, &port))
+    return fail("listen: expected HOST:PORT, got '" + listen + "'");
   if (!metrics.empty() && !ParseHostPort(metrics, &host, &port)) {
     return fail("metrics: expected HOST:PORT, got '" + metrics + "'");
   }
   if (key_file.empty()) return fail("key: a key file is required");
   if (max_sessions < 1 || max_sessions > 4096) return fail("max-sessions: expected 1..4096");
-  if (max_participants < 2 || max_participants > 255) return fail("max-participants: expected 2..255");
+  if (max_participants < 2 || max_participants > 255)
+    return fail("max-participants: expected 2..255");
   if (max_connections() > 65535) {
     return fail("max-sessions * max-participants must be at most 65535 (16-bit connection ids)");
   }
@@ -74,14 +77,20 @@ bool Config::IsValid(std::string* why) const {
   if (heartbeat_ms < 10 || heartbeat_ms >= timeout_ms) {
     return fail("heartbeat-ms: expected 10 ms up to (but less than) timeout-ms");
   }
-  if (control_resend_ms < 10 || control_resend_ms > 10000) return fail("control-resend-ms: expected 10..10000");
-  if (challenge_ttl_ms < 100 || challenge_ttl_ms > 60000) return fail("challenge-ttl-ms: expected 100..60000");
-  for (auto [name, v] : {std::pair{"source-rate", source_rate}, {"source-burst", source_burst},
-                         {"handshake-rate", handshake_rate}, {"handshake-burst", handshake_burst},
-                         {"participant-rate", participant_rate}, {"participant-burst", participant_burst}}) {
+  if (control_resend_ms < 10 || control_resend_ms > 10000)
+    return fail("control-resend-ms: expected 10..10000");
+  if (challenge_ttl_ms < 100 || challenge_ttl_ms > 60000)
+    return fail("challenge-ttl-ms: expected 100..60000");
+  for (auto [name, v] : {std::pair{"source-rate", source_rate},
+                         {"source-burst", source_burst},
+                         {"handshake-rate", handshake_rate},
+                         {"handshake-burst", handshake_burst},
+                         {"participant-rate", participant_rate},
+                         {"participant-burst", participant_burst}}) {
     if (!(v >= 1.0 && v <= 1e7)) return fail(std::string(name) + ": expected 1..1e7");
   }
-  if (rate_buckets < 16 || rate_buckets > (1 << 20)) return fail("rate-buckets: expected 16..1048576");
+  if (rate_buckets < 16 || rate_buckets > (1 << 20))
+    return fail("rate-buckets: expected 16..1048576");
   if (control_queue < 2 * max_participants + 2 || control_queue > 4096) {
     return fail("control-queue: expected 2*max-participants+2 .. 4096");
   }
@@ -100,9 +109,18 @@ Status SetConfigValue(const std::string& key, const std::string& value, Config* 
   auto set_double = [&](double* field) {
     return ParseDouble(value, field) ? Status::Ok() : bad("a number");
   };
-  if (key == "listen") { c->listen = value; return Status::Ok(); }
-  if (key == "key") { c->key_file = value; return Status::Ok(); }
-  if (key == "metrics") { c->metrics = value; return Status::Ok(); }
+  if (key == "listen") {
+    c->listen = value;
+    return Status::Ok();
+  }
+  if (key == "key") {
+    c->key_file = value;
+    return Status::Ok();
+  }
+  if (key == "metrics") {
+    c->metrics = value;
+    return Status::Ok();
+  }
   if (key == "max-sessions") return set_int(&c->max_sessions);
   if (key == "max-participants") return set_int(&c->max_participants);
   if (key == "timeout-ms") return set_int(&c->timeout_ms);
@@ -144,7 +162,8 @@ Status LoadConfigFile(const std::filesystem::path& path, Config* config) {
                            ": expected 'key = value'");
     }
     Status s = SetConfigValue(Trim(line.substr(0, eq)), Trim(line.substr(eq + 1)), config);
-    if (!s.ok()) return Status::Error(path.string() + ":" + std::to_string(number) + ": " + s.message());
+    if (!s.ok())
+      return Status::Error(path.string() + ":" + std::to_string(number) + ": " + s.message());
   }
   return Status::Ok();
 }

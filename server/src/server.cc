@@ -51,18 +51,21 @@ struct RawAddress {
     if (storage.ss_family == AF_INET) {
       const auto* a = reinterpret_cast<const sockaddr_in*>(&storage);
       return net::MakeAddressBytes(
-          std::span(reinterpret_cast<const std::uint8_t*>(&a->sin_addr), 4), true, ntohs(a->sin_port));
+          std::span(reinterpret_cast<const std::uint8_t*>(&a->sin_addr), 4), true,
+          ntohs(a->sin_port));
     }
     const auto* a = reinterpret_cast<const sockaddr_in6*>(&storage);
-    return net::MakeAddressBytes(std::span(reinterpret_cast<const std::uint8_t*>(&a->sin6_addr), 16),
-                                 false, ntohs(a->sin6_port));
+    return net::MakeAddressBytes(
+        std::span(reinterpret_cast<const std::uint8_t*>(&a->sin6_addr), 16), false,
+        ntohs(a->sin6_port));
   }
 };
 
 struct Connection {
   bool used = false;
-  bool dirty = false;       // Control messages to send at the end of this batch.
-  bool overflowed = false;  // Its control queue filled up: it does not ack; drop it on the next tick.
+  bool dirty = false;  // Control messages to send at the end of this batch.
+  bool overflowed =
+      false;  // Its control queue filled up: it does not ack; drop it on the next tick.
   int session = -1;
   std::uint8_t slot = 0;
   std::uint32_t participant_id = 0;
@@ -148,12 +151,14 @@ struct Server::Impl {
     const int n = config.max_connections();
     connections.resize(n);
     queue_storage.resize(static_cast<std::size_t>(n) * config.control_queue);
-    for (int i = 0; i < n; ++i) connections[i].queue = &queue_storage[static_cast<std::size_t>(i) * config.control_queue];
+    for (int i = 0; i < n; ++i)
+      connections[i].queue = &queue_storage[static_cast<std::size_t>(i) * config.control_queue];
     free_connections.reserve(n);
     for (int i = n - 1; i >= 0; --i) free_connections.push_back(static_cast<std::uint16_t>(i));
     dirty.reserve(n);
     sessions.resize(config.max_sessions);
-    slot_storage.assign(static_cast<std::size_t>(config.max_sessions) * config.max_participants, -1);
+    slot_storage.assign(static_cast<std::size_t>(config.max_sessions) * config.max_participants,
+                        -1);
     for (int s = 0; s < config.max_sessions; ++s) {
       sessions[s].slots = &slot_storage[static_cast<std::size_t>(s) * config.max_participants];
     }
@@ -170,7 +175,8 @@ struct Server::Impl {
     send_msgs.resize(send_capacity);
   }
 
-  // --- sending --------------------------------------------------------------------------------------
+  // --- sending
+  // --------------------------------------------------------------------------------------
   std::span<std::uint8_t> BeginSend() {
     if (send_count == static_cast<int>(send_buffers.size())) FlushSends();
     return send_buffers[send_count];
@@ -210,7 +216,9 @@ struct Server::Impl {
     if (pending_latency_frames > 0) {
       const std::uint64_t latency = NowUs() - batch_recv_us;
       std::size_t bucket = 0;
-      while (bucket < Counters::kLatencyBoundsUs.size() && latency > Counters::kLatencyBoundsUs[bucket]) ++bucket;
+      while (bucket < Counters::kLatencyBoundsUs.size() &&
+             latency > Counters::kLatencyBoundsUs[bucket])
+        ++bucket;
       counters.relay_latency[bucket].Add(pending_latency_frames);
       counters.relay_latency_sum_us.Add(latency * pending_latency_frames);
       pending_latency_frames = 0;
@@ -249,7 +257,8 @@ struct Server::Impl {
     counters.denied_sent.Add();
   }
 
-  // --- control channel ------------------------------------------------------------------------------
+  // --- control channel
+  // ------------------------------------------------------------------------------
   void QueueControl(Connection& c, const net::RosterMessage& m) {
     if (c.queue_count == config.control_queue) {
       c.overflowed = true;
@@ -267,7 +276,8 @@ struct Server::Impl {
     const int n = std::min(c.queue_count, net::kMaxControlMessagesPerPacket);
     net::RosterMessage messages[net::kMaxControlMessagesPerPacket];
     for (int i = 0; i < n; ++i) messages[i] = c.queue[(c.queue_head + i) % config.control_queue];
-    const std::size_t size = codec.WriteControl(c.queue_first_id, std::span(messages, n), control_plain);
+    const std::size_t size =
+        codec.WriteControl(c.queue_first_id, std::span(messages, n), control_plain);
     SendEncrypted(c, PacketType::kControl, std::span(control_plain.data(), size), now);
     c.last_control_send_us = now;
     counters.control_sent.Add();
@@ -294,7 +304,8 @@ struct Server::Impl {
     }
   }
 
-  // --- sessions and connections ---------------------------------------------------------------------
+  // --- sessions and connections
+  // ---------------------------------------------------------------------
   int FindSession(std::uint64_t id) const {
     for (int i = 0; i < config.max_sessions; ++i) {
       if (sessions[i].used && sessions[i].id == id) return i;
@@ -378,14 +389,16 @@ struct Server::Impl {
     (void)now;
   }
 
-  // --- receiving ------------------------------------------------------------------------------------
+  // --- receiving
+  // ------------------------------------------------------------------------------------
   void Drop(DropReason reason, const RawAddress& from) {
     counters.drops[static_cast<int>(reason)].Add();
     std::uint64_t suppressed = 0;
     if (GetLogLevel() <= LogLevel::kDebug && drop_log.Allow(&suppressed)) {
       char host[64] = "?";
       asio::ip::udp::endpoint ep;
-      std::memcpy(ep.data(), &from.storage, std::min<std::size_t>(from.length, sizeof(sockaddr_in6)));
+      std::memcpy(ep.data(), &from.storage,
+                  std::min<std::size_t>(from.length, sizeof(sockaddr_in6)));
       std::snprintf(host, sizeof host, "%s:%u", ep.address().to_string().c_str(), ep.port());
       FACECAST_LOG_DEBUG("dropped a datagram from %s: %s (%llu similar lines suppressed)", host,
                          net::ToString(reason), static_cast<unsigned long long>(suppressed));
@@ -398,25 +411,31 @@ struct Server::Impl {
     counters.bytes_in.Add(d.size());
     if (truncated || d.size() > net::kMaxDatagramBytes) return Drop(DropReason::kTooLarge, from);
     const net::AddressBytes ab = from.Bytes();
-    if (!source_limiter.Allow(ab.data(), ab.size(), now)) return Drop(DropReason::kRateLimited, from);
+    if (!source_limiter.Allow(ab.data(), ab.size(), now))
+      return Drop(DropReason::kRateLimited, from);
     net::Header h;
     const DropReason r = net::ReadHeader(d, true, &h);
     if (r != DropReason::kNone) return Drop(r, from);
     switch (h.type) {
-      case PacketType::kConnectionRequest: return HandleRequest(d, from, ab, now);
-      case PacketType::kChallengeResponse: return HandleResponse(d, from, ab, now);
-      default: return HandleEncrypted(d, h, from, now);
+      case PacketType::kConnectionRequest:
+        return HandleRequest(d, from, ab, now);
+      case PacketType::kChallengeResponse:
+        return HandleResponse(d, from, ab, now);
+      default:
+        return HandleEncrypted(d, h, from, now);
     }
   }
 
   void HandleRequest(std::span<const std::uint8_t> d, const RawAddress& from,
                      const net::AddressBytes& ab, std::uint64_t now) {
-    if (!handshake_limiter.Allow(ab.data(), ab.size(), now)) return Drop(DropReason::kRateLimited, from);
+    if (!handshake_limiter.Allow(ab.data(), ab.size(), now))
+      return Drop(DropReason::kRateLimited, from);
     net::ConnectionRequest req;
     DropReason r = net::ReadConnectionRequest(d, &req);
     if (r != DropReason::kNone) return Drop(r, from);
     net::PrivateToken token;
-    if (!net::OpenPrivateToken(req.sealed_token, req.expire_unix_s, req.token_nonce, shared_key, &token)) {
+    if (!net::OpenPrivateToken(req.sealed_token, req.expire_unix_s, req.token_nonce, shared_key,
+                               &token)) {
       return Drop(DropReason::kTokenInvalid, from);
     }
     if (req.expire_unix_s <= net::UnixNowSeconds()) {
@@ -425,7 +444,8 @@ struct Server::Impl {
     }
     const int si = FindSession(token.session_id);
     if (si >= 0) {
-      if (FindMember(sessions[si], token.participant_id) < 0 && sessions[si].members >= config.max_participants) {
+      if (FindMember(sessions[si], token.participant_id) < 0 &&
+          sessions[si].members >= config.max_participants) {
         Drop(DropReason::kServerFull, from);
         return SendDenied(net::DenyReason::kSessionFull, token.server_to_client_key, from);
       }
@@ -443,7 +463,8 @@ struct Server::Impl {
 
   void HandleResponse(std::span<const std::uint8_t> d, const RawAddress& from,
                       const net::AddressBytes& ab, std::uint64_t now) {
-    if (!handshake_limiter.Allow(ab.data(), ab.size(), now)) return Drop(DropReason::kRateLimited, from);
+    if (!handshake_limiter.Allow(ab.data(), ab.size(), now))
+      return Drop(DropReason::kRateLimited, from);
     net::ChallengeNonce nonce;
     std::array<std::uint8_t, net::kSealedChallengeBytes> sealed;
     DropReason r = net::ReadChallengeBytes(d, PacketType::kChallengeResponse, &nonce, &sealed);
@@ -475,7 +496,8 @@ struct Server::Impl {
     if (existing >= 0) {
       Connection& c = connections[existing];
       if (c.handshake_nonce == nonce) return SendWelcome(c, now);  // A repeated response.
-      // The same participant again (its client restarted or it lost the Welcome): new keys, same slot.
+      // The same participant again (its client restarted or it lost the Welcome): new keys, same
+      // slot.
       if (!(c.address == from)) SendDisconnect(c, net::DisconnectReason::kReplaced, now, 1);
       InitConnection(c, si, c.slot, ct, nonce, from, now);
       counters.connections_replaced.Add();
@@ -506,8 +528,8 @@ struct Server::Impl {
                       std::string(net::ToString(c.role)).c_str(), slot, s.members);
   }
 
-  void HandleEncrypted(std::span<const std::uint8_t> d, const net::Header& h, const RawAddress& from,
-                       std::uint64_t now) {
+  void HandleEncrypted(std::span<const std::uint8_t> d, const net::Header& h,
+                       const RawAddress& from, std::uint64_t now) {
     if (h.connection_id >= connections.size() || !connections[h.connection_id].used) {
       return Drop(DropReason::kUnknownConnection, from);
     }
@@ -525,14 +547,16 @@ struct Server::Impl {
       FACECAST_LOG_INFO("participant %u changed address", c.participant_id);
     }
     switch (h.type) {
-      case PacketType::kFrame: return Relay(c, std::span(plain.data(), n), from, now);
+      case PacketType::kFrame:
+        return Relay(c, std::span(plain.data(), n), from, now);
       case PacketType::kKeepalive: {
         net::ClientKeepalive ping;
         if (!codec.ReadClientKeepalive(std::span(plain.data(), n), &ping)) {
           return Drop(DropReason::kMalformed, from);
         }
         Ack(c, ping.next_control_id);
-        const std::size_t size = codec.WriteServerKeepalive({ping.client_time_us, now}, control_plain);
+        const std::size_t size =
+            codec.WriteServerKeepalive({ping.client_time_us, now}, control_plain);
         return SendEncrypted(c, PacketType::kKeepalive, std::span(control_plain.data(), size), now);
       }
       case PacketType::kDisconnect: {
@@ -543,14 +567,16 @@ struct Server::Impl {
         counters.disconnects.Add();
         return RemoveConnection(c, net::RosterKind::kLeave, now);
       }
-      default: return Drop(DropReason::kBadPrefix, from);
+      default:
+        return Drop(DropReason::kBadPrefix, from);
     }
   }
 
   void Relay(Connection& from_conn, std::span<const std::uint8_t> payload, const RawAddress& from,
              std::uint64_t now) {
     if (from_conn.role != net::Role::kPublish) return Drop(DropReason::kForbidden, from);
-    if (payload.empty() || payload.size() > net::kMaxFramePayload) return Drop(DropReason::kMalformed, from);
+    if (payload.empty() || payload.size() > net::kMaxFramePayload)
+      return Drop(DropReason::kMalformed, from);
     counters.frames_received.Add();
     relay_plain[0] = from_conn.slot;
     std::memcpy(&relay_plain[1], payload.data(), payload.size());
@@ -579,7 +605,8 @@ struct Server::Impl {
         m.msg_hdr.msg_iovlen = 1;
         m.msg_len = 0;
       }
-      const int n = ::recvmmsg(fd, recv_msgs.data(), static_cast<unsigned>(batch), MSG_DONTWAIT, nullptr);
+      const int n =
+          ::recvmmsg(fd, recv_msgs.data(), static_cast<unsigned>(batch), MSG_DONTWAIT, nullptr);
       if (n <= 0) break;
       const std::uint64_t now = NowUs();
       batch_recv_us = now;
@@ -613,7 +640,8 @@ struct Server::Impl {
         RemoveConnection(c, net::RosterKind::kTimeout, now);
         continue;
       }
-      if (c.queue_count > 0 && now - c.last_control_send_us >= std::uint64_t(config.control_resend_ms) * 1000) {
+      if (c.queue_count > 0 &&
+          now - c.last_control_send_us >= std::uint64_t(config.control_resend_ms) * 1000) {
         SendControl(c, now);
         counters.control_retransmits.Add();
       }
@@ -624,12 +652,14 @@ struct Server::Impl {
     }
     FlushDirty(now);
     FlushSends();
-    if (config.stats_interval_s > 0 && now - last_stats_us >= std::uint64_t(config.stats_interval_s) * 1'000'000) {
+    if (config.stats_interval_s > 0 &&
+        now - last_stats_us >= std::uint64_t(config.stats_interval_s) * 1'000'000) {
       last_stats_us = now;
-      FACECAST_LOG_INFO("stats: sessions %llu participants %llu in %llu out %llu relayed %llu dropped %llu",
-                        ull(counters.sessions.Get()), ull(counters.participants.Get()),
-                        ull(counters.packets_in.Get()), ull(counters.packets_out.Get()),
-                        ull(counters.frames_relayed.Get()), ull(counters.Dropped()));
+      FACECAST_LOG_INFO(
+          "stats: sessions %llu participants %llu in %llu out %llu relayed %llu dropped %llu",
+          ull(counters.sessions.Get()), ull(counters.participants.Get()),
+          ull(counters.packets_in.Get()), ull(counters.packets_out.Get()),
+          ull(counters.frames_relayed.Get()), ull(counters.Dropped()));
     }
   }
   static unsigned long long ull(std::uint64_t v) { return static_cast<unsigned long long>(v); }
@@ -643,7 +673,8 @@ struct Server::Impl {
     });
   }
 
-  // --- metrics over HTTP ----------------------------------------------------------------------------
+  // --- metrics over HTTP
+  // ----------------------------------------------------------------------------
   struct HttpClient {
     explicit HttpClient(asio::io_context& io) : socket(io) {}
     asio::ip::tcp::socket socket;
@@ -658,17 +689,20 @@ struct Server::Impl {
         AcceptMetrics();  // A failed accept (e.g. out of descriptors) must not end the service.
         return;
       }
-      client->socket.async_read_some(asio::buffer(client->request), [this, client](const std::error_code& rec, std::size_t) {
-        if (rec) return;
-        const std::string body = PrometheusText();
-        client->response = "HTTP/1.0 200 OK\r\nContent-Type: text/plain; version=0.0.4\r\nContent-Length: " +
-                           std::to_string(body.size()) + "\r\nConnection: close\r\n\r\n" + body;
-        asio::async_write(client->socket, asio::buffer(client->response),
-                          [client](const std::error_code&, std::size_t) {
-                            std::error_code ignored;
-                            client->socket.shutdown(asio::ip::tcp::socket::shutdown_both, ignored);
-                          });
-      });
+      client->socket.async_read_some(
+          asio::buffer(client->request), [this, client](const std::error_code& rec, std::size_t) {
+            if (rec) return;
+            const std::string body = PrometheusText();
+            client->response =
+                "HTTP/1.0 200 OK\r\nContent-Type: text/plain; version=0.0.4\r\nContent-Length: " +
+                std::to_string(body.size()) + "\r\nConnection: close\r\n\r\n" + body;
+            asio::async_write(client->socket, asio::buffer(client->response),
+                              [client](const std::error_code&, std::size_t) {
+                                std::error_code ignored;
+                                client->socket.shutdown(asio::ip::tcp::socket::shutdown_both,
+                                                        ignored);
+                              });
+          });
       AcceptMetrics();
     });
   }
@@ -676,30 +710,38 @@ struct Server::Impl {
   std::string PrometheusText() const {
     std::string t;
     auto line = [&t](const char* name, const char* type, const char* help, std::uint64_t v) {
-      t += std::string("# HELP ") + name + " " + help + "\n# TYPE " + name + " " + type + "\n" + name +
-           " " + std::to_string(v) + "\n";
+      t += std::string("# HELP ") + name + " " + help + "\n# TYPE " + name + " " + type + "\n" +
+           name + " " + std::to_string(v) + "\n";
     };
     const Counters& c = counters;
     line("facecast_packets_in_total", "counter", "Datagrams received.", c.packets_in.Get());
     line("facecast_bytes_in_total", "counter", "Bytes received in datagrams.", c.bytes_in.Get());
     line("facecast_packets_out_total", "counter", "Datagrams sent.", c.packets_out.Get());
     line("facecast_bytes_out_total", "counter", "Bytes sent in datagrams.", c.bytes_out.Get());
-    t += "# HELP facecast_dropped_total Datagrams dropped, by reason.\n# TYPE facecast_dropped_total counter\n";
+    t += "# HELP facecast_dropped_total Datagrams dropped, by reason.\n# TYPE "
+         "facecast_dropped_total counter\n";
     for (int r = 1; r < net::kDropReasonCount; ++r) {
-      t += std::string("facecast_dropped_total{reason=\"") + net::ToString(static_cast<DropReason>(r)) +
-           "\"} " + std::to_string(c.drops[r].Get()) + "\n";
+      t += std::string("facecast_dropped_total{reason=\"") +
+           net::ToString(static_cast<DropReason>(r)) + "\"} " + std::to_string(c.drops[r].Get()) +
+           "\n";
     }
-    line("facecast_frames_received_total", "counter", "Frames received from publishers.", c.frames_received.Get());
-    line("facecast_frames_relayed_total", "counter", "Frame copies sent to session members.", c.frames_relayed.Get());
+    line("facecast_frames_received_total", "counter", "Frames received from publishers.",
+         c.frames_received.Get());
+    line("facecast_frames_relayed_total", "counter", "Frame copies sent to session members.",
+         c.frames_relayed.Get());
     line("facecast_challenges_sent_total", "counter", "Challenges sent.", c.challenges_sent.Get());
     line("facecast_denied_sent_total", "counter", "Denied packets sent.", c.denied_sent.Get());
-    line("facecast_connections_accepted_total", "counter", "Members that joined.", c.connections_accepted.Get());
-    line("facecast_connections_replaced_total", "counter", "Members that reconnected in place.", c.connections_replaced.Get());
+    line("facecast_connections_accepted_total", "counter", "Members that joined.",
+         c.connections_accepted.Get());
+    line("facecast_connections_replaced_total", "counter", "Members that reconnected in place.",
+         c.connections_replaced.Get());
     line("facecast_disconnects_total", "counter", "Members that left.", c.disconnects.Get());
     line("facecast_timeouts_total", "counter", "Members that timed out.", c.timeouts.Get());
-    line("facecast_address_changes_total", "counter", "Members whose address changed.", c.address_changes.Get());
+    line("facecast_address_changes_total", "counter", "Members whose address changed.",
+         c.address_changes.Get());
     line("facecast_control_sent_total", "counter", "Control packets sent.", c.control_sent.Get());
-    line("facecast_control_retransmits_total", "counter", "Control packets sent again.", c.control_retransmits.Get());
+    line("facecast_control_retransmits_total", "counter", "Control packets sent again.",
+         c.control_retransmits.Get());
     line("facecast_sessions", "gauge", "Sessions now.", c.sessions.Get());
     line("facecast_participants", "gauge", "Members now.", c.participants.Get());
     t += "# HELP facecast_relay_latency_us Receive-to-send time of relayed frames.\n"
@@ -707,8 +749,11 @@ struct Server::Impl {
     std::uint64_t cumulative = 0;
     for (std::size_t b = 0; b < c.relay_latency.size(); ++b) {
       cumulative += c.relay_latency[b].Get();
-      const std::string le = b < Counters::kLatencyBoundsUs.size() ? std::to_string(Counters::kLatencyBoundsUs[b]) : "+Inf";
-      t += "facecast_relay_latency_us_bucket{le=\"" + le + "\"} " + std::to_string(cumulative) + "\n";
+      const std::string le = b < Counters::kLatencyBoundsUs.size()
+                                 ? std::to_string(Counters::kLatencyBoundsUs[b])
+                                 : "+Inf";
+      t += "facecast_relay_latency_us_bucket{le=\"" + le + "\"} " + std::to_string(cumulative) +
+           "\n";
     }
     t += "facecast_relay_latency_us_sum " + std::to_string(c.relay_latency_sum_us.Get()) + "\n";
     t += "facecast_relay_latency_us_count " + std::to_string(cumulative) + "\n";

@@ -54,9 +54,7 @@ Key RandomKey() {
   return key;
 }
 
-std::string_view ToString(Role role) {
-  return role == Role::kSubscribe ? "subscribe" : "publish";
-}
+std::string_view ToString(Role role) { return role == Role::kSubscribe ? "subscribe" : "publish"; }
 
 bool ParseRole(std::string_view word, Role* role) {
   if (word == "publish") {
@@ -83,7 +81,8 @@ Status WriteKeyFile(const std::filesystem::path& path, const Key& key) {
 Result<Key> ReadKeyFile(const std::filesystem::path& path) {
   struct stat st {};
   if (::stat(path.c_str(), &st) != 0) {
-    return Status::Error(path.string() + ": cannot read the key file (create one with --generate-key)");
+    return Status::Error(path.string() +
+                         ": cannot read the key file (create one with --generate-key)");
   }
   if ((st.st_mode & 077) != 0) {
     char mode[8];
@@ -94,7 +93,8 @@ Result<Key> ReadKeyFile(const std::filesystem::path& path) {
   Result<std::string> text = ReadFile(path);
   if (!text.ok()) return text.status();
   std::string_view s = *text;
-  while (!s.empty() && (s.back() == '\n' || s.back() == '\r' || s.back() == ' ')) s.remove_suffix(1);
+  while (!s.empty() && (s.back() == '\n' || s.back() == '\r' || s.back() == ' '))
+    s.remove_suffix(1);
   if (s.size() != 2 * kKeyBytes) {
     return Status::Error(path.string() + ":1: expected 64 hex characters (a 32-byte key), got " +
                          std::to_string(s.size()) + " characters");
@@ -252,7 +252,8 @@ Result<ConnectToken> ParseToken(std::span<const std::uint8_t> b) {
   std::memcpy(t.client_to_server_key.data(), &b[180], kKeyBytes);
   std::memcpy(t.server_to_client_key.data(), &b[212], kKeyBytes);
   t.participant_id = GetU32(&b[244]);
-  if (b[248] != 1 && b[248] != 2) return Status::Error("connect token: byte 248: role must be 1 or 2");
+  if (b[248] != 1 && b[248] != 2)
+    return Status::Error("connect token: byte 248: role must be 1 or 2");
   t.role = static_cast<Role>(b[248]);
   if (b[249] == 0 || b[249] > kMaxAddressBytes) {
     return Status::Error("connect token: byte 249: server address length must be 1..63");

@@ -43,7 +43,8 @@ void MakeNonce(std::uint64_t sequence, std::uint8_t nonce[12]) {
 }
 
 // AD = protocol id (8) | header bytes (<= 11).
-std::size_t MakeAd(std::span<const std::uint8_t> header, std::uint8_t ad[8 + kMaxEncryptedHeaderBytes]) {
+std::size_t MakeAd(std::span<const std::uint8_t> header,
+                   std::uint8_t ad[8 + kMaxEncryptedHeaderBytes]) {
   PutU64(ad, kProtocolId);
   std::memcpy(ad + 8, header.data(), header.size());
   return 8 + header.size();
@@ -60,23 +61,40 @@ std::array<std::uint8_t, 8 + 18> ChallengeAd(const AddressBytes& client) {
 
 const char* ToString(DropReason reason) {
   switch (reason) {
-    case DropReason::kNone: return "none";
-    case DropReason::kTooSmall: return "too_small";
-    case DropReason::kTooLarge: return "too_large";
-    case DropReason::kBadPrefix: return "bad_prefix";
-    case DropReason::kBadSize: return "bad_size";
-    case DropReason::kBadVersion: return "bad_version";
-    case DropReason::kTokenExpired: return "token_expired";
-    case DropReason::kTokenInvalid: return "token_invalid";
-    case DropReason::kChallengeInvalid: return "challenge_invalid";
-    case DropReason::kUnknownConnection: return "unknown_connection";
-    case DropReason::kDecryptFailed: return "decrypt_failed";
-    case DropReason::kReplayed: return "replayed";
-    case DropReason::kRateLimited: return "rate_limited";
-    case DropReason::kMalformed: return "malformed";
-    case DropReason::kServerFull: return "server_full";
-    case DropReason::kSendFailed: return "send_failed";
-    case DropReason::kForbidden: return "forbidden";
+    case DropReason::kNone:
+      return "none";
+    case DropReason::kTooSmall:
+      return "too_small";
+    case DropReason::kTooLarge:
+      return "too_large";
+    case DropReason::kBadPrefix:
+      return "bad_prefix";
+    case DropReason::kBadSize:
+      return "bad_size";
+    case DropReason::kBadVersion:
+      return "bad_version";
+    case DropReason::kTokenExpired:
+      return "token_expired";
+    case DropReason::kTokenInvalid:
+      return "token_invalid";
+    case DropReason::kChallengeInvalid:
+      return "challenge_invalid";
+    case DropReason::kUnknownConnection:
+      return "unknown_connection";
+    case DropReason::kDecryptFailed:
+      return "decrypt_failed";
+    case DropReason::kReplayed:
+      return "replayed";
+    case DropReason::kRateLimited:
+      return "rate_limited";
+    case DropReason::kMalformed:
+      return "malformed";
+    case DropReason::kServerFull:
+      return "server_full";
+    case DropReason::kSendFailed:
+      return "send_failed";
+    case DropReason::kForbidden:
+      return "forbidden";
   }
   return "unknown";
 }
@@ -138,8 +156,9 @@ std::size_t WriteEncrypted(PacketType type, bool client_to_server, std::uint16_t
   std::uint8_t nonce[12];
   MakeNonce(sequence, nonce);
   unsigned long long cipher_len = 0;
-  crypto_aead_chacha20poly1305_ietf_encrypt(&out[at], &cipher_len, plaintext.data(), plaintext.size(),
-                                            ad, ad_len, nullptr, nonce, key.data());
+  crypto_aead_chacha20poly1305_ietf_encrypt(&out[at], &cipher_len, plaintext.data(),
+                                            plaintext.size(), ad, ad_len, nullptr, nonce,
+                                            key.data());
   return at + static_cast<std::size_t>(cipher_len);
 }
 
@@ -176,7 +195,8 @@ std::size_t WriteConnectionRequest(const ConnectionRequest& r, std::span<std::ui
 
 DropReason ReadConnectionRequest(std::span<const std::uint8_t> d, ConnectionRequest* out) {
   if (d.size() != kConnectionRequestBytes) return DropReason::kBadSize;
-  if (d[0] != static_cast<std::uint8_t>(PacketType::kConnectionRequest)) return DropReason::kBadPrefix;
+  if (d[0] != static_cast<std::uint8_t>(PacketType::kConnectionRequest))
+    return DropReason::kBadPrefix;
   if (std::memcmp(&d[1], kVersionInfo.data(), 8) != 0 || GetU64(&d[9]) != kProtocolId) {
     return DropReason::kBadVersion;
   }
@@ -206,7 +226,8 @@ std::size_t WriteChallenge(const ChallengeToken& c, const ChallengeNonce& nonce,
   const auto ad = ChallengeAd(client);
   unsigned long long len = 0;
   crypto_aead_xchacha20poly1305_ietf_encrypt(&out[25], &len, plain.data(), plain.size(), ad.data(),
-                                             ad.size(), nullptr, nonce.data(), challenge_key.data());
+                                             ad.size(), nullptr, nonce.data(),
+                                             challenge_key.data());
   sodium_memzero(plain.data(), plain.size());
   FACECAST_CHECK(len == kSealedChallengeBytes);
   return kChallengeBytes;
@@ -271,7 +292,8 @@ ConnectionKeys DeriveConnectionKeys(const Key& c2s_token_key, const Key& s2c_tok
   return keys;
 }
 
-// --- protobuf plaintexts ----------------------------------------------------------------------------
+// --- protobuf plaintexts
+// ----------------------------------------------------------------------------
 namespace pb = facecast::wire;
 
 struct PlaintextCodec::Messages {
@@ -297,7 +319,8 @@ std::size_t Serialize(const M& m, std::span<std::uint8_t> out, std::size_t max_b
 template <typename M>
 bool Parse(std::span<const std::uint8_t> in, M* m) {
   // ParseFromArray clears the message first and reads exactly `in`: never past its end.
-  return in.size() <= kMaxDatagramBytes && m->ParseFromArray(in.data(), static_cast<int>(in.size()));
+  return in.size() <= kMaxDatagramBytes &&
+         m->ParseFromArray(in.data(), static_cast<int>(in.size()));
 }
 
 // How many times top-level field `number` occurs in `in`, counting at most `limit + 1`; -1 when
@@ -309,7 +332,8 @@ int CountField(std::span<const std::uint8_t> in, int number, int limit) {
   while (true) {
     const std::uint32_t tag = s.ReadTag();
     if (tag == 0) return s.ConsumedEntireMessage() ? count : -1;  // The end, or a bad tag.
-    if (static_cast<int>(WireFormatLite::GetTagFieldNumber(tag)) == number && ++count > limit) return count;
+    if (static_cast<int>(WireFormatLite::GetTagFieldNumber(tag)) == number && ++count > limit)
+      return count;
     if (!WireFormatLite::SkipField(&s, tag)) return -1;
   }
 }
@@ -350,7 +374,8 @@ bool PlaintextCodec::ReadWelcome(std::span<const std::uint8_t> in, Welcome* w) {
   return true;
 }
 
-std::size_t PlaintextCodec::WriteControl(std::uint16_t first_id, std::span<const RosterMessage> messages,
+std::size_t PlaintextCodec::WriteControl(std::uint16_t first_id,
+                                         std::span<const RosterMessage> messages,
                                          std::span<std::uint8_t> out) {
   FACECAST_CHECK(!messages.empty() && messages.size() <= kMaxControlMessagesPerPacket);
   pb::Control& m = m_->control;
@@ -366,7 +391,8 @@ std::size_t PlaintextCodec::WriteControl(std::uint16_t first_id, std::span<const
   return Serialize(m, out, kMaxControlBytes);
 }
 
-bool PlaintextCodec::ReadControl(std::span<const std::uint8_t> in, int max_slots, ControlPacket* out) {
+bool PlaintextCodec::ReadControl(std::span<const std::uint8_t> in, int max_slots,
+                                 ControlPacket* out) {
   if (in.size() > kMaxDatagramBytes) return false;
   const int count = CountField(in, pb::Control::kEntriesFieldNumber, kMaxControlMessagesPerPacket);
   if (count < 1 || count > kMaxControlMessagesPerPacket) return false;
@@ -391,7 +417,8 @@ bool PlaintextCodec::ReadControl(std::span<const std::uint8_t> in, int max_slots
   return true;
 }
 
-std::size_t PlaintextCodec::WriteClientKeepalive(const ClientKeepalive& k, std::span<std::uint8_t> out) {
+std::size_t PlaintextCodec::WriteClientKeepalive(const ClientKeepalive& k,
+                                                 std::span<std::uint8_t> out) {
   pb::ClientKeepalive& m = m_->client_keepalive;
   m.Clear();  // Also drops unknown fields a previous Read kept.
   m.set_client_time_us(k.client_time_us);
@@ -407,7 +434,8 @@ bool PlaintextCodec::ReadClientKeepalive(std::span<const std::uint8_t> in, Clien
   return true;
 }
 
-std::size_t PlaintextCodec::WriteServerKeepalive(const ServerKeepalive& k, std::span<std::uint8_t> out) {
+std::size_t PlaintextCodec::WriteServerKeepalive(const ServerKeepalive& k,
+                                                 std::span<std::uint8_t> out) {
   pb::ServerKeepalive& m = m_->server_keepalive;
   m.Clear();  // Also drops unknown fields a previous Read kept.
   m.set_echoed_client_time_us(k.echoed_client_time_us);

@@ -14,29 +14,39 @@ using namespace facecast;
 int main(int argc, char** argv) try {
   server::Config config;
   std::string config_file, generate, log_level = "info";
-  std::int64_t max_sessions = 0, max_participants = 0, timeout_ms = 0, heartbeat_ms = 0, stats_s = 0;
+  std::int64_t max_sessions = 0, max_participants = 0, timeout_ms = 0, heartbeat_ms = 0,
+               stats_s = 0;
   double source_rate = 0, handshake_rate = 0, participant_rate = 0;
-  FlagParser flags("facecast-server",
-                   "--listen HOST:PORT --key KEY_FILE [--metrics HOST:PORT] [--config FILE]\n"
-                   "       facecast-server --generate-key KEY_FILE",
-                   "Rendezvous and relay server for Facecast sessions (UDP). Participants join with "
-                   "connect tokens from facecast-token; each member's frames reach every other member "
-                   "of its session. Flags override the config file (key = value lines with the flag "
-                   "names; server/README.md). SIGINT/SIGTERM stop it gracefully (exit 0).");
-  flags.AddString("generate-key", &generate, "KEY_FILE", "write a new random shared key (mode 0600) and exit");
-  flags.AddString("listen", &config.listen, "HOST:PORT", "UDP address to serve on (default 127.0.0.1:40000)");
-  flags.AddString("key", &config.key_file, "KEY_FILE", "the shared token key (owner-readable only)");
-  flags.AddString("metrics", &config.metrics, "HOST:PORT", "serve Prometheus text on this TCP address");
+  FlagParser flags(
+      "facecast-server",
+      "--listen HOST:PORT --key KEY_FILE [--metrics HOST:PORT] [--config FILE]\n"
+      "       facecast-server --generate-key KEY_FILE",
+      "Rendezvous and relay server for Facecast sessions (UDP). Participants join with "
+      "connect tokens from facecast-token; each member's frames reach every other member "
+      "of its session. Flags override the config file (key = value lines with the flag "
+      "names; server/README.md). SIGINT/SIGTERM stop it gracefully (exit 0).");
+  flags.AddString("generate-key", &generate, "KEY_FILE",
+                  "write a new random shared key (mode 0600) and exit");
+  flags.AddString("listen", &config.listen, "HOST:PORT",
+                  "UDP address to serve on (default 127.0.0.1:40000)");
+  flags.AddString("key", &config.key_file, "KEY_FILE",
+                  "the shared token key (owner-readable only)");
+  flags.AddString("metrics", &config.metrics, "HOST:PORT",
+                  "serve Prometheus text on this TCP address");
   flags.AddString("config", &config_file, "FILE", "config file (key = value)");
   flags.AddInt("max-sessions", &max_sessions, "N", "sessions held at once (default 64)");
   flags.AddInt("max-participants", &max_participants, "N", "members per session (default 16)");
   flags.AddInt("timeout-ms", &timeout_ms, "MS", "upper bound of the member timeout (default 5000)");
   flags.AddInt("heartbeat-ms", &heartbeat_ms, "MS", "idle keepalive interval (default 250)");
   flags.AddDouble("source-rate", &source_rate, "PPS", "packets/s from one address (default 2000)");
-  flags.AddDouble("handshake-rate", &handshake_rate, "PPS", "handshake packets/s from one address (default 20)");
-  flags.AddDouble("participant-rate", &participant_rate, "PPS", "packets/s from one member (default 400)");
-  flags.AddInt("stats-interval-s", &stats_s, "S", "log the counters every S seconds, 0 = never (default 30)");
-  flags.AddString("log-level", &log_level, "LEVEL", "debug, info, warning, error or off (default info)");
+  flags.AddDouble("handshake-rate", &handshake_rate, "PPS",
+                  "handshake packets/s from one address (default 20)");
+  flags.AddDouble("participant-rate", &participant_rate, "PPS",
+                  "packets/s from one member (default 400)");
+  flags.AddInt("stats-interval-s", &stats_s, "S",
+               "log the counters every S seconds, 0 = never (default 30)");
+  flags.AddString("log-level", &log_level, "LEVEL",
+                  "debug, info, warning, error or off (default info)");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   if (!net::InitCrypto()) {
     std::fprintf(stderr, "facecast-server: libsodium failed to initialise\n");
@@ -73,7 +83,8 @@ int main(int argc, char** argv) try {
   if (flags.Given("handshake-rate")) config.handshake_rate = handshake_rate;
   if (flags.Given("participant-rate")) config.participant_rate = participant_rate;
   if (flags.Given("log-level") && !ParseLogLevel(log_level, &config.log_level)) {
-    std::fprintf(stderr, "facecast-server: --log-level: expected debug, info, warning, error or off\n");
+    std::fprintf(stderr,
+                 "facecast-server: --log-level: expected debug, info, warning, error or off\n");
     return 2;
   }
   SetLogLevel(config.log_level);

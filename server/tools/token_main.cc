@@ -1,4 +1,5 @@
-// facecast-token: issues a connect token from the shared key (what a session host's back end calls).
+// facecast-token: issues a connect token from the shared key (what a session host's back end
+// calls).
 //   facecast-token --key KEY_FILE --server HOST:PORT --session NAME --participant ID
 //                  --role publish|subscribe [--ttl SECONDS] --out TOKEN_FILE
 //   facecast-token --generate-key KEY_FILE
@@ -13,20 +14,23 @@ using namespace facecast;
 int main(int argc, char** argv) {
   std::string key_path, server, session, role_word, out, generate;
   std::int64_t participant = 0, ttl = 3600, timeout = 5;
-  FlagParser flags("facecast-token",
-                   "--key KEY_FILE --server HOST:PORT --session NAME --participant ID "
-                   "--role publish|subscribe [--ttl SECONDS] --out TOKEN_FILE\n"
-                   "       facecast-token --generate-key KEY_FILE",
-                   "Issues a connect token (a 384-byte file, owner-readable only) that lets one "
-                   "participant join one session on a Facecast server until it expires. Token layout: "
-                   "shared/PROTOCOL.md.");
+  FlagParser flags(
+      "facecast-token",
+      "--key KEY_FILE --server HOST:PORT --session NAME --participant ID "
+      "--role publish|subscribe [--ttl SECONDS] --out TOKEN_FILE\n"
+      "       facecast-token --generate-key KEY_FILE",
+      "Issues a connect token (a 384-byte file, owner-readable only) that lets one "
+      "participant join one session on a Facecast server until it expires. Token layout: "
+      "shared/PROTOCOL.md.");
   flags.AddString("generate-key", &generate, "KEY_FILE",
                   "write a new random shared key (mode 0600) and exit");
   flags.AddString("key", &key_path, "KEY_FILE", "the shared key, as the server's --key");
   flags.AddString("server", &server, "HOST:PORT", "the server address the client will connect to");
   flags.AddString("session", &session, "NAME", "session name (1..63 bytes)");
-  flags.AddInt("participant", &participant, "ID", "participant id, 1..4294967295, unique in the session");
-  flags.AddString("role", &role_word, "publish|subscribe", "publish frames, or only watch (viewer)");
+  flags.AddInt("participant", &participant, "ID",
+               "participant id, 1..4294967295, unique in the session");
+  flags.AddString("role", &role_word, "publish|subscribe",
+                  "publish frames, or only watch (viewer)");
   flags.AddInt("ttl", &ttl, "SECONDS", "token lifetime from now (default 3600)");
   flags.AddInt("timeout", &timeout, "SECONDS", "connection timeout the server applies (default 5)");
   flags.AddString("out", &out, "TOKEN_FILE", "where to write the token");
@@ -84,7 +88,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "facecast-token: %s\n", s.message().c_str());
     return 1;
   }
-  std::fprintf(stderr, "facecast-token: %s: session '%s' participant %u role %s, expires in %lld s\n",
+  std::fprintf(stderr,
+               "facecast-token: %s: session '%s' participant %u role %s, expires in %lld s\n",
                out.c_str(), session.c_str(), request.participant_id,
                std::string(net::ToString(request.role)).c_str(), static_cast<long long>(ttl));
   return 0;

@@ -35,8 +35,8 @@ void ArkitCurves::Sample(double t, ChannelWeights* out) const {
     *out = weights.back();
     return;
   }
-  std::size_t hi = static_cast<std::size_t>(
-      std::upper_bound(time_s.begin(), time_s.end(), t) - time_s.begin());
+  std::size_t hi =
+      static_cast<std::size_t>(std::upper_bound(time_s.begin(), time_s.end(), t) - time_s.begin());
   std::size_t lo = hi - 1;
   double span = time_s[hi] - time_s[lo];
   float a = span > 0 ? static_cast<float>((t - time_s[lo]) / span) : 0.0f;

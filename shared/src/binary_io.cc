@@ -51,11 +51,12 @@ Status BinaryReader::Error(std::string_view what) const {
 }
 
 Status BinaryReader::Truncated(std::size_t need, std::string_view what) const {
-  return Error("truncated reading '" + std::string(what) + "' (needs " + std::to_string(need) + " bytes, " +
-               std::to_string(remaining()) + " left)");
+  return Error("truncated reading '" + std::string(what) + "' (needs " + std::to_string(need) +
+               " bytes, " + std::to_string(remaining()) + " left)");
 }
 
-Result<BinaryReader> OpenBinary(std::string_view file, const BinaryFormat& format, std::string source) {
+Result<BinaryReader> OpenBinary(std::string_view file, const BinaryFormat& format,
+                                std::string source) {
   FACECAST_CHECK(format.magic.size() == kMagicSize);
   auto at = [&](std::size_t offset, const std::string& what) {
     return Status::Error(source + ": byte " + std::to_string(offset) + ": " + what);
@@ -75,9 +76,11 @@ Result<BinaryReader> OpenBinary(std::string_view file, const BinaryFormat& forma
   FACECAST_RETURN_IF_ERROR(header.Pod(&stored, "checksum"));  // At least room for one.
   const std::size_t body_end = file.size() - kChecksumSize;
   stored = binary_io_internal::LoadLittle<std::uint32_t>(file.data() + body_end);
-  if (stored != Fnv1a32(file.substr(0, body_end))) return at(body_end, "checksum mismatch (corrupt or truncated file)");
+  if (stored != Fnv1a32(file.substr(0, body_end)))
+    return at(body_end, "checksum mismatch (corrupt or truncated file)");
   constexpr std::size_t kBodyStart = kMagicSize + kVersionSize;
-  return BinaryReader(file.substr(kBodyStart, body_end - kBodyStart), std::move(source), kBodyStart);
+  return BinaryReader(file.substr(kBodyStart, body_end - kBodyStart), std::move(source),
+                      kBodyStart);
 }
 
 }  // namespace facecast

@@ -8,7 +8,9 @@
 namespace facecast {
 
 FlagParser::FlagParser(std::string program, std::string usage, std::string description)
-    : program_(std::move(program)), usage_(std::move(usage)), description_(std::move(description)) {}
+    : program_(std::move(program)),
+      usage_(std::move(usage)),
+      description_(std::move(description)) {}
 
 void FlagParser::AddString(std::string name, std::string* out, std::string value_name,
                            std::string help, Requirement requirement) {
@@ -45,8 +47,8 @@ void FlagParser::AddInt(std::string name, std::int64_t* out, std::string value_n
                     }});
 }
 
-void FlagParser::AddDouble(std::string name, double* out, std::string value_name,
-                           std::string help, Requirement requirement) {
+void FlagParser::AddDouble(std::string name, double* out, std::string value_name, std::string help,
+                           Requirement requirement) {
   flags_.push_back({std::move(name), std::move(value_name), std::move(help),
                     requirement == kRequired, false, false,
                     [out](const std::string& v, std::string* why) {
@@ -135,8 +137,10 @@ std::string FlagParser::Help() const {
   std::string text = "Usage: " + program_ + " " + usage_ + "\n\n" + description_ + "\n\nOptions:\n";
   for (const Flag& flag : flags_) {
     std::string left = "  --" + flag.name + (flag.value_name.empty() ? "" : " " + flag.value_name);
-    if (left.size() < 30) left.resize(30, ' ');
-    else left += "\n" + std::string(30, ' ');
+    if (left.size() < 30)
+      left.resize(30, ' ');
+    else
+      left += "\n" + std::string(30, ' ');
     text += left + flag.help + (flag.required ? " (required)" : "") + "\n";
   }
   text += "  --help                      show this help and exit\n";

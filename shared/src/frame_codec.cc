@@ -114,11 +114,16 @@ class Reader {
     std::uint64_t ignored = 0;
     std::span<const std::uint8_t> ignored_bytes;
     switch (type) {
-      case kVarint: return Varint(&ignored);
-      case kFixed64: return Fixed(8, &ignored);
-      case kLengthDelimited: return Bytes(&ignored_bytes);
-      case kFixed32: return Fixed(4, &ignored);
-      default: return DecodeError::kBadWireType;
+      case kVarint:
+        return Varint(&ignored);
+      case kFixed64:
+        return Fixed(8, &ignored);
+      case kLengthDelimited:
+        return Bytes(&ignored_bytes);
+      case kFixed32:
+        return Fixed(4, &ignored);
+      default:
+        return DecodeError::kBadWireType;
     }
   }
 
@@ -165,7 +170,8 @@ DecodeError UnpackPose(std::span<const std::uint8_t> in, HeadPose* pose) {
   if (in.size() != kPoseBytes) return DecodeError::kBadPoseLength;
   const std::uint8_t* bytes = in.data();
   for (int i = 0; i < 3; ++i) {
-    auto mm = static_cast<std::int16_t>(static_cast<std::uint16_t>(GetBits(bytes, 16 * static_cast<std::size_t>(i), 16)));
+    auto mm = static_cast<std::int16_t>(
+        static_cast<std::uint16_t>(GetBits(bytes, 16 * static_cast<std::size_t>(i), 16)));
     if (mm == -32768) return DecodeError::kOutOfRange;  // The encoder's range is symmetric.
     pose->position_m[i] = static_cast<float>(mm) / 1000.0f;
   }
@@ -194,18 +200,30 @@ DecodeError UnpackPose(std::span<const std::uint8_t> in, HeadPose* pose) {
 
 std::string_view ToString(DecodeError error) {
   switch (error) {
-    case DecodeError::kNone: return "ok";
-    case DecodeError::kTruncated: return "truncated";
-    case DecodeError::kBadVarint: return "bad varint";
-    case DecodeError::kBadWireType: return "bad wire type or field number";
-    case DecodeError::kWrongWireType: return "wrong wire type for a known field";
-    case DecodeError::kBadWeightsLength: return "weights field is not 35 bytes";
-    case DecodeError::kBadPoseLength: return "pose field is not 11 bytes";
-    case DecodeError::kBadRotation: return "rotation is not a unit quaternion";
-    case DecodeError::kOutOfRange: return "value out of range";
-    case DecodeError::kMissingField: return "required field missing";
-    case DecodeError::kDuplicateField: return "field repeated";
-    case DecodeError::kUnknownSchema: return "unknown schema";
+    case DecodeError::kNone:
+      return "ok";
+    case DecodeError::kTruncated:
+      return "truncated";
+    case DecodeError::kBadVarint:
+      return "bad varint";
+    case DecodeError::kBadWireType:
+      return "bad wire type or field number";
+    case DecodeError::kWrongWireType:
+      return "wrong wire type for a known field";
+    case DecodeError::kBadWeightsLength:
+      return "weights field is not 35 bytes";
+    case DecodeError::kBadPoseLength:
+      return "pose field is not 11 bytes";
+    case DecodeError::kBadRotation:
+      return "rotation is not a unit quaternion";
+    case DecodeError::kOutOfRange:
+      return "value out of range";
+    case DecodeError::kMissingField:
+      return "required field missing";
+    case DecodeError::kDuplicateField:
+      return "field repeated";
+    case DecodeError::kUnknownSchema:
+      return "unknown schema";
   }
   return "unknown error";
 }
@@ -278,11 +296,11 @@ DecodeError DecodeFrame(std::span<const std::uint8_t> in, Frame* frame) {
     std::uint32_t bit = 1u << number;
     if (seen & bit) return DecodeError::kDuplicateField;
     seen |= bit;
-    static constexpr WireType kExpected[] = {kVarint, kFixed32, kVarint, kFixed64,
+    static constexpr WireType kExpected[] = {kVarint,          kFixed32,         kVarint, kFixed64,
                                              kLengthDelimited, kLengthDelimited, kVarint, kVarint};
     if (type != kExpected[number]) {
       return type == 3 || type == 4 || type > 5 ? DecodeError::kBadWireType
-                                                 : DecodeError::kWrongWireType;
+                                                : DecodeError::kWrongWireType;
     }
     std::uint64_t value = 0;
     std::span<const std::uint8_t> bytes;

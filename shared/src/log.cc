@@ -17,11 +17,16 @@ LogSink& Sink() {
 
 const char* LevelTag(LogLevel level) {
   switch (level) {
-    case LogLevel::kDebug: return "debug";
-    case LogLevel::kInfo: return "info";
-    case LogLevel::kWarning: return "warning";
-    case LogLevel::kError: return "error";
-    case LogLevel::kOff: break;
+    case LogLevel::kDebug:
+      return "debug";
+    case LogLevel::kInfo:
+      return "info";
+    case LogLevel::kWarning:
+      return "warning";
+    case LogLevel::kError:
+      return "error";
+    case LogLevel::kOff:
+      break;
   }
   return "off";
 }
@@ -37,8 +42,8 @@ void SetLogLevel(LogLevel level) { g_level.store(static_cast<int>(level)); }
 LogLevel GetLogLevel() { return static_cast<LogLevel>(g_level.load()); }
 
 bool ParseLogLevel(std::string_view word, LogLevel* level) {
-  for (LogLevel candidate : {LogLevel::kDebug, LogLevel::kInfo, LogLevel::kWarning,
-                             LogLevel::kError, LogLevel::kOff}) {
+  for (LogLevel candidate :
+       {LogLevel::kDebug, LogLevel::kInfo, LogLevel::kWarning, LogLevel::kError, LogLevel::kOff}) {
     if (word == LevelTag(candidate)) {
       *level = candidate;
       return true;
@@ -64,8 +69,8 @@ void Log(LogLevel level, const char* format, ...) {
   char out[1100];
   int m = std::snprintf(out, sizeof out, "[%s] %.*s\n", LevelTag(level), static_cast<int>(length),
                         line);
-  if (m > 0) std::fwrite(out, 1, static_cast<std::size_t>(m) < sizeof out ? m : sizeof out - 1,
-                         stderr);
+  if (m > 0)
+    std::fwrite(out, 1, static_cast<std::size_t>(m) < sizeof out ? m : sizeof out - 1, stderr);
 }
 
 bool RateLimitedLog::Allow(std::uint64_t* suppressed) {

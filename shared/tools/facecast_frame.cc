@@ -17,9 +17,12 @@ namespace {
 constexpr const char* kHelp =
     "Usage: facecast-frame encode [KEY=VALUE ...]\n"
     "       facecast-frame decode HEX\n\n"
-    "Encodes a frame into its FramePayload bytes (printed as hex), or decodes hex back into the same\n"
-    "KEY=VALUE words. Keys: participant, sequence, time_us (whole numbers), position=X,Y,Z (metres),\n"
-    "rotation=W,X,Y,Z (normalised), confidence (0..1), flags (whole number, FrameFlag bits), and any\n"
+    "Encodes a frame into its FramePayload bytes (printed as hex), or decodes hex back into the "
+    "same\n"
+    "KEY=VALUE words. Keys: participant, sequence, time_us (whole numbers), position=X,Y,Z "
+    "(metres),\n"
+    "rotation=W,X,Y,Z (normalised), confidence (0..1), flags (whole number, FrameFlag bits), and "
+    "any\n"
     "of the 28 channel names in any ARKit spelling (weights, 0..1; unnamed channels are 0).\n"
     "See shared/PROTOCOL.md, \"Frame payload\".\n";
 
@@ -53,12 +56,18 @@ int Encode(int argc, char** argv) {
     std::string_view key = word.substr(0, eq), value = word.substr(eq + 1);
     bool ok = false;
     unsigned flags = 0;
-    if (key == "participant") ok = ParseWhole(value, &frame.participant_id);
-    else if (key == "sequence") ok = ParseWhole(value, &frame.sequence);
-    else if (key == "time_us") ok = ParseWhole(value, &frame.capture_time_us);
-    else if (key == "position") ok = ParseNumbers(value, frame.head.position_m.data(), 3);
-    else if (key == "rotation") ok = ParseNumbers(value, frame.head.rotation_wxyz.data(), 4);
-    else if (key == "confidence") ok = ParseNumbers(value, &frame.confidence, 1);
+    if (key == "participant")
+      ok = ParseWhole(value, &frame.participant_id);
+    else if (key == "sequence")
+      ok = ParseWhole(value, &frame.sequence);
+    else if (key == "time_us")
+      ok = ParseWhole(value, &frame.capture_time_us);
+    else if (key == "position")
+      ok = ParseNumbers(value, frame.head.position_m.data(), 3);
+    else if (key == "rotation")
+      ok = ParseNumbers(value, frame.head.rotation_wxyz.data(), 4);
+    else if (key == "confidence")
+      ok = ParseNumbers(value, &frame.confidence, 1);
     else if (key == "flags") {
       ok = ParseWhole(value, &flags) && flags < 256;
       frame.flags = static_cast<std::uint8_t>(flags);
@@ -107,13 +116,13 @@ int Decode(const char* hex) {
                  facecast::ToString(error).data());
     return 1;
   }
-  std::printf("participant=%u sequence=%u time_us=%llu position=%.3f,%.3f,%.3f "
-              "rotation=%.4f,%.4f,%.4f,%.4f confidence=%.3f flags=%u",
-              frame.participant_id, frame.sequence,
-              static_cast<unsigned long long>(frame.capture_time_us), frame.head.position_m[0],
-              frame.head.position_m[1], frame.head.position_m[2], frame.head.rotation_wxyz[0],
-              frame.head.rotation_wxyz[1], frame.head.rotation_wxyz[2],
-              frame.head.rotation_wxyz[3], frame.confidence, frame.flags);
+  std::printf(
+      "participant=%u sequence=%u time_us=%llu position=%.3f,%.3f,%.3f "
+      "rotation=%.4f,%.4f,%.4f,%.4f confidence=%.3f flags=%u",
+      frame.participant_id, frame.sequence, static_cast<unsigned long long>(frame.capture_time_us),
+      frame.head.position_m[0], frame.head.position_m[1], frame.head.position_m[2],
+      frame.head.rotation_wxyz[0], frame.head.rotation_wxyz[1], frame.head.rotation_wxyz[2],
+      frame.head.rotation_wxyz[3], frame.confidence, frame.flags);
   for (int i = 0; i < facecast::kChannelCount; ++i) {
     if (frame.weights[i] == 0) continue;
     std::printf(" %.*s=%.4f", static_cast<int>(facecast::kChannels[i].name.size()),

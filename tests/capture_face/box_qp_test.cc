@@ -1,13 +1,13 @@
 // The bounded solvers against an exhaustive active-set enumeration on small problems (every
-// assignment of each variable to lower / upper / free, keeping the feasible KKT point), on the bounds,
-// warm starts, and without allocation.
+// assignment of each variable to lower / upper / free, keeping the feasible KKT point), on the
+// bounds, warm starts, and without allocation.
 #define EIGEN_RUNTIME_NO_MALLOC
 #include "facecast/capture/face/box_qp.h"
 
+#include <gtest/gtest.h>
+
 #include <cstdio>
 #include <random>
-
-#include <gtest/gtest.h>
 
 namespace facecast::capture::face {
 namespace {
@@ -54,9 +54,12 @@ BoxQpVector<N> Exhaustive(const Problem<N>& p, int* kkt_points) {
     BoxQpVector<N> x = BoxQpVector<N>::Zero();
     std::vector<int> free;
     for (int i = 0; i < N; ++i) {
-      if (state[i] < 0) x[i] = p.lower[i];
-      else if (state[i] > 0) x[i] = p.upper[i];
-      else free.push_back(i);
+      if (state[i] < 0)
+        x[i] = p.lower[i];
+      else if (state[i] > 0)
+        x[i] = p.upper[i];
+      else
+        free.push_back(i);
     }
     if (!free.empty()) {
       Eigen::MatrixXd af(free.size(), free.size());
@@ -129,7 +132,8 @@ TEST(BoxQp, InteriorSolutionIsTheUnconstrainedOne) {
   const BoxQpVector<4> truth(0.2, 0.4, 0.6, 0.8);
   const BoxQpVector<4> b = a * truth;
   BoxQpVector<4> x = BoxQpVector<4>::Zero();
-  const BoxQpSummary s = SolveBoxQpActiveSet<4>(a, b, BoxQpVector<4>::Zero(), BoxQpVector<4>::Ones(), &x);
+  const BoxQpSummary s =
+      SolveBoxQpActiveSet<4>(a, b, BoxQpVector<4>::Zero(), BoxQpVector<4>::Ones(), &x);
   EXPECT_EQ(s.free_count, 4);
   EXPECT_LT((x - truth).norm(), 1e-12);
 }

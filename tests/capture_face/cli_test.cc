@@ -1,11 +1,11 @@
 // The subcommands end to end through the real executable: render -> personalize -> track, with a
 // corrupt frame in the sequence (reported and skipped, not fatal), --help, and bad flags.
+#include <gtest/gtest.h>
+
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
-
-#include <gtest/gtest.h>
 
 #include "facecast/shared/csv.h"
 #include "facecast/shared/files.h"
@@ -24,8 +24,8 @@ CliRun Capture(const std::string& args) {
   const char* bin = std::getenv("FACECAST_BIN_DIR");
   const fs::path dir = fs::temp_directory_path() / ("facecast_cli_" + std::to_string(::getpid()));
   fs::create_directories(dir);
-  const std::string cmd = std::string(bin ? bin : ".") + "/facecast-capture " + args + " >" + (dir / "out").string() + " 2>" +
-                          (dir / "err").string();
+  const std::string cmd = std::string(bin ? bin : ".") + "/facecast-capture " + args + " >" +
+                          (dir / "out").string() + " 2>" + (dir / "err").string();
   CliRun r;
   const int status = std::system(cmd.c_str());
   r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -37,7 +37,8 @@ CliRun Capture(const std::string& args) {
 class CaptureFaceCli : public ::testing::Test {
  protected:
   void SetUp() override {
-    if (std::getenv("FACECAST_BIN_DIR") == nullptr || !fs::exists(fs::path(std::getenv("FACECAST_BIN_DIR")) / "facecast-capture")) {
+    if (std::getenv("FACECAST_BIN_DIR") == nullptr ||
+        !fs::exists(fs::path(std::getenv("FACECAST_BIN_DIR")) / "facecast-capture")) {
       GTEST_SKIP() << "facecast-capture not built (FACECAST_BIN_DIR)";
     }
     dir_ = fs::temp_directory_path() / ("facecast_cli_data_" + std::to_string(::getpid()));
@@ -59,7 +60,8 @@ TEST_F(CaptureFaceCli, EveryCommandHasHelp) {
   EXPECT_NE(live.code, 0);
   const CliRun usage = Capture("track --out /tmp/x.csv");
   EXPECT_EQ(usage.code, 2) << usage.err;
-  const CliRun bad = Capture("track --face /nonexistent.model --sequence /nonexistent --out /tmp/x.csv");
+  const CliRun bad =
+      Capture("track --face /nonexistent.model --sequence /nonexistent --out /tmp/x.csv");
   EXPECT_NE(bad.code, 0);
   EXPECT_NE(bad.err.find("/nonexistent"), std::string::npos) << bad.err;
 }
@@ -89,7 +91,8 @@ TEST_F(CaptureFaceCli, RenderPersonalizeTrackWithACorruptFrame) {
   EXPECT_TRUE(table->Column("t").has_value());
   EXPECT_TRUE(table->Column("b.jawOpen").has_value());
   EXPECT_TRUE(table->Column("b.mouthRollUpper").has_value());
-  EXPECT_FALSE(table->Column("b.browInnerUp").has_value()) << "only the 20 lower-face channels are tracked";
+  EXPECT_FALSE(table->Column("b.browInnerUp").has_value())
+      << "only the 20 lower-face channels are tracked";
   auto truth = facecast::CsvTable::Load(dir_ / "seq/truth.csv");
   ASSERT_TRUE(truth.ok());
   EXPECT_EQ(truth->column_count(), 29u);
@@ -99,7 +102,8 @@ TEST_F(CaptureFaceCli, RenderTakesArkitCurves) {
   const char* ref = std::getenv("FACECAST_ASSETS_REF");
   const fs::path curves = fs::path(ref ? ref : "") / "curves/livelinkface/facial.csv";
   if (!fs::exists(curves)) GTEST_SKIP() << "no reference curves";
-  const CliRun r = Capture("render --out " + (dir_ / "curves").string() + " --curves " + curves.string() + " --frames 5");
+  const CliRun r = Capture("render --out " + (dir_ / "curves").string() + " --curves " +
+                           curves.string() + " --frames 5");
   ASSERT_EQ(r.code, 0) << r.err;
   auto truth = facecast::CsvTable::Load(dir_ / "curves/truth.csv");
   ASSERT_TRUE(truth.ok());

@@ -1,5 +1,10 @@
-// The generated face model: determinism (against the committed assets), topology, per-channel regions,
-// left/right mirror symmetry, the binary and glTF forms, and the ARKit glTF loader.
+// The generated face model: determinism (against the committed assets), topology, per-channel
+// regions, left/right mirror symmetry, the binary and glTF forms, and the ARKit glTF loader.
+#include "facecast/capture/face/face_model.h"
+
+#include <gtest/gtest.h>
+#include <tiny_gltf.h>
+
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -7,11 +12,7 @@
 #include <set>
 #include <string>
 
-#include <gtest/gtest.h>
-#include <tiny_gltf.h>
-
 #include "facecast/capture/face/face_generator.h"
-#include "facecast/capture/face/face_model.h"
 #include "facecast/capture/face/gltf_avatar.h"
 #include "facecast/shared/files.h"
 
@@ -24,7 +25,8 @@ const FaceModel& Model() {
 }
 
 std::filesystem::path TempPath(const std::string& name) {
-  return std::filesystem::temp_directory_path() / ("facecast_face_test_" + std::to_string(::getpid()) + "_" + name);
+  return std::filesystem::temp_directory_path() /
+         ("facecast_face_test_" + std::to_string(::getpid()) + "_" + name);
 }
 
 float MaxDelta(const std::vector<Eigen::Vector3f>& d) {
@@ -46,14 +48,16 @@ TEST(FaceGenerator, CommittedAvatarsMatchTheGenerator) {
   const char* source = std::getenv("FACECAST_SOURCE_DIR");
   if (source == nullptr) GTEST_SKIP() << "FACECAST_SOURCE_DIR not set";
   for (auto [name, identity] : {std::pair<const char*, int>{"a", 1}, {"b", 2}}) {
-    const std::filesystem::path path = std::filesystem::path(source) / "assets/face" / (std::string("facecast_face_") + name + ".glb");
+    const std::filesystem::path path = std::filesystem::path(source) / "assets/face" /
+                                       (std::string("facecast_face_") + name + ".glb");
     Result<FaceModel> loaded = LoadFaceModelAny(path);
     ASSERT_TRUE(loaded.ok()) << loaded.message();
     const FaceModel expected = MakeAvatar(Model(), identity);
     ASSERT_EQ(loaded->neutral.positions.size(), expected.neutral.positions.size()) << path;
     float worst = 0.0f;
     for (std::size_t v = 0; v < expected.neutral.positions.size(); ++v) {
-      worst = std::max(worst, (loaded->neutral.positions[v] - expected.neutral.positions[v]).norm());
+      worst =
+          std::max(worst, (loaded->neutral.positions[v] - expected.neutral.positions[v]).norm());
       for (int c = 0; c < kChannelCount; ++c) {
         worst = std::max(worst, (loaded->expressions[c][v] - expected.expressions[c][v]).norm());
       }
@@ -61,7 +65,8 @@ TEST(FaceGenerator, CommittedAvatarsMatchTheGenerator) {
     // Bit-identical on the machine that generated them; 1 micron allows another libm.
     EXPECT_LT(worst, 1e-6f) << path << " is stale: regenerate with assets/face/regenerate.sh";
   }
-  Result<FaceModel> binary = LoadFaceModel(std::filesystem::path(source) / "assets/face/facecast_face.fcface");
+  Result<FaceModel> binary =
+      LoadFaceModel(std::filesystem::path(source) / "assets/face/facecast_face.fcface");
   ASSERT_TRUE(binary.ok()) << binary.message();
   ASSERT_EQ(binary->neutral.positions.size(), Model().neutral.positions.size());
   for (std::size_t v = 0; v < Model().neutral.positions.size(); ++v) {
@@ -77,10 +82,12 @@ TEST(FaceGenerator, MeshIsClosedAndConsistentlyOriented) {
   for (std::size_t k = 0; k < mesh.indices.size(); k += 3) {
     for (int e = 0; e < 3; ++e) {
       auto edge = std::make_pair(mesh.indices[k + e], mesh.indices[k + (e + 1) % 3]);
-      EXPECT_TRUE(directed.insert(edge).second) << "edge used twice in one direction: orientation flips";
+      EXPECT_TRUE(directed.insert(edge).second)
+          << "edge used twice in one direction: orientation flips";
     }
   }
-  for (const auto& [a, b] : directed) EXPECT_TRUE(directed.count({b, a})) << "open edge " << a << "-" << b;
+  for (const auto& [a, b] : directed)
+    EXPECT_TRUE(directed.count({b, a})) << "open edge " << a << "-" << b;
   // Outward normals: the front of the face looks along +Z.
   int front = 0, outward = 0;
   for (int v = 0; v < mesh.vertex_count(); ++v) {
@@ -102,16 +109,19 @@ TEST(FaceGenerator, EveryChannelMovesOnlyItsRegion) {
     EXPECT_TRUE(m.has_expression[c]);
     EXPECT_GT(MaxDelta(d), 0.002f) << "moves less than 2 mm";
     EXPECT_LT(MaxDelta(d), 0.035f) << "moves more than 3.5 cm";
-    // mouthLeft/mouthRight shift the whole mouth sideways; the other ...Left/...Right act on one half.
+    // mouthLeft/mouthRight shift the whole mouth sideways; the other ...Left/...Right act on one
+    // half.
     const bool shift = name == "mouthLeft" || name == "mouthRight";
     const bool left = name.ends_with("Left") && !shift, right = name.ends_with("Right") && !shift;
     for (int v = 0; v < m.neutral.vertex_count(); ++v) {
       if (d[v].norm() == 0.0f) continue;
       const Eigen::Vector3f& p = m.neutral.positions[v];
-      const bool lips = std::abs(p.x()) < mouth.corner_x && std::abs(p.y() - mouth.line_y) < 0.010f;  // The lip red and a margin.
+      const bool lips = std::abs(p.x()) < mouth.corner_x &&
+                        std::abs(p.y() - mouth.line_y) < 0.010f;  // The lip red and a margin.
       ASSERT_GT(p.z(), -0.04f) << "vertex " << v << " at the back of the head moves";
       if (shift) {
-        ASSERT_GT(d[v].x() * (name == "mouthLeft" ? 1.0f : -1.0f), 0.0f) << "the mouth shifts the wrong way";
+        ASSERT_GT(d[v].x() * (name == "mouthLeft" ? 1.0f : -1.0f), 0.0f)
+            << "the mouth shifts the wrong way";
       }
       if (left) {
         ASSERT_GT(p.x(), -0.0025f) << "a left channel moves the right half";
@@ -142,7 +152,8 @@ TEST(FaceGenerator, LeftAndRightChannelsMirrorEachOther) {
   // Mirror vertex of each vertex: same part, position (-x, y, z).
   std::vector<int> mirror(n, -1);
   for (int v = 0; v < n; ++v) {
-    const Eigen::Vector3f q(-m.neutral.positions[v].x(), m.neutral.positions[v].y(), m.neutral.positions[v].z());
+    const Eigen::Vector3f q(-m.neutral.positions[v].x(), m.neutral.positions[v].y(),
+                            m.neutral.positions[v].z());
     float best = 1e9f;
     for (int w = 0; w < n; ++w) {
       if (m.parts[w] != m.parts[v]) continue;
@@ -173,7 +184,8 @@ TEST(FaceGenerator, IdentityComponentsAreOrthogonalAndOrdered) {
   ASSERT_EQ(static_cast<int>(m.identity.size()), kIdentityComponentCount);
   auto dot = [&](int a, int b) {
     double s = 0.0;
-    for (int v = 0; v < m.neutral.vertex_count(); ++v) s += m.identity[a][v].cast<double>().dot(m.identity[b][v].cast<double>());
+    for (int v = 0; v < m.neutral.vertex_count(); ++v)
+      s += m.identity[a][v].cast<double>().dot(m.identity[b][v].cast<double>());
     return s;
   };
   for (int a = 0; a < kIdentityComponentCount; ++a) {
@@ -181,7 +193,8 @@ TEST(FaceGenerator, IdentityComponentsAreOrthogonalAndOrdered) {
     if (a > 0) {
       EXPECT_LE(dot(a, a), dot(a - 1, a - 1) * 1.0001);
     }
-    for (int b = 0; b < a; ++b) EXPECT_LT(std::abs(dot(a, b)) / std::sqrt(dot(a, a) * dot(b, b)), 1e-4);
+    for (int b = 0; b < a; ++b)
+      EXPECT_LT(std::abs(dot(a, b)) / std::sqrt(dot(a, a) * dot(b, b)), 1e-4);
   }
   EXPECT_EQ(IdentityCoefficients(0), std::vector<double>(kIdentityComponentCount, 0.0));
   EXPECT_NE(IdentityCoefficients(1), IdentityCoefficients(2));
@@ -244,7 +257,8 @@ TEST(GltfAvatar, HasHeadNodeTargetsNamedByChannelAndRoundTrips) {
     EXPECT_EQ(names.Get(c).Get<std::string>(), kChannels[c].name);
     EXPECT_TRUE(prim.targets[c].count("POSITION") && prim.targets[c].count("NORMAL"));
   }
-  for (const char* attribute : {"POSITION", "NORMAL", "TEXCOORD_0", "COLOR_0"}) EXPECT_TRUE(prim.attributes.count(attribute)) << attribute;
+  for (const char* attribute : {"POSITION", "NORMAL", "TEXCOORD_0", "COLOR_0"})
+    EXPECT_TRUE(prim.attributes.count(attribute)) << attribute;
   const auto& base = g.materials.at(0).pbrMetallicRoughness.baseColorFactor;
   EXPECT_NEAR(base[0], options.skin.x(), 1e-6);
 
@@ -252,16 +266,19 @@ TEST(GltfAvatar, HasHeadNodeTargetsNamedByChannelAndRoundTrips) {
   ASSERT_TRUE(back.ok()) << back.message();
   EXPECT_EQ(back->neutral.positions, avatar.neutral.positions);
   EXPECT_EQ(back->neutral.indices, avatar.neutral.indices);
-  for (int c = 0; c < kChannelCount; ++c) EXPECT_EQ(back->expressions[c], avatar.expressions[c]) << kChannels[c].name;
+  for (int c = 0; c < kChannelCount; ++c)
+    EXPECT_EQ(back->expressions[c], avatar.expressions[c]) << kChannels[c].name;
   std::filesystem::remove(path);
 }
 
 TEST(GltfAvatar, LoadsArkitNamedFacecapModel) {
   const char* ref = std::getenv("FACECAST_ASSETS_REF");
-  if (ref == nullptr || !std::filesystem::exists(std::filesystem::path(ref) / "gltf/facecap/facecap_plain.glb")) {
+  if (ref == nullptr ||
+      !std::filesystem::exists(std::filesystem::path(ref) / "gltf/facecap/facecap_plain.glb")) {
     GTEST_SKIP() << "FACECAST_ASSETS_REF/gltf/facecap/facecap_plain.glb not available";
   }
-  Result<FaceModel> m = LoadFaceModelAny(std::filesystem::path(ref) / "gltf/facecap/facecap_plain.glb");
+  Result<FaceModel> m =
+      LoadFaceModelAny(std::filesystem::path(ref) / "gltf/facecap/facecap_plain.glb");
   ASSERT_TRUE(m.ok()) << m.message();
   int present = 0;
   for (int c = 0; c < kChannelCount; ++c) present += m->has_expression[c];
@@ -274,7 +291,8 @@ TEST(GltfAvatar, LoadsArkitNamedFacecapModel) {
   for (const char* name : {"mouthSmileLeft", "browDownLeft", "mouthFrownLeft"}) {
     const int c = *ChannelIndex(name);
     double moment = 0.0;
-    for (std::size_t v = 0; v < m->neutral.positions.size(); ++v) moment += m->expressions[c][v].norm() * m->neutral.positions[v].x();
+    for (std::size_t v = 0; v < m->neutral.positions.size(); ++v)
+      moment += m->expressions[c][v].norm() * m->neutral.positions[v].x();
     EXPECT_GT(moment, 0.0) << name;
   }
   // A corrupt glTF is an error that names the file.

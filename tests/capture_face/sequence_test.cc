@@ -1,14 +1,15 @@
 // Recorded sequences (write/read round trip, faults reported per frame), intrinsics JSON, the
 // synthetic camera's geometry against the model, and the live-camera backend report.
-#include <cmath>
-#include <filesystem>
-#include <string>
+#include "facecast/capture/face/sequence.h"
 
 #include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
 #include <opencv2/imgcodecs.hpp>
+#include <string>
 
 #include "facecast/capture/face/face_generator.h"
-#include "facecast/capture/face/sequence.h"
 #include "facecast/capture/face/synthetic_camera.h"
 #include "facecast/shared/files.h"
 
@@ -16,7 +17,8 @@ namespace facecast::capture::face {
 namespace {
 
 std::filesystem::path TempDir(const std::string& name) {
-  auto dir = std::filesystem::temp_directory_path() / ("facecast_seq_test_" + std::to_string(::getpid()) + "_" + name);
+  auto dir = std::filesystem::temp_directory_path() /
+             ("facecast_seq_test_" + std::to_string(::getpid()) + "_" + name);
   std::filesystem::remove_all(dir);
   return dir;
 }
@@ -97,13 +99,18 @@ TEST(Sequence, MissingOrCorruptFrameFailsOnlyThatFrame) {
 TEST(Sequence, BadIntrinsicsAndTimestampsNameTheProblem) {
   const auto dir = TempDir("bad");
   std::filesystem::create_directories(dir);
-  ASSERT_TRUE(WriteFileAtomically(dir / "intrinsics.json", R"({"width": 320, "height": 240, "fx": "big", "fy": 300, "cx": 1, "cy": 1})").ok());
+  ASSERT_TRUE(WriteFileAtomically(
+                  dir / "intrinsics.json",
+                  R"({"width": 320, "height": 240, "fx": "big", "fy": 300, "cx": 1, "cy": 1})")
+                  .ok());
   ASSERT_TRUE(WriteFileAtomically(dir / "timestamps.txt", "# frame time_s\n000000 0.0\n").ok());
   auto r = SequenceReader::Open(dir);
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.message().find("'fx'"), std::string::npos) << r.message();
   ASSERT_TRUE(SaveIntrinsics(CameraIntrinsics{}, dir / "intrinsics.json").ok());
-  ASSERT_TRUE(WriteFileAtomically(dir / "timestamps.txt", "# frame time_s\n000000 0.0\n000001 zero\n").ok());
+  ASSERT_TRUE(
+      WriteFileAtomically(dir / "timestamps.txt", "# frame time_s\n000000 0.0\n000001 zero\n")
+          .ok());
   r = SequenceReader::Open(dir);
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.message().find("timestamps.txt:3"), std::string::npos) << r.message();
@@ -181,7 +188,8 @@ TEST(LiveCamera, SaysWhichDepthBackendsOpenCvHas) {
   EXPECT_NE(description.find("OpenNI2"), std::string::npos) << description;
   auto camera = OpenLiveDepthCamera(0);
   if (!camera.ok()) {
-    EXPECT_NE(camera.message().find("VideoCapture depth backends"), std::string::npos) << camera.message();
+    EXPECT_NE(camera.message().find("VideoCapture depth backends"), std::string::npos)
+        << camera.message();
   }
 }
 

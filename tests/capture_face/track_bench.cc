@@ -1,12 +1,13 @@
 // Per-frame cost of lower-face tracking at 320x240 on one core: lip features (SDM regressor on HOG
-// features), the bounded blendshape fit, and both together. Run pinned: taskset -c 0 capture_face_bench.
-// Frames are rendered once up front (a held-out identity, noise on), then replayed in a loop.
+// features), the bounded blendshape fit, and both together. Run pinned: taskset -c 0
+// capture_face_bench. Frames are rendered once up front (a held-out identity, noise on), then
+// replayed in a loop.
+#include <benchmark/benchmark.h>
+
 #include <cstdlib>
 #include <filesystem>
 #include <memory>
 #include <vector>
-
-#include <benchmark/benchmark.h>
 
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/lip_regressor.h"
@@ -32,12 +33,15 @@ Fixture& Get() {
     fx->intrinsics = camera.intrinsics();
     const auto performance = RandomPerformance(4242, 60, 30.0);
     fx->frames.resize(performance.size());
-    for (std::size_t i = 0; i < performance.size(); ++i) camera.Render(performance[i], Eigen::Isometry3f::Identity(), i / 30.0, &fx->frames[i]);
-    auto created = FaceTracker::Create(fx->avatar, fx->intrinsics, NominalCameraFromModel(fx->avatar), TrackerOptions{});
+    for (std::size_t i = 0; i < performance.size(); ++i)
+      camera.Render(performance[i], Eigen::Isometry3f::Identity(), i / 30.0, &fx->frames[i]);
+    auto created = FaceTracker::Create(fx->avatar, fx->intrinsics,
+                                       NominalCameraFromModel(fx->avatar), TrackerOptions{});
     fx->tracker = std::move(*created);
     fx->tracker->LockPose(fx->frames[0]);
     const char* source = std::getenv("FACECAST_SOURCE_DIR");
-    const std::filesystem::path path = std::filesystem::path(source ? source : ".") / "assets/face/facecast_lips.sdm";
+    const std::filesystem::path path =
+        std::filesystem::path(source ? source : ".") / "assets/face/facecast_lips.sdm";
     auto reg = LipRegressor::Load(path);
     if (reg.ok()) fx->regressor = std::move(*reg);
     return fx;
@@ -91,9 +95,18 @@ void BM_FeaturesAndFit(benchmark::State& state) {
   }
 }
 
-BENCHMARK(BM_LipFeatures)->Unit(benchmark::kMicrosecond)->Repetitions(9)->ReportAggregatesOnly(true);
-BENCHMARK(BM_BlendshapeFit)->Unit(benchmark::kMicrosecond)->Repetitions(9)->ReportAggregatesOnly(true);
-BENCHMARK(BM_FeaturesAndFit)->Unit(benchmark::kMicrosecond)->Repetitions(9)->ReportAggregatesOnly(true);
+BENCHMARK(BM_LipFeatures)
+    ->Unit(benchmark::kMicrosecond)
+    ->Repetitions(9)
+    ->ReportAggregatesOnly(true);
+BENCHMARK(BM_BlendshapeFit)
+    ->Unit(benchmark::kMicrosecond)
+    ->Repetitions(9)
+    ->ReportAggregatesOnly(true);
+BENCHMARK(BM_FeaturesAndFit)
+    ->Unit(benchmark::kMicrosecond)
+    ->Repetitions(9)
+    ->ReportAggregatesOnly(true);
 
 }  // namespace
 }  // namespace facecast::capture::face

@@ -1,12 +1,12 @@
 // ICP, deformation transfer, personalisation, FACE.model, per-frame tracking accuracy on synthetic
 // renders of known coefficients, and the allocation-free hot path (counting operator new).
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <random>
-
-#include <gtest/gtest.h>
 
 #include "counting_allocator.h"
 #include "facecast/capture/face/face_generator.h"
@@ -39,7 +39,8 @@ TEST(Icp, RecoversAKnownRigidTransform) {
     normals.push_back(m.normals[v].cast<double>());
   }
   Eigen::Isometry3d truth = Eigen::Isometry3d::Identity();
-  truth.linear() = (Eigen::AngleAxisd(0.05, Eigen::Vector3d(0.3, 1.0, 0.2).normalized())).toRotationMatrix();
+  truth.linear() =
+      (Eigen::AngleAxisd(0.05, Eigen::Vector3d(0.3, 1.0, 0.2).normalized())).toRotationMatrix();
   truth.translation() = Eigen::Vector3d(0.004, -0.003, 0.002);
   for (std::size_t i = 0; i < points.size(); i += 3) source.push_back(truth.inverse() * points[i]);
   PointToPlaneIcp icp(points, normals, 0.01);
@@ -49,11 +50,13 @@ TEST(Icp, RecoversAKnownRigidTransform) {
   EXPECT_GT(r.fitness, 0.99);
   EXPECT_LT(r.inlier_rmse, 1e-5);
   EXPECT_LT((r.transformation.translation() - truth.translation()).norm(), 1e-4);
-  EXPECT_LT(Eigen::AngleAxisd(r.transformation.linear().transpose() * truth.linear()).angle(), 1e-3);
+  EXPECT_LT(Eigen::AngleAxisd(r.transformation.linear().transpose() * truth.linear()).angle(),
+            1e-3);
 }
 
 TEST(Icp, DegradesGracefullyWithoutOverlap) {
-  std::vector<Eigen::Vector3d> points = {{0, 0, 0}, {0.01, 0, 0}, {0, 0.01, 0}}, normals(3, Eigen::Vector3d::UnitZ());
+  std::vector<Eigen::Vector3d> points = {{0, 0, 0}, {0.01, 0, 0}, {0, 0.01, 0}},
+                               normals(3, Eigen::Vector3d::UnitZ());
   PointToPlaneIcp icp(points, normals, 0.01);
   std::vector<Eigen::Vector3d> far(50, Eigen::Vector3d(1.0, 1.0, 1.0));
   Eigen::Isometry3d initial = Eigen::Isometry3d::Identity();
@@ -72,7 +75,8 @@ TEST(Icp, AlignsTheModelToRenderedDepthFromANearbyPose) {
   camera.Render({}, Eigen::Isometry3f::Identity(), 0.0, &frame);
   Eigen::Isometry3f guess = camera.CameraFromModel();
   guess.translation() += Eigen::Vector3f(0.003, -0.002, 0.004);
-  guess.linear() = Eigen::AngleAxisf(0.03f, Eigen::Vector3f::UnitY()).toRotationMatrix() * guess.linear();
+  guess.linear() =
+      Eigen::AngleAxisf(0.03f, Eigen::Vector3f::UnitY()).toRotationMatrix() * guess.linear();
   TrackerOptions options;
   options.lock_icp_iterations = 15;
   auto tracker = FaceTracker::Create(avatar, camera.intrinsics(), guess, options);
@@ -80,7 +84,8 @@ TEST(Icp, AlignsTheModelToRenderedDepthFromANearbyPose) {
   const IcpResult r = (*tracker)->LockPose(frame);
   EXPECT_GT(r.fitness, 0.9);
   EXPECT_LT(r.inlier_rmse, 0.001);
-  const Eigen::Isometry3f error = (*tracker)->camera_from_model() * camera.CameraFromModel().inverse();
+  const Eigen::Isometry3f error =
+      (*tracker)->camera_from_model() * camera.CameraFromModel().inverse();
   EXPECT_LT(error.translation().norm(), 0.0007f);
   EXPECT_LT(Eigen::AngleAxisf(error.linear()).angle(), 0.005f);
 }
@@ -88,18 +93,20 @@ TEST(Icp, AlignsTheModelToRenderedDepthFromANearbyPose) {
 TEST(DeformationTransfer, OntoTheSourceReproducesTheSourceExpressions) {
   const FaceModel& m = Generic();
   std::vector<std::vector<Eigen::Vector3f>> deltas(m.expressions.begin(), m.expressions.end());
-  const auto out = TransferDeformations(m.neutral.positions, deltas, m.neutral.positions, m.neutral.indices);
+  const auto out =
+      TransferDeformations(m.neutral.positions, deltas, m.neutral.positions, m.neutral.indices);
   ASSERT_EQ(out.size(), deltas.size());
   for (int c = 0; c < kChannelCount; ++c) {
     float worst = 0.0f;
-    for (int v = 0; v < m.neutral.vertex_count(); ++v) worst = std::max(worst, (out[c][v] - deltas[c][v]).norm());
+    for (int v = 0; v < m.neutral.vertex_count(); ++v)
+      worst = std::max(worst, (out[c][v] - deltas[c][v]).norm());
     EXPECT_LT(worst, 1e-5f) << kChannels[c].name;  // 10 micrometres (float round trip of ~0.1 m).
   }
 }
 
 TEST(DeformationTransfer, OntoAScaledAndShiftedSourceScalesTheDeltas) {
-  // Deformation gradients are invariant to uniform scale and translation, so the exact transfer onto
-  // s * source + t is s * delta: an independent closed form.
+  // Deformation gradients are invariant to uniform scale and translation, so the exact transfer
+  // onto s * source + t is s * delta: an independent closed form.
   const FaceModel& m = Generic();
   std::vector<Eigen::Vector3f> target = m.neutral.positions;
   for (auto& p : target) p = 1.1f * p + Eigen::Vector3f(0.01f, -0.02f, 0.005f);
@@ -108,7 +115,8 @@ TEST(DeformationTransfer, OntoAScaledAndShiftedSourceScalesTheDeltas) {
   const auto out = TransferDeformations(m.neutral.positions, deltas, target, m.neutral.indices);
   for (int e = 0; e < 2; ++e) {
     float worst = 0.0f;
-    for (int v = 0; v < m.neutral.vertex_count(); ++v) worst = std::max(worst, (out[e][v] - 1.1f * deltas[e][v]).norm());
+    for (int v = 0; v < m.neutral.vertex_count(); ++v)
+      worst = std::max(worst, (out[e][v] - 1.1f * deltas[e][v]).norm());
     EXPECT_LT(worst, 2e-5f);
   }
 }
@@ -118,14 +126,16 @@ TEST(Personalize, FitsIdentityAndPoseFromANeutralCapture) {
   const FaceModel truth = MakeAvatar(Generic(), identity);
   SyntheticCamera camera(truth, SyntheticCameraOptions{});
   std::vector<RgbdFrame> frames(5);
-  for (int f = 0; f < 5; ++f) camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &frames[f]);
+  for (int f = 0; f < 5; ++f)
+    camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &frames[f]);
   const auto points = DepthPoints(frames, camera.intrinsics());
   Result<PersonalizeResult> r = Personalize(Generic(), points, PersonalizeOptions{});
   ASSERT_TRUE(r.ok()) << r.message();
   EXPECT_GT(r->icp.fitness, 0.95);
   EXPECT_LT(r->icp.inlier_rmse, 0.001);
   ASSERT_GE(r->fit_rmse_m.size(), 2u);
-  EXPECT_LE(r->fit_rmse_m.back(), r->fit_rmse_m.front() + 1e-6) << "the identity fit must not make the fit worse";
+  EXPECT_LE(r->fit_rmse_m.back(), r->fit_rmse_m.front() + 1e-6)
+      << "the identity fit must not make the fit worse";
   // On the vertices the camera sees, b0 is closer to the true face than the mean face is.
   double err_mean = 0.0, err_fit = 0.0;
   int n = 0;
@@ -133,8 +143,8 @@ TEST(Personalize, FitsIdentityAndPoseFromANeutralCapture) {
   const Eigen::Isometry3f fitted = r->face.camera_from_model;
   for (int v = 0; v < truth.neutral.vertex_count(); ++v) {
     const Eigen::Vector3f p = pose * truth.neutral.positions[v];
-    if (truth.parts[v] == VertexPart::kMouthInterior || truth.neutral.normals[v].z() < 0.5f || std::abs(p.x()) > 0.04f ||
-        std::abs(p.y()) > 0.03f) {
+    if (truth.parts[v] == VertexPart::kMouthInterior || truth.neutral.normals[v].z() < 0.5f ||
+        std::abs(p.x()) > 0.04f || std::abs(p.y()) > 0.03f) {
       continue;
     }
     err_mean += (pose * Generic().neutral.positions[v] - p).norm();
@@ -142,7 +152,8 @@ TEST(Personalize, FitsIdentityAndPoseFromANeutralCapture) {
     ++n;
   }
   ASSERT_GT(n, 200);
-  std::printf("personalize: mean face %.3f mm, fitted %.3f mm from the true face (seen region)\n", 1000 * err_mean / n, 1000 * err_fit / n);
+  std::printf("personalize: mean face %.3f mm, fitted %.3f mm from the true face (seen region)\n",
+              1000 * err_mean / n, 1000 * err_fit / n);
   EXPECT_LT(err_fit / n, 0.6 * err_mean / n);
   EXPECT_LT(err_fit / n, 0.0008);
   // The transferred expressions are those of the generic model where the shape did not change much.
@@ -150,7 +161,8 @@ TEST(Personalize, FitsIdentityAndPoseFromANeutralCapture) {
   EXPECT_GT(r->face.model.expressions[jaw][truth.landmarks[16]].norm(), 0.01f);
 
   // FACE.model round trip and corruption.
-  const auto path = std::filesystem::temp_directory_path() / ("facecast_face_" + std::to_string(::getpid()) + ".model");
+  const auto path = std::filesystem::temp_directory_path() /
+                    ("facecast_face_" + std::to_string(::getpid()) + ".model");
   ASSERT_TRUE(SavePersonalFace(r->face, path).ok());
   Result<PersonalFace> back = LoadPersonalFace(path);
   ASSERT_TRUE(back.ok()) << back.message();
@@ -171,12 +183,15 @@ struct Accuracy {
   std::array<double, kChannelCount> per_channel{};
 };
 
-// Renders `frames` of a random performance of avatar `identity` and tracks them with the true model.
-Accuracy TrackSynthetic(std::uint64_t identity, int frames, bool noisy, bool landmarks, long* allocations = nullptr) {
+// Renders `frames` of a random performance of avatar `identity` and tracks them with the true
+// model.
+Accuracy TrackSynthetic(std::uint64_t identity, int frames, bool noisy, bool landmarks,
+                        long* allocations = nullptr) {
   const FaceModel avatar = MakeAvatar(Generic(), identity);
   SyntheticCamera camera(avatar, noisy ? SyntheticCameraOptions{} : Clean());
   const auto performance = RandomPerformance(identity, frames, 30.0);
-  auto tracker = FaceTracker::Create(avatar, camera.intrinsics(), NominalCameraFromModel(avatar), TrackerOptions{});
+  auto tracker = FaceTracker::Create(avatar, camera.intrinsics(), NominalCameraFromModel(avatar),
+                                     TrackerOptions{});
   EXPECT_TRUE(tracker.ok()) << tracker.message();
   Accuracy acc;
   RgbdFrame frame;
@@ -218,26 +233,32 @@ TEST(Tracking, RecoversKnownCoefficientsWithNoiseAndLipFeatures) {
 
 TEST(Tracking, DepthAloneTracksTheJaw) {
   const Accuracy a = TrackSynthetic(13, 60, true, false);
-  std::printf("noisy, depth only: mean abs error %.3f, jawOpen %.3f\n", a.mean_abs, a.per_channel[*ChannelIndex("jawOpen")]);
+  std::printf("noisy, depth only: mean abs error %.3f, jawOpen %.3f\n", a.mean_abs,
+              a.per_channel[*ChannelIndex("jawOpen")]);
   EXPECT_LT(a.per_channel[*ChannelIndex("jawOpen")], 0.06);
   EXPECT_LT(a.mean_abs, 0.3);
 }
 
 TEST(Tracking, EndToEndOnAHeldOutPersonWithPersonalisationAndTheCommittedRegressor) {
-  // The whole per-user path: neutral capture -> personalize -> track with the regressed lip features,
-  // for a person (identity 31337, expressions transferred onto their face) the regressor never saw.
+  // The whole per-user path: neutral capture -> personalize -> track with the regressed lip
+  // features, for a person (identity 31337, expressions transferred onto their face) the regressor
+  // never saw.
   const char* source = std::getenv("FACECAST_SOURCE_DIR");
-  const std::filesystem::path sdm = std::filesystem::path(source ? source : "") / "assets/face/facecast_lips.sdm";
+  const std::filesystem::path sdm =
+      std::filesystem::path(source ? source : "") / "assets/face/facecast_lips.sdm";
   if (!std::filesystem::exists(sdm)) GTEST_SKIP() << sdm << " not found";
   Result<std::unique_ptr<LipRegressor>> regressor = LipRegressor::Load(sdm);
   ASSERT_TRUE(regressor.ok()) << regressor.message();
   const FaceModel person = MakeAvatar(Generic(), 31337, true);
   SyntheticCamera camera(person, SyntheticCameraOptions{});
   std::vector<RgbdFrame> neutral(5);
-  for (int f = 0; f < 5; ++f) camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &neutral[f]);
-  Result<PersonalizeResult> personal = Personalize(Generic(), DepthPoints(neutral, camera.intrinsics()), PersonalizeOptions{});
+  for (int f = 0; f < 5; ++f)
+    camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &neutral[f]);
+  Result<PersonalizeResult> personal =
+      Personalize(Generic(), DepthPoints(neutral, camera.intrinsics()), PersonalizeOptions{});
   ASSERT_TRUE(personal.ok()) << personal.message();
-  auto tracker = FaceTracker::Create(personal->face.model, camera.intrinsics(), personal->face.camera_from_model, TrackerOptions{});
+  auto tracker = FaceTracker::Create(personal->face.model, camera.intrinsics(),
+                                     personal->face.camera_from_model, TrackerOptions{});
   ASSERT_TRUE(tracker.ok()) << tracker.message();
   const int frames = 90;
   const auto performance = RandomPerformance(31337, frames, 30.0);
@@ -252,9 +273,12 @@ TEST(Tracking, EndToEndOnAHeldOutPersonWithPersonalisationAndTheCommittedRegress
     (*regressor)->Predict(frame.color, start, &marks);
     landmark_error += MeanLandmarkError(marks, camera.landmarks()) / frames;
     (*tracker)->Track(frame, &marks, &r);
-    for (int c = kFirstLowerChannel; c < kChannelCount; ++c) error += std::abs(r.weights[c] - performance[f][c]) / (frames * kLowerChannelCount);
+    for (int c = kFirstLowerChannel; c < kChannelCount; ++c)
+      error += std::abs(r.weights[c] - performance[f][c]) / (frames * kLowerChannelCount);
   }
-  std::printf("end to end (personalised, regressed lips): mean abs error %.3f, landmark error %.2f px\n", error, landmark_error);
+  std::printf(
+      "end to end (personalised, regressed lips): mean abs error %.3f, landmark error %.2f px\n",
+      error, landmark_error);
   EXPECT_LT(error, 0.12);
   EXPECT_LT(landmark_error, 4.0);
 }
@@ -268,7 +292,8 @@ TEST(Tracking, TrackAllocatesNothing) {
 TEST(Tracking, FrameWithoutDepthKeepsTheWeightsWithZeroConfidence) {
   const FaceModel avatar = MakeAvatar(Generic(), 2);
   SyntheticCamera camera(avatar, Clean());
-  auto tracker = FaceTracker::Create(avatar, camera.intrinsics(), NominalCameraFromModel(avatar), TrackerOptions{});
+  auto tracker = FaceTracker::Create(avatar, camera.intrinsics(), NominalCameraFromModel(avatar),
+                                     TrackerOptions{});
   ASSERT_TRUE(tracker.ok());
   RgbdFrame frame;
   std::array<float, kChannelCount> w{};
@@ -306,7 +331,8 @@ TEST(LipRegressor, LearnsFromRendersAndGeneralisesToNewIdentities) {
   std::printf("lip regressor (120 renders): held-out %.2f px -> %.2f px\n", before, after);
   EXPECT_LT(after, 0.7 * before);
   // Save/load gives the same predictions; Predict allocates nothing.
-  const auto path = std::filesystem::temp_directory_path() / ("facecast_lips_" + std::to_string(::getpid()) + ".sdm");
+  const auto path = std::filesystem::temp_directory_path() /
+                    ("facecast_lips_" + std::to_string(::getpid()) + ".sdm");
   ASSERT_TRUE((*reg)->Save(path).ok());
   Result<std::unique_ptr<LipRegressor>> back = LipRegressor::Load(path);
   ASSERT_TRUE(back.ok()) << back.message();

@@ -15,8 +15,8 @@ std::atomic<bool> g_counting{false};
 std::atomic<long> g_allocations{0};
 }  // namespace
 
-// AddressSanitizer owns malloc itself (the `dev` preset): replacing it there would hand ASan blocks it
-// never allocated, so the sanitizer build skips these tests and the Release build runs them.
+// AddressSanitizer owns malloc itself (the `dev` preset): replacing it there would hand ASan blocks
+// it never allocated, so the sanitizer build skips these tests and the Release build runs them.
 #if defined(__SANITIZE_ADDRESS__)
 #define FACECAST_COUNTING_MALLOC 0
 #elif defined(__has_feature)
@@ -36,7 +36,7 @@ extern "C" void* malloc(std::size_t size) {
 namespace facecast::capture::strain {
 namespace {
 
-#define SKIP_WITHOUT_COUNTING_MALLOC()                                             \
+#define SKIP_WITHOUT_COUNTING_MALLOC() \
   if (!FACECAST_COUNTING_MALLOC) GTEST_SKIP() << "malloc is AddressSanitizer's in this build"
 
 class CountAllocations {

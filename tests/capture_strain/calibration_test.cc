@@ -24,7 +24,8 @@ std::vector<GaugeVector> Distort(const std::vector<GaugeVector>& z, const Affine
 AffineTransform RandomTransform(std::mt19937_64* rng, double spread, double shift) {
   std::normal_distribution<double> normal;
   AffineTransform t;
-  t.matrix = GaugeMatrix::Identity() + spread * GaugeMatrix::NullaryExpr([&] { return normal(*rng); });
+  t.matrix =
+      GaugeMatrix::Identity() + spread * GaugeMatrix::NullaryExpr([&] { return normal(*rng); });
   for (int i = 0; i < kGaugeCount; ++i) t.matrix(i, i) *= std::exp(0.3 * normal(*rng));
   t.bias = shift * GaugeVector::NullaryExpr([&] { return normal(*rng); });
   return t;
@@ -45,14 +46,16 @@ TEST(Calibration, GradientMatchesFiniteDifferences) {
       plus.matrix(i, j) += h;
       minus.matrix(i, j) -= h;
       const double fd = (CalibrationObjective(gmm, s, plus, nullptr, nullptr) -
-                         CalibrationObjective(gmm, s, minus, nullptr, nullptr)) / (2 * h);
+                         CalibrationObjective(gmm, s, minus, nullptr, nullptr)) /
+                        (2 * h);
       EXPECT_NEAR(g_matrix(i, j), fd, 1e-5 * std::max(1.0, std::abs(fd))) << i << "," << j;
     }
     AffineTransform plus = t, minus = t;
     plus.bias(i) += h;
     minus.bias(i) -= h;
     const double fd = (CalibrationObjective(gmm, s, plus, nullptr, nullptr) -
-                       CalibrationObjective(gmm, s, minus, nullptr, nullptr)) / (2 * h);
+                       CalibrationObjective(gmm, s, minus, nullptr, nullptr)) /
+                      (2 * h);
     EXPECT_NEAR(g_bias(i), fd, 1e-5 * std::max(1.0, std::abs(fd))) << i;
   }
 }
@@ -128,8 +131,8 @@ TEST(Calibration, UpdateNeverLowersAuxiliary) {
   std::mt19937_64 rng(testing::Seed(34));
   Gmm gmm = RandomGmm(8, 1.5, &rng);
   const auto s = Distort(Sample(gmm, 1000, &rng), RandomTransform(&rng, 0.1, 0.5));
-  for (TransformForm form : {TransformForm::kFull, TransformForm::kDiagonal,
-                             TransformForm::kBiasOnly}) {
+  for (TransformForm form :
+       {TransformForm::kFull, TransformForm::kDiagonal, TransformForm::kBiasOnly}) {
     AffineTransform t;
     for (int it = 0; it < 5; ++it) {
       CmllrAccumulator stats(gmm.size());

@@ -1,13 +1,11 @@
 // facecast-capture's upper-face subcommands end to end, as scripts use them: real files, real
 // processes, real UDP on loopback. Finds the binary through FACECAST_BIN_DIR.
 #include <gtest/gtest.h>
-
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
-
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -57,8 +55,8 @@ class Cli : public ::testing::Test {
 
   Outcome Capture(const std::string& args) {
     const fs::path out = dir_ / "stdout.txt", err = dir_ / "stderr.txt";
-    const std::string command = binary_.string() + " " + args + " >" + out.string() + " 2>" +
-                                err.string();
+    const std::string command =
+        binary_.string() + " " + args + " >" + out.string() + " 2>" + err.string();
     const int status = std::system(command.c_str());
     Outcome r;
     r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -73,7 +71,7 @@ class Cli : public ::testing::Test {
     ASSERT_EQ(Capture("simulate --out " + P("w0") + " --duration 60").exit_code, 0);
     ASSERT_EQ(Capture("simulate --out " + P("w1") + " --wearing 1 --duration 30").exit_code, 0);
     Outcome train = Capture("train --recording " + P("w0/performance.csv") + " --reference " +
-                        P("w0/sequence.csv") + " --out " + P("a.model"));
+                            P("w0/sequence.csv") + " --out " + P("a.model"));
     ASSERT_EQ(train.exit_code, 0) << train.err;
   }
 
@@ -133,16 +131,16 @@ TEST_F(Cli, EveryCommandHasHelp) {
 
 TEST_F(Cli, SimulateTrainCalibrateMapLowersTheError) {
   Prepare();
-  Outcome cal = Capture("calibrate --model " + P("a.model") + " --recording " + P("w1/sequence.csv") +
-                    " --out " + P("a1.calib"));
+  Outcome cal = Capture("calibrate --model " + P("a.model") + " --recording " +
+                        P("w1/sequence.csv") + " --out " + P("a1.calib"));
   ASSERT_EQ(cal.exit_code, 0) << cal.err;
   EXPECT_NE(cal.out.find("full transform (chosen by length)"), std::string::npos) << cal.out;
   EXPECT_NE(cal.err.find("start moment-matched"), std::string::npos) << cal.err;
   Outcome mapped = Capture("map --model " + P("a.model") + " --calibration " + P("a1.calib") +
-                       " --recording " + P("w1/performance.csv") + " --out " + P("cal.csv"));
+                           " --recording " + P("w1/performance.csv") + " --out " + P("cal.csv"));
   ASSERT_EQ(mapped.exit_code, 0) << mapped.err;
   Outcome raw = Capture("map --model " + P("a.model") + " --recording " + P("w1/performance.csv") +
-                    " --out " + P("raw.csv"));
+                        " --out " + P("raw.csv"));
   ASSERT_EQ(raw.exit_code, 0) << raw.err;
   auto table = CsvTable::Load(P("cal.csv"));
   ASSERT_TRUE(table.ok()) << table.message();
@@ -154,7 +152,7 @@ TEST_F(Cli, SimulateTrainCalibrateMapLowersTheError) {
   EXPECT_LT(calibrated, 0.5 * uncalibrated);
   // A restricted form on request, and said so.
   Outcome bias = Capture("calibrate --model " + P("a.model") + " --recording " +
-                     P("w1/sequence.csv") + " --out " + P("b.calib") + " --form bias");
+                         P("w1/sequence.csv") + " --out " + P("b.calib") + " --form bias");
   ASSERT_EQ(bias.exit_code, 0) << bias.err;
   EXPECT_NE(bias.out.find("bias transform (forced)"), std::string::npos) << bias.out;
 }
@@ -187,8 +185,8 @@ TEST_F(Cli, BadInputsFailWithOneLineReasons) {
     std::ofstream(P("bad_number.csv")) << with_cell("x1");
     std::ofstream(P("nan.csv")) << with_cell("nan");
   }
-  const std::string cal = "calibrate --model " + P("a.model") + " --out " + P("x.calib") +
-                          " --recording ";
+  const std::string cal =
+      "calibrate --model " + P("a.model") + " --out " + P("x.calib") + " --recording ";
   expect_failure(cal + P("no_s3.csv"), "missing required column 's3'");
   expect_failure(cal + P("bad_number.csv"), "bad_number.csv:3: column 's0': expected a number");
   expect_failure(cal + P("nan.csv"), "nan.csv:3: column 's0': expected a finite number");
@@ -223,9 +221,13 @@ TEST_F(Cli, BadInputsFailWithOneLineReasons) {
                      P("w1/sequence.csv") + " --out " + P("x.calib"),
                  "checksum mismatch");
   ASSERT_EQ(Capture("train --recording " + P("w1/performance.csv") + " --reference " +
-                    P("w1/sequence.csv") + " --out " + P("other.model")).exit_code, 0);
+                    P("w1/sequence.csv") + " --out " + P("other.model"))
+                .exit_code,
+            0);
   ASSERT_EQ(Capture("calibrate --model " + P("other.model") + " --recording " +
-                    P("w1/sequence.csv") + " --out " + P("other.calib")).exit_code, 0);
+                    P("w1/sequence.csv") + " --out " + P("other.calib"))
+                .exit_code,
+            0);
   expect_failure("map --model " + P("a.model") + " --calibration " + P("other.calib") +
                      " --recording " + P("w1/performance.csv") + " --out " + P("x.csv"),
                  "made for model");
@@ -253,7 +255,9 @@ TEST_F(Cli, LiveMappingOverUdp) {
   strain_only.face.clear();
   ASSERT_TRUE(SaveRecording(P("w2/strain.csv"), strain_only).ok());
   ASSERT_EQ(Capture("map --model " + P("a.model") + " --recording " + P("w2/strain.csv") +
-                    " --out " + P("offline.csv")).exit_code, 0);
+                    " --out " + P("offline.csv"))
+                .exit_code,
+            0);
   auto offline = CsvTable::Load(P("offline.csv"));
   ASSERT_TRUE(offline.ok());
   // Rows are matched by time: on a loaded machine loopback UDP may drop a datagram (the receiver
@@ -326,8 +330,9 @@ TEST_F(Cli, LiveMappingTakesTheLowerFaceFromATrack) {
   }
   error_with /= live->row_count();
   error_neutral /= live->row_count();
-  std::printf("x.jawOpen vs the track's b.jawOpen: %.4f with --lower-face, %.4f if b were ignored\n",
-              error_with, error_neutral);
+  std::printf(
+      "x.jawOpen vs the track's b.jawOpen: %.4f with --lower-face, %.4f if b were ignored\n",
+      error_with, error_neutral);
   EXPECT_LT(error_with, 0.05);
   EXPECT_GT(error_neutral, 0.1) << "the track must move the jaw for this test to mean anything";
 
@@ -338,9 +343,11 @@ TEST_F(Cli, LiveMappingTakesTheLowerFaceFromATrack) {
   strain_only.lower.clear();
   strain_only.face.clear();
   ASSERT_TRUE(SaveRecording(P("w2/strain.csv"), strain_only).ok());
-  ASSERT_EQ(Capture("map --model " + P("a.model") + " --calibration " + P("w2.calib") +
-                    " --recording " + P("w2/strain.csv") + " --lower-face " + P("lower.csv") +
-                    " --out " + P("offline.csv")).exit_code, 0);
+  ASSERT_EQ(
+      Capture("map --model " + P("a.model") + " --calibration " + P("w2.calib") + " --recording " +
+              P("w2/strain.csv") + " --lower-face " + P("lower.csv") + " --out " + P("offline.csv"))
+          .exit_code,
+      0);
   auto offline = CsvTable::Load(P("offline.csv"));
   ASSERT_TRUE(offline.ok());
   if (std::fabs(*offline->Number(0, 0) - t0) > 1e-9) {
@@ -354,12 +361,12 @@ TEST_F(Cli, LiveMappingTakesTheLowerFaceFromATrack) {
 
 TEST_F(Cli, EvaluateWritesTablesAndPlots) {
   Outcome r = Capture("evaluate --out " + P("eval") +
-                  " --train-seconds 40 --test-seconds 10 --wearings 1 --gp-points 300");
+                      " --train-seconds 40 --test-seconds 10 --wearings 1 --gp-points 300");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.err.find("wearing 1/1"), std::string::npos);  // Progress.
-  for (const char* f : {"results.md", "rmse.csv", "fig11_modalities.png",
-                        "fig12_trace_browInnerUp.png", "fig12_rmse_per_channel.png",
-                        "fig13_error_distribution.png"}) {
+  for (const char* f :
+       {"results.md", "rmse.csv", "fig11_modalities.png", "fig12_trace_browInnerUp.png",
+        "fig12_rmse_per_channel.png", "fig13_error_distribution.png"}) {
     EXPECT_TRUE(fs::exists(dir_ / "eval" / f)) << f;
     EXPECT_GT(fs::file_size(dir_ / "eval" / f), 100u) << f;
   }

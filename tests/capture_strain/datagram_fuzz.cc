@@ -1,5 +1,5 @@
-// Fuzz target for the acquisition datagram: any byte string decodes or is rejected, never read out of
-// bounds; whatever decodes re-encodes to the same bytes.
+// Fuzz target for the acquisition datagram: any byte string decodes or is rejected, never read out
+// of bounds; whatever decodes re-encodes to the same bytes.
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
@@ -17,7 +17,8 @@ std::vector<std::vector<std::uint8_t>> FuzzSeeds() {
   d.device_time_us = 123456789;
   d.codes = {0, -1, 1, 8388607, -8388608, 4242, -4242, 100};
   std::vector<std::uint8_t> bytes(kDatagramSize);
-  facecast::capture::strain::EncodeDatagram(d, std::span<std::uint8_t, kDatagramSize>(bytes.data(), kDatagramSize));
+  facecast::capture::strain::EncodeDatagram(
+      d, std::span<std::uint8_t, kDatagramSize>(bytes.data(), kDatagramSize));
   return {bytes};
 }
 

@@ -30,8 +30,20 @@ StrainDatagram Vector() {
 
 // The test vector written in README.md.
 constexpr const char* kVectorHex =
-    "46435347" "01" "08" "0000" "04030201" "8877665544332211"
-    "00000000" "01000000" "ffffffff" "ffff7f00" "000080ff" "e8030000" "18fcffff" "40e20100";
+    "46435347"
+    "01"
+    "08"
+    "0000"
+    "04030201"
+    "8877665544332211"
+    "00000000"
+    "01000000"
+    "ffffffff"
+    "ffff7f00"
+    "000080ff"
+    "e8030000"
+    "18fcffff"
+    "40e20100";
 
 TEST(Datagram, MatchesTheDocumentedTestVector) {
   std::array<std::uint8_t, kDatagramSize> bytes{};

@@ -13,8 +13,9 @@
 namespace strain = facecast::capture::strain;
 
 std::vector<std::vector<std::uint8_t>> FuzzSeeds() {
-  std::string recording = "t,s0,s1,s2,s3,s4,s5,s6,s7\n0,1e-4,2e-4,3e-4,4e-4,5e-4,6e-4,7e-4,8e-4\n"
-                          "0.01,1e-4,2e-4,3e-4,4e-4,5e-4,6e-4,7e-4,9e-4\n";
+  std::string recording =
+      "t,s0,s1,s2,s3,s4,s5,s6,s7\n0,1e-4,2e-4,3e-4,4e-4,5e-4,6e-4,7e-4,8e-4\n"
+      "0.01,1e-4,2e-4,3e-4,4e-4,5e-4,6e-4,7e-4,9e-4\n";
   strain::WearingCalibration cal;
   cal.model_checksum = 0x0123456789abcdefull;
   std::string calibration = strain::FormatCalibration(cal);

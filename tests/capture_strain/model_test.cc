@@ -78,8 +78,8 @@ TEST(ModelFile, CorruptTruncatedAndMismatchedFilesAreRejected) {
   ASSERT_FALSE(t.ok());
   EXPECT_NE(t.message().find("m.model"), std::string::npos) << t.message();
 
-  auto v = ParseUserModel(Resign(text, "facecast-strain-model 1", "facecast-strain-model 2"),
-                          "m.model");
+  auto v =
+      ParseUserModel(Resign(text, "facecast-strain-model 1", "facecast-strain-model 2"), "m.model");
   ASSERT_FALSE(v.ok());
   EXPECT_NE(v.message().find("m.model:1: format version 2"), std::string::npos) << v.message();
 
@@ -89,7 +89,8 @@ TEST(ModelFile, CorruptTruncatedAndMismatchedFilesAreRejected) {
 
   auto w = ParseUserModel(Resign(text, "\nridge ", "\nridges "), "m.model");
   ASSERT_FALSE(w.ok());
-  EXPECT_NE(w.message().find("m.model:7: expected 'ridge', got 'ridges'"), std::string::npos) << w.message();
+  EXPECT_NE(w.message().find("m.model:7: expected 'ridge', got 'ridges'"), std::string::npos)
+      << w.message();
 
   auto cal = ParseCalibration(text, "m.model");  // A model is not a calibration.
   ASSERT_FALSE(cal.ok());
@@ -127,9 +128,8 @@ TEST(OnlineMapper, MatchesTheDefiningFormulaAndClamps) {
   WearingCalibration cal;
   std::mt19937_64 rng(47);
   std::normal_distribution<double> normal;
-  cal.transform.matrix = GaugeMatrix::Identity() + 0.1 * GaugeMatrix::NullaryExpr([&] {
-    return normal(rng);
-  });
+  cal.transform.matrix =
+      GaugeMatrix::Identity() + 0.1 * GaugeMatrix::NullaryExpr([&] { return normal(rng); });
   cal.transform.bias = GaugeVector::NullaryExpr([&] { return 0.3 * normal(rng); });
   OnlineMapper mapper(m, &cal);
   int clamped = 0;
@@ -147,7 +147,8 @@ TEST(OnlineMapper, MatchesTheDefiningFormulaAndClamps) {
     u << cal.transform.Apply(m.normalisation.Normalise(volts)), b;
     const FaceVector expected = (m.t * u + m.c).cwiseMax(0.0).cwiseMin(1.0);
     EXPECT_LT((x - expected).cwiseAbs().maxCoeff(), 1e-9);
-    clamped += static_cast<int>((expected.array() == 0.0).count() + (expected.array() == 1.0).count());
+    clamped +=
+        static_cast<int>((expected.array() == 0.0).count() + (expected.array() == 1.0).count());
   }
   EXPECT_GT(clamped, 0);
 }

@@ -78,12 +78,13 @@ TEST(Simulator, CalibrationLowersMappingErrorAtANewWearing) {
   ASSERT_TRUE(calibrated.ok()) << calibrated.message();
   const double same = UpperRmse(MapRecording(OnlineMapper(trained->model), same_test), same_test);
   const double raw = UpperRmse(MapRecording(OnlineMapper(trained->model), test), test);
-  const double cal = UpperRmse(
-      MapRecording(OnlineMapper(trained->model, &calibrated->calibration), test), test);
-  std::printf("upper-face RMSE: same wearing %.4f, new wearing uncalibrated %.4f, calibrated %.4f "
-              "(%s from %s)\n",
-              same, raw, cal, TransformFormName(calibrated->calibration.form),
-              StartPointName(calibrated->calibration.start));
+  const double cal =
+      UpperRmse(MapRecording(OnlineMapper(trained->model, &calibrated->calibration), test), test);
+  std::printf(
+      "upper-face RMSE: same wearing %.4f, new wearing uncalibrated %.4f, calibrated %.4f "
+      "(%s from %s)\n",
+      same, raw, cal, TransformFormName(calibrated->calibration.form),
+      StartPointName(calibrated->calibration.start));
   EXPECT_LT(cal, 0.6 * raw);
   EXPECT_LT(cal, 2.0 * same + 0.02);
   EXPECT_GT(calibrated->details.log_likelihood, calibrated->details.uncalibrated_log_likelihood);
@@ -113,10 +114,11 @@ TEST(Simulator, CalibrationApproachesTheTruePlacementChange) {
   const double rmse_found =
       UpperRmse(MapRecording(OnlineMapper(model, &found->calibration), test), test);
   const double rmse_raw = UpperRmse(MapRecording(OnlineMapper(model), test), test);
-  std::printf("upper-face RMSE: true transform %.4f, calibrated %.4f, uncalibrated %.4f; "
-              "|H − H_true| = %.3f\n",
-              rmse_truth, rmse_found, rmse_raw,
-              (found->calibration.transform.matrix - truth.transform.matrix).norm());
+  std::printf(
+      "upper-face RMSE: true transform %.4f, calibrated %.4f, uncalibrated %.4f; "
+      "|H − H_true| = %.3f\n",
+      rmse_truth, rmse_found, rmse_raw,
+      (found->calibration.transform.matrix - truth.transform.matrix).norm());
   EXPECT_LT(rmse_found, 1.5 * rmse_truth);
   EXPECT_LT(rmse_truth, 0.4 * rmse_raw);
   EXPECT_LT((found->calibration.transform.matrix - truth.transform.matrix).norm(),
@@ -130,10 +132,12 @@ TEST(Simulator, DisconnectedGaugeIsRejected) {
   auto trained = TrainUserModel(train, rec, {});
   ASSERT_TRUE(trained.ok()) << trained.message();
   rec.source = "cal.csv";
-  for (std::size_t i = 500; i < rec.size(); ++i) rec.volts[i](5) = -headset.options().bridge.full_scale_v();
+  for (std::size_t i = 500; i < rec.size(); ++i)
+    rec.volts[i](5) = -headset.options().bridge.full_scale_v();
   auto cal = CalibrateWearing(trained->model, rec, {});
   ASSERT_FALSE(cal.ok());
-  EXPECT_NE(cal.message().find("cal.csv: row 501: column 's5'"), std::string::npos) << cal.message();
+  EXPECT_NE(cal.message().find("cal.csv: row 501: column 's5'"), std::string::npos)
+      << cal.message();
   EXPECT_NE(cal.message().find("disconnected"), std::string::npos) << cal.message();
 }
 

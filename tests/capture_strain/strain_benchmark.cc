@@ -63,8 +63,9 @@ void BM_MapSampleNaiveDynamic(benchmark::State& state) {
   for (auto _ : state) {
     Eigen::VectorXd z(kGaugeCount);
     for (int g = 0; g < kGaugeCount; ++g) {
-      z(g) = (VoltageToStrain(f.test.volts[i](g), m.normalisation.bridge) -
-              m.normalisation.mean(g)) / m.normalisation.scale(g);
+      z(g) =
+          (VoltageToStrain(f.test.volts[i](g), m.normalisation.bridge) - m.normalisation.mean(g)) /
+          m.normalisation.scale(g);
     }
     Eigen::VectorXd u(kInputCount);
     u << h * z + bias, f.test.lower[i];

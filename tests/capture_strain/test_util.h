@@ -1,4 +1,5 @@
-// Helpers shared by the strain tests: seeded sampling from a known mixture, and random SPD matrices.
+// Helpers shared by the strain tests: seeded sampling from a known mixture, and random SPD
+// matrices.
 #pragma once
 
 #include <Eigen/Cholesky>

@@ -14,7 +14,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
 std::vector<std::vector<std::uint8_t>> FuzzSeeds();
 
 int main(int argc, char** argv) {
-  std::uint32_t seed = argc > 1 ? static_cast<std::uint32_t>(std::strtoul(argv[1], nullptr, 10)) : 1;
+  std::uint32_t seed =
+      argc > 1 ? static_cast<std::uint32_t>(std::strtoul(argv[1], nullptr, 10)) : 1;
   long random_inputs = argc > 2 ? std::strtol(argv[2], nullptr, 10) : 200000;
   std::printf("fuzz replay: seed %u, %ld random inputs\n", seed, random_inputs);
   std::mt19937 rng(seed);

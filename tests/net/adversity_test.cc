@@ -39,9 +39,10 @@ TEST_F(Adversity, TwentyPercentLossReorderDuplicationStreamStaysContinuous) {
     if (s == client::SampleState::kInterpolated) {
       ++interpolated;
       // The sender's capture time travels in head.position_m[0] (ms since the test began), so the
-      // check does not depend on the clock mapping. 10-bit quantisation and the wave's corners (where
-      // linear interpolation cuts the tip) bound the difference.
-      const double t_ms = (f.head.position_m[0] + 15.0) * 1000.0 + static_cast<double>(TestEpochUs()) / 1000.0;
+      // check does not depend on the clock mapping. 10-bit quantisation and the wave's corners
+      // (where linear interpolation cuts the tip) bound the difference.
+      const double t_ms =
+          (f.head.position_m[0] + 15.0) * 1000.0 + static_cast<double>(TestEpochUs()) / 1000.0;
       const double err = std::abs(f.weights[1] - Publisher::RampMs(t_ms));
       max_error = std::max(max_error, err);
       sum_error += err;
@@ -49,8 +50,9 @@ TEST_F(Adversity, TwentyPercentLossReorderDuplicationStreamStaysContinuous) {
     std::this_thread::sleep_for(std::chrono::milliseconds(11));
   }
   pub.Stop();
-  std::printf("samples %d interpolated %d faded %d mean error %.4f max error %.4f delay over lossy link\n", samples,
-              interpolated, faded, sum_error / std::max(1, interpolated), max_error);
+  std::printf(
+      "samples %d interpolated %d faded %d mean error %.4f max error %.4f delay over lossy link\n",
+      samples, interpolated, faded, sum_error / std::max(1, interpolated), max_error);
   EXPECT_GT(samples, 100);
   // Continuous: never faded (no gap beyond the 150 ms hold), mostly between two frames. (Alone on
   // this machine nearly all samples interpolate; the margin is for the stalls of a loaded one, e.g.
@@ -61,12 +63,14 @@ TEST_F(Adversity, TwentyPercentLossReorderDuplicationStreamStaysContinuous) {
   EXPECT_LT(max_error, 0.06);
   // Both clocks are this machine's steady clock: the true offset is 0. Through two 0-30 ms random
   // delays the estimate (smallest round trip of 16) is off by at most half the delay spread.
-  std::printf("clock offset estimates: a %lld us (rtt %lld), b %lld us (rtt %lld)\n",
-              static_cast<long long>(a->clock().offset_us), static_cast<long long>(a->clock().rtt_us),
-              static_cast<long long>(b->clock().offset_us), static_cast<long long>(b->clock().rtt_us));
+  std::printf(
+      "clock offset estimates: a %lld us (rtt %lld), b %lld us (rtt %lld)\n",
+      static_cast<long long>(a->clock().offset_us), static_cast<long long>(a->clock().rtt_us),
+      static_cast<long long>(b->clock().offset_us), static_cast<long long>(b->clock().rtt_us));
   EXPECT_LT(std::abs(a->clock().offset_us), 15'000);
   EXPECT_LT(std::abs(b->clock().offset_us), 15'000);
-  // Loss really happened: b got clearly fewer frames than were sent... and duplicates were rejected.
+  // Loss really happened: b got clearly fewer frames than were sent... and duplicates were
+  // rejected.
   const auto received = b->stats().frames_received;
   EXPECT_LT(received, pub.sent());
   EXPECT_GT(received, pub.sent() / 2);
@@ -89,15 +93,19 @@ TEST_F(Adversity, ControlChannelRetransmitsUntilAcked) {
   EXPECT_TRUE(a->Roster().empty());
   proxy.set_loss(0.5);
   std::vector<Event> log;
-  ASSERT_TRUE(WaitFor([&] {
-    Drain(*a, &log);
-    return a->Roster().size() == 5;
-  }, 10000));
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        Drain(*a, &log);
+        return a->Roster().size() == 5;
+      },
+      10000));
   others[1]->Close();  // id 3 leaves
-  ASSERT_TRUE(WaitFor([&] {
-    Drain(*a, &log);
-    return Has(log, Event::kLeft, 3);
-  }, 10000));
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        Drain(*a, &log);
+        return Has(log, Event::kLeft, 3);
+      },
+      10000));
   for (std::uint32_t id = 2; id <= 6; ++id) EXPECT_TRUE(Has(log, Event::kJoined, id)) << id;
   // In order: 3 joined before it left, exactly once each.
   int joined3 = 0, left3 = 0;
@@ -118,27 +126,35 @@ TEST_F(Adversity, ControlChannelRetransmitsUntilAcked) {
 // client notices on its own, reconnects when the link is back, and everyone sees it again.
 TEST_F(Adversity, ClientReconnectsByItselfAfterATimeout) {
   LossyProxy proxy(server_->port(), 0.0, 0.0, 0, 99);
-  auto a = Connect(MakeToken(key_, server_->address(), "room", 1, Role::kPublish, /*timeout_s=*/1), proxy.address());
+  auto a = Connect(MakeToken(key_, server_->address(), "room", 1, Role::kPublish, /*timeout_s=*/1),
+                   proxy.address());
   auto b = Connect(Token("room", 2));
   ASSERT_TRUE(WaitFor([&] { return b->Roster().size() == 1 && a->Roster().size() == 1; }, 5000));
   std::vector<Event> log_a, log_b;
   proxy.set_loss(1.0);
-  ASSERT_TRUE(WaitFor([&] {
-    Drain(*b, &log_b);
-    return Has(log_b, Event::kTimedOut, 1);
-  }, 5000));
-  ASSERT_TRUE(WaitFor([&] {
-    Drain(*a, &log_a);
-    return Has(log_a, Event::kDisconnected, 1);
-  }, 5000));
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        Drain(*b, &log_b);
+        return Has(log_b, Event::kTimedOut, 1);
+      },
+      5000));
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        Drain(*a, &log_a);
+        return Has(log_a, Event::kDisconnected, 1);
+      },
+      5000));
   proxy.set_loss(0.0);
-  ASSERT_TRUE(WaitFor([&] { return a->state() == client::State::kConnected && a->Roster().size() == 1; }, 8000));
-  ASSERT_TRUE(WaitFor([&] {
-    Drain(*b, &log_b);
-    int joins = 0;
-    for (const Event& e : log_b) joins += e.kind == Event::kJoined && e.participant_id == 1;
-    return joins == 2;
-  }, 5000));
+  ASSERT_TRUE(WaitFor(
+      [&] { return a->state() == client::State::kConnected && a->Roster().size() == 1; }, 8000));
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        Drain(*b, &log_b);
+        int joins = 0;
+        for (const Event& e : log_b) joins += e.kind == Event::kJoined && e.participant_id == 1;
+        return joins == 2;
+      },
+      5000));
   EXPECT_EQ(a->stats().connects, 2u);
   Publisher pub(a.get(), 1, 100);
   Frame f;
@@ -168,7 +184,8 @@ TEST_F(Adversity, ForgedTokenGetsNothing) {
   std::uint8_t response[net::kChallengeResponseBytes];
   net::RandomBytes(response);
   response[0] = static_cast<std::uint8_t>(net::PacketType::kChallengeResponse);
-  ::sendto(fd, response, sizeof response, 0, reinterpret_cast<const sockaddr*>(&server), sizeof server);
+  ::sendto(fd, response, sizeof response, 0, reinterpret_cast<const sockaddr*>(&server),
+           sizeof server);
   ASSERT_TRUE(WaitFor([&] { return server_->drops(DropReason::kChallengeInvalid) == 1; }, 2000));
   EXPECT_EQ(server_->get().counters().participants.Get(), 0u);
   ::close(fd);
@@ -191,12 +208,14 @@ TEST_F(Adversity, ReplayAndFloodAreRejectedWhileTheSessionContinues) {
   const std::uint64_t relayed_before = server_->get().counters().frames_relayed.Get();
   const std::uint64_t sent_before = pub.sent();
   for (const auto& d : recorded) {
-    ::sendto(attacker, d.data(), d.size(), 0, reinterpret_cast<const sockaddr*>(&server), sizeof server);
+    ::sendto(attacker, d.data(), d.size(), 0, reinterpret_cast<const sockaddr*>(&server),
+             sizeof server);
   }
   std::printf("replaying %zu datagrams\n", recorded.size());
   // All but the connection request (answered with a challenge bound to the attacker's address,
   // which nobody answers) and the challenge response (which does not open from another address).
-  const bool replayed = WaitFor([&] { return server_->drops(DropReason::kReplayed) >= recorded.size() - 2; }, 3000);
+  const bool replayed =
+      WaitFor([&] { return server_->drops(DropReason::kReplayed) >= recorded.size() - 2; }, 3000);
   for (int r = 1; r < net::kDropReasonCount; ++r) {
     std::printf("drop %s = %llu\n", net::ToString(static_cast<DropReason>(r)),
                 static_cast<unsigned long long>(server_->drops(static_cast<DropReason>(r))));
@@ -204,7 +223,8 @@ TEST_F(Adversity, ReplayAndFloodAreRejectedWhileTheSessionContinues) {
   ASSERT_TRUE(replayed);
   // Replays moved nothing: relayed frames grew only by what a published meanwhile.
   std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  EXPECT_LE(server_->get().counters().frames_relayed.Get() - relayed_before, pub.sent() - sent_before + 5);
+  EXPECT_LE(server_->get().counters().frames_relayed.Get() - relayed_before,
+            pub.sent() - sent_before + 5);
   EXPECT_EQ(server_->get().counters().address_changes.Get(), 0u);  // Nobody was redirected.
 
   // (2) Flood: 30000 datagrams from one source as fast as it can: garbage, oversized, truncated,
@@ -216,10 +236,21 @@ TEST_F(Adversity, ReplayAndFloodAreRejectedWhileTheSessionContinues) {
     net::RandomBytes(std::span(junk, 64));
     std::size_t n = 1 + static_cast<std::size_t>(junk[0]) % 200;
     switch (i % 4) {
-      case 0: break;                                  // Garbage.
-      case 1: n = 1400; break;                        // Oversized.
-      case 2: std::memcpy(junk, recorded.front().data(), recorded.front().size()); n = recorded.front().size(); break;
-      case 3: junk[0] = 0x15; junk[1] = 0; junk[2] = 0; n = 60; break;  // A frame for connection 0.
+      case 0:
+        break;  // Garbage.
+      case 1:
+        n = 1400;
+        break;  // Oversized.
+      case 2:
+        std::memcpy(junk, recorded.front().data(), recorded.front().size());
+        n = recorded.front().size();
+        break;
+      case 3:
+        junk[0] = 0x15;
+        junk[1] = 0;
+        junk[2] = 0;
+        n = 60;
+        break;  // A frame for connection 0.
     }
     ::sendto(attacker, junk, n, 0, reinterpret_cast<const sockaddr*>(&server), sizeof server);
   }
@@ -227,8 +258,8 @@ TEST_F(Adversity, ReplayAndFloodAreRejectedWhileTheSessionContinues) {
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
   const double window_s = static_cast<double>(NowUs() - t0) / 1e6;
   const std::uint64_t during = b->stats().frames_received - received_before;
-  std::printf("flood of 30000 datagrams took %.3f s; b received %llu frames in %.3f s (~%.0f/s)\n", flood_s,
-              static_cast<unsigned long long>(during), window_s, during / window_s);
+  std::printf("flood of 30000 datagrams took %.3f s; b received %llu frames in %.3f s (~%.0f/s)\n",
+              flood_s, static_cast<unsigned long long>(during), window_s, during / window_s);
   // The publisher runs at 100 Hz (sleep-paced, so a little less); b must keep at least half of it.
   EXPECT_GT(during / window_s, 50.0);
   const auto& c = server_->get().counters();

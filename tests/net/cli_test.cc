@@ -1,7 +1,9 @@
-// The three executables as a user runs them (CLI contract of issue 3): key generation, a config file
-// plus flags, tokens, loadgen against a real facecast-server process, metrics over HTTP, SIGTERM.
+// The three executables as a user runs them (CLI contract of issue 3): key generation, a config
+// file plus flags, tokens, loadgen against a real facecast-server process, metrics over HTTP,
+// SIGTERM.
 #include <arpa/inet.h>
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <signal.h>
 #include <sys/socket.h>
@@ -11,15 +13,13 @@
 
 #include <cerrno>
 #include <cstdio>
-#include <cstring>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
 #include <thread>
-
-#include <gtest/gtest.h>
 
 namespace {
 
@@ -100,17 +100,23 @@ TEST_F(Cli, BadInputIsRejectedWithAClearMessage) {
   // A config file error names the file and line.
   const fs::path config = dir_ / "bad.conf";
   std::ofstream(config) << "# comment\nmax-participants = 8\nmax-sessions = lots\n";
-  EXPECT_EQ(Shell(Bin("facecast-server") + " --key " + key + " --config " + config.string(), &out), 2);
+  EXPECT_EQ(Shell(Bin("facecast-server") + " --key " + key + " --config " + config.string(), &out),
+            2);
   EXPECT_NE(out.find("bad.conf:3: max-sessions: expected an integer"), std::string::npos) << out;
   // A key readable by others is refused.
   ::chmod(key.c_str(), 0644);
   EXPECT_EQ(Shell(Bin("facecast-server") + " --listen 127.0.0.1:0 --key " + key, &out), 1);
   EXPECT_NE(out.find("readable by group or others"), std::string::npos) << out;
   ::chmod(key.c_str(), 0600);
-  EXPECT_EQ(Shell(Bin("facecast-token") + " --key " + key + " --server 127.0.0.1:1 --session s1 --participant 1 --role speaker --out x", &out), 2);
+  EXPECT_EQ(Shell(Bin("facecast-token") + " --key " + key +
+                      " --server 127.0.0.1:1 --session s1 --participant 1 --role speaker --out x",
+                  &out),
+            2);
   EXPECT_NE(out.find("--role"), std::string::npos) << out;
   EXPECT_EQ(Shell(Bin("facecast-loadgen") + " --server 10.0.0.1:40000 --key " + key +
-                    " --sessions 1 --participants 2 --rate 10 --seconds 1", &out), 2);
+                      " --sessions 1 --participants 2 --rate 10 --seconds 1",
+                  &out),
+            2);
   EXPECT_NE(out.find("loopback"), std::string::npos) << out;
 }
 
@@ -136,19 +142,25 @@ TEST_F(Cli, ServerTokensLoadgenMetricsAndGracefulStop) {
     const std::string server = Bin("facecast-server");
     const std::string m = "127.0.0.1:" + std::to_string(metrics);
     // --listen on the command line overrides the config file's.
-    ::execl(server.c_str(), server.c_str(), "--listen", listen.c_str(), "--key", key.c_str(), "--metrics", m.c_str(),
-            "--config", config.c_str(), static_cast<char*>(nullptr));
+    ::execl(server.c_str(), server.c_str(), "--listen", listen.c_str(), "--key", key.c_str(),
+            "--metrics", m.c_str(), "--config", config.c_str(), static_cast<char*>(nullptr));
     std::_Exit(127);
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
 
   const std::string token = (dir_ / "p1.token").string();
   ASSERT_EQ(Shell(Bin("facecast-token") + " --key " + key + " --server " + listen +
-                    " --session demo --participant 1 --role publish --ttl 60 --out " + token, &out), 0) << out;
+                      " --session demo --participant 1 --role publish --ttl 60 --out " + token,
+                  &out),
+            0)
+      << out;
   EXPECT_EQ(fs::file_size(token), 384u);
 
   ASSERT_EQ(Shell(Bin("facecast-loadgen") + " --server " + listen + " --key " + key +
-                    " --sessions 2 --participants 3 --rate 50 --seconds 1", &out, false), 0) << out;
+                      " --sessions 2 --participants 3 --rate 50 --seconds 1",
+                  &out, false),
+            0)
+      << out;
   std::printf("%s", out.c_str());
   const auto at = out.find("delivered ratio");
   ASSERT_NE(at, std::string::npos);
@@ -159,13 +171,16 @@ TEST_F(Cli, ServerTokensLoadgenMetricsAndGracefulStop) {
 
   // A session larger than max-participants (from the config file) is refused.
   EXPECT_EQ(Shell(Bin("facecast-loadgen") + " --server " + listen + " --key " + key +
-                    " --sessions 1 --participants 5 --rate 10 --seconds 1", &out, false), 1);
+                      " --sessions 1 --participants 5 --rate 10 --seconds 1",
+                  &out, false),
+            1);
 
   const std::string text = HttpGet(metrics);
   EXPECT_NE(text.find("200 OK"), std::string::npos) << text;
   const auto relayed = text.find("\nfacecast_frames_relayed_total ");
   ASSERT_NE(relayed, std::string::npos) << text;
-  EXPECT_GT(std::atoll(text.c_str() + relayed + 31), 250);  // 2 x 3 x 50 Hz x 1 s x 2 others, most of it.
+  EXPECT_GT(std::atoll(text.c_str() + relayed + 31),
+            250);  // 2 x 3 x 50 Hz x 1 s x 2 others, most of it.
   EXPECT_NE(text.find("facecast_relay_latency_us_bucket{le=\"+Inf\"}"), std::string::npos);
 
   ASSERT_EQ(::kill(pid, SIGTERM), 0);

@@ -38,7 +38,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     }
   }
   client::Event e;
-  while (engine.PollEvent(&e)) {}
+  while (engine.PollEvent(&e)) {
+  }
   Frame f;
   (void)engine.Sample(2, client::SteadyNowUs(), &f, nullptr);
   return 0;
@@ -48,11 +49,14 @@ std::vector<std::vector<std::uint8_t>> FuzzSeeds() {
   std::vector<std::vector<std::uint8_t>> seeds;
   std::uint8_t buf[net::kMaxDatagramBytes];
   net::ChallengeToken c{};
-  seeds.emplace_back(buf, buf + net::WriteChallenge(c, net::ChallengeNonce{}, net::Key{}, net::AddressBytes{}, buf));
+  seeds.emplace_back(buf, buf + net::WriteChallenge(c, net::ChallengeNonce{}, net::Key{},
+                                                    net::AddressBytes{}, buf));
   net::PlaintextCodec codec;
-  seeds.emplace_back(buf, buf + codec.WriteDenied(net::DenyReason::kTokenExpired, net::TokenNonce{}, Token().server_to_client_key, buf));
+  seeds.emplace_back(buf, buf + codec.WriteDenied(net::DenyReason::kTokenExpired, net::TokenNonce{},
+                                                  Token().server_to_client_key, buf));
   std::uint8_t plain[net::kMaxWelcomeBytes];
   const std::size_t pn = codec.WriteWelcome({1, 0, 4, 5000, 250, 123}, plain);
-  seeds.emplace_back(buf, buf + net::WriteEncrypted(net::PacketType::kWelcome, false, 0, 1, std::span(plain, pn), net::Key{}, buf));
+  seeds.emplace_back(buf, buf + net::WriteEncrypted(net::PacketType::kWelcome, false, 0, 1,
+                                                    std::span(plain, pn), net::Key{}, buf));
   return seeds;
 }

@@ -37,7 +37,8 @@ server::Server& TheServer() {
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   server::Server& s = TheServer();
-  const std::uint16_t port = size > 0 ? static_cast<std::uint16_t>(40000 + data[size - 1] % 4) : 40000;
+  const std::uint16_t port =
+      size > 0 ? static_cast<std::uint16_t>(40000 + data[size - 1] % 4) : 40000;
   const std::uint64_t out_before = s.counters().bytes_out.Get();
   const std::uint64_t accepted_before = s.counters().connections_accepted.Get();
   s.InjectForTest(std::span(data, size), port);
@@ -60,10 +61,12 @@ std::vector<std::vector<std::uint8_t>> FuzzSeeds() {
   std::uint8_t buf[net::kMaxDatagramBytes];
   seeds.emplace_back(buf, buf + net::WriteConnectionRequest(req, buf));
   const std::uint8_t payload[30] = {};
-  seeds.emplace_back(buf, buf + net::WriteEncrypted(net::PacketType::kFrame, true, 0, 1, payload, net::Key{}, buf));
+  seeds.emplace_back(buf, buf + net::WriteEncrypted(net::PacketType::kFrame, true, 0, 1, payload,
+                                                    net::Key{}, buf));
   net::PlaintextCodec codec;
   std::uint8_t plain[net::kMaxClientKeepaliveBytes];
   const std::size_t pn = codec.WriteClientKeepalive({123456, 1}, plain);
-  seeds.emplace_back(buf, buf + net::WriteEncrypted(net::PacketType::kKeepalive, true, 0, 1, std::span(plain, pn), net::Key{}, buf));
+  seeds.emplace_back(buf, buf + net::WriteEncrypted(net::PacketType::kKeepalive, true, 0, 1,
+                                                    std::span(plain, pn), net::Key{}, buf));
   return seeds;
 }

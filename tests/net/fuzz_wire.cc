@@ -1,5 +1,5 @@
-// Fuzz target: every wire parser (shared/PROTOCOL.md) on arbitrary bytes. None may crash, read out of
-// bounds or accept what its writer could not have written.
+// Fuzz target: every wire parser (shared/PROTOCOL.md) on arbitrary bytes. None may crash, read out
+// of bounds or accept what its writer could not have written.
 #include <cstring>
 #include <vector>
 
@@ -31,14 +31,16 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       FACECAST_CHECK(h.header_bytes <= size);
       if (h.sequence_bytes > 0) {
         const int n = OpenEncrypted(d, h, FixedKey(), plain);
-        FACECAST_CHECK(n < 0 || static_cast<std::size_t>(n) + h.header_bytes + kAeadTagBytes == size);
+        FACECAST_CHECK(n < 0 ||
+                       static_cast<std::size_t>(n) + h.header_bytes + kAeadTagBytes == size);
       }
     }
   }
   ConnectionRequest request;
   if (ReadConnectionRequest(d, &request) == DropReason::kNone) {
     PrivateToken token;
-    (void)OpenPrivateToken(request.sealed_token, request.expire_unix_s, request.token_nonce, FixedKey(), &token);
+    (void)OpenPrivateToken(request.sealed_token, request.expire_unix_s, request.token_nonce,
+                           FixedKey(), &token);
   }
   ChallengeNonce nonce;
   std::array<std::uint8_t, kSealedChallengeBytes> sealed;
@@ -70,27 +72,34 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (codec.ReadControl(d, max_slots, &control)) {
     FACECAST_CHECK(control.count >= 1 && control.count <= kMaxControlMessagesPerPacket);
     ControlPacket c2;
-    const std::size_t n = codec.WriteControl(control.first_id, std::span(control.messages.data(), control.count), rewritten);
-    FACECAST_CHECK(n <= kMaxControlBytes && codec.ReadControl(std::span(rewritten, n), max_slots, &c2));
+    const std::size_t n = codec.WriteControl(
+        control.first_id, std::span(control.messages.data(), control.count), rewritten);
+    FACECAST_CHECK(n <= kMaxControlBytes &&
+                   codec.ReadControl(std::span(rewritten, n), max_slots, &c2));
     FACECAST_CHECK(c2.first_id == control.first_id && c2.count == control.count);
     for (int i = 0; i < control.count; ++i) {
       const RosterMessage& m = control.messages[i];
       FACECAST_CHECK(m.participant_id != 0 && m.slot < max_slots);
       FACECAST_CHECK(c2.messages[i].kind == m.kind && c2.messages[i].slot == m.slot &&
-                     c2.messages[i].role == m.role && c2.messages[i].participant_id == m.participant_id);
+                     c2.messages[i].role == m.role &&
+                     c2.messages[i].participant_id == m.participant_id);
     }
   }
   ClientKeepalive ping;
   if (codec.ReadClientKeepalive(d, &ping)) {
     ClientKeepalive p2;
-    FACECAST_CHECK(codec.ReadClientKeepalive(std::span(rewritten, codec.WriteClientKeepalive(ping, rewritten)), &p2));
-    FACECAST_CHECK(p2.client_time_us == ping.client_time_us && p2.next_control_id == ping.next_control_id);
+    FACECAST_CHECK(codec.ReadClientKeepalive(
+        std::span(rewritten, codec.WriteClientKeepalive(ping, rewritten)), &p2));
+    FACECAST_CHECK(p2.client_time_us == ping.client_time_us &&
+                   p2.next_control_id == ping.next_control_id);
   }
   ServerKeepalive pong;
   if (codec.ReadServerKeepalive(d, &pong)) {
     ServerKeepalive p2;
-    FACECAST_CHECK(codec.ReadServerKeepalive(std::span(rewritten, codec.WriteServerKeepalive(pong, rewritten)), &p2));
-    FACECAST_CHECK(p2.echoed_client_time_us == pong.echoed_client_time_us && p2.server_time_us == pong.server_time_us);
+    FACECAST_CHECK(codec.ReadServerKeepalive(
+        std::span(rewritten, codec.WriteServerKeepalive(pong, rewritten)), &p2));
+    FACECAST_CHECK(p2.echoed_client_time_us == pong.echoed_client_time_us &&
+                   p2.server_time_us == pong.server_time_us);
   }
   DisconnectReason why;
   if (codec.ReadDisconnect(d, &why)) {
@@ -120,10 +129,13 @@ std::vector<std::vector<std::uint8_t>> FuzzSeeds() {
   r.expire_unix_s = 1 << 30;
   seeds.emplace_back(buf, buf + WriteConnectionRequest(r, buf));
   ChallengeToken c{};
-  seeds.emplace_back(buf, buf + WriteChallenge(c, ChallengeNonce{}, FixedKey(), AddressBytes{}, buf));
+  seeds.emplace_back(buf,
+                     buf + WriteChallenge(c, ChallengeNonce{}, FixedKey(), AddressBytes{}, buf));
   PlaintextCodec codec;
-  seeds.emplace_back(buf, buf + codec.WriteDenied(DenyReason::kSessionFull, TokenNonce{}, FixedKey(), buf));
-  RosterMessage m[2] = {{RosterKind::kJoin, 1, Role::kPublish, 5}, {RosterKind::kLeave, 1, Role::kPublish, 5}};
+  seeds.emplace_back(
+      buf, buf + codec.WriteDenied(DenyReason::kSessionFull, TokenNonce{}, FixedKey(), buf));
+  RosterMessage m[2] = {{RosterKind::kJoin, 1, Role::kPublish, 5},
+                        {RosterKind::kLeave, 1, Role::kPublish, 5}};
   seeds.emplace_back(buf, buf + codec.WriteControl(7, m, buf));
   Welcome w{1, 0, 4, 5000, 250, 123};
   seeds.emplace_back(buf, buf + codec.WriteWelcome(w, buf));

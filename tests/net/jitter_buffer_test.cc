@@ -1,14 +1,15 @@
 // Jitter buffer: order, loss, duplicates, clock skew, adaptive delay, hold/fade, slerp.
-// Ground truth: weights[1] is a linear function of the sender's capture time, so interpolation between
-// any two received frames (across gaps too) must reproduce it exactly at the sampled capture time.
+// Ground truth: weights[1] is a linear function of the sender's capture time, so interpolation
+// between any two received frames (across gaps too) must reproduce it exactly at the sampled
+// capture time.
 #include "facecast/client/jitter_buffer.h"
+
+#include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <random>
-
-#include <gtest/gtest.h>
 
 namespace facecast::client {
 namespace {
@@ -63,19 +64,25 @@ void RunStream(const Feed& feed, unsigned seed, int frames, JitterBuffer* b, int
                int* samples, double* max_error, std::uint64_t* dups) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(0, 1);
-  struct Arrival { std::uint64_t at; Frame f; };
+  struct Arrival {
+    std::uint64_t at;
+    Frame f;
+  };
   std::vector<Arrival> arrivals;
   for (int i = 0; i < frames; ++i) {
     const std::uint64_t true_t = 1'000'000 + static_cast<std::uint64_t>(i) * feed.period_us;
-    const std::uint64_t capture = kSenderOffset + static_cast<std::uint64_t>(true_t * (1.0 + feed.skew));
+    const std::uint64_t capture =
+        kSenderOffset + static_cast<std::uint64_t>(true_t * (1.0 + feed.skew));
     if (u(rng) < feed.loss) continue;
     const int copies = u(rng) < feed.duplicate ? 2 : 1;
     for (int c = 0; c < copies; ++c) {
       const std::uint64_t j = feed.jitter_us ? rng() % feed.jitter_us : 0;
-      arrivals.push_back({true_t + feed.base_transit_us + j, MakeFrame(static_cast<std::uint32_t>(i), capture)});
+      arrivals.push_back(
+          {true_t + feed.base_transit_us + j, MakeFrame(static_cast<std::uint32_t>(i), capture)});
     }
   }
-  std::stable_sort(arrivals.begin(), arrivals.end(), [](const Arrival& a, const Arrival& b2) { return a.at < b2.at; });
+  std::stable_sort(arrivals.begin(), arrivals.end(),
+                   [](const Arrival& a, const Arrival& b2) { return a.at < b2.at; });
   // Interleave inserts with samples every 11 ms of local time.
   std::size_t next = 0;
   *interpolated = *samples = 0;
@@ -93,7 +100,8 @@ void RunStream(const Feed& feed, unsigned seed, int frames, JitterBuffer* b, int
     ++*samples;
     if (s == SampleState::kInterpolated) {
       ++*interpolated;
-      *max_error = std::max<double>(*max_error, std::abs(out.weights[1] - Truth(static_cast<double>(out.capture_time_us))));
+      *max_error = std::max<double>(
+          *max_error, std::abs(out.weights[1] - Truth(static_cast<double>(out.capture_time_us))));
     }
   }
   *dups = b->stats().duplicates;
@@ -180,7 +188,8 @@ TEST(JitterBuffer, HoldThenFadeToNeutral) {
 
 TEST(JitterBuffer, SenderRestartResetsTheBuffer) {
   JitterBuffer b;
-  for (std::uint32_t i = 1000; i < 1100; ++i) b.Insert(MakeFrame(i, kSenderOffset + i * 10'000ull), i * 10'000ull);
+  for (std::uint32_t i = 1000; i < 1100; ++i)
+    b.Insert(MakeFrame(i, kSenderOffset + i * 10'000ull), i * 10'000ull);
   // The sender restarts: sequence from 0, capture times go on.
   EXPECT_TRUE(b.Insert(MakeFrame(0, kSenderOffset + 1200 * 10'000ull), 1200 * 10'000ull));
   EXPECT_EQ(b.stats().resets, 1u);

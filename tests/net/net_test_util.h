@@ -2,9 +2,10 @@
 // lossy userspace UDP proxy (loss, duplication, reordering through random delay).
 #pragma once
 
-#include <poll.h>
-#include <netinet/in.h>
 #include <arpa/inet.h>
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <poll.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -19,8 +20,6 @@
 #include <random>
 #include <thread>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 #include "facecast/client/client.h"
 #include "facecast/server/server.h"
@@ -47,7 +46,8 @@ inline bool WaitFor(const std::function<bool()>& pred, int timeout_ms) {
 
 class TestServer {
  public:
-  explicit TestServer(const net::Key& key, server::Config config = {}) : key_(key), config_(config) {
+  explicit TestServer(const net::Key& key, server::Config config = {})
+      : key_(key), config_(config) {
     config_.key_file = "(in memory)";
     if (config_.listen == server::Config().listen) config_.listen = "127.0.0.1:0";
     config_.stats_interval_s = 0;
@@ -81,8 +81,9 @@ class TestServer {
   std::thread thread_;
 };
 
-inline net::ConnectToken MakeToken(const net::Key& key, const std::string& server, const std::string& session,
-                                   std::uint32_t participant, net::Role role = net::Role::kPublish,
+inline net::ConnectToken MakeToken(const net::Key& key, const std::string& server,
+                                   const std::string& session, std::uint32_t participant,
+                                   net::Role role = net::Role::kPublish,
                                    std::uint32_t timeout_s = 5, std::uint64_t ttl_s = 600) {
   net::TokenRequest r;
   r.server_address = server;
@@ -145,16 +146,20 @@ inline std::uint16_t PortOf(int fd) {
 }
 
 // A userspace UDP proxy for one client: client <-> proxy port <-> server. Each datagram, in either
-// direction, is dropped with probability `loss`, sent twice with probability `duplicate`, and delayed
-// uniformly in [0, max_delay_ms] (which reorders). Every datagram passing client -> server is also
-// recorded, so tests can replay them.
+// direction, is dropped with probability `loss`, sent twice with probability `duplicate`, and
+// delayed uniformly in [0, max_delay_ms] (which reorders). Every datagram passing client -> server
+// is also recorded, so tests can replay them.
 class LossyProxy {
  public:
-  LossyProxy(std::uint16_t server_port, double loss, double duplicate, int max_delay_ms, unsigned seed)
-      : server_port_(server_port), loss_(loss), duplicate_(duplicate), max_delay_us_(max_delay_ms * 1000),
+  LossyProxy(std::uint16_t server_port, double loss, double duplicate, int max_delay_ms,
+             unsigned seed)
+      : server_port_(server_port),
+        loss_(loss),
+        duplicate_(duplicate),
+        max_delay_us_(max_delay_ms * 1000),
         rng_(seed) {
-    std::printf("LossyProxy seed %u (loss %.2f, duplicate %.2f, delay <= %d ms)\n", seed, loss, duplicate,
-                max_delay_ms);
+    std::printf("LossyProxy seed %u (loss %.2f, duplicate %.2f, delay <= %d ms)\n", seed, loss,
+                duplicate, max_delay_ms);
     front_ = BindLoopback();
     back_ = BindLoopback();
     running_ = true;
@@ -197,7 +202,8 @@ class LossyProxy {
       sockaddr_in from{};
       socklen_t len = sizeof from;
       for (;;) {
-        const ssize_t n = ::recvfrom(front_, buf, sizeof buf, 0, reinterpret_cast<sockaddr*>(&from), &len);
+        const ssize_t n =
+            ::recvfrom(front_, buf, sizeof buf, 0, reinterpret_cast<sockaddr*>(&from), &len);
         if (n < 0) break;
         client_ = from;
         have_client_ = true;
@@ -219,9 +225,11 @@ class LossyProxy {
           continue;
         }
         if (it->to_server) {
-          ::sendto(back_, it->bytes.data(), it->bytes.size(), 0, reinterpret_cast<const sockaddr*>(&server), sizeof server);
+          ::sendto(back_, it->bytes.data(), it->bytes.size(), 0,
+                   reinterpret_cast<const sockaddr*>(&server), sizeof server);
         } else if (have_client_) {
-          ::sendto(front_, it->bytes.data(), it->bytes.size(), 0, reinterpret_cast<const sockaddr*>(&client_), sizeof client_);
+          ::sendto(front_, it->bytes.data(), it->bytes.size(), 0,
+                   reinterpret_cast<const sockaddr*>(&client_), sizeof client_);
         }
         it = pending_.erase(it);
       }

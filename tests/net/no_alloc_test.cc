@@ -1,10 +1,9 @@
-// Hot paths allocate nothing: with a counting global operator new in this binary, a steady stream of
-// frames from one engine through a real server (its relay path, control channel, keepalives, timers)
-// into another engine's jitter buffer, sampled every step, performs zero heap allocations in the
-// whole process.
+// Hot paths allocate nothing: with a counting global operator new in this binary, a steady stream
+// of frames from one engine through a real server (its relay path, control channel, keepalives,
+// timers) into another engine's jitter buffer, sampled every step, performs zero heap allocations
+// in the whole process.
 #include "counting_allocator.h"
 #include "net_test_util.h"
-
 
 namespace facecast::testing {
 namespace {
@@ -25,13 +24,15 @@ TEST(NoAlloc, RelayAndReceivePathsAllocateNothing) {
   std::uint64_t received = 0;
   b.set_frame_hook([&received](const Frame&, std::uint64_t) { ++received; });
   std::vector<client::Member> roster;
-  ASSERT_TRUE(WaitFor([&] {
-    a.Update(NowUs());
-    b.Update(NowUs());
-    c.Update(NowUs());
-    b.Roster(&roster);
-    return roster.size() == 2;
-  }, 5000));
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        a.Update(NowUs());
+        b.Update(NowUs());
+        c.Update(NowUs());
+        b.Roster(&roster);
+        return roster.size() == 2;
+      },
+      5000));
   std::uint32_t seq = 0;
   Frame sampled;
   auto step = [&] {

@@ -1,12 +1,11 @@
 // Unit tests of the wire format, tokens, keys, replay window and rate limiter.
+#include <gtest/gtest.h>
 #include <sys/stat.h>
 
 #include <cstring>
 #include <filesystem>
 #include <random>
 #include <set>
-
-#include <gtest/gtest.h>
 
 #include "facecast/server/rate_limiter.h"
 #include "facecast/server/replay_window.h"
@@ -136,7 +135,7 @@ TEST(ReplayWindowTest, AcceptsEachOnceWithinWindow) {
   EXPECT_TRUE(w.Accept(300));
   EXPECT_FALSE(w.Check(300 - 256));  // Too old.
   EXPECT_TRUE(w.Check(300 - 255));
-  EXPECT_FALSE(w.Accept(5));         // Old and outside the window now.
+  EXPECT_FALSE(w.Accept(5));  // Old and outside the window now.
   EXPECT_TRUE(w.Accept(299));
   EXPECT_FALSE(w.Accept(299));
   // A jump larger than the window clears it; the new highest is taken once.
@@ -172,8 +171,8 @@ TEST(RateLimiter, TokenBucketRefillsAtRate) {
   int taken = 0;
   for (int i = 0; i < 20; ++i) taken += b.Take(0);
   EXPECT_EQ(taken, 5);
-  EXPECT_FALSE(b.Take(50'000));   // 0.5 token after 50 ms.
-  EXPECT_TRUE(b.Take(100'000));   // 1 token after 100 ms.
+  EXPECT_FALSE(b.Take(50'000));  // 0.5 token after 50 ms.
+  EXPECT_TRUE(b.Take(100'000));  // 1 token after 100 ms.
   EXPECT_FALSE(b.Take(100'000));
   // Over 10 s at most 5 + 100 packets pass, however hard one pushes.
   taken = 0;
@@ -225,8 +224,8 @@ TEST_F(Protocol, EncryptedPacketRoundTripAndTamper) {
 }
 
 // The bound: a whole frame datagram (header + largest payload + tag) is at most 96 bytes:
-// client -> server for the first 2^32 packets of a connection (1.5 years at 90 Hz), server -> client
-// for the first 2^40. The largest payload comes from the real codec at its largest values.
+// client -> server for the first 2^32 packets of a connection (1.5 years at 90 Hz), server ->
+// client for the first 2^40. The largest payload comes from the real codec at its largest values.
 TEST_F(Protocol, FrameDatagramAtMost96Bytes) {
   Frame big;
   big.participant_id = 0xffffffffu;
@@ -248,7 +247,8 @@ TEST_F(Protocol, FrameDatagramAtMost96Bytes) {
                                          std::span(payload, n), key, out);
   const std::size_t s2c = WriteEncrypted(PacketType::kFrame, false, 0, (1ull << 40) - 1,
                                          std::span(plain, 1 + n), key, out);
-  std::printf("largest frame datagram: %zu bytes client->server, %zu bytes server->client\n", c2s, s2c);
+  std::printf("largest frame datagram: %zu bytes client->server, %zu bytes server->client\n", c2s,
+              s2c);
   EXPECT_LE(c2s, 96u);
   EXPECT_LE(s2c, 96u);
   // And a typical frame early in a connection.
@@ -258,9 +258,10 @@ TEST_F(Protocol, FrameDatagramAtMost96Bytes) {
   typical.capture_time_us = 123456789;
   typical.weights.fill(0.3f);
   const std::size_t t = EncodeFrame(typical, payload);
-  std::printf("typical frame: payload %zu bytes, datagram %zu bytes client->server, %zu server->client\n", t,
-              WriteEncrypted(PacketType::kFrame, true, 1, 1000, std::span(payload, t), key, out),
-              WriteEncrypted(PacketType::kFrame, false, 0, 5000, std::span(plain, 1 + t), key, out));
+  std::printf(
+      "typical frame: payload %zu bytes, datagram %zu bytes client->server, %zu server->client\n",
+      t, WriteEncrypted(PacketType::kFrame, true, 1, 1000, std::span(payload, t), key, out),
+      WriteEncrypted(PacketType::kFrame, false, 0, 5000, std::span(plain, 1 + t), key, out));
 }
 
 TEST_F(Protocol, HeaderRejectsWrongDirectionAndBadPrefix) {
@@ -291,7 +292,8 @@ TEST_F(Protocol, HandshakeRoundTripBindsAddress) {
   std::uint8_t buf[kMaxDatagramBytes];
   ASSERT_EQ(WriteConnectionRequest(req, buf), kConnectionRequestBytes);
   ConnectionRequest got;
-  ASSERT_EQ(ReadConnectionRequest(std::span(buf, kConnectionRequestBytes), &got), DropReason::kNone);
+  ASSERT_EQ(ReadConnectionRequest(std::span(buf, kConnectionRequestBytes), &got),
+            DropReason::kNone);
   EXPECT_EQ(ReadConnectionRequest(std::span(buf, 255), &got), DropReason::kBadSize);
   PrivateToken p;
   ASSERT_TRUE(OpenPrivateToken(got.sealed_token, got.expire_unix_s, got.token_nonce, shared, &p));
@@ -319,22 +321,25 @@ TEST_F(Protocol, HandshakeRoundTripBindsAddress) {
 
   PlaintextCodec codec;
   std::uint8_t denied[kMaxDeniedBytes];
-  ASSERT_EQ(codec.WriteDenied(DenyReason::kSessionFull, nonce, t.server_to_client_key, denied), kDeniedBytes);
-  EXPECT_LE(kMaxDeniedBytes, kConnectionRequestBytes);  // No amplification, whatever a reader accepts.
+  ASSERT_EQ(codec.WriteDenied(DenyReason::kSessionFull, nonce, t.server_to_client_key, denied),
+            kDeniedBytes);
+  EXPECT_LE(kMaxDeniedBytes,
+            kConnectionRequestBytes);  // No amplification, whatever a reader accepts.
   DenyReason reason;
   ASSERT_TRUE(codec.ReadDenied(std::span(denied, kDeniedBytes), t.server_to_client_key, &reason));
   EXPECT_EQ(reason, DenyReason::kSessionFull);
   EXPECT_FALSE(codec.ReadDenied(std::span(denied, kDeniedBytes), t.client_to_server_key, &reason));
-  EXPECT_FALSE(codec.ReadDenied(std::span(denied, kDeniedBytes - 1), t.server_to_client_key, &reason));
+  EXPECT_FALSE(
+      codec.ReadDenied(std::span(denied, kDeniedBytes - 1), t.server_to_client_key, &reason));
   denied[kDeniedBytes - 1] ^= 1;  // The tag.
   EXPECT_FALSE(codec.ReadDenied(std::span(denied, kDeniedBytes), t.server_to_client_key, &reason));
 
-  const ConnectionKeys k1 = DeriveConnectionKeys(p.client_to_server_key, p.server_to_client_key,
-                                                 req.client_salt, nonce);
+  const ConnectionKeys k1 =
+      DeriveConnectionKeys(p.client_to_server_key, p.server_to_client_key, req.client_salt, nonce);
   ChallengeNonce other = nonce;
   other[0] ^= 1;
-  const ConnectionKeys k2 = DeriveConnectionKeys(p.client_to_server_key, p.server_to_client_key,
-                                                 req.client_salt, other);
+  const ConnectionKeys k2 =
+      DeriveConnectionKeys(p.client_to_server_key, p.server_to_client_key, req.client_salt, other);
   EXPECT_NE(k1.client_to_server, k2.client_to_server);  // Fresh keys per handshake.
   EXPECT_NE(k1.client_to_server, k1.server_to_client);
 }
@@ -369,7 +374,8 @@ TEST_F(Protocol, ControlRoundTripAndMalformed) {
   EXPECT_EQ(untouched.count, -7);  // Nothing delivered from a malformed packet.
   // At most 16 entries per packet.
   RosterMessage many[kMaxControlMessagesPerPacket];
-  for (int i = 0; i < kMaxControlMessagesPerPacket; ++i) many[i] = {RosterKind::kJoin, 255, Role::kSubscribe, 0xffffffffu};
+  for (int i = 0; i < kMaxControlMessagesPerPacket; ++i)
+    many[i] = {RosterKind::kJoin, 255, Role::kSubscribe, 0xffffffffu};
   const std::size_t big = codec.WriteControl(65535, many, buf);
   EXPECT_EQ(big, kMaxControlBytes);  // Every field at its widest: the documented bound is tight.
   ASSERT_TRUE(codec.ReadControl(std::span(buf, big), 256, &got));

@@ -1,14 +1,14 @@
 // The transport test vectors in shared/PROTOCOL.md ("Test vectors" under Transport): every
 // `net-<name>: <hex>` line there must equal what our code produces from the inputs the document
 // lists, byte for byte, and each computed vector must be documented.
+#include <gtest/gtest.h>
+
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <string>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 #include "facecast/server/token.h"
 #include "facecast/server/wire.h"
@@ -70,12 +70,15 @@ std::map<std::string, std::string> Compute() {
   v["connection-request"] = Hex(std::span(buf, WriteConnectionRequest(request, buf)));
 
   ChallengeToken challenge{priv, expire, 1000000, client_salt};
-  v["challenge"] = Hex(std::span(buf, WriteChallenge(challenge, challenge_nonce, challenge_key, client, buf)));
+  v["challenge"] =
+      Hex(std::span(buf, WriteChallenge(challenge, challenge_nonce, challenge_key, client, buf)));
 
   PlaintextCodec codec;
-  v["denied"] = Hex(std::span(buf, codec.WriteDenied(DenyReason::kSessionFull, challenge_nonce, s2c_token, buf)));
+  v["denied"] = Hex(
+      std::span(buf, codec.WriteDenied(DenyReason::kSessionFull, challenge_nonce, s2c_token, buf)));
 
-  const ConnectionKeys keys = DeriveConnectionKeys(c2s_token, s2c_token, client_salt, challenge_nonce);
+  const ConnectionKeys keys =
+      DeriveConnectionKeys(c2s_token, s2c_token, client_salt, challenge_nonce);
   v["connection-key-c2s"] = Hex(keys.client_to_server);
   v["connection-key-s2c"] = Hex(keys.server_to_client);
 
@@ -85,9 +88,11 @@ std::map<std::string, std::string> Compute() {
   const auto both = [&](const std::string& name, PacketType type, bool c2s, std::uint64_t sequence,
                         std::size_t plain_len, const Key& key) {
     v["plain-" + name] = Hex(std::span(plain, plain_len));
-    v[name] = Hex(std::span(buf, WriteEncrypted(type, c2s, c2s ? 3 : 0, sequence, std::span(plain, plain_len), key, buf)));
+    v[name] = Hex(std::span(buf, WriteEncrypted(type, c2s, c2s ? 3 : 0, sequence,
+                                                std::span(plain, plain_len), key, buf)));
   };
-  both("welcome", PacketType::kWelcome, false, 1, codec.WriteWelcome(w, plain), keys.server_to_client);
+  both("welcome", PacketType::kWelcome, false, 1, codec.WriteWelcome(w, plain),
+       keys.server_to_client);
 
   Frame f;
   f.participant_id = 1;
@@ -95,23 +100,27 @@ std::map<std::string, std::string> Compute() {
   f.capture_time_us = 1000000;
   std::uint8_t payload[kMaxFramePayloadBytes + 1];
   const std::size_t n = EncodeFrame(f, std::span(payload + 1, kMaxFramePayloadBytes));
-  v["frame-c2s"] = Hex(std::span(buf, WriteEncrypted(PacketType::kFrame, true, 3, 1, std::span(payload + 1, n),
-                                                      keys.client_to_server, buf)));
+  v["frame-c2s"] =
+      Hex(std::span(buf, WriteEncrypted(PacketType::kFrame, true, 3, 1, std::span(payload + 1, n),
+                                        keys.client_to_server, buf)));
   payload[0] = 1;  // Source slot.
-  v["frame-s2c"] = Hex(std::span(buf, WriteEncrypted(PacketType::kFrame, false, 0, 300, std::span(payload, n + 1),
-                                                      keys.server_to_client, buf)));
+  v["frame-s2c"] =
+      Hex(std::span(buf, WriteEncrypted(PacketType::kFrame, false, 0, 300,
+                                        std::span(payload, n + 1), keys.server_to_client, buf)));
 
-  both("keepalive-c2s", PacketType::kKeepalive, true, 2, codec.WriteClientKeepalive({5000000, 4}, plain),
-       keys.client_to_server);
+  both("keepalive-c2s", PacketType::kKeepalive, true, 2,
+       codec.WriteClientKeepalive({5000000, 4}, plain), keys.client_to_server);
   both("keepalive-s2c", PacketType::kKeepalive, false, 302,
        codec.WriteServerKeepalive({5000000, 5000150}, plain), keys.server_to_client);
-  both("heartbeat-s2c", PacketType::kKeepalive, false, 303, codec.WriteServerKeepalive({0, 5000250}, plain),
-       keys.server_to_client);
+  both("heartbeat-s2c", PacketType::kKeepalive, false, 303,
+       codec.WriteServerKeepalive({0, 5000250}, plain), keys.server_to_client);
 
-  RosterMessage m[2] = {{RosterKind::kJoin, 0, Role::kPublish, 9}, {RosterKind::kJoin, 2, Role::kSubscribe, 50}};
-  both("control-s2c", PacketType::kControl, false, 301, codec.WriteControl(0, m, plain), keys.server_to_client);
-  both("disconnect-c2s", PacketType::kDisconnect, true, 3, codec.WriteDisconnect(DisconnectReason::kClientLeft, plain),
-       keys.client_to_server);
+  RosterMessage m[2] = {{RosterKind::kJoin, 0, Role::kPublish, 9},
+                        {RosterKind::kJoin, 2, Role::kSubscribe, 50}};
+  both("control-s2c", PacketType::kControl, false, 301, codec.WriteControl(0, m, plain),
+       keys.server_to_client);
+  both("disconnect-c2s", PacketType::kDisconnect, true, 3,
+       codec.WriteDisconnect(DisconnectReason::kClientLeft, plain), keys.client_to_server);
   return v;
 }
 
@@ -138,7 +147,8 @@ TEST(TransportVectors, DocumentMatchesCodeByteForByte) {
     }
     EXPECT_EQ(it->second, hex) << "net-" << name;
   }
-  for (const auto& [name, hex] : documented) EXPECT_TRUE(computed.count(name)) << "unknown vector net-" << name;
+  for (const auto& [name, hex] : documented)
+    EXPECT_TRUE(computed.count(name)) << "unknown vector net-" << name;
   // The decrypting side: the documented client -> server frame opens with the documented key.
   const auto frame = Bytes(computed.at("frame-c2s"));
   const auto key_bytes = Bytes(computed.at("connection-key-c2s"));
@@ -156,22 +166,27 @@ TEST(TransportVectors, DocumentMatchesCodeByteForByte) {
   EXPECT_EQ(f.capture_time_us, 1000000u);
 }
 
-// Every encrypted control vector opens to its plain- vector, and every plain- vector is the protobuf
-// message PROTOCOL.md says it is, read here by libprotobuf (not by our codec) field by field.
+// Every encrypted control vector opens to its plain- vector, and every plain- vector is the
+// protobuf message PROTOCOL.md says it is, read here by libprotobuf (not by our codec) field by
+// field.
 TEST(TransportVectors, PlaintextsAreTheDocumentedProtobufMessages) {
   ASSERT_TRUE(InitCrypto());
   const auto v = Compute();
-  const ConnectionKeys keys = DeriveConnectionKeys(Counting<32>(0xa0), Counting<32>(0xc0), Counting<16>(0xe0),
-                                                   Counting<24>(0x60));
-  for (const char* name : {"welcome", "keepalive-c2s", "keepalive-s2c", "heartbeat-s2c", "control-s2c", "disconnect-c2s"}) {
+  const ConnectionKeys keys = DeriveConnectionKeys(Counting<32>(0xa0), Counting<32>(0xc0),
+                                                   Counting<16>(0xe0), Counting<24>(0x60));
+  for (const char* name : {"welcome", "keepalive-c2s", "keepalive-s2c", "heartbeat-s2c",
+                           "control-s2c", "disconnect-c2s"}) {
     const bool c2s = std::string(name).find("c2s") != std::string::npos;
     const auto datagram = Bytes(v.at(name));
     Header h;
     ASSERT_EQ(ReadHeader(datagram, c2s, &h), DropReason::kNone) << name;
     std::uint8_t plain[kMaxDatagramBytes];
-    const int n = OpenEncrypted(datagram, h, c2s ? keys.client_to_server : keys.server_to_client, plain);
+    const int n =
+        OpenEncrypted(datagram, h, c2s ? keys.client_to_server : keys.server_to_client, plain);
     ASSERT_GE(n, 0) << name;
-    EXPECT_EQ(Hex(std::span(plain, static_cast<std::size_t>(n))), v.at(std::string("plain-") + name)) << name;
+    EXPECT_EQ(Hex(std::span(plain, static_cast<std::size_t>(n))),
+              v.at(std::string("plain-") + name))
+        << name;
   }
   const auto parse = [&](const std::string& name, google::protobuf::MessageLite* m) {
     const auto b = Bytes(v.at("plain-" + name));

@@ -1,18 +1,18 @@
 // Relay benchmark: facecast-server's relay path against a bare recvmmsg/sendmmsg forwarder, on the
-// same traffic, in the same process and run. Prints medians and our throughput as a ratio of the bare
-// forwarder's.
+// same traffic, in the same process and run. Prints medians and our throughput as a ratio of the
+// bare forwarder's.
 //
-// Traffic: S sessions x P members on loopback; every member sends max-size frame datagrams (96 bytes:
-// header + 72-byte payload + tag); each is delivered to the P-1 other members of its session. The
-// load thread keeps a bounded window of datagrams in flight (closed loop), so the figure is the
-// sustained relay rate without drops. The bare forwarder does the same fan-out with no parsing,
-// crypto, replay checks or rate limits: the upper bound for one thread on this machine.
+// Traffic: S sessions x P members on loopback; every member sends max-size frame datagrams (96
+// bytes: header + 72-byte payload + tag); each is delivered to the P-1 other members of its
+// session. The load thread keeps a bounded window of datagrams in flight (closed loop), so the
+// figure is the sustained relay rate without drops. The bare forwarder does the same fan-out with
+// no parsing, crypto, replay checks or rate limits: the upper bound for one thread on this machine.
 //
-//   net_relay_bench [--sessions 4] [--participants 4] [--packets 40000] [--repeats 5] [--window 256]
+//   net_relay_bench [--sessions 4] [--participants 4] [--packets 40000] [--repeats 5] [--window
+//   256]
 #include <poll.h>
-#include <sys/socket.h>
-
 #include <pthread.h>
+#include <sys/socket.h>
 #include <time.h>
 
 #include <algorithm>
@@ -35,7 +35,8 @@ struct Member {
   int session = 0;
 };
 
-// A minimal handshake with wire functions, so the bench owns the keys and can pregenerate datagrams.
+// A minimal handshake with wire functions, so the bench owns the keys and can pregenerate
+// datagrams.
 bool Handshake(Member* m, const net::ConnectToken& t, std::uint16_t port) {
   const sockaddr_in server = Loopback(port);
   auto send = [&](const std::uint8_t* b, std::size_t n) {
@@ -55,12 +56,15 @@ bool Handshake(Member* m, const net::ConnectToken& t, std::uint16_t port) {
     const auto d = std::span<const std::uint8_t>(in, static_cast<std::size_t>(n));
     if (in[0] == static_cast<std::uint8_t>(net::PacketType::kChallenge)) {
       net::ReadChallengeBytes(d, net::PacketType::kChallenge, &nonce, &sealed);
-      m->keys = net::DeriveConnectionKeys(t.client_to_server_key, t.server_to_client_key, r.client_salt, nonce);
+      m->keys = net::DeriveConnectionKeys(t.client_to_server_key, t.server_to_client_key,
+                                          r.client_salt, nonce);
       send(buf, net::WriteChallengeResponse(nonce, sealed, buf));
       continue;
     }
     net::Header h;
-    if (net::ReadHeader(d, false, &h) != net::DropReason::kNone || h.type != net::PacketType::kWelcome) continue;
+    if (net::ReadHeader(d, false, &h) != net::DropReason::kNone ||
+        h.type != net::PacketType::kWelcome)
+      continue;
     const int k = net::OpenEncrypted(d, h, m->keys.server_to_client, plain);
     net::Welcome w;
     net::PlaintextCodec codec;
@@ -157,8 +161,9 @@ class BareForwarder {
 // Sends every member's pregenerated datagrams to `port` in sendmmsg batches, round-robin over the
 // members, keeping at most `window` datagrams' deliveries outstanding, and drains the members with
 // recvmmsg; returns delivered datagrams per second.
-double Blast(std::vector<Member>& members, const std::vector<std::vector<std::vector<std::uint8_t>>>& traffic,
-             std::uint16_t port, int fanout, int window, std::uint64_t* delivered_out, std::uint64_t* lost_out) {
+double Blast(std::vector<Member>& members,
+             const std::vector<std::vector<std::vector<std::uint8_t>>>& traffic, std::uint16_t port,
+             int fanout, int window, std::uint64_t* delivered_out, std::uint64_t* lost_out) {
   constexpr int kBatch = 8;
   sockaddr_in to = Loopback(port);
   std::uint64_t sent = 0, delivered = 0, lost = 0;
@@ -185,7 +190,8 @@ double Blast(std::vector<Member>& members, const std::vector<std::vector<std::ve
         const int n = ::recvmmsg(m.fd, rmsgs, kRecv, MSG_DONTWAIT, nullptr);
         if (n <= 0) break;
         for (int i = 0; i < n; ++i) {
-          if (rmsgs[i].msg_len >= 80) ++delivered;  // Not the server's keepalives or roster messages.
+          if (rmsgs[i].msg_len >= 80)
+            ++delivered;  // Not the server's keepalives or roster messages.
         }
         last_progress = NowUs();
         if (n < kRecv) break;
@@ -193,7 +199,8 @@ double Blast(std::vector<Member>& members, const std::vector<std::vector<std::ve
     }
   };
   while (next_index < per_member) {
-    while ((sent * fanout) - delivered - lost < static_cast<std::uint64_t>(window) * fanout && next_index < per_member) {
+    while ((sent * fanout) - delivered - lost < static_cast<std::uint64_t>(window) * fanout &&
+           next_index < per_member) {
       const int n = static_cast<int>(std::min<std::size_t>(kBatch, per_member - next_index));
       for (int i = 0; i < n; ++i) {
         const auto& d = traffic[member][next_index + i];
@@ -205,7 +212,8 @@ double Blast(std::vector<Member>& members, const std::vector<std::vector<std::ve
         out[i].msg_hdr.msg_iovlen = 1;
       }
       for (int done = 0; done < n;) {
-        const int r = ::sendmmsg(members[member].fd, out + done, static_cast<unsigned>(n - done), 0);
+        const int r =
+            ::sendmmsg(members[member].fd, out + done, static_cast<unsigned>(n - done), 0);
         done += r > 0 ? r : n - done;
       }
       sent += n;
@@ -247,9 +255,11 @@ double Median(std::vector<double> v) {
 
 int main(int argc, char** argv) {
   std::int64_t sessions = 4, participants = 4, packets = 40000, repeats = 5, window = 256;
-  FlagParser flags("net_relay_bench", "[--sessions S] [--participants P] [--packets N] [--repeats R] [--window W]",
-                   "Relay throughput of facecast-server against a bare recvmmsg/sendmmsg forwarder on the "
-                   "same loopback traffic (96-byte frame datagrams); prints medians and the ratio.");
+  FlagParser flags(
+      "net_relay_bench",
+      "[--sessions S] [--participants P] [--packets N] [--repeats R] [--window W]",
+      "Relay throughput of facecast-server against a bare recvmmsg/sendmmsg forwarder on the "
+      "same loopback traffic (96-byte frame datagrams); prints medians and the ratio.");
   flags.AddInt("sessions", &sessions, "S", "sessions (default 4)");
   flags.AddInt("participants", &participants, "P", "members per session (default 4)");
   flags.AddInt("packets", &packets, "N", "datagrams sent per run (default 40000)");
@@ -279,8 +289,9 @@ int main(int argc, char** argv) {
     const int size = 1 << 20;
     ::setsockopt(members[i].fd, SOL_SOCKET, SO_RCVBUF, &size, sizeof size);
     members[i].session = i / static_cast<int>(participants);
-    const auto token = MakeToken(key, ours.address(), "bench-" + std::to_string(members[i].session),
-                                 static_cast<std::uint32_t>(i % participants + 1), net::Role::kPublish, 60);
+    const auto token =
+        MakeToken(key, ours.address(), "bench-" + std::to_string(members[i].session),
+                  static_cast<std::uint32_t>(i % participants + 1), net::Role::kPublish, 60);
     if (!Handshake(&members[i], token, ours.port())) {
       std::fprintf(stderr, "net_relay_bench: handshake %d failed\n", i);
       return 1;
@@ -291,7 +302,8 @@ int main(int argc, char** argv) {
   std::this_thread::sleep_for(std::chrono::milliseconds(100));
   std::uint8_t junk[2048];
   for (auto& m : members) {
-    while (::recv(m.fd, junk, sizeof junk, MSG_DONTWAIT) > 0) {}
+    while (::recv(m.fd, junk, sizeof junk, MSG_DONTWAIT) > 0) {
+    }
   }
   // Pregenerate max-size frame datagrams (enough for every run: sequences must never repeat).
   const std::size_t per_member_per_run = static_cast<std::size_t>(packets / total + 1);
@@ -302,8 +314,9 @@ int main(int argc, char** argv) {
     std::uint8_t buf[net::kMaxDatagramBytes];
     for (int i = 0; i < total; ++i) {
       for (std::size_t k = 0; k < per_member_per_run; ++k) {
-        const std::size_t n = net::WriteEncrypted(net::PacketType::kFrame, true, members[i].connection_id,
-                                                  first_sequence + k, payload, members[i].keys.client_to_server, buf);
+        const std::size_t n =
+            net::WriteEncrypted(net::PacketType::kFrame, true, members[i].connection_id,
+                                first_sequence + k, payload, members[i].keys.client_to_server, buf);
         t[i].emplace_back(buf, buf + n);
       }
     }
@@ -311,36 +324,44 @@ int main(int argc, char** argv) {
   };
   bare.Start();
   const int fanout = static_cast<int>(participants - 1);
-  std::printf("relay bench: %lld sessions x %lld members, fan-out %d, %zu-byte datagrams, %lld datagrams/run, window %lld\n",
-              static_cast<long long>(sessions), static_cast<long long>(participants), fanout,
-              generate(1)[0][0].size(), static_cast<long long>(packets), static_cast<long long>(window));
+  std::printf(
+      "relay bench: %lld sessions x %lld members, fan-out %d, %zu-byte datagrams, %lld "
+      "datagrams/run, window %lld\n",
+      static_cast<long long>(sessions), static_cast<long long>(participants), fanout,
+      generate(1)[0][0].size(), static_cast<long long>(packets), static_cast<long long>(window));
   std::vector<double> ours_rates, bare_rates, ours_cpu, bare_cpu;
   std::uint64_t ours_lost = 0, bare_lost = 0;
   for (int r = 0; r < repeats; ++r) {
     auto traffic = generate(1000 + static_cast<std::uint64_t>(r) * per_member_per_run);
     std::uint64_t delivered, lost;
     double c0 = ThreadCpuSeconds(ours.thread());
-    ours_rates.push_back(Blast(members, traffic, ours.port(), fanout, static_cast<int>(window), &delivered, &lost));
+    ours_rates.push_back(
+        Blast(members, traffic, ours.port(), fanout, static_cast<int>(window), &delivered, &lost));
     ours_cpu.push_back(static_cast<double>(delivered) / (ThreadCpuSeconds(ours.thread()) - c0));
     ours_lost += lost;
     c0 = ThreadCpuSeconds(bare.thread());
-    bare_rates.push_back(Blast(members, traffic, bare.port(), fanout, static_cast<int>(window), &delivered, &lost));
+    bare_rates.push_back(
+        Blast(members, traffic, bare.port(), fanout, static_cast<int>(window), &delivered, &lost));
     bare_cpu.push_back(static_cast<double>(delivered) / (ThreadCpuSeconds(bare.thread()) - c0));
     bare_lost += lost;
-    std::fprintf(stderr, "run %d: facecast %.0f/s (%.0f per CPU s), bare %.0f/s (%.0f per CPU s)\n", r + 1,
-                 ours_rates.back(), ours_cpu.back(), bare_rates.back(), bare_cpu.back());
+    std::fprintf(stderr, "run %d: facecast %.0f/s (%.0f per CPU s), bare %.0f/s (%.0f per CPU s)\n",
+                 r + 1, ours_rates.back(), ours_cpu.back(), bare_rates.back(), bare_cpu.back());
   }
   const double mo = Median(ours_rates), mb = Median(bare_rates);
   const double co = Median(ours_cpu), cb = Median(bare_cpu);
-  std::printf("                        wall clock: deliveries/s    per forwarder-thread CPU second\n");
-  std::printf("facecast-server relay   median %10.0f            median %10.0f   (lost %llu)\n", mo, co,
-              static_cast<unsigned long long>(ours_lost));
-  std::printf("bare recvmmsg/sendmmsg  median %10.0f            median %10.0f   (lost %llu)\n", mb, cb,
-              static_cast<unsigned long long>(bare_lost));
+  std::printf(
+      "                        wall clock: deliveries/s    per forwarder-thread CPU second\n");
+  std::printf("facecast-server relay   median %10.0f            median %10.0f   (lost %llu)\n", mo,
+              co, static_cast<unsigned long long>(ours_lost));
+  std::printf("bare recvmmsg/sendmmsg  median %10.0f            median %10.0f   (lost %llu)\n", mb,
+              cb, static_cast<unsigned long long>(bare_lost));
   std::printf("ratio facecast/bare            %10.3f                   %10.3f\n", mo / mb, co / cb);
-  std::printf("(per CPU second is the stable figure on a shared machine: the forwarder's own cost per datagram)\n");
+  std::printf(
+      "(per CPU second is the stable figure on a shared machine: the forwarder's own cost per "
+      "datagram)\n");
   const auto& c = ours.get().counters();
-  std::printf("server: frames relayed %llu, dropped %llu\n", static_cast<unsigned long long>(c.frames_relayed.Get()),
+  std::printf("server: frames relayed %llu, dropped %llu\n",
+              static_cast<unsigned long long>(c.frames_relayed.Get()),
               static_cast<unsigned long long>(c.Dropped()));
   return 0;
 }

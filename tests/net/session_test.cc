@@ -30,24 +30,28 @@ TEST_F(Session, ThreeParticipantsAndViewerSeeEachOtherAndNobodyElse) {
   auto viewer = Connect(Token("room", 50, Role::kSubscribe));
   auto outsider = Connect(Token("other", 9));
   std::vector<Client*> room = {p1.get(), p2.get(), p3.get(), viewer.get()};
-  ASSERT_TRUE(WaitFor([&] {
-    for (Client* c : room) {
-      if (RosterIds(*c).size() != 3) return false;
-    }
-    return outsider->state() == client::State::kConnected;
-  }, 5000));
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        for (Client* c : room) {
+          if (RosterIds(*c).size() != 3) return false;
+        }
+        return outsider->state() == client::State::kConnected;
+      },
+      5000));
   EXPECT_EQ(RosterIds(*p1), (std::set<std::uint32_t>{2, 3, 50}));
   EXPECT_EQ(RosterIds(*viewer), (std::set<std::uint32_t>{1, 2, 3}));
   EXPECT_TRUE(RosterIds(*outsider).empty());
 
-  Publisher pub1(p1.get(), 1, 100), pub2(p2.get(), 2, 100), pub3(p3.get(), 3, 100), pub9(outsider.get(), 9, 100);
+  Publisher pub1(p1.get(), 1, 100), pub2(p2.get(), 2, 100), pub3(p3.get(), 3, 100),
+      pub9(outsider.get(), 9, 100);
   EXPECT_FALSE(viewer->Publish(TestFrame(50, 0, NowUs(), 0.5f)));  // Subscribe-only.
   std::this_thread::sleep_for(std::chrono::milliseconds(800));
   const std::uint64_t now = NowUs();
   for (Client* c : room) {
     for (std::uint32_t id : {1u, 2u, 3u}) {
       Frame f;
-      const bool self = (c == p1.get() && id == 1) || (c == p2.get() && id == 2) || (c == p3.get() && id == 3);
+      const bool self =
+          (c == p1.get() && id == 1) || (c == p2.get() && id == 2) || (c == p3.get() && id == 3);
       if (self) {
         EXPECT_FALSE(c->Sample(id, now, &f));
         continue;
@@ -62,7 +66,10 @@ TEST_F(Session, ThreeParticipantsAndViewerSeeEachOtherAndNobodyElse) {
   Frame unused;
   EXPECT_FALSE(outsider->Sample(1, now, &unused));
   EXPECT_EQ(outsider->stats().frames_received, 0u);
-  pub1.Stop(); pub2.Stop(); pub3.Stop(); pub9.Stop();
+  pub1.Stop();
+  pub2.Stop();
+  pub3.Stop();
+  pub9.Stop();
   // The viewer received from three publishers, each publisher from two.
   EXPECT_GT(viewer->stats().frames_received, 3 * 50u);
   const auto& counters = server_->get().counters();
@@ -84,12 +91,21 @@ TEST_F(Session, ThreeParticipantsAndViewerSeeEachOtherAndNobodyElse) {
 TEST_F(Session, JoinLeaveAndTimeoutReachEveryone) {
   auto p1 = Connect(Token("room", 1));
   auto p2 = Connect(Token("room", 2));
-  ASSERT_TRUE(WaitFor([&] { return RosterIds(*p1).size() == 1 && RosterIds(*p2).size() == 1; }, 5000));
+  ASSERT_TRUE(
+      WaitFor([&] { return RosterIds(*p1).size() == 1 && RosterIds(*p2).size() == 1; }, 5000));
   std::vector<Event> log1, log2;
   auto p3 = Connect(Token("room", 3));
-  ASSERT_TRUE(WaitFor([&] { return SawEvent(*p1, Event::kJoined, 3, &log1) && SawEvent(*p2, Event::kJoined, 3, &log2); }, 5000));
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        return SawEvent(*p1, Event::kJoined, 3, &log1) && SawEvent(*p2, Event::kJoined, 3, &log2);
+      },
+      5000));
   p3->Close();
-  ASSERT_TRUE(WaitFor([&] { return SawEvent(*p1, Event::kLeft, 3, &log1) && SawEvent(*p2, Event::kLeft, 3, &log2); }, 5000));
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        return SawEvent(*p1, Event::kLeft, 3, &log1) && SawEvent(*p2, Event::kLeft, 3, &log2);
+      },
+      5000));
   EXPECT_EQ(RosterIds(*p1), (std::set<std::uint32_t>{2}));
 
   // A participant that goes silent (its engine is never updated again) times out after 1 s.
@@ -97,13 +113,20 @@ TEST_F(Session, JoinLeaveAndTimeoutReachEveryone) {
   o.token = Token("room", 4, Role::kPublish, /*timeout_s=*/1);
   client::Engine silent(o);
   ASSERT_TRUE(silent.Open(NowUs()).ok());
-  ASSERT_TRUE(WaitFor([&] {
-    silent.Update(NowUs());
-    return silent.state() == client::State::kConnected;
-  }, 5000));
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        silent.Update(NowUs());
+        return silent.state() == client::State::kConnected;
+      },
+      5000));
   ASSERT_TRUE(WaitFor([&] { return SawEvent(*p1, Event::kJoined, 4, &log1); }, 5000));
   const std::uint64_t silent_since = NowUs();
-  ASSERT_TRUE(WaitFor([&] { return SawEvent(*p1, Event::kTimedOut, 4, &log1) && SawEvent(*p2, Event::kTimedOut, 4, &log2); }, 5000));
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        return SawEvent(*p1, Event::kTimedOut, 4, &log1) &&
+               SawEvent(*p2, Event::kTimedOut, 4, &log2);
+      },
+      5000));
   EXPECT_GE(NowUs() - silent_since, 500'000u);  // Not at once: after the 1 s of silence.
   EXPECT_EQ(server_->get().counters().timeouts.Get(), 1u);
   EXPECT_EQ(RosterIds(*p2), (std::set<std::uint32_t>{1}));
@@ -112,19 +135,23 @@ TEST_F(Session, JoinLeaveAndTimeoutReachEveryone) {
 TEST_F(Session, ServerRestartAndReconnect) {
   auto p1 = Connect(Token("room", 1));
   auto p2 = Connect(Token("room", 2));
-  ASSERT_TRUE(WaitFor([&] { return RosterIds(*p1).size() == 1 && RosterIds(*p2).size() == 1; }, 5000));
+  ASSERT_TRUE(
+      WaitFor([&] { return RosterIds(*p1).size() == 1 && RosterIds(*p2).size() == 1; }, 5000));
   const std::uint16_t port = server_->port();
   std::vector<Event> log1;
   server_->Stop();  // Graceful: the clients are told.
   ASSERT_TRUE(WaitFor([&] { return SawEvent(*p1, Event::kDisconnected, 1, &log1); }, 3000));
   bool told_stopping = false;
-  for (const Event& e : log1) told_stopping |= e.kind == Event::kDisconnected && e.reason == net::DisconnectReason::kServerStopping;
+  for (const Event& e : log1)
+    told_stopping |=
+        e.kind == Event::kDisconnected && e.reason == net::DisconnectReason::kServerStopping;
   EXPECT_TRUE(told_stopping);
   server::Config config;
   config.listen = "127.0.0.1:" + std::to_string(port);
   server_ = std::make_unique<TestServer>(key_, config);
   server_->Start();
-  ASSERT_TRUE(WaitFor([&] { return RosterIds(*p1).size() == 1 && RosterIds(*p2).size() == 1; }, 8000));
+  ASSERT_TRUE(
+      WaitFor([&] { return RosterIds(*p1).size() == 1 && RosterIds(*p2).size() == 1; }, 8000));
   EXPECT_EQ(p1->state(), client::State::kConnected);
   Publisher pub(p1.get(), 1, 100);
   Frame f;
@@ -174,16 +201,19 @@ TEST_F(Session, ServerDeniesExpiredTokensAndFullSessions) {
   const net::ConnectToken old = *net::IssueToken(r, key_, net::UnixNowSeconds() - 100);
   std::uint8_t buf[net::kMaxDatagramBytes];
   const net::ConnectionRequest request{old.expire_unix_s, old.nonce, old.sealed, {}};
-  ::sendto(fd, buf, net::WriteConnectionRequest(request, buf), 0, reinterpret_cast<const sockaddr*>(&server), sizeof server);
+  ::sendto(fd, buf, net::WriteConnectionRequest(request, buf), 0,
+           reinterpret_cast<const sockaddr*>(&server), sizeof server);
   pollfd p{fd, POLLIN, 0};
   ASSERT_EQ(::poll(&p, 1, 2000), 1);
   const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
   ASSERT_EQ(n, static_cast<ssize_t>(net::kDeniedBytes));
   net::DenyReason reason;
   net::PlaintextCodec codec;
-  ASSERT_TRUE(codec.ReadDenied(std::span(buf, static_cast<std::size_t>(n)), old.server_to_client_key, &reason));
+  ASSERT_TRUE(codec.ReadDenied(std::span(buf, static_cast<std::size_t>(n)),
+                               old.server_to_client_key, &reason));
   EXPECT_EQ(reason, net::DenyReason::kTokenExpired);
-  EXPECT_FALSE(codec.ReadDenied(std::span(buf, static_cast<std::size_t>(n)), old.client_to_server_key, &reason));
+  EXPECT_FALSE(codec.ReadDenied(std::span(buf, static_cast<std::size_t>(n)),
+                                old.client_to_server_key, &reason));
   ::close(fd);
 
   // A full session: the third member of a two-member session is told so, and retries.
@@ -198,21 +228,25 @@ TEST_F(Session, ServerDeniesExpiredTokensAndFullSessions) {
   ASSERT_TRUE(WaitFor([&] { return a->Roster().size() == 1; }, 5000));
   auto c = Connect(Token("room", 3));
   std::vector<Event> log;
-  ASSERT_TRUE(WaitFor([&] {
-    Event e;
-    while (c->PollEvent(&e)) log.push_back(e);
-    for (const Event& x : log) {
-      if (x.kind == Event::kDenied && x.deny_reason == net::DenyReason::kSessionFull) return true;
-    }
-    return false;
-  }, 3000));
+  ASSERT_TRUE(WaitFor(
+      [&] {
+        Event e;
+        while (c->PollEvent(&e)) log.push_back(e);
+        for (const Event& x : log) {
+          if (x.kind == Event::kDenied && x.deny_reason == net::DenyReason::kSessionFull)
+            return true;
+        }
+        return false;
+      },
+      3000));
   EXPECT_NE(c->state(), client::State::kConnected);
   // Another session on the same server is not affected.
   auto d = Connect(Token("other", 3));
   EXPECT_TRUE(WaitFor([&] { return d->state() == client::State::kConnected; }, 3000));
   // When a member leaves, the waiting one gets in on its next try.
   b->Close();
-  EXPECT_TRUE(WaitFor([&] { return c->state() == client::State::kConnected && c->Roster().size() == 1; }, 5000));
+  EXPECT_TRUE(WaitFor(
+      [&] { return c->state() == client::State::kConnected && c->Roster().size() == 1; }, 5000));
 }
 
 }  // namespace

@@ -1,8 +1,12 @@
 // The protobuf plaintexts of the encrypted control packets (shared/proto/transport.proto): our
 // PlaintextCodec against libprotobuf's generated classes as the independent reference. What
 // libprotobuf writes our Read functions accept with the same values; what we write is byte for byte
-// what libprotobuf writes and parses back; garbage, out-of-range fields and bad counts are rejected;
-// and a warm codec reads and writes without allocating (a counting operator new in this binary).
+// what libprotobuf writes and parses back; garbage, out-of-range fields and bad counts are
+// rejected; and a warm codec reads and writes without allocating (a counting operator new in this
+// binary).
+#include <gtest/gtest.h>
+#include <sodium.h>
+
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
@@ -11,14 +15,10 @@
 #include <string>
 #include <vector>
 
-#include <gtest/gtest.h>
-#include <sodium.h>
-
 #include "counting_allocator.h"
 #include "facecast/server/token.h"
 #include "facecast/server/wire.h"
 #include "transport.pb.h"
-
 
 namespace facecast::net {
 namespace {
@@ -31,8 +31,8 @@ Bytes Of(const google::protobuf::MessageLite& m) {
 }
 std::span<const std::uint8_t> S(const Bytes& b) { return std::span(b.data(), b.size()); }
 
-wire::Welcome LibWelcome(std::uint32_t id, std::uint32_t slot, std::uint32_t max, std::uint32_t timeout,
-                         std::uint32_t heartbeat, std::uint64_t time) {
+wire::Welcome LibWelcome(std::uint32_t id, std::uint32_t slot, std::uint32_t max,
+                         std::uint32_t timeout, std::uint32_t heartbeat, std::uint64_t time) {
   wire::Welcome w;
   w.set_connection_id(id);
   w.set_slot(slot);
@@ -62,16 +62,18 @@ TEST(TransportProto, WelcomeBothWaysAndRanges) {
   ASSERT_TRUE(back.ParseFromArray(buf, static_cast<int>(n)));
   EXPECT_EQ(back.heartbeat_ms(), 250u);
   // The widest Welcome fits the documented bound.
-  EXPECT_LE(codec.WriteWelcome({65535, 255, 255, 0xffffffffu, 0xffffffffu, ~0ull}, buf), kMaxWelcomeBytes);
+  EXPECT_LE(codec.WriteWelcome({65535, 255, 255, 0xffffffffu, 0xffffffffu, ~0ull}, buf),
+            kMaxWelcomeBytes);
   // Out of range: each one field off.
-  EXPECT_FALSE(codec.ReadWelcome(S(Of(LibWelcome(65536, 1, 16, 5000, 250, 1))), &w));   // id > u16
-  EXPECT_FALSE(codec.ReadWelcome(S(Of(LibWelcome(3, 16, 16, 5000, 250, 1))), &w));      // slot == max
-  EXPECT_FALSE(codec.ReadWelcome(S(Of(LibWelcome(3, 0, 0, 5000, 250, 1))), &w));        // max 0
-  EXPECT_FALSE(codec.ReadWelcome(S(Of(LibWelcome(3, 1, 256, 5000, 250, 1))), &w));      // max > 255
-  EXPECT_FALSE(codec.ReadWelcome(S(Of(LibWelcome(3, 1, 16, 0, 250, 1))), &w));          // no timeout
-  EXPECT_FALSE(codec.ReadWelcome(S(Of(LibWelcome(3, 1, 16, 3600001, 250, 1))), &w));    // timeout > 1 h
-  EXPECT_FALSE(codec.ReadWelcome(S(Of(LibWelcome(3, 1, 16, 5000, 0, 1))), &w));         // no heartbeat
-  EXPECT_FALSE(codec.ReadWelcome({}, &w));                                               // empty: max 0
+  EXPECT_FALSE(codec.ReadWelcome(S(Of(LibWelcome(65536, 1, 16, 5000, 250, 1))), &w));  // id > u16
+  EXPECT_FALSE(codec.ReadWelcome(S(Of(LibWelcome(3, 16, 16, 5000, 250, 1))), &w));  // slot == max
+  EXPECT_FALSE(codec.ReadWelcome(S(Of(LibWelcome(3, 0, 0, 5000, 250, 1))), &w));    // max 0
+  EXPECT_FALSE(codec.ReadWelcome(S(Of(LibWelcome(3, 1, 256, 5000, 250, 1))), &w));  // max > 255
+  EXPECT_FALSE(codec.ReadWelcome(S(Of(LibWelcome(3, 1, 16, 0, 250, 1))), &w));      // no timeout
+  EXPECT_FALSE(
+      codec.ReadWelcome(S(Of(LibWelcome(3, 1, 16, 3600001, 250, 1))), &w));      // timeout > 1 h
+  EXPECT_FALSE(codec.ReadWelcome(S(Of(LibWelcome(3, 1, 16, 5000, 0, 1))), &w));  // no heartbeat
+  EXPECT_FALSE(codec.ReadWelcome({}, &w));                                       // empty: max 0
 }
 
 TEST(TransportProto, ControlFromLibprotobufAndCounts) {
@@ -177,18 +179,21 @@ TEST(TransportProto, KeepaliveDisconnectDenied) {
   std::uint8_t ad[9];
   PutU64(ad, kProtocolId);
   ad[8] = d[0];
-  ASSERT_EQ(crypto_aead_xchacha20poly1305_ietf_decrypt(plain, &len, nullptr, d + 25, kDeniedBytes - 25, ad, 9,
-                                                       d + 1, key.data()), 0);
+  ASSERT_EQ(crypto_aead_xchacha20poly1305_ietf_decrypt(plain, &len, nullptr, d + 25,
+                                                       kDeniedBytes - 25, ad, 9, d + 1, key.data()),
+            0);
   wire::Denied denied;
   ASSERT_TRUE(denied.ParseFromArray(plain, static_cast<int>(len)));
   EXPECT_EQ(denied.reason(), wire::DENY_SERVER_FULL);
-  // A later server's longer Denied (an unknown field after the reason) still reads; reason 0 does not.
+  // A later server's longer Denied (an unknown field after the reason) still reads; reason 0 does
+  // not.
   const auto seal = [&](const Bytes& message) {
     Bytes out(1 + 24 + message.size() + 16);
     out[0] = d[0];
     std::copy(nonce.begin(), nonce.end(), out.begin() + 1);
-    crypto_aead_xchacha20poly1305_ietf_encrypt(out.data() + 25, &len, message.data(), message.size(), ad, 9,
-                                               nullptr, nonce.data(), key.data());
+    crypto_aead_xchacha20poly1305_ietf_encrypt(out.data() + 25, &len, message.data(),
+                                               message.size(), ad, 9, nullptr, nonce.data(),
+                                               key.data());
     return out;
   };
   Bytes longer = Of(denied);
@@ -197,7 +202,8 @@ TEST(TransportProto, KeepaliveDisconnectDenied) {
   ASSERT_TRUE(codec.ReadDenied(S(seal(longer)), key, &reason));
   EXPECT_EQ(reason, DenyReason::kServerFull);
   EXPECT_FALSE(codec.ReadDenied(S(seal({})), key, &reason));
-  EXPECT_FALSE(codec.ReadDenied(S(seal(Bytes(kMaxDeniedPlainBytes + 1, 0x10))), key, &reason));  // Too long.
+  EXPECT_FALSE(
+      codec.ReadDenied(S(seal(Bytes(kMaxDeniedPlainBytes + 1, 0x10))), key, &reason));  // Too long.
 }
 
 // Unknown fields are skipped (forward compatibility); malformed encodings are rejected.
@@ -205,7 +211,8 @@ TEST(TransportProto, UnknownFieldsSkippedGarbageRejected) {
   PlaintextCodec codec;
   Bytes w = Of(LibWelcome(3, 1, 16, 5000, 250, 9));
   Bytes with_unknown = w;
-  with_unknown.insert(with_unknown.end(), {0x3a, 0x02, 0xaa, 0xbb, 0x45, 1, 2, 3, 4});  // 7: bytes, 8: fixed32
+  with_unknown.insert(with_unknown.end(),
+                      {0x3a, 0x02, 0xaa, 0xbb, 0x45, 1, 2, 3, 4});  // 7: bytes, 8: fixed32
   Welcome got;
   ASSERT_TRUE(codec.ReadWelcome(S(with_unknown), &got));
   EXPECT_EQ(got.max_participants, 16);
@@ -222,12 +229,15 @@ TEST(TransportProto, UnknownFieldsSkippedGarbageRejected) {
   // A known field number with another wire type is an unknown field (protobuf's rule): skipped, so
   // connection_id keeps its value and the ranges are still checked on the real fields.
   Bytes retyped = w;
-  retyped.insert(retyped.end(), {0x09, 0x70, 0x11, 0x01, 0, 0, 0, 0, 0});  // field 1 as fixed64 70000
+  retyped.insert(retyped.end(),
+                 {0x09, 0x70, 0x11, 0x01, 0, 0, 0, 0, 0});  // field 1 as fixed64 70000
   ASSERT_TRUE(codec.ReadWelcome(S(retyped), &got));
   EXPECT_EQ(got.connection_id, 3);
   // Field 0, an 11-byte varint, a length past the end, an end-group without its start: rejected.
-  for (const Bytes& bad : {Bytes{0x00, 0x01}, Bytes{0x08, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0x01},
-                           Bytes{0x3a, 0x05, 0xaa}, Bytes{0x0c}}) {
+  for (const Bytes& bad :
+       {Bytes{0x00, 0x01},
+        Bytes{0x08, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0x01},
+        Bytes{0x3a, 0x05, 0xaa}, Bytes{0x0c}}) {
     Bytes b = w;
     b.insert(b.end(), bad.begin(), bad.end());
     EXPECT_FALSE(codec.ReadWelcome(S(b), &got));
@@ -259,8 +269,8 @@ TEST(TransportProto, UnknownFieldsSkippedGarbageRejected) {
 }
 
 // Once each message kind has been used, a codec writes and reads every control plaintext without a
-// heap allocation (the Control message's entry objects are reused). Unknown fields are the exception:
-// libprotobuf keeps them, which allocates; Facecast's writers never send any.
+// heap allocation (the Control message's entry objects are reused). Unknown fields are the
+// exception: libprotobuf keeps them, which allocates; Facecast's writers never send any.
 TEST(TransportProto, WarmCodecAllocatesNothing) {
   PlaintextCodec codec;
   std::uint8_t buf[kMaxDatagramBytes];
@@ -274,12 +284,16 @@ TEST(TransportProto, WarmCodecAllocatesNothing) {
     ClientKeepalive ping;
     ServerKeepalive pong;
     DisconnectReason reason;
-    bool ok = codec.ReadControl(std::span(buf, codec.WriteControl(7, std::span(m, count), buf)), 16, &c);
+    bool ok =
+        codec.ReadControl(std::span(buf, codec.WriteControl(7, std::span(m, count), buf)), 16, &c);
     ok &= c.count == count;
     ok &= codec.ReadWelcome(std::span(buf, codec.WriteWelcome({1, 2, 16, 5000, 250, 3}, buf)), &w);
-    ok &= codec.ReadClientKeepalive(std::span(buf, codec.WriteClientKeepalive({12345, 6}, buf)), &ping);
-    ok &= codec.ReadServerKeepalive(std::span(buf, codec.WriteServerKeepalive({12345, 678}, buf)), &pong);
-    ok &= codec.ReadDisconnect(std::span(buf, codec.WriteDisconnect(DisconnectReason::kTimedOut, buf)), &reason);
+    ok &= codec.ReadClientKeepalive(std::span(buf, codec.WriteClientKeepalive({12345, 6}, buf)),
+                                    &ping);
+    ok &= codec.ReadServerKeepalive(std::span(buf, codec.WriteServerKeepalive({12345, 678}, buf)),
+                                    &pong);
+    ok &= codec.ReadDisconnect(
+        std::span(buf, codec.WriteDisconnect(DisconnectReason::kTimedOut, buf)), &reason);
     return ok;
   };
   // Cold, the first Control read allocates its entry objects (and the repeated field's array);

@@ -44,7 +44,8 @@ TEST(ArkitCurves, ReadsLiveLinkFaceWithTrackingLostRows) {
 }
 
 TEST(ArkitCurves, ReadsTimeNamesCsvAndRejectsBadInput) {
-  auto table = CsvTable::Parse("time,jawOpen,browDown_L,tongueOut\n5,0.5,0.25,1\n5.5,0,1,0\n", "fc");
+  auto table =
+      CsvTable::Parse("time,jawOpen,browDown_L,tongueOut\n5,0.5,0.25,1\n5.5,0,1,0\n", "fc");
   ASSERT_TRUE(table.ok());
   auto curves = ParseArkitCurves(*table);
   ASSERT_TRUE(curves.ok()) << curves.message();

@@ -58,7 +58,8 @@ Fields Example() {
   f.i64 = std::numeric_limits<std::int64_t>::min() + 7;
   f.f32 = -0.0f;
   f.f64 = std::numeric_limits<double>::denorm_min();
-  f.floats = {1.5f, -std::numeric_limits<float>::infinity(), std::numeric_limits<float>::max(), 1e-40f, 3.25f};
+  f.floats = {1.5f, -std::numeric_limits<float>::infinity(), std::numeric_limits<float>::max(),
+              1e-40f, 3.25f};
   f.ints = {-1, 0, std::numeric_limits<std::int32_t>::max()};
   f.name = "jawOpen";
   return f;
@@ -83,8 +84,9 @@ void WriteFields(const Fields& f, BinaryWriter* w) {
 
 // Field names and their sizes in the order WriteFields writes them (name length 1, name 7).
 const std::vector<std::pair<std::string, std::size_t>> kLayout = {
-    {"u8", 1},  {"i8", 1},  {"u16", 2}, {"i16", 2},    {"u32", 4},          {"i32", 4},  {"u64", 8},
-    {"i64", 8}, {"f32", 4}, {"f64", 8}, {"floats", 20}, {"ints", 12}, {"name length", 1}, {"name", 7}};
+    {"u8", 1},      {"i8", 1},    {"u16", 2},         {"i16", 2}, {"u32", 4},
+    {"i32", 4},     {"u64", 8},   {"i64", 8},         {"f32", 4}, {"f64", 8},
+    {"floats", 20}, {"ints", 12}, {"name length", 1}, {"name", 7}};
 
 Status ReadFields(BinaryReader* r, Fields* f) {
   FACECAST_RETURN_IF_ERROR(r->Pod(&f->u8, "u8"));
@@ -150,7 +152,9 @@ TEST(BinaryIo, LayoutIsMagicVersionLittleEndianFieldsAndChecksum) {
   w.PodArray(&big, 1);
   EXPECT_EQ(w.size(), 8u + 4 + 4 + 2 + 4 + 8);
   const std::string file = std::move(w).Finish();
-  const std::string body("TESTFMT\0\x01\0\0\0\x04\x03\x02\x01\xfe\xff\0\0\x80\x3f\x88\x77\x66\x55\x44\x33\x22\x11", 30);
+  const std::string body(
+      "TESTFMT\0\x01\0\0\0\x04\x03\x02\x01\xfe\xff\0\0\x80\x3f\x88\x77\x66\x55\x44\x33\x22\x11",
+      30);
   ASSERT_EQ(file.size(), body.size() + 4);
   EXPECT_EQ(file.substr(0, body.size()), body);
   const std::uint32_t sum = Fnv1a32(body);
@@ -232,7 +236,8 @@ TEST(BinaryIo, NamesBadMagicWrongVersionAndTrailingBytes) {
   EXPECT_EQ(r.message(), "x.test: byte 0: not a .test file (bad magic)");
   r = OpenBinary("", kFormat, "empty.test");
   ASSERT_FALSE(r.ok());
-  EXPECT_TRUE(Contains(r.message(), "empty.test: byte 0: truncated reading 'magic'")) << r.message();
+  EXPECT_TRUE(Contains(r.message(), "empty.test: byte 0: truncated reading 'magic'"))
+      << r.message();
 
   const BinaryFormat v3{kFormat.magic, 3, kFormat.name};
   BinaryWriter w(v3);

@@ -10,7 +10,8 @@ namespace facecast {
 namespace {
 
 TEST(Csv, ParsesHeaderRowsQuotesAndLineEnds) {
-  auto table = CsvTable::Parse("\xEF\xBB\xBFt, s0 ,name\r\n0.5,1e-3,\"a,\"\"b\"\"\"\r\n\n1,2,x\n", "mem");
+  auto table =
+      CsvTable::Parse("\xEF\xBB\xBFt, s0 ,name\r\n0.5,1e-3,\"a,\"\"b\"\"\"\r\n\n1,2,x\n", "mem");
   ASSERT_TRUE(table.ok()) << table.message();
   EXPECT_EQ(table->header(), (std::vector<std::string>{"t", "s0", "name"}));
   ASSERT_EQ(table->row_count(), 2u);

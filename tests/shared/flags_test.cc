@@ -46,13 +46,34 @@ TEST(Flags, BadInputExitsTwoAndHelpExitsZero) {
     flags.AddInt("port", &port, "N", "port");
     return flags;
   };
-  { auto f = make(); EXPECT_EQ(ParseWords(f, {"tool", "--help"}), 0); }
-  { auto f = make(); EXPECT_EQ(ParseWords(f, {"tool"}), 2); }
-  { auto f = make(); EXPECT_EQ(ParseWords(f, {"tool", "--key"}), 2); }
-  { auto f = make(); EXPECT_EQ(ParseWords(f, {"tool", "--key", "k", "--port", "x9"}), 2); }
-  { auto f = make(); EXPECT_EQ(ParseWords(f, {"tool", "--key", "k", "--nope"}), 2); }
-  { auto f = make(); EXPECT_EQ(ParseWords(f, {"tool", "--key", "k", "--key", "j"}), 2); }
-  { auto f = make(); EXPECT_EQ(ParseWords(f, {"tool", "stray"}), 2); }
+  {
+    auto f = make();
+    EXPECT_EQ(ParseWords(f, {"tool", "--help"}), 0);
+  }
+  {
+    auto f = make();
+    EXPECT_EQ(ParseWords(f, {"tool"}), 2);
+  }
+  {
+    auto f = make();
+    EXPECT_EQ(ParseWords(f, {"tool", "--key"}), 2);
+  }
+  {
+    auto f = make();
+    EXPECT_EQ(ParseWords(f, {"tool", "--key", "k", "--port", "x9"}), 2);
+  }
+  {
+    auto f = make();
+    EXPECT_EQ(ParseWords(f, {"tool", "--key", "k", "--nope"}), 2);
+  }
+  {
+    auto f = make();
+    EXPECT_EQ(ParseWords(f, {"tool", "--key", "k", "--key", "j"}), 2);
+  }
+  {
+    auto f = make();
+    EXPECT_EQ(ParseWords(f, {"tool", "stray"}), 2);
+  }
 }
 
 }  // namespace

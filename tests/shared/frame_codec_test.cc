@@ -59,13 +59,16 @@ TEST(FrameCodec, QuantisationBoundsHoldOverRandomFrames) {
     EXPECT_EQ(out.flags, in.flags);
     EXPECT_LE(std::fabs(out.confidence - in.confidence), 0.5f / 255.0f + 1e-6f);
     for (int i = 0; i < kChannelCount; ++i) {
-      worst_weight = std::max(worst_weight, static_cast<double>(std::fabs(out.weights[i] - in.weights[i])));
+      worst_weight =
+          std::max(worst_weight, static_cast<double>(std::fabs(out.weights[i] - in.weights[i])));
     }
     for (int i = 0; i < 3; ++i) {
-      worst_position = std::max(worst_position,
-                                static_cast<double>(std::fabs(out.head.position_m[i] - in.head.position_m[i])));
+      worst_position =
+          std::max(worst_position,
+                   static_cast<double>(std::fabs(out.head.position_m[i] - in.head.position_m[i])));
     }
-    worst_angle = std::max(worst_angle, AngleBetweenDegrees(in.head.rotation_wxyz, out.head.rotation_wxyz));
+    worst_angle =
+        std::max(worst_angle, AngleBetweenDegrees(in.head.rotation_wxyz, out.head.rotation_wxyz));
   }
   std::printf("worst errors: weight %.6f (bound %.6f), position %.3f mm, rotation %.4f deg\n",
               worst_weight, 1.0 / 1023, worst_position * 1000, worst_angle);
@@ -98,7 +101,9 @@ TEST(FrameCodec, BytesAreExactlyWhatLibprotobufWrites) {
   std::mt19937 rng(7);
   for (int n = 0; n < 2000; ++n) {
     Frame in = RandomFrame(rng);
-    if (n % 5 == 0) in.participant_id = 0, in.sequence = 0, in.capture_time_us = 0, in.confidence = 0, in.flags = 0;
+    if (n % 5 == 0)
+      in.participant_id = 0, in.sequence = 0, in.capture_time_us = 0, in.confidence = 0,
+      in.flags = 0;
     std::uint8_t buffer[kMaxFramePayloadBytes];
     std::size_t size = EncodeFrame(in, buffer);
     ASSERT_GT(size, 0u);
@@ -114,9 +119,11 @@ TEST(FrameCodec, BytesAreExactlyWhatLibprotobufWrites) {
       unsigned code = 0;
       for (int b = 0; b < 10; ++b) {
         int bit = 10 * i + b;
-        if (static_cast<unsigned char>(message.weights()[bit / 8]) & (1u << (bit % 8))) code |= 1u << b;
+        if (static_cast<unsigned char>(message.weights()[bit / 8]) & (1u << (bit % 8)))
+          code |= 1u << b;
       }
-      EXPECT_EQ(code, static_cast<unsigned>(std::lround(in.weights[i] * 1023.0f))) << "channel " << i;
+      EXPECT_EQ(code, static_cast<unsigned>(std::lround(in.weights[i] * 1023.0f)))
+          << "channel " << i;
     }
     EXPECT_EQ(message.pose().size(), 11u);
     EXPECT_EQ(message.status() >> 8, in.flags);
@@ -148,8 +155,8 @@ TEST(FrameCodec, ReadsWhatLibprotobufWritesAndSkipsUnknownFields) {
   message.set_status(255 | (kLowerFaceLost << 8));
   std::string bytes;
   ASSERT_TRUE(message.SerializeToString(&bytes));
-  bytes += std::string("\xa0\x06\x05", 3);        // Field 100, varint 5: unknown, skipped.
-  bytes += std::string("\xaa\x06\x02hi", 5);      // Field 101, bytes "hi".
+  bytes += std::string("\xa0\x06\x05", 3);    // Field 100, varint 5: unknown, skipped.
+  bytes += std::string("\xaa\x06\x02hi", 5);  // Field 101, bytes "hi".
   Frame out;
   ASSERT_EQ(DecodeFrame({reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()}, &out),
             DecodeError::kNone);
@@ -187,18 +194,22 @@ TEST(FrameCodec, RejectsMalformedPayloadsWithAReason) {
   for (std::size_t cut = 0; cut < size; ++cut) {
     EXPECT_NE(DecodeFrame({good, cut}, &frame), DecodeError::kNone) << "cut at " << cut;
   }
-  struct Case { std::vector<std::uint8_t> bytes; DecodeError error; };
+  struct Case {
+    std::vector<std::uint8_t> bytes;
+    DecodeError error;
+  };
   std::vector<Case> cases = {
-      {Bytes({0x0d, 0x01}), DecodeError::kTruncated},                       // fixed32 cut short
-      {Bytes({0x00, 0x00}), DecodeError::kBadWireType},                       // field 0
-      {Bytes({0x0b}), DecodeError::kBadWireType},                             // group start
-      {Bytes({0x08, 0x01}), DecodeError::kWrongWireType},                     // participant as varint
-      {Bytes({0x10, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0x7f}), DecodeError::kBadVarint},
+      {Bytes({0x0d, 0x01}), DecodeError::kTruncated},      // fixed32 cut short
+      {Bytes({0x00, 0x00}), DecodeError::kBadWireType},    // field 0
+      {Bytes({0x0b}), DecodeError::kBadWireType},          // group start
+      {Bytes({0x08, 0x01}), DecodeError::kWrongWireType},  // participant as varint
+      {Bytes({0x10, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0x7f}),
+       DecodeError::kBadVarint},
       {Bytes({0x10, 0x80, 0x80, 0x80, 0x80, 0x10}), DecodeError::kOutOfRange},  // sequence 2^32
       {Bytes({0x22, 0x01, 0x00}), DecodeError::kBadWeightsLength},
       {Bytes({0x2a, 0x02, 0x00, 0x00}), DecodeError::kBadPoseLength},
-      {Bytes({0x22, 0x7f}), DecodeError::kTruncated},                          // length past the end
-      {Bytes({0x30, 0x80, 0x80, 0x01}), DecodeError::kOutOfRange},             // status 2^14
+      {Bytes({0x22, 0x7f}), DecodeError::kTruncated},               // length past the end
+      {Bytes({0x30, 0x80, 0x80, 0x01}), DecodeError::kOutOfRange},  // status 2^14
       {Bytes({0x38, 0x01}), DecodeError::kUnknownSchema},
       {Bytes({0x10, 0x01, 0x10, 0x02}), DecodeError::kDuplicateField},
       {Bytes({0x10, 0x01}), DecodeError::kMissingField},
@@ -226,14 +237,17 @@ TEST(FrameCodec, RejectsMalformedPayloadsWithAReason) {
   pose[1] = static_cast<char>(0x80);
   message.set_pose(pose);
   std::string bytes = message.SerializeAsString();
-  EXPECT_EQ(DecodeFrame({reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()}, &frame),
-            DecodeError::kOutOfRange);
+  EXPECT_EQ(
+      DecodeFrame({reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()}, &frame),
+      DecodeError::kOutOfRange);
   pose.assign(11, '\0');
-  for (int bit = 50; bit < 62; ++bit) pose[bit / 8] = static_cast<char>(pose[bit / 8] | (1 << (bit % 8)));
+  for (int bit = 50; bit < 62; ++bit)
+    pose[bit / 8] = static_cast<char>(pose[bit / 8] | (1 << (bit % 8)));
   message.set_pose(pose);
   bytes = message.SerializeAsString();
-  EXPECT_EQ(DecodeFrame({reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()}, &frame),
-            DecodeError::kBadRotation);
+  EXPECT_EQ(
+      DecodeFrame({reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()}, &frame),
+      DecodeError::kBadRotation);
 }
 
 TEST(FrameCodec, QuantisersClampHostileValues) {

@@ -4,7 +4,6 @@
 #include "counting_allocator.h"
 #include "facecast/shared/frame_codec.h"
 
-
 namespace facecast {
 namespace {
 

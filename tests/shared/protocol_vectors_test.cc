@@ -1,5 +1,5 @@
-// The test vectors in shared/PROTOCOL.md, checked byte for byte through the facecast-frame tool that
-// the document tells other implementers to use.
+// The test vectors in shared/PROTOCOL.md, checked byte for byte through the facecast-frame tool
+// that the document tells other implementers to use.
 #include <gtest/gtest.h>
 
 #include <array>

@@ -1,5 +1,7 @@
 // facecast-capture make-face: writes the project's generated face model and avatars.
 #include <cstdio>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <string>
 #include <vector>
 
@@ -10,15 +12,12 @@
 #include "facecast/shared/files.h"
 #include "facecast/shared/flags.h"
 
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-
 namespace facecast::capture::face {
 namespace {
 
 // A noise-free view of `model` from `distance_m` in front of the mouth.
-cv::Mat View(const FaceModel& model, const std::array<float, kChannelCount>& weights, double distance_m, int size,
-             double focal, float lift_m) {
+cv::Mat View(const FaceModel& model, const std::array<float, kChannelCount>& weights,
+             double distance_m, int size, double focal, float lift_m) {
   SyntheticCameraOptions o;
   o.intrinsics.width = o.intrinsics.height = size;
   o.intrinsics.fx = o.intrinsics.fy = focal;
@@ -63,16 +62,18 @@ Status WritePreview(const FaceModel& model, const std::string& path) {
 int RunMakeFace(int argc, char** argv) {
   std::string out;
   std::vector<std::string> avatars;
-  FlagParser flags(argv[0], "--out DIR [--identity K] [--avatar NAME=K ...]",
-                   "Generates the face model deterministically and writes DIR/facecast_face.fcface (mean\n"
-                   "face, 28 generic expressions, identity model) and one glTF avatar per --avatar:\n"
-                   "DIR/facecast_face_NAME.glb with identity number K (0 = mean face).");
+  FlagParser flags(
+      argv[0], "--out DIR [--identity K] [--avatar NAME=K ...]",
+      "Generates the face model deterministically and writes DIR/facecast_face.fcface (mean\n"
+      "face, 28 generic expressions, identity model) and one glTF avatar per --avatar:\n"
+      "DIR/facecast_face_NAME.glb with identity number K (0 = mean face).");
   flags.AddString("out", &out, "DIR", "output folder (must exist)", FlagParser::kRequired);
   flags.AddStringList("avatar", &avatars, "NAME=K", "avatars to write (default: a=1 b=2)");
   std::int64_t identity = -1;
   flags.AddInt("identity", &identity, "K", "also write DIR/facecast_face_K.glb, avatar number K");
   bool preview = false;
-  flags.AddBool("preview", &preview, "also write DIR/facecast_face_NAME_preview.png (face + every channel)");
+  flags.AddBool("preview", &preview,
+                "also write DIR/facecast_face_NAME_preview.png (face + every channel)");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   if (avatars.empty()) avatars = {"a=1", "b=2"};
   if (identity >= 0) avatars.push_back(std::to_string(identity) + "=" + std::to_string(identity));
@@ -96,8 +97,9 @@ int RunMakeFace(int argc, char** argv) {
       k = std::stoull(spec.substr(eq + 1), &used);
       if (used != spec.size() - eq - 1) throw std::invalid_argument("junk");
     } catch (const std::exception&) {
-      std::fprintf(stderr, "%s: --avatar '%s': expected NAME=K with K a non-negative integer (see --help)\n", argv[0],
-                   spec.c_str());
+      std::fprintf(
+          stderr, "%s: --avatar '%s': expected NAME=K with K a non-negative integer (see --help)\n",
+          argv[0], spec.c_str());
       return 2;
     }
     const std::string name = spec.substr(0, eq);
@@ -110,7 +112,8 @@ int RunMakeFace(int argc, char** argv) {
       std::fprintf(stderr, "%s: %s\n", argv[0], s.message().c_str());
       return 1;
     }
-    std::fprintf(stderr, "make-face: wrote %s (identity %llu)\n", path.c_str(), static_cast<unsigned long long>(k));
+    std::fprintf(stderr, "make-face: wrote %s (identity %llu)\n", path.c_str(),
+                 static_cast<unsigned long long>(k));
     if (preview) {
       const std::string png = out + "/" + options.name + "_preview.png";
       if (Status s = WritePreview(avatar, png); !s.ok()) {
@@ -124,7 +127,8 @@ int RunMakeFace(int argc, char** argv) {
 }
 
 const CommandRegistration kMakeFace{
-    {"make-face", "generate the face model (.fcface) and glTF avatars (deterministic)", &RunMakeFace}};
+    {"make-face", "generate the face model (.fcface) and glTF avatars (deterministic)",
+     &RunMakeFace}};
 
 }  // namespace
 }  // namespace facecast::capture::face

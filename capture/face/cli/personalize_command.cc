@@ -20,18 +20,24 @@ int RunPersonalize(int argc, char** argv) {
   std::string sequence, out, face_path;
   std::int64_t frames = 10;
   bool rigid_only = false;
-  FlagParser flags(argv[0], "--sequence NEUTRAL_DIR --out FACE.model [options]",
-                   "Builds a user's face model from a neutral capture (a recorded sequence of a still, neutral\n"
-                   "face): point-to-plane ICP of the mean face to the median depth of the first --frames frames,\n"
-                   "alternated with a regularised fit of the identity model (b0), then deformation transfer of\n"
-                   "the generic expressions onto b0 (B). Writes FACE.model atomically (capture/face/README.md).");
-  flags.AddString("sequence", &sequence, "NEUTRAL_DIR", "neutral recorded sequence", FlagParser::kRequired);
+  FlagParser flags(
+      argv[0], "--sequence NEUTRAL_DIR --out FACE.model [options]",
+      "Builds a user's face model from a neutral capture (a recorded sequence of a still, neutral\n"
+      "face): point-to-plane ICP of the mean face to the median depth of the first --frames "
+      "frames,\n"
+      "alternated with a regularised fit of the identity model (b0), then deformation transfer of\n"
+      "the generic expressions onto b0 (B). Writes FACE.model atomically "
+      "(capture/face/README.md).");
+  flags.AddString("sequence", &sequence, "NEUTRAL_DIR", "neutral recorded sequence",
+                  FlagParser::kRequired);
   flags.AddString("out", &out, "FACE.model", "output", FlagParser::kRequired);
-  flags.AddString("face", &face_path, "GENERIC.fcface", "generic model with identity basis (default: generated)");
+  flags.AddString("face", &face_path, "GENERIC.fcface",
+                  "generic model with identity basis (default: generated)");
   flags.AddInt("frames", &frames, "N", "frames to take the median depth of (default 10)");
   flags.AddBool("rigid-only", &rigid_only, "only the ICP (no identity fit, no transfer)");
   bool no_transfer = false;
-  flags.AddBool("no-transfer", &no_transfer, "keep the generic expression deltas on b0 (no deformation transfer)");
+  flags.AddBool("no-transfer", &no_transfer,
+                "keep the generic expression deltas on b0 (no deformation transfer)");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   if (frames < 1) return Fail(argv[0], "--frames: expected a positive count (see --help)");
 
@@ -46,7 +52,8 @@ int RunPersonalize(int argc, char** argv) {
   Result<std::unique_ptr<SequenceReader>> reader = SequenceReader::Open(sequence);
   if (!reader.ok()) return Fail(argv[0], reader.message());
   std::vector<RgbdFrame> neutral;
-  for (int i = 0; i < (*reader)->frame_count() && static_cast<std::int64_t>(neutral.size()) < frames; ++i) {
+  for (int i = 0;
+       i < (*reader)->frame_count() && static_cast<std::int64_t>(neutral.size()) < frames; ++i) {
     RgbdFrame f;
     if (Status s = (*reader)->Read(i, &f); !s.ok()) {
       std::fprintf(stderr, "personalize: frame %d skipped: %s\n", i, s.message().c_str());
@@ -56,17 +63,19 @@ int RunPersonalize(int argc, char** argv) {
   }
   if (neutral.empty()) return Fail(argv[0], sequence + ": no readable frame");
   const auto points = DepthPoints(neutral, (*reader)->intrinsics());
-  std::fprintf(stderr, "personalize: %zu depth points from %zu frames\n", points.size(), neutral.size());
+  std::fprintf(stderr, "personalize: %zu depth points from %zu frames\n", points.size(),
+               neutral.size());
   PersonalizeOptions options;
   options.fit_identity = !rigid_only && !generic.identity.empty();
   options.transfer_expressions = !no_transfer;
   Result<PersonalizeResult> result = Personalize(generic, points, options);
   if (!result.ok()) return Fail(argv[0], result.message());
   for (std::size_t r = 0; r < result->fit_rmse_m.size(); ++r) {
-    std::fprintf(stderr, "personalize: round %zu: identity fit point-to-plane RMSE %.3f mm\n", r + 1, result->fit_rmse_m[r] * 1000.0);
+    std::fprintf(stderr, "personalize: round %zu: identity fit point-to-plane RMSE %.3f mm\n",
+                 r + 1, result->fit_rmse_m[r] * 1000.0);
   }
-  std::fprintf(stderr, "personalize: ICP fitness %.3f, inlier RMSE %.3f mm; identity", result->icp.fitness,
-               result->icp.inlier_rmse * 1000.0);
+  std::fprintf(stderr, "personalize: ICP fitness %.3f, inlier RMSE %.3f mm; identity",
+               result->icp.fitness, result->icp.inlier_rmse * 1000.0);
   for (double a : result->face.identity) std::fprintf(stderr, " %.2f", a);
   std::fprintf(stderr, "\n");
   if (Status s = SavePersonalFace(result->face, out); !s.ok()) return Fail(argv[0], s.message());
@@ -75,7 +84,9 @@ int RunPersonalize(int argc, char** argv) {
 }
 
 const CommandRegistration kPersonalize{
-    {"personalize", "neutral RGB-D capture -> personalised FACE.model (ICP, identity fit, transfer)", &RunPersonalize}};
+    {"personalize",
+     "neutral RGB-D capture -> personalised FACE.model (ICP, identity fit, transfer)",
+     &RunPersonalize}};
 
 }  // namespace
 }  // namespace facecast::capture::face

@@ -2,13 +2,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <cstdio>
-#include <string>
-
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <string>
 
 #include "command.h"
 #include "facecast/capture/face/face_generator.h"
@@ -33,7 +32,8 @@ void ReportAccuracy(const std::filesystem::path& truth_path, const std::vector<d
                     const std::vector<std::array<float, kChannelCount>>& estimate) {
   Result<CsvTable> truth = CsvTable::Load(truth_path);
   if (!truth.ok()) return;
-  std::fprintf(stderr, "track: accuracy against %s (mean abs error, RMS error, max error):\n", truth_path.c_str());
+  std::fprintf(stderr, "track: accuracy against %s (mean abs error, RMS error, max error):\n",
+               truth_path.c_str());
   double total = 0.0;
   for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
     std::string column = "b.";
@@ -53,17 +53,20 @@ void ReportAccuracy(const std::filesystem::path& truth_path, const std::vector<d
     }
     if (n == 0) continue;
     total += abs_sum / n;
-    std::fprintf(stderr, "  %-20s %.3f %.3f %.3f\n", std::string(kChannels[c].name).c_str(), abs_sum / n, std::sqrt(sq / n), worst);
+    std::fprintf(stderr, "  %-20s %.3f %.3f %.3f\n", std::string(kChannels[c].name).c_str(),
+                 abs_sum / n, std::sqrt(sq / n), worst);
   }
   std::fprintf(stderr, "  %-20s %.3f\n", "mean over channels", total / kLowerChannelCount);
 }
 
 // Truth (grey) and estimate (colour) over time for a few channels, one strip each.
 Status PlotTraces(const std::filesystem::path& truth_path, const std::vector<double>& times,
-                  const std::vector<std::array<float, kChannelCount>>& estimate, const std::string& png) {
+                  const std::vector<std::array<float, kChannelCount>>& estimate,
+                  const std::string& png) {
   Result<CsvTable> truth = CsvTable::Load(truth_path);
   if (!truth.ok()) return truth.status();
-  const char* names[] = {"jawOpen", "mouthFunnel", "mouthPucker", "mouthSmileLeft", "mouthLowerDownRight", "mouthRollLower"};
+  const char* names[] = {"jawOpen",        "mouthFunnel",         "mouthPucker",
+                         "mouthSmileLeft", "mouthLowerDownRight", "mouthRollLower"};
   constexpr int kW = 900, kStrip = 90;
   cv::Mat image(kStrip * 6, kW, CV_8UC3, cv::Scalar(255, 255, 255));
   const int n = static_cast<int>(estimate.size());
@@ -73,16 +76,19 @@ Status PlotTraces(const std::filesystem::path& truth_path, const std::vector<dou
     auto col = truth->Column(column.append(names[k]));
     const int top = k * kStrip;
     cv::line(image, {0, top + kStrip - 1}, {kW, top + kStrip - 1}, cv::Scalar(200, 200, 200));
-    cv::putText(image, names[k], {4, top + 14}, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1);
+    cv::putText(image, names[k], {4, top + 14}, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0),
+                1);
     auto y = [&](double w) { return top + kStrip - 5 - static_cast<int>(w * (kStrip - 20)); };
     for (int i = 1; i < n; ++i) {
       const int x0 = (i - 1) * kW / n, x1 = i * kW / n;
       if (col && static_cast<std::size_t>(i) < truth->row_count()) {
         Result<double> a = truth->Number(i - 1, *col), b = truth->Number(i, *col);
-        if (a.ok() && b.ok()) cv::line(image, {x0, y(*a)}, {x1, y(*b)}, cv::Scalar(160, 160, 160), 2);
+        if (a.ok() && b.ok())
+          cv::line(image, {x0, y(*a)}, {x1, y(*b)}, cv::Scalar(160, 160, 160), 2);
       }
       if (!std::isnan(times[i]) && !std::isnan(times[i - 1])) {
-        cv::line(image, {x0, y(estimate[i - 1][c])}, {x1, y(estimate[i][c])}, cv::Scalar(200, 80, 0), 1);
+        cv::line(image, {x0, y(estimate[i - 1][c])}, {x1, y(estimate[i][c])},
+                 cv::Scalar(200, 80, 0), 1);
       }
     }
   }
@@ -91,8 +97,9 @@ Status PlotTraces(const std::filesystem::path& truth_path, const std::vector<dou
   return WriteFileAtomically(png, std::string(bytes.begin(), bytes.end()));
 }
 
-// The committed regressor: $FACECAST_LIPS, else assets/face/facecast_lips.sdm next to the source tree
-// the executable was built in (BIN/../../assets/face) or under the working directory; "" if none.
+// The committed regressor: $FACECAST_LIPS, else assets/face/facecast_lips.sdm next to the source
+// tree the executable was built in (BIN/../../assets/face) or under the working directory; "" if
+// none.
 std::string DefaultRegressorPath() {
   if (const char* env = std::getenv("FACECAST_LIPS"); env != nullptr && *env != '\0') return env;
   std::error_code ec;
@@ -116,12 +123,13 @@ std::vector<std::string> OutputHeader() {
 }
 
 // Live RGB-D camera (depth only): says at once when this OpenCV has no depth backend.
-int TrackLive(const char* program, const PersonalFace& face, int index, std::int64_t frames, const std::string& out) {
+int TrackLive(const char* program, const PersonalFace& face, int index, std::int64_t frames,
+              const std::string& out) {
   std::fprintf(stderr, "track: %s\n", DescribeDepthBackends().c_str());
   Result<std::unique_ptr<RgbdSource>> camera = OpenLiveDepthCamera(index);
   if (!camera.ok()) return Fail(program, camera.message());
-  Result<std::unique_ptr<FaceTracker>> tracker =
-      FaceTracker::Create(face.model, (*camera)->intrinsics(), face.camera_from_model, TrackerOptions{});
+  Result<std::unique_ptr<FaceTracker>> tracker = FaceTracker::Create(
+      face.model, (*camera)->intrinsics(), face.camera_from_model, TrackerOptions{});
   if (!tracker.ok()) return Fail(program, tracker.message());
   CsvWriter csv(OutputHeader());
   RgbdFrame frame;
@@ -132,7 +140,8 @@ int TrackLive(const char* program, const PersonalFace& face, int index, std::int
     Status s = (*camera)->Next(&frame, &end);
     if (end) break;
     if (!s.ok()) {
-      std::fprintf(stderr, "track: live frame %lld skipped: %s\n", static_cast<long long>(i), s.message().c_str());
+      std::fprintf(stderr, "track: live frame %lld skipped: %s\n", static_cast<long long>(i),
+                   s.message().c_str());
       continue;
     }
     if (!locked) locked = ((*tracker)->LockPose(frame), true);
@@ -150,48 +159,64 @@ int RunTrack(int argc, char** argv) {
   std::int64_t identity = -1;
   bool no_landmarks = false;
   std::string regressor_path;
-  FlagParser flags(argv[0], "--face FACE.model (--sequence SEQ_DIR | --live INDEX) --out B.csv [options]",
-                   "Tracks the 20 lower-face channels in every frame of a recorded sequence and writes them as\n"
-                   "t + b.<name> (one row per frame that could be read; a missing or corrupt frame is reported\n"
-                   "and skipped). --face takes a personalised FACE.model (facecast-capture personalize) or a\n"
-                   "generic model (.fcface, or any ARKit-named .glb) used as it is. When SEQ_DIR has truth.csv,\n"
-                   "the per-channel error is reported on stderr.");
-  flags.AddString("face", &face_path, "FACE.model", "personalised (or generic) face model", FlagParser::kRequired);
+  FlagParser flags(
+      argv[0], "--face FACE.model (--sequence SEQ_DIR | --live INDEX) --out B.csv [options]",
+      "Tracks the 20 lower-face channels in every frame of a recorded sequence and writes them as\n"
+      "t + b.<name> (one row per frame that could be read; a missing or corrupt frame is reported\n"
+      "and skipped). --face takes a personalised FACE.model (facecast-capture personalize) or a\n"
+      "generic model (.fcface, or any ARKit-named .glb) used as it is. When SEQ_DIR has "
+      "truth.csv,\n"
+      "the per-channel error is reported on stderr.");
+  flags.AddString("face", &face_path, "FACE.model", "personalised (or generic) face model",
+                  FlagParser::kRequired);
   flags.AddString("sequence", &sequence, "SEQ_DIR", "recorded sequence folder (or --live)");
   std::int64_t live = -1, live_frames = 300;
-  flags.AddInt("live", &live, "INDEX", "track live camera INDEX through OpenCV's depth backends instead");
+  flags.AddInt("live", &live, "INDEX",
+               "track live camera INDEX through OpenCV's depth backends instead");
   flags.AddInt("live-frames", &live_frames, "N", "with --live: frames to track (default 300)");
   flags.AddString("out", &out, "B.csv", "output weights", FlagParser::kRequired);
-  flags.AddInt("identity", &identity, "K", "apply generated identity K to a generic .fcface (oracle, for evaluation)");
+  flags.AddInt("identity", &identity, "K",
+               "apply generated identity K to a generic .fcface (oracle, for evaluation)");
   flags.AddString("regressor", &regressor_path, "LIPS.sdm",
-                  "lip landmark regressor (default: $FACECAST_LIPS or the committed assets/face/facecast_lips.sdm)");
-  flags.AddBool("no-landmarks", &no_landmarks, "ignore the lip landmark regressor (depth terms only)");
+                  "lip landmark regressor (default: $FACECAST_LIPS or the committed "
+                  "assets/face/facecast_lips.sdm)");
+  flags.AddBool("no-landmarks", &no_landmarks,
+                "ignore the lip landmark regressor (depth terms only)");
   bool oracle_landmarks = false;
   std::string diagnostics_path, plot_path;
-  flags.AddString("diagnostics", &diagnostics_path, "D.csv",
-                  "also write t,residual_mm,landmark_rms_px,confidence,associated,qp_iterations per frame");
-  flags.AddString("plot", &plot_path, "PNG", "with truth.csv: truth vs estimate traces of six channels");
-  flags.AddBool("truth-landmarks", &oracle_landmarks, "use SEQ_DIR/landmarks.csv as the lip features (oracle, for evaluation)");
+  flags.AddString(
+      "diagnostics", &diagnostics_path, "D.csv",
+      "also write t,residual_mm,landmark_rms_px,confidence,associated,qp_iterations per frame");
+  flags.AddString("plot", &plot_path, "PNG",
+                  "with truth.csv: truth vs estimate traces of six channels");
+  flags.AddBool("truth-landmarks", &oracle_landmarks,
+                "use SEQ_DIR/landmarks.csv as the lip features (oracle, for evaluation)");
   double prior_sigma = TrackerOptions{}.prior_sigma;  // (Flag below.)
-  flags.AddDouble("prior-sigma", &prior_sigma, "S", "pull of every weight towards 0 (default " + std::to_string(prior_sigma) + ")");
+  flags.AddDouble("prior-sigma", &prior_sigma, "S",
+                  "pull of every weight towards 0 (default " + std::to_string(prior_sigma) + ")");
   TrackerOptions defaults;
   double temporal_sigma = defaults.temporal_sigma, landmark_sigma = defaults.landmark_sigma_px;
   std::int64_t iterations = defaults.gauss_newton_iterations;
-  flags.AddDouble("temporal-sigma", &temporal_sigma, "S", "expected change of a weight per frame (default 0.35)");
-  flags.AddDouble("landmark-sigma", &landmark_sigma, "PX", "lip landmark error sigma in pixels (default 2)");
+  flags.AddDouble("temporal-sigma", &temporal_sigma, "S",
+                  "expected change of a weight per frame (default 0.35)");
+  flags.AddDouble("landmark-sigma", &landmark_sigma, "PX",
+                  "lip landmark error sigma in pixels (default 2)");
   flags.AddInt("iterations", &iterations, "N", "Gauss-Newton steps per frame (default 3)");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
 
   Result<PersonalFace> face = LoadAnyFace(face_path);
   if (!face.ok()) return Fail(argv[0], face.message());
   if (identity >= 0) {
-    if (face->model.identity.empty()) return Fail(argv[0], "--identity needs a model with an identity basis (.fcface)");
-    face->model = MakeAvatar(face->model, static_cast<std::uint64_t>(identity), /*transfer_expressions=*/true);
+    if (face->model.identity.empty())
+      return Fail(argv[0], "--identity needs a model with an identity basis (.fcface)");
+    face->model = MakeAvatar(face->model, static_cast<std::uint64_t>(identity),
+                             /*transfer_expressions=*/true);
     face->camera_from_model = NominalCameraFromModel(face->model);
   }
   if (live >= 0) return TrackLive(argv[0], *face, static_cast<int>(live), live_frames, out);
   if (sequence.empty()) {
-    std::fprintf(stderr, "%s: --sequence SEQ_DIR or --live INDEX is required (see --help)\n", argv[0]);
+    std::fprintf(stderr, "%s: --sequence SEQ_DIR or --live INDEX is required (see --help)\n",
+                 argv[0]);
     return 2;
   }
   Result<std::unique_ptr<SequenceReader>> reader = SequenceReader::Open(sequence);
@@ -206,8 +231,10 @@ int RunTrack(int argc, char** argv) {
         return o;
       }());
   if (!tracker.ok()) return Fail(argv[0], tracker.message());
-  if (!no_landmarks && regressor_path.empty() && !flags.Given("regressor")) regressor_path = DefaultRegressorPath();
-  if (no_landmarks || regressor_path.empty()) std::fprintf(stderr, "track: no lip regressor: depth terms only\n");
+  if (!no_landmarks && regressor_path.empty() && !flags.Given("regressor"))
+    regressor_path = DefaultRegressorPath();
+  if (no_landmarks || regressor_path.empty())
+    std::fprintf(stderr, "track: no lip regressor: depth terms only\n");
   std::unique_ptr<LipRegressor> regressor;
   if (!no_landmarks && !regressor_path.empty()) {
     std::fprintf(stderr, "track: lip regressor %s\n", regressor_path.c_str());
@@ -215,8 +242,10 @@ int RunTrack(int argc, char** argv) {
     if (!loaded.ok()) return Fail(argv[0], loaded.message());
     regressor = std::move(*loaded);
     if (regressor->landmark_count() != (*tracker)->landmark_count()) {
-      return Fail(argv[0], regressor_path + ": regressor has " + std::to_string(regressor->landmark_count()) +
-                               " landmarks, the face model " + std::to_string((*tracker)->landmark_count()));
+      return Fail(argv[0], regressor_path + ": regressor has " +
+                               std::to_string(regressor->landmark_count()) +
+                               " landmarks, the face model " +
+                               std::to_string((*tracker)->landmark_count()));
     }
   }
   std::vector<std::vector<Eigen::Vector2f>> truth_marks;
@@ -236,7 +265,8 @@ int RunTrack(int argc, char** argv) {
   }
 
   CsvWriter csv(OutputHeader());
-  CsvWriter diagnostics({"t", "residual_mm", "landmark_rms_px", "confidence", "associated", "qp_iterations"});
+  CsvWriter diagnostics(
+      {"t", "residual_mm", "landmark_rms_px", "confidence", "associated", "qp_iterations"});
   std::vector<double> times;
   std::vector<std::array<float, kChannelCount>> estimates;
   RgbdFrame frame;
@@ -257,8 +287,9 @@ int RunTrack(int argc, char** argv) {
     }
     if (!locked) {
       IcpResult icp = (*tracker)->LockPose(frame);
-      std::fprintf(stderr, "track: pose locked after %d ICP iterations: fitness %.3f, inlier RMSE %.2f mm\n", icp.iterations,
-                   icp.fitness, icp.inlier_rmse * 1000.0);
+      std::fprintf(
+          stderr, "track: pose locked after %d ICP iterations: fitness %.3f, inlier RMSE %.2f mm\n",
+          icp.iterations, icp.fitness, icp.inlier_rmse * 1000.0);
       locked = true;
     }
     const auto t0 = std::chrono::steady_clock::now();
@@ -268,20 +299,25 @@ int RunTrack(int argc, char** argv) {
       regressor->Predict(frame.color, start, &marks);
       landmarks = &marks;
     }
-    if (oracle_landmarks && static_cast<std::size_t>(i) < truth_marks.size()) landmarks = &truth_marks[i];
+    if (oracle_landmarks && static_cast<std::size_t>(i) < truth_marks.size())
+      landmarks = &truth_marks[i];
     (*tracker)->Track(frame, landmarks, &result);
     seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     std::vector<double> row = {frame.time_s};
     for (int c = kFirstLowerChannel; c < kChannelCount; ++c) row.push_back(result.weights[c]);
     csv.AddRow(row);
-    const double diag[] = {frame.time_s, result.rms_residual_m * 1000.0, result.landmark_rms_px, result.confidence,
-                           static_cast<double>(result.associated), static_cast<double>(result.qp_iterations)};
+    const double diag[] = {frame.time_s,
+                           result.rms_residual_m * 1000.0,
+                           result.landmark_rms_px,
+                           result.confidence,
+                           static_cast<double>(result.associated),
+                           static_cast<double>(result.qp_iterations)};
     diagnostics.AddRow(diag, 6);
     times.push_back(frame.time_s);
     estimates.push_back(result.weights);
     if ((i + 1) % 30 == 0 || i + 1 == n) {
-      std::fprintf(stderr, "track: %d/%d frames, residual %.2f mm, confidence %.2f\r", i + 1, n, result.rms_residual_m * 1000.0,
-                   result.confidence);
+      std::fprintf(stderr, "track: %d/%d frames, residual %.2f mm, confidence %.2f\r", i + 1, n,
+                   result.rms_residual_m * 1000.0, result.confidence);
     }
   }
   std::fprintf(stderr, "\n");
@@ -290,18 +326,21 @@ int RunTrack(int argc, char** argv) {
     if (Status s = diagnostics.Save(diagnostics_path); !s.ok()) return Fail(argv[0], s.message());
   }
   const int tracked = n - skipped;
-  std::fprintf(stderr, "track: wrote %s: %d frames tracked, %d skipped, %.3f ms per frame\n", out.c_str(), tracked, skipped,
-               tracked > 0 ? 1000.0 * seconds / tracked : 0.0);
+  std::fprintf(stderr, "track: wrote %s: %d frames tracked, %d skipped, %.3f ms per frame\n",
+               out.c_str(), tracked, skipped, tracked > 0 ? 1000.0 * seconds / tracked : 0.0);
   ReportAccuracy(std::filesystem::path(sequence) / "truth.csv", times, estimates);
   if (!plot_path.empty()) {
-    if (Status s = PlotTraces(std::filesystem::path(sequence) / "truth.csv", times, estimates, plot_path); !s.ok()) {
+    if (Status s =
+            PlotTraces(std::filesystem::path(sequence) / "truth.csv", times, estimates, plot_path);
+        !s.ok()) {
       return Fail(argv[0], s.message());
     }
   }
   return 0;
 }
 
-const CommandRegistration kTrack{{"track", "track the lower-face channels in a recorded sequence", &RunTrack}};
+const CommandRegistration kTrack{
+    {"track", "track the lower-face channels in a recorded sequence", &RunTrack}};
 
 }  // namespace
 }  // namespace facecast::capture::face

@@ -2,12 +2,11 @@
 // expression fields per channel and analytic identity fields, orthogonalised. See face_generator.h.
 #include "facecast/capture/face/face_generator.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <utility>
-
-#include <Eigen/Geometry>
 
 #include "facecast/capture/face/personalize.h"
 #include "facecast/shared/status.h"
@@ -58,7 +57,8 @@ double RowLatitude(int i, int rows) {  // i in [1, rows]; i = 0 and rows + 1 are
 }
 
 Vector3d EllipsoidPoint(double lon, double lat) {
-  return {kAx * std::cos(lat) * std::sin(lon), kAy * std::sin(lat), kAz * std::cos(lat) * std::cos(lon)};
+  return {kAx * std::cos(lat) * std::sin(lon), kAy * std::sin(lat),
+          kAz * std::cos(lat) * std::cos(lon)};
 }
 
 Vector3d EllipsoidNormal(const Vector3d& p) {
@@ -91,39 +91,42 @@ Geometry MakeGeometry(const FaceGeneratorOptions& o) {
 }
 
 // 1 across the lips, 0 beyond the corners.
-double LipSpan(const Geometry& g, double x) { return Smoothstep(g.xc + 0.002, g.xc - 0.010, std::abs(x)); }
+double LipSpan(const Geometry& g, double x) {
+  return Smoothstep(g.xc + 0.002, g.xc - 0.010, std::abs(x));
+}
 
 // Outward relief of the neutral face over the ellipsoid (metres), as a function of the base point.
 double Relief(const Geometry& g, double x, double y, double front) {
   double ym = g.ym;
   double r = 0.0;
-  r += 0.012 * Gauss(x, y, 0.0, ym + 0.005, 0.028, 0.022);                     // Muzzle.
-  r += 0.006 * Gauss(x, y, 0.0, 0.010, 0.007, 0.020);                          // Nose bridge.
-  r += 0.018 * Gauss(x, y, 0.0, ym + 0.030, 0.010, 0.009);                     // Nose tip.
-  r += 0.005 * (Gauss(x, y, 0.011, ym + 0.024, 0.006, 0.005) +                 // Nostrils.
+  r += 0.012 * Gauss(x, y, 0.0, ym + 0.005, 0.028, 0.022);      // Muzzle.
+  r += 0.006 * Gauss(x, y, 0.0, 0.010, 0.007, 0.020);           // Nose bridge.
+  r += 0.018 * Gauss(x, y, 0.0, ym + 0.030, 0.010, 0.009);      // Nose tip.
+  r += 0.005 * (Gauss(x, y, 0.011, ym + 0.024, 0.006, 0.005) +  // Nostrils.
                 Gauss(x, y, -0.011, ym + 0.024, 0.006, 0.005));
   for (double side : {-1.0, 1.0}) {
-    r -= 0.010 * Gauss(x, y, side * 0.032, 0.022, 0.013, 0.009);               // Eye sockets.
-    r += 0.007 * Gauss(x, y, side * 0.032, 0.021, 0.008, 0.006);               // Eyeballs.
-    r += 0.005 * Gauss(x, y, side * 0.030, 0.038, 0.022, 0.006);               // Brow ridge.
-    r += 0.005 * Gauss(x, y, side * 0.045, 0.000, 0.015, 0.015);               // Cheekbones.
+    r -= 0.010 * Gauss(x, y, side * 0.032, 0.022, 0.013, 0.009);  // Eye sockets.
+    r += 0.007 * Gauss(x, y, side * 0.032, 0.021, 0.008, 0.006);  // Eyeballs.
+    r += 0.005 * Gauss(x, y, side * 0.030, 0.038, 0.022, 0.006);  // Brow ridge.
+    r += 0.005 * Gauss(x, y, side * 0.045, 0.000, 0.015, 0.015);  // Cheekbones.
   }
-  r += 0.007 * Gauss(x, y, 0.0, ym - 0.040, 0.016, 0.012);                     // Chin.
-  r -= 0.002 * Gauss(x, y, 0.0, ym - 0.017, 0.015, 0.004);                     // Below the lip.
+  r += 0.007 * Gauss(x, y, 0.0, ym - 0.040, 0.016, 0.012);  // Chin.
+  r -= 0.002 * Gauss(x, y, 0.0, ym - 0.017, 0.015, 0.004);  // Below the lip.
   double span = LipSpan(g, x);
-  r += 0.0045 * span * Gauss1(y, ym + 0.0055, 0.0045);                         // Upper lip.
-  r += 0.0050 * span * Gauss1(y, ym - 0.0070, 0.0050);                         // Lower lip.
+  r += 0.0045 * span * Gauss1(y, ym + 0.0055, 0.0045);  // Upper lip.
+  r += 0.0050 * span * Gauss1(y, ym - 0.0070, 0.0050);  // Lower lip.
   return r * front;
 }
 
 // Everything the expression and identity fields need to know about one vertex.
 struct Tag {
-  Vector3d base = Vector3d::Zero();    // The mean face position.
+  Vector3d base = Vector3d::Zero();     // The mean face position.
   Vector3d normal = Vector3d::UnitZ();  // Ellipsoid normal at the base point.
   VertexPart part = VertexPart::kSkin;
   int side = 0;        // +1 upper lip side, -1 lower lip side, 0 neither (skin away from the slit).
   double depth = 0.0;  // For the mouth interior: 0 at the lip line ... 1 at the back of the pouch.
-  Vector3d anchor = Vector3d::Zero();  // Lip-line point a mouth-interior vertex hangs from (= base otherwise).
+  Vector3d anchor =
+      Vector3d::Zero();  // Lip-line point a mouth-interior vertex hangs from (= base otherwise).
 };
 
 // ---- Expression fields ------------------------------------------------------------------------
@@ -197,8 +200,8 @@ double CornerWeight(const Geometry& g, const Tag& t, int side) {
 
 double HalfWeight(const Tag& t, int side) { return Smoothstep(-0.002, 0.010, side * t.anchor.x()); }
 
-// Confines a field to a Gaussian patch; values below a threshold are exactly zero so that the region
-// of every channel is a closed, testable set.
+// Confines a field to a Gaussian patch; values below a threshold are exactly zero so that the
+// region of every channel is a closed, testable set.
 double Patch(const Vector3d& p, double cx, double cy, double sx, double sy) {
   if (p.z() < 0.0) return 0.0;
   double w = Gauss(p.x(), p.y(), cx, cy, sx, sy);
@@ -236,7 +239,8 @@ Vector3d ExpressionDelta(int channel, const Geometry& g, const Tag& t) {
   }
   if (is("cheekPuff")) {
     // Both cheeks, kept clear of the lip corners.
-    double w = std::max(Patch(p, 0.045, g.ym + 0.012, 0.014, 0.016), Patch(p, -0.045, g.ym + 0.012, 0.014, 0.016)) *
+    double w = std::max(Patch(p, 0.045, g.ym + 0.012, 0.014, 0.016),
+                        Patch(p, -0.045, g.ym + 0.012, 0.014, 0.016)) *
                Smoothstep(g.xc + 0.002, g.xc + 0.010, std::abs(p.x()));
     return 0.009 * w * t.normal;
   }
@@ -294,24 +298,42 @@ Vector3d IdentityField(int k, const Geometry& g, const Tag& t) {
   double front = Smoothstep(0.2, 0.7, n.z());
   double x = t.anchor.x(), y = t.anchor.y();
   switch (k) {
-    case 0: return {0.08 * p.x(), 0.0, 0.0};                                          // Width.
-    case 1: return {0.0, 0.07 * std::min(p.y(), 0.0), 0.0};                           // Lower face.
-    case 2: return {0.0, 0.0, 0.05 * p.z()};                                          // Depth.
-    case 3: return 0.35 * (0.018 * Gauss(x, y, 0.0, g.ym + 0.03, 0.010, 0.009) +      // Nose.
-                           0.006 * Gauss(x, y, 0.0, 0.010, 0.007, 0.020)) * front * n;
-    case 4: return {0.12 * p.x() * Smoothstep(g.ym + 0.02, g.ym - 0.03, p.y()) * front, 0.0, 0.0};  // Jaw.
-    case 5: return 0.5 * 0.007 * Gauss(x, y, 0.0, g.ym - 0.040, 0.016, 0.012) * front * n;  // Chin.
-    case 6: return 0.004 * (Gauss(x, y, 0.045, -0.01, 0.016, 0.016) +                     // Cheeks.
-                            Gauss(x, y, -0.045, -0.01, 0.016, 0.016)) * front * n;
-    case 7: {                                                                          // Lips.
+    case 0:
+      return {0.08 * p.x(), 0.0, 0.0};  // Width.
+    case 1:
+      return {0.0, 0.07 * std::min(p.y(), 0.0), 0.0};  // Lower face.
+    case 2:
+      return {0.0, 0.0, 0.05 * p.z()};  // Depth.
+    case 3:
+      return 0.35 *
+             (0.018 * Gauss(x, y, 0.0, g.ym + 0.03, 0.010, 0.009) +  // Nose.
+              0.006 * Gauss(x, y, 0.0, 0.010, 0.007, 0.020)) *
+             front * n;
+    case 4:
+      return {0.12 * p.x() * Smoothstep(g.ym + 0.02, g.ym - 0.03, p.y()) * front, 0.0,
+              0.0};  // Jaw.
+    case 5:
+      return 0.5 * 0.007 * Gauss(x, y, 0.0, g.ym - 0.040, 0.016, 0.012) * front * n;  // Chin.
+    case 6:
+      return 0.004 *
+             (Gauss(x, y, 0.045, -0.01, 0.016, 0.016) +  // Cheeks.
+              Gauss(x, y, -0.045, -0.01, 0.016, 0.016)) *
+             front * n;
+    case 7: {  // Lips.
       double span = LipSpan(g, x);
-      double thick = 0.0018 * span * (Gauss1(y, g.ym + 0.0055, 0.0045) + Gauss1(y, g.ym - 0.007, 0.005));
+      double thick =
+          0.0018 * span * (Gauss1(y, g.ym + 0.0055, 0.0045) + Gauss1(y, g.ym - 0.007, 0.005));
       return thick * front * n;
     }
-    case 8: return {0.15 * x * Gauss(x, y, 0.0, g.ym, 0.03, 0.012) * front, 0.0, 0.0};  // Mouth width.
-    case 9: return -0.003 * (Gauss(x, y, 0.032, 0.022, 0.013, 0.009) +                  // Eye depth.
-                             Gauss(x, y, -0.032, 0.022, 0.013, 0.009)) * front * n;
-    default: FACECAST_CHECK(false && "identity component in range");
+    case 8:
+      return {0.15 * x * Gauss(x, y, 0.0, g.ym, 0.03, 0.012) * front, 0.0, 0.0};  // Mouth width.
+    case 9:
+      return -0.003 *
+             (Gauss(x, y, 0.032, 0.022, 0.013, 0.009) +  // Eye depth.
+              Gauss(x, y, -0.032, 0.022, 0.013, 0.009)) *
+             front * n;
+    default:
+      FACECAST_CHECK(false && "identity component in range");
   }
   return Vector3d::Zero();
 }
@@ -342,8 +364,8 @@ Built BuildMesh(const FaceGeneratorOptions& o, const Geometry& g) {
     Vector3d e = EllipsoidPoint(lon, lat);
     Vector3d n = EllipsoidNormal(e);
     double front = Smoothstep(0.15, 0.6, n.z());
-    // Relief along +Z (not the normal) keeps x and y of every point as on the ellipsoid, so the lip line
-    // stays at one height and the region fields below can work in (x, y).
+    // Relief along +Z (not the normal) keeps x and y of every point as on the ellipsoid, so the lip
+    // line stays at one height and the region fields below can work in (x, y).
     return std::pair<Vector3d, Vector3d>(e + Relief(g, e.x(), e.y(), front) * Vector3d::UnitZ(), n);
   };
   // grid[i][j], i = 0..rows-1 for latitude rows 1..rows.
@@ -354,7 +376,8 @@ Built BuildMesh(const FaceGeneratorOptions& o, const Geometry& g) {
     for (int j = 0; j < cols; ++j) {
       double lon = ColumnLongitude(j, cols);
       auto [p, n] = surface(lon, lat);
-      Eigen::Vector2f uv(static_cast<float>(j) / cols, 1.0f - static_cast<float>(i + 1) / (rows + 1));
+      Eigen::Vector2f uv(static_cast<float>(j) / cols,
+                         1.0f - static_cast<float>(i + 1) / (rows + 1));
       Tag tag;
       bool slit = (i + 1 == mouth_row) && j > c0 && j < c1;
       if (slit) {
@@ -373,7 +396,9 @@ Built BuildMesh(const FaceGeneratorOptions& o, const Geometry& g) {
   const std::uint32_t north = add({0.0, kAy, 0.0}, {0.0, 1.0, 0.0}, {0.5f, 0.0f}, Tag{});
 
   std::vector<std::uint32_t>& ix = b.mesh.indices;
-  auto tri = [&](std::uint32_t a, std::uint32_t bb, std::uint32_t c) { ix.insert(ix.end(), {a, bb, c}); };
+  auto tri = [&](std::uint32_t a, std::uint32_t bb, std::uint32_t c) {
+    ix.insert(ix.end(), {a, bb, c});
+  };
   const int mr = mouth_row - 1;  // Grid index of the lip line.
   for (int i = 0; i + 1 < rows; ++i) {
     for (int j = 0; j < cols; ++j) {
@@ -455,8 +480,10 @@ std::vector<std::int32_t> PickLandmarks(const Geometry& g, const std::vector<Tag
   std::vector<Target> targets;
   targets.push_back({g.xc, g.ym, VertexPart::kSkin});
   targets.push_back({-g.xc, g.ym, VertexPart::kSkin});
-  for (double f : {-0.6, -0.3, 0.0, 0.3, 0.6}) targets.push_back({f * g.xc, g.ym + 0.0085, VertexPart::kSkin});
-  for (double f : {-0.6, -0.3, 0.0, 0.3, 0.6}) targets.push_back({f * g.xc, g.ym - 0.0105, VertexPart::kSkin});
+  for (double f : {-0.6, -0.3, 0.0, 0.3, 0.6})
+    targets.push_back({f * g.xc, g.ym + 0.0085, VertexPart::kSkin});
+  for (double f : {-0.6, -0.3, 0.0, 0.3, 0.6})
+    targets.push_back({f * g.xc, g.ym - 0.0105, VertexPart::kSkin});
   for (double f : {-0.5, 0.0, 0.5}) targets.push_back({f * g.xc, g.ym, VertexPart::kUpperLip});
   for (double f : {-0.5, 0.0, 0.5}) targets.push_back({f * g.xc, g.ym, VertexPart::kLowerLip});
   std::vector<std::int32_t> out;
@@ -525,7 +552,8 @@ FaceModel GenerateFaceModel(const FaceGeneratorOptions& options) {
   std::vector<Eigen::VectorXd> fields(kIdentityComponentCount, Eigen::VectorXd(3 * n));
   std::vector<double> norms(kIdentityComponentCount);
   for (int k = 0; k < kIdentityComponentCount; ++k) {
-    for (std::size_t v = 0; v < n; ++v) fields[k].segment<3>(3 * v) = IdentityField(k, g, built.tags[v]);
+    for (std::size_t v = 0; v < n; ++v)
+      fields[k].segment<3>(3 * v) = IdentityField(k, g, built.tags[v]);
     norms[k] = fields[k].norm();
   }
   std::vector<int> order(kIdentityComponentCount);
@@ -537,7 +565,8 @@ FaceModel GenerateFaceModel(const FaceGeneratorOptions& options) {
     for (const Eigen::VectorXd& e : basis) f -= e.dot(f) * e;
     basis.push_back(f.normalized());
     std::vector<Vector3f> comp(n);
-    for (std::size_t v = 0; v < n; ++v) comp[v] = (basis.back().segment<3>(3 * v) * norms[k]).cast<float>();
+    for (std::size_t v = 0; v < n; ++v)
+      comp[v] = (basis.back().segment<3>(3 * v) * norms[k]).cast<float>();
     model.identity.push_back(std::move(comp));
   }
 
@@ -548,11 +577,14 @@ FaceModel GenerateFaceModel(const FaceGeneratorOptions& options) {
 }
 
 FaceModel MakeAvatar(const FaceModel& generic, std::uint64_t identity, bool transfer_expressions) {
-  FaceModel avatar = WithIdentity(generic, IdentityCoefficients(identity, static_cast<int>(generic.identity.size())));
+  FaceModel avatar = WithIdentity(
+      generic, IdentityCoefficients(identity, static_cast<int>(generic.identity.size())));
   avatar.neutral.colors = VertexColors(generic, SkinTone(identity));
   if (transfer_expressions && identity != 0) {
-    std::vector<std::vector<Eigen::Vector3f>> deltas(generic.expressions.begin(), generic.expressions.end());
-    auto transferred = TransferDeformations(generic.neutral.positions, deltas, avatar.neutral.positions, generic.neutral.indices);
+    std::vector<std::vector<Eigen::Vector3f>> deltas(generic.expressions.begin(),
+                                                     generic.expressions.end());
+    auto transferred = TransferDeformations(generic.neutral.positions, deltas,
+                                            avatar.neutral.positions, generic.neutral.indices);
     for (int c = 0; c < kChannelCount; ++c) avatar.expressions[c] = std::move(transferred[c]);
   }
   return avatar;
@@ -613,8 +645,10 @@ std::vector<Eigen::Vector3f> VertexColors(const FaceModel& model, const Eigen::V
     for (float side : {-1.0f, 1.0f}) {
       float ex = p.x() - side * 0.032f, ey = p.y() - 0.021f;
       float r = std::sqrt(ex * ex + ey * ey);
-      if (r < 0.0045f) c = iris;
-      else if (r < 0.0085f && std::abs(ey) < 0.005f) c = sclera;
+      if (r < 0.0045f)
+        c = iris;
+      else if (r < 0.0085f && std::abs(ey) < 0.005f)
+        c = sclera;
       double bw = Gauss(p.x(), p.y(), side * 0.030, 0.041, 0.016, 0.004);
       if (std::abs(p.x()) > 0.008 && bw > 0.4) c = brow;
     }

@@ -1,10 +1,9 @@
 // FaceModel helpers and its binary form (.fcface, documented in capture/face/README.md).
 #include "facecast/capture/face/face_model.h"
 
+#include <Eigen/Geometry>
 #include <cmath>
 #include <string_view>
-
-#include <Eigen/Geometry>
 
 #include "facecast/shared/binary_io.h"
 #include "facecast/shared/files.h"
@@ -21,9 +20,11 @@ void PutVectors(const std::vector<Eigen::Matrix<float, N, 1>>& v, BinaryWriter* 
 
 // Checks the size before allocating, and that every value is finite.
 template <int N>
-Status GetVectors(std::size_t count, std::vector<Eigen::Matrix<float, N, 1>>* v, const char* what, BinaryReader* r) {
+Status GetVectors(std::size_t count, std::vector<Eigen::Matrix<float, N, 1>>* v, const char* what,
+                  BinaryReader* r) {
   if (r->remaining() / (sizeof(float) * N) < count) {
-    return r->Error(std::string("truncated reading '") + what + "' (" + std::to_string(count) + " vectors)");
+    return r->Error(std::string("truncated reading '") + what + "' (" + std::to_string(count) +
+                    " vectors)");
   }
   v->resize(count);
   for (auto& x : *v) FACECAST_RETURN_IF_ERROR(r->PodArray(x.data(), N, what));
@@ -53,7 +54,8 @@ Status ValidateFaceModel(const FaceModel& m) {
     return Status::Error("face model: index count is not a positive multiple of 3");
   }
   for (std::uint32_t i : m.neutral.indices) {
-    if (i >= n) return Status::Error("face model: triangle index " + std::to_string(i) + " out of range");
+    if (i >= n)
+      return Status::Error("face model: triangle index " + std::to_string(i) + " out of range");
   }
   if (!AllFinite(m.neutral.positions) || !AllFinite(m.neutral.normals)) {
     return Status::Error("face model: non-finite neutral position or normal");
@@ -64,15 +66,18 @@ Status ValidateFaceModel(const FaceModel& m) {
                            "' does not have one delta per vertex");
     }
     if (!AllFinite(m.expressions[c])) {
-      return Status::Error("face model: non-finite delta in '" + std::string(kChannels[c].name) + "'");
+      return Status::Error("face model: non-finite delta in '" + std::string(kChannels[c].name) +
+                           "'");
     }
   }
   for (std::size_t k = 0; k < m.identity.size(); ++k) {
     if (m.identity[k].size() != n) {
-      return Status::Error("face model: identity component " + std::to_string(k) + " has the wrong size");
+      return Status::Error("face model: identity component " + std::to_string(k) +
+                           " has the wrong size");
     }
   }
-  if (m.parts.size() != n) return Status::Error("face model: parts do not have one entry per vertex");
+  if (m.parts.size() != n)
+    return Status::Error("face model: parts do not have one entry per vertex");
   for (std::int32_t l : m.landmarks) {
     if (l < 0 || static_cast<std::size_t>(l) >= n) {
       return Status::Error("face model: landmark vertex " + std::to_string(l) + " out of range");
@@ -81,7 +86,8 @@ Status ValidateFaceModel(const FaceModel& m) {
   return Status::Ok();
 }
 
-void ComputeNormals(const std::vector<Eigen::Vector3f>& positions, const std::vector<std::uint32_t>& indices,
+void ComputeNormals(const std::vector<Eigen::Vector3f>& positions,
+                    const std::vector<std::uint32_t>& indices,
                     std::vector<Eigen::Vector3f>* normals) {
   std::vector<Eigen::Vector3d> acc(positions.size(), Eigen::Vector3d::Zero());
   for (std::size_t k = 0; k + 2 < indices.size(); k += 3) {
@@ -98,7 +104,8 @@ void ComputeNormals(const std::vector<Eigen::Vector3f>& positions, const std::ve
   }
 }
 
-std::vector<Eigen::Vector3f> IdentityShape(const FaceModel& model, const std::vector<double>& coefficients) {
+std::vector<Eigen::Vector3f> IdentityShape(const FaceModel& model,
+                                           const std::vector<double>& coefficients) {
   FACECAST_CHECK(coefficients.size() <= model.identity.size());
   std::vector<Eigen::Vector3f> out = model.neutral.positions;
   for (std::size_t k = 0; k < coefficients.size(); ++k) {
@@ -167,12 +174,13 @@ Result<FaceModel> DecodeFaceModel(std::string_view data, const std::string& sour
   const std::uint64_t need = std::uint64_t{nv} * (12 * 3 + 8 + 1 + 12 * (std::uint64_t{nc} + nk)) +
                              std::uint64_t{nt} * 12 + std::uint64_t{nl} * 4;
   if (nc != kChannelCount) {
-    return r.Error("channel count " + std::to_string(nc) + ", expected " + std::to_string(kChannelCount));
+    return r.Error("channel count " + std::to_string(nc) + ", expected " +
+                   std::to_string(kChannelCount));
   }
   if (nv == 0 || nt == 0) return r.Error("empty mesh in the header");
   if (need > r.remaining()) {
-    return r.Error("truncated: the header promises at least " + std::to_string(need) + " more bytes, the file has " +
-                   std::to_string(r.remaining()));
+    return r.Error("truncated: the header promises at least " + std::to_string(need) +
+                   " more bytes, the file has " + std::to_string(r.remaining()));
   }
   FaceModel m;
   FACECAST_RETURN_IF_ERROR(GetVectors(nv, &m.neutral.positions, "positions", &r));
@@ -183,26 +191,29 @@ Result<FaceModel> DecodeFaceModel(std::string_view data, const std::string& sour
   for (auto& p : m.parts) {
     std::uint8_t b = 0;
     FACECAST_RETURN_IF_ERROR(r.Pod(&b, "vertex part"));
-    if (b > static_cast<std::uint8_t>(VertexPart::kEye)) return r.Error("bad vertex part " + std::to_string(b));
+    if (b > static_cast<std::uint8_t>(VertexPart::kEye))
+      return r.Error("bad vertex part " + std::to_string(b));
     p = static_cast<VertexPart>(b);
   }
   m.neutral.indices.resize(std::size_t{nt} * 3);
-  FACECAST_RETURN_IF_ERROR(r.PodArray(m.neutral.indices.data(), m.neutral.indices.size(), "indices"));
+  FACECAST_RETURN_IF_ERROR(
+      r.PodArray(m.neutral.indices.data(), m.neutral.indices.size(), "indices"));
   for (int c = 0; c < kChannelCount; ++c) {
     std::uint8_t len = 0, has = 0;
     std::string_view name;
     FACECAST_RETURN_IF_ERROR(r.Pod(&len, "channel name length"));
     FACECAST_RETURN_IF_ERROR(r.View(len, &name, "channel name"));
     if (name != kChannels[c].name) {
-      return r.Error("channel " + std::to_string(c) + " is '" + std::string(name) + "', expected '" +
-                     std::string(kChannels[c].name) + "'");
+      return r.Error("channel " + std::to_string(c) + " is '" + std::string(name) +
+                     "', expected '" + std::string(kChannels[c].name) + "'");
     }
     FACECAST_RETURN_IF_ERROR(r.Pod(&has, "has_expression"));
     m.has_expression[c] = has != 0;
     FACECAST_RETURN_IF_ERROR(GetVectors(nv, &m.expressions[c], "expression deltas", &r));
   }
   m.identity.resize(nk);
-  for (auto& comp : m.identity) FACECAST_RETURN_IF_ERROR(GetVectors(nv, &comp, "identity component", &r));
+  for (auto& comp : m.identity)
+    FACECAST_RETURN_IF_ERROR(GetVectors(nv, &comp, "identity component", &r));
   m.landmarks.resize(nl);
   FACECAST_RETURN_IF_ERROR(r.PodArray(m.landmarks.data(), m.landmarks.size(), "landmarks"));
   FACECAST_RETURN_IF_ERROR(r.ExpectEnd());

@@ -1,15 +1,14 @@
 // glTF avatar writer and the ARKit-named glTF loader (tinygltf).
 #include "facecast/capture/face/gltf_avatar.h"
 
+#include <tiny_gltf.h>
+
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cstring>
 #include <functional>
 #include <limits>
 #include <sstream>
-
-#include <Eigen/Geometry>
-
-#include <tiny_gltf.h>
 
 #include "facecast/shared/files.h"
 #include "facecast/shared/log.h"
@@ -22,7 +21,8 @@ class GltfBuilder {
   explicit GltfBuilder(tinygltf::Model* model) : model_(model) { model_->buffers.resize(1); }
 
   // Appends `count` elements of `components` floats; returns the accessor index.
-  int AddFloats(const float* data, std::size_t count, int components, int type, bool min_max, int target) {
+  int AddFloats(const float* data, std::size_t count, int components, int type, bool min_max,
+                int target) {
     int view = AddView(data, count * components * sizeof(float), target);
     tinygltf::Accessor a;
     a.bufferView = view;
@@ -45,7 +45,8 @@ class GltfBuilder {
   }
 
   int AddIndices(const std::vector<std::uint32_t>& indices, std::size_t vertex_count) {
-    int view = AddView(indices.data(), indices.size() * sizeof(std::uint32_t), TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
+    int view = AddView(indices.data(), indices.size() * sizeof(std::uint32_t),
+                       TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
     tinygltf::Accessor a;
     a.bufferView = view;
     a.componentType = TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT;
@@ -74,13 +75,16 @@ class GltfBuilder {
   tinygltf::Model* model_;
 };
 
-const float* Floats(const std::vector<Eigen::Vector3f>& v) { return v.empty() ? nullptr : v[0].data(); }
+const float* Floats(const std::vector<Eigen::Vector3f>& v) {
+  return v.empty() ? nullptr : v[0].data();
+}
 
 // Reads a float VEC3/VEC2 accessor (tight or strided, not sparse) into `out`.
 template <int N>
-Status ReadAccessor(const tinygltf::Model& m, int index, std::vector<Eigen::Matrix<float, N, 1>>* out,
-                    const std::string& what) {
-  if (index < 0 || index >= static_cast<int>(m.accessors.size())) return Status::Error(what + ": bad accessor");
+Status ReadAccessor(const tinygltf::Model& m, int index,
+                    std::vector<Eigen::Matrix<float, N, 1>>* out, const std::string& what) {
+  if (index < 0 || index >= static_cast<int>(m.accessors.size()))
+    return Status::Error(what + ": bad accessor");
   const tinygltf::Accessor& a = m.accessors[index];
   const int type = N == 3 ? TINYGLTF_TYPE_VEC3 : TINYGLTF_TYPE_VEC2;
   if (a.componentType != TINYGLTF_COMPONENT_TYPE_FLOAT || a.type != type) {
@@ -96,7 +100,8 @@ Status ReadAccessor(const tinygltf::Model& m, int index, std::vector<Eigen::Matr
   if (a.count > 0 && start + stride * (a.count - 1) + sizeof(float) * N > b.data.size()) {
     return Status::Error(what + ": accessor runs past its buffer");
   }
-  for (std::size_t i = 0; i < a.count; ++i) std::memcpy((*out)[i].data(), &b.data[start + stride * i], sizeof(float) * N);
+  for (std::size_t i = 0; i < a.count; ++i)
+    std::memcpy((*out)[i].data(), &b.data[start + stride * i], sizeof(float) * N);
   return Status::Ok();
 }
 
@@ -119,8 +124,10 @@ Status ReadIndices(const tinygltf::Model& m, const tinygltf::Primitive& p, std::
   }
   for (std::size_t i = 0; i < a.count; ++i) {
     const unsigned char* q = &b.data[start + stride * i];
-    std::uint32_t idx = size == 1 ? q[0] : size == 2 ? static_cast<std::uint32_t>(q[0] | (q[1] << 8))
-                                                     : static_cast<std::uint32_t>(q[0] | (q[1] << 8) | (q[2] << 16) | (q[3] << 24));
+    std::uint32_t idx =
+        size == 1   ? q[0]
+        : size == 2 ? static_cast<std::uint32_t>(q[0] | (q[1] << 8))
+                    : static_cast<std::uint32_t>(q[0] | (q[1] << 8) | (q[2] << 16) | (q[3] << 24));
     if (idx >= vertex_count) return Status::Error("index " + std::to_string(idx) + " out of range");
     out->push_back(idx);
   }
@@ -145,10 +152,14 @@ Result<std::string> EncodeGlbAvatar(const FaceModel& model, const GltfAvatarOpti
   }
   tinygltf::Primitive prim;
   prim.mode = TINYGLTF_MODE_TRIANGLES;
-  prim.attributes["POSITION"] = b.AddFloats(Floats(mesh.positions), n, 3, TINYGLTF_TYPE_VEC3, true, TINYGLTF_TARGET_ARRAY_BUFFER);
-  prim.attributes["NORMAL"] = b.AddFloats(Floats(mesh.normals), n, 3, TINYGLTF_TYPE_VEC3, false, TINYGLTF_TARGET_ARRAY_BUFFER);
-  prim.attributes["TEXCOORD_0"] = b.AddFloats(mesh.uvs[0].data(), n, 2, TINYGLTF_TYPE_VEC2, false, TINYGLTF_TARGET_ARRAY_BUFFER);
-  prim.attributes["COLOR_0"] = b.AddFloats(Floats(tint), n, 3, TINYGLTF_TYPE_VEC3, false, TINYGLTF_TARGET_ARRAY_BUFFER);
+  prim.attributes["POSITION"] = b.AddFloats(Floats(mesh.positions), n, 3, TINYGLTF_TYPE_VEC3, true,
+                                            TINYGLTF_TARGET_ARRAY_BUFFER);
+  prim.attributes["NORMAL"] = b.AddFloats(Floats(mesh.normals), n, 3, TINYGLTF_TYPE_VEC3, false,
+                                          TINYGLTF_TARGET_ARRAY_BUFFER);
+  prim.attributes["TEXCOORD_0"] = b.AddFloats(mesh.uvs[0].data(), n, 2, TINYGLTF_TYPE_VEC2, false,
+                                              TINYGLTF_TARGET_ARRAY_BUFFER);
+  prim.attributes["COLOR_0"] =
+      b.AddFloats(Floats(tint), n, 3, TINYGLTF_TYPE_VEC3, false, TINYGLTF_TARGET_ARRAY_BUFFER);
   prim.indices = b.AddIndices(mesh.indices, n);
   prim.material = 0;
 
@@ -159,11 +170,15 @@ Result<std::string> EncodeGlbAvatar(const FaceModel& model, const GltfAvatarOpti
     for (std::size_t v = 0; v < n; ++v) moved[v] = mesh.positions[v] + model.expressions[c][v];
     ComputeNormals(moved, mesh.indices, &normals);
     for (std::size_t v = 0; v < n; ++v) {
-      normal_delta[v] = model.expressions[c][v].isZero(0.0f) ? Eigen::Vector3f::Zero() : Eigen::Vector3f(normals[v] - mesh.normals[v]);
+      normal_delta[v] = model.expressions[c][v].isZero(0.0f)
+                            ? Eigen::Vector3f::Zero()
+                            : Eigen::Vector3f(normals[v] - mesh.normals[v]);
     }
     std::map<std::string, int> target;
-    target["POSITION"] = b.AddFloats(Floats(model.expressions[c]), n, 3, TINYGLTF_TYPE_VEC3, true, TINYGLTF_TARGET_ARRAY_BUFFER);
-    target["NORMAL"] = b.AddFloats(Floats(normal_delta), n, 3, TINYGLTF_TYPE_VEC3, false, TINYGLTF_TARGET_ARRAY_BUFFER);
+    target["POSITION"] = b.AddFloats(Floats(model.expressions[c]), n, 3, TINYGLTF_TYPE_VEC3, true,
+                                     TINYGLTF_TARGET_ARRAY_BUFFER);
+    target["NORMAL"] = b.AddFloats(Floats(normal_delta), n, 3, TINYGLTF_TYPE_VEC3, false,
+                                   TINYGLTF_TARGET_ARRAY_BUFFER);
     prim.targets.push_back(target);
     names.emplace_back(std::string(kChannels[c].name));
   }
@@ -179,7 +194,8 @@ Result<std::string> EncodeGlbAvatar(const FaceModel& model, const GltfAvatarOpti
 
   tinygltf::Material mat;
   mat.name = options.name + "_skin";
-  mat.pbrMetallicRoughness.baseColorFactor = {options.skin.x(), options.skin.y(), options.skin.z(), 1.0};
+  mat.pbrMetallicRoughness.baseColorFactor = {options.skin.x(), options.skin.y(), options.skin.z(),
+                                              1.0};
   mat.pbrMetallicRoughness.metallicFactor = 0.0;
   mat.pbrMetallicRoughness.roughnessFactor = 0.6;
   gltf.materials.push_back(mat);
@@ -196,11 +212,13 @@ Result<std::string> EncodeGlbAvatar(const FaceModel& model, const GltfAvatarOpti
 
   tinygltf::TinyGLTF writer;
   std::ostringstream out;
-  if (!writer.WriteGltfSceneToStream(&gltf, out, false, true)) return Status::Error("tinygltf could not serialise the avatar");
+  if (!writer.WriteGltfSceneToStream(&gltf, out, false, true))
+    return Status::Error("tinygltf could not serialise the avatar");
   return out.str();
 }
 
-Status WriteGlbAvatar(const FaceModel& model, const GltfAvatarOptions& options, const std::filesystem::path& path) {
+Status WriteGlbAvatar(const FaceModel& model, const GltfAvatarOptions& options,
+                      const std::filesystem::path& path) {
   Result<std::string> bytes = EncodeGlbAvatar(model, options);
   if (!bytes.ok()) return bytes.status();
   return WriteFileAtomically(path, *bytes);
@@ -208,7 +226,8 @@ Status WriteGlbAvatar(const FaceModel& model, const GltfAvatarOptions& options, 
 
 Result<FaceModel> LoadFaceModelAny(const std::filesystem::path& path) {
   std::string ext = path.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   if (ext != ".glb" && ext != ".gltf") return LoadFaceModel(path);
 
   tinygltf::TinyGLTF loader;
@@ -219,29 +238,35 @@ Result<FaceModel> LoadFaceModelAny(const std::filesystem::path& path) {
   if (!ok) return Status::Error(path.string() + ": not a readable glTF: " + err);
   // World transforms of the mesh nodes of the default scene (or of every root when there is none).
   std::vector<std::pair<int, Eigen::Matrix4d>> instances;  // (mesh, world matrix)
-  std::function<void(int, const Eigen::Matrix4d&, int)> visit = [&](int node, const Eigen::Matrix4d& parent, int depth) {
-    if (node < 0 || node >= static_cast<int>(m.nodes.size()) || depth > 64) return;
-    const tinygltf::Node& n = m.nodes[node];
-    Eigen::Matrix4d local = Eigen::Matrix4d::Identity();
-    if (n.matrix.size() == 16) {
-      for (int i = 0; i < 16; ++i) local.data()[i] = n.matrix[i];  // Column-major, as glTF.
-    } else {
-      Eigen::Affine3d t = Eigen::Affine3d::Identity();
-      if (n.translation.size() == 3) t.translate(Eigen::Vector3d(n.translation[0], n.translation[1], n.translation[2]));
-      if (n.rotation.size() == 4) t.rotate(Eigen::Quaterniond(n.rotation[3], n.rotation[0], n.rotation[1], n.rotation[2]).normalized());
-      if (n.scale.size() == 3) t.scale(Eigen::Vector3d(n.scale[0], n.scale[1], n.scale[2]));
-      local = t.matrix();
-    }
-    const Eigen::Matrix4d world = parent * local;
-    if (n.mesh >= 0 && n.mesh < static_cast<int>(m.meshes.size())) instances.emplace_back(n.mesh, world);
-    for (int child : n.children) visit(child, world, depth + 1);
-  };
+  std::function<void(int, const Eigen::Matrix4d&, int)> visit =
+      [&](int node, const Eigen::Matrix4d& parent, int depth) {
+        if (node < 0 || node >= static_cast<int>(m.nodes.size()) || depth > 64) return;
+        const tinygltf::Node& n = m.nodes[node];
+        Eigen::Matrix4d local = Eigen::Matrix4d::Identity();
+        if (n.matrix.size() == 16) {
+          for (int i = 0; i < 16; ++i) local.data()[i] = n.matrix[i];  // Column-major, as glTF.
+        } else {
+          Eigen::Affine3d t = Eigen::Affine3d::Identity();
+          if (n.translation.size() == 3)
+            t.translate(Eigen::Vector3d(n.translation[0], n.translation[1], n.translation[2]));
+          if (n.rotation.size() == 4)
+            t.rotate(Eigen::Quaterniond(n.rotation[3], n.rotation[0], n.rotation[1], n.rotation[2])
+                         .normalized());
+          if (n.scale.size() == 3) t.scale(Eigen::Vector3d(n.scale[0], n.scale[1], n.scale[2]));
+          local = t.matrix();
+        }
+        const Eigen::Matrix4d world = parent * local;
+        if (n.mesh >= 0 && n.mesh < static_cast<int>(m.meshes.size()))
+          instances.emplace_back(n.mesh, world);
+        for (int child : n.children) visit(child, world, depth + 1);
+      };
   const int scene = m.defaultScene >= 0 ? m.defaultScene : 0;
   if (scene < static_cast<int>(m.scenes.size())) {
     for (int root : m.scenes[scene].nodes) visit(root, Eigen::Matrix4d::Identity(), 0);
   }
   if (instances.empty()) {
-    for (int i = 0; i < static_cast<int>(m.meshes.size()); ++i) instances.emplace_back(i, Eigen::Matrix4d::Identity());
+    for (int i = 0; i < static_cast<int>(m.meshes.size()); ++i)
+      instances.emplace_back(i, Eigen::Matrix4d::Identity());
   }
   // The primitive whose targets map to the most channels (the face, not the eyes or the teeth).
   int best_instance = -1, best_primitive = -1, best_count = 0;
@@ -251,21 +276,25 @@ Result<FaceModel> LoadFaceModelAny(const std::filesystem::path& path) {
     std::vector<std::string> names;
     if (mesh.extras.Has("targetNames") && mesh.extras.Get("targetNames").IsArray()) {
       const tinygltf::Value& arr = mesh.extras.Get("targetNames");
-      for (std::size_t i = 0; i < arr.ArrayLen(); ++i) names.push_back(arr.Get(static_cast<int>(i)).Get<std::string>());
+      for (std::size_t i = 0; i < arr.ArrayLen(); ++i)
+        names.push_back(arr.Get(static_cast<int>(i)).Get<std::string>());
     }
     for (int p = 0; p < static_cast<int>(mesh.primitives.size()); ++p) {
       const tinygltf::Primitive& prim = mesh.primitives[p];
       if (prim.targets.empty() || !prim.attributes.count("POSITION")) continue;
       if (names.size() != prim.targets.size()) {
-        return Status::Error(path.string() + ": mesh '" + mesh.name + "' has " + std::to_string(prim.targets.size()) +
-                             " morph targets but " + std::to_string(names.size()) + " extras.targetNames");
+        return Status::Error(path.string() + ": mesh '" + mesh.name + "' has " +
+                             std::to_string(prim.targets.size()) + " morph targets but " +
+                             std::to_string(names.size()) + " extras.targetNames");
       }
       int count = 0;
       for (const std::string& name : names) count += FindChannel(name).has_value();
-      if (count > best_count) best_count = count, best_instance = k, best_primitive = p, best_names = names;
+      if (count > best_count)
+        best_count = count, best_instance = k, best_primitive = p, best_names = names;
     }
   }
-  if (best_instance < 0) return Status::Error(path.string() + ": no mesh primitive with ARKit-named morph targets");
+  if (best_instance < 0)
+    return Status::Error(path.string() + ": no mesh primitive with ARKit-named morph targets");
   const tinygltf::Mesh& mesh = m.meshes[instances[best_instance].first];
   const tinygltf::Primitive& prim = mesh.primitives[best_primitive];
   const Eigen::Matrix4d& world = instances[best_instance].second;
@@ -274,19 +303,24 @@ Result<FaceModel> LoadFaceModelAny(const std::filesystem::path& path) {
   const std::vector<std::string>& names = best_names;
   const std::string where = path.string() + ": mesh '" + mesh.name + "'";
   FaceModel out;
-  FACECAST_RETURN_IF_ERROR(ReadAccessor<3>(m, prim.attributes.at("POSITION"), &out.neutral.positions, where + " POSITION"));
+  FACECAST_RETURN_IF_ERROR(ReadAccessor<3>(m, prim.attributes.at("POSITION"),
+                                           &out.neutral.positions, where + " POSITION"));
   const std::size_t n = out.neutral.positions.size();
-  for (auto& p : out.neutral.positions) p = linear * p + offset;  // Into the scene's frame (metres).
+  for (auto& p : out.neutral.positions)
+    p = linear * p + offset;  // Into the scene's frame (metres).
   FACECAST_RETURN_IF_ERROR(ReadIndices(m, prim, n, &out.neutral.indices));
   if (prim.attributes.count("TEXCOORD_0")) {
-    FACECAST_RETURN_IF_ERROR(ReadAccessor<2>(m, prim.attributes.at("TEXCOORD_0"), &out.neutral.uvs, where + " TEXCOORD_0"));
-    if (out.neutral.uvs.size() != n) return Status::Error(where + ": TEXCOORD_0 has the wrong count");
+    FACECAST_RETURN_IF_ERROR(ReadAccessor<2>(m, prim.attributes.at("TEXCOORD_0"), &out.neutral.uvs,
+                                             where + " TEXCOORD_0"));
+    if (out.neutral.uvs.size() != n)
+      return Status::Error(where + ": TEXCOORD_0 has the wrong count");
   } else {
     out.neutral.uvs.assign(n, Eigen::Vector2f::Zero());
   }
   // A mirroring transform flips the winding; keep triangles counter-clockwise seen from outside.
   if (linear.determinant() < 0.0f) {
-    for (std::size_t k = 0; k + 2 < out.neutral.indices.size(); k += 3) std::swap(out.neutral.indices[k + 1], out.neutral.indices[k + 2]);
+    for (std::size_t k = 0; k + 2 < out.neutral.indices.size(); k += 3)
+      std::swap(out.neutral.indices[k + 1], out.neutral.indices[k + 2]);
   }
   ComputeNormals(out.neutral.positions, out.neutral.indices, &out.neutral.normals);
   out.neutral.colors.assign(n, Eigen::Vector3f(0.8f, 0.6f, 0.5f));
@@ -296,9 +330,11 @@ Result<FaceModel> LoadFaceModelAny(const std::filesystem::path& path) {
   for (std::size_t t = 0; t < prim.targets.size(); ++t) {
     std::optional<int> channel = FindChannel(names[t]);
     if (!channel || !prim.targets[t].count("POSITION")) continue;
-    FACECAST_RETURN_IF_ERROR(ReadAccessor<3>(m, prim.targets[t].at("POSITION"), &out.expressions[*channel],
+    FACECAST_RETURN_IF_ERROR(ReadAccessor<3>(m, prim.targets[t].at("POSITION"),
+                                             &out.expressions[*channel],
                                              where + " target '" + names[t] + "'"));
-    if (out.expressions[*channel].size() != n) return Status::Error(where + ": target '" + names[t] + "' has the wrong count");
+    if (out.expressions[*channel].size() != n)
+      return Status::Error(where + ": target '" + names[t] + "' has the wrong count");
     for (auto& d : out.expressions[*channel]) d = linear * d;
     out.has_expression[*channel] = true;
     ++used;
@@ -313,9 +349,11 @@ Result<FaceModel> LoadFaceModelAny(const std::filesystem::path& path) {
     for (auto& e : out.expressions) {
       for (auto& d : e) d *= scale;
     }
-    FACECAST_LOG_INFO("%s: head %.3g units wide, scaled by %.3g to %.2f m", path.string().c_str(), width, scale, kNominalHeadWidthM);
+    FACECAST_LOG_INFO("%s: head %.3g units wide, scaled by %.3g to %.2f m", path.string().c_str(),
+                      width, scale, kNominalHeadWidthM);
   }
-  FACECAST_LOG_INFO("%s: %d of %zu morph targets map to channels", path.string().c_str(), used, prim.targets.size());
+  FACECAST_LOG_INFO("%s: %d of %zu morph targets map to channels", path.string().c_str(), used,
+                    prim.targets.size());
   FACECAST_RETURN_IF_ERROR(ValidateFaceModel(out));
   return out;
 }

@@ -1,10 +1,9 @@
 #include "facecast/capture/face/icp.h"
 
+#include <Eigen/Cholesky>
 #include <cmath>
 #include <limits>
 #include <string>
-
-#include <Eigen/Cholesky>
 
 #include "facecast/shared/status.h"
 
@@ -22,23 +21,27 @@ bool IcpOptions::IsValid(std::string* why) const {
   return true;
 }
 
-PointToPlaneIcp::PointToPlaneIcp(std::vector<Eigen::Vector3d> points, std::vector<Eigen::Vector3d> normals, double cell_m)
+PointToPlaneIcp::PointToPlaneIcp(std::vector<Eigen::Vector3d> points,
+                                 std::vector<Eigen::Vector3d> normals, double cell_m)
     : points_(std::move(points)), normals_(std::move(normals)), cell_(cell_m) {
   FACECAST_CHECK(points_.size() == normals_.size() && cell_ > 0.0);
   for (int i = 0; i < static_cast<int>(points_.size()); ++i) {
     const Eigen::Vector3d c = (points_[i] / cell_).array().floor();
-    grid_[Key(static_cast<int>(c.x()), static_cast<int>(c.y()), static_cast<int>(c.z()))].push_back(i);
+    grid_[Key(static_cast<int>(c.x()), static_cast<int>(c.y()), static_cast<int>(c.z()))].push_back(
+        i);
   }
 }
 
 std::int64_t PointToPlaneIcp::Key(int x, int y, int z) const {
-  return (static_cast<std::int64_t>(x) & 0x1FFFFF) | ((static_cast<std::int64_t>(y) & 0x1FFFFF) << 21) |
+  return (static_cast<std::int64_t>(x) & 0x1FFFFF) |
+         ((static_cast<std::int64_t>(y) & 0x1FFFFF) << 21) |
          ((static_cast<std::int64_t>(z) & 0x1FFFFF) << 42);
 }
 
 int PointToPlaneIcp::Nearest(const Eigen::Vector3d& p, double max_distance) const {
   const Eigen::Vector3d c = (p / cell_).array().floor();
-  const int cx = static_cast<int>(c.x()), cy = static_cast<int>(c.y()), cz = static_cast<int>(c.z());
+  const int cx = static_cast<int>(c.x()), cy = static_cast<int>(c.y()),
+            cz = static_cast<int>(c.z());
   const int reach = static_cast<int>(std::ceil(max_distance / cell_));
   int best = -1;
   double best_d2 = max_distance * max_distance;
@@ -57,7 +60,8 @@ int PointToPlaneIcp::Nearest(const Eigen::Vector3d& p, double max_distance) cons
   return best;
 }
 
-IcpResult PointToPlaneIcp::Align(const std::vector<Eigen::Vector3d>& source, const Eigen::Isometry3d& initial,
+IcpResult PointToPlaneIcp::Align(const std::vector<Eigen::Vector3d>& source,
+                                 const Eigen::Isometry3d& initial,
                                  const IcpOptions& options) const {
   std::string why;
   FACECAST_CHECK(options.IsValid(&why));
@@ -90,18 +94,23 @@ IcpResult PointToPlaneIcp::Align(const std::vector<Eigen::Vector3d>& source, con
       result.termination = IcpTermination::kNoCorrespondences;
       return result;
     }
-    if (last_fitness >= 0.0 && std::abs(result.fitness - last_fitness) <= options.relative_fitness * std::max(last_fitness, 1e-12) &&
-        std::abs(result.inlier_rmse - last_rmse) <= options.relative_rmse * std::max(last_rmse, 1e-12)) {
+    if (last_fitness >= 0.0 &&
+        std::abs(result.fitness - last_fitness) <=
+            options.relative_fitness * std::max(last_fitness, 1e-12) &&
+        std::abs(result.inlier_rmse - last_rmse) <=
+            options.relative_rmse * std::max(last_rmse, 1e-12)) {
       result.termination = IcpTermination::kConverged;
       return result;
     }
     last_fitness = result.fitness;
     last_rmse = result.inlier_rmse;
     jtj.diagonal().array() += 1e-12;  // Keeps a degenerate (planar) problem solvable.
-    const Eigen::Matrix<double, 6, 1> delta = jtj.selfadjointView<Eigen::Lower>().ldlt().solve(-jtr);
+    const Eigen::Matrix<double, 6, 1> delta =
+        jtj.selfadjointView<Eigen::Lower>().ldlt().solve(-jtr);
     Eigen::Isometry3d step = Eigen::Isometry3d::Identity();
     const double angle = delta.head<3>().norm();
-    if (angle > 0.0) step.linear() = Eigen::AngleAxisd(angle, delta.head<3>() / angle).toRotationMatrix();
+    if (angle > 0.0)
+      step.linear() = Eigen::AngleAxisd(angle, delta.head<3>() / angle).toRotationMatrix();
     step.translation() = delta.tail<3>();
     result.transformation = step * result.transformation;
     ++result.iterations;

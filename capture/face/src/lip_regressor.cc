@@ -1,11 +1,10 @@
 #include "facecast/capture/face/lip_regressor.h"
 
+#include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
 #include <string>
 #include <string_view>
-
-#include <Eigen/Cholesky>
 
 #include "facecast/shared/binary_io.h"
 #include "facecast/shared/files.h"
@@ -26,15 +25,16 @@ inline float Grey(const cv::Mat& bgr, int x, int y) {
 
 }  // namespace
 
-double MeanLandmarkError(const std::vector<Eigen::Vector2f>& predicted, const std::vector<Eigen::Vector2f>& truth) {
+double MeanLandmarkError(const std::vector<Eigen::Vector2f>& predicted,
+                         const std::vector<Eigen::Vector2f>& truth) {
   FACECAST_CHECK(predicted.size() == truth.size() && !truth.empty());
   double sum = 0.0;
   for (std::size_t i = 0; i < truth.size(); ++i) sum += (predicted[i] - truth[i]).norm();
   return sum / truth.size();
 }
 
-void LipRegressor::Features(const cv::Mat& bgr, const std::vector<Eigen::Vector2f>& shape, const LipFeatureOptions& o,
-                            float* out) {
+void LipRegressor::Features(const cv::Mat& bgr, const std::vector<Eigen::Vector2f>& shape,
+                            const LipFeatureOptions& o, float* out) {
   const int side = o.cells * o.cell_px;
   const int dims = o.dims_per_landmark();
   for (std::size_t l = 0; l < shape.size(); ++l) {
@@ -67,12 +67,13 @@ void LipRegressor::Features(const cv::Mat& bgr, const std::vector<Eigen::Vector2
   }
 }
 
-Result<std::unique_ptr<LipRegressor>> LipRegressor::Train(const std::vector<LipTrainingSample>& samples,
-                                                          const LipTrainingOptions& options) {
+Result<std::unique_ptr<LipRegressor>> LipRegressor::Train(
+    const std::vector<LipTrainingSample>& samples, const LipTrainingOptions& options) {
   if (samples.size() < 10) return Status::Error("need at least 10 training samples");
   const int l = static_cast<int>(samples[0].truth.size());
   for (const auto& s : samples) {
-    if (static_cast<int>(s.truth.size()) != l || static_cast<int>(s.start.size()) != l || s.color.type() != CV_8UC3) {
+    if (static_cast<int>(s.truth.size()) != l || static_cast<int>(s.start.size()) != l ||
+        s.color.type() != CV_8UC3) {
       return Status::Error("training samples must all have the same landmark count and BGR images");
     }
   }
@@ -113,7 +114,8 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Train(const std::vector<LipT
       for (int k = 0; k < l; ++k) shapes[i][k] += Eigen::Vector2f(step[2 * k], step[2 * k + 1]);
       after += MeanLandmarkError(shapes[i], samples[i].truth);
     }
-    FACECAST_LOG_INFO("lip regressor: stage %d: training error %.3f -> %.3f px", stage + 1, before / n, after / n);
+    FACECAST_LOG_INFO("lip regressor: stage %d: training error %.3f -> %.3f px", stage + 1,
+                      before / n, after / n);
     reg->stages_.push_back(std::move(s));
   }
   reg->phi_.resize(dims);
@@ -121,7 +123,8 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Train(const std::vector<LipT
   return reg;
 }
 
-void LipRegressor::Predict(const cv::Mat& bgr, const std::vector<Eigen::Vector2f>& start, std::vector<Eigen::Vector2f>* out) {
+void LipRegressor::Predict(const cv::Mat& bgr, const std::vector<Eigen::Vector2f>& start,
+                           std::vector<Eigen::Vector2f>* out) {
   FACECAST_CHECK(static_cast<int>(start.size()) == landmarks_);
   if (out->size() != start.size()) out->resize(start.size());
   std::copy(start.begin(), start.end(), out->begin());
@@ -129,7 +132,8 @@ void LipRegressor::Predict(const cv::Mat& bgr, const std::vector<Eigen::Vector2f
     Features(bgr, *out, features_, phi_.data());
     delta_.noalias() = s.r * phi_;
     delta_ += s.offset;
-    for (int k = 0; k < landmarks_; ++k) (*out)[k] += Eigen::Vector2f(delta_[2 * k], delta_[2 * k + 1]);
+    for (int k = 0; k < landmarks_; ++k)
+      (*out)[k] += Eigen::Vector2f(delta_[2 * k], delta_[2 * k + 1]);
   }
 }
 
@@ -161,7 +165,8 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Load(const std::filesystem::
   FACECAST_RETURN_IF_ERROR(r.Pod(&cell_px, "cell_px"));
   FACECAST_RETURN_IF_ERROR(r.Pod(&bins, "bins"));
   FACECAST_RETURN_IF_ERROR(r.Pod(&stages, "stage count"));
-  if (l == 0 || l > 256 || cells == 0 || cells > 8 || cell_px == 0 || cell_px > 32 || bins == 0 || bins > 32 || stages > 16) {
+  if (l == 0 || l > 256 || cells == 0 || cells > 8 || cell_px == 0 || cell_px > 32 || bins == 0 ||
+      bins > 32 || stages > 16) {
     return r.Error("implausible header values");
   }
   std::unique_ptr<LipRegressor> reg(new LipRegressor());
@@ -174,10 +179,13 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Load(const std::filesystem::
     st.r.resize(2 * l, dims);
     st.offset.resize(2 * l);
     for (int row = 0; row < st.r.rows(); ++row) {
-      for (int c = 0; c < dims; ++c) FACECAST_RETURN_IF_ERROR(r.Pod(&st.r(row, c), what + " matrix"));
+      for (int c = 0; c < dims; ++c)
+        FACECAST_RETURN_IF_ERROR(r.Pod(&st.r(row, c), what + " matrix"));
     }
-    FACECAST_RETURN_IF_ERROR(r.PodArray(st.offset.data(), static_cast<std::size_t>(st.offset.size()), what + " offset"));
-    if (!st.r.allFinite() || !st.offset.allFinite()) return r.Error("non-finite coefficients in " + what);
+    FACECAST_RETURN_IF_ERROR(
+        r.PodArray(st.offset.data(), static_cast<std::size_t>(st.offset.size()), what + " offset"));
+    if (!st.r.allFinite() || !st.offset.allFinite())
+      return r.Error("non-finite coefficients in " + what);
     reg->stages_.push_back(std::move(st));
   }
   FACECAST_RETURN_IF_ERROR(r.ExpectEnd());

@@ -9,7 +9,8 @@
 
 namespace facecast::capture::face {
 
-std::vector<LipTrainingSample> RenderLipTrainingSamples(const FaceModel& generic, const LipDataOptions& o) {
+std::vector<LipTrainingSample> RenderLipTrainingSamples(const FaceModel& generic,
+                                                        const LipDataOptions& o) {
   std::vector<LipTrainingSample> samples;
   std::mt19937_64 rng(o.first_identity * 31 + 7);
   std::uniform_real_distribution<double> u(0.0, 1.0);
@@ -21,14 +22,17 @@ std::vector<LipTrainingSample> RenderLipTrainingSamples(const FaceModel& generic
     camera_options.seed = o.first_identity * 7919 + static_cast<std::uint64_t>(i);
     SyntheticCamera camera(avatar, camera_options);
     std::array<float, kChannelCount> w{};
-    for (int c = kFirstLowerChannel; c < kChannelCount; ++c) w[c] = u(rng) < 0.3 ? static_cast<float>(u(rng)) : 0.0f;
+    for (int c = kFirstLowerChannel; c < kChannelCount; ++c)
+      w[c] = u(rng) < 0.3 ? static_cast<float>(u(rng)) : 0.0f;
     w[close] = std::min(w[close], w[jaw]);
     const float r = static_cast<float>(o.jitter_deg * 3.14159265358979 / 180.0);
     Eigen::Isometry3f motion = Eigen::Isometry3f::Identity();
     motion.linear() = (Eigen::AngleAxisf(static_cast<float>(r * g(rng)), Eigen::Vector3f::UnitX()) *
                        Eigen::AngleAxisf(static_cast<float>(r * g(rng)), Eigen::Vector3f::UnitY()))
                           .toRotationMatrix();
-    motion.translation() = static_cast<float>(o.jitter_mm * 0.001) * Eigen::Vector3f(static_cast<float>(g(rng)), static_cast<float>(g(rng)), 0.0f);
+    motion.translation() =
+        static_cast<float>(o.jitter_mm * 0.001) *
+        Eigen::Vector3f(static_cast<float>(g(rng)), static_cast<float>(g(rng)), 0.0f);
     RgbdFrame frame;
     camera.Render(w, motion, 0.0, &frame);
     const Eigen::Isometry3f pose = camera.CameraFromModel();
@@ -43,10 +47,12 @@ std::vector<LipTrainingSample> RenderLipTrainingSamples(const FaceModel& generic
       }
       for (std::int32_t v : avatar.landmarks) {
         Eigen::Vector3f p = avatar.neutral.positions[v];
-        for (int c = kFirstLowerChannel; c < kChannelCount; ++c) p += start_w[c] * avatar.expressions[c][v];
+        for (int c = kFirstLowerChannel; c < kChannelCount; ++c)
+          p += start_w[c] * avatar.expressions[c][v];
         p = pose * p;
-        sample.start.emplace_back(static_cast<float>(k.fx * p.x() / p.z() + k.cx + o.pixel_noise * g(rng)),
-                                  static_cast<float>(k.fy * p.y() / p.z() + k.cy + o.pixel_noise * g(rng)));
+        sample.start.emplace_back(
+            static_cast<float>(k.fx * p.x() / p.z() + k.cx + o.pixel_noise * g(rng)),
+            static_cast<float>(k.fy * p.y() / p.z() + k.cy + o.pixel_noise * g(rng)));
       }
       samples.push_back(std::move(sample));
     }

@@ -1,12 +1,11 @@
 #include "facecast/capture/face/personalize.h"
 
-#include <algorithm>
-#include <cmath>
-#include <string_view>
-
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
 #include <Eigen/SparseCholesky>
+#include <algorithm>
+#include <cmath>
+#include <string_view>
 
 #include "facecast/capture/face/tracker.h"
 #include "facecast/shared/binary_io.h"
@@ -54,7 +53,9 @@ Result<PersonalFace> LoadPersonalFace(const std::filesystem::path& path) {
   FACECAST_RETURN_IF_ERROR(r.Pod(&face.icp_fitness, "ICP fitness"));
   FACECAST_RETURN_IF_ERROR(r.Pod(&face.icp_inlier_rmse_m, "ICP inlier RMSE"));
   FACECAST_RETURN_IF_ERROR(r.Pod(&k, "identity count"));
-  if (k > kMaxIdentity) return r.Error("identity count " + std::to_string(k) + " is over " + std::to_string(kMaxIdentity));
+  if (k > kMaxIdentity)
+    return r.Error("identity count " + std::to_string(k) + " is over " +
+                   std::to_string(kMaxIdentity));
   face.identity.resize(k);
   FACECAST_RETURN_IF_ERROR(r.PodArray(face.identity.data(), k, "identity"));
   std::uint64_t length = 0;
@@ -71,7 +72,8 @@ Result<PersonalFace> LoadPersonalFace(const std::filesystem::path& path) {
 Result<PersonalFace> LoadAnyFace(const std::filesystem::path& path) {
   Result<std::string> head = ReadFile(path);
   if (!head.ok()) return head.status();
-  if (std::string_view(*head).substr(0, kFormat.magic.size()) == kFormat.magic) return LoadPersonalFace(path);
+  if (std::string_view(*head).substr(0, kFormat.magic.size()) == kFormat.magic)
+    return LoadPersonalFace(path);
   Result<FaceModel> model = LoadFaceModelAny(path);
   if (!model.ok()) return model.status();
   PersonalFace face;
@@ -92,7 +94,8 @@ bool PersonalizeOptions::IsValid(std::string* why) const {
   return icp.IsValid(why);
 }
 
-std::vector<Eigen::Vector3d> DepthPoints(const std::vector<RgbdFrame>& frames, const CameraIntrinsics& k, int stride) {
+std::vector<Eigen::Vector3d> DepthPoints(const std::vector<RgbdFrame>& frames,
+                                         const CameraIntrinsics& k, int stride) {
   std::vector<Eigen::Vector3d> points;
   std::vector<std::uint16_t> values;
   if (frames.empty()) return points;
@@ -115,8 +118,9 @@ std::vector<Eigen::Vector3d> DepthPoints(const std::vector<RgbdFrame>& frames, c
 namespace {
 
 // Front-facing, non-interior vertices of `positions` with normals, for ICP targets.
-void FrontTargets(const FaceModel& m, const std::vector<Eigen::Vector3f>& positions, std::vector<Eigen::Vector3d>* points,
-                  std::vector<Eigen::Vector3d>* normals, std::vector<int>* vertex) {
+void FrontTargets(const FaceModel& m, const std::vector<Eigen::Vector3f>& positions,
+                  std::vector<Eigen::Vector3d>* points, std::vector<Eigen::Vector3d>* normals,
+                  std::vector<int>* vertex) {
   std::vector<Eigen::Vector3f> n;
   ComputeNormals(positions, m.neutral.indices, &n);
   points->clear();
@@ -132,13 +136,16 @@ void FrontTargets(const FaceModel& m, const std::vector<Eigen::Vector3f>& positi
 
 }  // namespace
 
-Result<PersonalizeResult> Personalize(const FaceModel& generic, const std::vector<Eigen::Vector3d>& depth_points,
+Result<PersonalizeResult> Personalize(const FaceModel& generic,
+                                      const std::vector<Eigen::Vector3d>& depth_points,
                                       const PersonalizeOptions& options) {
   std::string why;
   if (!options.IsValid(&why)) return Status::Error("personalize options: " + why);
   FACECAST_RETURN_IF_ERROR(ValidateFaceModel(generic));
-  if (depth_points.size() < 100) return Status::Error("too few depth points (" + std::to_string(depth_points.size()) + ")");
-  if (options.fit_identity && generic.identity.empty()) return Status::Error("the face model has no identity basis to fit");
+  if (depth_points.size() < 100)
+    return Status::Error("too few depth points (" + std::to_string(depth_points.size()) + ")");
+  if (options.fit_identity && generic.identity.empty())
+    return Status::Error("the face model has no identity basis to fit");
   const int kc = options.fit_identity ? static_cast<int>(generic.identity.size()) : 0;
   PersonalizeResult result;
   Eigen::VectorXd a = Eigen::VectorXd::Zero(kc);
@@ -153,15 +160,17 @@ Result<PersonalizeResult> Personalize(const FaceModel& generic, const std::vecto
     result.icp = icp.Align(depth_points, model_from_camera, options.icp);
   }
   if (result.icp.termination == IcpTermination::kNoCorrespondences) {
-    return Status::Error("ICP found no overlap between the face model and the depth data (fitness " +
-                         std::to_string(result.icp.fitness) + ")");
+    return Status::Error(
+        "ICP found no overlap between the face model and the depth data (fitness " +
+        std::to_string(result.icp.fitness) + ")");
   }
   model_from_camera = result.icp.transformation;
-  FACECAST_LOG_INFO("personalize: ICP fitness %.3f, inlier RMSE %.2f mm after %d iterations", result.icp.fitness,
-                    result.icp.inlier_rmse * 1000.0, result.icp.iterations);
-  // ... then Gauss-Newton on pose and identity together (the global shape components - width, length,
-  // depth - trade off against the pose, so fitting them in turn converges slowly): residuals
-  // n^T (mean + U a - exp(w, t) T q), unknowns (a, w, t), prior ||a||^2, correspondences renewed per round.
+  FACECAST_LOG_INFO("personalize: ICP fitness %.3f, inlier RMSE %.2f mm after %d iterations",
+                    result.icp.fitness, result.icp.inlier_rmse * 1000.0, result.icp.iterations);
+  // ... then Gauss-Newton on pose and identity together (the global shape components - width,
+  // length, depth - trade off against the pose, so fitting them in turn converges slowly):
+  // residuals n^T (mean + U a - exp(w, t) T q), unknowns (a, w, t), prior ||a||^2, correspondences
+  // renewed per round.
   const double w = 1.0 / (options.depth_sigma_m * options.depth_sigma_m);
   const int unknowns = kc + 6;
   for (int round = 0; round < options.rounds && kc > 0; ++round) {
@@ -194,21 +203,23 @@ Result<PersonalizeResult> Personalize(const FaceModel& generic, const std::vecto
     a += step.head(kc);
     Eigen::Isometry3d update = Eigen::Isometry3d::Identity();
     const Eigen::Vector3d omega = step.segment<3>(kc);
-    if (omega.norm() > 0.0) update.linear() = Eigen::AngleAxisd(omega.norm(), omega.normalized()).toRotationMatrix();
+    if (omega.norm() > 0.0)
+      update.linear() = Eigen::AngleAxisd(omega.norm(), omega.normalized()).toRotationMatrix();
     update.translation() = step.segment<3>(kc + 3);
     model_from_camera = update * model_from_camera;
     std::vector<double> coefficients(a.data(), a.data() + kc);
     shape = IdentityShape(generic, coefficients);
     result.fit_rmse_m.push_back(std::sqrt(sum / count));
-    FACECAST_LOG_INFO("personalize: round %d: point-to-plane RMSE %.3f mm over %d points", round + 1,
-                      1000.0 * result.fit_rmse_m.back(), count);
+    FACECAST_LOG_INFO("personalize: round %d: point-to-plane RMSE %.3f mm over %d points",
+                      round + 1, 1000.0 * result.fit_rmse_m.back(), count);
   }
   if (kc > 0) {
     FrontTargets(generic, shape, &points, &normals, &vertex);
     PointToPlaneIcp icp(points, normals, options.icp.max_correspondence_distance_m);
     IcpOptions last = options.icp;
     last.max_iterations = 1;
-    result.icp = icp.Align(depth_points, model_from_camera, last);  // Fitness and RMSE of the final model.
+    result.icp =
+        icp.Align(depth_points, model_from_camera, last);  // Fitness and RMSE of the final model.
     result.icp.transformation = model_from_camera;
   }
 
@@ -217,12 +228,14 @@ Result<PersonalizeResult> Personalize(const FaceModel& generic, const std::vecto
   face.model = generic;
   face.model.identity.clear();
   face.model.neutral.positions = shape;
-  ComputeNormals(face.model.neutral.positions, face.model.neutral.indices, &face.model.neutral.normals);
+  ComputeNormals(face.model.neutral.positions, face.model.neutral.indices,
+                 &face.model.neutral.normals);
   face.camera_from_model = model_from_camera.inverse().cast<float>();
   face.icp_fitness = result.icp.fitness;
   face.icp_inlier_rmse_m = result.icp.inlier_rmse;
   if (kc > 0 && options.transfer_expressions) {
-    std::vector<std::vector<Eigen::Vector3f>> deltas(generic.expressions.begin(), generic.expressions.end());
+    std::vector<std::vector<Eigen::Vector3f>> deltas(generic.expressions.begin(),
+                                                     generic.expressions.end());
     std::vector<std::vector<Eigen::Vector3f>> transferred =
         TransferDeformations(generic.neutral.positions, deltas, shape, generic.neutral.indices);
     for (int c = 0; c < kChannelCount; ++c) {
@@ -233,7 +246,8 @@ Result<PersonalizeResult> Personalize(const FaceModel& generic, const std::vecto
 }
 
 std::vector<std::vector<Eigen::Vector3f>> TransferDeformations(
-    const std::vector<Eigen::Vector3f>& source_neutral, const std::vector<std::vector<Eigen::Vector3f>>& source_deltas,
+    const std::vector<Eigen::Vector3f>& source_neutral,
+    const std::vector<std::vector<Eigen::Vector3f>>& source_deltas,
     const std::vector<Eigen::Vector3f>& target_neutral, const std::vector<std::uint32_t>& indices) {
   FACECAST_CHECK(source_neutral.size() == target_neutral.size());
   const int nv = static_cast<int>(source_neutral.size());
@@ -258,9 +272,14 @@ std::vector<std::vector<Eigen::Vector3f>> TransferDeformations(
   std::vector<Tri> tris;
   const int nt = static_cast<int>(indices.size() / 3);
   for (int t = 0; t < nt; ++t) {
-    const int i0 = static_cast<int>(indices[3 * t]), i1 = static_cast<int>(indices[3 * t + 1]), i2 = static_cast<int>(indices[3 * t + 2]);
-    const Eigen::Vector3d s0 = source_neutral[i0].cast<double>(), s1 = source_neutral[i1].cast<double>(), s2 = source_neutral[i2].cast<double>();
-    const Eigen::Vector3d t0 = target_neutral[i0].cast<double>(), t1 = target_neutral[i1].cast<double>(), t2 = target_neutral[i2].cast<double>();
+    const int i0 = static_cast<int>(indices[3 * t]), i1 = static_cast<int>(indices[3 * t + 1]),
+              i2 = static_cast<int>(indices[3 * t + 2]);
+    const Eigen::Vector3d s0 = source_neutral[i0].cast<double>(),
+                          s1 = source_neutral[i1].cast<double>(),
+                          s2 = source_neutral[i2].cast<double>();
+    const Eigen::Vector3d t0 = target_neutral[i0].cast<double>(),
+                          t1 = target_neutral[i1].cast<double>(),
+                          t2 = target_neutral[i2].cast<double>();
     const double area_s = (s1 - s0).cross(s2 - s0).norm(), area_t = (t1 - t0).cross(t2 - t0).norm();
     if (area_s < 1e-12 || area_t < 1e-12) continue;
     Tri tri;
@@ -303,12 +322,14 @@ std::vector<std::vector<Eigen::Vector3f>> TransferDeformations(
     if (!moves) continue;
     // The tiny pull towards target + source delta (and its fourth vertices) fixes the null space.
     rhs.setZero();
-    for (int v = 0; v < nv; ++v) rhs.row(v) = eps * (target_neutral[v] + delta[v]).cast<double>().transpose();
+    for (int v = 0; v < nv; ++v)
+      rhs.row(v) = eps * (target_neutral[v] + delta[v]).cast<double>().transpose();
     for (const Tri& t : tris) {
       const Eigen::Vector3d s0 = (source_neutral[t.v[0]] + delta[t.v[0]]).cast<double>();
       const Eigen::Vector3d s1 = (source_neutral[t.v[1]] + delta[t.v[1]]).cast<double>();
       const Eigen::Vector3d s2 = (source_neutral[t.v[2]] + delta[t.v[2]]).cast<double>();
-      const Eigen::Matrix3d gradient = edges(s0, s1, s2) * t.source_inverse;  // Source deformation gradient.
+      const Eigen::Matrix3d gradient =
+          edges(s0, s1, s2) * t.source_inverse;  // Source deformation gradient.
       // Row r of X (coordinate r of the 4 vertices) times d should be row r of the gradient:
       // the normal equations add d * gradient^T to the rows of the 4 unknowns.
       const Eigen::Matrix<double, 4, 3> contribution = t.d * gradient.transpose();
@@ -319,8 +340,8 @@ std::vector<std::vector<Eigen::Vector3f>> TransferDeformations(
       rhs.row(t.v[3]) += eps * fourth(t0, t1, t2).transpose();
     }
     const Eigen::MatrixXd x = solver.solve(rhs);
-    // The energy does not see translations; choose the one that keeps the vertices the source does not
-    // move where they are (when there are any).
+    // The energy does not see translations; choose the one that keeps the vertices the source does
+    // not move where they are (when there are any).
     Eigen::Vector3d shift = Eigen::Vector3d::Zero();
     int still = 0;
     for (int v = 0; v < nv; ++v) {
@@ -329,7 +350,8 @@ std::vector<std::vector<Eigen::Vector3f>> TransferDeformations(
       ++still;
     }
     if (still > 0) shift /= still;
-    for (int v = 0; v < nv; ++v) out[e][v] = (x.row(v).transpose() - target_neutral[v].cast<double>() - shift).cast<float>();
+    for (int v = 0; v < nv; ++v)
+      out[e][v] = (x.row(v).transpose() - target_neutral[v].cast<double>() - shift).cast<float>();
   }
   return out;
 }

@@ -6,7 +6,8 @@
 namespace facecast::capture::face {
 
 void Rasterize(const Pinhole& cam, const std::vector<Eigen::Vector3f>& positions,
-               const std::vector<Eigen::Vector3f>& normals, const std::vector<Eigen::Vector3f>& colors,
+               const std::vector<Eigen::Vector3f>& normals,
+               const std::vector<Eigen::Vector3f>& colors,
                const std::vector<std::uint32_t>& indices, RasterOutput* out) {
   out->depth_m.create(cam.height, cam.width, CV_32F);
   out->color.create(cam.height, cam.width, CV_32FC3);
@@ -23,9 +24,12 @@ void Rasterize(const Pinhole& cam, const std::vector<Eigen::Vector3f>& positions
     const Eigen::Vector3f& B = positions[ib];
     const Eigen::Vector3f& C = positions[ic];
     if (A.z() < kNear || B.z() < kNear || C.z() < kNear) continue;
-    const float ax = static_cast<float>(cam.fx * A.x() / A.z() + cam.cx), ay = static_cast<float>(cam.fy * A.y() / A.z() + cam.cy);
-    const float bx = static_cast<float>(cam.fx * B.x() / B.z() + cam.cx), by = static_cast<float>(cam.fy * B.y() / B.z() + cam.cy);
-    const float cx = static_cast<float>(cam.fx * C.x() / C.z() + cam.cx), cy = static_cast<float>(cam.fy * C.y() / C.z() + cam.cy);
+    const float ax = static_cast<float>(cam.fx * A.x() / A.z() + cam.cx),
+                ay = static_cast<float>(cam.fy * A.y() / A.z() + cam.cy);
+    const float bx = static_cast<float>(cam.fx * B.x() / B.z() + cam.cx),
+                by = static_cast<float>(cam.fy * B.y() / B.z() + cam.cy);
+    const float cx = static_cast<float>(cam.fx * C.x() / C.z() + cam.cx),
+                cy = static_cast<float>(cam.fy * C.y() / C.z() + cam.cy);
     // Counter-clockwise in the model is clockwise in an image whose y points down: keep area < 0.
     const float area = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax);
     if (area >= 0.0f) continue;
@@ -59,7 +63,8 @@ void Rasterize(const Pinhole& cam, const std::vector<Eigen::Vector3f>& positions
         Eigen::Vector3f col = pa * colors[ia] + pb * colors[ib] + pc * colors[ic];
         color[x] = cv::Vec3f(col.x(), col.y(), col.z());
         Eigen::Vector3f n = (pa * normals[ia] + pb * normals[ib] + pc * normals[ic]).normalized();
-        Eigen::Vector3f ray(static_cast<float>((px - cam.cx) / cam.fx), static_cast<float>((py - cam.cy) / cam.fy), 1.0f);
+        Eigen::Vector3f ray(static_cast<float>((px - cam.cx) / cam.fx),
+                            static_cast<float>((py - cam.cy) / cam.fy), 1.0f);
         nz[x] = std::abs(n.dot(ray.normalized()));
       }
     }

@@ -1,13 +1,12 @@
-// A small z-buffer triangle rasteriser (CPU, deterministic): depth and Gouraud-shaded colour of a mesh
-// through a pinhole camera, with per-pixel normals for the synthetic camera's grazing-angle holes.
-// Private to facecast_capture_face.
+// A small z-buffer triangle rasteriser (CPU, deterministic): depth and Gouraud-shaded colour of a
+// mesh through a pinhole camera, with per-pixel normals for the synthetic camera's grazing-angle
+// holes. Private to facecast_capture_face.
 #pragma once
 
-#include <cstdint>
-#include <vector>
-
 #include <Eigen/Core>
+#include <cstdint>
 #include <opencv2/core.hpp>
+#include <vector>
 
 namespace facecast::capture::face {
 
@@ -18,16 +17,17 @@ struct Pinhole {
 };
 
 struct RasterOutput {
-  cv::Mat depth_m;    // CV_32F, metres along the optical axis, 0 where nothing was hit.
-  cv::Mat color;      // CV_32FC3, linear RGB in [0, 1] (background 0).
-  cv::Mat normal_z;   // CV_32F, |n . viewing ray| in [0, 1] (1 = facing the camera).
-  cv::Mat triangle;   // CV_32S, the triangle index hit, -1 for background.
+  cv::Mat depth_m;   // CV_32F, metres along the optical axis, 0 where nothing was hit.
+  cv::Mat color;     // CV_32FC3, linear RGB in [0, 1] (background 0).
+  cv::Mat normal_z;  // CV_32F, |n . viewing ray| in [0, 1] (1 = facing the camera).
+  cv::Mat triangle;  // CV_32S, the triangle index hit, -1 for background.
 };
 
 // Renders camera-frame positions (OpenCV convention: x right, y down, z forward; metres) with
 // per-vertex camera-frame normals and per-vertex shaded colours. Triangles facing away are culled.
 void Rasterize(const Pinhole& camera, const std::vector<Eigen::Vector3f>& positions,
-               const std::vector<Eigen::Vector3f>& normals, const std::vector<Eigen::Vector3f>& colors,
+               const std::vector<Eigen::Vector3f>& normals,
+               const std::vector<Eigen::Vector3f>& colors,
                const std::vector<std::uint32_t>& indices, RasterOutput* out);
 
 }  // namespace facecast::capture::face

@@ -1,7 +1,6 @@
 #include "facecast/capture/face/rgbd.h"
 
 #include <cmath>
-
 #include <nlohmann/json.hpp>
 
 #include "facecast/shared/files.h"
@@ -44,13 +43,16 @@ Result<CameraIntrinsics> LoadIntrinsics(const std::filesystem::path& path) {
   Result<std::string> text = ReadFile(path);
   if (!text.ok()) return text.status();
   nlohmann::json j = nlohmann::json::parse(*text, nullptr, false);
-  if (j.is_discarded() || !j.is_object()) return Status::Error(path.string() + ": not a JSON object");
+  if (j.is_discarded() || !j.is_object())
+    return Status::Error(path.string() + ": not a JSON object");
   CameraIntrinsics k;
   auto number = [&](const char* field, double* out, bool required) -> Status {
     if (!j.contains(field)) {
-      return required ? Status::Error(path.string() + ": field '" + field + "' is missing") : Status::Ok();
+      return required ? Status::Error(path.string() + ": field '" + field + "' is missing")
+                      : Status::Ok();
     }
-    if (!j[field].is_number()) return Status::Error(path.string() + ": field '" + field + "': expected a number");
+    if (!j[field].is_number())
+      return Status::Error(path.string() + ": field '" + field + "': expected a number");
     *out = j[field].get<double>();
     return Status::Ok();
   };
@@ -62,7 +64,8 @@ Result<CameraIntrinsics> LoadIntrinsics(const std::filesystem::path& path) {
   FACECAST_RETURN_IF_ERROR(number("cx", &k.cx, true));
   FACECAST_RETURN_IF_ERROR(number("cy", &k.cy, true));
   FACECAST_RETURN_IF_ERROR(number("depth_unit_m", &k.depth_unit_m, false));
-  if (w != std::floor(w) || h != std::floor(h)) return Status::Error(path.string() + ": width/height must be integers");
+  if (w != std::floor(w) || h != std::floor(h))
+    return Status::Error(path.string() + ": width/height must be integers");
   k.width = static_cast<int>(w);
   k.height = static_cast<int>(h);
   std::string why;

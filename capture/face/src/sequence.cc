@@ -2,11 +2,10 @@
 
 #include <cmath>
 #include <cstdio>
-#include <sstream>
-
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 #include <opencv2/videoio/registry.hpp>
+#include <sstream>
 
 #include "facecast/shared/csv.h"
 #include "facecast/shared/files.h"
@@ -23,11 +22,13 @@ std::string FrameName(int index) {
 
 Status WritePng(const std::filesystem::path& path, const cv::Mat& image) {
   std::vector<unsigned char> bytes;
-  if (!cv::imencode(".png", image, bytes)) return Status::Error(path.string() + ": PNG encoding failed");
+  if (!cv::imencode(".png", image, bytes))
+    return Status::Error(path.string() + ": PNG encoding failed");
   return WriteFileAtomically(path, std::string(bytes.begin(), bytes.end()));
 }
 
-Status ReadPng(const std::filesystem::path& path, int flags, int type, const CameraIntrinsics& k, cv::Mat* out) {
+Status ReadPng(const std::filesystem::path& path, int flags, int type, const CameraIntrinsics& k,
+               cv::Mat* out) {
   Result<std::string> bytes = ReadFile(path);
   if (!bytes.ok()) return bytes.status();
   std::vector<unsigned char> data(bytes->begin(), bytes->end());
@@ -39,11 +40,13 @@ Status ReadPng(const std::filesystem::path& path, int flags, int type, const Cam
   }
   if (image.empty()) return Status::Error(path.string() + ": not a readable PNG");
   if (image.type() != type) {
-    return Status::Error(path.string() + ": expected a " + (type == CV_16UC1 ? "16-bit grey" : "8-bit colour") + " image");
+    return Status::Error(path.string() + ": expected a " +
+                         (type == CV_16UC1 ? "16-bit grey" : "8-bit colour") + " image");
   }
   if (image.cols != k.width || image.rows != k.height) {
-    return Status::Error(path.string() + ": size " + std::to_string(image.cols) + "x" + std::to_string(image.rows) +
-                         ", intrinsics.json says " + std::to_string(k.width) + "x" + std::to_string(k.height));
+    return Status::Error(path.string() + ": size " + std::to_string(image.cols) + "x" +
+                         std::to_string(image.rows) + ", intrinsics.json says " +
+                         std::to_string(k.width) + "x" + std::to_string(k.height));
   }
   *out = image;
   return Status::Ok();
@@ -60,8 +63,12 @@ std::vector<std::string> TruthHeader() {
 
 }  // namespace
 
-std::filesystem::path DepthPath(const std::filesystem::path& dir, int index) { return dir / "depth" / FrameName(index); }
-std::filesystem::path ColorPath(const std::filesystem::path& dir, int index) { return dir / "color" / FrameName(index); }
+std::filesystem::path DepthPath(const std::filesystem::path& dir, int index) {
+  return dir / "depth" / FrameName(index);
+}
+std::filesystem::path ColorPath(const std::filesystem::path& dir, int index) {
+  return dir / "color" / FrameName(index);
+}
 
 SequenceWriter::SequenceWriter(std::filesystem::path dir, CameraIntrinsics intrinsics)
     : dir_(std::move(dir)), intrinsics_(intrinsics) {}
@@ -73,7 +80,8 @@ Result<std::unique_ptr<SequenceWriter>> SequenceWriter::Create(const std::filesy
   std::error_code ec;
   std::filesystem::create_directories(dir / "depth", ec);
   if (!ec) std::filesystem::create_directories(dir / "color", ec);
-  if (ec) return Status::Error(dir.string() + ": cannot create the sequence folder: " + ec.message());
+  if (ec)
+    return Status::Error(dir.string() + ": cannot create the sequence folder: " + ec.message());
   FACECAST_RETURN_IF_ERROR(SaveIntrinsics(intrinsics, dir / "intrinsics.json"));
   return std::unique_ptr<SequenceWriter>(new SequenceWriter(dir, intrinsics));
 }
@@ -151,11 +159,13 @@ Result<std::unique_ptr<SequenceReader>> SequenceReader::Open(const std::filesyst
     double t = 0.0;
     char extra = 0;
     if (std::sscanf(line.c_str(), "%d %lf %c", &index, &t, &extra) != 2 || !std::isfinite(t)) {
-      return Status::Error(ts.string() + ":" + std::to_string(line_no) + ": expected 'FRAME TIME_S', got '" + line + "'");
+      return Status::Error(ts.string() + ":" + std::to_string(line_no) +
+                           ": expected 'FRAME TIME_S', got '" + line + "'");
     }
     if (index != static_cast<int>(reader->times_.size())) {
-      return Status::Error(ts.string() + ":" + std::to_string(line_no) + ": frame " + std::to_string(index) +
-                           ", expected " + std::to_string(reader->times_.size()) + " (frames are numbered from 0)");
+      return Status::Error(ts.string() + ":" + std::to_string(line_no) + ": frame " +
+                           std::to_string(index) + ", expected " +
+                           std::to_string(reader->times_.size()) + " (frames are numbered from 0)");
     }
     if (!reader->times_.empty() && t < reader->times_.back()) {
       return Status::Error(ts.string() + ":" + std::to_string(line_no) + ": time goes backwards");
@@ -169,8 +179,10 @@ Result<std::unique_ptr<SequenceReader>> SequenceReader::Open(const std::filesyst
 Status SequenceReader::Read(int index, RgbdFrame* frame) const {
   FACECAST_CHECK(index >= 0 && index < frame_count());
   frame->time_s = times_[index];
-  FACECAST_RETURN_IF_ERROR(ReadPng(DepthPath(dir_, index), cv::IMREAD_UNCHANGED, CV_16UC1, intrinsics_, &frame->depth));
-  FACECAST_RETURN_IF_ERROR(ReadPng(ColorPath(dir_, index), cv::IMREAD_COLOR, CV_8UC3, intrinsics_, &frame->color));
+  FACECAST_RETURN_IF_ERROR(
+      ReadPng(DepthPath(dir_, index), cv::IMREAD_UNCHANGED, CV_16UC1, intrinsics_, &frame->depth));
+  FACECAST_RETURN_IF_ERROR(
+      ReadPng(ColorPath(dir_, index), cv::IMREAD_COLOR, CV_8UC3, intrinsics_, &frame->color));
   return Status::Ok();
 }
 
@@ -195,7 +207,8 @@ constexpr DepthBackend kDepthBackends[] = {
 
 class LiveDepthCamera final : public RgbdSource {
  public:
-  LiveDepthCamera(std::unique_ptr<cv::VideoCapture> capture, CameraIntrinsics k) : capture_(std::move(capture)), k_(k) {}
+  LiveDepthCamera(std::unique_ptr<cv::VideoCapture> capture, CameraIntrinsics k)
+      : capture_(std::move(capture)), k_(k) {}
   const CameraIntrinsics& intrinsics() const override { return k_; }
   Status Next(RgbdFrame* frame, bool* end) override {
     *end = false;
@@ -204,8 +217,9 @@ class LiveDepthCamera final : public RgbdSource {
       return Status::Error("live camera: grab failed (device gone?)");
     }
     cv::Mat depth, color;
-    if (!capture_->retrieve(depth, cv::CAP_OPENNI_DEPTH_MAP) || !capture_->retrieve(color, cv::CAP_OPENNI_BGR_IMAGE) ||
-        depth.type() != CV_16UC1 || color.type() != CV_8UC3) {
+    if (!capture_->retrieve(depth, cv::CAP_OPENNI_DEPTH_MAP) ||
+        !capture_->retrieve(color, cv::CAP_OPENNI_BGR_IMAGE) || depth.type() != CV_16UC1 ||
+        color.type() != CV_8UC3) {
       return Status::Error("live camera: frame without 16-bit depth and BGR colour");
     }
     frame->depth = depth;
@@ -239,7 +253,9 @@ Result<std::unique_ptr<RgbdSource>> OpenLiveDepthCamera(int index) {
     auto capture = std::make_unique<cv::VideoCapture>();
     if (!capture->open(index, b.api)) continue;
     CameraIntrinsics k;
-    k.width = static_cast<int>(capture->get(cv::CAP_PROP_OPENNI_FRAME_MAX_DEPTH) > 0 ? capture->get(cv::CAP_PROP_FRAME_WIDTH) : 320);
+    k.width = static_cast<int>(capture->get(cv::CAP_PROP_OPENNI_FRAME_MAX_DEPTH) > 0
+                                   ? capture->get(cv::CAP_PROP_FRAME_WIDTH)
+                                   : 320);
     k.height = static_cast<int>(capture->get(cv::CAP_PROP_FRAME_HEIGHT));
     const double focal = capture->get(cv::CAP_PROP_OPENNI_FOCAL_LENGTH);
     if (focal > 0) k.fx = k.fy = focal;

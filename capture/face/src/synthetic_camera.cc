@@ -29,7 +29,8 @@ bool SyntheticCameraOptions::IsValid(std::string* why) const {
 Eigen::Vector3f MouthCentre(const FaceModel& model) {
   if (model.landmarks.size() >= 2) {
     // The generator's first two landmarks are the mouth corners.
-    return 0.5f * (model.neutral.positions[model.landmarks[0]] + model.neutral.positions[model.landmarks[1]]);
+    return 0.5f * (model.neutral.positions[model.landmarks[0]] +
+                   model.neutral.positions[model.landmarks[1]]);
   }
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   double weight = 0.0;
@@ -49,8 +50,8 @@ Eigen::Vector3f MouthCentre(const FaceModel& model) {
   return (sum / weight).cast<float>();
 }
 
-std::vector<std::array<float, kChannelCount>> RandomPerformance(std::uint64_t seed, int frames, double fps,
-                                                                double activity) {
+std::vector<std::array<float, kChannelCount>> RandomPerformance(std::uint64_t seed, int frames,
+                                                                double fps, double activity) {
   std::vector<std::array<float, kChannelCount>> out(frames);
   std::mt19937_64 rng(seed * 7919 + 17);
   std::uniform_real_distribution<double> u(0.0, 1.0);
@@ -84,8 +85,10 @@ SyntheticCamera::SyntheticCamera(const FaceModel& model, const SyntheticCameraOp
   camera_from_model_ = NominalCameraFromModel(model_, options.distance_m);
   std::uniform_real_distribution<float> u(-1.0f, 1.0f);
   const float v = static_cast<float>(options.light_variation);
-  // Light from above-front, direction and gain varying per sequence (model frame, towards the light).
-  light_dir_ = Eigen::Vector3f(0.3f * u(rng_) * v * 2.0f, 0.5f + 0.3f * u(rng_) * v, 1.0f).normalized();
+  // Light from above-front, direction and gain varying per sequence (model frame, towards the
+  // light).
+  light_dir_ =
+      Eigen::Vector3f(0.3f * u(rng_) * v * 2.0f, 0.5f + 0.3f * u(rng_) * v, 1.0f).normalized();
   light_gain_ = 1.0f + 0.5f * v * u(rng_);
   const std::size_t n = model_.neutral.positions.size();
   deformed_.resize(n);
@@ -96,8 +99,8 @@ SyntheticCamera::SyntheticCamera(const FaceModel& model, const SyntheticCameraOp
 
 SyntheticCamera::~SyntheticCamera() = default;
 
-void SyntheticCamera::Render(const std::array<float, kChannelCount>& weights, const Eigen::Isometry3f& head_motion,
-                             double time_s, RgbdFrame* out) {
+void SyntheticCamera::Render(const std::array<float, kChannelCount>& weights,
+                             const Eigen::Isometry3f& head_motion, double time_s, RgbdFrame* out) {
   const FaceMesh& mesh = model_.neutral;
   const std::size_t n = mesh.positions.size();
   deformed_ = mesh.positions;
@@ -110,7 +113,8 @@ void SyntheticCamera::Render(const std::array<float, kChannelCount>& weights, co
   std::vector<Eigen::Vector3f> normals;
   ComputeNormals(deformed_, mesh.indices, &normals);
   // Lighting drifts slowly within a sequence.
-  const float drift = 1.0f + 0.08f * static_cast<float>(options_.light_variation) * std::sin(static_cast<float>(time_s) * 0.7f);
+  const float drift = 1.0f + 0.08f * static_cast<float>(options_.light_variation) *
+                                 std::sin(static_cast<float>(time_s) * 0.7f);
   for (std::size_t v = 0; v < n; ++v) {
     cam_pos_[v] = camera_from_model_ * deformed_[v];
     cam_nrm_[v] = camera_from_model_.linear() * normals[v];
@@ -144,13 +148,15 @@ void SyntheticCamera::Render(const std::array<float, kChannelCount>& weights, co
       // Colour: background a dim grey-blue; 8-bit with noise, BGR.
       cv::Vec3f c = z[x] > 0.0f ? col[x] : cv::Vec3f(0.10f, 0.10f, 0.12f);
       for (int ch = 0; ch < 3; ++ch) {
-        double value = 255.0 * std::pow(std::clamp(static_cast<double>(c[2 - ch]), 0.0, 1.0), 1.0 / 2.2);
+        double value =
+            255.0 * std::pow(std::clamp(static_cast<double>(c[2 - ch]), 0.0, 1.0), 1.0 / 2.2);
         if (options_.image_noise > 0) value += options_.image_noise * gauss(rng_);
         bgr[x][ch] = static_cast<std::uint8_t>(std::clamp(std::lround(value), 0L, 255L));
       }
       // Depth: holes at grazing angles and random drop-outs, noise ~ z^2, quantised.
       double depth = z[x];
-      if (depth <= 0.0 || nz[x] < options_.grazing_cos || (options_.dropout > 0 && uniform(rng_) < options_.dropout)) {
+      if (depth <= 0.0 || nz[x] < options_.grazing_cos ||
+          (options_.dropout > 0 && uniform(rng_) < options_.dropout)) {
         d[x] = 0;
         continue;
       }
@@ -158,13 +164,15 @@ void SyntheticCamera::Render(const std::array<float, kChannelCount>& weights, co
         const double s = depth / 0.15;
         depth += 0.001 * options_.depth_noise_mm * s * s * gauss(rng_);
       }
-      d[x] = static_cast<std::uint16_t>(std::clamp(std::round(depth / k.depth_unit_m), 0.0, max_steps));
+      d[x] = static_cast<std::uint16_t>(
+          std::clamp(std::round(depth / k.depth_unit_m), 0.0, max_steps));
     }
   }
   landmarks_.clear();
   for (std::int32_t l : model_.landmarks) {
     const Eigen::Vector3f& p = cam_pos_[l];
-    landmarks_.emplace_back(static_cast<float>(k.fx * p.x() / p.z() + k.cx), static_cast<float>(k.fy * p.y() / p.z() + k.cy));
+    landmarks_.emplace_back(static_cast<float>(k.fx * p.x() / p.z() + k.cx),
+                            static_cast<float>(k.fy * p.y() / p.z() + k.cy));
   }
 }
 

@@ -47,8 +47,9 @@ Status StreamRecording(const char* program, const Recording& rec, const std::str
   double next_report = 1.0;
   for (std::size_t i = 0; i < rec.size(); ++i) {
     const double t = rec.time_s[i] - rec.time_s[0];
-    std::this_thread::sleep_until(start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                                              std::chrono::duration<double>(t / speed)));
+    std::this_thread::sleep_until(start +
+                                  std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                      std::chrono::duration<double>(t / speed)));
     FACECAST_RETURN_IF_ERROR(
         (*sender)->Send(static_cast<std::uint64_t>(std::llround(t * 1e6)), rec.volts[i]));
     if (t >= next_report * 5) {
@@ -101,8 +102,8 @@ int RunSimulate(int argc, char** argv) {
     performance = CurvePerformance(*loaded, rate);
     Progress(argv[0], "performing " + curves + " (" + std::to_string(loaded->duration_s()) + " s)");
   } else {
-    performance = FreePerformance(duration, rate, TakeSeed(options.seed, options.subject,
-                                                           options.wearing, 1));
+    performance = FreePerformance(duration, rate,
+                                  TakeSeed(options.seed, options.subject, options.wearing, 1));
   }
   Progress(argv[0], "simulating subject " + std::to_string(subject) + ", wearing " +
                         std::to_string(wearing));
@@ -110,7 +111,8 @@ int RunSimulate(int argc, char** argv) {
   const Recording seq = headset.Record(
       ExpressionSequence(rate, TakeSeed(options.seed, options.subject, options.wearing, 2)), 2);
   const auto dir = std::filesystem::path(out);
-  if (auto s = SaveRecording(dir / "performance.csv", perf); !s.ok()) return Fail(argv[0], s.message());
+  if (auto s = SaveRecording(dir / "performance.csv", perf); !s.ok())
+    return Fail(argv[0], s.message());
   if (auto s = SaveRecording(dir / "sequence.csv", seq); !s.ok()) return Fail(argv[0], s.message());
   std::printf("wrote %s (%zu samples, %.1f s) and %s (%zu samples, %.1f s)\n",
               (dir / "performance.csv").c_str(), perf.size(), perf.time_s.back(),
@@ -129,11 +131,13 @@ int RunTrain(int argc, char** argv) {
   double ridge = 0;
   bool cross_validate = false, strain_only = false;
   std::int64_t components = 8, restarts = 4, seed = 1;
-  FlagParser flags(argv[0], "--recording TRAIN.csv --reference REF.csv --out USER.model",
-                   "Fits the per-user model: the linear map x = T·[s; b] + c by least squares on\n"
-                   "TRAIN.csv (which needs b.* and x.*), and an 8-component full-covariance GMM of\n"
-                   "the gauge signals of REF.csv, the end-of-training expression sequence.");
-  flags.AddString("recording", &recording, "TRAIN.csv", "training recording", FlagParser::kRequired);
+  FlagParser flags(
+      argv[0], "--recording TRAIN.csv --reference REF.csv --out USER.model",
+      "Fits the per-user model: the linear map x = T·[s; b] + c by least squares on\n"
+      "TRAIN.csv (which needs b.* and x.*), and an 8-component full-covariance GMM of\n"
+      "the gauge signals of REF.csv, the end-of-training expression sequence.");
+  flags.AddString("recording", &recording, "TRAIN.csv", "training recording",
+                  FlagParser::kRequired);
   flags.AddString("reference", &reference, "REF.csv", "expression sequence", FlagParser::kRequired);
   flags.AddString("out", &out, "USER.model", "model file to write", FlagParser::kRequired);
   flags.AddString("unit", &unit, "UNIT", "signal unit: strain (default), volts or curvature");
@@ -165,11 +169,12 @@ int RunTrain(int argc, char** argv) {
   auto result = TrainUserModel(*train, *ref, options);
   if (!result.ok()) return Fail(argv[0], result.message());
   if (auto s = SaveUserModel(out, result->model); !s.ok()) return Fail(argv[0], s.message());
-  std::printf("wrote %s: linear map RMSE %.4f on the training frames (ridge %g); GMM %d components, "
-              "log-likelihood %.3f per frame after %d EM iterations (%s, best of %zu restarts)\n",
-              out.c_str(), result->linear.train_rmse, result->linear.ridge, result->gmm.gmm.size(),
-              result->gmm.log_likelihood, result->gmm.iterations,
-              TerminationName(result->gmm.termination), result->gmm.restart_log_likelihoods.size());
+  std::printf(
+      "wrote %s: linear map RMSE %.4f on the training frames (ridge %g); GMM %d components, "
+      "log-likelihood %.3f per frame after %d EM iterations (%s, best of %zu restarts)\n",
+      out.c_str(), result->linear.train_rmse, result->linear.ridge, result->gmm.gmm.size(),
+      result->gmm.log_likelihood, result->gmm.iterations, TerminationName(result->gmm.termination),
+      result->gmm.restart_log_likelihoods.size());
   return 0;
 }
 
@@ -177,10 +182,11 @@ int RunCalibrate(int argc, char** argv) {
   std::string model_path, recording, out, form = "auto";
   std::int64_t max_iterations = 100;
   double penalty = CalibrationOptions{}.off_diagonal_penalty;
-  FlagParser flags(argv[0], "--model USER.model --recording CAL.csv --out WEARING.calib",
-                   "Calibrates a wearing: finds ŝ = H·s + h maximising the likelihood of CAL.csv's\n"
-                   "gauge signals (the expression sequence, at this wearing) under the model's GMM\n"
-                   "(constrained MLLR by EM, from the identity and from a moment-matched start).");
+  FlagParser flags(
+      argv[0], "--model USER.model --recording CAL.csv --out WEARING.calib",
+      "Calibrates a wearing: finds ŝ = H·s + h maximising the likelihood of CAL.csv's\n"
+      "gauge signals (the expression sequence, at this wearing) under the model's GMM\n"
+      "(constrained MLLR by EM, from the identity and from a moment-matched start).");
   flags.AddString("model", &model_path, "USER.model", "per-user model", FlagParser::kRequired);
   flags.AddString("recording", &recording, "CAL.csv", "expression sequence at this wearing",
                   FlagParser::kRequired);
@@ -189,9 +195,10 @@ int RunCalibrate(int argc, char** argv) {
                   "auto (by length, default), full, diagonal or bias (restricted forms for short "
                   "sequences)");
   flags.AddInt("max-iterations", &max_iterations, "N", "EM iterations per start, default 100");
-  flags.AddDouble("penalty", &penalty, "TAU",
-                  "MAP shrinkage of H's off-diagonal entries (0: plain maximum likelihood), default " +
-                      std::to_string(static_cast<int>(penalty)));
+  flags.AddDouble(
+      "penalty", &penalty, "TAU",
+      "MAP shrinkage of H's off-diagonal entries (0: plain maximum likelihood), default " +
+          std::to_string(static_cast<int>(penalty)));
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   CalibrationOptions options;
   options.off_diagonal_penalty = penalty;
@@ -219,12 +226,14 @@ int RunCalibrate(int argc, char** argv) {
                           std::to_string(s.iterations) + " iterations (" +
                           TerminationName(s.termination) + ")");
   }
-  if (auto s = SaveCalibration(out, result->calibration); !s.ok()) return Fail(argv[0], s.message());
+  if (auto s = SaveCalibration(out, result->calibration); !s.ok())
+    return Fail(argv[0], s.message());
   const auto& d = result->details;
-  std::printf("wrote %s: %s transform (%s), %s start won; log-likelihood %.3f -> %.3f per frame "
-              "over %zu frames\n",
-              out.c_str(), TransformFormName(d.form), d.form_automatic ? "chosen by length" : "forced",
-              StartPointName(d.start), d.uncalibrated_log_likelihood, d.log_likelihood, d.frames);
+  std::printf(
+      "wrote %s: %s transform (%s), %s start won; log-likelihood %.3f -> %.3f per frame "
+      "over %zu frames\n",
+      out.c_str(), TransformFormName(d.form), d.form_automatic ? "chosen by length" : "forced",
+      StartPointName(d.start), d.uncalibrated_log_likelihood, d.log_likelihood, d.frames);
   return 0;
 }
 
@@ -270,15 +279,15 @@ class LowerFaceTrack {
 int RunMap(int argc, char** argv) {
   std::string model_path, calibration_path, recording, out, listen, lower_face_path;
   std::int64_t samples = 0, timeout_ms = 3000;
-  FlagParser flags(argv[0],
-                   "--model USER.model [--calibration WEARING.calib] --recording IN.csv --out OUT.csv",
-                   "Maps gauge signals to the 28 channels, x = clamp(T·[H·s + h; b] + c, 0, 1), and\n"
-                   "writes t and x.<name>. From a recording (b from its b.* columns, else neutral),\n"
-                   "or live with --listen: the real-time loop over the acquisition unit's UDP\n"
-                   "datagrams, until --samples have arrived or --timeout-ms passes without one.\n"
-                   "--lower-face B.csv supplies b instead (the t,b.<name> output of `track`), the\n"
-                   "latest b for each strain sample on the clock of the strain stream's first\n"
-                   "sample; live without it, b is neutral.");
+  FlagParser flags(
+      argv[0], "--model USER.model [--calibration WEARING.calib] --recording IN.csv --out OUT.csv",
+      "Maps gauge signals to the 28 channels, x = clamp(T·[H·s + h; b] + c, 0, 1), and\n"
+      "writes t and x.<name>. From a recording (b from its b.* columns, else neutral),\n"
+      "or live with --listen: the real-time loop over the acquisition unit's UDP\n"
+      "datagrams, until --samples have arrived or --timeout-ms passes without one.\n"
+      "--lower-face B.csv supplies b instead (the t,b.<name> output of `track`), the\n"
+      "latest b for each strain sample on the clock of the strain stream's first\n"
+      "sample; live without it, b is neutral.");
   flags.AddString("model", &model_path, "USER.model", "per-user model", FlagParser::kRequired);
   flags.AddString("calibration", &calibration_path, "WEARING.calib",
                   "this wearing's calibration (none: H = I, h = 0)");
@@ -287,9 +296,11 @@ int RunMap(int argc, char** argv) {
   flags.AddString("listen", &listen, "HOST:PORT", "map live datagrams arriving here instead");
   flags.AddString("lower-face", &lower_face_path, "B.csv",
                   "lower-face coefficients t,b.<name> to use for b (instead of the recording's)");
-  flags.AddInt("samples", &samples, "N", "with --listen: stop after N samples (default 0: until "
+  flags.AddInt("samples", &samples, "N",
+               "with --listen: stop after N samples (default 0: until "
                "the timeout)");
-  flags.AddInt("timeout-ms", &timeout_ms, "MS", "with --listen: stop after MS without data, "
+  flags.AddInt("timeout-ms", &timeout_ms, "MS",
+               "with --listen: stop after MS without data, "
                "default 3000");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   if (recording.empty() == listen.empty()) {
@@ -346,13 +357,13 @@ int RunMap(int argc, char** argv) {
   LowerVector lower = LowerVector::Zero();
   std::size_t n = 0;
   StrainSample sample;
-  while (n < capacity &&
-         (*receiver)->Receive(std::chrono::milliseconds(timeout_ms), &sample)) {
+  while (n < capacity && (*receiver)->Receive(std::chrono::milliseconds(timeout_ms), &sample)) {
     t[n] = static_cast<double>(sample.device_time_us) * 1e-6;
     if (lower_face) lower_face->Sample(t[n] - t[0], &lower);
     mapper.Map(sample.volts, lower, &x[n]);
     ++n;
-    if (n % 500 == 0) std::fprintf(stderr, "[%s] mapped %zu samples\n", argv[0], n);  // No allocation.
+    if (n % 500 == 0)
+      std::fprintf(stderr, "[%s] mapped %zu samples\n", argv[0], n);  // No allocation.
   }
   t.resize(n);
   x.resize(n);
@@ -379,11 +390,11 @@ Status WritePlots(const std::filesystem::path& dir, const EvaluationReport& r) {
     s.x.resize(keep);
     s.y.resize(keep);
   }
-  FACECAST_RETURN_IF_ERROR(SaveLinePlot(
-      dir / "fig12_trace_browInnerUp.png",
-      std::string("Figure 12: ") + std::string(kChannels[r.trace_channel].name) +
-          " at a new wearing of subject A",
-      "time (s)", "weight", trace));
+  FACECAST_RETURN_IF_ERROR(SaveLinePlot(dir / "fig12_trace_browInnerUp.png",
+                                        std::string("Figure 12: ") +
+                                            std::string(kChannels[r.trace_channel].name) +
+                                            " at a new wearing of subject A",
+                                        "time (s)", "weight", trace));
   std::vector<std::string> channels;
   for (int c = 0; c < kUpperChannelCount; ++c) channels.emplace_back(kChannels[c].name);
   std::vector<Series> bars;
@@ -395,13 +406,13 @@ Status WritePlots(const std::filesystem::path& dir, const EvaluationReport& r) {
   FACECAST_RETURN_IF_ERROR(SaveBarPlot(dir / "fig12_rmse_per_channel.png",
                                        "Figure 12: RMSE per upper-face channel", "RMSE", channels,
                                        bars));
-  FACECAST_RETURN_IF_ERROR(SaveHistogramPlot(
-      dir / "fig13_error_distribution.png",
-      "Figure 13: |error| of the upper-face channels, linear vs Gaussian process", "|error|",
-      {r.regression[0].name, r.regression[1].name}, {r.linear_abs_errors, r.gp_abs_errors}, 40,
-      0.4));
-  std::vector<Series> modality{{"upper-face RMSE", {}, {}}, {"lower-face RMSE", {}, {}},
-                               {"all-channel RMSE", {}, {}}};
+  FACECAST_RETURN_IF_ERROR(
+      SaveHistogramPlot(dir / "fig13_error_distribution.png",
+                        "Figure 13: |error| of the upper-face channels, linear vs Gaussian process",
+                        "|error|", {r.regression[0].name, r.regression[1].name},
+                        {r.linear_abs_errors, r.gp_abs_errors}, 40, 0.4));
+  std::vector<Series> modality{
+      {"upper-face RMSE", {}, {}}, {"lower-face RMSE", {}, {}}, {"all-channel RMSE", {}, {}}};
   std::vector<std::string> names;
   for (const auto& m : r.modalities) {
     names.push_back(m.name);
@@ -417,18 +428,20 @@ int RunEvaluate(int argc, char** argv) {
   std::string out, form = "auto";
   std::int64_t seed = 1, wearings = 3, gp_points = 1000;
   double train_seconds = 120, test_seconds = 60;
-  FlagParser flags(argv[0], "--out DIR",
-                   "Reproduces the paper's results on simulated subjects A and B: calibration\n"
-                   "(Figure 12), linear vs Gaussian-process regression (Figure 13), strain vs RGB-D\n"
-                   "vs both (Figure 11). Prints the tables; writes DIR/results.md, DIR/rmse.csv\n"
-                   "and the PNG plots.");
+  FlagParser flags(
+      argv[0], "--out DIR",
+      "Reproduces the paper's results on simulated subjects A and B: calibration\n"
+      "(Figure 12), linear vs Gaussian-process regression (Figure 13), strain vs RGB-D\n"
+      "vs both (Figure 11). Prints the tables; writes DIR/results.md, DIR/rmse.csv\n"
+      "and the PNG plots.");
   flags.AddString("out", &out, "DIR", "output folder", FlagParser::kRequired);
   flags.AddInt("seed", &seed, "S", "seed of the whole evaluation, default 1");
   flags.AddInt("wearings", &wearings, "N", "new wearings of subject A, default 3");
   flags.AddDouble("train-seconds", &train_seconds, "S", "training performance, default 120");
   flags.AddDouble("test-seconds", &test_seconds, "S", "test performance per wearing, default 60");
   flags.AddInt("gp-points", &gp_points, "N", "training frames of the exact GP, default 1000");
-  flags.AddString("form", &form, "FORM", "calibration transform: auto (default), full, diagonal, bias");
+  flags.AddString("form", &form, "FORM",
+                  "calibration transform: auto (default), full, diagonal, bias");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   EvaluationOptions options;
   if (form != "auto") {
@@ -448,10 +461,11 @@ int RunEvaluate(int argc, char** argv) {
   if (auto s = EnsureDirectory(dir); !s.ok()) return Fail(argv[0], s.message());
   auto report = Evaluate(options);
   if (!report.ok()) return Fail(argv[0], report.message());
-  const std::string text = "# Upper-face capture: evaluation on simulated subjects A and B\n" +
-                           FormatReport(*report);
+  const std::string text =
+      "# Upper-face capture: evaluation on simulated subjects A and B\n" + FormatReport(*report);
   std::fputs(text.c_str(), stdout);
-  if (auto s = WriteFileAtomically(dir / "results.md", text); !s.ok()) return Fail(argv[0], s.message());
+  if (auto s = WriteFileAtomically(dir / "results.md", text); !s.ok())
+    return Fail(argv[0], s.message());
   std::vector<std::string> header{"condition"};
   for (int c = 0; c < kChannelCount; ++c) header.emplace_back(kChannels[c].name);
   std::string csv;
@@ -468,12 +482,14 @@ int RunEvaluate(int argc, char** argv) {
       csv.push_back('\n');
     }
   }
-  if (auto s = WriteFileAtomically(dir / "rmse.csv", csv); !s.ok()) return Fail(argv[0], s.message());
+  if (auto s = WriteFileAtomically(dir / "rmse.csv", csv); !s.ok())
+    return Fail(argv[0], s.message());
   Progress(argv[0], "writing plots");
   if (auto s = WritePlots(dir, *report); !s.ok()) return Fail(argv[0], s.message());
-  Progress(argv[0], "wrote " + dir.string() + "/{results.md,rmse.csv,fig11_modalities.png,"
-                    "fig12_trace_browInnerUp.png,fig12_rmse_per_channel.png,"
-                    "fig13_error_distribution.png}");
+  Progress(argv[0], "wrote " + dir.string() +
+                        "/{results.md,rmse.csv,fig11_modalities.png,"
+                        "fig12_trace_browInnerUp.png,fig12_rmse_per_channel.png,"
+                        "fig13_error_distribution.png}");
   return 0;
 }
 

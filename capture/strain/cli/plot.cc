@@ -14,8 +14,8 @@ namespace {
 constexpr int kWidth = 1100, kHeight = 600;
 constexpr int kLeft = 80, kRight = 30, kTop = 50, kBottom = 90;
 
-const cv::Scalar kColours[] = {{40, 40, 40},   {200, 90, 30},  {40, 160, 40},
-                               {30, 30, 200},  {160, 60, 160}, {0, 150, 220}};
+const cv::Scalar kColours[] = {{40, 40, 40},  {200, 90, 30},  {40, 160, 40},
+                               {30, 30, 200}, {160, 60, 160}, {0, 150, 220}};
 
 struct Frame {
   double x0, x1, y0, y1;
@@ -69,9 +69,10 @@ void Legend(cv::Mat* img, const std::vector<std::string>& labels) {
 
 Status Save(const std::filesystem::path& path, const cv::Mat& img) {
   std::vector<unsigned char> png;
-  if (!cv::imencode(".png", img, png)) return Status::Error(path.string() + ": PNG encoding failed");
-  return WriteFileAtomically(path, std::string_view(reinterpret_cast<const char*>(png.data()),
-                                                    png.size()));
+  if (!cv::imencode(".png", img, png))
+    return Status::Error(path.string() + ": PNG encoding failed");
+  return WriteFileAtomically(
+      path, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
 }
 
 }  // namespace

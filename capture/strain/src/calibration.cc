@@ -115,7 +115,8 @@ const char* TransformFormName(TransformForm form) {
 }
 
 bool ParseTransformForm(std::string_view word, TransformForm* form) {
-  for (TransformForm f : {TransformForm::kFull, TransformForm::kDiagonal, TransformForm::kBiasOnly}) {
+  for (TransformForm f :
+       {TransformForm::kFull, TransformForm::kDiagonal, TransformForm::kBiasOnly}) {
     if (word == TransformFormName(f)) {
       *form = f;
       return true;
@@ -324,8 +325,8 @@ CalibrationResult RunEm(const Gmm& gmm, std::span<const GaugeVector> signals, Tr
     CmllrAccumulator stats(gmm.size());
     for (const auto& s : signals) stats.Accumulate(gmm, run.transform, s);
     const double ll = (stats.log_likelihood() + n * LogAbsDet(run.transform.matrix.eval()) -
-                       OffDiagonalPenalty(options.off_diagonal_penalty, n,
-                                          run.transform.matrix)) / n;
+                       OffDiagonalPenalty(options.off_diagonal_penalty, n, run.transform.matrix)) /
+                      n;
     run.history.push_back(ll);
     run.log_likelihood = ll;
     if (ll - previous < options.tolerance) {
@@ -380,14 +381,13 @@ Result<CalibrationResult> Calibrate(const Gmm& gmm, std::span<const GaugeVector>
   for (StartPoint start : {StartPoint::kIdentity, StartPoint::kMomentMatched}) {
     if (start == StartPoint::kIdentity && !options.try_identity) continue;
     if (start == StartPoint::kMomentMatched && !options.try_moment_matched) continue;
-    const AffineTransform init = start == StartPoint::kIdentity
-                                     ? AffineTransform{}
-                                     : MomentMatchedStart(gmm, signals, form);
+    const AffineTransform init =
+        start == StartPoint::kIdentity ? AffineTransform{} : MomentMatchedStart(gmm, signals, form);
     Status error;
     CalibrationResult run = RunEm(gmm, signals, form, init, options, &error);
     if (!error.ok()) return error;
-    starts.push_back({start, run.history.front(), run.log_likelihood, run.iterations,
-                      run.termination});
+    starts.push_back(
+        {start, run.history.front(), run.log_likelihood, run.iterations, run.termination});
     FACECAST_LOG_DEBUG("calibration from %s: %d iterations, %.6f -> %.6f per frame",
                        StartPointName(start), run.iterations, run.history.front(),
                        run.log_likelihood);

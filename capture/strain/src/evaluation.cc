@@ -101,13 +101,13 @@ Result<EvaluationReport> Evaluate(const EvaluationOptions& options) {
   const SimulatedHeadset a0 = Headset(options, 0, 0);
   const SimulatedHeadset b0 = Headset(options, 1, 0);
   say("simulating training sessions of subjects A and B");
-  const Recording train_a = a0.Record(FreePerformance(options.train_seconds, rate,
-                                                      Take(options, 0, 0, 1)), 1);
+  const Recording train_a =
+      a0.Record(FreePerformance(options.train_seconds, rate, Take(options, 0, 0, 1)), 1);
   const Recording ref_a = a0.Record(ExpressionSequence(rate, Take(options, 0, 0, 2)), 2);
-  const Recording same_a = a0.Record(FreePerformance(options.test_seconds, rate,
-                                                     Take(options, 0, 0, 3)), 3);
-  const Recording train_b = b0.Record(FreePerformance(options.train_seconds, rate,
-                                                      Take(options, 1, 0, 1)), 1);
+  const Recording same_a =
+      a0.Record(FreePerformance(options.test_seconds, rate, Take(options, 0, 0, 3)), 3);
+  const Recording train_b =
+      b0.Record(FreePerformance(options.train_seconds, rate, Take(options, 1, 0, 1)), 1);
   const Recording ref_b = b0.Record(ExpressionSequence(rate, Take(options, 1, 0, 2)), 2);
 
   say("training subject A (least squares + GMM)");
@@ -146,12 +146,12 @@ Result<EvaluationReport> Evaluate(const EvaluationOptions& options) {
         ": simulating, calibrating and mapping");
     const SimulatedHeadset aw = Headset(options, 0, w);
     const Recording seq = aw.Record(ExpressionSequence(rate, Take(options, 0, w, 2)), 2);
-    const Recording test = aw.Record(FreePerformance(options.test_seconds, rate,
-                                                     Take(options, 0, w, 3)), 3);
+    const Recording test =
+        aw.Record(FreePerformance(options.test_seconds, rate, Take(options, 0, w, 3)), 3);
     const auto t0 = std::chrono::steady_clock::now();
     auto cal_a = CalibrateWearing(model_a->model, seq, options.calibration);
-    calibration_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() -
-                                                                t0).count();
+    calibration_ms +=
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     ++calibrations;
     if (!cal_a.ok()) return cal_a.status();
     auto cal_b = CalibrateWearing(model_b->model, seq, options.calibration);
@@ -224,7 +224,8 @@ std::string FormatReport(const EvaluationReport& report) {
         "\n\n| condition | upper RMSE | lower RMSE | all RMSE | median abs (upper) | "
         "p90 abs (upper) |");
     if (channels) {
-      for (int c = 0; c < kUpperChannelCount; ++c) out.append(" ").append(kChannels[c].name).append(" |");
+      for (int c = 0; c < kUpperChannelCount; ++c)
+        out.append(" ").append(kChannels[c].name).append(" |");
     }
     out += "\n|---|---|---|---|---|---|";
     if (channels) {

@@ -338,8 +338,8 @@ Result<GmmFitResult> FitGmm(std::span<const GaugeVector> data, const GmmFitOptio
   GmmFitResult best;
   best.log_likelihood = -std::numeric_limits<double>::infinity();
   for (int restart = 0; restart < options.restarts; ++restart) {
-    auto init = Gmm::Create(KMeansPlusPlus(data, options.components, options.kmeans_iterations,
-                                           floor, cov, &rng));
+    auto init = Gmm::Create(
+        KMeansPlusPlus(data, options.components, options.kmeans_iterations, floor, cov, &rng));
     if (!init.ok()) return init.status();
     Gmm gmm = std::move(init).value();
     GmmFitResult run;

@@ -185,8 +185,8 @@ Status CheckMagic(Reader* reader, std::string_view magic, int version) {
   FACECAST_RETURN_IF_ERROR(reader->Line(magic, 1, &v));
   if (v != version) {
     return reader->Error("format version " + std::to_string(static_cast<int>(v)) +
-                         " is not supported (this build reads version " +
-                         std::to_string(version) + ")");
+                         " is not supported (this build reads version " + std::to_string(version) +
+                         ")");
   }
   return Status::Ok();
 }
@@ -241,8 +241,9 @@ Status CheckCalibrationMatches(const UserModel& model, const WearingCalibration&
   const std::uint64_t expected = ModelChecksum(model);
   if (calibration.model_checksum == expected) return Status::Ok();
   char buffer[96];
-  std::snprintf(buffer, sizeof buffer, "made for model %016" PRIx64 ", not this one (%016" PRIx64
-                ")", calibration.model_checksum, expected);
+  std::snprintf(buffer, sizeof buffer,
+                "made for model %016" PRIx64 ", not this one (%016" PRIx64 ")",
+                calibration.model_checksum, expected);
   return Status::Error(calibration_source + ": the calibration was " + buffer);
 }
 
@@ -348,7 +349,8 @@ Result<WearingCalibration> ParseCalibration(std::string_view text, const std::st
   WearingCalibration cal;
   std::string word;
   FACECAST_RETURN_IF_ERROR(reader.WordLine("model", &word));
-  auto [end, error] = std::from_chars(word.data(), word.data() + word.size(), cal.model_checksum, 16);
+  auto [end, error] =
+      std::from_chars(word.data(), word.data() + word.size(), cal.model_checksum, 16);
   if (error != std::errc() || end != word.data() + word.size() || word.size() != 16) {
     return reader.Error("model: expected 16 hex digits, got '" + word + "'");
   }

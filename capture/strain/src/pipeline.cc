@@ -31,8 +31,8 @@ Result<std::vector<GaugeVector>> NormalisedSignals(const Recording& recording,
                              "': not a finite number");
       }
       if (AtRail(v(g), normalisation.bridge)) {
-        return Status::Error(recording.Where(i) + ": column 's" + std::to_string(g) + "': " +
-                             std::to_string(v(g)) + " V is at the ADC rail (±" +
+        return Status::Error(recording.Where(i) + ": column 's" + std::to_string(g) +
+                             "': " + std::to_string(v(g)) + " V is at the ADC rail (±" +
                              std::to_string(normalisation.bridge.full_scale_v()) +
                              " V): disconnected gauge or broken lead?");
       }

@@ -63,24 +63,52 @@ struct Expression {
 const std::vector<Expression>& Expressions() {
   static const std::vector<Expression> kExpressions = {
       {"neutral", {}},
-      {"smile", {{kMouthSmileL, 0.85}, {kMouthSmileR, 0.85}, {kCheekSquintL, 0.6},
-                 {kCheekSquintR, 0.6}, {kJawOpen, 0.1}}},
-      {"surprise", {{kBrowInnerUp, 0.9}, {kBrowOuterUpL, 0.85}, {kBrowOuterUpR, 0.85},
-                    {kJawOpen, 0.55}, {kMouthFunnel, 0.15}}},
-      {"sadness", {{kBrowInnerUp, 0.75}, {kBrowDownL, 0.3}, {kBrowDownR, 0.3},
-                   {kMouthFrownL, 0.65}, {kMouthFrownR, 0.65}, {kMouthLowerDownL, 0.2},
-                   {kMouthLowerDownR, 0.2}}},
-      {"anger", {{kBrowDownL, 0.9}, {kBrowDownR, 0.9}, {kMouthPressL, 0.5}, {kMouthPressR, 0.5},
-                 {kCheekSquintL, 0.2}, {kCheekSquintR, 0.2}}},
-      {"squint", {{kCheekSquintL, 0.9}, {kCheekSquintR, 0.9}, {kBrowDownL, 0.2},
-                  {kBrowDownR, 0.2}}},
+      {"smile",
+       {{kMouthSmileL, 0.85},
+        {kMouthSmileR, 0.85},
+        {kCheekSquintL, 0.6},
+        {kCheekSquintR, 0.6},
+        {kJawOpen, 0.1}}},
+      {"surprise",
+       {{kBrowInnerUp, 0.9},
+        {kBrowOuterUpL, 0.85},
+        {kBrowOuterUpR, 0.85},
+        {kJawOpen, 0.55},
+        {kMouthFunnel, 0.15}}},
+      {"sadness",
+       {{kBrowInnerUp, 0.75},
+        {kBrowDownL, 0.3},
+        {kBrowDownR, 0.3},
+        {kMouthFrownL, 0.65},
+        {kMouthFrownR, 0.65},
+        {kMouthLowerDownL, 0.2},
+        {kMouthLowerDownR, 0.2}}},
+      {"anger",
+       {{kBrowDownL, 0.9},
+        {kBrowDownR, 0.9},
+        {kMouthPressL, 0.5},
+        {kMouthPressR, 0.5},
+        {kCheekSquintL, 0.2},
+        {kCheekSquintR, 0.2}}},
+      {"squint",
+       {{kCheekSquintL, 0.9}, {kCheekSquintR, 0.9}, {kBrowDownL, 0.2}, {kBrowDownR, 0.2}}},
       {"puff", {{kCheekPuff, 0.9}, {kMouthClose, 0.3}, {kMouthPucker, 0.2}}},
-      {"disgust", {{kBrowDownL, 0.45}, {kBrowDownR, 0.45}, {kCheekSquintL, 0.5},
-                   {kCheekSquintR, 0.5}, {kMouthUpperUpL, 0.6}, {kMouthUpperUpR, 0.6}}},
+      {"disgust",
+       {{kBrowDownL, 0.45},
+        {kBrowDownR, 0.45},
+        {kCheekSquintL, 0.5},
+        {kCheekSquintR, 0.5},
+        {kMouthUpperUpL, 0.6},
+        {kMouthUpperUpR, 0.6}}},
       {"browLeft", {{kBrowOuterUpL, 0.8}, {kBrowInnerUp, 0.2}}},
       {"browRight", {{kBrowOuterUpR, 0.8}, {kBrowInnerUp, 0.2}}},
-      {"fear", {{kBrowInnerUp, 0.8}, {kBrowDownL, 0.3}, {kBrowDownR, 0.3},
-                {kMouthStretchL, 0.6}, {kMouthStretchR, 0.6}, {kJawOpen, 0.2}}},
+      {"fear",
+       {{kBrowInnerUp, 0.8},
+        {kBrowDownL, 0.3},
+        {kBrowDownR, 0.3},
+        {kMouthStretchL, 0.6},
+        {kMouthStretchR, 0.6},
+        {kJawOpen, 0.2}}},
       {"winkLeft", {{kCheekSquintL, 0.85}, {kBrowDownL, 0.5}, {kMouthSmileL, 0.3}}},
       {"winkRight", {{kCheekSquintR, 0.85}, {kBrowDownR, 0.5}, {kMouthSmileR, 0.3}}},
   };
@@ -143,7 +171,7 @@ Performance ExpressionSequence(double rate_hz, std::uint64_t seed) {
   Rng rng(MixSeed({seed, 0x5e9}));
   // The paper's four expressions first, then enough more that the poses excite every gauge
   // direction, left and right apart (else the calibration cannot tell those directions apart).
-  const char* order[] = {"neutral",  "smile",    "surprise",  "sadness",  "anger",    "puff",
+  const char* order[] = {"neutral",  "smile",     "surprise", "sadness",   "anger",  "puff",
                          "browLeft", "browRight", "winkLeft", "winkRight", "neutral"};
   std::vector<Key> keys;
   double t = 0;
@@ -233,7 +261,7 @@ SimulatedHeadset::SimulatedHeadset(const SimulatorOptions& options) : options_(o
   // 4 left cheek, 5 right cheek, 6 left temple, 7 right temple. Raising a brow shortens the
   // forehead skin under the liner (compression, ε < 0); lowering it stretches.
   Rng subject(MixSeed({options.seed, 0x5b7, static_cast<std::uint64_t>(options.subject)}));
-  const int up[8] = {kBrowInnerUp, kBrowDownL, kBrowDownR, kBrowOuterUpL,
+  const int up[8] = {kBrowInnerUp,  kBrowDownL,    kBrowDownR,    kBrowOuterUpL,
                      kBrowOuterUpR, kCheekSquintL, kCheekSquintR, kCheekPuff};
   auto col = [&](int channel) {
     for (int i = 0; i < 8; ++i) {
@@ -291,7 +319,7 @@ SimulatedHeadset::SimulatedHeadset(const SimulatorOptions& options) : options_(o
 
 GaugeVector SimulatedHeadset::Strain(const FaceVector& x) const {
   GaugeVector upper;
-  const int up[8] = {kBrowInnerUp, kBrowDownL, kBrowDownR, kBrowOuterUpL,
+  const int up[8] = {kBrowInnerUp,  kBrowDownL,    kBrowDownR,    kBrowOuterUpL,
                      kBrowOuterUpR, kCheekSquintL, kCheekSquintR, kCheekPuff};
   for (int i = 0; i < 8; ++i) upper(i) = x(up[i]);
   GaugeVector face = sensitivity_ * upper + crosstalk_ * x.tail<kLowerChannelCount>();

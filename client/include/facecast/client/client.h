@@ -6,13 +6,15 @@
 //   while (client->PollEvent(&event)) { ... }            // roster: joined / left / timed out ...
 //   client->Sample(id, Client::NowUs(), &frame);         // viewer, once per rendered frame
 //
-// A background thread owns the socket: it handshakes, answers the server, reconnects by itself after
-// a timeout or a server restart while the token is valid, and fills the per-participant jitter
-// buffers. When the token has expired (or the server says so) the client stops in State::kNeedToken
-// and emits Event::kNeedToken: give it a fresh token with SetToken() and it connects again.
+// A background thread owns the socket: it handshakes, answers the server, reconnects by itself
+// after a timeout or a server restart while the token is valid, and fills the per-participant
+// jitter buffers. When the token has expired (or the server says so) the client stops in
+// State::kNeedToken and emits Event::kNeedToken: give it a fresh token with SetToken() and it
+// connects again.
 //
-// Thread-safety: every member function may be called from any thread, concurrently; they serialise on
-// one internal mutex held only briefly (no I/O waits under it). Publish and Sample allocate nothing.
+// Thread-safety: every member function may be called from any thread, concurrently; they serialise
+// on one internal mutex held only briefly (no I/O waits under it). Publish and Sample allocate
+// nothing.
 #pragma once
 
 #include <cstdint>

@@ -1,5 +1,5 @@
-// The single-threaded protocol engine behind Client: one UDP socket, the handshake and reconnect state
-// machine, the control channel, clock estimation, the roster and one JitterBuffer per member.
+// The single-threaded protocol engine behind Client: one UDP socket, the handshake and reconnect
+// state machine, the control channel, clock estimation, the roster and one JitterBuffer per member.
 // Client wraps it with a thread and a mutex; tools that drive many simulated participants from one
 // thread (facecast-loadgen) use it directly: call Update(now) when fd() is readable or a few
 // milliseconds have passed.
@@ -30,10 +30,10 @@ struct EngineOptions {
   net::ConnectToken token;
   std::string server_override;  // HOST:PORT to use instead of the token's (a proxy in tests).
   JitterOptions jitter;
-  int handshake_resend_ms = 100;  // Requests/responses are repeated this often until answered.
+  int handshake_resend_ms = 100;    // Requests/responses are repeated this often until answered.
   int handshake_timeout_ms = 3000;  // Give up one attempt after this long and back off.
-  int keepalive_ms = 100;          // Keepalive (ping + control ack) interval.
-  int reconnect_delay_ms = 250;    // Wait before reconnecting after a disconnect.
+  int keepalive_ms = 100;           // Keepalive (ping + control ack) interval.
+  int reconnect_delay_ms = 250;     // Wait before reconnecting after a disconnect.
   bool auto_reconnect = true;
   // False: keep the clock offset at 0 (capture times go out and come in unconverted). For tools on
   // the server's own machine (facecast-loadgen), where the clocks are one and the same.
@@ -42,11 +42,11 @@ struct EngineOptions {
 };
 
 enum class State : std::uint8_t {
-  kConnecting,    // Sending connection requests.
-  kChallenged,    // Sending challenge responses.
+  kConnecting,  // Sending connection requests.
+  kChallenged,  // Sending challenge responses.
   kConnected,
-  kWaiting,       // Disconnected; reconnecting after reconnect_delay_ms.
-  kNeedToken,     // The token expired: SetToken() to go on.
+  kWaiting,    // Disconnected; reconnecting after reconnect_delay_ms.
+  kNeedToken,  // The token expired: SetToken() to go on.
   kClosed,
 };
 const char* ToString(State state);
@@ -58,8 +58,8 @@ struct Event {
     kJoined,        // Another member is in the session (also sent for everyone there when we join).
     kLeft,
     kTimedOut,
-    kDenied,        // deny_reason: the server refused us (session or server full); we retry.
-    kNeedToken,     // The token expired; nothing more happens until SetToken().
+    kDenied,     // deny_reason: the server refused us (session or server full); we retry.
+    kNeedToken,  // The token expired; nothing more happens until SetToken().
   };
   Kind kind = kConnected;
   std::uint32_t participant_id = 0;
@@ -137,7 +137,8 @@ class Engine {
   void HandleEncrypted(std::span<const std::uint8_t> d, const net::Header& h, std::uint64_t now_us);
   void ApplyRoster(const net::RosterMessage& m, std::uint64_t now_us);
   void SendKeepalive(std::uint64_t now_us);
-  void SendEncrypted(net::PacketType type, std::span<const std::uint8_t> plaintext, std::uint64_t now_us);
+  void SendEncrypted(net::PacketType type, std::span<const std::uint8_t> plaintext,
+                     std::uint64_t now_us);
   void SendRaw(std::span<const std::uint8_t> bytes);
   void PushEvent(const Event& e);
   void ClockSample(std::uint64_t sent_local, std::uint64_t server, std::uint64_t now_us);
@@ -148,7 +149,8 @@ class Engine {
   std::array<std::uint8_t, 28> server_address_{};  // sockaddr_in or sockaddr_in6
   unsigned server_address_len_ = 0;
   State state_ = State::kClosed;
-  std::uint64_t state_since_us_ = 0, wait_until_us_ = 0, last_send_us_ = 0, last_keepalive_us_ = 0, last_stamp_us_ = 0, last_recv_us_ = 0, last_handshake_send_us_ = 0;
+  std::uint64_t state_since_us_ = 0, wait_until_us_ = 0, last_send_us_ = 0, last_keepalive_us_ = 0,
+                last_stamp_us_ = 0, last_recv_us_ = 0, last_handshake_send_us_ = 0;
   net::Salt client_salt_{};
   net::ChallengeNonce challenge_nonce_{};
   std::array<std::uint8_t, net::kSealedChallengeBytes> challenge_sealed_{};

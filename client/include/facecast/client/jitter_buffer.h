@@ -1,14 +1,15 @@
 // Per-remote-participant jitter buffer: adaptive playout delay, interpolation, hold then fade.
 //
-// Frames go in as they arrive (any order, duplicates allowed); Sample(now) returns the frame to show
-// at local time `now`: the stream is played `delay` behind the newest arrivals, where `delay` adapts
-// to the measured packet interval and jitter (RFC 3550 interarrival jitter), as in Gaffer On Games'
-// snapshot interpolation. Between two frames the weights, position and confidence are interpolated
-// linearly and the head rotation by slerp. When frames stop coming the last one is held for
-// `hold_ms`, then faded to neutral (weights and confidence to 0, head pose kept) over `fade_ms`.
+// Frames go in as they arrive (any order, duplicates allowed); Sample(now) returns the frame to
+// show at local time `now`: the stream is played `delay` behind the newest arrivals, where `delay`
+// adapts to the measured packet interval and jitter (RFC 3550 interarrival jitter), as in Gaffer On
+// Games' snapshot interpolation. Between two frames the weights, position and confidence are
+// interpolated linearly and the head rotation by slerp. When frames stop coming the last one is
+// held for `hold_ms`, then faded to neutral (weights and confidence to 0, head pose kept) over
+// `fade_ms`.
 //
-// Sender clock and receiver clock need not agree: the mapping from capture time to local time is the
-// minimum observed transit (arrival - capture) over a sliding window, which follows clock skew.
+// Sender clock and receiver clock need not agree: the mapping from capture time to local time is
+// the minimum observed transit (arrival - capture) over a sliding window, which follows clock skew.
 //
 // Memory: a fixed ring of kCapacity frames; Insert and Sample never allocate.
 // Thread-safety: none (one owner); the Client serialises access.
@@ -23,15 +24,16 @@
 namespace facecast::client {
 
 struct JitterOptions {
-  double min_delay_ms = 15.0;   // Playout delay bounds.
+  double min_delay_ms = 15.0;  // Playout delay bounds.
   double max_delay_ms = 300.0;
-  double interval_factor = 1.5; // delay target = interval_factor * interval + jitter_factor * jitter
+  double interval_factor =
+      1.5;  // delay target = interval_factor * interval + jitter_factor * jitter
   double jitter_factor = 3.0;
   // Under packet loss the delay also covers runs of lost frames: it is at least n intervals, where
   // n solves loss^n = dry_probability (the chance that every frame in the delay window was lost).
   double dry_probability = 0.01;
-  double hold_ms = 150.0;       // Hold the newest frame this long past its time when frames stop.
-  double fade_ms = 350.0;       // Then fade to neutral over this long.
+  double hold_ms = 150.0;  // Hold the newest frame this long past its time when frames stop.
+  double fade_ms = 350.0;  // Then fade to neutral over this long.
   double transit_window_ms = 2000.0;  // Window of the minimum-transit clock mapping.
   bool IsValid(std::string* why) const;
 };
@@ -64,7 +66,9 @@ class JitterBuffer {
   double delay_us() const { return delay_us_; }
   double jitter_us() const { return jitter_us_; }
   double interval_us() const { return interval_us_; }
-  double loss() const { return loss_; }  // Estimated fraction of frames lost (not counting reorder).
+  double loss() const {
+    return loss_;
+  }  // Estimated fraction of frames lost (not counting reorder).
   const JitterStats& stats() const { return stats_; }
   bool empty() const { return !any_; }
 

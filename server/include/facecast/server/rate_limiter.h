@@ -1,8 +1,8 @@
 // Token-bucket rate limiting (PROTOCOL.md, "Rate limits").
 //
 // TokenBucket: `rate_per_s` tokens per second up to `burst`; each packet takes one token.
-// SourceRateLimiter: a fixed table of buckets indexed by a keyed hash of the source address, sized at
-// construction and never grown, so a flood of spoofed sources costs no memory. Two sources that
+// SourceRateLimiter: a fixed table of buckets indexed by a keyed hash of the source address, sized
+// at construction and never grown, so a flood of spoofed sources costs no memory. Two sources that
 // hash to the same bucket share it (the table is large enough that this is rare, and it only ever
 // makes the limit stricter).
 //
@@ -40,8 +40,8 @@ class TokenBucket {
  private:
   void Refill(std::uint64_t now_us) {
     if (now_us > last_us_) {
-      micro_tokens_ = std::min(burst_micro_,
-                               micro_tokens_ + static_cast<double>(now_us - last_us_) * rate_per_s_);
+      micro_tokens_ = std::min(
+          burst_micro_, micro_tokens_ + static_cast<double>(now_us - last_us_) * rate_per_s_);
       last_us_ = now_us;
     }
   }

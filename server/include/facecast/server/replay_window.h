@@ -1,8 +1,8 @@
 // Replay protection for one direction of one connection (PROTOCOL.md, "Replay window").
 //
 // Accepts each sequence number at most once, and only if it is newer than (highest seen - 255).
-// Call Check() before decrypting (cheap rejection) and Accept() only after the packet authenticated,
-// so forged packets cannot move the window.
+// Call Check() before decrypting (cheap rejection) and Accept() only after the packet
+// authenticated, so forged packets cannot move the window.
 //
 // Thread-safety: none (one owner).
 #pragma once

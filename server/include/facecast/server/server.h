@@ -2,9 +2,9 @@
 //
 // One UDP socket, one asio::io_context, one thread. Participants join sessions with connect tokens
 // through a stateless challenge; every packet after that is AEAD-encrypted; each frame a member
-// publishes is relayed to every other member of its session and to no one else; roster changes reach
-// every member over a small acked control channel. All buffers and tables are sized in Create() from
-// the validated Config: nothing is allocated per packet.
+// publishes is relayed to every other member of its session and to no one else; roster changes
+// reach every member over a small acked control channel. All buffers and tables are sized in
+// Create() from the validated Config: nothing is allocated per packet.
 //
 // Thread-safety: Create() and Run() on one thread; Stop(), counters() and PrometheusText() from any
 // thread (counters are relaxed atomics: each value is exact, a set of them is not one snapshot).
@@ -26,8 +26,9 @@ namespace facecast::server {
 // A counter written by the server thread only and readable anywhere.
 class Counter {
  public:
-  void Add(std::uint64_t n = 1) { value_.store(value_.load(std::memory_order_relaxed) + n,
-                                               std::memory_order_relaxed); }
+  void Add(std::uint64_t n = 1) {
+    value_.store(value_.load(std::memory_order_relaxed) + n, std::memory_order_relaxed);
+  }
   void Set(std::uint64_t v) { value_.store(v, std::memory_order_relaxed); }
   std::uint64_t Get() const { return value_.load(std::memory_order_relaxed); }
 
@@ -42,9 +43,10 @@ struct Counters {
   Counter challenges_sent, denied_sent, connections_accepted, connections_replaced;
   Counter disconnects, timeouts, address_changes, control_sent, control_retransmits;
   Counter sessions, participants;  // Current values (gauges).
-  // Relay latency (receive of a frame's batch to the send of its copies) histogram, upper bounds in us.
-  static constexpr std::array<std::uint64_t, 12> kLatencyBoundsUs = {5,   10,   20,   50,   100,  200,
-                                                                    500, 1000, 2000, 5000, 10000, 50000};
+  // Relay latency (receive of a frame's batch to the send of its copies) histogram, upper bounds in
+  // us.
+  static constexpr std::array<std::uint64_t, 12> kLatencyBoundsUs = {
+      5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000, 10000, 50000};
   std::array<Counter, kLatencyBoundsUs.size() + 1> relay_latency;  // Last: +Inf.
   Counter relay_latency_sum_us;
   std::uint64_t Dropped() const;
@@ -58,12 +60,12 @@ class Server {
   Server(const Server&) = delete;
   Server& operator=(const Server&) = delete;
 
-  // Serves until Stop() (or SIGINT/SIGTERM when `handle_signals`), then tells every member the server
-  // is stopping and returns.
+  // Serves until Stop() (or SIGINT/SIGTERM when `handle_signals`), then tells every member the
+  // server is stopping and returns.
   void Run(bool handle_signals);
   void Stop();
 
-  std::uint16_t port() const;  // The bound UDP port (useful with listen port 0).
+  std::uint16_t port() const;          // The bound UDP port (useful with listen port 0).
   std::uint16_t metrics_port() const;  // 0 when metrics are off.
   const Counters& counters() const;
   std::string PrometheusText() const;

@@ -1,12 +1,13 @@
 // Keys and connect tokens (shared/PROTOCOL.md, "Keys" and "Connect token").
 //
 // A connect token is what a session host's back end hands a user: it says which server to reach,
-// which session and participant id the user may join as, with which role, until when, and carries the
-// two per-direction keys of the handshake. Its private part is sealed (XChaCha20-Poly1305) with the
-// shared key that only token issuers and servers know, so a client can read the public part but can
-// neither read nor alter the private part.
+// which session and participant id the user may join as, with which role, until when, and carries
+// the two per-direction keys of the handshake. Its private part is sealed (XChaCha20-Poly1305) with
+// the shared key that only token issuers and servers know, so a client can read the public part but
+// can neither read nor alter the private part.
 //
-// Thread-safety: free functions on caller-owned data; safe from any thread once InitCrypto() returned.
+// Thread-safety: free functions on caller-owned data; safe from any thread once InitCrypto()
+// returned.
 #pragma once
 
 #include <array>
@@ -30,12 +31,14 @@ using Salt = std::array<std::uint8_t, kSaltBytes>;
 
 // The protocol version: first 8 bytes of a connection request and part of every token's associated
 // data. A server only accepts requests and tokens of its own version.
-inline constexpr std::array<std::uint8_t, 8> kVersionInfo = {'F', 'C', 'A', 'S', 'T', '0', '0', '1'};
-// Mixed into the associated data of every encrypted packet, so packets of another protocol never open.
+inline constexpr std::array<std::uint8_t, 8> kVersionInfo = {'F', 'C', 'A', 'S',
+                                                             'T', '0', '0', '1'};
+// Mixed into the associated data of every encrypted packet, so packets of another protocol never
+// open.
 inline constexpr std::uint64_t kProtocolId = 0x46414345'43415354ull;  // "FACECAST"
 
-// Initialises libsodium; returns false only when the library cannot work on this machine. Every other
-// function here FACECAST_CHECKs that it was called.
+// Initialises libsodium; returns false only when the library cannot work on this machine. Every
+// other function here FACECAST_CHECKs that it was called.
 bool InitCrypto();
 
 void RandomBytes(std::span<std::uint8_t> out);
@@ -45,7 +48,8 @@ enum class Role : std::uint8_t { kPublish = 1, kSubscribe = 2 };
 std::string_view ToString(Role role);
 bool ParseRole(std::string_view word, Role* role);
 
-// Key file: 64 lowercase hex characters (the 32-byte key) and a newline, readable by its owner only.
+// Key file: 64 lowercase hex characters (the 32-byte key) and a newline, readable by its owner
+// only.
 Status WriteKeyFile(const std::filesystem::path& path, const Key& key);
 // Rejects files that the group or others may read, or that are not exactly one 32-byte hex key.
 Result<Key> ReadKeyFile(const std::filesystem::path& path);
@@ -69,8 +73,8 @@ using SealedPrivateToken = std::array<std::uint8_t, kSealedPrivateTokenBytes>;
 // Associated data of the sealed private token: version info | protocol id | expire time (LE).
 SealedPrivateToken SealPrivateToken(const PrivateToken& token, std::uint64_t expire_unix_s,
                                     const TokenNonce& nonce, const Key& shared_key);
-// False when the bytes were not sealed with `shared_key` for this expiry and nonce (forged, altered,
-// or another version), or when the opened fields are invalid (role, participant id 0).
+// False when the bytes were not sealed with `shared_key` for this expiry and nonce (forged,
+// altered, or another version), or when the opened fields are invalid (role, participant id 0).
 bool OpenPrivateToken(std::span<const std::uint8_t, kSealedPrivateTokenBytes> sealed,
                       std::uint64_t expire_unix_s, const TokenNonce& nonce, const Key& shared_key,
                       PrivateToken* out);

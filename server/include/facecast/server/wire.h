@@ -3,17 +3,17 @@
 // Every datagram starts with a prefix byte: the low 4 bits are the PacketType, the high 4 bits the
 // number of sequence bytes (1..8) for encrypted packets and 0 for the three handshake packets.
 // Encrypted packets are  prefix | [connection id u16, client->server only] | sequence (LE, minimal
-// bytes) | ChaCha20-Poly1305-IETF ciphertext | 16-byte tag, with nonce = sequence (u64 LE) | 0000 and
-// associated data = protocol id (u64 LE) | the header bytes.
+// bytes) | ChaCha20-Poly1305-IETF ciphertext | 16-byte tag, with nonce = sequence (u64 LE) | 0000
+// and associated data = protocol id (u64 LE) | the header bytes.
 //
 // The handshake packets, the header and the AEAD framing are fixed layouts (their sizes are what
 // enforces "no amplification" and the stateless challenge). The plaintexts of the encrypted control
 // packets (Welcome, Control, Keepalive, Disconnect, and Denied inside its fixed framing) are the
 // protobuf messages of shared/proto/transport.proto, written and parsed by a PlaintextCodec.
 //
-// Each packet kind has one Write and one Read function, both bounds-checked; Read never trusts input
-// and validates every field after parsing.
-// Thread-safety: free functions on caller-owned data; a PlaintextCodec belongs to one thread.
+// Each packet kind has one Write and one Read function, both bounds-checked; Read never trusts
+// input and validates every field after parsing. Thread-safety: free functions on caller-owned
+// data; a PlaintextCodec belongs to one thread.
 #pragma once
 
 #include <array>
@@ -43,14 +43,14 @@ inline constexpr int kPacketTypeCount = 9;
 inline constexpr std::size_t kMaxDatagramBytes = 1200;
 inline constexpr std::size_t kConnectionRequestBytes = 256;
 inline constexpr std::size_t kChallengePlainBytes = 120;
-inline constexpr std::size_t kSealedChallengeBytes = kChallengePlainBytes + kAeadTagBytes;  // 136
+inline constexpr std::size_t kSealedChallengeBytes = kChallengePlainBytes + kAeadTagBytes;    // 136
 inline constexpr std::size_t kChallengeBytes = 1 + kTokenNonceBytes + kSealedChallengeBytes;  // 161
 inline constexpr std::size_t kChallengeResponseBytes = kChallengeBytes;
-// Denied: prefix | nonce (24) | sealed Denied message | tag. Facecast writes a 2-byte message (43 bytes
-// in all); readers accept messages up to kMaxDeniedPlainBytes (later versions may add fields). Either
-// way far below the 256-byte ConnectionRequest it answers.
+// Denied: prefix | nonce (24) | sealed Denied message | tag. Facecast writes a 2-byte message (43
+// bytes in all); readers accept messages up to kMaxDeniedPlainBytes (later versions may add
+// fields). Either way far below the 256-byte ConnectionRequest it answers.
 inline constexpr std::size_t kDeniedFramingBytes = 1 + kTokenNonceBytes + kAeadTagBytes;  // 41
-inline constexpr std::size_t kDeniedBytes = kDeniedFramingBytes + 2;                       // 43
+inline constexpr std::size_t kDeniedBytes = kDeniedFramingBytes + 2;                      // 43
 inline constexpr std::size_t kMaxDeniedPlainBytes = 23;
 inline constexpr std::size_t kMaxDeniedBytes = kDeniedFramingBytes + kMaxDeniedPlainBytes;  // 64
 inline constexpr std::size_t kMaxEncryptedHeaderBytes = 1 + 2 + 8;
@@ -62,8 +62,12 @@ inline constexpr std::size_t kFrameDatagramBound = 96;
 static_assert(1 + 2 + 4 + kMaxFramePayload + kAeadTagBytes <= kFrameDatagramBound);
 static_assert(1 + 5 + 1 + kMaxFramePayload + kAeadTagBytes <= kFrameDatagramBound);
 
-// --- little-endian helpers --------------------------------------------------------------------------
-inline void PutU16(std::uint8_t* p, std::uint16_t v) { p[0] = v & 0xff; p[1] = v >> 8; }
+// --- little-endian helpers
+// --------------------------------------------------------------------------
+inline void PutU16(std::uint8_t* p, std::uint16_t v) {
+  p[0] = v & 0xff;
+  p[1] = v >> 8;
+}
 inline void PutU32(std::uint8_t* p, std::uint32_t v) {
   for (int i = 0; i < 4; ++i) p[i] = static_cast<std::uint8_t>(v >> (8 * i));
 }
@@ -89,20 +93,20 @@ enum class DropReason : std::uint8_t {
   kNone = 0,
   kTooSmall,
   kTooLarge,
-  kBadPrefix,        // Unknown type, bad sequence-byte count, wrong direction.
-  kBadSize,          // A handshake packet of the wrong size.
+  kBadPrefix,  // Unknown type, bad sequence-byte count, wrong direction.
+  kBadSize,    // A handshake packet of the wrong size.
   kBadVersion,
   kTokenExpired,
-  kTokenInvalid,     // The private token did not open: forged, altered, or another key.
-  kChallengeInvalid, // The challenge token did not open for this address, or expired.
+  kTokenInvalid,      // The private token did not open: forged, altered, or another key.
+  kChallengeInvalid,  // The challenge token did not open for this address, or expired.
   kUnknownConnection,
   kDecryptFailed,
   kReplayed,
   kRateLimited,
-  kMalformed,        // Opened fine but the plaintext does not parse.
+  kMalformed,  // Opened fine but the plaintext does not parse.
   kServerFull,
   kSendFailed,
-  kForbidden,        // Authenticated but not allowed: a subscribe-only member publishing a frame.
+  kForbidden,  // Authenticated but not allowed: a subscribe-only member publishing a frame.
 };
 inline constexpr int kDropReasonCount = 17;
 const char* ToString(DropReason reason);
@@ -110,10 +114,10 @@ const char* ToString(DropReason reason);
 // Parsed prefix + header of any datagram.
 struct Header {
   PacketType type = PacketType::kConnectionRequest;
-  int sequence_bytes = 0;          // 0 for handshake packets.
-  std::uint16_t connection_id = 0; // Client -> server encrypted packets only.
+  int sequence_bytes = 0;           // 0 for handshake packets.
+  std::uint16_t connection_id = 0;  // Client -> server encrypted packets only.
   std::uint64_t sequence = 0;
-  std::size_t header_bytes = 0;    // Where the ciphertext starts.
+  std::size_t header_bytes = 0;  // Where the ciphertext starts.
 };
 
 int SequenceBytes(std::uint64_t sequence);  // 1..8
@@ -131,7 +135,8 @@ std::size_t WriteEncrypted(PacketType type, bool client_to_server, std::uint16_t
 int OpenEncrypted(std::span<const std::uint8_t> datagram, const Header& header, const Key& key,
                   std::span<std::uint8_t> plaintext);
 
-// --- handshake packets ------------------------------------------------------------------------------
+// --- handshake packets
+// ------------------------------------------------------------------------------
 struct ConnectionRequest {
   std::uint64_t expire_unix_s = 0;
   TokenNonce token_nonce{};
@@ -174,9 +179,9 @@ enum class DenyReason : std::uint8_t {
   kServerFull = 3,
 };
 
-// The per-connection packet keys: BLAKE2b-256 keyed with the token key over a label, the client salt
-// and the challenge nonce, so every connection has fresh keys and sequence numbers can restart at 1
-// (also after a server restart) without ever reusing a nonce under a key.
+// The per-connection packet keys: BLAKE2b-256 keyed with the token key over a label, the client
+// salt and the challenge nonce, so every connection has fresh keys and sequence numbers can restart
+// at 1 (also after a server restart) without ever reusing a nonce under a key.
 struct ConnectionKeys {
   Key client_to_server{};
   Key server_to_client{};
@@ -184,7 +189,8 @@ struct ConnectionKeys {
 ConnectionKeys DeriveConnectionKeys(const Key& c2s_token_key, const Key& s2c_token_key,
                                     const Salt& client_salt, const ChallengeNonce& nonce);
 
-// --- encrypted payloads (protobuf messages of shared/proto/transport.proto) -------------------------
+// --- encrypted payloads (protobuf messages of shared/proto/transport.proto)
+// -------------------------
 struct Welcome {
   std::uint16_t connection_id = 0;
   std::uint8_t slot = 0;  // This client's slot in its session (0..max_participants-1).
@@ -194,11 +200,13 @@ struct Welcome {
   std::uint64_t server_time_us = 0;
 };
 // Largest encoding of each message (every field at its maximum); give Write at least this much.
-inline constexpr std::size_t kMaxWelcomeBytes = 34;  // >= 4 + 3 + 3 + 6 + 6 + 11 (tag + varint each)
+inline constexpr std::size_t kMaxWelcomeBytes =
+    34;  // >= 4 + 3 + 3 + 6 + 6 + 11 (tag + varint each)
 inline constexpr std::uint32_t kMaxTimeoutMs = 3'600'000;
 // No amplification with protobuf plaintexts either: the answers to handshake packets stay smaller.
 static_assert(kMaxDeniedBytes <= kConnectionRequestBytes);
-static_assert(kMaxEncryptedHeaderBytes + kMaxWelcomeBytes + kAeadTagBytes <= kChallengeResponseBytes);
+static_assert(kMaxEncryptedHeaderBytes + kMaxWelcomeBytes + kAeadTagBytes <=
+              kChallengeResponseBytes);
 
 enum class RosterKind : std::uint8_t { kJoin = 1, kLeave = 2, kTimeout = 3 };
 struct RosterMessage {
@@ -210,7 +218,8 @@ struct RosterMessage {
 inline constexpr int kMaxControlMessagesPerPacket = 16;
 // One entry: kind 2 + slot 3 + role 2 + participant id 6, plus its tag and length 2.
 inline constexpr std::size_t kMaxRosterEntryBytes = 15;
-inline constexpr std::size_t kMaxControlBytes = 4 + kMaxControlMessagesPerPacket * kMaxRosterEntryBytes;  // 244
+inline constexpr std::size_t kMaxControlBytes =
+    4 + kMaxControlMessagesPerPacket * kMaxRosterEntryBytes;  // 244
 // A parsed Control packet: messages[k] has control id first_id + k (mod 2^16).
 struct ControlPacket {
   std::uint16_t first_id = 0;
@@ -241,10 +250,10 @@ inline constexpr std::size_t kMaxDisconnectBytes = 2;
 // Writes and reads the protobuf plaintexts. It owns one reusable message object per kind, so after
 // the first use of each kind (the Control message's entries grow to their count once) writing and
 // reading allocate nothing, as long as the input has no unknown fields (libprotobuf keeps those,
-// which allocates; Facecast's writers never send any). Every Read parses with bounds (the span only),
-// validates every field (ranges, enum values, counts) and returns false, touching nothing useful,
-// when the plaintext is not a valid message. Write FACECAST_CHECKs that `out` holds the kMax*Bytes
-// of its message and returns the bytes written.
+// which allocates; Facecast's writers never send any). Every Read parses with bounds (the span
+// only), validates every field (ranges, enum values, counts) and returns false, touching nothing
+// useful, when the plaintext is not a valid message. Write FACECAST_CHECKs that `out` holds the
+// kMax*Bytes of its message and returns the bytes written.
 class PlaintextCodec {
  public:
   PlaintextCodec();
@@ -258,9 +267,9 @@ class PlaintextCodec {
   // `messages`: 1..kMaxControlMessagesPerPacket.
   std::size_t WriteControl(std::uint16_t first_id, std::span<const RosterMessage> messages,
                            std::span<std::uint8_t> out);
-  // Rejects a packet of 0 or more than kMaxControlMessagesPerPacket entries (counted before parsing,
-  // so garbage cannot make it allocate entries), any entry of an unknown kind or role, participant id
-  // 0, or a slot >= max_slots (the Welcome's max_participants).
+  // Rejects a packet of 0 or more than kMaxControlMessagesPerPacket entries (counted before
+  // parsing, so garbage cannot make it allocate entries), any entry of an unknown kind or role,
+  // participant id 0, or a slot >= max_slots (the Welcome's max_participants).
   bool ReadControl(std::span<const std::uint8_t> in, int max_slots, ControlPacket* out);
 
   std::size_t WriteClientKeepalive(const ClientKeepalive& k, std::span<std::uint8_t> out);
@@ -275,7 +284,8 @@ class PlaintextCodec {
   // token's server-to-client key; `out` needs kDeniedBytes.
   std::size_t WriteDenied(DenyReason reason, const TokenNonce& nonce, const Key& s2c_token_key,
                           std::span<std::uint8_t> out);
-  bool ReadDenied(std::span<const std::uint8_t> datagram, const Key& s2c_token_key, DenyReason* out);
+  bool ReadDenied(std::span<const std::uint8_t> datagram, const Key& s2c_token_key,
+                  DenyReason* out);
 
  private:
   struct Messages;

@@ -1,18 +1,18 @@
 // The framing every Facecast binary file shares (.fcface face models, FACE.model personal faces,
 // .sdm lip regressors): an 8-byte magic, a u32 version, a body of little-endian fields without
-// padding, and a u32 FNV-1a (32-bit) of every preceding byte. Each format's field list lives with its
-// own code (capture/face/README.md); this header only frames, writes and reads fields.
+// padding, and a u32 FNV-1a (32-bit) of every preceding byte. Each format's field list lives with
+// its own code (capture/face/README.md); this header only frames, writes and reads fields.
 //
 //   BinaryWriter w(kFormat);           // magic + version
 //   w.Pod<std::uint32_t>(count);  w.PodArray(floats.data(), floats.size());
 //   WriteFileAtomically(path, std::move(w).Finish());   // + checksum (facecast/shared/files.h)
 //
-//   Result<BinaryReader> r = OpenBinary(bytes, kFormat, path.string());  // magic, version, checksum
-//   FACECAST_RETURN_IF_ERROR(r->Pod(&count, "vertex count"));  ...  r->ExpectEnd();
+//   Result<BinaryReader> r = OpenBinary(bytes, kFormat, path.string());  // magic, version,
+//   checksum FACECAST_RETURN_IF_ERROR(r->Pod(&count, "vertex count"));  ...  r->ExpectEnd();
 //
 // Byte order: every field is little-endian on disk whatever the host; floats are IEEE-754 bit
-// patterns. Errors are Status values (the bytes come from the world), each message starting with the
-// source the reader was given and the byte offset in the file, e.g.
+// patterns. Errors are Status values (the bytes come from the world), each message starting with
+// the source the reader was given and the byte offset in the file, e.g.
 //   "face.fcface: byte 12: truncated reading 'vertex count' (needs 4 bytes, 2 left)"
 //   "face.fcface: byte 0: not a .fcface file (bad magic)"
 //   "face.fcface: byte 8: version 3, this build reads 1"
@@ -42,7 +42,7 @@ std::uint32_t Fnv1a32(std::string_view bytes);
 struct BinaryFormat {
   std::string_view magic;  // Exactly 8 bytes (may contain '\0').
   std::uint32_t version = 0;
-  std::string_view name;   // For messages: "not a <name> file (bad magic)".
+  std::string_view name;  // For messages: "not a <name> file (bad magic)".
 };
 
 namespace binary_io_internal {
@@ -102,11 +102,12 @@ class BinaryWriter {
   std::string out_;
 };
 
-// Reads fields from a view, front to back; every read is bounds-checked and a short read is a Status
-// naming `what` was being read. Offsets in messages count from the start of the file.
+// Reads fields from a view, front to back; every read is bounds-checked and a short read is a
+// Status naming `what` was being read. Offsets in messages count from the start of the file.
 class BinaryReader {
  public:
-  // Reads `body` (no framing checks; prefer OpenBinary). `first_offset` is the file offset of body[0].
+  // Reads `body` (no framing checks; prefer OpenBinary). `first_offset` is the file offset of
+  // body[0].
   BinaryReader(std::string_view body, std::string source, std::size_t first_offset = 0);
 
   template <typename T>
@@ -117,7 +118,8 @@ class BinaryReader {
     pos_ += sizeof(T);
     return Status::Ok();
   }
-  // `count` consecutive values into values[0, count); nothing is written when they are not all there.
+  // `count` consecutive values into values[0, count); nothing is written when they are not all
+  // there.
   template <typename T>
   Status PodArray(T* values, std::size_t count, std::string_view what) {
     static_assert(binary_io_internal::kIsField<T>, "fields are integers or floats of fixed width");
@@ -156,6 +158,7 @@ class BinaryReader {
 // Checks, in this order, the magic, the version and the trailing checksum of `file`, and returns a
 // reader over the body between the version and the checksum. `source` (usually the path) starts
 // every message. `file` must outlive the reader.
-Result<BinaryReader> OpenBinary(std::string_view file, const BinaryFormat& format, std::string source);
+Result<BinaryReader> OpenBinary(std::string_view file, const BinaryFormat& format,
+                                std::string source);
 
 }  // namespace facecast

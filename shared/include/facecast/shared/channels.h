@@ -1,9 +1,9 @@
 // The channel schema: the single source of truth for the 28 FACS-semantic blendshape channels.
 //
-// Every module takes channel names, indices, regions and counts from this table; none spells its own.
-// Names are ARKit-compatible. Indices are stable within a schema version and are the order in which
-// weights travel on the wire (shared/PROTOCOL.md). A later schema (say, with eye channels) gets a new
-// SchemaId and travels beside this one.
+// Every module takes channel names, indices, regions and counts from this table; none spells its
+// own. Names are ARKit-compatible. Indices are stable within a schema version and are the order in
+// which weights travel on the wire (shared/PROTOCOL.md). A later schema (say, with eye channels)
+// gets a new SchemaId and travels beside this one.
 #pragma once
 
 #include <array>
@@ -80,8 +80,8 @@ constexpr std::optional<int> ChannelIndex(std::string_view name) {
 
 // The index of a channel written in any common ARKit spelling: "browDownLeft", "browDown_L",
 // "BrowDownLeft", "browdownleft", with or without a mesh-name prefix such as "Face.browDown_L",
-// "head_mesh:browDownLeft" or "blendShape1.browDownLeft". Case-insensitive. Nullopt when the name is
-// not one of the 28 channels (eyeBlinkLeft, for instance, is a valid ARKit name but not ours:
+// "head_mesh:browDownLeft" or "blendShape1.browDownLeft". Case-insensitive. Nullopt when the name
+// is not one of the 28 channels (eyeBlinkLeft, for instance, is a valid ARKit name but not ours:
 // use CanonicalArkitName to tell the two apart).
 std::optional<int> FindChannel(std::string_view spelling);
 

@@ -41,14 +41,13 @@ class CsvTable {
   std::size_t row_count() const { return rows_.size(); }
   std::size_t column_count() const { return header_.size(); }
   std::optional<std::size_t> Column(std::string_view name) const;
-  const std::string& Cell(std::size_t row, std::size_t column) const {
-    return rows_[row][column];
-  }
+  const std::string& Cell(std::size_t row, std::size_t column) const { return rows_[row][column]; }
   int LineOf(std::size_t row) const { return lines_[row]; }  // 1-based line in the source.
   // Cells the row really had (== column_count() unless Options::allow_short_rows padded it).
   std::size_t CellCount(std::size_t row) const { return cell_counts_[row]; }
 
-  // The cell as a finite double, or an error naming source, line and column. NaN and inf are errors.
+  // The cell as a finite double, or an error naming source, line and column. NaN and inf are
+  // errors.
   Result<double> Number(std::size_t row, std::size_t column) const;
   // "SOURCE:LINE: column 'NAME': WHAT" for errors the caller finds in a cell.
   std::string Where(std::size_t row, std::size_t column) const;

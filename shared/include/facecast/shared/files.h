@@ -1,7 +1,7 @@
 // Whole-file reads and atomic writes. Every file Facecast writes (models, calibrations, recordings,
 // keys, plots) goes through WriteFileAtomically, so a crash or a full disk never leaves a half file
-// where a good one was: the bytes go to a temporary file in the same folder, are flushed and fsynced,
-// then renamed over the target, and the folder is fsynced.
+// where a good one was: the bytes go to a temporary file in the same folder, are flushed and
+// fsynced, then renamed over the target, and the folder is fsynced.
 #pragma once
 
 #include <cstdint>

@@ -27,9 +27,9 @@ enum FrameFlag : std::uint8_t {
 
 struct Frame {
   std::uint32_t participant_id = 0;
-  std::uint32_t sequence = 0;         // Per participant, +1 per published frame, wraps at 2^32.
-  // Capture time in microseconds on the holder's monotonic clock: the client library moves it to the
-  // server's clock for the wire and back to the receiver's on arrival (PROTOCOL.md).
+  std::uint32_t sequence = 0;  // Per participant, +1 per published frame, wraps at 2^32.
+  // Capture time in microseconds on the holder's monotonic clock: the client library moves it to
+  // the server's clock for the wire and back to the receiver's on arrival (PROTOCOL.md).
   std::uint64_t capture_time_us = 0;
   std::array<float, kChannelCount> weights{};  // In [0, 1], in kChannels order.
   HeadPose head;

@@ -1,5 +1,5 @@
-// Logging for libraries: levels and an installable sink. Libraries never print to stdout; the default
-// sink writes to stderr, and executables or tests may install their own.
+// Logging for libraries: levels and an installable sink. Libraries never print to stdout; the
+// default sink writes to stderr, and executables or tests may install their own.
 //
 // Thread-safety: SetLogSink/SetLogLevel are meant for start-up; Log() may be called from any thread
 // (the default sink writes each line with one fwrite).
@@ -23,8 +23,8 @@ LogLevel GetLogLevel();
 // Parses "debug", "info", "warning", "error" or "off"; false when the word is none of those.
 bool ParseLogLevel(std::string_view word, LogLevel* level);
 
-// printf-style; formats into a fixed stack buffer (lines over 1 KiB are cut), so a log call does not
-// allocate unless a custom sink does.
+// printf-style; formats into a fixed stack buffer (lines over 1 KiB are cut), so a log call does
+// not allocate unless a custom sink does.
 void Log(LogLevel level, const char* format, ...) __attribute__((format(printf, 2, 3)));
 
 // Lets at most `burst` lines through per `period`, then counts what it suppressed and reports the

@@ -1,5 +1,6 @@
 // Two error channels (../shared/STYLE.md): FACECAST_CHECK for programmer errors, which abort, and
-// Status / Result<T> for everything the world can do to us (a file, a flag, a packet), which return.
+// Status / Result<T> for everything the world can do to us (a file, a flag, a packet), which
+// return.
 #pragma once
 
 #include <cstdio>
@@ -63,8 +64,8 @@ class [[nodiscard]] Result {
   ((condition) ? static_cast<void>(0) : ::facecast::CheckFailed(#condition, __FILE__, __LINE__))
 
 // Returns the Status of an expression from the enclosing function when it is an error.
-#define FACECAST_RETURN_IF_ERROR(expr)         \
-  do {                                         \
-    ::facecast::Status facecast_status_ = (expr); \
+#define FACECAST_RETURN_IF_ERROR(expr)                   \
+  do {                                                   \
+    ::facecast::Status facecast_status_ = (expr);        \
     if (!facecast_status_.ok()) return facecast_status_; \
   } while (0)

@@ -1,28 +1,32 @@
 // Bounded least squares as a box-constrained convex QP:
 //
-//   minimise  f(x) = 1/2 x^T A x - b^T x   subject to  lower <= x <= upper,   A symmetric positive definite
+//   minimise  f(x) = 1/2 x^T A x - b^T x   subject to  lower <= x <= upper,   A symmetric positive
+//   definite
 //
-// (least squares ||J x - c||^2 gives A = J^T J, b = J^T c). Two solvers, both fixed-size, header-only and
-// allocation-free (tested with EIGEN_RUNTIME_NO_MALLOC), both warm-started from the x passed in:
-// - SolveBoxQpActiveSet: a primal active-set method (bounded-variable least squares, Lawson & Hanson):
+// (least squares ||J x - c||^2 gives A = J^T J, b = J^T c). Two solvers, both fixed-size,
+// header-only and allocation-free (tested with EIGEN_RUNTIME_NO_MALLOC), both warm-started from the
+// x passed in:
+// - SolveBoxQpActiveSet: a primal active-set method (bounded-variable least squares, Lawson &
+// Hanson):
 //   exact in a finite number of steps; each step solves the free subproblem with a fixed-size LLT.
-// - SolveBoxQpProjectedGaussSeidel: the projected iterative method (coordinate descent with clamping,
+// - SolveBoxQpProjectedGaussSeidel: the projected iterative method (coordinate descent with
+// clamping,
 //   in the spirit of Sugimoto 1995); cheap per sweep, linear convergence.
 // Thread-safety: pure functions.
 #pragma once
 
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
 #include <limits>
-
-#include <Eigen/Cholesky>
-#include <Eigen/Core>
 
 namespace facecast::capture::face {
 
 struct BoxQpOptions {
   int max_iterations = 200;  // Active-set changes, or sweeps for Gauss-Seidel.
-  double tolerance = 1e-10;  // KKT tolerance on the gradient (active set) / step size (Gauss-Seidel).
+  double tolerance =
+      1e-10;  // KKT tolerance on the gradient (active set) / step size (Gauss-Seidel).
 };
 
 enum class BoxQpTermination { kConverged, kMaxIterations };
@@ -45,8 +49,9 @@ double BoxQpObjective(const BoxQpMatrix<N>& a, const BoxQpVector<N>& b, const Bo
 }
 
 template <int N>
-BoxQpSummary SolveBoxQpActiveSet(const BoxQpMatrix<N>& a, const BoxQpVector<N>& b, const BoxQpVector<N>& lower,
-                                 const BoxQpVector<N>& upper, BoxQpVector<N>* x, const BoxQpOptions& options = {}) {
+BoxQpSummary SolveBoxQpActiveSet(const BoxQpMatrix<N>& a, const BoxQpVector<N>& b,
+                                 const BoxQpVector<N>& lower, const BoxQpVector<N>& upper,
+                                 BoxQpVector<N>* x, const BoxQpOptions& options = {}) {
   BoxQpSummary summary;
   // state: 0 free, -1 held at lower, +1 held at upper.
   Eigen::Matrix<int, N, 1> state;
@@ -128,8 +133,9 @@ BoxQpSummary SolveBoxQpActiveSet(const BoxQpMatrix<N>& a, const BoxQpVector<N>& 
 
 template <int N>
 BoxQpSummary SolveBoxQpProjectedGaussSeidel(const BoxQpMatrix<N>& a, const BoxQpVector<N>& b,
-                                            const BoxQpVector<N>& lower, const BoxQpVector<N>& upper,
-                                            BoxQpVector<N>* x, const BoxQpOptions& options = {}) {
+                                            const BoxQpVector<N>& lower,
+                                            const BoxQpVector<N>& upper, BoxQpVector<N>* x,
+                                            const BoxQpOptions& options = {}) {
   BoxQpSummary summary;
   *x = x->cwiseMax(lower).cwiseMin(upper);
   for (summary.iterations = 0; summary.iterations < options.max_iterations;) {

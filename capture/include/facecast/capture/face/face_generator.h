@@ -1,17 +1,16 @@
 // The project's own face model, built procedurally and deterministically (no third-party data):
-// a head mesh (~7k vertices) with a mouth that opens (a lip line with two copies of its vertices and a
-// closed pouch behind it), one generic expression per channel of the schema, each confined to the
-// region it should move, and a linear identity model of ten orthogonal shape components.
+// a head mesh (~7k vertices) with a mouth that opens (a lip line with two copies of its vertices
+// and a closed pouch behind it), one generic expression per channel of the schema, each confined to
+// the region it should move, and a linear identity model of ten orthogonal shape components.
 //
 // Same options -> bit-identical model on the same platform (no random numbers are used; identities
 // come from a counter-based generator of our own, IdentityCoefficients).
 #pragma once
 
+#include <Eigen/Core>
 #include <cstdint>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "facecast/capture/face/face_model.h"
 
@@ -45,19 +44,22 @@ inline constexpr int kIdentityComponentCount = 10;
 
 // Deterministic identity coefficients for avatar number `identity` (0 = the mean face): standard
 // normal draws from SplitMix64(identity) by Box-Muller, clipped to [-2.5, 2.5].
-std::vector<double> IdentityCoefficients(std::uint64_t identity, int count = kIdentityComponentCount);
+std::vector<double> IdentityCoefficients(std::uint64_t identity,
+                                         int count = kIdentityComponentCount);
 
 // A skin albedo (linear RGB) for avatar number `identity`, from a small fixed palette.
 Eigen::Vector3f SkinTone(std::uint64_t identity);
 
-// Avatar number `identity` of a generated model: its identity shape, with the albedo of SkinTone(identity).
-// With `transfer_expressions`, its expressions are the generic ones deformation-transferred onto its
-// shape (personalize.h; about a second), which is how personalisation models a person; otherwise the
-// generic deltas are reused unchanged (the glTF avatars, the lip regressor's training renders).
-FaceModel MakeAvatar(const FaceModel& generic, std::uint64_t identity, bool transfer_expressions = false);
+// Avatar number `identity` of a generated model: its identity shape, with the albedo of
+// SkinTone(identity). With `transfer_expressions`, its expressions are the generic ones
+// deformation-transferred onto its shape (personalize.h; about a second), which is how
+// personalisation models a person; otherwise the generic deltas are reused unchanged (the glTF
+// avatars, the lip regressor's training renders).
+FaceModel MakeAvatar(const FaceModel& generic, std::uint64_t identity,
+                     bool transfer_expressions = false);
 
-// The albedo of every vertex of the generated (mean) `model` for a skin tone (lips, mouth, eyes, brows
-// tinted by position on the mean face).
+// The albedo of every vertex of the generated (mean) `model` for a skin tone (lips, mouth, eyes,
+// brows tinted by position on the mean face).
 std::vector<Eigen::Vector3f> VertexColors(const FaceModel& model, const Eigen::Vector3f& skin);
 
 }  // namespace facecast::capture::face

@@ -6,18 +6,17 @@
 //
 // Coordinates are glTF's: metres, +Y up, the face looks along +Z, +X is the subject's LEFT (so the
 // "...Left" channels move +X vertices). The binary form (".fcface") is documented in
-// capture/face/README.md; SaveFaceModel/LoadFaceModel read and write it, LoadExpressionsFromGltf reads
-// any ARKit-named glTF avatar into the same structure.
+// capture/face/README.md; SaveFaceModel/LoadFaceModel read and write it, LoadExpressionsFromGltf
+// reads any ARKit-named glTF avatar into the same structure.
 #pragma once
 
+#include <Eigen/Core>
 #include <array>
 #include <cstdint>
 #include <filesystem>
 #include <string>
 #include <string_view>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "facecast/shared/channels.h"
 #include "facecast/shared/status.h"
@@ -62,7 +61,8 @@ Status ValidateFaceModel(const FaceModel& model);
 
 // Area-weighted vertex normals of `positions` over the triangles `indices`.
 void ComputeNormals(const std::vector<Eigen::Vector3f>& positions,
-                    const std::vector<std::uint32_t>& indices, std::vector<Eigen::Vector3f>* normals);
+                    const std::vector<std::uint32_t>& indices,
+                    std::vector<Eigen::Vector3f>* normals);
 
 // mean + sum_k coefficients[k] * identity[k]; extra coefficients are an error (FACECAST_CHECK).
 std::vector<Eigen::Vector3f> IdentityShape(const FaceModel& model,
@@ -80,10 +80,10 @@ Result<std::string> EncodeFaceModel(const FaceModel& model);
 Result<FaceModel> DecodeFaceModel(std::string_view bytes, const std::string& source);
 
 // Loads a .fcface, or the mesh primitive of a .glb/.gltf with the most morph targets that
-// carry ARKit names (mesh.extras.targetNames in any spelling FindChannel accepts). Targets with other
-// names are ignored; channels without a target get zeros. Positions and deltas are taken through the
-// node's world transform of the default scene; a head whose width is outside 0.10-0.25 (not metres)
-// is scaled to kNominalHeadWidthM.
+// carry ARKit names (mesh.extras.targetNames in any spelling FindChannel accepts). Targets with
+// other names are ignored; channels without a target get zeros. Positions and deltas are taken
+// through the node's world transform of the default scene; a head whose width is outside 0.10-0.25
+// (not metres) is scaled to kNominalHeadWidthM.
 inline constexpr float kNominalHeadWidthM = 0.15f;
 Result<FaceModel> LoadFaceModelAny(const std::filesystem::path& path);
 

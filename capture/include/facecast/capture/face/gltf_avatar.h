@@ -1,16 +1,15 @@
 // Writes a face model as a glTF 2.0 binary (.glb) avatar the viewer can show and drive:
-// one node "head" at the scene root (drive head pose through it) holding one mesh with one primitive
-// (POSITION, NORMAL, TEXCOORD_0, COLOR_0, indices) and one morph target per channel present in the
-// model (POSITION and NORMAL deltas), in kChannels order, named by kChannels in mesh.extras.targetNames;
-// a material with baseColorFactor = the skin tone, and COLOR_0 = albedo / skin clamped to [0, 1] (glTF
-// multiplies the two), so a viewer that ignores COLOR_0 still shows skin, and one that uses it shows
-// lips, mouth, brows and irises.
+// one node "head" at the scene root (drive head pose through it) holding one mesh with one
+// primitive (POSITION, NORMAL, TEXCOORD_0, COLOR_0, indices) and one morph target per channel
+// present in the model (POSITION and NORMAL deltas), in kChannels order, named by kChannels in
+// mesh.extras.targetNames; a material with baseColorFactor = the skin tone, and COLOR_0 = albedo /
+// skin clamped to [0, 1] (glTF multiplies the two), so a viewer that ignores COLOR_0 still shows
+// skin, and one that uses it shows lips, mouth, brows and irises.
 #pragma once
 
+#include <Eigen/Core>
 #include <filesystem>
 #include <string>
-
-#include <Eigen/Core>
 
 #include "facecast/capture/face/face_model.h"
 

@@ -1,11 +1,10 @@
-// RGB-D frames and camera intrinsics, as the synthetic camera writes them, recorded sequences store them
-// and the tracker reads them. File formats: capture/face/README.md.
+// RGB-D frames and camera intrinsics, as the synthetic camera writes them, recorded sequences store
+// them and the tracker reads them. File formats: capture/face/README.md.
 #pragma once
 
 #include <filesystem>
-#include <string>
-
 #include <opencv2/core.hpp>
+#include <string>
 
 #include "facecast/shared/status.h"
 

@@ -2,6 +2,7 @@
 // through OpenCV's VideoCapture depth backends when the installed OpenCV has one.
 #pragma once
 
+#include <Eigen/Core>
 #include <array>
 #include <cstdint>
 #include <filesystem>
@@ -9,17 +10,15 @@
 #include <string>
 #include <vector>
 
-#include <Eigen/Core>
-
 #include "facecast/capture/face/rgbd.h"
 #include "facecast/shared/channels.h"
 #include "facecast/shared/status.h"
 
 namespace facecast::capture::face {
 
-// A source of RGB-D frames. Next() fills `frame` and returns Ok, or returns an error for a frame that
-// could not be read (missing, corrupt: the caller reports it and calls Next() again, the source has
-// moved on), or sets *end = true when there are no more frames.
+// A source of RGB-D frames. Next() fills `frame` and returns Ok, or returns an error for a frame
+// that could not be read (missing, corrupt: the caller reports it and calls Next() again, the
+// source has moved on), or sets *end = true when there are no more frames.
 class RgbdSource {
  public:
   virtual ~RgbdSource() = default;
@@ -28,8 +27,9 @@ class RgbdSource {
 };
 
 // Writes SEQ_DIR/{intrinsics.json, timestamps.txt, depth/NNNNNN.png, color/NNNNNN.png} and, when
-// given, truth.csv (t + b.<name> for all 28 channels) and landmarks.csv (t + u<i>,v<i> per landmark).
-// Every file is written atomically; timestamps.txt, truth.csv and landmarks.csv when Finish() is called.
+// given, truth.csv (t + b.<name> for all 28 channels) and landmarks.csv (t + u<i>,v<i> per
+// landmark). Every file is written atomically; timestamps.txt, truth.csv and landmarks.csv when
+// Finish() is called.
 class SequenceWriter {
  public:
   static Result<std::unique_ptr<SequenceWriter>> Create(const std::filesystem::path& dir,
@@ -72,8 +72,8 @@ class SequenceReader final : public RgbdSource {
 std::filesystem::path DepthPath(const std::filesystem::path& dir, int index);
 std::filesystem::path ColorPath(const std::filesystem::path& dir, int index);
 
-// Which OpenCV VideoCapture depth backends (OpenNI2, OpenNI2 Astra, RealSense, OpenNI) this build of
-// OpenCV has, in one human-readable line.
+// Which OpenCV VideoCapture depth backends (OpenNI2, OpenNI2 Astra, RealSense, OpenNI) this build
+// of OpenCV has, in one human-readable line.
 std::string DescribeDepthBackends();
 // Opens live camera `index` through the first depth backend OpenCV has; an error that says so when
 // there is none (the usual case for Debian's OpenCV) or the device does not open.

@@ -3,18 +3,18 @@
 // quantisation, holes at grazing angles and random drop-outs, and lighting that varies per sequence
 // and drifts per frame. Deterministic for a given seed.
 //
-// Geometry: the model is in glTF coordinates (face looking +Z); the camera sits `distance_m` in front of
-// the mouth centre on the face's +Z axis and looks back at it (camera x = model +X, y = model -Y).
+// Geometry: the model is in glTF coordinates (face looking +Z); the camera sits `distance_m` in
+// front of the mouth centre on the face's +Z axis and looks back at it (camera x = model +X, y =
+// model -Y).
 #pragma once
 
+#include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <array>
 #include <cstdint>
 #include <memory>
 #include <random>
 #include <vector>
-
-#include <Eigen/Core>
-#include <Eigen/Geometry>
 
 #include "facecast/capture/face/face_model.h"
 #include "facecast/capture/face/rgbd.h"
@@ -24,12 +24,13 @@ namespace facecast::capture::face {
 
 struct SyntheticCameraOptions {
   CameraIntrinsics intrinsics;
-  double distance_m = 0.15;        // Camera centre to the mouth centre.
-  double depth_noise_mm = 0.6;     // Depth noise sigma at 15 cm (scales with (z / 0.15 m)^2); 0 = none.
-  double grazing_cos = 0.2;        // Pixels whose |normal . ray| is below this are holes; 0 = none.
-  double dropout = 0.002;          // Probability of a random hole per pixel.
-  double light_variation = 0.3;    // Per-sequence light direction/intensity spread; 0 = fixed light.
-  double image_noise = 2.0;        // Colour noise sigma in 8-bit steps.
+  double distance_m = 0.15;  // Camera centre to the mouth centre.
+  double depth_noise_mm =
+      0.6;                   // Depth noise sigma at 15 cm (scales with (z / 0.15 m)^2); 0 = none.
+  double grazing_cos = 0.2;  // Pixels whose |normal . ray| is below this are holes; 0 = none.
+  double dropout = 0.002;    // Probability of a random hole per pixel.
+  double light_variation = 0.3;  // Per-sequence light direction/intensity spread; 0 = fixed light.
+  double image_noise = 2.0;      // Colour noise sigma in 8-bit steps.
   std::uint64_t seed = 1;
   bool IsValid(std::string* why) const;
 };
@@ -40,8 +41,8 @@ class SyntheticCamera {
   SyntheticCamera(const FaceModel& model, const SyntheticCameraOptions& options);
   ~SyntheticCamera();
 
-  // Renders the face with channel weights `weights` (kChannels order, clamped to [0, 1]) and the head
-  // displaced by `head_motion` (model frame, applied to the face; identity = at rest).
+  // Renders the face with channel weights `weights` (kChannels order, clamped to [0, 1]) and the
+  // head displaced by `head_motion` (model frame, applied to the face; identity = at rest).
   void Render(const std::array<float, kChannelCount>& weights, const Eigen::Isometry3f& head_motion,
               double time_s, RgbdFrame* out);
 
@@ -67,11 +68,11 @@ class SyntheticCamera {
 };
 
 // A random but plausible performance for tests and training: every channel moves between random
-// keyframes (about every 0.4-1 s; a channel is active at a keyframe with probability `activity`) with
-// smooth (cosine) interpolation, frames at `fps`. mouthClose never exceeds jawOpen (ARKit semantics).
-// Upper-face channels get a third of the amplitude. Deterministic for a seed.
-std::vector<std::array<float, kChannelCount>> RandomPerformance(std::uint64_t seed, int frames, double fps,
-                                                                double activity = 0.35);
+// keyframes (about every 0.4-1 s; a channel is active at a keyframe with probability `activity`)
+// with smooth (cosine) interpolation, frames at `fps`. mouthClose never exceeds jawOpen (ARKit
+// semantics). Upper-face channels get a third of the amplitude. Deterministic for a seed.
+std::vector<std::array<float, kChannelCount>> RandomPerformance(std::uint64_t seed, int frames,
+                                                                double fps, double activity = 0.35);
 
 // The mouth centre of a model (mean of its lip-line landmarks, or of the front-most vertices'
 // neighbourhood for a model without landmarks), where the camera aims.

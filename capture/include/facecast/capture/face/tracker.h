@@ -1,28 +1,27 @@
-// Per-frame lower-face tracking against a (personalised) blendshape model v(x) = b0 + B x, x in [0,1]^20
-// (the 20 lower-face channels, kChannels order from kFirstLowerChannel).
+// Per-frame lower-face tracking against a (personalised) blendshape model v(x) = b0 + B x, x in
+// [0,1]^20 (the 20 lower-face channels, kChannels order from kFirstLowerChannel).
 //
-// Start: LockPose() runs a few point-to-plane ICP iterations of the model's current shape against the
-// first frame's depth points, from the nominal headset pose, and locks the camera pose (the camera is
-// fixed to the head). Every frame, Track() takes `gauss_newton_iterations` steps of
+// Start: LockPose() runs a few point-to-plane ICP iterations of the model's current shape against
+// the first frame's depth points, from the nominal headset pose, and locks the camera pose (the
+// camera is fixed to the head). Every frame, Track() takes `gauss_newton_iterations` steps of
 //
 //   min_x  sum_i (n_i^T (p_i(x) - q_i))^2 / sd^2  +  sum_j ||pi(p_j(x)) - u_j||^2 / sl^2
 //          + ||x - x_prev||^2 / st^2 + ||x||^2 / sp^2          subject to 0 <= x <= 1
 //
 // where p_i(x) = R v_i(x) + t are sampled model vertices in the camera frame, q_i the depth point
 // they project onto (projective association; pairs further apart than max_depth_gap_m are dropped),
-// n_i the model normal, u_j the 2D lip landmarks (optional) and pi the pinhole projection. Each step
-// is a 20-variable box QP (box_qp.h, active set) warm-started from the previous frame.
-// Track() allocates nothing (buffers are sized in Create; tested with a counting allocator).
-// Thread-safety: one tracker per thread.
+// n_i the model normal, u_j the 2D lip landmarks (optional) and pi the pinhole projection. Each
+// step is a 20-variable box QP (box_qp.h, active set) warm-started from the previous frame. Track()
+// allocates nothing (buffers are sized in Create; tested with a counting allocator). Thread-safety:
+// one tracker per thread.
 #pragma once
 
+#include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <array>
 #include <memory>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
-#include <Eigen/Geometry>
 
 #include "facecast/capture/face/box_qp.h"
 #include "facecast/capture/face/face_model.h"
@@ -36,13 +35,13 @@ inline constexpr int kTrackedCount = kLowerChannelCount;
 using TrackedWeights = Eigen::Matrix<double, kTrackedCount, 1>;
 
 struct TrackerOptions {
-  int max_samples = 800;              // Model vertices in the depth term.
-  int gauss_newton_iterations = 3;    // Re-associations per frame.
-  double max_depth_gap_m = 0.008;     // Association rejected beyond this point-to-point distance.
-  double depth_sigma_m = 0.001;       // sd: depth noise.
-  double landmark_sigma_px = 2.0;     // sl: lip landmark error.
-  double temporal_sigma = 0.35;       // st: expected change of a weight between frames.
-  double prior_sigma = 0.4;           // sp: pull of every weight towards 0 (depth alone is ambiguous).
+  int max_samples = 800;            // Model vertices in the depth term.
+  int gauss_newton_iterations = 3;  // Re-associations per frame.
+  double max_depth_gap_m = 0.008;   // Association rejected beyond this point-to-point distance.
+  double depth_sigma_m = 0.001;     // sd: depth noise.
+  double landmark_sigma_px = 2.0;   // sl: lip landmark error.
+  double temporal_sigma = 0.35;     // st: expected change of a weight between frames.
+  double prior_sigma = 0.4;  // sp: pull of every weight towards 0 (depth alone is ambiguous).
   int lock_icp_iterations = 5;
   double lock_icp_distance_m = 0.012;
   BoxQpOptions qp;
@@ -67,9 +66,9 @@ class FaceTracker {
  public:
   // `model` holds b0 (neutral) and B (the lower-face expressions); its landmarks (if any) are the
   // vertices the 2D lip features refer to, in order.
-  static Result<std::unique_ptr<FaceTracker>> Create(const FaceModel& model, const CameraIntrinsics& intrinsics,
-                                                     const Eigen::Isometry3f& camera_from_model_guess,
-                                                     const TrackerOptions& options);
+  static Result<std::unique_ptr<FaceTracker>> Create(
+      const FaceModel& model, const CameraIntrinsics& intrinsics,
+      const Eigen::Isometry3f& camera_from_model_guess, const TrackerOptions& options);
 
   // Point-to-plane ICP of the model (at the current weights) against the frame's depth; locks the
   // result as the camera pose and re-selects the samples visible from it.
@@ -77,13 +76,15 @@ class FaceTracker {
 
   // One frame. `landmarks` (pixels, model.landmarks order) may be null. Never fails on content: a
   // frame without usable depth gives confidence 0 and keeps the previous weights.
-  void Track(const RgbdFrame& frame, const std::vector<Eigen::Vector2f>* landmarks, TrackResult* out);
+  void Track(const RgbdFrame& frame, const std::vector<Eigen::Vector2f>* landmarks,
+             TrackResult* out);
 
   void Reset();  // Weights back to 0 (the next frame is not warm-started).
   const Eigen::Isometry3f& camera_from_model() const { return camera_from_model_; }
   int sample_count() const { return static_cast<int>(samples_.size()); }
   int landmark_count() const { return static_cast<int>(landmark_vertices_.size()); }
-  // Landmark pixels of the model at weights x under the locked pose (for the regressor's start shape).
+  // Landmark pixels of the model at weights x under the locked pose (for the regressor's start
+  // shape).
   void ProjectLandmarks(const TrackedWeights& x, std::vector<Eigen::Vector2f>* out) const;
 
  private:

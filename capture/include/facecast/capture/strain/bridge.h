@@ -1,8 +1,8 @@
 // The physics between a facial movement and a bridge voltage.
 //
-// Each gauge is a 350 Ω foil gauge (gauge factor GF = 2) in a three-wire quarter Wheatstone bridge on
-// an NI 9236 (24-bit, 3.3 V excitation). The three-wire hook-up cancels the lead resistance, so the
-// bridge output is
+// Each gauge is a 350 Ω foil gauge (gauge factor GF = 2) in a three-wire quarter Wheatstone bridge
+// on an NI 9236 (24-bit, 3.3 V excitation). The three-wire hook-up cancels the lead resistance, so
+// the bridge output is
 //     Vo / Vex = −(GF·ε/4) / (1 + GF·ε/2)            (tension ε > 0 gives a negative output)
 // and, inverted,
 //     ε = −4·r / (GF·(1 + 2·r)),   r = Vo / Vex.
@@ -18,10 +18,10 @@
 namespace facecast::capture::strain {
 
 struct BridgeConfig {
-  double excitation_v = 3.3;        // Vex, volts.
-  double gauge_factor = 2.0;        // GF, dimensionless.
+  double excitation_v = 3.3;  // Vex, volts.
+  double gauge_factor = 2.0;  // GF, dimensionless.
   double gauge_resistance_ohm = 350.0;
-  double thickness_m = 0.05e-3;     // t of the bending carrier, metres.
+  double thickness_m = 0.05e-3;  // t of the bending carrier, metres.
   // NI 9236 input range: ±29.4 mV/V of excitation; readings at the rail mean a broken bridge arm.
   double input_range_v_per_v = 29.4e-3;
   int adc_bits = 24;

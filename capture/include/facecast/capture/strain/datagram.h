@@ -1,5 +1,5 @@
-// The acquisition unit's UDP datagram: one sample of the eight bridges (byte layout and test vectors
-// in capture/strain/README.md). Little-endian, 52 bytes:
+// The acquisition unit's UDP datagram: one sample of the eight bridges (byte layout and test
+// vectors in capture/strain/README.md). Little-endian, 52 bytes:
 //   0  4  magic "FCSG"
 //   4  1  version (1)
 //   5  1  gauge count (8)
@@ -30,7 +30,7 @@ struct StrainDatagram {
 
 enum class DatagramError {
   kOk,
-  kWrongSize,      // Not exactly kDatagramSize bytes.
+  kWrongSize,  // Not exactly kDatagramSize bytes.
   kBadMagic,
   kBadVersion,
   kBadGaugeCount,

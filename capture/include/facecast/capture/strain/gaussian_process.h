@@ -1,17 +1,17 @@
-// The offline baseline of the evaluation: exact Gaussian-process regression from the 28 inputs to the
-// 28 channels, on a subsample of the training frames (exact GP costs O(n³)).
+// The offline baseline of the evaluation: exact Gaussian-process regression from the 28 inputs to
+// the 28 channels, on a subsample of the training frames (exact GP costs O(n³)).
 //
-// Kernel k(u, u') = σ²·exp(−‖u − u'‖² / (2ℓ²)), independent outputs sharing the kernel, each centred
-// on its training mean; noise variance σn². Fit factorises K + σn²·I by Cholesky once and keeps
-// α = (K + σn²I)⁻¹·(Y − ȳ); Predict is k(u, U)·α + ȳ. ℓ and σn² are chosen from a small grid by the
-// log marginal likelihood (summed over outputs), ℓ's grid scaled by the median pairwise distance.
+// Kernel k(u, u') = σ²·exp(−‖u − u'‖² / (2ℓ²)), independent outputs sharing the kernel, each
+// centred on its training mean; noise variance σn². Fit factorises K + σn²·I by Cholesky once and
+// keeps α = (K + σn²I)⁻¹·(Y − ȳ); Predict is k(u, U)·α + ȳ. ℓ and σn² are chosen from a small grid
+// by the log marginal likelihood (summed over outputs), ℓ's grid scaled by the median pairwise
+// distance.
 #pragma once
 
+#include <Eigen/Core>
 #include <cstdint>
 #include <span>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "facecast/capture/strain/types.h"
 #include "facecast/shared/status.h"

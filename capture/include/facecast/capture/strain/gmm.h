@@ -1,10 +1,10 @@
 // A full-covariance Gaussian mixture over the eight gauge signals, fitted by EM.
 //
 // EM is split the way Kaldi splits it: GmmAccumulator gathers the sufficient statistics of one pass
-// (mergeable across threads or files), UpdateGmm turns them into new parameters and reports the change
-// of the EM auxiliary objective, which is never negative; so the data log-likelihood never decreases.
-// The covariance floor is part of the M-step (eigenvalues clamped from below: the exact maximiser
-// under the constraint Σ ⪰ floor·I), so it does not break that guarantee.
+// (mergeable across threads or files), UpdateGmm turns them into new parameters and reports the
+// change of the EM auxiliary objective, which is never negative; so the data log-likelihood never
+// decreases. The covariance floor is part of the M-step (eigenvalues clamped from below: the exact
+// maximiser under the constraint Σ ⪰ floor·I), so it does not break that guarantee.
 #pragma once
 
 #include <cstdint>
@@ -87,7 +87,7 @@ struct GmmUpdateOptions {
 struct GmmUpdateResult {
   double auxiliary_change = 0;  // Q(new) − Q(old), total over frames; ≥ 0 up to rounding.
   int floored_eigenvalues = 0;
-  int kept_components = 0;      // Components left unchanged for want of occupancy.
+  int kept_components = 0;  // Components left unchanged for want of occupancy.
 };
 
 // The M-step. `gmm` holds the parameters the accumulator's posteriors came from.
@@ -97,9 +97,9 @@ Result<GmmUpdateResult> UpdateGmm(const GmmAccumulator& stats, const GmmUpdateOp
 struct GmmFitOptions {
   int components = 8;
   int max_iterations = 200;
-  double tolerance = 1e-6;         // Stop when the per-frame log-likelihood gains less.
-  int restarts = 4;                // k-means++ initialisations; the best final likelihood wins.
-  int kmeans_iterations = 10;      // Lloyd steps after k-means++ seeding.
+  double tolerance = 1e-6;     // Stop when the per-frame log-likelihood gains less.
+  int restarts = 4;            // k-means++ initialisations; the best final likelihood wins.
+  int kmeans_iterations = 10;  // Lloyd steps after k-means++ seeding.
   // Eigenvalue floor relative to the mean variance of the data (trace(Σ_data)/d).
   double relative_variance_floor = 1e-3;
   std::uint64_t seed = 1;
@@ -109,16 +109,16 @@ struct GmmFitOptions {
 
 struct GmmFitResult {
   Gmm gmm;
-  double log_likelihood = 0;              // Per frame, final.
-  std::vector<double> history;            // Per-frame log-likelihood of each EM iteration (best restart).
+  double log_likelihood = 0;    // Per frame, final.
+  std::vector<double> history;  // Per-frame log-likelihood of each EM iteration (best restart).
   std::vector<double> restart_log_likelihoods;
   int best_restart = 0;
   int iterations = 0;
   Termination termination = Termination::kMaxIterations;
 };
 
-// Fits a mixture to `data`. Errors: invalid options, fewer than components·(d+1) frames, a non-finite
-// value.
+// Fits a mixture to `data`. Errors: invalid options, fewer than components·(d+1) frames, a
+// non-finite value.
 Result<GmmFitResult> FitGmm(std::span<const GaugeVector> data, const GmmFitOptions& options);
 
 }  // namespace facecast::capture::strain

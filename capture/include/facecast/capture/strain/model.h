@@ -1,8 +1,8 @@
 // The per-user model and the per-wearing calibration, and their files (formats in
-// capture/strain/README.md): line-oriented text, a magic word and a format version on the first line,
-// every number written to round-trip exactly, and an FNV-1a checksum of everything above the last
-// line, so that a truncated or edited file is rejected rather than half-read. Files are written
-// atomically.
+// capture/strain/README.md): line-oriented text, a magic word and a format version on the first
+// line, every number written to round-trip exactly, and an FNV-1a checksum of everything above the
+// last line, so that a truncated or edited file is rejected rather than half-read. Files are
+// written atomically.
 #pragma once
 
 #include <cstdint>
@@ -35,17 +35,17 @@ struct SignalNormalisation {
 struct UserModel {
   SchemaId schema = kFace28Schema;
   SignalNormalisation normalisation;
-  MapMatrix t = MapMatrix::Zero();   // x = T·[z; b] + c
+  MapMatrix t = MapMatrix::Zero();  // x = T·[z; b] + c
   FaceVector c = FaceVector::Zero();
   double ridge = 0;
-  Gmm gmm;                           // Over z, from the end-of-training expression sequence.
+  Gmm gmm;  // Over z, from the end-of-training expression sequence.
 };
 
 struct WearingCalibration {
-  AffineTransform transform;         // ẑ = H·z + h in normalised signal space.
+  AffineTransform transform;  // ẑ = H·z + h in normalised signal space.
   TransformForm form = TransformForm::kFull;
   StartPoint start = StartPoint::kIdentity;
-  double log_likelihood = 0;         // Per frame, after calibration.
+  double log_likelihood = 0;  // Per frame, after calibration.
   double uncalibrated_log_likelihood = 0;
   std::uint64_t frames = 0;
   std::uint64_t model_checksum = 0;  // The model it was made for.

@@ -1,7 +1,7 @@
 // The three jobs of the upper-face capture, from recordings to results:
-//   TrainUserModel     once per person: linear map by least squares + GMM of the expression sequence;
-//   CalibrateWearing   each time the headset goes on: CMLLR of the same sequence against that GMM;
-//   OnlineMapper       per strain sample: x = clamp(T·[H·z + h; b] + c, 0, 1).
+//   TrainUserModel     once per person: linear map by least squares + GMM of the expression
+//   sequence; CalibrateWearing   each time the headset goes on: CMLLR of the same sequence against
+//   that GMM; OnlineMapper       per strain sample: x = clamp(T·[H·z + h; b] + c, 0, 1).
 #pragma once
 
 #include <span>
@@ -35,8 +35,8 @@ struct TrainResult {
   GmmFitResult gmm;
 };
 
-// `training` needs x.* (and b.* unless linear.use_lower is false); `reference` is the end-of-training
-// expression sequence (only its gauges are used).
+// `training` needs x.* (and b.* unless linear.use_lower is false); `reference` is the
+// end-of-training expression sequence (only its gauges are used).
 Result<TrainResult> TrainUserModel(const Recording& training, const Recording& reference,
                                    const TrainOptions& options);
 

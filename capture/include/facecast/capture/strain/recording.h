@@ -1,9 +1,9 @@
 // Recordings of the upper-face capture (format in capture/strain/README.md):
-// CSV with a header row; `t` (seconds, strictly increasing) and `s0`…`s7` (bridge output, volts) are
-// required; `b.<name>` (the 20 lower-face channels as the RGB-D camera tracked them) and `x.<name>`
-// (all 28 channels: ground truth during training) are optional, but a group that is present must be
-// complete. Columns may come in any order; unknown columns are ignored. A missing required column, a
-// non-number or a NaN is an error naming the file, line and column.
+// CSV with a header row; `t` (seconds, strictly increasing) and `s0`…`s7` (bridge output, volts)
+// are required; `b.<name>` (the 20 lower-face channels as the RGB-D camera tracked them) and
+// `x.<name>` (all 28 channels: ground truth during training) are optional, but a group that is
+// present must be complete. Columns may come in any order; unknown columns are ignored. A missing
+// required column, a non-number or a NaN is an error naming the file, line and column.
 #pragma once
 
 #include <filesystem>
@@ -17,12 +17,12 @@
 namespace facecast::capture::strain {
 
 struct Recording {
-  std::string source;               // File name, for messages.
+  std::string source;  // File name, for messages.
   std::vector<double> time_s;
-  std::vector<GaugeVector> volts;   // s0…s7 per row.
-  std::vector<LowerVector> lower;   // b.<name> per row; empty when the file has none.
-  std::vector<FaceVector> face;     // x.<name> per row; empty when the file has none.
-  std::vector<int> line;            // 1-based source line per row; empty when built in memory.
+  std::vector<GaugeVector> volts;  // s0…s7 per row.
+  std::vector<LowerVector> lower;  // b.<name> per row; empty when the file has none.
+  std::vector<FaceVector> face;    // x.<name> per row; empty when the file has none.
+  std::vector<int> line;           // 1-based source line per row; empty when built in memory.
 
   std::size_t size() const { return time_s.size(); }
   bool has_lower() const { return !lower.empty(); }
@@ -35,7 +35,8 @@ struct Recording {
 
 // Column names: "s3", "b.jawOpen", "x.browInnerUp".
 std::string GaugeColumn(int gauge);
-std::string LowerColumn(int lower_index);  // lower_index in [0, 20): channel kFirstLowerChannel + i.
+std::string LowerColumn(
+    int lower_index);  // lower_index in [0, 20): channel kFirstLowerChannel + i.
 std::string FaceColumn(int channel);
 
 Result<Recording> ParseRecording(const CsvTable& table);

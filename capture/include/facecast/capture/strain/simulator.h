@@ -1,15 +1,16 @@
 // The simulated headset: a synthetic participant whose recordings have exactly the format the real
-// acquisition path produces (bridge volts at 100 Hz, plus the camera's lower face and the ground truth).
+// acquisition path produces (bridge volts at 100 Hz, plus the camera's lower face and the ground
+// truth).
 //
 // The chain, per sample (all of it seeded and deterministic; the same seed gives the same bytes):
 //   face weights x(t) ∈ [0,1]^28          a Performance: scripted expression sequence, a free
 //                                         performance, or recorded ARKit curves
 //   subject strain   ε_f = S·x_upper + X·x_lower,  ε_f += k⊙ε_f²/ε0      (per subject: which gauge
-//                                         feels which channel, cross-talk from jaw and cheeks, a mild
-//                                         non-linearity)
+//                                         feels which channel, cross-talk from jaw and cheeks, a
+//                                         mild non-linearity)
 //   wearing          ε = G·C·ε_f + o + drift(t)                             (per wearing: gains,
-//                                         cross-talk between neighbouring gauges, offsets as large as
-//                                         the signal; slow baseline drift)
+//                                         cross-talk between neighbouring gauges, offsets as large
+//                                         as the signal; slow baseline drift)
 //   bridge           v = Vex·(−(GF·ε/4)/(1+GF·ε/2)) + noise, quantised to the 24-bit ADC
 //   camera           b = clamp(x_lower + tracking noise, 0, 1)
 #pragma once
@@ -51,10 +52,10 @@ struct SimulatorOptions {
   std::uint64_t seed = 1;
   double rate_hz = 100;
   BridgeConfig bridge;
-  double adc_noise_v = 1e-6;          // White noise at the ADC input, volts rms.
-  double drift_microstrain = 15;      // Amplitude scale of the slow baseline drift.
-  double offset_microstrain = 500;    // Per-wearing offsets drawn from ±this.
-  double camera_noise = 0.02;         // RGB-D tracking noise on b, in weight units (rms).
+  double adc_noise_v = 1e-6;        // White noise at the ADC input, volts rms.
+  double drift_microstrain = 15;    // Amplitude scale of the slow baseline drift.
+  double offset_microstrain = 500;  // Per-wearing offsets drawn from ±this.
+  double camera_noise = 0.02;       // RGB-D tracking noise on b, in weight units (rms).
   bool IsValid(std::string* why) const;
 };
 
@@ -76,12 +77,12 @@ class SimulatedHeadset {
 
  private:
   SimulatorOptions options_;
-  GaugeMatrix sensitivity_;                                         // S, strain per weight.
+  GaugeMatrix sensitivity_;                                           // S, strain per weight.
   Eigen::Matrix<double, kGaugeCount, kLowerChannelCount> crosstalk_;  // X
-  GaugeVector nonlinearity_;                                        // k
-  GaugeVector rest_;                                                // Strain at rest.
-  GaugeMatrix placement_;                                           // G·C
-  GaugeVector offset_;                                              // o
+  GaugeVector nonlinearity_;                                          // k
+  GaugeVector rest_;                                                  // Strain at rest.
+  GaugeMatrix placement_;                                             // G·C
+  GaugeVector offset_;                                                // o
 };
 
 }  // namespace facecast::capture::strain

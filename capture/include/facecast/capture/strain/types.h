@@ -1,4 +1,5 @@
-// Fixed-size vectors of the upper-face capture: eight gauges, twenty lower-face channels, 28 outputs.
+// Fixed-size vectors of the upper-face capture: eight gauges, twenty lower-face channels, 28
+// outputs.
 #pragma once
 
 #include <Eigen/Core>
@@ -7,8 +8,8 @@
 
 namespace facecast::capture::strain {
 
-// Strain gauges on the headset's foam liner (hardware, not schema: there happen to be as many gauges
-// as upper-face channels, but a gauge is not a channel).
+// Strain gauges on the headset's foam liner (hardware, not schema: there happen to be as many
+// gauges as upper-face channels, but a gauge is not a channel).
 inline constexpr int kGaugeCount = 8;
 // Inputs of the per-user linear map: the gauges' signals followed by the tracked lower face.
 inline constexpr int kInputCount = kGaugeCount + kLowerChannelCount;
