@@ -23,6 +23,7 @@ enum FrameFlag : std::uint8_t {
   kHeadPoseLost = 1u << 2,        // Head pose not tracked; keep the last one.
   kCalibrating = 1u << 3,         // The per-wearing calibration is running.
   kSimulated = 1u << 4,           // Produced by a simulator, not by hardware.
+  kLipsNotFound = 1u << 5,        // Lip features not found: lower face from depth alone.
 };
 
 struct Frame {
