@@ -6,6 +6,8 @@ set -euo pipefail
 packages=(
   # Toolchain
   g++ cmake ninja-build pkg-config ccache
+  # Style checks (tests/style): the formatter and linter the project is held to
+  clang-format clang-tidy
   # Libraries
   libeigen3-dev libopencv-dev libasio-dev libprotobuf-dev protobuf-compiler
   libtinygltf-dev nlohmann-json3-dev libstb-dev libglfw3-dev libglm-dev libsodium-dev
