@@ -27,6 +27,11 @@ using testing::FacePlane;
 using testing::GltfBuilder;
 using testing::WriteTemp;
 
+// The source slot of an eye channel (after the 28 face channels).
+std::size_t EyeSource(int eye_channel) {
+  return static_cast<std::size_t>(kFirstEyeSource) + static_cast<std::size_t>(eye_channel);
+}
+
 std::filesystem::path AssetsRef() {
   const char* env = std::getenv("FACECAST_ASSETS_REF");
   return env ? std::filesystem::path(env) : std::filesystem::path();
@@ -282,7 +287,7 @@ TEST(Retarget, AutomaticByArkitSpellingsWithPrefixes) {
   const int jaw = *ChannelIndex("jawOpen");
   SourceWeights s{};
   s[static_cast<std::size_t>(jaw)] = 0.7f;
-  s[static_cast<std::size_t>(kFirstEyeSource + kEyeBlinkLeft)] = 0.4f;
+  s[EyeSource(kEyeBlinkLeft)] = 0.4f;
   std::vector<float> w(3);
   map.Apply(s, w);
   EXPECT_FLOAT_EQ(w[0], 0.7f);  // "jawOpen"
@@ -500,6 +505,30 @@ TEST(CoeffPlayback, ReadsArkitCurveExportsToo) {
   EXPECT_NE(bad.message().find("what.csv"), std::string::npos) << bad.message();
 }
 
+TEST(CoeffPlayback, HoldsTheLastValuesWhereALiveLinkTakeLostTracking) {
+  // Live Link Face's export: while tracking is lost a row is `<timecode>,0` (2 cells).
+  const std::string header = "Timecode,BlendShapeCount,JawOpen,MouthSmileLeft";
+  Result<CoeffPlayback> p = CoeffPlayback::Parse(header +
+                                                     "\n00:00:00:00.000,2,0.2,0.1"
+                                                     "\n00:00:00:30.000,0"
+                                                     "\n00:00:01:00.000,2,0.8,0.5\n",
+                                                 "take.csv");
+  ASSERT_TRUE(p.ok()) << p.message();
+  EXPECT_DOUBLE_EQ(p->duration(), 1.0);
+  ChannelWeights w{};
+  const auto jaw = static_cast<std::size_t>(*ChannelIndex("jawOpen"));
+  p->Sample(0.5, false, &w);  // The lost row holds the last tracked value.
+  EXPECT_NEAR(w[jaw], 0.2, 1e-6);
+  p->Sample(0.75, false, &w);  // Halfway from the held row to the next tracked one.
+  EXPECT_NEAR(w[jaw], 0.5, 1e-6);
+  // In the project's own `t,x.<name>` format a short row is still an error naming its line.
+  Result<CoeffPlayback> ours = CoeffPlayback::Parse("t,x.jawOpen\n0,0.5\n1\n", "ours.csv");
+  ASSERT_FALSE(ours.ok());
+  EXPECT_NE(ours.message().find("ours.csv:3: expected 2 cells as in the header, got 1"),
+            std::string::npos)
+      << ours.message();
+}
+
 TEST(CoeffPlayback, PlaysTheReferenceTakes) {
   SKIP_WITHOUT_ASSETS_REF();
   // A Live Link Face export: the first sample is the first row's JawOpen cell.
@@ -536,8 +565,8 @@ TEST(ProceduralEyes, BlinkRateAndShapeMatchTheOptions) {
   float peak = 0.0f;
   for (int i = 0; i < static_cast<int>(seconds / dt); ++i) {
     eyes.Update(dt, &s);
-    const float blink = s[static_cast<std::size_t>(kFirstEyeSource + kEyeBlinkLeft)];
-    EXPECT_EQ(blink, s[static_cast<std::size_t>(kFirstEyeSource + kEyeBlinkRight)]);
+    const float blink = s[EyeSource(kEyeBlinkLeft)];
+    EXPECT_EQ(blink, s[EyeSource(kEyeBlinkRight)]);
     ASSERT_GE(blink, 0.0f);
     ASSERT_LE(blink, 1.0f);
     peak = std::max(peak, blink);
@@ -596,7 +625,7 @@ TEST(MorphCpu, MatchesTheClosedFormOfTheFacePlane) {
   for (std::size_t v = 0; v < base.size(); ++v) {
     glm::vec3 expected = base[v];
     if (base[v].y < 0) expected += glm::vec3(0.5f * 0.2f * base[v].x, -0.6f * 0.25f, 0.0f);
-    if (v == (FacePlane::kGrid - 1) * FacePlane::kGrid) expected.x += 0.1f;
+    if (v == std::size_t{FacePlane::kGrid - 1} * FacePlane::kGrid) expected.x += 0.1f;
     EXPECT_NEAR(pos[v].x, expected.x, 1e-6);
     EXPECT_NEAR(pos[v].y, expected.y, 1e-6);
     EXPECT_NEAR(glm::length(nrm[v]), 1.0f, 1e-6);

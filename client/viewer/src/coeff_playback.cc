@@ -5,14 +5,26 @@
 
 namespace facecast::viewer {
 
+namespace {
+
+// Live Link Face writes `<timecode>,0` while tracking is lost: the table keeps such rows (the ARKit
+// reader holds the last tracked values there) and FromTable refuses them in our own format.
+CsvTable::Options TolerantRows() {
+  CsvTable::Options options;
+  options.allow_short_rows = true;
+  return options;
+}
+
+}  // namespace
+
 Result<CoeffPlayback> CoeffPlayback::Load(const std::filesystem::path& path) {
-  Result<CsvTable> table = CsvTable::Load(path);
+  Result<CsvTable> table = CsvTable::Load(path, TolerantRows());
   if (!table.ok()) return table.status();
   return FromAnyTable(*table);
 }
 
 Result<CoeffPlayback> CoeffPlayback::Parse(std::string_view text, const std::string& source) {
-  Result<CsvTable> table = CsvTable::Parse(text, source);
+  Result<CsvTable> table = CsvTable::Parse(text, source, TolerantRows());
   if (!table.ok()) return table.status();
   return FromAnyTable(*table);
 }
@@ -71,6 +83,11 @@ Result<CoeffPlayback> CoeffPlayback::FromTable(const CsvTable& table) {
   playback.times_.reserve(table.row_count());
   playback.rows_.reserve(table.row_count());
   for (std::size_t r = 0; r < table.row_count(); ++r) {
+    if (table.CellCount(r) != table.column_count()) {
+      return Status::Error(table.source() + ":" + std::to_string(table.LineOf(r)) + ": expected " +
+                           std::to_string(table.column_count()) + " cells as in the header, got " +
+                           std::to_string(table.CellCount(r)));
+    }
     Result<double> t = table.Number(r, *time_column);
     if (!t.ok()) return t.status();
     if (!playback.times_.empty() && !(*t > playback.times_.back())) {
