@@ -8,8 +8,8 @@
 #include <cstring>
 #include <vector>
 
-#include "facecast/server/rate_limiter.h"
-#include "facecast/server/replay_window.h"
+#include "facecast/protocol/rate_limiter.h"
+#include "facecast/protocol/replay_window.h"
 #include "facecast/shared/log.h"
 
 namespace facecast::server {

@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "facecast/client/engine.h"
-#include "facecast/server/token.h"
+#include "facecast/protocol/token.h"
 #include "facecast/shared/flags.h"
 #include "facecast/shared/log.h"
 

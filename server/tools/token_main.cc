@@ -6,7 +6,7 @@
 #include <cstdio>
 #include <string>
 
-#include "facecast/server/token.h"
+#include "facecast/protocol/token.h"
 #include "facecast/shared/flags.h"
 
 using namespace facecast;

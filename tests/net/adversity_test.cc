@@ -2,7 +2,7 @@
 // reordering through a userspace UDP proxy; forged tokens, replayed packets and floods.
 #include <cstring>
 
-#include "facecast/server/wire.h"
+#include "facecast/protocol/wire.h"
 #include "net_test_util.h"
 
 namespace facecast::testing {

@@ -3,8 +3,8 @@
 #include <vector>
 
 #include "facecast/client/engine.h"
-#include "facecast/server/token.h"
-#include "facecast/server/wire.h"
+#include "facecast/protocol/token.h"
+#include "facecast/protocol/wire.h"
 
 using namespace facecast;
 

@@ -3,9 +3,9 @@
 // bytes than it was sent unless the sender authenticated.
 #include <vector>
 
+#include "facecast/protocol/token.h"
+#include "facecast/protocol/wire.h"
 #include "facecast/server/server.h"
-#include "facecast/server/token.h"
-#include "facecast/server/wire.h"
 
 using namespace facecast;
 

@@ -3,8 +3,8 @@
 #include <cstring>
 #include <vector>
 
-#include "facecast/server/token.h"
-#include "facecast/server/wire.h"
+#include "facecast/protocol/token.h"
+#include "facecast/protocol/wire.h"
 #include "facecast/shared/status.h"
 
 using namespace facecast::net;

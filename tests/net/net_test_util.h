@@ -22,8 +22,8 @@
 #include <vector>
 
 #include "facecast/client/client.h"
+#include "facecast/protocol/token.h"
 #include "facecast/server/server.h"
-#include "facecast/server/token.h"
 
 namespace facecast::testing {
 

@@ -7,10 +7,10 @@
 #include <random>
 #include <set>
 
-#include "facecast/server/rate_limiter.h"
-#include "facecast/server/replay_window.h"
-#include "facecast/server/token.h"
-#include "facecast/server/wire.h"
+#include "facecast/protocol/rate_limiter.h"
+#include "facecast/protocol/replay_window.h"
+#include "facecast/protocol/token.h"
+#include "facecast/protocol/wire.h"
 
 namespace facecast::net {
 namespace {

@@ -10,8 +10,8 @@
 #include <string>
 #include <vector>
 
-#include "facecast/server/token.h"
-#include "facecast/server/wire.h"
+#include "facecast/protocol/token.h"
+#include "facecast/protocol/wire.h"
 #include "facecast/shared/frame_codec.h"
 #include "transport.pb.h"
 

@@ -16,8 +16,8 @@
 #include <vector>
 
 #include "counting_allocator.h"
-#include "facecast/server/token.h"
-#include "facecast/server/wire.h"
+#include "facecast/protocol/token.h"
+#include "facecast/protocol/wire.h"
 #include "transport.pb.h"
 
 namespace facecast::net {

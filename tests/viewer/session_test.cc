@@ -15,8 +15,8 @@
 #include <thread>
 
 #include "facecast/client/client.h"
+#include "facecast/protocol/token.h"
 #include "facecast/server/server.h"
-#include "facecast/server/token.h"
 #include "facecast/shared/channels.h"
 #include "facecast/viewer/screenshot.h"
 #include "test_gltf.h"

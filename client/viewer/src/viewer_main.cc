@@ -18,7 +18,7 @@
 
 #ifdef FACECAST_VIEWER_HAS_CLIENT
 #include "facecast/client/client.h"
-#include "facecast/server/token.h"
+#include "facecast/protocol/token.h"
 #endif
 
 #include "facecast/shared/channels.h"

@@ -24,7 +24,7 @@
 
 #include "facecast/client/engine.h"
 #include "facecast/client/jitter_buffer.h"
-#include "facecast/server/token.h"
+#include "facecast/protocol/token.h"
 #include "facecast/shared/frame.h"
 #include "facecast/shared/status.h"
 

@@ -15,9 +15,9 @@
 #include <vector>
 
 #include "facecast/client/jitter_buffer.h"
-#include "facecast/server/replay_window.h"
-#include "facecast/server/token.h"
-#include "facecast/server/wire.h"
+#include "facecast/protocol/replay_window.h"
+#include "facecast/protocol/token.h"
+#include "facecast/protocol/wire.h"
 #include "facecast/shared/frame.h"
 #include "facecast/shared/status.h"
 

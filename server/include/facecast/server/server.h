@@ -17,9 +17,9 @@
 #include <span>
 #include <string>
 
+#include "facecast/protocol/token.h"
+#include "facecast/protocol/wire.h"
 #include "facecast/server/config.h"
-#include "facecast/server/token.h"
-#include "facecast/server/wire.h"
 
 namespace facecast::server {
 

@@ -22,7 +22,7 @@
 #include <memory>
 #include <span>
 
-#include "facecast/server/token.h"
+#include "facecast/protocol/token.h"
 #include "facecast/shared/frame_codec.h"
 
 namespace facecast::net {

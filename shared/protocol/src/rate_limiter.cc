@@ -1,4 +1,4 @@
-#include "facecast/server/rate_limiter.h"
+#include "facecast/protocol/rate_limiter.h"
 
 #include <sodium.h>
 

@@ -1,4 +1,4 @@
-#include "facecast/server/wire.h"
+#include "facecast/protocol/wire.h"
 
 #include <google/protobuf/io/coded_stream.h>
 #include <google/protobuf/wire_format_lite.h>

@@ -1,4 +1,4 @@
-#include "facecast/server/token.h"
+#include "facecast/protocol/token.h"
 
 #include <sodium.h>
 #include <sys/stat.h>
@@ -7,7 +7,7 @@
 #include <cstdio>
 #include <cstring>
 
-#include "facecast/server/wire.h"
+#include "facecast/protocol/wire.h"
 #include "facecast/shared/files.h"
 
 namespace facecast::net {
