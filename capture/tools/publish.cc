@@ -73,7 +73,7 @@ int RunPublish(int argc, char** argv) {
     std::fprintf(stderr, "%s: %s\n", argv[0], curves.message().c_str());
     return 1;
   }
-  Result<net::ConnectToken> token = net::ReadTokenFile(token_path);
+  Result<protocol::ConnectToken> token = protocol::ReadTokenFile(token_path);
   if (!token.ok()) {
     std::fprintf(stderr, "%s: %s\n", argv[0], token.message().c_str());
     return 1;

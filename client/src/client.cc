@@ -91,7 +91,7 @@ EngineStats Client::stats() const {
   return impl_->engine.stats();
 }
 
-void Client::SetToken(const net::ConnectToken& token) {
+void Client::SetToken(const protocol::ConnectToken& token) {
   std::lock_guard lock(impl_->mutex);
   impl_->engine.SetToken(token, NowUs());
 }

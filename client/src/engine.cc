@@ -16,7 +16,7 @@
 
 namespace facecast::client {
 
-using net::PacketType;
+using protocol::PacketType;
 
 const char* ToString(State state) {
   switch (state) {
@@ -127,7 +127,7 @@ bool ResolveHostPort(const std::string& text, std::array<std::uint8_t, 28>* out,
 Status Engine::Open(std::uint64_t now_us) {
   std::string why;
   if (!options_.IsValid(&why)) return Status::Error(why);
-  if (!net::InitCrypto()) return Status::Error("libsodium failed to initialise");
+  if (!protocol::InitCrypto()) return Status::Error("libsodium failed to initialise");
   const std::string& address =
       options_.server_override.empty() ? options_.token.server_address : options_.server_override;
   if (!ResolveHostPort(address, &server_address_, &server_address_len_)) {
@@ -173,19 +173,19 @@ bool Engine::PollEvent(Event* out) {
 }
 
 void Engine::StartConnecting(std::uint64_t now_us) {
-  if (options_.token.expire_unix_s <= net::UnixNowSeconds()) {
+  if (options_.token.expire_unix_s <= protocol::UnixNowSeconds()) {
     state_ = State::kNeedToken;
     state_since_us_ = now_us;
     PushEvent({.kind = Event::kNeedToken, .participant_id = participant_id(), .time_us = now_us});
     return;
   }
-  net::RandomBytes(client_salt_);
+  protocol::RandomBytes(client_salt_);
   state_ = State::kConnecting;
   state_since_us_ = now_us;
   last_handshake_send_us_ = 0;
 }
 
-void Engine::Disconnected(net::DisconnectReason reason, std::uint64_t now_us) {
+void Engine::Disconnected(protocol::DisconnectReason reason, std::uint64_t now_us) {
   for (Slot& s : slots_) s.used = false;
   Event e;
   e.kind = Event::kDisconnected;
@@ -206,8 +206,8 @@ void Engine::SendRaw(std::span<const std::uint8_t> bytes) {
 
 void Engine::SendEncrypted(PacketType type, std::span<const std::uint8_t> plaintext,
                            std::uint64_t now_us) {
-  const std::size_t n = net::WriteEncrypted(type, true, connection_id_, send_sequence_++, plaintext,
-                                            keys_.client_to_server, send_buffer_);
+  const std::size_t n = protocol::WriteEncrypted(type, true, connection_id_, send_sequence_++,
+                                                 plaintext, keys_.client_to_server, send_buffer_);
   SendRaw(std::span(send_buffer_.data(), n));
   last_send_us_ = now_us;
 }
@@ -238,22 +238,22 @@ void Engine::Update(std::uint64_t now_us) {
       }
       last_handshake_send_us_ = now_us;
       if (state_ == State::kConnecting) {
-        net::ConnectionRequest r;
+        protocol::ConnectionRequest r;
         r.expire_unix_s = options_.token.expire_unix_s;
         r.token_nonce = options_.token.nonce;
         r.sealed_token = options_.token.sealed;
         r.client_salt = client_salt_;
-        SendRaw(std::span(send_buffer_.data(), net::WriteConnectionRequest(r, send_buffer_)));
+        SendRaw(std::span(send_buffer_.data(), protocol::WriteConnectionRequest(r, send_buffer_)));
       } else {
         SendRaw(std::span(
             send_buffer_.data(),
-            net::WriteChallengeResponse(challenge_nonce_, challenge_sealed_, send_buffer_)));
+            protocol::WriteChallengeResponse(challenge_nonce_, challenge_sealed_, send_buffer_)));
       }
       break;
     }
     case State::kConnected:
       if (now_us - last_recv_us_ > timeout_us_) {
-        Disconnected(net::DisconnectReason::kTimedOut, now_us);
+        Disconnected(protocol::DisconnectReason::kTimedOut, now_us);
         break;
       }
       // Keepalives carry the clock pings and the control ack, so they go out on schedule even while
@@ -288,35 +288,35 @@ void Engine::Receive(std::uint64_t now_us) {
 }
 
 void Engine::HandleDatagram(std::span<const std::uint8_t> d, std::uint64_t now_us) {
-  net::Header h;
-  if (d.size() > net::kMaxDatagramBytes ||
-      net::ReadHeader(d, false, &h) != net::DropReason::kNone) {
+  protocol::Header h;
+  if (d.size() > protocol::kMaxDatagramBytes ||
+      protocol::ReadHeader(d, false, &h) != protocol::DropReason::kNone) {
     ++stats_.dropped;
     return;
   }
   switch (h.type) {
     case PacketType::kChallenge: {
       if (state_ != State::kConnecting) return;
-      if (net::ReadChallengeBytes(d, PacketType::kChallenge, &challenge_nonce_,
-                                  &challenge_sealed_) != net::DropReason::kNone) {
+      if (protocol::ReadChallengeBytes(d, PacketType::kChallenge, &challenge_nonce_,
+                                       &challenge_sealed_) != protocol::DropReason::kNone) {
         ++stats_.dropped;
         return;
       }
       state_ = State::kChallenged;
       last_handshake_send_us_ = 0;  // Answer at once.
-      keys_ = net::DeriveConnectionKeys(options_.token.client_to_server_key,
-                                        options_.token.server_to_client_key, client_salt_,
-                                        challenge_nonce_);
+      keys_ = protocol::DeriveConnectionKeys(options_.token.client_to_server_key,
+                                             options_.token.server_to_client_key, client_salt_,
+                                             challenge_nonce_);
       return;
     }
     case PacketType::kDenied: {
-      net::DenyReason reason;
+      protocol::DenyReason reason;
       if ((state_ != State::kConnecting && state_ != State::kChallenged) ||
           !codec_.ReadDenied(d, options_.token.server_to_client_key, &reason)) {
         ++stats_.dropped;
         return;
       }
-      if (reason == net::DenyReason::kTokenExpired) {
+      if (reason == protocol::DenyReason::kTokenExpired) {
         state_ = State::kNeedToken;
         PushEvent(
             {.kind = Event::kNeedToken, .participant_id = participant_id(), .time_us = now_us});
@@ -337,7 +337,7 @@ void Engine::HandleDatagram(std::span<const std::uint8_t> d, std::uint64_t now_u
   }
 }
 
-void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const net::Header& h,
+void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const protocol::Header& h,
                              std::uint64_t now_us) {
   if (state_ == State::kChallenged && h.type == PacketType::kWelcome) {
     // The first packet of a new connection: a fresh replay window for the fresh keys.
@@ -350,7 +350,7 @@ void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const net::Header&
     ++stats_.dropped;
     return;
   }
-  const int n = net::OpenEncrypted(d, h, keys_.server_to_client, plain_);
+  const int n = protocol::OpenEncrypted(d, h, keys_.server_to_client, plain_);
   if (n < 0) {
     ++stats_.dropped;
     return;
@@ -360,7 +360,7 @@ void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const net::Header&
   const std::span<const std::uint8_t> p(plain_.data(), static_cast<std::size_t>(n));
   switch (h.type) {
     case PacketType::kWelcome: {
-      net::Welcome w;
+      protocol::Welcome w;
       if (state_ != State::kChallenged) return;
       if (!codec_.ReadWelcome(p, &w)) {
         ++stats_.dropped;
@@ -393,7 +393,7 @@ void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const net::Header&
       return;
     }
     case PacketType::kControl: {
-      net::ControlPacket control;
+      protocol::ControlPacket control;
       if (codec_.ReadControl(p, static_cast<int>(slots_.size()), &control)) {
         for (int i = 0; i < control.count; ++i) {
           const auto id = static_cast<std::uint16_t>(control.first_id + i);
@@ -409,7 +409,7 @@ void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const net::Header&
       return;
     }
     case PacketType::kKeepalive: {
-      net::ServerKeepalive pong;
+      protocol::ServerKeepalive pong;
       if (!codec_.ReadServerKeepalive(p, &pong)) {
         ++stats_.dropped;
         return;
@@ -439,7 +439,7 @@ void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const net::Header&
       return;
     }
     case PacketType::kDisconnect: {
-      net::DisconnectReason reason;
+      protocol::DisconnectReason reason;
       if (!codec_.ReadDisconnect(p, &reason)) {
         ++stats_.dropped;
         return;
@@ -453,14 +453,14 @@ void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const net::Header&
   }
 }
 
-void Engine::ApplyRoster(const net::RosterMessage& m, std::uint64_t now_us) {
+void Engine::ApplyRoster(const protocol::RosterMessage& m, std::uint64_t now_us) {
   if (m.slot >= slots_.size() || m.slot == own_slot_) return;
   Slot& s = slots_[m.slot];
   Event e;
   e.participant_id = m.participant_id;
   e.role = m.role;
   e.time_us = now_us;
-  if (m.kind == net::RosterKind::kJoin) {
+  if (m.kind == protocol::RosterKind::kJoin) {
     if (s.used && s.member.participant_id == m.participant_id) return;
     s.used = true;
     s.member = {m.participant_id, m.role};
@@ -469,7 +469,7 @@ void Engine::ApplyRoster(const net::RosterMessage& m, std::uint64_t now_us) {
   } else {
     if (!s.used || s.member.participant_id != m.participant_id) return;
     s.used = false;
-    e.kind = m.kind == net::RosterKind::kTimeout ? Event::kTimedOut : Event::kLeft;
+    e.kind = m.kind == protocol::RosterKind::kTimeout ? Event::kTimedOut : Event::kLeft;
   }
   PushEvent(e);
 }
@@ -494,7 +494,7 @@ void Engine::ClockSample(std::uint64_t sent_local, std::uint64_t server, std::ui
 }
 
 bool Engine::Publish(const Frame& frame, std::uint64_t now_us) {
-  if (state_ != State::kConnected || options_.token.role != net::Role::kPublish) return false;
+  if (state_ != State::kConnected || options_.token.role != protocol::Role::kPublish) return false;
   Frame wire = frame;
   wire.participant_id = participant_id();
   wire.capture_time_us = static_cast<std::uint64_t>(
@@ -527,7 +527,7 @@ void Engine::Roster(std::vector<Member>* out) const {
   }
 }
 
-void Engine::SetToken(const net::ConnectToken& token, std::uint64_t now_us) {
+void Engine::SetToken(const protocol::ConnectToken& token, std::uint64_t now_us) {
   if (state_ == State::kConnected) Close(now_us);
   options_.token = token;
   for (Slot& s : slots_) s.used = false;
@@ -537,7 +537,7 @@ void Engine::SetToken(const net::ConnectToken& token, std::uint64_t now_us) {
 void Engine::Close(std::uint64_t now_us) {
   if (state_ == State::kConnected) {
     const std::size_t size =
-        codec_.WriteDisconnect(net::DisconnectReason::kClientLeft, control_plain_);
+        codec_.WriteDisconnect(protocol::DisconnectReason::kClientLeft, control_plain_);
     for (int i = 0; i < 3; ++i) {
       SendEncrypted(PacketType::kDisconnect, std::span(control_plain_.data(), size), now_us);
     }

@@ -14,8 +14,8 @@
 
 namespace facecast::server {
 
-using net::DropReason;
-using net::PacketType;
+using protocol::DropReason;
+using protocol::PacketType;
 
 std::uint64_t Counters::Dropped() const {
   std::uint64_t total = 0;
@@ -47,15 +47,15 @@ struct RawAddress {
     return a->sin6_port == b->sin6_port &&
            std::memcmp(&a->sin6_addr, &b->sin6_addr, sizeof a->sin6_addr) == 0;
   }
-  net::AddressBytes Bytes() const {
+  protocol::AddressBytes Bytes() const {
     if (storage.ss_family == AF_INET) {
       const auto* a = reinterpret_cast<const sockaddr_in*>(&storage);
-      return net::MakeAddressBytes(
+      return protocol::MakeAddressBytes(
           std::span(reinterpret_cast<const std::uint8_t*>(&a->sin_addr), 4), true,
           ntohs(a->sin_port));
     }
     const auto* a = reinterpret_cast<const sockaddr_in6*>(&storage);
-    return net::MakeAddressBytes(
+    return protocol::MakeAddressBytes(
         std::span(reinterpret_cast<const std::uint8_t*>(&a->sin6_addr), 16), false,
         ntohs(a->sin6_port));
   }
@@ -69,16 +69,16 @@ struct Connection {
   int session = -1;
   std::uint8_t slot = 0;
   std::uint32_t participant_id = 0;
-  net::Role role = net::Role::kPublish;
+  protocol::Role role = protocol::Role::kPublish;
   RawAddress address;
-  net::ConnectionKeys keys;
-  net::ChallengeNonce handshake_nonce{};
+  protocol::ConnectionKeys keys;
+  protocol::ChallengeNonce handshake_nonce{};
   std::uint64_t send_sequence = 1;
-  net::ReplayWindow replay;
+  protocol::ReplayWindow replay;
   std::uint64_t last_recv_us = 0, last_send_us = 0, last_control_send_us = 0, timeout_us = 0;
-  net::TokenBucket limiter;
+  protocol::TokenBucket limiter;
   // Reliable control queue: a ring of unacked messages; entry k has id queue_first_id + k.
-  net::RosterMessage* queue = nullptr;
+  protocol::RosterMessage* queue = nullptr;
   int queue_head = 0, queue_count = 0;
   std::uint16_t queue_first_id = 0;
 };
@@ -94,8 +94,8 @@ struct Session {
 
 struct Server::Impl {
   Config config;
-  net::Key shared_key{};
-  net::Key challenge_key{};
+  protocol::Key shared_key{};
+  protocol::Key challenge_key{};
   asio::io_context io{1};
   asio::ip::udp::socket socket{io};
   asio::steady_timer timer{io};
@@ -106,36 +106,36 @@ struct Server::Impl {
   RateLimitedLog drop_log{5, std::chrono::seconds(10)};
   std::uint64_t last_stats_us = 0;
 
-  net::SourceRateLimiter source_limiter;
-  net::SourceRateLimiter handshake_limiter;
+  protocol::SourceRateLimiter source_limiter;
+  protocol::SourceRateLimiter handshake_limiter;
 
   std::vector<Connection> connections;
   std::vector<std::uint16_t> free_connections;
   std::vector<Session> sessions;
   std::vector<std::int32_t> slot_storage;
-  std::vector<net::RosterMessage> queue_storage;
+  std::vector<protocol::RosterMessage> queue_storage;
   std::vector<std::uint16_t> dirty;
 
   // Receive batch.
   int batch = 0;
-  std::vector<std::array<std::uint8_t, net::kMaxDatagramBytes + 1>> recv_buffers;
+  std::vector<std::array<std::uint8_t, protocol::kMaxDatagramBytes + 1>> recv_buffers;
   std::vector<RawAddress> recv_addresses;
   std::vector<iovec> recv_iov;
   std::vector<mmsghdr> recv_msgs;
   // Send batch.
-  std::vector<std::array<std::uint8_t, net::kMaxDatagramBytes>> send_buffers;
+  std::vector<std::array<std::uint8_t, protocol::kMaxDatagramBytes>> send_buffers;
   std::vector<RawAddress> send_addresses;
   std::vector<iovec> send_iov;
   std::vector<mmsghdr> send_msgs;
   int send_count = 0;
   std::uint64_t batch_recv_us = 0;
   std::uint64_t pending_latency_frames = 0;
-  std::array<std::uint8_t, net::kMaxDatagramBytes> plain{};
-  std::array<std::uint8_t, net::kMaxDatagramBytes> control_plain{};  // Plaintexts we write.
-  net::PlaintextCodec codec;  // Reused protobuf messages: no allocation once warm.
-  std::array<std::uint8_t, net::kMaxDatagramBytes> relay_plain{};
+  std::array<std::uint8_t, protocol::kMaxDatagramBytes> plain{};
+  std::array<std::uint8_t, protocol::kMaxDatagramBytes> control_plain{};  // Plaintexts we write.
+  protocol::PlaintextCodec codec;  // Reused protobuf messages: no allocation once warm.
+  std::array<std::uint8_t, protocol::kMaxDatagramBytes> relay_plain{};
 
-  explicit Impl(const Config& c, const net::Key& key)
+  explicit Impl(const Config& c, const protocol::Key& key)
       : config(c),
         shared_key(key),
         source_limiter(c.rate_buckets, c.source_rate, c.source_burst, RandomU64()),
@@ -143,8 +143,8 @@ struct Server::Impl {
 
   static std::uint64_t RandomU64() {
     std::uint8_t b[8];
-    net::RandomBytes(b);
-    return net::GetU64(b);
+    protocol::RandomBytes(b);
+    return protocol::GetU64(b);
   }
 
   void Allocate() {
@@ -227,19 +227,20 @@ struct Server::Impl {
   void SendEncrypted(Connection& c, PacketType type, std::span<const std::uint8_t> plaintext,
                      std::uint64_t now) {
     auto buf = BeginSend();
-    const std::size_t n = net::WriteEncrypted(type, false, 0, c.send_sequence++, plaintext,
-                                              c.keys.server_to_client, buf);
+    const std::size_t n = protocol::WriteEncrypted(type, false, 0, c.send_sequence++, plaintext,
+                                                   c.keys.server_to_client, buf);
     CommitSend(c.address, n);
     c.last_send_us = now;
   }
-  void SendDisconnect(Connection& c, net::DisconnectReason reason, std::uint64_t now, int copies) {
+  void SendDisconnect(Connection& c, protocol::DisconnectReason reason, std::uint64_t now,
+                      int copies) {
     const std::size_t size = codec.WriteDisconnect(reason, control_plain);
     for (int i = 0; i < copies; ++i) {
       SendEncrypted(c, PacketType::kDisconnect, std::span(control_plain.data(), size), now);
     }
   }
   void SendWelcome(Connection& c, std::uint64_t now) {
-    net::Welcome w;
+    protocol::Welcome w;
     w.connection_id = static_cast<std::uint16_t>(&c - connections.data());
     w.slot = c.slot;
     w.max_participants = static_cast<std::uint8_t>(config.max_participants);
@@ -249,9 +250,10 @@ struct Server::Impl {
     const std::size_t size = codec.WriteWelcome(w, control_plain);
     SendEncrypted(c, PacketType::kWelcome, std::span(control_plain.data(), size), now);
   }
-  void SendDenied(net::DenyReason reason, const net::Key& s2c_token_key, const RawAddress& to) {
-    net::TokenNonce nonce;
-    net::RandomBytes(nonce);
+  void SendDenied(protocol::DenyReason reason, const protocol::Key& s2c_token_key,
+                  const RawAddress& to) {
+    protocol::TokenNonce nonce;
+    protocol::RandomBytes(nonce);
     auto buf = BeginSend();
     CommitSend(to, codec.WriteDenied(reason, nonce, s2c_token_key, buf));
     counters.denied_sent.Add();
@@ -259,7 +261,7 @@ struct Server::Impl {
 
   // --- control channel
   // ------------------------------------------------------------------------------
-  void QueueControl(Connection& c, const net::RosterMessage& m) {
+  void QueueControl(Connection& c, const protocol::RosterMessage& m) {
     if (c.queue_count == config.control_queue) {
       c.overflowed = true;
       return;
@@ -273,8 +275,8 @@ struct Server::Impl {
   }
   void SendControl(Connection& c, std::uint64_t now) {
     if (c.queue_count == 0) return;
-    const int n = std::min(c.queue_count, net::kMaxControlMessagesPerPacket);
-    net::RosterMessage messages[net::kMaxControlMessagesPerPacket];
+    const int n = std::min(c.queue_count, protocol::kMaxControlMessagesPerPacket);
+    protocol::RosterMessage messages[protocol::kMaxControlMessagesPerPacket];
     for (int i = 0; i < n; ++i) messages[i] = c.queue[(c.queue_head + i) % config.control_queue];
     const std::size_t size =
         codec.WriteControl(c.queue_first_id, std::span(messages, n), control_plain);
@@ -297,7 +299,7 @@ struct Server::Impl {
     c.queue_count -= acked;
     c.queue_first_id = static_cast<std::uint16_t>(c.queue_first_id + acked);
   }
-  void Broadcast(Session& s, const net::RosterMessage& m, int except) {
+  void Broadcast(Session& s, const protocol::RosterMessage& m, int except) {
     for (int slot = 0; slot < config.max_participants; ++slot) {
       const int ci = s.slots[slot];
       if (ci >= 0 && ci != except) QueueControl(connections[ci], m);
@@ -338,8 +340,9 @@ struct Server::Impl {
     counters.participants.Set(connections.size() - free_connections.size());
   }
 
-  void InitConnection(Connection& c, int session, int slot, const net::ChallengeToken& ct,
-                      const net::ChallengeNonce& nonce, const RawAddress& from, std::uint64_t now) {
+  void InitConnection(Connection& c, int session, int slot, const protocol::ChallengeToken& ct,
+                      const protocol::ChallengeNonce& nonce, const RawAddress& from,
+                      std::uint64_t now) {
     c.used = true;
     c.overflowed = false;
     c.session = session;
@@ -347,8 +350,8 @@ struct Server::Impl {
     c.participant_id = ct.token.participant_id;
     c.role = ct.token.role;
     c.address = from;
-    c.keys = net::DeriveConnectionKeys(ct.token.client_to_server_key, ct.token.server_to_client_key,
-                                       ct.client_salt, nonce);
+    c.keys = protocol::DeriveConnectionKeys(ct.token.client_to_server_key,
+                                            ct.token.server_to_client_key, ct.client_salt, nonce);
     c.handshake_nonce = nonce;
     c.send_sequence = 1;
     c.replay.Reset();
@@ -357,7 +360,7 @@ struct Server::Impl {
     c.last_control_send_us = now;
     c.timeout_us = std::min<std::uint64_t>(std::uint64_t{ct.token.timeout_s} * 1'000'000,
                                            std::uint64_t(config.timeout_ms) * 1000);
-    c.limiter = net::TokenBucket(config.participant_rate, config.participant_burst);
+    c.limiter = protocol::TokenBucket(config.participant_rate, config.participant_burst);
     c.limiter.Reset(now);
     c.queue_head = c.queue_count = 0;
     c.queue_first_id = 0;
@@ -369,22 +372,22 @@ struct Server::Impl {
       const int ci = s.slots[slot];
       if (ci < 0) continue;
       const Connection& m = connections[ci];
-      QueueControl(c, {net::RosterKind::kJoin, m.slot, m.role, m.participant_id});
+      QueueControl(c, {protocol::RosterKind::kJoin, m.slot, m.role, m.participant_id});
     }
   }
 
-  void RemoveConnection(Connection& c, net::RosterKind kind, std::uint64_t now) {
+  void RemoveConnection(Connection& c, protocol::RosterKind kind, std::uint64_t now) {
     Session& s = sessions[c.session];
     s.slots[c.slot] = -1;
     --s.members;
     c.used = false;
     free_connections.push_back(static_cast<std::uint16_t>(&c - connections.data()));
-    const net::RosterMessage m{kind, c.slot, c.role, c.participant_id};
+    const protocol::RosterMessage m{kind, c.slot, c.role, c.participant_id};
     Broadcast(s, m, -1);
     if (s.members == 0) s.used = false;
     UpdateGauges();
     FACECAST_LOG_INFO("participant %u %s (session %016llx, %d left)", c.participant_id,
-                      kind == net::RosterKind::kTimeout ? "timed out" : "left",
+                      kind == protocol::RosterKind::kTimeout ? "timed out" : "left",
                       static_cast<unsigned long long>(s.id), s.members);
     (void)now;
   }
@@ -401,7 +404,7 @@ struct Server::Impl {
                   std::min<std::size_t>(from.length, sizeof(sockaddr_in6)));
       std::snprintf(host, sizeof host, "%s:%u", ep.address().to_string().c_str(), ep.port());
       FACECAST_LOG_DEBUG("dropped a datagram from %s: %s (%llu similar lines suppressed)", host,
-                         net::ToString(reason), static_cast<unsigned long long>(suppressed));
+                         protocol::ToString(reason), static_cast<unsigned long long>(suppressed));
     }
   }
 
@@ -409,12 +412,13 @@ struct Server::Impl {
                       std::uint64_t now) {
     counters.packets_in.Add();
     counters.bytes_in.Add(d.size());
-    if (truncated || d.size() > net::kMaxDatagramBytes) return Drop(DropReason::kTooLarge, from);
-    const net::AddressBytes ab = from.Bytes();
+    if (truncated || d.size() > protocol::kMaxDatagramBytes)
+      return Drop(DropReason::kTooLarge, from);
+    const protocol::AddressBytes ab = from.Bytes();
     if (!source_limiter.Allow(ab.data(), ab.size(), now))
       return Drop(DropReason::kRateLimited, from);
-    net::Header h;
-    const DropReason r = net::ReadHeader(d, true, &h);
+    protocol::Header h;
+    const DropReason r = protocol::ReadHeader(d, true, &h);
     if (r != DropReason::kNone) return Drop(r, from);
     switch (h.type) {
       case PacketType::kConnectionRequest:
@@ -427,63 +431,63 @@ struct Server::Impl {
   }
 
   void HandleRequest(std::span<const std::uint8_t> d, const RawAddress& from,
-                     const net::AddressBytes& ab, std::uint64_t now) {
+                     const protocol::AddressBytes& ab, std::uint64_t now) {
     if (!handshake_limiter.Allow(ab.data(), ab.size(), now))
       return Drop(DropReason::kRateLimited, from);
-    net::ConnectionRequest req;
-    DropReason r = net::ReadConnectionRequest(d, &req);
+    protocol::ConnectionRequest req;
+    DropReason r = protocol::ReadConnectionRequest(d, &req);
     if (r != DropReason::kNone) return Drop(r, from);
-    net::PrivateToken token;
-    if (!net::OpenPrivateToken(req.sealed_token, req.expire_unix_s, req.token_nonce, shared_key,
-                               &token)) {
+    protocol::PrivateToken token;
+    if (!protocol::OpenPrivateToken(req.sealed_token, req.expire_unix_s, req.token_nonce,
+                                    shared_key, &token)) {
       return Drop(DropReason::kTokenInvalid, from);
     }
-    if (req.expire_unix_s <= net::UnixNowSeconds()) {
+    if (req.expire_unix_s <= protocol::UnixNowSeconds()) {
       Drop(DropReason::kTokenExpired, from);
-      return SendDenied(net::DenyReason::kTokenExpired, token.server_to_client_key, from);
+      return SendDenied(protocol::DenyReason::kTokenExpired, token.server_to_client_key, from);
     }
     const int si = FindSession(token.session_id);
     if (si >= 0) {
       if (FindMember(sessions[si], token.participant_id) < 0 &&
           sessions[si].members >= config.max_participants) {
         Drop(DropReason::kServerFull, from);
-        return SendDenied(net::DenyReason::kSessionFull, token.server_to_client_key, from);
+        return SendDenied(protocol::DenyReason::kSessionFull, token.server_to_client_key, from);
       }
     } else if (FreeSession() < 0 || free_connections.empty()) {
       Drop(DropReason::kServerFull, from);
-      return SendDenied(net::DenyReason::kServerFull, token.server_to_client_key, from);
+      return SendDenied(protocol::DenyReason::kServerFull, token.server_to_client_key, from);
     }
-    net::ChallengeToken ct{token, req.expire_unix_s, now, req.client_salt};
-    net::ChallengeNonce nonce;
-    net::RandomBytes(nonce);
+    protocol::ChallengeToken ct{token, req.expire_unix_s, now, req.client_salt};
+    protocol::ChallengeNonce nonce;
+    protocol::RandomBytes(nonce);
     auto buf = BeginSend();
-    CommitSend(from, net::WriteChallenge(ct, nonce, challenge_key, ab, buf));
+    CommitSend(from, protocol::WriteChallenge(ct, nonce, challenge_key, ab, buf));
     counters.challenges_sent.Add();
   }
 
   void HandleResponse(std::span<const std::uint8_t> d, const RawAddress& from,
-                      const net::AddressBytes& ab, std::uint64_t now) {
+                      const protocol::AddressBytes& ab, std::uint64_t now) {
     if (!handshake_limiter.Allow(ab.data(), ab.size(), now))
       return Drop(DropReason::kRateLimited, from);
-    net::ChallengeNonce nonce;
-    std::array<std::uint8_t, net::kSealedChallengeBytes> sealed;
-    DropReason r = net::ReadChallengeBytes(d, PacketType::kChallengeResponse, &nonce, &sealed);
+    protocol::ChallengeNonce nonce;
+    std::array<std::uint8_t, protocol::kSealedChallengeBytes> sealed;
+    DropReason r = protocol::ReadChallengeBytes(d, PacketType::kChallengeResponse, &nonce, &sealed);
     if (r != DropReason::kNone) return Drop(r, from);
-    net::ChallengeToken ct;
-    if (!net::OpenChallenge(nonce, sealed, challenge_key, ab, &ct) || ct.issued_us > now ||
+    protocol::ChallengeToken ct;
+    if (!protocol::OpenChallenge(nonce, sealed, challenge_key, ab, &ct) || ct.issued_us > now ||
         now - ct.issued_us > std::uint64_t(config.challenge_ttl_ms) * 1000) {
       return Drop(DropReason::kChallengeInvalid, from);
     }
-    if (ct.token_expire_unix_s <= net::UnixNowSeconds()) {
+    if (ct.token_expire_unix_s <= protocol::UnixNowSeconds()) {
       Drop(DropReason::kTokenExpired, from);
-      return SendDenied(net::DenyReason::kTokenExpired, ct.token.server_to_client_key, from);
+      return SendDenied(protocol::DenyReason::kTokenExpired, ct.token.server_to_client_key, from);
     }
     int si = FindSession(ct.token.session_id);
     if (si < 0) {
       si = FreeSession();
       if (si < 0 || free_connections.empty()) {
         Drop(DropReason::kServerFull, from);
-        return SendDenied(net::DenyReason::kServerFull, ct.token.server_to_client_key, from);
+        return SendDenied(protocol::DenyReason::kServerFull, ct.token.server_to_client_key, from);
       }
       Session& fresh = sessions[si];
       fresh.used = true;
@@ -498,7 +502,7 @@ struct Server::Impl {
       if (c.handshake_nonce == nonce) return SendWelcome(c, now);  // A repeated response.
       // The same participant again (its client restarted or it lost the Welcome): new keys, same
       // slot.
-      if (!(c.address == from)) SendDisconnect(c, net::DisconnectReason::kReplaced, now, 1);
+      if (!(c.address == from)) SendDisconnect(c, protocol::DisconnectReason::kReplaced, now, 1);
       InitConnection(c, si, c.slot, ct, nonce, from, now);
       counters.connections_replaced.Add();
       SendWelcome(c, now);
@@ -509,8 +513,9 @@ struct Server::Impl {
     if (slot < 0 || free_connections.empty()) {
       if (s.members == 0) s.used = false;
       Drop(DropReason::kServerFull, from);
-      return SendDenied(slot < 0 ? net::DenyReason::kSessionFull : net::DenyReason::kServerFull,
-                        ct.token.server_to_client_key, from);
+      return SendDenied(
+          slot < 0 ? protocol::DenyReason::kSessionFull : protocol::DenyReason::kServerFull,
+          ct.token.server_to_client_key, from);
     }
     const std::uint16_t ci = free_connections.back();
     free_connections.pop_back();
@@ -521,21 +526,21 @@ struct Server::Impl {
     counters.connections_accepted.Add();
     UpdateGauges();
     SendWelcome(c, now);
-    Broadcast(s, {net::RosterKind::kJoin, c.slot, c.role, c.participant_id}, ci);
+    Broadcast(s, {protocol::RosterKind::kJoin, c.slot, c.role, c.participant_id}, ci);
     QueueSnapshot(c);
     FACECAST_LOG_INFO("participant %u joined session %016llx as %s (slot %d, %d members)",
                       c.participant_id, static_cast<unsigned long long>(s.id),
-                      std::string(net::ToString(c.role)).c_str(), slot, s.members);
+                      std::string(protocol::ToString(c.role)).c_str(), slot, s.members);
   }
 
-  void HandleEncrypted(std::span<const std::uint8_t> d, const net::Header& h,
+  void HandleEncrypted(std::span<const std::uint8_t> d, const protocol::Header& h,
                        const RawAddress& from, std::uint64_t now) {
     if (h.connection_id >= connections.size() || !connections[h.connection_id].used) {
       return Drop(DropReason::kUnknownConnection, from);
     }
     Connection& c = connections[h.connection_id];
     if (!c.replay.Check(h.sequence)) return Drop(DropReason::kReplayed, from);
-    const int n = net::OpenEncrypted(d, h, c.keys.client_to_server, plain);
+    const int n = protocol::OpenEncrypted(d, h, c.keys.client_to_server, plain);
     if (n < 0) return Drop(DropReason::kDecryptFailed, from);
     c.replay.Accept(h.sequence);
     if (!c.limiter.Take(now)) return Drop(DropReason::kRateLimited, from);
@@ -550,7 +555,7 @@ struct Server::Impl {
       case PacketType::kFrame:
         return Relay(c, std::span(plain.data(), n), from, now);
       case PacketType::kKeepalive: {
-        net::ClientKeepalive ping;
+        protocol::ClientKeepalive ping;
         if (!codec.ReadClientKeepalive(std::span(plain.data(), n), &ping)) {
           return Drop(DropReason::kMalformed, from);
         }
@@ -560,12 +565,12 @@ struct Server::Impl {
         return SendEncrypted(c, PacketType::kKeepalive, std::span(control_plain.data(), size), now);
       }
       case PacketType::kDisconnect: {
-        net::DisconnectReason reason;
+        protocol::DisconnectReason reason;
         if (!codec.ReadDisconnect(std::span(plain.data(), n), &reason)) {
           return Drop(DropReason::kMalformed, from);
         }
         counters.disconnects.Add();
-        return RemoveConnection(c, net::RosterKind::kLeave, now);
+        return RemoveConnection(c, protocol::RosterKind::kLeave, now);
       }
       default:
         return Drop(DropReason::kBadPrefix, from);
@@ -574,8 +579,8 @@ struct Server::Impl {
 
   void Relay(Connection& from_conn, std::span<const std::uint8_t> payload, const RawAddress& from,
              std::uint64_t now) {
-    if (from_conn.role != net::Role::kPublish) return Drop(DropReason::kForbidden, from);
-    if (payload.empty() || payload.size() > net::kMaxFramePayload)
+    if (from_conn.role != protocol::Role::kPublish) return Drop(DropReason::kForbidden, from);
+    if (payload.empty() || payload.size() > protocol::kMaxFramePayload)
       return Drop(DropReason::kMalformed, from);
     counters.frames_received.Add();
     relay_plain[0] = from_conn.slot;
@@ -635,9 +640,9 @@ struct Server::Impl {
     for (Connection& c : connections) {
       if (!c.used) continue;
       if (c.overflowed || now - c.last_recv_us > c.timeout_us) {
-        SendDisconnect(c, net::DisconnectReason::kTimedOut, now, 1);
+        SendDisconnect(c, protocol::DisconnectReason::kTimedOut, now, 1);
         counters.timeouts.Add();
-        RemoveConnection(c, net::RosterKind::kTimeout, now);
+        RemoveConnection(c, protocol::RosterKind::kTimeout, now);
         continue;
       }
       if (c.queue_count > 0 &&
@@ -720,10 +725,10 @@ struct Server::Impl {
     line("facecast_bytes_out_total", "counter", "Bytes sent in datagrams.", c.bytes_out.Get());
     t += "# HELP facecast_dropped_total Datagrams dropped, by reason.\n# TYPE "
          "facecast_dropped_total counter\n";
-    for (int r = 1; r < net::kDropReasonCount; ++r) {
+    for (int r = 1; r < protocol::kDropReasonCount; ++r) {
       t += std::string("facecast_dropped_total{reason=\"") +
-           net::ToString(static_cast<DropReason>(r)) + "\"} " + std::to_string(c.drops[r].Get()) +
-           "\n";
+           protocol::ToString(static_cast<DropReason>(r)) + "\"} " +
+           std::to_string(c.drops[r].Get()) + "\n";
     }
     line("facecast_frames_received_total", "counter", "Frames received from publishers.",
          c.frames_received.Get());
@@ -764,7 +769,7 @@ struct Server::Impl {
     if (stopping) return;
     const std::uint64_t now = NowUs();
     for (Connection& c : connections) {
-      if (c.used) SendDisconnect(c, net::DisconnectReason::kServerStopping, now, 3);
+      if (c.used) SendDisconnect(c, protocol::DisconnectReason::kServerStopping, now, 3);
     }
     FlushSends();
     stopping = true;
@@ -781,12 +786,12 @@ struct Server::Impl {
 Server::Server(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Server::~Server() = default;
 
-Result<std::unique_ptr<Server>> Server::Create(const Config& config, const net::Key& key) {
+Result<std::unique_ptr<Server>> Server::Create(const Config& config, const protocol::Key& key) {
   std::string why;
   if (!config.IsValid(&why)) return Status::Error("config: " + why);
-  if (!net::InitCrypto()) return Status::Error("libsodium failed to initialise");
+  if (!protocol::InitCrypto()) return Status::Error("libsodium failed to initialise");
   auto impl = std::make_unique<Impl>(config, key);
-  impl->challenge_key = net::RandomKey();
+  impl->challenge_key = protocol::RandomKey();
   impl->Allocate();
   std::string host;
   std::uint16_t port = 0;

@@ -82,9 +82,9 @@ int main(int argc, char** argv) {
                  "facecast-loadgen: out of range (sessions*participants <= 4096; see --help)\n");
     return 2;
   }
-  if (!net::InitCrypto()) return 1;
+  if (!protocol::InitCrypto()) return 1;
   SetLogLevel(LogLevel::kWarning);
-  Result<net::Key> key = net::ReadKeyFile(key_path);
+  Result<protocol::Key> key = protocol::ReadKeyFile(key_path);
   if (!key.ok()) {
     std::fprintf(stderr, "facecast-loadgen: %s\n", key.message().c_str());
     return 1;
@@ -100,12 +100,13 @@ int main(int argc, char** argv) {
   std::uint64_t delivered = 0;
   const std::uint64_t start_connect = client::SteadyNowUs();
   for (int i = 0; i < total; ++i) {
-    net::TokenRequest r;
+    protocol::TokenRequest r;
     r.server_address = server;
     r.session_name = prefix + std::to_string(i / participants);
     r.participant_id = static_cast<std::uint32_t>(i % participants + 1);
     r.ttl_s = static_cast<std::uint64_t>(seconds) + 120;
-    Result<net::ConnectToken> token = net::IssueToken(r, *key, net::UnixNowSeconds());
+    Result<protocol::ConnectToken> token =
+        protocol::IssueToken(r, *key, protocol::UnixNowSeconds());
     if (!token.ok()) {
       std::fprintf(stderr, "facecast-loadgen: %s\n", token.message().c_str());
       return 1;

@@ -48,12 +48,12 @@ int main(int argc, char** argv) try {
   flags.AddString("log-level", &log_level, "LEVEL",
                   "debug, info, warning, error or off (default info)");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
-  if (!net::InitCrypto()) {
+  if (!protocol::InitCrypto()) {
     std::fprintf(stderr, "facecast-server: libsodium failed to initialise\n");
     return 1;
   }
   if (!generate.empty()) {
-    Status s = net::WriteKeyFile(generate, net::RandomKey());
+    Status s = protocol::WriteKeyFile(generate, protocol::RandomKey());
     if (!s.ok()) {
       std::fprintf(stderr, "facecast-server: %s\n", s.message().c_str());
       return 1;
@@ -93,7 +93,7 @@ int main(int argc, char** argv) try {
     std::fprintf(stderr, "facecast-server: %s (see --help)\n", why.c_str());
     return 2;
   }
-  Result<net::Key> key = net::ReadKeyFile(config.key_file);
+  Result<protocol::Key> key = protocol::ReadKeyFile(config.key_file);
   if (!key.ok()) {
     std::fprintf(stderr, "facecast-server: %s\n", key.message().c_str());
     return 1;

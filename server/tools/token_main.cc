@@ -35,12 +35,12 @@ int main(int argc, char** argv) {
   flags.AddInt("timeout", &timeout, "SECONDS", "connection timeout the server applies (default 5)");
   flags.AddString("out", &out, "TOKEN_FILE", "where to write the token");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
-  if (!net::InitCrypto()) {
+  if (!protocol::InitCrypto()) {
     std::fprintf(stderr, "facecast-token: libsodium failed to initialise\n");
     return 1;
   }
   if (!generate.empty()) {
-    Status s = net::WriteKeyFile(generate, net::RandomKey());
+    Status s = protocol::WriteKeyFile(generate, protocol::RandomKey());
     if (!s.ok()) {
       std::fprintf(stderr, "facecast-token: %s\n", s.message().c_str());
       return 1;
@@ -54,7 +54,7 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  net::TokenRequest request;
+  protocol::TokenRequest request;
   request.server_address = server;
   request.session_name = session;
   if (participant < 1 || participant > 0xffffffffll) {
@@ -62,7 +62,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   request.participant_id = static_cast<std::uint32_t>(participant);
-  if (!net::ParseRole(role_word, &request.role)) {
+  if (!protocol::ParseRole(role_word, &request.role)) {
     std::fprintf(stderr, "facecast-token: --role: expected publish or subscribe, got '%s'\n",
                  role_word.c_str());
     return 2;
@@ -73,17 +73,18 @@ int main(int argc, char** argv) {
   }
   request.ttl_s = static_cast<std::uint64_t>(ttl);
   request.timeout_s = static_cast<std::uint32_t>(timeout);
-  Result<net::Key> key = net::ReadKeyFile(key_path);
+  Result<protocol::Key> key = protocol::ReadKeyFile(key_path);
   if (!key.ok()) {
     std::fprintf(stderr, "facecast-token: %s\n", key.message().c_str());
     return 1;
   }
-  Result<net::ConnectToken> token = net::IssueToken(request, *key, net::UnixNowSeconds());
+  Result<protocol::ConnectToken> token =
+      protocol::IssueToken(request, *key, protocol::UnixNowSeconds());
   if (!token.ok()) {
     std::fprintf(stderr, "facecast-token: %s\n", token.message().c_str());
     return 2;
   }
-  Status s = net::WriteTokenFile(out, *token);
+  Status s = protocol::WriteTokenFile(out, *token);
   if (!s.ok()) {
     std::fprintf(stderr, "facecast-token: %s\n", s.message().c_str());
     return 1;
@@ -91,6 +92,6 @@ int main(int argc, char** argv) {
   std::fprintf(stderr,
                "facecast-token: %s: session '%s' participant %u role %s, expires in %lld s\n",
                out.c_str(), session.c_str(), request.participant_id,
-               std::string(net::ToString(request.role)).c_str(), static_cast<long long>(ttl));
+               std::string(protocol::ToString(request.role)).c_str(), static_cast<long long>(ttl));
   return 0;
 }

@@ -10,8 +10,8 @@ namespace {
 
 using client::Client;
 using client::Event;
-using net::DropReason;
-using net::Role;
+using protocol::DropReason;
+using protocol::Role;
 
 class Adversity : public ServerFixture {};
 
@@ -164,15 +164,15 @@ TEST_F(Adversity, ClientReconnectsByItselfAfterATimeout) {
 TEST_F(Adversity, ForgedTokenGetsNothing) {
   const int fd = BindLoopback();
   const sockaddr_in server = Loopback(server_->port());
-  net::ConnectToken t = Token("room", 1);
+  protocol::ConnectToken t = Token("room", 1);
   // Forged: sealed with another key.
-  net::ConnectToken forged = MakeToken(net::RandomKey(), server_->address(), "room", 1);
+  protocol::ConnectToken forged = MakeToken(protocol::RandomKey(), server_->address(), "room", 1);
   // Altered: expiry pushed out (it is in the token's associated data).
-  net::ConnectionRequest altered{t.expire_unix_s + 3600, t.nonce, t.sealed, {}};
-  net::ConnectionRequest bad{forged.expire_unix_s, forged.nonce, forged.sealed, {}};
-  std::uint8_t buf[net::kConnectionRequestBytes];
+  protocol::ConnectionRequest altered{t.expire_unix_s + 3600, t.nonce, t.sealed, {}};
+  protocol::ConnectionRequest bad{forged.expire_unix_s, forged.nonce, forged.sealed, {}};
+  std::uint8_t buf[protocol::kConnectionRequestBytes];
   for (const auto& r : {bad, altered}) {
-    net::WriteConnectionRequest(r, buf);
+    protocol::WriteConnectionRequest(r, buf);
     ::sendto(fd, buf, sizeof buf, 0, reinterpret_cast<const sockaddr*>(&server), sizeof server);
   }
   ASSERT_TRUE(WaitFor([&] { return server_->drops(DropReason::kTokenInvalid) == 2; }, 2000));
@@ -181,9 +181,9 @@ TEST_F(Adversity, ForgedTokenGetsNothing) {
   EXPECT_LT(::recv(fd, reply, sizeof reply, 0), 0);  // Not a single byte back.
   EXPECT_EQ(server_->get().counters().challenges_sent.Get(), 0u);
   // A spoofed challenge response (random bytes where the sealed challenge goes) opens nothing.
-  std::uint8_t response[net::kChallengeResponseBytes];
-  net::RandomBytes(response);
-  response[0] = static_cast<std::uint8_t>(net::PacketType::kChallengeResponse);
+  std::uint8_t response[protocol::kChallengeResponseBytes];
+  protocol::RandomBytes(response);
+  response[0] = static_cast<std::uint8_t>(protocol::PacketType::kChallengeResponse);
   ::sendto(fd, response, sizeof response, 0, reinterpret_cast<const sockaddr*>(&server),
            sizeof server);
   ASSERT_TRUE(WaitFor([&] { return server_->drops(DropReason::kChallengeInvalid) == 1; }, 2000));
@@ -216,8 +216,8 @@ TEST_F(Adversity, ReplayAndFloodAreRejectedWhileTheSessionContinues) {
   // which nobody answers) and the challenge response (which does not open from another address).
   const bool replayed =
       WaitFor([&] { return server_->drops(DropReason::kReplayed) >= recorded.size() - 2; }, 3000);
-  for (int r = 1; r < net::kDropReasonCount; ++r) {
-    std::printf("drop %s = %llu\n", net::ToString(static_cast<DropReason>(r)),
+  for (int r = 1; r < protocol::kDropReasonCount; ++r) {
+    std::printf("drop %s = %llu\n", protocol::ToString(static_cast<DropReason>(r)),
                 static_cast<unsigned long long>(server_->drops(static_cast<DropReason>(r))));
   }
   ASSERT_TRUE(replayed);
@@ -233,7 +233,7 @@ TEST_F(Adversity, ReplayAndFloodAreRejectedWhileTheSessionContinues) {
   const std::uint64_t t0 = NowUs();
   std::uint8_t junk[1500];
   for (int i = 0; i < 30000; ++i) {
-    net::RandomBytes(std::span(junk, 64));
+    protocol::RandomBytes(std::span(junk, 64));
     std::size_t n = 1 + static_cast<std::size_t>(junk[0]) % 200;
     switch (i % 4) {
       case 0:

@@ -9,19 +9,19 @@
 using namespace facecast;
 
 namespace {
-net::ConnectToken Token() {
-  net::InitCrypto();
-  net::Key key{};
-  net::TokenRequest r;
+protocol::ConnectToken Token() {
+  protocol::InitCrypto();
+  protocol::Key key{};
+  protocol::TokenRequest r;
   r.server_address = "127.0.0.1:9";
   r.session_name = "fuzz";
   r.participant_id = 1;
-  return *net::IssueToken(r, key, net::UnixNowSeconds());
+  return *protocol::IssueToken(r, key, protocol::UnixNowSeconds());
 }
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  static const net::ConnectToken token = Token();
+  static const protocol::ConnectToken token = Token();
   client::EngineOptions o;
   o.token = token;
   client::Engine engine(o);
@@ -47,16 +47,19 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
 
 std::vector<std::vector<std::uint8_t>> FuzzSeeds() {
   std::vector<std::vector<std::uint8_t>> seeds;
-  std::uint8_t buf[net::kMaxDatagramBytes];
-  net::ChallengeToken c{};
-  seeds.emplace_back(buf, buf + net::WriteChallenge(c, net::ChallengeNonce{}, net::Key{},
-                                                    net::AddressBytes{}, buf));
-  net::PlaintextCodec codec;
-  seeds.emplace_back(buf, buf + codec.WriteDenied(net::DenyReason::kTokenExpired, net::TokenNonce{},
-                                                  Token().server_to_client_key, buf));
-  std::uint8_t plain[net::kMaxWelcomeBytes];
+  std::uint8_t buf[protocol::kMaxDatagramBytes];
+  protocol::ChallengeToken c{};
+  seeds.emplace_back(buf,
+                     buf + protocol::WriteChallenge(c, protocol::ChallengeNonce{}, protocol::Key{},
+                                                    protocol::AddressBytes{}, buf));
+  protocol::PlaintextCodec codec;
+  seeds.emplace_back(
+      buf, buf + codec.WriteDenied(protocol::DenyReason::kTokenExpired, protocol::TokenNonce{},
+                                   Token().server_to_client_key, buf));
+  std::uint8_t plain[protocol::kMaxWelcomeBytes];
   const std::size_t pn = codec.WriteWelcome({1, 0, 4, 5000, 250, 123}, plain);
-  seeds.emplace_back(buf, buf + net::WriteEncrypted(net::PacketType::kWelcome, false, 0, 1,
-                                                    std::span(plain, pn), net::Key{}, buf));
+  seeds.emplace_back(buf,
+                     buf + protocol::WriteEncrypted(protocol::PacketType::kWelcome, false, 0, 1,
+                                                    std::span(plain, pn), protocol::Key{}, buf));
   return seeds;
 }

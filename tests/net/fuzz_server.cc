@@ -10,9 +10,9 @@
 using namespace facecast;
 
 namespace {
-const net::Key& FixedKey() {
-  static const net::Key key = [] {
-    net::Key k{};
+const protocol::Key& FixedKey() {
+  static const protocol::Key key = [] {
+    protocol::Key k{};
     k[0] = 42;
     return k;
   }();
@@ -20,7 +20,7 @@ const net::Key& FixedKey() {
 }
 server::Server& TheServer() {
   static std::unique_ptr<server::Server> s = [] {
-    net::InitCrypto();
+    protocol::InitCrypto();
     SetLogLevel(LogLevel::kOff);
     server::Config c;
     c.listen = "127.0.0.1:0";
@@ -50,23 +50,24 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
 }
 
 std::vector<std::vector<std::uint8_t>> FuzzSeeds() {
-  net::InitCrypto();
+  protocol::InitCrypto();
   std::vector<std::vector<std::uint8_t>> seeds;
-  net::TokenRequest r;
+  protocol::TokenRequest r;
   r.server_address = "127.0.0.1:1";
   r.session_name = "fuzz";
   r.participant_id = 1;
-  auto token = net::IssueToken(r, FixedKey(), net::UnixNowSeconds());
-  net::ConnectionRequest req{token->expire_unix_s, token->nonce, token->sealed, {}};
-  std::uint8_t buf[net::kMaxDatagramBytes];
-  seeds.emplace_back(buf, buf + net::WriteConnectionRequest(req, buf));
+  auto token = protocol::IssueToken(r, FixedKey(), protocol::UnixNowSeconds());
+  protocol::ConnectionRequest req{token->expire_unix_s, token->nonce, token->sealed, {}};
+  std::uint8_t buf[protocol::kMaxDatagramBytes];
+  seeds.emplace_back(buf, buf + protocol::WriteConnectionRequest(req, buf));
   const std::uint8_t payload[30] = {};
-  seeds.emplace_back(buf, buf + net::WriteEncrypted(net::PacketType::kFrame, true, 0, 1, payload,
-                                                    net::Key{}, buf));
-  net::PlaintextCodec codec;
-  std::uint8_t plain[net::kMaxClientKeepaliveBytes];
+  seeds.emplace_back(buf, buf + protocol::WriteEncrypted(protocol::PacketType::kFrame, true, 0, 1,
+                                                         payload, protocol::Key{}, buf));
+  protocol::PlaintextCodec codec;
+  std::uint8_t plain[protocol::kMaxClientKeepaliveBytes];
   const std::size_t pn = codec.WriteClientKeepalive({123456, 1}, plain);
-  seeds.emplace_back(buf, buf + net::WriteEncrypted(net::PacketType::kKeepalive, true, 0, 1,
-                                                    std::span(plain, pn), net::Key{}, buf));
+  seeds.emplace_back(buf,
+                     buf + protocol::WriteEncrypted(protocol::PacketType::kKeepalive, true, 0, 1,
+                                                    std::span(plain, pn), protocol::Key{}, buf));
   return seeds;
 }

@@ -7,7 +7,7 @@
 #include "facecast/protocol/wire.h"
 #include "facecast/shared/status.h"
 
-using namespace facecast::net;
+using namespace facecast::protocol;
 
 namespace {
 const Key& FixedKey() {

@@ -46,7 +46,7 @@ inline bool WaitFor(const std::function<bool()>& pred, int timeout_ms) {
 
 class TestServer {
  public:
-  explicit TestServer(const net::Key& key, server::Config config = {})
+  explicit TestServer(const protocol::Key& key, server::Config config = {})
       : key_(key), config_(config) {
     config_.key_file = "(in memory)";
     if (config_.listen == server::Config().listen) config_.listen = "127.0.0.1:0";
@@ -70,34 +70,34 @@ class TestServer {
   std::uint16_t port() const { return server_->port(); }
   std::string address() const { return "127.0.0.1:" + std::to_string(port()); }
   server::Config& config() { return config_; }
-  std::uint64_t drops(net::DropReason r) const {
+  std::uint64_t drops(protocol::DropReason r) const {
     return server_->counters().drops[static_cast<int>(r)].Get();
   }
 
  private:
-  net::Key key_;
+  protocol::Key key_;
   server::Config config_;
   std::unique_ptr<server::Server> server_;
   std::thread thread_;
 };
 
-inline net::ConnectToken MakeToken(const net::Key& key, const std::string& server,
-                                   const std::string& session, std::uint32_t participant,
-                                   net::Role role = net::Role::kPublish,
-                                   std::uint32_t timeout_s = 5, std::uint64_t ttl_s = 600) {
-  net::TokenRequest r;
+inline protocol::ConnectToken MakeToken(const protocol::Key& key, const std::string& server,
+                                        const std::string& session, std::uint32_t participant,
+                                        protocol::Role role = protocol::Role::kPublish,
+                                        std::uint32_t timeout_s = 5, std::uint64_t ttl_s = 600) {
+  protocol::TokenRequest r;
   r.server_address = server;
   r.session_name = session;
   r.participant_id = participant;
   r.role = role;
   r.timeout_s = timeout_s;
   r.ttl_s = ttl_s;
-  auto t = net::IssueToken(r, key, net::UnixNowSeconds());
+  auto t = protocol::IssueToken(r, key, protocol::UnixNowSeconds());
   EXPECT_TRUE(t.ok()) << t.message();
   return *t;
 }
 
-inline std::unique_ptr<client::Client> Connect(const net::ConnectToken& token,
+inline std::unique_ptr<client::Client> Connect(const protocol::ConnectToken& token,
                                                const std::string& override_address = "") {
   client::EngineOptions o;
   o.token = token;
@@ -298,13 +298,14 @@ class Publisher {
 class ServerFixture : public ::testing::Test {
  protected:
   void SetUp() override {
-    ASSERT_TRUE(net::InitCrypto());
-    key_ = net::RandomKey();
+    ASSERT_TRUE(protocol::InitCrypto());
+    key_ = protocol::RandomKey();
     server_ = std::make_unique<TestServer>(key_);
     server_->Start();
   }
-  net::ConnectToken Token(const std::string& session, std::uint32_t id,
-                          net::Role role = net::Role::kPublish, std::uint32_t timeout_s = 5) {
+  protocol::ConnectToken Token(const std::string& session, std::uint32_t id,
+                               protocol::Role role = protocol::Role::kPublish,
+                               std::uint32_t timeout_s = 5) {
     return MakeToken(key_, server_->address(), session, id, role, timeout_s);
   }
   // Appends every pending event of `c` to `log`.
@@ -319,7 +320,7 @@ class ServerFixture : public ::testing::Test {
     }
     return false;
   }
-  net::Key key_;
+  protocol::Key key_;
   std::unique_ptr<TestServer> server_;
 };
 

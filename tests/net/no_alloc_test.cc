@@ -9,14 +9,14 @@ namespace facecast::testing {
 namespace {
 
 TEST(NoAlloc, RelayAndReceivePathsAllocateNothing) {
-  ASSERT_TRUE(net::InitCrypto());
-  const net::Key key = net::RandomKey();
+  ASSERT_TRUE(protocol::InitCrypto());
+  const protocol::Key key = protocol::RandomKey();
   TestServer server(key);
   server.Start();
   client::EngineOptions oa, ob, oc;
   oa.token = MakeToken(key, server.address(), "room", 1);
   ob.token = MakeToken(key, server.address(), "room", 2);
-  oc.token = MakeToken(key, server.address(), "room", 3, net::Role::kSubscribe);
+  oc.token = MakeToken(key, server.address(), "room", 3, protocol::Role::kSubscribe);
   client::Engine a(oa), b(ob), c(oc);
   ASSERT_TRUE(a.Open(NowUs()).ok());
   ASSERT_TRUE(b.Open(NowUs()).ok());

@@ -12,7 +12,7 @@
 #include "facecast/protocol/token.h"
 #include "facecast/protocol/wire.h"
 
-namespace facecast::net {
+namespace facecast::protocol {
 namespace {
 
 class Protocol : public ::testing::Test {
@@ -383,4 +383,4 @@ TEST_F(Protocol, ControlRoundTripAndMalformed) {
 }
 
 }  // namespace
-}  // namespace facecast::net
+}  // namespace facecast::protocol

@@ -15,7 +15,7 @@
 #include "facecast/shared/frame_codec.h"
 #include "transport.pb.h"
 
-namespace facecast::net {
+namespace facecast::protocol {
 namespace {
 
 template <std::size_t N>
@@ -235,4 +235,4 @@ TEST(TransportVectors, PlaintextsAreTheDocumentedProtobufMessages) {
 }
 
 }  // namespace
-}  // namespace facecast::net
+}  // namespace facecast::protocol

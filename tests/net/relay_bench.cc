@@ -31,43 +31,43 @@ namespace {
 struct Member {
   int fd = -1;
   std::uint16_t connection_id = 0;
-  net::ConnectionKeys keys;
+  protocol::ConnectionKeys keys;
   int session = 0;
 };
 
 // A minimal handshake with wire functions, so the bench owns the keys and can pregenerate
 // datagrams.
-bool Handshake(Member* m, const net::ConnectToken& t, std::uint16_t port) {
+bool Handshake(Member* m, const protocol::ConnectToken& t, std::uint16_t port) {
   const sockaddr_in server = Loopback(port);
   auto send = [&](const std::uint8_t* b, std::size_t n) {
     ::sendto(m->fd, b, n, 0, reinterpret_cast<const sockaddr*>(&server), sizeof server);
   };
-  net::ConnectionRequest r{t.expire_unix_s, t.nonce, t.sealed, {}};
-  net::RandomBytes(r.client_salt);
-  std::uint8_t buf[net::kMaxDatagramBytes], in[2048], plain[2048];
-  send(buf, net::WriteConnectionRequest(r, buf));
-  net::ChallengeNonce nonce;
-  std::array<std::uint8_t, net::kSealedChallengeBytes> sealed;
+  protocol::ConnectionRequest r{t.expire_unix_s, t.nonce, t.sealed, {}};
+  protocol::RandomBytes(r.client_salt);
+  std::uint8_t buf[protocol::kMaxDatagramBytes], in[2048], plain[2048];
+  send(buf, protocol::WriteConnectionRequest(r, buf));
+  protocol::ChallengeNonce nonce;
+  std::array<std::uint8_t, protocol::kSealedChallengeBytes> sealed;
   for (int i = 0; i < 200; ++i) {
     pollfd p{m->fd, POLLIN, 0};
     ::poll(&p, 1, 10);
     const ssize_t n = ::recv(m->fd, in, sizeof in, MSG_DONTWAIT);
     if (n <= 0) continue;
     const auto d = std::span<const std::uint8_t>(in, static_cast<std::size_t>(n));
-    if (in[0] == static_cast<std::uint8_t>(net::PacketType::kChallenge)) {
-      net::ReadChallengeBytes(d, net::PacketType::kChallenge, &nonce, &sealed);
-      m->keys = net::DeriveConnectionKeys(t.client_to_server_key, t.server_to_client_key,
-                                          r.client_salt, nonce);
-      send(buf, net::WriteChallengeResponse(nonce, sealed, buf));
+    if (in[0] == static_cast<std::uint8_t>(protocol::PacketType::kChallenge)) {
+      protocol::ReadChallengeBytes(d, protocol::PacketType::kChallenge, &nonce, &sealed);
+      m->keys = protocol::DeriveConnectionKeys(t.client_to_server_key, t.server_to_client_key,
+                                               r.client_salt, nonce);
+      send(buf, protocol::WriteChallengeResponse(nonce, sealed, buf));
       continue;
     }
-    net::Header h;
-    if (net::ReadHeader(d, false, &h) != net::DropReason::kNone ||
-        h.type != net::PacketType::kWelcome)
+    protocol::Header h;
+    if (protocol::ReadHeader(d, false, &h) != protocol::DropReason::kNone ||
+        h.type != protocol::PacketType::kWelcome)
       continue;
-    const int k = net::OpenEncrypted(d, h, m->keys.server_to_client, plain);
-    net::Welcome w;
-    net::PlaintextCodec codec;
+    const int k = protocol::OpenEncrypted(d, h, m->keys.server_to_client, plain);
+    protocol::Welcome w;
+    protocol::PlaintextCodec codec;
     if (k > 0 && codec.ReadWelcome(std::span(plain, k), &w)) {
       m->connection_id = w.connection_id;
       return true;
@@ -270,9 +270,9 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "net_relay_bench: out of range (see --help)\n");
     return 2;
   }
-  net::InitCrypto();
+  protocol::InitCrypto();
   SetLogLevel(LogLevel::kWarning);
-  const net::Key key = net::RandomKey();
+  const protocol::Key key = protocol::RandomKey();
   server::Config config;
   config.participant_rate = 1e6;  // Measure the relay, not the rate limiter.
   config.participant_burst = 1e6;
@@ -291,7 +291,7 @@ int main(int argc, char** argv) {
     members[i].session = i / static_cast<int>(participants);
     const auto token =
         MakeToken(key, ours.address(), "bench-" + std::to_string(members[i].session),
-                  static_cast<std::uint32_t>(i % participants + 1), net::Role::kPublish, 60);
+                  static_cast<std::uint32_t>(i % participants + 1), protocol::Role::kPublish, 60);
     if (!Handshake(&members[i], token, ours.port())) {
       std::fprintf(stderr, "net_relay_bench: handshake %d failed\n", i);
       return 1;
@@ -307,16 +307,16 @@ int main(int argc, char** argv) {
   }
   // Pregenerate max-size frame datagrams (enough for every run: sequences must never repeat).
   const std::size_t per_member_per_run = static_cast<std::size_t>(packets / total + 1);
-  std::uint8_t payload[net::kMaxFramePayload];
+  std::uint8_t payload[protocol::kMaxFramePayload];
   for (std::size_t i = 0; i < sizeof payload; ++i) payload[i] = static_cast<std::uint8_t>(i);
   auto generate = [&](std::uint64_t first_sequence) {
     std::vector<std::vector<std::vector<std::uint8_t>>> t(total);
-    std::uint8_t buf[net::kMaxDatagramBytes];
+    std::uint8_t buf[protocol::kMaxDatagramBytes];
     for (int i = 0; i < total; ++i) {
       for (std::size_t k = 0; k < per_member_per_run; ++k) {
-        const std::size_t n =
-            net::WriteEncrypted(net::PacketType::kFrame, true, members[i].connection_id,
-                                first_sequence + k, payload, members[i].keys.client_to_server, buf);
+        const std::size_t n = protocol::WriteEncrypted(
+            protocol::PacketType::kFrame, true, members[i].connection_id, first_sequence + k,
+            payload, members[i].keys.client_to_server, buf);
         t[i].emplace_back(buf, buf + n);
       }
     }

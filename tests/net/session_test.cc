@@ -8,7 +8,7 @@ namespace {
 
 using client::Client;
 using client::Event;
-using net::Role;
+using protocol::Role;
 
 class Session : public ServerFixture {
  protected:
@@ -76,7 +76,7 @@ TEST_F(Session, ThreeParticipantsAndViewerSeeEachOtherAndNobodyElse) {
   EXPECT_EQ(counters.frames_received.Get(), pub1.sent() + pub2.sent() + pub3.sent() + pub9.sent());
   // Room frames go to 3 others each; the other session has nobody to relay to.
   EXPECT_EQ(counters.frames_relayed.Get(), 3 * (pub1.sent() + pub2.sent() + pub3.sent()));
-  EXPECT_EQ(counters.drops[static_cast<int>(net::DropReason::kForbidden)].Get(), 0u);
+  EXPECT_EQ(counters.drops[static_cast<int>(protocol::DropReason::kForbidden)].Get(), 0u);
   // Clock offset: server and clients share this machine's steady clock, so the truth is 0 and the
   // estimate's error is bounded by half the round trip of the sample it came from.
   for (Client* c : room) {
@@ -144,7 +144,7 @@ TEST_F(Session, ServerRestartAndReconnect) {
   bool told_stopping = false;
   for (const Event& e : log1)
     told_stopping |=
-        e.kind == Event::kDisconnected && e.reason == net::DisconnectReason::kServerStopping;
+        e.kind == Event::kDisconnected && e.reason == protocol::DisconnectReason::kServerStopping;
   EXPECT_TRUE(told_stopping);
   server::Config config;
   config.listen = "127.0.0.1:" + std::to_string(port);
@@ -178,8 +178,8 @@ TEST_F(Session, NatRebindingKeepsTheSession) {
 }
 
 TEST_F(Session, ExpiredTokenAsksForANewOne) {
-  net::ConnectToken t = Token("room", 1);
-  t.expire_unix_s = net::UnixNowSeconds() - 1;  // The client notices from the public part.
+  protocol::ConnectToken t = Token("room", 1);
+  t.expire_unix_s = protocol::UnixNowSeconds() - 1;  // The client notices from the public part.
   auto c = Connect(t);
   std::vector<Event> log;
   ASSERT_TRUE(WaitFor([&] { return SawEvent(*c, Event::kNeedToken, 1, &log); }, 3000));
@@ -193,25 +193,26 @@ TEST_F(Session, ServerDeniesExpiredTokensAndFullSessions) {
   // (less than the 256-byte request), readable only with the token's server-to-client key.
   const int fd = BindLoopback();
   const sockaddr_in server = Loopback(server_->port());
-  net::TokenRequest r;
+  protocol::TokenRequest r;
   r.server_address = server_->address();
   r.session_name = "room";
   r.participant_id = 5;
   r.ttl_s = 10;
-  const net::ConnectToken old = *net::IssueToken(r, key_, net::UnixNowSeconds() - 100);
-  std::uint8_t buf[net::kMaxDatagramBytes];
-  const net::ConnectionRequest request{old.expire_unix_s, old.nonce, old.sealed, {}};
-  ::sendto(fd, buf, net::WriteConnectionRequest(request, buf), 0,
+  const protocol::ConnectToken old =
+      *protocol::IssueToken(r, key_, protocol::UnixNowSeconds() - 100);
+  std::uint8_t buf[protocol::kMaxDatagramBytes];
+  const protocol::ConnectionRequest request{old.expire_unix_s, old.nonce, old.sealed, {}};
+  ::sendto(fd, buf, protocol::WriteConnectionRequest(request, buf), 0,
            reinterpret_cast<const sockaddr*>(&server), sizeof server);
   pollfd p{fd, POLLIN, 0};
   ASSERT_EQ(::poll(&p, 1, 2000), 1);
   const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
-  ASSERT_EQ(n, static_cast<ssize_t>(net::kDeniedBytes));
-  net::DenyReason reason;
-  net::PlaintextCodec codec;
+  ASSERT_EQ(n, static_cast<ssize_t>(protocol::kDeniedBytes));
+  protocol::DenyReason reason;
+  protocol::PlaintextCodec codec;
   ASSERT_TRUE(codec.ReadDenied(std::span(buf, static_cast<std::size_t>(n)),
                                old.server_to_client_key, &reason));
-  EXPECT_EQ(reason, net::DenyReason::kTokenExpired);
+  EXPECT_EQ(reason, protocol::DenyReason::kTokenExpired);
   EXPECT_FALSE(codec.ReadDenied(std::span(buf, static_cast<std::size_t>(n)),
                                 old.client_to_server_key, &reason));
   ::close(fd);
@@ -233,7 +234,7 @@ TEST_F(Session, ServerDeniesExpiredTokensAndFullSessions) {
         Event e;
         while (c->PollEvent(&e)) log.push_back(e);
         for (const Event& x : log) {
-          if (x.kind == Event::kDenied && x.deny_reason == net::DenyReason::kSessionFull)
+          if (x.kind == Event::kDenied && x.deny_reason == protocol::DenyReason::kSessionFull)
             return true;
         }
         return false;

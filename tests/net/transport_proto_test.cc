@@ -20,7 +20,7 @@
 #include "facecast/protocol/wire.h"
 #include "transport.pb.h"
 
-namespace facecast::net {
+namespace facecast::protocol {
 namespace {
 
 using Bytes = std::vector<std::uint8_t>;
@@ -326,4 +326,4 @@ TEST(TransportProto, WarmCodecAllocatesNothing) {
 }
 
 }  // namespace
-}  // namespace facecast::net
+}  // namespace facecast::protocol

@@ -25,20 +25,21 @@
 namespace facecast::viewer {
 namespace {
 
-net::ConnectToken Token(const net::Key& key, const std::string& address, std::uint32_t id,
-                        net::Role role) {
-  net::TokenRequest request;
+protocol::ConnectToken Token(const protocol::Key& key, const std::string& address, std::uint32_t id,
+                             protocol::Role role) {
+  protocol::TokenRequest request;
   request.server_address = address;
   request.session_name = "viewer-test";
   request.participant_id = id;
   request.role = role;
   request.ttl_s = 600;
-  Result<net::ConnectToken> token = net::IssueToken(request, key, net::UnixNowSeconds());
+  Result<protocol::ConnectToken> token =
+      protocol::IssueToken(request, key, protocol::UnixNowSeconds());
   EXPECT_TRUE(token.ok()) << token.message();
   return *token;
 }
 
-std::unique_ptr<client::Client> Connect(const net::ConnectToken& token) {
+std::unique_ptr<client::Client> Connect(const protocol::ConnectToken& token) {
   client::EngineOptions options;
   options.token = token;
   Result<std::unique_ptr<client::Client>> c = client::Client::Create(options);
@@ -81,9 +82,9 @@ TEST(ViewerSession, ShowsOneAvatarPerPublisherFollowsFramesAndDropsWhoLeaves) {
   std::string why;
   std::unique_ptr<testing::Xvfb> xvfb = testing::Xvfb::Start(&why);
   ASSERT_NE(xvfb, nullptr) << why;
-  ASSERT_TRUE(net::InitCrypto());
+  ASSERT_TRUE(protocol::InitCrypto());
 
-  const net::Key key = net::RandomKey();
+  const protocol::Key key = protocol::RandomKey();
   server::Config config;
   config.listen = "127.0.0.1:0";
   config.key_file = "(in memory)";
@@ -95,8 +96,8 @@ TEST(ViewerSession, ShowsOneAvatarPerPublisherFollowsFramesAndDropsWhoLeaves) {
   const std::string address = "127.0.0.1:" + std::to_string(srv->port());
 
   // Two publishers: 7 opens the jaw, 8 keeps it closed.
-  std::unique_ptr<client::Client> a = Connect(Token(key, address, 7, net::Role::kPublish));
-  std::unique_ptr<client::Client> b = Connect(Token(key, address, 8, net::Role::kPublish));
+  std::unique_ptr<client::Client> a = Connect(Token(key, address, 7, protocol::Role::kPublish));
+  std::unique_ptr<client::Client> b = Connect(Token(key, address, 8, protocol::Role::kPublish));
   ASSERT_TRUE(a && b);
   ASSERT_TRUE(WaitFor(
       [&] {
@@ -123,7 +124,8 @@ TEST(ViewerSession, ShowsOneAvatarPerPublisherFollowsFramesAndDropsWhoLeaves) {
 
   const auto token_path = testing::WriteTemp("viewer.token", "");
   ASSERT_TRUE(
-      net::WriteTokenFile(token_path, Token(key, address, 100, net::Role::kSubscribe)).ok());
+      protocol::WriteTokenFile(token_path, Token(key, address, 100, protocol::Role::kSubscribe))
+          .ok());
   const auto plane = testing::WriteTemp("session_plane.glb", testing::FacePlane::Build().ToGlb());
   const auto both_png = testing::WriteTemp("session_both.png", "");
   const auto one_png = testing::WriteTemp("session_one.png", "");

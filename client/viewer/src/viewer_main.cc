@@ -89,10 +89,10 @@ class Session {
  public:
   static Result<std::unique_ptr<Session>> Open(const std::string& server,
                                                const std::string& token_path) {
-    if (!facecast::net::InitCrypto()) return Status::Error("libsodium failed to initialise");
-    Result<facecast::net::ConnectToken> token = facecast::net::ReadTokenFile(token_path);
+    if (!facecast::protocol::InitCrypto()) return Status::Error("libsodium failed to initialise");
+    Result<facecast::protocol::ConnectToken> token = facecast::protocol::ReadTokenFile(token_path);
     if (!token.ok()) return token.status();
-    if (token->role != facecast::net::Role::kSubscribe) {
+    if (token->role != facecast::protocol::Role::kSubscribe) {
       FACECAST_LOG_WARNING("%s: the token's role is publish; the viewer only subscribes",
                            token_path.c_str());
     }
@@ -123,7 +123,8 @@ class Session {
           // when it may have changed while we were away).
           std::vector<std::uint32_t> ids;
           for (const auto& member : client_->Roster()) {
-            if (member.role == facecast::net::Role::kPublish) ids.push_back(member.participant_id);
+            if (member.role == facecast::protocol::Role::kPublish)
+              ids.push_back(member.participant_id);
           }
           std::vector<std::uint32_t> gone;
           for (const auto& entry : roster->entries()) {
@@ -143,7 +144,7 @@ class Session {
           break;
         }
         case Kind::kJoined:
-          if (event.role != facecast::net::Role::kPublish)
+          if (event.role != facecast::protocol::Role::kPublish)
             break;  // Other viewers have no face to show.
           if (roster->Join(event.participant_id)) {
             FACECAST_LOG_INFO("participant %u joined", event.participant_id);

@@ -6,7 +6,7 @@
 
 #include "facecast/shared/status.h"
 
-namespace facecast::net {
+namespace facecast::protocol {
 
 SourceRateLimiter::SourceRateLimiter(std::size_t buckets, double rate_per_s, double burst,
                                      std::uint64_t hash_key)
@@ -25,4 +25,4 @@ bool SourceRateLimiter::Allow(const std::uint8_t* source, std::size_t size, std:
   return buckets_[h & mask_].Take(now_us);
 }
 
-}  // namespace facecast::net
+}  // namespace facecast::protocol

@@ -10,7 +10,7 @@
 #include "facecast/protocol/wire.h"
 #include "facecast/shared/files.h"
 
-namespace facecast::net {
+namespace facecast::protocol {
 namespace {
 
 bool g_crypto_ready = false;
@@ -294,4 +294,4 @@ std::uint64_t UnixNowSeconds() {
                                         .count());
 }
 
-}  // namespace facecast::net
+}  // namespace facecast::protocol

@@ -8,7 +8,7 @@
 
 #include "transport.pb.h"
 
-namespace facecast::net {
+namespace facecast::protocol {
 namespace {
 
 constexpr std::uint8_t kC2sLabel[12] = {'f', 'a', 'c', 'e', 'c', 'a', 's', 't', '-', 'c', '2', 's'};
@@ -524,4 +524,4 @@ AddressBytes MakeAddressBytes(std::span<const std::uint8_t> ip, bool is_v4, std:
   return a;
 }
 
-}  // namespace facecast::net
+}  // namespace facecast::protocol

@@ -59,7 +59,7 @@ class Client {
   EngineStats stats() const;
 
   // Replaces the token (the "need a new token" path) and connects again with it.
-  void SetToken(const net::ConnectToken& token);
+  void SetToken(const protocol::ConnectToken& token);
   // Sends a disconnect and stops the thread. Idempotent.
   void Close();
   // Testing aid: moves to a new local UDP port as a NAT rebinding would; the session survives.

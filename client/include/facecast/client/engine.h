@@ -27,7 +27,7 @@ namespace facecast::client {
 std::uint64_t SteadyNowUs();
 
 struct EngineOptions {
-  net::ConnectToken token;
+  protocol::ConnectToken token;
   std::string server_override;  // HOST:PORT to use instead of the token's (a proxy in tests).
   JitterOptions jitter;
   int handshake_resend_ms = 100;    // Requests/responses are repeated this often until answered.
@@ -63,16 +63,16 @@ struct Event {
   };
   Kind kind = kConnected;
   std::uint32_t participant_id = 0;
-  net::Role role = net::Role::kPublish;
-  net::DisconnectReason reason = net::DisconnectReason::kClientLeft;
-  net::DenyReason deny_reason = net::DenyReason::kSessionFull;
+  protocol::Role role = protocol::Role::kPublish;
+  protocol::DisconnectReason reason = protocol::DisconnectReason::kClientLeft;
+  protocol::DenyReason deny_reason = protocol::DenyReason::kSessionFull;
   std::uint64_t time_us = 0;
 };
 const char* ToString(Event::Kind kind);
 
 struct Member {
   std::uint32_t participant_id = 0;
-  net::Role role = net::Role::kPublish;
+  protocol::Role role = protocol::Role::kPublish;
 };
 
 struct ClockEstimate {
@@ -110,7 +110,7 @@ class Engine {
   bool Sample(std::uint32_t participant_id, std::uint64_t now_us, Frame* out, SampleState* state);
   bool PollEvent(Event* out);
   void Roster(std::vector<Member>* out) const;
-  void SetToken(const net::ConnectToken& token, std::uint64_t now_us);
+  void SetToken(const protocol::ConnectToken& token, std::uint64_t now_us);
   void Close(std::uint64_t now_us);
   Status Rebind();
   void set_frame_hook(FrameHook hook) { frame_hook_ = std::move(hook); }
@@ -131,13 +131,14 @@ class Engine {
     JitterBuffer buffer;
   };
   void StartConnecting(std::uint64_t now_us);
-  void Disconnected(net::DisconnectReason reason, std::uint64_t now_us);
+  void Disconnected(protocol::DisconnectReason reason, std::uint64_t now_us);
   void Receive(std::uint64_t now_us);
   void HandleDatagram(std::span<const std::uint8_t> d, std::uint64_t now_us);
-  void HandleEncrypted(std::span<const std::uint8_t> d, const net::Header& h, std::uint64_t now_us);
-  void ApplyRoster(const net::RosterMessage& m, std::uint64_t now_us);
+  void HandleEncrypted(std::span<const std::uint8_t> d, const protocol::Header& h,
+                       std::uint64_t now_us);
+  void ApplyRoster(const protocol::RosterMessage& m, std::uint64_t now_us);
   void SendKeepalive(std::uint64_t now_us);
-  void SendEncrypted(net::PacketType type, std::span<const std::uint8_t> plaintext,
+  void SendEncrypted(protocol::PacketType type, std::span<const std::uint8_t> plaintext,
                      std::uint64_t now_us);
   void SendRaw(std::span<const std::uint8_t> bytes);
   void PushEvent(const Event& e);
@@ -151,15 +152,15 @@ class Engine {
   State state_ = State::kClosed;
   std::uint64_t state_since_us_ = 0, wait_until_us_ = 0, last_send_us_ = 0, last_keepalive_us_ = 0,
                 last_stamp_us_ = 0, last_recv_us_ = 0, last_handshake_send_us_ = 0;
-  net::Salt client_salt_{};
-  net::ChallengeNonce challenge_nonce_{};
-  std::array<std::uint8_t, net::kSealedChallengeBytes> challenge_sealed_{};
-  net::ConnectionKeys keys_;
+  protocol::Salt client_salt_{};
+  protocol::ChallengeNonce challenge_nonce_{};
+  std::array<std::uint8_t, protocol::kSealedChallengeBytes> challenge_sealed_{};
+  protocol::ConnectionKeys keys_;
   std::uint16_t connection_id_ = 0;
   std::uint8_t own_slot_ = 0;
   std::uint64_t timeout_us_ = 5'000'000;
   std::uint64_t send_sequence_ = 1;
-  net::ReplayWindow replay_;
+  protocol::ReplayWindow replay_;
   std::uint16_t next_control_id_ = 0;
   std::vector<Slot> slots_;
   std::array<Event, kEventQueue> events_{};
@@ -169,11 +170,11 @@ class Engine {
   ClockEstimate clock_;
   EngineStats stats_;
   FrameHook frame_hook_;
-  std::array<std::uint8_t, net::kMaxDatagramBytes + 1> recv_buffer_{};
-  std::array<std::uint8_t, net::kMaxDatagramBytes> plain_{};
-  std::array<std::uint8_t, net::kMaxDatagramBytes> send_buffer_{};
-  std::array<std::uint8_t, net::kMaxDatagramBytes> control_plain_{};  // Plaintexts we write.
-  net::PlaintextCodec codec_;  // Reused protobuf messages: no allocation once warm.
+  std::array<std::uint8_t, protocol::kMaxDatagramBytes + 1> recv_buffer_{};
+  std::array<std::uint8_t, protocol::kMaxDatagramBytes> plain_{};
+  std::array<std::uint8_t, protocol::kMaxDatagramBytes> send_buffer_{};
+  std::array<std::uint8_t, protocol::kMaxDatagramBytes> control_plain_{};  // Plaintexts we write.
+  protocol::PlaintextCodec codec_;  // Reused protobuf messages: no allocation once warm.
 };
 
 }  // namespace facecast::client

@@ -38,7 +38,7 @@ class Counter {
 
 struct Counters {
   Counter packets_in, bytes_in, packets_out, bytes_out;
-  std::array<Counter, net::kDropReasonCount> drops;  // Indexed by net::DropReason.
+  std::array<Counter, protocol::kDropReasonCount> drops;  // Indexed by protocol::DropReason.
   Counter frames_received, frames_relayed;
   Counter challenges_sent, denied_sent, connections_accepted, connections_replaced;
   Counter disconnects, timeouts, address_changes, control_sent, control_retransmits;
@@ -55,7 +55,7 @@ struct Counters {
 class Server {
  public:
   // Binds the UDP socket (and the metrics port when configured). `key` is the shared token key.
-  static Result<std::unique_ptr<Server>> Create(const Config& config, const net::Key& key);
+  static Result<std::unique_ptr<Server>> Create(const Config& config, const protocol::Key& key);
   ~Server();
   Server(const Server&) = delete;
   Server& operator=(const Server&) = delete;

@@ -13,7 +13,7 @@
 #include <cstdint>
 #include <vector>
 
-namespace facecast::net {
+namespace facecast::protocol {
 
 class TokenBucket {
  public:
@@ -65,4 +65,4 @@ class SourceRateLimiter {
   std::uint64_t key_;
 };
 
-}  // namespace facecast::net
+}  // namespace facecast::protocol

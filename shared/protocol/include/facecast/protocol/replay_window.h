@@ -10,7 +10,7 @@
 #include <array>
 #include <cstdint>
 
-namespace facecast::net {
+namespace facecast::protocol {
 
 class ReplayWindow {
  public:
@@ -52,4 +52,4 @@ class ReplayWindow {
   bool any_ = false;
 };
 
-}  // namespace facecast::net
+}  // namespace facecast::protocol

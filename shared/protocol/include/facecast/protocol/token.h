@@ -19,7 +19,7 @@
 
 #include "facecast/shared/status.h"
 
-namespace facecast::net {
+namespace facecast::protocol {
 
 inline constexpr std::size_t kKeyBytes = 32;
 inline constexpr std::size_t kTokenNonceBytes = 24;  // XChaCha20-Poly1305 nonce.
@@ -118,4 +118,4 @@ Result<ConnectToken> ReadTokenFile(const std::filesystem::path& path);
 
 std::uint64_t UnixNowSeconds();
 
-}  // namespace facecast::net
+}  // namespace facecast::protocol

@@ -25,7 +25,7 @@
 #include "facecast/protocol/token.h"
 #include "facecast/shared/frame_codec.h"
 
-namespace facecast::net {
+namespace facecast::protocol {
 
 enum class PacketType : std::uint8_t {
   kConnectionRequest = 0,  // client -> server, plaintext, exactly kConnectionRequestBytes
@@ -295,4 +295,4 @@ class PlaintextCodec {
 // AddressBytes for an IPv4 (mapped) or IPv6 address and port.
 AddressBytes MakeAddressBytes(std::span<const std::uint8_t> ip, bool is_v4, std::uint16_t port);
 
-}  // namespace facecast::net
+}  // namespace facecast::protocol
