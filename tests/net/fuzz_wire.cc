@@ -3,11 +3,11 @@
 #include <cstring>
 #include <vector>
 
-#include "facecast/server/token.h"
-#include "facecast/server/wire.h"
+#include "facecast/protocol/token.h"
+#include "facecast/protocol/wire.h"
 #include "facecast/shared/status.h"
 
-using namespace facecast::net;
+using namespace facecast::protocol;
 
 namespace {
 const Key& FixedKey() {

@@ -10,12 +10,12 @@
 #include <string>
 #include <vector>
 
-#include "facecast/server/token.h"
-#include "facecast/server/wire.h"
+#include "facecast/protocol/token.h"
+#include "facecast/protocol/wire.h"
 #include "facecast/shared/frame_codec.h"
 #include "transport.pb.h"
 
-namespace facecast::net {
+namespace facecast::protocol {
 namespace {
 
 template <std::size_t N>
@@ -235,4 +235,4 @@ TEST(TransportVectors, PlaintextsAreTheDocumentedProtobufMessages) {
 }
 
 }  // namespace
-}  // namespace facecast::net
+}  // namespace facecast::protocol

@@ -16,11 +16,11 @@
 #include <vector>
 
 #include "counting_allocator.h"
-#include "facecast/server/token.h"
-#include "facecast/server/wire.h"
+#include "facecast/protocol/token.h"
+#include "facecast/protocol/wire.h"
 #include "transport.pb.h"
 
-namespace facecast::net {
+namespace facecast::protocol {
 namespace {
 
 using Bytes = std::vector<std::uint8_t>;
@@ -326,4 +326,4 @@ TEST(TransportProto, WarmCodecAllocatesNothing) {
 }
 
 }  // namespace
-}  // namespace facecast::net
+}  // namespace facecast::protocol

@@ -24,7 +24,7 @@
 
 #include "facecast/client/engine.h"
 #include "facecast/client/jitter_buffer.h"
-#include "facecast/server/token.h"
+#include "facecast/protocol/token.h"
 #include "facecast/shared/frame.h"
 #include "facecast/shared/status.h"
 
@@ -59,7 +59,7 @@ class Client {
   EngineStats stats() const;
 
   // Replaces the token (the "need a new token" path) and connects again with it.
-  void SetToken(const net::ConnectToken& token);
+  void SetToken(const protocol::ConnectToken& token);
   // Sends a disconnect and stops the thread. Idempotent.
   void Close();
   // Testing aid: moves to a new local UDP port as a NAT rebinding would; the session survives.

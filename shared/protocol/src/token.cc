@@ -1,4 +1,4 @@
-#include "facecast/server/token.h"
+#include "facecast/protocol/token.h"
 
 #include <sodium.h>
 #include <sys/stat.h>
@@ -7,10 +7,10 @@
 #include <cstdio>
 #include <cstring>
 
-#include "facecast/server/wire.h"
+#include "facecast/protocol/wire.h"
 #include "facecast/shared/files.h"
 
-namespace facecast::net {
+namespace facecast::protocol {
 namespace {
 
 bool g_crypto_ready = false;
@@ -294,4 +294,4 @@ std::uint64_t UnixNowSeconds() {
                                         .count());
 }
 
-}  // namespace facecast::net
+}  // namespace facecast::protocol
