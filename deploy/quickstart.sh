@@ -24,6 +24,6 @@ cmake --build build
 if [ "$job" = demo ]; then
   exec deploy/demo.sh
 fi
-# The default run excludes the `slow` label.
+# The default run excludes the `slow` and `lint` labels (README: Building and testing by hand).
 cd build
-exec ctest --output-on-failure --label-exclude slow --timeout 300 -j2
+exec ctest --output-on-failure --label-exclude 'slow|lint' --timeout 300 -j2

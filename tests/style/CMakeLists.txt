@@ -1,6 +1,8 @@
 # Style that holds by itself: every C++ file is as clang-format makes it (unit, default run), and
-# clang-tidy with the checks .clang-tidy names finds nothing in the files the last commit changed
-# (label `lint`). clang-format 14 is what Debian 12 ships and deploy/install-deps.sh installs.
+# clang-tidy with the checks .clang-tidy names finds nothing in the files changed since
+# FACECAST_TIDY_BASE (default: the last commit). The lint test has its own label, `lint`, outside the
+# default run: clang-tidy takes 5-40 s a file here, so a merge would cost many minutes. Run it before
+# merging a branch: FACECAST_TIDY_BASE=main ctest --test-dir build -L lint clang-format 14 is what Debian 12 ships and deploy/install-deps.sh installs.
 find_program(FACECAST_CLANG_FORMAT NAMES clang-format-14 clang-format)
 find_program(FACECAST_CLANG_TIDY NAMES clang-tidy-14 clang-tidy)
 if(NOT FACECAST_CLANG_FORMAT)
