@@ -16,11 +16,8 @@
 #include <thread>
 #include <vector>
 
-#ifdef FACECAST_VIEWER_HAS_CLIENT
 #include "facecast/client/client.h"
 #include "facecast/protocol/token.h"
-#endif
-
 #include "facecast/shared/channels.h"
 #include "facecast/shared/flags.h"
 #include "facecast/shared/log.h"
@@ -83,7 +80,6 @@ struct Shown {
   fv::MorphHandle morph;  // This frame's place in the GPU morph atlas.
 };
 
-#ifdef FACECAST_VIEWER_HAS_CLIENT
 // A subscribe-only member of a live session: roster events in, jitter-buffered frames out.
 class Session {
  public:
@@ -180,7 +176,6 @@ class Session {
   Session() = default;
   std::unique_ptr<facecast::client::Client> client_;
 };
-#endif
 
 struct Input {
   fv::OrbitCamera camera;
@@ -344,13 +339,6 @@ int Run(const Options& options, bool frames_given) {
       return Fail(s);
   }
   const bool live = !options.server.empty();
-#ifndef FACECAST_VIEWER_HAS_CLIENT
-  if (live) {
-    return Fail(Status::Error(
-        "--server: this build has no client library (client/include/facecast/client/); "
-        "use --play COEFFS.csv or --set name=value"));
-  }
-#endif
 
   std::vector<std::string> avatar_paths =
       options.avatars.empty() ? DefaultAvatars() : options.avatars;
@@ -381,14 +369,12 @@ int Run(const Options& options, bool frames_given) {
     FACECAST_LOG_INFO("%s: %zu rows, %.2f s", options.play.c_str(), playback->row_count(),
                       playback->duration());
   }
-#ifdef FACECAST_VIEWER_HAS_CLIENT
   std::unique_ptr<Session> session;
   if (live) {
     Result<std::unique_ptr<Session>> opened = Session::Open(options.server, options.token);
     if (!opened.ok()) return Fail(opened.status());
     session = std::move(opened).value();
   }
-#endif
 
   fv::WindowOptions window_options;
   window_options.width = width;
@@ -487,7 +473,6 @@ int Run(const Options& options, bool frames_given) {
     const double dt = frames_given && !live ? (frame == 0 ? 0.0 : fixed_dt) : wall - previous_wall;
     previous_wall = wall;
     if (!input.paused) clock += dt;
-#ifdef FACECAST_VIEWER_HAS_CLIENT
     if (session && session->Poll(&roster)) {
       rebuild_from_roster();
       if (!input.camera_moved) {
@@ -497,7 +482,6 @@ int Run(const Options& options, bool frames_given) {
         input.initial = input.camera;
       }
     }
-#endif
     channels.fill(0.0f);
     if (playback) playback->Sample(clock, !options.no_loop, &channels);
 
@@ -517,7 +501,6 @@ int Run(const Options& options, bool frames_given) {
       facecast::HeadPose head = pinned_head ? *pinned_head : facecast::HeadPose{};
       facecast::HeadPose reference;
       std::copy(channels.begin(), channels.end(), sources.begin());
-#ifdef FACECAST_VIEWER_HAS_CLIENT
       if (session) {
         fv::ParticipantRoster::Entry& entry = roster.entries()[static_cast<std::size_t>(i)];
         if (session->Sample(s.participant_id, &frame_in))
@@ -528,7 +511,6 @@ int Run(const Options& options, bool frames_given) {
           reference = entry.reference;
         }
       }
-#endif
       for (const auto& [channel, value] : pins) sources[static_cast<std::size_t>(channel)] = value;
       std::fill(sources.begin() + fv::kFirstEyeSource, sources.end(), 0.0f);
       if (input.eyes) s.eyes->Update(input.paused ? 0.0 : dt, &sources);
