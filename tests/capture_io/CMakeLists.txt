@@ -1,0 +1,14 @@
+# Tests of the live sensor inputs: the serial strain board (capture/strain/README.md, "Serial strain
+# board"), the pose datagram (capture/pose/README.md) and the OpenNI2 RGB-D source
+# (capture/face/README.md).
+facecast_add_gtest(NAME capture_io_serial_line_test LABEL unit
+  SOURCES serial_line_test.cc
+  LIBS facecast::capture_strain)
+facecast_add_gtest(NAME capture_io_serial_reader_test LABEL integration
+  SOURCES serial_reader_test.cc
+  LIBS facecast::capture_strain)
+facecast_add_gtest(NAME capture_io_allocation_test LABEL unit
+  SOURCES allocation_test.cc
+  LIBS facecast::capture_strain facecast_counting_allocator)
+facecast_add_fuzzer(NAME capture_io_serial_line_fuzz SOURCES serial_line_fuzz.cc
+  LIBS facecast::capture_strain)
