@@ -7,8 +7,13 @@ facecast_add_gtest(NAME capture_io_serial_line_test LABEL unit
 facecast_add_gtest(NAME capture_io_serial_reader_test LABEL integration
   SOURCES serial_reader_test.cc
   LIBS facecast::capture_strain)
+facecast_add_gtest(NAME capture_io_pose_test LABEL unit
+  SOURCES pose_test.cc
+  LIBS facecast::capture_pose)
 facecast_add_gtest(NAME capture_io_allocation_test LABEL unit
   SOURCES allocation_test.cc
-  LIBS facecast::capture_strain facecast_counting_allocator)
+  LIBS facecast::capture_strain facecast::capture_pose facecast_counting_allocator)
 facecast_add_fuzzer(NAME capture_io_serial_line_fuzz SOURCES serial_line_fuzz.cc
   LIBS facecast::capture_strain)
+facecast_add_fuzzer(NAME capture_io_pose_datagram_fuzz SOURCES pose_datagram_fuzz.cc
+  LIBS facecast::capture_pose)

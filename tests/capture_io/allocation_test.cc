@@ -9,6 +9,7 @@
 #include <string>
 
 #include "counting_allocator.h"
+#include "facecast/capture/pose/receiver.h"
 #include "facecast/capture/strain/serial_board.h"
 #include "facecast/capture/strain/serial_line.h"
 #include "facecast/capture/strain/serial_reader.h"
@@ -49,6 +50,32 @@ TEST(CaptureIoAllocationTest, SerialReceiveAllocatesNothing) {
   }
   EXPECT_EQ(received, 200);
   EXPECT_GE((*reader)->stats().checksum_failures, 19u);
+  EXPECT_EQ(counted, 0);
+  SetLogLevel(LogLevel::kInfo);
+}
+
+TEST(CaptureIoAllocationTest, PosePollAndReceiveAllocateNothing) {
+  SetLogLevel(LogLevel::kError);
+  auto receiver = pose::PoseReceiver::Open({});
+  ASSERT_TRUE(receiver.ok()) << receiver.message();
+  auto sender = pose::PoseSender::Open("127.0.0.1:" + std::to_string((*receiver)->port()));
+  ASSERT_TRUE(sender.ok()) << sender.message();
+  pose::PoseDatagram pose;
+  pose::PoseSample sample;
+  ASSERT_TRUE((*sender)->Send(pose).ok());
+  ASSERT_TRUE((*receiver)->Receive(milliseconds(1000), &sample));  // Warm-up.
+  const std::array<std::uint8_t, 5> junk = {1, 2, 3, 4, 5};
+  long counted = 0;
+  for (int round = 0; round < 50; ++round) {
+    ASSERT_TRUE((*sender)->Send(pose).ok());
+    ASSERT_TRUE((*sender)->SendRaw(junk).ok());
+    const long before = testing::AllocationCount();
+    (*receiver)->Receive(milliseconds(1000), &sample);
+    (*receiver)->Poll();
+    (*receiver)->Latest(&sample);
+    counted += testing::AllocationCount() - before;
+  }
+  EXPECT_EQ((*receiver)->stats().accepted, 51u);
   EXPECT_EQ(counted, 0);
   SetLogLevel(LogLevel::kInfo);
 }
