@@ -9,6 +9,8 @@ packages=(
   # Libraries
   libeigen3-dev libopencv-dev libasio-dev libprotobuf-dev protobuf-compiler
   libtinygltf-dev nlohmann-json3-dev libstb-dev libglfw3-dev libglm-dev libsodium-dev
+  # RGB-D cameras (PrimeSense, Asus Xtion, Orbbec Astra) and .oni recordings through OpenNI2
+  libopenni2-dev
   # Tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
   # Headless GL for the viewer's tests and the demo's screenshot: Xvfb with Mesa's software renderer

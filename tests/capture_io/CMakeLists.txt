@@ -17,3 +17,9 @@ facecast_add_fuzzer(NAME capture_io_serial_line_fuzz SOURCES serial_line_fuzz.cc
   LIBS facecast::capture_strain)
 facecast_add_fuzzer(NAME capture_io_pose_datagram_fuzz SOURCES pose_datagram_fuzz.cc
   LIBS facecast::capture_pose)
+if(OPENNI2_INCLUDE_DIR AND OPENNI2_LIBRARY)
+  facecast_add_gtest(NAME capture_io_openni2_test LABEL integration
+    SOURCES openni2_test.cc
+    LIBS facecast::capture_face ${OPENNI2_LIBRARY})
+  target_include_directories(capture_io_openni2_test SYSTEM PRIVATE ${OPENNI2_INCLUDE_DIR})
+endif()

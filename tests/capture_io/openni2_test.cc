@@ -1,0 +1,211 @@
+// OpenNi2Source (capture/face/README.md, "OpenNI2 cameras") through libopenni2 itself. Without a
+// camera on this machine the tests use what OpenNI2 ships: "no device" must say so; OpenNI2's
+// Dummy driver (libDummyDevice, a real driver loaded by the library) draws a known pattern, which
+// the frames must reproduce pixel for pixel (depth units, stride, RGB -> BGR, timestamps); and a
+// .oni recording made from it with openni::Recorder must open as a recording.
+#include <OpenNI.h>
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <iostream>
+#include <thread>
+
+#include "facecast/capture/face/openni2_source.h"
+
+namespace facecast::capture::face {
+namespace {
+
+#define SKIP_WITHOUT_OPENNI2() \
+  if (!HaveOpenNi2()) GTEST_SKIP() << "this build has no OpenNI2"
+
+int DeviceCount() {
+  openni::OpenNI::initialize();
+  openni::Array<openni::DeviceInfo> devices;
+  openni::OpenNI::enumerateDevices(&devices);
+  return devices.getSize();
+}
+
+Result<std::unique_ptr<OpenNi2Source>> OpenDummy() {
+  OpenNi2Options options;
+  options.uri = "Dummy";
+  return OpenNi2Source::Open(options);
+}
+
+TEST(OpenNi2SourceTest, SaysSoWhenThereIsNoDevice) {
+  if (!HaveOpenNi2()) {
+    auto source = OpenOpenNi2Source("");
+    ASSERT_FALSE(source.ok());
+    EXPECT_NE(source.message().find("this build has no OpenNI2"), std::string::npos);
+    return;
+  }
+  if (DeviceCount() > 0) GTEST_SKIP() << "an OpenNI2 device is plugged in";
+  auto source = OpenOpenNi2Source("");
+  ASSERT_FALSE(source.ok());
+  EXPECT_NE(source.message().find("OpenNI2: no RGB-D device found"), std::string::npos)
+      << source.message();
+  EXPECT_NE(source.message().find("--rgbd synthetic"), std::string::npos) << source.message();
+}
+
+TEST(OpenNi2SourceTest, NamesAUriOrFileThatDoesNotOpen) {
+  SKIP_WITHOUT_OPENNI2();
+  auto missing = OpenOpenNi2Source("/nonexistent/facecast/take.oni");
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.message().find("no such recording: /nonexistent/facecast/take.oni"),
+            std::string::npos)
+      << missing.message();
+  auto bad = OpenOpenNi2Source("1d27/0601@99/99");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.message().find("cannot open '1d27/0601@99/99'"), std::string::npos)
+      << bad.message();
+}
+
+// The Dummy driver's frames (OpenNI2's Source/Drivers/DummyDevice): depth frame k (timestamp
+// k·33 ms) has row 0 at 2000 mm and a disc of radius √70 around (k−1, k−1) with depth
+// 1000 + 3·(x − y) mm; colour has pixel (0, 0) pure blue and a disc around (160 − 3(j−1),
+// 120 + (j−1)) coloured r = 255·x/320, g = 255·y/240, b = 255·(320 − x)/320.
+TEST(OpenNi2SourceTest, DummyDeviceFramesMatchTheDriversPattern) {
+  SKIP_WITHOUT_OPENNI2();
+  auto source = OpenDummy();
+  if (!source.ok()) GTEST_SKIP() << "OpenNI2's Dummy driver is not installed: " << source.message();
+  const OpenNi2Source& s = **source;
+  EXPECT_EQ(s.info().uri, "Dummy");
+  EXPECT_FALSE(s.info().playback);
+  EXPECT_FALSE(s.info().registered);  // The Dummy driver has no registration.
+  EXPECT_TRUE(s.info().assumed_fov);  // ... and no field of view.
+  const CameraIntrinsics& k = s.intrinsics();
+  EXPECT_EQ(k.width, 320);
+  EXPECT_EQ(k.height, 240);
+  EXPECT_NEAR(k.fx, 160.0 / std::tan(29.0 * M_PI / 180.0), 1e-9);
+  EXPECT_NEAR(k.fy, 120.0 / std::tan(22.5 * M_PI / 180.0), 1e-9);
+  EXPECT_DOUBLE_EQ(k.depth_unit_m, 0.001);
+
+  RgbdFrame frame;
+  double last_time = -1.0;
+  int disc_frames = 0;
+  for (int n = 0; n < 8; ++n) {
+    bool end = false;
+    const Status status = (*source)->Next(&frame, &end);
+    ASSERT_TRUE(status.ok()) << status.message();
+    ASSERT_FALSE(end);
+    ASSERT_EQ(frame.depth.type(), CV_16UC1);
+    ASSERT_EQ(frame.color.type(), CV_8UC3);
+    ASSERT_EQ(frame.depth.size(), cv::Size(320, 240));
+    ASSERT_EQ(frame.color.size(), cv::Size(320, 240));
+    EXPECT_GT(frame.time_s, last_time);
+    last_time = frame.time_s;
+    const double index = frame.time_s / 0.033;
+    ASSERT_NEAR(index, std::round(index), 1e-6) << frame.time_s;
+    const int f = static_cast<int>(std::round(index));
+    for (int x = 0; x < 320; ++x) ASSERT_EQ(frame.depth.at<std::uint16_t>(0, x), 2000) << x;
+    const int c = f - 1;  // The depth disc's centre, while it has not bounced (f < 240).
+    if (c >= 3) {
+      ++disc_frames;
+      EXPECT_EQ(frame.depth.at<std::uint16_t>(c, c), 1000);
+      EXPECT_EQ(frame.depth.at<std::uint16_t>(c, c + 2), 1006);  // (row, col): x − y = 2.
+      EXPECT_EQ(frame.depth.at<std::uint16_t>(c + 2, c), 994);
+      EXPECT_EQ(frame.depth.at<std::uint16_t>(c + 9, c), 0);  // Outside the disc.
+    }
+    EXPECT_EQ(frame.depth.at<std::uint16_t>(200, 300), 0);
+
+    // Colour: BGR order, pixel (0, 0) blue; every other lit pixel has the formula's colour.
+    EXPECT_EQ(frame.color.at<cv::Vec3b>(0, 0), cv::Vec3b(255, 0, 0));
+    int lit = 0;
+    double sx = 0;
+    double sy = 0;
+    for (int y = 0; y < 240; ++y) {
+      for (int x = 0; x < 320; ++x) {
+        if (x == 0 && y == 0) continue;
+        const cv::Vec3b bgr = frame.color.at<cv::Vec3b>(y, x);
+        if (bgr == cv::Vec3b(0, 0, 0)) continue;
+        ++lit;
+        sx += x;
+        sy += y;
+        const auto channel = [](double value) {
+          return static_cast<std::uint8_t>(static_cast<int>(value));
+        };
+        ASSERT_EQ(bgr[2], channel(255 * (x / 320.0))) << x << "," << y;
+        ASSERT_EQ(bgr[1], channel(255 * (y / 240.0))) << x << "," << y;
+        ASSERT_EQ(bgr[0], channel(255 * ((320 - x) / 320.0))) << x << "," << y;
+      }
+    }
+    // A whole disc (|d|² < 70: 221 integer points), where the drawing has not left the image,
+    // centred on the driver's path.
+    if (lit == 221) {
+      const int cx = static_cast<int>(std::lround(sx / lit));
+      const int cy = static_cast<int>(std::lround(sy / lit));
+      EXPECT_EQ(160 - cx, 3 * (cy - 120)) << cx << "," << cy;
+    }
+  }
+  EXPECT_GE(disc_frames, 5);
+}
+
+TEST(OpenNi2SourceTest, AnOniRecordingOpensAsARecording) {
+  SKIP_WITHOUT_OPENNI2();
+  const auto path = std::filesystem::temp_directory_path() /
+                    ("facecast_openni2_" + std::to_string(::getpid()) + ".oni");
+  {
+    // Record ten frames of the Dummy device with OpenNI2's own Recorder.
+    openni::OpenNI::initialize();
+    openni::Device device;
+    if (device.open("Dummy") != openni::STATUS_OK) GTEST_SKIP() << "no Dummy driver";
+    openni::VideoStream depth;
+    openni::VideoStream color;
+    ASSERT_EQ(depth.create(device, openni::SENSOR_DEPTH), openni::STATUS_OK);
+    ASSERT_EQ(color.create(device, openni::SENSOR_COLOR), openni::STATUS_OK);
+    ASSERT_EQ(depth.start(), openni::STATUS_OK);
+    ASSERT_EQ(color.start(), openni::STATUS_OK);
+    openni::Recorder recorder;
+    ASSERT_EQ(recorder.create(path.c_str()), openni::STATUS_OK);
+    ASSERT_EQ(recorder.attach(depth), openni::STATUS_OK);
+    ASSERT_EQ(recorder.attach(color), openni::STATUS_OK);
+    ASSERT_EQ(recorder.start(), openni::STATUS_OK);
+    for (int i = 0; i < 10; ++i) {
+      openni::VideoFrameRef frame;
+      ASSERT_EQ(depth.readFrame(&frame), openni::STATUS_OK);
+    }
+    recorder.stop();
+    recorder.destroy();
+    depth.stop();
+    color.stop();
+    // The Dummy driver's stop() does not join its drawing thread (see openni2_source.cc).
+    std::this_thread::sleep_for(std::chrono::milliseconds(150));
+    depth.destroy();
+    color.destroy();
+    device.close();
+  }
+  ASSERT_GT(std::filesystem::file_size(path), 100000u);
+
+  OpenNi2Options options;
+  options.uri = path.string();
+  options.frame_timeout = std::chrono::milliseconds(1500);
+  auto source = OpenNi2Source::Open(options);
+  ASSERT_TRUE(source.ok()) << source.message();
+  EXPECT_TRUE((*source)->info().playback);
+  EXPECT_GE((*source)->info().recorded_frames, 5);
+  EXPECT_LE((*source)->info().recorded_frames, 11);
+  EXPECT_EQ((*source)->intrinsics().width, 320);
+  EXPECT_EQ((*source)->intrinsics().height, 240);
+  // Debian 12's libOniFile (OpenNI2 2.2.0.33) opens such a recording and counts its frames but
+  // delivers none of them (its player thread never hands a frame to the stream; seeking hangs
+  // too). When a frame does come it must be the Dummy's; when none comes, Next must say so within
+  // the timeout instead of hanging.
+  RgbdFrame frame;
+  bool end = false;
+  const Status status = (*source)->Next(&frame, &end);
+  if (status.ok()) {
+    ASSERT_FALSE(end);
+    EXPECT_EQ(frame.depth.at<std::uint16_t>(0, 5), 2000);
+    std::cout << "libOniFile played the recording back\n";
+  } else {
+    EXPECT_NE(status.message().find("no depth frame from"), std::string::npos) << status.message();
+    EXPECT_NE(status.message().find("within 1500 ms"), std::string::npos) << status.message();
+    std::cout << "libOniFile delivered no frame: " << status.message() << "\n";
+  }
+  source->reset();
+  std::filesystem::remove(path);
+}
+
+}  // namespace
+}  // namespace facecast::capture::face
