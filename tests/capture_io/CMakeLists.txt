@@ -23,3 +23,7 @@ if(OPENNI2_INCLUDE_DIR AND OPENNI2_LIBRARY)
     LIBS facecast::capture_face ${OPENNI2_LIBRARY})
   target_include_directories(capture_io_openni2_test SYSTEM PRIVATE ${OPENNI2_INCLUDE_DIR})
 endif()
+facecast_add_gtest(NAME capture_io_serial_board_cli_test LABEL integration
+  SOURCES serial_board_cli_test.cc
+  LIBS facecast::capture_strain)
+add_dependencies(capture_io_serial_board_cli_test facecast-capture)

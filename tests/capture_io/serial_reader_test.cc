@@ -328,15 +328,44 @@ TEST(SerialReaderTest, SurvivesTheBoardDisappearingAndReopensWhenItIsBack) {
   std::filesystem::remove(tmp);
   std::filesystem::create_symlink(again->device_path(), tmp);
   std::filesystem::rename(tmp, link);
-  again->set_next_sequence(0);
-  ASSERT_TRUE(again->SendSample(5, TestVolts(5)).ok());
-  ASSERT_TRUE(reader->Receive(milliseconds(2000), &sample));
+  // The reader flushes what was buffered before it reopened (and forgets the old board's scale),
+  // so the board keeps sending header and sample until a sample comes through.
+  bool received = false;
+  for (int k = 0; k < 100 && !received; ++k) {
+    ASSERT_TRUE(again->SendHeader().ok());
+    ASSERT_TRUE(again->SendSample(static_cast<std::uint64_t>(k), TestVolts(k)).ok());
+    received = reader->Receive(milliseconds(30), &sample);
+  }
+  ASSERT_TRUE(received);
   EXPECT_TRUE(reader->connected());
-  EXPECT_EQ(sample.device_time_us, 5u);
+  EXPECT_NEAR(sample.volts(3), TestVolts(static_cast<int>(sample.device_time_us))(3), 1e-8);
   EXPECT_EQ(reader->stats().reconnects, 1u);
   EXPECT_EQ(reader->stats().restarts, 0u);  // A new board's sequence is not a restart.
   EXPECT_TRUE(log.Contains("is back")) << log.All();
   std::filesystem::remove_all(dir);
+}
+
+TEST(SerialReaderTest, DiscardsWhatWasBufferedBeforeItOpened) {
+  auto board = Board();
+  ASSERT_TRUE(board->SendSample(1, TestVolts(1)).ok());  // Nobody listening yet.
+  auto reader = Reader(board->device_path());
+  StrainSample sample;
+  EXPECT_FALSE(reader->Receive(milliseconds(100), &sample));
+  EXPECT_EQ(reader->stats().datagrams, 0u);  // Not even the header got through.
+  ASSERT_TRUE(board->SendHeader().ok());
+  ASSERT_TRUE(board->SendSample(2, TestVolts(2)).ok());
+  ASSERT_TRUE(reader->Receive(milliseconds(2000), &sample));
+  EXPECT_EQ(sample.device_time_us, 2u);
+}
+
+TEST(SerialReaderTest, AFullTerminalLosesBytesInsteadOfBlockingWhenAsked) {
+  SerialBoardOptions options;
+  options.drop_when_full = true;
+  auto board = Board(options);
+  for (int k = 0; k < 5000; ++k) {
+    ASSERT_TRUE(board->SendSample(static_cast<std::uint64_t>(k), TestVolts(k)).ok());
+  }
+  EXPECT_GT(board->dropped_bytes(), 0u);
 }
 
 TEST(SerialReaderTest, OpenSaysWhyItCannot) {

@@ -1,5 +1,6 @@
 #include "facecast/capture/strain/serial_board.h"
 
+#include <fcntl.h>
 #include <pty.h>
 #include <termios.h>
 #include <unistd.h>
@@ -39,6 +40,7 @@ Result<std::unique_ptr<SimulatedSerialBoard>> SimulatedSerialBoard::Open(
     return Status::Error(std::string("simulated serial board: openpty failed: ") +
                          std::strerror(errno));
   }
+  if (options.drop_when_full) ::fcntl(master, F_SETFL, ::fcntl(master, F_GETFL) | O_NONBLOCK);
   return std::unique_ptr<SimulatedSerialBoard>(
       new SimulatedSerialBoard(master, slave, name.data(), options));
 }
@@ -55,6 +57,10 @@ Status SimulatedSerialBoard::SendRaw(std::string_view bytes) {
     const ssize_t n = ::write(master_fd_, bytes.data(), bytes.size());
     if (n < 0) {
       if (errno == EINTR) continue;
+      if (errno == EAGAIN && options_.drop_when_full) {
+        dropped_bytes_ += bytes.size();
+        return Status::Ok();
+      }
       return Status::Error(std::string("simulated serial board: write failed: ") +
                            std::strerror(errno));
     }

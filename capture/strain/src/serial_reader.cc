@@ -1,6 +1,7 @@
 #include "facecast/capture/strain/serial_reader.h"
 
 #include <poll.h>
+#include <termios.h>
 
 #include <algorithm>
 #include <array>
@@ -51,6 +52,9 @@ asio::error_code OpenPort(asio::serial_port* port, const std::string& path, unsi
   if (!ec) {
     port->set_option(serial_port_base::flow_control(serial_port_base::flow_control::none), ec);
   }
+  // Whatever the kernel buffered before we opened is old: a live reader starts with what comes
+  // now.
+  if (!ec) ::tcflush(port->native_handle(), TCIFLUSH);
   if (ec) {
     asio::error_code ignored;
     port->close(ignored);

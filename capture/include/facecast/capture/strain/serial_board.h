@@ -24,6 +24,10 @@ struct SerialBoardOptions {
   int rate_hz = 100;
   // A $FCH header before the first sample and then every this many samples (0: only the first).
   int header_every = 100;
+  // Like a UART that nobody listens to: when the terminal's buffer is full, bytes are lost
+  // (counted in dropped_bytes()) instead of the writer blocking. For a board left running without
+  // a reader; the tests keep the default, blocking writes.
+  bool drop_when_full = false;
 };
 
 class SimulatedSerialBoard {
@@ -50,6 +54,7 @@ class SimulatedSerialBoard {
   // The board disappears: both ends of the pty close, as when a USB device is unplugged.
   void Unplug();
   bool plugged() const { return master_fd_ >= 0; }
+  std::uint64_t dropped_bytes() const { return dropped_bytes_; }
 
  private:
   SimulatedSerialBoard(int master_fd, int slave_fd, std::string device_path,
@@ -60,6 +65,7 @@ class SimulatedSerialBoard {
   std::string device_path_;
   std::uint32_t next_sequence_ = 0;
   std::uint64_t samples_sent_ = 0;
+  std::uint64_t dropped_bytes_ = 0;
 };
 
 }  // namespace facecast::capture::strain
