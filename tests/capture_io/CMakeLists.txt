@@ -27,3 +27,6 @@ facecast_add_gtest(NAME capture_io_serial_board_cli_test LABEL integration
   SOURCES serial_board_cli_test.cc
   LIBS facecast::capture_strain)
 add_dependencies(capture_io_serial_board_cli_test facecast-capture)
+facecast_add_benchmark(NAME capture_io_benchmark
+  SOURCES io_benchmark.cc
+  LIBS facecast::capture_strain facecast::capture_pose)

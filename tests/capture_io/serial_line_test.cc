@@ -25,6 +25,26 @@ TEST(SerialLineTest, CrcMatchesTheCcittFalseCheckValue) {
   const std::string check = "123456789";
   EXPECT_EQ(SerialCrc16({check.data(), check.size()}), 0x29B1);
   EXPECT_EQ(SerialCrc16({}), 0xFFFF);
+  // The table-driven implementation against the bitwise definition, on every byte value and on
+  // random strings.
+  const auto bitwise = [](std::string_view bytes) {
+    std::uint16_t crc = 0xFFFF;
+    for (const char c : bytes) {
+      crc ^= static_cast<std::uint16_t>(static_cast<std::uint8_t>(c) << 8);
+      for (int bit = 0; bit < 8; ++bit) {
+        crc = (crc & 0x8000) != 0 ? static_cast<std::uint16_t>((crc << 1) ^ 0x1021)
+                                  : static_cast<std::uint16_t>(crc << 1);
+      }
+    }
+    return crc;
+  };
+  std::string all;
+  for (int b = 0; b < 256; ++b) {
+    const char c = static_cast<char>(b);
+    EXPECT_EQ(SerialCrc16({&c, 1}), bitwise({&c, 1})) << b;
+    all += c;
+  }
+  EXPECT_EQ(SerialCrc16({all.data(), all.size()}), bitwise(all));
 }
 
 TEST(SerialLineTest, ParsesTheReadmeExamples) {

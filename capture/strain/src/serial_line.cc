@@ -88,14 +88,30 @@ const char* SerialLineErrorName(SerialLineError error) {
   return "unknown error";
 }
 
-std::uint16_t SerialCrc16(std::span<const char> bytes) {
-  std::uint16_t crc = 0xFFFF;
-  for (const char c : bytes) {
-    crc ^= static_cast<std::uint16_t>(static_cast<std::uint8_t>(c) << 8);
+namespace {
+
+// CRC-16/CCITT-FALSE a byte at a time: entry b is the bitwise algorithm's register after shifting
+// b through a zero register (a board may use the bitwise form; the test checks both agree).
+constexpr std::array<std::uint16_t, 256> kCrcTable = [] {
+  std::array<std::uint16_t, 256> table{};
+  for (int b = 0; b < 256; ++b) {
+    auto crc = static_cast<std::uint16_t>(b << 8);
     for (int bit = 0; bit < 8; ++bit) {
       crc = (crc & 0x8000) != 0 ? static_cast<std::uint16_t>((crc << 1) ^ 0x1021)
                                 : static_cast<std::uint16_t>(crc << 1);
     }
+    table[static_cast<std::size_t>(b)] = crc;
+  }
+  return table;
+}();
+
+}  // namespace
+
+std::uint16_t SerialCrc16(std::span<const char> bytes) {
+  std::uint16_t crc = 0xFFFF;
+  for (const char c : bytes) {
+    const auto index = static_cast<std::uint8_t>((crc >> 8) ^ static_cast<std::uint8_t>(c));
+    crc = static_cast<std::uint16_t>((crc << 8) ^ kCrcTable[index]);
   }
   return crc;
 }
