@@ -6,4 +6,3 @@ target_include_directories(facecast_capture_pose PUBLIC ${CMAKE_CURRENT_SOURCE_D
 target_link_libraries(facecast_capture_pose
   PUBLIC facecast::shared Eigen3::Eigen
   PRIVATE facecast_warnings facecast_asio)
-target_link_libraries(facecast_capture INTERFACE facecast::capture_pose)

@@ -4,7 +4,8 @@
 #
 # The graph (data flows one way; README.md, "Layout"):
 #   shared  <-  protocol  <-  {server, client}  <-  {viewer, capture tool, load generator}
-#   capture libraries (capture/strain, capture/face) use shared only.
+#   capture libraries (capture/strain, capture/face, capture/pose) use shared only;
+#   capture/live (the live participant) puts them together with the client library.
 # A module is known by where a file lives (first matching folder below); a header by its include
 # path: facecast/<module>/... (facecast/capture/strain/..., facecast/capture/face/...), and the
 # protoc-generated transport.pb.h (module transport_proto), which protocol alone may include. Other quoted includes (a folder's
@@ -26,15 +27,19 @@ set(rules
   "client/|client|shared protocol client"
   "capture/include/facecast/capture/strain/|capture/strain|shared capture/strain"
   "capture/include/facecast/capture/face/|capture/face|shared capture/face"
+  "capture/include/facecast/capture/pose/|capture/pose|shared capture/pose"
+  "capture/include/facecast/capture/live/|capture/live|shared protocol client capture/strain capture/face capture/pose capture/live"
   "capture/strain/src/|capture/strain|shared capture/strain"
   "capture/face/src/|capture/face|shared capture/face"
-  "capture/|capture tool|shared protocol client capture/strain capture/face"
+  "capture/pose/src/|capture/pose|shared capture/pose"
+  "capture/live/|capture/live|shared protocol client capture/strain capture/face capture/pose capture/live"
+  "capture/|capture tool|shared protocol client capture/strain capture/face capture/pose capture/live"
 )
 
 # The module a header belongs to, or "" when it is not a module header.
 function(header_module header out)
   set(m "")
-  if(header MATCHES "^facecast/capture/(strain|face)/")
+  if(header MATCHES "^facecast/capture/(strain|face|pose|live)/")
     set(m "capture/${CMAKE_MATCH_1}")
   elseif(header MATCHES "^facecast/([a-z_]+)/")
     set(m "${CMAKE_MATCH_1}")
