@@ -2,15 +2,24 @@
 // two publishing participants through the client library, and the viewer as a subscribe-only member
 // under a private Xvfb. The viewer must show one avatar per publisher, follow their frames through
 // the jitter buffer (jawOpen of the one who publishes it), and drop the one who leaves.
+#include <arpa/inet.h>
+#include <fcntl.h>
 #include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <mutex>
+#include <sstream>
 #include <string>
 #include <thread>
 
@@ -210,6 +219,146 @@ TEST(ViewerSession, ShowsOneAvatarPerPublisherFollowsFramesAndDropsWhoLeaves) {
   publishing = false;
   publisher.join();
   a->Close();
+  srv->Stop();
+  server_thread.join();
+}
+
+std::string Viewer() {
+  const char* bin = std::getenv("FACECAST_BIN_DIR");
+  return std::string(bin ? bin : ".") + "/facecast-viewer";
+}
+
+std::string ReadAll(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  std::stringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+// A UDP port that is bound (so nobody else takes it) and never answers: a server that is not there.
+struct SilentPort {
+  int fd = -1;
+  int port = 0;
+  SilentPort() {
+    fd = ::socket(AF_INET, SOCK_DGRAM, 0);
+    sockaddr_in addr{};
+    addr.sin_family = AF_INET;
+    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    ::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr);
+    socklen_t length = sizeof addr;
+    ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &length);
+    port = ntohs(addr.sin_port);
+  }
+  ~SilentPort() { ::close(fd); }
+};
+
+TEST(ViewerSession, AServerThatIsNotThereIsToldApartFromAnEmptySession) {
+  std::string why;
+  std::unique_ptr<testing::Xvfb> xvfb = testing::Xvfb::Start(&why);
+  ASSERT_NE(xvfb, nullptr) << why;
+  ASSERT_TRUE(protocol::InitCrypto());
+  const SilentPort silent;
+  const std::string address = "127.0.0.1:" + std::to_string(silent.port);
+  const protocol::Key key = protocol::RandomKey();
+  const auto token_path = testing::WriteTemp("nobody.token", "");
+  ASSERT_TRUE(
+      protocol::WriteTokenFile(token_path, Token(key, address, 100, protocol::Role::kSubscribe))
+          .ok());
+  const auto plane = testing::WriteTemp("nobody_plane.glb", testing::FacePlane::Build().ToGlb());
+  const auto png = testing::WriteTemp("nobody.png", "");
+  // 4.5 s at 40 fps: past the 3 s handshake timeout.
+  const std::string command = Viewer() + " --server " + address + " --token " +
+                              token_path.string() + " --avatar " + plane.string() +
+                              " --size 320x180 --msaa 0 --fps 40 --frames 180 --screenshot " +
+                              png.string() + " 2>&1";
+  std::string output;
+  FILE* pipe = ::popen(command.c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  std::array<char, 256> buffer;
+  while (std::fgets(buffer.data(), buffer.size(), pipe)) output.append(buffer.data());
+  const int status = ::pclose(pipe);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 1) << output;
+  EXPECT_NE(output.find("no answer from " + address + " after 3.0 s"), std::string::npos) << output;
+  EXPECT_NE(output.find("made with the server's key"), std::string::npos) << output;
+}
+
+TEST(ViewerSession, SigtermLeavesTheSessionCleanlyAndExitsZero) {
+  std::string why;
+  std::unique_ptr<testing::Xvfb> xvfb = testing::Xvfb::Start(&why);
+  ASSERT_NE(xvfb, nullptr) << why;
+  ASSERT_TRUE(protocol::InitCrypto());
+  const protocol::Key key = protocol::RandomKey();
+  server::Config config;
+  config.listen = "127.0.0.1:0";
+  config.key_file = "(in memory)";
+  config.stats_interval_s = 0;
+  Result<std::unique_ptr<server::Server>> created = server::Server::Create(config, key);
+  ASSERT_TRUE(created.ok()) << created.message();
+  std::unique_ptr<server::Server> srv = std::move(created).value();
+  std::thread server_thread([&] { srv->Run(false); });
+  const std::string address = "127.0.0.1:" + std::to_string(srv->port());
+
+  // A publisher watches the roster: the viewer must leave, not time out.
+  std::unique_ptr<client::Client> watcher =
+      Connect(Token(key, address, 7, protocol::Role::kPublish));
+  ASSERT_TRUE(watcher);
+  const auto token_path = testing::WriteTemp("sigterm.token", "");
+  ASSERT_TRUE(
+      protocol::WriteTokenFile(token_path, Token(key, address, 100, protocol::Role::kSubscribe))
+          .ok());
+  const auto plane = testing::WriteTemp("sigterm_plane.glb", testing::FacePlane::Build().ToGlb());
+  const auto log = testing::WriteTemp("sigterm_viewer.log", "");
+  const std::string viewer = Viewer();
+  const std::string server_flag = address;
+  std::vector<std::string> args = {
+      viewer,     "--server",     server_flag, "--token", token_path.string(),
+      "--avatar", plane.string(), "--size",    "320x180", "--msaa",
+      "0",        "--fps",        "30"};
+  std::vector<char*> argv;
+  for (std::string& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, 2, log.c_str(), O_WRONLY | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&actions, 2, 1);
+  pid_t pid = 0;
+  ASSERT_EQ(posix_spawn(&pid, viewer.c_str(), &actions, nullptr, argv.data(), environ), 0);
+  posix_spawn_file_actions_destroy(&actions);
+
+  bool joined = false, left = false, timed_out = false;
+  auto drain = [&] {
+    client::Event event;
+    while (watcher->PollEvent(&event)) {
+      if (event.participant_id != 100) continue;
+      if (event.kind == client::Event::kJoined) joined = true;
+      if (event.kind == client::Event::kLeft) left = true;
+      if (event.kind == client::Event::kTimedOut) timed_out = true;
+    }
+  };
+  EXPECT_TRUE(WaitFor(
+      [&] {
+        drain();
+        return joined;
+      },
+      15000))
+      << ReadAll(log);
+  ::kill(pid, SIGTERM);
+  int status = 0;
+  ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+  ASSERT_TRUE(WIFEXITED(status)) << "the viewer died of a signal\n" << ReadAll(log);
+  EXPECT_EQ(WEXITSTATUS(status), 0) << ReadAll(log);
+  // The Disconnect reaches the others at once; a timeout would take the token's 5 s.
+  EXPECT_TRUE(WaitFor(
+      [&] {
+        drain();
+        return left;
+      },
+      2000))
+      << ReadAll(log);
+  EXPECT_FALSE(timed_out);
+  EXPECT_NE(ReadAll(log).find("stopping on a signal"), std::string::npos) << ReadAll(log);
+  watcher->Close();
   srv->Stop();
   server_thread.join();
 }

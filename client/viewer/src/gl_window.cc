@@ -44,7 +44,64 @@ Result<std::unique_ptr<GlWindow>> GlWindow::Create(const WindowOptions& options)
   }
   glfwMakeContextCurrent(window);
   glfwSwapInterval(options.vsync ? 1 : 0);
-  return std::unique_ptr<GlWindow>(new GlWindow(window));
+  auto created = std::unique_ptr<GlWindow>(new GlWindow(window));
+  created->InstallCallbacks();
+  return created;
+}
+
+void GlWindow::InstallCallbacks() {
+  glfwSetWindowUserPointer(window_, this);
+  glfwSetKeyCallback(window_, [](GLFWwindow* w, int key, int, int action, int) {
+    if (action != GLFW_PRESS) return;
+    auto* self = static_cast<GlWindow*>(glfwGetWindowUserPointer(w));
+    switch (key) {
+      case GLFW_KEY_ESCAPE:
+      case GLFW_KEY_Q:
+        glfwSetWindowShouldClose(w, GLFW_TRUE);
+        self->pending_.AddKey(ViewKey::kQuit);
+        break;
+      case GLFW_KEY_R:
+        self->pending_.AddKey(ViewKey::kResetCamera);
+        break;
+      case GLFW_KEY_E:
+        self->pending_.AddKey(ViewKey::kToggleEyes);
+        break;
+      case GLFW_KEY_SPACE:
+        self->pending_.AddKey(ViewKey::kTogglePause);
+        break;
+      case GLFW_KEY_M:
+        self->pending_.AddKey(ViewKey::kToggleMorph);
+        break;
+      default:
+        break;
+    }
+  });
+  glfwSetCursorPosCallback(window_, [](GLFWwindow* w, double x, double y) {
+    auto* self = static_cast<GlWindow*>(glfwGetWindowUserPointer(w));
+    const auto dx = static_cast<float>(x - self->last_x_);
+    const auto dy = static_cast<float>(y - self->last_y_);
+    self->last_x_ = x;
+    self->last_y_ = y;
+    if (glfwGetMouseButton(w, GLFW_MOUSE_BUTTON_LEFT) == GLFW_PRESS) {
+      self->pending_.rotate_dx += dx;
+      self->pending_.rotate_dy += dy;
+    }
+    if (glfwGetMouseButton(w, GLFW_MOUSE_BUTTON_RIGHT) == GLFW_PRESS ||
+        glfwGetMouseButton(w, GLFW_MOUSE_BUTTON_MIDDLE) == GLFW_PRESS) {
+      self->pending_.pan_dx += dx;
+      self->pending_.pan_dy += dy;
+    }
+  });
+  glfwSetScrollCallback(window_, [](GLFWwindow* w, double, double dy) {
+    auto* self = static_cast<GlWindow*>(glfwGetWindowUserPointer(w));
+    self->pending_.zoom_steps += static_cast<float>(dy);
+  });
+}
+
+InputEvents GlWindow::TakeInput() {
+  InputEvents taken = pending_;
+  pending_ = InputEvents{};
+  return taken;
 }
 
 GlWindow::~GlWindow() {

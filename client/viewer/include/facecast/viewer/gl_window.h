@@ -6,6 +6,7 @@
 #include <string>
 
 #include "facecast/shared/status.h"
+#include "facecast/viewer/view_controls.h"
 
 struct GLFWwindow;
 
@@ -29,16 +30,24 @@ class GlWindow {
   GlWindow& operator=(const GlWindow&) = delete;
 
   GLFWwindow* handle() const { return window_; }
+  // True once the user closed the window (or pressed Esc/Q, see ViewControls).
   bool ShouldClose() const;
   void SwapBuffers();
+  // Processes the window system's events; mouse and keys collect into the pending InputEvents.
   void PollEvents();
+  // What the user did since the last call (and clears it). Allocation-free.
+  InputEvents TakeInput();
   void FramebufferSize(int* width, int* height) const;
   // GL_RENDERER / GL_VERSION, for logs and benchmark reports.
   std::string RendererName() const;
 
  private:
   explicit GlWindow(GLFWwindow* window) : window_(window) {}
+  void InstallCallbacks();
+
   GLFWwindow* window_;
+  InputEvents pending_;
+  double last_x_ = 0.0, last_y_ = 0.0;
 };
 
 }  // namespace facecast::viewer

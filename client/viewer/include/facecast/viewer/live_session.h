@@ -1,0 +1,72 @@
+// The viewer as a subscribe-only member of a live session: the client library's roster events in,
+// jitter-buffered frames out, and -- because a viewer pointed at a server that is not there must
+// not look like one in an empty session -- what to tell the user when the session cannot be had.
+//
+// Problems it recognises (problem() says each in words a user can act on):
+//   no answer      no Welcome within the handshake timeout: server down, wrong address or port,
+//                  or a token made with another key (the server answers nothing to a token it
+//                  cannot open, by design);
+//   token expired  the client library stopped in kNeedToken;
+//   replaced       another connection with the same token took our place.
+// A problem clears when the session connects (again); it is fatal() when only a new token helps.
+//
+// Thread-safety: one thread (the viewer's render loop). Poll and Sample allocate nothing except
+// when the roster changes.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+
+#include "facecast/client/client.h"
+#include "facecast/shared/status.h"
+#include "facecast/viewer/participant_roster.h"
+
+namespace facecast::viewer {
+
+// Brings `roster` to exactly `publishers` (the session as the server reports it on a (re)connect):
+// those gone leave, the new join in the given order. True when anything changed.
+bool ReconcileRoster(std::span<const std::uint32_t> publishers, ParticipantRoster* roster);
+
+struct LiveSessionOptions {
+  std::string server;      // HOST:PORT, overriding the token's address.
+  std::string token_path;  // A connect token file (facecast-token).
+  int handshake_timeout_ms = 3000;
+};
+
+class LiveSession {
+ public:
+  static Result<std::unique_ptr<LiveSession>> Open(const LiveSessionOptions& options);
+  ~LiveSession();  // Leaves the session (the server sees a Disconnect, not a timeout).
+
+  // Applies pending roster events to `roster`; true when it changed. `now_us`: Client::NowUs().
+  bool Poll(std::uint64_t now_us, ParticipantRoster* roster);
+  // The frame of `participant_id` to show now; false when there is none yet.
+  bool Sample(std::uint32_t participant_id, std::uint64_t now_us, Frame* frame);
+
+  bool connected() const { return connected_; }
+  bool ever_connected() const { return ever_connected_; }
+  // "" while all is well (or still within the first handshake).
+  const std::string& problem() const { return problem_; }
+  // Nothing but a new token or a restart helps (expired token, replaced by another connection).
+  bool fatal() const { return fatal_; }
+  const std::string& server() const { return options_.server; }
+
+ private:
+  LiveSession(LiveSessionOptions options, std::unique_ptr<client::Client> client,
+              std::uint64_t opened_us, std::uint64_t expire_unix_s);
+  void OnEvent(const client::Event& event, ParticipantRoster* roster, bool* changed);
+
+  LiveSessionOptions options_;
+  std::unique_ptr<client::Client> client_;
+  std::uint64_t opened_us_;
+  std::uint64_t expire_unix_s_;
+  bool connected_ = false;
+  bool ever_connected_ = false;
+  bool fatal_ = false;
+  std::string problem_;
+  std::vector<std::uint32_t> publishers_;  // Scratch for a (re)connect's roster.
+};
+
+}  // namespace facecast::viewer

@@ -1,0 +1,167 @@
+#include "facecast/viewer/live_session.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <ctime>
+
+#include "facecast/protocol/token.h"
+#include "facecast/shared/log.h"
+
+namespace facecast::viewer {
+
+using client::Event;
+
+bool ReconcileRoster(std::span<const std::uint32_t> publishers, ParticipantRoster* roster) {
+  bool changed = false;
+  std::vector<std::uint32_t> gone;
+  for (const auto& entry : roster->entries()) {
+    if (std::find(publishers.begin(), publishers.end(), entry.participant_id) == publishers.end())
+      gone.push_back(entry.participant_id);
+  }
+  for (std::uint32_t id : gone) {
+    roster->Leave(id);
+    FACECAST_LOG_INFO("participant %u left", id);
+    changed = true;
+  }
+  for (std::uint32_t id : publishers) {
+    if (!roster->Join(id)) continue;
+    FACECAST_LOG_INFO("participant %u joined", id);
+    changed = true;
+  }
+  return changed;
+}
+
+namespace {
+
+std::string UtcTime(std::uint64_t unix_s) {
+  const auto t = static_cast<std::time_t>(unix_s);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char text[32];
+  std::strftime(text, sizeof text, "%Y-%m-%d %H:%M:%S UTC", &tm);
+  return text;
+}
+
+const char* DenyText(protocol::DenyReason reason) {
+  switch (reason) {
+    case protocol::DenyReason::kTokenExpired:
+      return "the token has expired";
+    case protocol::DenyReason::kSessionFull:
+      return "the session is full";
+    case protocol::DenyReason::kServerFull:
+      return "the server is full";
+  }
+  return "no reason given";
+}
+
+}  // namespace
+
+Result<std::unique_ptr<LiveSession>> LiveSession::Open(const LiveSessionOptions& options) {
+  if (!protocol::InitCrypto()) return Status::Error("libsodium failed to initialise");
+  Result<protocol::ConnectToken> token = protocol::ReadTokenFile(options.token_path);
+  if (!token.ok()) return token.status();
+  if (token->role != protocol::Role::kSubscribe) {
+    FACECAST_LOG_WARNING("%s: the token's role is publish; the viewer only subscribes",
+                         options.token_path.c_str());
+  }
+  client::EngineOptions engine;
+  engine.token = *token;
+  engine.server_override = options.server;
+  engine.handshake_timeout_ms = options.handshake_timeout_ms;
+  std::string why;
+  if (!engine.IsValid(&why)) return Status::Error(options.token_path + ": " + why);
+  Result<std::unique_ptr<client::Client>> created = client::Client::Create(engine);
+  if (!created.ok()) return created.status();
+  FACECAST_LOG_INFO("joining session '%s' at %s as participant %u", token->session_name.c_str(),
+                    options.server.c_str(), token->participant_id);
+  return std::unique_ptr<LiveSession>(new LiveSession(
+      options, std::move(created).value(), client::Client::NowUs(), token->expire_unix_s));
+}
+
+LiveSession::LiveSession(LiveSessionOptions options, std::unique_ptr<client::Client> client,
+                         std::uint64_t opened_us, std::uint64_t expire_unix_s)
+    : options_(std::move(options)),
+      client_(std::move(client)),
+      opened_us_(opened_us),
+      expire_unix_s_(expire_unix_s) {}
+
+LiveSession::~LiveSession() { client_->Close(); }
+
+bool LiveSession::Poll(std::uint64_t now_us, ParticipantRoster* roster) {
+  bool changed = false;
+  Event event;
+  while (client_->PollEvent(&event)) OnEvent(event, roster, &changed);
+  const auto timeout_us = static_cast<std::uint64_t>(options_.handshake_timeout_ms) * 1000;
+  if (!ever_connected_ && !fatal_ && problem_.empty() && now_us - opened_us_ >= timeout_us) {
+    char seconds[16];
+    std::snprintf(seconds, sizeof seconds, "%.1f", options_.handshake_timeout_ms / 1000.0);
+    problem_ = "no answer from " + options_.server + " after " + seconds +
+               " s: is the server running, are the address and port right, and was the token " +
+               "made with the server's key? (the server answers nothing to a token it cannot " +
+               "open); still trying";
+    FACECAST_LOG_WARNING("%s", problem_.c_str());
+  }
+  return changed;
+}
+
+void LiveSession::OnEvent(const Event& event, ParticipantRoster* roster, bool* changed) {
+  switch (event.kind) {
+    case Event::kConnected: {
+      FACECAST_LOG_INFO("connected to %s as participant %u", options_.server.c_str(),
+                        event.participant_id);
+      connected_ = ever_connected_ = true;
+      if (!fatal_) problem_.clear();
+      // The session as we find it: on the first connect, and after a reconnect, when it may have
+      // changed while we were away.
+      publishers_.clear();
+      for (const auto& member : client_->Roster()) {
+        if (member.role == protocol::Role::kPublish) publishers_.push_back(member.participant_id);
+      }
+      *changed |= ReconcileRoster(publishers_, roster);
+      break;
+    }
+    case Event::kJoined:
+      if (event.role != protocol::Role::kPublish) break;  // Other viewers have no face to show.
+      if (roster->Join(event.participant_id)) {
+        FACECAST_LOG_INFO("participant %u joined", event.participant_id);
+        *changed = true;
+      }
+      break;
+    case Event::kLeft:
+    case Event::kTimedOut:
+      if (roster->Leave(event.participant_id)) {
+        FACECAST_LOG_INFO("participant %u %s", event.participant_id,
+                          event.kind == Event::kLeft ? "left" : "timed out");
+        *changed = true;
+      }
+      break;
+    case Event::kDisconnected:
+      connected_ = false;
+      if (event.reason == protocol::DisconnectReason::kReplaced) {
+        fatal_ = true;
+        problem_ = "replaced by another connection with the same token: give each viewer its own";
+        FACECAST_LOG_ERROR("%s", problem_.c_str());
+      } else {
+        FACECAST_LOG_WARNING("disconnected from %s; reconnecting", options_.server.c_str());
+      }
+      break;
+    case Event::kDenied:
+      problem_ = "the server at " + options_.server +
+                 " refused the connection: " + DenyText(event.deny_reason) + "; retrying";
+      FACECAST_LOG_WARNING("%s", problem_.c_str());
+      break;
+    case Event::kNeedToken:
+      connected_ = false;
+      fatal_ = true;
+      problem_ = "the connect token expired at " + UtcTime(expire_unix_s_) +
+                 ": make a new one with facecast-token and start the viewer with it";
+      FACECAST_LOG_ERROR("%s", problem_.c_str());
+      break;
+  }
+}
+
+bool LiveSession::Sample(std::uint32_t participant_id, std::uint64_t now_us, Frame* frame) {
+  return client_->Sample(participant_id, now_us, frame);
+}
+
+}  // namespace facecast::viewer

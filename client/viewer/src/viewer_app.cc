@@ -1,0 +1,226 @@
+#include "viewer_app.h"
+
+#include <algorithm>
+#include <chrono>
+#include <thread>
+
+#include "facecast/shared/log.h"
+#include "facecast/viewer/scene_layout.h"
+#include "facecast/viewer/screenshot.h"
+
+namespace facecast::viewer {
+
+Result<std::unique_ptr<ViewerApp>> ViewerApp::Create(const ViewerSettings& settings) {
+  auto app = std::unique_ptr<ViewerApp>(new ViewerApp(settings));
+  std::optional<MappingSpec> spec;
+  if (!settings.options.map.empty()) {
+    Result<MappingSpec> loaded = LoadMappingSpec(settings.options.map);
+    if (!loaded.ok()) return loaded.status();
+    spec = std::move(loaded).value();
+  }
+  std::vector<AvatarKind> kinds(settings.avatar_paths.size());
+  for (std::size_t i = 0; i < kinds.size(); ++i) {
+    kinds[i].path = settings.avatar_paths[i];
+    Result<AvatarAsset> asset = LoadAvatarAsset(kinds[i].path);
+    if (!asset.ok()) return asset.status();
+    kinds[i].asset = std::make_unique<AvatarAsset>(std::move(asset).value());
+    kinds[i].map =
+        std::make_unique<RetargetMap>(RetargetMap::Build(*kinds[i].asset, spec ? &*spec : nullptr));
+    FACECAST_LOG_INFO("%s", kinds[i].map->report().ToString(*kinds[i].asset).c_str());
+  }
+  const int kind_count = static_cast<int>(kinds.size());
+  app->scene_ = std::make_unique<ViewerScene>(std::move(kinds),
+                                              static_cast<std::uint32_t>(settings.options.seed));
+  if (!settings.options.play.empty()) {
+    Result<CoeffPlayback> loaded = CoeffPlayback::Load(settings.options.play);
+    if (!loaded.ok()) return loaded.status();
+    app->playback_ = std::move(loaded).value();
+    FACECAST_LOG_INFO("%s: %zu rows, %.2f s", settings.options.play.c_str(),
+                      app->playback_->row_count(), app->playback_->duration());
+  }
+  if (settings.live) {
+    LiveSessionOptions session;
+    session.server = settings.options.server;
+    session.token_path = settings.options.token;
+    Result<std::unique_ptr<LiveSession>> opened = LiveSession::Open(session);
+    if (!opened.ok()) return opened.status();
+    app->session_ = std::move(opened).value();
+    app->roster_ = std::make_unique<ParticipantRoster>(kind_count);
+  } else {
+    app->scene_->ShowEveryKind(settings.options.labels);
+  }
+  return app;
+}
+
+ViewerApp::~ViewerApp() {
+  // GPU objects go before the renderer, and the renderer before the context.
+  gpu_.clear();
+  renderer_.reset();
+  window_.reset();
+}
+
+Status ViewerApp::OpenWindow() {
+  WindowOptions options;
+  options.width = settings_.width;
+  options.height = settings_.height;
+  options.msaa_samples = static_cast<int>(settings_.options.msaa);
+  options.visible = !settings_.options.hidden;
+  Result<std::unique_ptr<GlWindow>> window = GlWindow::Create(options);
+  if (!window.ok()) return window.status();
+  window_ = std::move(window).value();
+  FACECAST_LOG_INFO("OpenGL: %s", window_->RendererName().c_str());
+  Result<std::unique_ptr<Renderer>> renderer = Renderer::Create();
+  if (!renderer.ok()) return renderer.status();
+  renderer_ = std::move(renderer).value();
+  for (const AvatarKind& kind : scene_->kinds()) {
+    Result<std::unique_ptr<GpuAvatar>> gpu = renderer_->Upload(*kind.asset);
+    if (!gpu.ok()) return gpu.status();
+    gpu_.push_back(std::move(gpu).value());
+  }
+  return Status::Ok();
+}
+
+void ViewerApp::FollowRoster(std::uint64_t now_us) {
+  if (!session_) return;
+  session_->Poll(now_us, roster_.get());
+  if (scene_->SyncWithRoster(*roster_)) {
+    controls_.Reframe(static_cast<int>(scene_->shown().size()), initial_aspect_,
+                      settings_.camera_yaw_deg, settings_.camera_pitch_deg);
+  }
+  Frame frame;
+  for (auto& entry : roster_->entries()) {
+    if (session_->Sample(entry.participant_id, now_us, &frame))
+      ParticipantRoster::Apply(frame, &entry);
+  }
+}
+
+void ViewerApp::RenderFrame(double dt) {
+  const ViewerOptions& options = settings_.options;
+  played_.fill(0.0f);
+  if (playback_) playback_->Sample(clock_s_, !options.no_loop, &played_);
+  SceneInputs inputs;
+  inputs.played = &played_;
+  inputs.roster = roster_.get();
+  inputs.pins = settings_.pins;
+  inputs.pinned_head = &settings_.pinned_head;
+  inputs.eyes = controls_.eyes;
+  inputs.eye_dt_s = controls_.paused ? 0.0 : dt;
+  scene_->Compose(inputs);
+
+  int fb_width = settings_.width, fb_height = settings_.height;
+  window_->FramebufferSize(&fb_width, &fb_height);
+  const float aspect = static_cast<float>(fb_width) / static_cast<float>(std::max(fb_height, 1));
+  ViewParams view;
+  view.view = controls_.camera.View();
+  view.projection = controls_.camera.Projection(aspect);
+  view.eye = controls_.camera.Eye();
+  renderer_->BeginFrame(fb_width, fb_height, glm::vec3(0.11f, 0.12f, 0.14f));
+  const MorphMode mode = controls_.cpu_morph ? MorphMode::kCpu : MorphMode::kGpu;
+  const auto& shown = scene_->shown();
+  const int count = static_cast<int>(shown.size());
+  morphs_.resize(shown.size());  // Grows only when someone joins.
+  // All morph passes first, then all draws: the GL switches render targets once per frame.
+  for (std::size_t i = 0; i < shown.size(); ++i) {
+    GpuAvatar& gpu = *gpu_[static_cast<std::size_t>(shown[i].kind)];
+    morphs_[i] =
+        mode == MorphMode::kGpu ? renderer_->PrepareMorph(gpu, *shown[i].state) : MorphHandle{};
+  }
+  for (std::size_t i = 0; i < shown.size(); ++i) {
+    renderer_->Draw(*gpu_[static_cast<std::size_t>(shown[i].kind)], *shown[i].state, view, mode,
+                    morphs_[i]);
+  }
+  const float label_scale = std::max(1.0f, static_cast<float>(fb_height) / 360.0f);
+  const glm::vec4 label_colour(0.95f, 0.95f, 0.9f, 1.0f);
+  for (int i = 0; i < count; ++i) {
+    const glm::vec3 anchor = SlotCentre(i, count) + glm::vec3(0.0f, -0.68f, 0.0f);
+    const glm::vec4 clip = view.projection * view.view * glm::vec4(anchor, 1.0f);
+    if (clip.w <= 0.0f) continue;
+    const glm::vec2 pixel((clip.x / clip.w * 0.5f + 0.5f) * static_cast<float>(fb_width),
+                          (0.5f - clip.y / clip.w * 0.5f) * static_cast<float>(fb_height));
+    renderer_->DrawLabel(shown[static_cast<std::size_t>(i)].label, pixel, label_scale,
+                         label_colour);
+  }
+  if (session_ && count == 0) {
+    // An unreachable server must not look like an empty session.
+    const std::string& problem = session_->problem();
+    renderer_->DrawLabel(
+        problem.empty() ? std::string_view("waiting for participants...") : problem,
+        glm::vec2(0.5f * static_cast<float>(fb_width), 0.5f * static_cast<float>(fb_height)),
+        label_scale, label_colour);
+  }
+}
+
+Status ViewerApp::Screenshot(int width, int height) const {
+  const RgbImage image = ReadFramebuffer(width, height);
+  if (Status st = WritePng(settings_.options.screenshot, image); !st.ok()) return st;
+  FACECAST_LOG_INFO("wrote %s (%dx%d, %zu avatar(s))", settings_.options.screenshot.c_str(), width,
+                    height, scene_->shown().size());
+  return Status::Ok();
+}
+
+int ViewerApp::Run(const std::atomic<bool>& stop) {
+  if (Status s = OpenWindow(); !s.ok()) {
+    FACECAST_LOG_ERROR("%s", s.message().c_str());
+    return 1;
+  }
+  const ViewerOptions& options = settings_.options;
+  controls_.eyes = options.eyes;
+  controls_.cpu_morph = settings_.cpu_morph;
+  initial_aspect_ = static_cast<float>(settings_.width) / static_cast<float>(settings_.height);
+  controls_.Reframe(static_cast<int>(scene_->shown().size()), initial_aspect_,
+                    settings_.camera_yaw_deg, settings_.camera_pitch_deg);
+
+  // Headless runs (--frames N) without a session use a fixed clock of 1/fps per frame, so that
+  // screenshots repeat. Otherwise (a live session, or a window until it is closed) the wall clock,
+  // paced at --fps: there is no vsync under Xvfb, and a late frame moves the schedule instead of
+  // making the next ones burst.
+  const bool fixed_clock = settings_.frames_given && !settings_.live;
+  const double fixed_dt = 1.0 / options.fps;
+  const auto start = std::chrono::steady_clock::now();
+  const auto period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+      std::chrono::duration<double>(1.0 / options.fps));
+  auto next_frame = start;
+  double previous_wall = 0.0;
+  clock_s_ = options.start;
+  for (std::int64_t frame = 0; !window_->ShouldClose() && !controls_.quit; ++frame) {
+    if (stop.load()) {
+      FACECAST_LOG_INFO("stopping on a signal");
+      break;
+    }
+    if (settings_.frames_given && frame >= options.frames) break;
+    if (!fixed_clock) {
+      std::this_thread::sleep_until(next_frame);
+      next_frame = std::max(next_frame, std::chrono::steady_clock::now()) + period;
+    }
+    const double wall =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const double dt = fixed_clock ? (frame == 0 ? 0.0 : fixed_dt) : wall - previous_wall;
+    previous_wall = wall;
+    if (!controls_.paused) clock_s_ += dt;
+    FollowRoster(client::Client::NowUs());
+    RenderFrame(dt);
+    if (settings_.frames_given && frame + 1 == options.frames && !options.screenshot.empty()) {
+      int width = 0, height = 0;
+      window_->FramebufferSize(&width, &height);
+      if (Status st = Screenshot(width, height); !st.ok()) {
+        FACECAST_LOG_ERROR("%s", st.message().c_str());
+        return 1;
+      }
+    }
+    window_->SwapBuffers();
+    window_->PollEvents();
+    int fb_width = 0, fb_height = 0;
+    window_->FramebufferSize(&fb_width, &fb_height);
+    controls_.Apply(window_->TakeInput(), fb_height);
+  }
+  // A run that was meant to show a session and could not is a failure, with the reason.
+  if (session_ && (session_->fatal() || (settings_.frames_given && !session_->ever_connected()))) {
+    FACECAST_LOG_ERROR("%s", session_->problem().empty()
+                                 ? ("never connected to " + session_->server()).c_str()
+                                 : session_->problem().c_str());
+    return 1;
+  }
+  return 0;
+}
+
+}  // namespace facecast::viewer
