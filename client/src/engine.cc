@@ -154,6 +154,11 @@ Status Engine::Rebind() {
   return Status::Ok();
 }
 
+void Engine::Drop(protocol::DropReason why) {
+  ++stats_.dropped;
+  ++stats_.dropped_by_reason[static_cast<std::size_t>(why)];
+}
+
 void Engine::PushEvent(const Event& e) {
   if (event_count_ == kEventQueue) {
     event_head_ = (event_head_ + 1) % kEventQueue;
@@ -289,18 +294,17 @@ void Engine::Receive(std::uint64_t now_us) {
 
 void Engine::HandleDatagram(std::span<const std::uint8_t> d, std::uint64_t now_us) {
   protocol::Header h;
-  if (d.size() > protocol::kMaxDatagramBytes ||
-      protocol::ReadHeader(d, false, &h) != protocol::DropReason::kNone) {
-    ++stats_.dropped;
+  if (const protocol::DropReason why = protocol::ReadHeader(d, false, &h); !protocol::Ok(why)) {
+    Drop(why);
     return;
   }
   switch (h.type) {
     case PacketType::kChallenge: {
-      if (state_ != State::kConnecting) return;
-      if (protocol::ReadChallengeBytes(d, PacketType::kChallenge, &challenge_nonce_,
-                                       &challenge_sealed_) != protocol::DropReason::kNone) {
-        ++stats_.dropped;
-        return;
+      if (state_ != State::kConnecting) return Drop(protocol::DropReason::kUnexpected);
+      if (const protocol::DropReason why = protocol::ReadChallengeBytes(
+              d, PacketType::kChallenge, &challenge_nonce_, &challenge_sealed_);
+          !protocol::Ok(why)) {
+        return Drop(why);
       }
       state_ = State::kChallenged;
       last_handshake_send_us_ = 0;  // Answer at once.
@@ -311,10 +315,12 @@ void Engine::HandleDatagram(std::span<const std::uint8_t> d, std::uint64_t now_u
     }
     case PacketType::kDenied: {
       protocol::DenyReason reason;
-      if ((state_ != State::kConnecting && state_ != State::kChallenged) ||
-          !codec_.ReadDenied(d, options_.token.server_to_client_key, &reason)) {
-        ++stats_.dropped;
-        return;
+      if (state_ != State::kConnecting && state_ != State::kChallenged)
+        return Drop(protocol::DropReason::kUnexpected);
+      if (const protocol::DropReason why =
+              codec_.ReadDenied(d, options_.token.server_to_client_key, &reason);
+          !protocol::Ok(why)) {
+        return Drop(why);
       }
       if (reason == protocol::DenyReason::kTokenExpired) {
         state_ = State::kNeedToken;
@@ -343,18 +349,11 @@ void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const protocol::He
     // The first packet of a new connection: a fresh replay window for the fresh keys.
     replay_.Reset();
   } else if (state_ != State::kConnected) {
-    ++stats_.dropped;
-    return;
+    return Drop(protocol::DropReason::kUnexpected);
   }
-  if (!replay_.Check(h.sequence)) {
-    ++stats_.dropped;
-    return;
-  }
+  if (!replay_.Check(h.sequence)) return Drop(protocol::DropReason::kReplayed);
   const int n = protocol::OpenEncrypted(d, h, keys_.server_to_client, plain_);
-  if (n < 0) {
-    ++stats_.dropped;
-    return;
-  }
+  if (n < 0) return Drop(protocol::DropReason::kDecryptFailed);
   replay_.Accept(h.sequence);
   last_recv_us_ = now_us;
   const std::span<const std::uint8_t> p(plain_.data(), static_cast<std::size_t>(n));
@@ -362,10 +361,8 @@ void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const protocol::He
     case PacketType::kWelcome: {
       protocol::Welcome w;
       if (state_ != State::kChallenged) return;
-      if (!codec_.ReadWelcome(p, &w)) {
-        ++stats_.dropped;
-        return;
-      }
+      if (const protocol::DropReason why = codec_.ReadWelcome(p, &w); !protocol::Ok(why))
+        return Drop(why);
       connection_id_ = w.connection_id;
       own_slot_ = w.slot;
       timeout_us_ = std::uint64_t(w.timeout_ms) * 1000;
@@ -394,7 +391,9 @@ void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const protocol::He
     }
     case PacketType::kControl: {
       protocol::ControlPacket control;
-      if (codec_.ReadControl(p, static_cast<int>(slots_.size()), &control)) {
+      if (const protocol::DropReason why =
+              codec_.ReadControl(p, static_cast<int>(slots_.size()), &control);
+          protocol::Ok(why)) {
         for (int i = 0; i < control.count; ++i) {
           const auto id = static_cast<std::uint16_t>(control.first_id + i);
           if (id != next_control_id_)
@@ -403,32 +402,29 @@ void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const protocol::He
           ++next_control_id_;
         }
       } else {
-        ++stats_.dropped;
+        Drop(why);
       }
       SendKeepalive(now_us);  // Ack at once.
       return;
     }
     case PacketType::kKeepalive: {
       protocol::ServerKeepalive pong;
-      if (!codec_.ReadServerKeepalive(p, &pong)) {
-        ++stats_.dropped;
-        return;
+      if (const protocol::DropReason why = codec_.ReadServerKeepalive(p, &pong);
+          !protocol::Ok(why)) {
+        return Drop(why);
       }
       const std::uint64_t echoed = pong.echoed_client_time_us;
       if (echoed != 0 && echoed <= now_us) ClockSample(echoed, pong.server_time_us, now_us);
       return;
     }
     case PacketType::kFrame: {
-      if (n < 2 || p[0] >= slots_.size() || !slots_[p[0]].used) {
-        ++stats_.dropped;
-        return;
-      }
+      if (n < 2 || p[0] >= slots_.size()) return Drop(protocol::DropReason::kMalformed);
+      // A slot with no roster entry: its join has not arrived yet (or it left); PROTOCOL.md.
+      if (!slots_[p[0]].used) return Drop(protocol::DropReason::kUnexpected);
       Slot& slot = slots_[p[0]];
       Frame frame;
-      if (DecodeFrame(p.subspan(1), &frame) != DecodeError::kNone) {
-        ++stats_.dropped;
-        return;
-      }
+      if (DecodeFrame(p.subspan(1), &frame) != DecodeError::kNone)
+        return Drop(protocol::DropReason::kMalformed);
       frame.participant_id = slot.member.participant_id;  // The server's word, not the sender's.
       // On the wire capture times are in the server clock; back to ours.
       frame.capture_time_us = static_cast<std::uint64_t>(
@@ -440,16 +436,13 @@ void Engine::HandleEncrypted(std::span<const std::uint8_t> d, const protocol::He
     }
     case PacketType::kDisconnect: {
       protocol::DisconnectReason reason;
-      if (!codec_.ReadDisconnect(p, &reason)) {
-        ++stats_.dropped;
-        return;
-      }
+      if (const protocol::DropReason why = codec_.ReadDisconnect(p, &reason); !protocol::Ok(why))
+        return Drop(why);
       Disconnected(reason, now_us);
       return;
     }
     default:
-      ++stats_.dropped;
-      return;
+      return Drop(protocol::DropReason::kBadPrefix);  // A type the server does not send.
   }
 }
 

@@ -438,10 +438,9 @@ struct Server::Impl {
     DropReason r = protocol::ReadConnectionRequest(d, &req);
     if (r != DropReason::kNone) return Drop(r, from);
     protocol::PrivateToken token;
-    if (!protocol::OpenPrivateToken(req.sealed_token, req.expire_unix_s, req.token_nonce,
-                                    shared_key, &token)) {
-      return Drop(DropReason::kTokenInvalid, from);
-    }
+    r = protocol::OpenPrivateToken(req.sealed_token, req.expire_unix_s, req.token_nonce, shared_key,
+                                   &token);
+    if (r != DropReason::kNone) return Drop(r, from);
     if (req.expire_unix_s <= protocol::UnixNowSeconds()) {
       Drop(DropReason::kTokenExpired, from);
       return SendDenied(protocol::DenyReason::kTokenExpired, token.server_to_client_key, from);
@@ -474,8 +473,8 @@ struct Server::Impl {
     DropReason r = protocol::ReadChallengeBytes(d, PacketType::kChallengeResponse, &nonce, &sealed);
     if (r != DropReason::kNone) return Drop(r, from);
     protocol::ChallengeToken ct;
-    if (!protocol::OpenChallenge(nonce, sealed, challenge_key, ab, &ct) || ct.issued_us > now ||
-        now - ct.issued_us > std::uint64_t(config.challenge_ttl_ms) * 1000) {
+    if (!protocol::Ok(protocol::OpenChallenge(nonce, sealed, challenge_key, ab, &ct)) ||
+        ct.issued_us > now || now - ct.issued_us > std::uint64_t(config.challenge_ttl_ms) * 1000) {
       return Drop(DropReason::kChallengeInvalid, from);
     }
     if (ct.token_expire_unix_s <= protocol::UnixNowSeconds()) {
@@ -556,8 +555,9 @@ struct Server::Impl {
         return Relay(c, std::span(plain.data(), n), from, now);
       case PacketType::kKeepalive: {
         protocol::ClientKeepalive ping;
-        if (!codec.ReadClientKeepalive(std::span(plain.data(), n), &ping)) {
-          return Drop(DropReason::kMalformed, from);
+        if (DropReason why = codec.ReadClientKeepalive(std::span(plain.data(), n), &ping);
+            why != DropReason::kNone) {
+          return Drop(why, from);
         }
         Ack(c, ping.next_control_id);
         const std::size_t size =
@@ -566,8 +566,9 @@ struct Server::Impl {
       }
       case PacketType::kDisconnect: {
         protocol::DisconnectReason reason;
-        if (!codec.ReadDisconnect(std::span(plain.data(), n), &reason)) {
-          return Drop(DropReason::kMalformed, from);
+        if (DropReason why = codec.ReadDisconnect(std::span(plain.data(), n), &reason);
+            why != DropReason::kNone) {
+          return Drop(why, from);
         }
         counters.disconnects.Add();
         return RemoveConnection(c, protocol::RosterKind::kLeave, now);

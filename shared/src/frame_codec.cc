@@ -7,6 +7,8 @@
 #include <cmath>
 #include <cstring>
 
+#include "facecast/shared/byte_stream.h"
+
 namespace facecast {
 namespace {
 
@@ -46,68 +48,34 @@ std::uint32_t GetBits(const std::uint8_t* bytes, std::size_t bit, int count) {
   return value;
 }
 
-class Writer {
- public:
-  explicit Writer(std::span<std::uint8_t> out) : out_(out) {}
-  void Varint(std::uint64_t v) {
-    while (v >= 0x80) {
-      Byte(static_cast<std::uint8_t>(v | 0x80));
-      v >>= 7;
-    }
-    Byte(static_cast<std::uint8_t>(v));
-  }
-  void Tag(Field field, WireType type) { Varint((static_cast<std::uint64_t>(field) << 3) | type); }
-  void Fixed(std::uint64_t v, int bytes) {
-    for (int i = 0; i < bytes; ++i) Byte(static_cast<std::uint8_t>(v >> (8 * i)));
-  }
-  void Bytes(const std::uint8_t* data, std::size_t n) {
-    Varint(n);
-    for (std::size_t i = 0; i < n; ++i) Byte(data[i]);
-  }
-  bool ok() const { return ok_; }
-  std::size_t size() const { return size_; }
+// The protobuf primitives over the shared bounded streams (facecast/shared/byte_stream.h).
+void Tag(ByteWriter& w, Field field, WireType type) {
+  w.Varint((static_cast<std::uint64_t>(field) << 3) | type);
+}
+void LengthDelimited(ByteWriter& w, std::span<const std::uint8_t> bytes) {
+  w.Varint(bytes.size());
+  w.Bytes(bytes);
+}
 
- private:
-  void Byte(std::uint8_t b) {
-    if (size_ >= out_.size()) {
-      ok_ = false;
-      return;
-    }
-    out_[size_++] = b;
+DecodeError FromStream(StreamError e) {
+  switch (e) {
+    case StreamError::kNone:
+      return DecodeError::kNone;
+    case StreamError::kBadVarint:
+      return DecodeError::kBadVarint;
+    default:
+      return DecodeError::kTruncated;  // The only other error a protobuf read can meet.
   }
-  std::span<std::uint8_t> out_;
-  std::size_t size_ = 0;
-  bool ok_ = true;
-};
+}
 
 class Reader {
  public:
   explicit Reader(std::span<const std::uint8_t> in) : in_(in) {}
-  bool done() const { return pos_ == in_.size(); }
-  DecodeError Varint(std::uint64_t* v) {
-    *v = 0;
-    for (int shift = 0; shift < 70; shift += 7) {
-      if (pos_ >= in_.size()) return DecodeError::kTruncated;
-      std::uint8_t b = in_[pos_++];
-      if (shift == 63 && b > 1) return DecodeError::kBadVarint;
-      *v |= static_cast<std::uint64_t>(b & 0x7f) << shift;
-      if (!(b & 0x80)) return DecodeError::kNone;
-    }
-    return DecodeError::kBadVarint;
-  }
-  DecodeError Fixed(int bytes, std::uint64_t* v) {
-    if (in_.size() - pos_ < static_cast<std::size_t>(bytes)) return DecodeError::kTruncated;
-    *v = 0;
-    for (int i = 0; i < bytes; ++i) *v |= static_cast<std::uint64_t>(in_[pos_++]) << (8 * i);
-    return DecodeError::kNone;
-  }
+  bool done() const { return in_.done(); }
+  DecodeError Varint(std::uint64_t* v) { return FromStream(in_.Varint(v)); }
+  DecodeError Fixed(int bytes, std::uint64_t* v) { return FromStream(in_.Fixed(bytes, v)); }
   DecodeError Bytes(std::span<const std::uint8_t>* out) {
-    std::uint64_t n = 0;
-    if (DecodeError e = Varint(&n); e != DecodeError::kNone) return e;
-    if (n > in_.size() - pos_) return DecodeError::kTruncated;
-    *out = in_.subspan(pos_, static_cast<std::size_t>(n));
-    pos_ += static_cast<std::size_t>(n);
-    return DecodeError::kNone;
+    return FromStream(in_.LengthDelimited(out));
   }
   // Skips the value of an unknown field of the given wire type.
   DecodeError Skip(std::uint32_t type) {
@@ -128,8 +96,7 @@ class Reader {
   }
 
  private:
-  std::span<const std::uint8_t> in_;
-  std::size_t pos_ = 0;
+  ByteReader in_;
 };
 
 void PackPose(const HeadPose& pose, std::uint8_t out[kPoseBytes]) {
@@ -254,25 +221,25 @@ std::size_t EncodeFrame(const Frame& frame, std::span<std::uint8_t> out) {
                          static_cast<std::uint32_t>(frame.flags & kKnownFlags) << 8;
 
   // Fields in number order and zero scalars left out, exactly as libprotobuf serialises proto3.
-  Writer w(out);
+  ByteWriter w(out);
   if (frame.participant_id != 0) {
-    w.Tag(kParticipant, kFixed32);
-    w.Fixed(frame.participant_id, 4);
+    Tag(w, kParticipant, kFixed32);
+    w.Uint(std::uint32_t{frame.participant_id});
   }
   if (frame.sequence != 0) {
-    w.Tag(kSequence, kVarint);
+    Tag(w, kSequence, kVarint);
     w.Varint(frame.sequence);
   }
   if (frame.capture_time_us != 0) {
-    w.Tag(kCaptureTime, kFixed64);
-    w.Fixed(frame.capture_time_us, 8);
+    Tag(w, kCaptureTime, kFixed64);
+    w.Uint(std::uint64_t{frame.capture_time_us});
   }
-  w.Tag(kWeights, kLengthDelimited);
-  w.Bytes(weights, sizeof weights);
-  w.Tag(kPose, kLengthDelimited);
-  w.Bytes(pose, sizeof pose);
+  Tag(w, kWeights, kLengthDelimited);
+  LengthDelimited(w, weights);
+  Tag(w, kPose, kLengthDelimited);
+  LengthDelimited(w, pose);
   if (status != 0) {
-    w.Tag(kStatus, kVarint);
+    Tag(w, kStatus, kVarint);
     w.Varint(status);
   }
   return w.ok() ? w.size() : 0;

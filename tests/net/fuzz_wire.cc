@@ -39,15 +39,15 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   ConnectionRequest request;
   if (ReadConnectionRequest(d, &request) == DropReason::kNone) {
     PrivateToken token;
-    (void)OpenPrivateToken(request.sealed_token, request.expire_unix_s, request.token_nonce,
-                           FixedKey(), &token);
+    (void)Ok(OpenPrivateToken(request.sealed_token, request.expire_unix_s, request.token_nonce,
+                              FixedKey(), &token));
   }
   ChallengeNonce nonce;
   std::array<std::uint8_t, kSealedChallengeBytes> sealed;
   for (PacketType t : {PacketType::kChallenge, PacketType::kChallengeResponse}) {
     if (ReadChallengeBytes(d, t, &nonce, &sealed) == DropReason::kNone) {
       ChallengeToken c;
-      (void)OpenChallenge(nonce, sealed, FixedKey(), AddressBytes{}, &c);
+      (void)Ok(OpenChallenge(nonce, sealed, FixedKey(), AddressBytes{}, &c));
     }
   }
   // The protobuf plaintexts: what a Read accepts is in range, and writing it again and reading that
@@ -55,27 +55,28 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   static PlaintextCodec codec;  // Reused, as the server and the engine reuse theirs.
   std::uint8_t rewritten[kMaxDatagramBytes];
   DenyReason reason;
-  if (codec.ReadDenied(d, FixedKey(), &reason)) {
+  if (Ok(codec.ReadDenied(d, FixedKey(), &reason))) {
     FACECAST_CHECK(static_cast<int>(reason) >= 1 && static_cast<int>(reason) <= 3);
   }
   Welcome w;
-  if (codec.ReadWelcome(d, &w)) {
+  if (Ok(codec.ReadWelcome(d, &w))) {
     FACECAST_CHECK(w.slot < w.max_participants && w.timeout_ms > 0 && w.heartbeat_ms > 0);
     Welcome w2;
-    FACECAST_CHECK(codec.ReadWelcome(std::span(rewritten, codec.WriteWelcome(w, rewritten)), &w2));
+    FACECAST_CHECK(
+        Ok(codec.ReadWelcome(std::span(rewritten, codec.WriteWelcome(w, rewritten)), &w2)));
     FACECAST_CHECK(w2.connection_id == w.connection_id && w2.slot == w.slot &&
                    w2.max_participants == w.max_participants && w2.timeout_ms == w.timeout_ms &&
                    w2.heartbeat_ms == w.heartbeat_ms && w2.server_time_us == w.server_time_us);
   }
   ControlPacket control;
   const int max_slots = size > 0 ? 1 + data[0] : 1;
-  if (codec.ReadControl(d, max_slots, &control)) {
+  if (Ok(codec.ReadControl(d, max_slots, &control))) {
     FACECAST_CHECK(control.count >= 1 && control.count <= kMaxControlMessagesPerPacket);
     ControlPacket c2;
     const std::size_t n = codec.WriteControl(
         control.first_id, std::span(control.messages.data(), control.count), rewritten);
     FACECAST_CHECK(n <= kMaxControlBytes &&
-                   codec.ReadControl(std::span(rewritten, n), max_slots, &c2));
+                   Ok(codec.ReadControl(std::span(rewritten, n), max_slots, &c2)));
     FACECAST_CHECK(c2.first_id == control.first_id && c2.count == control.count);
     for (int i = 0; i < control.count; ++i) {
       const RosterMessage& m = control.messages[i];
@@ -86,23 +87,23 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     }
   }
   ClientKeepalive ping;
-  if (codec.ReadClientKeepalive(d, &ping)) {
+  if (Ok(codec.ReadClientKeepalive(d, &ping))) {
     ClientKeepalive p2;
-    FACECAST_CHECK(codec.ReadClientKeepalive(
-        std::span(rewritten, codec.WriteClientKeepalive(ping, rewritten)), &p2));
+    FACECAST_CHECK(Ok(codec.ReadClientKeepalive(
+        std::span(rewritten, codec.WriteClientKeepalive(ping, rewritten)), &p2)));
     FACECAST_CHECK(p2.client_time_us == ping.client_time_us &&
                    p2.next_control_id == ping.next_control_id);
   }
   ServerKeepalive pong;
-  if (codec.ReadServerKeepalive(d, &pong)) {
+  if (Ok(codec.ReadServerKeepalive(d, &pong))) {
     ServerKeepalive p2;
-    FACECAST_CHECK(codec.ReadServerKeepalive(
-        std::span(rewritten, codec.WriteServerKeepalive(pong, rewritten)), &p2));
+    FACECAST_CHECK(Ok(codec.ReadServerKeepalive(
+        std::span(rewritten, codec.WriteServerKeepalive(pong, rewritten)), &p2)));
     FACECAST_CHECK(p2.echoed_client_time_us == pong.echoed_client_time_us &&
                    p2.server_time_us == pong.server_time_us);
   }
   DisconnectReason why;
-  if (codec.ReadDisconnect(d, &why)) {
+  if (Ok(codec.ReadDisconnect(d, &why))) {
     FACECAST_CHECK(static_cast<int>(why) >= 1 && static_cast<int>(why) <= 4);
   }
   auto token = ParseToken(d);

@@ -35,7 +35,7 @@ TEST_F(Protocol, TokenSealOpenRoundTrip) {
   ASSERT_TRUE(t.ok()) << t.message();
   EXPECT_EQ(t->expire_unix_s, 1060u);
   PrivateToken p;
-  ASSERT_TRUE(OpenPrivateToken(t->sealed, t->expire_unix_s, t->nonce, key, &p));
+  ASSERT_TRUE(Ok(OpenPrivateToken(t->sealed, t->expire_unix_s, t->nonce, key, &p)));
   EXPECT_EQ(p.session_id, SessionIdFromName("room"));
   EXPECT_NE(p.session_id, SessionIdFromName("room2"));
   EXPECT_EQ(p.participant_id, 7u);
@@ -50,18 +50,18 @@ TEST_F(Protocol, TokenForgeryIsRejected) {
   ConnectToken t = *IssueToken(Request(), key, 1000);
   PrivateToken p;
   // Another key.
-  EXPECT_FALSE(OpenPrivateToken(t.sealed, t.expire_unix_s, t.nonce, RandomKey(), &p));
+  EXPECT_FALSE(Ok(OpenPrivateToken(t.sealed, t.expire_unix_s, t.nonce, RandomKey(), &p)));
   // An extended expiry (the expiry is in the associated data).
-  EXPECT_FALSE(OpenPrivateToken(t.sealed, t.expire_unix_s + 1, t.nonce, key, &p));
+  EXPECT_FALSE(Ok(OpenPrivateToken(t.sealed, t.expire_unix_s + 1, t.nonce, key, &p)));
   // Any flipped bit in the sealed bytes or nonce.
   for (std::size_t i = 0; i < t.sealed.size(); i += 7) {
     SealedPrivateToken bad = t.sealed;
     bad[i] ^= 0x01;
-    EXPECT_FALSE(OpenPrivateToken(bad, t.expire_unix_s, t.nonce, key, &p)) << "byte " << i;
+    EXPECT_FALSE(Ok(OpenPrivateToken(bad, t.expire_unix_s, t.nonce, key, &p))) << "byte " << i;
   }
   TokenNonce nonce = t.nonce;
   nonce[3] ^= 0x80;
-  EXPECT_FALSE(OpenPrivateToken(t.sealed, t.expire_unix_s, nonce, key, &p));
+  EXPECT_FALSE(Ok(OpenPrivateToken(t.sealed, t.expire_unix_s, nonce, key, &p)));
 }
 
 TEST_F(Protocol, TokenFileRoundTripAndErrors) {
@@ -82,6 +82,39 @@ TEST_F(Protocol, TokenFileRoundTripAndErrors) {
   bad = bytes;
   bad[248] = 9;
   EXPECT_NE(ParseToken(bad).message().find("role"), std::string::npos);
+}
+
+// Every rejected token file names the byte offset of the field at fault (PROTOCOL.md's table).
+TEST_F(Protocol, TokenFileErrorsNameTheByteOfTheField) {
+  const auto good = SerializeToken(*IssueToken(Request(), RandomKey(), 1234));
+  const std::pair<std::size_t, std::string> cases[] = {
+      {0, "byte 0 (magic FCTOKEN1): unexpected bytes"},
+      {13, "byte 8 (version info FCAST001): unexpected bytes"},
+      {16, "byte 16 (protocol id): unexpected bytes"},
+      {39, "byte 32 (expire time before create time): value out of range"},
+      {178, "byte 176 (timeout 1..3600 s): value out of range"},
+      {248, "byte 248 (role 1 or 2): value out of range"},
+      {249, "byte 249 (server address length 1..63): value out of range"},
+      {314, "byte 314 (session name length 1..63): value out of range"},
+  };
+  for (const auto& [at, message] : cases) {
+    auto bad = good;
+    bad[at] = at == 39 ? 0 : 0xff;  // Byte 39: the expire time's top byte 0, before create time.
+    if (at == 39) {
+      for (int i = 32; i < 40; ++i) bad[i] = 0;
+    }
+    Result<ConnectToken> parsed = ParseToken(bad);
+    ASSERT_FALSE(parsed.ok()) << at;
+    EXPECT_EQ(parsed.message(), "connect token: " + message);
+  }
+  auto zero_participant = good;
+  for (int i = 244; i < 248; ++i) zero_participant[i] = 0;
+  EXPECT_EQ(ParseToken(zero_participant).message(),
+            "connect token: byte 244 (participant id not 0): value out of range");
+  // The trailing padding (379..383) is ignored, as the document says.
+  auto padded = good;
+  padded[383] = 0x5a;
+  EXPECT_TRUE(ParseToken(padded).ok());
 }
 
 TEST_F(Protocol, TokenRequestValidation) {
@@ -296,7 +329,8 @@ TEST_F(Protocol, HandshakeRoundTripBindsAddress) {
             DropReason::kNone);
   EXPECT_EQ(ReadConnectionRequest(std::span(buf, 255), &got), DropReason::kBadSize);
   PrivateToken p;
-  ASSERT_TRUE(OpenPrivateToken(got.sealed_token, got.expire_unix_s, got.token_nonce, shared, &p));
+  ASSERT_TRUE(
+      Ok(OpenPrivateToken(got.sealed_token, got.expire_unix_s, got.token_nonce, shared, &p)));
 
   const Key challenge_key = RandomKey();
   const std::uint8_t ip[4] = {127, 0, 0, 1};
@@ -312,12 +346,13 @@ TEST_F(Protocol, HandshakeRoundTripBindsAddress) {
   ASSERT_EQ(ReadChallengeBytes(std::span(buf, n), PacketType::kChallenge, &n2, &sealed),
             DropReason::kNone);
   ChallengeToken back;
-  ASSERT_TRUE(OpenChallenge(n2, sealed, challenge_key, addr, &back));
+  ASSERT_TRUE(Ok(OpenChallenge(n2, sealed, challenge_key, addr, &back)));
   EXPECT_EQ(back.token.participant_id, 7u);
   EXPECT_EQ(back.issued_us, 99u);
   EXPECT_EQ(back.client_salt, req.client_salt);
   // A response from another port does not open.
-  EXPECT_FALSE(OpenChallenge(n2, sealed, challenge_key, MakeAddressBytes(ip, true, 5001), &back));
+  EXPECT_FALSE(
+      Ok(OpenChallenge(n2, sealed, challenge_key, MakeAddressBytes(ip, true, 5001), &back)));
 
   PlaintextCodec codec;
   std::uint8_t denied[kMaxDeniedBytes];
@@ -326,13 +361,16 @@ TEST_F(Protocol, HandshakeRoundTripBindsAddress) {
   EXPECT_LE(kMaxDeniedBytes,
             kConnectionRequestBytes);  // No amplification, whatever a reader accepts.
   DenyReason reason;
-  ASSERT_TRUE(codec.ReadDenied(std::span(denied, kDeniedBytes), t.server_to_client_key, &reason));
+  ASSERT_TRUE(
+      Ok(codec.ReadDenied(std::span(denied, kDeniedBytes), t.server_to_client_key, &reason)));
   EXPECT_EQ(reason, DenyReason::kSessionFull);
-  EXPECT_FALSE(codec.ReadDenied(std::span(denied, kDeniedBytes), t.client_to_server_key, &reason));
   EXPECT_FALSE(
-      codec.ReadDenied(std::span(denied, kDeniedBytes - 1), t.server_to_client_key, &reason));
+      Ok(codec.ReadDenied(std::span(denied, kDeniedBytes), t.client_to_server_key, &reason)));
+  EXPECT_FALSE(
+      Ok(codec.ReadDenied(std::span(denied, kDeniedBytes - 1), t.server_to_client_key, &reason)));
   denied[kDeniedBytes - 1] ^= 1;  // The tag.
-  EXPECT_FALSE(codec.ReadDenied(std::span(denied, kDeniedBytes), t.server_to_client_key, &reason));
+  EXPECT_FALSE(
+      Ok(codec.ReadDenied(std::span(denied, kDeniedBytes), t.server_to_client_key, &reason)));
 
   const ConnectionKeys k1 =
       DeriveConnectionKeys(p.client_to_server_key, p.server_to_client_key, req.client_salt, nonce);
@@ -354,7 +392,7 @@ TEST_F(Protocol, ControlRoundTripAndMalformed) {
   // first_id 65534 (1 + 3) + three entries (2 + 6, 2 + 8, 2 + 8): the protobuf encoding.
   EXPECT_EQ(n, 4u + 8u + 10u + 10u);
   ControlPacket got;
-  ASSERT_TRUE(codec.ReadControl(std::span(buf, n), 16, &got));
+  ASSERT_TRUE(Ok(codec.ReadControl(std::span(buf, n), 16, &got)));
   ASSERT_EQ(got.count, 3);
   EXPECT_EQ(got.first_id, 65534);
   EXPECT_EQ(static_cast<std::uint16_t>(got.first_id + 2), 0);  // Ids wrap.
@@ -364,13 +402,14 @@ TEST_F(Protocol, ControlRoundTripAndMalformed) {
   EXPECT_EQ(got.messages[2].kind, RosterKind::kTimeout);
   ControlPacket untouched;
   untouched.count = -7;
-  EXPECT_FALSE(codec.ReadControl(std::span(buf, n - 1), 16, &untouched));  // Truncated.
-  EXPECT_FALSE(codec.ReadControl(std::span(buf, n), 4, &untouched));       // Slot 4 of 4 slots.
-  EXPECT_FALSE(codec.ReadControl(std::span(buf, std::size_t{4}), 16, &untouched));  // No entries.
+  EXPECT_FALSE(Ok(codec.ReadControl(std::span(buf, n - 1), 16, &untouched)));  // Truncated.
+  EXPECT_FALSE(Ok(codec.ReadControl(std::span(buf, n), 4, &untouched)));       // Slot 4 of 4 slots.
+  EXPECT_FALSE(
+      Ok(codec.ReadControl(std::span(buf, std::size_t{4}), 16, &untouched)));  // No entries.
   ASSERT_EQ(buf[4], 0x12);  // Entry 0: field 2, length-delimited...
   ASSERT_EQ(buf[6], 0x08);  // ... its kind (field 1, varint) ...
   buf[7] = 9;               // ... becomes an unknown kind.
-  EXPECT_FALSE(codec.ReadControl(std::span(buf, n), 16, &untouched));
+  EXPECT_FALSE(Ok(codec.ReadControl(std::span(buf, n), 16, &untouched)));
   EXPECT_EQ(untouched.count, -7);  // Nothing delivered from a malformed packet.
   // At most 16 entries per packet.
   RosterMessage many[kMaxControlMessagesPerPacket];
@@ -378,7 +417,7 @@ TEST_F(Protocol, ControlRoundTripAndMalformed) {
     many[i] = {RosterKind::kJoin, 255, Role::kSubscribe, 0xffffffffu};
   const std::size_t big = codec.WriteControl(65535, many, buf);
   EXPECT_EQ(big, kMaxControlBytes);  // Every field at its widest: the documented bound is tight.
-  ASSERT_TRUE(codec.ReadControl(std::span(buf, big), 256, &got));
+  ASSERT_TRUE(Ok(codec.ReadControl(std::span(buf, big), 256, &got)));
   EXPECT_EQ(got.count, kMaxControlMessagesPerPacket);
 }
 

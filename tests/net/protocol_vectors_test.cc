@@ -230,7 +230,7 @@ TEST(TransportVectors, PlaintextsAreTheDocumentedProtobufMessages) {
   ASSERT_EQ(denied.size(), kDeniedBytes);
   PlaintextCodec codec;
   DenyReason reason;
-  ASSERT_TRUE(codec.ReadDenied(denied, Counting<32>(0xc0), &reason));
+  ASSERT_TRUE(Ok(codec.ReadDenied(denied, Counting<32>(0xc0), &reason)));
   EXPECT_EQ(reason, DenyReason::kSessionFull);
 }
 

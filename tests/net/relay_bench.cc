@@ -68,7 +68,7 @@ bool Handshake(Member* m, const protocol::ConnectToken& t, std::uint16_t port) {
     const int k = protocol::OpenEncrypted(d, h, m->keys.server_to_client, plain);
     protocol::Welcome w;
     protocol::PlaintextCodec codec;
-    if (k > 0 && codec.ReadWelcome(std::span(plain, k), &w)) {
+    if (k > 0 && Ok(codec.ReadWelcome(std::span(plain, k), &w))) {
       m->connection_id = w.connection_id;
       return true;
     }

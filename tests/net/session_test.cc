@@ -210,11 +210,11 @@ TEST_F(Session, ServerDeniesExpiredTokensAndFullSessions) {
   ASSERT_EQ(n, static_cast<ssize_t>(protocol::kDeniedBytes));
   protocol::DenyReason reason;
   protocol::PlaintextCodec codec;
-  ASSERT_TRUE(codec.ReadDenied(std::span(buf, static_cast<std::size_t>(n)),
-                               old.server_to_client_key, &reason));
+  ASSERT_TRUE(Ok(codec.ReadDenied(std::span(buf, static_cast<std::size_t>(n)),
+                                  old.server_to_client_key, &reason)));
   EXPECT_EQ(reason, protocol::DenyReason::kTokenExpired);
-  EXPECT_FALSE(codec.ReadDenied(std::span(buf, static_cast<std::size_t>(n)),
-                                old.client_to_server_key, &reason));
+  EXPECT_FALSE(Ok(codec.ReadDenied(std::span(buf, static_cast<std::size_t>(n)),
+                                   old.client_to_server_key, &reason)));
   ::close(fd);
 
   // A full session: the third member of a two-member session is told so, and retries.

@@ -46,7 +46,8 @@ wire::Welcome LibWelcome(std::uint32_t id, std::uint32_t slot, std::uint32_t max
 TEST(TransportProto, WelcomeBothWaysAndRanges) {
   PlaintextCodec codec;
   Welcome w;
-  ASSERT_TRUE(codec.ReadWelcome(S(Of(LibWelcome(65535, 254, 255, 3600000, 1, 1ull << 60))), &w));
+  ASSERT_TRUE(
+      Ok(codec.ReadWelcome(S(Of(LibWelcome(65535, 254, 255, 3600000, 1, 1ull << 60))), &w)));
   EXPECT_EQ(w.connection_id, 65535);
   EXPECT_EQ(w.slot, 254);
   EXPECT_EQ(w.max_participants, 255);
@@ -65,15 +66,17 @@ TEST(TransportProto, WelcomeBothWaysAndRanges) {
   EXPECT_LE(codec.WriteWelcome({65535, 255, 255, 0xffffffffu, 0xffffffffu, ~0ull}, buf),
             kMaxWelcomeBytes);
   // Out of range: each one field off.
-  EXPECT_FALSE(codec.ReadWelcome(S(Of(LibWelcome(65536, 1, 16, 5000, 250, 1))), &w));  // id > u16
-  EXPECT_FALSE(codec.ReadWelcome(S(Of(LibWelcome(3, 16, 16, 5000, 250, 1))), &w));  // slot == max
-  EXPECT_FALSE(codec.ReadWelcome(S(Of(LibWelcome(3, 0, 0, 5000, 250, 1))), &w));    // max 0
-  EXPECT_FALSE(codec.ReadWelcome(S(Of(LibWelcome(3, 1, 256, 5000, 250, 1))), &w));  // max > 255
-  EXPECT_FALSE(codec.ReadWelcome(S(Of(LibWelcome(3, 1, 16, 0, 250, 1))), &w));      // no timeout
   EXPECT_FALSE(
-      codec.ReadWelcome(S(Of(LibWelcome(3, 1, 16, 3600001, 250, 1))), &w));      // timeout > 1 h
-  EXPECT_FALSE(codec.ReadWelcome(S(Of(LibWelcome(3, 1, 16, 5000, 0, 1))), &w));  // no heartbeat
-  EXPECT_FALSE(codec.ReadWelcome({}, &w));                                       // empty: max 0
+      Ok(codec.ReadWelcome(S(Of(LibWelcome(65536, 1, 16, 5000, 250, 1))), &w)));  // id > u16
+  EXPECT_FALSE(
+      Ok(codec.ReadWelcome(S(Of(LibWelcome(3, 16, 16, 5000, 250, 1))), &w)));         // slot == max
+  EXPECT_FALSE(Ok(codec.ReadWelcome(S(Of(LibWelcome(3, 0, 0, 5000, 250, 1))), &w)));  // max 0
+  EXPECT_FALSE(Ok(codec.ReadWelcome(S(Of(LibWelcome(3, 1, 256, 5000, 250, 1))), &w)));  // max > 255
+  EXPECT_FALSE(Ok(codec.ReadWelcome(S(Of(LibWelcome(3, 1, 16, 0, 250, 1))), &w)));  // no timeout
+  EXPECT_FALSE(
+      Ok(codec.ReadWelcome(S(Of(LibWelcome(3, 1, 16, 3600001, 250, 1))), &w)));  // timeout > 1 h
+  EXPECT_FALSE(Ok(codec.ReadWelcome(S(Of(LibWelcome(3, 1, 16, 5000, 0, 1))), &w)));  // no heartbeat
+  EXPECT_FALSE(Ok(codec.ReadWelcome({}, &w)));                                       // empty: max 0
 }
 
 TEST(TransportProto, ControlFromLibprotobufAndCounts) {
@@ -88,7 +91,7 @@ TEST(TransportProto, ControlFromLibprotobufAndCounts) {
     e->set_participant_id(1000 + i);
   }
   ControlPacket got;
-  ASSERT_TRUE(codec.ReadControl(S(Of(c)), 16, &got));
+  ASSERT_TRUE(Ok(codec.ReadControl(S(Of(c)), 16, &got)));
   ASSERT_EQ(got.count, 3);
   EXPECT_EQ(got.first_id, 65535);
   EXPECT_EQ(got.messages[0].kind, RosterKind::kJoin);
@@ -102,33 +105,33 @@ TEST(TransportProto, ControlFromLibprotobufAndCounts) {
   const std::size_t n = codec.WriteControl(65535, std::span(got.messages.data(), 3), buf);
   EXPECT_EQ(Bytes(buf, buf + n), Of(c));
   // Slots are checked against the caller's maximum (the Welcome's max_participants).
-  EXPECT_FALSE(codec.ReadControl(S(Of(c)), 12, &got));
-  EXPECT_TRUE(codec.ReadControl(S(Of(c)), 13, &got));
+  EXPECT_FALSE(Ok(codec.ReadControl(S(Of(c)), 12, &got)));
+  EXPECT_TRUE(Ok(codec.ReadControl(S(Of(c)), 13, &got)));
   // Each field off.
   wire::Control bad = c;
   bad.set_first_id(65536);
-  EXPECT_FALSE(codec.ReadControl(S(Of(bad)), 16, &got));
+  EXPECT_FALSE(Ok(codec.ReadControl(S(Of(bad)), 16, &got)));
   bad = c;
   bad.mutable_entries(1)->set_kind(static_cast<wire::RosterKind>(4));
-  EXPECT_FALSE(codec.ReadControl(S(Of(bad)), 16, &got));
+  EXPECT_FALSE(Ok(codec.ReadControl(S(Of(bad)), 16, &got)));
   bad = c;
   bad.mutable_entries(1)->set_kind(wire::ROSTER_KIND_UNSPECIFIED);
-  EXPECT_FALSE(codec.ReadControl(S(Of(bad)), 16, &got));
+  EXPECT_FALSE(Ok(codec.ReadControl(S(Of(bad)), 16, &got)));
   bad = c;
   bad.mutable_entries(2)->set_role(wire::ROLE_UNSPECIFIED);
-  EXPECT_FALSE(codec.ReadControl(S(Of(bad)), 16, &got));
+  EXPECT_FALSE(Ok(codec.ReadControl(S(Of(bad)), 16, &got)));
   bad = c;
   bad.mutable_entries(0)->set_participant_id(0);
-  EXPECT_FALSE(codec.ReadControl(S(Of(bad)), 16, &got));
+  EXPECT_FALSE(Ok(codec.ReadControl(S(Of(bad)), 16, &got)));
   // Counts: 0 and 17 entries are rejected, 16 accepted.
   wire::Control none;
   none.set_first_id(5);
-  EXPECT_FALSE(codec.ReadControl(S(Of(none)), 16, &got));
+  EXPECT_FALSE(Ok(codec.ReadControl(S(Of(none)), 16, &got)));
   wire::Control many;
   for (int i = 0; i < 17; ++i) *many.add_entries() = c.entries(0);
-  EXPECT_FALSE(codec.ReadControl(S(Of(many)), 16, &got));
+  EXPECT_FALSE(Ok(codec.ReadControl(S(Of(many)), 16, &got)));
   many.mutable_entries()->RemoveLast();
-  ASSERT_TRUE(codec.ReadControl(S(Of(many)), 16, &got));
+  ASSERT_TRUE(Ok(codec.ReadControl(S(Of(many)), 16, &got)));
   EXPECT_EQ(got.count, 16);
 }
 
@@ -138,19 +141,19 @@ TEST(TransportProto, KeepaliveDisconnectDenied) {
   ping.set_client_time_us(123456789012ull);
   ping.set_next_control_id(65535);
   ClientKeepalive k;
-  ASSERT_TRUE(codec.ReadClientKeepalive(S(Of(ping)), &k));
+  ASSERT_TRUE(Ok(codec.ReadClientKeepalive(S(Of(ping)), &k)));
   EXPECT_EQ(k.client_time_us, 123456789012ull);
   EXPECT_EQ(k.next_control_id, 65535);
   std::uint8_t buf[64];
   EXPECT_EQ(Bytes(buf, buf + codec.WriteClientKeepalive(k, buf)), Of(ping));
   ping.set_next_control_id(65536);
-  EXPECT_FALSE(codec.ReadClientKeepalive(S(Of(ping)), &k));
+  EXPECT_FALSE(Ok(codec.ReadClientKeepalive(S(Of(ping)), &k)));
   EXPECT_EQ(codec.WriteClientKeepalive({~0ull, 65535}, buf), kMaxClientKeepaliveBytes);
 
   wire::ServerKeepalive pong;
   pong.set_server_time_us(42);  // A heartbeat: no echoed time.
   ServerKeepalive p;
-  ASSERT_TRUE(codec.ReadServerKeepalive(S(Of(pong)), &p));
+  ASSERT_TRUE(Ok(codec.ReadServerKeepalive(S(Of(pong)), &p)));
   EXPECT_EQ(p.echoed_client_time_us, 0u);
   EXPECT_EQ(p.server_time_us, 42u);
   EXPECT_EQ(Bytes(buf, buf + codec.WriteServerKeepalive(p, buf)), Of(pong));
@@ -160,7 +163,7 @@ TEST(TransportProto, KeepaliveDisconnectDenied) {
     wire::Disconnect d;
     d.set_reason(static_cast<wire::DisconnectReason>(r));
     DisconnectReason got;
-    EXPECT_EQ(codec.ReadDisconnect(S(Of(d)), &got), r >= 1 && r <= 4) << r;
+    EXPECT_EQ(Ok(codec.ReadDisconnect(S(Of(d)), &got)), r >= 1 && r <= 4) << r;
     if (r >= 1 && r <= 4) {
       EXPECT_EQ(static_cast<int>(got), r);
       EXPECT_EQ(Bytes(buf, buf + codec.WriteDisconnect(got, buf)), Of(d));
@@ -199,11 +202,11 @@ TEST(TransportProto, KeepaliveDisconnectDenied) {
   Bytes longer = Of(denied);
   longer.insert(longer.end(), {0x10, 0x07});  // field 2, varint 7
   DenyReason reason;
-  ASSERT_TRUE(codec.ReadDenied(S(seal(longer)), key, &reason));
+  ASSERT_TRUE(Ok(codec.ReadDenied(S(seal(longer)), key, &reason)));
   EXPECT_EQ(reason, DenyReason::kServerFull);
-  EXPECT_FALSE(codec.ReadDenied(S(seal({})), key, &reason));
-  EXPECT_FALSE(
-      codec.ReadDenied(S(seal(Bytes(kMaxDeniedPlainBytes + 1, 0x10))), key, &reason));  // Too long.
+  EXPECT_FALSE(Ok(codec.ReadDenied(S(seal({})), key, &reason)));
+  EXPECT_FALSE(Ok(codec.ReadDenied(S(seal(Bytes(kMaxDeniedPlainBytes + 1, 0x10))), key,
+                                   &reason)));  // Too long.
 }
 
 // Unknown fields are skipped (forward compatibility); malformed encodings are rejected.
@@ -214,24 +217,24 @@ TEST(TransportProto, UnknownFieldsSkippedGarbageRejected) {
   with_unknown.insert(with_unknown.end(),
                       {0x3a, 0x02, 0xaa, 0xbb, 0x45, 1, 2, 3, 4});  // 7: bytes, 8: fixed32
   Welcome got;
-  ASSERT_TRUE(codec.ReadWelcome(S(with_unknown), &got));
+  ASSERT_TRUE(Ok(codec.ReadWelcome(S(with_unknown), &got)));
   EXPECT_EQ(got.max_participants, 16);
   // Cut inside either unknown field: rejected (a cut between fields is a shorter valid message).
   for (std::size_t cut = w.size() + 1; cut < with_unknown.size(); ++cut) {
     if (cut == w.size() + 4) continue;
     const Bytes t(with_unknown.begin(), with_unknown.begin() + static_cast<std::ptrdiff_t>(cut));
-    EXPECT_FALSE(codec.ReadWelcome(S(t), &got)) << "cut at " << cut;
+    EXPECT_FALSE(Ok(codec.ReadWelcome(S(t), &got))) << "cut at " << cut;
   }
   // Cut inside the varint of server_time_us (a 2-byte value 300): rejected.
   Bytes w300 = Of(LibWelcome(3, 1, 16, 5000, 250, 300));
   w300.pop_back();
-  EXPECT_FALSE(codec.ReadWelcome(S(w300), &got));
+  EXPECT_FALSE(Ok(codec.ReadWelcome(S(w300), &got)));
   // A known field number with another wire type is an unknown field (protobuf's rule): skipped, so
   // connection_id keeps its value and the ranges are still checked on the real fields.
   Bytes retyped = w;
   retyped.insert(retyped.end(),
                  {0x09, 0x70, 0x11, 0x01, 0, 0, 0, 0, 0});  // field 1 as fixed64 70000
-  ASSERT_TRUE(codec.ReadWelcome(S(retyped), &got));
+  ASSERT_TRUE(Ok(codec.ReadWelcome(S(retyped), &got)));
   EXPECT_EQ(got.connection_id, 3);
   // Field 0, an 11-byte varint, a length past the end, an end-group without its start: rejected.
   for (const Bytes& bad :
@@ -240,9 +243,9 @@ TEST(TransportProto, UnknownFieldsSkippedGarbageRejected) {
         Bytes{0x3a, 0x05, 0xaa}, Bytes{0x0c}}) {
     Bytes b = w;
     b.insert(b.end(), bad.begin(), bad.end());
-    EXPECT_FALSE(codec.ReadWelcome(S(b), &got));
+    EXPECT_FALSE(Ok(codec.ReadWelcome(S(b), &got)));
     ControlPacket c;
-    EXPECT_FALSE(codec.ReadControl(S(b), 255, &c));
+    EXPECT_FALSE(Ok(codec.ReadControl(S(b), 255, &c)));
   }
   // Random garbage: nothing crashes, and whatever a Read accepts is in range.
   std::mt19937 rng(7);
@@ -251,17 +254,17 @@ TEST(TransportProto, UnknownFieldsSkippedGarbageRejected) {
     Bytes b(rng() % 40);
     for (auto& x : b) x = static_cast<std::uint8_t>(rng());
     Welcome x;
-    if (codec.ReadWelcome(S(b), &x)) {
+    if (Ok(codec.ReadWelcome(S(b), &x))) {
       ++accepted_welcome;
       EXPECT_LT(x.slot, x.max_participants);
     }
     ControlPacket c;
-    if (codec.ReadControl(S(b), 8, &c)) {
+    if (Ok(codec.ReadControl(S(b), 8, &c))) {
       EXPECT_GE(c.count, 1);
       for (int k = 0; k < c.count; ++k) EXPECT_LT(c.messages[k].slot, 8);
     }
     DisconnectReason r;
-    if (codec.ReadDisconnect(S(b), &r)) {
+    if (Ok(codec.ReadDisconnect(S(b), &r))) {
       EXPECT_TRUE(static_cast<int>(r) >= 1 && static_cast<int>(r) <= 4);
     }
   }
@@ -284,16 +287,17 @@ TEST(TransportProto, WarmCodecAllocatesNothing) {
     ClientKeepalive ping;
     ServerKeepalive pong;
     DisconnectReason reason;
-    bool ok =
-        codec.ReadControl(std::span(buf, codec.WriteControl(7, std::span(m, count), buf)), 16, &c);
+    bool ok = Ok(
+        codec.ReadControl(std::span(buf, codec.WriteControl(7, std::span(m, count), buf)), 16, &c));
     ok &= c.count == count;
-    ok &= codec.ReadWelcome(std::span(buf, codec.WriteWelcome({1, 2, 16, 5000, 250, 3}, buf)), &w);
-    ok &= codec.ReadClientKeepalive(std::span(buf, codec.WriteClientKeepalive({12345, 6}, buf)),
-                                    &ping);
-    ok &= codec.ReadServerKeepalive(std::span(buf, codec.WriteServerKeepalive({12345, 678}, buf)),
-                                    &pong);
-    ok &= codec.ReadDisconnect(
-        std::span(buf, codec.WriteDisconnect(DisconnectReason::kTimedOut, buf)), &reason);
+    ok &= Ok(
+        codec.ReadWelcome(std::span(buf, codec.WriteWelcome({1, 2, 16, 5000, 250, 3}, buf)), &w));
+    ok &= Ok(codec.ReadClientKeepalive(std::span(buf, codec.WriteClientKeepalive({12345, 6}, buf)),
+                                       &ping));
+    ok &= Ok(codec.ReadServerKeepalive(
+        std::span(buf, codec.WriteServerKeepalive({12345, 678}, buf)), &pong));
+    ok &= Ok(codec.ReadDisconnect(
+        std::span(buf, codec.WriteDisconnect(DisconnectReason::kTimedOut, buf)), &reason));
     return ok;
   };
   // Cold, the first Control read allocates its entry objects (and the repeated field's array);
@@ -303,7 +307,7 @@ TEST(TransportProto, WarmCodecAllocatesNothing) {
     const std::size_t n = codec.WriteControl(7, std::span(m, kMaxControlMessagesPerPacket), buf);
     ControlPacket c;
     const long cold_before = facecast::testing::AllocationCount();
-    ASSERT_TRUE(cold.ReadControl(std::span(buf, n), 16, &c));
+    ASSERT_TRUE(Ok(cold.ReadControl(std::span(buf, n), 16, &c)));
     const long cold_allocations = facecast::testing::AllocationCount() - cold_before;
     RecordProperty("cold_control_read_allocations", static_cast<int>(cold_allocations));
     std::fprintf(stderr, "cold 16-entry Control read: %ld allocations\n", cold_allocations);
@@ -319,9 +323,9 @@ TEST(TransportProto, WarmCodecAllocatesNothing) {
   Bytes w = Of(LibWelcome(3, 1, 16, 5000, 250, 9));
   w.insert(w.end(), {0x3a, 0x02, 0xaa, 0xbb});
   Welcome got;
-  ASSERT_TRUE(codec.ReadWelcome(S(w), &got));
+  ASSERT_TRUE(Ok(codec.ReadWelcome(S(w), &got)));
   const long unknown_before = facecast::testing::AllocationCount();
-  ASSERT_TRUE(codec.ReadWelcome(S(w), &got));
+  ASSERT_TRUE(Ok(codec.ReadWelcome(S(w), &got)));
   EXPECT_GT(facecast::testing::AllocationCount() - unknown_before, 0);
 }
 

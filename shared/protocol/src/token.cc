@@ -8,6 +8,7 @@
 #include <cstring>
 
 #include "facecast/protocol/wire.h"
+#include "facecast/shared/byte_stream.h"
 #include "facecast/shared/files.h"
 
 namespace facecast::protocol {
@@ -17,8 +18,9 @@ bool g_crypto_ready = false;
 
 void CheckReady() { FACECAST_CHECK(g_crypto_ready); }
 
-constexpr std::uint8_t kTokenMagic[8] = {'F', 'C', 'T', 'O', 'K', 'E', 'N', '1'};
+constexpr std::array<std::uint8_t, 8> kTokenMagic = {'F', 'C', 'T', 'O', 'K', 'E', 'N', '1'};
 constexpr std::size_t kMaxAddressBytes = 63;
+constexpr std::uint32_t kMaxTimeoutS = 3600;
 
 std::array<std::uint8_t, 24> TokenAd(std::uint64_t expire_unix_s) {
   std::array<std::uint8_t, 24> ad{};
@@ -120,16 +122,32 @@ std::uint64_t SessionIdFromName(std::string_view name) {
   return GetU64(hash);
 }
 
+namespace {
+
+// The private token's plaintext (96 bytes; PROTOCOL.md, "Connect token").
+template <typename Stream>
+void Serialize(Stream& s, StreamRef<Stream, PrivateToken> t) {
+  s.Uint(t.session_id, "session id");
+  s.Uint(t.participant_id, "participant id");
+  s.Check(t.participant_id != 0, "participant id");
+  s.Enum(t.role, 1, kRoleCount, "role");
+  s.Zeros(3, "padding");
+  s.Uint(t.timeout_s, "timeout");
+  s.Check(t.timeout_s >= 1 && t.timeout_s <= kMaxTimeoutS, "timeout");
+  s.Bytes(t.client_to_server_key, "client-to-server token key");
+  s.Bytes(t.server_to_client_key, "server-to-client token key");
+  s.Zeros(12, "padding");
+}
+
+}  // namespace
+
 SealedPrivateToken SealPrivateToken(const PrivateToken& token, std::uint64_t expire_unix_s,
                                     const TokenNonce& nonce, const Key& shared_key) {
   CheckReady();
   std::array<std::uint8_t, kPrivateTokenBytes> plain{};
-  PutU64(&plain[0], token.session_id);
-  PutU32(&plain[8], token.participant_id);
-  plain[12] = static_cast<std::uint8_t>(token.role);
-  PutU32(&plain[16], token.timeout_s);
-  std::memcpy(&plain[20], token.client_to_server_key.data(), kKeyBytes);
-  std::memcpy(&plain[52], token.server_to_client_key.data(), kKeyBytes);
+  ByteWriter w(plain);
+  Serialize(w, token);
+  FACECAST_CHECK(w.ok() && w.size() == kPrivateTokenBytes);
   const auto ad = TokenAd(expire_unix_s);
   SealedPrivateToken sealed{};
   unsigned long long sealed_len = 0;
@@ -141,9 +159,9 @@ SealedPrivateToken SealPrivateToken(const PrivateToken& token, std::uint64_t exp
   return sealed;
 }
 
-bool OpenPrivateToken(std::span<const std::uint8_t, kSealedPrivateTokenBytes> sealed,
-                      std::uint64_t expire_unix_s, const TokenNonce& nonce, const Key& shared_key,
-                      PrivateToken* out) {
+DropReason OpenPrivateToken(std::span<const std::uint8_t, kSealedPrivateTokenBytes> sealed,
+                            std::uint64_t expire_unix_s, const TokenNonce& nonce,
+                            const Key& shared_key, PrivateToken* out) {
   CheckReady();
   std::array<std::uint8_t, kPrivateTokenBytes> plain{};
   unsigned long long plain_len = 0;
@@ -151,18 +169,12 @@ bool OpenPrivateToken(std::span<const std::uint8_t, kSealedPrivateTokenBytes> se
   if (crypto_aead_xchacha20poly1305_ietf_decrypt(plain.data(), &plain_len, nullptr, sealed.data(),
                                                  sealed.size(), ad.data(), ad.size(), nonce.data(),
                                                  shared_key.data()) != 0) {
-    return false;
+    return DropReason::kTokenInvalid;
   }
-  out->session_id = GetU64(&plain[0]);
-  out->participant_id = GetU32(&plain[8]);
-  const std::uint8_t role = plain[12];
-  out->timeout_s = GetU32(&plain[16]);
-  std::memcpy(out->client_to_server_key.data(), &plain[20], kKeyBytes);
-  std::memcpy(out->server_to_client_key.data(), &plain[52], kKeyBytes);
+  ByteReader r(plain);
+  Serialize(r, *out);
   sodium_memzero(plain.data(), plain.size());
-  if (role != 1 && role != 2) return false;
-  out->role = static_cast<Role>(role);
-  return out->participant_id != 0 && out->timeout_s >= 1 && out->timeout_s <= 3600;
+  return r.ok() ? DropReason::kNone : DropReason::kTokenInvalid;
 }
 
 bool TokenRequest::IsValid(std::string* why) const {
@@ -209,26 +221,38 @@ Result<ConnectToken> IssueToken(const TokenRequest& request, const Key& shared_k
   return token;
 }
 
+namespace {
+
+// The token file (384 bytes; PROTOCOL.md, "Connect token").
+template <typename Stream>
+void Serialize(Stream& s, StreamRef<Stream, ConnectToken> t) {
+  s.Constant(kTokenMagic, "magic FCTOKEN1");
+  s.Constant(kVersionInfo, "version info FCAST001");
+  s.Constant(LittleEndianBytes(kProtocolId), "protocol id");
+  s.Uint(t.create_unix_s, "create time");
+  s.Uint(t.expire_unix_s, "expire time");
+  s.Check(t.expire_unix_s >= t.create_unix_s, "expire time before create time");
+  s.Bytes(t.nonce, "token nonce");
+  s.Bytes(t.sealed, "sealed private token");
+  s.Uint(t.timeout_s, "timeout");
+  s.Check(t.timeout_s >= 1 && t.timeout_s <= kMaxTimeoutS, "timeout 1..3600 s");
+  s.Bytes(t.client_to_server_key, "client-to-server token key");
+  s.Bytes(t.server_to_client_key, "server-to-client token key");
+  s.Uint(t.participant_id, "participant id");
+  s.Check(t.participant_id != 0, "participant id not 0");
+  s.Enum(t.role, 1, kRoleCount, "role 1 or 2");
+  s.String(t.server_address, kMaxAddressBytes + 1, kMaxAddressBytes, "server address length 1..63");
+  s.String(t.session_name, kMaxAddressBytes + 1, kMaxAddressBytes, "session name length 1..63");
+  s.Zeros(5, "padding");
+}
+
+}  // namespace
+
 std::array<std::uint8_t, kConnectTokenBytes> SerializeToken(const ConnectToken& token) {
   std::array<std::uint8_t, kConnectTokenBytes> b{};
-  FACECAST_CHECK(token.server_address.size() <= kMaxAddressBytes);
-  FACECAST_CHECK(token.session_name.size() <= kMaxAddressBytes);
-  std::memcpy(&b[0], kTokenMagic, 8);
-  std::memcpy(&b[8], kVersionInfo.data(), 8);
-  PutU64(&b[16], kProtocolId);
-  PutU64(&b[24], token.create_unix_s);
-  PutU64(&b[32], token.expire_unix_s);
-  std::memcpy(&b[40], token.nonce.data(), kTokenNonceBytes);
-  std::memcpy(&b[64], token.sealed.data(), kSealedPrivateTokenBytes);
-  PutU32(&b[176], token.timeout_s);
-  std::memcpy(&b[180], token.client_to_server_key.data(), kKeyBytes);
-  std::memcpy(&b[212], token.server_to_client_key.data(), kKeyBytes);
-  PutU32(&b[244], token.participant_id);
-  b[248] = static_cast<std::uint8_t>(token.role);
-  b[249] = static_cast<std::uint8_t>(token.server_address.size());
-  std::memcpy(&b[250], token.server_address.data(), token.server_address.size());
-  b[314] = static_cast<std::uint8_t>(token.session_name.size());
-  std::memcpy(&b[315], token.session_name.data(), token.session_name.size());
+  ByteWriter w(b);
+  Serialize(w, token);
+  FACECAST_CHECK(w.ok() && w.size() == kConnectTokenBytes);
   return b;
 }
 
@@ -237,39 +261,10 @@ Result<ConnectToken> ParseToken(std::span<const std::uint8_t> b) {
     return Status::Error("connect token: expected " + std::to_string(kConnectTokenBytes) +
                          " bytes, got " + std::to_string(b.size()));
   }
-  if (std::memcmp(&b[0], kTokenMagic, 8) != 0) {
-    return Status::Error("connect token: bytes 0-7: expected magic FCTOKEN1");
-  }
-  if (std::memcmp(&b[8], kVersionInfo.data(), 8) != 0 || GetU64(&b[16]) != kProtocolId) {
-    return Status::Error("connect token: bytes 8-23: another protocol version (expected FCAST001)");
-  }
   ConnectToken t;
-  t.create_unix_s = GetU64(&b[24]);
-  t.expire_unix_s = GetU64(&b[32]);
-  std::memcpy(t.nonce.data(), &b[40], kTokenNonceBytes);
-  std::memcpy(t.sealed.data(), &b[64], kSealedPrivateTokenBytes);
-  t.timeout_s = GetU32(&b[176]);
-  std::memcpy(t.client_to_server_key.data(), &b[180], kKeyBytes);
-  std::memcpy(t.server_to_client_key.data(), &b[212], kKeyBytes);
-  t.participant_id = GetU32(&b[244]);
-  if (b[248] != 1 && b[248] != 2)
-    return Status::Error("connect token: byte 248: role must be 1 or 2");
-  t.role = static_cast<Role>(b[248]);
-  if (b[249] == 0 || b[249] > kMaxAddressBytes) {
-    return Status::Error("connect token: byte 249: server address length must be 1..63");
-  }
-  if (b[314] == 0 || b[314] > kMaxAddressBytes) {
-    return Status::Error("connect token: byte 314: session name length must be 1..63");
-  }
-  t.server_address.assign(reinterpret_cast<const char*>(&b[250]), b[249]);
-  t.session_name.assign(reinterpret_cast<const char*>(&b[315]), b[314]);
-  if (t.expire_unix_s < t.create_unix_s) {
-    return Status::Error("connect token: bytes 24-39: expires before it was created");
-  }
-  if (t.participant_id == 0) return Status::Error("connect token: bytes 244-247: participant id 0");
-  if (t.timeout_s < 1 || t.timeout_s > 3600) {
-    return Status::Error("connect token: bytes 176-179: timeout must be 1..3600 s");
-  }
+  ByteReader r(b);
+  Serialize(r, t);
+  if (!r.ok()) return Status::Error("connect token: " + r.ErrorMessage());
   return t;
 }
 

@@ -6,6 +6,7 @@
 
 #include <cstring>
 
+#include "facecast/shared/byte_stream.h"
 #include "transport.pb.h"
 
 namespace facecast::protocol {
@@ -95,6 +96,8 @@ const char* ToString(DropReason reason) {
       return "send_failed";
     case DropReason::kForbidden:
       return "forbidden";
+    case DropReason::kUnexpected:
+      return "unexpected";
   }
   return "unknown";
 }
@@ -180,101 +183,138 @@ int OpenEncrypted(std::span<const std::uint8_t> d, const Header& header, const K
   return static_cast<int>(plain_len);
 }
 
+// --- the fixed layouts (PROTOCOL.md, "Packets"), each one Serialize over a ByteWriter/ByteReader
+namespace {
+
+constexpr auto kProtocolIdBytes = LittleEndianBytes(kProtocolId);
+
+template <typename Stream>
+void Serialize(Stream& s, StreamRef<Stream, ConnectionRequest> r) {
+  s.Constant(std::array{static_cast<std::uint8_t>(PacketType::kConnectionRequest)}, "prefix");
+  s.Constant(kVersionInfo, "version info");
+  s.Constant(kProtocolIdBytes, "protocol id");
+  s.Uint(r.expire_unix_s, "token expire time");
+  s.Bytes(r.token_nonce, "token nonce");
+  s.Bytes(r.sealed_token, "sealed private token");
+  s.Bytes(r.client_salt, "client salt");
+  s.Zeros(kConnectionRequestBytes - 177, "padding");
+}
+
+// The challenge token's plaintext (120 bytes), sealed inside Challenge and ChallengeResponse.
+template <typename Stream>
+void Serialize(Stream& s, StreamRef<Stream, ChallengeToken> c) {
+  s.Uint(c.token.session_id, "session id");
+  s.Uint(c.token.participant_id, "participant id");
+  s.Enum(c.token.role, 1, kRoleCount, "role");
+  s.Zeros(3, "padding");
+  s.Uint(c.token.timeout_s, "timeout");
+  s.Uint(c.token_expire_unix_s, "token expire time");
+  s.Uint(c.issued_us, "issue time");
+  s.Bytes(c.token.client_to_server_key, "client-to-server token key");
+  s.Bytes(c.token.server_to_client_key, "server-to-client token key");
+  s.Bytes(c.client_salt, "client salt");
+  s.Zeros(4, "padding");
+}
+
+// Challenge and ChallengeResponse (161 bytes): prefix, challenge nonce, sealed challenge token.
+struct ChallengePacket {
+  ChallengeNonce nonce{};
+  std::array<std::uint8_t, kSealedChallengeBytes> sealed{};
+};
+template <typename Stream>
+void Serialize(Stream& s, StreamRef<Stream, ChallengePacket> p, PacketType type) {
+  s.Constant(std::array{static_cast<std::uint8_t>(type)}, "prefix");
+  s.Bytes(p.nonce, "challenge nonce");
+  s.Bytes(p.sealed, "sealed challenge token");
+}
+
+// A whole fixed-size datagram written by Serialize; FACECAST_CHECKs that it is exactly `bytes`.
+template <typename T, typename... Args>
+std::size_t WriteFixed(const T& value, std::size_t bytes, std::span<std::uint8_t> out,
+                       Args... args) {
+  FACECAST_CHECK(out.size() >= bytes);
+  ByteWriter w(out.first(bytes));
+  Serialize(w, value, args...);
+  FACECAST_CHECK(w.ok() && w.size() == bytes);
+  return bytes;
+}
+
+// The packet-level reason for a fixed-layout read that failed: the prefix (byte 0) is
+// kBadPrefix, any other constant (version info, protocol id) kBadVersion.
+DropReason ReadFixedError(const ByteReader& r) {
+  if (r.error() == StreamError::kMismatch)
+    return r.error_offset() == 0 ? DropReason::kBadPrefix : DropReason::kBadVersion;
+  return DropReason::kMalformed;
+}
+
+}  // namespace
+
 std::size_t WriteConnectionRequest(const ConnectionRequest& r, std::span<std::uint8_t> out) {
-  FACECAST_CHECK(out.size() >= kConnectionRequestBytes);
-  std::memset(out.data(), 0, kConnectionRequestBytes);
-  out[0] = static_cast<std::uint8_t>(PacketType::kConnectionRequest);
-  std::memcpy(&out[1], kVersionInfo.data(), 8);
-  PutU64(&out[9], kProtocolId);
-  PutU64(&out[17], r.expire_unix_s);
-  std::memcpy(&out[25], r.token_nonce.data(), kTokenNonceBytes);
-  std::memcpy(&out[49], r.sealed_token.data(), kSealedPrivateTokenBytes);
-  std::memcpy(&out[161], r.client_salt.data(), kSaltBytes);
-  return kConnectionRequestBytes;
+  return WriteFixed(r, kConnectionRequestBytes, out);
 }
 
 DropReason ReadConnectionRequest(std::span<const std::uint8_t> d, ConnectionRequest* out) {
   if (d.size() != kConnectionRequestBytes) return DropReason::kBadSize;
-  if (d[0] != static_cast<std::uint8_t>(PacketType::kConnectionRequest))
-    return DropReason::kBadPrefix;
-  if (std::memcmp(&d[1], kVersionInfo.data(), 8) != 0 || GetU64(&d[9]) != kProtocolId) {
-    return DropReason::kBadVersion;
-  }
-  out->expire_unix_s = GetU64(&d[17]);
-  std::memcpy(out->token_nonce.data(), &d[25], kTokenNonceBytes);
-  std::memcpy(out->sealed_token.data(), &d[49], kSealedPrivateTokenBytes);
-  std::memcpy(out->client_salt.data(), &d[161], kSaltBytes);
-  return DropReason::kNone;
+  ByteReader r(d);
+  Serialize(r, *out);
+  return r.ok() ? DropReason::kNone : ReadFixedError(r);
 }
 
 std::size_t WriteChallenge(const ChallengeToken& c, const ChallengeNonce& nonce,
                            const Key& challenge_key, const AddressBytes& client,
                            std::span<std::uint8_t> out) {
-  FACECAST_CHECK(out.size() >= kChallengeBytes);
   std::array<std::uint8_t, kChallengePlainBytes> plain{};
-  PutU64(&plain[0], c.token.session_id);
-  PutU32(&plain[8], c.token.participant_id);
-  plain[12] = static_cast<std::uint8_t>(c.token.role);
-  PutU32(&plain[16], c.token.timeout_s);
-  PutU64(&plain[20], c.token_expire_unix_s);
-  PutU64(&plain[28], c.issued_us);
-  std::memcpy(&plain[36], c.token.client_to_server_key.data(), kKeyBytes);
-  std::memcpy(&plain[68], c.token.server_to_client_key.data(), kKeyBytes);
-  std::memcpy(&plain[100], c.client_salt.data(), kSaltBytes);
-  out[0] = static_cast<std::uint8_t>(PacketType::kChallenge);
-  std::memcpy(&out[1], nonce.data(), kTokenNonceBytes);
+  WriteFixed(c, kChallengePlainBytes, plain);
+  ChallengePacket packet;
+  packet.nonce = nonce;
   const auto ad = ChallengeAd(client);
   unsigned long long len = 0;
-  crypto_aead_xchacha20poly1305_ietf_encrypt(&out[25], &len, plain.data(), plain.size(), ad.data(),
-                                             ad.size(), nullptr, nonce.data(),
+  crypto_aead_xchacha20poly1305_ietf_encrypt(packet.sealed.data(), &len, plain.data(), plain.size(),
+                                             ad.data(), ad.size(), nullptr, nonce.data(),
                                              challenge_key.data());
   sodium_memzero(plain.data(), plain.size());
   FACECAST_CHECK(len == kSealedChallengeBytes);
-  return kChallengeBytes;
+  return WriteFixed(packet, kChallengeBytes, out, PacketType::kChallenge);
 }
 
 DropReason ReadChallengeBytes(std::span<const std::uint8_t> d, PacketType expected,
                               ChallengeNonce* nonce,
                               std::array<std::uint8_t, kSealedChallengeBytes>* sealed) {
   if (d.size() != kChallengeBytes) return DropReason::kBadSize;
-  if (d[0] != static_cast<std::uint8_t>(expected)) return DropReason::kBadPrefix;
-  std::memcpy(nonce->data(), &d[1], kTokenNonceBytes);
-  std::memcpy(sealed->data(), &d[25], kSealedChallengeBytes);
+  ChallengePacket packet;
+  ByteReader r(d);
+  Serialize(r, packet, expected);
+  if (!r.ok()) return ReadFixedError(r);
+  *nonce = packet.nonce;
+  *sealed = packet.sealed;
   return DropReason::kNone;
 }
 
 std::size_t WriteChallengeResponse(const ChallengeNonce& nonce,
                                    std::span<const std::uint8_t, kSealedChallengeBytes> sealed,
                                    std::span<std::uint8_t> out) {
-  FACECAST_CHECK(out.size() >= kChallengeResponseBytes);
-  out[0] = static_cast<std::uint8_t>(PacketType::kChallengeResponse);
-  std::memcpy(&out[1], nonce.data(), kTokenNonceBytes);
-  std::memcpy(&out[25], sealed.data(), kSealedChallengeBytes);
-  return kChallengeResponseBytes;
+  ChallengePacket packet;
+  packet.nonce = nonce;
+  std::memcpy(packet.sealed.data(), sealed.data(), kSealedChallengeBytes);
+  return WriteFixed(packet, kChallengeResponseBytes, out, PacketType::kChallengeResponse);
 }
 
-bool OpenChallenge(const ChallengeNonce& nonce,
-                   std::span<const std::uint8_t, kSealedChallengeBytes> sealed,
-                   const Key& challenge_key, const AddressBytes& client, ChallengeToken* out) {
+DropReason OpenChallenge(const ChallengeNonce& nonce,
+                         std::span<const std::uint8_t, kSealedChallengeBytes> sealed,
+                         const Key& challenge_key, const AddressBytes& client,
+                         ChallengeToken* out) {
   std::array<std::uint8_t, kChallengePlainBytes> plain{};
   const auto ad = ChallengeAd(client);
   unsigned long long len = 0;
   if (crypto_aead_xchacha20poly1305_ietf_decrypt(plain.data(), &len, nullptr, sealed.data(),
                                                  sealed.size(), ad.data(), ad.size(), nonce.data(),
                                                  challenge_key.data()) != 0) {
-    return false;
+    return DropReason::kChallengeInvalid;
   }
-  out->token.session_id = GetU64(&plain[0]);
-  out->token.participant_id = GetU32(&plain[8]);
-  out->token.role = static_cast<Role>(plain[12]);
-  out->token.timeout_s = GetU32(&plain[16]);
-  out->token_expire_unix_s = GetU64(&plain[20]);
-  out->issued_us = GetU64(&plain[28]);
-  std::memcpy(out->token.client_to_server_key.data(), &plain[36], kKeyBytes);
-  std::memcpy(out->token.server_to_client_key.data(), &plain[68], kKeyBytes);
-  std::memcpy(out->client_salt.data(), &plain[100], kSaltBytes);
+  ByteReader r(plain);
+  Serialize(r, *out);
   sodium_memzero(plain.data(), plain.size());
-  return true;
+  return r.ok() ? DropReason::kNone : DropReason::kChallengeInvalid;
 }
 
 ConnectionKeys DeriveConnectionKeys(const Key& c2s_token_key, const Key& s2c_token_key,
@@ -308,7 +348,7 @@ struct PlaintextCodec::Messages {
 namespace {
 
 template <typename M>
-std::size_t Serialize(const M& m, std::span<std::uint8_t> out, std::size_t max_bytes) {
+std::size_t SerializeMessage(const M& m, std::span<std::uint8_t> out, std::size_t max_bytes) {
   FACECAST_CHECK(out.size() >= max_bytes);
   const std::size_t size = m.ByteSizeLong();
   FACECAST_CHECK(size <= max_bytes);
@@ -338,7 +378,7 @@ int CountField(std::span<const std::uint8_t> in, int number, int limit) {
   }
 }
 
-bool ValidRole(int role) { return role == 1 || role == 2; }
+bool ValidRole(int role) { return role >= 1 && role <= kRoleCount; }
 
 }  // namespace
 
@@ -354,16 +394,16 @@ std::size_t PlaintextCodec::WriteWelcome(const Welcome& w, std::span<std::uint8_
   m.set_timeout_ms(w.timeout_ms);
   m.set_heartbeat_ms(w.heartbeat_ms);
   m.set_server_time_us(w.server_time_us);
-  return Serialize(m, out, kMaxWelcomeBytes);
+  return SerializeMessage(m, out, kMaxWelcomeBytes);
 }
 
-bool PlaintextCodec::ReadWelcome(std::span<const std::uint8_t> in, Welcome* w) {
+DropReason PlaintextCodec::ReadWelcome(std::span<const std::uint8_t> in, Welcome* w) {
   pb::Welcome& m = m_->welcome;
-  if (!Parse(in, &m)) return false;
+  if (!Parse(in, &m)) return DropReason::kMalformed;
   if (m.connection_id() > 0xffff || m.max_participants() < 1 || m.max_participants() > 255 ||
       m.slot() >= m.max_participants() || m.timeout_ms() < 1 || m.timeout_ms() > kMaxTimeoutMs ||
       m.heartbeat_ms() < 1 || m.heartbeat_ms() > kMaxTimeoutMs) {
-    return false;
+    return DropReason::kMalformed;
   }
   w->connection_id = static_cast<std::uint16_t>(m.connection_id());
   w->slot = static_cast<std::uint8_t>(m.slot());
@@ -371,7 +411,7 @@ bool PlaintextCodec::ReadWelcome(std::span<const std::uint8_t> in, Welcome* w) {
   w->timeout_ms = m.timeout_ms();
   w->heartbeat_ms = m.heartbeat_ms();
   w->server_time_us = m.server_time_us();
-  return true;
+  return DropReason::kNone;
 }
 
 std::size_t PlaintextCodec::WriteControl(std::uint16_t first_id,
@@ -388,23 +428,23 @@ std::size_t PlaintextCodec::WriteControl(std::uint16_t first_id,
     e->set_role(static_cast<pb::Role>(r.role));
     e->set_participant_id(r.participant_id);
   }
-  return Serialize(m, out, kMaxControlBytes);
+  return SerializeMessage(m, out, kMaxControlBytes);
 }
 
-bool PlaintextCodec::ReadControl(std::span<const std::uint8_t> in, int max_slots,
-                                 ControlPacket* out) {
-  if (in.size() > kMaxDatagramBytes) return false;
+DropReason PlaintextCodec::ReadControl(std::span<const std::uint8_t> in, int max_slots,
+                                       ControlPacket* out) {
+  if (in.size() > kMaxDatagramBytes) return DropReason::kMalformed;
   const int count = CountField(in, pb::Control::kEntriesFieldNumber, kMaxControlMessagesPerPacket);
-  if (count < 1 || count > kMaxControlMessagesPerPacket) return false;
+  if (count < 1 || count > kMaxControlMessagesPerPacket) return DropReason::kMalformed;
   pb::Control& m = m_->control;
-  if (!Parse(in, &m)) return false;
-  if (m.first_id() > 0xffff || m.entries_size() != count) return false;
+  if (!Parse(in, &m)) return DropReason::kMalformed;
+  if (m.first_id() > 0xffff || m.entries_size() != count) return DropReason::kMalformed;
   for (int i = 0; i < count; ++i) {
     const pb::RosterEntry& e = m.entries(i);
     const int kind = e.kind();
-    if (kind < 1 || kind > 3 || !ValidRole(e.role()) || e.participant_id() == 0 ||
+    if (kind < 1 || kind > kRosterKindCount || !ValidRole(e.role()) || e.participant_id() == 0 ||
         e.slot() >= static_cast<std::uint32_t>(max_slots)) {
-      return false;
+      return DropReason::kMalformed;
     }
   }
   out->first_id = static_cast<std::uint16_t>(m.first_id());
@@ -414,7 +454,7 @@ bool PlaintextCodec::ReadControl(std::span<const std::uint8_t> in, int max_slots
     out->messages[i] = {static_cast<RosterKind>(e.kind()), static_cast<std::uint8_t>(e.slot()),
                         static_cast<Role>(e.role()), e.participant_id()};
   }
-  return true;
+  return DropReason::kNone;
 }
 
 std::size_t PlaintextCodec::WriteClientKeepalive(const ClientKeepalive& k,
@@ -423,15 +463,16 @@ std::size_t PlaintextCodec::WriteClientKeepalive(const ClientKeepalive& k,
   m.Clear();  // Also drops unknown fields a previous Read kept.
   m.set_client_time_us(k.client_time_us);
   m.set_next_control_id(k.next_control_id);
-  return Serialize(m, out, kMaxClientKeepaliveBytes);
+  return SerializeMessage(m, out, kMaxClientKeepaliveBytes);
 }
 
-bool PlaintextCodec::ReadClientKeepalive(std::span<const std::uint8_t> in, ClientKeepalive* out) {
+DropReason PlaintextCodec::ReadClientKeepalive(std::span<const std::uint8_t> in,
+                                               ClientKeepalive* out) {
   pb::ClientKeepalive& m = m_->client_keepalive;
-  if (!Parse(in, &m) || m.next_control_id() > 0xffff) return false;
+  if (!Parse(in, &m) || m.next_control_id() > 0xffff) return DropReason::kMalformed;
   out->client_time_us = m.client_time_us();
   out->next_control_id = static_cast<std::uint16_t>(m.next_control_id());
-  return true;
+  return DropReason::kNone;
 }
 
 std::size_t PlaintextCodec::WriteServerKeepalive(const ServerKeepalive& k,
@@ -440,29 +481,31 @@ std::size_t PlaintextCodec::WriteServerKeepalive(const ServerKeepalive& k,
   m.Clear();  // Also drops unknown fields a previous Read kept.
   m.set_echoed_client_time_us(k.echoed_client_time_us);
   m.set_server_time_us(k.server_time_us);
-  return Serialize(m, out, kMaxServerKeepaliveBytes);
+  return SerializeMessage(m, out, kMaxServerKeepaliveBytes);
 }
 
-bool PlaintextCodec::ReadServerKeepalive(std::span<const std::uint8_t> in, ServerKeepalive* out) {
+DropReason PlaintextCodec::ReadServerKeepalive(std::span<const std::uint8_t> in,
+                                               ServerKeepalive* out) {
   pb::ServerKeepalive& m = m_->server_keepalive;
-  if (!Parse(in, &m)) return false;
+  if (!Parse(in, &m)) return DropReason::kMalformed;
   out->echoed_client_time_us = m.echoed_client_time_us();
   out->server_time_us = m.server_time_us();
-  return true;
+  return DropReason::kNone;
 }
 
 std::size_t PlaintextCodec::WriteDisconnect(DisconnectReason reason, std::span<std::uint8_t> out) {
   pb::Disconnect& m = m_->disconnect;
   m.Clear();  // Also drops unknown fields a previous Read kept.
   m.set_reason(static_cast<pb::DisconnectReason>(reason));
-  return Serialize(m, out, kMaxDisconnectBytes);
+  return SerializeMessage(m, out, kMaxDisconnectBytes);
 }
 
-bool PlaintextCodec::ReadDisconnect(std::span<const std::uint8_t> in, DisconnectReason* out) {
+DropReason PlaintextCodec::ReadDisconnect(std::span<const std::uint8_t> in, DisconnectReason* out) {
   pb::Disconnect& m = m_->disconnect;
-  if (!Parse(in, &m) || m.reason() < 1 || m.reason() > 4) return false;
+  if (!Parse(in, &m) || m.reason() < 1 || m.reason() > kDisconnectReasonCount)
+    return DropReason::kMalformed;
   *out = static_cast<DisconnectReason>(m.reason());
-  return true;
+  return DropReason::kNone;
 }
 
 std::size_t PlaintextCodec::WriteDenied(DenyReason reason, const TokenNonce& nonce, const Key& key,
@@ -472,7 +515,7 @@ std::size_t PlaintextCodec::WriteDenied(DenyReason reason, const TokenNonce& non
   m.Clear();  // Also drops unknown fields a previous Read kept.
   m.set_reason(static_cast<pb::DenyReason>(reason));
   std::uint8_t plain[kMaxDeniedPlainBytes];
-  const std::size_t plain_len = Serialize(m, plain, kMaxDeniedPlainBytes);
+  const std::size_t plain_len = SerializeMessage(m, plain, kMaxDeniedPlainBytes);
   FACECAST_CHECK(kDeniedFramingBytes + plain_len == kDeniedBytes);
   out[0] = static_cast<std::uint8_t>(PacketType::kDenied);
   std::memcpy(&out[1], nonce.data(), kTokenNonceBytes);
@@ -485,11 +528,10 @@ std::size_t PlaintextCodec::WriteDenied(DenyReason reason, const TokenNonce& non
   return 1 + kTokenNonceBytes + static_cast<std::size_t>(len);
 }
 
-bool PlaintextCodec::ReadDenied(std::span<const std::uint8_t> d, const Key& key, DenyReason* out) {
-  if (d.size() < kDeniedFramingBytes || d.size() > kMaxDeniedBytes ||
-      d[0] != static_cast<std::uint8_t>(PacketType::kDenied)) {
-    return false;
-  }
+DropReason PlaintextCodec::ReadDenied(std::span<const std::uint8_t> d, const Key& key,
+                                      DenyReason* out) {
+  if (d.size() < kDeniedFramingBytes || d.size() > kMaxDeniedBytes) return DropReason::kBadSize;
+  if (d[0] != static_cast<std::uint8_t>(PacketType::kDenied)) return DropReason::kBadPrefix;
   std::uint8_t ad[9];
   PutU64(ad, kProtocolId);
   ad[8] = d[0];
@@ -498,15 +540,15 @@ bool PlaintextCodec::ReadDenied(std::span<const std::uint8_t> d, const Key& key,
   if (crypto_aead_xchacha20poly1305_ietf_decrypt(plain, &len, nullptr, &d[1 + kTokenNonceBytes],
                                                  d.size() - 1 - kTokenNonceBytes, ad, sizeof ad,
                                                  &d[1], key.data()) != 0) {
-    return false;
+    return DropReason::kDecryptFailed;
   }
   pb::Denied& m = m_->denied;
   if (!Parse(std::span<const std::uint8_t>(plain, static_cast<std::size_t>(len)), &m) ||
-      m.reason() < 1 || m.reason() > 3) {
-    return false;
+      m.reason() < 1 || m.reason() > kDenyReasonCount) {
+    return DropReason::kMalformed;
   }
   *out = static_cast<DenyReason>(m.reason());
-  return true;
+  return DropReason::kNone;
 }
 
 AddressBytes MakeAddressBytes(std::span<const std::uint8_t> ip, bool is_v4, std::uint16_t port) {

@@ -85,6 +85,8 @@ struct ClockEstimate {
 struct EngineStats {
   std::uint64_t packets_in = 0, packets_out = 0, frames_sent = 0, frames_received = 0;
   std::uint64_t dropped = 0;  // Datagrams that failed to parse, authenticate or were replayed.
+  // The same datagrams by why, indexed by protocol::DropReason (the server's reasons).
+  std::array<std::uint64_t, protocol::kDropReasonCount> dropped_by_reason{};
   std::uint64_t connects = 0, events_dropped = 0;
 };
 
@@ -142,6 +144,7 @@ class Engine {
                      std::uint64_t now_us);
   void SendRaw(std::span<const std::uint8_t> bytes);
   void PushEvent(const Event& e);
+  void Drop(protocol::DropReason why);
   void ClockSample(std::uint64_t sent_local, std::uint64_t server, std::uint64_t now_us);
   Slot* FindMember(std::uint32_t participant_id);
 

@@ -17,6 +17,7 @@
 #include <string>
 #include <string_view>
 
+#include "facecast/protocol/drop_reason.h"
 #include "facecast/shared/status.h"
 
 namespace facecast::protocol {
@@ -45,6 +46,8 @@ void RandomBytes(std::span<std::uint8_t> out);
 Key RandomKey();
 
 enum class Role : std::uint8_t { kPublish = 1, kSubscribe = 2 };
+inline constexpr int kRoleCount = 2;  // Values 1..kRoleCount.
+static_assert(static_cast<int>(Role::kSubscribe) == kRoleCount);
 std::string_view ToString(Role role);
 bool ParseRole(std::string_view word, Role* role);
 
@@ -73,11 +76,12 @@ using SealedPrivateToken = std::array<std::uint8_t, kSealedPrivateTokenBytes>;
 // Associated data of the sealed private token: version info | protocol id | expire time (LE).
 SealedPrivateToken SealPrivateToken(const PrivateToken& token, std::uint64_t expire_unix_s,
                                     const TokenNonce& nonce, const Key& shared_key);
-// False when the bytes were not sealed with `shared_key` for this expiry and nonce (forged,
-// altered, or another version), or when the opened fields are invalid (role, participant id 0).
-bool OpenPrivateToken(std::span<const std::uint8_t, kSealedPrivateTokenBytes> sealed,
-                      std::uint64_t expire_unix_s, const TokenNonce& nonce, const Key& shared_key,
-                      PrivateToken* out);
+// kTokenInvalid when the bytes were not sealed with `shared_key` for this expiry and nonce
+// (forged, altered, or another version), or when the opened fields are invalid (role, participant
+// id 0, timeout outside 1..3600).
+DropReason OpenPrivateToken(std::span<const std::uint8_t, kSealedPrivateTokenBytes> sealed,
+                            std::uint64_t expire_unix_s, const TokenNonce& nonce,
+                            const Key& shared_key, PrivateToken* out);
 
 // The whole token as the client holds it (the token file).
 struct ConnectToken {

@@ -38,7 +38,8 @@ enum class PacketType : std::uint8_t {
   kKeepalive = 7,          // both, encrypted: ping (c->s) / pong and idle heartbeat (s->c)
   kDisconnect = 8,         // both, encrypted
 };
-inline constexpr int kPacketTypeCount = 9;
+inline constexpr int kPacketTypeCount = 9;  // Types are 0..kPacketTypeCount-1.
+static_assert(static_cast<int>(PacketType::kDisconnect) == kPacketTypeCount - 1);
 
 inline constexpr std::size_t kMaxDatagramBytes = 1200;
 inline constexpr std::size_t kConnectionRequestBytes = 256;
@@ -87,29 +88,6 @@ inline std::uint64_t GetU64(const std::uint8_t* p) {
   for (int i = 0; i < 8; ++i) v |= static_cast<std::uint64_t>(p[i]) << (8 * i);
   return v;
 }
-
-// Why a datagram was dropped; each has a counter on the server.
-enum class DropReason : std::uint8_t {
-  kNone = 0,
-  kTooSmall,
-  kTooLarge,
-  kBadPrefix,  // Unknown type, bad sequence-byte count, wrong direction.
-  kBadSize,    // A handshake packet of the wrong size.
-  kBadVersion,
-  kTokenExpired,
-  kTokenInvalid,      // The private token did not open: forged, altered, or another key.
-  kChallengeInvalid,  // The challenge token did not open for this address, or expired.
-  kUnknownConnection,
-  kDecryptFailed,
-  kReplayed,
-  kRateLimited,
-  kMalformed,  // Opened fine but the plaintext does not parse.
-  kServerFull,
-  kSendFailed,
-  kForbidden,  // Authenticated but not allowed: a subscribe-only member publishing a frame.
-};
-inline constexpr int kDropReasonCount = 17;
-const char* ToString(DropReason reason);
 
 // Parsed prefix + header of any datagram.
 struct Header {
@@ -169,15 +147,18 @@ DropReason ReadChallengeBytes(std::span<const std::uint8_t> datagram, PacketType
 std::size_t WriteChallengeResponse(const ChallengeNonce& nonce,
                                    std::span<const std::uint8_t, kSealedChallengeBytes> sealed,
                                    std::span<std::uint8_t> out);
-bool OpenChallenge(const ChallengeNonce& nonce,
-                   std::span<const std::uint8_t, kSealedChallengeBytes> sealed,
-                   const Key& challenge_key, const AddressBytes& client, ChallengeToken* out);
+// kChallengeInvalid when the sealed token does not open for this key and address.
+DropReason OpenChallenge(const ChallengeNonce& nonce,
+                         std::span<const std::uint8_t, kSealedChallengeBytes> sealed,
+                         const Key& challenge_key, const AddressBytes& client, ChallengeToken* out);
 
 enum class DenyReason : std::uint8_t {
   kTokenExpired = 1,
   kSessionFull = 2,
   kServerFull = 3,
 };
+inline constexpr int kDenyReasonCount = 3;  // Values 1..kDenyReasonCount.
+static_assert(static_cast<int>(DenyReason::kServerFull) == kDenyReasonCount);
 
 // The per-connection packet keys: BLAKE2b-256 keyed with the token key over a label, the client
 // salt and the challenge nonce, so every connection has fresh keys and sequence numbers can restart
@@ -209,6 +190,8 @@ static_assert(kMaxEncryptedHeaderBytes + kMaxWelcomeBytes + kAeadTagBytes <=
               kChallengeResponseBytes);
 
 enum class RosterKind : std::uint8_t { kJoin = 1, kLeave = 2, kTimeout = 3 };
+inline constexpr int kRosterKindCount = 3;  // Values 1..kRosterKindCount.
+static_assert(static_cast<int>(RosterKind::kTimeout) == kRosterKindCount);
 struct RosterMessage {
   RosterKind kind = RosterKind::kJoin;
   std::uint8_t slot = 0;
@@ -245,14 +228,17 @@ enum class DisconnectReason : std::uint8_t {
   kTimedOut = 3,
   kReplaced = 4,  // The same participant connected again from elsewhere.
 };
+inline constexpr int kDisconnectReasonCount = 4;  // Values 1..kDisconnectReasonCount.
+static_assert(static_cast<int>(DisconnectReason::kReplaced) == kDisconnectReasonCount);
 inline constexpr std::size_t kMaxDisconnectBytes = 2;
 
 // Writes and reads the protobuf plaintexts. It owns one reusable message object per kind, so after
 // the first use of each kind (the Control message's entries grow to their count once) writing and
 // reading allocate nothing, as long as the input has no unknown fields (libprotobuf keeps those,
 // which allocates; Facecast's writers never send any). Every Read parses with bounds (the span
-// only), validates every field (ranges, enum values, counts) and returns false, touching nothing
-// useful, when the plaintext is not a valid message. Write FACECAST_CHECKs that `out` holds the
+// only), validates every field (ranges, enum values, counts) and returns kMalformed, touching
+// nothing useful, when the plaintext is not a valid message (ReadDenied: kBadSize, kBadPrefix or
+// kDecryptFailed for its framing); kNone when it is. Write FACECAST_CHECKs that `out` holds the
 // kMax*Bytes of its message and returns the bytes written.
 class PlaintextCodec {
  public:
@@ -262,7 +248,7 @@ class PlaintextCodec {
   PlaintextCodec& operator=(const PlaintextCodec&) = delete;
 
   std::size_t WriteWelcome(const Welcome& w, std::span<std::uint8_t> out);
-  bool ReadWelcome(std::span<const std::uint8_t> in, Welcome* out);
+  DropReason ReadWelcome(std::span<const std::uint8_t> in, Welcome* out);
 
   // `messages`: 1..kMaxControlMessagesPerPacket.
   std::size_t WriteControl(std::uint16_t first_id, std::span<const RosterMessage> messages,
@@ -270,22 +256,22 @@ class PlaintextCodec {
   // Rejects a packet of 0 or more than kMaxControlMessagesPerPacket entries (counted before
   // parsing, so garbage cannot make it allocate entries), any entry of an unknown kind or role,
   // participant id 0, or a slot >= max_slots (the Welcome's max_participants).
-  bool ReadControl(std::span<const std::uint8_t> in, int max_slots, ControlPacket* out);
+  DropReason ReadControl(std::span<const std::uint8_t> in, int max_slots, ControlPacket* out);
 
   std::size_t WriteClientKeepalive(const ClientKeepalive& k, std::span<std::uint8_t> out);
-  bool ReadClientKeepalive(std::span<const std::uint8_t> in, ClientKeepalive* out);
+  DropReason ReadClientKeepalive(std::span<const std::uint8_t> in, ClientKeepalive* out);
   std::size_t WriteServerKeepalive(const ServerKeepalive& k, std::span<std::uint8_t> out);
-  bool ReadServerKeepalive(std::span<const std::uint8_t> in, ServerKeepalive* out);
+  DropReason ReadServerKeepalive(std::span<const std::uint8_t> in, ServerKeepalive* out);
 
   std::size_t WriteDisconnect(DisconnectReason reason, std::span<std::uint8_t> out);
-  bool ReadDisconnect(std::span<const std::uint8_t> in, DisconnectReason* out);
+  DropReason ReadDisconnect(std::span<const std::uint8_t> in, DisconnectReason* out);
 
   // The whole Denied datagram (fixed framing around the protobuf Denied message), sealed under the
   // token's server-to-client key; `out` needs kDeniedBytes.
   std::size_t WriteDenied(DenyReason reason, const TokenNonce& nonce, const Key& s2c_token_key,
                           std::span<std::uint8_t> out);
-  bool ReadDenied(std::span<const std::uint8_t> datagram, const Key& s2c_token_key,
-                  DenyReason* out);
+  DropReason ReadDenied(std::span<const std::uint8_t> datagram, const Key& s2c_token_key,
+                        DenyReason* out);
 
  private:
   struct Messages;
