@@ -198,7 +198,10 @@ void Engine::Disconnected(protocol::DisconnectReason reason, std::uint64_t now_u
   e.reason = reason;
   e.time_us = now_us;
   PushEvent(e);
-  state_ = options_.auto_reconnect ? State::kWaiting : State::kClosed;
+  // Replaced: another holder of this token connected after us. Reconnecting would replace it in
+  // turn, forever; stop and let the application decide (SetToken() connects again).
+  const bool reconnect = options_.auto_reconnect && reason != protocol::DisconnectReason::kReplaced;
+  state_ = reconnect ? State::kWaiting : State::kClosed;
   state_since_us_ = now_us;
   wait_until_us_ = now_us + std::uint64_t(options_.reconnect_delay_ms) * 1000;
 }

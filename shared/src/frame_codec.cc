@@ -142,7 +142,7 @@ DecodeError UnpackPose(std::span<const std::uint8_t> in, HeadPose* pose) {
     if (mm == -32768) return DecodeError::kOutOfRange;  // The encoder's range is symmetric.
     pose->position_m[i] = static_cast<float>(mm) / 1000.0f;
   }
-  if (GetBits(bytes, 86, 2) != 0) return DecodeError::kBadRotation;
+  if (GetBits(bytes, 86, 2) != 0) return DecodeError::kBadPosePadding;
   int largest = static_cast<int>(GetBits(bytes, 48, 2));
   float sum = 0;
   std::size_t bit = 50;
@@ -191,6 +191,8 @@ std::string_view ToString(DecodeError error) {
       return "field repeated";
     case DecodeError::kUnknownSchema:
       return "unknown schema";
+    case DecodeError::kBadPosePadding:
+      return "pose bits 86-87 (padding) are not zero";
   }
   return "unknown error";
 }

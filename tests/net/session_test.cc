@@ -177,6 +177,33 @@ TEST_F(Session, NatRebindingKeepsTheSession) {
   EXPECT_TRUE(WaitFor([&] { return p1->Sample(2, NowUs(), &f); }, 3000));
 }
 
+// Two holders of one token: the newer connection replaces the older in place, and the older client
+// stops (Disconnect(4 replaced) -> kClosed) instead of replacing it back forever (PROTOCOL.md).
+TEST_F(Session, AReplacedClientStopsInsteadOfReplacingBack) {
+  const protocol::ConnectToken token = Token("room", 1);
+  auto first = Connect(token);
+  auto other = Connect(Token("room", 2));
+  ASSERT_TRUE(WaitFor([&] { return first->state() == client::State::kConnected; }, 5000));
+  auto second = Connect(token);
+  std::vector<Event> log;
+  ASSERT_TRUE(WaitFor([&] { return SawEvent(*first, Event::kDisconnected, 1, &log); }, 5000));
+  bool replaced = false;
+  for (const Event& e : log)
+    replaced |= e.kind == Event::kDisconnected && e.reason == protocol::DisconnectReason::kReplaced;
+  EXPECT_TRUE(replaced);
+  EXPECT_TRUE(WaitFor([&] { return second->state() == client::State::kConnected; }, 3000));
+  // Well past the 250 ms reconnect delay: still one replacement, the first still closed.
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  EXPECT_EQ(first->state(), client::State::kClosed);
+  EXPECT_EQ(second->state(), client::State::kConnected);
+  EXPECT_EQ(server_->get().counters().connections_replaced.Get(), 1u);
+  EXPECT_EQ(RosterIds(*other), (std::set<std::uint32_t>{1}));
+  // The application may take the place back on purpose.
+  first->SetToken(token);
+  EXPECT_TRUE(WaitFor([&] { return first->state() == client::State::kConnected; }, 3000));
+  EXPECT_TRUE(WaitFor([&] { return second->state() == client::State::kClosed; }, 3000));
+}
+
 TEST_F(Session, ExpiredTokenAsksForANewOne) {
   protocol::ConnectToken t = Token("room", 1);
   t.expire_unix_s = protocol::UnixNowSeconds() - 1;  // The client notices from the public part.

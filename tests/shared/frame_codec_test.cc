@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -248,6 +249,43 @@ TEST(FrameCodec, RejectsMalformedPayloadsWithAReason) {
   EXPECT_EQ(
       DecodeFrame({reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()}, &frame),
       DecodeError::kBadRotation);
+
+  // Pose bits 86-87 are padding: a reader rejects a non-zero value, and says so (PROTOCOL.md).
+  for (int bit : {86, 87}) {
+    pose.assign(11, '\0');
+    pose[6] = static_cast<char>(0xfc);  // A valid identity rotation: three codes 2047 ...
+    pose[7] = static_cast<char>(0xdf);
+    pose[8] = static_cast<char>(0xff);
+    pose[9] = static_cast<char>(0xfd);
+    pose[10] = static_cast<char>(0x1f);
+    message.set_pose(pose);
+    bytes = message.SerializeAsString();
+    ASSERT_EQ(
+        DecodeFrame({reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()}, &frame),
+        DecodeError::kNone);
+    pose[bit / 8] = static_cast<char>(pose[bit / 8] | (1 << (bit % 8)));  // ... and one bit set.
+    message.set_pose(pose);
+    bytes = message.SerializeAsString();
+    const DecodeError e =
+        DecodeFrame({reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size()}, &frame);
+    EXPECT_EQ(e, DecodeError::kBadPosePadding) << bit;
+    EXPECT_EQ(ToString(e), "pose bits 86-87 (padding) are not zero");
+  }
+}
+
+// The rounding rule PROTOCOL.md states: single-precision products, rounded half away from zero
+// (std::round on the float), against the quantisers, over random and tie-prone inputs.
+TEST(FrameCodec, QuantisersRoundTheFloatProductHalfAwayFromZero) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> unit(0.0f, 1.0f), metres(-40.0f, 40.0f);
+  for (int i = 0; i < 200000; ++i) {
+    const float w = i < 2046 ? static_cast<float>(i) / 2046.0f : unit(rng);  // Half-codes too.
+    EXPECT_EQ(QuantizeWeight(w), static_cast<std::uint16_t>(std::round(w * 1023.0f))) << w;
+    const float m = i < 2000 ? (static_cast<float>(i) - 1000.0f) * 0.0005f : metres(rng);
+    const float mm = std::clamp(m * 1000.0f, -32767.0f, 32767.0f);
+    EXPECT_EQ(QuantizePositionMm(m), static_cast<std::int16_t>(std::round(mm))) << m;
+  }
+  EXPECT_EQ(QuantizeWeight(0.5f), 512);  // 511.5 exactly: away from zero.
 }
 
 TEST(FrameCodec, QuantisersClampHostileValues) {

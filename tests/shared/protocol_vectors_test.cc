@@ -7,8 +7,11 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <regex>
 #include <string>
 #include <vector>
+
+#include "facecast/shared/channels.h"
 
 namespace {
 
@@ -55,6 +58,30 @@ TEST(ProtocolVectors, EveryDocumentedVectorEncodesAndDecodesExactly) {
     EXPECT_EQ(Output(tool + " encode " + words), v.hex) << words;
   }
   EXPECT_NE(std::system((tool + " decode 0d01 2>/dev/null").c_str()), 0) << "truncated is rejected";
+}
+
+// The frame section lists the 28 channels with their indices and bit ranges: exactly kChannels.
+TEST(ProtocolVectors, TheDocumentedChannelTableIsTheSchema) {
+  const char* source = std::getenv("FACECAST_SOURCE_DIR");
+  ASSERT_TRUE(source) << "run through ctest";
+  std::ifstream in(std::filesystem::path(source) / "shared/PROTOCOL.md");
+  const std::regex row(R"(^\| (\d+) \| `(\w+)` \| (upper|lower) \| (\d+)–(\d+) \|$)");
+  std::vector<std::string> names;
+  std::string line;
+  while (std::getline(in, line)) {
+    std::smatch m;
+    if (!std::regex_match(line, m, row)) continue;
+    const int index = std::stoi(m[1]);
+    ASSERT_EQ(index, static_cast<int>(names.size())) << line;
+    ASSERT_LT(index, facecast::kChannelCount) << line;
+    const facecast::ChannelInfo& c = facecast::kChannels[static_cast<std::size_t>(index)];
+    EXPECT_EQ(m[2].str(), c.name) << line;
+    EXPECT_EQ(m[3].str(), c.region == facecast::Region::kUpperFace ? "upper" : "lower") << line;
+    EXPECT_EQ(std::stoi(m[4]), 10 * index) << line;
+    EXPECT_EQ(std::stoi(m[5]), 10 * index + 9) << line;
+    names.push_back(m[2]);
+  }
+  EXPECT_EQ(names.size(), static_cast<std::size_t>(facecast::kChannelCount));
 }
 
 }  // namespace

@@ -47,14 +47,14 @@ enum class State : std::uint8_t {
   kConnected,
   kWaiting,    // Disconnected; reconnecting after reconnect_delay_ms.
   kNeedToken,  // The token expired: SetToken() to go on.
-  kClosed,
+  kClosed,     // Close(), auto_reconnect off, or Disconnect(4 replaced): SetToken() to go on.
 };
 const char* ToString(State state);
 
 struct Event {
   enum Kind : std::uint8_t {
     kConnected,     // participant_id = our own id.
-    kDisconnected,  // reason: why (server stopping, timeout, replaced...).
+    kDisconnected,  // reason: why (server stopping, timeout, replaced: then no reconnect).
     kJoined,        // Another member is in the session (also sent for everyone there when we join).
     kLeft,
     kTimedOut,

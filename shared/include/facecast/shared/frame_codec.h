@@ -37,6 +37,7 @@ enum class DecodeError : std::uint8_t {
   kMissingField,      // A required field (weights) is absent.
   kDuplicateField,    // A non-repeated field appears twice.
   kUnknownSchema,     // The frame is of a schema this build does not know.
+  kBadPosePadding,    // Pose bits 86-87 (padding) are not zero.
 };
 
 std::string_view ToString(DecodeError error);
