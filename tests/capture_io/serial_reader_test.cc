@@ -18,6 +18,7 @@
 
 #include "facecast/capture/strain/serial_board.h"
 #include "facecast/capture/strain/serial_line.h"
+#include "facecast/capture/strain/strain_input.h"
 #include "facecast/shared/log.h"
 
 namespace facecast::capture::strain {
@@ -381,6 +382,44 @@ TEST(SerialReaderTest, OpenSaysWhyItCannot) {
   EXPECT_NE(not_tty.message().find("not a serial port"), std::string::npos) << not_tty.message();
   options.path = "";
   EXPECT_FALSE(SerialStrainReader::Open(options).ok());
+}
+
+TEST(StrainInputTest, OneInterfaceOverUdpAndSerial) {
+  // UDP: an ephemeral port on loopback, fed by the acquisition unit's sender.
+  StrainSourceSpec spec;
+  spec.kind = StrainSourceSpec::Kind::kUdp;
+  spec.host = "127.0.0.1";
+  spec.port = 0;
+  auto udp = OpenStrainInput(spec);
+  ASSERT_TRUE(udp.ok()) << udp.message();
+  const std::string& name = (*udp)->description();
+  ASSERT_EQ(name.rfind("udp://127.0.0.1:", 0), 0u) << name;
+  auto sender = StrainSender::Open(name.substr(6), BridgeConfig{});
+  ASSERT_TRUE(sender.ok()) << sender.message();
+  ASSERT_TRUE((*sender)->Send(42, TestVolts(3)).ok());
+  StrainSample sample;
+  ASSERT_TRUE((*udp)->Receive(milliseconds(1000), &sample));
+  EXPECT_EQ(sample.device_time_us, 42u);
+  EXPECT_NEAR(sample.volts(2), TestVolts(3)(2), BridgeConfig{}.lsb_v());
+  EXPECT_EQ((*udp)->stats().delivered, 1u);
+  EXPECT_TRUE((*udp)->connected());
+
+  // Serial: the same calls.
+  auto board = Board();
+  auto serial = OpenStrainInput("serial:" + board->device_path() + "@115200");
+  ASSERT_TRUE(serial.ok()) << serial.message();
+  EXPECT_EQ((*serial)->description(), "serial:" + board->device_path() + "@115200");
+  ASSERT_TRUE(board->SendSample(43, TestVolts(4)).ok());
+  ASSERT_TRUE((*serial)->Receive(milliseconds(1000), &sample));
+  EXPECT_EQ(sample.device_time_us, 43u);
+  EXPECT_NEAR(sample.volts(2), TestVolts(4)(2), board->options().lsb_nv * 1e-9);
+  EXPECT_EQ((*serial)->stats().delivered, 1u);
+  EXPECT_TRUE((*serial)->connected());
+
+  auto bad = OpenStrainInput("serial:/dev/ttyACM_facecast_absent");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.message().find("is the board plugged in?"), std::string::npos);
+  EXPECT_FALSE(OpenStrainInput("tcp://x").ok());
 }
 
 TEST(StrainSourceTest, ParsesBothForms) {
