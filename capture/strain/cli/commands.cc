@@ -17,6 +17,7 @@
 #include "facecast/shared/arkit_curves.h"
 #include "facecast/shared/files.h"
 #include "facecast/shared/flags.h"
+#include "live_simulator.h"
 #include "plot.h"
 
 namespace facecast::capture::strain::cli {
@@ -62,6 +63,9 @@ Status StreamRecording(const char* program, const Recording& rec, const std::str
 }
 
 int RunSimulate(int argc, char** argv) {
+  // The simulated headset in real time (strain, camera scene, pose, truth) is capture/live's.
+  for (int i = 1; i < argc; ++i)
+    if (std::string(argv[i]) == "--live") return RunLiveSimulation(argc, argv);
   std::string out, curves, stream;
   std::int64_t subject = 0, wearing = 0, seed = 1;
   double duration = 120, rate = 100, speed = 1;
@@ -83,6 +87,9 @@ int RunSimulate(int argc, char** argv) {
   flags.AddString("stream", &stream, "HOST:PORT",
                   "afterwards stream performance.csv as acquisition datagrams, in real time");
   flags.AddDouble("speed", &speed, "FACTOR", "streaming speed factor, default 1 (real time)");
+  bool live = false;
+  flags.AddBool("live", &live,
+                "run the simulated headset live for `run` instead (`simulate --live --help`)");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   SimulatorOptions options;
   options.subject = static_cast<int>(subject);

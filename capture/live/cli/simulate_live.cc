@@ -1,0 +1,191 @@
+// facecast-capture simulate --live: the simulated headset in real time, for `run`.
+//
+// One simulated person: strain subject N at wearing K (strain/simulator.h) performing a free
+// performance, recorded ARKit curves, or (with --sequence-first) the calibration sequence and then
+// the performance. Per 10 ms the eight gauges go out as acquisition datagrams (udp://); per camera
+// frame the weights go out as a scene datagram (scene.h), from which `run --rgbd
+// synthetic:SEED@HOST:PORT` renders avatar SEED; per strain sample a head pose (a slow sway) goes
+// to --pose. The ground truth (t,x.<name>, t on the strain datagrams' device clock) is written
+// before streaming starts.
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <string>
+#include <thread>
+
+#include "facecast/capture/live/scene.h"
+#include "facecast/capture/live/sources.h"
+#include "facecast/capture/strain/acquisition.h"
+#include "facecast/capture/strain/simulator.h"
+#include "facecast/shared/arkit_curves.h"
+#include "facecast/shared/csv.h"
+#include "facecast/shared/flags.h"
+#include "live_simulator.h"
+
+namespace facecast::capture {
+namespace {
+
+std::atomic<bool> g_stop{false};
+extern "C" void StopSimulation(int) { g_stop.store(true); }
+
+int Fail(const char* program, const std::string& reason) {
+  std::fprintf(stderr, "%s: %s\n", program, reason.c_str());
+  return 1;
+}
+
+HeadPose Sway(double t) {
+  constexpr double kPi = 3.14159265358979323846;
+  const double yaw = 8 * kPi / 180 * std::sin(2 * kPi * 0.23 * t);
+  const double pitch = 4 * kPi / 180 * std::sin(2 * kPi * 0.31 * t + 1.0);
+  const double cy = std::cos(yaw / 2), sy = std::sin(yaw / 2), cp = std::cos(pitch / 2),
+               sp = std::sin(pitch / 2);
+  HeadPose pose;
+  pose.position_m = {0.0f, 1.6f, 0.0f};
+  pose.rotation_wxyz = {static_cast<float>(cy * cp), static_cast<float>(cy * sp),
+                        static_cast<float>(sy * cp), static_cast<float>(-sy * sp)};
+  return pose;
+}
+
+strain::Performance Concatenate(const strain::Performance& a, const strain::Performance& b,
+                                double rate) {
+  strain::Performance out = a;
+  const double offset = a.time_s.empty() ? 0 : a.time_s.back() + 1.0 / rate;
+  for (std::size_t i = 0; i < b.time_s.size(); ++i) {
+    out.time_s.push_back(b.time_s[i] + offset);
+    out.face.push_back(b.face[i]);
+  }
+  return out;
+}
+
+}  // namespace
+
+int RunLiveSimulation(int argc, char** argv) {
+  std::string strain_url, camera, pose_url, truth_path, curves;
+  std::int64_t subject = 0, wearing = 1, seed = 1;
+  double duration = 120, fps = 30;
+  bool sequence_first = false, loop = false, live = false;
+  FlagParser flags(
+      argv[0],
+      "--live --strain udp://HOST:PORT [--camera HOST:PORT] [--pose udp://HOST:PORT] "
+      "[--truth TRUTH.csv] [options]",
+      "The simulated headset, live: a simulated person performs in real time. Strain datagrams\n"
+      "go to --strain at 100 Hz; the person's face goes to --camera as scene datagrams at --fps,\n"
+      "which `run --rgbd synthetic:SEED@HOST:PORT` renders (capture/live/README.md); a slowly\n"
+      "swaying head goes to --pose as pose datagrams; the ground truth (t,x.<name>, t in the\n"
+      "strain datagrams' device time) is written to --truth before streaming starts. Ends after\n"
+      "the performance (or never with --loop), or on SIGINT/SIGTERM.");
+  flags.AddBool("live", &live, "(this mode)");
+  flags.AddString("strain", &strain_url, "udp://HOST:PORT", "where `run --strain` listens",
+                  FlagParser::kRequired);
+  flags.AddString("camera", &camera, "HOST:PORT",
+                  "where `run --rgbd synthetic:SEED@HOST:PORT` listens");
+  flags.AddString("pose", &pose_url, "udp://HOST:PORT", "where `run --pose` listens");
+  flags.AddString("truth", &truth_path, "TRUTH.csv", "write the ground truth here");
+  flags.AddInt("subject", &subject, "N", "participant (0 = A, 1 = B, ...), default 0");
+  flags.AddInt("wearing", &wearing, "K",
+               "wearing of the headset, default 1 (not the training one)");
+  flags.AddInt("seed", &seed, "S", "seed of the simulation, default 1");
+  flags.AddString("curves", &curves, "ARKIT.csv", "perform recorded ARKit curves");
+  flags.AddDouble("duration", &duration, "SECONDS", "free performance length, default 120");
+  flags.AddDouble("fps", &fps, "HZ", "scene datagrams per second (the camera's rate), default 30");
+  flags.AddBool("sequence-first", &sequence_first,
+                "perform the calibration sequence first (for `run --calibrate`)");
+  flags.AddBool("loop", &loop, "start again at the end, forever");
+  if (auto exit = flags.Parse(argc, argv)) return *exit;
+  if (strain_url.rfind("udp://", 0) != 0)
+    return Fail(argv[0], "--strain: expected udp://HOST:PORT, got '" + strain_url + "'");
+  if (!(fps > 0 && fps <= 120)) return Fail(argv[0], "--fps must be in (0, 120]");
+  if (!(duration > 0 && duration <= 3600)) return Fail(argv[0], "--duration must be in (0, 3600]");
+
+  strain::SimulatorOptions options;
+  options.subject = static_cast<int>(subject);
+  options.wearing = static_cast<int>(wearing);
+  options.seed = static_cast<std::uint64_t>(seed);
+  std::string why;
+  if (!options.IsValid(&why)) return Fail(argv[0], why);
+  const double rate = options.rate_hz;
+  strain::Performance performance;
+  if (!curves.empty()) {
+    auto loaded = LoadArkitCurves(curves);
+    if (!loaded.ok()) return Fail(argv[0], loaded.message());
+    performance = strain::CurvePerformance(*loaded, rate);
+  } else {
+    performance = strain::FreePerformance(
+        duration, rate, strain::TakeSeed(options.seed, options.subject, options.wearing, 3));
+  }
+  if (sequence_first) {
+    performance =
+        Concatenate(strain::ExpressionSequence(
+                        rate, strain::TakeSeed(options.seed, options.subject, options.wearing, 2)),
+                    performance, rate);
+  }
+  const strain::SimulatedHeadset headset(options);
+  const strain::Recording rec = headset.Record(performance, 3);
+  if (!truth_path.empty()) {
+    std::vector<std::string> header = {"t"};
+    for (int c = 0; c < kChannelCount; ++c) header.push_back(strain::FaceColumn(c));
+    CsvWriter truth(header);
+    std::vector<double> row(1 + kChannelCount);
+    for (std::size_t i = 0; i < rec.size(); ++i) {
+      row[0] = rec.time_s[i];
+      for (int c = 0; c < kChannelCount; ++c) row[1 + c] = rec.face[i][c];
+      truth.AddRow(row);
+    }
+    if (Status s = truth.Save(truth_path); !s.ok()) return Fail(argv[0], s.message());
+  }
+  auto sender = strain::StrainSender::Open(strain_url.substr(6), options.bridge);
+  if (!sender.ok()) return Fail(argv[0], sender.message());
+  std::unique_ptr<live::SceneSender> scene;
+  if (!camera.empty()) {
+    auto opened = live::SceneSender::Open(camera);
+    if (!opened.ok()) return Fail(argv[0], opened.message());
+    scene = std::move(*opened);
+  }
+  std::unique_ptr<live::PoseSink> pose;
+  if (!pose_url.empty()) {
+    auto opened = live::OpenPoseSink(pose_url);
+    if (!opened.ok()) return Fail(argv[0], opened.message());
+    pose = std::move(*opened);
+  }
+  std::signal(SIGINT, StopSimulation);
+  std::signal(SIGTERM, StopSimulation);
+  std::fprintf(stderr,
+               "simulate: live: subject %lld, wearing %lld, %.1f s%s; strain to %s%s%s%s%s\n",
+               static_cast<long long>(subject), static_cast<long long>(wearing), rec.time_s.back(),
+               loop ? " looped" : "", strain_url.c_str(), scene ? ", camera scene to " : "",
+               camera.c_str(), pose ? ", pose to " : "", pose_url.c_str());
+  const double length = rec.time_s.back() + 1.0 / rate;
+  const auto start = std::chrono::steady_clock::now();
+  std::uint64_t sent = 0, scenes = 0;
+  double next_scene = 0;
+  std::array<float, kChannelCount> weights{};
+  for (std::uint64_t k = 0; !g_stop.load(); ++k) {
+    const std::size_t i = k % rec.size();
+    if (!loop && k >= rec.size()) break;
+    const double t = rec.time_s[i] + std::floor(static_cast<double>(k / rec.size())) * length;
+    std::this_thread::sleep_until(start +
+                                  std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                      std::chrono::duration<double>(t - rec.time_s[0])));
+    const auto device_us = static_cast<std::uint64_t>(std::llround(t * 1e6));
+    if (Status s = (*sender)->Send(device_us, rec.volts[i]); !s.ok())
+      return Fail(argv[0], s.message());
+    ++sent;
+    if (scene && t >= next_scene) {
+      for (int c = 0; c < kChannelCount; ++c) weights[c] = static_cast<float>(rec.face[i][c]);
+      if (Status s = scene->Send(device_us, weights, Sway(t)); !s.ok())
+        return Fail(argv[0], s.message());
+      ++scenes;
+      next_scene += 1.0 / fps;
+    }
+    if (pose) {
+      if (Status s = pose->Send(device_us, Sway(t)); !s.ok()) return Fail(argv[0], s.message());
+    }
+  }
+  std::printf("simulate: sent %llu strain datagrams and %llu camera scenes\n",
+              static_cast<unsigned long long>(sent), static_cast<unsigned long long>(scenes));
+  return 0;
+}
+
+}  // namespace facecast::capture

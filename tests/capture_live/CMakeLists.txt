@@ -1,0 +1,7 @@
+# Tests of facecast::capture_live and `facecast-capture run` / `simulate --live` (capture/live/README.md).
+facecast_add_gtest(NAME capture_live_test LABEL unit
+  SOURCES live_test.cc
+  LIBS facecast::capture_live)
+facecast_add_gtest(NAME capture_live_session_test LABEL integration
+  SOURCES session_test.cc
+  LIBS facecast_counting_allocator facecast::capture_live)

@@ -1,0 +1,196 @@
+// facecast::capture_live units: the seqlock under contention, the source specs, the scene datagram.
+#include <arpa/inet.h>
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cstring>
+#include <random>
+#include <thread>
+
+#include "facecast/capture/live/scene.h"
+#include "facecast/capture/live/seqlock.h"
+#include "facecast/capture/live/sources.h"
+
+namespace facecast::capture::live {
+namespace {
+
+struct Wide {
+  std::uint64_t values[17];  // Not a multiple of a cache line: tears would show.
+};
+
+TEST(Seqlock, ReadersNeverSeeATornValue) {
+  Seqlock<Wide> lock;
+  std::atomic<bool> stop{false};
+  std::atomic<long> reads{0}, torn{0};
+  std::vector<std::thread> readers;
+  for (int r = 0; r < 2; ++r) {
+    readers.emplace_back([&] {
+      Wide w;
+      std::uint64_t last_version = 0;
+      while (!stop.load()) {
+        const std::uint64_t version = lock.Load(&w);
+        for (std::uint64_t v : w.values) torn += v != w.values[0] ? 1 : 0;
+        // The value is the one its version says (the writer stores k at store number k).
+        if (version > 0 && w.values[0] != version) ++torn;
+        if (version < last_version) ++torn;  // Never goes back.
+        last_version = version;
+        ++reads;
+      }
+    });
+  }
+  Wide w;
+  for (std::uint64_t k = 1; k <= 200000; ++k) {
+    for (auto& v : w.values) v = k;
+    lock.Store(w);
+  }
+  stop = true;
+  for (auto& t : readers) t.join();
+  EXPECT_EQ(torn.load(), 0);
+  EXPECT_GT(reads.load(), 0);
+  EXPECT_EQ(lock.version(), 200000u);
+  Wide last;
+  EXPECT_EQ(lock.Load(&last), 200000u);
+  EXPECT_EQ(last.values[16], 200000u);
+}
+
+TEST(Specs, StrainForms) {
+  auto udp = ParseStrainSpec("udp://127.0.0.1:9200");
+  ASSERT_TRUE(udp.ok()) << udp.message();
+  EXPECT_EQ(udp->kind, StrainSpec::Kind::kUdp);
+  EXPECT_EQ(udp->host, "127.0.0.1");
+  EXPECT_EQ(udp->port, 9200);
+  auto serial = ParseStrainSpec("serial:/dev/ttyACM0@230400");
+  ASSERT_TRUE(serial.ok()) << serial.message();
+  EXPECT_EQ(serial->kind, StrainSpec::Kind::kSerial);
+  EXPECT_EQ(serial->device, "/dev/ttyACM0");
+  EXPECT_EQ(serial->baud, 230400);
+  auto plain = ParseStrainSpec("serial:/dev/ttyUSB1");
+  ASSERT_TRUE(plain.ok());
+  EXPECT_EQ(plain->baud, 115200);
+  EXPECT_NE(ParseStrainSpec("tcp://1.2.3.4:5").message().find("expected udp://HOST:PORT"),
+            std::string::npos);
+  EXPECT_NE(ParseStrainSpec("serial:/dev/x@fast").message().find("baud rate"), std::string::npos);
+  EXPECT_FALSE(ParseStrainSpec("udp://localhost:9200").ok());  // Numeric IPv4 only.
+  EXPECT_FALSE(ParseStrainSpec("udp://127.0.0.1:70000").ok());
+}
+
+TEST(Specs, SerialWithoutAReaderSaysSo) {
+  RegisterSerialStrainFactory(nullptr);
+  auto spec = ParseStrainSpec("serial:/dev/ttyACM0");
+  ASSERT_TRUE(spec.ok());
+  auto source = OpenStrainSource(*spec, strain::BridgeConfig{});
+  ASSERT_FALSE(source.ok());
+  EXPECT_NE(source.message().find("serial: not built yet"), std::string::npos);
+}
+
+TEST(Specs, RgbdForms) {
+  auto s = ParseRgbdSpec("synthetic:42@127.0.0.1:9300");
+  ASSERT_TRUE(s.ok()) << s.message();
+  EXPECT_EQ(s->kind, RgbdSpec::Kind::kSynthetic);
+  EXPECT_EQ(s->seed, 42u);
+  EXPECT_EQ(s->scene_host, "127.0.0.1");
+  EXPECT_EQ(s->scene_port, 9300);
+  auto plain = ParseRgbdSpec("synthetic");
+  ASSERT_TRUE(plain.ok());
+  EXPECT_EQ(plain->seed, 1u);
+  EXPECT_TRUE(plain->scene_host.empty());
+  auto seq = ParseRgbdSpec("sequence:/tmp/seq");
+  ASSERT_TRUE(seq.ok());
+  EXPECT_EQ(seq->dir, "/tmp/seq");
+  auto oni = ParseRgbdSpec("openni2:take.oni");
+  ASSERT_TRUE(oni.ok());
+  EXPECT_EQ(oni->kind, RgbdSpec::Kind::kOpenNi2);
+  EXPECT_EQ(oni->uri, "take.oni");
+  EXPECT_NE(ParseRgbdSpec("synthetic:abc").message().find("SEED"), std::string::npos);
+  EXPECT_FALSE(ParseRgbdSpec("sequence:").ok());
+  EXPECT_NE(ParseRgbdSpec("webcam").message().find("expected openni2"), std::string::npos);
+  RegisterOpenNi2Factory(nullptr);
+  auto camera = OpenRgbdSource(*oni);
+  ASSERT_FALSE(camera.ok());
+  EXPECT_NE(camera.message().find("not built yet"), std::string::npos);
+  auto missing = OpenRgbdSource(*ParseRgbdSpec("sequence:/nonexistent/folder"));
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.message().find("/nonexistent/folder"), std::string::npos);
+}
+
+TEST(Scene, RoundTripAndEveryMalformation) {
+  SceneDatagram scene;
+  scene.sequence = 0xdeadbeef;
+  scene.time_us = 0x0102030405060708ull;
+  for (int c = 0; c < kChannelCount; ++c) scene.weights[c] = c / 27.0f;
+  scene.head.position_m = {0.1f, 1.6f, -0.2f};
+  scene.head.rotation_wxyz = {0.0f, 0.6f, 0.0f, 0.8f};
+  std::array<std::uint8_t, kSceneDatagramSize> bytes;
+  EncodeScene(scene, bytes);
+  // Little-endian on the wire, whatever the host.
+  EXPECT_EQ(bytes[8], 0xef);
+  EXPECT_EQ(bytes[11], 0xde);
+  EXPECT_EQ(bytes[12], 0x08);
+  SceneDatagram back;
+  ASSERT_EQ(DecodeScene(bytes, &back), nullptr);
+  EXPECT_EQ(back.sequence, scene.sequence);
+  EXPECT_EQ(back.time_us, scene.time_us);
+  EXPECT_EQ(back.weights, scene.weights);
+  EXPECT_EQ(back.head.rotation_wxyz, scene.head.rotation_wxyz);
+
+  auto broken = [&](int offset, std::uint8_t value) {
+    auto b = bytes;
+    b[offset] = value;
+    SceneDatagram out;
+    const char* why = DecodeScene(b, &out);
+    return std::string(why ? why : "");
+  };
+  EXPECT_EQ(broken(0, 'X'), "bad magic");
+  EXPECT_EQ(broken(4, 2), "bad version");
+  EXPECT_EQ(broken(6, 1), "reserved bytes not 0");
+  EXPECT_EQ(broken(20 + 3, 0x40), "weight outside [0, 1]");  // weight 0 becomes 2.0
+  EXPECT_EQ(broken(20 + 3, 0x7f), "weight outside [0, 1]");  // NaN-ish / huge
+  EXPECT_EQ(broken(144 + 3, 0x40), "head rotation not a unit quaternion");
+  SceneDatagram out;
+  EXPECT_STREQ(DecodeScene(std::span<const std::uint8_t>(bytes.data(), 159), &out), "wrong size");
+  // Random buffers never decode (and never crash).
+  std::mt19937_64 rng(3);
+  int accepted = 0;
+  for (int i = 0; i < 20000; ++i) {
+    std::array<std::uint8_t, kSceneDatagramSize> r;
+    for (auto& x : r) x = static_cast<std::uint8_t>(rng());
+    if (i % 2 == 0) std::memcpy(r.data(), "FCSC\1\0\0\0", 8);  // Past the header, too.
+    accepted += DecodeScene(r, &out) == nullptr ? 1 : 0;
+  }
+  EXPECT_EQ(accepted, 0);
+}
+
+TEST(Scene, OverLoopbackCountsGarbage) {
+  auto receiver = SceneReceiver::Open("127.0.0.1", 0);
+  ASSERT_TRUE(receiver.ok()) << receiver.message();
+  auto sender = SceneSender::Open("127.0.0.1:" + std::to_string((*receiver)->port()));
+  ASSERT_TRUE(sender.ok()) << sender.message();
+  std::array<float, kChannelCount> w{};
+  w[kFirstLowerChannel] = 0.75f;
+  ASSERT_TRUE((*sender)->Send(123, w, HeadPose{}).ok());
+  SceneDatagram got;
+  ASSERT_TRUE((*receiver)->Receive(std::chrono::milliseconds(1000), &got));
+  EXPECT_EQ(got.time_us, 123u);
+  EXPECT_EQ(got.weights[kFirstLowerChannel], 0.75f);
+  // A hostile datagram costs a counter, and the next valid one still gets through.
+  const int fd = socket(AF_INET, SOCK_DGRAM, 0);
+  sockaddr_in to{};
+  to.sin_family = AF_INET;
+  to.sin_port = htons((*receiver)->port());
+  to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  const char junk[10] = "garbage!!";
+  ASSERT_EQ(sendto(fd, junk, sizeof junk, 0, reinterpret_cast<sockaddr*>(&to), sizeof to), 10);
+  close(fd);
+  ASSERT_TRUE((*sender)->Send(124, w, HeadPose{}).ok());
+  ASSERT_TRUE((*receiver)->Receive(std::chrono::milliseconds(1000), &got));
+  EXPECT_EQ(got.time_us, 124u);
+  EXPECT_EQ((*receiver)->malformed(), 1u);
+  EXPECT_FALSE((*receiver)->Receive(std::chrono::milliseconds(20), &got));
+  EXPECT_FALSE(SceneReceiver::Open("not-an-ip", 0).ok());
+}
+
+}  // namespace
+}  // namespace facecast::capture::live
