@@ -5,3 +5,7 @@ facecast_add_gtest(NAME capture_live_test LABEL unit
 facecast_add_gtest(NAME capture_live_session_test LABEL integration
   SOURCES session_test.cc
   LIBS facecast_counting_allocator facecast::capture_live)
+facecast_add_gtest(NAME capture_live_cli_test LABEL integration TIMEOUT 120
+  SOURCES cli_test.cc
+  LIBS facecast::capture_live facecast::client)
+add_dependencies(capture_live_cli_test facecast-capture facecast-server facecast-token)

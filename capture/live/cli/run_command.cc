@@ -48,7 +48,11 @@ std::string DefaultRegressorPath() {
 
 // The poses of the calibration sequence (strain/simulator.h ExpressionSequence), each prompted with
 // a countdown and held for `hold_s`.
-void PromptCalibration(double hold_s, const std::atomic<bool>& done) {
+void PromptCalibration(double hold_s, const live::LiveSession& loop,
+                       const std::atomic<bool>& done) {
+  // The prompts follow the recording, which starts with the first strain sample.
+  while (loop.calibration_samples() == 0 && !done.load())
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
   const char* poses[] = {"a neutral face",
                          "a smile",
                          "surprise (brows up, mouth open)",
@@ -203,7 +207,8 @@ int RunRun(int argc, char** argv) {
                  "(%.1f s in all)\n",
                  calibrate_seconds);
     std::atomic<bool> done{false};
-    std::thread prompts(PromptCalibration, calibrate_seconds / 11, std::cref(done));
+    std::thread prompts(PromptCalibration, calibrate_seconds / 11, std::cref(loop),
+                        std::cref(done));
     auto recording = loop.RecordCalibration(
         samples, std::chrono::milliseconds(static_cast<long>(calibrate_seconds * 1000 + 5000)));
     done.store(true);

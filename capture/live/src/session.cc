@@ -285,8 +285,18 @@ void LiveSession::Impl::PublishLoop() {
   std::uint64_t last_strain = 0, last_camera = 0, last_published = 0;
   double last_latency_us = 0;
   for (std::uint64_t tick = 0; !stop.load(std::memory_order_relaxed); ++tick) {
-    std::this_thread::sleep_until(
-        start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(period * tick));
+    const auto due =
+        start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(period * tick);
+    std::this_thread::sleep_until(due);
+    // Publish the next sample as soon as it is mapped rather than the one already waiting at the
+    // tick (that would add up to a strain period of age): publishing follows the strain stream,
+    // at most at --rate. When the stream is late, the last sample is published again.
+    const auto hold =
+        due + std::chrono::duration_cast<std::chrono::steady_clock::duration>(period * 0.75);
+    const std::uint64_t at_tick = mapped.version();
+    while (have_last && mapped.version() == at_tick && std::chrono::steady_clock::now() < hold &&
+           !stop.load(std::memory_order_relaxed))
+      std::this_thread::sleep_for(std::chrono::microseconds(100));
     if (mapped.Load(&m) == 0) continue;  // Nothing mapped yet.
     const bool fresh = !have_last || m.strain_sequence != last_sequence;
     frame.sequence = static_cast<std::uint32_t>(tick);
@@ -438,6 +448,10 @@ Result<strain::Recording> LiveSession::RecordCalibration(std::size_t samples,
     rec.volts.push_back(m.calibration_volts[i]);
   }
   return rec;
+}
+
+std::size_t LiveSession::calibration_samples() const {
+  return impl_->calibration_count.load(std::memory_order_acquire);
 }
 
 void LiveSession::SetCalibration(const strain::WearingCalibration& calibration) {

@@ -138,6 +138,8 @@ class LiveSession {
   // kCalibrating meanwhile; the result is a recording of t and s0..s7 (what `calibrate` reads).
   Result<strain::Recording> RecordCalibration(std::size_t samples,
                                               std::chrono::milliseconds timeout);
+  // Samples RecordCalibration has taken so far (any thread).
+  std::size_t calibration_samples() const;
   // Switches the mapping to a new calibration (after --calibrate's fit).
   void SetCalibration(const strain::WearingCalibration& calibration);
 

@@ -1,0 +1,311 @@
+// `facecast-capture run` end to end on the simulated headset, as a user runs it: real processes,
+// a real server, real UDP on loopback. A live session's published coefficients (run --record)
+// against the simulator's truth, and against the same performance processed offline (render ->
+// track -> map). Finds the binaries through FACECAST_BIN_DIR.
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <thread>
+
+#include "facecast/capture/strain/model.h"
+#include "facecast/capture/strain/pipeline.h"
+#include "facecast/client/client.h"
+#include "facecast/server/token.h"
+#include "facecast/shared/csv.h"
+
+namespace facecast::capture::live {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string Slurp(const fs::path& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// A free UDP port on 127.0.0.1 (bound then released: good enough on a test machine).
+int FreePort() {
+  const int fd = socket(AF_INET, SOCK_DGRAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
+  socklen_t n = sizeof a;
+  getsockname(fd, reinterpret_cast<sockaddr*>(&a), &n);
+  close(fd);
+  return ntohs(a.sin_port);
+}
+
+struct Errors {
+  double upper_rmse = 0;  // The eight strain channels.
+  double lower_mae = 0;   // The twenty camera channels.
+  int rows = 0;
+};
+
+// Rows of `estimate` (t, x.<name>) matched to `truth` rows of the same t (device microseconds);
+// rows before `skip_s` are left out (the camera's pose lock).
+Errors Compare(const fs::path& estimate, const fs::path& truth, double skip_s) {
+  auto e = CsvTable::Load(estimate);
+  auto t = CsvTable::Load(truth);
+  EXPECT_TRUE(e.ok()) << e.message();
+  EXPECT_TRUE(t.ok()) << t.message();
+  Errors out;
+  if (!e.ok() || !t.ok()) return out;
+  std::map<long long, std::size_t> at;
+  for (std::size_t r = 0; r < t->row_count(); ++r) at[std::llround(*t->Number(r, 0) * 1e6)] = r;
+  double su = 0, al = 0;
+  for (std::size_t r = 0; r < e->row_count(); ++r) {
+    const double time = *e->Number(r, 0);
+    auto it = at.find(std::llround(time * 1e6));
+    if (time < skip_s || it == at.end()) continue;
+    for (int c = 0; c < kChannelCount; ++c) {
+      const std::string name = "x." + std::string(kChannels[c].name);
+      const double d = *e->Number(r, *e->Column(name)) - *t->Number(it->second, *t->Column(name));
+      if (c < kFirstLowerChannel) {
+        su += d * d;
+      } else {
+        al += std::abs(d);
+      }
+    }
+    ++out.rows;
+  }
+  if (out.rows == 0) return out;
+  out.upper_rmse = std::sqrt(su / (out.rows * kFirstLowerChannel));
+  out.lower_mae = al / (out.rows * kLowerChannelCount);
+  return out;
+}
+
+class RunCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const char* bin = std::getenv("FACECAST_BIN_DIR");
+    if (!bin) GTEST_SKIP() << "FACECAST_BIN_DIR not set";
+    bin_ = bin;
+    if (!fs::exists(bin_ / "facecast-capture") || !fs::exists(bin_ / "facecast-server"))
+      GTEST_SKIP() << "binaries not built";
+    dir_ = fs::temp_directory_path() /
+           ("facecast_live_cli_" + std::to_string(::getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    if (server_pid_ > 0) {
+      kill(server_pid_, SIGTERM);
+      waitpid(server_pid_, nullptr, 0);
+    }
+    if (!dir_.empty() && !HasFailure()) fs::remove_all(dir_);
+  }
+  int Sh(const std::string& command) {
+    const std::string full = "cd " + dir_.string() + " && " + command;
+    const int status = std::system(full.c_str());
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
+  std::string Capture(const std::string& args) {
+    return bin_.string() + "/facecast-capture " + args;
+  }
+  // The person: a strain model trained at wearing 0, a calibration of wearing 1 (offline), a
+  // personalised face of avatar 7; a server and tokens.
+  void Prepare() {
+    ASSERT_EQ(
+        Sh(Capture("simulate --out w0 --subject 0 --wearing 0 --duration 60 >/dev/null 2>&1")), 0);
+    ASSERT_EQ(Sh(Capture("train --recording w0/performance.csv --reference w0/sequence.csv --out "
+                         "user.model >/dev/null 2>&1")),
+              0);
+    ASSERT_EQ(
+        Sh(Capture("simulate --out w1 --subject 0 --wearing 1 --duration 30 >/dev/null 2>&1")), 0);
+    ASSERT_EQ(Sh(Capture("calibrate --model user.model --recording w1/sequence.csv --out w1.calib "
+                         ">/dev/null 2>&1")),
+              0);
+    ASSERT_EQ(Sh(Capture("render --out neutral --seed 7 --neutral --frames 10 >/dev/null 2>&1")),
+              0);
+    ASSERT_EQ(Sh(Capture("personalize --sequence neutral --out face.model >/dev/null 2>&1")), 0);
+    server_port_ = FreePort();
+    ASSERT_EQ(Sh(bin_.string() + "/facecast-server --generate-key server.key >/dev/null 2>&1"), 0);
+    server_pid_ = fork();
+    if (server_pid_ == 0) {
+      const std::string listen = "127.0.0.1:" + std::to_string(server_port_);
+      const std::string key = (dir_ / "server.key").string();
+      const std::string log = (dir_ / "server.log").string();
+      freopen(log.c_str(), "w", stderr);
+      execl((bin_ / "facecast-server").c_str(), "facecast-server", "--listen", listen.c_str(),
+            "--key", key.c_str(), nullptr);
+      _exit(127);
+    }
+    for (const char* who :
+         {"1 --role publish --out p1.token", "100 --role subscribe --out viewer.token"}) {
+      ASSERT_EQ(Sh(bin_.string() + "/facecast-token --key server.key --server 127.0.0.1:" +
+                   std::to_string(server_port_) + " --session live --participant " + who +
+                   " >/dev/null 2>&1"),
+                0);
+    }
+  }
+
+  fs::path bin_, dir_;
+  pid_t server_pid_ = -1;
+  int server_port_ = 0;
+};
+
+TEST_F(RunCli, LiveSessionMatchesTheTruthAsWellAsOfflineProcessing) {
+  Prepare();
+  if (HasFatalFailure()) return;
+  const int strain_port = FreePort(), camera_port = FreePort();
+  // A viewer in this process: what the session sees of participant 1.
+  auto token = net::ReadTokenFile(dir_ / "viewer.token");
+  ASSERT_TRUE(token.ok()) << token.message();
+  client::EngineOptions options;
+  options.token = *token;
+  auto viewer = client::Client::Create(options);
+  ASSERT_TRUE(viewer.ok()) << viewer.message();
+
+  const std::string run = Capture(
+      "run --model user.model --face face.model --token p1.token --calibration w1.calib "
+      "--strain udp://127.0.0.1:" +
+      std::to_string(strain_port) + " --rgbd synthetic:7@127.0.0.1:" + std::to_string(camera_port) +
+      " --record rec --seconds 15 >run.out 2>run.err");
+  std::thread live([&] { EXPECT_EQ(Sh(run), 0) << Slurp(dir_ / "run.err"); });
+  std::this_thread::sleep_for(std::chrono::seconds(3));  // The synthetic camera's person is made.
+  std::thread person([&] {
+    EXPECT_EQ(Sh(Capture("simulate --live --strain udp://127.0.0.1:" + std::to_string(strain_port) +
+                         " --camera 127.0.0.1:" + std::to_string(camera_port) +
+                         " --truth truth.csv --subject 0 --wearing 1 --duration 10 >sim.out "
+                         "2>sim.err")),
+              0);
+  });
+  int seen = 0, simulated = 0, pose_lost = 0;
+  for (int i = 0; i < 100; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    Frame f;
+    if ((*viewer)->Sample(1, client::Client::NowUs(), &f)) {
+      ++seen;
+      simulated += (f.flags & kSimulated) ? 1 : 0;
+      pose_lost += (f.flags & kHeadPoseLost) ? 1 : 0;
+    }
+  }
+  person.join();
+  live.join();
+  (*viewer)->Close();
+  EXPECT_GT(seen, 50) << "the viewer saw participant 1 in only " << seen << " of 100 looks";
+  EXPECT_EQ(simulated, seen);
+  EXPECT_EQ(pose_lost, seen);  // No --pose.
+  const std::string out = Slurp(dir_ / "run.out");
+  EXPECT_NE(out.find("published "), std::string::npos) << out;
+  EXPECT_NE(Slurp(dir_ / "run.err").find("run: strain 10"), std::string::npos);  // ~100 Hz lines.
+
+  // The same performance offline: render what the simulator showed, track it, map the recorded
+  // strain with that lower face.
+  ASSERT_EQ(
+      Sh(Capture("render --out offline --seed 7 --curves truth.csv --fps 30 >/dev/null 2>&1")), 0);
+  ASSERT_EQ(
+      Sh(Capture("track --face face.model --sequence offline --out offline_b.csv >/dev/null 2>&1")),
+      0);
+  ASSERT_EQ(Sh(Capture("map --model user.model --calibration w1.calib --recording rec/strain.csv "
+                       "--lower-face offline_b.csv --out offline.csv >/dev/null 2>&1")),
+            0);
+  // The recording replays: the live strain with the live b maps to exactly what was published.
+  ASSERT_EQ(Sh(Capture("map --model user.model --calibration w1.calib --recording rec/strain.csv "
+                       "--out replay.csv >/dev/null 2>&1")),
+            0);
+  const Errors live_err = Compare(dir_ / "rec/coefficients.csv", dir_ / "truth.csv", 1.0);
+  const Errors offline_err = Compare(dir_ / "offline.csv", dir_ / "truth.csv", 1.0);
+  const Errors replay_vs_live = Compare(dir_ / "replay.csv", dir_ / "rec/coefficients.csv", 0.0);
+  std::printf("live: upper RMSE %.4f, lower MAE %.4f over %d frames; offline: %.4f, %.4f over %d\n",
+              live_err.upper_rmse, live_err.lower_mae, live_err.rows, offline_err.upper_rmse,
+              offline_err.lower_mae, offline_err.rows);
+  EXPECT_GT(live_err.rows, 300);  // ~9 s at 60 Hz.
+  EXPECT_LT(replay_vs_live.upper_rmse, 1e-6);
+  EXPECT_LT(replay_vs_live.lower_mae, 1e-6);
+  // Live within a quarter of the offline error (it maps with the latest camera frame, up to a frame
+  // period old, and a loaded machine drops some), and far below an uncalibrated map (~0.65).
+  EXPECT_LT(live_err.upper_rmse, 1.25 * offline_err.upper_rmse + 0.01);
+  EXPECT_LT(live_err.lower_mae, 1.25 * offline_err.lower_mae + 0.01);
+  EXPECT_LT(live_err.upper_rmse, 0.3);
+  EXPECT_LT(live_err.lower_mae, 0.15);
+  // The recorded RGB-D sequence is one `track` reads.
+  EXPECT_EQ(
+      Sh(Capture("track --face face.model --sequence rec/rgbd --out rec_b.csv >/dev/null 2>&1")),
+      0);
+}
+
+TEST_F(RunCli, BadSourcesSayWhy) {
+  Prepare();
+  if (HasFatalFailure()) return;
+  auto run = [&](const std::string& rest) {
+    Sh(Capture("run --model user.model --face face.model --token p1.token " + rest +
+               " >bad.out 2>bad.err"));
+    return Slurp(dir_ / "bad.err");
+  };
+  EXPECT_NE(run("--strain serial:/dev/ttyACM0 --rgbd synthetic:7").find("serial: not built yet"),
+            std::string::npos);
+  EXPECT_NE(run("--strain tcp://1.2.3.4:5 --rgbd synthetic:7").find("expected udp://HOST:PORT"),
+            std::string::npos);
+  EXPECT_NE(run("--strain udp://127.0.0.1:0 --rgbd kinect").find("expected openni2"),
+            std::string::npos);
+  EXPECT_NE(run("--strain udp://127.0.0.1:0 --rgbd openni2").find("not built yet"),
+            std::string::npos);
+  EXPECT_NE(run("--strain udp://127.0.0.1:0 --rgbd synthetic --save x.calib").find("--save needs"),
+            std::string::npos);
+  EXPECT_NE(run("--strain udp://127.0.0.1:0 --rgbd synthetic --calibration nothere.calib")
+                .find("nothere.calib"),
+            std::string::npos);
+}
+
+TEST_F(RunCli, CalibratesTheWearingLiveThenGoesLive) {
+  Prepare();
+  if (HasFatalFailure()) return;
+  const int strain_port = FreePort(), camera_port = FreePort();
+  const std::string run = Capture(
+      "run --model user.model --face face.model --token p1.token --calibrate --save "
+      "live.calib --quiet --strain udp://127.0.0.1:" +
+      std::to_string(strain_port) + " --rgbd synthetic:7@127.0.0.1:" + std::to_string(camera_port) +
+      " --seconds 36 >run.out 2>run.err");
+  std::thread live([&] { EXPECT_EQ(Sh(run), 0) << Slurp(dir_ / "run.err"); });
+  std::this_thread::sleep_for(std::chrono::seconds(3));
+  EXPECT_EQ(Sh(Capture("simulate --live --sequence-first --strain udp://127.0.0.1:" +
+                       std::to_string(strain_port) +
+                       " --camera 127.0.0.1:" + std::to_string(camera_port) +
+                       " --subject 0 --wearing 1 --duration 5 >sim.out 2>sim.err")),
+            0);
+  live.join();
+  const std::string err = Slurp(dir_ / "run.err");
+  EXPECT_NE(err.find("calibrate: pose 7/11: the LEFT brow raised"), std::string::npos) << err;
+  EXPECT_NE(err.find("before"), std::string::npos) << err;
+  EXPECT_NE(err.find("live now"), std::string::npos) << err;
+  auto model = strain::LoadUserModel(dir_ / "user.model");
+  auto live_calib = strain::LoadCalibration(dir_ / "live.calib");
+  ASSERT_TRUE(live_calib.ok()) << live_calib.message();
+  EXPECT_TRUE(strain::CheckCalibrationMatches(*model, *live_calib, "live.calib").ok());
+  EXPECT_GT(live_calib->log_likelihood, live_calib->uncalibrated_log_likelihood);
+  // The live calibration maps this wearing about as well as the offline one of another take.
+  ASSERT_EQ(Sh(Capture("map --model user.model --calibration live.calib --recording "
+                       "w1/performance.csv --out by_live.csv >/dev/null 2>&1")),
+            0);
+  ASSERT_EQ(Sh(Capture("map --model user.model --calibration w1.calib --recording "
+                       "w1/performance.csv --out by_offline.csv >/dev/null 2>&1")),
+            0);
+  ASSERT_EQ(Sh(Capture("map --model user.model --recording w1/performance.csv --out "
+                       "uncalibrated.csv >/dev/null 2>&1")),
+            0);
+  const Errors by_live = Compare(dir_ / "by_live.csv", dir_ / "w1/performance.csv", 0);
+  const Errors by_offline = Compare(dir_ / "by_offline.csv", dir_ / "w1/performance.csv", 0);
+  const Errors uncalibrated = Compare(dir_ / "uncalibrated.csv", dir_ / "w1/performance.csv", 0);
+  std::printf("upper RMSE: live calibration %.4f, offline calibration %.4f, none %.4f\n",
+              by_live.upper_rmse, by_offline.upper_rmse, uncalibrated.upper_rmse);
+  EXPECT_LT(by_live.upper_rmse, 1.3 * by_offline.upper_rmse + 0.01);
+  EXPECT_LT(by_live.upper_rmse, 0.5 * uncalibrated.upper_rmse);
+}
+
+}  // namespace
+}  // namespace facecast::capture::live
