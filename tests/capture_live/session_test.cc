@@ -45,7 +45,7 @@ class ReplayCamera final : public face::RgbdSource {
 
 class RecordingPublisher final : public FramePublisher {
  public:
-  bool Publish(const Frame& frame) override {
+  bool Publish(const Frame& frame, const MappedSample&) override {
     last_.Store(frame);
     count_.fetch_add(1);
     return true;

@@ -26,7 +26,9 @@ int Fail(const char* program, const std::string& reason) {
 class ClientPublisher final : public live::FramePublisher {
  public:
   explicit ClientPublisher(client::Client& client) : client_(client) {}
-  bool Publish(const Frame& frame) override { return client_.Publish(frame); }
+  bool Publish(const Frame& frame, const live::MappedSample&) override {
+    return client_.Publish(frame);
+  }
 
  private:
   client::Client& client_;

@@ -146,6 +146,8 @@ void LiveSession::Impl::StrainLoop() {
     cal->mapper.Map(sample.volts, b, &x);
 
     out.strain_sequence = sample.sequence;
+    out.camera_ns = track.ok ? track.entered_ns : 0;
+    out.tracked_ns = track.ok ? track.frame_ns : 0;
     out.device_time_us = sample.device_time_us;
     out.arrival_ns =
         std::chrono::duration_cast<std::chrono::nanoseconds>(sample.arrival.time_since_epoch())
@@ -229,6 +231,7 @@ void LiveSession::Impl::CameraLoop() {
       continue;
     }
     const std::int64_t t0 = NowNs();
+    state.entered_ns = t0;
     if (!locked) {
       face::IcpResult icp = tracker->LockPose(frame);
       std::fprintf(options.log,
@@ -317,7 +320,7 @@ void LiveSession::Impl::PublishLoop() {
       frame.flags |= kHeadPoseLost;
     }
     frame.confidence = std::min(m.upper_confidence, m.lower_confidence) * m.calibration_factor;
-    if (in.publisher->Publish(frame)) {
+    if (in.publisher->Publish(frame, m)) {
       published.fetch_add(1, std::memory_order_relaxed);
     } else {
       not_connected.fetch_add(1, std::memory_order_relaxed);

@@ -62,11 +62,15 @@ struct HealthOptions {
   double pose_timeout_s = 0.5;
 };
 
-// Where published frames go: the client library in `run`, a recorder in tests.
+struct MappedSample;
+
+// Where published frames go: the client library in `run`, a recorder in tests, a timing probe in
+// the latency benchmark (`source` is the mapped sample the frame carries).
 class FramePublisher {
  public:
   virtual ~FramePublisher() = default;
-  virtual bool Publish(const Frame& frame) = 0;  // False when not connected (counted).
+  // False when not connected (counted).
+  virtual bool Publish(const Frame& frame, const MappedSample& source) = 0;
 };
 
 struct LiveOptions {
@@ -96,6 +100,8 @@ struct MappedSample {
   std::uint64_t device_time_us = 0;
   std::int64_t arrival_ns = 0;  // Steady clock.
   std::int64_t mapped_ns = 0;
+  std::int64_t camera_ns = 0;   // When the camera frame whose b was used entered (0: none yet).
+  std::int64_t tracked_ns = 0;  // When that frame's tracking finished.
   std::array<float, kChannelCount> weights{};
   std::uint8_t flags = 0;  // Upper-face / lower-face / lips bits as of this sample.
   float upper_confidence = 0;
@@ -110,9 +116,10 @@ struct TrackerState {
   double confidence = 0;
   double landmark_rms_px = 0;
   bool lips_found = false;
-  bool ok = false;            // The last frame tracked (no camera error).
-  std::int64_t frame_ns = 0;  // Steady clock: when the frame was tracked.
-  std::int64_t track_ns = 0;  // Tracking time of that frame.
+  bool ok = false;              // The last frame tracked (no camera error).
+  std::int64_t entered_ns = 0;  // Steady clock: when the frame came out of the source.
+  std::int64_t frame_ns = 0;    // Steady clock: when the frame was tracked.
+  std::int64_t track_ns = 0;    // Tracking time of that frame.
 };
 
 struct LiveSummary {

@@ -1,0 +1,287 @@
+// capture_live_latency_bench: end-to-end software latency of the live loop on loopback, per stage.
+//
+// In one process, every part real: a strain sender (the acquisition unit) -> UDP -> `run`'s loop
+// (LiveSession: StrainReceiver, OnlineMapper, health, seqlock, the publish thread) -> the client
+// library (encode, encrypt, send) -> a real server (relay) -> a subscriber's client library engine
+// driven as Client drives it (poll, Update) -> its frame arrival. The camera path in parallel: a
+// camera replaying rendered frames -> lip regressor + tracker -> the next strain sample mapped with
+// that b -> the same way out. The sensor itself (the unit's ADC, the camera's exposure and the
+// synthetic camera's rendering) is excluded. The viewer's swap is modelled: a 90 Hz display whose
+// vsync phase is independent of the stream, so the wait for the next swap is uniform in [0, 11.1]
+// ms; it is shown apart, because it is the display's, not the software's.
+//
+//   build/bin/capture_live_latency_bench [--seconds 30] [--rate 60]
+#include <poll.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <random>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "facecast/capture/face/face_generator.h"
+#include "facecast/capture/face/lip_regressor.h"
+#include "facecast/capture/face/synthetic_camera.h"
+#include "facecast/capture/face/tracker.h"
+#include "facecast/capture/live/session.h"
+#include "facecast/capture/strain/simulator.h"
+#include "facecast/client/client.h"
+#include "facecast/client/engine.h"
+#include "facecast/server/server.h"
+#include "facecast/server/token.h"
+
+namespace facecast::capture::live {
+namespace {
+
+using namespace std::chrono_literals;
+
+std::int64_t NowNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+class ReplayCamera final : public face::RgbdSource {
+ public:
+  ReplayCamera(std::vector<face::RgbdFrame> frames) : frames_(std::move(frames)) {}
+  const face::CameraIntrinsics& intrinsics() const override { return k_; }
+  Status Next(face::RgbdFrame* frame, bool* end) override {
+    *end = false;
+    if (!started_) start_ = std::chrono::steady_clock::now(), started_ = true;
+    std::this_thread::sleep_until(start_ + std::chrono::microseconds(33333) * (next_ + 1));
+    const face::RgbdFrame& f = frames_[next_++ % frames_.size()];
+    f.depth.copyTo(frame->depth);
+    f.color.copyTo(frame->color);
+    return Status::Ok();
+  }
+
+ private:
+  std::vector<face::RgbdFrame> frames_;
+  face::CameraIntrinsics k_;
+  std::size_t next_ = 0;
+  bool started_ = false;
+  std::chrono::steady_clock::time_point start_;
+};
+
+constexpr std::size_t kRing = 1 << 16;
+
+// Per published frame (by frame sequence): the stage boundaries, nanoseconds on the steady clock.
+struct Trace {
+  std::int64_t sent = 0, arrived = 0, mapped = 0, publish_start = 0, publish_end = 0, received = 0;
+  std::int64_t camera_entered = 0, camera_tracked = 0;
+  bool fresh = false;
+};
+
+std::vector<Trace> g_traces(kRing);
+std::vector<std::int64_t> g_sent(kRing);  // By strain sequence.
+
+class ProbePublisher final : public FramePublisher {
+ public:
+  explicit ProbePublisher(client::Client& c) : client_(c) {}
+  bool Publish(const Frame& frame, const MappedSample& m) override {
+    Trace& t = g_traces[frame.sequence % kRing];
+    t.fresh = m.strain_sequence != last_;
+    last_ = m.strain_sequence;
+    t.sent = g_sent[m.strain_sequence % kRing];
+    t.arrived = m.arrival_ns;
+    t.mapped = m.mapped_ns;
+    t.camera_entered = m.camera_ns;
+    t.camera_tracked = m.tracked_ns;
+    t.publish_start = NowNs();
+    const bool ok = client_.Publish(frame);
+    t.publish_end = NowNs();
+    t.received = 0;
+    return ok;
+  }
+
+ private:
+  client::Client& client_;
+  std::uint32_t last_ = ~0u;
+};
+
+struct Row {
+  std::string name;
+  std::vector<double> us;
+};
+
+double Percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, static_cast<std::size_t>(q * v.size()))];
+}
+
+}  // namespace
+}  // namespace facecast::capture::live
+
+int main(int argc, char** argv) {
+  using namespace facecast;
+  using namespace facecast::capture;
+  using namespace facecast::capture::live;
+  double seconds = 30, rate = 60;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    if (std::strcmp(argv[i], "--seconds") == 0) seconds = std::atof(argv[i + 1]);
+    if (std::strcmp(argv[i], "--rate") == 0) rate = std::atof(argv[i + 1]);
+  }
+  if (argc > 1 && (std::strcmp(argv[1], "--help") == 0 || std::strcmp(argv[1], "-h") == 0)) {
+    std::printf("usage: capture_live_latency_bench [--seconds 30] [--rate 60]\n");
+    return 0;
+  }
+  if (!net::InitCrypto()) return std::fprintf(stderr, "libsodium did not initialise\n"), 1;
+  // The server.
+  const net::Key key = net::RandomKey();
+  server::Config config;
+  config.key_file = "(in memory)";
+  config.listen = "127.0.0.1:0";
+  config.stats_interval_s = 0;
+  auto srv = server::Server::Create(config, key);
+  if (!srv.ok()) return std::fprintf(stderr, "server: %s\n", srv.message().c_str()), 1;
+  std::thread server_thread([&] { (*srv)->Run(false); });
+  const std::string address = "127.0.0.1:" + std::to_string((*srv)->port());
+  auto token = [&](std::uint32_t id, net::Role role) {
+    net::TokenRequest r;
+    r.server_address = address;
+    r.session_name = "bench";
+    r.participant_id = id;
+    r.role = role;
+    return *net::IssueToken(r, key, net::UnixNowSeconds());
+  };
+  // The subscriber: an engine driven as Client drives it, with the arrival hook.
+  client::EngineOptions sub_options;
+  sub_options.token = token(2, net::Role::kSubscribe);
+  client::Engine subscriber(sub_options);
+  if (Status s = subscriber.Open(client::Client::NowUs()); !s.ok())
+    return std::fprintf(stderr, "subscriber: %s\n", s.message().c_str()), 1;
+  subscriber.set_frame_hook(
+      [](const Frame& f, std::uint64_t) { g_traces[f.sequence % kRing].received = NowNs(); });
+  std::atomic<bool> stop{false};
+  std::thread sub_thread([&] {
+    while (!stop.load()) {
+      pollfd p{subscriber.fd(), POLLIN, 0};
+      ::poll(&p, 1, 5);
+      subscriber.Update(client::Client::NowUs());
+    }
+  });
+  // The publisher: the live loop.
+  client::EngineOptions pub_options;
+  pub_options.token = token(1, net::Role::kPublish);
+  auto publisher_client = client::Client::Create(pub_options);
+  if (!publisher_client.ok()) return 1;
+  ProbePublisher probe(**publisher_client);
+
+  std::fprintf(stderr, "bench: training a simulated person and rendering camera frames...\n");
+  strain::SimulatorOptions sim;
+  strain::SimulatedHeadset headset(sim);
+  const auto perf = headset.Record(strain::FreePerformance(40, 100, 11), 1);
+  const auto seq = headset.Record(strain::ExpressionSequence(100, 12), 2);
+  auto trained = strain::TrainUserModel(perf, seq, strain::TrainOptions{});
+  LiveInputs in;
+  in.model = trained->model;
+  auto calibration = strain::CalibrateWearing(in.model, seq, strain::CalibrationOptions{});
+  in.calibration = calibration->calibration;
+  StrainSpec spec;
+  spec.host = "127.0.0.1";
+  auto source = OpenStrainSource(spec, in.model.normalisation.bridge);
+  const std::string where = (*source)->Describe();
+  in.strain = std::move(*source);
+  in.face.model = face::GenerateFaceModel();
+  in.face.camera_from_model = face::NominalCameraFromModel(in.face.model);
+  {
+    face::SyntheticCamera camera(in.face.model, face::SyntheticCameraOptions{});
+    std::vector<face::RgbdFrame> frames;
+    for (const auto& x : face::RandomPerformance(5, 60, 30)) {
+      face::RgbdFrame f;
+      camera.Render(x, Eigen::Isometry3f::Identity(), 0, &f);
+      frames.push_back(f);
+    }
+    in.rgbd = std::make_unique<ReplayCamera>(std::move(frames));
+  }
+  const char* source_dir = std::getenv("FACECAST_SOURCE_DIR");
+  const std::string lips_path =
+      std::string(source_dir ? source_dir : ".") + "/assets/face/facecast_lips.sdm";
+  if (auto lips = face::LipRegressor::Load(lips_path); lips.ok()) {
+    in.lips = std::move(*lips);
+  } else {
+    std::fprintf(stderr, "bench: %s (set FACECAST_SOURCE_DIR): depth-only tracking\n",
+                 lips.message().c_str());
+  }
+  in.publisher = &probe;
+  LiveOptions options;
+  options.quiet = true;
+  options.publish_rate_hz = rate;
+  auto session = LiveSession::Start(std::move(in), options);
+  if (!session.ok()) return std::fprintf(stderr, "%s\n", session.message().c_str()), 1;
+  auto sender = strain::StrainSender::Open(where.substr(6), strain::BridgeConfig{});
+  // Wait for both clients to be in the session.
+  for (int i = 0; i < 300 && subscriber.state() != client::State::kConnected; ++i)
+    std::this_thread::sleep_for(10ms);
+  std::this_thread::sleep_for(1s);
+  std::fprintf(stderr, "bench: streaming %.0f s of strain at 100 Hz, publishing at %.0f Hz\n",
+               seconds, rate);
+  const auto start = std::chrono::steady_clock::now();
+  const std::size_t n = static_cast<std::size_t>(seconds * 100);
+  for (std::size_t i = 0; i < n; ++i) {
+    std::this_thread::sleep_until(start + std::chrono::microseconds(10000) * i);
+    const std::uint32_t sequence = (*sender)->next_sequence();
+    g_sent[sequence % kRing] = NowNs();
+    (void)(*sender)->Send(i * 10000, perf.volts[i % perf.size()]);
+  }
+  std::this_thread::sleep_for(200ms);
+  (void)(*session)->Stop();
+  stop = true;
+  sub_thread.join();
+  (*publisher_client)->Close();
+  (*srv)->Stop();
+  server_thread.join();
+
+  // The table. Frames whose strain sample was new (the loop republishes a held one otherwise).
+  std::vector<Row> rows = {{"strain datagram: sendto -> received, decoded (kernel loopback)", {}},
+                           {"map: health + OnlineMapper + seqlock store", {}},
+                           {"hand-over to the publish thread (seqlock load)", {}},
+                           {"client library: encode + encrypt + sendto", {}},
+                           {"server relay -> subscriber library has it", {}},
+                           {"total, strain datagram -> subscriber", {}},
+                           {"camera: frame in -> lips + tracking done", {}},
+                           {"camera: tracked -> used by a strain sample's mapping", {}},
+                           {"camera total: frame in -> subscriber", {}},
+                           {"+ viewer's next swap at 90 Hz (modelled, uniform)", {}},
+                           {"total with the swap, strain -> on screen", {}}};
+  std::mt19937_64 rng(1);
+  std::uniform_real_distribution<double> vsync(0, 1e6 / 90);
+  std::int64_t last_camera = 0;
+  int frames = 0;
+  for (const Trace& t : g_traces) {
+    if (!t.fresh || t.received == 0 || t.sent == 0) continue;
+    ++frames;
+    rows[0].us.push_back((t.arrived - t.sent) * 1e-3);
+    rows[1].us.push_back((t.mapped - t.arrived) * 1e-3);
+    rows[2].us.push_back((t.publish_start - t.mapped) * 1e-3);
+    rows[3].us.push_back((t.publish_end - t.publish_start) * 1e-3);
+    rows[4].us.push_back((t.received - t.publish_end) * 1e-3);
+    const double total = (t.received - t.sent) * 1e-3;
+    rows[5].us.push_back(total);
+    if (t.camera_entered != 0 && t.camera_entered != last_camera) {
+      // The first published frame that carries this camera frame's b.
+      last_camera = t.camera_entered;
+      rows[6].us.push_back((t.camera_tracked - t.camera_entered) * 1e-3);
+      rows[7].us.push_back((t.mapped - t.camera_tracked) * 1e-3);
+      rows[8].us.push_back((t.received - t.camera_entered) * 1e-3);
+    }
+    const double swap = vsync(rng);
+    rows[9].us.push_back(swap);
+    rows[10].us.push_back(total + swap);
+  }
+  std::printf(
+      "Live loop latency on loopback, %d frames (%.0f s, strain 100 Hz, publish %.0f Hz), "
+      "microseconds:\n\n",
+      frames, seconds, rate);
+  std::printf("| stage | n | p50 | p99 | p99.9 |\n|---|---|---|---|---|\n");
+  for (const Row& r : rows) {
+    std::printf("| %s | %zu | %.0f | %.0f | %.0f |\n", r.name.c_str(), r.us.size(),
+                Percentile(r.us, 0.5), Percentile(r.us, 0.99), Percentile(r.us, 0.999));
+  }
+  return frames > 0 ? 0 : 1;
+}
