@@ -2,18 +2,20 @@
 # The main job: a live Facecast session with two simulated participants and a viewer, on loopback,
 # no hardware needed. Expects a build in build/ (deploy/quickstart.sh demo makes it).
 #
-#  1. Capture, for two simulated people (subjects A and B): a training session (simulated strain
+#  1. Enrolment, for two simulated people (subjects A and B): a training session (simulated strain
 #     gauges + camera + ground truth) -> train the per-user model -> a new wearing of the headset ->
-#     calibrate it -> map that wearing's performance to the 28 channels.
+#     calibrate it; and a personalised face model from ten neutral frames of their camera.
 #  2. A rendezvous server on 127.0.0.1 with a fresh key, and connect tokens for two publishing
 #     participants and one subscribe-only viewer.
-#  3. Both participants publish their mapped channels in real time; each receives the other's.
+#  3. Both participants go live: `facecast-capture simulate --live` plays each simulated headset in
+#     real time (strain datagrams at 100 Hz, the camera's scene at 30 Hz), and `facecast-capture
+#     run` maps the sensors to the 28 channels and publishes them; each receives the other's.
 #  4. The viewer joins, shows one avatar per participant, and writes two screenshots a few seconds
 #     apart (headless under Xvfb when there is no $DISPLAY).
 #
 # Environment: FACECAST_DEMO_DIR (default build/demo), FACECAST_BIN_DIR (default build/bin),
 # FACECAST_DEMO_PORT (default 47000; the
-# metrics port is one above).
+# metrics port is one above, the simulated headsets use the four ports above that).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=${FACECAST_BIN_DIR:-$PWD/build/bin}
@@ -28,7 +30,7 @@ cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; }
 trap cleanup EXIT
 step() { printf '\n== %s\n' "$*"; }
 
-step "1. capture: train, calibrate and map two simulated participants"
+step "1. enrolment: train, calibrate and personalise two simulated participants"
 for subject in 0 1; do
   name=$([ $subject = 0 ] && echo A || echo B)
   d=$out/$name
@@ -38,8 +40,9 @@ for subject in 0 1; do
   "$bin/facecast-capture" simulate --out "$d/wearing1" --subject $subject --wearing 1 --duration 30
   "$bin/facecast-capture" calibrate --model "$d/user.model" --recording "$d/wearing1/sequence.csv" \
     --out "$d/wearing1.calib"
-  "$bin/facecast-capture" map --model "$d/user.model" --calibration "$d/wearing1.calib" \
-    --recording "$d/wearing1/performance.csv" --out "$d/coefficients.csv"
+  # The face: avatar 1 for A, 2 for B (the synthetic camera renders that person).
+  "$bin/facecast-capture" render --out "$d/neutral" --seed $((subject + 1)) --neutral --frames 10 2>/dev/null
+  "$bin/facecast-capture" personalize --sequence "$d/neutral" --out "$d/face.model" 2>/dev/null
 done
 
 step "2. server on $server (metrics on http://$metrics/metrics) and tokens"
@@ -61,17 +64,27 @@ done
 "$bin/facecast-token" --key "$out/server.key" --server "$server" --session demo \
   --participant 100 --role subscribe --out "$out/viewer.token"
 
-step "3. participants 1 (A) and 2 (B) publish in real time"
+step "3. participants 1 (A) and 2 (B) go live on their simulated headsets"
 publishers=()
 for id in 1 2; do
   name=$([ $id = 1 ] && echo A || echo B)
-  "$bin/facecast-capture" publish --token "$out/participant$id.token" \
-    --play "$out/$name/coefficients.csv" --loop --seconds 120 --head-sway $((6 + 4 * id)) --quiet \
-    >"$out/participant$id.out" 2>&1 &
+  strain_port=$((port + 2 * id + 1))
+  camera_port=$((port + 2 * id + 2))
+  "$bin/facecast-capture" run --model "$out/$name/user.model" --face "$out/$name/face.model" \
+    --token "$out/participant$id.token" --calibration "$out/$name/wearing1.calib" \
+    --strain udp://127.0.0.1:$strain_port --rgbd synthetic:$id@127.0.0.1:$camera_port \
+    --seconds 120 --quiet >"$out/participant$id.out" 2>"$out/participant$id.log" &
   publishers+=($!)
   pids+=($!)
 done
-sleep 1
+sleep 3  # Each `run` builds its synthetic camera's person before it listens.
+for id in 1 2; do
+  "$bin/facecast-capture" simulate --live --subject $((id - 1)) --wearing 1 --loop \
+    --strain udp://127.0.0.1:$((port + 2 * id + 1)) --camera 127.0.0.1:$((port + 2 * id + 2)) \
+    >"$out/headset$id.out" 2>&1 &
+  pids+=($!)
+done
+sleep 2
 
 step "4. the viewer joins and takes screenshots"
 viewer=("$bin/facecast-viewer" --server "$server" --token "$out/viewer.token" --size 1280x720)
