@@ -239,6 +239,58 @@ TEST_F(RunCli, LiveSessionMatchesTheTruthAsWellAsOfflineProcessing) {
       0);
 }
 
+// With the head pose datagram built in (the "live-io" work), the pose reaches the frames.
+TEST_F(RunCli, HeadPoseReachesTheSession) {
+  Prepare();
+  if (HasFatalFailure()) return;
+  const int strain_port = FreePort(), camera_port = FreePort(), pose_port = FreePort();
+  const std::string probe = Capture(
+      "run --model user.model --face face.model --token p1.token "
+      "--strain udp://127.0.0.1:0 --rgbd synthetic --pose "
+      "udp://127.0.0.1:1 --seconds 0.1 >probe.out 2>probe.err");
+  Sh(probe);
+  if (Slurp(dir_ / "probe.err").find("not built yet") != std::string::npos)
+    GTEST_SKIP() << "this build has no head pose datagram: " << Slurp(dir_ / "probe.err");
+  auto token = net::ReadTokenFile(dir_ / "viewer.token");
+  ASSERT_TRUE(token.ok()) << token.message();
+  client::EngineOptions options;
+  options.token = *token;
+  auto viewer = client::Client::Create(options);
+  ASSERT_TRUE(viewer.ok()) << viewer.message();
+  const std::string run = Capture(
+      "run --model user.model --face face.model --token p1.token --calibration w1.calib "
+      "--quiet --strain udp://127.0.0.1:" +
+      std::to_string(strain_port) + " --rgbd synthetic:7@127.0.0.1:" + std::to_string(camera_port) +
+      " --pose udp://127.0.0.1:" + std::to_string(pose_port) + " --seconds 10 >run.out 2>run.err");
+  std::thread live([&] { EXPECT_EQ(Sh(run), 0) << Slurp(dir_ / "run.err"); });
+  std::this_thread::sleep_for(std::chrono::seconds(3));
+  std::thread person([&] {
+    EXPECT_EQ(Sh(Capture("simulate --live --strain udp://127.0.0.1:" + std::to_string(strain_port) +
+                         " --camera 127.0.0.1:" + std::to_string(camera_port) +
+                         " --pose udp://127.0.0.1:" + std::to_string(pose_port) +
+                         " --subject 0 --wearing 1 --duration 6 >sim.out 2>sim.err")),
+              0)
+        << Slurp(dir_ / "sim.err");
+  });
+  int seen = 0, tracked = 0, turned = 0;
+  for (int i = 0; i < 50; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    Frame f;
+    if (!(*viewer)->Sample(1, client::Client::NowUs(), &f)) continue;
+    ++seen;
+    if (!(f.flags & kHeadPoseLost)) ++tracked;
+    // The simulated head sways by up to 8 degrees and sits 1.6 m up.
+    if (f.head.rotation_wxyz[0] < 0.99999f && std::abs(f.head.position_m[1] - 1.6f) < 1e-3f)
+      ++turned;
+  }
+  person.join();
+  live.join();
+  (*viewer)->Close();
+  EXPECT_GT(seen, 20);
+  EXPECT_GT(tracked, seen / 2);
+  EXPECT_GT(turned, seen / 2);
+}
+
 TEST_F(RunCli, BadSourcesSayWhy) {
   Prepare();
   if (HasFatalFailure()) return;
@@ -247,13 +299,16 @@ TEST_F(RunCli, BadSourcesSayWhy) {
                " >bad.out 2>bad.err"));
     return Slurp(dir_ / "bad.err");
   };
-  EXPECT_NE(run("--strain serial:/dev/ttyACM0 --rgbd synthetic:7").find("serial: not built yet"),
-            std::string::npos);
+  // Without the serial reader in the build: "serial: not built yet"; with it, the device's error.
+  EXPECT_NE(
+      run("--strain serial:/dev/ttyFACECAST9 --rgbd synthetic:7").find("serial:/dev/ttyFACECAST9"),
+      std::string::npos);
   EXPECT_NE(run("--strain tcp://1.2.3.4:5 --rgbd synthetic:7").find("expected udp://HOST:PORT"),
             std::string::npos);
   EXPECT_NE(run("--strain udp://127.0.0.1:0 --rgbd kinect").find("expected openni2"),
             std::string::npos);
-  EXPECT_NE(run("--strain udp://127.0.0.1:0 --rgbd openni2").find("not built yet"),
+  // No camera here: "not built yet" without OpenNI2 in the build, else OpenNI2's own reason.
+  EXPECT_NE(run("--strain udp://127.0.0.1:0 --rgbd openni2").find("--rgbd openni2: "),
             std::string::npos);
   EXPECT_NE(run("--strain udp://127.0.0.1:0 --rgbd synthetic --save x.calib").find("--save needs"),
             std::string::npos);

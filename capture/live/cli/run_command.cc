@@ -11,6 +11,7 @@
 #include "facecast/capture/live/session.h"
 #include "facecast/client/client.h"
 #include "facecast/shared/flags.h"
+#include "live_io_sources.h"
 
 namespace facecast::capture {
 namespace {
@@ -125,6 +126,7 @@ int RunRun(int argc, char** argv) {
       "lip landmark regressor (default: $FACECAST_LIPS or assets/face/facecast_lips.sdm)");
   flags.AddBool("no-landmarks", &no_landmarks, "no lip regressor (depth only; kLipsNotFound)");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
+  RegisterLiveIoSources();
   if (calibrate && !calibration_path.empty())
     return Fail(argv[0], "--calibration and --calibrate exclude each other");
   if (!save_path.empty() && !calibrate) return Fail(argv[0], "--save needs --calibrate");

@@ -253,7 +253,11 @@ Result<std::unique_ptr<face::RgbdSource>> OpenRgbdSource(const RgbdSpec& spec,
             "--rgbd openni2: not built yet (this build has no OpenNI2 camera source; use "
             "sequence:DIR or synthetic[:SEED])");
       }
-      return factory(spec.uri);
+      auto camera = factory(spec.uri);
+      if (!camera.ok())
+        return Status::Error("--rgbd openni2" + (spec.uri.empty() ? "" : ":" + spec.uri) + ": " +
+                             camera.message());
+      return camera;
     }
     case RgbdSpec::Kind::kSequence: {
       auto reader = face::SequenceReader::Open(spec.dir);
