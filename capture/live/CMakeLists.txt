@@ -4,6 +4,7 @@
 # `simulate --live` serves the synthetic camera. See README.md.
 add_library(facecast_capture_live
   src/scene.cc
+  src/seqlock.cc
   src/session.cc
   src/sources.cc
 )

@@ -245,7 +245,7 @@ int main(int argc, char** argv) {
                            {"server relay -> subscriber library has it", {}},
                            {"total, strain datagram -> subscriber", {}},
                            {"camera: frame in -> lips + tracking done", {}},
-                           {"camera: tracked -> used by a strain sample's mapping", {}},
+                           {"camera: tracked -> mapped into the next published frame", {}},
                            {"camera total: frame in -> subscriber", {}},
                            {"+ viewer's next swap at 90 Hz (modelled, uniform)", {}},
                            {"total with the swap, strain -> on screen", {}}};

@@ -56,6 +56,25 @@ TEST(Seqlock, ReadersNeverSeeATornValue) {
   EXPECT_EQ(last.values[16], 200000u);
 }
 
+TEST(Doorbell, WakesTheWaiterAndTimesOut) {
+  Doorbell bell;
+  const std::uint32_t seen = bell.value();
+  // Nobody rings: Wait returns (after the timeout) and nothing changed.
+  bell.Wait(seen, std::chrono::milliseconds(20));
+  EXPECT_EQ(bell.value(), seen);
+  std::atomic<bool> woke{false};
+  std::thread waiter([&] {
+    while (bell.value() == seen) bell.Wait(seen, std::chrono::seconds(30));
+    woke = true;
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(30));
+  EXPECT_FALSE(woke.load());
+  bell.Ring();
+  waiter.join();  // Would take 30 s (and the test's timeout) if the ring were lost.
+  EXPECT_TRUE(woke.load());
+  EXPECT_EQ(bell.value(), seen + 1);
+}
+
 TEST(Specs, StrainForms) {
   auto udp = ParseStrainSpec("udp://127.0.0.1:9200");
   ASSERT_TRUE(udp.ok()) << udp.message();

@@ -76,6 +76,7 @@ struct LiveSession::Impl {
   std::atomic<const Calibrated*> current{nullptr};
 
   Seqlock<MappedSample> mapped;
+  Doorbell mapped_bell;  // Rung after every mapped.Store.
   Seqlock<TrackerState> tracking;
   Seqlock<PoseSample> pose;
   Seqlock<StrainSourceStats> strain_stats;
@@ -183,6 +184,7 @@ void LiveSession::Impl::StrainLoop() {
                                  : 1.0f;
     out.mapped_ns = NowNs();
     mapped.Store(out);
+    mapped_bell.Ring();
     strain_stats.Store(in.strain->stats());
 
     if (calibrating.load(std::memory_order_relaxed)) {
@@ -296,10 +298,12 @@ void LiveSession::Impl::PublishLoop() {
     // at most at --rate. When the stream is late, the last sample is published again.
     const auto hold =
         due + std::chrono::duration_cast<std::chrono::steady_clock::duration>(period * 0.75);
-    const std::uint64_t at_tick = mapped.version();
-    while (have_last && mapped.version() == at_tick && std::chrono::steady_clock::now() < hold &&
-           !stop.load(std::memory_order_relaxed))
-      std::this_thread::sleep_for(std::chrono::microseconds(100));
+    const std::uint32_t at_tick = mapped_bell.value();
+    while (have_last && mapped_bell.value() == at_tick && !stop.load(std::memory_order_relaxed)) {
+      const auto left = hold - std::chrono::steady_clock::now();
+      if (left <= std::chrono::steady_clock::duration::zero()) break;
+      mapped_bell.Wait(at_tick, left);
+    }
     if (mapped.Load(&m) == 0) continue;  // Nothing mapped yet.
     const bool fresh = !have_last || m.strain_sequence != last_sequence;
     frame.sequence = static_cast<std::uint32_t>(tick);

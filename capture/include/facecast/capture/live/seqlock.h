@@ -7,6 +7,7 @@
 #pragma once
 
 #include <atomic>
+#include <chrono>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
@@ -59,6 +60,25 @@ class Seqlock {
   };
   std::atomic<std::uint64_t> sequence_{0};
   std::atomic<std::uint64_t> words_[kWords];
+};
+
+}  // namespace facecast::capture::live
+
+namespace facecast::capture::live {
+
+// Wakes a waiting thread when a new value is there (Linux futex): the writer rings after a Store
+// and never blocks (one syscall, skipped when nobody waits); the reader sleeps until the ring or a
+// timeout instead of polling.
+class Doorbell {
+ public:
+  std::uint32_t value() const { return count_.load(std::memory_order_acquire); }
+  void Ring();
+  // Returns when value() differs from `seen` or after `timeout` (or spuriously: check value()).
+  void Wait(std::uint32_t seen, std::chrono::nanoseconds timeout);
+
+ private:
+  std::atomic<std::uint32_t> count_{0};
+  std::atomic<std::uint32_t> waiters_{0};
 };
 
 }  // namespace facecast::capture::live
