@@ -7,9 +7,12 @@
 
 #include <atomic>
 #include <cstring>
+#include <filesystem>
+#include <opencv2/core.hpp>
 #include <random>
 #include <thread>
 
+#include "facecast/capture/face/sequence.h"
 #include "facecast/capture/live/scene.h"
 #include "facecast/capture/live/seqlock.h"
 #include "facecast/capture/live/sources.h"
@@ -133,6 +136,57 @@ TEST(Specs, RgbdForms) {
   auto missing = OpenRgbdSource(*ParseRgbdSpec("sequence:/nonexistent/folder"));
   ASSERT_FALSE(missing.ok());
   EXPECT_NE(missing.message().find("/nonexistent/folder"), std::string::npos);
+}
+
+TEST(Rgbd, ASequencePlaysAtItsTimestampsThenEnds) {
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("facecast_live_seq_" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  face::CameraIntrinsics k;
+  k.width = 32;
+  k.height = 24;
+  auto writer = face::SequenceWriter::Create(dir, k);
+  ASSERT_TRUE(writer.ok()) << writer.message();
+  for (int i = 0; i < 6; ++i) {
+    face::RgbdFrame f;
+    f.depth = cv::Mat(24, 32, CV_16UC1, cv::Scalar(150 + i));
+    f.color = cv::Mat(24, 32, CV_8UC3, cv::Scalar(10, 20, 30));
+    f.time_s = 5.0 + 0.1 * i;  // Not starting at 0: playback is relative to the first frame.
+    ASSERT_TRUE((*writer)->Add(f).ok());
+  }
+  ASSERT_TRUE((*writer)->Finish().ok());
+  auto source = OpenRgbdSource(*ParseRgbdSpec("sequence:" + dir.string()));
+  ASSERT_TRUE(source.ok()) << source.message();
+  EXPECT_EQ((*source)->intrinsics().width, 32);
+  const auto start = std::chrono::steady_clock::now();
+  face::RgbdFrame frame;
+  for (int i = 0; i < 6; ++i) {
+    bool end = true;
+    ASSERT_TRUE((*source)->Next(&frame, &end).ok());
+    ASSERT_FALSE(end);
+    EXPECT_EQ(frame.depth.at<std::uint16_t>(3, 3), 150 + i);
+  }
+  // Frame 5 is due 0.5 s after frame 0: never early (sleep_until cannot return before).
+  EXPECT_GE(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 0.49);
+  bool end = false;
+  EXPECT_TRUE((*source)->Next(&frame, &end).ok());
+  EXPECT_TRUE(end);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Rgbd, TheSyntheticCameraRunsLiveOnItsOwn) {
+  auto source = OpenRgbdSource(*ParseRgbdSpec("synthetic:3"));
+  ASSERT_TRUE(source.ok()) << source.message();
+  face::RgbdFrame frame;
+  int valid = 0;
+  for (int i = 0; i < 3; ++i) {
+    bool end = true;
+    ASSERT_TRUE((*source)->Next(&frame, &end).ok());
+    EXPECT_FALSE(end);
+    ASSERT_EQ(frame.depth.rows, 240);
+    valid = cv::countNonZero(frame.depth);
+  }
+  EXPECT_GT(valid, 1000);  // The face fills part of the image.
 }
 
 TEST(Scene, RoundTripAndEveryMalformation) {
