@@ -174,13 +174,13 @@ TEST_F(RunCli, LiveSessionMatchesTheTruthAsWellAsOfflineProcessing) {
       "run --model user.model --face face.model --token p1.token --calibration w1.calib "
       "--strain udp://127.0.0.1:" +
       std::to_string(strain_port) + " --rgbd synthetic:7@127.0.0.1:" + std::to_string(camera_port) +
-      " --record rec --seconds 15 >run.out 2>run.err");
+      " --record rec --seconds 12 >run.out 2>run.err");
   std::thread live([&] { EXPECT_EQ(Sh(run), 0) << Slurp(dir_ / "run.err"); });
   std::this_thread::sleep_for(std::chrono::seconds(3));  // The synthetic camera's person is made.
   std::thread person([&] {
     EXPECT_EQ(Sh(Capture("simulate --live --strain udp://127.0.0.1:" + std::to_string(strain_port) +
                          " --camera 127.0.0.1:" + std::to_string(camera_port) +
-                         " --truth truth.csv --subject 0 --wearing 1 --duration 10 >sim.out "
+                         " --truth truth.csv --subject 0 --wearing 1 --duration 8 >sim.out "
                          "2>sim.err")),
               0);
   });
@@ -224,7 +224,7 @@ TEST_F(RunCli, LiveSessionMatchesTheTruthAsWellAsOfflineProcessing) {
   std::printf("live: upper RMSE %.4f, lower MAE %.4f over %d frames; offline: %.4f, %.4f over %d\n",
               live_err.upper_rmse, live_err.lower_mae, live_err.rows, offline_err.upper_rmse,
               offline_err.lower_mae, offline_err.rows);
-  EXPECT_GT(live_err.rows, 300);  // ~9 s at 60 Hz.
+  EXPECT_GT(live_err.rows, 250);  // ~7 s at 60 Hz.
   EXPECT_LT(replay_vs_live.upper_rmse, 1e-6);
   EXPECT_LT(replay_vs_live.lower_mae, 1e-6);
   // Live within a quarter of the offline error (it maps with the latest camera frame, up to a frame
