@@ -17,10 +17,12 @@
 #include <string>
 #include <thread>
 
+#include "facecast/capture/strain/acquisition.h"
 #include "facecast/capture/strain/model.h"
 #include "facecast/capture/strain/pipeline.h"
 #include "facecast/client/client.h"
 #include "facecast/server/token.h"
+#include "facecast/shared/arkit_curves.h"
 #include "facecast/shared/csv.h"
 
 namespace facecast::capture::live {
@@ -289,6 +291,55 @@ TEST_F(RunCli, HeadPoseReachesTheSession) {
   EXPECT_GT(seen, 20);
   EXPECT_GT(tracked, seen / 2);
   EXPECT_GT(turned, seen / 2);
+}
+
+// Any ARKit curve file as the simulated person, here a Live Link Face take we did not make: the
+// strain datagrams arrive at 100 Hz in real time and the truth is the take, resampled.
+TEST_F(RunCli, SimulatesARecordedTakeLive) {
+  const char* assets = std::getenv("FACECAST_ASSETS_REF");
+  if (!assets || !fs::exists(assets)) GTEST_SKIP() << "FACECAST_ASSETS_REF absent";
+  const fs::path take = fs::path(assets) / "curves/livelinkface/facial.csv";
+  if (!fs::exists(take)) GTEST_SKIP() << take << " absent";
+  strain::ReceiverOptions options;
+  auto receiver = strain::StrainReceiver::Open(options);
+  ASSERT_TRUE(receiver.ok()) << receiver.message();
+  std::thread person([&] {
+    EXPECT_EQ(Sh(Capture("simulate --live --strain udp://127.0.0.1:" +
+                         std::to_string((*receiver)->port()) + " --curves " + take.string() +
+                         " --duration 2 --truth truth.csv >sim.out 2>sim.err")),
+              0)
+        << Slurp(dir_ / "sim.err");
+  });
+  strain::StrainSample sample;
+  std::vector<double> arrival_s, device_s;
+  const auto start = std::chrono::steady_clock::now();
+  while ((*receiver)->Receive(std::chrono::milliseconds(1500), &sample)) {
+    arrival_s.push_back(std::chrono::duration<double>(sample.arrival - start).count());
+    device_s.push_back(sample.device_time_us * 1e-6);
+  }
+  person.join();
+  ASSERT_EQ(arrival_s.size(), 200u);
+  EXPECT_EQ((*receiver)->stats().lost, 0u);
+  // Real time: the arrival clock follows the device clock (2 s of take take about 2 s).
+  const double span = arrival_s.back() - arrival_s.front();
+  EXPECT_NEAR(device_s.back() - device_s.front(), 1.99, 1e-9);
+  EXPECT_GT(span, 1.9);
+  auto curves = LoadArkitCurves(take);
+  ASSERT_TRUE(curves.ok()) << curves.message();
+  auto truth = CsvTable::Load(dir_ / "truth.csv");
+  ASSERT_TRUE(truth.ok()) << truth.message();
+  ASSERT_EQ(truth->row_count(), 200u);
+  int moving = 0;
+  for (std::size_t r = 0; r < truth->row_count(); r += 17) {
+    ChannelWeights want;
+    curves->Sample(*truth->Number(r, 0), &want);
+    for (int c = 0; c < kChannelCount; ++c) {
+      const double got = *truth->Number(r, *truth->Column("x." + std::string(kChannels[c].name)));
+      EXPECT_NEAR(got, want[c], 1e-3) << kChannels[c].name << " at row " << r;
+      moving += got > 0.05 ? 1 : 0;
+    }
+  }
+  EXPECT_GT(moving, 10);  // The take moves the face.
 }
 
 TEST_F(RunCli, BadSourcesSayWhy) {

@@ -7,6 +7,7 @@
 // synthetic:SEED@HOST:PORT` renders avatar SEED; per strain sample a head pose (a slow sway) goes
 // to --pose. The ground truth (t,x.<name>, t on the strain datagrams' device clock) is written
 // before streaming starts.
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -89,7 +90,8 @@ int RunLiveSimulation(int argc, char** argv) {
                "wearing of the headset, default 1 (not the training one)");
   flags.AddInt("seed", &seed, "S", "seed of the simulation, default 1");
   flags.AddString("curves", &curves, "ARKIT.csv", "perform recorded ARKit curves");
-  flags.AddDouble("duration", &duration, "SECONDS", "free performance length, default 120");
+  flags.AddDouble("duration", &duration, "SECONDS",
+                  "free performance length, default 120 (with --curves: play only this much)");
   flags.AddDouble("fps", &fps, "HZ", "scene datagrams per second (the camera's rate), default 30");
   flags.AddBool("sequence-first", &sequence_first,
                 "perform the calibration sequence first (for `run --calibrate`)");
@@ -113,6 +115,12 @@ int RunLiveSimulation(int argc, char** argv) {
     auto loaded = LoadArkitCurves(curves);
     if (!loaded.ok()) return Fail(argv[0], loaded.message());
     performance = strain::CurvePerformance(*loaded, rate);
+    if (flags.Given("duration")) {  // A part of a long take.
+      std::size_t n = 0;
+      while (n < performance.time_s.size() && performance.time_s[n] < duration) ++n;
+      performance.time_s.resize(std::max<std::size_t>(n, 1));
+      performance.face.resize(performance.time_s.size());
+    }
   } else {
     performance = strain::FreePerformance(
         duration, rate, strain::TakeSeed(options.seed, options.subject, options.wearing, 3));
