@@ -282,6 +282,7 @@ void LiveSession::Impl::PublishLoop() {
   const auto period = std::chrono::duration<double>(1.0 / options.publish_rate_hz);
   const auto start = std::chrono::steady_clock::now();
   auto next_report = start + std::chrono::seconds(1);
+  auto last_report = start;
   Frame frame;
   MappedSample m;
   PoseSample p;
@@ -352,19 +353,24 @@ void LiveSession::Impl::PublishLoop() {
                    m.log_likelihood, current.load()->reference - m.log_likelihood);
       was_stale = m.calibration_stale;
     }
-    if (!options.quiet && std::chrono::steady_clock::now() >= next_report) {
-      next_report += std::chrono::seconds(1);
+    if (const auto now_tp = std::chrono::steady_clock::now();
+        !options.quiet && now_tp >= next_report) {
+      // Rates over the time since the last line (the first one after an idle start is longer).
+      const double elapsed =
+          std::max(1e-3, std::chrono::duration<double>(now_tp - last_report).count());
+      last_report = now_tp;
+      next_report = now_tp + std::chrono::seconds(1);
       StrainSourceStats s;
       strain_stats.Load(&s);
       const std::uint64_t cam = camera_frames.load(), pub = published.load() + not_connected.load();
       TrackerState t;
       tracking.Load(&t);
       std::fprintf(options.log,
-                   "run: strain %llu Hz, camera %llu Hz (tracking %.1f ms), published %llu Hz, "
+                   "run: strain %.0f Hz, camera %.0f Hz (tracking %.1f ms), published %.0f Hz, "
                    "latency %.0f us, confidence %.2f%s%s%s%s%s\n",
-                   static_cast<unsigned long long>(s.delivered - last_strain),
-                   static_cast<unsigned long long>(cam - last_camera), t.track_ns * 1e-6,
-                   static_cast<unsigned long long>(pub - last_published), last_latency_us,
+                   static_cast<double>(s.delivered - last_strain) / elapsed,
+                   static_cast<double>(cam - last_camera) / elapsed, t.track_ns * 1e-6,
+                   static_cast<double>(pub - last_published) / elapsed, last_latency_us,
                    frame.confidence, (frame.flags & kUpperFaceNoContact) ? " [gauge off]" : "",
                    (frame.flags & kLowerFaceLost) ? " [lower face lost]" : "",
                    (frame.flags & kLipsNotFound) ? " [lips not found]" : "",
