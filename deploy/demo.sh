@@ -15,7 +15,7 @@
 #
 # Environment: FACECAST_DEMO_DIR (default build/demo), FACECAST_BIN_DIR (default build/bin),
 # FACECAST_DEMO_PORT (default 47000; the
-# metrics port is one above, the simulated headsets use the four ports above that).
+# metrics port is one above, the simulated headsets use the six ports above that).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=${FACECAST_BIN_DIR:-$PWD/build/bin}
@@ -65,6 +65,12 @@ done
   --participant 100 --role subscribe --out "$out/viewer.token"
 
 step "3. participants 1 (A) and 2 (B) go live on their simulated headsets"
+# The head pose travels as pose datagrams when this build has them (capture/pose); else the heads
+# stay still and the frames say kHeadPoseLost.
+have_pose=0
+if "$bin/facecast-capture" simulate --live --strain udp://127.0.0.1:9 --pose udp://127.0.0.1:9 \
+  --duration 0.05 >/dev/null 2>&1; then have_pose=1; fi
+pose_flag() { [ $have_pose = 1 ] && echo "--pose udp://127.0.0.1:$((port + 6 + $1))" || true; }
 publishers=()
 for id in 1 2; do
   name=$([ $id = 1 ] && echo A || echo B)
@@ -72,7 +78,7 @@ for id in 1 2; do
   camera_port=$((port + 2 * id + 2))
   "$bin/facecast-capture" run --model "$out/$name/user.model" --face "$out/$name/face.model" \
     --token "$out/participant$id.token" --calibration "$out/$name/wearing1.calib" \
-    --strain udp://127.0.0.1:$strain_port --rgbd synthetic:$id@127.0.0.1:$camera_port \
+    --strain udp://127.0.0.1:$strain_port --rgbd synthetic:$id@127.0.0.1:$camera_port $(pose_flag $id) \
     --seconds 120 --quiet >"$out/participant$id.out" 2>"$out/participant$id.log" &
   publishers+=($!)
   pids+=($!)
@@ -81,7 +87,7 @@ sleep 3  # Each `run` builds its synthetic camera's person before it listens.
 for id in 1 2; do
   "$bin/facecast-capture" simulate --live --subject $((id - 1)) --wearing 1 --loop \
     --strain udp://127.0.0.1:$((port + 2 * id + 1)) --camera 127.0.0.1:$((port + 2 * id + 2)) \
-    >"$out/headset$id.out" 2>&1 &
+    $(pose_flag $id) >"$out/headset$id.out" 2>&1 &
   pids+=($!)
 done
 sleep 2
