@@ -10,14 +10,18 @@
 // vsync phase is independent of the stream, so the wait for the next swap is uniform in [0, 11.1]
 // ms; it is shown apart, because it is the display's, not the software's.
 //
-//   build/bin/capture_live_latency_bench [--seconds 30] [--rate 60]
+//   build/bin/capture_live_latency_bench [--seconds 30] [--rate 60] [--png CDF.png]
+// --png draws the latency distributions (CDF, log time axis) of the totals and the main stages.
 #include <poll.h>
 
 #include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <random>
 #include <string>
 #include <thread>
@@ -114,6 +118,49 @@ double Percentile(std::vector<double> v, double q) {
   return v[std::min(v.size() - 1, static_cast<std::size_t>(q * v.size()))];
 }
 
+// Cumulative distributions on a log time axis (1 us .. 100 ms), one colour per row.
+void DrawCdf(const std::vector<Row>& rows, const std::vector<int>& which, const std::string& path) {
+  constexpr int kW = 900, kH = 620, kLeft = 60, kRight = 30, kTop = 20, kBottom = 170;
+  cv::Mat image(kH, kW, CV_8UC3, cv::Scalar(255, 255, 255));
+  auto x_of = [&](double us) {
+    const double f = std::log10(std::max(us, 1.0)) / 5.0;  // 1 us .. 100 ms
+    return kLeft + static_cast<int>(std::min(1.0, f) * (kW - kLeft - kRight));
+  };
+  auto y_of = [&](double q) { return kTop + static_cast<int>((1.0 - q) * (kH - kTop - kBottom)); };
+  for (double us : {1.0, 10.0, 100.0, 1000.0, 10000.0, 100000.0}) {
+    cv::line(image, {x_of(us), kTop}, {x_of(us), kH - kBottom}, cv::Scalar(220, 220, 220));
+    const std::string label = us < 1000 ? std::to_string(static_cast<int>(us)) + " us"
+                                        : std::to_string(static_cast<int>(us / 1000)) + " ms";
+    cv::putText(image, label, {std::max(0, x_of(us) - 20), kH - kBottom + 20},
+                cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1);
+  }
+  for (double q : {0.5, 0.99}) {
+    cv::line(image, {kLeft, y_of(q)}, {kW - kRight, y_of(q)}, cv::Scalar(200, 200, 200));
+    cv::putText(image, q == 0.5 ? "p50" : "p99", {10, y_of(q) + 5}, cv::FONT_HERSHEY_SIMPLEX, 0.45,
+                cv::Scalar(0, 0, 0), 1);
+  }
+  cv::line(image, {x_of(3000), kTop}, {x_of(3000), kH - kBottom}, cv::Scalar(0, 0, 200), 1);
+  cv::putText(image, "goal 3 ms", {x_of(3000) + 4, kTop + 14}, cv::FONT_HERSHEY_SIMPLEX, 0.45,
+              cv::Scalar(0, 0, 200), 1);
+  const cv::Scalar colours[] = {{200, 80, 0},  {0, 150, 0},  {0, 120, 220},
+                                {160, 0, 160}, {80, 80, 80}, {0, 180, 180}};
+  int legend = 0;
+  for (int i : which) {
+    std::vector<double> v = rows[i].us;
+    if (v.empty()) continue;
+    std::sort(v.begin(), v.end());
+    const cv::Scalar colour = colours[legend % 6];
+    for (std::size_t k = 1; k < v.size(); ++k) {
+      cv::line(image, {x_of(v[k - 1]), y_of(double(k - 1) / v.size())},
+               {x_of(v[k]), y_of(double(k) / v.size())}, colour, 2);
+    }
+    cv::putText(image, rows[i].name, {kLeft + 10, kH - kBottom + 50 + 18 * legend},
+                cv::FONT_HERSHEY_SIMPLEX, 0.45, colour, 1);
+    ++legend;
+  }
+  if (!cv::imwrite(path, image)) std::fprintf(stderr, "bench: cannot write %s\n", path.c_str());
+}
+
 }  // namespace
 }  // namespace facecast::capture::live
 
@@ -122,12 +169,14 @@ int main(int argc, char** argv) {
   using namespace facecast::capture;
   using namespace facecast::capture::live;
   double seconds = 30, rate = 60;
+  std::string png;
   for (int i = 1; i + 1 < argc; i += 2) {
+    if (std::strcmp(argv[i], "--png") == 0) png = argv[i + 1];
     if (std::strcmp(argv[i], "--seconds") == 0) seconds = std::atof(argv[i + 1]);
     if (std::strcmp(argv[i], "--rate") == 0) rate = std::atof(argv[i + 1]);
   }
   if (argc > 1 && (std::strcmp(argv[1], "--help") == 0 || std::strcmp(argv[1], "-h") == 0)) {
-    std::printf("usage: capture_live_latency_bench [--seconds 30] [--rate 60]\n");
+    std::printf("usage: capture_live_latency_bench [--seconds 30] [--rate 60] [--png CDF.png]\n");
     return 0;
   }
   if (!net::InitCrypto()) return std::fprintf(stderr, "libsodium did not initialise\n"), 1;
@@ -282,6 +331,10 @@ int main(int argc, char** argv) {
   for (const Row& r : rows) {
     std::printf("| %s | %zu | %.0f | %.0f | %.0f |\n", r.name.c_str(), r.us.size(),
                 Percentile(r.us, 0.5), Percentile(r.us, 0.99), Percentile(r.us, 0.999));
+  }
+  if (!png.empty()) {
+    DrawCdf(rows, {1, 3, 4, 5, 8, 10}, png);
+    std::printf("\nwrote %s\n", png.c_str());
   }
   return frames > 0 ? 0 : 1;
 }
