@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <cstdlib>
+#include <filesystem>
 #include <thread>
 
 #include "counting_allocator.h"
@@ -108,9 +110,18 @@ struct Running {
   RecordingPublisher publisher;
 };
 
-void Start(Running* r, bool broken_camera, std::optional<strain::WearingCalibration> calibration) {
+void Start(Running* r, bool broken_camera, std::optional<strain::WearingCalibration> calibration,
+           bool with_lips = false) {
   const World& w = TheWorld();
   LiveInputs in;
+  if (with_lips) {
+    const char* source = std::getenv("FACECAST_SOURCE_DIR");
+    ASSERT_NE(source, nullptr) << "FACECAST_SOURCE_DIR not set";
+    auto lips =
+        face::LipRegressor::Load(std::filesystem::path(source) / "assets/face/facecast_lips.sdm");
+    ASSERT_TRUE(lips.ok()) << lips.message();
+    in.lips = std::move(*lips);
+  }
   in.model = w.model;
   in.calibration = calibration;
   StrainSpec spec;
@@ -189,7 +200,7 @@ TEST(LiveSession, MapsEachSampleByTheOfflineFormulaAndFlagsHealth) {
 
 TEST(LiveSession, TracksTheCameraAndAllocatesNothingPerFrame) {
   Running r;
-  Start(&r, /*broken_camera=*/false, std::nullopt);
+  Start(&r, /*broken_camera=*/false, std::nullopt, /*with_lips=*/true);
   if (HasFatalFailure()) return;
   const World& w = TheWorld();
   std::atomic<bool> stop{false};
@@ -218,6 +229,8 @@ TEST(LiveSession, TracksTheCameraAndAllocatesNothingPerFrame) {
   EXPECT_GT(t.confidence, 0.2);
   const MappedSample m = r.session->Latest();
   EXPECT_FALSE(m.flags & kLowerFaceLost);
+  EXPECT_TRUE(t.lips_found) << "landmark RMS " << t.landmark_rms_px << " px";
+  EXPECT_FALSE(m.flags & kLipsNotFound);
   const Frame f = r.publisher.last();
   EXPECT_LE(f.confidence, 0.6f + 1e-6f);  // Uncalibrated.
   EXPECT_GT(f.confidence, 0.1f);
