@@ -64,6 +64,29 @@ class RecordingPublisher final : public FramePublisher {
   std::atomic<long> count_{0};
 };
 
+// A head tracker the test drives: Receive hands out what Push queued.
+class FakePose final : public PoseSource {
+ public:
+  bool Receive(std::chrono::milliseconds timeout, PoseSample* out) override {
+    const auto end = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < end) {
+      if (pending_.version() != taken_) {
+        taken_ = pending_.Load(out);
+        out->arrival = std::chrono::steady_clock::now();
+        return true;
+      }
+      std::this_thread::sleep_for(1ms);
+    }
+    return false;
+  }
+  std::string Describe() const override { return "fake"; }
+  void Push(const PoseSample& p) { pending_.Store(p); }
+
+ private:
+  Seqlock<PoseSample> pending_;
+  std::uint64_t taken_ = 0;
+};
+
 struct World {
   strain::SimulatorOptions sim;
   strain::UserModel model;
@@ -111,9 +134,10 @@ struct Running {
 };
 
 void Start(Running* r, bool broken_camera, std::optional<strain::WearingCalibration> calibration,
-           bool with_lips = false) {
+           bool with_lips = false, std::unique_ptr<PoseSource> pose = nullptr) {
   const World& w = TheWorld();
   LiveInputs in;
+  in.pose = std::move(pose);
   if (with_lips) {
     const char* source = std::getenv("FACECAST_SOURCE_DIR");
     ASSERT_NE(source, nullptr) << "FACECAST_SOURCE_DIR not set";
@@ -240,6 +264,41 @@ TEST(LiveSession, TracksTheCameraAndAllocatesNothingPerFrame) {
   EXPECT_GT(b.norm(), 0.0);
   EXPECT_TRUE(r.session->Stop().ok());
   EXPECT_GT(r.session->Summary().camera_frames, 30u);
+}
+
+TEST(LiveSession, TheHeadPoseGoesIntoTheFramesAndItsLossIsFlagged) {
+  Running r;
+  auto owned = std::make_unique<FakePose>();
+  FakePose* pose = owned.get();
+  Start(&r, /*broken_camera=*/true, std::nullopt, false, std::move(owned));
+  if (HasFatalFailure()) return;
+  (void)SendAndWait(&r, 100, TheWorld().wearing1_performance.volts[0]);
+  PoseSample p;
+  p.pose.position_m = {0.1f, 1.5f, -0.2f};
+  p.pose.rotation_wxyz = {0.8f, 0.0f, 0.6f, 0.0f};
+  pose->Push(p);
+  std::this_thread::sleep_for(100ms);
+  Frame f = r.publisher.last();
+  EXPECT_FALSE(f.flags & kHeadPoseLost);
+  EXPECT_EQ(f.head.position_m, p.pose.position_m);
+  EXPECT_EQ(f.head.rotation_wxyz, p.pose.rotation_wxyz);
+  // The tracker loses the head: flagged at once, the last tracked pose held.
+  PoseSample lost;
+  lost.tracked = false;
+  lost.pose.position_m = {9.0f, 9.0f, 9.0f};
+  pose->Push(lost);
+  std::this_thread::sleep_for(100ms);
+  f = r.publisher.last();
+  EXPECT_TRUE(f.flags & kHeadPoseLost);
+  EXPECT_EQ(f.head.position_m, p.pose.position_m);
+  // Tracked again, then silence: flagged after the pose timeout.
+  pose->Push(p);
+  std::this_thread::sleep_for(100ms);
+  EXPECT_FALSE(r.publisher.last().flags & kHeadPoseLost);
+  std::this_thread::sleep_for(700ms);
+  EXPECT_TRUE(r.publisher.last().flags & kHeadPoseLost);
+  EXPECT_TRUE(r.session->Stop().ok());
+  EXPECT_EQ(r.session->Summary().pose_samples, 3u);
 }
 
 TEST(LiveSession, ACalibrationOfAnotherWearingGoesStale) {

@@ -62,7 +62,7 @@ class UdpPoseSource final : public live::PoseSource {
   bool Receive(std::chrono::milliseconds timeout, live::PoseSample* out) override {
     pose::PoseSample sample;
     if (!receiver_->Receive(timeout, &sample)) return false;
-    if (!sample.pose.tracked) return false;  // The tracker says it lost the head: hold the last.
+    out->tracked = sample.pose.tracked;
     out->time_us = sample.pose.time_us;
     out->arrival = sample.arrival;
     const auto& p = sample.pose.position;

@@ -270,9 +270,18 @@ void LiveSession::Impl::CameraLoop() {
 }
 
 void LiveSession::Impl::PoseLoop() {
-  PoseSample sample;
+  PoseSample sample, last_tracked;
   while (!stop.load(std::memory_order_relaxed)) {
     if (!in.pose->Receive(std::chrono::milliseconds(50), &sample)) continue;
+    if (sample.tracked) {
+      last_tracked = sample;
+    } else {
+      // Lost: the frames keep the last tracked pose, flagged, until tracking comes back.
+      const auto arrival = sample.arrival;
+      sample = last_tracked;
+      sample.arrival = arrival;
+      sample.tracked = false;
+    }
     pose.Store(sample);
     pose_samples.fetch_add(1, std::memory_order_relaxed);
   }
@@ -319,7 +328,7 @@ void LiveSession::Impl::PublishLoop() {
           (now - std::chrono::duration_cast<std::chrono::nanoseconds>(p.arrival.time_since_epoch())
                      .count()) *
           1e-9;
-      if (age > options.health.pose_timeout_s) frame.flags |= kHeadPoseLost;
+      if (age > options.health.pose_timeout_s || !p.tracked) frame.flags |= kHeadPoseLost;
     } else {
       frame.head = HeadPose{};
       frame.flags |= kHeadPoseLost;

@@ -95,6 +95,7 @@ struct PoseSample {
   std::uint64_t time_us = 0;  // Sender's timestamp.
   std::chrono::steady_clock::time_point arrival;
   HeadPose pose;
+  bool tracked = true;  // False: the tracker says it lost the head (the pose is meaningless).
 };
 
 class PoseSource {
