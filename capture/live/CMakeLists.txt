@@ -13,7 +13,6 @@ target_include_directories(facecast_capture_live PUBLIC ${CMAKE_CURRENT_SOURCE_D
 target_link_libraries(facecast_capture_live
   PUBLIC facecast::capture_strain facecast::capture_face facecast::shared
   PRIVATE facecast_warnings)
-target_link_libraries(facecast_capture INTERFACE facecast::capture_live)
 
 # `run` and the live simulator, registered with facecast-capture (capture/tools/command.h).
 add_library(facecast_capture_live_cli OBJECT cli/run_command.cc cli/simulate_live.cc

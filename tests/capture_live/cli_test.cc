@@ -21,7 +21,7 @@
 #include "facecast/capture/strain/model.h"
 #include "facecast/capture/strain/pipeline.h"
 #include "facecast/client/client.h"
-#include "facecast/server/token.h"
+#include "facecast/protocol/token.h"
 #include "facecast/shared/arkit_curves.h"
 #include "facecast/shared/csv.h"
 
@@ -165,7 +165,7 @@ TEST_F(RunCli, LiveSessionMatchesTheTruthAsWellAsOfflineProcessing) {
   if (HasFatalFailure()) return;
   const int strain_port = FreePort(), camera_port = FreePort();
   // A viewer in this process: what the session sees of participant 1.
-  auto token = net::ReadTokenFile(dir_ / "viewer.token");
+  auto token = protocol::ReadTokenFile(dir_ / "viewer.token");
   ASSERT_TRUE(token.ok()) << token.message();
   client::EngineOptions options;
   options.token = *token;
@@ -253,7 +253,7 @@ TEST_F(RunCli, HeadPoseReachesTheSession) {
   Sh(probe);
   if (Slurp(dir_ / "probe.err").find("not built yet") != std::string::npos)
     GTEST_SKIP() << "this build has no head pose datagram: " << Slurp(dir_ / "probe.err");
-  auto token = net::ReadTokenFile(dir_ / "viewer.token");
+  auto token = protocol::ReadTokenFile(dir_ / "viewer.token");
   ASSERT_TRUE(token.ok()) << token.message();
   client::EngineOptions options;
   options.token = *token;

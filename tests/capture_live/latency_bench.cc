@@ -35,8 +35,8 @@
 #include "facecast/capture/strain/simulator.h"
 #include "facecast/client/client.h"
 #include "facecast/client/engine.h"
+#include "facecast/protocol/token.h"
 #include "facecast/server/server.h"
-#include "facecast/server/token.h"
 
 namespace facecast::capture::live {
 namespace {
@@ -179,9 +179,9 @@ int main(int argc, char** argv) {
     std::printf("usage: capture_live_latency_bench [--seconds 30] [--rate 60] [--png CDF.png]\n");
     return 0;
   }
-  if (!net::InitCrypto()) return std::fprintf(stderr, "libsodium did not initialise\n"), 1;
+  if (!protocol::InitCrypto()) return std::fprintf(stderr, "libsodium did not initialise\n"), 1;
   // The server.
-  const net::Key key = net::RandomKey();
+  const protocol::Key key = protocol::RandomKey();
   server::Config config;
   config.key_file = "(in memory)";
   config.listen = "127.0.0.1:0";
@@ -190,17 +190,17 @@ int main(int argc, char** argv) {
   if (!srv.ok()) return std::fprintf(stderr, "server: %s\n", srv.message().c_str()), 1;
   std::thread server_thread([&] { (*srv)->Run(false); });
   const std::string address = "127.0.0.1:" + std::to_string((*srv)->port());
-  auto token = [&](std::uint32_t id, net::Role role) {
-    net::TokenRequest r;
+  auto token = [&](std::uint32_t id, protocol::Role role) {
+    protocol::TokenRequest r;
     r.server_address = address;
     r.session_name = "bench";
     r.participant_id = id;
     r.role = role;
-    return *net::IssueToken(r, key, net::UnixNowSeconds());
+    return *protocol::IssueToken(r, key, protocol::UnixNowSeconds());
   };
   // The subscriber: an engine driven as Client drives it, with the arrival hook.
   client::EngineOptions sub_options;
-  sub_options.token = token(2, net::Role::kSubscribe);
+  sub_options.token = token(2, protocol::Role::kSubscribe);
   client::Engine subscriber(sub_options);
   if (Status s = subscriber.Open(client::Client::NowUs()); !s.ok())
     return std::fprintf(stderr, "subscriber: %s\n", s.message().c_str()), 1;
@@ -216,7 +216,7 @@ int main(int argc, char** argv) {
   });
   // The publisher: the live loop.
   client::EngineOptions pub_options;
-  pub_options.token = token(1, net::Role::kPublish);
+  pub_options.token = token(1, protocol::Role::kPublish);
   auto publisher_client = client::Client::Create(pub_options);
   if (!publisher_client.ok()) return 1;
   ProbePublisher probe(**publisher_client);

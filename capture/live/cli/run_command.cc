@@ -177,7 +177,7 @@ int RunRun(int argc, char** argv) {
     if (!pose.ok()) return Fail(argv[0], pose.message());
     in.pose = std::move(*pose);
   }
-  auto token = net::ReadTokenFile(token_path);
+  auto token = protocol::ReadTokenFile(token_path);
   if (!token.ok()) return Fail(argv[0], token.message());
   client::EngineOptions client_options;
   client_options.token = *token;
