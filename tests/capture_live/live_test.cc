@@ -28,9 +28,11 @@ TEST(Seqlock, ReadersNeverSeeATornValue) {
   Seqlock<Wide> lock;
   std::atomic<bool> stop{false};
   std::atomic<long> reads{0}, torn{0};
+  std::atomic<int> started{0};
   std::vector<std::thread> readers;
   for (int r = 0; r < 2; ++r) {
     readers.emplace_back([&] {
+      ++started;
       Wide w;
       std::uint64_t last_version = 0;
       while (!stop.load()) {
@@ -44,19 +46,25 @@ TEST(Seqlock, ReadersNeverSeeATornValue) {
       }
     });
   }
+  // On a loaded machine the readers may start late: write only once they run, and go on until
+  // they have read many times while the writer was writing (200000 stores at the least).
+  while (started.load() < 2) std::this_thread::yield();
   Wide w;
-  for (std::uint64_t k = 1; k <= 200000; ++k) {
+  std::uint64_t k = 0;
+  while (k < 200000 || (reads.load() < 10000 && k < 100000000)) {
+    ++k;
     for (auto& v : w.values) v = k;
     lock.Store(w);
   }
+  const long reads_while_writing = reads.load();
   stop = true;
   for (auto& t : readers) t.join();
   EXPECT_EQ(torn.load(), 0);
-  EXPECT_GT(reads.load(), 0);
-  EXPECT_EQ(lock.version(), 200000u);
+  EXPECT_GE(reads_while_writing, 10000);
+  EXPECT_EQ(lock.version(), k);
   Wide last;
-  EXPECT_EQ(lock.Load(&last), 200000u);
-  EXPECT_EQ(last.values[16], 200000u);
+  EXPECT_EQ(lock.Load(&last), k);
+  EXPECT_EQ(last.values[16], k);
 }
 
 TEST(Doorbell, WakesTheWaiterAndTimesOut) {

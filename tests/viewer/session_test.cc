@@ -87,22 +87,46 @@ Extent RedExtent(const RgbImage& image, int from_x, int to_x) {
   return e;
 }
 
+// A real facecast server on 127.0.0.1 in this process, stopped when the test ends.
+struct LocalServer {
+  protocol::Key key = protocol::RandomKey();
+  std::unique_ptr<server::Server> srv;
+  std::thread thread;
+  std::string address;
+  std::string error;
+
+  bool Start() {
+    server::Config config;
+    config.listen = "127.0.0.1:0";
+    config.key_file = "(in memory)";
+    config.stats_interval_s = 0;
+    Result<std::unique_ptr<server::Server>> created = server::Server::Create(config, key);
+    if (!created.ok()) {
+      error = created.message();
+      return false;
+    }
+    srv = std::move(created).value();
+    thread = std::thread([this] { srv->Run(false); });
+    address = "127.0.0.1:" + std::to_string(srv->port());
+    return true;
+  }
+  ~LocalServer() {
+    if (!srv) return;
+    srv->Stop();
+    thread.join();
+  }
+};
+
 TEST(ViewerSession, ShowsOneAvatarPerPublisherFollowsFramesAndDropsWhoLeaves) {
   std::string why;
   std::unique_ptr<testing::Xvfb> xvfb = testing::Xvfb::Start(&why);
   ASSERT_NE(xvfb, nullptr) << why;
   ASSERT_TRUE(protocol::InitCrypto());
 
-  const protocol::Key key = protocol::RandomKey();
-  server::Config config;
-  config.listen = "127.0.0.1:0";
-  config.key_file = "(in memory)";
-  config.stats_interval_s = 0;
-  Result<std::unique_ptr<server::Server>> created = server::Server::Create(config, key);
-  ASSERT_TRUE(created.ok()) << created.message();
-  std::unique_ptr<server::Server> srv = std::move(created).value();
-  std::thread server_thread([&] { srv->Run(false); });
-  const std::string address = "127.0.0.1:" + std::to_string(srv->port());
+  LocalServer local;
+  ASSERT_TRUE(local.Start()) << local.error;
+  const protocol::Key& key = local.key;
+  const std::string& address = local.address;
 
   // Two publishers: 7 opens the jaw, 8 keeps it closed.
   std::unique_ptr<client::Client> a = Connect(Token(key, address, 7, protocol::Role::kPublish));
@@ -219,8 +243,6 @@ TEST(ViewerSession, ShowsOneAvatarPerPublisherFollowsFramesAndDropsWhoLeaves) {
   publishing = false;
   publisher.join();
   a->Close();
-  srv->Stop();
-  server_thread.join();
 }
 
 std::string Viewer() {
@@ -288,16 +310,10 @@ TEST(ViewerSession, SigtermLeavesTheSessionCleanlyAndExitsZero) {
   std::unique_ptr<testing::Xvfb> xvfb = testing::Xvfb::Start(&why);
   ASSERT_NE(xvfb, nullptr) << why;
   ASSERT_TRUE(protocol::InitCrypto());
-  const protocol::Key key = protocol::RandomKey();
-  server::Config config;
-  config.listen = "127.0.0.1:0";
-  config.key_file = "(in memory)";
-  config.stats_interval_s = 0;
-  Result<std::unique_ptr<server::Server>> created = server::Server::Create(config, key);
-  ASSERT_TRUE(created.ok()) << created.message();
-  std::unique_ptr<server::Server> srv = std::move(created).value();
-  std::thread server_thread([&] { srv->Run(false); });
-  const std::string address = "127.0.0.1:" + std::to_string(srv->port());
+  LocalServer local;
+  ASSERT_TRUE(local.Start()) << local.error;
+  const protocol::Key& key = local.key;
+  const std::string& address = local.address;
 
   // A publisher watches the roster: the viewer must leave, not time out.
   std::unique_ptr<client::Client> watcher =
@@ -359,8 +375,6 @@ TEST(ViewerSession, SigtermLeavesTheSessionCleanlyAndExitsZero) {
   EXPECT_FALSE(timed_out);
   EXPECT_NE(ReadAll(log).find("stopping on a signal"), std::string::npos) << ReadAll(log);
   watcher->Close();
-  srv->Stop();
-  server_thread.join();
 }
 
 }  // namespace
