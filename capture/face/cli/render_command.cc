@@ -1,12 +1,15 @@
 // facecast-capture render: the synthetic RGB-D camera writes a recorded sequence.
 #include <cstdio>
+#include <filesystem>
 #include <string>
 
 #include "command.h"
 #include "facecast/capture/face/face_generator.h"
+#include "facecast/capture/face/gltf_avatar.h"
 #include "facecast/capture/face/sequence.h"
 #include "facecast/capture/face/synthetic_camera.h"
 #include "facecast/shared/arkit_curves.h"
+#include "facecast/shared/files.h"
 #include "facecast/shared/flags.h"
 
 namespace facecast::capture::face {
@@ -18,10 +21,11 @@ int Fail(const char* program, const std::string& message) {
 }
 
 int RunRender(int argc, char** argv) {
-  std::string out, curves_path, face_path;
+  std::string out, curves_path, face_path, avatar_path;
   std::int64_t seed = 1, frames = -1;
   double fps = 30.0, jitter_mm = 0.0, jitter_deg = 0.0, activity = 0.35;
-  bool neutral = false, clean = false, generic_deltas = false;
+  bool neutral = false, clean = false, generic_deltas = false, no_hmd = false;
+  double seat_mm = 3.0, seat_deg = 3.0;
   FlagParser flags(
       argv[0], "--out SEQ_DIR [--curves X.csv] [--seed S] [options]",
       "Renders the synthetic head-mounted RGB-D camera (320x240, 15 cm from the mouth) into a\n"
@@ -29,7 +33,13 @@ int RunRender(int argc, char** argv) {
       "rendered, t + b.<name>) and landmarks.csv (lip landmark pixels). Without --curves a random\n"
       "performance is rendered; --curves takes either ARKit curve format, resampled to --fps.\n"
       "--seed picks the identity (avatar number S of the generated model; 0 = mean face), the\n"
-      "lighting and the noise.");
+      "lighting, the noise and the headset's seat. --avatar HEAD.glb renders any glTF head with\n"
+      "ARKit-named morph targets instead (textures, node transforms, skins and scale honoured; "
+      "the\n"
+      "headset pose found from the head's own geometry; its own targets driven by the weights).\n"
+      "Every render models the headset body, which hides the face above its lower rim at about\n"
+      "mid-nose (--no-hmd shows the whole face), seated a few mm and degrees differently per\n"
+      "wearing (--seat-mm, --seat-deg; per seed). SEQ_DIR/camera_from_model.txt holds the pose.");
   flags.AddString("out", &out, "SEQ_DIR", "output folder (created)", FlagParser::kRequired);
   flags.AddString("curves", &curves_path, "X.csv",
                   "ARKit curves to perform (Live Link Face or time,<names> CSV)");
@@ -38,6 +48,14 @@ int RunRender(int argc, char** argv) {
   flags.AddDouble("fps", &fps, "HZ", "frame rate (default 30)");
   flags.AddString("face", &face_path, "PATH",
                   "face model (.fcface or ARKit-named .glb; default: the generated one)");
+  flags.AddString("avatar", &avatar_path, "HEAD.glb",
+                  "any glTF head with ARKit-named morph targets (per-pixel texture)");
+  flags.AddBool("no-hmd", &no_hmd, "no headset body: the camera sees the whole face");
+  flags.AddDouble(
+      "seat-mm", &seat_mm, "MM",
+      "headset seat offset, uniform +-MM per axis per wearing (default 3; 0 = nominal)");
+  flags.AddDouble("seat-deg", &seat_deg, "DEG",
+                  "headset seat rotation, uniform +-DEG per axis per wearing (default 3)");
   flags.AddBool("generic-deltas", &generic_deltas,
                 "give the person the generic expression deltas (no transfer)");
   flags.AddBool("neutral", &neutral, "render a neutral face (all weights 0), as personalize wants");
@@ -54,8 +72,26 @@ int RunRender(int argc, char** argv) {
   if (!(fps > 0.0 && fps <= 1000.0))
     return Fail(argv[0], "--fps: expected a rate in (0, 1000] (see --help)");
 
+  if (!(seat_mm >= 0.0 && seat_mm <= 30.0))
+    return Fail(argv[0], "--seat-mm: expected millimetres in [0, 30] (see --help)");
+  if (!(seat_deg >= 0.0 && seat_deg <= 30.0))
+    return Fail(argv[0], "--seat-deg: expected degrees in [0, 30] (see --help)");
+  if (!avatar_path.empty() && !face_path.empty())
+    return Fail(argv[0], "--avatar and --face are alternatives: give one (see --help)");
+
   FaceModel face;
-  if (face_path.empty()) {
+  cv::Mat texture;
+  if (!avatar_path.empty()) {
+    Result<GltfHead> head = LoadGltfHead(avatar_path);
+    if (!head.ok()) return Fail(argv[0], head.message());
+    face = std::move(head->model);
+    texture = std::move(head->texture);
+    int channels = 0;
+    for (int c = 0; c < kChannelCount; ++c) channels += face.has_expression[c];
+    std::fprintf(stderr, "render: %s: %d vertices, %d of %d channels as targets%s%s\n",
+                 avatar_path.c_str(), face.neutral.vertex_count(), channels, kChannelCount,
+                 texture.empty() ? "" : ", textured", head->skinned ? ", skinned" : "");
+  } else if (face_path.empty()) {
     // The person's expressions: the generic ones transferred onto their face (as personalize models
     // it).
     face = MakeAvatar(GenerateFaceModel(), static_cast<std::uint64_t>(seed),
@@ -92,7 +128,11 @@ int RunRender(int argc, char** argv) {
     options.depth_noise_mm = options.grazing_cos = options.dropout = options.light_variation =
         options.image_noise = 0.0;
   }
+  options.hmd = !no_hmd;
+  options.seat_mm = seat_mm;
+  options.seat_deg = seat_deg;
   SyntheticCamera camera(face, options);
+  if (!texture.empty()) camera.SetTexture(texture);
   Result<std::unique_ptr<SequenceWriter>> writer = SequenceWriter::Create(out, options.intrinsics);
   if (!writer.ok()) return Fail(argv[0], writer.message());
   std::mt19937_64 rng(static_cast<std::uint64_t>(seed) + 99);
@@ -119,6 +159,17 @@ int RunRender(int argc, char** argv) {
   }
   std::fprintf(stderr, "\n");
   if (Status s = (*writer)->Finish(); !s.ok()) return Fail(argv[0], s.message());
+  // The pose the tracker should find (the nominal headset pose composed with this wearing's seat).
+  std::string pose = "# camera_from_model, 4x4 row-major, metres (model frame -> camera frame)\n";
+  const Eigen::Matrix4f m = camera.CameraFromModel().matrix();
+  for (int r = 0; r < 4; ++r) {
+    char line[160];
+    std::snprintf(line, sizeof line, "%.9g %.9g %.9g %.9g\n", m(r, 0), m(r, 1), m(r, 2), m(r, 3));
+    pose += line;
+  }
+  if (Status s = WriteFileAtomically(std::filesystem::path(out) / "camera_from_model.txt", pose);
+      !s.ok())
+    return Fail(argv[0], s.message());
   std::fprintf(stderr, "render: wrote %s (%zu frames, identity %lld)\n", out.c_str(),
                weights.size(), static_cast<long long>(seed));
   return 0;

@@ -7,13 +7,16 @@
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <sstream>
 #include <string>
 
 #include "command.h"
 #include "facecast/capture/face/face_generator.h"
+#include "facecast/capture/face/landmark_transfer.h"
 #include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/personalize.h"
 #include "facecast/capture/face/sequence.h"
+#include "facecast/capture/face/synthetic_camera.h"
 #include "facecast/capture/face/tracker.h"
 #include "facecast/shared/csv.h"
 #include "facecast/shared/files.h"
@@ -95,6 +98,45 @@ Status PlotTraces(const std::filesystem::path& truth_path, const std::vector<dou
   std::vector<unsigned char> bytes;
   if (!cv::imencode(".png", image, bytes)) return Status::Error(png + ": PNG encoding failed");
   return WriteFileAtomically(png, std::string(bytes.begin(), bytes.end()));
+}
+
+// With SEQ_DIR/camera_from_model.txt (written by render): how far the locked pose is from the
+// true one, at the mouth centre and in rotation, on stderr.
+Result<Eigen::Isometry3f> ReadPose(const std::filesystem::path& path) {
+  Result<std::string> text = ReadFile(path);
+  if (!text.ok()) return text.status();
+  std::istringstream in(*text);
+  std::string line;
+  Eigen::Matrix4f m;
+  int row = 0;
+  while (row < 4 && std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream fields(line);
+    for (int c = 0; c < 4; ++c) fields >> m(row, c);
+    if (!fields)
+      return Status::Error(path.string() + ": line '" + line + "': expected four numbers");
+    ++row;
+  }
+  if (row < 4) return Status::Error(path.string() + ": expected four rows of the 4x4 pose");
+  Eigen::Isometry3f pose;
+  pose.matrix() = m;
+  return pose;
+}
+
+void ReportPoseError(const std::filesystem::path& path, const Eigen::Isometry3f& locked,
+                     const FaceModel& model, const char* when) {
+  Result<Eigen::Isometry3f> read = ReadPose(path);
+  if (!read.ok()) {
+    if (std::filesystem::exists(path)) std::fprintf(stderr, "track: %s\n", read.message().c_str());
+    return;
+  }
+  const Eigen::Isometry3f& truth = *read;
+  const Eigen::Vector3f mouth = MouthCentre(model);
+  const float mm = 1000.0f * (locked * mouth - truth * mouth).norm();
+  const float deg =
+      Eigen::AngleAxisf(locked.linear() * truth.linear().transpose()).angle() * 57.2957795f;
+  std::fprintf(stderr, "track: pose error %s against %s: %.2f mm at the mouth, %.2f degrees\n",
+               when, path.c_str(), mm, deg);
 }
 
 // The committed regressor: $FACECAST_LIPS, else assets/face/facecast_lips.sdm next to the source
@@ -186,11 +228,16 @@ int RunTrack(int argc, char** argv) {
   std::string diagnostics_path, plot_path;
   flags.AddString(
       "diagnostics", &diagnostics_path, "D.csv",
-      "also write t,residual_mm,landmark_rms_px,confidence,associated,qp_iterations per frame");
+      "also write t,residual_mm,landmark_rms_px,confidence,associated,qp_iterations,flags per "
+      "frame");
   flags.AddString("plot", &plot_path, "PNG",
                   "with truth.csv: truth vs estimate traces of six channels");
   flags.AddBool("truth-landmarks", &oracle_landmarks,
                 "use SEQ_DIR/landmarks.csv as the lip features (oracle, for evaluation)");
+  bool oracle_pose = false;
+  flags.AddBool("truth-pose", &oracle_pose,
+                "use SEQ_DIR/camera_from_model.txt as the headset pose, no lock (oracle, for "
+                "evaluation)");
   double prior_sigma = TrackerOptions{}.prior_sigma;  // (Flag below.)
   flags.AddDouble("prior-sigma", &prior_sigma, "S",
                   "pull of every weight towards 0 (default " + std::to_string(prior_sigma) + ")");
@@ -202,6 +249,9 @@ int RunTrack(int argc, char** argv) {
   flags.AddDouble("landmark-sigma", &landmark_sigma, "PX",
                   "lip landmark error sigma in pixels (default 2)");
   flags.AddInt("iterations", &iterations, "N", "Gauss-Newton steps per frame (default 3)");
+  std::int64_t samples = defaults.max_samples;
+  flags.AddInt("samples", &samples, "N",
+               "surface samples in the depth term (default " + std::to_string(samples) + ")");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
 
   Result<PersonalFace> face = LoadAnyFace(face_path);
@@ -219,8 +269,28 @@ int RunTrack(int argc, char** argv) {
                  argv[0]);
     return 2;
   }
+  if (!no_landmarks && face->model.landmarks.empty()) {
+    // A head without lip landmarks (any glTF rig): find the regressor's 18 on its geometry.
+    Result<std::vector<std::int32_t>> marks =
+        TransferLipLandmarks(GenerateFaceModel(), face->model);
+    if (marks.ok()) {
+      face->model.landmarks = std::move(*marks);
+      std::fprintf(stderr, "track: %s has no lip landmarks: %zu found on its geometry\n",
+                   face_path.c_str(), face->model.landmarks.size());
+    } else {
+      std::fprintf(stderr, "track: %s: %s; depth terms only\n", face_path.c_str(),
+                   marks.message().c_str());
+      no_landmarks = true;
+    }
+  }
   Result<std::unique_ptr<SequenceReader>> reader = SequenceReader::Open(sequence);
   if (!reader.ok()) return Fail(argv[0], reader.message());
+  if (oracle_pose) {
+    Result<Eigen::Isometry3f> pose =
+        ReadPose(std::filesystem::path(sequence) / "camera_from_model.txt");
+    if (!pose.ok()) return Fail(argv[0], "--truth-pose: " + pose.message());
+    face->camera_from_model = *pose;
+  }
   Result<std::unique_ptr<FaceTracker>> tracker =
       FaceTracker::Create(face->model, (*reader)->intrinsics(), face->camera_from_model, [&] {
         TrackerOptions o;
@@ -228,6 +298,8 @@ int RunTrack(int argc, char** argv) {
         o.temporal_sigma = temporal_sigma;
         o.landmark_sigma_px = landmark_sigma;
         o.gauss_newton_iterations = static_cast<int>(iterations);
+        o.max_samples = static_cast<int>(samples);
+        if (oracle_pose) o.lock_icp_iterations = o.pose_memory_frames = 0;
         return o;
       }());
   if (!tracker.ok()) return Fail(argv[0], tracker.message());
@@ -265,8 +337,8 @@ int RunTrack(int argc, char** argv) {
   }
 
   CsvWriter csv(OutputHeader());
-  CsvWriter diagnostics(
-      {"t", "residual_mm", "landmark_rms_px", "confidence", "associated", "qp_iterations"});
+  CsvWriter diagnostics({"t", "residual_mm", "landmark_rms_px", "confidence", "associated",
+                         "qp_iterations", "flags"});
   std::vector<double> times;
   std::vector<std::array<float, kChannelCount>> estimates;
   RgbdFrame frame;
@@ -286,10 +358,17 @@ int RunTrack(int argc, char** argv) {
       continue;
     }
     if (!locked) {
-      IcpResult icp = (*tracker)->LockPose(frame);
-      std::fprintf(
-          stderr, "track: pose locked after %d ICP iterations: fitness %.3f, inlier RMSE %.2f mm\n",
-          icp.iterations, icp.fitness, icp.inlier_rmse * 1000.0);
+      (*tracker)->LockPose(frame);
+      const LockSummary& lock = (*tracker)->lock_summary();
+      std::fprintf(stderr,
+                   "track: pose locked (%d starts searched): inlier RMSE %.2f mm, fitness %.3f, "
+                   "confidence %.2f%s\n",
+                   lock.starts, lock.inlier_rmse * 1000.0, lock.fitness, lock.confidence,
+                   lock.unsure ? " -- UNSURE: every frame is flagged lower-face-lost" : "");
+      std::fprintf(stderr, "track: %d depth samples, %d landmarks\n", (*tracker)->sample_count(),
+                   (*tracker)->landmark_count());
+      ReportPoseError(std::filesystem::path(sequence) / "camera_from_model.txt",
+                      (*tracker)->camera_from_model(), face->model, "at the lock");
       locked = true;
     }
     const auto t0 = std::chrono::steady_clock::now();
@@ -311,8 +390,9 @@ int RunTrack(int argc, char** argv) {
                            result.landmark_rms_px,
                            result.confidence,
                            static_cast<double>(result.associated),
-                           static_cast<double>(result.qp_iterations)};
-    diagnostics.AddRow(diag, 6);
+                           static_cast<double>(result.qp_iterations),
+                           static_cast<double>(result.flags)};
+    diagnostics.AddRow(diag, 7);
     times.push_back(frame.time_s);
     estimates.push_back(result.weights);
     if ((i + 1) % 30 == 0 || i + 1 == n) {
@@ -328,6 +408,8 @@ int RunTrack(int argc, char** argv) {
   const int tracked = n - skipped;
   std::fprintf(stderr, "track: wrote %s: %d frames tracked, %d skipped, %.3f ms per frame\n",
                out.c_str(), tracked, skipped, tracked > 0 ? 1000.0 * seconds / tracked : 0.0);
+  ReportPoseError(std::filesystem::path(sequence) / "camera_from_model.txt",
+                  (*tracker)->camera_from_model(), face->model, "at the end");
   ReportAccuracy(std::filesystem::path(sequence) / "truth.csv", times, estimates);
   if (!plot_path.empty()) {
     if (Status s =

@@ -8,7 +8,10 @@ namespace facecast::capture::face {
 void Rasterize(const Pinhole& cam, const std::vector<Eigen::Vector3f>& positions,
                const std::vector<Eigen::Vector3f>& normals,
                const std::vector<Eigen::Vector3f>& colors,
-               const std::vector<std::uint32_t>& indices, RasterOutput* out) {
+               const std::vector<std::uint32_t>& indices, RasterOutput* out,
+               const std::vector<Eigen::Vector2f>* uvs, const cv::Mat* texture) {
+  const bool textured =
+      uvs != nullptr && texture != nullptr && !texture->empty() && uvs->size() == positions.size();
   out->depth_m.create(cam.height, cam.width, CV_32F);
   out->color.create(cam.height, cam.width, CV_32FC3);
   out->normal_z.create(cam.height, cam.width, CV_32F);
@@ -61,6 +64,14 @@ void Rasterize(const Pinhole& cam, const std::vector<Eigen::Vector3f>& positions
         depth[x] = z;
         tri[x] = static_cast<int>(t / 3);
         Eigen::Vector3f col = pa * colors[ia] + pb * colors[ib] + pc * colors[ic];
+        if (textured) {
+          const Eigen::Vector2f uv = pa * (*uvs)[ia] + pb * (*uvs)[ib] + pc * (*uvs)[ic];
+          const float fu = uv.x() - std::floor(uv.x()), fv = uv.y() - std::floor(uv.y());
+          const int tx = std::min(texture->cols - 1, static_cast<int>(fu * texture->cols));
+          const int ty = std::min(texture->rows - 1, static_cast<int>(fv * texture->rows));
+          const cv::Vec3f& texel = texture->at<cv::Vec3f>(ty, tx);
+          col = col.cwiseProduct(Eigen::Vector3f(texel[0], texel[1], texel[2]));
+        }
         color[x] = cv::Vec3f(col.x(), col.y(), col.z());
         Eigen::Vector3f n = (pa * normals[ia] + pb * normals[ib] + pc * normals[ic]).normalized();
         Eigen::Vector3f ray(static_cast<float>((px - cam.cx) / cam.fx),

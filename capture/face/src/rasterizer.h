@@ -25,9 +25,12 @@ struct RasterOutput {
 
 // Renders camera-frame positions (OpenCV convention: x right, y down, z forward; metres) with
 // per-vertex camera-frame normals and per-vertex shaded colours. Triangles facing away are culled.
+// With `uvs` and `texture` (CV_32FC3, glTF UV convention: (0,0) the top left, wrapping), the
+// interpolated colour is multiplied per pixel by the texture at the interpolated uv (nearest).
 void Rasterize(const Pinhole& camera, const std::vector<Eigen::Vector3f>& positions,
                const std::vector<Eigen::Vector3f>& normals,
                const std::vector<Eigen::Vector3f>& colors,
-               const std::vector<std::uint32_t>& indices, RasterOutput* out);
+               const std::vector<std::uint32_t>& indices, RasterOutput* out,
+               const std::vector<Eigen::Vector2f>* uvs = nullptr, const cv::Mat* texture = nullptr);
 
 }  // namespace facecast::capture::face

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "facecast/capture/face/tracker.h"
 #include "rasterizer.h"
@@ -16,6 +17,10 @@ bool SyntheticCameraOptions::IsValid(std::string* why) const {
   if (!intrinsics.IsValid(why)) return false;
   if (!(distance_m > 0.02 && distance_m < 5.0)) {
     *why = "distance_m must be in (0.02, 5)";
+    return false;
+  }
+  if (!(seat_mm >= 0.0 && seat_mm <= 30.0) || !(seat_deg >= 0.0 && seat_deg <= 30.0)) {
+    *why = "seat_mm and seat_deg must be in [0, 30]";
     return false;
   }
   if (depth_noise_mm < 0 || grazing_cos < 0 || grazing_cos >= 1 || dropout < 0 || dropout >= 1 ||
@@ -81,8 +86,7 @@ SyntheticCamera::SyntheticCamera(const FaceModel& model, const SyntheticCameraOp
     : model_(model), options_(options), rng_(options.seed), impl_(std::make_unique<Impl>()) {
   std::string why;
   FACECAST_CHECK(options.IsValid(&why));
-  // Camera on the face's +Z axis in front of the mouth, looking back along -Z, image y = model -Y.
-  camera_from_model_ = NominalCameraFromModel(model_, options.distance_m);
+  head_ = FindHeadFrame(model_);
   std::uniform_real_distribution<float> u(-1.0f, 1.0f);
   const float v = static_cast<float>(options.light_variation);
   // Light from above-front, direction and gain varying per sequence (model frame, towards the
@@ -90,6 +94,26 @@ SyntheticCamera::SyntheticCamera(const FaceModel& model, const SyntheticCameraOp
   light_dir_ =
       Eigen::Vector3f(0.3f * u(rng_) * v * 2.0f, 0.5f + 0.3f * u(rng_) * v, 1.0f).normalized();
   light_gain_ = 1.0f + 0.5f * v * u(rng_);
+  light_dir_ = (head_.model_from_head.linear() * light_dir_).normalized();
+  // The seat is drawn after the light so that a camera without one renders as it always did.
+  if (options.seat_mm > 0.0 || options.seat_deg > 0.0) {
+    const float mm = static_cast<float>(options.seat_mm * 0.001);
+    const float rad = static_cast<float>(options.seat_deg * 3.14159265358979323846 / 180.0);
+    const float rx = rad * u(rng_), ry = rad * u(rng_), rz = rad * u(rng_);
+    seat_.linear() = (Eigen::AngleAxisf(rx, Eigen::Vector3f::UnitX()) *
+                      Eigen::AngleAxisf(ry, Eigen::Vector3f::UnitY()) *
+                      Eigen::AngleAxisf(rz, Eigen::Vector3f::UnitZ()))
+                         .toRotationMatrix();
+    const float tx = mm * u(rng_), ty = mm * u(rng_), tz = mm * u(rng_);
+    seat_.translation() = Eigen::Vector3f(tx, ty, tz);
+  }
+  camera_from_model_ = NominalCameraFromHead(head_, options.distance_m, seat_);
+  // The headset body in the seated head frame: above the rim, as wide as a headset, from behind the
+  // face to 6 cm in front of the nose tip (short of the camera, which hangs further out).
+  hmd_box_ = Eigen::AlignedBox3f(
+      Eigen::Vector3f(-0.11f, head_.rim_up_m, -0.12f),
+      Eigen::Vector3f(0.11f, head_.rim_up_m + 0.12f, head_.nose_tip_head.z() + 0.06f));
+  box_from_camera_ = (head_.model_from_head * seat_).inverse() * camera_from_model_.inverse();
   const std::size_t n = model_.neutral.positions.size();
   deformed_.resize(n);
   cam_pos_.resize(n);
@@ -98,6 +122,41 @@ SyntheticCamera::SyntheticCamera(const FaceModel& model, const SyntheticCameraOp
 }
 
 SyntheticCamera::~SyntheticCamera() = default;
+
+void SyntheticCamera::SetTexture(const cv::Mat& linear_rgb) {
+  FACECAST_CHECK(linear_rgb.empty() || linear_rgb.type() == CV_32FC3);
+  texture_ = linear_rgb;
+}
+
+namespace {
+
+// Entry distance of the ray o + t d (t > 0) into `box`, and the outward normal of the face it
+// enters through; false when it misses or starts inside.
+bool RayEntersBox(const Eigen::AlignedBox3f& box, const Eigen::Vector3f& o,
+                  const Eigen::Vector3f& d, float* t_enter, Eigen::Vector3f* normal) {
+  float t0 = 0.0f, t1 = std::numeric_limits<float>::max();
+  int axis = -1;
+  float sign = 0.0f;
+  for (int a = 0; a < 3; ++a) {
+    if (std::abs(d[a]) < 1e-12f) {
+      if (o[a] < box.min()[a] || o[a] > box.max()[a]) return false;
+      continue;
+    }
+    float near = (box.min()[a] - o[a]) / d[a], far = (box.max()[a] - o[a]) / d[a];
+    float s = -1.0f;
+    if (near > far) std::swap(near, far), s = 1.0f;
+    if (near > t0) t0 = near, axis = a, sign = s;
+    t1 = std::min(t1, far);
+    if (t0 > t1) return false;
+  }
+  if (axis < 0) return false;  // The camera is inside the box.
+  *t_enter = t0;
+  *normal = Eigen::Vector3f::Zero();
+  (*normal)[axis] = sign;
+  return true;
+}
+
+}  // namespace
 
 void SyntheticCamera::Render(const std::array<float, kChannelCount>& weights,
                              const Eigen::Isometry3f& head_motion, double time_s, RgbdFrame* out) {
@@ -130,7 +189,30 @@ void SyntheticCamera::Render(const std::array<float, kChannelCount>& weights,
   cam.cx = k.cx;
   cam.cy = k.cy;
   RasterOutput& r = impl_->raster;
-  Rasterize(cam, cam_pos_, cam_nrm_, shaded_, mesh.indices, &r);
+  const bool textured = !texture_.empty() && mesh.uvs.size() == n;
+  Rasterize(cam, cam_pos_, cam_nrm_, shaded_, mesh.indices, &r, textured ? &mesh.uvs : nullptr,
+            textured ? &texture_ : nullptr);
+  if (options_.hmd) {
+    // The headset body hides what lies behind it; its matte dark underside shows in front.
+    const Eigen::Matrix3f rot = box_from_camera_.linear();
+    const Eigen::Vector3f origin = box_from_camera_.translation();
+    for (int y = 0; y < k.height; ++y) {
+      float* z = r.depth_m.ptr<float>(y);
+      float* nz = r.normal_z.ptr<float>(y);
+      cv::Vec3f* col = r.color.ptr<cv::Vec3f>(y);
+      for (int x = 0; x < k.width; ++x) {
+        const Eigen::Vector3f ray((x - k.cx) / k.fx, (y - k.cy) / k.fy, 1.0f);
+        float t = 0.0f;
+        Eigen::Vector3f normal;
+        if (!RayEntersBox(hmd_box_, origin, rot * ray, &t, &normal)) continue;
+        if (z[x] > 0.0f && z[x] <= t) continue;
+        z[x] = t;  // The camera ray has unit z, so t is the depth along the optical axis.
+        nz[x] = std::abs(normal.dot((rot * ray).normalized()));
+        const float shade = 0.04f + 0.04f * nz[x];
+        col[x] = cv::Vec3f(shade, shade, shade * 1.1f);
+      }
+    }
+  }
 
   out->time_s = time_s;
   out->depth.create(k.height, k.width, CV_16UC1);

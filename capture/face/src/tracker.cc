@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "facecast/capture/face/synthetic_camera.h"
+#include "facecast/shared/frame.h"
 #include "facecast/shared/log.h"
 
 namespace facecast::capture::face {
@@ -22,22 +23,38 @@ bool TrackerOptions::IsValid(std::string* why) const {
     *why = "gaps and sigmas must be positive";
     return false;
   }
-  if (lock_icp_iterations < 0 || !(lock_icp_distance_m > 0)) {
-    *why = "lock_icp_iterations >= 0 and lock_icp_distance_m > 0";
+  if (lock_icp_iterations < 0 || lock_icp_iterations > 1000 || !(lock_icp_distance_m > 0.001) ||
+      !(lock_icp_distance_m < 0.1)) {
+    *why = "lock_icp_iterations in [0, 1000] and lock_icp_distance_m in (0.001, 0.1)";
+    return false;
+  }
+  if (!(lock_search_mm >= 0 && lock_search_mm <= 30) ||
+      !(lock_search_deg >= 0 && lock_search_deg <= 30)) {
+    *why = "lock_search_mm and lock_search_deg must be in [0, 30]";
+    return false;
+  }
+  if (pose_memory_frames < 0 || pose_memory_frames > 100000) {
+    *why = "pose_memory_frames must be in [0, 100000]";
+    return false;
+  }
+  if (!(lost_confidence >= 0 && lost_confidence <= 1)) {
+    *why = "lost_confidence must be in [0, 1]";
     return false;
   }
   return true;
 }
 
 Eigen::Isometry3f NominalCameraFromModel(const FaceModel& model, double distance_m) {
-  const Eigen::Vector3f centre =
-      MouthCentre(model) + Eigen::Vector3f(0.0f, 0.0f, static_cast<float>(distance_m));
-  Eigen::Matrix3f r;
-  r << 1, 0, 0, 0, -1, 0, 0, 0, -1;
-  Eigen::Isometry3f t = Eigen::Isometry3f::Identity();
-  t.linear() = r;
-  t.translation() = -r * centre;
-  return t;
+  return NominalCameraFromHead(FindHeadFrame(model), distance_m);
+}
+
+Eigen::Isometry3f NominalCameraFromHead(const HeadFrame& head, double distance_m,
+                                        const Eigen::Isometry3f& seat) {
+  // Camera on the head's forward axis in front of the mouth, looking back; x = left, y = down.
+  Eigen::Isometry3f head_from_camera = Eigen::Isometry3f::Identity();
+  head_from_camera.linear() = Eigen::Vector3f(1.0f, -1.0f, -1.0f).asDiagonal();
+  head_from_camera.translation() = Eigen::Vector3f(0.0f, 0.0f, static_cast<float>(distance_m));
+  return (head.model_from_head * seat * head_from_camera).inverse();
 }
 
 Result<std::unique_ptr<FaceTracker>> FaceTracker::Create(const FaceModel& model,
@@ -57,89 +74,365 @@ Result<std::unique_ptr<FaceTracker>> FaceTracker::Create(const FaceModel& model,
   t->options_ = options;
   t->camera_from_model_ = guess;
   t->landmark_vertices_.assign(model.landmarks.begin(), model.landmarks.end());
+  t->head_ = FindHeadFrame(model);
   t->SelectSamples();
   if (t->samples_.size() < 20)
-    return Status::Error("fewer than 20 model vertices are visible from the camera pose");
+    return Status::Error(
+        "fewer than 20 model surface points the lower-face channels move are visible from the "
+        "camera pose");
   return t;
 }
 
 void FaceTracker::SelectSamples() {
+  // Samples are points on the surface, not vertices, spread by projected area: a low-polygon rig
+  // (facecap: 2694 vertices, under 900 of them in view and moved) then still uses the depth map's
+  // density, which is what holds a neutral at 0.
   const FaceMesh& mesh = model_.neutral;
   const int n = mesh.vertex_count();
   const Eigen::Matrix3f r = camera_from_model_.linear();
-  std::vector<int> candidates;
+  std::vector<char> usable(n, 0), moved(n, 0);
+  std::vector<Eigen::Vector2f> pixel(n);
   for (int v = 0; v < n; ++v) {
     if (model_.parts[v] == VertexPart::kMouthInterior) continue;
-    float moved = 0.0f;
+    float most = 0.0f;
     for (int c = 0; c < kTrackedCount; ++c)
-      moved = std::max(moved, model_.expressions[kFirstLowerChannel + c][v].norm());
-    if (moved < 2e-4f) continue;  // Only vertices the lower-face channels move carry information.
+      most = std::max(most, model_.expressions[kFirstLowerChannel + c][v].norm());
+    moved[v] = most >= 2e-4f;  // Only what the lower-face channels move carries information.
     const Eigen::Vector3f p = camera_from_model_ * mesh.positions[v];
     const Eigen::Vector3f nrm = r * mesh.normals[v];
     if (p.z() < 0.03f || nrm.dot(p.normalized()) > -0.3f)
       continue;  // Behind, or not facing the camera.
     const double u = k_.fx * p.x() / p.z() + k_.cx, w = k_.fy * p.y() / p.z() + k_.cy;
     if (u < 2 || w < 2 || u > k_.width - 3 || w > k_.height - 3) continue;
-    candidates.push_back(v);
+    usable[v] = 1;
+    pixel[v] = Eigen::Vector2f(static_cast<float>(u), static_cast<float>(w));
   }
-  // An even subset, deterministic.
-  sample_vertices_.clear();
-  const int want = std::min<int>(options_.max_samples, static_cast<int>(candidates.size()));
-  for (int i = 0; i < want; ++i)
-    sample_vertices_.push_back(candidates[static_cast<std::size_t>(i) * candidates.size() / want]);
-  auto make = [&](int v) {
+  std::vector<int> triangles, rigid_triangles;
+  std::vector<double> area;
+  double total = 0.0;
+  for (int t = 0; t < mesh.triangle_count(); ++t) {
+    const std::uint32_t* i = &mesh.indices[3 * static_cast<std::size_t>(t)];
+    if (!usable[i[0]] || !usable[i[1]] || !usable[i[2]]) continue;
+    if (!moved[i[0]] && !moved[i[1]] && !moved[i[2]]) {
+      rigid_triangles.push_back(t);
+      continue;
+    }
+    const Eigen::Vector2f e1 = pixel[i[1]] - pixel[i[0]], e2 = pixel[i[2]] - pixel[i[0]];
+    const double a = 0.5 * std::abs(e1.x() * e2.y() - e1.y() * e2.x());
+    triangles.push_back(t);
+    area.push_back(a);
+    total += a;
+  }
+  auto make = [&](const std::uint32_t* i, const Eigen::Vector3f& b) {
     Sample s;
-    for (int c = 0; c < kTrackedCount; ++c)
-      s.c.col(c) = r * model_.expressions[kFirstLowerChannel + c][v];
-    s.p0 = camera_from_model_ * mesh.positions[v];
-    s.n = r * mesh.normals[v];
+    for (int c = 0; c < kTrackedCount; ++c) {
+      const auto& e = model_.expressions[kFirstLowerChannel + c];
+      s.c.col(c) = r * (b[0] * e[i[0]] + b[1] * e[i[1]] + b[2] * e[i[2]]);
+    }
+    s.p0 = camera_from_model_ *
+           Eigen::Vector3f(b[0] * mesh.positions[i[0]] + b[1] * mesh.positions[i[1]] +
+                           b[2] * mesh.positions[i[2]]);
+    s.n = r * (b[0] * mesh.normals[i[0]] + b[1] * mesh.normals[i[1]] + b[2] * mesh.normals[i[2]])
+                  .normalized();
     return s;
   };
   samples_.clear();
-  for (int v : sample_vertices_) samples_.push_back(make(v));
-  landmark_samples_.clear();
-  for (int v : landmark_vertices_) landmark_samples_.push_back(make(v));
-}
-
-IcpResult FaceTracker::LockPose(const RgbdFrame& frame) {
-  // Target: the model at the current weights (model frame, front-facing vertices), source: the
-  // depth points, brought into the model frame by the current pose.
-  const FaceMesh& mesh = model_.neutral;
-  std::vector<Eigen::Vector3f> shape = mesh.positions;
-  for (int c = 0; c < kTrackedCount; ++c) {
-    if (x_[c] == 0.0) continue;
-    for (int v = 0; v < mesh.vertex_count(); ++v)
-      shape[v] += static_cast<float>(x_[c]) * model_.expressions[kFirstLowerChannel + c][v];
-  }
-  std::vector<Eigen::Vector3f> normals;
-  ComputeNormals(shape, mesh.indices, &normals);
-  std::vector<Eigen::Vector3d> points, nrm;
-  for (int v = 0; v < mesh.vertex_count(); ++v) {
-    if (model_.parts[v] == VertexPart::kMouthInterior || normals[v].z() < 0.0f) continue;
-    points.push_back(shape[v].cast<double>());
-    nrm.push_back(normals[v].cast<double>());
-  }
-  PointToPlaneIcp icp(std::move(points), std::move(nrm), options_.lock_icp_distance_m);
-  std::vector<Eigen::Vector3d> source;
-  for (int y = 0; y < frame.depth.rows; y += 2) {
-    const std::uint16_t* d = frame.depth.ptr<std::uint16_t>(y);
-    for (int x = 0; x < frame.depth.cols; x += 2) {
-      if (d[x] == 0) continue;
-      const double z = d[x] * k_.depth_unit_m;
-      source.emplace_back((x - k_.cx) / k_.fx * z, (y - k_.cy) / k_.fy * z, z);
+  // Per triangle its share of max_samples by projected area (the carry keeps the total exact),
+  // placed on the R2 low-discrepancy sequence folded into the triangle: deterministic and even.
+  const double per_pixel = total > 0.0 ? options_.max_samples / total : 0.0;
+  double carry = 0.0;
+  std::uint32_t sequence = 0;
+  for (std::size_t k = 0; k < triangles.size(); ++k) {
+    carry += area[k] * per_pixel;
+    const std::uint32_t* i = &mesh.indices[3 * static_cast<std::size_t>(triangles[k])];
+    while (carry >= 1.0 && static_cast<int>(samples_.size()) < options_.max_samples) {
+      carry -= 1.0;
+      ++sequence;
+      double u = std::fmod(0.5 + sequence * 0.7548776662466927, 1.0);
+      double w = std::fmod(0.5 + sequence * 0.5698402909980532, 1.0);
+      if (u + w > 1.0) u = 1.0 - u, w = 1.0 - w;
+      samples_.push_back(make(i, Eigen::Vector3f(static_cast<float>(1.0 - u - w),
+                                                 static_cast<float>(u), static_cast<float>(w))));
     }
   }
-  IcpOptions o;
-  o.max_iterations = std::max(1, options_.lock_icp_iterations);
-  o.max_correspondence_distance_m = options_.lock_icp_distance_m;
-  IcpResult result = options_.lock_icp_iterations == 0
-                         ? IcpResult{}
-                         : icp.Align(source, camera_from_model_.inverse().cast<double>(), o);
-  if (options_.lock_icp_iterations > 0 &&
-      result.termination != IcpTermination::kNoCorrespondences) {
-    camera_from_model_ = result.transformation.inverse().cast<float>();
+  // Points the expressions do not move (nose, cheeks), at their centroids, for the pose refinement.
+  rigid_samples_.clear();
+  const int rigid_want =
+      std::min<int>(options_.max_samples / 2, static_cast<int>(rigid_triangles.size()));
+  for (int k = 0; k < rigid_want; ++k) {
+    const int t =
+        rigid_triangles[static_cast<std::size_t>(k) * rigid_triangles.size() / rigid_want];
+    rigid_samples_.push_back(make(&mesh.indices[3 * static_cast<std::size_t>(t)],
+                                  Eigen::Vector3f::Constant(1.0f / 3.0f)));
+  }
+  landmark_samples_.clear();
+  for (int v : landmark_vertices_) {
+    const std::uint32_t idx[3] = {static_cast<std::uint32_t>(v), static_cast<std::uint32_t>(v),
+                                  static_cast<std::uint32_t>(v)};
+    landmark_samples_.push_back(make(idx, Eigen::Vector3f(1.0f, 0.0f, 0.0f)));
+  }
+}
+
+namespace {
+
+constexpr double kInlierM = 0.003;  // |point-to-plane residual| of an inlier; truncates the cost.
+
+// Model vertices (model frame) with their normals, for the pose fit.
+struct PosePoints {
+  std::vector<Eigen::Vector3f> p, n;
+};
+
+struct PoseFit {
+  Eigen::Isometry3f camera_from_model = Eigen::Isometry3f::Identity();
+  double cost = 0.0;         // Mean over the points of min(r^2, kInlierM^2); misses count in full.
+  double inlier_rmse = 0.0;  // RMS residual of the inliers.
+  double fitness = 0.0;      // Inliers / points that land on depth.
+  int iterations = 0;
+};
+
+// Robust point-to-plane ICP of the pose with projective association: each model point, posed,
+// projects into the depth map; the pixel's back-projected point is its partner when nearer than the
+// gate (shrinking geometrically from gate0 to gate1), and Geman-McClure weights (scale c) take
+// the rest of the outliers (the headset's underside, holes' edges, an expression the shape lacks).
+PoseFit FitPose(const PosePoints& pts, const RgbdFrame& frame, const CameraIntrinsics& k,
+                const Eigen::Isometry3f& start, int iterations, double gate0, double gate1,
+                double c) {
+  const float fx = static_cast<float>(k.fx), fy = static_cast<float>(k.fy),
+              cx = static_cast<float>(k.cx), cy = static_cast<float>(k.cy);
+  const float unit = static_cast<float>(k.depth_unit_m);
+  PoseFit fit;
+  fit.camera_from_model = start;
+  auto partner = [&](const Eigen::Vector3f& p, Eigen::Vector3f* q) {
+    if (p.z() <= 0.01f) return false;
+    const int u = static_cast<int>(fx * p.x() / p.z() + cx + 0.5f);
+    const int v = static_cast<int>(fy * p.y() / p.z() + cy + 0.5f);
+    if (u < 0 || v < 0 || u >= k.width || v >= k.height) return false;
+    const std::uint16_t raw = frame.depth.ptr<std::uint16_t>(v)[u];
+    if (raw == 0) return false;
+    const float z = raw * unit;
+    *q = Eigen::Vector3f((u - cx) / fx * z, (v - cy) / fy * z, z);
+    return true;
+  };
+  for (int it = 0; it < iterations; ++it) {
+    const double gate =
+        iterations > 1 ? gate0 * std::pow(gate1 / gate0, it / (iterations - 1.0)) : gate1;
+    const Eigen::Matrix3f r = fit.camera_from_model.linear();
+    Eigen::Matrix<double, 6, 6> jtj = Eigen::Matrix<double, 6, 6>::Zero();
+    Eigen::Matrix<double, 6, 1> jtr = Eigen::Matrix<double, 6, 1>::Zero();
+    int used = 0;
+    for (std::size_t i = 0; i < pts.p.size(); ++i) {
+      const Eigen::Vector3f p = fit.camera_from_model * pts.p[i];
+      Eigen::Vector3f q;
+      if (!partner(p, &q)) continue;
+      const Eigen::Vector3f d = p - q;
+      if (d.squaredNorm() > gate * gate) continue;
+      const Eigen::Vector3f n = r * pts.n[i];
+      const double res = n.dot(d);
+      const double s = 1.0 + (res / c) * (res / c);
+      const double w = 1.0 / (s * s);
+      Eigen::Matrix<double, 6, 1> j;
+      j.head<3>() = p.cross(n).cast<double>();
+      j.tail<3>() = n.cast<double>();
+      jtj.selfadjointView<Eigen::Lower>().rankUpdate(j, w);
+      jtr += w * res * j;
+      ++used;
+    }
+    if (used < 12) break;
+    jtj = jtj.selfadjointView<Eigen::Lower>();
+    jtj.diagonal().array() += 1e-9 + 1e-6 * jtj.diagonal().array();
+    const Eigen::Matrix<double, 6, 1> delta = jtj.ldlt().solve(-jtr);
+    Eigen::Isometry3f step = Eigen::Isometry3f::Identity();
+    const double angle = delta.head<3>().norm();
+    if (angle > 0.0)
+      step.linear() =
+          Eigen::AngleAxisf(static_cast<float>(angle), (delta.head<3>() / angle).cast<float>())
+              .toRotationMatrix();
+    step.translation() = delta.tail<3>().cast<float>();
+    fit.camera_from_model = step * fit.camera_from_model;
+    ++fit.iterations;
+    if (angle < 1e-5 && delta.tail<3>().norm() < 1e-6) break;
+  }
+  // Score: truncated squared residual over every point (a point without a partner costs in full).
+  double cost = 0.0, inlier2 = 0.0;
+  int inliers = 0, landed = 0;
+  const Eigen::Matrix3f r = fit.camera_from_model.linear();
+  for (std::size_t i = 0; i < pts.p.size(); ++i) {
+    const Eigen::Vector3f p = fit.camera_from_model * pts.p[i];
+    Eigen::Vector3f q;
+    double e2 = kInlierM * kInlierM;
+    // A partner well in front of the point is something hiding it (the headset body): not a misfit.
+    if (partner(p, &q) && q.z() > p.z() - 0.01f) {
+      ++landed;
+      const Eigen::Vector3f d = p - q;
+      if (d.squaredNorm() <= 4.0 * kInlierM * kInlierM) {
+        const double res = (r * pts.n[i]).dot(d);
+        if (std::abs(res) < kInlierM) e2 = res * res, inlier2 += e2, ++inliers;
+      }
+    }
+    cost += e2;
+  }
+  fit.cost = pts.p.empty() ? 0.0 : cost / pts.p.size();
+  fit.inlier_rmse = inliers > 0 ? std::sqrt(inlier2 / inliers) : 0.0;
+  fit.fitness = landed > 0 ? static_cast<double>(inliers) / landed : 0.0;
+  return fit;
+}
+
+// Translation (m) and rotation (rad) between two poses.
+std::pair<float, float> PoseDistance(const Eigen::Isometry3f& a, const Eigen::Isometry3f& b,
+                                     const Eigen::Vector3f& centre_model) {
+  const Eigen::Isometry3f e = a * b.inverse();
+  // Distance measured where it matters: at the mouth centre.
+  const float t = ((a * centre_model) - (b * centre_model)).norm();
+  return {t, Eigen::AngleAxisf(e.linear()).angle()};
+}
+
+}  // namespace
+
+IcpResult FaceTracker::LockPose(const RgbdFrame& frame) {
+  IcpResult result;
+  lock_ = LockSummary{};
+  if (options_.lock_icp_iterations == 0) {
+    // The caller's pose is taken as given (and trusted).
+    lock_.confidence = 1.0;
+    lock_.unsure = false;
+    result.transformation = camera_from_model_.inverse().cast<double>();
+    return result;
+  }
+  if (frame.depth.type() != CV_16UC1 || frame.depth.cols != k_.width ||
+      frame.depth.rows != k_.height) {
+    result.termination = IcpTermination::kNoCorrespondences;
+    result.transformation = camera_from_model_.inverse().cast<double>();
+    return result;
+  }
+  const FaceMesh& mesh = model_.neutral;
+  // The model's current shape; the points a camera near the guess can see.
+  auto shape_points = [&](const Eigen::Isometry3f& pose, int max_points) {
+    std::vector<Eigen::Vector3f> shape = mesh.positions;
+    for (int c = 0; c < kTrackedCount; ++c) {
+      if (x_[c] == 0.0) continue;
+      for (int v = 0; v < mesh.vertex_count(); ++v)
+        shape[v] += static_cast<float>(x_[c]) * model_.expressions[kFirstLowerChannel + c][v];
+    }
+    std::vector<Eigen::Vector3f> normals;
+    ComputeNormals(shape, mesh.indices, &normals);
+    const Eigen::Vector3f eye = pose.inverse().translation();
+    std::vector<int> visible;
+    for (int v = 0; v < mesh.vertex_count(); ++v) {
+      if (model_.parts[v] == VertexPart::kMouthInterior || model_.parts[v] == VertexPart::kEye)
+        continue;
+      const Eigen::Vector3f to_eye = eye - shape[v];
+      if (normals[v].dot(to_eye) < 0.3f * to_eye.norm()) continue;
+      const Eigen::Vector3f p = pose * shape[v];
+      const double u = k_.fx * p.x() / p.z() + k_.cx, w = k_.fy * p.y() / p.z() + k_.cy;
+      if (p.z() < 0.03f || u < 0 || w < 0 || u > k_.width - 1 || w > k_.height - 1) continue;
+      visible.push_back(v);
+    }
+    PosePoints pts;
+    const int want = std::min<int>(max_points, static_cast<int>(visible.size()));
+    for (int i = 0; i < want; ++i) {
+      const int v = visible[static_cast<std::size_t>(i) * visible.size() / want];
+      pts.p.push_back(shape[v]);
+      pts.n.push_back(normals[v]);
+    }
+    return pts;
+  };
+  const Eigen::Isometry3f guess = camera_from_model_;
+  const Eigen::Vector3f centre = head_.model_from_head.translation();
+  const int fine_iterations = options_.lock_icp_iterations;
+  const double gate0 = options_.lock_icp_distance_m;
+
+  // 1. Coarse search over seats: 3^6 head-frame offsets, a few robust steps each on few points.
+  std::vector<PoseFit> candidates;
+  const PosePoints coarse = shape_points(guess, 400);
+  const double mm = options_.lock_search_mm * 0.001;
+  const double rad = options_.lock_search_deg * 3.14159265358979323846 / 180.0;
+  const int steps = (mm > 0.0 || rad > 0.0) ? 3 : 1;
+  for (int code = 0; code < steps * steps * steps * steps * steps * steps; ++code) {
+    int rest = code;
+    double o[6];
+    for (double& value : o) {
+      value = steps == 1 ? 0.0 : (rest % 3) - 1.0;
+      rest /= steps;
+    }
+    Eigen::Isometry3f seat = Eigen::Isometry3f::Identity();
+    seat.linear() = (Eigen::AngleAxisf(static_cast<float>(o[3] * rad), Eigen::Vector3f::UnitX()) *
+                     Eigen::AngleAxisf(static_cast<float>(o[4] * rad), Eigen::Vector3f::UnitY()) *
+                     Eigen::AngleAxisf(static_cast<float>(o[5] * rad), Eigen::Vector3f::UnitZ()))
+                        .toRotationMatrix();
+    seat.translation() =
+        Eigen::Vector3f(static_cast<float>(o[0] * mm), static_cast<float>(o[1] * mm),
+                        static_cast<float>(o[2] * mm));
+    // The headset moved by `seat` on the head: camera_from_model = guess * head * seat^-1 *
+    // head^-1.
+    const Eigen::Isometry3f start =
+        guess * head_.model_from_head * seat.inverse() * head_.model_from_head.inverse();
+    candidates.push_back(FitPose(coarse, frame, k_, start, 8, 2.0 * gate0, gate0, 0.004));
+  }
+  lock_.starts = static_cast<int>(candidates.size());
+  std::sort(candidates.begin(), candidates.end(),
+            [](const PoseFit& a, const PoseFit& b) { return a.cost < b.cost; });
+  // 2. Refine the best few distinct candidates with every visible vertex.
+  const PosePoints fine = shape_points(guess, 3000);
+  std::vector<PoseFit> refined;
+  for (const PoseFit& c : candidates) {
+    bool distinct = true;
+    for (const PoseFit& r : refined) {
+      const auto [t, a] = PoseDistance(c.camera_from_model, r.camera_from_model, centre);
+      distinct = distinct && (t > 0.002f || a > 0.035f);
+    }
+    if (!distinct) continue;
+    refined.push_back(
+        FitPose(fine, frame, k_, c.camera_from_model, fine_iterations, gate0, 0.3 * gate0, 0.002));
+    if (refined.size() >= 6) break;
+  }
+  std::sort(refined.begin(), refined.end(),
+            [](const PoseFit& a, const PoseFit& b) { return a.cost < b.cost; });
+  PoseFit best = refined.front();
+  // 3. Alternate weights and pose: an expression on the first frame must not bend the pose.
+  camera_from_model_ = best.camera_from_model;
+  SelectSamples();
+  for (int round = 0; round < 2; ++round) {
+    TrackResult scratch;
+    x_.setZero();
+    Track(frame, nullptr, &scratch);
+    const PosePoints deformed = shape_points(camera_from_model_, 3000);
+    best = FitPose(deformed, frame, k_, camera_from_model_, fine_iterations, 0.5 * gate0,
+                   0.3 * gate0, 0.002);
+    camera_from_model_ = best.camera_from_model;
     SelectSamples();
   }
+  // 4. How sure: the inlier RMSE, and the margin to the best distinct runner-up.
+  lock_.inlier_rmse = best.inlier_rmse;
+  lock_.fitness = best.fitness;
+  lock_.cost = best.cost;
+  for (std::size_t i = 1; i < refined.size(); ++i) {
+    const auto [t, a] = PoseDistance(refined[i].camera_from_model, best.camera_from_model, centre);
+    if (t > 0.002f || a > 0.035f) {
+      lock_.runner_up_cost = refined[i].cost;
+      break;
+    }
+  }
+  const double q_rmse = std::clamp((0.0025 - best.inlier_rmse) / 0.0015, 0.0, 1.0);
+  const double q_fit = std::clamp((best.fitness - 0.5) / 0.3, 0.0, 1.0);
+  const double q_margin =
+      lock_.runner_up_cost > 0.0
+          ? std::clamp((lock_.runner_up_cost - best.cost) / (0.15 * best.cost + 1e-12), 0.0, 1.0)
+          : 1.0;
+  lock_.confidence = q_rmse * q_fit * q_margin;
+  lock_.unsure = lock_.confidence < 0.5;
+  locked_ = true;
+  pose_information_.setZero();
+  FACECAST_LOG_INFO(
+      "pose lock: %d starts, inlier RMSE %.2f mm, fitness %.2f, cost %.3g (runner-up %.3g), "
+      "confidence %.2f",
+      lock_.starts, best.inlier_rmse * 1000.0, best.fitness, best.cost, lock_.runner_up_cost,
+      lock_.confidence);
+  result.transformation = camera_from_model_.inverse().cast<double>();
+  result.fitness = best.fitness;
+  result.inlier_rmse = best.inlier_rmse;
+  result.iterations = best.iterations;
+  result.correspondences = static_cast<int>(best.fitness * fine.p.size());
+  result.termination = IcpTermination::kConverged;
   return result;
 }
 
@@ -154,6 +447,67 @@ void FaceTracker::ProjectLandmarks(const TrackedWeights& x,
     (*out)[j] = Eigen::Vector2f(static_cast<float>(k_.fx * p.x() / p.z() + k_.cx),
                                 static_cast<float>(k_.fy * p.y() / p.z() + k_.cy));
   }
+}
+
+void FaceTracker::RefinePose(const RgbdFrame& frame) {
+  // The headset is fixed to the head: its pose is one constant, estimated from every frame so far
+  // (recursive Gauss-Newton, information forgotten over pose_memory_frames so a slipped headset is
+  // followed), with the weights just fitted and robust (Geman-McClure, 2 mm) association.
+  const float fx = static_cast<float>(k_.fx), fy = static_cast<float>(k_.fy),
+              cx = static_cast<float>(k_.cx), cy = static_cast<float>(k_.cy);
+  const float unit = static_cast<float>(k_.depth_unit_m);
+  const float gap2 = static_cast<float>(options_.max_depth_gap_m * options_.max_depth_gap_m);
+  const Eigen::Matrix<float, kTrackedCount, 1> xf = x_.cast<float>();
+  Eigen::Matrix<double, 6, 6> h = Eigen::Matrix<double, 6, 6>::Zero();
+  Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
+  constexpr double kScale = 0.002;
+  auto add = [&](const Eigen::Vector3f& p, const Eigen::Vector3f& n) {
+    if (p.z() <= 0.0f) return;
+    const int u = static_cast<int>(fx * p.x() / p.z() + cx + 0.5f);
+    const int v = static_cast<int>(fy * p.y() / p.z() + cy + 0.5f);
+    if (u < 0 || v < 0 || u >= k_.width || v >= k_.height) return;
+    const std::uint16_t raw = frame.depth.ptr<std::uint16_t>(v)[u];
+    if (raw == 0) return;
+    const float z = raw * unit;
+    const Eigen::Vector3f d = p - Eigen::Vector3f((u - cx) / fx * z, (v - cy) / fy * z, z);
+    if (d.squaredNorm() > gap2) return;
+    const double r = n.dot(d);
+    const double q = 1.0 + (r / kScale) * (r / kScale);
+    const double w = 1.0 / (q * q);
+    Eigen::Matrix<double, 6, 1> j;
+    j.head<3>() = p.cross(n).cast<double>();
+    j.tail<3>() = n.cast<double>();
+    h.selfadjointView<Eigen::Lower>().rankUpdate(j, w);
+    g += w * r * j;
+  };
+  for (const Sample& s : samples_) add(s.p0 + s.c * xf, s.n);
+  for (const Sample& s : rigid_samples_) add(s.p0, s.n);
+  h = h.selfadjointView<Eigen::Lower>();
+  pose_information_ *= 1.0 - 1.0 / options_.pose_memory_frames;
+  pose_information_ += h;
+  Eigen::Matrix<double, 6, 6> a = pose_information_;
+  a.diagonal().array() += 1e-9 + 1e-6 * a.diagonal().array();
+  const Eigen::Matrix<double, 6, 1> delta = a.ldlt().solve(-g);
+  if (!delta.allFinite()) return;
+  const double angle = delta.head<3>().norm();
+  Eigen::Isometry3f step = Eigen::Isometry3f::Identity();
+  if (angle > 0.0)
+    step.linear() =
+        Eigen::AngleAxisf(static_cast<float>(angle), (delta.head<3>() / angle).cast<float>())
+            .toRotationMatrix();
+  step.translation() = delta.tail<3>().cast<float>();
+  camera_from_model_ = step * camera_from_model_;
+  const Eigen::Matrix3f r = step.linear();
+  auto move = [&](std::vector<Sample>* samples) {
+    for (Sample& s : *samples) {
+      s.p0 = step * s.p0;
+      s.n = r * s.n;
+      s.c = r * s.c;
+    }
+  };
+  move(&samples_);
+  move(&rigid_samples_);
+  move(&landmark_samples_);
 }
 
 void FaceTracker::Track(const RgbdFrame& frame, const std::vector<Eigen::Vector2f>* landmarks,
@@ -238,6 +592,7 @@ void FaceTracker::Track(const RgbdFrame& frame, const std::vector<Eigen::Vector2
     out->qp_iterations += summary.iterations;
     x_ = x;
   }
+  if (locked_ && depth_ok && associated > 0 && options_.pose_memory_frames > 0) RefinePose(frame);
   const double rms = associated > 0 ? std::sqrt(sum_r2 / associated) : 0.0;
   out->x = x_;
   out->weights.fill(0.0f);
@@ -255,6 +610,10 @@ void FaceTracker::Track(const RgbdFrame& frame, const std::vector<Eigen::Vector2
     out->x = previous;
     out->confidence = 0.0;
   }
+  if (locked_) out->confidence *= 0.5 + 0.5 * lock_.confidence;
+  out->flags = 0;
+  if ((locked_ && lock_.unsure) || out->confidence < options_.lost_confidence)
+    out->flags |= kLowerFaceLost;
 }
 
 }  // namespace facecast::capture::face

@@ -9,6 +9,7 @@
 
 #include <Eigen/Core>
 #include <filesystem>
+#include <opencv2/core.hpp>
 #include <string>
 
 #include "facecast/capture/face/face_model.h"
@@ -22,6 +23,21 @@ struct GltfAvatarOptions {
 
 // Serialises to GLB bytes (deterministic for a given model and options).
 Result<std::string> EncodeGlbAvatar(const FaceModel& model, const GltfAvatarOptions& options);
+// A glTF head as the synthetic camera renders it: the model (neutral and ARKit-named targets in
+// the scene's frame, albedo = baseColorFactor x COLOR_0) and the base colour texture, if any, as
+// linear RGB (CV_32FC3, sRGB decoded). Node transforms are honoured; a skinned mesh is read through
+// its skin (joint world matrices x inverse bind matrices, blended by WEIGHTS_0) in the pose the
+// file stores, not through its node; a head that is not 0.10-0.25 units wide is scaled to
+// kNominalHeadWidthM (`scale` says by how much). LoadFaceModelAny() is this with the texture baked
+// into the vertex colours.
+struct GltfHead {
+  FaceModel model;
+  cv::Mat texture;
+  bool skinned = false;
+  float scale = 1.0f;
+};
+Result<GltfHead> LoadGltfHead(const std::filesystem::path& path);
+
 // EncodeGlbAvatar + WriteFileAtomically.
 Status WriteGlbAvatar(const FaceModel& model, const GltfAvatarOptions& options,
                       const std::filesystem::path& path);

@@ -3,9 +3,14 @@
 // quantisation, holes at grazing angles and random drop-outs, and lighting that varies per sequence
 // and drifts per frame. Deterministic for a given seed.
 //
-// Geometry: the model is in glTF coordinates (face looking +Z); the camera sits `distance_m` in
-// front of the mouth centre on the face's +Z axis and looks back at it (camera x = model +X, y =
-// model -Y).
+// Geometry: the camera sits `distance_m` in front of the mouth centre on the head's own forward
+// axis (FindHeadFrame, head_frame.h: found from the rig's targets, not assumed) and looks back at
+// it (camera x = the subject's left, y = down). With `hmd`, the headset body is modelled: a box
+// fixed to the camera whose lower face (the rim) sits about mid-nose, so everything above it is
+// hidden (and its underside shows in the depth where it is not too grazing), as a real headset
+// hides the upper face. `seat_mm` / `seat_deg` move the headset (camera and body together) on the
+// head by a random rigid offset drawn once per camera from the seed (uniform per axis), as every
+// wearing seats it differently; CameraFromModel() includes it.
 #pragma once
 
 #include <Eigen/Core>
@@ -13,10 +18,12 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <opencv2/core.hpp>
 #include <random>
 #include <vector>
 
 #include "facecast/capture/face/face_model.h"
+#include "facecast/capture/face/head_frame.h"
 #include "facecast/capture/face/rgbd.h"
 #include "facecast/shared/channels.h"
 
@@ -32,6 +39,9 @@ struct SyntheticCameraOptions {
   double light_variation = 0.3;  // Per-sequence light direction/intensity spread; 0 = fixed light.
   double image_noise = 2.0;      // Colour noise sigma in 8-bit steps.
   std::uint64_t seed = 1;
+  bool hmd = false;       // Model the headset body's occlusion above its lower rim (mid-nose).
+  double seat_mm = 0.0;   // Headset seat offset: translation, uniform in +-seat_mm per axis.
+  double seat_deg = 0.0;  // Headset seat offset: rotation, uniform in +-seat_deg per axis.
   bool IsValid(std::string* why) const;
 };
 
@@ -46,8 +56,16 @@ class SyntheticCamera {
   void Render(const std::array<float, kChannelCount>& weights, const Eigen::Isometry3f& head_motion,
               double time_s, RgbdFrame* out);
 
-  // Model frame -> camera frame (OpenCV convention), the rigid pose the tracker must recover.
+  // Per-pixel albedo texture (linear RGB, CV_32FC3, glTF UV convention: (0,0) = top left) sampled
+  // at the model's uvs; multiplies the vertex colours. An empty Mat turns it off.
+  void SetTexture(const cv::Mat& linear_rgb);
+
+  // Model frame -> camera frame (OpenCV convention), the rigid pose the tracker must recover
+  // (the nominal headset pose composed with the seat offset).
   const Eigen::Isometry3f& CameraFromModel() const { return camera_from_model_; }
+  // The seat offset drawn for this camera, in the head frame (identity without seat_mm/seat_deg).
+  const Eigen::Isometry3f& SeatOffset() const { return seat_; }
+  const HeadFrame& head_frame() const { return head_; }
   const CameraIntrinsics& intrinsics() const { return options_.intrinsics; }
   // Pixel positions of the model's lip landmarks in the last rendered frame.
   const std::vector<Eigen::Vector2f>& landmarks() const { return landmarks_; }
@@ -59,6 +77,11 @@ class SyntheticCamera {
   FaceModel model_;
   SyntheticCameraOptions options_;
   Eigen::Isometry3f camera_from_model_;
+  Eigen::Isometry3f seat_ = Eigen::Isometry3f::Identity();
+  Eigen::Isometry3f box_from_camera_ = Eigen::Isometry3f::Identity();
+  Eigen::AlignedBox3f hmd_box_;  // The headset body in its own (seated head) frame.
+  HeadFrame head_;
+  cv::Mat texture_;
   std::mt19937_64 rng_;
   Eigen::Vector3f light_dir_;
   float light_gain_ = 1.0f;

@@ -1,14 +1,25 @@
 // Per-frame lower-face tracking against a (personalised) blendshape model v(x) = b0 + B x, x in
 // [0,1]^20 (the 20 lower-face channels, kChannels order from kFirstLowerChannel).
 //
-// Start: LockPose() runs a few point-to-plane ICP iterations of the model's current shape against
-// the first frame's depth points, from the nominal headset pose, and locks the camera pose (the
-// camera is fixed to the head). Every frame, Track() takes `gauss_newton_iterations` steps of
+// Start: LockPose() finds the headset pose on the first frame and locks it (the camera is fixed to
+// the head). A headset sits a few mm and degrees differently at every wearing, and its camera sees
+// only the lower face, so one ICP from the nominal pose lands in wrong minima; instead it runs a
+// coarse search over plausible seats (3^6 head-frame offsets about the mouth centre, +-lock_search
+// mm and degrees, 8 robust ICP steps each on a few hundred model vertices), refines the best few
+// with all visible vertices (robust point-to-plane ICP with projective association into the depth
+// map, Geman-McClure weights, a gate shrinking 10 -> 3 mm) and alternates pose and weights twice,
+// so an expression on the first frame does not bend the pose. It reports how sure it is: the
+// inlier RMSE and the margin to the best distinct runner-up pose (LockSummary); when unsure every
+// frame's flags carry kLowerFaceLost. After the lock, every frame refines the pose by one
+// recursive Gauss-Newton step over the surface samples (at the weights just fitted) and points no
+// channel moves, accumulating information over ~pose_memory_frames: one frame's depth noise moves
+// the pose by a few tenths of a mm and degree, which is enough to read mouthLowerDown at 0.1. Every
+// frame, Track() takes `gauss_newton_iterations` steps of
 //
 //   min_x  sum_i (n_i^T (p_i(x) - q_i))^2 / sd^2  +  sum_j ||pi(p_j(x)) - u_j||^2 / sl^2
 //          + ||x - x_prev||^2 / st^2 + ||x||^2 / sp^2          subject to 0 <= x <= 1
 //
-// where p_i(x) = R v_i(x) + t are sampled model vertices in the camera frame, q_i the depth point
+// where p_i(x) = R v_i(x) + t are model surface points in the camera frame, q_i the depth point
 // they project onto (projective association; pairs further apart than max_depth_gap_m are dropped),
 // n_i the model normal, u_j the 2D lip landmarks (optional) and pi the pinhole projection. Each
 // step is a 20-variable box QP (box_qp.h, active set) warm-started from the previous frame. Track()
@@ -19,12 +30,14 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <array>
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "facecast/capture/face/box_qp.h"
 #include "facecast/capture/face/face_model.h"
+#include "facecast/capture/face/head_frame.h"
 #include "facecast/capture/face/icp.h"
 #include "facecast/capture/face/rgbd.h"
 #include "facecast/shared/channels.h"
@@ -35,15 +48,20 @@ inline constexpr int kTrackedCount = kLowerChannelCount;
 using TrackedWeights = Eigen::Matrix<double, kTrackedCount, 1>;
 
 struct TrackerOptions {
-  int max_samples = 800;            // Model vertices in the depth term.
+  int max_samples = 800;            // Surface points in the depth term (spread by projected area).
   int gauss_newton_iterations = 3;  // Re-associations per frame.
   double max_depth_gap_m = 0.008;   // Association rejected beyond this point-to-point distance.
   double depth_sigma_m = 0.001;     // sd: depth noise.
   double landmark_sigma_px = 2.0;   // sl: lip landmark error.
   double temporal_sigma = 0.35;     // st: expected change of a weight between frames.
-  double prior_sigma = 0.4;  // sp: pull of every weight towards 0 (depth alone is ambiguous).
-  int lock_icp_iterations = 5;
-  double lock_icp_distance_m = 0.012;
+  double prior_sigma = 0.4;      // sp: pull of every weight towards 0 (depth alone is ambiguous).
+  int lock_icp_iterations = 20;  // Refinement ICP steps per candidate; 0 = keep the guess.
+  double lock_icp_distance_m = 0.010;  // Starting association gate of the refinement.
+  double lock_search_mm = 5.0;         // Coarse search: +-this translation per head axis...
+  double lock_search_deg = 5.0;        // ...and +-this rotation per axis; 0 = nominal start only.
+  double lost_confidence = 0.3;        // Frame confidence below this flags kLowerFaceLost.
+  int pose_memory_frames = 100;  // After the lock, the pose is refined every frame from the last
+                                 // ~this many frames (0 = locked for good).
   BoxQpOptions qp;
   bool IsValid(std::string* why) const;
 };
@@ -56,11 +74,29 @@ struct TrackResult {
   double confidence = 0.0;       // In [0, 1]: associated fraction x residual quality.
   int associated = 0;            // Samples with a depth partner in the last step.
   int qp_iterations = 0;         // Active-set steps, summed over the Gauss-Newton steps.
+  std::uint32_t flags = 0;       // facecast::FrameFlags: kLowerFaceLost when the pose is unsure or
+                                 // the frame's confidence is below lost_confidence.
 };
 
-// The nominal headset pose: the camera `distance_m` in front of the model's mouth centre on +Z,
-// looking back (camera x = model +X, y = model -Y). The synthetic camera renders from it.
+// How LockPose() found the pose, and how sure it is.
+struct LockSummary {
+  int starts = 0;             // Coarse-search starts tried.
+  double inlier_rmse = 0.0;   // Of the chosen pose, metres (inliers: |residual| < 3 mm).
+  double fitness = 0.0;       // Inlier samples / samples that land on depth.
+  double cost = 0.0;          // Robust cost of the chosen pose (mean truncated squared residual).
+  double runner_up_cost = 0;  // The best pose more than 2 mm / 2 degrees away (0 = none).
+  double confidence = 0.0;    // In [0, 1]; below 0.5 the lock is unsure.
+  bool unsure = true;
+};
+
+// The nominal headset pose: the camera `distance_m` in front of the model's mouth centre on the
+// head's own forward axis (FindHeadFrame), looking back (camera x = the subject's left, y = down).
+// The synthetic camera renders from it (composed with its seat offset).
 Eigen::Isometry3f NominalCameraFromModel(const FaceModel& model, double distance_m = 0.15);
+// The same from a head frame, with the headset moved on the head by `seat` (head frame).
+Eigen::Isometry3f NominalCameraFromHead(
+    const HeadFrame& head, double distance_m = 0.15,
+    const Eigen::Isometry3f& seat = Eigen::Isometry3f::Identity());
 
 class FaceTracker {
  public:
@@ -73,6 +109,7 @@ class FaceTracker {
   // Point-to-plane ICP of the model (at the current weights) against the frame's depth; locks the
   // result as the camera pose and re-selects the samples visible from it.
   IcpResult LockPose(const RgbdFrame& frame);
+  const LockSummary& lock_summary() const { return lock_; }
 
   // One frame. `landmarks` (pixels, model.landmarks order) may be null. Never fails on content: a
   // frame without usable depth gives confidence 0 and keeps the previous weights.
@@ -90,6 +127,7 @@ class FaceTracker {
  private:
   FaceTracker() = default;
   void SelectSamples();
+  void RefinePose(const RgbdFrame& frame);
   struct Sample {
     Eigen::Matrix<float, 3, kTrackedCount> c;  // R * B_i.
     Eigen::Vector3f p0;                        // R * b0_i + t.
@@ -99,11 +137,15 @@ class FaceTracker {
   CameraIntrinsics k_;
   TrackerOptions options_;
   Eigen::Isometry3f camera_from_model_ = Eigen::Isometry3f::Identity();
-  std::vector<int> sample_vertices_;
   std::vector<Sample> samples_;
   std::vector<int> landmark_vertices_;
   std::vector<Sample> landmark_samples_;
+  std::vector<Sample> rigid_samples_;  // Surface points no lower-face channel moves.
+  Eigen::Matrix<double, 6, 6> pose_information_ = Eigen::Matrix<double, 6, 6>::Zero();
   TrackedWeights x_ = TrackedWeights::Zero();
+  HeadFrame head_;
+  LockSummary lock_;
+  bool locked_ = false;
 };
 
 }  // namespace facecast::capture::face
