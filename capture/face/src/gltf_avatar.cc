@@ -512,6 +512,11 @@ Result<GltfHead> LoadGltfHead(const std::filesystem::path& path) {
       }
     }
   }
+  // A material with no colour at all (white factor, no texture, no COLOR_0: facecap_plain) would
+  // render a white head; as a test subject it gets the default skin tone instead.
+  if (head.texture.empty() && !prim.attributes.count("COLOR_0") &&
+      base.isApprox(Eigen::Vector3f::Ones()))
+    base = Eigen::Vector3f(0.8f, 0.6f, 0.5f);
   out.neutral.colors.assign(n, base.cwiseMax(0.0f).cwiseMin(1.0f));
   if (prim.attributes.count("COLOR_0")) {
     std::vector<Eigen::Vector3f> tint;
