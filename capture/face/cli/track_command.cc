@@ -251,6 +251,9 @@ int RunTrack(int argc, char** argv) {
   flags.AddInt("iterations", &iterations, "N", "Gauss-Newton steps per frame (default 3)");
   double depth_sigma_mm = defaults.depth_sigma_m * 1000.0;
   flags.AddDouble("depth-sigma", &depth_sigma_mm, "MM", "depth error sigma in mm (default 1)");
+  double robust_mm = defaults.robust_scale_m * 1000.0;
+  flags.AddDouble("robust-scale", &robust_mm, "MM",
+                  "Geman-McClure scale of the depth residuals in mm (default 2.5; 0 = off)");
   std::int64_t samples = defaults.max_samples;
   flags.AddInt("samples", &samples, "N",
                "surface samples in the depth term (default " + std::to_string(samples) + ")");
@@ -302,6 +305,7 @@ int RunTrack(int argc, char** argv) {
         o.gauss_newton_iterations = static_cast<int>(iterations);
         o.max_samples = static_cast<int>(samples);
         o.depth_sigma_m = depth_sigma_mm * 0.001;
+        o.robust_scale_m = robust_mm * 0.001;
         if (oracle_pose) o.lock_icp_iterations = o.pose_memory_frames = 0;
         return o;
       }());

@@ -33,6 +33,10 @@ bool TrackerOptions::IsValid(std::string* why) const {
     *why = "lock_search_mm and lock_search_deg must be in [0, 30]";
     return false;
   }
+  if (!(robust_scale_m >= 0.0 && robust_scale_m < 0.1)) {
+    *why = "robust_scale_m must be in [0, 0.1)";
+    return false;
+  }
   if (pose_memory_frames < 0 || pose_memory_frames > 100000) {
     *why = "pose_memory_frames must be in [0, 100000]";
     return false;
@@ -528,6 +532,9 @@ void FaceTracker::Track(const RgbdFrame& frame, const std::vector<Eigen::Vector2
   const float fx = static_cast<float>(k_.fx), fy = static_cast<float>(k_.fy),
               cx = static_cast<float>(k_.cx), cy = static_cast<float>(k_.cy);
   const float gap2 = static_cast<float>(options_.max_depth_gap_m * options_.max_depth_gap_m);
+  const bool robust = options_.robust_scale_m > 0.0;
+  const float inv_robust2 =
+      robust ? static_cast<float>(1.0 / (options_.robust_scale_m * options_.robust_scale_m)) : 0.0f;
   out->qp_iterations = 0;
   double sum_r2 = 0.0, sum_l2 = 0.0;
   int associated = 0;
@@ -553,8 +560,12 @@ void FaceTracker::Track(const RgbdFrame& frame, const std::vector<Eigen::Vector2
         if ((p - q).squaredNorm() > gap2) continue;
         const float r = s.n.dot(p - q);
         const Eigen::Matrix<float, kTrackedCount, 1> j = s.c.transpose() * s.n;
-        af.selfadjointView<Eigen::Lower>().rankUpdate(j);
-        bf += j * (j.dot(xf) - r);  // The linear residual r + j.(x' - x) = j.x' - (j.x - r).
+        // Geman-McClure weight: a sample that lands across a depth edge (lip, chin, nose side) or
+        // on the headset is an outlier, not evidence for an expression.
+        const float g = 1.0f + r * r * inv_robust2;
+        const float w = robust ? 1.0f / (g * g) : 1.0f;
+        af.selfadjointView<Eigen::Lower>().rankUpdate(j, w);
+        bf += w * j * (j.dot(xf) - r);  // The linear residual r + j.(x' - x) = j.x' - (j.x - r).
         sum_r2 += static_cast<double>(r) * r;
         ++associated;
       }

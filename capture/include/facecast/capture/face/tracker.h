@@ -52,10 +52,11 @@ struct TrackerOptions {
   int gauss_newton_iterations = 3;  // Re-associations per frame.
   double max_depth_gap_m = 0.008;   // Association rejected beyond this point-to-point distance.
   double depth_sigma_m = 0.001;     // sd: depth noise.
-  double landmark_sigma_px = 2.0;   // sl: lip landmark error.
-  double temporal_sigma = 0.35;     // st: expected change of a weight between frames.
-  double prior_sigma = 0.4;      // sp: pull of every weight towards 0 (depth alone is ambiguous).
-  int lock_icp_iterations = 20;  // Refinement ICP steps per candidate; 0 = keep the guess.
+  double robust_scale_m = 0.0025;  // Geman-McClure scale of the depth residuals; 0 = least squares.
+  double landmark_sigma_px = 2.0;  // sl: lip landmark error.
+  double temporal_sigma = 0.35;    // st: expected change of a weight between frames.
+  double prior_sigma = 0.4;        // sp: pull of every weight towards 0 (depth alone is ambiguous).
+  int lock_icp_iterations = 20;    // Refinement ICP steps per candidate; 0 = keep the guess.
   double lock_icp_distance_m = 0.010;  // Starting association gate of the refinement.
   double lock_search_mm = 5.0;         // Coarse search: +-this translation per head axis...
   double lock_search_deg = 5.0;        // ...and +-this rotation per axis; 0 = nominal start only.
