@@ -245,7 +245,7 @@ void CheckTrueRig(const char* file, std::uint64_t seed) {
   EXPECT_LT(fig.pose_mm, 0.6);
   EXPECT_LT(fig.pose_deg, 0.6);
   EXPECT_LE(fig.neutral_max, 0.075);  // Issue 9 asks 0.02: not reached (see README).
-  EXPECT_LE(fig.rmse, 0.06);          // Issue 9 asks 0.03: not reached yet.
+  EXPECT_LE(fig.rmse, 0.03);          // Issue 9, point 0.
   EXPECT_GE(fig.lock_confidence, 0.5);
   EXPECT_EQ(fig.allocations, 0) << "Track() with the pose refinement allocates nothing";
 }
