@@ -145,6 +145,75 @@ TEST(SyntheticCamera, TheSeatIsSeededAndWithinItsBounds) {
   EXPECT_TRUE(nominal.CameraFromModel().isApprox(NominalCameraFromModel(Generic())));
 }
 
+TEST(PoseLock, FindsTheSeatFromTheLowerFaceOverManyWearings) {
+  // Our own face (identity 7), through the headset, seated up to +-4 mm / 4 degrees per axis: the
+  // lock from the nominal pose must land within 0.5 mm / 0.5 degrees every time, and say it is
+  // sure.
+  const FaceModel person = MakeAvatar(Generic(), 7, true);
+  const Eigen::Vector3f mouth = MouthCentre(person);
+  double worst_mm = 0.0, worst_deg = 0.0, far_mm = 0.0;
+  for (std::uint64_t seed = 1; seed <= 6; ++seed) {
+    SyntheticCameraOptions o;
+    o.hmd = true;
+    o.seat_mm = o.seat_deg = 4.0;
+    o.seed = 100 + seed;
+    SyntheticCamera camera(person, o);
+    RgbdFrame frame;
+    camera.Render({}, Eigen::Isometry3f::Identity(), 0.0, &frame);
+    auto tracker = FaceTracker::Create(person, camera.intrinsics(), NominalCameraFromModel(person),
+                                       TrackerOptions{});
+    ASSERT_TRUE(tracker.ok()) << tracker.message();
+    (*tracker)->LockPose(frame);
+    const Eigen::Isometry3f& got = (*tracker)->camera_from_model();
+    const double mm = 1000.0 * (got * mouth - camera.CameraFromModel() * mouth).norm();
+    const double deg = AngleDeg(got.linear(), camera.CameraFromModel().linear());
+    const Eigen::Isometry3f nominal = NominalCameraFromModel(person);
+    far_mm = std::max<double>(far_mm,
+                              1000.0 * (nominal * mouth - camera.CameraFromModel() * mouth).norm());
+    worst_mm = std::max(worst_mm, mm);
+    worst_deg = std::max(worst_deg, deg);
+    EXPECT_FALSE((*tracker)->lock_summary().unsure) << "seed " << seed;
+    EXPECT_LT((*tracker)->lock_summary().inlier_rmse, 0.0012) << "seed " << seed;
+  }
+  std::printf(
+      "pose lock over 6 wearings (+-4 mm/deg, up to %.1f mm off nominal at the mouth): "
+      "worst error %.2f mm, %.2f deg\n",
+      far_mm, worst_mm, worst_deg);
+  EXPECT_GT(far_mm, 3.0) << "the seats are far enough off nominal to matter";
+  EXPECT_LT(worst_mm, 0.5);
+  EXPECT_LT(worst_deg, 0.5);
+}
+
+TEST(PoseLock, SaysWhenItIsUnsureAndFlagsTheFrames) {
+  // The camera sees something that is not this face (a tilted plane at the face's distance): the
+  // lock cannot be sure, and every frame carries kLowerFaceLost.
+  const FaceModel& face = Generic();
+  SyntheticCamera camera(face, Clean());
+  const CameraIntrinsics& k = camera.intrinsics();
+  RgbdFrame frame;
+  camera.Render({}, Eigen::Isometry3f::Identity(), 0.0, &frame);
+  for (int y = 0; y < k.height; ++y) {
+    for (int x = 0; x < k.width; ++x)
+      frame.depth.at<std::uint16_t>(y, x) = static_cast<std::uint16_t>(150 + (x - 160) / 8);
+  }
+  auto tracker = FaceTracker::Create(face, k, NominalCameraFromModel(face), TrackerOptions{});
+  ASSERT_TRUE(tracker.ok()) << tracker.message();
+  (*tracker)->LockPose(frame);
+  EXPECT_TRUE((*tracker)->lock_summary().unsure)
+      << "confidence " << (*tracker)->lock_summary().confidence;
+  TrackResult r;
+  (*tracker)->Track(frame, nullptr, &r);
+  EXPECT_NE(r.flags & kLowerFaceLost, 0u);
+  // The real face, by contrast, locks surely and its frames are not flagged.
+  RgbdFrame good;
+  camera.Render({}, Eigen::Isometry3f::Identity(), 0.0, &good);
+  auto sure = FaceTracker::Create(face, k, NominalCameraFromModel(face), TrackerOptions{});
+  (*sure)->LockPose(good);
+  EXPECT_FALSE((*sure)->lock_summary().unsure);
+  (*sure)->Track(good, nullptr, &r);
+  EXPECT_EQ(r.flags & kLowerFaceLost, 0u);
+}
+
 struct TrueRigFigures {
   double neutral_max = 0.0;              // Largest per-channel mean over the neutral frames.
   double rmse = 0.0;                     // Over the 20 lower channels and the performance frames.

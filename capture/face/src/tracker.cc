@@ -416,8 +416,10 @@ IcpResult FaceTracker::LockPose(const RgbdFrame& frame) {
       break;
     }
   }
-  const double q_rmse = std::clamp((0.0025 - best.inlier_rmse) / 0.0015, 0.0, 1.0);
-  const double q_fit = std::clamp((best.fitness - 0.5) / 0.3, 0.0, 1.0);
+  // A right lock leaves the sensor's noise (0.4-0.7 mm here) and nearly every landed point an
+  // inlier; a wrong one, or a surface that is not this face, leaves more.
+  const double q_rmse = std::clamp((0.0015 - best.inlier_rmse) / 0.0007, 0.0, 1.0);
+  const double q_fit = std::clamp((best.fitness - 0.6) / 0.3, 0.0, 1.0);
   const double q_margin =
       lock_.runner_up_cost > 0.0
           ? std::clamp((lock_.runner_up_cost - best.cost) / (0.15 * best.cost + 1e-12), 0.0, 1.0)
