@@ -21,6 +21,7 @@ struct Fixture {
   FaceModel avatar;
   std::vector<RgbdFrame> frames;
   std::unique_ptr<FaceTracker> tracker;
+  std::unique_ptr<FaceTracker> locked_for_good;  // Baseline: no per-frame pose refinement.
   std::unique_ptr<LipRegressor> regressor;
   CameraIntrinsics intrinsics;
 };
@@ -39,6 +40,12 @@ Fixture& Get() {
                                        NominalCameraFromModel(fx->avatar), TrackerOptions{});
     fx->tracker = std::move(*created);
     fx->tracker->LockPose(fx->frames[0]);
+    TrackerOptions fixed;
+    fixed.pose_memory_frames = 0;
+    auto baseline =
+        FaceTracker::Create(fx->avatar, fx->intrinsics, NominalCameraFromModel(fx->avatar), fixed);
+    fx->locked_for_good = std::move(*baseline);
+    fx->locked_for_good->LockPose(fx->frames[0]);
     const char* source = std::getenv("FACECAST_SOURCE_DIR");
     const std::filesystem::path path =
         std::filesystem::path(source ? source : ".") / "assets/face/facecast_lips.sdm";
@@ -76,6 +83,19 @@ void BM_BlendshapeFit(benchmark::State& state) {
   }
 }
 
+// The same fit with the pose locked for good (no per-frame pose refinement): the baseline.
+void BM_BlendshapeFitPoseLocked(benchmark::State& state) {
+  Fixture& f = Get();
+  std::vector<Eigen::Vector2f> marks;
+  f.locked_for_good->ProjectLandmarks(TrackedWeights::Zero(), &marks);
+  TrackResult r;
+  std::size_t i = 0;
+  for (auto _ : state) {
+    f.locked_for_good->Track(f.frames[i++ % f.frames.size()], &marks, &r);
+    benchmark::DoNotOptimize(r.x.data());
+  }
+}
+
 void BM_FeaturesAndFit(benchmark::State& state) {
   Fixture& f = Get();
   if (!f.regressor) {
@@ -100,6 +120,10 @@ BENCHMARK(BM_LipFeatures)
     ->Repetitions(9)
     ->ReportAggregatesOnly(true);
 BENCHMARK(BM_BlendshapeFit)
+    ->Unit(benchmark::kMicrosecond)
+    ->Repetitions(9)
+    ->ReportAggregatesOnly(true);
+BENCHMARK(BM_BlendshapeFitPoseLocked)
     ->Unit(benchmark::kMicrosecond)
     ->Repetitions(9)
     ->ReportAggregatesOnly(true);
