@@ -25,8 +25,11 @@ int RunPersonalize(int argc, char** argv) {
       "Builds a user's face model from a neutral capture (a recorded sequence of a still, neutral\n"
       "face): point-to-plane ICP of the mean face to the median depth of the first --frames "
       "frames,\n"
-      "alternated with a regularised fit of the identity model (b0), then deformation transfer of\n"
-      "the generic expressions onto b0 (B). Writes FACE.model atomically "
+      "alternated with a regularised fit of the identity model, a non-rigid refinement of that "
+      "shape\n"
+      "to the depth (b0; Laplacian-regularised point-to-plane), then deformation transfer of the\n"
+      "generic expressions onto b0 (B). Prints b0's residual against the depth in mm. Writes "
+      "FACE.model atomically "
       "(capture/face/README.md).");
   flags.AddString("sequence", &sequence, "NEUTRAL_DIR", "neutral recorded sequence",
                   FlagParser::kRequired);
@@ -35,11 +38,21 @@ int RunPersonalize(int argc, char** argv) {
                   "generic model with identity basis (default: generated)");
   flags.AddInt("frames", &frames, "N", "frames to take the median depth of (default 10)");
   flags.AddBool("rigid-only", &rigid_only, "only the ICP (no identity fit, no transfer)");
+  std::int64_t refine_rounds = PersonalizeOptions{}.refine.rounds;
+  flags.AddInt("refine-rounds", &refine_rounds, "N",
+               "non-rigid refinement rounds of b0 to the depth after the identity fit (default 5; "
+               "0 = none)");
   bool no_transfer = false;
   flags.AddBool("no-transfer", &no_transfer,
                 "keep the generic expression deltas on b0 (no deformation transfer)");
+  double refine_smoothness = PersonalizeOptions{}.refine.smoothness_last;
+  flags.AddDouble("refine-smoothness", &refine_smoothness, "W",
+                  "weight of the smoothness term in the last refinement round (default 1; lower "
+                  "follows finer detail and more noise)");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   if (frames < 1) return Fail(argv[0], "--frames: expected a positive count (see --help)");
+  if (refine_rounds < 0 || refine_rounds > 50)
+    return Fail(argv[0], "--refine-rounds: expected 0 to 50");
 
   FaceModel generic;
   if (face_path.empty()) {
@@ -68,6 +81,8 @@ int RunPersonalize(int argc, char** argv) {
   PersonalizeOptions options;
   options.fit_identity = !rigid_only && !generic.identity.empty();
   options.transfer_expressions = !no_transfer;
+  options.refine.rounds = static_cast<int>(refine_rounds);
+  options.refine.smoothness_last = refine_smoothness;
   Result<PersonalizeResult> result = Personalize(generic, points, options);
   if (!result.ok()) return Fail(argv[0], result.message());
   for (std::size_t r = 0; r < result->fit_rmse_m.size(); ++r) {
@@ -78,6 +93,13 @@ int RunPersonalize(int argc, char** argv) {
                result->icp.fitness, result->icp.inlier_rmse * 1000.0);
   for (double a : result->face.identity) std::fprintf(stderr, " %.2f", a);
   std::fprintf(stderr, "\n");
+  // The figure a user checks: how far the depth still is from b0, against what the depth's own
+  // noise allows.
+  std::printf(
+      "neutral residual %.3f mm (identity fit %.3f mm, refined over %d vertices; the median "
+      "depth's own noise %.3f mm)\n",
+      result->neutral_residual_m * 1000.0, result->identity_residual_m * 1000.0,
+      result->refined_vertices, MedianDepthNoise(neutral, (*reader)->intrinsics()) * 1000.0);
   if (Status s = SavePersonalFace(result->face, out); !s.ok()) return Fail(argv[0], s.message());
   std::fprintf(stderr, "personalize: wrote %s\n", out.c_str());
   return 0;

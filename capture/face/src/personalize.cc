@@ -91,7 +91,53 @@ bool PersonalizeOptions::IsValid(std::string* why) const {
     *why = "depth_sigma_m must be positive";
     return false;
   }
+  if (!refine.IsValid(why)) return false;
   return icp.IsValid(why);
+}
+
+bool RefineOptions::IsValid(std::string* why) const {
+  if (rounds < 0 || rounds > 50) {
+    *why = "refine rounds must be in [0, 50]";
+    return false;
+  }
+  if (!(smoothness_first > 0) || !(smoothness_last > 0) || !(anchor > 0)) {
+    *why = "refine smoothness and anchor weights must be positive";
+    return false;
+  }
+  if (!(max_distance_m > 0)) {
+    *why = "refine max_distance_m must be positive";
+    return false;
+  }
+  return true;
+}
+
+double MedianDepthNoise(const std::vector<RgbdFrame>& frames, const CameraIntrinsics& k,
+                        int stride) {
+  const int n = static_cast<int>(frames.size());
+  if (n < 2) return 0.0;
+  double sum_variance = 0.0;
+  int pixels = 0;
+  for (int y = 0; y < k.height; y += stride) {
+    for (int x = 0; x < k.width; x += stride) {
+      double s = 0.0, s2 = 0.0;
+      bool complete = true;
+      for (const RgbdFrame& f : frames) {
+        const std::uint16_t d = f.depth.at<std::uint16_t>(y, x);
+        if (d == 0) {
+          complete = false;
+          break;
+        }
+        const double z = d * k.depth_unit_m;
+        s += z;
+        s2 += z * z;
+      }
+      if (!complete) continue;
+      sum_variance += std::max(0.0, (s2 - s * s / n) / (n - 1));
+      ++pixels;
+    }
+  }
+  if (pixels == 0) return 0.0;
+  return std::sqrt(sum_variance / pixels) * 1.2533 / std::sqrt(static_cast<double>(n));
 }
 
 std::vector<Eigen::Vector3d> DepthPoints(const std::vector<RgbdFrame>& frames,
@@ -134,7 +180,185 @@ void FrontTargets(const FaceModel& m, const std::vector<Eigen::Vector3f>& positi
   }
 }
 
+// RMS point-to-plane distance of the depth points `q` (model frame) to their nearest front vertex
+// of `positions`, within `max_distance`; `count` the matches.
+double PointToPlaneRms(const FaceModel& m, const std::vector<Eigen::Vector3f>& positions,
+                       const std::vector<Eigen::Vector3d>& q, double max_distance, int* count) {
+  std::vector<Eigen::Vector3d> points, normals;
+  std::vector<int> vertex;
+  FrontTargets(m, positions, &points, &normals, &vertex);
+  PointToPlaneIcp nearest(points, normals, max_distance);
+  double sum = 0.0;
+  *count = 0;
+  for (const Eigen::Vector3d& p : q) {
+    const int t = nearest.Nearest(p, max_distance);
+    if (t < 0) continue;
+    const double r = normals[t].dot(points[t] - p);
+    sum += r * r;
+    ++*count;
+  }
+  return *count > 0 ? std::sqrt(sum / *count) : 0.0;
+}
+
 }  // namespace
+
+NeutralRefinement RefineNeutral(const FaceModel& model, const std::vector<Eigen::Vector3f>& shape,
+                                const Eigen::Isometry3d& model_from_camera,
+                                const std::vector<Eigen::Vector3d>& depth_points,
+                                const RefineOptions& options) {
+  const int nv = static_cast<int>(shape.size());
+  FACECAST_CHECK(nv == model.neutral.vertex_count());
+  NeutralRefinement out;
+  out.positions = shape;
+  std::vector<Eigen::Vector3d> q;
+  q.reserve(depth_points.size());
+  for (const Eigen::Vector3d& p : depth_points) q.push_back(model_from_camera * p);
+  int count = 0;
+  out.rmse_before_m = PointToPlaneRms(model, shape, q, options.max_distance_m, &count);
+  out.rmse_after_m = out.rmse_before_m;
+  out.correspondences = count;
+  if (options.rounds == 0 || nv == 0) return out;
+
+  // Uniform graph Laplacian of the mesh edges; the regulariser is ||L d||^2 per coordinate.
+  std::vector<std::vector<int>> neighbours(nv);
+  const std::vector<std::uint32_t>& tri = model.neutral.indices;
+  for (std::size_t t = 0; t + 2 < tri.size(); t += 3) {
+    for (int e = 0; e < 3; ++e) {
+      const int a = static_cast<int>(tri[t + e]), b = static_cast<int>(tri[t + (e + 1) % 3]);
+      neighbours[a].push_back(b);
+      neighbours[b].push_back(a);
+    }
+  }
+  std::vector<Eigen::Triplet<double>> triplets;
+  for (int v = 0; v < nv; ++v) {
+    std::vector<int>& nb = neighbours[v];
+    std::sort(nb.begin(), nb.end());
+    nb.erase(std::unique(nb.begin(), nb.end()), nb.end());
+    if (nb.empty()) continue;
+    triplets.emplace_back(v, v, 1.0);
+    for (int u : nb) triplets.emplace_back(v, u, -1.0 / static_cast<double>(nb.size()));
+  }
+  Eigen::SparseMatrix<double> laplacian(nv, nv);
+  laplacian.setFromTriplets(triplets.begin(), triplets.end());
+  const Eigen::SparseMatrix<double> bilaplacian =
+      Eigen::SparseMatrix<double>(laplacian.transpose()) * laplacian;
+  // Vertices that are one point of the generic neutral (the two copies of the lip line) move
+  // together, or the refinement would open the mouth where only one copy sees depth.
+  std::vector<std::pair<int, int>> twins;
+  {
+    std::vector<int> order(nv);
+    for (int v = 0; v < nv; ++v) order[v] = v;
+    const auto& p = model.neutral.positions;
+    auto less = [&](int a, int b) {
+      return std::lexicographical_compare(p[a].data(), p[a].data() + 3, p[b].data(),
+                                          p[b].data() + 3);
+    };
+    std::sort(order.begin(), order.end(), less);
+    for (int i = 0; i + 1 < nv; ++i) {
+      if (p[order[i]] == p[order[i + 1]]) twins.emplace_back(order[i], order[i + 1]);
+    }
+  }
+  constexpr double kTwin = 1e3;
+
+  std::vector<Eigen::Vector3d> points, normals;
+  std::vector<int> vertex;
+  std::vector<Eigen::Matrix3d> a(nv);
+  std::vector<Eigen::Vector3d> b(nv);
+  // The unknowns: the vertices that see depth in the first round and kFreeRings rings around them;
+  // the rest keep d = 0 and are the boundary condition of the smoothness term (which keeps the
+  // system small: a few thousand vertices instead of the whole head).
+  constexpr int kFreeRings = 4;
+  std::vector<int> free_index(nv, -1), free_vertices;
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver;
+  for (int round = 0; round < options.rounds; ++round) {
+    const double f = options.rounds > 1 ? static_cast<double>(round) / (options.rounds - 1) : 1.0;
+    const double lambda =
+        options.smoothness_first * std::pow(options.smoothness_last / options.smoothness_first, f);
+    FrontTargets(model, out.positions, &points, &normals, &vertex);
+    PointToPlaneIcp nearest(points, normals, options.max_distance_m);
+    std::fill(a.begin(), a.end(), Eigen::Matrix3d::Zero());
+    std::fill(b.begin(), b.end(), Eigen::Vector3d::Zero());
+    // Residual n^T (x_v + d_v - q), x the unrefined shape: the normal equations in d directly, so
+    // the regulariser always measures the whole displacement from the identity fit.
+    for (const Eigen::Vector3d& p : q) {
+      const int t = nearest.Nearest(p, options.max_distance_m);
+      if (t < 0) continue;
+      const int v = vertex[t];
+      const Eigen::Vector3d& n = normals[t];
+      a[v] += n * n.transpose();
+      b[v] += n * n.dot(p - shape[v].cast<double>());
+    }
+    if (round == 0) {
+      std::vector<char> in(nv, 0);
+      for (int v = 0; v < nv; ++v) in[v] = !a[v].isZero(0.0);
+      for (int ring = 0; ring < kFreeRings; ++ring) {
+        std::vector<char> grown = in;
+        for (int v = 0; v < nv; ++v) {
+          if (!in[v]) continue;
+          for (int u : neighbours[v]) {
+            if (model.parts[u] != VertexPart::kMouthInterior) grown[u] = 1;
+          }
+        }
+        in.swap(grown);
+      }
+      for (int v = 0; v < nv; ++v) {
+        if (!in[v]) continue;
+        free_index[v] = static_cast<int>(free_vertices.size());
+        free_vertices.push_back(v);
+      }
+      if (free_vertices.empty()) return out;
+    }
+    const int nf = static_cast<int>(free_vertices.size());
+    triplets.clear();
+    out.vertices_seen = 0;
+    for (int i = 0; i < nf; ++i) {
+      const Eigen::Matrix3d& av = a[free_vertices[i]];
+      if (!av.isZero(0.0)) ++out.vertices_seen;
+      for (int r = 0; r < 3; ++r) {
+        for (int c = 0; c < 3; ++c) triplets.emplace_back(3 * i + r, 3 * i + c, av(r, c));
+        triplets.emplace_back(3 * i + r, 3 * i + r, options.anchor);
+      }
+    }
+    for (int k = 0; k < bilaplacian.outerSize(); ++k) {
+      for (Eigen::SparseMatrix<double>::InnerIterator it(bilaplacian, k); it; ++it) {
+        const int r = free_index[it.row()], c = free_index[it.col()];
+        if (r < 0 || c < 0) continue;  // Fixed vertices: d = 0, no term in the unknowns.
+        for (int e = 0; e < 3; ++e)
+          triplets.emplace_back(3 * r + e, 3 * c + e, lambda * it.value());
+      }
+    }
+    for (const auto& [u0, v0] : twins) {
+      const int u = free_index[u0], v = free_index[v0];
+      if (u < 0 || v < 0) continue;
+      for (int e = 0; e < 3; ++e) {
+        triplets.emplace_back(3 * u + e, 3 * u + e, kTwin);
+        triplets.emplace_back(3 * v + e, 3 * v + e, kTwin);
+        triplets.emplace_back(3 * u + e, 3 * v + e, -kTwin);
+        triplets.emplace_back(3 * v + e, 3 * u + e, -kTwin);
+      }
+    }
+    Eigen::SparseMatrix<double> k(3 * nf, 3 * nf);
+    k.setFromTriplets(triplets.begin(), triplets.end());
+    Eigen::VectorXd rhs(3 * nf);
+    for (int i = 0; i < nf; ++i) rhs.segment<3>(3 * i) = b[free_vertices[i]];
+    // Every 3x3 block is stored (zeros too), so the pattern is the same every round.
+    if (round == 0) solver.analyzePattern(k);
+    solver.factorize(k);
+    FACECAST_CHECK(solver.info() == Eigen::Success);
+    const Eigen::VectorXd d = solver.solve(rhs);
+    for (int i = 0; i < nf; ++i) {
+      const int v = free_vertices[i];
+      out.positions[v] = shape[v] + d.segment<3>(3 * i).cast<float>();
+    }
+    out.rmse_after_m = PointToPlaneRms(model, out.positions, q, options.max_distance_m, &count);
+    out.correspondences = count;
+    FACECAST_LOG_INFO(
+        "personalize: refinement round %d (smoothness %.3g, %d free vertices): %.3f mm over %d "
+        "points",
+        round + 1, lambda, nf, 1000.0 * out.rmse_after_m, count);
+  }
+  return out;
+}
 
 Result<PersonalizeResult> Personalize(const FaceModel& generic,
                                       const std::vector<Eigen::Vector3d>& depth_points,
@@ -221,6 +445,15 @@ Result<PersonalizeResult> Personalize(const FaceModel& generic,
     result.icp =
         icp.Align(depth_points, model_from_camera, last);  // Fitness and RMSE of the final model.
     result.icp.transformation = model_from_camera;
+  }
+
+  {
+    NeutralRefinement refined =
+        RefineNeutral(generic, shape, model_from_camera, depth_points, options.refine);
+    result.identity_residual_m = refined.rmse_before_m;
+    result.neutral_residual_m = refined.rmse_after_m;
+    result.refined_vertices = options.refine.rounds > 0 ? refined.vertices_seen : 0;
+    shape = std::move(refined.positions);
   }
 
   PersonalFace& face = result.face;

@@ -4,7 +4,10 @@
 //   2. fit of the identity model: b0 = mean + U a, minimising point-to-plane distances to the
 //      depth points plus ||a||^2 (regularised least squares, a ~ N(0, I)), jointly with the pose
 //      (Gauss-Newton rounds with renewed correspondences);
-//   3. deformation transfer (Sumner & Popovic 2004) of the generic expressions onto b0 (B).
+//   3. non-rigid refinement of b0 to the depth points (Li et al. 2013 after their morphable-model
+//      fit): per-vertex displacements minimising point-to-plane distances plus a bi-Laplacian
+//      (||L d||^2) smoothness term, over the vertices the camera sees (RefineNeutral);
+//   4. deformation transfer (Sumner & Popovic 2004) of the generic expressions onto b0 (B).
 // The result is saved per user as FACE.model (format in capture/face/README.md), atomically.
 #pragma once
 
@@ -34,11 +37,42 @@ Result<PersonalFace> LoadPersonalFace(const std::filesystem::path& path);
 // A FACE.model, or a generic .fcface/.glb taken as it is (with the nominal headset pose).
 Result<PersonalFace> LoadAnyFace(const std::filesystem::path& path);
 
+// Non-rigid refinement of a neutral shape to depth points (step 3 above).
+struct RefineOptions {
+  int rounds = 5;  // Correspondences renewed per round; 0 = no refinement.
+  // Weight of ||L d||^2 (L the uniform graph Laplacian of the displacements d, in units of the
+  // depth sigma) against the point-to-plane terms (one per depth point, several per vertex), first
+  // and last round (geometric in between: coarse to fine).
+  double smoothness_first = 30.0;
+  double smoothness_last = 1.0;
+  double anchor = 1e-4;  // Weight of ||d||^2 per vertex: keeps what the camera never sees in place.
+  double max_distance_m = 0.006;  // Depth point to nearest vertex, for a correspondence.
+  bool IsValid(std::string* why) const;
+};
+
+struct NeutralRefinement {
+  std::vector<Eigen::Vector3f> positions;  // The refined shape.
+  double rmse_before_m = 0.0;  // RMS point-to-plane distance of the depth points, before ...
+  double rmse_after_m = 0.0;   // ... and after (correspondences of the refined shape).
+  int correspondences = 0;     // Depth points matched to the refined shape.
+  int vertices_seen = 0;       // Vertices with at least one depth point.
+};
+
+// Refines `shape` (the vertices of `model`'s mesh; parts and triangles from `model`) so that the
+// depth points, mapped by `model_from_camera`, lie on it: Gauss-Newton rounds of point-to-plane
+// (nearest front-facing, non-interior vertex, its normal) plus smoothness of the displacement
+// field; vertices that are the same point in `model.neutral` (the lip line) stay together.
+NeutralRefinement RefineNeutral(const FaceModel& model, const std::vector<Eigen::Vector3f>& shape,
+                                const Eigen::Isometry3d& model_from_camera,
+                                const std::vector<Eigen::Vector3d>& depth_points,
+                                const RefineOptions& options);
+
 struct PersonalizeOptions {
   int rounds = 12;               // Joint pose + identity Gauss-Newton rounds after the ICP.
   IcpOptions icp;                // Per round.
   double depth_sigma_m = 0.001;  // Point-to-plane noise in the identity fit.
   bool fit_identity = true;
+  RefineOptions refine;  // refine.rounds = 0 keeps b0 in the identity model's span.
   bool transfer_expressions =
       true;  // Deformation transfer onto b0; false keeps the generic deltas.
   bool IsValid(std::string* why) const;
@@ -48,12 +82,23 @@ struct PersonalizeResult {
   PersonalFace face;
   IcpResult icp;                   // The last alignment.
   std::vector<double> fit_rmse_m;  // Point-to-plane RMSE after each round's identity fit.
+  // b0's RMS point-to-plane distance to the depth points after the identity fit and after the
+  // refinement (equal when there is none): what the tracker will see on a neutral frame.
+  double identity_residual_m = 0.0;
+  double neutral_residual_m = 0.0;
+  int refined_vertices = 0;  // Vertices the refinement saw depth on.
 };
 
 // Depth points (camera frame, metres) of the valid pixels of `frames`, per-pixel median over the
 // frames, every `stride`-th pixel.
 std::vector<Eigen::Vector3d> DepthPoints(const std::vector<RgbdFrame>& frames,
                                          const CameraIntrinsics& k, int stride = 2);
+
+// The noise of the per-pixel median DepthPoints() takes, estimated from the frames themselves: the
+// RMS over pixels valid in every frame of the frame-to-frame standard deviation, times
+// 1.2533 / sqrt(frames) (the median's efficiency on Gaussian noise). Metres; 0 for < 2 frames.
+double MedianDepthNoise(const std::vector<RgbdFrame>& frames, const CameraIntrinsics& k,
+                        int stride = 2);
 
 // `generic` must have an identity basis (a generated .fcface) for the identity fit.
 Result<PersonalizeResult> Personalize(const FaceModel& generic,
