@@ -1,0 +1,71 @@
+// facecast-capture compare-rig: the project's transferred expressions against a real rig's own.
+#include <cstdio>
+#include <string>
+
+#include "command.h"
+#include "facecast/capture/face/face_generator.h"
+#include "facecast/capture/face/rig_comparison.h"
+#include "facecast/shared/files.h"
+#include "facecast/shared/flags.h"
+
+namespace facecast::capture::face {
+namespace {
+
+int Fail(const char* program, const std::string& message) {
+  std::fprintf(stderr, "%s: %s\n", program, message.c_str());
+  return 1;
+}
+
+int RunCompareRig(int argc, char** argv) {
+  std::string rig_path, face_path, out;
+  std::int64_t frames = 10;
+  FlagParser flags(
+      argv[0], "--rig HEAD.glb [--face GENERIC.fcface] [--frames N] [--out TABLE.txt]",
+      "Treats an ARKit rig (any glTF head with ARKit-named morph targets, e.g. facecap) as a\n"
+      "user: renders its neutral with the synthetic camera, personalises the generic model to it\n"
+      "(identity fit, refinement, deformation transfer) and compares, for each of the 20 "
+      "lower-face\n"
+      "channels, the rig's own target with the transferred one over the vertices the camera sees:\n"
+      "RMS displacement of the rig and of ours, RMS and largest vertex error, error / rig, and "
+      "the\n"
+      "cosine between the two displacement fields (1 = same direction). Millimetres, camera "
+      "frame.");
+  flags.AddString("rig", &rig_path, "HEAD.glb", "the rig (.glb/.gltf or .fcface)",
+                  FlagParser::kRequired);
+  flags.AddString("face", &face_path, "GENERIC.fcface",
+                  "generic model with identity basis (default: generated)");
+  flags.AddInt("frames", &frames, "N", "neutral frames rendered (default 10)");
+  flags.AddString("out", &out, "TABLE.txt", "also write the table here (atomically)");
+  if (auto exit = flags.Parse(argc, argv)) return *exit;
+  if (frames < 1 || frames > 1000) return Fail(argv[0], "--frames: expected 1 to 1000");
+  Result<FaceModel> rig = LoadFaceModelAny(rig_path);
+  if (!rig.ok()) return Fail(argv[0], rig.message());
+  FaceModel generic;
+  if (face_path.empty()) {
+    generic = GenerateFaceModel();
+  } else {
+    Result<FaceModel> loaded = LoadFaceModelAny(face_path);
+    if (!loaded.ok()) return Fail(argv[0], loaded.message());
+    generic = std::move(*loaded);
+  }
+  if (generic.identity.empty())
+    return Fail(argv[0], "the generic model has no identity basis (use a generated .fcface)");
+  RigComparisonOptions options;
+  options.frames = static_cast<int>(frames);
+  Result<RigComparison> comparison = CompareWithRig(generic, *rig, options);
+  if (!comparison.ok()) return Fail(argv[0], rig_path + ": " + comparison.message());
+  const std::string table = FormatRigComparison(*comparison);
+  std::fputs(table.c_str(), stdout);
+  if (!out.empty()) {
+    if (Status s = WriteFileAtomically(out, table); !s.ok()) return Fail(argv[0], s.message());
+  }
+  return 0;
+}
+
+const CommandRegistration kCompareRig{
+    {"compare-rig",
+     "transferred expressions vs a real ARKit rig's own targets, per lower channel (mm)",
+     &RunCompareRig}};
+
+}  // namespace
+}  // namespace facecast::capture::face

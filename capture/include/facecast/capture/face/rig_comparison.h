@@ -1,0 +1,51 @@
+// How well the project's expressions, deformation-transferred onto a person, match that person's
+// own ARKit rig: the rig's neutral is rendered by the synthetic camera, personalised
+// (personalize.h) like any user, and for each lower-face channel the rig's own target is compared
+// with the transferred one, vertex by vertex over the region the camera sees (camera frame, so the
+// headset pose does not matter). The rig is any FaceModel with expressions, e.g. a facecap .glb.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "facecast/capture/face/face_model.h"
+#include "facecast/capture/face/personalize.h"
+#include "facecast/shared/status.h"
+
+namespace facecast::capture::face {
+
+struct RigComparisonOptions {
+  int frames = 10;                 // Neutral frames rendered for the personalisation.
+  std::uint64_t seed = 1000014;    // Camera noise seed (what `render --face` uses by default).
+  double max_distance_m = 0.003;   // Our vertex to the rig's surface, to be compared.
+  double min_view_cos = 0.2;       // |normal . ray| below this: not seen (a hole for the camera).
+  PersonalizeOptions personalize;  // As `personalize` runs it.
+};
+
+struct ChannelComparison {
+  int channel = 0;           // kChannels index (a lower-face channel).
+  bool rig_has = false;      // The rig has a target for it.
+  double rig_rms_m = 0.0;    // RMS length of the rig's displacement over the compared vertices.
+  double ours_rms_m = 0.0;   // RMS length of the transferred displacement.
+  double error_rms_m = 0.0;  // RMS length of (ours - rig's).
+  double error_max_m = 0.0;  // Largest vertex error.
+  double cosine = 0.0;       // <ours, rig> / (|ours| |rig|) over all compared coordinates.
+};
+
+struct RigComparison {
+  double neutral_residual_m = 0.0;   // b0 against the rig's rendered neutral depth.
+  double neutral_error_rms_m = 0.0;  // b0 against the rig's neutral surface (compared vertices).
+  int vertices = 0;                  // Vertices of b0 compared.
+  std::vector<ChannelComparison> channels;  // The 20 lower-face channels, kChannels order.
+};
+
+// `generic` is the project's model with an identity basis (GenerateFaceModel()).
+Result<RigComparison> CompareWithRig(const FaceModel& generic, const FaceModel& rig,
+                                     const RigComparisonOptions& options);
+
+// The table as text (one row per channel, millimetres), for the CLI, tests and README.
+std::string FormatRigComparison(const RigComparison& comparison);
+
+}  // namespace facecast::capture::face

@@ -1,0 +1,84 @@
+// The rig comparison (rig_comparison.h): on a rig of known relation to the generated model it
+// measures what it should; on the real facecap heads it prints the per-channel table and checks
+// what personalisation must get right (b0 on the rig's surface, the jaw opening the same way).
+#include "facecast/capture/face/rig_comparison.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+
+#include "facecast/capture/face/face_generator.h"
+
+namespace facecast::capture::face {
+namespace {
+
+const FaceModel& Generic() {
+  static const FaceModel model = GenerateFaceModel();
+  return model;
+}
+
+TEST(RigComparison, OurOwnAvatarAgreesAndADoubledRigIsTwiceAsLarge) {
+  // Avatar 7 with the generic expressions transferred onto it: what personalisation rebuilds.
+  FaceModel rig = MakeAvatar(Generic(), 7, /*transfer_expressions=*/true);
+  rig.identity.clear();
+  Result<RigComparison> same = CompareWithRig(Generic(), rig, RigComparisonOptions{});
+  ASSERT_TRUE(same.ok()) << same.message();
+  std::printf("own avatar 7:\n%s", FormatRigComparison(*same).c_str());
+  ASSERT_EQ(same->channels.size(), static_cast<std::size_t>(kLowerChannelCount));
+  EXPECT_GT(same->vertices, 1000);
+  EXPECT_LT(same->neutral_error_rms_m, 0.0005);
+  // What is left is personalisation error and the lip line, where a few vertices of one lip find
+  // their partner on the other: small against what real rigs give (error/rig 0.82-0.86).
+  double mean_ratio = 0.0;
+  for (const ChannelComparison& c : same->channels) {
+    EXPECT_LT(c.error_rms_m, 0.45 * c.rig_rms_m) << kChannels[c.channel].name;
+    EXPECT_GT(c.cosine, 0.9) << kChannels[c.channel].name;
+    EXPECT_NEAR(c.ours_rms_m, c.rig_rms_m, 0.2 * c.rig_rms_m) << kChannels[c.channel].name;
+    mean_ratio += c.error_rms_m / c.rig_rms_m / kLowerChannelCount;
+  }
+  EXPECT_LT(mean_ratio, 0.2);
+  // The same rig with every target doubled: the error is about as large as ours and points away.
+  for (auto& e : rig.expressions) {
+    for (auto& d : e) d *= 2.0f;
+  }
+  Result<RigComparison> doubled = CompareWithRig(Generic(), rig, RigComparisonOptions{});
+  ASSERT_TRUE(doubled.ok()) << doubled.message();
+  const int jaw = *ChannelIndex("jawOpen") - kFirstLowerChannel;
+  const ChannelComparison& j = doubled->channels[jaw];
+  EXPECT_NEAR(j.rig_rms_m, 2.0 * same->channels[jaw].rig_rms_m, 0.05 * j.rig_rms_m);
+  EXPECT_NEAR(j.error_rms_m / j.rig_rms_m, 0.5, 0.15);
+  EXPECT_GT(j.cosine, 0.95);
+}
+
+TEST(RigComparison, RealFacecapHeads) {
+  const char* ref = std::getenv("FACECAST_ASSETS_REF");
+  if (ref == nullptr) GTEST_SKIP() << "FACECAST_ASSETS_REF not set";
+  const std::filesystem::path dir = std::filesystem::path(ref) / "gltf/facecap";
+  for (const char* head : {"facecap_plain.glb", "facecap_head_generic_mit.glb"}) {
+    if (!std::filesystem::exists(dir / head)) GTEST_SKIP() << (dir / head) << " not available";
+    Result<FaceModel> rig = LoadFaceModelAny(dir / head);
+    ASSERT_TRUE(rig.ok()) << rig.message();
+    RigComparisonOptions unrefined;
+    unrefined.personalize.refine.rounds = 0;
+    Result<RigComparison> before = CompareWithRig(Generic(), *rig, unrefined);
+    Result<RigComparison> r = CompareWithRig(Generic(), *rig, RigComparisonOptions{});
+    ASSERT_TRUE(before.ok()) << before.message();
+    ASSERT_TRUE(r.ok()) << r.message();
+    std::printf("%s (identity fit only: b0 %.3f mm from the rig's neutral)\n%s", head,
+                1000 * before->neutral_error_rms_m, FormatRigComparison(*r).c_str());
+    EXPECT_GT(r->vertices, 1000);
+    // The refinement puts b0 on the real face (the identity model alone does not).
+    EXPECT_LT(r->neutral_error_rms_m, 0.8e-3);
+    EXPECT_LT(r->neutral_error_rms_m, 0.6 * before->neutral_error_rms_m);
+    const ChannelComparison& jaw = r->channels[*ChannelIndex("jawOpen") - kFirstLowerChannel];
+    EXPECT_TRUE(jaw.rig_has);
+    EXPECT_GT(jaw.cosine, 0.85);
+    EXPECT_LT(jaw.error_rms_m, 0.6 * jaw.rig_rms_m);
+  }
+}
+
+}  // namespace
+}  // namespace facecast::capture::face
