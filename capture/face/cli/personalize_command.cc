@@ -4,6 +4,7 @@
 
 #include "command.h"
 #include "facecast/capture/face/face_generator.h"
+#include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/personalize.h"
 #include "facecast/capture/face/sequence.h"
 #include "facecast/shared/flags.h"
@@ -49,6 +50,14 @@ int RunPersonalize(int argc, char** argv) {
   flags.AddDouble("refine-smoothness", &refine_smoothness, "W",
                   "weight of the smoothness term in the last refinement round (default 1; lower "
                   "follows finer detail and more noise)");
+  bool adapt_landmarks = false;
+  flags.AddBool("adapt-landmarks", &adapt_landmarks,
+                "re-pick b0's lip landmark vertices where the lip regressor finds the lips in the "
+                "neutral frames (experimental: helps facecap_plain, hurts the generated faces)");
+  std::string regressor_path;
+  flags.AddString("regressor", &regressor_path, "LIPS.sdm",
+                  "with --adapt-landmarks: the lip regressor (default: $FACECAST_LIPS or the "
+                  "committed assets/face/facecast_lips.sdm)");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   if (frames < 1) return Fail(argv[0], "--frames: expected a positive count (see --help)");
   if (refine_rounds < 0 || refine_rounds > 50)
@@ -100,6 +109,22 @@ int RunPersonalize(int argc, char** argv) {
       "depth's own noise %.3f mm)\n",
       result->neutral_residual_m * 1000.0, result->identity_residual_m * 1000.0,
       result->refined_vertices, MedianDepthNoise(neutral, (*reader)->intrinsics()) * 1000.0);
+  if (adapt_landmarks && !result->face.model.landmarks.empty()) {
+    if (regressor_path.empty()) regressor_path = DefaultLipRegressorPath();
+    if (regressor_path.empty()) {
+      std::fprintf(stderr, "personalize: no lip regressor found: landmark vertices kept\n");
+    } else {
+      Result<std::unique_ptr<LipRegressor>> regressor = LipRegressor::Load(regressor_path);
+      if (!regressor.ok()) return Fail(argv[0], regressor.message());
+      const LandmarkAdaptation a =
+          AdaptLandmarks(**regressor, neutral, (*reader)->intrinsics(), &result->face);
+      std::fprintf(stderr,
+                   "personalize: lips (%s) found in %d of %zu frames; %d of %zu landmark vertices "
+                   "re-picked, %.2f px -> %.2f px from the lips\n",
+                   regressor_path.c_str(), a.frames_used, neutral.size(), a.moved,
+                   result->face.model.landmarks.size(), a.mean_offset_px, a.mean_residual_px);
+    }
+  }
   if (Status s = SavePersonalFace(result->face, out); !s.ok()) return Fail(argv[0], s.message());
   std::fprintf(stderr, "personalize: wrote %s\n", out.c_str());
   return 0;

@@ -13,15 +13,45 @@
 namespace facecast::capture::face {
 namespace {
 
+// Landmark error (start -> result), mean confidence and the fraction below 0.5 of `reg` on `held`.
+struct HeldOut {
+  double start_px = 0.0, result_px = 0.0, confidence = 0.0, not_found = 0.0;
+};
+HeldOut Evaluate(LipRegressor& reg, const std::vector<LipTrainingSample>& held) {
+  HeldOut h;
+  std::vector<Eigen::Vector2f> predicted;
+  for (const auto& s : held) {
+    const float c = reg.Predict(s.color, s.start, &predicted);
+    h.start_px += MeanLandmarkError(s.start, s.truth);
+    h.result_px += MeanLandmarkError(predicted, s.truth);
+    h.confidence += c;
+    h.not_found += c < 0.5f ? 1.0 : 0.0;
+  }
+  const double n = static_cast<double>(std::max<std::size_t>(held.size(), 1));
+  h.start_px /= n;
+  h.result_px /= n;
+  h.confidence /= n;
+  h.not_found /= n;
+  return h;
+}
+
+void Report(const char* name, const char* set, const HeldOut& h) {
+  std::printf("%-9s %-28s %6.2f px -> %5.2f px   confidence %.2f   not found %5.1f %%\n", name, set,
+              h.start_px, h.result_px, h.confidence, 100.0 * h.not_found);
+}
+
 int RunTrainLips(int argc, char** argv) {
-  std::string out, plot;
+  std::string out, plot, baseline;
   std::int64_t images = 600, held_out = 150, stages = 4;
   FlagParser flags(
       argv[0], "--out LIPS.sdm [options]",
       "Trains the supervised-descent lip landmark regressor on the project's own renders (random\n"
       "identity, expression, lighting, noise and small pose jitter) and reports its landmark "
       "error\n"
-      "in pixels on held-out renders (identities not seen in training).");
+      "in pixels on held-out renders (identities not seen in training): the project's own\n"
+      "appearance, varied appearance (skin tones, lip colours, textures, lighting) and occluded\n"
+      "lips, with the mean confidence and the fraction the regressor calls not found (< 0.5).\n"
+      "--baseline evaluates another regressor on the same renders for comparison.");
   flags.AddString("out", &out, "LIPS.sdm", "output regressor", FlagParser::kRequired);
   flags.AddInt("images", &images, "N", "training renders (default 600; 3 start shapes each)");
   flags.AddInt("held-out", &held_out, "M", "held-out renders (default 150)");
@@ -30,7 +60,21 @@ int RunTrainLips(int argc, char** argv) {
   flags.AddDouble("ridge", &ridge, "R", "ridge penalty (default " + std::to_string(ridge) + ")");
   flags.AddString("plot", &plot, "PNG",
                   "also draw held-out examples (start blue, result green, truth red)");
+  bool plain = false;
+  flags.AddBool("plain-appearance", &plain,
+                "train on the avatars' own appearance only (no per-image skin, lips, texture)");
+  double occluded = 0.15, far = 0.15;
+  flags.AddDouble("occluded", &occluded, "F",
+                  "fraction of training renders with the lips occluded (default 0.15)");
+  flags.AddDouble("far-starts", &far, "F",
+                  "fraction of start shapes 8-16 px off, for the confidence (default 0.15)");
+  flags.AddString("baseline", &baseline, "LIPS.sdm",
+                  "also evaluate this regressor on the same held-out renders");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
+  if (!(occluded >= 0 && occluded < 1) || !(far >= 0 && far < 1)) {
+    std::fprintf(stderr, "%s: --occluded and --far-starts are fractions in [0, 1)\n", argv[0]);
+    return 2;
+  }
   if (images < 10 || held_out < 1 || stages < 1 || stages > 16) {
     std::fprintf(stderr, "%s: --images >= 10, --held-out >= 1, --stages in [1, 16] (see --help)\n",
                  argv[0]);
@@ -40,6 +84,9 @@ int RunTrainLips(int argc, char** argv) {
   LipDataOptions data;
   data.images = static_cast<int>(images);
   data.first_identity = 1000;
+  data.vary_appearance = !plain;
+  data.occluded_fraction = occluded;
+  data.far_start_fraction = far;
   std::fprintf(stderr, "train-lips: rendering %lld training images...\n",
                static_cast<long long>(images));
   const auto train = RenderLipTrainingSamples(generic, data);
@@ -51,22 +98,33 @@ int RunTrainLips(int argc, char** argv) {
     std::fprintf(stderr, "%s: %s\n", argv[0], reg.message().c_str());
     return 1;
   }
-  LipDataOptions test = data;
+  LipDataOptions test;
   test.images = static_cast<int>(held_out);
   test.first_identity = 900000;  // Identities, lighting and noise not used in training.
   test.starts_per_image = 1;
   const auto held = RenderLipTrainingSamples(generic, test);
-  double before = 0.0, after = 0.0;
-  std::vector<Eigen::Vector2f> predicted;
-  for (const auto& s : held) {
-    (*reg)->Predict(s.color, s.start, &predicted);
-    before += MeanLandmarkError(s.start, s.truth);
-    after += MeanLandmarkError(predicted, s.truth);
+  test.vary_appearance = true;
+  const auto varied = RenderLipTrainingSamples(generic, test);
+  test.occluded_fraction = 1.0;
+  const auto hidden = RenderLipTrainingSamples(generic, test);
+  std::printf("held-out renders: %zu each; landmark error start -> result, confidence\n",
+              held.size());
+  std::unique_ptr<LipRegressor> base;
+  if (!baseline.empty()) {
+    Result<std::unique_ptr<LipRegressor>> loaded = LipRegressor::Load(baseline);
+    if (!loaded.ok()) {
+      std::fprintf(stderr, "%s: %s\n", argv[0], loaded.message().c_str());
+      return 1;
+    }
+    base = std::move(*loaded);
+    Report("baseline", "own appearance", Evaluate(*base, held));
+    Report("baseline", "varied appearance", Evaluate(*base, varied));
+    Report("baseline", "lips occluded", Evaluate(*base, hidden));
   }
-  std::fprintf(stderr,
-               "train-lips: held-out (%zu renders): mean landmark error %.2f px at the start shape "
-               "-> %.2f px\n",
-               held.size(), before / held.size(), after / held.size());
+  Report("trained", "own appearance", Evaluate(**reg, held));
+  Report("trained", "varied appearance", Evaluate(**reg, varied));
+  Report("trained", "lips occluded", Evaluate(**reg, hidden));
+  std::vector<Eigen::Vector2f> predicted;
   if (!plot.empty()) {
     std::vector<cv::Mat> tiles;
     for (std::size_t i = 0; i < held.size() && i < 6; ++i) {

@@ -620,7 +620,11 @@ Eigen::Vector3f SkinTone(std::uint64_t identity) {
 }
 
 std::vector<Eigen::Vector3f> VertexColors(const FaceModel& model, const Eigen::Vector3f& skin) {
-  const Vector3f lip = skin.cwiseProduct(Vector3f(0.85f, 0.52f, 0.55f));
+  return VertexColors(model, skin, skin.cwiseProduct(Vector3f(0.85f, 0.52f, 0.55f)));
+}
+
+std::vector<Eigen::Vector3f> VertexColors(const FaceModel& model, const Eigen::Vector3f& skin,
+                                          const Eigen::Vector3f& lip) {
   const Vector3f mouth(0.05f, 0.012f, 0.012f);
   const Vector3f brow = skin * 0.45f;
   const Vector3f iris(0.18f, 0.12f, 0.08f);

@@ -3,6 +3,9 @@
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
 #include <string>
 #include <string_view>
 
@@ -13,7 +16,9 @@
 namespace facecast::capture::face {
 namespace {
 
-constexpr BinaryFormat kFormat{std::string_view("FCLIPS\0\0", 8), 1, ".sdm lip regressor"};
+// Version 2 adds the verifier; version-1 files (no confidence) still load.
+constexpr BinaryFormat kFormat{std::string_view("FCLIPS\0\0", 8), 2, ".sdm lip regressor"};
+constexpr BinaryFormat kFormatV1{std::string_view("FCLIPS\0\0", 8), 1, ".sdm lip regressor"};
 constexpr float kPi = 3.14159265358979323846f;
 
 inline float Grey(const cv::Mat& bgr, int x, int y) {
@@ -24,6 +29,19 @@ inline float Grey(const cv::Mat& bgr, int x, int y) {
 }
 
 }  // namespace
+
+std::string DefaultLipRegressorPath() {
+  if (const char* env = std::getenv("FACECAST_LIPS"); env != nullptr && *env != '\0') return env;
+  std::error_code ec;
+  const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+  std::vector<std::filesystem::path> candidates;
+  if (!ec) candidates.push_back(exe.parent_path() / "../../assets/face/facecast_lips.sdm");
+  candidates.push_back("assets/face/facecast_lips.sdm");
+  for (const auto& c : candidates) {
+    if (std::filesystem::exists(c, ec)) return std::filesystem::weakly_canonical(c, ec).string();
+  }
+  return "";
+}
 
 double MeanLandmarkError(const std::vector<Eigen::Vector2f>& predicted,
                          const std::vector<Eigen::Vector2f>& truth) {
@@ -77,27 +95,37 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Train(
       return Status::Error("training samples must all have the same landmark count and BGR images");
     }
   }
+  if (!(options.good_px > 0) || !(options.bad_px > options.good_px) || !(options.failure_px > 0)) {
+    return Status::Error("lip training options: need 0 < good_px < bad_px and failure_px > 0");
+  }
   std::unique_ptr<LipRegressor> reg(new LipRegressor());
   reg->features_ = options.features;
   reg->landmarks_ = l;
-  const int n = static_cast<int>(samples.size());
+  // The descent learns from the samples it can get right; the verifier from all of them.
+  std::vector<const LipTrainingSample*> descent;
+  for (const auto& s : samples) {
+    if (!s.verifier_only) descent.push_back(&s);
+  }
+  if (descent.size() < 10) return Status::Error("need at least 10 descent training samples");
+  auto sample = [&](int i) -> const LipTrainingSample& { return *descent[i]; };
+  const int n = static_cast<int>(descent.size());
   const int dims = l * options.features.dims_per_landmark();
   std::vector<std::vector<Eigen::Vector2f>> shapes(n);
-  for (int i = 0; i < n; ++i) shapes[i] = samples[i].start;
+  for (int i = 0; i < n; ++i) shapes[i] = sample(i).start;
   Eigen::MatrixXf x(n, dims + 1);
   Eigen::MatrixXf y(n, 2 * l);
   for (int stage = 0; stage < options.stages; ++stage) {
     double before = 0.0;
     for (int i = 0; i < n; ++i) {
       Eigen::VectorXf phi(dims);
-      Features(samples[i].color, shapes[i], options.features, phi.data());
+      Features(sample(i).color, shapes[i], options.features, phi.data());
       x.row(i).head(dims) = phi.transpose();
       x(i, dims) = 1.0f;
       for (int k = 0; k < l; ++k) {
-        y(i, 2 * k) = samples[i].truth[k].x() - shapes[i][k].x();
-        y(i, 2 * k + 1) = samples[i].truth[k].y() - shapes[i][k].y();
+        y(i, 2 * k) = sample(i).truth[k].x() - shapes[i][k].x();
+        y(i, 2 * k + 1) = sample(i).truth[k].y() - shapes[i][k].y();
       }
-      before += MeanLandmarkError(shapes[i], samples[i].truth);
+      before += MeanLandmarkError(shapes[i], sample(i).truth);
     }
     // Ridge regression in double: (X^T X + lambda I) W = X^T Y (the bias column unpenalised).
     Eigen::MatrixXd xd = x.cast<double>();
@@ -112,7 +140,7 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Train(
     for (int i = 0; i < n; ++i) {
       const Eigen::VectorXf step = s.r * x.row(i).head(dims).transpose() + s.offset;
       for (int k = 0; k < l; ++k) shapes[i][k] += Eigen::Vector2f(step[2 * k], step[2 * k + 1]);
-      after += MeanLandmarkError(shapes[i], samples[i].truth);
+      after += MeanLandmarkError(shapes[i], sample(i).truth);
     }
     FACECAST_LOG_INFO("lip regressor: stage %d: training error %.3f -> %.3f px", stage + 1,
                       before / n, after / n);
@@ -120,11 +148,51 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Train(
   }
   reg->phi_.resize(dims);
   reg->delta_.resize(2 * l);
+  // The verifier: ridge regression of the mean landmark error after the descent (lips_hidden
+  // samples count as failure_px) on the descriptor at the result; errors capped at failure_px.
+  {
+    const int m = static_cast<int>(samples.size());
+    Eigen::MatrixXd xv(m, dims + 1);
+    Eigen::VectorXd ev(m);
+    std::vector<Eigen::Vector2f> out;
+    double sum_good = 0.0, sum_bad = 0.0;
+    int good = 0, bad = 0;
+    for (int i = 0; i < m; ++i) {
+      reg->Predict(samples[i].color, samples[i].start, &out);
+      reg->phi_.setZero();
+      Features(samples[i].color, out, options.features, reg->phi_.data());
+      xv.row(i).head(dims) = reg->phi_.cast<double>().transpose();
+      xv(i, dims) = 1.0;
+      ev[i] = samples[i].lips_hidden
+                  ? options.failure_px
+                  : std::min(options.failure_px, MeanLandmarkError(out, samples[i].truth));
+    }
+    Eigen::MatrixXd xtx = xv.transpose() * xv;
+    xtx.diagonal().head(dims).array() += options.ridge * m * 1e-3;
+    const Eigen::VectorXd wv = xtx.ldlt().solve(xv.transpose() * ev);
+    reg->verifier_ = wv.cast<float>();
+    reg->good_px_ = static_cast<float>(options.good_px);
+    reg->bad_px_ = static_cast<float>(options.bad_px);
+    const Eigen::VectorXd predicted = xv * wv;
+    for (int i = 0; i < m; ++i) {
+      if (samples[i].lips_hidden) {
+        sum_bad += predicted[i];
+        ++bad;
+      } else {
+        sum_good += predicted[i];
+        ++good;
+      }
+    }
+    FACECAST_LOG_INFO(
+        "lip regressor: verifier: predicted error %.2f px on %d samples with lips, %.2f px on %d "
+        "without",
+        good ? sum_good / good : 0.0, good, bad ? sum_bad / bad : 0.0, bad);
+  }
   return reg;
 }
 
-void LipRegressor::Predict(const cv::Mat& bgr, const std::vector<Eigen::Vector2f>& start,
-                           std::vector<Eigen::Vector2f>* out) {
+float LipRegressor::Predict(const cv::Mat& bgr, const std::vector<Eigen::Vector2f>& start,
+                            std::vector<Eigen::Vector2f>* out) {
   FACECAST_CHECK(static_cast<int>(start.size()) == landmarks_);
   if (out->size() != start.size()) out->resize(start.size());
   std::copy(start.begin(), start.end(), out->begin());
@@ -135,6 +203,12 @@ void LipRegressor::Predict(const cv::Mat& bgr, const std::vector<Eigen::Vector2f
     for (int k = 0; k < landmarks_; ++k)
       (*out)[k] += Eigen::Vector2f(delta_[2 * k], delta_[2 * k + 1]);
   }
+  predicted_error_px_ = 0.0f;
+  if (verifier_.size() == 0) return 1.0f;
+  Features(bgr, *out, features_, phi_.data());
+  const int dims = static_cast<int>(phi_.size());
+  predicted_error_px_ = verifier_.head(dims).dot(phi_) + verifier_[dims];
+  return std::clamp((bad_px_ - predicted_error_px_) / (bad_px_ - good_px_), 0.0f, 1.0f);
 }
 
 Status LipRegressor::Save(const std::filesystem::path& path) const {
@@ -150,13 +224,20 @@ Status LipRegressor::Save(const std::filesystem::path& path) const {
     }
     w.PodArray(s.offset.data(), static_cast<std::size_t>(s.offset.size()));
   }
+  w.Pod(static_cast<std::uint32_t>(verifier_.size()));
+  w.PodArray(verifier_.data(), static_cast<std::size_t>(verifier_.size()));
+  w.Pod(good_px_);
+  w.Pod(bad_px_);
   return WriteFileAtomically(path, std::move(w).Finish());
 }
 
 Result<std::unique_ptr<LipRegressor>> LipRegressor::Load(const std::filesystem::path& path) {
   Result<std::string> bytes = ReadFile(path);
   if (!bytes.ok()) return bytes.status();
-  Result<BinaryReader> opened = OpenBinary(*bytes, kFormat, path.string());
+  std::uint32_t version = 0;
+  if (bytes->size() >= 12) std::memcpy(&version, bytes->data() + 8, 4);  // Little-endian hosts.
+  const bool v1 = version == 1;
+  Result<BinaryReader> opened = OpenBinary(*bytes, v1 ? kFormatV1 : kFormat, path.string());
   if (!opened.ok()) return opened.status();
   BinaryReader& r = *opened;
   std::uint32_t l = 0, cells = 0, cell_px = 0, bins = 0, stages = 0;
@@ -187,6 +268,19 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Load(const std::filesystem::
     if (!st.r.allFinite() || !st.offset.allFinite())
       return r.Error("non-finite coefficients in " + what);
     reg->stages_.push_back(std::move(st));
+  }
+  if (!v1) {
+    std::uint32_t nv = 0;
+    FACECAST_RETURN_IF_ERROR(r.Pod(&nv, "verifier size"));
+    if (nv != 0 && nv != static_cast<std::uint32_t>(dims) + 1)
+      return r.Error("verifier size " + std::to_string(nv) + ", expected 0 or " +
+                     std::to_string(dims + 1));
+    reg->verifier_.resize(nv);
+    FACECAST_RETURN_IF_ERROR(r.PodArray(reg->verifier_.data(), nv, "verifier"));
+    FACECAST_RETURN_IF_ERROR(r.Pod(&reg->good_px_, "good_px"));
+    FACECAST_RETURN_IF_ERROR(r.Pod(&reg->bad_px_, "bad_px"));
+    if (!reg->verifier_.allFinite() || !(reg->good_px_ > 0) || !(reg->bad_px_ > reg->good_px_))
+      return r.Error("non-finite verifier or good_px/bad_px not 0 < good < bad");
   }
   FACECAST_RETURN_IF_ERROR(r.ExpectEnd());
   reg->phi_.resize(dims);

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <string_view>
 
+#include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/tracker.h"
 #include "facecast/shared/binary_io.h"
 #include "facecast/shared/files.h"
@@ -476,6 +477,59 @@ Result<PersonalizeResult> Personalize(const FaceModel& generic,
     }
   }
   return result;
+}
+
+LandmarkAdaptation AdaptLandmarks(LipRegressor& regressor, const std::vector<RgbdFrame>& frames,
+                                  const CameraIntrinsics& k, PersonalFace* face, double max_px) {
+  LandmarkAdaptation out;
+  FaceModel& m = face->model;
+  const int l = static_cast<int>(m.landmarks.size());
+  if (l == 0 || regressor.landmark_count() != l || frames.empty()) return out;
+  const Eigen::Isometry3f pose = face->camera_from_model;
+  std::vector<Eigen::Vector2f> pixel(m.neutral.vertex_count());
+  std::vector<char> front(m.neutral.vertex_count(), 0);
+  for (int v = 0; v < m.neutral.vertex_count(); ++v) {
+    const Eigen::Vector3f p = pose * m.neutral.positions[v];
+    const Eigen::Vector3f n = pose.linear() * m.neutral.normals[v];
+    if (p.z() <= 0.0f) continue;
+    pixel[v] = Eigen::Vector2f(static_cast<float>(k.fx * p.x() / p.z() + k.cx),
+                               static_cast<float>(k.fy * p.y() / p.z() + k.cy));
+    front[v] = m.parts[v] != VertexPart::kMouthInterior && -n.dot(p.normalized()) > 0.2f;
+  }
+  // The regressed neutral landmarks, averaged over the frames that found the lips; each frame
+  // starts at the model's projection and runs the descent twice (a neutral face has no previous
+  // frame to start from).
+  std::vector<Eigen::Vector2f> start(l), result(l), mean(l, Eigen::Vector2f::Zero());
+  for (int j = 0; j < l; ++j) start[j] = pixel[m.landmarks[j]];
+  for (const RgbdFrame& f : frames) {
+    if (f.color.empty()) continue;
+    regressor.Predict(f.color, start, &result);
+    const std::vector<Eigen::Vector2f> first = result;
+    if (regressor.Predict(f.color, first, &result) < kMinLipConfidence) continue;
+    for (int j = 0; j < l; ++j) mean[j] += result[j];
+    ++out.frames_used;
+  }
+  if (out.frames_used == 0) return out;
+  for (int j = 0; j < l; ++j) {
+    mean[j] /= static_cast<float>(out.frames_used);
+    const int original = m.landmarks[j];
+    out.mean_offset_px += (mean[j] - pixel[original]).norm() / l;
+    int best = original;
+    float best_d = (mean[j] - pixel[original]).norm();
+    for (int v = 0; v < m.neutral.vertex_count(); ++v) {
+      if (!front[v] || m.parts[v] != m.parts[original]) continue;
+      const float d = (mean[j] - pixel[v]).norm();
+      if (d < best_d) {
+        best_d = d;
+        best = v;
+      }
+    }
+    if (best_d > max_px) best = original;
+    if (best != original) ++out.moved;
+    m.landmarks[j] = best;
+    out.mean_residual_px += (mean[j] - pixel[best]).norm() / l;
+  }
+  return out;
 }
 
 std::vector<std::vector<Eigen::Vector3f>> TransferDeformations(

@@ -61,5 +61,8 @@ FaceModel MakeAvatar(const FaceModel& generic, std::uint64_t identity,
 // The albedo of every vertex of the generated (mean) `model` for a skin tone (lips, mouth, eyes,
 // brows tinted by position on the mean face).
 std::vector<Eigen::Vector3f> VertexColors(const FaceModel& model, const Eigen::Vector3f& skin);
+// The same with the lips' own albedo `lip` (the default is skin x (0.85, 0.52, 0.55)).
+std::vector<Eigen::Vector3f> VertexColors(const FaceModel& model, const Eigen::Vector3f& skin,
+                                          const Eigen::Vector3f& lip);
 
 }  // namespace facecast::capture::face

@@ -4,7 +4,8 @@
 // descriptor around each landmark (grey-level gradients, `cells` x `cells` cells of `cell_px`
 // pixels, 8 unsigned orientation bins with linear binning, each landmark's descriptor
 // L2-normalised) and R_k, r_k are learned by ridge regression on the project's own synthetic
-// renders.
+// renders. A verifier (ridge regression from the descriptor at the result to the landmark error)
+// gives a confidence, so the tracker can fall back to depth alone when the lips are not found.
 //
 // Predict() allocates nothing once the regressor has run once (scratch is sized at load).
 // Thread-safety: one regressor per thread (Predict uses member scratch).
@@ -22,6 +23,10 @@
 
 namespace facecast::capture::face {
 
+// Below this Predict() confidence the lips count as not found: the tracker fits depth alone and
+// flags the frame kLipsNotFound.
+inline constexpr float kMinLipConfidence = 0.5f;
+
 struct LipFeatureOptions {
   int cells = 2;    // Cells per side of the patch around each landmark.
   int cell_px = 5;  // Cell size in pixels.
@@ -34,12 +39,19 @@ struct LipTrainingSample {
   cv::Mat color;  // BGR, 8-bit.
   std::vector<Eigen::Vector2f> truth;
   std::vector<Eigen::Vector2f> start;
+  // Trains only the confidence, not the descent (lips hidden, or the start far off).
+  bool verifier_only = false;
+  bool lips_hidden = false;  // Counts as a failure (failure_px) for the confidence.
 };
 
 struct LipTrainingOptions {
   LipFeatureOptions features;
   int stages = 4;
   double ridge = 10.0;  // Ridge penalty on R_k, in units of 1e-3 x the number of samples.
+  // Confidence: predicted mean landmark error <= good_px -> 1, >= bad_px -> 0, linear between.
+  double good_px = 3.0;
+  double bad_px = 9.0;
+  double failure_px = 12.0;  // The error a lips_hidden sample counts as (errors capped at it).
 };
 
 class LipRegressor {
@@ -52,8 +64,15 @@ class LipRegressor {
       const std::filesystem::path& path) const;  // Atomically; format in capture/face/README.md.
 
   // `start` and `out` hold landmark_count() pixels; `out` may alias nothing else. Allocation-free.
-  void Predict(const cv::Mat& bgr, const std::vector<Eigen::Vector2f>& start,
-               std::vector<Eigen::Vector2f>* out);
+  // Returns the confidence in [0, 1] that `out` is on the lips: a ridge regression from the
+  // descriptor at the result to the landmark error, learned on the training samples (including
+  // ones whose lips are hidden or whose start is far off), mapped through good_px / bad_px. A
+  // version-1 file has no verifier and always returns 1.
+  float Predict(const cv::Mat& bgr, const std::vector<Eigen::Vector2f>& start,
+                std::vector<Eigen::Vector2f>* out);
+  // The verifier's predicted mean landmark error of the last Predict(), pixels (0 without one).
+  float predicted_error_px() const { return predicted_error_px_; }
+  bool has_verifier() const { return verifier_.size() > 0; }
 
   int landmark_count() const { return landmarks_; }
   int stage_count() const { return static_cast<int>(stages_.size()); }
@@ -71,9 +90,16 @@ class LipRegressor {
   LipFeatureOptions features_;
   int landmarks_ = 0;
   std::vector<Stage> stages_;
+  Eigen::VectorXf verifier_;  // D weights + bias (D + 1); empty: no verifier.
+  float good_px_ = 2.0f, bad_px_ = 6.0f;
+  float predicted_error_px_ = 0.0f;
   Eigen::VectorXf phi_;    // Scratch: D.
   Eigen::VectorXf delta_;  // Scratch: 2L.
 };
+
+// The committed regressor: $FACECAST_LIPS, else assets/face/facecast_lips.sdm of the source tree
+// the executable was built in (BIN/../../assets/face) or under the working directory; "" if none.
+std::string DefaultLipRegressorPath();
 
 // Mean landmark error in pixels of `predicted` against `truth`.
 double MeanLandmarkError(const std::vector<Eigen::Vector2f>& predicted,
@@ -90,6 +116,15 @@ namespace facecast::capture::face {
 // lighting and noise of the synthetic camera, small head jitter. Start shapes are the model's
 // landmarks at weights perturbed by `weight_noise` (what the tracker's previous frame gives),
 // projected through the nominal pose (which does not know the jitter), plus `pixel_noise`.
+//
+// With `vary_appearance`, every image also gets its own appearance, wider than the avatars': a skin
+// tone anywhere between dark and light with a hue jitter, its own lip colour (pale, natural,
+// lipstick red, dark), a multiplicative skin texture (smooth blotches and freckles), light
+// variation 0.1-0.8 and image noise 1-5 steps.
+// `occluded_fraction` of the images get an occluder (a shaded skin-coloured blob, like a hand or a
+// microphone) over most of the mouth and `far_start_fraction` of the start shapes are off by 8-16
+// px: samples the descent is not trained on (`verifier_only`; occluded ones `lips_hidden`), from
+// which the regressor learns to say when it has not found the lips.
 struct LipDataOptions {
   int images = 400;
   std::uint64_t first_identity = 1000;
@@ -98,6 +133,9 @@ struct LipDataOptions {
   double pixel_noise = 1.0;
   double jitter_mm = 1.0;
   double jitter_deg = 1.0;
+  bool vary_appearance = false;
+  double occluded_fraction = 0.0;
+  double far_start_fraction = 0.0;
 };
 std::vector<LipTrainingSample> RenderLipTrainingSamples(const FaceModel& generic,
                                                         const LipDataOptions& options);

@@ -105,6 +105,24 @@ Result<PersonalizeResult> Personalize(const FaceModel& generic,
                                       const std::vector<Eigen::Vector3d>& depth_points,
                                       const PersonalizeOptions& options);
 
+// Re-picks `face`'s lip landmark vertices so that they project where `regressor` finds the lips
+// in the neutral colour frames (under face.camera_from_model): per landmark, the front-facing
+// vertex of the same part (upper lip, lower lip, skin) whose projection is nearest the regressed
+// point, if within `max_px`. A real person's lip outline is not where the generic model's landmark
+// vertices put it; without this the tracker explains the difference with expressions. Frames whose
+// confidence is below kMinLipConfidence are left out. Returns the landmarks moved (0 when no frame
+// found the lips).
+class LipRegressor;
+struct LandmarkAdaptation {
+  int frames_used = 0;
+  int moved = 0;
+  double mean_offset_px = 0.0;    // Regressed point to the original vertex's projection, mean.
+  double mean_residual_px = 0.0;  // ... to the chosen vertex's projection, mean.
+};
+LandmarkAdaptation AdaptLandmarks(LipRegressor& regressor, const std::vector<RgbdFrame>& frames,
+                                  const CameraIntrinsics& k, PersonalFace* face,
+                                  double max_px = 6.0);
+
 // Deformation transfer (Sumner & Popovic 2004) for meshes that share the triangulation: the
 // deformation gradients of `source_neutral` -> `source_neutral + source_deltas[k]` per triangle
 // (with the fourth, normal-offset vertex) are imposed on `target_neutral` in the least-squares

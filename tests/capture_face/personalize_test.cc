@@ -1,0 +1,108 @@
+// Personalisation's non-rigid refinement of b0 (personalize.h, RefineNeutral) on a face of known
+// shape that the identity model cannot represent, and the median-depth noise estimate.
+#include "facecast/capture/face/personalize.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "facecast/capture/face/face_generator.h"
+#include "facecast/capture/face/synthetic_camera.h"
+
+namespace facecast::capture::face {
+namespace {
+
+const FaceModel& Generic() {
+  static const FaceModel model = GenerateFaceModel();
+  return model;
+}
+
+SyntheticCameraOptions Clean() {
+  SyntheticCameraOptions o;
+  o.depth_noise_mm = o.grazing_cos = o.dropout = o.light_variation = o.image_noise = 0.0;
+  return o;
+}
+
+// A face the identity model cannot represent (avatar 7 plus a 3 mm bump on the chin and a
+// 2 mm dent in one cheek, both outside the identity span): the refinement brings b0 to the depth
+// noise and to the true surface, which the identity fit alone does not.
+TEST(Personalize, RefinementReachesAFaceOutsideTheIdentityModel) {
+  FaceModel truth = MakeAvatar(Generic(), 7);
+  const Eigen::Vector3f mouth = MouthCentre(truth);
+  auto bump = [&](const Eigen::Vector3f& p) {
+    const Eigen::Vector3f chin = mouth + Eigen::Vector3f(0.0f, -0.035f, 0.0f);
+    const Eigen::Vector3f cheek = mouth + Eigen::Vector3f(0.035f, 0.01f, 0.0f);
+    const Eigen::Vector2f dc = (p - chin).head<2>(), dk = (p - cheek).head<2>();
+    return 0.003f * std::exp(-dc.squaredNorm() / (2 * 0.008f * 0.008f)) -
+           0.002f * std::exp(-dk.squaredNorm() / (2 * 0.01f * 0.01f));
+  };
+  for (int v = 0; v < truth.neutral.vertex_count(); ++v) {
+    if (truth.neutral.normals[v].z() > 0.3f)
+      truth.neutral.positions[v] += bump(truth.neutral.positions[v]) * truth.neutral.normals[v];
+  }
+  ComputeNormals(truth.neutral.positions, truth.neutral.indices, &truth.neutral.normals);
+  SyntheticCamera camera(truth, SyntheticCameraOptions{});
+  std::vector<RgbdFrame> frames(10);
+  for (int f = 0; f < 10; ++f)
+    camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &frames[f]);
+  const auto points = DepthPoints(frames, camera.intrinsics());
+  const double noise = MedianDepthNoise(frames, camera.intrinsics());
+  PersonalizeOptions rigid_span;
+  rigid_span.refine.rounds = 0;
+  Result<PersonalizeResult> plain = Personalize(Generic(), points, rigid_span);
+  Result<PersonalizeResult> refined = Personalize(Generic(), points, PersonalizeOptions{});
+  ASSERT_TRUE(plain.ok()) << plain.message();
+  ASSERT_TRUE(refined.ok()) << refined.message();
+  EXPECT_EQ(plain->neutral_residual_m, plain->identity_residual_m);
+  EXPECT_GT(refined->refined_vertices, 500);
+  // Distance of the seen vertices (the bumps' neighbourhood) from the true surface along its normal
+  // (the depth says nothing about sliding along it), camera frame.
+  auto error = [&](const PersonalFace& face) {
+    double sum = 0.0;
+    int n = 0;
+    for (int v = 0; v < truth.neutral.vertex_count(); ++v) {
+      if (truth.parts[v] == VertexPart::kMouthInterior || truth.neutral.normals[v].z() < 0.5f ||
+          std::abs(bump(truth.neutral.positions[v])) < 0.0005f) {
+        continue;
+      }
+      const Eigen::Vector3f p = camera.CameraFromModel() * truth.neutral.positions[v];
+      const Eigen::Vector3f normal = camera.CameraFromModel().linear() * truth.neutral.normals[v];
+      sum += std::abs(normal.dot(face.camera_from_model * face.model.neutral.positions[v] - p));
+      ++n;
+    }
+    EXPECT_GT(n, 50);
+    return sum / std::max(n, 1);
+  };
+  const double e_plain = error(plain->face), e_refined = error(refined->face);
+  std::printf(
+      "refinement: residual %.3f -> %.3f mm (median depth noise %.3f mm); bump region %.3f -> "
+      "%.3f mm from the truth\n",
+      1000 * plain->neutral_residual_m, 1000 * refined->neutral_residual_m, 1000 * noise,
+      1000 * e_plain, 1000 * e_refined);
+  EXPECT_GT(noise, 0.1e-3);
+  EXPECT_LT(noise, 0.5e-3);
+  EXPECT_GT(plain->neutral_residual_m, 1.25 * noise) << "the bumps are outside the identity span";
+  EXPECT_LT(refined->neutral_residual_m, 1.2 * noise);
+  EXPECT_LT(e_refined, 0.5 * e_plain);
+  // Noise-free frames have no noise to estimate.
+  SyntheticCamera clean(truth, Clean());
+  std::vector<RgbdFrame> still(3);
+  for (int f = 0; f < 3; ++f) clean.Render({}, Eigen::Isometry3f::Identity(), 0.0, &still[f]);
+  EXPECT_LT(MedianDepthNoise(still, clean.intrinsics()), 1e-6);
+}
+
+TEST(Personalize, RefinementOptionsAreChecked) {
+  PersonalizeOptions o;
+  std::string why;
+  EXPECT_TRUE(o.IsValid(&why));
+  o.refine.rounds = -1;
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_NE(why.find("refine rounds"), std::string::npos) << why;
+  o.refine.rounds = 3;
+  o.refine.smoothness_last = 0.0;
+  EXPECT_FALSE(o.IsValid(&why));
+}
+
+}  // namespace
+}  // namespace facecast::capture::face
