@@ -1,6 +1,7 @@
 // The lip regressor's confidence (lip_regressor.h): trained on varied appearance with occluded
 // lips and far-off starts, it says "found" on held-out faces it has not seen and "not found" when
-// the lips are hidden; Predict stays allocation-free and the confidence survives Save/Load.
+// the lips are hidden; Predict stays allocation-free and the confidence survives Save/Load; the
+// tracker flags a frame fitted without lips kLipsNotFound.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -11,6 +12,7 @@
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/synthetic_camera.h"
+#include "facecast/capture/face/tracker.h"
 
 namespace facecast::capture::face {
 namespace {
@@ -83,6 +85,46 @@ TEST(LipConfidence, FindsUnseenFacesAndNotHiddenLips) {
   const long before = facecast::testing::AllocationCount();
   for (int i = 0; i < 5; ++i) (*back)->Predict(visible[i].color, visible[i].start, &b);
   EXPECT_EQ(facecast::testing::AllocationCount() - before, 0);
+}
+
+TEST(LipConfidence, TheCommittedRegressorSaysWhenTheLipsAreHidden) {
+  const std::filesystem::path sdm =
+      std::filesystem::path(FACECAST_TEST_SOURCE_DIR) / "assets/face/facecast_lips.sdm";
+  Result<std::unique_ptr<LipRegressor>> reg = LipRegressor::Load(sdm);
+  ASSERT_TRUE(reg.ok()) << reg.message();
+  ASSERT_TRUE((*reg)->has_verifier()) << sdm << " has no confidence: retrain it (README)";
+  LipDataOptions test;
+  test.images = 40;
+  test.first_identity = 555000;
+  test.starts_per_image = 1;
+  test.vary_appearance = true;
+  const Figures v = Evaluate(**reg, RenderLipTrainingSamples(Generic(), test));
+  test.occluded_fraction = 1.0;
+  const Figures o = Evaluate(**reg, RenderLipTrainingSamples(Generic(), test));
+  std::printf("committed: visible %.2f px, found %.0f %%; occluded found %.0f %%\n", v.error_px,
+              100 * v.found, 100 * o.found);
+  EXPECT_GT(v.found, 0.85);
+  EXPECT_LT(o.found, 0.1);
+  EXPECT_LT(v.error_px, 4.0);
+}
+
+TEST(LipConfidence, TrackerFlagsAFrameWithoutLips) {
+  const FaceModel avatar = MakeAvatar(Generic(), 3);
+  SyntheticCamera camera(avatar, SyntheticCameraOptions{});
+  auto tracker = FaceTracker::Create(avatar, camera.intrinsics(), NominalCameraFromModel(avatar),
+                                     TrackerOptions{});
+  ASSERT_TRUE(tracker.ok()) << tracker.message();
+  RgbdFrame frame;
+  camera.Render({}, Eigen::Isometry3f::Identity(), 0.0, &frame);
+  (*tracker)->LockPose(frame);
+  TrackResult r;
+  (*tracker)->Track(frame, &camera.landmarks(), &r);
+  EXPECT_EQ(r.flags & kLipsNotFound, 0);
+  EXPECT_GT(r.landmark_rms_px, 0.0);
+  (*tracker)->Track(frame, nullptr, &r);
+  EXPECT_NE(r.flags & kLipsNotFound, 0);
+  EXPECT_EQ(r.landmark_rms_px, 0.0);
+  EXPECT_GT(r.confidence, 0.0);  // Depth alone still tracks.
 }
 
 }  // namespace

@@ -274,6 +274,7 @@ int RunTrack(int argc, char** argv) {
   std::vector<Eigen::Vector2f> start, marks;
   bool locked = false;
   int skipped = 0;
+  int lips_not_found = 0;
   double seconds = 0.0;
   const int n = (*reader)->frame_count();
   for (int i = 0; i < n; ++i) {
@@ -296,12 +297,13 @@ int RunTrack(int argc, char** argv) {
     const std::vector<Eigen::Vector2f>* landmarks = nullptr;
     if (regressor) {
       (*tracker)->ProjectLandmarks(result.x, &start);
-      regressor->Predict(frame.color, start, &marks);
-      landmarks = &marks;
+      // Lips not found: depth alone for this frame (the result's flags say kLipsNotFound).
+      if (regressor->Predict(frame.color, start, &marks) >= kMinLipConfidence) landmarks = &marks;
     }
     if (oracle_landmarks && static_cast<std::size_t>(i) < truth_marks.size())
       landmarks = &truth_marks[i];
     (*tracker)->Track(frame, landmarks, &result);
+    if (result.flags & kLipsNotFound) ++lips_not_found;
     seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     std::vector<double> row = {frame.time_s};
     for (int c = kFirstLowerChannel; c < kChannelCount; ++c) row.push_back(result.weights[c]);
@@ -328,6 +330,9 @@ int RunTrack(int argc, char** argv) {
   const int tracked = n - skipped;
   std::fprintf(stderr, "track: wrote %s: %d frames tracked, %d skipped, %.3f ms per frame\n",
                out.c_str(), tracked, skipped, tracked > 0 ? 1000.0 * seconds / tracked : 0.0);
+  if (regressor || oracle_landmarks)
+    std::fprintf(stderr, "track: lips not found (depth alone) in %d of %d frames\n", lips_not_found,
+                 tracked);
   ReportAccuracy(std::filesystem::path(sequence) / "truth.csv", times, estimates);
   if (!plot_path.empty()) {
     if (Status s =

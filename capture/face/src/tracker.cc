@@ -250,6 +250,7 @@ void FaceTracker::Track(const RgbdFrame& frame, const std::vector<Eigen::Vector2
       samples_.empty() ? 0.0 : static_cast<double>(associated) / samples_.size();
   const double quality = std::exp(-rms / (3.0 * options_.depth_sigma_m));
   out->confidence = std::clamp(fraction * (0.5 + 0.5 * quality), 0.0, 1.0);
+  out->flags = use_landmarks ? 0 : kLipsNotFound;
   if (associated == 0) {
     x_ = previous;
     out->x = previous;

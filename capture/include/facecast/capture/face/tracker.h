@@ -28,6 +28,7 @@
 #include "facecast/capture/face/icp.h"
 #include "facecast/capture/face/rgbd.h"
 #include "facecast/shared/channels.h"
+#include "facecast/shared/frame.h"
 
 namespace facecast::capture::face {
 
@@ -56,6 +57,9 @@ struct TrackResult {
   double confidence = 0.0;       // In [0, 1]: associated fraction x residual quality.
   int associated = 0;            // Samples with a depth partner in the last step.
   int qp_iterations = 0;         // Active-set steps, summed over the Gauss-Newton steps.
+  // FrameFlag bits (shared/frame.h) for the frame: kLipsNotFound when it was fitted without lip
+  // landmarks (none given, e.g. the regressor's confidence was below kMinLipConfidence).
+  std::uint8_t flags = 0;
 };
 
 // The nominal headset pose: the camera `distance_m` in front of the model's mouth centre on +Z,
@@ -74,7 +78,8 @@ class FaceTracker {
   // result as the camera pose and re-selects the samples visible from it.
   IcpResult LockPose(const RgbdFrame& frame);
 
-  // One frame. `landmarks` (pixels, model.landmarks order) may be null. Never fails on content: a
+  // One frame. `landmarks` (pixels, model.landmarks order) may be null: the lips were not found,
+  // the fit runs on depth alone and out->flags has kLipsNotFound. Never fails on content: a
   // frame without usable depth gives confidence 0 and keeps the previous weights.
   void Track(const RgbdFrame& frame, const std::vector<Eigen::Vector2f>* landmarks,
              TrackResult* out);
