@@ -84,6 +84,9 @@ TEST(Personalize, RefinementReachesAFaceOutsideTheIdentityModel) {
   EXPECT_LT(noise, 0.5e-3);
   EXPECT_GT(plain->neutral_residual_m, 1.25 * noise) << "the bumps are outside the identity span";
   EXPECT_LT(refined->neutral_residual_m, 1.2 * noise);
+  EXPECT_LT(refined->neutral_robust_residual_m, 1.2 * noise);
+  EXPECT_LT(refined->neutral_robust_residual_m, plain->neutral_robust_residual_m);
+  EXPECT_EQ(plain->neutral_robust_residual_m, plain->identity_robust_residual_m);
   EXPECT_LT(e_refined, 0.5 * e_plain);
   // Noise-free frames have no noise to estimate.
   SyntheticCamera clean(truth, Clean());

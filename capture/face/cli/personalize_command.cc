@@ -109,6 +109,10 @@ int RunPersonalize(int argc, char** argv) {
       "depth's own noise %.3f mm)\n",
       result->neutral_residual_m * 1000.0, result->identity_residual_m * 1000.0,
       result->refined_vertices, MedianDepthNoise(neutral, (*reader)->intrinsics()) * 1000.0);
+  std::printf(
+      "neutral residual, robust (median |r| / 0.6745, blind to outliers): %.3f mm (identity "
+      "fit %.3f mm)\n",
+      result->neutral_robust_residual_m * 1000.0, result->identity_robust_residual_m * 1000.0);
   if (adapt_landmarks && !result->face.model.landmarks.empty()) {
     if (regressor_path.empty()) regressor_path = DefaultLipRegressorPath();
     if (regressor_path.empty()) {

@@ -184,19 +184,31 @@ void FrontTargets(const FaceModel& m, const std::vector<Eigen::Vector3f>& positi
 // RMS point-to-plane distance of the depth points `q` (model frame) to their nearest front vertex
 // of `positions`, within `max_distance`; `count` the matches.
 double PointToPlaneRms(const FaceModel& m, const std::vector<Eigen::Vector3f>& positions,
-                       const std::vector<Eigen::Vector3d>& q, double max_distance, int* count) {
+                       const std::vector<Eigen::Vector3d>& q, double max_distance, int* count,
+                       double* robust_sigma = nullptr) {
   std::vector<Eigen::Vector3d> points, normals;
   std::vector<int> vertex;
   FrontTargets(m, positions, &points, &normals, &vertex);
   PointToPlaneIcp nearest(points, normals, max_distance);
   double sum = 0.0;
   *count = 0;
+  std::vector<double> magnitude;
   for (const Eigen::Vector3d& p : q) {
     const int t = nearest.Nearest(p, max_distance);
     if (t < 0) continue;
     const double r = normals[t].dot(points[t] - p);
     sum += r * r;
     ++*count;
+    if (robust_sigma != nullptr) magnitude.push_back(std::abs(r));
+  }
+  if (robust_sigma != nullptr) {
+    // median |r| / 0.6745: the sigma of the bulk, blind to a few outliers (unlike the RMS).
+    *robust_sigma = 0.0;
+    if (!magnitude.empty()) {
+      std::nth_element(magnitude.begin(), magnitude.begin() + magnitude.size() / 2,
+                       magnitude.end());
+      *robust_sigma = magnitude[magnitude.size() / 2] / 0.6745;
+    }
   }
   return *count > 0 ? std::sqrt(sum / *count) : 0.0;
 }
@@ -215,7 +227,9 @@ NeutralRefinement RefineNeutral(const FaceModel& model, const std::vector<Eigen:
   q.reserve(depth_points.size());
   for (const Eigen::Vector3d& p : depth_points) q.push_back(model_from_camera * p);
   int count = 0;
-  out.rmse_before_m = PointToPlaneRms(model, shape, q, options.max_distance_m, &count);
+  out.rmse_before_m =
+      PointToPlaneRms(model, shape, q, options.max_distance_m, &count, &out.robust_before_m);
+  out.robust_after_m = out.robust_before_m;
   out.rmse_after_m = out.rmse_before_m;
   out.correspondences = count;
   if (options.rounds == 0 || nv == 0) return out;
@@ -351,7 +365,8 @@ NeutralRefinement RefineNeutral(const FaceModel& model, const std::vector<Eigen:
       const int v = free_vertices[i];
       out.positions[v] = shape[v] + d.segment<3>(3 * i).cast<float>();
     }
-    out.rmse_after_m = PointToPlaneRms(model, out.positions, q, options.max_distance_m, &count);
+    out.rmse_after_m = PointToPlaneRms(model, out.positions, q, options.max_distance_m, &count,
+                                       &out.robust_after_m);
     out.correspondences = count;
     FACECAST_LOG_INFO(
         "personalize: refinement round %d (smoothness %.3g, %d free vertices): %.3f mm over %d "
@@ -453,6 +468,8 @@ Result<PersonalizeResult> Personalize(const FaceModel& generic,
         RefineNeutral(generic, shape, model_from_camera, depth_points, options.refine);
     result.identity_residual_m = refined.rmse_before_m;
     result.neutral_residual_m = refined.rmse_after_m;
+    result.identity_robust_residual_m = refined.robust_before_m;
+    result.neutral_robust_residual_m = refined.robust_after_m;
     result.refined_vertices = options.refine.rounds > 0 ? refined.vertices_seen : 0;
     shape = std::move(refined.positions);
   }

@@ -54,8 +54,12 @@ struct NeutralRefinement {
   std::vector<Eigen::Vector3f> positions;  // The refined shape.
   double rmse_before_m = 0.0;  // RMS point-to-plane distance of the depth points, before ...
   double rmse_after_m = 0.0;   // ... and after (correspondences of the refined shape).
-  int correspondences = 0;     // Depth points matched to the refined shape.
-  int vertices_seen = 0;       // Vertices with at least one depth point.
+  // The same as robust sigmas, median |distance| / 0.6745: the bulk of the points, not the few
+  // outliers (holes' edges, what the model has and the person not) that dominate an RMS.
+  double robust_before_m = 0.0;
+  double robust_after_m = 0.0;
+  int correspondences = 0;  // Depth points matched to the refined shape.
+  int vertices_seen = 0;    // Vertices with at least one depth point.
 };
 
 // Refines `shape` (the vertices of `model`'s mesh; parts and triangles from `model`) so that the
@@ -86,7 +90,9 @@ struct PersonalizeResult {
   // refinement (equal when there is none): what the tracker will see on a neutral frame.
   double identity_residual_m = 0.0;
   double neutral_residual_m = 0.0;
-  int refined_vertices = 0;  // Vertices the refinement saw depth on.
+  double identity_robust_residual_m = 0.0;  // Robust sigma (median |r| / 0.6745), before ...
+  double neutral_robust_residual_m = 0.0;   // ... and after the refinement.
+  int refined_vertices = 0;                 // Vertices the refinement saw depth on.
 };
 
 // Depth points (camera frame, metres) of the valid pixels of `frames`, per-pixel median over the
