@@ -4,9 +4,13 @@
 #include <Eigen/LU>
 #include <Eigen/SparseCholesky>
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <limits>
+#include <memory>
 #include <string_view>
 
+#include "closest_point.h"
 #include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/tracker.h"
 #include "facecast/shared/binary_io.h"
@@ -181,25 +185,83 @@ void FrontTargets(const FaceModel& m, const std::vector<Eigen::Vector3f>& positi
   }
 }
 
-// RMS point-to-plane distance of the depth points `q` (model frame) to their nearest front vertex
-// of `positions`, within `max_distance`; `count` the matches.
+// The mesh's surface near a point: the nearest front-facing vertex (FrontTargets, a grid), then
+// the closest point on the triangles around it. Point-to-plane against the vertex alone is biased
+// by the mesh's own spacing where the surface curves (lips, nostrils); against the triangle it is
+// not.
+class SurfaceProjector {
+ public:
+  SurfaceProjector(const FaceModel& m, const std::vector<Eigen::Vector3f>& positions,
+                   double max_distance)
+      : positions_(positions), indices_(m.neutral.indices), max_distance_(max_distance) {
+    std::vector<Eigen::Vector3d> points, normals;
+    FrontTargets(m, positions, &points, &normals, &vertex_);
+    nearest_ =
+        std::make_unique<PointToPlaneIcp>(std::move(points), std::move(normals), max_distance);
+    triangles_.resize(positions.size());
+    const int nt = static_cast<int>(indices_.size() / 3);
+    for (int t = 0; t < nt; ++t) {
+      bool interior = false;
+      for (int e = 0; e < 3; ++e)
+        interior = interior || m.parts[indices_[3 * t + e]] == VertexPart::kMouthInterior;
+      if (interior) continue;
+      for (int e = 0; e < 3; ++e) triangles_[indices_[3 * t + e]].push_back(t);
+    }
+  }
+  struct Hit {
+    std::array<int, 3> vertex{};
+    Eigen::Vector3d weight = Eigen::Vector3d::Zero();
+    Eigen::Vector3d normal = Eigen::Vector3d::Zero();  // Of the triangle, unit.
+    double residual = 0.0;                             // normal . (surface point - p).
+  };
+  bool Project(const Eigen::Vector3d& p, Hit* hit) const {
+    const int t0 = nearest_->Nearest(p, max_distance_);
+    if (t0 < 0) return false;
+    double best = std::numeric_limits<double>::infinity();
+    for (int t : triangles_[vertex_[t0]]) {
+      const int i0 = static_cast<int>(indices_[3 * t]), i1 = static_cast<int>(indices_[3 * t + 1]),
+                i2 = static_cast<int>(indices_[3 * t + 2]);
+      const Eigen::Vector3d a = positions_[i0].cast<double>(), b = positions_[i1].cast<double>(),
+                            c = positions_[i2].cast<double>();
+      const Eigen::Vector3d n = (b - a).cross(c - a);
+      if (n.squaredNorm() < 1e-20) continue;
+      const Eigen::Vector3d w = ClosestBarycentric(p, a, b, c);
+      const Eigen::Vector3d q = w[0] * a + w[1] * b + w[2] * c;
+      const double d2 = (q - p).squaredNorm();
+      if (d2 >= best) continue;
+      best = d2;
+      hit->vertex = {i0, i1, i2};
+      hit->weight = w;
+      hit->normal = n.normalized();
+      hit->residual = hit->normal.dot(q - p);
+    }
+    return best < max_distance_ * max_distance_;
+  }
+
+ private:
+  const std::vector<Eigen::Vector3f>& positions_;
+  const std::vector<std::uint32_t>& indices_;
+  double max_distance_;
+  std::vector<int> vertex_;
+  std::unique_ptr<PointToPlaneIcp> nearest_;
+  std::vector<std::vector<int>> triangles_;
+};
+
+// RMS point-to-plane distance of the depth points `q` (model frame) to the surface of
+// `positions` (SurfaceProjector), within `max_distance`; `count` the matches.
 double PointToPlaneRms(const FaceModel& m, const std::vector<Eigen::Vector3f>& positions,
                        const std::vector<Eigen::Vector3d>& q, double max_distance, int* count,
                        double* robust_sigma = nullptr) {
-  std::vector<Eigen::Vector3d> points, normals;
-  std::vector<int> vertex;
-  FrontTargets(m, positions, &points, &normals, &vertex);
-  PointToPlaneIcp nearest(points, normals, max_distance);
+  const SurfaceProjector surface(m, positions, max_distance);
   double sum = 0.0;
   *count = 0;
   std::vector<double> magnitude;
+  SurfaceProjector::Hit hit;
   for (const Eigen::Vector3d& p : q) {
-    const int t = nearest.Nearest(p, max_distance);
-    if (t < 0) continue;
-    const double r = normals[t].dot(points[t] - p);
-    sum += r * r;
+    if (!surface.Project(p, &hit)) continue;
+    sum += hit.residual * hit.residual;
     ++*count;
-    if (robust_sigma != nullptr) magnitude.push_back(std::abs(r));
+    if (robust_sigma != nullptr) magnitude.push_back(std::abs(hit.residual));
   }
   if (robust_sigma != nullptr) {
     // median |r| / 0.6745: the sigma of the bulk, blind to a few outliers (unlike the RMS).
@@ -275,10 +337,14 @@ NeutralRefinement RefineNeutral(const FaceModel& model, const std::vector<Eigen:
   }
   constexpr double kTwin = 1e3;
 
-  std::vector<Eigen::Vector3d> points, normals;
-  std::vector<int> vertex;
-  std::vector<Eigen::Matrix3d> a(nv);
+  std::vector<char> seen(nv, 0);
   std::vector<Eigen::Vector3d> b(nv);
+  struct Term {
+    std::array<int, 3> vertex;
+    Eigen::Vector3d weight;
+    Eigen::Vector3d normal;
+  };
+  std::vector<Term> terms;
   // The unknowns: the vertices that see depth in the first round and kFreeRings rings around them;
   // the rest keep d = 0 and are the boundary condition of the smoothness term (which keeps the
   // system small: a few thousand vertices instead of the whole head).
@@ -289,23 +355,28 @@ NeutralRefinement RefineNeutral(const FaceModel& model, const std::vector<Eigen:
     const double f = options.rounds > 1 ? static_cast<double>(round) / (options.rounds - 1) : 1.0;
     const double lambda =
         options.smoothness_first * std::pow(options.smoothness_last / options.smoothness_first, f);
-    FrontTargets(model, out.positions, &points, &normals, &vertex);
-    PointToPlaneIcp nearest(points, normals, options.max_distance_m);
-    std::fill(a.begin(), a.end(), Eigen::Matrix3d::Zero());
+    const SurfaceProjector surface(model, out.positions, options.max_distance_m);
+    std::fill(seen.begin(), seen.end(), 0);
     std::fill(b.begin(), b.end(), Eigen::Vector3d::Zero());
-    // Residual n^T (x_v + d_v - q), x the unrefined shape: the normal equations in d directly, so
-    // the regulariser always measures the whole displacement from the identity fit.
+    terms.clear();
+    // Residual n^T (sum_i w_i (x_i + d_i) - q) on the closest triangle, x the unrefined shape: the
+    // normal equations in d directly, so the regulariser always measures the whole displacement
+    // from the identity fit.
+    SurfaceProjector::Hit hit;
     for (const Eigen::Vector3d& p : q) {
-      const int t = nearest.Nearest(p, options.max_distance_m);
-      if (t < 0) continue;
-      const int v = vertex[t];
-      const Eigen::Vector3d& n = normals[t];
-      a[v] += n * n.transpose();
-      b[v] += n * n.dot(p - shape[v].cast<double>());
+      if (!surface.Project(p, &hit)) continue;
+      Eigen::Vector3d x = Eigen::Vector3d::Zero();
+      for (int i = 0; i < 3; ++i) x += hit.weight[i] * shape[hit.vertex[i]].cast<double>();
+      const double c = hit.normal.dot(p - x);
+      for (int i = 0; i < 3; ++i) {
+        b[hit.vertex[i]] += hit.weight[i] * c * hit.normal;
+        if (hit.weight[i] > 0.0) seen[hit.vertex[i]] = 1;
+      }
+      terms.push_back({hit.vertex, hit.weight, hit.normal});
     }
     if (round == 0) {
       std::vector<char> in(nv, 0);
-      for (int v = 0; v < nv; ++v) in[v] = !a[v].isZero(0.0);
+      for (int v = 0; v < nv; ++v) in[v] = seen[v];
       for (int ring = 0; ring < kFreeRings; ++ring) {
         std::vector<char> grown = in;
         for (int v = 0; v < nv; ++v) {
@@ -327,11 +398,23 @@ NeutralRefinement RefineNeutral(const FaceModel& model, const std::vector<Eigen:
     triplets.clear();
     out.vertices_seen = 0;
     for (int i = 0; i < nf; ++i) {
-      const Eigen::Matrix3d& av = a[free_vertices[i]];
-      if (!av.isZero(0.0)) ++out.vertices_seen;
-      for (int r = 0; r < 3; ++r) {
-        for (int c = 0; c < 3; ++c) triplets.emplace_back(3 * i + r, 3 * i + c, av(r, c));
-        triplets.emplace_back(3 * i + r, 3 * i + r, options.anchor);
+      if (seen[free_vertices[i]]) ++out.vertices_seen;
+      for (int r = 0; r < 3; ++r) triplets.emplace_back(3 * i + r, 3 * i + r, options.anchor);
+    }
+    for (const Term& t : terms) {
+      const Eigen::Matrix3d nn = t.normal * t.normal.transpose();
+      for (int i = 0; i < 3; ++i) {
+        const int fi = free_index[t.vertex[i]];
+        if (fi < 0) continue;
+        for (int j = 0; j < 3; ++j) {
+          const int fj = free_index[t.vertex[j]];
+          if (fj < 0) continue;
+          const double w = t.weight[i] * t.weight[j];
+          if (w == 0.0) continue;
+          for (int r = 0; r < 3; ++r) {
+            for (int c = 0; c < 3; ++c) triplets.emplace_back(3 * fi + r, 3 * fj + c, w * nn(r, c));
+          }
+        }
       }
     }
     for (int k = 0; k < bilaplacian.outerSize(); ++k) {
@@ -356,9 +439,7 @@ NeutralRefinement RefineNeutral(const FaceModel& model, const std::vector<Eigen:
     k.setFromTriplets(triplets.begin(), triplets.end());
     Eigen::VectorXd rhs(3 * nf);
     for (int i = 0; i < nf; ++i) rhs.segment<3>(3 * i) = b[free_vertices[i]];
-    // Every 3x3 block is stored (zeros too), so the pattern is the same every round.
-    if (round == 0) solver.analyzePattern(k);
-    solver.factorize(k);
+    solver.compute(k);  // The data term's pattern changes with the correspondences.
     FACECAST_CHECK(solver.info() == Eigen::Success);
     const Eigen::VectorXd d = solver.solve(rhs);
     for (int i = 0; i < nf; ++i) {
