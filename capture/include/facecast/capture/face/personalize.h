@@ -46,7 +46,7 @@ struct RefineOptions {
   double smoothness_first = 30.0;
   double smoothness_last = 1.0;
   double anchor = 1e-4;  // Weight of ||d||^2 per vertex: keeps what the camera never sees in place.
-  double max_distance_m = 0.006;  // Depth point to nearest vertex, for a correspondence.
+  double max_distance_m = 0.006;  // Depth point to the surface, for a correspondence.
   bool IsValid(std::string* why) const;
 };
 
@@ -64,8 +64,9 @@ struct NeutralRefinement {
 
 // Refines `shape` (the vertices of `model`'s mesh; parts and triangles from `model`) so that the
 // depth points, mapped by `model_from_camera`, lie on it: Gauss-Newton rounds of point-to-plane
-// (nearest front-facing, non-interior vertex, its normal) plus smoothness of the displacement
-// field; vertices that are the same point in `model.neutral` (the lip line) stay together.
+// (the closest point on the triangles around the nearest front-facing, non-interior vertex, the
+// triangle's normal, barycentric weights) plus smoothness of the displacement field; vertices that
+// are the same point in `model.neutral` (the lip line) stay together.
 NeutralRefinement RefineNeutral(const FaceModel& model, const std::vector<Eigen::Vector3f>& shape,
                                 const Eigen::Isometry3d& model_from_camera,
                                 const std::vector<Eigen::Vector3d>& depth_points,
