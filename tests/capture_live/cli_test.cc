@@ -229,16 +229,26 @@ TEST_F(RunCli, LiveSessionMatchesTheTruthAsWellAsOfflineProcessing) {
   EXPECT_GT(live_err.rows, 250);  // ~7 s at 60 Hz.
   EXPECT_LT(replay_vs_live.upper_rmse, 1e-6);
   EXPECT_LT(replay_vs_live.lower_mae, 1e-6);
-  // Live within a quarter of the offline error (it maps with the latest camera frame, up to a frame
-  // period old, and a loaded machine drops some), and far below an uncalibrated map (~0.65).
-  EXPECT_LT(live_err.upper_rmse, 1.25 * offline_err.upper_rmse + 0.01);
-  EXPECT_LT(live_err.lower_mae, 1.25 * offline_err.lower_mae + 0.01);
+  // Live near the offline error: it maps with the latest camera frame (up to a frame period old)
+  // and tracks only the frames its camera thread gets to on this loaded machine (run.out counts
+  // them; 20-30 of 30 per second here, fewer under heavy load), while offline tracks every frame.
+  EXPECT_LT(live_err.upper_rmse, 1.5 * offline_err.upper_rmse + 0.02) << out;
+  EXPECT_LT(live_err.lower_mae, 1.5 * offline_err.lower_mae + 0.02) << out;
   EXPECT_LT(live_err.upper_rmse, 0.3);
   EXPECT_LT(live_err.lower_mae, 0.15);
-  // The recorded RGB-D sequence is one `track` reads.
-  EXPECT_EQ(
+  // The whole session re-evaluated offline from its recording: track the recorded RGB-D sequence,
+  // map the recorded strain with that lower face.
+  ASSERT_EQ(
       Sh(Capture("track --face face.model --sequence rec/rgbd --out rec_b.csv >/dev/null 2>&1")),
       0);
+  ASSERT_EQ(Sh(Capture("map --model user.model --calibration w1.calib --recording rec/strain.csv "
+                       "--lower-face rec_b.csv --out reevaluated.csv >/dev/null 2>&1")),
+            0);
+  const Errors reevaluated = Compare(dir_ / "reevaluated.csv", dir_ / "truth.csv", 1.0);
+  std::printf("re-evaluated from the recording: upper RMSE %.4f, lower MAE %.4f\n",
+              reevaluated.upper_rmse, reevaluated.lower_mae);
+  EXPECT_LT(reevaluated.upper_rmse, 1.25 * live_err.upper_rmse + 0.01);
+  EXPECT_LT(reevaluated.lower_mae, 1.25 * live_err.lower_mae + 0.01);
 }
 
 // With the head pose datagram built in (the "live-io" work), the pose reaches the frames.

@@ -96,6 +96,7 @@ struct LiveSession::Impl {
   // --record.
   bool recording = false;
   strain::Recording raw;                           // Strain thread only.
+  std::atomic<std::int64_t> first_device_us{-1};   // Of the first recorded strain sample.
   std::unique_ptr<face::SequenceWriter> sequence;  // Camera thread only.
   CsvWriter coefficients{[] {
     std::vector<std::string> h = {"t"};
@@ -198,6 +199,9 @@ void LiveSession::Impl::StrainLoop() {
     if (recording) {
       const double t = sample.device_time_us * 1e-6;
       if (raw.time_s.empty() || t > raw.time_s.back()) {
+        if (raw.time_s.empty())
+          first_device_us.store(static_cast<std::int64_t>(sample.device_time_us),
+                                std::memory_order_release);
         raw.time_s.push_back(t);
         raw.volts.push_back(sample.volts);
         raw.lower.push_back(b);
@@ -260,8 +264,14 @@ void LiveSession::Impl::CameraLoop() {
     state.track_ns = t1 - t0;
     tracking.Store(state);
     camera_frames.fetch_add(1, std::memory_order_relaxed);
-    if (sequence) {
-      frame.time_s = t1 * 1e-9;
+    // Recorded frames are stamped on the strain stream's clock, counted from the recording's first
+    // strain sample (as `map --lower-face` counts a track's times), so that `track` of the
+    // recorded sequence lines up with the recorded strain. Frames before any strain are not kept.
+    MappedSample latest;
+    if (sequence && first_device_us.load(std::memory_order_acquire) >= 0 &&
+        mapped.Load(&latest) > 0) {
+      const double device_now_s = latest.device_time_us * 1e-6 + (t0 - latest.arrival_ns) * 1e-9;
+      frame.time_s = device_now_s - first_device_us.load(std::memory_order_relaxed) * 1e-6;
       if (Status w = sequence->Add(frame); !w.ok())
         std::fprintf(options.log, "run: recording a camera frame failed: %s\n",
                      w.message().c_str());
