@@ -214,7 +214,8 @@ int RunRun(int argc, char** argv) {
     std::thread prompts(PromptCalibration, calibrate_seconds / 11, std::cref(loop),
                         std::cref(done));
     auto recording = loop.RecordCalibration(
-        samples, std::chrono::milliseconds(static_cast<long>(calibrate_seconds * 1000 + 5000)));
+        samples, std::chrono::milliseconds(static_cast<long>(calibrate_seconds * 1000 + 5000)),
+        &g_stop);
     done.store(true);
     prompts.join();
     if (!recording.ok()) return Fail(argv[0], recording.message());

@@ -454,7 +454,8 @@ Result<std::unique_ptr<LiveSession>> LiveSession::Start(LiveInputs inputs,
 }
 
 Result<strain::Recording> LiveSession::RecordCalibration(std::size_t samples,
-                                                         std::chrono::milliseconds timeout) {
+                                                         std::chrono::milliseconds timeout,
+                                                         const std::atomic<bool>* cancel) {
   Impl& m = *impl_;
   m.calibration_volts.assign(samples, strain::GaugeVector::Zero());
   m.calibration_time.assign(samples, 0.0);
@@ -462,9 +463,10 @@ Result<strain::Recording> LiveSession::RecordCalibration(std::size_t samples,
   m.calibrating.store(true);
   const auto end = std::chrono::steady_clock::now() + timeout;
   while (m.calibration_count.load(std::memory_order_acquire) < samples &&
-         std::chrono::steady_clock::now() < end)
+         std::chrono::steady_clock::now() < end && !(cancel != nullptr && cancel->load()))
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   m.calibrating.store(false);
+  if (cancel != nullptr && cancel->load()) return Status::Error("calibration: interrupted");
   const std::size_t n = m.calibration_count.load(std::memory_order_acquire);
   if (n < samples) {
     return Status::Error("calibration: only " + std::to_string(n) + " of " +

@@ -143,8 +143,10 @@ class LiveSession {
 
   // Records the strain stream until `samples` have arrived (or `timeout`), frames flagged
   // kCalibrating meanwhile; the result is a recording of t and s0..s7 (what `calibrate` reads).
+  // `cancel` (may be null) ends it early with an error (SIGINT during --calibrate).
   Result<strain::Recording> RecordCalibration(std::size_t samples,
-                                              std::chrono::milliseconds timeout);
+                                              std::chrono::milliseconds timeout,
+                                              const std::atomic<bool>* cancel = nullptr);
   // Samples RecordCalibration has taken so far (any thread).
   std::size_t calibration_samples() const;
   // Switches the mapping to a new calibration (after --calibrate's fit).
