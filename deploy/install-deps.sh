@@ -6,9 +6,13 @@ set -euo pipefail
 packages=(
   # Toolchain
   g++ cmake ninja-build pkg-config ccache
+  # Style checks (tests/style): the formatter and linter the project is held to
+  clang-format clang-tidy
   # Libraries
   libeigen3-dev libopencv-dev libasio-dev libprotobuf-dev protobuf-compiler
   libtinygltf-dev nlohmann-json3-dev libstb-dev libglfw3-dev libglm-dev libsodium-dev
+  # RGB-D cameras (PrimeSense, Asus Xtion, Orbbec Astra) and .oni recordings through OpenNI2
+  libopenni2-dev
   # Tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
   # Headless GL for the viewer's tests and the demo's screenshot: Xvfb with Mesa's software renderer
