@@ -65,12 +65,8 @@ done
   --participant 100 --role subscribe --out "$out/viewer.token"
 
 step "3. participants 1 (A) and 2 (B) go live on their simulated headsets"
-# The head pose travels as pose datagrams when this build has them (capture/pose); else the heads
-# stay still and the frames say kHeadPoseLost.
-have_pose=0
-if "$bin/facecast-capture" simulate --live --strain udp://127.0.0.1:9 --pose udp://127.0.0.1:9 \
-  --duration 0.05 >/dev/null 2>&1; then have_pose=1; fi
-pose_flag() { [ $have_pose = 1 ] && echo "--pose udp://127.0.0.1:$((port + 6 + $1))" || true; }
+# Each headset's head pose travels as pose datagrams (capture/pose) to its `run`.
+pose_flag() { echo "--pose udp://127.0.0.1:$((port + 6 + $1))"; }
 publishers=()
 for id in 1 2; do
   name=$([ $id = 1 ] && echo A || echo B)

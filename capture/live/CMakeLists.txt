@@ -11,21 +11,14 @@ add_library(facecast_capture_live
 add_library(facecast::capture_live ALIAS facecast_capture_live)
 target_include_directories(facecast_capture_live PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/../include)
 target_link_libraries(facecast_capture_live
-  PUBLIC facecast::capture_strain facecast::capture_face facecast::shared
+  PUBLIC facecast::capture_strain facecast::capture_face facecast::capture_pose facecast::shared
   PRIVATE facecast_warnings)
 
 # `run` and the live simulator, registered with facecast-capture (capture/tools/command.h).
-add_library(facecast_capture_live_cli OBJECT cli/run_command.cc cli/simulate_live.cc
-  cli/live_io_sources.cc)
+add_library(facecast_capture_live_cli OBJECT cli/run_command.cc cli/simulate_live.cc)
 target_include_directories(facecast_capture_live_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../tools
   ${CMAKE_CURRENT_SOURCE_DIR}/cli)
 target_link_libraries(facecast_capture_live_cli
   PUBLIC facecast::capture_live facecast::client
   PRIVATE facecast_warnings)
 target_link_libraries(facecast-capture PRIVATE facecast_capture_live_cli)
-# The head pose datagram's library, when the tree has it (checked at generate time, so the order
-# of the parts does not matter).
-target_link_libraries(facecast_capture_live_cli
-  PRIVATE $<$<TARGET_EXISTS:facecast_capture_pose>:facecast_capture_pose>)
-target_compile_definitions(facecast_capture_live_cli
-  PRIVATE $<$<TARGET_EXISTS:facecast_capture_pose>:FACECAST_HAVE_CAPTURE_POSE=1>)

@@ -251,18 +251,11 @@ TEST_F(RunCli, LiveSessionMatchesTheTruthAsWellAsOfflineProcessing) {
   EXPECT_LT(reevaluated.lower_mae, 1.25 * live_err.lower_mae + 0.01);
 }
 
-// With the head pose datagram built in (the "live-io" work), the pose reaches the frames.
+// The head pose datagram (capture/pose) from the simulated headset reaches the frames.
 TEST_F(RunCli, HeadPoseReachesTheSession) {
   Prepare();
   if (HasFatalFailure()) return;
   const int strain_port = FreePort(), camera_port = FreePort(), pose_port = FreePort();
-  const std::string probe = Capture(
-      "run --model user.model --face face.model --token p1.token "
-      "--strain udp://127.0.0.1:0 --rgbd synthetic --pose "
-      "udp://127.0.0.1:1 --seconds 0.1 >probe.out 2>probe.err");
-  Sh(probe);
-  if (Slurp(dir_ / "probe.err").find("not built yet") != std::string::npos)
-    GTEST_SKIP() << "this build has no head pose datagram: " << Slurp(dir_ / "probe.err");
   auto token = protocol::ReadTokenFile(dir_ / "viewer.token");
   ASSERT_TRUE(token.ok()) << token.message();
   client::EngineOptions options;
@@ -360,20 +353,18 @@ TEST_F(RunCli, BadSourcesSayWhy) {
                " >bad.out 2>bad.err"));
     return Slurp(dir_ / "bad.err");
   };
-  // Without the serial reader in the build: "serial: not built yet"; with it, the device's error.
-  EXPECT_NE(
-      run("--strain serial:/dev/ttyFACECAST9 --rgbd synthetic:7").find("serial:/dev/ttyFACECAST9"),
-      std::string::npos);
+  const std::string udp = "udp://127.0.0.1:" + std::to_string(FreePort());
+  // No such board: the serial reader's reason, naming the device.
+  EXPECT_NE(run("--strain serial:/dev/ttyFACECAST9 --rgbd synthetic:7").find("/dev/ttyFACECAST9"),
+            std::string::npos);
   EXPECT_NE(run("--strain tcp://1.2.3.4:5 --rgbd synthetic:7").find("expected udp://HOST:PORT"),
             std::string::npos);
-  EXPECT_NE(run("--strain udp://127.0.0.1:0 --rgbd kinect").find("expected openni2"),
+  EXPECT_NE(run("--strain " + udp + " --rgbd kinect").find("expected openni2"), std::string::npos);
+  // No camera here: OpenNI2's own reason.
+  EXPECT_NE(run("--strain " + udp + " --rgbd openni2").find("--rgbd openni2: "), std::string::npos);
+  EXPECT_NE(run("--strain " + udp + " --rgbd synthetic --save x.calib").find("--save needs"),
             std::string::npos);
-  // No camera here: "not built yet" without OpenNI2 in the build, else OpenNI2's own reason.
-  EXPECT_NE(run("--strain udp://127.0.0.1:0 --rgbd openni2").find("--rgbd openni2: "),
-            std::string::npos);
-  EXPECT_NE(run("--strain udp://127.0.0.1:0 --rgbd synthetic --save x.calib").find("--save needs"),
-            std::string::npos);
-  EXPECT_NE(run("--strain udp://127.0.0.1:0 --rgbd synthetic --calibration nothere.calib")
+  EXPECT_NE(run("--strain " + udp + " --rgbd synthetic --calibration nothere.calib")
                 .find("nothere.calib"),
             std::string::npos);
 }

@@ -231,10 +231,10 @@ int main(int argc, char** argv) {
   in.model = trained->model;
   auto calibration = strain::CalibrateWearing(in.model, seq, strain::CalibrationOptions{});
   in.calibration = calibration->calibration;
-  StrainSpec spec;
-  spec.host = "127.0.0.1";
-  auto source = OpenStrainSource(spec, in.model.normalisation.bridge);
-  const std::string where = (*source)->Describe();
+  strain::StrainSourceSpec spec;
+  spec.host = "127.0.0.1";  // Port 0: an ephemeral one, named in the description.
+  auto source = strain::OpenStrainInput(spec, in.model.normalisation.bridge);
+  const std::string where = (*source)->description();
   in.strain = std::move(*source);
   in.face.model = face::GenerateFaceModel();
   in.face.camera_from_model = face::NominalCameraFromModel(in.face.model);

@@ -78,36 +78,6 @@ TEST(Doorbell, WakesTheWaiterAndTimesOut) {
   EXPECT_EQ(bell.value(), seen + 1);
 }
 
-TEST(Specs, StrainForms) {
-  auto udp = ParseStrainSpec("udp://127.0.0.1:9200");
-  ASSERT_TRUE(udp.ok()) << udp.message();
-  EXPECT_EQ(udp->kind, StrainSpec::Kind::kUdp);
-  EXPECT_EQ(udp->host, "127.0.0.1");
-  EXPECT_EQ(udp->port, 9200);
-  auto serial = ParseStrainSpec("serial:/dev/ttyACM0@230400");
-  ASSERT_TRUE(serial.ok()) << serial.message();
-  EXPECT_EQ(serial->kind, StrainSpec::Kind::kSerial);
-  EXPECT_EQ(serial->device, "/dev/ttyACM0");
-  EXPECT_EQ(serial->baud, 230400);
-  auto plain = ParseStrainSpec("serial:/dev/ttyUSB1");
-  ASSERT_TRUE(plain.ok());
-  EXPECT_EQ(plain->baud, 115200);
-  EXPECT_NE(ParseStrainSpec("tcp://1.2.3.4:5").message().find("expected udp://HOST:PORT"),
-            std::string::npos);
-  EXPECT_NE(ParseStrainSpec("serial:/dev/x@fast").message().find("baud rate"), std::string::npos);
-  EXPECT_FALSE(ParseStrainSpec("udp://localhost:9200").ok());  // Numeric IPv4 only.
-  EXPECT_FALSE(ParseStrainSpec("udp://127.0.0.1:70000").ok());
-}
-
-TEST(Specs, SerialWithoutAReaderSaysSo) {
-  RegisterSerialStrainFactory(nullptr);
-  auto spec = ParseStrainSpec("serial:/dev/ttyACM0");
-  ASSERT_TRUE(spec.ok());
-  auto source = OpenStrainSource(*spec, strain::BridgeConfig{});
-  ASSERT_FALSE(source.ok());
-  EXPECT_NE(source.message().find("serial: not built yet"), std::string::npos);
-}
-
 TEST(Specs, RgbdForms) {
   auto s = ParseRgbdSpec("synthetic:42@127.0.0.1:9300");
   ASSERT_TRUE(s.ok()) << s.message();
@@ -129,10 +99,11 @@ TEST(Specs, RgbdForms) {
   EXPECT_NE(ParseRgbdSpec("synthetic:abc").message().find("SEED"), std::string::npos);
   EXPECT_FALSE(ParseRgbdSpec("sequence:").ok());
   EXPECT_NE(ParseRgbdSpec("webcam").message().find("expected openni2"), std::string::npos);
-  RegisterOpenNi2Factory(nullptr);
-  auto camera = OpenRgbdSource(*oni);
+  // No such recording here: OpenNI2's own reason, prefixed with what was asked for.
+  auto camera = OpenRgbdSource(*ParseRgbdSpec("openni2:/nonexistent/take.oni"));
   ASSERT_FALSE(camera.ok());
-  EXPECT_NE(camera.message().find("not built yet"), std::string::npos);
+  EXPECT_NE(camera.message().find("--rgbd openni2:/nonexistent/take.oni: "), std::string::npos)
+      << camera.message();
   auto missing = OpenRgbdSource(*ParseRgbdSpec("sequence:/nonexistent/folder"));
   ASSERT_FALSE(missing.ok());
   EXPECT_NE(missing.message().find("/nonexistent/folder"), std::string::npos);

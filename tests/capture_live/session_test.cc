@@ -148,11 +148,11 @@ void Start(Running* r, bool broken_camera, std::optional<strain::WearingCalibrat
   }
   in.model = w.model;
   in.calibration = calibration;
-  StrainSpec spec;
-  spec.host = "127.0.0.1";
-  auto source = OpenStrainSource(spec, w.model.normalisation.bridge);
+  strain::StrainSourceSpec spec;
+  spec.host = "127.0.0.1";  // Port 0: an ephemeral one, named in the description.
+  auto source = strain::OpenStrainInput(spec, w.model.normalisation.bridge);
   ASSERT_TRUE(source.ok()) << source.message();
-  const std::string where = (*source)->Describe();
+  const std::string where = (*source)->description();
   in.strain = std::move(*source);
   in.rgbd = std::make_unique<ReplayCamera>(w.frames, face::CameraIntrinsics{}, broken_camera);
   in.face = w.face;

@@ -11,7 +11,6 @@
 #include "facecast/capture/live/session.h"
 #include "facecast/client/client.h"
 #include "facecast/shared/flags.h"
-#include "live_io_sources.h"
 
 namespace facecast::capture {
 namespace {
@@ -126,7 +125,6 @@ int RunRun(int argc, char** argv) {
       "lip landmark regressor (default: $FACECAST_LIPS or assets/face/facecast_lips.sdm)");
   flags.AddBool("no-landmarks", &no_landmarks, "no lip regressor (depth only; kLipsNotFound)");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
-  RegisterLiveIoSources();
   if (calibrate && !calibration_path.empty())
     return Fail(argv[0], "--calibration and --calibrate exclude each other");
   if (!save_path.empty() && !calibrate) return Fail(argv[0], "--save needs --calibrate");
@@ -159,11 +157,9 @@ int RunRun(int argc, char** argv) {
       in.lips = std::move(*lips);
     }
   }
-  auto strain_spec = live::ParseStrainSpec(strain_text);
-  if (!strain_spec.ok()) return Fail(argv[0], strain_spec.message());
   auto rgbd_spec = live::ParseRgbdSpec(rgbd_text);
   if (!rgbd_spec.ok()) return Fail(argv[0], rgbd_spec.message());
-  auto strain_source = live::OpenStrainSource(*strain_spec, in.model.normalisation.bridge);
+  auto strain_source = strain::OpenStrainInput(strain_text, in.model.normalisation.bridge);
   if (!strain_source.ok()) return Fail(argv[0], strain_source.message());
   in.strain = std::move(*strain_source);
   if (rgbd_spec->kind == live::RgbdSpec::Kind::kSynthetic)
@@ -194,7 +190,7 @@ int RunRun(int argc, char** argv) {
   options.record_dir = record_dir;
   options.simulated = rgbd_spec->kind == live::RgbdSpec::Kind::kSynthetic;
   std::fprintf(stderr, "run: strain from %s, camera %s%s, publishing at %g Hz\n",
-               in.strain->Describe().c_str(), rgbd_text.c_str(),
+               in.strain->description().c_str(), rgbd_text.c_str(),
                in.pose ? (", pose from " + pose_text).c_str() : " (no head pose)", rate);
   strain::UserModel model_copy = in.model;
   auto started = live::LiveSession::Start(std::move(in), options);

@@ -23,7 +23,6 @@
 #include "facecast/shared/arkit_curves.h"
 #include "facecast/shared/csv.h"
 #include "facecast/shared/flags.h"
-#include "live_io_sources.h"
 #include "live_simulator.h"
 
 namespace facecast::capture {
@@ -97,7 +96,6 @@ int RunLiveSimulation(int argc, char** argv) {
                 "perform the calibration sequence first (for `run --calibrate`)");
   flags.AddBool("loop", &loop, "start again at the end, forever");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
-  RegisterLiveIoSources();
   if (strain_url.rfind("udp://", 0) != 0)
     return Fail(argv[0], "--strain: expected udp://HOST:PORT, got '" + strain_url + "'");
   if (!(fps > 0 && fps <= 120)) return Fail(argv[0], "--fps must be in (0, 120]");

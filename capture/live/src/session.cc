@@ -79,7 +79,7 @@ struct LiveSession::Impl {
   Doorbell mapped_bell;  // Rung after every mapped.Store.
   Seqlock<TrackerState> tracking;
   Seqlock<PoseSample> pose;
-  Seqlock<StrainSourceStats> strain_stats;
+  Seqlock<strain::ReceiverStats> strain_stats;
   std::atomic<std::uint64_t> camera_frames{0}, camera_errors{0}, pose_samples{0};
   std::atomic<std::uint64_t> published{0}, not_connected{0};
   std::unique_ptr<face::FaceTracker> tracker;
@@ -379,7 +379,7 @@ void LiveSession::Impl::PublishLoop() {
           std::max(1e-3, std::chrono::duration<double>(now_tp - last_report).count());
       last_report = now_tp;
       next_report = now_tp + std::chrono::seconds(1);
-      StrainSourceStats s;
+      strain::ReceiverStats s;
       strain_stats.Load(&s);
       const std::uint64_t cam = camera_frames.load(), pub = published.load() + not_connected.load();
       TrackerState t;

@@ -5,16 +5,14 @@
 #include <thread>
 
 #include "facecast/capture/face/face_generator.h"
+#include "facecast/capture/face/openni2_source.h"
 #include "facecast/capture/face/synthetic_camera.h"
 #include "facecast/capture/live/scene.h"
+#include "facecast/capture/pose/receiver.h"
+#include "facecast/capture/strain/acquisition.h"
 
 namespace facecast::capture::live {
 namespace {
-
-std::atomic<SerialStrainFactory> g_serial{nullptr};
-std::atomic<OpenNi2Factory> g_openni2{nullptr};
-std::atomic<PoseSourceFactory> g_pose_source{nullptr};
-std::atomic<PoseSinkFactory> g_pose_sink{nullptr};
 
 bool StartsWith(const std::string& text, std::string_view prefix) {
   return text.compare(0, prefix.size(), prefix) == 0;
@@ -23,26 +21,6 @@ bool StartsWith(const std::string& text, std::string_view prefix) {
 double SteadySeconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
-
-class UdpStrainSource final : public StrainSource {
- public:
-  UdpStrainSource(std::unique_ptr<strain::StrainReceiver> receiver, std::string host)
-      : receiver_(std::move(receiver)), host_(std::move(host)) {}
-  bool Receive(std::chrono::milliseconds timeout, strain::StrainSample* out) override {
-    return receiver_->Receive(timeout, out);
-  }
-  StrainSourceStats stats() const override {
-    const strain::ReceiverStats& s = receiver_->stats();
-    return {s.delivered, s.malformed, s.lost, s.reordered, s.duplicates};
-  }
-  std::string Describe() const override {
-    return "udp://" + host_ + ":" + std::to_string(receiver_->port());
-  }
-
- private:
-  std::unique_ptr<strain::StrainReceiver> receiver_;
-  std::string host_;
-};
 
 // A recorded sequence folder played at its timestamps (frames that fail to read are reported by
 // the caller and skipped, as `track` does).
@@ -138,71 +116,48 @@ class SyntheticLive final : public face::RgbdSource {
   std::chrono::steady_clock::time_point start_;
 };
 
+// The head pose datagram (capture/pose) as the loop's PoseSource / the simulator's PoseSink.
+class UdpPoseSource final : public PoseSource {
+ public:
+  UdpPoseSource(std::unique_ptr<pose::PoseReceiver> receiver, std::string what)
+      : receiver_(std::move(receiver)), what_(std::move(what)) {}
+  bool Receive(std::chrono::milliseconds timeout, PoseSample* out) override {
+    pose::PoseSample sample;
+    if (!receiver_->Receive(timeout, &sample)) return false;
+    out->tracked = sample.pose.tracked;
+    out->time_us = sample.pose.time_us;
+    out->arrival = sample.arrival;
+    const auto& p = sample.pose.position;
+    const auto& q = sample.pose.orientation;
+    out->pose.position_m = {p.x(), p.y(), p.z()};
+    out->pose.rotation_wxyz = {q.w(), q.x(), q.y(), q.z()};
+    return true;
+  }
+  std::string Describe() const override { return what_; }
+
+ private:
+  std::unique_ptr<pose::PoseReceiver> receiver_;
+  std::string what_;
+};
+
+class UdpPoseSink final : public PoseSink {
+ public:
+  explicit UdpPoseSink(std::unique_ptr<pose::PoseSender> sender) : sender_(std::move(sender)) {}
+  Status Send(std::uint64_t time_us, const HeadPose& head) override {
+    pose::PoseDatagram d;
+    d.time_us = time_us;
+    d.tracked = true;
+    d.position = Eigen::Vector3f(head.position_m[0], head.position_m[1], head.position_m[2]);
+    d.orientation = Eigen::Quaternionf(head.rotation_wxyz[0], head.rotation_wxyz[1],
+                                       head.rotation_wxyz[2], head.rotation_wxyz[3]);
+    return sender_->Send(d);
+  }
+
+ private:
+  std::unique_ptr<pose::PoseSender> sender_;
+};
+
 }  // namespace
-
-Result<StrainSpec> ParseStrainSpec(const std::string& text) {
-  StrainSpec spec;
-  if (StartsWith(text, "udp://")) {
-    spec.kind = StrainSpec::Kind::kUdp;
-    if (Status s = strain::ParseEndpoint(text.substr(6), &spec.host, &spec.port); !s.ok()) {
-      // Port 0 (ephemeral) is allowed here: tests and the simulator learn it from the log line.
-      const std::size_t colon = text.rfind(':');
-      if (text.substr(colon + 1) != "0") {
-        return Status::Error("--strain " + text + ": " + s.message());
-      }
-      spec.host = text.substr(6, colon - 6);
-      spec.port = 0;
-    }
-    return spec;
-  }
-  if (StartsWith(text, "serial:")) {
-    spec.kind = StrainSpec::Kind::kSerial;
-    std::string rest = text.substr(7);
-    const std::size_t at = rest.rfind('@');
-    if (at != std::string::npos) {
-      const std::string baud = rest.substr(at + 1);
-      int value = 0;
-      auto [end, ec] = std::from_chars(baud.data(), baud.data() + baud.size(), value);
-      if (ec != std::errc() || end != baud.data() + baud.size() || value <= 0) {
-        return Status::Error("--strain " + text + ": expected a baud rate after '@', got '" + baud +
-                             "'");
-      }
-      spec.baud = value;
-      rest = rest.substr(0, at);
-    }
-    if (rest.empty()) return Status::Error("--strain " + text + ": expected serial:DEVICE[@BAUD]");
-    spec.device = rest;
-    return spec;
-  }
-  return Status::Error("--strain '" + text +
-                       "': expected udp://HOST:PORT or serial:DEVICE[@BAUD] (e.g. "
-                       "serial:/dev/ttyACM0@115200)");
-}
-
-void RegisterSerialStrainFactory(SerialStrainFactory factory) { g_serial.store(factory); }
-
-Result<std::unique_ptr<StrainSource>> OpenStrainSource(const StrainSpec& spec,
-                                                       const strain::BridgeConfig& bridge) {
-  if (spec.kind == StrainSpec::Kind::kSerial) {
-    SerialStrainFactory factory = g_serial.load();
-    if (factory == nullptr) {
-      return Status::Error("--strain serial:" + spec.device +
-                           ": serial: not built yet (this build has no serial board reader; use "
-                           "udp://HOST:PORT)");
-    }
-    return factory(spec, bridge);
-  }
-  strain::ReceiverOptions options;
-  options.address = spec.host;
-  options.port = spec.port;
-  options.bridge = bridge;
-  auto receiver = strain::StrainReceiver::Open(options);
-  if (!receiver.ok())
-    return Status::Error("--strain udp://" + spec.host + ":" + std::to_string(spec.port) + ": " +
-                         receiver.message());
-  return std::unique_ptr<StrainSource>(
-      std::make_unique<UdpStrainSource>(std::move(*receiver), spec.host));
-}
 
 Result<RgbdSpec> ParseRgbdSpec(const std::string& text) {
   RgbdSpec spec;
@@ -241,19 +196,11 @@ Result<RgbdSpec> ParseRgbdSpec(const std::string& text) {
                        "': expected openni2[:URI], sequence:DIR or synthetic[:SEED[@HOST:PORT]]");
 }
 
-void RegisterOpenNi2Factory(OpenNi2Factory factory) { g_openni2.store(factory); }
-
 Result<std::unique_ptr<face::RgbdSource>> OpenRgbdSource(const RgbdSpec& spec,
                                                          const RgbdOpenOptions& options) {
   switch (spec.kind) {
     case RgbdSpec::Kind::kOpenNi2: {
-      OpenNi2Factory factory = g_openni2.load();
-      if (factory == nullptr) {
-        return Status::Error(
-            "--rgbd openni2: not built yet (this build has no OpenNI2 camera source; use "
-            "sequence:DIR or synthetic[:SEED])");
-      }
-      auto camera = factory(spec.uri);
+      auto camera = face::OpenOpenNi2Source(spec.uri);
       if (!camera.ok())
         return Status::Error("--rgbd openni2" + (spec.uri.empty() ? "" : ":" + spec.uri) + ": " +
                              camera.message());
@@ -280,27 +227,24 @@ Result<std::unique_ptr<face::RgbdSource>> OpenRgbdSource(const RgbdSpec& spec,
   return Status::Error("--rgbd: unknown source");
 }
 
-void RegisterPoseFactories(PoseSourceFactory source, PoseSinkFactory sink) {
-  g_pose_source.store(source);
-  g_pose_sink.store(sink);
-}
-
 Result<std::unique_ptr<PoseSource>> OpenPoseSource(const std::string& endpoint) {
-  PoseSourceFactory factory = g_pose_source.load();
-  if (factory == nullptr) {
-    return Status::Error("--pose " + endpoint +
-                         ": not built yet (this build has no head pose datagram reader)");
-  }
-  return factory(endpoint);
+  pose::PoseReceiverOptions options;
+  if (Status s = pose::ParsePoseSource(endpoint, &options.address, &options.port); !s.ok())
+    return Status::Error("--pose " + endpoint + ": " + s.message());
+  auto receiver = pose::PoseReceiver::Open(options);
+  if (!receiver.ok()) return Status::Error("--pose " + endpoint + ": " + receiver.message());
+  return std::unique_ptr<PoseSource>(
+      std::make_unique<UdpPoseSource>(std::move(*receiver), endpoint));
 }
 
 Result<std::unique_ptr<PoseSink>> OpenPoseSink(const std::string& endpoint) {
-  PoseSinkFactory factory = g_pose_sink.load();
-  if (factory == nullptr) {
-    return Status::Error("--pose " + endpoint +
-                         ": not built yet (this build has no head pose datagram writer)");
-  }
-  return factory(endpoint);
+  std::string host;
+  std::uint16_t port = 0;
+  if (Status s = pose::ParsePoseSource(endpoint, &host, &port); !s.ok())
+    return Status::Error("--pose " + endpoint + ": " + s.message());
+  auto sender = pose::PoseSender::Open(host + ":" + std::to_string(port));
+  if (!sender.ok()) return Status::Error("--pose " + endpoint + ": " + sender.message());
+  return std::unique_ptr<PoseSink>(std::make_unique<UdpPoseSink>(std::move(*sender)));
 }
 
 }  // namespace facecast::capture::live

@@ -1,9 +1,9 @@
 // The live loop of `facecast-capture run`: from the sensors to the session, one thread per job.
 //
-//   strain thread   StrainSource::Receive -> health -> OnlineMapper::Map(s, latest b) -> mapped
-//   camera thread   RgbdSource::Next -> lip landmarks -> FaceTracker::Track -> latest b
-//   pose thread     PoseSource::Receive -> latest head pose (when --pose is given)
-//   publish thread  every 1/rate: latest mapped sample + latest pose -> FramePublisher::Publish
+//   strain thread   strain::StrainInput::Receive -> health -> OnlineMapper::Map(s, latest b) ->
+//   mapped camera thread   RgbdSource::Next -> lip landmarks -> FaceTracker::Track -> latest b pose
+//   thread     PoseSource::Receive -> latest head pose (when --pose is given) publish thread  every
+//   1/rate: latest mapped sample + latest pose -> FramePublisher::Publish
 //
 // Each hand-over is a Seqlock (seqlock.h): the writer never waits and nothing is allocated per
 // frame (tests/capture_live prove it with the counting allocator) except while recording
@@ -43,6 +43,7 @@
 #include "facecast/capture/live/seqlock.h"
 #include "facecast/capture/live/sources.h"
 #include "facecast/capture/strain/pipeline.h"
+#include "facecast/capture/strain/strain_input.h"
 #include "facecast/shared/frame.h"
 
 namespace facecast::capture::live {
@@ -86,7 +87,7 @@ struct LiveOptions {
 struct LiveInputs {
   strain::UserModel model;
   std::optional<strain::WearingCalibration> calibration;
-  std::unique_ptr<StrainSource> strain;
+  std::unique_ptr<strain::StrainInput> strain;  // udp:// or serial: (strain/strain_input.h)
   std::unique_ptr<face::RgbdSource> rgbd;
   face::PersonalFace face;
   std::unique_ptr<face::LipRegressor> lips;  // May be null: depth only, kLipsNotFound.
@@ -129,7 +130,7 @@ struct LiveSummary {
   std::uint64_t pose_samples = 0;
   std::uint64_t published = 0;
   std::uint64_t not_connected = 0;
-  StrainSourceStats strain;
+  strain::ReceiverStats strain;
   // Strain arrival -> Publish() returned, over published frames of a new strain sample (µs).
   double latency_p50_us = 0, latency_p99_us = 0, latency_max_us = 0;
 };

@@ -1,12 +1,9 @@
-// The live sensor sources of `facecast-capture run`, behind small interfaces so that each one can
-// be built (and tested) apart from the loop:
-//   StrainSource  udp://HOST:PORT (the 52-byte acquisition datagram, strain/acquisition.h) or
-//                 serial:/dev/ttyACM0[@BAUD] (a microcontroller board; its reader registers itself
-//                 through RegisterSerialStrainFactory)
+// The live camera and head pose sources of `facecast-capture run` (the strain side is
+// strain::StrainInput, strain/strain_input.h: udp:// or serial:):
 //   RgbdSource    sequence:DIR (a recorded folder played at its timestamps),
 //   synthetic[:SEED[@HOST:PORT]]
-//                 (the synthetic camera, live; scene.h) or openni2[:URI] (RegisterOpenNi2Factory)
-//   PoseSource    udp://HOST:PORT (the head pose datagram; RegisterPoseFactory)
+//                 (the synthetic camera, live; scene.h) or openni2[:URI] (face/openni2_source.h)
+//   PoseSource    udp://HOST:PORT (the head pose datagram, capture/pose)
 // Each source is owned by one thread of the loop; Receive/Next block for at most their timeout.
 #pragma once
 
@@ -16,51 +13,10 @@
 #include <string>
 
 #include "facecast/capture/face/sequence.h"
-#include "facecast/capture/strain/acquisition.h"
 #include "facecast/shared/frame.h"
 #include "facecast/shared/status.h"
 
 namespace facecast::capture::live {
-
-// ---- Strain -------------------------------------------------------------------------------------
-
-struct StrainSourceStats {
-  std::uint64_t delivered = 0;  // Samples returned.
-  std::uint64_t malformed = 0;  // Datagrams / lines rejected.
-  std::uint64_t lost = 0;       // Sequence numbers skipped.
-  std::uint64_t reordered = 0;
-  std::uint64_t duplicates = 0;
-};
-
-class StrainSource {
- public:
-  virtual ~StrainSource() = default;
-  // Waits up to `timeout` for the next sample: true with *out filled (volts, device time, arrival
-  // on the steady clock), false on timeout. Allocation-free.
-  virtual bool Receive(std::chrono::milliseconds timeout, strain::StrainSample* out) = 0;
-  virtual StrainSourceStats stats() const = 0;
-  // "udp://127.0.0.1:9200", "serial:/dev/ttyACM0@115200": for messages.
-  virtual std::string Describe() const = 0;
-};
-
-struct StrainSpec {
-  enum class Kind { kUdp, kSerial } kind = Kind::kUdp;
-  std::string host;        // udp
-  std::uint16_t port = 0;  // udp; 0 = an ephemeral port
-  std::string device;      // serial
-  int baud = 115200;       // serial
-};
-
-// "udp://HOST:PORT" or "serial:DEVICE[@BAUD]"; the error says which form was expected.
-Result<StrainSpec> ParseStrainSpec(const std::string& text);
-
-using SerialStrainFactory = Result<std::unique_ptr<StrainSource>> (*)(
-    const StrainSpec& spec, const strain::BridgeConfig& bridge);
-// The serial board reader registers itself here (a static initialiser in its translation unit).
-void RegisterSerialStrainFactory(SerialStrainFactory factory);
-
-Result<std::unique_ptr<StrainSource>> OpenStrainSource(const StrainSpec& spec,
-                                                       const strain::BridgeConfig& bridge);
 
 // ---- RGB-D --------------------------------------------------------------------------------------
 
@@ -79,8 +35,6 @@ Result<RgbdSpec> ParseRgbdSpec(const std::string& text);
 // A live RGB-D source: face::RgbdSource whose Next() blocks until the next frame is due (a live
 // camera's rate, a recording's timestamps) and stamps RgbdFrame::time_s in seconds on the steady
 // clock (std::chrono::steady_clock, the loop's clock).
-using OpenNi2Factory = Result<std::unique_ptr<face::RgbdSource>> (*)(const std::string& uri);
-void RegisterOpenNi2Factory(OpenNi2Factory factory);
 
 struct RgbdOpenOptions {
   double synthetic_fps = 30;   // synthetic without a scene stream
@@ -111,12 +65,7 @@ class PoseSink {
   virtual Status Send(std::uint64_t time_us, const HeadPose& pose) = 0;
 };
 
-using PoseSourceFactory = Result<std::unique_ptr<PoseSource>> (*)(const std::string& endpoint);
-using PoseSinkFactory = Result<std::unique_ptr<PoseSink>> (*)(const std::string& endpoint);
-// The pose datagram's reader and writer register themselves here.
-void RegisterPoseFactories(PoseSourceFactory source, PoseSinkFactory sink);
-
-// `endpoint` is "udp://HOST:PORT".
+// `endpoint` is "udp://HOST:PORT": pose::PoseReceiver / pose::PoseSender (capture/pose/README.md).
 Result<std::unique_ptr<PoseSource>> OpenPoseSource(const std::string& endpoint);
 Result<std::unique_ptr<PoseSink>> OpenPoseSink(const std::string& endpoint);
 
