@@ -79,7 +79,7 @@ struct LiveSession::Impl {
   Doorbell mapped_bell;  // Rung after every mapped.Store.
   Seqlock<TrackerState> tracking;
   Seqlock<PoseSample> pose;
-  Seqlock<StrainSourceStats> strain_stats;
+  Seqlock<strain::ReceiverStats> strain_stats;
   std::atomic<std::uint64_t> camera_frames{0}, camera_errors{0}, pose_samples{0};
   std::atomic<std::uint64_t> published{0}, not_connected{0};
   std::unique_ptr<face::FaceTracker> tracker;
@@ -96,6 +96,7 @@ struct LiveSession::Impl {
   // --record.
   bool recording = false;
   strain::Recording raw;                           // Strain thread only.
+  std::atomic<std::int64_t> first_device_us{-1};   // Of the first recorded strain sample.
   std::unique_ptr<face::SequenceWriter> sequence;  // Camera thread only.
   CsvWriter coefficients{[] {
     std::vector<std::string> h = {"t"};
@@ -198,6 +199,9 @@ void LiveSession::Impl::StrainLoop() {
     if (recording) {
       const double t = sample.device_time_us * 1e-6;
       if (raw.time_s.empty() || t > raw.time_s.back()) {
+        if (raw.time_s.empty())
+          first_device_us.store(static_cast<std::int64_t>(sample.device_time_us),
+                                std::memory_order_release);
         raw.time_s.push_back(t);
         raw.volts.push_back(sample.volts);
         raw.lower.push_back(b);
@@ -260,8 +264,14 @@ void LiveSession::Impl::CameraLoop() {
     state.track_ns = t1 - t0;
     tracking.Store(state);
     camera_frames.fetch_add(1, std::memory_order_relaxed);
-    if (sequence) {
-      frame.time_s = t1 * 1e-9;
+    // Recorded frames are stamped on the strain stream's clock, counted from the recording's first
+    // strain sample (as `map --lower-face` counts a track's times), so that `track` of the
+    // recorded sequence lines up with the recorded strain. Frames before any strain are not kept.
+    MappedSample latest;
+    if (sequence && first_device_us.load(std::memory_order_acquire) >= 0 &&
+        mapped.Load(&latest) > 0) {
+      const double device_now_s = latest.device_time_us * 1e-6 + (t0 - latest.arrival_ns) * 1e-9;
+      frame.time_s = device_now_s - first_device_us.load(std::memory_order_relaxed) * 1e-6;
       if (Status w = sequence->Add(frame); !w.ok())
         std::fprintf(options.log, "run: recording a camera frame failed: %s\n",
                      w.message().c_str());
@@ -369,7 +379,7 @@ void LiveSession::Impl::PublishLoop() {
           std::max(1e-3, std::chrono::duration<double>(now_tp - last_report).count());
       last_report = now_tp;
       next_report = now_tp + std::chrono::seconds(1);
-      StrainSourceStats s;
+      strain::ReceiverStats s;
       strain_stats.Load(&s);
       const std::uint64_t cam = camera_frames.load(), pub = published.load() + not_connected.load();
       TrackerState t;
@@ -444,7 +454,8 @@ Result<std::unique_ptr<LiveSession>> LiveSession::Start(LiveInputs inputs,
 }
 
 Result<strain::Recording> LiveSession::RecordCalibration(std::size_t samples,
-                                                         std::chrono::milliseconds timeout) {
+                                                         std::chrono::milliseconds timeout,
+                                                         const std::atomic<bool>* cancel) {
   Impl& m = *impl_;
   m.calibration_volts.assign(samples, strain::GaugeVector::Zero());
   m.calibration_time.assign(samples, 0.0);
@@ -452,9 +463,10 @@ Result<strain::Recording> LiveSession::RecordCalibration(std::size_t samples,
   m.calibrating.store(true);
   const auto end = std::chrono::steady_clock::now() + timeout;
   while (m.calibration_count.load(std::memory_order_acquire) < samples &&
-         std::chrono::steady_clock::now() < end)
+         std::chrono::steady_clock::now() < end && !(cancel != nullptr && cancel->load()))
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   m.calibrating.store(false);
+  if (cancel != nullptr && cancel->load()) return Status::Error("calibration: interrupted");
   const std::size_t n = m.calibration_count.load(std::memory_order_acquire);
   if (n < samples) {
     return Status::Error("calibration: only " + std::to_string(n) + " of " +
