@@ -11,11 +11,11 @@
 #include <array>
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "facecast/client/jitter_buffer.h"
-#include "facecast/protocol/replay_window.h"
 #include "facecast/protocol/token.h"
 #include "facecast/protocol/wire.h"
 #include "facecast/shared/frame.h"
@@ -104,7 +104,7 @@ class Engine {
 
   // Creates the socket and starts connecting.
   Status Open(std::uint64_t now_us);
-  int fd() const { return fd_; }
+  int fd() const;
   // Receives everything pending, then runs the timers (resends, keepalives, timeouts, reconnects).
   // `now_us` is SteadyNowUs() (== Client::NowUs()); each datagram is stamped when it is read.
   void Update(std::uint64_t now_us);
@@ -115,69 +115,20 @@ class Engine {
   void SetToken(const protocol::ConnectToken& token, std::uint64_t now_us);
   void Close(std::uint64_t now_us);
   Status Rebind();
-  void set_frame_hook(FrameHook hook) { frame_hook_ = std::move(hook); }
+  void set_frame_hook(FrameHook hook);
   // Testing aid (fuzz targets): handles `datagram` as if it came from the server.
-  void InjectForTest(std::span<const std::uint8_t> datagram, std::uint64_t now_us) {
-    HandleDatagram(datagram, now_us);
-  }
+  void InjectForTest(std::span<const std::uint8_t> datagram, std::uint64_t now_us);
 
-  State state() const { return state_; }
-  const ClockEstimate& clock() const { return clock_; }
-  const EngineStats& stats() const { return stats_; }
-  std::uint32_t participant_id() const { return options_.token.participant_id; }
+  State state() const;
+  const ClockEstimate& clock() const;
+  const EngineStats& stats() const;
+  std::uint32_t participant_id() const;
 
  private:
-  struct Slot {
-    bool used = false;
-    Member member;
-    JitterBuffer buffer;
-  };
-  void StartConnecting(std::uint64_t now_us);
-  void Disconnected(protocol::DisconnectReason reason, std::uint64_t now_us);
-  void Receive(std::uint64_t now_us);
-  void HandleDatagram(std::span<const std::uint8_t> d, std::uint64_t now_us);
-  void HandleEncrypted(std::span<const std::uint8_t> d, const protocol::Header& h,
-                       std::uint64_t now_us);
-  void ApplyRoster(const protocol::RosterMessage& m, std::uint64_t now_us);
-  void SendKeepalive(std::uint64_t now_us);
-  void SendEncrypted(protocol::PacketType type, std::span<const std::uint8_t> plaintext,
-                     std::uint64_t now_us);
-  void SendRaw(std::span<const std::uint8_t> bytes);
-  void PushEvent(const Event& e);
-  void Drop(protocol::DropReason why);
-  void ClockSample(std::uint64_t sent_local, std::uint64_t server, std::uint64_t now_us);
-  Slot* FindMember(std::uint32_t participant_id);
-
-  EngineOptions options_;
-  int fd_ = -1;
-  std::array<std::uint8_t, 28> server_address_{};  // sockaddr_in or sockaddr_in6
-  unsigned server_address_len_ = 0;
-  State state_ = State::kClosed;
-  std::uint64_t state_since_us_ = 0, wait_until_us_ = 0, last_send_us_ = 0, last_keepalive_us_ = 0,
-                last_stamp_us_ = 0, last_recv_us_ = 0, last_handshake_send_us_ = 0;
-  protocol::Salt client_salt_{};
-  protocol::ChallengeNonce challenge_nonce_{};
-  std::array<std::uint8_t, protocol::kSealedChallengeBytes> challenge_sealed_{};
-  protocol::ConnectionKeys keys_;
-  std::uint16_t connection_id_ = 0;
-  std::uint8_t own_slot_ = 0;
-  std::uint64_t timeout_us_ = 5'000'000;
-  std::uint64_t send_sequence_ = 1;
-  protocol::ReplayWindow replay_;
-  std::uint16_t next_control_id_ = 0;
-  std::vector<Slot> slots_;
-  std::array<Event, kEventQueue> events_{};
-  int event_head_ = 0, event_count_ = 0;
-  std::array<std::pair<std::int64_t, std::int64_t>, 16> clock_samples_{};  // (rtt, offset)
-  int clock_next_ = 0, clock_count_ = 0;
-  ClockEstimate clock_;
-  EngineStats stats_;
-  FrameHook frame_hook_;
-  std::array<std::uint8_t, protocol::kMaxDatagramBytes + 1> recv_buffer_{};
-  std::array<std::uint8_t, protocol::kMaxDatagramBytes> plain_{};
-  std::array<std::uint8_t, protocol::kMaxDatagramBytes> send_buffer_{};
-  std::array<std::uint8_t, protocol::kMaxDatagramBytes> control_plain_{};  // Plaintexts we write.
-  protocol::PlaintextCodec codec_;  // Reused protobuf messages: no allocation once warm.
+  // Everything else (socket, handshake state, roster, buffers, codec) lives in engine.cc: this
+  // header is the engine's whole surface.
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
 };
 
 }  // namespace facecast::client
