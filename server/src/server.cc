@@ -11,6 +11,8 @@
 #include "facecast/protocol/rate_limiter.h"
 #include "facecast/protocol/replay_window.h"
 #include "facecast/shared/log.h"
+#include "metrics.h"
+#include "udp_batch.h"
 
 namespace facecast::server {
 
@@ -30,36 +32,6 @@ std::uint64_t NowUs() {
                                         std::chrono::steady_clock::now().time_since_epoch())
                                         .count());
 }
-
-struct RawAddress {
-  sockaddr_storage storage{};
-  socklen_t length = 0;
-
-  bool operator==(const RawAddress& o) const {
-    if (storage.ss_family != o.storage.ss_family) return false;
-    if (storage.ss_family == AF_INET) {
-      const auto* a = reinterpret_cast<const sockaddr_in*>(&storage);
-      const auto* b = reinterpret_cast<const sockaddr_in*>(&o.storage);
-      return a->sin_port == b->sin_port && a->sin_addr.s_addr == b->sin_addr.s_addr;
-    }
-    const auto* a = reinterpret_cast<const sockaddr_in6*>(&storage);
-    const auto* b = reinterpret_cast<const sockaddr_in6*>(&o.storage);
-    return a->sin6_port == b->sin6_port &&
-           std::memcmp(&a->sin6_addr, &b->sin6_addr, sizeof a->sin6_addr) == 0;
-  }
-  protocol::AddressBytes Bytes() const {
-    if (storage.ss_family == AF_INET) {
-      const auto* a = reinterpret_cast<const sockaddr_in*>(&storage);
-      return protocol::MakeAddressBytes(
-          std::span(reinterpret_cast<const std::uint8_t*>(&a->sin_addr), 4), true,
-          ntohs(a->sin_port));
-    }
-    const auto* a = reinterpret_cast<const sockaddr_in6*>(&storage);
-    return protocol::MakeAddressBytes(
-        std::span(reinterpret_cast<const std::uint8_t*>(&a->sin6_addr), 16), false,
-        ntohs(a->sin6_port));
-  }
-};
 
 struct Connection {
   bool used = false;
@@ -100,7 +72,7 @@ struct Server::Impl {
   asio::ip::udp::socket socket{io};
   asio::steady_timer timer{io};
   asio::signal_set signals{io};
-  asio::ip::tcp::acceptor metrics_acceptor{io};
+  MetricsEndpoint metrics{io, [this] { return server::PrometheusText(counters); }};
   bool stopping = false;
   Counters counters;
   RateLimitedLog drop_log{5, std::chrono::seconds(10)};
@@ -116,18 +88,8 @@ struct Server::Impl {
   std::vector<protocol::RosterMessage> queue_storage;
   std::vector<std::uint16_t> dirty;
 
-  // Receive batch.
-  int batch = 0;
-  std::vector<std::array<std::uint8_t, protocol::kMaxDatagramBytes + 1>> recv_buffers;
-  std::vector<RawAddress> recv_addresses;
-  std::vector<iovec> recv_iov;
-  std::vector<mmsghdr> recv_msgs;
-  // Send batch.
-  std::vector<std::array<std::uint8_t, protocol::kMaxDatagramBytes>> send_buffers;
-  std::vector<RawAddress> send_addresses;
-  std::vector<iovec> send_iov;
-  std::vector<mmsghdr> send_msgs;
-  int send_count = 0;
+  // recvmmsg/sendmmsg buffers; sized in Allocate().
+  std::unique_ptr<UdpBatch> udp;
   std::uint64_t batch_recv_us = 0;
   std::uint64_t pending_latency_frames = 0;
   std::array<std::uint8_t, protocol::kMaxDatagramBytes> plain{};
@@ -162,65 +124,30 @@ struct Server::Impl {
     for (int s = 0; s < config.max_sessions; ++s) {
       sessions[s].slots = &slot_storage[static_cast<std::size_t>(s) * config.max_participants];
     }
-    batch = config.recv_batch;
-    recv_buffers.resize(batch);
-    recv_addresses.resize(batch);
-    recv_iov.resize(batch);
-    recv_msgs.resize(batch);
     // A received batch can fan out to every other member of a session, plus control and handshakes.
-    const int send_capacity = batch * (config.max_participants + 2) + 64;
-    send_buffers.resize(send_capacity);
-    send_addresses.resize(send_capacity);
-    send_iov.resize(send_capacity);
-    send_msgs.resize(send_capacity);
+    const int send_capacity = config.recv_batch * (config.max_participants + 2) + 64;
+    udp = std::make_unique<UdpBatch>(config.recv_batch, send_capacity);
   }
 
   // --- sending
   // --------------------------------------------------------------------------------------
   std::span<std::uint8_t> BeginSend() {
-    if (send_count == static_cast<int>(send_buffers.size())) FlushSends();
-    return send_buffers[send_count];
+    FlushResult r;
+    std::span<std::uint8_t> buffer = udp->BeginSend(socket.native_handle(), &r);
+    Count(r);
+    return buffer;
   }
-  void CommitSend(const RawAddress& to, std::size_t size) {
-    send_addresses[send_count] = to;
-    send_iov[send_count] = {send_buffers[send_count].data(), size};
-    ++send_count;
+  void CommitSend(const RawAddress& to, std::size_t size) { udp->CommitSend(to, size); }
+  void Count(const FlushResult& r) {
+    counters.packets_out.Add(static_cast<std::uint64_t>(r.sent));
+    counters.bytes_out.Add(r.bytes);
+    counters.drops[static_cast<int>(DropReason::kSendFailed)].Add(
+        static_cast<std::uint64_t>(r.failed));
   }
   void FlushSends() {
-    const int fd = socket.native_handle();
-    int sent = 0;
-    while (sent < send_count) {
-      for (int i = sent; i < send_count; ++i) {
-        mmsghdr& m = send_msgs[i];
-        m.msg_hdr = {};
-        m.msg_hdr.msg_name = &send_addresses[i].storage;
-        m.msg_hdr.msg_namelen = send_addresses[i].length;
-        m.msg_hdr.msg_iov = &send_iov[i];
-        m.msg_hdr.msg_iovlen = 1;
-        m.msg_len = 0;
-      }
-      const int r = ::sendmmsg(fd, &send_msgs[sent], static_cast<unsigned>(send_count - sent), 0);
-      if (r <= 0) {
-        // Would block or an error for the first datagram: drop that one and go on with the rest.
-        counters.drops[static_cast<int>(DropReason::kSendFailed)].Add();
-        ++sent;
-        continue;
-      }
-      for (int i = sent; i < sent + r; ++i) {
-        counters.packets_out.Add();
-        counters.bytes_out.Add(send_iov[i].iov_len);
-      }
-      sent += r;
-    }
-    send_count = 0;
+    Count(udp->Flush(socket.native_handle()));
     if (pending_latency_frames > 0) {
-      const std::uint64_t latency = NowUs() - batch_recv_us;
-      std::size_t bucket = 0;
-      while (bucket < Counters::kLatencyBoundsUs.size() &&
-             latency > Counters::kLatencyBoundsUs[bucket])
-        ++bucket;
-      counters.relay_latency[bucket].Add(pending_latency_frames);
-      counters.relay_latency_sum_us.Add(latency * pending_latency_frames);
+      ObserveRelayLatency(counters, NowUs() - batch_recv_us, pending_latency_frames);
       pending_latency_frames = 0;
     }
   }
@@ -599,32 +526,16 @@ struct Server::Impl {
   }
 
   void Drain() {
-    const int fd = socket.native_handle();
     for (int round = 0; round < 16; ++round) {
-      for (int i = 0; i < batch; ++i) {
-        recv_iov[i] = {recv_buffers[i].data(), recv_buffers[i].size()};
-        mmsghdr& m = recv_msgs[i];
-        m.msg_hdr = {};
-        m.msg_hdr.msg_name = &recv_addresses[i].storage;
-        m.msg_hdr.msg_namelen = sizeof(sockaddr_storage);
-        m.msg_hdr.msg_iov = &recv_iov[i];
-        m.msg_hdr.msg_iovlen = 1;
-        m.msg_len = 0;
-      }
-      const int n =
-          ::recvmmsg(fd, recv_msgs.data(), static_cast<unsigned>(batch), MSG_DONTWAIT, nullptr);
+      const int n = udp->Receive(socket.native_handle());
       if (n <= 0) break;
       const std::uint64_t now = NowUs();
       batch_recv_us = now;
-      for (int i = 0; i < n; ++i) {
-        recv_addresses[i].length = recv_msgs[i].msg_hdr.msg_namelen;
-        const bool truncated = (recv_msgs[i].msg_hdr.msg_flags & MSG_TRUNC) != 0;
-        HandleDatagram(std::span<const std::uint8_t>(recv_buffers[i].data(), recv_msgs[i].msg_len),
-                       truncated, recv_addresses[i], now);
-      }
+      for (int i = 0; i < n; ++i)
+        HandleDatagram(udp->datagram(i), udp->truncated(i), udp->from(i), now);
       FlushDirty(now);
       FlushSends();
-      if (n < batch) break;
+      if (n < udp->receive_batch()) break;
     }
   }
 
@@ -679,93 +590,6 @@ struct Server::Impl {
     });
   }
 
-  // --- metrics over HTTP
-  // ----------------------------------------------------------------------------
-  struct HttpClient {
-    explicit HttpClient(asio::io_context& io) : socket(io) {}
-    asio::ip::tcp::socket socket;
-    std::array<char, 2048> request{};
-    std::string response;
-  };
-  void AcceptMetrics() {
-    auto client = std::make_shared<HttpClient>(io);
-    metrics_acceptor.async_accept(client->socket, [this, client](const std::error_code& ec) {
-      if (stopping || ec == asio::error::operation_aborted) return;
-      if (ec) {
-        AcceptMetrics();  // A failed accept (e.g. out of descriptors) must not end the service.
-        return;
-      }
-      client->socket.async_read_some(
-          asio::buffer(client->request), [this, client](const std::error_code& rec, std::size_t) {
-            if (rec) return;
-            const std::string body = PrometheusText();
-            client->response =
-                "HTTP/1.0 200 OK\r\nContent-Type: text/plain; version=0.0.4\r\nContent-Length: " +
-                std::to_string(body.size()) + "\r\nConnection: close\r\n\r\n" + body;
-            asio::async_write(client->socket, asio::buffer(client->response),
-                              [client](const std::error_code&, std::size_t) {
-                                std::error_code ignored;
-                                client->socket.shutdown(asio::ip::tcp::socket::shutdown_both,
-                                                        ignored);
-                              });
-          });
-      AcceptMetrics();
-    });
-  }
-
-  std::string PrometheusText() const {
-    std::string t;
-    auto line = [&t](const char* name, const char* type, const char* help, std::uint64_t v) {
-      t += std::string("# HELP ") + name + " " + help + "\n# TYPE " + name + " " + type + "\n" +
-           name + " " + std::to_string(v) + "\n";
-    };
-    const Counters& c = counters;
-    line("facecast_packets_in_total", "counter", "Datagrams received.", c.packets_in.Get());
-    line("facecast_bytes_in_total", "counter", "Bytes received in datagrams.", c.bytes_in.Get());
-    line("facecast_packets_out_total", "counter", "Datagrams sent.", c.packets_out.Get());
-    line("facecast_bytes_out_total", "counter", "Bytes sent in datagrams.", c.bytes_out.Get());
-    t += "# HELP facecast_dropped_total Datagrams dropped, by reason.\n# TYPE "
-         "facecast_dropped_total counter\n";
-    for (int r = 1; r < protocol::kDropReasonCount; ++r) {
-      t += std::string("facecast_dropped_total{reason=\"") +
-           protocol::ToString(static_cast<DropReason>(r)) + "\"} " +
-           std::to_string(c.drops[r].Get()) + "\n";
-    }
-    line("facecast_frames_received_total", "counter", "Frames received from publishers.",
-         c.frames_received.Get());
-    line("facecast_frames_relayed_total", "counter", "Frame copies sent to session members.",
-         c.frames_relayed.Get());
-    line("facecast_challenges_sent_total", "counter", "Challenges sent.", c.challenges_sent.Get());
-    line("facecast_denied_sent_total", "counter", "Denied packets sent.", c.denied_sent.Get());
-    line("facecast_connections_accepted_total", "counter", "Members that joined.",
-         c.connections_accepted.Get());
-    line("facecast_connections_replaced_total", "counter", "Members that reconnected in place.",
-         c.connections_replaced.Get());
-    line("facecast_disconnects_total", "counter", "Members that left.", c.disconnects.Get());
-    line("facecast_timeouts_total", "counter", "Members that timed out.", c.timeouts.Get());
-    line("facecast_address_changes_total", "counter", "Members whose address changed.",
-         c.address_changes.Get());
-    line("facecast_control_sent_total", "counter", "Control packets sent.", c.control_sent.Get());
-    line("facecast_control_retransmits_total", "counter", "Control packets sent again.",
-         c.control_retransmits.Get());
-    line("facecast_sessions", "gauge", "Sessions now.", c.sessions.Get());
-    line("facecast_participants", "gauge", "Members now.", c.participants.Get());
-    t += "# HELP facecast_relay_latency_us Receive-to-send time of relayed frames.\n"
-         "# TYPE facecast_relay_latency_us histogram\n";
-    std::uint64_t cumulative = 0;
-    for (std::size_t b = 0; b < c.relay_latency.size(); ++b) {
-      cumulative += c.relay_latency[b].Get();
-      const std::string le = b < Counters::kLatencyBoundsUs.size()
-                                 ? std::to_string(Counters::kLatencyBoundsUs[b])
-                                 : "+Inf";
-      t += "facecast_relay_latency_us_bucket{le=\"" + le + "\"} " + std::to_string(cumulative) +
-           "\n";
-    }
-    t += "facecast_relay_latency_us_sum " + std::to_string(c.relay_latency_sum_us.Get()) + "\n";
-    t += "facecast_relay_latency_us_count " + std::to_string(cumulative) + "\n";
-    return t;
-  }
-
   void DoStop() {
     if (stopping) return;
     const std::uint64_t now = NowUs();
@@ -778,7 +602,7 @@ struct Server::Impl {
     timer.cancel();
     signals.cancel(ignored);
     socket.cancel(ignored);
-    metrics_acceptor.close(ignored);
+    metrics.Close();
     io.stop();
     FACECAST_LOG_INFO("server stopped: told %llu members", ull(counters.participants.Get()));
   }
@@ -809,14 +633,7 @@ Result<std::unique_ptr<Server>> Server::Create(const Config& config, const proto
   impl->socket.set_option(asio::socket_base::send_buffer_size(4 << 20), ec);
   if (!config.metrics.empty()) {
     ParseHostPort(config.metrics, &host, &port);
-    const asio::ip::address maddr = asio::ip::make_address(host, ec);
-    if (ec) return Status::Error("metrics: '" + host + "' is not an IP address");
-    const asio::ip::tcp::endpoint mep(maddr, port);
-    impl->metrics_acceptor.open(mep.protocol(), ec);
-    if (!ec) impl->metrics_acceptor.set_option(asio::socket_base::reuse_address(true), ec);
-    if (!ec) impl->metrics_acceptor.bind(mep, ec);
-    if (!ec) impl->metrics_acceptor.listen(16, ec);
-    if (ec) return Status::Error("metrics " + config.metrics + ": " + ec.message());
+    FACECAST_RETURN_IF_ERROR(impl->metrics.Open(host, port));
   }
   return std::unique_ptr<Server>(new Server(std::move(impl)));
 }
@@ -834,7 +651,7 @@ void Server::Run(bool handle_signals) {
   }
   m.WaitForDatagrams();
   m.StartTimer();
-  if (m.metrics_acceptor.is_open()) m.AcceptMetrics();
+  if (m.metrics.is_open()) m.metrics.Start();
   FACECAST_LOG_INFO("serving on UDP port %u (%d sessions x %d participants)", port(),
                     m.config.max_sessions, m.config.max_participants);
   m.io.run();
@@ -849,26 +666,18 @@ std::uint16_t Server::port() const {
   return impl_->socket.local_endpoint(ec).port();
 }
 
-std::uint16_t Server::metrics_port() const {
-  std::error_code ec;
-  return impl_->metrics_acceptor.is_open() ? impl_->metrics_acceptor.local_endpoint(ec).port() : 0;
-}
+std::uint16_t Server::metrics_port() const { return impl_->metrics.port(); }
 
 const Counters& Server::counters() const { return impl_->counters; }
 
 void Server::InjectForTest(std::span<const std::uint8_t> datagram, std::uint16_t source_port) {
-  RawAddress from;
-  auto* a = reinterpret_cast<sockaddr_in*>(&from.storage);
-  a->sin_family = AF_INET;
-  a->sin_port = htons(source_port);
-  a->sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  from.length = sizeof(sockaddr_in);
+  const RawAddress from = RawAddress::Loopback4(source_port);
   const std::uint64_t now = NowUs();
   impl_->batch_recv_us = now;
   impl_->HandleDatagram(datagram, false, from, now);
   impl_->FlushDirty(now);
   impl_->FlushSends();
 }
-std::string Server::PrometheusText() const { return impl_->PrometheusText(); }
+std::string Server::PrometheusText() const { return server::PrometheusText(impl_->counters); }
 
 }  // namespace facecast::server

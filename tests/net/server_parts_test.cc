@@ -1,0 +1,211 @@
+// The server's separable parts, each alone: batched UDP I/O on real loopback sockets, the
+// Prometheus text and latency histogram, and the metrics HTTP endpoint over a real TCP connection.
+#include <arpa/inet.h>
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cstring>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "metrics.h"
+#include "udp_batch.h"
+
+namespace facecast::server {
+namespace {
+
+class Udp {
+ public:
+  Udp() {
+    fd = ::socket(AF_INET, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
+    address = RawAddress::Loopback4(0);
+    EXPECT_EQ(::bind(fd, reinterpret_cast<sockaddr*>(&address.storage), address.length), 0);
+    address.length = sizeof(sockaddr_in);
+    ::getsockname(fd, reinterpret_cast<sockaddr*>(&address.storage), &address.length);
+  }
+  ~Udp() { ::close(fd); }
+  bool Readable(int timeout_ms = 200) const {
+    pollfd p{fd, POLLIN, 0};
+    return ::poll(&p, 1, timeout_ms) == 1;
+  }
+  int fd = -1;
+  RawAddress address;
+};
+
+void Queue(UdpBatch& batch, int fd, const RawAddress& to, std::size_t size, std::uint8_t fill,
+           FlushResult* result) {
+  std::span<std::uint8_t> buffer = batch.BeginSend(fd, result);
+  ASSERT_GE(buffer.size(), size);
+  std::memset(buffer.data(), fill, size);
+  batch.CommitSend(to, size);
+}
+
+TEST(UdpBatch, SendsAQueueAndReceivesItInOrderFromTheRightAddress) {
+  Udp a, b;
+  UdpBatch sender(4, 64), receiver(16, 4);
+  FlushResult early;
+  std::uint64_t bytes = 0;
+  for (int i = 0; i < 40; ++i) {
+    Queue(sender, a.fd, b.address, static_cast<std::size_t>(10 + i), static_cast<std::uint8_t>(i),
+          &early);
+    bytes += static_cast<std::uint64_t>(10 + i);
+  }
+  EXPECT_EQ(early.sent, 0);  // 40 fit the 64-datagram queue: nothing went out yet.
+  EXPECT_EQ(sender.queued(), 40);
+  const FlushResult r = sender.Flush(a.fd);
+  EXPECT_EQ(r.sent, 40);
+  EXPECT_EQ(r.failed, 0);
+  EXPECT_EQ(r.bytes, bytes);
+  EXPECT_EQ(sender.queued(), 0);
+  int got = 0, calls = 0;
+  while (got < 40 && b.Readable()) {
+    const int n = receiver.Receive(b.fd);
+    ASSERT_LE(n, receiver.receive_batch());
+    ++calls;
+    for (int i = 0; i < n; ++i, ++got) {
+      ASSERT_EQ(receiver.datagram(i).size(), static_cast<std::size_t>(10 + got));
+      EXPECT_EQ(receiver.datagram(i)[0], got);
+      EXPECT_FALSE(receiver.truncated(i));
+      EXPECT_TRUE(receiver.from(i) == a.address);
+    }
+  }
+  EXPECT_EQ(got, 40);
+  EXPECT_GE(calls, 3);                   // 16 per call at most.
+  EXPECT_EQ(receiver.Receive(b.fd), 0);  // Nothing left: non-blocking, returns at once.
+}
+
+TEST(UdpBatch, AFullQueueFlushesItselfAndOversizedDatagramsAreFlagged) {
+  Udp a, b;
+  UdpBatch sender(4, 4), receiver(8, 4);
+  FlushResult early;
+  for (int i = 0; i < 10; ++i) Queue(sender, a.fd, b.address, 100, 1, &early);
+  EXPECT_EQ(early.sent, 8);  // Two full queues of 4 went out on the way.
+  EXPECT_EQ(sender.queued(), 2);
+  EXPECT_EQ(sender.Flush(a.fd).sent, 2);
+  int got = 0;
+  while (got < 10 && b.Readable()) got += receiver.Receive(b.fd);
+  EXPECT_EQ(got, 10);
+
+  // 1200 bytes is the largest valid datagram; 1201 is flagged (and cut to the buffer).
+  std::vector<std::uint8_t> big(protocol::kMaxDatagramBytes + 1, 7);
+  for (std::size_t size : {protocol::kMaxDatagramBytes, protocol::kMaxDatagramBytes + 1}) {
+    ASSERT_EQ(::sendto(a.fd, big.data(), size, 0,
+                       reinterpret_cast<const sockaddr*>(&b.address.storage), b.address.length),
+              static_cast<ssize_t>(size));
+  }
+  ASSERT_TRUE(b.Readable());
+  const int n = receiver.Receive(b.fd);  // Loopback queued both before poll() returned.
+  ASSERT_EQ(n, 2);
+  EXPECT_FALSE(receiver.truncated(0));
+  EXPECT_EQ(receiver.datagram(0).size(), protocol::kMaxDatagramBytes);
+  EXPECT_TRUE(receiver.truncated(1));
+}
+
+TEST(UdpBatch, AFailedDatagramIsCountedAndTheRestStillGoOut) {
+  Udp a, b;
+  UdpBatch sender(4, 8);
+  FlushResult early;
+  RawAddress nowhere = RawAddress::Loopback4(0);  // Port 0: the kernel refuses to send there.
+  Queue(sender, a.fd, b.address, 20, 1, &early);
+  Queue(sender, a.fd, nowhere, 20, 2, &early);
+  Queue(sender, a.fd, b.address, 20, 3, &early);
+  const FlushResult r = sender.Flush(a.fd);
+  EXPECT_EQ(r.sent, 2);
+  EXPECT_EQ(r.failed, 1);
+}
+
+TEST(RawAddress, BytesAreTheChallengeBindingOfPROTOCOLmd) {
+  // 127.0.0.1:50000 -> ::ffff:127.0.0.1, then the port big-endian (c3 50).
+  const protocol::AddressBytes b = RawAddress::Loopback4(50000).Bytes();
+  const protocol::AddressBytes expected = {0, 0,    0,    0,   0, 0, 0, 0,    0,
+                                           0, 0xff, 0xff, 127, 0, 0, 1, 0xc3, 0x50};
+  EXPECT_EQ(b, expected);
+  EXPECT_TRUE(RawAddress::Loopback4(5) == RawAddress::Loopback4(5));
+  EXPECT_FALSE(RawAddress::Loopback4(5) == RawAddress::Loopback4(6));
+}
+
+std::string Sample(const std::string& text, const std::string& name) {
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind(name + " ", 0) == 0) return line.substr(name.size() + 1);
+  }
+  return "(absent)";
+}
+
+TEST(Metrics, PrometheusTextHasEveryFamilyAndACumulativeHistogram) {
+  Counters c;
+  c.packets_in.Add(12);
+  c.drops[static_cast<int>(protocol::DropReason::kReplayed)].Add(3);
+  c.participants.Set(7);
+  ObserveRelayLatency(c, 5, 2);          // le=5 (bounds are inclusive)
+  ObserveRelayLatency(c, 6, 1);          // le=10
+  ObserveRelayLatency(c, 50000, 4);      // le=50000
+  ObserveRelayLatency(c, 1'000'000, 3);  // +Inf
+  const std::string t = PrometheusText(c);
+  EXPECT_EQ(Sample(t, "facecast_packets_in_total"), "12");
+  EXPECT_EQ(Sample(t, "facecast_participants"), "7");
+  EXPECT_EQ(Sample(t, "facecast_dropped_total{reason=\"replayed\"}"), "3");
+  for (int r = 1; r < protocol::kDropReasonCount; ++r) {
+    const std::string name = std::string("facecast_dropped_total{reason=\"") +
+                             protocol::ToString(static_cast<protocol::DropReason>(r)) + "\"}";
+    EXPECT_NE(Sample(t, name), "(absent)") << name;
+  }
+  EXPECT_EQ(Sample(t, "facecast_relay_latency_us_bucket{le=\"5\"}"), "2");
+  EXPECT_EQ(Sample(t, "facecast_relay_latency_us_bucket{le=\"10\"}"), "3");
+  EXPECT_EQ(Sample(t, "facecast_relay_latency_us_bucket{le=\"10000\"}"), "3");
+  EXPECT_EQ(Sample(t, "facecast_relay_latency_us_bucket{le=\"50000\"}"), "7");
+  EXPECT_EQ(Sample(t, "facecast_relay_latency_us_bucket{le=\"+Inf\"}"), "10");
+  EXPECT_EQ(Sample(t, "facecast_relay_latency_us_count"), "10");
+  EXPECT_EQ(Sample(t, "facecast_relay_latency_us_sum"),
+            std::to_string(5 * 2 + 6 + 50000 * 4 + 1'000'000 * 3));
+  // Every sample belongs to a family announced by HELP and TYPE lines before it.
+  std::istringstream in(t);
+  std::string family;
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind("# TYPE ", 0) == 0) family = line.substr(7, line.find(' ', 7) - 7);
+    if (line.empty() || line[0] == '#') continue;
+    EXPECT_EQ(line.rfind(family, 0), 0u) << line << " outside family " << family;
+  }
+}
+
+TEST(Metrics, TheEndpointAnswersOneHttpRequestWithTheText) {
+  asio::io_context io;
+  int calls = 0;
+  MetricsEndpoint endpoint(io,
+                           [&calls] { return "facecast_test " + std::to_string(++calls) + "\n"; });
+  EXPECT_FALSE(endpoint.Open("not-an-ip", 0).ok());
+  ASSERT_TRUE(endpoint.Open("127.0.0.1", 0).ok());
+  ASSERT_NE(endpoint.port(), 0);
+  endpoint.Start();
+  std::thread runner([&io] { io.run(); });
+  for (int request = 1; request <= 2; ++request) {
+    const int fd = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(endpoint.port());
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    ASSERT_EQ(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+    const std::string get = "GET /metrics HTTP/1.0\r\n\r\n";
+    ASSERT_EQ(::send(fd, get.data(), get.size(), 0), static_cast<ssize_t>(get.size()));
+    std::string response;
+    char chunk[512];
+    for (ssize_t n; (n = ::recv(fd, chunk, sizeof chunk, 0)) > 0;) response.append(chunk, n);
+    ::close(fd);
+    const std::string body = "facecast_test " + std::to_string(request) + "\n";
+    EXPECT_EQ(response.rfind("HTTP/1.0 200 OK\r\n", 0), 0u) << response;
+    EXPECT_NE(response.find("Content-Length: " + std::to_string(body.size()) + "\r\n"),
+              std::string::npos);
+    EXPECT_EQ(response.substr(response.find("\r\n\r\n") + 4), body);
+  }
+  asio::post(io, [&endpoint] { endpoint.Close(); });
+  runner.join();  // Close() leaves no pending work: run() returns by itself.
+  EXPECT_FALSE(endpoint.is_open());
+}
+
+}  // namespace
+}  // namespace facecast::server
