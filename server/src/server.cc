@@ -8,6 +8,7 @@
 #include <cstring>
 #include <vector>
 
+#include "control_queue.h"
 #include "facecast/protocol/rate_limiter.h"
 #include "facecast/protocol/replay_window.h"
 #include "facecast/shared/log.h"
@@ -49,10 +50,7 @@ struct Connection {
   protocol::ReplayWindow replay;
   std::uint64_t last_recv_us = 0, last_send_us = 0, last_control_send_us = 0, timeout_us = 0;
   protocol::TokenBucket limiter;
-  // Reliable control queue: a ring of unacked messages; entry k has id queue_first_id + k.
-  protocol::RosterMessage* queue = nullptr;
-  int queue_head = 0, queue_count = 0;
-  std::uint16_t queue_first_id = 0;
+  ControlQueue control;  // Roster messages not yet acked (its reliable control channel).
 };
 
 struct Session {
@@ -114,7 +112,9 @@ struct Server::Impl {
     connections.resize(n);
     queue_storage.resize(static_cast<std::size_t>(n) * config.control_queue);
     for (int i = 0; i < n; ++i)
-      connections[i].queue = &queue_storage[static_cast<std::size_t>(i) * config.control_queue];
+      connections[i].control = ControlQueue(
+          std::span(queue_storage)
+              .subspan(static_cast<std::size_t>(i) * config.control_queue, config.control_queue));
     free_connections.reserve(n);
     for (int i = n - 1; i >= 0; --i) free_connections.push_back(static_cast<std::uint16_t>(i));
     dirty.reserve(n);
@@ -189,24 +189,21 @@ struct Server::Impl {
   // --- control channel
   // ------------------------------------------------------------------------------
   void QueueControl(Connection& c, const protocol::RosterMessage& m) {
-    if (c.queue_count == config.control_queue) {
+    if (!c.control.Push(m)) {
       c.overflowed = true;
       return;
     }
-    c.queue[(c.queue_head + c.queue_count) % config.control_queue] = m;
-    ++c.queue_count;
     if (!c.dirty) {
       c.dirty = true;
       dirty.push_back(static_cast<std::uint16_t>(&c - connections.data()));
     }
   }
   void SendControl(Connection& c, std::uint64_t now) {
-    if (c.queue_count == 0) return;
-    const int n = std::min(c.queue_count, protocol::kMaxControlMessagesPerPacket);
+    if (c.control.count() == 0) return;
     protocol::RosterMessage messages[protocol::kMaxControlMessagesPerPacket];
-    for (int i = 0; i < n; ++i) messages[i] = c.queue[(c.queue_head + i) % config.control_queue];
+    const int n = c.control.Oldest(messages);
     const std::size_t size =
-        codec.WriteControl(c.queue_first_id, std::span(messages, n), control_plain);
+        codec.WriteControl(c.control.first_id(), std::span(messages, n), control_plain);
     SendEncrypted(c, PacketType::kControl, std::span(control_plain.data(), size), now);
     c.last_control_send_us = now;
     counters.control_sent.Add();
@@ -219,13 +216,7 @@ struct Server::Impl {
     }
     dirty.clear();
   }
-  void Ack(Connection& c, std::uint16_t next_expected) {
-    const int acked = static_cast<std::uint16_t>(next_expected - c.queue_first_id);
-    if (acked == 0 || acked > c.queue_count) return;  // Nothing new, or bogus.
-    c.queue_head = (c.queue_head + acked) % config.control_queue;
-    c.queue_count -= acked;
-    c.queue_first_id = static_cast<std::uint16_t>(c.queue_first_id + acked);
-  }
+  void Ack(Connection& c, std::uint16_t next_expected) { c.control.Ack(next_expected); }
   void Broadcast(Session& s, const protocol::RosterMessage& m, int except) {
     for (int slot = 0; slot < config.max_participants; ++slot) {
       const int ci = s.slots[slot];
@@ -289,8 +280,7 @@ struct Server::Impl {
                                            std::uint64_t(config.timeout_ms) * 1000);
     c.limiter = protocol::TokenBucket(config.participant_rate, config.participant_burst);
     c.limiter.Reset(now);
-    c.queue_head = c.queue_count = 0;
-    c.queue_first_id = 0;
+    c.control.Reset();
   }
 
   void QueueSnapshot(Connection& c) {
@@ -557,7 +547,7 @@ struct Server::Impl {
         RemoveConnection(c, protocol::RosterKind::kTimeout, now);
         continue;
       }
-      if (c.queue_count > 0 &&
+      if (c.control.count() > 0 &&
           now - c.last_control_send_us >= std::uint64_t(config.control_resend_ms) * 1000) {
         SendControl(c, now);
         counters.control_retransmits.Add();

@@ -13,6 +13,7 @@
 #include <thread>
 #include <vector>
 
+#include "control_queue.h"
 #include "metrics.h"
 #include "udp_batch.h"
 
@@ -127,6 +128,55 @@ TEST(RawAddress, BytesAreTheChallengeBindingOfPROTOCOLmd) {
   EXPECT_EQ(b, expected);
   EXPECT_TRUE(RawAddress::Loopback4(5) == RawAddress::Loopback4(5));
   EXPECT_FALSE(RawAddress::Loopback4(5) == RawAddress::Loopback4(6));
+}
+
+protocol::RosterMessage Join(std::uint32_t participant) {
+  return {protocol::RosterKind::kJoin, static_cast<std::uint8_t>(participant % 16),
+          protocol::Role::kPublish, participant};
+}
+
+TEST(ControlQueue, IdsStartAtZeroAndAcksRemoveOnlyWhatArrived) {
+  std::vector<protocol::RosterMessage> storage(4);
+  ControlQueue q(storage);
+  EXPECT_EQ(q.first_id(), 0);
+  for (std::uint32_t p = 1; p <= 4; ++p) EXPECT_TRUE(q.Push(Join(p)));
+  EXPECT_FALSE(q.Push(Join(5)));  // Full: the server drops such a member (it does not ack).
+  std::array<protocol::RosterMessage, 16> out{};
+  ASSERT_EQ(q.Oldest(out), 4);
+  EXPECT_EQ(out[0].participant_id, 1u);
+  EXPECT_EQ(out[3].participant_id, 4u);
+  ASSERT_EQ(q.Oldest(std::span(out).first(2)), 2);  // At most what fits one packet.
+  EXPECT_EQ(q.Ack(2), 2);                           // Ids 0 and 1 arrived.
+  EXPECT_EQ(q.first_id(), 2);
+  EXPECT_EQ(q.Ack(2), 0);  // Nothing new.
+  EXPECT_EQ(q.Ack(7), 0);  // More than was sent: bogus, ignored.
+  EXPECT_EQ(q.Ack(1), 0);  // Stale (an old ack arriving late).
+  EXPECT_EQ(q.count(), 2);
+  EXPECT_TRUE(q.Push(Join(5)));  // The ring wraps in its storage.
+  ASSERT_EQ(q.Oldest(out), 3);
+  EXPECT_EQ(out[0].participant_id, 3u);
+  EXPECT_EQ(out[2].participant_id, 5u);
+  EXPECT_EQ(q.Ack(5), 3);
+  EXPECT_EQ(q.count(), 0);
+  q.Reset();  // A new connection: ids start again at 0.
+  EXPECT_EQ(q.first_id(), 0);
+  EXPECT_EQ(q.count(), 0);
+}
+
+TEST(ControlQueue, IdsWrapAt65536) {
+  std::vector<protocol::RosterMessage> storage(8);
+  ControlQueue q(storage);
+  // 65534 messages sent and acked one by one: the next id is 65534.
+  for (int i = 0; i < 65534; ++i) {
+    ASSERT_TRUE(q.Push(Join(1)));
+    ASSERT_EQ(q.Ack(static_cast<std::uint16_t>(q.first_id() + 1)), 1);
+  }
+  EXPECT_EQ(q.first_id(), 65534);
+  for (std::uint32_t p = 1; p <= 4; ++p) q.Push(Join(p));  // Ids 65534, 65535, 0, 1.
+  EXPECT_EQ(q.Ack(0), 2);                                  // Acks 65534 and 65535 across the wrap.
+  EXPECT_EQ(q.first_id(), 0);
+  EXPECT_EQ(q.Ack(2), 2);
+  EXPECT_EQ(q.count(), 0);
 }
 
 std::string Sample(const std::string& text, const std::string& name) {
