@@ -13,6 +13,7 @@
 #include "facecast/protocol/replay_window.h"
 #include "facecast/shared/log.h"
 #include "metrics.h"
+#include "session_table.h"
 #include "udp_batch.h"
 
 namespace facecast::server {
@@ -53,13 +54,6 @@ struct Connection {
   ControlQueue control;  // Roster messages not yet acked (its reliable control channel).
 };
 
-struct Session {
-  bool used = false;
-  std::uint64_t id = 0;
-  int members = 0;
-  std::int32_t* slots = nullptr;  // max_participants entries: connection index or -1.
-};
-
 }  // namespace
 
 struct Server::Impl {
@@ -81,8 +75,7 @@ struct Server::Impl {
 
   std::vector<Connection> connections;
   std::vector<std::uint16_t> free_connections;
-  std::vector<Session> sessions;
-  std::vector<std::int32_t> slot_storage;
+  SessionTable sessions;  // Sized from the config at construction.
   std::vector<protocol::RosterMessage> queue_storage;
   std::vector<std::uint16_t> dirty;
 
@@ -99,7 +92,8 @@ struct Server::Impl {
       : config(c),
         shared_key(key),
         source_limiter(c.rate_buckets, c.source_rate, c.source_burst, RandomU64()),
-        handshake_limiter(c.rate_buckets, c.handshake_rate, c.handshake_burst, RandomU64()) {}
+        handshake_limiter(c.rate_buckets, c.handshake_rate, c.handshake_burst, RandomU64()),
+        sessions(c.max_sessions, c.max_participants) {}
 
   static std::uint64_t RandomU64() {
     std::uint8_t b[8];
@@ -118,12 +112,6 @@ struct Server::Impl {
     free_connections.reserve(n);
     for (int i = n - 1; i >= 0; --i) free_connections.push_back(static_cast<std::uint16_t>(i));
     dirty.reserve(n);
-    sessions.resize(config.max_sessions);
-    slot_storage.assign(static_cast<std::size_t>(config.max_sessions) * config.max_participants,
-                        -1);
-    for (int s = 0; s < config.max_sessions; ++s) {
-      sessions[s].slots = &slot_storage[static_cast<std::size_t>(s) * config.max_participants];
-    }
     // A received batch can fan out to every other member of a session, plus control and handshakes.
     const int send_capacity = config.recv_batch * (config.max_participants + 2) + 64;
     udp = std::make_unique<UdpBatch>(config.recv_batch, send_capacity);
@@ -217,44 +205,17 @@ struct Server::Impl {
     dirty.clear();
   }
   void Ack(Connection& c, std::uint16_t next_expected) { c.control.Ack(next_expected); }
-  void Broadcast(Session& s, const protocol::RosterMessage& m, int except) {
+  void Broadcast(int session, const protocol::RosterMessage& m, int except) {
     for (int slot = 0; slot < config.max_participants; ++slot) {
-      const int ci = s.slots[slot];
+      const int ci = sessions.connection(session, slot);
       if (ci >= 0 && ci != except) QueueControl(connections[ci], m);
     }
   }
 
   // --- sessions and connections
   // ---------------------------------------------------------------------
-  int FindSession(std::uint64_t id) const {
-    for (int i = 0; i < config.max_sessions; ++i) {
-      if (sessions[i].used && sessions[i].id == id) return i;
-    }
-    return -1;
-  }
-  int FreeSession() const {
-    for (int i = 0; i < config.max_sessions; ++i) {
-      if (!sessions[i].used) return i;
-    }
-    return -1;
-  }
-  int FindMember(const Session& s, std::uint32_t participant) const {
-    for (int slot = 0; slot < config.max_participants; ++slot) {
-      const int ci = s.slots[slot];
-      if (ci >= 0 && connections[ci].participant_id == participant) return ci;
-    }
-    return -1;
-  }
-  int FreeSlot(const Session& s) const {
-    for (int slot = 0; slot < config.max_participants; ++slot) {
-      if (s.slots[slot] < 0) return slot;
-    }
-    return -1;
-  }
   void UpdateGauges() {
-    int n_sessions = 0;
-    for (const Session& s : sessions) n_sessions += s.used;
-    counters.sessions.Set(n_sessions);
+    counters.sessions.Set(static_cast<std::uint64_t>(sessions.open_count()));
     counters.participants.Set(connections.size() - free_connections.size());
   }
 
@@ -284,9 +245,8 @@ struct Server::Impl {
   }
 
   void QueueSnapshot(Connection& c) {
-    const Session& s = sessions[c.session];
     for (int slot = 0; slot < config.max_participants; ++slot) {
-      const int ci = s.slots[slot];
+      const int ci = sessions.connection(c.session, slot);
       if (ci < 0) continue;
       const Connection& m = connections[ci];
       QueueControl(c, {protocol::RosterKind::kJoin, m.slot, m.role, m.participant_id});
@@ -294,18 +254,17 @@ struct Server::Impl {
   }
 
   void RemoveConnection(Connection& c, protocol::RosterKind kind, std::uint64_t now) {
-    Session& s = sessions[c.session];
-    s.slots[c.slot] = -1;
-    --s.members;
+    sessions.Leave(c.session, c.slot);
     c.used = false;
     free_connections.push_back(static_cast<std::uint16_t>(&c - connections.data()));
     const protocol::RosterMessage m{kind, c.slot, c.role, c.participant_id};
-    Broadcast(s, m, -1);
-    if (s.members == 0) s.used = false;
+    Broadcast(c.session, m, -1);
+    sessions.CloseIfEmpty(c.session);
     UpdateGauges();
     FACECAST_LOG_INFO("participant %u %s (session %016llx, %d left)", c.participant_id,
                       kind == protocol::RosterKind::kTimeout ? "timed out" : "left",
-                      static_cast<unsigned long long>(s.id), s.members);
+                      static_cast<unsigned long long>(sessions.id(c.session)),
+                      sessions.members(c.session));
     (void)now;
   }
 
@@ -362,14 +321,14 @@ struct Server::Impl {
       Drop(DropReason::kTokenExpired, from);
       return SendDenied(protocol::DenyReason::kTokenExpired, token.server_to_client_key, from);
     }
-    const int si = FindSession(token.session_id);
+    const int si = sessions.Find(token.session_id);
     if (si >= 0) {
-      if (FindMember(sessions[si], token.participant_id) < 0 &&
-          sessions[si].members >= config.max_participants) {
+      if (sessions.FindMember(si, token.participant_id) < 0 &&
+          sessions.members(si) >= config.max_participants) {
         Drop(DropReason::kServerFull, from);
         return SendDenied(protocol::DenyReason::kSessionFull, token.server_to_client_key, from);
       }
-    } else if (FreeSession() < 0 || free_connections.empty()) {
+    } else if (!sessions.HasFree() || free_connections.empty()) {
       Drop(DropReason::kServerFull, from);
       return SendDenied(protocol::DenyReason::kServerFull, token.server_to_client_key, from);
     }
@@ -398,21 +357,15 @@ struct Server::Impl {
       Drop(DropReason::kTokenExpired, from);
       return SendDenied(protocol::DenyReason::kTokenExpired, ct.token.server_to_client_key, from);
     }
-    int si = FindSession(ct.token.session_id);
+    int si = sessions.Find(ct.token.session_id);
     if (si < 0) {
-      si = FreeSession();
-      if (si < 0 || free_connections.empty()) {
+      if (!sessions.HasFree() || free_connections.empty()) {
         Drop(DropReason::kServerFull, from);
         return SendDenied(protocol::DenyReason::kServerFull, ct.token.server_to_client_key, from);
       }
-      Session& fresh = sessions[si];
-      fresh.used = true;
-      fresh.id = ct.token.session_id;
-      fresh.members = 0;
-      std::fill(fresh.slots, fresh.slots + config.max_participants, -1);
+      si = sessions.Open(ct.token.session_id);
     }
-    Session& s = sessions[si];
-    const int existing = FindMember(s, ct.token.participant_id);
+    const int existing = sessions.FindMember(si, ct.token.participant_id);
     if (existing >= 0) {
       Connection& c = connections[existing];
       if (c.handshake_nonce == nonce) return SendWelcome(c, now);  // A repeated response.
@@ -425,9 +378,9 @@ struct Server::Impl {
       QueueSnapshot(c);
       return;
     }
-    const int slot = FreeSlot(s);
+    const int slot = sessions.FreeSlot(si);
     if (slot < 0 || free_connections.empty()) {
-      if (s.members == 0) s.used = false;
+      sessions.CloseIfEmpty(si);
       Drop(DropReason::kServerFull, from);
       return SendDenied(
           slot < 0 ? protocol::DenyReason::kSessionFull : protocol::DenyReason::kServerFull,
@@ -437,16 +390,15 @@ struct Server::Impl {
     free_connections.pop_back();
     Connection& c = connections[ci];
     InitConnection(c, si, slot, ct, nonce, from, now);
-    s.slots[slot] = ci;
-    ++s.members;
+    sessions.Join(si, slot, ci, c.participant_id);
     counters.connections_accepted.Add();
     UpdateGauges();
     SendWelcome(c, now);
-    Broadcast(s, {protocol::RosterKind::kJoin, c.slot, c.role, c.participant_id}, ci);
+    Broadcast(si, {protocol::RosterKind::kJoin, c.slot, c.role, c.participant_id}, ci);
     QueueSnapshot(c);
     FACECAST_LOG_INFO("participant %u joined session %016llx as %s (slot %d, %d members)",
-                      c.participant_id, static_cast<unsigned long long>(s.id),
-                      std::string(protocol::ToString(c.role)).c_str(), slot, s.members);
+                      c.participant_id, static_cast<unsigned long long>(sessions.id(si)),
+                      std::string(protocol::ToString(c.role)).c_str(), slot, sessions.members(si));
   }
 
   void HandleEncrypted(std::span<const std::uint8_t> d, const protocol::Header& h,
@@ -504,10 +456,10 @@ struct Server::Impl {
     relay_plain[0] = from_conn.slot;
     std::memcpy(&relay_plain[1], payload.data(), payload.size());
     const std::span<const std::uint8_t> out(relay_plain.data(), payload.size() + 1);
-    const Session& s = sessions[from_conn.session];
+
     const int self = static_cast<int>(&from_conn - connections.data());
     for (int slot = 0; slot < config.max_participants; ++slot) {
-      const int ci = s.slots[slot];
+      const int ci = sessions.connection(from_conn.session, slot);
       if (ci < 0 || ci == self) continue;
       SendEncrypted(connections[ci], PacketType::kFrame, out, now);
       counters.frames_relayed.Add();

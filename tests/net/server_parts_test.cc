@@ -15,6 +15,7 @@
 
 #include "control_queue.h"
 #include "metrics.h"
+#include "session_table.h"
 #include "udp_batch.h"
 
 namespace facecast::server {
@@ -177,6 +178,51 @@ TEST(ControlQueue, IdsWrapAt65536) {
   EXPECT_EQ(q.first_id(), 0);
   EXPECT_EQ(q.Ack(2), 2);
   EXPECT_EQ(q.count(), 0);
+}
+
+TEST(SessionTable, SessionsOpenFillAndCloseWhenEmpty) {
+  SessionTable t(2, 3);
+  EXPECT_EQ(t.Find(100), -1);
+  const int a = t.Open(100);
+  const int b = t.Open(200);
+  ASSERT_GE(a, 0);
+  ASSERT_GE(b, 0);
+  EXPECT_NE(a, b);
+  EXPECT_FALSE(t.HasFree());
+  EXPECT_EQ(t.Open(300), -1);  // Table full: the server answers Denied(3 server full).
+  EXPECT_EQ(t.Find(200), b);
+  EXPECT_EQ(t.open_count(), 2);
+  // Slots fill lowest first; a participant is found by id, in its own session only.
+  for (int i = 0; i < 3; ++i) {
+    const int slot = t.FreeSlot(a);
+    ASSERT_EQ(slot, i);
+    t.Join(a, slot, 10 + i, 1000 + static_cast<std::uint32_t>(i));
+  }
+  EXPECT_EQ(t.FreeSlot(a), -1);  // Session full: Denied(2 session full).
+  EXPECT_EQ(t.members(a), 3);
+  EXPECT_EQ(t.FindMember(a, 1001), 11);
+  EXPECT_EQ(t.FindMember(b, 1001), -1);
+  EXPECT_EQ(t.connection(a, 2), 12);
+  // A leave frees its slot (reused next) and keeps the session open until it is empty.
+  t.Leave(a, 1);
+  EXPECT_EQ(t.connection(a, 1), -1);
+  EXPECT_EQ(t.FindMember(a, 1001), -1);
+  EXPECT_EQ(t.FreeSlot(a), 1);
+  t.CloseIfEmpty(a);
+  EXPECT_TRUE(t.open(a));
+  t.Leave(a, 0);
+  t.Leave(a, 2);
+  EXPECT_EQ(t.members(a), 0);
+  t.CloseIfEmpty(a);
+  EXPECT_FALSE(t.open(a));
+  EXPECT_EQ(t.Find(100), -1);
+  EXPECT_TRUE(t.HasFree());
+  // A session reopened in that place starts empty.
+  const int c = t.Open(300);
+  EXPECT_EQ(c, a);
+  EXPECT_EQ(t.members(c), 0);
+  for (int slot = 0; slot < 3; ++slot) EXPECT_EQ(t.connection(c, slot), -1);
+  EXPECT_EQ(t.id(c), 300u);
 }
 
 std::string Sample(const std::string& text, const std::string& name) {
