@@ -22,6 +22,7 @@ file(WRITE "${WORK}/client/src/c.cc" "#include \"facecast/protocol/token.h\"\n")
 file(WRITE "${WORK}/client/viewer/src/v.cc" "#include \"facecast/client/client.h\"\n")
 file(WRITE "${WORK}/capture/tools/publish.cc" "#include \"facecast/client/client.h\"\n#include \"command.h\"\n")
 file(WRITE "${WORK}/capture/strain/src/g.cc" "#include \"facecast/capture/strain/gmm.h\"\n")
+file(WRITE "${WORK}/capture/live/src/l.cc" "#include \"facecast/client/client.h\"\n#include \"facecast/capture/pose/receiver.h\"\n")
 run_checker("${WORK}" rc text)
 if(NOT rc EQUAL 0)
   message(FATAL_ERROR "the checker rejected a tree that keeps the graph:\n${text}")
@@ -36,6 +37,7 @@ file(WRITE "${WORK}/server/src/pb.cc" "#include \"transport.pb.h\"\n")
 file(WRITE "${WORK}/capture/strain/src/bad.cc" "\n\n#include \"facecast/protocol/token.h\"\n")
 file(WRITE "${WORK}/capture/face/src/bad.cc" "#include \"facecast/capture/strain/gmm.h\"\n")
 file(WRITE "${WORK}/client/viewer/src/bad.cc" "#include \"facecast/capture/face/tracker.h\"\n")
+file(WRITE "${WORK}/capture/pose/src/bad.cc" "#include \"facecast/client/client.h\"\n")
 run_checker("${WORK}" rc text)
 if(rc EQUAL 0)
   message(FATAL_ERROR "the checker passed a tree with forbidden includes:\n${text}")
@@ -49,13 +51,14 @@ foreach(expected
     "capture/strain/src/bad.cc:3: module 'capture/strain' includes facecast/protocol/token.h"
     "capture/face/src/bad.cc:1: module 'capture/face' includes facecast/capture/strain/gmm.h"
     "client/viewer/src/bad.cc:1: module 'viewer' includes facecast/capture/face/tracker.h"
-    "8 forbidden include(s)")
+    "capture/pose/src/bad.cc:1: module 'capture/pose' includes facecast/client/client.h"
+    "9 forbidden include(s)")
   string(FIND "${text}" "${expected}" at)
   if(at EQUAL -1)
     message(FATAL_ERROR "the checker did not report \"${expected}\"; it said:\n${text}")
   endif()
 endforeach()
-message(STATUS "the checker reports each of 8 forbidden includes at its line")
+message(STATUS "the checker reports each of 9 forbidden includes at its line")
 file(REMOVE_RECURSE "${WORK}")
 
 # The real tree.
