@@ -98,7 +98,7 @@ class MetricsEndpoint::Connection : public std::enable_shared_from_this<Connecti
 };
 
 MetricsEndpoint::MetricsEndpoint(asio::io_context& io, TextFn text)
-    : io_(io), acceptor_(io), text_(std::move(text)) {}
+    : acceptor_(io), text_(std::move(text)) {}
 
 Status MetricsEndpoint::Open(const std::string& host, std::uint16_t port) {
   std::error_code ec;

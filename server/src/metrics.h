@@ -42,7 +42,6 @@ class MetricsEndpoint {
   class Connection;
   void Accept();
 
-  asio::io_context& io_;
   asio::ip::tcp::acceptor acceptor_;
   TextFn text_;
   bool closed_ = false;

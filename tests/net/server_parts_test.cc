@@ -53,9 +53,9 @@ TEST(UdpBatch, SendsAQueueAndReceivesItInOrderFromTheRightAddress) {
   FlushResult early;
   std::uint64_t bytes = 0;
   for (int i = 0; i < 40; ++i) {
-    Queue(sender, a.fd, b.address, static_cast<std::size_t>(10 + i), static_cast<std::uint8_t>(i),
-          &early);
-    bytes += static_cast<std::uint64_t>(10 + i);
+    const std::size_t size = 10 + static_cast<std::size_t>(i);
+    Queue(sender, a.fd, b.address, size, static_cast<std::uint8_t>(i), &early);
+    bytes += size;
   }
   EXPECT_EQ(early.sent, 0);  // 40 fit the 64-datagram queue: nothing went out yet.
   EXPECT_EQ(sender.queued(), 40);

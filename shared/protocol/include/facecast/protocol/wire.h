@@ -219,8 +219,8 @@ struct ServerKeepalive {
   std::uint64_t echoed_client_time_us = 0;  // 0 for an unprompted heartbeat.
   std::uint64_t server_time_us = 0;
 };
-inline constexpr std::size_t kMaxClientKeepaliveBytes = 1 + 10 + 1 + 3;  // 15
-inline constexpr std::size_t kMaxServerKeepaliveBytes = 2 * (1 + 10);    // 22
+inline constexpr std::size_t kMaxClientKeepaliveBytes = 1 + 10 + 1 + 3;             // 15
+inline constexpr std::size_t kMaxServerKeepaliveBytes = std::size_t{2} * (1 + 10);  // 22
 
 enum class DisconnectReason : std::uint8_t {
   kClientLeft = 1,
