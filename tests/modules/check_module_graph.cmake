@@ -4,11 +4,10 @@
 #
 # The graph (data flows one way; README.md, "Layout"):
 #   shared  <-  protocol  <-  {server, client}  <-  {viewer, capture tool, load generator}
-#   capture libraries (capture/strain, capture/face, capture/pose) use shared only; the live
-#   capture pipeline (capture/live) and the capture tool (capture/tools, capture/*/cli) sit at the
-#   top with the viewer: they may use the client and every capture library.
+#   capture libraries (capture/strain, capture/face, capture/pose) use shared only;
+#   capture/live (the live participant) puts them together with the client library.
 # A module is known by where a file lives (first matching folder below); a header by its include
-# path: facecast/<module>/... (facecast/capture/<part>/... for the capture parts), and the
+# path: facecast/<module>/... (facecast/capture/strain/..., facecast/capture/face/...), and the
 # protoc-generated transport.pb.h (module transport_proto), which protocol alone may include. Other quoted includes (a folder's
 # own private headers such as "command.h") and system headers are not module headers. tests/ may
 # use everything and is not checked.
@@ -29,10 +28,10 @@ set(rules
   "capture/include/facecast/capture/strain/|capture/strain|shared capture/strain"
   "capture/include/facecast/capture/face/|capture/face|shared capture/face"
   "capture/include/facecast/capture/pose/|capture/pose|shared capture/pose"
+  "capture/include/facecast/capture/live/|capture/live|shared protocol client capture/strain capture/face capture/pose capture/live"
   "capture/strain/src/|capture/strain|shared capture/strain"
   "capture/face/src/|capture/face|shared capture/face"
   "capture/pose/src/|capture/pose|shared capture/pose"
-  "capture/include/facecast/capture/live/|capture/live|shared protocol client capture/strain capture/face capture/pose capture/live"
   "capture/live/|capture/live|shared protocol client capture/strain capture/face capture/pose capture/live"
   "capture/|capture tool|shared protocol client capture/strain capture/face capture/pose capture/live"
 )
@@ -40,7 +39,7 @@ set(rules
 # The module a header belongs to, or "" when it is not a module header.
 function(header_module header out)
   set(m "")
-  if(header MATCHES "^facecast/capture/([a-z_]+)/")
+  if(header MATCHES "^facecast/capture/(strain|face|pose|live)/")
     set(m "capture/${CMAKE_MATCH_1}")
   elseif(header MATCHES "^facecast/([a-z_]+)/")
     set(m "${CMAKE_MATCH_1}")
