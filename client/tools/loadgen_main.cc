@@ -6,6 +6,7 @@
 #include <poll.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <memory>
 #include <optional>
@@ -28,8 +29,10 @@ bool IsLoopback(const std::string& address) {
 
 double Percentile(const std::vector<std::uint32_t>& sorted, double p) {
   if (sorted.empty()) return 0;
-  const std::size_t i =
-      std::min(sorted.size() - 1, static_cast<std::size_t>(p * (sorted.size() - 1) + 0.5));
+  // Nearest rank (p in [0, 1], so the product is never negative).
+  const auto rank =
+      static_cast<std::size_t>(std::lround(p * static_cast<double>(sorted.size() - 1)));
+  const std::size_t i = std::min(sorted.size() - 1, rank);
   return sorted[i];
 }
 
