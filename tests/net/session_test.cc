@@ -216,7 +216,7 @@ TEST_F(Session, ExpiredTokenAsksForANewOne) {
 }
 
 TEST_F(Session, ServerDeniesExpiredTokensAndFullSessions) {
-  // An expired token that is otherwise genuine: the server answers Denied(token expired), 42 bytes
+  // An expired token that is otherwise genuine: the server answers Denied(token expired), 43 bytes
   // (less than the 256-byte request), readable only with the token's server-to-client key.
   const int fd = BindLoopback();
   const sockaddr_in server = Loopback(server_->port());
