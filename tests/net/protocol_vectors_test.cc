@@ -10,12 +10,12 @@
 #include <string>
 #include <vector>
 
-#include "facecast/server/token.h"
-#include "facecast/server/wire.h"
+#include "facecast/protocol/token.h"
+#include "facecast/protocol/wire.h"
 #include "facecast/shared/frame_codec.h"
 #include "transport.pb.h"
 
-namespace facecast::net {
+namespace facecast::protocol {
 namespace {
 
 template <std::size_t N>
@@ -230,9 +230,9 @@ TEST(TransportVectors, PlaintextsAreTheDocumentedProtobufMessages) {
   ASSERT_EQ(denied.size(), kDeniedBytes);
   PlaintextCodec codec;
   DenyReason reason;
-  ASSERT_TRUE(codec.ReadDenied(denied, Counting<32>(0xc0), &reason));
+  ASSERT_TRUE(Ok(codec.ReadDenied(denied, Counting<32>(0xc0), &reason)));
   EXPECT_EQ(reason, DenyReason::kSessionFull);
 }
 
 }  // namespace
-}  // namespace facecast::net
+}  // namespace facecast::protocol
