@@ -20,7 +20,7 @@ facecast_add_fuzzer(NAME capture_io_pose_datagram_fuzz SOURCES pose_datagram_fuz
 if(OPENNI2_INCLUDE_DIR AND OPENNI2_LIBRARY)
   facecast_add_gtest(NAME capture_io_openni2_test LABEL integration
     SOURCES openni2_test.cc
-    LIBS facecast::capture_face ${OPENNI2_LIBRARY})
+    LIBS facecast::capture_face ${OPENNI2_LIBRARY} facecast_counting_allocator)
   target_include_directories(capture_io_openni2_test SYSTEM PRIVATE ${OPENNI2_INCLUDE_DIR})
 endif()
 facecast_add_gtest(NAME capture_io_serial_board_cli_test LABEL integration

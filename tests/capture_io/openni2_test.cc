@@ -12,6 +12,7 @@
 #include <iostream>
 #include <thread>
 
+#include "counting_allocator.h"
 #include "facecast/capture/face/openni2_source.h"
 
 namespace facecast::capture::face {
@@ -139,6 +140,32 @@ TEST(OpenNi2SourceTest, DummyDeviceFramesMatchTheDriversPattern) {
     }
   }
   EXPECT_GE(disc_frames, 5);
+}
+
+// Our part of Next() (wrapping the driver's buffers, copying, RGB -> BGR) reuses the caller's
+// frame buffers and allocates nothing; OpenNI2 itself does allocate per frame (measured with the
+// counting allocator: one operator new per readFrame and one per waitForAnyStream call, and more
+// in its own threads while frames arrive), which the count printed here includes.
+TEST(OpenNi2SourceTest, NextReusesTheCallersBuffers) {
+  SKIP_WITHOUT_OPENNI2();
+  auto source = OpenDummy();
+  if (!source.ok()) GTEST_SKIP() << "OpenNI2's Dummy driver is not installed: " << source.message();
+  RgbdFrame frame;
+  bool end = false;
+  for (int i = 0; i < 2; ++i) ASSERT_TRUE((*source)->Next(&frame, &end).ok());  // Sizes the Mats.
+  const void* depth_buffer = frame.depth.data;
+  const void* color_buffer = frame.color.data;
+  const long before = facecast::testing::AllocationCount();
+  constexpr int kFrames = 6;
+  for (int i = 0; i < kFrames; ++i) ASSERT_TRUE((*source)->Next(&frame, &end).ok());
+  const long allocations = facecast::testing::AllocationCount() - before;
+  EXPECT_EQ(frame.depth.data, depth_buffer);
+  EXPECT_EQ(frame.color.data, color_buffer);
+  // A reallocated 320x240 image would be a large block per frame; OpenNI2's own bookkeeping is a
+  // handful of small ones. Bound it so a copy that starts allocating shows.
+  EXPECT_LE(allocations, 8 * kFrames);
+  std::cout << allocations << " operator new calls in " << kFrames
+            << " frames, all inside OpenNI2\n";
 }
 
 TEST(OpenNi2SourceTest, AnOniRecordingOpensAsARecording) {

@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <array>
+#include <cstring>
+#include <limits>
 #include <random>
 #include <string>
 #include <vector>
@@ -174,6 +176,47 @@ TEST(PoseReceiverTest, KeepsTheLatestPoseOverLoopback) {
   ASSERT_TRUE((*receiver)->Latest(&sample));
   EXPECT_EQ(sample.pose.sequence, 0xFFFFF000u);
   EXPECT_EQ(sample.pose.time_us, 10u);
+  SetLogLevel(LogLevel::kInfo);
+}
+
+TEST(PoseReceiverTest, SurvivesAFloodOfHostileDatagrams) {
+  SetLogLevel(LogLevel::kOff);
+  auto receiver = PoseReceiver::Open({});
+  ASSERT_TRUE(receiver.ok()) << receiver.message();
+  auto sender = PoseSender::Open("127.0.0.1:" + std::to_string((*receiver)->port()));
+  ASSERT_TRUE(sender.ok()) << sender.message();
+  std::mt19937 rng(11);
+  const auto good = Hex(kVector);
+  constexpr int kHostile = 3000;
+  for (int n = 0; n < kHostile; ++n) {
+    std::vector<std::uint8_t> bytes(n % 3 == 0 ? kPoseDatagramSize : rng() % 1500);
+    for (auto& b : bytes) b = static_cast<std::uint8_t>(rng());
+    if (n % 3 == 0) {
+      // A valid header and a corrupted body: the hardest case for the field checks.
+      std::memcpy(bytes.data(), good.data(), 20);
+      const float nan = std::numeric_limits<float>::quiet_NaN();
+      if (n % 2 == 0) std::memcpy(bytes.data() + 20 + 4 * (n % 7), &nan, 4);
+    }
+    ASSERT_TRUE((*sender)->SendRaw(bytes).ok());
+    if (n % 20 == 0) (*receiver)->Poll();  // Keep the socket's buffer from overflowing.
+  }
+  PoseDatagram pose = VectorPose();
+  pose.time_us = 0x7FFFFFFFFFFFFFFFull;
+  (*sender)->set_next_sequence(0x01020304u + 1000u);
+  ASSERT_TRUE((*sender)->Send(pose).ok());
+  PoseSample sample;
+  for (int i = 0; i < 50 && (*receiver)->stats().datagrams < kHostile + 1; ++i) {
+    (*receiver)->Receive(std::chrono::milliseconds(20), &sample);
+  }
+  const PoseReceiverStats& stats = (*receiver)->stats();
+  EXPECT_EQ(stats.datagrams, static_cast<std::uint64_t>(kHostile + 1));
+  // Random bytes that happen to decode (a valid header, a unit quaternion by chance) are
+  // accepted as poses; whatever was accepted is a valid pose.
+  EXPECT_GE(stats.malformed, static_cast<std::uint64_t>(kHostile - 10));
+  ASSERT_TRUE((*receiver)->Latest(&sample));
+  EXPECT_TRUE(sample.pose.position.allFinite());
+  EXPECT_NEAR(sample.pose.orientation.norm(), 1.0f, 1e-5);
+  EXPECT_EQ(sample.pose.time_us, 0x7FFFFFFFFFFFFFFFull);  // The valid one, last, won.
   SetLogLevel(LogLevel::kInfo);
 }
 
