@@ -27,7 +27,7 @@ const std::string& TypicalLine() {
   return line;
 }
 
-void BM_ParseSerialLine(benchmark::State& state) {
+void ParseSerialLineBenchmark(benchmark::State& state) {
   const std::string& line = TypicalLine();
   strain::SerialLine out;
   for (auto _ : state) {
@@ -35,10 +35,10 @@ void BM_ParseSerialLine(benchmark::State& state) {
     benchmark::DoNotOptimize(out);
   }
 }
-BENCHMARK(BM_ParseSerialLine);
+BENCHMARK(ParseSerialLineBenchmark);
 
 // Baseline: the fields by sscanf, with no CRC and no range checks.
-void BM_ParseSerialLineSscanfBaseline(benchmark::State& state) {
+void ParseSerialLineSscanfBaselineBenchmark(benchmark::State& state) {
   const std::string& line = TypicalLine();
   unsigned sequence = 0;
   unsigned long long time = 0;
@@ -51,18 +51,18 @@ void BM_ParseSerialLineSscanfBaseline(benchmark::State& state) {
     benchmark::DoNotOptimize(c);
   }
 }
-BENCHMARK(BM_ParseSerialLineSscanfBaseline);
+BENCHMARK(ParseSerialLineSscanfBaselineBenchmark);
 
-void BM_SerialCrc16(benchmark::State& state) {
+void SerialCrc16Benchmark(benchmark::State& state) {
   const std::string& line = TypicalLine();
   for (auto _ : state) {
     benchmark::DoNotOptimize(strain::SerialCrc16({line.data() + 1, line.size() - 6}));
   }
 }
-BENCHMARK(BM_SerialCrc16);
+BENCHMARK(SerialCrc16Benchmark);
 
 // One sample through a real pty: the board writes a line, the reader polls, reads and parses it.
-void BM_SerialLineThroughPty(benchmark::State& state) {
+void SerialLineThroughPtyBenchmark(benchmark::State& state) {
   SetLogLevel(LogLevel::kError);
   auto board = strain::SimulatedSerialBoard::Open({});
   strain::SerialReaderOptions options;
@@ -79,9 +79,9 @@ void BM_SerialLineThroughPty(benchmark::State& state) {
     }
   }
 }
-BENCHMARK(BM_SerialLineThroughPty);
+BENCHMARK(SerialLineThroughPtyBenchmark);
 
-void BM_DecodePoseDatagram(benchmark::State& state) {
+void DecodePoseDatagramBenchmark(benchmark::State& state) {
   pose::PoseDatagram d;
   d.position = {0.1f, 1.6f, -0.3f};
   std::array<std::uint8_t, pose::kPoseDatagramSize> bytes{};
@@ -92,7 +92,7 @@ void BM_DecodePoseDatagram(benchmark::State& state) {
     benchmark::DoNotOptimize(out);
   }
 }
-BENCHMARK(BM_DecodePoseDatagram);
+BENCHMARK(DecodePoseDatagramBenchmark);
 
 }  // namespace
 }  // namespace facecast::capture

@@ -136,7 +136,8 @@ TEST(OpenNi2SourceTest, DummyDeviceFramesMatchTheDriversPattern) {
     if (lit == 221) {
       const int cx = static_cast<int>(std::lround(sx / lit));
       const int cy = static_cast<int>(std::lround(sy / lit));
-      EXPECT_EQ(160 - cx, 3 * (cy - 120)) << cx << "," << cy;
+      const int expected_dx = 3 * (cy - 120);
+      EXPECT_EQ(160 - cx, expected_dx) << cx << "," << cy;
     }
   }
   EXPECT_GE(disc_frames, 5);
@@ -163,7 +164,7 @@ TEST(OpenNi2SourceTest, NextReusesTheCallersBuffers) {
   EXPECT_EQ(frame.color.data, color_buffer);
   // A reallocated 320x240 image would be a large block per frame; OpenNI2's own bookkeeping is a
   // handful of small ones. Bound it so a copy that starts allocating shows.
-  EXPECT_LE(allocations, 8 * kFrames);
+  EXPECT_LE(allocations, 8L * kFrames);
   std::cout << allocations << " operator new calls in " << kFrames
             << " frames, all inside OpenNI2\n";
 }

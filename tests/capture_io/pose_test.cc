@@ -134,7 +134,7 @@ TEST(PoseReceiverTest, KeepsTheLatestPoseOverLoopback) {
 
   PoseDatagram pose = VectorPose();
   for (int k = 0; k < 5; ++k) {
-    pose.time_us = 1000u * k;
+    pose.time_us = std::uint64_t{1000} * static_cast<std::uint64_t>(k);
     pose.position.x() = 0.1f * k;
     ASSERT_TRUE((*sender)->Send(pose).ok());
   }
@@ -195,7 +195,7 @@ TEST(PoseReceiverTest, SurvivesAFloodOfHostileDatagrams) {
       // A valid header and a corrupted body: the hardest case for the field checks.
       std::memcpy(bytes.data(), good.data(), 20);
       const float nan = std::numeric_limits<float>::quiet_NaN();
-      if (n % 2 == 0) std::memcpy(bytes.data() + 20 + 4 * (n % 7), &nan, 4);
+      if (n % 2 == 0) std::memcpy(bytes.data() + 20 + 4 * static_cast<std::size_t>(n % 7), &nan, 4);
     }
     ASSERT_TRUE((*sender)->SendRaw(bytes).ok());
     if (n % 20 == 0) (*receiver)->Poll();  // Keep the socket's buffer from overflowing.

@@ -42,6 +42,7 @@ class SerialBoardCliTest : public ::testing::Test {
     std::vector<std::string> all = {binary_.string(), "serial-board"};
     all.insert(all.end(), args.begin(), args.end());
     std::vector<char*> argv;
+    argv.reserve(all.size() + 1);
     for (auto& a : all) argv.push_back(a.data());
     argv.push_back(nullptr);
     pid_t pid = 0;

@@ -60,7 +60,9 @@ void EncodePoseDatagram(const PoseDatagram& d, std::span<std::uint8_t, kPoseData
   Put<std::uint16_t>(p + 6, 0);
   Put<std::uint32_t>(p + 8, d.sequence);
   Put<std::uint64_t>(p + 12, d.time_us);
-  for (int i = 0; i < 3; ++i) Put<float>(p + 20 + 4 * i, d.position(i));
+  for (std::size_t i = 0; i < 3; ++i) {
+    Put<float>(p + 20 + 4 * i, d.position(static_cast<Eigen::Index>(i)));
+  }
   Put<float>(p + 32, d.orientation.x());
   Put<float>(p + 36, d.orientation.y());
   Put<float>(p + 40, d.orientation.z());
@@ -80,8 +82,10 @@ PoseDatagramError DecodePoseDatagram(std::span<const std::uint8_t> bytes, PoseDa
   d.sequence = Get<std::uint32_t>(p + 8);
   d.time_us = Get<std::uint64_t>(p + 12);
   float q[4];
-  for (int i = 0; i < 3; ++i) d.position(i) = Get<float>(p + 20 + 4 * i);
-  for (int i = 0; i < 4; ++i) q[i] = Get<float>(p + 32 + 4 * i);
+  for (std::size_t i = 0; i < 3; ++i) {
+    d.position(static_cast<Eigen::Index>(i)) = Get<float>(p + 20 + 4 * i);
+  }
+  for (std::size_t i = 0; i < 4; ++i) q[i] = Get<float>(p + 32 + 4 * i);
   for (int i = 0; i < 3; ++i) {
     if (!std::isfinite(d.position(i))) return PoseDatagramError::kNotFinite;
   }

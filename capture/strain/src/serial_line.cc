@@ -57,7 +57,7 @@ std::size_t Finish(std::span<char> out, int written) {
       SerialCrc16(std::span<const char>(out.data() + 1, static_cast<std::size_t>(written) - 1));
   const int tail = std::snprintf(out.data() + written,
                                  out.size() - static_cast<std::size_t>(written), "*%04X\r\n", crc);
-  return static_cast<std::size_t>(written + tail);
+  return static_cast<std::size_t>(written) + static_cast<std::size_t>(tail);
 }
 
 }  // namespace
