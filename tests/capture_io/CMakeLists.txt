@@ -4,6 +4,9 @@
 facecast_add_gtest(NAME capture_io_serial_line_test LABEL unit
   SOURCES serial_line_test.cc
   LIBS facecast::capture_strain)
+facecast_add_gtest(NAME capture_io_enrolment_test LABEL unit
+  SOURCES enrolment_test.cc
+  LIBS facecast::capture_strain)
 facecast_add_gtest(NAME capture_io_serial_reader_test LABEL integration
   SOURCES serial_reader_test.cc
   LIBS facecast::capture_strain)
