@@ -33,3 +33,6 @@ add_dependencies(capture_io_serial_board_cli_test facecast-capture)
 facecast_add_benchmark(NAME capture_io_benchmark
   SOURCES io_benchmark.cc
   LIBS facecast::capture_strain facecast::capture_pose)
+facecast_add_gtest(NAME capture_io_enrolment_training_test LABEL integration
+  SOURCES enrolment_training_test.cc
+  LIBS facecast::capture_strain)
