@@ -36,3 +36,7 @@ facecast_add_benchmark(NAME capture_io_benchmark
 facecast_add_gtest(NAME capture_io_enrolment_training_test LABEL integration
   SOURCES enrolment_training_test.cc
   LIBS facecast::capture_strain)
+facecast_add_gtest(NAME capture_io_enrol_script_cli_test LABEL integration
+  SOURCES enrol_script_cli_test.cc
+  LIBS facecast::capture_strain)
+add_dependencies(capture_io_enrol_script_cli_test facecast-capture)
