@@ -4,9 +4,14 @@
 #include <Eigen/LU>
 #include <Eigen/SparseCholesky>
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <limits>
+#include <memory>
 #include <string_view>
 
+#include "closest_point.h"
+#include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/tracker.h"
 #include "facecast/shared/binary_io.h"
 #include "facecast/shared/files.h"
@@ -91,7 +96,53 @@ bool PersonalizeOptions::IsValid(std::string* why) const {
     *why = "depth_sigma_m must be positive";
     return false;
   }
+  if (!refine.IsValid(why)) return false;
   return icp.IsValid(why);
+}
+
+bool RefineOptions::IsValid(std::string* why) const {
+  if (rounds < 0 || rounds > 50) {
+    *why = "refine rounds must be in [0, 50]";
+    return false;
+  }
+  if (!(smoothness_first > 0) || !(smoothness_last > 0) || !(anchor > 0)) {
+    *why = "refine smoothness and anchor weights must be positive";
+    return false;
+  }
+  if (!(max_distance_m > 0)) {
+    *why = "refine max_distance_m must be positive";
+    return false;
+  }
+  return true;
+}
+
+double MedianDepthNoise(const std::vector<RgbdFrame>& frames, const CameraIntrinsics& k,
+                        int stride) {
+  const int n = static_cast<int>(frames.size());
+  if (n < 2) return 0.0;
+  double sum_variance = 0.0;
+  int pixels = 0;
+  for (int y = 0; y < k.height; y += stride) {
+    for (int x = 0; x < k.width; x += stride) {
+      double s = 0.0, s2 = 0.0;
+      bool complete = true;
+      for (const RgbdFrame& f : frames) {
+        const std::uint16_t d = f.depth.at<std::uint16_t>(y, x);
+        if (d == 0) {
+          complete = false;
+          break;
+        }
+        const double z = d * k.depth_unit_m;
+        s += z;
+        s2 += z * z;
+      }
+      if (!complete) continue;
+      sum_variance += std::max(0.0, (s2 - s * s / n) / (n - 1));
+      ++pixels;
+    }
+  }
+  if (pixels == 0) return 0.0;
+  return std::sqrt(sum_variance / pixels) * 1.2533 / std::sqrt(static_cast<double>(n));
 }
 
 std::vector<Eigen::Vector3d> DepthPoints(const std::vector<RgbdFrame>& frames,
@@ -134,7 +185,277 @@ void FrontTargets(const FaceModel& m, const std::vector<Eigen::Vector3f>& positi
   }
 }
 
+// The mesh's surface near a point: the nearest front-facing vertex (FrontTargets, a grid), then
+// the closest point on the triangles around it. Point-to-plane against the vertex alone is biased
+// by the mesh's own spacing where the surface curves (lips, nostrils); against the triangle it is
+// not.
+class SurfaceProjector {
+ public:
+  SurfaceProjector(const FaceModel& m, const std::vector<Eigen::Vector3f>& positions,
+                   double max_distance)
+      : positions_(positions), indices_(m.neutral.indices), max_distance_(max_distance) {
+    std::vector<Eigen::Vector3d> points, normals;
+    FrontTargets(m, positions, &points, &normals, &vertex_);
+    nearest_ =
+        std::make_unique<PointToPlaneIcp>(std::move(points), std::move(normals), max_distance);
+    triangles_.resize(positions.size());
+    const int nt = static_cast<int>(indices_.size() / 3);
+    for (int t = 0; t < nt; ++t) {
+      bool interior = false;
+      for (int e = 0; e < 3; ++e)
+        interior = interior || m.parts[indices_[3 * t + e]] == VertexPart::kMouthInterior;
+      if (interior) continue;
+      for (int e = 0; e < 3; ++e) triangles_[indices_[3 * t + e]].push_back(t);
+    }
+  }
+  struct Hit {
+    std::array<int, 3> vertex{};
+    Eigen::Vector3d weight = Eigen::Vector3d::Zero();
+    Eigen::Vector3d normal = Eigen::Vector3d::Zero();  // Of the triangle, unit.
+    double residual = 0.0;                             // normal . (surface point - p).
+  };
+  bool Project(const Eigen::Vector3d& p, Hit* hit) const {
+    const int t0 = nearest_->Nearest(p, max_distance_);
+    if (t0 < 0) return false;
+    double best = std::numeric_limits<double>::infinity();
+    for (int t : triangles_[vertex_[t0]]) {
+      const int i0 = static_cast<int>(indices_[3 * t]), i1 = static_cast<int>(indices_[3 * t + 1]),
+                i2 = static_cast<int>(indices_[3 * t + 2]);
+      const Eigen::Vector3d a = positions_[i0].cast<double>(), b = positions_[i1].cast<double>(),
+                            c = positions_[i2].cast<double>();
+      const Eigen::Vector3d n = (b - a).cross(c - a);
+      if (n.squaredNorm() < 1e-20) continue;
+      const Eigen::Vector3d w = ClosestBarycentric(p, a, b, c);
+      const Eigen::Vector3d q = w[0] * a + w[1] * b + w[2] * c;
+      const double d2 = (q - p).squaredNorm();
+      if (d2 >= best) continue;
+      best = d2;
+      hit->vertex = {i0, i1, i2};
+      hit->weight = w;
+      hit->normal = n.normalized();
+      hit->residual = hit->normal.dot(q - p);
+    }
+    return best < max_distance_ * max_distance_;
+  }
+
+ private:
+  const std::vector<Eigen::Vector3f>& positions_;
+  const std::vector<std::uint32_t>& indices_;
+  double max_distance_;
+  std::vector<int> vertex_;
+  std::unique_ptr<PointToPlaneIcp> nearest_;
+  std::vector<std::vector<int>> triangles_;
+};
+
+// RMS point-to-plane distance of the depth points `q` (model frame) to the surface of
+// `positions` (SurfaceProjector), within `max_distance`; `count` the matches.
+double PointToPlaneRms(const FaceModel& m, const std::vector<Eigen::Vector3f>& positions,
+                       const std::vector<Eigen::Vector3d>& q, double max_distance, int* count,
+                       double* robust_sigma = nullptr) {
+  const SurfaceProjector surface(m, positions, max_distance);
+  double sum = 0.0;
+  *count = 0;
+  std::vector<double> magnitude;
+  SurfaceProjector::Hit hit;
+  for (const Eigen::Vector3d& p : q) {
+    if (!surface.Project(p, &hit)) continue;
+    sum += hit.residual * hit.residual;
+    ++*count;
+    if (robust_sigma != nullptr) magnitude.push_back(std::abs(hit.residual));
+  }
+  if (robust_sigma != nullptr) {
+    // median |r| / 0.6745: the sigma of the bulk, blind to a few outliers (unlike the RMS).
+    *robust_sigma = 0.0;
+    if (!magnitude.empty()) {
+      std::nth_element(magnitude.begin(), magnitude.begin() + magnitude.size() / 2,
+                       magnitude.end());
+      *robust_sigma = magnitude[magnitude.size() / 2] / 0.6745;
+    }
+  }
+  return *count > 0 ? std::sqrt(sum / *count) : 0.0;
+}
+
 }  // namespace
+
+NeutralRefinement RefineNeutral(const FaceModel& model, const std::vector<Eigen::Vector3f>& shape,
+                                const Eigen::Isometry3d& model_from_camera,
+                                const std::vector<Eigen::Vector3d>& depth_points,
+                                const RefineOptions& options) {
+  const int nv = static_cast<int>(shape.size());
+  FACECAST_CHECK(nv == model.neutral.vertex_count());
+  NeutralRefinement out;
+  out.positions = shape;
+  std::vector<Eigen::Vector3d> q;
+  q.reserve(depth_points.size());
+  for (const Eigen::Vector3d& p : depth_points) q.push_back(model_from_camera * p);
+  int count = 0;
+  out.rmse_before_m =
+      PointToPlaneRms(model, shape, q, options.max_distance_m, &count, &out.robust_before_m);
+  out.robust_after_m = out.robust_before_m;
+  out.rmse_after_m = out.rmse_before_m;
+  out.correspondences = count;
+  if (options.rounds == 0 || nv == 0) return out;
+
+  // Uniform graph Laplacian of the mesh edges; the regulariser is ||L d||^2 per coordinate.
+  std::vector<std::vector<int>> neighbours(nv);
+  const std::vector<std::uint32_t>& tri = model.neutral.indices;
+  for (std::size_t t = 0; t + 2 < tri.size(); t += 3) {
+    for (int e = 0; e < 3; ++e) {
+      const int a = static_cast<int>(tri[t + e]), b = static_cast<int>(tri[t + (e + 1) % 3]);
+      neighbours[a].push_back(b);
+      neighbours[b].push_back(a);
+    }
+  }
+  std::vector<Eigen::Triplet<double>> triplets;
+  for (int v = 0; v < nv; ++v) {
+    std::vector<int>& nb = neighbours[v];
+    std::sort(nb.begin(), nb.end());
+    nb.erase(std::unique(nb.begin(), nb.end()), nb.end());
+    if (nb.empty()) continue;
+    triplets.emplace_back(v, v, 1.0);
+    for (int u : nb) triplets.emplace_back(v, u, -1.0 / static_cast<double>(nb.size()));
+  }
+  Eigen::SparseMatrix<double> laplacian(nv, nv);
+  laplacian.setFromTriplets(triplets.begin(), triplets.end());
+  const Eigen::SparseMatrix<double> bilaplacian =
+      Eigen::SparseMatrix<double>(laplacian.transpose()) * laplacian;
+  // Vertices that are one point of the generic neutral (the two copies of the lip line) move
+  // together, or the refinement would open the mouth where only one copy sees depth.
+  std::vector<std::pair<int, int>> twins;
+  {
+    std::vector<int> order(nv);
+    for (int v = 0; v < nv; ++v) order[v] = v;
+    const auto& p = model.neutral.positions;
+    auto less = [&](int a, int b) {
+      return std::lexicographical_compare(p[a].data(), p[a].data() + 3, p[b].data(),
+                                          p[b].data() + 3);
+    };
+    std::sort(order.begin(), order.end(), less);
+    for (int i = 0; i + 1 < nv; ++i) {
+      if (p[order[i]] == p[order[i + 1]]) twins.emplace_back(order[i], order[i + 1]);
+    }
+  }
+  constexpr double kTwin = 1e3;
+
+  std::vector<char> seen(nv, 0);
+  std::vector<Eigen::Vector3d> b(nv);
+  struct Term {
+    std::array<int, 3> vertex;
+    Eigen::Vector3d weight;
+    Eigen::Vector3d normal;
+  };
+  std::vector<Term> terms;
+  // The unknowns: the vertices that see depth in the first round and kFreeRings rings around them;
+  // the rest keep d = 0 and are the boundary condition of the smoothness term (which keeps the
+  // system small: a few thousand vertices instead of the whole head).
+  constexpr int kFreeRings = 4;
+  std::vector<int> free_index(nv, -1), free_vertices;
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver;
+  for (int round = 0; round < options.rounds; ++round) {
+    const double f = options.rounds > 1 ? static_cast<double>(round) / (options.rounds - 1) : 1.0;
+    const double lambda =
+        options.smoothness_first * std::pow(options.smoothness_last / options.smoothness_first, f);
+    const SurfaceProjector surface(model, out.positions, options.max_distance_m);
+    std::fill(seen.begin(), seen.end(), 0);
+    std::fill(b.begin(), b.end(), Eigen::Vector3d::Zero());
+    terms.clear();
+    // Residual n^T (sum_i w_i (x_i + d_i) - q) on the closest triangle, x the unrefined shape: the
+    // normal equations in d directly, so the regulariser always measures the whole displacement
+    // from the identity fit.
+    SurfaceProjector::Hit hit;
+    for (const Eigen::Vector3d& p : q) {
+      if (!surface.Project(p, &hit)) continue;
+      Eigen::Vector3d x = Eigen::Vector3d::Zero();
+      for (int i = 0; i < 3; ++i) x += hit.weight[i] * shape[hit.vertex[i]].cast<double>();
+      const double c = hit.normal.dot(p - x);
+      for (int i = 0; i < 3; ++i) {
+        b[hit.vertex[i]] += hit.weight[i] * c * hit.normal;
+        if (hit.weight[i] > 0.0) seen[hit.vertex[i]] = 1;
+      }
+      terms.push_back({hit.vertex, hit.weight, hit.normal});
+    }
+    if (round == 0) {
+      std::vector<char> in(nv, 0);
+      for (int v = 0; v < nv; ++v) in[v] = seen[v];
+      for (int ring = 0; ring < kFreeRings; ++ring) {
+        std::vector<char> grown = in;
+        for (int v = 0; v < nv; ++v) {
+          if (!in[v]) continue;
+          for (int u : neighbours[v]) {
+            if (model.parts[u] != VertexPart::kMouthInterior) grown[u] = 1;
+          }
+        }
+        in.swap(grown);
+      }
+      for (int v = 0; v < nv; ++v) {
+        if (!in[v]) continue;
+        free_index[v] = static_cast<int>(free_vertices.size());
+        free_vertices.push_back(v);
+      }
+      if (free_vertices.empty()) return out;
+    }
+    const int nf = static_cast<int>(free_vertices.size());
+    triplets.clear();
+    out.vertices_seen = 0;
+    for (int i = 0; i < nf; ++i) {
+      if (seen[free_vertices[i]]) ++out.vertices_seen;
+      for (int r = 0; r < 3; ++r) triplets.emplace_back(3 * i + r, 3 * i + r, options.anchor);
+    }
+    for (const Term& t : terms) {
+      const Eigen::Matrix3d nn = t.normal * t.normal.transpose();
+      for (int i = 0; i < 3; ++i) {
+        const int fi = free_index[t.vertex[i]];
+        if (fi < 0) continue;
+        for (int j = 0; j < 3; ++j) {
+          const int fj = free_index[t.vertex[j]];
+          if (fj < 0) continue;
+          const double w = t.weight[i] * t.weight[j];
+          if (w == 0.0) continue;
+          for (int r = 0; r < 3; ++r) {
+            for (int c = 0; c < 3; ++c) triplets.emplace_back(3 * fi + r, 3 * fj + c, w * nn(r, c));
+          }
+        }
+      }
+    }
+    for (int k = 0; k < bilaplacian.outerSize(); ++k) {
+      for (Eigen::SparseMatrix<double>::InnerIterator it(bilaplacian, k); it; ++it) {
+        const int r = free_index[it.row()], c = free_index[it.col()];
+        if (r < 0 || c < 0) continue;  // Fixed vertices: d = 0, no term in the unknowns.
+        for (int e = 0; e < 3; ++e)
+          triplets.emplace_back(3 * r + e, 3 * c + e, lambda * it.value());
+      }
+    }
+    for (const auto& [u0, v0] : twins) {
+      const int u = free_index[u0], v = free_index[v0];
+      if (u < 0 || v < 0) continue;
+      for (int e = 0; e < 3; ++e) {
+        triplets.emplace_back(3 * u + e, 3 * u + e, kTwin);
+        triplets.emplace_back(3 * v + e, 3 * v + e, kTwin);
+        triplets.emplace_back(3 * u + e, 3 * v + e, -kTwin);
+        triplets.emplace_back(3 * v + e, 3 * u + e, -kTwin);
+      }
+    }
+    Eigen::SparseMatrix<double> k(3 * nf, 3 * nf);
+    k.setFromTriplets(triplets.begin(), triplets.end());
+    Eigen::VectorXd rhs(3 * nf);
+    for (int i = 0; i < nf; ++i) rhs.segment<3>(3 * i) = b[free_vertices[i]];
+    solver.compute(k);  // The data term's pattern changes with the correspondences.
+    FACECAST_CHECK(solver.info() == Eigen::Success);
+    const Eigen::VectorXd d = solver.solve(rhs);
+    for (int i = 0; i < nf; ++i) {
+      const int v = free_vertices[i];
+      out.positions[v] = shape[v] + d.segment<3>(3 * i).cast<float>();
+    }
+    out.rmse_after_m = PointToPlaneRms(model, out.positions, q, options.max_distance_m, &count,
+                                       &out.robust_after_m);
+    out.correspondences = count;
+    FACECAST_LOG_INFO(
+        "personalize: refinement round %d (smoothness %.3g, %d free vertices): %.3f mm over %d "
+        "points",
+        round + 1, lambda, nf, 1000.0 * out.rmse_after_m, count);
+  }
+  return out;
+}
 
 Result<PersonalizeResult> Personalize(const FaceModel& generic,
                                       const std::vector<Eigen::Vector3d>& depth_points,
@@ -223,6 +544,17 @@ Result<PersonalizeResult> Personalize(const FaceModel& generic,
     result.icp.transformation = model_from_camera;
   }
 
+  {
+    NeutralRefinement refined =
+        RefineNeutral(generic, shape, model_from_camera, depth_points, options.refine);
+    result.identity_residual_m = refined.rmse_before_m;
+    result.neutral_residual_m = refined.rmse_after_m;
+    result.identity_robust_residual_m = refined.robust_before_m;
+    result.neutral_robust_residual_m = refined.robust_after_m;
+    result.refined_vertices = options.refine.rounds > 0 ? refined.vertices_seen : 0;
+    shape = std::move(refined.positions);
+  }
+
   PersonalFace& face = result.face;
   face.identity.assign(a.data(), a.data() + kc);
   face.model = generic;
@@ -243,6 +575,59 @@ Result<PersonalizeResult> Personalize(const FaceModel& generic,
     }
   }
   return result;
+}
+
+LandmarkAdaptation AdaptLandmarks(LipRegressor& regressor, const std::vector<RgbdFrame>& frames,
+                                  const CameraIntrinsics& k, PersonalFace* face, double max_px) {
+  LandmarkAdaptation out;
+  FaceModel& m = face->model;
+  const int l = static_cast<int>(m.landmarks.size());
+  if (l == 0 || regressor.landmark_count() != l || frames.empty()) return out;
+  const Eigen::Isometry3f pose = face->camera_from_model;
+  std::vector<Eigen::Vector2f> pixel(m.neutral.vertex_count());
+  std::vector<char> front(m.neutral.vertex_count(), 0);
+  for (int v = 0; v < m.neutral.vertex_count(); ++v) {
+    const Eigen::Vector3f p = pose * m.neutral.positions[v];
+    const Eigen::Vector3f n = pose.linear() * m.neutral.normals[v];
+    if (p.z() <= 0.0f) continue;
+    pixel[v] = Eigen::Vector2f(static_cast<float>(k.fx * p.x() / p.z() + k.cx),
+                               static_cast<float>(k.fy * p.y() / p.z() + k.cy));
+    front[v] = m.parts[v] != VertexPart::kMouthInterior && -n.dot(p.normalized()) > 0.2f;
+  }
+  // The regressed neutral landmarks, averaged over the frames that found the lips; each frame
+  // starts at the model's projection and runs the descent twice (a neutral face has no previous
+  // frame to start from).
+  std::vector<Eigen::Vector2f> start(l), result(l), mean(l, Eigen::Vector2f::Zero());
+  for (int j = 0; j < l; ++j) start[j] = pixel[m.landmarks[j]];
+  for (const RgbdFrame& f : frames) {
+    if (f.color.empty()) continue;
+    regressor.Predict(f.color, start, &result);
+    const std::vector<Eigen::Vector2f> first = result;
+    if (regressor.Predict(f.color, first, &result) < kMinLipConfidence) continue;
+    for (int j = 0; j < l; ++j) mean[j] += result[j];
+    ++out.frames_used;
+  }
+  if (out.frames_used == 0) return out;
+  for (int j = 0; j < l; ++j) {
+    mean[j] /= static_cast<float>(out.frames_used);
+    const int original = m.landmarks[j];
+    out.mean_offset_px += (mean[j] - pixel[original]).norm() / l;
+    int best = original;
+    float best_d = (mean[j] - pixel[original]).norm();
+    for (int v = 0; v < m.neutral.vertex_count(); ++v) {
+      if (!front[v] || m.parts[v] != m.parts[original]) continue;
+      const float d = (mean[j] - pixel[v]).norm();
+      if (d < best_d) {
+        best_d = d;
+        best = v;
+      }
+    }
+    if (best_d > max_px) best = original;
+    if (best != original) ++out.moved;
+    m.landmarks[j] = best;
+    out.mean_residual_px += (mean[j] - pixel[best]).norm() / l;
+  }
+  return out;
 }
 
 std::vector<std::vector<Eigen::Vector3f>> TransferDeformations(

@@ -1,0 +1,277 @@
+// facecast::capture_live units: the seqlock under contention, the source specs, the scene datagram.
+#include <arpa/inet.h>
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cstring>
+#include <filesystem>
+#include <opencv2/core.hpp>
+#include <random>
+#include <thread>
+
+#include "facecast/capture/face/sequence.h"
+#include "facecast/capture/live/scene.h"
+#include "facecast/capture/live/seqlock.h"
+#include "facecast/capture/live/sources.h"
+
+namespace facecast::capture::live {
+namespace {
+
+struct Wide {
+  std::uint64_t values[17];  // Not a multiple of a cache line: tears would show.
+};
+
+TEST(Seqlock, ReadersNeverSeeATornValue) {
+  Seqlock<Wide> lock;
+  std::atomic<bool> stop{false};
+  std::atomic<long> reads{0}, torn{0};
+  std::atomic<int> started{0};
+  std::vector<std::thread> readers;
+  for (int r = 0; r < 2; ++r) {
+    readers.emplace_back([&] {
+      ++started;
+      Wide w;
+      std::uint64_t last_version = 0;
+      while (!stop.load()) {
+        const std::uint64_t version = lock.Load(&w);
+        for (std::uint64_t v : w.values) torn += v != w.values[0] ? 1 : 0;
+        // The value is the one its version says (the writer stores k at store number k).
+        if (version > 0 && w.values[0] != version) ++torn;
+        if (version < last_version) ++torn;  // Never goes back.
+        last_version = version;
+        ++reads;
+      }
+    });
+  }
+  // On a loaded machine the readers may start late: write only once they run, and go on until
+  // they have read many times while the writer was writing (200000 stores at the least).
+  while (started.load() < 2) std::this_thread::yield();
+  Wide w;
+  std::uint64_t k = 0;
+  while (k < 200000 || (reads.load() < 10000 && k < 100000000)) {
+    ++k;
+    for (auto& v : w.values) v = k;
+    lock.Store(w);
+  }
+  const long reads_while_writing = reads.load();
+  stop = true;
+  for (auto& t : readers) t.join();
+  EXPECT_EQ(torn.load(), 0);
+  EXPECT_GE(reads_while_writing, 10000);
+  EXPECT_EQ(lock.version(), k);
+  Wide last;
+  EXPECT_EQ(lock.Load(&last), k);
+  EXPECT_EQ(last.values[16], k);
+}
+
+TEST(Doorbell, WakesTheWaiterAndTimesOut) {
+  Doorbell bell;
+  const std::uint32_t seen = bell.value();
+  // Nobody rings: Wait returns (after the timeout) and nothing changed.
+  bell.Wait(seen, std::chrono::milliseconds(20));
+  EXPECT_EQ(bell.value(), seen);
+  std::atomic<bool> woke{false};
+  std::thread waiter([&] {
+    while (bell.value() == seen) bell.Wait(seen, std::chrono::seconds(30));
+    woke = true;
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(30));
+  EXPECT_FALSE(woke.load());
+  bell.Ring();
+  waiter.join();  // Would take 30 s (and the test's timeout) if the ring were lost.
+  EXPECT_TRUE(woke.load());
+  EXPECT_EQ(bell.value(), seen + 1);
+}
+
+TEST(Specs, StrainForms) {
+  auto udp = ParseStrainSpec("udp://127.0.0.1:9200");
+  ASSERT_TRUE(udp.ok()) << udp.message();
+  EXPECT_EQ(udp->kind, StrainSpec::Kind::kUdp);
+  EXPECT_EQ(udp->host, "127.0.0.1");
+  EXPECT_EQ(udp->port, 9200);
+  auto serial = ParseStrainSpec("serial:/dev/ttyACM0@230400");
+  ASSERT_TRUE(serial.ok()) << serial.message();
+  EXPECT_EQ(serial->kind, StrainSpec::Kind::kSerial);
+  EXPECT_EQ(serial->device, "/dev/ttyACM0");
+  EXPECT_EQ(serial->baud, 230400);
+  auto plain = ParseStrainSpec("serial:/dev/ttyUSB1");
+  ASSERT_TRUE(plain.ok());
+  EXPECT_EQ(plain->baud, 115200);
+  EXPECT_NE(ParseStrainSpec("tcp://1.2.3.4:5").message().find("expected udp://HOST:PORT"),
+            std::string::npos);
+  EXPECT_NE(ParseStrainSpec("serial:/dev/x@fast").message().find("baud rate"), std::string::npos);
+  EXPECT_FALSE(ParseStrainSpec("udp://localhost:9200").ok());  // Numeric IPv4 only.
+  EXPECT_FALSE(ParseStrainSpec("udp://127.0.0.1:70000").ok());
+}
+
+TEST(Specs, SerialWithoutAReaderSaysSo) {
+  RegisterSerialStrainFactory(nullptr);
+  auto spec = ParseStrainSpec("serial:/dev/ttyACM0");
+  ASSERT_TRUE(spec.ok());
+  auto source = OpenStrainSource(*spec, strain::BridgeConfig{});
+  ASSERT_FALSE(source.ok());
+  EXPECT_NE(source.message().find("serial: not built yet"), std::string::npos);
+}
+
+TEST(Specs, RgbdForms) {
+  auto s = ParseRgbdSpec("synthetic:42@127.0.0.1:9300");
+  ASSERT_TRUE(s.ok()) << s.message();
+  EXPECT_EQ(s->kind, RgbdSpec::Kind::kSynthetic);
+  EXPECT_EQ(s->seed, 42u);
+  EXPECT_EQ(s->scene_host, "127.0.0.1");
+  EXPECT_EQ(s->scene_port, 9300);
+  auto plain = ParseRgbdSpec("synthetic");
+  ASSERT_TRUE(plain.ok());
+  EXPECT_EQ(plain->seed, 1u);
+  EXPECT_TRUE(plain->scene_host.empty());
+  auto seq = ParseRgbdSpec("sequence:/tmp/seq");
+  ASSERT_TRUE(seq.ok());
+  EXPECT_EQ(seq->dir, "/tmp/seq");
+  auto oni = ParseRgbdSpec("openni2:take.oni");
+  ASSERT_TRUE(oni.ok());
+  EXPECT_EQ(oni->kind, RgbdSpec::Kind::kOpenNi2);
+  EXPECT_EQ(oni->uri, "take.oni");
+  EXPECT_NE(ParseRgbdSpec("synthetic:abc").message().find("SEED"), std::string::npos);
+  EXPECT_FALSE(ParseRgbdSpec("sequence:").ok());
+  EXPECT_NE(ParseRgbdSpec("webcam").message().find("expected openni2"), std::string::npos);
+  RegisterOpenNi2Factory(nullptr);
+  auto camera = OpenRgbdSource(*oni);
+  ASSERT_FALSE(camera.ok());
+  EXPECT_NE(camera.message().find("not built yet"), std::string::npos);
+  auto missing = OpenRgbdSource(*ParseRgbdSpec("sequence:/nonexistent/folder"));
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.message().find("/nonexistent/folder"), std::string::npos);
+}
+
+TEST(Rgbd, ASequencePlaysAtItsTimestampsThenEnds) {
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("facecast_live_seq_" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  face::CameraIntrinsics k;
+  k.width = 32;
+  k.height = 24;
+  auto writer = face::SequenceWriter::Create(dir, k);
+  ASSERT_TRUE(writer.ok()) << writer.message();
+  for (int i = 0; i < 6; ++i) {
+    face::RgbdFrame f;
+    f.depth = cv::Mat(24, 32, CV_16UC1, cv::Scalar(150 + i));
+    f.color = cv::Mat(24, 32, CV_8UC3, cv::Scalar(10, 20, 30));
+    f.time_s = 5.0 + 0.1 * i;  // Not starting at 0: playback is relative to the first frame.
+    ASSERT_TRUE((*writer)->Add(f).ok());
+  }
+  ASSERT_TRUE((*writer)->Finish().ok());
+  auto source = OpenRgbdSource(*ParseRgbdSpec("sequence:" + dir.string()));
+  ASSERT_TRUE(source.ok()) << source.message();
+  EXPECT_EQ((*source)->intrinsics().width, 32);
+  const auto start = std::chrono::steady_clock::now();
+  face::RgbdFrame frame;
+  for (int i = 0; i < 6; ++i) {
+    bool end = true;
+    ASSERT_TRUE((*source)->Next(&frame, &end).ok());
+    ASSERT_FALSE(end);
+    EXPECT_EQ(frame.depth.at<std::uint16_t>(3, 3), 150 + i);
+  }
+  // Frame 5 is due 0.5 s after frame 0: never early (sleep_until cannot return before).
+  EXPECT_GE(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 0.49);
+  bool end = false;
+  EXPECT_TRUE((*source)->Next(&frame, &end).ok());
+  EXPECT_TRUE(end);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Rgbd, TheSyntheticCameraRunsLiveOnItsOwn) {
+  auto source = OpenRgbdSource(*ParseRgbdSpec("synthetic:3"));
+  ASSERT_TRUE(source.ok()) << source.message();
+  face::RgbdFrame frame;
+  int valid = 0;
+  for (int i = 0; i < 3; ++i) {
+    bool end = true;
+    ASSERT_TRUE((*source)->Next(&frame, &end).ok());
+    EXPECT_FALSE(end);
+    ASSERT_EQ(frame.depth.rows, 240);
+    valid = cv::countNonZero(frame.depth);
+  }
+  EXPECT_GT(valid, 1000);  // The face fills part of the image.
+}
+
+TEST(Scene, RoundTripAndEveryMalformation) {
+  SceneDatagram scene;
+  scene.sequence = 0xdeadbeef;
+  scene.time_us = 0x0102030405060708ull;
+  for (int c = 0; c < kChannelCount; ++c) scene.weights[c] = c / 27.0f;
+  scene.head.position_m = {0.1f, 1.6f, -0.2f};
+  scene.head.rotation_wxyz = {0.0f, 0.6f, 0.0f, 0.8f};
+  std::array<std::uint8_t, kSceneDatagramSize> bytes;
+  EncodeScene(scene, bytes);
+  // Little-endian on the wire, whatever the host.
+  EXPECT_EQ(bytes[8], 0xef);
+  EXPECT_EQ(bytes[11], 0xde);
+  EXPECT_EQ(bytes[12], 0x08);
+  SceneDatagram back;
+  ASSERT_EQ(DecodeScene(bytes, &back), nullptr);
+  EXPECT_EQ(back.sequence, scene.sequence);
+  EXPECT_EQ(back.time_us, scene.time_us);
+  EXPECT_EQ(back.weights, scene.weights);
+  EXPECT_EQ(back.head.rotation_wxyz, scene.head.rotation_wxyz);
+
+  auto broken = [&](int offset, std::uint8_t value) {
+    auto b = bytes;
+    b[offset] = value;
+    SceneDatagram out;
+    const char* why = DecodeScene(b, &out);
+    return std::string(why ? why : "");
+  };
+  EXPECT_EQ(broken(0, 'X'), "bad magic");
+  EXPECT_EQ(broken(4, 2), "bad version");
+  EXPECT_EQ(broken(6, 1), "reserved bytes not 0");
+  EXPECT_EQ(broken(20 + 3, 0x40), "weight outside [0, 1]");  // weight 0 becomes 2.0
+  EXPECT_EQ(broken(20 + 3, 0x7f), "weight outside [0, 1]");  // NaN-ish / huge
+  EXPECT_EQ(broken(144 + 3, 0x40), "head rotation not a unit quaternion");
+  SceneDatagram out;
+  EXPECT_STREQ(DecodeScene(std::span<const std::uint8_t>(bytes.data(), 159), &out), "wrong size");
+  // Random buffers never decode (and never crash).
+  std::mt19937_64 rng(3);
+  int accepted = 0;
+  for (int i = 0; i < 20000; ++i) {
+    std::array<std::uint8_t, kSceneDatagramSize> r;
+    for (auto& x : r) x = static_cast<std::uint8_t>(rng());
+    if (i % 2 == 0) std::memcpy(r.data(), "FCSC\1\0\0\0", 8);  // Past the header, too.
+    accepted += DecodeScene(r, &out) == nullptr ? 1 : 0;
+  }
+  EXPECT_EQ(accepted, 0);
+}
+
+TEST(Scene, OverLoopbackCountsGarbage) {
+  auto receiver = SceneReceiver::Open("127.0.0.1", 0);
+  ASSERT_TRUE(receiver.ok()) << receiver.message();
+  auto sender = SceneSender::Open("127.0.0.1:" + std::to_string((*receiver)->port()));
+  ASSERT_TRUE(sender.ok()) << sender.message();
+  std::array<float, kChannelCount> w{};
+  w[kFirstLowerChannel] = 0.75f;
+  ASSERT_TRUE((*sender)->Send(123, w, HeadPose{}).ok());
+  SceneDatagram got;
+  ASSERT_TRUE((*receiver)->Receive(std::chrono::milliseconds(1000), &got));
+  EXPECT_EQ(got.time_us, 123u);
+  EXPECT_EQ(got.weights[kFirstLowerChannel], 0.75f);
+  // A hostile datagram costs a counter, and the next valid one still gets through.
+  const int fd = socket(AF_INET, SOCK_DGRAM, 0);
+  sockaddr_in to{};
+  to.sin_family = AF_INET;
+  to.sin_port = htons((*receiver)->port());
+  to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  const char junk[10] = "garbage!!";
+  ASSERT_EQ(sendto(fd, junk, sizeof junk, 0, reinterpret_cast<sockaddr*>(&to), sizeof to), 10);
+  close(fd);
+  ASSERT_TRUE((*sender)->Send(124, w, HeadPose{}).ok());
+  ASSERT_TRUE((*receiver)->Receive(std::chrono::milliseconds(1000), &got));
+  EXPECT_EQ(got.time_us, 124u);
+  EXPECT_EQ((*receiver)->malformed(), 1u);
+  EXPECT_FALSE((*receiver)->Receive(std::chrono::milliseconds(20), &got));
+  EXPECT_FALSE(SceneReceiver::Open("not-an-ip", 0).ok());
+}
+
+}  // namespace
+}  // namespace facecast::capture::live
