@@ -4,6 +4,9 @@
 facecast_add_gtest(NAME capture_io_serial_line_test LABEL unit
   SOURCES serial_line_test.cc
   LIBS facecast::capture_strain)
+facecast_add_gtest(NAME capture_io_enrolment_test LABEL unit
+  SOURCES enrolment_test.cc
+  LIBS facecast::capture_strain)
 facecast_add_gtest(NAME capture_io_serial_reader_test LABEL integration
   SOURCES serial_reader_test.cc
   LIBS facecast::capture_strain)
@@ -20,7 +23,7 @@ facecast_add_fuzzer(NAME capture_io_pose_datagram_fuzz SOURCES pose_datagram_fuz
 if(OPENNI2_INCLUDE_DIR AND OPENNI2_LIBRARY)
   facecast_add_gtest(NAME capture_io_openni2_test LABEL integration
     SOURCES openni2_test.cc
-    LIBS facecast::capture_face ${OPENNI2_LIBRARY})
+    LIBS facecast::capture_face ${OPENNI2_LIBRARY} facecast_counting_allocator)
   target_include_directories(capture_io_openni2_test SYSTEM PRIVATE ${OPENNI2_INCLUDE_DIR})
 endif()
 facecast_add_gtest(NAME capture_io_serial_board_cli_test LABEL integration
@@ -30,3 +33,10 @@ add_dependencies(capture_io_serial_board_cli_test facecast-capture)
 facecast_add_benchmark(NAME capture_io_benchmark
   SOURCES io_benchmark.cc
   LIBS facecast::capture_strain facecast::capture_pose)
+facecast_add_gtest(NAME capture_io_enrolment_training_test LABEL integration
+  SOURCES enrolment_training_test.cc
+  LIBS facecast::capture_strain)
+facecast_add_gtest(NAME capture_io_enrol_script_cli_test LABEL integration
+  SOURCES enrol_script_cli_test.cc
+  LIBS facecast::capture_strain)
+add_dependencies(capture_io_enrol_script_cli_test facecast-capture)
