@@ -15,6 +15,7 @@
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/gltf_avatar.h"
 #include "facecast/capture/face/head_frame.h"
+#include "facecast/capture/face/landmark_transfer.h"
 #include "facecast/capture/face/synthetic_camera.h"
 #include "facecast/capture/face/tracker.h"
 #include "facecast/shared/arkit_curves.h"
@@ -212,6 +213,41 @@ TEST(PoseLock, SaysWhenItIsUnsureAndFlagsTheFrames) {
   EXPECT_FALSE((*sure)->lock_summary().unsure);
   (*sure)->Track(good, nullptr, &r);
   EXPECT_EQ(r.flags & kLowerFaceLost, 0u);
+}
+
+TEST(LandmarkTransfer, FindsTheGeneratedLandmarksOnAnotherPersonsFace) {
+  // Independent truth: a generated person has the generator's landmarks; stripped of them, the
+  // transfer from the mean face must find points near them on their geometry (measured: mean 2.0
+  // and 3.5 mm, worst 4.8 mm; the lips are about 10 mm tall).
+  for (std::uint64_t identity : {3u, 12u}) {
+    FaceModel person = MakeAvatar(Generic(), identity, true);
+    const std::vector<std::int32_t> truth = person.landmarks;
+    person.landmarks.clear();
+    Result<std::vector<std::int32_t>> found = TransferLipLandmarks(Generic(), person);
+    ASSERT_TRUE(found.ok()) << found.message();
+    ASSERT_EQ(found->size(), truth.size());
+    double mean_mm = 0.0, worst_mm = 0.0;
+    for (std::size_t l = 0; l < truth.size(); ++l) {
+      const double mm =
+          1000.0 *
+          (person.neutral.positions[(*found)[l]] - person.neutral.positions[truth[l]]).norm();
+      mean_mm += mm / truth.size();
+      worst_mm = std::max(worst_mm, mm);
+    }
+    std::printf("landmark transfer onto identity %llu: mean %.2f mm, worst %.2f mm\n",
+                static_cast<unsigned long long>(identity), mean_mm, worst_mm);
+    EXPECT_LT(mean_mm, 4.0);
+    EXPECT_LT(worst_mm, 6.0);
+    // The lip-line landmarks keep their lip: the upper copies are not on the lower lip.
+    const int jaw = *ChannelIndex("jawOpen");
+    for (int l = 12; l < 15; ++l)
+      EXPECT_LT(person.expressions[jaw][(*found)[l]].norm(),
+                person.expressions[jaw][(*found)[l + 3]].norm())
+          << "landmark " << l;
+  }
+  FaceModel none = Generic();
+  none.has_expression[*ChannelIndex("mouthSmileLeft")] = false;
+  EXPECT_FALSE(TransferLipLandmarks(Generic(), none).ok());
 }
 
 struct TrueRigFigures {

@@ -4,21 +4,26 @@
 #include <limits>
 
 #include "facecast/capture/face/head_frame.h"
+#include "facecast/capture/face/icp.h"
 #include "facecast/shared/channels.h"
 
 namespace facecast::capture::face {
 namespace {
 
-int MostMoved(const FaceModel& model, const char* name) {
+// Displacement-weighted centroid of a channel's motion, in the model frame; false without it.
+bool Centroid(const FaceModel& model, const char* name, Eigen::Vector3f* out) {
   const int c = *ChannelIndex(name);
-  if (!model.has_expression[c]) return -1;
-  int best = -1;
-  float most = 0.0f;
+  if (!model.has_expression[c]) return false;
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  double weight = 0.0;
   for (int v = 0; v < model.neutral.vertex_count(); ++v) {
-    const float d = model.expressions[c][v].squaredNorm();
-    if (d > most) most = d, best = v;
+    const double w = model.expressions[c][v].norm();
+    sum += w * model.neutral.positions[v].cast<double>();
+    weight += w;
   }
-  return best;
+  if (!(weight > 0.0)) return false;
+  *out = (sum / weight).cast<float>();
+  return true;
 }
 
 }  // namespace
@@ -27,64 +32,70 @@ Result<std::vector<std::int32_t>> TransferLipLandmarks(const FaceModel& referenc
                                                        const FaceModel& head) {
   if (reference.landmarks.size() < 18)
     return Status::Error("landmark transfer: the reference model has no lip landmarks");
-  const int left = MostMoved(head, "mouthSmileLeft"), right = MostMoved(head, "mouthSmileRight");
   const int jaw = *ChannelIndex("jawOpen");
-  if (left < 0 || right < 0 || !head.has_expression[jaw])
+  Eigen::Vector3f rl, rr, hl, hr;
+  if (!head.has_expression[jaw] || !Centroid(head, "mouthSmileLeft", &hl) ||
+      !Centroid(head, "mouthSmileRight", &hr) || !Centroid(reference, "mouthSmileLeft", &rl) ||
+      !Centroid(reference, "mouthSmileRight", &rr))
     return Status::Error(
         "landmark transfer: the head needs mouthSmileLeft, mouthSmileRight and jawOpen targets");
+  const float ref_width = (rl - rr).norm(), head_width = (hl - hr).norm();
+  if (!(ref_width > 1e-3f) || !(head_width > 1e-3f))
+    return Status::Error("landmark transfer: the smile targets do not separate left and right");
+  // 1. A similarity from the reference's head frame to the head's: mouth centre to mouth centre,
+  //    axes to axes, scaled by the ratio of the smile regions' separation.
   const HeadFrame ref_frame = FindHeadFrame(reference), head_frame = FindHeadFrame(head);
+  const float scale = head_width / ref_width;
   const Eigen::Isometry3f ref_from_model = ref_frame.model_from_head.inverse();
-  const Eigen::Isometry3f head_from_model = head_frame.model_from_head.inverse();
-  // Corners in each head frame: centre and half-width.
-  const Eigen::Vector3f rl = ref_from_model * reference.neutral.positions[reference.landmarks[0]];
-  const Eigen::Vector3f rr = ref_from_model * reference.neutral.positions[reference.landmarks[1]];
-  const Eigen::Vector3f hl = head_from_model * head.neutral.positions[left];
-  const Eigen::Vector3f hr = head_from_model * head.neutral.positions[right];
-  const float ref_half = 0.5f * (rl - rr).norm(), head_half = 0.5f * (hl - hr).norm();
-  if (!(ref_half > 1e-3f) || !(head_half > 1e-3f))
-    return Status::Error("landmark transfer: mouth corners coincide");
-  const Eigen::Vector3f ref_centre = 0.5f * (rl + rr), head_centre = 0.5f * (hl + hr);
-  const float scale = head_half / ref_half;
+  auto place = [&](const Eigen::Vector3f& p) {
+    return Eigen::Vector3f(head_frame.model_from_head * (scale * (ref_from_model * p)));
+  };
+  // 2. Rigid ICP of the reference's lower face (its lips and their surround, within 2.5 cm of the
+  // mouth, facing forward) onto the
+  //    head: the two faces differ, but their mouths then overlap.
+  std::vector<Eigen::Vector3d> target, normals, source;
+  for (int v = 0; v < head.neutral.vertex_count(); ++v) {
+    target.push_back(head.neutral.positions[v].cast<double>());
+    normals.push_back(head.neutral.normals[v].cast<double>());
+  }
+  for (int v = 0; v < reference.neutral.vertex_count(); ++v) {
+    const Eigen::Vector3f h = ref_from_model * reference.neutral.positions[v];
+    if (h.norm() > 0.025f || h.z() < -0.01f) continue;
+    if ((ref_from_model.linear() * reference.neutral.normals[v]).z() < 0.3f) continue;
+    if (reference.parts[v] == VertexPart::kMouthInterior) continue;
+    source.push_back(place(reference.neutral.positions[v]).cast<double>());
+  }
+  PointToPlaneIcp icp(std::move(target), std::move(normals), 0.01);
+  IcpOptions options;
+  options.max_iterations = 20;
+  options.max_correspondence_distance_m = 0.01;
+  const IcpResult aligned = icp.Align(source, Eigen::Isometry3d::Identity(), options);
+  const Eigen::Isometry3f fit = aligned.termination == IcpTermination::kNoCorrespondences
+                                    ? Eigen::Isometry3f::Identity()
+                                    : aligned.transformation.cast<float>();
+  // 3. Each landmark: the nearest head vertex facing forward; the lip-line copies (12..17) among
+  //    vertices the jaw hardly moves (upper) or moves (lower), which separates a closed mouth's
+  //    lips.
   float jaw_max = 0.0f;
   for (const auto& d : head.expressions[jaw]) jaw_max = std::max(jaw_max, d.norm());
-  std::vector<Eigen::Vector3f> local(head.neutral.vertex_count());
-  for (int v = 0; v < head.neutral.vertex_count(); ++v)
-    local[v] = head_from_model * head.neutral.positions[v];
   const Eigen::Vector3f forward = head_frame.model_from_head.linear().col(2);
   std::vector<std::int32_t> out;
   for (std::size_t l = 0; l < reference.landmarks.size(); ++l) {
-    if (l == 0) {
-      out.push_back(left);
-      continue;
-    }
-    if (l == 1) {
-      out.push_back(right);
-      continue;
-    }
-    const Eigen::Vector3f target =
-        head_centre +
-        scale * (ref_from_model * reference.neutral.positions[reference.landmarks[l]] - ref_centre);
-    // 0: any, 1: upper lip (the jaw hardly moves it), 2: lower lip (the jaw moves it).
-    const int lip = l >= 12 && l <= 14 ? 1 : (l >= 15 ? 2 : 0);
+    const Eigen::Vector3f target_point =
+        fit * place(reference.neutral.positions[reference.landmarks[l]]);
+    const int lip = l >= 12 && l <= 14 ? 1 : (l >= 15 && l <= 17 ? 2 : 0);
     int best = -1;
-    float best_score = std::numeric_limits<float>::max();
-    for (int v = 0; v < head.neutral.vertex_count(); ++v) {
-      if (head.neutral.normals[v].dot(forward) < 0.2f) continue;
-      const float moved = head.expressions[jaw][v].norm();
-      if (lip == 1 && moved > 0.35f * jaw_max) continue;
-      if (lip == 2 && moved < 0.35f * jaw_max) continue;
-      const float dx = local[v].x() - target.x(), dy = local[v].y() - target.y();
-      const float planar = dx * dx + dy * dy;
-      if (planar > 0.004f * 0.004f) continue;
-      // Nearest in the face plane first; among near ties, the front-most surface.
-      const float score = planar - 0.05f * 0.004f * local[v].z();
-      if (score < best_score) best_score = score, best = v;
-    }
-    if (best < 0) {
-      // Nothing within 4 mm in the face plane: the nearest vertex in 3D.
+    float best_d = std::numeric_limits<float>::max();
+    for (int pass = 0; pass < 2 && best < 0; ++pass) {
       for (int v = 0; v < head.neutral.vertex_count(); ++v) {
-        const float d = (local[v] - target).squaredNorm();
-        if (d < best_score) best_score = d, best = v;
+        if (pass == 0) {
+          if (head.neutral.normals[v].dot(forward) < 0.0f) continue;
+          const float moved = head.expressions[jaw][v].norm();
+          if (lip == 1 && moved > 0.35f * jaw_max) continue;
+          if (lip == 2 && moved < 0.35f * jaw_max) continue;
+        }
+        const float d = (head.neutral.positions[v] - target_point).squaredNorm();
+        if (d < best_d) best_d = d, best = v;
       }
     }
     out.push_back(best);

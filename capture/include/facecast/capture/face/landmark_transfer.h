@@ -2,12 +2,12 @@
 // lip regressor, trained on the generated face's 18 landmarks (face_generator.h order), can drive
 // the tracker on it.
 //
-// The generated face's landmarks are expressed in its head frame (head_frame.h) relative to the
-// mouth corners; the target's corners are the vertices its mouthSmileLeft / mouthSmileRight targets
-// move furthest, which fixes the centre and the scale. Each landmark then becomes the front-most
-// target vertex near that (left, up) position; for the lip-line landmarks (12..17), the upper copy
-// is taken among vertices the jaw hardly moves and the lower copy among those it moves (jawOpen),
-// which separates the two lips of a closed mouth.
+// The reference's landmarks are carried onto the head by a similarity (head frame to head frame,
+// head_frame.h, scaled by the ratio of the smile regions' separation) refined by rigid
+// point-to-plane ICP of the reference's lower face onto the head; each landmark is then the nearest
+// forward-facing head vertex, the lip-line copies (12..17) taken among vertices the jaw hardly
+// moves (upper) or moves (lower, jawOpen > 35 % of its maximum), which separates the two lips of a
+// closed mouth.
 #pragma once
 
 #include <cstdint>
