@@ -254,6 +254,10 @@ int RunTrack(int argc, char** argv) {
   double robust_mm = defaults.robust_scale_m * 1000.0;
   flags.AddDouble("robust-scale", &robust_mm, "MM",
                   "Geman-McClure scale of the depth residuals in mm (default 2.5; 0 = off)");
+  std::int64_t pose_memory = defaults.pose_memory_frames;
+  flags.AddInt("pose-memory", &pose_memory, "N",
+               "refine the headset pose every frame over the last ~N frames (default " +
+                   std::to_string(pose_memory) + "; 0 = locked on the first frame for good)");
   std::int64_t samples = defaults.max_samples;
   flags.AddInt("samples", &samples, "N",
                "surface samples in the depth term (default " + std::to_string(samples) + ")");
@@ -306,6 +310,7 @@ int RunTrack(int argc, char** argv) {
         o.max_samples = static_cast<int>(samples);
         o.depth_sigma_m = depth_sigma_mm * 0.001;
         o.robust_scale_m = robust_mm * 0.001;
+        o.pose_memory_frames = static_cast<int>(pose_memory);
         if (oracle_pose) o.lock_icp_iterations = o.pose_memory_frames = 0;
         return o;
       }());
