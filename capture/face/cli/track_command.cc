@@ -284,8 +284,12 @@ int RunTrack(int argc, char** argv) {
         TransferLipLandmarks(GenerateFaceModel(), face->model);
     if (marks.ok()) {
       face->model.landmarks = std::move(*marks);
-      std::fprintf(stderr, "track: %s has no lip landmarks: %zu found on its geometry\n",
-                   face_path.c_str(), face->model.landmarks.size());
+      // The transfer is good to 2-3.5 mm (4-7 px at 15 cm) on top of the regressor's ~2 px: trust
+      // these landmarks that much less (6 px), unless told otherwise.
+      if (!flags.Given("landmark-sigma")) landmark_sigma = 6.0;
+      std::fprintf(stderr,
+                   "track: %s has no lip landmarks: %zu found on its geometry (sigma %.1f px)\n",
+                   face_path.c_str(), face->model.landmarks.size(), landmark_sigma);
     } else {
       std::fprintf(stderr, "track: %s: %s; depth terms only\n", face_path.c_str(),
                    marks.message().c_str());
