@@ -65,6 +65,9 @@ TEST_F(FaceModelCli, PersonalizeReportsTheNeutralResidual) {
   EXPECT_GT(vertices, 500);
   EXPECT_GT(noise, 0.1);
   EXPECT_LT(residual, 2.0 * noise);
+  // The landmark vertices are checked against the committed lip regressor (0 re-picked on our own
+  // faces, whose landmarks are where the regressor finds the lips).
+  EXPECT_NE(r.err.find("landmark vertices re-picked"), std::string::npos) << r.err;
   r = Run("personalize --sequence " + neutral + " --out " + model + " --refine-rounds 0");
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("refined over 0 vertices"), std::string::npos) << r.out;

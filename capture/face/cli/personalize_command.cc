@@ -50,14 +50,14 @@ int RunPersonalize(int argc, char** argv) {
   flags.AddDouble("refine-smoothness", &refine_smoothness, "W",
                   "weight of the smoothness term in the last refinement round (default 1; lower "
                   "follows finer detail and more noise)");
-  bool adapt_landmarks = false;
-  flags.AddBool("adapt-landmarks", &adapt_landmarks,
-                "re-pick b0's lip landmark vertices where the lip regressor finds the lips in the "
-                "neutral frames (experimental: helps facecap_plain, hurts the generated faces)");
+  bool keep_landmarks = false;
+  flags.AddBool("keep-landmarks", &keep_landmarks,
+                "keep the generic model's lip landmark vertices (by default they are re-picked "
+                "where the lip regressor finds the lips in the neutral frames)");
   std::string regressor_path;
   flags.AddString("regressor", &regressor_path, "LIPS.sdm",
-                  "with --adapt-landmarks: the lip regressor (default: $FACECAST_LIPS or the "
-                  "committed assets/face/facecast_lips.sdm)");
+                  "the lip regressor for the landmarks (default: $FACECAST_LIPS or the committed "
+                  "assets/face/facecast_lips.sdm)");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   if (frames < 1) return Fail(argv[0], "--frames: expected a positive count (see --help)");
   if (refine_rounds < 0 || refine_rounds > 50)
@@ -113,7 +113,7 @@ int RunPersonalize(int argc, char** argv) {
       "neutral residual, robust (median |r| / 0.6745, blind to outliers): %.3f mm (identity "
       "fit %.3f mm)\n",
       result->neutral_robust_residual_m * 1000.0, result->identity_robust_residual_m * 1000.0);
-  if (adapt_landmarks && !result->face.model.landmarks.empty()) {
+  if (!keep_landmarks && !result->face.model.landmarks.empty()) {
     if (regressor_path.empty()) regressor_path = DefaultLipRegressorPath();
     if (regressor_path.empty()) {
       std::fprintf(stderr, "personalize: no lip regressor found: landmark vertices kept\n");
