@@ -12,6 +12,7 @@
 #include <cstring>
 
 #include "facecast/protocol/replay_window.h"
+#include "facecast/shared/endpoint.h"
 #include "facecast/shared/frame_codec.h"
 #include "facecast/shared/log.h"
 
@@ -161,41 +162,26 @@ Engine::Impl::~Impl() {
 
 namespace {
 
-bool ResolveHostPort(const std::string& text, std::array<std::uint8_t, 28>* out, unsigned* len) {
-  std::string host, port_text;
-  if (!text.empty() && text[0] == '[') {
-    const auto close = text.find(']');
-    if (close == std::string::npos || close + 2 > text.size()) return false;
-    host = text.substr(1, close - 1);
-    port_text = text.substr(close + 2);
-  } else {
-    const auto colon = text.rfind(':');
-    if (colon == std::string::npos) return false;
-    host = text.substr(0, colon);
-    port_text = text.substr(colon + 1);
-  }
-  if (host == "localhost") host = "127.0.0.1";
-  char* end = nullptr;
-  const long port = std::strtol(port_text.c_str(), &end, 10);
-  if (port_text.empty() || *end != '\0' || port < 1 || port > 65535) return false;
+Status ResolveHostPort(const std::string& text, std::array<std::uint8_t, 28>* out, unsigned* len) {
+  Result<Endpoint> endpoint = ParseHostPort(text);
+  if (!endpoint.ok()) return endpoint.status();
   out->fill(0);
-  sockaddr_in v4{};
-  if (inet_pton(AF_INET, host.c_str(), &v4.sin_addr) == 1) {
+  if (!endpoint->ipv6) {
+    sockaddr_in v4{};
+    inet_pton(AF_INET, endpoint->host.c_str(), &v4.sin_addr);
     v4.sin_family = AF_INET;
-    v4.sin_port = htons(static_cast<std::uint16_t>(port));
+    v4.sin_port = htons(endpoint->port);
     std::memcpy(out->data(), &v4, sizeof v4);
     *len = sizeof v4;
-    return true;
+    return Status::Ok();
   }
   sockaddr_in6 v6{};
-  if (inet_pton(AF_INET6, host.c_str(), &v6.sin6_addr) == 1) {
-    v6.sin6_family = AF_INET6;
-    v6.sin6_port = htons(static_cast<std::uint16_t>(port));
-    std::memcpy(out->data(), &v6, sizeof v6);
-    *len = sizeof v6;
-    return true;
-  }
-  return false;
+  inet_pton(AF_INET6, endpoint->host.c_str(), &v6.sin6_addr);
+  v6.sin6_family = AF_INET6;
+  v6.sin6_port = htons(endpoint->port);
+  std::memcpy(out->data(), &v6, sizeof v6);
+  *len = sizeof v6;
+  return Status::Ok();
 }
 
 }  // namespace
@@ -206,9 +192,8 @@ Status Engine::Impl::Open(std::uint64_t now_us) {
   if (!protocol::InitCrypto()) return Status::Error("libsodium failed to initialise");
   const std::string& address =
       options_.server_override.empty() ? options_.token.server_address : options_.server_override;
-  if (!ResolveHostPort(address, &server_address_, &server_address_len_)) {
-    return Status::Error("server address '" + address + "': expected IP:PORT");
-  }
+  if (Status s = ResolveHostPort(address, &server_address_, &server_address_len_); !s.ok())
+    return Status::Error("server address: " + s.message());
   FACECAST_RETURN_IF_ERROR(Rebind());
   StartConnecting(now_us);
   return Status::Ok();

@@ -4,6 +4,7 @@
 #include <cstdlib>
 #include <sstream>
 
+#include "facecast/shared/endpoint.h"
 #include "facecast/shared/files.h"
 
 namespace facecast::server {
@@ -31,40 +32,16 @@ std::string Trim(const std::string& s) {
 
 }  // namespace
 
-bool ParseHostPort(const std::string& text, std::string* host, std::uint16_t* port) {
-  std::string h;
-  std::string p;
-  if (!text.empty() && text[0] == '[') {
-    const auto close = text.find(']');
-    if (close == std::string::npos || close + 1 >= text.size() || text[close + 1] != ':')
-      return false;
-    h = text.substr(1, close - 1);
-    p = text.substr(close + 2);
-  } else {
-    const auto colon = text.rfind(':');
-    if (colon == std::string::npos || colon == 0) return false;
-    h = text.substr(0, colon);
-    p = text.substr(colon + 1);
-  }
-  int value = 0;
-  if (!ParseInt(p, &value) || value < 0 || value > 65535) return false;
-  if (h == "localhost") h = "127.0.0.1";
-  *host = h;
-  *port = static_cast<std::uint16_t>(value);
-  return true;
-}
-
 bool Config::IsValid(std::string* why) const {
   auto fail = [&](std::string m) {
     *why = std::move(m);
     return false;
   };
-  std::string host;
-  std::uint16_t port = 0;
-  if (!ParseHostPort(listen, &host, &port))
-    return fail("listen: expected HOST:PORT, got '" + listen + "'");
-  if (!metrics.empty() && !ParseHostPort(metrics, &host, &port)) {
-    return fail("metrics: expected HOST:PORT, got '" + metrics + "'");
+  if (Result<Endpoint> e = ParseHostPort(listen, PortZero::kAllowed); !e.ok())
+    return fail("listen: " + e.message());
+  if (!metrics.empty()) {
+    if (Result<Endpoint> e = ParseHostPort(metrics, PortZero::kAllowed); !e.ok())
+      return fail("metrics: " + e.message());
   }
   if (key_file.empty()) return fail("key: a key file is required");
   if (max_sessions < 1 || max_sessions > 4096) return fail("max-sessions: expected 1..4096");

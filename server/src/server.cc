@@ -11,6 +11,7 @@
 #include "control_queue.h"
 #include "facecast/protocol/rate_limiter.h"
 #include "facecast/protocol/replay_window.h"
+#include "facecast/shared/endpoint.h"
 #include "facecast/shared/log.h"
 #include "metrics.h"
 #include "session_table.h"
@@ -560,13 +561,12 @@ Result<std::unique_ptr<Server>> Server::Create(const Config& config, const proto
   auto impl = std::make_unique<Impl>(config, key);
   impl->challenge_key = protocol::RandomKey();
   impl->Allocate();
-  std::string host;
-  std::uint16_t port = 0;
-  ParseHostPort(config.listen, &host, &port);
+  // Config::IsValid has parsed both addresses already.
+  const Endpoint listen = *ParseHostPort(config.listen, PortZero::kAllowed);
   std::error_code ec;
-  const asio::ip::address address = asio::ip::make_address(host, ec);
-  if (ec) return Status::Error("listen: '" + host + "' is not an IP address");
-  const asio::ip::udp::endpoint endpoint(address, port);
+  const asio::ip::address address = asio::ip::make_address(listen.host, ec);
+  if (ec) return Status::Error("listen: '" + listen.host + "' is not an IP address");
+  const asio::ip::udp::endpoint endpoint(address, listen.port);
   impl->socket.open(endpoint.protocol(), ec);
   if (!ec) impl->socket.bind(endpoint, ec);
   if (ec) return Status::Error("listen " + config.listen + ": " + ec.message());
@@ -574,8 +574,8 @@ Result<std::unique_ptr<Server>> Server::Create(const Config& config, const proto
   impl->socket.set_option(asio::socket_base::receive_buffer_size(4 << 20), ec);
   impl->socket.set_option(asio::socket_base::send_buffer_size(4 << 20), ec);
   if (!config.metrics.empty()) {
-    ParseHostPort(config.metrics, &host, &port);
-    FACECAST_RETURN_IF_ERROR(impl->metrics.Open(host, port));
+    const Endpoint metrics = *ParseHostPort(config.metrics, PortZero::kAllowed);
+    FACECAST_RETURN_IF_ERROR(impl->metrics.Open(metrics.host, metrics.port));
   }
   return std::unique_ptr<Server>(new Server(std::move(impl)));
 }

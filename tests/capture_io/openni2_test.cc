@@ -198,7 +198,7 @@ TEST(OpenNi2SourceTest, AnOniRecordingOpensAsARecording) {
     depth.stop();
     color.stop();
     // The Dummy driver's stop() does not join its drawing thread (see openni2_source.cc).
-    std::this_thread::sleep_for(std::chrono::milliseconds(150));
+    std::this_thread::sleep_for(std::chrono::milliseconds(600));
     depth.destroy();
     color.destroy();
     device.close();

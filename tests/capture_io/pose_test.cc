@@ -230,7 +230,8 @@ TEST(PoseReceiverTest, ParsesTheSourceAndSaysWhatIsWrong) {
        {"0.0.0.0:9300", "udp://host:9300", "udp://1.2.3.4:70000", "udp://1.2.3.4"}) {
     const Status status = ParsePoseSource(bad, &host, &port);
     EXPECT_FALSE(status.ok()) << bad;
-    EXPECT_NE(status.message().find("--pose"), std::string::npos) << status.message();
+    // The caller names its flag; the parser says what it expected.
+    EXPECT_NE(status.message().find("expected"), std::string::npos) << status.message();
   }
   auto taken = PoseReceiver::Open({});
   ASSERT_TRUE(taken.ok());

@@ -440,7 +440,7 @@ TEST(StrainSourceTest, ParsesBothForms) {
 
   const std::vector<std::pair<std::string, std::string>> bad = {
       {"udp://127.0.0.1", "HOST:PORT"},
-      {"udp://localhost:9200", "numeric IPv4"},
+      {"udp://example.org:9200", "numeric IPv4 host, localhost or a bracketed IPv6 host"},
       {"udp://127.0.0.1:0", "1..65535"},
       {"serial:", "expected a device path"},
       {"serial:@115200", "expected a device path"},

@@ -94,7 +94,8 @@ TEST(Acquisition, SequenceNumbersWrap) {
 
 TEST(Acquisition, BadEndpointsAreErrors) {
   EXPECT_FALSE(StrainSender::Open("127.0.0.1", {}).ok());
-  EXPECT_FALSE(StrainSender::Open("localhost:9000", {}).ok());
+  EXPECT_FALSE(StrainSender::Open("example.org:9000", {}).ok());  // Names are not resolved.
+  EXPECT_TRUE(StrainSender::Open("localhost:9000", {}).ok());     // But localhost is 127.0.0.1.
   EXPECT_FALSE(StrainSender::Open("127.0.0.1:0", {}).ok());
   EXPECT_FALSE(StrainSender::Open("127.0.0.1:70000", {}).ok());
   ReceiverOptions options;

@@ -373,7 +373,9 @@ TEST_F(EngineDrops, ServerAddressFormsAreTheDocumentedOnes) {
     Engine engine(o);
     const Status s = engine.Open(SteadyNowUs());
     EXPECT_FALSE(s.ok()) << address;
-    EXPECT_NE(s.message().find("expected IP:PORT"), std::string::npos) << s.message();
+    // shared/endpoint.h's one rule, with the input quoted.
+    EXPECT_NE(s.message().find("server address: expected"), std::string::npos) << s.message();
+    EXPECT_NE(s.message().find(std::string("'") + address + "'"), std::string::npos) << s.message();
   }
   EngineOptions o;
   o.token = token_;

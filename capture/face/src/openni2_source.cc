@@ -96,13 +96,13 @@ struct OpenNi2Source::Impl {
 
   // OpenNI2's Dummy driver (vendor "Table Tennis") returns from stop() without joining the
   // thread that draws its frames, which then touches the destroyed stream: give it a few of its
-  // 33 ms frame periods to notice first.
+  // 33 ms frame periods to notice first (generously: on a loaded machine 150 ms was not enough).
   bool stop_is_lazy = false;
 
   ~Impl() {
     depth.stop();
     color.stop();
-    if (stop_is_lazy) std::this_thread::sleep_for(std::chrono::milliseconds(150));
+    if (stop_is_lazy) std::this_thread::sleep_for(std::chrono::milliseconds(600));
     depth.destroy();
     color.destroy();
     device.close();

@@ -6,11 +6,12 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
 
-#include "facecast/capture/strain/acquisition.h"
+#include "facecast/shared/endpoint.h"
 
 namespace facecast::capture::live {
 namespace {
@@ -120,10 +121,11 @@ bool SceneReceiver::Receive(std::chrono::milliseconds timeout, SceneDatagram* ou
 }
 
 Result<std::unique_ptr<SceneSender>> SceneSender::Open(const std::string& destination) {
-  std::string host;
-  std::uint16_t port = 0;
-  if (Status s = strain::ParseEndpoint(destination, &host, &port); !s.ok()) return s;
-  Result<sockaddr_in> address = Resolve(host, port);
+  Result<Endpoint> endpoint = ParseHostPort(destination);
+  if (!endpoint.ok()) return endpoint.status();
+  if (endpoint->ipv6)
+    return Status::Error("the scene stream is IPv4 only, got '" + destination + "'");
+  Result<sockaddr_in> address = Resolve(endpoint->host, endpoint->port);
   if (!address.ok()) return address.status();
   const int fd = socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
   if (fd < 0) return Status::Error(std::string("scene stream: socket: ") + std::strerror(errno));

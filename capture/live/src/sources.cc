@@ -10,6 +10,7 @@
 #include "facecast/capture/live/scene.h"
 #include "facecast/capture/pose/receiver.h"
 #include "facecast/capture/strain/acquisition.h"
+#include "facecast/shared/endpoint.h"
 
 namespace facecast::capture::live {
 namespace {
@@ -187,8 +188,11 @@ Result<RgbdSpec> ParseRgbdSpec(const std::string& text) {
     spec.seed = value;
     if (at != std::string::npos) {
       const std::string endpoint = rest.substr(at + 1);
-      if (Status s = strain::ParseEndpoint(endpoint, &spec.scene_host, &spec.scene_port); !s.ok())
-        return Status::Error("--rgbd " + text + ": the scene stream: " + s.message());
+      Result<Endpoint> scene = ParseHostPort(endpoint);
+      if (!scene.ok())
+        return Status::Error("--rgbd " + text + ": the scene stream: " + scene.message());
+      spec.scene_host = scene->host;
+      spec.scene_port = scene->port;
     }
     return spec;
   }

@@ -6,41 +6,21 @@
 #include <asio.hpp>
 #include <charconv>
 
+#include "facecast/shared/endpoint.h"
 #include "facecast/shared/log.h"
 
 namespace facecast::capture::pose {
-namespace {
-
-Status ParseHostPort(const std::string& text, std::string* host, std::uint16_t* port) {
-  const auto colon = text.rfind(':');
-  if (colon == std::string::npos || colon == 0) {
-    return Status::Error("expected HOST:PORT, got '" + text + "'");
-  }
-  unsigned value = 0;
-  const char* begin = text.data() + colon + 1;
-  const char* end = text.data() + text.size();
-  auto [ptr, error] = std::from_chars(begin, end, value);
-  if (error != std::errc() || ptr != end || value == 0 || value > 65535) {
-    return Status::Error("expected a port in 1..65535 in '" + text + "'");
-  }
-  asio::error_code ec;
-  asio::ip::make_address_v4(text.substr(0, colon), ec);
-  if (ec) return Status::Error("expected a numeric IPv4 host in '" + text + "'");
-  *host = text.substr(0, colon);
-  *port = static_cast<std::uint16_t>(value);
-  return Status::Ok();
-}
-
-}  // namespace
+namespace {}  // namespace
 
 Status ParsePoseSource(const std::string& text, std::string* host, std::uint16_t* port) {
   constexpr std::string_view kUdp = "udp://";
   if (text.rfind(kUdp, 0) != 0) {
-    return Status::Error("--pose '" + text +
-                         "': expected udp://HOST:PORT, e.g. udp://0.0.0.0:9300");
+    return Status::Error("expected udp://HOST:PORT, e.g. udp://0.0.0.0:9300, got '" + text + "'");
   }
-  const Status status = ParseHostPort(text.substr(kUdp.size()), host, port);
-  if (!status.ok()) return Status::Error("--pose " + text + ": " + status.message());
+  Result<Endpoint> endpoint = ParseHostPort(text.substr(kUdp.size()));
+  if (!endpoint.ok()) return endpoint.status();
+  *host = endpoint->host;
+  *port = endpoint->port;
   return Status::Ok();
 }
 
@@ -65,9 +45,9 @@ PoseReceiver::~PoseReceiver() = default;
 Result<std::unique_ptr<PoseReceiver>> PoseReceiver::Open(const PoseReceiverOptions& options) {
   auto impl = std::make_unique<Impl>();
   asio::error_code ec;
-  const auto address = asio::ip::make_address_v4(options.address, ec);
+  const auto address = asio::ip::make_address(options.address, ec);
   if (ec) return Status::Error("pose receiver: bad address '" + options.address + "'");
-  impl->socket.open(asio::ip::udp::v4(), ec);
+  impl->socket.open(address.is_v6() ? asio::ip::udp::v6() : asio::ip::udp::v4(), ec);
   if (!ec) impl->socket.bind({address, options.port}, ec);
   if (!ec) impl->socket.non_blocking(true, ec);
   if (ec) {
@@ -157,14 +137,12 @@ PoseSender::PoseSender(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 PoseSender::~PoseSender() = default;
 
 Result<std::unique_ptr<PoseSender>> PoseSender::Open(const std::string& destination) {
-  std::string host;
-  std::uint16_t port = 0;
-  const Status status = ParseHostPort(destination, &host, &port);
-  if (!status.ok()) return Status::Error("pose sender: " + status.message());
+  Result<Endpoint> endpoint = ParseHostPort(destination);
+  if (!endpoint.ok()) return Status::Error("pose sender: " + endpoint.message());
   auto impl = std::make_unique<Impl>();
   asio::error_code ec;
-  impl->to = {asio::ip::make_address_v4(host), port};
-  impl->socket.open(asio::ip::udp::v4(), ec);
+  impl->to = {asio::ip::make_address(endpoint->host), endpoint->port};
+  impl->socket.open(impl->to.protocol(), ec);
   if (ec) return Status::Error("pose sender: cannot open a UDP socket: " + ec.message());
   return std::unique_ptr<PoseSender>(new PoseSender(std::move(impl)));
 }

@@ -15,6 +15,7 @@
 #include "facecast/capture/strain/pipeline.h"
 #include "facecast/capture/strain/simulator.h"
 #include "facecast/shared/arkit_curves.h"
+#include "facecast/shared/endpoint.h"
 #include "facecast/shared/files.h"
 #include "facecast/shared/flags.h"
 #include "live_simulator.h"
@@ -351,9 +352,10 @@ int RunMap(int argc, char** argv) {
     return 0;
   }
   ReceiverOptions options;
-  if (auto s = ParseEndpoint(listen, &options.address, &options.port); !s.ok()) {
-    return Fail(argv[0], "--listen: " + s.message());
-  }
+  Result<Endpoint> endpoint = ParseHostPort(listen);
+  if (!endpoint.ok()) return Fail(argv[0], "--listen: " + endpoint.message());
+  options.address = endpoint->host;
+  options.port = endpoint->port;
   auto receiver = StrainReceiver::Open(options);
   if (!receiver.ok()) return Fail(argv[0], receiver.message());
   Progress(argv[0], "listening on " + listen);

@@ -6,6 +6,7 @@
 #include <asio.hpp>
 #include <charconv>
 
+#include "facecast/shared/endpoint.h"
 #include "facecast/shared/log.h"
 
 namespace facecast::capture::strain {
@@ -25,26 +26,6 @@ struct StrainSender::Impl {
   std::array<std::uint8_t, kDatagramSize> buffer{};
 };
 
-Status ParseEndpoint(const std::string& text, std::string* host, std::uint16_t* port) {
-  const auto colon = text.rfind(':');
-  if (colon == std::string::npos || colon == 0) {
-    return Status::Error("expected HOST:PORT, got '" + text + "'");
-  }
-  unsigned value = 0;
-  const char* begin = text.data() + colon + 1;
-  const char* end = text.data() + text.size();
-  auto [ptr, error] = std::from_chars(begin, end, value);
-  if (error != std::errc() || ptr != end || value == 0 || value > 65535) {
-    return Status::Error("expected a port in 1..65535 in '" + text + "'");
-  }
-  asio::error_code ec;
-  asio::ip::make_address_v4(text.substr(0, colon), ec);
-  if (ec) return Status::Error("expected a numeric IPv4 host in '" + text + "'");
-  *host = text.substr(0, colon);
-  *port = static_cast<std::uint16_t>(value);
-  return Status::Ok();
-}
-
 StrainReceiver::StrainReceiver(std::unique_ptr<Impl> impl, const ReceiverOptions& options)
     : impl_(std::move(impl)), options_(options) {}
 StrainReceiver::~StrainReceiver() = default;
@@ -52,9 +33,9 @@ StrainReceiver::~StrainReceiver() = default;
 Result<std::unique_ptr<StrainReceiver>> StrainReceiver::Open(const ReceiverOptions& options) {
   auto impl = std::make_unique<Impl>();
   asio::error_code ec;
-  const auto address = asio::ip::make_address_v4(options.address, ec);
+  const auto address = asio::ip::make_address(options.address, ec);
   if (ec) return Status::Error("strain receiver: bad address '" + options.address + "'");
-  impl->socket.open(asio::ip::udp::v4(), ec);
+  impl->socket.open(address.is_v6() ? asio::ip::udp::v6() : asio::ip::udp::v4(), ec);
   if (!ec) impl->socket.bind({address, options.port}, ec);
   if (!ec) impl->socket.non_blocking(true, ec);
   if (ec) {
@@ -148,13 +129,12 @@ StrainSender::~StrainSender() = default;
 
 Result<std::unique_ptr<StrainSender>> StrainSender::Open(const std::string& destination,
                                                          const BridgeConfig& bridge) {
-  std::string host;
-  std::uint16_t port = 0;
-  FACECAST_RETURN_IF_ERROR(ParseEndpoint(destination, &host, &port));
+  Result<Endpoint> endpoint = ParseHostPort(destination);
+  if (!endpoint.ok()) return endpoint.status();
   auto impl = std::make_unique<Impl>();
   asio::error_code ec;
-  impl->to = {asio::ip::make_address_v4(host), port};
-  impl->socket.open(asio::ip::udp::v4(), ec);
+  impl->to = {asio::ip::make_address(endpoint->host), endpoint->port};
+  impl->socket.open(impl->to.protocol(), ec);
   if (ec) return Status::Error("strain sender: cannot open a UDP socket: " + ec.message());
   return std::unique_ptr<StrainSender>(new StrainSender(std::move(impl), bridge));
 }

@@ -11,6 +11,7 @@
 #include <thread>
 
 #include "facecast/capture/strain/serial_line.h"
+#include "facecast/shared/endpoint.h"
 #include "facecast/shared/log.h"
 
 namespace facecast::capture::strain {
@@ -344,8 +345,10 @@ Result<StrainSourceSpec> ParseStrainSource(const std::string& text) {
   constexpr std::string_view kSerial = "serial:";
   if (text.rfind(kUdp, 0) == 0) {
     spec.kind = StrainSourceSpec::Kind::kUdp;
-    const Status status = ParseEndpoint(text.substr(kUdp.size()), &spec.host, &spec.port);
-    if (!status.ok()) return Status::Error("--strain " + text + ": " + status.message());
+    Result<Endpoint> endpoint = ParseHostPort(text.substr(kUdp.size()));
+    if (!endpoint.ok()) return Status::Error("--strain " + text + ": " + endpoint.message());
+    spec.host = endpoint->host;
+    spec.port = endpoint->port;
     return spec;
   }
   if (text.rfind(kSerial, 0) == 0) {

@@ -9,6 +9,7 @@
 
 #include "facecast/protocol/wire.h"
 #include "facecast/shared/byte_stream.h"
+#include "facecast/shared/endpoint.h"
 #include "facecast/shared/files.h"
 
 namespace facecast::protocol {
@@ -182,10 +183,11 @@ bool TokenRequest::IsValid(std::string* why) const {
     *why = std::move(message);
     return false;
   };
-  if (server_address.empty() || server_address.size() > kMaxAddressBytes ||
-      server_address.find(':') == std::string::npos) {
+  if (server_address.empty() || server_address.size() > kMaxAddressBytes)
     return fail("--server: expected HOST:PORT of at most 63 bytes");
-  }
+  // Checked here, where the token is made, so that a client does not find out at connect time.
+  if (Result<Endpoint> e = ParseHostPort(server_address); !e.ok())
+    return fail("--server: " + e.message() + " (host names other than localhost are not resolved)");
   if (session_name.empty() || session_name.size() > kMaxAddressBytes) {
     return fail("--session: expected a name of 1 to 63 bytes");
   }

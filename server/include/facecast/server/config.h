@@ -44,7 +44,4 @@ Status LoadConfigFile(const std::filesystem::path& path, Config* config);
 // Applies one `key`/`value` pair; the same names as the config file and the flags.
 Status SetConfigValue(const std::string& key, const std::string& value, Config* config);
 
-// Parses "HOST:PORT" (HOST an IPv4 or IPv6 literal, "[::1]:9" for IPv6, or "localhost").
-bool ParseHostPort(const std::string& text, std::string* host, std::uint16_t* port);
-
 }  // namespace facecast::server

@@ -73,7 +73,7 @@ class StrainReceiver {
 
 class StrainSender {
  public:
-  // `destination` "HOST:PORT" (numeric IPv4).
+  // `destination` "HOST:PORT" (shared/endpoint.h: IPv4, localhost or [IPv6]).
   static Result<std::unique_ptr<StrainSender>> Open(const std::string& destination,
                                                     const BridgeConfig& bridge);
   ~StrainSender();
@@ -94,8 +94,5 @@ class StrainSender {
   BridgeConfig bridge_;
   std::uint32_t next_sequence_ = 0;
 };
-
-// Parses "HOST:PORT" (numeric IPv4 host, port 1..65535).
-Status ParseEndpoint(const std::string& text, std::string* host, std::uint16_t* port);
 
 }  // namespace facecast::capture::strain
