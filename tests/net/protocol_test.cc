@@ -127,6 +127,15 @@ TEST_F(Protocol, TokenRequestValidation) {
   r = Request();
   r.server_address = "nocolon";
   EXPECT_FALSE(r.IsValid(&why));
+  // A placeholder copied literally from the docs is refused when the token is made, not at connect.
+  r.server_address = "HOST:41700";
+  EXPECT_FALSE(r.IsValid(&why));
+  EXPECT_NE(why.find("--server: expected HOST:PORT"), std::string::npos) << why;
+  EXPECT_NE(why.find("'HOST:41700'"), std::string::npos) << why;
+  for (const char* fine : {"localhost:41700", "[::1]:41700", "10.0.0.5:41700"}) {
+    r.server_address = fine;
+    EXPECT_TRUE(r.IsValid(&why)) << fine << ": " << why;
+  }
   r = Request();
   r.session_name = std::string(64, 'a');
   EXPECT_FALSE(r.IsValid(&why));
