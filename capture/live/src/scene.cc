@@ -12,25 +12,18 @@
 #include <cstring>
 
 #include "facecast/shared/endpoint.h"
+#include "facecast/shared/little_endian.h"
 
 namespace facecast::capture::live {
 namespace {
 
 template <typename T>
 void Put(std::uint8_t* at, T value) {
-  std::uint8_t bytes[sizeof(T)];
-  std::memcpy(bytes, &value, sizeof(T));
-  if constexpr (std::endian::native == std::endian::big) std::reverse(bytes, bytes + sizeof(T));
-  std::memcpy(at, bytes, sizeof(T));
+  StoreLittleEndian(value, at);
 }
 template <typename T>
 T Get(const std::uint8_t* at) {
-  std::uint8_t bytes[sizeof(T)];
-  std::memcpy(bytes, at, sizeof(T));
-  if constexpr (std::endian::native == std::endian::big) std::reverse(bytes, bytes + sizeof(T));
-  T value;
-  std::memcpy(&value, bytes, sizeof(T));
-  return value;
+  return LoadLittleEndian<T>(at);
 }
 
 Result<sockaddr_in> Resolve(const std::string& host, std::uint16_t port) {

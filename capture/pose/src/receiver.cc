@@ -4,13 +4,11 @@
 
 #include <array>
 #include <asio.hpp>
-#include <charconv>
 
 #include "facecast/shared/endpoint.h"
 #include "facecast/shared/log.h"
 
 namespace facecast::capture::pose {
-namespace {}  // namespace
 
 Status ParsePoseSource(const std::string& text, std::string* host, std::uint16_t* port) {
   constexpr std::string_view kUdp = "udp://";

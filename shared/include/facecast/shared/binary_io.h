@@ -31,6 +31,7 @@
 #include <string_view>
 #include <type_traits>
 
+#include "facecast/shared/little_endian.h"
 #include "facecast/shared/status.h"
 
 namespace facecast {
@@ -51,18 +52,11 @@ constexpr bool kIsField = std::is_arithmetic_v<T> && !std::is_same_v<T, bool>;
 
 template <typename T>
 void StoreLittle(T value, char* out) {
-  std::memcpy(out, &value, sizeof value);
-  if constexpr (std::endian::native == std::endian::big) std::reverse(out, out + sizeof value);
+  StoreLittleEndian(value, out);
 }
-
 template <typename T>
 T LoadLittle(const char* in) {
-  char bytes[sizeof(T)];
-  std::memcpy(bytes, in, sizeof bytes);
-  if constexpr (std::endian::native == std::endian::big) std::reverse(bytes, bytes + sizeof bytes);
-  T value;
-  std::memcpy(&value, bytes, sizeof value);
-  return value;
+  return LoadLittleEndian<T>(in);
 }
 }  // namespace binary_io_internal
 
