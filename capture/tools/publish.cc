@@ -13,6 +13,7 @@
 
 #include "command.h"
 #include "facecast/client/client.h"
+#include "facecast/client/connection_watch.h"
 #include "facecast/shared/arkit_curves.h"
 #include "facecast/shared/flags.h"
 
@@ -45,11 +46,12 @@ int RunPublish(int argc, char** argv) {
   double rate = 60, seconds = 0, sway = 0;
   bool loop = false, quiet = false;
   FlagParser flags(
-      argv[0], "--server HOST:PORT --token FILE --play COEFFS.csv [options]",
+      argv[0], "[--server HOST:PORT] --token FILE --play COEFFS.csv [options]",
       "Joins a Facecast session with a connect token and publishes the 28-channel\n"
       "coefficients of a recording in real time (the t,x.<name> output of `map`, or any\n"
-      "ARKit curve CSV). Prints progress once a second and a summary at the end;\n"
-      "SIGINT or SIGTERM leave the session cleanly.");
+      "ARKit curve CSV). Publishing starts once the server has let us in; until then it\n"
+      "says why it cannot connect (no answer, refused, token expired). Prints progress once a\n"
+      "second and a summary at the end; SIGINT or SIGTERM leave the session cleanly.");
   flags.AddString("server", &server, "HOST:PORT", "the rendezvous server (default: the token's)");
   flags.AddString("token", &token_path, "FILE", "connect token from facecast-token (role publish)",
                   FlagParser::kRequired);
@@ -78,6 +80,13 @@ int RunPublish(int argc, char** argv) {
     std::fprintf(stderr, "%s: %s\n", argv[0], token.message().c_str());
     return 1;
   }
+  if (token->role != protocol::Role::kPublish) {
+    std::fprintf(stderr,
+                 "%s: %s: this token is for role subscribe; publish needs a publish token "
+                 "(facecast-token --role publish)\n",
+                 argv[0], token_path.c_str());
+    return 2;
+  }
   client::EngineOptions options;
   options.token = *token;
   options.server_override = server;
@@ -87,6 +96,37 @@ int RunPublish(int argc, char** argv) {
     return 1;
   }
   client::Client& session = **connection;
+  client::ConnectionWatch watch(server.empty() ? token->server_address : server,
+                                options.handshake_timeout_ms, token->expire_unix_s,
+                                client::Client::NowUs());
+  std::signal(SIGINT, RequestStop);
+  std::signal(SIGTERM, RequestStop);
+  // Says what the watch finds (once each); false when nothing more can be done.
+  auto follow = [&]() {
+    client::Event event;
+    while (session.PollEvent(&event)) {
+      watch.OnEvent(event);
+      if (!quiet && event.kind != client::Event::kDenied && event.kind != client::Event::kNeedToken)
+        std::fprintf(stderr, "publish: %s participant %u\n", client::ToString(event.kind),
+                     event.participant_id);
+    }
+    watch.Tick(client::Client::NowUs());
+    std::string problem;
+    if (watch.TakeNewProblem(&problem)) std::fprintf(stderr, "%s: %s\n", argv[0], problem.c_str());
+    return !watch.fatal();
+  };
+
+  // The recording's clock starts when we are in, so that no frame is published into the void.
+  const auto wait_start = std::chrono::steady_clock::now();
+  while (!watch.connected() && !g_stop.load()) {
+    if (!follow()) return 1;
+    if (seconds > 0 &&
+        std::chrono::steady_clock::now() - wait_start > std::chrono::duration<double>(seconds)) {
+      std::fprintf(stderr, "%s: not connected within --seconds %g\n", argv[0], seconds);
+      return 1;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
 
   double length = curves->duration_s();
   if (seconds <= 0) seconds = loop ? 1e18 : length;
@@ -96,8 +136,7 @@ int RunPublish(int argc, char** argv) {
   Frame frame;
   ChannelWeights weights;
   std::uint64_t published = 0, not_connected = 0;
-  std::signal(SIGINT, RequestStop);
-  std::signal(SIGTERM, RequestStop);
+  bool gave_up = false;
   for (std::uint64_t tick = 0; !g_stop.load(); ++tick) {
     auto due =
         start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(period * tick);
@@ -117,11 +156,9 @@ int RunPublish(int argc, char** argv) {
     } else {
       ++not_connected;
     }
-    client::Event event;
-    while (session.PollEvent(&event)) {
-      if (quiet) continue;
-      std::fprintf(stderr, "publish: %s participant %u\n", client::ToString(event.kind),
-                   event.participant_id);
+    if (!follow()) {
+      gave_up = true;
+      break;
     }
     if (!quiet && std::chrono::steady_clock::now() >= next_report) {
       next_report += std::chrono::seconds(1);
@@ -138,7 +175,7 @@ int RunPublish(int argc, char** argv) {
       "published %llu frames (%llu while not connected), received %llu frames from others\n",
       static_cast<unsigned long long>(published), static_cast<unsigned long long>(not_connected),
       static_cast<unsigned long long>(stats.frames_received));
-  return published > 0 ? 0 : 1;
+  return published > 0 && !gave_up ? 0 : 1;
 }
 
 const CommandRegistration kPublish{

@@ -196,3 +196,49 @@ TEST_F(Cli, ServerTokensLoadgenMetricsAndGracefulStop) {
 }
 
 }  // namespace
+
+namespace {
+
+// issue 15: every tool that connects says why it cannot (here publish, and the token issuer).
+TEST_F(Cli, PublishAndTokenSayWhyTheyCannotConnect) {
+  std::string out;
+  const std::string key = (dir_ / "k.key").string();
+  ASSERT_EQ(Shell(Bin("facecast-server") + " --generate-key " + key, &out), 0) << out;
+  // A placeholder copied literally from the docs is refused when the token is made.
+  EXPECT_NE(Shell(Bin("facecast-token") + " --key " + key +
+                      " --server HOST:41700 --session s --participant 1 --role publish --out " +
+                      (dir_ / "x.token").string(),
+                  &out),
+            0);
+  EXPECT_NE(out.find("expected HOST:PORT"), std::string::npos) << out;
+  EXPECT_NE(out.find("'HOST:41700'"), std::string::npos) << out;
+
+  // Nobody listens on this port: no answer, ever.
+  const std::string silent = "127.0.0.1:" + std::to_string(FreePort(SOCK_DGRAM));
+  const std::string publish_token = (dir_ / "pub.token").string();
+  const std::string subscribe_token = (dir_ / "sub.token").string();
+  for (const auto& [path, role] :
+       {std::pair{publish_token, "publish"}, std::pair{subscribe_token, "subscribe"}}) {
+    ASSERT_EQ(Shell(Bin("facecast-token") + " --key " + key + " --server " + silent +
+                        " --session s --participant 1 --role " + role + " --out " + path,
+                    &out),
+              0)
+        << out;
+  }
+  const std::string curves = (dir_ / "c.csv").string();
+  std::ofstream(curves) << "t,x.jawOpen\n0,0\n1,1\n";
+  const std::string publish = Bin("facecast-capture") + " publish --play " + curves;
+
+  EXPECT_EQ(Shell(publish + " --token " + subscribe_token, &out), 2) << out;
+  EXPECT_NE(out.find("this token is for role subscribe; publish needs a publish token"),
+            std::string::npos)
+      << out;
+
+  EXPECT_EQ(Shell(publish + " --token " + publish_token + " --seconds 4", &out), 1) << out;
+  EXPECT_NE(out.find("no answer from " + silent + " after 3.0 s"), std::string::npos) << out;
+  EXPECT_NE(out.find("was the token made with the server's key"), std::string::npos) << out;
+  EXPECT_NE(out.find("not connected within --seconds 4"), std::string::npos) << out;
+  EXPECT_EQ(out.find("while not connected"), std::string::npos) << out;  // Nothing was published.
+}
+
+}  // namespace

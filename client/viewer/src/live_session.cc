@@ -1,8 +1,6 @@
 #include "facecast/viewer/live_session.h"
 
 #include <algorithm>
-#include <cstdio>
-#include <ctime>
 
 #include "facecast/protocol/token.h"
 #include "facecast/shared/log.h"
@@ -31,31 +29,6 @@ bool ReconcileRoster(std::span<const std::uint32_t> publishers, ParticipantRoste
   return changed;
 }
 
-namespace {
-
-std::string UtcTime(std::uint64_t unix_s) {
-  const auto t = static_cast<std::time_t>(unix_s);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char text[32];
-  std::strftime(text, sizeof text, "%Y-%m-%d %H:%M:%S UTC", &tm);
-  return text;
-}
-
-const char* DenyText(protocol::DenyReason reason) {
-  switch (reason) {
-    case protocol::DenyReason::kTokenExpired:
-      return "the token has expired";
-    case protocol::DenyReason::kSessionFull:
-      return "the session is full";
-    case protocol::DenyReason::kServerFull:
-      return "the server is full";
-  }
-  return "no reason given";
-}
-
-}  // namespace
-
 Result<std::unique_ptr<LiveSession>> LiveSession::Open(const LiveSessionOptions& options) {
   if (!protocol::InitCrypto()) return Status::Error("libsodium failed to initialise");
   Result<protocol::ConnectToken> token = protocol::ReadTokenFile(options.token_path);
@@ -82,8 +55,7 @@ LiveSession::LiveSession(LiveSessionOptions options, std::unique_ptr<client::Cli
                          std::uint64_t opened_us, std::uint64_t expire_unix_s)
     : options_(std::move(options)),
       client_(std::move(client)),
-      opened_us_(opened_us),
-      expire_unix_s_(expire_unix_s) {}
+      watch_(options_.server, options_.handshake_timeout_ms, expire_unix_s, opened_us) {}
 
 LiveSession::~LiveSession() { client_->Close(); }
 
@@ -91,26 +63,24 @@ bool LiveSession::Poll(std::uint64_t now_us, ParticipantRoster* roster) {
   bool changed = false;
   Event event;
   while (client_->PollEvent(&event)) OnEvent(event, roster, &changed);
-  const auto timeout_us = static_cast<std::uint64_t>(options_.handshake_timeout_ms) * 1000;
-  if (!ever_connected_ && !fatal_ && problem_.empty() && now_us - opened_us_ >= timeout_us) {
-    char seconds[16];
-    std::snprintf(seconds, sizeof seconds, "%.1f", options_.handshake_timeout_ms / 1000.0);
-    problem_ = "no answer from " + options_.server + " after " + seconds +
-               " s: is the server running, are the address and port right, and was the token " +
-               "made with the server's key? (the server answers nothing to a token it cannot " +
-               "open); still trying";
-    FACECAST_LOG_WARNING("%s", problem_.c_str());
+  watch_.Tick(now_us);
+  std::string problem;
+  if (watch_.TakeNewProblem(&problem)) {
+    if (watch_.fatal()) {
+      FACECAST_LOG_ERROR("%s", problem.c_str());
+    } else {
+      FACECAST_LOG_WARNING("%s", problem.c_str());
+    }
   }
   return changed;
 }
 
 void LiveSession::OnEvent(const Event& event, ParticipantRoster* roster, bool* changed) {
+  watch_.OnEvent(event);
   switch (event.kind) {
     case Event::kConnected: {
       FACECAST_LOG_INFO("connected to %s as participant %u", options_.server.c_str(),
                         event.participant_id);
-      connected_ = ever_connected_ = true;
-      if (!fatal_) problem_.clear();
       // The session as we find it: on the first connect, and after a reconnect, when it may have
       // changed while we were away.
       publishers_.clear();
@@ -136,27 +106,12 @@ void LiveSession::OnEvent(const Event& event, ParticipantRoster* roster, bool* c
       }
       break;
     case Event::kDisconnected:
-      connected_ = false;
-      if (event.reason == protocol::DisconnectReason::kReplaced) {
-        fatal_ = true;
-        problem_ = "replaced by another connection with the same token: give each viewer its own";
-        FACECAST_LOG_ERROR("%s", problem_.c_str());
-      } else {
+      if (event.reason != protocol::DisconnectReason::kReplaced)
         FACECAST_LOG_WARNING("disconnected from %s; reconnecting", options_.server.c_str());
-      }
       break;
     case Event::kDenied:
-      problem_ = "the server at " + options_.server +
-                 " refused the connection: " + DenyText(event.deny_reason) + "; retrying";
-      FACECAST_LOG_WARNING("%s", problem_.c_str());
-      break;
     case Event::kNeedToken:
-      connected_ = false;
-      fatal_ = true;
-      problem_ = "the connect token expired at " + UtcTime(expire_unix_s_) +
-                 ": make a new one with facecast-token and start the viewer with it";
-      FACECAST_LOG_ERROR("%s", problem_.c_str());
-      break;
+      break;  // The watch says why.
   }
 }
 

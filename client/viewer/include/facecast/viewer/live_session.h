@@ -2,13 +2,8 @@
 // jitter-buffered frames out, and -- because a viewer pointed at a server that is not there must
 // not look like one in an empty session -- what to tell the user when the session cannot be had.
 //
-// Problems it recognises (problem() says each in words a user can act on):
-//   no answer      no Welcome within the handshake timeout: server down, wrong address or port,
-//                  or a token made with another key (the server answers nothing to a token it
-//                  cannot open, by design);
-//   token expired  the client library stopped in kNeedToken;
-//   replaced       another connection with the same token took our place.
-// A problem clears when the session connects (again); it is fatal() when only a new token helps.
+// What it says when the session cannot be had is the client library's ConnectionWatch, the same
+// words every tool that connects uses (no answer, refused, token expired, replaced).
 //
 // Thread-safety: one thread (the viewer's render loop). Poll and Sample allocate nothing except
 // when the roster changes.
@@ -20,6 +15,7 @@
 #include <string>
 
 #include "facecast/client/client.h"
+#include "facecast/client/connection_watch.h"
 #include "facecast/shared/status.h"
 #include "facecast/viewer/participant_roster.h"
 
@@ -45,12 +41,12 @@ class LiveSession {
   // The frame of `participant_id` to show now; false when there is none yet.
   bool Sample(std::uint32_t participant_id, std::uint64_t now_us, Frame* frame);
 
-  bool connected() const { return connected_; }
-  bool ever_connected() const { return ever_connected_; }
+  bool connected() const { return watch_.connected(); }
+  bool ever_connected() const { return watch_.ever_connected(); }
   // "" while all is well (or still within the first handshake).
-  const std::string& problem() const { return problem_; }
+  const std::string& problem() const { return watch_.problem(); }
   // Nothing but a new token or a restart helps (expired token, replaced by another connection).
-  bool fatal() const { return fatal_; }
+  bool fatal() const { return watch_.fatal(); }
   const std::string& server() const { return options_.server; }
 
  private:
@@ -60,12 +56,7 @@ class LiveSession {
 
   LiveSessionOptions options_;
   std::unique_ptr<client::Client> client_;
-  std::uint64_t opened_us_;
-  std::uint64_t expire_unix_s_;
-  bool connected_ = false;
-  bool ever_connected_ = false;
-  bool fatal_ = false;
-  std::string problem_;
+  client::ConnectionWatch watch_;
   std::vector<std::uint32_t> publishers_;  // Scratch for a (re)connect's roster.
 };
 
