@@ -103,7 +103,7 @@ kill -INT "${publishers[@]}"
 wait "${publishers[@]}" || true
 for id in 1 2; do printf 'participant %s: ' $id; tail -n 1 "$out/participant$id.out"; done
 if command -v curl >/dev/null; then
-  curl -s "http://$metrics/metrics" | grep -E '^facecast_(packets|bytes)_(in|out)_total|^facecast_relayed' || true
+  curl -s "http://$metrics/metrics" | grep -E '^facecast_(packets|bytes)_(in|out)_total|^facecast_frames_relayed_total' || true
 fi
 printf 'screenshots: %s %s\nlogs and files: %s\n' "$out/session-1.png" "$out/session-2.png" "$out"
 grep -q "2 avatar" "$out/viewer-1.log" || { echo "demo: the viewer did not show both participants" >&2; exit 1; }

@@ -185,6 +185,11 @@ TEST_F(Cli, BadInputsFailWithOneLineReasons) {
     std::ofstream(P("bad_number.csv")) << with_cell("x1");
     std::ofstream(P("nan.csv")) << with_cell("nan");
   }
+  // A ridge penalty and cross-validation of the penalty contradict each other.
+  expect_failure("train --recording " + P("w1/sequence.csv") + " --reference " +
+                     P("w1/sequence.csv") + " --out " + P("x.model") +
+                     " --ridge 0.01 --cross-validate",
+                 "--ridge and --cross-validate exclude each other");
   const std::string cal =
       "calibrate --model " + P("a.model") + " --out " + P("x.calib") + " --recording ";
   expect_failure(cal + P("no_s3.csv"), "missing required column 's3'");

@@ -70,13 +70,16 @@ int RunSimulate(int argc, char** argv) {
   std::string out, curves, stream;
   std::int64_t subject = 0, wearing = 0, seed = 1;
   double duration = 120, rate = 100, speed = 1;
-  FlagParser flags(argv[0], "--out DIR [--subject N] [--wearing K] [--seed S] [--curves ARKIT.csv]",
-                   "Simulates one wearing of the headset by one participant and writes\n"
-                   "DIR/performance.csv (a free performance, or the --curves file) and\n"
-                   "DIR/sequence.csv (the expression sequence used for training and calibration),\n"
-                   "both with s0..s7 (volts), b.* (camera) and x.* (ground truth). Wearing 0 is\n"
-                   "the training wearing. Optionally streams the performance over UDP like the\n"
-                   "acquisition unit.");
+  FlagParser flags(
+      argv[0],
+      "--out DIR [--subject N] [--wearing K] [--seed S] [--curves ARKIT.csv] "
+      "[--duration SECONDS] [--rate HZ] [--stream HOST:PORT [--speed FACTOR]] | --live ...",
+      "Simulates one wearing of the headset by one participant and writes\n"
+      "DIR/performance.csv (a free performance, or the --curves file) and\n"
+      "DIR/sequence.csv (the expression sequence used for training and calibration),\n"
+      "both with s0..s7 (volts), b.* (camera) and x.* (ground truth). Wearing 0 is\n"
+      "the training wearing. Optionally streams the performance over UDP like the\n"
+      "acquisition unit.");
   flags.AddString("out", &out, "DIR", "output folder", FlagParser::kRequired);
   flags.AddInt("subject", &subject, "N", "participant (0 = A, 1 = B, ...), default 0");
   flags.AddInt("wearing", &wearing, "K", "wearing of the headset (0 = training), default 0");
@@ -140,7 +143,9 @@ int RunTrain(int argc, char** argv) {
   bool cross_validate = false, strain_only = false;
   std::int64_t components = 8, restarts = 4, seed = 1;
   FlagParser flags(
-      argv[0], "--recording TRAIN.csv --reference REF.csv --out USER.model",
+      argv[0],
+      "--recording TRAIN.csv --reference REF.csv --out USER.model [--ridge LAMBDA | "
+      "--cross-validate]",
       "Fits the per-user model: the linear map x = T·[s; b] + c by least squares on\n"
       "TRAIN.csv (which needs b.* and x.*), and an 8-component full-covariance GMM of\n"
       "the gauge signals of REF.csv, the end-of-training expression sequence.");
@@ -157,6 +162,11 @@ int RunTrain(int argc, char** argv) {
   flags.AddInt("restarts", &restarts, "R", "GMM k-means++ restarts, default 4");
   flags.AddInt("seed", &seed, "S", "seed of the GMM initialisation, default 1");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
+  if (flags.Given("ridge") && cross_validate) {
+    return Fail(argv[0],
+                "--ridge and --cross-validate exclude each other: give a penalty, or let "
+                "cross-validation choose it");
+  }
   TrainOptions options;
   if (!ParseSignalUnit(unit, &options.unit)) {
     return Fail(argv[0], "--unit must be strain, volts or curvature, got '" + unit + "'");
