@@ -594,8 +594,15 @@ void Server::Run(bool handle_signals) {
   m.WaitForDatagrams();
   m.StartTimer();
   if (m.metrics.is_open()) m.metrics.Start();
-  FACECAST_LOG_INFO("serving on UDP port %u (%d sessions x %d participants)", port(),
-                    m.config.max_sessions, m.config.max_participants);
+  // One line that says where it listens and with which key, so a "no answer" elsewhere can be
+  // checked against it (a token made with another key is answered with nothing).
+  FACECAST_LOG_INFO(
+      "serving on UDP %s (port %u), metrics %s, key %s (fingerprint %s), %d sessions x %d "
+      "participants",
+      m.config.listen.c_str(), port(),
+      m.config.metrics.empty() ? "off" : ("http://" + m.config.metrics + "/metrics").c_str(),
+      m.config.key_file.c_str(), protocol::KeyFingerprint(m.shared_key).c_str(),
+      m.config.max_sessions, m.config.max_participants);
   m.io.run();
 }
 

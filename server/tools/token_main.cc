@@ -90,8 +90,11 @@ int main(int argc, char** argv) {
     return 1;
   }
   std::fprintf(stderr,
-               "facecast-token: %s: session '%s' participant %u role %s, expires in %lld s\n",
+               "facecast-token: %s: session '%s' participant %u role %s for %s, expires in %lld "
+               "s, key fingerprint %s (the server's start-up line shows its own)\n",
                out.c_str(), session.c_str(), request.participant_id,
-               std::string(protocol::ToString(request.role)).c_str(), static_cast<long long>(ttl));
+               std::string(protocol::ToString(request.role)).c_str(),
+               request.server_address.c_str(), static_cast<long long>(ttl),
+               protocol::KeyFingerprint(*key).c_str());
   return 0;
 }

@@ -193,6 +193,12 @@ TEST_F(Cli, ServerTokensLoadgenMetricsAndGracefulStop) {
   s << in.rdbuf();
   EXPECT_NE(s.str().find("stopping"), std::string::npos) << s.str();
   EXPECT_NE(s.str().find("stats:"), std::string::npos) << s.str();
+  // The start-up line names the bind and metrics addresses and the key by its fingerprint.
+  EXPECT_NE(s.str().find("serving on UDP " + listen), std::string::npos) << s.str();
+  EXPECT_NE(s.str().find("metrics http://127.0.0.1:" + std::to_string(metrics) + "/metrics"),
+            std::string::npos)
+      << s.str();
+  EXPECT_NE(s.str().find("key " + key + " (fingerprint "), std::string::npos) << s.str();
 }
 
 }  // namespace

@@ -432,3 +432,25 @@ TEST_F(Protocol, ControlRoundTripAndMalformed) {
 
 }  // namespace
 }  // namespace facecast::protocol
+
+namespace facecast::protocol {
+namespace {
+
+TEST(KeyFingerprint, SixteenHexDigitsThatTellKeysApart) {
+  ASSERT_TRUE(InitCrypto());
+  const Key a = RandomKey();
+  Key b = a;
+  b[31] ^= 1;  // One bit.
+  const std::string fa = KeyFingerprint(a);
+  EXPECT_EQ(fa.size(), 16u);
+  EXPECT_EQ(fa.find_first_not_of("0123456789abcdef"), std::string::npos) << fa;
+  EXPECT_EQ(KeyFingerprint(a), fa);
+  EXPECT_NE(KeyFingerprint(b), fa);
+  // It is not the key itself.
+  char first_bytes[17];
+  for (int i = 0; i < 8; ++i) std::snprintf(first_bytes + 2 * i, 3, "%02x", a[i]);
+  EXPECT_NE(fa, std::string(first_bytes));
+}
+
+}  // namespace
+}  // namespace facecast::protocol

@@ -57,6 +57,14 @@ Key RandomKey() {
   return key;
 }
 
+std::string KeyFingerprint(const Key& key) {
+  unsigned char hash[crypto_generichash_BYTES_MIN];
+  crypto_generichash(hash, sizeof hash, key.data(), key.size(), nullptr, 0);
+  char hex[2 * 8 + 1];
+  for (int i = 0; i < 8; ++i) std::snprintf(hex + 2 * i, 3, "%02x", hash[i]);
+  return hex;
+}
+
 std::string_view ToString(Role role) { return role == Role::kSubscribe ? "subscribe" : "publish"; }
 
 bool ParseRole(std::string_view word, Role* role) {

@@ -44,6 +44,9 @@ bool InitCrypto();
 
 void RandomBytes(std::span<std::uint8_t> out);
 Key RandomKey();
+// 16 hex digits naming a key without revealing it (BLAKE2b of the key, first 8 bytes): a server's
+// start-up line and facecast-token print it, so an operator can tell whether two keys are one.
+std::string KeyFingerprint(const Key& key);
 
 enum class Role : std::uint8_t { kPublish = 1, kSubscribe = 2 };
 inline constexpr int kRoleCount = 2;  // Values 1..kRoleCount.
