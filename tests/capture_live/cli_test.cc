@@ -367,6 +367,13 @@ TEST_F(RunCli, BadSourcesSayWhy) {
   EXPECT_NE(run("--strain " + udp + " --rgbd synthetic --calibration nothere.calib")
                 .find("nothere.calib"),
             std::string::npos);
+  // A viewer's token: run says which role it needs, and exits 2.
+  EXPECT_EQ(Sh(Capture("run --model user.model --face face.model --token viewer.token --strain " +
+                       udp + " --rgbd synthetic:7 >bad.out 2>bad.err")),
+            2);
+  EXPECT_NE(Slurp(dir_ / "bad.err").find("this token is for role subscribe; run needs a publish"),
+            std::string::npos)
+      << Slurp(dir_ / "bad.err");
 }
 
 TEST_F(RunCli, CalibratesTheWearingLiveThenGoesLive) {

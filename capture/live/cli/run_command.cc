@@ -10,6 +10,7 @@
 #include "command.h"
 #include "facecast/capture/live/session.h"
 #include "facecast/client/client.h"
+#include "facecast/client/connection_watch.h"
 #include "facecast/shared/flags.h"
 
 namespace facecast::capture {
@@ -175,12 +176,22 @@ int RunRun(int argc, char** argv) {
   }
   auto token = protocol::ReadTokenFile(token_path);
   if (!token.ok()) return Fail(argv[0], token.message());
+  if (token->role != protocol::Role::kPublish) {
+    std::fprintf(stderr,
+                 "%s: %s: this token is for role subscribe; run needs a publish token "
+                 "(facecast-token --role publish)\n",
+                 argv[0], token_path.c_str());
+    return 2;
+  }
   client::EngineOptions client_options;
   client_options.token = *token;
   client_options.server_override = server;
   auto connection = client::Client::Create(client_options);
   if (!connection.ok()) return Fail(argv[0], connection.message());
   client::Client& session = **connection;
+  client::ConnectionWatch watch(server.empty() ? token->server_address : server,
+                                client_options.handshake_timeout_ms, token->expire_unix_s,
+                                client::Client::NowUs());
   ClientPublisher publisher(session);
   in.publisher = &publisher;
 
@@ -233,12 +244,21 @@ int RunRun(int argc, char** argv) {
   }
 
   client::Event event;
+  bool gave_up = false;
   while (!g_stop.load()) {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
     while (session.PollEvent(&event)) {
+      watch.OnEvent(event);
       if (!quiet)
         std::fprintf(stderr, "run: %s participant %u\n", client::ToString(event.kind),
                      event.participant_id);
+    }
+    watch.Tick(client::Client::NowUs());
+    std::string problem;
+    if (watch.TakeNewProblem(&problem)) std::fprintf(stderr, "run: %s\n", problem.c_str());
+    if (watch.fatal()) {
+      gave_up = true;
+      break;
     }
     if (seconds > 0 &&
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() >= seconds)
@@ -262,7 +282,7 @@ int RunRun(int argc, char** argv) {
       static_cast<unsigned long long>(s.camera_frames),
       static_cast<unsigned long long>(s.camera_errors), s.latency_p50_us, s.latency_p99_us,
       s.latency_max_us);
-  return s.published > 0 && stopped.ok() ? 0 : 1;
+  return s.published > 0 && stopped.ok() && !gave_up ? 0 : 1;
 }
 
 const CommandRegistration kRun{
