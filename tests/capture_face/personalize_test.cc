@@ -95,6 +95,66 @@ TEST(Personalize, RefinementReachesAFaceOutsideTheIdentityModel) {
   EXPECT_LT(MedianDepthNoise(still, clean.intrinsics()), 1e-6);
 }
 
+// Through a headset (its body hides the face above mid-nose and its inside is in the depth, the
+// seat a few mm and degrees off nominal), on two people and wearings: with the depth above the rim
+// dropped, b0's lower-face vertices land within 1 mm of the truth's (0.6-0.8 mm measured) and b0
+// sits at the depth noise; taking the headset's inside as face (rim_margin_m < 0) the rigid fit is
+// pulled towards it and b0's vertices end 4-5 mm off, which the refinement hides in the residual.
+TEST(Personalize, DropsTheHeadsetBodysDepthAboveItsRim) {
+  for (std::uint64_t person : {7u, 41u}) {
+    const FaceModel truth = MakeAvatar(Generic(), person);
+    SyntheticCameraOptions o;
+    o.hmd = true;
+    o.seat_mm = o.seat_deg = 3.0;
+    o.seed = person;
+    SyntheticCamera camera(truth, o);
+    std::vector<RgbdFrame> frames(6);
+    for (int f = 0; f < 6; ++f)
+      camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &frames[f]);
+    const auto points = DepthPoints(frames, camera.intrinsics());
+    const double noise = MedianDepthNoise(frames, camera.intrinsics());
+    PersonalizeOptions whole;
+    whole.rim_margin_m = -1.0;
+    Result<PersonalizeResult> dropped = Personalize(Generic(), points, PersonalizeOptions{});
+    Result<PersonalizeResult> kept = Personalize(Generic(), points, whole);
+    ASSERT_TRUE(dropped.ok()) << dropped.message();
+    ASSERT_TRUE(kept.ok()) << kept.message();
+    // Where b0's vertices are against the same vertices of the truth (one topology), camera frame,
+    // over the lower face the camera sees: sliding along the surface counts, as it moves what the
+    // transferred expressions move.
+    const HeadFrame head = FindHeadFrame(truth);
+    auto vertex_error = [&](const PersonalFace& face) {
+      double sum = 0.0;
+      int n = 0;
+      for (int v = 0; v < truth.neutral.vertex_count(); ++v) {
+        const Eigen::Vector3f h = head.model_from_head.inverse() * truth.neutral.positions[v];
+        if (truth.parts[v] == VertexPart::kMouthInterior || truth.neutral.normals[v].z() < 0.5f ||
+            h.y() > head.rim_up_m - 0.01f || h.y() < -0.05f || std::abs(h.x()) > 0.04f)
+          continue;
+        sum += (face.camera_from_model * face.model.neutral.positions[v] -
+                camera.CameraFromModel() * truth.neutral.positions[v])
+                   .norm();
+        ++n;
+      }
+      EXPECT_GT(n, 200);
+      return sum / std::max(n, 1);
+    };
+    std::printf(
+        "person %d through the headset: %d of %zu depth points above the rim; b0's vertices %.2f "
+        "mm "
+        "off, residual %.3f mm (noise %.3f); keeping them: %.2f mm off, %.3f mm\n",
+        static_cast<int>(person), dropped->above_rim_points, points.size(),
+        1000 * vertex_error(dropped->face), 1000 * dropped->neutral_residual_m, 1000 * noise,
+        1000 * vertex_error(kept->face), 1000 * kept->neutral_residual_m);
+    EXPECT_GT(dropped->above_rim_points, static_cast<int>(points.size() / 10));
+    EXPECT_EQ(kept->above_rim_points, 0);
+    EXPECT_LT(vertex_error(dropped->face), 1.0e-3);
+    EXPECT_GT(vertex_error(kept->face), 2.0 * vertex_error(dropped->face));
+    EXPECT_LT(dropped->neutral_residual_m, 1.2 * noise);
+    EXPECT_GT(kept->neutral_residual_m, 1.3 * dropped->neutral_residual_m);
+  }
+}
+
 TEST(Personalize, RefinementOptionsAreChecked) {
   PersonalizeOptions o;
   std::string why;

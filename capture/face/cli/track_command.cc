@@ -254,6 +254,12 @@ int RunTrack(int argc, char** argv) {
   double robust_mm = defaults.robust_scale_m * 1000.0;
   flags.AddDouble("robust-scale", &robust_mm, "MM",
                   "Geman-McClure scale of the depth residuals in mm (default 2.5; 0 = off)");
+  double rim_margin_mm = defaults.rim_margin_m * 1000.0;
+  flags.AddDouble(
+      "rim-margin-mm", &rim_margin_mm, "MM",
+      "ignore depth within MM below the headset's lower rim and above it (the headset "
+      "body's inside; the rim is fixed to the camera; default -1 = none: the robust weights "
+      "discount it)");
   std::int64_t samples = defaults.max_samples;
   flags.AddInt("samples", &samples, "N",
                "surface samples in the depth term (default " + std::to_string(samples) + ")");
@@ -306,6 +312,7 @@ int RunTrack(int argc, char** argv) {
         o.max_samples = static_cast<int>(samples);
         o.depth_sigma_m = depth_sigma_mm * 0.001;
         o.robust_scale_m = robust_mm * 0.001;
+        o.rim_margin_m = rim_margin_mm < 0.0 ? -1.0 : rim_margin_mm * 0.001;
         if (oracle_pose) o.lock_icp_iterations = o.pose_memory_frames = 0;
         return o;
       }());

@@ -11,6 +11,7 @@
 #include <string_view>
 
 #include "closest_point.h"
+#include "facecast/capture/face/head_frame.h"
 #include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/tracker.h"
 #include "facecast/shared/binary_io.h"
@@ -463,12 +464,29 @@ Result<PersonalizeResult> Personalize(const FaceModel& generic,
   std::string why;
   if (!options.IsValid(&why)) return Status::Error("personalize options: " + why);
   FACECAST_RETURN_IF_ERROR(ValidateFaceModel(generic));
-  if (depth_points.size() < 100)
-    return Status::Error("too few depth points (" + std::to_string(depth_points.size()) + ")");
+  PersonalizeResult result;
+  // The headset's inside, seen above its rim, is no face: every fit below would bend the face
+  // towards it (the rigid ICP from the nominal pose locks 10-20 mm off, and the refinement then
+  // hides that in b0).
+  std::vector<Eigen::Vector3d> kept;
+  const std::vector<Eigen::Vector3d>* points_in = &depth_points;
+  if (options.rim_margin_m >= 0.0) {
+    const double rim_y = -FindHeadFrame(generic).rim_up_m + options.rim_margin_m;
+    kept.reserve(depth_points.size());
+    for (const Eigen::Vector3d& p : depth_points) {
+      if (p.y() >= rim_y) kept.push_back(p);
+    }
+    result.above_rim_points = static_cast<int>(depth_points.size() - kept.size());
+    points_in = &kept;
+  }
+  const std::vector<Eigen::Vector3d>& depth = *points_in;
+  if (depth.size() < 100)
+    return Status::Error("too few depth points below the headset's rim (" +
+                         std::to_string(depth.size()) + " of " + std::to_string(depth.size()) +
+                         ")");
   if (options.fit_identity && generic.identity.empty())
     return Status::Error("the face model has no identity basis to fit");
   const int kc = options.fit_identity ? static_cast<int>(generic.identity.size()) : 0;
-  PersonalizeResult result;
   Eigen::VectorXd a = Eigen::VectorXd::Zero(kc);
   Eigen::Isometry3d model_from_camera = NominalCameraFromModel(generic).inverse().cast<double>();
   std::vector<Eigen::Vector3f> shape = generic.neutral.positions;
@@ -478,7 +496,7 @@ Result<PersonalizeResult> Personalize(const FaceModel& generic,
   FrontTargets(generic, shape, &points, &normals, &vertex);
   {
     PointToPlaneIcp icp(points, normals, options.icp.max_correspondence_distance_m);
-    result.icp = icp.Align(depth_points, model_from_camera, options.icp);
+    result.icp = icp.Align(depth, model_from_camera, options.icp);
   }
   if (result.icp.termination == IcpTermination::kNoCorrespondences) {
     return Status::Error(
@@ -504,7 +522,7 @@ Result<PersonalizeResult> Personalize(const FaceModel& generic,
     Eigen::VectorXd j(unknowns);
     double sum = 0.0;
     int count = 0;
-    for (const Eigen::Vector3d& p : depth_points) {
+    for (const Eigen::Vector3d& p : depth) {
       const Eigen::Vector3d q = model_from_camera * p;
       const int t = nearest.Nearest(q, options.icp.max_correspondence_distance_m);
       if (t < 0) continue;
@@ -539,14 +557,13 @@ Result<PersonalizeResult> Personalize(const FaceModel& generic,
     PointToPlaneIcp icp(points, normals, options.icp.max_correspondence_distance_m);
     IcpOptions last = options.icp;
     last.max_iterations = 1;
-    result.icp =
-        icp.Align(depth_points, model_from_camera, last);  // Fitness and RMSE of the final model.
+    result.icp = icp.Align(depth, model_from_camera, last);  // Fitness and RMSE of the final model.
     result.icp.transformation = model_from_camera;
   }
 
   {
     NeutralRefinement refined =
-        RefineNeutral(generic, shape, model_from_camera, depth_points, options.refine);
+        RefineNeutral(generic, shape, model_from_camera, depth, options.refine);
     result.identity_residual_m = refined.rmse_before_m;
     result.neutral_residual_m = refined.rmse_after_m;
     result.identity_robust_residual_m = refined.robust_before_m;

@@ -79,6 +79,8 @@ Result<std::unique_ptr<FaceTracker>> FaceTracker::Create(const FaceModel& model,
   t->camera_from_model_ = guess;
   t->landmark_vertices_.assign(model.landmarks.begin(), model.landmarks.end());
   t->head_ = FindHeadFrame(model);
+  if (options.rim_margin_m >= 0.0)
+    t->rim_y_ = static_cast<float>(-t->head_.rim_up_m + options.rim_margin_m);
   t->SelectSamples();
   if (t->samples_.size() < 20)
     return Status::Error(
@@ -104,8 +106,8 @@ void FaceTracker::SelectSamples() {
     moved[v] = most >= 2e-4f;  // Only what the lower-face channels move carries information.
     const Eigen::Vector3f p = camera_from_model_ * mesh.positions[v];
     const Eigen::Vector3f nrm = r * mesh.normals[v];
-    if (p.z() < 0.03f || nrm.dot(p.normalized()) > -0.3f)
-      continue;  // Behind, or not facing the camera.
+    if (p.z() < 0.03f || nrm.dot(p.normalized()) > -0.3f || p.y() < rim_y_)
+      continue;  // Behind, not facing the camera, or hidden by the headset body.
     const double u = k_.fx * p.x() / p.z() + k_.cx, w = k_.fy * p.y() / p.z() + k_.cy;
     if (u < 2 || w < 2 || u > k_.width - 3 || w > k_.height - 3) continue;
     usable[v] = 1;
@@ -199,8 +201,8 @@ struct PoseFit {
 // gate (shrinking geometrically from gate0 to gate1), and Geman-McClure weights (scale c) take
 // the rest of the outliers (the headset's underside, holes' edges, an expression the shape lacks).
 PoseFit FitPose(const PosePoints& pts, const RgbdFrame& frame, const CameraIntrinsics& k,
-                const Eigen::Isometry3f& start, int iterations, double gate0, double gate1,
-                double c) {
+                float rim_y, const Eigen::Isometry3f& start, int iterations, double gate0,
+                double gate1, double c) {
   const float fx = static_cast<float>(k.fx), fy = static_cast<float>(k.fy),
               cx = static_cast<float>(k.cx), cy = static_cast<float>(k.cy);
   const float unit = static_cast<float>(k.depth_unit_m);
@@ -215,7 +217,7 @@ PoseFit FitPose(const PosePoints& pts, const RgbdFrame& frame, const CameraIntri
     if (raw == 0) return false;
     const float z = raw * unit;
     *q = Eigen::Vector3f((u - cx) / fx * z, (v - cy) / fy * z, z);
-    return true;
+    return q->y() >= rim_y;  // Above the rim is the headset's inside.
   };
   for (int it = 0; it < iterations; ++it) {
     const double gate =
@@ -328,7 +330,9 @@ IcpResult FaceTracker::LockPose(const RgbdFrame& frame) {
       if (normals[v].dot(to_eye) < 0.3f * to_eye.norm()) continue;
       const Eigen::Vector3f p = pose * shape[v];
       const double u = k_.fx * p.x() / p.z() + k_.cx, w = k_.fy * p.y() / p.z() + k_.cy;
-      if (p.z() < 0.03f || u < 0 || w < 0 || u > k_.width - 1 || w > k_.height - 1) continue;
+      if (p.z() < 0.03f || p.y() < rim_y_ || u < 0 || w < 0 || u > k_.width - 1 ||
+          w > k_.height - 1)
+        continue;
       visible.push_back(v);
     }
     PosePoints pts;
@@ -370,7 +374,7 @@ IcpResult FaceTracker::LockPose(const RgbdFrame& frame) {
     // head^-1.
     const Eigen::Isometry3f start =
         guess * head_.model_from_head * seat.inverse() * head_.model_from_head.inverse();
-    candidates.push_back(FitPose(coarse, frame, k_, start, 8, 2.0 * gate0, gate0, 0.004));
+    candidates.push_back(FitPose(coarse, frame, k_, rim_y_, start, 8, 2.0 * gate0, gate0, 0.004));
   }
   lock_.starts = static_cast<int>(candidates.size());
   std::sort(candidates.begin(), candidates.end(),
@@ -385,8 +389,8 @@ IcpResult FaceTracker::LockPose(const RgbdFrame& frame) {
       distinct = distinct && (t > 0.002f || a > 0.035f);
     }
     if (!distinct) continue;
-    refined.push_back(
-        FitPose(fine, frame, k_, c.camera_from_model, fine_iterations, gate0, 0.3 * gate0, 0.002));
+    refined.push_back(FitPose(fine, frame, k_, rim_y_, c.camera_from_model, fine_iterations, gate0,
+                              0.3 * gate0, 0.002));
     if (refined.size() >= 6) break;
   }
   std::sort(refined.begin(), refined.end(),
@@ -400,7 +404,7 @@ IcpResult FaceTracker::LockPose(const RgbdFrame& frame) {
     x_.setZero();
     Track(frame, nullptr, &scratch);
     const PosePoints deformed = shape_points(camera_from_model_, 3000);
-    best = FitPose(deformed, frame, k_, camera_from_model_, fine_iterations, 0.5 * gate0,
+    best = FitPose(deformed, frame, k_, rim_y_, camera_from_model_, fine_iterations, 0.5 * gate0,
                    0.3 * gate0, 0.002);
     camera_from_model_ = best.camera_from_model;
     SelectSamples();
@@ -475,7 +479,9 @@ void FaceTracker::RefinePose(const RgbdFrame& frame) {
     const std::uint16_t raw = frame.depth.ptr<std::uint16_t>(v)[u];
     if (raw == 0) return;
     const float z = raw * unit;
-    const Eigen::Vector3f d = p - Eigen::Vector3f((u - cx) / fx * z, (v - cy) / fy * z, z);
+    const Eigen::Vector3f hit((u - cx) / fx * z, (v - cy) / fy * z, z);
+    if (hit.y() < rim_y_) return;  // The headset's inside.
+    const Eigen::Vector3f d = p - hit;
     if (d.squaredNorm() > gap2) return;
     const double r = n.dot(d);
     const double q = 1.0 + (r / kScale) * (r / kScale);
@@ -559,7 +565,7 @@ void FaceTracker::Track(const RgbdFrame& frame, const std::vector<Eigen::Vector2
         if (raw == 0) continue;
         const float z = raw * unit;
         const Eigen::Vector3f q((u - cx) / fx * z, (v - cy) / fy * z, z);
-        if ((p - q).squaredNorm() > gap2) continue;
+        if (q.y() < rim_y_ || (p - q).squaredNorm() > gap2) continue;
         const float r = s.n.dot(p - q);
         const Eigen::Matrix<float, kTrackedCount, 1> j = s.c.transpose() * s.n;
         // Geman-McClure weight: a sample that lands across a depth edge (lip, chin, nose side) or

@@ -80,6 +80,11 @@ struct PersonalizeOptions {
   RefineOptions refine;  // refine.rounds = 0 keeps b0 in the identity model's span.
   bool transfer_expressions =
       true;  // Deformation transfer onto b0; false keeps the generic deltas.
+  // The headset body is fixed to its camera, so its lower rim is one plane in the camera frame
+  // (camera y = -rim_up_m of the generic model's head frame, FindHeadFrame): depth at or above it,
+  // less this margin, is the headset's inside, not face, and is dropped before any fit. Negative
+  // keeps every point (a camera without a headset body).
+  double rim_margin_m = 0.003;
   bool IsValid(std::string* why) const;
 };
 
@@ -94,6 +99,7 @@ struct PersonalizeResult {
   double identity_robust_residual_m = 0.0;  // Robust sigma (median |r| / 0.6745), before ...
   double neutral_robust_residual_m = 0.0;   // ... and after the refinement.
   int refined_vertices = 0;                 // Vertices the refinement saw depth on.
+  int above_rim_points = 0;  // Depth points dropped as the headset body (rim_margin_m).
 };
 
 // Depth points (camera frame, metres) of the valid pixels of `frames`, per-pixel median over the

@@ -64,6 +64,14 @@ struct TrackerOptions {
   double lost_confidence = 0.3;        // Frame confidence below this flags kLowerFaceLost.
   int pose_memory_frames = 100;  // After the lock, the pose is refined every frame from the last
                                  // ~this many frames (0 = locked for good).
+  // The headset body is fixed to its camera: its lower rim is the plane camera y = -rim_up_m of the
+  // model's head frame (FindHeadFrame, the nominal pose). With a margin >= 0, depth at or above it
+  // less the margin is taken as the headset's inside and partners nothing, and model points there
+  // are not sampled. Off by default (negative): the Geman-McClure weights already discount the
+  // headset's depth, and on the true rigs the rejection trades a better neutral (largest channel
+  // 0.061 -> 0.038 plain, 0.038 -> 0.032 mit) for a worse performance RMSE (0.0291 -> 0.0307,
+  // 0.0281 -> 0.0297; capture/face/README.md).
+  double rim_margin_m = -1.0;
   BoxQpOptions qp;
   bool IsValid(std::string* why) const;
 };
@@ -149,6 +157,7 @@ class FaceTracker {
   Eigen::Matrix<double, 6, 6> pose_information_ = Eigen::Matrix<double, 6, 6>::Zero();
   TrackedWeights x_ = TrackedWeights::Zero();
   HeadFrame head_;
+  float rim_y_ = -1e9f;  // Camera y below which (smaller y = higher up) is the headset body.
   LockSummary lock_;
   bool locked_ = false;
 };
