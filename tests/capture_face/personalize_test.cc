@@ -96,12 +96,13 @@ TEST(Personalize, RefinementReachesAFaceOutsideTheIdentityModel) {
 }
 
 // Through a headset (its body hides the face above mid-nose and its inside is in the depth, the
-// seat a few mm and degrees off nominal), on two people and wearings: with the depth above the rim
-// dropped, b0's lower-face vertices land within 1 mm of the truth's (0.6-0.8 mm measured) and b0
-// sits at the depth noise; taking the headset's inside as face (rim_margin_m < 0) the rigid fit is
-// pulled towards it and b0's vertices end 4-5 mm off, which the refinement hides in the residual.
+// seat a few mm and degrees off nominal), on three people and wearings: the rim is found in the
+// depth where the camera put it, and with the depth above it dropped b0's lower-face vertices land
+// within 1 mm of the truth's (0.6-0.9 mm measured) and b0 sits at the depth noise; taking the
+// headset's inside as face (rim_margin_m < 0) the rigid fit is pulled towards it and b0's vertices
+// end 4-13 mm off, which the refinement hides in the residual.
 TEST(Personalize, DropsTheHeadsetBodysDepthAboveItsRim) {
-  for (std::uint64_t person : {7u, 41u}) {
+  for (std::uint64_t person : {6u, 7u, 41u}) {
     const FaceModel truth = MakeAvatar(Generic(), person);
     SyntheticCameraOptions o;
     o.hmd = true;
@@ -146,6 +147,10 @@ TEST(Personalize, DropsTheHeadsetBodysDepthAboveItsRim) {
         static_cast<int>(person), dropped->above_rim_points, points.size(),
         1000 * vertex_error(dropped->face), 1000 * dropped->neutral_residual_m, 1000 * noise,
         1000 * vertex_error(kept->face), 1000 * kept->neutral_residual_m);
+    // The rim is found in the depth where the camera put the headset's underside (its nominal rim
+    // above this person's mouth, whatever the seat), not where the generic face would have it.
+    ASSERT_TRUE(dropped->rim_from_depth);
+    EXPECT_NEAR(dropped->rim_y_m, -head.rim_up_m, 0.001);
     EXPECT_GT(dropped->above_rim_points, static_cast<int>(points.size() / 10));
     EXPECT_EQ(kept->above_rim_points, 0);
     EXPECT_LT(vertex_error(dropped->face), 1.0e-3);
@@ -153,6 +158,18 @@ TEST(Personalize, DropsTheHeadsetBodysDepthAboveItsRim) {
     EXPECT_LT(dropped->neutral_residual_m, 1.2 * noise);
     EXPECT_GT(kept->neutral_residual_m, 1.3 * dropped->neutral_residual_m);
   }
+}
+
+// Without a headset body in view there is no rim to find, and nothing is dropped.
+TEST(Personalize, NoHeadsetNoRim) {
+  const FaceModel truth = MakeAvatar(Generic(), 7);
+  SyntheticCamera camera(truth, SyntheticCameraOptions{});
+  std::vector<RgbdFrame> frames(3);
+  for (int f = 0; f < 3; ++f)
+    camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &frames[f]);
+  const auto points = DepthPoints(frames, camera.intrinsics());
+  EXPECT_FALSE(HeadsetRimFromDepth(points).has_value());
+  EXPECT_FALSE(HeadsetRimFromDepth({}).has_value());
 }
 
 TEST(Personalize, RefinementOptionsAreChecked) {

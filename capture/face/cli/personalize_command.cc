@@ -53,7 +53,7 @@ int RunPersonalize(int argc, char** argv) {
   double rim_margin_mm = PersonalizeOptions{}.rim_margin_m * 1000.0;
   flags.AddDouble("rim-margin-mm", &rim_margin_mm, "MM",
                   "drop depth within MM below the headset's lower rim and above it (the headset "
-                  "body's inside; the rim is fixed to the camera; default 3; -1 = keep all depth)");
+                  "body's inside, its rim found in the depth; default 3; -1 = keep all depth)");
   bool adapt_landmarks = false;
   flags.AddBool("adapt-landmarks", &adapt_landmarks,
                 "re-pick b0's lip landmark vertices where the lip regressor finds the lips in the "
@@ -99,10 +99,15 @@ int RunPersonalize(int argc, char** argv) {
   options.rim_margin_m = rim_margin_mm < 0.0 ? -1.0 : rim_margin_mm * 0.001;
   Result<PersonalizeResult> result = Personalize(generic, points, options);
   if (!result.ok()) return Fail(argv[0], result.message());
-  if (options.rim_margin_m >= 0.0)
+  if (result->rim_from_depth) {
     std::fprintf(stderr,
-                 "personalize: %d of %zu depth points at or above the headset's rim dropped\n",
-                 result->above_rim_points, points.size());
+                 "personalize: the headset's rim found in the depth at camera y %.1f mm: %d of %zu "
+                 "depth points at or above it (less %.1f mm) dropped\n",
+                 result->rim_y_m * 1000.0, result->above_rim_points, points.size(),
+                 options.rim_margin_m * 1000.0);
+  } else if (options.rim_margin_m >= 0.0) {
+    std::fprintf(stderr, "personalize: no headset rim in the depth: every depth point kept\n");
+  }
   for (std::size_t r = 0; r < result->fit_rmse_m.size(); ++r) {
     std::fprintf(stderr, "personalize: round %zu: identity fit point-to-plane RMSE %.3f mm\n",
                  r + 1, result->fit_rmse_m[r] * 1000.0);

@@ -11,7 +11,6 @@
 #include <string_view>
 
 #include "closest_point.h"
-#include "facecast/capture/face/head_frame.h"
 #include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/tracker.h"
 #include "facecast/shared/binary_io.h"
@@ -165,6 +164,31 @@ std::vector<Eigen::Vector3d> DepthPoints(const std::vector<RgbdFrame>& frames,
     }
   }
   return points;
+}
+
+std::optional<double> HeadsetRimFromDepth(const std::vector<Eigen::Vector3d>& points) {
+  // 0.5 mm bins of camera y from 20 cm above the camera axis to the axis (the mouth is near y = 0,
+  // the rim a few cm above it), counted in 1 mm windows.
+  constexpr double kBin = 0.0005, kTop = -0.2;
+  constexpr int kBins = 400;
+  std::array<int, kBins> count{};
+  for (const Eigen::Vector3d& p : points) {
+    const int b = static_cast<int>(std::floor((p.y() - kTop) / kBin));
+    if (b >= 0 && b < kBins) ++count[b];
+  }
+  std::vector<int> window;
+  window.reserve(kBins);
+  int best = -1, best_count = 0;
+  for (int b = 0; b + 1 < kBins; ++b) {
+    const int c = count[b] + count[b + 1];
+    if (c > 0) window.push_back(c);
+    if (c > best_count) best_count = c, best = b;
+  }
+  if (best < 0 || window.empty()) return std::nullopt;
+  std::nth_element(window.begin(), window.begin() + window.size() / 2, window.end());
+  const int median = window[window.size() / 2];
+  if (best_count < 400 || best_count < 6 * median) return std::nullopt;
+  return kTop + (best + 2) * kBin;  // The band's lower edge (larger y = lower down).
 }
 
 namespace {
@@ -470,8 +494,12 @@ Result<PersonalizeResult> Personalize(const FaceModel& generic,
   // hides that in b0).
   std::vector<Eigen::Vector3d> kept;
   const std::vector<Eigen::Vector3d>* points_in = &depth_points;
-  if (options.rim_margin_m >= 0.0) {
-    const double rim_y = -FindHeadFrame(generic).rim_up_m + options.rim_margin_m;
+  const std::optional<double> rim =
+      options.rim_margin_m >= 0.0 ? HeadsetRimFromDepth(depth_points) : std::nullopt;
+  if (rim) {
+    result.rim_from_depth = true;
+    result.rim_y_m = *rim;
+    const double rim_y = *rim + options.rim_margin_m;
     kept.reserve(depth_points.size());
     for (const Eigen::Vector3d& p : depth_points) {
       if (p.y() >= rim_y) kept.push_back(p);

@@ -14,6 +14,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -80,10 +81,11 @@ struct PersonalizeOptions {
   RefineOptions refine;  // refine.rounds = 0 keeps b0 in the identity model's span.
   bool transfer_expressions =
       true;  // Deformation transfer onto b0; false keeps the generic deltas.
-  // The headset body is fixed to its camera, so its lower rim is one plane in the camera frame
-  // (camera y = -rim_up_m of the generic model's head frame, FindHeadFrame): depth at or above it,
-  // less this margin, is the headset's inside, not face, and is dropped before any fit. Negative
-  // keeps every point (a camera without a headset body).
+  // The headset body is fixed to its camera, so its lower rim is one plane in the camera frame,
+  // found in the depth by HeadsetRimFromDepth() (its underside; the nominal rim of the generic
+  // face is 11 mm off on facecap_head_generic_mit and 4 mm on our seed 6). Depth at or above it,
+  // less this margin, is the headset's inside, not face, and is dropped before any fit. No rim in
+  // the depth (no headset body in view) drops nothing; negative never drops.
   double rim_margin_m = 0.003;
   bool IsValid(std::string* why) const;
 };
@@ -99,13 +101,22 @@ struct PersonalizeResult {
   double identity_robust_residual_m = 0.0;  // Robust sigma (median |r| / 0.6745), before ...
   double neutral_robust_residual_m = 0.0;   // ... and after the refinement.
   int refined_vertices = 0;                 // Vertices the refinement saw depth on.
-  int above_rim_points = 0;  // Depth points dropped as the headset body (rim_margin_m).
+  int above_rim_points = 0;     // Depth points dropped as the headset body (rim_margin_m).
+  bool rim_from_depth = false;  // A headset rim was found in the depth (and the points dropped).
+  double rim_y_m = 0.0;         // Its camera y (metres, y down).
 };
 
 // Depth points (camera frame, metres) of the valid pixels of `frames`, per-pixel median over the
 // frames, every `stride`-th pixel.
 std::vector<Eigen::Vector3d> DepthPoints(const std::vector<RgbdFrame>& frames,
                                          const CameraIntrinsics& k, int stride = 2);
+
+// The headset's lower rim in depth points (camera frame, y down): the underside of the headset
+// body is a plane of constant camera y fixed to the camera, seen from below as a spike of points in
+// a 1 mm band of y far above what any face surface puts there (a face spreads over y). Returns the
+// camera y of the band's lower edge, or nothing when no band holds over 400 points and 6x the
+// median band above the mouth (no headset body in view).
+std::optional<double> HeadsetRimFromDepth(const std::vector<Eigen::Vector3d>& points);
 
 // The noise of the per-pixel median DepthPoints() takes, estimated from the frames themselves: the
 // RMS over pixels valid in every frame of the frame-to-frame standard deviation, times
