@@ -184,6 +184,61 @@ TEST(PoseLock, FindsTheSeatFromTheLowerFaceOverManyWearings) {
   EXPECT_LT(worst_deg, 0.5);
 }
 
+// TrackerOptions::rim_margin_m (off by default): with it, depth at or above the headset's rim is
+// no partner, so a frame whose only depth is the headset's inside associates nothing and keeps the
+// weights; without it the samples above the rim land on the headset's underside.
+TEST(PoseLock, TheRimOptionTakesTheHeadsetsInsideForNoFace) {
+  const FaceModel person = MakeAvatar(Generic(), 7, true);
+  SyntheticCameraOptions o;
+  o.hmd = true;
+  SyntheticCamera camera(person, o);
+  RgbdFrame frame;
+  camera.Render({}, Eigen::Isometry3f::Identity(), 0.0, &frame);
+  const CameraIntrinsics& k = camera.intrinsics();
+  const double rim_y = -FindHeadFrame(person).rim_up_m;
+  RgbdFrame inside = frame;
+  inside.depth = frame.depth.clone();
+  int headset = 0;
+  for (int y = 0; y < k.height; ++y) {
+    for (int x = 0; x < k.width; ++x) {
+      std::uint16_t& d = inside.depth.at<std::uint16_t>(y, x);
+      const double z = d * k.depth_unit_m;
+      if (d != 0 && (y - k.cy) / k.fy * z < rim_y + 0.0005) {
+        ++headset;
+      } else {
+        d = 0;
+      }
+    }
+  }
+  ASSERT_GT(headset, 2000) << "the headset's underside is in view";
+  TrackerOptions exact;
+  exact.lock_icp_iterations = 0;  // The camera's pose, no lock: only the rejection is tested.
+  exact.pose_memory_frames = 0;
+  TrackerOptions rim = exact;
+  rim.rim_margin_m = 0.003;
+  int associated[2] = {0, 0};
+  for (int use_rim = 0; use_rim < 2; ++use_rim) {
+    auto tracker = FaceTracker::Create(person, k, camera.CameraFromModel(), use_rim ? rim : exact);
+    ASSERT_TRUE(tracker.ok()) << tracker.message();
+    (*tracker)->LockPose(frame);
+    TrackResult face, only_headset;
+    (*tracker)->Track(frame, nullptr, &face);
+    EXPECT_GT(face.associated, 400) << "the face below the rim is tracked, rim " << use_rim;
+    EXPECT_LT(face.rms_residual_m, 0.0012);
+    (*tracker)->Track(inside, nullptr, &only_headset);
+    associated[use_rim] = only_headset.associated;
+    if (use_rim) {
+      EXPECT_EQ(only_headset.confidence, 0.0);
+      EXPECT_TRUE(only_headset.flags & kLowerFaceLost);
+    }
+  }
+  std::printf(
+      "a frame of the headset's inside alone: %d samples associated without the rim, %d with\n",
+      associated[0], associated[1]);
+  EXPECT_GT(associated[0], 0);
+  EXPECT_EQ(associated[1], 0);
+}
+
 TEST(PoseLock, SaysWhenItIsUnsureAndFlagsTheFrames) {
   // The camera sees something that is not this face (a tilted plane at the face's distance): the
   // lock cannot be sure, and every frame carries kLowerFaceLost.
