@@ -50,6 +50,10 @@ int RunPersonalize(int argc, char** argv) {
   flags.AddDouble("refine-smoothness", &refine_smoothness, "W",
                   "weight of the smoothness term in the last refinement round (default 1; lower "
                   "follows finer detail and more noise)");
+  double rim_margin_mm = PersonalizeOptions{}.rim_margin_m * 1000.0;
+  flags.AddDouble("rim-margin-mm", &rim_margin_mm, "MM",
+                  "drop depth within MM below the headset's lower rim and above it (the headset "
+                  "body's inside, its rim found in the depth; default 3; -1 = keep all depth)");
   bool keep_landmarks = false;
   flags.AddBool("keep-landmarks", &keep_landmarks,
                 "keep the generic model's lip landmark vertices (by default they are re-picked "
@@ -92,8 +96,18 @@ int RunPersonalize(int argc, char** argv) {
   options.transfer_expressions = !no_transfer;
   options.refine.rounds = static_cast<int>(refine_rounds);
   options.refine.smoothness_last = refine_smoothness;
+  options.rim_margin_m = rim_margin_mm < 0.0 ? -1.0 : rim_margin_mm * 0.001;
   Result<PersonalizeResult> result = Personalize(generic, points, options);
   if (!result.ok()) return Fail(argv[0], result.message());
+  if (result->rim_from_depth) {
+    std::fprintf(stderr,
+                 "personalize: the headset's rim found in the depth at camera y %.1f mm: %d of %zu "
+                 "depth points at or above it (less %.1f mm) dropped\n",
+                 result->rim_y_m * 1000.0, result->above_rim_points, points.size(),
+                 options.rim_margin_m * 1000.0);
+  } else if (options.rim_margin_m >= 0.0) {
+    std::fprintf(stderr, "personalize: no headset rim in the depth: every depth point kept\n");
+  }
   for (std::size_t r = 0; r < result->fit_rmse_m.size(); ++r) {
     std::fprintf(stderr, "personalize: round %zu: identity fit point-to-plane RMSE %.3f mm\n",
                  r + 1, result->fit_rmse_m[r] * 1000.0);
