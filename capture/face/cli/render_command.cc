@@ -11,6 +11,7 @@
 #include "facecast/shared/arkit_curves.h"
 #include "facecast/shared/files.h"
 #include "facecast/shared/flags.h"
+#include "facecast/shared/progress.h"
 
 namespace facecast::capture::face {
 namespace {
@@ -138,6 +139,8 @@ int RunRender(int argc, char** argv) {
   std::mt19937_64 rng(static_cast<std::uint64_t>(seed) + 99);
   std::normal_distribution<float> gauss(0.0f, 1.0f);
   RgbdFrame frame;
+  // In place on a terminal; whole lines at most once a second into a log.
+  ProgressLine progress;
   for (std::size_t f = 0; f < weights.size(); ++f) {
     const double t = f / fps;
     Eigen::Isometry3f motion = Eigen::Isometry3f::Identity();
@@ -154,10 +157,9 @@ int RunRender(int argc, char** argv) {
     if (Status s = (*writer)->Add(frame); !s.ok()) return Fail(argv[0], s.message());
     (*writer)->AddTruth(t, weights[f]);
     (*writer)->AddLandmarks(t, camera.landmarks());
-    if ((f + 1) % 30 == 0 || f + 1 == weights.size())
-      std::fprintf(stderr, "render: %zu/%zu frames\r", f + 1, weights.size());
+    progress.Update("render: %zu/%zu frames", f + 1, weights.size());
   }
-  std::fprintf(stderr, "\n");
+  progress.Finish("render: %zu/%zu frames", weights.size(), weights.size());
   if (Status s = (*writer)->Finish(); !s.ok()) return Fail(argv[0], s.message());
   // The pose the tracker should find (the nominal headset pose composed with this wearing's seat).
   std::string pose = "# camera_from_model, 4x4 row-major, metres (model frame -> camera frame)\n";

@@ -21,6 +21,7 @@
 #include "facecast/shared/csv.h"
 #include "facecast/shared/files.h"
 #include "facecast/shared/flags.h"
+#include "facecast/shared/progress.h"
 
 namespace facecast::capture::face {
 namespace {
@@ -372,6 +373,8 @@ int RunTrack(int argc, char** argv) {
   int lips_not_found = 0;
   double seconds = 0.0;
   const int n = (*reader)->frame_count();
+  // In place on a terminal; whole lines at most once a second into a log.
+  ProgressLine progress;
   for (int i = 0; i < n; ++i) {
     Status s = (*reader)->Read(i, &frame);
     if (!s.ok()) {
@@ -420,12 +423,10 @@ int RunTrack(int argc, char** argv) {
     diagnostics.AddRow(diag, 7);
     times.push_back(frame.time_s);
     estimates.push_back(result.weights);
-    if ((i + 1) % 30 == 0 || i + 1 == n) {
-      std::fprintf(stderr, "track: %d/%d frames, residual %.2f mm, confidence %.2f\r", i + 1, n,
-                   result.rms_residual_m * 1000.0, result.confidence);
-    }
+    progress.Update("track: %d/%d frames, residual %.2f mm, confidence %.2f", i + 1, n,
+                    result.rms_residual_m * 1000.0, result.confidence);
   }
-  std::fprintf(stderr, "\n");
+  progress.Finish("track: %d frames", n);
   if (Status s = csv.Save(out); !s.ok()) return Fail(argv[0], s.message());
   if (!diagnostics_path.empty()) {
     if (Status s = diagnostics.Save(diagnostics_path); !s.ok()) return Fail(argv[0], s.message());
