@@ -505,6 +505,42 @@ TEST(CoeffPlayback, ReadsArkitCurveExportsToo) {
   EXPECT_NE(bad.message().find("what.csv"), std::string::npos) << bad.message();
 }
 
+TEST(AvatarAsset, ReadsVertexColoursAsRgbaAndRefusesOtherShapes) {
+  const std::size_t n = FacePlane::Positions().size();
+  for (int components : {3, 4}) {
+    GltfBuilder b = FacePlane::Build();
+    std::vector<float> colours;
+    for (std::size_t v = 0; v < n; ++v) {
+      colours.insert(colours.end(), {0.25f, 0.5f, static_cast<float>(v) / n});
+      if (components == 4) colours.push_back(0.75f);
+    }
+    b.doc()["meshes"][0]["primitives"][0]["attributes"]["COLOR_0"] =
+        b.AddFloats(colours, components);
+    const auto path = WriteTemp("colour" + std::to_string(components) + ".glb", b.ToGlb());
+    Result<AvatarAsset> a = LoadAvatarAsset(path);
+    ASSERT_TRUE(a.ok()) << a.message();
+    const Primitive& p = a->meshes[0].primitives[0];
+    ASSERT_EQ(p.colors.size(), n);
+    EXPECT_FLOAT_EQ(p.colors[3].r, 0.25f);
+    EXPECT_FLOAT_EQ(p.colors[3].g, 0.5f);
+    EXPECT_FLOAT_EQ(p.colors[3].b, 3.0f / n);
+    EXPECT_FLOAT_EQ(p.colors[3].a, components == 4 ? 0.75f : 1.0f);  // RGB: opaque.
+  }
+  // Without COLOR_0 there are no colours; with a VEC2 or a missing accessor, a clear error.
+  EXPECT_TRUE(LoadPlane().meshes[0].primitives[0].colors.empty());
+  GltfBuilder vec2 = FacePlane::Build();
+  vec2.doc()["meshes"][0]["primitives"][0]["attributes"]["COLOR_0"] =
+      vec2.AddFloats(std::vector<float>(2 * n, 0.5f), 2);
+  Status bad = LoadError("colour2.glb", vec2.ToGlb());
+  EXPECT_NE(bad.message().find("COLOR_0: expected VEC3 or VEC4"), std::string::npos)
+      << bad.message();
+  GltfBuilder missing = FacePlane::Build();
+  missing.doc()["meshes"][0]["primitives"][0]["attributes"]["COLOR_0"] = 999;
+  bad = LoadError("colour999.glb", missing.ToGlb());
+  EXPECT_NE(bad.message().find("COLOR_0: accessor 999 does not exist"), std::string::npos)
+      << bad.message();
+}
+
 TEST(CoeffPlayback, HoldsTheLastValuesWhereALiveLinkTakeLostTracking) {
   // Live Link Face's export: while tracking is lost a row is `<timecode>,0` (2 cells).
   const std::string header = "Timecode,BlendShapeCount,JawOpen,MouthSmileLeft";

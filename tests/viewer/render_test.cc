@@ -287,6 +287,34 @@ TEST_F(RenderTest, BaseColourTextureIsSampled) {
   SaveOnFailure(image, "texture");
 }
 
+TEST_F(RenderTest, VertexColoursMultiplyTheBaseColour) {
+  // The plane's red base colour times COLOR_0: white on the left half, black on the right.
+  testing::GltfBuilder b = FacePlane::Build();
+  std::vector<float> colours;
+  for (const glm::vec3& p : FacePlane::Positions()) {
+    const float c = p.x < -0.01f ? 1.0f : 0.0f;
+    colours.insert(colours.end(), {c, c, c, 1.0f});
+  }
+  b.doc()["meshes"][0]["primitives"][0]["attributes"]["COLOR_0"] = b.AddFloats(colours, 4);
+  const AvatarAsset plane = Load(testing::WriteTemp("render_colour.glb", b.ToGlb()));
+  ASSERT_FALSE(plane.meshes[0].primitives[0].colors.empty());
+  Rect r;
+  const RgbImage image = Render({{&plane, {0.0f, 0.0f, 0.0f}}}, MorphMode::kGpu, &r);
+  const int y = (r.y0 + r.y1) / 2;
+  const std::uint8_t* left = image.At(r.x0 + (r.x1 - r.x0) / 5, y);
+  const std::uint8_t* right = image.At(r.x0 + 4 * (r.x1 - r.x0) / 5, y);
+  EXPECT_GT(left[0], 3 * std::max<int>(left[1], left[2]) + 20) << "left: red x white";
+  // Right: red x black = black, but for the specular highlight (the same on every channel).
+  EXPECT_LT(right[0] - std::min<int>(right[1], right[2]), 12) << "right: red x black";
+  EXPECT_GT(left[0], right[0] + 40);
+  // The same plane without COLOR_0 is red on both sides.
+  const AvatarAsset plain = Plane();
+  const RgbImage uncoloured = Render({{&plain, {0.0f, 0.0f, 0.0f}}}, MorphMode::kGpu, &r);
+  const std::uint8_t* plain_right = uncoloured.At(r.x0 + 4 * (r.x1 - r.x0) / 5, y);
+  EXPECT_GT(plain_right[0], 3 * std::max<int>(plain_right[1], plain_right[2]) + 20);
+  SaveOnFailure(image, "vertex_colours");
+}
+
 TEST_F(RenderTest, SkinnedMeshFollowsItsJoints) {
   testing::GltfBuilder b = FacePlane::Build();
   std::vector<std::uint16_t> joints;

@@ -314,6 +314,24 @@ Status ReadPrimitive(const tinygltf::Model& model, const Reader& reader,
     FACECAST_RETURN_IF_ERROR(read_matching(uv, 2, "TEXCOORD_0", &flat));
     Unpack<glm::vec2, 2>(flat, &out->uvs);
   }
+  if (const int color = attribute("COLOR_0"); color >= 0) {
+    if (static_cast<std::size_t>(color) >= model.accessors.size())
+      return reader.Error(where + " COLOR_0: accessor " + std::to_string(color) +
+                          " does not exist");
+    const auto& accessor = model.accessors[static_cast<std::size_t>(color)];
+    const bool rgb = accessor.type == TINYGLTF_TYPE_VEC3;
+    if (!rgb && accessor.type != TINYGLTF_TYPE_VEC4)
+      return reader.Error(where + " COLOR_0: expected VEC3 or VEC4 elements");
+    FACECAST_RETURN_IF_ERROR(read_matching(color, rgb ? 3 : 4, "COLOR_0", &flat));
+    out->colors.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      if (rgb) {
+        out->colors[i] = glm::vec4(flat[3 * i], flat[3 * i + 1], flat[3 * i + 2], 1.0f);
+      } else {
+        out->colors[i] = glm::vec4(flat[4 * i], flat[4 * i + 1], flat[4 * i + 2], flat[4 * i + 3]);
+      }
+    }
+  }
   const int joints = attribute("JOINTS_0");
   const int weights = attribute("WEIGHTS_0");
   if ((joints >= 0) != (weights >= 0))

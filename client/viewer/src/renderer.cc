@@ -21,6 +21,7 @@ layout(location = 1) in vec3 a_normal;
 layout(location = 2) in vec2 a_uv;
 layout(location = 3) in uvec4 a_joints;
 layout(location = 4) in vec4 a_weights;
+layout(location = 5) in vec4 a_colour;
 uniform mat4 u_model;
 uniform mat3 u_normal_matrix;
 uniform mat4 u_view_projection;
@@ -34,6 +35,7 @@ uniform mat4 u_joints[64];
 out vec3 v_normal;
 out vec2 v_uv;
 out vec3 v_world;
+out vec4 v_colour;
 void main() {
   vec3 p = a_position;
   vec3 n = a_normal;
@@ -56,6 +58,7 @@ void main() {
   v_world = world.xyz;
   v_normal = world_normal;
   v_uv = a_uv;
+  v_colour = a_colour;
   gl_Position = u_view_projection * world;
 }
 )";
@@ -64,13 +67,16 @@ constexpr const char* kMeshFragmentShader = R"(#version 330 core
 in vec3 v_normal;
 in vec2 v_uv;
 in vec3 v_world;
+in vec4 v_colour;
 uniform vec4 u_base_colour;
+uniform bool u_has_colour;  // COLOR_0, multiplied with the base colour (glTF 2.0, 3.9.2).
 uniform bool u_has_texture;
 uniform sampler2D u_texture;
 uniform vec3 u_eye;
 out vec4 o_colour;
 void main() {
   vec4 base = u_base_colour;
+  if (u_has_colour) base *= v_colour;
   if (u_has_texture) base *= texture(u_texture, v_uv);
   vec3 n = normalize(v_normal);
   vec3 v = normalize(u_eye - v_world);
@@ -201,7 +207,7 @@ struct Renderer::Programs {
   GLuint label_vbo = 0;
   struct {
     GLint model, normal_matrix, view_projection, morphed, morphed_position, morphed_normal,
-        morph_width, morph_row, skinned, joints, base_colour, has_texture, texture, eye;
+        morph_width, morph_row, skinned, joints, base_colour, has_colour, has_texture, texture, eye;
   } u{};
   GLint label_viewport = -1;
   GLint label_colour = -1;
@@ -230,6 +236,7 @@ Result<std::unique_ptr<Renderer>> Renderer::Create() {
   u.skinned = glGetUniformLocation(p, "u_skinned");
   u.joints = glGetUniformLocation(p, "u_joints");
   u.base_colour = glGetUniformLocation(p, "u_base_colour");
+  u.has_colour = glGetUniformLocation(p, "u_has_colour");
   u.has_texture = glGetUniformLocation(p, "u_has_texture");
   u.texture = glGetUniformLocation(p, "u_texture");
   u.eye = glGetUniformLocation(p, "u_eye");
@@ -338,7 +345,9 @@ Result<std::unique_ptr<GpuAvatar>> Renderer::Upload(const AvatarAsset& asset) {
       const std::size_t uv_bytes = p.uvs.empty() ? 0 : n * sizeof(glm::vec2);
       const std::size_t joint_bytes = p.joints.empty() ? 0 : n * sizeof(glm::u16vec4);
       const std::size_t weight_bytes = p.joints.empty() ? 0 : n * sizeof(glm::vec4);
-      const std::size_t total = 2 * pos_bytes + uv_bytes + joint_bytes + weight_bytes;
+      const std::size_t colour_bytes = p.colors.empty() ? 0 : n * sizeof(glm::vec4);
+      const std::size_t total =
+          2 * pos_bytes + uv_bytes + joint_bytes + weight_bytes + colour_bytes;
       glGenBuffers(1, &g.vbo_static);
       glBindBuffer(GL_ARRAY_BUFFER, g.vbo_static);
       glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(total), nullptr, GL_STATIC_DRAW);
@@ -356,6 +365,7 @@ Result<std::unique_ptr<GpuAvatar>> Renderer::Upload(const AvatarAsset& asset) {
       const void* uv_at = put(p.uvs.data(), uv_bytes);
       const void* joint_at = put(p.joints.data(), joint_bytes);
       const void* weight_at = put(p.joint_weights.data(), weight_bytes);
+      const void* colour_at = put(p.colors.data(), colour_bytes);
       glGenBuffers(1, &g.vbo_dynamic);
       glBindBuffer(GL_ARRAY_BUFFER, g.vbo_dynamic);
       glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(n * 6 * sizeof(float)), nullptr,
@@ -383,6 +393,10 @@ Result<std::unique_ptr<GpuAvatar>> Renderer::Upload(const AvatarAsset& asset) {
           glVertexAttribPointer(2, 2, GL_FLOAT, GL_FALSE, 0, uv_at);
         } else {
           glVertexAttrib2f(2, 0.0f, 0.0f);
+        }
+        if (colour_bytes) {
+          glEnableVertexAttribArray(5);
+          glVertexAttribPointer(5, 4, GL_FLOAT, GL_FALSE, 0, colour_at);
         }
         if (joint_bytes) {
           glEnableVertexAttribArray(3);
@@ -624,14 +638,17 @@ void Renderer::Draw(GpuAvatar& avatar, const AvatarState& state, const ViewParam
       }
       const Material* material =
           p.material >= 0 ? &asset.materials[static_cast<std::size_t>(p.material)] : nullptr;
-      const glm::vec4 colour =
-          material ? material->base_color_factor : glm::vec4(0.8f, 0.8f, 0.8f, 1.0f);
+      // Without a material: grey, or white when the vertex colours say what the surface is.
+      const glm::vec4 colour = material           ? material->base_color_factor
+                               : p.colors.empty() ? glm::vec4(0.8f, 0.8f, 0.8f, 1.0f)
+                                                  : glm::vec4(1.0f);
       glUniform4fv(gl.u.base_colour, 1, glm::value_ptr(colour));
       const GLuint texture =
           material && material->base_color_image >= 0 && !p.uvs.empty()
               ? avatar.textures_[static_cast<std::size_t>(material->base_color_image)]
               : 0;
       glUniform1i(gl.u.has_texture, texture ? 1 : 0);
+      glUniform1i(gl.u.has_colour, p.colors.empty() ? 0 : 1);
       glActiveTexture(GL_TEXTURE1);
       glBindTexture(GL_TEXTURE_2D, texture);
       if (!gpu && g.target_count > 0) {

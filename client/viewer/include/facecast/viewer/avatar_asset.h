@@ -26,6 +26,9 @@ struct Primitive {
   std::vector<glm::vec3> positions;  // Object space of the owning node, glTF units (metres).
   std::vector<glm::vec3> normals;    // Unit length; computed from the faces when the file has none.
   std::vector<glm::vec2> uvs;        // TEXCOORD_0, or empty.
+  // COLOR_0 (linear RGBA; alpha 1 where the file has RGB), multiplied with the base colour as the
+  // specification says; empty when the file has none.
+  std::vector<glm::vec4> colors;
   std::vector<std::uint32_t> indices;  // Triangle list (strips and fans are converted).
   // Skinning (JOINTS_0 / WEIGHTS_0), empty when the primitive is not skinned. Joint numbers index
   // the owning node's Skin::joints.
