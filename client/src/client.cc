@@ -64,6 +64,11 @@ bool Client::Sample(std::uint32_t participant_id, std::uint64_t now_us, Frame* o
   return impl_->engine.Sample(participant_id, now_us, out, state);
 }
 
+bool Client::Stats(std::uint32_t participant_id, MemberStats* out) const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->engine.Stats(participant_id, out);
+}
+
 bool Client::PollEvent(Event* out) {
   std::lock_guard lock(impl_->mutex);
   return impl_->engine.PollEvent(out);

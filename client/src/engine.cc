@@ -98,6 +98,8 @@ struct Engine::Impl {
     bool used = false;
     Member member;
     JitterBuffer buffer;
+    std::uint64_t frames = 0;
+    std::uint64_t last_arrival_us = 0;
   };
   void StartConnecting(std::uint64_t now_us);
   void Disconnected(protocol::DisconnectReason reason, std::uint64_t now_us);
@@ -123,6 +125,8 @@ struct Engine::Impl {
   void Drop(protocol::DropReason why);
   void ClockSample(std::uint64_t sent_local, std::uint64_t server, std::uint64_t now_us);
   Slot* FindMember(std::uint32_t participant_id);
+  const Slot* FindMember(std::uint32_t participant_id) const;
+  bool Stats(std::uint32_t participant_id, MemberStats* out) const;
 
   EngineOptions options_;
   int fd_ = -1;
@@ -514,6 +518,8 @@ void Engine::Impl::OnFrame(std::span<const std::uint8_t> p, std::uint64_t now_us
   ++stats_.frames_received;
   if (frame_hook_) frame_hook_(frame, now_us);
   slot.buffer.Insert(frame, now_us);
+  ++slot.frames;
+  slot.last_arrival_us = now_us;
 }
 
 void Engine::Impl::OnDisconnect(std::span<const std::uint8_t> p, std::uint64_t now_us) {
@@ -535,6 +541,8 @@ void Engine::Impl::ApplyRoster(const protocol::RosterMessage& m, std::uint64_t n
     s.used = true;
     s.member = {m.participant_id, m.role};
     s.buffer.Reset();
+    s.frames = 0;
+    s.last_arrival_us = 0;
     e.kind = Event::kJoined;
   } else {
     if (!s.used || s.member.participant_id != m.participant_id) return;
@@ -585,6 +593,24 @@ Engine::Impl::Slot* Engine::Impl::FindMember(std::uint32_t participant_id) {
   return nullptr;
 }
 
+const Engine::Impl::Slot* Engine::Impl::FindMember(std::uint32_t participant_id) const {
+  for (const Slot& s : slots_) {
+    if (s.used && s.member.participant_id == participant_id) return &s;
+  }
+  return nullptr;
+}
+
+bool Engine::Impl::Stats(std::uint32_t participant_id, MemberStats* out) const {
+  const Slot* s = FindMember(participant_id);
+  if (!s) return false;
+  out->frames_received = s->frames;
+  out->last_arrival_us = s->last_arrival_us;
+  out->buffer_delay_ms = s->buffer.delay_us() / 1000.0;
+  out->jitter_ms = s->buffer.jitter_us() / 1000.0;
+  out->loss = s->buffer.loss();
+  return true;
+}
+
 bool Engine::Impl::Sample(std::uint32_t participant_id, std::uint64_t now_us, Frame* out,
                           SampleState* state) {
   Slot* s = FindMember(participant_id);
@@ -627,6 +653,9 @@ bool Engine::Publish(const Frame& frame, std::uint64_t now_us) {
 bool Engine::Sample(std::uint32_t participant_id, std::uint64_t now_us, Frame* out,
                     SampleState* state) {
   return impl_->Sample(participant_id, now_us, out, state);
+}
+bool Engine::Stats(std::uint32_t participant_id, MemberStats* out) const {
+  return impl_->Stats(participant_id, out);
 }
 bool Engine::PollEvent(Event* out) { return impl_->PollEvent(out); }
 void Engine::Roster(std::vector<Member>* out) const { impl_->Roster(out); }

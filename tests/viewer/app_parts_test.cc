@@ -203,6 +203,36 @@ TEST(ViewControls, KeysToggleAndDragsMoveTheCameraUntilReset) {
   EXPECT_EQ(many.key_count, InputEvents::kMaxKeys);
 }
 
+// --- FormatParticipantStats
+
+TEST(ParticipantStats, SaysLatencyLossConfidenceAndHealthOrWhyItFades) {
+  char line[160];
+  ParticipantStatsView view;
+  FormatParticipantStats(view, line, sizeof line);
+  EXPECT_STREQ(line, "no frames yet");
+  view.have_frame = true;
+  view.latency_ms = 61.6;
+  view.buffer_ms = 40.2;
+  view.loss = 0.021;
+  view.confidence = 0.92f;
+  FormatParticipantStats(view, line, sizeof line);
+  EXPECT_STREQ(line, "latency 62 ms (buffer 40 ms), loss 2%, confidence 0.92");
+  view.flags = kUpperFaceNoContact | kLipsNotFound;
+  FormatParticipantStats(view, line, sizeof line);
+  EXPECT_STREQ(line,
+               "latency 62 ms (buffer 40 ms), loss 2%, confidence 0.92; upper face not in "
+               "contact, lips not found");
+  view.state = client::SampleState::kFading;
+  view.silent_s = 0.34;
+  FormatParticipantStats(view, line, sizeof line);
+  EXPECT_STREQ(line, "no frames for 0.3 s: fading");
+  // A short buffer gets a cut, terminated line, never an overrun.
+  view.state = client::SampleState::kInterpolated;
+  char tiny[12];
+  FormatParticipantStats(view, tiny, sizeof tiny);
+  EXPECT_EQ(std::string(tiny), "latency 62 ");
+}
+
 // --- ReconcileRoster
 
 TEST(LiveSessionRoster, ReconcileBringsTheRosterToTheServersList) {

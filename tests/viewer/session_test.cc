@@ -170,7 +170,7 @@ TEST(ViewerSession, ShowsOneAvatarPerPublisherFollowsFramesAndDropsWhoLeaves) {
                         std::mutex* mutex) {
     const std::string command = viewer + " --server " + address + " --token " +
                                 token_path.string() + " --avatar " + plane.string() +
-                                " --size 640x360 --msaa 0 --fps 30 --frames " +
+                                " --size 640x360 --msaa 0 --fps 30 --stats --frames " +
                                 std::to_string(frames) + " --screenshot " + png.string() + " 2>&1";
     FILE* pipe = ::popen(command.c_str(), "r");
     if (!pipe) return -1;
@@ -188,6 +188,10 @@ TEST(ViewerSession, ShowsOneAvatarPerPublisherFollowsFramesAndDropsWhoLeaves) {
   EXPECT_NE(output.find("participant 7 joined"), std::string::npos) << output;
   EXPECT_NE(output.find("participant 8 joined"), std::string::npos) << output;
   EXPECT_NE(output.find("2 avatar(s)"), std::string::npos) << output;
+  // --stats: each participant's line once a second, from real frames.
+  EXPECT_NE(output.find("stats: participant 7: latency "), std::string::npos) << output;
+  EXPECT_NE(output.find("stats: participant 8: latency "), std::string::npos) << output;
+  EXPECT_NE(output.find("loss 0%, confidence 1.00"), std::string::npos) << output;
   Result<RgbImage> both = ReadPng(both_png);
   ASSERT_TRUE(both.ok()) << both.message();
   const Extent left = RedExtent(*both, 0, 320);

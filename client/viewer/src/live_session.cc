@@ -1,6 +1,7 @@
 #include "facecast/viewer/live_session.h"
 
 #include <algorithm>
+#include <cstdio>
 
 #include "facecast/protocol/token.h"
 #include "facecast/shared/log.h"
@@ -115,8 +116,41 @@ void LiveSession::OnEvent(const Event& event, ParticipantRoster* roster, bool* c
   }
 }
 
-bool LiveSession::Sample(std::uint32_t participant_id, std::uint64_t now_us, Frame* frame) {
-  return client_->Sample(participant_id, now_us, frame);
+bool LiveSession::Sample(std::uint32_t participant_id, std::uint64_t now_us, Frame* frame,
+                         client::SampleState* state) {
+  return client_->Sample(participant_id, now_us, frame, state);
+}
+
+void FormatParticipantStats(const ParticipantStatsView& v, char* out, std::size_t size) {
+  if (size == 0) return;
+  if (!v.have_frame) {
+    std::snprintf(out, size, "no frames yet");
+    return;
+  }
+  int n = 0;
+  auto put = [&](const char* format, auto... args) {
+    if (n < 0 || static_cast<std::size_t>(n) >= size) return;
+    const int wrote = std::snprintf(out + n, size - static_cast<std::size_t>(n), format, args...);
+    if (wrote > 0) n += wrote;
+  };
+  if (v.state == client::SampleState::kFading || v.state == client::SampleState::kNeutral) {
+    put("no frames for %.1f s: %s", v.silent_s,
+        v.state == client::SampleState::kFading ? "fading" : "faded out");
+    return;
+  }
+  put("latency %.0f ms (buffer %.0f ms), loss %.0f%%, confidence %.2f", v.latency_ms, v.buffer_ms,
+      100.0 * v.loss, static_cast<double>(v.confidence));
+  const char* separator = "; ";
+  auto flag = [&](std::uint8_t bit, const char* text) {
+    if (!(v.flags & bit)) return;
+    put("%s%s", separator, text);
+    separator = ", ";
+  };
+  flag(kUpperFaceNoContact, "upper face not in contact");
+  flag(kLowerFaceLost, "mouth tracking lost");
+  flag(kLipsNotFound, "lips not found");
+  flag(kHeadPoseLost, "head pose lost");
+  flag(kCalibrating, "calibrating");
 }
 
 }  // namespace facecast::viewer

@@ -84,13 +84,58 @@ void ViewerApp::FollowRoster(std::uint64_t now_us) {
   if (!session_) return;
   session_->Poll(now_us, roster_.get());
   if (scene_->SyncWithRoster(*roster_)) {
+    next_stats_us_ = 0;  // The lines follow the new order at once.
     controls_.Reframe(static_cast<int>(scene_->shown().size()), initial_aspect_,
                       settings_.camera_yaw_deg, settings_.camera_pitch_deg);
   }
+  const std::size_t count = roster_->entries().size();
+  if (stats_text_.size() < count) {  // Only when someone joins.
+    stats_text_.resize(count);
+    shown_capture_us_.resize(count);
+    shown_flags_.resize(count);
+    shown_confidence_.resize(count);
+    shown_state_.resize(count);
+  }
   Frame frame;
-  for (auto& entry : roster_->entries()) {
-    if (session_->Sample(entry.participant_id, now_us, &frame))
-      ParticipantRoster::Apply(frame, &entry);
+  for (std::size_t i = 0; i < count; ++i) {
+    auto& entry = roster_->entries()[i];
+    client::SampleState state = client::SampleState::kNeutral;
+    if (!session_->Sample(entry.participant_id, now_us, &frame, &state)) {
+      shown_capture_us_[i] = 0;
+      continue;
+    }
+    ParticipantRoster::Apply(frame, &entry);
+    shown_capture_us_[i] = frame.capture_time_us;
+    shown_flags_[i] = frame.flags;
+    shown_confidence_[i] = frame.confidence;
+    shown_state_[i] = state;
+  }
+  if (settings_.options.stats) UpdateStats(now_us);
+}
+
+void ViewerApp::UpdateStats(std::uint64_t now_us) {
+  if (now_us < next_stats_us_) return;
+  next_stats_us_ = now_us + 250'000;
+  const bool log = now_us >= next_stats_log_us_;
+  if (log) next_stats_log_us_ = now_us + 1'000'000;
+  for (std::size_t i = 0; i < roster_->entries().size(); ++i) {
+    const auto& entry = roster_->entries()[i];
+    ParticipantStatsView view;
+    client::MemberStats member;
+    view.have_frame = shown_capture_us_[i] != 0 && session_->Stats(entry.participant_id, &member) &&
+                      member.frames_received > 0;
+    if (view.have_frame) {
+      view.latency_ms =
+          (static_cast<double>(now_us) - static_cast<double>(shown_capture_us_[i])) / 1000.0;
+      view.buffer_ms = member.buffer_delay_ms;
+      view.loss = member.loss;
+      view.silent_s = static_cast<double>(now_us - member.last_arrival_us) / 1e6;
+      view.confidence = shown_confidence_[i];
+      view.flags = shown_flags_[i];
+      view.state = shown_state_[i];
+    }
+    FormatParticipantStats(view, stats_text_[i].data(), stats_text_[i].size());
+    if (log) FACECAST_LOG_INFO("stats: %s: %s", entry.label.c_str(), stats_text_[i].data());
   }
 }
 
@@ -139,6 +184,12 @@ void ViewerApp::RenderFrame(double dt) {
                           (0.5f - clip.y / clip.w * 0.5f) * static_cast<float>(fb_height));
     renderer_->DrawLabel(shown[static_cast<std::size_t>(i)].label, pixel, label_scale,
                          label_colour);
+    if (settings_.options.stats && static_cast<std::size_t>(i) < stats_text_.size()) {
+      // Under the label, smaller: why a face lags, stutters or fades.
+      renderer_->DrawLabel(stats_text_[static_cast<std::size_t>(i)].data(),
+                           pixel + glm::vec2(0.0f, 14.0f * label_scale), 0.6f * label_scale,
+                           glm::vec4(0.8f, 0.85f, 0.7f, 1.0f));
+    }
   }
   if (session_ && count == 0) {
     // An unreachable server must not look like an empty session.

@@ -3,6 +3,7 @@
 // stands on are ViewerSettings, ViewerScene, ViewControls and LiveSession, each tested alone.
 #pragma once
 
+#include <array>
 #include <atomic>
 #include <memory>
 #include <optional>
@@ -36,6 +37,8 @@ class ViewerApp {
   // The session's roster into the scene; reframes the camera unless the user moved it.
   void FollowRoster(std::uint64_t now_us);
   void RenderFrame(double dt);
+  // --stats: each participant's line, refreshed 4 times a second (and logged once a second).
+  void UpdateStats(std::uint64_t now_us);
   Status Screenshot(int width, int height) const;
 
   ViewerSettings settings_;
@@ -51,6 +54,12 @@ class ViewerApp {
   float initial_aspect_ = 1.0f;
   double clock_s_ = 0.0;
   ChannelWeights played_{};
+  std::vector<std::array<char, 160>> stats_text_;  // Per roster entry; grows when someone joins.
+  std::vector<std::uint64_t> shown_capture_us_;    // Per roster entry: the shown frame's time.
+  std::vector<std::uint8_t> shown_flags_;
+  std::vector<float> shown_confidence_;
+  std::vector<client::SampleState> shown_state_;
+  std::uint64_t next_stats_us_ = 0, next_stats_log_us_ = 0;
 };
 
 }  // namespace facecast::viewer

@@ -94,6 +94,9 @@ int main(int argc, char** argv) {
   flags.AddInt("msaa", &options.msaa, "N",
                "multisample anti-aliasing samples (default 4, 0 = off)");
   flags.AddBool("no-loop", &options.no_loop, "hold the last CSV row instead of looping");
+  flags.AddBool("stats", &options.stats,
+                "per participant, under its label and once a second on stderr: latency, jitter "
+                "buffer, loss, confidence and health (upper face off, mouth or lips lost)");
   flags.AddBool("hidden", &options.hidden,
                 "do not show the window (still needs a display, e.g. Xvfb)");
   flags.AddString("log-level", &log_level, "LEVEL",

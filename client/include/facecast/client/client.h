@@ -52,6 +52,9 @@ class Client {
 
   // Pops the oldest pending event; false when there is none. Events are kept in a bounded queue
   // (Engine::kEventQueue); when it overflows the oldest are dropped and counted in stats().
+  // How `participant_id`'s frames arrive (buffer delay, jitter, loss); false when not in the
+  // roster.
+  bool Stats(std::uint32_t participant_id, MemberStats* out) const;
   bool PollEvent(Event* out);
   std::vector<Member> Roster() const;  // The other members, now.
   State state() const;

@@ -75,6 +75,16 @@ struct Member {
   protocol::Role role = protocol::Role::kPublish;
 };
 
+// How one other member's frames are arriving: for a person who wants to see why a face lags,
+// stutters or fades (the viewer's --stats).
+struct MemberStats {
+  std::uint64_t frames_received = 0;  // Since it joined (or we reconnected).
+  std::uint64_t last_arrival_us = 0;  // Local clock; 0 = none yet.
+  double buffer_delay_ms = 0.0;       // The jitter buffer's playout delay.
+  double jitter_ms = 0.0;             // Arrival jitter (RFC 3550 style).
+  double loss = 0.0;                  // Estimated fraction of its frames lost.
+};
+
 struct ClockEstimate {
   bool valid = false;
   std::int64_t offset_us = 0;  // server clock - local clock
@@ -110,6 +120,8 @@ class Engine {
   void Update(std::uint64_t now_us);
   bool Publish(const Frame& frame, std::uint64_t now_us);
   bool Sample(std::uint32_t participant_id, std::uint64_t now_us, Frame* out, SampleState* state);
+  // False when `participant_id` is not in the roster.
+  bool Stats(std::uint32_t participant_id, MemberStats* out) const;
   bool PollEvent(Event* out);
   void Roster(std::vector<Member>* out) const;
   void SetToken(const protocol::ConnectToken& token, std::uint64_t now_us);

@@ -21,6 +21,24 @@
 
 namespace facecast::viewer {
 
+// What the viewer's --stats shows of one participant, from the frame it shows and the client's
+// MemberStats.
+struct ParticipantStatsView {
+  bool have_frame = false;  // Anything received yet.
+  double latency_ms = 0.0;  // Age of the shown frame: now - its capture time (transit + buffer).
+  double buffer_ms = 0.0;   // The jitter buffer's playout delay.
+  double loss = 0.0;        // Estimated fraction of frames lost.
+  double silent_s = 0.0;    // Since the last frame arrived.
+  float confidence = 0.0f;  // The sender's.
+  std::uint8_t flags = 0;   // The shown frame's FrameFlag bits.
+  client::SampleState state = client::SampleState::kInterpolated;
+};
+
+// One line such as "latency 62 ms (buffer 40 ms), loss 2%, confidence 0.92; lips not found", or
+// why the face is fading ("no frames for 3.2 s: fading"). Writes at most `size` bytes
+// (NUL-terminated) and allocates nothing.
+void FormatParticipantStats(const ParticipantStatsView& view, char* out, std::size_t size);
+
 // Brings `roster` to exactly `publishers` (the session as the server reports it on a (re)connect):
 // those gone leave, the new join in the given order. True when anything changed.
 bool ReconcileRoster(std::span<const std::uint32_t> publishers, ParticipantRoster* roster);
@@ -39,7 +57,11 @@ class LiveSession {
   // Applies pending roster events to `roster`; true when it changed. `now_us`: Client::NowUs().
   bool Poll(std::uint64_t now_us, ParticipantRoster* roster);
   // The frame of `participant_id` to show now; false when there is none yet.
-  bool Sample(std::uint32_t participant_id, std::uint64_t now_us, Frame* frame);
+  bool Sample(std::uint32_t participant_id, std::uint64_t now_us, Frame* frame,
+              client::SampleState* state = nullptr);
+  bool Stats(std::uint32_t participant_id, client::MemberStats* out) const {
+    return client_->Stats(participant_id, out);
+  }
 
   bool connected() const { return watch_.connected(); }
   bool ever_connected() const { return watch_.ever_connected(); }

@@ -35,6 +35,8 @@ struct ViewerOptions {
   std::int64_t msaa = 4;
   bool no_loop = false;
   bool hidden = false;
+  bool stats =
+      false;  // Per participant: latency, buffer, loss, confidence, health (and on stderr).
 };
 
 // What they mean.
