@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <thread>
 
 #include "facecast/shared/log.h"
@@ -187,7 +188,8 @@ void ViewerApp::RenderFrame(double dt) {
     if (settings_.options.stats && static_cast<std::size_t>(i) < stats_text_.size()) {
       // Under the label, smaller: why a face lags, stutters or fades.
       renderer_->DrawLabel(stats_text_[static_cast<std::size_t>(i)].data(),
-                           pixel + glm::vec2(0.0f, 14.0f * label_scale), 0.6f * label_scale,
+                           pixel + glm::vec2(0.0f, 14.0f * label_scale),
+                           std::max(1.0f, std::floor(0.75f * label_scale)),
                            glm::vec4(0.8f, 0.85f, 0.7f, 1.0f));
     }
   }
