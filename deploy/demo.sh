@@ -11,7 +11,9 @@
 #     real time (strain datagrams at 100 Hz, the camera's scene at 30 Hz), and `facecast-capture
 #     run` maps the sensors to the 28 channels and publishes them; each receives the other's.
 #  4. The viewer joins, shows one avatar per participant, and writes two screenshots a few seconds
-#     apart (headless under Xvfb when there is no $DISPLAY).
+#     apart (headless under Xvfb when there is no $DISPLAY). On a desktop ($DISPLAY set, run from a
+#     terminal) the viewer then stays open on the live session, with orbit, zoom and --stats,
+#     until you close it; the participants keep going until then (at most an hour).
 #
 # Environment: FACECAST_DEMO_DIR (default build/demo), FACECAST_BIN_DIR (default build/bin),
 # FACECAST_DEMO_PORT (default 47000; the
@@ -67,6 +69,10 @@ done
 step "3. participants 1 (A) and 2 (B) go live on their simulated headsets"
 # Each headset's head pose travels as pose datagrams (capture/pose) to its `run`.
 pose_flag() { echo "--pose udp://127.0.0.1:$((port + 6 + $1))"; }
+# A person at a desktop gets the window at the end (tests and CI run without a terminal).
+interactive=
+if [ -n "${DISPLAY:-}" ] && [ -t 0 ] && [ -t 1 ]; then interactive=1; fi
+seconds=$([ -n "$interactive" ] && echo 3600 || echo 120)
 publishers=()
 for id in 1 2; do
   name=$([ $id = 1 ] && echo A || echo B)
@@ -75,7 +81,7 @@ for id in 1 2; do
   "$bin/facecast-capture" run --model "$out/$name/user.model" --face "$out/$name/face.model" \
     --token "$out/participant$id.token" --calibration "$out/$name/wearing1.calib" \
     --strain udp://127.0.0.1:$strain_port --rgbd synthetic:$id@127.0.0.1:$camera_port $(pose_flag $id) \
-    --seconds 120 --quiet >"$out/participant$id.out" 2>"$out/participant$id.log" &
+    --seconds "$seconds" --quiet >"$out/participant$id.out" 2>"$out/participant$id.log" &
   publishers+=($!)
   pids+=($!)
 done
@@ -97,6 +103,11 @@ run_viewer --frames 90 --screenshot "$out/session-1.png" 2>"$out/viewer-1.log"
 sleep 2
 run_viewer --frames 30 --screenshot "$out/session-2.png" 2>"$out/viewer-2.log"
 grep -E "joined|shown as|wrote" "$out/viewer-1.log" || true
+
+if [ -n "$interactive" ]; then
+  step "5. the live session in a window: drag to orbit, wheel to zoom, R resets, Q or closing it ends the demo"
+  "${viewer[@]}" --stats 2>"$out/viewer-window.log" || true
+fi
 
 step "summary"
 kill -INT "${publishers[@]}"
