@@ -1,5 +1,6 @@
 // facecast-capture make-face: writes the project's generated face model and avatars.
 #include <cstdio>
+#include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <string>
@@ -63,11 +64,12 @@ int RunMakeFace(int argc, char** argv) {
   std::string out;
   std::vector<std::string> avatars;
   FlagParser flags(
-      argv[0], "--out DIR [--identity K] [--avatar NAME=K ...]",
+      argv[0], "--out DIR [--identity K] [--avatar NAME=K ...] [--preview]",
       "Generates the face model deterministically and writes DIR/facecast_face.fcface (mean\n"
       "face, 28 generic expressions, identity model) and one glTF avatar per --avatar:\n"
       "DIR/facecast_face_NAME.glb with identity number K (0 = mean face).");
-  flags.AddString("out", &out, "DIR", "output folder (must exist)", FlagParser::kRequired);
+  flags.AddString("out", &out, "DIR", "output folder (created when missing)",
+                  FlagParser::kRequired);
   flags.AddStringList("avatar", &avatars, "NAME=K", "avatars to write (default: a=1 b=2)");
   std::int64_t identity = -1;
   flags.AddInt("identity", &identity, "K", "also write DIR/facecast_face_K.glb, avatar number K");
@@ -77,6 +79,15 @@ int RunMakeFace(int argc, char** argv) {
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   if (avatars.empty()) avatars = {"a=1", "b=2"};
   if (identity >= 0) avatars.push_back(std::to_string(identity) + "=" + std::to_string(identity));
+
+  // Like render and simulate: a missing folder is made, and one that cannot be says why.
+  std::error_code ec;
+  std::filesystem::create_directories(out, ec);
+  if (ec || !std::filesystem::is_directory(out)) {
+    std::fprintf(stderr, "%s: --out %s: cannot create the output folder: %s\n", argv[0],
+                 out.c_str(), ec ? ec.message().c_str() : "a file of that name is in the way");
+    return 1;
+  }
 
   std::fprintf(stderr, "make-face: generating the face model...\n");
   const FaceModel model = GenerateFaceModel();

@@ -108,10 +108,6 @@ int RunPersonalize(int argc, char** argv) {
   } else if (options.rim_margin_m >= 0.0) {
     std::fprintf(stderr, "personalize: no headset rim in the depth: every depth point kept\n");
   }
-  for (std::size_t r = 0; r < result->fit_rmse_m.size(); ++r) {
-    std::fprintf(stderr, "personalize: round %zu: identity fit point-to-plane RMSE %.3f mm\n",
-                 r + 1, result->fit_rmse_m[r] * 1000.0);
-  }
   std::fprintf(stderr, "personalize: ICP fitness %.3f, inlier RMSE %.3f mm; identity",
                result->icp.fitness, result->icp.inlier_rmse * 1000.0);
   for (double a : result->face.identity) std::fprintf(stderr, " %.2f", a);

@@ -1,0 +1,90 @@
+// What the face commands tell a user (issue 15): make-face makes its folder, personalize logs each
+// round once.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+#include <string>
+
+#include "facecast/shared/files.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct CliRun {
+  int code = -1;
+  std::string err;
+  std::string out;
+};
+
+CliRun Capture(const fs::path& dir, const std::string& args) {
+  const std::string cmd = std::string(std::getenv("FACECAST_BIN_DIR")) + "/facecast-capture " +
+                          args + " >" + (dir / "out").string() + " 2>" + (dir / "err").string();
+  CliRun r;
+  const int status = std::system(cmd.c_str());
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.out = facecast::ReadFile(dir / "out").ok() ? *facecast::ReadFile(dir / "out") : "";
+  r.err = facecast::ReadFile(dir / "err").ok() ? *facecast::ReadFile(dir / "err") : "";
+  return r;
+}
+
+int Count(const std::string& text, const std::string& what) {
+  int n = 0;
+  for (auto at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+  return n;
+}
+
+class FaceCliMessages : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (std::getenv("FACECAST_BIN_DIR") == nullptr ||
+        !fs::exists(fs::path(std::getenv("FACECAST_BIN_DIR")) / "facecast-capture")) {
+      GTEST_SKIP() << "facecast-capture not built (FACECAST_BIN_DIR)";
+    }
+    dir_ = fs::temp_directory_path() / ("facecast_cli_messages_" + std::to_string(::getpid()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  CliRun Run(const std::string& args) { return Capture(dir_, args); }
+  fs::path dir_;
+};
+
+TEST_F(FaceCliMessages, MakeFaceCreatesItsFolderAndSaysWhenItCannot) {
+  const CliRun help = Run("make-face --help");
+  EXPECT_EQ(help.code, 0);
+  const std::string usage = help.out.substr(0, help.out.find('\n'));
+  EXPECT_NE(usage.find("--preview"), std::string::npos) << usage;
+
+  const fs::path nested = dir_ / "not" / "yet";
+  CliRun r = Run("make-face --out " + nested.string() + " --avatar a=1");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(fs::exists(nested / "facecast_face.fcface"));
+  EXPECT_TRUE(fs::exists(nested / "facecast_face_a.glb"));
+
+  // A file where the folder should be: one clear line naming the flag, the path and the reason.
+  ASSERT_TRUE(facecast::WriteFileAtomically(dir_ / "blocker", "x").ok());
+  r = Run("make-face --out " + (dir_ / "blocker" / "sub").string());
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--out " + (dir_ / "blocker" / "sub").string()), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("cannot create the output folder"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("generating"), std::string::npos) << "fails before the slow part";
+}
+
+TEST_F(FaceCliMessages, PersonalizeLogsEveryRoundOnce) {
+  const std::string neutral = (dir_ / "neutral").string();
+  ASSERT_EQ(Run("render --out " + neutral + " --seed 5 --neutral --frames 3").code, 0);
+  const CliRun r = Run("personalize --sequence " + neutral + " --out " +
+                       (dir_ / "FACE.model").string() + " --keep-landmarks");
+  ASSERT_EQ(r.code, 0) << r.err;
+  ASSERT_GE(Count(r.err, "round 1:"), 1) << r.err;
+  for (int round = 1; round <= 50; ++round) {
+    const std::string tag = "personalize: round " + std::to_string(round) + ":";
+    EXPECT_LE(Count(r.err, tag), 1) << tag << "\n" << r.err;
+  }
+}
+
+}  // namespace
