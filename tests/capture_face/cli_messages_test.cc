@@ -1,5 +1,5 @@
 // What the face commands tell a user (issue 15): make-face makes its folder, personalize logs each
-// round once.
+// round once, a corrupt frame costs exactly one line naming its file (no libpng line).
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -85,6 +85,35 @@ TEST_F(FaceCliMessages, PersonalizeLogsEveryRoundOnce) {
     const std::string tag = "personalize: round " + std::to_string(round) + ":";
     EXPECT_LE(Count(r.err, tag), 1) << tag << "\n" << r.err;
   }
+}
+
+TEST_F(FaceCliMessages, ACorruptFrameIsOneLineNamingItsFile) {
+  const std::string neutral = (dir_ / "neutral").string(), seq = (dir_ / "seq").string();
+  const std::string model = (dir_ / "FACE.model").string();
+  ASSERT_EQ(Run("render --out " + neutral + " --seed 9 --neutral --frames 3").code, 0);
+  ASSERT_EQ(Run("personalize --sequence " + neutral + " --out " + model).code, 0);
+  ASSERT_EQ(Run("render --out " + seq + " --seed 9 --frames 6").code, 0);
+  // Three kinds of damage: not a PNG at all, a PNG cut short, and a PNG with one byte flipped
+  // inside its image data (the CRC no longer matches). libpng prints its own complaint for the last
+  // two unless the bytes are checked first.
+  ASSERT_TRUE(facecast::WriteFileAtomically(dir_ / "seq/depth/000001.png", "garbage").ok());
+  std::string png = *facecast::ReadFile(dir_ / "seq/depth/000002.png");
+  ASSERT_TRUE(
+      facecast::WriteFileAtomically(dir_ / "seq/depth/000002.png", png.substr(0, png.size() / 2))
+          .ok());
+  png = *facecast::ReadFile(dir_ / "seq/depth/000003.png");
+  png[png.size() / 2] = static_cast<char>(png[png.size() / 2] ^ 0x5a);
+  ASSERT_TRUE(facecast::WriteFileAtomically(dir_ / "seq/depth/000003.png", png).ok());
+
+  const std::string plot = (dir_ / "traces.png").string();
+  const CliRun r = Run("track --face " + model + " --sequence " + seq + " --out " +
+                       (dir_ / "B.csv").string() + " --plot " + plot);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err.find("libpng"), std::string::npos) << r.err;
+  for (const char* name : {"000001.png", "000002.png", "000003.png"}) {
+    EXPECT_EQ(Count(r.err, name), 1) << name << "\n" << r.err;
+  }
+  EXPECT_NE(r.err.find("frame 2 skipped"), std::string::npos) << r.err;
 }
 
 }  // namespace

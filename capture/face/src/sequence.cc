@@ -1,7 +1,10 @@
 #include "facecast/capture/face/sequence.h"
 
+#include <array>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 #include <opencv2/videoio/registry.hpp>
@@ -27,10 +30,63 @@ Status WritePng(const std::filesystem::path& path, const cv::Mat& image) {
   return WriteFileAtomically(path, std::string(bytes.begin(), bytes.end()));
 }
 
+std::uint32_t Crc32(const unsigned char* data, std::size_t n) {
+  static const std::array<std::uint32_t, 256> table = [] {
+    std::array<std::uint32_t, 256> t{};
+    for (std::uint32_t i = 0; i < 256; ++i) {
+      std::uint32_t c = i;
+      for (int k = 0; k < 8; ++k) c = (c & 1u) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+      t[i] = c;
+    }
+    return t;
+  }();
+  std::uint32_t c = 0xFFFFFFFFu;
+  for (std::size_t i = 0; i < n; ++i) c = table[(c ^ data[i]) & 0xFFu] ^ (c >> 8);
+  return c ^ 0xFFFFFFFFu;
+}
+
+// libpng prints its own "libpng error" line on stderr before OpenCV sees a failure, so a damaged
+// frame is caught here first: the signature, then every chunk's length and CRC up to IEND. Our
+// caller then prints the one line that names the file.
+Status CheckPngStructure(const std::filesystem::path& path, const std::string& bytes) {
+  static constexpr unsigned char kSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1A, '\n'};
+  const auto* p = reinterpret_cast<const unsigned char*>(bytes.data());
+  const std::size_t n = bytes.size();
+  if (n < 8 || std::memcmp(p, kSignature, 8) != 0)
+    return Status::Error(path.string() + ": not a readable PNG: no PNG signature");
+  std::size_t at = 8;
+  bool first = true;
+  while (true) {
+    if (n - at < 12)
+      return Status::Error(path.string() + ": not a readable PNG: cut short at byte " +
+                           std::to_string(at) + " of " + std::to_string(n) + " (no IEND chunk)");
+    const std::uint32_t length = (std::uint32_t{p[at]} << 24) | (std::uint32_t{p[at + 1]} << 16) |
+                                 (std::uint32_t{p[at + 2]} << 8) | std::uint32_t{p[at + 3]};
+    if (length > n - at - 12)
+      return Status::Error(path.string() + ": not a readable PNG: cut short, a chunk at byte " +
+                           std::to_string(at) + " claims " + std::to_string(length) +
+                           " bytes, the file ends first");
+    const unsigned char* type = p + at + 4;
+    const std::string name(reinterpret_cast<const char*>(type), 4);
+    if (first && name != "IHDR")
+      return Status::Error(path.string() + ": not a readable PNG: no IHDR chunk first");
+    first = false;
+    const unsigned char* crc = type + 4 + length;
+    const std::uint32_t stored = (std::uint32_t{crc[0]} << 24) | (std::uint32_t{crc[1]} << 16) |
+                                 (std::uint32_t{crc[2]} << 8) | std::uint32_t{crc[3]};
+    if (Crc32(type, 4 + length) != stored)
+      return Status::Error(path.string() + ": not a readable PNG: damaged, CRC mismatch in the " +
+                           name + " chunk at byte " + std::to_string(at));
+    at += 12 + length;
+    if (name == "IEND") return Status::Ok();
+  }
+}
+
 Status ReadPng(const std::filesystem::path& path, int flags, int type, const CameraIntrinsics& k,
                cv::Mat* out) {
   Result<std::string> bytes = ReadFile(path);
   if (!bytes.ok()) return bytes.status();
+  if (Status s = CheckPngStructure(path, *bytes); !s.ok()) return s;
   std::vector<unsigned char> data(bytes->begin(), bytes->end());
   cv::Mat image;
   try {
