@@ -1,5 +1,6 @@
 // What the face commands tell a user (issue 15): make-face makes its folder, personalize logs each
-// round once, a corrupt frame costs exactly one line naming its file (no libpng line).
+// round once, a corrupt frame costs exactly one line naming its file (no libpng line), and
+// track --plot draws a legend and says where its PNG went.
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -114,6 +115,53 @@ TEST_F(FaceCliMessages, ACorruptFrameIsOneLineNamingItsFile) {
     EXPECT_EQ(Count(r.err, name), 1) << name << "\n" << r.err;
   }
   EXPECT_NE(r.err.find("frame 2 skipped"), std::string::npos) << r.err;
+}
+
+// Pixels of exactly `colour` in rows [y0, y1) (the plot draws without anti-aliasing).
+int PixelsOf(const cv::Mat& image, cv::Vec3b colour, int y0, int y1) {
+  int n = 0;
+  for (int y = y0; y < y1 && y < image.rows; ++y)
+    for (int x = 0; x < image.cols; ++x) n += image.at<cv::Vec3b>(y, x) == colour;
+  return n;
+}
+
+TEST_F(FaceCliMessages, TrackPlotHasALegendAndSaysWhereItWentWithOrWithoutTruth) {
+  const std::string neutral = (dir_ / "neutral").string(), seq = (dir_ / "seq").string();
+  const std::string model = (dir_ / "FACE.model").string();
+  ASSERT_EQ(Run("render --out " + neutral + " --seed 4 --neutral --frames 3").code, 0);
+  ASSERT_EQ(Run("personalize --sequence " + neutral + " --out " + model).code, 0);
+  ASSERT_EQ(Run("render --out " + seq + " --seed 4 --frames 20").code, 0);
+  const cv::Vec3b truth(60, 60, 60), estimate(200, 80, 0);  // BGR, as track_command.cc draws.
+  constexpr int kHeader = 64;                               // title and legend above the panels
+
+  const std::string with = (dir_ / "with.png").string();
+  CliRun r = Run("track --face " + model + " --sequence " + seq + " --out " +
+                 (dir_ / "B.csv").string() + " --plot " + with);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("track: wrote " + with + " (six channels over time, truth against"),
+            std::string::npos)
+      << r.err;
+  cv::Mat image = cv::imread(with, cv::IMREAD_COLOR);
+  ASSERT_FALSE(image.empty());
+  EXPECT_GT(PixelsOf(image, truth, 0, kHeader), 50) << "a truth swatch in the legend";
+  EXPECT_GT(PixelsOf(image, estimate, 0, kHeader), 50) << "an estimate swatch in the legend";
+  EXPECT_GT(PixelsOf(image, truth, kHeader, image.rows), 500) << "truth traces";
+  EXPECT_GT(PixelsOf(image, estimate, kHeader, image.rows), 500) << "estimate traces";
+
+  // A recording without truth (a real one) still gets its plot: the estimate alone, said so.
+  std::filesystem::remove(dir_ / "seq/truth.csv");
+  const std::string without = (dir_ / "without.png").string();
+  r = Run("track --face " + model + " --sequence " + seq + " --out " + (dir_ / "B.csv").string() +
+          " --plot " + without);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("track: wrote " + without + " (six channels over time; no truth.csv"),
+            std::string::npos)
+      << r.err;
+  image = cv::imread(without, cv::IMREAD_COLOR);
+  ASSERT_FALSE(image.empty());
+  EXPECT_EQ(PixelsOf(image, truth, 0, image.rows), 0) << "no truth drawn or listed";
+  EXPECT_GT(PixelsOf(image, estimate, 0, kHeader), 50);
+  EXPECT_GT(PixelsOf(image, estimate, kHeader, image.rows), 500);
 }
 
 }  // namespace

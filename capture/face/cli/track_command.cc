@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <sstream>
 #include <string>
 
@@ -63,39 +64,112 @@ void ReportAccuracy(const std::filesystem::path& truth_path, const std::vector<d
   std::fprintf(stderr, "  %-20s %.3f\n", "mean over channels", total / kLowerChannelCount);
 }
 
-// Truth (grey) and estimate (colour) over time for a few channels, one strip each.
+// --plot: six channels, one panel each, sharing a time axis; the estimate in blue and, with
+// SEQ_DIR/truth.csv, the truth in dark grey. A legend above the panels says which is which.
+// Text is drawn without anti-aliasing so the two trace colours appear only where they are meant.
+const cv::Scalar kTruthColour(60, 60, 60), kEstimateColour(200, 80, 0);
+
 Status PlotTraces(const std::filesystem::path& truth_path, const std::vector<double>& times,
                   const std::vector<std::array<float, kChannelCount>>& estimate,
                   const std::string& png) {
   Result<CsvTable> truth = CsvTable::Load(truth_path);
-  if (!truth.ok()) return truth.status();
+  const bool have_truth = truth.ok();
   const char* names[] = {"jawOpen",        "mouthFunnel",         "mouthPucker",
                          "mouthSmileLeft", "mouthLowerDownRight", "mouthRollLower"};
-  constexpr int kW = 900, kStrip = 90;
-  cv::Mat image(kStrip * 6, kW, CV_8UC3, cv::Scalar(255, 255, 255));
+  constexpr int kPanels = 6, kW = 1000, kLeft = 60, kRight = 20, kHeader = 64, kPanel = 100,
+                kGap = 10, kFooter = 50;
+  constexpr int kH = kHeader + kPanels * (kPanel + kGap) + kFooter;
+  cv::Mat image(kH, kW, CV_8UC3, cv::Scalar(255, 255, 255));
+  auto text = [&](const std::string& s, cv::Point at, double scale) {
+    cv::putText(image, s, at, cv::FONT_HERSHEY_SIMPLEX, scale, cv::Scalar(0, 0, 0), 1, cv::LINE_8);
+  };
+  auto number = [](double v) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%.3g", v);
+    return std::string(b);
+  };
+
+  // The time axis: the tracked frames' timestamps (the truth's too), or frame numbers without any.
+  std::optional<std::size_t> truth_t;
+  if (have_truth) truth_t = truth->Column("t");
+  double t0 = INFINITY, t1 = -INFINITY;
+  for (double t : times) {
+    if (!std::isnan(t)) t0 = std::min(t0, t), t1 = std::max(t1, t);
+  }
+  if (truth_t) {
+    for (std::size_t i = 0; i < truth->row_count(); ++i) {
+      Result<double> t = truth->Number(i, *truth_t);
+      if (t.ok()) t0 = std::min(t0, *t), t1 = std::max(t1, *t);
+    }
+  }
+  if (!(t1 > t0)) t1 = std::isfinite(t0) ? t0 + 1.0 : 1.0, t0 = std::isfinite(t0) ? t0 : 0.0;
+  auto x = [&](double t) {
+    return kLeft + static_cast<int>((t - t0) / (t1 - t0) * (kW - kLeft - kRight));
+  };
+
+  text(std::string("track: blendshape weight over time, truth against estimate") +
+           (have_truth ? "" : " (no truth.csv: estimate only)"),
+       {kLeft, 22}, 0.6);
+  int legend_x = kLeft;
+  auto legend = [&](const cv::Scalar& colour, const std::string& label) {
+    cv::line(image, {legend_x, 44}, {legend_x + 30, 44}, colour, 3, cv::LINE_8);
+    text(label, {legend_x + 38, 49}, 0.5);
+    legend_x += 60 + 10 * static_cast<int>(label.size());
+  };
+  if (have_truth) legend(kTruthColour, "truth (" + truth_path.filename().string() + ")");
+  legend(kEstimateColour, "estimate (track)");
+
   const int n = static_cast<int>(estimate.size());
-  for (int k = 0; k < 6; ++k) {
+  for (int k = 0; k < kPanels; ++k) {
     const int c = *ChannelIndex(names[k]);
-    std::string column = "b.";
-    auto col = truth->Column(column.append(names[k]));
-    const int top = k * kStrip;
-    cv::line(image, {0, top + kStrip - 1}, {kW, top + kStrip - 1}, cv::Scalar(200, 200, 200));
-    cv::putText(image, names[k], {4, top + 14}, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0),
-                1);
-    auto y = [&](double w) { return top + kStrip - 5 - static_cast<int>(w * (kStrip - 20)); };
-    for (int i = 1; i < n; ++i) {
-      const int x0 = (i - 1) * kW / n, x1 = i * kW / n;
-      if (col && static_cast<std::size_t>(i) < truth->row_count()) {
-        Result<double> a = truth->Number(i - 1, *col), b = truth->Number(i, *col);
-        if (a.ok() && b.ok())
-          cv::line(image, {x0, y(*a)}, {x1, y(*b)}, cv::Scalar(160, 160, 160), 2);
+    const int top = kHeader + k * (kPanel + kGap), bottom = top + kPanel;
+    auto y = [&](double w) { return bottom - static_cast<int>(std::clamp(w, 0.0, 1.0) * kPanel); };
+    // Grid: weight 0, 0.5, 1 and five time divisions; a frame around the panel.
+    for (int g = 0; g <= 2; ++g) {
+      const double w = 0.5 * g;
+      cv::line(image, {kLeft, y(w)}, {kW - kRight, y(w)}, cv::Scalar(225, 225, 225), 1);
+      text(number(w), {kLeft - 32, y(w) + 5}, 0.4);
+    }
+    for (int g = 1; g < 5; ++g) {
+      const int gx = kLeft + g * (kW - kLeft - kRight) / 5;
+      cv::line(image, {gx, top}, {gx, bottom}, cv::Scalar(225, 225, 225), 1);
+    }
+    cv::rectangle(image, {kLeft, top}, {kW - kRight, bottom}, cv::Scalar(0, 0, 0), 1);
+    text(names[k], {kLeft + 6, top + 16}, 0.45);
+    if (have_truth) {
+      std::string column = "b.";
+      if (auto col = truth->Column(column.append(names[k]))) {
+        for (std::size_t i = 1; i < truth->row_count(); ++i) {
+          Result<double> a = truth->Number(i - 1, *col), b = truth->Number(i, *col);
+          double ta = NAN, tb = NAN;
+          if (truth_t) {
+            Result<double> ra = truth->Number(i - 1, *truth_t), rb = truth->Number(i, *truth_t);
+            if (ra.ok() && rb.ok()) ta = *ra, tb = *rb;
+          } else if (i < times.size()) {
+            ta = times[i - 1], tb = times[i];
+          }
+          if (a.ok() && b.ok() && !std::isnan(ta) && !std::isnan(tb))
+            cv::line(image, {x(ta), y(*a)}, {x(tb), y(*b)}, kTruthColour, 2, cv::LINE_8);
+        }
       }
+    }
+    for (int i = 1; i < n; ++i) {
       if (!std::isnan(times[i]) && !std::isnan(times[i - 1])) {
-        cv::line(image, {x0, y(estimate[i - 1][c])}, {x1, y(estimate[i][c])},
-                 cv::Scalar(200, 80, 0), 1);
+        cv::line(image, {x(times[i - 1]), y(estimate[i - 1][c])}, {x(times[i]), y(estimate[i][c])},
+                 kEstimateColour, 1, cv::LINE_8);
       }
     }
   }
+  // The shared time axis under the last panel.
+  const int axis = kHeader + kPanels * (kPanel + kGap) - kGap;
+  for (int g = 0; g <= 5; ++g) {
+    const double t = t0 + (t1 - t0) * g / 5;
+    const int gx = x(t);
+    cv::line(image, {gx, axis}, {gx, axis + 5}, cv::Scalar(0, 0, 0), 1);
+    text(number(t), {gx - 12, axis + 20}, 0.4);
+  }
+  text("time (s)", {kW / 2 - 30, axis + 42}, 0.5);
+  text("weight", {4, kHeader - 16}, 0.4);
   std::vector<unsigned char> bytes;
   if (!cv::imencode(".png", image, bytes)) return Status::Error(png + ": PNG encoding failed");
   return WriteFileAtomically(png, std::string(bytes.begin(), bytes.end()));
@@ -231,8 +305,9 @@ int RunTrack(int argc, char** argv) {
       "diagnostics", &diagnostics_path, "D.csv",
       "also write t,residual_mm,landmark_rms_px,confidence,associated,qp_iterations,flags per "
       "frame");
-  flags.AddString("plot", &plot_path, "PNG",
-                  "with truth.csv: truth vs estimate traces of six channels");
+  flags.AddString(
+      "plot", &plot_path, "PNG",
+      "also write six channels' traces over time (with truth.csv: truth against estimate)");
   flags.AddBool("truth-landmarks", &oracle_landmarks,
                 "use SEQ_DIR/landmarks.csv as the lip features (oracle, for evaluation)");
   bool oracle_pose = false;
@@ -446,6 +521,10 @@ int RunTrack(int argc, char** argv) {
         !s.ok()) {
       return Fail(argv[0], s.message());
     }
+    std::fprintf(stderr, "track: wrote %s (six channels over time%s)\n", plot_path.c_str(),
+                 std::filesystem::exists(std::filesystem::path(sequence) / "truth.csv")
+                     ? ", truth against estimate"
+                     : "; no truth.csv, estimate only");
   }
   return 0;
 }
