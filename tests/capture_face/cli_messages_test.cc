@@ -1,6 +1,7 @@
 // What the face commands tell a user (issue 15): make-face makes its folder, personalize logs each
 // round once, a corrupt frame costs exactly one line naming its file (no libpng line), and
-// track --plot draws a legend and says where its PNG went.
+// track --plot draws a legend and says where its PNG went, render --preview writes depth a person
+// can see.
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -162,6 +163,50 @@ TEST_F(FaceCliMessages, TrackPlotHasALegendAndSaysWhereItWentWithOrWithoutTruth)
   EXPECT_EQ(PixelsOf(image, truth, 0, image.rows), 0) << "no truth drawn or listed";
   EXPECT_GT(PixelsOf(image, estimate, 0, kHeader), 50);
   EXPECT_GT(PixelsOf(image, estimate, kHeader, image.rows), 500);
+}
+
+TEST_F(FaceCliMessages, RenderPreviewIsAColourMappedDepthBesideTheMillimetrePngs) {
+  const fs::path seq = dir_ / "seq";
+  const CliRun r = Run("render --out " + seq.string() + " --seed 6 --frames 2 --preview");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("preview"), std::string::npos) << r.err;
+  for (const char* name : {"000000.png", "000001.png"}) {
+    const cv::Mat depth = cv::imread((seq / "depth" / name).string(), cv::IMREAD_UNCHANGED);
+    const cv::Mat view = cv::imread((seq / "preview" / name).string(), cv::IMREAD_UNCHANGED);
+    ASSERT_EQ(depth.type(), CV_16UC1) << "the tools' depth stays 16-bit";
+    ASSERT_EQ(view.type(), CV_8UC3) << name;
+    ASSERT_GE(view.cols, depth.cols);
+    ASSERT_GE(view.rows, depth.rows);
+    // Pixel for pixel: no measurement is black, a measurement is not; the nearest and the
+    // farthest measured pixels get clearly different colours.
+    int holes = 0, measured = 0;
+    cv::Point nearest, farthest;
+    double dn = 1e9, df = -1;
+    for (int y = 0; y < depth.rows; ++y) {
+      for (int x = 0; x < depth.cols; ++x) {
+        const int d = depth.at<std::uint16_t>(y, x);
+        const cv::Vec3b c = view.at<cv::Vec3b>(y, x);
+        if (d == 0) {
+          holes += c == cv::Vec3b(0, 0, 0);
+          if (c != cv::Vec3b(0, 0, 0)) ADD_FAILURE() << name << " hole at " << x << "," << y;
+          continue;
+        }
+        ++measured;
+        if (c == cv::Vec3b(0, 0, 0))
+          ADD_FAILURE() << name << " measured but black " << x << "," << y;
+        if (d < dn) dn = d, nearest = {x, y};
+        if (d > df) df = d, farthest = {x, y};
+      }
+    }
+    ASSERT_GT(measured, 1000) << name;
+    ASSERT_GT(holes, 0) << name << ": the render has areas without a face";
+    const cv::Vec3b a = view.at<cv::Vec3b>(nearest), b = view.at<cv::Vec3b>(farthest);
+    EXPECT_GT(cv::norm(cv::Vec3d(a) - cv::Vec3d(b)), 60.0)
+        << name << " near " << dn << " mm vs far " << df << " mm";
+    EXPECT_GT(a[2], a[0]) << "near is red";
+    EXPECT_GT(b[0], b[2]) << "far is blue";
+  }
+  EXPECT_FALSE(fs::exists(seq / "preview" / "000002.png"));
 }
 
 }  // namespace

@@ -1,9 +1,12 @@
 // facecast-capture render: the synthetic RGB-D camera writes a recorded sequence.
 #include <cstdio>
 #include <filesystem>
+#include <opencv2/imgcodecs.hpp>
 #include <string>
+#include <vector>
 
 #include "command.h"
+#include "depth_preview.h"
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/gltf_avatar.h"
 #include "facecast/capture/face/sequence.h"
@@ -25,7 +28,7 @@ int RunRender(int argc, char** argv) {
   std::string out, curves_path, face_path, avatar_path;
   std::int64_t seed = 1, frames = -1;
   double fps = 30.0, jitter_mm = 0.0, jitter_deg = 0.0, activity = 0.35;
-  bool neutral = false, clean = false, generic_deltas = false, no_hmd = false;
+  bool neutral = false, clean = false, generic_deltas = false, no_hmd = false, preview = false;
   double seat_mm = 3.0, seat_deg = 3.0;
   FlagParser flags(
       argv[0], "--out SEQ_DIR [--curves X.csv] [--seed S] [options]",
@@ -68,6 +71,10 @@ int RunRender(int argc, char** argv) {
                   "random head rotation per frame, sigma (default 0)");
   flags.AddDouble("activity", &activity, "P",
                   "random performance: chance a channel is active (default 0.35)");
+  flags.AddBool("preview", &preview,
+                "also write SEQ_DIR/preview/NNNNNN.png per frame: the depth colour-mapped (near "
+                "red, far blue, no measurement black) with a scale in mm, for people; the depth "
+                "PNGs stay 16-bit mm");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   if (seed < 0) return Fail(argv[0], "--seed: expected a non-negative integer (see --help)");
   if (!(fps > 0.0 && fps <= 1000.0))
@@ -138,6 +145,11 @@ int RunRender(int argc, char** argv) {
   if (!writer.ok()) return Fail(argv[0], writer.message());
   std::mt19937_64 rng(static_cast<std::uint64_t>(seed) + 99);
   std::normal_distribution<float> gauss(0.0f, 1.0f);
+  if (preview) {
+    std::error_code ec;
+    std::filesystem::create_directories(std::filesystem::path(out) / "preview", ec);
+    if (ec) return Fail(argv[0], out + "/preview: cannot create the folder: " + ec.message());
+  }
   RgbdFrame frame;
   // In place on a terminal; whole lines at most once a second into a log.
   ProgressLine progress;
@@ -157,6 +169,16 @@ int RunRender(int argc, char** argv) {
     if (Status s = (*writer)->Add(frame); !s.ok()) return Fail(argv[0], s.message());
     (*writer)->AddTruth(t, weights[f]);
     (*writer)->AddLandmarks(t, camera.landmarks());
+    if (preview) {
+      char name[32];
+      std::snprintf(name, sizeof name, "%06zu.png", f);
+      const std::filesystem::path path = std::filesystem::path(out) / "preview" / name;
+      std::vector<unsigned char> png;
+      if (!cv::imencode(".png", DepthPreview(frame.depth, options.intrinsics.depth_unit_m), png))
+        return Fail(argv[0], path.string() + ": PNG encoding failed");
+      if (Status s = WriteFileAtomically(path, std::string(png.begin(), png.end())); !s.ok())
+        return Fail(argv[0], s.message());
+    }
     progress.Update("render: %zu/%zu frames", f + 1, weights.size());
   }
   progress.Finish("render: %zu/%zu frames", weights.size(), weights.size());
@@ -174,6 +196,10 @@ int RunRender(int argc, char** argv) {
     return Fail(argv[0], s.message());
   std::fprintf(stderr, "render: wrote %s (%zu frames, identity %lld)\n", out.c_str(),
                weights.size(), static_cast<long long>(seed));
+  if (preview) {
+    std::fprintf(stderr, "render: wrote %s/preview/*.png (colour-mapped depth, for people)\n",
+                 out.c_str());
+  }
   return 0;
 }
 
