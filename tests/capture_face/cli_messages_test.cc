@@ -209,4 +209,26 @@ TEST_F(FaceCliMessages, RenderPreviewIsAColourMappedDepthBesideTheMillimetrePngs
   EXPECT_FALSE(fs::exists(seq / "preview" / "000002.png"));
 }
 
+TEST_F(FaceCliMessages, TrackPreviewIsTheSameViewOfEveryFrameItRead) {
+  const std::string neutral = (dir_ / "neutral").string(), model = (dir_ / "FACE.model").string();
+  const fs::path seq = dir_ / "seq", views = dir_ / "views";
+  ASSERT_EQ(Run("render --out " + neutral + " --seed 8 --neutral --frames 3").code, 0);
+  ASSERT_EQ(Run("personalize --sequence " + neutral + " --out " + model).code, 0);
+  ASSERT_EQ(Run("render --out " + seq.string() + " --seed 8 --frames 4 --preview").code, 0);
+  ASSERT_TRUE(facecast::WriteFileAtomically(seq / "depth/000002.png", "garbage").ok());
+  const CliRun r = Run("track --face " + model + " --sequence " + seq.string() + " --out " +
+                       (dir_ / "B.csv").string() + " --preview " + views.string());
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("wrote " + views.string()), std::string::npos) << r.err;
+  for (const char* name : {"000000.png", "000001.png", "000003.png"}) {
+    // The recorded depth read back gives the view render made from it while rendering.
+    const cv::Mat a = cv::imread((views / name).string(), cv::IMREAD_UNCHANGED);
+    const cv::Mat b = cv::imread((seq / "preview" / name).string(), cv::IMREAD_UNCHANGED);
+    ASSERT_FALSE(a.empty()) << name;
+    ASSERT_EQ(a.size(), b.size()) << name;
+    EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0.0) << name;
+  }
+  EXPECT_FALSE(fs::exists(views / "000002.png")) << "a frame that could not be read has no view";
+}
+
 }  // namespace

@@ -10,8 +10,10 @@
 #include <optional>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "command.h"
+#include "depth_preview.h"
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/landmark_transfer.h"
 #include "facecast/capture/face/lip_regressor.h"
@@ -343,6 +345,11 @@ int RunTrack(int argc, char** argv) {
   std::int64_t samples = defaults.max_samples;
   flags.AddInt("samples", &samples, "N",
                "surface samples in the depth term (default " + std::to_string(samples) + ")");
+  std::string preview_dir;
+  flags.AddString(
+      "preview", &preview_dir, "DIR",
+      "also write DIR/NNNNNN.png per frame read: its depth colour-mapped (near red, far "
+      "blue, no measurement black) with a scale in mm, for people");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
 
   Result<PersonalFace> face = LoadAnyFace(face_path);
@@ -447,6 +454,13 @@ int RunTrack(int argc, char** argv) {
   int skipped = 0;
   int lips_not_found = 0;
   double seconds = 0.0;
+  if (!preview_dir.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(preview_dir, ec);
+    if (ec)
+      return Fail(argv[0],
+                  "--preview " + preview_dir + ": cannot create the folder: " + ec.message());
+  }
   const int n = (*reader)->frame_count();
   // In place on a terminal; whole lines at most once a second into a log.
   ProgressLine progress;
@@ -458,6 +472,18 @@ int RunTrack(int argc, char** argv) {
       times.push_back(std::nan(""));
       estimates.push_back({});
       continue;
+    }
+    if (!preview_dir.empty()) {
+      // Only with --preview: the encoding allocates, the tracking below does not.
+      char name[32];
+      std::snprintf(name, sizeof name, "%06d.png", i);
+      const std::filesystem::path path = std::filesystem::path(preview_dir) / name;
+      std::vector<unsigned char> png;
+      if (!cv::imencode(".png", DepthPreview(frame.depth, (*reader)->intrinsics().depth_unit_m),
+                        png))
+        return Fail(argv[0], path.string() + ": PNG encoding failed");
+      if (Status w = WriteFileAtomically(path, std::string(png.begin(), png.end())); !w.ok())
+        return Fail(argv[0], w.message());
     }
     if (!locked) {
       (*tracker)->LockPose(frame);
@@ -515,6 +541,10 @@ int RunTrack(int argc, char** argv) {
     std::fprintf(stderr, "track: lips not found (depth alone) in %d of %d frames\n", lips_not_found,
                  tracked);
   ReportAccuracy(std::filesystem::path(sequence) / "truth.csv", times, estimates);
+  if (!preview_dir.empty()) {
+    std::fprintf(stderr, "track: wrote %s/*.png (colour-mapped depth per frame, for people)\n",
+                 preview_dir.c_str());
+  }
   if (!plot_path.empty()) {
     if (Status s =
             PlotTraces(std::filesystem::path(sequence) / "truth.csv", times, estimates, plot_path);
