@@ -5,8 +5,11 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtc/quaternion.hpp>
+#include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "facecast/shared/channels.h"
 #include "facecast/shared/csv.h"
@@ -421,6 +424,22 @@ TEST(Retarget, TheExampleMapInTheReadmeParses) {
   Result<MappingSpec> spec = LoadMappingSpec(example);
   ASSERT_TRUE(spec.ok()) << spec.message();
   EXPECT_FALSE(spec->entries.empty());
+  // The README shows this very file (it once showed another map, which drove nothing on the
+  // model it named).
+  std::ifstream readme_in(std::filesystem::path(source) / "client/viewer/README.md");
+  std::stringstream readme;
+  readme << readme_in.rdbuf();
+  const std::string text = readme.str();
+  const auto at = text.find("`client/viewer/maps/example.json`");
+  ASSERT_NE(at, std::string::npos);
+  const auto begin = text.find("```json\n", at);
+  ASSERT_NE(begin, std::string::npos);
+  const auto end = text.find("```", begin + 8);
+  ASSERT_NE(end, std::string::npos);
+  std::ifstream file_in(example);
+  const nlohmann::json in_file = nlohmann::json::parse(file_in);
+  const nlohmann::json in_readme = nlohmann::json::parse(text.substr(begin + 8, end - begin - 8));
+  EXPECT_EQ(in_readme, in_file) << "client/viewer/README.md's example differs from example.json";
 }
 
 TEST(Retarget, FacecapAutoMappingDrivesAllChannels) {
