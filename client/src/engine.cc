@@ -12,6 +12,7 @@
 #include <cstring>
 
 #include "facecast/protocol/replay_window.h"
+#include "facecast/shared/clock.h"
 #include "facecast/shared/endpoint.h"
 #include "facecast/shared/frame_codec.h"
 #include "facecast/shared/log.h"
@@ -58,11 +59,7 @@ const char* ToString(Event::Kind kind) {
   return "?";
 }
 
-std::uint64_t SteadyNowUs() {
-  return static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::microseconds>(
-                                        std::chrono::steady_clock::now().time_since_epoch())
-                                        .count());
-}
+std::uint64_t SteadyNowUs() { return facecast::NowUs(); }
 
 bool EngineOptions::IsValid(std::string* why) const {
   if (token.participant_id == 0) {

@@ -11,6 +11,7 @@
 #include "control_queue.h"
 #include "facecast/protocol/rate_limiter.h"
 #include "facecast/protocol/replay_window.h"
+#include "facecast/shared/clock.h"
 #include "facecast/shared/endpoint.h"
 #include "facecast/shared/log.h"
 #include "metrics.h"
@@ -29,12 +30,6 @@ std::uint64_t Counters::Dropped() const {
 }
 
 namespace {
-
-std::uint64_t NowUs() {
-  return static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::microseconds>(
-                                        std::chrono::steady_clock::now().time_since_epoch())
-                                        .count());
-}
 
 struct Connection {
   bool used = false;

@@ -37,17 +37,12 @@
 #include "facecast/client/engine.h"
 #include "facecast/protocol/token.h"
 #include "facecast/server/server.h"
+#include "facecast/shared/clock.h"
 
 namespace facecast::capture::live {
 namespace {
 
 using namespace std::chrono_literals;
-
-std::int64_t NowNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
 
 class ReplayCamera final : public face::RgbdSource {
  public:

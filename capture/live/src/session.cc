@@ -6,16 +6,11 @@
 
 #include "facecast/capture/face/sequence.h"
 #include "facecast/capture/face/tracker.h"
+#include "facecast/shared/clock.h"
 #include "facecast/shared/csv.h"
 
 namespace facecast::capture::live {
 namespace {
-
-std::int64_t NowNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
 
 // The reference a live stream's log p_GMM(H.z + h) is compared with: what the calibration reached
 // on its own sequence, without the Jacobian term (a constant of H) and without the off-diagonal

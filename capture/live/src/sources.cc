@@ -10,6 +10,7 @@
 #include "facecast/capture/live/scene.h"
 #include "facecast/capture/pose/receiver.h"
 #include "facecast/capture/strain/acquisition.h"
+#include "facecast/shared/clock.h"
 #include "facecast/shared/endpoint.h"
 
 namespace facecast::capture::live {
@@ -17,10 +18,6 @@ namespace {
 
 bool StartsWith(const std::string& text, std::string_view prefix) {
   return text.compare(0, prefix.size(), prefix) == 0;
-}
-
-double SteadySeconds() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
 // A recorded sequence folder played at its timestamps (frames that fail to read are reported by
@@ -50,7 +47,7 @@ class RealTimeSequence final : public face::RgbdSource {
                                       std::chrono::duration<double>(t)));
     const int index = next_++;
     Status s = reader_->Read(index, frame);
-    frame->time_s = SteadySeconds();
+    frame->time_s = NowSeconds();
     return s;
   }
 
@@ -103,7 +100,7 @@ class SyntheticLive final : public face::RgbdSource {
       ++frame_;
     }
     // The camera is fixed to the head: head motion does not move the face in the image.
-    camera_->Render(weights, Eigen::Isometry3f::Identity(), SteadySeconds(), frame);
+    camera_->Render(weights, Eigen::Isometry3f::Identity(), NowSeconds(), frame);
     return Status::Ok();
   }
 
