@@ -5,16 +5,12 @@
 #include "command.h"
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/rig_comparison.h"
+#include "facecast/shared/cli.h"
 #include "facecast/shared/files.h"
 #include "facecast/shared/flags.h"
 
 namespace facecast::capture::face {
 namespace {
-
-int Fail(const char* program, const std::string& message) {
-  std::fprintf(stderr, "%s: %s\n", program, message.c_str());
-  return 1;
-}
 
 int RunCompareRig(int argc, char** argv) {
   std::string rig_path, face_path, out;

@@ -7,15 +7,11 @@
 #include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/personalize.h"
 #include "facecast/capture/face/sequence.h"
+#include "facecast/shared/cli.h"
 #include "facecast/shared/flags.h"
 
 namespace facecast::capture::face {
 namespace {
-
-int Fail(const char* program, const std::string& message) {
-  std::fprintf(stderr, "%s: %s\n", program, message.c_str());
-  return 1;
-}
 
 int RunPersonalize(int argc, char** argv) {
   std::string sequence, out, face_path;

@@ -9,17 +9,13 @@
 #include "facecast/capture/face/sequence.h"
 #include "facecast/capture/face/synthetic_camera.h"
 #include "facecast/shared/arkit_curves.h"
+#include "facecast/shared/cli.h"
 #include "facecast/shared/files.h"
 #include "facecast/shared/flags.h"
 #include "facecast/shared/progress.h"
 
 namespace facecast::capture::face {
 namespace {
-
-int Fail(const char* program, const std::string& message) {
-  std::fprintf(stderr, "%s: %s\n", program, message.c_str());
-  return 1;
-}
 
 int RunRender(int argc, char** argv) {
   std::string out, curves_path, face_path, avatar_path;

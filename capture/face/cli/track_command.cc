@@ -18,6 +18,7 @@
 #include "facecast/capture/face/sequence.h"
 #include "facecast/capture/face/synthetic_camera.h"
 #include "facecast/capture/face/tracker.h"
+#include "facecast/shared/cli.h"
 #include "facecast/shared/csv.h"
 #include "facecast/shared/files.h"
 #include "facecast/shared/flags.h"
@@ -25,11 +26,6 @@
 
 namespace facecast::capture::face {
 namespace {
-
-int Fail(const char* program, const std::string& message) {
-  std::fprintf(stderr, "%s: %s\n", program, message.c_str());
-  return 1;
-}
 
 // Per-channel error of `estimate` rows against SEQ_DIR/truth.csv (matched by row), on stderr.
 void ReportAccuracy(const std::filesystem::path& truth_path, const std::vector<double>& times,

@@ -11,6 +11,7 @@
 #include "facecast/capture/live/session.h"
 #include "facecast/client/client.h"
 #include "facecast/client/connection_watch.h"
+#include "facecast/shared/cli.h"
 #include "facecast/shared/flags.h"
 
 namespace facecast::capture {
@@ -18,11 +19,6 @@ namespace {
 
 std::atomic<bool> g_stop{false};
 extern "C" void StopRun(int) { g_stop.store(true); }
-
-int Fail(const char* program, const std::string& reason) {
-  std::fprintf(stderr, "%s: %s\n", program, reason.c_str());
-  return 1;
-}
 
 class ClientPublisher final : public live::FramePublisher {
  public:

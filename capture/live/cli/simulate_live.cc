@@ -21,6 +21,7 @@
 #include "facecast/capture/strain/acquisition.h"
 #include "facecast/capture/strain/simulator.h"
 #include "facecast/shared/arkit_curves.h"
+#include "facecast/shared/cli.h"
 #include "facecast/shared/csv.h"
 #include "facecast/shared/flags.h"
 #include "live_simulator.h"
@@ -30,11 +31,6 @@ namespace {
 
 std::atomic<bool> g_stop{false};
 extern "C" void StopSimulation(int) { g_stop.store(true); }
-
-int Fail(const char* program, const std::string& reason) {
-  std::fprintf(stderr, "%s: %s\n", program, reason.c_str());
-  return 1;
-}
 
 HeadPose Sway(double t) {
   constexpr double kPi = 3.14159265358979323846;

@@ -15,6 +15,7 @@
 #include "facecast/capture/strain/pipeline.h"
 #include "facecast/capture/strain/simulator.h"
 #include "facecast/shared/arkit_curves.h"
+#include "facecast/shared/cli.h"
 #include "facecast/shared/endpoint.h"
 #include "facecast/shared/files.h"
 #include "facecast/shared/flags.h"
@@ -23,11 +24,6 @@
 
 namespace facecast::capture::strain::cli {
 namespace {
-
-int Fail(const char* program, const std::string& reason) {
-  std::fprintf(stderr, "%s: %s\n", program, reason.c_str());
-  return 1;
-}
 
 void Progress(const char* program, const std::string& line) {
   std::fprintf(stderr, "[%s] %s\n", program, line.c_str());

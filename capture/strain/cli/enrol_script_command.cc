@@ -7,16 +7,12 @@
 #include "command.h"
 #include "facecast/capture/strain/enrolment.h"
 #include "facecast/shared/channels.h"
+#include "facecast/shared/cli.h"
 #include "facecast/shared/files.h"
 #include "facecast/shared/flags.h"
 
 namespace facecast::capture::strain::cli {
 namespace {
-
-int Fail(const char* program, const std::string& reason) {
-  std::fprintf(stderr, "%s: %s\n", program, reason.c_str());
-  return 1;
-}
 
 int RunEnrolScript(int argc, char** argv) {
   std::string out;

@@ -12,6 +12,7 @@
 #include "command.h"
 #include "facecast/capture/strain/recording.h"
 #include "facecast/capture/strain/serial_board.h"
+#include "facecast/shared/cli.h"
 #include "facecast/shared/flags.h"
 
 namespace facecast::capture::strain::cli {
@@ -19,11 +20,6 @@ namespace {
 
 std::atomic<bool> g_stop{false};
 void OnSignal(int) { g_stop.store(true); }
-
-int Fail(const char* program, const std::string& reason) {
-  std::fprintf(stderr, "%s: %s\n", program, reason.c_str());
-  return 1;
-}
 
 // Points `link` at `target` atomically (a temporary link renamed over it).
 bool Relink(const std::filesystem::path& link, const std::string& target, std::string* why) {
