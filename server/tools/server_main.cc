@@ -13,7 +13,7 @@ using namespace facecast;
 
 int main(int argc, char** argv) try {
   server::Config config;
-  std::string config_file, generate, log_level = "info";
+  std::string config_file, generate;
   std::int64_t max_sessions = 0, max_participants = 0, timeout_ms = 0, heartbeat_ms = 0,
                stats_s = 0;
   double source_rate = 0, handshake_rate = 0, participant_rate = 0;
@@ -45,8 +45,7 @@ int main(int argc, char** argv) try {
                   "packets/s from one member (default 400)");
   flags.AddInt("stats-interval-s", &stats_s, "S",
                "log the counters every S seconds, 0 = never (default 30)");
-  flags.AddString("log-level", &log_level, "LEVEL",
-                  "debug, info, warning, error or off (default info)");
+  flags.AddLogLevel(&config.log_level);
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   if (!protocol::InitCrypto()) {
     std::fprintf(stderr, "facecast-server: libsodium failed to initialise\n");
@@ -73,6 +72,7 @@ int main(int argc, char** argv) try {
     if (flags.Given("listen")) config.listen = from_flags.listen;
     if (flags.Given("key")) config.key_file = from_flags.key_file;
     if (flags.Given("metrics")) config.metrics = from_flags.metrics;
+    if (flags.Given("log-level")) config.log_level = from_flags.log_level;
   }
   if (flags.Given("max-sessions")) config.max_sessions = static_cast<int>(max_sessions);
   if (flags.Given("max-participants")) config.max_participants = static_cast<int>(max_participants);
@@ -82,11 +82,6 @@ int main(int argc, char** argv) try {
   if (flags.Given("source-rate")) config.source_rate = source_rate;
   if (flags.Given("handshake-rate")) config.handshake_rate = handshake_rate;
   if (flags.Given("participant-rate")) config.participant_rate = participant_rate;
-  if (flags.Given("log-level") && !ParseLogLevel(log_level, &config.log_level)) {
-    std::fprintf(stderr,
-                 "facecast-server: --log-level: expected debug, info, warning, error or off\n");
-    return 2;
-  }
   SetLogLevel(config.log_level);
   std::string why;
   if (!config.IsValid(&why)) {

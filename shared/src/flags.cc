@@ -5,6 +5,8 @@
 #include <cstdio>
 #include <utility>
 
+#include "facecast/shared/log.h"
+
 namespace facecast {
 
 FlagParser::FlagParser(std::string program, std::string usage, std::string description)
@@ -72,6 +74,20 @@ void FlagParser::AddBool(std::string name, bool* out, std::string help) {
                     }});
 }
 
+void FlagParser::AddLogLevel(LogLevel* out) {
+  flags_.push_back({"log-level", "LEVEL", "debug, info, warning, error or off (default info)",
+                    false, false, false, [this, out](const std::string& v, std::string* why) {
+                      LogLevel level;
+                      if (!ParseLogLevel(v, &level)) {
+                        *why = "expected debug, info, warning, error or off";
+                        return false;
+                      }
+                      log_level_ = level;
+                      if (out) *out = level;
+                      return true;
+                    }});
+}
+
 FlagParser::Flag* FlagParser::Find(const std::string& name) {
   for (Flag& flag : flags_) {
     if (flag.name == name) return &flag;
@@ -130,6 +146,7 @@ std::optional<int> FlagParser::Parse(int argc, char** argv, int first) {
   for (const Flag& flag : flags_) {
     if (flag.required && !flag.given) return fail("missing required flag --" + flag.name);
   }
+  if (log_level_) SetLogLevel(*log_level_);
   return std::nullopt;
 }
 

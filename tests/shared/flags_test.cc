@@ -4,6 +4,8 @@
 
 #include <vector>
 
+#include "facecast/shared/log.h"
+
 namespace facecast {
 namespace {
 
@@ -74,6 +76,55 @@ TEST(Flags, BadInputExitsTwoAndHelpExitsZero) {
     auto f = make();
     EXPECT_EQ(ParseWords(f, {"tool", "stray"}), 2);
   }
+}
+
+// --log-level: the word is checked, stored and applied only once the whole line parsed; a bad word
+// exits 2 naming the flag and the five words; not giving it leaves the process's level alone.
+TEST(Flags, LogLevelIsCheckedStoredAndApplied) {
+  const LogLevel before = GetLogLevel();
+  {
+    LogLevel level = LogLevel::kInfo;
+    FlagParser flags("tool", "[options]", "A tool.");
+    flags.AddLogLevel(&level);
+    SetLogLevel(LogLevel::kInfo);
+    EXPECT_EQ(ParseWords(flags, {"tool", "--log-level", "warning"}), std::nullopt);
+    EXPECT_EQ(level, LogLevel::kWarning);
+    EXPECT_EQ(GetLogLevel(), LogLevel::kWarning);
+    EXPECT_TRUE(flags.Given("log-level"));
+    EXPECT_NE(flags.Help().find("--log-level LEVEL"), std::string::npos);
+  }
+  {
+    FlagParser flags("tool", "[options]", "A tool.");
+    flags.AddLogLevel();
+    SetLogLevel(LogLevel::kError);
+    EXPECT_EQ(ParseWords(flags, {"tool"}), std::nullopt);
+    EXPECT_EQ(GetLogLevel(), LogLevel::kError);  // Not given: untouched.
+    EXPECT_EQ(ParseWords(flags, {"tool", "--log-level=debug"}), std::nullopt);
+    EXPECT_EQ(GetLogLevel(), LogLevel::kDebug);
+  }
+  {
+    // A later bad flag fails the whole line: the level is not applied half-way.
+    LogLevel level = LogLevel::kInfo;
+    FlagParser flags("tool", "[options]", "A tool.");
+    flags.AddLogLevel(&level);
+    SetLogLevel(LogLevel::kInfo);
+    testing::internal::CaptureStderr();
+    EXPECT_EQ(ParseWords(flags, {"tool", "--log-level", "off", "--nope"}), 2);
+    testing::internal::GetCapturedStderr();
+    EXPECT_EQ(GetLogLevel(), LogLevel::kInfo);
+  }
+  {
+    LogLevel level = LogLevel::kInfo;
+    FlagParser flags("facecast-viewer", "[options]", "A tool.");
+    flags.AddLogLevel(&level);
+    testing::internal::CaptureStderr();
+    EXPECT_EQ(ParseWords(flags, {"facecast-viewer", "--log-level", "loud"}), 2);
+    EXPECT_EQ(testing::internal::GetCapturedStderr(),
+              "facecast-viewer: --log-level: expected debug, info, warning, error or off (see "
+              "--help)\n");
+    EXPECT_EQ(level, LogLevel::kInfo);
+  }
+  SetLogLevel(before);
 }
 
 }  // namespace

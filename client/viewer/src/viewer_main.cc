@@ -11,7 +11,6 @@
 #include <vector>
 
 #include "facecast/shared/flags.h"
-#include "facecast/shared/log.h"
 #include "facecast/viewer/viewer_settings.h"
 #include "viewer_app.h"
 
@@ -43,7 +42,6 @@ std::vector<std::string> DefaultAvatars() {
 
 int main(int argc, char** argv) {
   fv::ViewerOptions options;
-  std::string log_level = "info";
   facecast::FlagParser flags(
       "facecast-viewer",
       "[--server HOST:PORT --token FILE] [--avatar FILE.glb ...] [--map MAP.json] [--play "
@@ -96,16 +94,8 @@ int main(int argc, char** argv) {
   flags.AddBool("no-loop", &options.no_loop, "hold the last CSV row instead of looping");
   flags.AddBool("hidden", &options.hidden,
                 "do not show the window (still needs a display, e.g. Xvfb)");
-  flags.AddString("log-level", &log_level, "LEVEL",
-                  "debug, info, warning, error or off (default info)");
+  flags.AddLogLevel();
   if (auto exit = flags.Parse(argc, argv)) return *exit;
-  facecast::LogLevel level;
-  if (!facecast::ParseLogLevel(log_level, &level)) {
-    std::fprintf(stderr,
-                 "facecast-viewer: --log-level: expected debug, info, warning, error or off\n");
-    return 2;
-  }
-  facecast::SetLogLevel(level);
   if (options.server.empty() != options.token.empty()) {
     std::fprintf(stderr, "facecast-viewer: --server and --token go together (see --help)\n");
     return 2;

@@ -15,6 +15,8 @@
 
 namespace facecast {
 
+enum class LogLevel : int;  // facecast/shared/log.h
+
 class FlagParser {
  public:
   enum Requirement { kOptional, kRequired };
@@ -34,6 +36,11 @@ class FlagParser {
                  Requirement requirement = kOptional);
   // A switch without a value: `--verbose`.
   void AddBool(std::string name, bool* out, std::string help);
+  // `--log-level LEVEL` (debug, info, warning, error or off), the same for every program. When
+  // given, Parse checks the word, stores it in `*out` (if not null) and applies it with
+  // SetLogLevel once the whole command line parsed; a program that merges a config file over it
+  // (facecast-server) applies the merged level itself afterwards.
+  void AddLogLevel(LogLevel* out = nullptr);
 
   // Parses argv[first..argc). On --help prints the help to stdout and returns 0; on a bad or
   // missing flag prints "PROGRAM: REASON (see --help)" to stderr and returns 2; otherwise nullopt.
@@ -59,6 +66,7 @@ class FlagParser {
   std::string usage_;
   std::string description_;
   std::vector<Flag> flags_;
+  std::optional<LogLevel> log_level_;  // Set by --log-level, applied at the end of Parse.
 };
 
 }  // namespace facecast
