@@ -15,6 +15,7 @@
 #include "facecast/client/client.h"
 #include "facecast/client/connection_watch.h"
 #include "facecast/shared/arkit_curves.h"
+#include "facecast/shared/cli.h"
 #include "facecast/shared/flags.h"
 
 namespace facecast::capture {
@@ -72,13 +73,11 @@ int RunPublish(int argc, char** argv) {
 
   Result<ArkitCurves> curves = LoadArkitCurves(play);
   if (!curves.ok()) {
-    std::fprintf(stderr, "%s: %s\n", argv[0], curves.message().c_str());
-    return 1;
+    return Fail(argv[0], curves.message());
   }
   Result<protocol::ConnectToken> token = protocol::ReadTokenFile(token_path);
   if (!token.ok()) {
-    std::fprintf(stderr, "%s: %s\n", argv[0], token.message().c_str());
-    return 1;
+    return Fail(argv[0], token.message());
   }
   if (token->role != protocol::Role::kPublish) {
     std::fprintf(stderr,
@@ -92,8 +91,7 @@ int RunPublish(int argc, char** argv) {
   options.server_override = server;
   Result<std::unique_ptr<client::Client>> connection = client::Client::Create(options);
   if (!connection.ok()) {
-    std::fprintf(stderr, "%s: %s\n", argv[0], connection.message().c_str());
-    return 1;
+    return Fail(argv[0], connection.message());
   }
   client::Client& session = **connection;
   client::ConnectionWatch watch(server.empty() ? token->server_address : server,

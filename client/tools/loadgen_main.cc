@@ -15,6 +15,7 @@
 
 #include "facecast/client/engine.h"
 #include "facecast/protocol/token.h"
+#include "facecast/shared/cli.h"
 #include "facecast/shared/flags.h"
 #include "facecast/shared/log.h"
 
@@ -271,13 +272,11 @@ int main(int argc, char** argv) {
   SetLogLevel(LogLevel::kWarning);
   Result<protocol::Key> key = protocol::ReadKeyFile(options.key_path);
   if (!key.ok()) {
-    std::fprintf(stderr, "facecast-loadgen: %s\n", key.message().c_str());
-    return 1;
+    return Fail("facecast-loadgen", key.message());
   }
   LoadGenerator load(options);
   if (Status s = load.Open(*key); !s.ok()) {
-    std::fprintf(stderr, "facecast-loadgen: %s\n", s.message().c_str());
-    return 1;
+    return Fail("facecast-loadgen", s.message());
   }
   const int ready = load.ConnectAll();
   if (ready < 0) return 1;

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "facecast/server/server.h"
+#include "facecast/shared/cli.h"
 #include "facecast/shared/flags.h"
 #include "facecast/shared/log.h"
 
@@ -54,8 +55,7 @@ int main(int argc, char** argv) try {
   if (!generate.empty()) {
     Status s = protocol::WriteKeyFile(generate, protocol::RandomKey());
     if (!s.ok()) {
-      std::fprintf(stderr, "facecast-server: %s\n", s.message().c_str());
-      return 1;
+      return Fail("facecast-server", s.message());
     }
     std::fprintf(stderr, "facecast-server: wrote a new key to %s (mode 0600)\n", generate.c_str());
     return 0;
@@ -66,8 +66,7 @@ int main(int argc, char** argv) try {
     config = server::Config();
     Status s = server::LoadConfigFile(config_file, &config);
     if (!s.ok()) {
-      std::fprintf(stderr, "facecast-server: %s\n", s.message().c_str());
-      return 2;
+      return Fail("facecast-server", s.message(), 2);
     }
     if (flags.Given("listen")) config.listen = from_flags.listen;
     if (flags.Given("key")) config.key_file = from_flags.key_file;
@@ -90,17 +89,14 @@ int main(int argc, char** argv) try {
   }
   Result<protocol::Key> key = protocol::ReadKeyFile(config.key_file);
   if (!key.ok()) {
-    std::fprintf(stderr, "facecast-server: %s\n", key.message().c_str());
-    return 1;
+    return Fail("facecast-server", key.message());
   }
   Result<std::unique_ptr<server::Server>> srv = server::Server::Create(config, *key);
   if (!srv.ok()) {
-    std::fprintf(stderr, "facecast-server: %s\n", srv.message().c_str());
-    return 1;
+    return Fail("facecast-server", srv.message());
   }
   (*srv)->Run(/*handle_signals=*/true);
   return 0;
 } catch (const std::exception& e) {
-  std::fprintf(stderr, "facecast-server: %s\n", e.what());
-  return 1;
+  return Fail("facecast-server", e.what());
 }

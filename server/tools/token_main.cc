@@ -7,6 +7,7 @@
 #include <string>
 
 #include "facecast/protocol/token.h"
+#include "facecast/shared/cli.h"
 #include "facecast/shared/flags.h"
 
 using namespace facecast;
@@ -42,8 +43,7 @@ int main(int argc, char** argv) {
   if (!generate.empty()) {
     Status s = protocol::WriteKeyFile(generate, protocol::RandomKey());
     if (!s.ok()) {
-      std::fprintf(stderr, "facecast-token: %s\n", s.message().c_str());
-      return 1;
+      return Fail("facecast-token", s.message());
     }
     std::fprintf(stderr, "facecast-token: wrote a new key to %s (mode 0600)\n", generate.c_str());
     return 0;
@@ -75,19 +75,16 @@ int main(int argc, char** argv) {
   request.timeout_s = static_cast<std::uint32_t>(timeout);
   Result<protocol::Key> key = protocol::ReadKeyFile(key_path);
   if (!key.ok()) {
-    std::fprintf(stderr, "facecast-token: %s\n", key.message().c_str());
-    return 1;
+    return Fail("facecast-token", key.message());
   }
   Result<protocol::ConnectToken> token =
       protocol::IssueToken(request, *key, protocol::UnixNowSeconds());
   if (!token.ok()) {
-    std::fprintf(stderr, "facecast-token: %s\n", token.message().c_str());
-    return 2;
+    return Fail("facecast-token", token.message(), 2);
   }
   Status s = protocol::WriteTokenFile(out, *token);
   if (!s.ok()) {
-    std::fprintf(stderr, "facecast-token: %s\n", s.message().c_str());
-    return 1;
+    return Fail("facecast-token", s.message());
   }
   std::fprintf(stderr,
                "facecast-token: %s: session '%s' participant %u role %s for %s, expires in %lld "

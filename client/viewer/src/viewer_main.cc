@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "facecast/shared/cli.h"
 #include "facecast/shared/flags.h"
 #include "facecast/viewer/viewer_settings.h"
 #include "viewer_app.h"
@@ -103,13 +104,11 @@ int main(int argc, char** argv) {
   Result<fv::ViewerSettings> settings =
       fv::ResolveViewerSettings(options, DefaultAvatars(), AvatarDir().string());
   if (!settings.ok()) {
-    std::fprintf(stderr, "facecast-viewer: %s\n", settings.message().c_str());
-    return 1;
+    return facecast::Fail("facecast-viewer", settings.message());
   }
   Result<std::unique_ptr<fv::ViewerApp>> app = fv::ViewerApp::Create(*settings);
   if (!app.ok()) {
-    std::fprintf(stderr, "facecast-viewer: %s\n", app.message().c_str());
-    return 1;
+    return facecast::Fail("facecast-viewer", app.message());
   }
   // SIGINT and SIGTERM end the loop: the session is left with a Disconnect (the others see
   // "left", not a timeout) and the viewer exits 0.
