@@ -270,10 +270,10 @@ struct SilentPort {
     sockaddr_in addr{};
     addr.sin_family = AF_INET;
     addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    ::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr);
     socklen_t length = sizeof addr;
-    ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &length);
-    port = ntohs(addr.sin_port);
+    if (::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0 &&
+        ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &length) == 0)
+      port = ntohs(addr.sin_port);
   }
   ~SilentPort() { ::close(fd); }
 };
@@ -284,6 +284,7 @@ TEST(ViewerSession, AServerThatIsNotThereIsToldApartFromAnEmptySession) {
   ASSERT_NE(xvfb, nullptr) << why;
   ASSERT_TRUE(protocol::InitCrypto());
   const SilentPort silent;
+  ASSERT_NE(silent.port, 0) << "could not bind a loopback UDP port";
   const std::string address = "127.0.0.1:" + std::to_string(silent.port);
   const protocol::Key key = protocol::RandomKey();
   const auto token_path = testing::WriteTemp("nobody.token", "");
@@ -336,6 +337,7 @@ TEST(ViewerSession, SigtermLeavesTheSessionCleanlyAndExitsZero) {
       "--avatar", plane.string(), "--size",    "320x180", "--msaa",
       "0",        "--fps",        "30"};
   std::vector<char*> argv;
+  argv.reserve(args.size() + 1);
   for (std::string& a : args) argv.push_back(a.data());
   argv.push_back(nullptr);
   posix_spawn_file_actions_t actions;
