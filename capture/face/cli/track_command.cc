@@ -212,22 +212,6 @@ void ReportPoseError(const std::filesystem::path& path, const Eigen::Isometry3f&
                when, path.c_str(), mm, deg);
 }
 
-// The committed regressor: $FACECAST_LIPS, else assets/face/facecast_lips.sdm next to the source
-// tree the executable was built in (BIN/../../assets/face) or under the working directory; "" if
-// none.
-std::string DefaultRegressorPath() {
-  if (const char* env = std::getenv("FACECAST_LIPS"); env != nullptr && *env != '\0') return env;
-  std::error_code ec;
-  const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
-  std::vector<std::filesystem::path> candidates;
-  if (!ec) candidates.push_back(exe.parent_path() / "../../assets/face/facecast_lips.sdm");
-  candidates.push_back("assets/face/facecast_lips.sdm");
-  for (const auto& c : candidates) {
-    if (std::filesystem::exists(c, ec)) return std::filesystem::weakly_canonical(c, ec).string();
-  }
-  return "";
-}
-
 std::vector<std::string> OutputHeader() {
   std::vector<std::string> header = {"t"};
   for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
@@ -406,7 +390,7 @@ int RunTrack(int argc, char** argv) {
       }());
   if (!tracker.ok()) return Fail(argv[0], tracker.message());
   if (!no_landmarks && regressor_path.empty() && !flags.Given("regressor"))
-    regressor_path = DefaultRegressorPath();
+    regressor_path = DefaultLipRegressorPath();
   if (no_landmarks || regressor_path.empty())
     std::fprintf(stderr, "track: no lip regressor: depth terms only\n");
   std::unique_ptr<LipRegressor> regressor;
