@@ -150,6 +150,23 @@ TEST_F(Cli, SimulateTrainCalibrateMapLowersTheError) {
   const double uncalibrated = UpperRmse(P("raw.csv"), P("w1/performance.csv"));
   std::printf("upper RMSE calibrated %.4f, uncalibrated %.4f\n", calibrated, uncalibrated);
   EXPECT_LT(calibrated, 0.5 * uncalibrated);
+  // map reports the same accuracy itself (the recording has x.* ground truth).
+  for (const auto& [run, expected] :
+       {std::pair{&mapped, calibrated}, std::pair{&raw, uncalibrated}}) {
+    double upper = -1, lower = -1, all = -1;
+    const auto at = run->out.find("accuracy against the recording's x.* ground truth");
+    ASSERT_NE(at, std::string::npos) << run->out;
+    ASSERT_EQ(std::sscanf(run->out.c_str() + at,
+                          "accuracy against the recording's x.* ground truth: RMSE upper face %lf, "
+                          "lower face %lf, all %lf",
+                          &upper, &lower, &all),
+              3)
+        << run->out;
+    EXPECT_NEAR(upper, expected, 1e-4);
+    EXPECT_GE(lower, 0.0);
+    EXPECT_LE(std::min(upper, lower), all + 1e-9);
+    EXPECT_LE(all, std::max(upper, lower) + 1e-9);
+  }
   // A restricted form on request, and said so.
   Outcome bias = Capture("calibrate --model " + P("a.model") + " --recording " +
                          P("w1/sequence.csv") + " --out " + P("b.calib") + " --form bias");

@@ -2,6 +2,7 @@
 // (capture/strain/README.md). Each prints progress to stderr, its result summary to stdout, and on
 // failure a one-line reason to stderr with exit code 1 (2 for a bad flag).
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <optional>
@@ -355,6 +356,23 @@ int RunMap(int argc, char** argv) {
     if (auto s = WriteMapped(out, rec->time_s, mapped); !s.ok()) return Fail(argv[0], s.message());
     std::printf("wrote %s: %zu samples%s\n", out.c_str(), mapped.size(),
                 calibration ? "" : " (uncalibrated)");
+    // A recording with ground truth (simulated, or a training session) says how good the mapping
+    // is, so a user sees whether the calibration helped.
+    if (rec->has_face() && !mapped.empty()) {
+      double upper = 0, lower = 0;
+      for (std::size_t r = 0; r < mapped.size(); ++r) {
+        const FaceVector d = mapped[r] - rec->face[r];
+        upper += d.head<kUpperChannelCount>().squaredNorm();
+        lower += d.tail<kChannelCount - kUpperChannelCount>().squaredNorm();
+      }
+      const double n = static_cast<double>(mapped.size());
+      std::printf(
+          "accuracy against the recording's x.* ground truth: RMSE upper face %.4f, lower face "
+          "%.4f, all %.4f over %zu samples\n",
+          std::sqrt(upper / (n * kUpperChannelCount)),
+          std::sqrt(lower / (n * (kChannelCount - kUpperChannelCount))),
+          std::sqrt((upper + lower) / (n * kChannelCount)), mapped.size());
+    }
     return 0;
   }
   ReceiverOptions options;
