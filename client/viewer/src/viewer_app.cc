@@ -90,26 +90,12 @@ void ViewerApp::FollowRoster(std::uint64_t now_us) {
                       settings_.camera_yaw_deg, settings_.camera_pitch_deg);
   }
   const std::size_t count = roster_->entries().size();
-  if (stats_text_.size() < count) {  // Only when someone joins.
-    stats_text_.resize(count);
-    shown_capture_us_.resize(count);
-    shown_flags_.resize(count);
-    shown_confidence_.resize(count);
-    shown_state_.resize(count);
-  }
-  Frame frame;
+  if (shown_frames_.size() < count) shown_frames_.resize(count);  // Only when someone joins.
   for (std::size_t i = 0; i < count; ++i) {
     auto& entry = roster_->entries()[i];
-    client::SampleState state = client::SampleState::kNeutral;
-    if (!session_->Sample(entry.participant_id, now_us, &frame, &state)) {
-      shown_capture_us_[i] = 0;
-      continue;
-    }
-    ParticipantRoster::Apply(frame, &entry);
-    shown_capture_us_[i] = frame.capture_time_us;
-    shown_flags_[i] = frame.flags;
-    shown_confidence_[i] = frame.confidence;
-    shown_state_[i] = state;
+    ShownFrame& shown = shown_frames_[i];
+    shown.have = session_->Sample(entry.participant_id, now_us, &shown.frame, &shown.state);
+    if (shown.have) ParticipantRoster::Apply(shown.frame, &entry);
   }
   if (settings_.options.stats) UpdateStats(now_us);
 }
@@ -123,20 +109,21 @@ void ViewerApp::UpdateStats(std::uint64_t now_us) {
     const auto& entry = roster_->entries()[i];
     ParticipantStatsView view;
     client::MemberStats member;
-    view.have_frame = shown_capture_us_[i] != 0 && session_->Stats(entry.participant_id, &member) &&
-                      member.frames_received > 0;
+    ShownFrame& shown = shown_frames_[i];
+    view.have_frame =
+        shown.have && session_->Stats(entry.participant_id, &member) && member.frames_received > 0;
     if (view.have_frame) {
       view.latency_ms =
-          (static_cast<double>(now_us) - static_cast<double>(shown_capture_us_[i])) / 1000.0;
+          (static_cast<double>(now_us) - static_cast<double>(shown.frame.capture_time_us)) / 1000.0;
       view.buffer_ms = member.buffer_delay_ms;
       view.loss = member.loss;
       view.silent_s = static_cast<double>(now_us - member.last_arrival_us) / 1e6;
-      view.confidence = shown_confidence_[i];
-      view.flags = shown_flags_[i];
-      view.state = shown_state_[i];
+      view.confidence = shown.frame.confidence;
+      view.flags = shown.frame.flags;
+      view.state = shown.state;
     }
-    FormatParticipantStats(view, stats_text_[i].data(), stats_text_[i].size());
-    if (log) FACECAST_LOG_INFO("stats: %s: %s", entry.label.c_str(), stats_text_[i].data());
+    FormatParticipantStats(view, shown.stats_text.data(), shown.stats_text.size());
+    if (log) FACECAST_LOG_INFO("stats: %s: %s", entry.label.c_str(), shown.stats_text.data());
   }
 }
 
@@ -185,9 +172,9 @@ void ViewerApp::RenderFrame(double dt) {
                           (0.5f - clip.y / clip.w * 0.5f) * static_cast<float>(fb_height));
     renderer_->DrawLabel(shown[static_cast<std::size_t>(i)].label, pixel, label_scale,
                          label_colour);
-    if (settings_.options.stats && static_cast<std::size_t>(i) < stats_text_.size()) {
+    if (settings_.options.stats && static_cast<std::size_t>(i) < shown_frames_.size()) {
       // Under the label, smaller: why a face lags, stutters or fades.
-      renderer_->DrawLabel(stats_text_[static_cast<std::size_t>(i)].data(),
+      renderer_->DrawLabel(shown_frames_[static_cast<std::size_t>(i)].stats_text.data(),
                            pixel + glm::vec2(0.0f, 14.0f * label_scale),
                            std::max(1.0f, std::floor(0.75f * label_scale)),
                            glm::vec4(0.8f, 0.85f, 0.7f, 1.0f));

@@ -54,11 +54,14 @@ class ViewerApp {
   float initial_aspect_ = 1.0f;
   double clock_s_ = 0.0;
   ChannelWeights played_{};
-  std::vector<std::array<char, 160>> stats_text_;  // Per roster entry; grows when someone joins.
-  std::vector<std::uint64_t> shown_capture_us_;    // Per roster entry: the shown frame's time.
-  std::vector<std::uint8_t> shown_flags_;
-  std::vector<float> shown_confidence_;
-  std::vector<client::SampleState> shown_state_;
+  // Per roster entry (grows when someone joins): the frame shown now, for --stats.
+  struct ShownFrame {
+    bool have = false;
+    Frame frame;
+    client::SampleState state = client::SampleState::kNeutral;
+    std::array<char, 160> stats_text{};
+  };
+  std::vector<ShownFrame> shown_frames_;
   std::uint64_t next_stats_us_ = 0, next_stats_log_us_ = 0;
 };
 
