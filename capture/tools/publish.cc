@@ -8,6 +8,7 @@
 #include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <optional>
 #include <string>
 #include <thread>
 
@@ -17,6 +18,7 @@
 #include "facecast/shared/arkit_curves.h"
 #include "facecast/shared/cli.h"
 #include "facecast/shared/flags.h"
+#include "publish_session.h"
 
 namespace facecast::capture {
 namespace {
@@ -75,28 +77,12 @@ int RunPublish(int argc, char** argv) {
   if (!curves.ok()) {
     return Fail(argv[0], curves.message());
   }
-  Result<protocol::ConnectToken> token = protocol::ReadTokenFile(token_path);
-  if (!token.ok()) {
-    return Fail(argv[0], token.message());
-  }
-  if (token->role != protocol::Role::kPublish) {
-    std::fprintf(stderr,
-                 "%s: %s: this token is for role subscribe; publish needs a publish token "
-                 "(facecast-token --role publish)\n",
-                 argv[0], token_path.c_str());
-    return 2;
-  }
-  client::EngineOptions options;
-  options.token = *token;
-  options.server_override = server;
-  Result<std::unique_ptr<client::Client>> connection = client::Client::Create(options);
-  if (!connection.ok()) {
-    return Fail(argv[0], connection.message());
-  }
-  client::Client& session = **connection;
-  client::ConnectionWatch watch(server.empty() ? token->server_address : server,
-                                options.handshake_timeout_ms, token->expire_unix_s,
-                                client::Client::NowUs());
+  int exit_code = 0;
+  std::optional<PublishSession> opened =
+      OpenPublishSession(argv[0], "publish", token_path, server, &exit_code);
+  if (!opened) return exit_code;
+  client::Client& session = *opened->client;
+  client::ConnectionWatch& watch = *opened->watch;
   std::signal(SIGINT, RequestStop);
   std::signal(SIGTERM, RequestStop);
   // Says what the watch finds (once each); false when nothing more can be done.

@@ -36,6 +36,11 @@ ConnectionWatch::ConnectionWatch(std::string server, int handshake_timeout_ms,
       expire_unix_s_(expire_unix_s),
       start_us_(start_us) {}
 
+ConnectionWatch::ConnectionWatch(const EngineOptions& options, std::uint64_t start_us)
+    : ConnectionWatch(
+          options.server_override.empty() ? options.token.server_address : options.server_override,
+          options.handshake_timeout_ms, options.token.expire_unix_s, start_us) {}
+
 void ConnectionWatch::Set(std::string problem) {
   problem_ = std::move(problem);
   new_problem_ = true;

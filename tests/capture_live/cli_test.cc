@@ -115,6 +115,14 @@ class RunCli : public ::testing::Test {
     const int status = std::system(full.c_str());
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   }
+  // A subscribe-only member of the session in this process (viewer.token, made by Prepare).
+  Result<std::unique_ptr<client::Client>> JoinAsViewer() const {
+    auto token = protocol::ReadTokenFile(dir_ / "viewer.token");
+    if (!token.ok()) return token.status();
+    client::EngineOptions options;
+    options.token = *token;
+    return client::Client::Create(options);
+  }
   std::string Capture(const std::string& args) {
     return bin_.string() + "/facecast-capture " + args;
   }
@@ -165,11 +173,7 @@ TEST_F(RunCli, LiveSessionMatchesTheTruthAsWellAsOfflineProcessing) {
   if (HasFatalFailure()) return;
   const int strain_port = FreePort(), camera_port = FreePort();
   // A viewer in this process: what the session sees of participant 1.
-  auto token = protocol::ReadTokenFile(dir_ / "viewer.token");
-  ASSERT_TRUE(token.ok()) << token.message();
-  client::EngineOptions options;
-  options.token = *token;
-  auto viewer = client::Client::Create(options);
+  auto viewer = JoinAsViewer();
   ASSERT_TRUE(viewer.ok()) << viewer.message();
 
   const std::string run = Capture(
@@ -256,11 +260,7 @@ TEST_F(RunCli, HeadPoseReachesTheSession) {
   Prepare();
   if (HasFatalFailure()) return;
   const int strain_port = FreePort(), camera_port = FreePort(), pose_port = FreePort();
-  auto token = protocol::ReadTokenFile(dir_ / "viewer.token");
-  ASSERT_TRUE(token.ok()) << token.message();
-  client::EngineOptions options;
-  options.token = *token;
-  auto viewer = client::Client::Create(options);
+  auto viewer = JoinAsViewer();
   ASSERT_TRUE(viewer.ok()) << viewer.message();
   const std::string run = Capture(
       "run --model user.model --face face.model --token p1.token --calibration w1.calib "

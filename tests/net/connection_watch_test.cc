@@ -71,3 +71,29 @@ TEST(ConnectionWatch, ReplacedAndExpiredAreFatalRefusedIsNot) {
 
 }  // namespace
 }  // namespace facecast::client
+
+namespace facecast::client {
+namespace {
+
+TEST(ConnectionWatch, FromEngineOptionsNamesTheServerTheClientReallyUses) {
+  EngineOptions options;
+  options.token.server_address = "10.0.0.5:40000";
+  options.token.expire_unix_s = 86400;
+  options.handshake_timeout_ms = 500;
+  std::string problem;
+  ConnectionWatch from_token(options, 0);
+  from_token.Tick(500'000);
+  ASSERT_TRUE(from_token.TakeNewProblem(&problem));
+  EXPECT_NE(problem.find("no answer from 10.0.0.5:40000 after 0.5 s"), std::string::npos)
+      << problem;
+  options.server_override = "127.0.0.1:9";  // --server wins over the token's address.
+  ConnectionWatch overridden(options, 0);
+  overridden.Tick(500'000);
+  ASSERT_TRUE(overridden.TakeNewProblem(&problem));
+  EXPECT_NE(problem.find("no answer from 127.0.0.1:9 after 0.5 s"), std::string::npos) << problem;
+  overridden.OnEvent(Event{Event::kNeedToken});
+  EXPECT_NE(overridden.problem().find("expired at 1970-01-02 00:00:00 UTC"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace facecast::client

@@ -117,12 +117,19 @@ struct LocalServer {
   }
 };
 
-TEST(ViewerSession, ShowsOneAvatarPerPublisherFollowsFramesAndDropsWhoLeaves) {
-  std::string why;
-  std::unique_ptr<testing::Xvfb> xvfb = testing::Xvfb::Start(&why);
-  ASSERT_NE(xvfb, nullptr) << why;
-  ASSERT_TRUE(protocol::InitCrypto());
+// Every test here runs the viewer under its own Xvfb, with libsodium ready for tokens.
+class ViewerSession : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    std::string why;
+    xvfb_ = testing::Xvfb::Start(&why);
+    ASSERT_NE(xvfb_, nullptr) << why;
+    ASSERT_TRUE(protocol::InitCrypto());
+  }
+  std::unique_ptr<testing::Xvfb> xvfb_;
+};
 
+TEST_F(ViewerSession, ShowsOneAvatarPerPublisherFollowsFramesAndDropsWhoLeaves) {
   LocalServer local;
   ASSERT_TRUE(local.Start()) << local.error;
   const protocol::Key& key = local.key;
@@ -278,11 +285,7 @@ struct SilentPort {
   ~SilentPort() { ::close(fd); }
 };
 
-TEST(ViewerSession, AServerThatIsNotThereIsToldApartFromAnEmptySession) {
-  std::string why;
-  std::unique_ptr<testing::Xvfb> xvfb = testing::Xvfb::Start(&why);
-  ASSERT_NE(xvfb, nullptr) << why;
-  ASSERT_TRUE(protocol::InitCrypto());
+TEST_F(ViewerSession, AServerThatIsNotThereIsToldApartFromAnEmptySession) {
   const SilentPort silent;
   ASSERT_NE(silent.port, 0) << "could not bind a loopback UDP port";
   const std::string address = "127.0.0.1:" + std::to_string(silent.port);
@@ -310,11 +313,7 @@ TEST(ViewerSession, AServerThatIsNotThereIsToldApartFromAnEmptySession) {
   EXPECT_NE(output.find("made with the server's key"), std::string::npos) << output;
 }
 
-TEST(ViewerSession, SigtermLeavesTheSessionCleanlyAndExitsZero) {
-  std::string why;
-  std::unique_ptr<testing::Xvfb> xvfb = testing::Xvfb::Start(&why);
-  ASSERT_NE(xvfb, nullptr) << why;
-  ASSERT_TRUE(protocol::InitCrypto());
+TEST_F(ViewerSession, SigtermLeavesTheSessionCleanlyAndExitsZero) {
   LocalServer local;
   ASSERT_TRUE(local.Start()) << local.error;
   const protocol::Key& key = local.key;

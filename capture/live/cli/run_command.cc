@@ -4,6 +4,7 @@
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
+#include <optional>
 #include <string>
 #include <thread>
 
@@ -13,6 +14,7 @@
 #include "facecast/client/connection_watch.h"
 #include "facecast/shared/cli.h"
 #include "facecast/shared/flags.h"
+#include "publish_session.h"
 
 namespace facecast::capture {
 namespace {
@@ -170,24 +172,12 @@ int RunRun(int argc, char** argv) {
     if (!pose.ok()) return Fail(argv[0], pose.message());
     in.pose = std::move(*pose);
   }
-  auto token = protocol::ReadTokenFile(token_path);
-  if (!token.ok()) return Fail(argv[0], token.message());
-  if (token->role != protocol::Role::kPublish) {
-    std::fprintf(stderr,
-                 "%s: %s: this token is for role subscribe; run needs a publish token "
-                 "(facecast-token --role publish)\n",
-                 argv[0], token_path.c_str());
-    return 2;
-  }
-  client::EngineOptions client_options;
-  client_options.token = *token;
-  client_options.server_override = server;
-  auto connection = client::Client::Create(client_options);
-  if (!connection.ok()) return Fail(argv[0], connection.message());
-  client::Client& session = **connection;
-  client::ConnectionWatch watch(server.empty() ? token->server_address : server,
-                                client_options.handshake_timeout_ms, token->expire_unix_s,
-                                client::Client::NowUs());
+  int exit_code = 0;
+  std::optional<PublishSession> opened =
+      OpenPublishSession(argv[0], "run", token_path, server, &exit_code);
+  if (!opened) return exit_code;
+  client::Client& session = *opened->client;
+  client::ConnectionWatch& watch = *opened->watch;
   ClientPublisher publisher(session);
   in.publisher = &publisher;
 

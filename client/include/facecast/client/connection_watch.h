@@ -24,6 +24,9 @@ class ConnectionWatch {
   // `server`: HOST:PORT as the user gave it; `expire_unix_s`: the token's expiry.
   ConnectionWatch(std::string server, int handshake_timeout_ms, std::uint64_t expire_unix_s,
                   std::uint64_t start_us);
+  // For a client made from `options`: its server (the override, else the token's), handshake
+  // timeout and token expiry.
+  ConnectionWatch(const EngineOptions& options, std::uint64_t start_us);
 
   void OnEvent(const Event& event);
   void Tick(std::uint64_t now_us);
