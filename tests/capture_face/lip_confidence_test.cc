@@ -9,6 +9,7 @@
 #include <filesystem>
 
 #include "counting_allocator.h"
+#include "face_test_util.h"
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/synthetic_camera.h"
@@ -16,11 +17,6 @@
 
 namespace facecast::capture::face {
 namespace {
-
-const FaceModel& Generic() {
-  static const FaceModel model = GenerateFaceModel();
-  return model;
-}
 
 struct Figures {
   double error_px = 0.0, confidence = 0.0, found = 0.0;

@@ -7,22 +7,12 @@
 #include <cmath>
 #include <cstdio>
 
+#include "face_test_util.h"
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/synthetic_camera.h"
 
 namespace facecast::capture::face {
 namespace {
-
-const FaceModel& Generic() {
-  static const FaceModel model = GenerateFaceModel();
-  return model;
-}
-
-SyntheticCameraOptions Clean() {
-  SyntheticCameraOptions o;
-  o.depth_noise_mm = o.grazing_cos = o.dropout = o.light_variation = o.image_noise = 0.0;
-  return o;
-}
 
 // A face the identity model cannot represent (avatar 7 plus a 3 mm bump on the chin and a
 // 2 mm dent in one cheek, both outside the identity span): the refinement brings b0 to the depth

@@ -10,15 +10,11 @@
 #include <filesystem>
 #include <string>
 
+#include "face_test_util.h"
 #include "facecast/capture/face/face_generator.h"
 
 namespace facecast::capture::face {
 namespace {
-
-const FaceModel& Generic() {
-  static const FaceModel model = GenerateFaceModel();
-  return model;
-}
 
 TEST(RigComparison, OurOwnAvatarAgreesAndADoubledRigIsTwiceAsLarge) {
   // Avatar 7 with the generic expressions transferred onto it: what personalisation rebuilds.

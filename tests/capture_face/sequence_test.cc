@@ -9,6 +9,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <string>
 
+#include "face_test_util.h"
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/synthetic_camera.h"
 #include "facecast/shared/files.h"
@@ -26,12 +27,6 @@ std::filesystem::path TempDir(const std::string& name) {
 const FaceModel& Avatar() {
   static const FaceModel model = MakeAvatar(GenerateFaceModel(), 5);
   return model;
-}
-
-SyntheticCameraOptions Clean() {
-  SyntheticCameraOptions o;
-  o.depth_noise_mm = o.grazing_cos = o.dropout = o.light_variation = o.image_noise = 0.0;
-  return o;
 }
 
 TEST(Sequence, WritesAndReadsBackEveryFrame) {

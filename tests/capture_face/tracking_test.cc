@@ -9,6 +9,7 @@
 #include <random>
 
 #include "counting_allocator.h"
+#include "face_test_util.h"
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/personalize.h"
@@ -18,17 +19,6 @@
 
 namespace facecast::capture::face {
 namespace {
-
-const FaceModel& Generic() {
-  static const FaceModel model = GenerateFaceModel();
-  return model;
-}
-
-SyntheticCameraOptions Clean() {
-  SyntheticCameraOptions o;
-  o.depth_noise_mm = o.grazing_cos = o.dropout = o.light_variation = o.image_noise = 0.0;
-  return o;
-}
 
 TEST(Icp, RecoversAKnownRigidTransform) {
   std::vector<Eigen::Vector3d> points, normals, source;

@@ -12,6 +12,7 @@
 #include <iostream>
 
 #include "counting_allocator.h"
+#include "face_test_util.h"
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/gltf_avatar.h"
 #include "facecast/capture/face/head_frame.h"
@@ -29,11 +30,6 @@ namespace fs = std::filesystem;
 fs::path AssetsRef() {
   const char* ref = std::getenv("FACECAST_ASSETS_REF");
   return ref ? fs::path(ref) : fs::path();
-}
-
-const FaceModel& Generic() {
-  static const FaceModel model = GenerateFaceModel();
-  return model;
 }
 
 float AngleDeg(const Eigen::Matrix3f& a, const Eigen::Matrix3f& b) {
@@ -74,12 +70,6 @@ TEST(HeadFrame, FollowsTheHeadWhereverTheFilePutsIt) {
   const Eigen::Isometry3f got = NominalCameraFromModel(moved);
   EXPECT_LT((got.translation() - expected.translation()).norm(), 1e-4f);
   EXPECT_LT(AngleDeg(got.linear(), expected.linear()), 0.5f);
-}
-
-SyntheticCameraOptions Clean() {
-  SyntheticCameraOptions o;
-  o.depth_noise_mm = o.grazing_cos = o.dropout = o.light_variation = o.image_noise = 0.0;
-  return o;
 }
 
 TEST(SyntheticCamera, TheHeadsetHidesTheFaceAboveItsRimAndNothingBelow) {
