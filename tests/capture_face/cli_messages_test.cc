@@ -10,28 +10,16 @@
 #include <opencv2/imgcodecs.hpp>
 #include <string>
 
+#include "capture_cli.h"
 #include "facecast/shared/files.h"
 
 namespace {
 
 namespace fs = std::filesystem;
+using facecast::capture::face::CliRun;
+using facecast::capture::face::RunCapture;
 
-struct CliRun {
-  int code = -1;
-  std::string err;
-  std::string out;
-};
-
-CliRun Capture(const fs::path& dir, const std::string& args) {
-  const std::string cmd = std::string(std::getenv("FACECAST_BIN_DIR")) + "/facecast-capture " +
-                          args + " >" + (dir / "out").string() + " 2>" + (dir / "err").string();
-  CliRun r;
-  const int status = std::system(cmd.c_str());
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = facecast::ReadFile(dir / "out").ok() ? *facecast::ReadFile(dir / "out") : "";
-  r.err = facecast::ReadFile(dir / "err").ok() ? *facecast::ReadFile(dir / "err") : "";
-  return r;
-}
+CliRun Capture(const fs::path& dir, const std::string& args) { return RunCapture(dir, args); }
 
 int Count(const std::string& text, const std::string& what) {
   int n = 0;

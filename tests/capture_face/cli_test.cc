@@ -7,31 +7,20 @@
 #include <filesystem>
 #include <string>
 
+#include "capture_cli.h"
 #include "facecast/shared/csv.h"
 #include "facecast/shared/files.h"
 
 namespace {
 
 namespace fs = std::filesystem;
-
-struct CliRun {
-  int code = -1;
-  std::string err;
-  std::string out;
-};
+using facecast::capture::face::CliRun;
+using facecast::capture::face::RunCapture;
 
 CliRun Capture(const std::string& args) {
-  const char* bin = std::getenv("FACECAST_BIN_DIR");
   const fs::path dir = fs::temp_directory_path() / ("facecast_cli_" + std::to_string(::getpid()));
   fs::create_directories(dir);
-  const std::string cmd = std::string(bin ? bin : ".") + "/facecast-capture " + args + " >" +
-                          (dir / "out").string() + " 2>" + (dir / "err").string();
-  CliRun r;
-  const int status = std::system(cmd.c_str());
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = facecast::ReadFile(dir / "out").ok() ? *facecast::ReadFile(dir / "out") : "";
-  r.err = facecast::ReadFile(dir / "err").ok() ? *facecast::ReadFile(dir / "err") : "";
-  return r;
+  return RunCapture(dir, args);
 }
 
 class CaptureFaceCli : public ::testing::Test {

@@ -8,17 +8,14 @@
 #include <filesystem>
 #include <string>
 
+#include "capture_cli.h"
 #include "facecast/shared/files.h"
 
 namespace {
 
 namespace fs = std::filesystem;
-
-struct CliRun {
-  int code = -1;
-  std::string err;
-  std::string out;
-};
+using facecast::capture::face::CliRun;
+using facecast::capture::face::RunCapture;
 
 class FaceModelCli : public ::testing::Test {
  protected:
@@ -26,7 +23,6 @@ class FaceModelCli : public ::testing::Test {
     const char* bin = std::getenv("FACECAST_BIN_DIR");
     if (bin == nullptr || !fs::exists(fs::path(bin) / "facecast-capture"))
       GTEST_SKIP() << "facecast-capture not built (FACECAST_BIN_DIR)";
-    exe_ = (fs::path(bin) / "facecast-capture").string();
     dir_ = fs::temp_directory_path() / ("facecast_face_model_cli_" + std::to_string(::getpid()));
     fs::remove_all(dir_);
     fs::create_directories(dir_);
@@ -34,17 +30,7 @@ class FaceModelCli : public ::testing::Test {
   void TearDown() override {
     if (!dir_.empty()) fs::remove_all(dir_);
   }
-  CliRun Run(const std::string& args) {
-    const std::string cmd =
-        exe_ + " " + args + " >" + (dir_ / "out").string() + " 2>" + (dir_ / "err").string();
-    CliRun r;
-    const int status = std::system(cmd.c_str());
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    r.out = facecast::ReadFile(dir_ / "out").ok() ? *facecast::ReadFile(dir_ / "out") : "";
-    r.err = facecast::ReadFile(dir_ / "err").ok() ? *facecast::ReadFile(dir_ / "err") : "";
-    return r;
-  }
-  std::string exe_;
+  CliRun Run(const std::string& args) { return RunCapture(dir_, args); }
   fs::path dir_;
 };
 
