@@ -78,3 +78,10 @@ endforeach()
 add_test(NAME docs_fences
   COMMAND /usr/bin/python3 ${doc_runner} lint --source ${PROJECT_SOURCE_DIR} --expect ${doc_expect})
 set_tests_properties(docs_fences PROPERTIES LABELS "unit;doc" TIMEOUT 30)
+
+# The runner itself, against READMEs made to fail (a failing command in an && chain, console output
+# that differs, a write into the source tree, an unlabelled fence, a skip without a reason, ...).
+add_test(NAME docs_runner COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/readme_examples_test.py
+                                  ${CMAKE_BINARY_DIR})
+set_tests_properties(docs_runner PROPERTIES LABELS "unit;doc" TIMEOUT 60
+  ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")

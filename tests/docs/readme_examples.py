@@ -43,6 +43,7 @@ stack) or, for `check`, right after its closing fence:
 import argparse
 import os
 import re
+import select
 import shutil
 import signal
 import socket
@@ -58,6 +59,7 @@ RUN_LANGUAGES = {"sh", "console"}
 MARKER = re.compile(r"^<!-- doc-test: (.*?)(-->)?$")
 DIRECTIVES = ("skip", "slow", "run-for", "setup", "check", "prelude", "epilogue", "link")
 SKIP_RC = 77
+MARK = "@@doc-test-mark-" + os.urandom(6).hex()  # The script's marks in the output stream.
 
 
 class Block:
@@ -483,11 +485,10 @@ def script_for(blocks, substitute, bin_dir):
         lines.append(text)
         where[len(lines)] = readme_line
 
-    emit("exec 3>&$__FC_STATUS_FD", None)
     emit("set -e -o pipefail", None)
-    emit("__fc_line=0", None)
     # A failing command: say where, exit with its status (bash's ERR trap sees $LINENO).
-    emit("trap '__fc_rc=$?; echo \"@@fail $LINENO $__fc_rc\" >&3; exit $__fc_rc' ERR", None)
+    emit(f"trap '__fc_rc=$?; printf \"\\n{MARK} fail %s %s\\n\" $LINENO $__fc_rc; exit $__fc_rc' ERR",
+         None)
     # For setup markers: a virtual X display (Xvfb) for the viewer, as xvfb-run would give it.
     emit("start_virtual_display() { exec 5< <(Xvfb -displayfd 1 -nolisten tcp 2>/dev/null); "
          "local d; read -r -t 10 -u 5 d; export DISPLAY=:$d; }", None)
@@ -516,11 +517,11 @@ def script_for(blocks, substitute, bin_dir):
     for index, b in enumerate(blocks):
         if b.skip:
             continue
-        emit(f"echo '@@block {index}' >&3", None)
+        emit(f"printf '\\n{MARK} block {index}\\n'", None)
         emit_commands([(n, substitute(t)) for n, t in b.setup], None)
         emit_commands(commands_of(b, substitute), b.run_for)
         emit_commands([(n, substitute(t)) for n, t in b.check], None)
-        emit(f"echo '@@done {index}' >&3", None)
+        emit(f"printf '\\n{MARK} done {index}\\n'", None)
     return "\n".join(lines) + "\n", where
 
 
@@ -582,69 +583,43 @@ def run(args):
         script, where = script_for(blocks, substitute, bin_dir)
         with open(os.path.join(work, "readme.sh"), "w") as f:
             f.write(script)
-        status_r, status_w = os.pipe()
         env = dict(os.environ)
         env.update(PATH=bin_dir + os.pathsep + env.get("PATH", "/usr/bin:/bin"),
                    HOME=os.path.join(work, "home"), TMPDIR=os.path.join(work, "tmp"),
-                   FACECAST_DOC_TEST="1", __FC_STATUS_FD=str(status_w))
-        env.pop("DISPLAY", None) if args.no_display else None
+                   FACECAST_DOC_TEST="1")
         before = source_snapshot(source)
         started = time.monotonic()
         proc = subprocess.Popen(["bash", os.path.join(work, "readme.sh")], cwd=clone, env=env,
                                 stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                stderr=subprocess.STDOUT, pass_fds=(status_w,),
-                                start_new_session=True)
-        os.close(status_w)
+                                stderr=subprocess.STDOUT, start_new_session=True)
+        # One stream for the commands' output and the script's marks, so their order is the
+        # order things happened in.
         output = bytearray()
-        import selectors
-        sel = selectors.DefaultSelector()
-        sel.register(proc.stdout, selectors.EVENT_READ)
-        sel.register(status_r, selectors.EVENT_READ)
-        events = []
-        status_buffer = b""
-        marks = []  # (output offset, event)
+        marks = []  # (offset where the mark starts, offset after it, event, arrival time)
+        mark = re.compile(rb"\n" + re.escape(MARK.encode()) + rb" ([^\n]*)\n")
+        scanned = 0
         timed_out = False
-        open_fds = 2
-        while open_fds:
+        os.set_blocking(proc.stdout.fileno(), False)
+        shell_done_at = None
+        while True:
             remaining = args.timeout - (time.monotonic() - started)
             if remaining <= 0:
                 timed_out = True
                 break
-            for key, _ in sel.select(timeout=min(remaining, 1.0)):
-                fd = key.fileobj if isinstance(key.fileobj, int) else key.fileobj.fileno()
-                data = os.read(fd, 65536)
-                if not data:
-                    sel.unregister(key.fileobj)
-                    open_fds -= 1
-                    continue
-                if fd == status_r:
-                    status_buffer += data
-                    while b"\n" in status_buffer:
-                        event, status_buffer = status_buffer.split(b"\n", 1)
-                        marks.append((len(output), event.decode(), time.monotonic()))
-                else:
-                    output += data
+            ready, _, _ = select.select([proc.stdout], [], [], min(remaining, 0.2))
+            data = os.read(proc.stdout.fileno(), 65536) if ready else b""
+            if ready and not data:
+                break  # Everyone closed the pipe.
+            output += data
+            now = time.monotonic()
+            for m in mark.finditer(bytes(output), max(0, scanned - 1)):
+                marks.append((m.start(), m.end(), m.group(1).decode(), now))
+                scanned = m.end()
             if proc.poll() is not None:
-                # The shell is done; what it left in the background may hold the pipes open.
-                drain_until = time.monotonic() + 0.3
-                while time.monotonic() < drain_until and open_fds:
-                    ready = sel.select(timeout=0.1)
-                    if not ready:
-                        break
-                    for key, _ in ready:
-                        fd = key.fileobj if isinstance(key.fileobj, int) else key.fileobj.fileno()
-                        data = os.read(fd, 65536)
-                        if not data:
-                            sel.unregister(key.fileobj)
-                            open_fds -= 1
-                        elif fd == status_r:
-                            status_buffer += data
-                        else:
-                            output += data
-                while b"\n" in status_buffer:
-                    event, status_buffer = status_buffer.split(b"\n", 1)
-                    marks.append((len(output), event.decode(), time.monotonic()))
-                break
+                # The shell is done; what it left in the background may hold the pipe open.
+                shell_done_at = shell_done_at or now
+                if now - shell_done_at > 0.3:
+                    break
         # The shell and everything it started in the background (servers, Redis).
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
             try:
@@ -661,11 +636,9 @@ def run(args):
         except ProcessLookupError:
             pass
         rc = proc.wait()
-        text = output.decode(errors="replace")
-        os.close(status_r)
         after = source_snapshot(source)
-        return report(path, blocks, marks, text, rc, timed_out, where, before, after, args,
-                      started)
+        return report(path, blocks, marks, bytes(output), rc, timed_out, where, before, after,
+                      args, started)
     finally:
         if args.keep:
             print(f"kept {work}")
@@ -673,24 +646,29 @@ def run(args):
             shutil.rmtree(work, ignore_errors=True)
 
 
-def report(path, blocks, marks, text, rc, timed_out, where, before, after, args, started):
+def report(path, blocks, marks, raw, rc, timed_out, where, before, after, args, started):
     ok = True
     ran = done = 0
     segments = {}  # block index -> (output text, seconds)
     current, offset, since = None, 0, started
     failure = None
-    for position, event, t in marks:
+
+    def between(a, b):
+        return raw[a:b].decode(errors="replace") + ("\n" if b is not None else "")
+
+    for position, after_mark, event, t in marks:
         kind, _, rest = event.partition(" ")
-        if kind == "@@block":
-            current, offset, since = int(rest), position, t
-        elif kind == "@@done":
-            segments[current] = (text[offset:position], t - since)
+        if kind == "block":
+            current, offset, since = int(rest), after_mark, t
+        elif kind == "done":
+            segments[current] = (between(offset, position), t - since)
             current = None
-        elif kind == "@@fail":
+        elif kind == "fail":
             line, _, status = rest.partition(" ")
-            failure = (current, int(line), int(status), text[offset:position])
+            failure = (current, int(line), int(status), between(offset, position))
+    text = raw.decode(errors="replace")
     if current is not None and failure is None:
-        failure = (current, None, rc, text[offset:])
+        failure = (current, None, rc, between(offset, None))
     for index, b in enumerate(blocks):
         if b.skip:
             print(f"{b.where()} {b.language}: SKIPPED: {b.skip}")
@@ -759,7 +737,6 @@ def main():
     r.add_argument("--slow", action="store_true", help="also the blocks marked slow")
     r.add_argument("--verbose", action="store_true", help="show every block's output")
     r.add_argument("--keep", action="store_true", help="keep the temporary folder")
-    r.add_argument("--no-display", action="store_true")
     l = sub.add_parser("lint", help="every fence labelled, every marker well-formed")
     l.add_argument("--source", required=True)
     l.add_argument("--expect", nargs="*")
