@@ -16,8 +16,10 @@
 
   readme_examples.py lint --source DIR [--expect README ...]
       Every fence in every Markdown file has a language from KNOWN_LANGUAGES, there is no indented
-      (unlabelled) code block, every doc-test marker is well-formed, and the READMEs with sh/console
-      blocks are exactly those ctest runs (--expect, from tests/docs/CMakeLists.txt).
+      (unlabelled) code block, every doc-test marker is well-formed, python blocks compile and json
+      blocks parse, README.md's Quick start test line is what .ci/run runs, and the READMEs with
+      sh/console blocks are exactly those ctest runs (--expect, from tests/docs/CMakeLists.txt).
+      Prints the counts: blocks run by default, slow, skipped (each with its reason), cpp snippets.
 
   readme_examples.py cpp --source DIR --out DIR
       Writes each ```cpp block of every README as OUT/readme_<folder>_cpp<N>.cc (with its
@@ -41,6 +43,7 @@ stack) or, for `check`, right after its closing fence:
 """
 
 import argparse
+import json
 import os
 import re
 import select
@@ -213,6 +216,7 @@ def lint(args):
     problems = []
     runnable = set()
     counts = {}
+    all_blocks = []
     for path in markdown_files(args.source):
         with open(os.path.join(args.source, path), encoding="utf-8") as f:
             text = f.read()
@@ -224,8 +228,10 @@ def lint(args):
         for line in indented:
             problems.append(f"{path}:{line}: an indented code block: make it a fence with a "
                             f"language ({', '.join(sorted(KNOWN_LANGUAGES))})")
+        all_blocks += blocks
         for b in blocks:
             counts[b.language] = counts.get(b.language, 0) + 1
+            problems += content_problems(b)
             if not b.language:
                 problems.append(f"{b.where()}: a fence without a language: say what it is "
                                 "(sh: commands to type; console: `$ ` commands and their output; "
@@ -243,6 +249,18 @@ def lint(args):
             if (b.prelude or b.epilogue or b.link) and b.language != "cpp":
                 problems.append(f"{b.where()}: cpp markers on a '{b.language}' block")
     problems += quick_start_is_ci(args.source)
+    summary = []
+    runs = [b for b in all_blocks if b.language in RUN_LANGUAGES]
+    default = [b for b in runs if not b.skip and not b.slow]
+    slow = [b for b in runs if b.slow and not b.skip]
+    skipped = [b for b in runs if b.skip]
+    summary.append(f"sh/console blocks: {len(runs)}: {len(default)} run in the default doc_ tests, "
+                   f"{len(slow)} only in the slow ones, {len(skipped)} skipped")
+    summary += [f"  slow     {b.where()}: {b.slow}" for b in slow]
+    summary += [f"  skipped  {b.where()}: {b.skip}" for b in skipped]
+    cpps = [b for b in all_blocks if b.language == "cpp"]
+    summary.append(f"cpp snippets compiled and linked: {len(cpps)} "
+                   f"({', '.join(b.where() for b in cpps) or 'none'})")
     if args.expect is not None:
         expected = set(args.expect)
         for path in sorted(runnable - expected):
@@ -252,6 +270,7 @@ def lint(args):
             problems.append(f"{path}: has a doc test but no sh/console block")
     print("fences by language: " + ", ".join(f"{k or '(none)'} {v}"
                                              for k, v in sorted(counts.items())))
+    print("\n".join(summary))
     for p in problems:
         print(p)
     if problems:
@@ -259,6 +278,22 @@ def lint(args):
         return 1
     print(f"every fence is labelled; {len(runnable)} READMEs have blocks that run")
     return 0
+
+
+def content_problems(block):
+    """A block that says it is Python or JSON must be that (compiled, parsed; not run)."""
+    text = "\n".join(block.lines) + "\n"
+    if block.language == "python":
+        try:
+            compile(text, block.where(), "exec")
+        except SyntaxError as e:
+            return [f"{block.path}:{block.line + (e.lineno or 1)}: not Python: {e.msg}"]
+    if block.language == "json":
+        try:
+            json.loads(text)
+        except ValueError as e:
+            return [f"{block.path}:{block.line + getattr(e, 'lineno', 1)}: not JSON: {e}"]
+    return []
 
 
 def quick_start_is_ci(source):

@@ -175,6 +175,43 @@ class Run(unittest.TestCase):
         self.assertIn("README.md:1: FAILED: timed out after 2 s", p.stdout)
 
 
+class Cpp(unittest.TestCase):
+    def test_a_fragment_compiles_inside_its_prelude_and_epilogue_and_errors_name_the_readme(self):
+        f = Fixture(QUICK_START + textwrap.dedent("""
+        <!-- doc-test: prelude
+        #include <vector>
+        int main() {
+        -->
+        <!-- doc-test: epilogue: return static_cast<int>(v.size()) - 2; } -->
+        <!-- doc-test: link facecast::shared -->
+        ```cpp
+        std::vector<int> v = {1, 2};
+        ```
+
+        ```cpp
+        int main() { return undeclared; }
+        ```
+        """))
+        out = os.path.join(f.source, "out")
+        p = subprocess.run([sys.executable, RUNNER, "cpp", "--source", f.source, "--out", out],
+                           capture_output=True, text=True, timeout=60)
+        self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
+        with open(os.path.join(out, "snippets.cmake")) as listing:
+            cmake = listing.read()
+        self.assertIn('"readme_top_cpp1"', cmake)
+        self.assertIn("set(readme_snippet_readme_top_cpp1_libs facecast::shared)", cmake)
+        self.assertIn("set(readme_snippet_readme_top_cpp2_libs facecast::client)", cmake)
+        good = subprocess.run(["c++", "-std=c++20", "-fsyntax-only",
+                               os.path.join(out, "readme_top_cpp1.cc")],
+                              capture_output=True, text=True)
+        self.assertEqual(good.returncode, 0, good.stderr)
+        bad = subprocess.run(["c++", "-std=c++20", "-fsyntax-only",
+                              os.path.join(out, "readme_top_cpp2.cc")],
+                             capture_output=True, text=True)
+        self.assertNotEqual(bad.returncode, 0)
+        self.assertIn("README.md:17", bad.stderr)  # the README's line, not the generated file's
+
+
 class Lint(unittest.TestCase):
     def test_a_labelled_tree_passes(self):
         f = Fixture(QUICK_START + "\n```text\nout\n```\n")
@@ -200,6 +237,15 @@ class Lint(unittest.TestCase):
         rc, out = f.lint("--expect", "README.md")
         self.assertEqual(rc, 1, out)
         self.assertIn("a doc-test marker must be right before a fence", out)
+
+    def test_python_that_does_not_compile_and_json_that_does_not_parse_fail(self):
+        f = Fixture(QUICK_START + "\n```python\nprint('ok')\n```\n\n```python\nif x\n```\n\n"
+                    "```json\n{\"a\": [1, 2]}\n```\n\n```json\n{\"a\": 1,}\n```\n")
+        rc, out = f.lint("--expect", "README.md")
+        self.assertEqual(rc, 1, out)
+        self.assertIn("README.md:11: not Python", out)
+        self.assertIn("README.md:19: not JSON", out)
+        self.assertIn("2 problem(s)", out)
 
     def test_a_readme_without_its_test_and_a_changed_ci_fail(self):
         f = Fixture(QUICK_START)
