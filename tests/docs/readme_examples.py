@@ -527,6 +527,10 @@ def script_for(blocks, substitute, bin_dir):
     # For setup markers: a virtual X display (Xvfb) for the viewer, as xvfb-run would give it.
     emit("start_virtual_display() { exec 5< <(Xvfb -displayfd 1 -nolisten tcp 2>/dev/null); "
          "local d; read -r -t 10 -u 5 d; export DISPLAY=:$d; }", None)
+    # Waits (at most 10 s) until each port is bound on this machine (UDP or TCP, as /proc shows).
+    emit("__fc_wait_ports() { local p i; for p in \"$@\"; do for i in $(seq 100); do"
+         " grep -qi \"^ *[0-9]*: [0-9A-F]*:$(printf %04X \"$p\") \" /proc/net/tcp /proc/net/udp"
+         " /proc/net/tcp6 /proc/net/udp6 2>/dev/null && break; sleep 0.1; done; done; }", None)
     emit("__fc_run_for() { local s=$1; shift; local rc=0; timeout -s INT -k 5 \"$s\" \"$@\" || rc=$?;"
          " if [ $rc -eq 124 ]; then echo \"(still running after ${s} s: stopped, as intended)\";"
          " return 0; fi; return $rc; }", None)
@@ -546,8 +550,9 @@ def script_for(blocks, substitute, bin_dir):
                 emit(piece, number)
                 if background:
                     # A server started in the background: the next line, typed by a person, comes
-                    # a moment later, when it listens.
-                    emit("sleep 0.5", number)
+                    # once it listens (its ports are bound) and a moment later.
+                    ports = re.findall(r"--(?:listen|metrics|port)[ =](?:[\w.]+:)?(\d+)", code)
+                    emit(f"__fc_wait_ports {' '.join(ports)}; sleep 0.3", number)
 
     for index, b in enumerate(blocks):
         if b.skip:
