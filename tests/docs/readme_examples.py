@@ -585,7 +585,7 @@ def lay_out_clone(work, source, build, assets_ref):
     clone = os.path.join(work, "clone")
     os.makedirs(clone)
     for name in os.listdir(source):
-        if name.startswith(".") or name.startswith("build"):
+        if name == ".git" or name.startswith("build"):
             continue
         os.symlink(os.path.join(source, name), os.path.join(clone, name))
     os.symlink(build, os.path.join(clone, "build"))
