@@ -69,6 +69,7 @@ class Block:
     def __init__(self, path, line, language):
         self.path = path          # README path relative to the source tree
         self.line = line          # 1-based line of the opening fence
+        self.end = None           # and of the closing one
         self.language = language
         self.lines = []           # the block's text, one entry per line
         self.skip = None          # reason
@@ -512,7 +513,7 @@ def matches(expected, actual):
     return re.search(pattern, actual) is not None
 
 
-def script_for(blocks, substitute, bin_dir):
+def script_for(blocks, substitute):
     """The bash script for the README's runnable blocks and a map from its lines to README lines."""
     lines, where = [], {}
 
@@ -620,7 +621,7 @@ def run(args):
     try:
         clone = lay_out_clone(work, source, build, args.assets_ref)
         substitute = Substitution(work)
-        script, where = script_for(blocks, substitute, bin_dir)
+        script, where = script_for(blocks, substitute)
         with open(os.path.join(work, "readme.sh"), "w") as f:
             f.write(script)
         env = dict(os.environ)
@@ -688,7 +689,7 @@ def run(args):
 
 def report(path, blocks, marks, raw, rc, timed_out, where, before, after, args, started):
     ok = True
-    ran = done = 0
+    done = 0
     segments = {}  # block index -> (output text, seconds)
     current, offset, since = None, 0, started
     failure = None
@@ -713,7 +714,6 @@ def report(path, blocks, marks, raw, rc, timed_out, where, before, after, args, 
         if b.skip:
             print(f"{b.where()} {b.language}: SKIPPED: {b.skip}")
             continue
-        ran += 1
         if index in segments:
             out, seconds = segments[index]
             missing = []
