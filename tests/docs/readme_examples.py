@@ -567,11 +567,13 @@ def script_for(blocks, substitute):
 
 
 def source_snapshot(source):
+    """Every file of the source tree but the build trees (and Python's caches, which a parallel
+    test importing from the tree may write) with its time and size."""
     state = {}
     for root, dirs, files in os.walk(source):
         rel = os.path.relpath(root, source)
-        dirs[:] = [d for d in dirs
-                   if not d.startswith(".") and not (rel == "." and d.startswith("build"))]
+        dirs[:] = [d for d in dirs if not d.startswith(".") and d != "__pycache__" and
+                   not (rel == "." and d.startswith("build"))]
         for name in files:
             p = os.path.join(root, name)
             try:
