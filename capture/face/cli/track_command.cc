@@ -21,6 +21,7 @@
 #include "facecast/capture/face/sequence.h"
 #include "facecast/capture/face/synthetic_camera.h"
 #include "facecast/capture/face/tracker.h"
+#include "facecast/shared/axis_ticks.h"
 #include "facecast/shared/cli.h"
 #include "facecast/shared/csv.h"
 #include "facecast/shared/files.h"
@@ -83,9 +84,11 @@ std::string PlotNumber(double v) {
   return b;
 }
 
-// The time axis: the tracked frames' timestamps (the truth's too), or [0, 1] without any.
+// The time axis: the tracked frames' timestamps (the truth's too), or [0, 1] without any, widened
+// to its 1-2-5 ticks (NiceTicks, as the strain CLI's charts).
 struct TimeAxis {
   double t0 = INFINITY, t1 = -INFINITY;
+  std::vector<double> ticks;
   int X(double t) const {
     return kPlotLeft + static_cast<int>((t - t0) / (t1 - t0) * (kPlotW - kPlotLeft - kPlotRight));
   }
@@ -107,6 +110,9 @@ TimeAxis PlotTimeAxis(const std::vector<double>& times, const CsvTable* truth,
     axis.t1 = std::isfinite(axis.t0) ? axis.t0 + 1.0 : 1.0;
     axis.t0 = std::isfinite(axis.t0) ? axis.t0 : 0.0;
   }
+  axis.ticks = NiceTicks(axis.t0, axis.t1);
+  axis.t0 = axis.ticks.front();
+  axis.t1 = axis.ticks.back();
   return axis;
 }
 
@@ -120,14 +126,14 @@ void DrawTracePanel(cv::Mat* image, int k, const char* name, const TimeAxis& axi
   auto y = [&](double w) {
     return bottom - static_cast<int>(std::clamp(w, 0.0, 1.0) * kPlotPanel);
   };
-  // Grid: weight 0, 0.5, 1 and five time divisions; a frame around the panel.
+  // Grid: weight 0, 0.5, 1 and the time axis' inner ticks; a frame around the panel.
   for (int g = 0; g <= 2; ++g) {
     const double w = 0.5 * g;
     cv::line(*image, {kPlotLeft, y(w)}, {kPlotW - kPlotRight, y(w)}, cv::Scalar(225, 225, 225), 1);
     PlotText(image, PlotNumber(w), {kPlotLeft - 32, y(w) + 5}, 0.4);
   }
-  for (int g = 1; g < 5; ++g) {
-    const int gx = kPlotLeft + g * (kPlotW - kPlotLeft - kPlotRight) / 5;
+  for (std::size_t g = 1; g + 1 < axis.ticks.size(); ++g) {
+    const int gx = axis.X(axis.ticks[g]);
     cv::line(*image, {gx, top}, {gx, bottom}, cv::Scalar(225, 225, 225), 1);
   }
   cv::rectangle(*image, {kPlotLeft, top}, {kPlotW - kPlotRight, bottom}, cv::Scalar(0, 0, 0), 1);
@@ -183,8 +189,7 @@ Status PlotTraces(const std::filesystem::path& truth_path, const std::vector<dou
     DrawTracePanel(&image, k, names[k], axis, truth, truth_t, times, estimate);
   // The shared time axis under the last panel.
   const int bottom = kPlotHeader + kPlotPanels * (kPlotPanel + kPlotGap) - kPlotGap;
-  for (int g = 0; g <= 5; ++g) {
-    const double t = axis.t0 + (axis.t1 - axis.t0) * g / 5;
+  for (double t : axis.ticks) {
     const int gx = axis.X(t);
     cv::line(image, {gx, bottom}, {gx, bottom + 5}, cv::Scalar(0, 0, 0), 1);
     PlotText(&image, PlotNumber(t), {gx - 12, bottom + 20}, 0.4);

@@ -1,4 +1,5 @@
-// Small PNG charts for the evaluation (OpenCV drawing), written atomically.
+// Small PNG charts for the evaluation (OpenCV drawing), written atomically; axis ticks from
+// facecast/shared/axis_ticks.h.
 #pragma once
 
 #include <filesystem>
@@ -8,11 +9,6 @@
 #include "facecast/shared/status.h"
 
 namespace facecast::capture::strain::cli {
-
-// Axis ticks a person reads at a glance: steps of 1, 2 or 5 times a power of ten, about `target`
-// of them, from a multiple of the step at or below `lo` to one at or above `hi` (the axis is
-// widened to them). [0, 0.87] gives 0, 0.2, ..., 1; [-3, 1234] gives -500 .. 1500 by 500.
-std::vector<double> NiceTicks(double lo, double hi, int target = 5);
 
 struct Series {
   std::string label;
