@@ -97,6 +97,42 @@ int Serve(int argc, char** argv) {
   return 0;
 }
 
+// --generate-key: a new random shared key, mode 0600.
+int WriteNewKey(const std::string& path) {
+  Status s = protocol::WriteKeyFile(path, protocol::RandomKey());
+  if (!s.ok()) {
+    return Fail("facecast-token", s.message());
+  }
+  std::fprintf(stderr, "facecast-token: wrote a new key to %s (mode 0600)\n", path.c_str());
+  return 0;
+}
+
+// Issues the token of `request` with the key in `key_path` and writes it to `out`.
+int IssueTokenFile(const protocol::TokenRequest& request, const std::string& key_path,
+                   const std::string& out) {
+  Result<protocol::Key> key = protocol::ReadKeyFile(key_path);
+  if (!key.ok()) {
+    return Fail("facecast-token", key.message());
+  }
+  Result<protocol::ConnectToken> token =
+      protocol::IssueToken(request, *key, protocol::UnixNowSeconds());
+  if (!token.ok()) {
+    return Fail("facecast-token", token.message(), 2);
+  }
+  Status s = protocol::WriteTokenFile(out, *token);
+  if (!s.ok()) {
+    return Fail("facecast-token", s.message());
+  }
+  std::fprintf(stderr,
+               "facecast-token: %s: session '%s' participant %u role %s for %s, expires in %lld "
+               "s, key fingerprint %s (the server's start-up line shows its own)\n",
+               out.c_str(), request.session_name.c_str(), request.participant_id,
+               std::string(protocol::ToString(request.role)).c_str(),
+               request.server_address.c_str(), static_cast<long long>(request.ttl_s),
+               protocol::KeyFingerprint(*key).c_str());
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -129,14 +165,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "facecast-token: libsodium failed to initialise\n");
     return 1;
   }
-  if (!generate.empty()) {
-    Status s = protocol::WriteKeyFile(generate, protocol::RandomKey());
-    if (!s.ok()) {
-      return Fail("facecast-token", s.message());
-    }
-    std::fprintf(stderr, "facecast-token: wrote a new key to %s (mode 0600)\n", generate.c_str());
-    return 0;
-  }
+  if (!generate.empty()) return WriteNewKey(generate);
   for (const char* name : {"key", "server", "session", "participant", "role", "out"}) {
     if (!flags.Given(name)) {
       std::fprintf(stderr, "facecast-token: --%s is required (see --help)\n", name);
@@ -162,25 +191,5 @@ int main(int argc, char** argv) {
   }
   request.ttl_s = static_cast<std::uint64_t>(ttl);
   request.timeout_s = static_cast<std::uint32_t>(timeout);
-  Result<protocol::Key> key = protocol::ReadKeyFile(key_path);
-  if (!key.ok()) {
-    return Fail("facecast-token", key.message());
-  }
-  Result<protocol::ConnectToken> token =
-      protocol::IssueToken(request, *key, protocol::UnixNowSeconds());
-  if (!token.ok()) {
-    return Fail("facecast-token", token.message(), 2);
-  }
-  Status s = protocol::WriteTokenFile(out, *token);
-  if (!s.ok()) {
-    return Fail("facecast-token", s.message());
-  }
-  std::fprintf(stderr,
-               "facecast-token: %s: session '%s' participant %u role %s for %s, expires in %lld "
-               "s, key fingerprint %s (the server's start-up line shows its own)\n",
-               out.c_str(), session.c_str(), request.participant_id,
-               std::string(protocol::ToString(request.role)).c_str(),
-               request.server_address.c_str(), static_cast<long long>(ttl),
-               protocol::KeyFingerprint(*key).c_str());
-  return 0;
+  return IssueTokenFile(request, key_path, out);
 }
