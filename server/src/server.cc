@@ -264,22 +264,11 @@ Status BindRelay(RelayThread& r, const asio::ip::udp::endpoint& endpoint, bool r
   return Status::Ok();
 }
 
-}  // namespace
-
-Result<std::unique_ptr<Server>> Server::Create(const Config& config, const protocol::Key& key) {
-  std::string why;
-  if (!config.IsValid(&why)) return Status::Error("config: " + why);
-  if (!protocol::InitCrypto()) return Status::Error("libsodium failed to initialise");
-  const int threads = ThreadsFor(config);
-  if (!config.IsValidFor(threads, &why)) return Status::Error("config: " + why);
-  auto impl = std::make_unique<Impl>(config, key, threads);
-  Shared& shared = impl->shared;
-  shared.keys.challenge_key = protocol::RandomKey();
-  for (int t = 0; t < threads; ++t) {
-    shared.relays.push_back(std::make_unique<RelayThread>(shared, t));
-  }
-  // Config::IsValid has parsed both addresses already.
-  const Endpoint listen = *ParseHostPort(config.listen, PortZero::kAllowed);
+// Binds every relay thread's socket to `listen` (all into one SO_REUSEPORT group behind the
+// steering filter when there are several).
+Status BindRelays(Shared& shared, asio::io_context& setup_io, const Endpoint& listen) {
+  const Config& config = shared.config;
+  const int threads = shared.threads;
   std::error_code ec;
   const asio::ip::address address = asio::ip::make_address(listen.host, ec);
   if (ec) return Status::Error("listen: '" + listen.host + "' is not an IP address");
@@ -288,7 +277,7 @@ Result<std::unique_ptr<Server>> Server::Create(const Config& config, const proto
     // A port another process holds must fail as it does with one thread, not silently join (or
     // share) its SO_REUSEPORT group: bind it alone once first (this also picks the free port when
     // the port is 0), then let go and bind the group to it.
-    asio::ip::udp::socket probe(impl->setup_io);
+    asio::ip::udp::socket probe(setup_io);
     probe.open(endpoint.protocol(), ec);
     if (!ec) probe.bind(endpoint, ec);
     if (ec) return Status::Error("listen " + config.listen + ": " + ec.message());
@@ -299,11 +288,19 @@ Result<std::unique_ptr<Server>> Server::Create(const Config& config, const proto
     FACECAST_RETURN_IF_ERROR(BindRelay(*shared.relays[static_cast<std::size_t>(t)], endpoint,
                                        threads > 1, config.listen));
   if (threads > 1) {
-    Status s = AttachSteeringFilter(impl->first().socket.native_handle(), threads);
+    Status s = AttachSteeringFilter(shared.relays[0]->socket.native_handle(), threads);
     if (!s.ok())
       return Status::Error("--threads " + std::to_string(threads) + ": " + s.message() +
                            " (the kernel cannot steer sessions; use --threads 1)");
   }
+  return Status::Ok();
+}
+
+// --agones: the SDK (and, with a directory, the public address from it); --directory: the
+// server's side of the session directory.
+Status OpenDirectoryAndAgones(Shared& shared, const Endpoint& listen) {
+  const Config& config = shared.config;
+  std::error_code ec;
   std::string public_address = config.public_address;
   if (config.agones) {
     Result<std::uint16_t> port = AgonesSdk::PortFromEnvironment();
@@ -322,15 +319,36 @@ Result<std::unique_ptr<Server>> Server::Create(const Config& config, const proto
     // Without --public-address: the bound address (so port 0 works), as clients must write it.
     d.public_address =
         public_address.empty()
-            ? Endpoint{listen.host, impl->first().socket.local_endpoint(ec).port(), listen.ipv6}
+            ? Endpoint{listen.host, shared.relays[0]->socket.local_endpoint(ec).port(), listen.ipv6}
                   .ToString()
             : public_address;
     d.capacity = config.capacity > 0 ? config.capacity : config.max_connections();
     d.heartbeat_ttl_ms = config.directory_ttl_ms;
     FACECAST_RETURN_IF_ERROR(Directory::Validate(d));
     shared.directory = std::make_unique<Directory>(d, shared.sessions_per_thread,
-                                                   config.max_participants, threads);
+                                                   config.max_participants, shared.threads);
   }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Result<std::unique_ptr<Server>> Server::Create(const Config& config, const protocol::Key& key) {
+  std::string why;
+  if (!config.IsValid(&why)) return Status::Error("config: " + why);
+  if (!protocol::InitCrypto()) return Status::Error("libsodium failed to initialise");
+  const int threads = ThreadsFor(config);
+  if (!config.IsValidFor(threads, &why)) return Status::Error("config: " + why);
+  auto impl = std::make_unique<Impl>(config, key, threads);
+  Shared& shared = impl->shared;
+  shared.keys.challenge_key = protocol::RandomKey();
+  for (int t = 0; t < threads; ++t) {
+    shared.relays.push_back(std::make_unique<RelayThread>(shared, t));
+  }
+  // Config::IsValid has parsed both addresses already.
+  const Endpoint listen = *ParseHostPort(config.listen, PortZero::kAllowed);
+  FACECAST_RETURN_IF_ERROR(BindRelays(shared, impl->setup_io, listen));
+  FACECAST_RETURN_IF_ERROR(OpenDirectoryAndAgones(shared, listen));
   Impl* m = impl.get();
   m->signals = std::make_unique<asio::signal_set>(m->first().io);
   shared.stop_all = [m] {
