@@ -179,7 +179,7 @@ Config SmallConfig() {
 
 // One relay thread's core (thread `index` of `threads`) with its links recorded.
 struct Core {
-  explicit Core(Config c = SmallConfig(), int threads = 1, int index = 0,
+  explicit Core(const Config& c = SmallConfig(), int threads = 1, int index = 0,
                 SessionDirectory* shared_owners = nullptr,
                 const HandshakeKeys* shared_keys = nullptr)
       : crypto(protocol::InitCrypto()),
@@ -663,9 +663,9 @@ TEST_F(JoinedMembers, UnackedControlIsResentEveryResendIntervalAndSilenceGetsAKe
 
 TEST_F(JoinedMembers, AgonesGetsAHealthStampEveryTickAndTheSummedLoadOnceASecond) {
   s.links.agones = true;
-  for (int tick = 0; tick < 300; ++tick) s.core.timers.Tick(kT0 + 10'000 * tick, false);
+  for (std::uint64_t tick = 0; tick < 300; ++tick) s.core.timers.Tick(kT0 + 10'000 * tick, false);
   EXPECT_EQ(s.links.alive_calls, 300);
-  EXPECT_EQ(s.links.last_alive_us, kT0 + 10'000 * 299);
+  EXPECT_EQ(s.links.last_alive_us, kT0 + std::uint64_t{10'000} * 299);
   // At 0, 1 s and 2 s: three sums of every thread's counters, not 300.
   EXPECT_EQ(s.links.totals, 3);
   EXPECT_EQ(s.links.load_calls, 3);
