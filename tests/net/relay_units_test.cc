@@ -564,6 +564,130 @@ TEST_F(JoinedMembers, RelayingAllocatesNothing) {
   EXPECT_EQ(s.core.state.counters.frames_relayed.Get(), 2u + 2000u);
 }
 
+// --- the outbox and the members, on connections made by hand
+// --------------------------------------
+
+// A connection in use at `port` with fresh server-to-client keys, and a client that reads them.
+Connection& HandMade(RelayState& state, int local, std::uint16_t port, TestClient* reader) {
+  Connection& m = state.connections[static_cast<std::size_t>(local)];
+  m.used = true;
+  m.address = RawAddress::Loopback4(port);
+  m.keys.server_to_client = protocol::RandomKey();
+  m.control.Reset();
+  reader->keys.server_to_client = m.keys.server_to_client;
+  return m;
+}
+
+TEST(Outbox, EachPacketTakesTheMembersNextSequenceAndCopiesAreDistinctPackets) {
+  ASSERT_TRUE(protocol::InitCrypto());
+  RecordingSink sink;
+  RelayState state(SmallConfig(), 0, 1, 1);
+  Outbox outbox(sink, state.counters);
+  TestClient reader(protocol::RandomKey(), "x", 1, 50001);
+  Connection& m = HandMade(state, 1, 50001, &reader);
+  outbox.SendDisconnect(m, protocol::DisconnectReason::kReplaced, kT0 + 7, 3);
+  outbox.SendKeepalive(m, 99, kT0 + 8);
+  ASSERT_EQ(sink.sent.size(), 4u);
+  for (std::size_t i = 0; i < sink.sent.size(); ++i) {
+    protocol::Header h;
+    ASSERT_EQ(protocol::ReadHeader(sink.sent[i].datagram(), false, &h), DropReason::kNone);
+    EXPECT_EQ(h.sequence, i + 1);  // Never a nonce twice under one key.
+    EXPECT_TRUE(sink.sent[i].to == m.address);
+  }
+  EXPECT_EQ(Disconnects(reader, sink.sent), std::vector(3, protocol::DisconnectReason::kReplaced));
+  EXPECT_EQ(m.send_sequence, 5u);
+  EXPECT_EQ(m.last_send_us, kT0 + 8);  // The heartbeat counts from the last send.
+  EXPECT_EQ(sink.flushes, 0);          // The caller decides when the batch goes.
+  outbox.Flush();
+  EXPECT_EQ(sink.flushes, 1);
+}
+
+TEST(Outbox, AChallengeOpensOnlyForItsAddressAndDeniedOnlyWithTheTokensKey) {
+  ASSERT_TRUE(protocol::InitCrypto());
+  RecordingSink sink;
+  RelayState state(SmallConfig(), 0, 1, 1);
+  Outbox outbox(sink, state.counters);
+  const protocol::Key challenge_key = protocol::RandomKey();
+  protocol::ChallengeToken ct;
+  ct.token.session_id = 42;
+  ct.token.participant_id = 5;
+  ct.issued_us = kT0;
+  const RawAddress to = RawAddress::Loopback4(50001), other = RawAddress::Loopback4(50002);
+  outbox.SendChallenge(ct, challenge_key, to);
+  ASSERT_EQ(sink.sent.size(), 1u);
+  protocol::ChallengeNonce nonce;
+  std::array<std::uint8_t, protocol::kSealedChallengeBytes> sealed;
+  ASSERT_EQ(protocol::ReadChallengeBytes(sink.sent[0].datagram(), PacketType::kChallenge, &nonce,
+                                         &sealed),
+            DropReason::kNone);
+  protocol::ChallengeToken opened;
+  ASSERT_EQ(protocol::OpenChallenge(nonce, sealed, challenge_key, to.Bytes(), &opened),
+            DropReason::kNone);
+  EXPECT_EQ(opened.token.session_id, 42u);
+  EXPECT_EQ(opened.issued_us, kT0);
+  EXPECT_EQ(protocol::OpenChallenge(nonce, sealed, challenge_key, other.Bytes(), &opened),
+            DropReason::kChallengeInvalid);
+
+  const protocol::Key s2c = protocol::RandomKey();
+  outbox.SendDenied(protocol::DenyReason::kSessionFull, s2c, to);
+  ASSERT_EQ(sink.sent.size(), 2u);
+  protocol::PlaintextCodec codec;
+  protocol::DenyReason reason{};
+  EXPECT_EQ(codec.ReadDenied(sink.sent[1].datagram(), s2c, &reason), DropReason::kNone);
+  EXPECT_EQ(reason, protocol::DenyReason::kSessionFull);
+  EXPECT_NE(codec.ReadDenied(sink.sent[1].datagram(), protocol::RandomKey(), &reason),
+            DropReason::kNone);
+  EXPECT_EQ(state.counters.challenges_sent.Get(), 1u);
+  EXPECT_EQ(state.counters.denied_sent.Get(), 1u);
+}
+
+TEST(Members, AConnectionTakesTheShorterTimeoutAndLeavingFreesItsSlotAndTheSession) {
+  ASSERT_TRUE(protocol::InitCrypto());
+  Config c = SmallConfig();
+  c.timeout_ms = 3000;
+  RecordingSink sink;
+  RelayState state(c, 0, 1, 2);
+  Outbox outbox(sink, state.counters);
+  ControlSender control(state, outbox);
+  SessionDirectory owners(c.max_sessions, 1, 2);
+  Members members(state, control, owners);
+  ASSERT_EQ(owners.Place(42), 0);
+  const int si = state.sessions.Open(42);
+  protocol::ChallengeToken ct;
+  ct.token.session_id = 42;
+  ct.token.participant_id = 5;
+  ct.token.timeout_s = 10;  // The config's 3 s bound wins.
+  ct.token.client_to_server_key = protocol::RandomKey();
+  ct.token.server_to_client_key = protocol::RandomKey();
+  protocol::RandomBytes(ct.client_salt);
+  protocol::ChallengeNonce nonce;
+  protocol::RandomBytes(nonce);
+  const std::uint16_t ci = state.free_connections.back();
+  state.free_connections.pop_back();
+  Connection& m = state.connections[ci];
+  m.send_sequence = 77;  // Leftovers of a previous member of this connection.
+  m.overflowed = true;
+  members.InitConnection(m, si, 0, ct, nonce, RawAddress::Loopback4(50001), kT0);
+  state.sessions.Join(si, 0, ci, 5);
+  EXPECT_TRUE(m.used);
+  EXPECT_FALSE(m.overflowed);
+  EXPECT_EQ(m.send_sequence, 1u);
+  EXPECT_EQ(m.timeout_us, 3'000'000u);
+  const protocol::ConnectionKeys want = protocol::DeriveConnectionKeys(
+      ct.token.client_to_server_key, ct.token.server_to_client_key, ct.client_salt, nonce);
+  EXPECT_EQ(m.keys.server_to_client, want.server_to_client);
+  EXPECT_EQ(m.keys.client_to_server, want.client_to_server);
+
+  const std::size_t free_before = state.free_connections.size();
+  members.RemoveConnection(m, protocol::RosterKind::kLeave, kT0 + 1);
+  EXPECT_FALSE(m.used);
+  EXPECT_EQ(state.free_connections.size(), free_before + 1);
+  EXPECT_EQ(state.free_connections.back(), ci);
+  EXPECT_FALSE(state.sessions.open(si));  // It was the last member.
+  EXPECT_EQ(owners.Owner(42), -1);
+  EXPECT_EQ(state.counters.participants.Get(), 0u);
+}
+
 // --- the control sender, on connections made by hand ---------------------------------------------
 
 TEST(ControlSender, QueuedMessagesLeaveOncePerMemberAtTheEndOfTheBatchAndAFullQueueOverflows) {
@@ -573,13 +697,8 @@ TEST(ControlSender, QueuedMessagesLeaveOncePerMemberAtTheEndOfTheBatchAndAFullQu
   RelayState state(c, 0, 1, 1);
   Outbox outbox(sink, state.counters);
   ControlSender control(state, outbox);
-  Connection& m = state.connections[2];
-  m.used = true;
-  m.address = RawAddress::Loopback4(50001);
-  m.keys.server_to_client = protocol::RandomKey();
-  m.control.Reset();
   TestClient reader(protocol::RandomKey(), "x", 1, 50001);
-  reader.keys.server_to_client = m.keys.server_to_client;
+  Connection& m = HandMade(state, 2, 50001, &reader);
   for (std::uint32_t p = 1; p <= 3; ++p)
     control.QueueControl(m, {protocol::RosterKind::kJoin, static_cast<std::uint8_t>(p - 1),
                              protocol::Role::kPublish, p});
