@@ -80,6 +80,7 @@ std::optional<int> ParsePublishFlags(int argc, char** argv, PublishFlags* f) {
     std::fprintf(stderr, "%s: --rate must be in (0, 1000], got %g\n", argv[0], f->rate);
     return 2;
   }
+  f->token.limit_s = f->seconds;
   return std::nullopt;
 }
 
@@ -107,9 +108,10 @@ struct Follower {
 };
 
 // The recording's clock starts when we are in, so that no frame is published into the void.
-// nullopt once connected (or stopped), else the exit code.
-std::optional<int> WaitUntilConnected(Follower& follower, double seconds) {
-  const auto wait_start = std::chrono::steady_clock::now();
+// nullopt once connected (or stopped), else the exit code. `wait_start`: before the token was
+// fetched, so that --seconds bounds the token's wait and the connection's together.
+std::optional<int> WaitUntilConnected(Follower& follower, double seconds,
+                                      std::chrono::steady_clock::time_point wait_start) {
   while (!follower.watch.connected() && !g_stop.load()) {
     if (!follower.Follow()) return 1;
     if (seconds > 0 &&
@@ -183,6 +185,7 @@ int RunPublish(int argc, char** argv) {
     return Fail(argv[0], curves.message());
   }
   int exit_code = 0;
+  const auto wait_start = std::chrono::steady_clock::now();
   std::optional<PublishSession> opened =
       OpenPublishSession(argv[0], "publish", f.token, f.server, f.engine, &exit_code);
   if (!opened) return exit_code;
@@ -190,7 +193,7 @@ int RunPublish(int argc, char** argv) {
   Follower follower{argv[0], f.quiet, session, *opened->watch};
   std::signal(SIGINT, RequestStop);
   std::signal(SIGTERM, RequestStop);
-  if (auto exit = WaitUntilConnected(follower, f.seconds)) return *exit;
+  if (auto exit = WaitUntilConnected(follower, f.seconds, wait_start)) return *exit;
   const PublishCounts counts = PublishRecording(f, *curves, follower);
   client::EngineStats stats = session.stats();
   session.Close();

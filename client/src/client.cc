@@ -162,6 +162,11 @@ State Client::state() const {
   return impl_->engine.state();
 }
 
+std::string Client::server_address() const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->override_address.empty() ? impl_->token_server : impl_->override_address;
+}
+
 ClockEstimate Client::clock() const {
   std::lock_guard lock(impl_->mutex);
   return impl_->engine.clock();

@@ -1,5 +1,7 @@
 #include "facecast/client/token_choice.h"
 
+#include <algorithm>
+
 #include "facecast/shared/files.h"
 
 namespace facecast::client {
@@ -16,6 +18,10 @@ void AddTokenFlags(FlagParser* flags, TokenChoice* choice, const std::string& to
                 "with --token-url: this participant's id in the session");
   flags->AddString("token-auth", &choice->auth_file, "KEY_FILE",
                    "with --token-url: the service's --auth-key file (sent as the bearer)");
+  flags->AddDouble("token-wait", &choice->wait_s, "S",
+                   "with --token-url: how long to keep asking while the service cannot give a "
+                   "token yet (no server registered, not listening, no answer; default 10; 0: "
+                   "ask once)");
 }
 
 Status ResolveTokenChoice(const TokenChoice& choice, protocol::Role role, const char* command,
@@ -47,6 +53,9 @@ Status ResolveTokenChoice(const TokenChoice& choice, protocol::Role role, const 
   source->url = choice.url;
   source->participant_id = static_cast<std::uint32_t>(choice.participant);
   source->role = role;
+  if (!(choice.wait_s >= 0.0 && choice.wait_s <= 86400.0))
+    return Status::Error("--token-wait: expected 0..86400 seconds");
+  source->wait_s = choice.limit_s > 0.0 ? std::min(choice.wait_s, choice.limit_s) : choice.wait_s;
   if (!choice.auth_file.empty()) {
     Result<protocol::Key> key = protocol::ReadKeyFile(choice.auth_file);
     if (!key.ok()) return Status::Error("--token-auth: " + key.message());

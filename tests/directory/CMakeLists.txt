@@ -49,3 +49,12 @@ set_tests_properties(deploy_k8s_manifests PROPERTIES LABELS unit TIMEOUT 30)
 add_test(NAME deploy_systemd_units
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_deploy.sh ${CMAKE_BINARY_DIR} ${CMAKE_COMMAND})
 set_tests_properties(deploy_systemd_units PROPERTIES LABELS integration TIMEOUT 60)
+
+# Waiting for the first token (--token-wait): a scripted HTTP service, the real publish and
+# server, the real token service before any server registered, and the viewer's session moved.
+facecast_add_gtest(NAME directory_token_wait_test LABEL integration TIMEOUT 90
+  SOURCES token_wait_test.cc
+  LIBS facecast::server facecast::client facecast::directory facecast::protocol
+    facecast_viewer_session
+    PkgConfig::TEST_HTTPLIB)
+add_dependencies(directory_token_wait_test facecast-server facecast-token facecast-capture)

@@ -28,14 +28,21 @@ TEST(TokenUrlCli, WrongFlagCombinationsAreRefused) {
   EXPECT_EQ(Shell(base + " --token-url ftp://x --participant 1", &out), 2) << out;
   EXPECT_NE(out.find("expected http://HOST:PORT/v1/sessions/NAME/tokens"), std::string::npos)
       << out;
-  // Nobody serves there: a fetch error that says what to check.
+  // Nobody serves there: asked again for --token-wait, then an error that says what to check.
   const int port = FreePort(SOCK_STREAM);
   EXPECT_EQ(Shell(base + " --token-url http://127.0.0.1:" + std::to_string(port) +
-                      "/v1/sessions/a/tokens --participant 1",
+                      "/v1/sessions/a/tokens --participant 1 --token-wait 0.5",
                   &out),
             1)
       << out;
+  EXPECT_NE(out.find("cannot connect"), std::string::npos) << out;
   EXPECT_NE(out.find("is facecast-token serve running there?"), std::string::npos) << out;
+  EXPECT_EQ(Shell(base + " --token-url http://127.0.0.1:1/v1/sessions/a/tokens --participant 1 "
+                         "--token-wait -1",
+                  &out),
+            2)
+      << out;
+  EXPECT_NE(out.find("--token-wait: expected 0..86400 seconds"), std::string::npos) << out;
   EXPECT_EQ(
       Shell(Bin("facecast-viewer") + " --token-url http://127.0.0.1:1/v1/sessions/a/tokens", &out),
       2)

@@ -139,6 +139,7 @@ std::optional<int> ParseRunFlags(int argc, char** argv, RunFlags* f) {
   if (f->calibrate && !f->calibration_path.empty())
     return Fail(argv[0], "--calibration and --calibrate exclude each other");
   if (!f->save_path.empty() && !f->calibrate) return Fail(argv[0], "--save needs --calibrate");
+  f->token.limit_s = f->seconds;
   return std::nullopt;
 }
 

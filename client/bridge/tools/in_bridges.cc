@@ -50,7 +50,9 @@ int RunIn(const char* program, const InOptions& o, const Decode& decode, const D
   if (!listening.ok()) return Fail(program, listening.message());
   std::unique_ptr<UdpSocket> socket = std::move(listening).value();
   int exit_code = 0;
-  std::optional<Session> session = Join(program, o.token, o.server, Role::kPublish, &exit_code);
+  client::TokenChoice token = o.token;
+  token.limit_s = o.seconds;  // Waiting for a token never outlasts --seconds.
+  std::optional<Session> session = Join(program, token, o.server, Role::kPublish, &exit_code);
   if (!session) return exit_code;
   InstallStopHandler();
   if (!o.quiet)

@@ -80,7 +80,9 @@ int RunOut(const char* program, const OutOptions& o, double max_rate, UdpSocket*
     return 2;
   }
   int exit_code = 0;
-  std::optional<Session> session = Join(program, o.token, o.server, Role::kAny, &exit_code);
+  client::TokenChoice token = o.token;
+  token.limit_s = o.seconds;  // Waiting for a token never outlasts --seconds.
+  std::optional<Session> session = Join(program, token, o.server, Role::kAny, &exit_code);
   if (!session) return exit_code;
   InstallStopHandler();
   client::Client& client = *session->client;

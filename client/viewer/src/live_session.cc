@@ -38,6 +38,7 @@ Result<std::unique_ptr<LiveSession>> LiveSession::Open(const LiveSessionOptions&
     source.url = options.token_url;
     source.participant_id = options.participant;
     source.role = protocol::Role::kSubscribe;
+    source.wait_s = options.token_wait_s;
     FACECAST_RETURN_IF_ERROR(client::UseTokenSource(source, &engine));
   } else {
     Result<protocol::ConnectToken> read = protocol::ReadTokenFile(options.token_path);
@@ -64,7 +65,10 @@ Result<std::unique_ptr<LiveSession>> LiveSession::Open(const LiveSessionOptions&
 
 LiveSession::LiveSession(LiveSessionOptions options, std::unique_ptr<client::Client> client,
                          std::uint64_t opened_us, const client::EngineOptions& engine)
-    : options_(std::move(options)), client_(std::move(client)), watch_(engine, opened_us) {}
+    : options_(std::move(options)),
+      client_(std::move(client)),
+      server_(options_.server),
+      watch_(engine, opened_us) {}
 
 LiveSession::~LiveSession() { client_->Close(); }
 
@@ -88,8 +92,12 @@ void LiveSession::OnEvent(const Event& event, ParticipantRoster* roster, bool* c
   watch_.OnEvent(event);
   switch (event.kind) {
     case Event::kConnected: {
-      FACECAST_LOG_INFO("connected to %s as participant %u", options_.server.c_str(),
-                        event.participant_id);
+      // After a failover or a drain the client is on another server: say which.
+      if (std::string now = client_->server_address(); now != server_) {
+        FACECAST_LOG_INFO("session moved from %s to %s", server_.c_str(), now.c_str());
+        server_ = std::move(now);
+      }
+      FACECAST_LOG_INFO("connected to %s as participant %u", server_.c_str(), event.participant_id);
       // The session as we find it: on the first connect, and after a reconnect, when it may have
       // changed while we were away.
       publishers_.clear();
@@ -116,7 +124,7 @@ void LiveSession::OnEvent(const Event& event, ParticipantRoster* roster, bool* c
       break;
     case Event::kDisconnected:
       if (event.reason != protocol::DisconnectReason::kReplaced)
-        FACECAST_LOG_WARNING("disconnected from %s; reconnecting", options_.server.c_str());
+        FACECAST_LOG_WARNING("disconnected from %s; reconnecting", server_.c_str());
       break;
     case Event::kDenied:
     case Event::kNeedToken:

@@ -51,6 +51,7 @@ Result<std::unique_ptr<ViewerApp>> ViewerApp::Create(const ViewerSettings& setti
     session.engine = engine;
     session.token_url = settings.options.token_url;
     session.participant = static_cast<std::uint32_t>(settings.options.participant);
+    session.token_wait_s = settings.options.token_wait;
     Result<std::unique_ptr<LiveSession>> opened = LiveSession::Open(session);
     if (!opened.ok()) return opened.status();
     app->session_ = std::move(opened).value();

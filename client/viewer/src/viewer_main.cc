@@ -66,6 +66,10 @@ std::optional<int> ParseViewerFlags(int argc, char** argv, fv::ViewerOptions* op
                   "http://HOST:PORT/v1/sessions/NAME/tokens (again by itself on failover)");
   flags.AddInt("participant", &options->participant, "ID",
                "with --token-url: the viewer's participant id in the session");
+  flags.AddDouble("token-wait", &options->token_wait, "S",
+                  "with --token-url: how long to keep asking while the service cannot give a "
+                  "token yet (no server registered, not listening, no answer; default 10; 0: ask "
+                  "once)");
   flags.AddStringList(
       "avatar", &options->avatars, "FILE.glb",
       "avatars (.glb or .gltf), one slot each; default: assets/face/facecast_face_{a,b}.glb;\n"

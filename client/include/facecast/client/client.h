@@ -67,6 +67,9 @@ class Client {
   // The same into `out`, reusing its capacity: no allocation once it has room for the roster.
   void Roster(std::vector<Member>* out) const;
   State state() const;
+  // HOST:PORT of the server it talks to now: the override, else its token's (after a failover or
+  // a drain, the server the token service moved it to).
+  std::string server_address() const;
   ClockEstimate clock() const;  // server time = local time + offset_us
   EngineStats stats() const;
 

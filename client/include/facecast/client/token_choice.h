@@ -18,18 +18,23 @@ struct TokenChoice {
   std::string file;
   std::string url;
   std::int64_t participant = 0;
-  std::string auth_file;  // The service's --auth-key file, for its bearer.
+  std::string auth_file;                 // The service's --auth-key file, for its bearer.
+  double wait_s = TokenSource{}.wait_s;  // --token-wait: how long the first fetch keeps asking.
+  // The tool's own time limit (--seconds) when it has one: the wait never outlasts it.
+  double limit_s = 0.0;
   // The flag that gives `participant` (a tool whose --participant means something else, such as
   // the -out bridges' "whom to follow", uses another name).
   std::string participant_flag = "participant";
 };
 
-// Adds --token, --token-url, --PARTICIPANT_FLAG and --token-auth; `token_help` describes --token.
+// Adds --token, --token-url, --PARTICIPANT_FLAG, --token-auth and --token-wait; `token_help`
+// describes --token.
 void AddTokenFlags(FlagParser* flags, TokenChoice* choice, const std::string& token_help,
                    const std::string& participant_flag = "participant");
 
 // Exactly one of the two ways, checked; reads the token file (refusing a token of another role
-// than `role`, naming `command`) or fetches the first token from the service. Fills
+// than `role`, naming `command`) or waits for the first token from the service (WaitForToken, for
+// up to --token-wait, or the tool's limit_s when shorter). Fills
 // `options->token` and, for a service, `*source` (and options->refresh_token_on_loss).
 // `*usage_error` tells the caller to exit 2 (a wrong flag) rather than 1.
 Status ResolveTokenChoice(const TokenChoice& choice, protocol::Role role, const char* command,

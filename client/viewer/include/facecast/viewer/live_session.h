@@ -49,7 +49,8 @@ struct LiveSessionOptions {
   client::EngineOptions
       engine;             // The timers and the jitter buffer; token and server come from above.
   std::string token_url;  // Or a token service (client/README.md, "Tokens from a token service").
-  std::uint32_t participant = 0;  // With token_url.
+  std::uint32_t participant = 0;                       // With token_url.
+  double token_wait_s = client::TokenSource{}.wait_s;  // With token_url: --token-wait.
 };
 
 class LiveSession {
@@ -72,7 +73,8 @@ class LiveSession {
   const std::string& problem() const { return watch_.problem(); }
   // Nothing but a new token or a restart helps (expired token, replaced by another connection).
   bool fatal() const { return watch_.fatal(); }
-  const std::string& server() const { return options_.server; }
+  // HOST:PORT of the server joined now (after a failover, the one it moved to).
+  const std::string& server() const { return server_; }
 
  private:
   LiveSession(LiveSessionOptions options, std::unique_ptr<client::Client> client,
@@ -81,6 +83,7 @@ class LiveSession {
 
   LiveSessionOptions options_;
   std::unique_ptr<client::Client> client_;
+  std::string server_;  // The server of the last connect (or the first token's until then).
   client::ConnectionWatch watch_;
   std::vector<std::uint32_t> publishers_;  // Scratch for a (re)connect's roster.
 };

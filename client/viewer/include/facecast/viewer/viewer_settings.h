@@ -19,6 +19,7 @@ struct ViewerOptions {
   std::string token;
   std::string token_url;  // Instead of --server/--token: a token service (role subscribe).
   std::int64_t participant = 0;
+  double token_wait = 10.0;  // With token_url: how long the first fetch keeps asking.
   std::vector<std::string> avatars;
   std::string map;
   std::string play;

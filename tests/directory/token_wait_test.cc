@@ -1,0 +1,434 @@
+// Waiting for the first token as a user would (client/token_source.h, WaitForToken; the tools'
+// --token-wait): a token service that is not ready yet (503), not listening yet, or slow is asked
+// again with backoff until the wait runs out; a 4xx that will not fix itself fails at once; a 429's
+// Retry-After is honoured. Real sockets throughout: a small HTTP service in the test (cpp-httplib)
+// that answers as scripted, the real facecast-capture publish against it and a real
+// facecast-server, and the real token service with no server registered yet. And the viewer's
+// session names the server it actually joined after a drain moved it.
+#include <gtest/gtest.h>
+#include <httplib.h>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <functional>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include "cluster.h"
+#include "facecast/client/token_source.h"
+#include "facecast/shared/log.h"
+#include "facecast/viewer/live_session.h"
+
+namespace facecast::testing {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using test_support::Shell;
+
+double SecondsSince(Clock::time_point t) {
+  return std::chrono::duration<double>(Clock::now() - t).count();
+}
+
+// A token service stand-in on 127.0.0.1: each POST to /v1/sessions/NAME/tokens goes to `answer`
+// with its number (1, 2, ...); Token() writes a real token (issued with `key` for `server`).
+class ScriptedService {
+ public:
+  using Answer = std::function<void(int n, httplib::Response& res)>;
+  ScriptedService(Answer answer, int port = 0) : answer_(std::move(answer)) {
+    EXPECT_TRUE(protocol::InitCrypto());
+    key_ = protocol::RandomKey();
+    server_.Post(R"(/v1/sessions/([a-z0-9-]+)/tokens)", [this](const httplib::Request& req,
+                                                               httplib::Response& res) {
+      int n;
+      {
+        std::lock_guard lock(mutex_);
+        times_.push_back(Clock::now());
+        n = static_cast<int>(times_.size());
+        session_ = req.matches[1];
+        participant_ =
+            static_cast<std::uint32_t>(std::stoul(req.body.substr(req.body.find(':') + 1)));
+        role_ = req.body.find("subscribe") != std::string::npos ? protocol::Role::kSubscribe
+                                                                : protocol::Role::kPublish;
+      }
+      answer_(n, res);
+    });
+    port_ = port > 0 ? (server_.bind_to_port("127.0.0.1", port) ? port : -1)
+                     : server_.bind_to_any_port("127.0.0.1");
+    EXPECT_GT(port_, 0);
+    thread_ = std::thread([this] { server_.listen_after_bind(); });
+    while (port_ > 0 && !server_.is_running())
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  ~ScriptedService() {
+    server_.stop();
+    thread_.join();
+  }
+
+  std::string Url() const {
+    return "http://127.0.0.1:" + std::to_string(port_) + "/v1/sessions/room/tokens";
+  }
+  // A real token for the request being answered, naming `server_address`.
+  void Token(httplib::Response& res) {
+    protocol::TokenRequest request;
+    {
+      std::lock_guard lock(mutex_);
+      request.session_name = session_;
+      request.participant_id = participant_;
+      request.role = role_;
+    }
+    request.server_address = server_address;
+    Result<protocol::ConnectToken> token =
+        protocol::IssueToken(request, key_, protocol::UnixNowSeconds());
+    ASSERT_TRUE(token.ok()) << token.message();
+    const auto bytes = protocol::SerializeToken(*token);
+    res.set_content(reinterpret_cast<const char*>(bytes.data()), bytes.size(),
+                    "application/octet-stream");
+  }
+  static void Error(httplib::Response& res, int status, const std::string& why) {
+    res.status = status;
+    res.set_content("{\"error\":\"" + why + "\"}", "application/json");
+  }
+  std::vector<Clock::time_point> times() {
+    std::lock_guard lock(mutex_);
+    return times_;
+  }
+  const protocol::Key& key() const { return key_; }
+  std::string server_address = "127.0.0.1:9";
+
+ private:
+  Answer answer_;
+  protocol::Key key_;
+  httplib::Server server_;
+  int port_ = 0;
+  std::thread thread_;
+  std::mutex mutex_;
+  std::vector<Clock::time_point> times_;
+  std::string session_;
+  std::uint32_t participant_ = 0;
+  protocol::Role role_ = protocol::Role::kPublish;
+};
+
+constexpr char kNoServer[] =
+    "no live facecast-server with free capacity is registered in the directory";
+
+// The library's log lines while alive (the warnings WaitForToken writes).
+class CapturedLog {
+ public:
+  CapturedLog() {
+    SetLogSink([this](LogLevel, std::string_view line) {
+      std::lock_guard lock(mutex_);
+      lines_.emplace_back(line);
+    });
+  }
+  ~CapturedLog() { SetLogSink({}); }
+  std::vector<std::string> Containing(const std::string& text) {
+    std::lock_guard lock(mutex_);
+    std::vector<std::string> found;
+    for (const std::string& l : lines_)
+      if (l.find(text) != std::string::npos) found.push_back(l);
+    return found;
+  }
+  std::string All() {
+    std::lock_guard lock(mutex_);
+    std::string all;
+    for (const std::string& l : lines_) all += l + "\n";
+    return all;
+  }
+
+ private:
+  std::mutex mutex_;
+  std::vector<std::string> lines_;
+};
+
+client::TokenSource SourceFor(const std::string& url, double wait_s) {
+  client::TokenSource source;
+  source.url = url;
+  source.participant_id = 7;
+  source.role = protocol::Role::kPublish;
+  source.wait_s = wait_s;
+  return source;
+}
+
+TEST(TokenRetryDelay, DoublesFromATenthToACapOfTwoSecondsWithJitterInTheUpperHalf) {
+  const double expected[] = {0.1, 0.2, 0.4, 0.8, 1.6, 2.0, 2.0};
+  for (int failed = 1; failed <= 7; ++failed) {
+    const double d = expected[failed - 1];
+    EXPECT_DOUBLE_EQ(client::TokenRetryDelay(failed, 0.0), d / 2) << failed;
+    EXPECT_NEAR(client::TokenRetryDelay(failed, 0.999999), d, 1e-5) << failed;
+    EXPECT_DOUBLE_EQ(client::TokenRetryDelay(failed, 0.5), 0.75 * d) << failed;
+  }
+  EXPECT_DOUBLE_EQ(client::TokenRetryDelay(1000, 1.0), 2.0);
+}
+
+TEST(WaitForToken, ServiceNotReadyTwiceThenATokenIsWaitedFor) {
+  CapturedLog log;
+  ScriptedService tokens([&](int n, httplib::Response& res) {
+    if (n <= 2) return ScriptedService::Error(res, 503, kNoServer);
+    tokens.Token(res);
+  });
+  const auto start = Clock::now();
+  Result<protocol::ConnectToken> token = client::WaitForToken(SourceFor(tokens.Url(), 10));
+  ASSERT_TRUE(token.ok()) << token.message();
+  EXPECT_EQ(token->participant_id, 7u);
+  EXPECT_EQ(token->session_name, "room");
+  EXPECT_LT(SecondsSince(start), 5.0);
+  const auto times = tokens.times();
+  ASSERT_EQ(times.size(), 3u);
+  // The backoff: at least half of 100 ms, then half of 200 ms.
+  EXPECT_GE(times[1] - times[0], std::chrono::milliseconds(50));
+  EXPECT_GE(times[2] - times[1], std::chrono::milliseconds(100));
+  // One line for the kind of failure, not one per request; it names the URL and the reason.
+  const auto lines = log.Containing("retrying");
+  ASSERT_EQ(lines.size(), 1u) << log.All();
+  EXPECT_NE(lines[0].find("token service at " + tokens.Url() + ": HTTP 503: " + kNoServer +
+                          "; retrying for up to 10 s"),
+            std::string::npos)
+      << lines[0];
+}
+
+TEST(WaitForToken, AServiceThatStaysUnavailableFailsWithinTheWaitNamingUrlAndReason) {
+  ScriptedService service(
+      [](int, httplib::Response& res) { ScriptedService::Error(res, 503, kNoServer); });
+  CapturedLog log;
+  const auto start = Clock::now();
+  Result<protocol::ConnectToken> token = client::WaitForToken(SourceFor(service.Url(), 1.5));
+  const double took = SecondsSince(start);
+  ASSERT_FALSE(token.ok());
+  EXPECT_GE(took, 1.5);
+  EXPECT_LT(took, 1.5 + 1.0 + 1.0);  // The wait, at most one request's timeout, and slack.
+  const std::string& m = token.message();
+  EXPECT_NE(m.find("token service at " + service.Url() + ": HTTP 503: " + kNoServer),
+            std::string::npos)
+      << m;
+  EXPECT_NE(m.find("gave up after 1."), std::string::npos) << m;
+  EXPECT_NE(m.find("start a facecast-server with --directory"), std::string::npos) << m;
+  EXPECT_GE(service.times().size(), 4u);  // 0.1, 0.2, 0.4, 0.8 s apart at most: several asks.
+}
+
+TEST(WaitForToken, AForbiddenRequestFailsAtOnce) {
+  ScriptedService service([](int, httplib::Response& res) {
+    ScriptedService::Error(res, 403, "bearer: not the service's --auth-key");
+  });
+  const auto start = Clock::now();
+  Result<protocol::ConnectToken> token = client::WaitForToken(SourceFor(service.Url(), 30));
+  ASSERT_FALSE(token.ok());
+  EXPECT_LT(SecondsSince(start), 2.0);
+  EXPECT_EQ(service.times().size(), 1u);
+  EXPECT_EQ(token.message(), "token service at " + service.Url() +
+                                 ": HTTP 403: bearer: not the service's --auth-key");
+}
+
+TEST(WaitForToken, WaitZeroAsksOnce) {
+  ScriptedService service(
+      [](int, httplib::Response& res) { ScriptedService::Error(res, 503, kNoServer); });
+  Result<protocol::ConnectToken> token = client::WaitForToken(SourceFor(service.Url(), 0));
+  ASSERT_FALSE(token.ok());
+  EXPECT_EQ(service.times().size(), 1u);
+  EXPECT_NE(token.message().find("gave up after 0 s and 1 request (--token-wait 0 s)"),
+            std::string::npos)
+      << token.message();
+}
+
+TEST(WaitForToken, TooManyRequestsHonoursRetryAfter) {
+  ScriptedService service([&](int n, httplib::Response& res) {
+    if (n == 1) {
+      res.set_header("Retry-After", "1");
+      return ScriptedService::Error(res, 429, "slow down");
+    }
+    service.Token(res);
+  });
+  ASSERT_TRUE(client::WaitForToken(SourceFor(service.Url(), 10)).ok());
+  const auto times = service.times();
+  ASSERT_EQ(times.size(), 2u);
+  EXPECT_GE(times[1] - times[0], std::chrono::milliseconds(990));  // Not the 50-100 ms backoff.
+
+  // Asked to come back later than the wait allows: say so now rather than sleep in vain.
+  ScriptedService later([](int, httplib::Response& res) {
+    res.set_header("Retry-After", "30");
+    ScriptedService::Error(res, 429, "slow down");
+  });
+  const auto start = Clock::now();
+  Result<protocol::ConnectToken> token = client::WaitForToken(SourceFor(later.Url(), 5));
+  ASSERT_FALSE(token.ok());
+  EXPECT_LT(SecondsSince(start), 2.0);
+  EXPECT_EQ(later.times().size(), 1u);
+  EXPECT_NE(token.message().find("HTTP 429: slow down (it asks to be asked again after 30 s"),
+            std::string::npos)
+      << token.message();
+}
+
+// The script that starts everything at once: nothing listens on the port yet when the
+// participant first asks.
+TEST(WaitForToken, AServiceThatStartsListeningLaterIsWaitedFor) {
+  const int port = FreePort(SOCK_STREAM);
+  const std::string url = "http://127.0.0.1:" + std::to_string(port) + "/v1/sessions/room/tokens";
+  CapturedLog log;
+  std::unique_ptr<ScriptedService> service;
+  std::thread starter([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(600));
+    service = std::make_unique<ScriptedService>(
+        [&](int, httplib::Response& res) { service->Token(res); }, port);
+  });
+  Result<protocol::ConnectToken> token = client::WaitForToken(SourceFor(url, 10));
+  starter.join();
+  ASSERT_TRUE(token.ok()) << token.message();
+  const auto lines = log.Containing("cannot connect");
+  ASSERT_EQ(lines.size(), 1u) << log.All();
+  EXPECT_NE(lines[0].find("token service at " + url + ": cannot connect"), std::string::npos);
+}
+
+// A service that accepts connections but never answers (the kernel's backlog accepts them).
+TEST(WaitForToken, NoAnswerIsRetriedUntilTheWaitEnds) {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ASSERT_EQ(::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+  ASSERT_EQ(::listen(fd, 16), 0);
+  socklen_t len = sizeof a;
+  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
+  client::TokenSource source = SourceFor(
+      "http://127.0.0.1:" + std::to_string(ntohs(a.sin_port)) + "/v1/sessions/room/tokens", 1.0);
+  source.timeout_ms = 300;
+  const auto start = Clock::now();
+  Result<protocol::ConnectToken> token = client::WaitForToken(source);
+  const double took = SecondsSince(start);
+  ::close(fd);
+  ASSERT_FALSE(token.ok());
+  EXPECT_GE(took, 1.0);
+  EXPECT_LT(took, 1.0 + 0.3 + 1.0);
+  EXPECT_NE(token.message().find("no answer within 300 ms"), std::string::npos) << token.message();
+  EXPECT_NE(token.message().find("check the URL's host and port"), std::string::npos);
+}
+
+// The real tool: `publish --token-url` against the scripted service and a real facecast-server.
+class PublishTokenWait : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("facecast_token_wait_" + std::to_string(::getpid()));
+    fs::create_directories(dir_);
+    csv_ = dir_ / "curves.csv";
+    std::ofstream(csv_) << "t,x.jawOpen\n0,0\n0.5,1\n1,0\n";
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string Publish(const std::string& url, const std::string& extra) const {
+    return Bin("facecast-capture") + " publish --token-url " + url + " --participant 1 --play " +
+           csv_.string() + " --quiet " + extra;
+  }
+  fs::path dir_, csv_;
+};
+
+TEST_F(PublishTokenWait, ConnectsOnceTheServiceHasAServer) {
+  ScriptedService service([&](int n, httplib::Response& res) {
+    if (n <= 2) return ScriptedService::Error(res, 503, kNoServer);
+    service.Token(res);
+  });
+  const int port = FreePort(SOCK_DGRAM);
+  service.server_address = "127.0.0.1:" + std::to_string(port);
+  ASSERT_TRUE(protocol::WriteKeyFile(dir_ / "server.key", service.key()).ok());
+  Child server({Bin("facecast-server"), "--listen", service.server_address, "--key",
+                (dir_ / "server.key").string(), "--stats-interval-s", "0"},
+               dir_ / "server.log");
+  std::string out;
+  EXPECT_EQ(Shell(Publish(service.Url(), ""), &out), 0) << out;  // The recording's 1 s.
+  EXPECT_NE(out.find("HTTP 503: " + std::string(kNoServer) + "; retrying for up to 10 s"),
+            std::string::npos)
+      << out;
+  EXPECT_NE(out.find("connected to " + service.server_address + " at "), std::string::npos) << out;
+  EXPECT_EQ(service.times().size(), 3u);
+}
+
+TEST_F(PublishTokenWait, ExitsWithTheReasonWhenTheWaitRunsOut) {
+  ScriptedService service(
+      [](int, httplib::Response& res) { ScriptedService::Error(res, 503, kNoServer); });
+  std::string out;
+  auto start = Clock::now();
+  EXPECT_EQ(Shell(Publish(service.Url(), "--token-wait 1.5"), &out), 1) << out;
+  EXPECT_GE(SecondsSince(start), 1.5);
+  EXPECT_LT(SecondsSince(start), 1.5 + 1.0 + 2.0) << out;
+  EXPECT_NE(out.find("publish: token service at " + service.Url() + ": HTTP 503: " + kNoServer),
+            std::string::npos)
+      << out;
+  EXPECT_NE(out.find("(--token-wait 1.5 s)"), std::string::npos) << out;
+
+  // --seconds bounds the wait too.
+  start = Clock::now();
+  EXPECT_EQ(Shell(Publish(service.Url(), "--seconds 1"), &out), 1) << out;
+  EXPECT_LT(SecondsSince(start), 1.0 + 1.0 + 2.0) << out;
+  EXPECT_NE(out.find("(--token-wait 1 s)"), std::string::npos) << out;
+}
+
+TEST_F(PublishTokenWait, AForbiddenRequestExitsAtOnce) {
+  ScriptedService service([](int, httplib::Response& res) {
+    ScriptedService::Error(res, 403, "bearer: not the service's --auth-key");
+  });
+  std::string out;
+  const auto start = Clock::now();
+  EXPECT_EQ(Shell(Publish(service.Url(), "--token-wait 30"), &out), 1) << out;
+  EXPECT_LT(SecondsSince(start), 5.0) << out;
+  EXPECT_NE(out.find("HTTP 403: bearer: not the service's --auth-key"), std::string::npos) << out;
+  EXPECT_EQ(out.find("retrying"), std::string::npos) << out;
+  EXPECT_EQ(service.times().size(), 1u);
+}
+
+// The real thing: Redis and the token service up, no facecast-server registered yet; the
+// participant is started first, the server a moment later.
+TEST_F(PublishTokenWait, RealTokenServiceBeforeAnyServerRegistered) {
+  Cluster cluster("facecast_token_wait_cluster", 0);
+  if (!cluster.Ready()) return;
+  const fs::path log = dir_ / "publish.log";
+  Child publish({Bin("facecast-capture"), "publish", "--token-url", cluster.TokenUrl("early"),
+                 "--participant", "1", "--play", csv_.string(), "--quiet"},
+                log);
+  EXPECT_TRUE(WaitUntil([&] { return ReadText(log).find("retrying") != std::string::npos; }, 5000))
+      << ReadText(log);
+  cluster.StartServer();
+  const int status = publish.Wait(20000);
+  const std::string text = ReadText(log);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << text;
+  EXPECT_NE(text.find("HTTP 503: " + std::string(kNoServer) + "; retrying for up to 10 s"),
+            std::string::npos)
+      << text;
+  EXPECT_NE(text.find("connected to " + cluster.address(0) + " at "), std::string::npos) << text;
+}
+
+// The viewer's session names the server it is on: after a drain moved it, the new one.
+TEST(ViewerSession, NamesTheServerItMovedToAfterADrain) {
+  Cluster cluster("facecast_token_wait_viewer", 2);
+  if (!cluster.Ready()) return;
+  CapturedLog log;
+  viewer::LiveSessionOptions options;
+  options.token_url = cluster.TokenUrl("moving");
+  options.participant = 40;
+  Result<std::unique_ptr<viewer::LiveSession>> session = viewer::LiveSession::Open(options);
+  ASSERT_TRUE(session.ok()) << session.message();
+  viewer::ParticipantRoster roster(1);
+  auto poll_until = [&](const std::function<bool()>& done) {
+    return WaitUntil(
+        [&] {
+          (*session)->Poll(client::Client::NowUs(), &roster);
+          return done();
+        },
+        10000);
+  };
+  ASSERT_TRUE(poll_until([&] { return (*session)->connected(); })) << log.All();
+  const std::string first = cluster.ServerOf("moving");
+  ASSERT_GE(cluster.IndexOf(first), 0);
+  EXPECT_EQ((*session)->server(), first);
+  EXPECT_EQ(log.Containing("connected to " + first + " as participant 40").size(), 1u) << log.All();
+
+  cluster.server(cluster.IndexOf(first)).Signal(SIGTERM);  // Drain: the viewer must move.
+  const std::string second = cluster.address(1 - cluster.IndexOf(first));
+  ASSERT_TRUE(poll_until([&] { return (*session)->connected() && (*session)->server() == second; }))
+      << log.All();
+  EXPECT_EQ(cluster.ServerOf("moving"), second);
+  EXPECT_EQ(log.Containing("session moved from " + first + " to " + second).size(), 1u)
+      << log.All();
+  EXPECT_EQ(log.Containing("connected to " + second + " as participant 40").size(), 1u)
+      << log.All();
+}
+
+}  // namespace
+}  // namespace facecast::testing
