@@ -2,6 +2,7 @@
 
 #include <poll.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <mutex>
@@ -27,6 +28,7 @@ struct Client::Impl {
   std::string token_server;  // The current token's server (under `mutex`).
   std::uint64_t connects_logged = 0;
   std::uint64_t not_connected_since_us = 0, last_fetch_us = 0;
+  std::uint64_t quiet_until_us = 0;  // A 429's Retry-After: no request before then.
   std::string last_fetch_error;
 
   static constexpr std::uint64_t kRefetchUs = 250'000;
@@ -73,14 +75,22 @@ struct Client::Impl {
     }
     if (not_connected_since_us == 0) not_connected_since_us = now;
     if (last_fetch_us != 0 && now - last_fetch_us < kRefetchUs) return false;
+    if (now < quiet_until_us) return false;
     return s == State::kNeedToken || now - not_connected_since_us >= kRefetchUs;
   }
 
   // Without `mutex` held across the request (it blocks up to source.timeout_ms).
   void Refresh() {
-    Result<protocol::ConnectToken> token = FetchToken(source);
+    FetchAttempt attempt = TryFetchToken(source);
+    Result<protocol::ConnectToken>& token = attempt.token;
     std::lock_guard lock(mutex);
     last_fetch_us = NowUs();
+    if (attempt.failure == FetchFailure::kTooManyRequests && attempt.retry_after_s > 0) {
+      // Every client of a session asking four times a second is what a rate limit is against.
+      constexpr double kMaxHoldS = 300.0;
+      quiet_until_us = last_fetch_us +
+                       static_cast<std::uint64_t>(std::min(attempt.retry_after_s, kMaxHoldS) * 1e6);
+    }
     if (!token.ok()) {
       if (token.message() != last_fetch_error) {
         FACECAST_LOG_WARNING("%s; asking again", token.message().c_str());

@@ -259,6 +259,28 @@ TEST(WaitForToken, TooManyRequestsHonoursRetryAfter) {
       << token.message();
 }
 
+// After the first token, the client's own thread asks again every 250 ms while it cannot connect
+// (here: no server at the token's address), but not before a 429's Retry-After.
+TEST(ClientRefetch, HonoursRetryAfter) {
+  ScriptedService service([&](int n, httplib::Response& res) {
+    if (n == 2) {
+      res.set_header("Retry-After", "1");
+      return ScriptedService::Error(res, 429, "slow down");
+    }
+    service.Token(res);
+  });
+  service.server_address = "127.0.0.1:" + std::to_string(FreePort(SOCK_DGRAM));  // Nobody.
+  client::TokenSource source = SourceFor(service.Url(), 10);
+  Result<std::unique_ptr<client::Client>> c = client::Client::Create({}, source);
+  ASSERT_TRUE(c.ok()) << c.message();
+  ASSERT_TRUE(WaitUntil([&] { return service.times().size() >= 4; }, 5000));
+  (*c)->Close();
+  const auto times = service.times();
+  EXPECT_GE(times[1] - times[0], std::chrono::milliseconds(240));  // Not connected: asks again,
+  EXPECT_GE(times[2] - times[1], std::chrono::milliseconds(990));  // but not before Retry-After,
+  EXPECT_LT(times[3] - times[2], std::chrono::milliseconds(900));  // then every 250 ms again.
+}
+
 // The script that starts everything at once: nothing listens on the port yet when the
 // participant first asks.
 TEST(WaitForToken, AServiceThatStartsListeningLaterIsWaitedFor) {

@@ -36,7 +36,8 @@ class Client {
   // With a `source` (token_source.h), the client fetches its tokens from a token service: the
   // first one here unless `options.token` already holds one (UseTokenSource), then again by
   // itself whenever it needs one (expiry, server lost or draining) and, while it cannot connect,
-  // every 250 ms, moving to another server as soon as the service names one. Every (re)connection
+  // every 250 ms (or after a 429's Retry-After), moving to another server as soon as the service
+  // names one. Every (re)connection
   // is logged: "connected to HOST:PORT at UNIX_SECONDS.FRACTION".
   static Result<std::unique_ptr<Client>> Create(const EngineOptions& options,
                                                 const TokenSource& source = {});
