@@ -19,9 +19,9 @@ void AddTokenFlags(FlagParser* flags, TokenChoice* choice, const std::string& to
   flags->AddString("token-auth", &choice->auth_file, "KEY_FILE",
                    "with --token-url: the service's --auth-key file (sent as the bearer)");
   flags->AddDouble("token-wait", &choice->wait_s, "S",
-                   "with --token-url: how long to keep asking while the service cannot give a "
-                   "token yet (no server registered, not listening, no answer; default 10; 0: "
-                   "ask once)");
+                   "with --token-url: keep asking for the first token for up to S seconds while "
+                   "the service cannot give one yet: no server registered, not listening, no "
+                   "answer (default 10; 0: ask once; at most --seconds)");
 }
 
 Status ResolveTokenChoice(const TokenChoice& choice, protocol::Role role, const char* command,

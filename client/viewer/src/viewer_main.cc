@@ -67,9 +67,9 @@ std::optional<int> ParseViewerFlags(int argc, char** argv, fv::ViewerOptions* op
   flags.AddInt("participant", &options->participant, "ID",
                "with --token-url: the viewer's participant id in the session");
   flags.AddDouble("token-wait", &options->token_wait, "S",
-                  "with --token-url: how long to keep asking while the service cannot give a "
-                  "token yet (no server registered, not listening, no answer; default 10; 0: ask "
-                  "once)");
+                  "with --token-url: keep asking for the first token for up to S seconds while "
+                  "the service cannot give one yet: no server registered, not listening, no "
+                  "answer (default 10; 0: ask once)");
   flags.AddStringList(
       "avatar", &options->avatars, "FILE.glb",
       "avatars (.glb or .gltf), one slot each; default: assets/face/facecast_face_{a,b}.glb;\n"
