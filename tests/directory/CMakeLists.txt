@@ -57,4 +57,5 @@ facecast_add_gtest(NAME directory_token_wait_test LABEL integration TIMEOUT 90
   LIBS facecast::server facecast::client facecast::directory facecast::protocol
     facecast_viewer_session
     PkgConfig::TEST_HTTPLIB)
-add_dependencies(directory_token_wait_test facecast-server facecast-token facecast-capture)
+add_dependencies(directory_token_wait_test facecast-server facecast-token facecast-capture
+  facecast-viewer)

@@ -416,6 +416,35 @@ TEST_F(PublishTokenWait, RealTokenServiceBeforeAnyServerRegistered) {
   EXPECT_NE(text.find("connected to " + cluster.address(0) + " at "), std::string::npos) << text;
 }
 
+// The viewer waits as the other tools do: its session for token_wait_s, the program for
+// --token-wait (under a private X display: the window opens first).
+TEST(ViewerTokenWait, TheSessionAndTheProgramGiveUpAfterTheirWait) {
+  ScriptedService service(
+      [](int, httplib::Response& res) { ScriptedService::Error(res, 503, kNoServer); });
+  viewer::LiveSessionOptions options;
+  options.token_url = service.Url();
+  options.participant = 41;
+  options.token_wait_s = 0.5;
+  const auto start = Clock::now();
+  Result<std::unique_ptr<viewer::LiveSession>> session = viewer::LiveSession::Open(options);
+  ASSERT_FALSE(session.ok());
+  EXPECT_GE(SecondsSince(start), 0.5);
+  EXPECT_NE(session.message().find("(--token-wait 0.5 s)"), std::string::npos) << session.message();
+
+  std::string out;
+  if (Shell("command -v xvfb-run", &out) != 0) GTEST_SKIP() << "xvfb-run is not installed";
+  EXPECT_EQ(Shell("xvfb-run -a " + Bin("facecast-viewer") + " --token-url " + service.Url() +
+                      " --participant 41 --token-wait 0.7 --frames 1 --hidden",
+                  &out),
+            1)
+      << out;
+  EXPECT_NE(out.find("token service at " + service.Url() + ": HTTP 503: " + kNoServer +
+                     "; retrying for up to 0.7 s"),
+            std::string::npos)
+      << out;
+  EXPECT_NE(out.find("(--token-wait 0.7 s)"), std::string::npos) << out;
+}
+
 // The viewer's session names the server it is on: after a drain moved it, the new one.
 TEST(ViewerSession, NamesTheServerItMovedToAfterADrain) {
   Cluster cluster("facecast_token_wait_viewer", 2);
