@@ -1,6 +1,7 @@
 #include "facecast/client/token_choice.h"
 
 #include <algorithm>
+#include <cmath>
 
 #include "facecast/shared/files.h"
 
@@ -33,8 +34,9 @@ Status ResolveTokenChoice(const TokenChoice& choice, protocol::Role role, const 
                          " N (see --help)");
   const std::string role_word(protocol::ToString(role));
   if (!choice.file.empty()) {
-    if (choice.participant != 0 || !choice.auth_file.empty())
-      return Status::Error(participant + " and --token-auth go with --token-url, not --token");
+    if (choice.participant != 0 || !choice.auth_file.empty() || !std::isnan(choice.wait_s))
+      return Status::Error(participant +
+                           ", --token-auth and --token-wait go with --token-url, not --token");
     *usage_error = false;
     Result<protocol::ConnectToken> token = protocol::ReadTokenFile(choice.file);
     if (!token.ok()) return token.status();
@@ -53,9 +55,10 @@ Status ResolveTokenChoice(const TokenChoice& choice, protocol::Role role, const 
   source->url = choice.url;
   source->participant_id = static_cast<std::uint32_t>(choice.participant);
   source->role = role;
-  if (!(choice.wait_s >= 0.0 && choice.wait_s <= 86400.0))
+  const double wait = std::isnan(choice.wait_s) ? TokenSource{}.wait_s : choice.wait_s;
+  if (!(wait >= 0.0 && wait <= 86400.0))
     return Status::Error("--token-wait: expected 0..86400 seconds");
-  source->wait_s = choice.limit_s > 0.0 ? std::min(choice.wait_s, choice.limit_s) : choice.wait_s;
+  source->wait_s = choice.limit_s > 0.0 ? std::min(wait, choice.limit_s) : wait;
   if (!choice.auth_file.empty()) {
     Result<protocol::Key> key = protocol::ReadKeyFile(choice.auth_file);
     if (!key.ok()) return Status::Error("--token-auth: " + key.message());

@@ -43,11 +43,25 @@ TEST(TokenUrlCli, WrongFlagCombinationsAreRefused) {
             2)
       << out;
   EXPECT_NE(out.find("--token-wait: expected 0..86400 seconds"), std::string::npos) << out;
+  // A token file is not waited for: --token-wait with --token is a mistake, said as such.
+  EXPECT_EQ(Shell(base + " --token some.token --token-wait 5", &out), 2) << out;
+  EXPECT_NE(out.find("--participant, --token-auth and --token-wait go with --token-url"),
+            std::string::npos)
+      << out;
+  EXPECT_EQ(Shell(Bin("facecast-bridge") + " vrchat-out --token some.token --token-wait 5", &out),
+            2)
+      << out;
+  EXPECT_NE(out.find("--token-participant, --token-auth and --token-wait go with --token-url"),
+            std::string::npos)
+      << out;
   EXPECT_EQ(
       Shell(Bin("facecast-viewer") + " --token-url http://127.0.0.1:1/v1/sessions/a/tokens", &out),
       2)
       << out;
   EXPECT_NE(out.find("--token-url goes with --participant"), std::string::npos) << out;
+  EXPECT_EQ(Shell(Bin("facecast-viewer") + " --token-wait 5", &out), 2) << out;
+  EXPECT_NE(out.find("--participant and --token-wait go with --token-url"), std::string::npos)
+      << out;
   fs::remove(csv);
 }
 

@@ -446,7 +446,7 @@ TEST(ViewerTokenWait, TheSessionAndTheProgramGiveUpAfterTheirWait) {
 }
 
 // The viewer's session names the server it is on: after a drain moved it, the new one.
-TEST(ViewerSession, NamesTheServerItMovedToAfterADrain) {
+TEST(ViewerFailover, TheSessionNamesTheServerItMovedToAfterADrain) {
   Cluster cluster("facecast_token_wait_viewer", 2);
   if (!cluster.Ready()) return;
   CapturedLog log;

@@ -1,6 +1,7 @@
 #include "session.h"
 
 #include <algorithm>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <numeric>
@@ -48,10 +49,11 @@ std::optional<Session> Join(const char* program, const client::TokenChoice& choi
     }
     return Connect(program, std::move(options), source, server, exit_code);
   }
-  if (choice.participant != 0 || !choice.auth_file.empty()) {
-    *exit_code = Fail(
-        program,
-        "--" + choice.participant_flag + " and --token-auth go with --token-url, not --token", 2);
+  if (choice.participant != 0 || !choice.auth_file.empty() || !std::isnan(choice.wait_s)) {
+    *exit_code = Fail(program,
+                      "--" + choice.participant_flag +
+                          ", --token-auth and --token-wait go with --token-url, not --token",
+                      2);
     return std::nullopt;
   }
   const std::string& token_path = choice.file;

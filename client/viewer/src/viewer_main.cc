@@ -132,6 +132,9 @@ std::optional<int> ParseViewerFlags(int argc, char** argv, fv::ViewerOptions* op
   } else if (options->server.empty() != options->token.empty()) {
     std::fprintf(stderr, "facecast-viewer: --server and --token go together (see --help)\n");
     return 2;
+  } else if (flags.Given("participant") || flags.Given("token-wait")) {
+    std::fprintf(stderr, "facecast-viewer: --participant and --token-wait go with --token-url\n");
+    return 2;
   }
   return std::nullopt;
 }

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <string>
 
 #include "facecast/client/engine.h"
@@ -18,8 +19,10 @@ struct TokenChoice {
   std::string file;
   std::string url;
   std::int64_t participant = 0;
-  std::string auth_file;                 // The service's --auth-key file, for its bearer.
-  double wait_s = TokenSource{}.wait_s;  // --token-wait: how long the first fetch keeps asking.
+  std::string auth_file;  // The service's --auth-key file, for its bearer.
+  // --token-wait: how long the first fetch keeps asking; NaN when not given (TokenSource's
+  // default).
+  double wait_s = std::numeric_limits<double>::quiet_NaN();
   // The tool's own time limit (--seconds) when it has one: the wait never outlasts it.
   double limit_s = 0.0;
   // The flag that gives `participant` (a tool whose --participant means something else, such as
