@@ -34,7 +34,8 @@ namespace facecast::client {
 class Client {
  public:
   // With a `source` (token_source.h), the client fetches its tokens from a token service: the
-  // first one here unless `options.token` already holds one (UseTokenSource), then again by
+  // first one here unless `options.token` already holds one (UseTokenSource; either waits up to
+  // source.wait_s for a service that cannot give one yet, WaitForToken), then again by
   // itself whenever it needs one (expiry, server lost or draining) and, while it cannot connect,
   // every 250 ms (or after a 429's Retry-After), moving to another server as soon as the service
   // names one. Every (re)connection
