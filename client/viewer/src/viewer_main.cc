@@ -66,6 +66,10 @@ std::optional<int> ParseViewerFlags(int argc, char** argv, fv::ViewerOptions* op
                   "http://HOST:PORT/v1/sessions/NAME/tokens (again by itself on failover)");
   flags.AddInt("participant", &options->participant, "ID",
                "with --token-url: the viewer's participant id in the session");
+  flags.AddDouble("token-wait", &options->token_wait, "S",
+                  "with --token-url: keep asking for the first token for up to S seconds while "
+                  "the service cannot give one yet: no server registered, not listening, no "
+                  "answer (default 10; 0: ask once)");
   flags.AddStringList(
       "avatar", &options->avatars, "FILE.glb",
       "avatars (.glb or .gltf), one slot each; default: assets/face/facecast_face_{a,b}.glb;\n"
@@ -127,6 +131,9 @@ std::optional<int> ParseViewerFlags(int argc, char** argv, fv::ViewerOptions* op
     }
   } else if (options->server.empty() != options->token.empty()) {
     std::fprintf(stderr, "facecast-viewer: --server and --token go together (see --help)\n");
+    return 2;
+  } else if (flags.Given("participant") || flags.Given("token-wait")) {
+    std::fprintf(stderr, "facecast-viewer: --participant and --token-wait go with --token-url\n");
     return 2;
   }
   return std::nullopt;

@@ -34,9 +34,11 @@ namespace facecast::client {
 class Client {
  public:
   // With a `source` (token_source.h), the client fetches its tokens from a token service: the
-  // first one here unless `options.token` already holds one (UseTokenSource), then again by
+  // first one here unless `options.token` already holds one (UseTokenSource; either waits up to
+  // source.wait_s for a service that cannot give one yet, WaitForToken), then again by
   // itself whenever it needs one (expiry, server lost or draining) and, while it cannot connect,
-  // every 250 ms, moving to another server as soon as the service names one. Every (re)connection
+  // every 250 ms (or after a 429's Retry-After), moving to another server as soon as the service
+  // names one. Every (re)connection
   // is logged: "connected to HOST:PORT at UNIX_SECONDS.FRACTION".
   static Result<std::unique_ptr<Client>> Create(const EngineOptions& options,
                                                 const TokenSource& source = {});
@@ -67,6 +69,9 @@ class Client {
   // The same into `out`, reusing its capacity: no allocation once it has room for the roster.
   void Roster(std::vector<Member>* out) const;
   State state() const;
+  // HOST:PORT of the server it talks to now: the override, else its token's (after a failover or
+  // a drain, the server the token service moved it to).
+  std::string server_address() const;
   ClockEstimate clock() const;  // server time = local time + offset_us
   EngineStats stats() const;
 
