@@ -64,6 +64,15 @@ TEST(FaceGenerator, CommittedAvatarsMatchTheGenerator) {
     }
     // Bit-identical on the machine that generated them; 1 micron allows another libm.
     EXPECT_LT(worst, 1e-6f) << path << " is stale: regenerate with assets/face/regenerate.sh";
+    // The whole file, parts and rig included, byte for byte as make-face writes it (the exact
+    // check holds on the generating platform; the one above says how far another libm moved).
+    Result<std::string> committed = ReadFile(path);
+    Result<std::string> made =
+        EncodeProjectAvatar(Model(), name, static_cast<std::uint64_t>(identity));
+    ASSERT_TRUE(committed.ok() && made.ok());
+    EXPECT_TRUE(*committed == *made)
+        << path << " differs from make-face's output (" << committed->size() << " vs "
+        << made->size() << " bytes): regenerate with assets/face/regenerate.sh";
   }
   Result<FaceModel> binary =
       LoadFaceModel(std::filesystem::path(source) / "assets/face/facecast_face.fcface");

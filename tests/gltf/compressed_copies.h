@@ -1,7 +1,9 @@
-// Compressed copies of a core glTF avatar (our own one-primitive GLBs), made with the libraries'
-// own encoders because Debian 12 packages no gltfpack (it is only on npm): meshopt_encode*Buffer
-// with KHR_mesh_quantization laid out as gltfpack does it, and Draco's encoder. Shared by the
-// reader tests (tests/gltf) and the render comparison (tests/viewer). Header-only test support.
+// Compressed copies of a core glTF avatar (our own GLBs: the face is the first mesh's first
+// primitive, its node the first node; other meshes and the skin are compressed as they are), made
+// with the libraries' own encoders because Debian 12 packages no gltfpack (it is only on npm):
+// meshopt_encode*Buffer with KHR_mesh_quantization laid out as gltfpack does it, and Draco's
+// encoder. Shared by the reader tests (tests/gltf) and the render comparison (tests/viewer).
+// Header-only test support.
 #pragma once
 
 #include <draco/compression/encode.h>
@@ -75,6 +77,37 @@ struct Glb {
     std::vector<std::uint32_t> out(raw.size() / 4);
     std::memcpy(out.data(), raw.data(), raw.size());
     return out;
+  }
+  // Bytes per element of an accessor (tightly packed).
+  std::size_t ElementSize(int accessor) const {
+    const auto& a = json["accessors"][accessor];
+    const std::string type = a["type"];
+    const std::size_t components = type == "SCALAR" ? 1
+                                   : type == "VEC2" ? 2
+                                   : type == "VEC3" ? 3
+                                   : type == "VEC4" ? 4
+                                   : type == "MAT4" ? 16
+                                                    : 9;
+    const int kind = a["componentType"];
+    const std::size_t size = kind == 5120 || kind == 5121   ? 1
+                             : kind == 5122 || kind == 5123 ? 2
+                                                            : 4;
+    return components * size;
+  }
+  // Whether an accessor belongs to the first primitive of the first mesh (attributes, indices,
+  // targets): the one the copies compress and quantise.
+  bool OfFirstPrimitive(int accessor) const {
+    const auto& primitive = json["meshes"][0]["primitives"][0];
+    for (const auto& [name, index] : primitive["attributes"].items()) {
+      if (index.get<int>() == accessor) return true;
+    }
+    if (primitive["indices"].get<int>() == accessor) return true;
+    for (const auto& target : primitive.value("targets", nlohmann::json::array())) {
+      for (const auto& [name, index] : target.items()) {
+        if (index.get<int>() == accessor) return true;
+      }
+    }
+    return false;
   }
   int AddView(const std::string& bytes, std::string* into, int buffer) {
     while (into->size() % 4 != 0) into->push_back('\0');
@@ -189,6 +222,12 @@ inline std::string MeshoptCopy(const std::string& glb_bytes) {
           add_compressed(encode_vertices(oct.data(), n, 4), 4, n, "ATTRIBUTES", "OCTAHEDRAL");
       accessor["componentType"] = 5120;  // BYTE, normalised.
       accessor["normalized"] = true;
+    } else if (!in.OfFirstPrimitive(static_cast<int>(a))) {
+      // The other meshes (an avatar's eyes, teeth, hair...) and the skin: compressed as they are.
+      const std::size_t element = in.ElementSize(static_cast<int>(a));
+      const std::string raw = in.AccessorBytes(static_cast<int>(a), element);
+      accessor["bufferView"] = add_compressed(encode_vertices(raw.data(), count, element), element,
+                                              count, "ATTRIBUTES", "NONE");
     } else {
       const int components = accessor["type"] == "VEC2" ? 2 : 3;
       std::vector<float> values = in.Floats(static_cast<int>(a), components);
@@ -213,7 +252,9 @@ inline std::string MeshoptCopy(const std::string& glb_bytes) {
   j["buffers"][1]["extensions"]["EXT_meshopt_compression"] = {{"fallback", true}};
   j["buffers"][0]["byteLength"] = compressed.size();
   out.bin = compressed;
-  // The dequantisation node: a child of the mesh's node that carries the mesh, as gltfpack adds.
+  // The dequantisation node: a child of the mesh's node that carries the mesh, as gltfpack adds
+  // (the face's node is rigid: a skinned mesh would take the dequantisation into its bind
+  // matrices).
   nlohmann::json& head = j["nodes"][0];
   nlohmann::json child = {{"name", "dequantize"},
                           {"mesh", head["mesh"]},

@@ -34,7 +34,7 @@ Result<AvatarAsset> Parse(const std::string& bytes, const std::string& name) {
   return ParseAvatarAsset(bytes, name, std::filesystem::temp_directory_path());
 }
 
-// The one drawn primitive with its node's world matrix (the avatars have one mesh).
+// The face (mesh 0, the one the copies compress) with its node's world matrix.
 struct Drawn {
   const Primitive* primitive = nullptr;
   glm::mat4 world{1.0f};
@@ -47,7 +47,7 @@ Drawn TheMesh(const AvatarAsset& asset) {
     world[static_cast<std::size_t>(n)] =
         (node.parent >= 0 ? world[static_cast<std::size_t>(node.parent)] : glm::mat4(1.0f)) *
         node.LocalMatrix();
-    if (node.mesh >= 0) {
+    if (node.mesh == 0) {
       drawn.primitive = &asset.meshes[static_cast<std::size_t>(node.mesh)].primitives[0];
       drawn.world = world[static_cast<std::size_t>(n)];
     }
@@ -132,8 +132,8 @@ TEST(GltfExtensions, MeshoptQuantisedCopyReadsLikeTheOriginal) {
   ASSERT_NE(meshopt, nullptr);
   EXPECT_TRUE(meshopt->required);
   EXPECT_EQ(meshopt->use, ExtensionUse::kUsed);
-  // One view per accessor: 4 attributes + indices + 2 per target.
-  const std::size_t views = 5 + 2 * a->meshes[0].target_names.size();
+  // One view per accessor (the face's 4 attributes + indices + 2 per target, and the parts').
+  const std::size_t views = Glb::Parse(original).json["accessors"].size();
   EXPECT_NE(meshopt->note.find(std::to_string(views) + " bufferViews"), std::string::npos)
       << meshopt->note;
   ASSERT_NE(Report(*b, "KHR_mesh_quantization"), nullptr);

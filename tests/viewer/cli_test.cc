@@ -81,7 +81,7 @@ TEST_F(ViewerCli, HelpShowsTheContract) {
   const Outcome run = Execute("--help");
   EXPECT_EQ(run.exit_code, 0);
   for (const char* flag : {"--server", "--token", "--avatar", "--map", "--play", "--set", "--size",
-                           "--frames", "--screenshot"}) {
+                           "--frames", "--screenshot", "--contact-sheet"}) {
     EXPECT_NE(run.output.find(flag), std::string::npos) << flag << "\n" << run.output;
   }
 }
@@ -93,7 +93,9 @@ TEST_F(ViewerCli, ScreenshotOfTheDefaultAvatarsShowsTwoFacesAndPinnedJawMovesPix
   const auto open = Temp("open.png");
   const Outcome a = Execute("--size 640x360 --frames 2 --msaa 0 --screenshot " + closed.string());
   ASSERT_EQ(a.exit_code, 0) << a.output;
-  EXPECT_NE(a.output.find("facecast_face_a.glb: 28 of 28 morph targets driven"), std::string::npos)
+  // The face's 28 channel targets and the parts' (eyes, lids, brows, teeth, tongue, hair); the
+  // lids' eyeWide/eyeSquint wait for a mapping, nothing in the 28 channels drives them.
+  EXPECT_NE(a.output.find("facecast_face_a.glb: 64 of 68 morph targets driven"), std::string::npos)
       << a.output;
   const Outcome b =
       Execute("--size 640x360 --frames 2 --msaa 0 --set jawOpen=1 --screenshot " + open.string());
@@ -103,11 +105,17 @@ TEST_F(ViewerCli, ScreenshotOfTheDefaultAvatarsShowsTwoFacesAndPinnedJawMovesPix
   ASSERT_TRUE(ia.ok() && ib.ok());
   EXPECT_EQ(ia->width, 640);
   EXPECT_EQ(ia->height, 360);
-  // Something is drawn in each half (two avatars side by side).
+  // Something is drawn in each half (two avatars side by side): pixels unlike the background.
+  const std::uint8_t* background = ia->At(0, 0);
   for (int half = 0; half < 2; ++half) {
     std::size_t lit = 0;
     for (int y = 0; y < ia->height; ++y) {
-      for (int x = half * 320; x < half * 320 + 320; ++x) lit += ia->At(x, y)[0] > 80;
+      for (int x = half * 320; x < half * 320 + 320; ++x) {
+        const std::uint8_t* p = ia->At(x, y);
+        lit += std::abs(p[0] - background[0]) + std::abs(p[1] - background[1]) +
+                   std::abs(p[2] - background[2]) >
+               24;
+      }
     }
     EXPECT_GT(lit, 5000u) << "half " << half;
   }
@@ -116,6 +124,54 @@ TEST_F(ViewerCli, ScreenshotOfTheDefaultAvatarsShowsTwoFacesAndPinnedJawMovesPix
   for (const auto& entry : std::filesystem::directory_iterator(closed.parent_path())) {
     EXPECT_EQ(entry.path().filename().string().find(".tmp"), std::string::npos) << entry.path();
   }
+}
+
+// --contact-sheet: 29 tiles (neutral, then each channel at weight 1) in a 6-column grid; every
+// channel's tile differs from the neutral one, and only in the face's middle (not in the labels'
+// band at the bottom, whose text differs).
+TEST_F(ViewerCli, ContactSheetHasATileForEveryChannelThatDiffersFromNeutral) {
+  if (!std::filesystem::exists(SourceDir() / "assets/face/facecast_face_a.glb"))
+    GTEST_SKIP() << "project avatars absent";
+  const auto sheet = Temp("sheet.png");
+  constexpr int kTile = 96;
+  const Outcome run = Execute("--contact-sheet " + sheet.string() + " --tile " +
+                              std::to_string(kTile) + " --msaa 0");
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  Result<RgbImage> image = ReadPng(sheet);
+  ASSERT_TRUE(image.ok()) << image.message();
+  ASSERT_EQ(image->width, 6 * kTile);
+  ASSERT_EQ(image->height, 5 * kTile);
+  auto tile_difference = [&](int t) {
+    const int x0 = (t % 6) * kTile, y0 = (t / 6) * kTile;
+    std::size_t n = 0;
+    for (int y = 0; y < kTile * 8 / 10; ++y) {  // Above the label.
+      for (int x = 0; x < kTile; ++x) {
+        const std::uint8_t* p = image->At(x, y);
+        const std::uint8_t* q = image->At(x0 + x, y0 + y);
+        n += std::abs(p[0] - q[0]) + std::abs(p[1] - q[1]) + std::abs(p[2] - q[2]) > 24;
+      }
+    }
+    return n;
+  };
+  std::size_t lit = 0;
+  for (int y = 0; y < kTile; ++y) {
+    for (int x = 0; x < kTile; ++x) lit += image->At(x, y)[0] > 80;
+  }
+  EXPECT_GT(lit, static_cast<std::size_t>(kTile * kTile / 5)) << "the neutral tile shows a face";
+  for (int c = 0; c < 28; ++c) {
+    EXPECT_GT(tile_difference(c + 1), 3u) << "channel " << c << " tile looks like neutral";
+  }
+  // The unused 30th slot is background, as the neutral tile's corner.
+  const std::uint8_t* corner = image->At(5 * kTile + kTile / 2, 4 * kTile + kTile / 2);
+  const std::uint8_t* neutral_corner = image->At(1, 1);
+  for (int c = 0; c < 3; ++c) EXPECT_NEAR(corner[c], neutral_corner[c], 3);
+  EXPECT_NE(run.output.find("neutral and at each of the 28 channels"), std::string::npos)
+      << run.output;
+  // It is one avatar's: two are refused with a reason.
+  const Outcome two =
+      Execute("--contact-sheet " + sheet.string() + " --avatar a.glb --avatar b.glb");
+  EXPECT_EQ(two.exit_code, 1) << two.output;
+  EXPECT_NE(two.output.find("at most one --avatar"), std::string::npos) << two.output;
 }
 
 TEST_F(ViewerCli, PlaysACoefficientCsv) {

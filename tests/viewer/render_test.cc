@@ -420,16 +420,17 @@ void ExpectJawChangesOnlyTheMouth(
     const std::function<RgbImage(const std::vector<float>&)>& render,
     const std::function<void(const std::vector<float>&, Rect*)>& project_moving, Rect face) {
   (void)test;
-  std::optional<int> jaw_target;
+  // Every jawOpen target (the face's, and our avatars' teeth and tongue, each its own mesh).
+  std::vector<int> jaw_targets;
   for (const Mesh& mesh : asset.meshes) {
     for (std::size_t t = 0; t < mesh.target_names.size(); ++t) {
       if (FindSource(mesh.target_names[t]) == ChannelIndex("jawOpen"))
-        jaw_target = mesh.first_target + static_cast<int>(t);
+        jaw_targets.push_back(mesh.first_target + static_cast<int>(t));
     }
   }
-  ASSERT_TRUE(jaw_target.has_value()) << asset.source << " has no jawOpen target";
+  ASSERT_FALSE(jaw_targets.empty()) << asset.source << " has no jawOpen target";
   std::vector<float> closed(static_cast<std::size_t>(asset.target_count), 0.0f), open = closed;
-  open[static_cast<std::size_t>(*jaw_target)] = 1.0f;
+  for (int t : jaw_targets) open[static_cast<std::size_t>(t)] = 1.0f;
   const RgbImage a = render(closed);
   const RgbImage b = render(open);
   Rect moving;
@@ -512,6 +513,20 @@ TEST_F(RenderTest, JawOpenChangesPixelsInTheMouthRegionOnly) {
     Rect face;
     Render({{&asset, std::vector<float>(static_cast<std::size_t>(asset.target_count), 0.0f)}},
            MorphMode::kGpu, &face);
+    if (asset.head_joint >= 0) {
+      // A bust (our avatars have neck and shoulders): the face is the head's box, not all drawn.
+      face = Rect{};
+      const glm::mat4 m =
+          View(1).projection * View(1).view * SlotPlacement(asset, 0, 1, glm::mat4(1.0f));
+      for (int corner = 0; corner < 8; ++corner) {
+        const glm::vec3 p((corner & 1) ? asset.face_max.x : asset.face_min.x,
+                          (corner & 2) ? asset.face_max.y : asset.face_min.y,
+                          (corner & 4) ? asset.face_max.z : asset.face_min.z);
+        const glm::vec4 clip = m * glm::vec4(p, 1.0f);
+        face.Add(static_cast<int>((clip.x / clip.w * 0.5f + 0.5f) * kWidth),
+                 static_cast<int>((0.5f - clip.y / clip.w * 0.5f) * kHeight));
+      }
+    }
     ExpectJawChangesOnlyTheMouth(this, asset, render, project_moving, face);
   }
 }

@@ -67,7 +67,9 @@ int RunMakeFace(int argc, char** argv) {
       argv[0], "--out DIR [--identity K] [--avatar NAME=K ...] [--preview]",
       "Generates the face model deterministically and writes DIR/facecast_face.fcface (mean\n"
       "face, 28 generic expressions, identity model) and one glTF avatar per --avatar:\n"
-      "DIR/facecast_face_NAME.glb with identity number K (0 = mean face).");
+      "DIR/facecast_face_NAME.glb with identity number K (0 = mean face): the face with its 28\n"
+      "channel targets, plus eyes and lids, brows, teeth, tongue, hair, neck and shoulders\n"
+      "(capture/face/README.md, \"glTF avatars\").");
   flags.AddString("out", &out, "DIR", "output folder (created when missing)",
                   FlagParser::kRequired);
   flags.AddStringList("avatar", &avatars, "NAME=K", "avatars to write (default: a=1 b=2)");
@@ -114,20 +116,17 @@ int RunMakeFace(int argc, char** argv) {
       return 2;
     }
     const std::string name = spec.substr(0, eq);
-    const FaceModel avatar = MakeAvatar(model, k);
-    GltfAvatarOptions options;
-    options.name = "facecast_face_" + name;
-    options.skin = SkinTone(k);
-    const std::string path = out + "/" + options.name + ".glb";
-    if (Status s = WriteGlbAvatar(avatar, options, path); !s.ok()) {
+    const std::string path = out + "/facecast_face_" + name + ".glb";
+    Result<std::string> glb = EncodeProjectAvatar(model, name, k);
+    if (Status s = glb.ok() ? WriteFileAtomically(path, *glb) : glb.status(); !s.ok()) {
       std::fprintf(stderr, "%s: %s\n", argv[0], s.message().c_str());
       return 1;
     }
     std::fprintf(stderr, "make-face: wrote %s (identity %llu)\n", path.c_str(),
                  static_cast<unsigned long long>(k));
     if (preview) {
-      const std::string png = out + "/" + options.name + "_preview.png";
-      if (Status s = WritePreview(avatar, png); !s.ok()) {
+      const std::string png = out + "/facecast_face_" + name + "_preview.png";
+      if (Status s = WritePreview(MakeAvatar(model, k), png); !s.ok()) {
         std::fprintf(stderr, "%s: %s\n", argv[0], s.message().c_str());
         return 1;
       }

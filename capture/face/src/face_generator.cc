@@ -631,6 +631,11 @@ MouthGeometry GeneratedMouth(const FaceGeneratorOptions& options) {
   return m;
 }
 
+Eigen::Vector3f JawOpenDisplacement(const Eigen::Vector3f& point,
+                                    const FaceGeneratorOptions& options) {
+  return JawRotation(MakeGeometry(options), point.cast<double>(), kJawAngle).cast<float>();
+}
+
 FaceModel GenerateFaceModel(const FaceGeneratorOptions& options) {
   std::string why;
   FACECAST_CHECK(options.IsValid(&why));

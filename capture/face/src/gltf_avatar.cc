@@ -10,6 +10,7 @@
 #include <limits>
 #include <sstream>
 
+#include "facecast/capture/face/face_generator.h"
 #include "facecast/gltf/avatar_asset.h"
 #include "facecast/shared/files.h"
 #include "facecast/shared/log.h"
@@ -41,6 +42,18 @@ class GltfBuilder {
         }
       }
     }
+    model_->accessors.push_back(a);
+    return static_cast<int>(model_->accessors.size() - 1);
+  }
+
+  int AddBytes(const std::vector<std::uint8_t>& data, std::size_t count, int components, int type) {
+    int view = AddView(data.data(), data.size(), TINYGLTF_TARGET_ARRAY_BUFFER);
+    tinygltf::Accessor a;
+    a.bufferView = view;
+    a.componentType = TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE;
+    a.count = count;
+    a.type = type;
+    (void)components;
     model_->accessors.push_back(a);
     return static_cast<int>(model_->accessors.size() - 1);
   }
@@ -97,6 +110,146 @@ std::vector<glm::mat4> WorldMatrices(const gltf::AvatarAsset& asset) {
 }
 
 Eigen::Vector3f ToEigen(const glm::vec3& v) { return {v.x, v.y, v.z}; }
+
+// Displacement targets with their normal deltas (normals of the moved mesh minus the neutral's,
+// zero where a vertex does not move), appended to `prim`.
+void AddTargets(const std::vector<Eigen::Vector3f>& positions,
+                const std::vector<Eigen::Vector3f>& neutral_normals,
+                const std::vector<std::uint32_t>& indices,
+                const std::vector<const std::vector<Eigen::Vector3f>*>& deltas, GltfBuilder* b,
+                tinygltf::Primitive* prim) {
+  const std::size_t n = positions.size();
+  std::vector<Eigen::Vector3f> moved(n), normals, normal_delta(n);
+  for (const std::vector<Eigen::Vector3f>* d : deltas) {
+    for (std::size_t v = 0; v < n; ++v) moved[v] = positions[v] + (*d)[v];
+    ComputeNormals(moved, indices, &normals);
+    for (std::size_t v = 0; v < n; ++v) {
+      normal_delta[v] = (*d)[v].isZero(0.0f) ? Eigen::Vector3f::Zero()
+                                             : Eigen::Vector3f(normals[v] - neutral_normals[v]);
+    }
+    std::map<std::string, int> target;
+    target["POSITION"] =
+        b->AddFloats(Floats(*d), n, 3, TINYGLTF_TYPE_VEC3, true, TINYGLTF_TARGET_ARRAY_BUFFER);
+    target["NORMAL"] = b->AddFloats(Floats(normal_delta), n, 3, TINYGLTF_TYPE_VEC3, false,
+                                    TINYGLTF_TARGET_ARRAY_BUFFER);
+    prim->targets.push_back(target);
+  }
+}
+
+// The parts, their materials and the rig (gltf_avatar.h, GltfAvatarOptions::parts).
+void AddParts(const GltfAvatarOptions& options, GltfBuilder* b, tinygltf::Model* gltf) {
+  // Nodes: 0 the face, 1..P the parts, then the joints chest, neck, head.
+  const int part_count = static_cast<int>(options.parts.size());
+  const int chest = 1 + part_count, neck = chest + 1, head = chest + 2;
+  const Eigen::Vector3f neck_at(0.0f, -0.105f, -0.012f);
+  tinygltf::Node face;
+  face.name = "face";
+  face.mesh = 0;
+  gltf->nodes.push_back(face);
+  std::vector<int> on_head = {0}, roots = {chest};
+  for (int i = 0; i < part_count; ++i) {
+    const AvatarPart& part = options.parts[static_cast<std::size_t>(i)];
+    const std::size_t n = part.positions.size();
+    Eigen::Vector3f base = Eigen::Vector3f::Constant(1e-3f);
+    for (const Eigen::Vector3f& c : part.colors) base = base.cwiseMax(c);
+    std::vector<Eigen::Vector3f> tint(n);
+    for (std::size_t v = 0; v < n; ++v)
+      tint[v] = part.colors[v].cwiseQuotient(base).cwiseMin(1.0f).cwiseMax(0.0f);
+    tinygltf::Material mat;
+    mat.name = options.name + "_" + part.name;
+    mat.pbrMetallicRoughness.baseColorFactor = {base.x(), base.y(), base.z(), 1.0};
+    mat.pbrMetallicRoughness.metallicFactor = 0.0;
+    mat.pbrMetallicRoughness.roughnessFactor = part.roughness;
+    gltf->materials.push_back(mat);
+
+    tinygltf::Primitive prim;
+    prim.mode = TINYGLTF_MODE_TRIANGLES;
+    prim.attributes["POSITION"] = b->AddFloats(Floats(part.positions), n, 3, TINYGLTF_TYPE_VEC3,
+                                               true, TINYGLTF_TARGET_ARRAY_BUFFER);
+    prim.attributes["NORMAL"] = b->AddFloats(Floats(part.normals), n, 3, TINYGLTF_TYPE_VEC3, false,
+                                             TINYGLTF_TARGET_ARRAY_BUFFER);
+    prim.attributes["COLOR_0"] =
+        b->AddFloats(Floats(tint), n, 3, TINYGLTF_TYPE_VEC3, false, TINYGLTF_TARGET_ARRAY_BUFFER);
+    const bool skinned = !part.head_share.empty();
+    if (skinned) {
+      // head_share 1 = the head joint, 0.5 = the neck, 0 = the chest.
+      std::vector<std::uint8_t> joints(4 * n, 0);
+      std::vector<float> weights(4 * n, 0.0f);
+      for (std::size_t v = 0; v < n; ++v) {
+        const float h = std::clamp(part.head_share[v], 0.0f, 1.0f);
+        joints[4 * v] = 0;
+        joints[4 * v + 1] = 1;
+        joints[4 * v + 2] = 2;
+        weights[4 * v] = h < 0.5f ? 1.0f - 2.0f * h : 0.0f;
+        weights[4 * v + 1] = h < 0.5f ? 2.0f * h : 2.0f - 2.0f * h;
+        weights[4 * v + 2] = h < 0.5f ? 0.0f : 2.0f * h - 1.0f;
+      }
+      prim.attributes["JOINTS_0"] = b->AddBytes(joints, n, 4, TINYGLTF_TYPE_VEC4);
+      prim.attributes["WEIGHTS_0"] = b->AddFloats(weights.data(), n, 4, TINYGLTF_TYPE_VEC4, false,
+                                                  TINYGLTF_TARGET_ARRAY_BUFFER);
+    }
+    prim.indices = b->AddIndices(part.indices, n);
+    prim.material = static_cast<int>(gltf->materials.size() - 1);
+    std::vector<const std::vector<Eigen::Vector3f>*> deltas;
+    tinygltf::Value::Array names;
+    for (std::size_t t = 0; t < part.targets.size(); ++t) {
+      deltas.push_back(&part.targets[t]);
+      names.emplace_back(part.target_names[t]);
+    }
+    AddTargets(part.positions, part.normals, part.indices, deltas, b, &prim);
+
+    tinygltf::Mesh mesh;
+    mesh.name = options.name + "_" + part.name;
+    mesh.primitives.push_back(prim);
+    if (!prim.targets.empty()) {
+      mesh.weights.assign(prim.targets.size(), 0.0);
+      tinygltf::Value::Object extras;
+      extras["targetNames"] = tinygltf::Value(names);
+      mesh.extras = tinygltf::Value(extras);
+    }
+    gltf->meshes.push_back(mesh);
+    tinygltf::Node node;
+    node.name = part.name;
+    node.mesh = static_cast<int>(gltf->meshes.size() - 1);
+    if (skinned) {
+      node.skin = 0;
+      roots.push_back(static_cast<int>(gltf->nodes.size()));
+    } else {
+      on_head.push_back(static_cast<int>(gltf->nodes.size()));
+    }
+    gltf->nodes.push_back(node);
+  }
+  tinygltf::Node chest_node, neck_node, head_node;
+  chest_node.name = "chest";
+  chest_node.children = {neck};
+  neck_node.name = "neck";
+  neck_node.translation = {neck_at.x(), neck_at.y(), neck_at.z()};
+  neck_node.children = {head};
+  head_node.name = "head";
+  head_node.translation = {-neck_at.x(), -neck_at.y(), -neck_at.z()};
+  head_node.children = on_head;
+  gltf->nodes.push_back(chest_node);
+  gltf->nodes.push_back(neck_node);
+  gltf->nodes.push_back(head_node);
+  // Inverse bind matrices (column-major): the joints' rest positions undone.
+  std::vector<float> ibm(3 * 16, 0.0f);
+  for (int j = 0; j < 3; ++j) {
+    for (int k = 0; k < 4; ++k) ibm[static_cast<std::size_t>(16 * j + 5 * k)] = 1.0f;
+  }
+  ibm[16 + 12] = -neck_at.x();
+  ibm[16 + 13] = -neck_at.y();
+  ibm[16 + 14] = -neck_at.z();
+  tinygltf::Skin skin;
+  skin.name = "neck_and_head";
+  skin.joints = {chest, neck, head};
+  skin.skeleton = chest;
+  skin.inverseBindMatrices = b->AddFloats(ibm.data(), 3, 16, TINYGLTF_TYPE_MAT4, false, 0);
+  gltf->skins.push_back(skin);
+  tinygltf::Scene scene;
+  scene.name = options.name;
+  scene.nodes = roots;
+  gltf->scenes.push_back(scene);
+}
 
 }  // namespace
 
@@ -164,14 +317,18 @@ Result<std::string> EncodeGlbAvatar(const FaceModel& model, const GltfAvatarOpti
   mat.pbrMetallicRoughness.roughnessFactor = 0.6;
   gltf.materials.push_back(mat);
 
-  tinygltf::Node head;
-  head.name = "head";
-  head.mesh = 0;
-  gltf.nodes.push_back(head);
-  tinygltf::Scene scene;
-  scene.name = options.name;
-  scene.nodes = {0};
-  gltf.scenes.push_back(scene);
+  if (options.parts.empty()) {
+    tinygltf::Node head;
+    head.name = "head";
+    head.mesh = 0;
+    gltf.nodes.push_back(head);
+    tinygltf::Scene scene;
+    scene.name = options.name;
+    scene.nodes = {0};
+    gltf.scenes.push_back(scene);
+  } else {
+    AddParts(options, &b, &gltf);
+  }
   gltf.defaultScene = 0;
 
   tinygltf::TinyGLTF writer;
@@ -179,6 +336,19 @@ Result<std::string> EncodeGlbAvatar(const FaceModel& model, const GltfAvatarOpti
   if (!writer.WriteGltfSceneToStream(&gltf, out, false, true))
     return Status::Error("tinygltf could not serialise the avatar");
   return out.str();
+}
+
+Result<std::string> EncodeProjectAvatar(const FaceModel& generic, const std::string& name,
+                                        std::uint64_t identity) {
+  const FaceModel avatar = MakeAvatar(generic, identity);
+  GltfAvatarOptions options;
+  options.name = "facecast_face_" + name;
+  options.skin = SkinTone(identity);
+  AvatarPartsOptions parts;
+  parts.identity = identity;
+  parts.skin = options.skin;
+  options.parts = BuildAvatarParts(generic, avatar, parts);
+  return EncodeGlbAvatar(avatar, options);
 }
 
 Status WriteGlbAvatar(const FaceModel& model, const GltfAvatarOptions& options,

@@ -206,11 +206,92 @@ Status ViewerApp::Screenshot(int width, int height) const {
   return Status::Ok();
 }
 
+int ViewerApp::RunContactSheet() {
+  constexpr int kColumns = 6;
+  const int tiles = kChannelCount + 1;
+  const int rows = (tiles + kColumns - 1) / kColumns;
+  int tile = settings_.width, tile_height = settings_.height;
+  window_->FramebufferSize(&tile, &tile_height);
+  tile = std::min(tile, tile_height);
+  const glm::vec3 clear(0.11f, 0.12f, 0.14f);
+  RgbImage sheet;
+  sheet.width = kColumns * tile;
+  sheet.height = rows * tile;
+  sheet.rgb.resize(static_cast<std::size_t>(sheet.width) * static_cast<std::size_t>(sheet.height) *
+                   3);
+  for (std::size_t i = 0; i < sheet.rgb.size(); i += 3) {
+    sheet.rgb[i] = 28;
+    sheet.rgb[i + 1] = 31;
+    sheet.rgb[i + 2] = 36;
+  }
+  // The camera on the face (its bounds as placed in the slot), a little room under it for the name.
+  const AvatarKind& kind = scene_->kinds()[0];
+  const AvatarAsset& asset = *kind.asset;
+  const float s = NormalisingScale(asset);
+  const glm::vec3 extent = s * (asset.face_max - asset.face_min);
+  OrbitCamera camera;
+  camera.yaw_deg = settings_.camera_yaw_deg;
+  camera.pitch_deg = settings_.camera_pitch_deg;
+  camera.target = s * (0.5f * (asset.face_min + asset.face_max) - AssetCentre(asset)) -
+                  glm::vec3(0.0f, 0.05f * extent.y, 0.0f);
+  camera.distance =
+      0.5f * 1.1f * std::max(extent.x, extent.y) / std::tan(glm::radians(camera.fov_y_deg) * 0.5f) +
+      0.5f * extent.z;
+  ViewParams view;
+  view.view = camera.View();
+  view.projection = camera.Projection(1.0f);
+  view.eye = camera.Eye();
+  const MorphMode mode = settings_.cpu_morph ? MorphMode::kCpu : MorphMode::kGpu;
+  const float label_scale = std::max(1.0f, std::floor(static_cast<float>(tile) / 200.0f));
+  for (int t = 0; t < tiles; ++t) {
+    std::vector<std::pair<int, float>> pins = settings_.pins;
+    if (t > 0) pins.emplace_back(t - 1, 1.0f);
+    SceneInputs inputs;
+    inputs.pins = pins;
+    inputs.pinned_head = &settings_.pinned_head;
+    scene_->Compose(inputs);
+    const ShownAvatar& shown = scene_->shown()[0];
+    GpuAvatar& gpu = *gpu_[static_cast<std::size_t>(shown.kind)];
+    renderer_->BeginFrame(tile, tile, clear);
+    const MorphHandle morph =
+        mode == MorphMode::kGpu ? renderer_->PrepareMorph(gpu, *shown.state) : MorphHandle{};
+    renderer_->Draw(gpu, *shown.state, view, mode, morph);
+    const std::string_view name =
+        t == 0 ? std::string_view("neutral") : kChannels[static_cast<std::size_t>(t - 1)].name;
+    renderer_->DrawLabel(
+        name,
+        glm::vec2(0.5f * static_cast<float>(tile), static_cast<float>(tile) - 9.0f * label_scale),
+        label_scale, glm::vec4(0.95f, 0.95f, 0.9f, 1.0f));
+    const RgbImage image = ReadFramebuffer(tile, tile);
+    const int x0 = (t % kColumns) * tile, y0 = (t / kColumns) * tile;
+    for (int y = 0; y < tile; ++y) {
+      std::copy_n(
+          image.At(0, y), static_cast<std::size_t>(tile) * 3,
+          &sheet.rgb[(static_cast<std::size_t>(y0 + y) * static_cast<std::size_t>(sheet.width) +
+                      static_cast<std::size_t>(x0)) *
+                     3]);
+    }
+    window_->SwapBuffers();
+    window_->PollEvents();
+    FACECAST_LOG_DEBUG("contact sheet: tile %d of %d (%.*s)", t + 1, tiles,
+                       static_cast<int>(name.size()), name.data());
+  }
+  if (Status st = WritePng(settings_.options.contact_sheet, sheet); !st.ok()) {
+    FACECAST_LOG_ERROR("%s", st.message().c_str());
+    return 1;
+  }
+  FACECAST_LOG_INFO("wrote %s (%dx%d: %s neutral and at each of the %d channels, %d px tiles)",
+                    settings_.options.contact_sheet.c_str(), sheet.width, sheet.height,
+                    kind.path.c_str(), kChannelCount, tile);
+  return 0;
+}
+
 int ViewerApp::Run(const std::atomic<bool>& stop) {
   if (Status s = OpenWindow(); !s.ok()) {
     FACECAST_LOG_ERROR("%s", s.message().c_str());
     return 1;
   }
+  if (!settings_.options.contact_sheet.empty()) return RunContactSheet();
   const ViewerOptions& options = settings_.options;
   controls_.eyes = options.eyes;
   controls_.cpu_morph = settings_.cpu_morph;

@@ -42,6 +42,8 @@ class ViewerApp {
   // --stats: each participant's line, refreshed 4 times a second (and logged once a second).
   void UpdateStats(std::uint64_t now_us);
   Status Screenshot(int width, int height) const;
+  // --contact-sheet: the first avatar neutral, then at each channel, one tile each, in one PNG.
+  int RunContactSheet();
 
   ViewerSettings settings_;
   std::unique_ptr<ViewerScene> scene_;

@@ -49,7 +49,8 @@ std::optional<int> ParseViewerFlags(int argc, char** argv, fv::ViewerOptions* op
       "[--server HOST:PORT --token FILE | --token-url URL --participant N] [--avatar FILE.glb ...] "
       "[--map MAP.json] [--play "
       "COEFFS.csv] "
-      "[--set name=value ...] [--size WxH] [--frames N] [--screenshot OUT.png]",
+      "[--set name=value ...] [--size WxH] [--frames N] [--screenshot OUT.png] "
+      "[--contact-sheet OUT.png]",
       "Shows glTF avatars driven by Facecast's 28 face channels: from a coefficient CSV (--play), "
       "pinned values\n"
       "(--set), or a live session (--server). Headless: run under xvfb-run -a with --frames and "
@@ -110,6 +111,12 @@ std::optional<int> ParseViewerFlags(int argc, char** argv, fv::ViewerOptions* op
   flags.AddBool("stats", &options->stats,
                 "per participant, under its label and once a second on stderr: latency, jitter "
                 "buffer, loss, confidence and health (upper face off, mouth or lips lost)");
+  flags.AddString("contact-sheet", &options->contact_sheet, "OUT.png",
+                  "write the avatar (the first --avatar, or the default a) neutral and at each of "
+                  "the 28\n"
+                  "                              channels at weight 1, one labelled tile each, as "
+                  "one PNG, then exit");
+  flags.AddInt("tile", &options->tile, "PX", "--contact-sheet tile size (default 200)");
   flags.AddBool("hidden", &options->hidden,
                 "do not show the window (still needs a display, e.g. Xvfb)");
   engine->Register(&flags);

@@ -104,6 +104,20 @@ Result<ViewerSettings> ResolveViewerSettings(const ViewerOptions& options,
   settings.frames_given = settings.options.frames > 0;
   settings.live = !options.server.empty() || !options.token_url.empty();
   settings.avatar_paths = options.avatars.empty() ? default_avatars : options.avatars;
+  if (!options.contact_sheet.empty()) {
+    // One avatar, square tiles: the window is one tile.
+    if (settings.live || !options.play.empty() || !options.screenshot.empty())
+      return Status::Error(
+          "--contact-sheet renders one avatar at each channel by itself: it does not go with "
+          "--server, --token-url, --play or --screenshot");
+    if (options.avatars.size() > 1)
+      return Status::Error("--contact-sheet: give at most one --avatar (default: the first of " +
+                           default_dir + ")");
+    if (options.tile < 32 || options.tile > 1024)
+      return Status::Error("--tile: expected 32..1024 pixels, got " + std::to_string(options.tile));
+    if (settings.avatar_paths.size() > 1) settings.avatar_paths.resize(1);
+    settings.width = settings.height = static_cast<int>(options.tile);
+  }
   if (settings.avatar_paths.empty()) {
     return Status::Error("no avatars: give --avatar FILE.glb (the default ones in " + default_dir +
                          " are not there)");

@@ -796,7 +796,20 @@ void ComputeBounds(AvatarAsset* asset) {
   glm::vec3 face_lo(std::numeric_limits<float>::max()), face_hi(-std::numeric_limits<float>::max());
   for (int n : asset->node_order) {
     const Node& node = asset->nodes[static_cast<std::size_t>(n)];
-    if (node.mesh < 0 || node.skin < 0) continue;
+    if (node.mesh < 0) continue;
+    if (node.skin < 0) {
+      // A rigid mesh under the head joint (a face, eyes, a hat) is part of the face.
+      if (!under_head[static_cast<std::size_t>(n)]) continue;
+      for (const Primitive& p : asset->meshes[static_cast<std::size_t>(node.mesh)].primitives) {
+        for (std::uint32_t index : p.indices) {
+          const glm::vec3 w =
+              glm::vec3(world[static_cast<std::size_t>(n)] * glm::vec4(p.positions[index], 1.0f));
+          face_lo = glm::min(face_lo, w);
+          face_hi = glm::max(face_hi, w);
+        }
+      }
+      continue;
+    }
     const Skin& skin = asset->skins[static_cast<std::size_t>(node.skin)];
     for (const Primitive& p : asset->meshes[static_cast<std::size_t>(node.mesh)].primitives) {
       if (p.joints.empty()) continue;

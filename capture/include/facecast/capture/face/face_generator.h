@@ -31,6 +31,10 @@ struct MouthGeometry {
 
 FaceModel GenerateFaceModel(const FaceGeneratorOptions& options = {});
 MouthGeometry GeneratedMouth(const FaceGeneratorOptions& options = {});
+// Where jawOpen at full weight moves a point of the mean face that is rigidly part of the jaw (the
+// lower teeth): the jaw's rotation about its hinge, as the lower lip and chin follow it.
+Eigen::Vector3f JawOpenDisplacement(const Eigen::Vector3f& point,
+                                    const FaceGeneratorOptions& options = {});
 
 // The lip landmarks GenerateFaceModel picks (FaceModel::landmarks), in this order:
 //   0 left corner (+x), 1 right corner,

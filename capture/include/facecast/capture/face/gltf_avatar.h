@@ -8,10 +8,12 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cstdint>
 #include <filesystem>
 #include <opencv2/core.hpp>
 #include <string>
 
+#include "facecast/capture/face/avatar_parts.h"
 #include "facecast/capture/face/face_model.h"
 
 namespace facecast::capture::face {
@@ -19,6 +21,13 @@ namespace facecast::capture::face {
 struct GltfAvatarOptions {
   std::string name = "facecast_face";
   Eigen::Vector3f skin{0.8f, 0.6f, 0.5f};  // Linear RGB, the material's base colour.
+  // The avatar-only parts (BuildAvatarParts). With parts the file has a small rig, so that the
+  // head pose turns the head and not the shoulders: joints "chest" -> "neck" -> "head" (the head
+  // joint at the model's origin, the neck's 10.5 cm below it), the face mesh (node "face") and the
+  // rigid parts as children of "head", and the parts with a `head_share` (neck and shoulders)
+  // skinned to the three joints. Each part is its own mesh and material; baseColorFactor is the
+  // part's brightest albedo per channel and COLOR_0 the albedo over it.
+  std::vector<AvatarPart> parts;
 };
 
 // Serialises to GLB bytes (deterministic for a given model and options).
@@ -37,6 +46,13 @@ struct GltfHead {
   float scale = 1.0f;
 };
 Result<GltfHead> LoadGltfHead(const std::filesystem::path& path);
+
+// The project's own avatar, as `make-face --avatar NAME=K` writes it
+// (assets/face/facecast_face_NAME.glb): MakeAvatar(generic, K) with SkinTone(K), named
+// "facecast_face_NAME", with its parts (BuildAvatarParts). Deterministic: the committed files are
+// checked against it byte for byte.
+Result<std::string> EncodeProjectAvatar(const FaceModel& generic, const std::string& name,
+                                        std::uint64_t identity);
 
 // EncodeGlbAvatar + WriteFileAtomically.
 Status WriteGlbAvatar(const FaceModel& model, const GltfAvatarOptions& options,

@@ -39,6 +39,8 @@ struct ViewerOptions {
   bool hidden = false;
   bool stats =
       false;  // Per participant: latency, buffer, loss, confidence, health (and on stderr).
+  std::string contact_sheet;  // OUT.png: the avatar neutral and at each channel, then exit.
+  std::int64_t tile = 200;    // Contact sheet tile size in pixels.
 };
 
 // What they mean.
