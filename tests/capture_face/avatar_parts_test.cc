@@ -335,7 +335,7 @@ TEST(AvatarParts, BodyTurnsWithTheHeadAtTheTopOnly) {
 TEST(AvatarParts, GlbHasEachPartAsItsOwnMeshOnARig) {
   Result<std::string> glb = EncodeProjectAvatar(Generic(), "a", 1);
   ASSERT_TRUE(glb.ok()) << glb.message();
-  EXPECT_LT(glb->size(), 8u << 20);
+  EXPECT_LT(glb->size(), 5u << 19);  // 2.5 MB: the morph targets are sparse.
   tinygltf::TinyGLTF loader;
   tinygltf::Model g;
   std::string err, warn;
@@ -364,6 +364,9 @@ TEST(AvatarParts, GlbHasEachPartAsItsOwnMeshOnARig) {
     const auto& prim = g.meshes[m].primitives.at(0);
     EXPECT_TRUE(prim.attributes.count("COLOR_0")) << g.meshes[m].name;
     if (prim.targets.empty()) continue;
+    EXPECT_TRUE(
+        g.accessors[static_cast<std::size_t>(prim.targets[0].at("POSITION"))].sparse.isSparse)
+        << g.meshes[m].name;
     EXPECT_EQ(g.meshes[m].extras.Get("targetNames").ArrayLen(), prim.targets.size());
   }
   // The face model the tracker reads from it is the avatar's face, unchanged by the parts.

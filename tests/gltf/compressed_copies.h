@@ -78,9 +78,42 @@ struct Glb {
     std::memcpy(out.data(), raw.data(), raw.size());
     return out;
   }
-  // Bytes per element of an accessor (tightly packed).
-  std::size_t ElementSize(int accessor) const {
-    const auto& a = json["accessors"][accessor];
+  // Every sparse accessor without a bufferView (our avatars' morph targets) made dense in the BIN
+  // chunk, so that each accessor is one tightly packed view the copies can re-encode.
+  void Densify() {
+    for (auto& a : json["accessors"]) {
+      if (!a.contains("sparse") || a.contains("bufferView")) continue;
+      const std::size_t element = ElementSizeOf(a);
+      const std::size_t count = a["count"];
+      std::string dense(count * element, '\0');
+      const auto& sparse = a["sparse"];
+      const std::size_t k = sparse["count"];
+      const auto view_start = [&](const nlohmann::json& ref) {
+        const auto& v = json["bufferViews"][ref["bufferView"].get<int>()];
+        return v.value("byteOffset", std::size_t{0}) + ref.value("byteOffset", std::size_t{0});
+      };
+      const std::size_t indices = view_start(sparse["indices"]);
+      const std::size_t values = view_start(sparse["values"]);
+      const int index_type = sparse["indices"]["componentType"];
+      for (std::size_t i = 0; i < k; ++i) {
+        std::uint32_t target = 0;
+        if (index_type == 5121) {
+          target = static_cast<unsigned char>(bin[indices + i]);
+        } else if (index_type == 5123) {
+          std::uint16_t t16 = 0;
+          std::memcpy(&t16, bin.data() + indices + 2 * i, 2);
+          target = t16;
+        } else {
+          std::memcpy(&target, bin.data() + indices + 4 * i, 4);
+        }
+        std::memcpy(dense.data() + target * element, bin.data() + values + i * element, element);
+      }
+      a.erase("sparse");
+      a["bufferView"] = AddView(dense, &bin, 0);
+    }
+    json["buffers"][0]["byteLength"] = bin.size();
+  }
+  static std::size_t ElementSizeOf(const nlohmann::json& a) {
     const std::string type = a["type"];
     const std::size_t components = type == "SCALAR" ? 1
                                    : type == "VEC2" ? 2
@@ -94,6 +127,8 @@ struct Glb {
                                                             : 4;
     return components * size;
   }
+  // Bytes per element of an accessor (tightly packed).
+  std::size_t ElementSize(int accessor) const { return ElementSizeOf(json["accessors"][accessor]); }
   // Whether an accessor belongs to the first primitive of the first mesh (attributes, indices,
   // targets): the one the copies compress and quantise.
   bool OfFirstPrimitive(int accessor) const {
@@ -135,6 +170,7 @@ std::string BytesOf(const std::vector<T>& v) {
 // nothing.
 inline std::string MeshoptCopy(const std::string& glb_bytes) {
   Glb in = Glb::Parse(glb_bytes);
+  in.Densify();
   Glb out = in;
   nlohmann::json& j = out.json;
   std::string compressed;

@@ -46,6 +46,52 @@ class GltfBuilder {
     return static_cast<int>(model_->accessors.size() - 1);
   }
 
+  // A morph target's deltas as a sparse accessor: zeros but at the vertices in `moving` (a view
+  // of their indices from AddSparseIndices, shared by a target's POSITION and NORMAL), whose
+  // values are stored. Most targets move a small part of the mesh.
+  int AddSparseVec3(const std::vector<Eigen::Vector3f>& deltas,
+                    const std::vector<std::uint32_t>& moving, int indices_view,
+                    int index_component_type, bool min_max) {
+    std::vector<Eigen::Vector3f> values;
+    values.reserve(moving.size());
+    for (std::uint32_t v : moving) values.push_back(deltas[v]);
+    tinygltf::Accessor a;
+    a.bufferView = -1;
+    a.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
+    a.count = deltas.size();
+    a.type = TINYGLTF_TYPE_VEC3;
+    if (min_max) {
+      a.minValues.assign(3, 0.0);  // The vertices that do not move count as zeros.
+      a.maxValues.assign(3, 0.0);
+      for (const Eigen::Vector3f& d : values) {
+        for (int c = 0; c < 3; ++c) {
+          a.minValues[c] = std::min(a.minValues[c], static_cast<double>(d[c]));
+          a.maxValues[c] = std::max(a.maxValues[c], static_cast<double>(d[c]));
+        }
+      }
+    }
+    a.sparse.isSparse = true;
+    a.sparse.count = static_cast<int>(moving.size());
+    a.sparse.indices.bufferView = indices_view;
+    a.sparse.indices.byteOffset = 0;
+    a.sparse.indices.componentType = index_component_type;
+    a.sparse.values.bufferView = AddView(values.data(), values.size() * sizeof(Eigen::Vector3f), 0);
+    a.sparse.values.byteOffset = 0;
+    model_->accessors.push_back(a);
+    return static_cast<int>(model_->accessors.size() - 1);
+  }
+  // The view of sparse indices (unsigned short when the mesh allows it); sets the component type.
+  int AddSparseIndices(const std::vector<std::uint32_t>& moving, std::size_t vertex_count,
+                       int* component_type) {
+    if (vertex_count <= 65536) {
+      std::vector<std::uint16_t> small(moving.begin(), moving.end());
+      *component_type = TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT;
+      return AddView(small.data(), small.size() * sizeof(std::uint16_t), 0);
+    }
+    *component_type = TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT;
+    return AddView(moving.data(), moving.size() * sizeof(std::uint32_t), 0);
+  }
+
   int AddBytes(const std::vector<std::uint8_t>& data, std::size_t count, int components, int type) {
     int view = AddView(data.data(), data.size(), TINYGLTF_TARGET_ARRAY_BUFFER);
     tinygltf::Accessor a;
@@ -79,7 +125,7 @@ class GltfBuilder {
     v.buffer = 0;
     v.byteOffset = buf.size();
     v.byteLength = bytes;
-    v.target = target;
+    v.target = target;  // 0: none (sparse indices and values, inverse bind matrices).
     const auto* p = static_cast<const unsigned char*>(data);
     buf.insert(buf.end(), p, p + bytes);
     while (buf.size() % 4 != 0) buf.push_back(0);
@@ -111,6 +157,30 @@ std::vector<glm::mat4> WorldMatrices(const gltf::AvatarAsset& asset) {
 
 Eigen::Vector3f ToEigen(const glm::vec3& v) { return {v.x, v.y, v.z}; }
 
+// One morph target: sparse POSITION and NORMAL deltas over the vertices that move (dense when
+// none does: a sparse accessor needs at least one element).
+std::map<std::string, int> AddTarget(const std::vector<Eigen::Vector3f>& deltas,
+                                     const std::vector<Eigen::Vector3f>& normal_deltas,
+                                     GltfBuilder* b) {
+  std::vector<std::uint32_t> moving;
+  for (std::size_t v = 0; v < deltas.size(); ++v) {
+    if (!deltas[v].isZero(0.0f)) moving.push_back(static_cast<std::uint32_t>(v));
+  }
+  std::map<std::string, int> target;
+  if (moving.empty()) {
+    target["POSITION"] = b->AddFloats(Floats(deltas), deltas.size(), 3, TINYGLTF_TYPE_VEC3, true,
+                                      TINYGLTF_TARGET_ARRAY_BUFFER);
+    target["NORMAL"] = b->AddFloats(Floats(normal_deltas), deltas.size(), 3, TINYGLTF_TYPE_VEC3,
+                                    false, TINYGLTF_TARGET_ARRAY_BUFFER);
+    return target;
+  }
+  int type = 0;
+  const int indices = b->AddSparseIndices(moving, deltas.size(), &type);
+  target["POSITION"] = b->AddSparseVec3(deltas, moving, indices, type, true);
+  target["NORMAL"] = b->AddSparseVec3(normal_deltas, moving, indices, type, false);
+  return target;
+}
+
 // Displacement targets with their normal deltas (normals of the moved mesh minus the neutral's,
 // zero where a vertex does not move), appended to `prim`.
 void AddTargets(const std::vector<Eigen::Vector3f>& positions,
@@ -127,12 +197,7 @@ void AddTargets(const std::vector<Eigen::Vector3f>& positions,
       normal_delta[v] = (*d)[v].isZero(0.0f) ? Eigen::Vector3f::Zero()
                                              : Eigen::Vector3f(normals[v] - neutral_normals[v]);
     }
-    std::map<std::string, int> target;
-    target["POSITION"] =
-        b->AddFloats(Floats(*d), n, 3, TINYGLTF_TYPE_VEC3, true, TINYGLTF_TARGET_ARRAY_BUFFER);
-    target["NORMAL"] = b->AddFloats(Floats(normal_delta), n, 3, TINYGLTF_TYPE_VEC3, false,
-                                    TINYGLTF_TARGET_ARRAY_BUFFER);
-    prim->targets.push_back(target);
+    prim->targets.push_back(AddTarget(*d, normal_delta, b));
   }
 }
 
@@ -291,12 +356,7 @@ Result<std::string> EncodeGlbAvatar(const FaceModel& model, const GltfAvatarOpti
                             ? Eigen::Vector3f::Zero()
                             : Eigen::Vector3f(normals[v] - mesh.normals[v]);
     }
-    std::map<std::string, int> target;
-    target["POSITION"] = b.AddFloats(Floats(model.expressions[c]), n, 3, TINYGLTF_TYPE_VEC3, true,
-                                     TINYGLTF_TARGET_ARRAY_BUFFER);
-    target["NORMAL"] = b.AddFloats(Floats(normal_delta), n, 3, TINYGLTF_TYPE_VEC3, false,
-                                   TINYGLTF_TARGET_ARRAY_BUFFER);
-    prim.targets.push_back(target);
+    prim.targets.push_back(AddTarget(model.expressions[c], normal_delta, &b));
     names.emplace_back(std::string(kChannels[c].name));
   }
 
