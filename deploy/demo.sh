@@ -95,7 +95,8 @@ done
 sleep 2
 
 step "4. the viewer joins and takes screenshots"
-viewer=("$bin/facecast-viewer" --server "$server" --token "$out/viewer.token" --size 1280x720)
+# --eyes: the headset does not see the eyes; the avatars blink and look about by themselves.
+viewer=("$bin/facecast-viewer" --server "$server" --token "$out/viewer.token" --size 1280x720 --eyes)
 run_viewer() {
   if [ -n "${DISPLAY:-}" ]; then "${viewer[@]}" "$@"; else xvfb-run -a "${viewer[@]}" "$@"; fi
 }

@@ -587,25 +587,24 @@ AvatarPart MakeBody(const Vector3f& skin, const Vector3f& shirt) {
   Builder b{&part};
   // Rows from inside the head down to the chest; two rows at the neckline make its edge sharp.
   static constexpr float kNeckline = -0.150f;
-  static constexpr std::array<float, 20> kY = {
-      -0.030f, -0.060f, -0.090f, -0.110f, -0.125f, -0.137f, -0.145f, kNeckline, kNeckline, -0.158f,
-      -0.167f, -0.177f, -0.188f, -0.200f, -0.214f, -0.230f, -0.248f, -0.266f,   -0.280f,   -0.288f};
-  // Half width, half depth and the centre's depth by height: the neck, the slope of the
-  // shoulders, the chest (rounded in at the bottom, where the picture ends).
-  static constexpr std::array<std::array<float, 2>, 9> kWidth = {{{-0.288f, 0.0f},
-                                                                  {-0.280f, 0.150f},
-                                                                  {-0.266f, 0.166f},
-                                                                  {-0.230f, 0.172f},
-                                                                  {-0.200f, 0.166f},
-                                                                  {-0.177f, 0.146f},
-                                                                  {-0.158f, 0.110f},
-                                                                  {-0.137f, 0.062f},
+  static constexpr std::array<float, 18> kY = {
+      -0.030f, -0.060f, -0.090f, -0.110f, -0.125f, -0.137f, -0.145f, kNeckline, kNeckline,
+      -0.158f, -0.167f, -0.177f, -0.188f, -0.200f, -0.215f, -0.232f, -0.246f,   -0.253f};
+  // Half width, half depth by height: the neck, the slope of the shoulders, the top of the chest
+  // (rounded in at the bottom, where the picture ends).
+  static constexpr std::array<std::array<float, 2>, 8> kWidth = {{{-0.253f, 0.0f},
+                                                                  {-0.246f, 0.135f},
+                                                                  {-0.232f, 0.152f},
+                                                                  {-0.200f, 0.156f},
+                                                                  {-0.177f, 0.138f},
+                                                                  {-0.158f, 0.104f},
+                                                                  {-0.137f, 0.060f},
                                                                   {-0.125f, 0.050f}}};
-  static constexpr std::array<std::array<float, 2>, 7> kDepth = {{{-0.288f, 0.0f},
-                                                                  {-0.280f, 0.080f},
-                                                                  {-0.250f, 0.092f},
-                                                                  {-0.200f, 0.085f},
-                                                                  {-0.160f, 0.068f},
+  static constexpr std::array<std::array<float, 2>, 7> kDepth = {{{-0.253f, 0.0f},
+                                                                  {-0.246f, 0.068f},
+                                                                  {-0.225f, 0.078f},
+                                                                  {-0.200f, 0.076f},
+                                                                  {-0.160f, 0.064f},
                                                                   {-0.137f, 0.050f},
                                                                   {-0.125f, 0.046f}}};
   constexpr int kAround = 48;
@@ -628,7 +627,7 @@ AvatarPart MakeBody(const Vector3f& skin, const Vector3f& shirt) {
     }
   }
   b.Grid(first, static_cast<int>(kY.size()), kAround, true, [](const Vector3f& m) {
-    return Vector3f(m.x(), m.y() < -0.282f ? -1.0f : 0.0f, m.z() + 0.02f);
+    return Vector3f(m.x(), m.y() < -0.248f ? -1.0f : 0.0f, m.z() + 0.02f);
   });
   Finish(&part);
   return part;

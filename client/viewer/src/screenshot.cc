@@ -31,7 +31,9 @@ Status WritePng(const std::filesystem::path& path, const RgbImage& image) {
   cv::Mat bgr;
   cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
   std::vector<std::uint8_t> png;
-  if (!cv::imencode(".png", bgr, png))
+  // The best zlib level: a screenshot is written once and kept (a 960x800 contact sheet goes from
+  // 482 KB at OpenCV's default level to 154 KB), and costs a few tens of milliseconds more.
+  if (!cv::imencode(".png", bgr, png, {cv::IMWRITE_PNG_COMPRESSION, 9}))
     return Status::Error(path.string() + ": PNG encoding failed");
   return WriteFileAtomically(
       path, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
