@@ -669,6 +669,54 @@ TEST(ProceduralEyes, OptionsAreValidated) {
   EXPECT_NE(why.find("amplitude"), std::string::npos);
 }
 
+// The project's avatars: the procedural eyes reach their lids and eyes through the automatic
+// rules (a blink of the eye sources closes both lids' eyeBlink targets, a gaze to the avatar's
+// left turns the left eye out and the right eye in), and every channel drives some target.
+TEST(ProceduralEyes, DriveTheProjectAvatarsLidsAndEyes) {
+  const char* source = std::getenv("FACECAST_SOURCE_DIR");
+  ASSERT_NE(source, nullptr);
+  const std::filesystem::path path =
+      std::filesystem::path(source) / "assets/face/facecast_face_a.glb";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << "project avatars absent";
+  Result<AvatarAsset> asset = LoadAvatarAsset(path);
+  ASSERT_TRUE(asset.ok()) << asset.message();
+  const RetargetMap map = RetargetMap::Build(*asset, nullptr);
+  EXPECT_TRUE(map.report().uses_eye_sources);
+  EXPECT_TRUE(map.report().idle_channels.empty());
+  auto weight_of = [&](const std::string& label, const std::vector<float>& weights) {
+    for (int t = 0; t < asset->target_count; ++t) {
+      if (asset->TargetLabel(t) == label) return weights[static_cast<std::size_t>(t)];
+    }
+    ADD_FAILURE() << "no target " << label;
+    return -1.0f;
+  };
+  // Run the eyes until a blink is at its deepest and the gaze has moved.
+  ProceduralEyesOptions options;
+  options.seed = 3;
+  ProceduralEyes eyes(options);
+  SourceWeights sources{};
+  std::vector<float> weights(static_cast<std::size_t>(asset->target_count));
+  float deepest = 0.0f, turned_out = 0.0f;
+  for (int frame = 0; frame < 60 * 10; ++frame) {
+    eyes.Update(1.0 / 60.0, &sources);
+    map.Apply(sources, weights);
+    const float blink = weight_of("facecast_face_a_eyelids/eyeBlinkLeft", weights);
+    EXPECT_EQ(blink, weight_of("facecast_face_a_eyelids/eyeBlinkRight", weights));
+    EXPECT_FLOAT_EQ(blink, sources[kFirstEyeSource + kEyeBlinkLeft]);
+    deepest = std::max(deepest, blink);
+    if (eyes.gaze_yaw() > 0.1) {
+      // Looking to its left: the left eye out, the right eye in, by the same amount.
+      const float out = weight_of("facecast_face_a_eyes/eyeLookOutLeft", weights);
+      EXPECT_FLOAT_EQ(out, weight_of("facecast_face_a_eyes/eyeLookInRight", weights));
+      EXPECT_EQ(weight_of("facecast_face_a_eyes/eyeLookInLeft", weights), 0.0f);
+      turned_out = std::max(turned_out, out);
+    }
+  }
+  EXPECT_GT(eyes.blink_count(), 0);
+  EXPECT_GT(deepest, 0.9f);
+  EXPECT_GT(turned_out, 0.1f);
+}
+
 // --- Morphing, skinning, selection
 // -----------------------------------------------------------------
 
