@@ -421,7 +421,10 @@ AvatarPart MakeHair(const FaceModel& generic, const FaceModel& avatar, const Vec
   for (std::size_t v = 0; v < n; ++v) {
     if (generic.parts[v] != VertexPart::kSkin) continue;
     const float longitude = std::atan2(gp[v].x(), gp[v].z());
-    const float above = gp[v].y() - Hairline(longitude);
+    // Over the forehead the edge falls in locks (a fringe), elsewhere it is a smooth line.
+    const float fringe =
+        std::max(0.0f, std::cos(longitude)) * (0.0015f + 0.0035f * std::cos(14.0f * longitude));
+    const float above = gp[v].y() - Hairline(longitude) + fringe;
     // A band of vertices below the hairline takes part too, sunk under the skin: the cap's edge is
     // where it comes out of the skin, a smooth line across the grid's triangles.
     if (above < -0.012f) continue;
