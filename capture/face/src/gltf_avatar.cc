@@ -297,9 +297,9 @@ void AddParts(const GltfAvatarOptions& options, GltfBuilder* b, tinygltf::Model*
   gltf->nodes.push_back(neck_node);
   gltf->nodes.push_back(head_node);
   // Inverse bind matrices (column-major): the joints' rest positions undone.
-  std::vector<float> ibm(3 * 16, 0.0f);
-  for (int j = 0; j < 3; ++j) {
-    for (int k = 0; k < 4; ++k) ibm[static_cast<std::size_t>(16 * j + 5 * k)] = 1.0f;
+  std::vector<float> ibm(std::size_t{3} * 16, 0.0f);
+  for (std::size_t j = 0; j < 3; ++j) {
+    for (std::size_t k = 0; k < 4; ++k) ibm[16 * j + 5 * k] = 1.0f;
   }
   ibm[16 + 12] = -neck_at.x();
   ibm[16 + 13] = -neck_at.y();
