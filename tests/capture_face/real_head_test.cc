@@ -159,9 +159,10 @@ void CheckRealHead(const char* file, std::uint64_t seed) {
   // they were rebuilt from ARKit's definitions the neutral read 0.10-0.14.
   EXPECT_LT(fig.neutral_max, 0.09);
   if (fig.lips_neutral_max >= 0.0) {
-    // Measured 0.102 / 0.056 (the command line, other wearings: 0.056 / 0.048): the regressor's
-    // 4-7 px on real lips, at 6 px; 0.24 / 0.25 at 2 px.
-    EXPECT_LT(fig.lips_neutral_max, 0.13);
+    // Measured 0.126 / 0.046 with the regressor trained on the widened appearance (issue 9 point
+    // 3; 0.107 / 0.056 with the one before; the command line, other wearings: 0.056 / 0.048): the
+    // regressor's 5-7 px on real lips, at 6 px; 0.24 / 0.25 at 2 px.
+    EXPECT_LT(fig.lips_neutral_max, 0.15);
   }
   EXPECT_LT(fig.rmse, 0.17);
   EXPECT_GT(fig.correlation, 0.2);

@@ -1,5 +1,8 @@
 // facecast-capture train-lips: trains the lip landmark regressor on synthetic renders.
+#include <algorithm>
 #include <cstdio>
+#include <functional>
+#include <iterator>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <optional>
@@ -15,176 +18,281 @@
 namespace facecast::capture::face {
 namespace {
 
-// Landmark error (start -> result), mean confidence and the fraction below 0.5 of `reg` on `held`.
-struct HeldOut {
-  double start_px = 0.0, result_px = 0.0, confidence = 0.0, not_found = 0.0;
-};
-HeldOut Evaluate(LipRegressor& reg, const std::vector<LipTrainingSample>& held) {
-  HeldOut h;
-  std::vector<Eigen::Vector2f> predicted;
-  for (const auto& s : held) {
-    const float c = reg.Predict(s.color, s.start, &predicted);
-    h.start_px += MeanLandmarkError(s.start, s.truth);
-    h.result_px += MeanLandmarkError(predicted, s.truth);
-    h.confidence += c;
-    h.not_found += c < 0.5f ? 1.0 : 0.0;
-  }
-  const double n = static_cast<double>(std::max<std::size_t>(held.size(), 1));
-  h.start_px /= n;
-  h.result_px /= n;
-  h.confidence /= n;
-  h.not_found /= n;
-  return h;
+void PrintHeader() {
+  std::printf("%-12s %-34s %16s %7s %6s %9s %6s %6s %7s %7s %8s %7s\n", "",
+              "held-out set (visible + hidden)", "start -> result", "p90", "bias", "debiased",
+              "conf", "found", "found:", "AUC", "hidden", "AUC");
+  std::printf("%-12s %-34s %16s %7s %6s %9s %6s %6s %7s %7s %8s %7s\n", "", "", "px (mean)", "px",
+              "px", "px", "mean", "%", "px", "fit<4px", "found %", "hidden");
 }
 
-void Report(const char* name, const char* set, const HeldOut& h) {
-  std::printf("%-9s %-28s %6.2f px -> %5.2f px   confidence %.2f   not found %5.1f %%\n", name, set,
-              h.start_px, h.result_px, h.confidence, 100.0 * h.not_found);
+void Report(const std::string& name, const std::string& set, const LipEvaluation& e) {
+  std::printf("%-12s %-34s %6.2f -> %5.2f %7.2f %6.2f %9.2f %6.2f %6.1f %7.2f %7.2f %8.1f %7.2f\n",
+              name.c_str(), set.c_str(), e.start_px, e.mean_px, e.p90_px, e.bias_px, e.debiased_px,
+              e.confidence, 100.0 * e.found, e.found_mean_px, e.fit_auc, 100.0 * e.hidden_found,
+              e.hidden_auc);
 }
 
 struct TrainLipsFlags {
-  std::string out, plot, baseline;
-  std::int64_t images = 600, held_out = 150, stages = 4;
-  double ridge = LipTrainingOptions{}.ridge, occluded = 0.15, far = 0.15;
+  std::string out, plot;
+  std::vector<std::string> heads, test_heads, baselines;
+  std::int64_t images = 600, held_out = 150, stages = 4, head_images = 300,
+               cells = LipFeatureOptions{}.cells;
+  double ridge = LipTrainingOptions{}.ridge, occluded = 0.15, far = 0.15, varied = 1.0;
   bool plain = false;
 };
 
 std::optional<int> ParseTrainLipsFlags(int argc, char** argv, TrainLipsFlags* f) {
   FlagParser flags(
-      argv[0], "--out LIPS.sdm [options]",
+      argv[0], "--out LIPS.sdm [options] | --baseline LIPS.sdm --test-head HEAD.glb ...",
       "Trains the supervised-descent lip landmark regressor on the project's own renders (random\n"
-      "identity, expression, lighting, noise and small pose jitter) and reports its landmark "
-      "error\n"
-      "in pixels on held-out renders (identities not seen in training): the project's own\n"
-      "appearance, varied appearance (skin tones, lip colours, textures, lighting) and occluded\n"
-      "lips, with the mean confidence and the fraction the regressor calls not found (< 0.5).\n"
-      "--baseline evaluates another regressor on the same renders for comparison.");
-  flags.AddString("out", &f->out, "LIPS.sdm", "output regressor", FlagParser::kRequired);
+      "identity, expression and small pose jitter; skin tones, lip colours, skin textures,\n"
+      "lighting, highlights and camera varied per image, capture/face/README.md) and reports it\n"
+      "on held-out renders (identities not seen in training) in the avatars' own appearance and\n"
+      "in varied appearance, each also with the lips hidden by an occluder: the landmark error\n"
+      "(mean, 90th percentile), the mean confidence, the fraction found (confidence >= 0.5) and\n"
+      "its error, and how well the confidence separates fits within 4 px from worse ones and\n"
+      "visible lips from hidden ones (ROC AUC; 1 = perfect, 0.5 = chance).\n"
+      "--head adds a textured real head of your own (any ARKit-named glTF, its lip landmarks\n"
+      "found from its geometry) to training; --test-head reports on one, held out. --baseline\n"
+      "evaluates another regressor on the same renders; with --baseline and no --out nothing is\n"
+      "trained.");
+  flags.AddString("out", &f->out, "LIPS.sdm", "output regressor");
   flags.AddInt("images", &f->images, "N", "training renders (default 600; 3 start shapes each)");
-  flags.AddInt("held-out", &f->held_out, "M", "held-out renders (default 150)");
+  flags.AddInt("held-out", &f->held_out, "M",
+               "held-out renders per set (default 150; as many again with the lips hidden)");
   flags.AddInt("stages", &f->stages, "K", "descent stages (default 4)");
+  flags.AddInt("cells", &f->cells, "C",
+               "HOG cells per side of each landmark's patch (5 px each; default " +
+                   std::to_string(f->cells) + ")");
+  flags.AddDouble("varied-fraction", &f->varied, "F",
+                  "fraction of training renders in varied appearance (default 1; the others "
+                  "the avatars' own)");
   flags.AddDouble("ridge", &f->ridge, "R",
                   "ridge penalty (default " + std::to_string(f->ridge) + ")");
   flags.AddString("plot", &f->plot, "PNG",
-                  "also draw held-out examples (start blue, result green, truth red)");
+                  "also draw held-out examples, one row per set (start blue, result green, truth "
+                  "red)");
   flags.AddBool("plain-appearance", &f->plain,
                 "train on the avatars' own appearance only (no per-image skin, lips, texture)");
   flags.AddDouble("occluded", &f->occluded, "F",
                   "fraction of training renders with the lips occluded (default 0.15)");
   flags.AddDouble("far-starts", &f->far, "F",
                   "fraction of start shapes 8-16 px off, for the confidence (default 0.15)");
-  flags.AddString("baseline", &f->baseline, "LIPS.sdm",
-                  "also evaluate this regressor on the same held-out renders");
+  flags.AddStringList("baseline", &f->baselines, "LIPS.sdm",
+                      "also evaluate this regressor on the same held-out renders (repeatable; "
+                      "reported by file name)");
+  flags.AddStringList("head", &f->heads, "HEAD.glb",
+                      "add renders of this glTF head (ARKit-named targets, its texture) to "
+                      "training (repeatable)");
+  flags.AddInt("head-images", &f->head_images, "N",
+               "training renders per --head (default 300, varied appearance)");
+  flags.AddStringList("test-head", &f->test_heads, "HEAD.glb",
+                      "also report on held-out renders of this glTF head (repeatable)");
   if (auto exit = flags.Parse(argc, argv)) return exit;
-  if (!(f->occluded >= 0 && f->occluded < 1) || !(f->far >= 0 && f->far < 1)) {
-    std::fprintf(stderr, "%s: --occluded and --far-starts are fractions in [0, 1)\n", argv[0]);
+  if (f->out.empty() && f->baselines.empty()) {
+    std::fprintf(stderr, "%s: --out LIPS.sdm is required unless --baseline is given (see --help)\n",
+                 argv[0]);
     return 2;
   }
-  if (f->images < 10 || f->held_out < 1 || f->stages < 1 || f->stages > 16) {
-    std::fprintf(stderr, "%s: --images >= 10, --held-out >= 1, --stages in [1, 16] (see --help)\n",
+  if (!(f->occluded >= 0 && f->occluded < 1) || !(f->far >= 0 && f->far < 1) ||
+      !(f->varied >= 0 && f->varied <= 1)) {
+    std::fprintf(stderr,
+                 "%s: --occluded and --far-starts are fractions in [0, 1), --varied-fraction in "
+                 "[0, 1]\n",
+                 argv[0]);
+    return 2;
+  }
+  if (f->images < 10 || f->held_out < 1 || f->stages < 1 || f->stages > 16 || f->head_images < 1 ||
+      f->cells < 1 || f->cells > 8) {
+    std::fprintf(stderr,
+                 "%s: --images >= 10, --held-out >= 1, --head-images >= 1, --stages in [1, 16], "
+                 "--cells in [1, 8] (see --help)\n",
                  argv[0]);
     return 2;
   }
   return std::nullopt;
 }
 
+Result<std::vector<LipHead>> LoadHeads(const FaceModel& generic,
+                                       const std::vector<std::string>& paths) {
+  std::vector<LipHead> heads;
+  for (const std::string& path : paths) {
+    Result<LipHead> head = LoadLipHead(generic, path);
+    if (!head.ok()) return head.status();
+    std::fprintf(stderr, "train-lips: %s: %d vertices%s\n", path.c_str(),
+                 head->model.neutral.vertex_count(), head->texture.empty() ? "" : ", textured");
+    heads.push_back(std::move(*head));
+  }
+  return heads;
+}
+
 Result<std::unique_ptr<LipRegressor>> TrainRegressor(const TrainLipsFlags& f,
-                                                     const FaceModel& generic) {
+                                                     const FaceModel& generic,
+                                                     const std::vector<LipHead>& heads) {
   LipDataOptions data;
   data.images = static_cast<int>(f.images);
   data.first_identity = 1000;
   data.vary_appearance = !f.plain;
+  data.varied_fraction = f.varied;
   data.occluded_fraction = f.occluded;
   data.far_start_fraction = f.far;
   std::fprintf(stderr, "train-lips: rendering %lld training images...\n",
                static_cast<long long>(f.images));
-  const auto train = RenderLipTrainingSamples(generic, data);
+  auto train = RenderLipTrainingSamples(generic, data);
+  for (std::size_t h = 0; h < heads.size(); ++h) {
+    LipDataOptions head_data = data;
+    head_data.images = static_cast<int>(f.head_images);
+    head_data.first_identity = 2000 + 100 * h;
+    head_data.vary_appearance = true;
+    head_data.varied_fraction = 1.0;
+    std::fprintf(stderr, "train-lips: rendering %lld training images of %s...\n",
+                 static_cast<long long>(f.head_images), heads[h].name.c_str());
+    auto more = RenderLipHeadSamples(heads[h], head_data);
+    train.insert(train.end(), std::make_move_iterator(more.begin()),
+                 std::make_move_iterator(more.end()));
+  }
   LipTrainingOptions options;
   options.stages = static_cast<int>(f.stages);
+  options.features.cells = static_cast<int>(f.cells);
   options.ridge = f.ridge;
   return LipRegressor::Train(train, options);
 }
 
-// The three held-out sets: identities, lighting and noise not used in training.
-struct HeldOutSets {
-  std::vector<LipTrainingSample> own, varied, occluded;
+// A held-out set: renders with the lips visible, then as many with them hidden.
+struct HeldOutSet {
+  std::string name;
+  std::vector<LipTrainingSample> samples;
 };
 
-HeldOutSets RenderHeldOut(const FaceModel& generic, std::int64_t images) {
+std::vector<LipTrainingSample> WithHidden(
+    const std::function<std::vector<LipTrainingSample>(const LipDataOptions&)>& render,
+    LipDataOptions o) {
+  auto samples = render(o);
+  o.occluded_fraction = 1.0;
+  auto hidden = render(o);
+  samples.insert(samples.end(), std::make_move_iterator(hidden.begin()),
+                 std::make_move_iterator(hidden.end()));
+  return samples;
+}
+
+// Identities, heads' renders, lighting and noise not used in training.
+std::vector<HeldOutSet> RenderHeldOut(const FaceModel& generic, std::int64_t images,
+                                      const std::vector<LipHead>& test_heads) {
   LipDataOptions test;
   test.images = static_cast<int>(images);
   test.first_identity = 900000;
   test.starts_per_image = 1;
-  HeldOutSets sets;
-  sets.own = RenderLipTrainingSamples(generic, test);
+  auto generated = [&](const LipDataOptions& o) { return RenderLipTrainingSamples(generic, o); };
+  std::vector<HeldOutSet> sets;
+  sets.push_back({"own appearance", WithHidden(generated, test)});
   test.vary_appearance = true;
-  sets.varied = RenderLipTrainingSamples(generic, test);
-  test.occluded_fraction = 1.0;
-  sets.occluded = RenderLipTrainingSamples(generic, test);
+  sets.push_back({"varied appearance", WithHidden(generated, test)});
+  for (const LipHead& head : test_heads) {
+    auto rendered = [&](const LipDataOptions& o) { return RenderLipHeadSamples(head, o); };
+    LipDataOptions own = test;
+    own.vary_appearance = false;
+    own.first_identity = 910000;
+    sets.push_back({head.name, WithHidden(rendered, own)});
+    own.vary_appearance = true;
+    own.first_identity = 920000;
+    sets.push_back({head.name + " varied", WithHidden(rendered, own)});
+  }
   return sets;
 }
 
-void ReportSets(const char* name, LipRegressor& reg, const HeldOutSets& sets) {
-  Report(name, "own appearance", Evaluate(reg, sets.own));
-  Report(name, "varied appearance", Evaluate(reg, sets.varied));
-  Report(name, "lips occluded", Evaluate(reg, sets.occluded));
+void ReportSets(const std::string& name, LipRegressor& reg, const std::vector<HeldOutSet>& sets) {
+  for (const HeldOutSet& set : sets) Report(name, set.name, EvaluateLipRegressor(reg, set.samples));
 }
 
-// --plot: up to six held-out examples side by side, start blue, result green, truth red.
+// --plot: one row per held-out set, six visible examples each (the mouth, 120 x 90 pixels around
+// the true landmarks, drawn twice the size), start blue, result green, truth red, the set's name in
+// the first tile.
 Status WriteExampleSheet(const std::string& path, LipRegressor& reg,
-                         const std::vector<LipTrainingSample>& held) {
+                         const std::vector<HeldOutSet>& sets) {
   std::vector<Eigen::Vector2f> predicted;
-  std::vector<cv::Mat> tiles;
-  for (std::size_t i = 0; i < held.size() && i < 6; ++i) {
-    cv::Mat tile = held[i].color.clone();
-    reg.Predict(held[i].color, held[i].start, &predicted);
-    for (std::size_t k = 0; k < predicted.size(); ++k) {
-      cv::circle(tile,
-                 {static_cast<int>(held[i].start[k].x()), static_cast<int>(held[i].start[k].y())},
-                 1, {255, 0, 0}, -1);
-      cv::circle(tile,
-                 {static_cast<int>(held[i].truth[k].x()), static_cast<int>(held[i].truth[k].y())},
-                 2, {0, 0, 255}, 1);
-      cv::circle(tile, {static_cast<int>(predicted[k].x()), static_cast<int>(predicted[k].y())}, 1,
-                 {0, 255, 0}, -1);
+  std::vector<cv::Mat> rows;
+  for (const HeldOutSet& set : sets) {
+    std::vector<cv::Mat> tiles;
+    for (std::size_t i = 0; i < set.samples.size() && tiles.size() < 6; ++i) {
+      const LipTrainingSample& s = set.samples[i];
+      if (s.lips_hidden) continue;
+      cv::Mat image;
+      cv::resize(s.color, image, cv::Size(), 2.0, 2.0, cv::INTER_NEAREST);
+      reg.Predict(s.color, s.start, &predicted);
+      Eigen::Vector2f centre = Eigen::Vector2f::Zero();
+      // Pixel centres are at integer coordinates: pixel p is drawn over [2p, 2p + 2).
+      auto at = [](const Eigen::Vector2f& p) {
+        return cv::Point(static_cast<int>(std::lround(2.0f * p.x() + 0.5f)),
+                         static_cast<int>(std::lround(2.0f * p.y() + 0.5f)));
+      };
+      for (std::size_t k = 0; k < predicted.size(); ++k) {
+        centre += s.truth[k] / static_cast<float>(s.truth.size());
+        cv::circle(image, at(s.start[k]), 2, {255, 0, 0}, -1);
+        cv::circle(image, at(s.truth[k]), 3, {0, 0, 255}, 1);
+        cv::circle(image, at(predicted[k]), 2, {0, 255, 0}, -1);
+      }
+      const int x = std::clamp(2 * static_cast<int>(centre.x()) - 120, 0, image.cols - 240);
+      const int y = std::clamp(2 * static_cast<int>(centre.y()) - 90, 0, image.rows - 180);
+      tiles.push_back(image(cv::Rect(x, y, 240, 180)).clone());
     }
-    tiles.push_back(tile(cv::Rect(60, 60, 200, 150)).clone());
+    if (tiles.empty()) continue;
+    while (tiles.size() < 6) tiles.push_back(cv::Mat::zeros(180, 240, CV_8UC3));
+    cv::putText(tiles[0], set.name, {4, 16}, cv::FONT_HERSHEY_SIMPLEX, 0.5, {255, 255, 255}, 1,
+                cv::LINE_AA);
+    cv::Mat row;
+    cv::hconcat(tiles, row);
+    rows.push_back(row);
   }
+  if (rows.empty()) return Status::Error("--plot: no held-out examples to draw");
   cv::Mat sheet;
-  cv::hconcat(tiles, sheet);
+  cv::vconcat(rows, sheet);
   std::vector<unsigned char> png;
   cv::imencode(".png", sheet, png);
   return WriteFileAtomically(path, std::string(png.begin(), png.end()));
+}
+
+int Fail(const char* program, const std::string& message) {
+  std::fprintf(stderr, "%s: %s\n", program, message.c_str());
+  return 1;
 }
 
 int RunTrainLips(int argc, char** argv) {
   TrainLipsFlags f;
   if (auto exit = ParseTrainLipsFlags(argc, argv, &f)) return *exit;
   const FaceModel generic = GenerateFaceModel();
-  Result<std::unique_ptr<LipRegressor>> reg = TrainRegressor(f, generic);
-  if (!reg.ok()) {
-    std::fprintf(stderr, "%s: %s\n", argv[0], reg.message().c_str());
-    return 1;
+  Result<std::vector<LipHead>> heads = LoadHeads(generic, f.heads);
+  if (!heads.ok()) return Fail(argv[0], heads.message());
+  Result<std::vector<LipHead>> test_heads = LoadHeads(generic, f.test_heads);
+  if (!test_heads.ok()) return Fail(argv[0], test_heads.message());
+  std::vector<std::unique_ptr<LipRegressor>> bases;
+  for (const std::string& path : f.baselines) {
+    Result<std::unique_ptr<LipRegressor>> loaded = LipRegressor::Load(path);
+    if (!loaded.ok()) return Fail(argv[0], loaded.message());
+    bases.push_back(std::move(*loaded));
   }
-  const HeldOutSets sets = RenderHeldOut(generic, f.held_out);
-  std::printf("held-out renders: %zu each; landmark error start -> result, confidence\n",
-              sets.own.size());
-  if (!f.baseline.empty()) {
-    Result<std::unique_ptr<LipRegressor>> base = LipRegressor::Load(f.baseline);
-    if (!base.ok()) {
-      std::fprintf(stderr, "%s: %s\n", argv[0], base.message().c_str());
-      return 1;
-    }
-    ReportSets("baseline", **base, sets);
+  std::unique_ptr<LipRegressor> trained;
+  if (!f.out.empty()) {
+    Result<std::unique_ptr<LipRegressor>> reg = TrainRegressor(f, generic, *heads);
+    if (!reg.ok()) return Fail(argv[0], reg.message());
+    trained = std::move(*reg);
   }
-  ReportSets("trained", **reg, sets);
-  Status s = f.plot.empty() ? Status::Ok() : WriteExampleSheet(f.plot, **reg, sets.own);
-  if (s.ok()) s = (*reg)->Save(f.out);
-  if (!s.ok()) {
-    std::fprintf(stderr, "%s: %s\n", argv[0], s.message().c_str());
-    return 1;
-  }
-  std::fprintf(stderr, "train-lips: wrote %s\n", f.out.c_str());
+  std::fprintf(stderr, "train-lips: rendering the held-out sets...\n");
+  const std::vector<HeldOutSet> sets = RenderHeldOut(generic, f.held_out, *test_heads);
+  std::printf(
+      "held-out renders: %lld per set with the lips visible and as many hidden; landmark error "
+      "start -> result, confidence\n",
+      static_cast<long long>(f.held_out));
+  PrintHeader();
+  for (std::size_t b = 0; b < bases.size(); ++b)
+    ReportSets(std::filesystem::path(f.baselines[b]).stem().string(), *bases[b], sets);
+  if (trained) ReportSets("trained", *trained, sets);
+  LipRegressor& shown = trained ? *trained : *bases.front();
+  Status s = f.plot.empty() ? Status::Ok() : WriteExampleSheet(f.plot, shown, sets);
+  if (s.ok() && !f.plot.empty()) std::fprintf(stderr, "train-lips: wrote %s\n", f.plot.c_str());
+  if (s.ok() && trained) s = trained->Save(f.out);
+  if (!s.ok()) return Fail(argv[0], s.message());
+  if (trained) std::fprintf(stderr, "train-lips: wrote %s\n", f.out.c_str());
   return 0;
 }
 

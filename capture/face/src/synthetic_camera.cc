@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <opencv2/imgproc.hpp>
 
 #include "facecast/capture/face/tracker.h"
 #include "rasterizer.h"
@@ -26,6 +27,14 @@ bool SyntheticCameraOptions::IsValid(std::string* why) const {
   if (depth_noise_mm < 0 || grazing_cos < 0 || grazing_cos >= 1 || dropout < 0 || dropout >= 1 ||
       light_variation < 0 || light_variation > 1 || image_noise < 0) {
     *why = "noise, grazing, dropout and lighting parameters out of range";
+    return false;
+  }
+  if (!(ambient >= 0 && diffuse >= 0 && specular >= 0 && shininess >= 1 && gain > 0 &&
+        saturation >= 0 && saturation <= 1 && blur_px >= 0 && blur_px <= 10) ||
+      !light_dir_head.allFinite()) {
+    *why =
+        "appearance out of range: ambient, diffuse, specular >= 0, shininess >= 1, gain > 0, "
+        "saturation in [0, 1], blur_px in [0, 10]";
     return false;
   }
   return true;
@@ -94,6 +103,7 @@ SyntheticCamera::SyntheticCamera(const FaceModel& model, const SyntheticCameraOp
   light_dir_ =
       Eigen::Vector3f(0.3f * u(rng_) * v * 2.0f, 0.5f + 0.3f * u(rng_) * v, 1.0f).normalized();
   light_gain_ = 1.0f + 0.5f * v * u(rng_);
+  if (options.light_dir_head.squaredNorm() > 0.0f) light_dir_ = options.light_dir_head.normalized();
   light_dir_ = (head_.model_from_head.linear() * light_dir_).normalized();
   // The seat is drawn after the light so that a camera without one renders as it always did.
   if (options.seat_mm > 0.0 || options.seat_deg > 0.0) {
@@ -174,11 +184,22 @@ void SyntheticCamera::Render(const std::array<float, kChannelCount>& weights,
   // Lighting drifts slowly within a sequence.
   const float drift = 1.0f + 0.08f * static_cast<float>(options_.light_variation) *
                                  std::sin(static_cast<float>(time_s) * 0.7f);
+  const float ambient = static_cast<float>(options_.ambient);
+  const float diffuse_gain = static_cast<float>(options_.diffuse);
+  const float specular = static_cast<float>(options_.specular);
+  const float shininess = static_cast<float>(options_.shininess);
+  const Eigen::Vector3f eye = camera_from_model_.inverse().translation();  // Model frame.
   for (std::size_t v = 0; v < n; ++v) {
     cam_pos_[v] = camera_from_model_ * deformed_[v];
     cam_nrm_[v] = camera_from_model_.linear() * normals[v];
     const float diffuse = std::max(0.0f, normals[v].dot(light_dir_));
-    shaded_[v] = mesh.colors[v] * (0.35f + 0.75f * diffuse) * light_gain_ * drift;
+    shaded_[v] = mesh.colors[v] * (ambient + diffuse_gain * diffuse) * light_gain_ * drift;
+    if (specular > 0.0f && diffuse > 0.0f) {
+      const Eigen::Vector3f half = ((eye - deformed_[v]).normalized() + light_dir_).normalized();
+      const float highlight =
+          specular * std::pow(std::max(0.0f, normals[v].dot(half)), shininess) * light_gain_;
+      shaded_[v] += Eigen::Vector3f::Constant(highlight);
+    }
   }
   Pinhole cam;
   const CameraIntrinsics& k = options_.intrinsics;
@@ -214,6 +235,22 @@ void SyntheticCamera::Render(const std::array<float, kChannelCount>& weights,
     }
   }
 
+  const cv::Vec3f background(0.10f, 0.10f, 0.12f);
+  if (options_.blur_px > 0.0) {
+    // The lens blurs the background into the face's edge too, so fill it in first.
+    for (int y = 0; y < k.height; ++y) {
+      const float* z = r.depth_m.ptr<float>(y);
+      cv::Vec3f* col = r.color.ptr<cv::Vec3f>(y);
+      for (int x = 0; x < k.width; ++x) {
+        if (z[x] <= 0.0f) col[x] = background;
+      }
+    }
+    cv::GaussianBlur(r.color, r.color, cv::Size(0, 0), options_.blur_px);
+  }
+  const bool blurred = options_.blur_px > 0.0;
+  const float gain = static_cast<float>(options_.gain);
+  const float saturation = static_cast<float>(options_.saturation);
+
   out->time_s = time_s;
   out->depth.create(k.height, k.width, CV_16UC1);
   out->color.create(k.height, k.width, CV_8UC3);
@@ -228,7 +265,12 @@ void SyntheticCamera::Render(const std::array<float, kChannelCount>& weights,
     cv::Vec3b* bgr = out->color.ptr<cv::Vec3b>(y);
     for (int x = 0; x < k.width; ++x) {
       // Colour: background a dim grey-blue; 8-bit with noise, BGR.
-      cv::Vec3f c = z[x] > 0.0f ? col[x] : cv::Vec3f(0.10f, 0.10f, 0.12f);
+      cv::Vec3f c = z[x] > 0.0f || blurred ? col[x] : background;
+      if (gain != 1.0f) c *= gain;
+      if (saturation != 1.0f) {
+        const float grey = 0.2126f * c[0] + 0.7152f * c[1] + 0.0722f * c[2];  // Linear luminance.
+        c = cv::Vec3f(grey, grey, grey) + saturation * (c - cv::Vec3f(grey, grey, grey));
+      }
       for (int ch = 0; ch < 3; ++ch) {
         double value =
             255.0 * std::pow(std::clamp(static_cast<double>(c[2 - ch]), 0.0, 1.0), 1.0 / 2.2);

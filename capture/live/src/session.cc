@@ -244,8 +244,9 @@ void LiveSession::Impl::CameraLoop() {
     const std::vector<Eigen::Vector2f>* landmarks = nullptr;
     if (in.lips) {
       tracker->ProjectLandmarks(result.x, &start);
-      in.lips->Predict(frame.color, start, &marks);
-      landmarks = &marks;
+      // Lips the regressor is not confident of (hidden, unrecognisable) are left out of the fit.
+      if (in.lips->Predict(frame.color, start, &marks) >= face::kMinLipConfidence)
+        landmarks = &marks;
     }
     tracker->Track(frame, landmarks, &result);
     const std::int64_t t1 = NowNs();
@@ -253,7 +254,7 @@ void LiveSession::Impl::CameraLoop() {
     state.confidence = result.confidence;
     state.landmark_rms_px = result.landmark_rms_px;
     state.lips_found =
-        in.lips != nullptr && result.landmark_rms_px <= options.health.max_landmark_rms_px;
+        landmarks != nullptr && result.landmark_rms_px <= options.health.max_landmark_rms_px;
     state.ok = true;
     state.frame_ns = t1;
     state.track_ns = t1 - t0;

@@ -107,6 +107,9 @@ double MeanLandmarkError(const std::vector<Eigen::Vector2f>& predicted,
 
 }  // namespace facecast::capture::face
 
+#include <filesystem>
+#include <string>
+
 #include "facecast/capture/face/face_model.h"
 
 namespace facecast::capture::face {
@@ -115,12 +118,15 @@ namespace facecast::capture::face {
 // generated model), random lower-face expression (each channel active with probability 0.3),
 // lighting and noise of the synthetic camera, small head jitter. Start shapes are the model's
 // landmarks at weights perturbed by `weight_noise` (what the tracker's previous frame gives),
-// projected through the nominal pose (which does not know the jitter), plus `pixel_noise`.
+// projected through the camera's pose (which does not know the jitter), plus `pixel_noise`.
 //
-// With `vary_appearance`, every image also gets its own appearance, wider than the avatars': a skin
-// tone anywhere between dark and light with a hue jitter, its own lip colour (pale, natural,
-// lipstick red, dark), a multiplicative skin texture (smooth blotches and freckles), light
-// variation 0.1-0.8 and image noise 1-5 steps.
+// With `vary_appearance`, every image also gets its own appearance, wider than the avatars'
+// (capture/face/README.md, "Appearance"): a skin tone across the Fitzpatrick range with a hue
+// jitter; a lip colour from none (the skin's own) through pale and natural to lipsticks and dark;
+// a per-pixel procedural skin texture (pores, fine grain, freckles, blotches) and for some a
+// stubble shadow; light from any direction in front (ambient 0.1-0.6, directional 0.3-1.0),
+// specular highlights on some; camera gain 0.55-1.6, noise 1-6 steps, blur up to 0.9 px, a fifth
+// nearly grey; the headset body on half of them, seated +-3 mm / +-3 degrees.
 // `occluded_fraction` of the images get an occluder (a shaded skin-coloured blob, like a hand or a
 // microphone) over most of the mouth and `far_start_fraction` of the start shapes are off by 8-16
 // px: samples the descent is not trained on (`verifier_only`; occluded ones `lips_hidden`), from
@@ -134,10 +140,68 @@ struct LipDataOptions {
   double jitter_mm = 1.0;
   double jitter_deg = 1.0;
   bool vary_appearance = false;
+  // With vary_appearance, the fraction of images that get it (the others keep the avatar's own
+  // appearance and the camera's default light): keeps the common case well represented.
+  double varied_fraction = 1.0;
   double occluded_fraction = 0.0;
   double far_start_fraction = 0.0;
 };
 std::vector<LipTrainingSample> RenderLipTrainingSamples(const FaceModel& generic,
                                                         const LipDataOptions& options);
+
+// A head other than the generated ones to render lip samples of: any ARKit-named glTF head (a
+// user's own scan), its albedo texture if it has one, and the 18 lip landmarks found on it by
+// TransferLipLandmarks (landmark_transfer.h).
+struct LipHead {
+  std::string name;  // The file name, for reports.
+  FaceModel model;   // With landmarks.
+  cv::Mat texture;   // Linear RGB (CV_32FC3) or empty.
+};
+Result<LipHead> LoadLipHead(const FaceModel& generic, const std::filesystem::path& glb);
+
+// `options.images` renders of `head`, as RenderLipTrainingSamples renders generated people but with
+// the head's own shape and targets (random lower-face weights over the channels it has) and its own
+// texture. `options.first_identity` seeds the weights, lighting and noise (a head has one
+// identity); with `vary_appearance` its colours are tinted towards a random skin tone (the tint's
+// strength random, so some keep their own colour), and it gets the lighting, highlights and camera
+// of the generated people; occluders and far starts as there.
+std::vector<LipTrainingSample> RenderLipHeadSamples(const LipHead& head,
+                                                    const LipDataOptions& options);
+
+// How a regressor does on labelled samples (held-out renders): landmark error at the start and
+// the result (mean and 90th percentile over the samples whose lips are visible), the confidence
+// (mean; fraction found, >= kMinLipConfidence) and how well it separates good fits from bad ones.
+struct LipEvaluation {
+  int samples = 0;             // Lips visible.
+  int hidden = 0;              // Lips hidden (lips_hidden).
+  double start_px = 0.0;       // Mean start error, visible.
+  double mean_px = 0.0;        // Mean result error, visible.
+  double p90_px = 0.0;         // 90th percentile of the result error, visible.
+  double confidence = 0.0;     // Mean confidence, visible.
+  double found = 0.0;          // Fraction of visible samples found.
+  double hidden_found = 0.0;   // Fraction of hidden samples (wrongly) found.
+  double found_mean_px = 0.0;  // Mean result error of the visible samples found (0 if none).
+  // Area under the ROC curve of the confidence: for a fit within `good_fit_px` against one beyond
+  // it (visible samples; NaN without both), and for a visible sample against a hidden one (NaN
+  // without both). 1 = perfect ranking, 0.5 = chance.
+  double fit_auc = 0.0;
+  double hidden_auc = 0.0;
+  double good_fit_px = 4.0;
+  // The systematic part of the error: per landmark the length of the mean signed error over the
+  // visible samples, averaged over the landmarks (a landmark the regressor always puts 3 px left
+  // of the truth counts 3 px here, however noisy it is otherwise).
+  double bias_px = 0.0;
+  // The mean error once each landmark's mean signed error is subtracted: what is left when the
+  // landmarks' definitions differ by a constant offset (personalize re-picks the landmark
+  // vertices where the regressor finds the lips, which absorbs such an offset).
+  double debiased_px = 0.0;
+};
+LipEvaluation EvaluateLipRegressor(LipRegressor& regressor,
+                                   const std::vector<LipTrainingSample>& samples,
+                                   double good_fit_px = 4.0);
+
+// The probability that a random positive scores above a random negative (ties count a half): the
+// area under the ROC curve; NaN when either set is empty.
+double RocAuc(const std::vector<double>& positives, const std::vector<double>& negatives);
 
 }  // namespace facecast::capture::face

@@ -42,6 +42,20 @@ struct SyntheticCameraOptions {
   bool hmd = false;       // Model the headset body's occlusion above its lower rim (mid-nose).
   double seat_mm = 0.0;   // Headset seat offset: translation, uniform in +-seat_mm per axis.
   double seat_deg = 0.0;  // Headset seat offset: rotation, uniform in +-seat_deg per axis.
+  // Appearance. The defaults render as the camera always has; the lip regressor's training renders
+  // vary them (lip_regressor.h, LipDataOptions::vary_appearance). Shading is per vertex:
+  // albedo x (ambient + diffuse max(0, n.l)) x light gain, plus a white Blinn-Phong highlight
+  // specular max(0, n.h)^shininess (times the texture where there is one).
+  double ambient = 0.35;
+  double diffuse = 0.75;
+  double specular = 0.0;  // 0 = matte skin.
+  double shininess = 30.0;
+  // Towards the light in the head frame (x left, y up, z forward); zero = the seeded direction
+  // from above-front that light_variation spreads.
+  Eigen::Vector3f light_dir_head = Eigen::Vector3f::Zero();
+  double gain = 1.0;  // Camera exposure: multiplies the linear radiance before the sRGB curve.
+  double saturation = 1.0;  // 1 = as rendered, 0 = grey (a monochrome or infrared-like sensor).
+  double blur_px = 0.0;     // Gaussian blur sigma of the colour image in pixels (focus, motion).
   bool IsValid(std::string* why) const;
 };
 

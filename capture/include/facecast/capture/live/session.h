@@ -13,8 +13,10 @@
 //   kUpperFaceNoContact  a gauge at the ADC rail, or no strain sample for health.strain_timeout
 //   kLowerFaceLost       tracker confidence below health.min_tracking_confidence, a camera error,
 //                        or no camera frame for health.camera_timeout
-//   kLipsNotFound        no lip regressor, or its landmarks' reprojection RMS above
-//                        health.max_landmark_rms_px (the lower face then rests on depth alone)
+//   kLipsNotFound        no lip regressor, its confidence below kMinLipConfidence (the lips
+//                        hidden or unrecognisable: the frame is fitted without them), or its
+//                        landmarks' reprojection RMS above health.max_landmark_rms_px (the lower
+//                        face then rests on depth alone)
 //   kHeadPoseLost        no --pose, or no pose datagram for health.pose_timeout (pose = identity
 //                        until one arrives, then the last one is held)
 //   kCalibrating         while --calibrate records

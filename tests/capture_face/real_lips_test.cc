@@ -1,0 +1,121 @@
+// The lip regressor on real scanned ARKit heads it was not trained on (../shared/assets-ref
+// facecap, made neither by nor for the project; FACECAST_ASSETS_REF, skipped without it): the
+// committed regressor's landmark error and the confidence's separation of good and bad fits on
+// held-out renders of each head (issue 9 point 3), and what a user gains by adding a textured head
+// of their own to training (`train-lips --head`).
+//
+// The truth on a real head is its 18 lip landmarks as TransferLipLandmarks finds them from the
+// geometry (landmark_transfer.h): vertices of the head's own mesh, driven by its own targets.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+
+#include "face_test_util.h"
+#include "facecast/capture/face/lip_regressor.h"
+
+namespace facecast::capture::face {
+namespace {
+
+namespace fs = std::filesystem;
+
+fs::path FacecapHead(const char* file) {
+  const char* ref = std::getenv("FACECAST_ASSETS_REF");
+  if (ref == nullptr) return {};
+  const fs::path path = fs::path(ref) / "gltf/facecap" / file;
+  return fs::exists(path) ? path : fs::path();
+}
+
+// Held-out renders of `head`: `images` with the lips visible, as many hidden by an occluder.
+std::vector<LipTrainingSample> HeldOut(const LipHead& head, int images, bool varied,
+                                       std::uint64_t seed) {
+  LipDataOptions o;
+  o.images = images;
+  o.starts_per_image = 1;
+  o.first_identity = seed;
+  o.vary_appearance = varied;
+  auto samples = RenderLipHeadSamples(head, o);
+  o.occluded_fraction = 1.0;
+  auto hidden = RenderLipHeadSamples(head, o);
+  samples.insert(samples.end(), hidden.begin(), hidden.end());
+  return samples;
+}
+
+void Print(const char* what, const LipEvaluation& e) {
+  std::printf(
+      "%-44s %5.2f -> %5.2f px (p90 %5.2f), confidence %.2f, found %3.0f %% (%.2f px), AUC "
+      "fit<4px %.2f, hidden found %3.0f %%, AUC hidden %.2f\n",
+      what, e.start_px, e.mean_px, e.p90_px, e.confidence, 100 * e.found, e.found_mean_px,
+      e.fit_auc, 100 * e.hidden_found, e.hidden_auc);
+}
+
+TEST(RealLips, TheCommittedRegressorOnHeldOutRealHeads) {
+  const fs::path sdm = fs::path(FACECAST_TEST_SOURCE_DIR) / "assets/face/facecast_lips.sdm";
+  Result<std::unique_ptr<LipRegressor>> reg = LipRegressor::Load(sdm);
+  ASSERT_TRUE(reg.ok()) << reg.message();
+  int tested = 0;
+  for (const char* file : {"facecap_plain.glb", "facecap_head_generic_mit.glb"}) {
+    const fs::path path = FacecapHead(file);
+    if (path.empty()) continue;
+    Result<LipHead> head = LoadLipHead(Generic(), path);
+    ASSERT_TRUE(head.ok()) << head.message();
+    const LipEvaluation e = EvaluateLipRegressor(**reg, HeldOut(*head, 40, false, 910000));
+    Print(file, e);
+    ++tested;
+    // Bounds with a margin over what the committed regressor measures (capture/face/README.md).
+    EXPECT_LT(e.mean_px, 0.9 * e.start_px);
+    EXPECT_LT(e.mean_px, 8.0);
+    EXPECT_LT(e.p90_px, 13.5);
+    EXPECT_GT(e.found, 0.5);
+    EXPECT_LT(e.hidden_found, 0.1);  // Hidden lips are (nearly) never taken for lips.
+    EXPECT_GT(e.hidden_auc, 0.9);
+    // Among visible lips the confidence tells a 4 px fit from a worse one on real heads only a
+    // little better than chance (AUC 0.49-0.62 measured; 0.79 on our own faces), so no bound on
+    // fit_auc; what it must do is not make the fits it accepts worse than all of them.
+    if (e.found > 0.0) {
+      EXPECT_LT(e.found_mean_px, e.mean_px);
+    }
+  }
+  if (tested == 0) GTEST_SKIP() << "FACECAST_ASSETS_REF/gltf/facecap not found";
+}
+
+// A user's own textured head in training (LipDataOptions with RenderLipHeadSamples, what
+// `train-lips --head` does): on new renders of that head (other weights, lighting, seats) the
+// error drops against the same regressor trained without it. Both regressors are small (150
+// generated images, 100 of the head) so that the test stays short; the committed one never sees a
+// real head.
+TEST(RealLips, AHeadOfOnesOwnInTrainingFindsItsLips) {
+  const fs::path path = FacecapHead("facecap_head_generic_mit.glb");
+  if (path.empty()) GTEST_SKIP() << "FACECAST_ASSETS_REF/gltf/facecap not found";
+  Result<LipHead> head = LoadLipHead(Generic(), path);
+  ASSERT_TRUE(head.ok()) << head.message();
+  ASSERT_FALSE(head->texture.empty()) << "facecap_head_generic_mit.glb carries a texture";
+  LipDataOptions data;
+  data.images = 150;
+  data.vary_appearance = true;
+  data.occluded_fraction = 0.15;
+  data.far_start_fraction = 0.15;
+  auto generated = RenderLipTrainingSamples(Generic(), data);
+  Result<std::unique_ptr<LipRegressor>> without = LipRegressor::Train(generated, {});
+  ASSERT_TRUE(without.ok()) << without.message();
+  LipDataOptions own = data;
+  own.images = 100;
+  own.first_identity = 2000;
+  auto more = RenderLipHeadSamples(*head, own);
+  generated.insert(generated.end(), more.begin(), more.end());
+  Result<std::unique_ptr<LipRegressor>> with = LipRegressor::Train(generated, {});
+  ASSERT_TRUE(with.ok()) << with.message();
+  const auto test = HeldOut(*head, 40, false, 910000);
+  const LipEvaluation a = EvaluateLipRegressor(**without, test);
+  const LipEvaluation b = EvaluateLipRegressor(**with, test);
+  Print("generated only, on facecap_head_generic_mit", a);
+  Print("with the head in training, on new renders", b);
+  EXPECT_LT(b.mean_px, a.mean_px - 1.0);
+  EXPECT_LT(b.mean_px, 6.5);
+  EXPECT_GT(b.found, a.found);
+  EXPECT_LT(b.hidden_found, 0.1);
+}
+
+}  // namespace
+}  // namespace facecast::capture::face
