@@ -99,4 +99,45 @@ TEST_F(CaptureFaceCli, RenderTakesArkitCurves) {
   EXPECT_EQ(truth->row_count(), 5u);
 }
 
+// train-lips with heads: a head that is not there or not a glTF is named with the reason; with the
+// facecap heads (FACECAST_ASSETS_REF) a tiny training with one of them and a report on the other.
+TEST_F(CaptureFaceCli, TrainLipsWithHeads) {
+  const std::string out = (dir_ / "lips.sdm").string();
+  CliRun r = Capture("train-lips --out " + out + " --head /nonexistent/head.glb");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("/nonexistent/head.glb"), std::string::npos) << r.err;
+  const fs::path garbage = dir_ / "garbage.glb";
+  ASSERT_TRUE(facecast::WriteFileAtomically(garbage, "not a glb").ok());
+  r = Capture("train-lips --out " + out + " --test-head " + garbage.string());
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("garbage.glb"), std::string::npos) << r.err;
+  r = Capture("train-lips --images 20");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--out"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(out));
+
+  const char* ref = std::getenv("FACECAST_ASSETS_REF");
+  const fs::path heads = fs::path(ref != nullptr ? ref : "") / "gltf/facecap";
+  if (ref == nullptr || !fs::exists(heads / "facecap_head_generic_mit.glb"))
+    GTEST_SKIP() << "FACECAST_ASSETS_REF/gltf/facecap not found";
+  r = Capture("train-lips --out " + out + " --images 12 --held-out 2 --head " +
+              (heads / "facecap_head_generic_mit.glb").string() + " --head-images 6 --test-head " +
+              (heads / "facecap_plain.glb").string());
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("6 training images of facecap_head_generic_mit.glb"), std::string::npos)
+      << r.err;
+  EXPECT_NE(r.out.find("trained      facecap_plain.glb "), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("trained      facecap_plain.glb varied"), std::string::npos) << r.out;
+  EXPECT_TRUE(fs::exists(out));
+  // Evaluation only: the regressor just written as the baseline, nothing trained.
+  const fs::path sheet = dir_ / "sheet.png";
+  r = Capture("train-lips --baseline " + out + " --held-out 2 --plot " + sheet.string());
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("lips         own appearance"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("trained"), std::string::npos) << r.out;
+  facecast::Result<std::string> png = facecast::ReadFile(sheet);
+  ASSERT_TRUE(png.ok()) << png.message();
+  EXPECT_EQ(png->substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8));
+}
+
 }  // namespace
