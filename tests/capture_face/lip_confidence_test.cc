@@ -190,7 +190,7 @@ TEST(LipAppearance, CameraGainSaturationBlurAndHighlights) {
   const cv::Mat grey = render(o);
   for (int y = 0; y < grey.rows; ++y) {
     for (int x = 0; x < grey.cols; ++x) {
-      const cv::Vec3b p = grey.at<cv::Vec3b>(y, x);
+      const cv::Vec3b& p = grey.at<cv::Vec3b>(y, x);
       ASSERT_TRUE(p[0] == p[1] && p[1] == p[2]) << x << "," << y;
     }
   }

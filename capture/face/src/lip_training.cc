@@ -343,6 +343,7 @@ double RocAuc(const std::vector<double>& positives, const std::vector<double>& n
   if (positives.empty() || negatives.empty()) return std::numeric_limits<double>::quiet_NaN();
   // Mann-Whitney U from the ranks of the pooled scores (ties share their mean rank).
   std::vector<std::pair<double, bool>> all;
+  all.reserve(positives.size() + negatives.size());
   for (double p : positives) all.emplace_back(p, true);
   for (double n : negatives) all.emplace_back(n, false);
   std::sort(all.begin(), all.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
