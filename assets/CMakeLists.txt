@@ -9,7 +9,7 @@ add_custom_target(facecast_face_assets
   COMMENT "Regenerating assets/face (face model and avatars)"
   VERBATIM)
 # The lip landmark regressor (assets/face/facecast_lips.sdm), trained on the project's own renders
-# (about three minutes): `cmake --build build --target facecast_lips_asset`.
+# (about 70 s of CPU; deterministic: the same bytes every run): `cmake --build build --target facecast_lips_asset`.
 add_custom_target(facecast_lips_asset
   COMMAND facecast-capture train-lips --out ${CMAKE_CURRENT_SOURCE_DIR}/face/facecast_lips.sdm --images 1500 --held-out 200
   DEPENDS facecast-capture
