@@ -213,10 +213,12 @@ facecast_status TokenFromFile(const char* function, const char* path,
 facecast_status TokenFromBytes(const char* function, const void* bytes, std::size_t size,
                                fc::protocol::ConnectToken* out) {
   if (bytes == nullptr) return Fail(FACECAST_ERR_INVALID_ARGUMENT, "%s: token is NULL", function);
-  if (size != fc::protocol::kConnectTokenBytes) {
+  if (size != fc::protocol::kConnectTokenBytes && size != fc::protocol::kConnectTokenBytesV1) {
     return Fail(FACECAST_ERR_TOKEN,
-                "%s: a token is %zu bytes (the file facecast-token writes), these are %zu",
-                function, fc::protocol::kConnectTokenBytes, size);
+                "%s: a token is %zu bytes (the file facecast-token writes; %zu for an older "
+                "FCTOKEN1 token), these are %zu",
+                function, fc::protocol::kConnectTokenBytes, fc::protocol::kConnectTokenBytesV1,
+                size);
   }
   auto token = fc::protocol::ParseToken(std::span(static_cast<const std::uint8_t*>(bytes), size));
   if (!token.ok()) return Fail(FACECAST_ERR_TOKEN, "%s: %s", function, token.message().c_str());

@@ -145,7 +145,7 @@ struct Engine::Impl {
                 last_stamp_us_ = 0, last_recv_us_ = 0, last_handshake_send_us_ = 0;
   protocol::Salt client_salt_{};
   protocol::ChallengeNonce challenge_nonce_{};
-  std::array<std::uint8_t, protocol::kSealedChallengeBytes> challenge_sealed_{};
+  protocol::SealedChallenge challenge_sealed_{};
   protocol::ConnectionKeys keys_;
   std::uint16_t connection_id_ = 0;
   std::uint8_t own_slot_ = 0;

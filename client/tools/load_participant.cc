@@ -93,7 +93,7 @@ Participant::Got Participant::Handle(std::span<const std::uint8_t> d, std::uint6
   if (d[0] == static_cast<std::uint8_t>(PacketType::kChallenge)) {
     if (connected_) return Got::kDropped;
     protocol::ChallengeNonce nonce;
-    std::array<std::uint8_t, protocol::kSealedChallengeBytes> sealed;
+    protocol::SealedChallenge sealed;
     if (protocol::ReadChallengeBytes(d, PacketType::kChallenge, &nonce, &sealed) !=
         DropReason::kNone)
       return Got::kDropped;

@@ -319,10 +319,9 @@ struct RelayThread {
     Broadcast(c.session, m, -1);
     CloseIfEmpty(c.session);
     UpdateGauges();
-    FACECAST_LOG_INFO("participant %u %s (session %016llx, %d left)", c.participant_id,
+    FACECAST_LOG_INFO("participant %u %s (session %s, %d left)", c.participant_id,
                       kind == protocol::RosterKind::kTimeout ? "timed out" : "left",
-                      static_cast<unsigned long long>(sessions.id(c.session)),
-                      sessions.members(c.session));
+                      sessions.label(c.session).text, sessions.members(c.session));
     (void)now;
   }
 
@@ -443,7 +442,7 @@ struct RelayThread {
     Handoff h;
     h.response = true;
     h.from = from;
-    std::array<std::uint8_t, protocol::kSealedChallengeBytes> sealed;
+    protocol::SealedChallenge sealed;
     DropReason r =
         protocol::ReadChallengeBytes(d, PacketType::kChallengeResponse, &h.nonce, &sealed);
     if (r != DropReason::kNone) return Drop(r, from);
@@ -480,7 +479,8 @@ struct RelayThread {
       return Drop(DropReason::kUnexpected, from);
     }
     int si = sessions.Find(ct.token.session_id);
-    if (si < 0) si = sessions.Open(ct.token.session_id);
+    if (si < 0) si = sessions.Open(ct.token.session_id, ct.token.session_name);
+    if (si >= 0) sessions.LearnName(si, ct.token.session_name);
     if (si < 0) {
       shared.owners.Release(ct.token.session_id, index);
       Drop(DropReason::kServerFull, from);
@@ -496,6 +496,8 @@ struct RelayThread {
       if (!(c.address == from)) SendDisconnect(c, protocol::DisconnectReason::kReplaced, now, 1);
       InitConnection(c, si, c.slot, ct, nonce, from, now);
       counters.connections_replaced.Add();
+      FACECAST_LOG_INFO("participant %u of session %s replaced by a new connection (slot %d)",
+                        c.participant_id, sessions.label(si).text, c.slot);
       SendWelcome(c, now);
       QueueSnapshot(c);
       return;
@@ -518,8 +520,8 @@ struct RelayThread {
     SendWelcome(c, now);
     Broadcast(si, {protocol::RosterKind::kJoin, c.slot, c.role, c.participant_id}, ci);
     QueueSnapshot(c);
-    FACECAST_LOG_INFO("participant %u joined session %016llx as %s (slot %d, %d members)",
-                      c.participant_id, static_cast<unsigned long long>(sessions.id(si)),
+    FACECAST_LOG_INFO("participant %u joined session %s as %s (slot %d, %d members)",
+                      c.participant_id, sessions.label(si).text,
                       std::string(protocol::ToString(c.role)).c_str(), slot, sessions.members(si));
   }
 
@@ -708,9 +710,8 @@ struct RelayThread {
       if (ci >= 0) SendDisconnect(connections[ci], protocol::DisconnectReason::kMove, now, 3);
     }
     FlushSends();
-    FACECAST_LOG_WARNING(
-        "session %016llx is assigned to another server: told its %d members to move", ull(id),
-        sessions.members(si));
+    FACECAST_LOG_WARNING("session %s is assigned to another server: told its %d members to move",
+                         sessions.label(si).text, sessions.members(si));
   }
 
   // Draining: once the directory knows (it no longer names us), members are told to move; relay 0

@@ -1,13 +1,16 @@
 // The server's session table: which sessions are open and, per session, which connection holds
-// each slot and for which participant. Fixed size (max_sessions x max_participants), allocated
-// once; every lookup is a bounded scan (a session has at most 255 slots). Part of facecast::server
-// (not a public header).
+// each slot and for which participant, and the session's name for log lines. Fixed size
+// (max_sessions x max_participants), allocated once; every lookup is a bounded scan (a session has
+// at most 255 slots). Part of facecast::server (not a public header).
 //
 // Thread-safety: none; one owner (the server thread).
 #pragma once
 
 #include <cstdint>
+#include <cstdio>
 #include <vector>
+
+#include "facecast/protocol/token.h"
 
 namespace facecast::server {
 
@@ -28,12 +31,38 @@ class SessionTable {
   }
   bool HasFree() const { return FirstFree() >= 0; }
   // Opens an empty session with this id; -1 when the table is full. (Find() first: ids are unique.)
-  int Open(std::uint64_t id) {
+  // `name` comes from a layout-2 token (empty from a layout-1 one).
+  int Open(std::uint64_t id, const protocol::SessionName& name = {}) {
     const int s = FirstFree();
     if (s < 0) return -1;
-    sessions_[static_cast<std::size_t>(s)] = {true, id, 0};
+    sessions_[static_cast<std::size_t>(s)] = {true, id, 0, name};
     for (int slot = 0; slot < max_participants_; ++slot) At(s, slot) = {};
     return s;
+  }
+  // A session opened by a layout-1 token learns its name from the first layout-2 token that joins.
+  void LearnName(int s, const protocol::SessionName& name) {
+    Session& session = sessions_[static_cast<std::size_t>(s)];
+    if (session.name.empty()) session.name = name;
+  }
+
+  // How log lines name session `s`: "'standup' (f4346864bee512ed)", the name escaped
+  // (protocol::EscapeSessionName) and the id the metrics and the directory know it by; only the id
+  // while no member's token carried the name. No allocation.
+  struct Label {
+    char text[protocol::kEscapedSessionNameBytes + 24];
+  };
+  Label label(int s) const {
+    const Session& session = sessions_[static_cast<std::size_t>(s)];
+    Label l;
+    const auto id = static_cast<unsigned long long>(session.id);
+    if (session.name.empty()) {
+      std::snprintf(l.text, sizeof l.text, "%016llx", id);
+    } else {
+      char escaped[protocol::kEscapedSessionNameBytes];
+      std::snprintf(l.text, sizeof l.text, "'%s' (%016llx)",
+                    protocol::EscapeSessionName(session.name.view(), escaped), id);
+    }
+    return l;
   }
   void CloseIfEmpty(int s) {
     if (sessions_[static_cast<std::size_t>(s)].members == 0)
@@ -83,6 +112,7 @@ class SessionTable {
     bool open = false;
     std::uint64_t id = 0;
     int members = 0;
+    protocol::SessionName name;  // Empty until a layout-2 token names it.
   };
   struct Slot {
     int connection = -1;

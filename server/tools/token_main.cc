@@ -109,14 +109,16 @@ int main(int argc, char** argv) {
       "--role publish|subscribe [--ttl SECONDS] --out TOKEN_FILE\n"
       "       facecast-token --generate-key KEY_FILE\n"
       "       facecast-token serve --help   (the token service: HTTP, session directory)",
-      "Issues a connect token (a 384-byte file, owner-readable only) that lets one "
+      "Issues a connect token (a 448-byte file, owner-readable only) that lets one "
       "participant join one session on a Facecast server until it expires. Token layout: "
       "shared/PROTOCOL.md.");
   flags.AddString("generate-key", &generate, "KEY_FILE",
                   "write a new random shared key (mode 0600) and exit");
   flags.AddString("key", &key_path, "KEY_FILE", "the shared key, as the server's --key");
   flags.AddString("server", &server, "HOST:PORT", "the server address the client will connect to");
-  flags.AddString("session", &session, "NAME", "session name (1..63 bytes)");
+  flags.AddString("session", &session, "NAME",
+                  "session name: 1..63 bytes of UTF-8, no control characters (sealed into the "
+                  "token, so the server's log names the session)");
   flags.AddInt("participant", &participant, "ID",
                "participant id, 1..4294967295, unique in the session");
   flags.AddString("role", &role_word, "publish|subscribe",

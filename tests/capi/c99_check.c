@@ -26,7 +26,7 @@ int main(void) {
   facecast_sample_state state;
   size_t count = 0;
   int major, minor, patch, id, version, channels;
-  unsigned char token[384] = {0};
+  unsigned char token[448] = {0};
   facecast_version(&major, &minor, &patch);
   facecast_schema(&id, &version, &channels);
   printf("libfacecast %d.%d.%d, schema %d v%d, %d channels, %s first, %s\n", major, minor, patch,

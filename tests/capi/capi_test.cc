@@ -81,15 +81,15 @@ TEST(CApi, BadTokensAndOptionsSayWhatIsWrong) {
   const unsigned char short_token[10] = {};
   EXPECT_EQ(facecast_connect_bytes(short_token, sizeof short_token, nullptr, &c),
             FACECAST_ERR_TOKEN);
-  EXPECT_NE(std::strstr(facecast_last_error(), "384"), nullptr) << facecast_last_error();
+  EXPECT_NE(std::strstr(facecast_last_error(), "448"), nullptr) << facecast_last_error();
 
   ServerProcess server;  // Not started: a token needs only the key and an address.
   const std::string path = server.Token("room", 1);
   std::ifstream in(path, std::ios::binary);
   std::vector<char> bytes((std::istreambuf_iterator<char>(in)), {});
-  ASSERT_EQ(bytes.size(), 384u);
+  ASSERT_EQ(bytes.size(), 448u);
   std::vector<char> corrupt = bytes;
-  corrupt[0] ^= 0x20;  // The magic "FCTOKEN1".
+  corrupt[0] ^= 0x20;  // The magic "FCTOKEN2".
   EXPECT_EQ(facecast_connect_bytes(corrupt.data(), corrupt.size(), nullptr, &c),
             FACECAST_ERR_TOKEN);
   EXPECT_GT(std::strlen(facecast_last_error()), 20u);

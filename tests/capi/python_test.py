@@ -241,7 +241,7 @@ print(type(f.weights).__name__, round(f.weights[5], 3))
         self.assertIn("/nonexistent/me.token", str(e.exception))
         with self.assertRaises(facecast.FacecastError) as e:
             facecast.Client(b"\x00" * 10)
-        self.assertIn("384", str(e.exception))
+        self.assertIn("448", str(e.exception))
         with self.assertRaises(facecast.FacecastError) as e:
             facecast.Client(self.server.token("room", 2), min_delay_ms=900)
         self.assertEqual(e.exception.status, facecast.ERR_INVALID_ARGUMENT)

@@ -67,7 +67,11 @@ TEST(DirectoryOutage, RelayingGoesOnAndTheServerRegistersAgain) {
   mesh.Mark(NowUs());
   EXPECT_TRUE(WaitUntil([&] { return mesh.AllBack(); }, 3000));
   EXPECT_EQ(cluster.ServerOf("room0"), cluster.address(0));
-  EXPECT_NE(ReadText(cluster.server(0).log()).find("is assigned to another server: told its 2"),
+  // The log names the session as the token sealed it (layout 2), with the id the directory uses.
+  EXPECT_NE(ReadText(cluster.server(0).log())
+                .find("session 'room0' (" +
+                      directory::SessionKeyId(protocol::SessionIdFromName("room0")) +
+                      ") is assigned to another server: told its 2"),
             std::string::npos)
       << ReadText(cluster.server(0).log());
 }

@@ -132,7 +132,7 @@ TEST_F(Cli, ServerTokensLoadgenMetricsAndGracefulStop) {
                   &out),
             0)
       << out;
-  EXPECT_EQ(fs::file_size(token), 384u);
+  EXPECT_EQ(fs::file_size(token), 448u);
 
   ASSERT_EQ(Shell(Bin("facecast-loadgen") + " --server " + listen + " --key " + key +
                       " --sessions 2 --participants 3 --rate 50 --seconds 1",

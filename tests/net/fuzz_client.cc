@@ -48,10 +48,15 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
 std::vector<std::vector<std::uint8_t>> FuzzSeeds() {
   std::vector<std::vector<std::uint8_t>> seeds;
   std::uint8_t buf[protocol::kMaxDatagramBytes];
-  protocol::ChallengeToken c{};
-  seeds.emplace_back(buf,
-                     buf + protocol::WriteChallenge(c, protocol::ChallengeNonce{}, protocol::Key{},
-                                                    protocol::AddressBytes{}, buf));
+  // A Challenge of each token layout: 225 bytes (layout 2) and 161 (layout 1).
+  for (const protocol::TokenLayout layout :
+       {protocol::TokenLayout::kV2, protocol::TokenLayout::kV1}) {
+    protocol::ChallengeToken c{};
+    c.token.layout = layout;
+    seeds.emplace_back(
+        buf, buf + protocol::WriteChallenge(c, protocol::ChallengeNonce{}, protocol::Key{},
+                                            protocol::AddressBytes{}, buf));
+  }
   protocol::PlaintextCodec codec;
   seeds.emplace_back(
       buf, buf + codec.WriteDenied(protocol::DenyReason::kTokenExpired, protocol::TokenNonce{},

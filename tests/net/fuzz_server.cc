@@ -56,10 +56,15 @@ std::vector<std::vector<std::uint8_t>> FuzzSeeds() {
   r.server_address = "127.0.0.1:1";
   r.session_name = "fuzz";
   r.participant_id = 1;
-  auto token = protocol::IssueToken(r, FixedKey(), protocol::UnixNowSeconds());
-  protocol::ConnectionRequest req{token->expire_unix_s, token->nonce, token->sealed, {}};
   std::uint8_t buf[protocol::kMaxDatagramBytes];
-  seeds.emplace_back(buf, buf + protocol::WriteConnectionRequest(req, buf));
+  // A valid request of each token layout (2 carries the session name, 1 does not).
+  for (const protocol::TokenLayout layout :
+       {protocol::TokenLayout::kV2, protocol::TokenLayout::kV1}) {
+    r.layout = layout;
+    auto token = protocol::IssueToken(r, FixedKey(), protocol::UnixNowSeconds());
+    protocol::ConnectionRequest req{token->expire_unix_s, token->nonce, token->sealed, {}};
+    seeds.emplace_back(buf, buf + protocol::WriteConnectionRequest(req, buf));
+  }
   const std::uint8_t payload[30] = {};
   seeds.emplace_back(buf, buf + protocol::WriteEncrypted(protocol::PacketType::kFrame, true, 0, 1,
                                                          payload, protocol::Key{}, buf));

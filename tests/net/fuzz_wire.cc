@@ -39,11 +39,17 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   ConnectionRequest request;
   if (ReadConnectionRequest(d, &request) == DropReason::kNone) {
     PrivateToken token;
-    (void)Ok(OpenPrivateToken(request.sealed_token, request.expire_unix_s, request.token_nonce,
-                              FixedKey(), &token));
+    if (Ok(OpenPrivateToken(request.sealed_token, request.expire_unix_s, request.token_nonce,
+                            FixedKey(), &token))) {
+      // A layout-2 token that opens names its own session; a layout-1 one has no name.
+      FACECAST_CHECK(token.layout == request.sealed_token.layout);
+      FACECAST_CHECK(token.layout == TokenLayout::kV1
+                         ? token.session_name.empty()
+                         : SessionIdFromName(token.session_name.view()) == token.session_id);
+    }
   }
   ChallengeNonce nonce;
-  std::array<std::uint8_t, kSealedChallengeBytes> sealed;
+  SealedChallenge sealed;
   for (PacketType t : {PacketType::kChallenge, PacketType::kChallengeResponse}) {
     if (ReadChallengeBytes(d, t, &nonce, &sealed) == DropReason::kNone) {
       ChallengeToken c;
@@ -110,7 +116,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (token.ok()) {
     // What parses re-serialises to the same bytes (the file format has one writer).
     const auto again = SerializeToken(*token);
-    FACECAST_CHECK(std::memcmp(again.data(), data, 250 + token->server_address.size()) == 0);
+    const std::size_t address_at = token->sealed.layout == TokenLayout::kV1 ? 250 : 314;
+    FACECAST_CHECK(again.size() == size &&
+                   std::memcmp(again.data(), data, address_at + token->server_address.size()) == 0);
   }
   return 0;
 }
@@ -126,12 +134,24 @@ std::vector<std::vector<std::uint8_t>> FuzzSeeds() {
       seeds.emplace_back(buf, buf + n);
     }
   }
-  ConnectionRequest r{};
-  r.expire_unix_s = 1 << 30;
-  seeds.emplace_back(buf, buf + WriteConnectionRequest(r, buf));
-  ChallengeToken c{};
-  seeds.emplace_back(buf,
-                     buf + WriteChallenge(c, ChallengeNonce{}, FixedKey(), AddressBytes{}, buf));
+  // Both token layouts: requests whose sealed token opens under FixedKey(), and challenges.
+  TokenRequest tr;
+  tr.server_address = "127.0.0.1:40000";
+  tr.session_name = "fuzz-session";
+  tr.participant_id = 1;
+  for (const TokenLayout layout : {TokenLayout::kV1, TokenLayout::kV2}) {
+    tr.layout = layout;
+    auto t = IssueToken(tr, FixedKey(), 1000);
+    const ConnectionRequest r{t->expire_unix_s, t->nonce, t->sealed, {}};
+    seeds.emplace_back(buf, buf + WriteConnectionRequest(r, buf));
+    ChallengeToken c{};
+    c.token.layout = layout;
+    c.token.session_name = SessionName::From(tr.session_name);
+    seeds.emplace_back(buf,
+                       buf + WriteChallenge(c, ChallengeNonce{}, FixedKey(), AddressBytes{}, buf));
+    const auto tb = SerializeToken(*t);
+    seeds.emplace_back(tb.begin(), tb.end());
+  }
   PlaintextCodec codec;
   seeds.emplace_back(
       buf, buf + codec.WriteDenied(DenyReason::kSessionFull, TokenNonce{}, FixedKey(), buf));
@@ -143,12 +163,5 @@ std::vector<std::vector<std::uint8_t>> FuzzSeeds() {
   seeds.emplace_back(buf, buf + codec.WriteClientKeepalive({123456789, 65535}, buf));
   seeds.emplace_back(buf, buf + codec.WriteServerKeepalive({123456789, 987654321}, buf));
   seeds.emplace_back(buf, buf + codec.WriteDisconnect(DisconnectReason::kReplaced, buf));
-  TokenRequest tr;
-  tr.server_address = "127.0.0.1:40000";
-  tr.session_name = "fuzz-session";
-  tr.participant_id = 1;
-  auto t = IssueToken(tr, FixedKey(), 1000);
-  const auto tb = SerializeToken(*t);
-  seeds.emplace_back(tb.begin(), tb.end());
   return seeds;
 }

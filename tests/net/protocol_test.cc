@@ -56,7 +56,7 @@ TEST_F(Protocol, TokenForgeryIsRejected) {
   // Any flipped bit in the sealed bytes or nonce.
   for (std::size_t i = 0; i < t.sealed.size(); i += 7) {
     SealedPrivateToken bad = t.sealed;
-    bad[i] ^= 0x01;
+    bad.bytes[i] ^= 0x01;
     EXPECT_FALSE(Ok(OpenPrivateToken(bad, t.expire_unix_s, t.nonce, key, &p))) << "byte " << i;
   }
   TokenNonce nonce = t.nonce;
@@ -73,48 +73,210 @@ TEST_F(Protocol, TokenFileRoundTripAndErrors) {
   EXPECT_EQ(back->server_address, "127.0.0.1:40000");
   EXPECT_EQ(back->session_name, "room");
   EXPECT_EQ(back->create_unix_s, 1234u);
-  EXPECT_EQ(back->sealed, t.sealed);
+  EXPECT_EQ(back->sealed.layout, TokenLayout::kV2);
+  EXPECT_EQ(back->sealed.bytes, t.sealed.bytes);
   EXPECT_EQ(back->nonce, t.nonce);
   EXPECT_FALSE(ParseToken(std::span(bytes).first(100)).ok());
   auto bad = bytes;
   bad[0] = 'X';
   EXPECT_NE(ParseToken(bad).message().find("magic"), std::string::npos);
   bad = bytes;
-  bad[248] = 9;
+  bad[248 + 64] = 9;
   EXPECT_NE(ParseToken(bad).message().find("role"), std::string::npos);
 }
 
-// Every rejected token file names the byte offset of the field at fault (PROTOCOL.md's table).
+// Every rejected token file names the byte offset of the field at fault (PROTOCOL.md's tables), in
+// both layouts: layout 2's fields after the sealed private token sit 64 bytes later.
 TEST_F(Protocol, TokenFileErrorsNameTheByteOfTheField) {
-  const auto good = SerializeToken(*IssueToken(Request(), RandomKey(), 1234));
-  const std::pair<std::size_t, std::string> cases[] = {
-      {0, "byte 0 (magic FCTOKEN1): unexpected bytes"},
-      {13, "byte 8 (version info FCAST001): unexpected bytes"},
-      {16, "byte 16 (protocol id): unexpected bytes"},
-      {39, "byte 32 (expire time before create time): value out of range"},
-      {178, "byte 176 (timeout 1..3600 s): value out of range"},
-      {248, "byte 248 (role 1 or 2): value out of range"},
-      {249, "byte 249 (server address length 1..63): value out of range"},
-      {314, "byte 314 (session name length 1..63): value out of range"},
-  };
-  for (const auto& [at, message] : cases) {
-    auto bad = good;
-    bad[at] = at == 39 ? 0 : 0xff;  // Byte 39: the expire time's top byte 0, before create time.
-    if (at == 39) {
-      for (int i = 32; i < 40; ++i) bad[i] = 0;
+  for (const TokenLayout layout : {TokenLayout::kV1, TokenLayout::kV2}) {
+    SCOPED_TRACE(static_cast<int>(layout));
+    TokenRequest request = Request();
+    request.layout = layout;
+    const auto good = SerializeToken(*IssueToken(request, RandomKey(), 1234));
+    ASSERT_EQ(good.size(), layout == TokenLayout::kV1 ? 384u : 448u);
+    const std::size_t d = layout == TokenLayout::kV1 ? 0 : 64;  // Shift after the sealed token.
+    const auto at = [d](std::size_t offset) { return std::to_string(offset + d); };
+    const std::pair<std::size_t, std::string> cases[] = {
+        {0, layout == TokenLayout::kV1 ? "byte 0 (magic FCTOKEN1): unexpected bytes"
+                                       : "byte 0 (magic FCTOKEN2): unexpected bytes"},
+        {13, "byte 8 (version info FCAST001): unexpected bytes"},
+        {16, "byte 16 (protocol id): unexpected bytes"},
+        {39, "byte 32 (expire time before create time): value out of range"},
+        {178 + d, "byte " + at(176) + " (timeout 1..3600 s): value out of range"},
+        {248 + d, "byte " + at(248) + " (role 1 or 2): value out of range"},
+        {249 + d, "byte " + at(249) + " (server address length 1..63): value out of range"},
+        {314 + d, "byte " + at(314) + " (session name length 1..63): value out of range"},
+    };
+    for (const auto& [offset, message] : cases) {
+      auto bad = good;
+      bad[offset] = offset == 39 ? 0 : 0xff;  // Byte 39: the expire time's top byte 0.
+      if (offset == 39) {
+        for (int i = 32; i < 40; ++i) bad[i] = 0;
+      }
+      Result<ConnectToken> parsed = ParseToken(bad);
+      ASSERT_FALSE(parsed.ok()) << offset;
+      EXPECT_EQ(parsed.message(), "connect token: " + message);
     }
-    Result<ConnectToken> parsed = ParseToken(bad);
-    ASSERT_FALSE(parsed.ok()) << at;
-    EXPECT_EQ(parsed.message(), "connect token: " + message);
+    auto zero_participant = good;
+    for (std::size_t i = 244 + d; i < 248 + d; ++i) zero_participant[i] = 0;
+    EXPECT_EQ(ParseToken(zero_participant).message(),
+              "connect token: byte " + at(244) + " (participant id not 0): value out of range");
+    // The trailing padding (the last 5 bytes) is ignored, as the document says.
+    auto padded = good;
+    padded.back() = 0x5a;
+    EXPECT_TRUE(ParseToken(padded).ok());
   }
-  auto zero_participant = good;
-  for (int i = 244; i < 248; ++i) zero_participant[i] = 0;
-  EXPECT_EQ(ParseToken(zero_participant).message(),
-            "connect token: byte 244 (participant id not 0): value out of range");
-  // The trailing padding (379..383) is ignored, as the document says.
-  auto padded = good;
-  padded[383] = 0x5a;
-  EXPECT_TRUE(ParseToken(padded).ok());
+  // A size of neither layout says both sizes.
+  EXPECT_EQ(ParseToken(std::vector<std::uint8_t>(100)).message(),
+            "connect token: expected 448 bytes (FCTOKEN2; 384 for an older FCTOKEN1 token), got "
+            "100");
+}
+
+// Layout 2 carries the session's name sealed; layout 1 tokens (made before it) still open, and
+// each layout's handshake packets keep their own sizes.
+TEST_F(Protocol, TokenLayoutsCarryTheNameOrNot) {
+  const Key key = RandomKey();
+  TokenRequest request = Request();
+  request.session_name = "standup caf\xc3\xa9";
+  ConnectToken t2 = *IssueToken(request, key, 1000);
+  PrivateToken p;
+  ASSERT_TRUE(Ok(OpenPrivateToken(t2.sealed, t2.expire_unix_s, t2.nonce, key, &p)));
+  EXPECT_EQ(p.layout, TokenLayout::kV2);
+  EXPECT_EQ(p.session_name.view(), "standup caf\xc3\xa9");
+  EXPECT_EQ(p.session_id, SessionIdFromName("standup caf\xc3\xa9"));
+
+  request.layout = TokenLayout::kV1;
+  ConnectToken t1 = *IssueToken(request, key, 1000);
+  EXPECT_EQ(t1.sealed.size(), 112u);
+  Result<ConnectToken> back = ParseToken(SerializeToken(t1));
+  ASSERT_TRUE(back.ok()) << back.message();
+  EXPECT_EQ(back->sealed.layout, TokenLayout::kV1);
+  p.session_name = SessionName::From("stale");
+  ASSERT_TRUE(Ok(OpenPrivateToken(back->sealed, t1.expire_unix_s, t1.nonce, key, &p)));
+  EXPECT_EQ(p.layout, TokenLayout::kV1);
+  EXPECT_TRUE(p.session_name.empty());
+  EXPECT_EQ(p.session_id, SessionIdFromName("standup caf\xc3\xa9"));
+  // Either layout's bytes opened as the other do not open.
+  SealedPrivateToken wrong = t1.sealed;
+  wrong.layout = TokenLayout::kV2;
+  EXPECT_FALSE(Ok(OpenPrivateToken(wrong, t1.expire_unix_s, t1.nonce, key, &p)));
+  wrong = t2.sealed;
+  wrong.layout = TokenLayout::kV1;
+  EXPECT_FALSE(Ok(OpenPrivateToken(wrong, t2.expire_unix_s, t2.nonce, key, &p)));
+
+  // A layout-2 token whose name is not its session's is invalid, sealed as it may be.
+  PrivateToken liar;
+  liar.session_id = SessionIdFromName("room");
+  liar.participant_id = 1;
+  liar.session_name = SessionName::From("ceo-only");
+  const SealedPrivateToken sealed = SealPrivateToken(liar, 2000, t2.nonce, key);
+  EXPECT_EQ(OpenPrivateToken(sealed, 2000, t2.nonce, key, &p), DropReason::kTokenInvalid);
+
+  // Requests and challenges: 256 bytes for both; the challenge 161 (layout 1) or 225 (layout 2).
+  for (const ConnectToken* t : {&t1, &t2}) {
+    const TokenLayout layout = t->sealed.layout;
+    SCOPED_TRACE(static_cast<int>(layout));
+    ConnectionRequest req{t->expire_unix_s, t->nonce, t->sealed, {}};
+    RandomBytes(req.client_salt);
+    std::uint8_t buf[kMaxDatagramBytes];
+    ASSERT_EQ(WriteConnectionRequest(req, buf), kConnectionRequestBytes);
+    EXPECT_EQ(buf[255], layout == TokenLayout::kV1 ? 0 : 2);
+    ConnectionRequest got;
+    ASSERT_EQ(ReadConnectionRequest(std::span(buf, kConnectionRequestBytes), &got),
+              DropReason::kNone);
+    EXPECT_EQ(got.sealed_token.layout, layout);
+    EXPECT_EQ(got.client_salt, req.client_salt);
+    ASSERT_TRUE(
+        Ok(OpenPrivateToken(got.sealed_token, got.expire_unix_s, got.token_nonce, key, &p)));
+    ChallengeToken c{p, got.expire_unix_s, 5, got.client_salt};
+    const std::uint8_t ip[4] = {127, 0, 0, 1};
+    const AddressBytes addr = MakeAddressBytes(ip, true, 5000);
+    const Key challenge_key = RandomKey();
+    const std::size_t n = WriteChallenge(c, ChallengeNonce{}, challenge_key, addr, buf);
+    EXPECT_EQ(n, layout == TokenLayout::kV1 ? 161u : 225u);
+    ChallengeNonce nonce;
+    SealedChallenge sealed_challenge;
+    ASSERT_EQ(
+        ReadChallengeBytes(std::span(buf, n), PacketType::kChallenge, &nonce, &sealed_challenge),
+        DropReason::kNone);
+    std::uint8_t response[kMaxDatagramBytes];
+    EXPECT_EQ(WriteChallengeResponse(nonce, sealed_challenge, response), n);
+    ASSERT_EQ(ReadChallengeBytes(std::span(response, n), PacketType::kChallengeResponse, &nonce,
+                                 &sealed_challenge),
+              DropReason::kNone);
+    ChallengeToken opened;
+    ASSERT_TRUE(Ok(OpenChallenge(nonce, sealed_challenge, challenge_key, addr, &opened)));
+    EXPECT_EQ(opened.token.layout, layout);
+    EXPECT_EQ(opened.token.session_name.view(),
+              layout == TokenLayout::kV1 ? "" : "standup caf\xc3\xa9");
+    EXPECT_EQ(ReadChallengeBytes(std::span(buf, n - 1), PacketType::kChallenge, &nonce,
+                                 &sealed_challenge),
+              DropReason::kBadSize);
+  }
+  // A request with an unknown layout byte is another version.
+  ConnectionRequest req{t2.expire_unix_s, t2.nonce, t2.sealed, {}};
+  std::uint8_t buf[kConnectionRequestBytes];
+  WriteConnectionRequest(req, buf);
+  buf[255] = 3;
+  ConnectionRequest got;
+  EXPECT_EQ(ReadConnectionRequest(buf, &got), DropReason::kBadVersion);
+}
+
+// What may name a session: 1..63 bytes of UTF-8, no control, separator or bidi characters; each
+// refusal names the field and says what was expected.
+TEST_F(Protocol, SessionNamesAreCheckedWhenTheTokenIsMade) {
+  for (const char* fine : {"standup", "room 1", "caf\xc3\xa9", "\xe6\x97\xa5\xe6\x9c\xac",
+                           "\xf0\x9f\x98\x80 party", "a"}) {
+    EXPECT_EQ(SessionNameError(fine), "") << fine;
+  }
+  EXPECT_EQ(SessionNameError(std::string(63, 'x')), "");
+  const std::pair<std::string, std::string> bad[] = {
+      {"", "--session: expected a name of 1 to 63 bytes, got 0"},
+      {std::string(64, 'x'), "--session: expected a name of 1 to 63 bytes, got 64"},
+      {"ab\xff", "--session: byte 3 of the name is not valid UTF-8 (expected a UTF-8 name)"},
+      {"\xc0\xaf", "--session: byte 1 of the name is not valid UTF-8 (expected a UTF-8 name)"},
+      {"x\xed\xa0\x80", "--session: byte 2 of the name is not valid UTF-8 (expected a UTF-8 name)"},
+      {"\xe2\x82", "--session: byte 1 of the name is not valid UTF-8 (expected a UTF-8 name)"},
+      {"a\nb",
+       "--session: byte 2 of the name is the control character U+000A (expected "
+       "printable characters)"},
+      {"\x1b[31mred",
+       "--session: byte 1 of the name is the control character U+001B (expected printable "
+       "characters)"},
+      {"del\x7f",
+       "--session: byte 4 of the name is the control character U+007F (expected "
+       "printable characters)"},
+      {"c1\xc2\x85",
+       "--session: byte 3 of the name is the control character U+0085 (expected "
+       "printable characters)"},
+      {"\xe2\x80\xae"
+       "evil",
+       "--session: byte 1 of the name is the control character U+202E "
+       "(expected printable characters)"},
+  };
+  for (const auto& [name, message] : bad) EXPECT_EQ(SessionNameError(name), message);
+  TokenRequest r = Request();
+  r.session_name = "a\tb";
+  Result<ConnectToken> t = IssueToken(r, RandomKey(), 1000);
+  ASSERT_FALSE(t.ok());
+  EXPECT_NE(t.message().find("--session"), std::string::npos) << t.message();
+}
+
+// Log lines show a name as it is when it is printable, and every other byte as \xHH.
+TEST_F(Protocol, EscapeSessionNameShowsEveryHostileByte) {
+  char out[kEscapedSessionNameBytes];
+  EXPECT_STREQ(EscapeSessionName("standup", out), "standup");
+  EXPECT_STREQ(EscapeSessionName("caf\xc3\xa9 \xf0\x9f\x98\x80", out),
+               "caf\xc3\xa9 \xf0\x9f\x98\x80");
+  EXPECT_STREQ(EscapeSessionName("a\nb\rc", out), "a\\x0ab\\x0dc");
+  EXPECT_STREQ(EscapeSessionName("\x1b[2J", out), "\\x1b[2J");
+  EXPECT_STREQ(EscapeSessionName("it's \"x\" \\", out), "it\\x27s \\x22x\\x22 \\x5c");
+  EXPECT_STREQ(EscapeSessionName("\xe2\x80\xae", out), "\\xe2\\x80\\xae");
+  EXPECT_STREQ(EscapeSessionName("\xff\xc3", out), "\\xff\\xc3");
+  EXPECT_STREQ(EscapeSessionName(std::string_view("a\0b", 3), out), "a\\x00b");
+  // The worst case fills the buffer exactly: 63 bytes, each 4 characters.
+  const std::string worst(63, '\x01');
+  EXPECT_EQ(std::strlen(EscapeSessionName(worst, out)), 252u);
 }
 
 TEST_F(Protocol, TokenRequestValidation) {
@@ -139,6 +301,7 @@ TEST_F(Protocol, TokenRequestValidation) {
   r = Request();
   r.session_name = std::string(64, 'a');
   EXPECT_FALSE(r.IsValid(&why));
+  EXPECT_NE(why.find("--session"), std::string::npos) << why;
 }
 
 TEST_F(Protocol, KeyFileIsOwnerOnlyAndRoundTrips) {
@@ -351,7 +514,7 @@ TEST_F(Protocol, HandshakeRoundTripBindsAddress) {
   EXPECT_EQ(n, kChallengeBytes);
   EXPECT_LE(n, kConnectionRequestBytes);  // No amplification.
   ChallengeNonce n2;
-  std::array<std::uint8_t, kSealedChallengeBytes> sealed;
+  SealedChallenge sealed;
   ASSERT_EQ(ReadChallengeBytes(std::span(buf, n), PacketType::kChallenge, &n2, &sealed),
             DropReason::kNone);
   ChallengeToken back;

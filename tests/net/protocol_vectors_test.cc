@@ -2,7 +2,9 @@
 // `net-<name>: <hex>` line there must equal what our code produces from the inputs the document
 // lists, byte for byte, and each computed vector must be documented.
 #include <gtest/gtest.h>
+#include <sodium.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -43,6 +45,24 @@ std::vector<std::uint8_t> Bytes(const std::string& h) {
   return b;
 }
 
+// The private token's plaintext, opened by libsodium directly with the associated data PROTOCOL.md
+// describes (version info | protocol id | expire time), not by OpenPrivateToken.
+std::vector<std::uint8_t> OpenWithLibsodium(std::span<const std::uint8_t> sealed,
+                                            std::uint64_t expire, const TokenNonce& nonce,
+                                            const Key& key) {
+  std::uint8_t ad[24] = {'F', 'C', 'A', 'S', 'T', '0', '0', '1'};
+  PutU64(ad + 8, 0x4641434543415354ull);
+  PutU64(ad + 16, expire);
+  std::vector<std::uint8_t> plain(sealed.size() - crypto_aead_xchacha20poly1305_ietf_ABYTES);
+  unsigned long long n = 0;
+  if (crypto_aead_xchacha20poly1305_ietf_decrypt(plain.data(), &n, nullptr, sealed.data(),
+                                                 sealed.size(), ad, sizeof ad, nonce.data(),
+                                                 key.data()) != 0) {
+    plain.clear();
+  }
+  return plain;
+}
+
 // The inputs as PROTOCOL.md lists them.
 std::map<std::string, std::string> Compute() {
   std::map<std::string, std::string> v;
@@ -61,9 +81,10 @@ std::map<std::string, std::string> Compute() {
   PutU64(sid, session_id);
   v["session-id"] = Hex(sid);
 
-  PrivateToken priv{session_id, 7, Role::kPublish, 5, c2s_token, s2c_token};
+  // Layout 1 (FCTOKEN1): the vectors from before layout 2, unchanged.
+  PrivateToken priv{session_id, 7, Role::kPublish, 5, c2s_token, s2c_token, {}, TokenLayout::kV1};
   const SealedPrivateToken sealed = SealPrivateToken(priv, expire, token_nonce, shared);
-  v["sealed-private-token"] = Hex(sealed);
+  v["sealed-private-token"] = Hex(sealed.span());
 
   std::uint8_t buf[kMaxDatagramBytes];
   ConnectionRequest request{expire, token_nonce, sealed, client_salt};
@@ -72,6 +93,32 @@ std::map<std::string, std::string> Compute() {
   ChallengeToken challenge{priv, expire, 1000000, client_salt};
   v["challenge"] =
       Hex(std::span(buf, WriteChallenge(challenge, challenge_nonce, challenge_key, client, buf)));
+
+  // Layout 2 (FCTOKEN2): the same inputs, and the session's name "demo" in the private token.
+  PrivateToken priv2 = priv;
+  priv2.layout = TokenLayout::kV2;
+  priv2.session_name = SessionName::From("demo");
+  const SealedPrivateToken sealed2 = SealPrivateToken(priv2, expire, token_nonce, shared);
+  v["v2-sealed-private-token"] = Hex(sealed2.span());
+  v["v2-plain-private-token"] = Hex(OpenWithLibsodium(sealed2.span(), expire, token_nonce, shared));
+  ConnectionRequest request2{expire, token_nonce, sealed2, client_salt};
+  v["v2-connection-request"] = Hex(std::span(buf, WriteConnectionRequest(request2, buf)));
+  ChallengeToken challenge2{priv2, expire, 1000000, client_salt};
+  v["v2-challenge"] =
+      Hex(std::span(buf, WriteChallenge(challenge2, challenge_nonce, challenge_key, client, buf)));
+  ConnectToken file;
+  file.create_unix_s = expire - 3600;
+  file.expire_unix_s = expire;
+  file.nonce = token_nonce;
+  file.sealed = sealed2;
+  file.timeout_s = 5;
+  file.client_to_server_key = c2s_token;
+  file.server_to_client_key = s2c_token;
+  file.participant_id = 7;
+  file.role = Role::kPublish;
+  file.server_address = "127.0.0.1:40000";
+  file.session_name = "demo";
+  v["v2-token-file"] = Hex(SerializeToken(file));
 
   PlaintextCodec codec;
   v["denied"] = Hex(
@@ -164,6 +211,54 @@ TEST(TransportVectors, DocumentMatchesCodeByteForByte) {
   Frame f;
   ASSERT_EQ(DecodeFrame(std::span(plain, n), &f), DecodeError::kNone);
   EXPECT_EQ(f.capture_time_us, 1000000u);
+}
+
+// Layout 2 byte for byte, checked against the document's tables rather than our reader: the private
+// token is layout 1's 96 bytes and then the name; the request moves the salt after the longer
+// sealed token and says "2" in its last byte; the challenge grows by the name, staying below the
+// request.
+TEST(TransportVectors, LayoutTwoIsLayoutOneAndTheName) {
+  ASSERT_TRUE(InitCrypto());
+  const auto v = Compute();
+  const Key shared = Counting<32>(0x00);
+  const TokenNonce nonce = Counting<24>(0x40);
+  const auto plain1 =
+      OpenWithLibsodium(Bytes(v.at("sealed-private-token")), 1893456000, nonce, shared);
+  const auto plain2 = Bytes(v.at("v2-plain-private-token"));
+  ASSERT_EQ(plain1.size(), 96u);
+  ASSERT_EQ(plain2.size(), 160u);
+  EXPECT_TRUE(std::equal(plain1.begin(), plain1.end(), plain2.begin()));
+  EXPECT_EQ(plain2[96], 4);  // The name's length, then the name, then zeros.
+  EXPECT_EQ(std::string(plain2.begin() + 97, plain2.begin() + 101), "demo");
+  EXPECT_TRUE(std::all_of(plain2.begin() + 101, plain2.end(), [](auto b) { return b == 0; }));
+
+  const auto request1 = Bytes(v.at("connection-request"));
+  const auto request2 = Bytes(v.at("v2-connection-request"));
+  ASSERT_EQ(request1.size(), 256u);
+  ASSERT_EQ(request2.size(), 256u);
+  EXPECT_EQ(request1[255], 0);
+  EXPECT_EQ(request2[255], 2);
+  EXPECT_TRUE(std::equal(request1.begin(), request1.begin() + 49, request2.begin()));
+  const auto sealed2 = Bytes(v.at("v2-sealed-private-token"));
+  ASSERT_EQ(sealed2.size(), 176u);
+  EXPECT_TRUE(std::equal(sealed2.begin(), sealed2.end(), request2.begin() + 49));
+  const auto salt = Counting<16>(0xe0);
+  EXPECT_TRUE(std::equal(salt.begin(), salt.end(), request2.begin() + 225));
+  EXPECT_TRUE(
+      std::all_of(request2.begin() + 241, request2.begin() + 255, [](auto b) { return b == 0; }));
+  EXPECT_EQ(Bytes(v.at("challenge")).size(), 161u);
+  EXPECT_EQ(Bytes(v.at("v2-challenge")).size(), 225u);
+
+  const auto file = Bytes(v.at("v2-token-file"));
+  ASSERT_EQ(file.size(), 448u);
+  EXPECT_EQ(std::string(file.begin(), file.begin() + 8), "FCTOKEN2");
+  EXPECT_TRUE(std::equal(sealed2.begin(), sealed2.end(), file.begin() + 64));
+  EXPECT_EQ(file[240], 5);   // Timeout.
+  EXPECT_EQ(file[308], 7);   // Participant id.
+  EXPECT_EQ(file[312], 1);   // Role.
+  EXPECT_EQ(file[313], 15);  // "127.0.0.1:40000"
+  EXPECT_EQ(file[378], 4);   // "demo"
+  EXPECT_EQ(std::string(file.begin() + 379, file.begin() + 383), "demo");
 }
 
 // Every encrypted control vector opens to its plain- vector, and every plain- vector is the

@@ -226,6 +226,24 @@ TEST(SessionTable, SessionsOpenFillAndCloseWhenEmpty) {
   EXPECT_EQ(t.id(c), 300u);
 }
 
+// Log lines name a session by its name (escaped) and id, by its id alone while no member's token
+// carried the name; a reopened slot forgets the old session's name.
+TEST(SessionTable, LabelsNameTheSessionOnceATokenCarriedTheName) {
+  SessionTable t(2, 2);
+  const int a = t.Open(0x0123456789abcdefull, protocol::SessionName::From("standup"));
+  EXPECT_STREQ(t.label(a).text, "'standup' (0123456789abcdef)");
+  t.LearnName(a, protocol::SessionName::From("other"));  // The first name stays.
+  EXPECT_STREQ(t.label(a).text, "'standup' (0123456789abcdef)");
+  const int b = t.Open(42);
+  EXPECT_STREQ(t.label(b).text, "000000000000002a");
+  t.LearnName(b, protocol::SessionName::From("it's\n"));
+  EXPECT_STREQ(t.label(b).text, "'it\\x27s\\x0a' (000000000000002a)");
+  t.CloseIfEmpty(a);
+  const int c = t.Open(7);
+  EXPECT_EQ(c, a);
+  EXPECT_STREQ(t.label(c).text, "0000000000000007");
+}
+
 std::string Sample(const std::string& text, const std::string& name) {
   std::istringstream in(text);
   for (std::string line; std::getline(in, line);) {

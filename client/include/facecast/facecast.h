@@ -289,8 +289,9 @@ FACECAST_API facecast_status facecast_frame_init(facecast_frame* frame) FACECAST
 
 /* --- Connecting -------------------------------------------------------------------------------
  * Returns at once with a handle that connects in the background (FACECAST_EVENT_CONNECTED, or
- * facecast_get_stats().state == FACECAST_STATE_CONNECTED, says when). The token is the 384-byte
- * token file facecast-token writes (shared/PROTOCOL.md, "Connect token"). `options` may be NULL. */
+ * facecast_get_stats().state == FACECAST_STATE_CONNECTED, says when). The token is the 448-byte
+ * token file facecast-token writes, or an older 384-byte one (shared/PROTOCOL.md, "Connect
+ * token"). `options` may be NULL. */
 FACECAST_API facecast_status facecast_connect_file(const char* token_path,
                                                    const facecast_options* options,
                                                    facecast_client** out) FACECAST_NOEXCEPT;

@@ -143,11 +143,12 @@ def _event(e: _native.Event) -> Event:
 class Client:
     """One participant's connection to a session.
 
-    token: the path of a token file (str or os.PathLike) or its 384 bytes. Connecting happens in
-    the background; wait_connected() waits for it. Options: server ("HOST:PORT" instead of the
-    token's), auto_reconnect, dispatch_hz (> 0: on_event/on_frame callbacks run on a library
-    thread at that rate; 0: only when you call dispatch()), min_delay_ms/max_delay_ms (the jitter
-    buffer's playout delay bounds), use_numpy (default: when numpy is installed).
+    token: the path of a token file (str or os.PathLike) or its bytes (448; 384 for an older
+    token). Connecting happens in the background; wait_connected() waits for it. Options: server
+    ("HOST:PORT" instead of the token's), auto_reconnect, dispatch_hz (> 0: on_event/on_frame
+    callbacks run on a library thread at that rate; 0: only when you call dispatch()),
+    min_delay_ms/max_delay_ms (the jitter buffer's playout delay bounds), use_numpy (default: when
+    numpy is installed).
     """
 
     def __init__(self, token: Union[str, bytes, os.PathLike], *, server: Optional[str] = None,

@@ -3,9 +3,11 @@
 #include <sodium.h>
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <type_traits>
 
 #include "facecast/protocol/wire.h"
 #include "facecast/shared/byte_stream.h"
@@ -19,8 +21,10 @@ bool g_crypto_ready = false;
 
 void CheckReady() { FACECAST_CHECK(g_crypto_ready); }
 
-constexpr std::array<std::uint8_t, 8> kTokenMagic = {'F', 'C', 'T', 'O', 'K', 'E', 'N', '1'};
+constexpr std::array<std::uint8_t, 8> kTokenMagicV1 = {'F', 'C', 'T', 'O', 'K', 'E', 'N', '1'};
+constexpr std::array<std::uint8_t, 8> kTokenMagicV2 = {'F', 'C', 'T', 'O', 'K', 'E', 'N', '2'};
 constexpr std::size_t kMaxAddressBytes = 63;
+static_assert(kMaxSessionNameBytes == kMaxAddressBytes);
 constexpr std::uint32_t kMaxTimeoutS = 3600;
 
 std::array<std::uint8_t, 24> TokenAd(std::uint64_t expire_unix_s) {
@@ -133,7 +137,118 @@ std::uint64_t SessionIdFromName(std::string_view name) {
 
 namespace {
 
-// The private token's plaintext (96 bytes; PROTOCOL.md, "Connect token").
+// The code point of the UTF-8 sequence at text[at] and its length, or 0 when it is not valid UTF-8
+// (truncated, overlong, a surrogate or above U+10FFFF).
+int DecodeUtf8(std::string_view text, std::size_t at, std::uint32_t* code_point) {
+  const auto byte = [&](std::size_t i) { return static_cast<std::uint8_t>(text[i]); };
+  const std::uint8_t b0 = byte(at);
+  int n = 0;
+  std::uint32_t cp = 0;
+  std::uint32_t min = 0;
+  if (b0 < 0x80) {
+    *code_point = b0;
+    return 1;
+  } else if ((b0 & 0xe0) == 0xc0) {
+    n = 2, cp = b0 & 0x1fu, min = 0x80;
+  } else if ((b0 & 0xf0) == 0xe0) {
+    n = 3, cp = b0 & 0x0fu, min = 0x800;
+  } else if ((b0 & 0xf8) == 0xf0) {
+    n = 4, cp = b0 & 0x07u, min = 0x10000;
+  } else {
+    return 0;
+  }
+  if (text.size() - at < static_cast<std::size_t>(n)) return 0;
+  for (int i = 1; i < n; ++i) {
+    const std::uint8_t b = byte(at + static_cast<std::size_t>(i));
+    if ((b & 0xc0) != 0x80) return 0;
+    cp = (cp << 6) | (b & 0x3fu);
+  }
+  if (cp < min || cp > 0x10ffff || (cp >= 0xd800 && cp <= 0xdfff)) return 0;
+  *code_point = cp;
+  return n;
+}
+
+// Characters a name may not hold: they would break or disguise a log line (C0 and C1 controls,
+// DEL, line and paragraph separators, bidirectional overrides and isolates).
+bool IsHostileCodePoint(std::uint32_t cp) {
+  return cp < 0x20 || cp == 0x7f || (cp >= 0x80 && cp < 0xa0) || cp == 0x2028 || cp == 0x2029 ||
+         (cp >= 0x202a && cp <= 0x202e) || (cp >= 0x2066 && cp <= 0x2069);
+}
+
+}  // namespace
+
+SessionName SessionName::From(std::string_view name) {
+  FACECAST_CHECK(name.size() <= kMaxSessionNameBytes);
+  SessionName n;
+  n.size = static_cast<std::uint8_t>(name.size());
+  if (!name.empty()) std::memcpy(n.bytes.data(), name.data(), name.size());
+  return n;
+}
+
+std::string SessionNameError(std::string_view name) {
+  if (name.empty() || name.size() > kMaxSessionNameBytes) {
+    return "--session: expected a name of 1 to 63 bytes, got " + std::to_string(name.size());
+  }
+  for (std::size_t at = 0; at < name.size();) {
+    std::uint32_t cp = 0;
+    const int n = DecodeUtf8(name, at, &cp);
+    if (n == 0) {
+      return "--session: byte " + std::to_string(at + 1) +
+             " of the name is not valid UTF-8 (expected a UTF-8 name)";
+    }
+    if (IsHostileCodePoint(cp)) {
+      char hex[16];
+      std::snprintf(hex, sizeof hex, "U+%04X", static_cast<unsigned>(cp));
+      return "--session: byte " + std::to_string(at + 1) +
+             " of the name is the control character " + hex + " (expected printable characters)";
+    }
+    at += static_cast<std::size_t>(n);
+  }
+  return "";
+}
+
+const char* EscapeSessionName(std::string_view name,
+                              std::span<char, kEscapedSessionNameBytes> out) {
+  std::size_t w = 0;
+  const std::size_t n = std::min(name.size(), kMaxSessionNameBytes);
+  for (std::size_t at = 0; at < n;) {
+    std::uint32_t cp = 0;
+    const int len = DecodeUtf8(name.substr(0, n), at, &cp);
+    if (len > 0 && !IsHostileCodePoint(cp) && cp != '\\' && cp != '\'' && cp != '"') {
+      std::memcpy(out.data() + w, name.data() + at, static_cast<std::size_t>(len));
+      w += static_cast<std::size_t>(len);
+      at += static_cast<std::size_t>(len);
+      continue;
+    }
+    // One byte at a time, so a sequence that is valid but hostile shows all its bytes.
+    const int escaped = len > 0 ? len : 1;
+    for (int i = 0; i < escaped; ++i) {
+      std::snprintf(
+          out.data() + w, 5, "\\x%02x",
+          static_cast<unsigned>(static_cast<std::uint8_t>(name[at + static_cast<std::size_t>(i)])));
+      w += 4;
+    }
+    at += static_cast<std::size_t>(escaped);
+  }
+  out[w] = '\0';
+  return out.data();
+}
+
+namespace {
+
+// A session name: its length (1..63), then 63 bytes, the name and zero padding.
+template <typename Stream>
+void SerializeSessionName(Stream& s, StreamRef<Stream, SessionName> n) {
+  s.Uint(n.size, "session name length");
+  s.Check(n.size >= 1 && n.size <= kMaxSessionNameBytes, "session name length 1..63");
+  s.Bytes(n.bytes, "session name");
+  if constexpr (std::is_same_v<Stream, ByteReader>) {
+    if (s.ok()) std::fill(n.bytes.begin() + n.size, n.bytes.end(), std::uint8_t{0});
+  }
+}
+
+// The private token's plaintext (96 bytes in layout 1, 160 in layout 2; PROTOCOL.md, "Connect
+// token"). Layout 2 is layout 1 and then the session name.
 template <typename Stream>
 void Serialize(Stream& s, StreamRef<Stream, PrivateToken> t) {
   s.Uint(t.session_id, "session id");
@@ -146,43 +261,63 @@ void Serialize(Stream& s, StreamRef<Stream, PrivateToken> t) {
   s.Bytes(t.client_to_server_key, "client-to-server token key");
   s.Bytes(t.server_to_client_key, "server-to-client token key");
   s.Zeros(12, "padding");
+  if (t.layout == TokenLayout::kV1) return;
+  SerializeSessionName(s, t.session_name);
+  // The issuer wrote both; a name that is not the session's would put another name in the logs.
+  s.Check(SessionIdFromName(t.session_name.view()) == t.session_id,
+          "session name (does not hash to the session id)");
 }
 
 }  // namespace
 
+std::size_t PrivateTokenBytes(TokenLayout layout) {
+  return layout == TokenLayout::kV1 ? kPrivateTokenBytesV1 : kPrivateTokenBytes;
+}
+std::size_t SealedPrivateTokenBytes(TokenLayout layout) {
+  return PrivateTokenBytes(layout) + kAeadTagBytes;
+}
+std::size_t ConnectTokenBytes(TokenLayout layout) {
+  return layout == TokenLayout::kV1 ? kConnectTokenBytesV1 : kConnectTokenBytes;
+}
+
 SealedPrivateToken SealPrivateToken(const PrivateToken& token, std::uint64_t expire_unix_s,
                                     const TokenNonce& nonce, const Key& shared_key) {
   CheckReady();
-  std::array<std::uint8_t, kPrivateTokenBytes> plain{};
+  FACECAST_CHECK(token.layout == TokenLayout::kV1 || !token.session_name.empty());
+  std::array<std::uint8_t, kPrivateTokenBytes> buffer{};
+  const auto plain = std::span(buffer).first(PrivateTokenBytes(token.layout));
   ByteWriter w(plain);
   Serialize(w, token);
-  FACECAST_CHECK(w.ok() && w.size() == kPrivateTokenBytes);
+  FACECAST_CHECK(w.ok() && w.size() == plain.size());
   const auto ad = TokenAd(expire_unix_s);
-  SealedPrivateToken sealed{};
+  SealedPrivateToken sealed;
+  sealed.layout = token.layout;
   unsigned long long sealed_len = 0;
-  crypto_aead_xchacha20poly1305_ietf_encrypt(sealed.data(), &sealed_len, plain.data(), plain.size(),
-                                             ad.data(), ad.size(), nullptr, nonce.data(),
-                                             shared_key.data());
+  crypto_aead_xchacha20poly1305_ietf_encrypt(sealed.bytes.data(), &sealed_len, plain.data(),
+                                             plain.size(), ad.data(), ad.size(), nullptr,
+                                             nonce.data(), shared_key.data());
   FACECAST_CHECK(sealed_len == sealed.size());
-  sodium_memzero(plain.data(), plain.size());
+  sodium_memzero(buffer.data(), buffer.size());
   return sealed;
 }
 
-DropReason OpenPrivateToken(std::span<const std::uint8_t, kSealedPrivateTokenBytes> sealed,
-                            std::uint64_t expire_unix_s, const TokenNonce& nonce,
-                            const Key& shared_key, PrivateToken* out) {
+DropReason OpenPrivateToken(const SealedPrivateToken& sealed, std::uint64_t expire_unix_s,
+                            const TokenNonce& nonce, const Key& shared_key, PrivateToken* out) {
   CheckReady();
-  std::array<std::uint8_t, kPrivateTokenBytes> plain{};
+  std::array<std::uint8_t, kPrivateTokenBytes> buffer{};
+  const auto plain = std::span(buffer).first(PrivateTokenBytes(sealed.layout));
   unsigned long long plain_len = 0;
   const auto ad = TokenAd(expire_unix_s);
-  if (crypto_aead_xchacha20poly1305_ietf_decrypt(plain.data(), &plain_len, nullptr, sealed.data(),
-                                                 sealed.size(), ad.data(), ad.size(), nonce.data(),
-                                                 shared_key.data()) != 0) {
+  if (crypto_aead_xchacha20poly1305_ietf_decrypt(plain.data(), &plain_len, nullptr,
+                                                 sealed.bytes.data(), sealed.size(), ad.data(),
+                                                 ad.size(), nonce.data(), shared_key.data()) != 0) {
     return DropReason::kTokenInvalid;
   }
+  out->layout = sealed.layout;
+  out->session_name = {};
   ByteReader r(plain);
   Serialize(r, *out);
-  sodium_memzero(plain.data(), plain.size());
+  sodium_memzero(buffer.data(), buffer.size());
   return r.ok() ? DropReason::kNone : DropReason::kTokenInvalid;
 }
 
@@ -196,9 +331,7 @@ bool TokenRequest::IsValid(std::string* why) const {
   // Checked here, where the token is made, so that a client does not find out at connect time.
   if (Result<Endpoint> e = ParseHostPort(server_address); !e.ok())
     return fail("--server: " + e.message() + " (host names other than localhost are not resolved)");
-  if (session_name.empty() || session_name.size() > kMaxAddressBytes) {
-    return fail("--session: expected a name of 1 to 63 bytes");
-  }
+  if (std::string e = SessionNameError(session_name); !e.empty()) return fail(e);
   if (participant_id == 0) return fail("--participant: expected an id from 1 to 4294967295");
   if (ttl_s < 1 || ttl_s > 366ull * 24 * 3600) return fail("--ttl: expected 1 s to 366 days");
   if (timeout_s < 1 || timeout_s > 3600) return fail("--timeout: expected 1 to 3600 s");
@@ -227,23 +360,31 @@ Result<ConnectToken> IssueToken(const TokenRequest& request, const Key& shared_k
   priv.timeout_s = request.timeout_s;
   priv.client_to_server_key = token.client_to_server_key;
   priv.server_to_client_key = token.server_to_client_key;
+  priv.layout = request.layout;
+  if (request.layout == TokenLayout::kV2)
+    priv.session_name = SessionName::From(request.session_name);
   token.sealed = SealPrivateToken(priv, token.expire_unix_s, token.nonce, shared_key);
   return token;
 }
 
 namespace {
 
-// The token file (384 bytes; PROTOCOL.md, "Connect token").
+// The token file (448 bytes in layout 2, 384 in layout 1; PROTOCOL.md, "Connect token"). The
+// layouts differ only in the magic and the sealed private token's size.
 template <typename Stream>
 void Serialize(Stream& s, StreamRef<Stream, ConnectToken> t) {
-  s.Constant(kTokenMagic, "magic FCTOKEN1");
+  if (t.sealed.layout == TokenLayout::kV1) {
+    s.Constant(kTokenMagicV1, "magic FCTOKEN1");
+  } else {
+    s.Constant(kTokenMagicV2, "magic FCTOKEN2");
+  }
   s.Constant(kVersionInfo, "version info FCAST001");
   s.Constant(LittleEndianBytes(kProtocolId), "protocol id");
   s.Uint(t.create_unix_s, "create time");
   s.Uint(t.expire_unix_s, "expire time");
   s.Check(t.expire_unix_s >= t.create_unix_s, "expire time before create time");
   s.Bytes(t.nonce, "token nonce");
-  s.Bytes(t.sealed, "sealed private token");
+  s.Bytes(t.sealed.span(), "sealed private token");
   s.Uint(t.timeout_s, "timeout");
   s.Check(t.timeout_s >= 1 && t.timeout_s <= kMaxTimeoutS, "timeout 1..3600 s");
   s.Bytes(t.client_to_server_key, "client-to-server token key");
@@ -258,20 +399,25 @@ void Serialize(Stream& s, StreamRef<Stream, ConnectToken> t) {
 
 }  // namespace
 
-std::array<std::uint8_t, kConnectTokenBytes> SerializeToken(const ConnectToken& token) {
-  std::array<std::uint8_t, kConnectTokenBytes> b{};
+std::vector<std::uint8_t> SerializeToken(const ConnectToken& token) {
+  std::vector<std::uint8_t> b(ConnectTokenBytes(token.sealed.layout));
   ByteWriter w(b);
   Serialize(w, token);
-  FACECAST_CHECK(w.ok() && w.size() == kConnectTokenBytes);
+  FACECAST_CHECK(w.ok() && w.size() == b.size());
   return b;
 }
 
 Result<ConnectToken> ParseToken(std::span<const std::uint8_t> b) {
-  if (b.size() != kConnectTokenBytes) {
-    return Status::Error("connect token: expected " + std::to_string(kConnectTokenBytes) +
-                         " bytes, got " + std::to_string(b.size()));
-  }
   ConnectToken t;
+  if (b.size() == kConnectTokenBytes) {
+    t.sealed.layout = TokenLayout::kV2;
+  } else if (b.size() == kConnectTokenBytesV1) {
+    t.sealed.layout = TokenLayout::kV1;
+  } else {
+    return Status::Error("connect token: expected " + std::to_string(kConnectTokenBytes) +
+                         " bytes (FCTOKEN2; " + std::to_string(kConnectTokenBytesV1) +
+                         " for an older FCTOKEN1 token), got " + std::to_string(b.size()));
+  }
   ByteReader r(b);
   Serialize(r, t);
   if (!r.ok()) return Status::Error("connect token: " + r.ErrorMessage());

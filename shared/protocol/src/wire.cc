@@ -188,6 +188,11 @@ namespace {
 
 constexpr auto kProtocolIdBytes = LittleEndianBytes(kProtocolId);
 
+// The token layout byte at the request's end: 0 for layout 1 (what every request before layout 2
+// had there), 2 for layout 2. Read before the rest, since the sealed token's size depends on it.
+constexpr std::size_t kRequestLayoutOffset = kConnectionRequestBytes - 1;
+std::uint8_t RequestLayoutByte(TokenLayout layout) { return layout == TokenLayout::kV1 ? 0 : 2; }
+
 template <typename Stream>
 void Serialize(Stream& s, StreamRef<Stream, ConnectionRequest> r) {
   s.Constant(std::array{static_cast<std::uint8_t>(PacketType::kConnectionRequest)}, "prefix");
@@ -195,12 +200,14 @@ void Serialize(Stream& s, StreamRef<Stream, ConnectionRequest> r) {
   s.Constant(kProtocolIdBytes, "protocol id");
   s.Uint(r.expire_unix_s, "token expire time");
   s.Bytes(r.token_nonce, "token nonce");
-  s.Bytes(r.sealed_token, "sealed private token");
+  s.Bytes(r.sealed_token.span(), "sealed private token");
   s.Bytes(r.client_salt, "client salt");
-  s.Zeros(kConnectionRequestBytes - 177, "padding");
+  s.Zeros(kRequestLayoutOffset - (49 + r.sealed_token.size() + kSaltBytes), "padding");
+  s.Constant(std::array{RequestLayoutByte(r.sealed_token.layout)}, "token layout");
 }
 
-// The challenge token's plaintext (120 bytes), sealed inside Challenge and ChallengeResponse.
+// The challenge token's plaintext (120 bytes in layout 1, 184 in layout 2), sealed inside Challenge
+// and ChallengeResponse. Layout 2 is layout 1 and then the session name.
 template <typename Stream>
 void Serialize(Stream& s, StreamRef<Stream, ChallengeToken> c) {
   s.Uint(c.token.session_id, "session id");
@@ -214,18 +221,22 @@ void Serialize(Stream& s, StreamRef<Stream, ChallengeToken> c) {
   s.Bytes(c.token.server_to_client_key, "server-to-client token key");
   s.Bytes(c.client_salt, "client salt");
   s.Zeros(4, "padding");
+  if (c.token.layout == TokenLayout::kV1) return;
+  s.Uint(c.token.session_name.size, "session name length");
+  s.Check(c.token.session_name.size <= kMaxSessionNameBytes, "session name length");
+  s.Bytes(c.token.session_name.bytes, "session name");
 }
 
-// Challenge and ChallengeResponse (161 bytes): prefix, challenge nonce, sealed challenge token.
+// Challenge and ChallengeResponse (161 or 225 bytes): prefix, challenge nonce, sealed challenge.
 struct ChallengePacket {
   ChallengeNonce nonce{};
-  std::array<std::uint8_t, kSealedChallengeBytes> sealed{};
+  SealedChallenge sealed;
 };
 template <typename Stream>
 void Serialize(Stream& s, StreamRef<Stream, ChallengePacket> p, PacketType type) {
   s.Constant(std::array{static_cast<std::uint8_t>(type)}, "prefix");
   s.Bytes(p.nonce, "challenge nonce");
-  s.Bytes(p.sealed, "sealed challenge token");
+  s.Bytes(p.sealed.span(), "sealed challenge token");
 }
 
 // A whole fixed-size datagram written by Serialize; FACECAST_CHECKs that it is exactly `bytes`.
@@ -249,12 +260,24 @@ DropReason ReadFixedError(const ByteReader& r) {
 
 }  // namespace
 
+std::size_t ChallengeBytes(TokenLayout layout) {
+  return layout == TokenLayout::kV1 ? kChallengeBytesV1 : kChallengeBytes;
+}
+
+std::size_t SealedChallenge::size() const {
+  return layout == TokenLayout::kV1 ? kSealedChallengeBytesV1 : kSealedChallengeBytes;
+}
+
 std::size_t WriteConnectionRequest(const ConnectionRequest& r, std::span<std::uint8_t> out) {
   return WriteFixed(r, kConnectionRequestBytes, out);
 }
 
 DropReason ReadConnectionRequest(std::span<const std::uint8_t> d, ConnectionRequest* out) {
   if (d.size() != kConnectionRequestBytes) return DropReason::kBadSize;
+  // Any other layout byte fails the "token layout" constant below: another version.
+  out->sealed_token.layout = d[kRequestLayoutOffset] == RequestLayoutByte(TokenLayout::kV2)
+                                 ? TokenLayout::kV2
+                                 : TokenLayout::kV1;
   ByteReader r(d);
   Serialize(r, *out);
   return r.ok() ? DropReason::kNone : ReadFixedError(r);
@@ -263,25 +286,34 @@ DropReason ReadConnectionRequest(std::span<const std::uint8_t> d, ConnectionRequ
 std::size_t WriteChallenge(const ChallengeToken& c, const ChallengeNonce& nonce,
                            const Key& challenge_key, const AddressBytes& client,
                            std::span<std::uint8_t> out) {
-  std::array<std::uint8_t, kChallengePlainBytes> plain{};
-  WriteFixed(c, kChallengePlainBytes, plain);
+  const TokenLayout layout = c.token.layout;
+  std::array<std::uint8_t, kChallengePlainBytes> buffer{};
+  const auto plain = std::span(buffer).first(layout == TokenLayout::kV1 ? kChallengePlainBytesV1
+                                                                        : kChallengePlainBytes);
+  WriteFixed(c, plain.size(), plain);
   ChallengePacket packet;
   packet.nonce = nonce;
+  packet.sealed.layout = layout;
   const auto ad = ChallengeAd(client);
   unsigned long long len = 0;
-  crypto_aead_xchacha20poly1305_ietf_encrypt(packet.sealed.data(), &len, plain.data(), plain.size(),
-                                             ad.data(), ad.size(), nullptr, nonce.data(),
-                                             challenge_key.data());
-  sodium_memzero(plain.data(), plain.size());
-  FACECAST_CHECK(len == kSealedChallengeBytes);
-  return WriteFixed(packet, kChallengeBytes, out, PacketType::kChallenge);
+  crypto_aead_xchacha20poly1305_ietf_encrypt(packet.sealed.bytes.data(), &len, plain.data(),
+                                             plain.size(), ad.data(), ad.size(), nullptr,
+                                             nonce.data(), challenge_key.data());
+  sodium_memzero(buffer.data(), buffer.size());
+  FACECAST_CHECK(len == packet.sealed.size());
+  return WriteFixed(packet, ChallengeBytes(layout), out, PacketType::kChallenge);
 }
 
 DropReason ReadChallengeBytes(std::span<const std::uint8_t> d, PacketType expected,
-                              ChallengeNonce* nonce,
-                              std::array<std::uint8_t, kSealedChallengeBytes>* sealed) {
-  if (d.size() != kChallengeBytes) return DropReason::kBadSize;
+                              ChallengeNonce* nonce, SealedChallenge* sealed) {
   ChallengePacket packet;
+  if (d.size() == kChallengeBytes) {
+    packet.sealed.layout = TokenLayout::kV2;
+  } else if (d.size() == kChallengeBytesV1) {
+    packet.sealed.layout = TokenLayout::kV1;
+  } else {
+    return DropReason::kBadSize;
+  }
   ByteReader r(d);
   Serialize(r, packet, expected);
   if (!r.ok()) return ReadFixedError(r);
@@ -290,30 +322,31 @@ DropReason ReadChallengeBytes(std::span<const std::uint8_t> d, PacketType expect
   return DropReason::kNone;
 }
 
-std::size_t WriteChallengeResponse(const ChallengeNonce& nonce,
-                                   std::span<const std::uint8_t, kSealedChallengeBytes> sealed,
+std::size_t WriteChallengeResponse(const ChallengeNonce& nonce, const SealedChallenge& sealed,
                                    std::span<std::uint8_t> out) {
   ChallengePacket packet;
   packet.nonce = nonce;
-  std::memcpy(packet.sealed.data(), sealed.data(), kSealedChallengeBytes);
-  return WriteFixed(packet, kChallengeResponseBytes, out, PacketType::kChallengeResponse);
+  packet.sealed = sealed;
+  return WriteFixed(packet, ChallengeBytes(sealed.layout), out, PacketType::kChallengeResponse);
 }
 
-DropReason OpenChallenge(const ChallengeNonce& nonce,
-                         std::span<const std::uint8_t, kSealedChallengeBytes> sealed,
+DropReason OpenChallenge(const ChallengeNonce& nonce, const SealedChallenge& sealed,
                          const Key& challenge_key, const AddressBytes& client,
                          ChallengeToken* out) {
-  std::array<std::uint8_t, kChallengePlainBytes> plain{};
+  std::array<std::uint8_t, kChallengePlainBytes> buffer{};
+  const auto plain = std::span(buffer).first(sealed.size() - kAeadTagBytes);
   const auto ad = ChallengeAd(client);
   unsigned long long len = 0;
-  if (crypto_aead_xchacha20poly1305_ietf_decrypt(plain.data(), &len, nullptr, sealed.data(),
+  if (crypto_aead_xchacha20poly1305_ietf_decrypt(plain.data(), &len, nullptr, sealed.bytes.data(),
                                                  sealed.size(), ad.data(), ad.size(), nonce.data(),
                                                  challenge_key.data()) != 0) {
     return DropReason::kChallengeInvalid;
   }
+  out->token.layout = sealed.layout;
+  out->token.session_name = {};
   ByteReader r(plain);
   Serialize(r, *out);
-  sodium_memzero(plain.data(), plain.size());
+  sodium_memzero(buffer.data(), buffer.size());
   return r.ok() ? DropReason::kNone : DropReason::kChallengeInvalid;
 }
 

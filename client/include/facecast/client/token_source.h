@@ -1,6 +1,6 @@
 // Where a client gets its connect tokens when they come from a token service (`facecast-token
 // serve`, server/README.md "Token service") instead of a file: it POSTs
-// {"participant": N, "role": ...} to the session's token URL and gets the 384-byte token back
+// {"participant": N, "role": ...} to the session's token URL and gets the 448-byte token back
 // (Accept: application/octet-stream). Client asks again by itself whenever it lands in
 // State::kNeedToken (expiry, server lost, server draining).
 //

@@ -43,10 +43,19 @@ static_assert(static_cast<int>(PacketType::kDisconnect) == kPacketTypeCount - 1)
 
 inline constexpr std::size_t kMaxDatagramBytes = 1200;
 inline constexpr std::size_t kConnectionRequestBytes = 256;
-inline constexpr std::size_t kChallengePlainBytes = 120;
-inline constexpr std::size_t kSealedChallengeBytes = kChallengePlainBytes + kAeadTagBytes;    // 136
-inline constexpr std::size_t kChallengeBytes = 1 + kTokenNonceBytes + kSealedChallengeBytes;  // 161
+// Challenge and ChallengeResponse come in the layout of the token they answer (TokenLayout): layout
+// 2 also carries the session name (+ 64 bytes), layout 1 is the older 161-byte packet.
+inline constexpr std::size_t kChallengePlainBytesV1 = 120;
+inline constexpr std::size_t kChallengePlainBytes =
+    kChallengePlainBytesV1 + 1 + kMaxSessionNameBytes;
+inline constexpr std::size_t kSealedChallengeBytesV1 =
+    kChallengePlainBytesV1 + kAeadTagBytes;                                                 // 136
+inline constexpr std::size_t kSealedChallengeBytes = kChallengePlainBytes + kAeadTagBytes;  // 200
+inline constexpr std::size_t kChallengeBytesV1 = 1 + kTokenNonceBytes + kSealedChallengeBytesV1;
+inline constexpr std::size_t kChallengeBytes = 1 + kTokenNonceBytes + kSealedChallengeBytes;  // 225
 inline constexpr std::size_t kChallengeResponseBytes = kChallengeBytes;
+static_assert(kChallengeBytesV1 == 161 && kChallengeBytes == 225);
+std::size_t ChallengeBytes(TokenLayout layout);  // 161 or 225
 // Denied: prefix | nonce (24) | sealed Denied message | tag. Facecast writes a 2-byte message (43
 // bytes in all); readers accept messages up to kMaxDeniedPlainBytes (later versions may add
 // fields). Either way far below the 256-byte ConnectionRequest it answers.
@@ -125,7 +134,8 @@ std::size_t WriteConnectionRequest(const ConnectionRequest& request, std::span<s
 DropReason ReadConnectionRequest(std::span<const std::uint8_t> datagram, ConnectionRequest* out);
 
 // What the server remembers about a client between challenge and response: nothing but this token,
-// sealed with a key only that server process knows and bound to the client's address.
+// sealed with a key only that server process knows and bound to the client's address. Its layout is
+// token.layout.
 struct ChallengeToken {
   PrivateToken token;
   std::uint64_t token_expire_unix_s = 0;
@@ -133,6 +143,14 @@ struct ChallengeToken {
   Salt client_salt{};
 };
 using ChallengeNonce = TokenNonce;
+// The sealed challenge token as it travels: its layout says how many of `bytes` it uses.
+struct SealedChallenge {
+  TokenLayout layout = TokenLayout::kV2;
+  std::array<std::uint8_t, kSealedChallengeBytes> bytes{};
+  std::size_t size() const;  // 136 or 200
+  std::span<const std::uint8_t> span() const { return {bytes.data(), size()}; }
+  std::span<std::uint8_t> span() { return {bytes.data(), size()}; }
+};
 // Address binding: 16-byte IPv6 (IPv4 mapped) + port (BE) = 18 bytes.
 using AddressBytes = std::array<std::uint8_t, 18>;
 
@@ -140,16 +158,15 @@ std::size_t WriteChallenge(const ChallengeToken& challenge, const ChallengeNonce
                            const Key& challenge_key, const AddressBytes& client,
                            std::span<std::uint8_t> out);
 // Reads a Challenge (server -> client) or a ChallengeResponse (client -> server): both carry the
-// nonce and the sealed challenge unchanged; the client cannot open it.
+// nonce and the sealed challenge unchanged; the client cannot open it. The size gives the layout
+// (161 bytes: 1, 225: 2); any other size is kBadSize.
 DropReason ReadChallengeBytes(std::span<const std::uint8_t> datagram, PacketType expected,
-                              ChallengeNonce* nonce,
-                              std::array<std::uint8_t, kSealedChallengeBytes>* sealed);
-std::size_t WriteChallengeResponse(const ChallengeNonce& nonce,
-                                   std::span<const std::uint8_t, kSealedChallengeBytes> sealed,
+                              ChallengeNonce* nonce, SealedChallenge* sealed);
+// The response is the challenge's size (its layout).
+std::size_t WriteChallengeResponse(const ChallengeNonce& nonce, const SealedChallenge& sealed,
                                    std::span<std::uint8_t> out);
 // kChallengeInvalid when the sealed token does not open for this key and address.
-DropReason OpenChallenge(const ChallengeNonce& nonce,
-                         std::span<const std::uint8_t, kSealedChallengeBytes> sealed,
+DropReason OpenChallenge(const ChallengeNonce& nonce, const SealedChallenge& sealed,
                          const Key& challenge_key, const AddressBytes& client, ChallengeToken* out);
 
 enum class DenyReason : std::uint8_t {
@@ -186,6 +203,7 @@ inline constexpr std::size_t kMaxWelcomeBytes =
 inline constexpr std::uint32_t kMaxTimeoutMs = 3'600'000;
 // No amplification with protobuf plaintexts either: the answers to handshake packets stay smaller.
 static_assert(kMaxDeniedBytes <= kConnectionRequestBytes);
+static_assert(kChallengeBytes <= kConnectionRequestBytes);
 static_assert(kMaxEncryptedHeaderBytes + kMaxWelcomeBytes + kAeadTagBytes <=
               kChallengeResponseBytes);
 
