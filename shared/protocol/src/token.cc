@@ -7,12 +7,12 @@
 #include <chrono>
 #include <cstdio>
 #include <cstring>
-#include <type_traits>
 
 #include "facecast/protocol/wire.h"
 #include "facecast/shared/byte_stream.h"
 #include "facecast/shared/endpoint.h"
 #include "facecast/shared/files.h"
+#include "session_name_layout.h"
 
 namespace facecast::protocol {
 namespace {
@@ -235,17 +235,6 @@ const char* EscapeSessionName(std::string_view name,
 }
 
 namespace {
-
-// A session name: its length (1..63), then 63 bytes, the name and zero padding.
-template <typename Stream>
-void SerializeSessionName(Stream& s, StreamRef<Stream, SessionName> n) {
-  s.Uint(n.size, "session name length");
-  s.Check(n.size >= 1 && n.size <= kMaxSessionNameBytes, "session name length 1..63");
-  s.Bytes(n.bytes, "session name");
-  if constexpr (std::is_same_v<Stream, ByteReader>) {
-    if (s.ok()) std::fill(n.bytes.begin() + n.size, n.bytes.end(), std::uint8_t{0});
-  }
-}
 
 // The private token's plaintext (96 bytes in layout 1, 160 in layout 2; PROTOCOL.md, "Connect
 // token"). Layout 2 is layout 1 and then the session name.

@@ -7,6 +7,7 @@
 #include <cstring>
 
 #include "facecast/shared/byte_stream.h"
+#include "session_name_layout.h"
 #include "transport.pb.h"
 
 namespace facecast::protocol {
@@ -222,9 +223,7 @@ void Serialize(Stream& s, StreamRef<Stream, ChallengeToken> c) {
   s.Bytes(c.client_salt, "client salt");
   s.Zeros(4, "padding");
   if (c.token.layout == TokenLayout::kV1) return;
-  s.Uint(c.token.session_name.size, "session name length");
-  s.Check(c.token.session_name.size <= kMaxSessionNameBytes, "session name length");
-  s.Bytes(c.token.session_name.bytes, "session name");
+  SerializeSessionName(s, c.token.session_name);
 }
 
 // Challenge and ChallengeResponse (161 or 225 bytes): prefix, challenge nonce, sealed challenge.
