@@ -26,7 +26,7 @@ TEST(DirectoryOutage, RelayingGoesOnAndTheServerRegistersAgain) {
   std::this_thread::sleep_for(std::chrono::milliseconds(cluster.ttl_ms() + 500));
   mesh.Mark(NowUs());
   EXPECT_TRUE(WaitUntil([&] { return mesh.AllBack(); }, 1000));
-  EXPECT_GT(mesh.Received(), received + 2 * 60 * 3);  // ~3.5 s x 60 Hz x 2, minus slack.
+  EXPECT_GT(mesh.Received(), received + 360u);  // ~3.5 s x 60 Hz x 2, minus slack (2 x 60 x 3).
   for (const auto& m : mesh.members()) EXPECT_EQ(m->client->state(), client::State::kConnected);
   const std::string log = ReadText(cluster.server(0).log());
   EXPECT_NE(log.find("heartbeat failed"), std::string::npos) << log;

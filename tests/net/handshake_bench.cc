@@ -46,7 +46,7 @@ struct Fixture {
   std::size_t response_size = 0;
 };
 
-void BM_Request(benchmark::State& state) {
+void ConnectionRequestToChallenge(benchmark::State& state) {
   Fixture f(static_cast<TokenLayout>(state.range(0)));
   for (auto _ : state) {
     ConnectionRequest r;
@@ -61,9 +61,9 @@ void BM_Request(benchmark::State& state) {
         WriteChallenge(c, ChallengeNonce{}, f.challenge_key, f.address, f.buffer));
   }
 }
-BENCHMARK(BM_Request)->Arg(1)->Arg(2)->ArgName("layout");
+BENCHMARK(ConnectionRequestToChallenge)->Arg(1)->Arg(2)->ArgName("layout");
 
-void BM_Response(benchmark::State& state) {
+void ChallengeResponseOpened(benchmark::State& state) {
   Fixture f(static_cast<TokenLayout>(state.range(0)));
   for (auto _ : state) {
     ChallengeNonce nonce;
@@ -76,7 +76,7 @@ void BM_Response(benchmark::State& state) {
     benchmark::DoNotOptimize(c);
   }
 }
-BENCHMARK(BM_Response)->Arg(1)->Arg(2)->ArgName("layout");
+BENCHMARK(ChallengeResponseOpened)->Arg(1)->Arg(2)->ArgName("layout");
 
 }  // namespace
 

@@ -611,7 +611,7 @@ TEST(KeyFingerprint, SixteenHexDigitsThatTellKeysApart) {
   EXPECT_NE(KeyFingerprint(b), fa);
   // It is not the key itself.
   char first_bytes[17];
-  for (int i = 0; i < 8; ++i) std::snprintf(first_bytes + 2 * i, 3, "%02x", a[i]);
+  for (std::size_t i = 0; i < 8; ++i) std::snprintf(first_bytes + 2 * i, 3, "%02x", a[i]);
   EXPECT_NE(fa, std::string(first_bytes));
 }
 

@@ -65,7 +65,7 @@ std::string KeyFingerprint(const Key& key) {
   unsigned char hash[crypto_generichash_BYTES_MIN];
   crypto_generichash(hash, sizeof hash, key.data(), key.size(), nullptr, 0);
   char hex[2 * 8 + 1];
-  for (int i = 0; i < 8; ++i) std::snprintf(hex + 2 * i, 3, "%02x", hash[i]);
+  for (std::size_t i = 0; i < 8; ++i) std::snprintf(hex + 2 * i, 3, "%02x", hash[i]);
   return hex;
 }
 
