@@ -611,6 +611,7 @@ TEST(Outbox, AChallengeOpensOnlyForItsAddressAndDeniedOnlyWithTheTokensKey) {
   protocol::ChallengeToken ct;
   ct.token.session_id = 42;
   ct.token.participant_id = 5;
+  ct.token.session_name = protocol::SessionName::From("standup");  // Layout 2 carries it.
   ct.issued_us = kT0;
   const RawAddress to = RawAddress::Loopback4(50001), other = RawAddress::Loopback4(50002);
   outbox.SendChallenge(ct, challenge_key, to);
@@ -624,6 +625,7 @@ TEST(Outbox, AChallengeOpensOnlyForItsAddressAndDeniedOnlyWithTheTokensKey) {
   ASSERT_EQ(protocol::OpenChallenge(nonce, sealed, challenge_key, to.Bytes(), &opened),
             DropReason::kNone);
   EXPECT_EQ(opened.token.session_id, 42u);
+  EXPECT_EQ(opened.token.session_name.view(), "standup");
   EXPECT_EQ(opened.issued_us, kT0);
   EXPECT_EQ(protocol::OpenChallenge(nonce, sealed, challenge_key, other.Bytes(), &opened),
             DropReason::kChallengeInvalid);
