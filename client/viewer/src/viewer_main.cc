@@ -49,7 +49,8 @@ std::optional<int> ParseViewerFlags(int argc, char** argv, fv::ViewerOptions* op
       "[--server HOST:PORT --token FILE | --token-url URL --participant N] [--avatar FILE.glb ...] "
       "[--map MAP.json] [--play "
       "COEFFS.csv] "
-      "[--set name=value ...] [--size WxH] [--frames N] [--screenshot OUT.png]",
+      "[--set name=value ...] [--size WxH] [--frames N] [--screenshot OUT.png] "
+      "[--contact-sheet OUT.png]",
       "Shows glTF avatars driven by Facecast's 28 face channels: from a coefficient CSV (--play), "
       "pinned values\n"
       "(--set), or a live session (--server). Headless: run under xvfb-run -a with --frames and "
@@ -66,6 +67,10 @@ std::optional<int> ParseViewerFlags(int argc, char** argv, fv::ViewerOptions* op
                   "http://HOST:PORT/v1/sessions/NAME/tokens (again by itself on failover)");
   flags.AddInt("participant", &options->participant, "ID",
                "with --token-url: the viewer's participant id in the session");
+  flags.AddDouble("token-wait", &options->token_wait, "S",
+                  "with --token-url: keep asking for the first token for up to S seconds while "
+                  "the service cannot give one yet: no server registered, not listening, no "
+                  "answer (default 10; 0: ask once)");
   flags.AddStringList(
       "avatar", &options->avatars, "FILE.glb",
       "avatars (.glb or .gltf), one slot each; default: assets/face/facecast_face_{a,b}.glb;\n"
@@ -110,6 +115,12 @@ std::optional<int> ParseViewerFlags(int argc, char** argv, fv::ViewerOptions* op
   flags.AddBool("stats", &options->stats,
                 "per participant, under its label and once a second on stderr: latency, jitter "
                 "buffer, loss, confidence and health (upper face off, mouth or lips lost)");
+  flags.AddString("contact-sheet", &options->contact_sheet, "OUT.png",
+                  "write the avatar (the first --avatar, or the default a) neutral and at each of "
+                  "the 28\n"
+                  "                              channels at weight 1, one labelled tile each, as "
+                  "one PNG, then exit");
+  flags.AddInt("tile", &options->tile, "PX", "--contact-sheet tile size (default 200)");
   flags.AddBool("hidden", &options->hidden,
                 "do not show the window (still needs a display, e.g. Xvfb)");
   engine->Register(&flags);
@@ -127,6 +138,9 @@ std::optional<int> ParseViewerFlags(int argc, char** argv, fv::ViewerOptions* op
     }
   } else if (options->server.empty() != options->token.empty()) {
     std::fprintf(stderr, "facecast-viewer: --server and --token go together (see --help)\n");
+    return 2;
+  } else if (flags.Given("participant") || flags.Given("token-wait")) {
+    std::fprintf(stderr, "facecast-viewer: --participant and --token-wait go with --token-url\n");
     return 2;
   }
   return std::nullopt;
