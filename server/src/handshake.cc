@@ -98,7 +98,7 @@ void Handshake::HandleResponse(std::span<const std::uint8_t> d, const RawAddress
   Handoff h;
   h.response = true;
   h.from = from;
-  std::array<std::uint8_t, protocol::kSealedChallengeBytes> sealed;
+  protocol::SealedChallenge sealed;
   DropReason r = protocol::ReadChallengeBytes(d, PacketType::kChallengeResponse, &h.nonce, &sealed);
   if (r != DropReason::kNone) return state_.Drop(r, from);
   protocol::ChallengeToken& ct = h.challenge;
@@ -140,7 +140,8 @@ void Handshake::Admit(const Handoff& h, std::uint64_t now) {
     return state_.Drop(DropReason::kUnexpected, from);
   }
   int si = sessions.Find(ct.token.session_id);
-  if (si < 0) si = sessions.Open(ct.token.session_id);
+  if (si < 0) si = sessions.Open(ct.token.session_id, ct.token.session_name);
+  if (si >= 0) sessions.LearnName(si, ct.token.session_name);
   if (si < 0) {
     owners_.Release(ct.token.session_id, state_.index);
     state_.Drop(DropReason::kServerFull, from);
@@ -158,6 +159,8 @@ void Handshake::Admit(const Handoff& h, std::uint64_t now) {
       outbox_.SendDisconnect(c, protocol::DisconnectReason::kReplaced, now, 1);
     members_.InitConnection(c, si, c.slot, ct, nonce, from, now);
     counters.connections_replaced.Add();
+    FACECAST_LOG_INFO("participant %u of session %s replaced by a new connection (slot %d)",
+                      c.participant_id, sessions.label(si).text, c.slot);
     SendWelcome(c, now);
     control_.QueueSnapshot(c);
     return;
@@ -180,8 +183,8 @@ void Handshake::Admit(const Handoff& h, std::uint64_t now) {
   SendWelcome(c, now);
   control_.Broadcast(si, {protocol::RosterKind::kJoin, c.slot, c.role, c.participant_id}, ci);
   control_.QueueSnapshot(c);
-  FACECAST_LOG_INFO("participant %u joined session %016llx as %s (slot %d, %d members)",
-                    c.participant_id, static_cast<unsigned long long>(sessions.id(si)),
+  FACECAST_LOG_INFO("participant %u joined session %s as %s (slot %d, %d members)",
+                    c.participant_id, sessions.label(si).text,
                     std::string(protocol::ToString(c.role)).c_str(), slot, sessions.members(si));
 }
 

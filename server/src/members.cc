@@ -42,10 +42,9 @@ void Members::RemoveConnection(Connection& c, protocol::RosterKind kind, std::ui
   control_.Broadcast(c.session, m, -1);
   CloseIfEmpty(c.session);
   state_.UpdateGauges();
-  FACECAST_LOG_INFO("participant %u %s (session %016llx, %d left)", c.participant_id,
+  FACECAST_LOG_INFO("participant %u %s (session %s, %d left)", c.participant_id,
                     kind == protocol::RosterKind::kTimeout ? "timed out" : "left",
-                    static_cast<unsigned long long>(sessions.id(c.session)),
-                    sessions.members(c.session));
+                    sessions.label(c.session).text, sessions.members(c.session));
   (void)now;
 }
 

@@ -111,8 +111,8 @@ void RelayTimers::MoveElsewhere(std::uint64_t id, std::uint64_t now) {
       outbox_.SendDisconnect(state_.connections[ci], protocol::DisconnectReason::kMove, now, 3);
   }
   outbox_.Flush();
-  FACECAST_LOG_WARNING("session %016llx is assigned to another server: told its %d members to move",
-                       ull(id), sessions.members(si));
+  FACECAST_LOG_WARNING("session %s is assigned to another server: told its %d members to move",
+                       sessions.label(si).text, sessions.members(si));
 }
 
 // Draining: once the directory knows (it no longer names us), members are told to move; relay 0

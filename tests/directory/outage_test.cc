@@ -26,7 +26,7 @@ TEST(DirectoryOutage, RelayingGoesOnAndTheServerRegistersAgain) {
   std::this_thread::sleep_for(std::chrono::milliseconds(cluster.ttl_ms() + 500));
   mesh.Mark(NowUs());
   EXPECT_TRUE(WaitUntil([&] { return mesh.AllBack(); }, 1000));
-  EXPECT_GT(mesh.Received(), received + 2 * 60 * 3);  // ~3.5 s x 60 Hz x 2, minus slack.
+  EXPECT_GT(mesh.Received(), received + 360u);  // ~3.5 s x 60 Hz x 2, minus slack (2 x 60 x 3).
   for (const auto& m : mesh.members()) EXPECT_EQ(m->client->state(), client::State::kConnected);
   const std::string log = ReadText(cluster.server(0).log());
   EXPECT_NE(log.find("heartbeat failed"), std::string::npos) << log;
@@ -67,7 +67,11 @@ TEST(DirectoryOutage, RelayingGoesOnAndTheServerRegistersAgain) {
   mesh.Mark(NowUs());
   EXPECT_TRUE(WaitUntil([&] { return mesh.AllBack(); }, 3000));
   EXPECT_EQ(cluster.ServerOf("room0"), cluster.address(0));
-  EXPECT_NE(ReadText(cluster.server(0).log()).find("is assigned to another server: told its 2"),
+  // The log names the session as the token sealed it (layout 2), with the id the directory uses.
+  EXPECT_NE(ReadText(cluster.server(0).log())
+                .find("session 'room0' (" +
+                      directory::SessionKeyId(protocol::SessionIdFromName("room0")) +
+                      ") is assigned to another server: told its 2"),
             std::string::npos)
       << ReadText(cluster.server(0).log());
 }

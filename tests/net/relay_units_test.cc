@@ -122,7 +122,7 @@ struct TestClient {
   // The response to a Challenge datagram (and the keys it gives this connection).
   std::span<const std::uint8_t> Response(std::span<const std::uint8_t> challenge) {
     protocol::ChallengeNonce nonce;
-    std::array<std::uint8_t, protocol::kSealedChallengeBytes> sealed;
+    protocol::SealedChallenge sealed;
     EXPECT_EQ(protocol::ReadChallengeBytes(challenge, PacketType::kChallenge, &nonce, &sealed),
               DropReason::kNone);
     keys = protocol::DeriveConnectionKeys(token.client_to_server_key, token.server_to_client_key,
@@ -611,12 +611,13 @@ TEST(Outbox, AChallengeOpensOnlyForItsAddressAndDeniedOnlyWithTheTokensKey) {
   protocol::ChallengeToken ct;
   ct.token.session_id = 42;
   ct.token.participant_id = 5;
+  ct.token.session_name = protocol::SessionName::From("standup");  // Layout 2 carries it.
   ct.issued_us = kT0;
   const RawAddress to = RawAddress::Loopback4(50001), other = RawAddress::Loopback4(50002);
   outbox.SendChallenge(ct, challenge_key, to);
   ASSERT_EQ(sink.sent.size(), 1u);
   protocol::ChallengeNonce nonce;
-  std::array<std::uint8_t, protocol::kSealedChallengeBytes> sealed;
+  protocol::SealedChallenge sealed;
   ASSERT_EQ(protocol::ReadChallengeBytes(sink.sent[0].datagram(), PacketType::kChallenge, &nonce,
                                          &sealed),
             DropReason::kNone);
@@ -624,6 +625,7 @@ TEST(Outbox, AChallengeOpensOnlyForItsAddressAndDeniedOnlyWithTheTokensKey) {
   ASSERT_EQ(protocol::OpenChallenge(nonce, sealed, challenge_key, to.Bytes(), &opened),
             DropReason::kNone);
   EXPECT_EQ(opened.token.session_id, 42u);
+  EXPECT_EQ(opened.token.session_name.view(), "standup");
   EXPECT_EQ(opened.issued_us, kT0);
   EXPECT_EQ(protocol::OpenChallenge(nonce, sealed, challenge_key, other.Bytes(), &opened),
             DropReason::kChallengeInvalid);
