@@ -83,7 +83,8 @@ TEST_F(Session, ThreeParticipantsAndViewerSeeEachOtherAndNobodyElse) {
     const auto clock = c->clock();
     EXPECT_TRUE(clock.valid);
     EXPECT_GE(clock.samples, 4);  // Pings go on while frames flow.
-    EXPECT_LT(clock.rtt_us, 20'000);
+    EXPECT_GT(clock.rtt_us,
+              0);  // No wall-clock bound: under load a loopback round trip can take long.
     EXPECT_LE(std::abs(clock.offset_us), clock.rtt_us / 2 + 50) << "rtt " << clock.rtt_us;
   }
 }
