@@ -99,4 +99,37 @@ TEST_F(CaptureFaceCli, RenderTakesArkitCurves) {
   EXPECT_EQ(truth->row_count(), 5u);
 }
 
+// Example-based rigging through the command line: `render --examples` writes the prompted
+// examples and prompts.csv, `personalize --examples` refines the model with them (and says what it
+// did); a prompts.csv naming no channel is refused with the file and the column.
+TEST_F(CaptureFaceCli, RenderExamplesAndPersonalizeWithThem) {
+  const std::string neutral = (dir_ / "neutral").string(), examples = (dir_ / "ex").string();
+  ASSERT_EQ(Capture("render --out " + neutral + " --seed 77 --neutral --frames 3").code, 0);
+  CliRun r = Capture("render --out " + examples + " --seed 78 --examples --frames-per-example 1");
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto prompts = facecast::CsvTable::Load(dir_ / "ex/prompts.csv");
+  ASSERT_TRUE(prompts.ok()) << prompts.message();
+  EXPECT_EQ(prompts->row_count(), 27u);  // Neutral, the 20 lower channels, 6 combinations.
+  auto truth = facecast::CsvTable::Load(dir_ / "ex/truth.csv");
+  ASSERT_TRUE(truth.ok()) << truth.message();
+  EXPECT_EQ(truth->row_count(), 27u);
+  r = Capture("personalize --sequence " + neutral + " --out " + (dir_ / "FACE.model").string() +
+              " --keep-landmarks --examples " + examples + " --rig-iterations 1");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("examples' residual"), std::string::npos) << r.out;
+  EXPECT_NE(r.err.find("27 enrolment examples"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("jawOpen 1.00->"), std::string::npos) << r.err;
+  EXPECT_TRUE(fs::exists(dir_ / "FACE.model"));
+
+  ASSERT_TRUE(facecast::WriteFileAtomically(dir_ / "ex/prompts.csv",
+                                            "first_frame,last_frame,name,b.jawOpne\n0,0,x,1\n")
+                  .ok());
+  r = Capture("personalize --sequence " + neutral + " --out " + (dir_ / "F2.model").string() +
+              " --keep-landmarks --examples " + examples);
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("prompts.csv"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("b.jawOpne"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir_ / "F2.model"));
+}
+
 }  // namespace

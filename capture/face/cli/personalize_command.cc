@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "command.h"
+#include "facecast/capture/face/example_rigging.h"
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/personalize.h"
@@ -16,7 +17,9 @@ namespace facecast::capture::face {
 namespace {
 
 struct PersonalizeFlags {
-  std::string sequence, out, face_path, regressor_path;
+  std::string sequence, out, face_path, regressor_path, examples;
+  std::int64_t rig_iterations = ExampleRiggingOptions{}.iterations;
+  double rig_smoothness = ExampleRiggingOptions{}.smoothness;
   std::int64_t frames = 10, refine_rounds = PersonalizeOptions{}.refine.rounds;
   bool rigid_only = false, no_transfer = false, keep_landmarks = false;
   double refine_smoothness = PersonalizeOptions{}.refine.smoothness_last;
@@ -32,7 +35,9 @@ std::optional<int> ParsePersonalizeFlags(int argc, char** argv, PersonalizeFlags
       "alternated with a regularised fit of the identity model, a non-rigid refinement of that "
       "shape\n"
       "to the depth (b0; Laplacian-regularised point-to-plane), then deformation transfer of the\n"
-      "generic expressions onto b0 (B). Prints b0's residual against the depth in mm. Writes "
+      "generic expressions onto b0 (B). Prints b0's residual against the depth in mm. With\n"
+      "--examples, B (and b0) are then refined to the person from prompted enrolment examples\n"
+      "(example-based facial rigging: `render --examples` makes such a folder). Writes "
       "FACE.model atomically "
       "(capture/face/README.md).");
   flags.AddString("sequence", &f->sequence, "NEUTRAL_DIR", "neutral recorded sequence",
@@ -59,7 +64,20 @@ std::optional<int> ParsePersonalizeFlags(int argc, char** argv, PersonalizeFlags
   flags.AddString("regressor", &f->regressor_path, "LIPS.sdm",
                   "the lip regressor for the landmarks (default: $FACECAST_LIPS or the committed "
                   "assets/face/facecast_lips.sdm)");
+  flags.AddString("examples", &f->examples, "DIR",
+                  "enrolment examples: a recorded sequence with DIR/prompts.csv (the prompted "
+                  "weights per example's frames; capture/face/README.md): refines the expressions "
+                  "to the person (example-based facial rigging)");
+  flags.AddInt("rig-iterations", &f->rig_iterations, "N",
+               "--examples: alternations of weights and expressions (default 5)");
+  flags.AddDouble("rig-smoothness", &f->rig_smoothness, "W",
+                  "--examples: weight of the corrections' Laplacian regulariser (default 3; "
+                  "lower follows the examples closer, and their noise)");
   if (auto exit = flags.Parse(argc, argv)) return exit;
+  if (f->rig_iterations < 0 || f->rig_iterations > 50)
+    return Fail(argv[0], "--rig-iterations: expected 0 to 50");
+  if (!(f->rig_smoothness > 0))
+    return Fail(argv[0], "--rig-smoothness: expected a positive weight");
   if (f->frames < 1) return Fail(argv[0], "--frames: expected a positive count (see --help)");
   if (f->refine_rounds < 0 || f->refine_rounds > 50)
     return Fail(argv[0], "--refine-rounds: expected 0 to 50");
@@ -130,6 +148,45 @@ Status AdaptToLips(PersonalizeFlags& f, const std::vector<RgbdFrame>& neutral,
   return Status::Ok();
 }
 
+// --examples: the personal expressions refined from the prompted examples, with what changed.
+Status RigToExamples(const PersonalizeFlags& f, PersonalFace* face) {
+  CameraIntrinsics k;
+  Result<std::vector<RiggingExample>> examples = LoadRiggingExamples(f.examples, &k);
+  if (!examples.ok()) return examples.status();
+  std::fprintf(stderr, "personalize: %zu enrolment examples from %s\n", examples->size(),
+               f.examples.c_str());
+  ExampleRiggingOptions options;
+  options.iterations = static_cast<int>(f.rig_iterations);
+  options.smoothness = f.rig_smoothness;
+  Result<ExampleRiggingResult> rig =
+      RigFromExamples(k, *examples, face->camera_from_model, options, &face->model);
+  if (!rig.ok()) return rig.status();
+  std::fprintf(stderr, "personalize: examples' weights as estimated (prompted -> estimated):\n");
+  for (std::size_t e = 0; e < examples->size(); ++e) {
+    std::string line;
+    for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+      const float p = (*examples)[e].prompt[c], w = rig->weights[e][c];
+      if (p <= 0.0f && w < 0.05f) continue;
+      char cell[96];
+      std::snprintf(cell, sizeof cell, " %s %.2f->%.2f", std::string(kChannels[c].name).c_str(), p,
+                    w);
+      line += cell;
+    }
+    std::fprintf(stderr, "  %-14s%s\n", (*examples)[e].name.c_str(), line.c_str());
+  }
+  std::fprintf(stderr,
+               "personalize: expressions refined over %d vertices (b0 moved %.3f mm RMS); "
+               "magnitude refined / transferred:",
+               rig->free_vertices, 1000.0 * rig->neutral_correction_rms_m);
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c)
+    std::fprintf(stderr, " %s %.2f", std::string(kChannels[c].name).c_str(),
+                 rig->magnitude_ratio[c]);
+  std::fprintf(stderr, "\n");
+  std::printf("examples' residual %.3f mm with the transferred expressions -> %.3f mm refined\n",
+              1000.0 * rig->residual_m.front(), 1000.0 * rig->residual_m.back());
+  return Status::Ok();
+}
+
 int RunPersonalize(int argc, char** argv) {
   PersonalizeFlags f;
   if (auto exit = ParsePersonalizeFlags(argc, argv, &f)) return *exit;
@@ -161,6 +218,9 @@ int RunPersonalize(int argc, char** argv) {
   if (!f.keep_landmarks && !result->face.model.landmarks.empty()) {
     Status s = AdaptToLips(f, *neutral, (*reader)->intrinsics(), &result->face);
     if (!s.ok()) return Fail(argv[0], s.message());
+  }
+  if (!f.examples.empty()) {
+    if (Status s = RigToExamples(f, &result->face); !s.ok()) return Fail(argv[0], s.message());
   }
   if (Status s = SavePersonalFace(result->face, f.out); !s.ok()) return Fail(argv[0], s.message());
   std::fprintf(stderr, "personalize: wrote %s\n", f.out.c_str());

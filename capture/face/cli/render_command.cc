@@ -8,6 +8,7 @@
 
 #include "command.h"
 #include "depth_preview.h"
+#include "facecast/capture/face/example_rigging.h"
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/gltf_avatar.h"
 #include "facecast/capture/face/sequence.h"
@@ -23,9 +24,10 @@ namespace {
 
 struct RenderFlags {
   std::string out, curves_path, face_path, avatar_path;
-  std::int64_t seed = 1, frames = -1;
+  std::int64_t seed = 1, frames = -1, frames_per_example = 5;
   double fps = 30.0, jitter_mm = 0.0, jitter_deg = 0.0, activity = 0.35;
   bool neutral = false, clean = false, generic_deltas = false, no_hmd = false, preview = false;
+  bool examples = false;
   double seat_mm = 3.0, seat_deg = 3.0;
 };
 
@@ -65,6 +67,15 @@ std::optional<int> ParseRenderFlags(int argc, char** argv, RenderFlags* f) {
                 "give the person the generic expression deltas (no transfer)");
   flags.AddBool("neutral", &f->neutral,
                 "render a neutral face (all weights 0), as personalize wants");
+  flags.AddBool("examples", &f->examples,
+                "render enrolment examples instead of a performance: the lower-face prompts "
+                "(neutral, each lower channel, a few combinations) each held for "
+                "--frames-per-example frames, performed imprecisely (prompt x U(0.6, 1) plus a "
+                "little bleed into related channels), each its own wearing; writes "
+                "SEQ_DIR/prompts.csv for `personalize --examples` (truth.csv: the weights "
+                "performed)");
+  flags.AddInt("frames-per-example", &f->frames_per_example, "N",
+               "--examples: frames each prompt is held (default 5)");
   flags.AddBool("noise-free", &f->clean,
                 "no depth noise, holes, drop-outs, image noise or lighting variation");
   flags.AddDouble("jitter-mm", &f->jitter_mm, "MM",
@@ -85,6 +96,10 @@ std::optional<int> ParseRenderFlags(int argc, char** argv, RenderFlags* f) {
     return Fail(argv[0], "--seat-mm: expected millimetres in [0, 30] (see --help)");
   if (!(f->seat_deg >= 0.0 && f->seat_deg <= 30.0))
     return Fail(argv[0], "--seat-deg: expected degrees in [0, 30] (see --help)");
+  if (f->examples && (f->neutral || !f->curves_path.empty() || f->frames > 0))
+    return Fail(argv[0], "--examples renders the prompts: no --neutral, --curves or --frames");
+  if (f->frames_per_example < 1 || f->frames_per_example > 300)
+    return Fail(argv[0], "--frames-per-example: expected 1 to 300");
   if (!f->avatar_path.empty() && !f->face_path.empty())
     return Fail(argv[0], "--avatar and --face are alternatives: give one (see --help)");
   return std::nullopt;
@@ -218,14 +233,55 @@ Status WriteCameraFromModel(const std::string& out, const SyntheticCamera& camer
   return WriteFileAtomically(std::filesystem::path(out) / "camera_from_model.txt", pose);
 }
 
+// --examples: every prompt of LowerFacePrompts() held, performed imprecisely, each its own wearing
+// (the camera's seed per example), into one sequence with prompts.csv.
+Status RenderExamples(const RenderFlags& f, const RenderedHead& head,
+                      const SyntheticCameraOptions& base, SequenceWriter& writer) {
+  const std::vector<ExamplePrompt>& prompts = LowerFacePrompts();
+  std::mt19937_64 rng(static_cast<std::uint64_t>(f.seed) * 7919 + 5);
+  RgbdFrame frame;
+  ProgressLine progress;
+  int index = 0;
+  for (std::size_t i = 0; i < prompts.size(); ++i) {
+    const ChannelWeights performed = PerformPrompt(prompts[i], rng);
+    SyntheticCameraOptions options = base;
+    options.seed = base.seed + 1 + i;
+    SyntheticCamera camera(head.face, options);
+    if (!head.texture.empty()) camera.SetTexture(head.texture);
+    for (int k = 0; k < f.frames_per_example; ++k, ++index) {
+      const double t = index / f.fps;
+      camera.Render(performed, Eigen::Isometry3f::Identity(), t, &frame);
+      if (Status s = writer.Add(frame); !s.ok()) return s;
+      writer.AddTruth(t, performed);
+      writer.AddLandmarks(t, camera.landmarks());
+    }
+    progress.Update("render: example %zu/%zu (%s)", i + 1, prompts.size(), prompts[i].name.c_str());
+  }
+  progress.Finish("render: %zu examples", prompts.size());
+  return SavePromptsCsv(std::filesystem::path(f.out) / "prompts.csv", prompts,
+                        static_cast<int>(f.frames_per_example));
+}
+
 int RunRender(int argc, char** argv) {
   RenderFlags f;
   if (auto exit = ParseRenderFlags(argc, argv, &f)) return *exit;
   Result<RenderedHead> head = LoadRenderedHead(f);
   if (!head.ok()) return Fail(argv[0], head.message());
+  const SyntheticCameraOptions options = CameraOptions(f);
+  if (f.examples) {
+    Result<std::unique_ptr<SequenceWriter>> writer =
+        SequenceWriter::Create(f.out, options.intrinsics);
+    if (!writer.ok()) return Fail(argv[0], writer.message());
+    Status s = RenderExamples(f, *head, options, **writer);
+    if (s.ok()) s = (*writer)->Finish();
+    if (!s.ok()) return Fail(argv[0], s.message());
+    std::fprintf(stderr, "render: wrote %s (%zu examples of %lld frames, prompts.csv)\n",
+                 f.out.c_str(), LowerFacePrompts().size(),
+                 static_cast<long long>(f.frames_per_example));
+    return 0;
+  }
   Result<std::vector<std::array<float, kChannelCount>>> weights = Performance(f);
   if (!weights.ok()) return Fail(argv[0], weights.message());
-  const SyntheticCameraOptions options = CameraOptions(f);
   SyntheticCamera camera(head->face, options);
   if (!head->texture.empty()) camera.SetTexture(head->texture);
   Result<std::unique_ptr<SequenceWriter>> writer =

@@ -1,0 +1,702 @@
+#include "facecast/capture/face/example_rigging.h"
+
+#include <Eigen/SparseCholesky>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <memory>
+#include <optional>
+#include <string_view>
+#include <utility>
+
+#include "facecast/capture/face/box_qp.h"
+#include "facecast/capture/face/sequence.h"
+#include "facecast/shared/csv.h"
+#include "facecast/shared/files.h"
+#include "facecast/shared/log.h"
+#include "rasterizer.h"
+
+namespace facecast::capture::face {
+namespace {
+
+int Channel(std::string_view name) {
+  const std::optional<int> c = ChannelIndex(name);
+  FACECAST_CHECK(c.has_value());
+  return *c;
+}
+
+ExamplePrompt Prompt(std::string name,
+                     std::initializer_list<std::pair<std::string_view, float>> w) {
+  ExamplePrompt p;
+  p.name = std::move(name);
+  for (const auto& [channel, weight] : w) p.weights[Channel(channel)] = weight;
+  return p;
+}
+
+// The other side of a ...Left / ...Right channel, or -1.
+int Mirror(int c) {
+  const std::string_view name = kChannels[c].name;
+  auto swap = [&](std::string_view from, std::string_view to) -> int {
+    if (name.size() < from.size() || name.substr(name.size() - from.size()) != from) return -1;
+    std::string other(name.substr(0, name.size() - from.size()));
+    other += to;
+    const std::optional<int> i = ChannelIndex(other);
+    return i ? *i : -1;
+  };
+  const int left = swap("Left", "Right");
+  return left >= 0 ? left : swap("Right", "Left");
+}
+
+// The channel a person most often moves along with `c` (same side): what "bleed" goes into.
+int Neighbour(int c) {
+  const std::string_view n = kChannels[c].name;
+  const bool left = n.ends_with("Left");
+  auto side = [&](std::string_view stem) {
+    return Channel(std::string(stem) + (left ? "Left" : "Right"));
+  };
+  if (n == "jawOpen") return Channel("mouthLowerDownLeft");
+  if (n == "mouthClose") return Channel("mouthPressLeft");
+  if (n == "mouthFunnel") return Channel("mouthPucker");
+  if (n == "mouthPucker") return Channel("mouthFunnel");
+  if (n == "mouthRollLower") return Channel("mouthRollUpper");
+  if (n == "mouthRollUpper") return Channel("mouthRollLower");
+  if (n.starts_with("mouthLeft")) return Channel("mouthSmileLeft");
+  if (n.starts_with("mouthRight")) return Channel("mouthSmileRight");
+  if (n.starts_with("mouthSmile")) return side("mouthStretch");
+  if (n.starts_with("mouthFrown")) return side("mouthPress");
+  if (n.starts_with("mouthStretch")) return side("mouthLowerDown");
+  if (n.starts_with("mouthUpperUp")) return side("mouthSmile");
+  if (n.starts_with("mouthLowerDown")) return Channel("jawOpen");
+  if (n.starts_with("mouthPress")) return Channel("mouthRollLower");
+  return -1;
+}
+
+// Projective association of one example: model vertex -> the depth pixel it projects onto.
+struct Match {
+  int v = 0;
+  Eigen::Vector3d n_model = Eigen::Vector3d::Zero();  // Unit normal of the deformed model.
+  Eigen::Vector3d p_camera = Eigen::Vector3d::Zero();
+  Eigen::Vector3d n_camera = Eigen::Vector3d::Zero();
+  double r = 0.0;  // n . (model point - depth point), metres.
+  double w = 1.0;  // Geman-McClure weight of r.
+};
+
+class Associator {
+ public:
+  Associator(const CameraIntrinsics& k, const ExampleRiggingOptions& o) : k_(k), o_(o) {}
+  // Matches of the vertices `usable` marks, at `positions` (model frame) seen from `pose`, that
+  // the model itself does not hide (its own z-buffer: a vertex behind a lip or inside the mouth
+  // would otherwise partner the surface in front of it, and the correction learn that).
+  double Associate(const cv::Mat& depth, const Eigen::Isometry3d& pose,
+                   const std::vector<Eigen::Vector3f>& positions,
+                   const std::vector<Eigen::Vector3f>& normals, const std::vector<char>& usable,
+                   const std::vector<std::uint32_t>& indices, std::vector<Match>* out) {
+    out->clear();
+    const Eigen::Matrix3d r = pose.linear();
+    {
+      camera_positions_.resize(positions.size());
+      camera_normals_.resize(positions.size());
+      const Eigen::Isometry3f posef = pose.cast<float>();
+      for (std::size_t v = 0; v < positions.size(); ++v) {
+        camera_positions_[v] = posef * positions[v];
+        camera_normals_[v] = posef.linear() * normals[v];
+      }
+      colors_.assign(positions.size(), Eigen::Vector3f::Zero());
+      Pinhole pinhole;
+      pinhole.width = k_.width;
+      pinhole.height = k_.height;
+      pinhole.fx = k_.fx, pinhole.fy = k_.fy, pinhole.cx = k_.cx, pinhole.cy = k_.cy;
+      Rasterize(pinhole, camera_positions_, camera_normals_, colors_, indices, &raster_);
+    }
+    const double s2 = o_.robust_scale_m * o_.robust_scale_m;
+    double sum = 0.0;
+    for (int v = 0; v < static_cast<int>(positions.size()); ++v) {
+      if (!usable[v]) continue;
+      const Eigen::Vector3d p = pose * positions[v].cast<double>();
+      const Eigen::Vector3d n = r * normals[v].cast<double>();
+      if (p.z() <= 0.0 || n.dot(p) > -0.2 * p.norm()) continue;  // Facing away or grazing.
+      const int u = static_cast<int>(std::lround(k_.fx * p.x() / p.z() + k_.cx));
+      const int w = static_cast<int>(std::lround(k_.fy * p.y() / p.z() + k_.cy));
+      if (u < 0 || w < 0 || u >= k_.width || w >= k_.height) continue;
+      const float front = raster_.depth_m.at<float>(w, u);
+      if (front > 0.0f && p.z() > front + kHidden) continue;
+      const std::uint16_t d = depth.at<std::uint16_t>(w, u);
+      if (d == 0) continue;
+      const double z = d * k_.depth_unit_m;
+      const Eigen::Vector3d q((u - k_.cx) / k_.fx * z, (w - k_.cy) / k_.fy * z, z);
+      if ((q - p).squaredNorm() > o_.max_gap_m * o_.max_gap_m) continue;
+      Match m;
+      m.v = v;
+      m.p_camera = p;
+      m.n_camera = n;
+      m.n_model = normals[v].cast<double>();
+      m.r = n.dot(p - q);
+      const double g = s2 / (s2 + m.r * m.r);
+      m.w = g * g;
+      sum += m.r * m.r;
+      out->push_back(m);
+    }
+    return sum;
+  }
+
+ private:
+  static constexpr double kHidden = 0.0015;  // Behind the model's own front surface by this.
+  CameraIntrinsics k_;
+  ExampleRiggingOptions o_;
+  std::vector<Eigen::Vector3f> camera_positions_, camera_normals_, colors_;
+  RasterOutput raster_;
+};
+
+// b0 + sum of the lower channels at `x`.
+void Deform(const FaceModel& m, const ChannelWeights& x, std::vector<Eigen::Vector3f>* out) {
+  *out = m.neutral.positions;
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+    if (x[c] == 0.0f || !m.has_expression[c]) continue;
+    const std::vector<Eigen::Vector3f>& b = m.expressions[c];
+    for (std::size_t v = 0; v < out->size(); ++v) (*out)[v] += x[c] * b[v];
+  }
+}
+
+constexpr int kUnknowns = kLowerChannelCount + 6;
+// What the tracker counts as moved by a channel (tracker.cc): 0.2 mm.
+constexpr float kMoved = 2e-4f;
+
+// One Gauss-Newton step of an example's lower weights (bounded, toward the prompt) and pose.
+void WeightStep(const FaceModel& m, const std::vector<Match>& matches, const ChannelWeights& prompt,
+                const ExampleRiggingOptions& o, ChannelWeights* x, Eigen::Isometry3d* pose) {
+  BoxQpMatrix<kUnknowns> h = BoxQpMatrix<kUnknowns>::Zero();
+  BoxQpVector<kUnknowns> g = BoxQpVector<kUnknowns>::Zero();
+  const double wd = 1.0 / (o.depth_sigma_m * o.depth_sigma_m);
+  BoxQpVector<kUnknowns> j;
+  for (const Match& mt : matches) {
+    for (int c = 0; c < kLowerChannelCount; ++c) {
+      const int ch = kFirstLowerChannel + c;
+      j[c] = m.has_expression[ch] ? mt.n_model.dot(m.expressions[ch][mt.v].cast<double>()) : 0.0;
+    }
+    j.segment<3>(kLowerChannelCount) = mt.p_camera.cross(mt.n_camera);
+    j.segment<3>(kLowerChannelCount + 3) = mt.n_camera;
+    h.noalias() += (mt.w * wd) * j * j.transpose();
+    g.noalias() += (mt.w * wd * mt.r) * j;
+  }
+  BoxQpVector<kUnknowns> lower, upper, step = BoxQpVector<kUnknowns>::Zero();
+  for (int c = 0; c < kLowerChannelCount; ++c) {
+    const int ch = kFirstLowerChannel + c;
+    const double sigma = prompt[ch] > 0.0f ? o.prompt_sigma : o.unprompted_sigma;
+    const double wp = 1.0 / (sigma * sigma);
+    h(c, c) += wp;
+    g[c] += wp * (static_cast<double>((*x)[ch]) - std::clamp(prompt[ch], 0.0f, 1.0f));
+    lower[c] = -(*x)[ch];
+    upper[c] = m.has_expression[ch] ? 1.0 - (*x)[ch] : -(*x)[ch];
+  }
+  for (int i = kLowerChannelCount; i < kUnknowns; ++i) {
+    h(i, i) += 1e-6 * wd;  // A whisper of damping: the pose is well determined by the face.
+    lower[i] = -0.05;
+    upper[i] = 0.05;
+  }
+  SolveBoxQpActiveSet<kUnknowns>(h, -g, lower, upper, &step);
+  for (int c = 0; c < kLowerChannelCount; ++c) {
+    const int ch = kFirstLowerChannel + c;
+    (*x)[ch] = std::clamp(static_cast<float>((*x)[ch] + step[c]), 0.0f, 1.0f);
+  }
+  const Eigen::Vector3d omega = step.segment<3>(kLowerChannelCount);
+  Eigen::Isometry3d update = Eigen::Isometry3d::Identity();
+  if (omega.norm() > 0.0)
+    update.linear() = Eigen::AngleAxisd(omega.norm(), omega.normalized()).toRotationMatrix();
+  update.translation() = step.segment<3>(kLowerChannelCount + 3);
+  *pose = update * *pose;
+}
+
+// The one thing the examples cannot tell: x B = (x / s)(s B), so a channel's scale is a choice.
+// Choose it so that its estimated weights agree with the prompts in least squares over the
+// examples that prompt it (the prompt says what weight the person's own expression is), moving
+// along that valley exactly: the data terms do not change.
+// The corrections' reference (the transferred B) is scaled with it: the prompts set a channel's
+// magnitude, the Laplacian regulariser its shape.
+void FixScale(const std::vector<RiggingExample>& examples, std::vector<ChannelWeights>* weights,
+              FaceModel* m, std::array<std::vector<Eigen::Vector3f>, kChannelCount>* reference) {
+  for (int ch = kFirstLowerChannel; ch < kChannelCount; ++ch) {
+    if (!m->has_expression[ch]) continue;
+    double xp = 0.0, xx = 0.0;
+    for (std::size_t e = 0; e < examples.size(); ++e) {
+      if (examples[e].prompt[ch] <= 0.0f) continue;
+      xp += (*weights)[e][ch] * examples[e].prompt[ch];
+      xx += (*weights)[e][ch] * (*weights)[e][ch];
+    }
+    if (xx <= 0.0 || xp <= 0.0) continue;
+    double s = xp / xx;  // Weights x s, B / s.
+    // Weights stay in [0, 1]: no larger scale than the largest weight allows.
+    double largest = 0.0;
+    for (const ChannelWeights& w : *weights) largest = std::max<double>(largest, w[ch]);
+    if (largest > 0.0) s = std::min(s, 1.0 / largest);
+    s = std::clamp(s, 0.5, 2.0);
+    for (ChannelWeights& w : *weights) w[ch] = static_cast<float>(w[ch] * s);
+    for (Eigen::Vector3f& b : m->expressions[ch]) b /= static_cast<float>(s);
+    for (Eigen::Vector3f& b : (*reference)[ch]) b /= static_cast<float>(s);
+  }
+}
+
+}  // namespace
+
+const std::vector<ExamplePrompt>& LowerFacePrompts() {
+  static const std::vector<ExamplePrompt> prompts = [] {
+    std::vector<ExamplePrompt> p;
+    p.push_back(Prompt("neutral", {}));
+    for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+      const std::string_view name = kChannels[c].name;
+      if (name == "mouthClose") {
+        p.push_back(Prompt("mouthClose", {{"jawOpen", 0.5f}, {"mouthClose", 0.5f}}));
+      } else {
+        p.push_back(Prompt(std::string(name), {{name, 1.0f}}));
+      }
+    }
+    p.push_back(Prompt("smile", {{"mouthSmileLeft", 1.0f}, {"mouthSmileRight", 1.0f}}));
+    p.push_back(Prompt("sad", {{"mouthFrownLeft", 0.8f}, {"mouthFrownRight", 0.8f}}));
+    p.push_back(Prompt("fear", {{"mouthStretchLeft", 0.8f},
+                                {"mouthStretchRight", 0.8f},
+                                {"mouthLowerDownLeft", 0.5f},
+                                {"mouthLowerDownRight", 0.5f}}));
+    p.push_back(Prompt("oh", {{"jawOpen", 0.4f}, {"mouthFunnel", 0.8f}}));
+    p.push_back(Prompt("lips in", {{"mouthRollLower", 1.0f}, {"mouthRollUpper", 1.0f}}));
+    p.push_back(Prompt("snarl", {{"mouthUpperUpLeft", 0.8f}, {"mouthUpperUpRight", 0.8f}}));
+    return p;
+  }();
+  return prompts;
+}
+
+ChannelWeights PerformPrompt(const ExamplePrompt& prompt, std::mt19937_64& rng,
+                             const PerformanceNoise& noise) {
+  std::uniform_real_distribution<double> fraction(noise.min_fraction, 1.0), bleed(0.0, 1.0);
+  ChannelWeights w{};
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+    if (prompt.weights[c] > 0.0f) w[c] = static_cast<float>(prompt.weights[c] * fraction(rng));
+  }
+  ChannelWeights out = w;
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+    if (prompt.weights[c] <= 0.0f) continue;
+    for (int other : {Mirror(c), Neighbour(c)}) {
+      if (other < 0 || prompt.weights[other] > 0.0f) continue;
+      out[other] += static_cast<float>(noise.max_bleed * bleed(rng) * prompt.weights[c]);
+    }
+  }
+  for (float& v : out) v = std::clamp(v, 0.0f, 1.0f);
+  return out;
+}
+
+cv::Mat MedianDepthImage(const std::vector<RgbdFrame>& frames) {
+  if (frames.empty()) return cv::Mat();
+  const cv::Mat& first = frames.front().depth;
+  cv::Mat out(first.rows, first.cols, CV_16UC1, cv::Scalar(0));
+  std::vector<std::uint16_t> values;
+  for (int y = 0; y < first.rows; ++y) {
+    for (int x = 0; x < first.cols; ++x) {
+      values.clear();
+      for (const RgbdFrame& f : frames) {
+        const std::uint16_t d = f.depth.at<std::uint16_t>(y, x);
+        if (d != 0) values.push_back(d);
+      }
+      if (values.empty() || values.size() * 2 < frames.size()) continue;
+      std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+      out.at<std::uint16_t>(y, x) = values[values.size() / 2];
+    }
+  }
+  return out;
+}
+
+bool ExampleRiggingOptions::IsValid(std::string* why) const {
+  if (iterations < 0 || iterations > 50 || weight_steps < 1 || weight_steps > 50) {
+    *why = "iterations must be in [0, 50] and weight_steps in [1, 50]";
+    return false;
+  }
+  if (!(prompt_sigma > 0) || !(unprompted_sigma > 0) || !(depth_sigma_m > 0) ||
+      !(robust_scale_m > 0) || !(max_gap_m > 0)) {
+    *why = "sigmas, the robust scale and the gap must be positive";
+    return false;
+  }
+  if (!(smoothness > 0) || !(anchor > 0)) {
+    *why = "smoothness and anchor must be positive";
+    return false;
+  }
+  if (free_rings < 0 || free_rings > 20 || !(min_weight >= 0 && min_weight < 1)) {
+    *why = "free_rings must be in [0, 20] and min_weight in [0, 1)";
+    return false;
+  }
+  return lock.IsValid(why);
+}
+
+Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
+                                             const std::vector<RiggingExample>& examples,
+                                             const Eigen::Isometry3f& guess,
+                                             const ExampleRiggingOptions& o, FaceModel* model) {
+  std::string why;
+  if (!o.IsValid(&why)) return Status::Error("example rigging options: " + why);
+  if (!k.IsValid(&why)) return Status::Error("intrinsics: " + why);
+  if (examples.empty()) return Status::Error("example rigging: no example");
+  FACECAST_RETURN_IF_ERROR(ValidateFaceModel(*model));
+  for (const RiggingExample& e : examples) {
+    if (e.depth.type() != CV_16UC1 || e.depth.cols != k.width || e.depth.rows != k.height) {
+      return Status::Error("example '" + e.name + "': expected a 16-bit depth image of " +
+                           std::to_string(k.width) + "x" + std::to_string(k.height));
+    }
+  }
+  FaceModel& m = *model;
+  const int nv = m.neutral.vertex_count();
+  const int ne = static_cast<int>(examples.size());
+  std::vector<char> usable(nv, 0);
+  for (int v = 0; v < nv; ++v)
+    usable[v] = m.parts[v] != VertexPart::kMouthInterior && m.parts[v] != VertexPart::kEye;
+
+  ExampleRiggingResult result;
+  result.weights.resize(ne);
+  result.poses.resize(ne);
+  std::vector<Eigen::Isometry3d> pose(ne);
+  // The pose lock per example (each may be its own wearing), with the model as it is.
+  {
+    TrackerOptions lock = o.lock;
+    lock.full_face = false;
+    for (int e = 0; e < ne; ++e) {
+      Result<std::unique_ptr<FaceTracker>> tracker = FaceTracker::Create(m, k, guess, lock);
+      if (!tracker.ok()) return tracker.status();
+      RgbdFrame frame;
+      frame.depth = examples[e].depth;
+      const IcpResult icp = (*tracker)->LockPose(frame);
+      if (icp.termination == IcpTermination::kNoCorrespondences) {
+        return Status::Error("example '" + examples[e].name +
+                             "': the face model does not overlap its depth");
+      }
+      if ((*tracker)->lock_summary().unsure) {
+        FACECAST_LOG_WARNING("example rigging: example '%s': the pose lock is unsure (%.2f mm)",
+                             examples[e].name.c_str(),
+                             1000.0 * (*tracker)->lock_summary().inlier_rmse);
+      }
+      pose[e] = (*tracker)->camera_from_model().cast<double>();
+      for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+        result.weights[e][c] =
+            m.has_expression[c] ? std::clamp(examples[e].prompt[c], 0.0f, 1.0f) : 0.0f;
+      }
+    }
+  }
+
+  // The uniform graph Laplacian of the mesh and its square (the regulariser ||L D||^2).
+  std::vector<std::vector<int>> neighbours(nv);
+  const std::vector<std::uint32_t>& tri = m.neutral.indices;
+  for (std::size_t t = 0; t + 2 < tri.size(); t += 3) {
+    for (int i = 0; i < 3; ++i) {
+      const int a = static_cast<int>(tri[t + i]), b = static_cast<int>(tri[t + (i + 1) % 3]);
+      neighbours[a].push_back(b);
+      neighbours[b].push_back(a);
+    }
+  }
+  Eigen::SparseMatrix<double> bilaplacian;
+  {
+    std::vector<Eigen::Triplet<double>> triplets;
+    for (int v = 0; v < nv; ++v) {
+      std::vector<int>& nb = neighbours[v];
+      std::sort(nb.begin(), nb.end());
+      nb.erase(std::unique(nb.begin(), nb.end()), nb.end());
+      if (nb.empty()) continue;
+      triplets.emplace_back(v, v, 1.0);
+      for (int u : nb) triplets.emplace_back(v, u, -1.0 / static_cast<double>(nb.size()));
+    }
+    Eigen::SparseMatrix<double> laplacian(nv, nv);
+    laplacian.setFromTriplets(triplets.begin(), triplets.end());
+    bilaplacian = Eigen::SparseMatrix<double>(laplacian.transpose()) * laplacian;
+  }
+
+  // The transferred expressions and the neutral, what the regulariser measures the corrections
+  // from (FixScale scales the expressions' with them).
+  std::array<std::vector<Eigen::Vector3f>, kChannelCount> transferred = m.expressions;
+  const std::array<std::vector<Eigen::Vector3f>, kChannelCount> original = m.expressions;
+  const std::vector<Eigen::Vector3f> neutral = m.neutral.positions;
+  // Vertices that are one point of b0 (the two copies of the lip line) keep one correction of b0,
+  // as RefineNeutral keeps them together.
+  std::vector<std::pair<int, int>> twins;
+  {
+    std::vector<int> order(nv);
+    for (int v = 0; v < nv; ++v) order[v] = v;
+    const auto& p = m.neutral.positions;
+    std::sort(order.begin(), order.end(), [&](int i, int j) {
+      return std::lexicographical_compare(p[i].data(), p[i].data() + 3, p[j].data(),
+                                          p[j].data() + 3);
+    });
+    for (int i = 0; i + 1 < nv; ++i)
+      if (p[order[i]] == p[order[i + 1]]) twins.emplace_back(order[i], order[i + 1]);
+  }
+  constexpr double kTwin = 1e3;
+  Associator associator(k, o);
+  std::vector<std::vector<Match>> matches(ne);
+  std::vector<Eigen::Vector3f> positions, normals;
+  // Per slot (the channels, then b0 at kNeutralSlot): the vertices its correction lives on, and
+  // their index in its system.
+  constexpr int kNeutralSlot = kChannelCount;
+  std::array<std::vector<int>, kChannelCount + 1> free_index, free_vertices;
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver;
+
+  for (int it = 0; it <= o.iterations; ++it) {
+    // Weights and pose given B.
+    double sum = 0.0;
+    std::size_t count = 0;
+    for (int e = 0; e < ne; ++e) {
+      for (int s = 0; s <= o.weight_steps; ++s) {
+        Deform(m, result.weights[e], &positions);
+        ComputeNormals(positions, m.neutral.indices, &normals);
+        const double sq = associator.Associate(examples[e].depth, pose[e], positions, normals,
+                                               usable, m.neutral.indices, &matches[e]);
+        if (s == o.weight_steps) {
+          sum += sq;
+          count += matches[e].size();
+          break;
+        }
+        WeightStep(m, matches[e], examples[e].prompt, o, &result.weights[e], &pose[e]);
+      }
+    }
+    if (count == 0) return Status::Error("example rigging: no example overlaps the face model");
+    result.residual_m.push_back(std::sqrt(sum / static_cast<double>(count)));
+    FACECAST_LOG_INFO(
+        "example rigging: alternation %d/%d: point-to-plane RMS %.3f mm over %zu matches in %d "
+        "examples",
+        it, o.iterations, 1000.0 * result.residual_m.back(), count, ne);
+    if (it == o.iterations) break;
+    if (o.scale_from_prompts) FixScale(examples, &result.weights, &m, &transferred);
+
+    if (it == 0) {
+      // The corrections' support per channel: what the channel moves (as transferred), grown by
+      // free_rings rings, within what any example sees (and free_rings around it) and within what
+      // any lower channel moves. The rest stays as it is: what no channel moves (the nose, the
+      // cheeks under the rim) is what the tracker's pose refinement holds on to, and a correction
+      // there would also soak up the examples' pose errors. b0's correction: all that is seen.
+      std::vector<char> seen(nv, 0), moved_any(nv, 0);
+      for (const std::vector<Match>& ms : matches)
+        for (const Match& mt : ms) seen[mt.v] = 1;
+      for (int v = 0; v < nv; ++v) {
+        for (int ch = kFirstLowerChannel; ch < kChannelCount; ++ch)
+          moved_any[v] = moved_any[v] || (m.has_expression[ch] && original[ch][v].norm() >= kMoved);
+      }
+      auto grow = [&](std::vector<char>* in) {
+        for (int ring = 0; ring < o.free_rings; ++ring) {
+          std::vector<char> grown = *in;
+          for (int v = 0; v < nv; ++v) {
+            if (!(*in)[v]) continue;
+            for (int u : neighbours[v]) grown[u] = grown[u] || usable[u];
+          }
+          in->swap(grown);
+        }
+      };
+      grow(&seen);
+      std::vector<char> any(nv, 0);
+      for (int slot = kFirstLowerChannel; slot <= kNeutralSlot; ++slot) {
+        std::vector<char> in(nv, 0);
+        if (slot == kNeutralSlot) {
+          in = seen;
+        } else {
+          if (!m.has_expression[slot]) continue;
+          for (int v = 0; v < nv; ++v) in[v] = original[slot][v].norm() >= kMoved;
+          grow(&in);
+          for (int v = 0; v < nv; ++v) in[v] = in[v] && seen[v] && moved_any[v];
+        }
+        free_index[slot].assign(nv, -1);
+        for (int v = 0; v < nv; ++v) {
+          if (!in[v]) continue;
+          free_index[slot][v] = static_cast<int>(free_vertices[slot].size());
+          free_vertices[slot].push_back(v);
+          if (slot != kNeutralSlot) any[v] = 1;
+        }
+      }
+      result.free_vertices = static_cast<int>(std::count(any.begin(), any.end(), 1));
+    }
+
+    // B (and b0) given the weights: one slot at a time, b0 first, the matches held (their
+    // residuals updated as each correction lands). An example's coefficient of a channel is its
+    // weight, of b0 one.
+    for (int step = 0; step <= kLowerChannelCount; ++step) {
+      const int slot = step == 0 ? kNeutralSlot : kFirstLowerChannel + step - 1;
+      if (slot != kNeutralSlot && !m.has_expression[slot]) continue;
+      if (free_vertices[slot].empty()) continue;
+      std::vector<Eigen::Vector3f>& field =
+          slot == kNeutralSlot ? m.neutral.positions : m.expressions[slot];
+      const std::vector<Eigen::Vector3f>& reference =
+          slot == kNeutralSlot ? neutral : transferred[slot];
+      auto coefficient = [&](int e) {
+        return slot == kNeutralSlot ? 1.0 : static_cast<double>(result.weights[e][slot]);
+      };
+      const std::vector<int>& index = free_index[slot];
+      const std::vector<int>& vertices = free_vertices[slot];
+      const int nf = static_cast<int>(vertices.size());
+      std::vector<Eigen::Triplet<double>> triplets;
+      Eigen::VectorXd rhs = Eigen::VectorXd::Zero(3 * nf);
+      int informed = 0;
+      for (int e = 0; e < ne; ++e) {
+        const double x = coefficient(e);
+        if (x <= o.min_weight) continue;
+        ++informed;
+        for (const Match& mt : matches[e]) {
+          const int f = index[mt.v];
+          if (f < 0) continue;
+          const Eigen::Matrix3d nn = (mt.w * x * x) * mt.n_model * mt.n_model.transpose();
+          for (int r = 0; r < 3; ++r)
+            for (int c = 0; c < 3; ++c) triplets.emplace_back(3 * f + r, 3 * f + c, nn(r, c));
+          rhs.segment<3>(3 * f) -= (mt.w * x * mt.r) * mt.n_model;
+        }
+      }
+      if (informed == 0) continue;
+      // The current correction D (from the reference), and the regulariser's pull on it.
+      Eigen::MatrixXd d = Eigen::MatrixXd::Zero(nv, 3);
+      for (int f = 0; f < nf; ++f) {
+        const int v = vertices[f];
+        d.row(v) = (field[v] - reference[v]).cast<double>().transpose();
+      }
+      const Eigen::MatrixXd ld = bilaplacian * d;
+      for (int f = 0; f < nf; ++f) {
+        const int v = vertices[f];
+        rhs.segment<3>(3 * f) -=
+            o.smoothness * ld.row(v).transpose() + o.anchor * d.row(v).transpose();
+        for (int r = 0; r < 3; ++r) triplets.emplace_back(3 * f + r, 3 * f + r, o.anchor);
+      }
+      for (int col = 0; col < bilaplacian.outerSize(); ++col) {
+        for (Eigen::SparseMatrix<double>::InnerIterator i(bilaplacian, col); i; ++i) {
+          const int r = index[i.row()], c = index[i.col()];
+          if (r < 0 || c < 0) continue;
+          for (int a = 0; a < 3; ++a)
+            triplets.emplace_back(3 * r + a, 3 * c + a, o.smoothness * i.value());
+        }
+      }
+      if (slot == kNeutralSlot) {
+        for (const auto& [u0, v0] : twins) {
+          const int u = index[u0], v = index[v0];
+          if (u < 0 || v < 0) continue;
+          for (int a = 0; a < 3; ++a) {
+            triplets.emplace_back(3 * u + a, 3 * u + a, kTwin);
+            triplets.emplace_back(3 * v + a, 3 * v + a, kTwin);
+            triplets.emplace_back(3 * u + a, 3 * v + a, -kTwin);
+            triplets.emplace_back(3 * v + a, 3 * u + a, -kTwin);
+          }
+        }
+      }
+      Eigen::SparseMatrix<double> a(3 * nf, 3 * nf);
+      a.setFromTriplets(triplets.begin(), triplets.end());
+      solver.compute(a);
+      if (solver.info() != Eigen::Success)
+        return Status::Error("example rigging: the correction system is singular");
+      const Eigen::VectorXd delta = solver.solve(rhs);
+      for (int f = 0; f < nf; ++f) field[vertices[f]] += delta.segment<3>(3 * f).cast<float>();
+      for (int e = 0; e < ne; ++e) {
+        const double x = coefficient(e);
+        if (x <= o.min_weight) continue;
+        for (Match& mt : matches[e]) {
+          const int f = index[mt.v];
+          if (f >= 0) mt.r += x * mt.n_model.dot(delta.segment<3>(3 * f));
+        }
+      }
+    }
+  }
+  ComputeNormals(m.neutral.positions, m.neutral.indices, &m.neutral.normals);
+
+  for (int e = 0; e < ne; ++e) result.poses[e] = pose[e].cast<float>();
+  for (int ch = kFirstLowerChannel; ch < kChannelCount; ++ch) {
+    if (!m.has_expression[ch] || free_vertices[ch].empty()) continue;
+    double dd = 0.0, before = 0.0, after = 0.0;
+    for (int v : free_vertices[ch]) {
+      dd += (m.expressions[ch][v] - original[ch][v]).squaredNorm();
+      before += original[ch][v].squaredNorm();
+      after += m.expressions[ch][v].squaredNorm();
+    }
+    result.correction_rms_m[ch] = std::sqrt(dd / static_cast<double>(free_vertices[ch].size()));
+    result.magnitude_ratio[ch] = before > 0.0 ? std::sqrt(after / before) : 0.0;
+  }
+  if (!free_vertices[kNeutralSlot].empty()) {
+    double dd = 0.0;
+    for (int v : free_vertices[kNeutralSlot])
+      dd += (m.neutral.positions[v] - neutral[v]).squaredNorm();
+    result.neutral_correction_rms_m =
+        std::sqrt(dd / static_cast<double>(free_vertices[kNeutralSlot].size()));
+  }
+  return result;
+}
+
+Result<std::vector<RiggingExample>> LoadRiggingExamples(const std::filesystem::path& dir,
+                                                        CameraIntrinsics* intrinsics) {
+  Result<std::unique_ptr<SequenceReader>> reader = SequenceReader::Open(dir);
+  if (!reader.ok()) return reader.status();
+  *intrinsics = (*reader)->intrinsics();
+  const std::filesystem::path path = dir / "prompts.csv";
+  Result<CsvTable> table = CsvTable::Load(path);
+  if (!table.ok()) return table.status();
+  std::optional<std::size_t> first = table->Column("first_frame"),
+                             last = table->Column("last_frame"), name = table->Column("name");
+  if (!first) return table->MissingColumn("first_frame");
+  if (!last) return table->MissingColumn("last_frame");
+  std::vector<std::pair<std::size_t, int>> weights;  // Column, channel.
+  for (std::size_t c = 0; c < table->column_count(); ++c) {
+    const std::string& h = table->header()[c];
+    if (!h.starts_with("b.")) continue;
+    const std::optional<int> ch = ChannelIndex(std::string_view(h).substr(2));
+    if (!ch) {
+      return Status::Error(path.string() + ": column '" + h +
+                           "': not a channel (expected b.<ARKit name>, e.g. b.jawOpen)");
+    }
+    weights.emplace_back(c, *ch);
+  }
+  if (weights.empty())
+    return Status::Error(path.string() + ": no b.<channel> column (the prompted weights)");
+  if (table->row_count() == 0) return Status::Error(path.string() + ": no example");
+  std::vector<RiggingExample> out;
+  for (std::size_t row = 0; row < table->row_count(); ++row) {
+    Result<double> f0 = table->Number(row, *first), f1 = table->Number(row, *last);
+    if (!f0.ok()) return f0.status();
+    if (!f1.ok()) return f1.status();
+    const int a = static_cast<int>(*f0), b = static_cast<int>(*f1);
+    if (*f0 != a || *f1 != b || a < 0 || b < a || b >= (*reader)->frame_count()) {
+      return Status::Error(table->Where(row, *first) +
+                           ": expected frames 0 <= first_frame <= "
+                           "last_frame < " +
+                           std::to_string((*reader)->frame_count()) +
+                           " (the sequence's frame count)");
+    }
+    RiggingExample e;
+    e.name = name ? table->Cell(row, *name) : "example " + std::to_string(row + 1);
+    for (const auto& [column, ch] : weights) {
+      Result<double> w = table->Number(row, column);
+      if (!w.ok()) return w.status();
+      if (!(*w >= 0.0 && *w <= 1.0))
+        return Status::Error(table->Where(row, column) + ": expected a weight in [0, 1]");
+      e.prompt[ch] = static_cast<float>(*w);
+    }
+    std::vector<RgbdFrame> frames;
+    for (int i = a; i <= b; ++i) {
+      RgbdFrame frame;
+      if (Status s = (*reader)->Read(i, &frame); !s.ok()) {
+        FACECAST_LOG_WARNING("example '%s': frame %d skipped: %s", e.name.c_str(), i,
+                             s.message().c_str());
+        continue;
+      }
+      frames.push_back(std::move(frame));
+    }
+    if (frames.empty())
+      return Status::Error(path.string() + ": example '" + e.name + "': no readable frame");
+    e.depth = MedianDepthImage(frames);
+    out.push_back(std::move(e));
+  }
+  return out;
+}
+
+Status SavePromptsCsv(const std::filesystem::path& path, const std::vector<ExamplePrompt>& prompts,
+                      int frames_per_example) {
+  std::string text = "first_frame,last_frame,name";
+  for (int c = 0; c < kChannelCount; ++c) text += ",b." + std::string(kChannels[c].name);
+  text += "\n";
+  for (std::size_t i = 0; i < prompts.size(); ++i) {
+    const int first = static_cast<int>(i) * frames_per_example;
+    char cell[32];
+    std::snprintf(cell, sizeof cell, "%d,%d,", first, first + frames_per_example - 1);
+    text += cell;
+    text += "\"" + prompts[i].name + "\"";
+    for (int c = 0; c < kChannelCount; ++c) {
+      std::snprintf(cell, sizeof cell, ",%.3g", prompts[i].weights[c]);
+      text += cell;
+    }
+    text += "\n";
+  }
+  return WriteFileAtomically(path, text);
+}
+
+}  // namespace facecast::capture::face

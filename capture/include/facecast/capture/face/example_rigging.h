@@ -1,0 +1,131 @@
+// Example-based facial rigging (Li, Weise & Pauly 2010, "Example-based facial rigging"), offline,
+// once per person after personalize: the person holds K prompted expressions in front of the
+// headset camera (the prompt's weights are known, the person performs them imprecisely), and the
+// personal model's lower-face expressions B (deformation-transferred generic ones) are corrected
+// to that person's shape and magnitude. Alternating:
+//   weights (and the example's headset pose) given B: per example, bounded Gauss-Newton on the 20
+//     lower weights and the 6 pose parameters, point-to-plane to the example's depth (projective
+//     association, Geman-McClure weights), weights in [0, 1], regularised toward the prompt;
+//   B given the weights: b0 and per channel c a correction D_c of its per-vertex displacements over
+//   the
+//     vertices the examples see, minimising the same point-to-plane residuals of every example
+//     that uses c, plus s ||L D_c||^2 (L the mesh's uniform graph Laplacian: the refined B_c keeps
+//     the transferred one's Laplacian coordinates, the paper's regularisation toward the generic
+//     rig, and a smooth correction) and a weak ||D_c||^2; one sparse LDLT per channel (block
+//     Gauss-Seidel over the channels, the other channels' corrections held). b0 is corrected the
+//     same way (every example's coefficient 1; a neutral example holds it), or the neutral's own
+//     misfit would be learnt into every expression and read back as expressions on a neutral.
+//   The scale of each channel is the one thing examples cannot tell (x B = (x/s)(s B)): the
+//     weights' prior toward the prompts and the transferred B's magnitude settle it (or, with
+//     scale_from_prompts, the prompts alone).
+// Per-frame tracking is untouched: the result is an ordinary FaceModel (same mesh, new B).
+// Thread-safety: pure functions.
+#pragma once
+
+#include <Eigen/Geometry>
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <opencv2/core.hpp>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "facecast/capture/face/face_model.h"
+#include "facecast/capture/face/rgbd.h"
+#include "facecast/capture/face/tracker.h"
+#include "facecast/shared/channels.h"
+#include "facecast/shared/status.h"
+
+namespace facecast::capture::face {
+
+using ChannelWeights = std::array<float, kChannelCount>;
+
+// One prompted expression: what the person is asked to hold (the lower channels count).
+struct ExamplePrompt {
+  std::string name;
+  ChannelWeights weights{};
+};
+// The enrolment prompts for the lower face: the neutral face (all 0), each of the 20 lower
+// channels at full weight
+// (mouthClose with jawOpen at 0.5: lips together, jaw open, as ARKit defines it), then a few
+// combinations people make (both-sided smile, frown, stretch; an "O"; lips in). Fixed, made from
+// the channels' meaning alone (never from any performance).
+const std::vector<ExamplePrompt>& LowerFacePrompts();
+
+// A person performing a prompt imprecisely (for simulated enrolment): every prompted channel at
+// prompt x U(min_fraction, 1), plus a bleed of U(0, max_bleed) x the prompted weight into related
+// channels (the mirror side, and one neighbour: jawOpen -> lowerDown, funnel <-> pucker, ...).
+struct PerformanceNoise {
+  double min_fraction = 0.6;
+  double max_bleed = 0.12;
+};
+ChannelWeights PerformPrompt(const ExamplePrompt& prompt, std::mt19937_64& rng,
+                             const PerformanceNoise& noise = {});
+
+// One recorded example: the depth of the held expression (16-bit, depth_unit_m steps; e.g. the
+// per-pixel median over the hold's frames, MedianDepthImage) and the prompt that asked for it.
+struct RiggingExample {
+  std::string name;
+  ChannelWeights prompt{};
+  cv::Mat depth;  // CV_16UC1, the intrinsics' size.
+};
+// The per-pixel median of the frames' depth (holes where most frames have none).
+cv::Mat MedianDepthImage(const std::vector<RgbdFrame>& frames);
+
+struct ExampleRiggingOptions {
+  int iterations = 5;              // Alternations of weights and B.
+  int weight_steps = 4;            // Gauss-Newton steps per example per alternation.
+  double prompt_sigma = 0.3;       // Weights regularised toward the prompt with this sigma ...
+  double unprompted_sigma = 0.1;   // ... (the channels the prompt leaves at 0: toward 0) ...
+  double depth_sigma_m = 0.001;    // ... against point-to-plane residuals with this one.
+  double robust_scale_m = 0.0025;  // Geman-McClure scale of the residuals.
+  double max_gap_m = 0.006;        // Projective association rejected beyond this distance.
+  double smoothness = 3.0;         // s: weight of ||L D_c||^2 against the data (metres^2).
+  double anchor = 0.02;            // Weight of ||D_c||^2 per vertex.
+  int free_rings = 2;  // The corrections live on the vertices the examples see and these rings.
+  // An example informs channel c when its weight on c is above this: a channel that only bleeds
+  // into an example (a few hundredths) would learn that example's other misfits, amplified.
+  double min_weight = 0.25;
+  // Each channel's scale set from the prompts (FixScale: the estimated weights agree with the
+  // prompts in least squares); false (the default: measured better on the facecap heads) leaves
+  // it to the weights' prior and the transferred B's magnitude.
+  bool scale_from_prompts = false;
+  TrackerOptions lock;  // The pose lock per example (FaceTracker::LockPose).
+  bool IsValid(std::string* why) const;
+};
+
+struct ExampleRiggingResult {
+  // RMS point-to-plane residual over every example (associated vertices), metres: [0] with the
+  // transferred B (weights and poses fitted to it), then after each alternation.
+  std::vector<double> residual_m;
+  std::vector<ChannelWeights> weights;                   // Estimated per example.
+  std::vector<Eigen::Isometry3f> poses;                  // camera_from_model per example.
+  std::array<double, kChannelCount> correction_rms_m{};  // RMS of D_c over the free vertices.
+  std::array<double, kChannelCount>
+      magnitude_ratio{};                  // RMS |B_c + D_c| / RMS |B_c|, free vertices.
+  double neutral_correction_rms_m = 0.0;  // RMS of b0's correction over the vertices seen.
+  int free_vertices = 0;                  // Vertices some channel's correction lives on.
+};
+
+// Refines `model`'s lower-face expressions in place from `examples` seen through `intrinsics`;
+// `camera_from_model_guess` starts every example's pose lock (the headset's nominal pose, or the
+// personalisation's). Errors: no example, a depth of the wrong size, no overlap of an example with
+// the model. Progress (one line per alternation) goes to the log.
+Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& intrinsics,
+                                             const std::vector<RiggingExample>& examples,
+                                             const Eigen::Isometry3f& camera_from_model_guess,
+                                             const ExampleRiggingOptions& options,
+                                             FaceModel* model);
+
+// The examples folder (capture/face/README.md, "Enrolment examples"): a recorded sequence
+// (sequence.h) plus DIR/prompts.csv, one row per example: first_frame,last_frame,name and
+// b.<channel> for the prompted weights (any subset of the 28 names; missing = 0). Each example is
+// the per-pixel median of its frames. Errors name the file, line and field.
+Result<std::vector<RiggingExample>> LoadRiggingExamples(const std::filesystem::path& dir,
+                                                        CameraIntrinsics* intrinsics);
+// prompts.csv of `prompts`, `frames` each, back to back from frame 0.
+Status SavePromptsCsv(const std::filesystem::path& path, const std::vector<ExamplePrompt>& prompts,
+                      int frames_per_example);
+
+}  // namespace facecast::capture::face

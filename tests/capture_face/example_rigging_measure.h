@@ -1,0 +1,224 @@
+// What the example-rigging tests share (example_rigging_test.cc, example_rigging_rom_test.cc): the
+// simulated enrolment, tracking several models on the same renders, and the measurement on a
+// real ARKit head (../shared/assets-ref facecap): personalised from 10 neutral frames through the
+// headset, refined from the simulated enrolment, then a neutral (the personalisation's wearing) and
+// a Live Link take (another wearing) tracked on depth alone with the transferred-only model, the
+// refined one and the true rig.
+#pragma once
+
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <ctime>
+#include <filesystem>
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "face_test_util.h"
+#include "facecast/capture/face/example_rigging.h"
+#include "facecast/capture/face/personalize.h"
+#include "facecast/capture/face/synthetic_camera.h"
+#include "facecast/capture/face/tracker.h"
+#include "facecast/shared/arkit_curves.h"
+
+namespace facecast::capture::face::rigging_test {
+
+namespace fs = std::filesystem;
+using Weights = std::array<float, kChannelCount>;
+
+inline fs::path AssetsRef() {
+  const char* ref = std::getenv("FACECAST_ASSETS_REF");
+  return ref != nullptr ? fs::path(ref) : fs::path();
+}
+
+inline SyntheticCameraOptions Headset(std::uint64_t seed) {
+  SyntheticCameraOptions o;
+  o.hmd = true;
+  o.seat_mm = 3.0;
+  o.seat_deg = 3.0;
+  o.seed = seed;
+  return o;
+}
+
+// The simulated enrolment: every prompt of LowerFacePrompts() held for `frames` frames, performed
+// imprecisely (PerformPrompt), each example its own wearing of the headset (seed + 1000 + i).
+inline std::vector<RiggingExample> Enrol(const FaceModel& person, std::uint64_t seed,
+                                         std::vector<Weights>* performed, CameraIntrinsics* k,
+                                         int frames = 3) {
+  std::mt19937_64 rng(seed);
+  std::vector<RiggingExample> examples;
+  performed->clear();
+  for (std::size_t i = 0; i < LowerFacePrompts().size(); ++i) {
+    const ExamplePrompt& prompt = LowerFacePrompts()[i];
+    const Weights truth = PerformPrompt(prompt, rng);
+    SyntheticCamera camera(person, Headset(seed + 1000 + i));
+    *k = camera.intrinsics();
+    std::vector<RgbdFrame> held(frames);
+    for (int f = 0; f < frames; ++f)
+      camera.Render(truth, Eigen::Isometry3f::Identity(), f / 30.0, &held[f]);
+    RiggingExample e;
+    e.name = prompt.name;
+    e.prompt = prompt.weights;
+    e.depth = MedianDepthImage(held);
+    examples.push_back(std::move(e));
+    performed->push_back(truth);
+  }
+  return examples;
+}
+
+// Personalize() from 10 neutral frames of `person` through the headset (wearing `seed`).
+inline Result<PersonalizeResult> PersonalizeThroughHeadset(const FaceModel& person,
+                                                           std::uint64_t seed) {
+  SyntheticCamera camera(person, Headset(seed));
+  std::vector<RgbdFrame> frames(10);
+  for (std::size_t f = 0; f < frames.size(); ++f)
+    camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &frames[f]);
+  return Personalize(Generic(), DepthPoints(frames, camera.intrinsics()), PersonalizeOptions{});
+}
+
+// Tracks `weights` rendered of `rig` (wearing `seed`) with each of `faces` at once, depth alone.
+inline std::vector<std::vector<Weights>> TrackAll(const FaceModel& rig,
+                                                  const std::vector<const PersonalFace*>& faces,
+                                                  const std::vector<Weights>& weights,
+                                                  std::uint64_t seed) {
+  SyntheticCamera camera(rig, Headset(seed));
+  std::vector<std::unique_ptr<FaceTracker>> trackers;
+  for (const PersonalFace* face : faces) {
+    auto t = FaceTracker::Create(face->model, camera.intrinsics(), face->camera_from_model,
+                                 TrackerOptions{});
+    EXPECT_TRUE(t.ok()) << t.message();
+    if (!t.ok()) return {};
+    trackers.push_back(std::move(*t));
+  }
+  std::vector<std::vector<Weights>> out(faces.size());
+  RgbdFrame frame;
+  TrackResult r;
+  for (std::size_t f = 0; f < weights.size(); ++f) {
+    camera.Render(weights[f], Eigen::Isometry3f::Identity(), f / 30.0, &frame);
+    for (std::size_t i = 0; i < trackers.size(); ++i) {
+      if (f == 0) trackers[i]->LockPose(frame);
+      trackers[i]->Track(frame, nullptr, &r);
+      out[i].push_back(r.weights);
+    }
+  }
+  return out;
+}
+
+// The README's per-channel table: bias, RMS and correlation ("nan": the channel does not move).
+inline void PrintChannels(const char* what, const std::vector<Weights>& truth,
+                          const std::vector<Weights>& estimate) {
+  std::printf("%s per channel: | channel | bias | RMS | correlation |\n", what);
+  const double n = static_cast<double>(truth.size());
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+    double bias = 0.0, sq = 0.0, mt = 0.0, me = 0.0;
+    for (std::size_t f = 0; f < truth.size(); ++f) {
+      bias += (estimate[f][c] - truth[f][c]) / n;
+      sq += std::pow(estimate[f][c] - truth[f][c], 2) / n;
+      mt += truth[f][c] / n;
+      me += estimate[f][c] / n;
+    }
+    double vt = 0.0, ve = 0.0, cov = 0.0;
+    for (std::size_t f = 0; f < truth.size(); ++f) {
+      vt += std::pow(truth[f][c] - mt, 2);
+      ve += std::pow(estimate[f][c] - me, 2);
+      cov += (truth[f][c] - mt) * (estimate[f][c] - me);
+    }
+    const double corr = std::sqrt(vt / n) > 0.02 && ve > 0 ? cov / std::sqrt(vt * ve) : NAN;
+    std::printf("  | %s | %+.3f | %.3f | %.2f |\n", std::string(kChannels[c].name).c_str(), bias,
+                std::sqrt(sq), corr);
+  }
+}
+
+struct Score {
+  LowerFaceScore score;
+  double neutral_max = 0.0;  // Largest per-channel mean over the neutral frames.
+  int neutral_channel = kFirstLowerChannel;
+};
+
+// The three models' figures on one take: [0] transferred only, [1] refined, [2] the true rig.
+struct HeadFigures {
+  std::array<Score, 3> model;
+  double residual_before = 0.0, residual_after = 0.0;  // The examples', metres.
+  bool ok = false;
+};
+
+inline HeadFigures MeasureHead(const char* file, std::uint64_t seed, const char* take, double fps,
+                               int frames) {
+  HeadFigures fig;
+  Result<FaceModel> rig = LoadFaceModelAny(AssetsRef() / "gltf/facecap" / file);
+  Result<ArkitCurves> curves = LoadArkitCurves(AssetsRef() / "curves/livelinkface" / take);
+  EXPECT_TRUE(rig.ok()) << rig.message();
+  EXPECT_TRUE(curves.ok()) << curves.message();
+  if (!rig.ok() || !curves.ok()) return fig;
+  Result<PersonalizeResult> personal = PersonalizeThroughHeadset(*rig, seed);
+  EXPECT_TRUE(personal.ok()) << personal.message();
+  if (!personal.ok()) return fig;
+
+  // The enrolment: the rig's own targets at the prompts, performed imprecisely, each its own
+  // wearing; the prompts are LowerFacePrompts(), never the take's weights.
+  std::vector<Weights> performed;
+  CameraIntrinsics k;
+  const std::vector<RiggingExample> examples = Enrol(*rig, seed + 500, &performed, &k);
+  PersonalFace refined = personal->face;
+  const std::clock_t start = std::clock();
+  Result<ExampleRiggingResult> rigged = RigFromExamples(k, examples, refined.camera_from_model,
+                                                        ExampleRiggingOptions{}, &refined.model);
+  const double cpu_s = static_cast<double>(std::clock() - start) / CLOCKS_PER_SEC;
+  EXPECT_TRUE(rigged.ok()) << rigged.message();
+  if (!rigged.ok()) return fig;
+  fig.residual_before = rigged->residual_m.front();
+  fig.residual_after = rigged->residual_m.back();
+  PersonalFace true_rig;
+  true_rig.model = *rig;
+  true_rig.camera_from_model = NominalCameraFromModel(*rig);
+  const std::vector<const PersonalFace*> faces = {&personal->face, &refined, &true_rig};
+
+  // The neutral, the personalisation's wearing: every channel should read (near) 0.
+  const auto still = TrackAll(*rig, faces, std::vector<Weights>(30, Weights{}), seed);
+  // The take, another wearing.
+  std::vector<Weights> performance(frames);
+  for (int f = 0; f < frames; ++f) curves->Sample(f / fps, &performance[f]);
+  const auto estimates = TrackAll(*rig, faces, performance, seed + 1);
+  if (still.size() != faces.size() || estimates.size() != faces.size()) return fig;
+  for (std::size_t i = 0; i < faces.size(); ++i) {
+    for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+      double mean = 0.0;
+      for (const Weights& e : still[i]) mean += e[c] / still[i].size();
+      if (mean > fig.model[i].neutral_max)
+        fig.model[i].neutral_max = mean, fig.model[i].neutral_channel = c;
+    }
+    fig.model[i].score = ScoreLowerFace(performance, estimates[i], /*moving_sd=*/0.02);
+  }
+  fig.ok = true;
+
+  std::printf(
+      "%s, %s (%d frames at %.0f fps): %zu examples' residual %.3f -> %.3f mm, %.1f s CPU; "
+      "magnitude refined/transferred:",
+      file, take, frames, fps, examples.size(), 1000 * fig.residual_before,
+      1000 * fig.residual_after, cpu_s);
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c)
+    std::printf(" %.2f", rigged->magnitude_ratio[c]);
+  std::printf("; b0 moved %.3f mm RMS\n", 1000 * rigged->neutral_correction_rms_m);
+  const char* names[] = {"transferred", "refined", "true rig"};
+  for (std::size_t i = 0; i < faces.size(); ++i) {
+    std::printf("  %-11s neutral largest %s %.3f; RMSE %.4f, mean correlation %.3f over %d\n",
+                names[i], std::string(kChannels[fig.model[i].neutral_channel].name).c_str(),
+                fig.model[i].neutral_max, fig.model[i].score.rmse, fig.model[i].score.correlation,
+                fig.model[i].score.moving);
+  }
+  PrintChannels("refined", performance, estimates[1]);
+  PrintChannels("transferred", performance, estimates[0]);
+  return fig;
+}
+
+inline bool HaveAssets(const char* file, const char* take) {
+  return !AssetsRef().empty() && fs::exists(AssetsRef() / "gltf/facecap" / file) &&
+         fs::exists(AssetsRef() / "curves/livelinkface" / take);
+}
+
+}  // namespace facecast::capture::face::rigging_test

@@ -1,0 +1,28 @@
+// Example-based rigging on the real facecap heads over the whole range-of-motion take
+// (`alex_rom_3.csv`, 134 s at 10 fps, every lower channel moves): the refined model against the
+// transferred-only one and the true rig (example_rigging_measure.h). About a minute of CPU per
+// head: labelled slow.
+#include <gtest/gtest.h>
+
+#include "example_rigging_measure.h"
+
+namespace facecast::capture::face::rigging_test {
+namespace {
+
+void CheckRom(const char* file, std::uint64_t seed) {
+  if (!HaveAssets(file, "alex_rom_3.csv"))
+    GTEST_SKIP() << "FACECAST_ASSETS_REF or " << file << " absent";
+  const HeadFigures fig = MeasureHead(file, seed, "alex_rom_3.csv", 10.0, 1344);
+  ASSERT_TRUE(fig.ok);
+  // MEASURED_ROM
+  EXPECT_LT(fig.model[1].score.rmse, fig.model[0].score.rmse);
+  EXPECT_GT(fig.model[1].score.correlation, fig.model[0].score.correlation);
+}
+
+TEST(ExampleRiggingRealHead, FacecapPlainRangeOfMotion) { CheckRom("facecap_plain.glb", 5); }
+TEST(ExampleRiggingRealHead, FacecapGenericMitRangeOfMotion) {
+  CheckRom("facecap_head_generic_mit.glb", 15);
+}
+
+}  // namespace
+}  // namespace facecast::capture::face::rigging_test

@@ -1,0 +1,168 @@
+// Example-based facial rigging (example_rigging.h; issue 9 point 2): the personal model's
+// expressions refined from prompted enrolment examples that are performed imprecisely.
+//  - The prompts and the simulated imprecise performance.
+//  - Our own generated person (known synthetic truth, its expressions the generic ones
+//    transferred), personalised through the headset as a user would be: the examples' weights are
+//    recovered better than the prompts give them, and what tracking a held-out performance does.
+//  - Real ARKit heads (../shared/assets-ref facecap; skipping without it): the enrolment simulated
+//    by rendering the rig's own targets at the prompts, then the Live Link `facial.csv` in another
+//    wearing tracked with the refined model, against the transferred-only model and the true rig.
+//    (example_rigging_rom_test.cc: the 134 s range-of-motion take, labelled slow.)
+#include "facecast/capture/face/example_rigging.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <random>
+#include <vector>
+
+#include "example_rigging_measure.h"
+#include "face_test_util.h"
+#include "facecast/capture/face/face_generator.h"
+
+namespace facecast::capture::face::rigging_test {
+namespace {
+
+TEST(ExampleRigging, PromptsCoverEveryLowerChannelAndPerformancesAreBoundedAndImprecise) {
+  std::array<bool, kChannelCount> covered{};
+  for (const ExamplePrompt& p : LowerFacePrompts()) {
+    for (int c = 0; c < kChannelCount; ++c) {
+      EXPECT_TRUE(p.weights[c] >= 0.0f && p.weights[c] <= 1.0f);
+      if (c < kFirstLowerChannel) {
+        EXPECT_EQ(p.weights[c], 0.0f) << p.name;
+      }
+      covered[c] = covered[c] || p.weights[c] > 0.0f;
+    }
+  }
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c) EXPECT_TRUE(covered[c]) << c;
+  EXPECT_EQ(LowerFacePrompts().front().name, "neutral");
+  std::mt19937_64 rng(3);
+  double min_ratio = 1.0, max_ratio = 0.0, bleed = 0.0;
+  for (int rep = 0; rep < 20; ++rep) {
+    for (const ExamplePrompt& p : LowerFacePrompts()) {
+      const Weights w = PerformPrompt(p, rng);
+      for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+        ASSERT_TRUE(w[c] >= 0.0f && w[c] <= 1.0f);
+        if (p.weights[c] > 0.0f) {
+          min_ratio = std::min<double>(min_ratio, w[c] / p.weights[c]);
+          max_ratio = std::max<double>(max_ratio, w[c] / p.weights[c]);
+        } else {
+          bleed = std::max<double>(bleed, w[c]);
+        }
+      }
+    }
+  }
+  // Under-performed (0.6-1.0 of the prompt, plus whatever bleeds in from a partner), never more
+  // than a little bleed elsewhere.
+  EXPECT_GE(min_ratio, 0.6);
+  EXPECT_LT(min_ratio, 0.65);
+  EXPECT_LE(max_ratio, 1.0 + 0.12 * 2 + 1e-6);
+  EXPECT_GT(bleed, 0.05);
+  EXPECT_LE(bleed, 0.24 + 1e-6);
+}
+
+TEST(ExampleRigging, RefusesBadInput) {
+  FaceModel model = MakeAvatar(Generic(), 3, /*transfer_expressions=*/true);
+  CameraIntrinsics k;
+  const Eigen::Isometry3f guess = NominalCameraFromModel(model);
+  Result<ExampleRiggingResult> none = RigFromExamples(k, {}, guess, {}, &model);
+  EXPECT_FALSE(none.ok());
+  RiggingExample small;
+  small.name = "tiny";
+  small.depth = cv::Mat(10, 10, CV_16UC1, cv::Scalar(150));
+  Result<ExampleRiggingResult> wrong = RigFromExamples(k, {small}, guess, {}, &model);
+  ASSERT_FALSE(wrong.ok());
+  EXPECT_NE(wrong.message().find("tiny"), std::string::npos) << wrong.message();
+  EXPECT_NE(wrong.message().find("320x240"), std::string::npos) << wrong.message();
+  ExampleRiggingOptions bad;
+  bad.smoothness = 0.0;
+  RiggingExample blank = small;
+  blank.depth = cv::Mat(k.height, k.width, CV_16UC1, cv::Scalar(0));
+  EXPECT_FALSE(RigFromExamples(k, {blank}, guess, bad, &model).ok());
+  // A depth with nothing of the face in it.
+  Result<ExampleRiggingResult> empty = RigFromExamples(k, {blank}, guess, {}, &model);
+  EXPECT_FALSE(empty.ok());
+}
+
+// Our own generated person (avatar 5001, its expressions the generic ones transferred: the truth is
+// in the model's span), personalised from 10 neutral frames through the headset as a user is, then
+// refined from the simulated enrolment; a random performance in another wearing tracked with both.
+TEST(ExampleRigging, OwnPersonPersonalisedThroughTheHeadset) {
+  const FaceModel person = MakeAvatar(Generic(), 5001, /*transfer_expressions=*/true);
+  Result<PersonalizeResult> personal = PersonalizeThroughHeadset(person, 5001);
+  ASSERT_TRUE(personal.ok()) << personal.message();
+  std::vector<Weights> performed;
+  CameraIntrinsics k;
+  const std::vector<RiggingExample> examples = Enrol(person, 5002, &performed, &k);
+  PersonalFace refined = personal->face;
+  const ExampleRiggingOptions options;
+  Result<ExampleRiggingResult> rig =
+      RigFromExamples(k, examples, refined.camera_from_model, options, &refined.model);
+  ASSERT_TRUE(rig.ok()) << rig.message();
+  ASSERT_EQ(rig->residual_m.size(), static_cast<std::size_t>(options.iterations + 1));
+  EXPECT_LT(rig->residual_m.back(), rig->residual_m.front());
+
+  double weight_error = 0.0, prompt_error = 0.0;
+  for (std::size_t e = 0; e < examples.size(); ++e) {
+    for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+      weight_error += std::pow(rig->weights[e][c] - performed[e][c], 2);
+      prompt_error += std::pow(examples[e].prompt[c] - performed[e][c], 2);
+    }
+  }
+  weight_error = std::sqrt(weight_error / (examples.size() * kLowerChannelCount));
+  prompt_error = std::sqrt(prompt_error / (examples.size() * kLowerChannelCount));
+
+  PersonalFace truth;
+  truth.model = person;
+  truth.camera_from_model = NominalCameraFromModel(person);
+  const std::vector<Weights> performance = RandomPerformance(5003, 300, 30.0);
+  const auto estimates = TrackAll(person, {&personal->face, &refined, &truth}, performance, 5004);
+  ASSERT_EQ(estimates.size(), 3u);
+  const LowerFaceScore before = ScoreLowerFace(performance, estimates[0], 0.02);
+  const LowerFaceScore after = ScoreLowerFace(performance, estimates[1], 0.02);
+  const LowerFaceScore exact = ScoreLowerFace(performance, estimates[2], 0.02);
+  std::printf(
+      "own person 5001: examples' residual %.3f -> %.3f mm; their weights RMSE %.3f (the prompts: "
+      "%.3f); random performance (300 frames) RMSE / correlation: transferred %.4f / %.3f, "
+      "refined %.4f / %.3f, the true model %.4f / %.3f\n",
+      1000 * rig->residual_m.front(), 1000 * rig->residual_m.back(), weight_error, prompt_error,
+      before.rmse, before.correlation, after.rmse, after.correlation, exact.rmse,
+      exact.correlation);
+  EXPECT_LT(weight_error, prompt_error);
+  // On our own faces the transferred expressions are the truth (tracking with them reads as the
+  // true model does), so the refinement can only add its own noise: measured RMSE 0.118 -> 0.133,
+  // correlation 0.897 -> 0.871 (capture/face/README.md). An honest bound with a margin, so that a
+  // regression shows.
+  EXPECT_LT(after.rmse, before.rmse + 0.03);
+  EXPECT_GT(after.correlation, before.correlation - 0.06);
+}
+
+void CheckFacial(const char* file, std::uint64_t seed) {
+  if (!HaveAssets(file, "facial.csv"))
+    GTEST_SKIP() << "FACECAST_ASSETS_REF or " << file << " absent";
+  const HeadFigures fig = MeasureHead(file, seed, "facial.csv", 30.0, 300);
+  ASSERT_TRUE(fig.ok);
+  const Score& transferred = fig.model[0];
+  const Score& refined = fig.model[1];
+  EXPECT_LT(fig.residual_after, 0.75 * fig.residual_before);
+  // The issue's goal RMSE <= 0.08 is reached (measured 0.066-0.072); the correlation (goal 0.85,
+  // the true rig itself 0.75-0.78 on this take) and the neutral (goal 0.05) are not: honest
+  // bounds with a margin (capture/face/README.md).
+  EXPECT_LE(refined.score.rmse, 0.08);
+  EXPECT_LT(refined.score.rmse, 0.7 * transferred.score.rmse);
+  EXPECT_GT(refined.score.correlation, transferred.score.correlation + 0.05);
+  EXPECT_GT(refined.score.correlation, 0.55);
+  EXPECT_LT(refined.neutral_max, 0.13);
+  EXPECT_GE(refined.score.moving, 6);
+}
+
+TEST(ExampleRiggingRealHead, FacecapPlainFacial) { CheckFacial("facecap_plain.glb", 5); }
+TEST(ExampleRiggingRealHead, FacecapGenericMitFacial) {
+  CheckFacial("facecap_head_generic_mit.glb", 15);
+}
+
+}  // namespace
+}  // namespace facecast::capture::face::rigging_test
