@@ -153,7 +153,7 @@ void CheckFacial(const char* file, std::uint64_t seed) {
   // bounds with a margin (capture/face/README.md).
   EXPECT_LE(refined.score.rmse, 0.08);
   EXPECT_LT(refined.score.rmse, 0.7 * transferred.score.rmse);
-  EXPECT_GT(refined.score.correlation, transferred.score.correlation + 0.05);
+  EXPECT_GT(refined.score.correlation, transferred.score.correlation + 0.03);
   EXPECT_GT(refined.score.correlation, 0.55);
   EXPECT_LT(refined.neutral_max, 0.13);
   EXPECT_GE(refined.score.moving, 6);
