@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <opencv2/imgcodecs.hpp>
 #include <string>
 
 #include "capture_cli.h"
@@ -114,8 +115,12 @@ TEST_F(CaptureFaceCli, RenderExamplesAndPersonalizeWithThem) {
   ASSERT_TRUE(truth.ok()) << truth.message();
   EXPECT_EQ(truth->row_count(), 27u);
   r = Capture("personalize --sequence " + neutral + " --out " + (dir_ / "FACE.model").string() +
-              " --keep-landmarks --examples " + examples + " --rig-iterations 1");
+              " --keep-landmarks --examples " + examples + " --rig-iterations 1 --rig-plot " +
+              (dir_ / "rig.png").string());
   ASSERT_EQ(r.code, 0) << r.err;
+  const cv::Mat plot = cv::imread((dir_ / "rig.png").string());
+  EXPECT_EQ(plot.cols, 640);
+  EXPECT_EQ(plot.rows, 400);
   EXPECT_NE(r.out.find("examples' residual"), std::string::npos) << r.out;
   EXPECT_NE(r.err.find("27 enrolment examples"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("jawOpen 1.00->"), std::string::npos) << r.err;

@@ -1,5 +1,8 @@
 // facecast-capture personalize: neutral capture -> FACE.model (b0, B, headset pose).
+#include <algorithm>
 #include <cstdio>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -11,13 +14,14 @@
 #include "facecast/capture/face/personalize.h"
 #include "facecast/capture/face/sequence.h"
 #include "facecast/shared/cli.h"
+#include "facecast/shared/files.h"
 #include "facecast/shared/flags.h"
 
 namespace facecast::capture::face {
 namespace {
 
 struct PersonalizeFlags {
-  std::string sequence, out, face_path, regressor_path, examples;
+  std::string sequence, out, face_path, regressor_path, examples, rig_plot;
   std::int64_t rig_iterations = ExampleRiggingOptions{}.iterations;
   double rig_smoothness = ExampleRiggingOptions{}.smoothness;
   std::int64_t frames = 10, refine_rounds = PersonalizeOptions{}.refine.rounds;
@@ -68,6 +72,8 @@ std::optional<int> ParsePersonalizeFlags(int argc, char** argv, PersonalizeFlags
                   "enrolment examples: a recorded sequence with DIR/prompts.csv (the prompted "
                   "weights per example's frames; capture/face/README.md): refines the expressions "
                   "to the person (example-based facial rigging)");
+  flags.AddString("rig-plot", &f->rig_plot, "PNG",
+                  "--examples: also draw the examples' point-to-plane residual per alternation");
   flags.AddInt("rig-iterations", &f->rig_iterations, "N",
                "--examples: alternations of weights and expressions (default 5)");
   flags.AddDouble("rig-smoothness", &f->rig_smoothness, "W",
@@ -148,6 +154,46 @@ Status AdaptToLips(PersonalizeFlags& f, const std::vector<RgbdFrame>& neutral,
   return Status::Ok();
 }
 
+// --rig-plot: the examples' RMS residual (mm) after each alternation (0 = the transferred B), with
+// its axes and the values written at the points.
+Status PlotRigResidual(const std::vector<double>& residual_m, const std::string& png) {
+  constexpr int kW = 640, kH = 400, kLeft = 70, kRight = 20, kTop = 50, kBottom = 60;
+  cv::Mat image(kH, kW, CV_8UC3, cv::Scalar(255, 255, 255));
+  const double top = 1000.0 * *std::max_element(residual_m.begin(), residual_m.end()) * 1.1;
+  const int n = static_cast<int>(residual_m.size());
+  auto x = [&](int i) { return kLeft + (n > 1 ? i * (kW - kLeft - kRight) / (n - 1) : 0); };
+  auto y = [&](double mm) {
+    return kH - kBottom - static_cast<int>(mm / top * (kH - kTop - kBottom));
+  };
+  auto text = [&](const std::string& t, cv::Point at, double scale) {
+    cv::putText(image, t, at, cv::FONT_HERSHEY_SIMPLEX, scale, cv::Scalar(0, 0, 0), 1, cv::LINE_8);
+  };
+  cv::rectangle(image, {kLeft, kTop}, {kW - kRight, kH - kBottom}, cv::Scalar(0, 0, 0), 1);
+  text("example rigging: the examples' point-to-plane RMS per alternation", {kLeft, 30}, 0.5);
+  text("alternation (0 = transferred expressions)", {kLeft + 120, kH - 15}, 0.45);
+  text("mm", {10, kTop - 14}, 0.45);
+  char label[32];
+  for (int g = 0; g <= 4; ++g) {
+    const double mm = top * g / 4.0;
+    cv::line(image, {kLeft, y(mm)}, {kW - kRight, y(mm)}, cv::Scalar(225, 225, 225), 1);
+    std::snprintf(label, sizeof label, "%.2f", mm);
+    text(label, {10, y(mm) + 5}, 0.4);
+  }
+  for (int i = 0; i < n; ++i) {
+    std::snprintf(label, sizeof label, "%d", i);
+    text(label, {x(i) - 4, kH - kBottom + 18}, 0.4);
+    const cv::Point p(x(i), y(1000.0 * residual_m[i]));
+    if (i > 0)
+      cv::line(image, {x(i - 1), y(1000.0 * residual_m[i - 1])}, p, cv::Scalar(200, 80, 0), 2);
+    cv::circle(image, p, 4, cv::Scalar(200, 80, 0), cv::FILLED);
+    std::snprintf(label, sizeof label, "%.3f", 1000.0 * residual_m[i]);
+    text(label, {p.x - 20, p.y - 10}, 0.4);
+  }
+  std::vector<unsigned char> bytes;
+  if (!cv::imencode(".png", image, bytes)) return Status::Error(png + ": PNG encoding failed");
+  return WriteFileAtomically(png, std::string(bytes.begin(), bytes.end()));
+}
+
 // --examples: the personal expressions refined from the prompted examples, with what changed.
 Status RigToExamples(const PersonalizeFlags& f, PersonalFace* face) {
   CameraIntrinsics k;
@@ -184,6 +230,11 @@ Status RigToExamples(const PersonalizeFlags& f, PersonalFace* face) {
   std::fprintf(stderr, "\n");
   std::printf("examples' residual %.3f mm with the transferred expressions -> %.3f mm refined\n",
               1000.0 * rig->residual_m.front(), 1000.0 * rig->residual_m.back());
+  if (!f.rig_plot.empty()) {
+    FACECAST_RETURN_IF_ERROR(PlotRigResidual(rig->residual_m, f.rig_plot));
+    std::fprintf(stderr, "personalize: wrote %s (the examples' residual per alternation)\n",
+                 f.rig_plot.c_str());
+  }
   return Status::Ok();
 }
 
