@@ -123,6 +123,7 @@ TEST_F(CaptureFaceCli, RenderExamplesAndPersonalizeWithThem) {
   EXPECT_EQ(plot.rows, 400);
   EXPECT_NE(r.out.find("examples' residual"), std::string::npos) << r.out;
   EXPECT_NE(r.err.find("27 enrolment examples"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("neutral (--sequence)"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("jawOpen 1.00->"), std::string::npos) << r.err;
   EXPECT_TRUE(fs::exists(dir_ / "FACE.model"));
 

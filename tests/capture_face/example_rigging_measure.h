@@ -73,12 +73,23 @@ inline std::vector<RiggingExample> Enrol(const FaceModel& person, std::uint64_t 
 
 // Personalize() from 10 neutral frames of `person` through the headset (wearing `seed`).
 inline Result<PersonalizeResult> PersonalizeThroughHeadset(const FaceModel& person,
-                                                           std::uint64_t seed) {
+                                                           std::uint64_t seed,
+                                                           cv::Mat* neutral_depth = nullptr) {
   SyntheticCamera camera(person, Headset(seed));
   std::vector<RgbdFrame> frames(10);
   for (std::size_t f = 0; f < frames.size(); ++f)
     camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &frames[f]);
+  if (neutral_depth != nullptr) *neutral_depth = MedianDepthImage(frames);
   return Personalize(Generic(), DepthPoints(frames, camera.intrinsics()), PersonalizeOptions{});
+}
+
+// The personalisation's own neutral frames as one more example (prompt 0), as
+// `personalize --examples` adds them.
+inline RiggingExample NeutralExample(const cv::Mat& depth) {
+  RiggingExample e;
+  e.name = "neutral (personalisation)";
+  e.depth = depth;
+  return e;
 }
 
 // Tracks `weights` rendered of `rig` (wearing `seed`) with each of `faces` at once, depth alone.
@@ -155,7 +166,8 @@ inline HeadFigures MeasureHead(const char* file, std::uint64_t seed, const char*
   EXPECT_TRUE(rig.ok()) << rig.message();
   EXPECT_TRUE(curves.ok()) << curves.message();
   if (!rig.ok() || !curves.ok()) return fig;
-  Result<PersonalizeResult> personal = PersonalizeThroughHeadset(*rig, seed);
+  cv::Mat neutral_depth;
+  Result<PersonalizeResult> personal = PersonalizeThroughHeadset(*rig, seed, &neutral_depth);
   EXPECT_TRUE(personal.ok()) << personal.message();
   if (!personal.ok()) return fig;
 
@@ -163,7 +175,8 @@ inline HeadFigures MeasureHead(const char* file, std::uint64_t seed, const char*
   // wearing; the prompts are LowerFacePrompts(), never the take's weights.
   std::vector<Weights> performed;
   CameraIntrinsics k;
-  const std::vector<RiggingExample> examples = Enrol(*rig, seed + 500, &performed, &k);
+  std::vector<RiggingExample> examples = Enrol(*rig, seed + 500, &performed, &k);
+  examples.push_back(NeutralExample(neutral_depth));
   PersonalFace refined = personal->face;
   const std::clock_t start = std::clock();
   Result<ExampleRiggingResult> rigged = RigFromExamples(k, examples, refined.camera_from_model,

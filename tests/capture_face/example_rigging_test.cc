@@ -92,11 +92,14 @@ TEST(ExampleRigging, RefusesBadInput) {
 // refined from the simulated enrolment; a random performance in another wearing tracked with both.
 TEST(ExampleRigging, OwnPersonPersonalisedThroughTheHeadset) {
   const FaceModel person = MakeAvatar(Generic(), 5001, /*transfer_expressions=*/true);
-  Result<PersonalizeResult> personal = PersonalizeThroughHeadset(person, 5001);
+  cv::Mat neutral_depth;
+  Result<PersonalizeResult> personal = PersonalizeThroughHeadset(person, 5001, &neutral_depth);
   ASSERT_TRUE(personal.ok()) << personal.message();
   std::vector<Weights> performed;
   CameraIntrinsics k;
-  const std::vector<RiggingExample> examples = Enrol(person, 5002, &performed, &k);
+  std::vector<RiggingExample> examples = Enrol(person, 5002, &performed, &k);
+  examples.push_back(NeutralExample(neutral_depth));
+  performed.push_back(Weights{});
   PersonalFace refined = personal->face;
   const ExampleRiggingOptions options;
   Result<ExampleRiggingResult> rig =
@@ -133,8 +136,8 @@ TEST(ExampleRigging, OwnPersonPersonalisedThroughTheHeadset) {
       exact.correlation);
   EXPECT_LT(weight_error, prompt_error);
   // On our own faces the transferred expressions are the truth (tracking with them reads as the
-  // true model does), so the refinement can only add its own noise: measured RMSE 0.118 -> 0.133,
-  // correlation 0.897 -> 0.871 (capture/face/README.md). An honest bound with a margin, so that a
+  // true model does), so the refinement can only add its own noise: measured RMSE 0.118 -> 0.128,
+  // correlation 0.897 -> 0.876 (capture/face/README.md). An honest bound with a margin, so that a
   // regression shows.
   EXPECT_LT(after.rmse, before.rmse + 0.03);
   EXPECT_GT(after.correlation, before.correlation - 0.06);
@@ -148,9 +151,10 @@ void CheckFacial(const char* file, std::uint64_t seed) {
   const Score& transferred = fig.model[0];
   const Score& refined = fig.model[1];
   EXPECT_LT(fig.residual_after, 0.75 * fig.residual_before);
-  // The goal RMSE <= 0.08 is reached (measured 0.066-0.072); the correlation (goal 0.85,
+  // The goal RMSE <= 0.08 is reached (measured 0.066 / 0.071); the correlation (goal 0.85,
   // the true rig itself 0.75-0.78 on this take) and the neutral (goal 0.05) are not: honest
-  // bounds with a margin (capture/face/README.md).
+  // bounds with a margin (capture/face/README.md; measured correlation 0.66 / 0.66, neutral
+  // 0.092 / 0.063).
   EXPECT_LE(refined.score.rmse, 0.08);
   EXPECT_LT(refined.score.rmse, 0.7 * transferred.score.rmse);
   EXPECT_GT(refined.score.correlation, transferred.score.correlation + 0.03);

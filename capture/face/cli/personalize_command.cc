@@ -195,12 +195,27 @@ Status PlotRigResidual(const std::vector<double>& residual_m, const std::string&
 }
 
 // --examples: the personal expressions refined from the prompted examples, with what changed.
-Status RigToExamples(const PersonalizeFlags& f, PersonalFace* face) {
+// The neutral frames personalize fitted b0 to join the examples as one more neutral (prompt 0):
+// measured on the facecap heads, the neutral then reads 0.092 / 0.063 instead of 0.074 / 0.109.
+Status RigToExamples(const PersonalizeFlags& f, const std::vector<RgbdFrame>& neutral,
+                     const CameraIntrinsics& neutral_intrinsics, PersonalFace* face) {
   CameraIntrinsics k;
   Result<std::vector<RiggingExample>> examples = LoadRiggingExamples(f.examples, &k);
   if (!examples.ok()) return examples.status();
   std::fprintf(stderr, "personalize: %zu enrolment examples from %s\n", examples->size(),
                f.examples.c_str());
+  if (neutral_intrinsics.width == k.width && neutral_intrinsics.height == k.height &&
+      neutral_intrinsics.fx == k.fx && neutral_intrinsics.fy == k.fy &&
+      neutral_intrinsics.cx == k.cx && neutral_intrinsics.cy == k.cy) {
+    RiggingExample e;
+    e.name = "neutral (--sequence)";
+    e.depth = MedianDepthImage(neutral);
+    examples->push_back(std::move(e));
+  } else {
+    std::fprintf(stderr,
+                 "personalize: the neutral sequence has other intrinsics than the examples: not "
+                 "used as an example\n");
+  }
   ExampleRiggingOptions options;
   options.iterations = static_cast<int>(f.rig_iterations);
   options.smoothness = f.rig_smoothness;
@@ -271,7 +286,8 @@ int RunPersonalize(int argc, char** argv) {
     if (!s.ok()) return Fail(argv[0], s.message());
   }
   if (!f.examples.empty()) {
-    if (Status s = RigToExamples(f, &result->face); !s.ok()) return Fail(argv[0], s.message());
+    Status s = RigToExamples(f, *neutral, (*reader)->intrinsics(), &result->face);
+    if (!s.ok()) return Fail(argv[0], s.message());
   }
   if (Status s = SavePersonalFace(result->face, f.out); !s.ok()) return Fail(argv[0], s.message());
   std::fprintf(stderr, "personalize: wrote %s\n", f.out.c_str());

@@ -5,16 +5,17 @@
 // to that person's shape and magnitude. Alternating:
 //   weights (and the example's headset pose) given B: per example, bounded Gauss-Newton on the 20
 //     lower weights and the 6 pose parameters, point-to-plane to the example's depth (projective
-//     association, Geman-McClure weights), weights in [0, 1], regularised toward the prompt;
-//   B given the weights: b0 and per channel c a correction D_c of its per-vertex displacements over
-//   the
-//     vertices the examples see, minimising the same point-to-plane residuals of every example
-//     that uses c, plus s ||L D_c||^2 (L the mesh's uniform graph Laplacian: the refined B_c keeps
-//     the transferred one's Laplacian coordinates, the paper's regularisation toward the generic
-//     rig, and a smooth correction) and a weak ||D_c||^2; one sparse LDLT per channel (block
-//     Gauss-Seidel over the channels, the other channels' corrections held). b0 is corrected the
-//     same way (every example's coefficient 1; a neutral example holds it), or the neutral's own
-//     misfit would be learnt into every expression and read back as expressions on a neutral.
+//     association of the vertices the model's own z-buffer shows, Geman-McClure weights), weights
+//     in [0, 1], regularised toward the prompt;
+//   B given the weights: b0 and, per channel c, a correction D_c of its per-vertex displacements
+//     over the vertices the examples see and c moves, minimising the same point-to-plane
+//     residuals of every example that uses c (weight over min_weight), plus s ||L D_c||^2 (L the
+//     mesh's uniform graph Laplacian: the refined B_c keeps the transferred one's Laplacian
+//     coordinates, the paper's regularisation toward the generic rig, and a smooth correction)
+//     and an anchor ||D_c||^2; one sparse LDLT per channel (block Gauss-Seidel over the channels,
+//     the other channels' corrections held). b0 is corrected the same way (every example's
+//     coefficient 1; a neutral example holds it), or the neutral's own misfit would be learnt
+//     into every expression and read back as expressions on a neutral.
 //   The scale of each channel is the one thing examples cannot tell (x B = (x/s)(s B)): the
 //     weights' prior toward the prompts and the transferred B's magnitude settle it (or, with
 //     scale_from_prompts, the prompts alone).
