@@ -14,8 +14,8 @@ void CheckRom(const char* file, std::uint64_t seed) {
     GTEST_SKIP() << "FACECAST_ASSETS_REF or " << file << " absent";
   const HeadFigures fig = MeasureHead(file, seed, "alex_rom_3.csv", 10.0, 1344);
   ASSERT_TRUE(fig.ok);
-  // Measured: RMSE 0.289 -> 0.210 (plain), 0.307 -> 0.196 (mit), mean correlation over the 20
-  // channels 0.24 -> 0.59, 0.26 -> 0.57; the true rig 0.135 / 0.74. The goals (0.08,
+  // Measured: RMSE 0.289 -> 0.205 (plain), 0.307 -> 0.191 (mit), mean correlation over the 20
+  // channels 0.24 -> 0.60, 0.26 -> 0.59; the true rig 0.135 / 0.74. The goals (0.08,
   // 0.85) are not reached on this take (nor by the true rig): honest bounds with a margin.
   EXPECT_LT(fig.model[1].score.rmse, 0.8 * fig.model[0].score.rmse);
   EXPECT_LT(fig.model[1].score.rmse, 0.24);
