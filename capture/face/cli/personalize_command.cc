@@ -1,22 +1,29 @@
 // facecast-capture personalize: neutral capture -> FACE.model (b0, B, headset pose).
+#include <algorithm>
 #include <cstdio>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "command.h"
+#include "facecast/capture/face/example_rigging.h"
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/personalize.h"
 #include "facecast/capture/face/sequence.h"
 #include "facecast/shared/cli.h"
+#include "facecast/shared/files.h"
 #include "facecast/shared/flags.h"
 
 namespace facecast::capture::face {
 namespace {
 
 struct PersonalizeFlags {
-  std::string sequence, out, face_path, regressor_path;
+  std::string sequence, out, face_path, regressor_path, examples, rig_plot;
+  std::int64_t rig_iterations = ExampleRiggingOptions{}.iterations;
+  double rig_smoothness = ExampleRiggingOptions{}.smoothness;
   std::int64_t frames = 10, refine_rounds = PersonalizeOptions{}.refine.rounds;
   bool rigid_only = false, no_transfer = false, keep_landmarks = false;
   double refine_smoothness = PersonalizeOptions{}.refine.smoothness_last;
@@ -32,7 +39,9 @@ std::optional<int> ParsePersonalizeFlags(int argc, char** argv, PersonalizeFlags
       "alternated with a regularised fit of the identity model, a non-rigid refinement of that "
       "shape\n"
       "to the depth (b0; Laplacian-regularised point-to-plane), then deformation transfer of the\n"
-      "generic expressions onto b0 (B). Prints b0's residual against the depth in mm. Writes "
+      "generic expressions onto b0 (B). Prints b0's residual against the depth in mm. With\n"
+      "--examples, B (and b0) are then refined to the person from prompted enrolment examples\n"
+      "(example-based facial rigging: `render --examples` makes such a folder). Writes "
       "FACE.model atomically "
       "(capture/face/README.md).");
   flags.AddString("sequence", &f->sequence, "NEUTRAL_DIR", "neutral recorded sequence",
@@ -59,7 +68,22 @@ std::optional<int> ParsePersonalizeFlags(int argc, char** argv, PersonalizeFlags
   flags.AddString("regressor", &f->regressor_path, "LIPS.sdm",
                   "the lip regressor for the landmarks (default: $FACECAST_LIPS or the committed "
                   "assets/face/facecast_lips.sdm)");
+  flags.AddString("examples", &f->examples, "DIR",
+                  "enrolment examples: a recorded sequence with DIR/prompts.csv (the prompted "
+                  "weights per example's frames; capture/face/README.md): refines the expressions "
+                  "to the person (example-based facial rigging)");
+  flags.AddString("rig-plot", &f->rig_plot, "PNG",
+                  "--examples: also draw the examples' point-to-plane residual per alternation");
+  flags.AddInt("rig-iterations", &f->rig_iterations, "N",
+               "--examples: alternations of weights and expressions (default 5)");
+  flags.AddDouble("rig-smoothness", &f->rig_smoothness, "W",
+                  "--examples: weight of the corrections' Laplacian regulariser (default 3; "
+                  "lower follows the examples closer, and their noise)");
   if (auto exit = flags.Parse(argc, argv)) return exit;
+  if (f->rig_iterations < 0 || f->rig_iterations > 50)
+    return Fail(argv[0], "--rig-iterations: expected 0 to 50");
+  if (!(f->rig_smoothness > 0))
+    return Fail(argv[0], "--rig-smoothness: expected a positive weight");
   if (f->frames < 1) return Fail(argv[0], "--frames: expected a positive count (see --help)");
   if (f->refine_rounds < 0 || f->refine_rounds > 50)
     return Fail(argv[0], "--refine-rounds: expected 0 to 50");
@@ -130,6 +154,105 @@ Status AdaptToLips(PersonalizeFlags& f, const std::vector<RgbdFrame>& neutral,
   return Status::Ok();
 }
 
+// --rig-plot: the examples' RMS residual (mm) after each alternation (0 = the transferred B), with
+// its axes and the values written at the points.
+Status PlotRigResidual(const std::vector<double>& residual_m, const std::string& png) {
+  constexpr int kW = 640, kH = 400, kLeft = 70, kRight = 20, kTop = 50, kBottom = 60;
+  cv::Mat image(kH, kW, CV_8UC3, cv::Scalar(255, 255, 255));
+  const double top = 1000.0 * *std::max_element(residual_m.begin(), residual_m.end()) * 1.1;
+  const int n = static_cast<int>(residual_m.size());
+  auto x = [&](int i) { return kLeft + (n > 1 ? i * (kW - kLeft - kRight) / (n - 1) : 0); };
+  auto y = [&](double mm) {
+    return kH - kBottom - static_cast<int>(mm / top * (kH - kTop - kBottom));
+  };
+  auto text = [&](const std::string& t, cv::Point at, double scale) {
+    cv::putText(image, t, at, cv::FONT_HERSHEY_SIMPLEX, scale, cv::Scalar(0, 0, 0), 1, cv::LINE_8);
+  };
+  cv::rectangle(image, {kLeft, kTop}, {kW - kRight, kH - kBottom}, cv::Scalar(0, 0, 0), 1);
+  text("example rigging: the examples' point-to-plane RMS per alternation", {kLeft, 30}, 0.5);
+  text("alternation (0 = transferred expressions)", {kLeft + 120, kH - 15}, 0.45);
+  text("mm", {10, kTop - 14}, 0.45);
+  char label[32];
+  for (int g = 0; g <= 4; ++g) {
+    const double mm = top * g / 4.0;
+    cv::line(image, {kLeft, y(mm)}, {kW - kRight, y(mm)}, cv::Scalar(225, 225, 225), 1);
+    std::snprintf(label, sizeof label, "%.2f", mm);
+    text(label, {10, y(mm) + 5}, 0.4);
+  }
+  for (int i = 0; i < n; ++i) {
+    std::snprintf(label, sizeof label, "%d", i);
+    text(label, {x(i) - 4, kH - kBottom + 18}, 0.4);
+    const cv::Point p(x(i), y(1000.0 * residual_m[i]));
+    if (i > 0)
+      cv::line(image, {x(i - 1), y(1000.0 * residual_m[i - 1])}, p, cv::Scalar(200, 80, 0), 2);
+    cv::circle(image, p, 4, cv::Scalar(200, 80, 0), cv::FILLED);
+    std::snprintf(label, sizeof label, "%.3f", 1000.0 * residual_m[i]);
+    text(label, {p.x - 20, p.y - 10}, 0.4);
+  }
+  std::vector<unsigned char> bytes;
+  if (!cv::imencode(".png", image, bytes)) return Status::Error(png + ": PNG encoding failed");
+  return WriteFileAtomically(png, std::string(bytes.begin(), bytes.end()));
+}
+
+// --examples: the personal expressions refined from the prompted examples, with what changed.
+// The neutral frames personalize fitted b0 to join the examples as one more neutral (prompt 0):
+// measured on the facecap heads, the neutral then reads 0.092 / 0.063 instead of 0.074 / 0.109.
+Status RigToExamples(const PersonalizeFlags& f, const std::vector<RgbdFrame>& neutral,
+                     const CameraIntrinsics& neutral_intrinsics, PersonalFace* face) {
+  CameraIntrinsics k;
+  Result<std::vector<RiggingExample>> examples = LoadRiggingExamples(f.examples, &k);
+  if (!examples.ok()) return examples.status();
+  std::fprintf(stderr, "personalize: %zu enrolment examples from %s\n", examples->size(),
+               f.examples.c_str());
+  if (neutral_intrinsics.width == k.width && neutral_intrinsics.height == k.height &&
+      neutral_intrinsics.fx == k.fx && neutral_intrinsics.fy == k.fy &&
+      neutral_intrinsics.cx == k.cx && neutral_intrinsics.cy == k.cy) {
+    RiggingExample e;
+    e.name = "neutral (--sequence)";
+    e.depth = MedianDepthImage(neutral);
+    examples->push_back(std::move(e));
+  } else {
+    std::fprintf(stderr,
+                 "personalize: the neutral sequence has other intrinsics than the examples: not "
+                 "used as an example\n");
+  }
+  ExampleRiggingOptions options;
+  options.iterations = static_cast<int>(f.rig_iterations);
+  options.smoothness = f.rig_smoothness;
+  Result<ExampleRiggingResult> rig =
+      RigFromExamples(k, *examples, face->camera_from_model, options, &face->model);
+  if (!rig.ok()) return rig.status();
+  std::fprintf(stderr, "personalize: examples' weights as estimated (prompted -> estimated):\n");
+  for (std::size_t e = 0; e < examples->size(); ++e) {
+    std::string line;
+    for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+      const float p = (*examples)[e].prompt[c], w = rig->weights[e][c];
+      if (p <= 0.0f && w < 0.05f) continue;
+      char cell[96];
+      std::snprintf(cell, sizeof cell, " %s %.2f->%.2f", std::string(kChannels[c].name).c_str(), p,
+                    w);
+      line += cell;
+    }
+    std::fprintf(stderr, "  %-14s%s\n", (*examples)[e].name.c_str(), line.c_str());
+  }
+  std::fprintf(stderr,
+               "personalize: expressions refined over %d vertices (b0 moved %.3f mm RMS); "
+               "magnitude refined / transferred:",
+               rig->free_vertices, 1000.0 * rig->neutral_correction_rms_m);
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c)
+    std::fprintf(stderr, " %s %.2f", std::string(kChannels[c].name).c_str(),
+                 rig->magnitude_ratio[c]);
+  std::fprintf(stderr, "\n");
+  std::printf("examples' residual %.3f mm with the transferred expressions -> %.3f mm refined\n",
+              1000.0 * rig->residual_m.front(), 1000.0 * rig->residual_m.back());
+  if (!f.rig_plot.empty()) {
+    FACECAST_RETURN_IF_ERROR(PlotRigResidual(rig->residual_m, f.rig_plot));
+    std::fprintf(stderr, "personalize: wrote %s (the examples' residual per alternation)\n",
+                 f.rig_plot.c_str());
+  }
+  return Status::Ok();
+}
+
 int RunPersonalize(int argc, char** argv) {
   PersonalizeFlags f;
   if (auto exit = ParsePersonalizeFlags(argc, argv, &f)) return *exit;
@@ -160,6 +283,10 @@ int RunPersonalize(int argc, char** argv) {
                     MedianDepthNoise(*neutral, (*reader)->intrinsics()));
   if (!f.keep_landmarks && !result->face.model.landmarks.empty()) {
     Status s = AdaptToLips(f, *neutral, (*reader)->intrinsics(), &result->face);
+    if (!s.ok()) return Fail(argv[0], s.message());
+  }
+  if (!f.examples.empty()) {
+    Status s = RigToExamples(f, *neutral, (*reader)->intrinsics(), &result->face);
     if (!s.ok()) return Fail(argv[0], s.message());
   }
   if (Status s = SavePersonalFace(result->face, f.out); !s.ok()) return Fail(argv[0], s.message());
