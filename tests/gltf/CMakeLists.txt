@@ -24,3 +24,10 @@ add_test(NAME gltf_one_tinygltf
     sh $<TARGET_FILE:facecast-viewer> $<TARGET_FILE:facecast-capture> $<TARGET_FILE:gltf_extensions_test>
     $<TARGET_FILE:viewer_render_test> $<TARGET_FILE:capture_face_gltf_head_test>)
 set_tests_properties(gltf_one_tinygltf PROPERTIES LABELS unit)
+
+# VRM 0.x / 1.0 (shared/gltf/src/vrm.cc): hand-written minimal files for the edge cases, and the
+# VRM versions of our avatar that capture/face's exporter writes.
+facecast_add_gtest(NAME gltf_vrm_test LABEL unit
+  SOURCES vrm_test.cc
+  LIBS facecast::gltf facecast::capture_face nlohmann_json::nlohmann_json)
+target_include_directories(gltf_vrm_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/viewer)

@@ -10,6 +10,7 @@
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/gltf_avatar.h"
 #include "facecast/capture/face/synthetic_camera.h"
+#include "facecast/capture/face/vrm_export.h"
 #include "facecast/shared/files.h"
 #include "facecast/shared/flags.h"
 
@@ -64,10 +65,14 @@ int RunMakeFace(int argc, char** argv) {
   std::string out;
   std::vector<std::string> avatars;
   FlagParser flags(
-      argv[0], "--out DIR [--identity K] [--avatar NAME=K ...] [--preview]",
+      argv[0],
+      "--out DIR [--identity K] [--avatar NAME=K ...] [--preview] [--vrm 0|1 ...] "
+      "[--perfect-sync]",
       "Generates the face model deterministically and writes DIR/facecast_face.fcface (mean\n"
       "face, 28 generic expressions, identity model) and one glTF avatar per --avatar:\n"
-      "DIR/facecast_face_NAME.glb with identity number K (0 = mean face).");
+      "DIR/facecast_face_NAME.glb with identity number K (0 = mean face). With --vrm V, also\n"
+      "DIR/facecast_face_NAME_vrmV.vrm: the avatar as VRM 0.x (V = 0) or 1.0 (V = 1), with a\n"
+      "humanoid and preset expressions (capture/face/README.md, \"VRM avatars\").");
   flags.AddString("out", &out, "DIR", "output folder (created when missing)",
                   FlagParser::kRequired);
   flags.AddStringList("avatar", &avatars, "NAME=K", "avatars to write (default: a=1 b=2)");
@@ -76,7 +81,20 @@ int RunMakeFace(int argc, char** argv) {
   bool preview = false;
   flags.AddBool("preview", &preview,
                 "also write DIR/facecast_face_NAME_preview.png (face + every channel)");
+  std::vector<std::string> vrm_versions;
+  flags.AddStringList("vrm", &vrm_versions, "0|1",
+                      "also write DIR/facecast_face_NAME_vrmV.vrm, VRM 0.x (0) or 1.0 (1)");
+  bool perfect_sync = false;
+  flags.AddBool("perfect-sync", &perfect_sync,
+                "the VRM files also carry ARKit \"perfect sync\" custom expressions");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
+  for (const std::string& v : vrm_versions) {
+    if (v != "0" && v != "1") {
+      std::fprintf(stderr, "%s: --vrm '%s': expected 0 (VRM 0.x) or 1 (VRM 1.0)\n", argv[0],
+                   v.c_str());
+      return 2;
+    }
+  }
   if (avatars.empty()) avatars = {"a=1", "b=2"};
   if (identity >= 0) avatars.push_back(std::to_string(identity) + "=" + std::to_string(identity));
 
@@ -125,6 +143,20 @@ int RunMakeFace(int argc, char** argv) {
     }
     std::fprintf(stderr, "make-face: wrote %s (identity %llu)\n", path.c_str(),
                  static_cast<unsigned long long>(k));
+    for (const std::string& v : vrm_versions) {
+      Result<std::string> glb = EncodeGlbAvatar(avatar, options);
+      VrmExportOptions vrm;
+      vrm.version = v == "0" ? 0 : 1;
+      vrm.perfect_sync = perfect_sync;
+      vrm.title = options.name;
+      const std::string vrm_path = out + "/" + options.name + "_vrm" + v + ".vrm";
+      const Status s = glb.ok() ? WriteVrmAvatar(*glb, vrm, vrm_path) : glb.status();
+      if (!s.ok()) {
+        std::fprintf(stderr, "%s: %s\n", argv[0], s.message().c_str());
+        return 1;
+      }
+      std::fprintf(stderr, "make-face: wrote %s\n", vrm_path.c_str());
+    }
     if (preview) {
       const std::string png = out + "/" + options.name + "_preview.png";
       if (Status s = WritePreview(avatar, png); !s.ok()) {

@@ -19,7 +19,8 @@ constexpr std::array<std::string_view, kEyeSourceCount> kEyeSourceNames = {
 using Json = nlohmann::json;
 
 Status EntryError(const std::string& source, const std::string& target, const std::string& what) {
-  return Status::Error(source + ": target '" + target + "': " + what);
+  // `target` is the entry's label: "target 'Smile'" or "expression 'aa'".
+  return Status::Error(source + ": " + target + ": " + what);
 }
 
 Result<float> Number(const Json& value, const std::string& source, const std::string& target,
@@ -87,10 +88,11 @@ Status ParseCurve(const Json& value, const std::string& source, const std::strin
   return EntryError(source, target, "'curve' object must have 'gamma' or 'points'");
 }
 
-Result<MappingEntry> ParseEntry(const std::string& target, const Json& value,
-                                const std::string& source) {
+Result<MappingEntry> ParseEntry(const std::string& entry_name, const Json& value,
+                                const std::string& source, const std::string& kind) {
   MappingEntry entry;
-  entry.target = target;
+  entry.target = entry_name;
+  const std::string target = kind + " '" + entry_name + "'";
   if (!value.is_object()) return EntryError(source, target, "must be an object with 'from'");
   for (const auto& [key, field] : value.items()) {
     if (key == "from") {
@@ -134,7 +136,49 @@ Result<MappingEntry> ParseEntry(const std::string& target, const Json& value,
   return entry;
 }
 
+// The default VRM preset rules (client/viewer/README.md, "VRM"): the vowels as the bridge's vmc-out
+// sends them, the blinks and gaze from the eye sources, the emotions from the shapes that carry
+// them.
+constexpr DefaultVrmRule kDefaultVrmRules[] = {
+    {"aa", {"jawOpen"}, {1.0f}},
+    {"ih", {"mouthStretchLeft", "mouthStretchRight"}, {0.5f, 0.5f}},
+    {"ou", {"mouthPucker"}, {1.0f}},
+    {"ee",
+     {"mouthUpperUpLeft", "mouthUpperUpRight", "mouthLowerDownLeft", "mouthLowerDownRight"},
+     {0.25f, 0.25f, 0.25f, 0.25f}},
+    {"oh", {"mouthFunnel"}, {1.0f}},
+    {"blink", {"eyeBlinkLeft", "eyeBlinkRight"}, {0.5f, 0.5f}},
+    {"blinkLeft", {"eyeBlinkLeft"}, {1.0f}},
+    {"blinkRight", {"eyeBlinkRight"}, {1.0f}},
+    {"lookUp", {"eyeLookUpLeft", "eyeLookUpRight"}, {0.5f, 0.5f}},
+    {"lookDown", {"eyeLookDownLeft", "eyeLookDownRight"}, {0.5f, 0.5f}},
+    {"lookLeft", {"eyeLookOutLeft", "eyeLookInRight"}, {0.5f, 0.5f}},
+    {"lookRight", {"eyeLookInLeft", "eyeLookOutRight"}, {0.5f, 0.5f}},
+    {"happy", {"mouthSmileLeft", "mouthSmileRight"}, {0.5f, 0.5f}},
+    {"angry", {"browDownLeft", "browDownRight"}, {0.5f, 0.5f}},
+    {"sad", {"mouthFrownLeft", "mouthFrownRight", "browInnerUp"}, {0.25f, 0.25f, 0.5f}},
+    {"relaxed", {"cheekSquintLeft", "cheekSquintRight"}, {0.5f, 0.5f}},
+    {"surprised", {"browOuterUpLeft", "browOuterUpRight"}, {0.5f, 0.5f}},
+};
+
+// The rule an expression gets: the mapping file's entry for it, else (when automatic) the default
+// table's for a preset, or {its ARKit source: 1} for a perfect-sync custom expression.
+const MappingEntry* FindExpressionEntry(const MappingSpec* spec, const gltf::VrmExpression& e,
+                                        std::vector<bool>* matched) {
+  if (!spec) return nullptr;
+  for (std::size_t i = 0; i < spec->expressions.size(); ++i) {
+    const std::string& key = spec->expressions[i].target;
+    const bool same = e.preset ? gltf::VrmPresetName(key) == e.name : key == e.name;
+    if (!same) continue;
+    (*matched)[i] = true;
+    return &spec->expressions[i];
+  }
+  return nullptr;
+}
+
 }  // namespace
+
+std::span<const DefaultVrmRule> DefaultVrmRules() { return kDefaultVrmRules; }
 
 std::string_view SourceName(int source) {
   FACECAST_CHECK(source >= 0 && source < kSourceCount);
@@ -196,15 +240,24 @@ Result<MappingSpec> ParseMappingSpec(std::string_view text, const std::string& s
       if (!value.is_object())
         return Status::Error(source + ": 'targets' must be an object keyed by morph-target name");
       for (const auto& [target, entry] : value.items()) {
-        Result<MappingEntry> parsed = ParseEntry(target, entry, source);
+        Result<MappingEntry> parsed = ParseEntry(target, entry, source, "target");
         if (!parsed.ok()) return parsed.status();
         spec.entries.push_back(std::move(parsed).value());
+      }
+    } else if (key == "expressions") {
+      if (!value.is_object())
+        return Status::Error(source +
+                             ": 'expressions' must be an object keyed by VRM expression name");
+      for (const auto& [name, entry] : value.items()) {
+        Result<MappingEntry> parsed = ParseEntry(name, entry, source, "expression");
+        if (!parsed.ok()) return parsed.status();
+        spec.expressions.push_back(std::move(parsed).value());
       }
     } else if (key == "comment" || key == "$schema") {
       continue;
     } else {
       return Status::Error(source + ": unknown top-level field '" + key +
-                           "' (expected auto, targets, comment)");
+                           "' (expected auto, targets, expressions, comment)");
     }
   }
   return spec;
@@ -219,6 +272,9 @@ Result<MappingSpec> LoadMappingSpec(const std::filesystem::path& path) {
 RetargetMap RetargetMap::Build(const AvatarAsset& asset, const MappingSpec* spec) {
   RetargetMap map;
   map.defaults_.assign(static_cast<std::size_t>(asset.target_count), 0.0f);
+  map.BuildExpressions(asset, spec);
+  std::vector<bool> bound(static_cast<std::size_t>(asset.target_count), false);
+  for (int t : map.bound_targets_) bound[static_cast<std::size_t>(t)] = true;
   std::vector<bool> matched_entry(spec ? spec->entries.size() : 0, false);
   for (const Mesh& mesh : asset.meshes) {
     for (std::size_t t = 0; t < mesh.target_names.size(); ++t) {
@@ -243,7 +299,7 @@ RetargetMap RetargetMap::Build(const AvatarAsset& asset, const MappingSpec* spec
         rule.clamp_min = entry->clamp_min;
         rule.clamp_max = entry->clamp_max;
         rule.curve = entry->curve;
-      } else if (!spec || spec->automatic) {
+      } else if ((!spec || spec->automatic) && !bound[static_cast<std::size_t>(target)]) {
         const std::optional<int> source = FindSource(name);
         if (!source) continue;
         map.terms_.push_back({*source, 1.0f});
@@ -262,6 +318,20 @@ RetargetMap RetargetMap::Build(const AvatarAsset& asset, const MappingSpec* spec
     for (const MappingTerm& term : map.TermsOf(rule))
       used[static_cast<std::size_t>(term.source)] = true;
   }
+  std::vector<bool> expression_driven(map.expressions_.size(), false);
+  for (const Rule& rule : map.expression_rules_) {
+    expression_driven[static_cast<std::size_t>(rule.target)] = true;
+    for (const MappingTerm& term : map.TermsOf(rule))
+      used[static_cast<std::size_t>(term.source)] = true;
+  }
+  for (const Bind& bind : map.binds_) {
+    if (expression_driven[static_cast<std::size_t>(bind.expression)])
+      driven[static_cast<std::size_t>(bind.target)] = true;
+  }
+  for (std::size_t e = 0; e < map.expressions_.size(); ++e) {
+    if (!expression_driven[e]) map.report_.undriven_expressions.push_back(static_cast<int>(e));
+  }
+  map.report_.driven_expression_count = static_cast<int>(map.expression_rules_.size());
   for (int c = 0; c < kChannelCount; ++c) {
     if (!used[static_cast<std::size_t>(c)]) map.report_.idle_channels.push_back(c);
   }
@@ -270,24 +340,157 @@ RetargetMap RetargetMap::Build(const AvatarAsset& asset, const MappingSpec* spec
   for (int t = 0; t < asset.target_count; ++t) {
     if (!driven[static_cast<std::size_t>(t)]) map.report_.undriven_targets.push_back(t);
   }
-  map.report_.driven_target_count = static_cast<int>(map.rules_.size());
+  map.report_.driven_target_count =
+      static_cast<int>(std::count(driven.begin(), driven.end(), true));
   for (std::size_t e = 0; e < matched_entry.size(); ++e) {
     if (!matched_entry[e]) map.report_.unmatched_entries.push_back(spec->entries[e].target);
   }
   return map;
 }
 
+void RetargetMap::BuildExpressions(const AvatarAsset& asset, const MappingSpec* spec) {
+  const gltf::Vrm& vrm = asset.vrm;
+  if (!vrm.present()) return;
+  std::size_t count = vrm.expressions.size();
+  if (count > static_cast<std::size_t>(kMaxVrmExpressions)) {
+    report_.warnings.push_back(std::to_string(count) + " VRM expressions: only the first " +
+                               std::to_string(kMaxVrmExpressions) + " are driven");
+    count = static_cast<std::size_t>(kMaxVrmExpressions);
+  }
+  report_.expression_count = static_cast<int>(count);
+  // Perfect sync: custom expressions named after ARKit shapes we have a source for.
+  for (std::size_t e = 0; e < count; ++e) {
+    const gltf::VrmExpression& x = vrm.expressions[e];
+    if (!x.preset && FindSource(x.name)) report_.perfect_sync = true;
+  }
+  const bool has_side_blinks =
+      vrm.FindExpression("blinkLeft") >= 0 && vrm.FindExpression("blinkRight") >= 0;
+  const bool automatic = !spec || spec->automatic;
+  std::vector<bool> matched(spec ? spec->expressions.size() : 0, false);
+  std::vector<bool> bound(static_cast<std::size_t>(asset.target_count), false);
+  for (std::size_t e = 0; e < count; ++e) {
+    const gltf::VrmExpression& x = vrm.expressions[e];
+    Expression info;
+    info.is_binary = x.is_binary;
+    info.group = x.preset ? gltf::PresetGroup(x.name) : gltf::VrmPresetGroup::kOther;
+    info.override_blink = x.override_blink;
+    info.override_look_at = x.override_look_at;
+    info.override_mouth = x.override_mouth;
+    expressions_.push_back(info);
+    for (const gltf::VrmMorphBind& b : x.binds) {
+      const int target = asset.meshes[static_cast<std::size_t>(b.mesh)].first_target + b.target;
+      binds_.push_back({static_cast<int>(e), target, b.weight});
+      if (!bound[static_cast<std::size_t>(target)]) bound_targets_.push_back(target);
+      bound[static_cast<std::size_t>(target)] = true;
+    }
+    Rule rule;
+    rule.target = static_cast<int>(e);
+    rule.first_term = static_cast<int>(terms_.size());
+    if (const MappingEntry* entry = FindExpressionEntry(spec, x, &matched)) {
+      terms_.insert(terms_.end(), entry->terms.begin(), entry->terms.end());
+      rule.gain = entry->gain;
+      rule.clamp_min = entry->clamp_min;
+      rule.clamp_max = entry->clamp_max;
+      rule.curve = entry->curve;
+    } else if (!automatic) {
+      continue;
+    } else if (!x.preset) {
+      // Perfect sync: an ARKit-named custom expression follows its source one to one.
+      const std::optional<int> source = FindSource(x.name);
+      if (!source) continue;
+      terms_.push_back({*source, 1.0f});
+    } else if (!report_.perfect_sync) {
+      if (x.name == "blink" && has_side_blinks) continue;  // blinkLeft/Right carry the blink.
+      const auto* it =
+          std::find_if(std::begin(kDefaultVrmRules), std::end(kDefaultVrmRules),
+                       [&](const DefaultVrmRule& r) { return r.expression == x.name; });
+      if (it == std::end(kDefaultVrmRules)) continue;
+      for (std::size_t k = 0; k < it->sources.size() && !it->sources[k].empty(); ++k)
+        terms_.push_back({*FindSource(it->sources[k]), it->weights[k]});
+    } else {
+      continue;
+    }
+    rule.term_count = static_cast<int>(terms_.size()) - rule.first_term;
+    expression_rules_.push_back(rule);
+  }
+  for (std::size_t i = 0; i < matched.size(); ++i) {
+    if (!matched[i]) report_.unmatched_expression_entries.push_back(spec->expressions[i].target);
+  }
+}
+
+namespace {
+float Evaluate(const RetargetMap::Rule& rule, std::span<const MappingTerm> terms,
+               const SourceWeights& sources) {
+  float sum = 0.0f;
+  for (const MappingTerm& term : terms)
+    sum += term.weight * sources[static_cast<std::size_t>(term.source)];
+  return std::clamp(rule.curve.Evaluate(rule.gain * sum), rule.clamp_min, rule.clamp_max);
+}
+}  // namespace
+
+void RetargetMap::ApplyExpressions(const SourceWeights& sources,
+                                   std::span<float> expression_weights) const {
+  FACECAST_CHECK(expression_weights.size() >= expressions_.size());
+  std::fill(expression_weights.begin(), expression_weights.end(), 0.0f);
+  for (const Rule& rule : expression_rules_)
+    expression_weights[static_cast<std::size_t>(rule.target)] =
+        Evaluate(rule, TermsOf(rule), sources);
+  // isBinary, then the overrides (VRM 1.0): of all expressions that override a group, the strongest
+  // holds it back: block -> the group is 0 while this weight is > 0; blend -> x (1 - this weight).
+  float hold_blink = 0.0f, hold_look_at = 0.0f, hold_mouth = 0.0f;
+  auto hold = [](gltf::VrmOverride o, float w) {
+    if (o == gltf::VrmOverride::kBlock) return w > 0.0f ? 1.0f : 0.0f;
+    if (o == gltf::VrmOverride::kBlend) return std::clamp(w, 0.0f, 1.0f);
+    return 0.0f;
+  };
+  for (std::size_t e = 0; e < expressions_.size(); ++e) {
+    float& w = expression_weights[e];
+    if (expressions_[e].is_binary) w = w > 0.5f ? 1.0f : 0.0f;
+    hold_blink = std::max(hold_blink, hold(expressions_[e].override_blink, w));
+    hold_look_at = std::max(hold_look_at, hold(expressions_[e].override_look_at, w));
+    hold_mouth = std::max(hold_mouth, hold(expressions_[e].override_mouth, w));
+  }
+  for (std::size_t e = 0; e < expressions_.size(); ++e) {
+    switch (expressions_[e].group) {
+      case gltf::VrmPresetGroup::kBlink:
+        expression_weights[e] *= 1.0f - hold_blink;
+        break;
+      case gltf::VrmPresetGroup::kLookAt:
+        expression_weights[e] *= 1.0f - hold_look_at;
+        break;
+      case gltf::VrmPresetGroup::kMouth:
+        expression_weights[e] *= 1.0f - hold_mouth;
+        break;
+      case gltf::VrmPresetGroup::kOther:
+        break;
+    }
+  }
+}
+
 void RetargetMap::Apply(const SourceWeights& sources, std::span<float> target_weights) const {
   FACECAST_CHECK(target_weights.size() == defaults_.size());
   std::copy(defaults_.begin(), defaults_.end(), target_weights.begin());
-  for (const Rule& rule : rules_) {
-    float sum = 0.0f;
-    for (const MappingTerm& term : TermsOf(rule))
-      sum += term.weight * sources[static_cast<std::size_t>(term.source)];
-    const float shaped = rule.curve.Evaluate(rule.gain * sum);
-    target_weights[static_cast<std::size_t>(rule.target)] =
-        std::clamp(shaped, rule.clamp_min, rule.clamp_max);
+  if (!expressions_.empty()) {
+    std::array<float, kMaxVrmExpressions> weights;
+    ApplyExpressions(sources, std::span<float>(weights).first(expressions_.size()));
+    for (int t : bound_targets_) target_weights[static_cast<std::size_t>(t)] = 0.0f;
+    for (const Bind& bind : binds_)
+      target_weights[static_cast<std::size_t>(bind.target)] +=
+          weights[static_cast<std::size_t>(bind.expression)] * bind.weight;
+    for (int t : bound_targets_) {
+      float& w = target_weights[static_cast<std::size_t>(t)];
+      w = std::clamp(w, 0.0f, 1.0f);
+    }
   }
+  for (const Rule& rule : rules_)
+    target_weights[static_cast<std::size_t>(rule.target)] = Evaluate(rule, TermsOf(rule), sources);
+}
+
+const RetargetMap::Rule* RetargetMap::ExpressionRuleOf(int expression) const {
+  for (const Rule& rule : expression_rules_) {
+    if (rule.target == expression) return &rule;
+  }
+  return nullptr;
 }
 
 const RetargetMap::Rule* RetargetMap::RuleOf(int target) const {
@@ -311,6 +514,23 @@ std::string RetargetReport::ToString(const AvatarAsset& asset) const {
     text += "\n  mapping entries whose target this avatar lacks:";
     for (const std::string& name : unmatched_entries) text.append(" ").append(name);
   }
+  if (asset.vrm.present()) {
+    text += "\n  " + std::string(gltf::VrmVersionName(asset.vrm.version)) + ": " +
+            std::to_string(driven_expression_count) + " of " + std::to_string(expression_count) +
+            " expressions driven" +
+            (perfect_sync ? " (perfect sync: ARKit-named custom expressions one to one, presets "
+                            "only by the map)"
+                          : " (presets by the default VRM table)");
+    text += "\n  expressions nothing drives (" + std::to_string(undriven_expressions.size()) + "):";
+    if (undriven_expressions.empty()) text += " none";
+    for (int e : undriven_expressions)
+      text.append(" ").append(asset.vrm.expressions[static_cast<std::size_t>(e)].name);
+  }
+  if (!unmatched_expression_entries.empty()) {
+    text += "\n  mapping expressions this avatar lacks:";
+    for (const std::string& name : unmatched_expression_entries) text.append(" ").append(name);
+  }
+  for (const std::string& w : warnings) text += "\n  warning: " + w;
   return text;
 }
 

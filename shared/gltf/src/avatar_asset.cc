@@ -15,6 +15,7 @@
 #include "extensions.h"
 #include "facecast/shared/files.h"
 #include "facecast/shared/log.h"
+#include "vrm_reader.h"
 
 namespace facecast::gltf {
 namespace {
@@ -52,6 +53,14 @@ constexpr KnownExtension kKnownExtensions[] = {
     {"KHR_materials_variants", ExtensionUse::kIgnored, "the default material is drawn"},
     {"KHR_texture_transform", ExtensionUse::kIgnored, "texture coordinates used as stored"},
     {"KHR_lights_punctual", ExtensionUse::kIgnored, "the viewer has its own light"},
+    {"VRMC_vrm", ExtensionUse::kUsed, "VRM 1.0"},
+    {"VRM", ExtensionUse::kUsed, "VRM 0.x"},
+    {"VRMC_materials_mtoon", ExtensionUse::kApproximated,
+     "MToon drawn lit with the base colour and texture (no shade colour, rim, outline or matcap)"},
+    {"VRMC_springBone", ExtensionUse::kIgnored,
+     "no spring physics: hair and clothes keep their bind pose"},
+    {"VRMC_node_constraint", ExtensionUse::kIgnored, "node constraints are not evaluated"},
+    {"VRMC_vrm_animation", ExtensionUse::kIgnored, "VRM animations are not played"},
 };
 
 // Everything the loader reads goes through these checks, so a malformed file produces an error
@@ -796,7 +805,20 @@ void ComputeBounds(AvatarAsset* asset) {
   glm::vec3 face_lo(std::numeric_limits<float>::max()), face_hi(-std::numeric_limits<float>::max());
   for (int n : asset->node_order) {
     const Node& node = asset->nodes[static_cast<std::size_t>(n)];
-    if (node.mesh < 0 || node.skin < 0) continue;
+    if (node.mesh < 0) continue;
+    if (node.skin < 0) {
+      // A rigid mesh under the head (a VRM's eyes or hair parented to the head bone) is face too.
+      if (!under_head[static_cast<std::size_t>(n)]) continue;
+      for (const Primitive& p : asset->meshes[static_cast<std::size_t>(node.mesh)].primitives) {
+        for (std::uint32_t index : p.indices) {
+          const glm::vec3 w =
+              glm::vec3(world[static_cast<std::size_t>(n)] * glm::vec4(p.positions[index], 1.0f));
+          face_lo = glm::min(face_lo, w);
+          face_hi = glm::max(face_hi, w);
+        }
+      }
+      continue;
+    }
     const Skin& skin = asset->skins[static_cast<std::size_t>(node.skin)];
     for (const Primitive& p : asset->meshes[static_cast<std::size_t>(node.mesh)].primitives) {
       if (p.joints.empty()) continue;
@@ -885,6 +907,7 @@ int AvatarAsset::FindNode(std::string_view name) const {
 std::span<const std::string_view> SupportedRequiredExtensions() { return kSupportedRequired; }
 
 HeadRig FindHeadRig(const AvatarAsset& asset) {
+  if (asset.vrm.head >= 0) return {asset.vrm.head, asset.vrm.neck};
   std::vector<bool> is_joint(asset.nodes.size(), false);
   for (const Skin& skin : asset.skins) {
     for (int j : skin.joints) is_joint[static_cast<std::size_t>(j)] = true;
@@ -1047,6 +1070,7 @@ Result<AvatarAsset> ParseAvatarAsset(std::string_view bytes, const std::string& 
   FACECAST_RETURN_IF_ERROR(ReadMaterialsAndImages(model, reader, options, image_log, &asset));
   FACECAST_RETURN_IF_ERROR(ReadMeshes(model, reader, &asset));
   FACECAST_RETURN_IF_ERROR(ReadNodesAndSkins(model, reader, &asset));
+  FACECAST_RETURN_IF_ERROR(detail::ReadVrm(json, source, &asset));
   bool drawable = false;
   for (int n : asset.node_order)
     drawable = drawable || asset.nodes[static_cast<std::size_t>(n)].mesh >= 0;
@@ -1071,6 +1095,11 @@ Result<AvatarAsset> ParseAvatarAsset(std::string_view bytes, const std::string& 
       report.note += ": " + std::to_string(*draco_primitives) + " primitives";
     if (name == "EXT_texture_webp")
       report.note += ": " + std::to_string(image_log.webp_images) + " images";
+    if ((name == "VRMC_vrm" && asset.vrm.version == VrmVersion::kVrm1) ||
+        (name == "VRM" && asset.vrm.version == VrmVersion::kVrm0))
+      report.note = detail::VrmSummary(asset.vrm);
+    if (name == "VRMC_materials_mtoon")
+      report.note += ": " + std::to_string(asset.vrm.mtoon_materials) + " materials";
     if (name == "KHR_texture_basisu")
       report.note += " (" + std::to_string(image_log.ktx2_images.size()) + " KTX2 images)";
     asset.extensions.push_back(std::move(report));

@@ -13,6 +13,15 @@
 //  name.
 // Targets without a rule keep the mesh's default weight.
 //
+// A VRM avatar (AvatarAsset::vrm) is driven through its expressions: every expression gets at most
+// one rule of the same form (sources -> expression weight), by default from kDefaultVrmRules (the
+// visemes, blinks, look-at and emotions; client/viewer/README.md has the table), or, when the model
+// carries ARKit "perfect sync" custom expressions (jawOpen, MouthSmileLeft, ...), those one to one
+// and the presets not at all. Expression weights snap when isBinary, the overrides (blink, look-at,
+// mouth) hold the other groups back as VRM 1.0 says, and each bound morph target gets
+// clamp(sum(expression weight x bind weight), 0, 1). Targets an expression binds get no automatic
+// rule (the expression owns them); a mapping entry naming a target still overrides it.
+//
 // Apply() allocates nothing and may run on any thread for a const map.
 #pragma once
 
@@ -33,6 +42,9 @@ namespace facecast::viewer {
 inline constexpr int kEyeSourceCount = 10;
 inline constexpr int kSourceCount = kChannelCount + kEyeSourceCount;
 inline constexpr int kFirstEyeSource = kChannelCount;
+// A VRM avatar's expressions beyond this many are not driven (the report says so); Apply keeps
+// their weights on the stack.
+inline constexpr int kMaxVrmExpressions = 256;
 // Source weights, in [0, 1]: the channels, then the eye sources.
 using SourceWeights = std::array<float, kSourceCount>;
 
@@ -84,9 +96,21 @@ struct MappingEntry {
 
 struct MappingSpec {
   std::string source;     // File it came from, for messages.
-  bool automatic = true;  // Also match remaining targets by ARKit name.
+  bool automatic = true;  // Also match remaining targets by ARKit name (and VRM expressions by
+                          // the default table).
   std::vector<MappingEntry> entries;
+  // "expressions": rules for VRM expressions (MappingEntry::target is the expression's name: a
+  // preset in either VRM version's spelling, or a custom expression's exact name).
+  std::vector<MappingEntry> expressions;
 };
+
+// The default rule of a VRM preset expression (VRM 1.0 names), documented in the viewer README.
+struct DefaultVrmRule {
+  std::string_view expression;
+  std::array<std::string_view, 4> sources;  // Empty views end the list.
+  std::array<float, 4> weights;
+};
+std::span<const DefaultVrmRule> DefaultVrmRules();
 
 // Parses the JSON mapping format; errors name the file, the JSON line/column or the entry and
 // field.
@@ -100,6 +124,15 @@ struct RetargetReport {
   std::vector<std::string> unmatched_entries;  // Mapping entries whose target the avatar lacks.
   int driven_target_count = 0;
   bool uses_eye_sources = false;  // Some target follows the procedural eyes.
+  // VRM avatars: the expressions (AvatarAsset::vrm.expressions indices) no rule drives, whether
+  // perfect-sync custom expressions are driven one to one, and mapping "expressions" entries the
+  // avatar lacks.
+  int expression_count = 0;
+  int driven_expression_count = 0;
+  bool perfect_sync = false;
+  std::vector<int> undriven_expressions;
+  std::vector<std::string> unmatched_expression_entries;
+  std::vector<std::string> warnings;  // E.g. more expressions than kMaxVrmExpressions.
   // Multi-line human text: "avatar.glb: 27 of 52 targets driven; channels driving nothing: ...".
   std::string ToString(const AvatarAsset& asset) const;
 };
@@ -109,9 +142,13 @@ class RetargetMap {
   // `spec` may be null: automatic rules only.
   static RetargetMap Build(const AvatarAsset& asset, const MappingSpec* spec);
 
-  // Writes every target's weight (size asset.target_count): driven targets from `sources`, the rest
-  // from the mesh defaults.
+  // Writes every target's weight (size asset.target_count): driven targets from `sources` (through
+  // the VRM expressions where there are any), the rest from the mesh defaults.
   void Apply(const SourceWeights& sources, std::span<float> target_weights) const;
+  // A VRM avatar's expression weights (size asset.vrm.expressions.size(), at most
+  // kMaxVrmExpressions) after isBinary and the overrides; what Apply binds to the morph targets.
+  void ApplyExpressions(const SourceWeights& sources, std::span<float> expression_weights) const;
+  int expression_count() const { return static_cast<int>(expressions_.size()); }
 
   const RetargetReport& report() const { return report_; }
   int target_count() const { return static_cast<int>(defaults_.size()); }
@@ -126,12 +163,31 @@ class RetargetMap {
     Curve curve;
   };
   const Rule* RuleOf(int target) const;
+  // The rule of a VRM expression (Rule::target is the expression index), or nullptr.
+  const Rule* ExpressionRuleOf(int expression) const;
   std::span<const MappingTerm> TermsOf(const Rule& rule) const {
     return std::span<const MappingTerm>(terms_).subspan(static_cast<std::size_t>(rule.first_term),
                                                         static_cast<std::size_t>(rule.term_count));
   }
 
  private:
+  void BuildExpressions(const AvatarAsset& asset, const MappingSpec* spec);
+  struct Expression {
+    bool is_binary = false;
+    gltf::VrmPresetGroup group = gltf::VrmPresetGroup::kOther;
+    gltf::VrmOverride override_blink = gltf::VrmOverride::kNone;
+    gltf::VrmOverride override_look_at = gltf::VrmOverride::kNone;
+    gltf::VrmOverride override_mouth = gltf::VrmOverride::kNone;
+  };
+  struct Bind {
+    int expression = 0;
+    int target = 0;  // Avatar-wide.
+    float weight = 1.0f;
+  };
+  std::vector<Expression> expressions_;
+  std::vector<Rule> expression_rules_;
+  std::vector<Bind> binds_;
+  std::vector<int> bound_targets_;  // Every target a bind writes, once.
   std::vector<Rule> rules_;
   std::vector<MappingTerm> terms_;
   std::vector<float> defaults_;

@@ -21,6 +21,7 @@
 #include <string_view>
 #include <vector>
 
+#include "facecast/gltf/vrm.h"
 #include "facecast/shared/status.h"
 
 namespace facecast::gltf {
@@ -131,6 +132,9 @@ struct AvatarAsset {
   int neck_joint = -1;
   glm::vec3 face_min{0.0f};
   glm::vec3 face_max{0.0f};
+  // A VRM avatar's expressions and humanoid (vrm.h); vrm.present() is false for plain glTF. The
+  // humanoid's head and neck are head_joint and neck_joint above.
+  Vrm vrm;
   // Every extension in extensionsUsed (and extensionsRequired), in file order, with what was done.
   std::vector<ExtensionReport> extensions;
   // Things the model lost in loading (an undecodable texture, ...), one line each; also logged.
@@ -147,10 +151,10 @@ struct AvatarAsset {
   std::string LoadReport() const;
 };
 
-// The head and neck joints of a skin, found by name: a joint node whose name, lower-cased, with any
-// "prefix:" (mixamorig:Head) and any "prefix_" (J_Bip_C_Head, CC_Base_Head, Bip01_Head) removed, is
-// "head" or "neck" ("neck1" when there is no "neck"). Returns {head, neck} node indices, -1 when
-// absent.
+// The head and neck joints: a VRM's humanoid head and neck bones (AvatarAsset::vrm), else those of
+// a skin, found by name: a joint node whose name, lower-cased, with any "prefix:" (mixamorig:Head)
+// and any "prefix_" (J_Bip_C_Head, CC_Base_Head, Bip01_Head) removed, is "head" or "neck" ("neck1"
+// when there is no "neck"). Returns {head, neck} node indices, -1 when absent.
 struct HeadRig {
   int head = -1;
   int neck = -1;
