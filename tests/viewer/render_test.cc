@@ -15,6 +15,7 @@
 #include <random>
 
 #include "compressed_copies.h"
+#include "facecast/capture/face/vrm_export.h"
 #include "facecast/shared/files.h"
 #include "facecast/viewer/avatar_asset.h"
 #include "facecast/viewer/avatar_state.h"
@@ -735,6 +736,174 @@ TEST_F(RenderTest, HeadPoseTurnsTheHeadOfARiggedBodyAndNotTheBody) {
   EXPECT_GT(face_changed, 1000u) << "the head turned";
   SaveOnFailure(turned, "rigged_turned");
   SaveOnFailure(still, "rigged_still");
+}
+
+// Our generator's VRM (0.x and 1.0, capture/face vrm_export.h): the channels drive the preset
+// expressions, and driving `aa` (jawOpen through the default table) opens the mouth: pixels change
+// where the CPU puts the vertices the bound jaw target moves, none in the upper face. Head yaw
+// turns the humanoid's head and neck: the shoulders below them (chest-only skin) keep every pixel.
+TEST_F(RenderTest, OurVrmOpensItsMouthForAaAndTurnsItsHeadNotItsBody) {
+  const std::filesystem::path source = SourceDir() / "assets/face/facecast_face_a.glb";
+  Result<std::string> glb = ReadFile(source);
+  ASSERT_TRUE(glb.ok()) << glb.message();
+  for (int version : {0, 1}) {
+    capture::face::VrmExportOptions options;
+    options.version = version;
+    Result<std::string> vrm = capture::face::ConvertGlbToVrm(*glb, options);
+    ASSERT_TRUE(vrm.ok()) << vrm.message();
+    const std::string name = "generated_vrm" + std::to_string(version) + ".vrm";
+    const AvatarAsset asset = Load(testing::WriteTemp(name, *vrm));
+    ASSERT_TRUE(asset.vrm.present()) << name;
+    ASSERT_GE(asset.head_joint, 0);
+    ASSERT_GE(asset.neck_joint, 0);
+    const RetargetMap map = RetargetMap::Build(asset, nullptr);
+    SourceWeights sources{};
+    std::vector<float> closed(static_cast<std::size_t>(asset.target_count)), open = closed;
+    map.Apply(sources, closed);
+    sources[static_cast<std::size_t>(*ChannelIndex("jawOpen"))] = 1.0f;
+    map.Apply(sources, open);
+    std::vector<float> expressions(static_cast<std::size_t>(map.expression_count()));
+    map.ApplyExpressions(sources, expressions);
+    for (std::size_t e = 0; e < expressions.size(); ++e) {
+      EXPECT_FLOAT_EQ(expressions[e], asset.vrm.expressions[e].name == "aa" ? 1.0f : 0.0f)
+          << "only aa is on: " << asset.vrm.expressions[e].name;
+    }
+    // The face's jaw target and its skinned node.
+    int face_node = -1, jaw = -1;
+    for (int n : asset.node_order) {
+      const Node& node = asset.nodes[static_cast<std::size_t>(n)];
+      if (node.mesh < 0) continue;
+      const Mesh& mesh = asset.meshes[static_cast<std::size_t>(node.mesh)];
+      for (std::size_t t = 0; t < mesh.target_names.size(); ++t) {
+        if (mesh.target_names[t] == "jawOpen") face_node = n, jaw = static_cast<int>(t);
+      }
+    }
+    ASSERT_GE(jaw, 0);
+    // CPU projection (morph, skin, project) of a node's vertices that pass `keep`.
+    const ViewParams view = View(1);
+    const glm::mat4 vp = view.projection * view.view;
+    auto project = [&](int n, const std::vector<float>& weights, const glm::mat4& head,
+                       const std::function<bool(const Primitive&, std::size_t)>& keep, Rect* r) {
+      AvatarState state(asset);
+      std::copy(weights.begin(), weights.end(), state.target_weights().begin());
+      state.SetHeadRotation(glm::quat_cast(glm::mat3(head)));
+      state.Update(SlotPlacement(asset, 0, 1, glm::mat4(1.0f)));
+      const Node& node = asset.nodes[static_cast<std::size_t>(n)];
+      const Mesh& mesh = asset.meshes[static_cast<std::size_t>(node.mesh)];
+      for (const Primitive& p : mesh.primitives) {
+        std::vector<glm::vec3> pos(p.vertex_count()), nrm(p.vertex_count());
+        MorphCpu(p,
+                 state.target_weights().subspan(static_cast<std::size_t>(mesh.first_target),
+                                                mesh.target_names.size()),
+                 pos, nrm);
+        SkinCpu(p, state.JointMatrices(node.skin), pos, nrm);
+        for (std::size_t v = 0; v < p.vertex_count(); ++v) {
+          if (!keep(p, v)) continue;
+          const glm::vec4 clip = vp * glm::vec4(pos[v], 1.0f);
+          r->Add(static_cast<int>((clip.x / clip.w * 0.5f + 0.5f) * kWidth),
+                 static_cast<int>((0.5f - clip.y / clip.w * 0.5f) * kHeight));
+        }
+      }
+    };
+    const Primitive& face =
+        asset
+            .meshes[static_cast<std::size_t>(asset.nodes[static_cast<std::size_t>(face_node)].mesh)]
+            .primitives[0];
+    float largest = 0.0f;
+    for (const glm::vec3& d : face.position_deltas[static_cast<std::size_t>(jaw)])
+      largest = std::max(largest, glm::length(d));
+    auto moved_by_jaw = [&](const Primitive& p, std::size_t v) {
+      return glm::length(p.position_deltas[static_cast<std::size_t>(jaw)][v]) >= 0.02f * largest;
+    };
+    Rect mouth, face_rect;
+    project(face_node, closed, glm::mat4(1.0f), moved_by_jaw, &mouth);
+    project(face_node, open, glm::mat4(1.0f), moved_by_jaw, &mouth);
+    project(
+        face_node, closed, glm::mat4(1.0f), [](const Primitive&, std::size_t) { return true; },
+        &face_rect);
+    ASSERT_FALSE(mouth.empty());
+    const RgbImage a = Render({{&asset, closed}}, MorphMode::kGpu);
+    const RgbImage b = Render({{&asset, open}}, MorphMode::kGpu);
+    const int margin = std::max(4, (face_rect.y1 - face_rect.y0) / 20);
+    const int face_middle = (face_rect.y0 + face_rect.y1) / 2;
+    std::size_t changed = 0, outside = 0, upper = 0;
+    for (int y = 0; y < kHeight; ++y) {
+      for (int x = 0; x < kWidth; ++x) {
+        const std::uint8_t* p = a.At(x, y);
+        const std::uint8_t* q = b.At(x, y);
+        if (std::max({std::abs(p[0] - q[0]), std::abs(p[1] - q[1]), std::abs(p[2] - q[2])}) <= 8)
+          continue;
+        ++changed;
+        if (x < mouth.x0 - margin || x > mouth.x1 + margin || y < mouth.y0 - margin ||
+            y > mouth.y1 + margin)
+          ++outside;
+        if (y < face_middle - (face_rect.y1 - face_rect.y0) / 10) ++upper;
+      }
+    }
+    EXPECT_GT(changed, 300u) << name << ": aa changed too few pixels";
+    EXPECT_LE(outside, changed / 100)
+        << name << ": " << outside << " of " << changed << " changed pixels are outside the mouth";
+    EXPECT_EQ(upper, 0u) << name << ": aa changed the upper face";
+    SaveOnFailure(b, "vrm_aa_" + std::to_string(version));
+
+    // Head yaw. Rows below every vertex the head or neck moves (in either pose), and below the
+    // front top edge of the shoulders, show only chest-skinned geometry: they must not change.
+    const glm::mat4 yaw = glm::mat4_cast(glm::angleAxis(glm::radians(40.0f), glm::vec3(0, 1, 0)));
+    const RgbImage turned = Render({{&asset, closed, yaw}}, MorphMode::kGpu);
+    const int chest = asset.vrm.FindBone("chest");
+    ASSERT_GE(chest, 0);
+    Rect moving, shoulders_top;
+    float top = -1e9f;
+    for (int n : asset.node_order) {
+      const Node& node = asset.nodes[static_cast<std::size_t>(n)];
+      if (node.mesh < 0 || node.skin < 0) continue;
+      const Skin& skin = asset.skins[static_cast<std::size_t>(node.skin)];
+      auto chest_only = [&](const Primitive& p, std::size_t v) {
+        for (int k = 0; k < 4; ++k) {
+          if (p.joint_weights[v][k] > 0.0f && skin.joints[p.joints[v][k]] != chest) return false;
+        }
+        return true;
+      };
+      for (const glm::mat4& pose : {glm::mat4(1.0f), yaw}) {
+        project(
+            n, closed, pose, [&](const Primitive& p, std::size_t v) { return !chest_only(p, v); },
+            &moving);
+      }
+      for (const Primitive& p : asset.meshes[static_cast<std::size_t>(node.mesh)].primitives) {
+        for (std::size_t v = 0; v < p.vertex_count(); ++v)
+          if (chest_only(p, v)) top = std::max(top, p.positions[v].y);
+      }
+      project(
+          n, closed, glm::mat4(1.0f),
+          [&](const Primitive& p, std::size_t v) {
+            return chest_only(p, v) && p.positions[v].y >= top - 1e-5f;
+          },
+          &shoulders_top);
+    }
+    ASSERT_FALSE(moving.empty());
+    ASSERT_FALSE(shoulders_top.empty()) << "the exporter adds shoulders to a head-only avatar";
+    const int body_from = std::max(moving.y1, shoulders_top.y1) + 3;
+    ASSERT_LT(body_from, kHeight - 30) << "the shoulders must be in view";
+    std::size_t body_pixels = 0, body_changed = 0, head_changed = 0;
+    for (int y = 0; y < kHeight; ++y) {
+      for (int x = 0; x < kWidth; ++x) {
+        const std::uint8_t* p = a.At(x, y);
+        const std::uint8_t* q = turned.At(x, y);
+        const bool body = y >= body_from;
+        if (body) body_pixels += !(p[0] == 255 && p[1] == 0 && p[2] == 255);
+        (body ? body_changed : head_changed) += std::memcmp(p, q, 3) != 0 ? 1u : 0u;
+      }
+    }
+    EXPECT_GT(body_pixels, 3000u) << name << ": the shoulders are drawn";
+    EXPECT_EQ(body_changed, 0u) << name << ": the body did not move";
+    EXPECT_GT(head_changed, 2000u) << name << ": the head turned";
+    std::printf(
+        "%s: aa changed %zu pixels (%zu outside the mouth); yaw 40 deg changed %zu head "
+        "pixels and %zu of %zu body pixels\n",
+        name.c_str(), changed, outside, head_changed, body_changed, body_pixels);
+    SaveOnFailure(turned, "vrm_turned_" + std::to_string(version));
+    SaveOnFailure(a, "vrm_still_" + std::to_string(version));
+  }
 }
 
 // Full-body rigs have more than 64 joints (Ready Player Me: about 67). A skin of 100 joints draws

@@ -86,6 +86,7 @@ constexpr float kNeckBelowHead = 0.07f;  // Metres: head joint (skull base) to n
 constexpr float kChestBelowNeck = 0.12f;
 constexpr float kSpineBelowChest = 0.12f;
 constexpr float kHipsBelowSpine = 0.12f;
+constexpr float kNeckSkin = 0.03f;  // Below the neck joint, the skin blends to the chest over this.
 
 float Smooth(float t) {
   t = std::clamp(t, 0.0f, 1.0f);
@@ -295,14 +296,15 @@ Result<std::string> ConvertGlbToVrm(std::string_view bytes, const VrmExportOptio
   auto weigh = [&](float y, std::array<std::uint16_t, 4>* joints, std::array<float, 4>* weights) {
     *joints = {kHead, kNeck, kChest, 0};
     *weights = {0.0f, 0.0f, 0.0f, 0.0f};
-    const float neck_y = joint_at[kNeck].y(), chest_y = joint_at[kChest].y();
+    const float neck_y = joint_at[kNeck].y();
     if (y >= cut) {
       (*weights)[0] = 1.0f;
     } else if (y >= neck_y) {
       (*weights)[0] = Smooth((y - neck_y) / (cut - neck_y));
       (*weights)[1] = 1.0f - (*weights)[0];
     } else {
-      (*weights)[1] = Smooth((y - chest_y) / (neck_y - chest_y));
+      // The neck's own skin ends a little below its joint; shoulders and chest stay with the chest.
+      (*weights)[1] = Smooth((y - (neck_y - kNeckSkin)) / kNeckSkin);
       (*weights)[2] = 1.0f - (*weights)[1];
     }
   };
@@ -447,7 +449,7 @@ Result<std::string> ConvertGlbToVrm(std::string_view bytes, const VrmExportOptio
            Eigen::Vector3f(neck.x() + 0.035f, chin + 0.02f, neck.z() + 0.035f), &positions,
            &normals, &indices);
     AddBox(Eigen::Vector3f(neck.x() - 0.17f, neck.y() - 0.24f, neck.z() - 0.08f),
-           Eigen::Vector3f(neck.x() + 0.17f, neck.y() - 0.025f, neck.z() + 0.07f), &positions,
+           Eigen::Vector3f(neck.x() + 0.17f, neck.y() - kNeckSkin, neck.z() + 0.07f), &positions,
            &normals, &indices);
     std::vector<std::uint16_t> joint_data;
     std::vector<float> weight_data;
