@@ -68,7 +68,8 @@ std::optional<int> ParseViewerFlags(int argc, char** argv, fv::ViewerOptions* op
                "with --token-url: the viewer's participant id in the session");
   flags.AddStringList(
       "avatar", &options->avatars, "FILE.glb",
-      "avatars (.glb or .gltf), one slot each; default: assets/face/facecast_face_{a,b}.glb;\n"
+      "avatars (.glb, .gltf or .vrm), one slot each; default: "
+      "assets/face/facecast_face_{a,b}.glb;\n"
       "                              core glTF 2.0 plus EXT_meshopt_compression, "
       "KHR_mesh_quantization,\n"
       "                              KHR_draco_mesh_compression, EXT_texture_webp; "
