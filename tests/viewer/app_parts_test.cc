@@ -2,6 +2,7 @@
 // what weights and pose), the view controls, and the roster reconciliation of a live session.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "facecast/shared/channels.h"
@@ -165,6 +166,49 @@ TEST(ViewerScene, TheHeadPoseTurnsItsAvatarAndAPinnedPoseWins) {
   scene.Compose(inputs);
   const glm::vec3 right_pinned = glm::vec3(state.NodeWorld(0) * glm::vec4(1, 0, 0, 0));
   EXPECT_NEAR(glm::length(right_pinned - right_before), 0.0f, 1e-5f);
+}
+
+// A rigged body: the pose's rotation turns the head joint, its position moves the whole body (head
+// and hips alike) by the clamped offset: 0.1 m to the participant's right is 0.1 m to the avatar's
+// left (it faces them), 0.4 scene units at 0.25 m a unit; the body itself does not turn.
+TEST(ViewerScene, TheHeadPoseMovesARiggedBodyAndTurnsOnlyItsHead) {
+  AvatarKind kind;
+  kind.path = testing::WriteTemp("scene_rigged.glb", testing::RiggedBody::Build().ToGlb()).string();
+  Result<AvatarAsset> asset = LoadAvatarAsset(kind.path);
+  ASSERT_TRUE(asset.ok()) << asset.message();
+  kind.asset = std::make_unique<AvatarAsset>(std::move(asset).value());
+  kind.map = std::make_unique<RetargetMap>(RetargetMap::Build(*kind.asset, nullptr));
+  const int head = kind.asset->head_joint;
+  const int hips = kind.asset->FindNode("mixamorig:Hips");
+  ASSERT_GE(head, 0);
+  ASSERT_GE(hips, 0);
+  std::vector<AvatarKind> kinds;
+  kinds.push_back(std::move(kind));
+  ViewerScene scene(std::move(kinds), 1);
+  ParticipantRoster roster(1);
+  roster.Join(3);
+  scene.SyncWithRoster(roster);
+  SceneInputs inputs;
+  inputs.roster = &roster;
+  Frame first;  // The reference pose.
+  ParticipantRoster::Apply(first, &roster.entries()[0]);
+  scene.Compose(inputs);
+  const AvatarState& state = *scene.shown()[0].state;
+  const glm::vec3 head_before(state.NodeWorld(head)[3]), hips_before(state.NodeWorld(hips)[3]);
+  Frame moved;
+  moved.head.position_m = {0.1f, 0.0f, 0.0f};
+  moved.head.rotation_wxyz = {std::cos(0.25f), 0.0f, std::sin(0.25f), 0.0f};  // 0.5 rad yaw.
+  ParticipantRoster::Apply(moved, &roster.entries()[0]);
+  scene.Compose(inputs);
+  const glm::vec3 want(-0.4f, 0.0f, 0.0f);
+  const glm::vec3 hips_after(state.NodeWorld(hips)[3]);
+  EXPECT_NEAR(glm::length(hips_after - hips_before - want), 0.0f, 1e-4f);
+  EXPECT_NEAR(glm::length(glm::vec3(state.NodeWorld(head)[3]) - head_before - want), 0.0f, 1e-4f);
+  // The hips keep their orientation; the head turned by 0.5 rad about +y.
+  const glm::vec3 hips_x = glm::normalize(glm::vec3(state.NodeWorld(hips)[0]));
+  EXPECT_NEAR(hips_x.x, 1.0f, 1e-5f);
+  const glm::vec3 head_x = glm::normalize(glm::vec3(state.NodeWorld(head)[0]));
+  EXPECT_NEAR(std::acos(std::clamp(head_x.x, -1.0f, 1.0f)), 0.5f, 1e-3f);
 }
 
 // --- ViewControls

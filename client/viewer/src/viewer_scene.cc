@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <glm/gtc/matrix_transform.hpp>
 
 #include "facecast/shared/log.h"
 #include "facecast/viewer/scene_layout.h"
@@ -85,9 +86,13 @@ void ViewerScene::Compose(const SceneInputs& inputs) {
     const glm::mat4 head_transform = HeadPoseTransform(head, reference, AssetCentre(*kind.asset),
                                                        AssetUnitsPerMetre(*kind.asset));
     if (s.state->rigged()) {
-      // A rigged body stays in its slot; the pose turns its neck and head joints.
+      // A rigged body is not turned: the pose turns its neck and head joints. The pose's position
+      // (the offset HeadPoseTransform gives its pivot, clamped as for a head) moves the whole body,
+      // so the head stays on its neck where its joint is.
       s.state->SetHeadRotation(glm::quat_cast(glm::mat3(head_transform)));
-      s.state->Update(SlotPlacement(*kind.asset, i, count, glm::mat4(1.0f)));
+      const glm::vec3 pivot = AssetCentre(*kind.asset);
+      const glm::vec3 moved = glm::vec3(head_transform * glm::vec4(pivot, 1.0f)) - pivot;
+      s.state->Update(SlotPlacement(*kind.asset, i, count, glm::translate(glm::mat4(1.0f), moved)));
     } else {
       s.state->Update(SlotPlacement(*kind.asset, i, count, head_transform));
     }
