@@ -41,7 +41,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
 }
 
 // Small seeds (the replay mutates every byte of each): a textured triangle with one morph target
-// under a parent node, as .glb and as .gltf, and a skinned one.
+// under a parent node, as .glb and as .gltf, a skinned one, and VRM 0.x and 1.0 versions (Vrm
+// below).
 facecast::viewer::testing::GltfBuilder Triangle(bool textured, bool skinned) {
   facecast::viewer::testing::GltfBuilder b;
   nlohmann::json attributes = {{"POSITION", b.AddVec3({{0, 0, 0}, {1, 0, 0}, {0, 1, 0}})},
@@ -79,12 +80,35 @@ facecast::viewer::testing::GltfBuilder Triangle(bool textured, bool skinned) {
   return b;
 }
 
+// The triangle as VRM 1.0 or 0.x (an expression, a perfect-sync one, the humanoid's head), as text
+// so that the mutations reach the VRM JSON.
+std::string Vrm(int version) {
+  facecast::viewer::testing::GltfBuilder b = Triangle(false, false);
+  b.doc()["extensionsUsed"] = nlohmann::json::array({version == 1 ? "VRMC_vrm" : "VRM"});
+  if (version == 1) {
+    b.doc()["extensions"]["VRMC_vrm"] = nlohmann::json::parse(R"({"specVersion": "1.0",
+        "humanoid": {"humanBones": {"head": {"node": 1}}},
+        "expressions": {"preset": {"aa": {"morphTargetBinds": [{"node": 0, "index": 0,
+            "weight": 1}], "isBinary": false, "overrideBlink": "block"}},
+          "custom": {"jawOpen": {"morphTargetBinds": [{"node": 0, "index": 0}]}}}})");
+    b.doc()["materials"][0]["extensions"]["VRMC_materials_mtoon"] = {{"specVersion", "1.0"}};
+  } else {
+    b.doc()["extensions"]["VRM"] = nlohmann::json::parse(R"({"specVersion": "0.0",
+        "humanoid": {"humanBones": [{"bone": "head", "node": 1}]},
+        "blendShapeMaster": {"blendShapeGroups": [{"name": "A", "presetName": "a",
+            "binds": [{"mesh": 0, "index": 0, "weight": 100}], "isBinary": false}]},
+        "materialProperties": [{"shader": "VRM/MToon"}]})");
+  }
+  return b.ToGltf();
+}
+
 std::vector<std::vector<std::uint8_t>> FuzzSeeds() {
   std::vector<std::vector<std::uint8_t>> seeds;
   const std::string plain = Triangle(false, false).ToGlb();
   for (const std::string& bytes :
        {plain, Triangle(true, false).ToGltf(), Triangle(false, true).ToGlb(),
-        facecast::gltf::testing::MeshoptCopy(plain), facecast::gltf::testing::DracoCopy(plain)}) {
+        facecast::gltf::testing::MeshoptCopy(plain), facecast::gltf::testing::DracoCopy(plain),
+        Vrm(0), Vrm(1)}) {
     seeds.emplace_back(bytes.begin(), bytes.end());
   }
   return seeds;
