@@ -185,6 +185,45 @@ TEST(VrmDriving, IsBinaryAndTheOverridesHoldTheOtherGroupsBack) {
   EXPECT_NEAR(w[0], 0.8f, 1e-6f) << "happy off again: the mouth passes";
 }
 
+// expressions.md: blends add up (saturated), an overridden isBinary expression is suppressed by any
+// effect, an override of the expression's own group is ignored.
+TEST(VrmDriving, OverridesBlendBySumAndSuppressAnOverriddenBinary) {
+  const AvatarAsset asset = PlaneVrm1(Json::parse(R"({"preset": {
+      "blink": {"morphTargetBinds": [{"node": 0, "index": 1, "weight": 1.0}],
+                "overrideBlink": "block"},
+      "lookUp": {"morphTargetBinds": [{"node": 0, "index": 0, "weight": 1.0}], "isBinary": true},
+      "happy": {"morphTargetBinds": [{"node": 0, "index": 2, "weight": 1.0}],
+                "overrideBlink": "blend", "overrideLookAt": "blend"},
+      "relaxed": {"morphTargetBinds": [{"node": 0, "index": 2, "weight": 1.0}],
+                  "overrideBlink": "blend"}
+  }})"));
+  const RetargetMap map = RetargetMap::Build(asset, nullptr);
+  SourceWeights s{};
+  for (const char* name : {"eyeBlinkLeft", "eyeBlinkRight", "eyeLookUpLeft", "eyeLookUpRight"})
+    Set(&s, name, 1.0f);
+  std::vector<float> w(static_cast<std::size_t>(asset.target_count));
+  map.Apply(s, w);
+  EXPECT_NEAR(w[1], 1.0f, 1e-6f) << "blink's own overrideBlink is ignored";
+  EXPECT_NEAR(w[0], 1.0f, 1e-6f);
+  // happy 0.4 + relaxed 0.3 blend the blink to 1 - 0.7; the binary lookUp is gone.
+  Set(&s, "mouthSmileLeft", 0.4f);
+  Set(&s, "mouthSmileRight", 0.4f);
+  Set(&s, "cheekSquintLeft", 0.3f);
+  Set(&s, "cheekSquintRight", 0.3f);
+  map.Apply(s, w);
+  EXPECT_NEAR(w[1], 0.3f, 1e-6f);
+  EXPECT_NEAR(w[0], 0.0f, 1e-6f);
+  EXPECT_NEAR(w[2], 0.7f, 1e-6f);
+  // 0.7 + 0.6 saturates: no blink at all.
+  Set(&s, "mouthSmileLeft", 0.7f);
+  Set(&s, "mouthSmileRight", 0.7f);
+  Set(&s, "cheekSquintLeft", 0.6f);
+  Set(&s, "cheekSquintRight", 0.6f);
+  map.Apply(s, w);
+  EXPECT_NEAR(w[1], 0.0f, 1e-6f);
+  EXPECT_NEAR(w[2], 1.0f, 1e-6f) << "0.7 + 0.6 on one target, clamped";
+}
+
 TEST(VrmDriving, TheMappingFileOverridesExpressionsInEitherVersionsSpelling) {
   const AvatarAsset asset = GeneratedVrm(1, false);
   Result<MappingSpec> spec = ParseMappingSpec(R"({

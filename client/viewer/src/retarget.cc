@@ -435,35 +435,43 @@ void RetargetMap::ApplyExpressions(const SourceWeights& sources,
   for (const Rule& rule : expression_rules_)
     expression_weights[static_cast<std::size_t>(rule.target)] =
         Evaluate(rule, TermsOf(rule), sources);
-  // isBinary, then the overrides (VRM 1.0): of all expressions that override a group, the strongest
-  // holds it back: block -> the group is 0 while this weight is > 0; blend -> x (1 - this weight).
-  float hold_blink = 0.0f, hold_look_at = 0.0f, hold_mouth = 0.0f;
-  auto hold = [](gltf::VrmOverride o, float w) {
-    if (o == gltf::VrmOverride::kBlock) return w > 0.0f ? 1.0f : 0.0f;
-    if (o == gltf::VrmOverride::kBlend) return std::clamp(w, 0.0f, 1.0f);
-    return 0.0f;
+  // VRM 1.0 (expressions.md, "Procedural override"): values are clamped to [0, 1] and isBinary
+  // snaps them (an overriding expression overrides with its snapped value). Per group (mouth,
+  // blink, look-at), an expression outside it that blocks it with a weight > 0 zeroes it; otherwise
+  // those that blend it attenuate it by 1 - saturate(sum of their weights). An overridden isBinary
+  // expression is zeroed by any effect > 0. Overrides of an expression's own group are ignored.
+  constexpr int kGroups = 3;
+  std::array<bool, kGroups> blocked{};
+  std::array<float, kGroups> blend{};
+  auto group_index = [](gltf::VrmPresetGroup g) {
+    return g == gltf::VrmPresetGroup::kMouth    ? 0
+           : g == gltf::VrmPresetGroup::kBlink  ? 1
+           : g == gltf::VrmPresetGroup::kLookAt ? 2
+                                                : -1;
   };
   for (std::size_t e = 0; e < expressions_.size(); ++e) {
     float& w = expression_weights[e];
+    w = std::clamp(w, 0.0f, 1.0f);
     if (expressions_[e].is_binary) w = w > 0.5f ? 1.0f : 0.0f;
-    hold_blink = std::max(hold_blink, hold(expressions_[e].override_blink, w));
-    hold_look_at = std::max(hold_look_at, hold(expressions_[e].override_look_at, w));
-    hold_mouth = std::max(hold_mouth, hold(expressions_[e].override_mouth, w));
+    if (w <= 0.0f) continue;
+    const Expression& x = expressions_[e];
+    const int own = group_index(x.group);
+    const gltf::VrmOverride by_group[kGroups] = {x.override_mouth, x.override_blink,
+                                                 x.override_look_at};
+    for (int g = 0; g < kGroups; ++g) {
+      if (g == own) continue;
+      if (by_group[g] == gltf::VrmOverride::kBlock) blocked[static_cast<std::size_t>(g)] = true;
+      if (by_group[g] == gltf::VrmOverride::kBlend) blend[static_cast<std::size_t>(g)] += w;
+    }
   }
   for (std::size_t e = 0; e < expressions_.size(); ++e) {
-    switch (expressions_[e].group) {
-      case gltf::VrmPresetGroup::kBlink:
-        expression_weights[e] *= 1.0f - hold_blink;
-        break;
-      case gltf::VrmPresetGroup::kLookAt:
-        expression_weights[e] *= 1.0f - hold_look_at;
-        break;
-      case gltf::VrmPresetGroup::kMouth:
-        expression_weights[e] *= 1.0f - hold_mouth;
-        break;
-      case gltf::VrmPresetGroup::kOther:
-        break;
-    }
+    const int g = group_index(expressions_[e].group);
+    if (g < 0) continue;
+    const auto k = static_cast<std::size_t>(g);
+    const float effect = blocked[k] ? 1.0f : std::min(blend[k], 1.0f);
+    if (effect <= 0.0f) continue;
+    float& w = expression_weights[e];
+    w = expressions_[e].is_binary ? 0.0f : w * (1.0f - effect);
   }
 }
 

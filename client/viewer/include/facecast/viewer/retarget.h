@@ -18,9 +18,10 @@
 // visemes, blinks, look-at and emotions; client/viewer/README.md has the table), or, when the model
 // carries ARKit "perfect sync" custom expressions (jawOpen, MouthSmileLeft, ...), those one to one
 // and the presets not at all. Expression weights snap when isBinary, the overrides (blink, look-at,
-// mouth) hold the other groups back as VRM 1.0 says, and each bound morph target gets
-// clamp(sum(expression weight x bind weight), 0, 1). Targets an expression binds get no automatic
-// rule (the expression owns them); a mapping entry naming a target still overrides it.
+// mouth: block, or blend by the saturated sum) hold the other groups back as VRM 1.0 says, and each
+// bound morph target gets clamp(sum(expression weight x bind weight), 0, 1). Targets an expression
+// binds get no automatic rule (the expression owns them); a mapping entry naming a target still
+// overrides it.
 //
 // Apply() allocates nothing and may run on any thread for a const map.
 #pragma once
