@@ -852,37 +852,38 @@ TEST_F(RenderTest, OurVrmOpensItsMouthForAaAndTurnsItsHeadNotItsBody) {
     const RgbImage turned = Render({{&asset, closed, yaw}}, MorphMode::kGpu);
     const int chest = asset.vrm.FindBone("chest");
     ASSERT_GE(chest, 0);
-    Rect moving, shoulders_top;
-    float top = -1e9f;
+    // Every triangle with a vertex the head or neck moves can change pixels (its own, or what it
+    // covers); triangles of chest-only vertices rasterise identically. So rows below every such
+    // triangle, in both poses, must be identical.
+    Rect moving;
     for (int n : asset.node_order) {
       const Node& node = asset.nodes[static_cast<std::size_t>(n)];
       if (node.mesh < 0 || node.skin < 0) continue;
       const Skin& skin = asset.skins[static_cast<std::size_t>(node.skin)];
-      auto chest_only = [&](const Primitive& p, std::size_t v) {
-        for (int k = 0; k < 4; ++k) {
-          if (p.joint_weights[v][k] > 0.0f && skin.joints[p.joints[v][k]] != chest) return false;
-        }
-        return true;
-      };
-      for (const glm::mat4& pose : {glm::mat4(1.0f), yaw}) {
-        project(
-            n, closed, pose, [&](const Primitive& p, std::size_t v) { return !chest_only(p, v); },
-            &moving);
-      }
       for (const Primitive& p : asset.meshes[static_cast<std::size_t>(node.mesh)].primitives) {
-        for (std::size_t v = 0; v < p.vertex_count(); ++v)
-          if (chest_only(p, v)) top = std::max(top, p.positions[v].y);
+        std::vector<bool> touched(p.vertex_count(), false);
+        for (std::size_t i = 0; i + 2 < p.indices.size(); i += 3) {
+          bool moves = false;
+          for (std::size_t k = 0; k < 3; ++k) {
+            const std::uint32_t v = p.indices[i + k];
+            for (int j = 0; j < 4; ++j) {
+              moves =
+                  moves || (p.joint_weights[v][j] > 0.0f && skin.joints[p.joints[v][j]] != chest);
+            }
+          }
+          if (moves) {
+            for (std::size_t k = 0; k < 3; ++k) touched[p.indices[i + k]] = true;
+          }
+        }
+        for (const glm::mat4& pose : {glm::mat4(1.0f), yaw}) {
+          project(
+              n, closed, pose,
+              [&](const Primitive& q, std::size_t v) { return &q == &p && touched[v]; }, &moving);
+        }
       }
-      project(
-          n, closed, glm::mat4(1.0f),
-          [&](const Primitive& p, std::size_t v) {
-            return chest_only(p, v) && p.positions[v].y >= top - 1e-5f;
-          },
-          &shoulders_top);
     }
     ASSERT_FALSE(moving.empty());
-    ASSERT_FALSE(shoulders_top.empty()) << "the exporter adds shoulders to a head-only avatar";
-    const int body_from = std::max(moving.y1, shoulders_top.y1) + 3;
+    const int body_from = moving.y1 + 3;
     ASSERT_LT(body_from, kHeight - 30) << "the shoulders must be in view";
     std::size_t body_pixels = 0, body_changed = 0, head_changed = 0;
     for (int y = 0; y < kHeight; ++y) {
