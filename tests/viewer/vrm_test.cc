@@ -269,6 +269,25 @@ TEST(VrmDriving, TheMappingFileOverridesExpressionsInEitherVersionsSpelling) {
       << bad.message();
 }
 
+// The README's "expressions" example is a valid map, and both of its keys name presets of our VRM.
+TEST(VrmDriving, TheReadmesExpressionExampleParsesAndMatches) {
+  const char* dir = std::getenv("FACECAST_SOURCE_DIR");
+  Result<std::string> readme =
+      ReadFile(std::filesystem::path(dir ? dir : ".") / "client/viewer/README.md");
+  ASSERT_TRUE(readme.ok()) << readme.message();
+  const auto at = readme->find("**The mapping file** overrides or adds expression rules");
+  ASSERT_NE(at, std::string::npos);
+  const auto begin = readme->find("```json\n", at);
+  const auto end = readme->find("```", begin + 8);
+  ASSERT_TRUE(begin != std::string::npos && end != std::string::npos);
+  Result<MappingSpec> spec = ParseMappingSpec(readme->substr(begin + 8, end - begin - 8), "README");
+  ASSERT_TRUE(spec.ok()) << spec.message();
+  ASSERT_EQ(spec->expressions.size(), 2u);
+  const AvatarAsset asset = GeneratedVrm(0, false);
+  const RetargetMap map = RetargetMap::Build(asset, &*spec);
+  EXPECT_TRUE(map.report().unmatched_expression_entries.empty());
+}
+
 TEST(VrmDriving, ApplyAllocatesNothing) {
   const AvatarAsset asset = GeneratedVrm(1, true);
   const RetargetMap map = RetargetMap::Build(asset, nullptr);
