@@ -118,6 +118,38 @@ TEST_F(ViewerCli, ScreenshotOfTheDefaultAvatarsShowsTwoFacesAndPinnedJawMovesPix
   }
 }
 
+// The user's path for VRM: make-face writes VRM 0.x and 1.0 copies of avatar a, the viewer loads
+// both, reports them, and the jaw moves their pixels.
+TEST_F(ViewerCli, ShowsTheVrmFilesMakeFaceWrites) {
+  const std::filesystem::path dir = Temp("vrm_out");
+  const char* bin = std::getenv("FACECAST_BIN_DIR");
+  const std::string capture = std::string(bin ? bin : ".") + "/facecast-capture";
+  const std::string make =
+      capture + " make-face --out " + dir.string() + " --avatar a=1 --vrm 0 --vrm 1 2>&1";
+  ASSERT_EQ(std::system(make.c_str()), 0) << make;
+  const std::string avatars = "--avatar " + (dir / "facecast_face_a_vrm1.vrm").string() + " " +
+                              (dir / "facecast_face_a_vrm0.vrm").string();
+  const auto closed = Temp("vrm_closed.png");
+  const auto open = Temp("vrm_open.png");
+  const Outcome a = Execute(avatars + " --size 640x360 --frames 2 --msaa 0 --head 20,0,0 " +
+                            "--screenshot " + closed.string());
+  ASSERT_EQ(a.exit_code, 0) << a.output;
+  for (const char* line :
+       {"VRMC_vrm: used, VRM 1.0: 11 expressions (11 preset, 0 custom)",
+        "VRMC_materials_mtoon: approximated", "VRM: used, VRM 0.x: 11 expressions (11 preset",
+        "VRM 1.0: 10 of 11 expressions driven", "VRM 0.x: 10 of 11 expressions driven",
+        "the head pose turns its neck and head"}) {
+    EXPECT_NE(a.output.find(line), std::string::npos) << line << "\n" << a.output;
+  }
+  const Outcome b = Execute(avatars + " --size 640x360 --frames 2 --msaa 0 --head 20,0,0 " +
+                            "--set jawOpen=1 --screenshot " + open.string());
+  ASSERT_EQ(b.exit_code, 0) << b.output;
+  Result<RgbImage> ia = ReadPng(closed);
+  Result<RgbImage> ib = ReadPng(open);
+  ASSERT_TRUE(ia.ok() && ib.ok());
+  EXPECT_GT(DiffPixels(*ia, *ib), 300u);
+}
+
 TEST_F(ViewerCli, PlaysACoefficientCsv) {
   const auto plane = testing::WriteTemp("cli_plane.glb", testing::FacePlane::Build().ToGlb());
   const auto csv = Temp("coeffs.csv");
