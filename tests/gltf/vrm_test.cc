@@ -348,6 +348,53 @@ TEST(VrmTest, OurGeneratorsVrmReadsBackAsWritten) {
             *capture::face::ConvertGlbToVrm(glb, options));
 }
 
+// Data we did not make: the real scanned Face Cap heads (ARKit targets named browDown_L ...,
+// nested node transforms, eyes and teeth as separate meshes, centimetre-scale units) rig into VRM:
+// every preset the head has targets for is bound (including the blinks and looks facecap carries),
+// each of its 52 ARKit targets gets its perfect-sync expression, and the humanoid is scaled to it.
+TEST(VrmTest, OurExporterRigsTheRealScannedHeads) {
+  const char* ref = std::getenv("FACECAST_ASSETS_REF");
+  if (!ref || !std::filesystem::exists(std::filesystem::path(ref) / "gltf/facecap"))
+    GTEST_SKIP() << "FACECAST_ASSETS_REF (../shared/assets-ref) is absent";
+  for (const char* name : {"facecap_plain.glb", "facecap_head_generic_mit.glb"}) {
+    Result<std::string> glb = ReadFile(std::filesystem::path(ref) / "gltf/facecap" / name);
+    ASSERT_TRUE(glb.ok()) << glb.message();
+    Result<AvatarAsset> plain = ParseAvatarAsset(*glb, name, ".");
+    ASSERT_TRUE(plain.ok()) << plain.message();
+    for (int version : {0, 1}) {
+      capture::face::VrmExportOptions options;
+      options.version = version;
+      options.perfect_sync = true;
+      Result<std::string> vrm = capture::face::ConvertGlbToVrm(*glb, options);
+      ASSERT_TRUE(vrm.ok()) << name << ": " << vrm.message();
+      const std::string label = std::string(name) + " as VRM " + std::to_string(version);
+      Result<AvatarAsset> loaded = ParseAvatarAsset(*vrm, label, ".");
+      ASSERT_TRUE(loaded.ok()) << loaded.message();
+      const AvatarAsset& a = *loaded;
+      EXPECT_TRUE(a.warnings.empty()) << label << ": " << AllWarnings(a);
+      for (const char* preset :
+           {"aa", "ih", "ou", "ee", "oh", "happy", "angry", "sad", "relaxed", "surprised", "blink",
+            "blinkLeft", "blinkRight", "lookUp", "lookDown", "lookLeft", "lookRight"})
+        EXPECT_GE(a.vrm.FindExpression(preset), 0) << label << ": " << preset;
+      int custom = 0;
+      for (const VrmExpression& e : a.vrm.expressions) custom += e.preset ? 0 : 1;
+      EXPECT_EQ(custom, 52) << label;
+      ASSERT_GE(a.head_joint, 0);
+      ASSERT_GE(a.neck_joint, 0);
+      // The head keeps its size and place: its face bounds are the plain file's (turned back for
+      // 0.x by the reader), within a part in a thousand of its size.
+      const glm::vec3 size = plain->bounds_max - plain->bounds_min;
+      for (int k = 0; k < 3; ++k) {
+        EXPECT_NEAR(a.face_min[k], plain->bounds_min[k], 1e-3f * size[k] + 1e-5f) << label << k;
+        EXPECT_NEAR(a.face_max[k], plain->bounds_max[k], 1e-3f * size[k] + 1e-5f) << label << k;
+      }
+      // The added shoulders are below the head and about two head widths wide.
+      EXPECT_LT(a.bounds_min.y, plain->bounds_min.y - 0.5f * size.y) << label;
+      EXPECT_NEAR(a.bounds_max.x - a.bounds_min.x, 2.3f * size.x, 0.4f * size.x) << label;
+    }
+  }
+}
+
 TEST(VrmTest, TheExporterRefusesWhatItCannotRig) {
   capture::face::VrmExportOptions options;
   options.version = 2;

@@ -87,6 +87,7 @@ constexpr float kChestBelowNeck = 0.12f;
 constexpr float kSpineBelowChest = 0.12f;
 constexpr float kHipsBelowSpine = 0.12f;
 constexpr float kNeckSkin = 0.03f;  // Below the neck joint, the skin blends to the chest over this.
+constexpr float kNominalHeadWidth = 0.15f;  // The head the distances above are for.
 
 float Smooth(float t) {
   t = std::clamp(t, 0.0f, 1.0f);
@@ -249,48 +250,88 @@ Result<std::string> ConvertGlbToVrm(std::string_view bytes, const VrmExportOptio
   const int scene = doc.value("scene", 0);
   Json& roots = doc["scenes"][static_cast<std::size_t>(scene)]["nodes"];
 
-  // The face: the mesh whose targets name jawOpen; its chin is the lowest vertex the jaw moves.
+  // Every node's world matrix (the scene's hierarchy), for the face's landmarks in scene space.
+  const std::size_t node_count = doc["nodes"].size();
+  std::vector<Eigen::Matrix4f> world(node_count, Eigen::Matrix4f::Identity());
+  std::vector<int> face_nodes;
+  {
+    std::vector<std::pair<std::size_t, Eigen::Matrix4f>> stack;
+    for (const Json& r : roots)
+      stack.emplace_back(r.get<std::size_t>(), Eigen::Matrix4f::Identity());
+    std::vector<bool> seen(node_count, false);
+    while (!stack.empty()) {
+      auto [n, parent] = stack.back();
+      stack.pop_back();
+      if (n >= node_count || seen[n])
+        return Status::Error("vrm export: the node hierarchy is not a tree");
+      seen[n] = true;
+      world[n] = parent * LocalMatrix(doc["nodes"][n]);
+      if (doc["nodes"][n].contains("children")) {
+        for (const Json& c : doc["nodes"][n]["children"])
+          stack.emplace_back(c.get<std::size_t>(), world[n]);
+      }
+    }
+  }
+
+  // The face: the mesh whose targets name jawOpen (any ARKit spelling); its chin is the lowest
+  // vertex the jaw moves, in scene space.
   int face_mesh = -1;
   std::vector<std::string> face_targets;
-  for (std::size_t m = 0; m < doc["meshes"].size(); ++m) {
+  std::size_t jaw_index = 0;
+  for (std::size_t m = 0; m < doc["meshes"].size() && face_mesh < 0; ++m) {
     const Json& mesh = doc["meshes"][m];
     if (!mesh.contains("extras") || !mesh["extras"].contains("targetNames")) continue;
     const auto names = mesh["extras"]["targetNames"].get<std::vector<std::string>>();
-    if (std::find(names.begin(), names.end(), "jawOpen") == names.end()) continue;
-    face_mesh = static_cast<int>(m);
-    face_targets = names;
-    break;
+    for (std::size_t t = 0; t < names.size(); ++t) {
+      if (CanonicalArkitName(names[t]) != std::optional<std::string_view>("jawOpen")) continue;
+      face_mesh = static_cast<int>(m);
+      face_targets = names;
+      jaw_index = t;
+      break;
+    }
   }
   if (face_mesh < 0)
     return Status::Error("vrm export: no mesh with a jawOpen morph target (extras.targetNames)");
+  int face_node = -1;
+  for (std::size_t n = 0; n < node_count && face_node < 0; ++n) {
+    if (doc["nodes"][n].value("mesh", -1) == face_mesh) face_node = static_cast<int>(n);
+  }
+  if (face_node < 0) return Status::Error("vrm export: no node shows the face mesh");
+  const Eigen::Matrix4f& face_world = world[static_cast<std::size_t>(face_node)];
   const Json& face_primitive = doc["meshes"][static_cast<std::size_t>(face_mesh)]["primitives"][0];
-  const auto jaw_index = static_cast<std::size_t>(
-      std::find(face_targets.begin(), face_targets.end(), "jawOpen") - face_targets.begin());
   Result<std::vector<float*>> face_positions =
       glb.Floats(face_primitive["attributes"]["POSITION"], 3);
   if (!face_positions.ok()) return face_positions.status();
   Result<std::vector<float*>> jaw = glb.Floats(face_primitive["targets"][jaw_index]["POSITION"], 3);
   if (!jaw.ok()) return jaw.status();
+  const Eigen::Matrix3f face_linear = face_world.block<3, 3>(0, 0);
   float largest = 0.0f;
-  for (const float* d : *jaw) largest = std::max(largest, std::hypot(d[0], d[1], d[2]));
+  for (const float* d : *jaw)
+    largest = std::max(largest, (face_linear * Eigen::Vector3f(d[0], d[1], d[2])).norm());
   float chin = std::numeric_limits<float>::max();
   Eigen::Vector3f lo = Eigen::Vector3f::Constant(std::numeric_limits<float>::max()), hi = -lo;
   for (std::size_t v = 0; v < face_positions->size(); ++v) {
     const float* p = (*face_positions)[v];
     const float* d = (*jaw)[v];
-    if (std::hypot(d[0], d[1], d[2]) > 0.3f * largest) chin = std::min(chin, p[1]);
-    lo = lo.cwiseMin(Eigen::Vector3f(p[0], p[1], p[2]));
-    hi = hi.cwiseMax(Eigen::Vector3f(p[0], p[1], p[2]));
+    const Eigen::Vector3f w = (face_world * Eigen::Vector4f(p[0], p[1], p[2], 1.0f)).head<3>();
+    if ((face_linear * Eigen::Vector3f(d[0], d[1], d[2])).norm() > 0.3f * largest)
+      chin = std::min(chin, w.y());
+    lo = lo.cwiseMin(w);
+    hi = hi.cwiseMax(w);
   }
-  const Eigen::Vector3f head(0.5f * (lo.x() + hi.x()), chin + 0.03f,
-                             0.5f * (lo.z() + hi.z()) - 0.02f);
+  // Every distance below is for a head of kNominalHeadWidth; a head in other units (a scan in
+  // centimetres) gets the skeleton of its own size.
+  const float k = hi.x() > lo.x() ? (hi.x() - lo.x()) / kNominalHeadWidth : 1.0f;
+  const Eigen::Vector3f head(0.5f * (lo.x() + hi.x()), chin + 0.03f * k,
+                             0.5f * (lo.z() + hi.z()) - 0.02f * k);
   Eigen::Vector3f joint_at[kJointCount];
   joint_at[kHead] = head;
-  joint_at[kNeck] = head - Eigen::Vector3f(0.0f, kNeckBelowHead, 0.01f);
-  joint_at[kChest] = joint_at[kNeck] - Eigen::Vector3f(0.0f, kChestBelowNeck, 0.0f);
-  joint_at[kSpine] = joint_at[kChest] - Eigen::Vector3f(0.0f, kSpineBelowChest, 0.0f);
-  joint_at[kHips] = joint_at[kSpine] - Eigen::Vector3f(0.0f, kHipsBelowSpine, 0.0f);
-  const float cut = chin - 0.005f;  // Above: the head's alone.
+  joint_at[kNeck] = head - k * Eigen::Vector3f(0.0f, kNeckBelowHead, 0.01f);
+  joint_at[kChest] = joint_at[kNeck] - k * Eigen::Vector3f(0.0f, kChestBelowNeck, 0.0f);
+  joint_at[kSpine] = joint_at[kChest] - k * Eigen::Vector3f(0.0f, kSpineBelowChest, 0.0f);
+  joint_at[kHips] = joint_at[kSpine] - k * Eigen::Vector3f(0.0f, kHipsBelowSpine, 0.0f);
+  const float cut = chin - 0.005f * k;  // Above: the head's alone.
+  const float neck_skin = kNeckSkin * k;
 
   // Height weights: head above the chin, blending to the neck at the neck joint, then the chest.
   auto weigh = [&](float y, std::array<std::uint16_t, 4>* joints, std::array<float, 4>* weights) {
@@ -304,7 +345,7 @@ Result<std::string> ConvertGlbToVrm(std::string_view bytes, const VrmExportOptio
       (*weights)[1] = 1.0f - (*weights)[0];
     } else {
       // The neck's own skin ends a little below its joint; shoulders and chest stay with the chest.
-      (*weights)[1] = Smooth((y - (neck_y - kNeckSkin)) / kNeckSkin);
+      (*weights)[1] = Smooth((y - (neck_y - neck_skin)) / neck_skin);
       (*weights)[2] = 1.0f - (*weights)[1];
     }
   };
@@ -357,12 +398,12 @@ Result<std::string> ConvertGlbToVrm(std::string_view bytes, const VrmExportOptio
   for (const int side : {1, -1}) {  // +x is the avatar's left.
     const std::string s = side > 0 ? "left" : "right";
     const float x = static_cast<float>(side);
-    add_limb(first_joint + kChest, {{s + "UpperArm", {0.17f * x, 0.08f, 0.0f}},
-                                    {s + "LowerArm", {0.26f * x, 0.0f, 0.0f}},
-                                    {s + "Hand", {0.24f * x, 0.0f, 0.0f}}});
-    add_limb(first_joint + kHips, {{s + "UpperLeg", {0.09f * x, -0.05f, 0.0f}},
-                                   {s + "LowerLeg", {0.0f, -0.42f, 0.0f}},
-                                   {s + "Foot", {0.0f, -0.40f, 0.0f}}});
+    add_limb(first_joint + kChest, {{s + "UpperArm", k * Eigen::Vector3f(0.17f * x, 0.08f, 0.0f)},
+                                    {s + "LowerArm", k * Eigen::Vector3f(0.26f * x, 0.0f, 0.0f)},
+                                    {s + "Hand", k * Eigen::Vector3f(0.24f * x, 0.0f, 0.0f)}});
+    add_limb(first_joint + kHips, {{s + "UpperLeg", k * Eigen::Vector3f(0.09f * x, -0.05f, 0.0f)},
+                                   {s + "LowerLeg", k * Eigen::Vector3f(0.0f, -0.42f, 0.0f)},
+                                   {s + "Foot", k * Eigen::Vector3f(0.0f, -0.40f, 0.0f)}});
   }
   std::vector<float> inverse_bind;
   for (int j = 0; j < kJointCount; ++j) {
@@ -390,17 +431,18 @@ Result<std::string> ConvertGlbToVrm(std::string_view bytes, const VrmExportOptio
                        !node.contains("matrix") && !node.contains("translation") &&
                        !node.contains("rotation") && !node.contains("scale");
     if (!plain) {
-      Eigen::Matrix4f world = LocalMatrix(node);
-      if (turn)
-        world =
+      Eigen::Matrix4f placed = LocalMatrix(node);
+      if (turn) {
+        placed =
             Eigen::Affine3f(Eigen::AngleAxisf(static_cast<float>(M_PI), Eigen::Vector3f::UnitY()))
                 .matrix() *
-            world;
-      world.block<3, 1>(0, 3) -= head_world;
+            placed;
+      }
+      placed.block<3, 1>(0, 3) -= head_world;
       node.erase("translation");
       node.erase("rotation");
       node.erase("scale");
-      node["matrix"] = std::vector<float>(world.data(), world.data() + 16);
+      node["matrix"] = std::vector<float>(placed.data(), placed.data() + 16);
       Json& head_node = doc["nodes"][static_cast<std::size_t>(first_joint + kHead)];
       if (!head_node.contains("children")) head_node["children"] = Json::array();
       head_node["children"].push_back(r);
@@ -445,12 +487,12 @@ Result<std::string> ConvertGlbToVrm(std::string_view bytes, const VrmExportOptio
     std::vector<Eigen::Vector3f> positions, normals;
     std::vector<std::uint32_t> indices;
     const Eigen::Vector3f neck = joint_at[kNeck];
-    AddBox(Eigen::Vector3f(neck.x() - 0.035f, neck.y() - 0.04f, neck.z() - 0.035f),
-           Eigen::Vector3f(neck.x() + 0.035f, chin + 0.02f, neck.z() + 0.035f), &positions,
-           &normals, &indices);
-    AddBox(Eigen::Vector3f(neck.x() - 0.17f, neck.y() - 0.24f, neck.z() - 0.08f),
-           Eigen::Vector3f(neck.x() + 0.17f, neck.y() - kNeckSkin, neck.z() + 0.07f), &positions,
-           &normals, &indices);
+    AddBox(neck + k * Eigen::Vector3f(-0.035f, -0.04f, -0.035f),
+           Eigen::Vector3f(neck.x() + 0.035f * k, chin + 0.02f * k, neck.z() + 0.035f * k),
+           &positions, &normals, &indices);
+    AddBox(neck + k * Eigen::Vector3f(-0.17f, -0.24f, -0.08f),
+           neck + Eigen::Vector3f(0.17f * k, -neck_skin, 0.07f * k), &positions, &normals,
+           &indices);
     std::vector<std::uint16_t> joint_data;
     std::vector<float> weight_data;
     for (Eigen::Vector3f& p : positions) {
@@ -483,14 +525,13 @@ Result<std::string> ConvertGlbToVrm(std::string_view bytes, const VrmExportOptio
   }
   roots = new_roots;
 
-  // Expressions, bound to the face mesh's targets by name.
-  int face_node = -1;
-  for (std::size_t n = 0; n < doc["nodes"].size(); ++n) {
-    if (doc["nodes"][n].value("mesh", -1) == face_mesh) face_node = static_cast<int>(n);
-  }
+  // Expressions, bound to the face mesh's targets by ARKit name (any spelling: mouthSmile_L).
   auto target_of = [&](std::string_view name) {
-    const auto it = std::find(face_targets.begin(), face_targets.end(), name);
-    return it == face_targets.end() ? -1 : static_cast<int>(it - face_targets.begin());
+    for (std::size_t t = 0; t < face_targets.size(); ++t) {
+      if (CanonicalArkitName(face_targets[t]) == std::optional<std::string_view>(name))
+        return static_cast<int>(t);
+    }
+    return -1;
   };
   struct Bound {
     std::string name;
@@ -500,9 +541,9 @@ Result<std::string> ConvertGlbToVrm(std::string_view bytes, const VrmExportOptio
   std::vector<Bound> expressions;
   for (const VrmPresetBind& p : kPresetBinds) {
     Bound e{std::string(p.preset), true, {}};
-    for (std::size_t k = 0; k < p.targets.size() && !p.targets[k].empty(); ++k) {
-      const int t = target_of(p.targets[k]);
-      if (t >= 0) e.binds.emplace_back(t, p.weights[k]);
+    for (std::size_t i = 0; i < p.targets.size() && !p.targets[i].empty(); ++i) {
+      const int t = target_of(p.targets[i]);
+      if (t >= 0) e.binds.emplace_back(t, p.weights[i]);
     }
     if (!e.binds.empty()) expressions.push_back(std::move(e));
   }
