@@ -738,20 +738,27 @@ TEST_F(RenderTest, HeadPoseTurnsTheHeadOfARiggedBodyAndNotTheBody) {
   SaveOnFailure(still, "rigged_still");
 }
 
-// Our generator's VRM (0.x and 1.0, capture/face vrm_export.h): the channels drive the preset
+// Our generator's VRM (0.x and 1.0 of our avatar, 1.0 of a real scanned head; capture/face
+// vrm_export.h): the channels drive the preset
 // expressions, and driving `aa` (jawOpen through the default table) opens the mouth: pixels change
 // where the CPU puts the vertices the bound jaw target moves, none in the upper face. Head yaw
 // turns the humanoid's head and neck: the shoulders below them (chest-only skin) keep every pixel.
 TEST_F(RenderTest, OurVrmOpensItsMouthForAaAndTurnsItsHeadNotItsBody) {
-  const std::filesystem::path source = SourceDir() / "assets/face/facecast_face_a.glb";
-  Result<std::string> glb = ReadFile(source);
-  ASSERT_TRUE(glb.ok()) << glb.message();
-  for (int version : {0, 1}) {
+  // Our avatar, and a real scanned head we did not make (its face a rigid mesh under the head
+  // bone).
+  std::vector<std::pair<std::filesystem::path, int>> heads = {
+      {SourceDir() / "assets/face/facecast_face_a.glb", 0},
+      {SourceDir() / "assets/face/facecast_face_a.glb", 1}};
+  if (!AssetsRef().empty() && std::filesystem::exists(AssetsRef() / "gltf/facecap"))
+    heads.emplace_back(AssetsRef() / "gltf/facecap/facecap_head_generic_mit.glb", 1);
+  for (const auto& [source, version] : heads) {
+    Result<std::string> glb = ReadFile(source);
+    ASSERT_TRUE(glb.ok()) << glb.message();
     capture::face::VrmExportOptions options;
     options.version = version;
     Result<std::string> vrm = capture::face::ConvertGlbToVrm(*glb, options);
     ASSERT_TRUE(vrm.ok()) << vrm.message();
-    const std::string name = "generated_vrm" + std::to_string(version) + ".vrm";
+    const std::string name = source.stem().string() + "_vrm" + std::to_string(version) + ".vrm";
     const AvatarAsset asset = Load(testing::WriteTemp(name, *vrm));
     ASSERT_TRUE(asset.vrm.present()) << name;
     ASSERT_GE(asset.head_joint, 0);
@@ -796,10 +803,12 @@ TEST_F(RenderTest, OurVrmOpensItsMouthForAaAndTurnsItsHeadNotItsBody) {
                  state.target_weights().subspan(static_cast<std::size_t>(mesh.first_target),
                                                 mesh.target_names.size()),
                  pos, nrm);
-        SkinCpu(p, state.JointMatrices(node.skin), pos, nrm);
+        const bool skinned = node.skin >= 0 && !p.joints.empty();
+        if (skinned) SkinCpu(p, state.JointMatrices(node.skin), pos, nrm);
         for (std::size_t v = 0; v < p.vertex_count(); ++v) {
           if (!keep(p, v)) continue;
-          const glm::vec4 clip = vp * glm::vec4(pos[v], 1.0f);
+          const glm::vec4 clip = vp * (skinned ? glm::vec4(pos[v], 1.0f)
+                                               : state.NodeWorld(n) * glm::vec4(pos[v], 1.0f));
           r->Add(static_cast<int>((clip.x / clip.w * 0.5f + 0.5f) * kWidth),
                  static_cast<int>((0.5f - clip.y / clip.w * 0.5f) * kHeight));
         }
@@ -844,7 +853,7 @@ TEST_F(RenderTest, OurVrmOpensItsMouthForAaAndTurnsItsHeadNotItsBody) {
     EXPECT_LE(outside, changed / 100)
         << name << ": " << outside << " of " << changed << " changed pixels are outside the mouth";
     EXPECT_EQ(upper, 0u) << name << ": aa changed the upper face";
-    SaveOnFailure(b, "vrm_aa_" + std::to_string(version));
+    SaveOnFailure(b, name + "_aa");
 
     // Head yaw. Rows below every vertex the head or neck moves (in either pose), and below the
     // front top edge of the shoulders, show only chest-skinned geometry: they must not change.
@@ -855,10 +864,26 @@ TEST_F(RenderTest, OurVrmOpensItsMouthForAaAndTurnsItsHeadNotItsBody) {
     // Every triangle with a vertex the head or neck moves can change pixels (its own, or what it
     // covers); triangles of chest-only vertices rasterise identically. So rows below every such
     // triangle, in both poses, must be identical.
+    // A rigid mesh under the neck moves whole.
     Rect moving;
+    std::vector<bool> under_neck(asset.nodes.size(), false);
     for (int n : asset.node_order) {
       const Node& node = asset.nodes[static_cast<std::size_t>(n)];
-      if (node.mesh < 0 || node.skin < 0) continue;
+      under_neck[static_cast<std::size_t>(n)] =
+          n == asset.neck_joint ||
+          (node.parent >= 0 && under_neck[static_cast<std::size_t>(node.parent)]);
+    }
+    for (int n : asset.node_order) {
+      const Node& node = asset.nodes[static_cast<std::size_t>(n)];
+      if (node.mesh < 0) continue;
+      if (node.skin < 0) {
+        if (!under_neck[static_cast<std::size_t>(n)]) continue;
+        for (const glm::mat4& pose : {glm::mat4(1.0f), yaw}) {
+          project(
+              n, closed, pose, [](const Primitive&, std::size_t) { return true; }, &moving);
+        }
+        continue;
+      }
       const Skin& skin = asset.skins[static_cast<std::size_t>(node.skin)];
       for (const Primitive& p : asset.meshes[static_cast<std::size_t>(node.mesh)].primitives) {
         std::vector<bool> touched(p.vertex_count(), false);
@@ -902,8 +927,8 @@ TEST_F(RenderTest, OurVrmOpensItsMouthForAaAndTurnsItsHeadNotItsBody) {
         "%s: aa changed %zu pixels (%zu outside the mouth); yaw 40 deg changed %zu head "
         "pixels and %zu of %zu body pixels\n",
         name.c_str(), changed, outside, head_changed, body_changed, body_pixels);
-    SaveOnFailure(turned, "vrm_turned_" + std::to_string(version));
-    SaveOnFailure(a, "vrm_still_" + std::to_string(version));
+    SaveOnFailure(turned, name + "_turned");
+    SaveOnFailure(a, name + "_still");
   }
 }
 
