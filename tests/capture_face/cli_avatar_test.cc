@@ -2,7 +2,7 @@
 // head (facecap, FACECAST_ASSETS_REF; skipped without it): the head is rendered as the headset sees
 // it (upper face hidden, seated off nominal), its pose is written, and track takes the glb as the
 // face model with the lip regressor on (landmarks found on the head's geometry, not refused),
-// finds the seat and says how far off it is.
+// finds the seat and says how far off it is. make-vrm rigs the same head as VRM 0.x and 1.0.
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -82,6 +82,59 @@ TEST(CaptureFaceAvatarCli, RendersAndTracksAScannedHeadAsTheHeadsetSeesIt) {
   r = Capture(dir, "render --avatar " + head.string() + " --seat-mm 40 --out " + seq);
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.err.find("--seat-mm"), std::string::npos) << r.err;
+  fs::remove_all(dir);
+}
+
+}  // namespace
+
+namespace {
+
+// make-vrm on the real scanned head: writes a VRM the reader takes as such (checked by reading the
+// file's JSON chunk here), and refuses a bad version, a missing file and a head without a jaw
+// target with a message naming what is wrong.
+TEST(CaptureFaceAvatarCli, MakeVrmRigsAScannedHeadAndSaysWhatIsWrong) {
+  const char* ref = std::getenv("FACECAST_ASSETS_REF");
+  const fs::path head = fs::path(ref ? ref : "") / "gltf/facecap/facecap_head_generic_mit.glb";
+  if (!fs::exists(fs::path(std::getenv("FACECAST_BIN_DIR")) / "facecast-capture"))
+    GTEST_SKIP() << "facecast-capture not built";
+  if (!fs::exists(head)) GTEST_SKIP() << "no reference head";
+  const fs::path dir =
+      fs::temp_directory_path() / ("facecast_make_vrm_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  for (const char* version : {"0", "1"}) {
+    const fs::path out = dir / (std::string("mit") + version + ".vrm");
+    const CliRun ok = Capture(dir, "make-vrm --avatar " + head.string() + " --out " + out.string() +
+                                       " --vrm " + version + " --perfect-sync");
+    ASSERT_EQ(ok.code, 0) << ok.err;
+    EXPECT_NE(ok.err.find("make-vrm: wrote " + out.string()), std::string::npos) << ok.err;
+    const facecast::Result<std::string> bytes = facecast::ReadFile(out);
+    ASSERT_TRUE(bytes.ok());
+    ASSERT_EQ(bytes->substr(0, 4), "glTF");
+    const std::string json = bytes->substr(20, 200000);
+    EXPECT_NE(json.find(std::string(version) == "1" ? "\"VRMC_vrm\"" : "\"VRM\""),
+              std::string::npos);
+    EXPECT_NE(json.find(std::string(version) == "1" ? "\"jawOpen\"" : "\"JawOpen\""),
+              std::string::npos)
+        << "the perfect-sync expression";
+  }
+  const CliRun bad_version = Capture(dir, "make-vrm --avatar " + head.string() + " --out " +
+                                              (dir / "x.vrm").string() + " --vrm 3");
+  EXPECT_EQ(bad_version.code, 2);
+  EXPECT_NE(bad_version.err.find("--vrm 3: expected 0 (VRM 0.x) or 1 (VRM 1.0)"), std::string::npos)
+      << bad_version.err;
+  const CliRun missing = Capture(dir, "make-vrm --avatar " + (dir / "none.glb").string() +
+                                          " --out " + (dir / "x.vrm").string());
+  EXPECT_EQ(missing.code, 1);
+  EXPECT_NE(missing.err.find("none.glb"), std::string::npos) << missing.err;
+  const fs::path stress = fs::path(ref) / "gltf/khronos/MorphStressTest/MorphStressTest.glb";
+  if (fs::exists(stress)) {  // Targets "Key 1".."Key 8": no jaw to find the chin by.
+    const CliRun no_jaw =
+        Capture(dir, "make-vrm --avatar " + stress.string() + " --out " + (dir / "x.vrm").string());
+    EXPECT_EQ(no_jaw.code, 1);
+    EXPECT_NE(no_jaw.err.find("no mesh with a jawOpen morph target"), std::string::npos)
+        << no_jaw.err;
+  }
+  EXPECT_FALSE(fs::exists(dir / "x.vrm")) << "nothing is written on failure";
   fs::remove_all(dir);
 }
 
