@@ -6,11 +6,13 @@
 #include <gtest/gtest.h>
 
 #include <cstdlib>
+#include <glm/gtc/quaternion.hpp>
 
 #include "counting_allocator.h"
 #include "facecast/capture/face/vrm_export.h"
 #include "facecast/shared/files.h"
 #include "facecast/viewer/avatar_asset.h"
+#include "facecast/viewer/avatar_state.h"
 #include "facecast/viewer/retarget.h"
 #include "test_gltf.h"
 
@@ -286,6 +288,40 @@ TEST(VrmDriving, TheReadmesExpressionExampleParsesAndMatches) {
   const AvatarAsset asset = GeneratedVrm(0, false);
   const RetargetMap map = RetargetMap::Build(asset, &*spec);
   EXPECT_TRUE(map.report().unmatched_expression_entries.empty());
+}
+
+// The humanoid finds what names cannot: a body whose bones are "BoneHead", "BoneNeck" (no name
+// rule matches) is rigged through VRMC_vrm.humanoid, and the head pose then turns the head vertices
+// by the pose and leaves the body's where they were.
+TEST(VrmDriving, TheHumanoidsHeadAndNeckTurnTheHeadWhereNamesFindNothing) {
+  testing::GltfBuilder b = testing::RiggedBody::Build("Bone");
+  Result<AvatarAsset> by_name = ParseAvatarAsset(b.ToGlb(), "bones.glb", ".");
+  ASSERT_TRUE(by_name.ok()) << by_name.message();
+  EXPECT_EQ(by_name->head_joint, -1) << "no name rule matches BoneHead";
+  // RiggedBody's nodes: 0 head, 1 neck, 2 spine, 3 hips, 4 the mesh.
+  b.doc()["extensionsUsed"] = Json::array({"VRMC_vrm"});
+  b.doc()["extensions"]["VRMC_vrm"] = Json::parse(R"({"specVersion": "1.0", "humanoid":
+      {"humanBones": {"head": {"node": 0}, "neck": {"node": 1}, "spine": {"node": 2},
+                      "hips": {"node": 3}}}})");
+  Result<AvatarAsset> asset = ParseAvatarAsset(b.ToGlb(), "bones.vrm", ".");
+  ASSERT_TRUE(asset.ok()) << asset.message();
+  EXPECT_EQ(asset->head_joint, 0);
+  EXPECT_EQ(asset->neck_joint, 1);
+  AvatarState state(*asset);
+  ASSERT_TRUE(state.rigged());
+  const glm::quat yaw = glm::angleAxis(glm::radians(40.0f), glm::vec3(0, 1, 0));
+  state.SetHeadRotation(yaw);
+  state.Update(glm::mat4(1.0f));
+  const Primitive& p = asset->meshes[0].primitives[0];
+  std::vector<glm::vec3> pos(p.vertex_count()), nrm(p.vertex_count());
+  MorphCpu(p, {}, pos, nrm);
+  SkinCpu(p, state.JointMatrices(0), pos, nrm);
+  const std::vector<glm::vec3> bind = testing::RiggedBody::Positions();
+  for (std::size_t v = 0; v < bind.size(); ++v) {
+    // Both pivots lie on the y axis: the head ends turned by the whole yaw about it.
+    const glm::vec3 want = testing::RiggedBody::IsHead(v) ? yaw * bind[v] : bind[v];
+    EXPECT_NEAR(glm::length(pos[v] - want), 0.0f, 1e-5f) << "vertex " << v;
+  }
 }
 
 TEST(VrmDriving, ApplyAllocatesNothing) {
