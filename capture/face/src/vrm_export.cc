@@ -96,6 +96,12 @@ float Smooth(float t) {
 
 class Glb {
  public:
+  Glb(Json j, std::string b) : json(std::move(j)), bin(std::move(b)) {}
+  Glb(Glb&&) noexcept = default;
+  Glb& operator=(Glb&&) noexcept = default;
+  Glb(const Glb&) = delete;
+  Glb& operator=(const Glb&) = delete;
+
   static Result<Glb> Parse(std::string_view bytes) {
     if (bytes.size() < 28 || bytes.substr(0, 4) != "glTF")
       return Status::Error("vrm export: the input is not a GLB");
@@ -103,15 +109,13 @@ class Glb {
     std::memcpy(&json_length, bytes.data() + 12, 4);
     if (20 + static_cast<std::size_t>(json_length) + 8 > bytes.size())
       return Status::Error("vrm export: the GLB is truncated");
-    Glb glb;
-    glb.json = Json::parse(bytes.substr(20, json_length), nullptr, false);
-    if (glb.json.is_discarded()) return Status::Error("vrm export: the GLB's JSON does not parse");
+    Json json = Json::parse(bytes.substr(20, json_length), nullptr, false);
+    if (json.is_discarded()) return Status::Error("vrm export: the GLB's JSON does not parse");
     std::uint32_t bin_length = 0;
     std::memcpy(&bin_length, bytes.data() + 20 + json_length, 4);
     const std::size_t at = 20 + json_length + 8;
     if (at + bin_length > bytes.size()) return Status::Error("vrm export: BIN chunk truncated");
-    glb.bin.assign(bytes.data() + at, bin_length);
-    return glb;
+    return Glb(std::move(json), std::string(bytes.data() + at, bin_length));
   }
 
   std::string Serialise() const {
@@ -381,6 +385,7 @@ Result<std::string> ConvertGlbToVrm(std::string_view bytes, const VrmExportOptio
     doc["nodes"].push_back(node);
   }
   std::vector<std::pair<std::string, int>> bones;
+  bones.reserve(kJointCount + 12);
   for (int j = 0; j < kJointCount; ++j) bones.emplace_back(kJointBones[j], first_joint + j);
   auto add_limb = [&](int parent,
                       const std::vector<std::pair<std::string, Eigen::Vector3f>>& chain) {
@@ -443,7 +448,7 @@ Result<std::string> ConvertGlbToVrm(std::string_view bytes, const VrmExportOptio
       node.erase("rotation");
       node.erase("scale");
       node["matrix"] = std::vector<float>(placed.data(), placed.data() + 16);
-      Json& head_node = doc["nodes"][static_cast<std::size_t>(first_joint + kHead)];
+      Json& head_node = doc["nodes"][static_cast<std::size_t>(first_joint) + kHead];
       if (!head_node.contains("children")) head_node["children"] = Json::array();
       head_node["children"].push_back(r);
       // Its subtree is turned by the parent now; its meshes' data stay as they are.

@@ -392,14 +392,12 @@ void RetargetMap::BuildExpressions(const AvatarAsset& asset, const MappingSpec* 
       rule.clamp_min = entry->clamp_min;
       rule.clamp_max = entry->clamp_max;
       rule.curve = entry->curve;
-    } else if (!automatic) {
-      continue;
-    } else if (!x.preset) {
+    } else if (automatic && !x.preset) {
       // Perfect sync: an ARKit-named custom expression follows its source one to one.
       const std::optional<int> source = FindSource(x.name);
       if (!source) continue;
       terms_.push_back({*source, 1.0f});
-    } else if (!report_.perfect_sync) {
+    } else if (automatic && !report_.perfect_sync) {
       if (x.name == "blink" && has_side_blinks) continue;  // blinkLeft/Right carry the blink.
       const auto* it =
           std::find_if(std::begin(kDefaultVrmRules), std::end(kDefaultVrmRules),
