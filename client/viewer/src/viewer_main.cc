@@ -77,8 +77,9 @@ std::optional<int> ParseViewerFlags(int argc, char** argv, fv::ViewerOptions* op
       "                              without its texture. The log lists each file's extensions as "
       "used, approximated\n"
       "                              or ignored (client/viewer/README.md, \"glTF extensions\")");
-  flags.AddString("map", &options->map, "MAP.json",
-                  "retargeting map (format in client/viewer/README.md)");
+  flags.AddString(
+      "map", &options->map, "MAP.json",
+      "retargeting map: morph-target and VRM expression rules (client/viewer/README.md)");
   flags.AddString("play", &options->play, "COEFFS.csv",
                   "play a `t` + `x.<channel>` coefficient CSV or an ARKit take (loops)");
   flags.AddStringList("set", &options->sets, "name=value",
