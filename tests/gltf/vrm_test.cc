@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <glm/gtc/quaternion.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include "facecast/capture/face/vrm_export.h"
 #include "facecast/gltf/avatar_asset.h"
@@ -213,6 +214,31 @@ TEST(VrmTest, Vrm0GroupsBecomeVrm1TermsAndTheModelIsTurnedToFacePlusZ) {
   EXPECT_NE(bad.message().find("blendShapeGroups[0] ('A').binds[0].index: index -1 out of range"),
             std::string::npos)
       << bad.message();
+}
+
+// VRM 0.x MToon materials whose core part lost its texture draw _MainTex.
+TEST(VrmTest, Vrm0MtoonMainTexIsTheBaseColourTextureWhenTheCoreHasNone) {
+  cv::Mat image(2, 2, CV_8UC3, cv::Scalar(0, 128, 255));
+  std::vector<std::uint8_t> png;
+  ASSERT_TRUE(cv::imencode(".png", image, png));
+  for (bool vrm : {false, true}) {
+    viewer::testing::GltfBuilder b = FacePlane::Build(true, std::string(png.begin(), png.end()));
+    b.doc()["materials"][0]["pbrMetallicRoughness"].erase("baseColorTexture");
+    if (vrm) {
+      b.doc()["extensionsUsed"] = Json::array({"VRM"});
+      b.doc()["extensions"]["VRM"] = Json::parse(
+          R"({"materialProperties": [{"shader": "VRM/MToon", "textureProperties": {"_MainTex": 0}}]})");
+    }
+    Result<AvatarAsset> a = ParseAvatarAsset(b.ToGltf(), "tex.vrm", ".");
+    ASSERT_TRUE(a.ok()) << a.message();
+    EXPECT_EQ(a->materials[0].base_color_image, vrm ? 0 : -1);
+    if (vrm) {
+      ASSERT_EQ(a->images.at(0).width, 2);
+      EXPECT_EQ(a->images[0].rgba[0], 255);  // Red (OpenCV wrote BGR 0, 128, 255).
+      EXPECT_FALSE(a->materials[0].unlit);
+      EXPECT_EQ(a->vrm.mtoon_materials, 1);
+    }
+  }
 }
 
 // --- The VRM files our generator writes

@@ -321,7 +321,7 @@ Status ReadVrm1(const Json& ext, const Json& doc, VrmReader* r, AvatarAsset* ass
   return Status::Ok();
 }
 
-Status ReadVrm0(const Json& ext, VrmReader* r, AvatarAsset* asset) {
+Status ReadVrm0(const Json& ext, const Json& doc, VrmReader* r, AvatarAsset* asset) {
   asset->vrm.version = VrmVersion::kVrm0;
   if (!ext.is_object()) return r->Error("extensions.VRM", "expected an object");
   if (auto h = ext.find("humanoid"); h != ext.end()) {
@@ -357,6 +357,24 @@ Status ReadVrm0(const Json& ext, VrmReader* r, AvatarAsset* asset) {
           !properties["shader"].is_string())
         continue;
       const std::string shader = properties["shader"].get<std::string>();
+      // A material whose core part has no base colour texture takes MToon's _MainTex (some 0.x
+      // exporters keep the texture only there).
+      if (asset->materials[i].base_color_image < 0 && properties.contains("textureProperties") &&
+          properties["textureProperties"].is_object() &&
+          properties["textureProperties"].contains("_MainTex") &&
+          properties["textureProperties"]["_MainTex"].is_number_integer() &&
+          doc.contains("textures") && doc["textures"].is_array()) {
+        const auto texture = properties["textureProperties"]["_MainTex"].get<long long>();
+        if (texture >= 0 && texture < static_cast<long long>(doc["textures"].size()) &&
+            doc["textures"][static_cast<std::size_t>(texture)].contains("source") &&
+            doc["textures"][static_cast<std::size_t>(texture)]["source"].is_number_integer()) {
+          const auto image =
+              doc["textures"][static_cast<std::size_t>(texture)]["source"].get<long long>();
+          if (image >= 0 && image < static_cast<long long>(asset->images.size()) &&
+              !asset->images[static_cast<std::size_t>(image)].rgba.empty())
+            asset->materials[i].base_color_image = static_cast<int>(image);
+        }
+      }
       if (shader == "VRM/MToon") {
         asset->materials[i].unlit = false;
         ++asset->vrm.mtoon_materials;
@@ -443,7 +461,7 @@ Status ReadVrm(const nlohmann::json& doc, const std::string& source, AvatarAsset
   if (extensions.contains("VRMC_vrm")) {
     FACECAST_RETURN_IF_ERROR(ReadVrm1(extensions["VRMC_vrm"], doc, &reader, asset));
   } else if (extensions.contains("VRM")) {
-    FACECAST_RETURN_IF_ERROR(ReadVrm0(extensions["VRM"], &reader, asset));
+    FACECAST_RETURN_IF_ERROR(ReadVrm0(extensions["VRM"], doc, &reader, asset));
     // VRM 0.x models face -z (Unity's export); turn them to face +z like every glTF.
     const glm::quat half_turn(0.0f, 0.0f, 1.0f, 0.0f);
     for (int root : asset->roots) {
