@@ -324,6 +324,56 @@ TEST(VrmDriving, TheHumanoidsHeadAndNeckTurnTheHeadWhereNamesFindNothing) {
   }
 }
 
+// Bone look-at: the eye bones turn by the eye sources, each eyeLook weight of 1 a range's full
+// turn, towards the avatar's left and up in both versions' frames (1.0 faces +z, 0.x -z in its
+// own).
+TEST(VrmDriving, EyeBonesFollowTheEyeSourcesWithinTheLookAtRanges) {
+  for (int version : {0, 1}) {
+    testing::GltfBuilder b = testing::FacePlane::Build();
+    const char* ext = version == 1 ? "VRMC_vrm" : "VRM";
+    b.doc()["extensionsUsed"] = Json::array({ext});
+    // Node 0 ("face") stands in for the left eye, under node 1 ("head").
+    b.doc()["extensions"][ext] =
+        version == 1 ? Json::parse(R"({"specVersion": "1.0",
+            "humanoid": {"humanBones": {"head": {"node": 1}, "leftEye": {"node": 0}}},
+            "lookAt": {"type": "bone",
+                       "rangeMapHorizontalOuter": {"inputMaxValue": 90, "outputScale": 20},
+                       "rangeMapVerticalUp": {"inputMaxValue": 90, "outputScale": 15}}})")
+                     : Json::parse(R"({"humanoid": {"humanBones": [{"bone": "head", "node": 1},
+                                                                   {"bone": "leftEye", "node": 0}]},
+            "firstPerson": {"lookAtTypeName": "Bone",
+                            "lookAtHorizontalOuter": {"xRange": 90, "yRange": 20},
+                            "lookAtVerticalUp": {"xRange": 90, "yRange": 15}}})");
+    Result<AvatarAsset> asset = ParseAvatarAsset(b.ToGltf(), "eyes.vrm", ".");
+    ASSERT_TRUE(asset.ok()) << asset.message();
+    ASSERT_EQ(asset->vrm.left_eye, 0);
+    ASSERT_TRUE(asset->vrm.look_at.bones);
+    SourceWeights s{};
+    Set(&s, "eyeLookOutLeft", 0.5f);  // 10 degrees to the left.
+    Set(&s, "eyeLookUpLeft", 1.0f);   // 15 degrees up.
+    glm::quat left, right;
+    VrmEyeRotations(*asset, s, &left, &right);
+    EXPECT_NEAR(glm::angle(right), 0.0f, 1e-6f) << "no right eye";
+    const glm::vec3 forward(0.0f, 0.0f, version == 1 ? 1.0f : -1.0f);
+    const glm::vec3 gaze = left * forward;
+    const float to_left = version == 1 ? gaze.x : -gaze.x;  // The avatar's left: +x, or -x in 0.x.
+    EXPECT_NEAR(std::atan2(to_left, std::abs(gaze.z)), glm::radians(10.0f), 1e-4f) << version;
+    EXPECT_NEAR(std::asin(gaze.y), glm::radians(15.0f), 1e-4f) << version;
+    // The state turns the eye node in its own frame.
+    AvatarState state(*asset);
+    state.SetEyeRotations(left, right);
+    state.Update(glm::mat4(1.0f));
+    const glm::mat4 want =
+        state.NodeWorld(1) * asset->nodes[0].LocalMatrix() * glm::mat4_cast(left);
+    for (int c = 0; c < 4; ++c)
+      EXPECT_NEAR(glm::length(state.NodeWorld(0)[c] - want[c]), 0.0f, 1e-5f);
+    // Expression look-at leaves the bones alone.
+    asset->vrm.look_at.bones = false;
+    VrmEyeRotations(*asset, s, &left, &right);
+    EXPECT_NEAR(glm::angle(left), 0.0f, 1e-6f);
+  }
+}
+
 TEST(VrmDriving, ApplyAllocatesNothing) {
   const AvatarAsset asset = GeneratedVrm(1, true);
   const RetargetMap map = RetargetMap::Build(asset, nullptr);
@@ -335,6 +385,8 @@ TEST(VrmDriving, ApplyAllocatesNothing) {
     s[static_cast<std::size_t>(frame % kChannelCount)] = 0.005f * static_cast<float>(frame);
     map.Apply(s, w);
     map.ApplyExpressions(s, e);
+    glm::quat left, right;
+    VrmEyeRotations(asset, s, &left, &right);
   }
   EXPECT_EQ(facecast::testing::AllocationCount() - before, 0);
 }

@@ -62,6 +62,8 @@ void AvatarState::Update(const glm::mat4& placement) {
     world = parent * node.LocalMatrix();
     if (n == asset_->neck_joint) world = TurnedAboutItself(neck, world);
     if (n == asset_->head_joint) world = TurnedAboutItself(head, world);
+    if (n == asset_->vrm.left_eye) world = world * glm::mat4_cast(left_eye_rotation_);
+    if (n == asset_->vrm.right_eye) world = world * glm::mat4_cast(right_eye_rotation_);
   }
   for (std::size_t s = 0; s < asset_->skins.size(); ++s) {
     const Skin& skin = asset_->skins[s];

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <glm/gtc/quaternion.hpp>
 #include <nlohmann/json.hpp>
 
 #include "facecast/shared/files.h"
@@ -179,6 +180,34 @@ const MappingEntry* FindExpressionEntry(const MappingSpec* spec, const gltf::Vrm
 }  // namespace
 
 std::span<const DefaultVrmRule> DefaultVrmRules() { return kDefaultVrmRules; }
+
+void VrmEyeRotations(const AvatarAsset& asset, const std::array<float, kSourceCount>& sources,
+                     glm::quat* left, glm::quat* right) {
+  *left = *right = glm::quat(1.0f, 0.0f, 0.0f, 0.0f);
+  const gltf::Vrm& vrm = asset.vrm;
+  if (!vrm.look_at.bones || (vrm.left_eye < 0 && vrm.right_eye < 0)) return;
+  auto eye = [&](int offset) {
+    return sources[static_cast<std::size_t>(kFirstEyeSource + offset)];
+  };
+  const gltf::VrmLookAt& range = vrm.look_at;
+  // Yaw towards the avatar's left (+x when it faces +z) about +y; pitch up. A 0.x model faces -z
+  // in its own frame, where a turn about +x lifts the gaze instead of lowering it.
+  const float up_sign = vrm.version == gltf::VrmVersion::kVrm0 ? 1.0f : -1.0f;
+  auto turn = [&](float yaw_deg, float up_deg) {
+    return glm::angleAxis(glm::radians(yaw_deg), glm::vec3(0.0f, 1.0f, 0.0f)) *
+           glm::angleAxis(glm::radians(up_sign * up_deg), glm::vec3(1.0f, 0.0f, 0.0f));
+  };
+  const float left_up =
+      eye(kEyeLookUpLeft) * range.vertical_up_deg - eye(kEyeLookDownLeft) * range.vertical_down_deg;
+  const float right_up = eye(kEyeLookUpRight) * range.vertical_up_deg -
+                         eye(kEyeLookDownRight) * range.vertical_down_deg;
+  *left = turn(eye(kEyeLookOutLeft) * range.horizontal_outer_deg -
+                   eye(kEyeLookInLeft) * range.horizontal_inner_deg,
+               left_up);
+  *right = turn(eye(kEyeLookInRight) * range.horizontal_inner_deg -
+                    eye(kEyeLookOutRight) * range.horizontal_outer_deg,
+                right_up);
+}
 
 std::string_view SourceName(int source) {
   FACECAST_CHECK(source >= 0 && source < kSourceCount);

@@ -83,6 +83,9 @@ void ViewerScene::Compose(const SceneInputs& inputs) {
       sources_[static_cast<std::size_t>(channel)] = value;
     if (inputs.eyes) s.eyes->Update(inputs.eye_dt_s, &sources_);
     kind.map->Apply(sources_, s.state->target_weights());
+    glm::quat left_eye, right_eye;
+    VrmEyeRotations(*kind.asset, sources_, &left_eye, &right_eye);
+    s.state->SetEyeRotations(left_eye, right_eye);
     const glm::mat4 head_transform = HeadPoseTransform(head, reference, AssetCentre(*kind.asset),
                                                        AssetUnitsPerMetre(*kind.asset));
     if (s.state->rigged()) {

@@ -305,6 +305,23 @@ Status ReadVrm1(const Json& ext, const Json& doc, VrmReader* r, AvatarAsset* ass
     }
     r->Summarise("VRMC_vrm.expressions");
   }
+  if (auto l = ext.find("lookAt"); l != ext.end() && l->is_object()) {
+    VrmLookAt& look = asset->vrm.look_at;
+    look.bones = l->value("type", std::string("bone")) == "bone";
+    const std::pair<const char*, float*> maps[] = {
+        {"rangeMapHorizontalInner", &look.horizontal_inner_deg},
+        {"rangeMapHorizontalOuter", &look.horizontal_outer_deg},
+        {"rangeMapVerticalDown", &look.vertical_down_deg},
+        {"rangeMapVerticalUp", &look.vertical_up_deg}};
+    for (const auto& [key, out] : maps) {
+      if (!l->contains(key) || !(*l)[key].is_object() || !(*l)[key].contains("outputScale"))
+        continue;
+      Result<float> v = r->Number((*l)[key]["outputScale"],
+                                  std::string("VRMC_vrm.lookAt.") + key + ".outputScale");
+      if (!v.ok()) return v.status();
+      *out = *v;
+    }
+  }
   // MToon: drawn lit with the core material's base colour and texture (the shade colour, rim,
   // outline and matcap are not drawn), even where KHR_materials_unlit is its fallback.
   if (auto m = doc.find("materials"); m != doc.end() && m->is_array()) {
@@ -348,6 +365,22 @@ Status ReadVrm0(const Json& ext, const Json& doc, VrmReader* r, AvatarAsset* ass
         FACECAST_RETURN_IF_ERROR(r->Group0(groups[i], field + "[" + std::to_string(i) + "]"));
     }
     r->Summarise(field);
+  }
+  if (auto f = ext.find("firstPerson"); f != ext.end() && f->is_object()) {
+    VrmLookAt& look = asset->vrm.look_at;
+    look.bones = f->value("lookAtTypeName", std::string("Bone")) == "Bone";
+    const std::pair<const char*, float*> maps[] = {
+        {"lookAtHorizontalInner", &look.horizontal_inner_deg},
+        {"lookAtHorizontalOuter", &look.horizontal_outer_deg},
+        {"lookAtVerticalDown", &look.vertical_down_deg},
+        {"lookAtVerticalUp", &look.vertical_up_deg}};
+    for (const auto& [key, out] : maps) {
+      if (!f->contains(key) || !(*f)[key].is_object() || !(*f)[key].contains("yRange")) continue;
+      Result<float> v =
+          r->Number((*f)[key]["yRange"], std::string("VRM.firstPerson.") + key + ".yRange");
+      if (!v.ok()) return v.status();
+      *out = *v;
+    }
   }
   // materialProperties[i] describes materials[i]: MToon drawn lit, the Unlit shaders unlit.
   if (auto m = ext.find("materialProperties"); m != ext.end() && m->is_array()) {
@@ -479,6 +512,8 @@ Status ReadVrm(const nlohmann::json& doc, const std::string& source, AvatarAsset
   Vrm& vrm = asset->vrm;
   vrm.head = vrm.FindBone("head");
   vrm.neck = vrm.FindBone("neck");
+  vrm.left_eye = vrm.FindBone("leftEye");
+  vrm.right_eye = vrm.FindBone("rightEye");
   const char* field = vrm.version == VrmVersion::kVrm1 ? "VRMC_vrm.humanoid" : "VRM.humanoid";
   if (vrm.head < 0) {
     reader.Warn(field, "no head bone: the head pose turns the whole model");
@@ -502,13 +537,15 @@ std::string VrmSummary(const Vrm& vrm) {
   s += vrm.head >= 0
            ? std::string(", the head pose turns its ") + (vrm.neck >= 0 ? "neck and head" : "head")
            : ", no head bone";
+  if (vrm.look_at.bones && (vrm.left_eye >= 0 || vrm.right_eye >= 0))
+    s += ", the eye sources its eye bones";
   if (vrm.version == VrmVersion::kVrm0) {
     s += "; MToon materials drawn lit with their base colour: " +
          std::to_string(vrm.mtoon_materials) +
          ", VRM/Unlit* drawn unlit: " + std::to_string(vrm.unlit_materials) +
-         "; material binds, spring bones (secondaryAnimation) and first-person settings ignored";
+         "; material binds, spring bones (secondaryAnimation) and first-person meshes ignored";
   } else {
-    s += "; material binds, lookAt and firstPerson settings ignored";
+    s += "; material binds and firstPerson meshes ignored";
   }
   return s;
 }

@@ -41,6 +41,12 @@ class AvatarState {
   // HeadPoseTransform's). Without a neck joint the head takes it all.
   bool rigged() const { return asset_->head_joint >= 0; }
   void SetHeadRotation(const glm::quat& rotation) { head_rotation_ = rotation; }
+  // A VRM's eye bones (AvatarAsset::vrm.left_eye/right_eye), turned in their own frame
+  // (VrmEyeRotations in retarget.h says by how much); identity leaves them at rest.
+  void SetEyeRotations(const glm::quat& left, const glm::quat& right) {
+    left_eye_rotation_ = left;
+    right_eye_rotation_ = right;
+  }
 
   const glm::mat4& NodeWorld(int node) const { return world_[static_cast<std::size_t>(node)]; }
   // For skin s: joint_world * inverse_bind per joint, in world space (glTF ignores the skinned
@@ -54,6 +60,8 @@ class AvatarState {
   std::vector<glm::mat4> joints_;         // All skins, concatenated.
   std::vector<std::size_t> joint_first_;  // Per skin.
   glm::quat head_rotation_{1.0f, 0.0f, 0.0f, 0.0f};
+  glm::quat left_eye_rotation_{1.0f, 0.0f, 0.0f, 0.0f};
+  glm::quat right_eye_rotation_{1.0f, 0.0f, 0.0f, 0.0f};
 };
 
 // How much of a head turn the neck takes (the cervical spine turns about 40 % of the head's yaw

@@ -105,6 +105,13 @@ struct MappingSpec {
   std::vector<MappingEntry> expressions;
 };
 
+// A VRM whose look-at is by bones (AvatarAsset::vrm.look_at.bones): the turns of its eye bones, in
+// their own frame, from the eye sources: an eyeLook weight of 1 is the range's full turn (inward,
+// outward, up, down: VrmLookAt), looking to the avatar's left turns the left eye outward and the
+// right inward. Identity when the avatar has no such eyes. Allocates nothing.
+void VrmEyeRotations(const AvatarAsset& asset, const std::array<float, kSourceCount>& sources,
+                     glm::quat* left, glm::quat* right);
+
 // The default rule of a VRM preset expression (VRM 1.0 names), documented in the viewer README.
 struct DefaultVrmRule {
   std::string_view expression;

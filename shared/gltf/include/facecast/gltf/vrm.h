@@ -63,12 +63,26 @@ struct VrmHumanBone {
   int node = -1;
 };
 
+// How the eyes look around: by the humanoid's leftEye/rightEye bones (VRM 1.0 lookAt.type "bone",
+// 0.x firstPerson.lookAtTypeName "Bone") or by the look expressions. For bones, the largest turn
+// in degrees (each range map's outputScale, 0.x's yRange) inward, outward, down and up.
+struct VrmLookAt {
+  bool bones = false;
+  float horizontal_inner_deg = 10.0f;
+  float horizontal_outer_deg = 10.0f;
+  float vertical_down_deg = 10.0f;
+  float vertical_up_deg = 10.0f;
+};
+
 struct Vrm {
   VrmVersion version = VrmVersion::kNone;
   std::vector<VrmExpression> expressions;  // Presets and custom ones, in file order.
   std::vector<VrmHumanBone> human_bones;
   int head = -1;  // The humanoid's head and neck nodes, or -1.
   int neck = -1;
+  int left_eye = -1;  // Its eyes, or -1.
+  int right_eye = -1;
+  VrmLookAt look_at;
   int mtoon_materials = 0;  // Materials drawn lit with their base colour instead of MToon.
   int unlit_materials = 0;  // VRM 0.x VRM/Unlit* shaders, drawn unlit.
 
