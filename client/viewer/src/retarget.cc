@@ -187,7 +187,7 @@ void VrmEyeRotations(const AvatarAsset& asset, const std::array<float, kSourceCo
   const gltf::Vrm& vrm = asset.vrm;
   if (!vrm.look_at.bones || (vrm.left_eye < 0 && vrm.right_eye < 0)) return;
   auto eye = [&](int offset) {
-    return sources[static_cast<std::size_t>(kFirstEyeSource + offset)];
+    return sources[static_cast<std::size_t>(kFirstEyeSource) + static_cast<std::size_t>(offset)];
   };
   const gltf::VrmLookAt& range = vrm.look_at;
   // Yaw towards the avatar's left (+x when it faces +z) about +y; pitch up. A 0.x model faces -z
