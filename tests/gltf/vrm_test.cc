@@ -421,6 +421,32 @@ TEST(VrmTest, OurExporterRigsTheRealScannedHeads) {
   }
 }
 
+// A plain root face (no transform) is skinned; its child nodes (an eye) and any other root hang
+// under the head joint where they were, so they follow the head rigidly.
+TEST(VrmTest, TheExportersChildNodesFollowTheHeadWhereTheyWere) {
+  viewer::testing::GltfBuilder b = FacePlane::Build();
+  Json& doc = b.doc();
+  doc["nodes"][1].erase("children");  // The old "head" root, now unused.
+  doc["nodes"].push_back({{"name", "eye"}, {"mesh", 0}, {"translation", {0.1, 0.2, 0.05}}});
+  doc["nodes"][0]["children"] = Json::array({2});
+  doc["scenes"][0]["nodes"] = Json::array({0});
+  for (int version : {0, 1}) {
+    capture::face::VrmExportOptions options;
+    options.version = version;
+    Result<std::string> vrm = capture::face::ConvertGlbToVrm(b.ToGlb(), options);
+    ASSERT_TRUE(vrm.ok()) << vrm.message();
+    Result<AvatarAsset> a = ParseAvatarAsset(*vrm, "child.vrm", ".");
+    ASSERT_TRUE(a.ok()) << a.message();
+    EXPECT_EQ(a->nodes[0].skin, 0) << "the face is skinned";
+    EXPECT_EQ(a->nodes[2].parent, a->head_joint) << "the eye hangs under the head";
+    glm::mat4 world(1.0f);
+    for (int n = 2; n >= 0; n = a->nodes[static_cast<std::size_t>(n)].parent)
+      world = a->nodes[static_cast<std::size_t>(n)].LocalMatrix() * world;
+    EXPECT_NEAR(glm::length(glm::vec3(world[3]) - glm::vec3(0.1f, 0.2f, 0.05f)), 0.0f, 1e-5f)
+        << "VRM " << version << ": the eye stays where it was (0.x turned back by the reader)";
+  }
+}
+
 TEST(VrmTest, TheExporterRefusesWhatItCannotRig) {
   capture::face::VrmExportOptions options;
   options.version = 2;

@@ -429,30 +429,42 @@ Result<std::string> ConvertGlbToVrm(std::string_view bytes, const VrmExportOptio
   const Eigen::Vector3f head_world = turned(joint_at[kHead]);
   Json new_roots = Json::array({first_joint + kHips});
   float lowest = std::numeric_limits<float>::max();
+  // Hangs node `n` (whose parent's world matrix is the identity) under the head joint, keeping
+  // where it is (turned with the rest for 0.x).
+  auto hang_under_head = [&](std::size_t n) {
+    Json& hung = doc["nodes"][n];
+    Eigen::Matrix4f placed = LocalMatrix(hung);
+    if (turn) {
+      placed =
+          Eigen::Affine3f(Eigen::AngleAxisf(static_cast<float>(M_PI), Eigen::Vector3f::UnitY()))
+              .matrix() *
+          placed;
+    }
+    placed.block<3, 1>(0, 3) -= head_world;
+    hung.erase("translation");
+    hung.erase("rotation");
+    hung.erase("scale");
+    hung["matrix"] = std::vector<float>(placed.data(), placed.data() + 16);
+    Json& head_node = doc["nodes"][static_cast<std::size_t>(first_joint) + kHead];
+    if (!head_node.contains("children")) head_node["children"] = Json::array();
+    head_node["children"].push_back(n);
+  };
   for (const Json& root_index : roots) {
     const auto r = root_index.get<std::size_t>();
     Json& node = doc["nodes"][r];
-    const bool plain = node.contains("mesh") && !node.contains("children") &&
-                       !node.contains("matrix") && !node.contains("translation") &&
-                       !node.contains("rotation") && !node.contains("scale");
+    const bool plain = node.contains("mesh") && !node.contains("matrix") &&
+                       !node.contains("translation") && !node.contains("rotation") &&
+                       !node.contains("scale");
     if (!plain) {
-      Eigen::Matrix4f placed = LocalMatrix(node);
-      if (turn) {
-        placed =
-            Eigen::Affine3f(Eigen::AngleAxisf(static_cast<float>(M_PI), Eigen::Vector3f::UnitY()))
-                .matrix() *
-            placed;
-      }
-      placed.block<3, 1>(0, 3) -= head_world;
-      node.erase("translation");
-      node.erase("rotation");
-      node.erase("scale");
-      node["matrix"] = std::vector<float>(placed.data(), placed.data() + 16);
-      Json& head_node = doc["nodes"][static_cast<std::size_t>(first_joint) + kHead];
-      if (!head_node.contains("children")) head_node["children"] = Json::array();
-      head_node["children"].push_back(r);
-      // Its subtree is turned by the parent now; its meshes' data stay as they are.
+      // Its subtree is turned by the head joint now; its meshes' data stay as they are.
+      hang_under_head(r);
       continue;
+    }
+    // A plain root's children (eyes, teeth as nodes of their own) follow the head rigidly.
+    if (node.contains("children")) {
+      const std::vector<std::size_t> children = node["children"].get<std::vector<std::size_t>>();
+      node.erase("children");
+      for (std::size_t c : children) hang_under_head(c);
     }
     node["skin"] = 0;
     new_roots.push_back(r);
