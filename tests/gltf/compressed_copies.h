@@ -1,7 +1,9 @@
-// Compressed copies of a core glTF avatar (our own one-primitive GLBs), made with the libraries'
-// own encoders because Debian 12 packages no gltfpack (it is only on npm): meshopt_encode*Buffer
-// with KHR_mesh_quantization laid out as gltfpack does it, and Draco's encoder. Shared by the
-// reader tests (tests/gltf) and the render comparison (tests/viewer). Header-only test support.
+// Compressed copies of a core glTF avatar (our own GLBs: the face is the first mesh's first
+// primitive, its node the first node; other meshes and the skin are compressed as they are), made
+// with the libraries' own encoders because Debian 12 packages no gltfpack (it is only on npm):
+// meshopt_encode*Buffer with KHR_mesh_quantization laid out as gltfpack does it, and Draco's
+// encoder. Shared by the reader tests (tests/gltf) and the render comparison (tests/viewer).
+// Header-only test support.
 #pragma once
 
 #include <draco/compression/encode.h>
@@ -76,6 +78,72 @@ struct Glb {
     std::memcpy(out.data(), raw.data(), raw.size());
     return out;
   }
+  // Every sparse accessor without a bufferView (our avatars' morph targets) made dense in the BIN
+  // chunk, so that each accessor is one tightly packed view the copies can re-encode.
+  void Densify() {
+    for (auto& a : json["accessors"]) {
+      if (!a.contains("sparse") || a.contains("bufferView")) continue;
+      const std::size_t element = ElementSizeOf(a);
+      const std::size_t count = a["count"];
+      std::string dense(count * element, '\0');
+      const auto& sparse = a["sparse"];
+      const std::size_t k = sparse["count"];
+      const auto view_start = [&](const nlohmann::json& ref) {
+        const auto& v = json["bufferViews"][ref["bufferView"].get<int>()];
+        return v.value("byteOffset", std::size_t{0}) + ref.value("byteOffset", std::size_t{0});
+      };
+      const std::size_t indices = view_start(sparse["indices"]);
+      const std::size_t values = view_start(sparse["values"]);
+      const int index_type = sparse["indices"]["componentType"];
+      for (std::size_t i = 0; i < k; ++i) {
+        std::uint32_t target = 0;
+        if (index_type == 5121) {
+          target = static_cast<unsigned char>(bin[indices + i]);
+        } else if (index_type == 5123) {
+          std::uint16_t t16 = 0;
+          std::memcpy(&t16, bin.data() + indices + 2 * i, 2);
+          target = t16;
+        } else {
+          std::memcpy(&target, bin.data() + indices + 4 * i, 4);
+        }
+        std::memcpy(dense.data() + target * element, bin.data() + values + i * element, element);
+      }
+      a.erase("sparse");
+      a["bufferView"] = AddView(dense, &bin, 0);
+    }
+    json["buffers"][0]["byteLength"] = bin.size();
+  }
+  static std::size_t ElementSizeOf(const nlohmann::json& a) {
+    const std::string type = a["type"];
+    const std::size_t components = type == "SCALAR" ? 1
+                                   : type == "VEC2" ? 2
+                                   : type == "VEC3" ? 3
+                                   : type == "VEC4" ? 4
+                                   : type == "MAT4" ? 16
+                                                    : 9;
+    const int kind = a["componentType"];
+    const std::size_t size = kind == 5120 || kind == 5121   ? 1
+                             : kind == 5122 || kind == 5123 ? 2
+                                                            : 4;
+    return components * size;
+  }
+  // Bytes per element of an accessor (tightly packed).
+  std::size_t ElementSize(int accessor) const { return ElementSizeOf(json["accessors"][accessor]); }
+  // Whether an accessor belongs to the first primitive of the first mesh (attributes, indices,
+  // targets): the one the copies compress and quantise.
+  bool OfFirstPrimitive(int accessor) const {
+    const auto& primitive = json["meshes"][0]["primitives"][0];
+    for (const auto& [name, index] : primitive["attributes"].items()) {
+      if (index.get<int>() == accessor) return true;
+    }
+    if (primitive["indices"].get<int>() == accessor) return true;
+    for (const auto& target : primitive.value("targets", nlohmann::json::array())) {
+      for (const auto& [name, index] : target.items()) {
+        if (index.get<int>() == accessor) return true;
+      }
+    }
+    return false;
+  }
   int AddView(const std::string& bytes, std::string* into, int buffer) {
     while (into->size() % 4 != 0) into->push_back('\0');
     nlohmann::json view = {
@@ -102,6 +170,7 @@ std::string BytesOf(const std::vector<T>& v) {
 // nothing.
 inline std::string MeshoptCopy(const std::string& glb_bytes) {
   Glb in = Glb::Parse(glb_bytes);
+  in.Densify();
   Glb out = in;
   nlohmann::json& j = out.json;
   std::string compressed;
@@ -189,6 +258,12 @@ inline std::string MeshoptCopy(const std::string& glb_bytes) {
           add_compressed(encode_vertices(oct.data(), n, 4), 4, n, "ATTRIBUTES", "OCTAHEDRAL");
       accessor["componentType"] = 5120;  // BYTE, normalised.
       accessor["normalized"] = true;
+    } else if (!in.OfFirstPrimitive(static_cast<int>(a))) {
+      // The other meshes (an avatar's eyes, teeth, hair...) and the skin: compressed as they are.
+      const std::size_t element = in.ElementSize(static_cast<int>(a));
+      const std::string raw = in.AccessorBytes(static_cast<int>(a), element);
+      accessor["bufferView"] = add_compressed(encode_vertices(raw.data(), count, element), element,
+                                              count, "ATTRIBUTES", "NONE");
     } else {
       const int components = accessor["type"] == "VEC2" ? 2 : 3;
       std::vector<float> values = in.Floats(static_cast<int>(a), components);
@@ -213,7 +288,9 @@ inline std::string MeshoptCopy(const std::string& glb_bytes) {
   j["buffers"][1]["extensions"]["EXT_meshopt_compression"] = {{"fallback", true}};
   j["buffers"][0]["byteLength"] = compressed.size();
   out.bin = compressed;
-  // The dequantisation node: a child of the mesh's node that carries the mesh, as gltfpack adds.
+  // The dequantisation node: a child of the mesh's node that carries the mesh, as gltfpack adds
+  // (the face's node is rigid: a skinned mesh would take the dequantisation into its bind
+  // matrices).
   nlohmann::json& head = j["nodes"][0];
   nlohmann::json child = {{"name", "dequantize"},
                           {"mesh", head["mesh"]},

@@ -807,7 +807,7 @@ void ComputeBounds(AvatarAsset* asset) {
     const Node& node = asset->nodes[static_cast<std::size_t>(n)];
     if (node.mesh < 0) continue;
     if (node.skin < 0) {
-      // A rigid mesh under the head (a VRM's eyes or hair parented to the head bone) is face too.
+      // A rigid mesh under the head joint (a face, eyes, a hat) is part of the face.
       if (!under_head[static_cast<std::size_t>(n)]) continue;
       for (const Primitive& p : asset->meshes[static_cast<std::size_t>(node.mesh)].primitives) {
         for (std::uint32_t index : p.indices) {
