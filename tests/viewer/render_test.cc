@@ -10,6 +10,7 @@
 #include <functional>
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtc/quaternion.hpp>
+#include <map>
 #include <opencv2/imgcodecs.hpp>
 #include <optional>
 #include <random>
@@ -829,19 +830,39 @@ TEST_F(RenderTest, OurVrmOpensItsMouthForAaAndTurnsItsHeadNotItsBody) {
         }
       }
     };
-    const Primitive& face =
-        asset
-            .meshes[static_cast<std::size_t>(asset.nodes[static_cast<std::size_t>(face_node)].mesh)]
-            .primitives[0];
+    // What aa moves, on every mesh (the face through the bind, teeth or tongue by their own
+    // jawOpen rules): vertices whose morphed position changes by 2 % of the largest change or more.
+    std::map<const Primitive*, std::vector<bool>> aa_moves;
     float largest = 0.0f;
-    for (const glm::vec3& d : face.position_deltas[static_cast<std::size_t>(jaw)])
-      largest = std::max(largest, glm::length(d));
-    auto moved_by_jaw = [&](const Primitive& p, std::size_t v) {
-      return glm::length(p.position_deltas[static_cast<std::size_t>(jaw)][v]) >= 0.02f * largest;
-    };
+    std::vector<std::pair<const Primitive*, std::vector<float>>> change;
+    for (const Mesh& mesh : asset.meshes) {
+      for (const Primitive& p : mesh.primitives) {
+        std::vector<glm::vec3> a_pos(p.vertex_count()), b_pos(p.vertex_count()),
+            nrm(p.vertex_count());
+        const auto first = static_cast<std::size_t>(mesh.first_target);
+        MorphCpu(p, std::span<const float>(closed).subspan(first, mesh.target_names.size()), a_pos,
+                 nrm);
+        MorphCpu(p, std::span<const float>(open).subspan(first, mesh.target_names.size()), b_pos,
+                 nrm);
+        std::vector<float> d(p.vertex_count());
+        for (std::size_t v = 0; v < d.size(); ++v) {
+          d[v] = glm::length(b_pos[v] - a_pos[v]);
+          largest = std::max(largest, d[v]);
+        }
+        change.emplace_back(&p, std::move(d));
+      }
+    }
+    for (const auto& [p, d] : change) {
+      std::vector<bool>& m = aa_moves[p];
+      for (float x : d) m.push_back(x >= 0.02f * largest);
+    }
+    auto moved_by_aa = [&](const Primitive& p, std::size_t v) { return aa_moves.at(&p)[v]; };
     Rect mouth, face_rect;
-    project(face_node, closed, glm::mat4(1.0f), moved_by_jaw, &mouth);
-    project(face_node, open, glm::mat4(1.0f), moved_by_jaw, &mouth);
+    for (int n : asset.node_order) {
+      if (asset.nodes[static_cast<std::size_t>(n)].mesh < 0) continue;
+      project(n, closed, glm::mat4(1.0f), moved_by_aa, &mouth);
+      project(n, open, glm::mat4(1.0f), moved_by_aa, &mouth);
+    }
     project(
         face_node, closed, glm::mat4(1.0f), [](const Primitive&, std::size_t) { return true; },
         &face_rect);

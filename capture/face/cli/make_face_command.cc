@@ -143,13 +143,12 @@ int RunMakeFace(int argc, char** argv) {
     std::fprintf(stderr, "make-face: wrote %s (identity %llu)\n", path.c_str(),
                  static_cast<unsigned long long>(k));
     for (const std::string& v : vrm_versions) {
-      Result<std::string> glb = EncodeGlbAvatar(avatar, options);
       VrmExportOptions vrm;
       vrm.version = v == "0" ? 0 : 1;
       vrm.perfect_sync = perfect_sync;
-      vrm.title = options.name;
-      const std::string vrm_path = out + "/" + options.name + "_vrm" + v + ".vrm";
-      const Status s = glb.ok() ? WriteVrmAvatar(*glb, vrm, vrm_path) : glb.status();
+      vrm.title = "facecast_face_" + name;
+      const std::string vrm_path = out + "/facecast_face_" + name + "_vrm" + v + ".vrm";
+      const Status s = WriteVrmAvatar(*glb, vrm, vrm_path);
       if (!s.ok()) {
         std::fprintf(stderr, "%s: %s\n", argv[0], s.message().c_str());
         return 1;

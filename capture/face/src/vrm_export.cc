@@ -142,16 +142,12 @@ class Glb {
   }
 
   // The float elements of a float accessor (tightly packed or strided), as a pointer per element.
-  Result<std::vector<float*>> Floats(int accessor, int components) {
-    const Json& a = json["accessors"][static_cast<std::size_t>(accessor)];
-    if (a.value("componentType", 0) != 5126 || a.contains("sparse") || !a.contains("bufferView"))
-      return Status::Error("vrm export: accessor " + std::to_string(accessor) +
-                           " is not a plain float accessor");
-    const Json& view = json["bufferViews"][a["bufferView"].get<std::size_t>()];
+  // The elements of a float bufferView range, as a pointer per element (into `bin`).
+  Result<std::vector<float*>> ViewFloats(std::size_t view_index, std::size_t byte_offset,
+                                         std::size_t count, int components, int accessor) {
+    const Json& view = json["bufferViews"][view_index];
     const std::size_t stride = view.value("byteStride", static_cast<std::size_t>(components) * 4);
-    const std::size_t offset =
-        view.value("byteOffset", std::size_t{0}) + a.value("byteOffset", std::size_t{0});
-    const std::size_t count = a["count"].get<std::size_t>();
+    const std::size_t offset = view.value("byteOffset", std::size_t{0}) + byte_offset;
     if (count > 0 &&
         offset + (count - 1) * stride + static_cast<std::size_t>(components) * 4 > bin.size())
       return Status::Error("vrm export: accessor " + std::to_string(accessor) +
@@ -159,6 +155,90 @@ class Glb {
     std::vector<float*> out(count);
     for (std::size_t i = 0; i < count; ++i)
       out[i] = reinterpret_cast<float*>(bin.data() + offset + i * stride);
+    return out;
+  }
+
+  // A plain float accessor's elements in place (no sparse part).
+  Result<std::vector<float*>> Floats(int accessor, int components) {
+    const Json& a = json["accessors"][static_cast<std::size_t>(accessor)];
+    if (a.value("componentType", 0) != 5126 || a.contains("sparse") || !a.contains("bufferView"))
+      return Status::Error("vrm export: accessor " + std::to_string(accessor) +
+                           " is not a plain float accessor");
+    return ViewFloats(a["bufferView"].get<std::size_t>(), a.value("byteOffset", std::size_t{0}),
+                      a["count"].get<std::size_t>(), components, accessor);
+  }
+
+  // Every element's place in `bin` that holds a value of a float VEC3 accessor, dense or sparse
+  // (a sparse accessor's dense part, if any, and its sparse values); what a flip must touch.
+  Result<std::vector<float*>> AllStoredVec3(int accessor) {
+    const Json& a = json["accessors"][static_cast<std::size_t>(accessor)];
+    if (a.value("componentType", 0) != 5126)
+      return Status::Error("vrm export: accessor " + std::to_string(accessor) + " is not float");
+    std::vector<float*> out;
+    if (a.contains("bufferView")) {
+      Result<std::vector<float*>> dense =
+          ViewFloats(a["bufferView"].get<std::size_t>(), a.value("byteOffset", std::size_t{0}),
+                     a["count"].get<std::size_t>(), 3, accessor);
+      if (!dense.ok()) return dense.status();
+      out = std::move(dense).value();
+    }
+    if (a.contains("sparse")) {
+      const Json& values = a["sparse"]["values"];
+      Result<std::vector<float*>> sparse = ViewFloats(
+          values["bufferView"].get<std::size_t>(), values.value("byteOffset", std::size_t{0}),
+          a["sparse"]["count"].get<std::size_t>(), 3, accessor);
+      if (!sparse.ok()) return sparse.status();
+      out.insert(out.end(), sparse->begin(), sparse->end());
+    }
+    return out;
+  }
+
+  // A float VEC3 accessor's values, sparse ones applied.
+  Result<std::vector<Eigen::Vector3f>> Vec3(int accessor) {
+    const Json& a = json["accessors"][static_cast<std::size_t>(accessor)];
+    const std::size_t count = a["count"].get<std::size_t>();
+    std::vector<Eigen::Vector3f> out(count, Eigen::Vector3f::Zero());
+    if (a.contains("bufferView")) {
+      Result<std::vector<float*>> dense = Floats(accessor, 3);
+      if (!a.contains("sparse") && !dense.ok()) return dense.status();
+      if (!a.contains("sparse")) {
+        for (std::size_t i = 0; i < count; ++i)
+          out[i] = Eigen::Vector3f((*dense)[i][0], (*dense)[i][1], (*dense)[i][2]);
+        return out;
+      }
+      Result<std::vector<float*>> base =
+          ViewFloats(a["bufferView"].get<std::size_t>(), a.value("byteOffset", std::size_t{0}),
+                     count, 3, accessor);
+      if (!base.ok()) return base.status();
+      for (std::size_t i = 0; i < count; ++i)
+        out[i] = Eigen::Vector3f((*base)[i][0], (*base)[i][1], (*base)[i][2]);
+    }
+    if (a.contains("sparse")) {
+      const Json& sparse = a["sparse"];
+      const std::size_t n = sparse["count"].get<std::size_t>();
+      Result<std::vector<float*>> values =
+          ViewFloats(sparse["values"]["bufferView"].get<std::size_t>(),
+                     sparse["values"].value("byteOffset", std::size_t{0}), n, 3, accessor);
+      if (!values.ok()) return values.status();
+      const Json& indices = sparse["indices"];
+      const int type = indices.value("componentType", 5125);
+      const int size = type == 5121 ? 1 : type == 5123 ? 2 : 4;
+      const Json& view = json["bufferViews"][indices["bufferView"].get<std::size_t>()];
+      const std::size_t at =
+          view.value("byteOffset", std::size_t{0}) + indices.value("byteOffset", std::size_t{0});
+      if (at + n * static_cast<std::size_t>(size) > bin.size())
+        return Status::Error("vrm export: accessor " + std::to_string(accessor) +
+                             " sparse indices run past the BIN chunk");
+      for (std::size_t i = 0; i < n; ++i) {
+        std::uint32_t index = 0;
+        std::memcpy(&index, bin.data() + at + i * static_cast<std::size_t>(size),
+                    static_cast<std::size_t>(size));
+        if (index >= count)
+          return Status::Error("vrm export: accessor " + std::to_string(accessor) +
+                               " sparse index out of range");
+        out[index] = Eigen::Vector3f((*values)[i][0], (*values)[i][1], (*values)[i][2]);
+      }
+    }
     return out;
   }
 
@@ -249,20 +329,18 @@ Result<std::string> ConvertGlbToVrm(std::string_view bytes, const VrmExportOptio
   Json& doc = glb.json;
   if (!doc.contains("buffers") || doc["buffers"].size() != 1)
     return Status::Error("vrm export: expected one buffer (the GLB's BIN chunk)");
-  if (doc.contains("skins") && !doc["skins"].empty())
-    return Status::Error("vrm export: the avatar is already skinned");
   const int scene = doc.value("scene", 0);
   Json& roots = doc["scenes"][static_cast<std::size_t>(scene)]["nodes"];
 
   // Every node's world matrix (the scene's hierarchy), for the face's landmarks in scene space.
   const std::size_t node_count = doc["nodes"].size();
   std::vector<Eigen::Matrix4f> world(node_count, Eigen::Matrix4f::Identity());
+  std::vector<bool> seen(node_count, false);
   std::vector<int> face_nodes;
   {
     std::vector<std::pair<std::size_t, Eigen::Matrix4f>> stack;
     for (const Json& r : roots)
       stack.emplace_back(r.get<std::size_t>(), Eigen::Matrix4f::Identity());
-    std::vector<bool> seen(node_count, false);
     while (!stack.empty()) {
       auto [n, parent] = stack.back();
       stack.pop_back();
@@ -275,6 +353,53 @@ Result<std::string> ConvertGlbToVrm(std::string_view bytes, const VrmExportOptio
           stack.emplace_back(c.get<std::size_t>(), world[n]);
       }
     }
+  }
+
+  // An avatar that comes rigged (the project's have a chest -> neck -> head rig) in its bind pose
+  // gets this rig instead: every mesh node becomes a scene root where it stands (a skinned one at
+  // the identity: its vertices are in scene space in the bind pose), the old skins and joint
+  // attributes go, and the rig below is built as for an unrigged head.
+  if (doc.contains("skins") && !doc["skins"].empty()) {
+    for (const Json& skin : doc["skins"]) {
+      if (!skin.contains("joints")) continue;
+      std::vector<float*> ibm;
+      if (skin.contains("inverseBindMatrices")) {
+        Result<std::vector<float*>> read = glb.Floats(skin["inverseBindMatrices"], 16);
+        if (!read.ok()) return read.status();
+        ibm = std::move(read).value();
+      }
+      for (std::size_t j = 0; j < skin["joints"].size(); ++j) {
+        const auto joint = skin["joints"][j].get<std::size_t>();
+        if (joint >= node_count) return Status::Error("vrm export: a skin joint does not exist");
+        Eigen::Matrix4f inverse_bind = Eigen::Matrix4f::Identity();
+        if (j < ibm.size()) inverse_bind = Eigen::Map<const Eigen::Matrix4f>(ibm[j]);
+        if (!(world[joint] * inverse_bind).isIdentity(1e-4f))
+          return Status::Error(
+              "vrm export: the avatar is skinned in a pose other than its bind pose (joint '" +
+              doc["nodes"][joint].value("name", std::to_string(joint)) + "')");
+      }
+    }
+    Json flat = Json::array();
+    for (std::size_t n = 0; n < node_count; ++n) {
+      Json& node = doc["nodes"][n];
+      node.erase("children");
+      if (!node.contains("mesh") || !seen[n]) continue;
+      const bool skinned = node.contains("skin");
+      for (const char* key : {"translation", "rotation", "scale", "matrix", "skin"})
+        node.erase(key);
+      if (!skinned && !world[n].isIdentity(1e-6f))
+        node["matrix"] = std::vector<float>(world[n].data(), world[n].data() + 16);
+      if (skinned) world[n].setIdentity();
+      flat.push_back(n);
+    }
+    for (Json& mesh : doc["meshes"]) {
+      for (Json& primitive : mesh["primitives"]) {
+        for (const char* key : {"JOINTS_0", "WEIGHTS_0", "JOINTS_1", "WEIGHTS_1"})
+          primitive["attributes"].erase(key);
+      }
+    }
+    doc.erase("skins");
+    roots = flat;
   }
 
   // The face: the mesh whose targets name jawOpen (any ARKit spelling); its chin is the lowest
@@ -306,20 +431,21 @@ Result<std::string> ConvertGlbToVrm(std::string_view bytes, const VrmExportOptio
   Result<std::vector<float*>> face_positions =
       glb.Floats(face_primitive["attributes"]["POSITION"], 3);
   if (!face_positions.ok()) return face_positions.status();
-  Result<std::vector<float*>> jaw = glb.Floats(face_primitive["targets"][jaw_index]["POSITION"], 3);
+  Result<std::vector<Eigen::Vector3f>> jaw =
+      glb.Vec3(face_primitive["targets"][jaw_index]["POSITION"]);
   if (!jaw.ok()) return jaw.status();
+  if (jaw->size() != face_positions->size())
+    return Status::Error("vrm export: the jawOpen target's count differs from the face's");
   const Eigen::Matrix3f face_linear = face_world.block<3, 3>(0, 0);
   float largest = 0.0f;
-  for (const float* d : *jaw)
-    largest = std::max(largest, (face_linear * Eigen::Vector3f(d[0], d[1], d[2])).norm());
+  for (const Eigen::Vector3f& d : *jaw) largest = std::max(largest, (face_linear * d).norm());
   float chin = std::numeric_limits<float>::max();
   Eigen::Vector3f lo = Eigen::Vector3f::Constant(std::numeric_limits<float>::max()), hi = -lo;
   for (std::size_t v = 0; v < face_positions->size(); ++v) {
     const float* p = (*face_positions)[v];
-    const float* d = (*jaw)[v];
+    const Eigen::Vector3f& d = (*jaw)[v];
     const Eigen::Vector3f w = (face_world * Eigen::Vector4f(p[0], p[1], p[2], 1.0f)).head<3>();
-    if ((face_linear * Eigen::Vector3f(d[0], d[1], d[2])).norm() > 0.3f * largest)
-      chin = std::min(chin, w.y());
+    if ((face_linear * d).norm() > 0.3f * largest) chin = std::min(chin, w.y());
     lo = lo.cwiseMin(w);
     hi = hi.cwiseMax(w);
   }
@@ -360,11 +486,14 @@ Result<std::string> ConvertGlbToVrm(std::string_view bytes, const VrmExportOptio
     return turn ? Eigen::Vector3f(-p.x(), p.y(), -p.z()) : p;
   };
   std::set<int> flipped;
+  std::set<const float*> flipped_at;  // Views shared by accessors are turned once.
   auto flip_accessor = [&](int accessor) -> Status {
     if (!turn || !flipped.insert(accessor).second) return Status::Ok();
-    Result<std::vector<float*>> values = glb.Floats(accessor, 3);
+    Result<std::vector<float*>> values = glb.AllStoredVec3(accessor);
     if (!values.ok()) return values.status();
-    for (float* p : *values) p[0] = -p[0], p[2] = -p[2];
+    for (float* p : *values) {
+      if (flipped_at.insert(p).second) p[0] = -p[0], p[2] = -p[2];
+    }
     Json& a = doc["accessors"][static_cast<std::size_t>(accessor)];
     if (a.contains("min") && a.contains("max")) {
       const Json lo_j = a["min"], hi_j = a["max"];
