@@ -73,7 +73,8 @@ std::optional<int> ParseViewerFlags(int argc, char** argv, fv::ViewerOptions* op
                   "answer (default 10; 0: ask once)");
   flags.AddStringList(
       "avatar", &options->avatars, "FILE.glb",
-      "avatars (.glb or .gltf), one slot each; default: assets/face/facecast_face_{a,b}.glb;\n"
+      "avatars (.glb, .gltf or .vrm), one slot each; default: "
+      "assets/face/facecast_face_{a,b}.glb;\n"
       "                              core glTF 2.0 plus EXT_meshopt_compression, "
       "KHR_mesh_quantization,\n"
       "                              KHR_draco_mesh_compression, EXT_texture_webp; "
@@ -81,8 +82,9 @@ std::optional<int> ParseViewerFlags(int argc, char** argv, fv::ViewerOptions* op
       "                              without its texture. The log lists each file's extensions as "
       "used, approximated\n"
       "                              or ignored (client/viewer/README.md, \"glTF extensions\")");
-  flags.AddString("map", &options->map, "MAP.json",
-                  "retargeting map (format in client/viewer/README.md)");
+  flags.AddString(
+      "map", &options->map, "MAP.json",
+      "retargeting map: morph-target and VRM expression rules (client/viewer/README.md)");
   flags.AddString("play", &options->play, "COEFFS.csv",
                   "play a `t` + `x.<channel>` coefficient CSV or an ARKit take (loops)");
   flags.AddStringList("set", &options->sets, "name=value",
