@@ -43,15 +43,13 @@ SyntheticCameraOptions Headset(std::uint64_t seed) {
 }
 
 // Renders `weights` of the rig through the headset (wearing `seed`) and tracks them with `face`;
-// with `lips`, the lip regressor's landmarks join the depth as `track` uses them (6 px).
+// with `lips`, the lip regressor's landmarks join the depth at TrackerOptions' default (6 px).
 std::vector<Weights> Track(const FaceModel& rig, const PersonalFace& face,
                            const std::vector<Weights>& weights, std::uint64_t seed,
                            LipRegressor* lips = nullptr) {
   SyntheticCamera camera(rig, Headset(seed));
-  TrackerOptions options;
-  options.landmark_sigma_px = 6.0;
-  auto tracker =
-      FaceTracker::Create(face.model, camera.intrinsics(), face.camera_from_model, options);
+  auto tracker = FaceTracker::Create(face.model, camera.intrinsics(), face.camera_from_model,
+                                     TrackerOptions{});
   EXPECT_TRUE(tracker.ok()) << tracker.message();
   std::vector<Weights> out;
   if (!tracker.ok()) return out;

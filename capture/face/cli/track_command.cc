@@ -30,8 +30,6 @@
 namespace facecast::capture::face {
 namespace {
 
-constexpr double kRealHeadLandmarkSigmaPx = 6.0;
-
 // Per-channel error of `estimate` rows against SEQ_DIR/truth.csv (matched by row), on stderr.
 void ReportAccuracy(const std::filesystem::path& truth_path, const std::vector<double>& times,
                     const std::vector<std::array<float, kChannelCount>>& estimate) {
@@ -320,10 +318,6 @@ std::optional<int> ParseTrackFlags(int argc, char** argv, TrackFlags* f) {
   flags.AddBool("truth-pose", &f->oracle_pose,
                 "use SEQ_DIR/camera_from_model.txt as the headset pose, no lock (oracle, for "
                 "evaluation)");
-  // The lip regressor finds our renders' lips to ~1.4 px but real heads' 4-7 px off (measured on
-  // the facecap heads): trusting it at 2 px made a personalised real neutral read 0.24, at 6 px it
-  // reads 0.05 (our own faces: mean error 0.072 -> 0.075). A user is a real head.
-  f->tracker.landmark_sigma_px = kRealHeadLandmarkSigmaPx;
   f->tracker.Register(&flags);
   flags.AddString(
       "preview", &f->preview_dir, "DIR",

@@ -55,10 +55,14 @@ struct TrackerOptions {
   double max_depth_gap_m = 0.008;   // Association rejected beyond this point-to-point distance.
   double depth_sigma_m = 0.001;     // sd: depth noise.
   double robust_scale_m = 0.0025;  // Geman-McClure scale of the depth residuals; 0 = least squares.
-  double landmark_sigma_px = 2.0;  // sl: lip landmark error.
-  double temporal_sigma = 0.35;    // st: expected change of a weight between frames.
-  double prior_sigma = 0.4;        // sp: pull of every weight towards 0 (depth alone is ambiguous).
-  int lock_icp_iterations = 20;    // Refinement ICP steps per candidate; 0 = keep the guess.
+  // sl: lip landmark error. The lip regressor finds our own renders' lips to ~1.4 px but real
+  // heads' 4-7 px off (the facecap heads, issue 9): trusting it at 2 px made a personalised real
+  // neutral read 0.24, at 6 px 0.05 (our own faces: mean error 0.072 -> 0.075). A user is a real
+  // head, so `track`, `run` and `enrol` all start here.
+  double landmark_sigma_px = 6.0;
+  double temporal_sigma = 0.35;  // st: expected change of a weight between frames.
+  double prior_sigma = 0.4;      // sp: pull of every weight towards 0 (depth alone is ambiguous).
+  int lock_icp_iterations = 20;  // Refinement ICP steps per candidate; 0 = keep the guess.
   double lock_icp_distance_m = 0.010;  // Starting association gate of the refinement.
   double lock_search_mm = 5.0;         // Coarse search: +-this translation per head axis...
   double lock_search_deg = 5.0;        // ...and +-this rotation per axis; 0 = nominal start only.
