@@ -214,6 +214,35 @@ TEST(FaceModelBinary, RoundTripsExactly) {
   std::filesystem::remove(path);
 }
 
+// The headset rim (FaceModel::headset_rim_up_m): a model without one is written as version 1,
+// as before (the committed assets are such files and still load); with one as version 2, which
+// carries it; an implausible rim is refused with the field named.
+TEST(FaceModelBinary, TheHeadsetRimIsVersionTwoAndVersionOneStillLoads) {
+  Result<std::string> plain = EncodeFaceModel(Model());
+  ASSERT_TRUE(plain.ok()) << plain.message();
+  EXPECT_EQ(static_cast<unsigned char>((*plain)[8]), 1u) << "no rim: version 1";
+  Result<FaceModel> v1 = DecodeFaceModel(*plain, "v1.fcface");
+  ASSERT_TRUE(v1.ok()) << v1.message();
+  EXPECT_TRUE(std::isnan(v1->headset_rim_up_m));
+  EXPECT_EQ(v1->neutral.positions, Model().neutral.positions);
+
+  FaceModel with = Model();
+  with.headset_rim_up_m = 0.0437f;
+  Result<std::string> v2 = EncodeFaceModel(with);
+  ASSERT_TRUE(v2.ok()) << v2.message();
+  EXPECT_EQ(static_cast<unsigned char>((*v2)[8]), 2u);
+  EXPECT_EQ(v2->size(), plain->size() + 4);
+  Result<FaceModel> back = DecodeFaceModel(*v2, "v2.fcface");
+  ASSERT_TRUE(back.ok()) << back.message();
+  EXPECT_EQ(back->headset_rim_up_m, 0.0437f);
+  EXPECT_EQ(back->landmarks, Model().landmarks);
+
+  with.headset_rim_up_m = -0.02f;
+  Result<std::string> bad = EncodeFaceModel(with);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.message().find("headset rim"), std::string::npos) << bad.message();
+}
+
 TEST(FaceModelBinary, RejectsCorruptAndTruncatedFiles) {
   const auto path = TempPath("corrupt.fcface");
   ASSERT_TRUE(SaveFaceModel(Model(), path).ok());

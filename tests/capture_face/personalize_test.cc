@@ -3,9 +3,12 @@
 #include "facecast/capture/face/personalize.h"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <limits>
 
 #include "face_test_util.h"
 #include "facecast/capture/face/face_generator.h"
@@ -143,6 +146,28 @@ TEST(Personalize, DropsTheHeadsetBodysDepthAboveItsRim) {
     EXPECT_NEAR(dropped->rim_y_m, -head.rim_up_m, 0.001);
     EXPECT_GT(dropped->above_rim_points, static_cast<int>(points.size() / 10));
     EXPECT_EQ(kept->above_rim_points, 0);
+    // That rim is stored in the personal model, the one decision render and track use from now on
+    // (FindHeadFrame honours it); b0's own nose would put it elsewhere. Keeping the headset's
+    // depth, nothing is decided.
+    const float stored = dropped->face.model.headset_rim_up_m;
+    EXPECT_FLOAT_EQ(stored, static_cast<float>(-dropped->rim_y_m));
+    EXPECT_NEAR(stored, head.rim_up_m, 0.001);
+    EXPECT_FLOAT_EQ(FindHeadFrame(dropped->face.model).rim_up_m, stored);
+    SyntheticCameraOptions again = o;
+    EXPECT_FLOAT_EQ(SyntheticCamera(dropped->face.model, again).head_frame().rim_up_m, stored);
+    FaceModel undecided = dropped->face.model;
+    undecided.headset_rim_up_m = std::numeric_limits<float>::quiet_NaN();
+    std::printf(
+        "person %d: rim stored %.1f mm above the mouth, b0's nose would put it at %.1f mm\n",
+        static_cast<int>(person), 1000 * stored, 1000 * FindHeadFrame(undecided).rim_up_m);
+    EXPECT_TRUE(std::isnan(kept->face.model.headset_rim_up_m));
+    const auto path = std::filesystem::temp_directory_path() /
+                      ("facecast_rim_" + std::to_string(::getpid()) + ".model");
+    ASSERT_TRUE(SavePersonalFace(dropped->face, path).ok());
+    Result<PersonalFace> back = LoadPersonalFace(path);
+    std::filesystem::remove(path);
+    ASSERT_TRUE(back.ok()) << back.message();
+    EXPECT_EQ(back->model.headset_rim_up_m, stored) << "FACE.model carries it";
     EXPECT_LT(vertex_error(dropped->face), 1.0e-3);
     EXPECT_GT(vertex_error(kept->face), 2.0 * vertex_error(dropped->face));
     EXPECT_LT(dropped->neutral_residual_m, 1.2 * noise);

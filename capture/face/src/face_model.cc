@@ -3,6 +3,7 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <cstring>
 #include <string_view>
 
 #include "facecast/shared/binary_io.h"
@@ -11,7 +12,10 @@
 namespace facecast::capture::face {
 namespace {
 
-constexpr BinaryFormat kFormat{std::string_view("FCFACE\0\0", 8), 1, ".fcface"};
+// Version 2 appends the headset rim (FaceModel::headset_rim_up_m). A model without one is still
+// written as version 1, byte for byte as before, and version-1 files still load (rim NaN).
+constexpr BinaryFormat kFormat{std::string_view("FCFACE\0\0", 8), 2, ".fcface"};
+constexpr BinaryFormat kFormatV1{std::string_view("FCFACE\0\0", 8), 1, ".fcface"};
 
 template <int N>
 void PutVectors(const std::vector<Eigen::Matrix<float, N, 1>>& v, BinaryWriter* w) {
@@ -83,6 +87,11 @@ Status ValidateFaceModel(const FaceModel& m) {
       return Status::Error("face model: landmark vertex " + std::to_string(l) + " out of range");
     }
   }
+  if (!std::isnan(m.headset_rim_up_m) &&
+      !(m.headset_rim_up_m > 0.0f && m.headset_rim_up_m < 0.3f)) {
+    return Status::Error("face model: headset rim " + std::to_string(m.headset_rim_up_m) +
+                         " m above the mouth, expected NaN (none) or in (0, 0.3)");
+  }
   return Status::Ok();
 }
 
@@ -125,7 +134,8 @@ FaceModel WithIdentity(const FaceModel& model, const std::vector<double>& coeffi
 
 Result<std::string> EncodeFaceModel(const FaceModel& m) {
   FACECAST_RETURN_IF_ERROR(ValidateFaceModel(m));
-  BinaryWriter w(kFormat);
+  const bool has_rim = !std::isnan(m.headset_rim_up_m);
+  BinaryWriter w(has_rim ? kFormat : kFormatV1);
   w.Pod<std::uint32_t>(static_cast<std::uint32_t>(m.neutral.positions.size()));
   w.Pod<std::uint32_t>(static_cast<std::uint32_t>(m.neutral.indices.size() / 3));
   w.Pod<std::uint32_t>(kChannelCount);
@@ -145,6 +155,7 @@ Result<std::string> EncodeFaceModel(const FaceModel& m) {
   }
   for (const auto& comp : m.identity) PutVectors(comp, &w);
   w.PodArray(m.landmarks.data(), m.landmarks.size());
+  if (has_rim) w.Pod<float>(m.headset_rim_up_m);
   return std::move(w).Finish();
 }
 
@@ -161,7 +172,10 @@ Result<FaceModel> LoadFaceModel(const std::filesystem::path& path) {
 }
 
 Result<FaceModel> DecodeFaceModel(std::string_view data, const std::string& source) {
-  Result<BinaryReader> opened = OpenBinary(data, kFormat, source);
+  std::uint32_t version = 0;
+  if (data.size() >= 12) std::memcpy(&version, data.data() + 8, 4);  // Little-endian hosts.
+  const bool v1 = version == 1;
+  Result<BinaryReader> opened = OpenBinary(data, v1 ? kFormatV1 : kFormat, source);
   if (!opened.ok()) return opened.status();
   BinaryReader& r = *opened;
   std::uint32_t nv = 0, nt = 0, nc = 0, nk = 0, nl = 0;
@@ -216,6 +230,7 @@ Result<FaceModel> DecodeFaceModel(std::string_view data, const std::string& sour
     FACECAST_RETURN_IF_ERROR(GetVectors(nv, &comp, "identity component", &r));
   m.landmarks.resize(nl);
   FACECAST_RETURN_IF_ERROR(r.PodArray(m.landmarks.data(), m.landmarks.size(), "landmarks"));
+  if (!v1) FACECAST_RETURN_IF_ERROR(r.Pod(&m.headset_rim_up_m, "headset rim"));
   FACECAST_RETURN_IF_ERROR(r.ExpectEnd());
   Status valid = ValidateFaceModel(m);
   if (!valid.ok()) return Status::Error(source + ": " + valid.message());

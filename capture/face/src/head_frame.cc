@@ -86,7 +86,9 @@ HeadFrame FindHeadFrame(const FaceModel& model) {
     if (std::abs(h.x()) > 0.015f || h.y() < 0.008f || h.y() > 0.07f) continue;
     if (h.z() > best) best = h.z(), frame.nose_tip_head = h;
   }
-  frame.rim_up_m = frame.nose_tip_head.y() + kRimAboveNoseTipM;
+  // The model's own rim decision when it has one (personalisation found it in the depth).
+  frame.rim_up_m = std::isnan(model.headset_rim_up_m) ? frame.nose_tip_head.y() + kRimAboveNoseTipM
+                                                      : model.headset_rim_up_m;
   return frame;
 }
 

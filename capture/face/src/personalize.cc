@@ -607,6 +607,9 @@ Result<PersonalizeResult> Personalize(const FaceModel& generic,
   face.model.neutral.positions = shape;
   ComputeNormals(face.model.neutral.positions, face.model.neutral.indices,
                  &face.model.neutral.normals);
+  // The rim found in the depth is the face's rim from now on (render, track): the body is fixed
+  // to its camera, so its camera y holds at every wearing.
+  if (result.rim_from_depth) face.model.headset_rim_up_m = static_cast<float>(-result.rim_y_m);
   face.camera_from_model = model_from_camera.inverse().cast<float>();
   face.icp_fitness = result.icp.fitness;
   face.icp_inlier_rmse_m = result.icp.inlier_rmse;

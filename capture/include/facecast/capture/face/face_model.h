@@ -14,6 +14,7 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
+#include <limits>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -54,6 +55,12 @@ struct FaceModel {
   std::vector<std::vector<Eigen::Vector3f>> identity;
   std::vector<VertexPart> parts;        // One per vertex (all kSkin for glTF sources).
   std::vector<std::int32_t> landmarks;  // Vertex indices of the lip landmarks (see LipLandmarks).
+  // Where the headset body's lower rim sits: its height above the mouth centre in the head frame
+  // (FindHeadFrame), i.e. the camera-frame plane y = -headset_rim_up_m of a headset camera, above
+  // which the body hides the face. The one decision the renderer, personalisation and the tracker
+  // share. NaN = not decided for this face: FindHeadFrame then puts it kRimAboveNoseTipM above the
+  // nose tip. Personalisation stores the rim it finds in the depth (HeadsetRimFromDepth).
+  float headset_rim_up_m = std::numeric_limits<float>::quiet_NaN();
 };
 
 // Checks sizes and finiteness; the message names the first inconsistency.

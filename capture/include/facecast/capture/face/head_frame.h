@@ -10,7 +10,8 @@
 // without those targets falls back to the glTF axes (+X left, +Y up, +Z forward).
 //
 // The nose tip is the most forward vertex near the midline above the mouth; the headset's lower rim
-// sits about mid-nose, `rim_above_nose_tip_m` above the tip.
+// is the model's own decision when it has one (FaceModel::headset_rim_up_m: personalisation stores
+// the rim it found in the depth), else about mid-nose, kRimAboveNoseTipM above the tip.
 #pragma once
 
 #include <Eigen/Core>
