@@ -175,9 +175,10 @@ TEST(PoseLock, FindsTheSeatFromTheLowerFaceOverManyWearings) {
   EXPECT_LT(worst_deg, 0.5);
 }
 
-// TrackerOptions::rim_margin_m (off by default): with it, depth at or above the headset's rim is
-// no partner, so a frame whose only depth is the headset's inside associates nothing and keeps the
-// weights; without it the samples above the rim land on the headset's underside.
+// TrackerOptions::rim_margin_m (0.5 mm by default; negative = off): with it, depth at or above the
+// headset's rim is no partner, so a frame whose only depth is the headset's inside associates
+// nothing and keeps the weights; without it the samples above the rim land on the headset's
+// underside.
 TEST(PoseLock, TheRimOptionTakesTheHeadsetsInsideForNoFace) {
   const FaceModel person = MakeAvatar(Generic(), 7, true);
   SyntheticCameraOptions o;
@@ -206,7 +207,8 @@ TEST(PoseLock, TheRimOptionTakesTheHeadsetsInsideForNoFace) {
   exact.lock_icp_iterations = 0;  // The camera's pose, no lock: only the rejection is tested.
   exact.pose_memory_frames = 0;
   TrackerOptions rim = exact;
-  rim.rim_margin_m = 0.003;
+  exact.rim_margin_m = -1.0;
+  EXPECT_EQ(rim.rim_margin_m, 0.0005) << "on by default";
   int associated[2] = {0, 0};
   for (int use_rim = 0; use_rim < 2; ++use_rim) {
     auto tracker = FaceTracker::Create(person, k, camera.CameraFromModel(), use_rim ? rim : exact);
@@ -381,8 +383,8 @@ void CheckTrueRig(const char* file, std::uint64_t seed) {
   EXPECT_LT(neutral_pose_deg, 0.6);
   EXPECT_LT(fig.pose_mm, 0.6);
   EXPECT_LT(fig.pose_deg, 0.6);
-  EXPECT_LE(fig.neutral_max, 0.075);  // The goal is 0.02: not reached (see README).
-  EXPECT_LE(fig.rmse, 0.03);          // The goal.
+  EXPECT_LE(fig.neutral_max, 0.02);  // The goals (issue 9 point 0).
+  EXPECT_LE(fig.rmse, 0.03);
   EXPECT_GE(fig.lock_confidence, 0.5);
   EXPECT_EQ(fig.allocations, 0) << "Track() with the pose refinement allocates nothing";
 }

@@ -42,6 +42,10 @@ bool TrackerOptions::IsValid(std::string* why) const {
     *why = "pose_memory_frames must be in [0, 100000]";
     return false;
   }
+  if (!(activation_cost >= 0.0 && activation_cost < 1e6)) {
+    *why = "activation_cost must be in [0, 1e6)";
+    return false;
+  }
   if (!(lost_confidence >= 0 && lost_confidence <= 1)) {
     *why = "lost_confidence must be in [0, 1]";
     return false;
@@ -85,7 +89,9 @@ Result<std::unique_ptr<FaceTracker>> FaceTracker::Create(const FaceModel& model,
   t->camera_from_model_ = guess;
   t->landmark_vertices_.assign(model.landmarks.begin(), model.landmarks.end());
   t->head_ = FindHeadFrame(model);
-  if (options.rim_margin_m >= 0.0)
+  // The headset's rim is a plane of its own camera; a camera outside the headset (full-face mode)
+  // sees no headset and the whole face.
+  if (options.rim_margin_m >= 0.0 && !options.full_face)
     t->rim_y_ = static_cast<float>(-t->head_.rim_up_m + options.rim_margin_m);
   t->SelectSamples();
   if (t->samples_.size() < 20)
@@ -427,10 +433,19 @@ void FaceTracker::ProjectLandmarks(const TrackedWeights& x,
   }
 }
 
-void FaceTracker::RefinePose(const RgbdFrame& frame) {
+void FaceTracker::RefinePose(const RgbdFrame& frame, const TrackedWeights* previous) {
   // The headset is fixed to the head: its pose is one constant, estimated from every frame so far
   // (recursive Gauss-Newton, information forgotten over pose_memory_frames so a slipped headset is
   // followed), with the weights just fitted and robust (Geman-McClure, 2 mm) association.
+  //
+  // With `previous` (the lower-face path) the step is joint with the weights: the weights inside
+  // their bounds are marginalised out of this frame's linearised problem (depth, temporal and prior
+  // terms and the activation cost), so the pose moves by what they cannot explain and accumulates
+  // the Schur complement as its information. Stepping the pose with the weights held (block
+  // coordinate descent) ratchets against the bounds: a pose error a channel can absorb at x > 0 is
+  // absorbed and never corrected, one it would need x < 0 for is corrected, so the pose drifts to
+  // where the still channels read above 0 (0.1 mm and 0.1 degrees on facecap_plain, mouthLowerDown
+  // 0.05-0.07 on a neutral; capture/face/README.md).
   const float fx = static_cast<float>(k_.fx), fy = static_cast<float>(k_.fy),
               cx = static_cast<float>(k_.cx), cy = static_cast<float>(k_.cy);
   const float unit = static_cast<float>(k_.depth_unit_m);
@@ -438,8 +453,14 @@ void FaceTracker::RefinePose(const RgbdFrame& frame) {
   const Eigen::Matrix<float, kTrackedCount, 1> xf = x_.cast<float>();
   Eigen::Matrix<double, 6, 6> h = Eigen::Matrix<double, 6, 6>::Zero();
   Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
+  // Joint terms with the weights (lower-face path): pose-weight cross information and the weights'
+  // own information and gradient.
+  Eigen::Matrix<double, 6, kTrackedCount> hdx = Eigen::Matrix<double, 6, kTrackedCount>::Zero();
+  BoxQpMatrix<kTrackedCount> hxx = BoxQpMatrix<kTrackedCount>::Zero();
+  TrackedWeights gx = TrackedWeights::Zero();
   constexpr double kScale = 0.002;
-  auto add = [&](const Eigen::Vector3f& p, const Eigen::Vector3f& n) {
+  auto add = [&](const Eigen::Vector3f& p, const Eigen::Vector3f& n,
+                 const Eigen::Matrix<float, 3, kTrackedCount>* c) {
     if (p.z() <= 0.0f) return;
     const int u = static_cast<int>(fx * p.x() / p.z() + cx + 0.5f);
     const int v = static_cast<int>(fy * p.y() / p.z() + cy + 0.5f);
@@ -459,14 +480,47 @@ void FaceTracker::RefinePose(const RgbdFrame& frame) {
     j.tail<3>() = n.cast<double>();
     h.selfadjointView<Eigen::Lower>().rankUpdate(j, w);
     g += w * r * j;
+    if (c != nullptr) {
+      const TrackedWeights jx = (c->transpose() * n).cast<double>();
+      hdx.noalias() += w * j * jx.transpose();
+      hxx.selfadjointView<Eigen::Lower>().rankUpdate(jx, w);
+      gx += w * r * jx;
+    }
   };
+  const bool joint = previous != nullptr;
   if (options_.full_face) {
     const Eigen::Matrix<float, kChannelCount, 1> all = full_x_.cast<float>();
-    for (const FullSample& s : full_samples_) add(s.p0 + s.c * all, s.n);
+    for (const FullSample& s : full_samples_) add(s.p0 + s.c * all, s.n, nullptr);
   } else {
-    for (const Sample& s : samples_) add(s.p0 + s.c * xf, s.n);
+    for (const Sample& s : samples_) add(s.p0 + s.c * xf, s.n, joint ? &s.c : nullptr);
   }
-  for (const Sample& s : rigid_samples_) add(s.p0, s.n);
+  for (const Sample& s : rigid_samples_) add(s.p0, s.n, nullptr);
+  if (joint) {
+    // Marginalise the weights that are free (inside their bounds) out of this frame's joint
+    // problem: the pose then sees only what the weights cannot explain, and its information is
+    // the Schur complement (what this frame says about the pose whatever the free weights are).
+    const double sd2 = options_.depth_sigma_m * options_.depth_sigma_m;
+    const double wt = 1.0 / (options_.temporal_sigma * options_.temporal_sigma);
+    const double wp = 1.0 / (options_.prior_sigma * options_.prior_sigma);
+    hxx = hxx.selfadjointView<Eigen::Lower>();
+    for (int a = 0; a < kTrackedCount; ++a) {
+      const bool free = x_[a] > 1e-6 && x_[a] < 1.0 - 1e-6;
+      if (!free) {
+        hxx.row(a).setZero();
+        hxx.col(a).setZero();
+        hxx(a, a) = 1.0;
+        hdx.col(a).setZero();
+        gx[a] = 0.0;
+        continue;
+      }
+      hxx(a, a) += (wt + wp) * sd2;
+      gx[a] += (wp * x_[a] + wt * (x_[a] - (*previous)[a]) + options_.activation_cost) * sd2;
+    }
+    const Eigen::LLT<BoxQpMatrix<kTrackedCount>> llt(hxx);
+    const Eigen::Matrix<double, kTrackedCount, 6> hxd_solved = llt.solve(hdx.transpose());
+    h.noalias() -= hdx * hxd_solved;
+    g.noalias() -= hxd_solved.transpose() * gx;
+  }
   h = h.selfadjointView<Eigen::Lower>();
   pose_information_ *= 1.0 - 1.0 / options_.pose_memory_frames;
   pose_information_ += h;
@@ -514,11 +568,12 @@ void FaceTracker::Track(const RgbdFrame& frame, const std::vector<Eigen::Vector2
   const tracker_fit::FitTotals totals =
       tracker_fit::FitWeights<kTrackedCount, tracker_fit::PixelRounding::kTruncate>(
           frame, depth_ok, k_, options_, rim_y_, samples_, landmark_samples_, landmarks,
-          use_landmarks, previous, TrackedWeights::Ones(), &x_);
+          use_landmarks, previous, TrackedWeights::Ones(), options_.activation_cost, &x_);
   out->qp_iterations = totals.qp_iterations;
   const double sum_r2 = totals.sum_r2, sum_l2 = totals.sum_l2;
   const int associated = totals.associated;
-  if (locked_ && depth_ok && associated > 0 && options_.pose_memory_frames > 0) RefinePose(frame);
+  if (locked_ && depth_ok && associated > 0 && options_.pose_memory_frames > 0)
+    RefinePose(frame, &previous);
   const double rms = associated > 0 ? std::sqrt(sum_r2 / associated) : 0.0;
   out->x = x_;
   out->weights.fill(0.0f);

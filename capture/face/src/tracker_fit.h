@@ -115,14 +115,15 @@ enum class PixelRounding { kTruncate, kFloor };
 // The weights' bounded Gauss-Newton fit for one frame: options.gauss_newton_iterations steps, each
 // the normal equations of the robust point-to-plane depth term (samples), the landmark term
 // (landmark_samples against *landmarks when use_landmarks), the temporal term (towards previous)
-// and the prior (towards 0), solved as a box QP in [0, upper]. *x is the start and the result.
+// and the prior (towards 0), plus `activation_cost` per unit of every weight (an L1 prior, linear
+// on x >= 0), solved as a box QP in [0, upper]. *x is the start and the result.
 template <int N, PixelRounding kRounding, class S>
 FitTotals FitWeights(const RgbdFrame& frame, bool depth_ok, const CameraIntrinsics& k,
                      const TrackerOptions& options, float rim_y, const std::vector<S>& samples,
                      const std::vector<S>& landmark_samples,
                      const std::vector<Eigen::Vector2f>* landmarks, bool use_landmarks,
                      const BoxQpVector<N>& previous, const BoxQpVector<N>& upper,
-                     BoxQpVector<N>* x) {
+                     double activation_cost, BoxQpVector<N>* x) {
   using Mat = BoxQpMatrix<N>;
   using Vec = BoxQpVector<N>;
   using MatF = Eigen::Matrix<float, N, N>;
@@ -202,6 +203,7 @@ FitTotals FitWeights(const RgbdFrame& frame, bool depth_ok, const CameraIntrinsi
     a = a.template selfadjointView<Eigen::Lower>();
     a.diagonal().array() += wt + wp;
     b += wt * previous;
+    b.array() -= activation_cost;
     Vec solved = *x;
     const BoxQpSummary summary =
         SolveBoxQpActiveSet<N>(a, b, Vec::Zero(), upper, &solved, options.qp);

@@ -44,14 +44,15 @@ void FaceTracker::TrackFullFace(const RgbdFrame& frame,
                              !full_landmark_samples_.empty();
   const bool depth_ok = frame.depth.type() == CV_16UC1 && frame.depth.cols == k_.width &&
                         frame.depth.rows == k_.height;
-  // A channel the model has no expression for carries no information: held at 0.
+  // A channel the model has no expression for carries no information: held at 0. No activation
+  // cost here: enrolment's figures (capture/face/README.md) were measured without it.
   Vec upper = Vec::Ones();
   for (int c = 0; c < kChannelCount; ++c)
     if (!model_.has_expression[c]) upper[c] = 0.0;
   const tracker_fit::FitTotals totals =
       tracker_fit::FitWeights<kChannelCount, tracker_fit::PixelRounding::kFloor>(
           frame, depth_ok, k_, options_, rim_y_, full_samples_, full_landmark_samples_, landmarks,
-          use_landmarks, previous, upper, &full_x_);
+          use_landmarks, previous, upper, /*activation_cost=*/0.0, &full_x_);
   out->qp_iterations = totals.qp_iterations;
   const double sum_r2 = totals.sum_r2, sum_l2 = totals.sum_l2;
   const int associated = totals.associated;

@@ -15,6 +15,10 @@ void TrackerOptions::Register(OptionsItf* opts) {
   opts->Register("landmark-sigma", &landmark_sigma_px, "lip landmark error sigma", "PX");
   opts->Register("temporal-sigma", &temporal_sigma, "expected change of a weight per frame", "S");
   opts->Register("prior-sigma", &prior_sigma, "pull of every weight towards 0", "S");
+  opts->Register("activation-cost", &activation_cost,
+                 "constant cost per unit of every weight (L1 prior), so depth noise does not hold "
+                 "a still channel above 0; 0 = none",
+                 "C");
   opts->Register("lock-icp-iterations", &lock_icp_iterations,
                  "refinement ICP steps per candidate of the pose lock; 0 = keep the guess");
   opts->Register("lock-icp-distance", &lock_icp_distance_m, 1000.0,
@@ -30,7 +34,7 @@ void TrackerOptions::Register(OptionsItf* opts) {
                  "first frame for good");
   opts->Register("rim-margin-mm", &rim_margin_m, 1000.0,
                  "ignore depth within MM below the headset's lower rim and above it (the headset "
-                 "body's inside); negative = none: the robust weights discount it",
+                 "body's inside); negative = keep it, for the robust weights alone",
                  "MM");
 }
 

@@ -50,7 +50,10 @@ inline constexpr int kTrackedCount = kLowerChannelCount;
 using TrackedWeights = Eigen::Matrix<double, kTrackedCount, 1>;
 
 struct TrackerOptions {
-  int max_samples = 800;            // Surface points in the depth term (spread by projected area).
+  // Surface points in the depth term (spread by projected area). 1600 rather than 800 halves the
+  // variance depth noise puts on the weights, which the [0, 1] bounds turn into a positive mean on
+  // a still face (true-rig neutral 0.025 -> 0.017 at the exact pose; capture/face/README.md).
+  int max_samples = 1600;
   int gauss_newton_iterations = 3;  // Re-associations per frame.
   double max_depth_gap_m = 0.008;   // Association rejected beyond this point-to-point distance.
   double depth_sigma_m = 0.001;     // sd: depth noise.
@@ -62,7 +65,13 @@ struct TrackerOptions {
   double landmark_sigma_px = 6.0;
   double temporal_sigma = 0.35;  // st: expected change of a weight between frames.
   double prior_sigma = 0.4;      // sp: pull of every weight towards 0 (depth alone is ambiguous).
-  int lock_icp_iterations = 20;  // Refinement ICP steps per candidate; 0 = keep the guess.
+  // A constant cost per unit of every weight (an L1 prior; with x >= 0 it is linear): zero-mean
+  // depth noise no longer holds a still channel above 0 (the bounds clip its negative half), at the
+  // price of reading an active channel activation_cost / (its information) lower -- nothing for
+  // jawOpen, about 0.001 for mouthLowerDown on facecap. Objective units (depth residual^2 / sd^2).
+  // Lower-face mode only.
+  double activation_cost = 1.0;
+  int lock_icp_iterations = 20;        // Refinement ICP steps per candidate; 0 = keep the guess.
   double lock_icp_distance_m = 0.010;  // Starting association gate of the refinement.
   double lock_search_mm = 5.0;         // Coarse search: +-this translation per head axis...
   double lock_search_deg = 5.0;        // ...and +-this rotation per axis; 0 = nominal start only.
@@ -70,13 +79,14 @@ struct TrackerOptions {
   int pose_memory_frames = 100;  // After the lock, the pose is refined every frame from the last
                                  // ~this many frames (0 = locked for good).
   // The headset body is fixed to its camera: its lower rim is the plane camera y = -rim_up_m of the
-  // model's head frame (FindHeadFrame, the nominal pose). With a margin >= 0, depth at or above it
-  // less the margin is taken as the headset's inside and partners nothing, and model points there
-  // are not sampled. Off by default (negative): the Geman-McClure weights already discount the
-  // headset's depth, and on the true rigs the rejection trades a better neutral (largest channel
-  // 0.061 -> 0.038 plain, 0.038 -> 0.032 mit) for a worse performance RMSE (0.0291 -> 0.0307,
-  // 0.0281 -> 0.0297; capture/face/README.md).
-  double rim_margin_m = -1.0;
+  // model's head frame (FindHeadFrame: the model's stored rim, FaceModel::headset_rim_up_m, else
+  // the nose-tip rule). With a margin >= 0, depth at or above it less the margin is taken as the
+  // headset's inside and partners nothing, and model points there are not sampled; negative = off.
+  // The body's underside lies in that plane to a fraction of a mm (depth noise moves its camera y
+  // by ~0.2 mm at the rim), so 0.5 mm takes it all and almost no face. Kept, the Geman-McClure
+  // weights do not discount it enough: it biased the pose refinement by ~0.05 mm, which read
+  // mouthLowerDown 0.04 on a true-rig neutral (capture/face/README.md). Head-mounted mode only.
+  double rim_margin_m = 0.0005;
   // Full-face mode (enrolment, `facecast-capture enrol`: the camera outside the headset sees the
   // whole face): all 28 channels are fitted jointly, the upper ones too, on samples of everything
   // any channel moves; TrackResult::weights then carries the upper face as well. Off: the 20
@@ -153,7 +163,8 @@ class FaceTracker {
  private:
   FaceTracker() = default;
   void SelectSamples();
-  void RefinePose(const RgbdFrame& frame);
+  // `previous` (the last frame's weights) given: the lower-face path, joint with the weights.
+  void RefinePose(const RgbdFrame& frame, const TrackedWeights* previous = nullptr);
   // Full-face mode (tracker_full_face.cc): the samples of everything any channel moves, and the
   // joint 28-channel fit.
   void SelectFullFaceSamples(const std::vector<char>& usable,
