@@ -67,9 +67,9 @@ struct TrackerOptions {
   double prior_sigma = 0.4;      // sp: pull of every weight towards 0 (depth alone is ambiguous).
   // A constant cost per unit of every weight (an L1 prior; with x >= 0 it is linear): zero-mean
   // depth noise no longer holds a still channel above 0 (the bounds clip its negative half), at the
-  // price of reading an active channel activation_cost / (its information) lower -- nothing for
-  // jawOpen, about 0.001 for mouthLowerDown on facecap. Objective units (depth residual^2 / sd^2).
-  // Lower-face mode only.
+  // price of reading active channels lower (activation_cost times their row of the inverse
+  // information: nothing for jawOpen, 0.02 for mouthLowerDown on facecap through the lip channels'
+  // correlations). Objective units (depth residual^2 / sd^2). Lower-face mode only.
   double activation_cost = 1.0;
   int lock_icp_iterations = 20;        // Refinement ICP steps per candidate; 0 = keep the guess.
   double lock_icp_distance_m = 0.010;  // Starting association gate of the refinement.
