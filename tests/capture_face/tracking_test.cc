@@ -69,6 +69,7 @@ TEST(Icp, AlignsTheModelToRenderedDepthFromANearbyPose) {
       Eigen::AngleAxisf(0.03f, Eigen::Vector3f::UnitY()).toRotationMatrix() * guess.linear();
   TrackerOptions options;
   options.lock_icp_iterations = 15;
+  options.rim_margin_m = -1.0;  // This camera has no headset: the whole face is in view.
   auto tracker = FaceTracker::Create(avatar, camera.intrinsics(), guess, options);
   ASSERT_TRUE(tracker.ok()) << tracker.message();
   const IcpResult r = (*tracker)->LockPose(frame);

@@ -56,7 +56,12 @@ struct TrackerOptions {
   int max_samples = 1600;
   int gauss_newton_iterations = 3;  // Re-associations per frame.
   double max_depth_gap_m = 0.008;   // Association rejected beyond this point-to-point distance.
-  double depth_sigma_m = 0.001;     // sd: depth noise.
+  // sd: each sample's depth error. The sensor's is ~0.6 mm, but the samples are not independent
+  // (neighbours share pixels and the model's error) and the temporal and prior terms were set
+  // against 800 samples at 1 mm: at 1600 samples, 1.41 mm keeps that balance (the same shrinkage)
+  // while the noise's variance on the weights halves. At 1 mm the doubled samples tracked a
+  // personalised facecap_plain at RMSE 0.156 instead of 0.117 (capture/face/README.md).
+  double depth_sigma_m = 0.00141;
   double robust_scale_m = 0.0025;  // Geman-McClure scale of the depth residuals; 0 = least squares.
   // sl: lip landmark error. The lip regressor finds our own renders' lips to ~1.4 px but real
   // heads' 4-7 px off (the facecap heads, issue 9): trusting it at 2 px made a personalised real
