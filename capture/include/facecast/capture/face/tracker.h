@@ -52,7 +52,8 @@ using TrackedWeights = Eigen::Matrix<double, kTrackedCount, 1>;
 struct TrackerOptions {
   // Surface points in the depth term (spread by projected area). 1600 rather than 800 halves the
   // variance depth noise puts on the weights, which the [0, 1] bounds turn into a positive mean on
-  // a still face (true-rig neutral 0.025 -> 0.017 at the exact pose; capture/face/README.md).
+  // a still face (true-rig neutral at the exact pose: 0.025 at 800, 0.017 at 2400;
+  // capture/face/README.md). depth_sigma_m goes with it.
   int max_samples = 1600;
   int gauss_newton_iterations = 3;  // Re-associations per frame.
   double max_depth_gap_m = 0.008;   // Association rejected beyond this point-to-point distance.
