@@ -389,6 +389,30 @@ void CheckTrueRig(const char* file, std::uint64_t seed) {
   EXPECT_EQ(fig.allocations, 0) << "Track() with the pose refinement allocates nothing";
 }
 
+// The same on our own face (no third-party assets needed): avatar 7 through the headset, tracked
+// with itself from the nominal pose; a neutral must read neutral and the pose must stay put.
+TEST(TrueRig, OurOwnFaceReadsANeutralAsNeutral) {
+  const FaceModel person = MakeAvatar(Generic(), 7, true);
+  const std::vector<std::array<float, kChannelCount>> neutral(60,
+                                                              std::array<float, kChannelCount>{});
+  std::vector<std::array<float, kChannelCount>> estimates;
+  TrueRigFigures fig;
+  TrackTrueRig(person, neutral, 31, &estimates, &fig);
+  double worst = 0.0;
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+    double mean = 0.0;
+    for (const auto& e : estimates) mean += e[c] / estimates.size();
+    worst = std::max(worst, mean);
+  }
+  std::printf(
+      "our avatar 7 as its own rig: neutral max channel %.3f, pose error %.2f mm, %.2f deg\n",
+      worst, fig.pose_mm, fig.pose_deg);
+  EXPECT_LE(worst, 0.02);
+  EXPECT_LT(fig.pose_mm, 0.3);
+  EXPECT_LT(fig.pose_deg, 0.3);
+  EXPECT_EQ(fig.allocations, 0);
+}
+
 TEST(TrueRig, FacecapPlainTracksNearExactlyFromTheLowerFace) {
   CheckTrueRig("facecap_plain.glb", 11);
 }
