@@ -15,6 +15,7 @@
 #include "facecast/shared/csv.h"
 #include "facecast/shared/files.h"
 #include "facecast/shared/log.h"
+#include "mesh_smoothness.h"
 #include "rasterizer.h"
 
 namespace facecast::capture::face {
@@ -377,52 +378,18 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
     }
   }
 
-  // The uniform graph Laplacian of the mesh and its square (the regulariser ||L D||^2).
-  std::vector<std::vector<int>> neighbours(nv);
-  const std::vector<std::uint32_t>& tri = m.neutral.indices;
-  for (std::size_t t = 0; t + 2 < tri.size(); t += 3) {
-    for (int i = 0; i < 3; ++i) {
-      const int a = static_cast<int>(tri[t + i]), b = static_cast<int>(tri[t + (i + 1) % 3]);
-      neighbours[a].push_back(b);
-      neighbours[b].push_back(a);
-    }
-  }
-  Eigen::SparseMatrix<double> bilaplacian;
-  {
-    std::vector<Eigen::Triplet<double>> triplets;
-    for (int v = 0; v < nv; ++v) {
-      std::vector<int>& nb = neighbours[v];
-      std::sort(nb.begin(), nb.end());
-      nb.erase(std::unique(nb.begin(), nb.end()), nb.end());
-      if (nb.empty()) continue;
-      triplets.emplace_back(v, v, 1.0);
-      for (int u : nb) triplets.emplace_back(v, u, -1.0 / static_cast<double>(nb.size()));
-    }
-    Eigen::SparseMatrix<double> laplacian(nv, nv);
-    laplacian.setFromTriplets(triplets.begin(), triplets.end());
-    bilaplacian = Eigen::SparseMatrix<double>(laplacian.transpose()) * laplacian;
-  }
+  // The uniform graph Laplacian's square (the regulariser ||L D||^2); vertices that are one point
+  // of b0 (the two copies of the lip line) keep one correction of b0, as RefineNeutral keeps them
+  // together.
+  const MeshSmoothness mesh = BuildMeshSmoothness(m.neutral.positions, m.neutral.indices);
+  const std::vector<std::vector<int>>& neighbours = mesh.neighbours;
+  const Eigen::SparseMatrix<double>& bilaplacian = mesh.bilaplacian;
 
   // The transferred expressions and the neutral, what the regulariser measures the corrections
   // from (FixScale scales the expressions' with them).
   std::array<std::vector<Eigen::Vector3f>, kChannelCount> transferred = m.expressions;
   const std::array<std::vector<Eigen::Vector3f>, kChannelCount> original = m.expressions;
   const std::vector<Eigen::Vector3f> neutral = m.neutral.positions;
-  // Vertices that are one point of b0 (the two copies of the lip line) keep one correction of b0,
-  // as RefineNeutral keeps them together.
-  std::vector<std::pair<int, int>> twins;
-  {
-    std::vector<int> order(nv);
-    for (int v = 0; v < nv; ++v) order[v] = v;
-    const auto& p = m.neutral.positions;
-    std::sort(order.begin(), order.end(), [&](int i, int j) {
-      return std::lexicographical_compare(p[i].data(), p[i].data() + 3, p[j].data(),
-                                          p[j].data() + 3);
-    });
-    for (int i = 0; i + 1 < nv; ++i)
-      if (p[order[i]] == p[order[i + 1]]) twins.emplace_back(order[i], order[i + 1]);
-  }
-  constexpr double kTwin = 1e3;
   Associator associator(k, o);
   std::vector<std::vector<Match>> matches(ne);
   std::vector<Eigen::Vector3f> positions, normals;
@@ -552,26 +519,8 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
             o.smoothness * ld.row(v).transpose() + o.anchor * d.row(v).transpose();
         for (int r = 0; r < 3; ++r) triplets.emplace_back(3 * f + r, 3 * f + r, o.anchor);
       }
-      for (int col = 0; col < bilaplacian.outerSize(); ++col) {
-        for (Eigen::SparseMatrix<double>::InnerIterator i(bilaplacian, col); i; ++i) {
-          const int r = index[i.row()], c = index[i.col()];
-          if (r < 0 || c < 0) continue;
-          for (int a = 0; a < 3; ++a)
-            triplets.emplace_back(3 * r + a, 3 * c + a, o.smoothness * i.value());
-        }
-      }
-      if (slot == kNeutralSlot) {
-        for (const auto& [u0, v0] : twins) {
-          const int u = index[u0], v = index[v0];
-          if (u < 0 || v < 0) continue;
-          for (int a = 0; a < 3; ++a) {
-            triplets.emplace_back(3 * u + a, 3 * u + a, kTwin);
-            triplets.emplace_back(3 * v + a, 3 * v + a, kTwin);
-            triplets.emplace_back(3 * u + a, 3 * v + a, -kTwin);
-            triplets.emplace_back(3 * v + a, 3 * u + a, -kTwin);
-          }
-        }
-      }
+      AddBilaplacianTerms(bilaplacian, index, o.smoothness, &triplets);
+      if (slot == kNeutralSlot) AddTwinTies(mesh.twins, index, &triplets);
       Eigen::SparseMatrix<double> a(3 * nf, 3 * nf);
       a.setFromTriplets(triplets.begin(), triplets.end());
       solver.compute(a);

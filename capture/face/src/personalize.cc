@@ -16,6 +16,7 @@
 #include "facecast/shared/binary_io.h"
 #include "facecast/shared/files.h"
 #include "facecast/shared/log.h"
+#include "mesh_smoothness.h"
 
 namespace facecast::capture::face {
 namespace {
@@ -321,46 +322,12 @@ NeutralRefinement RefineNeutral(const FaceModel& model, const std::vector<Eigen:
   out.correspondences = count;
   if (options.rounds == 0 || nv == 0) return out;
 
-  // Uniform graph Laplacian of the mesh edges; the regulariser is ||L d||^2 per coordinate.
-  std::vector<std::vector<int>> neighbours(nv);
-  const std::vector<std::uint32_t>& tri = model.neutral.indices;
-  for (std::size_t t = 0; t + 2 < tri.size(); t += 3) {
-    for (int e = 0; e < 3; ++e) {
-      const int a = static_cast<int>(tri[t + e]), b = static_cast<int>(tri[t + (e + 1) % 3]);
-      neighbours[a].push_back(b);
-      neighbours[b].push_back(a);
-    }
-  }
+  // The regulariser is ||L d||^2 per coordinate; the twins (the lip line's two copies of one point
+  // of the generic neutral) move together, or the refinement would open the mouth where only one
+  // copy sees depth.
+  const MeshSmoothness mesh = BuildMeshSmoothness(model.neutral.positions, model.neutral.indices);
+  const std::vector<std::vector<int>>& neighbours = mesh.neighbours;
   std::vector<Eigen::Triplet<double>> triplets;
-  for (int v = 0; v < nv; ++v) {
-    std::vector<int>& nb = neighbours[v];
-    std::sort(nb.begin(), nb.end());
-    nb.erase(std::unique(nb.begin(), nb.end()), nb.end());
-    if (nb.empty()) continue;
-    triplets.emplace_back(v, v, 1.0);
-    for (int u : nb) triplets.emplace_back(v, u, -1.0 / static_cast<double>(nb.size()));
-  }
-  Eigen::SparseMatrix<double> laplacian(nv, nv);
-  laplacian.setFromTriplets(triplets.begin(), triplets.end());
-  const Eigen::SparseMatrix<double> bilaplacian =
-      Eigen::SparseMatrix<double>(laplacian.transpose()) * laplacian;
-  // Vertices that are one point of the generic neutral (the two copies of the lip line) move
-  // together, or the refinement would open the mouth where only one copy sees depth.
-  std::vector<std::pair<int, int>> twins;
-  {
-    std::vector<int> order(nv);
-    for (int v = 0; v < nv; ++v) order[v] = v;
-    const auto& p = model.neutral.positions;
-    auto less = [&](int a, int b) {
-      return std::lexicographical_compare(p[a].data(), p[a].data() + 3, p[b].data(),
-                                          p[b].data() + 3);
-    };
-    std::sort(order.begin(), order.end(), less);
-    for (int i = 0; i + 1 < nv; ++i) {
-      if (p[order[i]] == p[order[i + 1]]) twins.emplace_back(order[i], order[i + 1]);
-    }
-  }
-  constexpr double kTwin = 1e3;
 
   std::vector<char> seen(nv, 0);
   std::vector<Eigen::Vector3d> b(nv);
@@ -442,24 +409,8 @@ NeutralRefinement RefineNeutral(const FaceModel& model, const std::vector<Eigen:
         }
       }
     }
-    for (int k = 0; k < bilaplacian.outerSize(); ++k) {
-      for (Eigen::SparseMatrix<double>::InnerIterator it(bilaplacian, k); it; ++it) {
-        const int r = free_index[it.row()], c = free_index[it.col()];
-        if (r < 0 || c < 0) continue;  // Fixed vertices: d = 0, no term in the unknowns.
-        for (int e = 0; e < 3; ++e)
-          triplets.emplace_back(3 * r + e, 3 * c + e, lambda * it.value());
-      }
-    }
-    for (const auto& [u0, v0] : twins) {
-      const int u = free_index[u0], v = free_index[v0];
-      if (u < 0 || v < 0) continue;
-      for (int e = 0; e < 3; ++e) {
-        triplets.emplace_back(3 * u + e, 3 * u + e, kTwin);
-        triplets.emplace_back(3 * v + e, 3 * v + e, kTwin);
-        triplets.emplace_back(3 * u + e, 3 * v + e, -kTwin);
-        triplets.emplace_back(3 * v + e, 3 * u + e, -kTwin);
-      }
-    }
+    AddBilaplacianTerms(mesh.bilaplacian, free_index, lambda, &triplets);
+    AddTwinTies(mesh.twins, free_index, &triplets);
     Eigen::SparseMatrix<double> k(3 * nf, 3 * nf);
     k.setFromTriplets(triplets.begin(), triplets.end());
     Eigen::VectorXd rhs(3 * nf);
