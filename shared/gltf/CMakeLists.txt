@@ -15,6 +15,7 @@ find_library(STB_LIBRARY NAMES libstb.a stb REQUIRED)
 add_library(facecast_gltf
   src/avatar_asset.cc
   src/extensions.cc
+  src/glb.cc
   src/vrm.cc
 )
 add_library(facecast::gltf ALIAS facecast_gltf)

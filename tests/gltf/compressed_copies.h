@@ -20,6 +20,8 @@
 #include <string>
 #include <vector>
 
+#include "facecast/gltf/glb.h"
+
 namespace facecast::gltf::testing {
 
 struct Glb {
@@ -27,36 +29,15 @@ struct Glb {
   std::string bin;
 
   static Glb Parse(const std::string& bytes) {
-    if (bytes.size() < 28 || bytes.compare(0, 4, "glTF") != 0) throw std::runtime_error("not GLB");
-    std::uint32_t json_length = 0, bin_length = 0;
-    std::memcpy(&json_length, bytes.data() + 12, 4);
+    Result<GlbChunks> chunks = SplitGlb(bytes, "test GLB");
+    if (!chunks.ok()) throw std::runtime_error(chunks.message());
     Glb glb;
-    glb.json = nlohmann::json::parse(bytes.substr(20, json_length));
-    const std::size_t at = 20 + json_length;
-    if (at + 8 <= bytes.size()) {
-      std::memcpy(&bin_length, bytes.data() + at, 4);
-      glb.bin = bytes.substr(at + 8, bin_length);
-    }
+    glb.json = nlohmann::json::parse(chunks->json);
+    glb.bin = std::string(chunks->bin);
     return glb;
   }
 
-  std::string Bytes() const {
-    std::string text = json.dump();
-    while (text.size() % 4 != 0) text.push_back(' ');
-    std::string b = bin;
-    while (b.size() % 4 != 0) b.push_back('\0');
-    std::string out = "glTF";
-    auto u32 = [&out](std::uint32_t v) { out.append(reinterpret_cast<const char*>(&v), 4); };
-    u32(2);
-    u32(static_cast<std::uint32_t>(12 + 8 + text.size() + 8 + b.size()));
-    u32(static_cast<std::uint32_t>(text.size()));
-    u32(0x4E4F534Au);
-    out += text;
-    u32(static_cast<std::uint32_t>(b.size()));
-    u32(0x004E4942u);
-    out += b;
-    return out;
-  }
+  std::string Bytes() const { return PackGlb(json.dump(), bin); }
 
   // The raw bytes of a tightly packed accessor (every accessor of our avatars is).
   std::string AccessorBytes(int accessor, std::size_t element) const {

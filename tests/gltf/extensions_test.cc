@@ -6,11 +6,13 @@
 #include <webp/encode.h>
 
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <glm/gtc/matrix_transform.hpp>
 
 #include "compressed_copies.h"
 #include "facecast/gltf/avatar_asset.h"
+#include "facecast/gltf/glb.h"
 #include "facecast/shared/files.h"
 
 namespace facecast::gltf {
@@ -278,6 +280,37 @@ TEST(GltfExtensions, AlphaModesAndCutoffAreRead) {
   Result<AvatarAsset> b = Parse(glb.Bytes(), "blend.glb");
   ASSERT_TRUE(b.ok()) << b.message();
   EXPECT_EQ(b->materials[0].alpha_mode, AlphaMode::kBlend);
+}
+
+// The GLB container: the committed avatar (written by tinygltf, not by PackGlb) splits into its
+// two chunks and packs back into the same bytes; odd lengths are padded as the spec asks; a file
+// that is not a GLB, or whose chunks run past its end, is refused with what is wrong.
+TEST(Glb, SplitAndPackRoundTripAFileAnotherWriterMade) {
+  const std::string original = AvatarBytes();
+  Result<GlbChunks> chunks = SplitGlb(original, "facecast_face_a.glb");
+  ASSERT_TRUE(chunks.ok()) << chunks.message();
+  EXPECT_FALSE(nlohmann::json::parse(chunks->json).is_discarded());
+  EXPECT_GT(chunks->bin.size(), 1000u);
+  EXPECT_EQ(PackGlb(chunks->json, chunks->bin), original);
+
+  const std::string packed = PackGlb("{\"asset\":1}", std::string("\x01\x02\x03\x04\x05", 5));
+  ASSERT_EQ(packed.size(), 12u + 8 + 12 + 8 + 8);
+  std::uint32_t total = 0;
+  std::memcpy(&total, packed.data() + 8, 4);
+  EXPECT_EQ(total, packed.size());
+  Result<GlbChunks> back = SplitGlb(packed, "t.glb");
+  ASSERT_TRUE(back.ok()) << back.message();
+  EXPECT_EQ(back->json, "{\"asset\":1} ");
+  EXPECT_EQ(back->bin, std::string("\x01\x02\x03\x04\x05\0\0\0", 8));
+
+  Result<GlbChunks> bad = SplitGlb("not a glb at all, really", "x.glb");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.message().find("x.glb: not a GLB"), std::string::npos) << bad.message();
+  bad = SplitGlb(std::string_view(packed).substr(0, packed.size() - 4), "cut.glb");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.message().find("cut.glb: the GLB's BIN chunk (8 bytes) is truncated"),
+            std::string::npos)
+      << bad.message();
 }
 
 }  // namespace

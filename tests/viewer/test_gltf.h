@@ -15,6 +15,8 @@
 #include <string>
 #include <vector>
 
+#include "facecast/gltf/glb.h"
+
 namespace facecast::viewer::testing {
 
 inline std::string Base64(const std::string& bytes) {
@@ -140,22 +142,8 @@ class GltfBuilder {
   }
   std::string ToGlb() const {
     Json doc = doc_;
-    std::string bin = bin_;
-    while (bin.size() % 4) bin.push_back('\0');
     doc["buffers"] = Json::array({{{"byteLength", bin_.size()}}});
-    std::string json = doc.dump();
-    while (json.size() % 4) json.push_back(' ');
-    std::string out = "glTF";
-    auto u32 = [&out](std::uint32_t v) { out.append(reinterpret_cast<const char*>(&v), 4); };
-    u32(2);
-    u32(static_cast<std::uint32_t>(12 + 8 + json.size() + 8 + bin.size()));
-    u32(static_cast<std::uint32_t>(json.size()));
-    u32(0x4E4F534Au);
-    out += json;
-    u32(static_cast<std::uint32_t>(bin.size()));
-    u32(0x004E4942u);
-    out += bin;
-    return out;
+    return facecast::gltf::PackGlb(doc.dump(), bin_);
   }
 
  private:

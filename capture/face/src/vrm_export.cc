@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 #include <set>
 
+#include "facecast/gltf/glb.h"
 #include "facecast/shared/channels.h"
 #include "facecast/shared/files.h"
 
@@ -103,43 +104,14 @@ class Glb {
   Glb& operator=(const Glb&) = delete;
 
   static Result<Glb> Parse(std::string_view bytes) {
-    if (bytes.size() < 28 || bytes.substr(0, 4) != "glTF")
-      return Status::Error("vrm export: the input is not a GLB");
-    std::uint32_t json_length = 0;
-    std::memcpy(&json_length, bytes.data() + 12, 4);
-    if (20 + static_cast<std::size_t>(json_length) + 8 > bytes.size())
-      return Status::Error("vrm export: the GLB is truncated");
-    Json json = Json::parse(bytes.substr(20, json_length), nullptr, false);
+    Result<facecast::gltf::GlbChunks> chunks = facecast::gltf::SplitGlb(bytes, "vrm export");
+    if (!chunks.ok()) return chunks.status();
+    Json json = Json::parse(chunks->json, nullptr, false);
     if (json.is_discarded()) return Status::Error("vrm export: the GLB's JSON does not parse");
-    std::uint32_t bin_length = 0;
-    std::memcpy(&bin_length, bytes.data() + 20 + json_length, 4);
-    const std::size_t at = 20 + json_length + 8;
-    if (at + bin_length > bytes.size()) return Status::Error("vrm export: BIN chunk truncated");
-    return Glb(std::move(json), std::string(bytes.data() + at, bin_length));
+    return Glb(std::move(json), std::string(chunks->bin));
   }
 
-  std::string Serialise() const {
-    std::string text = json.dump();
-    while (text.size() % 4 != 0) text.push_back(' ');
-    std::string b = bin;
-    while (b.size() % 4 != 0) b.push_back('\0');
-    std::string out;
-    auto u32 = [&out](std::uint32_t v) {
-      char c[4];
-      std::memcpy(c, &v, 4);
-      out.append(c, 4);
-    };
-    out += "glTF";
-    u32(2);
-    u32(static_cast<std::uint32_t>(12 + 8 + text.size() + 8 + b.size()));
-    u32(static_cast<std::uint32_t>(text.size()));
-    u32(0x4E4F534Au);
-    out += text;
-    u32(static_cast<std::uint32_t>(b.size()));
-    u32(0x004E4942u);
-    out += b;
-    return out;
-  }
+  std::string Serialise() const { return facecast::gltf::PackGlb(json.dump(), bin); }
 
   // The float elements of a float accessor (tightly packed or strided), as a pointer per element.
   // The elements of a float bufferView range, as a pointer per element (into `bin`).
