@@ -31,20 +31,6 @@ namespace facecast::capture::face::rigging_test {
 namespace fs = std::filesystem;
 using Weights = std::array<float, kChannelCount>;
 
-inline fs::path AssetsRef() {
-  const char* ref = std::getenv("FACECAST_ASSETS_REF");
-  return ref != nullptr ? fs::path(ref) : fs::path();
-}
-
-inline SyntheticCameraOptions Headset(std::uint64_t seed) {
-  SyntheticCameraOptions o;
-  o.hmd = true;
-  o.seat_mm = 3.0;
-  o.seat_deg = 3.0;
-  o.seed = seed;
-  return o;
-}
-
 // The simulated enrolment: every prompt of LowerFacePrompts() held for `frames` frames, performed
 // imprecisely (PerformPrompt), each example its own wearing of the headset (seed + 1000 + i).
 inline std::vector<RiggingExample> Enrol(const FaceModel& person, std::uint64_t seed,

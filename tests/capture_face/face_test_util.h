@@ -4,6 +4,9 @@
 
 #include <array>
 #include <cmath>
+#include <cstdint>
+#include <cstdlib>
+#include <filesystem>
 #include <vector>
 
 #include "facecast/capture/face/face_generator.h"
@@ -12,6 +15,24 @@
 #include "facecast/shared/channels.h"
 
 namespace facecast::capture::face {
+
+// The developers' folder of third-party assets (FACECAST_ASSETS_REF); empty when absent, and the
+// tests that need it skip.
+inline std::filesystem::path AssetsRef() {
+  const char* ref = std::getenv("FACECAST_ASSETS_REF");
+  return ref != nullptr ? std::filesystem::path(ref) : std::filesystem::path();
+}
+
+// A head-mounted camera as a headset seats it: its body hides the face above the rim, and each
+// wearing (seed) sits up to 3 mm and 3 degrees off nominal.
+inline SyntheticCameraOptions Headset(std::uint64_t seed) {
+  SyntheticCameraOptions o;
+  o.hmd = true;
+  o.seat_mm = 3.0;
+  o.seat_deg = 3.0;
+  o.seed = seed;
+  return o;
+}
 
 inline const FaceModel& Generic() {
   static const FaceModel model = GenerateFaceModel();

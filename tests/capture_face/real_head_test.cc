@@ -28,20 +28,6 @@ namespace {
 namespace fs = std::filesystem;
 using Weights = std::array<float, kChannelCount>;
 
-fs::path AssetsRef() {
-  const char* ref = std::getenv("FACECAST_ASSETS_REF");
-  return ref != nullptr ? fs::path(ref) : fs::path();
-}
-
-SyntheticCameraOptions Headset(std::uint64_t seed) {
-  SyntheticCameraOptions o;
-  o.hmd = true;
-  o.seat_mm = 3.0;
-  o.seat_deg = 3.0;
-  o.seed = seed;
-  return o;
-}
-
 // Renders `weights` of the rig through the headset (wearing `seed`) and tracks them with `face`;
 // with `lips`, the lip regressor's landmarks join the depth at TrackerOptions' default (6 px).
 std::vector<Weights> Track(const FaceModel& rig, const PersonalFace& face,

@@ -27,11 +27,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-fs::path AssetsRef() {
-  const char* ref = std::getenv("FACECAST_ASSETS_REF");
-  return ref ? fs::path(ref) : fs::path();
-}
-
 float AngleDeg(const Eigen::Matrix3f& a, const Eigen::Matrix3f& b) {
   return Eigen::AngleAxisf(a * b.transpose()).angle() * 57.2957795f;
 }
