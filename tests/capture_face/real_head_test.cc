@@ -46,10 +46,7 @@ std::vector<Weights> Track(const FaceModel& rig, const PersonalFace& face,
     camera.Render(weights[f], Eigen::Isometry3f::Identity(), f / 30.0, &frame);
     if (f == 0) (*tracker)->LockPose(frame);
     const std::vector<Eigen::Vector2f>* found = nullptr;
-    if (lips != nullptr) {
-      (*tracker)->ProjectLandmarks(r.x, &start);
-      if (lips->Predict(frame.color, start, &marks) >= kMinLipConfidence) found = &marks;
-    }
+    if (lips != nullptr) found = FindLips(**tracker, *lips, frame, r.x, &start, &marks);
     (*tracker)->Track(frame, found, &r);
     out.push_back(r.weights);
   }

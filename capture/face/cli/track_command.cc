@@ -490,11 +490,7 @@ Status TrackFrames(const TrackFlags& f, SequenceReader& reader, FaceTracker& tra
     }
     const auto t0 = std::chrono::steady_clock::now();
     const std::vector<Eigen::Vector2f>* landmarks = nullptr;
-    if (regressor) {
-      tracker.ProjectLandmarks(result.x, &start);
-      // Lips not found: depth alone for this frame (the result's flags say kLipsNotFound).
-      if (regressor->Predict(frame.color, start, &marks) >= kMinLipConfidence) landmarks = &marks;
-    }
+    if (regressor) landmarks = FindLips(tracker, *regressor, frame, result.x, &start, &marks);
     if (f.oracle_landmarks && static_cast<std::size_t>(i) < truth_marks.size())
       landmarks = &truth_marks[i];
     tracker.Track(frame, landmarks, &result);

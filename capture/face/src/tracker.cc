@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/synthetic_camera.h"
 #include "facecast/shared/frame.h"
 #include "facecast/shared/log.h"
@@ -420,6 +421,14 @@ IcpResult FaceTracker::LockPose(const RgbdFrame& frame) {
 void FaceTracker::Reset() {
   x_.setZero();
   full_x_.setZero();
+}
+
+const std::vector<Eigen::Vector2f>* FindLips(const FaceTracker& tracker, LipRegressor& lips,
+                                             const RgbdFrame& frame, const TrackedWeights& last,
+                                             std::vector<Eigen::Vector2f>* start,
+                                             std::vector<Eigen::Vector2f>* marks) {
+  tracker.ProjectLandmarks(last, start);
+  return lips.Predict(frame.color, *start, marks) >= kMinLipConfidence ? marks : nullptr;
 }
 
 void FaceTracker::ProjectLandmarks(const TrackedWeights& x,

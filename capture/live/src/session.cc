@@ -242,12 +242,7 @@ void LiveSession::Impl::CameraLoop() {
       locked = true;
     }
     const std::vector<Eigen::Vector2f>* landmarks = nullptr;
-    if (in.lips) {
-      tracker->ProjectLandmarks(result.x, &start);
-      // Lips the regressor is not confident of (hidden, unrecognisable) are left out of the fit.
-      if (in.lips->Predict(frame.color, start, &marks) >= face::kMinLipConfidence)
-        landmarks = &marks;
-    }
+    if (in.lips) landmarks = face::FindLips(*tracker, *in.lips, frame, result.x, &start, &marks);
     tracker->Track(frame, landmarks, &result);
     const std::int64_t t1 = NowNs();
     for (int i = 0; i < kLowerChannelCount; ++i) state.b[i] = result.x[i];

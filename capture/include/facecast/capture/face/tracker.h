@@ -49,6 +49,8 @@ namespace facecast::capture::face {
 inline constexpr int kTrackedCount = kLowerChannelCount;
 using TrackedWeights = Eigen::Matrix<double, kTrackedCount, 1>;
 
+class LipRegressor;
+
 struct TrackerOptions {
   // Surface points in the depth term (spread by projected area). 1600 rather than 800 halves the
   // variance depth noise puts on the weights, which the [0, 1] bounds turn into a positive mean on
@@ -205,5 +207,14 @@ class FaceTracker {
   LockSummary lock_;
   bool locked_ = false;
 };
+
+// The lips of `frame` for the tracker: the regressor started from the landmarks projected at
+// `last` (the previous result's weights). Returns `marks` when the regressor is confident
+// (>= kMinLipConfidence), else nullptr: the frame is then fitted on depth alone and flagged
+// kLipsNotFound. `start` and `marks` are the caller's scratch, so a frame allocates nothing.
+const std::vector<Eigen::Vector2f>* FindLips(const FaceTracker& tracker, LipRegressor& lips,
+                                             const RgbdFrame& frame, const TrackedWeights& last,
+                                             std::vector<Eigen::Vector2f>* start,
+                                             std::vector<Eigen::Vector2f>* marks);
 
 }  // namespace facecast::capture::face
