@@ -284,7 +284,8 @@ TEST(GltfExtensions, AlphaModesAndCutoffAreRead) {
 
 // The GLB container: the committed avatar (written by tinygltf, not by PackGlb) splits into its
 // two chunks and packs back into the same bytes; odd lengths are padded as the spec asks; a file
-// that is not a GLB, or whose chunks run past its end, is refused with what is wrong.
+// that is not a GLB, or is shorter than its header says, is refused with what is wrong (the
+// loader's test, avatar_test.cc, goes through each way a GLB can be cut or mislabelled).
 TEST(Glb, SplitAndPackRoundTripAFileAnotherWriterMade) {
   const std::string original = AvatarBytes();
   Result<GlbChunks> chunks = SplitGlb(original, "facecast_face_a.glb");
@@ -308,8 +309,10 @@ TEST(Glb, SplitAndPackRoundTripAFileAnotherWriterMade) {
   EXPECT_NE(bad.message().find("x.glb: not a GLB"), std::string::npos) << bad.message();
   bad = SplitGlb(std::string_view(packed).substr(0, packed.size() - 4), "cut.glb");
   ASSERT_FALSE(bad.ok());
-  EXPECT_NE(bad.message().find("cut.glb: the GLB's BIN chunk (8 bytes) is truncated"),
-            std::string::npos)
+  EXPECT_NE(
+      bad.message().find("cut.glb: GLB header says 48 bytes but the file has 44 (truncated or "
+                         "padded)"),
+      std::string::npos)
       << bad.message();
 }
 

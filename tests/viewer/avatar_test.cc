@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <glm/gtc/matrix_transform.hpp>
@@ -215,6 +216,62 @@ TEST(AvatarAsset, MalformedFilesGiveTheirError) {
   }
   const Status missing = LoadAvatarAsset("/nonexistent/avatar.glb").status();
   EXPECT_NE(missing.message().find("/nonexistent/avatar.glb"), std::string::npos);
+}
+
+// The GLB container through the loader (SplitGlb checks it): each way a file can be cut short or
+// mislabelled is named, with the sizes and types found and what was expected.
+TEST(AvatarAsset, TruncatedOrMislabelledGlbsSayWhatIsWrong) {
+  const std::string glb = FacePlane::Build().ToGlb();
+  std::uint32_t json_length = 0;
+  std::memcpy(&json_length, glb.data() + 12, 4);
+  const std::size_t bin_header = 20 + json_length;
+  auto patched = [&](std::size_t at, std::string_view four) {
+    std::string bytes = glb;
+    bytes.replace(at, 4, four);
+    return bytes;
+  };
+  auto u32 = [](std::uint32_t v) {
+    std::string four(4, '\0');
+    std::memcpy(four.data(), &v, 4);
+    return four;
+  };
+  const std::string size = std::to_string(glb.size());
+  struct Case {
+    std::string name, bytes, expect;
+  };
+  const std::vector<Case> cases = {
+      {"header.glb", std::string("glTF\x02\0\0\0", 8),
+       "GLB truncated: 8 bytes, the header and the JSON chunk's header need 20"},
+      {"padded.glb", glb + std::string(4, '\0'),
+       "GLB header says " + size + " bytes but the file has " + std::to_string(glb.size() + 4) +
+           " (truncated or padded)"},
+      {"cut.glb", glb.substr(0, glb.size() - 1),
+       "GLB header says " + size + " bytes but the file has " + std::to_string(glb.size() - 1)},
+      {"first_bin.glb", patched(16, std::string("BIN\0", 4)),
+       "the GLB's first chunk is of type 'BIN', expected JSON"},
+      {"first_binary.glb", patched(16, u32(0x01020304u)),
+       "the GLB's first chunk is of type 0x01020304, expected JSON"},
+      {"json_long.glb", patched(12, u32(static_cast<std::uint32_t>(glb.size()))),
+       "the GLB's JSON chunk (" + size + " bytes) runs past the end of the file (" + size +
+           " bytes)"},
+      {"second_xyzw.glb", patched(bin_header + 4, "XYZW"),
+       "the GLB's second chunk is of type 'XYZW', expected BIN"},
+      {"bin_long.glb", patched(bin_header, u32(static_cast<std::uint32_t>(glb.size()))),
+       "the GLB's BIN chunk (" + size + " bytes) is truncated"},
+  };
+  for (const Case& c : cases) {
+    const Status error = LoadError(c.name, c.bytes);
+    EXPECT_NE(error.message().find(c.name + ": " + c.expect), std::string::npos)
+        << c.name << ": " << error.message();
+  }
+  // A header, a JSON chunk, then fewer bytes than a chunk header (the total length says so too).
+  std::string stub = glb.substr(0, bin_header) + std::string(4, '\0');
+  stub.replace(8, 4, u32(static_cast<std::uint32_t>(stub.size())));
+  const Status error = LoadError("stub.glb", stub);
+  EXPECT_NE(error.message().find(
+                "stub.glb: 4 bytes after the GLB's JSON chunk, too few for a chunk header (8)"),
+            std::string::npos)
+      << error.message();
 }
 
 TEST(AvatarAsset, LoadsEveryReferenceModel) {

@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "extensions.h"
+#include "facecast/gltf/glb.h"
 #include "facecast/shared/files.h"
 #include "facecast/shared/log.h"
 #include "vrm_reader.h"
@@ -847,30 +848,12 @@ void ComputeBounds(AvatarAsset* asset) {
   }
 }
 
-// The JSON chunk of a .glb, or the whole text of a .gltf; the GLB header is checked here so that a
-// truncated or mislabelled file is reported as such.
-Result<std::string_view> JsonPart(std::string_view bytes, const std::string& source, bool* binary) {
+// The JSON and BIN chunks of a .glb (SplitGlb checks the container, so that a truncated or
+// mislabelled file is reported as such), or the whole text of a .gltf as its JSON.
+Result<GlbChunks> JsonAndBin(std::string_view bytes, const std::string& source, bool* binary) {
   *binary = bytes.size() >= 4 && bytes.substr(0, 4) == "glTF";
-  if (!*binary) return bytes;
-  if (bytes.size() < 20)
-    return Status::Error(source + ": GLB truncated: " + std::to_string(bytes.size()) +
-                         " bytes, the header needs 20");
-  std::uint32_t version = 0, length = 0, chunk_length = 0, chunk_type = 0;
-  std::memcpy(&version, bytes.data() + 4, 4);
-  std::memcpy(&length, bytes.data() + 8, 4);
-  std::memcpy(&chunk_length, bytes.data() + 12, 4);
-  std::memcpy(&chunk_type, bytes.data() + 16, 4);
-  if (version != 2)
-    return Status::Error(source + ": GLB version " + std::to_string(version) + ", expected 2");
-  if (length != bytes.size()) {
-    return Status::Error(source + ": GLB header says " + std::to_string(length) +
-                         " bytes but the file has " + std::to_string(bytes.size()) +
-                         " (truncated or padded)");
-  }
-  if (chunk_type != 0x4E4F534Au) return Status::Error(source + ": GLB's first chunk is not JSON");
-  if (chunk_length > bytes.size() - 20)
-    return Status::Error(source + ": GLB JSON chunk runs past the end of the file");
-  return bytes.substr(20, chunk_length);
+  if (*binary) return SplitGlb(bytes, source);
+  return GlbChunks{bytes, {}};
 }
 
 }  // namespace
@@ -961,11 +944,12 @@ Result<AvatarAsset> ParseAvatarAsset(std::string_view bytes, const std::string& 
                                      const std::filesystem::path& base_dir,
                                      const LoadOptions& options) {
   bool binary = false;
-  Result<std::string_view> json_text = JsonPart(bytes, source, &binary);
-  if (!json_text.ok()) return json_text.status();
+  Result<GlbChunks> chunks = JsonAndBin(bytes, source, &binary);
+  if (!chunks.ok()) return chunks.status();
+  const std::string_view json_text = chunks->json;
   // Checked before tinygltf sees the file: a required extension we lack is refused by name, and
   // meshopt-compressed buffer views are decoded into a core glTF that tinygltf can read.
-  nlohmann::json json = nlohmann::json::parse(json_text->begin(), json_text->end(), nullptr, false);
+  nlohmann::json json = nlohmann::json::parse(json_text.begin(), json_text.end(), nullptr, false);
   if (json.is_discarded() || !json.is_object()) {
     return Status::Error(source + ": not glTF: the " +
                          std::string(binary ? "GLB JSON chunk" : "file") + " is not a JSON object");
@@ -1007,17 +991,7 @@ Result<AvatarAsset> ParseAvatarAsset(std::string_view bytes, const std::string& 
   }
 
   // EXT_meshopt_compression: the GLB's BIN chunk (if any) and the decoded views become a new GLB.
-  std::string_view bin;
-  if (binary) {
-    const std::size_t at = 20 + json_text->size();
-    std::uint32_t length = 0, type = 0;
-    if (at + 8 <= bytes.size()) {
-      std::memcpy(&length, bytes.data() + at, 4);
-      std::memcpy(&type, bytes.data() + at + 4, 4);
-      if (type == 0x004E4942u && length <= bytes.size() - at - 8)
-        bin = bytes.substr(at + 8, length);
-    }
-  }
+  const std::string_view bin = chunks->bin;
   int meshopt_views = 0;
   std::optional<std::string> new_bin;
   if (std::find(used.begin(), used.end(), "EXT_meshopt_compression") != used.end()) {
@@ -1033,7 +1007,7 @@ Result<AvatarAsset> ParseAvatarAsset(std::string_view bytes, const std::string& 
   std::string rewritten;
   bool load_binary = binary;
   if (changed && (binary || new_bin)) {
-    rewritten = detail::AssembleGlb(json, new_bin ? std::string_view(*new_bin) : bin);
+    rewritten = PackGlb(json.dump(), new_bin ? std::string_view(*new_bin) : bin);
     load_binary = true;
   } else if (changed) {
     rewritten = json.dump();

@@ -12,9 +12,6 @@
 namespace facecast::gltf::detail {
 namespace {
 
-constexpr std::uint32_t kJsonChunk = 0x4E4F534Au;
-constexpr std::uint32_t kBinChunk = 0x004E4942u;
-
 Result<std::string> DecodeBase64(std::string_view text, const std::string& where) {
   auto value = [](char c) -> int {
     if (c >= 'A' && c <= 'Z') return c - 'A';
@@ -71,12 +68,6 @@ Result<std::string> BufferBytes(const nlohmann::json& json, std::size_t index, s
 
 void Pad(std::string* bytes, char with) {
   while (bytes->size() % 4 != 0) bytes->push_back(with);
-}
-
-void AppendU32(std::string* out, std::uint32_t v) {
-  char b[4];
-  std::memcpy(b, &v, 4);
-  out->append(b, 4);
 }
 
 }  // namespace
@@ -201,23 +192,6 @@ Result<std::optional<std::string>> DecodeMeshoptViews(nlohmann::json* json, std:
     if (view.value("buffer", 0) == -1) view["buffer"] = bin_buffer;
   }
   return std::optional<std::string>(std::move(chunk));
-}
-
-std::string AssembleGlb(const nlohmann::json& json, std::string_view bin) {
-  std::string text = json.dump();
-  Pad(&text, ' ');
-  std::string chunk(bin);
-  Pad(&chunk, '\0');
-  std::string glb = "glTF";
-  AppendU32(&glb, 2);
-  AppendU32(&glb, static_cast<std::uint32_t>(12 + 8 + text.size() + 8 + chunk.size()));
-  AppendU32(&glb, static_cast<std::uint32_t>(text.size()));
-  AppendU32(&glb, kJsonChunk);
-  glb += text;
-  AppendU32(&glb, static_cast<std::uint32_t>(chunk.size()));
-  AppendU32(&glb, kBinChunk);
-  glb += chunk;
-  return glb;
 }
 
 bool PointDracoIndicesAtTheirPayload(nlohmann::json* json) {

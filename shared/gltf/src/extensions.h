@@ -28,9 +28,6 @@ Result<std::optional<std::string>> DecodeMeshoptViews(nlohmann::json* json, std:
                                                       const std::string& source,
                                                       int* decoded_views);
 
-// A GLB of `json` and `bin`.
-std::string AssembleGlb(const nlohmann::json& json, std::string_view bin);
-
 // tinygltf 2.7 refuses an index accessor without a bufferView, which is how Draco primitives store
 // theirs: point it at the Draco payload's view (the reader takes the decoded indices instead).
 // Returns whether the JSON changed.
