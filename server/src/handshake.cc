@@ -1,5 +1,6 @@
 #include "handshake.h"
 
+#include <cstdio>
 #include <string>
 #include <utility>
 
@@ -23,6 +24,15 @@ Handshake::Handshake(RelayState& state, Members& members, ControlSender& control
       forward_(std::move(forward)),
       handshake_limiter_(state.config.rate_buckets, state.config.handshake_rate,
                          state.config.handshake_burst, RandomU64()) {}
+
+// " (N similar lines suppressed)" when some were, else "".
+std::array<char, 64> Handshake::SuppressedNote(std::uint64_t suppressed) {
+  std::array<char, 64> note{};
+  if (suppressed > 0)
+    std::snprintf(note.data(), note.size(), " (%llu similar lines suppressed)",
+                  static_cast<unsigned long long>(suppressed));
+  return note;
+}
 
 std::uint64_t Handshake::RandomU64() {
   std::uint8_t b[8];
@@ -159,8 +169,11 @@ void Handshake::Admit(const Handoff& h, std::uint64_t now) {
       outbox_.SendDisconnect(c, protocol::DisconnectReason::kReplaced, now, 1);
     members_.InitConnection(c, si, c.slot, ct, nonce, from, now);
     counters.connections_replaced.Add();
-    FACECAST_LOG_INFO("participant %u of session %s replaced by a new connection (slot %d)",
-                      c.participant_id, sessions.label(si).text, c.slot);
+    if (std::uint64_t suppressed = 0; replace_log_.Allow(&suppressed)) {
+      FACECAST_LOG_INFO("participant %u of session %s replaced by a new connection (slot %d)%s",
+                        c.participant_id, sessions.label(si).text, c.slot,
+                        SuppressedNote(suppressed).data());
+    }
     SendWelcome(c, now);
     control_.QueueSnapshot(c);
     return;

@@ -9,7 +9,9 @@
 // shared by every relay thread.
 #pragma once
 
+#include <array>
 #include <atomic>
+#include <chrono>
 #include <cstdint>
 #include <functional>
 #include <span>
@@ -18,6 +20,7 @@
 #include "facecast/protocol/rate_limiter.h"
 #include "facecast/protocol/token.h"
 #include "facecast/protocol/wire.h"
+#include "facecast/shared/log.h"
 #include "members.h"
 #include "outbox.h"
 #include "relay_state.h"
@@ -67,6 +70,7 @@ class Handshake {
   void Offer(const Handoff& h, std::uint64_t now);
   void Admit(const Handoff& h, std::uint64_t now);
   void SendWelcome(Connection& c, std::uint64_t now);
+  static std::array<char, 64> SuppressedNote(std::uint64_t suppressed);
   static std::uint64_t RandomU64();
 
   RelayState& state_;
@@ -78,6 +82,9 @@ class Handshake {
   const std::atomic<bool>& draining_;
   ForwardFn forward_;
   protocol::SourceRateLimiter handshake_limiter_;  // Per source, before any crypto.
+  // A client (or a holder of a valid token) reconnecting in a loop must not flood the log: every
+  // replacement is counted (connections_replaced), at most 5 a 10 s are logged.
+  RateLimitedLog replace_log_{5, std::chrono::seconds(10)};
 };
 
 }  // namespace facecast::server

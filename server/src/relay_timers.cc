@@ -51,9 +51,11 @@ void RelayTimers::Tick(std::uint64_t now, bool stopping) {
     links_.Total(&stats_total_);
     const Counters& t = stats_total_;
     FACECAST_LOG_INFO(
-        "stats: sessions %llu participants %llu in %llu out %llu relayed %llu dropped %llu",
+        "stats: sessions %llu participants %llu in %llu out %llu relayed %llu dropped %llu "
+        "replaced %llu",
         ull(t.sessions.Get()), ull(t.participants.Get()), ull(t.packets_in.Get()),
-        ull(t.packets_out.Get()), ull(t.frames_relayed.Get()), ull(t.Dropped()));
+        ull(t.packets_out.Get()), ull(t.frames_relayed.Get()), ull(t.Dropped()),
+        ull(t.connections_replaced.Get()));
   }
 }
 

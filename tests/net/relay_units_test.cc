@@ -7,12 +7,17 @@
 
 #include <array>
 #include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
+#include <string>
 #include <vector>
 
 #include "counting_allocator.h"
 #include "facecast/protocol/token.h"
 #include "facecast/protocol/wire.h"
+#include "facecast/shared/log.h"
 #include "metrics.h"
 #include "relay_core.h"
 
@@ -405,6 +410,58 @@ TEST(Handshake, TheSameParticipantAgainGetsItsSlotWithNewKeysAndTheOldAddressIsT
   EXPECT_EQ(s.core.state.counters.participants.Get(), 2u);
   // The old keys no longer open anything sent to the new address.
   EXPECT_TRUE(Plaintexts(b, s.sink.To(b2.address), PacketType::kWelcome).empty());
+}
+
+// A participant reconnecting in a loop (a client restarting, or two holders of one token) is
+// counted every time but logged at most 5 times per 10 s; the stats line carries the count.
+TEST(Handshake, AReconnectLoopIsCountedEveryTimeButLoggedAFewTimes) {
+  std::vector<std::string> lines;
+  SetLogSink([&lines](LogLevel, std::string_view line) { lines.emplace_back(line); });
+  const LogLevel level = GetLogLevel();
+  SetLogLevel(LogLevel::kInfo);
+  Config c = SmallConfig();
+  c.stats_interval_s = 1;
+  Core s(c);
+  TestClient a(s.keys.shared_key, "standup", 1, 50001);
+  s.Join(a, kT0);
+  const auto start = std::chrono::steady_clock::now();
+  constexpr int kReplacements = 1000;
+  std::uint64_t now = kT0;
+  for (int i = 0; i < kReplacements; ++i) {
+    TestClient again(s.keys.shared_key, "standup", 1, static_cast<std::uint16_t>(50002 + i % 2));
+    now += 1'000'000;  // A second apart: the per-source handshake limiter lets each one through.
+    s.Join(again, now);
+    if (HasFatalFailure()) break;
+  }
+  const double elapsed_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  s.core.timers.Tick(now, false);
+  SetLogSink({});
+  SetLogLevel(level);
+
+  EXPECT_EQ(s.core.state.counters.connections_replaced.Get(), std::uint64_t{kReplacements});
+  EXPECT_EQ(s.core.state.counters.participants.Get(), 1u);
+  int logged = 0;
+  std::uint64_t reported_suppressed = 0;
+  std::string stats;
+  for (const std::string& line : lines) {
+    if (line.find("participant 1 of session 'standup'") != std::string::npos &&
+        line.find("replaced by a new connection (slot 0)") != std::string::npos) {
+      ++logged;
+      if (const std::size_t at = line.find(" similar lines suppressed"); at != std::string::npos)
+        reported_suppressed += std::strtoull(line.c_str() + line.rfind('(', at) + 1, nullptr, 10);
+    }
+    if (line.rfind("stats: ", 0) == 0) stats = line;
+  }
+  // 5 per started 10 s window of the loop (one window on an idle machine).
+  const int bound = 5 * (1 + static_cast<int>(elapsed_s / 10));
+  EXPECT_GE(logged, 1);
+  EXPECT_LE(logged, bound) << "in " << elapsed_s << " s";
+  EXPECT_LE(static_cast<std::uint64_t>(logged) + reported_suppressed, std::uint64_t{kReplacements});
+  std::printf("%d replacements in %.2f s: %d lines logged, %llu reported as suppressed\n",
+              kReplacements, elapsed_s, logged,
+              static_cast<unsigned long long>(reported_suppressed));
+  EXPECT_NE(stats.find(" replaced 1000"), std::string::npos) << stats;
 }
 
 TEST(Handshake, ASessionOwnedByAnotherThreadIsHandedToItAndAnsweredThere) {
