@@ -67,92 +67,119 @@ void Directory::Stop() {
   if (thread_.joinable()) thread_.join();
 }
 
+// Per tick: wait for the interval (or a drain, or Stop), copy the relay threads' parts, send the
+// heartbeat and note what it said. On Stop: deregister.
 void Directory::Loop() {
   directory::RedisConnection redis(*directory::ParseRedisUrl(options_.url), 500);
-  bool logged_down = false;
-  std::uint64_t failures_since_log = 0;
   auto next = std::chrono::steady_clock::now();
-  for (;;) {
-    {
-      std::unique_lock lock(mutex_);
-      wake_cv_.wait_until(lock, next, [this] { return wake_; });
-      wake_ = false;
-      if (stop_) break;
-      // The parts (one per relay thread, each owning whole sessions) into one snapshot.
-      copy_.Clear();
-      copy_.load = 0;
-      copy_.draining = false;
-      for (const DirectorySnapshot& part : parts_) {
-        for (const DirectorySnapshot::Session& s : part.sessions()) {
-          copy_.AddSession(s.id);
-          for (int i = 0; i < s.count; ++i) {
-            const DirectorySnapshot::Member& m = part.members()[s.first + i];
-            copy_.AddMember(m.participant_id, m.role);
-          }
-        }
-        copy_.load += part.load;
-        copy_.draining = copy_.draining || part.draining;
-      }
-    }
+  while (WaitAndCopyParts(next)) {
     next = std::chrono::steady_clock::now() +
            std::chrono::milliseconds(options_.heartbeat_interval_ms);
-    const auto now_ms = std::chrono::duration_cast<std::chrono::milliseconds>(
-                            std::chrono::system_clock::now().time_since_epoch())
-                            .count();
-    std::vector<std::string> args = {
-        options_.public_address,    std::to_string(options_.heartbeat_ttl_ms),
-        std::to_string(now_ms),     std::to_string(options_.capacity),
-        std::to_string(copy_.load), std::to_string(copy_.sessions().size()),
-        copy_.draining ? "1" : "0", std::to_string(options_.assignment_ttl_ms)};
-    for (const DirectorySnapshot::Session& s : copy_.sessions()) {
-      args.push_back(directory::SessionKeyId(s.id));
-      std::string members;
-      for (int i = 0; i < s.count; ++i) {
-        const DirectorySnapshot::Member& m = copy_.members()[s.first + i];
-        if (!members.empty()) members += ',';
-        members += std::to_string(m.participant_id) + ":" + std::string(protocol::ToString(m.role));
-      }
-      args.push_back(members);
-    }
-    Result<directory::RedisReply> r = redis.Script(directory::kHeartbeatScript, {}, args);
-    commands_.store(redis.commands_sent());
-    if (r.ok()) {
-      updates_.fetch_add(1);
-      if (!up_.exchange(true)) {
-        if (logged_down) {
-          FACECAST_LOG_WARNING("directory: %s reachable again after %llu failed heartbeats",
-                               redis.url().ToString().c_str(),
-                               static_cast<unsigned long long>(failures_since_log));
-        } else {
-          FACECAST_LOG_INFO("directory: registered %s (capacity %d, heartbeat TTL %d ms) in %s",
-                            options_.public_address.c_str(), options_.capacity,
-                            options_.heartbeat_ttl_ms, redis.url().ToString().c_str());
-        }
-        logged_down = false;
-        failures_since_log = 0;
-      }
-      if (r->kind == directory::RedisReply::kArray && !r->elements.empty()) {
-        FACECAST_LOG_WARNING(
-            "directory: %zu of this server's sessions are assigned elsewhere: moving their members",
-            r->elements.size());
-        std::lock_guard lock(mutex_);
-        for (const directory::RedisReply& id : r->elements) {
-          if (elsewhere_.size() < elsewhere_.capacity())
-            elsewhere_.push_back(std::strtoull(id.text.c_str(), nullptr, 16));
-        }
-      }
-    } else {
-      errors_.fetch_add(1);
-      ++failures_since_log;
-      // Relaying goes on; only new assignments and failover depend on the directory.
-      if (up_.exchange(false) || !logged_down) {
-        FACECAST_LOG_WARNING("directory: heartbeat failed (%s); relaying continues, retrying",
-                             r.message().c_str());
-        logged_down = true;
-      }
-    }
+    Heartbeat(redis);
     if (copy_.draining) drain_published_.store(true);
   }
+  Deregister(redis);
+}
+
+bool Directory::WaitAndCopyParts(std::chrono::steady_clock::time_point until) {
+  std::unique_lock lock(mutex_);
+  wake_cv_.wait_until(lock, until, [this] { return wake_; });
+  wake_ = false;
+  if (stop_) return false;
+  // The parts (one per relay thread, each owning whole sessions) into one snapshot.
+  copy_.Clear();
+  copy_.load = 0;
+  copy_.draining = false;
+  for (const DirectorySnapshot& part : parts_) {
+    for (const DirectorySnapshot::Session& s : part.sessions()) {
+      copy_.AddSession(s.id);
+      for (int i = 0; i < s.count; ++i) {
+        const DirectorySnapshot::Member& m = part.members()[s.first + i];
+        copy_.AddMember(m.participant_id, m.role);
+      }
+    }
+    copy_.load += part.load;
+    copy_.draining = copy_.draining || part.draining;
+  }
+  return true;
+}
+
+// The heartbeat script's arguments (directory/schema.h): this server, its TTL, the time, its
+// capacity, load and session count, whether it drains, then each session's id and members.
+std::vector<std::string> Directory::HeartbeatArgs() const {
+  const auto now_ms = std::chrono::duration_cast<std::chrono::milliseconds>(
+                          std::chrono::system_clock::now().time_since_epoch())
+                          .count();
+  std::vector<std::string> args = {
+      options_.public_address,    std::to_string(options_.heartbeat_ttl_ms),
+      std::to_string(now_ms),     std::to_string(options_.capacity),
+      std::to_string(copy_.load), std::to_string(copy_.sessions().size()),
+      copy_.draining ? "1" : "0", std::to_string(options_.assignment_ttl_ms)};
+  for (const DirectorySnapshot::Session& s : copy_.sessions()) {
+    args.push_back(directory::SessionKeyId(s.id));
+    std::string members;
+    for (int i = 0; i < s.count; ++i) {
+      const DirectorySnapshot::Member& m = copy_.members()[s.first + i];
+      if (!members.empty()) members += ',';
+      members += std::to_string(m.participant_id) + ":" + std::string(protocol::ToString(m.role));
+    }
+    args.push_back(members);
+  }
+  return args;
+}
+
+void Directory::Heartbeat(directory::RedisConnection& redis) {
+  Result<directory::RedisReply> r = redis.Script(directory::kHeartbeatScript, {}, HeartbeatArgs());
+  commands_.store(redis.commands_sent());
+  if (r.ok()) {
+    HeartbeatTaken(redis, *r);
+  } else {
+    HeartbeatFailed(r.status());
+  }
+}
+
+// Logs the first registration, or the way back after failures; takes the sessions the reply
+// says are assigned elsewhere.
+void Directory::HeartbeatTaken(const directory::RedisConnection& redis,
+                               const directory::RedisReply& reply) {
+  updates_.fetch_add(1);
+  if (!up_.exchange(true)) {
+    if (logged_down_) {
+      FACECAST_LOG_WARNING("directory: %s reachable again after %llu failed heartbeats",
+                           redis.url().ToString().c_str(),
+                           static_cast<unsigned long long>(failures_since_log_));
+    } else {
+      FACECAST_LOG_INFO("directory: registered %s (capacity %d, heartbeat TTL %d ms) in %s",
+                        options_.public_address.c_str(), options_.capacity,
+                        options_.heartbeat_ttl_ms, redis.url().ToString().c_str());
+    }
+    logged_down_ = false;
+    failures_since_log_ = 0;
+  }
+  if (reply.kind != directory::RedisReply::kArray || reply.elements.empty()) return;
+  FACECAST_LOG_WARNING(
+      "directory: %zu of this server's sessions are assigned elsewhere: moving their members",
+      reply.elements.size());
+  std::lock_guard lock(mutex_);
+  for (const directory::RedisReply& id : reply.elements) {
+    if (elsewhere_.size() < elsewhere_.capacity())
+      elsewhere_.push_back(std::strtoull(id.text.c_str(), nullptr, 16));
+  }
+}
+
+// Counted every time, logged once per outage (relaying goes on; only new assignments and
+// failover depend on the directory).
+void Directory::HeartbeatFailed(const Status& why) {
+  errors_.fetch_add(1);
+  ++failures_since_log_;
+  if (up_.exchange(false) || !logged_down_) {
+    FACECAST_LOG_WARNING("directory: heartbeat failed (%s); relaying continues, retrying",
+                         why.message().c_str());
+    logged_down_ = true;
+  }
+}
+
+void Directory::Deregister(directory::RedisConnection& redis) {
   Result<directory::RedisReply> r =
       redis.Script(directory::kDeregisterScript, {}, {options_.public_address});
   commands_.store(redis.commands_sent());

@@ -9,6 +9,7 @@
 #pragma once
 
 #include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <cstdint>
 #include <mutex>
@@ -19,6 +20,11 @@
 
 #include "facecast/protocol/token.h"
 #include "facecast/shared/status.h"
+
+namespace facecast::directory {
+class RedisConnection;
+struct RedisReply;
+}  // namespace facecast::directory
 
 namespace facecast::server {
 
@@ -105,8 +111,15 @@ class Directory {
   const DirectoryOptions& options() const { return options_; }
 
  private:
+  // The directory thread's steps (Loop: per tick, until Stop).
   void Loop();
-  bool Publish();  // One heartbeat; false when Redis did not take it.
+  // Waits until `until`, a drain or Stop; false on Stop, else the parts are copied into copy_.
+  bool WaitAndCopyParts(std::chrono::steady_clock::time_point until);
+  std::vector<std::string> HeartbeatArgs() const;  // Of copy_.
+  void Heartbeat(directory::RedisConnection& redis);
+  void HeartbeatTaken(const directory::RedisConnection& redis, const directory::RedisReply& reply);
+  void HeartbeatFailed(const Status& why);
+  void Deregister(directory::RedisConnection& redis);  // One attempt.
 
   DirectoryOptions options_;
   std::mutex mutex_;
@@ -115,6 +128,9 @@ class Directory {
   std::vector<DirectorySnapshot> parts_;  // One per relay thread.
   DirectorySnapshot copy_;                // The directory thread's, filled under the lock.
   std::vector<std::uint64_t> elsewhere_;  // Reserved to every part's sessions: no growth.
+  // The directory thread's own: whether the current outage was logged, and its failures so far.
+  bool logged_down_ = false;
+  std::uint64_t failures_since_log_ = 0;
   std::atomic<bool> up_{false}, drain_published_{false};
   std::atomic<std::uint64_t> updates_{0}, errors_{0}, commands_{0};
   std::thread thread_;
