@@ -36,7 +36,7 @@ Directory::Directory(DirectoryOptions options, int max_sessions, int max_partici
     part.Reserve(max_sessions, max_sessions * max_participants);
   const int n = static_cast<int>(parts_.size());
   copy_.Reserve(n * max_sessions, n * max_sessions * max_participants);
-  elsewhere_.reserve(static_cast<std::size_t>(n * max_sessions));
+  elsewhere_.reserve(static_cast<std::size_t>(n) * static_cast<std::size_t>(max_sessions));
 }
 
 Directory::~Directory() { Stop(); }

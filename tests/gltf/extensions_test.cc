@@ -190,7 +190,7 @@ TEST(GltfExtensions, CorruptCompressedStreamsAreErrorsThatNameTheView) {
 
 // A 3x2 RGBA pattern with every channel different, so a swapped or dropped channel shows.
 std::vector<std::uint8_t> Pattern() {
-  std::vector<std::uint8_t> rgba(std::size_t{3 * 2 * 4});
+  std::vector<std::uint8_t> rgba(std::size_t{3} * 2 * 4);
   for (std::size_t i = 0; i < rgba.size(); ++i) rgba[i] = static_cast<std::uint8_t>(17 + 37 * i);
   return rgba;
 }

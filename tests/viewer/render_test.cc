@@ -572,9 +572,10 @@ TEST_F(RenderTest, BatchedMorphAtlasMatchesCpuAndGrowsWhenFull) {
     std::vector<float> weights = {w, 1.0f - w, 0.5f};
     std::copy(weights.begin(), weights.end(), states.back()->target_weights().begin());
     // A 14 x 10 grid of small avatars.
+    const int column = i % 14, row = i / 14;
     const glm::mat4 place =
-        glm::translate(glm::mat4(1.0f),
-                       glm::vec3((i % 14 - 6.5f) * 0.55f, (i / 14 - 4.5f) * 0.4f, 0.0f)) *
+        glm::translate(glm::mat4(1.0f), glm::vec3((static_cast<float>(column) - 6.5f) * 0.55f,
+                                                  (static_cast<float>(row) - 4.5f) * 0.4f, 0.0f)) *
         glm::scale(glm::mat4(1.0f), glm::vec3(0.3f));
     states.back()->Update(place);
   }
@@ -663,6 +664,7 @@ TEST_F(RenderTest, CompressedCopiesRenderLikeTheOriginal) {
       ASSERT_EQ(image.rgb.size(), reference.rgb.size());
       std::size_t differ = 0;
       double sum = 0.0;
+      const double pixels = static_cast<double>(image.rgb.size()) / 3.0;
       for (std::size_t i = 0; i < image.rgb.size(); i += 3) {
         int d = 0;
         for (int c = 0; c < 3; ++c)
@@ -671,11 +673,10 @@ TEST_F(RenderTest, CompressedCopiesRenderLikeTheOriginal) {
         sum += d;
       }
       std::printf("%s (%s morphing): %zu of %zu drawn pixels differ by more than 24, mean %.3f\n",
-                  name, mode == MorphMode::kGpu ? "GPU" : "CPU", differ, drawn,
-                  sum / static_cast<double>(image.rgb.size() / 3));
+                  name, mode == MorphMode::kGpu ? "GPU" : "CPU", differ, drawn, sum / pixels);
       // Silhouette pixels may flip where a vertex moved by a few micrometres: well under 0.5%.
       EXPECT_LT(differ, drawn / 200) << name;
-      EXPECT_LT(sum / static_cast<double>(image.rgb.size() / 3), 0.5) << name;
+      EXPECT_LT(sum / pixels, 0.5) << name;
       SaveOnFailure(image, name);
     }
   }
