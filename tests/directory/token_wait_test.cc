@@ -19,7 +19,7 @@
 #include "cluster.h"
 #include "facecast/client/token_source.h"
 #include "facecast/shared/log.h"
-#include "facecast/viewer/live_session.h"
+#include "facecast/viewer/session_subscription.h"
 
 namespace facecast::testing {
 namespace {
@@ -421,12 +421,13 @@ TEST_F(PublishTokenWait, RealTokenServiceBeforeAnyServerRegistered) {
 TEST(ViewerTokenWait, TheSessionAndTheProgramGiveUpAfterTheirWait) {
   ScriptedService service(
       [](int, httplib::Response& res) { ScriptedService::Error(res, 503, kNoServer); });
-  viewer::LiveSessionOptions options;
+  viewer::SessionSubscriptionOptions options;
   options.token_url = service.Url();
   options.participant = 41;
   options.token_wait_s = 0.5;
   const auto start = Clock::now();
-  Result<std::unique_ptr<viewer::LiveSession>> session = viewer::LiveSession::Open(options);
+  Result<std::unique_ptr<viewer::SessionSubscription>> session =
+      viewer::SessionSubscription::Open(options);
   ASSERT_FALSE(session.ok());
   EXPECT_GE(SecondsSince(start), 0.5);
   EXPECT_NE(session.message().find("(--token-wait 0.5 s)"), std::string::npos) << session.message();
@@ -450,10 +451,11 @@ TEST(ViewerFailover, TheSessionNamesTheServerItMovedToAfterADrain) {
   Cluster cluster("facecast_token_wait_viewer", 2);
   if (!cluster.Ready()) return;
   CapturedLog log;
-  viewer::LiveSessionOptions options;
+  viewer::SessionSubscriptionOptions options;
   options.token_url = cluster.TokenUrl("moving");
   options.participant = 40;
-  Result<std::unique_ptr<viewer::LiveSession>> session = viewer::LiveSession::Open(options);
+  Result<std::unique_ptr<viewer::SessionSubscription>> session =
+      viewer::SessionSubscription::Open(options);
   ASSERT_TRUE(session.ok()) << session.message();
   viewer::ParticipantRoster roster(1);
   auto poll_until = [&](const std::function<bool()>& done) {

@@ -6,7 +6,7 @@
 #include <cmath>
 
 #include "facecast/shared/channels.h"
-#include "facecast/viewer/live_session.h"
+#include "facecast/viewer/session_subscription.h"
 #include "facecast/viewer/view_controls.h"
 #include "facecast/viewer/viewer_scene.h"
 #include "facecast/viewer/viewer_settings.h"
@@ -279,7 +279,7 @@ TEST(ParticipantStats, SaysLatencyLossConfidenceAndHealthOrWhyItFades) {
 
 // --- ReconcileRoster
 
-TEST(LiveSessionRoster, ReconcileBringsTheRosterToTheServersList) {
+TEST(SessionSubscriptionRoster, ReconcileBringsTheRosterToTheServersList) {
   ParticipantRoster roster(2);
   roster.Join(1);
   roster.Join(2);

@@ -45,14 +45,14 @@ Result<std::unique_ptr<ViewerApp>> ViewerApp::Create(const ViewerSettings& setti
                       app->playback_->row_count(), app->playback_->duration());
   }
   if (settings.live) {
-    LiveSessionOptions session;
+    SessionSubscriptionOptions session;
     session.server = settings.options.server;
     session.token_path = settings.options.token;
     session.engine = engine;
     session.token_url = settings.options.token_url;
     session.participant = static_cast<std::uint32_t>(settings.options.participant);
     session.token_wait_s = settings.options.token_wait;
-    Result<std::unique_ptr<LiveSession>> opened = LiveSession::Open(session);
+    Result<std::unique_ptr<SessionSubscription>> opened = SessionSubscription::Open(session);
     if (!opened.ok()) return opened.status();
     app->session_ = std::move(opened).value();
     app->roster_ = std::make_unique<ParticipantRoster>(kind_count);

@@ -1,6 +1,7 @@
 // facecast-viewer's application: loads the avatars, opens the session, and runs the frame loop
 // (reconcile the roster, update weights and poses, render, screenshot). The GPU-free parts it
-// stands on are ViewerSettings, ViewerScene, ViewControls and LiveSession, each tested alone.
+// stands on are ViewerSettings, ViewerScene, ViewControls and SessionSubscription, each tested
+// alone.
 #pragma once
 
 #include <array>
@@ -11,8 +12,8 @@
 #include "facecast/shared/status.h"
 #include "facecast/viewer/coeff_playback.h"
 #include "facecast/viewer/gl_window.h"
-#include "facecast/viewer/live_session.h"
 #include "facecast/viewer/renderer.h"
+#include "facecast/viewer/session_subscription.h"
 #include "facecast/viewer/view_controls.h"
 #include "facecast/viewer/viewer_scene.h"
 #include "facecast/viewer/viewer_settings.h"
@@ -48,7 +49,7 @@ class ViewerApp {
   ViewerSettings settings_;
   std::unique_ptr<ViewerScene> scene_;
   std::optional<CoeffPlayback> playback_;
-  std::unique_ptr<LiveSession> session_;
+  std::unique_ptr<SessionSubscription> session_;
   std::unique_ptr<ParticipantRoster> roster_;
   std::unique_ptr<GlWindow> window_;
   std::unique_ptr<Renderer> renderer_;

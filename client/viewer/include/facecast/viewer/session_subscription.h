@@ -43,7 +43,7 @@ void FormatParticipantStats(const ParticipantStatsView& view, char* out, std::si
 // those gone leave, the new join in the given order. True when anything changed.
 bool ReconcileRoster(std::span<const std::uint32_t> publishers, ParticipantRoster* roster);
 
-struct LiveSessionOptions {
+struct SessionSubscriptionOptions {
   std::string server;      // HOST:PORT, overriding the token's address.
   std::string token_path;  // A connect token file (facecast-token).
   client::EngineOptions
@@ -53,10 +53,11 @@ struct LiveSessionOptions {
   double token_wait_s = client::TokenSource{}.wait_s;  // With token_url: --token-wait.
 };
 
-class LiveSession {
+class SessionSubscription {
  public:
-  static Result<std::unique_ptr<LiveSession>> Open(const LiveSessionOptions& options);
-  ~LiveSession();  // Leaves the session (the server sees a Disconnect, not a timeout).
+  static Result<std::unique_ptr<SessionSubscription>> Open(
+      const SessionSubscriptionOptions& options);
+  ~SessionSubscription();  // Leaves the session (the server sees a Disconnect, not a timeout).
 
   // Applies pending roster events to `roster`; true when it changed. `now_us`: Client::NowUs().
   bool Poll(std::uint64_t now_us, ParticipantRoster* roster);
@@ -77,11 +78,11 @@ class LiveSession {
   const std::string& server() const { return server_; }
 
  private:
-  LiveSession(LiveSessionOptions options, std::unique_ptr<client::Client> client,
-              std::uint64_t opened_us, const client::EngineOptions& engine);
+  SessionSubscription(SessionSubscriptionOptions options, std::unique_ptr<client::Client> client,
+                      std::uint64_t opened_us, const client::EngineOptions& engine);
   void OnEvent(const client::Event& event, ParticipantRoster* roster, bool* changed);
 
-  LiveSessionOptions options_;
+  SessionSubscriptionOptions options_;
   std::unique_ptr<client::Client> client_;
   std::string server_;  // The server of the last connect (or the first token's until then).
   client::ConnectionWatch watch_;

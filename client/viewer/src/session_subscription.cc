@@ -1,4 +1,4 @@
-#include "facecast/viewer/live_session.h"
+#include "facecast/viewer/session_subscription.h"
 
 #include <algorithm>
 #include <cstdio>
@@ -30,7 +30,8 @@ bool ReconcileRoster(std::span<const std::uint32_t> publishers, ParticipantRoste
   return changed;
 }
 
-Result<std::unique_ptr<LiveSession>> LiveSession::Open(const LiveSessionOptions& options) {
+Result<std::unique_ptr<SessionSubscription>> SessionSubscription::Open(
+    const SessionSubscriptionOptions& options) {
   if (!protocol::InitCrypto()) return Status::Error("libsodium failed to initialise");
   client::EngineOptions engine = options.engine;
   client::TokenSource source;
@@ -55,24 +56,26 @@ Result<std::unique_ptr<LiveSession>> LiveSession::Open(const LiveSessionOptions&
   if (!engine.IsValid(&why)) return Status::Error(options.token_path + ": " + why);
   Result<std::unique_ptr<client::Client>> created = client::Client::Create(engine, source);
   if (!created.ok()) return created.status();
-  LiveSessionOptions resolved = options;
+  SessionSubscriptionOptions resolved = options;
   if (resolved.server.empty()) resolved.server = token->server_address;
   FACECAST_LOG_INFO("joining session '%s' at %s as participant %u", token->session_name.c_str(),
                     resolved.server.c_str(), token->participant_id);
-  return std::unique_ptr<LiveSession>(
-      new LiveSession(resolved, std::move(created).value(), client::Client::NowUs(), engine));
+  return std::unique_ptr<SessionSubscription>(new SessionSubscription(
+      resolved, std::move(created).value(), client::Client::NowUs(), engine));
 }
 
-LiveSession::LiveSession(LiveSessionOptions options, std::unique_ptr<client::Client> client,
-                         std::uint64_t opened_us, const client::EngineOptions& engine)
+SessionSubscription::SessionSubscription(SessionSubscriptionOptions options,
+                                         std::unique_ptr<client::Client> client,
+                                         std::uint64_t opened_us,
+                                         const client::EngineOptions& engine)
     : options_(std::move(options)),
       client_(std::move(client)),
       server_(options_.server),
       watch_(engine, opened_us) {}
 
-LiveSession::~LiveSession() { client_->Close(); }
+SessionSubscription::~SessionSubscription() { client_->Close(); }
 
-bool LiveSession::Poll(std::uint64_t now_us, ParticipantRoster* roster) {
+bool SessionSubscription::Poll(std::uint64_t now_us, ParticipantRoster* roster) {
   bool changed = false;
   Event event;
   while (client_->PollEvent(&event)) OnEvent(event, roster, &changed);
@@ -88,7 +91,7 @@ bool LiveSession::Poll(std::uint64_t now_us, ParticipantRoster* roster) {
   return changed;
 }
 
-void LiveSession::OnEvent(const Event& event, ParticipantRoster* roster, bool* changed) {
+void SessionSubscription::OnEvent(const Event& event, ParticipantRoster* roster, bool* changed) {
   watch_.OnEvent(event);
   switch (event.kind) {
     case Event::kConnected: {
@@ -132,8 +135,8 @@ void LiveSession::OnEvent(const Event& event, ParticipantRoster* roster, bool* c
   }
 }
 
-bool LiveSession::Sample(std::uint32_t participant_id, std::uint64_t now_us, Frame* frame,
-                         client::SampleState* state) {
+bool SessionSubscription::Sample(std::uint32_t participant_id, std::uint64_t now_us, Frame* frame,
+                                 client::SampleState* state) {
   return client_->Sample(participant_id, now_us, frame, state);
 }
 
