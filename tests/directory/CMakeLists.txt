@@ -51,11 +51,12 @@ add_test(NAME deploy_systemd_units
 set_tests_properties(deploy_systemd_units PROPERTIES LABELS integration TIMEOUT 60)
 
 # Waiting for the first token (--token-wait): a scripted HTTP service, the real publish and
-# server, the real token service before any server registered, and the viewer's session moved.
+# server, the real token service before any server registered or started after run and a bridge,
+# and the viewer's session moved.
 facecast_add_gtest(NAME directory_token_wait_test LABEL integration TIMEOUT 90
   SOURCES token_wait_test.cc
   LIBS facecast::server facecast::client facecast::directory facecast::protocol
     facecast_viewer_session
     PkgConfig::TEST_HTTPLIB)
 add_dependencies(directory_token_wait_test facecast-server facecast-token facecast-capture
-  facecast-viewer)
+  facecast-viewer facecast-bridge)

@@ -23,7 +23,9 @@ namespace facecast::testing {
 
 class Cluster {
  public:
-  Cluster(const std::string& name, int servers, int ttl_ms = 3000)
+  // `start_tokens` false: the token service's port is chosen but nothing listens there until
+  // StartTokenService() (a service that comes up after the tools that ask it).
+  Cluster(const std::string& name, int servers, int ttl_ms = 3000, bool start_tokens = true)
       : dir_(fs::temp_directory_path() / (name + "_" + std::to_string(::getpid()))),
         redis_((fs::remove_all(dir_), fs::create_directories(dir_), dir_)),
         ttl_ms_(ttl_ms) {
@@ -32,11 +34,7 @@ class Cluster {
     EXPECT_TRUE(protocol::WriteKeyFile(dir_ / "server.key", protocol::RandomKey()).ok());
     for (int i = 0; i < servers; ++i) StartServer();
     token_port_ = FreePort(SOCK_STREAM);
-    tokens_ = std::make_unique<Child>(
-        std::vector<std::string>{Bin("facecast-token"), "serve", "--listen",
-                                 "127.0.0.1:" + std::to_string(token_port_), "--key",
-                                 (dir_ / "server.key").string(), "--directory", redis_.url()},
-        dir_ / "tokens.log");
+    if (start_tokens) StartTokenService();
   }
   ~Cluster() {
     servers_.clear();
@@ -71,7 +69,24 @@ class Cluster {
                     << ReadText(servers_[0]->log());
       return false;
     }
-    const bool serving = WaitUntil(
+    if (tokens_ && !TokenServiceListens(10000)) {
+      ADD_FAILURE() << "the token service did not listen: " << ReadText(dir_ / "tokens.log");
+      return false;
+    }
+    return true;
+  }
+
+  // `facecast-token serve` on token_port(), issuing for the servers registered in the directory.
+  void StartTokenService() {
+    tokens_ = std::make_unique<Child>(
+        std::vector<std::string>{Bin("facecast-token"), "serve", "--listen",
+                                 "127.0.0.1:" + std::to_string(token_port_), "--key",
+                                 (dir_ / "server.key").string(), "--directory", redis_.url()},
+        dir_ / "tokens.log");
+  }
+  // True once something accepts connections on token_port() (within `timeout_ms`).
+  bool TokenServiceListens(int timeout_ms) const {
+    return WaitUntil(
         [&] {
           const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
           sockaddr_in addr{};
@@ -82,12 +97,7 @@ class Cluster {
           ::close(fd);
           return ok;
         },
-        10000);
-    if (!serving) {
-      ADD_FAILURE() << "the token service did not listen: " << ReadText(dir_ / "tokens.log");
-      return false;
-    }
-    return true;
+        timeout_ms);
   }
 
   void StartServer() {

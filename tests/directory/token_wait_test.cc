@@ -3,13 +3,15 @@
 // again with backoff until the wait runs out; a 4xx that will not fix itself fails at once; a 429's
 // Retry-After is honoured. Real sockets throughout: a small HTTP service in the test (cpp-httplib)
 // that answers as scripted, the real facecast-capture publish against it and a real
-// facecast-server, and the real token service with no server registered yet. And the viewer's
-// session names the server it actually joined after a drain moved it.
+// facecast-server, and the real token service with no server registered yet, or started after
+// `run` and a bridge (and never, for their error). And the viewer's session names the server it
+// actually joined after a drain moved it.
 #include <gtest/gtest.h>
 #include <httplib.h>
 
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <functional>
 #include <mutex>
@@ -414,6 +416,160 @@ TEST_F(PublishTokenWait, RealTokenServiceBeforeAnyServerRegistered) {
             std::string::npos)
       << text;
   EXPECT_NE(text.find("connected to " + cluster.address(0) + " at "), std::string::npos) << text;
+}
+
+// The live participant (`facecast-capture run`) and a bridge (`facecast-bridge vrchat-out`) wait
+// for the token service as publish does: the real service started after the tool (its first asks
+// find nothing listening), and one that never starts (the tool gives up after --token-wait,
+// naming the URL, the wait and what to check).
+class ToolTokenWait : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("facecast_tool_token_wait_" + std::to_string(::getpid()));
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  // `run`'s arguments: a strain model trained here on the simulated headset, the committed face,
+  // the synthetic camera; nobody sends strain (the session is what is tested).
+  std::vector<std::string> Run(const std::string& url, const std::string& participant,
+                               const std::vector<std::string>& extra) {
+    const fs::path model = dir_ / "user.model";
+    if (!fs::exists(model)) {
+      const std::string capture = Bin("facecast-capture");
+      std::string out;
+      EXPECT_EQ(Shell(capture + " simulate --out " + (dir_ / "w0").string() +
+                          " --subject 0 --wearing 0 --duration 60",
+                      &out),
+                0)
+          << out;
+      EXPECT_EQ(Shell(capture + " train --recording " + (dir_ / "w0/performance.csv").string() +
+                          " --reference " + (dir_ / "w0/sequence.csv").string() + " --out " +
+                          model.string(),
+                      &out),
+                0)
+          << out;
+    }
+    const char* source = std::getenv("FACECAST_SOURCE_DIR");
+    const fs::path face = fs::path(source ? source : ".") / "assets/face/facecast_face.fcface";
+    std::vector<std::string> args = {
+        Bin("facecast-capture"),
+        "run",
+        "--model",
+        model.string(),
+        "--face",
+        face.string(),
+        "--token-url",
+        url,
+        "--participant",
+        participant,
+        "--strain",
+        "udp://127.0.0.1:" + std::to_string(FreePort(SOCK_DGRAM)),
+        "--rgbd",
+        "synthetic:7@127.0.0.1:" + std::to_string(FreePort(SOCK_DGRAM)),
+        "--no-landmarks"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return args;
+  }
+  static std::vector<std::string> Bridge(const std::string& url, const std::string& participant,
+                                         const std::vector<std::string>& extra) {
+    std::vector<std::string> args = {Bin("facecast-bridge"),
+                                     "vrchat-out",
+                                     "--token-url",
+                                     url,
+                                     "--token-participant",
+                                     participant,
+                                     "--to",
+                                     "127.0.0.1:" + std::to_string(FreePort(SOCK_DGRAM))};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return args;
+  }
+  static std::string Joined(const std::vector<std::string>& args) {
+    std::string line;
+    for (const std::string& a : args) line += (line.empty() ? "" : " ") + a;
+    return line;
+  }
+  // The tool started first, the real token service once the tool has found nothing listening:
+  // the tool joins (the server logs it) and said that it waited. Returns the tool's output, and
+  // its exit status after a SIGINT once it joined.
+  std::string StartsLate(const std::string& what, const std::vector<std::string>& args,
+                         const std::string& joined, Cluster& cluster, int* status) {
+    const fs::path log = dir_ / (what + ".log");
+    Child tool(args, log);
+    EXPECT_TRUE(
+        WaitUntil([&] { return ReadText(log).find("cannot connect") != std::string::npos; }, 30000))
+        << ReadText(log);
+    EXPECT_FALSE(cluster.TokenServiceListens(0));
+    cluster.StartTokenService();
+    const fs::path server_log = cluster.server(0).log();
+    EXPECT_TRUE(
+        WaitUntil([&] { return ReadText(server_log).find(joined) != std::string::npos; }, 20000))
+        << "server: " << ReadText(server_log) << "\n"
+        << what << ": " << ReadText(log);
+    tool.Signal(SIGINT);  // SIGINT leaves cleanly.
+    *status = tool.Wait(20000);
+    const std::string text = ReadText(log);
+    EXPECT_NE(text.find("token service at " + cluster.TokenUrl(what) +
+                        ": cannot connect (nothing listens there yet, or the host is "
+                        "unreachable); retrying for up to 10 s"),
+              std::string::npos)
+        << text;
+    EXPECT_TRUE(WIFEXITED(*status)) << text;
+    return text;
+  }
+  // No token service ever: the tool exits 1 after --token-wait 1 with the URL, the wait and
+  // what to check.
+  static void NeverStarts(const std::vector<std::string>& args, const std::string& url,
+                          const std::string& program) {
+    std::string out;
+    const auto start = Clock::now();
+    EXPECT_EQ(Shell(Joined(args), &out), 1) << out;
+    EXPECT_GE(SecondsSince(start), 1.0) << out;
+    EXPECT_NE(out.find(program + ": token service at " + url + ": cannot connect"),
+              std::string::npos)
+        << out;
+    EXPECT_NE(out.find("gave up after 1"), std::string::npos) << out;
+    EXPECT_NE(out.find("(--token-wait 1 s): is facecast-token serve running there? Check the "
+                       "URL's host and port"),
+              std::string::npos)
+        << out;
+  }
+  fs::path dir_;
+};
+
+TEST_F(ToolTokenWait, RunJoinsWhenTheTokenServiceStartsAfterIt) {
+  Cluster cluster("facecast_token_wait_run", 1, 3000, false);
+  if (!cluster.Ready()) return;
+  int status = -1;
+  const std::string out = StartsLate("run", Run(cluster.TokenUrl("run"), "1", {"--seconds", "30"}),
+                                     "participant 1 joined session 'run' (", cluster, &status);
+  EXPECT_NE(out.find("run: connected participant 1"), std::string::npos) << out;
+  // Nobody sent strain, so nothing was published: `run` says so in its summary and exit code.
+  EXPECT_NE(out.find("published 0 frames"), std::string::npos) << out;
+  EXPECT_EQ(WEXITSTATUS(status), 1) << out;
+}
+
+TEST_F(ToolTokenWait, RunGivesUpNamingTheUrlAndTheWaitWhenNoServiceStarts) {
+  const std::string url =
+      "http://127.0.0.1:" + std::to_string(FreePort(SOCK_STREAM)) + "/v1/sessions/run/tokens";
+  NeverStarts(Run(url, "1", {"--token-wait", "1", "--quiet"}), url, "facecast-capture run");
+}
+
+TEST_F(ToolTokenWait, BridgeJoinsWhenTheTokenServiceStartsAfterIt) {
+  Cluster cluster("facecast_token_wait_bridge", 1, 3000, false);
+  if (!cluster.Ready()) return;
+  int status = -1;
+  const std::string out =
+      StartsLate("bridge", Bridge(cluster.TokenUrl("bridge"), "5", {"--seconds", "30"}),
+                 "participant 5 joined session 'bridge' (", cluster, &status);
+  EXPECT_NE(out.find("facecast-bridge vrchat-out: connected as participant 5"), std::string::npos)
+      << out;
+  EXPECT_EQ(WEXITSTATUS(status), 0) << out;
+}
+
+TEST_F(ToolTokenWait, BridgeGivesUpNamingTheUrlAndTheWaitWhenNoServiceStarts) {
+  const std::string url =
+      "http://127.0.0.1:" + std::to_string(FreePort(SOCK_STREAM)) + "/v1/sessions/bridge/tokens";
+  NeverStarts(Bridge(url, "5", {"--token-wait", "1"}), url, "facecast-bridge vrchat-out");
 }
 
 // The viewer waits as the other tools do: its session for token_wait_s, the program for
