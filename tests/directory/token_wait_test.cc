@@ -327,21 +327,30 @@ TEST(WaitForToken, NoAnswerIsRetriedUntilTheWaitEnds) {
   EXPECT_NE(token.message().find("check the URL's host and port"), std::string::npos);
 }
 
-// The real tool: `publish --token-url` against the scripted service and a real facecast-server.
-class PublishTokenWait : public ::testing::Test {
+// A folder of the test's own for the tools' files and logs.
+class ToolTest : public ::testing::Test {
  protected:
   void SetUp() override {
     dir_ = fs::temp_directory_path() / ("facecast_token_wait_" + std::to_string(::getpid()));
     fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  fs::path dir_;
+};
+
+// The real tool: `publish --token-url` against the scripted service and a real facecast-server.
+class PublishTokenWait : public ToolTest {
+ protected:
+  void SetUp() override {
+    ToolTest::SetUp();
     csv_ = dir_ / "curves.csv";
     std::ofstream(csv_) << "t,x.jawOpen\n0,0\n0.5,1\n1,0\n";
   }
-  void TearDown() override { fs::remove_all(dir_); }
   std::string Publish(const std::string& url, const std::string& extra) const {
     return Bin("facecast-capture") + " publish --token-url " + url + " --participant 1 --play " +
            csv_.string() + " --quiet " + extra;
   }
-  fs::path dir_, csv_;
+  fs::path csv_;
 };
 
 TEST_F(PublishTokenWait, ConnectsOnceTheServiceHasAServer) {
@@ -422,13 +431,8 @@ TEST_F(PublishTokenWait, RealTokenServiceBeforeAnyServerRegistered) {
 // for the token service as publish does: the real service started after the tool (its first asks
 // find nothing listening), and one that never starts (the tool gives up after --token-wait,
 // naming the URL, the wait and what to check).
-class ToolTokenWait : public ::testing::Test {
+class ToolTokenWait : public ToolTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("facecast_tool_token_wait_" + std::to_string(::getpid()));
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
   // `run`'s arguments: a strain model trained here on the simulated headset, the committed face,
   // the synthetic camera; nobody sends strain (the session is what is tested).
   std::vector<std::string> Run(const std::string& url, const std::string& participant,
@@ -533,7 +537,6 @@ class ToolTokenWait : public ::testing::Test {
               std::string::npos)
         << out;
   }
-  fs::path dir_;
 };
 
 TEST_F(ToolTokenWait, RunJoinsWhenTheTokenServiceStartsAfterIt) {
