@@ -511,7 +511,7 @@ class ToolTokenWait : public ToolTest {
         << what << ": " << ReadText(log);
     tool.Signal(SIGINT);  // SIGINT leaves cleanly.
     *status = tool.Wait(20000);
-    const std::string text = ReadText(log);
+    std::string text = ReadText(log);  // Returned: moved, not copied.
     EXPECT_NE(text.find("token service at " + cluster.TokenUrl(what) +
                         ": cannot connect (nothing listens there yet, or the host is "
                         "unreachable); retrying for up to 10 s"),
