@@ -1,5 +1,6 @@
 #include "handshake.h"
 
+#include <array>
 #include <cstdio>
 #include <string>
 #include <utility>
@@ -10,6 +11,19 @@ namespace facecast::server {
 
 using protocol::DropReason;
 using protocol::PacketType;
+
+namespace {
+
+// " (N similar lines suppressed)" when some were, else "".
+std::array<char, 64> SuppressedNote(std::uint64_t suppressed) {
+  std::array<char, 64> note{};
+  if (suppressed > 0)
+    std::snprintf(note.data(), note.size(), " (%llu similar lines suppressed)",
+                  static_cast<unsigned long long>(suppressed));
+  return note;
+}
+
+}  // namespace
 
 Handshake::Handshake(RelayState& state, Members& members, ControlSender& control, Outbox& outbox,
                      SessionDirectory& owners, const HandshakeKeys& keys,
@@ -24,15 +38,6 @@ Handshake::Handshake(RelayState& state, Members& members, ControlSender& control
       forward_(std::move(forward)),
       handshake_limiter_(state.config.rate_buckets, state.config.handshake_rate,
                          state.config.handshake_burst, RandomU64()) {}
-
-// " (N similar lines suppressed)" when some were, else "".
-std::array<char, 64> Handshake::SuppressedNote(std::uint64_t suppressed) {
-  std::array<char, 64> note{};
-  if (suppressed > 0)
-    std::snprintf(note.data(), note.size(), " (%llu similar lines suppressed)",
-                  static_cast<unsigned long long>(suppressed));
-  return note;
-}
 
 std::uint64_t Handshake::RandomU64() {
   std::uint8_t b[8];

@@ -9,7 +9,6 @@
 // shared by every relay thread.
 #pragma once
 
-#include <array>
 #include <atomic>
 #include <chrono>
 #include <cstdint>
@@ -70,7 +69,6 @@ class Handshake {
   void Offer(const Handoff& h, std::uint64_t now);
   void Admit(const Handoff& h, std::uint64_t now);
   void SendWelcome(Connection& c, std::uint64_t now);
-  static std::array<char, 64> SuppressedNote(std::uint64_t suppressed);
   static std::uint64_t RandomU64();
 
   RelayState& state_;
@@ -83,7 +81,7 @@ class Handshake {
   ForwardFn forward_;
   protocol::SourceRateLimiter handshake_limiter_;  // Per source, before any crypto.
   // A client (or a holder of a valid token) reconnecting in a loop must not flood the log: every
-  // replacement is counted (connections_replaced), at most 5 a 10 s are logged.
+  // replacement is counted (connections_replaced), at most 5 per 10 s are logged.
   RateLimitedLog replace_log_{5, std::chrono::seconds(10)};
 };
 
