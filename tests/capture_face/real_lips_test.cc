@@ -4,13 +4,16 @@
 // held-out renders of each head (issue 9 point 3), and what a user gains by adding a textured head
 // of their own to training (`train-lips --head`).
 //
-// The truth on a real head is its 18 lip landmarks as TransferLipLandmarks finds them from the
-// geometry (landmark_transfer.h): vertices of the head's own mesh, driven by its own targets.
+// The truth on a real head is its 18 lip landmarks as FindLipLandmarks defines them on its own
+// geometry and albedo (lip_landmarks.h): points on the head's own mesh, driven by its own targets.
+// The older truth (TransferLipLandmarks: the vertices nearest the generated face's landmarks) is
+// measured beside it on the same renders.
 #include <gtest/gtest.h>
 
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <string>
 
 #include "face_test_util.h"
 #include "facecast/capture/face/lip_regressor.h"
@@ -60,18 +63,31 @@ TEST(RealLips, TheCommittedRegressorOnHeldOutRealHeads) {
     if (path.empty()) continue;
     Result<LipHead> head = LoadLipHead(Generic(), path);
     ASSERT_TRUE(head.ok()) << head.message();
+    EXPECT_EQ(head->landmarks_from, "geometry") << file << " has a mouth opening";
+    Result<LipHead> transferred = LoadLipHead(Generic(), path, LipLandmarkDefinition::kTransfer);
+    ASSERT_TRUE(transferred.ok()) << transferred.message();
+    // The same renders (same seeds, same weights) under both definitions of the truth.
+    const LipEvaluation before =
+        EvaluateLipRegressor(**reg, HeldOut(*transferred, 40, false, 910000));
     const LipEvaluation e = EvaluateLipRegressor(**reg, HeldOut(*head, 40, false, 910000));
-    Print(file, e);
+    Print((std::string(file) + ", transferred truth").c_str(), before);
+    Print((std::string(file) + ", geometric truth").c_str(), e);
+    std::printf("%-44s bias %.2f px (transferred %.2f)\n", file, e.bias_px, before.bias_px);
     ++tested;
-    // Bounds with a margin over what the committed regressor measures (capture/face/README.md).
-    EXPECT_LT(e.mean_px, 0.9 * e.start_px);
-    EXPECT_LT(e.mean_px, 8.0);
-    EXPECT_LT(e.p90_px, 13.5);
-    EXPECT_GT(e.found, 0.5);
+    // Bounds with a margin over what the committed regressor measures (capture/face/README.md):
+    // against the geometric truth 7.01 / 7.75 px (p90 12.7 / 16.7), found 35 / 45 %; against the
+    // transferred 6.45 / 7.67 px (p90 12.3), found 72 / 65 %. The regressor learnt our generated
+    // lips' layout, which the transfer carries over and the real lips do not follow; what the
+    // definition does remove is part of the systematic error (bias 2.83 -> 2.09, 4.37 -> 3.05 px).
+    EXPECT_LT(e.bias_px, before.bias_px);
+    EXPECT_LT(e.mean_px, 0.95 * e.start_px);
+    EXPECT_LT(e.mean_px, 8.5);
+    EXPECT_LT(e.p90_px, 18.0);
+    EXPECT_GT(e.found, 0.25);
     EXPECT_LT(e.hidden_found, 0.1);  // Hidden lips are (nearly) never taken for lips.
     EXPECT_GT(e.hidden_auc, 0.9);
     // Among visible lips the confidence tells a 4 px fit from a worse one on real heads only a
-    // little better than chance (AUC 0.49-0.62 measured; 0.79 on our own faces), so no bound on
+    // little better than chance (AUC 0.45-0.62 measured; 0.79 on our own faces), so no bound on
     // fit_auc; what it must do is not make the fits it accepts worse than all of them.
     if (e.found > 0.0) {
       EXPECT_LT(e.found_mean_px, e.mean_px);
@@ -111,8 +127,10 @@ TEST(RealLips, AHeadOfOnesOwnInTrainingFindsItsLips) {
   const LipEvaluation b = EvaluateLipRegressor(**with, test);
   Print("generated only, on facecap_head_generic_mit", a);
   Print("with the head in training, on new renders", b);
+  // Measured 8.92 -> 6.42 px with the head's geometric landmarks (5.55 px with the transferred
+  // ones as its labels, same renders).
   EXPECT_LT(b.mean_px, a.mean_px - 1.0);
-  EXPECT_LT(b.mean_px, 6.5);
+  EXPECT_LT(b.mean_px, 7.2);
   EXPECT_GT(b.found, a.found);
   EXPECT_LT(b.hidden_found, 0.1);
 }

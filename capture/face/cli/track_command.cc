@@ -16,6 +16,7 @@
 #include "depth_preview.h"
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/landmark_transfer.h"
+#include "facecast/capture/face/lip_landmarks.h"
 #include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/personalize.h"
 #include "facecast/capture/face/sequence.h"
@@ -346,18 +347,27 @@ Result<PersonalFace> PrepareFace(TrackFlags* f) {
     face->camera_from_model = NominalCameraFromModel(face->model);
   }
   if (f->live >= 0 || f->no_landmarks || !face->model.landmarks.empty()) return face;
-  Result<std::vector<std::int32_t>> marks = TransferLipLandmarks(GenerateFaceModel(), face->model);
-  if (!marks.ok()) {
-    std::fprintf(stderr, "track: %s: %s; depth terms only\n", f->face_path.c_str(),
-                 marks.message().c_str());
-    f->no_landmarks = true;
-    return face;
+  // Defined on the rig's own mouth opening, lip profile and colours (lip_landmarks.h); a rig
+  // without a mouth opening gets the generated face's carried over (landmark_transfer.h).
+  const char* how = "found on its geometry";
+  Result<LipLandmarks> found = FindLipLandmarks(face->model);
+  if (found.ok()) {
+    face->model.landmarks = std::move(found->vertices);
+  } else {
+    Result<std::vector<std::int32_t>> marks =
+        TransferLipLandmarks(GenerateFaceModel(), face->model);
+    if (!marks.ok()) {
+      std::fprintf(stderr, "track: %s: %s; %s; depth terms only\n", f->face_path.c_str(),
+                   found.message().c_str(), marks.message().c_str());
+      f->no_landmarks = true;
+      return face;
+    }
+    face->model.landmarks = std::move(*marks);
+    how = "carried over from the generated face (no mouth opening found)";
   }
-  face->model.landmarks = std::move(*marks);
-  // The transfer is good to 2-3.5 mm (4-7 px at 15 cm), within the default landmark sigma.
-  std::fprintf(stderr,
-               "track: %s has no lip landmarks: %zu found on its geometry (sigma %.1f px)\n",
-               f->face_path.c_str(), face->model.landmarks.size(), f->tracker.landmark_sigma_px);
+  std::fprintf(stderr, "track: %s has no lip landmarks: %zu %s (sigma %.1f px)\n",
+               f->face_path.c_str(), face->model.landmarks.size(), how,
+               f->tracker.landmark_sigma_px);
   return face;
 }
 

@@ -9,6 +9,7 @@
 #include "facecast/capture/face/gltf_avatar.h"
 #include "facecast/capture/face/head_frame.h"
 #include "facecast/capture/face/landmark_transfer.h"
+#include "facecast/capture/face/lip_landmarks.h"
 #include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/synthetic_camera.h"
 #include "facecast/capture/face/tracker.h"
@@ -222,9 +223,11 @@ void Occlude(const std::vector<Eigen::Vector2f>& landmarks, std::mt19937_64& rng
 
 // One image of `subject` (random lower-face weights over the channels it has, head jitter, maybe
 // an occluder) and its `starts_per_image` samples.
+// `truth_points` (or empty: the landmark vertices) are the truth.
 void RenderSamples(const FaceModel& subject, const cv::Mat& texture,
                    const SyntheticCameraOptions& camera_options, const LipDataOptions& o,
-                   std::mt19937_64& rng, std::vector<LipTrainingSample>* samples) {
+                   std::mt19937_64& rng, std::vector<LipTrainingSample>* samples,
+                   const std::vector<SurfacePoint>& truth_points = {}) {
   std::uniform_real_distribution<double> u(0.0, 1.0);
   std::normal_distribution<double> g(0.0, 1.0);
   const int jaw = *ChannelIndex("jawOpen"), close = *ChannelIndex("mouthClose");
@@ -251,10 +254,19 @@ void RenderSamples(const FaceModel& subject, const cv::Mat& texture,
   if (occluded) Occlude(camera.landmarks(), rng, &frame.color);
   const Eigen::Isometry3f pose = camera.CameraFromModel();
   const CameraIntrinsics& k = camera.intrinsics();
+  std::vector<Eigen::Vector2f> truth = camera.landmarks();
+  if (!truth_points.empty()) {
+    truth.clear();
+    for (const SurfacePoint& at : truth_points) {
+      const Eigen::Vector3f p = pose * at.At(camera.vertices());
+      truth.emplace_back(static_cast<float>(k.fx * p.x() / p.z() + k.cx),
+                         static_cast<float>(k.fy * p.y() / p.z() + k.cy));
+    }
+  }
   for (int s = 0; s < o.starts_per_image; ++s) {
     LipTrainingSample sample;
     sample.color = frame.color;
-    sample.truth = camera.landmarks();
+    sample.truth = truth;
     std::array<float, kChannelCount> start_w = w;
     for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
       start_w[c] = static_cast<float>(std::clamp(w[c] + o.weight_noise * g(rng), 0.0, 1.0));
@@ -302,17 +314,30 @@ std::vector<LipTrainingSample> RenderLipTrainingSamples(const FaceModel& generic
   return samples;
 }
 
-Result<LipHead> LoadLipHead(const FaceModel& generic, const std::filesystem::path& glb) {
+Result<LipHead> LoadLipHead(const FaceModel& generic, const std::filesystem::path& glb,
+                            LipLandmarkDefinition definition) {
   Result<GltfHead> gltf = LoadGltfHead(glb);
   if (!gltf.ok()) return gltf.status();
+  LipHead head;
+  head.name = glb.filename().string();
+  head.texture = std::move(gltf->texture);
+  if (definition == LipLandmarkDefinition::kGeometry) {
+    Result<LipLandmarks> found = FindLipLandmarks(gltf->model, head.texture);
+    if (found.ok()) {
+      head.model = std::move(gltf->model);
+      head.model.landmarks = std::move(found->vertices);
+      head.landmarks_from = "geometry";
+      return head;
+    }
+    FACECAST_LOG_INFO("%s: %s; transferring the generated face's landmarks instead",
+                      glb.string().c_str(), found.message().c_str());
+  }
   Result<std::vector<std::int32_t>> marks = TransferLipLandmarks(generic, gltf->model);
   if (!marks.ok())
     return Status::Error(glb.string() + ": no lip landmarks for this head: " + marks.message());
-  LipHead head;
-  head.name = glb.filename().string();
   head.model = std::move(gltf->model);
   head.model.landmarks = std::move(*marks);
-  head.texture = std::move(gltf->texture);
+  head.landmarks_from = "transfer";
   return head;
 }
 
@@ -327,13 +352,13 @@ std::vector<LipTrainingSample> RenderLipHeadSamples(const LipHead& head, const L
       FaceModel tinted = head.model;
       TintHead(rng, &tinted);
       VaryCamera(rng, &camera_options);
-      RenderSamples(tinted, head.texture, camera_options, o, rng, &samples);
+      RenderSamples(tinted, head.texture, camera_options, o, rng, &samples, head.truth_points);
     } else {
       // As `render --avatar` shows it: through the headset, seated differently every time.
       camera_options.hmd = true;
       camera_options.seat_mm = 3.0;
       camera_options.seat_deg = 3.0;
-      RenderSamples(head.model, head.texture, camera_options, o, rng, &samples);
+      RenderSamples(head.model, head.texture, camera_options, o, rng, &samples, head.truth_points);
     }
   }
   return samples;

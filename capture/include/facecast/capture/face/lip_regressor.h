@@ -111,6 +111,7 @@ double MeanLandmarkError(const std::vector<Eigen::Vector2f>& predicted,
 #include <string>
 
 #include "facecast/capture/face/face_model.h"
+#include "facecast/capture/face/lip_landmarks.h"
 
 namespace facecast::capture::face {
 
@@ -150,14 +151,22 @@ std::vector<LipTrainingSample> RenderLipTrainingSamples(const FaceModel& generic
                                                         const LipDataOptions& options);
 
 // A head other than the generated ones to render lip samples of: any ARKit-named glTF head (a
-// user's own scan), its albedo texture if it has one, and the 18 lip landmarks found on it by
-// TransferLipLandmarks (landmark_transfer.h).
+// user's own scan), its albedo texture if it has one, and its 18 lip landmarks.
+// By default they are defined on its own geometry and albedo (FindLipLandmarks, lip_landmarks.h):
+// the model's landmarks are the nearest vertices, and the renders' truth is the defined surface
+// points themselves (`truth_points`), not their vertices. kTransfer is the older definition (the
+// nearest vertices to the generated face's landmarks, TransferLipLandmarks), kept to compare;
+// kGeometry falls back to it, and says so in `landmarks_from`, when the head has no mouth opening.
+enum class LipLandmarkDefinition { kGeometry, kTransfer };
 struct LipHead {
-  std::string name;  // The file name, for reports.
-  FaceModel model;   // With landmarks.
-  cv::Mat texture;   // Linear RGB (CV_32FC3) or empty.
+  std::string name;                        // The file name, for reports.
+  FaceModel model;                         // With landmarks.
+  cv::Mat texture;                         // Linear RGB (CV_32FC3) or empty.
+  std::vector<SurfacePoint> truth_points;  // One per landmark, or empty: the landmark vertices.
+  std::string landmarks_from;              // "geometry" or "transfer".
 };
-Result<LipHead> LoadLipHead(const FaceModel& generic, const std::filesystem::path& glb);
+Result<LipHead> LoadLipHead(const FaceModel& generic, const std::filesystem::path& glb,
+                            LipLandmarkDefinition definition = LipLandmarkDefinition::kGeometry);
 
 // `options.images` renders of `head`, as RenderLipTrainingSamples renders generated people but with
 // the head's own shape and targets (random lower-face weights over the channels it has) and its own
