@@ -285,7 +285,7 @@ struct TrackFlags {
   std::string face_path, sequence, out, regressor_path, diagnostics_path, plot_path, preview_dir;
   std::int64_t identity = -1, live = -1, live_frames = 300;
   bool no_landmarks = false, oracle_landmarks = false, oracle_pose = false;
-  bool regressor_given = false;
+  bool regressor_given = false, transfer_landmarks = false;
   TrackerOptions tracker;
 };
 
@@ -319,6 +319,9 @@ std::optional<int> ParseTrackFlags(int argc, char** argv, TrackFlags* f) {
   flags.AddString(
       "plot", &f->plot_path, "PNG",
       "also write six channels' traces over time (with truth.csv: truth against estimate)");
+  flags.AddBool("transfer-landmarks", &f->transfer_landmarks,
+                "a glTF rig's lip landmarks carried over from the generated face instead of "
+                "defined on its own mouth (to compare)");
   flags.AddBool("truth-landmarks", &f->oracle_landmarks,
                 "use SEQ_DIR/landmarks.csv as the lip features (oracle, for evaluation)");
   flags.AddBool("truth-pose", &f->oracle_pose,
@@ -350,7 +353,9 @@ Result<PersonalFace> PrepareFace(TrackFlags* f) {
   // Defined on the rig's own mouth opening, lip profile and colours (lip_landmarks.h); a rig
   // without a mouth opening gets the generated face's carried over (landmark_transfer.h).
   const char* how = "found on its geometry";
-  Result<LipLandmarks> found = FindLipLandmarks(face->model);
+  Result<LipLandmarks> found = f->transfer_landmarks
+                                   ? Result<LipLandmarks>(Status::Error("--transfer-landmarks"))
+                                   : FindLipLandmarks(face->model);
   if (found.ok()) {
     face->model.landmarks = std::move(found->vertices);
   } else {
@@ -363,7 +368,8 @@ Result<PersonalFace> PrepareFace(TrackFlags* f) {
       return face;
     }
     face->model.landmarks = std::move(*marks);
-    how = "carried over from the generated face (no mouth opening found)";
+    how = f->transfer_landmarks ? "carried over from the generated face"
+                                : "carried over from the generated face (no mouth opening found)";
   }
   std::fprintf(stderr, "track: %s has no lip landmarks: %zu %s (sigma %.1f px)\n",
                f->face_path.c_str(), face->model.landmarks.size(), how,

@@ -223,11 +223,9 @@ void Occlude(const std::vector<Eigen::Vector2f>& landmarks, std::mt19937_64& rng
 
 // One image of `subject` (random lower-face weights over the channels it has, head jitter, maybe
 // an occluder) and its `starts_per_image` samples.
-// `truth_points` (or empty: the landmark vertices) are the truth.
 void RenderSamples(const FaceModel& subject, const cv::Mat& texture,
                    const SyntheticCameraOptions& camera_options, const LipDataOptions& o,
-                   std::mt19937_64& rng, std::vector<LipTrainingSample>* samples,
-                   const std::vector<SurfacePoint>& truth_points = {}) {
+                   std::mt19937_64& rng, std::vector<LipTrainingSample>* samples) {
   std::uniform_real_distribution<double> u(0.0, 1.0);
   std::normal_distribution<double> g(0.0, 1.0);
   const int jaw = *ChannelIndex("jawOpen"), close = *ChannelIndex("mouthClose");
@@ -254,19 +252,10 @@ void RenderSamples(const FaceModel& subject, const cv::Mat& texture,
   if (occluded) Occlude(camera.landmarks(), rng, &frame.color);
   const Eigen::Isometry3f pose = camera.CameraFromModel();
   const CameraIntrinsics& k = camera.intrinsics();
-  std::vector<Eigen::Vector2f> truth = camera.landmarks();
-  if (!truth_points.empty()) {
-    truth.clear();
-    for (const SurfacePoint& at : truth_points) {
-      const Eigen::Vector3f p = pose * at.At(camera.vertices());
-      truth.emplace_back(static_cast<float>(k.fx * p.x() / p.z() + k.cx),
-                         static_cast<float>(k.fy * p.y() / p.z() + k.cy));
-    }
-  }
   for (int s = 0; s < o.starts_per_image; ++s) {
     LipTrainingSample sample;
     sample.color = frame.color;
-    sample.truth = truth;
+    sample.truth = camera.landmarks();
     std::array<float, kChannelCount> start_w = w;
     for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
       start_w[c] = static_cast<float>(std::clamp(w[c] + o.weight_noise * g(rng), 0.0, 1.0));
@@ -352,13 +341,13 @@ std::vector<LipTrainingSample> RenderLipHeadSamples(const LipHead& head, const L
       FaceModel tinted = head.model;
       TintHead(rng, &tinted);
       VaryCamera(rng, &camera_options);
-      RenderSamples(tinted, head.texture, camera_options, o, rng, &samples, head.truth_points);
+      RenderSamples(tinted, head.texture, camera_options, o, rng, &samples);
     } else {
       // As `render --avatar` shows it: through the headset, seated differently every time.
       camera_options.hmd = true;
       camera_options.seat_mm = 3.0;
       camera_options.seat_deg = 3.0;
-      RenderSamples(head.model, head.texture, camera_options, o, rng, &samples, head.truth_points);
+      RenderSamples(head.model, head.texture, camera_options, o, rng, &samples);
     }
   }
   return samples;

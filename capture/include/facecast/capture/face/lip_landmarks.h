@@ -9,11 +9,12 @@
 // - the corners (0, 1) are where the two rows meet: the opening's extreme left and right;
 // - the inner contour (12..14 upper row, 15..17 lower row) is the lip line at x = -0.5, 0, 0.5 of
 //   the mouth's half-width from its middle;
-// - the outer contour (2..6 upper, 7..11 lower, at x = -0.6 .. 0.6 of the half-width) is where
-//   each lip's outward bulge ends in the vertical section through that x: the point of the outer
-//   profile whose surface normal turns furthest away from the lip line (up for the upper lip,
-//   down for the lower), i.e. the profile's inflection between the lip and the skin beyond it
-//   (the vermilion border's ridge above, the turn into the labiomental fold below).
+// - the outer contour (2..6 upper, 7..11 lower, at x = -0.6 .. 0.6 of the half-width) is found
+//   in the vertical section through that x: the lip colour's edge where the head's albedo shows
+//   one (the generator puts its landmarks at the outer end of its lip colour), else the lip's
+//   shape (above: its most anterior point, labrale superius; below: halfway round the lower lip's
+//   rounded edge, between its most anterior point and the inflection into the labiomental fold),
+//   else the generator's spacing for a mouth that wide.
 // Each landmark is then the head's vertex nearest to its point (FaceModel::landmarks are vertices).
 #pragma once
 

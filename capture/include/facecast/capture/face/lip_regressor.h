@@ -111,7 +111,6 @@ double MeanLandmarkError(const std::vector<Eigen::Vector2f>& predicted,
 #include <string>
 
 #include "facecast/capture/face/face_model.h"
-#include "facecast/capture/face/lip_landmarks.h"
 
 namespace facecast::capture::face {
 
@@ -152,18 +151,17 @@ std::vector<LipTrainingSample> RenderLipTrainingSamples(const FaceModel& generic
 
 // A head other than the generated ones to render lip samples of: any ARKit-named glTF head (a
 // user's own scan), its albedo texture if it has one, and its 18 lip landmarks.
-// By default they are defined on its own geometry and albedo (FindLipLandmarks, lip_landmarks.h):
-// the model's landmarks are the nearest vertices, and the renders' truth is the defined surface
-// points themselves (`truth_points`), not their vertices. kTransfer is the older definition (the
-// nearest vertices to the generated face's landmarks, TransferLipLandmarks), kept to compare;
-// kGeometry falls back to it, and says so in `landmarks_from`, when the head has no mouth opening.
+// By default they are defined on its own geometry and albedo (FindLipLandmarks, lip_landmarks.h;
+// as vertices, as the tracker uses them: the renders' truth is those vertices' projections).
+// kTransfer is the older definition (the nearest vertices to the generated face's landmarks,
+// TransferLipLandmarks), kept to compare; kGeometry falls back to it, and says so in
+// `landmarks_from`, when the head has no mouth opening.
 enum class LipLandmarkDefinition { kGeometry, kTransfer };
 struct LipHead {
-  std::string name;                        // The file name, for reports.
-  FaceModel model;                         // With landmarks.
-  cv::Mat texture;                         // Linear RGB (CV_32FC3) or empty.
-  std::vector<SurfacePoint> truth_points;  // One per landmark, or empty: the landmark vertices.
-  std::string landmarks_from;              // "geometry" or "transfer".
+  std::string name;            // The file name, for reports.
+  FaceModel model;             // With landmarks.
+  cv::Mat texture;             // Linear RGB (CV_32FC3) or empty.
+  std::string landmarks_from;  // "geometry" or "transfer".
 };
 Result<LipHead> LoadLipHead(const FaceModel& generic, const std::filesystem::path& glb,
                             LipLandmarkDefinition definition = LipLandmarkDefinition::kGeometry);
