@@ -1,7 +1,7 @@
 // glTF heads as render --avatar and track --face read them: a skinned head is placed by its skin
 // (joint world matrices x inverse bind matrices, blended by WEIGHTS_0), not by its node, and a
 // base colour texture is decoded (sRGB -> linear) and baked into the vertex colours. The truth is
-// the model the test wraps into the file.
+// the model the test wraps into the file; its lip landmarks are defined on what was read.
 #include <gtest/gtest.h>
 #include <tiny_gltf.h>
 
@@ -14,6 +14,7 @@
 
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/gltf_avatar.h"
+#include "facecast/capture/face/lip_landmarks.h"
 #include "facecast/shared/files.h"
 
 namespace facecast::capture::face {
@@ -202,6 +203,13 @@ TEST(GltfHead, ASkinnedHeadIsReadThroughItsSkinAndItsTextureIsDecoded) {
     EXPECT_NEAR(baked->neutral.colors[v].x(), 0.5f * t[0], 1e-6f) << "vertex " << v;
     EXPECT_NEAR(baked->neutral.colors[v].y(), 1.0f * t[1], 1e-6f) << "vertex " << v;
   }
+  // Its lip landmarks are defined on what was read (lip_landmarks.h): the slit's ends and rows
+  // are the generator's own corner and lip-line vertices, whatever the texture's colours do
+  // (here four flat quadrants meeting on the face's midline).
+  Result<LipLandmarks> lips = FindLipLandmarks(m, head->texture);
+  ASSERT_TRUE(lips.ok()) << lips.message();
+  for (int l : {0, 1, 12, 13, 14, 15, 16, 17})
+    EXPECT_EQ(lips->vertices[l], face.landmarks[l]) << "landmark " << l;
   fs::remove(path);
 }
 

@@ -135,25 +135,35 @@ bool OpeningLine(const std::vector<Eigen::Vector3f>& h, const std::vector<std::u
 // outermost pairs' two copies share.
 bool SlitLine(const std::vector<Eigen::Vector3f>& h, const std::vector<Eigen::Vector3f>& n,
               const MeshSmoothness& mesh, LipLine* line) {
+  // Coincident within 10 um, not exactly: a skinned or transformed file moves the two copies by
+  // its float rounding. Only vertices in the mesh and near the mouth (a few hundred) are compared.
+  constexpr float kSameM = 1e-5f;
+  std::vector<int> near;
+  for (int v = 0; v < static_cast<int>(h.size()); ++v) {
+    if (h[v].norm() <= kMouthRadiusM && !mesh.neighbours[v].empty()) near.push_back(v);
+  }
+  std::vector<std::pair<int, int>> twins;
   std::vector<char> twin(h.size(), 0);
-  for (const auto& [u, v] : mesh.twins) twin[u] = twin[v] = 1;
+  for (std::size_t i = 0; i < near.size(); ++i) {
+    for (std::size_t j = i + 1; j < near.size(); ++j) {
+      if ((h[near[i]] - h[near[j]]).squaredNorm() > kSameM * kSameM) continue;
+      twins.emplace_back(near[i], near[j]);
+      twin[near[i]] = twin[near[j]] = 1;
+    }
+  }
   auto neighbour_y = [&](int v) {
     float s = 0.0f;
     int k = 0;
     for (int u : mesh.neighbours[v]) {
-      if (twin[u] || (h[u] - h[v]).norm() < 1e-7f) continue;
+      if (twin[u]) continue;
       s += h[u].y();
       ++k;
     }
     return k > 0 ? s / k : h[v].y();
   };
   std::vector<std::pair<int, int>> pairs;  // (upper, lower)
-  for (const auto& [u, v] : mesh.twins) {
-    // Near the mouth, and both copies in the mesh (an unused copy is no lip).
-    if (h[u].norm() > kMouthRadiusM || mesh.neighbours[u].empty() || mesh.neighbours[v].empty())
-      continue;
+  for (const auto& [u, v] : twins)
     pairs.push_back(neighbour_y(u) >= neighbour_y(v) ? std::pair(u, v) : std::pair(v, u));
-  }
   if (pairs.size() < 3) return false;
   std::sort(pairs.begin(), pairs.end(),
             [&](const auto& a, const auto& b) { return h[a.first].x() < h[b.first].x(); });
