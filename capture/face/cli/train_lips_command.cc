@@ -54,7 +54,8 @@ std::optional<int> ParseTrainLipsFlags(int argc, char** argv, TrainLipsFlags* f)
       "its error, and how well the confidence separates fits within 4 px from worse ones and\n"
       "visible lips from hidden ones (ROC AUC; 1 = perfect, 0.5 = chance).\n"
       "--head adds a textured real head of your own (any ARKit-named glTF, its lip landmarks\n"
-      "found from its geometry) to training; --test-head reports on one, held out. --baseline\n"
+      "defined on its own mouth and lip colour) to training; --test-head reports on one, held out. "
+      "--baseline\n"
       "evaluates another regressor on the same renders; with --baseline and no --out nothing is\n"
       "trained.");
   flags.AddString("out", &f->out, "LIPS.sdm", "output regressor");
@@ -120,8 +121,11 @@ Result<std::vector<LipHead>> LoadHeads(const FaceModel& generic,
   for (const std::string& path : paths) {
     Result<LipHead> head = LoadLipHead(generic, path);
     if (!head.ok()) return head.status();
-    std::fprintf(stderr, "train-lips: %s: %d vertices%s\n", path.c_str(),
-                 head->model.neutral.vertex_count(), head->texture.empty() ? "" : ", textured");
+    std::fprintf(stderr, "train-lips: %s: %d vertices%s, lip landmarks %s\n", path.c_str(),
+                 head->model.neutral.vertex_count(), head->texture.empty() ? "" : ", textured",
+                 head->landmarks_from == "geometry"
+                     ? "defined on its mouth"
+                     : "carried over from the generated face (no mouth opening found)");
     heads.push_back(std::move(*head));
   }
   return heads;
