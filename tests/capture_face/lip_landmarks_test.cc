@@ -200,6 +200,58 @@ OpeningFigures CheckOpening(const FaceModel& rig, const std::vector<std::int32_t
   return fig;
 }
 
+// The lip colour's edges in the rendered image along the midline, found from the pixels alone: the
+// head rendered as its albedo (ambient light only); the column through the mouth centre, from the
+// darkest pixel near it (the line between the lips) up and down to where the grey level has come
+// 80 % of the way from the lip's level (5-8 px off that line) to the skin's (24-27 px off).
+// Returns the rows of the upper and lower edge and every vertex's pixel in that render.
+struct ImageEdges {
+  double upper_row = 0.0, lower_row = 0.0;
+  std::vector<Eigen::Vector2f> pixels;  // Every vertex, projected.
+};
+ImageEdges ImageLipEdges(const FaceModel& rig, const cv::Mat& texture) {
+  SyntheticCameraOptions o = Clean();
+  o.ambient = 1.0;
+  o.diffuse = 0.0;
+  SyntheticCamera camera(rig, o);
+  camera.SetTexture(texture);
+  RgbdFrame frame;
+  camera.Render({}, Eigen::Isometry3f::Identity(), 0.0, &frame);
+  cv::Mat grey;
+  cv::cvtColor(frame.color, grey, cv::COLOR_BGR2GRAY);
+  const CameraIntrinsics& k = camera.intrinsics();
+  ImageEdges e;
+  auto project = [&](const Eigen::Vector3f& model) {
+    const Eigen::Vector3f p = camera.CameraFromModel() * model;
+    return Eigen::Vector2f(static_cast<float>(k.fx * p.x() / p.z() + k.cx),
+                           static_cast<float>(k.fy * p.y() / p.z() + k.cy));
+  };
+  for (const Eigen::Vector3f& v : camera.vertices()) e.pixels.push_back(project(v));
+  const Eigen::Vector2f centre = project(MouthCentre(rig));
+  const int x = static_cast<int>(std::lround(centre.x()));
+  auto level = [&](int y) { return static_cast<double>(grey.at<std::uint8_t>(y, x)); };
+  const int near = static_cast<int>(std::lround(centre.y()));
+  int y0 = near;
+  for (int y = near - 8; y <= near + 8; ++y) {
+    if (level(y) < level(y0)) y0 = y;
+  }
+  auto edge = [&](int step) {
+    double lip = 0.0, skin = 0.0;
+    for (int d = 5; d <= 8; ++d) lip += level(y0 + d * step) / 4.0;
+    for (int d = 24; d <= 27; ++d) skin += level(y0 + d * step) / 4.0;
+    const double at = lip + 0.8 * (skin - lip);
+    for (int d = 6; d < 24; ++d) {
+      const double a = level(y0 + (d - 1) * step), b = level(y0 + d * step);
+      if ((b - at) * (skin - lip) >= 0.0)
+        return y0 + step * ((d - 1) + (b != a ? (at - a) / (b - a) : 0.0));
+    }
+    return static_cast<double>(y0 + 24 * step);
+  };
+  e.upper_row = edge(-1);
+  e.lower_row = edge(+1);
+  return e;
+}
+
 // The overlay people would rather see: the head's neutral render at 4x, the geometric landmarks
 // green, the transferred ones blue. Written into the build tree only (derived from assets-ref:
 // never into the project).
@@ -257,6 +309,22 @@ TEST(LipLandmarks, RealHeadsAgainstTheirOpeningAndTexture) {
       // The texture shows the lips: the colour gives the outer contour; the shape alone (what an
       // untextured head gets) must land near it.
       EXPECT_EQ(found->outer_from_colour, 10) << file;
+      const ImageEdges edges = ImageLipEdges(head->model, head->texture);
+      auto off = [&](const std::vector<std::int32_t>& marks, int l, double row) {
+        return std::abs(edges.pixels[marks[l]].y() - row);
+      };
+      const double upper_now = off(found->vertices, 4, edges.upper_row),
+                   lower_now = off(found->vertices, 9, edges.lower_row),
+                   upper_before = off(*transferred, 4, edges.upper_row),
+                   lower_before = off(*transferred, 9, edges.lower_row);
+      std::printf(
+          "%s: the rendered lip colour's edges on the midline are %.1f px (upper) and %.1f "
+          "px (lower) from landmarks 4 and 9 (transferred %.1f and %.1f px)\n",
+          file, upper_now, lower_now, upper_before, lower_before);
+      // The lower lip's colour stands out in the image (about 111 against 137 grey levels); the
+      // upper lip's hardly does on the midline (123 against 126), so its edge there is only shown.
+      EXPECT_LT(lower_now, 3.0);
+      EXPECT_LT(lower_now, 0.5 * lower_before);
       FaceModel bare = head->model;
       Result<LipLandmarks> shape = FindLipLandmarks(bare);
       ASSERT_TRUE(shape.ok()) << shape.message();

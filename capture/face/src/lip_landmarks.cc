@@ -162,6 +162,7 @@ bool SlitLine(const std::vector<Eigen::Vector3f>& h, const std::vector<Eigen::Ve
     return k > 0 ? s / k : h[v].y();
   };
   std::vector<std::pair<int, int>> pairs;  // (upper, lower)
+  pairs.reserve(twins.size());
   for (const auto& [u, v] : twins)
     pairs.push_back(neighbour_y(u) >= neighbour_y(v) ? std::pair(u, v) : std::pair(v, u));
   if (pairs.size() < 3) return false;
