@@ -443,8 +443,8 @@ Result<LipLandmarks> FindLipLandmarks(const FaceModel& head, const cv::Mat& text
     return 0.5f * (RowAt(h, line.upper, x).At(h).y() + RowAt(h, line.lower, x).At(h).y());
   };
   // The outer contour: in each section, the lip colour's edge where the head shows one, else the
-  // lip's most prominent point; searched from 1 mm off the lip line to 0.8 half-widths (above,
-  // at most 60 % of the way to the nose tip).
+  // lip's shape (ShapeEdge), else the generator's spacing; searched from 1 mm off the lip line to
+  // 0.8 half-widths (above, at most 60 % of the way to the nose tip).
   const float up_to = std::min(0.8f * half, 0.6f * (frame.nose_tip_head.y() - line_height(mid)));
   const Surface surface{h, n, head.neutral, texture};
   const MouthGeometry generated = GeneratedMouth();
