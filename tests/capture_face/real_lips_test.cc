@@ -16,7 +16,12 @@
 #include <string>
 
 #include "face_test_util.h"
+#include "facecast/capture/face/landmark_transfer.h"
+#include "facecast/capture/face/lip_landmarks.h"
 #include "facecast/capture/face/lip_regressor.h"
+#include "facecast/capture/face/synthetic_camera.h"
+#include "facecast/capture/face/tracker.h"
+#include "facecast/shared/arkit_curves.h"
 
 namespace facecast::capture::face {
 namespace {
@@ -133,6 +138,97 @@ TEST(RealLips, AHeadOfOnesOwnInTrainingFindsItsLips) {
   EXPECT_LT(b.mean_px, 7.2);
   EXPECT_GT(b.found, a.found);
   EXPECT_LT(b.hidden_found, 0.1);
+}
+
+using Weights = std::array<float, kChannelCount>;
+
+// The rig through the headset (wearing `seed`), tracked with itself as the model and the committed
+// regressor's lips (what `track --face HEAD.glb` does); `lost` counts the frames whose lips were
+// not found.
+std::vector<Weights> TrackTrueRig(const FaceModel& rig, const FaceModel& model,
+                                  const std::vector<Weights>& weights, std::uint64_t seed,
+                                  LipRegressor& lips, int* lost) {
+  SyntheticCamera camera(rig, Headset(seed));
+  auto tracker = FaceTracker::Create(model, camera.intrinsics(), NominalCameraFromModel(model),
+                                     TrackerOptions{});
+  EXPECT_TRUE(tracker.ok()) << tracker.message();
+  std::vector<Weights> out;
+  if (!tracker.ok()) return out;
+  RgbdFrame frame;
+  TrackResult r;
+  std::vector<Eigen::Vector2f> start, marks;
+  *lost = 0;
+  for (std::size_t f = 0; f < weights.size(); ++f) {
+    camera.Render(weights[f], Eigen::Isometry3f::Identity(), f / 30.0, &frame);
+    if (f == 0) (*tracker)->LockPose(frame);
+    const std::vector<Eigen::Vector2f>* found =
+        FindLips(**tracker, lips, frame, r.x, &start, &marks);
+    if (found == nullptr) ++*lost;
+    (*tracker)->Track(frame, found, &r);
+    out.push_back(r.weights);
+  }
+  return out;
+}
+
+// The true rig with the regressor on, its landmarks defined on it against transferred: a neutral
+// (60 frames) and 10 s of `facial.csv` (another wearing), the true-rig test's wearings.
+TEST(RealLips, TheTrueRigWithTheRegressorUnderBothDefinitions) {
+  const fs::path curves_path = AssetsRef() / "curves/livelinkface/facial.csv";
+  if (AssetsRef().empty() || !fs::exists(curves_path))
+    GTEST_SKIP() << "FACECAST_ASSETS_REF/curves/livelinkface/facial.csv not found";
+  const fs::path sdm = fs::path(FACECAST_TEST_SOURCE_DIR) / "assets/face/facecast_lips.sdm";
+  Result<std::unique_ptr<LipRegressor>> reg = LipRegressor::Load(sdm);
+  ASSERT_TRUE(reg.ok()) << reg.message();
+  Result<ArkitCurves> curves = LoadArkitCurves(curves_path);
+  ASSERT_TRUE(curves.ok()) << curves.message();
+  std::vector<Weights> performance(300);
+  for (std::size_t f = 0; f < performance.size(); ++f) curves->Sample(f / 30.0, &performance[f]);
+  const std::vector<Weights> neutral(60, Weights{});
+  int tested = 0;
+  for (const auto& [file, seed] :
+       {std::pair("facecap_plain.glb", 11), std::pair("facecap_head_generic_mit.glb", 21)}) {
+    const fs::path path = FacecapHead(file);
+    if (path.empty()) continue;
+    Result<FaceModel> rig = LoadFaceModelAny(path);
+    ASSERT_TRUE(rig.ok()) << rig.message();
+    double largest[2] = {0.0, 0.0}, rmse[2] = {0.0, 0.0};
+    for (int defined = 0; defined < 2; ++defined) {
+      FaceModel model = *rig;
+      if (defined == 1) {
+        Result<LipLandmarks> found = FindLipLandmarks(model);
+        ASSERT_TRUE(found.ok()) << found.message();
+        model.landmarks = found->vertices;
+      } else {
+        Result<std::vector<std::int32_t>> moved = TransferLipLandmarks(Generic(), model);
+        ASSERT_TRUE(moved.ok()) << moved.message();
+        model.landmarks = *moved;
+      }
+      int lost_still = 0, lost_moving = 0;
+      const auto still = TrackTrueRig(*rig, model, neutral, seed, **reg, &lost_still);
+      for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+        double mean = 0.0;
+        for (const Weights& e : still) mean += e[c] / still.size();
+        largest[defined] = std::max(largest[defined], mean);
+      }
+      const auto moving = TrackTrueRig(*rig, model, performance, seed + 1, **reg, &lost_moving);
+      ASSERT_EQ(moving.size(), performance.size());
+      const LowerFaceScore score = ScoreLowerFace(performance, moving, /*moving_sd=*/0.01);
+      rmse[defined] = score.rmse;
+      std::printf(
+          "true rig %s, regressor on, %s landmarks: neutral largest channel %.3f (lips not "
+          "found in %d/60), facial.csv RMSE %.4f, correlation %.3f (not found in %d/300)\n",
+          file, defined ? "defined" : "transferred", largest[defined], lost_still, score.rmse,
+          score.correlation, lost_moving);
+    }
+    // Measured: neutral 0.023 -> 0.030 (plain), 0.017 -> 0.009 (mit); RMSE 0.0297 -> 0.0303,
+    // 0.0274 -> 0.0280 (depth alone 0.009 / 0.007, 0.0288 / 0.0277: the true-rig test). The goals
+    // (issue 9 point 0) are 0.02 and 0.03; with the regressor's 6-8 px on real lips, bounds.
+    EXPECT_LT(largest[1], 0.05) << file;
+    EXPECT_LT(rmse[1], 0.036) << file;
+    EXPECT_LT(rmse[1], rmse[0] + 0.003) << file;
+    ++tested;
+  }
+  if (tested == 0) GTEST_SKIP() << "FACECAST_ASSETS_REF/gltf/facecap not found";
 }
 
 }  // namespace
