@@ -16,6 +16,7 @@
 #include "depth_preview.h"
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/landmark_transfer.h"
+#include "facecast/capture/face/lip_landmarks.h"
 #include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/personalize.h"
 #include "facecast/capture/face/sequence.h"
@@ -284,7 +285,7 @@ struct TrackFlags {
   std::string face_path, sequence, out, regressor_path, diagnostics_path, plot_path, preview_dir;
   std::int64_t identity = -1, live = -1, live_frames = 300;
   bool no_landmarks = false, oracle_landmarks = false, oracle_pose = false;
-  bool regressor_given = false;
+  bool regressor_given = false, transfer_landmarks = false;
   TrackerOptions tracker;
 };
 
@@ -318,6 +319,9 @@ std::optional<int> ParseTrackFlags(int argc, char** argv, TrackFlags* f) {
   flags.AddString(
       "plot", &f->plot_path, "PNG",
       "also write six channels' traces over time (with truth.csv: truth against estimate)");
+  flags.AddBool("transfer-landmarks", &f->transfer_landmarks,
+                "a glTF rig's lip landmarks carried over from the generated face instead of "
+                "defined on its own mouth (to compare)");
   flags.AddBool("truth-landmarks", &f->oracle_landmarks,
                 "use SEQ_DIR/landmarks.csv as the lip features (oracle, for evaluation)");
   flags.AddBool("truth-pose", &f->oracle_pose,
@@ -346,18 +350,30 @@ Result<PersonalFace> PrepareFace(TrackFlags* f) {
     face->camera_from_model = NominalCameraFromModel(face->model);
   }
   if (f->live >= 0 || f->no_landmarks || !face->model.landmarks.empty()) return face;
-  Result<std::vector<std::int32_t>> marks = TransferLipLandmarks(GenerateFaceModel(), face->model);
-  if (!marks.ok()) {
-    std::fprintf(stderr, "track: %s: %s; depth terms only\n", f->face_path.c_str(),
-                 marks.message().c_str());
-    f->no_landmarks = true;
-    return face;
+  // Defined on the rig's own mouth opening, lip profile and colours (lip_landmarks.h); a rig
+  // without a mouth opening gets the generated face's carried over (landmark_transfer.h).
+  const char* how = "found on its geometry";
+  Result<LipLandmarks> found = f->transfer_landmarks
+                                   ? Result<LipLandmarks>(Status::Error("--transfer-landmarks"))
+                                   : FindLipLandmarks(face->model);
+  if (found.ok()) {
+    face->model.landmarks = std::move(found->vertices);
+  } else {
+    Result<std::vector<std::int32_t>> marks =
+        TransferLipLandmarks(GenerateFaceModel(), face->model);
+    if (!marks.ok()) {
+      std::fprintf(stderr, "track: %s: %s; %s; depth terms only\n", f->face_path.c_str(),
+                   found.message().c_str(), marks.message().c_str());
+      f->no_landmarks = true;
+      return face;
+    }
+    face->model.landmarks = std::move(*marks);
+    how = f->transfer_landmarks ? "carried over from the generated face"
+                                : "carried over from the generated face (no mouth opening found)";
   }
-  face->model.landmarks = std::move(*marks);
-  // The transfer is good to 2-3.5 mm (4-7 px at 15 cm), within the default landmark sigma.
-  std::fprintf(stderr,
-               "track: %s has no lip landmarks: %zu found on its geometry (sigma %.1f px)\n",
-               f->face_path.c_str(), face->model.landmarks.size(), f->tracker.landmark_sigma_px);
+  std::fprintf(stderr, "track: %s has no lip landmarks: %zu %s (sigma %.1f px)\n",
+               f->face_path.c_str(), face->model.landmarks.size(), how,
+               f->tracker.landmark_sigma_px);
   return face;
 }
 

@@ -9,6 +9,7 @@
 #include "facecast/capture/face/gltf_avatar.h"
 #include "facecast/capture/face/head_frame.h"
 #include "facecast/capture/face/landmark_transfer.h"
+#include "facecast/capture/face/lip_landmarks.h"
 #include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/synthetic_camera.h"
 #include "facecast/capture/face/tracker.h"
@@ -302,17 +303,30 @@ std::vector<LipTrainingSample> RenderLipTrainingSamples(const FaceModel& generic
   return samples;
 }
 
-Result<LipHead> LoadLipHead(const FaceModel& generic, const std::filesystem::path& glb) {
+Result<LipHead> LoadLipHead(const FaceModel& generic, const std::filesystem::path& glb,
+                            LipLandmarkDefinition definition) {
   Result<GltfHead> gltf = LoadGltfHead(glb);
   if (!gltf.ok()) return gltf.status();
+  LipHead head;
+  head.name = glb.filename().string();
+  head.texture = std::move(gltf->texture);
+  if (definition == LipLandmarkDefinition::kGeometry) {
+    Result<LipLandmarks> found = FindLipLandmarks(gltf->model, head.texture);
+    if (found.ok()) {
+      head.model = std::move(gltf->model);
+      head.model.landmarks = std::move(found->vertices);
+      head.landmarks_from = "geometry";
+      return head;
+    }
+    FACECAST_LOG_INFO("%s: %s; transferring the generated face's landmarks instead",
+                      glb.string().c_str(), found.message().c_str());
+  }
   Result<std::vector<std::int32_t>> marks = TransferLipLandmarks(generic, gltf->model);
   if (!marks.ok())
     return Status::Error(glb.string() + ": no lip landmarks for this head: " + marks.message());
-  LipHead head;
-  head.name = glb.filename().string();
   head.model = std::move(gltf->model);
   head.model.landmarks = std::move(*marks);
-  head.texture = std::move(gltf->texture);
+  head.landmarks_from = "transfer";
   return head;
 }
 

@@ -150,14 +150,21 @@ std::vector<LipTrainingSample> RenderLipTrainingSamples(const FaceModel& generic
                                                         const LipDataOptions& options);
 
 // A head other than the generated ones to render lip samples of: any ARKit-named glTF head (a
-// user's own scan), its albedo texture if it has one, and the 18 lip landmarks found on it by
-// TransferLipLandmarks (landmark_transfer.h).
+// user's own scan), its albedo texture if it has one, and its 18 lip landmarks.
+// By default they are defined on its own geometry and albedo (FindLipLandmarks, lip_landmarks.h;
+// as vertices, as the tracker uses them: the renders' truth is those vertices' projections).
+// kTransfer is the older definition (the nearest vertices to the generated face's landmarks,
+// TransferLipLandmarks), kept to compare; kGeometry falls back to it, and says so in
+// `landmarks_from`, when the head has no mouth opening.
+enum class LipLandmarkDefinition { kGeometry, kTransfer };
 struct LipHead {
-  std::string name;  // The file name, for reports.
-  FaceModel model;   // With landmarks.
-  cv::Mat texture;   // Linear RGB (CV_32FC3) or empty.
+  std::string name;            // The file name, for reports.
+  FaceModel model;             // With landmarks.
+  cv::Mat texture;             // Linear RGB (CV_32FC3) or empty.
+  std::string landmarks_from;  // "geometry" or "transfer".
 };
-Result<LipHead> LoadLipHead(const FaceModel& generic, const std::filesystem::path& glb);
+Result<LipHead> LoadLipHead(const FaceModel& generic, const std::filesystem::path& glb,
+                            LipLandmarkDefinition definition = LipLandmarkDefinition::kGeometry);
 
 // `options.images` renders of `head`, as RenderLipTrainingSamples renders generated people but with
 // the head's own shape and targets (random lower-face weights over the channels it has) and its own
