@@ -144,7 +144,7 @@ std::string SkinnedTexturedGlb(const FaceModel& face, const cv::Mat& texture_bgr
   std::vector<float> ibm(32);
   for (int j = 0; j < 2; ++j) {
     const Eigen::Matrix4f m = (world(j == 0 ? neck : head).inverse() * to_metres).cast<float>();
-    std::memcpy(&ibm[static_cast<std::size_t>(16 * j)], m.data(), 64);
+    std::memcpy(&ibm[16 * static_cast<std::size_t>(j)], m.data(), 64);
   }
   tinygltf::Skin skin;
   skin.joints = {1, 2};

@@ -25,13 +25,21 @@ if [ ${#files[@]} -eq 0 ]; then
   exit 0
 fi
 echo "run_clang_tidy: ${#files[@]} files changed since $base"
-out=$(mktemp); trap 'rm -f "$out"' EXIT
+out=$(mktemp); trap 'rm -f "$out" "$out.err"' EXIT
 # GCC-only warning flags in the database mean nothing to clang: do not let them count as errors.
-"$clang_tidy" -p "$build" --quiet --extra-arg=-Wno-unknown-warning-option "${files[@]}" >"$out" 2>/dev/null
+"$clang_tidy" -p "$build" --quiet --extra-arg=-Wno-unknown-warning-option "${files[@]}" >"$out" 2>"$out.err"
+status=$?
 findings=$(grep -E "^$src/[^:]+:[0-9]+:[0-9]+: (warning|error):" "$out" | grep -v "^$src/build" | sort -u)
 if [ -n "$findings" ]; then
   echo "$findings"
   echo "run_clang_tidy: $(echo "$findings" | wc -l) findings in ${#files[@]} files"
+  exit 1
+fi
+# Findings are warnings, which leave the status 0; anything else (a crash, a file it could not
+# parse) is a failure too, or a crashed run would read as "clean".
+if [ "$status" -ne 0 ]; then
+  tail -n 20 "$out.err"
+  echo "run_clang_tidy: $clang_tidy exited with status $status and no finding in our code (crashed, or could not parse a file: see above)"
   exit 1
 fi
 echo "run_clang_tidy: ${#files[@]} files clean"
