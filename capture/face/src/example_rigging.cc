@@ -149,10 +149,11 @@ class Associator {
   RasterOutput raster_;
 };
 
-// b0 + sum of the lower channels at `x`.
-void Deform(const FaceModel& m, const ChannelWeights& x, std::vector<Eigen::Vector3f>* out) {
+// b0 + sum of the lower channels at `x` (with `upper`, of all channels).
+void Deform(const FaceModel& m, const ChannelWeights& x, std::vector<Eigen::Vector3f>* out,
+            bool upper = false) {
   *out = m.neutral.positions;
-  for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+  for (int c = upper ? 0 : kFirstLowerChannel; c < kChannelCount; ++c) {
     if (x[c] == 0.0f || !m.has_expression[c]) continue;
     const std::vector<Eigen::Vector3f>& b = m.expressions[c];
     for (std::size_t v = 0; v < out->size(); ++v) (*out)[v] += x[c] * b[v];
@@ -371,7 +372,7 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
                              1000.0 * (*tracker)->lock_summary().inlier_rmse);
       }
       pose[e] = (*tracker)->camera_from_model().cast<double>();
-      for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+      for (int c = o.hold_upper_at_prompt ? 0 : kFirstLowerChannel; c < kChannelCount; ++c) {
         result.weights[e][c] =
             m.has_expression[c] ? std::clamp(examples[e].prompt[c], 0.0f, 1.0f) : 0.0f;
       }
@@ -405,7 +406,7 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
     std::size_t count = 0;
     for (int e = 0; e < ne; ++e) {
       for (int s = 0; s <= o.weight_steps; ++s) {
-        Deform(m, result.weights[e], &positions);
+        Deform(m, result.weights[e], &positions, o.hold_upper_at_prompt);
         ComputeNormals(positions, m.neutral.indices, &normals);
         const double sq = associator.Associate(examples[e].depth, pose[e], positions, normals,
                                                usable, m.neutral.indices, &matches[e]);

@@ -93,6 +93,11 @@ struct ExampleRiggingOptions {
   // it to the weights' prior and the transferred B's magnitude.
   bool scale_from_prompts = false;
   TrackerOptions lock;  // The pose lock per example (FaceTracker::LockPose).
+  // A camera that sees the whole face (enrolment's, outside the headset): the examples' upper face
+  // moves too (brows, cheek squint, puff), which the lower-face weights cannot explain. True: the
+  // model is also deformed by each prompt's upper-face weights, held at the prompt (not estimated,
+  // not refined), so that motion is not learnt into b0 and the lower channels.
+  bool hold_upper_at_prompt = false;
   bool IsValid(std::string* why) const;
 };
 
