@@ -21,3 +21,18 @@ facecast_add_gtest(NAME capture_live_enrol_cli_test LABEL integration TIMEOUT 12
   SOURCES enrol_cli_test.cc
   LIBS facecast::capture_live)
 add_dependencies(capture_live_enrol_cli_test facecast-capture facecast-server facecast-token)
+# The enrolment's holds as example-based rigging examples (live/enrolment.h), and the rigged face
+# against the unrigged one on a held-out performance (our own avatar 7).
+facecast_add_gtest(NAME capture_live_enrol_rigging_test LABEL integration
+  SOURCES enrol_rigging_test.cc
+  LIBS facecast::capture_live)
+# The same on a real facecap head (FACECAST_ASSETS_REF): about 30 s of CPU.
+facecast_add_gtest(NAME capture_live_enrol_rigging_real_test LABEL slow TIMEOUT 300
+  SOURCES enrol_rigging_real_test.cc
+  LIBS facecast::capture_live)
+# enrol's rigging recorded and redone offline by `personalize --examples`, and the rigged face on a
+# held-out performance (about 40 s of CPU; slow).
+facecast_add_gtest(NAME capture_live_enrol_rig_cli_test LABEL slow TIMEOUT 300
+  SOURCES enrol_rig_cli_test.cc
+  LIBS facecast::capture_live)
+add_dependencies(capture_live_enrol_rig_cli_test facecast-capture)

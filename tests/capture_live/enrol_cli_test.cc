@@ -22,10 +22,10 @@
 #include <string>
 #include <thread>
 
+#include "enrol_cli_fixture.h"
 #include "facecast/capture/face/personalize.h"
 #include "facecast/capture/strain/model.h"
 #include "facecast/shared/csv.h"
-#include "live_cli_fixture.h"
 
 namespace facecast::capture::live {
 namespace {
@@ -36,61 +36,11 @@ using cli_testing::Compare;
 using cli_testing::Errors;
 using cli_testing::FreePort;
 using cli_testing::Slurp;
-
-// The shortened enrolment both sides use: 20 x (0.2 + 0.5 + 0.3) s of expressions, then a 6 s
-// calibration sequence.
-constexpr const char* kTiming = " --countdown 0.2 --hold 0.5 --rest 0.3 --sequence-seconds 6";
-
-class EnrolCli : public cli_testing::LiveCliTest {
- protected:
-  EnrolCli() : LiveCliTest("facecast_enrol_cli_") {}
-  // enrol and the simulated person together; returns enrol's exit code. `person` is the
-  // simulator's flags after --strain/--camera/--pose ("" = no simulator at all).
-  int Enrol(const std::string& enrol_flags, const std::string& person) {
-    const int strain = FreePort(), camera = FreePort(), pose = FreePort();
-    const std::string ports = " --strain udp://127.0.0.1:" + std::to_string(strain);
-    int code = -1;
-    std::thread enrol([&] {
-      code =
-          Sh(Capture("enrol" + ports + " --rgbd synthetic:7@127.0.0.1:" + std::to_string(camera) +
-                     " --pose udp://127.0.0.1:" + std::to_string(pose) + " " + enrol_flags +
-                     " >enrol.out 2>enrol.err"));
-    });
-    if (!person.empty()) {
-      std::this_thread::sleep_for(std::chrono::seconds(2));  // The camera's person is made.
-      EXPECT_EQ(
-          Sh(Capture("simulate --live" + ports + " --camera 127.0.0.1:" + std::to_string(camera) +
-                     " --pose udp://127.0.0.1:" + std::to_string(pose) + " " + person +
-                     " >sim.out 2>sim.err")),
-          0)
-          << Slurp(dir_ / "sim.err");
-    }
-    enrol.join();
-    return code;
-  }
-  // enrol with a simulated person whose strain (and, with_camera, camera scene) fail it part way;
-  // enrol must exit 1. Returns enrol's stderr.
-  std::string FailedEnrol(bool with_camera, const std::string& person) {
-    const int strain = FreePort(), camera = FreePort();
-    std::thread enrol([&] {
-      EXPECT_EQ(Sh(Capture("enrol --strain udp://127.0.0.1:" + std::to_string(strain) +
-                           " --rgbd synthetic:7@127.0.0.1:" + std::to_string(camera) +
-                           " --out me --quiet" + kTiming + " >enrol.out 2>enrol.err")),
-                1);
-    });
-    std::this_thread::sleep_for(std::chrono::seconds(2));
-    const std::string camera_flag =
-        with_camera ? " --camera 127.0.0.1:" + std::to_string(camera) : std::string();
-    EXPECT_EQ(Sh(Capture("simulate --live --strain udp://127.0.0.1:" + std::to_string(strain) +
-                         camera_flag + " " + person + " >sim.out 2>sim.err")),
-              0);
-    enrol.join();
-    return Slurp(dir_ / "enrol.err");
-  }
-};
+using enrol_testing::EnrolCli;
+using enrol_testing::kTiming;
 
 TEST_F(EnrolCli, EnrolledModelsGoLiveAndMatchTheTruth) {
-  ASSERT_EQ(Enrol(std::string("--out me --quiet") + kTiming,
+  ASSERT_EQ(Enrol(std::string("--out me --quiet --rig-iterations 1") + kTiming,
                   std::string("--enrolment --truth enrol_truth.csv --ramp 0.25") + kTiming),
             0)
       << Slurp(dir_ / "enrol.err");
@@ -104,6 +54,9 @@ TEST_F(EnrolCli, EnrolledModelsGoLiveAndMatchTheTruth) {
   ASSERT_TRUE(face.ok()) << face.message();
   const std::string report = Slurp(dir_ / "me/report.txt");
   EXPECT_NE(report.find("by cross-validation"), std::string::npos) << report;
+  // FACE.model is rigged from the holds by default.
+  EXPECT_NE(report.find("rigged; per alternation (mm):"), std::string::npos) << report;
+  EXPECT_TRUE(fs::exists(dir_ / "me/rig_residual.png"));
   // The prompts reached the terminal, in order.
   const std::string err = Slurp(dir_ / "enrol.err");
   const std::size_t smile = err.find("HOLD smile"), lips_in = err.find("HOLD lips in"),

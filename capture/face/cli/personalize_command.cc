@@ -13,6 +13,7 @@
 #include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/personalize.h"
 #include "facecast/capture/face/sequence.h"
+#include "facecast/capture/live/enrolment.h"
 #include "facecast/shared/cli.h"
 #include "facecast/shared/files.h"
 #include "facecast/shared/flags.h"
@@ -23,11 +24,13 @@ namespace {
 struct PersonalizeFlags {
   std::string sequence, out, face_path, regressor_path, examples, rig_plot;
   std::int64_t rig_iterations = ExampleRiggingOptions{}.iterations;
-  double rig_smoothness = ExampleRiggingOptions{}.smoothness;
+  double rig_smoothness = 0.0;  // 0: ExampleRiggingOptions' (or enrol's, from outside).
   std::int64_t frames = 10, refine_rounds = PersonalizeOptions{}.refine.rounds;
   bool rigid_only = false, no_transfer = false, keep_landmarks = false;
   double refine_smoothness = PersonalizeOptions{}.refine.smoothness_last;
   double rim_margin_mm = PersonalizeOptions{}.rim_margin_m * 1000.0;
+  std::int64_t first_frame = 0;
+  double outside_cm = 0.0;  // > 0: recorded by `enrol`'s camera outside the headset.
 };
 
 std::optional<int> ParsePersonalizeFlags(int argc, char** argv, PersonalizeFlags* f) {
@@ -77,13 +80,28 @@ std::optional<int> ParsePersonalizeFlags(int argc, char** argv, PersonalizeFlags
   flags.AddInt("rig-iterations", &f->rig_iterations, "N",
                "--examples: alternations of weights and expressions (default 5)");
   flags.AddDouble("rig-smoothness", &f->rig_smoothness, "W",
-                  "--examples: weight of the corrections' Laplacian regulariser (default 3; "
-                  "lower follows the examples closer, and their noise)");
+                  "--examples: weight of the corrections' Laplacian regulariser (default 3, "
+                  "with --outside-camera-cm enrol's 30; lower follows the examples closer, and "
+                  "their noise)");
+  flags.AddInt("first-frame", &f->first_frame, "N",
+               "the neutral frames start at frame N of the sequence (default 0)");
+  flags.AddDouble("outside-camera-cm", &f->outside_cm, "CM",
+                  "the sequence (and --examples) come from `enrol --record`: its camera outside "
+                  "the headset, about CM from the mouth, seeing the whole face. The face is found "
+                  "there as enrol finds it (capture/live), the landmark vertices are kept, and "
+                  "the examples' pose lock starts from that camera; enrol's report gives the "
+                  "command");
   if (auto exit = flags.Parse(argc, argv)) return exit;
+  if (f->first_frame < 0) return Fail(argv[0], "--first-frame: expected a frame number >= 0");
+  if (f->outside_cm != 0.0 && !(f->outside_cm >= 20 && f->outside_cm <= 150))
+    return Fail(argv[0], "--outside-camera-cm: expected 20 to 150 (enrol's --camera-distance-cm)");
   if (f->rig_iterations < 0 || f->rig_iterations > 50)
     return Fail(argv[0], "--rig-iterations: expected 0 to 50");
-  if (!(f->rig_smoothness > 0))
+  if (!(f->rig_smoothness >= 0))
     return Fail(argv[0], "--rig-smoothness: expected a positive weight");
+  if (f->rig_smoothness == 0.0)
+    f->rig_smoothness =
+        f->outside_cm > 0.0 ? live::kOutsideRigSmoothness : ExampleRiggingOptions{}.smoothness;
   if (f->frames < 1) return Fail(argv[0], "--frames: expected a positive count (see --help)");
   if (f->refine_rounds < 0 || f->refine_rounds > 50)
     return Fail(argv[0], "--refine-rounds: expected 0 to 50");
@@ -92,10 +110,11 @@ std::optional<int> ParsePersonalizeFlags(int argc, char** argv, PersonalizeFlags
 
 // The first --frames readable frames of the neutral sequence (a bad one is reported and skipped).
 Result<std::vector<RgbdFrame>> ReadNeutralFrames(SequenceReader& reader, std::int64_t frames,
-                                                 const std::string& sequence) {
+                                                 const std::string& sequence,
+                                                 std::int64_t first = 0) {
   std::vector<RgbdFrame> neutral;
-  for (int i = 0; i < reader.frame_count() && static_cast<std::int64_t>(neutral.size()) < frames;
-       ++i) {
+  for (int i = static_cast<int>(first);
+       i < reader.frame_count() && static_cast<std::int64_t>(neutral.size()) < frames; ++i) {
     RgbdFrame frame;
     if (Status s = reader.Read(i, &frame); !s.ok()) {
       std::fprintf(stderr, "personalize: frame %d skipped: %s\n", i, s.message().c_str());
@@ -198,7 +217,8 @@ Status PlotRigResidual(const std::vector<double>& residual_m, const std::string&
 // The neutral frames personalize fitted b0 to join the examples as one more neutral (prompt 0):
 // measured on the facecap heads, the neutral then reads 0.092 / 0.063 instead of 0.074 / 0.109.
 Status RigToExamples(const PersonalizeFlags& f, const std::vector<RgbdFrame>& neutral,
-                     const CameraIntrinsics& neutral_intrinsics, PersonalFace* face) {
+                     const CameraIntrinsics& neutral_intrinsics, PersonalFace* face,
+                     const Eigen::Isometry3f* outside_camera_from_model = nullptr) {
   CameraIntrinsics k;
   Result<std::vector<RiggingExample>> examples = LoadRiggingExamples(f.examples, &k);
   if (!examples.ok()) return examples.status();
@@ -219,8 +239,12 @@ Status RigToExamples(const PersonalizeFlags& f, const std::vector<RgbdFrame>& ne
   ExampleRiggingOptions options;
   options.iterations = static_cast<int>(f.rig_iterations);
   options.smoothness = f.rig_smoothness;
-  Result<ExampleRiggingResult> rig =
-      RigFromExamples(k, *examples, face->camera_from_model, options, &face->model);
+  // enrol's camera sees the whole face: its prompts' upper face is held (live::RigEnrolment).
+  options.hold_upper_at_prompt = outside_camera_from_model != nullptr;
+  Result<ExampleRiggingResult> rig = RigFromExamples(
+      k, *examples,
+      outside_camera_from_model ? *outside_camera_from_model : face->camera_from_model, options,
+      &face->model);
   if (!rig.ok()) return rig.status();
   std::fprintf(stderr, "personalize: examples' weights as estimated (prompted -> estimated):\n");
   for (std::size_t e = 0; e < examples->size(); ++e) {
@@ -266,7 +290,8 @@ int RunPersonalize(int argc, char** argv) {
   }
   Result<std::unique_ptr<SequenceReader>> reader = SequenceReader::Open(f.sequence);
   if (!reader.ok()) return Fail(argv[0], reader.message());
-  Result<std::vector<RgbdFrame>> neutral = ReadNeutralFrames(**reader, f.frames, f.sequence);
+  Result<std::vector<RgbdFrame>> neutral =
+      ReadNeutralFrames(**reader, f.frames, f.sequence, f.first_frame);
   if (!neutral.ok()) return Fail(argv[0], neutral.message());
   const auto points = DepthPoints(*neutral, (*reader)->intrinsics());
   std::fprintf(stderr, "personalize: %zu depth points from %zu frames\n", points.size(),
@@ -277,7 +302,23 @@ int RunPersonalize(int argc, char** argv) {
   options.refine.rounds = static_cast<int>(f.refine_rounds);
   options.refine.smoothness_last = f.refine_smoothness;
   options.rim_margin_m = f.rim_margin_mm < 0.0 ? -1.0 : f.rim_margin_mm * 0.001;
-  Result<PersonalizeResult> result = Personalize(generic, points, options);
+  std::optional<Eigen::Isometry3f> outside;
+  Result<PersonalizeResult> result = Status::Error("not personalised");
+  if (f.outside_cm > 0.0) {
+    // As `enrol` personalises from its outside camera (live::PersonalizeFromOutside).
+    live::OutsidePersonalizeOptions oo;
+    oo.camera_distance_m = f.outside_cm / 100.0;
+    oo.personalize = options;
+    Result<live::OutsideFace> found =
+        live::PersonalizeFromOutside(generic, *neutral, (*reader)->intrinsics(), oo);
+    if (!found.ok()) return Fail(argv[0], found.message());
+    outside = found->outside_camera_from_model;
+    result = found->details;
+    result->face = found->face;
+    f.keep_landmarks = true;  // enrol keeps them: the regressor is not used from outside.
+  } else {
+    result = Personalize(generic, points, options);
+  }
   if (!result.ok()) return Fail(argv[0], result.message());
   ReportPersonalize(*result, options, points.size(),
                     MedianDepthNoise(*neutral, (*reader)->intrinsics()));
@@ -286,7 +327,8 @@ int RunPersonalize(int argc, char** argv) {
     if (!s.ok()) return Fail(argv[0], s.message());
   }
   if (!f.examples.empty()) {
-    Status s = RigToExamples(f, *neutral, (*reader)->intrinsics(), &result->face);
+    Status s = RigToExamples(f, *neutral, (*reader)->intrinsics(), &result->face,
+                             outside ? &*outside : nullptr);
     if (!s.ok()) return Fail(argv[0], s.message());
   }
   if (Status s = SavePersonalFace(result->face, f.out); !s.ok()) return Fail(argv[0], s.message());

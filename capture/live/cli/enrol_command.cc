@@ -11,11 +11,13 @@
 #include <cstdarg>
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <thread>
 
 #include "calibration_prompts.h"
 #include "command.h"
+#include "facecast/capture/face/example_rigging.h"
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/live/enrolment.h"
 #include "facecast/capture/strain/model.h"
@@ -151,8 +153,9 @@ int RunEnrol(int argc, char** argv) {
   std::string strain_text, rgbd_text, pose_text, out_dir, record_dir, face_path;
   strain::EnrolmentTiming timing;
   double sequence_seconds = 27.5, distance_cm = 45, wait_seconds = 30, stall_seconds = 2;
-  std::int64_t neutral_frames = 10;
-  bool quiet = false;
+  double rig_smoothness = live::kOutsideRigSmoothness;
+  std::int64_t neutral_frames = 10, rig_iterations = face::ExampleRiggingOptions{}.iterations;
+  bool quiet = false, no_rig = false;
   FlagParser flags(
       argv[0],
       "--strain udp://HOST:PORT | serial:/dev/ttyACM0[@BAUD]\n"
@@ -163,9 +166,13 @@ int RunEnrol(int argc, char** argv) {
       "make the 20 FACS-based expressions as the terminal prompts them, then the calibration\n"
       "sequence; strain is recorded meanwhile. The face is personalised from the neutral pose,\n"
       "the camera tracks all 28 channels (the upper face's reference), and the per-user model\n"
-      "is trained with cross-validation. Writes DIR/ME.model, DIR/FACE.model (for `run`),\n"
-      "DIR/report.txt with PNG plots of the training fit, and the data it trained on\n"
-      "(DIR/enrolment.csv, DIR/sequence.csv, DIR/pose.csv) (capture/live/README.md).");
+      "is trained with cross-validation. Then the face's lower-face expressions are rigged to\n"
+      "you from the depth of each held expression (example-based rigging; --no-rig skips it).\n"
+      "Writes DIR/ME.model, DIR/FACE.model (for `run`), DIR/report.txt with PNG plots of the\n"
+      "training fit and of the rigging's residual (DIR/rig_residual.png), and the data it\n"
+      "trained on (DIR/enrolment.csv, DIR/sequence.csv, DIR/pose.csv); --record DIR2 also keeps\n"
+      "the frames and the holds' prompts (DIR2/rgbd/, DIR2/rgbd/prompts.csv) for `personalize\n"
+      "--examples` to redo the rigging offline (capture/live/README.md).");
   flags.AddString("strain", &strain_text, "SOURCE", "udp://HOST:PORT or serial:DEVICE[@BAUD]",
                   FlagParser::kRequired);
   flags.AddString("rgbd", &rgbd_text, "SOURCE",
@@ -175,7 +182,17 @@ int RunEnrol(int argc, char** argv) {
   flags.AddString("pose", &pose_text, "udp://HOST:PORT", "head pose datagrams (kept in pose.csv)");
   flags.AddString("out", &out_dir, "DIR", "where ME.model, FACE.model and the report go",
                   FlagParser::kRequired);
-  flags.AddString("record", &record_dir, "DIR", "also write the camera frames as DIR/rgbd/");
+  flags.AddString("record", &record_dir, "DIR",
+                  "also write the camera frames as DIR/rgbd/, with the holds' frame ranges and "
+                  "prompts as DIR/rgbd/prompts.csv");
+  flags.AddBool("no-rig", &no_rig,
+                "FACE.model with the transferred expressions only (no example-based rigging from "
+                "the holds)");
+  flags.AddInt("rig-iterations", &rig_iterations, "N",
+               "alternations of the example-based rigging, default 5");
+  flags.AddDouble("rig-smoothness", &rig_smoothness, "W",
+                  "weight of the rigging corrections' Laplacian regulariser, default 30 (the "
+                  "outside camera's depth is coarser than the headset's: capture/live/README.md)");
   flags.AddBool("quiet", &quiet, "no status line every 5 s");
   flags.AddString("face", &face_path, "GENERIC.fcface",
                   "the generic face model to personalise (default: generated)");
@@ -200,6 +217,9 @@ int RunEnrol(int argc, char** argv) {
   if (neutral_frames < 3 || neutral_frames > 100)
     return Fail(argv[0], "--neutral-frames must be in [3, 100]");
   if (!(wait_seconds > 0)) return Fail(argv[0], "--wait-seconds must be positive");
+  if (rig_iterations < 0 || rig_iterations > 50)
+    return Fail(argv[0], "--rig-iterations must be in [0, 50]");
+  if (!(rig_smoothness > 0)) return Fail(argv[0], "--rig-smoothness must be positive");
   const fs::path out = out_dir;
   const auto schedule = strain::EnrolmentSchedule(timing);
   const double script_end = schedule.back().end_s;
@@ -226,6 +246,7 @@ int RunEnrol(int argc, char** argv) {
   rgbd_options.outside = true;
   auto rgbd = live::OpenRgbdSource(*rgbd_spec, rgbd_options);
   if (!rgbd.ok()) return Fail(argv[0], rgbd.message());
+  const face::CameraIntrinsics face_intrinsics = (*rgbd)->intrinsics();
   in.rgbd = std::move(*rgbd);
   if (!pose_text.empty()) {
     auto pose = live::OpenPoseSource(pose_text);
@@ -241,6 +262,7 @@ int RunEnrol(int argc, char** argv) {
   options.outside.camera_distance_m = distance_cm / 100;
   options.tracker.max_samples = 1600;
   options.record_dir = record_dir;
+  if (!no_rig || !record_dir.empty()) options.example_schedule = schedule;
   const std::string strain_description = in.strain->description();
   auto started = live::EnrolmentSession::Start(std::move(in), options);
   if (!started.ok()) return Fail(argv[0], started.message());
@@ -319,6 +341,39 @@ int RunEnrol(int argc, char** argv) {
   if (!trained.ok()) return Fail(argv[0], "training: " + trained.message());
   const Fit fit = TrainingFit(trained->model, data->training);
 
+  // The holds' examples: prompts.csv for the recording, and the rigging of FACE.model.
+  const live::OutsideFace& face = *capture.face;
+  const face::CameraIntrinsics& intrinsics = face_intrinsics;
+  if (!record_dir.empty() && !capture.examples.empty()) {
+    if (Status p =
+            live::SaveHoldPrompts(fs::path(record_dir) / "rgbd/prompts.csv", capture.examples);
+        !p.ok())
+      return Fail(argv[0], "recording the prompts: " + p.message());
+  }
+  std::optional<live::RiggedEnrolment> rigged;
+  std::string rig_problem;
+  if (!no_rig) {
+    std::vector<face::RiggingExample> examples;
+    for (const live::HoldExample& h : capture.examples) examples.push_back(h.example);
+    std::fprintf(stderr,
+                 "enrol: rigging the face to you from %zu held expressions and the neutral "
+                 "(example-based rigging, %lld alternations; about 10 s)...\n",
+                 examples.size(), static_cast<long long>(rig_iterations));
+    face::ExampleRiggingOptions rig_options;
+    rig_options.iterations = static_cast<int>(rig_iterations);
+    rig_options.smoothness = rig_smoothness;
+    auto result = live::RigEnrolment(face, std::move(examples), capture.neutral_depth, intrinsics,
+                                     rig_options);
+    if (result.ok()) {
+      rigged = std::move(*result);
+    } else {
+      // The enrolment itself is good: keep it, with the transferred expressions, and say why.
+      rig_problem = result.message();
+      std::fprintf(stderr, "enrol: %s: FACE.model keeps the transferred expressions\n",
+                   rig_problem.c_str());
+    }
+  }
+
   // Everything atomically; the models last, so a crash leaves no model without its data. The folder
   // is made only now: a failed enrolment leaves nothing behind.
   {
@@ -334,6 +389,17 @@ int RunEnrol(int argc, char** argv) {
     std::fprintf(stderr, "enrol: plotting the training fit...\n");
     s = WritePlots(out, data->training, fit, train.linear.ridge_candidates, trained->linear.cv_mse,
                    &plots);
+  }
+  if (s.ok() && rigged) {
+    strain::cli::Series residual{"the examples' point-to-plane RMS", {}, {}};
+    for (std::size_t i = 0; i < rigged->details.residual_m.size(); ++i) {
+      residual.x.push_back(static_cast<double>(i));
+      residual.y.push_back(1000.0 * rigged->details.residual_m[i]);
+    }
+    s = strain::cli::SaveLinePlot(out / "rig_residual.png",
+                                  "example rigging: residual per alternation (0 = transferred)",
+                                  "alternation", "mm", {residual});
+    if (s.ok()) plots.push_back("rig_residual.png");
   }
   std::string report;
   Appendf(&report, "# facecast-capture enrol\n\n");
@@ -351,7 +417,6 @@ int RunEnrol(int argc, char** argv) {
           pose_text.empty() ? " (no --pose)" : " (pose.csv)");
   Appendf(&report, "script: %zu expressions, %.1f s; calibration sequence %.1f s\n\n",
           schedule.size(), script_end, sequence_seconds);
-  const live::OutsideFace& face = *capture.face;
   Appendf(&report,
           "FACE.model: personalised from the neutral pose in %.1f s: %zu depth points, nose tip at "
           "%.0f mm; residual %.3f mm (identity fit %.3f mm); ICP fitness %.3f\n",
@@ -384,18 +449,66 @@ int RunEnrol(int argc, char** argv) {
   Appendf(&report,
           "\nGMM: %d components over the calibration sequence, log-likelihood %.3f per frame\n",
           static_cast<int>(trained->gmm.gmm.size()), trained->gmm.log_likelihood);
+  if (rigged) {
+    const face::ExampleRiggingResult& r = rigged->details;
+    Appendf(&report,
+            "\nexample rigging: %zu examples (%zu holds + the personalisation's neutral), "
+            "point-to-plane residual %.3f mm with the transferred expressions -> %.3f mm "
+            "rigged; per alternation (mm):",
+            rigged->examples, capture.examples.size(), 1000.0 * r.residual_m.front(),
+            1000.0 * r.residual_m.back());
+    for (double m : r.residual_m) Appendf(&report, " %.3f", 1000.0 * m);
+    Appendf(&report,
+            "\n  b0 moved %.3f mm RMS; expressions refined over %d vertices; magnitude "
+            "rigged / transferred:",
+            1000.0 * r.neutral_correction_rms_m, r.free_vertices);
+    for (int c = kFirstLowerChannel; c < kChannelCount; ++c)
+      Appendf(&report, " %s %.2f", std::string(kChannels[c].name).c_str(), r.magnitude_ratio[c]);
+    Appendf(&report,
+            "\n  estimated lower-face weights per hold (prompted -> estimated, where "
+            "either is 0.05 or more):\n");
+    for (std::size_t e = 0; e < capture.examples.size() && e < r.weights.size(); ++e) {
+      const live::HoldExample& h = capture.examples[e];
+      Appendf(&report, "  %-16s frames %d-%d:", h.example.name.c_str(), h.first_frame,
+              h.last_frame);
+      for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+        const float p = h.example.prompt[c], w = r.weights[e][c];
+        if (p < 0.05f && w < 0.05f) continue;
+        Appendf(&report, " %s %.2f->%.2f", std::string(kChannels[c].name).c_str(), p, w);
+      }
+      Appendf(&report, "\n");
+    }
+  } else {
+    Appendf(&report, "\nexample rigging: %s: FACE.model has the transferred expressions\n",
+            no_rig ? "skipped (--no-rig)" : ("FAILED, " + rig_problem).c_str());
+  }
+  if (!record_dir.empty() && capture.neutral_first_frame >= 0) {
+    Appendf(&report,
+            "offline (the same personalisation and rigging from the recording): facecast-capture "
+            "personalize --sequence %s/rgbd --first-frame %d --frames %d --outside-camera-cm %g "
+            "--examples %s/rgbd --rig-iterations %lld --rig-smoothness %g --out FACE.model\n",
+            record_dir.c_str(), capture.neutral_first_frame, capture.neutral_frame_count,
+            distance_cm, record_dir.c_str(), static_cast<long long>(rig_iterations),
+            rig_smoothness);
+  }
   Appendf(&report, "plots:");
   for (const std::string& p : plots) Appendf(&report, " %s", p.c_str());
   Appendf(&report, "\n");
   if (s.ok()) s = WriteFileAtomically(out / "report.txt", report);
-  if (s.ok()) s = face::SavePersonalFace(face.face, out / "FACE.model");
+  if (s.ok()) s = face::SavePersonalFace(rigged ? rigged->face : face.face, out / "FACE.model");
   if (s.ok()) s = strain::SaveUserModel(out / "ME.model", trained->model);
   if (!s.ok()) return Fail(argv[0], s.message());
+  char rig_line[96] = ", not rigged";
+  if (rigged) {
+    std::snprintf(rig_line, sizeof rig_line, ", rigged: the examples' residual %.3f -> %.3f mm",
+                  1000.0 * rigged->details.residual_m.front(),
+                  1000.0 * rigged->details.residual_m.back());
+  }
   std::printf(
       "wrote %s/ME.model (ridge %g, training upper-face RMSE %.4f against the camera's "
-      "reference), %s/FACE.model (residual %.3f mm) and %s/report.txt with %zu plots\n",
+      "reference), %s/FACE.model (residual %.3f mm%s) and %s/report.txt with %zu plots\n",
       out_dir.c_str(), trained->linear.ridge, fit.upper_rmse, out_dir.c_str(),
-      face.details.neutral_residual_m * 1000.0, out_dir.c_str(), plots.size());
+      face.details.neutral_residual_m * 1000.0, rig_line, out_dir.c_str(), plots.size());
   return 0;
 }
 

@@ -10,6 +10,7 @@
 #include "facecast/capture/face/head_frame.h"
 #include "facecast/capture/face/sequence.h"
 #include "facecast/shared/clock.h"
+#include "facecast/shared/files.h"
 
 namespace facecast::capture::live {
 
@@ -20,7 +21,7 @@ Result<OutsideFace> PersonalizeFromOutside(const face::FaceModel& generic,
                                            const face::CameraIntrinsics& k,
                                            const OutsidePersonalizeOptions& options) {
   if (neutral.empty()) return Status::Error("no neutral camera frame to personalise from");
-  const std::vector<Eigen::Vector3d> all = face::DepthPoints(neutral, k);
+  const std::vector<Eigen::Vector3d> all = face::DepthPoints(neutral, k, options.depth_stride);
   // The nose tip: the nearest surface in the middle half of the image (the person faces the
   // camera, centred). The 0.2nd percentile of depth, not the minimum, so that noise does not win.
   std::vector<double> near;
@@ -80,6 +81,121 @@ Result<OutsideFace> PersonalizeFromOutside(const face::FaceModel& generic,
   return out;
 }
 
+// ---- The holds as rigging examples --------------------------------------------------------------
+
+face::ExamplePrompt EnrolmentRigPrompt(const strain::EnrolmentExpression& expression) {
+  face::ExamplePrompt p;
+  p.name = std::string(expression.name);
+  const strain::FaceVector v = expression.Vector();
+  for (int c = 0; c < kChannelCount; ++c) p.weights[c] = static_cast<float>(v(c));
+  return p;
+}
+
+bool HoldExampleOptions::IsValid(std::string* why) const {
+  if (!(settle_fraction >= 0 && settle_fraction < 1)) {
+    *why = "settle_fraction must be in [0, 1)";
+    return false;
+  }
+  if (max_frames < 1 || max_frames > 300) {
+    *why = "max_frames must be in [1, 300]";
+    return false;
+  }
+  return true;
+}
+
+std::pair<double, double> HoldExampleWindow(const strain::EnrolmentStep& step,
+                                            const HoldExampleOptions& options) {
+  return {step.hold_start_s + options.settle_fraction * (step.hold_end_s - step.hold_start_s),
+          step.hold_end_s};
+}
+
+HoldExampleCollector::HoldExampleCollector(std::vector<strain::EnrolmentStep> schedule,
+                                           HoldExampleOptions options)
+    : schedule_(std::move(schedule)), options_(options) {}
+
+void HoldExampleCollector::Close() {
+  if (step_ >= 0 && !frames_.empty()) {
+    HoldExample h;
+    h.step = step_;
+    h.first_frame = first_frame_;
+    h.last_frame = last_frame_;
+    const auto& expression = strain::EnrolmentExpressions()[static_cast<std::size_t>(
+        schedule_[static_cast<std::size_t>(step_)].expression)];
+    const face::ExamplePrompt prompt = EnrolmentRigPrompt(expression);
+    h.example.name = prompt.name;
+    h.example.prompt = prompt.weights;
+    h.example.depth = face::MedianDepthImage(frames_);
+    done_.push_back(std::move(h));
+  }
+  frames_.clear();
+}
+
+void HoldExampleCollector::Add(const cv::Mat& depth, double clock_s, int frame_number) {
+  int in = -1;
+  for (std::size_t i = 0; i < schedule_.size(); ++i) {
+    const auto [from, to] = HoldExampleWindow(schedule_[i], options_);
+    if (clock_s >= from && clock_s < to) in = static_cast<int>(i);
+  }
+  if (in != step_ || (!frames_.empty() && frame_number != last_frame_ + 1)) {
+    // A new hold, the end of one, or a gap in the frames: the example so far is complete (after a
+    // gap, the hold's example is what came before it: one range of frames).
+    Close();
+    step_ = in;
+  }
+  if (step_ < 0 || static_cast<int>(frames_.size()) >= options_.max_frames) return;
+  if (!done_.empty() && done_.back().step == step_) return;  // This hold's example is done.
+  if (frames_.empty()) first_frame_ = frame_number;
+  last_frame_ = frame_number;
+  frames_.push_back(face::RgbdFrame{depth.clone(), cv::Mat(), clock_s});
+}
+
+std::vector<HoldExample> HoldExampleCollector::Finish() {
+  Close();
+  step_ = -1;
+  return std::move(done_);
+}
+
+Status SaveHoldPrompts(const std::filesystem::path& path,
+                       const std::vector<HoldExample>& examples) {
+  std::string text = "first_frame,last_frame,name";
+  for (int c = 0; c < kChannelCount; ++c) text += ",b." + std::string(kChannels[c].name);
+  text += "\n";
+  char cell[48];
+  for (const HoldExample& h : examples) {
+    std::snprintf(cell, sizeof cell, "%d,%d,", h.first_frame, h.last_frame);
+    text += cell;
+    text += "\"" + h.example.name + "\"";
+    for (int c = 0; c < kChannelCount; ++c) {
+      std::snprintf(cell, sizeof cell, ",%.6g", static_cast<double>(h.example.prompt[c]));
+      text += cell;
+    }
+    text += "\n";
+  }
+  return WriteFileAtomically(path, text);
+}
+
+Result<RiggedEnrolment> RigEnrolment(const OutsideFace& face,
+                                     std::vector<face::RiggingExample> examples,
+                                     const cv::Mat& neutral_depth, const face::CameraIntrinsics& k,
+                                     face::ExampleRiggingOptions options) {
+  if (examples.empty()) return Status::Error("example rigging: no hold gave an example");
+  if (!neutral_depth.empty()) {
+    face::RiggingExample neutral;
+    neutral.name = "neutral (personalisation)";
+    neutral.depth = neutral_depth;
+    examples.push_back(std::move(neutral));
+  }
+  options.hold_upper_at_prompt = true;
+  RiggedEnrolment out;
+  out.face = face.face;
+  out.examples = examples.size();
+  Result<face::ExampleRiggingResult> rig =
+      face::RigFromExamples(k, examples, face.outside_camera_from_model, options, &out.face.model);
+  if (!rig.ok()) return Status::Error("example rigging: " + rig.message());
+  out.details = std::move(*rig);
+  return out;
+}
+
 // ---- The live capture ---------------------------------------------------------------------------
 
 struct EnrolmentSession::Impl {
@@ -110,6 +226,8 @@ struct EnrolmentSession::Impl {
   };
   std::deque<Pending> pending;
   std::vector<face::RgbdFrame> neutral;
+  int neutral_first_frame = -1;
+  std::unique_ptr<HoldExampleCollector> examples;  // Null: no example kept.
   std::thread worker;
   std::atomic<bool> worker_done{false};
   Result<OutsideFace> personalised = Status::Error("not yet");
@@ -117,7 +235,7 @@ struct EnrolmentSession::Impl {
   face::TrackResult result;
   double track_ns_sum = 0;
   bool gave_up = false;
-  void Buffer(const face::RgbdFrame& frame, double clock_s);
+  void Buffer(const face::RgbdFrame& frame, double clock_s, int frame_number);
   void StartTracking();
   void Track(const face::RgbdFrame& frame, double clock_s);
   void GiveUp(const std::string& why);
@@ -167,7 +285,8 @@ void EnrolmentSession::Impl::GiveUp(const std::string& why) {
   pending.clear();
 }
 
-void EnrolmentSession::Impl::Buffer(const face::RgbdFrame& frame, double clock_s) {
+void EnrolmentSession::Impl::Buffer(const face::RgbdFrame& frame, double clock_s,
+                                    int frame_number) {
   if (pending.size() < options.max_buffered_frames) {
     pending.push_back({face::RgbdFrame{frame.depth.clone(), cv::Mat(), frame.time_s}, clock_s});
   } else {
@@ -175,8 +294,11 @@ void EnrolmentSession::Impl::Buffer(const face::RgbdFrame& frame, double clock_s
     ++capture.dropped_frames;
   }
   const bool in_window = clock_s >= options.neutral_start_s && clock_s < options.neutral_end_s;
-  if (!worker.joinable() && in_window && static_cast<int>(neutral.size()) < options.neutral_frames)
+  if (!worker.joinable() && in_window &&
+      static_cast<int>(neutral.size()) < options.neutral_frames) {
+    if (neutral.empty()) neutral_first_frame = frame_number;
     neutral.push_back(face::RgbdFrame{frame.depth.clone(), cv::Mat(), frame.time_s});
+  }
   const bool window_over = clock_s >= options.neutral_end_s;
   if (worker.joinable()) return;
   if (static_cast<int>(neutral.size()) >= options.neutral_frames ||
@@ -239,6 +361,9 @@ void EnrolmentSession::Impl::CameraLoop() {
   }
   face::RgbdFrame frame;
   std::uint64_t errors = 0;
+  int frame_number = -1;  // Of the frames after the first strain sample: the recording's numbers.
+  if (!options.example_schedule.empty())
+    examples = std::make_unique<HoldExampleCollector>(options.example_schedule, options.examples);
   while (!stop.load(std::memory_order_relaxed)) {
     bool end = false;
     Status s = in.rgbd->Next(&frame, &end);
@@ -272,6 +397,8 @@ void EnrolmentSession::Impl::CameraLoop() {
       std::lock_guard<std::mutex> lock(mutex);
       ++capture.camera_frames;
     }
+    ++frame_number;
+    if (examples) examples->Add(frame.depth, clock_s, frame_number);
     if (writer) {
       face::RgbdFrame stamped = frame;
       stamped.time_s = clock_s;
@@ -282,7 +409,7 @@ void EnrolmentSession::Impl::CameraLoop() {
     } else if (!gave_up) {
       // Not personalised yet: keep the frame (and the neutral pose's ones for the
       // personalisation) until the face is ready.
-      Buffer(frame, clock_s);
+      Buffer(frame, clock_s, frame_number);
       if (worker_done.load(std::memory_order_acquire)) StartTracking();
     }
   }
@@ -290,7 +417,13 @@ void EnrolmentSession::Impl::CameraLoop() {
   if (writer) {
     if (Status w = writer->Finish(); !w.ok()) Problem("recording the camera: " + w.message());
   }
+  std::vector<HoldExample> held = examples ? examples->Finish() : std::vector<HoldExample>{};
+  cv::Mat neutral_depth = face::MedianDepthImage(neutral);
   std::lock_guard<std::mutex> lock(mutex);
+  capture.examples = std::move(held);
+  capture.neutral_depth = std::move(neutral_depth);
+  capture.neutral_first_frame = neutral_first_frame;
+  capture.neutral_frame_count = static_cast<int>(neutral.size());
   const std::size_t n = capture.frames.size();
   capture.tracking_ms = n > 0 ? track_ns_sum / static_cast<double>(n) * 1e-6 : 0.0;
   if (!tracker && capture.problem.empty()) {
@@ -324,6 +457,8 @@ Result<std::unique_ptr<EnrolmentSession>> EnrolmentSession::Start(
         ".fcface)");
   if (!(options.neutral_end_s > options.neutral_start_s))
     return Status::Error("the neutral window is empty");
+  if (std::string why; !options.examples.IsValid(&why))
+    return Status::Error("the holds' examples: " + why);
   auto impl = std::make_unique<Impl>();
   impl->in = std::move(inputs);
   impl->options = options;

@@ -22,11 +22,14 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <opencv2/core.hpp>
 #include <optional>
 #include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
+#include "facecast/capture/face/example_rigging.h"
 #include "facecast/capture/face/personalize.h"
 #include "facecast/capture/face/tracker.h"
 #include "facecast/capture/live/sources.h"
@@ -41,6 +44,11 @@ namespace facecast::capture::live {
 struct OutsidePersonalizeOptions {
   double camera_distance_m = kOutsideCameraDistanceM;  // Where the person sits (mouth to camera).
   double crop_radius_m = 0.2;  // Depth further than this from the guessed mouth is not the face.
+  // Every this many pixels of the neutral's median depth are used. 1: from 45 cm a face has a
+  // quarter of the pixels the headset's camera gives it, and every second one (Personalize's
+  // habit) left a facecap head's neutral reading 0.33 through the headset (0.05 with all of them;
+  // capture/live/README.md, "Rigging from the holds").
+  int depth_stride = 1;
   face::PersonalizeOptions personalize;  // rim_margin_m is ignored: there is no headset in view.
 };
 
@@ -65,6 +73,80 @@ Result<OutsideFace> PersonalizeFromOutside(const face::FaceModel& generic,
                                            const face::CameraIntrinsics& intrinsics,
                                            const OutsidePersonalizeOptions& options);
 
+// ---- The holds as rigging examples (example-based rigging, capture/face/example_rigging.h) ------
+
+// The rigging prompt of a script expression: its targets on all 28 channels. The lower ones are the
+// prompts RigFromExamples estimates the performed weights around; the upper ones (brows, cheek
+// squint and puff, which the outside camera sees move) are held at the prompt
+// (ExampleRiggingOptions::hold_upper_at_prompt), so their motion is not learnt into b0 and B.
+face::ExamplePrompt EnrolmentRigPrompt(const strain::EnrolmentExpression& expression);
+
+struct HoldExampleOptions {
+  double settle_fraction = 0.5;  // Of each hold, left out at its start (the face getting there).
+  int max_frames = 15;           // Consecutive frames per example at most (then their median).
+  bool IsValid(std::string* why) const;
+};
+// The part of a step's hold whose frames make its example, on the strain clock: [first, second).
+std::pair<double, double> HoldExampleWindow(const strain::EnrolmentStep& step,
+                                            const HoldExampleOptions& options);
+
+struct HoldExample {
+  int step = 0;         // Index into the schedule.
+  int first_frame = 0;  // Camera frame numbers (from 0: the recording's, `--record`), inclusive.
+  int last_frame = 0;
+  face::RiggingExample example;  // The expression's name, EnrolmentRigPrompt, the median depth.
+};
+
+// Each hold's example from the camera's frames as they come: up to max_frames consecutive frames
+// from the start of its window are copied (bounded memory: one example's frames at a time), and
+// their per-pixel median (face::MedianDepthImage) is taken as soon as the window is over. Frame
+// numbers must be consecutive for one example's frames to be one range; a gap closes the example.
+class HoldExampleCollector {
+ public:
+  HoldExampleCollector(std::vector<strain::EnrolmentStep> schedule, HoldExampleOptions options);
+  void Add(const cv::Mat& depth, double clock_s, int frame_number);
+  // Closes the example in progress; the examples in schedule order (a hold without frames has
+  // none).
+  std::vector<HoldExample> Finish();
+
+ private:
+  void Close();
+  std::vector<strain::EnrolmentStep> schedule_;
+  HoldExampleOptions options_;
+  std::vector<face::RgbdFrame> frames_;  // Of the hold in progress.
+  int step_ = -1, first_frame_ = 0, last_frame_ = 0;
+  std::vector<HoldExample> done_;
+};
+
+// DIR/prompts.csv for the recorded sequence (capture/face/README.md, "The examples folder"): one
+// row per example, its frame range, the expression's name and its 28 target weights.
+Status SaveHoldPrompts(const std::filesystem::path& path, const std::vector<HoldExample>& examples);
+
+// The rigging's smoothness (ExampleRiggingOptions::smoothness) for the outside camera: its depth
+// is coarser and noisier per vertex than the headset's (320x240 at 45 cm, 1 mm); at the default 3
+// our own avatar (whose transferred expressions are already its own) tracked 0.087 -> 0.116 after
+// rigging, at 30 0.087 -> 0.088, while a facecap head gains as much (0.121 -> 0.087) at both
+// (capture/live/README.md, "Rigging from the holds").
+inline constexpr double kOutsideRigSmoothness = 30.0;
+
+struct RiggedEnrolment {
+  face::PersonalFace face;  // Rigged; camera_from_model the head-mounted nominal one, as before.
+  face::ExampleRiggingResult details;
+  std::size_t examples = 0;  // Including the personalisation's neutral.
+};
+// RigFromExamples (capture/face) on the personalised face from the holds the outside camera saw,
+// with the personalisation's own neutral frames (their median, `neutral_depth`) as one more
+// neutral example at the end, as `personalize --examples` adds its --sequence: every example's
+// pose lock starts from the outside camera's pose (OutsideFace::outside_camera_from_model), and the
+// prompts' upper face is held (`options.hold_upper_at_prompt` is forced on). `personalize
+// --sequence DIR/rgbd --first-frame F --frames N --outside-camera-cm CM --examples DIR/rgbd` does
+// the same offline from `enrol --record DIR`'s files.
+Result<RiggedEnrolment> RigEnrolment(const OutsideFace& face,
+                                     std::vector<face::RiggingExample> examples,
+                                     const cv::Mat& neutral_depth,
+                                     const face::CameraIntrinsics& intrinsics,
+                                     face::ExampleRiggingOptions options);
+
 // ---- The live capture ---------------------------------------------------------------------------
 
 struct EnrolmentSessionOptions {
@@ -77,6 +159,10 @@ struct EnrolmentSessionOptions {
   face::TrackerOptions tracker;           // full_face is forced on.
   std::size_t max_buffered_frames = 900;  // Frames held while personalising (30 s at 30 fps).
   std::filesystem::path record_dir;       // Non-empty: the camera frames as DIR/rgbd/.
+  // The script's steps: each hold's frames become a rigging example (HoldExampleCollector); empty =
+  // none are kept.
+  std::vector<strain::EnrolmentStep> example_schedule;
+  HoldExampleOptions examples;
   std::FILE* log = stderr;
 };
 
@@ -118,6 +204,12 @@ struct EnrolmentCapture {
   std::string problem;       // The first thing that went wrong on the camera side ("" = none).
   double personalize_s = 0;  // Wall time of the personalisation.
   double tracking_ms = 0;    // Mean per tracked frame.
+  // The holds' rigging examples (EnrolmentSessionOptions::example_schedule), and the
+  // personalisation's neutral frames: their median depth, their frame numbers (first, count).
+  std::vector<HoldExample> examples;
+  cv::Mat neutral_depth;
+  int neutral_first_frame = -1;
+  int neutral_frame_count = 0;
 };
 
 class EnrolmentSession {

@@ -1,0 +1,170 @@
+// What the enrolment-rigging tests share (enrol_rigging_test.cc, enrol_rigging_real_test.cc):
+// enrol's face path without the real-time wait, and tracking a held-out performance through the
+// headset with the unrigged face, the rigged one and the person itself.
+#pragma once
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <vector>
+
+#include "facecast/capture/face/example_rigging.h"
+#include "facecast/capture/face/face_generator.h"
+#include "facecast/capture/face/synthetic_camera.h"
+#include "facecast/capture/face/tracker.h"
+#include "facecast/capture/live/enrolment.h"
+#include "facecast/capture/live/sources.h"
+
+namespace facecast::capture::live::rigging_test {
+
+using Weights = std::array<float, kChannelCount>;
+
+// The headset camera, as `render --seed` places it but with the body and a seat offset per wearing.
+inline face::SyntheticCameraOptions Headset(std::uint64_t seed) {
+  face::SyntheticCameraOptions o;
+  o.hmd = true;
+  o.seat_mm = 3.0;
+  o.seat_deg = 3.0;
+  o.seed = seed;
+  return o;
+}
+
+struct Score {
+  double rmse = 0, neutral_max = 0;
+};
+
+// Tracks `weights` rendered of `person` through the headset (wearing `seed`) with `face`, depth
+// alone; RMSE over the 20 lower channels.
+inline Score TrackHeldOut(const face::FaceModel& person, const face::PersonalFace& face,
+                          const std::vector<Weights>& weights, std::uint64_t seed) {
+  face::SyntheticCamera camera(person, Headset(seed));
+  auto tracker = face::FaceTracker::Create(face.model, camera.intrinsics(), face.camera_from_model,
+                                           face::TrackerOptions{});
+  EXPECT_TRUE(tracker.ok()) << tracker.message();
+  Score s;
+  if (!tracker.ok()) return s;
+  face::RgbdFrame frame;
+  face::TrackResult r;
+  double sq = 0;
+  int n = 0;
+  std::array<double, kChannelCount> still{};
+  for (std::size_t f = 0; f < weights.size(); ++f) {
+    camera.Render(weights[f], Eigen::Isometry3f::Identity(), f / 30.0, &frame);
+    if (f == 0) (*tracker)->LockPose(frame);
+    (*tracker)->Track(frame, nullptr, &r);
+    const bool neutral = f < 30;  // The first second is the neutral face.
+    for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+      if (neutral) {
+        still[c] += r.weights[c] / 30.0;
+      } else {
+        sq += std::pow(r.weights[c] - weights[f][c], 2);
+        ++n;
+      }
+    }
+  }
+  s.rmse = std::sqrt(sq / std::max(n, 1));
+  s.neutral_max = *std::max_element(still.begin(), still.end());
+  return s;
+}
+
+struct EnrolmentRig {
+  Score unrigged, rigged, true_rig;
+  double residual_before = 0, residual_after = 0, b0_moved = 0, cpu_s = 0, personalize_cpu_s = 0;
+  std::size_t examples = 0;
+  bool ok = false;
+};
+
+// enrol's face path without the real-time wait: `person` in front of the outside camera performs
+// the script (as `simulate --live --enrolment` does: the targets eased in and out), the neutral
+// frames personalise the generic face (PersonalizeFromOutside), each hold's steady frames become an
+// example (HoldExampleCollector), RigEnrolment rigs; then `performance` through the headset
+// (another wearing) is tracked with the unrigged, the rigged face and `person` itself.
+inline EnrolmentRig MeasureEnrolmentRig(const face::FaceModel& person, std::uint64_t camera_seed,
+                                        const std::vector<Weights>& performance,
+                                        std::uint64_t headset_seed, bool with_true_rig = true) {
+  EnrolmentRig out;
+  const face::FaceModel generic = face::GenerateFaceModel();
+  face::SyntheticCamera camera(person, OutsideCameraOptions(camera_seed));
+  strain::EnrolmentTiming timing;
+  timing.countdown_s = 0.5;
+  timing.hold_s = 1.5;
+  timing.rest_s = 0.5;
+  const auto schedule = strain::EnrolmentSchedule(timing);
+  const strain::Performance script = strain::EnrolmentPerformance(schedule, 30.0, 0.25);
+  // enrol's windows: the neutral frames to personalise from, and each hold's example.
+  const double neutral_from = schedule[0].hold_start_s + 0.25 * timing.hold_s;
+  const HoldExampleOptions hold_options;
+  HoldExampleCollector collector(schedule, hold_options);
+  std::vector<face::RgbdFrame> neutral;
+  face::RgbdFrame frame;
+  for (std::size_t f = 0; f < script.time_s.size(); ++f) {
+    const double t = script.time_s[f];
+    bool wanted = t >= neutral_from && neutral.size() < 10;
+    for (const strain::EnrolmentStep& step : schedule) {
+      const auto [from, to] = HoldExampleWindow(step, hold_options);
+      wanted = wanted || (t >= from && t < to);
+    }
+    if (!wanted)
+      continue;  // Not rendered: neither enrol's personalisation nor its examples use it.
+    Weights w{};
+    for (int c = 0; c < kChannelCount; ++c) w[c] = static_cast<float>(script.face[f](c));
+    camera.Render(w, Eigen::Isometry3f::Identity(), t, &frame);
+    if (t >= neutral_from && neutral.size() < 10)
+      neutral.push_back(face::RgbdFrame{frame.depth.clone(), cv::Mat(), t});
+    collector.Add(frame.depth, t, static_cast<int>(f));
+  }
+  const std::vector<HoldExample> held = collector.Finish();
+  EXPECT_EQ(held.size(), schedule.size());
+  const std::clock_t personalize_start = std::clock();
+  auto personal = PersonalizeFromOutside(generic, neutral, camera.intrinsics(), {});
+  out.personalize_cpu_s = static_cast<double>(std::clock() - personalize_start) / CLOCKS_PER_SEC;
+  EXPECT_TRUE(personal.ok()) << personal.message();
+  if (!personal.ok()) return out;
+  std::vector<face::RiggingExample> examples;
+  for (const HoldExample& h : held) examples.push_back(h.example);
+  face::ExampleRiggingOptions ro;  // As enrol rigs.
+  ro.smoothness = kOutsideRigSmoothness;
+  const std::clock_t start = std::clock();
+  auto rigged =
+      RigEnrolment(*personal, examples, face::MedianDepthImage(neutral), camera.intrinsics(), ro);
+  out.cpu_s = static_cast<double>(std::clock() - start) / CLOCKS_PER_SEC;
+  EXPECT_TRUE(rigged.ok()) << rigged.message();
+  if (!rigged.ok()) return out;
+  const face::ExampleRiggingResult& r = rigged->details;
+  // The rigged face is still the head-mounted camera's FACE.model.
+  EXPECT_TRUE(rigged->face.camera_from_model.isApprox(personal->face.camera_from_model));
+  EXPECT_EQ(rigged->examples, held.size() + 1);
+  out.examples = rigged->examples;
+  out.residual_before = r.residual_m.front();
+  out.residual_after = r.residual_m.back();
+  out.b0_moved = r.neutral_correction_rms_m;
+  out.unrigged = TrackHeldOut(person, personal->face, performance, headset_seed);
+  out.rigged = TrackHeldOut(person, rigged->face, performance, headset_seed);
+  if (with_true_rig) {
+    face::PersonalFace truth;
+    truth.model = person;
+    truth.camera_from_model = face::NominalCameraFromModel(person);
+    out.true_rig = TrackHeldOut(person, truth, performance, headset_seed);
+  }
+  out.ok = true;
+  return out;
+}
+
+inline void Print(const char* who, const EnrolmentRig& m) {
+  std::printf(
+      "%s from the outside camera: personalised in %.1f s CPU; %zu examples, residual %.3f -> "
+      "%.3f mm (%.1f s CPU), b0 moved %.3f mm; held-out performance through the headset: RMSE "
+      "%.4f unrigged -> %.4f rigged; neutral largest %.3f -> %.3f\n",
+      who, m.personalize_cpu_s, m.examples, 1000 * m.residual_before, 1000 * m.residual_after,
+      m.cpu_s, 1000 * m.b0_moved, m.unrigged.rmse, m.rigged.rmse, m.unrigged.neutral_max,
+      m.rigged.neutral_max);
+  if (m.true_rig.rmse > 0)
+    std::printf("  the person itself as the model (true rig): RMSE %.4f, neutral largest %.3f\n",
+                m.true_rig.rmse, m.true_rig.neutral_max);
+}
+
+}  // namespace facecast::capture::live::rigging_test
