@@ -343,7 +343,6 @@ int RunEnrol(int argc, char** argv) {
 
   // The holds' examples: prompts.csv for the recording, and the rigging of FACE.model.
   const live::OutsideFace& face = *capture.face;
-  const face::CameraIntrinsics& intrinsics = face_intrinsics;
   if (!record_dir.empty() && !capture.examples.empty()) {
     if (Status p =
             live::SaveHoldPrompts(fs::path(record_dir) / "rgbd/prompts.csv", capture.examples);
@@ -362,8 +361,8 @@ int RunEnrol(int argc, char** argv) {
     face::ExampleRiggingOptions rig_options;
     rig_options.iterations = static_cast<int>(rig_iterations);
     rig_options.smoothness = rig_smoothness;
-    auto result = live::RigEnrolment(face, std::move(examples), capture.neutral_depth, intrinsics,
-                                     rig_options);
+    auto result = live::RigEnrolment(face, std::move(examples), capture.neutral_depth,
+                                     face_intrinsics, rig_options);
     if (result.ok()) {
       rigged = std::move(*result);
     } else {
