@@ -139,6 +139,28 @@ TEST_F(EnrolCli, AStrainSourceThatStopsSays) {
   EXPECT_FALSE(fs::exists(dir_ / "me")) << "a failed enrolment leaves nothing behind";
 }
 
+// The rigging's flags are checked before anything is opened, and so are personalize's offline ones.
+TEST_F(EnrolCli, BadRiggingFlagsSay) {
+  EXPECT_EQ(Sh(Capture("enrol --strain udp://127.0.0.1:1 --rgbd synthetic --out me "
+                       "--rig-smoothness 0 >enrol.out 2>enrol.err")),
+            1);
+  EXPECT_NE(Slurp(dir_ / "enrol.err").find("--rig-smoothness must be positive"), std::string::npos)
+      << Slurp(dir_ / "enrol.err");
+  EXPECT_EQ(Sh(Capture("enrol --strain udp://127.0.0.1:1 --rgbd synthetic --out me "
+                       "--rig-iterations 99 >enrol.out 2>enrol.err")),
+            1);
+  EXPECT_NE(Slurp(dir_ / "enrol.err").find("--rig-iterations must be in [0, 50]"),
+            std::string::npos)
+      << Slurp(dir_ / "enrol.err");
+  EXPECT_EQ(Sh(Capture("personalize --sequence nowhere --out f.model --outside-camera-cm 5 "
+                       ">p.out 2>p.err")),
+            1);
+  EXPECT_NE(Slurp(dir_ / "p.err").find("--outside-camera-cm: expected 20 to 150"),
+            std::string::npos)
+      << Slurp(dir_ / "p.err");
+  EXPECT_FALSE(fs::exists(dir_ / "me"));
+}
+
 TEST_F(EnrolCli, NoStrainSays) {
   EXPECT_EQ(Enrol("--out me --wait-seconds 1", ""), 1);
   const std::string err = Slurp(dir_ / "enrol.err");

@@ -99,6 +99,14 @@ TEST(EnrolRigging, CollectorKeepsEachHoldsSteadyFramesAndTheirMedian) {
   EXPECT_LT((examples[1].first_frame - 1) / 30.0, HoldExampleWindow(schedule[1], options).first);
 }
 
+TEST(EnrolRigging, NoExampleIsRefused) {
+  OutsideFace face;
+  auto rigged = RigEnrolment(face, {}, cv::Mat(), OutsideCameraOptions(1).intrinsics, {});
+  ASSERT_FALSE(rigged.ok());
+  EXPECT_NE(rigged.message().find("no hold gave an example"), std::string::npos)
+      << rigged.message();
+}
+
 // What `enrol --record` writes (the frames, prompts.csv) read back as `personalize --examples`
 // reads it: the same examples, depth for depth and weight for weight.
 TEST(EnrolRigging, PromptsCsvReadsBackAsTheSameExamples) {
