@@ -5,9 +5,11 @@
 // .oni recording made from it with openni::Recorder must open as a recording.
 #include <OpenNI.h>
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cmath>
+#include <csignal>
 #include <filesystem>
 #include <iostream>
 #include <thread>
@@ -169,39 +171,76 @@ TEST(OpenNi2SourceTest, NextReusesTheCallersBuffers) {
             << " frames, all inside OpenNI2\n";
 }
 
+enum class RecordOutcome { kRecorded, kNoDummy, kFailed, kDeadlocked };
+
+// Ten frames of the Dummy device recorded with OpenNI2's own Recorder into `path`, in a child
+// process: under load libOpenNI2 (2.2.0.33) now and then deadlocks between the Recorder and the
+// Dummy driver's drawing thread (both wait on the library's own mutexes), which would hang the
+// test. A child that has not finished in 20 s is killed and the recording tried again. The
+// recording is only this test's input; Facecast itself never records.
+RecordOutcome RecordDummyOni(const std::filesystem::path& path) {
+  for (int attempt = 0; attempt < 3; ++attempt) {
+    const pid_t child = ::fork();
+    if (child < 0) return RecordOutcome::kFailed;
+    if (child == 0) {
+      auto step = [](openni::Status status) {
+        if (status != openni::STATUS_OK) ::_exit(1);
+      };
+      openni::OpenNI::initialize();
+      openni::Device device;
+      if (device.open("Dummy") != openni::STATUS_OK) ::_exit(2);
+      openni::VideoStream depth;
+      openni::VideoStream color;
+      step(depth.create(device, openni::SENSOR_DEPTH));
+      step(color.create(device, openni::SENSOR_COLOR));
+      step(depth.start());
+      step(color.start());
+      openni::Recorder recorder;
+      step(recorder.create(path.c_str()));
+      step(recorder.attach(depth));
+      step(recorder.attach(color));
+      step(recorder.start());
+      for (int i = 0; i < 10; ++i) {
+        openni::VideoFrameRef frame;
+        step(depth.readFrame(&frame));
+      }
+      recorder.stop();
+      recorder.destroy();
+      ::_exit(0);  // The file is closed; tearing the streams down is where the library can hang.
+    }
+    for (int waited_ms = 0; waited_ms < 20000; waited_ms += 50) {
+      int status = 0;
+      if (::waitpid(child, &status, WNOHANG) == child) {
+        if (!WIFEXITED(status)) return RecordOutcome::kFailed;
+        if (WEXITSTATUS(status) == 2) return RecordOutcome::kNoDummy;
+        return WEXITSTATUS(status) == 0 ? RecordOutcome::kRecorded : RecordOutcome::kFailed;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    ::kill(child, SIGKILL);
+    ::waitpid(child, nullptr, 0);
+    std::cout << "openni::Recorder hung (attempt " << attempt + 1
+              << " of 3); killed, trying again\n";
+  }
+  return RecordOutcome::kDeadlocked;
+}
+
 TEST(OpenNi2SourceTest, AnOniRecordingOpensAsARecording) {
   SKIP_WITHOUT_OPENNI2();
   const auto path = std::filesystem::temp_directory_path() /
                     ("facecast_openni2_" + std::to_string(::getpid()) + ".oni");
-  {
-    // Record ten frames of the Dummy device with OpenNI2's own Recorder.
-    openni::OpenNI::initialize();
-    openni::Device device;
-    if (device.open("Dummy") != openni::STATUS_OK) GTEST_SKIP() << "no Dummy driver";
-    openni::VideoStream depth;
-    openni::VideoStream color;
-    ASSERT_EQ(depth.create(device, openni::SENSOR_DEPTH), openni::STATUS_OK);
-    ASSERT_EQ(color.create(device, openni::SENSOR_COLOR), openni::STATUS_OK);
-    ASSERT_EQ(depth.start(), openni::STATUS_OK);
-    ASSERT_EQ(color.start(), openni::STATUS_OK);
-    openni::Recorder recorder;
-    ASSERT_EQ(recorder.create(path.c_str()), openni::STATUS_OK);
-    ASSERT_EQ(recorder.attach(depth), openni::STATUS_OK);
-    ASSERT_EQ(recorder.attach(color), openni::STATUS_OK);
-    ASSERT_EQ(recorder.start(), openni::STATUS_OK);
-    for (int i = 0; i < 10; ++i) {
-      openni::VideoFrameRef frame;
-      ASSERT_EQ(depth.readFrame(&frame), openni::STATUS_OK);
-    }
-    recorder.stop();
-    recorder.destroy();
-    depth.stop();
-    color.stop();
-    // The Dummy driver's stop() does not join its drawing thread (see openni2_source.cc).
-    std::this_thread::sleep_for(std::chrono::milliseconds(600));
-    depth.destroy();
-    color.destroy();
-    device.close();
+  switch (RecordDummyOni(path)) {
+    case RecordOutcome::kRecorded:
+      break;
+    case RecordOutcome::kNoDummy:
+      GTEST_SKIP() << "no Dummy driver";
+    case RecordOutcome::kFailed:
+      FAIL()
+          << "recording the Dummy device with openni::Recorder failed (a step returned an error)";
+    case RecordOutcome::kDeadlocked:
+      GTEST_SKIP() << "openni::Recorder deadlocked three times against the Dummy driver's thread "
+                      "(a lock-order bug in Debian 12's libOpenNI2, seen under load); nothing to "
+                      "play back";
   }
   ASSERT_GT(std::filesystem::file_size(path), 100000u);
 
