@@ -300,6 +300,56 @@ TEST(Tracking, FrameWithoutDepthKeepsTheWeightsWithZeroConfidence) {
   EXPECT_TRUE(r.x.isApprox(before));
 }
 
+// The depth term weighs as TrackerOptions::depth_equivalent_samples samples whatever --samples
+// is (each of N samples counts depth_equivalent_samples / N). One channel alone (the others taken
+// out of the model), one noise-free frame of it at w = 0.3 fitted from 0 at the exact pose, with a
+// tight temporal prior (st = 0.03) and no activation cost: the fit is the scalar shrinkage
+// x = a w / (a + 1/st^2 + 1/sp^2), so x / (w - x) is proportional to the data's information a.
+// Going from 400 to 3200 samples must leave it where it was; with every sample counting in full
+// (depth_equivalent_samples = N, the former model) it grows about eightfold.
+TEST(Tracking, TheNumberOfSamplesDoesNotMoveTheBalanceAgainstThePriors) {
+  for (const char* name : {"mouthStretchLeft", "mouthRollLower"}) {
+    const int channel = *ChannelIndex(name);
+    FaceModel avatar = MakeAvatar(Generic(), 7, true);
+    for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+      if (c == channel) continue;
+      avatar.has_expression[c] = false;
+      std::fill(avatar.expressions[c].begin(), avatar.expressions[c].end(),
+                Eigen::Vector3f::Zero());
+    }
+    SyntheticCamera camera(avatar, Clean());
+    std::array<float, kChannelCount> w{};
+    w[channel] = 0.3f;
+    RgbdFrame frame;
+    camera.Render(w, Eigen::Isometry3f::Identity(), 0.0, &frame);
+    // x / (w - x) of the fit with `samples` samples.
+    auto information = [&](int samples, bool each_in_full) {
+      TrackerOptions o;
+      o.lock_icp_iterations = 0;  // The camera's pose: only the balance is tested.
+      o.pose_memory_frames = 0;
+      o.max_samples = samples;
+      o.temporal_sigma = 0.03;
+      o.activation_cost = 0.0;
+      if (each_in_full) o.depth_equivalent_samples = samples;
+      auto tracker = FaceTracker::Create(avatar, camera.intrinsics(), camera.CameraFromModel(), o);
+      EXPECT_TRUE(tracker.ok()) << tracker.message();
+      TrackResult r;
+      (*tracker)->Track(frame, nullptr, &r);
+      const double x = r.x[channel - kFirstLowerChannel];
+      EXPECT_GT(x, 0.02) << name;
+      EXPECT_LT(x, 0.28) << name << ": the prior must matter for the test to see the balance";
+      return x / (0.3 - x);
+    };
+    const double now = information(3200, false) / information(400, false);
+    const double before = information(3200, true) / information(400, true);
+    std::printf("%s: data information at 3200 / 400 samples %.2f (each sample in full: %.2f)\n",
+                name, now, before);
+    EXPECT_GT(now, 0.8) << name;
+    EXPECT_LT(now, 1.25) << name;
+    EXPECT_GT(before, 4.0) << name << ": the test would not see the former model";
+  }
+}
+
 TEST(LipRegressor, LearnsFromRendersAndGeneralisesToNewIdentities) {
   LipDataOptions train;
   train.images = 120;

@@ -21,8 +21,9 @@ bool TrackerOptions::IsValid(std::string* why) const {
     return false;
   }
   if (!(max_depth_gap_m > 0) || !(depth_sigma_m > 0) || !(landmark_sigma_px > 0) ||
-      !(temporal_sigma > 0) || !(prior_sigma > 0)) {
-    *why = "gaps and sigmas must be positive";
+      !(temporal_sigma > 0) || !(prior_sigma > 0) ||
+      !(depth_equivalent_samples >= 1.0 && depth_equivalent_samples <= 1e6)) {
+    *why = "gaps and sigmas must be positive, depth_equivalent_samples in [1, 1e6]";
     return false;
   }
   if (lock_icp_iterations < 0 || lock_icp_iterations > 1000 || !(lock_icp_distance_m > 0.001) ||
@@ -45,6 +46,15 @@ bool TrackerOptions::IsValid(std::string* why) const {
   }
   if (!(activation_cost >= 0.0 && activation_cost < 1e6)) {
     *why = "activation_cost must be in [0, 1e6)";
+    return false;
+  }
+  if (!(temporal_velocity_gain >= 0.0 && temporal_velocity_gain <= 1.0)) {
+    *why = "temporal_velocity_gain must be in [0, 1]";
+    return false;
+  }
+  if (!(output_min_cutoff_hz >= 0.0 && output_min_cutoff_hz < 1e4) ||
+      !(output_beta >= 0.0 && output_beta < 1e6) || !(output_speed_cutoff_hz > 0.0)) {
+    *why = "output_min_cutoff_hz in [0, 1e4), output_beta >= 0, output_speed_cutoff_hz > 0";
     return false;
   }
   if (!(lost_confidence >= 0 && lost_confidence <= 1)) {
@@ -404,6 +414,8 @@ IcpResult FaceTracker::LockPose(const RgbdFrame& frame) {
   lock_.unsure = lock_.confidence < 0.5;
   locked_ = true;
   pose_information_.setZero();
+  velocity_.setZero();  // The alternation's fits are not motion.
+  output_started_ = false;
   FACECAST_LOG_INFO(
       "pose lock: %d starts, inlier RMSE %.2f mm, fitness %.2f, cost %.3g (runner-up %.3g), "
       "confidence %.2f",
@@ -421,6 +433,37 @@ IcpResult FaceTracker::LockPose(const RgbdFrame& frame) {
 void FaceTracker::Reset() {
   x_.setZero();
   full_x_.setZero();
+  velocity_.setZero();
+  output_started_ = false;
+}
+
+void FaceTracker::FilterOutput(double time_s) {
+  if (options_.output_min_cutoff_hz <= 0.0) {
+    output_ = x_;
+    return;
+  }
+  const double dt = time_s - output_time_s_;
+  if (!output_started_ || !(dt > 0.0) || dt > 1.0) {
+    // The first frame, or time did not advance (or a gap of over a second): start from here.
+    output_ = x_;
+    output_speed_.setZero();
+    output_time_s_ = time_s;
+    output_started_ = true;
+    return;
+  }
+  output_time_s_ = time_s;
+  // Exponential smoothing with cutoff f at step dt: alpha = 1 / (1 + 1 / (2 pi f dt)).
+  auto alpha = [dt](double cutoff_hz) {
+    return 1.0 / (1.0 + 1.0 / (6.283185307179586 * cutoff_hz * dt));
+  };
+  const double a_speed = alpha(options_.output_speed_cutoff_hz);
+  for (int c = 0; c < kTrackedCount; ++c) {
+    const double speed = (x_[c] - output_[c]) / dt;
+    output_speed_[c] += a_speed * (speed - output_speed_[c]);
+    const double cutoff =
+        options_.output_min_cutoff_hz + options_.output_beta * std::abs(output_speed_[c]);
+    output_[c] += alpha(cutoff) * (x_[c] - output_[c]);
+  }
 }
 
 const std::vector<Eigen::Vector2f>* FindLips(const FaceTracker& tracker, LipRegressor& lips,
@@ -508,7 +551,8 @@ void FaceTracker::RefinePose(const RgbdFrame& frame, const TrackedWeights* previ
     // Marginalise the weights that are free (inside their bounds) out of this frame's joint
     // problem: the pose then sees only what the weights cannot explain, and its information is
     // the Schur complement (what this frame says about the pose whatever the free weights are).
-    const double sd2 = options_.depth_sigma_m * options_.depth_sigma_m;
+    // The depth samples' variance (1 / their weight in the fit), the rigid points' too.
+    const double sd2 = 1.0 / tracker_fit::DepthSampleWeight(options_, samples_.size());
     const double wt = 1.0 / (options_.temporal_sigma * options_.temporal_sigma);
     const double wp = 1.0 / (options_.prior_sigma * options_.prior_sigma);
     hxx = hxx.selfadjointView<Eigen::Lower>();
@@ -569,6 +613,8 @@ void FaceTracker::Track(const RgbdFrame& frame, const std::vector<Eigen::Vector2
                         TrackResult* out) {
   if (options_.full_face) return TrackFullFace(frame, landmarks, out);
   const TrackedWeights previous = x_;
+  // The temporal prior's centre: the last weights, moved on by their velocity.
+  const TrackedWeights predicted = (previous + velocity_).cwiseMax(0.0).cwiseMin(1.0);
   const bool use_landmarks = landmarks != nullptr &&
                              landmarks->size() == landmark_samples_.size() &&
                              !landmark_samples_.empty();
@@ -577,17 +623,25 @@ void FaceTracker::Track(const RgbdFrame& frame, const std::vector<Eigen::Vector2
   const tracker_fit::FitTotals totals =
       tracker_fit::FitWeights<kTrackedCount, tracker_fit::PixelRounding::kTruncate>(
           frame, depth_ok, k_, options_, rim_y_, samples_, landmark_samples_, landmarks,
-          use_landmarks, previous, TrackedWeights::Ones(), options_.activation_cost, &x_);
+          use_landmarks, predicted, TrackedWeights::Ones(), options_.activation_cost, &x_);
   out->qp_iterations = totals.qp_iterations;
   const double sum_r2 = totals.sum_r2, sum_l2 = totals.sum_l2;
   const int associated = totals.associated;
   if (locked_ && depth_ok && associated > 0 && options_.pose_memory_frames > 0)
-    RefinePose(frame, &previous);
+    RefinePose(frame, &predicted);
   const double rms = associated > 0 ? std::sqrt(sum_r2 / associated) : 0.0;
+  if (associated == 0) {
+    x_ = previous;  // Nothing seen: hold, and let the motion die out.
+    velocity_ *= 1.0 - options_.temporal_velocity_gain;
+  } else {
+    const double h = options_.temporal_velocity_gain;
+    velocity_ = (1.0 - h) * velocity_ + h * (x_ - previous);
+  }
+  FilterOutput(frame.time_s);
   out->x = x_;
   out->weights.fill(0.0f);
   for (int c = 0; c < kTrackedCount; ++c)
-    out->weights[kFirstLowerChannel + c] = static_cast<float>(x_[c]);
+    out->weights[kFirstLowerChannel + c] = static_cast<float>(output_[c]);
   out->rms_residual_m = rms;
   out->landmark_rms_px = use_landmarks ? std::sqrt(sum_l2 / landmark_samples_.size()) : 0.0;
   out->associated = associated;
@@ -596,11 +650,7 @@ void FaceTracker::Track(const RgbdFrame& frame, const std::vector<Eigen::Vector2
   const double quality = std::exp(-rms / (3.0 * options_.depth_sigma_m));
   out->confidence = std::clamp(fraction * (0.5 + 0.5 * quality), 0.0, 1.0);
   out->flags = use_landmarks ? 0 : static_cast<std::uint8_t>(kLipsNotFound);
-  if (associated == 0) {
-    x_ = previous;
-    out->x = previous;
-    out->confidence = 0.0;
-  }
+  if (associated == 0) out->confidence = 0.0;
   if (locked_) out->confidence *= 0.5 + 0.5 * lock_.confidence;
   if ((locked_ && lock_.unsure) || out->confidence < options_.lost_confidence)
     out->flags |= kLowerFaceLost;

@@ -100,6 +100,15 @@ void PlaceOnLandmarks(const std::vector<int>& vertices, Make make, std::vector<S
   }
 }
 
+// The weight 1 / sd^2 of one depth sample's squared residual when `samples` are placed: the term
+// as a whole weighs depth_equivalent_samples samples at depth_sigma_m whatever --samples is
+// (TrackerOptions).
+inline double DepthSampleWeight(const TrackerOptions& options, std::size_t samples) {
+  if (samples == 0) return 0.0;
+  return options.depth_equivalent_samples /
+         (static_cast<double>(samples) * options.depth_sigma_m * options.depth_sigma_m);
+}
+
 struct FitTotals {
   double sum_r2 = 0.0;  // Squared depth residuals of the last step's associated samples.
   double sum_l2 = 0.0;  // Squared landmark residuals (px^2) of the last step.
@@ -128,7 +137,7 @@ FitTotals FitWeights(const RgbdFrame& frame, bool depth_ok, const CameraIntrinsi
   using Vec = BoxQpVector<N>;
   using MatF = Eigen::Matrix<float, N, N>;
   using VecF = Eigen::Matrix<float, N, 1>;
-  const double wd = 1.0 / (options.depth_sigma_m * options.depth_sigma_m);
+  const double wd = DepthSampleWeight(options, samples.size());
   const double wl = 1.0 / (options.landmark_sigma_px * options.landmark_sigma_px);
   const double wt = 1.0 / (options.temporal_sigma * options.temporal_sigma);
   const double wp = 1.0 / (options.prior_sigma * options.prior_sigma);

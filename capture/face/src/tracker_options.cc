@@ -9,11 +9,25 @@ void TrackerOptions::Register(OptionsItf* opts) {
   opts->Register("iterations", &gauss_newton_iterations, "Gauss-Newton steps per frame");
   opts->Register("max-depth-gap", &max_depth_gap_m, 1000.0,
                  "an association farther than this is rejected", "MM");
-  opts->Register("depth-sigma", &depth_sigma_m, 1000.0, "depth error sigma", "MM");
+  opts->Register("depth-sigma", &depth_sigma_m, 1000.0, "the sensor's depth error sigma per pixel",
+                 "MM");
+  opts->Register("depth-equivalent-samples", &depth_equivalent_samples,
+                 "the depth term weighs as this many independent samples at --depth-sigma, "
+                 "whatever --samples is",
+                 "N");
   opts->Register("robust-scale", &robust_scale_m, 1000.0,
                  "Geman-McClure scale of the depth residuals; 0 = least squares", "MM");
   opts->Register("landmark-sigma", &landmark_sigma_px, "lip landmark error sigma", "PX");
-  opts->Register("temporal-sigma", &temporal_sigma, "expected change of a weight per frame", "S");
+  opts->Register("temporal-sigma", &temporal_sigma,
+                 "expected change of a weight per frame from its prediction", "S");
+  opts->Register("temporal-velocity", &temporal_velocity_gain,
+                 "the prediction moves the last weights on by their velocity, an average of the "
+                 "last changes with this gain in [0, 1]; 0 = the last weights",
+                 "H");
+  opts->Register("output-min-cutoff", &output_min_cutoff_hz,
+                 "One-Euro filter on the output weights: cutoff of a still channel; 0 = off", "HZ");
+  opts->Register("output-beta", &output_beta,
+                 "One-Euro filter: cutoff rise per unit of speed (weight per second)", "B");
   opts->Register("prior-sigma", &prior_sigma, "pull of every weight towards 0", "S");
   opts->Register("activation-cost", &activation_cost,
                  "constant cost per unit of every weight (L1 prior), so depth noise does not hold "

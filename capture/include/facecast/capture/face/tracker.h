@@ -55,24 +55,44 @@ struct TrackerOptions {
   // Surface points in the depth term (spread by projected area). 1600 rather than 800 halves the
   // variance depth noise puts on the weights, which the [0, 1] bounds turn into a positive mean on
   // a still face (true-rig neutral at the exact pose: 0.025 at 800, 0.017 at 2400;
-  // capture/face/README.md). depth_sigma_m goes with it.
+  // capture/face/README.md). It does not move the balance against the priors: see below.
   int max_samples = 1600;
   int gauss_newton_iterations = 3;  // Re-associations per frame.
   double max_depth_gap_m = 0.008;   // Association rejected beyond this point-to-point distance.
-  // sd: each sample's depth error. The sensor's is ~0.6 mm, but the samples are not independent
-  // (neighbours share pixels and the model's error) and the temporal and prior terms were set
-  // against 800 samples at 1 mm: at 1600 samples, 1.41 mm keeps that balance (the same shrinkage)
-  // while the noise's variance on the weights halves. At 1 mm the doubled samples tracked a
-  // personalised facecap_plain at RMSE 0.156 instead of 0.117 (capture/face/README.md).
-  double depth_sigma_m = 0.00141;
+  // sd: the sensor's depth error per pixel (the renders' is 0.6 mm; 1 mm is a consumer sensor's at
+  // 15 cm).
+  double depth_sigma_m = 0.001;
+  // The depth term weighs as this many independent samples at depth_sigma_m however many are
+  // placed: each of the N samples counts depth_equivalent_samples / N (N = the samples placed at
+  // the lock, not those associated in a frame, so a frame that sees less says less). The samples
+  // are not independent (neighbours share pixels and the model's error is smooth over the
+  // surface), so more of them sample the same evidence more densely; they lower the noise's
+  // variance on the weights without outweighing the priors. 800 at 1 mm is the balance the
+  // temporal, prior and activation terms were set against (at 1600 samples it is what the former
+  // default of 1600 samples at 1.41 mm gave; at 1600 samples at 1 mm without it a personalised
+  // facecap_plain tracked at RMSE 0.156 instead of 0.117, capture/face/README.md).
+  double depth_equivalent_samples = 800.0;
   double robust_scale_m = 0.0025;  // Geman-McClure scale of the depth residuals; 0 = least squares.
   // sl: lip landmark error. The lip regressor finds our own renders' lips to ~1.4 px but real
   // heads' 4-7 px off (the facecap heads, issue 9): trusting it at 2 px made a personalised real
   // neutral read 0.24, at 6 px 0.05 (our own faces: mean error 0.072 -> 0.075). A user is a real
   // head, so `track`, `run` and `enrol` all start here.
   double landmark_sigma_px = 6.0;
-  double temporal_sigma = 0.35;  // st: expected change of a weight between frames.
-  double prior_sigma = 0.4;      // sp: pull of every weight towards 0 (depth alone is ambiguous).
+  // st: how far a weight may land from its prediction for this frame (the temporal prior).
+  double temporal_sigma = 0.35;
+  // The prediction: the last frame's weights plus their velocity v, an exponential average of the
+  // per-frame changes, v <- (1 - h) v + h (x_t - x_{t-1}) with h = temporal_velocity_gain (a
+  // constant-velocity model, as Weise et al. 2011 use); 0 = the last weights (a first-order prior,
+  // which makes a tight st lag behind every motion).
+  double temporal_velocity_gain = 0.0;
+  // A One-Euro filter (Casiez et al. 2012) on TrackResult::weights, causal, per channel: cutoff
+  // = output_min_cutoff_hz + output_beta * |smoothed speed, weight/s|, so a still channel's noise
+  // is smoothed hard and a moving one follows with little lag. The fit's own state
+  // (TrackResult::x, the next frame's start and prediction) is not filtered. 0 = off.
+  double output_min_cutoff_hz = 0.0;
+  double output_beta = 0.0;
+  double output_speed_cutoff_hz = 1.0;  // Of the speed estimate that drives the cutoff.
+  double prior_sigma = 0.4;  // sp: pull of every weight towards 0 (depth alone is ambiguous).
   // A constant cost per unit of every weight (an L1 prior; with x >= 0 it is linear): zero-mean
   // depth noise no longer holds a still channel above 0 (the bounds clip its negative half), at the
   // price of reading active channels lower (activation_cost times their row of the inverse
@@ -107,9 +127,10 @@ struct TrackerOptions {
 };
 
 struct TrackResult {
-  // Lower channels = x; upper channels 0, or in full-face mode the fitted upper face.
+  // Lower channels = x (through the output filter when TrackerOptions::output_min_cutoff_hz > 0);
+  // upper channels 0, or in full-face mode the fitted upper face.
   std::array<float, kChannelCount> weights{};
-  TrackedWeights x = TrackedWeights::Zero();
+  TrackedWeights x = TrackedWeights::Zero();  // The fit's own weights (never output-filtered).
   double rms_residual_m = 0.0;   // Point-to-plane RMS over the associated samples, last step.
   double landmark_rms_px = 0.0;  // Reprojection RMS of the landmarks (0 without landmarks).
   double confidence = 0.0;       // In [0, 1]: associated fraction x residual quality.
@@ -171,6 +192,8 @@ class FaceTracker {
  private:
   FaceTracker() = default;
   void SelectSamples();
+  // TrackerOptions' One-Euro filter from x_ into output_ (x_ itself when off).
+  void FilterOutput(double time_s);
   // `previous` (the last frame's weights) given: the lower-face path, joint with the weights.
   void RefinePose(const RgbdFrame& frame, const TrackedWeights* previous = nullptr);
   // Full-face mode (tracker_full_face.cc): the samples of everything any channel moves, and the
@@ -202,6 +225,12 @@ class FaceTracker {
   std::vector<Sample> rigid_samples_;  // Surface points no lower-face channel moves.
   Eigen::Matrix<double, 6, 6> pose_information_ = Eigen::Matrix<double, 6, 6>::Zero();
   TrackedWeights x_ = TrackedWeights::Zero();
+  TrackedWeights velocity_ = TrackedWeights::Zero();  // Of x_ per frame (temporal prediction).
+  // The output filter's state: the filtered weights, their smoothed speed (1/s), the last time.
+  TrackedWeights output_ = TrackedWeights::Zero();
+  TrackedWeights output_speed_ = TrackedWeights::Zero();
+  double output_time_s_ = 0.0;
+  bool output_started_ = false;
   HeadFrame head_;
   float rim_y_ = -1e9f;  // Camera y below which (smaller y = higher up) is the headset body.
   LockSummary lock_;
