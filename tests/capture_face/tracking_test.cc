@@ -350,6 +350,96 @@ TEST(Tracking, TheNumberOfSamplesDoesNotMoveTheBalanceAgainstThePriors) {
   }
 }
 
+// The output filter against closed forms. With beta = 0 it is a first-order low-pass filter: a
+// unit step reads 1 - (1 - alpha)^n after n samples, and a ramp of slope r per sample settles at a
+// lag of (1 - alpha) / alpha samples (r L behind). With beta > 0 the speed estimate, taken against
+// the last output, settles at r (1 + L) / dt, so the lag solves L = (1 - a(f)) / a(f) with
+// f = min_cutoff + beta r (1 + L) / dt: shorter.
+TEST(OneEuro, MatchesTheFirstOrderFilterAndItsRampLagInClosedForm) {
+  const double dt = 1.0 / 30.0;
+  OneEuroOptions o;
+  o.min_cutoff_hz = 1.0;
+  OneEuroFilter<2> step(o);
+  const double alpha = OneEuroAlpha(1.0, dt);
+  EXPECT_NEAR(alpha, 1.0 / (1.0 + 30.0 / (2.0 * 3.14159265358979)), 1e-12);
+  step.Filter(Eigen::Vector2d(0.0, 0.5), 0.0);
+  for (int n = 1; n <= 20; ++n) {
+    const Eigen::Vector2d& y = step.Filter(Eigen::Vector2d(1.0, 0.5), n * dt);
+    ASSERT_NEAR(y[0], 1.0 - std::pow(1.0 - alpha, n), 1e-12) << n;
+    ASSERT_NEAR(y[1], 0.5, 1e-15) << "a still channel stays";
+  }
+  auto ramp_lag = [&](double beta) {
+    OneEuroOptions ro = o;
+    ro.beta = beta;
+    OneEuroFilter<1> f(ro);
+    const double r = 0.01;  // Per sample: 0.3 per second.
+    double y = 0.0;
+    for (int k = 0; k <= 600; ++k) y = f.Filter(Eigen::Matrix<double, 1, 1>(r * k), k * dt)[0];
+    return (r * 600 - y) / r;
+  };
+  EXPECT_NEAR(ramp_lag(0.0), (1.0 - alpha) / alpha, 1e-6);
+  // The fixed point for beta = 10 by bisection on L.
+  const double beta = 10.0, r = 0.01;
+  double lo = 0.0, hi = 10.0;
+  for (int i = 0; i < 200; ++i) {
+    const double l = 0.5 * (lo + hi);
+    const double a = OneEuroAlpha(1.0 + beta * r * (1.0 + l) / dt, dt);
+    ((1.0 - a) / a > l ? lo : hi) = l;
+  }
+  const double lag = ramp_lag(beta);
+  std::printf("one-euro ramp lag: %.3f samples at beta 0, %.3f at beta 10 (closed form %.3f)\n",
+              ramp_lag(0.0), lag, lo);
+  EXPECT_NEAR(lag, lo, 1e-4);
+  EXPECT_LT(lag, 0.5 * ramp_lag(0.0));
+  // A time that does not advance, or a gap of over a second, starts afresh.
+  OneEuroFilter<1> gap(o);
+  gap.Filter(Eigen::Matrix<double, 1, 1>(0.0), 0.0);
+  EXPECT_LT(gap.Filter(Eigen::Matrix<double, 1, 1>(1.0), dt)[0], 0.5);
+  EXPECT_EQ(gap.Filter(Eigen::Matrix<double, 1, 1>(1.0), 5.0)[0], 1.0);
+  EXPECT_EQ(gap.Filter(Eigen::Matrix<double, 1, 1>(0.25), 5.0)[0], 0.25);
+}
+
+// The tracker shows its fit through that filter (TrackerOptions' default), and only shows it:
+// TrackResult::weights is the filter run over TrackResult::x, x itself is the fit's; with the
+// filter off the two are the same.
+TEST(Tracking, TheOutputIsTheFitThroughTheOneEuroFilter) {
+  const FaceModel avatar = MakeAvatar(Generic(), 12);
+  SyntheticCamera camera(avatar, SyntheticCameraOptions{});
+  const auto performance = RandomPerformance(12, 40, 30.0);
+  for (const bool filtered : {true, false}) {
+    TrackerOptions o;
+    if (!filtered) o.output_min_cutoff_hz = 0.0;
+    EXPECT_GT(TrackerOptions{}.output_min_cutoff_hz, 0.0) << "on by default";
+    auto tracker =
+        FaceTracker::Create(avatar, camera.intrinsics(), NominalCameraFromModel(avatar), o);
+    ASSERT_TRUE(tracker.ok()) << tracker.message();
+    OneEuroOptions eo;
+    eo.min_cutoff_hz = o.output_min_cutoff_hz;
+    eo.beta = o.output_beta;
+    eo.speed_cutoff_hz = o.output_speed_cutoff_hz;
+    OneEuroFilter<kTrackedCount> reference(eo);
+    RgbdFrame frame;
+    TrackResult r;
+    double largest_difference = 0.0;
+    for (int f = 0; f < 40; ++f) {
+      camera.Render(performance[f], Eigen::Isometry3f::Identity(), f / 30.0, &frame);
+      if (f == 0) (*tracker)->LockPose(frame);
+      (*tracker)->Track(frame, nullptr, &r);
+      const TrackedWeights& want = filtered ? reference.Filter(r.x, frame.time_s) : r.x;
+      for (int c = 0; c < kTrackedCount; ++c) {
+        ASSERT_NEAR(r.weights[kFirstLowerChannel + c], want[c], 1e-6) << "frame " << f;
+        largest_difference = std::max<double>(
+            largest_difference,
+            std::abs(r.weights[kFirstLowerChannel + c] - static_cast<float>(r.x[c])));
+      }
+    }
+    if (filtered)
+      EXPECT_GT(largest_difference, 0.01) << "the filter changes what is shown";
+    else
+      EXPECT_EQ(largest_difference, 0.0);
+  }
+}
+
 TEST(LipRegressor, LearnsFromRendersAndGeneralisesToNewIdentities) {
   LipDataOptions train;
   train.images = 120;

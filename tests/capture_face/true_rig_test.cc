@@ -5,6 +5,7 @@
 // solver's, not the model's.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -295,6 +296,36 @@ TEST(LandmarkTransfer, FindsTheGeneratedLandmarksOnAnotherPersonsFace) {
   EXPECT_FALSE(TransferLipLandmarks(Generic(), none).ok());
 }
 
+// The delay of the estimates behind the truth, in frames: the peak of the cross-correlation summed
+// over the channels that move (truth sd > 0.01), lags -10..10, refined by a parabola through the
+// peak and its neighbours.
+double DelayFrames(const std::vector<std::array<float, kChannelCount>>& truth,
+                   const std::vector<std::array<float, kChannelCount>>& estimates) {
+  const int n = static_cast<int>(truth.size());
+  std::array<double, 21> sum{};
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+    double mt = 0.0, me = 0.0;
+    for (int f = 0; f < n; ++f) mt += truth[f][c] / n, me += estimates[f][c] / n;
+    double vt = 0.0, ve = 0.0;
+    for (int f = 0; f < n; ++f)
+      vt += std::pow(truth[f][c] - mt, 2), ve += std::pow(estimates[f][c] - me, 2);
+    if (std::sqrt(vt / n) <= 0.01 || ve <= 0.0) continue;
+    for (int lag = -10; lag <= 10; ++lag) {
+      double cov = 0.0;
+      for (int f = std::max(0, -lag); f < n - std::max(0, lag); ++f)
+        cov += (truth[f][c] - mt) * (estimates[f + lag][c] - me);
+      sum[lag + 10] += cov / std::sqrt(vt * ve);
+    }
+  }
+  const int k = static_cast<int>(std::max_element(sum.begin(), sum.end()) - sum.begin());
+  double delay = k - 10.0;
+  if (k > 0 && k < 20) {
+    const double y0 = sum[k - 1], y1 = sum[k], y2 = sum[k + 1];
+    if (y0 - 2.0 * y1 + y2 < 0.0) delay += 0.5 * (y0 - y2) / (y0 - 2.0 * y1 + y2);
+  }
+  return delay;
+}
+
 struct TrueRigFigures {
   double neutral_max = 0.0;              // Largest per-channel mean over the neutral frames.
   double rmse = 0.0;                     // Over the 20 lower channels and the performance frames.
@@ -368,18 +399,23 @@ void CheckTrueRig(const char* file, std::uint64_t seed) {
   fig.rmse = score.rmse;
   fig.correlation = score.correlation;
   const int moving = score.moving;
+  const double delay = DelayFrames(performance, estimates);
   std::printf(
       "true rig %s (upper face hidden, seat +-3 mm/deg, noise on, depth only): neutral max channel "
       "%.3f (pose error %.2f mm, %.2f deg); performance RMSE %.4f, mean correlation %.3f over %d "
-      "moving channels (pose error %.2f mm, %.2f deg); lock confidence %.2f\n",
+      "moving channels, delay %.2f frames (pose error %.2f mm, %.2f deg); lock confidence %.2f\n",
       file, fig.neutral_max, neutral_pose_mm, neutral_pose_deg, fig.rmse, fig.correlation, moving,
-      fig.pose_mm, fig.pose_deg, fig.lock_confidence);
+      delay, fig.pose_mm, fig.pose_deg, fig.lock_confidence);
   EXPECT_LT(neutral_pose_mm, 0.6);
   EXPECT_LT(neutral_pose_deg, 0.6);
   EXPECT_LT(fig.pose_mm, 0.6);
   EXPECT_LT(fig.pose_deg, 0.6);
   EXPECT_LE(fig.neutral_max, 0.02);  // The goals (issue 9 point 0).
   EXPECT_LE(fig.rmse, 0.03);
+  // Issue 9 point 5's correlation, which the true rig reaches through the temporal model
+  // (TrackerOptions' output filter; 0.82 / 0.87 without it), at the price of a short delay.
+  EXPECT_GE(fig.correlation, 0.85);
+  EXPECT_LT(delay, 1.0) << "frames";
   EXPECT_GE(fig.lock_confidence, 0.5);
   EXPECT_EQ(fig.allocations, 0) << "Track() with the pose refinement allocates nothing";
 }

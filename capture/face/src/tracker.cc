@@ -97,6 +97,11 @@ Result<std::unique_ptr<FaceTracker>> FaceTracker::Create(const FaceModel& model,
   t->model_ = model;
   t->k_ = intrinsics;
   t->options_ = options;
+  OneEuroOptions output;
+  output.min_cutoff_hz = options.output_min_cutoff_hz;
+  output.beta = options.output_beta;
+  output.speed_cutoff_hz = options.output_speed_cutoff_hz;
+  t->output_filter_ = OneEuroFilter<kTrackedCount>(output);
   t->camera_from_model_ = guess;
   t->landmark_vertices_.assign(model.landmarks.begin(), model.landmarks.end());
   t->head_ = FindHeadFrame(model);
@@ -415,7 +420,7 @@ IcpResult FaceTracker::LockPose(const RgbdFrame& frame) {
   locked_ = true;
   pose_information_.setZero();
   velocity_.setZero();  // The alternation's fits are not motion.
-  output_started_ = false;
+  output_filter_.Reset();
   FACECAST_LOG_INFO(
       "pose lock: %d starts, inlier RMSE %.2f mm, fitness %.2f, cost %.3g (runner-up %.3g), "
       "confidence %.2f",
@@ -434,36 +439,7 @@ void FaceTracker::Reset() {
   x_.setZero();
   full_x_.setZero();
   velocity_.setZero();
-  output_started_ = false;
-}
-
-void FaceTracker::FilterOutput(double time_s) {
-  if (options_.output_min_cutoff_hz <= 0.0) {
-    output_ = x_;
-    return;
-  }
-  const double dt = time_s - output_time_s_;
-  if (!output_started_ || !(dt > 0.0) || dt > 1.0) {
-    // The first frame, or time did not advance (or a gap of over a second): start from here.
-    output_ = x_;
-    output_speed_.setZero();
-    output_time_s_ = time_s;
-    output_started_ = true;
-    return;
-  }
-  output_time_s_ = time_s;
-  // Exponential smoothing with cutoff f at step dt: alpha = 1 / (1 + 1 / (2 pi f dt)).
-  auto alpha = [dt](double cutoff_hz) {
-    return 1.0 / (1.0 + 1.0 / (6.283185307179586 * cutoff_hz * dt));
-  };
-  const double a_speed = alpha(options_.output_speed_cutoff_hz);
-  for (int c = 0; c < kTrackedCount; ++c) {
-    const double speed = (x_[c] - output_[c]) / dt;
-    output_speed_[c] += a_speed * (speed - output_speed_[c]);
-    const double cutoff =
-        options_.output_min_cutoff_hz + options_.output_beta * std::abs(output_speed_[c]);
-    output_[c] += alpha(cutoff) * (x_[c] - output_[c]);
-  }
+  output_filter_.Reset();
 }
 
 const std::vector<Eigen::Vector2f>* FindLips(const FaceTracker& tracker, LipRegressor& lips,
@@ -637,11 +613,12 @@ void FaceTracker::Track(const RgbdFrame& frame, const std::vector<Eigen::Vector2
     const double h = options_.temporal_velocity_gain;
     velocity_ = (1.0 - h) * velocity_ + h * (x_ - previous);
   }
-  FilterOutput(frame.time_s);
+  const TrackedWeights& shown =
+      options_.output_min_cutoff_hz > 0.0 ? output_filter_.Filter(x_, frame.time_s) : x_;
   out->x = x_;
   out->weights.fill(0.0f);
   for (int c = 0; c < kTrackedCount; ++c)
-    out->weights[kFirstLowerChannel + c] = static_cast<float>(output_[c]);
+    out->weights[kFirstLowerChannel + c] = static_cast<float>(shown[c]);
   out->rms_residual_m = rms;
   out->landmark_rms_px = use_landmarks ? std::sqrt(sum_l2 / landmark_samples_.size()) : 0.0;
   out->associated = associated;

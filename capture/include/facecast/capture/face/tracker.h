@@ -39,6 +39,7 @@
 #include "facecast/capture/face/face_model.h"
 #include "facecast/capture/face/head_frame.h"
 #include "facecast/capture/face/icp.h"
+#include "facecast/capture/face/one_euro.h"
 #include "facecast/capture/face/rgbd.h"
 #include "facecast/shared/channels.h"
 #include "facecast/shared/frame.h"
@@ -85,12 +86,16 @@ struct TrackerOptions {
   // constant-velocity model, as Weise et al. 2011 use); 0 = the last weights (a first-order prior,
   // which makes a tight st lag behind every motion).
   double temporal_velocity_gain = 0.0;
-  // A One-Euro filter (Casiez et al. 2012) on TrackResult::weights, causal, per channel: cutoff
-  // = output_min_cutoff_hz + output_beta * |smoothed speed, weight/s|, so a still channel's noise
-  // is smoothed hard and a moving one follows with little lag. The fit's own state
-  // (TrackResult::x, the next frame's start and prediction) is not filtered. 0 = off.
-  double output_min_cutoff_hz = 0.0;
-  double output_beta = 0.0;
+  // A One-Euro filter (one_euro.h) on TrackResult::weights, causal, per channel: cutoff
+  // output_min_cutoff_hz + output_beta * |smoothed speed, weight/s|, so a still channel's noise is
+  // smoothed hard and a moving one follows with little lag. The fit's own state (TrackResult::x,
+  // the next frame's start and prediction) is not filtered. Lower-face mode only; 0 = off.
+  // Measured (capture/face/README.md, "Temporal coherence"; true rigs of both facecap heads, three
+  // wearings each): mean correlation 0.82 / 0.87 -> 0.89 / 0.92 and RMSE 0.029 / 0.027 -> 0.027 /
+  // 0.025 for a delay of half a frame (18 ms at 30 fps). A tight temporal_sigma (0.1) instead reads
+  // 0.88 / 0.90 at twice that delay on average and up to 3 frames on the weakly seen channels.
+  double output_min_cutoff_hz = 3.0;
+  double output_beta = 20.0;
   double output_speed_cutoff_hz = 1.0;  // Of the speed estimate that drives the cutoff.
   double prior_sigma = 0.4;  // sp: pull of every weight towards 0 (depth alone is ambiguous).
   // A constant cost per unit of every weight (an L1 prior; with x >= 0 it is linear): zero-mean
@@ -192,8 +197,6 @@ class FaceTracker {
  private:
   FaceTracker() = default;
   void SelectSamples();
-  // TrackerOptions' One-Euro filter from x_ into output_ (x_ itself when off).
-  void FilterOutput(double time_s);
   // `previous` (the last frame's weights) given: the lower-face path, joint with the weights.
   void RefinePose(const RgbdFrame& frame, const TrackedWeights* previous = nullptr);
   // Full-face mode (tracker_full_face.cc): the samples of everything any channel moves, and the
@@ -226,11 +229,7 @@ class FaceTracker {
   Eigen::Matrix<double, 6, 6> pose_information_ = Eigen::Matrix<double, 6, 6>::Zero();
   TrackedWeights x_ = TrackedWeights::Zero();
   TrackedWeights velocity_ = TrackedWeights::Zero();  // Of x_ per frame (temporal prediction).
-  // The output filter's state: the filtered weights, their smoothed speed (1/s), the last time.
-  TrackedWeights output_ = TrackedWeights::Zero();
-  TrackedWeights output_speed_ = TrackedWeights::Zero();
-  double output_time_s_ = 0.0;
-  bool output_started_ = false;
+  OneEuroFilter<kTrackedCount> output_filter_;        // TrackerOptions::output_min_cutoff_hz > 0.
   HeadFrame head_;
   float rim_y_ = -1e9f;  // Camera y below which (smaller y = higher up) is the headset body.
   LockSummary lock_;
