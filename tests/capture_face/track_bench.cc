@@ -22,6 +22,7 @@ struct Fixture {
   std::vector<RgbdFrame> frames;
   std::unique_ptr<FaceTracker> tracker;
   std::unique_ptr<FaceTracker> locked_for_good;  // Baseline: no per-frame pose refinement.
+  std::unique_ptr<FaceTracker> unfiltered;       // Baseline: no output filter (temporal model).
   std::unique_ptr<LipRegressor> regressor;
   CameraIntrinsics intrinsics;
 };
@@ -46,6 +47,12 @@ Fixture& Get() {
         FaceTracker::Create(fx->avatar, fx->intrinsics, NominalCameraFromModel(fx->avatar), fixed);
     fx->locked_for_good = std::move(*baseline);
     fx->locked_for_good->LockPose(fx->frames[0]);
+    TrackerOptions raw;
+    raw.output_min_cutoff_hz = 0.0;
+    auto unfiltered =
+        FaceTracker::Create(fx->avatar, fx->intrinsics, NominalCameraFromModel(fx->avatar), raw);
+    fx->unfiltered = std::move(*unfiltered);
+    fx->unfiltered->LockPose(fx->frames[0]);
     const char* source = std::getenv("FACECAST_SOURCE_DIR");
     const std::filesystem::path path =
         std::filesystem::path(source ? source : ".") / "assets/face/facecast_lips.sdm";
@@ -96,6 +103,19 @@ void BM_BlendshapeFitPoseLocked(benchmark::State& state) {
   }
 }
 
+// The same fit without the output filter: what the temporal model costs.
+void BM_BlendshapeFitUnfiltered(benchmark::State& state) {
+  Fixture& f = Get();
+  std::vector<Eigen::Vector2f> marks;
+  f.unfiltered->ProjectLandmarks(TrackedWeights::Zero(), &marks);
+  TrackResult r;
+  std::size_t i = 0;
+  for (auto _ : state) {
+    f.unfiltered->Track(f.frames[i++ % f.frames.size()], &marks, &r);
+    benchmark::DoNotOptimize(r.x.data());
+  }
+}
+
 void BM_FeaturesAndFit(benchmark::State& state) {
   Fixture& f = Get();
   if (!f.regressor) {
@@ -124,6 +144,10 @@ BENCHMARK(BM_BlendshapeFit)
     ->Repetitions(9)
     ->ReportAggregatesOnly(true);
 BENCHMARK(BM_BlendshapeFitPoseLocked)
+    ->Unit(benchmark::kMicrosecond)
+    ->Repetitions(9)
+    ->ReportAggregatesOnly(true);
+BENCHMARK(BM_BlendshapeFitUnfiltered)
     ->Unit(benchmark::kMicrosecond)
     ->Repetitions(9)
     ->ReportAggregatesOnly(true);

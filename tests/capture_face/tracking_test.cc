@@ -350,6 +350,78 @@ TEST(Tracking, TheNumberOfSamplesDoesNotMoveTheBalanceAgainstThePriors) {
   }
 }
 
+// The temporal prior's delay in closed form, and the constant-velocity prediction that removes
+// it. One channel alone (as above), noise-free, the exact pose, no output filter, a flat prior
+// towards 0 and no activation cost, a tight st, small weights (the fit is near linear there): the
+// fit is x_t = (a g w_t + x_pred / st^2) / (a + 1 / st^2), g w the static response (what the fit
+// converges to on a still frame, just under w). From 0 on a still frame, a st^2 = x_1 / (x_inf -
+// x_1); on a ramp the first-order prior (x_pred = x_{t-1}) settles 1 / (a st^2) frames behind the
+// static response, and the constant-velocity prediction (gain 1: x_pred = 2 x_{t-1} - x_{t-2}),
+// exact on a ramp, at about none.
+TEST(Tracking, TheTemporalPriorsDelayOnARampMatchesItsClosedForm) {
+  const int channel = *ChannelIndex("mouthRollLower");
+  const int k = channel - kFirstLowerChannel;
+  FaceModel avatar = MakeAvatar(Generic(), 7, true);
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+    if (c == channel) continue;
+    avatar.has_expression[c] = false;
+    std::fill(avatar.expressions[c].begin(), avatar.expressions[c].end(), Eigen::Vector3f::Zero());
+  }
+  SyntheticCamera camera(avatar, Clean());
+  auto make = [&](double velocity_gain) {
+    TrackerOptions o;
+    o.lock_icp_iterations = 0;
+    o.pose_memory_frames = 0;
+    o.temporal_sigma = 0.03;
+    o.prior_sigma = 100.0;
+    o.activation_cost = 0.0;
+    o.output_min_cutoff_hz = 0.0;
+    o.temporal_velocity_gain = velocity_gain;
+    auto tracker = FaceTracker::Create(avatar, camera.intrinsics(), camera.CameraFromModel(), o);
+    EXPECT_TRUE(tracker.ok()) << tracker.message();
+    return std::move(*tracker);
+  };
+  RgbdFrame frame;
+  TrackResult r;
+  std::array<float, kChannelCount> w{};
+  // The first step and the static response of a still frame at weight `value`.
+  auto still = [&](double value, double* first) {
+    w[channel] = static_cast<float>(value);
+    camera.Render(w, Eigen::Isometry3f::Identity(), 0.0, &frame);
+    auto tracker = make(0.0);
+    for (int f = 0; f < 150; ++f) {
+      tracker->Track(frame, nullptr, &r);
+      if (f == 0 && first != nullptr) *first = r.x[k];
+    }
+    return r.x[k];
+  };
+  double x1 = 0.0;
+  const double x_inf = still(0.06, &x1);
+  const double expected_delay = (x_inf - x1) / x1;  // 1 / (a st^2).
+  const double slope = 0.0015, end = 0.0015 * 80;   // Per frame: 0 -> 0.12 over 80 frames.
+  const double end_response = still(end, nullptr);
+  auto ramp_delay = [&](double velocity_gain) {
+    auto tracker = make(velocity_gain);
+    for (int f = 0; f <= 80; ++f) {
+      w[channel] = static_cast<float>(slope * f);
+      camera.Render(w, Eigen::Isometry3f::Identity(), f / 30.0, &frame);
+      tracker->Track(frame, nullptr, &r);
+    }
+    return (end_response - r.x[k]) / (slope * end_response / end);
+  };
+  const double first_order = ramp_delay(0.0), constant_velocity = ramp_delay(1.0);
+  std::printf(
+      "ramp delay: first-order prior %.2f frames (closed form %.2f), constant velocity %.2f; "
+      "static gain %.3f\n",
+      first_order, expected_delay, constant_velocity, end_response / end);
+  EXPECT_GT(expected_delay, 0.5) << "the prior must be tight enough to delay";
+  EXPECT_NEAR(first_order, expected_delay, 0.3 * expected_delay);
+  // Measured 0.89 (closed form 1.13) and 0.39: the fit is only near linear, the re-associated
+  // depth's response to a moving lip not quite the static one, so the prediction halves the delay
+  // rather than removing it.
+  EXPECT_LT(std::abs(constant_velocity), 0.6 * first_order);
+}
+
 // The output filter against closed forms. With beta = 0 it is a first-order low-pass filter: a
 // unit step reads 1 - (1 - alpha)^n after n samples, and a ramp of slope r per sample settles at a
 // lag of (1 - alpha) / alpha samples (r L behind). With beta > 0 the speed estimate, taken against
