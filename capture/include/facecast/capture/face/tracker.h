@@ -16,15 +16,18 @@
 // the pose by a few tenths of a mm and degree, which is enough to read mouthLowerDown at 0.1. Every
 // frame, Track() takes `gauss_newton_iterations` steps of
 //
-//   min_x  sum_i (n_i^T (p_i(x) - q_i))^2 / sd^2  +  sum_j ||pi(p_j(x)) - u_j||^2 / sl^2
-//          + ||x - x_prev||^2 / st^2 + ||x||^2 / sp^2          subject to 0 <= x <= 1
+//   min_x  (E / N) sum_i rho(n_i^T (p_i(x) - q_i)) / sd^2  +  sum_j ||pi(p_j(x)) - u_j||^2 / sl^2
+//          + ||x - x_pred||^2 / st^2 + ||x||^2 / sp^2 + c sum_k x_k    subject to 0 <= x <= 1
 //
 // where p_i(x) = R v_i(x) + t are model surface points in the camera frame, q_i the depth point
 // they project onto (projective association; pairs further apart than max_depth_gap_m are dropped),
-// n_i the model normal, u_j the 2D lip landmarks (optional) and pi the pinhole projection. Each
-// step is a 20-variable box QP (box_qp.h, active set) warm-started from the previous frame. Track()
-// allocates nothing (buffers are sized in Create; tested with a counting allocator). Thread-safety:
-// one tracker per thread.
+// n_i the model normal, u_j the 2D lip landmarks (optional), pi the pinhole projection, E / N the
+// depth term's weight per sample (TrackerOptions::depth_equivalent_samples over the N placed) and
+// x_pred the previous weights (plus their velocity with temporal_velocity_gain). Each step is a
+// 20-variable box QP (box_qp.h, active set) warm-started from the previous frame. What is shown,
+// TrackResult::weights, is x through a causal One-Euro filter (one_euro.h; output_min_cutoff_hz).
+// Track() allocates nothing (buffers are sized in Create; tested with a counting allocator).
+// Thread-safety: one tracker per thread.
 #pragma once
 
 #include <Eigen/Core>
