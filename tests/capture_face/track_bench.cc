@@ -63,7 +63,7 @@ Fixture& Get() {
   return *f;
 }
 
-void BM_LipFeatures(benchmark::State& state) {
+void LipFeatures(benchmark::State& state) {
   Fixture& f = Get();
   if (!f.regressor) {
     state.SkipWithError("assets/face/facecast_lips.sdm not found (set FACECAST_SOURCE_DIR)");
@@ -78,7 +78,7 @@ void BM_LipFeatures(benchmark::State& state) {
   }
 }
 
-void BM_BlendshapeFit(benchmark::State& state) {
+void BlendshapeFit(benchmark::State& state) {
   Fixture& f = Get();
   std::vector<Eigen::Vector2f> marks;
   f.tracker->ProjectLandmarks(TrackedWeights::Zero(), &marks);
@@ -91,7 +91,7 @@ void BM_BlendshapeFit(benchmark::State& state) {
 }
 
 // The same fit with the pose locked for good (no per-frame pose refinement): the baseline.
-void BM_BlendshapeFitPoseLocked(benchmark::State& state) {
+void BlendshapeFitPoseLocked(benchmark::State& state) {
   Fixture& f = Get();
   std::vector<Eigen::Vector2f> marks;
   f.locked_for_good->ProjectLandmarks(TrackedWeights::Zero(), &marks);
@@ -104,7 +104,7 @@ void BM_BlendshapeFitPoseLocked(benchmark::State& state) {
 }
 
 // The same fit without the output filter: what the temporal model costs.
-void BM_BlendshapeFitUnfiltered(benchmark::State& state) {
+void BlendshapeFitUnfiltered(benchmark::State& state) {
   Fixture& f = Get();
   std::vector<Eigen::Vector2f> marks;
   f.unfiltered->ProjectLandmarks(TrackedWeights::Zero(), &marks);
@@ -116,7 +116,7 @@ void BM_BlendshapeFitUnfiltered(benchmark::State& state) {
   }
 }
 
-void BM_FeaturesAndFit(benchmark::State& state) {
+void FeaturesAndFit(benchmark::State& state) {
   Fixture& f = Get();
   if (!f.regressor) {
     state.SkipWithError("assets/face/facecast_lips.sdm not found (set FACECAST_SOURCE_DIR)");
@@ -135,23 +135,17 @@ void BM_FeaturesAndFit(benchmark::State& state) {
   }
 }
 
-BENCHMARK(BM_LipFeatures)
+BENCHMARK(LipFeatures)->Unit(benchmark::kMicrosecond)->Repetitions(9)->ReportAggregatesOnly(true);
+BENCHMARK(BlendshapeFit)->Unit(benchmark::kMicrosecond)->Repetitions(9)->ReportAggregatesOnly(true);
+BENCHMARK(BlendshapeFitPoseLocked)
     ->Unit(benchmark::kMicrosecond)
     ->Repetitions(9)
     ->ReportAggregatesOnly(true);
-BENCHMARK(BM_BlendshapeFit)
+BENCHMARK(BlendshapeFitUnfiltered)
     ->Unit(benchmark::kMicrosecond)
     ->Repetitions(9)
     ->ReportAggregatesOnly(true);
-BENCHMARK(BM_BlendshapeFitPoseLocked)
-    ->Unit(benchmark::kMicrosecond)
-    ->Repetitions(9)
-    ->ReportAggregatesOnly(true);
-BENCHMARK(BM_BlendshapeFitUnfiltered)
-    ->Unit(benchmark::kMicrosecond)
-    ->Repetitions(9)
-    ->ReportAggregatesOnly(true);
-BENCHMARK(BM_FeaturesAndFit)
+BENCHMARK(FeaturesAndFit)
     ->Unit(benchmark::kMicrosecond)
     ->Repetitions(9)
     ->ReportAggregatesOnly(true);

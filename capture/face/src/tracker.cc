@@ -197,8 +197,12 @@ PoseFit FitPose(const PosePoints& pts, const RgbdFrame& frame, const CameraIntri
   fit.camera_from_model = start;
   auto partner = [&](const Eigen::Vector3f& p, Eigen::Vector3f* q) {
     if (p.z() <= 0.01f) return false;
+    // Truncation, as the weights' fit rounds (tracker_fit.h, kTruncate): a point up to a pixel
+    // left of / above the image lands on column / row 0. Kept so that the figures do not move.
+    // NOLINTBEGIN(bugprone-incorrect-roundings)
     const int u = static_cast<int>(fx * p.x() / p.z() + cx + 0.5f);
     const int v = static_cast<int>(fy * p.y() / p.z() + cy + 0.5f);
+    // NOLINTEND(bugprone-incorrect-roundings)
     if (u < 0 || v < 0 || u >= k.width || v >= k.height) return false;
     const std::uint16_t raw = frame.depth.ptr<std::uint16_t>(v)[u];
     if (raw == 0) return false;
@@ -490,8 +494,10 @@ void FaceTracker::RefinePose(const RgbdFrame& frame, const TrackedWeights* previ
   auto add = [&](const Eigen::Vector3f& p, const Eigen::Vector3f& n,
                  const Eigen::Matrix<float, 3, kTrackedCount>* c) {
     if (p.z() <= 0.0f) return;
+    // NOLINTBEGIN(bugprone-incorrect-roundings): truncation, as above.
     const int u = static_cast<int>(fx * p.x() / p.z() + cx + 0.5f);
     const int v = static_cast<int>(fy * p.y() / p.z() + cy + 0.5f);
+    // NOLINTEND(bugprone-incorrect-roundings)
     if (u < 0 || v < 0 || u >= k_.width || v >= k_.height) return;
     const std::uint16_t raw = frame.depth.ptr<std::uint16_t>(v)[u];
     if (raw == 0) return;
