@@ -22,6 +22,7 @@ struct Fixture {
   std::vector<RgbdFrame> frames;
   std::unique_ptr<FaceTracker> tracker;
   std::unique_ptr<FaceTracker> locked_for_good;  // Baseline: no per-frame pose refinement.
+  std::unique_ptr<FaceTracker> unfiltered;       // Baseline: no output filter (temporal model).
   std::unique_ptr<LipRegressor> regressor;
   CameraIntrinsics intrinsics;
 };
@@ -46,6 +47,12 @@ Fixture& Get() {
         FaceTracker::Create(fx->avatar, fx->intrinsics, NominalCameraFromModel(fx->avatar), fixed);
     fx->locked_for_good = std::move(*baseline);
     fx->locked_for_good->LockPose(fx->frames[0]);
+    TrackerOptions raw;
+    raw.output_min_cutoff_hz = 0.0;
+    auto unfiltered =
+        FaceTracker::Create(fx->avatar, fx->intrinsics, NominalCameraFromModel(fx->avatar), raw);
+    fx->unfiltered = std::move(*unfiltered);
+    fx->unfiltered->LockPose(fx->frames[0]);
     const char* source = std::getenv("FACECAST_SOURCE_DIR");
     const std::filesystem::path path =
         std::filesystem::path(source ? source : ".") / "assets/face/facecast_lips.sdm";
@@ -56,7 +63,7 @@ Fixture& Get() {
   return *f;
 }
 
-void BM_LipFeatures(benchmark::State& state) {
+void LipFeatures(benchmark::State& state) {
   Fixture& f = Get();
   if (!f.regressor) {
     state.SkipWithError("assets/face/facecast_lips.sdm not found (set FACECAST_SOURCE_DIR)");
@@ -71,7 +78,7 @@ void BM_LipFeatures(benchmark::State& state) {
   }
 }
 
-void BM_BlendshapeFit(benchmark::State& state) {
+void BlendshapeFit(benchmark::State& state) {
   Fixture& f = Get();
   std::vector<Eigen::Vector2f> marks;
   f.tracker->ProjectLandmarks(TrackedWeights::Zero(), &marks);
@@ -84,7 +91,7 @@ void BM_BlendshapeFit(benchmark::State& state) {
 }
 
 // The same fit with the pose locked for good (no per-frame pose refinement): the baseline.
-void BM_BlendshapeFitPoseLocked(benchmark::State& state) {
+void BlendshapeFitPoseLocked(benchmark::State& state) {
   Fixture& f = Get();
   std::vector<Eigen::Vector2f> marks;
   f.locked_for_good->ProjectLandmarks(TrackedWeights::Zero(), &marks);
@@ -96,7 +103,20 @@ void BM_BlendshapeFitPoseLocked(benchmark::State& state) {
   }
 }
 
-void BM_FeaturesAndFit(benchmark::State& state) {
+// The same fit without the output filter: what the temporal model costs.
+void BlendshapeFitUnfiltered(benchmark::State& state) {
+  Fixture& f = Get();
+  std::vector<Eigen::Vector2f> marks;
+  f.unfiltered->ProjectLandmarks(TrackedWeights::Zero(), &marks);
+  TrackResult r;
+  std::size_t i = 0;
+  for (auto _ : state) {
+    f.unfiltered->Track(f.frames[i++ % f.frames.size()], &marks, &r);
+    benchmark::DoNotOptimize(r.x.data());
+  }
+}
+
+void FeaturesAndFit(benchmark::State& state) {
   Fixture& f = Get();
   if (!f.regressor) {
     state.SkipWithError("assets/face/facecast_lips.sdm not found (set FACECAST_SOURCE_DIR)");
@@ -115,19 +135,17 @@ void BM_FeaturesAndFit(benchmark::State& state) {
   }
 }
 
-BENCHMARK(BM_LipFeatures)
+BENCHMARK(LipFeatures)->Unit(benchmark::kMicrosecond)->Repetitions(9)->ReportAggregatesOnly(true);
+BENCHMARK(BlendshapeFit)->Unit(benchmark::kMicrosecond)->Repetitions(9)->ReportAggregatesOnly(true);
+BENCHMARK(BlendshapeFitPoseLocked)
     ->Unit(benchmark::kMicrosecond)
     ->Repetitions(9)
     ->ReportAggregatesOnly(true);
-BENCHMARK(BM_BlendshapeFit)
+BENCHMARK(BlendshapeFitUnfiltered)
     ->Unit(benchmark::kMicrosecond)
     ->Repetitions(9)
     ->ReportAggregatesOnly(true);
-BENCHMARK(BM_BlendshapeFitPoseLocked)
-    ->Unit(benchmark::kMicrosecond)
-    ->Repetitions(9)
-    ->ReportAggregatesOnly(true);
-BENCHMARK(BM_FeaturesAndFit)
+BENCHMARK(FeaturesAndFit)
     ->Unit(benchmark::kMicrosecond)
     ->Repetitions(9)
     ->ReportAggregatesOnly(true);

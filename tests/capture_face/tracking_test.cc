@@ -300,6 +300,218 @@ TEST(Tracking, FrameWithoutDepthKeepsTheWeightsWithZeroConfidence) {
   EXPECT_TRUE(r.x.isApprox(before));
 }
 
+// The depth term weighs as TrackerOptions::depth_equivalent_samples samples whatever --samples
+// is (each of N samples counts depth_equivalent_samples / N). One channel alone (the others taken
+// out of the model), one noise-free frame of it at w = 0.3 fitted from 0 at the exact pose, with a
+// tight temporal prior (st = 0.03) and no activation cost: the fit is the scalar shrinkage
+// x = a w / (a + 1/st^2 + 1/sp^2), so x / (w - x) is proportional to the data's information a.
+// Going from 400 to 3200 samples must leave it where it was; with every sample counting in full
+// (depth_equivalent_samples = N, the former model) it grows about eightfold.
+TEST(Tracking, TheNumberOfSamplesDoesNotMoveTheBalanceAgainstThePriors) {
+  for (const char* name : {"mouthStretchLeft", "mouthRollLower"}) {
+    const int channel = *ChannelIndex(name);
+    FaceModel avatar = MakeAvatar(Generic(), 7, true);
+    for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+      if (c == channel) continue;
+      avatar.has_expression[c] = false;
+      std::fill(avatar.expressions[c].begin(), avatar.expressions[c].end(),
+                Eigen::Vector3f::Zero());
+    }
+    SyntheticCamera camera(avatar, Clean());
+    std::array<float, kChannelCount> w{};
+    w[channel] = 0.3f;
+    RgbdFrame frame;
+    camera.Render(w, Eigen::Isometry3f::Identity(), 0.0, &frame);
+    // x / (w - x) of the fit with `samples` samples.
+    auto information = [&](int samples, bool each_in_full) {
+      TrackerOptions o;
+      o.lock_icp_iterations = 0;  // The camera's pose: only the balance is tested.
+      o.pose_memory_frames = 0;
+      o.max_samples = samples;
+      o.temporal_sigma = 0.03;
+      o.activation_cost = 0.0;
+      if (each_in_full) o.depth_equivalent_samples = samples;
+      auto tracker = FaceTracker::Create(avatar, camera.intrinsics(), camera.CameraFromModel(), o);
+      EXPECT_TRUE(tracker.ok()) << tracker.message();
+      TrackResult r;
+      (*tracker)->Track(frame, nullptr, &r);
+      const double x = r.x[channel - kFirstLowerChannel];
+      EXPECT_GT(x, 0.02) << name;
+      EXPECT_LT(x, 0.28) << name << ": the prior must matter for the test to see the balance";
+      return x / (0.3 - x);
+    };
+    const double now = information(3200, false) / information(400, false);
+    const double before = information(3200, true) / information(400, true);
+    std::printf("%s: data information at 3200 / 400 samples %.2f (each sample in full: %.2f)\n",
+                name, now, before);
+    EXPECT_GT(now, 0.8) << name;
+    EXPECT_LT(now, 1.25) << name;
+    EXPECT_GT(before, 4.0) << name << ": the test would not see the former model";
+  }
+}
+
+// The temporal prior's delay in closed form, and the constant-velocity prediction that removes
+// it. One channel alone (as above), noise-free, the exact pose, no output filter, a flat prior
+// towards 0 and no activation cost, a tight st, small weights (the fit is near linear there): the
+// fit is x_t = (a g w_t + x_pred / st^2) / (a + 1 / st^2), g w the static response (what the fit
+// converges to on a still frame, just under w). From 0 on a still frame, a st^2 = x_1 / (x_inf -
+// x_1); on a ramp the first-order prior (x_pred = x_{t-1}) settles 1 / (a st^2) frames behind the
+// static response, and the constant-velocity prediction (gain 1: x_pred = 2 x_{t-1} - x_{t-2}),
+// exact on a ramp, at about none.
+TEST(Tracking, TheTemporalPriorsDelayOnARampMatchesItsClosedForm) {
+  const int channel = *ChannelIndex("mouthRollLower");
+  const int k = channel - kFirstLowerChannel;
+  FaceModel avatar = MakeAvatar(Generic(), 7, true);
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+    if (c == channel) continue;
+    avatar.has_expression[c] = false;
+    std::fill(avatar.expressions[c].begin(), avatar.expressions[c].end(), Eigen::Vector3f::Zero());
+  }
+  SyntheticCamera camera(avatar, Clean());
+  auto make = [&](double velocity_gain) {
+    TrackerOptions o;
+    o.lock_icp_iterations = 0;
+    o.pose_memory_frames = 0;
+    o.temporal_sigma = 0.03;
+    o.prior_sigma = 100.0;
+    o.activation_cost = 0.0;
+    o.output_min_cutoff_hz = 0.0;
+    o.temporal_velocity_gain = velocity_gain;
+    auto tracker = FaceTracker::Create(avatar, camera.intrinsics(), camera.CameraFromModel(), o);
+    EXPECT_TRUE(tracker.ok()) << tracker.message();
+    return std::move(*tracker);
+  };
+  RgbdFrame frame;
+  TrackResult r;
+  std::array<float, kChannelCount> w{};
+  // The first step and the static response of a still frame at weight `value`.
+  auto still = [&](double value, double* first) {
+    w[channel] = static_cast<float>(value);
+    camera.Render(w, Eigen::Isometry3f::Identity(), 0.0, &frame);
+    auto tracker = make(0.0);
+    for (int f = 0; f < 150; ++f) {
+      tracker->Track(frame, nullptr, &r);
+      if (f == 0 && first != nullptr) *first = r.x[k];
+    }
+    return r.x[k];
+  };
+  double x1 = 0.0;
+  const double x_inf = still(0.06, &x1);
+  const double expected_delay = (x_inf - x1) / x1;  // 1 / (a st^2).
+  const double slope = 0.0015, end = 0.0015 * 80;   // Per frame: 0 -> 0.12 over 80 frames.
+  const double end_response = still(end, nullptr);
+  auto ramp_delay = [&](double velocity_gain) {
+    auto tracker = make(velocity_gain);
+    for (int f = 0; f <= 80; ++f) {
+      w[channel] = static_cast<float>(slope * f);
+      camera.Render(w, Eigen::Isometry3f::Identity(), f / 30.0, &frame);
+      tracker->Track(frame, nullptr, &r);
+    }
+    return (end_response - r.x[k]) / (slope * end_response / end);
+  };
+  const double first_order = ramp_delay(0.0), constant_velocity = ramp_delay(1.0);
+  std::printf(
+      "ramp delay: first-order prior %.2f frames (closed form %.2f), constant velocity %.2f; "
+      "static gain %.3f\n",
+      first_order, expected_delay, constant_velocity, end_response / end);
+  EXPECT_GT(expected_delay, 0.5) << "the prior must be tight enough to delay";
+  EXPECT_NEAR(first_order, expected_delay, 0.3 * expected_delay);
+  // Measured 0.89 (closed form 1.13) and 0.39: the fit is only near linear, the re-associated
+  // depth's response to a moving lip not quite the static one, so the prediction halves the delay
+  // rather than removing it.
+  EXPECT_LT(std::abs(constant_velocity), 0.6 * first_order);
+}
+
+// The output filter against closed forms. With beta = 0 it is a first-order low-pass filter: a
+// unit step reads 1 - (1 - alpha)^n after n samples, and a ramp of slope r per sample settles at a
+// lag of (1 - alpha) / alpha samples (r L behind). With beta > 0 the speed estimate, taken against
+// the last output, settles at r (1 + L) / dt, so the lag solves L = (1 - a(f)) / a(f) with
+// f = min_cutoff + beta r (1 + L) / dt: shorter.
+TEST(OneEuro, MatchesTheFirstOrderFilterAndItsRampLagInClosedForm) {
+  const double dt = 1.0 / 30.0;
+  OneEuroOptions o;
+  o.min_cutoff_hz = 1.0;
+  OneEuroFilter<2> step(o);
+  const double alpha = OneEuroAlpha(1.0, dt);
+  EXPECT_NEAR(alpha, 1.0 / (1.0 + 30.0 / (2.0 * 3.14159265358979)), 1e-12);
+  step.Filter(Eigen::Vector2d(0.0, 0.5), 0.0);
+  for (int n = 1; n <= 20; ++n) {
+    const Eigen::Vector2d& y = step.Filter(Eigen::Vector2d(1.0, 0.5), n * dt);
+    ASSERT_NEAR(y[0], 1.0 - std::pow(1.0 - alpha, n), 1e-12) << n;
+    ASSERT_NEAR(y[1], 0.5, 1e-15) << "a still channel stays";
+  }
+  auto ramp_lag = [&](double beta) {
+    OneEuroOptions ro = o;
+    ro.beta = beta;
+    OneEuroFilter<1> f(ro);
+    const double r = 0.01;  // Per sample: 0.3 per second.
+    double y = 0.0;
+    for (int k = 0; k <= 600; ++k) y = f.Filter(Eigen::Matrix<double, 1, 1>(r * k), k * dt)[0];
+    return (r * 600 - y) / r;
+  };
+  EXPECT_NEAR(ramp_lag(0.0), (1.0 - alpha) / alpha, 1e-6);
+  // The fixed point for beta = 10 by bisection on L.
+  const double beta = 10.0, r = 0.01;
+  double lo = 0.0, hi = 10.0;
+  for (int i = 0; i < 200; ++i) {
+    const double l = 0.5 * (lo + hi);
+    const double a = OneEuroAlpha(1.0 + beta * r * (1.0 + l) / dt, dt);
+    ((1.0 - a) / a > l ? lo : hi) = l;
+  }
+  const double lag = ramp_lag(beta);
+  std::printf("one-euro ramp lag: %.3f samples at beta 0, %.3f at beta 10 (closed form %.3f)\n",
+              ramp_lag(0.0), lag, lo);
+  EXPECT_NEAR(lag, lo, 1e-4);
+  EXPECT_LT(lag, 0.5 * ramp_lag(0.0));
+  // A time that does not advance, or a gap of over a second, starts afresh.
+  OneEuroFilter<1> gap(o);
+  gap.Filter(Eigen::Matrix<double, 1, 1>(0.0), 0.0);
+  EXPECT_LT(gap.Filter(Eigen::Matrix<double, 1, 1>(1.0), dt)[0], 0.5);
+  EXPECT_EQ(gap.Filter(Eigen::Matrix<double, 1, 1>(1.0), 5.0)[0], 1.0);
+  EXPECT_EQ(gap.Filter(Eigen::Matrix<double, 1, 1>(0.25), 5.0)[0], 0.25);
+}
+
+// The tracker shows its fit through that filter (TrackerOptions' default), and only shows it:
+// TrackResult::weights is the filter run over TrackResult::x, x itself is the fit's; with the
+// filter off the two are the same.
+TEST(Tracking, TheOutputIsTheFitThroughTheOneEuroFilter) {
+  const FaceModel avatar = MakeAvatar(Generic(), 12);
+  SyntheticCamera camera(avatar, SyntheticCameraOptions{});
+  const auto performance = RandomPerformance(12, 40, 30.0);
+  for (const bool filtered : {true, false}) {
+    TrackerOptions o;
+    if (!filtered) o.output_min_cutoff_hz = 0.0;
+    EXPECT_GT(TrackerOptions{}.output_min_cutoff_hz, 0.0) << "on by default";
+    auto tracker =
+        FaceTracker::Create(avatar, camera.intrinsics(), NominalCameraFromModel(avatar), o);
+    ASSERT_TRUE(tracker.ok()) << tracker.message();
+    OneEuroOptions eo;
+    eo.min_cutoff_hz = o.output_min_cutoff_hz;
+    eo.beta = o.output_beta;
+    eo.speed_cutoff_hz = o.output_speed_cutoff_hz;
+    OneEuroFilter<kTrackedCount> reference(eo);
+    RgbdFrame frame;
+    TrackResult r;
+    double largest_difference = 0.0;
+    for (int f = 0; f < 40; ++f) {
+      camera.Render(performance[f], Eigen::Isometry3f::Identity(), f / 30.0, &frame);
+      if (f == 0) (*tracker)->LockPose(frame);
+      (*tracker)->Track(frame, nullptr, &r);
+      const TrackedWeights& want = filtered ? reference.Filter(r.x, frame.time_s) : r.x;
+      for (int c = 0; c < kTrackedCount; ++c) {
+        ASSERT_NEAR(r.weights[kFirstLowerChannel + c], want[c], 1e-6) << "frame " << f;
+        largest_difference = std::max<double>(
+            largest_difference,
+            std::abs(r.weights[kFirstLowerChannel + c] - static_cast<float>(r.x[c])));
+      }
+    }
+    if (filtered)
+      EXPECT_GT(largest_difference, 0.01) << "the filter changes what is shown";
+    else
+      EXPECT_EQ(largest_difference, 0.0);
+  }
+}
+
 TEST(LipRegressor, LearnsFromRendersAndGeneralisesToNewIdentities) {
   LipDataOptions train;
   train.images = 120;
