@@ -22,6 +22,7 @@
 #include "face_test_util.h"
 #include "facecast/capture/face/example_rigging.h"
 #include "facecast/capture/face/personalize.h"
+#include "facecast/capture/face/rig_comparison.h"
 #include "facecast/capture/face/synthetic_camera.h"
 #include "facecast/capture/face/tracker.h"
 #include "facecast/shared/arkit_curves.h"
@@ -60,8 +61,10 @@ inline std::vector<RiggingExample> Enrol(const FaceModel& person, std::uint64_t 
 // Personalize() from 10 neutral frames of `person` through the headset (wearing `seed`).
 inline Result<PersonalizeResult> PersonalizeThroughHeadset(const FaceModel& person,
                                                            std::uint64_t seed,
-                                                           cv::Mat* neutral_depth = nullptr) {
+                                                           cv::Mat* neutral_depth = nullptr,
+                                                           Eigen::Isometry3f* true_pose = nullptr) {
   SyntheticCamera camera(person, Headset(seed));
+  if (true_pose != nullptr) *true_pose = camera.CameraFromModel();
   std::vector<RgbdFrame> frames(10);
   for (std::size_t f = 0; f < frames.size(); ++f)
     camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &frames[f]);
@@ -106,7 +109,8 @@ inline std::vector<std::vector<Weights>> TrackAll(const FaceModel& rig,
   return out;
 }
 
-// The README's per-channel table: bias, RMS and correlation ("nan": the channel does not move).
+// The README's per-channel table: bias, RMS and correlation ("nan": the channel does not move,
+// truth sd <= 0.01).
 inline void PrintChannels(const char* what, const std::vector<Weights>& truth,
                           const std::vector<Weights>& estimate) {
   std::printf("%s per channel: | channel | bias | RMS | correlation |\n", what);
@@ -125,14 +129,80 @@ inline void PrintChannels(const char* what, const std::vector<Weights>& truth,
       ve += std::pow(estimate[f][c] - me, 2);
       cov += (truth[f][c] - mt) * (estimate[f][c] - me);
     }
-    const double corr = std::sqrt(vt / n) > 0.02 && ve > 0 ? cov / std::sqrt(vt * ve) : NAN;
+    const double corr = std::sqrt(vt / n) > 0.01 && ve > 0 ? cov / std::sqrt(vt * ve) : NAN;
     std::printf("  | %s | %+.3f | %.3f | %.2f |\n", std::string(kChannels[c].name).c_str(), bias,
                 std::sqrt(sq), corr);
   }
 }
 
+// Per channel, the transferred and the refined expressions against the rig's own targets over what
+// the camera sees of the personalisation's wearing (rig_comparison.h): error / rig, cosine and
+// magnitude ours / rig.
+inline void PrintAgainstRig(const FaceModel& rig, const Eigen::Isometry3f& rig_pose,
+                            const CameraIntrinsics& k, const PersonalFace& transferred,
+                            const PersonalFace& refined) {
+  const RigComparisonOptions o;
+  Result<RigComparison> a =
+      CompareModelWithRig(transferred.model, transferred.camera_from_model.cast<double>(), rig,
+                          rig_pose.cast<double>(), k, o);
+  Result<RigComparison> b = CompareModelWithRig(
+      refined.model, refined.camera_from_model.cast<double>(), rig, rig_pose.cast<double>(), k, o);
+  EXPECT_TRUE(a.ok()) << a.message();
+  EXPECT_TRUE(b.ok()) << b.message();
+  if (!a.ok() || !b.ok()) return;
+  std::printf(
+      "against the rig's targets (%d / %d vertices; b0 %.3f -> %.3f mm from the rig's neutral): "
+      "| channel | transferred error/rig | cosine | ours/rig | normal error/rig | ours/rig | "
+      "refined error/rig | cosine | ours/rig | normal error/rig | ours/rig |\n",
+      a->vertices, b->vertices, 1000 * a->neutral_error_rms_m, 1000 * b->neutral_error_rms_m);
+  double sums[6] = {};
+  for (std::size_t i = 0; i < a->channels.size() && i < b->channels.size(); ++i) {
+    const ChannelComparison& x = a->channels[i];
+    const ChannelComparison& y = b->channels[i];
+    std::printf("  | %s | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f |\n",
+                std::string(kChannels[x.channel].name).c_str(), x.error_rms_m / x.rig_rms_m,
+                x.cosine, x.ours_rms_m / x.rig_rms_m, x.normal_error_rms_m / x.normal_rig_rms_m,
+                x.normal_ours_rms_m / x.normal_rig_rms_m, y.error_rms_m / y.rig_rms_m, y.cosine,
+                y.ours_rms_m / y.rig_rms_m, y.normal_error_rms_m / y.normal_rig_rms_m,
+                y.normal_ours_rms_m / y.normal_rig_rms_m);
+    sums[4] += x.normal_error_rms_m / x.normal_rig_rms_m / a->channels.size();
+    sums[5] += y.normal_error_rms_m / y.normal_rig_rms_m / b->channels.size();
+    sums[0] += x.error_rms_m / x.rig_rms_m / a->channels.size();
+    sums[1] += x.cosine / a->channels.size();
+    sums[2] += y.error_rms_m / y.rig_rms_m / b->channels.size();
+    sums[3] += y.cosine / b->channels.size();
+  }
+  std::printf(
+      "  mean error/rig, cosine, normal error/rig: transferred %.3f, %.3f, %.3f; refined %.3f, "
+      "%.3f, %.3f\n",
+      sums[0], sums[1], sums[4], sums[2], sums[3], sums[5]);
+}
+
+// How well the weights step recovers what the examples performed: RMSE of the estimated weights
+// and of the prompts against the performed ones, per channel over all examples.
+inline void PrintWeightRecovery(const std::vector<RiggingExample>& examples,
+                                const std::vector<Weights>& performed,
+                                const ExampleRiggingResult& rigged) {
+  std::printf("examples' weights RMSE per channel (estimated / prompt):");
+  double all_e = 0.0, all_p = 0.0;
+  const std::size_t n = std::min(performed.size(), examples.size());
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+    double se = 0.0, sp = 0.0;
+    for (std::size_t e = 0; e < n; ++e) {
+      se += std::pow(rigged.weights[e][c] - performed[e][c], 2);
+      sp += std::pow(examples[e].prompt[c] - performed[e][c], 2);
+    }
+    all_e += se, all_p += sp;
+    std::printf(" %s %.3f/%.3f", std::string(kChannels[c].name).c_str(), std::sqrt(se / n),
+                std::sqrt(sp / n));
+  }
+  std::printf("\n  all: %.3f / %.3f\n", std::sqrt(all_e / (n * kLowerChannelCount)),
+              std::sqrt(all_p / (n * kLowerChannelCount)));
+}
+
 struct Score {
-  LowerFaceScore score;
+  LowerFaceScore score;      // Channels that move: truth sd > 0.01 (as true_rig_test).
+  LowerFaceScore score_02;   // The same over the channels with truth sd > 0.02.
   double neutral_max = 0.0;  // Largest per-channel mean over the neutral frames.
   int neutral_channel = kFirstLowerChannel;
 };
@@ -153,7 +223,9 @@ inline HeadFigures MeasureHead(const char* file, std::uint64_t seed, const char*
   EXPECT_TRUE(curves.ok()) << curves.message();
   if (!rig.ok() || !curves.ok()) return fig;
   cv::Mat neutral_depth;
-  Result<PersonalizeResult> personal = PersonalizeThroughHeadset(*rig, seed, &neutral_depth);
+  Eigen::Isometry3f rig_pose;
+  Result<PersonalizeResult> personal =
+      PersonalizeThroughHeadset(*rig, seed, &neutral_depth, &rig_pose);
   EXPECT_TRUE(personal.ok()) << personal.message();
   if (!personal.ok()) return fig;
 
@@ -163,6 +235,7 @@ inline HeadFigures MeasureHead(const char* file, std::uint64_t seed, const char*
   CameraIntrinsics k;
   std::vector<RiggingExample> examples = Enrol(*rig, seed + 500, &performed, &k);
   examples.push_back(NeutralExample(neutral_depth));
+  performed.push_back(Weights{});
   PersonalFace refined = personal->face;
   const std::clock_t start = std::clock();
   Result<ExampleRiggingResult> rigged = RigFromExamples(k, examples, refined.camera_from_model,
@@ -172,6 +245,8 @@ inline HeadFigures MeasureHead(const char* file, std::uint64_t seed, const char*
   if (!rigged.ok()) return fig;
   fig.residual_before = rigged->residual_m.front();
   fig.residual_after = rigged->residual_m.back();
+  PrintAgainstRig(*rig, rig_pose, k, personal->face, refined);
+  PrintWeightRecovery(examples, performed, *rigged);
   PersonalFace true_rig;
   true_rig.model = *rig;
   true_rig.camera_from_model = NominalCameraFromModel(*rig);
@@ -191,7 +266,8 @@ inline HeadFigures MeasureHead(const char* file, std::uint64_t seed, const char*
       if (mean > fig.model[i].neutral_max)
         fig.model[i].neutral_max = mean, fig.model[i].neutral_channel = c;
     }
-    fig.model[i].score = ScoreLowerFace(performance, estimates[i], /*moving_sd=*/0.02);
+    fig.model[i].score = ScoreLowerFace(performance, estimates[i], /*moving_sd=*/0.01);
+    fig.model[i].score_02 = ScoreLowerFace(performance, estimates[i], /*moving_sd=*/0.02);
   }
   fig.ok = true;
 
@@ -205,12 +281,15 @@ inline HeadFigures MeasureHead(const char* file, std::uint64_t seed, const char*
   std::printf("; b0 moved %.3f mm RMS\n", 1000 * rigged->neutral_correction_rms_m);
   const char* names[] = {"transferred", "refined", "true rig"};
   for (std::size_t i = 0; i < faces.size(); ++i) {
-    std::printf("  %-11s neutral largest %s %.3f; RMSE %.4f, mean correlation %.3f over %d\n",
-                names[i], std::string(kChannels[fig.model[i].neutral_channel].name).c_str(),
-                fig.model[i].neutral_max, fig.model[i].score.rmse, fig.model[i].score.correlation,
-                fig.model[i].score.moving);
+    std::printf(
+        "  %-11s neutral largest %s %.3f; RMSE %.4f, mean correlation %.3f over %d (sd > 0.01), "
+        "%.3f over %d (sd > 0.02)\n",
+        names[i], std::string(kChannels[fig.model[i].neutral_channel].name).c_str(),
+        fig.model[i].neutral_max, fig.model[i].score.rmse, fig.model[i].score.correlation,
+        fig.model[i].score.moving, fig.model[i].score_02.correlation, fig.model[i].score_02.moving);
   }
   PrintChannels("refined", performance, estimates[1]);
+  PrintChannels("true rig", performance, estimates[2]);
   PrintChannels("transferred", performance, estimates[0]);
   return fig;
 }

@@ -136,9 +136,9 @@ TEST(ExampleRigging, OwnPersonPersonalisedThroughTheHeadset) {
       exact.correlation);
   EXPECT_LT(weight_error, prompt_error);
   // On our own faces the transferred expressions are the truth (tracking with them reads as the
-  // true model does), so the refinement can only add its own noise: measured RMSE 0.118 -> 0.128,
-  // correlation 0.897 -> 0.876 (capture/face/README.md). An honest bound with a margin, so that a
-  // regression shows.
+  // true model does), so the refinement can only add its own noise: measured RMSE 0.119 -> 0.139,
+  // correlation 0.899 -> 0.856 (before the tighter weights prior and the scale step 0.126 /
+  // 0.883; capture/face/README.md). An honest bound with a margin, so that a regression shows.
   EXPECT_LT(after.rmse, before.rmse + 0.03);
   EXPECT_GT(after.correlation, before.correlation - 0.06);
 }
@@ -151,16 +151,21 @@ void CheckFacial(const char* file, std::uint64_t seed) {
   const Score& transferred = fig.model[0];
   const Score& refined = fig.model[1];
   EXPECT_LT(fig.residual_after, 0.75 * fig.residual_before);
-  // The goal RMSE <= 0.08 is reached (measured 0.066 / 0.071); the correlation (goal 0.85,
-  // the true rig itself 0.75-0.78 on this take) and the neutral (goal 0.05) are not: honest
-  // bounds with a margin (capture/face/README.md; measured correlation 0.66 / 0.66, neutral
-  // 0.092 / 0.063).
+  // The goals RMSE <= 0.08 and neutral <= 0.05 are reached (measured RMSE 0.053 / 0.053,
+  // neutral 0.045 / 0.050, plain / mit; before this refinement's weights prior, scale step and
+  // bookkeeping 0.064 / 0.066 and 0.090 / 0.044), the neutral with no margin on mit (and with the
+  // tracker's temporal prior at 0.1 instead of 0.35 it reads 0.043 / 0.054): bound at 0.06, so
+  // that a regression shows and a last-digit change does not. The correlation (goal
+  // 0.85; the true rig itself 0.825 / 0.872 over the 11 channels that move, sd > 0.01) is not:
+  // measured 0.642 / 0.749 (0.733 / 0.809 over the 9 with sd > 0.02), an honest bound with a
+  // margin (capture/face/README.md).
   EXPECT_LE(refined.score.rmse, 0.08);
-  EXPECT_LT(refined.score.rmse, 0.7 * transferred.score.rmse);
-  EXPECT_GT(refined.score.correlation, transferred.score.correlation + 0.03);
-  EXPECT_GT(refined.score.correlation, 0.55);
-  EXPECT_LT(refined.neutral_max, 0.13);
-  EXPECT_GE(refined.score.moving, 6);
+  EXPECT_LT(refined.score.rmse, 0.6 * transferred.score.rmse);
+  EXPECT_LT(refined.neutral_max, 0.06);
+  EXPECT_GT(refined.score.correlation, transferred.score.correlation + 0.1);
+  EXPECT_GT(refined.score.correlation, 0.58);
+  EXPECT_GT(refined.score_02.correlation, 0.66);
+  EXPECT_GE(refined.score.moving, 10);
 }
 
 TEST(ExampleRiggingRealHead, FacecapPlainFacial) { CheckFacial("facecap_plain.glb", 5); }

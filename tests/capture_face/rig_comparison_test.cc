@@ -12,6 +12,7 @@
 
 #include "face_test_util.h"
 #include "facecast/capture/face/face_generator.h"
+#include "facecast/capture/face/synthetic_camera.h"
 
 namespace facecast::capture::face {
 namespace {
@@ -47,6 +48,39 @@ TEST(RigComparison, OurOwnAvatarAgreesAndADoubledRigIsTwiceAsLarge) {
   EXPECT_NEAR(j.rig_rms_m, 2.0 * same->channels[jaw].rig_rms_m, 0.05 * j.rig_rms_m);
   EXPECT_NEAR(j.error_rms_m / j.rig_rms_m, 0.5, 0.15);
   EXPECT_GT(j.cosine, 0.95);
+}
+
+// CompareModelWithRig on known truth: a model against itself agrees exactly; against a copy whose
+// mouthSmileLeft is halved, ours is half the rig's (whole and along the normals) with cosine 1.
+// (Not jawOpen: at the lip line the partners are chosen by their jawOpen motion.)
+TEST(RigComparison, AModelAgainstItselfAndAgainstAHalvedCopy) {
+  FaceModel rig = MakeAvatar(Generic(), 7, /*transfer_expressions=*/true);
+  rig.identity.clear();
+  SyntheticCamera camera(rig, SyntheticCameraOptions{});
+  const Eigen::Isometry3d pose = camera.CameraFromModel().cast<double>();
+  Result<RigComparison> same =
+      CompareModelWithRig(rig, pose, rig, pose, camera.intrinsics(), RigComparisonOptions{});
+  ASSERT_TRUE(same.ok()) << same.message();
+  EXPECT_GT(same->vertices, 1000);
+  EXPECT_LT(same->neutral_error_rms_m, 1e-6);
+  for (const ChannelComparison& c : same->channels) {
+    ASSERT_GT(c.rig_rms_m, 0.0) << kChannels[c.channel].name;
+    EXPECT_LT(c.error_rms_m, 1e-3 * c.rig_rms_m) << kChannels[c.channel].name;
+    EXPECT_LT(c.normal_error_rms_m, 1e-3 * c.rig_rms_m) << kChannels[c.channel].name;
+    EXPECT_NEAR(c.cosine, 1.0, 1e-6) << kChannels[c.channel].name;
+    EXPECT_LE(c.normal_rig_rms_m, c.rig_rms_m + 1e-12);
+  }
+  FaceModel half = rig;
+  const int smile = *ChannelIndex("mouthSmileLeft");
+  for (Eigen::Vector3f& d : half.expressions[smile]) d *= 0.5f;
+  Result<RigComparison> r =
+      CompareModelWithRig(half, pose, rig, pose, camera.intrinsics(), RigComparisonOptions{});
+  ASSERT_TRUE(r.ok()) << r.message();
+  const ChannelComparison& j = r->channels[smile - kFirstLowerChannel];
+  EXPECT_NEAR(j.ours_rms_m, 0.5 * j.rig_rms_m, 1e-3 * j.rig_rms_m);
+  EXPECT_NEAR(j.normal_ours_rms_m, 0.5 * j.normal_rig_rms_m, 1e-3 * j.normal_rig_rms_m);
+  EXPECT_NEAR(j.normal_error_rms_m, 0.5 * j.normal_rig_rms_m, 1e-3 * j.normal_rig_rms_m);
+  EXPECT_NEAR(j.cosine, 1.0, 1e-6);
 }
 
 TEST(RigComparison, RealFacecapHeads) {

@@ -163,9 +163,11 @@ constexpr int kUnknowns = kLowerChannelCount + 6;
 // What the tracker counts as moved by a channel (tracker.cc): 0.2 mm.
 constexpr float kMoved = 2e-4f;
 
-// One Gauss-Newton step of an example's lower weights (bounded, toward the prompt) and pose.
+// One Gauss-Newton step of an example's lower weights (bounded, toward the prompt) and pose; the
+// pose alone when !estimate_weights.
 void WeightStep(const FaceModel& m, const std::vector<Match>& matches, const ChannelWeights& prompt,
-                const ExampleRiggingOptions& o, ChannelWeights* x, Eigen::Isometry3d* pose) {
+                const ExampleRiggingOptions& o, bool estimate_weights, ChannelWeights* x,
+                Eigen::Isometry3d* pose) {
   BoxQpMatrix<kUnknowns> h = BoxQpMatrix<kUnknowns>::Zero();
   BoxQpVector<kUnknowns> g = BoxQpVector<kUnknowns>::Zero();
   const double wd = 1.0 / (o.depth_sigma_m * o.depth_sigma_m);
@@ -189,6 +191,7 @@ void WeightStep(const FaceModel& m, const std::vector<Match>& matches, const Cha
     g[c] += wp * (static_cast<double>((*x)[ch]) - std::clamp(prompt[ch], 0.0f, 1.0f));
     lower[c] = -(*x)[ch];
     upper[c] = m.has_expression[ch] ? 1.0 - (*x)[ch] : -(*x)[ch];
+    if (!estimate_weights) lower[c] = upper[c] = 0.0;  // Held at the prompt.
   }
   for (int i = kLowerChannelCount; i < kUnknowns; ++i) {
     h(i, i) += 1e-6 * wd;  // A whisper of damping: the pose is well determined by the face.
@@ -318,8 +321,9 @@ bool ExampleRiggingOptions::IsValid(std::string* why) const {
     *why = "smoothness and anchor must be positive";
     return false;
   }
-  if (free_rings < 0 || free_rings > 20 || !(min_weight >= 0 && min_weight < 1)) {
-    *why = "free_rings must be in [0, 20] and min_weight in [0, 1)";
+  if (free_rings < 0 || free_rings > 20 || !(min_weight >= 0 && min_weight < 1) ||
+      prompted_alternations < 0) {
+    *why = "free_rings must be in [0, 20], min_weight in [0, 1), prompted_alternations >= 0";
     return false;
   }
   return lock.IsValid(why);
@@ -398,6 +402,13 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
   constexpr int kNeutralSlot = kChannelCount;
   std::array<std::vector<int>, kChannelCount + 1> free_index, free_vertices;
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver;
+  // The neutral examples (prompt all 0), which alone correct b0 when there are any.
+  std::vector<char> is_neutral(ne, 1);
+  for (int e = 0; e < ne; ++e)
+    for (int c = kFirstLowerChannel; c < kChannelCount; ++c)
+      if (examples[e].prompt[c] > 0.0f) is_neutral[e] = 0;
+  const bool neutral_only =
+      o.neutral_from_neutral_examples && std::count(is_neutral.begin(), is_neutral.end(), 1) > 0;
 
   for (int it = 0; it <= o.iterations; ++it) {
     // Weights and pose given B.
@@ -414,7 +425,8 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
           count += matches[e].size();
           break;
         }
-        WeightStep(m, matches[e], examples[e].prompt, o, &result.weights[e], &pose[e]);
+        WeightStep(m, matches[e], examples[e].prompt, o, it >= o.prompted_alternations,
+                   &result.weights[e], &pose[e]);
       }
     }
     if (count == 0) return Status::Error("example rigging: no example overlaps the face model");
@@ -484,8 +496,33 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
       const std::vector<Eigen::Vector3f>& reference =
           slot == kNeutralSlot ? neutral : transferred[slot];
       auto coefficient = [&](int e) {
-        return slot == kNeutralSlot ? 1.0 : static_cast<double>(result.weights[e][slot]);
+        if (slot == kNeutralSlot) return neutral_only && !is_neutral[e] ? 0.0 : 1.0;
+        return static_cast<double>(result.weights[e][slot]);
       };
+      if (slot != kNeutralSlot && o.free_scale) {
+        // The channel's size given the weights: B_c -> a B_c, least squares over its examples.
+        double num = 0.0, den = 0.0;
+        for (int e = 0; e < ne; ++e) {
+          const double x = coefficient(e);
+          if (x <= o.min_weight) continue;
+          for (const Match& mt : matches[e]) {
+            const double j = x * mt.n_model.dot(field[mt.v].cast<double>());
+            num -= mt.w * j * mt.r;
+            den += mt.w * j * j;
+          }
+        }
+        if (den > 0.0) {
+          const double a = std::clamp(1.0 + num / den, 0.5, 2.0);
+          for (int e = 0; e < ne; ++e) {  // Every example that uses the channel sees it.
+            const double x = result.weights[e][slot];
+            if (x <= 0.0) continue;
+            for (Match& mt : matches[e])
+              mt.r += (a - 1.0) * x * mt.n_model.dot(field[mt.v].cast<double>());
+          }
+          for (Eigen::Vector3f& b : field) b *= static_cast<float>(a);
+          for (Eigen::Vector3f& b : transferred[slot]) b *= static_cast<float>(a);
+        }
+      }
       const std::vector<int>& index = free_index[slot];
       const std::vector<int>& vertices = free_vertices[slot];
       const int nf = static_cast<int>(vertices.size());
@@ -528,9 +565,9 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
         return Status::Error("example rigging: the correction system is singular");
       const Eigen::VectorXd delta = solver.solve(rhs);
       for (int f = 0; f < nf; ++f) field[vertices[f]] += delta.segment<3>(3 * f).cast<float>();
-      for (int e = 0; e < ne; ++e) {
-        const double x = coefficient(e);
-        if (x <= o.min_weight) continue;
+      for (int e = 0; e < ne; ++e) {  // Every example that uses the slot sees the correction.
+        const double x = slot == kNeutralSlot ? 1.0 : static_cast<double>(result.weights[e][slot]);
+        if (x <= 0.0) continue;
         for (Match& mt : matches[e]) {
           const int f = index[mt.v];
           if (f >= 0) mt.r += x * mt.n_model.dot(delta.segment<3>(3 * f));

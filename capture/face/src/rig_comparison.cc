@@ -31,10 +31,19 @@ Result<RigComparison> CompareWithRig(const FaceModel& generic, const FaceModel& 
   Result<PersonalizeResult> personal =
       Personalize(generic, DepthPoints(frames, camera.intrinsics()), options.personalize);
   if (!personal.ok()) return personal.status();
-  const FaceModel& ours = personal->face.model;
-  const Eigen::Isometry3d ours_pose = personal->face.camera_from_model.cast<double>();
-  const Eigen::Isometry3d rig_pose = camera.CameraFromModel().cast<double>();
+  Result<RigComparison> out = CompareModelWithRig(
+      personal->face.model, personal->face.camera_from_model.cast<double>(), rig,
+      camera.CameraFromModel().cast<double>(), camera.intrinsics(), options);
+  if (out.ok()) out->neutral_residual_m = personal->neutral_residual_m;
+  return out;
+}
 
+Result<RigComparison> CompareModelWithRig(const FaceModel& ours, const Eigen::Isometry3d& ours_pose,
+                                          const FaceModel& rig, const Eigen::Isometry3d& rig_pose,
+                                          const CameraIntrinsics& k,
+                                          const RigComparisonOptions& options) {
+  FACECAST_RETURN_IF_ERROR(ValidateFaceModel(rig));
+  FACECAST_RETURN_IF_ERROR(ValidateFaceModel(ours));
   // The rig's neutral in the camera frame.
   std::vector<Eigen::Vector3d> rig_points(rig.neutral.positions.size());
   for (std::size_t u = 0; u < rig_points.size(); ++u) {
@@ -55,7 +64,6 @@ Result<RigComparison> CompareWithRig(const FaceModel& generic, const FaceModel& 
   };
   // Our vertices the camera sees (front-facing to the ray, in the image, not the mouth's inside)
   // and their partner on the rig.
-  const CameraIntrinsics& k = camera.intrinsics();
   std::vector<std::pair<int, SurfacePoint>> pairs;
   std::vector<std::pair<double, SurfacePoint>> candidates;
   RigComparison out;
@@ -105,16 +113,19 @@ Result<RigComparison> CompareWithRig(const FaceModel& generic, const FaceModel& 
   }
   if (pairs.empty()) return Status::Error("rig comparison: no vertex of b0 is near the rig's face");
   out.vertices = static_cast<int>(pairs.size());
-  out.neutral_residual_m = personal->neutral_residual_m;
   out.neutral_error_rms_m = std::sqrt(neutral_sum / pairs.size());
   for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
     ChannelComparison row;
     row.channel = c;
     row.rig_has = rig.has_expression[c];
-    double rig2 = 0.0, ours2 = 0.0, err2 = 0.0, dot = 0.0;
+    double rig2 = 0.0, ours2 = 0.0, err2 = 0.0, dot = 0.0, nrig2 = 0.0, nours2 = 0.0, nerr2 = 0.0;
     for (const auto& [v, u] : pairs) {
       const Eigen::Vector3d a = ours_pose.linear() * ours.expressions[c][v].cast<double>();
       const Eigen::Vector3d b = rig_delta(c, u);
+      const Eigen::Vector3d nv = ours_pose.linear() * ours.neutral.normals[v].cast<double>();
+      nours2 += std::pow(nv.dot(a), 2);
+      nrig2 += std::pow(nv.dot(b), 2);
+      nerr2 += std::pow(nv.dot(a - b), 2);
       ours2 += a.squaredNorm();
       rig2 += b.squaredNorm();
       err2 += (a - b).squaredNorm();
@@ -126,6 +137,9 @@ Result<RigComparison> CompareWithRig(const FaceModel& generic, const FaceModel& 
     row.ours_rms_m = std::sqrt(ours2 / n);
     row.error_rms_m = std::sqrt(err2 / n);
     row.cosine = rig2 > 0 && ours2 > 0 ? dot / std::sqrt(rig2 * ours2) : 0.0;
+    row.normal_rig_rms_m = std::sqrt(nrig2 / n);
+    row.normal_ours_rms_m = std::sqrt(nours2 / n);
+    row.normal_error_rms_m = std::sqrt(nerr2 / n);
     out.channels.push_back(row);
   }
   return out;

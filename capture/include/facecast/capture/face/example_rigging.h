@@ -7,7 +7,8 @@
 //     lower weights and the 6 pose parameters, point-to-plane to the example's depth (projective
 //     association of the vertices the model's own z-buffer shows, Geman-McClure weights), weights
 //     in [0, 1], regularised toward the prompt;
-//   B given the weights: b0 and, per channel c, a correction D_c of its per-vertex displacements
+//   B given the weights: b0 and, per channel c, its scale (fitted in least squares, free_scale)
+//     and then a correction D_c of its per-vertex displacements
 //     over the vertices the examples see and c moves, minimising the same point-to-plane
 //     residuals of every example that uses c (weight over min_weight), plus s ||L D_c||^2 (L the
 //     mesh's uniform graph Laplacian: the refined B_c keeps the transferred one's Laplacian
@@ -78,7 +79,7 @@ struct ExampleRiggingOptions {
   int iterations = 5;              // Alternations of weights and B.
   int weight_steps = 4;            // Gauss-Newton steps per example per alternation.
   double prompt_sigma = 0.3;       // Weights regularised toward the prompt with this sigma ...
-  double unprompted_sigma = 0.1;   // ... (the channels the prompt leaves at 0: toward 0) ...
+  double unprompted_sigma = 0.02;  // ... (the channels the prompt leaves at 0: toward 0) ...
   double depth_sigma_m = 0.001;    // ... against point-to-plane residuals with this one.
   double robust_scale_m = 0.0025;  // Geman-McClure scale of the residuals.
   double max_gap_m = 0.006;        // Projective association rejected beyond this distance.
@@ -88,10 +89,23 @@ struct ExampleRiggingOptions {
   // An example informs channel c when its weight on c is above this: a channel that only bleeds
   // into an example (a few hundredths) would learn that example's other misfits, amplified.
   double min_weight = 0.25;
+  // The first alternations hold every example's weights at its prompt (the pose is still
+  // fitted): B first learns the person's expressions as prompted, and only a B near them can
+  // tell how each example was performed (estimated against the transferred B, the weights soak up
+  // its shape errors and come out further from the performed ones than the prompts are).
+  int prompted_alternations = 0;
   // Each channel's scale set from the prompts (FixScale: the estimated weights agree with the
   // prompts in least squares); false (the default: measured better on the facecap heads) leaves
   // it to the weights' prior and the transferred B's magnitude.
   bool scale_from_prompts = false;
+  // b0's correction learnt from the neutral examples alone (prompt all 0) when there are any,
+  // instead of from every example (the default: with the weights near the performed ones,
+  // measured better on the facecap heads, capture/face/README.md).
+  bool neutral_from_neutral_examples = false;
+  // Per channel and alternation, the scale of B_c (and of its reference, the transferred
+  // expression the Laplacian regulariser measures from) fitted to the examples in least squares
+  // before the correction: the regulariser holds the shape, not the size.
+  bool free_scale = true;
   TrackerOptions lock;  // The pose lock per example (FaceTracker::LockPose).
   bool IsValid(std::string* why) const;
 };

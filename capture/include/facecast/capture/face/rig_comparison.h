@@ -5,6 +5,7 @@
 // headset pose does not matter). The rig is any FaceModel with expressions, e.g. a facecap .glb.
 #pragma once
 
+#include <Eigen/Geometry>
 #include <array>
 #include <cstdint>
 #include <string>
@@ -12,6 +13,7 @@
 
 #include "facecast/capture/face/face_model.h"
 #include "facecast/capture/face/personalize.h"
+#include "facecast/capture/face/rgbd.h"
 #include "facecast/shared/status.h"
 
 namespace facecast::capture::face {
@@ -32,6 +34,11 @@ struct ChannelComparison {
   double error_rms_m = 0.0;  // RMS length of (ours - rig's).
   double error_max_m = 0.0;  // Largest vertex error.
   double cosine = 0.0;       // <ours, rig> / (|ours| |rig|) over all compared coordinates.
+  // The same along b0's normal at each vertex: the part of the motion a depth camera sees
+  // (point-to-plane), without the tangential part it cannot.
+  double normal_rig_rms_m = 0.0;
+  double normal_ours_rms_m = 0.0;
+  double normal_error_rms_m = 0.0;
 };
 
 struct RigComparison {
@@ -44,6 +51,15 @@ struct RigComparison {
 // `generic` is the project's model with an identity basis (GenerateFaceModel()).
 Result<RigComparison> CompareWithRig(const FaceModel& generic, const FaceModel& rig,
                                      const RigComparisonOptions& options);
+
+// The comparison itself, of any model `ours` seen from `ours_pose` against `rig` seen from
+// `rig_pose` through `k` (both camera_from_model of the same wearing), e.g. a personal model after
+// example rigging (example_rigging.h) against the rig that performed its examples.
+// neutral_residual_m is left 0 (no depth is involved); options.frames, seed, personalize unused.
+Result<RigComparison> CompareModelWithRig(const FaceModel& ours, const Eigen::Isometry3d& ours_pose,
+                                          const FaceModel& rig, const Eigen::Isometry3d& rig_pose,
+                                          const CameraIntrinsics& k,
+                                          const RigComparisonOptions& options);
 
 // The table as text (one row per channel, millimetres), for the CLI, tests and README.
 std::string FormatRigComparison(const RigComparison& comparison);
