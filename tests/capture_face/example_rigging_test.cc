@@ -87,6 +87,69 @@ TEST(ExampleRigging, RefusesBadInput) {
   EXPECT_FALSE(empty.ok());
 }
 
+// The scale step on known truth: the person's own model with every lower expression at 0.75 of
+// its size, the examples performed exactly as prompted through a clean camera at the nominal pose
+// and their weights held at the prompts (the truth; otherwise x B = (x / s)(s B) leaves the scale
+// to the weights' prior). The data then say B is 1/0.75 = 1.33x as large. Measured: in 5
+// alternations the scale step grows B to 1.08 (jawOpen), 1.17 (smile), 1.20 (funnel), without it
+// 1.01-1.07 (the projective point-to-plane association sees only part of a misfit per alternation,
+// and the regulariser holds the rest): it helps, it does not finish the job. Bounds with a margin.
+TEST(ExampleRigging, TheScaleStepGrowsAShrunkModelTowardTheTruth) {
+  constexpr float kShrink = 0.75f;
+  const FaceModel person = MakeAvatar(Generic(), 5001, /*transfer_expressions=*/true);
+  FaceModel shrunk = person;
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c)
+    for (Eigen::Vector3f& d : shrunk.expressions[c]) d *= kShrink;
+  SyntheticCamera camera(person, Clean());
+  std::vector<RiggingExample> examples;
+  for (const ExamplePrompt& prompt : LowerFacePrompts()) {
+    RgbdFrame frame;
+    camera.Render(prompt.weights, Eigen::Isometry3f::Identity(), 0.0, &frame);
+    RiggingExample e;
+    e.name = prompt.name;
+    e.prompt = prompt.weights;
+    e.depth = frame.depth;
+    examples.push_back(std::move(e));
+  }
+  ExampleRiggingOptions options;
+  options.iterations = 5;
+  options.prompted_alternations = options.iterations + 1;
+  options.neutral_from_neutral_examples = true;
+  auto refine = [&](bool free_scale, ExampleRiggingResult* out) {
+    FaceModel model = shrunk;
+    ExampleRiggingOptions o = options;
+    o.free_scale = free_scale;
+    Result<ExampleRiggingResult> r =
+        RigFromExamples(camera.intrinsics(), examples, camera.CameraFromModel(), o, &model);
+    EXPECT_TRUE(r.ok()) << r.message();
+    if (r.ok()) *out = *r;
+    return model;
+  };
+  ExampleRiggingResult with, without;
+  const FaceModel scaled = refine(true, &with);
+  refine(false, &without);
+  const int jaw = *ChannelIndex("jawOpen"), smile = *ChannelIndex("mouthSmileLeft"),
+            funnel = *ChannelIndex("mouthFunnel");
+  for (int c : {jaw, smile, funnel}) {
+    std::printf("%s: refined / shrunk magnitude %.2f with the scale step, %.2f without\n",
+                std::string(kChannels[c].name).c_str(), with.magnitude_ratio[c],
+                without.magnitude_ratio[c]);
+    EXPECT_GT(with.magnitude_ratio[c], 1.05) << kChannels[c].name;
+    EXPECT_LT(with.magnitude_ratio[c], 1.0 / kShrink + 0.05) << kChannels[c].name;
+    EXPECT_GT(with.magnitude_ratio[c], without.magnitude_ratio[c] + 0.04) << kChannels[c].name;
+  }
+  EXPECT_LT(with.residual_m.back(), without.residual_m.back());
+  // The jaw's own displacement back at the person's, vertex by vertex where it moves.
+  double err = 0.0, ref = 0.0;
+  for (std::size_t v = 0; v < person.expressions[jaw].size(); ++v) {
+    if (person.expressions[jaw][v].norm() < 1e-3f) continue;
+    err += (scaled.expressions[jaw][v] - person.expressions[jaw][v]).squaredNorm();
+    ref += person.expressions[jaw][v].squaredNorm();
+  }
+  std::printf("jawOpen's relative error: %.3f (shrunk: %.3f)\n", std::sqrt(err / ref), 1 - kShrink);
+  EXPECT_LT(std::sqrt(err / ref), 0.9 * (1.0 - kShrink));  // Measured 0.191 of 0.25.
+}
+
 // Our own generated person (avatar 5001, its expressions the generic ones transferred: the truth is
 // in the model's span), personalised from 10 neutral frames through the headset as a user is, then
 // refined from the simulated enrolment; a random performance in another wearing tracked with both.
