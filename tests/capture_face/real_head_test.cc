@@ -58,8 +58,10 @@ struct Figures {
   int neutral_channel = 0;
   double lips_neutral_max = -1.0;  // The same with the lip regressor (-1: no regressor).
   double rmse = 0.0;               // Over the 20 lower channels and the performance frames.
-  double correlation = 0.0;        // Mean over the channels that move (truth sd > 0.02).
+  double correlation = 0.0;        // Mean over the channels that move (truth sd > 0.01).
   int moving = 0;
+  double correlation_02 = 0.0;  // The same over the channels with truth sd > 0.02.
+  int moving_02 = 0;
 };
 
 Figures Measure(const char* file, std::uint64_t seed) {
@@ -114,17 +116,22 @@ Figures Measure(const char* file, std::uint64_t seed) {
   for (std::size_t f = 0; f < performance.size(); ++f) curves->Sample(f / 30.0, &performance[f]);
   const std::vector<Weights> estimates = Track(*rig, personal->face, performance, seed + 1);
   if (estimates.size() != performance.size()) return fig;
-  const LowerFaceScore score = ScoreLowerFace(performance, estimates, /*moving_sd=*/0.02);
+  // "Moving" as true_rig_test and the rigging tests count it (sd > 0.01); sd > 0.02 printed too.
+  const LowerFaceScore score = ScoreLowerFace(performance, estimates, /*moving_sd=*/0.01);
+  const LowerFaceScore score_02 = ScoreLowerFace(performance, estimates, /*moving_sd=*/0.02);
   fig.rmse = score.rmse;
   fig.correlation = score.correlation;
   fig.moving = score.moving;
+  fig.correlation_02 = score_02.correlation;
+  fig.moving_02 = score_02.moving;
   std::printf(
       "personalised %s (through the headset, depth only): neutral residual %.3f mm; neutral "
       "largest channel %s %.3f (with the lip regressor %.3f); performance RMSE %.4f, mean "
-      "correlation %.3f over %d moving channels\n",
+      "correlation %.3f over %d moving channels (sd > 0.01), %.3f over %d (sd > 0.02)\n",
       file, 1000 * personal->neutral_residual_m,
       std::string(kChannels[fig.neutral_channel].name).c_str(), fig.neutral_max,
-      fig.lips_neutral_max, fig.rmse, fig.correlation, fig.moving);
+      fig.lips_neutral_max, fig.rmse, fig.correlation, fig.moving, fig.correlation_02,
+      fig.moving_02);
   return fig;
 }
 
@@ -137,7 +144,10 @@ void CheckRealHead(const char* file, std::uint64_t seed) {
   // The goals are a neutral <= 0.05, RMSE <= 0.08 and a mean correlation >= 0.85. Not reached
   // (capture/face/README.md has the figures and why); these bounds are what the personal model
   // gives now, with a margin, so that a regression shows. With the generator's expressions before
-  // they were rebuilt from ARKit's definitions the neutral read 0.10-0.14.
+  // they were rebuilt from ARKit's definitions the neutral read 0.10-0.14. Measured now (plain /
+  // mit): neutral 0.039 / 0.017, RMSE 0.111 / 0.129, correlation 0.41 / 0.50 over the 11 channels
+  // with truth sd > 0.01 (0.47 / 0.60 over the 9 with sd > 0.02). Example rigging
+  // (example_rigging_test) is what brings these to RMSE 0.053.
   EXPECT_LT(fig.neutral_max, 0.09);
   if (fig.lips_neutral_max >= 0.0) {
     // Measured 0.126 / 0.046 with the regressor trained on the widened appearance (issue 9 point
@@ -147,7 +157,7 @@ void CheckRealHead(const char* file, std::uint64_t seed) {
   }
   EXPECT_LT(fig.rmse, 0.17);
   EXPECT_GT(fig.correlation, 0.2);
-  EXPECT_GE(fig.moving, 6);
+  EXPECT_GE(fig.moving, 10);
 }
 
 TEST(RealHead, FacecapPlainPersonalisedThroughTheHeadset) { CheckRealHead("facecap_plain.glb", 5); }
