@@ -87,6 +87,69 @@ TEST(ExampleRigging, RefusesBadInput) {
   EXPECT_FALSE(empty.ok());
 }
 
+// The scale step on known truth: the person's own model with every lower expression at 0.75 of
+// its size, the examples performed exactly as prompted through a clean camera at the nominal pose
+// and their weights held at the prompts (the truth; otherwise x B = (x / s)(s B) leaves the scale
+// to the weights' prior). The data then say B is 1/0.75 = 1.33x as large. Measured: in 5
+// alternations the scale step grows B to 1.08 (jawOpen), 1.17 (smile), 1.20 (funnel), without it
+// 1.01-1.07 (the projective point-to-plane association sees only part of a misfit per alternation,
+// and the regulariser holds the rest): it helps, it does not finish the job. Bounds with a margin.
+TEST(ExampleRigging, TheScaleStepGrowsAShrunkModelTowardTheTruth) {
+  constexpr float kShrink = 0.75f;
+  const FaceModel person = MakeAvatar(Generic(), 5001, /*transfer_expressions=*/true);
+  FaceModel shrunk = person;
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c)
+    for (Eigen::Vector3f& d : shrunk.expressions[c]) d *= kShrink;
+  SyntheticCamera camera(person, Clean());
+  std::vector<RiggingExample> examples;
+  for (const ExamplePrompt& prompt : LowerFacePrompts()) {
+    RgbdFrame frame;
+    camera.Render(prompt.weights, Eigen::Isometry3f::Identity(), 0.0, &frame);
+    RiggingExample e;
+    e.name = prompt.name;
+    e.prompt = prompt.weights;
+    e.depth = frame.depth;
+    examples.push_back(std::move(e));
+  }
+  ExampleRiggingOptions options;
+  options.iterations = 5;
+  options.prompted_alternations = options.iterations + 1;
+  options.neutral_from_neutral_examples = true;
+  auto refine = [&](bool free_scale, ExampleRiggingResult* out) {
+    FaceModel model = shrunk;
+    ExampleRiggingOptions o = options;
+    o.free_scale = free_scale;
+    Result<ExampleRiggingResult> r =
+        RigFromExamples(camera.intrinsics(), examples, camera.CameraFromModel(), o, &model);
+    EXPECT_TRUE(r.ok()) << r.message();
+    if (r.ok()) *out = *r;
+    return model;
+  };
+  ExampleRiggingResult with, without;
+  const FaceModel scaled = refine(true, &with);
+  refine(false, &without);
+  const int jaw = *ChannelIndex("jawOpen"), smile = *ChannelIndex("mouthSmileLeft"),
+            funnel = *ChannelIndex("mouthFunnel");
+  for (int c : {jaw, smile, funnel}) {
+    std::printf("%s: refined / shrunk magnitude %.2f with the scale step, %.2f without\n",
+                std::string(kChannels[c].name).c_str(), with.magnitude_ratio[c],
+                without.magnitude_ratio[c]);
+    EXPECT_GT(with.magnitude_ratio[c], 1.05) << kChannels[c].name;
+    EXPECT_LT(with.magnitude_ratio[c], 1.0 / kShrink + 0.05) << kChannels[c].name;
+    EXPECT_GT(with.magnitude_ratio[c], without.magnitude_ratio[c] + 0.04) << kChannels[c].name;
+  }
+  EXPECT_LT(with.residual_m.back(), without.residual_m.back());
+  // The jaw's own displacement back at the person's, vertex by vertex where it moves.
+  double err = 0.0, ref = 0.0;
+  for (std::size_t v = 0; v < person.expressions[jaw].size(); ++v) {
+    if (person.expressions[jaw][v].norm() < 1e-3f) continue;
+    err += (scaled.expressions[jaw][v] - person.expressions[jaw][v]).squaredNorm();
+    ref += person.expressions[jaw][v].squaredNorm();
+  }
+  std::printf("jawOpen's relative error: %.3f (shrunk: %.3f)\n", std::sqrt(err / ref), 1 - kShrink);
+  EXPECT_LT(std::sqrt(err / ref), 0.9 * (1.0 - kShrink));  // Measured 0.191 of 0.25.
+}
+
 // Our own generated person (avatar 5001, its expressions the generic ones transferred: the truth is
 // in the model's span), personalised from 10 neutral frames through the headset as a user is, then
 // refined from the simulated enrolment; a random performance in another wearing tracked with both.
@@ -136,9 +199,9 @@ TEST(ExampleRigging, OwnPersonPersonalisedThroughTheHeadset) {
       exact.correlation);
   EXPECT_LT(weight_error, prompt_error);
   // On our own faces the transferred expressions are the truth (tracking with them reads as the
-  // true model does), so the refinement can only add its own noise: measured RMSE 0.118 -> 0.128,
-  // correlation 0.897 -> 0.876 (capture/face/README.md). An honest bound with a margin, so that a
-  // regression shows.
+  // true model does), so the refinement can only add its own noise: measured RMSE 0.119 -> 0.139,
+  // correlation 0.899 -> 0.856 (before the tighter weights prior and the scale step 0.126 /
+  // 0.883; capture/face/README.md). An honest bound with a margin, so that a regression shows.
   EXPECT_LT(after.rmse, before.rmse + 0.03);
   EXPECT_GT(after.correlation, before.correlation - 0.06);
 }
@@ -151,16 +214,21 @@ void CheckFacial(const char* file, std::uint64_t seed) {
   const Score& transferred = fig.model[0];
   const Score& refined = fig.model[1];
   EXPECT_LT(fig.residual_after, 0.75 * fig.residual_before);
-  // The goal RMSE <= 0.08 is reached (measured 0.066 / 0.071); the correlation (goal 0.85,
-  // the true rig itself 0.75-0.78 on this take) and the neutral (goal 0.05) are not: honest
-  // bounds with a margin (capture/face/README.md; measured correlation 0.66 / 0.66, neutral
-  // 0.092 / 0.063).
+  // The goals RMSE <= 0.08 and neutral <= 0.05 are reached (measured RMSE 0.053 / 0.053,
+  // neutral 0.045 / 0.050, plain / mit; before this refinement's weights prior, scale step and
+  // bookkeeping 0.064 / 0.066 and 0.090 / 0.044), the neutral with no margin on mit (and with the
+  // tracker's temporal prior at 0.1 instead of 0.35 it reads 0.043 / 0.054): bound at 0.06, so
+  // that a regression shows and a last-digit change does not. The correlation (goal
+  // 0.85; the true rig itself 0.825 / 0.872 over the 11 channels that move, sd > 0.01) is not:
+  // measured 0.642 / 0.749 (0.733 / 0.809 over the 9 with sd > 0.02), an honest bound with a
+  // margin (capture/face/README.md).
   EXPECT_LE(refined.score.rmse, 0.08);
-  EXPECT_LT(refined.score.rmse, 0.7 * transferred.score.rmse);
-  EXPECT_GT(refined.score.correlation, transferred.score.correlation + 0.03);
-  EXPECT_GT(refined.score.correlation, 0.55);
-  EXPECT_LT(refined.neutral_max, 0.13);
-  EXPECT_GE(refined.score.moving, 6);
+  EXPECT_LT(refined.score.rmse, 0.6 * transferred.score.rmse);
+  EXPECT_LT(refined.neutral_max, 0.06);
+  EXPECT_GT(refined.score.correlation, transferred.score.correlation + 0.1);
+  EXPECT_GT(refined.score.correlation, 0.58);
+  EXPECT_GT(refined.score_02.correlation, 0.66);
+  EXPECT_GE(refined.score.moving, 10);
 }
 
 TEST(ExampleRiggingRealHead, FacecapPlainFacial) { CheckFacial("facecap_plain.glb", 5); }
