@@ -2,6 +2,8 @@
 // synthetic camera without noise, dropout or lighting changes (for tests that want exact truth).
 #pragma once
 
+#include <gtest/gtest.h>
+
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -11,7 +13,9 @@
 
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/face_model.h"
+#include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/synthetic_camera.h"
+#include "facecast/capture/face/tracker.h"
 #include "facecast/shared/channels.h"
 
 namespace facecast::capture::face {
@@ -32,6 +36,38 @@ inline SyntheticCameraOptions Headset(std::uint64_t seed) {
   o.seat_deg = 3.0;
   o.seed = seed;
   return o;
+}
+
+// Renders `weights` of `rig` through the headset (wearing `seed`) at 30 fps and tracks them with
+// `model` from `camera_from_model` (where its headset sits nominally), the pose locked on the first
+// frame, TrackerOptions' defaults; with `lips`, the regressor's lips join the depth in the frames
+// where FindLips keeps them, and `lost` (when given) counts the frames where it did not.
+inline std::vector<std::array<float, kChannelCount>> TrackThroughHeadset(
+    const FaceModel& rig, const FaceModel& model, const Eigen::Isometry3f& camera_from_model,
+    const std::vector<std::array<float, kChannelCount>>& weights, std::uint64_t seed,
+    LipRegressor* lips = nullptr, int* lost = nullptr) {
+  SyntheticCamera camera(rig, Headset(seed));
+  auto tracker =
+      FaceTracker::Create(model, camera.intrinsics(), camera_from_model, TrackerOptions{});
+  EXPECT_TRUE(tracker.ok()) << tracker.message();
+  std::vector<std::array<float, kChannelCount>> out;
+  if (!tracker.ok()) return out;
+  RgbdFrame frame;
+  TrackResult r;
+  std::vector<Eigen::Vector2f> start, marks;
+  if (lost != nullptr) *lost = 0;
+  for (std::size_t f = 0; f < weights.size(); ++f) {
+    camera.Render(weights[f], Eigen::Isometry3f::Identity(), f / 30.0, &frame);
+    if (f == 0) (*tracker)->LockPose(frame);
+    const std::vector<Eigen::Vector2f>* found = nullptr;
+    if (lips != nullptr) {
+      found = FindLips(**tracker, *lips, frame, r.x, &start, &marks);
+      if (found == nullptr && lost != nullptr) ++*lost;
+    }
+    (*tracker)->Track(frame, found, &r);
+    out.push_back(r.weights);
+  }
+  return out;
 }
 
 inline const FaceModel& Generic() {

@@ -28,29 +28,12 @@ namespace {
 namespace fs = std::filesystem;
 using Weights = std::array<float, kChannelCount>;
 
-// Renders `weights` of the rig through the headset (wearing `seed`) and tracks them with `face`;
-// with `lips`, the lip regressor's landmarks join the depth at TrackerOptions' default (6 px).
+// The rig through the headset (wearing `seed`) tracked with the personal `face`; with `lips`, the
+// lip regressor's landmarks join the depth at TrackerOptions' default (6 px).
 std::vector<Weights> Track(const FaceModel& rig, const PersonalFace& face,
                            const std::vector<Weights>& weights, std::uint64_t seed,
                            LipRegressor* lips = nullptr) {
-  SyntheticCamera camera(rig, Headset(seed));
-  auto tracker = FaceTracker::Create(face.model, camera.intrinsics(), face.camera_from_model,
-                                     TrackerOptions{});
-  EXPECT_TRUE(tracker.ok()) << tracker.message();
-  std::vector<Weights> out;
-  if (!tracker.ok()) return out;
-  RgbdFrame frame;
-  TrackResult r;
-  std::vector<Eigen::Vector2f> start, marks;
-  for (std::size_t f = 0; f < weights.size(); ++f) {
-    camera.Render(weights[f], Eigen::Isometry3f::Identity(), f / 30.0, &frame);
-    if (f == 0) (*tracker)->LockPose(frame);
-    const std::vector<Eigen::Vector2f>* found = nullptr;
-    if (lips != nullptr) found = FindLips(**tracker, *lips, frame, r.x, &start, &marks);
-    (*tracker)->Track(frame, found, &r);
-    out.push_back(r.weights);
-  }
-  return out;
+  return TrackThroughHeadset(rig, face.model, face.camera_from_model, weights, seed, lips);
 }
 
 struct Figures {

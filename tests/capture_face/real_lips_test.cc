@@ -142,34 +142,6 @@ TEST(RealLips, AHeadOfOnesOwnInTrainingFindsItsLips) {
 
 using Weights = std::array<float, kChannelCount>;
 
-// The rig through the headset (wearing `seed`), tracked with itself as the model and the committed
-// regressor's lips (what `track --face HEAD.glb` does); `lost` counts the frames whose lips were
-// not found.
-std::vector<Weights> TrackTrueRig(const FaceModel& rig, const FaceModel& model,
-                                  const std::vector<Weights>& weights, std::uint64_t seed,
-                                  LipRegressor& lips, int* lost) {
-  SyntheticCamera camera(rig, Headset(seed));
-  auto tracker = FaceTracker::Create(model, camera.intrinsics(), NominalCameraFromModel(model),
-                                     TrackerOptions{});
-  EXPECT_TRUE(tracker.ok()) << tracker.message();
-  std::vector<Weights> out;
-  if (!tracker.ok()) return out;
-  RgbdFrame frame;
-  TrackResult r;
-  std::vector<Eigen::Vector2f> start, marks;
-  *lost = 0;
-  for (std::size_t f = 0; f < weights.size(); ++f) {
-    camera.Render(weights[f], Eigen::Isometry3f::Identity(), f / 30.0, &frame);
-    if (f == 0) (*tracker)->LockPose(frame);
-    const std::vector<Eigen::Vector2f>* found =
-        FindLips(**tracker, lips, frame, r.x, &start, &marks);
-    if (found == nullptr) ++*lost;
-    (*tracker)->Track(frame, found, &r);
-    out.push_back(r.weights);
-  }
-  return out;
-}
-
 // The true rig with the regressor on, its landmarks defined on it against transferred: a neutral
 // (60 frames) and 10 s of `facial.csv` (another wearing), the true-rig test's wearings.
 TEST(RealLips, TheTrueRigWithTheRegressorUnderBothDefinitions) {
@@ -204,13 +176,15 @@ TEST(RealLips, TheTrueRigWithTheRegressorUnderBothDefinitions) {
         model.landmarks = *moved;
       }
       int lost_still = 0, lost_moving = 0;
-      const auto still = TrackTrueRig(*rig, model, neutral, seed, **reg, &lost_still);
+      const auto still = TrackThroughHeadset(*rig, model, NominalCameraFromModel(model), neutral,
+                                             seed, reg->get(), &lost_still);
       for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
         double mean = 0.0;
         for (const Weights& e : still) mean += e[c] / still.size();
         largest[defined] = std::max(largest[defined], mean);
       }
-      const auto moving = TrackTrueRig(*rig, model, performance, seed + 1, **reg, &lost_moving);
+      const auto moving = TrackThroughHeadset(*rig, model, NominalCameraFromModel(model),
+                                              performance, seed + 1, reg->get(), &lost_moving);
       ASSERT_EQ(moving.size(), performance.size());
       const LowerFaceScore score = ScoreLowerFace(performance, moving, /*moving_sd=*/0.01);
       rmse[defined] = score.rmse;
