@@ -135,21 +135,14 @@ bool OpeningLine(const std::vector<Eigen::Vector3f>& h, const std::vector<std::u
 // outermost pairs' two copies share.
 bool SlitLine(const std::vector<Eigen::Vector3f>& h, const std::vector<Eigen::Vector3f>& n,
               const MeshSmoothness& mesh, LipLine* line) {
-  // Coincident within 10 um, not exactly: a skinned or transformed file moves the two copies by
-  // its float rounding. Only vertices in the mesh and near the mouth (a few hundred) are compared.
-  constexpr float kSameM = 1e-5f;
-  std::vector<int> near;
-  for (int v = 0; v < static_cast<int>(h.size()); ++v) {
-    if (h[v].norm() <= kMouthRadiusM && !mesh.neighbours[v].empty()) near.push_back(v);
-  }
+  // The mesh's twins (mesh_smoothness.h) in the mesh and near the mouth.
   std::vector<std::pair<int, int>> twins;
   std::vector<char> twin(h.size(), 0);
-  for (std::size_t i = 0; i < near.size(); ++i) {
-    for (std::size_t j = i + 1; j < near.size(); ++j) {
-      if ((h[near[i]] - h[near[j]]).squaredNorm() > kSameM * kSameM) continue;
-      twins.emplace_back(near[i], near[j]);
-      twin[near[i]] = twin[near[j]] = 1;
-    }
+  for (const auto& [a, b] : mesh.twins) {
+    if (h[a].norm() > kMouthRadiusM || mesh.neighbours[a].empty() || mesh.neighbours[b].empty())
+      continue;
+    twins.emplace_back(a, b);
+    twin[a] = twin[b] = 1;
   }
   auto neighbour_y = [&](int v) {
     float s = 0.0f;

@@ -36,9 +36,13 @@ MeshSmoothness BuildMeshSmoothness(const std::vector<Eigen::Vector3f>& positions
     return std::lexicographical_compare(positions[i].data(), positions[i].data() + 3,
                                         positions[j].data(), positions[j].data() + 3);
   });
+  // The order is by x first, so a vertex's copies follow it within kTwinDistanceM of its x.
   for (int i = 0; i + 1 < nv; ++i) {
-    if (positions[order[i]] == positions[order[i + 1]])
-      out.twins.emplace_back(order[i], order[i + 1]);
+    const Eigen::Vector3f& p = positions[order[i]];
+    for (int j = i + 1; j < nv && positions[order[j]].x() - p.x() <= kTwinDistanceM; ++j) {
+      if ((positions[order[j]] - p).squaredNorm() <= kTwinDistanceM * kTwinDistanceM)
+        out.twins.emplace_back(order[i], order[j]);
+    }
   }
   return out;
 }

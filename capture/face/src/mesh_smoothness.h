@@ -15,8 +15,12 @@ namespace facecast::capture::face {
 struct MeshSmoothness {
   std::vector<std::vector<int>> neighbours;  // Per vertex, sorted and unique.
   Eigen::SparseMatrix<double> bilaplacian;   // L^T L of the uniform graph Laplacian.
-  std::vector<std::pair<int, int>> twins;    // Vertices at exactly the same position.
+  std::vector<std::pair<int, int>> twins;    // Copies of one point: within kTwinDistanceM.
 };
+
+// Copies of one point (the lip line's two rows, a seam) coincide within float rounding, not
+// exactly, once a file's skin or node transforms have moved them.
+inline constexpr float kTwinDistanceM = 1e-5f;
 
 MeshSmoothness BuildMeshSmoothness(const std::vector<Eigen::Vector3f>& positions,
                                    const std::vector<std::uint32_t>& indices);
