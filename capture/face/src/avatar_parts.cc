@@ -528,6 +528,16 @@ void AddTeethRow(const FaceModel& generic, float edge_y, float root_y, float dep
   }
 }
 
+// A part inside the mouth, built on the generated face: moved with the avatar's mouth (its
+// identity's offset there), its normals, and `jaw` as its jawOpen target.
+void FinishMouthPart(const FaceModel& generic, const FaceModel& avatar, const MouthGeometry& m,
+                     std::vector<Vector3f> jaw, AvatarPart* part) {
+  const Vector3f offset = IdentityOffset(generic, avatar, Vector3f(0.0f, m.line_y, m.front_z));
+  for (Vector3f& p : part->positions) p += offset;
+  Finish(part);
+  AddTarget(part, "jawOpen", std::move(jaw));
+}
+
 AvatarPart MakeTeeth(const FaceModel& generic, const FaceModel& avatar) {
   AvatarPart part;
   part.name = "teeth";
@@ -541,10 +551,7 @@ AvatarPart MakeTeeth(const FaceModel& generic, const FaceModel& avatar) {
               10, &b, &lower);
   std::vector<Vector3f> jaw(part.positions.size(), Vector3f::Zero());
   for (std::uint32_t v : lower) jaw[v] = JawOpenDisplacement(part.positions[v]);
-  const Vector3f offset = IdentityOffset(generic, avatar, Vector3f(0.0f, m.line_y, m.front_z));
-  for (Vector3f& p : part.positions) p += offset;
-  Finish(&part);
-  AddTarget(&part, "jawOpen", std::move(jaw));
+  FinishMouthPart(generic, avatar, m, std::move(jaw), &part);
   return part;
 }
 
@@ -574,10 +581,7 @@ AvatarPart MakeTongue(const FaceModel& generic, const FaceModel& avatar) {
   std::vector<Vector3f> jaw(part.positions.size());
   for (std::size_t v = 0; v < jaw.size(); ++v)
     jaw[v] = 0.8f * JawOpenDisplacement(part.positions[v]);
-  const Vector3f offset = IdentityOffset(generic, avatar, Vector3f(0.0f, m.line_y, m.front_z));
-  for (Vector3f& p : part.positions) p += offset;
-  Finish(&part);
-  AddTarget(&part, "jawOpen", std::move(jaw));
+  FinishMouthPart(generic, avatar, m, std::move(jaw), &part);
   return part;
 }
 
