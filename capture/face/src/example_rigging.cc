@@ -666,24 +666,32 @@ Result<std::vector<RiggingExample>> LoadRiggingExamples(const std::filesystem::p
   return out;
 }
 
-Status SavePromptsCsv(const std::filesystem::path& path, const std::vector<ExamplePrompt>& prompts,
-                      int frames_per_example) {
+Status SavePromptsCsv(const std::filesystem::path& path, const std::vector<PromptedFrames>& rows) {
   std::string text = "first_frame,last_frame,name";
   for (int c = 0; c < kChannelCount; ++c) text += ",b." + std::string(kChannels[c].name);
   text += "\n";
-  for (std::size_t i = 0; i < prompts.size(); ++i) {
-    const int first = static_cast<int>(i) * frames_per_example;
-    char cell[32];
-    std::snprintf(cell, sizeof cell, "%d,%d,", first, first + frames_per_example - 1);
+  char cell[48];
+  for (const PromptedFrames& row : rows) {
+    std::snprintf(cell, sizeof cell, "%d,%d,", row.first_frame, row.last_frame);
     text += cell;
-    text += "\"" + prompts[i].name + "\"";
+    text += "\"" + row.prompt.name + "\"";
     for (int c = 0; c < kChannelCount; ++c) {
-      std::snprintf(cell, sizeof cell, ",%.3g", prompts[i].weights[c]);
+      std::snprintf(cell, sizeof cell, ",%.6g", static_cast<double>(row.prompt.weights[c]));
       text += cell;
     }
     text += "\n";
   }
   return WriteFileAtomically(path, text);
+}
+
+Status SavePromptsCsv(const std::filesystem::path& path, const std::vector<ExamplePrompt>& prompts,
+                      int frames_per_example) {
+  std::vector<PromptedFrames> rows;
+  for (std::size_t i = 0; i < prompts.size(); ++i) {
+    const int first = static_cast<int>(i) * frames_per_example;
+    rows.push_back({first, first + frames_per_example - 1, prompts[i]});
+  }
+  return SavePromptsCsv(path, rows);
 }
 
 }  // namespace facecast::capture::face

@@ -157,21 +157,10 @@ std::vector<HoldExample> HoldExampleCollector::Finish() {
 
 Status SaveHoldPrompts(const std::filesystem::path& path,
                        const std::vector<HoldExample>& examples) {
-  std::string text = "first_frame,last_frame,name";
-  for (int c = 0; c < kChannelCount; ++c) text += ",b." + std::string(kChannels[c].name);
-  text += "\n";
-  char cell[48];
-  for (const HoldExample& h : examples) {
-    std::snprintf(cell, sizeof cell, "%d,%d,", h.first_frame, h.last_frame);
-    text += cell;
-    text += "\"" + h.example.name + "\"";
-    for (int c = 0; c < kChannelCount; ++c) {
-      std::snprintf(cell, sizeof cell, ",%.6g", static_cast<double>(h.example.prompt[c]));
-      text += cell;
-    }
-    text += "\n";
-  }
-  return WriteFileAtomically(path, text);
+  std::vector<face::PromptedFrames> rows;
+  for (const HoldExample& h : examples)
+    rows.push_back({h.first_frame, h.last_frame, {h.example.name, h.example.prompt}});
+  return face::SavePromptsCsv(path, rows);
 }
 
 Result<RiggedEnrolment> RigEnrolment(const OutsideFace& face,

@@ -144,7 +144,15 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& intrinsics,
 // the per-pixel median of its frames. Errors name the file, line and field.
 Result<std::vector<RiggingExample>> LoadRiggingExamples(const std::filesystem::path& dir,
                                                         CameraIntrinsics* intrinsics);
-// prompts.csv of `prompts`, `frames` each, back to back from frame 0.
+// One row of prompts.csv: the frames an example holds (inclusive) and what it was prompted.
+struct PromptedFrames {
+  int first_frame = 0;
+  int last_frame = 0;
+  ExamplePrompt prompt;
+};
+// prompts.csv (the format LoadRiggingExamples reads), written atomically.
+Status SavePromptsCsv(const std::filesystem::path& path, const std::vector<PromptedFrames>& rows);
+// prompts.csv of `prompts`, `frames_per_example` each, back to back from frame 0.
 Status SavePromptsCsv(const std::filesystem::path& path, const std::vector<ExamplePrompt>& prompts,
                       int frames_per_example);
 
