@@ -27,8 +27,8 @@ TEST_F(Adversity, TwentyPercentLossReorderDuplicationStreamStaysContinuous) {
   ASSERT_TRUE(WaitFor([&] { return b->Roster().size() == 1 && a->Roster().size() == 1; }, 8000));
   Publisher pub(a.get(), 1, 100);
   ASSERT_TRUE(WaitFor([&] { return b->stats().frames_received > 100; }, 5000));
-  int samples = 0, interpolated = 0, faded = 0;
-  double max_error = 0, sum_error = 0;
+  int samples = 0, interpolated = 0, faded = 0, on_a_slope = 0;
+  double max_error = 0, sum_error = 0, max_error_on_a_slope = 0;
   const std::uint64_t end = NowUs() + 2'500'000;
   while (NowUs() < end) {
     Frame f;
@@ -39,20 +39,30 @@ TEST_F(Adversity, TwentyPercentLossReorderDuplicationStreamStaysContinuous) {
     if (s == client::SampleState::kInterpolated) {
       ++interpolated;
       // The sender's capture time travels in head.position_m[0] (ms since the test began), so the
-      // check does not depend on the clock mapping. 10-bit quantisation and the wave's corners
-      // (where linear interpolation cuts the tip) bound the difference.
+      // check does not depend on the clock mapping.
       const double t_ms =
           (f.head.position_m[0] + 15.0) * 1000.0 + static_cast<double>(TestEpochUs()) / 1000.0;
       const double err = std::abs(f.weights[1] - Publisher::RampMs(t_ms));
       max_error = std::max(max_error, err);
       sum_error += err;
+      // Linear interpolation is exact on the wave's straight parts, whatever was lost: only a
+      // corner between the two bracketing frames cuts the tip, by slope x gap / 2 (0.01 per lost
+      // 10 ms frame, so a run of lost frames at a corner is legitimately large). Frames more than
+      // the 150 ms hold apart fade instead, so a sample 150 ms from every corner is on a slope.
+      const double from_corner = std::abs(std::fmod(t_ms + 250.0, 500.0) - 250.0);
+      if (from_corner > 150.0) {
+        ++on_a_slope;
+        max_error_on_a_slope = std::max(max_error_on_a_slope, err);
+      }
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(11));
   }
   pub.Stop();
   std::printf(
-      "samples %d interpolated %d faded %d mean error %.4f max error %.4f delay over lossy link\n",
-      samples, interpolated, faded, sum_error / std::max(1, interpolated), max_error);
+      "samples %d interpolated %d faded %d mean error %.4f max error %.4f (%.4f over %d samples "
+      "on a slope) delay over lossy link\n",
+      samples, interpolated, faded, sum_error / std::max(1, interpolated), max_error,
+      max_error_on_a_slope, on_a_slope);
   EXPECT_GT(samples, 100);
   // Continuous: never faded (no gap beyond the 150 ms hold), mostly between two frames. (Alone on
   // this machine nearly all samples interpolate; the margin is for the stalls of a loaded one, e.g.
@@ -60,7 +70,11 @@ TEST_F(Adversity, TwentyPercentLossReorderDuplicationStreamStaysContinuous) {
   EXPECT_GE(interpolated, samples * 60 / 100);
   EXPECT_LE(faded, samples / 50);
   EXPECT_LT(sum_error / interpolated, 0.01);
-  EXPECT_LT(max_error, 0.06);
+  // On a slope only the quantisation remains: 10-bit weights and capture times carried at the
+  // position's 1 mm = 1 ms (0.002 seen). At a corner the hold bounds the cut: 0.002 / ms x 150 / 2.
+  EXPECT_GT(on_a_slope, samples / 5);
+  EXPECT_LT(max_error_on_a_slope, 0.005);
+  EXPECT_LT(max_error, 0.15);
   // Both clocks are this machine's steady clock: the true offset is 0. Through two 0-30 ms random
   // delays the estimate (smallest round trip of 16) is off by at most half the delay spread.
   std::printf(
