@@ -36,3 +36,10 @@ facecast_add_gtest(NAME capture_live_enrol_rig_cli_test LABEL slow TIMEOUT 300
   SOURCES enrol_rig_cli_test.cc
   LIBS facecast::capture_live)
 add_dependencies(capture_live_enrol_rig_cli_test facecast-capture)
+# The live synthetic camera on a real scanned head (`--rgbd synthetic:HEAD.glb@...`,
+# FACECAST_ASSETS_REF): its frames against `render --avatar`, bad heads, `run` on the head live.
+facecast_add_gtest(NAME capture_live_enrol_real_head_cli_test LABEL integration TIMEOUT 120
+  SOURCES enrol_real_head_cli_test.cc
+  LIBS facecast::capture_live)
+add_dependencies(capture_live_enrol_real_head_cli_test facecast-capture facecast-server
+  facecast-token)

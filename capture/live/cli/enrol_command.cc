@@ -159,7 +159,7 @@ int RunEnrol(int argc, char** argv) {
   FlagParser flags(
       argv[0],
       "--strain udp://HOST:PORT | serial:/dev/ttyACM0[@BAUD]\n"
-      "       --rgbd openni2[:URI] | sequence:DIR | synthetic[:SEED[@HOST:PORT]]\n"
+      "       --rgbd openni2[:URI] | sequence:DIR | synthetic[:SEED|:HEAD.glb][@HOST:PORT]\n"
       "       [--pose udp://HOST:PORT] --out DIR [--record DIR] [--quiet] [timing options]",
       "Enrolment, once per person: with the headset on and its display off, and the RGB-D\n"
       "camera outside the headset in front of you (about 45 cm, seeing the whole face), you\n"
@@ -175,10 +175,11 @@ int RunEnrol(int argc, char** argv) {
       "--examples` to redo the rigging offline (capture/live/README.md).");
   flags.AddString("strain", &strain_text, "SOURCE", "udp://HOST:PORT or serial:DEVICE[@BAUD]",
                   FlagParser::kRequired);
-  flags.AddString("rgbd", &rgbd_text, "SOURCE",
-                  "openni2[:URI], sequence:DIR or synthetic[:SEED[@HOST:PORT]] (synthetic: the "
-                  "camera outside the headset, 320x240 at 45 cm)",
-                  FlagParser::kRequired);
+  flags.AddString(
+      "rgbd", &rgbd_text, "SOURCE",
+      "openni2[:URI], sequence:DIR or synthetic[:SEED|:HEAD.glb][@HOST:PORT] (synthetic: the "
+      "camera outside the headset, 320x240 at 45 cm)",
+      FlagParser::kRequired);
   flags.AddString("pose", &pose_text, "udp://HOST:PORT", "head pose datagrams (kept in pose.csv)");
   flags.AddString("out", &out_dir, "DIR", "where ME.model, FACE.model and the report go",
                   FlagParser::kRequired);
@@ -239,9 +240,8 @@ int RunEnrol(int argc, char** argv) {
   auto rgbd_spec = live::ParseRgbdSpec(rgbd_text);
   if (!rgbd_spec.ok()) return Fail(argv[0], rgbd_spec.message());
   if (rgbd_spec->kind == live::RgbdSpec::Kind::kSynthetic)
-    std::fprintf(stderr,
-                 "enrol: preparing the synthetic camera (avatar %llu, outside the headset)\n",
-                 static_cast<unsigned long long>(rgbd_spec->seed));
+    std::fprintf(stderr, "enrol: preparing the synthetic camera (%s, outside the headset)\n",
+                 live::SyntheticPerson(*rgbd_spec).c_str());
   live::RgbdOpenOptions rgbd_options;
   rgbd_options.outside = true;
   auto rgbd = live::OpenRgbdSource(*rgbd_spec, rgbd_options);

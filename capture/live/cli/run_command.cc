@@ -95,7 +95,7 @@ std::optional<int> ParseRunFlags(int argc, char** argv, RunFlags* f) {
       "--model ME.model --face FACE.model (--token T.token | --token-url URL --participant N)\n"
       "       [--calibration C.calib | --calibrate [--save C.calib]]\n"
       "       --strain udp://HOST:PORT | serial:/dev/ttyACM0[@BAUD]\n"
-      "       --rgbd openni2[:URI] | sequence:DIR | synthetic[:SEED[@HOST:PORT]]\n"
+      "       --rgbd openni2[:URI] | sequence:DIR | synthetic[:SEED|:HEAD.glb][@HOST:PORT]\n"
       "       [--pose udp://HOST:PORT] [--rate HZ] [--record DIR] [--vrchat-out HOST[:PORT]]\n"
       "       [--quiet] [options]",
       "The live participant: strain gauges (upper face) and an RGB-D camera (lower face) mapped\n"
@@ -117,7 +117,7 @@ std::optional<int> ParseRunFlags(int argc, char** argv, RunFlags* f) {
   flags.AddString("strain", &f->strain_text, "SOURCE", "udp://HOST:PORT or serial:DEVICE[@BAUD]",
                   FlagParser::kRequired);
   flags.AddString("rgbd", &f->rgbd_text, "SOURCE",
-                  "openni2[:URI], sequence:DIR or synthetic[:SEED[@HOST:PORT]]",
+                  "openni2[:URI], sequence:DIR or synthetic[:SEED|:HEAD.glb][@HOST:PORT]",
                   FlagParser::kRequired);
   flags.AddString("pose", &f->pose_text, "udp://HOST:PORT", "head pose datagrams (default: none)");
   flags.AddDouble("rate", &f->rate, "HZ", "frames published per second (default 60)");
@@ -180,8 +180,8 @@ Status OpenSensors(const RunFlags& f, const live::RgbdSpec& rgbd_spec, live::Liv
   if (!strain_source.ok()) return strain_source.status();
   in->strain = std::move(*strain_source);
   if (rgbd_spec.kind == live::RgbdSpec::Kind::kSynthetic)
-    std::fprintf(stderr, "run: preparing the synthetic camera (avatar %llu)...\n",
-                 static_cast<unsigned long long>(rgbd_spec.seed));
+    std::fprintf(stderr, "run: preparing the synthetic camera (%s)...\n",
+                 live::SyntheticPerson(rgbd_spec).c_str());
   auto rgbd = live::OpenRgbdSource(rgbd_spec);
   if (!rgbd.ok()) return rgbd.status();
   in->rgbd = std::move(*rgbd);

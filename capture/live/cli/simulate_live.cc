@@ -4,7 +4,8 @@
 // performance, recorded ARKit curves, or (with --sequence-first) the calibration sequence and then
 // the performance. Per 10 ms the eight gauges go out as acquisition datagrams (udp://); per camera
 // frame the weights go out as a scene datagram (scene.h), from which `run --rgbd
-// synthetic:SEED@HOST:PORT` renders avatar SEED; per strain sample a head pose (a slow sway) goes
+// synthetic:SEED@HOST:PORT` renders avatar SEED (`synthetic:HEAD.glb@HOST:PORT`: any glTF head
+// with ARKit-named targets); per strain sample a head pose (a slow sway) goes
 // to --pose. The ground truth (t,x.<name>, t on the strain datagrams' device clock) is written
 // before streaming starts.
 #include <algorithm>
@@ -86,15 +87,17 @@ std::optional<int> ParseLiveSimulationFlags(int argc, char** argv, LiveSimulatio
       "[--truth TRUTH.csv] [options]",
       "The simulated headset, live: a simulated person performs in real time. Strain datagrams\n"
       "go to --strain at 100 Hz; the person's face goes to --camera as scene datagrams at --fps,\n"
-      "which `run --rgbd synthetic:SEED@HOST:PORT` renders (capture/live/README.md); a slowly\n"
-      "swaying head goes to --pose as pose datagrams; the ground truth (t,x.<name>, t in the\n"
-      "strain datagrams' device time) is written to --truth before streaming starts. Ends after\n"
-      "the performance (or never with --loop), or on SIGINT/SIGTERM.");
+      "which `run` or `enrol --rgbd synthetic:SEED@HOST:PORT` renders on avatar SEED\n"
+      "(synthetic:HEAD.glb@HOST:PORT: on any glTF head with ARKit-named morph targets;\n"
+      "capture/live/README.md); a slowly swaying head goes to --pose as pose datagrams; the "
+      "ground\n"
+      "truth (t,x.<name>, t in the strain datagrams' device time) is written to --truth before\n"
+      "streaming starts. Ends after the performance (or never with --loop), or on SIGINT/SIGTERM.");
   flags.AddBool("live", &f->live, "(this mode)");
   flags.AddString("strain", &f->strain_url, "udp://HOST:PORT", "where `run --strain` listens",
                   FlagParser::kRequired);
   flags.AddString("camera", &f->camera, "HOST:PORT",
-                  "where `run --rgbd synthetic:SEED@HOST:PORT` listens");
+                  "where `run`/`enrol --rgbd synthetic:SEED|HEAD.glb@HOST:PORT` listens");
   flags.AddString("pose", &f->pose_url, "udp://HOST:PORT", "where `run --pose` listens");
   flags.AddString("truth", &f->truth_path, "TRUTH.csv", "write the ground truth here");
   flags.AddInt("subject", &f->subject, "N", "participant (0 = A, 1 = B, ...), default 0");

@@ -1,10 +1,13 @@
 #include "facecast/capture/live/sources.h"
 
 #include <atomic>
+#include <cctype>
 #include <charconv>
+#include <filesystem>
 #include <thread>
 
 #include "facecast/capture/face/face_generator.h"
+#include "facecast/capture/face/gltf_avatar.h"
 #include "facecast/capture/face/openni2_source.h"
 #include "facecast/capture/face/synthetic_camera.h"
 #include "facecast/capture/live/scene.h"
@@ -59,21 +62,58 @@ class RealTimeSequence final : public face::RgbdSource {
   std::chrono::steady_clock::time_point start_;
 };
 
-// The synthetic camera, live: avatar SEED rendered either from the scene stream of
+// Who the synthetic camera shows: avatar SEED (the generated face with its transferred
+// expressions), or a glTF head's own mesh, targets and texture.
+struct SyntheticSubject {
+  face::FaceModel model;
+  cv::Mat texture;  // Empty: the model's vertex colours.
+};
+
+Result<SyntheticSubject> LoadSyntheticSubject(const RgbdSpec& spec) {
+  SyntheticSubject subject;
+  if (spec.head.empty()) {
+    subject.model =
+        face::MakeAvatar(face::GenerateFaceModel(), spec.seed, /*transfer_expressions=*/true);
+    return subject;
+  }
+  const std::string what = "--rgbd synthetic:" + spec.head.string() + ": ";
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(spec.head, ec))
+    return Status::Error(what +
+                         "no such file (give the path of a .glb/.gltf head with ARKit-named "
+                         "morph targets, e.g. a Face Cap or Live Link Face export)");
+  Result<face::GltfHead> head = face::LoadGltfHead(spec.head);
+  if (!head.ok()) return Status::Error(what + head.message());
+  int lower = 0;
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c) lower += head->model.has_expression[c];
+  if (lower == 0) {
+    return Status::Error(what +
+                         "none of its morph targets is a lower-face ARKit channel (jawOpen, "
+                         "mouth*): the camera would show a mouth that never moves");
+  }
+  subject.model = std::move(head->model);
+  subject.texture = std::move(head->texture);
+  return subject;
+}
+
+// The synthetic camera, live: the subject rendered either from the scene stream of
 // `simulate --live` (what that simulated person does now) or, without one, from its own random
 // performance at a fixed rate.
 class SyntheticLive final : public face::RgbdSource {
  public:
-  SyntheticLive(const RgbdSpec& spec, double fps, bool outside,
+  SyntheticLive(const RgbdSpec& spec, SyntheticSubject subject, double fps, bool outside,
                 std::unique_ptr<SceneReceiver> scene)
       : scene_(std::move(scene)), period_(1.0 / fps) {
-    face::FaceModel person =
-        face::MakeAvatar(face::GenerateFaceModel(), spec.seed, /*transfer_expressions=*/true);
     const std::uint64_t seed = spec.seed * 1000003 + 11;  // As `render --seed` does.
     face::SyntheticCameraOptions options;
-    if (outside) options = OutsideCameraOptions(seed);
+    if (outside) {
+      options = OutsideCameraOptions(seed);
+    } else if (!spec.head.empty()) {
+      options = HeadMountedHeadOptions(seed);
+    }
     options.seed = seed;
-    camera_ = std::make_unique<face::SyntheticCamera>(person, options);
+    camera_ = std::make_unique<face::SyntheticCamera>(subject.model, options);
+    if (!subject.texture.empty()) camera_->SetTexture(subject.texture);
     if (!scene_) performance_ = face::RandomPerformance(spec.seed, static_cast<int>(30 * fps), fps);
   }
   const face::CameraIntrinsics& intrinsics() const override { return camera_->intrinsics(); }
@@ -158,7 +198,26 @@ class UdpPoseSink final : public PoseSink {
   std::unique_ptr<pose::PoseSender> sender_;
 };
 
+bool IsGltfPath(const std::string& text) {
+  std::string ext = std::filesystem::path(text).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext == ".glb" || ext == ".gltf";
+}
+
 }  // namespace
+
+face::SyntheticCameraOptions HeadMountedHeadOptions(std::uint64_t seed) {
+  face::SyntheticCameraOptions o;  // `render --avatar`'s defaults.
+  o.hmd = true;
+  o.seat_mm = 3.0;
+  o.seat_deg = 3.0;
+  o.seed = seed;
+  return o;
+}
+
+std::string SyntheticPerson(const RgbdSpec& spec) {
+  return spec.head.empty() ? "avatar " + std::to_string(spec.seed) : spec.head.string();
+}
 
 face::SyntheticCameraOptions OutsideCameraOptions(std::uint64_t seed) {
   face::SyntheticCameraOptions o;
@@ -194,15 +253,22 @@ Result<RgbdSpec> ParseRgbdSpec(const std::string& text) {
     spec.kind = RgbdSpec::Kind::kSynthetic;
     if (text.size() <= 10) return spec;
     std::string rest = text.substr(10);
-    const std::size_t at = rest.find('@');
-    std::string seed = rest.substr(0, at);
-    std::uint64_t value = 0;
-    auto [end, ec] = std::from_chars(seed.data(), seed.data() + seed.size(), value);
-    if (ec != std::errc() || end != seed.data() + seed.size()) {
-      return Status::Error("--rgbd " + text + ": expected synthetic[:SEED[@HOST:PORT]], SEED a " +
-                           "non-negative integer, got '" + seed + "'");
+    // The last '@': a head's path may hold one, HOST:PORT never does.
+    const std::size_t at = rest.rfind('@');
+    std::string who = rest.substr(0, at);
+    if (IsGltfPath(who)) {
+      spec.head = who;
+    } else {
+      std::uint64_t value = 0;
+      auto [end, ec] = std::from_chars(who.data(), who.data() + who.size(), value);
+      if (who.empty() || ec != std::errc() || end != who.data() + who.size()) {
+        return Status::Error("--rgbd " + text +
+                             ": expected synthetic[:SEED|:HEAD.glb][@HOST:PORT], SEED a "
+                             "non-negative integer or HEAD.glb a glTF head (.glb/.gltf), got '" +
+                             who + "'");
+      }
+      spec.seed = value;
     }
-    spec.seed = value;
     if (at != std::string::npos) {
       const std::string endpoint = rest.substr(at + 1);
       Result<Endpoint> scene = ParseHostPort(endpoint);
@@ -214,7 +280,8 @@ Result<RgbdSpec> ParseRgbdSpec(const std::string& text) {
     return spec;
   }
   return Status::Error("--rgbd '" + text +
-                       "': expected openni2[:URI], sequence:DIR or synthetic[:SEED[@HOST:PORT]]");
+                       "': expected openni2[:URI], sequence:DIR or "
+                       "synthetic[:SEED|:HEAD.glb][@HOST:PORT]");
 }
 
 Result<std::unique_ptr<face::RgbdSource>> OpenRgbdSource(const RgbdSpec& spec,
@@ -235,6 +302,8 @@ Result<std::unique_ptr<face::RgbdSource>> OpenRgbdSource(const RgbdSpec& spec,
           std::make_unique<RealTimeSequence>(std::move(*reader), options.loop_sequence));
     }
     case RgbdSpec::Kind::kSynthetic: {
+      Result<SyntheticSubject> subject = LoadSyntheticSubject(spec);
+      if (!subject.ok()) return subject.status();
       std::unique_ptr<SceneReceiver> scene;
       if (!spec.scene_host.empty()) {
         auto opened = SceneReceiver::Open(spec.scene_host, spec.scene_port);
@@ -242,7 +311,7 @@ Result<std::unique_ptr<face::RgbdSource>> OpenRgbdSource(const RgbdSpec& spec,
         scene = std::move(*opened);
       }
       return std::unique_ptr<face::RgbdSource>(std::make_unique<SyntheticLive>(
-          spec, options.synthetic_fps, options.outside, std::move(scene)));
+          spec, std::move(*subject), options.synthetic_fps, options.outside, std::move(scene)));
     }
   }
   return Status::Error("--rgbd: unknown source");

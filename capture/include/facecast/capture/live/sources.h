@@ -1,14 +1,16 @@
 // The live camera and head pose sources of `facecast-capture run` (the strain side is
 // strain::StrainInput, strain/strain_input.h: udp:// or serial:):
 //   RgbdSource    sequence:DIR (a recorded folder played at its timestamps),
-//   synthetic[:SEED[@HOST:PORT]]
-//                 (the synthetic camera, live; scene.h) or openni2[:URI] (face/openni2_source.h)
+//   synthetic[:SEED|:HEAD.glb][@HOST:PORT]
+//                 (the synthetic camera, live, on avatar SEED or any ARKit-named glTF head;
+//                 scene.h) or openni2[:URI] (face/openni2_source.h)
 //   PoseSource    udp://HOST:PORT (the head pose datagram, capture/pose)
 // Each source is owned by one thread of the loop; Receive/Next block for at most their timeout.
 #pragma once
 
 #include <chrono>
 #include <cstdint>
+#include <filesystem>
 #include <memory>
 #include <string>
 
@@ -26,12 +28,18 @@ struct RgbdSpec {
   std::string uri;         // openni2: device URI or .oni file ("" = any device)
   std::string dir;         // sequence
   std::uint64_t seed = 1;  // synthetic: the person (avatar SEED) and the camera's noise
+  // synthetic:HEAD.glb: a glTF head with ARKit-named morph targets is the person instead of avatar
+  // SEED (its own targets driven by the weights, its texture; the camera's noise from `seed`, 1).
+  std::filesystem::path head;
   std::string scene_host;  // synthetic@HOST:PORT: the scene comes from `simulate --live`
   std::uint16_t scene_port = 0;
 };
 
-// "openni2[:URI]", "sequence:DIR", "synthetic[:SEED[@HOST:PORT]]".
+// "openni2[:URI]", "sequence:DIR", "synthetic[:SEED|:HEAD.glb][@HOST:PORT]" (HEAD ends in .glb or
+// .gltf; anything else after "synthetic:" must be a SEED).
 Result<RgbdSpec> ParseRgbdSpec(const std::string& text);
+// Who the synthetic camera shows, for messages: "avatar 7" or the head's path.
+std::string SyntheticPerson(const RgbdSpec& spec);
 
 // A live RGB-D source: face::RgbdSource whose Next() blocks until the next frame is due (a live
 // camera's rate, a recording's timestamps) and stamps RgbdFrame::time_s in seconds on the steady
@@ -53,6 +61,11 @@ struct RgbdOpenOptions {
 // the person sitting up to 5 mm and 3 degrees off the nominal place (drawn from `seed`).
 inline constexpr double kOutsideCameraDistanceM = 0.45;
 face::SyntheticCameraOptions OutsideCameraOptions(std::uint64_t seed);
+// The synthetic camera on a glTF head, head-mounted: as `render --avatar HEAD.glb` places it, with
+// the headset body's occlusion above its rim and the headset seated up to 3 mm / 3 degrees off
+// its nominal place (drawn from `seed`). (On avatar SEED the head-mounted camera stays as it has
+// always been live: the whole face, at the nominal pose.)
+face::SyntheticCameraOptions HeadMountedHeadOptions(std::uint64_t seed);
 Result<std::unique_ptr<face::RgbdSource>> OpenRgbdSource(const RgbdSpec& spec,
                                                          const RgbdOpenOptions& options = {});
 
