@@ -43,3 +43,9 @@ facecast_add_gtest(NAME capture_live_enrol_real_head_cli_test LABEL integration 
   LIBS facecast::capture_live)
 add_dependencies(capture_live_enrol_real_head_cli_test facecast-capture facecast-server
   facecast-token)
+# enrol on that real head through its command line, then run with what it wrote (about 2.5 min).
+facecast_add_gtest(NAME capture_live_enrol_real_head_slow_test LABEL slow TIMEOUT 480
+  SOURCES enrol_real_head_slow_test.cc
+  LIBS facecast::capture_live)
+add_dependencies(capture_live_enrol_real_head_slow_test facecast-capture facecast-server
+  facecast-token)

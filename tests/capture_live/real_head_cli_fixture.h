@@ -53,9 +53,10 @@ struct LowerFace {
 
 // The lower face in `estimate`'s columns `<prefix><name>` (prefix "b." for a tracked track or
 // strain.csv, "x." for coefficients.csv) against `truth` (t,x.<name>, linearly interpolated at each
-// estimate row's t); rows before `skip_s` are left out (the camera's pose lock, the first frames).
+// estimate row's t); only rows from `skip_s` (the camera's pose lock, the first frames) to
+// `until_s`.
 inline LowerFace JudgeLowerFace(const fs::path& estimate, const std::string& prefix,
-                                const fs::path& truth, double skip_s) {
+                                const fs::path& truth, double skip_s, double until_s = 1e9) {
   LowerFace out;
   auto e = CsvTable::Load(estimate);
   auto t = CsvTable::Load(truth);
@@ -67,7 +68,7 @@ inline LowerFace JudgeLowerFace(const fs::path& estimate, const std::string& pre
   std::vector<std::vector<double>> got(kChannelCount), want(kChannelCount);
   for (std::size_t r = 0; r < e->row_count(); ++r) {
     const double time = *e->Number(r, 0);
-    if (time < skip_s || time > truth_t.back()) continue;
+    if (time < skip_s || time > until_s || time > truth_t.back()) continue;
     const std::size_t hi = static_cast<std::size_t>(
         std::upper_bound(truth_t.begin(), truth_t.end(), time) - truth_t.begin());
     const std::size_t b = std::clamp<std::size_t>(hi, 1, truth_t.size() - 1), a = b - 1;
