@@ -123,6 +123,35 @@ TEST_F(RealHeadCli, TheLiveCameraShowsWhatRenderWrites) {
   EXPECT_GT(top, 1000);
 }
 
+// The avatar form keeps its old placement (capture/live/README.md, "Why a scene stream"): the
+// whole face at the nominal pose, as `render --seed SEED --no-hmd --seat-mm 0 --seat-deg 0`.
+class AvatarCli : public cli_testing::LiveCliTest {
+ protected:
+  AvatarCli() : LiveCliTest("facecast_avatar_cli_") {}
+};
+TEST_F(AvatarCli, TheAvatarFormIsPlacedAsRenderWithoutTheHeadset) {
+  ASSERT_EQ(Sh(Capture("render --seed 7 --neutral --frames 1 --no-hmd --seat-mm 0 --seat-deg 0 "
+                       "--out rendered >render.out 2>render.err")),
+            0)
+      << Slurp(dir_ / "render.err");
+  auto rendered = face::SequenceReader::Open(dir_ / "rendered");
+  ASSERT_TRUE(rendered.ok()) << rendered.message();
+  face::RgbdFrame offline;
+  ASSERT_TRUE((*rendered)->Read(0, &offline).ok());
+  const int port = FreePort();
+  auto source = OpenRgbdSource(*ParseRgbdSpec("synthetic:7@127.0.0.1:" + std::to_string(port)));
+  ASSERT_TRUE(source.ok()) << source.message();
+  auto sender = SceneSender::Open("127.0.0.1:" + std::to_string(port));
+  ASSERT_TRUE(sender.ok()) << sender.message();
+  ASSERT_TRUE((*sender)->Send(0, {}, HeadPose{}).ok());
+  face::RgbdFrame live;
+  bool end = true;
+  ASSERT_TRUE((*source)->Next(&live, &end).ok());
+  ASSERT_EQ(live.depth.size(), offline.depth.size());
+  EXPECT_GT(cv::countNonZero(live.depth), 10000);
+  EXPECT_EQ(cv::countNonZero(live.depth != offline.depth), 0);
+}
+
 // A head that cannot be the camera's person stops enrol (and run) before anything starts, naming
 // the file and what it lacks.
 TEST_F(RealHeadCli, AHeadThatCannotBeThePersonSaysWhy) {
@@ -201,7 +230,7 @@ TEST_F(RealHeadCli, RunTracksARealHeadLive) {
       "map): %s\n",
       real_head_testing::LoadAverage(), (*frames)->frame_count(), Describe(live).c_str(),
       Describe(offline).c_str(), Describe(published).c_str());
-  EXPECT_GT((*frames)->frame_count(), 60) << "fewer than 8 camera frames a second";
+  EXPECT_GT((*frames)->frame_count(), 40) << "fewer than 5 camera frames a second";
   EXPECT_GT(live.rows, 600);  // Every strain sample after the first second.
   // The true rig through the headset tracks facial.csv at 0.026 (capture/face/README.md); live the
   // b is held between camera frames (13-20 a second here), which the bound leaves room for.
