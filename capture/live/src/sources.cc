@@ -101,7 +101,7 @@ Result<SyntheticSubject> LoadSyntheticSubject(const RgbdSpec& spec) {
 // performance at a fixed rate.
 class SyntheticLive final : public face::RgbdSource {
  public:
-  SyntheticLive(const RgbdSpec& spec, SyntheticSubject subject, double fps, bool outside,
+  SyntheticLive(const RgbdSpec& spec, const SyntheticSubject& subject, double fps, bool outside,
                 std::unique_ptr<SceneReceiver> scene)
       : scene_(std::move(scene)), period_(1.0 / fps) {
     const std::uint64_t seed = spec.seed * 1000003 + 11;  // As `render --seed` does.
@@ -311,7 +311,7 @@ Result<std::unique_ptr<face::RgbdSource>> OpenRgbdSource(const RgbdSpec& spec,
         scene = std::move(*opened);
       }
       return std::unique_ptr<face::RgbdSource>(std::make_unique<SyntheticLive>(
-          spec, std::move(*subject), options.synthetic_fps, options.outside, std::move(scene)));
+          spec, *subject, options.synthetic_fps, options.outside, std::move(scene)));
     }
   }
   return Status::Error("--rgbd: unknown source");
