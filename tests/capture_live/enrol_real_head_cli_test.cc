@@ -123,13 +123,14 @@ TEST_F(RealHeadCli, TheLiveCameraShowsWhatRenderWrites) {
   EXPECT_GT(top, 1000);
 }
 
+// The live camera's tests that need no real head.
+class LiveCameraCli : public cli_testing::LiveCliTest {
+ protected:
+  LiveCameraCli() : LiveCliTest("facecast_live_camera_cli_") {}
+};
 // The avatar form keeps its old placement (capture/live/README.md, "Why a scene stream"): the
 // whole face at the nominal pose, as `render --seed SEED --no-hmd --seat-mm 0 --seat-deg 0`.
-class AvatarCli : public cli_testing::LiveCliTest {
- protected:
-  AvatarCli() : LiveCliTest("facecast_avatar_cli_") {}
-};
-TEST_F(AvatarCli, TheAvatarFormIsPlacedAsRenderWithoutTheHeadset) {
+TEST_F(LiveCameraCli, TheAvatarFormIsPlacedAsRenderWithoutTheHeadset) {
   ASSERT_EQ(Sh(Capture("render --seed 7 --neutral --frames 1 --no-hmd --seat-mm 0 --seat-deg 0 "
                        "--out rendered >render.out 2>render.err")),
             0)
@@ -154,7 +155,7 @@ TEST_F(AvatarCli, TheAvatarFormIsPlacedAsRenderWithoutTheHeadset) {
 
 // A head that cannot be the camera's person stops enrol (and run) before anything starts, naming
 // the file and what it lacks.
-TEST_F(RealHeadCli, AHeadThatCannotBeThePersonSaysWhy) {
+TEST_F(LiveCameraCli, AHeadThatCannotBeThePersonSaysWhy) {
   const auto refuse = [&](const std::string& head) {
     EXPECT_EQ(Sh(Capture("enrol --strain udp://127.0.0.1:" + std::to_string(FreePort()) +
                          " --rgbd synthetic:" + head + "@127.0.0.1:" + std::to_string(FreePort()) +
@@ -172,9 +173,10 @@ TEST_F(RealHeadCli, AHeadThatCannotBeThePersonSaysWhy) {
   err = refuse("broken.glb");
   EXPECT_NE(err.find("--rgbd synthetic:broken.glb: "), std::string::npos) << err;
   EXPECT_NE(err.find("broken.glb"), err.rfind("broken.glb")) << "the loader names the file too";
-  // A glTF with morph targets, none of them ARKit-named (a Khronos sample).
-  const fs::path cube = assets_.root / "gltf/khronos/AnimatedMorphCube/AnimatedMorphCube.glb";
-  if (fs::exists(cube)) {
+  // A glTF with morph targets, none of them ARKit-named (a Khronos sample, FACECAST_ASSETS_REF).
+  const real_head_testing::RealHeadAssets assets = real_head_testing::FindRealHeadAssets();
+  const fs::path cube = assets.root / "gltf/khronos/AnimatedMorphCube/AnimatedMorphCube.glb";
+  if (assets.ok() && fs::exists(cube)) {
     err = refuse(cube.string());
     EXPECT_NE(err.find("no mesh primitive with ARKit-named morph targets"), std::string::npos)
         << err;
