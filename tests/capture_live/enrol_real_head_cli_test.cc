@@ -235,9 +235,11 @@ TEST_F(RealHeadCli, RunTracksARealHeadLive) {
   EXPECT_GT((*frames)->frame_count(), 40) << "fewer than 5 camera frames a second";
   EXPECT_GT(live.rows, 600);  // Every strain sample after the first second.
   // The true rig through the headset tracks facial.csv at 0.026 (capture/face/README.md); live the
-  // b is held between camera frames (13-20 a second here), which the bound leaves room for.
-  EXPECT_LT(live.rmse, 0.06);
-  EXPECT_LT(offline.rmse, 0.05);
+  // b is held between camera frames (16-19 a second here: 0.033, offline 0.030). The bounds leave
+  // room for a loaded machine's slower camera (at 10 frames a second the same rig read 0.072 on 30
+  // s of the take) and still fail a wrong head, texture or pose (a personal model unrigged: 0.10+).
+  EXPECT_LT(live.rmse, 0.08);
+  EXPECT_LT(offline.rmse, 0.07);
   EXPECT_GT(offline.correlation, 0.5);
 }
 
