@@ -9,8 +9,10 @@
 // Labelled slow: about 2.5 minutes of real time (the enrolment is performed in real time).
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <regex>
 #include <string>
 #include <thread>
@@ -51,6 +53,44 @@ double NeutralLargest(const fs::path& csv) {
     largest = std::max(largest, mean / t->row_count());
   }
   return largest;
+}
+
+// Per upper channel, `estimate`'s x.<name> against `truth`'s at the same t (device microseconds),
+// from `skip_s`: "name RMSE/correlation" pairs on one line.
+std::string UpperChannels(const fs::path& estimate, const fs::path& truth, double skip_s) {
+  auto e = CsvTable::Load(estimate);
+  auto t = CsvTable::Load(truth);
+  if (!e.ok() || !t.ok()) return "(unreadable)";
+  std::map<long long, std::size_t> at;
+  for (std::size_t r = 0; r < t->row_count(); ++r) at[std::llround(*t->Number(r, 0) * 1e6)] = r;
+  std::string out;
+  for (int c = 0; c < kFirstLowerChannel; ++c) {
+    const std::string name = "x." + std::string(kChannels[c].name);
+    const auto ec = e->Column(name), tc = t->Column(name);
+    if (!ec || !tc) continue;
+    double n = 0, sg = 0, sw = 0, sgg = 0, sww = 0, sgw = 0, sq = 0;
+    for (std::size_t r = 0; r < e->row_count(); ++r) {
+      const double time = *e->Number(r, 0);
+      auto it = at.find(std::llround(time * 1e6));
+      if (time < skip_s || it == at.end()) continue;
+      const double g = *e->Number(r, *ec), w = *t->Number(it->second, *tc);
+      n += 1;
+      sg += g;
+      sw += w;
+      sgg += g * g;
+      sww += w * w;
+      sgw += g * w;
+      sq += (g - w) * (g - w);
+    }
+    if (n < 2) continue;
+    const double cov = sgw / n - sg * sw / (n * n), vg = sgg / n - sg * sg / (n * n),
+                 vw = sww / n - sw * sw / (n * n);
+    char cell[96];
+    std::snprintf(cell, sizeof cell, " %.3f/%.2f", std::sqrt(sq / n),
+                  vg > 0 && vw > 0 ? cov / std::sqrt(vg * vw) : 0.0);
+    out += " " + std::string(kChannels[c].name) + cell;
+  }
+  return out;
 }
 
 TEST_F(RealHeadCli, EnrolledOnARealHeadThenLiveAgainstTheTruth) {
@@ -107,6 +147,10 @@ TEST_F(RealHeadCli, EnrolledOnARealHeadThenLiveAgainstTheTruth) {
       "%.4f over %d samples\n",
       (*recorded)->frame_count(), prompts->row_count(), fewest, most, residual[1].str().c_str(),
       residual[2].str().c_str(), reference.upper_rmse, reference.lower_mae, reference.rows);
+  // The upper face's reference per channel (RMSE/correlation): on this head the personalised
+  // generic face's transferred brows do not follow its own (browInnerUp anti-correlated, README).
+  std::printf("  the reference per upper channel:%s\n",
+              UpperChannels(dir_ / "me/enrolment.csv", dir_ / "enrol_truth.csv", 1.0).c_str());
   EXPECT_EQ(prompts->row_count(), 20u);
   EXPECT_GE(fewest, 3);
   EXPECT_LT(std::stod(residual[2].str()), std::stod(residual[1].str()));
