@@ -81,7 +81,7 @@ Result<SyntheticSubject> LoadSyntheticSubject(const RgbdSpec& spec) {
   if (!std::filesystem::is_regular_file(spec.head, ec))
     return Status::Error(what +
                          "no such file (give the path of a .glb/.gltf head with ARKit-named "
-                         "morph targets, e.g. a Face Cap or Live Link Face export)");
+                         "morph targets, e.g. a Face Cap export)");
   Result<face::GltfHead> head = face::LoadGltfHead(spec.head);
   if (!head.ok()) return Status::Error(what + head.message());
   int lower = 0;
