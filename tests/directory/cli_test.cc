@@ -94,13 +94,21 @@ TEST(TokenUrlCli, PublishFollowsItsSessionWhenTheServerDrains) {
       WaitUntil([&] { return (*watcher)->Stats(1, &ms) && ms.frames_received > 10; }, 10000))
       << ReadText(log);
 
+  const double drained_unix =
+      std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
   cluster.server(cluster.IndexOf(first)).Signal(SIGTERM);  // Drain: everyone must move.
-  const std::uint64_t drained = NowUs();
+  // The drained server relays on while its members move, so a frame after the signal proves
+  // nothing: wait for the watcher to be on the other server, then for the publisher's frames there
+  // (only a publisher that moved too can reach it there).
+  std::uint64_t moved_us = 0;
   ASSERT_TRUE(WaitUntil(
       [&] {
-        return (*watcher)->Stats(1, &ms) && ms.last_arrival_us > drained && ms.frames_received > 5;
+        if (moved_us == 0 && (*watcher)->server_address() != first) moved_us = NowUs();
+        return moved_us != 0 && (*watcher)->Stats(1, &ms) && ms.last_arrival_us > moved_us &&
+               ms.frames_received > 5;
       },
       5000))
+      << "watcher on " << (*watcher)->server_address() << "\n"
       << ReadText(log);
   EXPECT_NE(cluster.ServerOf("cli-room"), first);
   const int status = publish.Wait(15000);
@@ -115,8 +123,11 @@ TEST(TokenUrlCli, PublishFollowsItsSessionWhenTheServerDrains) {
   const double at1 = std::strtod(text.c_str() + one + 13 + first.size() + 4, nullptr);
   const double at2 = std::strtod(text.c_str() + two + 13 + second.size() + 4, nullptr);
   EXPECT_GT(at1, started - 1);
-  EXPECT_GT(at2, at1);
-  EXPECT_LT(at2 - started, 10);
+  EXPECT_LT(at1, drained_unix);
+  // The move follows the drain within the 5 s waited for above (the publisher's start-up, which
+  // load can stretch, is not part of it).
+  EXPECT_GT(at2, drained_unix);
+  EXPECT_LT(at2 - drained_unix, 5);
 }
 
 // The bridges take --token-url too: vmc-in publishes (its own id is --participant), the -out
