@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -213,27 +214,48 @@ TEST_F(RunCli, SimulatesARecordedTakeLive) {
   strain::ReceiverOptions options;
   auto receiver = strain::StrainReceiver::Open(options);
   ASSERT_TRUE(receiver.ok()) << receiver.message();
+  std::atomic<bool> person_done{false};
   std::thread person([&] {
     EXPECT_EQ(Sh(Capture("simulate --live --strain udp://127.0.0.1:" +
                          std::to_string((*receiver)->port()) + " --curves " + take.string() +
                          " --duration 2 --truth truth.csv >sim.out 2>sim.err")),
               0)
         << Slurp(dir_ / "sim.err");
+    person_done = true;
   });
+  // Everything the simulator sends, however long it takes to start (it loads and resamples the
+  // take first: over 1.5 s beside a CPU hog) or stalls: until it has exited and the socket is
+  // drained.
   strain::StrainSample sample;
   std::vector<double> arrival_s, device_s;
   const auto start = std::chrono::steady_clock::now();
-  while ((*receiver)->Receive(std::chrono::milliseconds(1500), &sample)) {
-    arrival_s.push_back(std::chrono::duration<double>(sample.arrival - start).count());
-    device_s.push_back(sample.device_time_us * 1e-6);
+  for (;;) {
+    const bool exited = person_done.load();
+    if ((*receiver)->Receive(std::chrono::milliseconds(100), &sample)) {
+      arrival_s.push_back(std::chrono::duration<double>(sample.arrival - start).count());
+      device_s.push_back(sample.device_time_us * 1e-6);
+    } else if (exited) {
+      break;
+    }
   }
   person.join();
   ASSERT_EQ(arrival_s.size(), 200u);
   EXPECT_EQ((*receiver)->stats().lost, 0u);
-  // Real time: the arrival clock follows the device clock (2 s of take take about 2 s).
-  const double span = arrival_s.back() - arrival_s.front();
   EXPECT_NEAR(device_s.back() - device_s.front(), 1.99, 1e-9);
-  EXPECT_GT(span, 1.9);
+  // Real time: the arrival clock follows the device clock. Each sample's lateness (arrival less
+  // device time, against the least late one) is the scheduling delay of that moment; a simulator
+  // sending as fast as it can would make it fall evenly over 2 s (median ~1 s). Judged by the
+  // median over the 200 samples, so a few that a loaded machine delays cannot decide it.
+  double earliest = 1e9;
+  for (std::size_t i = 0; i < arrival_s.size(); ++i)
+    earliest = std::min(earliest, arrival_s[i] - device_s[i]);
+  std::vector<double> lateness;
+  for (std::size_t i = 0; i < arrival_s.size(); ++i)
+    lateness.push_back(arrival_s[i] - device_s[i] - earliest);
+  std::nth_element(lateness.begin(), lateness.begin() + 100, lateness.end());
+  std::printf("arrival span %.3f s for 1.99 s of take; median lateness %.1f ms\n",
+              arrival_s.back() - arrival_s.front(), 1000 * lateness[100]);
+  EXPECT_LT(lateness[100], 0.25);
   auto curves = LoadArkitCurves(take);
   ASSERT_TRUE(curves.ok()) << curves.message();
   auto truth = CsvTable::Load(dir_ / "truth.csv");
