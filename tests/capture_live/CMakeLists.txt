@@ -16,6 +16,11 @@ facecast_add_benchmark(NAME capture_live_latency_bench
 facecast_add_gtest(NAME capture_live_enrolment_data_test LABEL unit
   SOURCES enrolment_data_test.cc
   LIBS facecast::capture_live)
+# EnrolmentSession's camera thread while it personalises and catches up (threads, the synthetic
+# outside camera at 30 fps; about 10 s).
+facecast_add_gtest(NAME capture_live_enrolment_session_test LABEL integration TIMEOUT 120
+  SOURCES enrolment_session_test.cc
+  LIBS facecast::capture_live)
 # `enrol` end to end on the simulated headset, then its models live in `run`.
 facecast_add_gtest(NAME capture_live_enrol_cli_test LABEL integration TIMEOUT 120
   SOURCES enrol_cli_test.cc

@@ -191,6 +191,7 @@ struct EnrolmentSession::Impl {
   EnrolmentInputs in;
   EnrolmentSessionOptions options;
   std::atomic<bool> stop{false};
+  std::atomic<bool> finishing{false};  // Finish(), not the destructor: track what is left.
   std::vector<std::thread> threads;
   std::atomic<std::int64_t> first_arrival_ns{-1}, last_arrival_ns{-1};
   std::atomic<std::uint64_t> strain_count{0}, tracked_count{0};
@@ -208,7 +209,8 @@ struct EnrolmentSession::Impl {
     if (capture.problem.empty()) capture.problem = what;
   }
   // The camera thread's state, and its steps: buffer frames until the face is personalised (on
-  // `worker`), then track every frame.
+  // `worker`), then track every frame: the backlog a few frames per new one (CatchUp), so that the
+  // camera is read on meanwhile.
   struct Pending {
     face::RgbdFrame frame;
     double clock_s;
@@ -225,6 +227,8 @@ struct EnrolmentSession::Impl {
   double track_ns_sum = 0;
   bool gave_up = false;
   void Buffer(const face::RgbdFrame& frame, double clock_s, int frame_number);
+  void Keep(const face::RgbdFrame& frame, double clock_s);
+  void CatchUp(std::size_t frames);
   void StartTracking();
   void Track(const face::RgbdFrame& frame, double clock_s);
   void GiveUp(const std::string& why);
@@ -274,14 +278,26 @@ void EnrolmentSession::Impl::GiveUp(const std::string& why) {
   pending.clear();
 }
 
-void EnrolmentSession::Impl::Buffer(const face::RgbdFrame& frame, double clock_s,
-                                    int frame_number) {
+void EnrolmentSession::Impl::Keep(const face::RgbdFrame& frame, double clock_s) {
   if (pending.size() < options.max_buffered_frames) {
     pending.push_back({face::RgbdFrame{frame.depth.clone(), cv::Mat(), frame.time_s}, clock_s});
   } else {
     std::lock_guard<std::mutex> lock(mutex);
     ++capture.dropped_frames;
   }
+}
+
+// Tracks up to `frames` of the backlog, oldest first (the tracker goes forward in time).
+void EnrolmentSession::Impl::CatchUp(std::size_t frames) {
+  for (std::size_t i = 0; i < frames && !pending.empty(); ++i) {
+    Track(pending.front().frame, pending.front().clock_s);
+    pending.pop_front();
+  }
+}
+
+void EnrolmentSession::Impl::Buffer(const face::RgbdFrame& frame, double clock_s,
+                                    int frame_number) {
+  Keep(frame, clock_s);
   const bool in_window = clock_s >= options.neutral_start_s && clock_s < options.neutral_end_s;
   if (!worker.joinable() && in_window &&
       static_cast<int>(neutral.size()) < options.neutral_frames) {
@@ -328,14 +344,12 @@ void EnrolmentSession::Impl::StartTracking() {
   is_personalised.store(true, std::memory_order_release);
   std::fprintf(options.log,
                "enrol: face personalised (residual %.2f mm); pose locked (inlier RMSE %.2f mm, "
-               "confidence %.2f); tracking %zu buffered frames\n",
+               "confidence %.2f); tracking %zu buffered frames, %d per new frame\n",
                personalised->details.neutral_residual_m * 1000.0, lock.inlier_rmse * 1000.0,
-               lock.confidence, pending.size());
+               lock.confidence, pending.size(), options.catch_up_frames);
   if (lock.unsure)
     Problem("the camera pose lock is unsure (confidence " + std::to_string(lock.confidence) +
             "): the face is not where the camera expects it");
-  for (const Pending& p : pending) Track(p.frame, p.clock_s);
-  pending.clear();
 }
 
 void EnrolmentSession::Impl::CameraLoop() {
@@ -393,8 +407,13 @@ void EnrolmentSession::Impl::CameraLoop() {
       stamped.time_s = clock_s;
       if (Status w = writer->Add(stamped); !w.ok()) Problem("recording the camera: " + w.message());
     }
-    if (tracker) {
+    if (tracker && pending.empty()) {
       Track(frame, clock_s);
+    } else if (tracker) {
+      // Behind the backlog, in order. Tracking it all at once here would leave the camera unread
+      // for as long as that takes (seconds on a loaded machine: a hole in the expressions).
+      Keep(frame, clock_s);
+      CatchUp(static_cast<std::size_t>(std::max(options.catch_up_frames, 2)));
     } else if (!gave_up) {
       // Not personalised yet: keep the frame (and the neutral pose's ones for the
       // personalisation) until the face is ready.
@@ -402,6 +421,10 @@ void EnrolmentSession::Impl::CameraLoop() {
       if (worker_done.load(std::memory_order_acquire)) StartTracking();
     }
   }
+  // Finished while personalising or catching up: finish both, so that every frame kept is tracked
+  // (a slow machine's enrolment is late, not incomplete).
+  if (finishing.load() && !tracker && !gave_up && worker.joinable()) StartTracking();
+  if (finishing.load() && tracker) CatchUp(pending.size());
   if (worker.joinable()) worker.join();
   if (writer) {
     if (Status w = writer->Finish(); !w.ok()) Problem("recording the camera: " + w.message());
@@ -487,6 +510,7 @@ std::string EnrolmentSession::camera_problem() const {
 }
 
 EnrolmentCapture EnrolmentSession::Finish() {
+  impl_->finishing.store(true);
   impl_->stop.store(true);
   for (std::thread& t : impl_->threads)
     if (t.joinable()) t.join();

@@ -5,7 +5,8 @@
 //   strain thread   StrainInput::Receive -> every sample kept (device time, arrival, volts)
 //   camera thread   RgbdSource::Next -> the neutral pose's frames -> PersonalizeFromOutside (on a
 //                   worker thread; frames are buffered meanwhile) -> FaceTracker in full-face mode
-//                   (all 28 channels: the upper face's reference) on every frame
+//                   (all 28 channels: the upper face's reference) on every frame (the buffered
+//                   ones a few per new frame, so that the camera is read on while they are)
 //   pose thread     PoseSource::Receive -> every head pose kept
 //
 // EnrolmentSession::Finish() stops the threads and hands over what was captured; BuildEnrolment()
@@ -158,7 +159,11 @@ struct EnrolmentSessionOptions {
   OutsidePersonalizeOptions outside;
   face::TrackerOptions tracker;           // full_face is forced on.
   std::size_t max_buffered_frames = 900;  // Frames held while personalising (30 s at 30 fps).
-  std::filesystem::path record_dir;       // Non-empty: the camera frames as DIR/rgbd/.
+  // Once personalised, the frames buffered meanwhile are tracked this many (at least 2) per new
+  // camera frame, the camera being read between them; what is left when the session stops is
+  // tracked then.
+  int catch_up_frames = 4;
+  std::filesystem::path record_dir;  // Non-empty: the camera frames as DIR/rgbd/.
   // The script's steps: each hold's frames become a rigging example (HoldExampleCollector); empty =
   // none are kept.
   std::vector<strain::EnrolmentStep> example_schedule;
@@ -228,7 +233,8 @@ class EnrolmentSession {
   std::uint64_t tracked_frames() const;
   bool personalised() const;
   std::string camera_problem() const;
-  // Stops every thread and hands over the capture (call once).
+  // Stops every thread and hands over the capture (call once): first it waits for a personalisation
+  // still running and tracks the frames buffered meanwhile.
   EnrolmentCapture Finish();
 
  private:

@@ -1,0 +1,194 @@
+// EnrolmentSession's camera thread on a slow machine: the frames buffered while the face is
+// personalised (seconds: 3.6 s here, up to 20 s beside two CPU hogs) are tracked a few per new
+// frame, so that the camera is read on meanwhile, and a session finished while the personalisation
+// still runs waits for it and tracks every frame it kept. Before, the whole backlog was tracked in
+// one go with the camera unread (a hole of seconds in the expressions under load: "the camera's
+// tracked frames cover only 61 %"), and a personalisation finishing after the end failed the
+// enrolment. Real threads, the synthetic outside camera (avatar 7 at 30 fps) and a strain source
+// at 100 Hz in this process.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "facecast/capture/face/face_generator.h"
+#include "facecast/capture/live/enrolment.h"
+#include "facecast/capture/live/sources.h"
+
+namespace facecast::capture::live {
+namespace {
+
+// A strain board at 100 Hz on the steady clock.
+class PacedStrain final : public strain::StrainInput {
+ public:
+  bool Receive(std::chrono::milliseconds timeout, strain::StrainSample* out) override {
+    const auto due = start_ + std::chrono::milliseconds(10) * sequence_;
+    if (due > std::chrono::steady_clock::now() + timeout) {
+      std::this_thread::sleep_for(timeout);
+      return false;
+    }
+    std::this_thread::sleep_until(due);
+    out->sequence = sequence_;
+    out->device_time_us = 10000ull * sequence_;
+    out->arrival = std::chrono::steady_clock::now();
+    out->volts = strain::GaugeVector::Constant(0.001 * (sequence_ % 100));
+    out->late = false;
+    ++sequence_;
+    ++stats_.delivered;
+    return true;
+  }
+  const strain::ReceiverStats& stats() const override { return stats_; }
+  const std::string& description() const override { return name_; }
+  bool connected() const override { return true; }
+
+ private:
+  std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
+  std::uint32_t sequence_ = 0;
+  strain::ReceiverStats stats_;
+  std::string name_ = "paced strain";
+};
+
+// The synthetic camera, noting at each Next() how many frames the session had tracked by then.
+class WatchedCamera final : public face::RgbdSource {
+ public:
+  explicit WatchedCamera(std::unique_ptr<face::RgbdSource> inner) : inner_(std::move(inner)) {}
+  const face::CameraIntrinsics& intrinsics() const override { return inner_->intrinsics(); }
+  Status Next(face::RgbdFrame* frame, bool* end) override {
+    if (const EnrolmentSession* s = session.load()) {
+      std::lock_guard lock(mutex);
+      calls.push_back({s->tracked_frames(), delivered, s->personalised()});
+    }
+    Status st = inner_->Next(frame, end);
+    if (st.ok() && !*end) ++delivered;
+    return st;
+  }
+  struct Call {
+    std::uint64_t tracked;    // By the session, when this Next() began.
+    std::uint64_t delivered;  // By this source, before it.
+    bool personalised;
+  };
+  std::atomic<const EnrolmentSession*> session{nullptr};
+  std::mutex mutex;
+  std::vector<Call> calls;
+  std::uint64_t delivered = 0;
+
+ private:
+  std::unique_ptr<face::RgbdSource> inner_;
+};
+
+struct Started {
+  std::unique_ptr<EnrolmentSession> session;
+  WatchedCamera* camera = nullptr;
+};
+
+Started StartSession(const EnrolmentSessionOptions& options) {
+  RgbdSpec spec;
+  spec.seed = 7;
+  RgbdOpenOptions open;
+  open.outside = true;
+  auto rgbd = OpenRgbdSource(spec, open);
+  EXPECT_TRUE(rgbd.ok()) << rgbd.message();
+  if (!rgbd.ok()) return {};
+  auto camera = std::make_unique<WatchedCamera>(std::move(*rgbd));
+  WatchedCamera* watched = camera.get();
+  EnrolmentInputs in;
+  in.strain = std::make_unique<PacedStrain>();
+  in.rgbd = std::move(camera);
+  in.generic = face::GenerateFaceModel();
+  auto started = EnrolmentSession::Start(std::move(in), options);
+  EXPECT_TRUE(started.ok()) << started.message();
+  if (!started.ok()) return {};
+  watched->session.store(started->get());
+  return {std::move(*started), watched};
+}
+
+EnrolmentSessionOptions Options() {
+  EnrolmentSessionOptions o;
+  o.neutral_start_s = 0.2;
+  o.neutral_end_s = 1.0;
+  o.neutral_frames = 10;
+  o.tracker.max_samples = 1600;  // As enrol sets it.
+  return o;
+}
+
+bool WaitUntil(const std::function<bool()>& done, double seconds) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (!done()) {
+    if (std::chrono::steady_clock::now() > end) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return true;
+}
+
+void ExpectEveryFrameTrackedInOrder(const EnrolmentCapture& capture) {
+  EXPECT_TRUE(capture.face.has_value()) << capture.problem;
+  EXPECT_EQ(capture.dropped_frames, 0u);
+  EXPECT_EQ(capture.frames.size(), capture.camera_frames);
+  for (std::size_t i = 1; i < capture.frames.size(); ++i)
+    ASSERT_GT(capture.frames[i].clock_s, capture.frames[i - 1].clock_s) << "frame " << i;
+}
+
+TEST(EnrolmentSession, TheBacklogIsTrackedAFewFramesAtATimeWhileTheCameraIsReadOn) {
+  const EnrolmentSessionOptions options = Options();
+  Started s = StartSession(options);
+  ASSERT_TRUE(s.session);
+  // Until personalised and caught up (the backlog gone), then a second more.
+  ASSERT_TRUE(WaitUntil(
+      [&] {
+        // Caught up: the backlog (delivered less tracked) steady over the last five reads.
+        std::lock_guard lock(s.camera->mutex);
+        const auto& c = s.camera->calls;
+        if (c.size() < 5 || !c[c.size() - 5].personalised) return false;
+        for (std::size_t i = c.size() - 4; i < c.size(); ++i)
+          if (c[i].delivered - c[i].tracked != c[i - 1].delivered - c[i - 1].tracked) return false;
+        return true;
+      },
+      90))
+      << "never personalised and caught up: " << s.session->camera_problem();
+  std::this_thread::sleep_for(std::chrono::seconds(1));
+  const EnrolmentCapture capture = s.session->Finish();
+  ExpectEveryFrameTrackedInOrder(capture);
+
+  std::lock_guard lock(s.camera->mutex);
+  const auto& calls = s.camera->calls;
+  std::uint64_t backlog = 0, most_between_reads = 0;
+  for (std::size_t i = 1; i < calls.size(); ++i) {
+    most_between_reads = std::max(most_between_reads, calls[i].tracked - calls[i - 1].tracked);
+    backlog = std::max(backlog, calls[i].delivered - calls[i].tracked);
+  }
+  std::printf(
+      "%zu camera reads, %llu frames buffered while personalising (%.1f s), at most %llu "
+      "tracked between two reads\n",
+      calls.size(), static_cast<unsigned long long>(backlog), capture.personalize_s,
+      static_cast<unsigned long long>(most_between_reads));
+  // The case in question happened: a backlog of many frames (a second of camera at least).
+  EXPECT_GE(backlog, 20u);
+  // And the camera was never left unread for more than catch_up_frames of tracking.
+  EXPECT_LE(most_between_reads, static_cast<std::uint64_t>(options.catch_up_frames));
+}
+
+TEST(EnrolmentSession, FinishedWhilePersonalisingItWaitsAndTracksEveryFrameKept) {
+  Started s = StartSession(Options());
+  ASSERT_TRUE(s.session);
+  // Just after the neutral window: the personalisation (seconds) has only begun.
+  ASSERT_TRUE(WaitUntil([&] { return s.session->Clock() > 1.3; }, 60));
+  const bool personalised_at_finish = s.session->personalised();
+  const EnrolmentCapture capture = s.session->Finish();
+  std::printf("finished at 1.3 s, %s; %llu camera frames, %zu tracked, personalised in %.1f s\n",
+              personalised_at_finish ? "already personalised" : "while personalising",
+              static_cast<unsigned long long>(capture.camera_frames), capture.frames.size(),
+              capture.personalize_s);
+  ExpectEveryFrameTrackedInOrder(capture);
+  EXPECT_GT(capture.frames.size(), 10u);
+}
+
+}  // namespace
+}  // namespace facecast::capture::live
