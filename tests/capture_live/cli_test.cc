@@ -90,7 +90,7 @@ TEST_F(RunCli, LiveSessionMatchesTheTruthAsWellAsOfflineProcessing) {
       std::to_string(strain_port) + " --rgbd synthetic:7@127.0.0.1:" + std::to_string(camera_port) +
       " --record rec --seconds 12 >run.out 2>run.err");
   std::thread live([&] { EXPECT_EQ(Sh(run), 0) << Slurp(dir_ / "run.err"); });
-  std::this_thread::sleep_for(std::chrono::seconds(3));  // The synthetic camera's person is made.
+  WaitForText("run.err", "run: strain from ");  // The synthetic camera's person is made.
   std::thread person([&] {
     EXPECT_EQ(Sh(Capture("simulate --live --strain udp://127.0.0.1:" + std::to_string(strain_port) +
                          " --camera 127.0.0.1:" + std::to_string(camera_port) +
@@ -176,7 +176,7 @@ TEST_F(RunCli, HeadPoseReachesTheSession) {
       std::to_string(strain_port) + " --rgbd synthetic:7@127.0.0.1:" + std::to_string(camera_port) +
       " --pose udp://127.0.0.1:" + std::to_string(pose_port) + " --seconds 10 >run.out 2>run.err");
   std::thread live([&] { EXPECT_EQ(Sh(run), 0) << Slurp(dir_ / "run.err"); });
-  std::this_thread::sleep_for(std::chrono::seconds(3));
+  WaitForText("run.err", "run: strain from ");  // The synthetic camera's person is made.
   std::thread person([&] {
     EXPECT_EQ(Sh(Capture("simulate --live --strain udp://127.0.0.1:" + std::to_string(strain_port) +
                          " --camera 127.0.0.1:" + std::to_string(camera_port) +
@@ -350,7 +350,7 @@ TEST_F(RunCli, VrchatOutDrivesOurOwnAvatarFromTheLiveCapture) {
       std::to_string(strain_port) + " --rgbd synthetic:7@127.0.0.1:" + std::to_string(camera_port) +
       " --vrchat-out 127.0.0.1:" + std::to_string(osc_port) + " --seconds 11 >run.out 2>run.err");
   std::thread live([&] { EXPECT_EQ(Sh(run), 0) << Slurp(dir_ / "run.err"); });
-  std::this_thread::sleep_for(std::chrono::seconds(3));  // The synthetic camera's person is made.
+  WaitForText("run.err", "run: strain from ");  // The synthetic camera's person is made.
   EXPECT_EQ(Sh(Capture("simulate --live --strain udp://127.0.0.1:" + std::to_string(strain_port) +
                        " --camera 127.0.0.1:" + std::to_string(camera_port) +
                        " --truth truth.csv --subject 0 --wearing 1 --duration 7 >sim.out "
@@ -509,7 +509,7 @@ TEST_F(RunCli, CalibratesTheWearingLiveThenGoesLive) {
       std::to_string(strain_port) + " --rgbd synthetic:7@127.0.0.1:" + std::to_string(camera_port) +
       " --seconds 36 >run.out 2>run.err");
   std::thread live([&] { EXPECT_EQ(Sh(run), 0) << Slurp(dir_ / "run.err"); });
-  std::this_thread::sleep_for(std::chrono::seconds(3));
+  WaitForText("run.err", "run: strain from ");  // The synthetic camera's person is made.
   EXPECT_EQ(Sh(Capture("simulate --live --sequence-first --strain udp://127.0.0.1:" +
                        std::to_string(strain_port) +
                        " --camera 127.0.0.1:" + std::to_string(camera_port) +

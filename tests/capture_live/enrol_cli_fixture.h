@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <chrono>
 #include <string>
 #include <thread>
@@ -28,14 +29,16 @@ class EnrolCli : public cli_testing::LiveCliTest {
     const int strain = FreePort(), camera = FreePort(), pose = FreePort();
     const std::string ports = " --strain udp://127.0.0.1:" + std::to_string(strain);
     int code = -1;
+    std::atomic<bool> ended{false};
     std::thread enrol([&] {
       code =
           Sh(Capture("enrol" + ports + " --rgbd synthetic:7@127.0.0.1:" + std::to_string(camera) +
                      " --pose udp://127.0.0.1:" + std::to_string(pose) + " " + enrol_flags +
                      " >enrol.out 2>enrol.err"));
+      ended = true;
     });
-    if (!person.empty()) {
-      std::this_thread::sleep_for(std::chrono::seconds(2));  // The camera's person is made.
+    // The camera's person is made, the threads listen.
+    if (!person.empty() && WaitForText("enrol.err", "enrol: strain from ", 60, &ended)) {
       EXPECT_EQ(
           Sh(Capture("simulate --live" + ports + " --camera 127.0.0.1:" + std::to_string(camera) +
                      " --pose udp://127.0.0.1:" + std::to_string(pose) + " " + person +
@@ -50,13 +53,15 @@ class EnrolCli : public cli_testing::LiveCliTest {
   // enrol must exit 1. Returns enrol's stderr.
   std::string FailedEnrol(bool with_camera, const std::string& person) {
     const int strain = FreePort(), camera = FreePort();
+    std::atomic<bool> ended{false};
     std::thread enrol([&] {
       EXPECT_EQ(Sh(Capture("enrol --strain udp://127.0.0.1:" + std::to_string(strain) +
                            " --rgbd synthetic:7@127.0.0.1:" + std::to_string(camera) +
                            " --out me --quiet" + kTiming + " >enrol.out 2>enrol.err")),
                 1);
+      ended = true;
     });
-    std::this_thread::sleep_for(std::chrono::seconds(2));
+    WaitForText("enrol.err", "enrol: strain from ", 60, &ended);
     const std::string camera_flag =
         with_camera ? " --camera 127.0.0.1:" + std::to_string(camera) : std::string();
     EXPECT_EQ(Sh(Capture("simulate --live --strain udp://127.0.0.1:" + std::to_string(strain) +

@@ -89,7 +89,7 @@ TEST_F(EnrolCli, EnrolledModelsGoLiveAndMatchTheTruth) {
       std::to_string(strain_port) + " --rgbd synthetic:7@127.0.0.1:" + std::to_string(camera_port) +
       " --record rec --seconds 9 >run.out 2>run.err");
   std::thread live([&] { EXPECT_EQ(Sh(run), 0) << Slurp(dir_ / "run.err"); });
-  std::this_thread::sleep_for(std::chrono::seconds(2));
+  WaitForText("run.err", "run: strain from ");  // The synthetic camera's person is made.
   EXPECT_EQ(Sh(Capture("simulate --live --strain udp://127.0.0.1:" + std::to_string(strain_port) +
                        " --camera 127.0.0.1:" + std::to_string(camera_port) +
                        " --truth truth.csv --subject 0 --wearing 1 --duration 6 >sim.out "

@@ -11,6 +11,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -20,6 +22,7 @@
 #include <map>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <utility>
 
 #include "facecast/shared/channels.h"
@@ -123,6 +126,22 @@ class LiveCliTest : public ::testing::Test {
   }
   std::string Capture(const std::string& args) const {
     return bin_.string() + "/facecast-capture " + args;
+  }
+  // Waits up to `seconds` for `file` (in the test's folder) to contain `text`, a tool's line that
+  // says it listens ("run: strain from ", "enrol: strain from "), so that the simulated person
+  // starts then and not after a fixed sleep that a loaded machine's start-up outlasts. Stops early
+  // when `ended` (the tool's thread has returned) is set.
+  bool WaitForText(const std::string& file, const std::string& text, double seconds = 60,
+                   const std::atomic<bool>* ended = nullptr) {
+    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+    while (Slurp(dir_ / file).find(text) == std::string::npos) {
+      if (std::chrono::steady_clock::now() > end || (ended && ended->load())) {
+        ADD_FAILURE() << file << " never said \"" << text << "\": " << Slurp(dir_ / file);
+        return false;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return true;
   }
   // A server key, facecast-server on a free port (its log in server.log), and one token per entry
   // of `tokens` for `session` (each entry: "<participant> --role <role> --out <file>").
