@@ -5,7 +5,9 @@ facecast_add_gtest(NAME capture_live_test LABEL unit
 facecast_add_gtest(NAME capture_live_session_test LABEL integration
   SOURCES session_test.cc
   LIBS facecast_counting_allocator facecast::capture_live facecast_capture_live_vrchat)
-facecast_add_gtest(NAME capture_live_cli_test LABEL integration TIMEOUT 120
+# Real processes in real time plus their offline checks: 32-45 s a case on main, 108 s for
+# LiveSessionMatchesTheTruth at load 11.5 (11 s of CPU): the timeout is 240 s.
+facecast_add_gtest(NAME capture_live_cli_test LABEL integration TIMEOUT 240
   SOURCES cli_test.cc
   LIBS facecast::capture_live facecast::client facecast::bridge)
 add_dependencies(capture_live_cli_test facecast-capture facecast-server facecast-token)
@@ -17,18 +19,19 @@ facecast_add_gtest(NAME capture_live_enrolment_data_test LABEL unit
   SOURCES enrolment_data_test.cc
   LIBS facecast::capture_live)
 # EnrolmentSession's camera thread while it personalises and catches up (threads, the synthetic
-# outside camera at 30 fps; about 10 s).
+# outside camera at 30 fps; 10-25 s, most of it the personalisation).
 facecast_add_gtest(NAME capture_live_enrolment_session_test LABEL integration TIMEOUT 120
   SOURCES enrolment_session_test.cc
   LIBS facecast::capture_live)
 # `enrol` end to end on the simulated headset, then its models live in `run`.
-facecast_add_gtest(NAME capture_live_enrol_cli_test LABEL integration TIMEOUT 120
+facecast_add_gtest(NAME capture_live_enrol_cli_test LABEL integration TIMEOUT 240
   SOURCES enrol_cli_test.cc
   LIBS facecast::capture_live)
 add_dependencies(capture_live_enrol_cli_test facecast-capture facecast-server facecast-token)
 # The enrolment's holds as example-based rigging examples (live/enrolment.h), and the rigged face
-# against the unrigged one on a held-out performance (our own avatar 7).
-facecast_add_gtest(NAME capture_live_enrol_rigging_test LABEL integration
+# against the unrigged one on a held-out performance (our own avatar 7). 23 s of CPU for the longest
+# case, 48 s of wall clock at load 8 and over 60 s at load 13: a longer timeout.
+facecast_add_gtest(NAME capture_live_enrol_rigging_test LABEL integration TIMEOUT 180
   SOURCES enrol_rigging_test.cc
   LIBS facecast::capture_live)
 # The same on a real facecap head (FACECAST_ASSETS_REF): about 30 s of CPU.

@@ -61,8 +61,10 @@ foreach(entry IN LISTS doc_readmes)
   endif()
   add_test(NAME doc_${name}
     COMMAND /usr/bin/python3 ${doc_runner} run ${readme} --source ${PROJECT_SOURCE_DIR}
-            --build ${CMAKE_BINARY_DIR} --assets-ref ${FACECAST_ASSETS_REF} --timeout 50)
-  set_tests_properties(doc_${name} PROPERTIES LABELS "integration;doc" TIMEOUT 60
+            --build ${CMAKE_BINARY_DIR} --assets-ref ${FACECAST_ASSETS_REF} --timeout 150)
+  # 150 s: a hang guard, not a speed claim. The longest READMEs take 26-29 s on main and
+  # capture/face/README.md's first block alone took over 50 s at load 13 on this machine.
+  set_tests_properties(doc_${name} PROPERTIES LABELS "integration;doc" TIMEOUT 160
     SKIP_RETURN_CODE 77)
   if(entry MATCHES ";slow$")  # Blocks over a minute: the README again, with them.
     add_test(NAME doc_${name}_slow
