@@ -55,6 +55,16 @@ class RunCli : public cli_testing::LiveCliTest {
   std::string Capture(const std::string& args) {
     return bin_.string() + "/facecast-capture " + args;
   }
+  // Until the viewer has a frame of participant 1 (up to 60 s).
+  static bool WaitForFirstFrame(client::Client& viewer) {
+    const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    Frame f;
+    while (!viewer.Sample(1, client::Client::NowUs(), &f)) {
+      if (std::chrono::steady_clock::now() > end) return false;
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return true;
+  }
   // The person: a strain model trained at wearing 0, a calibration of wearing 1 (offline), a
   // personalised face of avatar 7; a server and tokens.
   void Prepare() {
@@ -98,6 +108,9 @@ TEST_F(RunCli, LiveSessionMatchesTheTruthAsWellAsOfflineProcessing) {
                          "2>sim.err")),
               0);
   });
+  // The looks start with participant 1's first frame: the simulator's start-up (seconds beside a
+  // CPU hog) is not part of the session.
+  EXPECT_TRUE(WaitForFirstFrame(**viewer));
   int seen = 0, simulated = 0, pose_lost = 0;
   for (int i = 0; i < 100; ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
@@ -185,6 +198,7 @@ TEST_F(RunCli, HeadPoseReachesTheSession) {
               0)
         << Slurp(dir_ / "sim.err");
   });
+  EXPECT_TRUE(WaitForFirstFrame(**viewer));
   int seen = 0, tracked = 0, turned = 0;
   for (int i = 0; i < 50; ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
