@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 #include <httplib.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -275,12 +276,24 @@ TEST(ClientRefetch, HonoursRetryAfter) {
   client::TokenSource source = SourceFor(service.Url(), 10);
   Result<std::unique_ptr<client::Client>> c = client::Client::Create({}, source);
   ASSERT_TRUE(c.ok()) << c.message();
-  ASSERT_TRUE(WaitUntil([&] { return service.times().size() >= 4; }, 5000));
+  ASSERT_TRUE(WaitUntil([&] { return service.times().size() >= 7; }, 10000));
   (*c)->Close();
   const auto times = service.times();
   EXPECT_GE(times[1] - times[0], std::chrono::milliseconds(240));  // Not connected: asks again,
   EXPECT_GE(times[2] - times[1], std::chrono::milliseconds(990));  // but not before Retry-After,
-  EXPECT_LT(times[3] - times[2], std::chrono::milliseconds(900));  // then every 250 ms again.
+  // then every 250 ms again: judged by the second shortest of the next four intervals, so that one
+  // stall of a loaded machine cannot decide it (a client still waiting 1 s would make all four
+  // over 990 ms).
+  std::vector<Clock::duration> after;
+  for (std::size_t i = 3; i < 7; ++i) after.push_back(times[i] - times[i - 1]);
+  std::sort(after.begin(), after.end());
+  auto ms = [](Clock::duration d) {
+    return std::chrono::duration_cast<std::chrono::milliseconds>(d).count();
+  };
+  std::printf("intervals after the Retry-After: %lld %lld %lld %lld ms (sorted)\n",
+              static_cast<long long>(ms(after[0])), static_cast<long long>(ms(after[1])),
+              static_cast<long long>(ms(after[2])), static_cast<long long>(ms(after[3])));
+  EXPECT_LT(after[1], std::chrono::milliseconds(900));
 }
 
 // The script that starts everything at once: nothing listens on the port yet when the
