@@ -7,6 +7,7 @@
 #include <limits>
 #include <memory>
 #include <optional>
+#include <random>
 #include <string_view>
 #include <utility>
 
@@ -322,6 +323,10 @@ bool ExampleRiggingOptions::IsValid(std::string* why) const {
     *why = "smoothness and anchor must be positive";
     return false;
   }
+  if (evidence_probes < 1 || evidence_probes > 1000 || !(floor_m >= 0)) {
+    *why = "evidence_probes must be in [1, 1000] and floor_m >= 0";
+    return false;
+  }
   if (free_rings < 0 || free_rings > 20 || !(min_weight >= 0 && min_weight < 1) ||
       prompted_alternations < 0) {
     *why = "free_rings must be in [0, 20], min_weight in [0, 1), prompted_alternations >= 0";
@@ -353,6 +358,7 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
     usable[v] = m.parts[v] != VertexPart::kMouthInterior && m.parts[v] != VertexPart::kEye;
 
   ExampleRiggingResult result;
+  result.correction_kept.fill(1.0);
   result.weights.resize(ne);
   result.poses.resize(ne);
   std::vector<Eigen::Isometry3d> pose(ne);
@@ -436,6 +442,15 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
         "example rigging: alternation %d/%d: point-to-plane RMS %.3f mm over %zu matches in %d "
         "examples",
         it, o.iterations, 1000.0 * result.residual_m.back(), count, ne);
+    if (o.on_alternation) {
+      ExampleRiggingOptions::Alternation a;
+      a.alternation = it;
+      a.residual_m = result.residual_m.back();
+      a.model = &m;
+      a.weights = &result.weights;
+      a.poses = &pose;
+      o.on_alternation(a);
+    }
     if (it == o.iterations) break;
     if (o.scale_from_prompts) FixScale(examples, &result.weights, &m, &transferred);
 
@@ -485,6 +500,23 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
       result.free_vertices = static_cast<int>(std::count(any.begin(), any.end(), 1));
     }
 
+    // The examples' floor (their noise and depth steps, what no model explains): the largest
+    // weighted mean square residual of a neutral example (prompt all 0), whose b0 personalize
+    // fitted at the sensor's noise (the largest: the personalisation's own neutral, fitted and
+    // often held longer, reads lower than a hold in another wearing). Without one, o.floor_m.
+    double floor2 = o.floor_m * o.floor_m;
+    if (o.shrink_to_evidence && o.floor_m <= 0.0) {
+      for (int e = 0; e < ne; ++e) {
+        if (!is_neutral[e]) continue;
+        double wr = 0.0, w = 0.0;
+        for (const Match& mt : matches[e]) wr += mt.w * mt.r * mt.r, w += mt.w;
+        if (w > 0.0) floor2 = std::max(floor2, wr / w);
+      }
+    }
+    result.floor_m = std::sqrt(floor2);
+
+    double kept_sum = 0.0;
+    int kept_count = 0;
     // B (and b0) given the weights: one slot at a time, b0 first, the matches held (their
     // residuals updated as each correction lands). An example's coefficient of a channel is its
     // weight, of b0 one.
@@ -544,6 +576,12 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
         }
       }
       if (informed == 0) continue;
+      const bool shrink = o.shrink_to_evidence && floor2 > 0.0;
+      Eigen::SparseMatrix<double> data;  // The data term alone (M), for the evidence test.
+      if (shrink) {
+        data.resize(3 * nf, 3 * nf);
+        data.setFromTriplets(triplets.begin(), triplets.end());
+      }
       // The current correction D (from the reference), and the regulariser's pull on it.
       Eigen::MatrixXd d = Eigen::MatrixXd::Zero(nv, 3);
       for (int f = 0; f < nf; ++f) {
@@ -564,7 +602,39 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
       solver.compute(a);
       if (solver.info() != Eigen::Success)
         return Status::Error("example rigging: the correction system is singular");
-      const Eigen::VectorXd delta = solver.solve(rhs);
+      Eigen::VectorXd delta = solver.solve(rhs);
+      if (shrink) {
+        // The whole correction from the reference (the current one plus this step: the
+        // regularised least-squares fit of the residuals measured from the reference) kept in
+        // proportion to how much more it explains than fitting the examples' floor would
+        // (positive-part James-Stein in the data's metric M). For residuals that are the floor
+        // alone (variance f^2 per match), the fit's data energy c'Mc has the expectation
+        // f^2 tr((A^-1 M)^2) (Hutchinson's estimate, Rademacher probes): a model that is already
+        // right keeps itself instead of learning the floor.
+        Eigen::VectorXd correction(3 * nf);
+        for (int f = 0; f < nf; ++f) correction.segment<3>(3 * f) = d.row(vertices[f]).transpose();
+        const Eigen::VectorXd current = correction;
+        correction += delta;
+        const double energy = correction.dot(data * correction);
+        std::mt19937_64 rng(static_cast<std::uint64_t>(7919 * slot + it));
+        std::bernoulli_distribution coin(0.5);
+        double trace = 0.0;
+        Eigen::VectorXd z(3 * nf);
+        for (int p = 0; p < o.evidence_probes; ++p) {
+          for (int i = 0; i < 3 * nf; ++i) z[i] = coin(rng) ? 1.0 : -1.0;
+          const Eigen::VectorXd t = solver.solve(data * solver.solve(data * z));
+          trace += z.dot(t) / o.evidence_probes;
+        }
+        const double noise = floor2 * trace;
+        const double keep = energy > 0.0 ? std::clamp(1.0 - noise / energy, 0.0, 1.0) : 0.0;
+        delta = keep * correction - current;
+        if (slot == kNeutralSlot) {
+          result.neutral_correction_kept = keep;
+        } else {
+          result.correction_kept[slot] = keep;
+          kept_sum += keep, ++kept_count;
+        }
+      }
       for (int f = 0; f < nf; ++f) field[vertices[f]] += delta.segment<3>(3 * f).cast<float>();
       for (int e = 0; e < ne; ++e) {  // Every example that uses the slot sees the correction.
         const double x = slot == kNeutralSlot ? 1.0 : static_cast<double>(result.weights[e][slot]);
@@ -574,6 +644,12 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
           if (f >= 0) mt.r += x * mt.n_model.dot(delta.segment<3>(3 * f));
         }
       }
+    }
+    if (kept_count > 0) {
+      FACECAST_LOG_INFO(
+          "example rigging: the examples' floor %.3f mm; of the corrections kept: b0 %.2f, the "
+          "channels %.2f on average",
+          1000.0 * result.floor_m, result.neutral_correction_kept, kept_sum / kept_count);
     }
   }
   ComputeNormals(m.neutral.positions, m.neutral.indices, &m.neutral.normals);

@@ -28,6 +28,7 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <opencv2/core.hpp>
 #include <random>
 #include <string>
@@ -106,12 +107,39 @@ struct ExampleRiggingOptions {
   // expression the Laplacian regulariser measures from) fitted to the examples in least squares
   // before the correction: the regulariser holds the shape, not the size.
   bool free_scale = true;
+  // Each correction (b0's and every channel's, the whole of it from the reference) kept in
+  // proportion to its evidence: scaled by max(0, 1 - f^2 tr((A^-1 M)^2) / c'Mc) (positive-part
+  // James-Stein), c the correction, M the data term, A the system, f the examples' floor;
+  // f^2 tr(...) is what fitting the floor alone would give c'Mc (Hutchinson's estimate with
+  // evidence_probes probes). Without it a model that is already right learns the examples' noise
+  // and depth steps: from our own person's exact model, B ends 0.19 of itself off along the
+  // normals after 5 alternations, 0.05 with it. Off by default: on the facecap heads it costs
+  // mean correlation (facial.csv, 3 enrolments: plain 0.660 -> 0.629, mit 0.783 -> 0.693) and
+  // enrol's avatar 7 reads RMSE 0.0872 instead of 0.0786 (capture/face/README.md,
+  // "Example-based rigging").
+  bool shrink_to_evidence = false;
+  int evidence_probes = 8;
+  // The floor f (point-to-plane, metres); 0: per alternation, the largest weighted RMS residual
+  // of a neutral example (prompt all 0 on the lower face; b0 is personalize's, fitted at the
+  // sensor's noise); no neutral example and 0: no evidence test.
+  double floor_m = 0.0;
   TrackerOptions lock;  // The pose lock per example (FaceTracker::LockPose).
   // A camera that sees the whole face (enrolment's, outside the headset): the examples' upper face
   // moves too (brows, cheek squint, puff), which the lower-face weights cannot explain. True: the
   // model is also deformed by each prompt's upper-face weights, held at the prompt (not estimated,
   // not refined), so that motion is not learnt into b0 and the lower channels.
   bool hold_upper_at_prompt = false;
+  // Called once per alternation after its weights step (0: against the model as given), with the
+  // model as it then is and the examples' weights and poses: for measuring the refinement against
+  // a known truth (tests); empty: not called.
+  struct Alternation {
+    int alternation = 0;
+    double residual_m = 0.0;
+    const FaceModel* model = nullptr;
+    const std::vector<std::array<float, kChannelCount>>* weights = nullptr;
+    const std::vector<Eigen::Isometry3d>* poses = nullptr;
+  };
+  std::function<void(const Alternation&)> on_alternation;
   bool IsValid(std::string* why) const;
 };
 
@@ -125,7 +153,12 @@ struct ExampleRiggingResult {
   std::array<double, kChannelCount>
       magnitude_ratio{};                  // RMS |B_c + D_c| / RMS |B_c|, free vertices.
   double neutral_correction_rms_m = 0.0;  // RMS of b0's correction over the vertices seen.
-  int free_vertices = 0;                  // Vertices some channel's correction lives on.
+  // shrink_to_evidence: the fraction of each channel's and of b0's correction kept in the last
+  // alternation, and the floor it used (metres).
+  std::array<double, kChannelCount> correction_kept{};
+  double neutral_correction_kept = 1.0;
+  double floor_m = 0.0;
+  int free_vertices = 0;  // Vertices some channel's correction lives on.
 };
 
 // Refines `model`'s lower-face expressions in place from `examples` seen through `intrinsics`;
