@@ -38,6 +38,11 @@ facecast_add_gtest(NAME capture_live_enrol_rigging_test LABEL integration TIMEOU
 facecast_add_gtest(NAME capture_live_enrol_rigging_real_test LABEL slow TIMEOUT 300
   SOURCES enrol_rigging_real_test.cc
   LIBS facecast::capture_live)
+# The upper face's reference from the face rigged upper expressions included (RigUpperFace,
+# RetrackReference) on a real facecap head, held out on the ROM take (FACECAST_ASSETS_REF).
+facecast_add_gtest(NAME capture_live_enrol_upper_reference_test LABEL slow TIMEOUT 600
+  SOURCES enrol_upper_reference_test.cc
+  LIBS facecast::capture_live)
 # enrol's rigging recorded and redone offline by `personalize --examples`, and the rigged face on a
 # held-out performance (about 40 s of CPU; slow).
 facecast_add_gtest(NAME capture_live_enrol_rig_cli_test LABEL slow TIMEOUT 300

@@ -136,6 +136,26 @@ void ExpectEveryFrameTrackedInOrder(const EnrolmentCapture& capture) {
     ASSERT_GT(capture.frames[i].clock_s, capture.frames[i - 1].clock_s) << "frame " << i;
 }
 
+// Every tracked frame's depth was kept for the re-tracking (under the cap), cropped to the face's
+// box: a part of the image, holding the face's depth, in the tracked frames' order.
+void ExpectEveryFrameKeptInTheFaceBox(const EnrolmentCapture& capture) {
+  ASSERT_EQ(capture.reference_frames.size(), capture.frames.size());
+  EXPECT_EQ(capture.reference_frames_dropped, 0u);
+  const cv::Rect box = capture.face_box;
+  std::printf("the face's box %dx%d at (%d, %d): %zu frames kept, %.1f MB\n", box.width, box.height,
+              box.x, box.y, capture.reference_frames.size(),
+              box.area() * 2.0 * capture.reference_frames.size() / (1024 * 1024));
+  EXPECT_GT(box.area(), 60 * 60);
+  EXPECT_LT(box.area(), 320 * 240 * 3 / 4);
+  for (std::size_t i = 0; i < capture.reference_frames.size(); ++i) {
+    const ReferenceFrame& r = capture.reference_frames[i];
+    ASSERT_EQ(r.clock_s, capture.frames[i].clock_s) << "frame " << i;
+    ASSERT_EQ(r.box, box);
+    ASSERT_EQ(r.depth.size(), box.size());
+    ASSERT_GT(cv::countNonZero(r.depth), box.area() / 3) << "frame " << i;
+  }
+}
+
 TEST(EnrolmentSession, TheBacklogIsTrackedAFewFramesAtATimeWhileTheCameraIsReadOn) {
   const EnrolmentSessionOptions options = Options();
   Started s = StartSession(options);
@@ -156,6 +176,7 @@ TEST(EnrolmentSession, TheBacklogIsTrackedAFewFramesAtATimeWhileTheCameraIsReadO
   std::this_thread::sleep_for(std::chrono::seconds(1));
   const EnrolmentCapture capture = s.session->Finish();
   ExpectEveryFrameTrackedInOrder(capture);
+  ExpectEveryFrameKeptInTheFaceBox(capture);
 
   std::lock_guard lock(s.camera->mutex);
   const auto& calls = s.camera->calls;
@@ -176,7 +197,9 @@ TEST(EnrolmentSession, TheBacklogIsTrackedAFewFramesAtATimeWhileTheCameraIsReadO
 }
 
 TEST(EnrolmentSession, FinishedWhilePersonalisingItWaitsAndTracksEveryFrameKept) {
-  Started s = StartSession(Options());
+  EnrolmentSessionOptions options = Options();
+  options.max_reference_mb = 0;  // No frame kept for the re-tracking: each one counted.
+  Started s = StartSession(options);
   ASSERT_TRUE(s.session);
   // Just after the neutral window: the personalisation (seconds) has only begun.
   ASSERT_TRUE(WaitUntil([&] { return s.session->Clock() > 1.3; }, 60));
@@ -188,6 +211,8 @@ TEST(EnrolmentSession, FinishedWhilePersonalisingItWaitsAndTracksEveryFrameKept)
               capture.personalize_s);
   ExpectEveryFrameTrackedInOrder(capture);
   EXPECT_GT(capture.frames.size(), 10u);
+  EXPECT_TRUE(capture.reference_frames.empty());
+  EXPECT_EQ(capture.reference_frames_dropped, capture.frames.size());
 }
 
 }  // namespace

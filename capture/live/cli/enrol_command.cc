@@ -1,8 +1,9 @@
 // facecast-capture enrol: the once-per-person training, live (capture/live/README.md, "Enrolment").
 // The person performs the 20 expressions and the calibration sequence as prompted; the session
 // (live/enrolment.h) records strain, personalises the face from the neutral pose and tracks the
-// whole face; at the end `train`'s library path runs with cross-validation, and ME.model,
-// FACE.model and a report with plots are written.
+// whole face; at the end the face is rigged from the holds (lower face, then upper face), the kept
+// frames are tracked again with it for the upper face's reference, `train`'s library path runs with
+// cross-validation on that, and ME.model, FACE.model and a report with plots are written.
 #include <array>
 #include <atomic>
 #include <chrono>
@@ -164,10 +165,12 @@ int RunEnrol(int argc, char** argv) {
       "Enrolment, once per person: with the headset on and its display off, and the RGB-D\n"
       "camera outside the headset in front of you (about 45 cm, seeing the whole face), you\n"
       "make the 20 FACS-based expressions as the terminal prompts them, then the calibration\n"
-      "sequence; strain is recorded meanwhile. The face is personalised from the neutral pose,\n"
-      "the camera tracks all 28 channels (the upper face's reference), and the per-user model\n"
-      "is trained with cross-validation. Then the face's lower-face expressions are rigged to\n"
-      "you from the depth of each held expression (example-based rigging; --no-rig skips it).\n"
+      "sequence; strain is recorded meanwhile. The face is personalised from the neutral pose\n"
+      "and the camera tracks all 28 channels. At the end the face's expressions are rigged to\n"
+      "you from the depth of each held expression (example-based rigging: the lower face for\n"
+      "FACE.model, then the upper face too; --no-rig skips it), the camera's frames are tracked\n"
+      "again with that face (the upper face's reference), and the per-user model is trained on\n"
+      "it with cross-validation.\n"
       "Writes DIR/ME.model, DIR/FACE.model (for `run`), DIR/report.txt with PNG plots of the\n"
       "training fit and of the rigging's residual (DIR/rig_residual.png), and the data it\n"
       "trained on (DIR/enrolment.csv, DIR/sequence.csv, DIR/pose.csv); --record DIR2 also keeps\n"
@@ -320,27 +323,12 @@ int RunEnrol(int argc, char** argv) {
   }
   std::fprintf(stderr, "done: all %zu expressions and the calibration sequence recorded\n",
                schedule.size());
-  const live::EnrolmentCapture capture = session.Finish();
+  live::EnrolmentCapture capture = session.Finish();
   if (!capture.face) {
     return Fail(argv[0],
                 "the face could not be personalised: " +
                     (capture.problem.empty() ? std::string("no reason") : capture.problem));
   }
-  auto data = live::BuildEnrolment(capture, schedule, total, {});
-  if (!data.ok()) return Fail(argv[0], data.message() + ". Nothing written");
-
-  strain::TrainOptions train;
-  train.linear.ridge_candidates = {0,    1e-6, 1e-5, 1e-4,
-                                   1e-3, 1e-2, 1e-1};  // train --cross-validate
-  std::fprintf(stderr,
-               "enrol: training ME.model on %zu samples against the tracked face (5-fold "
-               "cross-validation over %zu ridge penalties), its GMM on the %zu samples of the "
-               "calibration sequence...\n",
-               data->training.size(), train.linear.ridge_candidates.size(), data->sequence.size());
-  auto trained = strain::TrainUserModel(data->training, data->sequence, train);
-  if (!trained.ok()) return Fail(argv[0], "training: " + trained.message());
-  const Fit fit = TrainingFit(trained->model, data->training);
-
   // The holds' examples: prompts.csv for the recording, and the rigging of FACE.model.
   const live::OutsideFace& face = *capture.face;
   if (!record_dir.empty() && !capture.examples.empty()) {
@@ -372,6 +360,64 @@ int RunEnrol(int argc, char** argv) {
                    rig_problem.c_str());
     }
   }
+
+  // The upper face's reference (capture/live/README.md, "The upper face's reference"): the live
+  // tracking's upper channels are the transferred generic expressions'; with the rigging done, its
+  // second pass refines the upper expressions from the holds too, and the kept frames are tracked
+  // again with that face. Without the rigging, or when either step fails, the live tracking's
+  // reference is trained on, as the report says.
+  std::string reference_note;
+  std::optional<face::ExampleRiggingResult> upper_rig;
+  std::size_t live_frames = capture.frames.size();
+  if (rigged) {
+    std::vector<face::RiggingExample> examples;
+    for (const live::HoldExample& h : capture.examples) examples.push_back(h.example);
+    std::fprintf(stderr,
+                 "enrol: rigging the upper face too (its expressions refined from the holds)...\n");
+    face::ExampleRiggingOptions rig_options;
+    rig_options.iterations = static_cast<int>(rig_iterations);
+    rig_options.smoothness = rig_smoothness;
+    face::ExampleRiggingResult details;
+    auto upper_face = live::RigUpperFace(face, *rigged, std::move(examples), capture.neutral_depth,
+                                         face_intrinsics, rig_options, &details);
+    if (!upper_face.ok()) {
+      reference_note = upper_face.message();
+    } else {
+      std::fprintf(stderr,
+                   "enrol: re-tracking %zu camera frames (full face) with the rigged face for the "
+                   "upper face's reference...\n",
+                   capture.reference_frames.size());
+      auto retracked = live::RetrackReference(capture.reference_frames, *upper_face,
+                                              face_intrinsics, face.outside_camera_from_model,
+                                              capture.neutral_depth, options.tracker, stderr);
+      if (!retracked.ok()) {
+        reference_note = retracked.message();
+      } else {
+        upper_rig = std::move(details);
+        capture.frames = std::move(*retracked);
+      }
+    }
+    if (!reference_note.empty())
+      std::fprintf(stderr, "enrol: %s: training on the live tracking's reference\n",
+                   reference_note.c_str());
+  } else {
+    reference_note = no_rig ? "not rigged (--no-rig)" : "not rigged";
+  }
+
+  auto data = live::BuildEnrolment(capture, schedule, total, {});
+  if (!data.ok()) return Fail(argv[0], data.message() + ". Nothing written");
+
+  strain::TrainOptions train;
+  train.linear.ridge_candidates = {0,    1e-6, 1e-5, 1e-4,
+                                   1e-3, 1e-2, 1e-1};  // train --cross-validate
+  std::fprintf(stderr,
+               "enrol: training ME.model on %zu samples against the tracked face (5-fold "
+               "cross-validation over %zu ridge penalties), its GMM on the %zu samples of the "
+               "calibration sequence...\n",
+               data->training.size(), train.linear.ridge_candidates.size(), data->sequence.size());
+  auto trained = strain::TrainUserModel(data->training, data->sequence, train);
+  if (!trained.ok()) return Fail(argv[0], "training: " + trained.message());
+  const Fit fit = TrainingFit(trained->model, data->training);
 
   // Everything atomically; the models last, so a crash leaves no model without its data. The folder
   // is made only now: a failed enrolment leaves nothing behind.
@@ -440,6 +486,38 @@ int RunEnrol(int argc, char** argv) {
   for (int c = 0; c < kChannelCount; ++c)
     Appendf(&report, "  %-20s %.4f\n", std::string(kChannels[c].name).c_str(),
             fit.rmse[static_cast<std::size_t>(c)]);
+  if (upper_rig) {
+    Appendf(&report,
+            "\nthe upper face's reference: %zu kept frames (the face's box %dx%d, %llu not kept) "
+            "re-tracked in full-face mode with the face rigged from the holds, upper expressions "
+            "included (its second pass: residual %.3f -> %.3f mm); the live tracking had %zu\n",
+            capture.frames.size(), capture.face_box.width, capture.face_box.height,
+            static_cast<unsigned long long>(capture.reference_frames_dropped),
+            1000.0 * upper_rig->residual_m.front(), 1000.0 * upper_rig->residual_m.back(),
+            live_frames);
+    Appendf(&report, "  magnitude rigged / transferred:");
+    for (int c = 0; c < kUpperChannelCount; ++c)
+      Appendf(&report, " %s %.2f", std::string(kChannels[c].name).c_str(),
+              upper_rig->magnitude_ratio[c]);
+    Appendf(&report,
+            "\n  estimated upper-face weights per hold (prompted -> estimated, where either is "
+            "0.05 or more):\n");
+    for (std::size_t e = 0; e < capture.examples.size() && e < upper_rig->weights.size(); ++e) {
+      const live::HoldExample& h = capture.examples[e];
+      Appendf(&report, "  %-16s", h.example.name.c_str());
+      for (int c = 0; c < kUpperChannelCount; ++c) {
+        const float p = h.example.prompt[c], w = upper_rig->weights[e][c];
+        if (p < 0.05f && w < 0.05f) continue;
+        Appendf(&report, " %s %.2f->%.2f", std::string(kChannels[c].name).c_str(), p, w);
+      }
+      Appendf(&report, "\n");
+    }
+  } else {
+    Appendf(&report,
+            "\nthe upper face's reference: the live tracking's (the transferred upper "
+            "expressions): %s\n",
+            reference_note.c_str());
+  }
   Appendf(&report, "\nexpressions (largest channel change from neutral, as tracked):\n");
   for (int e = 0; e < strain::kEnrolmentExpressionCount; ++e)
     Appendf(&report, "  %-16s %.2f\n",

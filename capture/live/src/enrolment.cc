@@ -187,6 +187,32 @@ Result<RiggedEnrolment> RigEnrolment(const OutsideFace& face,
 
 // ---- The live capture ---------------------------------------------------------------------------
 
+namespace {
+// The face's projection in the camera (its neutral, at `pose`), grown by a fifth of its size on
+// every side (the head moves a little while the person follows the prompts), within the image.
+cv::Rect FaceBox(const face::FaceModel& model, const Eigen::Isometry3f& pose,
+                 const face::CameraIntrinsics& k) {
+  float u0 = 1e9f, v0 = 1e9f, u1 = -1e9f, v1 = -1e9f;
+  for (const Eigen::Vector3f& x : model.neutral.positions) {
+    const Eigen::Vector3f p = pose * x;
+    if (p.z() <= 0.01f) continue;
+    const float u = static_cast<float>(k.fx * p.x() / p.z() + k.cx);
+    const float v = static_cast<float>(k.fy * p.y() / p.z() + k.cy);
+    u0 = std::min(u0, u);
+    u1 = std::max(u1, u);
+    v0 = std::min(v0, v);
+    v1 = std::max(v1, v);
+  }
+  if (u1 < u0) return {};
+  const float mu = 0.2f * (u1 - u0), mv = 0.2f * (v1 - v0);
+  const cv::Rect box(
+      cv::Point(static_cast<int>(std::floor(u0 - mu)), static_cast<int>(std::floor(v0 - mv))),
+      cv::Point(static_cast<int>(std::ceil(u1 + mu)) + 1,
+                static_cast<int>(std::ceil(v1 + mv)) + 1));
+  return box & cv::Rect(0, 0, k.width, k.height);
+}
+}  // namespace
+
 struct EnrolmentSession::Impl {
   EnrolmentInputs in;
   EnrolmentSessionOptions options;
@@ -226,6 +252,8 @@ struct EnrolmentSession::Impl {
   face::TrackResult result;
   double track_ns_sum = 0;
   bool gave_up = false;
+  cv::Rect face_box;                // Set when tracking starts.
+  std::size_t reference_bytes = 0;  // Of capture.reference_frames.
   void Buffer(const face::RgbdFrame& frame, double clock_s, int frame_number);
   void Keep(const face::RgbdFrame& frame, double clock_s);
   void CatchUp(std::size_t frames);
@@ -267,7 +295,21 @@ void EnrolmentSession::Impl::Track(const face::RgbdFrame& frame, double clock_s)
   r.weights = result.weights;
   r.confidence = result.confidence;
   r.flags = result.flags;
+  // The face's box of the depth, for RetrackReference after the rigging (bounded: see the cap).
+  ReferenceFrame kept;
+  const std::size_t bytes = static_cast<std::size_t>(face_box.area()) * sizeof(std::uint16_t);
+  const bool keep = face_box.area() > 0 &&
+                    reference_bytes + bytes <= options.max_reference_mb * 1024 * 1024 &&
+                    frame.depth.type() == CV_16UC1 &&
+                    (cv::Rect(0, 0, frame.depth.cols, frame.depth.rows) & face_box) == face_box;
+  if (keep) kept = {clock_s, frame.time_s, face_box, frame.depth(face_box).clone()};
   std::lock_guard<std::mutex> lock(mutex);
+  if (keep) {
+    capture.reference_frames.push_back(std::move(kept));
+    reference_bytes += bytes;
+  } else {
+    ++capture.reference_frames_dropped;
+  }
   capture.frames.push_back(r);
   tracked_count.fetch_add(1, std::memory_order_relaxed);
 }
@@ -334,12 +376,15 @@ void EnrolmentSession::Impl::StartTracking() {
                                            personalised->outside_camera_from_model, to);
   if (!created.ok()) return GiveUp("the full-face tracker: " + created.message());
   tracker = std::move(*created);
+  face_box = FaceBox(personalised->face.model, personalised->outside_camera_from_model,
+                     in.rgbd->intrinsics());
   tracker->LockPose(neutral.front());
   const face::LockSummary& lock = tracker->lock_summary();
   {
     std::lock_guard<std::mutex> guard(mutex);
     capture.face = *personalised;
     capture.lock = lock;
+    capture.face_box = face_box;
   }
   is_personalised.store(true, std::memory_order_release);
   std::fprintf(options.log,
@@ -516,6 +561,112 @@ EnrolmentCapture EnrolmentSession::Finish() {
     if (t.joinable()) t.join();
   std::lock_guard<std::mutex> lock(impl_->mutex);
   return std::move(impl_->capture);
+}
+
+// ---- The upper face's reference from the person's own expressions ------------------------------
+
+Result<face::FaceModel> RigUpperFace(const OutsideFace& face, const RiggedEnrolment& rigged,
+                                     std::vector<face::RiggingExample> examples,
+                                     const cv::Mat& neutral_depth, const face::CameraIntrinsics& k,
+                                     face::ExampleRiggingOptions options,
+                                     face::ExampleRiggingResult* details) {
+  if (examples.empty()) return Status::Error("upper-face rigging: no hold gave an example");
+  if (!neutral_depth.empty()) {
+    face::RiggingExample neutral;
+    neutral.name = "neutral (personalisation)";
+    neutral.depth = neutral_depth;
+    examples.push_back(std::move(neutral));
+  }
+  if (rigged.details.weights.size() != examples.size())
+    return Status::Error("upper-face rigging: the first pass estimated " +
+                         std::to_string(rigged.details.weights.size()) + " examples' weights, " +
+                         std::to_string(examples.size()) + " examples given");
+  // Slot of channel c in the swapped model (and back: the swap is its own inverse).
+  auto slot = [](int c) {
+    if (c < kUpperChannelCount) return c + kFirstLowerChannel;
+    if (c < kFirstLowerChannel + kUpperChannelCount) return c - kFirstLowerChannel;
+    return c;
+  };
+  face::FaceModel swapped = rigged.face.model;
+  for (int u = 0; u < kUpperChannelCount; ++u) {
+    std::swap(swapped.expressions[u], swapped.expressions[slot(u)]);
+    std::swap(swapped.has_expression[u], swapped.has_expression[slot(u)]);
+  }
+  for (std::size_t e = 0; e < examples.size(); ++e) {
+    face::ChannelWeights prompt{};
+    for (int c = 0; c < kChannelCount; ++c) {
+      // The swapped-out lower channels are held where the first pass found them performed.
+      const bool held_lower = c >= kFirstLowerChannel && slot(c) < kUpperChannelCount;
+      prompt[slot(c)] = held_lower ? rigged.details.weights[e][c] : examples[e].prompt[c];
+    }
+    examples[e].prompt = prompt;
+  }
+  options.hold_upper_at_prompt = true;
+  Result<face::ExampleRiggingResult> rig =
+      face::RigFromExamples(k, examples, face.outside_camera_from_model, options, &swapped);
+  if (!rig.ok()) return Status::Error("upper-face rigging: " + rig.message());
+  face::FaceModel out = std::move(swapped);
+  for (int u = 0; u < kUpperChannelCount; ++u) {
+    std::swap(out.expressions[u], out.expressions[slot(u)]);
+    std::swap(out.has_expression[u], out.has_expression[slot(u)]);
+  }
+  if (details) {
+    *details = std::move(*rig);
+    for (face::ChannelWeights& w : details->weights) {
+      face::ChannelWeights back{};
+      for (int c = 0; c < kChannelCount; ++c) back[c] = w[slot(c)];
+      w = back;
+    }
+    for (auto* per_channel : {&details->correction_rms_m, &details->magnitude_ratio}) {
+      auto back = *per_channel;
+      for (int c = 0; c < kChannelCount; ++c) back[c] = (*per_channel)[slot(c)];
+      *per_channel = back;
+    }
+  }
+  return out;
+}
+
+Result<std::vector<TrackedRecord>> RetrackReference(
+    const std::vector<ReferenceFrame>& frames, const face::FaceModel& model,
+    const face::CameraIntrinsics& k, const Eigen::Isometry3f& outside_pose,
+    const cv::Mat& neutral_depth, face::TrackerOptions options, std::FILE* progress) {
+  if (frames.empty()) return Status::Error("re-tracking: no camera frame was kept");
+  options.full_face = true;
+  auto created = face::FaceTracker::Create(model, k, outside_pose, options);
+  if (!created.ok())
+    return Status::Error("re-tracking: the full-face tracker: " + created.message());
+  face::FaceTracker& tracker = **created;
+  face::RgbdFrame frame;
+  frame.depth = cv::Mat::zeros(k.height, k.width, CV_16UC1);
+  auto fill = [&](const ReferenceFrame& r) {
+    frame.depth.setTo(0);
+    r.depth.copyTo(frame.depth(r.box));
+    frame.time_s = r.time_s;
+  };
+  if (neutral_depth.empty() || neutral_depth.size() != frame.depth.size()) {
+    fill(frames.front());
+  } else {
+    neutral_depth.copyTo(frame.depth);
+  }
+  const face::IcpResult icp = tracker.LockPose(frame);
+  if (icp.termination == face::IcpTermination::kNoCorrespondences)
+    return Status::Error("re-tracking: the face model does not overlap the neutral's depth");
+  std::vector<TrackedRecord> out;
+  out.reserve(frames.size());
+  face::TrackResult result;
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    fill(frames[i]);
+    tracker.Track(frame, nullptr, &result);
+    TrackedRecord r;
+    r.clock_s = frames[i].clock_s;
+    r.weights = result.weights;
+    r.confidence = result.confidence;
+    r.flags = result.flags;
+    out.push_back(r);
+    if (progress && (i + 1) % 500 == 0)
+      std::fprintf(progress, "enrol: re-tracked %zu of %zu frames\n", i + 1, frames.size());
+  }
+  return out;
 }
 
 // ---- From the capture to the training data ------------------------------------------------------

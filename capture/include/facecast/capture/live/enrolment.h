@@ -164,6 +164,11 @@ struct EnrolmentSessionOptions {
   // tracked then.
   int catch_up_frames = 4;
   std::filesystem::path record_dir;  // Non-empty: the camera frames as DIR/rgbd/.
+  // Every tracked frame's depth, cropped to the face's box, is kept for re-tracking the upper
+  // face's reference after the rigging (RetrackReference), up to this many MB (0: none). At 320x240
+  // from 45 cm the box is about 150x190 pixels, 57 KB a frame: the default script (170 s) at 30 fps
+  // is 290 MB; frames past the cap are counted (EnrolmentCapture::reference_frames_dropped).
+  std::size_t max_reference_mb = 384;
   // The script's steps: each hold's frames become a rigging example (HoldExampleCollector); empty =
   // none are kept.
   std::vector<strain::EnrolmentStep> example_schedule;
@@ -188,6 +193,14 @@ struct TrackedRecord {
   std::array<float, kChannelCount> weights{};
   double confidence = 0;
   std::uint8_t flags = 0;
+};
+// One tracked frame's depth kept for the re-tracking: the face's box of it (the rest is not the
+// face: RetrackReference puts the crop back into an empty image of the camera's size).
+struct ReferenceFrame {
+  double clock_s = 0;  // As TrackedRecord::clock_s.
+  double time_s = 0;   // The source's time stamp (RgbdFrame::time_s).
+  cv::Rect box;        // Where `depth` sits in the camera's image.
+  cv::Mat depth;       // CV_16UC1, box.size().
 };
 struct PoseRecord {
   double clock_s = 0;
@@ -215,6 +228,11 @@ struct EnrolmentCapture {
   cv::Mat neutral_depth;
   int neutral_first_frame = -1;
   int neutral_frame_count = 0;
+  // The tracked frames' depth in the face's box (EnrolmentSessionOptions::max_reference_mb), in
+  // the order tracked (= capture order), and those not kept for the cap.
+  std::vector<ReferenceFrame> reference_frames;
+  std::uint64_t reference_frames_dropped = 0;
+  cv::Rect face_box;  // The personalised face's projection in the outside camera, with a margin.
 };
 
 class EnrolmentSession {
@@ -242,6 +260,33 @@ class EnrolmentSession {
   explicit EnrolmentSession(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };
+
+// ---- The upper face's reference from the person's own expressions -----------------------------
+//
+// RigFromExamples refines b0 and the lower channels only; the upper ones are held at the prompt
+// (hold_upper_at_prompt), so their expressions stay the generic ones transferred, which on a real
+// head do not follow its own (browInnerUp read 0.00 where the head performs 1: capture/live/
+// README.md, "The upper face's reference"). RigUpperFace is a second pass of the same rigging with
+// the upper channels refined: each upper channel u is swapped into lower slot u + 8 (whose channel
+// goes to slot u, held there at the weight the first pass estimated for it), so RigFromExamples
+// estimates the upper weights around the prompt and corrects their expressions from the holds;
+// then the slots are swapped back. The first pass's face (`rigged`) is the start; `details` gets
+// the second pass's figures (its weights in the channels' own order).
+Result<face::FaceModel> RigUpperFace(const OutsideFace& face, const RiggedEnrolment& rigged,
+                                     std::vector<face::RiggingExample> examples,
+                                     const cv::Mat& neutral_depth,
+                                     const face::CameraIntrinsics& intrinsics,
+                                     face::ExampleRiggingOptions options,
+                                     face::ExampleRiggingResult* details);
+
+// The full-face tracker (all 28 channels) over the kept frames with `model`, from the outside
+// camera's pose (locked on `neutral_depth`, or on the first frame when it is empty): the reference
+// BuildEnrolment interpolates, in place of the live tracking's. `progress` (may be null) gets a
+// line every 500 frames. Errors: no frame, the lock finding no face.
+Result<std::vector<TrackedRecord>> RetrackReference(
+    const std::vector<ReferenceFrame>& frames, const face::FaceModel& model,
+    const face::CameraIntrinsics& intrinsics, const Eigen::Isometry3f& outside_camera_from_model,
+    const cv::Mat& neutral_depth, face::TrackerOptions options, std::FILE* progress);
 
 // ---- From the capture to the training data ------------------------------------------------------
 

@@ -1,0 +1,167 @@
+// The upper face's reference on a real scanned head we did not make (Face Cap's facecap_plain,
+// FACECAST_ASSETS_REF; skipped without it), through enrol's library path without the real-time
+// wait: the head performs the script in front of the outside camera (its own targets at the
+// prompts), the generic face is personalised from the neutral frames and rigged from the holds
+// (RigEnrolment), then its upper expressions too (RigUpperFace). Held out: the first 30 s of the
+// range-of-motion take `alex_rom_3.csv` on the same head from the outside camera, tracked in
+// full-face mode (RetrackReference, as enrol re-tracks its frames) with each face; the upper
+// channels against the take. About 40 s of CPU on its own, several minutes on a loaded machine:
+// labelled slow.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "facecast/capture/face/example_rigging.h"
+#include "facecast/capture/face/face_generator.h"
+#include "facecast/capture/face/synthetic_camera.h"
+#include "facecast/capture/live/enrolment.h"
+#include "facecast/capture/live/sources.h"
+#include "facecast/shared/arkit_curves.h"
+
+namespace facecast::capture::live {
+namespace {
+
+namespace fs = std::filesystem;
+using Weights = std::array<float, kChannelCount>;
+
+fs::path AssetsRef() {
+  const char* ref = std::getenv("FACECAST_ASSETS_REF");  // Set by tests/test_main.cc.
+  return ref != nullptr ? fs::path(ref) : fs::path();
+}
+
+struct UpperScore {
+  double rmse = 0;  // Over the upper channels the take moves (sd > 0.05), all frames.
+  std::array<double, kUpperChannelCount> channel_rmse{}, correlation{};
+  std::array<bool, kUpperChannelCount> moving{};
+};
+
+UpperScore Judge(const std::vector<Weights>& truth, const std::vector<TrackedRecord>& tracked) {
+  UpperScore s;
+  const double n = static_cast<double>(truth.size());
+  double sq = 0;
+  int moving = 0;
+  for (int c = 0; c < kUpperChannelCount; ++c) {
+    double st = 0, se = 0, stt = 0, see = 0, ste = 0, d2 = 0;
+    for (std::size_t f = 0; f < truth.size(); ++f) {
+      const double t = truth[f][c], e = tracked[f].weights[c];
+      st += t, se += e, stt += t * t, see += e * e, ste += t * e, d2 += (t - e) * (t - e);
+    }
+    const double vt = stt / n - st * st / (n * n), ve = see / n - se * se / (n * n);
+    const double cov = ste / n - st * se / (n * n);
+    s.channel_rmse[c] = std::sqrt(d2 / n);
+    s.correlation[c] = vt > 0 && ve > 0 ? cov / std::sqrt(vt * ve) : 0.0;
+    s.moving[c] = std::sqrt(std::max(vt, 0.0)) > 0.05;
+    if (s.moving[c]) sq += d2, ++moving;
+  }
+  s.rmse = std::sqrt(sq / (n * std::max(moving, 1)));
+  return s;
+}
+
+TEST(EnrolUpperReference, FacecapPlainRangeOfMotionFromTheOutsideCamera) {
+  const fs::path head = AssetsRef() / "gltf/facecap/facecap_plain.glb";
+  const fs::path take = AssetsRef() / "curves/livelinkface/alex_rom_3.csv";
+  if (AssetsRef().empty() || !fs::exists(head) || !fs::exists(take))
+    GTEST_SKIP() << "FACECAST_ASSETS_REF, facecap_plain.glb or alex_rom_3.csv absent";
+  auto person = face::LoadFaceModelAny(head);
+  ASSERT_TRUE(person.ok()) << person.message();
+  auto curves = LoadArkitCurves(take);
+  ASSERT_TRUE(curves.ok()) << curves.message();
+  const face::FaceModel generic = face::GenerateFaceModel();
+  face::SyntheticCamera camera(*person, OutsideCameraOptions(3));
+  const face::CameraIntrinsics k = camera.intrinsics();
+
+  // The script as `simulate --live --enrolment` performs it (1.5 s holds eased in over 0.25 s);
+  // only the frames enrol's personalisation and examples use are rendered.
+  strain::EnrolmentTiming timing;
+  timing.countdown_s = 0.5;
+  timing.hold_s = 1.5;
+  timing.rest_s = 0.5;
+  const auto schedule = strain::EnrolmentSchedule(timing);
+  const strain::Performance script = strain::EnrolmentPerformance(schedule, 30.0, 0.25);
+  const double neutral_from = schedule[0].hold_start_s + 0.25 * timing.hold_s;
+  const HoldExampleOptions hold_options;
+  HoldExampleCollector collector(schedule, hold_options);
+  std::vector<face::RgbdFrame> neutral;
+  face::RgbdFrame frame;
+  for (std::size_t f = 0; f < script.time_s.size(); ++f) {
+    const double t = script.time_s[f];
+    bool wanted = t >= neutral_from && neutral.size() < 10;
+    for (const strain::EnrolmentStep& step : schedule) {
+      const auto [from, to] = HoldExampleWindow(step, hold_options);
+      wanted = wanted || (t >= from && t < to);
+    }
+    if (!wanted) continue;
+    Weights w{};
+    for (int c = 0; c < kChannelCount; ++c) w[c] = static_cast<float>(script.face[f](c));
+    camera.Render(w, Eigen::Isometry3f::Identity(), t, &frame);
+    if (t >= neutral_from && neutral.size() < 10)
+      neutral.push_back(face::RgbdFrame{frame.depth.clone(), cv::Mat(), t});
+    collector.Add(frame.depth, t, static_cast<int>(f));
+  }
+  const std::vector<HoldExample> held = collector.Finish();
+  ASSERT_EQ(held.size(), schedule.size());
+  const cv::Mat neutral_depth = face::MedianDepthImage(neutral);
+  auto personal = PersonalizeFromOutside(generic, neutral, k, {});
+  ASSERT_TRUE(personal.ok()) << personal.message();
+  std::vector<face::RiggingExample> examples;
+  for (const HoldExample& h : held) examples.push_back(h.example);
+  face::ExampleRiggingOptions ro;  // As enrol rigs.
+  ro.smoothness = kOutsideRigSmoothness;
+  auto rigged = RigEnrolment(*personal, examples, neutral_depth, k, ro);
+  ASSERT_TRUE(rigged.ok()) << rigged.message();
+  face::ExampleRiggingResult upper_details;
+  auto upper = RigUpperFace(*personal, *rigged, examples, neutral_depth, k, ro, &upper_details);
+  ASSERT_TRUE(upper.ok()) << upper.message();
+  ASSERT_EQ(upper_details.weights.size(), held.size() + 1);
+  // The second pass starts where the first ended and refines more: its residual is lower.
+  EXPECT_LT(upper_details.residual_m.back(), rigged->details.residual_m.back());
+  // The lower channels swapped into the upper slots were held: their weights are the first pass's.
+  for (std::size_t e = 0; e < held.size(); ++e)
+    EXPECT_FLOAT_EQ(upper_details.weights[e][kFirstLowerChannel],
+                    std::clamp(rigged->details.weights[e][kFirstLowerChannel], 0.0f, 1.0f));
+
+  // Held out: the take's first 30 s at 10 fps, from the same seat (frames kept whole).
+  std::vector<Weights> truth;
+  std::vector<ReferenceFrame> frames;
+  for (int f = 0; f < 300; ++f) {
+    Weights w{};
+    curves->Sample(f / 10.0, &w);
+    camera.Render(w, Eigen::Isometry3f::Identity(), f / 10.0, &frame);
+    truth.push_back(w);
+    frames.push_back({f / 10.0, f / 10.0, cv::Rect(0, 0, k.width, k.height), frame.depth.clone()});
+  }
+  face::TrackerOptions to;
+  to.max_samples = 1600;  // As enrol tracks.
+  const face::FaceModel* models[] = {&personal->face.model, &rigged->face.model, &*upper};
+  const char* names[] = {"personalised (live tracking's)", "rigged, lower face",
+                         "rigged, upper face too"};
+  std::array<UpperScore, 3> score;
+  for (int i = 0; i < 3; ++i) {
+    auto tracked = RetrackReference(frames, *models[i], k, personal->outside_camera_from_model,
+                                    neutral_depth, to, nullptr);
+    ASSERT_TRUE(tracked.ok()) << tracked.message();
+    ASSERT_EQ(tracked->size(), frames.size());
+    score[i] = Judge(truth, *tracked);
+    std::printf("%s: upper RMSE %.4f over the moving channels;", names[i], score[i].rmse);
+    for (int c = 0; c < kUpperChannelCount; ++c)
+      std::printf(" %s%s %.3f/%.2f", std::string(kChannels[c].name).c_str(),
+                  score[i].moving[c] ? "" : "(still)", score[i].channel_rmse[c],
+                  score[i].correlation[c]);
+    std::printf("\n");
+  }
+  std::printf("upper-face rigging: residual %.3f -> %.3f mm; magnitude rigged / transferred:",
+              1000 * upper_details.residual_m.front(), 1000 * upper_details.residual_m.back());
+  for (int c = 0; c < kUpperChannelCount; ++c)
+    std::printf(" %.2f", upper_details.magnitude_ratio[c]);
+  std::printf("\n");
+  EXPECT_LT(score[2].rmse, score[0].rmse);
+}
+
+}  // namespace
+}  // namespace facecast::capture::live
