@@ -9,6 +9,7 @@
 // Labelled slow: about 2.5 minutes of real time (the enrolment is performed in real time).
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -56,8 +57,11 @@ double NeutralLargest(const fs::path& csv) {
 }
 
 // Per upper channel, `estimate`'s x.<name> against `truth`'s at the same t (device microseconds),
-// from `skip_s`: "name RMSE/correlation" pairs on one line.
-std::string UpperChannels(const fs::path& estimate, const fs::path& truth, double skip_s) {
+// from `skip_s`: "name RMSE/correlation" pairs on one line (and each channel's in `rmse`,
+// `correlation`).
+std::string UpperChannels(const fs::path& estimate, const fs::path& truth, double skip_s,
+                          std::array<double, kUpperChannelCount>* rmse = nullptr,
+                          std::array<double, kUpperChannelCount>* correlation = nullptr) {
   auto e = CsvTable::Load(estimate);
   auto t = CsvTable::Load(truth);
   if (!e.ok() || !t.ok()) return "(unreadable)";
@@ -85,9 +89,11 @@ std::string UpperChannels(const fs::path& estimate, const fs::path& truth, doubl
     if (n < 2) continue;
     const double cov = sgw / n - sg * sw / (n * n), vg = sgg / n - sg * sg / (n * n),
                  vw = sww / n - sw * sw / (n * n);
+    const double r = vg > 0 && vw > 0 ? cov / std::sqrt(vg * vw) : 0.0;
+    if (rmse) (*rmse)[c] = std::sqrt(sq / n);
+    if (correlation) (*correlation)[c] = r;
     char cell[96];
-    std::snprintf(cell, sizeof cell, " %.3f/%.2f", std::sqrt(sq / n),
-                  vg > 0 && vw > 0 ? cov / std::sqrt(vg * vw) : 0.0);
+    std::snprintf(cell, sizeof cell, " %.3f/%.2f", std::sqrt(sq / n), r);
     out += " " + std::string(kChannels[c].name) + cell;
   }
   return out;
@@ -147,16 +153,25 @@ TEST_F(RealHeadCli, EnrolledOnARealHeadThenLiveAgainstTheTruth) {
       "%.4f over %d samples\n",
       (*recorded)->frame_count(), prompts->row_count(), fewest, most, residual[1].str().c_str(),
       residual[2].str().c_str(), reference.upper_rmse, reference.lower_mae, reference.rows);
-  // The upper face's reference per channel (RMSE/correlation): on this head the personalised
-  // generic face's transferred brows do not follow its own (browInnerUp anti-correlated, README).
+  // The upper face's reference per channel (RMSE/correlation). Tracked live with the personalised
+  // generic face its brows did not follow this head's own (browInnerUp 0.369 / -0.30, upper RMSE
+  // 0.21 against 0.09 on our avatar 7); enrol now re-tracks its frames with the face rigged from
+  // the holds, upper expressions included: 0.217 / 0.86, upper 0.123 (capture/live/README.md).
+  std::array<double, kUpperChannelCount> upper_rmse{}, upper_correlation{};
   std::printf("  the reference per upper channel:%s\n",
-              UpperChannels(dir_ / "me/enrolment.csv", dir_ / "enrol_truth.csv", 1.0).c_str());
+              UpperChannels(dir_ / "me/enrolment.csv", dir_ / "enrol_truth.csv", 1.0, &upper_rmse,
+                            &upper_correlation)
+                  .c_str());
+  EXPECT_NE(report.find("re-tracked in full-face mode with the face rigged from the holds"),
+            std::string::npos)
+      << report;
   EXPECT_EQ(prompts->row_count(), 20u);
   EXPECT_GE(fewest, 3);
   EXPECT_LT(std::stod(residual[2].str()), std::stod(residual[1].str()));
-  // The upper face's reference is the full-face tracker's on the personalised generic face, whose
-  // transferred brows are not this head's own (0.20 here against 0.09 on our avatar 7).
-  EXPECT_LT(reference.upper_rmse, 0.3);
+  EXPECT_LT(reference.upper_rmse, 0.16);
+  EXPECT_GT(upper_correlation[0], 0.5);  // browInnerUp: -0.30 before.
+  for (int c = 1; c < kUpperChannelCount; ++c)
+    EXPECT_GT(upper_correlation[c], 0.75) << kChannels[c].name;
   EXPECT_LT(reference.lower_mae, 0.12);
 
   // 2. run with what enrol wrote: a new wearing, calibrated offline; facial.csv on the same head

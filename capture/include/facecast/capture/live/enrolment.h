@@ -5,15 +5,18 @@
 //   strain thread   StrainInput::Receive -> every sample kept (device time, arrival, volts)
 //   camera thread   RgbdSource::Next -> the neutral pose's frames -> PersonalizeFromOutside (on a
 //                   worker thread; frames are buffered meanwhile) -> FaceTracker in full-face mode
-//                   (all 28 channels: the upper face's reference) on every frame (the buffered
-//                   ones a few per new frame, so that the camera is read on while they are)
+//                   (all 28 channels: the live reference) on every frame (the buffered
+//                   ones a few per new frame, so that the camera is read on while they are);
+//                   each tracked frame's depth kept, cropped to the face's box (bounded)
 //   pose thread     PoseSource::Receive -> every head pose kept
 //
-// EnrolmentSession::Finish() stops the threads and hands over what was captured; BuildEnrolment()
-// turns it into the training recording (strain with the tracked face as b and x) and the
-// calibration sequence's recording, on the strain stream's clock, and checks that the person was
-// seen and moved. Unlike `run`, this is not a per-frame publish path: it appends to growing
-// buffers (as `run --record` does).
+// EnrolmentSession::Finish() stops the threads and hands over what was captured; enrol then rigs
+// the face from the holds (RigEnrolment, RigUpperFace) and tracks the kept frames again with it
+// (RetrackReference: the upper face's reference from the person's own expressions);
+// BuildEnrolment() turns it into the training recording (strain with the tracked face as b and x)
+// and the calibration sequence's recording, on the strain stream's clock, and checks that the
+// person was seen and moved. Unlike `run`, this is not a per-frame publish path: it appends to
+// growing buffers (as `run --record` does).
 #pragma once
 
 #include <Eigen/Geometry>
