@@ -5,8 +5,8 @@
 // (RigEnrolment), then its upper expressions too (RigUpperFace). Held out: the first 30 s of the
 // range-of-motion take `alex_rom_3.csv` on the same head from the outside camera, tracked in
 // full-face mode (RetrackReference, as enrol re-tracks its frames) with each face; the upper
-// channels against the take. The same on our own avatar 7 (must not get worse). 50-60 s each at
-// load 6-9: labelled slow.
+// channels against the take. The same on our own avatar 7 (must not get worse). 50-120 s each at
+// load 6-11: labelled slow.
 #include <gtest/gtest.h>
 
 #include <algorithm>

@@ -401,7 +401,7 @@ int RunEnrol(int argc, char** argv) {
       std::fprintf(stderr, "enrol: %s: training on the live tracking's reference\n",
                    reference_note.c_str());
   } else {
-    reference_note = no_rig ? "not rigged (--no-rig)" : "not rigged";
+    reference_note = no_rig ? "not rigged (--no-rig)" : "the rigging failed (" + rig_problem + ")";
   }
 
   auto data = live::BuildEnrolment(capture, schedule, total, {});

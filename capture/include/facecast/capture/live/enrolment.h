@@ -169,8 +169,9 @@ struct EnrolmentSessionOptions {
   std::filesystem::path record_dir;  // Non-empty: the camera frames as DIR/rgbd/.
   // Every tracked frame's depth, cropped to the face's box, is kept for re-tracking the upper
   // face's reference after the rigging (RetrackReference), up to this many MB (0: none). At 320x240
-  // from 45 cm the box is about 150x190 pixels, 57 KB a frame: the default script (170 s) at 30 fps
-  // is 290 MB; frames past the cap are counted (EnrolmentCapture::reference_frames_dropped).
+  // from 45 cm the box is 113x168 pixels on our avatar 7, 95x204 on a facecap head (38-39 KB a
+  // frame): the default script (170 s) at 30 fps is about 200 MB; frames past the cap are counted
+  // (EnrolmentCapture::reference_frames_dropped).
   std::size_t max_reference_mb = 384;
   // The script's steps: each hold's frames become a rigging example (HoldExampleCollector); empty =
   // none are kept.
