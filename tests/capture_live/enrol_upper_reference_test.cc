@@ -108,6 +108,7 @@ std::array<UpperScore, 3> Measure(const char* who, const face::FaceModel& person
   EXPECT_TRUE(personal.ok()) << personal.message();
   if (!personal.ok()) return score;
   std::vector<face::RiggingExample> examples;
+  examples.reserve(held.size());
   for (const HoldExample& h : held) examples.push_back(h.example);
   face::ExampleRiggingOptions ro;  // As enrol rigs.
   ro.smoothness = kOutsideRigSmoothness;

@@ -371,6 +371,7 @@ int RunEnrol(int argc, char** argv) {
   std::size_t live_frames = capture.frames.size();
   if (rigged) {
     std::vector<face::RiggingExample> examples;
+    examples.reserve(capture.examples.size());
     for (const live::HoldExample& h : capture.examples) examples.push_back(h.example);
     std::fprintf(stderr,
                  "enrol: rigging the upper face too (its expressions refined from the holds)...\n");
