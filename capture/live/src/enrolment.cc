@@ -158,6 +158,7 @@ std::vector<HoldExample> HoldExampleCollector::Finish() {
 Status SaveHoldPrompts(const std::filesystem::path& path,
                        const std::vector<HoldExample>& examples) {
   std::vector<face::PromptedFrames> rows;
+  rows.reserve(examples.size());
   for (const HoldExample& h : examples)
     rows.push_back({h.first_frame, h.last_frame, {h.example.name, h.example.prompt}});
   return face::SavePromptsCsv(path, rows);
