@@ -23,6 +23,7 @@ struct Fixture {
   std::unique_ptr<FaceTracker> tracker;
   std::unique_ptr<FaceTracker> locked_for_good;  // Baseline: no per-frame pose refinement.
   std::unique_ptr<FaceTracker> unfiltered;       // Baseline: no output filter (temporal model).
+  std::unique_ptr<FaceTracker> corrected;        // On-the-fly correctives on (48 modes).
   std::unique_ptr<LipRegressor> regressor;
   CameraIntrinsics intrinsics;
 };
@@ -53,6 +54,12 @@ Fixture& Get() {
         FaceTracker::Create(fx->avatar, fx->intrinsics, NominalCameraFromModel(fx->avatar), raw);
     fx->unfiltered = std::move(*unfiltered);
     fx->unfiltered->LockPose(fx->frames[0]);
+    TrackerOptions learning;
+    learning.correctives.basis_size = 48;
+    auto corrected = FaceTracker::Create(fx->avatar, fx->intrinsics,
+                                         NominalCameraFromModel(fx->avatar), learning);
+    fx->corrected = std::move(*corrected);
+    fx->corrected->LockPose(fx->frames[0]);
     const char* source = std::getenv("FACECAST_SOURCE_DIR");
     const std::filesystem::path path =
         std::filesystem::path(source ? source : ".") / "assets/face/facecast_lips.sdm";
@@ -116,6 +123,39 @@ void BlendshapeFitUnfiltered(benchmark::State& state) {
   }
 }
 
+// The same fit with on-the-fly correctives learning every frame and applied every 5th
+// (TrackerOptions::correctives): what they cost, against BlendshapeFit in the same process.
+void BlendshapeFitWithCorrectives(benchmark::State& state) {
+  Fixture& f = Get();
+  std::vector<Eigen::Vector2f> marks;
+  f.corrected->ProjectLandmarks(TrackedWeights::Zero(), &marks);
+  TrackResult r;
+  std::size_t i = 0;
+  for (auto _ : state) {
+    f.corrected->Track(f.frames[i++ % f.frames.size()], &marks, &r);
+    benchmark::DoNotOptimize(r.x.data());
+  }
+}
+
+// Lip features and the fit with correctives: the per-frame total with them on.
+void FeaturesAndFitWithCorrectives(benchmark::State& state) {
+  Fixture& f = Get();
+  if (!f.regressor) {
+    state.SkipWithError("assets/face/facecast_lips.sdm not found (set FACECAST_SOURCE_DIR)");
+    return;
+  }
+  std::vector<Eigen::Vector2f> start, marks;
+  TrackResult r;
+  std::size_t i = 0;
+  for (auto _ : state) {
+    const RgbdFrame& frame = f.frames[i++ % f.frames.size()];
+    f.corrected->ProjectLandmarks(r.x, &start);
+    f.regressor->Predict(frame.color, start, &marks);
+    f.corrected->Track(frame, &marks, &r);
+    benchmark::DoNotOptimize(r.x.data());
+  }
+}
+
 void FeaturesAndFit(benchmark::State& state) {
   Fixture& f = Get();
   if (!f.regressor) {
@@ -145,7 +185,15 @@ BENCHMARK(BlendshapeFitUnfiltered)
     ->Unit(benchmark::kMicrosecond)
     ->Repetitions(9)
     ->ReportAggregatesOnly(true);
+BENCHMARK(BlendshapeFitWithCorrectives)
+    ->Unit(benchmark::kMicrosecond)
+    ->Repetitions(9)
+    ->ReportAggregatesOnly(true);
 BENCHMARK(FeaturesAndFit)
+    ->Unit(benchmark::kMicrosecond)
+    ->Repetitions(9)
+    ->ReportAggregatesOnly(true);
+BENCHMARK(FeaturesAndFitWithCorrectives)
     ->Unit(benchmark::kMicrosecond)
     ->Repetitions(9)
     ->ReportAggregatesOnly(true);

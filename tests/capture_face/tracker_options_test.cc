@@ -22,7 +22,9 @@ TEST(TrackerOptionsRegister, FlagsSetFieldsInTheirUnits) {
                             {"pose-memory", "0"},
                             {"rim-margin-mm", "3"},
                             {"lock-icp-distance", "12"},
-                            {"lost-confidence", "0.5"}})
+                            {"lost-confidence", "0.5"},
+                            {"correctives", "48"},
+                            {"corrective-prior", "10"}})
     ASSERT_TRUE(table.Set(key, value).ok()) << key;
   EXPECT_EQ(o.max_samples, 400);
   EXPECT_EQ(o.gauss_newton_iterations, 5);
@@ -35,9 +37,14 @@ TEST(TrackerOptionsRegister, FlagsSetFieldsInTheirUnits) {
   EXPECT_DOUBLE_EQ(o.rim_margin_m, 0.003);
   EXPECT_DOUBLE_EQ(o.lock_icp_distance_m, 0.012);
   EXPECT_DOUBLE_EQ(o.lost_confidence, 0.5);
+  EXPECT_EQ(o.correctives.basis_size, 48);
+  EXPECT_DOUBLE_EQ(o.correctives.prior_frames, 10.0);
   std::string why;
   EXPECT_TRUE(o.IsValid(&why)) << why;
   EXPECT_FALSE(table.Set("samples", "many").ok());
+  o.correctives.gain = 0.0;  // A step that never moves is refused, naming the field.
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_NE(why.find("gain"), std::string::npos) << why;
 }
 
 TEST(TrackerOptionsRegister, HelpShowsTheStructDefaults) {

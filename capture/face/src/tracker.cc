@@ -61,7 +61,7 @@ bool TrackerOptions::IsValid(std::string* why) const {
     *why = "lost_confidence must be in [0, 1]";
     return false;
   }
-  return true;
+  return correctives.IsValid(why);
 }
 
 Eigen::Isometry3f NominalCameraFromModel(const FaceModel& model, double distance_m) {
@@ -151,7 +151,13 @@ void FaceTracker::SelectSamples() {
     return tracker_fit::MakeSample<kTrackedCount, Sample>(model_, kFirstLowerChannel,
                                                           camera_from_model_, i, b);
   };
-  tracker_fit::PlaceByArea(mesh, triangles, area, total, options_.max_samples, make, &samples_);
+  sample_points_.clear();
+  auto make_recorded = [&](const std::uint32_t* i, const Eigen::Vector3f& b) {
+    sample_points_.push_back(SurfacePoint{{i[0], i[1], i[2]}, b});
+    return make(i, b);
+  };
+  tracker_fit::PlaceByArea(mesh, triangles, area, total, options_.max_samples, make_recorded,
+                           &samples_);
   // Points the expressions do not move (nose, cheeks), at their centroids, for the pose refinement.
   rigid_samples_.clear();
   const int rigid_want =
@@ -301,6 +307,7 @@ IcpResult FaceTracker::LockPose(const RgbdFrame& frame) {
     result.transformation = camera_from_model_.inverse().cast<double>();
     return result;
   }
+  correctives_ = OnlineCorrectives();  // They live at the samples, which the lock places anew.
   const FaceMesh& mesh = model_.neutral;
   // The model's current shape; the points a camera near the guess can see.
   auto shape_points = [&](const Eigen::Isometry3f& pose, int max_points) {
@@ -425,6 +432,7 @@ IcpResult FaceTracker::LockPose(const RgbdFrame& frame) {
   pose_information_.setZero();
   velocity_.setZero();  // The alternation's fits are not motion.
   output_filter_.Reset();
+  SetUpCorrectives();
   FACECAST_LOG_INFO(
       "pose lock: %d starts, inlier RMSE %.2f mm, fitness %.2f, cost %.3g (runner-up %.3g), "
       "confidence %.2f",
@@ -437,6 +445,80 @@ IcpResult FaceTracker::LockPose(const RgbdFrame& frame) {
   result.correspondences = static_cast<int>(best.fitness * fine.p.size());
   result.termination = IcpTermination::kConverged;
   return result;
+}
+
+void FaceTracker::SetUpCorrectives() {
+  const CorrectivesOptions& o = options_.correctives;
+  if (o.basis_size == 0 || options_.full_face || samples_.empty()) return;
+  const FaceMesh& mesh = model_.neutral;
+  std::vector<int> region;
+  for (const SurfacePoint& p : sample_points_)
+    for (std::uint32_t v : p.vertices) region.push_back(static_cast<int>(v));
+  std::sort(region.begin(), region.end());
+  region.erase(std::unique(region.begin(), region.end()), region.end());
+  Result<Eigen::MatrixXd> modes =
+      LowLaplacianModes(mesh.vertex_count(), mesh.indices, region, o.basis_size);
+  if (!modes.ok()) {
+    FACECAST_LOG_WARNING("correctives off: %s", modes.message().c_str());
+    return;
+  }
+  const int n = static_cast<int>(samples_.size());
+  Eigen::MatrixXf basis(n, modes->cols());
+  // What the tracker explains already: every channel along the normal and the pose's six motions
+  // (n . (w x p + t) = w . (p x n) + t . n), in the camera frame of the lock.
+  Eigen::MatrixXf keep(n, kTrackedCount + 6);
+  for (int i = 0; i < n; ++i) {
+    const SurfacePoint& p = sample_points_[i];
+    basis.row(i) = (p.barycentric[0] * modes->row(p.vertices[0]) +
+                    p.barycentric[1] * modes->row(p.vertices[1]) +
+                    p.barycentric[2] * modes->row(p.vertices[2]))
+                       .cast<float>();
+    const Sample& s = samples_[i];
+    keep.row(i).head<kTrackedCount>() = (s.c.transpose() * s.n).transpose();
+    keep.row(i).segment<3>(kTrackedCount) = s.p0.cross(s.n).transpose();
+    keep.row(i).tail<3>() = s.n.transpose();
+  }
+  const Status status = correctives_.Reset(
+      basis, o.apart_from_expressions ? keep : Eigen::MatrixXf(keep.rightCols(6)), o);
+  if (!status.ok()) {
+    FACECAST_LOG_WARNING("correctives off: %s", status.message().c_str());
+    return;
+  }
+  corrective_residual_.assign(samples_.size(), 0.0f);
+  corrective_weight_.assign(samples_.size(), 0.0f);
+  corrective_delta_ = Eigen::MatrixXd::Zero(correctives_.fields(), kCorrectiveColumns);
+  corrective_frames_ = 0;
+  FACECAST_LOG_INFO(
+      "correctives: %d smooth fields apart from the expressions over %d samples (%zu "
+      "vertices)",
+      correctives_.fields(), n, region.size());
+}
+
+void FaceTracker::LearnCorrectives(const RgbdFrame& frame, const TrackResult& result) {
+  // Only frames the tracker is sure of teach (a wrong lock or a lost face would be learnt as
+  // shape).
+  if (!locked_ || lock_.unsure || (result.flags & kLowerFaceLost) != 0 || result.associated == 0 ||
+      result.confidence < options_.correctives.min_confidence ||
+      correctives_.samples() != static_cast<int>(samples_.size()))
+    return;
+  tracker_fit::SampleResiduals<kTrackedCount, tracker_fit::PixelRounding::kTruncate>(
+      frame, k_, options_, rim_y_, samples_, x_, corrective_residual_.data(),
+      corrective_weight_.data());
+  CorrectiveZ z;
+  z[0] = 1.0;
+  z.tail<kTrackedCount>() = x_;
+  correctives_.Observe(corrective_residual_.data(), corrective_weight_.data(), z);
+  if (++corrective_frames_ < options_.correctives.update_frames) return;
+  corrective_frames_ = 0;
+  correctives_.Update(&corrective_delta_);
+  // The samples (camera frame) move along their normals by the change: b0's, and each channel's
+  // per unit weight.
+  for (int i = 0; i < static_cast<int>(samples_.size()); ++i) {
+    Sample& s = samples_[i];
+    s.p0 += correctives_.At(i, corrective_delta_, 0) * s.n;
+    for (int c = 0; c < kTrackedCount; ++c)
+      s.c.col(c) += correctives_.At(i, corrective_delta_, 1 + c) * s.n;
+  }
 }
 
 void FaceTracker::Reset() {
@@ -637,6 +719,7 @@ void FaceTracker::Track(const RgbdFrame& frame, const std::vector<Eigen::Vector2
   if (locked_) out->confidence *= 0.5 + 0.5 * lock_.confidence;
   if ((locked_ && lock_.unsure) || out->confidence < options_.lost_confidence)
     out->flags |= kLowerFaceLost;
+  if (correctives_.active()) LearnCorrectives(frame, *out);
 }
 
 }  // namespace facecast::capture::face

@@ -222,4 +222,49 @@ FitTotals FitWeights(const RgbdFrame& frame, bool depth_ok, const CameraIntrinsi
   return totals;
 }
 
+// Each sample's point-to-plane residual at weights x (metres) and its weight in the fit's depth
+// term (Geman-McClure, as FitWeights; 0 when it has no depth partner), with FitWeights'
+// association. Returns the samples associated.
+template <int N, PixelRounding kRounding, class S>
+int SampleResiduals(const RgbdFrame& frame, const CameraIntrinsics& k,
+                    const TrackerOptions& options, float rim_y, const std::vector<S>& samples,
+                    const BoxQpVector<N>& x, float* residual, float* weight) {
+  const float unit = static_cast<float>(k.depth_unit_m);
+  const float fx = static_cast<float>(k.fx), fy = static_cast<float>(k.fy),
+              cx = static_cast<float>(k.cx), cy = static_cast<float>(k.cy);
+  const float gap2 = static_cast<float>(options.max_depth_gap_m * options.max_depth_gap_m);
+  const bool robust = options.robust_scale_m > 0.0;
+  const float inv_robust2 =
+      robust ? static_cast<float>(1.0 / (options.robust_scale_m * options.robust_scale_m)) : 0.0f;
+  auto pixel = [](float value) {
+    if constexpr (kRounding == PixelRounding::kFloor)
+      return static_cast<int>(std::floor(value + 0.5f));
+    else
+      return static_cast<int>(value + 0.5f);
+  };
+  const Eigen::Matrix<float, N, 1> xf = x.template cast<float>();
+  int associated = 0;
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    const S& s = samples[i];
+    residual[i] = 0.0f;
+    weight[i] = 0.0f;
+    const Eigen::Vector3f p = s.p0 + s.c * xf;
+    if (p.z() <= 0.0f) continue;
+    const int u = pixel(fx * p.x() / p.z() + cx);
+    const int v = pixel(fy * p.y() / p.z() + cy);
+    if (u < 0 || v < 0 || u >= k.width || v >= k.height) continue;
+    const std::uint16_t raw = frame.depth.ptr<std::uint16_t>(v)[u];
+    if (raw == 0) continue;
+    const float z = raw * unit;
+    const Eigen::Vector3f q((u - cx) / fx * z, (v - cy) / fy * z, z);
+    if (q.y() < rim_y || (p - q).squaredNorm() > gap2) continue;
+    const float r = s.n.dot(p - q);
+    const float g = 1.0f + r * r * inv_robust2;
+    residual[i] = r;
+    weight[i] = robust ? 1.0f / (g * g) : 1.0f;
+    ++associated;
+  }
+  return associated;
+}
+
 }  // namespace facecast::capture::face::tracker_fit

@@ -46,6 +46,24 @@ void TrackerOptions::Register(OptionsItf* opts) {
   opts->Register("pose-memory", &pose_memory_frames,
                  "refine the headset pose every frame over the last ~N frames; 0 = locked on the "
                  "first frame for good");
+  opts->Register("correctives", &correctives.basis_size,
+                 "on-the-fly correctives: learn the residual the blendshapes leave as corrections "
+                 "of b0 and the expressions in this many smooth modes of the mesh over the samples "
+                 "(apart from the expressions); 0 = off",
+                 "K");
+  opts->Register("corrective-memory", &correctives.memory_frames,
+                 "the correctives' statistics forget over about this many frames", "FRAMES");
+  opts->Register("corrective-prior", &correctives.prior_frames,
+                 "the correctives' pull towards none, as this many frames of no residual",
+                 "FRAMES");
+  opts->Register("corrective-confidence", &correctives.min_confidence,
+                 "a frame below this confidence teaches the correctives nothing", "C");
+  opts->Register("corrective-update", &correctives.update_frames,
+                 "apply the correctives' latest solve every this many learning frames", "N");
+  opts->Register("corrective-gain", &correctives.gain,
+                 "each update moves the correctives this fraction of the way, in (0, 1]", "G");
+  opts->Register("corrective-neutral-only", &correctives.neutral_only,
+                 "learn corrections of the neutral alone, not of the expressions");
   opts->Register("rim-margin-mm", &rim_margin_m, 1000.0,
                  "ignore depth within MM below the headset's lower rim and above it (the headset "
                  "body's inside); negative = keep it, for the robust weights alone",

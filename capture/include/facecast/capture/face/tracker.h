@@ -26,6 +26,8 @@
 // x_pred the previous weights (plus their velocity with temporal_velocity_gain). Each step is a
 // 20-variable box QP (box_qp.h, active set) warm-started from the previous frame. What is shown,
 // TrackResult::weights, is x through a causal One-Euro filter (one_euro.h; output_min_cutoff_hz).
+// Optionally (TrackerOptions::correctives, off by default) each confident frame's residual teaches
+// on-the-fly correctives of b0 and the expressions at the samples (correctives.h).
 // Track() allocates nothing (buffers are sized in Create; tested with a counting allocator).
 // Thread-safety: one tracker per thread.
 #pragma once
@@ -39,6 +41,7 @@
 #include <vector>
 
 #include "facecast/capture/face/box_qp.h"
+#include "facecast/capture/face/correctives.h"
 #include "facecast/capture/face/face_model.h"
 #include "facecast/capture/face/head_frame.h"
 #include "facecast/capture/face/icp.h"
@@ -128,6 +131,11 @@ struct TrackerOptions {
   // any channel moves; TrackResult::weights then carries the upper face as well. Off: the 20
   // lower-face channels (the head-mounted camera sees nothing above the headset's rim).
   bool full_face = false;
+  // On-the-fly correctives (correctives.h; lower-face mode, after a LockPose): the depth residual
+  // the blendshapes leave is learned as smooth corrections of b0 and of the expressions at the
+  // depth samples, apart from the blendshapes' span, and the next frames track with them. Off
+  // (correctives.basis_size 0) until measured better (capture/face/README.md, "Tracking").
+  CorrectivesOptions correctives;
   BoxQpOptions qp;
   // The fields a user tunes, as `track`'s flags (src/tracker_options.cc).
   void Register(OptionsItf* opts);
@@ -197,9 +205,22 @@ class FaceTracker {
   // shape).
   void ProjectLandmarks(const TrackedWeights& x, std::vector<Eigen::Vector2f>* out) const;
 
+  // Where the depth samples lie on the mesh (a triangle's vertices and barycentric coordinates),
+  // in sample order, and the on-the-fly correctives learned over them since the last LockPose
+  // (inactive when TrackerOptions::correctives is off). The correctives live at the samples: a new
+  // lock (LockPose) places new samples and starts them again; Reset() keeps them.
+  struct SurfacePoint {
+    std::array<std::uint32_t, 3> vertices{};
+    Eigen::Vector3f barycentric = Eigen::Vector3f::Zero();
+  };
+  const std::vector<SurfacePoint>& sample_points() const { return sample_points_; }
+  const OnlineCorrectives& correctives() const { return correctives_; }
+
  private:
   FaceTracker() = default;
   void SelectSamples();
+  void SetUpCorrectives();  // After a lock: the basis over the samples placed.
+  void LearnCorrectives(const RgbdFrame& frame, const TrackResult& result);
   // `previous` (the last frame's weights) given: the lower-face path, joint with the weights.
   void RefinePose(const RgbdFrame& frame, const TrackedWeights* previous = nullptr);
   // Full-face mode (tracker_full_face.cc): the samples of everything any channel moves, and the
@@ -228,7 +249,12 @@ class FaceTracker {
   std::vector<Sample> samples_;
   std::vector<int> landmark_vertices_;
   std::vector<Sample> landmark_samples_;
-  std::vector<Sample> rigid_samples_;  // Surface points no lower-face channel moves.
+  std::vector<Sample> rigid_samples_;        // Surface points no lower-face channel moves.
+  std::vector<SurfacePoint> sample_points_;  // Of samples_, in order.
+  OnlineCorrectives correctives_;
+  std::vector<float> corrective_residual_, corrective_weight_;  // Per sample, sized at the lock.
+  Eigen::MatrixXd corrective_delta_;
+  int corrective_frames_ = 0;  // Frames learned since the last update was applied.
   Eigen::Matrix<double, 6, 6> pose_information_ = Eigen::Matrix<double, 6, 6>::Zero();
   TrackedWeights x_ = TrackedWeights::Zero();
   TrackedWeights velocity_ = TrackedWeights::Zero();  // Of x_ per frame (temporal prediction).
