@@ -14,6 +14,7 @@
 
 #include "command.h"
 #include "depth_preview.h"
+#include "facecast/capture/face/correctives.h"
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/landmark_transfer.h"
 #include "facecast/capture/face/lip_landmarks.h"
@@ -531,6 +532,22 @@ Status WriteAndReport(const TrackFlags& f, const TrackedSequence& t, const FaceT
   const int tracked = t.frames - t.skipped;
   std::fprintf(stderr, "track: wrote %s: %d frames tracked, %d skipped, %.3f ms per frame\n",
                f.out.c_str(), tracked, t.skipped, tracked > 0 ? 1000.0 * t.seconds / tracked : 0.0);
+  if (const OnlineCorrectives& c = tracker.correctives(); c.active()) {
+    // A column's field RMS is its coefficients' norm (the fields are orthonormal over the samples).
+    int largest = 1;
+    double expressions = 0.0;
+    for (int j = 1; j < kCorrectiveColumns; ++j) {
+      expressions += c.applied().col(j).squaredNorm() / kLowerChannelCount;
+      if (c.applied().col(j).norm() > c.applied().col(largest).norm()) largest = j;
+    }
+    std::fprintf(stderr,
+                 "track: correctives learnt from %d of %d frames (%d fields): b0 %.3f mm RMS, the "
+                 "expressions %.3f mm RMS per unit weight (largest %s %.3f mm)\n",
+                 c.frames_learned(), tracked, c.fields(), 1000.0 * c.applied().col(0).norm(),
+                 1000.0 * std::sqrt(expressions),
+                 std::string(kChannels[kFirstLowerChannel + largest - 1].name).c_str(),
+                 1000.0 * c.applied().col(largest).norm());
+  }
   const std::filesystem::path dir(f.sequence);
   ReportPoseError(dir / "camera_from_model.txt", tracker.camera_from_model(), model, "at the end");
   if (used_landmarks)
