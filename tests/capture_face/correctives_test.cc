@@ -353,7 +353,7 @@ TEST(CorrectivesInTheTracker, OurOwnFacesTrackNoWorse) {
 // correctives off and on (TrackerOptions' defaults otherwise), and the true rig both ways.
 // Measured over three wearings each (seeds 5 / 15 / 25; README "Tracking", on-the-fly
 // correctives): the rigged model's RMSE moves by -0.0003 to +0.0029, its correlation by -0.012 to
-// +0.007, the neutral after the take by -0.002 to +0.008 (at most 0.043); the frame residual falls
+// +0.007, the neutral after the take by -0.003 to +0.008 (at most 0.043); the frame residual falls
 // by only 0.006-0.009 mm (0.54-0.59 mm, the true rig's 0.49-0.57: it is at the sensor's noise
 // already, so there is little apart from the blendshapes' span to learn); the true rig stays at
 // RMSE 0.025-0.027, correlation 0.88-0.93, neutral <= 0.011. No gain, no harm: they stay off.
