@@ -34,6 +34,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "facecast/shared/channels.h"
