@@ -1,4 +1,4 @@
-// What the correctives' real-head tests share (correctives_test.cc, correctives_rom_test.cc): a
+// What the correctives' real-head tests share (correctives_real_test.cc): a
 // facecap head (../shared/assets-ref) personalised through the headset and rigged from the
 // simulated enrolment (example_rigging_measure.h), then a Live Link take in another wearing and a
 // neutral held after it, tracked with several tracker variants on the same renders, depth alone.
