@@ -121,6 +121,64 @@ struct FitTotals {
 // floors. Kept apart so that neither path's figures move.
 enum class PixelRounding { kTruncate, kFloor };
 
+// How a model point meets the depth image: the pixel it projects to (kRounding), that pixel's depth
+// back-projected, and the rejections (no depth, above the headset's rim, farther than
+// max_depth_gap_m); then the point-to-plane residual and its Geman-McClure weight (1 when not
+// robust). One piece for the fit and for the residuals it leaves, so that both associate alike.
+template <PixelRounding kRounding>
+class DepthAssociation {
+ public:
+  DepthAssociation(const RgbdFrame& frame, const CameraIntrinsics& k, const TrackerOptions& options,
+                   float rim_y)
+      : frame_(frame),
+        k_(k),
+        rim_y_(rim_y),
+        unit_(static_cast<float>(k.depth_unit_m)),
+        fx_(static_cast<float>(k.fx)),
+        fy_(static_cast<float>(k.fy)),
+        cx_(static_cast<float>(k.cx)),
+        cy_(static_cast<float>(k.cy)),
+        gap2_(static_cast<float>(options.max_depth_gap_m * options.max_depth_gap_m)),
+        robust_(options.robust_scale_m > 0.0),
+        inv_robust2_(
+            robust_ ? static_cast<float>(1.0 / (options.robust_scale_m * options.robust_scale_m))
+                    : 0.0f) {}
+
+  // False when model point p (camera frame) has no depth partner; else its residual along normal n
+  // and the weight.
+  bool Residual(const Eigen::Vector3f& p, const Eigen::Vector3f& n, float* r, float* w) const {
+    if (p.z() <= 0.0f) return false;
+    const int u = Pixel(fx_ * p.x() / p.z() + cx_);
+    const int v = Pixel(fy_ * p.y() / p.z() + cy_);
+    if (u < 0 || v < 0 || u >= k_.width || v >= k_.height) return false;
+    const std::uint16_t raw = frame_.depth.ptr<std::uint16_t>(v)[u];
+    if (raw == 0) return false;
+    const float z = raw * unit_;
+    const Eigen::Vector3f q((u - cx_) / fx_ * z, (v - cy_) / fy_ * z, z);
+    if (q.y() < rim_y_ || (p - q).squaredNorm() > gap2_) return false;
+    *r = n.dot(p - q);
+    // Geman-McClure weight: a sample that lands across a depth edge (lip, chin, nose side) or on
+    // the headset is an outlier, not evidence for an expression.
+    const float g = 1.0f + *r * *r * inv_robust2_;
+    *w = robust_ ? 1.0f / (g * g) : 1.0f;
+    return true;
+  }
+
+ private:
+  static int Pixel(float value) {
+    if constexpr (kRounding == PixelRounding::kFloor)
+      return static_cast<int>(std::floor(value + 0.5f));
+    else
+      return static_cast<int>(value + 0.5f);
+  }
+
+  const RgbdFrame& frame_;
+  const CameraIntrinsics& k_;
+  float rim_y_, unit_, fx_, fy_, cx_, cy_, gap2_;
+  bool robust_;
+  float inv_robust2_;
+};
+
 // The weights' bounded Gauss-Newton fit for one frame: options.gauss_newton_iterations steps, each
 // the normal equations of the robust point-to-plane depth term (samples), the landmark term
 // (landmark_samples against *landmarks when use_landmarks), the temporal term (towards previous)
@@ -141,19 +199,9 @@ FitTotals FitWeights(const RgbdFrame& frame, bool depth_ok, const CameraIntrinsi
   const double wl = 1.0 / (options.landmark_sigma_px * options.landmark_sigma_px);
   const double wt = 1.0 / (options.temporal_sigma * options.temporal_sigma);
   const double wp = 1.0 / (options.prior_sigma * options.prior_sigma);
-  const float unit = static_cast<float>(k.depth_unit_m);
   const float fx = static_cast<float>(k.fx), fy = static_cast<float>(k.fy),
               cx = static_cast<float>(k.cx), cy = static_cast<float>(k.cy);
-  const float gap2 = static_cast<float>(options.max_depth_gap_m * options.max_depth_gap_m);
-  const bool robust = options.robust_scale_m > 0.0;
-  const float inv_robust2 =
-      robust ? static_cast<float>(1.0 / (options.robust_scale_m * options.robust_scale_m)) : 0.0f;
-  auto pixel = [](float value) {
-    if constexpr (kRounding == PixelRounding::kFloor)
-      return static_cast<int>(std::floor(value + 0.5f));
-    else
-      return static_cast<int>(value + 0.5f);
-  };
+  const DepthAssociation<kRounding> association(frame, k, options, rim_y);
   FitTotals totals;
   for (int step = 0; step < options.gauss_newton_iterations; ++step) {
     // Normal equations of the linearised problem, accumulated in float per sample (lower triangle).
@@ -164,22 +212,9 @@ FitTotals FitWeights(const RgbdFrame& frame, bool depth_ok, const CameraIntrinsi
     totals.associated = 0;
     if (depth_ok) {
       for (const S& s : samples) {
-        const Eigen::Vector3f p = s.p0 + s.c * xf;
-        if (p.z() <= 0.0f) continue;
-        const int u = pixel(fx * p.x() / p.z() + cx);
-        const int v = pixel(fy * p.y() / p.z() + cy);
-        if (u < 0 || v < 0 || u >= k.width || v >= k.height) continue;
-        const std::uint16_t raw = frame.depth.ptr<std::uint16_t>(v)[u];
-        if (raw == 0) continue;
-        const float z = raw * unit;
-        const Eigen::Vector3f q((u - cx) / fx * z, (v - cy) / fy * z, z);
-        if (q.y() < rim_y || (p - q).squaredNorm() > gap2) continue;
-        const float r = s.n.dot(p - q);
+        float r = 0.0f, w = 0.0f;
+        if (!association.Residual(s.p0 + s.c * xf, s.n, &r, &w)) continue;
         const VecF j = s.c.transpose() * s.n;
-        // Geman-McClure weight: a sample that lands across a depth edge (lip, chin, nose side) or
-        // on the headset is an outlier, not evidence for an expression.
-        const float g = 1.0f + r * r * inv_robust2;
-        const float w = robust ? 1.0f / (g * g) : 1.0f;
         af.template selfadjointView<Eigen::Lower>().rankUpdate(j, w);
         bf += w * j * (j.dot(xf) - r);  // The linear residual r + j.(x' - x) = j.x' - (j.x - r).
         totals.sum_r2 += static_cast<double>(r) * r;
@@ -229,39 +264,14 @@ template <int N, PixelRounding kRounding, class S>
 int SampleResiduals(const RgbdFrame& frame, const CameraIntrinsics& k,
                     const TrackerOptions& options, float rim_y, const std::vector<S>& samples,
                     const BoxQpVector<N>& x, float* residual, float* weight) {
-  const float unit = static_cast<float>(k.depth_unit_m);
-  const float fx = static_cast<float>(k.fx), fy = static_cast<float>(k.fy),
-              cx = static_cast<float>(k.cx), cy = static_cast<float>(k.cy);
-  const float gap2 = static_cast<float>(options.max_depth_gap_m * options.max_depth_gap_m);
-  const bool robust = options.robust_scale_m > 0.0;
-  const float inv_robust2 =
-      robust ? static_cast<float>(1.0 / (options.robust_scale_m * options.robust_scale_m)) : 0.0f;
-  auto pixel = [](float value) {
-    if constexpr (kRounding == PixelRounding::kFloor)
-      return static_cast<int>(std::floor(value + 0.5f));
-    else
-      return static_cast<int>(value + 0.5f);
-  };
+  const DepthAssociation<kRounding> association(frame, k, options, rim_y);
   const Eigen::Matrix<float, N, 1> xf = x.template cast<float>();
   int associated = 0;
   for (std::size_t i = 0; i < samples.size(); ++i) {
     const S& s = samples[i];
     residual[i] = 0.0f;
     weight[i] = 0.0f;
-    const Eigen::Vector3f p = s.p0 + s.c * xf;
-    if (p.z() <= 0.0f) continue;
-    const int u = pixel(fx * p.x() / p.z() + cx);
-    const int v = pixel(fy * p.y() / p.z() + cy);
-    if (u < 0 || v < 0 || u >= k.width || v >= k.height) continue;
-    const std::uint16_t raw = frame.depth.ptr<std::uint16_t>(v)[u];
-    if (raw == 0) continue;
-    const float z = raw * unit;
-    const Eigen::Vector3f q((u - cx) / fx * z, (v - cy) / fy * z, z);
-    if (q.y() < rim_y || (p - q).squaredNorm() > gap2) continue;
-    const float r = s.n.dot(p - q);
-    const float g = 1.0f + r * r * inv_robust2;
-    residual[i] = r;
-    weight[i] = robust ? 1.0f / (g * g) : 1.0f;
+    if (!association.Residual(s.p0 + s.c * xf, s.n, &residual[i], &weight[i])) continue;
     ++associated;
   }
   return associated;
