@@ -216,6 +216,7 @@ class Mesh {
     }
     const std::size_t n = members_.size();
     first_after_.assign(n * n, 0);
+    moved_at_.assign(n, 0);
     running_ = true;
     publisher_ = std::thread([this] { Publish(); });
     sampler_ = std::thread([this] { Sample(); });
@@ -226,11 +227,16 @@ class Mesh {
     if (sampler_.joinable()) sampler_.join();
   }
 
-  // From now on, record each member's first frame from each other member.
-  void Mark(std::uint64_t at_us) {
+  // From now on, record each member's first frame from each other member. With `leaving` (a
+  // server that is drained or killed), only frames a member gets once it talks to another server
+  // count: a drained server relays on until its members have moved, so a frame through it proves
+  // nothing.
+  void Mark(std::uint64_t at_us, const std::string& leaving = "") {
     std::lock_guard lock(mutex_);
     mark_us_ = at_us;
+    leaving_ = leaving;
     std::fill(first_after_.begin(), first_after_.end(), 0);
+    std::fill(moved_at_.begin(), moved_at_.end(), 0);
   }
   // Per member of `only` sessions (all when empty): when it had heard every other member of its
   // session since the mark, in seconds after it; -1 while it has not.
@@ -291,12 +297,20 @@ class Mesh {
       {
         std::lock_guard lock(mutex_);
         for (std::size_t i = 0; i < members_.size(); ++i) {
+          // Frames count after the mark or, with a server leaving, after i is off it.
+          std::uint64_t since = mark_us_;
+          if (!leaving_.empty()) {
+            if (moved_at_[i] == 0 && members_[i]->client->server_address() != leaving_)
+              moved_at_[i] = std::max(NowUs(), mark_us_);
+            if (moved_at_[i] == 0) continue;
+            since = moved_at_[i];
+          }
           for (std::size_t j = 0; j < members_.size(); ++j) {
             if (i == j || members_[j]->session != members_[i]->session) continue;
             std::uint64_t& first = first_after_[i * members_.size() + j];
             client::MemberStats ms;
             if (first == 0 && members_[i]->client->Stats(members_[j]->id, &ms) &&
-                ms.last_arrival_us > mark_us_) {
+                ms.last_arrival_us > since) {
               first = ms.last_arrival_us;
             }
           }
@@ -310,7 +324,9 @@ class Mesh {
   std::vector<std::unique_ptr<Member>> members_;
   std::mutex mutex_;
   std::uint64_t mark_us_ = 0;
+  std::string leaving_;
   std::vector<std::uint64_t> first_after_;
+  std::vector<std::uint64_t> moved_at_;  // Per member: when first seen off `leaving_` (0: not yet).
   std::atomic<bool> running_{false};
   std::thread publisher_, sampler_;
 };

@@ -71,7 +71,7 @@ void RunFailover(int signal, Outcome* out, bool print_redis_load) {
   const std::uint64_t expected_before = mesh.ExpectedDeliveries();
   const std::uint64_t received_before = mesh.Received();
   const std::uint64_t kill_us = NowUs();
-  mesh.Mark(kill_us);
+  mesh.Mark(kill_us, victim);
   cluster.server(index).Signal(signal);
   std::printf(
       "signal %d to %s at %.6f\n", signal, victim.c_str(),
