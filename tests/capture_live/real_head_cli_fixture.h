@@ -158,7 +158,7 @@ class RealHeadCli : public cli_testing::LiveCliTest {
           std::to_string(strain) + " --rgbd " + Synthetic(camera) + " --record rec --seconds " +
           std::to_string(seconds) + " >run.out 2>run.err"));
     });
-    std::this_thread::sleep_for(std::chrono::seconds(2));  // The head is loaded, the ports bound.
+    WaitForText("run.err", "run: strain from ");  // The head is loaded, the ports bound.
     EXPECT_EQ(
         Sh(Capture("simulate --live --strain udp://127.0.0.1:" + std::to_string(strain) +
                    " --camera 127.0.0.1:" + std::to_string(camera) +
