@@ -164,17 +164,25 @@ Status SaveHoldPrompts(const std::filesystem::path& path,
   return face::SavePromptsCsv(path, rows);
 }
 
+namespace {
+
+// The personalisation's own neutral frames (their median depth) as one more, neutral, example.
+void AddNeutralExample(const cv::Mat& neutral_depth, std::vector<face::RiggingExample>* examples) {
+  if (neutral_depth.empty()) return;
+  face::RiggingExample neutral;
+  neutral.name = "neutral (personalisation)";
+  neutral.depth = neutral_depth;
+  examples->push_back(std::move(neutral));
+}
+
+}  // namespace
+
 Result<RiggedEnrolment> RigEnrolment(const OutsideFace& face,
                                      std::vector<face::RiggingExample> examples,
                                      const cv::Mat& neutral_depth, const face::CameraIntrinsics& k,
                                      face::ExampleRiggingOptions options) {
   if (examples.empty()) return Status::Error("example rigging: no hold gave an example");
-  if (!neutral_depth.empty()) {
-    face::RiggingExample neutral;
-    neutral.name = "neutral (personalisation)";
-    neutral.depth = neutral_depth;
-    examples.push_back(std::move(neutral));
-  }
+  AddNeutralExample(neutral_depth, &examples);
   options.hold_upper_at_prompt = true;
   RiggedEnrolment out;
   out.face = face.face;
@@ -572,12 +580,7 @@ Result<face::FaceModel> RigUpperFace(const OutsideFace& face, const RiggedEnrolm
                                      face::ExampleRiggingOptions options,
                                      face::ExampleRiggingResult* details) {
   if (examples.empty()) return Status::Error("upper-face rigging: no hold gave an example");
-  if (!neutral_depth.empty()) {
-    face::RiggingExample neutral;
-    neutral.name = "neutral (personalisation)";
-    neutral.depth = neutral_depth;
-    examples.push_back(std::move(neutral));
-  }
+  AddNeutralExample(neutral_depth, &examples);
   if (rigged.details.weights.size() != examples.size())
     return Status::Error("upper-face rigging: the first pass estimated " +
                          std::to_string(rigged.details.weights.size()) + " examples' weights, " +
