@@ -71,6 +71,46 @@ inline Score TrackHeldOut(const face::FaceModel& person, const face::PersonalFac
   return s;
 }
 
+// What enrol's face path keeps of the script as `simulate --live --enrolment` performs it in front
+// of `camera` (1.5 s holds, the targets eased in over 0.25 s): the neutral frames to personalise
+// from and each hold's example. Only the frames those use are rendered.
+struct SimulatedEnrolment {
+  std::vector<face::RgbdFrame> neutral;
+  std::vector<HoldExample> held;
+};
+
+inline SimulatedEnrolment PerformEnrolmentScript(face::SyntheticCamera* camera) {
+  strain::EnrolmentTiming timing;
+  timing.countdown_s = 0.5;
+  timing.hold_s = 1.5;
+  timing.rest_s = 0.5;
+  const auto schedule = strain::EnrolmentSchedule(timing);
+  const strain::Performance script = strain::EnrolmentPerformance(schedule, 30.0, 0.25);
+  const double neutral_from = schedule[0].hold_start_s + 0.25 * timing.hold_s;
+  const HoldExampleOptions hold_options;
+  HoldExampleCollector collector(schedule, hold_options);
+  SimulatedEnrolment out;
+  face::RgbdFrame frame;
+  for (std::size_t f = 0; f < script.time_s.size(); ++f) {
+    const double t = script.time_s[f];
+    bool wanted = t >= neutral_from && out.neutral.size() < 10;
+    for (const strain::EnrolmentStep& step : schedule) {
+      const auto [from, to] = HoldExampleWindow(step, hold_options);
+      wanted = wanted || (t >= from && t < to);
+    }
+    if (!wanted) continue;
+    Weights w{};
+    for (int c = 0; c < kChannelCount; ++c) w[c] = static_cast<float>(script.face[f](c));
+    camera->Render(w, Eigen::Isometry3f::Identity(), t, &frame);
+    if (t >= neutral_from && out.neutral.size() < 10)
+      out.neutral.push_back(face::RgbdFrame{frame.depth.clone(), cv::Mat(), t});
+    collector.Add(frame.depth, t, static_cast<int>(f));
+  }
+  out.held = collector.Finish();
+  EXPECT_EQ(out.held.size(), schedule.size());
+  return out;
+}
+
 struct EnrolmentRig {
   Score unrigged, rigged, true_rig;
   double residual_before = 0, residual_after = 0, b0_moved = 0, cpu_s = 0, personalize_cpu_s = 0;
@@ -89,36 +129,9 @@ inline EnrolmentRig MeasureEnrolmentRig(const face::FaceModel& person, std::uint
   EnrolmentRig out;
   const face::FaceModel generic = face::GenerateFaceModel();
   face::SyntheticCamera camera(person, OutsideCameraOptions(camera_seed));
-  strain::EnrolmentTiming timing;
-  timing.countdown_s = 0.5;
-  timing.hold_s = 1.5;
-  timing.rest_s = 0.5;
-  const auto schedule = strain::EnrolmentSchedule(timing);
-  const strain::Performance script = strain::EnrolmentPerformance(schedule, 30.0, 0.25);
-  // enrol's windows: the neutral frames to personalise from, and each hold's example.
-  const double neutral_from = schedule[0].hold_start_s + 0.25 * timing.hold_s;
-  const HoldExampleOptions hold_options;
-  HoldExampleCollector collector(schedule, hold_options);
-  std::vector<face::RgbdFrame> neutral;
-  face::RgbdFrame frame;
-  for (std::size_t f = 0; f < script.time_s.size(); ++f) {
-    const double t = script.time_s[f];
-    bool wanted = t >= neutral_from && neutral.size() < 10;
-    for (const strain::EnrolmentStep& step : schedule) {
-      const auto [from, to] = HoldExampleWindow(step, hold_options);
-      wanted = wanted || (t >= from && t < to);
-    }
-    if (!wanted)
-      continue;  // Not rendered: neither enrol's personalisation nor its examples use it.
-    Weights w{};
-    for (int c = 0; c < kChannelCount; ++c) w[c] = static_cast<float>(script.face[f](c));
-    camera.Render(w, Eigen::Isometry3f::Identity(), t, &frame);
-    if (t >= neutral_from && neutral.size() < 10)
-      neutral.push_back(face::RgbdFrame{frame.depth.clone(), cv::Mat(), t});
-    collector.Add(frame.depth, t, static_cast<int>(f));
-  }
-  const std::vector<HoldExample> held = collector.Finish();
-  EXPECT_EQ(held.size(), schedule.size());
+  const SimulatedEnrolment script = PerformEnrolmentScript(&camera);
+  const std::vector<face::RgbdFrame>& neutral = script.neutral;
+  const std::vector<HoldExample>& held = script.held;
   const std::clock_t personalize_start = std::clock();
   auto personal = PersonalizeFromOutside(generic, neutral, camera.intrinsics(), {});
   out.personalize_cpu_s = static_cast<double>(std::clock() - personalize_start) / CLOCKS_PER_SEC;

@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "enrol_rigging_measure.h"
 #include "facecast/capture/face/example_rigging.h"
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/synthetic_camera.h"
@@ -73,36 +74,10 @@ std::array<UpperScore, 3> Measure(const char* who, const face::FaceModel& person
   face::SyntheticCamera camera(person, OutsideCameraOptions(seed));
   const face::CameraIntrinsics k = camera.intrinsics();
 
-  // The script as `simulate --live --enrolment` performs it (1.5 s holds eased in over 0.25 s);
-  // only the frames enrol's personalisation and examples use are rendered.
-  strain::EnrolmentTiming timing;
-  timing.countdown_s = 0.5;
-  timing.hold_s = 1.5;
-  timing.rest_s = 0.5;
-  const auto schedule = strain::EnrolmentSchedule(timing);
-  const strain::Performance script = strain::EnrolmentPerformance(schedule, 30.0, 0.25);
-  const double neutral_from = schedule[0].hold_start_s + 0.25 * timing.hold_s;
-  const HoldExampleOptions hold_options;
-  HoldExampleCollector collector(schedule, hold_options);
-  std::vector<face::RgbdFrame> neutral;
+  const rigging_test::SimulatedEnrolment script = rigging_test::PerformEnrolmentScript(&camera);
+  const std::vector<face::RgbdFrame>& neutral = script.neutral;
+  const std::vector<HoldExample>& held = script.held;
   face::RgbdFrame frame;
-  for (std::size_t f = 0; f < script.time_s.size(); ++f) {
-    const double t = script.time_s[f];
-    bool wanted = t >= neutral_from && neutral.size() < 10;
-    for (const strain::EnrolmentStep& step : schedule) {
-      const auto [from, to] = HoldExampleWindow(step, hold_options);
-      wanted = wanted || (t >= from && t < to);
-    }
-    if (!wanted) continue;
-    Weights w{};
-    for (int c = 0; c < kChannelCount; ++c) w[c] = static_cast<float>(script.face[f](c));
-    camera.Render(w, Eigen::Isometry3f::Identity(), t, &frame);
-    if (t >= neutral_from && neutral.size() < 10)
-      neutral.push_back(face::RgbdFrame{frame.depth.clone(), cv::Mat(), t});
-    collector.Add(frame.depth, t, static_cast<int>(f));
-  }
-  const std::vector<HoldExample> held = collector.Finish();
-  EXPECT_EQ(held.size(), schedule.size());
   const cv::Mat neutral_depth = face::MedianDepthImage(neutral);
   auto personal = PersonalizeFromOutside(generic, neutral, k, {});
   EXPECT_TRUE(personal.ok()) << personal.message();
