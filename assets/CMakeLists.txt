@@ -9,9 +9,11 @@ add_custom_target(facecast_face_assets
   COMMENT "Regenerating assets/face (face model and avatars)"
   VERBATIM)
 # The lip landmark regressor (assets/face/facecast_lips.sdm), trained on the project's own renders
-# (about 70 s of CPU; deterministic: the same bytes every run): `cmake --build build --target facecast_lips_asset`.
+# (a few minutes of CPU; deterministic: the same bytes every run): `cmake --build build --target facecast_lips_asset`.
 add_custom_target(facecast_lips_asset
   COMMAND facecast-capture train-lips --out ${CMAKE_CURRENT_SOURCE_DIR}/face/facecast_lips.sdm --images 1500 --held-out 200
+    --lip-shapes 0.7 --expression-scale 1.8 --near-starts 0.5 --first-patch-scale 3 --ridge 50
+    --occluded 0.2 --barred-occluders 0.5
   DEPENDS facecast-capture
   COMMENT "Retraining assets/face/facecast_lips.sdm"
   VERBATIM)

@@ -205,5 +205,69 @@ TEST(RealLips, TheTrueRigWithTheRegressorUnderBothDefinitions) {
   if (tested == 0) GTEST_SKIP() << "FACECAST_ASSETS_REF/gltf/facecap not found";
 }
 
+// What the regressor is given in tracking and what it makes of it: the true rig (its landmarks
+// defined on it) tracking 10 s of facial.csv through the headset, the start shape projected at the
+// previous frame's weights through the locked pose (FindLips), against the rendered truth. A
+// tracker's start is far nearer than the held-out sets' (their starts do not know the headset's
+// seat), so this is the error that decides whether the lips help.
+TEST(RealLips, TheRegressorFromTheStartsTheTrackerGives) {
+  const fs::path curves_path = AssetsRef() / "curves/livelinkface/facial.csv";
+  if (AssetsRef().empty() || !fs::exists(curves_path))
+    GTEST_SKIP() << "FACECAST_ASSETS_REF/curves/livelinkface/facial.csv not found";
+  const fs::path sdm = fs::path(FACECAST_TEST_SOURCE_DIR) / "assets/face/facecast_lips.sdm";
+  Result<std::unique_ptr<LipRegressor>> reg = LipRegressor::Load(sdm);
+  ASSERT_TRUE(reg.ok()) << reg.message();
+  Result<ArkitCurves> curves = LoadArkitCurves(curves_path);
+  ASSERT_TRUE(curves.ok()) << curves.message();
+  int tested = 0;
+  for (const auto& [file, seed] :
+       {std::pair("facecap_plain.glb", 12), std::pair("facecap_head_generic_mit.glb", 22)}) {
+    const fs::path path = FacecapHead(file);
+    if (path.empty()) continue;
+    Result<FaceModel> rig = LoadFaceModelAny(path);
+    ASSERT_TRUE(rig.ok()) << rig.message();
+    Result<LipLandmarks> found = FindLipLandmarks(*rig);
+    ASSERT_TRUE(found.ok()) << found.message();
+    rig->landmarks = found->vertices;
+    SyntheticCamera camera(*rig, Headset(seed));
+    auto tracker = FaceTracker::Create(*rig, camera.intrinsics(), NominalCameraFromModel(*rig),
+                                       TrackerOptions{});
+    ASSERT_TRUE(tracker.ok()) << tracker.message();
+    RgbdFrame frame;
+    TrackResult r;
+    std::vector<Eigen::Vector2f> start, marks;
+    double start_px = 0.0, result_px = 0.0, found_px = 0.0;
+    int frames = 0, lips_found = 0, better = 0;
+    for (int f = 0; f < 300; ++f) {
+      Weights w;
+      curves->Sample(f / 30.0, &w);
+      camera.Render(w, Eigen::Isometry3f::Identity(), f / 30.0, &frame);
+      if (f == 0) (*tracker)->LockPose(frame);
+      const std::vector<Eigen::Vector2f>* lips =
+          FindLips(**tracker, **reg, frame, r.x, &start, &marks);
+      if (f >= 10) {  // After the pose has settled.
+        const double s = MeanLandmarkError(start, camera.landmarks());
+        const double e = MeanLandmarkError(marks, camera.landmarks());
+        start_px += s;
+        result_px += e;
+        better += e < s ? 1 : 0;
+        if (lips != nullptr) {
+          ++lips_found;
+          found_px += e;
+        }
+        ++frames;
+      }
+      (*tracker)->Track(frame, lips, &r);
+    }
+    std::printf(
+        "%s, true rig tracking facial.csv: start (previous frame's weights) %.2f px -> regressor "
+        "%.2f px, better in %d/%d frames; found in %d (%.2f px)\n",
+        file, start_px / frames, result_px / frames, better, frames, lips_found,
+        lips_found ? found_px / lips_found : 0.0);
+    ++tested;
+  }
+  if (tested == 0) GTEST_SKIP() << "FACECAST_ASSETS_REF/gltf/facecap not found";
+}
+
 }  // namespace
 }  // namespace facecast::capture::face

@@ -38,8 +38,12 @@ struct TrainLipsFlags {
   std::vector<std::string> heads, test_heads, baselines;
   std::int64_t images = 600, held_out = 150, stages = 4, head_images = 300,
                cells = LipFeatureOptions{}.cells;
-  double ridge = LipTrainingOptions{}.ridge, occluded = 0.15, far = 0.15, varied = 1.0;
-  bool plain = false;
+  double ridge = LipTrainingOptions{}.ridge, occluded = 0.15, far = 0.15, varied = 1.0,
+         patch_scale = LipTrainingOptions{}.first_patch_scale, lip_shapes = 0.0,
+         expression_scale = 1.0, start_noise = LipDataOptions{}.weight_noise, near_starts = 0.0,
+         bars = 0.0;
+  bool held_out_near = false;
+  bool plain = false, pixel_units = false;
 };
 
 std::optional<int> ParseTrainLipsFlags(int argc, char** argv, TrainLipsFlags* f) {
@@ -66,6 +70,31 @@ std::optional<int> ParseTrainLipsFlags(int argc, char** argv, TrainLipsFlags* f)
   flags.AddInt("cells", &f->cells, "C",
                "HOG cells per side of each landmark's patch (5 px each; default " +
                    std::to_string(f->cells) + ")");
+  flags.AddDouble("first-patch-scale", &f->patch_scale, "S",
+                  "patch spacing of the first stage, falling geometrically to 1 at the last "
+                  "(coarse to fine; default " +
+                      std::to_string(f->patch_scale) + ")");
+  flags.AddDouble("lip-shapes", &f->lip_shapes, "F",
+                  "fraction of training renders whose lips get a random shape (width, each lip's "
+                  "height, protrusion, cupid's bow; default 0)");
+  flags.AddDouble("expression-scale", &f->expression_scale, "K",
+                  "scale each training render's lower-face expressions by a random factor in "
+                  "[1, K] (default 1)");
+  flags.AddDouble("start-noise", &f->start_noise, "W",
+                  "training start shapes: the landmarks at the weights plus N(0, W) (default " +
+                      std::to_string(f->start_noise) + ")");
+  flags.AddDouble("near-starts", &f->near_starts, "F",
+                  "fraction of training starts near the truth, as a tracker following the "
+                  "previous frame gives them (default 0)");
+  flags.AddDouble("barred-occluders", &f->bars, "F",
+                  "of the occluded training renders, the fraction hidden by 2-5 bars at any angle "
+                  "(fingers, a pen) instead of a blob (default 0)");
+  flags.AddBool("held-out-near-starts", &f->held_out_near,
+                "held-out starts near the truth, as a tracker gives them (default: the training "
+                "starts' spread)");
+  flags.AddBool("pixel-units", &f->pixel_units,
+                "descriptors and steps in pixels, not relative to the start shape's size (as "
+                "version-2 files)");
   flags.AddDouble("varied-fraction", &f->varied, "F",
                   "fraction of training renders in varied appearance (default 1; the others "
                   "the avatars' own)");
@@ -97,18 +126,23 @@ std::optional<int> ParseTrainLipsFlags(int argc, char** argv, TrainLipsFlags* f)
     return 2;
   }
   if (!(f->occluded >= 0 && f->occluded < 1) || !(f->far >= 0 && f->far < 1) ||
-      !(f->varied >= 0 && f->varied <= 1)) {
+      !(f->varied >= 0 && f->varied <= 1) || !(f->lip_shapes >= 0 && f->lip_shapes <= 1) ||
+      !(f->expression_scale >= 1 && f->expression_scale <= 4) ||
+      !(f->start_noise >= 0 && f->start_noise <= 1) ||
+      !(f->near_starts >= 0 && f->near_starts <= 1) || !(f->bars >= 0 && f->bars <= 1)) {
     std::fprintf(stderr,
-                 "%s: --occluded and --far-starts are fractions in [0, 1), --varied-fraction in "
-                 "[0, 1]\n",
+                 "%s: --occluded and --far-starts are fractions in [0, 1), --varied-fraction and "
+                 "--lip-shapes, --near-starts and --barred-occluders in [0, 1], --expression-scale "
+                 "in [1, 4], "
+                 "--start-noise in [0, 1]\n",
                  argv[0]);
     return 2;
   }
   if (f->images < 10 || f->held_out < 1 || f->stages < 1 || f->stages > 16 || f->head_images < 1 ||
-      f->cells < 1 || f->cells > 8) {
+      f->cells < 1 || f->cells > 8 || !(f->patch_scale > 0 && f->patch_scale <= 10)) {
     std::fprintf(stderr,
                  "%s: --images >= 10, --held-out >= 1, --head-images >= 1, --stages in [1, 16], "
-                 "--cells in [1, 8] (see --help)\n",
+                 "--cells in [1, 8], --first-patch-scale in (0, 10] (see --help)\n",
                  argv[0]);
     return 2;
   }
@@ -141,6 +175,11 @@ Result<std::unique_ptr<LipRegressor>> TrainRegressor(const TrainLipsFlags& f,
   data.varied_fraction = f.varied;
   data.occluded_fraction = f.occluded;
   data.far_start_fraction = f.far;
+  data.lip_shape_fraction = f.lip_shapes;
+  data.weight_noise = f.start_noise;
+  data.near_start_fraction = f.near_starts;
+  data.barred_occluder_fraction = f.bars;
+  data.max_expression_scale = f.expression_scale;
   std::fprintf(stderr, "train-lips: rendering %lld training images...\n",
                static_cast<long long>(f.images));
   auto train = RenderLipTrainingSamples(generic, data);
@@ -160,6 +199,8 @@ Result<std::unique_ptr<LipRegressor>> TrainRegressor(const TrainLipsFlags& f,
   options.stages = static_cast<int>(f.stages);
   options.features.cells = static_cast<int>(f.cells);
   options.ridge = f.ridge;
+  options.first_patch_scale = f.patch_scale;
+  options.normalise_scale = !f.pixel_units;
   return LipRegressor::Train(train, options);
 }
 
@@ -182,8 +223,9 @@ std::vector<LipTrainingSample> WithHidden(
 
 // Identities, heads' renders, lighting and noise not used in training.
 std::vector<HeldOutSet> RenderHeldOut(const FaceModel& generic, std::int64_t images,
-                                      const std::vector<LipHead>& test_heads) {
+                                      bool near_starts, const std::vector<LipHead>& test_heads) {
   LipDataOptions test;
+  test.near_start_fraction = near_starts ? 1.0 : 0.0;
   test.images = static_cast<int>(images);
   test.first_identity = 900000;
   test.starts_per_image = 1;
@@ -282,7 +324,8 @@ int RunTrainLips(int argc, char** argv) {
     trained = std::move(*reg);
   }
   std::fprintf(stderr, "train-lips: rendering the held-out sets...\n");
-  const std::vector<HeldOutSet> sets = RenderHeldOut(generic, f.held_out, *test_heads);
+  const std::vector<HeldOutSet> sets =
+      RenderHeldOut(generic, f.held_out, f.held_out_near, *test_heads);
   std::printf(
       "held-out renders: %lld per set with the lips visible and as many hidden; landmark error "
       "start -> result, confidence\n",

@@ -16,8 +16,10 @@
 namespace facecast::capture::face {
 namespace {
 
-// Version 2 adds the verifier; version-1 files (no confidence) still load.
-constexpr BinaryFormat kFormat{std::string_view("FCLIPS\0\0", 8), 2, ".sdm lip regressor"};
+// Version 3 adds the scale normalisation and per-stage patch scales, version 2 the verifier;
+// version-1 and -2 files still load (in pixels; version 1 without a confidence).
+constexpr BinaryFormat kFormat{std::string_view("FCLIPS\0\0", 8), 3, ".sdm lip regressor"};
+constexpr BinaryFormat kFormatV2{std::string_view("FCLIPS\0\0", 8), 2, ".sdm lip regressor"};
 constexpr BinaryFormat kFormatV1{std::string_view("FCLIPS\0\0", 8), 1, ".sdm lip regressor"};
 constexpr float kPi = 3.14159265358979323846f;
 
@@ -26,6 +28,38 @@ inline float Grey(const cv::Mat& bgr, int x, int y) {
   y = std::clamp(y, 0, bgr.rows - 1);
   const cv::Vec3b& p = bgr.ptr<cv::Vec3b>(y)[x];
   return 0.114f * p[0] + 0.587f * p[1] + 0.299f * p[2];
+}
+
+// Bilinear grey level at (x, y), clamped to the image.
+inline float GreyAt(const cv::Mat& bgr, float x, float y) {
+  x = std::clamp(x, 0.0f, static_cast<float>(bgr.cols - 1));
+  y = std::clamp(y, 0.0f, static_cast<float>(bgr.rows - 1));
+  const int x0 = std::min(static_cast<int>(x), bgr.cols - 2 < 0 ? 0 : bgr.cols - 2);
+  const int y0 = std::min(static_cast<int>(y), bgr.rows - 2 < 0 ? 0 : bgr.rows - 2);
+  const float fx = x - x0, fy = y - y0;
+  const float a = Grey(bgr, x0, y0), b = Grey(bgr, x0 + 1, y0);
+  const float c = Grey(bgr, x0, y0 + 1), d = Grey(bgr, x0 + 1, y0 + 1);
+  return (a + (b - a) * fx) * (1.0f - fy) + (c + (d - c) * fx) * fy;
+}
+
+// Adds gradient (gx, gy) to cell `cell` of a descriptor (linear binning over unsigned angles).
+inline void Bin(float gx, float gy, int bins, float* cell) {
+  const float m = std::sqrt(gx * gx + gy * gy);
+  if (m == 0.0f) return;
+  float angle = std::atan2(gy, gx);
+  if (angle < 0.0f) angle += kPi;  // Unsigned orientation in [0, pi].
+  const float b = angle / kPi * bins - 0.5f;
+  const int b0 = static_cast<int>(std::floor(b));
+  const float w1 = b - b0;
+  cell[(b0 + bins) % bins] += m * (1.0f - w1);
+  cell[(b0 + 1) % bins] += m * w1;
+}
+
+void Normalise(int dims, float* d) {
+  float norm = 0.0f;
+  for (int i = 0; i < dims; ++i) norm += d[i] * d[i];
+  norm = std::sqrt(norm) + 1e-3f;
+  for (int i = 0; i < dims; ++i) d[i] /= norm;
 }
 
 }  // namespace
@@ -66,22 +100,49 @@ void LipRegressor::Features(const cv::Mat& bgr, const std::vector<Eigen::Vector2
         const int x = x0 + px, y = y0 + py;
         const float gx = Grey(bgr, x + 1, y) - Grey(bgr, x - 1, y);
         const float gy = Grey(bgr, x, y + 1) - Grey(bgr, x, y - 1);
-        const float m = std::sqrt(gx * gx + gy * gy);
-        if (m == 0.0f) continue;
-        float angle = std::atan2(gy, gx);
-        if (angle < 0.0f) angle += kPi;  // Unsigned orientation in [0, pi].
-        const float b = angle / kPi * o.bins - 0.5f;
-        const int b0 = static_cast<int>(std::floor(b));
-        const float w1 = b - b0;
-        const int cell = (cy * o.cells + px / o.cell_px) * o.bins;
-        d[cell + (b0 + o.bins) % o.bins] += m * (1.0f - w1);
-        d[cell + (b0 + 1) % o.bins] += m * w1;
+        Bin(gx, gy, o.bins, d + (cy * o.cells + px / o.cell_px) * o.bins);
       }
     }
-    float norm = 0.0f;
-    for (int i = 0; i < dims; ++i) norm += d[i] * d[i];
-    norm = std::sqrt(norm) + 1e-3f;
-    for (int i = 0; i < dims; ++i) d[i] /= norm;
+    Normalise(dims, d);
+  }
+}
+
+void LipRegressor::ScaledFeatures(const cv::Mat& bgr, const std::vector<Eigen::Vector2f>& shape,
+                                  const LipFeatureOptions& o, float spacing, float* out) {
+  const int side = o.cells * o.cell_px;
+  const int dims = o.dims_per_landmark();
+  for (std::size_t l = 0; l < shape.size(); ++l) {
+    float* d = out + l * dims;
+    std::fill(d, d + dims, 0.0f);
+    for (int py = 0; py < side; ++py) {
+      const int cy = py / o.cell_px;
+      const float y = shape[l].y() + (py + 0.5f - 0.5f * side) * spacing;
+      for (int px = 0; px < side; ++px) {
+        const float x = shape[l].x() + (px + 0.5f - 0.5f * side) * spacing;
+        const float gx = GreyAt(bgr, x + spacing, y) - GreyAt(bgr, x - spacing, y);
+        const float gy = GreyAt(bgr, x, y + spacing) - GreyAt(bgr, x, y - spacing);
+        Bin(gx, gy, o.bins, d + (cy * o.cells + px / o.cell_px) * o.bins);
+      }
+    }
+    Normalise(dims, d);
+  }
+}
+
+float LipRegressor::ShapeSize(const std::vector<Eigen::Vector2f>& shape) {
+  Eigen::Vector2f centre = Eigen::Vector2f::Zero();
+  for (const auto& p : shape) centre += p;
+  centre /= static_cast<float>(shape.size());
+  float sum = 0.0f;
+  for (const auto& p : shape) sum += (p - centre).squaredNorm();
+  return std::sqrt(sum / static_cast<float>(shape.size()));
+}
+
+void LipRegressor::StageFeatures(const cv::Mat& bgr, const std::vector<Eigen::Vector2f>& shape,
+                                 float patch_scale, float scale, float* out) const {
+  if (reference_size_px_ > 0.0f) {
+    ScaledFeatures(bgr, shape, features_, patch_scale * scale, out);
+  } else {
+    Features(bgr, shape, features_, out);
   }
 }
 
@@ -98,6 +159,9 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Train(
   if (!(options.good_px > 0) || !(options.bad_px > options.good_px) || !(options.failure_px > 0)) {
     return Status::Error("lip training options: need 0 < good_px < bad_px and failure_px > 0");
   }
+  if (!(options.first_patch_scale > 0) || options.stages < 1) {
+    return Status::Error("lip training options: need stages >= 1 and first_patch_scale > 0");
+  }
   std::unique_ptr<LipRegressor> reg(new LipRegressor());
   reg->features_ = options.features;
   reg->landmarks_ = l;
@@ -112,18 +176,32 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Train(
   const int dims = l * options.features.dims_per_landmark();
   std::vector<std::vector<Eigen::Vector2f>> shapes(n);
   for (int i = 0; i < n; ++i) shapes[i] = sample(i).start;
+  // Each sample's scale: its start's size over the starts' mean size (1 without normalisation).
+  std::vector<float> scale(n, 1.0f);
+  if (options.normalise_scale) {
+    double sum = 0.0;
+    for (int i = 0; i < n; ++i) sum += ShapeSize(sample(i).start);
+    reg->reference_size_px_ = static_cast<float>(sum / n);
+    if (!(reg->reference_size_px_ > 0.0f))
+      return Status::Error("lip training: the start shapes have no extent");
+    for (int i = 0; i < n; ++i) scale[i] = ShapeSize(sample(i).start) / reg->reference_size_px_;
+  }
   Eigen::MatrixXf x(n, dims + 1);
   Eigen::MatrixXf y(n, 2 * l);
   for (int stage = 0; stage < options.stages; ++stage) {
     double before = 0.0;
+    const float patch_scale =
+        options.stages == 1 ? static_cast<float>(options.first_patch_scale)
+                            : static_cast<float>(std::pow(options.first_patch_scale,
+                                                          1.0 - stage / (options.stages - 1.0)));
     for (int i = 0; i < n; ++i) {
       Eigen::VectorXf phi(dims);
-      Features(sample(i).color, shapes[i], options.features, phi.data());
+      reg->StageFeatures(sample(i).color, shapes[i], patch_scale, scale[i], phi.data());
       x.row(i).head(dims) = phi.transpose();
       x(i, dims) = 1.0f;
       for (int k = 0; k < l; ++k) {
-        y(i, 2 * k) = sample(i).truth[k].x() - shapes[i][k].x();
-        y(i, 2 * k + 1) = sample(i).truth[k].y() - shapes[i][k].y();
+        y(i, 2 * k) = (sample(i).truth[k].x() - shapes[i][k].x()) / scale[i];
+        y(i, 2 * k + 1) = (sample(i).truth[k].y() - shapes[i][k].y()) / scale[i];
       }
       before += MeanLandmarkError(shapes[i], sample(i).truth);
     }
@@ -134,11 +212,12 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Train(
     xtx.diagonal().head(dims).array() += lambda;
     Eigen::MatrixXd w = xtx.ldlt().solve(xd.transpose() * y.cast<double>());
     Stage s;
+    s.patch_scale = patch_scale;
     s.r = w.topRows(dims).transpose().cast<float>();
     s.offset = w.row(dims).transpose().cast<float>();
     double after = 0.0;
     for (int i = 0; i < n; ++i) {
-      const Eigen::VectorXf step = s.r * x.row(i).head(dims).transpose() + s.offset;
+      const Eigen::VectorXf step = scale[i] * (s.r * x.row(i).head(dims).transpose() + s.offset);
       for (int k = 0; k < l; ++k) shapes[i][k] += Eigen::Vector2f(step[2 * k], step[2 * k + 1]);
       after += MeanLandmarkError(shapes[i], sample(i).truth);
     }
@@ -158,9 +237,8 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Train(
     double sum_good = 0.0, sum_bad = 0.0;
     int good = 0, bad = 0;
     for (int i = 0; i < m; ++i) {
+      // Predict leaves phi_ at the descriptor of the result, the verifier's input.
       reg->Predict(samples[i].color, samples[i].start, &out);
-      reg->phi_.setZero();
-      Features(samples[i].color, out, options.features, reg->phi_.data());
       xv.row(i).head(dims) = reg->phi_.cast<double>().transpose();
       xv(i, dims) = 1.0;
       ev[i] = samples[i].lips_hidden
@@ -196,16 +274,19 @@ float LipRegressor::Predict(const cv::Mat& bgr, const std::vector<Eigen::Vector2
   FACECAST_CHECK(static_cast<int>(start.size()) == landmarks_);
   if (out->size() != start.size()) out->resize(start.size());
   std::copy(start.begin(), start.end(), out->begin());
+  const float scale = reference_size_px_ > 0.0f ? ShapeSize(start) / reference_size_px_ : 1.0f;
   for (const Stage& s : stages_) {
-    Features(bgr, *out, features_, phi_.data());
+    StageFeatures(bgr, *out, s.patch_scale, scale, phi_.data());
     delta_.noalias() = s.r * phi_;
     delta_ += s.offset;
+    delta_ *= scale;
     for (int k = 0; k < landmarks_; ++k)
       (*out)[k] += Eigen::Vector2f(delta_[2 * k], delta_[2 * k + 1]);
   }
   predicted_error_px_ = 0.0f;
+  // The verifier's descriptor: at the result, at the finest patch scale.
+  StageFeatures(bgr, *out, stages_.empty() ? 1.0f : stages_.back().patch_scale, scale, phi_.data());
   if (verifier_.size() == 0) return 1.0f;
-  Features(bgr, *out, features_, phi_.data());
   const int dims = static_cast<int>(phi_.size());
   predicted_error_px_ = verifier_.head(dims).dot(phi_) + verifier_[dims];
   return std::clamp((bad_px_ - predicted_error_px_) / (bad_px_ - good_px_), 0.0f, 1.0f);
@@ -218,7 +299,9 @@ Status LipRegressor::Save(const std::filesystem::path& path) const {
   w.Pod(static_cast<std::uint32_t>(features_.cell_px));
   w.Pod(static_cast<std::uint32_t>(features_.bins));
   w.Pod(static_cast<std::uint32_t>(stages_.size()));
+  w.Pod(reference_size_px_);
   for (const Stage& s : stages_) {
+    w.Pod(s.patch_scale);
     for (int r = 0; r < s.r.rows(); ++r) {
       for (int c = 0; c < s.r.cols(); ++c) w.Pod(s.r(r, c));  // Row-major.
     }
@@ -236,8 +319,9 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Load(const std::filesystem::
   if (!bytes.ok()) return bytes.status();
   std::uint32_t version = 0;
   if (bytes->size() >= 12) std::memcpy(&version, bytes->data() + 8, 4);  // Little-endian hosts.
-  const bool v1 = version == 1;
-  Result<BinaryReader> opened = OpenBinary(*bytes, v1 ? kFormatV1 : kFormat, path.string());
+  const bool v1 = version == 1, v2 = version == 2;
+  Result<BinaryReader> opened =
+      OpenBinary(*bytes, v1 ? kFormatV1 : (v2 ? kFormatV2 : kFormat), path.string());
   if (!opened.ok()) return opened.status();
   BinaryReader& r = *opened;
   std::uint32_t l = 0, cells = 0, cell_px = 0, bins = 0, stages = 0;
@@ -251,6 +335,11 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Load(const std::filesystem::
     return r.Error("implausible header values");
   }
   std::unique_ptr<LipRegressor> reg(new LipRegressor());
+  if (!v1 && !v2) {
+    FACECAST_RETURN_IF_ERROR(r.Pod(&reg->reference_size_px_, "reference size"));
+    if (!(reg->reference_size_px_ >= 0.0f) || !std::isfinite(reg->reference_size_px_))
+      return r.Error("reference size must be finite and >= 0 (0: not scale-normalised)");
+  }
   reg->landmarks_ = static_cast<int>(l);
   reg->features_ = {static_cast<int>(cells), static_cast<int>(cell_px), static_cast<int>(bins)};
   const int dims = reg->landmarks_ * reg->features_.dims_per_landmark();
@@ -259,6 +348,11 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Load(const std::filesystem::
     Stage st;
     st.r.resize(2 * l, dims);
     st.offset.resize(2 * l);
+    if (!v1 && !v2) {
+      FACECAST_RETURN_IF_ERROR(r.Pod(&st.patch_scale, what + " patch scale"));
+      if (!(st.patch_scale > 0.0f && st.patch_scale < 100.0f))
+        return r.Error(what + " patch scale must be in (0, 100)");
+    }
     for (int row = 0; row < st.r.rows(); ++row) {
       for (int c = 0; c < dims; ++c)
         FACECAST_RETURN_IF_ERROR(r.Pod(&st.r(row, c), what + " matrix"));
@@ -269,7 +363,7 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Load(const std::filesystem::
       return r.Error("non-finite coefficients in " + what);
     reg->stages_.push_back(std::move(st));
   }
-  if (!v1) {
+  if (!v1) {  // Versions 2 and 3: the verifier.
     std::uint32_t nv = 0;
     FACECAST_RETURN_IF_ERROR(r.Pod(&nv, "verifier size"));
     if (nv != 0 && nv != static_cast<std::uint32_t>(dims) + 1)

@@ -147,6 +147,66 @@ void Teeth(const FaceModel& generic, std::mt19937_64& rng, FaceModel* avatar) {
   }
 }
 
+// A lip shape beyond the generator's identity fields (LipDataOptions::lip_shape_fraction): the
+// mouth wider or narrower, each lip thicker or thinner, the lips pushed out or drawn in, a cupid's
+// bow, as factors and offsets of a smooth warp around the mouth. The landmark vertices move with
+// the lips they are on, so they keep their meaning (the lip line, the lip colour's edge).
+struct LipShape {
+  float width = 1.0f;       // Mouth width factor.
+  float upper = 1.0f;       // Upper lip height factor (lip line to its outer edge).
+  float lower = 1.0f;       // Lower lip height factor.
+  float protrude_m = 0.0f;  // The lips forward (+) or back.
+  float bow_m = 0.0f;       // Cupid's bow: the upper edge raised beside the middle, dipped at it.
+};
+
+LipShape RandomLipShape(std::mt19937_64& rng) {
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  LipShape s;
+  s.width = 0.8f + 0.35f * u(rng);
+  s.upper = 0.7f + 0.8f * u(rng);
+  s.lower = 0.55f + 0.65f * u(rng);
+  s.protrude_m = -0.002f + 0.0045f * u(rng);
+  s.bow_m = 0.0012f * u(rng);
+  return s;
+}
+
+// Warps `avatar`'s neutral (positions, then normals) by `shape` around its mouth; its expressions
+// stay displacements of the same vertices.
+void WarpLips(const FaceModel& generic, const LipShape& shape, FaceModel* avatar) {
+  const HeadFrame frame = FindHeadFrame(generic);
+  const Eigen::Isometry3f head_from_model = frame.model_from_head.inverse();
+  std::vector<Eigen::Vector3f> marks;
+  for (std::int32_t v : avatar->landmarks)
+    marks.push_back(head_from_model * avatar->neutral.positions[v]);
+  const Eigen::Vector3f centre = 0.5f * (marks[0] + marks[1]);
+  const float half = std::max(0.005f, 0.5f * std::abs(marks[0].x() - marks[1].x()));
+  const float up = std::max(0.002f, marks[4].y() - centre.y());
+  const float down = std::max(0.002f, centre.y() - marks[9].y());
+  // t * exp(-(t^2 - 1) / 4): 1 at the lip's edge (t = 1), 0 at the line and far beyond it.
+  auto edge = [](float t) { return t * std::exp(-0.25f * (t * t - 1.0f)); };
+  for (Eigen::Vector3f& p : avatar->neutral.positions) {
+    const Eigen::Vector3f h = head_from_model * p;
+    const float x = (h.x() - centre.x()) / half, y = h.y() - centre.y();
+    const float across = std::exp(-std::pow(x / 1.5f, 4.0f));
+    const float side = y >= 0.0f ? up : down;
+    Eigen::Vector3f d = Eigen::Vector3f::Zero();
+    d.x() = (shape.width - 1.0f) * (h.x() - centre.x()) * std::exp(-std::pow(x / 1.8f, 4.0f)) *
+            std::exp(-std::pow(y / 0.03f, 2.0f));
+    d.y() = (y >= 0.0f ? shape.upper - 1.0f : 1.0f - shape.lower) * side *
+            edge(std::abs(y) / side) * across;
+    if (y >= 0.0f) {
+      const float ax = std::abs(x);
+      const float bow = std::exp(-std::pow((ax - 0.35f) / 0.2f, 2.0f)) -
+                        0.6f * std::exp(-std::pow(x / 0.12f, 2.0f));
+      d.y() += shape.bow_m * bow * std::exp(-std::pow((y / up - 1.0f) / 0.6f, 2.0f));
+    }
+    d.z() = shape.protrude_m * std::exp(-std::pow(x / 1.2f, 4.0f)) *
+            std::exp(-std::pow(y / (1.5f * side), 2.0f));
+    p += frame.model_from_head.linear() * d;
+  }
+  ComputeNormals(avatar->neutral.positions, avatar->neutral.indices, &avatar->neutral.normals);
+}
+
 // The generated person's own appearance for one image (see LipDataOptions::vary_appearance).
 cv::Mat VaryAppearance(const FaceModel& generic, std::mt19937_64& rng, FaceModel* avatar) {
   std::uniform_real_distribution<float> u(0.0f, 1.0f);
@@ -221,6 +281,39 @@ void Occlude(const std::vector<Eigen::Vector2f>& landmarks, std::mt19937_64& rng
   cv::add(*bgr, noise, *bgr, mask);
 }
 
+// Two to five parallel bars across the mouth at any angle (fingers, a pen, a microphone's grille):
+// an occluder with edges, which a smooth blob does not teach the confidence about.
+void OccludeWithBars(const std::vector<Eigen::Vector2f>& landmarks, std::mt19937_64& rng,
+                     cv::Mat* bgr) {
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  Eigen::Vector2f lo = landmarks[0], hi = landmarks[0];
+  for (const auto& p : landmarks) {
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  const Eigen::Vector2f centre =
+      0.5f * (lo + hi) + Eigen::Vector2f(u(rng) - 0.5f, u(rng) - 0.5f) * 0.2f * (hi - lo).norm();
+  const float angle = 3.14159265f * u(rng);
+  const Eigen::Vector2f along(std::cos(angle), std::sin(angle));
+  const Eigen::Vector2f across(-along.y(), along.x());
+  const int bars = 2 + static_cast<int>(4.0f * u(rng)) % 4;
+  const float width = 0.12f * (hi - lo).norm() * (0.6f + 0.8f * u(rng));
+  const float pitch = width * (1.0f + 0.3f * u(rng));
+  const float length = 1.2f * (hi - lo).norm();
+  const cv::Scalar colour(40 + 150 * u(rng), 60 + 150 * u(rng), 80 + 160 * u(rng));
+  const cv::Scalar dark = colour * (0.55 + 0.3 * u(rng));
+  auto point = [](const Eigen::Vector2f& p) {
+    return cv::Point(static_cast<int>(p.x()), static_cast<int>(p.y()));
+  };
+  for (int b = 0; b < bars; ++b) {
+    const Eigen::Vector2f c = centre + (b - 0.5f * (bars - 1)) * pitch * across;
+    const cv::Point a = point(c - 0.5f * length * along), e = point(c + 0.5f * length * along);
+    // A darker rim and a lighter core: a rounded bar in the light.
+    cv::line(*bgr, a, e, dark, std::max(2, static_cast<int>(width)), cv::LINE_AA);
+    cv::line(*bgr, a, e, colour, std::max(1, static_cast<int>(0.6f * width)), cv::LINE_AA);
+  }
+}
+
 // One image of `subject` (random lower-face weights over the channels it has, head jitter, maybe
 // an occluder) and its `starts_per_image` samples.
 void RenderSamples(const FaceModel& subject, const cv::Mat& texture,
@@ -249,7 +342,13 @@ void RenderSamples(const FaceModel& subject, const cv::Mat& texture,
   RgbdFrame frame;
   camera.Render(w, motion, 0.0, &frame);
   const bool occluded = u(rng) < o.occluded_fraction;
-  if (occluded) Occlude(camera.landmarks(), rng, &frame.color);
+  if (occluded) {
+    // Drawn only when asked for, so that the default data stay what they were.
+    if (o.barred_occluder_fraction > 0.0 && u(rng) < o.barred_occluder_fraction)
+      OccludeWithBars(camera.landmarks(), rng, &frame.color);
+    else
+      Occlude(camera.landmarks(), rng, &frame.color);
+  }
   const Eigen::Isometry3f pose = camera.CameraFromModel();
   const CameraIntrinsics& k = camera.intrinsics();
   for (int s = 0; s < o.starts_per_image; ++s) {
@@ -257,17 +356,23 @@ void RenderSamples(const FaceModel& subject, const cv::Mat& texture,
     sample.color = frame.color;
     sample.truth = camera.landmarks();
     std::array<float, kChannelCount> start_w = w;
+    // A near start (drawn only when asked for, so the default data stay what they were): what a
+    // tracker following the previous frame gives, its pose locked on the head.
+    const bool near = o.near_start_fraction > 0.0 && u(rng) < o.near_start_fraction;
+    const double sigma = near ? o.near_weight_noise : o.weight_noise;
+    const double pixel_noise = near ? 0.5 * o.pixel_noise : o.pixel_noise;
+    const Eigen::Isometry3f start_pose = near ? pose * motion : pose;
     for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
-      start_w[c] = static_cast<float>(std::clamp(w[c] + o.weight_noise * g(rng), 0.0, 1.0));
+      start_w[c] = static_cast<float>(std::clamp(w[c] + sigma * g(rng), 0.0, 1.0));
     }
     for (std::int32_t v : subject.landmarks) {
       Eigen::Vector3f p = subject.neutral.positions[v];
       for (int c = kFirstLowerChannel; c < kChannelCount; ++c)
         p += start_w[c] * subject.expressions[c][v];
-      p = pose * p;
+      p = start_pose * p;
       sample.start.emplace_back(
-          static_cast<float>(k.fx * p.x() / p.z() + k.cx + o.pixel_noise * g(rng)),
-          static_cast<float>(k.fy * p.y() / p.z() + k.cy + o.pixel_noise * g(rng)));
+          static_cast<float>(k.fx * p.x() / p.z() + k.cx + pixel_noise * g(rng)),
+          static_cast<float>(k.fy * p.y() / p.z() + k.cy + pixel_noise * g(rng)));
     }
     sample.verifier_only = sample.lips_hidden = occluded;
     if (u(rng) < o.far_start_fraction) {
@@ -289,6 +394,18 @@ std::vector<LipTrainingSample> RenderLipTrainingSamples(const FaceModel& generic
   std::mt19937_64 rng(o.first_identity * 31 + 7);
   for (int i = 0; i < o.images; ++i) {
     FaceModel avatar = MakeAvatar(generic, o.first_identity + static_cast<std::uint64_t>(i));
+    // Drawn only when asked for, so that the default data stay what they were.
+    if (o.lip_shape_fraction > 0.0) {
+      std::uniform_real_distribution<double> v(0.0, 1.0);
+      if (v(rng) < o.lip_shape_fraction) WarpLips(generic, RandomLipShape(rng), &avatar);
+    }
+    if (o.max_expression_scale > 1.0) {
+      std::uniform_real_distribution<float> v(0.0f, 1.0f);
+      const float k = 1.0f + static_cast<float>(o.max_expression_scale - 1.0) * v(rng);
+      for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+        for (auto& d : avatar.expressions[c]) d *= k;
+      }
+    }
     SyntheticCameraOptions camera_options;
     camera_options.seed = o.first_identity * 7919 + static_cast<std::uint64_t>(i);
     cv::Mat texture;

@@ -4,8 +4,13 @@
 // descriptor around each landmark (grey-level gradients, `cells` x `cells` cells of `cell_px`
 // pixels, 8 unsigned orientation bins with linear binning, each landmark's descriptor
 // L2-normalised) and R_k, r_k are learned by ridge regression on the project's own synthetic
-// renders. A verifier (ridge regression from the descriptor at the result to the landmark error)
-// gives a confidence, so the tracker can fall back to depth alone when the lips are not found.
+// renders. Scale-normalised (format version 3): the patches are sampled (bilinear) at a spacing of
+// s x the stage's patch scale pixels and the updates are in units of s, where s is the start
+// shape's size (RMS distance from its centroid) over the training starts' mean size, so a mouth
+// twice as large in pixels sees the same descriptors and gets twice the step; the patch scale
+// falls from coarse (first stage) to fine (last), so the first stages see further. A verifier
+// (ridge regression from the descriptor at the result to the landmark error) gives a confidence, so
+// the tracker can fall back to depth alone when the lips are not found.
 //
 // Predict() allocates nothing once the regressor has run once (scratch is sized at load).
 // Thread-safety: one regressor per thread (Predict uses member scratch).
@@ -47,6 +52,10 @@ struct LipTrainingSample {
 struct LipTrainingOptions {
   LipFeatureOptions features;
   int stages = 4;
+  // Patch spacing of the first stage, falling geometrically to 1 at the last (coarse to fine).
+  double first_patch_scale = 1.0;
+  // Descriptors and steps relative to the start shape's size (false: in pixels, as version 2).
+  bool normalise_scale = true;
   double ridge = 10.0;  // Ridge penalty on R_k, in units of 1e-3 x the number of samples.
   // Confidence: predicted mean landmark error <= good_px -> 1, >= bad_px -> 0, linear between.
   double good_px = 3.0;
@@ -80,17 +89,30 @@ class LipRegressor {
   // The descriptor phi(s) (landmark_count() * dims_per_landmark values) of `shape` in `bgr`.
   static void Features(const cv::Mat& bgr, const std::vector<Eigen::Vector2f>& shape,
                        const LipFeatureOptions& options, float* out);
+  // The same, sampled bilinearly every `spacing` pixels (gradients over +-spacing) around each
+  // landmark's exact position: the descriptor of the image scaled by 1 / spacing.
+  static void ScaledFeatures(const cv::Mat& bgr, const std::vector<Eigen::Vector2f>& shape,
+                             const LipFeatureOptions& options, float spacing, float* out);
+  // The size the descent normalises by: RMS distance of `shape` from its centroid, pixels.
+  static float ShapeSize(const std::vector<Eigen::Vector2f>& shape);
+  // The training starts' mean ShapeSize (0: a version-2 file, in pixels).
+  float reference_size_px() const { return reference_size_px_; }
 
  private:
   LipRegressor() = default;
   struct Stage {
-    Eigen::MatrixXf r;       // 2L x D.
-    Eigen::VectorXf offset;  // 2L.
+    float patch_scale = 1.0f;  // Sample spacing in units of the shape's scale.
+    Eigen::MatrixXf r;         // 2L x D.
+    Eigen::VectorXf offset;    // 2L.
   };
+  // phi at `shape` for a stage of `patch_scale` and a shape of `scale` (version 2: pixels).
+  void StageFeatures(const cv::Mat& bgr, const std::vector<Eigen::Vector2f>& shape,
+                     float patch_scale, float scale, float* out) const;
   LipFeatureOptions features_;
   int landmarks_ = 0;
   std::vector<Stage> stages_;
-  Eigen::VectorXf verifier_;  // D weights + bias (D + 1); empty: no verifier.
+  float reference_size_px_ = 0.0f;  // 0: not scale-normalised (version 1 and 2 files).
+  Eigen::VectorXf verifier_;        // D weights + bias (D + 1); empty: no verifier.
   float good_px_ = 2.0f, bad_px_ = 6.0f;
   float predicted_error_px_ = 0.0f;
   Eigen::VectorXf phi_;    // Scratch: D.
@@ -136,6 +158,15 @@ struct LipDataOptions {
   std::uint64_t first_identity = 1000;
   int starts_per_image = 3;
   double weight_noise = 0.15;
+  // The fraction of start shapes that are near, as a tracker following the previous frame gives
+  // them (its pose locked on the head: 0.7-0.9 px off on the facecap heads' true rigs): projected
+  // through the head's true pose (jitter included), weights off by N(0, near_weight_noise), half
+  // the pixel noise. Teaches the descent to leave a right start where it is.
+  double near_start_fraction = 0.0;
+  double near_weight_noise = 0.03;
+  // Of the occluded images, the fraction whose occluder is 2-5 parallel bars at any angle
+  // (fingers, a pen) instead of a smooth blob: edges across the mouth that are not lips.
+  double barred_occluder_fraction = 0.0;
   double pixel_noise = 1.0;
   double jitter_mm = 1.0;
   double jitter_deg = 1.0;
@@ -145,6 +176,13 @@ struct LipDataOptions {
   double varied_fraction = 1.0;
   double occluded_fraction = 0.0;
   double far_start_fraction = 0.0;
+  // Generated people only: the fraction whose lips get a random shape beyond the identity fields
+  // (mouth width 0.8-1.15x, upper lip 0.7-1.5x and lower lip 0.55-1.2x as high, pushed out or
+  // drawn in by up to 2.5 / 2 mm, a cupid's bow up to 1.2 mm), and the lower-face expressions
+  // scaled by a random factor in [1, max_expression_scale] per image (real rigs' ARKit targets
+  // open the mouth further than the generator's). The defaults leave the data as they were.
+  double lip_shape_fraction = 0.0;
+  double max_expression_scale = 1.0;
 };
 std::vector<LipTrainingSample> RenderLipTrainingSamples(const FaceModel& generic,
                                                         const LipDataOptions& options);

@@ -1,0 +1,132 @@
+// The lip regressor's scale normalisation and its file versions (lip_regressor.h, LIPS.sdm in
+// capture/face/README.md): a scale-normalised regressor finds the lips of a face shown smaller
+// than any it was trained on about as well, relative to the mouth's size, while one in pixels does
+// not; version-2 files (pixels) still load and predict, a newer version says which it is.
+#include "facecast/capture/face/lip_regressor.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <opencv2/imgproc.hpp>
+#include <string>
+#include <string_view>
+
+#include "face_test_util.h"
+#include "facecast/shared/binary_io.h"
+#include "facecast/shared/files.h"
+
+namespace facecast::capture::face {
+namespace {
+
+// `samples` shown at `factor` of their size: the image resized, the landmarks with it (pixel
+// centres at integer coordinates, as cv::resize maps them).
+std::vector<LipTrainingSample> Scaled(const std::vector<LipTrainingSample>& samples, float factor) {
+  std::vector<LipTrainingSample> out = samples;
+  auto at = [&](const Eigen::Vector2f& p) {
+    return Eigen::Vector2f((p.x() + 0.5f) * factor - 0.5f, (p.y() + 0.5f) * factor - 0.5f);
+  };
+  for (auto& s : out) {
+    cv::resize(s.color, s.color, cv::Size(), factor, factor, cv::INTER_AREA);
+    for (auto& p : s.truth) p = at(p);
+    for (auto& p : s.start) p = at(p);
+  }
+  return out;
+}
+
+double MeanError(LipRegressor& reg, const std::vector<LipTrainingSample>& samples) {
+  std::vector<Eigen::Vector2f> out;
+  double sum = 0.0;
+  for (const auto& s : samples) {
+    reg.Predict(s.color, s.start, &out);
+    sum += MeanLandmarkError(out, s.truth) / samples.size();
+  }
+  return sum;
+}
+
+TEST(LipRegressor, ScaleNormalisedDescentFollowsTheMouthsSize) {
+  LipDataOptions train;
+  train.images = 150;
+  train.first_identity = 500;
+  const auto samples = RenderLipTrainingSamples(Generic(), train);
+  LipTrainingOptions normalised, pixels;
+  pixels.normalise_scale = false;
+  Result<std::unique_ptr<LipRegressor>> a = LipRegressor::Train(samples, normalised);
+  Result<std::unique_ptr<LipRegressor>> b = LipRegressor::Train(samples, pixels);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_GT((*a)->reference_size_px(), 10.0f);
+  EXPECT_EQ((*b)->reference_size_px(), 0.0f);
+  LipDataOptions test = train;
+  test.images = 30;
+  test.first_identity = 700000;
+  test.starts_per_image = 1;
+  const auto held = RenderLipTrainingSamples(Generic(), test);
+  const auto small = Scaled(held, 0.65f);  // The facecap heads' mouths are 0.64-0.81 of ours.
+  double start = 0.0, small_start = 0.0;
+  for (std::size_t i = 0; i < held.size(); ++i) {
+    start += MeanLandmarkError(held[i].start, held[i].truth) / held.size();
+    small_start += MeanLandmarkError(small[i].start, small[i].truth) / held.size();
+  }
+  const double a_full = MeanError(**a, held), a_small = MeanError(**a, small);
+  const double b_full = MeanError(**b, held), b_small = MeanError(**b, small);
+  std::printf(
+      "start %.2f px (at 0.65x %.2f): scale-normalised %.2f -> at 0.65x %.2f px (%.2f of its "
+      "size); in pixels %.2f -> %.2f px (%.2f)\n",
+      start, small_start, a_full, a_small, a_small / a_full, b_full, b_small, b_small / b_full);
+  // At full size both do about the same (they see the same patches there).
+  EXPECT_LT(a_full, 0.7 * start);
+  EXPECT_LT(b_full, 0.7 * start);
+  // Shown at 0.65x the normalised one's error scales with the mouth (0.65x, up to the
+  // resampling's blur: measured 0.76x); the one in pixels, seeing patches 1.5x too large and
+  // stepping 1.5x too far, less so (0.82x; 2.69 against 2.38 px).
+  EXPECT_LT(a_small, 0.85 * a_full);
+  EXPECT_LT(a_small, 0.95 * b_small);
+}
+
+// A small regressor file of `version` (2 landmarks, 1 cell of 1 px, 1 bin, 1 stage; R = 0, so
+// the step is the offset): version 2 is in pixels with a verifier, version 3 adds the reference
+// size (4 px) and per-stage patch scales.
+std::string TinyFile(std::uint32_t version) {
+  BinaryWriter w(BinaryFormat{std::string_view("FCLIPS\0\0", 8), version, ".sdm lip regressor"});
+  for (std::uint32_t v : {2u, 1u, 1u, 1u, 1u}) w.Pod(v);  // L, cells, cell_px, bins, stages.
+  if (version >= 3) w.Pod(4.0f);                          // Reference size.
+  if (version >= 3) w.Pod(1.0f);                          // Stage 1's patch scale.
+  for (int i = 0; i < 8; ++i) w.Pod(0.0f);                // R (4 x 2).
+  for (float f : {1.5f, -2.0f, 1.5f, -2.0f}) w.Pod(f);    // Offset: the step.
+  w.Pod(3u);                                              // Verifier size D + 1.
+  for (float f : {0.0f, 0.0f, 2.0f}) w.Pod(f);            // Predicted error 2 px.
+  w.Pod(3.0f);
+  w.Pod(9.0f);
+  return std::move(w).Finish();
+}
+
+TEST(LipRegressor, OlderFilesLoadAndNewerOnesSayWhich) {
+  const auto path = std::filesystem::temp_directory_path() /
+                    ("facecast_lips_versions_" + std::to_string(::getpid()) + ".sdm");
+  const cv::Mat image(20, 20, CV_8UC3, cv::Scalar::all(100));
+  std::vector<Eigen::Vector2f> out;
+  // Version 2: in pixels, the step as stored; version 3: in units of the start's size (2 px: the
+  // landmarks 4 px apart) over the reference (4 px), half the step.
+  const std::vector<Eigen::Vector2f> start = {{10.0f, 10.0f}, {14.0f, 10.0f}};
+  for (std::uint32_t version : {2u, 3u}) {
+    ASSERT_TRUE(WriteFileAtomically(path, TinyFile(version)).ok());
+    Result<std::unique_ptr<LipRegressor>> reg = LipRegressor::Load(path);
+    ASSERT_TRUE(reg.ok()) << reg.message();
+    EXPECT_EQ((*reg)->reference_size_px(), version == 2 ? 0.0f : 4.0f);
+    const float confidence = (*reg)->Predict(image, start, &out);
+    EXPECT_FLOAT_EQ(confidence, 1.0f);  // Predicted 2 px <= good_px 3.
+    const Eigen::Vector2f expected =
+        version == 2 ? Eigen::Vector2f(11.5f, 8.0f) : Eigen::Vector2f(10.75f, 9.0f);
+    EXPECT_FLOAT_EQ(out[0].x(), expected.x()) << "version " << version;
+    EXPECT_FLOAT_EQ(out[0].y(), expected.y()) << "version " << version;
+  }
+  ASSERT_TRUE(WriteFileAtomically(path, TinyFile(4)).ok());
+  Result<std::unique_ptr<LipRegressor>> newer = LipRegressor::Load(path);
+  ASSERT_FALSE(newer.ok());
+  EXPECT_NE(newer.message().find("version 4"), std::string::npos) << newer.message();
+  std::filesystem::remove(path);
+}
+
+}  // namespace
+}  // namespace facecast::capture::face
