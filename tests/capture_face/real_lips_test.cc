@@ -80,15 +80,15 @@ TEST(RealLips, TheCommittedRegressorOnHeldOutRealHeads) {
     std::printf("%-44s bias %.2f px (transferred %.2f)\n", file, e.bias_px, before.bias_px);
     ++tested;
     // Bounds with a margin over what the committed regressor measures (capture/face/README.md):
-    // against the geometric truth 7.01 / 7.75 px (p90 12.7 / 16.7), found 35 / 45 %; against the
-    // transferred 6.45 / 7.67 px (p90 12.3), found 72 / 65 %. The regressor learnt our generated
-    // lips' layout, which the transfer carries over and the real lips do not follow; what the
-    // definition does remove is part of the systematic error (bias 2.83 -> 2.09, 4.37 -> 3.05 px).
+    // against the geometric truth 6.28 / 6.92 px (p90 8.8 / 11.6), found 50 / 52 % (the previous,
+    // version-2 regressor: 7.01 / 7.75 px, p90 12.7 / 16.7, found 35 / 45 %); against the
+    // transferred 6.04 / 6.93 px. From these far starts (the head's jitter unknown) the issue's
+    // ~3-4 px is not reached; from starts as the tracker gives them it is (the test below).
     EXPECT_LT(e.bias_px, before.bias_px);
-    EXPECT_LT(e.mean_px, 0.95 * e.start_px);
-    EXPECT_LT(e.mean_px, 8.5);
-    EXPECT_LT(e.p90_px, 18.0);
-    EXPECT_GT(e.found, 0.25);
+    EXPECT_LT(e.mean_px, 0.87 * e.start_px);
+    EXPECT_LT(e.mean_px, 7.3);
+    EXPECT_LT(e.p90_px, 13.0);
+    EXPECT_GT(e.found, 0.4);
     EXPECT_LT(e.hidden_found, 0.1);  // Hidden lips are (nearly) never taken for lips.
     EXPECT_GT(e.hidden_auc, 0.9);
     // Among visible lips the confidence tells a 4 px fit from a worse one on real heads only a
@@ -142,9 +142,9 @@ TEST(RealLips, AHeadOfOnesOwnInTrainingFindsItsLips) {
 
 using Weights = std::array<float, kChannelCount>;
 
-// The true rig with the regressor on, its landmarks defined on it against transferred: a neutral
+// The true rig with the regressor on (its landmarks defined on it) against depth alone: a neutral
 // (60 frames) and 10 s of `facial.csv` (another wearing), the true-rig test's wearings.
-TEST(RealLips, TheTrueRigWithTheRegressorUnderBothDefinitions) {
+TEST(RealLips, TheTrueRigWithTheRegressorAgainstDepthAlone) {
   const fs::path curves_path = AssetsRef() / "curves/livelinkface/facial.csv";
   if (AssetsRef().empty() || !fs::exists(curves_path))
     GTEST_SKIP() << "FACECAST_ASSETS_REF/curves/livelinkface/facial.csv not found";
@@ -163,43 +163,40 @@ TEST(RealLips, TheTrueRigWithTheRegressorUnderBothDefinitions) {
     if (path.empty()) continue;
     Result<FaceModel> rig = LoadFaceModelAny(path);
     ASSERT_TRUE(rig.ok()) << rig.message();
+    Result<LipLandmarks> found = FindLipLandmarks(*rig);
+    ASSERT_TRUE(found.ok()) << found.message();
+    FaceModel model = *rig;
+    model.landmarks = found->vertices;
     double largest[2] = {0.0, 0.0}, rmse[2] = {0.0, 0.0};
-    for (int defined = 0; defined < 2; ++defined) {
-      FaceModel model = *rig;
-      if (defined == 1) {
-        Result<LipLandmarks> found = FindLipLandmarks(model);
-        ASSERT_TRUE(found.ok()) << found.message();
-        model.landmarks = found->vertices;
-      } else {
-        Result<std::vector<std::int32_t>> moved = TransferLipLandmarks(Generic(), model);
-        ASSERT_TRUE(moved.ok()) << moved.message();
-        model.landmarks = *moved;
-      }
+    for (int with_lips = 0; with_lips < 2; ++with_lips) {
+      LipRegressor* lips = with_lips ? reg->get() : nullptr;
       int lost_still = 0, lost_moving = 0;
       const auto still = TrackThroughHeadset(*rig, model, NominalCameraFromModel(model), neutral,
-                                             seed, reg->get(), &lost_still);
+                                             seed, lips, &lost_still);
       for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
         double mean = 0.0;
         for (const Weights& e : still) mean += e[c] / still.size();
-        largest[defined] = std::max(largest[defined], mean);
+        largest[with_lips] = std::max(largest[with_lips], mean);
       }
       const auto moving = TrackThroughHeadset(*rig, model, NominalCameraFromModel(model),
-                                              performance, seed + 1, reg->get(), &lost_moving);
+                                              performance, seed + 1, lips, &lost_moving);
       ASSERT_EQ(moving.size(), performance.size());
       const LowerFaceScore score = ScoreLowerFace(performance, moving, /*moving_sd=*/0.01);
-      rmse[defined] = score.rmse;
+      rmse[with_lips] = score.rmse;
       std::printf(
-          "true rig %s, regressor on, %s landmarks: neutral largest channel %.3f (lips not "
-          "found in %d/60), facial.csv RMSE %.4f, correlation %.3f (not found in %d/300)\n",
-          file, defined ? "defined" : "transferred", largest[defined], lost_still, score.rmse,
-          score.correlation, lost_moving);
+          "true rig %s, %s: neutral largest channel %.3f (lips not found in %d/60), facial.csv "
+          "RMSE %.4f, correlation %.3f (lips not found in %d/300)\n",
+          file, with_lips ? "with the regressor" : "depth alone", largest[with_lips], lost_still,
+          score.rmse, score.correlation, lost_moving);
     }
-    // Measured: neutral 0.023 -> 0.030 (plain), 0.017 -> 0.009 (mit); RMSE 0.0297 -> 0.0303,
-    // 0.0274 -> 0.0280 (depth alone 0.009 / 0.007, 0.0288 / 0.0277: the true-rig test). The goals
-    // (issue 9 point 0) are 0.02 and 0.03; with the regressor's 6-8 px on real lips, bounds.
-    EXPECT_LT(largest[1], 0.05) << file;
-    EXPECT_LT(rmse[1], 0.036) << file;
-    EXPECT_LT(rmse[1], rmse[0] + 0.003) << file;
+    // Measured with the lips: neutral 0.008 (plain) / 0.013 (mit), RMSE 0.0259 / 0.0252, against
+    // depth alone's 0.009 / 0.009 and 0.0259 / 0.0257; the previous regressor (version 2, same
+    // build) read 0.031 / 0.011 and 0.0283 / 0.0259, the lips unfound in 67 / 164 of 300 frames.
+    // Issue 9 point 0's goals: 0.02 and 0.03. The lips no longer cost the true rig anything; they
+    // cannot gain much where depth alone already puts the landmarks within 0.5-0.7 px.
+    EXPECT_LT(largest[1], 0.02) << file;
+    EXPECT_LT(rmse[1], 0.03) << file;
+    EXPECT_LT(rmse[1], rmse[0] + 0.001) << file << ": the lips cost the performance";
     ++tested;
   }
   if (tested == 0) GTEST_SKIP() << "FACECAST_ASSETS_REF/gltf/facecap not found";
@@ -264,6 +261,11 @@ TEST(RealLips, TheRegressorFromTheStartsTheTrackerGives) {
         "%.2f px, better in %d/%d frames; found in %d (%.2f px)\n",
         file, start_px / frames, result_px / frames, better, frames, lips_found,
         lips_found ? found_px / lips_found : 0.0);
+    // Measured 0.51 / 0.65 px -> 1.08 / 1.60 px, found in 275 / 250 of 290 frames (the previous
+    // regressor: 0.92 / 0.67 -> 3.52 / 2.00 px, found in 232 / 126). The regressor does not beat
+    // the start of a tracker whose model is the true rig, but it stays within its sigma (6 px).
+    EXPECT_LT(result_px / frames, 2.2) << file;
+    EXPECT_GT(lips_found, 0.75 * frames) << file;
     ++tested;
   }
   if (tested == 0) GTEST_SKIP() << "FACECAST_ASSETS_REF/gltf/facecap not found";

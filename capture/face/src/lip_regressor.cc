@@ -111,16 +111,32 @@ void LipRegressor::ScaledFeatures(const cv::Mat& bgr, const std::vector<Eigen::V
                                   const LipFeatureOptions& o, float spacing, float* out) {
   const int side = o.cells * o.cell_px;
   const int dims = o.dims_per_landmark();
+  // The grey levels on the sampling grid and one sample beyond it all round: the central
+  // differences over +-spacing are then differences of grid values (a third of the lookups).
+  constexpr int kMaxGrid = 66;
+  const int n = side + 2;
+  float grid_storage[kMaxGrid * kMaxGrid];
+  const bool gridded = n <= kMaxGrid;
   for (std::size_t l = 0; l < shape.size(); ++l) {
     float* d = out + l * dims;
     std::fill(d, d + dims, 0.0f);
+    const float x0 = shape[l].x() + (0.5f - 0.5f * side) * spacing;
+    const float y0 = shape[l].y() + (0.5f - 0.5f * side) * spacing;
+    if (gridded) {
+      for (int gy = 0; gy < n; ++gy) {
+        for (int gx = 0; gx < n; ++gx)
+          grid_storage[gy * n + gx] = GreyAt(bgr, x0 + (gx - 1) * spacing, y0 + (gy - 1) * spacing);
+      }
+    }
+    auto grey = [&](int px, int py) {  // Grid sample (px, py), -1 <= px, py <= side.
+      return gridded ? grid_storage[(py + 1) * n + px + 1]
+                     : GreyAt(bgr, x0 + px * spacing, y0 + py * spacing);
+    };
     for (int py = 0; py < side; ++py) {
       const int cy = py / o.cell_px;
-      const float y = shape[l].y() + (py + 0.5f - 0.5f * side) * spacing;
       for (int px = 0; px < side; ++px) {
-        const float x = shape[l].x() + (px + 0.5f - 0.5f * side) * spacing;
-        const float gx = GreyAt(bgr, x + spacing, y) - GreyAt(bgr, x - spacing, y);
-        const float gy = GreyAt(bgr, x, y + spacing) - GreyAt(bgr, x, y - spacing);
+        const float gx = grey(px + 1, py) - grey(px - 1, py);
+        const float gy = grey(px, py + 1) - grey(px, py - 1);
         Bin(gx, gy, o.bins, d + (cy * o.cells + px / o.cell_px) * o.bins);
       }
     }
