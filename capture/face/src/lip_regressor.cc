@@ -100,7 +100,8 @@ void LipRegressor::Features(const cv::Mat& bgr, const std::vector<Eigen::Vector2
         const int x = x0 + px, y = y0 + py;
         const float gx = Grey(bgr, x + 1, y) - Grey(bgr, x - 1, y);
         const float gy = Grey(bgr, x, y + 1) - Grey(bgr, x, y - 1);
-        Bin(gx, gy, o.bins, d + (cy * o.cells + px / o.cell_px) * o.bins);
+        Bin(gx, gy, o.bins,
+            d + static_cast<std::ptrdiff_t>(cy * o.cells + px / o.cell_px) * o.bins);
       }
     }
     Normalise(dims, d);
@@ -137,7 +138,8 @@ void LipRegressor::ScaledFeatures(const cv::Mat& bgr, const std::vector<Eigen::V
       for (int px = 0; px < side; ++px) {
         const float gx = grey(px + 1, py) - grey(px - 1, py);
         const float gy = grey(px, py + 1) - grey(px, py - 1);
-        Bin(gx, gy, o.bins, d + (cy * o.cells + px / o.cell_px) * o.bins);
+        Bin(gx, gy, o.bins,
+            d + static_cast<std::ptrdiff_t>(cy * o.cells + px / o.cell_px) * o.bins);
       }
     }
     Normalise(dims, d);
@@ -216,8 +218,9 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Train(
       x.row(i).head(dims) = phi.transpose();
       x(i, dims) = 1.0f;
       for (int k = 0; k < l; ++k) {
-        y(i, 2 * k) = (sample(i).truth[k].x() - shapes[i][k].x()) / scale[i];
-        y(i, 2 * k + 1) = (sample(i).truth[k].y() - shapes[i][k].y()) / scale[i];
+        const Eigen::Index row = 2 * static_cast<Eigen::Index>(k);
+        y(i, row) = (sample(i).truth[k].x() - shapes[i][k].x()) / scale[i];
+        y(i, row + 1) = (sample(i).truth[k].y() - shapes[i][k].y()) / scale[i];
       }
       before += MeanLandmarkError(shapes[i], sample(i).truth);
     }
@@ -234,7 +237,10 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Train(
     double after = 0.0;
     for (int i = 0; i < n; ++i) {
       const Eigen::VectorXf step = scale[i] * (s.r * x.row(i).head(dims).transpose() + s.offset);
-      for (int k = 0; k < l; ++k) shapes[i][k] += Eigen::Vector2f(step[2 * k], step[2 * k + 1]);
+      for (int k = 0; k < l; ++k) {
+        const Eigen::Index row = 2 * static_cast<Eigen::Index>(k);
+        shapes[i][k] += Eigen::Vector2f(step[row], step[row + 1]);
+      }
       after += MeanLandmarkError(shapes[i], sample(i).truth);
     }
     FACECAST_LOG_INFO("lip regressor: stage %d: training error %.3f -> %.3f px", stage + 1,
@@ -242,7 +248,7 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Train(
     reg->stages_.push_back(std::move(s));
   }
   reg->phi_.resize(dims);
-  reg->delta_.resize(2 * l);
+  reg->delta_.resize(2 * static_cast<Eigen::Index>(l));
   // The verifier: ridge regression of the mean landmark error after the descent (lips_hidden
   // samples count as failure_px) on the descriptor at the result; errors capped at failure_px.
   {
@@ -297,7 +303,8 @@ float LipRegressor::Predict(const cv::Mat& bgr, const std::vector<Eigen::Vector2
     delta_ += s.offset;
     delta_ *= scale;
     for (int k = 0; k < landmarks_; ++k)
-      (*out)[k] += Eigen::Vector2f(delta_[2 * k], delta_[2 * k + 1]);
+      (*out)[k] += Eigen::Vector2f(delta_[2 * static_cast<Eigen::Index>(k)],
+                                   delta_[2 * static_cast<Eigen::Index>(k) + 1]);
   }
   predicted_error_px_ = 0.0f;
   // The verifier's descriptor: at the result, at the finest patch scale.
@@ -362,8 +369,8 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Load(const std::filesystem::
   for (std::uint32_t s = 0; s < stages; ++s) {
     const std::string what = "stage " + std::to_string(s);
     Stage st;
-    st.r.resize(2 * l, dims);
-    st.offset.resize(2 * l);
+    st.r.resize(2 * static_cast<Eigen::Index>(l), dims);
+    st.offset.resize(2 * static_cast<Eigen::Index>(l));
     if (!v1 && !v2) {
       FACECAST_RETURN_IF_ERROR(r.Pod(&st.patch_scale, what + " patch scale"));
       if (!(st.patch_scale > 0.0f && st.patch_scale < 100.0f))
@@ -394,7 +401,7 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Load(const std::filesystem::
   }
   FACECAST_RETURN_IF_ERROR(r.ExpectEnd());
   reg->phi_.resize(dims);
-  reg->delta_.resize(2 * l);
+  reg->delta_.resize(2 * static_cast<Eigen::Index>(l));
   return reg;
 }
 
