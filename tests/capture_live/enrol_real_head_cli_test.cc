@@ -42,6 +42,10 @@ TEST(RealHeadSpec, AGltfHeadIsThePersonAndASeedStaysASeed) {
   ASSERT_TRUE(at.ok()) << at.message();
   EXPECT_EQ(at->head, fs::path("me@home/head.gltf"));
   EXPECT_EQ(at->scene_port, 9000);
+  auto at_alone = ParseRgbdSpec("synthetic:me@home/head.gltf");
+  ASSERT_TRUE(at_alone.ok()) << at_alone.message();
+  EXPECT_EQ(at_alone->head, fs::path("me@home/head.gltf"));
+  EXPECT_TRUE(at_alone->scene_host.empty());
   auto alone = ParseRgbdSpec("synthetic:head.glb");  // Its own random performance.
   ASSERT_TRUE(alone.ok()) << alone.message();
   EXPECT_EQ(alone->head, fs::path("head.glb"));

@@ -253,8 +253,9 @@ Result<RgbdSpec> ParseRgbdSpec(const std::string& text) {
     spec.kind = RgbdSpec::Kind::kSynthetic;
     if (text.size() <= 10) return spec;
     std::string rest = text.substr(10);
-    // The last '@': a head's path may hold one, HOST:PORT never does.
-    const std::size_t at = rest.rfind('@');
+    // The last '@': a head's path may hold one, HOST:PORT never does; a head's path alone (no
+    // scene stream) may hold one too.
+    const std::size_t at = IsGltfPath(rest) ? std::string::npos : rest.rfind('@');
     std::string who = rest.substr(0, at);
     if (IsGltfPath(who)) {
       spec.head = who;
