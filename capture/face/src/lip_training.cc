@@ -257,14 +257,21 @@ void VaryCamera(std::mt19937_64& rng, SyntheticCameraOptions* o) {
   }
 }
 
-// A shaded, skin-coloured blob over most of the landmarks (a hand, a microphone).
-void Occlude(const std::vector<Eigen::Vector2f>& landmarks, std::mt19937_64& rng, cv::Mat* bgr) {
-  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+// The landmarks' bounding box: the smallest and the largest corner.
+std::pair<Eigen::Vector2f, Eigen::Vector2f> LandmarkBox(
+    const std::vector<Eigen::Vector2f>& landmarks) {
   Eigen::Vector2f lo = landmarks[0], hi = landmarks[0];
   for (const auto& p : landmarks) {
     lo = lo.cwiseMin(p);
     hi = hi.cwiseMax(p);
   }
+  return {lo, hi};
+}
+
+// A shaded, skin-coloured blob over most of the landmarks (a hand, a microphone).
+void Occlude(const std::vector<Eigen::Vector2f>& landmarks, std::mt19937_64& rng, cv::Mat* bgr) {
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  const auto [lo, hi] = LandmarkBox(landmarks);
   const Eigen::Vector2f centre =
       0.5f * (lo + hi) + Eigen::Vector2f(u(rng) - 0.5f, u(rng) - 0.5f) * 0.3f * (hi - lo).norm();
   const cv::Size axes(static_cast<int>(0.6f * (hi.x() - lo.x()) + 10 + 20 * u(rng)),
@@ -286,11 +293,7 @@ void Occlude(const std::vector<Eigen::Vector2f>& landmarks, std::mt19937_64& rng
 void OccludeWithBars(const std::vector<Eigen::Vector2f>& landmarks, std::mt19937_64& rng,
                      cv::Mat* bgr) {
   std::uniform_real_distribution<float> u(0.0f, 1.0f);
-  Eigen::Vector2f lo = landmarks[0], hi = landmarks[0];
-  for (const auto& p : landmarks) {
-    lo = lo.cwiseMin(p);
-    hi = hi.cwiseMax(p);
-  }
+  const auto [lo, hi] = LandmarkBox(landmarks);
   const Eigen::Vector2f centre =
       0.5f * (lo + hi) + Eigen::Vector2f(u(rng) - 0.5f, u(rng) - 0.5f) * 0.2f * (hi - lo).norm();
   const float angle = 3.14159265f * u(rng);
