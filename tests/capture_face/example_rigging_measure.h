@@ -109,6 +109,25 @@ inline std::vector<std::vector<Weights>> TrackAll(const FaceModel& rig,
   return out;
 }
 
+// Our own person's held-out random performance (300 frames, wearing 5004) tracked with its
+// transferred and its refined model, and with the true one.
+struct OwnPersonScores {
+  LowerFaceScore transferred, refined, exact;
+};
+inline OwnPersonScores ScoreOwnPerson(const FaceModel& person, const PersonalFace& transferred,
+                                      const PersonalFace& refined) {
+  PersonalFace truth;
+  truth.model = person;
+  truth.camera_from_model = NominalCameraFromModel(person);
+  const std::vector<Weights> performance = RandomPerformance(5003, 300, 30.0);
+  const auto estimates = TrackAll(person, {&transferred, &refined, &truth}, performance, 5004);
+  EXPECT_EQ(estimates.size(), 3u);
+  if (estimates.size() != 3u) return {};
+  return {ScoreLowerFace(performance, estimates[0], 0.02),
+          ScoreLowerFace(performance, estimates[1], 0.02),
+          ScoreLowerFace(performance, estimates[2], 0.02)};
+}
+
 // The README's per-channel table: bias, RMS and correlation ("nan": the channel does not move,
 // truth sd <= 0.01).
 inline void PrintChannels(const char* what, const std::vector<Weights>& truth,

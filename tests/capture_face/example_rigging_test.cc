@@ -181,15 +181,7 @@ TEST(ExampleRigging, OwnPersonPersonalisedThroughTheHeadset) {
   weight_error = std::sqrt(weight_error / (examples.size() * kLowerChannelCount));
   prompt_error = std::sqrt(prompt_error / (examples.size() * kLowerChannelCount));
 
-  PersonalFace truth;
-  truth.model = person;
-  truth.camera_from_model = NominalCameraFromModel(person);
-  const std::vector<Weights> performance = RandomPerformance(5003, 300, 30.0);
-  const auto estimates = TrackAll(person, {&personal->face, &refined, &truth}, performance, 5004);
-  ASSERT_EQ(estimates.size(), 3u);
-  const LowerFaceScore before = ScoreLowerFace(performance, estimates[0], 0.02);
-  const LowerFaceScore after = ScoreLowerFace(performance, estimates[1], 0.02);
-  const LowerFaceScore exact = ScoreLowerFace(performance, estimates[2], 0.02);
+  const auto [before, after, exact] = ScoreOwnPerson(person, personal->face, refined);
   std::printf(
       "own person 5001: examples' residual %.3f -> %.3f mm; their weights RMSE %.3f (the prompts: "
       "%.3f); random performance (300 frames) RMSE / correlation: transferred %.4f / %.3f, "

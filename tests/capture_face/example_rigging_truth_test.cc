@@ -181,15 +181,7 @@ TEST(ExampleRiggingTruth, OwnPersonWithTheEvidenceTestTracksNoWorse) {
   double kept = 0.0;
   for (int c = kFirstLowerChannel; c < kChannelCount; ++c)
     kept += rig->correction_kept[c] / kLowerChannelCount;
-  PersonalFace truth;
-  truth.model = person;
-  truth.camera_from_model = NominalCameraFromModel(person);
-  const std::vector<Weights> performance = RandomPerformance(5003, 300, 30.0);
-  const auto estimates = TrackAll(person, {&personal->face, &refined, &truth}, performance, 5004);
-  ASSERT_EQ(estimates.size(), 3u);
-  const LowerFaceScore before = ScoreLowerFace(performance, estimates[0], 0.02);
-  const LowerFaceScore after = ScoreLowerFace(performance, estimates[1], 0.02);
-  const LowerFaceScore exact = ScoreLowerFace(performance, estimates[2], 0.02);
+  const auto [before, after, exact] = ScoreOwnPerson(person, personal->face, refined);
   std::printf(
       "own person 5001 with the evidence test: floor %.3f mm, channels' corrections kept %.2f on "
       "average, b0's %.2f; RMSE / correlation: transferred %.4f / %.3f, refined %.4f / %.3f, the "
