@@ -16,9 +16,8 @@
 namespace facecast::capture::face::correctives_test {
 namespace {
 
-void CheckRom(const char* file, std::uint64_t seed) {
-  if (!rigging_test::HaveAssets(file, "alex_rom_3.csv"))
-    GTEST_SKIP() << "FACECAST_ASSETS_REF or " << file << " absent";
+// The rigged model and the true rig, each with correctives off and on (K 48).
+std::vector<Variant> OffAndOn() {
   std::vector<Variant> variants(4);
   variants[0].name = "rigged, correctives off";
   variants[1].name = "rigged, correctives on";
@@ -28,6 +27,13 @@ void CheckRom(const char* file, std::uint64_t seed) {
   variants[3].name = "true rig, correctives on";
   variants[3].true_rig = true;
   variants[3].options.correctives.basis_size = 48;
+  return variants;
+}
+
+void CheckRom(const char* file, std::uint64_t seed) {
+  if (!rigging_test::HaveAssets(file, "alex_rom_3.csv"))
+    GTEST_SKIP() << "FACECAST_ASSETS_REF or " << file << " absent";
+  const std::vector<Variant> variants = OffAndOn();
   const std::vector<RealFigures> fig =
       MeasureRealHead(file, seed, "alex_rom_3.csv", 10.0, 1344, variants);
   ASSERT_EQ(fig.size(), variants.size());
@@ -60,15 +66,7 @@ TEST(CorrectivesRealHead, FacecapGenericMitRangeOfMotion) {
 void CheckRealHead(const char* file, std::uint64_t seed) {
   if (!rigging_test::HaveAssets(file, "facial.csv"))
     GTEST_SKIP() << "FACECAST_ASSETS_REF or " << file << " absent";
-  std::vector<Variant> variants(4);
-  variants[0].name = "rigged, correctives off";
-  variants[1].name = "rigged, correctives on";
-  variants[1].options.correctives.basis_size = 48;
-  variants[2].name = "true rig, off";
-  variants[2].true_rig = true;
-  variants[3].name = "true rig, correctives on";
-  variants[3].true_rig = true;
-  variants[3].options.correctives.basis_size = 48;
+  const std::vector<Variant> variants = OffAndOn();
   const std::vector<RealFigures> fig =
       MeasureRealHead(file, seed, "facial.csv", 30.0, 300, variants);
   ASSERT_EQ(fig.size(), variants.size());
