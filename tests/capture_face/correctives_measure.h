@@ -1,10 +1,9 @@
-// What the correctives' real-head tests share (correctives_real_test.cc): a
-// facecap head (../shared/assets-ref) personalised through the headset and rigged from the
-// simulated enrolment (example_rigging_measure.h), then a Live Link take in another wearing and a
-// neutral held after it, tracked with several tracker variants on the same renders, depth alone.
+// What the correctives' real-head test (correctives_real_test.cc) and the sweep tool
+// (correctives_sweep.cc, build/bin/capture_face_correctives_sweep) share: a facecap head
+// (../shared/assets-ref) personalised through the headset and rigged from the simulated enrolment
+// (example_rigging_measure.h), then a Live Link take in another wearing and a neutral held after
+// it, tracked with several tracker variants on the same renders, depth alone.
 #pragma once
-
-#include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdio>
@@ -37,24 +36,59 @@ struct Variant {
   bool true_rig = false;  // Track with the rig itself instead of the personal model.
 };
 
+// The rigged model and the true rig, each with correctives off and on (K 48): the test's variants
+// and the sweep's default (its --variants "0;48;rig;rig:48").
+inline std::vector<Variant> OffAndOn() {
+  std::vector<Variant> variants(4);
+  variants[0].name = "rigged, correctives off";
+  variants[1].name = "rigged, correctives on";
+  variants[1].options.correctives.basis_size = 48;
+  variants[2].name = "true rig, off";
+  variants[2].true_rig = true;
+  variants[3].name = "true rig, correctives on";
+  variants[3].true_rig = true;
+  variants[3].options.correctives.basis_size = 48;
+  return variants;
+}
+
+// What a measurement reports besides its figures: each variant's per-channel table (stdout), and
+// its progress (a line per stage and every 60 frames tracked) to `progress` when not null.
+struct MeasureReport {
+  bool channels = false;
+  std::FILE* progress = nullptr;
+};
+
 // A real head personalised through the headset (wearing `seed`) and rigged from the simulated
 // enrolment (seed + 500), as example_rigging_test does; then `take` (another wearing, seed + 1)
 // followed by 60 frames of the neutral, tracked with each variant on depth alone. The neutral's
-// figure is the mean over its last 30 frames, so the output filter has settled.
-std::vector<RealFigures> MeasureRealHead(const char* file, std::uint64_t seed, const char* take,
-                                         double fps, int frames,
-                                         const std::vector<Variant>& variants) {
+// figure is the mean over its last 30 frames, so the output filter has settled. Prints a line of
+// figures per variant (stdout); fails with what went wrong (a file that does not load, a
+// personalisation or rigging that fails).
+inline Result<std::vector<RealFigures>> MeasureRealHead(const char* file, std::uint64_t seed,
+                                                        const char* take, double fps, int frames,
+                                                        const std::vector<Variant>& variants,
+                                                        const MeasureReport& report = {}) {
   using namespace rigging_test;
   std::vector<RealFigures> out;
-  Result<FaceModel> rig = LoadFaceModelAny(AssetsRef() / "gltf/facecap" / file);
-  Result<ArkitCurves> curves = LoadArkitCurves(AssetsRef() / "curves/livelinkface" / take);
-  EXPECT_TRUE(rig.ok()) << rig.message();
-  EXPECT_TRUE(curves.ok()) << curves.message();
-  if (!rig.ok() || !curves.ok()) return out;
+  auto progress = [&](const char* what, int done = -1, int total = 0) {
+    if (report.progress == nullptr) return;
+    std::fprintf(report.progress, "%s seed %llu %s: %s", file,
+                 static_cast<unsigned long long>(seed), take, what);
+    if (done >= 0) std::fprintf(report.progress, " %d/%d", done, total);
+    std::fprintf(report.progress, "\n");
+    std::fflush(report.progress);
+  };
+  const fs::path head_path = AssetsRef() / "gltf/facecap" / file;
+  const fs::path take_path = AssetsRef() / "curves/livelinkface" / take;
+  Result<FaceModel> rig = LoadFaceModelAny(head_path);
+  if (!rig.ok()) return Status::Error(head_path.string() + ": " + rig.message());
+  Result<ArkitCurves> curves = LoadArkitCurves(take_path);
+  if (!curves.ok()) return curves.status();  // Its message names the file.
+  progress("personalising through the headset (10 neutral frames)");
   cv::Mat neutral_depth;
   Result<PersonalizeResult> personal = PersonalizeThroughHeadset(*rig, seed, &neutral_depth);
-  EXPECT_TRUE(personal.ok()) << personal.message();
-  if (!personal.ok()) return out;
+  if (!personal.ok()) return Status::Error("personalising: " + personal.message());
+  progress("rigging from the simulated enrolment");
   std::vector<Weights> performed;
   CameraIntrinsics k;
   std::vector<RiggingExample> examples = Enrol(*rig, seed + 500, &performed, &k);
@@ -62,8 +96,7 @@ std::vector<RealFigures> MeasureRealHead(const char* file, std::uint64_t seed, c
   PersonalFace refined = personal->face;
   Result<ExampleRiggingResult> rigged = RigFromExamples(k, examples, refined.camera_from_model,
                                                         ExampleRiggingOptions{}, &refined.model);
-  EXPECT_TRUE(rigged.ok()) << rigged.message();
-  if (!rigged.ok()) return out;
+  if (!rigged.ok()) return Status::Error("rigging from the examples: " + rigged.message());
 
   std::vector<Weights> weights(frames);
   for (int f = 0; f < frames; ++f) curves->Sample(f / fps, &weights[f]);
@@ -76,8 +109,7 @@ std::vector<RealFigures> MeasureRealHead(const char* file, std::uint64_t seed, c
                                               NominalCameraFromModel(*rig), v.options)
                         : FaceTracker::Create(refined.model, camera.intrinsics(),
                                               refined.camera_from_model, v.options);
-    EXPECT_TRUE(t.ok()) << t.message();
-    if (!t.ok()) return out;
+    if (!t.ok()) return Status::Error("variant '" + v.name + "': " + t.message());
     trackers.push_back(std::move(*t));
   }
   std::vector<std::vector<Weights>> estimates(variants.size());
@@ -85,6 +117,8 @@ std::vector<RealFigures> MeasureRealHead(const char* file, std::uint64_t seed, c
   RgbdFrame frame;
   TrackResult r;
   for (std::size_t f = 0; f < weights.size(); ++f) {
+    if (f % 60 == 0)
+      progress("tracking frame", static_cast<int>(f), static_cast<int>(weights.size()));
     camera.Render(weights[f], Eigen::Isometry3f::Identity(), f / 30.0, &frame);
     for (std::size_t i = 0; i < trackers.size(); ++i) {
       if (f == 0) trackers[i]->LockPose(frame);
@@ -120,7 +154,7 @@ std::vector<RealFigures> MeasureRealHead(const char* file, std::uint64_t seed, c
         1000 * std::sqrt(residual2[i]));
     out.push_back(fig);
   }
-  if (std::getenv("CORR_CHANNELS") != nullptr)
+  if (report.channels)
     for (std::size_t i = 0; i < variants.size(); ++i) {
       const std::vector<Weights> e(estimates[i].begin(), estimates[i].begin() + frames);
       PrintChannels(variants[i].name.c_str(), truth, e);

@@ -3,12 +3,10 @@
 // each with correctives off and on (correctives_measure.h): `facial.csv` in another wearing and
 // a neutral tracked after it, and the range-of-motion take (`alex_rom_3.csv`, 1344 frames at 10
 // fps, every lower channel moves). Minutes of CPU per head, and the correctives are off by
-// default: slow.
+// default: slow. Other settings, heads, wearings and takes: the sweep tool
+// build/bin/capture_face_correctives_sweep (correctives_sweep.cc), on the same measurement.
 #include <gtest/gtest.h>
 
-#include <cstdio>
-#include <cstdlib>
-#include <string>
 #include <vector>
 
 #include "correctives_measure.h"
@@ -16,26 +14,14 @@
 namespace facecast::capture::face::correctives_test {
 namespace {
 
-// The rigged model and the true rig, each with correctives off and on (K 48).
-std::vector<Variant> OffAndOn() {
-  std::vector<Variant> variants(4);
-  variants[0].name = "rigged, correctives off";
-  variants[1].name = "rigged, correctives on";
-  variants[1].options.correctives.basis_size = 48;
-  variants[2].name = "true rig, off";
-  variants[2].true_rig = true;
-  variants[3].name = "true rig, correctives on";
-  variants[3].true_rig = true;
-  variants[3].options.correctives.basis_size = 48;
-  return variants;
-}
-
 void CheckRom(const char* file, std::uint64_t seed) {
   if (!rigging_test::HaveAssets(file, "alex_rom_3.csv"))
     GTEST_SKIP() << "FACECAST_ASSETS_REF or " << file << " absent";
   const std::vector<Variant> variants = OffAndOn();
-  const std::vector<RealFigures> fig =
+  const Result<std::vector<RealFigures>> measured =
       MeasureRealHead(file, seed, "alex_rom_3.csv", 10.0, 1344, variants);
+  ASSERT_TRUE(measured.ok()) << measured.message();
+  const std::vector<RealFigures>& fig = *measured;
   ASSERT_EQ(fig.size(), variants.size());
   // Measured over three wearings per head (README, "On-the-fly correctives"): the rigged model
   // RMSE +0.003 to +0.006, correlation -0.007 to +0.005, the neutral after the take -0.010 to
@@ -67,8 +53,10 @@ void CheckRealHead(const char* file, std::uint64_t seed) {
   if (!rigging_test::HaveAssets(file, "facial.csv"))
     GTEST_SKIP() << "FACECAST_ASSETS_REF or " << file << " absent";
   const std::vector<Variant> variants = OffAndOn();
-  const std::vector<RealFigures> fig =
+  const Result<std::vector<RealFigures>> measured =
       MeasureRealHead(file, seed, "facial.csv", 30.0, 300, variants);
+  ASSERT_TRUE(measured.ok()) << measured.message();
+  const std::vector<RealFigures>& fig = *measured;
   ASSERT_EQ(fig.size(), variants.size());
   const RealFigures &off = fig[0], &on = fig[1], &rig = fig[3];
   EXPECT_GT(on.corrective_rms_m, 0.0);  // They did learn.
@@ -85,77 +73,6 @@ void CheckRealHead(const char* file, std::uint64_t seed) {
 TEST(CorrectivesRealHead, FacecapPlainFacial) { CheckRealHead("facecap_plain.glb", 5); }
 TEST(CorrectivesRealHead, FacecapGenericMitFacial) {
   CheckRealHead("facecap_head_generic_mit.glb", 15);
-}
-
-// Development sweeps: CORR_VARIANTS="basis[:prior[:memory[:update[:neutral_only]]]];..."
-// (basis 0 = off; "rig" = the true rig), CORR_HEADS, CORR_SEEDS, CORR_TAKE.
-std::vector<Variant> VariantsFromEnvironment() {
-  std::vector<Variant> out;
-  const char* env = std::getenv("CORR_VARIANTS");
-  std::string spec = env != nullptr ? env : "0;48";
-  std::size_t start = 0;
-  while (start <= spec.size()) {
-    const std::size_t end = std::min(spec.find(';', start), spec.size());
-    const std::string item = spec.substr(start, end - start);
-    start = end + 1;
-    if (item.empty()) continue;
-    Variant v;
-    v.name = item;
-    std::string rest = item;
-    if (item.rfind("rig", 0) == 0) {
-      v.true_rig = true;
-      rest = item.size() > 4 ? item.substr(4) : "0";
-    }
-    {
-      double f[7] = {0,
-                     v.options.correctives.prior_frames,
-                     v.options.correctives.memory_frames,
-                     static_cast<double>(v.options.correctives.update_frames),
-                     0,
-                     1,
-                     1};
-      std::sscanf(rest.c_str(), "%lf:%lf:%lf:%lf:%lf:%lf:%lf", &f[0], &f[1], &f[2], &f[3], &f[4],
-                  &f[5], &f[6]);
-      v.options.correctives.apply_neutral = f[6] != 0;
-      v.options.correctives.apart_from_expressions = f[5] != 0;
-      v.options.correctives.basis_size = static_cast<int>(f[0]);
-      v.options.correctives.prior_frames = f[1];
-      v.options.correctives.memory_frames = f[2];
-      v.options.correctives.update_frames = static_cast<int>(f[3]);
-      v.options.correctives.neutral_only = f[4] != 0;
-    }
-    out.push_back(v);
-  }
-  return out;
-}
-
-TEST(CorrectivesRealHead, Sweep) {
-  if (std::getenv("CORR_VARIANTS") == nullptr) GTEST_SKIP() << "development sweep: CORR_VARIANTS";
-  const char* heads = std::getenv("CORR_HEADS");
-  const char* seeds = std::getenv("CORR_SEEDS");
-  const char* take = std::getenv("CORR_TAKE");
-  const std::string t = take != nullptr ? take : "facial.csv";
-  const bool rom = t == "alex_rom_3.csv";
-  std::vector<std::string> files;
-  const std::string h = heads != nullptr ? heads : "facecap_plain.glb,facecap_head_generic_mit.glb";
-  for (std::size_t a = 0; a <= h.size();) {
-    const std::size_t b = std::min(h.find(',', a), h.size());
-    if (b > a) files.push_back(h.substr(a, b - a));
-    a = b + 1;
-  }
-  const std::string sd = seeds != nullptr ? seeds : "5";
-  std::vector<int> seed_list;
-  for (std::size_t a = 0; a <= sd.size();) {
-    const std::size_t b = std::min(sd.find(',', a), sd.size());
-    if (b > a) seed_list.push_back(std::atoi(sd.substr(a, b - a).c_str()));
-    a = b + 1;
-  }
-  const std::vector<Variant> variants = VariantsFromEnvironment();
-  for (const std::string& file : files) {
-    if (!rigging_test::HaveAssets(file.c_str(), t.c_str())) GTEST_SKIP() << "no assets";
-    for (int seed : seed_list)
-      MeasureRealHead(file.c_str(), seed, t.c_str(), rom ? 10.0 : 30.0, rom ? 1344 : 300, variants);
-  }
 }
 
 }  // namespace
