@@ -11,17 +11,20 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <functional>
 #include <memory>
 #include <mutex>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/live/enrolment.h"
 #include "facecast/capture/live/sources.h"
+#include "facecast/shared/clock.h"
 
 namespace facecast::capture::live {
 namespace {
@@ -82,6 +85,36 @@ class WatchedCamera final : public face::RgbdSource {
 
  private:
   std::unique_ptr<face::RgbdSource> inner_;
+};
+
+// The synthetic camera with a slow rendering: each frame comes out `extra` after the source made
+// it (a loaded machine), noting for each stamp the session's clock at that stamp.
+class SlowCamera final : public face::RgbdSource {
+ public:
+  SlowCamera(std::unique_ptr<face::RgbdSource> inner, std::chrono::milliseconds extra)
+      : inner_(std::move(inner)), extra_(extra) {}
+  const face::CameraIntrinsics& intrinsics() const override { return inner_->intrinsics(); }
+  Status Next(face::RgbdFrame* frame, bool* end) override {
+    Status st = inner_->Next(frame, end);
+    if (const EnrolmentSession* s = session.load(); s != nullptr && st.ok() && !*end) {
+      const double clock_s = s->Clock(), now_s = NowSeconds();
+      std::lock_guard lock(mutex);
+      clock_at_stamp.push_back({frame->time_s, clock_s - (now_s - frame->time_s)});
+      oldest_s = std::max(oldest_s, now_s - frame->time_s);
+      if (frame->time_s > now_s) ++from_the_future;
+    }
+    std::this_thread::sleep_for(extra_);
+    return st;
+  }
+  std::atomic<const EnrolmentSession*> session{nullptr};
+  std::mutex mutex;
+  std::vector<std::pair<double, double>> clock_at_stamp;  // (time_s, the session's clock then)
+  double oldest_s = 0;      // The largest age of a frame (now less its stamp) as it came out.
+  int from_the_future = 0;  // Frames stamped after they came out.
+
+ private:
+  std::unique_ptr<face::RgbdSource> inner_;
+  std::chrono::milliseconds extra_;
 };
 
 struct Started {
@@ -213,6 +246,53 @@ TEST(EnrolmentSession, FinishedWhilePersonalisingItWaitsAndTracksEveryFrameKept)
   EXPECT_GT(capture.frames.size(), 10u);
   EXPECT_TRUE(capture.reference_frames.empty());
   EXPECT_EQ(capture.reference_frames_dropped, capture.frames.size());
+}
+
+// Each frame is timed when the camera took it, not when the source finished with it: on a loaded
+// machine the synthetic camera's rendering takes tens of milliseconds (here 80 ms more), and the
+// strain samples the frames pair with are timed by their arrival. Before, the camera thread read
+// the clock after Next() returned: every frame 80 ms late here (the upper face's reference, trained
+// on these pairs, lost accuracy with the machine's load: EnrolCli's RMSE 0.06-0.09 quiet, 0.144
+// at 13 fps).
+TEST(EnrolmentSession, EachFrameIsTimedWhenTheCameraTookItNotWhenItsRenderingEnded) {
+  RgbdSpec spec;
+  spec.seed = 7;
+  RgbdOpenOptions open;
+  open.outside = true;
+  auto rgbd = OpenRgbdSource(spec, open);
+  ASSERT_TRUE(rgbd.ok()) << rgbd.message();
+  auto camera = std::make_unique<SlowCamera>(std::move(*rgbd), std::chrono::milliseconds(80));
+  SlowCamera* slow = camera.get();
+  EnrolmentInputs in;
+  in.strain = std::make_unique<PacedStrain>();
+  in.rgbd = std::move(camera);
+  in.generic = face::GenerateFaceModel();
+  auto session = EnrolmentSession::Start(std::move(in), Options());
+  ASSERT_TRUE(session.ok()) << session.message();
+  slow->session.store(session->get());
+  ASSERT_TRUE(WaitUntil([&] { return (*session)->tracked_frames() >= 10; }, 90))
+      << "never tracked 10 frames: " << (*session)->camera_problem();
+  const EnrolmentCapture capture = (*session)->Finish();
+  ASSERT_GE(capture.reference_frames.size(), 10u);
+  std::lock_guard lock(slow->mutex);
+  int compared = 0;
+  double worst = 0;
+  for (const ReferenceFrame& r : capture.reference_frames) {
+    for (const auto& [time_s, clock_s] : slow->clock_at_stamp) {
+      if (time_s != r.time_s) continue;
+      worst = std::max(worst, std::abs(r.clock_s - clock_s));
+      ++compared;
+    }
+  }
+  std::printf("%d tracked frames against the clock at their stamps: worst %.3f ms apart\n",
+              compared, 1e3 * worst);
+  EXPECT_GE(compared, 10);
+  EXPECT_LT(worst, 0.001);  // Two clock reads apart, against 80 ms and more before.
+  // Read 80 ms late each time, the camera gives its newest frame, not the ones missed: the stamps
+  // keep up with the clock (a frame's rendering and a period at most; 0.5 s for a loaded machine).
+  std::printf("the oldest frame was %.1f ms old as it came out\n", 1e3 * slow->oldest_s);
+  EXPECT_EQ(slow->from_the_future, 0);
+  EXPECT_LT(slow->oldest_s, 0.5);
 }
 
 }  // namespace

@@ -1,11 +1,15 @@
-// facecast::capture_live units: the seqlock under contention, the source specs, the scene datagram.
+// facecast::capture_live units: the seqlock under contention, the source specs and their frames'
+// stamps, the scene datagram.
 #include <arpa/inet.h>
 #include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <array>
 #include <atomic>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <opencv2/core.hpp>
@@ -16,6 +20,7 @@
 #include "facecast/capture/live/scene.h"
 #include "facecast/capture/live/seqlock.h"
 #include "facecast/capture/live/sources.h"
+#include "facecast/shared/clock.h"
 
 namespace facecast::capture::live {
 namespace {
@@ -139,11 +144,15 @@ TEST(Rgbd, ASequencePlaysAtItsTimestampsThenEnds) {
   EXPECT_EQ((*source)->intrinsics().width, 32);
   const auto start = std::chrono::steady_clock::now();
   face::RgbdFrame frame;
+  double first_s = 0;
   for (int i = 0; i < 6; ++i) {
     bool end = true;
     ASSERT_TRUE((*source)->Next(&frame, &end).ok());
     ASSERT_FALSE(end);
     EXPECT_EQ(frame.depth.at<std::uint16_t>(3, 3), 150 + i);
+    // Stamped when due, as recorded, not after the reading and decoding.
+    if (i == 0) first_s = frame.time_s;
+    EXPECT_NEAR(frame.time_s - first_s, 0.1 * i, 1e-6) << "frame " << i;
   }
   // Frame 5 is due 0.5 s after frame 0: never early (sleep_until cannot return before).
   EXPECT_GE(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 0.49);
@@ -151,6 +160,91 @@ TEST(Rgbd, ASequencePlaysAtItsTimestampsThenEnds) {
   EXPECT_TRUE((*source)->Next(&frame, &end).ok());
   EXPECT_TRUE(end);
   std::filesystem::remove_all(dir);
+}
+
+// A free UDP port on loopback (bound and released: nobody else here takes it meanwhile).
+int FreeUdpPort() {
+  const int fd = socket(AF_INET, SOCK_DGRAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  socklen_t length = sizeof a;
+  if (bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0 ||
+      getsockname(fd, reinterpret_cast<sockaddr*>(&a), &length) != 0)
+    a.sin_port = 0;
+  close(fd);
+  return ntohs(a.sin_port);
+}
+
+// A camera stamps a frame when it is taken. The synthetic camera on a scene stream renders the
+// newest scene it has, so its stamp is when that scene arrived, however long the scene then
+// waited in the socket (a camera thread busy tracking: 60 ms here) and however long the rendering
+// takes. Before, the source stamped the frame when it read the scene, and the loops timed it when
+// Next() returned, after rendering: 60 ms and more late here.
+TEST(Rgbd, TheSyntheticCameraStampsTheSceneItShowsNotItsReadingOrRendering) {
+  const int port = FreeUdpPort();
+  ASSERT_GT(port, 0);
+  auto spec = ParseRgbdSpec("synthetic:3@127.0.0.1:" + std::to_string(port));
+  ASSERT_TRUE(spec.ok()) << spec.message();
+  auto source = OpenRgbdSource(*spec);
+  ASSERT_TRUE(source.ok()) << source.message();
+  auto sender = SceneSender::Open("127.0.0.1:" + std::to_string(port));
+  ASSERT_TRUE(sender.ok()) << sender.message();
+  face::RgbdFrame frame;
+  for (int i = 0; i < 6; ++i) {
+    std::array<float, kChannelCount> w{};
+    w[kFirstLowerChannel] = 0.1f * static_cast<float>(i);
+    // Two scenes, the camera shows the newer: its arrival (right after the send) is the stamp.
+    ASSERT_TRUE((*sender)->Send(2 * i, w, HeadPose{}).ok());
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    const double before_s = NowSeconds();
+    ASSERT_TRUE((*sender)->Send(2 * i + 1, w, HeadPose{}).ok());
+    const double sent_s = NowSeconds();
+    std::this_thread::sleep_for(std::chrono::milliseconds(60));  // Busy elsewhere.
+    const double read_s = NowSeconds();
+    bool end = true;
+    ASSERT_TRUE((*source)->Next(&frame, &end).ok());
+    const double returned_s = NowSeconds();
+    ASSERT_FALSE(end);
+    EXPECT_GT(cv::countNonZero(frame.depth), 1000);
+    std::printf(
+        "frame %d: stamped %+.2f ms from the newer scene's send, read %.1f ms after it, "
+        "rendered in %.1f ms\n",
+        i, 1e3 * (frame.time_s - sent_s), 1e3 * (read_s - sent_s), 1e3 * (returned_s - read_s));
+    // Within the send (a loopback datagram arrives in microseconds; 2 ms of slack for a
+    // preempted sender), never the older scene's time nor the read's.
+    EXPECT_GE(frame.time_s, before_s) << "frame " << i;
+    EXPECT_LE(frame.time_s, sent_s + 0.002) << "frame " << i;
+  }
+}
+
+// A device's timestamps on the steady clock: known truth (the offset, 50 ppm of drift either way,
+// deliveries 0.2-30 ms late, one in four read promptly), and a recording that starts again.
+TEST(Rgbd, DeviceClockMapsADevicesStampsOntoTheSteadyClock) {
+  for (const double drift : {-50e-6, 0.0, 50e-6}) {
+    DeviceClock clock;
+    std::mt19937_64 rng(11);
+    std::uniform_real_distribution<double> late(0.002, 0.030);
+    const double offset = 1234.5;  // Steady time of device time 0.
+    double worst = 0;
+    for (int f = 0; f < 30 * 120; ++f) {  // Two minutes at 30 fps.
+      const double device_s = f / 30.0;
+      const double taken_s = offset + device_s * (1 + drift);
+      const double read_s = taken_s + (f % 4 == 0 ? 0.0002 : late(rng));
+      const double mapped = clock.Map(device_s, read_s);
+      EXPECT_LE(mapped, read_s + 1e-12);  // Never after it was read.
+      if (f >= 30) worst = std::max(worst, std::abs(mapped - taken_s));
+    }
+    std::printf("drift %+.0f ppm: worst error after the first second %.3f ms\n", drift * 1e6,
+                worst * 1e3);
+    EXPECT_LT(worst, 0.001) << "drift " << drift;  // Against 2-30 ms from the read time.
+  }
+  // A recording played again: its device time starts at 0 again, and so does the mapping.
+  DeviceClock clock;
+  for (int f = 0; f < 60; ++f) clock.Map(f / 30.0, 100.0 + f / 30.0 + 0.0005);
+  const double again = clock.Map(0.0, 110.0005);
+  EXPECT_NEAR(again, 110.0005, 1e-9);
+  EXPECT_NEAR(clock.Map(1 / 30.0, 110.0005 + 1 / 30.0 + 0.02), 110.0005 + 1 / 30.0, 1e-5);
 }
 
 TEST(Rgbd, TheSyntheticCameraRunsLiveOnItsOwn) {

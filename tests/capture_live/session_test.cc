@@ -16,6 +16,7 @@
 #include "facecast/capture/face/synthetic_camera.h"
 #include "facecast/capture/face/tracker.h"
 #include "facecast/capture/strain/simulator.h"
+#include "facecast/shared/clock.h"
 #include "vrchat_forward.h"
 
 namespace facecast::capture::live {
@@ -37,6 +38,7 @@ class ReplayCamera final : public face::RgbdSource {
     const face::RgbdFrame& f = frames_[next_++ % frames_.size()];
     f.depth.copyTo(frame->depth);
     f.color.copyTo(frame->color);
+    frame->time_s = NowSeconds();  // Taken now, as a live source stamps (sources.h).
     return Status::Ok();
   }
 

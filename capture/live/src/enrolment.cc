@@ -448,7 +448,10 @@ void EnrolmentSession::Impl::CameraLoop() {
       }
       continue;
     }
-    const double clock_s = ClockAt(NowNs());
+    // When the frame was taken (the source's stamp, OpenRgbdSource), not when Next() returned: a
+    // synthetic camera renders for milliseconds (tens beside other work), a real one delivers
+    // after the exposure, and the strain samples it pairs with are timed by their arrival.
+    const double clock_s = ClockAt(static_cast<std::int64_t>(std::llround(frame.time_s * 1e9)));
     if (clock_s < 0) continue;  // Before the first strain sample: not part of the enrolment.
     {
       std::lock_guard<std::mutex> lock(mutex);

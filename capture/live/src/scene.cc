@@ -4,6 +4,7 @@
 #include <netinet/in.h>
 #include <poll.h>
 #include <sys/socket.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -11,6 +12,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "facecast/shared/clock.h"
 #include "facecast/shared/endpoint.h"
 #include "facecast/shared/little_endian.h"
 
@@ -90,6 +92,9 @@ Result<std::unique_ptr<SceneReceiver>> SceneReceiver::Open(const std::string& ho
     return Status::Error("scene stream: cannot listen on " + host + ":" + std::to_string(port) +
                          ": " + std::strerror(e));
   }
+  // Each datagram's arrival time (CLOCK_REALTIME; Receive maps it onto the steady clock).
+  const int on = 1;
+  setsockopt(fd, SOL_SOCKET, SO_TIMESTAMPNS, &on, sizeof on);
   sockaddr_in bound{};
   socklen_t length = sizeof bound;
   getsockname(fd, reinterpret_cast<sockaddr*>(&bound), &length);
@@ -98,7 +103,8 @@ Result<std::unique_ptr<SceneReceiver>> SceneReceiver::Open(const std::string& ho
 
 SceneReceiver::~SceneReceiver() { close(fd_); }
 
-bool SceneReceiver::Receive(std::chrono::milliseconds timeout, SceneDatagram* out) {
+bool SceneReceiver::Receive(std::chrono::milliseconds timeout, SceneDatagram* out,
+                            std::int64_t* arrival_ns) {
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   for (;;) {
     const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
@@ -106,10 +112,35 @@ bool SceneReceiver::Receive(std::chrono::milliseconds timeout, SceneDatagram* ou
     pollfd p{fd_, POLLIN, 0};
     if (poll(&p, 1, static_cast<int>(std::max<long long>(0, left.count()))) <= 0) return false;
     std::uint8_t buffer[kSceneDatagramSize + 1];
-    const ssize_t n = recv(fd_, buffer, sizeof buffer, MSG_DONTWAIT);
+    iovec io{buffer, sizeof buffer};
+    alignas(cmsghdr) char control[CMSG_SPACE(sizeof(timespec))];
+    msghdr message{};
+    message.msg_iov = &io;
+    message.msg_iovlen = 1;
+    message.msg_control = control;
+    message.msg_controllen = sizeof control;
+    const ssize_t n = recvmsg(fd_, &message, MSG_DONTWAIT);
     if (n < 0) continue;
-    if (DecodeScene({buffer, static_cast<std::size_t>(n)}, out) == nullptr) return true;
-    ++malformed_;
+    if (DecodeScene({buffer, static_cast<std::size_t>(n)}, out) != nullptr) {
+      ++malformed_;
+      continue;
+    }
+    if (arrival_ns != nullptr) {
+      // The kernel stamps CLOCK_REALTIME: how long ago that was, taken from the steady clock now.
+      const std::int64_t now = NowNs();
+      *arrival_ns = now;
+      for (cmsghdr* c = CMSG_FIRSTHDR(&message); c != nullptr; c = CMSG_NXTHDR(&message, c)) {
+        if (c->cmsg_level != SOL_SOCKET || c->cmsg_type != SCM_TIMESTAMPNS) continue;
+        timespec stamp{}, real{};
+        std::memcpy(&stamp, CMSG_DATA(c), sizeof stamp);
+        clock_gettime(CLOCK_REALTIME, &real);
+        const std::int64_t ago =
+            (real.tv_sec - stamp.tv_sec) * 1000000000LL + (real.tv_nsec - stamp.tv_nsec);
+        // A wall clock stepped meanwhile: the read time is the best left.
+        if (ago >= 0 && ago < 60 * 1000000000LL) *arrival_ns = now - ago;
+      }
+    }
+    return true;
   }
 }
 

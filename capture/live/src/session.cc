@@ -261,7 +261,10 @@ void LiveSession::Impl::CameraLoop() {
     MappedSample latest;
     if (sequence && first_device_us.load(std::memory_order_acquire) >= 0 &&
         mapped.Load(&latest) > 0) {
-      const double device_now_s = latest.device_time_us * 1e-6 + (t0 - latest.arrival_ns) * 1e-9;
+      // At the frame's exposure (its source's stamp), not when it was read or tracked.
+      const auto taken_ns = static_cast<std::int64_t>(std::llround(frame.time_s * 1e9));
+      const double device_now_s =
+          latest.device_time_us * 1e-6 + (taken_ns - latest.arrival_ns) * 1e-9;
       frame.time_s = device_now_s - first_device_us.load(std::memory_order_relaxed) * 1e-6;
       if (Status w = sequence->Add(frame); !w.ok())
         std::fprintf(options.log, "run: recording a camera frame failed: %s\n",

@@ -45,12 +45,13 @@ class RealTimeSequence final : public face::RgbdSource {
       start_ = std::chrono::steady_clock::now();
       started_ = true;
     }
-    std::this_thread::sleep_until(start_ +
-                                  std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                                      std::chrono::duration<double>(t)));
+    const auto due = start_ + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                  std::chrono::duration<double>(t));
+    std::this_thread::sleep_until(due);
     const int index = next_++;
     Status s = reader_->Read(index, frame);
-    frame->time_s = NowSeconds();
+    // Played back, a frame is taken when it falls due; reading and decoding it take time after.
+    frame->time_s = std::chrono::duration<double>(due.time_since_epoch()).count();
     return s;
   }
 
@@ -60,6 +61,23 @@ class RealTimeSequence final : public face::RgbdSource {
   int next_ = 0;
   bool started_ = false;
   std::chrono::steady_clock::time_point start_;
+};
+
+// A live OpenNI2 camera (or .oni recording) with its device timestamps on the steady clock.
+class SteadyStampedCamera final : public face::RgbdSource {
+ public:
+  explicit SteadyStampedCamera(std::unique_ptr<face::RgbdSource> device)
+      : device_(std::move(device)) {}
+  const face::CameraIntrinsics& intrinsics() const override { return device_->intrinsics(); }
+  Status Next(face::RgbdFrame* frame, bool* end) override {
+    Status s = device_->Next(frame, end);
+    if (s.ok() && !*end) frame->time_s = clock_.Map(frame->time_s, NowSeconds());
+    return s;
+  }
+
+ private:
+  std::unique_ptr<face::RgbdSource> device_;
+  DeviceClock clock_;
 };
 
 // Who the synthetic camera shows: avatar SEED (the generated face with its transferred
@@ -120,30 +138,42 @@ class SyntheticLive final : public face::RgbdSource {
   Status Next(face::RgbdFrame* frame, bool* end) override {
     *end = false;
     std::array<float, kChannelCount> weights{};
+    double exposure_s = 0;  // When the face was as rendered: the frame's stamp.
     if (scene_) {
       SceneDatagram scene;
-      if (!scene_->Receive(std::chrono::milliseconds(200), &scene)) {
+      std::int64_t arrival_ns = 0;
+      if (!scene_->Receive(std::chrono::milliseconds(200), &scene, &arrival_ns)) {
         return Status::Error("synthetic camera: no scene datagram for 200 ms on port " +
                              std::to_string(scene_->port()) +
                              " (is `facecast-capture simulate --live` sending to it?)");
       }
       // Only the newest matters: a camera shows what is there now.
-      while (scene_->Receive(std::chrono::milliseconds(0), &scene)) {
+      while (scene_->Receive(std::chrono::milliseconds(0), &scene, &arrival_ns)) {
       }
       weights = scene.weights;
+      exposure_s = static_cast<double>(arrival_ns) * 1e-9;
     } else {
       if (!started_) {
         start_ = std::chrono::steady_clock::now();
         started_ = true;
       }
-      std::this_thread::sleep_until(start_ +
-                                    std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                                        period_ * static_cast<double>(frame_)));
+      auto due = start_ + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                              period_ * static_cast<double>(frame_));
+      const auto now = std::chrono::steady_clock::now();
+      if (now > due + period_) {
+        // Read late (a caller busy elsewhere): as a camera does, the newest frame taken, not the
+        // ones missed, so the stamps and the performance keep up with the clock.
+        frame_ = static_cast<std::uint64_t>((now - start_) / period_);
+        due = start_ + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                           period_ * static_cast<double>(frame_));
+      }
+      std::this_thread::sleep_until(due);
       weights = performance_[frame_ % performance_.size()];
       ++frame_;
+      exposure_s = std::chrono::duration<double>(due.time_since_epoch()).count();
     }
     // The camera is fixed to the head: head motion does not move the face in the image.
-    camera_->Render(weights, Eigen::Isometry3f::Identity(), NowSeconds(), frame);
+    camera_->Render(weights, Eigen::Isometry3f::Identity(), exposure_s, frame);
     return Status::Ok();
   }
 
@@ -285,6 +315,19 @@ Result<RgbdSpec> ParseRgbdSpec(const std::string& text) {
                        "synthetic[:SEED|:HEAD.glb][@HOST:PORT]");
 }
 
+double DeviceClock::Map(double device_s, double read_s) {
+  constexpr double kDrift = 1e-4;  // Crystals are good to about 50 ppm.
+  const double observed = read_s - device_s;
+  const double estimate = offset_s_ + kDrift * (read_s - seen_s_);
+  if (!have_ || observed <= estimate || observed > estimate + 1.0) {
+    have_ = true;
+    offset_s_ = observed;
+    seen_s_ = read_s;
+    return read_s;
+  }
+  return device_s + estimate;
+}
+
 Result<std::unique_ptr<face::RgbdSource>> OpenRgbdSource(const RgbdSpec& spec,
                                                          const RgbdOpenOptions& options) {
   switch (spec.kind) {
@@ -293,7 +336,8 @@ Result<std::unique_ptr<face::RgbdSource>> OpenRgbdSource(const RgbdSpec& spec,
       if (!camera.ok())
         return Status::Error("--rgbd openni2" + (spec.uri.empty() ? "" : ":" + spec.uri) + ": " +
                              camera.message());
-      return camera;
+      return std::unique_ptr<face::RgbdSource>(
+          std::make_unique<SteadyStampedCamera>(std::move(*camera)));
     }
     case RgbdSpec::Kind::kSequence: {
       auto reader = face::SequenceReader::Open(spec.dir);

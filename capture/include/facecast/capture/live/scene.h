@@ -48,7 +48,11 @@ class SceneReceiver {
   static Result<std::unique_ptr<SceneReceiver>> Open(const std::string& host, std::uint16_t port);
   ~SceneReceiver();
   std::uint16_t port() const { return port_; }
-  bool Receive(std::chrono::milliseconds timeout, SceneDatagram* out);  // Allocation-free.
+  // Allocation-free. `arrival_ns` (when not null): when the datagram arrived, on the steady clock
+  // (NowNs), from the kernel's receive timestamp: the moment the scene was what it shows, however
+  // long it then waited in the socket (a camera thread busy rendering or tracking).
+  bool Receive(std::chrono::milliseconds timeout, SceneDatagram* out,
+               std::int64_t* arrival_ns = nullptr);
   std::uint64_t malformed() const { return malformed_; }
 
  private:

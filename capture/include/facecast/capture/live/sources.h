@@ -43,7 +43,28 @@ std::string SyntheticPerson(const RgbdSpec& spec);
 
 // A live RGB-D source: face::RgbdSource whose Next() blocks until the next frame is due (a live
 // camera's rate, a recording's timestamps) and stamps RgbdFrame::time_s in seconds on the steady
-// clock (std::chrono::steady_clock, the loop's clock).
+// clock (std::chrono::steady_clock, the loop's clock) at the frame's exposure, as a camera does:
+// OpenNI2's device timestamps mapped onto the steady clock (DeviceClock), a recording's frame when
+// it falls due, the synthetic camera the moment the scene it renders was so (the scene datagram's
+// arrival, or its own performance's frame time), never when its rendering or the caller's reading
+// finished. The loops (EnrolmentSession, LiveSession) time each frame by this stamp.
+
+// A device's clock (a camera's frame timestamps, seconds since it started) on the steady clock. A
+// frame is read after it was taken, so read time less device time is the clock offset plus that
+// frame's delivery delay; the smallest seen is the offset plus the shortest delivery (for a USB
+// camera read promptly, well under a millisecond). That estimate may rise by 100 ppm of the time
+// since it was seen (a device crystal slower than ours), and starts again when a frame would map a
+// second before its read (a recording played again from its start).
+class DeviceClock {
+ public:
+  // The steady-clock time of a frame stamped `device_s` by the device and read at `read_s`.
+  double Map(double device_s, double read_s);
+
+ private:
+  bool have_ = false;
+  double offset_s_ = 0;  // Smallest read - device time seen...
+  double seen_s_ = 0;    // ...at this read time.
+};
 
 struct RgbdOpenOptions {
   double synthetic_fps = 30;   // synthetic without a scene stream
