@@ -199,8 +199,21 @@ TEST(WaitForToken, AServiceThatStaysUnavailableFailsWithinTheWaitNamingUrlAndRea
   Result<protocol::ConnectToken> token = client::WaitForToken(SourceFor(service.Url(), 1.5));
   const double took = SecondsSince(start);
   ASSERT_FALSE(token.ok());
+  const auto times = service.times();
+  ASSERT_FALSE(times.empty());
+  const double last = std::chrono::duration<double>(times.back() - start).count();
+  std::printf("gave up after %.3f s: %zu requests, the last asked %.3f s after the start\n", took,
+              times.size(), last);
   EXPECT_GE(took, 1.5);
-  EXPECT_LT(took, 1.5 + 1.0 + 1.0);  // The wait, at most one request's timeout, and slack.
+  // The wait is spent asking, never sleeping past its end: the last request goes out as it runs
+  // out (1.500-1.505 s measured, at load 14 too), and then only that request's answer is waited
+  // for, at most its timeout (1 s; this service answers at once: under 5 ms of the figures above).
+  // 0.25 s is for a thread stalled on a loaded machine. (This was took < 1.5 + 1.0 + 1.0, "the
+  // wait, one request's timeout, and slack": 2 s of room over a figure of 5 ms. With a backoff
+  // sleep that ignores the deadline put in, 7 runs gave up after 1.70-2.79 s: that bound passed
+  // all 7, this one fails the 5 over 1.75 s.)
+  EXPECT_LT(last, 1.5 + 0.25);
+  EXPECT_LT(took - last, 1.0 + 0.25);
   const std::string& m = token.message();
   EXPECT_NE(m.find("token service at " + service.Url() + ": HTTP 503: " + kNoServer),
             std::string::npos)

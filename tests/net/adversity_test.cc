@@ -75,14 +75,24 @@ TEST_F(Adversity, TwentyPercentLossReorderDuplicationStreamStaysContinuous) {
   EXPECT_GT(on_a_slope, samples / 5);
   EXPECT_LT(max_error_on_a_slope, 0.005);
   EXPECT_LT(max_error, 0.15);
-  // Both clocks are this machine's steady clock: the true offset is 0. Through two 0-30 ms random
-  // delays the estimate (smallest round trip of 16) is off by at most half the delay spread.
-  std::printf(
-      "clock offset estimates: a %lld us (rtt %lld), b %lld us (rtt %lld)\n",
-      static_cast<long long>(a->clock().offset_us), static_cast<long long>(a->clock().rtt_us),
-      static_cast<long long>(b->clock().offset_us), static_cast<long long>(b->clock().rtt_us));
-  EXPECT_LT(std::abs(a->clock().offset_us), 15'000);
-  EXPECT_LT(std::abs(b->clock().offset_us), 15'000);
+  // Both clocks are this machine's steady clock: the true offset is 0. A sample's error is half
+  // the difference of its two one-way delays, so at most half its round trip, exactly (the server
+  // stamps between the ping's send and the pong's receipt): that bounds the estimate whatever the
+  // load. And the estimate is the sample with the smallest round trip of the last 16 (one per
+  // 100 ms keepalive that survives both proxies): through two 0-30 ms delays a round trip is under
+  // 30 ms half the time, so the smallest of 16 is over it once in 65 000. Measured in 6 runs at
+  // load 14: offsets 0.5-5.0 ms from round trips of 4.3-15.5 ms. (This was |offset| < 15 ms, half
+  // the delay spread: the worst error of any one sample through the proxies, which passes a
+  // sample picked at random, and fails a good estimate that a stalled machine delays further.)
+  for (const Client* c : {a.get(), b.get()}) {
+    const client::ClockEstimate clock = c->clock();
+    std::printf("clock offset estimate: %lld us from a round trip of %lld us (%d samples)\n",
+                static_cast<long long>(clock.offset_us), static_cast<long long>(clock.rtt_us),
+                clock.samples);
+    EXPECT_EQ(clock.samples, 16);
+    EXPECT_LE(std::abs(clock.offset_us), clock.rtt_us / 2 + 1);
+    EXPECT_LT(clock.rtt_us, 30'000);
+  }
   // Loss really happened: b got clearly fewer frames than were sent... and duplicates were
   // rejected.
   const auto received = b->stats().frames_received;
