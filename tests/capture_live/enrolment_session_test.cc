@@ -117,12 +117,17 @@ class SlowCamera final : public face::RgbdSource {
   std::chrono::milliseconds extra_;
 };
 
+template <typename Camera>
 struct Started {
   std::unique_ptr<EnrolmentSession> session;
-  WatchedCamera* camera = nullptr;
+  Camera* camera = nullptr;
 };
 
-Started StartSession(const EnrolmentSessionOptions& options) {
+// A session on a 100 Hz strain source and the synthetic outside camera (avatar 7 at 30 fps) seen
+// through a `Camera` made of it and `args` (WatchedCamera, SlowCamera), told the session once it
+// runs.
+template <typename Camera = WatchedCamera, typename... Args>
+Started<Camera> StartSession(const EnrolmentSessionOptions& options, Args... args) {
   RgbdSpec spec;
   spec.seed = 7;
   RgbdOpenOptions open;
@@ -130,8 +135,8 @@ Started StartSession(const EnrolmentSessionOptions& options) {
   auto rgbd = OpenRgbdSource(spec, open);
   EXPECT_TRUE(rgbd.ok()) << rgbd.message();
   if (!rgbd.ok()) return {};
-  auto camera = std::make_unique<WatchedCamera>(std::move(*rgbd));
-  WatchedCamera* watched = camera.get();
+  auto camera = std::make_unique<Camera>(std::move(*rgbd), args...);
+  Camera* seen = camera.get();
   EnrolmentInputs in;
   in.strain = std::make_unique<PacedStrain>();
   in.rgbd = std::move(camera);
@@ -139,8 +144,8 @@ Started StartSession(const EnrolmentSessionOptions& options) {
   auto started = EnrolmentSession::Start(std::move(in), options);
   EXPECT_TRUE(started.ok()) << started.message();
   if (!started.ok()) return {};
-  watched->session.store(started->get());
-  return {std::move(*started), watched};
+  seen->session.store(started->get());
+  return {std::move(*started), seen};
 }
 
 EnrolmentSessionOptions Options() {
@@ -191,7 +196,7 @@ void ExpectEveryFrameKeptInTheFaceBox(const EnrolmentCapture& capture) {
 
 TEST(EnrolmentSession, TheBacklogIsTrackedAFewFramesAtATimeWhileTheCameraIsReadOn) {
   const EnrolmentSessionOptions options = Options();
-  Started s = StartSession(options);
+  Started<WatchedCamera> s = StartSession(options);
   ASSERT_TRUE(s.session);
   // Until personalised and caught up (the backlog gone), then a second more.
   ASSERT_TRUE(WaitUntil(
@@ -232,7 +237,7 @@ TEST(EnrolmentSession, TheBacklogIsTrackedAFewFramesAtATimeWhileTheCameraIsReadO
 TEST(EnrolmentSession, FinishedWhilePersonalisingItWaitsAndTracksEveryFrameKept) {
   EnrolmentSessionOptions options = Options();
   options.max_reference_mb = 0;  // No frame kept for the re-tracking: each one counted.
-  Started s = StartSession(options);
+  Started<WatchedCamera> s = StartSession(options);
   ASSERT_TRUE(s.session);
   // Just after the neutral window: the personalisation (seconds) has only begun.
   ASSERT_TRUE(WaitUntil([&] { return s.session->Clock() > 1.3; }, 60));
@@ -255,24 +260,12 @@ TEST(EnrolmentSession, FinishedWhilePersonalisingItWaitsAndTracksEveryFrameKept)
 // on these pairs, lost accuracy with the machine's load: EnrolCli's RMSE 0.06-0.09 quiet, 0.144
 // at 13 fps).
 TEST(EnrolmentSession, EachFrameIsTimedWhenTheCameraTookItNotWhenItsRenderingEnded) {
-  RgbdSpec spec;
-  spec.seed = 7;
-  RgbdOpenOptions open;
-  open.outside = true;
-  auto rgbd = OpenRgbdSource(spec, open);
-  ASSERT_TRUE(rgbd.ok()) << rgbd.message();
-  auto camera = std::make_unique<SlowCamera>(std::move(*rgbd), std::chrono::milliseconds(80));
-  SlowCamera* slow = camera.get();
-  EnrolmentInputs in;
-  in.strain = std::make_unique<PacedStrain>();
-  in.rgbd = std::move(camera);
-  in.generic = face::GenerateFaceModel();
-  auto session = EnrolmentSession::Start(std::move(in), Options());
-  ASSERT_TRUE(session.ok()) << session.message();
-  slow->session.store(session->get());
-  ASSERT_TRUE(WaitUntil([&] { return (*session)->tracked_frames() >= 10; }, 90))
-      << "never tracked 10 frames: " << (*session)->camera_problem();
-  const EnrolmentCapture capture = (*session)->Finish();
+  Started<SlowCamera> s = StartSession<SlowCamera>(Options(), std::chrono::milliseconds(80));
+  ASSERT_TRUE(s.session);
+  SlowCamera* slow = s.camera;
+  ASSERT_TRUE(WaitUntil([&] { return s.session->tracked_frames() >= 10; }, 90))
+      << "never tracked 10 frames: " << s.session->camera_problem();
+  const EnrolmentCapture capture = s.session->Finish();
   ASSERT_GE(capture.reference_frames.size(), 10u);
   std::lock_guard lock(slow->mutex);
   int compared = 0;
