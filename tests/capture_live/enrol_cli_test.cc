@@ -65,7 +65,10 @@ TEST_F(EnrolCli, EnrolledModelsGoLiveAndMatchTheTruth) {
   EXPECT_LT(smile, lips_in);
   EXPECT_LT(lips_in, sequence);
   // The reference the model was trained on: the full-face tracker's upper face against the
-  // simulator's truth (the first second, the personalisation's neutral, left out).
+  // simulator's truth (the first second, the personalisation's neutral, left out). Upper RMSE
+  // 0.060-0.063 in three runs at load 10-14 with each camera frame timed at its stamp; main's build
+  // before that, paired with them: 0.076-0.107 (frames late by their rendering, more so with load;
+  // 0.144 was seen at 13 fps). The bound is the old one, for a machine slower still.
   const Errors reference = Compare(dir_ / "me/enrolment.csv", dir_ / "enrol_truth.csv", 1.0);
   std::printf("enrolment reference (full-face tracking): upper RMSE %.4f, lower MAE %.4f over %d\n",
               reference.upper_rmse, reference.lower_mae, reference.rows);
