@@ -80,6 +80,9 @@ Result<Variant> ParseVariant(const std::string& item) {
   c.neutral_only = f[4] != 0;
   c.apart_from_expressions = f[5] != 0;
   c.apply_neutral = f[6] != 0;
+  // Now, not after minutes of personalising and rigging.
+  if (std::string why; !c.IsValid(&why))
+    return Status::Error("--variants item '" + item + "': " + why);
   return v;
 }
 
