@@ -245,6 +245,16 @@ TEST(Rgbd, DeviceClockMapsADevicesStampsOntoTheSteadyClock) {
   const double again = clock.Map(0.0, 110.0005);
   EXPECT_NEAR(again, 110.0005, 1e-9);
   EXPECT_NEAR(clock.Map(1 / 30.0, 110.0005 + 1 / 30.0 + 0.02), 110.0005 + 1 / 30.0, 1e-5);
+  // A recording shorter than a second, played again: its frames still map after each other.
+  DeviceClock short_take;
+  double last = 0;
+  for (int f = 0; f < 40; ++f) {
+    const double read_s = 200.0 + f / 30.0 + 0.0005;
+    const double mapped = short_take.Map((f % 10) / 30.0, read_s);
+    EXPECT_GT(mapped, last) << "frame " << f;
+    EXPECT_NEAR(mapped, read_s - 0.0005, 0.0006) << "frame " << f;
+    last = mapped;
+  }
 }
 
 TEST(Rgbd, TheSyntheticCameraRunsLiveOnItsOwn) {

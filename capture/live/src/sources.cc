@@ -319,7 +319,9 @@ double DeviceClock::Map(double device_s, double read_s) {
   constexpr double kDrift = 1e-4;  // Crystals are good to about 50 ppm.
   const double observed = read_s - device_s;
   const double estimate = offset_s_ + kDrift * (read_s - seen_s_);
-  if (!have_ || observed <= estimate || observed > estimate + 1.0) {
+  const bool restarted = device_s < last_device_s_;  // A recording played again from its start.
+  last_device_s_ = device_s;
+  if (!have_ || restarted || observed <= estimate || observed > estimate + 1.0) {
     have_ = true;
     offset_s_ = observed;
     seen_s_ = read_s;

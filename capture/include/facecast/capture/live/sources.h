@@ -53,8 +53,9 @@ std::string SyntheticPerson(const RgbdSpec& spec);
 // frame is read after it was taken, so read time less device time is the clock offset plus that
 // frame's delivery delay; the smallest seen is the offset plus the shortest delivery (for a USB
 // camera read promptly, well under a millisecond). That estimate may rise by 100 ppm of the time
-// since it was seen (a device crystal slower than ours), and starts again when a frame would map a
-// second before its read (a recording played again from its start).
+// since it was seen (a device crystal slower than ours), and starts again when the device time
+// goes back (a recording played again from its start) or a frame would map a second before its
+// read.
 class DeviceClock {
  public:
   // The steady-clock time of a frame stamped `device_s` by the device and read at `read_s`.
@@ -64,6 +65,7 @@ class DeviceClock {
   bool have_ = false;
   double offset_s_ = 0;  // Smallest read - device time seen...
   double seen_s_ = 0;    // ...at this read time.
+  double last_device_s_ = 0;
 };
 
 struct RgbdOpenOptions {
