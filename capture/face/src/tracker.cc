@@ -36,6 +36,10 @@ bool TrackerOptions::IsValid(std::string* why) const {
     *why = "lock_search_mm and lock_search_deg must be in [0, 30]";
     return false;
   }
+  if (!(landmark_robust_px >= 0.0 && landmark_robust_px < 1e4)) {
+    *why = "landmark_robust_px must be in [0, 1e4)";
+    return false;
+  }
   if (!(robust_scale_m >= 0.0 && robust_scale_m < 0.1)) {
     *why = "robust_scale_m must be in [0, 0.1)";
     return false;

@@ -197,6 +197,11 @@ FitTotals FitWeights(const RgbdFrame& frame, bool depth_ok, const CameraIntrinsi
   using VecF = Eigen::Matrix<float, N, 1>;
   const double wd = DepthSampleWeight(options, samples.size());
   const double wl = 1.0 / (options.landmark_sigma_px * options.landmark_sigma_px);
+  const bool landmark_robust = options.landmark_robust_px > 0.0;
+  const float inv_landmark_robust2 =
+      landmark_robust
+          ? static_cast<float>(1.0 / (options.landmark_robust_px * options.landmark_robust_px))
+          : 0.0f;
   const double wt = 1.0 / (options.temporal_sigma * options.temporal_sigma);
   const double wp = 1.0 / (options.prior_sigma * options.prior_sigma);
   const float fx = static_cast<float>(k.fx), fy = static_cast<float>(k.fy),
@@ -237,8 +242,11 @@ FitTotals FitWeights(const RgbdFrame& frame, bool depth_ok, const CameraIntrinsi
         const Eigen::Matrix<float, 2, N> j = jp * s.c;
         const Eigen::Vector2f e =
             Eigen::Vector2f(fx * p.x() * iz + cx, fy * p.y() * iz + cy) - (*landmarks)[i];
-        al.template selfadjointView<Eigen::Lower>().rankUpdate(j.transpose());
-        bl += j.transpose() * (j * xf - e);
+        // Geman-McClure on the landmark's distance (IRLS, renewed every step like the depth's).
+        const float g = 1.0f + e.squaredNorm() * inv_landmark_robust2;
+        const float w = landmark_robust ? 1.0f / (g * g) : 1.0f;
+        al.template selfadjointView<Eigen::Lower>().rankUpdate(j.transpose(), w);
+        bl += w * (j.transpose() * (j * xf - e));
         totals.sum_l2 += e.squaredNorm();
       }
       a += al.template cast<double>() * wl;

@@ -18,6 +18,10 @@ void TrackerOptions::Register(OptionsItf* opts) {
   opts->Register("robust-scale", &robust_scale_m, 1000.0,
                  "Geman-McClure scale of the depth residuals; 0 = least squares", "MM");
   opts->Register("landmark-sigma", &landmark_sigma_px, "lip landmark error sigma", "PX");
+  opts->Register("landmark-robust", &landmark_robust_px,
+                 "Geman-McClure scale of each lip landmark's residual: one much further than this "
+                 "from the depth-fitted model loses its pull; 0 = least squares",
+                 "PX");
   opts->Register("temporal-sigma", &temporal_sigma,
                  "expected change of a weight per frame from its prediction", "S");
   opts->Register("temporal-velocity", &temporal_velocity_gain,

@@ -85,6 +85,12 @@ struct TrackerOptions {
   // neutral read 0.24, at 6 px 0.05 (our own faces: mean error 0.072 -> 0.075). A user is a real
   // head, so `track`, `run` and `enrol` all start here.
   double landmark_sigma_px = 6.0;
+  // Geman-McClure scale of each landmark's reprojection residual (px; 0 = least squares): a
+  // landmark that lands much further than this from where the depth-fitted model puts it (the
+  // regressor off the lips, or a personal model whose landmark does not move as the person's
+  // does) loses its pull instead of dragging the weights. Measured in capture/face/README.md
+  // ("What the lips could add").
+  double landmark_robust_px = 0.0;
   // st: how far a weight may land from its prediction for this frame (the temporal prior).
   double temporal_sigma = 0.35;
   // The prediction: the last frame's weights plus their velocity v, an exponential average of the

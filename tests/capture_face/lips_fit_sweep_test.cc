@@ -1,0 +1,164 @@
+// The measurement behind capture/face/README.md's "What the lips could add" (issue 9 point 3 / 5):
+// the personal model and the true rig of each facecap head tracking facial.csv with oracle
+// landmarks (the renders' true landmark pixels plus noise) at several sigmas, with the model's
+// landmark vertices as they are and with the oracle correspondence, and with the lip regressor.
+// Slow (a personalisation and an example rigging per head and wearing, ~50 trackers on the same
+// renders); LIPSFIT_SEEDS=5,25 picks the wearings (default: plain 5, mit 15).
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <sstream>
+
+#include "lips_fit_measure.h"
+
+namespace facecast::capture::face::lipsfit {
+namespace {
+
+std::vector<std::uint64_t> Seeds(std::uint64_t fallback) {
+  const char* env = std::getenv("LIPSFIT_SEEDS");
+  if (env == nullptr) return {fallback};
+  std::vector<std::uint64_t> out;
+  std::stringstream s(env);
+  std::string item;
+  while (std::getline(s, item, ',')) out.push_back(std::stoull(item));
+  return out;
+}
+
+std::unique_ptr<LipRegressor> CommittedRegressor() {
+  const fs::path sdm = fs::path(FACECAST_TEST_SOURCE_DIR) / "assets/face/facecast_lips.sdm";
+  Result<std::unique_ptr<LipRegressor>> reg = LipRegressor::Load(sdm);
+  EXPECT_TRUE(reg.ok()) << reg.message();
+  return reg.ok() ? std::move(*reg) : nullptr;
+}
+
+void Sweep(const char* file, std::uint64_t default_seed) {
+  if (!rigging_test::HaveAssets(file, "facial.csv"))
+    GTEST_SKIP() << "FACECAST_ASSETS_REF or " << file << " absent";
+  std::unique_ptr<LipRegressor> regressor = CommittedRegressor();
+  ASSERT_NE(regressor, nullptr);
+  const std::vector<Weights> performance = FacialTake();
+  for (std::uint64_t seed : Seeds(default_seed)) {
+    const Head h = BuildHead(file, seed);
+    ASSERT_TRUE(h.ok);
+    PersonalFace oracle = h.refined;
+    oracle.model.landmarks = OracleCorrespondence(h, h.refined);
+    PersonalFace adapted = h.refined;
+    const LandmarkAdaptation a = AdaptLandmarks(*regressor, h.neutral_frames, h.k, &adapted);
+    int same_as_oracle = 0;
+    for (std::size_t j = 0; j < oracle.model.landmarks.size(); ++j)
+      same_as_oracle += adapted.model.landmarks[j] == oracle.model.landmarks[j];
+    std::printf("%s seed %llu: AdaptLandmarks moved %d (%.2f -> %.2f px), %d of 18 = oracle\n",
+                file, static_cast<unsigned long long>(seed), a.moved, a.mean_offset_px,
+                a.mean_residual_px, same_as_oracle);
+    FaceModel truth_model = h.rig;
+    truth_model.landmarks = h.truth_vertices;
+    PersonalFace truth;
+    truth.model = truth_model;
+    truth.camera_from_model = NominalCameraFromModel(h.rig);
+
+    std::vector<Variant> variants;
+    const char* set_env = std::getenv("LIPSFIT_SET");
+    const std::string set = set_env != nullptr ? set_env : "all";
+    auto base = [&](const std::string& name, const PersonalFace& face) {
+      Variant v;
+      v.name = name;
+      v.model = &face.model;
+      v.camera_from_model = face.camera_from_model;
+      return v;
+    };
+    auto oracle_grid = [&](const std::string& model_name, const PersonalFace& face,
+                           const std::vector<Eigen::Vector2f>& offset) {
+      variants.push_back(base(model_name + " depth", face));
+      for (double noise : {0.0, 1.0, 2.0, 4.0}) {
+        for (double sigma : {1.0, 2.0, 4.0, 6.0}) {
+          if (sigma < noise) continue;
+          Variant v = base("", face);
+          v.lips = Variant::Lips::kOracle;
+          v.noise_px = noise;
+          v.sigma_px = sigma;
+          v.offset = offset;
+          char name[96];
+          std::snprintf(name, sizeof name, "%s oracle %.0fpx @%.0f", model_name.c_str(), noise,
+                        sigma);
+          v.name = name;
+          variants.push_back(v);
+        }
+      }
+    };
+    auto regressor_runs = [&](const std::string& model_name, const PersonalFace& face,
+                              const std::vector<Eigen::Vector2f>& offset) {
+      for (double sigma : {2.0, 4.0, 6.0}) {
+        Variant v = base("", face);
+        v.lips = Variant::Lips::kRegressor;
+        v.sigma_px = sigma;
+        v.offset = offset;
+        char name[96];
+        std::snprintf(name, sizeof name, "%s regressor @%.0f", model_name.c_str(), sigma);
+        v.name = name;
+        variants.push_back(v);
+      }
+    };
+    if (set == "all") {
+      oracle_grid("rigged", h.refined, {});
+      oracle_grid("rigged+oraclecorr", oracle, {});
+      oracle_grid("rigged+adapted", adapted, {});
+      oracle_grid("true", truth, {});
+      regressor_runs("rigged", h.refined, {});
+      regressor_runs("rigged+adapted", adapted, {});
+      regressor_runs("true", truth, {});
+    }
+    if (set == "robust") {
+      for (const auto& [model_name, face] :
+           std::vector<std::pair<std::string, const PersonalFace*>>{
+               {"rigged", &h.refined}, {"rigged+adapted", &adapted}, {"true", &truth}}) {
+        variants.push_back(base(model_name + " depth", *face));
+        for (double sigma : {2.0, 4.0, 6.0}) {
+          for (double robust : {0.0, 2.0, 4.0, 8.0}) {
+            for (const bool oracle_lips : {false, true}) {
+              if (oracle_lips && sigma == 6.0) continue;
+              Variant v = base("", *face);
+              v.lips = oracle_lips ? Variant::Lips::kOracle : Variant::Lips::kRegressor;
+              v.noise_px = oracle_lips ? 2.0 : 0.0;
+              v.sigma_px = sigma;
+              v.options.landmark_robust_px = robust;
+              char name[96];
+              std::snprintf(name, sizeof name, "%s %s @%.0f robust %.0f", model_name.c_str(),
+                            oracle_lips ? "oracle 2px" : "regressor", sigma, robust);
+              v.name = name;
+              variants.push_back(v);
+            }
+          }
+        }
+      }
+    }
+    const PersonalFace rigmotion = WithRigLandmarks(h, h.refined);
+    if (set == "all" || set == "motion") {
+      oracle_grid("rigged+rigmotion", rigmotion, {});
+      regressor_runs("rigged+rigmotion", rigmotion, {});
+    }
+    if (set == "all" || set == "offsets") {
+      oracle_grid("rigged+offset", h.refined, OracleOffsets(h, h.refined));
+      oracle_grid("rigged+oraclecorr+offset", oracle, OracleOffsets(h, oracle));
+      regressor_runs("rigged+regoffset", h.refined, RegressorOffsets(h, h.refined, *regressor));
+      regressor_runs("rigged+adapted+regoffset", adapted, RegressorOffsets(h, adapted, *regressor));
+      // How far the regressor's offsets are from the oracle's (its bias on this person).
+      const auto ro = RegressorOffsets(h, h.refined, *regressor);
+      const auto oo = OracleOffsets(h, h.refined);
+      double d = 0.0, m = 0.0;
+      for (std::size_t j = 0; j < ro.size(); ++j) d += (ro[j] - oo[j]).norm() / ro.size();
+      for (std::size_t j = 0; j < oo.size(); ++j) m += oo[j].norm() / oo.size();
+      std::printf("%s seed %llu: oracle offsets %.2f px mean; the regressor's %.2f px from them\n",
+                  file, static_cast<unsigned long long>(seed), m, d);
+    }
+    Run(h, performance, seed, regressor.get(), &variants);
+    char tag[64];
+    std::snprintf(tag, sizeof tag, "%s/%llu", file, static_cast<unsigned long long>(seed));
+    for (const Variant& v : variants) Print(tag, v);
+  }
+}
+
+TEST(LipsFitSweep, FacecapPlain) { Sweep("facecap_plain.glb", 5); }
+TEST(LipsFitSweep, FacecapGenericMit) { Sweep("facecap_head_generic_mit.glb", 15); }
+
+}  // namespace
+}  // namespace facecast::capture::face::lipsfit
