@@ -107,15 +107,21 @@ void Sweep(const char* file, std::uint64_t default_seed) {
       regressor_runs("rigged+adapted", adapted, {});
       regressor_runs("true", truth, {});
     }
-    if (set == "robust") {
+    if (set == "robust" || set == "robust2") {
+      // robust2: the regressor alone at the sigmas and scales worth a default.
+      const bool small = set == "robust2";
+      const std::vector<double> sigmas =
+          small ? std::vector<double>{4.0, 6.0} : std::vector<double>{2.0, 4.0, 6.0};
+      const std::vector<double> scales =
+          small ? std::vector<double>{0.0, 2.0, 3.0, 4.0} : std::vector<double>{0.0, 2.0, 4.0, 8.0};
       for (const auto& [model_name, face] :
            std::vector<std::pair<std::string, const PersonalFace*>>{
                {"rigged", &h.refined}, {"rigged+adapted", &adapted}, {"true", &truth}}) {
         variants.push_back(base(model_name + " depth", *face));
-        for (double sigma : {2.0, 4.0, 6.0}) {
-          for (double robust : {0.0, 2.0, 4.0, 8.0}) {
+        for (double sigma : sigmas) {
+          for (double robust : scales) {
             for (const bool oracle_lips : {false, true}) {
-              if (oracle_lips && sigma == 6.0) continue;
+              if (oracle_lips && (sigma == 6.0 || small)) continue;
               Variant v = base("", *face);
               v.lips = oracle_lips ? Variant::Lips::kOracle : Variant::Lips::kRegressor;
               v.noise_px = oracle_lips ? 2.0 : 0.0;

@@ -5,13 +5,20 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 
 #include "face_test_util.h"
 #include "facecast/capture/face/face_generator.h"
+#include "facecast/capture/face/lip_regressor.h"
+#include "facecast/capture/face/personalize.h"
 #include "facecast/capture/face/tracker.h"
 
 namespace facecast::capture::face {
 namespace {
+
+// The scale that keeps the real heads' personal models at depth alone's RMSE and neutral
+// (capture/face/README.md, "What the lips could add").
+constexpr double kRobustPx = 4.0;
 
 // Mean absolute error over the lower channels of avatar 7 tracked through a noisy camera with the
 // true landmarks, `outliers` of them (corners first) moved `off_px` to the lower right every frame.
@@ -59,6 +66,55 @@ TEST(LandmarkTerm, TheRobustTermKeepsFarOffLandmarksFromDraggingTheWeights) {
   // With nothing to reject it costs (nearly) nothing: the residuals of true landmarks are a
   // fraction of the scale.
   EXPECT_LT(clean_robust, clean + 0.005);
+}
+
+// Our own held-out person (31337, personalised from 5 neutral frames; tracking_test's end-to-end
+// case), 90 frames with the committed regressor's lips at 6 px: least squares gains on depth alone
+// (our renders' lips are found to ~2 px), and the robust term is no worse than depth alone, though
+// at 4 px it keeps little of that gain (measured: depth 0.0360, least squares 0.0335, robust 4 px
+// 0.0356, 6 px 0.0345, 8 px 0.0341): the price of the real heads' protection.
+TEST(LandmarkTerm, OurOwnPersonWithTheRobustTermIsNoWorseThanDepthAlone) {
+  const std::filesystem::path sdm =
+      std::filesystem::path(FACECAST_TEST_SOURCE_DIR) / "assets/face/facecast_lips.sdm";
+  Result<std::unique_ptr<LipRegressor>> regressor = LipRegressor::Load(sdm);
+  ASSERT_TRUE(regressor.ok()) << regressor.message();
+  const FaceModel person = MakeAvatar(Generic(), 31337, true);
+  SyntheticCamera camera(person, SyntheticCameraOptions{});
+  std::vector<RgbdFrame> neutral(5);
+  for (int f = 0; f < 5; ++f)
+    camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &neutral[f]);
+  Result<PersonalizeResult> personal =
+      Personalize(Generic(), DepthPoints(neutral, camera.intrinsics()), PersonalizeOptions{});
+  ASSERT_TRUE(personal.ok()) << personal.message();
+  const int frames = 90;
+  const auto performance = RandomPerformance(31337, frames, 30.0);
+  double error[3] = {0.0, 0.0, 0.0};  // Depth alone, least squares, robust.
+  for (int variant = 0; variant < 3; ++variant) {
+    TrackerOptions o;
+    o.landmark_robust_px = variant == 2 ? kRobustPx : 0.0;
+    auto tracker = FaceTracker::Create(personal->face.model, camera.intrinsics(),
+                                       personal->face.camera_from_model, o);
+    ASSERT_TRUE(tracker.ok()) << tracker.message();
+    SyntheticCamera render(person, SyntheticCameraOptions{});
+    RgbdFrame frame;
+    TrackResult r;
+    std::vector<Eigen::Vector2f> start, marks;
+    for (int f = 0; f < frames; ++f) {
+      render.Render(performance[f], Eigen::Isometry3f::Identity(), f / 30.0, &frame);
+      if (f == 0) (*tracker)->LockPose(frame);
+      const std::vector<Eigen::Vector2f>* lips =
+          variant == 0 ? nullptr : FindLips(**tracker, **regressor, frame, r.x, &start, &marks);
+      (*tracker)->Track(frame, lips, &r);
+      for (int c = kFirstLowerChannel; c < kChannelCount; ++c)
+        error[variant] += std::abs(r.weights[c] - performance[f][c]) / (frames * kTrackedCount);
+    }
+  }
+  std::printf(
+      "our person 31337 personalised, mean abs error: depth alone %.4f, regressed lips at 6 px "
+      "%.4f, with the robust term (%.0f px) %.4f\n",
+      error[0], error[1], kRobustPx, error[2]);
+  EXPECT_LT(error[1], error[0] - 0.001);
+  EXPECT_LT(error[2], error[0] + 0.001);
 }
 
 TEST(LandmarkTerm, TheRobustScaleIsValidated) {
