@@ -89,7 +89,8 @@ struct Variant {
   const FaceModel* model = nullptr;
   Eigen::Isometry3f camera_from_model = Eigen::Isometry3f::Identity();
   enum class Lips { kNone, kOracle, kRegressor } lips = Lips::kNone;
-  double noise_px = 0.0;   // Oracle: Gaussian noise per coordinate.
+  double noise_px = 0.0;   // Oracle: Gaussian noise per coordinate, every frame ...
+  double bias_px = 0.0;    // ... plus a per-landmark offset drawn once per take.
   double sigma_px = 6.0;   // TrackerOptions::landmark_sigma_px.
   TrackerOptions options;  // sigma_px is written into it.
   // Subtracted from the landmarks given (and added to the regressor's start): where the model's
@@ -114,8 +115,9 @@ struct Head {
   bool ok = false;
 };
 
-// Personalised and rigged exactly as rigging_test::MeasureHead does (same seeds).
-inline Head BuildHead(const char* file, std::uint64_t seed) {
+// Personalised and rigged exactly as rigging_test::MeasureHead does (same seeds); with
+// `personal_model` false only the rig and its landmarks (for the true rig alone).
+inline Head BuildHead(const char* file, std::uint64_t seed, bool personal_model = true) {
   Head h;
   Result<FaceModel> rig = LoadFaceModelAny(AssetsRef() / "gltf/facecap" / file);
   EXPECT_TRUE(rig.ok()) << rig.message();
@@ -132,6 +134,10 @@ inline Head BuildHead(const char* file, std::uint64_t seed) {
     h.neutral_frames.resize(10);
     for (std::size_t f = 0; f < h.neutral_frames.size(); ++f)
       camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &h.neutral_frames[f]);
+  }
+  if (!personal_model) {
+    h.ok = true;
+    return h;
   }
   cv::Mat neutral_depth;
   Result<PersonalizeResult> personal =
@@ -264,12 +270,20 @@ inline void Run(const Head& h, const std::vector<Weights>& performance, std::uin
     SyntheticCamera camera(h.rig, Headset(seed + pass));
     std::vector<std::unique_ptr<FaceTracker>> trackers;
     std::vector<std::mt19937_64> rngs;
+    std::vector<std::vector<Eigen::Vector2f>> biases;
     for (Variant& v : *variants) {
       v.options.landmark_sigma_px = v.sigma_px;
       auto t = FaceTracker::Create(*v.model, camera.intrinsics(), v.camera_from_model, v.options);
       ASSERT_TRUE(t.ok()) << v.name << ": " << t.message();
       trackers.push_back(std::move(*t));
       rngs.emplace_back(seed * 131 + trackers.size());
+      // Drawn only when asked for, so the noise of the other variants stays what it was.
+      std::normal_distribution<double> g(0.0, 1.0);
+      biases.emplace_back(h.truth_vertices.size(), Eigen::Vector2f::Zero());
+      for (std::size_t j = 0; v.bias_px > 0.0 && j < h.truth_vertices.size(); ++j) {
+        const double bx = v.bias_px * g(rngs.back()), by = v.bias_px * g(rngs.back());
+        biases.back()[j] = Eigen::Vector2f(static_cast<float>(bx), static_cast<float>(by));
+      }
       (pass == 0 ? v.still : v.moving).clear();
       if (pass == 1) v.landmark_px = 0.0, v.given = 0;
     }
@@ -291,9 +305,10 @@ inline void Run(const Head& h, const std::vector<Weights>& performance, std::uin
         const std::vector<Eigen::Vector2f>* lips = nullptr;
         if (v.lips == Variant::Lips::kOracle) {
           given = truth;
-          for (Eigen::Vector2f& u : given)
-            u += Eigen::Vector2f(static_cast<float>(v.noise_px * gauss(rngs[i])),
-                                 static_cast<float>(v.noise_px * gauss(rngs[i])));
+          for (std::size_t j = 0; j < given.size(); ++j)
+            given[j] +=
+                biases[i][j] + Eigen::Vector2f(static_cast<float>(v.noise_px * gauss(rngs[i])),
+                                               static_cast<float>(v.noise_px * gauss(rngs[i])));
           lips = &given;
         } else if (v.lips == Variant::Lips::kRegressor && regressor != nullptr) {
           trackers[i]->ProjectLandmarks(results[i].x, &start);

@@ -37,7 +37,50 @@ void Sweep(const char* file, std::uint64_t default_seed) {
   std::unique_ptr<LipRegressor> regressor = CommittedRegressor();
   ASSERT_NE(regressor, nullptr);
   const std::vector<Weights> performance = FacialTake();
+  const char* set_env = std::getenv("LIPSFIT_SET");
+  const std::string set = set_env != nullptr ? set_env : "all";
   for (std::uint64_t seed : Seeds(default_seed)) {
+    if (set == "precision") {
+      // What precision the lips need to help the true rig: white noise every frame against a
+      // per-landmark bias held over the take (a regressor's error on one person is partly
+      // either), at the sigmas that suit them.
+      const Head h = BuildHead(file, seed, /*personal_model=*/false);
+      ASSERT_TRUE(h.ok);
+      PersonalFace truth;
+      truth.model = h.rig;
+      truth.model.landmarks = h.truth_vertices;
+      truth.camera_from_model = NominalCameraFromModel(h.rig);
+      std::vector<Variant> variants;
+      Variant depth;
+      depth.name = "true depth";
+      depth.model = &truth.model;
+      depth.camera_from_model = truth.camera_from_model;
+      variants.push_back(depth);
+      for (const auto& [noise, bias] : std::vector<std::pair<double, double>>{{0.0, 0.0},
+                                                                              {0.25, 0.0},
+                                                                              {0.5, 0.0},
+                                                                              {1.0, 0.0},
+                                                                              {0.0, 0.5},
+                                                                              {0.0, 1.0},
+                                                                              {0.0, 2.0}}) {
+        for (double sigma : {0.5, 1.0, 2.0, 4.0}) {
+          Variant v = depth;
+          v.lips = Variant::Lips::kOracle;
+          v.noise_px = noise;
+          v.bias_px = bias;
+          v.sigma_px = sigma;
+          char name[96];
+          std::snprintf(name, sizeof name, "true noise %.2f bias %.1f @%.1f", noise, bias, sigma);
+          v.name = name;
+          variants.push_back(v);
+        }
+      }
+      Run(h, performance, seed, regressor.get(), &variants);
+      char tag[64];
+      std::snprintf(tag, sizeof tag, "%s/%llu", file, static_cast<unsigned long long>(seed));
+      for (const Variant& v : variants) Print(tag, v);
+      continue;
+    }
     const Head h = BuildHead(file, seed);
     ASSERT_TRUE(h.ok);
     PersonalFace oracle = h.refined;
@@ -57,8 +100,6 @@ void Sweep(const char* file, std::uint64_t default_seed) {
     truth.camera_from_model = NominalCameraFromModel(h.rig);
 
     std::vector<Variant> variants;
-    const char* set_env = std::getenv("LIPSFIT_SET");
-    const std::string set = set_env != nullptr ? set_env : "all";
     auto base = [&](const std::string& name, const PersonalFace& face) {
       Variant v;
       v.name = name;
