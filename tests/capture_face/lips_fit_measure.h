@@ -100,6 +100,10 @@ struct Variant {
   std::vector<Weights> moving;  // ... and the take's.
   double landmark_px = 0.0;     // Mean error of the landmarks given against the truth.
   int given = 0;                // Frames with landmarks given.
+  // The landmarks' error given against the truth, per coordinate over the take's frames with lips:
+  // the per-landmark mean's RMS (a bias held over the take), the RMS about that mean, and the
+  // frame-to-frame change's RMS / sqrt(2) (what white noise of that sigma gives).
+  double bias_rms_px = 0.0, spread_rms_px = 0.0, jitter_rms_px = 0.0;
   LipsScore score;
 };
 
@@ -289,6 +293,16 @@ inline void Run(const Head& h, const std::vector<Weights>& performance, std::uin
     }
     RgbdFrame frame;
     std::vector<TrackResult> results(variants->size());
+    // Per variant and landmark: the error's sum and sum of squares, and the last frame's error.
+    const std::size_t count = h.truth_vertices.size();
+    std::vector<std::vector<Eigen::Vector2d>> sum(variants->size(),
+                                                  std::vector<Eigen::Vector2d>(count)),
+        last(variants->size(), std::vector<Eigen::Vector2d>(count));
+    std::vector<double> sq(variants->size(), 0.0), step2(variants->size(), 0.0);
+    std::vector<int> steps(variants->size(), 0);
+    std::vector<char> had(variants->size(), 0);
+    for (auto& v : sum)
+      for (auto& e : v) e.setZero();
     std::vector<Eigen::Vector2f> truth, given, start;
     std::normal_distribution<double> gauss(0.0, 1.0);
     for (std::size_t f = 0; f < weights.size(); ++f) {
@@ -319,6 +333,17 @@ inline void Run(const Head& h, const std::vector<Weights>& performance, std::uin
         if (lips != nullptr && pass == 1) {
           v.landmark_px += MeanLandmarkError(*lips, truth);
           ++v.given;
+          for (std::size_t j = 0; j < count && j < lips->size(); ++j) {
+            const Eigen::Vector2d e = ((*lips)[j] - truth[j]).cast<double>();
+            sum[i][j] += e;
+            sq[i] += e.squaredNorm();
+            if (had[i]) step2[i] += (e - last[i][j]).squaredNorm();
+            last[i][j] = e;
+          }
+          steps[i] += had[i] ? 1 : 0;
+          had[i] = 1;
+        } else if (pass == 1) {
+          had[i] = 0;
         }
         if (lips != nullptr && !v.offset.empty()) {
           for (std::size_t j = 0; j < v.offset.size() && j < given.size(); ++j)
@@ -327,6 +352,17 @@ inline void Run(const Head& h, const std::vector<Weights>& performance, std::uin
         trackers[i]->Track(frame, lips, &results[i]);
         (pass == 0 ? v.still : v.moving).push_back(results[i].weights);
       }
+    }
+    for (std::size_t i = 0; pass == 1 && i < variants->size(); ++i) {
+      Variant& v = (*variants)[i];
+      if (v.given == 0 || count == 0) continue;
+      double mean2 = 0.0;
+      for (const Eigen::Vector2d& s_j : sum[i]) mean2 += (s_j / v.given).squaredNorm();
+      // Per coordinate: 2 coordinates per landmark.
+      v.bias_rms_px = std::sqrt(mean2 / (2.0 * count));
+      v.spread_rms_px =
+          std::sqrt(std::max(0.0, sq[i] / (2.0 * count * v.given) - mean2 / (2.0 * count)));
+      v.jitter_rms_px = steps[i] > 0 ? std::sqrt(step2[i] / (4.0 * count * steps[i])) : 0.0;
     }
   }
   for (Variant& v : *variants) {
@@ -338,12 +374,12 @@ inline void Run(const Head& h, const std::vector<Weights>& performance, std::uin
 inline void Print(const char* head, const Variant& v) {
   std::printf(
       "%s | %-34s | %.4f / %.3f | corners %.4f / %.3f (%d) | rest %.4f / %.3f (%d) | neutral %s "
-      "%.3f | lips %.2f px in %d\n",
+      "%.3f | lips %.2f px in %d (per coordinate: bias %.2f, about it %.2f, frame to frame %.2f)\n",
       head, v.name.c_str(), v.score.all.rmse, v.score.all.correlation, v.score.corners.rmse,
       v.score.corners.correlation, v.score.corners.moving, v.score.rest.rmse,
       v.score.rest.correlation, v.score.rest.moving,
       std::string(kChannels[v.score.neutral_channel].name).c_str(), v.score.neutral_max,
-      v.landmark_px, v.given);
+      v.landmark_px, v.given, v.bias_rms_px, v.spread_rms_px, v.jitter_rms_px);
 }
 
 inline std::vector<Weights> FacialTake(int frames = 300) {

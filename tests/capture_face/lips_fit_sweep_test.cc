@@ -75,6 +75,15 @@ void Sweep(const char* file, std::uint64_t default_seed) {
           variants.push_back(v);
         }
       }
+      for (double sigma : {2.0, 4.0, 6.0}) {
+        Variant v = depth;
+        v.lips = Variant::Lips::kRegressor;
+        v.sigma_px = sigma;
+        char name[96];
+        std::snprintf(name, sizeof name, "true regressor @%.0f", sigma);
+        v.name = name;
+        variants.push_back(v);
+      }
       Run(h, performance, seed, regressor.get(), &variants);
       char tag[64];
       std::snprintf(tag, sizeof tag, "%s/%llu", file, static_cast<unsigned long long>(seed));
