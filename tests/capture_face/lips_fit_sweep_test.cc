@@ -75,14 +75,24 @@ void Sweep(const char* file, std::uint64_t default_seed) {
           variants.push_back(v);
         }
       }
-      for (double sigma : {2.0, 4.0, 6.0}) {
-        Variant v = depth;
-        v.lips = Variant::Lips::kRegressor;
-        v.sigma_px = sigma;
-        char name[96];
-        std::snprintf(name, sizeof name, "true regressor @%.0f", sigma);
-        v.name = name;
-        variants.push_back(v);
+      // The regressor's held bias calibrated on the personalisation wearing's neutral frames (its
+      // offsets from the rig's projection through the true pose, which a lock gives to ~0.1 mm)
+      // and taken out of every frame's landmarks.
+      PersonalFace posed = truth;
+      posed.camera_from_model = h.rig_pose;
+      const std::vector<Eigen::Vector2f> calibration = RegressorOffsets(h, posed, *regressor);
+      for (const bool calibrated : {false, true}) {
+        for (double sigma : {2.0, 4.0, 6.0}) {
+          Variant v = depth;
+          v.lips = Variant::Lips::kRegressor;
+          v.sigma_px = sigma;
+          if (calibrated) v.offset = calibration;
+          char name[96];
+          std::snprintf(name, sizeof name, "true regressor%s @%.0f",
+                        calibrated ? " calibrated" : "", sigma);
+          v.name = name;
+          variants.push_back(v);
+        }
       }
       Run(h, performance, seed, regressor.get(), &variants);
       char tag[64];
