@@ -2,50 +2,53 @@
 // the personal model and the true rig of each facecap head tracking facial.csv with oracle
 // landmarks (the renders' true landmark pixels plus noise) at several sigmas, with the model's
 // landmark vertices as they are and with the oracle correspondence, and with the lip regressor.
-// Slow (a personalisation and an example rigging per head and wearing, ~50 trackers on the same
-// renders); LIPSFIT_SEEDS=5,25 picks the wearings (default: plain 5, mit 15).
-#include <gtest/gtest.h>
-
+// A development tool that prints figures (lips_fit_real_test asserts the robust term's part of it):
+// a personalisation and an example rigging per head and wearing, ~50 trackers on the same renders.
+//
+//   capture_face_lips_fit_sweep [--heads LIST] [--seeds LIST] [--set NAME] [--assets DIR]
+#include <algorithm>
+#include <charconv>
+#include <cstdio>
 #include <cstdlib>
-#include <sstream>
+#include <string>
+#include <vector>
 
+#include "facecast/shared/flags.h"
+#include "facecast/shared/log.h"
 #include "lips_fit_measure.h"
 
 namespace facecast::capture::face::lipsfit {
 namespace {
 
-std::vector<std::uint64_t> Seeds(std::uint64_t fallback) {
-  const char* env = std::getenv("LIPSFIT_SEEDS");
-  if (env == nullptr) return {fallback};
-  std::vector<std::uint64_t> out;
-  std::stringstream s(env);
-  std::string item;
-  while (std::getline(s, item, ',')) out.push_back(std::stoull(item));
+std::vector<std::string> Split(const std::string& text, char separator) {
+  std::vector<std::string> out;
+  for (std::size_t a = 0; a <= text.size();) {
+    const std::size_t b = std::min(text.find(separator, a), text.size());
+    if (b > a) out.push_back(text.substr(a, b - a));
+    a = b + 1;
+  }
   return out;
 }
 
 std::unique_ptr<LipRegressor> CommittedRegressor() {
   const fs::path sdm = fs::path(FACECAST_TEST_SOURCE_DIR) / "assets/face/facecast_lips.sdm";
   Result<std::unique_ptr<LipRegressor>> reg = LipRegressor::Load(sdm);
-  EXPECT_TRUE(reg.ok()) << reg.message();
+  if (!reg.ok()) std::fprintf(stderr, "capture_face_lips_fit_sweep: %s\n", reg.message().c_str());
   return reg.ok() ? std::move(*reg) : nullptr;
 }
 
-void Sweep(const char* file, std::uint64_t default_seed) {
-  if (!rigging_test::HaveAssets(file, "facial.csv"))
-    GTEST_SKIP() << "FACECAST_ASSETS_REF or " << file << " absent";
-  std::unique_ptr<LipRegressor> regressor = CommittedRegressor();
-  ASSERT_NE(regressor, nullptr);
-  const std::vector<Weights> performance = FacialTake();
-  const char* set_env = std::getenv("LIPSFIT_SET");
-  const std::string set = set_env != nullptr ? set_env : "all";
-  for (std::uint64_t seed : Seeds(default_seed)) {
+// False when a head could not be built (its loader said why on stderr).
+bool Sweep(const char* file, const std::vector<std::uint64_t>& seeds, const std::string& set,
+           LipRegressor* regressor, const std::vector<Weights>& performance) {
+  for (std::uint64_t seed : seeds) {
+    std::fprintf(stderr, "%s wearing %llu: personalising and rigging\n", file,
+                 static_cast<unsigned long long>(seed));
     if (set == "precision") {
       // What precision the lips need to help the true rig: white noise every frame against a
       // per-landmark bias held over the take (a regressor's error on one person is partly
       // either), at the sigmas that suit them.
       const Head h = BuildHead(file, seed, /*personal_model=*/false);
-      ASSERT_TRUE(h.ok);
+      if (!h.ok) return false;
       PersonalFace truth;
       truth.model = h.rig;
       truth.model.landmarks = h.truth_vertices;
@@ -94,14 +97,14 @@ void Sweep(const char* file, std::uint64_t default_seed) {
           variants.push_back(v);
         }
       }
-      Run(h, performance, seed, regressor.get(), &variants);
+      Run(h, performance, seed, regressor, &variants);
       char tag[64];
       std::snprintf(tag, sizeof tag, "%s/%llu", file, static_cast<unsigned long long>(seed));
       for (const Variant& v : variants) Print(tag, v);
       continue;
     }
     const Head h = BuildHead(file, seed);
-    ASSERT_TRUE(h.ok);
+    if (!h.ok) return false;
     PersonalFace oracle = h.refined;
     oracle.model.landmarks = OracleCorrespondence(h, h.refined);
     PersonalFace adapted = h.refined;
@@ -216,15 +219,96 @@ void Sweep(const char* file, std::uint64_t default_seed) {
       std::printf("%s seed %llu: oracle offsets %.2f px mean; the regressor's %.2f px from them\n",
                   file, static_cast<unsigned long long>(seed), m, d);
     }
-    Run(h, performance, seed, regressor.get(), &variants);
+    Run(h, performance, seed, regressor, &variants);
     char tag[64];
     std::snprintf(tag, sizeof tag, "%s/%llu", file, static_cast<unsigned long long>(seed));
     for (const Variant& v : variants) Print(tag, v);
   }
+  return true;
 }
-
-TEST(LipsFitSweep, FacecapPlain) { Sweep("facecap_plain.glb", 5); }
-TEST(LipsFitSweep, FacecapGenericMit) { Sweep("facecap_head_generic_mit.glb", 15); }
 
 }  // namespace
 }  // namespace facecast::capture::face::lipsfit
+
+int main(int argc, char** argv) {
+  using namespace facecast::capture::face;
+  using namespace facecast::capture::face::lipsfit;
+  std::string heads = "facecap_plain.glb,facecap_head_generic_mit.glb", seeds = "5", set = "all",
+              assets;
+  facecast::FlagParser flags(
+      "capture_face_lips_fit_sweep", "[--heads LIST] [--seeds LIST] [--set NAME] [--assets DIR]",
+      "What the lips could add on the real facecap heads: each head personalised through the "
+      "headset and rigged from a simulated enrolment, then facial.csv (300 frames) in another "
+      "wearing and 30 neutral frames, tracked on the same renders by variants of the landmark "
+      "term: oracle landmarks (the head's own landmark vertices through the true pose, plus "
+      "noise) at several sigmas, the model's landmark vertices as personalised, the oracle "
+      "correspondence, the rig's own landmark motion, and the committed lip regressor. Prints one "
+      "line per variant: RMSE, mean correlation, the neutral's largest channel. Progress goes to "
+      "stderr. Skips (exit 0, with a message) when the assets folder is absent.");
+  flags.AddString("heads", &heads, "LIST",
+                  "comma-separated .glb files in ASSETS/gltf/facecap (default both facecap heads)");
+  flags.AddString("seeds", &seeds, "LIST", "comma-separated wearings (default 5)");
+  flags.AddString("set", &set, "NAME",
+                  "the variants: all (default), offsets, motion, robust, robust2 (the regressor at "
+                  "the sigmas and robust scales worth a default) or precision (the true rig: white "
+                  "noise against a held per-landmark bias, and the regressor calibrated)");
+  flags.AddString("assets", &assets, "DIR",
+                  "the reference assets (default $FACECAST_ASSETS_REF, else the build's "
+                  "../shared/assets-ref)");
+  if (auto exit = flags.Parse(argc, argv)) return *exit;
+  facecast::SetLogLevel(facecast::LogLevel::kWarning);
+  static const char* const kSets[] = {"all", "offsets", "motion", "robust", "robust2", "precision"};
+  if (std::find(std::begin(kSets), std::end(kSets), set) == std::end(kSets)) {
+    std::fprintf(stderr,
+                 "capture_face_lips_fit_sweep: --set '%s': expected all, offsets, motion, robust, "
+                 "robust2 or precision\n",
+                 set.c_str());
+    return 2;
+  }
+  if (assets.empty()) {
+    const char* env = std::getenv("FACECAST_ASSETS_REF");
+    assets = env != nullptr ? env : FACECAST_DEFAULT_ASSETS_REF;
+  }
+  std::error_code ec;
+  if (!fs::is_directory(assets, ec)) {
+    std::fprintf(stderr,
+                 "capture_face_lips_fit_sweep: skipped: the reference assets folder %s is absent "
+                 "(give --assets DIR or FACECAST_ASSETS_REF)\n",
+                 assets.c_str());
+    return 0;
+  }
+  setenv("FACECAST_ASSETS_REF", assets.c_str(), 1);  // Where AssetsRef() looks.
+  std::vector<std::uint64_t> seed_list;
+  for (const std::string& s : Split(seeds, ',')) {
+    std::uint64_t seed = 0;
+    const auto [ptr, e] = std::from_chars(s.data(), s.data() + s.size(), seed);
+    if (e != std::errc() || ptr != s.data() + s.size()) {
+      std::fprintf(stderr, "capture_face_lips_fit_sweep: --seeds: '%s' is not a whole number\n",
+                   s.c_str());
+      return 2;
+    }
+    seed_list.push_back(seed);
+  }
+  const std::vector<std::string> files = Split(heads, ',');
+  if (files.empty() || seed_list.empty()) {
+    std::fprintf(stderr, "capture_face_lips_fit_sweep: --heads and --seeds need an item each\n");
+    return 2;
+  }
+  for (const std::string& file : files) {
+    if (!facecast::capture::face::rigging_test::HaveAssets(file.c_str(), "facial.csv")) {
+      std::fprintf(stderr,
+                   "capture_face_lips_fit_sweep: %s/gltf/facecap/%s or "
+                   "curves/livelinkface/facial.csv: no such file\n",
+                   assets.c_str(), file.c_str());
+      return 1;
+    }
+  }
+  const std::unique_ptr<LipRegressor> regressor = CommittedRegressor();
+  if (regressor == nullptr) return 1;
+  const std::vector<Weights> performance = FacialTake();
+  for (const std::string& file : files) {
+    if (!Sweep(file.c_str(), seed_list, set, regressor.get(), performance)) return 1;
+    std::fflush(stdout);
+  }
+  return 0;
+}
