@@ -242,6 +242,53 @@ void FixScale(const std::vector<RiggingExample>& examples, std::vector<ChannelWe
   }
 }
 
+// The evidence test of one slot's whole correction (ExampleRiggingOptions::shrink_to_evidence).
+// `whole` = A^-1 b, A = base + s lap (s = o.smoothness, factorised in `solver`). The same fit at
+// s, s r, s r^2, ... (r = evidence_band_ratio) splits it into bands of smoothness, from the
+// smoothest (the fit at the largest s) to the roughest (what s lets through beyond s r): the
+// regulariser's own low-pass filters, so no eigenvectors are needed. Each band is kept by the
+// positive-part James-Stein factor max(0, 1 - n_j / e_j), e_j its data energy c_j' M c_j and n_j
+// the same band's energy when the residuals are the floor alone (the mean over the noise probes,
+// `noise_rhs`'s columns, passed through the same filters). A correction the examples support at a
+// smooth scale keeps that scale whole, and the floor (white across the bands, a fit of it rough)
+// goes with the rough bands; one band is the whole correction scaled as one.
+struct EvidenceKeep {
+  Eigen::VectorXd correction;
+  double kept = 1.0;  // sqrt(c' M c / whole' M whole), c the kept correction.
+};
+Result<EvidenceKeep> KeepByEvidence(const Eigen::SparseMatrix<double>& data,
+                                    const Eigen::SparseMatrix<double>& base,
+                                    const Eigen::SparseMatrix<double>& lap,
+                                    const ExampleRiggingOptions& o,
+                                    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>>* solver,
+                                    const Eigen::VectorXd& b, const Eigen::VectorXd& whole,
+                                    const Eigen::MatrixXd& noise_rhs) {
+  const int bands = o.evidence_bands;
+  std::vector<Eigen::VectorXd> fit{whole};
+  std::vector<Eigen::MatrixXd> noise_fit{solver->solve(noise_rhs)};
+  for (int j = 1; j < bands; ++j) {  // The same pattern: the solver's analysis holds.
+    solver->factorize(base + (o.smoothness * std::pow(o.evidence_band_ratio, j)) * lap);
+    if (solver->info() != Eigen::Success)
+      return Status::Error("example rigging: the evidence test's smoother system is singular");
+    fit.push_back(solver->solve(b));
+    noise_fit.push_back(solver->solve(noise_rhs));
+  }
+  EvidenceKeep out;
+  out.correction = Eigen::VectorXd::Zero(whole.size());
+  for (int j = 0; j < bands; ++j) {
+    const Eigen::VectorXd band = j + 1 < bands ? Eigen::VectorXd(fit[j] - fit[j + 1]) : fit[j];
+    const Eigen::MatrixXd noise =
+        j + 1 < bands ? Eigen::MatrixXd(noise_fit[j] - noise_fit[j + 1]) : noise_fit[j];
+    const double energy = band.dot(data * band);
+    const double floor = (noise.transpose() * (data * noise)).trace() / noise.cols();
+    const double keep = energy > 0.0 ? std::clamp(1.0 - floor / energy, 0.0, 1.0) : 0.0;
+    out.correction += keep * band;
+  }
+  const double before = whole.dot(data * whole);
+  out.kept = before > 0.0 ? std::sqrt(out.correction.dot(data * out.correction) / before) : 0.0;
+  return out;
+}
+
 }  // namespace
 
 const std::vector<ExamplePrompt>& LowerFacePrompts() {
@@ -323,8 +370,11 @@ bool ExampleRiggingOptions::IsValid(std::string* why) const {
     *why = "smoothness and anchor must be positive";
     return false;
   }
-  if (evidence_probes < 1 || evidence_probes > 1000 || !(floor_m >= 0)) {
-    *why = "evidence_probes must be in [1, 1000] and floor_m >= 0";
+  if (evidence_probes < 1 || evidence_probes > 1000 || !(floor_m >= 0) || evidence_bands < 1 ||
+      evidence_bands > 8 || !(evidence_band_ratio > 1)) {
+    *why =
+        "evidence_probes must be in [1, 1000], evidence_bands in [1, 8], evidence_band_ratio > 1 "
+        "and floor_m >= 0";
     return false;
   }
   if (free_rings < 0 || free_rings > 20 || !(min_weight >= 0 && min_weight < 1) ||
@@ -578,9 +628,26 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
       if (informed == 0) continue;
       const bool shrink = o.shrink_to_evidence && floor2 > 0.0;
       Eigen::SparseMatrix<double> data;  // The data term alone (M), for the evidence test.
+      Eigen::MatrixXd noise_rhs;         // Right-hand sides of residuals that are the floor alone.
       if (shrink) {
         data.resize(3 * nf, 3 * nf);
         data.setFromTriplets(triplets.begin(), triplets.end());
+        // Each probe: every match's residual replaced by +-f (what the floor alone would give
+        // the solve), through the same weights as the data.
+        std::mt19937_64 rng(static_cast<std::uint64_t>(7919 * slot + it));
+        std::bernoulli_distribution coin(0.5);
+        const double f0 = std::sqrt(floor2);
+        noise_rhs = Eigen::MatrixXd::Zero(3 * nf, o.evidence_probes);
+        for (int e = 0; e < ne; ++e) {
+          const double x = coefficient(e);
+          if (x <= o.min_weight) continue;
+          for (const Match& mt : matches[e]) {
+            const int f = index[mt.v];
+            if (f < 0) continue;
+            for (int p = 0; p < o.evidence_probes; ++p)
+              noise_rhs.block<3, 1>(3 * f, p) += (coin(rng) ? f0 : -f0) * mt.w * x * mt.n_model;
+          }
+        }
       }
       // The current correction D (from the reference), and the regulariser's pull on it.
       Eigen::MatrixXd d = Eigen::MatrixXd::Zero(nv, 3);
@@ -595,44 +662,36 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
             o.smoothness * ld.row(v).transpose() + o.anchor * d.row(v).transpose();
         for (int r = 0; r < 3; ++r) triplets.emplace_back(3 * f + r, 3 * f + r, o.anchor);
       }
-      AddBilaplacianTerms(bilaplacian, index, o.smoothness, &triplets);
       if (slot == kNeutralSlot) AddTwinTies(mesh.twins, index, &triplets);
-      Eigen::SparseMatrix<double> a(3 * nf, 3 * nf);
-      a.setFromTriplets(triplets.begin(), triplets.end());
+      // A = base + s * lap: the evidence test solves the same system at larger s.
+      Eigen::SparseMatrix<double> base(3 * nf, 3 * nf), lap(3 * nf, 3 * nf);
+      base.setFromTriplets(triplets.begin(), triplets.end());
+      {
+        std::vector<Eigen::Triplet<double>> lt;
+        AddBilaplacianTerms(bilaplacian, index, 1.0, &lt);
+        lap.setFromTriplets(lt.begin(), lt.end());
+      }
+      const Eigen::SparseMatrix<double> a = base + o.smoothness * lap;
       solver.compute(a);
       if (solver.info() != Eigen::Success)
         return Status::Error("example rigging: the correction system is singular");
       Eigen::VectorXd delta = solver.solve(rhs);
       if (shrink) {
         // The whole correction from the reference (the current one plus this step: the
-        // regularised least-squares fit of the residuals measured from the reference) kept in
-        // proportion to how much more it explains than fitting the examples' floor would
-        // (positive-part James-Stein in the data's metric M). For residuals that are the floor
-        // alone (variance f^2 per match), the fit's data energy c'Mc has the expectation
-        // f^2 tr((A^-1 M)^2) (Hutchinson's estimate, Rademacher probes): a model that is already
-        // right keeps itself instead of learning the floor.
-        Eigen::VectorXd correction(3 * nf);
-        for (int f = 0; f < nf; ++f) correction.segment<3>(3 * f) = d.row(vertices[f]).transpose();
-        const Eigen::VectorXd current = correction;
-        correction += delta;
-        const double energy = correction.dot(data * correction);
-        std::mt19937_64 rng(static_cast<std::uint64_t>(7919 * slot + it));
-        std::bernoulli_distribution coin(0.5);
-        double trace = 0.0;
-        Eigen::VectorXd z(3 * nf);
-        for (int p = 0; p < o.evidence_probes; ++p) {
-          for (int i = 0; i < 3 * nf; ++i) z[i] = coin(rng) ? 1.0 : -1.0;
-          const Eigen::VectorXd t = solver.solve(data * solver.solve(data * z));
-          trace += z.dot(t) / o.evidence_probes;
-        }
-        const double noise = floor2 * trace;
-        const double keep = energy > 0.0 ? std::clamp(1.0 - noise / energy, 0.0, 1.0) : 0.0;
-        delta = keep * correction - current;
+        // regularised least-squares fit of the residuals measured from the reference), kept band
+        // by band of smoothness as far as it explains more than a fit of the examples' floor.
+        Eigen::VectorXd current(3 * nf);
+        for (int f = 0; f < nf; ++f) current.segment<3>(3 * f) = d.row(vertices[f]).transpose();
+        const Eigen::VectorXd whole = current + delta;
+        Result<EvidenceKeep> keep =
+            KeepByEvidence(data, base, lap, o, &solver, rhs + a * current, whole, noise_rhs);
+        if (!keep.ok()) return keep.status();
+        delta = keep->correction - current;
         if (slot == kNeutralSlot) {
-          result.neutral_correction_kept = keep;
+          result.neutral_correction_kept = keep->kept;
         } else {
-          result.correction_kept[slot] = keep;
-          kept_sum += keep, ++kept_count;
+          result.correction_kept[slot] = keep->kept;
+          kept_sum += keep->kept, ++kept_count;
         }
       }
       for (int f = 0; f < nf; ++f) field[vertices[f]] += delta.segment<3>(3 * f).cast<float>();

@@ -107,18 +107,21 @@ struct ExampleRiggingOptions {
   // expression the Laplacian regulariser measures from) fitted to the examples in least squares
   // before the correction: the regulariser holds the shape, not the size.
   bool free_scale = true;
-  // Each correction (b0's and every channel's, the whole of it from the reference) kept in
-  // proportion to its evidence: scaled by max(0, 1 - f^2 tr((A^-1 M)^2) / c'Mc) (positive-part
-  // James-Stein), c the correction, M the data term, A the system, f the examples' floor;
-  // f^2 tr(...) is what fitting the floor alone would give c'Mc (Hutchinson's estimate with
-  // evidence_probes probes). Without it a model that is already right learns the examples' noise
-  // and depth steps: from our own person's exact model, B ends 0.19 of itself off along the
-  // normals after 5 alternations, 0.05 with it. Off by default: on the facecap heads it costs
-  // mean correlation (facial.csv, 3 enrolments: plain 0.660 -> 0.629, mit 0.783 -> 0.693) and
-  // enrol's avatar 7 reads RMSE 0.0872 instead of 0.0786 (capture/face/README.md,
-  // "Example-based rigging").
+  // Each correction (b0's and every channel's, the whole of it from the reference) kept as far as
+  // the examples support it beyond their floor, band by band of smoothness: the correction fitted
+  // at smoothness s, s r, s r^2, ... (r = evidence_band_ratio) split into evidence_bands bands
+  // (the differences of successive fits, the smoothest fit the last band), each scaled by
+  // max(0, 1 - n_j / e_j) (positive-part James-Stein), e_j = c_j' M c_j its energy in the data
+  // term M and n_j the same band's energy when every residual is the floor f alone (the mean over
+  // evidence_probes random-sign probes through the same solves). One band: the whole correction
+  // scaled as one (the first version of this test). Without it a model that is already right
+  // learns the examples' noise and depth steps: from our own person's exact model, B ends 0.19 of
+  // itself off along the normals after 5 alternations, 0.06 with it. Off by default
+  // (capture/face/README.md, "Example-based rigging": measured against the facecap heads).
   bool shrink_to_evidence = false;
   int evidence_probes = 8;
+  int evidence_bands = 4;
+  double evidence_band_ratio = 10.0;
   // The floor f (point-to-plane, metres); 0: per alternation, the largest weighted RMS residual
   // of a neutral example (prompt all 0 on the lower face; b0 is personalize's, fitted at the
   // sensor's noise); no neutral example and 0: no evidence test.
