@@ -122,29 +122,42 @@ RigRun Rig(const FaceModel& person, const Eigen::Isometry3f& true_pose, const Fa
   return run;
 }
 
-// The person's own model (b0 and B exact) refined from its own enrolment, the weights and poses
-// started from the prompts and the true wearing of its neutral, with the evidence test
-// (ExampleRiggingOptions::shrink_to_evidence): the refinement should keep it.
-// Measured (seed 5001/5002, 5 alternations): B off its truth by 0.035 of itself (0.053 along the
-// normals), b0 by 0.054 mm along the normals, the examples' weights RMSE 0.020 -> 0.027; before
-// the evidence test (shrink_to_evidence false, the default) 0.079 (0.188), 0.193 mm and 0.036, and
-// tracking a performance with that model read RMSE 0.1256 against the exact model's 0.1147 (0.1164
-// with it).
-TEST(ExampleRiggingTruth, AnExactModelStaysNearlyExact) {
-  const FaceModel person = MakeAvatar(Generic(), 5001, /*transfer_expressions=*/true);
+// The person's own enrolment (seed 5002) plus 10 neutral frames in the wearing 5001 as one more
+// example, as the rigging of its exact model (and of a known variation of it) sees them.
+struct OwnEnrolment {
+  std::vector<RiggingExample> examples;
+  std::vector<Weights> performed;
+  CameraIntrinsics k;
+  Eigen::Isometry3f pose = Eigen::Isometry3f::Identity();  // The neutral's true wearing.
+};
+OwnEnrolment EnrolOwnPerson(const FaceModel& person) {
+  OwnEnrolment out;
   SyntheticCamera camera(person, Headset(5001));
+  out.pose = camera.CameraFromModel();
   std::vector<RgbdFrame> frames(10);
   for (std::size_t f = 0; f < frames.size(); ++f)
     camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &frames[f]);
-  std::vector<Weights> performed;
-  CameraIntrinsics k;
-  std::vector<RiggingExample> examples = Enrol(person, 5002, &performed, &k);
-  examples.push_back(NeutralExample(MedianDepthImage(frames)));
-  performed.push_back(Weights{});
+  out.examples = Enrol(person, 5002, &out.performed, &out.k);
+  out.examples.push_back(NeutralExample(MedianDepthImage(frames)));
+  out.performed.push_back(Weights{});
+  return out;
+}
+
+// The person's own model (b0 and B exact) refined from its own enrolment, the weights and poses
+// started from the prompts and the true wearing of its neutral, with the evidence test
+// (ExampleRiggingOptions::shrink_to_evidence, 2 bands): the refinement should keep it.
+// Measured (seed 5001/5002, 5 alternations): B off its truth by 0.036 of itself (0.059 along the
+// normals), b0 by 0.056 mm along the normals, the examples' weights RMSE 0.020 -> 0.028 (with the
+// one-factor test 0.035 (0.053), 0.054 mm); without the test (shrink_to_evidence false, the
+// default) 0.079 (0.188), 0.193 mm and 0.036, and tracking a performance with that model read
+// RMSE 0.1256 against the exact model's 0.1147.
+TEST(ExampleRiggingTruth, AnExactModelStaysNearlyExact) {
+  const FaceModel person = MakeAvatar(Generic(), 5001, /*transfer_expressions=*/true);
+  const OwnEnrolment e = EnrolOwnPerson(person);
   ExampleRiggingOptions options;
   options.shrink_to_evidence = true;
-  const RigRun run = Rig(person, camera.CameraFromModel(), person, camera.CameraFromModel(),
-                         examples, performed, k, options, "exact");
+  const RigRun run =
+      Rig(person, e.pose, person, e.pose, e.examples, e.performed, e.k, options, "exact");
   ASSERT_EQ(run.per_alternation.size(), 6u);
   const TruthError& first = run.per_alternation.front();
   const TruthError& last = run.per_alternation.back();
@@ -157,11 +170,53 @@ TEST(ExampleRiggingTruth, AnExactModelStaysNearlyExact) {
   EXPECT_LT(last.weights_rmse, first.weights_rmse + 0.012);
 }
 
+// The same enrolment with one expression of the start model wrong in a known, smooth way: the
+// person's mouthSmileLeft at (1 - 0.8 g) of itself, g a Gaussian (sigma 15 mm) about the middle of
+// what it moves. The evidence test should keep what the examples show beyond their floor: that
+// channel's error falls, and the exact channels stay nearly exact. Measured (2 bands): along the
+// normals 0.264 -> 0.201 of itself, the other channels 0.06 on average; without the test 0.264 ->
+// 0.253 and the others 0.19 (the floor learnt), so the bound on the channel is with a margin.
+TEST(ExampleRiggingTruth, ASmoothErrorIsLearntAndTheExactChannelsStay) {
+  const FaceModel person = MakeAvatar(Generic(), 5001, /*transfer_expressions=*/true);
+  const int smile = *ChannelIndex("mouthSmileLeft");
+  FaceModel start = person;
+  Eigen::Vector3f centre = Eigen::Vector3f::Zero();
+  float mass = 0.0f;
+  for (int v = 0; v < person.neutral.vertex_count(); ++v) {
+    const float m = person.expressions[smile][v].norm();
+    centre += m * person.neutral.positions[v];
+    mass += m;
+  }
+  centre /= mass;
+  for (int v = 0; v < person.neutral.vertex_count(); ++v) {
+    const float g =
+        std::exp(-(person.neutral.positions[v] - centre).squaredNorm() / (2.0f * 0.015f * 0.015f));
+    start.expressions[smile][v] *= 1.0f - 0.8f * g;
+  }
+  const OwnEnrolment e = EnrolOwnPerson(person);
+  ExampleRiggingOptions options;
+  options.shrink_to_evidence = true;
+  const RigRun run =
+      Rig(person, e.pose, start, e.pose, e.examples, e.performed, e.k, options, "smooth error");
+  ASSERT_EQ(run.per_alternation.size(), 6u);
+  const TruthError& first = run.per_alternation.front();
+  const TruthError& last = run.per_alternation.back();
+  std::printf("mouthSmileLeft along the normals: %.3f -> %.3f of itself\n", first.b_normal[smile],
+              last.b_normal[smile]);
+  EXPECT_GT(first.b_normal[smile], 0.2);
+  EXPECT_LT(last.b_normal[smile], 0.85 * first.b_normal[smile]);
+  double others = 0.0;
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c)
+    if (c != smile) others += last.b_normal[c] / (kLowerChannelCount - 1);
+  EXPECT_LT(others, 0.09);
+}
+
 // Our own person personalised through the headset as a user is (example_rigging_test's "own
 // person"), refined with the evidence test: a random performance in another wearing tracks no
 // worse than with the transferred expressions, which on our faces are (nearly) the truth. Measured
-// RMSE 0.1163 -> 0.1186, correlation 0.903 -> 0.898 (the true model 0.1147 / 0.904), within the
-// tracker's own +-0.005; without the test (the default) 0.1312 / 0.869 (example_rigging_test).
+// RMSE 0.1163 -> 0.1170, correlation 0.903 -> 0.901 with 2 bands (the true model 0.1147 / 0.904;
+// the one-factor test 0.1186 / 0.898, 4 bands 0.1176 / 0.900), within the tracker's own +-0.005;
+// without the test (the default) 0.1312 / 0.869 (example_rigging_test).
 TEST(ExampleRiggingTruth, OwnPersonWithTheEvidenceTestTracksNoWorse) {
   const FaceModel person = MakeAvatar(Generic(), 5001, /*transfer_expressions=*/true);
   cv::Mat neutral_depth;

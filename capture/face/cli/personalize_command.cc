@@ -84,9 +84,10 @@ std::optional<int> ParsePersonalizeFlags(int argc, char** argv, PersonalizeFlags
                   "with --outside-camera-cm enrol's 30; lower follows the examples closer, and "
                   "their noise)");
   flags.AddBool("rig-evidence", &f->rig_evidence,
-                "--examples: keep each correction only in proportion to how much more it explains "
-                "than fitting the examples' noise would (keeps a model that is already right; "
-                "measured better on our own faces, worse in correlation on the facecap heads)");
+                "--examples: keep each correction, band by band of smoothness, only as far as it "
+                "explains more than fitting the examples' noise would (keeps a model that is "
+                "already right; measured better on our own faces, worse in correlation on the "
+                "facecap heads)");
   flags.AddInt("first-frame", &f->first_frame, "N",
                "the neutral frames start at frame N of the sequence (default 0)");
   flags.AddDouble("outside-camera-cm", &f->outside_cm, "CM",

@@ -116,11 +116,12 @@ struct ExampleRiggingOptions {
   // evidence_probes random-sign probes through the same solves). One band: the whole correction
   // scaled as one (the first version of this test). Without it a model that is already right
   // learns the examples' noise and depth steps: from our own person's exact model, B ends 0.19 of
-  // itself off along the normals after 5 alternations, 0.06 with it. Off by default
-  // (capture/face/README.md, "Example-based rigging": measured against the facecap heads).
+  // itself off along the normals after 5 alternations, 0.06 with 2 bands. Off by default: on the
+  // facecap heads it lowers mit's correlation and the range-of-motion take's (capture/face/
+  // README.md, "Keeping corrections band by band").
   bool shrink_to_evidence = false;
   int evidence_probes = 8;
-  int evidence_bands = 4;
+  int evidence_bands = 2;  // Measured best of 1, 2 and 4 on our own faces (and the cheapest).
   double evidence_band_ratio = 10.0;
   // The floor f (point-to-plane, metres); 0: per alternation, the largest weighted RMS residual
   // of a neutral example (prompt all 0 on the lower face; b0 is personalize's, fitted at the
