@@ -24,7 +24,9 @@ TEST(TrackerOptionsRegister, FlagsSetFieldsInTheirUnits) {
                             {"lock-icp-distance", "12"},
                             {"lost-confidence", "0.5"},
                             {"correctives", "48"},
-                            {"corrective-prior", "10"}})
+                            {"corrective-prior", "10"},
+                            {"sample-normals", "exact"},
+                            {"cull-turned-away", "true"}})
     ASSERT_TRUE(table.Set(key, value).ok()) << key;
   EXPECT_EQ(o.max_samples, 400);
   EXPECT_EQ(o.gauss_newton_iterations, 5);
@@ -39,12 +41,19 @@ TEST(TrackerOptionsRegister, FlagsSetFieldsInTheirUnits) {
   EXPECT_DOUBLE_EQ(o.lost_confidence, 0.5);
   EXPECT_EQ(o.correctives.basis_size, 48);
   EXPECT_DOUBLE_EQ(o.correctives.prior_frames, 10.0);
+  EXPECT_EQ(o.sample_normals, "exact");
+  EXPECT_TRUE(o.cull_turned_away);
   std::string why;
   EXPECT_TRUE(o.IsValid(&why)) << why;
   EXPECT_FALSE(table.Set("samples", "many").ok());
   o.correctives.gain = 0.0;  // A step that never moves is refused, naming the field.
   EXPECT_FALSE(o.IsValid(&why));
   EXPECT_NE(why.find("gain"), std::string::npos) << why;
+  o.correctives.gain = 1.0;
+  o.sample_normals = "curved";  // Not a normal model: refused, naming the field and the value.
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_NE(why.find("sample_normals"), std::string::npos) << why;
+  EXPECT_NE(why.find("curved"), std::string::npos) << why;
 }
 
 TEST(TrackerOptionsRegister, HelpShowsTheStructDefaults) {

@@ -61,6 +61,10 @@ bool TrackerOptions::IsValid(std::string* why) const {
     *why = "lost_confidence must be in [0, 1]";
     return false;
   }
+  if (sample_normals != "neutral" && sample_normals != "linear" && sample_normals != "exact") {
+    *why = "sample_normals must be neutral, linear or exact, not '" + sample_normals + "'";
+    return false;
+  }
   return correctives.IsValid(why);
 }
 
@@ -105,6 +109,11 @@ Result<std::unique_ptr<FaceTracker>> FaceTracker::Create(const FaceModel& model,
   t->camera_from_model_ = guess;
   t->landmark_vertices_.assign(model.landmarks.begin(), model.landmarks.end());
   t->head_ = FindHeadFrame(model);
+  t->normal_model_ =
+      static_cast<int>(options.sample_normals == "linear"  ? tracker_fit::NormalModel::kLinear
+                       : options.sample_normals == "exact" ? tracker_fit::NormalModel::kExact
+                                                           : tracker_fit::NormalModel::kNeutral);
+  tracker_fit::NormalRates(model, &t->normal_rates_);
   // The headset's rim is a plane of its own camera; a camera outside the headset (full-face mode)
   // sees no headset and the whole face.
   if (options.rim_margin_m >= 0.0 && !options.full_face)
@@ -148,7 +157,7 @@ void FaceTracker::SelectSamples() {
   const double total =
       tracker_fit::MovedTriangles(mesh, usable, moved, pixel, &triangles, &area, &rigid_triangles);
   auto make = [&](const std::uint32_t* i, const Eigen::Vector3f& b) {
-    return tracker_fit::MakeSample<kTrackedCount, Sample>(model_, kFirstLowerChannel,
+    return tracker_fit::MakeSample<kTrackedCount, Sample>(model_, normal_rates_, kFirstLowerChannel,
                                                           camera_from_model_, i, b);
   };
   sample_points_.clear();
@@ -170,6 +179,53 @@ void FaceTracker::SelectSamples() {
   }
   tracker_fit::PlaceOnLandmarks(landmark_vertices_, make, &landmark_samples_);
   if (options_.full_face) SelectFullFaceSamples(usable, pixel);
+  // "exact" normals: the vertices the samples interpolate, the triangles around them and theirs.
+  exact_vertices_.clear();
+  exact_triangles_.clear();
+  exact_posed_.clear();
+  exact_normals_.assign(samples_.size(), Eigen::Vector3f::UnitZ());
+  if (normal_model_ != static_cast<int>(tracker_fit::NormalModel::kExact)) return;
+  posed_positions_ = mesh.positions;
+  posed_normals_.assign(mesh.positions.size(), Eigen::Vector3f::Zero());
+  std::vector<char> used(n, 0), posed(n, 0);
+  for (const SurfacePoint& p : sample_points_)
+    for (std::uint32_t v : p.vertices) used[v] = 1;
+  for (int t = 0; t < mesh.triangle_count(); ++t) {
+    const std::uint32_t* i = &mesh.indices[3 * static_cast<std::size_t>(t)];
+    if (!used[i[0]] && !used[i[1]] && !used[i[2]]) continue;
+    exact_triangles_.push_back(static_cast<std::uint32_t>(t));
+    for (int k = 0; k < 3; ++k) posed[i[k]] = 1;
+  }
+  for (int v = 0; v < n; ++v) {
+    if (used[v]) exact_vertices_.push_back(static_cast<std::uint32_t>(v));
+    if (posed[v]) exact_posed_.push_back(static_cast<std::uint32_t>(v));
+  }
+}
+
+void FaceTracker::UpdateExactNormals(const Eigen::Matrix<float, kTrackedCount, 1>& x) {
+  const FaceMesh& mesh = model_.neutral;
+  for (std::uint32_t v : exact_posed_) {
+    Eigen::Vector3f p = mesh.positions[v];
+    for (int c = 0; c < kTrackedCount; ++c)
+      if (x[c] != 0.0f) p += x[c] * model_.expressions[kFirstLowerChannel + c][v];
+    posed_positions_[v] = p;
+    posed_normals_[v].setZero();
+  }
+  for (std::uint32_t t : exact_triangles_) {
+    const std::uint32_t* i = &mesh.indices[3 * static_cast<std::size_t>(t)];
+    const Eigen::Vector3f& a = posed_positions_[i[0]];
+    const Eigen::Vector3f m = (posed_positions_[i[1]] - a).cross(posed_positions_[i[2]] - a);
+    for (int k = 0; k < 3; ++k) posed_normals_[i[k]] += m;
+  }
+  for (std::uint32_t v : exact_vertices_) posed_normals_[v].normalize();
+  const Eigen::Matrix3f r = camera_from_model_.linear();
+  for (std::size_t s = 0; s < sample_points_.size() && s < exact_normals_.size(); ++s) {
+    const SurfacePoint& p = sample_points_[s];
+    exact_normals_[s] = r * (p.barycentric[0] * posed_normals_[p.vertices[0]] +
+                             p.barycentric[1] * posed_normals_[p.vertices[1]] +
+                             p.barycentric[2] * posed_normals_[p.vertices[2]])
+                                .normalized();
+  }
 }
 
 namespace {
@@ -501,9 +557,11 @@ void FaceTracker::LearnCorrectives(const RgbdFrame& frame, const TrackResult& re
       result.confidence < options_.correctives.min_confidence ||
       correctives_.samples() != static_cast<int>(samples_.size()))
     return;
+  const auto model = static_cast<tracker_fit::NormalModel>(normal_model_);
+  if (model == tracker_fit::NormalModel::kExact) UpdateExactNormals(x_.cast<float>());
   tracker_fit::SampleResiduals<kTrackedCount, tracker_fit::PixelRounding::kTruncate>(
-      frame, k_, options_, rim_y_, samples_, x_, corrective_residual_.data(),
-      corrective_weight_.data());
+      frame, k_, options_, rim_y_, samples_, model, exact_normals_.data(), x_,
+      corrective_residual_.data(), corrective_weight_.data());
   CorrectiveZ z;
   z[0] = 1.0;
   z.tail<kTrackedCount>() = x_;
@@ -606,9 +664,18 @@ void FaceTracker::RefinePose(const RgbdFrame& frame, const TrackedWeights* previ
   const bool joint = previous != nullptr;
   if (options_.full_face) {
     const Eigen::Matrix<float, kChannelCount, 1> all = full_x_.cast<float>();
-    for (const FullSample& s : full_samples_) add(s.p0 + s.c * all, s.n, nullptr);
+    const bool turn = normal_model_ != static_cast<int>(tracker_fit::NormalModel::kNeutral);
+    for (const FullSample& s : full_samples_)
+      add(s.p0 + s.c * all, turn ? (s.n + s.dn * all).normalized() : s.n, nullptr);
   } else {
-    for (const Sample& s : samples_) add(s.p0 + s.c * xf, s.n, joint ? &s.c : nullptr);
+    const auto model = static_cast<tracker_fit::NormalModel>(normal_model_);
+    if (model == tracker_fit::NormalModel::kExact) UpdateExactNormals(xf);
+    for (std::size_t i = 0; i < samples_.size(); ++i) {
+      const Sample& s = samples_[i];
+      const Eigen::Vector3f n = tracker_fit::SampleNormal(model, s, xf, exact_normals_.data(), i);
+      if (options_.cull_turned_away && n.dot(s.p0 + s.c * xf) >= 0.0f) continue;
+      add(s.p0 + s.c * xf, n, joint ? &s.c : nullptr);
+    }
   }
   for (const Sample& s : rigid_samples_) add(s.p0, s.n, nullptr);
   if (joint) {
@@ -659,6 +726,7 @@ void FaceTracker::RefinePose(const RgbdFrame& frame, const TrackedWeights* previ
       s.p0 = step * s.p0;
       s.n = r * s.n;
       s.c = r * s.c;
+      s.dn = r * s.dn;
     }
   };
   move(&samples_);
@@ -669,6 +737,7 @@ void FaceTracker::RefinePose(const RgbdFrame& frame, const TrackedWeights* previ
       s.p0 = step * s.p0;
       s.n = r * s.n;
       s.c = r * s.c;
+      s.dn = r * s.dn;
     }
   }
 }
@@ -686,8 +755,14 @@ void FaceTracker::Track(const RgbdFrame& frame, const std::vector<Eigen::Vector2
                         frame.depth.rows == k_.height;
   const tracker_fit::FitTotals totals =
       tracker_fit::FitWeights<kTrackedCount, tracker_fit::PixelRounding::kTruncate>(
-          frame, depth_ok, k_, options_, rim_y_, samples_, landmark_samples_, landmarks,
-          use_landmarks, predicted, TrackedWeights::Ones(), options_.activation_cost, &x_);
+          frame, depth_ok, k_, options_, rim_y_, samples_,
+          static_cast<tracker_fit::NormalModel>(normal_model_), exact_normals_.data(),
+          [this](const Eigen::Matrix<float, kTrackedCount, 1>& xf) {
+            if (normal_model_ == static_cast<int>(tracker_fit::NormalModel::kExact))
+              UpdateExactNormals(xf);
+          },
+          landmark_samples_, landmarks, use_landmarks, predicted, TrackedWeights::Ones(),
+          options_.activation_cost, &x_);
   out->qp_iterations = totals.qp_iterations;
   const double sum_r2 = totals.sum_r2, sum_l2 = totals.sum_l2;
   const int associated = totals.associated;

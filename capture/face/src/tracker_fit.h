@@ -3,7 +3,8 @@
 // weights. Templated on the channel count so that each path keeps fixed-size Eigen types (no
 // allocation per frame, the same code the compiler unrolls for either size). A sample type S has
 // `Eigen::Matrix<float, 3, N> c` (the channels' displacements, camera frame), `Eigen::Vector3f p0`
-// (the neutral point) and `Eigen::Vector3f n` (its normal).
+// (the neutral point), `Eigen::Vector3f n` (its normal) and `Eigen::Matrix<float, 3, N> dn` (the
+// normal's change per unit weight of each channel, NormalRates).
 #pragma once
 
 #include <Eigen/Core>
@@ -43,11 +44,35 @@ inline double MovedTriangles(const FaceMesh& mesh, const std::vector<char>& usab
   return total;
 }
 
+using NormalRate = Eigen::Matrix<float, 3, kChannelCount>;
+
+// Each vertex's unit normal (ComputeNormals': the area-weighted sum m of the adjacent faces' cross
+// products, normalised), how it changes per unit weight of every channel, model frame: the secant
+// n(b0 + B_c) - n(b0) of each channel alone, so that a channel at full weight turns the normal
+// exactly as its target does (a derivative at 0 would reach only atan of a large turn) and
+// normalize(n + sum_c x_c rate_c) halves a single channel's turn at x_c = 0.5.
+inline void NormalRates(const FaceModel& model, std::vector<NormalRate>* out) {
+  const FaceMesh& mesh = model.neutral;
+  const std::size_t n = mesh.positions.size();
+  out->assign(n, NormalRate::Zero());
+  std::vector<Eigen::Vector3f> base, moved, posed(n);
+  ComputeNormals(mesh.positions, mesh.indices, &base);
+  for (int c = 0; c < kChannelCount; ++c) {
+    if (!model.has_expression[c]) continue;
+    for (std::size_t v = 0; v < n; ++v) posed[v] = mesh.positions[v] + model.expressions[c][v];
+    ComputeNormals(posed, mesh.indices, &moved);
+    for (std::size_t v = 0; v < n; ++v) (*out)[v].col(c) = moved[v] - base[v];
+  }
+}
+
 // A sample at barycentric b of the triangle (vertex indices i), channels first_channel ..
-// first_channel + N - 1, posed by camera_from_model.
+// first_channel + N - 1, posed by camera_from_model; `rates` (NormalRates) give its normal's change
+// with the weights, scaled so that normalize(n + dn x) is the normalised interpolation of the
+// vertices' normalize(n_v + rate_v x).
 template <int N, class S>
-S MakeSample(const FaceModel& model, int first_channel, const Eigen::Isometry3f& camera_from_model,
-             const std::uint32_t* i, const Eigen::Vector3f& b) {
+S MakeSample(const FaceModel& model, const std::vector<NormalRate>& rates, int first_channel,
+             const Eigen::Isometry3f& camera_from_model, const std::uint32_t* i,
+             const Eigen::Vector3f& b) {
   const FaceMesh& mesh = model.neutral;
   const Eigen::Matrix3f r = camera_from_model.linear();
   S s;
@@ -58,9 +83,38 @@ S MakeSample(const FaceModel& model, int first_channel, const Eigen::Isometry3f&
   s.p0 = camera_from_model *
          Eigen::Vector3f(b[0] * mesh.positions[i[0]] + b[1] * mesh.positions[i[1]] +
                          b[2] * mesh.positions[i[2]]);
-  s.n = r * (b[0] * mesh.normals[i[0]] + b[1] * mesh.normals[i[1]] + b[2] * mesh.normals[i[2]])
-                .normalized();
+  const Eigen::Vector3f m =
+      b[0] * mesh.normals[i[0]] + b[1] * mesh.normals[i[1]] + b[2] * mesh.normals[i[2]];
+  const float length = m.norm();
+  s.n = r * (m / length);
+  s.dn = r *
+         (b[0] * rates[i[0]].template middleCols<N>(first_channel) +
+          b[1] * rates[i[1]].template middleCols<N>(first_channel) +
+          b[2] * rates[i[2]].template middleCols<N>(first_channel)) /
+         length;
   return s;
+}
+
+// How the depth term's normals follow the weights (TrackerOptions::sample_normals).
+enum class NormalModel {
+  kNeutral,  // The neutral's normal at every weight.
+  kLinear,   // normalize(n + dn x) at the step's weights.
+  kExact,    // The posed mesh's normals, recomputed every step (`exact`, filled by begin_step).
+};
+
+// One sample's normal at weights xf for the model; `exact` holds the posed mesh's per sample.
+template <class S, class VecF>
+Eigen::Vector3f SampleNormal(NormalModel model, const S& s, const VecF& xf,
+                             const Eigen::Vector3f* exact, std::size_t i) {
+  switch (model) {
+    case NormalModel::kLinear:
+      return (s.n + s.dn * xf).normalized();
+    case NormalModel::kExact:
+      return exact[i];
+    case NormalModel::kNeutral:
+      break;
+  }
+  return s.n;
 }
 
 // Per triangle its share of max_samples by projected area (the carry keeps the total exact),
@@ -140,6 +194,7 @@ class DepthAssociation {
         cy_(static_cast<float>(k.cy)),
         gap2_(static_cast<float>(options.max_depth_gap_m * options.max_depth_gap_m)),
         robust_(options.robust_scale_m > 0.0),
+        cull_(options.cull_turned_away),
         inv_robust2_(
             robust_ ? static_cast<float>(1.0 / (options.robust_scale_m * options.robust_scale_m))
                     : 0.0f) {}
@@ -148,6 +203,9 @@ class DepthAssociation {
   // and the weight.
   bool Residual(const Eigen::Vector3f& p, const Eigen::Vector3f& n, float* r, float* w) const {
     if (p.z() <= 0.0f) return false;
+    // Turned away from the camera (the camera is at the origin): the surface hides the point, and
+    // the depth it lands on is the surface in front of it.
+    if (cull_ && n.dot(p) >= 0.0f) return false;
     const int u = Pixel(fx_ * p.x() / p.z() + cx_);
     const int v = Pixel(fy_ * p.y() / p.z() + cy_);
     if (u < 0 || v < 0 || u >= k_.width || v >= k_.height) return false;
@@ -175,7 +233,7 @@ class DepthAssociation {
   const RgbdFrame& frame_;
   const CameraIntrinsics& k_;
   float rim_y_, unit_, fx_, fy_, cx_, cy_, gap2_;
-  bool robust_;
+  bool robust_, cull_;
   float inv_robust2_;
 };
 
@@ -184,9 +242,10 @@ class DepthAssociation {
 // (landmark_samples against *landmarks when use_landmarks), the temporal term (towards previous)
 // and the prior (towards 0), plus `activation_cost` per unit of every weight (an L1 prior, linear
 // on x >= 0), solved as a box QP in [0, upper]. *x is the start and the result.
-template <int N, PixelRounding kRounding, class S>
+template <int N, PixelRounding kRounding, class S, class BeginStep>
 FitTotals FitWeights(const RgbdFrame& frame, bool depth_ok, const CameraIntrinsics& k,
                      const TrackerOptions& options, float rim_y, const std::vector<S>& samples,
+                     NormalModel normals, const Eigen::Vector3f* exact, BeginStep begin_step,
                      const std::vector<S>& landmark_samples,
                      const std::vector<Eigen::Vector2f>* landmarks, bool use_landmarks,
                      const BoxQpVector<N>& previous, const BoxQpVector<N>& upper,
@@ -211,10 +270,13 @@ FitTotals FitWeights(const RgbdFrame& frame, bool depth_ok, const CameraIntrinsi
     totals.sum_r2 = 0.0;
     totals.associated = 0;
     if (depth_ok) {
-      for (const S& s : samples) {
+      begin_step(xf);
+      for (std::size_t i = 0; i < samples.size(); ++i) {
+        const S& s = samples[i];
+        const Eigen::Vector3f n = SampleNormal(normals, s, xf, exact, i);
         float r = 0.0f, w = 0.0f;
-        if (!association.Residual(s.p0 + s.c * xf, s.n, &r, &w)) continue;
-        const VecF j = s.c.transpose() * s.n;
+        if (!association.Residual(s.p0 + s.c * xf, n, &r, &w)) continue;
+        const VecF j = s.c.transpose() * n;
         af.template selfadjointView<Eigen::Lower>().rankUpdate(j, w);
         bf += w * j * (j.dot(xf) - r);  // The linear residual r + j.(x' - x) = j.x' - (j.x - r).
         totals.sum_r2 += static_cast<double>(r) * r;
@@ -263,7 +325,8 @@ FitTotals FitWeights(const RgbdFrame& frame, bool depth_ok, const CameraIntrinsi
 template <int N, PixelRounding kRounding, class S>
 int SampleResiduals(const RgbdFrame& frame, const CameraIntrinsics& k,
                     const TrackerOptions& options, float rim_y, const std::vector<S>& samples,
-                    const BoxQpVector<N>& x, float* residual, float* weight) {
+                    NormalModel normals, const Eigen::Vector3f* exact, const BoxQpVector<N>& x,
+                    float* residual, float* weight) {
   const DepthAssociation<kRounding> association(frame, k, options, rim_y);
   const Eigen::Matrix<float, N, 1> xf = x.template cast<float>();
   int associated = 0;
@@ -271,7 +334,8 @@ int SampleResiduals(const RgbdFrame& frame, const CameraIntrinsics& k,
     const S& s = samples[i];
     residual[i] = 0.0f;
     weight[i] = 0.0f;
-    if (!association.Residual(s.p0 + s.c * xf, s.n, &residual[i], &weight[i])) continue;
+    const Eigen::Vector3f n = SampleNormal(normals, s, xf, exact, i);
+    if (!association.Residual(s.p0 + s.c * xf, n, &residual[i], &weight[i])) continue;
     ++associated;
   }
   return associated;

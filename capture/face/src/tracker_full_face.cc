@@ -26,7 +26,8 @@ void FaceTracker::SelectFullFaceSamples(const std::vector<char>& usable,
   const double total =
       tracker_fit::MovedTriangles(mesh, usable, moved, pixel, &triangles, &area, nullptr);
   auto make = [&](const std::uint32_t* i, const Eigen::Vector3f& b) {
-    return tracker_fit::MakeSample<kChannelCount, FullSample>(model_, 0, camera_from_model_, i, b);
+    return tracker_fit::MakeSample<kChannelCount, FullSample>(model_, normal_rates_, 0,
+                                                              camera_from_model_, i, b);
   };
   // As SelectSamples: each triangle's share of max_samples by projected area, on the R2 sequence.
   tracker_fit::PlaceByArea(mesh, triangles, area, total, options_.max_samples, make,
@@ -46,12 +47,18 @@ void FaceTracker::TrackFullFace(const RgbdFrame& frame,
                         frame.depth.rows == k_.height;
   // A channel the model has no expression for carries no information: held at 0. No activation
   // cost here: enrolment's figures (capture/face/README.md) were measured without it.
+  // "exact" normals are the head-mounted path's reference; here the linear model stands in.
+  const tracker_fit::NormalModel normals =
+      normal_model_ == static_cast<int>(tracker_fit::NormalModel::kNeutral)
+          ? tracker_fit::NormalModel::kNeutral
+          : tracker_fit::NormalModel::kLinear;
   Vec upper = Vec::Ones();
   for (int c = 0; c < kChannelCount; ++c)
     if (!model_.has_expression[c]) upper[c] = 0.0;
   const tracker_fit::FitTotals totals =
       tracker_fit::FitWeights<kChannelCount, tracker_fit::PixelRounding::kFloor>(
-          frame, depth_ok, k_, options_, rim_y_, full_samples_, full_landmark_samples_, landmarks,
+          frame, depth_ok, k_, options_, rim_y_, full_samples_, normals, nullptr,
+          [](const Eigen::Matrix<float, kChannelCount, 1>&) {}, full_landmark_samples_, landmarks,
           use_landmarks, previous, upper, /*activation_cost=*/0.0, &full_x_);
   out->qp_iterations = totals.qp_iterations;
   const double sum_r2 = totals.sum_r2, sum_l2 = totals.sum_l2;

@@ -136,6 +136,14 @@ struct TrackerOptions {
   // depth samples, apart from the blendshapes' span, and the next frames track with them. Off
   // (correctives.basis_size 0) until measured better (capture/face/README.md, "Tracking").
   CorrectivesOptions correctives;
+  // How the depth term's normal at each sample follows the expression: "neutral" (the neutral's
+  // normal at any weights), "linear" (normalize(n + sum_c x_c dn_c), each channel's turn of the
+  // normal precomputed at the lock and re-evaluated every Gauss-Newton step) or "exact" (the posed
+  // mesh's normals recomputed every step: the reference "linear" is measured against).
+  std::string sample_normals = "neutral";
+  // A sample whose normal (at the step's weights) faces away from the camera partners nothing: the
+  // surface itself hides it.
+  bool cull_turned_away = false;
   BoxQpOptions qp;
   // The fields a user tunes, as `track`'s flags (src/tracker_options.cc).
   void Register(OptionsItf* opts);
@@ -233,15 +241,29 @@ class FaceTracker {
     Eigen::Matrix<float, 3, kChannelCount> c;  // R * B_i, all channels.
     Eigen::Vector3f p0;
     Eigen::Vector3f n;
+    Eigen::Matrix<float, 3, kChannelCount> dn;  // The normal's change per unit weight.
   };
   std::vector<FullSample> full_samples_;
   std::vector<FullSample> full_landmark_samples_;
   Eigen::Matrix<double, kChannelCount, 1> full_x_ = Eigen::Matrix<double, kChannelCount, 1>::Zero();
   struct Sample {
-    Eigen::Matrix<float, 3, kTrackedCount> c;  // R * B_i.
-    Eigen::Vector3f p0;                        // R * b0_i + t.
-    Eigen::Vector3f n;                         // R * normal_i.
+    Eigen::Matrix<float, 3, kTrackedCount> c;   // R * B_i.
+    Eigen::Vector3f p0;                         // R * b0_i + t.
+    Eigen::Vector3f n;                          // R * normal_i.
+    Eigen::Matrix<float, 3, kTrackedCount> dn;  // The normal's change per unit weight.
   };
+  // The samples' normals at weights x (TrackerOptions::sample_normals "exact"): the mesh posed
+  // at x in the model frame, its normals, interpolated at the samples and turned into the camera
+  // frame; into exact_normals_. Buffers sized at Create and at the lock: allocation-free.
+  void UpdateExactNormals(const Eigen::Matrix<float, kTrackedCount, 1>& x);
+  std::vector<Eigen::Matrix<float, 3, kChannelCount>> normal_rates_;  // Per vertex, model frame.
+  int normal_model_ = 0;                                              // tracker_fit::NormalModel.
+  std::vector<Eigen::Vector3f> exact_normals_;                        // Per sample.
+  std::vector<Eigen::Vector3f> posed_positions_;
+  std::vector<Eigen::Vector3f> posed_normals_;
+  std::vector<std::uint32_t> exact_vertices_;   // Vertices whose normals the samples use.
+  std::vector<std::uint32_t> exact_triangles_;  // Triangles touching them.
+  std::vector<std::uint32_t> exact_posed_;      // Vertices of those triangles.
   FaceModel model_;
   CameraIntrinsics k_;
   TrackerOptions options_;
