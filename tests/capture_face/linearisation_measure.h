@@ -37,6 +37,7 @@ struct VariantFigures {
   double residual_m = 0.0;  // RMS over the frames of each frame's point-to-plane RMS.
   NormalTurn turn;          // Measured on every fourth frame.
   std::vector<Weights> estimates;
+  double pose_mm = 0.0, pose_deg = 0.0;  // The tracker's pose error at the end, at the mouth.
 };
 
 struct Variant {
@@ -133,8 +134,14 @@ inline std::vector<VariantFigures> TrackVariants(const FaceModel& rig,
         MeasureTurn(rig, base, single, *trackers[i], r.x, &neutral[i], &linear[i]);
     }
   }
+  const Eigen::Vector3f mouth = MouthCentre(rig);
   for (std::size_t i = 0; i < variants.size(); ++i) {
     VariantFigures& fig = out[i];
+    const Eigen::Isometry3f& got = trackers[i]->camera_from_model();
+    fig.pose_mm = 1000.0 * (got * mouth - camera.CameraFromModel() * mouth).norm();
+    fig.pose_deg =
+        Eigen::AngleAxisf(got.linear() * camera.CameraFromModel().linear().transpose()).angle() *
+        57.29577951308232;
     fig.score = ScoreLowerFace(weights, estimates[i], 0.01);
     fig.estimates = estimates[i];
     fig.residual_m = std::sqrt(fig.residual_m);

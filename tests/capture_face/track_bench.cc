@@ -24,6 +24,8 @@ struct Fixture {
   std::unique_ptr<FaceTracker> locked_for_good;  // Baseline: no per-frame pose refinement.
   std::unique_ptr<FaceTracker> unfiltered;       // Baseline: no output filter (temporal model).
   std::unique_ptr<FaceTracker> corrected;        // On-the-fly correctives on (48 modes).
+  std::unique_ptr<FaceTracker> neutral_normals;  // Baseline: the neutral's normals at any weights.
+  std::unique_ptr<FaceTracker> exact_normals;    // The posed mesh's normals every step.
   std::unique_ptr<LipRegressor> regressor;
   CameraIntrinsics intrinsics;
 };
@@ -60,6 +62,14 @@ Fixture& Get() {
                                          NominalCameraFromModel(fx->avatar), learning);
     fx->corrected = std::move(*corrected);
     fx->corrected->LockPose(fx->frames[0]);
+    for (const char* model : {"neutral", "exact"}) {
+      TrackerOptions normals;
+      normals.sample_normals = model;
+      auto t = FaceTracker::Create(fx->avatar, fx->intrinsics, NominalCameraFromModel(fx->avatar),
+                                   normals);
+      (*t)->LockPose(fx->frames[0]);
+      (model[0] == 'n' ? fx->neutral_normals : fx->exact_normals) = std::move(*t);
+    }
     const char* source = std::getenv("FACECAST_SOURCE_DIR");
     const std::filesystem::path path =
         std::filesystem::path(source ? source : ".") / "assets/face/facecast_lips.sdm";
@@ -123,6 +133,26 @@ void BlendshapeFitUnfiltered(benchmark::State& state) {
   }
 }
 
+// The same fit with the neutral's normals at any weights (TrackerOptions::sample_normals
+// "neutral", before issue 9's linearisation fix) and with the posed mesh's normals recomputed every
+// step ("exact"): what the default linear normals cost, against BlendshapeFit in the same process.
+void FitWith(benchmark::State& state, FaceTracker* tracker) {
+  std::vector<Eigen::Vector2f> marks;
+  tracker->ProjectLandmarks(TrackedWeights::Zero(), &marks);
+  TrackResult r;
+  std::size_t i = 0;
+  for (auto _ : state) {
+    tracker->Track(Get().frames[i++ % Get().frames.size()], &marks, &r);
+    benchmark::DoNotOptimize(r.x.data());
+  }
+}
+void BlendshapeFitNeutralNormals(benchmark::State& state) {
+  FitWith(state, Get().neutral_normals.get());
+}
+void BlendshapeFitExactNormals(benchmark::State& state) {
+  FitWith(state, Get().exact_normals.get());
+}
+
 // The same fit with on-the-fly correctives learning every frame and applied every 5th
 // (TrackerOptions::correctives): what they cost, against BlendshapeFit in the same process.
 void BlendshapeFitWithCorrectives(benchmark::State& state) {
@@ -182,6 +212,14 @@ BENCHMARK(BlendshapeFitPoseLocked)
     ->Repetitions(9)
     ->ReportAggregatesOnly(true);
 BENCHMARK(BlendshapeFitUnfiltered)
+    ->Unit(benchmark::kMicrosecond)
+    ->Repetitions(9)
+    ->ReportAggregatesOnly(true);
+BENCHMARK(BlendshapeFitNeutralNormals)
+    ->Unit(benchmark::kMicrosecond)
+    ->Repetitions(9)
+    ->ReportAggregatesOnly(true);
+BENCHMARK(BlendshapeFitExactNormals)
     ->Unit(benchmark::kMicrosecond)
     ->Repetitions(9)
     ->ReportAggregatesOnly(true);

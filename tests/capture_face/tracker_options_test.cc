@@ -25,8 +25,7 @@ TEST(TrackerOptionsRegister, FlagsSetFieldsInTheirUnits) {
                             {"lost-confidence", "0.5"},
                             {"correctives", "48"},
                             {"corrective-prior", "10"},
-                            {"sample-normals", "exact"},
-                            {"cull-turned-away", "true"}})
+                            {"sample-normals", "exact"}})
     ASSERT_TRUE(table.Set(key, value).ok()) << key;
   EXPECT_EQ(o.max_samples, 400);
   EXPECT_EQ(o.gauss_newton_iterations, 5);
@@ -42,7 +41,6 @@ TEST(TrackerOptionsRegister, FlagsSetFieldsInTheirUnits) {
   EXPECT_EQ(o.correctives.basis_size, 48);
   EXPECT_DOUBLE_EQ(o.correctives.prior_frames, 10.0);
   EXPECT_EQ(o.sample_normals, "exact");
-  EXPECT_TRUE(o.cull_turned_away);
   std::string why;
   EXPECT_TRUE(o.IsValid(&why)) << why;
   EXPECT_FALSE(table.Set("samples", "many").ok());

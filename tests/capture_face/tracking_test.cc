@@ -16,6 +16,7 @@
 #include "facecast/capture/face/synthetic_camera.h"
 #include "facecast/capture/face/tracker.h"
 #include "facecast/shared/files.h"
+#include "linearisation_measure.h"
 
 namespace facecast::capture::face {
 namespace {
@@ -274,6 +275,34 @@ TEST(Tracking, EndToEndOnAHeldOutPersonWithPersonalisationAndTheCommittedRegress
   EXPECT_LT(landmark_error, 4.0);
 }
 
+// Large combined motions on our own face, known synthetic truth (avatar 7 through the headset as
+// its own rig, a random performance with 60 % of the keys active, every lower channel up to 1): the
+// depth term's normals must follow the expression. With the neutral's normals the residual is
+// measured along the wrong direction once the surface turns (measured, 300 frames: mean absolute
+// error 0.141 against 0.078, RMSE 0.245 against 0.129, correlation 0.62 against 0.84).
+TEST(Tracking, LargeMotionsNeedTheNormalsToFollowTheExpression) {
+  const FaceModel person = MakeAvatar(Generic(), 7, true);
+  const auto performance = RandomPerformance(7, 300, 30.0, 0.6);
+  std::vector<linearisation_test::Variant> variants(2);
+  variants[1].options.sample_normals = "neutral";
+  const std::vector<linearisation_test::VariantFigures> fig =
+      linearisation_test::TrackVariants(person, performance, 6, variants, false);
+  ASSERT_EQ(fig.size(), 2u);
+  double error[2] = {0.0, 0.0};
+  for (int i = 0; i < 2; ++i)
+    for (std::size_t f = 0; f < performance.size(); ++f)
+      for (int c = kFirstLowerChannel; c < kChannelCount; ++c)
+        error[i] += std::abs(fig[i].estimates[f][c] - performance[f][c]) /
+                    (performance.size() * kLowerChannelCount);
+  std::printf(
+      "large motions, our own face as its own rig, depth only: mean abs error %.3f (RMSE %.4f, "
+      "correlation %.3f), with the neutral's normals %.3f (%.4f, %.3f)\n",
+      error[0], fig[0].score.rmse, fig[0].score.correlation, error[1], fig[1].score.rmse,
+      fig[1].score.correlation);
+  EXPECT_LT(fig[0].score.rmse, 0.75 * fig[1].score.rmse);
+  EXPECT_GT(fig[0].score.correlation, fig[1].score.correlation + 0.1);
+}
+
 TEST(Tracking, TrackAllocatesNothing) {
   long allocations = -1;
   TrackSynthetic(14, 4, true, true, &allocations);
@@ -377,6 +406,11 @@ TEST(Tracking, TheTemporalPriorsDelayOnARampMatchesItsClosedForm) {
     o.activation_cost = 0.0;
     o.output_min_cutoff_hz = 0.0;
     o.temporal_velocity_gain = velocity_gain;
+    // The closed form is for a measurement linear in the weights: the depth term's normals held
+    // at the neutral's. With the default linear normals the response to a ramp of the lip roll
+    // is less linear still (measured: first order 0.80 frames against the closed form's 1.15,
+    // constant velocity 0.57), and constant velocity is off by default.
+    o.sample_normals = "neutral";
     auto tracker = FaceTracker::Create(avatar, camera.intrinsics(), camera.CameraFromModel(), o);
     EXPECT_TRUE(tracker.ok()) << tracker.message();
     return std::move(*tracker);

@@ -30,16 +30,18 @@ std::vector<Weights> Take(const char* take, double fps, int frames) {
 void Print(const char* file, std::uint64_t seed, const char* take, const Variant& v,
            const VariantFigures& fig) {
   std::printf(
-      "%s seed %llu %s [%s]: RMSE %.4f, correlation %.3f over %d, residual %.3f mm; normals "
+      "%s seed %llu %s [%s]: RMSE %.4f, correlation %.3f over %d, residual %.3f mm, pose error "
+      "%.2f mm %.2f deg; normals "
       "turned p50/p90/p99/max %.1f/%.1f/%.1f/%.1f deg (%.1f %% over 10), linear model off by "
       "%.2f/%.2f/%.2f/%.1f deg\n",
       file, static_cast<unsigned long long>(seed), take, v.name.c_str(), fig.score.rmse,
-      fig.score.correlation, fig.score.moving, 1000.0 * fig.residual_m, fig.turn.neutral_p50,
-      fig.turn.neutral_p90, fig.turn.neutral_p99, fig.turn.neutral_max, 100.0 * fig.turn.over_10deg,
-      fig.turn.linear_p50, fig.turn.linear_p90, fig.turn.linear_p99, fig.turn.linear_max);
+      fig.score.correlation, fig.score.moving, 1000.0 * fig.residual_m, fig.pose_mm, fig.pose_deg,
+      fig.turn.neutral_p50, fig.turn.neutral_p90, fig.turn.neutral_p99, fig.turn.neutral_max,
+      100.0 * fig.turn.over_10deg, fig.turn.linear_p50, fig.turn.linear_p90, fig.turn.linear_p99,
+      fig.turn.linear_max);
 }
 
-// Development sweep: ROM_VARIANTS="neutral;linear;exact;linear+cull", ROM_HEADS, ROM_SEEDS,
+// Development sweep: ROM_VARIANTS="neutral;linear;exact;neutral+corr", ROM_HEADS, ROM_SEEDS,
 // ROM_TAKE (facial.csv: 300 frames at 30 fps), ROM_FRAMES.
 TEST(TrueRigRom, Sweep) {
   const char* env = std::getenv("ROM_VARIANTS");
@@ -60,10 +62,7 @@ TEST(TrueRigRom, Sweep) {
     const std::vector<std::string> parts = split(item, '+');
     v.options.sample_normals = parts[0];
     for (std::size_t i = 1; i < parts.size(); ++i)
-      if (parts[i] == "cull")
-        v.options.cull_turned_away = true;
-      else if (parts[i] == "corr")
-        v.options.correctives.basis_size = 48;
+      if (parts[i] == "corr") v.options.correctives.basis_size = 48;
     variants.push_back(v);
   }
   const char* heads = std::getenv("ROM_HEADS");

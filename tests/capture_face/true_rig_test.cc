@@ -22,6 +22,7 @@
 #include "facecast/capture/face/tracker.h"
 #include "facecast/shared/arkit_curves.h"
 #include "facecast/shared/frame.h"
+#include "linearisation_measure.h"
 
 namespace facecast::capture::face {
 namespace {
@@ -450,6 +451,54 @@ TEST(TrueRig, FacecapPlainTracksNearExactlyFromTheLowerFace) {
 
 TEST(TrueRig, FacecapGenericMitTracksNearExactlyFromTheLowerFace) {
   CheckTrueRig("facecap_head_generic_mit.glb", 21);
+}
+
+// Large motions (issue 9): the range-of-motion take's stretch where the jaw opens widest
+// (`alex_rom_3.csv` at 10 fps, frames 790-899, scored over 800-899) on the true rig. The depth
+// term's normals must follow the expression: with the neutral's normals the residual is measured
+// along the wrong direction once the surface turns (measured: plain RMSE 0.27 there against 0.07,
+// README "Measured").
+void CheckLargeMotion(const char* file, std::uint64_t seed) {
+  const fs::path head_path = AssetsRef() / "gltf/facecap" / file;
+  const fs::path curves_path = AssetsRef() / "curves/livelinkface/alex_rom_3.csv";
+  if (!fs::exists(head_path) || !fs::exists(curves_path))
+    GTEST_SKIP() << "FACECAST_ASSETS_REF: " << head_path << " or " << curves_path << " missing";
+  Result<FaceModel> head = LoadFaceModelAny(head_path);
+  ASSERT_TRUE(head.ok()) << head.message();
+  Result<ArkitCurves> curves = LoadArkitCurves(curves_path);
+  ASSERT_TRUE(curves.ok()) << curves.message();
+  constexpr int kFirst = 790, kSettle = 10, kFrames = 110;
+  std::vector<std::array<float, kChannelCount>> w(kFrames);
+  for (int f = 0; f < kFrames; ++f) curves->Sample((kFirst + f) / 10.0, &w[f]);
+  std::vector<linearisation_test::Variant> variants(2);
+  variants[0].name = "default (linear normals)";
+  variants[1].name = "neutral normals";
+  variants[1].options.sample_normals = "neutral";
+  const std::vector<linearisation_test::VariantFigures> fig =
+      linearisation_test::TrackVariants(*head, w, seed, variants, false);
+  ASSERT_EQ(fig.size(), variants.size());
+  const std::vector<std::array<float, kChannelCount>> truth(w.begin() + kSettle, w.end());
+  LowerFaceScore score[2];
+  for (int i = 0; i < 2; ++i) {
+    const std::vector<std::array<float, kChannelCount>> e(fig[i].estimates.begin() + kSettle,
+                                                          fig[i].estimates.end());
+    score[i] = ScoreLowerFace(truth, e, 0.01);
+    std::printf(
+        "true rig %s, range of motion frames %d-%d [%s]: RMSE %.4f, correlation %.3f over "
+        "%d moving channels, pose error %.2f mm, %.2f deg\n",
+        file, kFirst + kSettle, kFirst + kFrames - 1, variants[i].name.c_str(), score[i].rmse,
+        score[i].correlation, score[i].moving, fig[i].pose_mm, fig[i].pose_deg);
+  }
+  EXPECT_LT(score[0].rmse, 0.12);
+  EXPECT_GT(score[0].correlation, 0.80);
+  EXPECT_GT(score[1].rmse, score[0].rmse + 0.05) << "the neutral's normals cost this much here";
+  EXPECT_LT(fig[0].pose_mm, 0.6);
+  EXPECT_LT(fig[0].pose_deg, 0.6);
+}
+
+TEST(TrueRig, FacecapPlainFollowsTheLargestJawMotions) { CheckLargeMotion("facecap_plain.glb", 6); }
+TEST(TrueRig, FacecapGenericMitFollowsTheLargestJawMotions) {
+  CheckLargeMotion("facecap_head_generic_mit.glb", 16);
 }
 
 }  // namespace

@@ -673,7 +673,6 @@ void FaceTracker::RefinePose(const RgbdFrame& frame, const TrackedWeights* previ
     for (std::size_t i = 0; i < samples_.size(); ++i) {
       const Sample& s = samples_[i];
       const Eigen::Vector3f n = tracker_fit::SampleNormal(model, s, xf, exact_normals_.data(), i);
-      if (options_.cull_turned_away && n.dot(s.p0 + s.c * xf) >= 0.0f) continue;
       add(s.p0 + s.c * xf, n, joint ? &s.c : nullptr);
     }
   }

@@ -194,7 +194,6 @@ class DepthAssociation {
         cy_(static_cast<float>(k.cy)),
         gap2_(static_cast<float>(options.max_depth_gap_m * options.max_depth_gap_m)),
         robust_(options.robust_scale_m > 0.0),
-        cull_(options.cull_turned_away),
         inv_robust2_(
             robust_ ? static_cast<float>(1.0 / (options.robust_scale_m * options.robust_scale_m))
                     : 0.0f) {}
@@ -203,9 +202,6 @@ class DepthAssociation {
   // and the weight.
   bool Residual(const Eigen::Vector3f& p, const Eigen::Vector3f& n, float* r, float* w) const {
     if (p.z() <= 0.0f) return false;
-    // Turned away from the camera (the camera is at the origin): the surface hides the point, and
-    // the depth it lands on is the surface in front of it.
-    if (cull_ && n.dot(p) >= 0.0f) return false;
     const int u = Pixel(fx_ * p.x() / p.z() + cx_);
     const int v = Pixel(fy_ * p.y() / p.z() + cy_);
     if (u < 0 || v < 0 || u >= k_.width || v >= k_.height) return false;
@@ -233,7 +229,7 @@ class DepthAssociation {
   const RgbdFrame& frame_;
   const CameraIntrinsics& k_;
   float rim_y_, unit_, fx_, fy_, cx_, cy_, gap2_;
-  bool robust_, cull_;
+  bool robust_;
   float inv_robust2_;
 };
 

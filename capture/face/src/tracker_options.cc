@@ -69,9 +69,6 @@ void TrackerOptions::Register(OptionsItf* opts) {
                  "any weights), linear (each channel's turn of the normal, re-evaluated every "
                  "Gauss-Newton step) or exact (the posed mesh's, recomputed every step; slower)",
                  "MODEL");
-  opts->Register("cull-turned-away", &cull_turned_away,
-                 "a depth sample whose normal faces away from the camera at the current weights "
-                 "partners nothing");
   opts->Register("rim-margin-mm", &rim_margin_m, 1000.0,
                  "ignore depth within MM below the headset's lower rim and above it (the headset "
                  "body's inside); negative = keep it, for the robust weights alone",

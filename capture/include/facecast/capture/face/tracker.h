@@ -16,12 +16,16 @@
 // the pose by a few tenths of a mm and degree, which is enough to read mouthLowerDown at 0.1. Every
 // frame, Track() takes `gauss_newton_iterations` steps of
 //
-//   min_x  (E / N) sum_i rho(n_i^T (p_i(x) - q_i)) / sd^2  +  sum_j ||pi(p_j(x)) - u_j||^2 / sl^2
+//   min_x  (E / N) sum_i rho(n_i(x)^T (p_i(x) - q_i)) / sd^2  +  sum_j ||pi(p_j(x)) - u_j||^2 /
+//   sl^2
 //          + ||x - x_pred||^2 / st^2 + ||x||^2 / sp^2 + c sum_k x_k    subject to 0 <= x <= 1
 //
 // where p_i(x) = R v_i(x) + t are model surface points in the camera frame, q_i the depth point
 // they project onto (projective association; pairs further apart than max_depth_gap_m are dropped),
-// n_i the model normal, u_j the 2D lip landmarks (optional), pi the pinhole projection, E / N the
+// n_i(x) the model normal at the step's weights (normalize(n_i + dN_i x), each channel's turn of
+// the normal taken at the lock: with the neutral's normal a jaw opening centimetres measures the
+// residual along the wrong direction; TrackerOptions::sample_normals), u_j the 2D lip landmarks
+// (optional), pi the pinhole projection, E / N the
 // depth term's weight per sample (TrackerOptions::depth_equivalent_samples over the N placed) and
 // x_pred the previous weights (plus their velocity with temporal_velocity_gain). Each step is a
 // 20-variable box QP (box_qp.h, active set) warm-started from the previous frame. What is shown,
@@ -136,14 +140,16 @@ struct TrackerOptions {
   // depth samples, apart from the blendshapes' span, and the next frames track with them. Off
   // (correctives.basis_size 0) until measured better (capture/face/README.md, "Tracking").
   CorrectivesOptions correctives;
-  // How the depth term's normal at each sample follows the expression: "neutral" (the neutral's
-  // normal at any weights), "linear" (normalize(n + sum_c x_c dn_c), each channel's turn of the
-  // normal precomputed at the lock and re-evaluated every Gauss-Newton step) or "exact" (the posed
-  // mesh's normals recomputed every step: the reference "linear" is measured against).
-  std::string sample_normals = "neutral";
-  // A sample whose normal (at the step's weights) faces away from the camera partners nothing: the
-  // surface itself hides it.
-  bool cull_turned_away = false;
+  // How the depth term's normal at each sample follows the expression. "linear" (default):
+  // normalize(n + sum_c x_c dn_c), dn_c each channel's turn of the normal at full weight (taken at
+  // the lock), re-evaluated at every Gauss-Newton step, in the residual and in its Jacobian.
+  // "neutral": the neutral's normal at any weights, as before issue 9's fix: once the jaw opens
+  // centimetres the surface turns (true rigs over the range-of-motion take: 17 % of the samples
+  // by more than 10 degrees) and the residual is measured along the wrong direction. "exact": the
+  // posed mesh's normals recomputed every step, the reference (no better than linear, slower).
+  // Measured (capture/face/README.md, true rigs over `alex_rom_3.csv`, three wearings per head):
+  // RMSE 0.1425 -> 0.0907, correlation 0.706 -> 0.867; `facial.csv` unchanged.
+  std::string sample_normals = "linear";
   BoxQpOptions qp;
   // The fields a user tunes, as `track`'s flags (src/tracker_options.cc).
   void Register(OptionsItf* opts);
@@ -254,7 +260,7 @@ class FaceTracker {
   };
   // The samples' normals at weights x (TrackerOptions::sample_normals "exact"): the mesh posed
   // at x in the model frame, its normals, interpolated at the samples and turned into the camera
-  // frame; into exact_normals_. Buffers sized at Create and at the lock: allocation-free.
+  // frame; into exact_normals_ (buffers sized at the lock).
   void UpdateExactNormals(const Eigen::Matrix<float, kTrackedCount, 1>& x);
   std::vector<Eigen::Matrix<float, 3, kChannelCount>> normal_rates_;  // Per vertex, model frame.
   int normal_model_ = 0;                                              // tracker_fit::NormalModel.
