@@ -45,9 +45,14 @@ void CheckRom(const char* file, std::uint64_t seed) {
   EXPECT_LT(fig[1].score.rmse, fig[0].score.rmse + 0.01);
   EXPECT_GT(fig[1].score.correlation, fig[0].score.correlation - 0.03);
   EXPECT_LT(fig[1].neutral_max, fig[0].neutral_max + 0.02);
-  EXPECT_LT(fig[3].score.rmse, fig[2].score.rmse - 0.002);
-  EXPECT_GT(fig[3].score.correlation, fig[2].score.correlation + 0.01);
-  EXPECT_LT(fig[3].neutral_max, fig[2].neutral_max + 0.005);
+  // The true rig gained while the tracker kept the neutral's normals (RMSE -0.005 to -0.017,
+  // correlation +0.018 to +0.066): the correctives learnt that linearisation error. With the
+  // normals following the expression (TrackerOptions::sample_normals) there is nothing left for
+  // them there (true_rig_rom_test, three wearings per head: RMSE +0.0002 to +0.0021, correlation
+  // -0.001 to -0.005): no gain, and no harm.
+  EXPECT_LT(fig[3].score.rmse, fig[2].score.rmse + 0.005);
+  EXPECT_GT(fig[3].score.correlation, fig[2].score.correlation - 0.02);
+  EXPECT_LT(fig[3].neutral_max, fig[2].neutral_max + 0.02);
 }
 
 TEST(CorrectivesRealHead, FacecapPlainRangeOfMotion) { CheckRom("facecap_plain.glb", 5); }
