@@ -42,7 +42,7 @@ void Print(const char* file, std::uint64_t seed, const char* take, const Variant
 }
 
 // Development sweep: ROM_VARIANTS="neutral;linear;exact;neutral+corr", ROM_HEADS, ROM_SEEDS,
-// ROM_TAKE (facial.csv: 300 frames at 30 fps), ROM_FRAMES.
+// ROM_TAKE (facial.csv: 300 frames at 30 fps; neutral: 60 neutral frames), ROM_FRAMES.
 TEST(TrueRigRom, Sweep) {
   const char* env = std::getenv("ROM_VARIANTS");
   if (env == nullptr) GTEST_SKIP() << "development sweep: ROM_VARIANTS";
@@ -72,7 +72,10 @@ TEST(TrueRigRom, Sweep) {
   const std::string take = take_env != nullptr ? take_env : "alex_rom_3.csv";
   const bool rom = take == "alex_rom_3.csv";
   const int frames = frames_env != nullptr ? std::atoi(frames_env) : rom ? 1344 : 300;
-  const std::vector<Weights> w = Take(take.c_str(), rom ? 10.0 : 30.0, frames);
+  // "neutral": 60 frames of the neutral face, scored by the largest channel's mean.
+  const bool still = take == "neutral";
+  const std::vector<Weights> w =
+      still ? std::vector<Weights>(60, Weights{}) : Take(take.c_str(), rom ? 10.0 : 30.0, frames);
   ASSERT_FALSE(w.empty());
   for (const std::string& file :
        split(heads != nullptr ? heads : "facecap_plain.glb,facecap_head_generic_mit.glb", ',')) {
@@ -91,8 +94,17 @@ TEST(TrueRigRom, Sweep) {
       const std::uint64_t s = std::strtoull(seed.c_str(), nullptr, 10);
       const std::vector<Weights>& truth_all = ours ? own : w;
       const std::vector<VariantFigures> fig = TrackVariants(*rig, truth_all, s, variants, true);
-      for (std::size_t i = 0; i < fig.size(); ++i)
+      for (std::size_t i = 0; i < fig.size(); ++i) {
         Print(file.c_str(), s, take.c_str(), variants[i], fig[i]);
+        if (!still) continue;
+        double largest = 0.0;
+        for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+          double mean = 0.0;
+          for (const Weights& e : fig[i].estimates) mean += e[c] / fig[i].estimates.size();
+          largest = std::max(largest, mean);
+        }
+        std::printf("  neutral's largest channel %.3f\n", largest);
+      }
       if (std::getenv("ROM_WINDOWS") != nullptr)
         for (std::size_t a = 0; a + 100 <= truth_all.size(); a += 100) {
           std::printf("  frames %zu-%zu:", a, a + 99);
