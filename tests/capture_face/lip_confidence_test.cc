@@ -95,6 +95,59 @@ TEST(LipConfidence, FindsUnseenFacesAndNotHiddenLips) {
   EXPECT_EQ(facecast::testing::AllocationCount() - before, 0);
 }
 
+// The version-4 parts (the near cascade and the edge verifier) survive Save/Load, and Predict
+// allocates nothing through either cascade with either verifier. The edge verifier leaves the
+// descriptor verifier the veto: hidden lips still read as not found.
+TEST(LipConfidence, NearCascadeAndEdgeVerifierSaveLoadAndAllocateNothing) {
+  LipDataOptions train;
+  train.images = 100;
+  train.first_identity = 3100;
+  train.near_start_fraction = 0.5;
+  train.occluded_fraction = 0.2;
+  const auto samples = RenderLipTrainingSamples(Generic(), train);
+  LipTrainingOptions options;
+  options.near_stages = 2;
+  options.near_verifier = true;
+  options.edge_verifier = true;
+  Result<std::unique_ptr<LipRegressor>> reg = LipRegressor::Train(samples, options);
+  ASSERT_TRUE(reg.ok()) << reg.message();
+  ASSERT_TRUE((*reg)->has_edge_verifier());
+  const auto path = std::filesystem::temp_directory_path() /
+                    ("facecast_lips_v4_" + std::to_string(::getpid()) + ".sdm");
+  ASSERT_TRUE((*reg)->Save(path).ok());
+  Result<std::unique_ptr<LipRegressor>> back = LipRegressor::Load(path);
+  std::filesystem::remove(path);
+  ASSERT_TRUE(back.ok()) << back.message();
+  EXPECT_EQ((*back)->near_stage_count(), 2);
+  LipDataOptions test = train;
+  test.images = 20;
+  test.first_identity = 778000;
+  test.starts_per_image = 1;
+  test.occluded_fraction = 0.0;
+  const auto visible = RenderLipTrainingSamples(Generic(), test);
+  test.occluded_fraction = 1.0;
+  const auto hidden = RenderLipTrainingSamples(Generic(), test);
+  std::vector<Eigen::Vector2f> a, b;
+  for (const LipStart from : {LipStart::kUnknown, LipStart::kTracked}) {
+    const float ca = (*reg)->Predict(visible[0].color, visible[0].start, &a, from);
+    const float cb = (*back)->Predict(visible[0].color, visible[0].start, &b, from);
+    EXPECT_EQ(ca, cb);
+    EXPECT_EQ(a, b);
+    const long before = facecast::testing::AllocationCount();
+    for (int i = 0; i < 5; ++i) (*back)->Predict(visible[i].color, visible[i].start, &b, from);
+    EXPECT_EQ(facecast::testing::AllocationCount() - before, 0);
+  }
+  int visible_found = 0, hidden_found = 0;
+  for (const auto& s : visible)
+    visible_found += (*back)->Predict(s.color, s.start, &b) >= kMinLipConfidence ? 1 : 0;
+  for (const auto& s : hidden)
+    hidden_found += (*back)->Predict(s.color, s.start, &b) >= kMinLipConfidence ? 1 : 0;
+  std::printf("edge verifier: visible found %d of 20, hidden found %d of 20\n", visible_found,
+              hidden_found);
+  EXPECT_GE(visible_found, 14);
+  EXPECT_LE(hidden_found, 2);
+}
+
 TEST(LipConfidence, TheCommittedRegressorSaysWhenTheLipsAreHidden) {
   const std::filesystem::path sdm =
       std::filesystem::path(FACECAST_TEST_SOURCE_DIR) / "assets/face/facecast_lips.sdm";
@@ -332,7 +385,8 @@ TEST(LipConfidence, TrackingFallsBackToDepthWhileTheLipsAreHidden) {
       }
       if (f == 0) (*tracker)->LockPose(frame);
       (*tracker)->ProjectLandmarks(r.x, &start);
-      const float c = (*lips)->Predict(frame.color, start, &marks);
+      // As FindLips asks: a tracked start, the near cascade and its verifier.
+      const float c = (*lips)->Predict(frame.color, start, &marks, LipStart::kTracked);
       (*tracker)->Track(frame, c >= kMinLipConfidence ? &marks : nullptr, &r);
       const bool flagged = (r.flags & kLipsNotFound) != 0;
       if (hidden) {
@@ -351,7 +405,8 @@ TEST(LipConfidence, TrackingFallsBackToDepthWhileTheLipsAreHidden) {
         "%s: hidden frames flagged %d of 20 (largest confidence %.2f, mean absolute "
         "error %.3f); visible frames flagged %d of 38\n",
         dark ? "dark" : "hand", flagged_hidden, max_conf_hidden, error_hidden, flagged_visible);
-    // Measured with the committed regressor: hand 20, dark 15 (largest confidence 0.16 / 0.67;
+    // Measured with the committed regressor (its near cascade, as FindLips): hand 20, dark 13
+    // (largest confidence 0.22 / 0.59; version 3 through its full cascade 20 and 15, 0.16 / 0.67;
     // dark lips it keeps are right, `wrong` below). Trained without the barred occluders it took
     // the hand for lips (0 of 20); in a near-black image the L2-normalised gradients of the noise
     // look like texture, so a few dark frames pass, fitted where the lips are.

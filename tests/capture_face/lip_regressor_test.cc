@@ -84,9 +84,63 @@ TEST(LipRegressor, ScaleNormalisedDescentFollowsTheMouthsSize) {
   EXPECT_LT(a_small, 0.95 * b_small);
 }
 
+// The near cascade (LipStart::kTracked), trained on the near starts alone: from starts as a
+// tracker gives them (about a pixel off) it makes them better, where the full cascade, whose
+// coarse first stages are trained to make large steps, makes them worse; and adding it leaves
+// the full cascade's steps as they were (it is trained after them, on the same samples).
+TEST(LipRegressor, TheNearCascadeKeepsATrackedStartRight) {
+  LipDataOptions train;
+  train.images = 120;
+  train.first_identity = 500;
+  train.near_start_fraction = 0.5;
+  train.vary_appearance = true;
+  const auto samples = RenderLipTrainingSamples(Generic(), train);
+  LipTrainingOptions full, both;
+  full.first_patch_scale = both.first_patch_scale = 3.0;
+  both.near_stages = 2;
+  Result<std::unique_ptr<LipRegressor>> a = LipRegressor::Train(samples, full);
+  Result<std::unique_ptr<LipRegressor>> b = LipRegressor::Train(samples, both);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ((*a)->near_stage_count(), 0);
+  EXPECT_EQ((*b)->near_stage_count(), 2);
+  LipDataOptions test = train;
+  test.images = 40;
+  test.first_identity = 700000;
+  test.starts_per_image = 1;
+  test.near_start_fraction = 1.0;
+  const auto near = RenderLipTrainingSamples(Generic(), test);
+  test.near_start_fraction = 0.0;
+  const auto far = RenderLipTrainingSamples(Generic(), test);
+  std::vector<Eigen::Vector2f> out, other;
+  double start = 0.0, through_full = 0.0, through_near = 0.0;
+  for (const auto& s : near) {
+    start += MeanLandmarkError(s.start, s.truth) / near.size();
+    (*b)->Predict(s.color, s.start, &out, LipStart::kUnknown);
+    through_full += MeanLandmarkError(out, s.truth) / near.size();
+    (*b)->Predict(s.color, s.start, &out, LipStart::kTracked);
+    through_near += MeanLandmarkError(out, s.truth) / near.size();
+  }
+  std::printf("near starts %.2f px: full cascade %.2f px, near cascade %.2f px\n", start,
+              through_full, through_near);
+  EXPECT_GT(through_full, start);  // What the near cascade is for.
+  EXPECT_LT(through_near, 0.95 * start);
+  for (const auto& s : far) {
+    (*a)->Predict(s.color, s.start, &out);
+    (*b)->Predict(s.color, s.start, &other);
+    ASSERT_EQ(out, other);
+  }
+  LipTrainingOptions none = both;
+  std::vector<LipTrainingSample> no_near = samples;
+  for (auto& s : no_near) s.near_start = false;
+  Result<std::unique_ptr<LipRegressor>> c = LipRegressor::Train(no_near, none);
+  ASSERT_FALSE(c.ok());
+  EXPECT_NE(c.message().find("near-start"), std::string::npos) << c.message();
+}
+
 // A small regressor file of `version` (2 landmarks, 1 cell of 1 px, 1 bin, 1 stage; R = 0, so
 // the step is the offset): version 2 is in pixels with a verifier, version 3 adds the reference
-// size (4 px) and per-stage patch scales.
+// size (4 px) and per-stage patch scales, version 4 a near cascade (one stage, its step the other
+// way, no verifier of its own) and no edge verifier.
 std::string TinyFile(std::uint32_t version) {
   BinaryWriter w(BinaryFormat{std::string_view("FCLIPS\0\0", 8), version, ".sdm lip regressor"});
   for (std::uint32_t v : {2u, 1u, 1u, 1u, 1u}) w.Pod(v);  // L, cells, cell_px, bins, stages.
@@ -94,10 +148,22 @@ std::string TinyFile(std::uint32_t version) {
   if (version >= 3) w.Pod(1.0f);                          // Stage 1's patch scale.
   for (int i = 0; i < 8; ++i) w.Pod(0.0f);                // R (4 x 2).
   for (float f : {1.5f, -2.0f, 1.5f, -2.0f}) w.Pod(f);    // Offset: the step.
-  w.Pod(3u);                                              // Verifier size D + 1.
-  for (float f : {0.0f, 0.0f, 2.0f}) w.Pod(f);            // Predicted error 2 px.
+  if (version >= 4) {
+    w.Pod(1u);    // Near stages.
+    w.Pod(1.0f);  // Its patch scale.
+    for (int i = 0; i < 8; ++i) w.Pod(0.0f);
+    for (float f : {-1.0f, 0.5f, -1.0f, 0.5f}) w.Pod(f);
+    w.Pod(0u);  // No near verifier: the full cascade's.
+  }
+  w.Pod(3u);                                    // Verifier size D + 1.
+  for (float f : {0.0f, 0.0f, 2.0f}) w.Pod(f);  // Predicted error 2 px.
   w.Pod(3.0f);
   w.Pod(9.0f);
+  if (version >= 4) {
+    w.Pod(0u);    // No edge verifier.
+    w.Pod(0.0f);  // hidden_px.
+    w.Pod(0.0f);  // near hidden_px.
+  }
   return std::move(w).Finish();
 }
 
@@ -109,22 +175,36 @@ TEST(LipRegressor, OlderFilesLoadAndNewerOnesSayWhich) {
   // Version 2: in pixels, the step as stored; version 3: in units of the start's size (2 px: the
   // landmarks 4 px apart) over the reference (4 px), half the step.
   const std::vector<Eigen::Vector2f> start = {{10.0f, 10.0f}, {14.0f, 10.0f}};
-  for (std::uint32_t version : {2u, 3u}) {
+  for (std::uint32_t version : {2u, 3u, 4u}) {
     ASSERT_TRUE(WriteFileAtomically(path, TinyFile(version)).ok());
     Result<std::unique_ptr<LipRegressor>> reg = LipRegressor::Load(path);
     ASSERT_TRUE(reg.ok()) << reg.message();
     EXPECT_EQ((*reg)->reference_size_px(), version == 2 ? 0.0f : 4.0f);
+    EXPECT_EQ((*reg)->near_stage_count(), version == 4 ? 1 : 0);
     const float confidence = (*reg)->Predict(image, start, &out);
     EXPECT_FLOAT_EQ(confidence, 1.0f);  // Predicted 2 px <= good_px 3.
     const Eigen::Vector2f expected =
         version == 2 ? Eigen::Vector2f(11.5f, 8.0f) : Eigen::Vector2f(10.75f, 9.0f);
     EXPECT_FLOAT_EQ(out[0].x(), expected.x()) << "version " << version;
     EXPECT_FLOAT_EQ(out[0].y(), expected.y()) << "version " << version;
+    // A tracked start takes the near cascade where there is one (its step: (-1, 0.5) x 0.5),
+    // the full one otherwise.
+    (*reg)->Predict(image, start, &out, LipStart::kTracked);
+    const Eigen::Vector2f tracked = version == 4 ? Eigen::Vector2f(9.5f, 10.25f) : expected;
+    EXPECT_FLOAT_EQ(out[0].x(), tracked.x()) << "version " << version;
+    EXPECT_FLOAT_EQ(out[0].y(), tracked.y()) << "version " << version;
+    // Saved again, it is the newest version and predicts the same.
+    if (version == 4) {
+      ASSERT_TRUE((*reg)->Save(path).ok());
+      Result<std::string> bytes = ReadFile(path);
+      ASSERT_TRUE(bytes.ok());
+      EXPECT_EQ(*bytes, TinyFile(4));
+    }
   }
-  ASSERT_TRUE(WriteFileAtomically(path, TinyFile(4)).ok());
+  ASSERT_TRUE(WriteFileAtomically(path, TinyFile(5)).ok());
   Result<std::unique_ptr<LipRegressor>> newer = LipRegressor::Load(path);
   ASSERT_FALSE(newer.ok());
-  EXPECT_NE(newer.message().find("version 4"), std::string::npos) << newer.message();
+  EXPECT_NE(newer.message().find("version 5"), std::string::npos) << newer.message();
   std::filesystem::remove(path);
 }
 

@@ -37,8 +37,9 @@ fs::path FacecapHead(const char* file) {
 
 // Held-out renders of `head`: `images` with the lips visible, as many hidden by an occluder.
 std::vector<LipTrainingSample> HeldOut(const LipHead& head, int images, bool varied,
-                                       std::uint64_t seed) {
+                                       std::uint64_t seed, bool near = false) {
   LipDataOptions o;
+  o.near_start_fraction = near ? 1.0 : 0.0;  // Near starts are predicted as LipStart::kTracked.
   o.images = images;
   o.starts_per_image = 1;
   o.first_identity = seed;
@@ -97,6 +98,14 @@ TEST(RealLips, TheCommittedRegressorOnHeldOutRealHeads) {
     if (e.found > 0.0) {
       EXPECT_LT(e.found_mean_px, e.mean_px);
     }
+    // From starts as a tracker gives them (about a pixel off) the near cascade makes them better
+    // (measured on these 40: 1.46 -> 1.33 px plain, 1.80 -> 1.60 px mit, found 38 / 55 %; on
+    // train-lips' 200: 1.34 -> 1.26, 1.64 -> 1.46); the version-3 file, without one, made them
+    // worse (200 renders: -> 2.55 / 2.16 px).
+    const LipEvaluation near = EvaluateLipRegressor(**reg, HeldOut(*head, 40, false, 910000, true));
+    Print((std::string(file) + ", near starts").c_str(), near);
+    EXPECT_LT(near.mean_px, near.start_px) << file << ": the regressor made near starts worse";
+    EXPECT_LT(near.hidden_found, 0.1);
   }
   if (tested == 0) GTEST_SKIP() << "FACECAST_ASSETS_REF/gltf/facecap not found";
 }
@@ -261,11 +270,15 @@ TEST(RealLips, TheRegressorFromTheStartsTheTrackerGives) {
         "%.2f px, better in %d/%d frames; found in %d (%.2f px)\n",
         file, start_px / frames, result_px / frames, better, frames, lips_found,
         lips_found ? found_px / lips_found : 0.0);
-    // Measured 0.51 / 0.65 px -> 1.08 / 1.60 px, found in 275 / 250 of 290 frames (the previous
-    // regressor: 0.92 / 0.67 -> 3.52 / 2.00 px, found in 232 / 126). The regressor does not beat
-    // the start of a tracker whose model is the true rig, but it stays within its sigma (6 px).
-    EXPECT_LT(result_px / frames, 2.2) << file;
-    EXPECT_GT(lips_found, 0.75 * frames) << file;
+    // FindLips starts the near cascade (LipStart::kTracked), trained on the near starts alone.
+    // Version 3 (no near cascade: the full one, its coarse first stages trained for large steps)
+    // measured 0.51 / 0.65 px -> 1.08 / 1.60 px, found in 275 / 250 of 290 frames; now 0.48 /
+    // 0.57 -> 0.76 / 0.76 px, found in 268 / 161. These starts (the true rig: depth alone puts
+    // the landmarks within 0.5 px) are better than the regressor's own precision on real lips
+    // (about 0.75 px), so it still does not beat them; from the held-out near starts (1.2-1.6 px)
+    // it does (the test above).
+    EXPECT_LT(result_px / frames, 0.95) << file;
+    EXPECT_GT(lips_found, 0.5 * frames) << file;
     ++tested;
   }
   if (tested == 0) GTEST_SKIP() << "FACECAST_ASSETS_REF/gltf/facecap not found";

@@ -85,6 +85,23 @@ void LipFeatures(benchmark::State& state) {
   }
 }
 
+// The same from a tracked start (LipStart::kTracked, what FindLips asks for): the near cascade,
+// against LipFeatures' full cascade in the same process.
+void LipFeaturesTracked(benchmark::State& state) {
+  Fixture& f = Get();
+  if (!f.regressor) {
+    state.SkipWithError("assets/face/facecast_lips.sdm not found (set FACECAST_SOURCE_DIR)");
+    return;
+  }
+  std::vector<Eigen::Vector2f> start, out;
+  f.tracker->ProjectLandmarks(TrackedWeights::Zero(), &start);
+  std::size_t i = 0;
+  for (auto _ : state) {
+    f.regressor->Predict(f.frames[i++ % f.frames.size()].color, start, &out, LipStart::kTracked);
+    benchmark::DoNotOptimize(out.data());
+  }
+}
+
 void BlendshapeFit(benchmark::State& state) {
   Fixture& f = Get();
   std::vector<Eigen::Vector2f> marks;
@@ -176,6 +193,10 @@ void FeaturesAndFit(benchmark::State& state) {
 }
 
 BENCHMARK(LipFeatures)->Unit(benchmark::kMicrosecond)->Repetitions(9)->ReportAggregatesOnly(true);
+BENCHMARK(LipFeaturesTracked)
+    ->Unit(benchmark::kMicrosecond)
+    ->Repetitions(9)
+    ->ReportAggregatesOnly(true);
 BENCHMARK(BlendshapeFit)->Unit(benchmark::kMicrosecond)->Repetitions(9)->ReportAggregatesOnly(true);
 BENCHMARK(BlendshapeFitPoseLocked)
     ->Unit(benchmark::kMicrosecond)

@@ -36,14 +36,14 @@ void Report(const std::string& name, const std::string& set, const LipEvaluation
 struct TrainLipsFlags {
   std::string out, plot;
   std::vector<std::string> heads, test_heads, baselines;
-  std::int64_t images = 600, held_out = 150, stages = 4, head_images = 300,
+  std::int64_t images = 600, held_out = 150, stages = 4, near_stages = 0, head_images = 300,
                cells = LipFeatureOptions{}.cells;
   double ridge = LipTrainingOptions{}.ridge, occluded = 0.15, far = 0.15, varied = 1.0,
          patch_scale = LipTrainingOptions{}.first_patch_scale, lip_shapes = 0.0,
          expression_scale = 1.0, start_noise = LipDataOptions{}.weight_noise, near_starts = 0.0,
-         bars = 0.0;
+         bars = 0.0, near_ridge = LipTrainingOptions{}.near_ridge;
   bool held_out_near = false;
-  bool plain = false, pixel_units = false;
+  bool plain = false, pixel_units = false, edge_verifier = false, near_verifier = false;
 };
 
 std::optional<int> ParseTrainLipsFlags(int argc, char** argv, TrainLipsFlags* f) {
@@ -67,6 +67,18 @@ std::optional<int> ParseTrainLipsFlags(int argc, char** argv, TrainLipsFlags* f)
   flags.AddInt("held-out", &f->held_out, "M",
                "held-out renders per set (default 150; as many again with the lips hidden)");
   flags.AddInt("stages", &f->stages, "K", "descent stages (default 4)");
+  flags.AddInt("near-stages", &f->near_stages, "K",
+               "stages of the near cascade, trained on the near starts alone (--near-starts) and "
+               "used for starts as a tracker gives them (default 0: none)");
+  flags.AddDouble(
+      "near-ridge", &f->near_ridge, "R",
+      "ridge penalty of the near cascade (default " + std::to_string(f->near_ridge) + ")");
+  flags.AddBool("near-verifier", &f->near_verifier,
+                "give the near cascade a verifier of its own (default: the full cascade's judges "
+                "its results)");
+  flags.AddBool("edge-verifier", &f->edge_verifier,
+                "the confidence from how the landmarks sit on the image's edges across the lip "
+                "outline (the descriptor verifier then only says whether the lips are hidden)");
   flags.AddInt("cells", &f->cells, "C",
                "HOG cells per side of each landmark's patch (5 px each; default " +
                    std::to_string(f->cells) + ")");
@@ -90,8 +102,9 @@ std::optional<int> ParseTrainLipsFlags(int argc, char** argv, TrainLipsFlags* f)
                   "of the occluded training renders, the fraction hidden by 2-5 bars at any angle "
                   "(fingers, a pen) instead of a blob (default 0)");
   flags.AddBool("held-out-near-starts", &f->held_out_near,
-                "held-out starts near the truth, as a tracker gives them (default: the training "
-                "starts' spread)");
+                "held-out starts near the truth, as a tracker gives them, predicted as the "
+                "tracker does (through the near cascade where there is one; default: the "
+                "training starts' spread, through the full cascade)");
   flags.AddBool("pixel-units", &f->pixel_units,
                 "descriptors and steps in pixels, not relative to the start shape's size (as "
                 "version-2 files)");
@@ -138,10 +151,17 @@ std::optional<int> ParseTrainLipsFlags(int argc, char** argv, TrainLipsFlags* f)
                  argv[0]);
     return 2;
   }
-  if (f->images < 10 || f->held_out < 1 || f->stages < 1 || f->stages > 16 || f->head_images < 1 ||
-      f->cells < 1 || f->cells > 8 || !(f->patch_scale > 0 && f->patch_scale <= 10)) {
+  if (f->near_stages > 0 && !(f->near_starts > 0)) {
+    std::fprintf(stderr, "%s: --near-stages needs near starts to train on (--near-starts F > 0)\n",
+                 argv[0]);
+    return 2;
+  }
+  if (f->images < 10 || f->held_out < 1 || f->stages < 1 || f->stages > 16 || f->near_stages < 0 ||
+      f->near_stages > 16 || !(f->near_ridge >= 0) || f->head_images < 1 || f->cells < 1 ||
+      f->cells > 8 || !(f->patch_scale > 0 && f->patch_scale <= 10)) {
     std::fprintf(stderr,
                  "%s: --images >= 10, --held-out >= 1, --head-images >= 1, --stages in [1, 16], "
+                 "--near-stages in [0, 16], --near-ridge >= 0, "
                  "--cells in [1, 8], --first-patch-scale in (0, 10] (see --help)\n",
                  argv[0]);
     return 2;
@@ -201,6 +221,10 @@ Result<std::unique_ptr<LipRegressor>> TrainRegressor(const TrainLipsFlags& f,
   options.ridge = f.ridge;
   options.first_patch_scale = f.patch_scale;
   options.normalise_scale = !f.pixel_units;
+  options.near_stages = static_cast<int>(f.near_stages);
+  options.near_ridge = f.near_ridge;
+  options.edge_verifier = f.edge_verifier;
+  options.near_verifier = f.near_verifier;
   return LipRegressor::Train(train, options);
 }
 
@@ -265,7 +289,8 @@ Status WriteExampleSheet(const std::string& path, LipRegressor& reg,
       if (s.lips_hidden) continue;
       cv::Mat image;
       cv::resize(s.color, image, cv::Size(), 2.0, 2.0, cv::INTER_NEAREST);
-      reg.Predict(s.color, s.start, &predicted);
+      reg.Predict(s.color, s.start, &predicted,
+                  s.near_start ? LipStart::kTracked : LipStart::kUnknown);
       Eigen::Vector2f centre = Eigen::Vector2f::Zero();
       // Pixel centres are at integer coordinates: pixel p is drawn over [2p, 2p + 2).
       auto at = [](const Eigen::Vector2f& p) {

@@ -16,9 +16,11 @@
 namespace facecast::capture::face {
 namespace {
 
-// Version 3 adds the scale normalisation and per-stage patch scales, version 2 the verifier;
-// version-1 and -2 files still load (in pixels; version 1 without a confidence).
-constexpr BinaryFormat kFormat{std::string_view("FCLIPS\0\0", 8), 3, ".sdm lip regressor"};
+// Version 4 adds the near cascade (LipStart::kTracked), version 3 the scale normalisation and
+// per-stage patch scales, version 2 the verifier; version-1 to -3 files still load (version 1 and
+// 2 in pixels, version 1 without a confidence).
+constexpr BinaryFormat kFormat{std::string_view("FCLIPS\0\0", 8), 4, ".sdm lip regressor"};
+constexpr BinaryFormat kFormatV3{std::string_view("FCLIPS\0\0", 8), 3, ".sdm lip regressor"};
 constexpr BinaryFormat kFormatV2{std::string_view("FCLIPS\0\0", 8), 2, ".sdm lip regressor"};
 constexpr BinaryFormat kFormatV1{std::string_view("FCLIPS\0\0", 8), 1, ".sdm lip regressor"};
 constexpr float kPi = 3.14159265358979323846f;
@@ -146,6 +148,34 @@ void LipRegressor::ScaledFeatures(const cv::Mat& bgr, const std::vector<Eigen::V
   }
 }
 
+void LipRegressor::EdgeFeatures(const cv::Mat& bgr, const std::vector<Eigen::Vector2f>& shape,
+                                float scale, float* out) {
+  FACECAST_CHECK(shape.size() == static_cast<std::size_t>(kEdgeLandmarks));
+  constexpr int kReach = 8;  // Samples each side of the landmark, every half `scale`: +-4 scale.
+  const float s = std::max(scale, 0.25f);
+  std::fill(out, out + kEdgeFeatureCount, 0.0f);
+  // The lip outline (landmarks 2-11, across it is up and down) and the lip line (12-17); the
+  // corners' edges run every way and are left out.
+  for (int l = 2; l < kEdgeLandmarks; ++l) {
+    const bool outer = l < 12;
+    const float weight = outer ? 0.1f : 1.0f / 6.0f;
+    const Eigen::Vector2f u(0.0f, s);
+    float best = 0.0f, best_d = 0.0f, here = 0.0f;
+    for (int i = -kReach; i <= kReach; ++i) {
+      const Eigen::Vector2f p = shape[l] + (0.5f * i) * u;
+      const float g = std::abs(GreyAt(bgr, p.x() + u.x(), p.y() + u.y()) -
+                               GreyAt(bgr, p.x() - u.x(), p.y() - u.y()));
+      if (i == 0) here = g;
+      if (g > best) {
+        best = g;
+        best_d = 0.5f * std::abs(i);
+      }
+    }
+    (void)here;
+    out[outer ? 0 : 1] += weight * best_d / 4.0f;
+  }
+}
+
 float LipRegressor::ShapeSize(const std::vector<Eigen::Vector2f>& shape) {
   Eigen::Vector2f centre = Eigen::Vector2f::Zero();
   for (const auto& p : shape) centre += p;
@@ -177,8 +207,11 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Train(
   if (!(options.good_px > 0) || !(options.bad_px > options.good_px) || !(options.failure_px > 0)) {
     return Status::Error("lip training options: need 0 < good_px < bad_px and failure_px > 0");
   }
-  if (!(options.first_patch_scale > 0) || options.stages < 1) {
-    return Status::Error("lip training options: need stages >= 1 and first_patch_scale > 0");
+  if (!(options.first_patch_scale > 0) || options.stages < 1 || options.near_stages < 0 ||
+      !(options.near_ridge >= 0)) {
+    return Status::Error(
+        "lip training options: need stages >= 1, first_patch_scale > 0, near_stages >= 0 and "
+        "near_ridge >= 0");
   }
   std::unique_ptr<LipRegressor> reg(new LipRegressor());
   reg->features_ = options.features;
@@ -192,8 +225,6 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Train(
   auto sample = [&](int i) -> const LipTrainingSample& { return *descent[i]; };
   const int n = static_cast<int>(descent.size());
   const int dims = l * options.features.dims_per_landmark();
-  std::vector<std::vector<Eigen::Vector2f>> shapes(n);
-  for (int i = 0; i < n; ++i) shapes[i] = sample(i).start;
   // Each sample's scale: its start's size over the starts' mean size (1 without normalisation).
   std::vector<float> scale(n, 1.0f);
   if (options.normalise_scale) {
@@ -204,63 +235,91 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Train(
       return Status::Error("lip training: the start shapes have no extent");
     for (int i = 0; i < n; ++i) scale[i] = ShapeSize(sample(i).start) / reg->reference_size_px_;
   }
-  Eigen::MatrixXf x(n, dims + 1);
-  Eigen::MatrixXf y(n, 2 * l);
-  for (int stage = 0; stage < options.stages; ++stage) {
-    double before = 0.0;
-    const float patch_scale =
-        options.stages == 1 ? static_cast<float>(options.first_patch_scale)
-                            : static_cast<float>(std::pow(options.first_patch_scale,
-                                                          1.0 - stage / (options.stages - 1.0)));
-    for (int i = 0; i < n; ++i) {
-      Eigen::VectorXf phi(dims);
-      reg->StageFeatures(sample(i).color, shapes[i], patch_scale, scale[i], phi.data());
-      x.row(i).head(dims) = phi.transpose();
-      x(i, dims) = 1.0f;
-      for (int k = 0; k < l; ++k) {
-        const Eigen::Index row = 2 * static_cast<Eigen::Index>(k);
-        y(i, row) = (sample(i).truth[k].x() - shapes[i][k].x()) / scale[i];
-        y(i, row + 1) = (sample(i).truth[k].y() - shapes[i][k].y()) / scale[i];
+  // Trains `count` stages on the samples `which` (indices into descent), patch scale falling
+  // from `first_patch` to 1, into `out`; `label` names the cascade on the log.
+  auto train_cascade = [&](const std::vector<int>& which, int count, double first_patch,
+                           double ridge, const char* label, std::vector<Stage>* out) {
+    const int m = static_cast<int>(which.size());
+    std::vector<std::vector<Eigen::Vector2f>> shapes(m);
+    for (int j = 0; j < m; ++j) shapes[j] = sample(which[j]).start;
+    Eigen::MatrixXf x(m, dims + 1);
+    Eigen::MatrixXf y(m, 2 * l);
+    for (int stage = 0; stage < count; ++stage) {
+      double before = 0.0;
+      const float patch_scale =
+          count == 1 ? static_cast<float>(first_patch)
+                     : static_cast<float>(std::pow(first_patch, 1.0 - stage / (count - 1.0)));
+      for (int j = 0; j < m; ++j) {
+        const int i = which[j];
+        Eigen::VectorXf phi(dims);
+        reg->StageFeatures(sample(i).color, shapes[j], patch_scale, scale[i], phi.data());
+        x.row(j).head(dims) = phi.transpose();
+        x(j, dims) = 1.0f;
+        for (int k = 0; k < l; ++k) {
+          const Eigen::Index row = 2 * static_cast<Eigen::Index>(k);
+          y(j, row) = (sample(i).truth[k].x() - shapes[j][k].x()) / scale[i];
+          y(j, row + 1) = (sample(i).truth[k].y() - shapes[j][k].y()) / scale[i];
+        }
+        before += MeanLandmarkError(shapes[j], sample(i).truth);
       }
-      before += MeanLandmarkError(shapes[i], sample(i).truth);
-    }
-    // Ridge regression in double: (X^T X + lambda I) W = X^T Y (the bias column unpenalised).
-    Eigen::MatrixXd xd = x.cast<double>();
-    Eigen::MatrixXd xtx = xd.transpose() * xd;
-    const double lambda = options.ridge * n * 1e-3;
-    xtx.diagonal().head(dims).array() += lambda;
-    Eigen::MatrixXd w = xtx.ldlt().solve(xd.transpose() * y.cast<double>());
-    Stage s;
-    s.patch_scale = patch_scale;
-    s.r = w.topRows(dims).transpose().cast<float>();
-    s.offset = w.row(dims).transpose().cast<float>();
-    double after = 0.0;
-    for (int i = 0; i < n; ++i) {
-      const Eigen::VectorXf step = scale[i] * (s.r * x.row(i).head(dims).transpose() + s.offset);
-      for (int k = 0; k < l; ++k) {
-        const Eigen::Index row = 2 * static_cast<Eigen::Index>(k);
-        shapes[i][k] += Eigen::Vector2f(step[row], step[row + 1]);
+      // Ridge regression in double: (X^T X + lambda I) W = X^T Y (the bias column unpenalised).
+      Eigen::MatrixXd xd = x.cast<double>();
+      Eigen::MatrixXd xtx = xd.transpose() * xd;
+      const double lambda = ridge * m * 1e-3;
+      xtx.diagonal().head(dims).array() += lambda;
+      Eigen::MatrixXd w = xtx.ldlt().solve(xd.transpose() * y.cast<double>());
+      Stage st;
+      st.patch_scale = patch_scale;
+      st.r = w.topRows(dims).transpose().cast<float>();
+      st.offset = w.row(dims).transpose().cast<float>();
+      double after = 0.0;
+      for (int j = 0; j < m; ++j) {
+        const int i = which[j];
+        const Eigen::VectorXf step =
+            scale[i] * (st.r * x.row(j).head(dims).transpose() + st.offset);
+        for (int k = 0; k < l; ++k) {
+          const Eigen::Index row = 2 * static_cast<Eigen::Index>(k);
+          shapes[j][k] += Eigen::Vector2f(step[row], step[row + 1]);
+        }
+        after += MeanLandmarkError(shapes[j], sample(i).truth);
       }
-      after += MeanLandmarkError(shapes[i], sample(i).truth);
+      FACECAST_LOG_INFO("lip regressor: %s stage %d: training error %.3f -> %.3f px", label,
+                        stage + 1, before / m, after / m);
+      out->push_back(std::move(st));
     }
-    FACECAST_LOG_INFO("lip regressor: stage %d: training error %.3f -> %.3f px", stage + 1,
-                      before / n, after / n);
-    reg->stages_.push_back(std::move(s));
+  };
+  // The near cascade learns only from starts as a tracker gives them: the residuals it meets.
+  std::vector<int> near;
+  for (int i = 0; i < n; ++i) {
+    if (sample(i).near_start) near.push_back(i);
   }
+  if (options.near_stages > 0 && near.size() < 10)
+    return Status::Error(
+        "lip training: a near cascade needs at least 10 near-start samples (near_start_fraction)");
+  std::vector<int> all(n);
+  for (int i = 0; i < n; ++i) all[i] = i;
+  train_cascade(all, options.stages, options.first_patch_scale, options.ridge, "full",
+                &reg->stages_);
+  if (options.near_stages > 0)
+    train_cascade(near, options.near_stages, 1.0, options.near_ridge, "near", &reg->near_stages_);
   reg->phi_.resize(dims);
   reg->delta_.resize(2 * static_cast<Eigen::Index>(l));
-  // The verifier: ridge regression of the mean landmark error after the descent (lips_hidden
-  // samples count as failure_px) on the descriptor at the result; errors capped at failure_px.
-  {
-    const int m = static_cast<int>(samples.size());
+  // The verifiers: ridge regression of the mean landmark error after the descent (lips_hidden
+  // samples count as failure_px) on the descriptor at the result; errors capped at failure_px. One
+  // per cascade, each on every sample run through it (the near one also learns what a start that
+  // is not near, or lips that are hidden, look like after it), so the full cascade's is what it
+  // was before there was a near one.
+  std::vector<Eigen::Vector2f> out;
+  const int m = static_cast<int>(samples.size());
+  auto train_verifier = [&](LipStart from, const char* label, Eigen::VectorXf* into,
+                            float* hidden_px) {
     Eigen::MatrixXd xv(m, dims + 1);
     Eigen::VectorXd ev(m);
-    std::vector<Eigen::Vector2f> out;
     double sum_good = 0.0, sum_bad = 0.0;
     int good = 0, bad = 0;
     for (int i = 0; i < m; ++i) {
       // Predict leaves phi_ at the descriptor of the result, the verifier's input.
-      reg->Predict(samples[i].color, samples[i].start, &out);
+      reg->Predict(samples[i].color, samples[i].start, &out, from);
       xv.row(i).head(dims) = reg->phi_.cast<double>().transpose();
       xv(i, dims) = 1.0;
       ev[i] = samples[i].lips_hidden
@@ -270,9 +329,7 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Train(
     Eigen::MatrixXd xtx = xv.transpose() * xv;
     xtx.diagonal().head(dims).array() += options.ridge * m * 1e-3;
     const Eigen::VectorXd wv = xtx.ldlt().solve(xv.transpose() * ev);
-    reg->verifier_ = wv.cast<float>();
-    reg->good_px_ = static_cast<float>(options.good_px);
-    reg->bad_px_ = static_cast<float>(options.bad_px);
+    *into = wv.cast<float>();
     const Eigen::VectorXd predicted = xv * wv;
     for (int i = 0; i < m; ++i) {
       if (samples[i].lips_hidden) {
@@ -284,20 +341,74 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Train(
       }
     }
     FACECAST_LOG_INFO(
-        "lip regressor: verifier: predicted error %.2f px on %d samples with lips, %.2f px on %d "
-        "without",
-        good ? sum_good / good : 0.0, good, bad ? sum_bad / bad : 0.0, bad);
+        "lip regressor: %s verifier: predicted error %.2f px on %d samples with lips, %.2f px on "
+        "%d without",
+        label, good ? sum_good / good : 0.0, good, bad ? sum_bad / bad : 0.0, bad);
+    // Halfway between its mean prediction with the lips visible and hidden: with an edge
+    // verifier, the descriptor verifier's veto.
+    *hidden_px =
+        good > 0 && bad > 0 ? static_cast<float>(0.5 * (sum_good / good + sum_bad / bad)) : 0.0f;
+    return good > 0 && bad > 0;
+  };
+  {
+    reg->good_px_ = static_cast<float>(options.good_px);
+    reg->bad_px_ = static_cast<float>(options.bad_px);
+    bool both = train_verifier(LipStart::kUnknown, "full", &reg->verifier_, &reg->hidden_px_);
+    if (!reg->near_stages_.empty() && options.near_verifier) {
+      both =
+          train_verifier(LipStart::kTracked, "near", &reg->near_verifier_, &reg->near_hidden_px_) &&
+          both;
+    }
+    int good = 0;
+    for (const auto& s : samples) good += s.lips_hidden ? 0 : 1;
+    if (options.edge_verifier) {
+      if (!both)
+        return Status::Error(
+            "lip training: the edge verifier needs samples with the lips visible and hidden");
+      // The descriptor verifiers keep the veto; the edge verifier learns the visible fits' error.
+      if (l != kEdgeLandmarks)
+        return Status::Error("lip training: the edge verifier needs the 18 lip landmarks");
+      const int e = kEdgeFeatureCount;
+      Eigen::MatrixXd xe(good, e + 1);
+      Eigen::VectorXd ee(good);
+      std::vector<float> phi(e);
+      for (int i = 0, row = 0; i < m; ++i) {
+        if (samples[i].lips_hidden) continue;
+        reg->Predict(samples[i].color, samples[i].start, &out,
+                     samples[i].near_start ? LipStart::kTracked : LipStart::kUnknown);
+        const float sc = reg->reference_size_px_ > 0.0f
+                             ? ShapeSize(samples[i].start) / reg->reference_size_px_
+                             : 1.0f;
+        EdgeFeatures(samples[i].color, out, sc, phi.data());
+        for (int k = 0; k < e; ++k) xe(row, k) = phi[k];
+        xe(row, e) = 1.0;
+        ee[row] = std::min(options.failure_px, MeanLandmarkError(out, samples[i].truth));
+        ++row;
+      }
+      Eigen::MatrixXd ete = xe.transpose() * xe;
+      ete.diagonal().head(e).array() += good * 1e-3;
+      reg->edge_verifier_ = ete.ldlt().solve(xe.transpose() * ee).cast<float>();
+      reg->edge_phi_.resize(e);
+      const Eigen::VectorXd fitted = xe * reg->edge_verifier_.cast<double>();
+      const double r2 =
+          1.0 - (fitted - ee).squaredNorm() / (ee.array() - ee.mean()).matrix().squaredNorm();
+      FACECAST_LOG_INFO(
+          "lip regressor: edge verifier on %d visible fits: R^2 %.2f; hidden above %.2f px", good,
+          r2, reg->hidden_px_);
+    }
   }
   return reg;
 }
 
 float LipRegressor::Predict(const cv::Mat& bgr, const std::vector<Eigen::Vector2f>& start,
-                            std::vector<Eigen::Vector2f>* out) {
+                            std::vector<Eigen::Vector2f>* out, LipStart from) {
   FACECAST_CHECK(static_cast<int>(start.size()) == landmarks_);
   if (out->size() != start.size()) out->resize(start.size());
   std::copy(start.begin(), start.end(), out->begin());
   const float scale = reference_size_px_ > 0.0f ? ShapeSize(start) / reference_size_px_ : 1.0f;
-  for (const Stage& s : stages_) {
+  const std::vector<Stage>& cascade =
+      from == LipStart::kTracked && !near_stages_.empty() ? near_stages_ : stages_;
+  for (const Stage& s : cascade) {
     StageFeatures(bgr, *out, s.patch_scale, scale, phi_.data());
     delta_.noalias() = s.r * phi_;
     delta_ += s.offset;
@@ -309,9 +420,18 @@ float LipRegressor::Predict(const cv::Mat& bgr, const std::vector<Eigen::Vector2
   predicted_error_px_ = 0.0f;
   // The verifier's descriptor: at the result, at the finest patch scale.
   StageFeatures(bgr, *out, stages_.empty() ? 1.0f : stages_.back().patch_scale, scale, phi_.data());
-  if (verifier_.size() == 0) return 1.0f;
+  const bool near = &cascade == &near_stages_ && near_verifier_.size() > 0;
+  const Eigen::VectorXf& verifier = near ? near_verifier_ : verifier_;
+  if (verifier.size() == 0) return 1.0f;
   const int dims = static_cast<int>(phi_.size());
-  predicted_error_px_ = verifier_.head(dims).dot(phi_) + verifier_[dims];
+  predicted_error_px_ = verifier.head(dims).dot(phi_) + verifier[dims];
+  if (edge_verifier_.size() > 0) {
+    // The descriptor says whether there are lips; the edges how well they are fitted.
+    if (predicted_error_px_ >= (near ? near_hidden_px_ : hidden_px_)) return 0.0f;
+    EdgeFeatures(bgr, *out, scale, edge_phi_.data());
+    const int e = static_cast<int>(edge_phi_.size());
+    predicted_error_px_ = edge_verifier_.head(e).dot(edge_phi_) + edge_verifier_[e];
+  }
   return std::clamp((bad_px_ - predicted_error_px_) / (bad_px_ - good_px_), 0.0f, 1.0f);
 }
 
@@ -323,17 +443,26 @@ Status LipRegressor::Save(const std::filesystem::path& path) const {
   w.Pod(static_cast<std::uint32_t>(features_.bins));
   w.Pod(static_cast<std::uint32_t>(stages_.size()));
   w.Pod(reference_size_px_);
-  for (const Stage& s : stages_) {
+  auto write_stage = [&w](const Stage& s) {
     w.Pod(s.patch_scale);
     for (int r = 0; r < s.r.rows(); ++r) {
       for (int c = 0; c < s.r.cols(); ++c) w.Pod(s.r(r, c));  // Row-major.
     }
     w.PodArray(s.offset.data(), static_cast<std::size_t>(s.offset.size()));
-  }
+  };
+  for (const Stage& s : stages_) write_stage(s);
+  w.Pod(static_cast<std::uint32_t>(near_stages_.size()));
+  for (const Stage& s : near_stages_) write_stage(s);
+  w.Pod(static_cast<std::uint32_t>(near_verifier_.size()));
+  w.PodArray(near_verifier_.data(), static_cast<std::size_t>(near_verifier_.size()));
   w.Pod(static_cast<std::uint32_t>(verifier_.size()));
   w.PodArray(verifier_.data(), static_cast<std::size_t>(verifier_.size()));
   w.Pod(good_px_);
   w.Pod(bad_px_);
+  w.Pod(static_cast<std::uint32_t>(edge_verifier_.size()));
+  w.PodArray(edge_verifier_.data(), static_cast<std::size_t>(edge_verifier_.size()));
+  w.Pod(hidden_px_);
+  w.Pod(near_hidden_px_);
   return WriteFileAtomically(path, std::move(w).Finish());
 }
 
@@ -342,9 +471,9 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Load(const std::filesystem::
   if (!bytes.ok()) return bytes.status();
   std::uint32_t version = 0;
   if (bytes->size() >= 12) std::memcpy(&version, bytes->data() + 8, 4);  // Little-endian hosts.
-  const bool v1 = version == 1, v2 = version == 2;
-  Result<BinaryReader> opened =
-      OpenBinary(*bytes, v1 ? kFormatV1 : (v2 ? kFormatV2 : kFormat), path.string());
+  const bool v1 = version == 1, v2 = version == 2, v3 = version == 3;
+  Result<BinaryReader> opened = OpenBinary(
+      *bytes, v1 ? kFormatV1 : (v2 ? kFormatV2 : (v3 ? kFormatV3 : kFormat)), path.string());
   if (!opened.ok()) return opened.status();
   BinaryReader& r = *opened;
   std::uint32_t l = 0, cells = 0, cell_px = 0, bins = 0, stages = 0;
@@ -366,8 +495,7 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Load(const std::filesystem::
   reg->landmarks_ = static_cast<int>(l);
   reg->features_ = {static_cast<int>(cells), static_cast<int>(cell_px), static_cast<int>(bins)};
   const int dims = reg->landmarks_ * reg->features_.dims_per_landmark();
-  for (std::uint32_t s = 0; s < stages; ++s) {
-    const std::string what = "stage " + std::to_string(s);
+  auto read_stage = [&](const std::string& what, std::vector<Stage>* into) -> Status {
     Stage st;
     st.r.resize(2 * static_cast<Eigen::Index>(l), dims);
     st.offset.resize(2 * static_cast<Eigen::Index>(l));
@@ -384,7 +512,25 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Load(const std::filesystem::
         r.PodArray(st.offset.data(), static_cast<std::size_t>(st.offset.size()), what + " offset"));
     if (!st.r.allFinite() || !st.offset.allFinite())
       return r.Error("non-finite coefficients in " + what);
-    reg->stages_.push_back(std::move(st));
+    into->push_back(std::move(st));
+    return Status::Ok();
+  };
+  for (std::uint32_t s = 0; s < stages; ++s)
+    FACECAST_RETURN_IF_ERROR(read_stage("stage " + std::to_string(s), &reg->stages_));
+  if (!v1 && !v2 && !v3) {  // Version 4: the near cascade.
+    std::uint32_t near = 0;
+    FACECAST_RETURN_IF_ERROR(r.Pod(&near, "near stage count"));
+    if (near > 16) return r.Error("near stage count " + std::to_string(near) + ", at most 16");
+    for (std::uint32_t s = 0; s < near; ++s)
+      FACECAST_RETURN_IF_ERROR(read_stage("near stage " + std::to_string(s), &reg->near_stages_));
+    std::uint32_t nv = 0;
+    FACECAST_RETURN_IF_ERROR(r.Pod(&nv, "near verifier size"));
+    if (nv != 0 && nv != static_cast<std::uint32_t>(dims) + 1)
+      return r.Error("near verifier size " + std::to_string(nv) + ", expected 0 or " +
+                     std::to_string(dims + 1));
+    reg->near_verifier_.resize(nv);
+    FACECAST_RETURN_IF_ERROR(r.PodArray(reg->near_verifier_.data(), nv, "near verifier"));
+    if (!reg->near_verifier_.allFinite()) return r.Error("non-finite near verifier");
   }
   if (!v1) {  // Versions 2 and 3: the verifier.
     std::uint32_t nv = 0;
@@ -398,6 +544,22 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Load(const std::filesystem::
     FACECAST_RETURN_IF_ERROR(r.Pod(&reg->bad_px_, "bad_px"));
     if (!reg->verifier_.allFinite() || !(reg->good_px_ > 0) || !(reg->bad_px_ > reg->good_px_))
       return r.Error("non-finite verifier or good_px/bad_px not 0 < good < bad");
+  }
+  if (!v1 && !v2 && !v3) {  // Version 4: the edge verifier.
+    std::uint32_t ne = 0;
+    FACECAST_RETURN_IF_ERROR(r.Pod(&ne, "edge verifier size"));
+    const std::uint32_t expected = kEdgeFeatureCount + 1;
+    if (ne != 0 && (ne != expected || reg->verifier_.size() == 0 || l != kEdgeLandmarks))
+      return r.Error("edge verifier size " + std::to_string(ne) + ", expected 0 or " +
+                     std::to_string(expected) + " (with a descriptor verifier and 18 landmarks)");
+    reg->edge_verifier_.resize(ne);
+    FACECAST_RETURN_IF_ERROR(r.PodArray(reg->edge_verifier_.data(), ne, "edge verifier"));
+    FACECAST_RETURN_IF_ERROR(r.Pod(&reg->hidden_px_, "hidden_px"));
+    FACECAST_RETURN_IF_ERROR(r.Pod(&reg->near_hidden_px_, "near hidden_px"));
+    if (!reg->edge_verifier_.allFinite() || !std::isfinite(reg->hidden_px_) ||
+        !std::isfinite(reg->near_hidden_px_))
+      return r.Error("non-finite edge verifier or hidden_px");
+    reg->edge_phi_.resize(ne == 0 ? 0 : ne - 1);
   }
   FACECAST_RETURN_IF_ERROR(r.ExpectEnd());
   reg->phi_.resize(dims);

@@ -378,12 +378,14 @@ void RenderSamples(const FaceModel& subject, const cv::Mat& texture,
           static_cast<float>(k.fy * p.y() / p.z() + k.cy + pixel_noise * g(rng)));
     }
     sample.verifier_only = sample.lips_hidden = occluded;
+    sample.near_start = near;
     if (u(rng) < o.far_start_fraction) {
       const double angle = 6.283185307 * u(rng), offset = 8.0 + 8.0 * u(rng);
       const Eigen::Vector2f shift(static_cast<float>(offset * std::cos(angle)),
                                   static_cast<float>(offset * std::sin(angle)));
       for (auto& p : sample.start) p += shift;
       sample.verifier_only = true;
+      sample.near_start = false;
     }
     samples->push_back(std::move(sample));
   }
@@ -506,7 +508,9 @@ LipEvaluation EvaluateLipRegressor(LipRegressor& regressor,
   int found = 0, hidden_found = 0;
   double found_sum = 0.0;
   for (const auto& s : samples) {
-    const double c = regressor.Predict(s.color, s.start, &out);
+    // A start as a tracker gives it goes through the near cascade, as FindLips sends it.
+    const double c = regressor.Predict(s.color, s.start, &out,
+                                       s.near_start ? LipStart::kTracked : LipStart::kUnknown);
     const bool is_found = c >= kMinLipConfidence;
     if (s.lips_hidden) {
       hidden.push_back(c);

@@ -533,7 +533,10 @@ const std::vector<Eigen::Vector2f>* FindLips(const FaceTracker& tracker, LipRegr
                                              std::vector<Eigen::Vector2f>* start,
                                              std::vector<Eigen::Vector2f>* marks) {
   tracker.ProjectLandmarks(last, start);
-  return lips.Predict(frame.color, *start, marks) >= kMinLipConfidence ? marks : nullptr;
+  // The tracker's start is the previous frame's: the regressor's near cascade, where it has one.
+  return lips.Predict(frame.color, *start, marks, LipStart::kTracked) >= kMinLipConfidence
+             ? marks
+             : nullptr;
 }
 
 void FaceTracker::ProjectLandmarks(const TrackedWeights& x,

@@ -47,11 +47,22 @@ struct LipTrainingSample {
   // Trains only the confidence, not the descent (lips hidden, or the start far off).
   bool verifier_only = false;
   bool lips_hidden = false;  // Counts as a failure (failure_px) for the confidence.
+  // The start is as a tracker following the previous frame gives it (LipDataOptions'
+  // near_start_fraction): what the near cascade is trained on.
+  bool near_start = false;
 };
 
 struct LipTrainingOptions {
   LipFeatureOptions features;
   int stages = 4;
+  // The near cascade (LipStart::kTracked): stages trained on the near-start samples alone
+  // (LipTrainingSample::near_start), at patch scale 1, with their own ridge penalty. 0: none.
+  int near_stages = 0;
+  double near_ridge = 50.0;
+  // A verifier of the near cascade's own (every sample run through it). false: the near cascade's
+  // results are judged by the full cascade's verifier, which on real lips accepts far more of them
+  // (capture/face/README.md, "Two cascades").
+  bool near_verifier = false;
   // Patch spacing of the first stage, falling geometrically to 1 at the last (coarse to fine).
   double first_patch_scale = 1.0;
   // Descriptors and steps relative to the start shape's size (false: in pixels, as version 2).
@@ -61,7 +72,21 @@ struct LipTrainingOptions {
   double good_px = 3.0;
   double bad_px = 9.0;
   double failure_px = 12.0;  // The error a lips_hidden sample counts as (errors capped at it).
+  // The edge verifier (version 4): the fit's error predicted from how each landmark sits on the
+  // image's edges across the lip outline (EdgeFeatures), not from what the lips look like, so it
+  // ranks fits on lips unlike the training renders' too; the descriptor verifier then only says
+  // whether there are lips at all. false: the descriptor verifier alone (version 3).
+  bool edge_verifier = false;
 };
+
+// Where Predict's start shape comes from. kUnknown: anywhere within the training starts' far
+// spread (a new face, a lost track): the full cascade, coarse to fine. kTracked: a tracker
+// following the previous frame (its pose locked, the landmarks projected at the last weights,
+// about a pixel off): the near cascade, trained on that start distribution alone, so that a
+// start that is already right stays right (the full cascade's first stages, trained to make
+// large steps, move it by their own error). A regressor without a near cascade (files before
+// version 4) uses the full cascade for both.
+enum class LipStart { kUnknown, kTracked };
 
 class LipRegressor {
  public:
@@ -78,13 +103,15 @@ class LipRegressor {
   // ones whose lips are hidden or whose start is far off), mapped through good_px / bad_px. A
   // version-1 file has no verifier and always returns 1.
   float Predict(const cv::Mat& bgr, const std::vector<Eigen::Vector2f>& start,
-                std::vector<Eigen::Vector2f>* out);
+                std::vector<Eigen::Vector2f>* out, LipStart from = LipStart::kUnknown);
   // The verifier's predicted mean landmark error of the last Predict(), pixels (0 without one).
   float predicted_error_px() const { return predicted_error_px_; }
   bool has_verifier() const { return verifier_.size() > 0; }
+  bool has_edge_verifier() const { return edge_verifier_.size() > 0; }
 
   int landmark_count() const { return landmarks_; }
   int stage_count() const { return static_cast<int>(stages_.size()); }
+  int near_stage_count() const { return static_cast<int>(near_stages_.size()); }
 
   // The descriptor phi(s) (landmark_count() * dims_per_landmark values) of `shape` in `bgr`.
   static void Features(const cv::Mat& bgr, const std::vector<Eigen::Vector2f>& shape,
@@ -93,6 +120,15 @@ class LipRegressor {
   // landmark's exact position: the descriptor of the image scaled by 1 / spacing.
   static void ScaledFeatures(const cv::Mat& bgr, const std::vector<Eigen::Vector2f>& shape,
                              const LipFeatureOptions& options, float spacing, float* out);
+  // How the 18 lip landmarks `shape` sit on the edges of `bgr` (kEdgeFeatureCount values in
+  // [0, 1]): per landmark of the lip outline (2-11) and the lip line (12-17) the vertical
+  // grey-level gradient on +-4 samples every `scale` pixels; averaged over each group, the
+  // distance of the strongest edge from the landmark (over 4) and the gradient at the landmark
+  // over the strongest one. No appearance is learnt from it. Allocation-free.
+  static constexpr int kEdgeLandmarks = 18;
+  static constexpr int kEdgeFeatureCount = 2;
+  static void EdgeFeatures(const cv::Mat& bgr, const std::vector<Eigen::Vector2f>& shape,
+                           float scale, float* out);
   // The size the descent normalises by: RMS distance of `shape` from its centroid, pixels.
   static float ShapeSize(const std::vector<Eigen::Vector2f>& shape);
   // The training starts' mean ShapeSize (0: a version-2 file, in pixels).
@@ -111,9 +147,16 @@ class LipRegressor {
   LipFeatureOptions features_;
   int landmarks_ = 0;
   std::vector<Stage> stages_;
+  std::vector<Stage> near_stages_;  // LipStart::kTracked's cascade (version 4; may be empty).
   float reference_size_px_ = 0.0f;  // 0: not scale-normalised (version 1 and 2 files).
   Eigen::VectorXf verifier_;        // D weights + bias (D + 1); empty: no verifier.
   float good_px_ = 2.0f, bad_px_ = 6.0f;
+  // Edge verifier: kEdgeFeatureCount weights + bias (empty: none). With it the
+  // descriptor verifier only vetoes: a predicted error >= hidden_px_ means the lips are hidden.
+  Eigen::VectorXf edge_verifier_;
+  float hidden_px_ = 0.0f, near_hidden_px_ = 0.0f;
+  Eigen::VectorXf near_verifier_;  // The near cascade's verifier (D + 1; empty: verifier_).
+  Eigen::VectorXf edge_phi_;       // Scratch.
   float predicted_error_px_ = 0.0f;
   Eigen::VectorXf phi_;    // Scratch: D.
   Eigen::VectorXf delta_;  // Scratch: 2L.
@@ -216,6 +259,8 @@ std::vector<LipTrainingSample> RenderLipHeadSamples(const LipHead& head,
 // How a regressor does on labelled samples (held-out renders): landmark error at the start and
 // the result (mean and 90th percentile over the samples whose lips are visible), the confidence
 // (mean; fraction found, >= kMinLipConfidence) and how well it separates good fits from bad ones.
+// Samples with near_start are predicted as LipStart::kTracked (as FindLips does), the others as
+// kUnknown.
 struct LipEvaluation {
   int samples = 0;             // Lips visible.
   int hidden = 0;              // Lips hidden (lips_hidden).

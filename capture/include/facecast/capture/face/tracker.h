@@ -266,7 +266,8 @@ class FaceTracker {
 };
 
 // The lips of `frame` for the tracker: the regressor started from the landmarks projected at
-// `last` (the previous result's weights). Returns `marks` when the regressor is confident
+// `last` (the previous result's weights), as LipStart::kTracked. Returns `marks` when the regressor
+// is confident
 // (>= kMinLipConfidence), else nullptr: the frame is then fitted on depth alone and flagged
 // kLipsNotFound. `start` and `marks` are the caller's scratch, so a frame allocates nothing.
 const std::vector<Eigen::Vector2f>* FindLips(const FaceTracker& tracker, LipRegressor& lips,
