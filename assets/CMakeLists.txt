@@ -13,7 +13,7 @@ add_custom_target(facecast_face_assets
 add_custom_target(facecast_lips_asset
   COMMAND facecast-capture train-lips --out ${CMAKE_CURRENT_SOURCE_DIR}/face/facecast_lips.sdm --images 1500 --held-out 200
     --lip-shapes 0.7 --expression-scale 1.8 --near-starts 0.5 --first-patch-scale 3 --ridge 50
-    --occluded 0.2 --barred-occluders 0.5 --near-stages 2
+    --occluded 0.2 --barred-occluders 0.5 --near-stages 2 --near-verifier
   DEPENDS facecast-capture
   COMMENT "Retraining assets/face/facecast_lips.sdm"
   VERBATIM)

@@ -405,12 +405,13 @@ TEST(LipConfidence, TrackingFallsBackToDepthWhileTheLipsAreHidden) {
         "%s: hidden frames flagged %d of 20 (largest confidence %.2f, mean absolute "
         "error %.3f); visible frames flagged %d of 38\n",
         dark ? "dark" : "hand", flagged_hidden, max_conf_hidden, error_hidden, flagged_visible);
-    // Measured with the committed regressor (its near cascade, as FindLips): hand 20, dark 13
-    // (largest confidence 0.22 / 0.59; version 3 through its full cascade 20 and 15, 0.16 / 0.67;
+    // Measured with the committed regressor (its near cascade and verifier, as FindLips): hand
+    // 20, dark 11 (largest confidence 0.22 / 0.65; version 3 through its full cascade 20 and 15,
+    // 0.16 / 0.67; judged by the full cascade's verifier the near results gave 20 and 13;
     // dark lips it keeps are right, `wrong` below). Trained without the barred occluders it took
     // the hand for lips (0 of 20); in a near-black image the L2-normalised gradients of the noise
     // look like texture, so a few dark frames pass, fitted where the lips are.
-    EXPECT_GE(flagged_hidden, dark ? 13 : 19);
+    EXPECT_GE(flagged_hidden, dark ? 10 : 19);
     EXPECT_EQ(wrong, 0);  // Lips used while hidden were where the lips are.
     EXPECT_LE(flagged_visible, 3);
     EXPECT_LT(error_hidden, 0.15);

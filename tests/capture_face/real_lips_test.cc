@@ -99,7 +99,7 @@ TEST(RealLips, TheCommittedRegressorOnHeldOutRealHeads) {
       EXPECT_LT(e.found_mean_px, e.mean_px);
     }
     // From starts as a tracker gives them (about a pixel off) the near cascade makes them better
-    // (measured on these 40: 1.46 -> 1.33 px plain, 1.80 -> 1.60 px mit, found 38 / 55 %; on
+    // (measured on these 40: 1.46 -> 1.33 px plain, 1.80 -> 1.60 px mit, found 50 / 75 %; on
     // train-lips' 200: 1.34 -> 1.26, 1.64 -> 1.46); the version-3 file, without one, made them
     // worse (200 renders: -> 2.55 / 2.16 px).
     const LipEvaluation near = EvaluateLipRegressor(**reg, HeldOut(*head, 40, false, 910000, true));
@@ -273,7 +273,7 @@ TEST(RealLips, TheRegressorFromTheStartsTheTrackerGives) {
     // FindLips starts the near cascade (LipStart::kTracked), trained on the near starts alone.
     // Version 3 (no near cascade: the full one, its coarse first stages trained for large steps)
     // measured 0.51 / 0.65 px -> 1.08 / 1.60 px, found in 275 / 250 of 290 frames; now 0.48 /
-    // 0.57 -> 0.76 / 0.76 px, found in 268 / 161. These starts (the true rig: depth alone puts
+    // 0.56 -> 0.76 / 0.76 px, found in 283 / 181. These starts (the true rig: depth alone puts
     // the landmarks within 0.5 px) are better than the regressor's own precision on real lips
     // (about 0.75 px), so it still does not beat them; from the held-out near starts (1.2-1.6 px)
     // it does (the test above).

@@ -74,8 +74,8 @@ std::optional<int> ParseTrainLipsFlags(int argc, char** argv, TrainLipsFlags* f)
       "near-ridge", &f->near_ridge, "R",
       "ridge penalty of the near cascade (default " + std::to_string(f->near_ridge) + ")");
   flags.AddBool("near-verifier", &f->near_verifier,
-                "give the near cascade a verifier of its own (default: the full cascade's judges "
-                "its results)");
+                "give the near cascade a verifier of its own, trained on each sample through the "
+                "cascade its start calls for (default: the full cascade's judges its results)");
   flags.AddBool("edge-verifier", &f->edge_verifier,
                 "the confidence from how the landmarks sit on the image's edges across the lip "
                 "outline (the descriptor verifier then only says whether the lips are hidden)");

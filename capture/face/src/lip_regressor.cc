@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -305,13 +306,15 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Train(
   reg->phi_.resize(dims);
   reg->delta_.resize(2 * static_cast<Eigen::Index>(l));
   // The verifiers: ridge regression of the mean landmark error after the descent (lips_hidden
-  // samples count as failure_px) on the descriptor at the result; errors capped at failure_px. One
-  // per cascade, each on every sample run through it (the near one also learns what a start that
-  // is not near, or lips that are hidden, look like after it), so the full cascade's is what it
-  // was before there was a near one.
+  // samples count as failure_px) on the descriptor at the result; errors capped at failure_px. The
+  // full cascade's on every sample run through it, so it is what it was before there was a near
+  // cascade; the near cascade's own (near_verifier) on each sample through the cascade its start
+  // calls for.
   std::vector<Eigen::Vector2f> out;
   const int m = static_cast<int>(samples.size());
-  auto train_verifier = [&](LipStart from, const char* label, Eigen::VectorXf* into,
+  // `from`: every sample through that cascade; nullopt: each through the cascade its start calls
+  // for (near_start: the near one).
+  auto train_verifier = [&](std::optional<LipStart> from, const char* label, Eigen::VectorXf* into,
                             float* hidden_px) {
     Eigen::MatrixXd xv(m, dims + 1);
     Eigen::VectorXd ev(m);
@@ -319,7 +322,9 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Train(
     int good = 0, bad = 0;
     for (int i = 0; i < m; ++i) {
       // Predict leaves phi_ at the descriptor of the result, the verifier's input.
-      reg->Predict(samples[i].color, samples[i].start, &out, from);
+      reg->Predict(
+          samples[i].color, samples[i].start, &out,
+          from ? *from : (samples[i].near_start ? LipStart::kTracked : LipStart::kUnknown));
       xv.row(i).head(dims) = reg->phi_.cast<double>().transpose();
       xv(i, dims) = 1.0;
       ev[i] = samples[i].lips_hidden
@@ -356,8 +361,7 @@ Result<std::unique_ptr<LipRegressor>> LipRegressor::Train(
     bool both = train_verifier(LipStart::kUnknown, "full", &reg->verifier_, &reg->hidden_px_);
     if (!reg->near_stages_.empty() && options.near_verifier) {
       both =
-          train_verifier(LipStart::kTracked, "near", &reg->near_verifier_, &reg->near_hidden_px_) &&
-          both;
+          train_verifier(std::nullopt, "near", &reg->near_verifier_, &reg->near_hidden_px_) && both;
     }
     int good = 0;
     for (const auto& s : samples) good += s.lips_hidden ? 0 : 1;

@@ -59,9 +59,10 @@ struct LipTrainingOptions {
   // (LipTrainingSample::near_start), at patch scale 1, with their own ridge penalty. 0: none.
   int near_stages = 0;
   double near_ridge = 50.0;
-  // A verifier of the near cascade's own (every sample run through it). false: the near cascade's
-  // results are judged by the full cascade's verifier, which on real lips accepts far more of them
-  // (capture/face/README.md, "Two cascades").
+  // A verifier of the near cascade's own, trained on each sample's result through the cascade its
+  // start calls for (near starts through the near one, the others through the full one). false:
+  // the near cascade's results are judged by the full cascade's verifier (capture/face/README.md,
+  // "Two cascades, measured").
   bool near_verifier = false;
   // Patch spacing of the first stage, falling geometrically to 1 at the last (coarse to fine).
   double first_patch_scale = 1.0;
