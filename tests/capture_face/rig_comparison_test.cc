@@ -83,6 +83,49 @@ TEST(RigComparison, AModelAgainstItselfAndAgainstAHalvedCopy) {
   EXPECT_NEAR(j.cosine, 1.0, 1e-6);
 }
 
+// CarryRigTargets on known truth: a copy of the rig whose mouthSmileLeft is halved and another
+// pose (the same wearing seen from a model frame turned 90 degrees) gets the rig's own target back
+// at every compared vertex, in its own frame; comparing it again then agrees exactly.
+TEST(RigComparison, CarryRigTargetsPutsTheRigsOwnTargetsOnAModel) {
+  FaceModel rig = MakeAvatar(Generic(), 7, /*transfer_expressions=*/true);
+  rig.identity.clear();
+  SyntheticCamera camera(rig, SyntheticCameraOptions{});
+  const Eigen::Isometry3d pose = camera.CameraFromModel().cast<double>();
+  FaceModel ours = rig;
+  const int smile = *ChannelIndex("mouthSmileLeft");
+  for (Eigen::Vector3f& d : ours.expressions[smile]) d *= 0.5f;
+  // The same face in a frame turned by `turn`: camera_from_ours = pose * turn^-1.
+  const Eigen::Matrix3f turn = Eigen::AngleAxisf(1.5708f, Eigen::Vector3f::UnitY()).matrix();
+  for (Eigen::Vector3f& p : ours.neutral.positions) p = turn * p;
+  for (Eigen::Vector3f& n : ours.neutral.normals) n = turn * n;
+  for (int c = 0; c < kChannelCount; ++c)
+    for (Eigen::Vector3f& d : ours.expressions[c]) d = turn * d;
+  Eigen::Isometry3d ours_pose = pose;
+  ours_pose.linear() = pose.linear() * turn.cast<double>().transpose();
+  int carried = 0;
+  Result<FaceModel> oracle = CarryRigTargets(ours, ours_pose, rig, pose, camera.intrinsics(),
+                                             RigComparisonOptions{}, &carried);
+  ASSERT_TRUE(oracle.ok()) << oracle.message();
+  EXPECT_GT(carried, 1000);
+  Result<RigComparison> before =
+      CompareModelWithRig(ours, ours_pose, rig, pose, camera.intrinsics(), RigComparisonOptions{});
+  Result<RigComparison> after = CompareModelWithRig(*oracle, ours_pose, rig, pose,
+                                                    camera.intrinsics(), RigComparisonOptions{});
+  ASSERT_TRUE(before.ok() && after.ok());
+  EXPECT_EQ(after->vertices, carried);
+  const ChannelComparison& b = before->channels[smile - kFirstLowerChannel];
+  EXPECT_NEAR(b.error_rms_m, 0.5 * b.rig_rms_m, 1e-3 * b.rig_rms_m);
+  for (const ChannelComparison& c : after->channels)
+    EXPECT_LT(c.error_rms_m, 1e-4 * c.rig_rms_m) << kChannels[c.channel].name;
+  // Vertex by vertex, in ours' frame: the turned rig's own displacement.
+  double err = 0.0, ref = 0.0;
+  for (std::size_t v = 0; v < rig.expressions[smile].size(); ++v) {
+    err += (oracle->expressions[smile][v] - turn * rig.expressions[smile][v]).squaredNorm();
+    ref += rig.expressions[smile][v].squaredNorm();
+  }
+  EXPECT_LT(std::sqrt(err / ref), 0.5);  // Unseen vertices keep ours' half.
+}
+
 TEST(RigComparison, RealFacecapHeads) {
   const char* ref = std::getenv("FACECAST_ASSETS_REF");
   if (ref == nullptr) GTEST_SKIP() << "FACECAST_ASSETS_REF not set";

@@ -16,34 +16,24 @@ struct SurfacePoint {
   Eigen::Vector3d weight = Eigen::Vector3d::Zero();
 };
 
-}  // namespace
-
-Result<RigComparison> CompareWithRig(const FaceModel& generic, const FaceModel& rig,
-                                     const RigComparisonOptions& options) {
-  FACECAST_RETURN_IF_ERROR(ValidateFaceModel(rig));
-  if (options.frames < 1) return Status::Error("rig comparison: frames must be positive");
-  SyntheticCameraOptions camera_options;
-  camera_options.seed = options.seed;
-  SyntheticCamera camera(rig, camera_options);
-  std::vector<RgbdFrame> frames(options.frames);
-  for (int f = 0; f < options.frames; ++f)
-    camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &frames[f]);
-  Result<PersonalizeResult> personal =
-      Personalize(generic, DepthPoints(frames, camera.intrinsics()), options.personalize);
-  if (!personal.ok()) return personal.status();
-  Result<RigComparison> out = CompareModelWithRig(
-      personal->face.model, personal->face.camera_from_model.cast<double>(), rig,
-      camera.CameraFromModel().cast<double>(), camera.intrinsics(), options);
-  if (out.ok()) out->neutral_residual_m = personal->neutral_residual_m;
-  return out;
+// The rig's target c at a point of its surface, in the camera frame.
+Eigen::Vector3d RigDelta(const FaceModel& rig, const Eigen::Isometry3d& rig_pose, int c,
+                         const SurfacePoint& sp) {
+  Eigen::Vector3d d = Eigen::Vector3d::Zero();
+  for (int i = 0; i < 3; ++i)
+    d += sp.weight[i] * (rig_pose.linear() * rig.expressions[c][sp.vertex[i]].cast<double>());
+  return d;
 }
 
-Result<RigComparison> CompareModelWithRig(const FaceModel& ours, const Eigen::Isometry3d& ours_pose,
-                                          const FaceModel& rig, const Eigen::Isometry3d& rig_pose,
-                                          const CameraIntrinsics& k,
-                                          const RigComparisonOptions& options) {
-  FACECAST_RETURN_IF_ERROR(ValidateFaceModel(rig));
-  FACECAST_RETURN_IF_ERROR(ValidateFaceModel(ours));
+// Our vertices the camera sees and their partner on the rig's surface (closest point; at the lip
+// line, the one that goes with the jaw), with the squared distance to it.
+struct Pairing {
+  std::vector<std::pair<int, SurfacePoint>> pairs;
+  std::vector<double> distance2;
+};
+Pairing PairWithRig(const FaceModel& ours, const Eigen::Isometry3d& ours_pose, const FaceModel& rig,
+                    const Eigen::Isometry3d& rig_pose, const CameraIntrinsics& k,
+                    const RigComparisonOptions& options) {
   // The rig's neutral in the camera frame.
   std::vector<Eigen::Vector3d> rig_points(rig.neutral.positions.size());
   for (std::size_t u = 0; u < rig_points.size(); ++u) {
@@ -56,18 +46,11 @@ Result<RigComparison> CompareModelWithRig(const FaceModel& ours, const Eigen::Is
   const std::vector<std::uint32_t>& ri = rig.neutral.indices;
   const int jaw = *ChannelIndex("jawOpen");
   const bool disambiguate = rig.has_expression[jaw] && ours.has_expression[jaw];
-  auto rig_delta = [&](int c, const SurfacePoint& sp) {
-    Eigen::Vector3d d = Eigen::Vector3d::Zero();
-    for (int i = 0; i < 3; ++i)
-      d += sp.weight[i] * (rig_pose.linear() * rig.expressions[c][sp.vertex[i]].cast<double>());
-    return d;
-  };
+  auto rig_delta = [&](int c, const SurfacePoint& sp) { return RigDelta(rig, rig_pose, c, sp); };
   // Our vertices the camera sees (front-facing to the ray, in the image, not the mouth's inside)
   // and their partner on the rig.
-  std::vector<std::pair<int, SurfacePoint>> pairs;
+  Pairing out;
   std::vector<std::pair<double, SurfacePoint>> candidates;
-  RigComparison out;
-  double neutral_sum = 0.0;
   for (int v = 0; v < ours.neutral.vertex_count(); ++v) {
     if (ours.parts[v] == VertexPart::kMouthInterior) continue;
     const Eigen::Vector3d p = ours_pose * ours.neutral.positions[v].cast<double>();
@@ -108,9 +91,46 @@ Result<RigComparison> CompareModelWithRig(const FaceModel& ours, const Eigen::Is
       }
     }
     if (!found) continue;
-    pairs.emplace_back(v, best);
-    neutral_sum += best_d2;
+    out.pairs.emplace_back(v, best);
+    out.distance2.push_back(best_d2);
   }
+  return out;
+}
+
+}  // namespace
+
+Result<RigComparison> CompareWithRig(const FaceModel& generic, const FaceModel& rig,
+                                     const RigComparisonOptions& options) {
+  FACECAST_RETURN_IF_ERROR(ValidateFaceModel(rig));
+  if (options.frames < 1) return Status::Error("rig comparison: frames must be positive");
+  SyntheticCameraOptions camera_options;
+  camera_options.seed = options.seed;
+  SyntheticCamera camera(rig, camera_options);
+  std::vector<RgbdFrame> frames(options.frames);
+  for (int f = 0; f < options.frames; ++f)
+    camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &frames[f]);
+  Result<PersonalizeResult> personal =
+      Personalize(generic, DepthPoints(frames, camera.intrinsics()), options.personalize);
+  if (!personal.ok()) return personal.status();
+  Result<RigComparison> out = CompareModelWithRig(
+      personal->face.model, personal->face.camera_from_model.cast<double>(), rig,
+      camera.CameraFromModel().cast<double>(), camera.intrinsics(), options);
+  if (out.ok()) out->neutral_residual_m = personal->neutral_residual_m;
+  return out;
+}
+
+Result<RigComparison> CompareModelWithRig(const FaceModel& ours, const Eigen::Isometry3d& ours_pose,
+                                          const FaceModel& rig, const Eigen::Isometry3d& rig_pose,
+                                          const CameraIntrinsics& k,
+                                          const RigComparisonOptions& options) {
+  FACECAST_RETURN_IF_ERROR(ValidateFaceModel(rig));
+  FACECAST_RETURN_IF_ERROR(ValidateFaceModel(ours));
+  const Pairing pairing = PairWithRig(ours, ours_pose, rig, rig_pose, k, options);
+  const std::vector<std::pair<int, SurfacePoint>>& pairs = pairing.pairs;
+  auto rig_delta = [&](int c, const SurfacePoint& sp) { return RigDelta(rig, rig_pose, c, sp); };
+  RigComparison out;
+  double neutral_sum = 0.0;
+  for (double d2 : pairing.distance2) neutral_sum += d2;
   if (pairs.empty()) return Status::Error("rig comparison: no vertex of b0 is near the rig's face");
   out.vertices = static_cast<int>(pairs.size());
   out.neutral_error_rms_m = std::sqrt(neutral_sum / pairs.size());
@@ -142,6 +162,30 @@ Result<RigComparison> CompareModelWithRig(const FaceModel& ours, const Eigen::Is
     row.normal_error_rms_m = std::sqrt(nerr2 / n);
     out.channels.push_back(row);
   }
+  return out;
+}
+
+Result<FaceModel> CarryRigTargets(const FaceModel& ours, const Eigen::Isometry3d& ours_pose,
+                                  const FaceModel& rig, const Eigen::Isometry3d& rig_pose,
+                                  const CameraIntrinsics& k, const RigComparisonOptions& options,
+                                  int* carried) {
+  FACECAST_RETURN_IF_ERROR(ValidateFaceModel(rig));
+  FACECAST_RETURN_IF_ERROR(ValidateFaceModel(ours));
+  const Pairing pairing = PairWithRig(ours, ours_pose, rig, rig_pose, k, options);
+  if (pairing.pairs.empty())
+    return Status::Error("rig comparison: no vertex of b0 is near the rig's face");
+  FaceModel out = ours;
+  const Eigen::Matrix3d to_ours = ours_pose.linear().transpose();
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+    if (!rig.has_expression[c]) continue;
+    if (!out.has_expression[c]) {
+      out.expressions[c].assign(out.neutral.positions.size(), Eigen::Vector3f::Zero());
+      out.has_expression[c] = true;
+    }
+    for (const auto& [v, sp] : pairing.pairs)
+      out.expressions[c][v] = (to_ours * RigDelta(rig, rig_pose, c, sp)).cast<float>();
+  }
+  if (carried != nullptr) *carried = static_cast<int>(pairing.pairs.size());
   return out;
 }
 

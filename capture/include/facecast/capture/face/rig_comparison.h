@@ -61,6 +61,16 @@ Result<RigComparison> CompareModelWithRig(const FaceModel& ours, const Eigen::Is
                                           const CameraIntrinsics& k,
                                           const RigComparisonOptions& options);
 
+// An oracle for measurement (what a user never has: the person's own rig): `ours` with every lower
+// channel's displacement, at each vertex CompareModelWithRig compares (the ones the camera sees,
+// paired with the rig's surface), replaced by the rig's own target at the partner, carried into
+// ours' model frame; ours' b0 and the vertices the camera does not see are kept. Tracking with it
+// tells B's shape errors from b0's and from the weights'. `carried` (optional): vertices replaced.
+Result<FaceModel> CarryRigTargets(const FaceModel& ours, const Eigen::Isometry3d& ours_pose,
+                                  const FaceModel& rig, const Eigen::Isometry3d& rig_pose,
+                                  const CameraIntrinsics& k, const RigComparisonOptions& options,
+                                  int* carried = nullptr);
+
 // The table as text (one row per channel, millimetres), for the CLI, tests and README.
 std::string FormatRigComparison(const RigComparison& comparison);
 
