@@ -33,17 +33,20 @@ namespace fs = std::filesystem;
 using Weights = std::array<float, kChannelCount>;
 
 // The simulated enrolment: every prompt of LowerFacePrompts() held for `frames` frames, performed
-// imprecisely (PerformPrompt), each example its own wearing of the headset (seed + 1000 + i).
+// imprecisely (PerformPrompt), each example its own wearing of the headset (seed + 1000 + i);
+// `noise_free`: no depth noise nor dropout (the 1 mm depth steps remain).
 inline std::vector<RiggingExample> Enrol(const FaceModel& person, std::uint64_t seed,
                                          std::vector<Weights>* performed, CameraIntrinsics* k,
-                                         int frames = 3) {
+                                         int frames = 3, bool noise_free = false) {
   std::mt19937_64 rng(seed);
   std::vector<RiggingExample> examples;
   performed->clear();
   for (std::size_t i = 0; i < LowerFacePrompts().size(); ++i) {
     const ExamplePrompt& prompt = LowerFacePrompts()[i];
     const Weights truth = PerformPrompt(prompt, rng);
-    SyntheticCamera camera(person, Headset(seed + 1000 + i));
+    SyntheticCameraOptions wearing = Headset(seed + 1000 + i);
+    if (noise_free) wearing.depth_noise_mm = wearing.dropout = 0.0;
+    SyntheticCamera camera(person, wearing);
     *k = camera.intrinsics();
     std::vector<RgbdFrame> held(frames);
     for (int f = 0; f < frames; ++f)

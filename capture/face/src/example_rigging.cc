@@ -168,8 +168,8 @@ constexpr float kMoved = 2e-4f;
 // One Gauss-Newton step of an example's lower weights (bounded, toward the prompt) and pose; the
 // pose alone when !estimate_weights.
 void WeightStep(const FaceModel& m, const std::vector<Match>& matches, const ChannelWeights& prompt,
-                const ExampleRiggingOptions& o, bool estimate_weights, ChannelWeights* x,
-                Eigen::Isometry3d* pose) {
+                const ExampleRiggingOptions& o, bool estimate_weights, bool estimate_pose,
+                ChannelWeights* x, Eigen::Isometry3d* pose) {
   BoxQpMatrix<kUnknowns> h = BoxQpMatrix<kUnknowns>::Zero();
   BoxQpVector<kUnknowns> g = BoxQpVector<kUnknowns>::Zero();
   const double wd = 1.0 / (o.depth_sigma_m * o.depth_sigma_m);
@@ -197,8 +197,8 @@ void WeightStep(const FaceModel& m, const std::vector<Match>& matches, const Cha
   }
   for (int i = kLowerChannelCount; i < kUnknowns; ++i) {
     h(i, i) += 1e-6 * wd;  // A whisper of damping: the pose is well determined by the face.
-    lower[i] = -0.05;
-    upper[i] = 0.05;
+    lower[i] = estimate_pose ? -0.05 : 0.0;
+    upper[i] = estimate_pose ? 0.05 : 0.0;
   }
   SolveBoxQpActiveSet<kUnknowns>(h, -g, lower, upper, &step);
   for (int c = 0; c < kLowerChannelCount; ++c) {
@@ -323,6 +323,10 @@ bool ExampleRiggingOptions::IsValid(std::string* why) const {
     *why = "smoothness and anchor must be positive";
     return false;
   }
+  if (min_still_matches < 6 || !(still_m > 0)) {
+    *why = "min_still_matches must be at least 6 (the pose's 6 parameters) and still_m positive";
+    return false;
+  }
   if (evidence_probes < 1 || evidence_probes > 1000 || !(floor_m >= 0)) {
     *why = "evidence_probes must be in [1, 1000] and floor_m >= 0";
     return false;
@@ -343,6 +347,8 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
   if (!o.IsValid(&why)) return Status::Error("example rigging options: " + why);
   if (!k.IsValid(&why)) return Status::Error("intrinsics: " + why);
   if (examples.empty()) return Status::Error("example rigging: no example");
+  if (!o.held_poses.empty() && o.held_poses.size() != examples.size())
+    return Status::Error("example rigging: held_poses must have one pose per example");
   FACECAST_RETURN_IF_ERROR(ValidateFaceModel(*model));
   for (const RiggingExample& e : examples) {
     if (e.depth.type() != CV_16UC1 || e.depth.cols != k.width || e.depth.rows != k.height) {
@@ -382,6 +388,7 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
                              1000.0 * (*tracker)->lock_summary().inlier_rmse);
       }
       pose[e] = (*tracker)->camera_from_model().cast<double>();
+      if (!o.held_poses.empty()) pose[e] = o.held_poses[e].cast<double>();
       for (int c = o.hold_upper_at_prompt ? 0 : kFirstLowerChannel; c < kChannelCount; ++c) {
         result.weights[e][c] =
             m.has_expression[c] ? std::clamp(examples[e].prompt[c], 0.0f, 1.0f) : 0.0f;
@@ -417,10 +424,12 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
   const bool neutral_only =
       o.neutral_from_neutral_examples && std::count(is_neutral.begin(), is_neutral.end(), 1) > 0;
 
+  std::vector<Match> still_matches;
   for (int it = 0; it <= o.iterations; ++it) {
     // Weights and pose given B.
     double sum = 0.0;
-    std::size_t count = 0;
+    std::size_t count = 0, still_count = 0;
+    int still_steps = 0;
     for (int e = 0; e < ne; ++e) {
       for (int s = 0; s <= o.weight_steps; ++s) {
         Deform(m, result.weights[e], &positions, o.hold_upper_at_prompt);
@@ -432,8 +441,40 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
           count += matches[e].size();
           break;
         }
-        WeightStep(m, matches[e], examples[e].prompt, o, it >= o.prompted_alternations,
-                   &result.weights[e], &pose[e]);
+        const bool estimate_weights = it >= o.prompted_alternations;
+        if (!o.held_poses.empty()) {
+          WeightStep(m, matches[e], examples[e].prompt, o, estimate_weights, false,
+                     &result.weights[e], &pose[e]);
+          continue;
+        }
+        if (o.pose_from_still) {
+          // The pose from what no lower channel moves, alone (it does not depend on the weights),
+          // then the weights at that pose; the matches' residuals moved on linearly by the step.
+          still_matches.clear();
+          const double still2 = o.still_m * o.still_m;
+          for (const Match& mt : matches[e]) {
+            if ((positions[mt.v] - m.neutral.positions[mt.v]).squaredNorm() < still2)
+              still_matches.push_back(mt);
+          }
+          if (static_cast<int>(still_matches.size()) >= o.min_still_matches) {
+            still_count += still_matches.size(), ++still_steps;
+            const Eigen::Isometry3d before = pose[e];
+            WeightStep(m, still_matches, examples[e].prompt, o, false, true, &result.weights[e],
+                       &pose[e]);
+            const Eigen::Isometry3d step = pose[e] * before.inverse();
+            const Eigen::AngleAxisd turn(step.linear());
+            const Eigen::Vector3d omega = turn.angle() * turn.axis();
+            for (Match& mt : matches[e]) {
+              mt.r +=
+                  omega.dot(mt.p_camera.cross(mt.n_camera)) + mt.n_camera.dot(step.translation());
+            }
+            WeightStep(m, matches[e], examples[e].prompt, o, estimate_weights, false,
+                       &result.weights[e], &pose[e]);
+            continue;
+          }
+        }
+        WeightStep(m, matches[e], examples[e].prompt, o, estimate_weights, true, &result.weights[e],
+                   &pose[e]);
       }
     }
     if (count == 0) return Status::Error("example rigging: no example overlaps the face model");
@@ -442,6 +483,12 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
         "example rigging: alternation %d/%d: point-to-plane RMS %.3f mm over %zu matches in %d "
         "examples",
         it, o.iterations, 1000.0 * result.residual_m.back(), count, ne);
+    if (o.pose_from_still) {
+      FACECAST_LOG_INFO(
+          "example rigging: poses from the still vertices in %d of %d steps (%.0f matches each)",
+          still_steps, ne * o.weight_steps,
+          still_steps > 0 ? static_cast<double>(still_count) / still_steps : 0.0);
+    }
     if (o.on_alternation) {
       ExampleRiggingOptions::Alternation a;
       a.alternation = it;

@@ -124,6 +124,20 @@ struct ExampleRiggingOptions {
   // sensor's noise); no neutral example and 0: no evidence test.
   double floor_m = 0.0;
   TrackerOptions lock;  // The pose lock per example (FaceTracker::LockPose).
+  // Each example's pose refined from the vertices its expression (the model at its current
+  // weights) moves less than still_m alone, then its weights at that pose, instead of pose and
+  // weights jointly: jointly, the pose soaks up what B's errors leave (on the facecap heads the
+  // examples' poses ended 0.95 / 1.29 mm from the renderer's, and B learnt that), while where the
+  // expression hardly moves B's errors hardly matter. (No vertex is still for every channel: the
+  // transferred expressions move the whole lower head by 0.2 mm or more.) Fewer than
+  // min_still_matches such matches in an example: jointly. Off by default: measured on the facecap
+  // heads (facial.csv) correlation 0.707 -> 0.565 (plain), 0.806 -> 0.821 (mit).
+  bool pose_from_still = false;
+  double still_m = 0.0005;
+  int min_still_matches = 100;
+  // For measurement against known truth (tests): every example's camera_from_model held at this
+  // (one per example), not locked nor refined; empty: locked and refined.
+  std::vector<Eigen::Isometry3f> held_poses;
   // A camera that sees the whole face (enrolment's, outside the headset): the examples' upper face
   // moves too (brows, cheek squint, puff), which the lower-face weights cannot explain. True: the
   // model is also deformed by each prompt's upper-face weights, held at the prompt (not estimated,
