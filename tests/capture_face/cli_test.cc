@@ -154,7 +154,10 @@ TEST_F(CaptureFaceCli, RenderExamplesAndPersonalizeWithThem) {
   EXPECT_EQ(prompts->row_count(), 27u);  // Neutral, the 20 lower channels, 6 combinations.
   auto truth = facecast::CsvTable::Load(dir_ / "ex/truth.csv");
   ASSERT_TRUE(truth.ok()) << truth.message();
-  EXPECT_EQ(truth->row_count(), 27u);
+  EXPECT_EQ(truth->row_count(), 54u);  // Each hold after its rest, one frame each.
+  ASSERT_TRUE(prompts->Column("rest_first").has_value());
+  EXPECT_EQ(prompts->Cell(1, *prompts->Column("rest_first")), "2");
+  EXPECT_EQ(prompts->Cell(1, *prompts->Column("first_frame")), "3");
   r = Capture("personalize --sequence " + neutral + " --out " + (dir_ / "FACE.model").string() +
               " --keep-landmarks --examples " + examples + " --rig-iterations 1 --rig-plot " +
               (dir_ / "rig.png").string());
@@ -177,6 +180,16 @@ TEST_F(CaptureFaceCli, RenderExamplesAndPersonalizeWithThem) {
   EXPECT_NE(r.err.find("prompts.csv"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("b.jawOpne"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir_ / "F2.model"));
+  // A rest's first frame without its last.
+  ASSERT_TRUE(facecast::WriteFileAtomically(dir_ / "ex/prompts.csv",
+                                            "first_frame,last_frame,name,b.jawOpen,rest_first\n"
+                                            "1,1,x,1,0\n")
+                  .ok());
+  r = Capture("personalize --sequence " + neutral + " --out " + (dir_ / "F3.model").string() +
+              " --keep-landmarks --examples " + examples);
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("rest_last"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir_ / "F3.model"));
 }
 
 }  // namespace

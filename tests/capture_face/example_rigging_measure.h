@@ -34,10 +34,13 @@ using Weights = std::array<float, kChannelCount>;
 
 // The simulated enrolment: every prompt of LowerFacePrompts() held for `frames` frames, performed
 // imprecisely (PerformPrompt), each example its own wearing of the headset (seed + 1000 + i);
-// `noise_free`: no depth noise nor dropout (the 1 mm depth steps remain).
+// `noise_free`: no depth noise nor dropout (the 1 mm depth steps remain); `rest`: each example
+// also holds the relaxed face before it in its wearing (the enrolment script's rest between
+// prompts, `frames` frames, RiggingExample::rest_depth).
 inline std::vector<RiggingExample> Enrol(const FaceModel& person, std::uint64_t seed,
                                          std::vector<Weights>* performed, CameraIntrinsics* k,
-                                         int frames = 3, bool noise_free = false) {
+                                         int frames = 3, bool noise_free = false,
+                                         bool rest = true) {
   std::mt19937_64 rng(seed);
   std::vector<RiggingExample> examples;
   performed->clear();
@@ -55,6 +58,12 @@ inline std::vector<RiggingExample> Enrol(const FaceModel& person, std::uint64_t 
     e.name = prompt.name;
     e.prompt = prompt.weights;
     e.depth = MedianDepthImage(held);
+    if (rest) {
+      std::vector<RgbdFrame> relaxed(frames);
+      for (int f = 0; f < frames; ++f)
+        camera.Render(Weights{}, Eigen::Isometry3f::Identity(), (frames + f) / 30.0, &relaxed[f]);
+      e.rest_depth = MedianDepthImage(relaxed);
+    }
     examples.push_back(std::move(e));
     performed->push_back(truth);
   }

@@ -7,10 +7,13 @@
 //      rigging; and onto the rigged b0;
 //  (c) a noise-free enrolment; 15 frames per example instead of 3;
 //  (d) the pose lock's error against the renderer's pose (the take's and the examples'), for the
-//      personal model and for the true rig;
+//      personal model and for the true rig; the examples' poses held at the renderer's;
 //  (e) per channel, which channels the estimates' errors move with (their cross-correlation).
-// About 20 s of CPU per variant and enrolment: labelled slow. The table is capture/face/README.md's
-// "Where the correlation goes".
+// (d) was the cause: the examples' poses, locked and refined on the expressions, were 0.9-1.3 mm
+// off; the last variant is the fix (each example's pose locked on its rest, rest_depth).
+// About 20 s of CPU per variant and enrolment (minutes under load; FACECAST_ORACLE_VARIANTS=1,10
+// runs only those): labelled slow. The table is capture/face/README.md's "Where the correlation
+// goes".
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -64,15 +67,15 @@ double Correlation(const std::vector<double>& a, const std::vector<double>& b) {
 
 struct Variant {
   const char* name = "";
-  bool rig = true;               // Example rigging on (else the personal model as personalised).
-  bool hold_performed = false;   // (a)
-  bool carry_targets = false;    // (b): the rig's own targets on the model's b0.
-  int frames = 3;                // (c)
-  bool noise_free = false;       // (c)
-  bool held_poses = false;       // (d) The examples' poses held at the renderer's.
-  bool pose_from_still = false;  // ExampleRiggingOptions::pose_from_still.
-  int free_rings = -1;           // ExampleRiggingOptions' (-1: its default).
+  bool rig = true;              // Example rigging on (else the personal model as personalised).
+  bool hold_performed = false;  // (a)
+  bool carry_targets = false;   // (b): the rig's own targets on the model's b0.
+  int frames = 3;               // (c)
+  bool noise_free = false;      // (c)
+  bool held_poses = false;      // (d) The examples' poses held at the renderer's.
+  int free_rings = -1;          // ExampleRiggingOptions' (-1: its default).
   int iterations = -1;
+  bool rest = false;  // The examples' rests (RiggingExample::rest_depth): the fix.
 };
 
 struct Outcome {
@@ -127,11 +130,10 @@ Outcome Run(const Head& head, std::uint64_t seed, std::uint64_t enrol_seed, cons
   if (v.rig) {
     std::vector<Weights> performed;
     std::vector<RiggingExample> examples =
-        Enrol(head.rig, enrol_seed, &performed, &k, v.frames, v.noise_free);
+        Enrol(head.rig, enrol_seed, &performed, &k, v.frames, v.noise_free, v.rest);
     examples.push_back(NeutralExample(neutral_depth));
     performed.push_back(Weights{});
     ExampleRiggingOptions o;
-    o.pose_from_still = v.pose_from_still;
     if (v.free_rings >= 0) o.free_rings = v.free_rings;
     if (v.iterations >= 0) o.iterations = v.iterations;
     std::vector<Eigen::Isometry3f> true_poses;
@@ -233,20 +235,22 @@ void Oracles(const char* file, std::uint64_t seed) {
     GTEST_SKIP() << "FACECAST_ASSETS_REF or " << file << " absent";
   const Head head = LoadHead(file, seed);
   ASSERT_TRUE(head.ok);
+  // Every variant but the last is the enrolment without rests (each example's pose locked and
+  // refined on the expression itself), as before the fix; the last is the fix.
   const std::vector<Variant> variants = {
-      {"personal (no rigging)", false},
-      {"rigged (main)", true},
-      {"(a) rigged, weights held at performed", true, true},
-      {"(b) personal b0 + rig's targets", false, false, true},
-      {"(b) rigged b0 + rig's targets", true, false, true},
-      {"(c) rigged, noise-free enrolment", true, false, false, 3, true},
-      {"(c) rigged, 15 frames per example", true, false, false, 15},
-      {"(d) rigged, examples' poses held at the renderer's", true, false, false, 3, false, true},
-      {"(d) rigged, poses from the still vertices (pose_from_still)", true, false, false, 3, false,
-       false, true},
-      {"rigged, corrections on 6 rings", true, false, false, 3, false, false, false, 6},
-      {"rigged, 10 alternations", true, false, false, 3, false, false, false, -1, 10},
+      {.name = "personal (no rigging)", .rig = false},
+      {.name = "rigged, poses from the expressions (before)"},
+      {.name = "(a) rigged, weights held at performed", .hold_performed = true},
+      {.name = "(b) personal b0 + rig's targets", .rig = false, .carry_targets = true},
+      {.name = "(b) rigged b0 + rig's targets", .carry_targets = true},
+      {.name = "(c) rigged, noise-free enrolment", .noise_free = true},
+      {.name = "(c) rigged, 15 frames per example", .frames = 15},
+      {.name = "(d) rigged, examples' poses held at the renderer's", .held_poses = true},
+      {.name = "rigged, corrections on 6 rings", .free_rings = 6},
+      {.name = "rigged, 10 alternations", .iterations = 10},
+      {.name = "rigged, poses locked on each example's rest (now)", .rest = true},
   };
+
   // FACECAST_ORACLE_VARIANTS=1,7 (indices into the list): only those (for development).
   std::vector<char> wanted(variants.size(), 1);
   if (const char* only = std::getenv("FACECAST_ORACLE_VARIANTS")) {
@@ -303,6 +307,12 @@ void Oracles(const char* file, std::uint64_t seed) {
   // model without rigging: it is the best B can be on that b0.
   if (wanted[0] && wanted[3]) {
     EXPECT_GT(mean_corr[3], mean_corr[0]);
+  }
+  // The fix against what it fixes, and what it reaches (measured over the two enrolments: plain
+  // 0.663 -> 0.866, mit 0.728 -> 0.849; goal 0.85), with a margin.
+  if (wanted[1] && wanted[10]) {
+    EXPECT_GT(mean_corr[10], mean_corr[1] + 0.08);
+    EXPECT_GT(mean_corr[10], 0.82);
   }
 }
 

@@ -14,15 +14,15 @@ void CheckRom(const char* file, std::uint64_t seed) {
     GTEST_SKIP() << "FACECAST_ASSETS_REF or " << file << " absent";
   const HeadFigures fig = MeasureHead(file, seed, "alex_rom_3.csv", 10.0, 1344);
   ASSERT_TRUE(fig.ok);
-  // Measured: RMSE 0.292 -> 0.182 (plain), 0.300 -> 0.149 (mit), mean correlation over the 20
-  // channels 0.22 -> 0.68, 0.25 -> 0.73; the true rig 0.148 / 0.69 on both (before the tighter
-  // weights prior and the scale step the refined read 0.208 / 0.63, 0.179 / 0.61). The issue's
-  // goals (0.08, 0.85) are not reached on this take, nor by the true rig: the refined model is at
-  // the true rig's level; honest bounds with a margin.
-  EXPECT_LT(fig.model[1].score.rmse, 0.7 * fig.model[0].score.rmse);
-  EXPECT_LT(fig.model[1].score.rmse, 0.21);
-  EXPECT_GT(fig.model[1].score.correlation, 0.62);
-  EXPECT_GT(fig.model[1].score.correlation, fig.model[2].score.correlation - 0.06);
+  // Measured, each example's pose locked on its rest: RMSE 0.289 -> 0.126 (plain), 0.294 -> 0.109
+  // (mit), mean correlation over the 20 channels 0.24 -> 0.79, 0.25 -> 0.83; the true rig 0.147 /
+  // 0.69 on both (before the rests the refined read 0.182 / 0.68, 0.149 / 0.73). The issue's
+  // goals (0.08, 0.85) are not reached on this take, nor by the true rig; the refined model is
+  // now past it. Bounds with a margin.
+  EXPECT_LT(fig.model[1].score.rmse, 0.5 * fig.model[0].score.rmse);
+  EXPECT_LT(fig.model[1].score.rmse, 0.15);
+  EXPECT_GT(fig.model[1].score.correlation, 0.75);
+  EXPECT_GT(fig.model[1].score.correlation, fig.model[2].score.correlation + 0.05);
 }
 
 TEST(ExampleRiggingRealHead, FacecapPlainRangeOfMotion) { CheckRom("facecap_plain.glb", 5); }

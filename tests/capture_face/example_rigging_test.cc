@@ -77,6 +77,12 @@ TEST(ExampleRigging, RefusesBadInput) {
   ASSERT_FALSE(wrong.ok());
   EXPECT_NE(wrong.message().find("tiny"), std::string::npos) << wrong.message();
   EXPECT_NE(wrong.message().find("320x240"), std::string::npos) << wrong.message();
+  RiggingExample rest = small;
+  rest.depth = cv::Mat(k.height, k.width, CV_16UC1, cv::Scalar(0));
+  rest.rest_depth = small.depth;
+  Result<ExampleRiggingResult> wrong_rest = RigFromExamples(k, {rest}, guess, {}, &model);
+  ASSERT_FALSE(wrong_rest.ok());
+  EXPECT_NE(wrong_rest.message().find("rest depth"), std::string::npos) << wrong_rest.message();
   ExampleRiggingOptions bad;
   bad.smoothness = 0.0;
   RiggingExample blank = small;
@@ -206,20 +212,20 @@ void CheckFacial(const char* file, std::uint64_t seed) {
   const Score& transferred = fig.model[0];
   const Score& refined = fig.model[1];
   EXPECT_LT(fig.residual_after, 0.75 * fig.residual_before);
-  // The goals RMSE <= 0.08 and neutral <= 0.05 are reached (measured RMSE 0.053 / 0.053,
-  // neutral 0.045 / 0.050, plain / mit; before this refinement's weights prior, scale step and
-  // bookkeeping 0.064 / 0.066 and 0.090 / 0.044), the neutral with no margin on mit (and with the
-  // tracker's temporal prior at 0.1 instead of 0.35 it reads 0.043 / 0.054): bound at 0.06, so
-  // that a regression shows and a last-digit change does not. The correlation (goal
-  // 0.85; the true rig itself 0.825 / 0.872 over the 11 channels that move, sd > 0.01) is not:
-  // measured 0.642 / 0.749 (0.733 / 0.809 over the 9 with sd > 0.02), an honest bound with a
-  // margin (capture/face/README.md).
+  // Each example's pose locked on its rest (RiggingExample::rest_depth; before, on the
+  // expression itself, 0.9-1.3 mm off: example_rigging_oracle_test). Measured (plain / mit):
+  // RMSE 0.049 / 0.045 (goal 0.08), mean correlation 0.866 / 0.861 over the 11 channels that move
+  // (0.928 / 0.902 over the 9 with sd > 0.02; the true rig 0.883 / 0.918): the goal 0.85 is
+  // reached at these enrolments, not at every one (the other enrolment of the oracle test: 0.867 /
+  // 0.837), so the bound is 0.82 (before the rests: 0.707 / 0.806, bound 0.58). The neutral reads
+  // 0.055 / 0.051 (mouthPucker; before 0.038 / 0.045): over the goal 0.05, bound 0.06 so that a
+  // regression shows (capture/face/README.md, "Where the correlation goes").
   EXPECT_LE(refined.score.rmse, 0.08);
   EXPECT_LT(refined.score.rmse, 0.6 * transferred.score.rmse);
   EXPECT_LT(refined.neutral_max, 0.06);
-  EXPECT_GT(refined.score.correlation, transferred.score.correlation + 0.1);
-  EXPECT_GT(refined.score.correlation, 0.58);
-  EXPECT_GT(refined.score_02.correlation, 0.66);
+  EXPECT_GT(refined.score.correlation, transferred.score.correlation + 0.3);
+  EXPECT_GT(refined.score.correlation, 0.82);
+  EXPECT_GT(refined.score_02.correlation, 0.86);
   EXPECT_GE(refined.score.moving, 10);
 }
 

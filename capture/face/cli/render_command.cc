@@ -70,7 +70,8 @@ std::optional<int> ParseRenderFlags(int argc, char** argv, RenderFlags* f) {
   flags.AddBool("examples", &f->examples,
                 "render enrolment examples instead of a performance: the lower-face prompts "
                 "(neutral, each lower channel, a few combinations) each held for "
-                "--frames-per-example frames, performed imprecisely (prompt x U(0.6, 1) plus a "
+                "--frames-per-example frames after as many frames of rest (relaxed, the same "
+                "wearing), performed imprecisely (prompt x U(0.6, 1) plus a "
                 "little bleed into related channels), each its own wearing; writes "
                 "SEQ_DIR/prompts.csv for `personalize --examples` (truth.csv: the weights "
                 "performed)");
@@ -248,18 +249,21 @@ Status RenderExamples(const RenderFlags& f, const RenderedHead& head,
     options.seed = base.seed + 1 + i;
     SyntheticCamera camera(head.face, options);
     if (!head.texture.empty()) camera.SetTexture(head.texture);
-    for (int k = 0; k < f.frames_per_example; ++k, ++index) {
+    // The rest before the hold (relaxed, the same wearing: what the example's pose is locked
+    // on), then the hold.
+    for (int k = 0; k < 2 * f.frames_per_example; ++k, ++index) {
       const double t = index / f.fps;
-      camera.Render(performed, Eigen::Isometry3f::Identity(), t, &frame);
+      const ChannelWeights weights = k < f.frames_per_example ? ChannelWeights{} : performed;
+      camera.Render(weights, Eigen::Isometry3f::Identity(), t, &frame);
       if (Status s = writer.Add(frame); !s.ok()) return s;
-      writer.AddTruth(t, performed);
+      writer.AddTruth(t, weights);
       writer.AddLandmarks(t, camera.landmarks());
     }
     progress.Update("render: example %zu/%zu (%s)", i + 1, prompts.size(), prompts[i].name.c_str());
   }
   progress.Finish("render: %zu examples", prompts.size());
   return SavePromptsCsv(std::filesystem::path(f.out) / "prompts.csv", prompts,
-                        static_cast<int>(f.frames_per_example));
+                        static_cast<int>(f.frames_per_example), /*with_rest=*/true);
 }
 
 int RunRender(int argc, char** argv) {

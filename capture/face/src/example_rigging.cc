@@ -323,10 +323,6 @@ bool ExampleRiggingOptions::IsValid(std::string* why) const {
     *why = "smoothness and anchor must be positive";
     return false;
   }
-  if (min_still_matches < 6 || !(still_m > 0)) {
-    *why = "min_still_matches must be at least 6 (the pose's 6 parameters) and still_m positive";
-    return false;
-  }
   if (evidence_probes < 1 || evidence_probes > 1000 || !(floor_m >= 0)) {
     *why = "evidence_probes must be in [1, 1000] and floor_m >= 0";
     return false;
@@ -351,9 +347,13 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
     return Status::Error("example rigging: held_poses must have one pose per example");
   FACECAST_RETURN_IF_ERROR(ValidateFaceModel(*model));
   for (const RiggingExample& e : examples) {
-    if (e.depth.type() != CV_16UC1 || e.depth.cols != k.width || e.depth.rows != k.height) {
-      return Status::Error("example '" + e.name + "': expected a 16-bit depth image of " +
-                           std::to_string(k.width) + "x" + std::to_string(k.height));
+    for (const cv::Mat* d : {&e.depth, &e.rest_depth}) {
+      if (d == &e.rest_depth && d->empty()) continue;
+      if (d->type() != CV_16UC1 || d->cols != k.width || d->rows != k.height) {
+        return Status::Error("example '" + e.name + "': expected a 16-bit " +
+                             (d == &e.depth ? "depth" : "rest depth") + " image of " +
+                             std::to_string(k.width) + "x" + std::to_string(k.height));
+      }
     }
   }
   FaceModel& m = *model;
@@ -376,7 +376,8 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
       Result<std::unique_ptr<FaceTracker>> tracker = FaceTracker::Create(m, k, guess, lock);
       if (!tracker.ok()) return tracker.status();
       RgbdFrame frame;
-      frame.depth = examples[e].depth;
+      const bool rest = !examples[e].rest_depth.empty();
+      frame.depth = rest ? examples[e].rest_depth : examples[e].depth;
       const IcpResult icp = (*tracker)->LockPose(frame);
       if (icp.termination == IcpTermination::kNoCorrespondences) {
         return Status::Error("example '" + examples[e].name +
@@ -424,12 +425,10 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
   const bool neutral_only =
       o.neutral_from_neutral_examples && std::count(is_neutral.begin(), is_neutral.end(), 1) > 0;
 
-  std::vector<Match> still_matches;
   for (int it = 0; it <= o.iterations; ++it) {
     // Weights and pose given B.
     double sum = 0.0;
-    std::size_t count = 0, still_count = 0;
-    int still_steps = 0;
+    std::size_t count = 0;
     for (int e = 0; e < ne; ++e) {
       for (int s = 0; s <= o.weight_steps; ++s) {
         Deform(m, result.weights[e], &positions, o.hold_upper_at_prompt);
@@ -442,36 +441,10 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
           break;
         }
         const bool estimate_weights = it >= o.prompted_alternations;
-        if (!o.held_poses.empty()) {
+        if (!o.held_poses.empty() || !examples[e].rest_depth.empty()) {  // Poses held.
           WeightStep(m, matches[e], examples[e].prompt, o, estimate_weights, false,
                      &result.weights[e], &pose[e]);
           continue;
-        }
-        if (o.pose_from_still) {
-          // The pose from what no lower channel moves, alone (it does not depend on the weights),
-          // then the weights at that pose; the matches' residuals moved on linearly by the step.
-          still_matches.clear();
-          const double still2 = o.still_m * o.still_m;
-          for (const Match& mt : matches[e]) {
-            if ((positions[mt.v] - m.neutral.positions[mt.v]).squaredNorm() < still2)
-              still_matches.push_back(mt);
-          }
-          if (static_cast<int>(still_matches.size()) >= o.min_still_matches) {
-            still_count += still_matches.size(), ++still_steps;
-            const Eigen::Isometry3d before = pose[e];
-            WeightStep(m, still_matches, examples[e].prompt, o, false, true, &result.weights[e],
-                       &pose[e]);
-            const Eigen::Isometry3d step = pose[e] * before.inverse();
-            const Eigen::AngleAxisd turn(step.linear());
-            const Eigen::Vector3d omega = turn.angle() * turn.axis();
-            for (Match& mt : matches[e]) {
-              mt.r +=
-                  omega.dot(mt.p_camera.cross(mt.n_camera)) + mt.n_camera.dot(step.translation());
-            }
-            WeightStep(m, matches[e], examples[e].prompt, o, estimate_weights, false,
-                       &result.weights[e], &pose[e]);
-            continue;
-          }
         }
         WeightStep(m, matches[e], examples[e].prompt, o, estimate_weights, true, &result.weights[e],
                    &pose[e]);
@@ -483,12 +456,6 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
         "example rigging: alternation %d/%d: point-to-plane RMS %.3f mm over %zu matches in %d "
         "examples",
         it, o.iterations, 1000.0 * result.residual_m.back(), count, ne);
-    if (o.pose_from_still) {
-      FACECAST_LOG_INFO(
-          "example rigging: poses from the still vertices in %d of %d steps (%.0f matches each)",
-          still_steps, ne * o.weight_steps,
-          still_steps > 0 ? static_cast<double>(still_count) / still_steps : 0.0);
-    }
     if (o.on_alternation) {
       ExampleRiggingOptions::Alternation a;
       a.alternation = it;
@@ -732,9 +699,13 @@ Result<std::vector<RiggingExample>> LoadRiggingExamples(const std::filesystem::p
   Result<CsvTable> table = CsvTable::Load(path);
   if (!table.ok()) return table.status();
   std::optional<std::size_t> first = table->Column("first_frame"),
-                             last = table->Column("last_frame"), name = table->Column("name");
+                             last = table->Column("last_frame"), name = table->Column("name"),
+                             rest_first = table->Column("rest_first"),
+                             rest_last = table->Column("rest_last");
   if (!first) return table->MissingColumn("first_frame");
   if (!last) return table->MissingColumn("last_frame");
+  if (rest_first.has_value() != rest_last.has_value())
+    return table->MissingColumn(rest_first ? "rest_last" : "rest_first");
   std::vector<std::pair<std::size_t, int>> weights;  // Column, channel.
   for (std::size_t c = 0; c < table->column_count(); ++c) {
     const std::string& h = table->header()[c];
@@ -784,14 +755,40 @@ Result<std::vector<RiggingExample>> LoadRiggingExamples(const std::filesystem::p
     if (frames.empty())
       return Status::Error(path.string() + ": example '" + e.name + "': no readable frame");
     e.depth = MedianDepthImage(frames);
+    if (rest_first) {
+      Result<double> r0 = table->Number(row, *rest_first), r1 = table->Number(row, *rest_last);
+      if (!r0.ok()) return r0.status();
+      if (!r1.ok()) return r1.status();
+      const int c = static_cast<int>(*r0), d = static_cast<int>(*r1);
+      if (*r0 != c || *r1 != d || (c < 0) != (d < 0) ||
+          (c >= 0 && (d < c || d >= (*reader)->frame_count()))) {
+        return Status::Error(table->Where(row, *rest_first) +
+                             ": expected rest frames 0 <= rest_first <= rest_last < " +
+                             std::to_string((*reader)->frame_count()) + ", or both -1 (no rest)");
+      }
+      std::vector<RgbdFrame> rest;
+      for (int i = c; c >= 0 && i <= d; ++i) {
+        RgbdFrame frame;
+        if (Status st = (*reader)->Read(i, &frame); !st.ok()) {
+          FACECAST_LOG_WARNING("example '%s': rest frame %d skipped: %s", e.name.c_str(), i,
+                               st.message().c_str());
+          continue;
+        }
+        rest.push_back(std::move(frame));
+      }
+      if (!rest.empty()) e.rest_depth = MedianDepthImage(rest);
+    }
     out.push_back(std::move(e));
   }
   return out;
 }
 
 Status SavePromptsCsv(const std::filesystem::path& path, const std::vector<PromptedFrames>& rows) {
+  const bool rests = std::any_of(rows.begin(), rows.end(),
+                                 [](const PromptedFrames& r) { return r.rest_first >= 0; });
   std::string text = "first_frame,last_frame,name";
   for (int c = 0; c < kChannelCount; ++c) text += ",b." + std::string(kChannels[c].name);
+  if (rests) text += ",rest_first,rest_last";
   text += "\n";
   char cell[48];
   for (const PromptedFrames& row : rows) {
@@ -802,17 +799,25 @@ Status SavePromptsCsv(const std::filesystem::path& path, const std::vector<Promp
       std::snprintf(cell, sizeof cell, ",%.6g", static_cast<double>(row.prompt.weights[c]));
       text += cell;
     }
+    if (rests) {
+      std::snprintf(cell, sizeof cell, ",%d,%d", row.rest_first, row.rest_last);
+      text += cell;
+    }
     text += "\n";
   }
   return WriteFileAtomically(path, text);
 }
 
 Status SavePromptsCsv(const std::filesystem::path& path, const std::vector<ExamplePrompt>& prompts,
-                      int frames_per_example) {
+                      int frames_per_example, bool with_rest) {
   std::vector<PromptedFrames> rows;
+  const int per = frames_per_example * (with_rest ? 2 : 1);
   for (std::size_t i = 0; i < prompts.size(); ++i) {
-    const int first = static_cast<int>(i) * frames_per_example;
-    rows.push_back({first, first + frames_per_example - 1, prompts[i]});
+    const int start = static_cast<int>(i) * per;
+    const int first = with_rest ? start + frames_per_example : start;
+    PromptedFrames row{first, first + frames_per_example - 1, prompts[i]};
+    if (with_rest) row.rest_first = start, row.rest_last = start + frames_per_example - 1;
+    rows.push_back(row);
   }
   return SavePromptsCsv(path, rows);
 }

@@ -4,7 +4,8 @@
 // personal model's lower-face expressions B (deformation-transferred generic ones) are corrected
 // to that person's shape and magnitude. Alternating:
 //   weights (and the example's headset pose) given B: per example, bounded Gauss-Newton on the 20
-//     lower weights and the 6 pose parameters, point-to-plane to the example's depth (projective
+//     lower weights and the 6 pose parameters (with a rest, RiggingExample::rest_depth, the pose
+//     is locked on the rest and held), point-to-plane to the example's depth (projective
 //     association of the vertices the model's own z-buffer shows, Geman-McClure weights), weights
 //     in [0, 1], regularised toward the prompt;
 //   B given the weights: b0 and, per channel c, its scale (fitted in least squares, free_scale)
@@ -72,6 +73,14 @@ struct RiggingExample {
   std::string name;
   ChannelWeights prompt{};
   cv::Mat depth;  // CV_16UC1, the intrinsics' size.
+  // Optional (empty: none): the relaxed, neutral face in the same wearing (e.g. the median of the
+  // rest before the hold, which the enrolment script has between its prompts). The example's
+  // pose is then locked on it, with b0 (which personalize fitted), and held: on the expression
+  // itself the pose cannot be told from the expression's unknown shape (on the facecap heads the
+  // examples' poses, locked and refined on the expression, ended 0.9-1.3 mm from the renderer's,
+  // B learnt that, and the correlation of a take fell from 0.86-0.89 to 0.62-0.81;
+  // capture/face/README.md, "Where the correlation goes").
+  cv::Mat rest_depth;
 };
 // The per-pixel median of the frames' depth (holes where most frames have none).
 cv::Mat MedianDepthImage(const std::vector<RgbdFrame>& frames);
@@ -124,17 +133,6 @@ struct ExampleRiggingOptions {
   // sensor's noise); no neutral example and 0: no evidence test.
   double floor_m = 0.0;
   TrackerOptions lock;  // The pose lock per example (FaceTracker::LockPose).
-  // Each example's pose refined from the vertices its expression (the model at its current
-  // weights) moves less than still_m alone, then its weights at that pose, instead of pose and
-  // weights jointly: jointly, the pose soaks up what B's errors leave (on the facecap heads the
-  // examples' poses ended 0.95 / 1.29 mm from the renderer's, and B learnt that), while where the
-  // expression hardly moves B's errors hardly matter. (No vertex is still for every channel: the
-  // transferred expressions move the whole lower head by 0.2 mm or more.) Fewer than
-  // min_still_matches such matches in an example: jointly. Off by default: measured on the facecap
-  // heads (facial.csv) correlation 0.707 -> 0.565 (plain), 0.806 -> 0.821 (mit).
-  bool pose_from_still = false;
-  double still_m = 0.0005;
-  int min_still_matches = 100;
   // For measurement against known truth (tests): every example's camera_from_model held at this
   // (one per example), not locked nor refined; empty: locked and refined.
   std::vector<Eigen::Isometry3f> held_poses;
@@ -187,8 +185,10 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& intrinsics,
 
 // The examples folder (capture/face/README.md, "Enrolment examples"): a recorded sequence
 // (sequence.h) plus DIR/prompts.csv, one row per example: first_frame,last_frame,name and
-// b.<channel> for the prompted weights (any subset of the 28 names; missing = 0). Each example is
-// the per-pixel median of its frames. Errors name the file, line and field.
+// b.<channel> for the prompted weights (any subset of the 28 names; missing = 0), and optionally
+// rest_first,rest_last: the relaxed face before the hold in the same wearing (-1: none; the
+// example's rest_depth). Each example is the per-pixel median of its frames. Errors name the
+// file, line and field.
 Result<std::vector<RiggingExample>> LoadRiggingExamples(const std::filesystem::path& dir,
                                                         CameraIntrinsics* intrinsics);
 // One row of prompts.csv: the frames an example holds (inclusive) and what it was prompted.
@@ -196,11 +196,14 @@ struct PromptedFrames {
   int first_frame = 0;
   int last_frame = 0;
   ExamplePrompt prompt;
+  int rest_first = -1;  // The rest before the hold (inclusive); -1: none.
+  int rest_last = -1;
 };
 // prompts.csv (the format LoadRiggingExamples reads), written atomically.
 Status SavePromptsCsv(const std::filesystem::path& path, const std::vector<PromptedFrames>& rows);
-// prompts.csv of `prompts`, `frames_per_example` each, back to back from frame 0.
+// prompts.csv of `prompts`, `frames_per_example` each, back to back from frame 0; with
+// `with_rest`, each hold follows its rest of as many frames.
 Status SavePromptsCsv(const std::filesystem::path& path, const std::vector<ExamplePrompt>& prompts,
-                      int frames_per_example);
+                      int frames_per_example, bool with_rest = false);
 
 }  // namespace facecast::capture::face
