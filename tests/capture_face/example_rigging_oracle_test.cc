@@ -10,7 +10,8 @@
 //      personal model and for the true rig; the examples' poses held at the renderer's;
 //  (e) per channel, which channels the estimates' errors move with (their cross-correlation).
 // (d) was the cause: the examples' poses, locked and refined on the expressions, were 0.9-1.3 mm
-// off; the last variant is the fix (each example's pose locked on its rest, rest_depth).
+// off; the last variant is the fix (each example's pose locked on its rest, rest_depth, and each
+// rest a neutral example too).
 // About 20 s of CPU per variant and enrolment (minutes under load; FACECAST_ORACLE_VARIANTS=1,10
 // runs only those): labelled slow. The table is capture/face/README.md's "Where the correlation
 // goes".
@@ -308,11 +309,11 @@ void Oracles(const char* file, std::uint64_t seed) {
   if (wanted[0] && wanted[3]) {
     EXPECT_GT(mean_corr[3], mean_corr[0]);
   }
-  // The fix against what it fixes, and what it reaches (measured over the two enrolments: plain
-  // 0.663 -> 0.866, mit 0.728 -> 0.849; goal 0.85), with a margin.
+  // The fix against what it fixes, and the goal it reaches (measured over the two enrolments: plain
+  // 0.663 -> 0.873, mit 0.728 -> 0.869; goal 0.85).
   if (wanted[1] && wanted[10]) {
     EXPECT_GT(mean_corr[10], mean_corr[1] + 0.08);
-    EXPECT_GT(mean_corr[10], 0.82);
+    EXPECT_GE(mean_corr[10], 0.85);
   }
 }
 

@@ -14,8 +14,9 @@ void CheckRom(const char* file, std::uint64_t seed) {
     GTEST_SKIP() << "FACECAST_ASSETS_REF or " << file << " absent";
   const HeadFigures fig = MeasureHead(file, seed, "alex_rom_3.csv", 10.0, 1344);
   ASSERT_TRUE(fig.ok);
-  // Measured, each example's pose locked on its rest: RMSE 0.289 -> 0.126 (plain), 0.294 -> 0.109
-  // (mit), mean correlation over the 20 channels 0.24 -> 0.79, 0.25 -> 0.83; the true rig 0.147 /
+  // Measured, each example's pose locked on its rest (and each rest a neutral example): RMSE 0.289
+  // -> 0.123 (plain), 0.294 -> 0.110 (mit), mean correlation over the 20 channels 0.24 -> 0.80,
+  // 0.25 -> 0.83 (the rests as poses alone: 0.126 / 0.79, 0.109 / 0.83); the true rig 0.147 /
   // 0.69 on both (before the rests the refined read 0.182 / 0.68, 0.149 / 0.73). The issue's
   // goals (0.08, 0.85) are not reached on this take, nor by the true rig; the refined model is
   // now past it. Bounds with a margin.

@@ -212,20 +212,19 @@ void CheckFacial(const char* file, std::uint64_t seed) {
   const Score& transferred = fig.model[0];
   const Score& refined = fig.model[1];
   EXPECT_LT(fig.residual_after, 0.75 * fig.residual_before);
-  // Each example's pose locked on its rest (RiggingExample::rest_depth; before, on the
-  // expression itself, 0.9-1.3 mm off: example_rigging_oracle_test). Measured (plain / mit):
-  // RMSE 0.049 / 0.045 (goal 0.08), mean correlation 0.866 / 0.861 over the 11 channels that move
-  // (0.928 / 0.902 over the 9 with sd > 0.02; the true rig 0.883 / 0.918): the goal 0.85 is
-  // reached at these enrolments, not at every one (the other enrolment of the oracle test: 0.867 /
-  // 0.837), so the bound is 0.82 (before the rests: 0.707 / 0.806, bound 0.58). The neutral reads
-  // 0.055 / 0.051 (mouthPucker; before 0.038 / 0.045): over the goal 0.05, bound 0.06 so that a
-  // regression shows (capture/face/README.md, "Where the correlation goes").
+  // Each example's pose locked on its rest, and every rest a neutral example too
+  // (RiggingExample::rest_depth; before, the pose was locked and refined on the expression itself,
+  // 0.9-1.3 mm off: example_rigging_oracle_test). Measured (plain / mit): RMSE 0.046 / 0.044
+  // (goal 0.08), mean correlation 0.877 / 0.876 over the 11 channels that move (0.931 / 0.908 over
+  // the 9 with sd > 0.02; the true rig 0.883 / 0.918; the oracle test's other enrolment 0.868 /
+  // 0.861), neutral 0.035 / 0.032 (mouthPucker): the goals, asserted (before the rests:
+  // correlation 0.707 / 0.806, bound 0.58; capture/face/README.md, "Where the correlation goes").
   EXPECT_LE(refined.score.rmse, 0.08);
   EXPECT_LT(refined.score.rmse, 0.6 * transferred.score.rmse);
-  EXPECT_LT(refined.neutral_max, 0.06);
+  EXPECT_LE(refined.neutral_max, 0.05);
   EXPECT_GT(refined.score.correlation, transferred.score.correlation + 0.3);
-  EXPECT_GT(refined.score.correlation, 0.82);
-  EXPECT_GT(refined.score_02.correlation, 0.86);
+  EXPECT_GE(refined.score.correlation, 0.85);
+  EXPECT_GT(refined.score_02.correlation, 0.88);
   EXPECT_GE(refined.score.moving, 10);
 }
 

@@ -335,10 +335,44 @@ bool ExampleRiggingOptions::IsValid(std::string* why) const {
   return lock.IsValid(why);
 }
 
+namespace {
+Result<ExampleRiggingResult> Rig(const CameraIntrinsics& k,
+                                 const std::vector<RiggingExample>& examples,
+                                 const Eigen::Isometry3f& guess, const ExampleRiggingOptions& o,
+                                 FaceModel* model);
+}  // namespace
+
 Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
                                              const std::vector<RiggingExample>& examples,
                                              const Eigen::Isometry3f& guess,
                                              const ExampleRiggingOptions& o, FaceModel* model) {
+  const bool rests = std::any_of(examples.begin(), examples.end(),
+                                 [](const RiggingExample& e) { return !e.rest_depth.empty(); });
+  if (!o.rests_as_neutral_examples || !rests || !o.held_poses.empty())
+    return Rig(k, examples, guess, o, model);
+  // Each rest also a neutral example (its pose locked on itself): b0 seen in every wearing.
+  std::vector<RiggingExample> all = examples;
+  for (const RiggingExample& e : examples) {
+    if (e.rest_depth.empty()) continue;
+    RiggingExample rest;
+    rest.name = e.name + " (rest)";
+    rest.depth = e.rest_depth;
+    rest.rest_depth = e.rest_depth;
+    all.push_back(std::move(rest));
+  }
+  Result<ExampleRiggingResult> r = Rig(k, all, guess, o, model);
+  if (r.ok()) {
+    r->weights.resize(examples.size());
+    r->poses.resize(examples.size());
+  }
+  return r;
+}
+
+namespace {
+Result<ExampleRiggingResult> Rig(const CameraIntrinsics& k,
+                                 const std::vector<RiggingExample>& examples,
+                                 const Eigen::Isometry3f& guess, const ExampleRiggingOptions& o,
+                                 FaceModel* model) {
   std::string why;
   if (!o.IsValid(&why)) return Status::Error("example rigging options: " + why);
   if (!k.IsValid(&why)) return Status::Error("intrinsics: " + why);
@@ -689,6 +723,7 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
   }
   return result;
 }
+}  // namespace
 
 Result<std::vector<RiggingExample>> LoadRiggingExamples(const std::filesystem::path& dir,
                                                         CameraIntrinsics* intrinsics) {

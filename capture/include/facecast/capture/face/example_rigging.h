@@ -133,6 +133,11 @@ struct ExampleRiggingOptions {
   // sensor's noise); no neutral example and 0: no evidence test.
   double floor_m = 0.0;
   TrackerOptions lock;  // The pose lock per example (FaceTracker::LockPose).
+  // Each example's rest (RiggingExample::rest_depth) also rigged as a neutral example of its own
+  // (its pose locked on itself): b0 seen at rest in every wearing, as well as in the expressions.
+  // Measured on the facecap heads (facial.csv): the neutral 0.055 / 0.051 -> 0.035 / 0.032,
+  // correlation 0.866 / 0.861 -> 0.877 / 0.876 (capture/face/README.md).
+  bool rests_as_neutral_examples = true;
   // For measurement against known truth (tests): every example's camera_from_model held at this
   // (one per example), not locked nor refined; empty: locked and refined.
   std::vector<Eigen::Isometry3f> held_poses;
