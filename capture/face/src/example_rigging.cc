@@ -168,8 +168,8 @@ constexpr float kMoved = 2e-4f;
 // One Gauss-Newton step of an example's lower weights (bounded, toward the prompt) and pose; the
 // pose alone when !estimate_weights.
 void WeightStep(const FaceModel& m, const std::vector<Match>& matches, const ChannelWeights& prompt,
-                const ExampleRiggingOptions& o, bool estimate_weights, ChannelWeights* x,
-                Eigen::Isometry3d* pose) {
+                const ExampleRiggingOptions& o, bool estimate_weights, bool estimate_pose,
+                ChannelWeights* x, Eigen::Isometry3d* pose) {
   BoxQpMatrix<kUnknowns> h = BoxQpMatrix<kUnknowns>::Zero();
   BoxQpVector<kUnknowns> g = BoxQpVector<kUnknowns>::Zero();
   const double wd = 1.0 / (o.depth_sigma_m * o.depth_sigma_m);
@@ -197,8 +197,8 @@ void WeightStep(const FaceModel& m, const std::vector<Match>& matches, const Cha
   }
   for (int i = kLowerChannelCount; i < kUnknowns; ++i) {
     h(i, i) += 1e-6 * wd;  // A whisper of damping: the pose is well determined by the face.
-    lower[i] = -0.05;
-    upper[i] = 0.05;
+    lower[i] = estimate_pose ? -0.05 : 0.0;
+    upper[i] = estimate_pose ? 0.05 : 0.0;
   }
   SolveBoxQpActiveSet<kUnknowns>(h, -g, lower, upper, &step);
   for (int c = 0; c < kLowerChannelCount; ++c) {
@@ -385,19 +385,59 @@ bool ExampleRiggingOptions::IsValid(std::string* why) const {
   return lock.IsValid(why);
 }
 
+namespace {
+Result<ExampleRiggingResult> Rig(const CameraIntrinsics& k,
+                                 const std::vector<RiggingExample>& examples,
+                                 const Eigen::Isometry3f& guess, const ExampleRiggingOptions& o,
+                                 FaceModel* model);
+}  // namespace
+
 Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
                                              const std::vector<RiggingExample>& examples,
                                              const Eigen::Isometry3f& guess,
                                              const ExampleRiggingOptions& o, FaceModel* model) {
+  const bool rests = std::any_of(examples.begin(), examples.end(),
+                                 [](const RiggingExample& e) { return !e.rest_depth.empty(); });
+  if (!o.rests_as_neutral_examples || !rests || !o.held_poses.empty())
+    return Rig(k, examples, guess, o, model);
+  // Each rest also a neutral example (its pose locked on itself): b0 seen in every wearing.
+  std::vector<RiggingExample> all = examples;
+  for (const RiggingExample& e : examples) {
+    if (e.rest_depth.empty()) continue;
+    RiggingExample rest;
+    rest.name = e.name + " (rest)";
+    rest.depth = e.rest_depth;
+    rest.rest_depth = e.rest_depth;
+    all.push_back(std::move(rest));
+  }
+  Result<ExampleRiggingResult> r = Rig(k, all, guess, o, model);
+  if (r.ok()) {
+    r->weights.resize(examples.size());
+    r->poses.resize(examples.size());
+  }
+  return r;
+}
+
+namespace {
+Result<ExampleRiggingResult> Rig(const CameraIntrinsics& k,
+                                 const std::vector<RiggingExample>& examples,
+                                 const Eigen::Isometry3f& guess, const ExampleRiggingOptions& o,
+                                 FaceModel* model) {
   std::string why;
   if (!o.IsValid(&why)) return Status::Error("example rigging options: " + why);
   if (!k.IsValid(&why)) return Status::Error("intrinsics: " + why);
   if (examples.empty()) return Status::Error("example rigging: no example");
+  if (!o.held_poses.empty() && o.held_poses.size() != examples.size())
+    return Status::Error("example rigging: held_poses must have one pose per example");
   FACECAST_RETURN_IF_ERROR(ValidateFaceModel(*model));
   for (const RiggingExample& e : examples) {
-    if (e.depth.type() != CV_16UC1 || e.depth.cols != k.width || e.depth.rows != k.height) {
-      return Status::Error("example '" + e.name + "': expected a 16-bit depth image of " +
-                           std::to_string(k.width) + "x" + std::to_string(k.height));
+    for (const cv::Mat* d : {&e.depth, &e.rest_depth}) {
+      if (d == &e.rest_depth && d->empty()) continue;
+      if (d->type() != CV_16UC1 || d->cols != k.width || d->rows != k.height) {
+        return Status::Error("example '" + e.name + "': expected a 16-bit " +
+                             (d == &e.depth ? "depth" : "rest depth") + " image of " +
+                             std::to_string(k.width) + "x" + std::to_string(k.height));
+      }
     }
   }
   FaceModel& m = *model;
@@ -420,7 +460,8 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
       Result<std::unique_ptr<FaceTracker>> tracker = FaceTracker::Create(m, k, guess, lock);
       if (!tracker.ok()) return tracker.status();
       RgbdFrame frame;
-      frame.depth = examples[e].depth;
+      const bool rest = !examples[e].rest_depth.empty();
+      frame.depth = rest ? examples[e].rest_depth : examples[e].depth;
       const IcpResult icp = (*tracker)->LockPose(frame);
       if (icp.termination == IcpTermination::kNoCorrespondences) {
         return Status::Error("example '" + examples[e].name +
@@ -432,6 +473,7 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
                              1000.0 * (*tracker)->lock_summary().inlier_rmse);
       }
       pose[e] = (*tracker)->camera_from_model().cast<double>();
+      if (!o.held_poses.empty()) pose[e] = o.held_poses[e].cast<double>();
       for (int c = o.hold_upper_at_prompt ? 0 : kFirstLowerChannel; c < kChannelCount; ++c) {
         result.weights[e][c] =
             m.has_expression[c] ? std::clamp(examples[e].prompt[c], 0.0f, 1.0f) : 0.0f;
@@ -482,8 +524,14 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
           count += matches[e].size();
           break;
         }
-        WeightStep(m, matches[e], examples[e].prompt, o, it >= o.prompted_alternations,
-                   &result.weights[e], &pose[e]);
+        const bool estimate_weights = it >= o.prompted_alternations;
+        if (!o.held_poses.empty() || !examples[e].rest_depth.empty()) {  // Poses held.
+          WeightStep(m, matches[e], examples[e].prompt, o, estimate_weights, false,
+                     &result.weights[e], &pose[e]);
+          continue;
+        }
+        WeightStep(m, matches[e], examples[e].prompt, o, estimate_weights, true, &result.weights[e],
+                   &pose[e]);
       }
     }
     if (count == 0) return Status::Error("example rigging: no example overlaps the face model");
@@ -734,6 +782,7 @@ Result<ExampleRiggingResult> RigFromExamples(const CameraIntrinsics& k,
   }
   return result;
 }
+}  // namespace
 
 Result<std::vector<RiggingExample>> LoadRiggingExamples(const std::filesystem::path& dir,
                                                         CameraIntrinsics* intrinsics) {
@@ -744,9 +793,13 @@ Result<std::vector<RiggingExample>> LoadRiggingExamples(const std::filesystem::p
   Result<CsvTable> table = CsvTable::Load(path);
   if (!table.ok()) return table.status();
   std::optional<std::size_t> first = table->Column("first_frame"),
-                             last = table->Column("last_frame"), name = table->Column("name");
+                             last = table->Column("last_frame"), name = table->Column("name"),
+                             rest_first = table->Column("rest_first"),
+                             rest_last = table->Column("rest_last");
   if (!first) return table->MissingColumn("first_frame");
   if (!last) return table->MissingColumn("last_frame");
+  if (rest_first.has_value() != rest_last.has_value())
+    return table->MissingColumn(rest_first ? "rest_last" : "rest_first");
   std::vector<std::pair<std::size_t, int>> weights;  // Column, channel.
   for (std::size_t c = 0; c < table->column_count(); ++c) {
     const std::string& h = table->header()[c];
@@ -796,14 +849,40 @@ Result<std::vector<RiggingExample>> LoadRiggingExamples(const std::filesystem::p
     if (frames.empty())
       return Status::Error(path.string() + ": example '" + e.name + "': no readable frame");
     e.depth = MedianDepthImage(frames);
+    if (rest_first) {
+      Result<double> r0 = table->Number(row, *rest_first), r1 = table->Number(row, *rest_last);
+      if (!r0.ok()) return r0.status();
+      if (!r1.ok()) return r1.status();
+      const int c = static_cast<int>(*r0), d = static_cast<int>(*r1);
+      if (*r0 != c || *r1 != d || (c < 0) != (d < 0) ||
+          (c >= 0 && (d < c || d >= (*reader)->frame_count()))) {
+        return Status::Error(table->Where(row, *rest_first) +
+                             ": expected rest frames 0 <= rest_first <= rest_last < " +
+                             std::to_string((*reader)->frame_count()) + ", or both -1 (no rest)");
+      }
+      std::vector<RgbdFrame> rest;
+      for (int i = c; c >= 0 && i <= d; ++i) {
+        RgbdFrame frame;
+        if (Status st = (*reader)->Read(i, &frame); !st.ok()) {
+          FACECAST_LOG_WARNING("example '%s': rest frame %d skipped: %s", e.name.c_str(), i,
+                               st.message().c_str());
+          continue;
+        }
+        rest.push_back(std::move(frame));
+      }
+      if (!rest.empty()) e.rest_depth = MedianDepthImage(rest);
+    }
     out.push_back(std::move(e));
   }
   return out;
 }
 
 Status SavePromptsCsv(const std::filesystem::path& path, const std::vector<PromptedFrames>& rows) {
+  const bool rests = std::any_of(rows.begin(), rows.end(),
+                                 [](const PromptedFrames& r) { return r.rest_first >= 0; });
   std::string text = "first_frame,last_frame,name";
   for (int c = 0; c < kChannelCount; ++c) text += ",b." + std::string(kChannels[c].name);
+  if (rests) text += ",rest_first,rest_last";
   text += "\n";
   char cell[48];
   for (const PromptedFrames& row : rows) {
@@ -814,17 +893,25 @@ Status SavePromptsCsv(const std::filesystem::path& path, const std::vector<Promp
       std::snprintf(cell, sizeof cell, ",%.6g", static_cast<double>(row.prompt.weights[c]));
       text += cell;
     }
+    if (rests) {
+      std::snprintf(cell, sizeof cell, ",%d,%d", row.rest_first, row.rest_last);
+      text += cell;
+    }
     text += "\n";
   }
   return WriteFileAtomically(path, text);
 }
 
 Status SavePromptsCsv(const std::filesystem::path& path, const std::vector<ExamplePrompt>& prompts,
-                      int frames_per_example) {
+                      int frames_per_example, bool with_rest) {
   std::vector<PromptedFrames> rows;
+  const int per = frames_per_example * (with_rest ? 2 : 1);
   for (std::size_t i = 0; i < prompts.size(); ++i) {
-    const int first = static_cast<int>(i) * frames_per_example;
-    rows.push_back({first, first + frames_per_example - 1, prompts[i]});
+    const int start = static_cast<int>(i) * per;
+    const int first = with_rest ? start + frames_per_example : start;
+    PromptedFrames row{first, first + frames_per_example - 1, prompts[i]};
+    if (with_rest) row.rest_first = start, row.rest_last = start + frames_per_example - 1;
+    rows.push_back(row);
   }
   return SavePromptsCsv(path, rows);
 }
