@@ -328,7 +328,9 @@ inline void Run(const Head& h, const std::vector<Weights>& performance, std::uin
           trackers[i]->ProjectLandmarks(results[i].x, &start);
           for (std::size_t j = 0; j < v.offset.size() && j < start.size(); ++j)
             start[j] += v.offset[j];
-          if (regressor->Predict(frame.color, start, &given) >= kMinLipConfidence) lips = &given;
+          if (regressor->Predict(frame.color, start, &given, LipStart::kTracked) >=
+              kMinLipConfidence)
+            lips = &given;
         }
         if (lips != nullptr && pass == 1) {
           v.landmark_px += MeanLandmarkError(*lips, truth);

@@ -1,11 +1,9 @@
 // The lips on a real head's personal model (../shared/assets-ref facecap; skipped without it):
 // the model exactly as the example-rigging tests build it (personalised through the headset,
 // rigged from the simulated enrolment), its landmark vertices as personalisation leaves them, the
-// committed regressor's lips at TrackerOptions' 6 px. On these models the regressor's landmarks
-// land 4-7 px from the true ones (the model's landmarks move unlike the person's, and the regressor
-// starts from them), so least squares lets them drag the weights: facial.csv's RMSE rises over
-// depth alone's, and on plain's wearing 25 the neutral reads 0.136 against 0.066. The robust
-// landmark term (TrackerOptions::landmark_robust_px) keeps them at depth alone's figures.
+// committed regressor's lips at TrackerOptions' 6 px, least squares (the default) and the robust
+// landmark term (TrackerOptions::landmark_robust_px): neither may make the model track worse than
+// depth alone, and the true rig with its own landmarks loses nothing.
 #include <gtest/gtest.h>
 
 #include "lips_fit_measure.h"
@@ -43,24 +41,29 @@ void CheckRobustLips(const char* file, std::uint64_t seed) {
   Run(h, FacialTake(), seed, regressor->get(), &v);
   for (const Variant& x : v) Print(file, x);
   const LipsScore &depth = v[0].score, &squares = v[1].score, &robust = v[2].score;
-  // Measured (RMSE / correlation / neutral; depth alone -> least squares -> robust): plain 25
-  // 0.0546 / 0.714 / 0.066 -> 0.0602 / 0.723 / 0.136 -> 0.0541 / 0.725 / 0.076; mit 35 0.0529 /
-  // 0.668 / 0.047 -> 0.0625 / 0.682 / 0.042 -> 0.0531 / 0.671 / 0.046 (two more wearings in
-  // capture/face/README.md).
-  EXPECT_GT(squares.all.rmse, depth.all.rmse + 0.004) << "the harm this guards against";
-  EXPECT_LT(robust.all.rmse, depth.all.rmse + 0.002);
-  EXPECT_LT(robust.all.rmse, squares.all.rmse - 0.003);
-  EXPECT_GT(robust.all.correlation, depth.all.correlation - 0.02);
-  EXPECT_LT(robust.neutral_max, depth.neutral_max + 0.02);
+  // Measured (RMSE / correlation / neutral; depth alone -> least squares -> robust), plain 25 /
+  // mit 35: 0.0465 / 0.893 / 0.026 -> 0.0468 / 0.892 / 0.030 -> 0.0468 / 0.886 / 0.027; 0.0501 /
+  // 0.903 / 0.034 -> 0.0508 / 0.905 / 0.034 -> 0.0506 / 0.904 / 0.034. The lips land 7-10 px from
+  // the true landmarks on the personal model (mostly a held bias), yet neither term drags it any
+  // more: before the examples' poses were locked on their rests and the regressor had its near
+  // cascade, least squares cost plain 25 RMSE 0.0546 -> 0.0602 and its neutral 0.066 -> 0.136,
+  // which the robust term kept at 0.0541 / 0.076 (capture/face/README.md, "What the lips could
+  // add"). So both are held to the same bound against depth alone: the production path (least
+  // squares, the default) must not make a real person's personal model worse.
+  for (const LipsScore* lips : {&squares, &robust}) {
+    EXPECT_LT(lips->all.rmse, depth.all.rmse + 0.002);
+    EXPECT_GT(lips->all.correlation, depth.all.correlation - 0.02);
+    EXPECT_LT(lips->neutral_max, depth.neutral_max + 0.02);
+  }
   // The true rig (its own landmarks, which the regressor finds to 1-2.5 px from its starts) loses
   // nothing to it: measured 0.0266 -> 0.0266 / 0.0256 -> 0.0251.
   EXPECT_LT(v[5].score.all.rmse, v[4].score.all.rmse + 0.001);
 }
 
-TEST(LipsFitReal, FacecapPlainTheRobustTermKeepsTheLipsFromDraggingThePersonalModel) {
+TEST(LipsFitReal, FacecapPlainTheLipsDoNotDragThePersonalModel) {
   CheckRobustLips("facecap_plain.glb", 25);
 }
-TEST(LipsFitReal, FacecapGenericMitTheRobustTermKeepsTheLipsFromDraggingThePersonalModel) {
+TEST(LipsFitReal, FacecapGenericMitTheLipsDoNotDragThePersonalModel) {
   CheckRobustLips("facecap_head_generic_mit.glb", 35);
 }
 
