@@ -17,6 +17,7 @@
 #include "correctives_measure.h"
 #include "facecast/shared/flags.h"
 #include "facecast/shared/log.h"
+#include "sweep_tool.h"
 
 namespace {
 
@@ -24,16 +25,7 @@ using facecast::FlagParser;
 using facecast::Result;
 using facecast::Status;
 using facecast::capture::face::correctives_test::Variant;
-
-std::vector<std::string> Split(const std::string& text, char separator) {
-  std::vector<std::string> out;
-  for (std::size_t a = 0; a <= text.size();) {
-    const std::size_t b = std::min(text.find(separator, a), text.size());
-    if (b > a) out.push_back(text.substr(a, b - a));
-    a = b + 1;
-  }
-  return out;
-}
+using facecast::capture::face::sweep_tool::Split;
 
 bool ParseNumber(const std::string& text, double* out) {
   const char* end = text.data() + text.size();
@@ -129,19 +121,9 @@ int main(int argc, char** argv) {
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   facecast::SetLogLevel(facecast::LogLevel::kWarning);
 
-  if (assets.empty()) {
-    const char* env = std::getenv("FACECAST_ASSETS_REF");
-    assets = env != nullptr ? env : FACECAST_DEFAULT_ASSETS_REF;
-  }
-  std::error_code ec;
-  if (!std::filesystem::is_directory(assets, ec)) {
-    std::fprintf(stderr,
-                 "capture_face_correctives_sweep: skipped: the reference assets folder %s is "
-                 "absent (give --assets DIR or FACECAST_ASSETS_REF)\n",
-                 assets.c_str());
+  if (!sweep_tool::FindAssets("capture_face_correctives_sweep", FACECAST_DEFAULT_ASSETS_REF,
+                              &assets))
     return 0;
-  }
-  setenv("FACECAST_ASSETS_REF", assets.c_str(), 1);  // Where AssetsRef() looks.
 
   std::vector<Variant> variants;
   if (variant_spec.empty()) {
@@ -159,18 +141,7 @@ int main(int argc, char** argv) {
   }
   const std::vector<std::string> files = Split(heads, ',');
   std::vector<std::uint64_t> seed_list;
-  for (const std::string& s : Split(seeds, ',')) {
-    std::uint64_t seed = 0;
-    const auto [ptr, e] = std::from_chars(s.data(), s.data() + s.size(), seed);
-    if (e != std::errc() || ptr != s.data() + s.size()) {
-      std::fprintf(stderr,
-                   "capture_face_correctives_sweep: --seeds: '%s' is not a whole number (see "
-                   "--help)\n",
-                   s.c_str());
-      return 2;
-    }
-    seed_list.push_back(seed);
-  }
+  if (!sweep_tool::ParseSeeds("capture_face_correctives_sweep", seeds, &seed_list)) return 2;
   if (variants.empty() || files.empty() || seed_list.empty()) {
     std::fprintf(stderr,
                  "capture_face_correctives_sweep: --variants, --heads and --seeds each need at "
@@ -192,6 +163,7 @@ int main(int argc, char** argv) {
     return 1;
   }
   for (const std::string& file : files) {
+    std::error_code ec;
     const std::filesystem::path p = std::filesystem::path(assets) / "gltf/facecap" / file;
     if (!std::filesystem::is_regular_file(p, ec)) {
       std::fprintf(stderr,

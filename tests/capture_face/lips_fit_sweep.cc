@@ -16,19 +16,12 @@
 #include "facecast/shared/flags.h"
 #include "facecast/shared/log.h"
 #include "lips_fit_measure.h"
+#include "sweep_tool.h"
 
 namespace facecast::capture::face::lipsfit {
 namespace {
 
-std::vector<std::string> Split(const std::string& text, char separator) {
-  std::vector<std::string> out;
-  for (std::size_t a = 0; a <= text.size();) {
-    const std::size_t b = std::min(text.find(separator, a), text.size());
-    if (b > a) out.push_back(text.substr(a, b - a));
-    a = b + 1;
-  }
-  return out;
-}
+using sweep_tool::Split;
 
 std::unique_ptr<LipRegressor> CommittedRegressor() {
   const fs::path sdm = fs::path(FACECAST_TEST_SOURCE_DIR) / "assets/face/facecast_lips.sdm";
@@ -265,30 +258,10 @@ int main(int argc, char** argv) {
                  set.c_str());
     return 2;
   }
-  if (assets.empty()) {
-    const char* env = std::getenv("FACECAST_ASSETS_REF");
-    assets = env != nullptr ? env : FACECAST_DEFAULT_ASSETS_REF;
-  }
-  std::error_code ec;
-  if (!fs::is_directory(assets, ec)) {
-    std::fprintf(stderr,
-                 "capture_face_lips_fit_sweep: skipped: the reference assets folder %s is absent "
-                 "(give --assets DIR or FACECAST_ASSETS_REF)\n",
-                 assets.c_str());
+  if (!sweep_tool::FindAssets("capture_face_lips_fit_sweep", FACECAST_DEFAULT_ASSETS_REF, &assets))
     return 0;
-  }
-  setenv("FACECAST_ASSETS_REF", assets.c_str(), 1);  // Where AssetsRef() looks.
   std::vector<std::uint64_t> seed_list;
-  for (const std::string& s : Split(seeds, ',')) {
-    std::uint64_t seed = 0;
-    const auto [ptr, e] = std::from_chars(s.data(), s.data() + s.size(), seed);
-    if (e != std::errc() || ptr != s.data() + s.size()) {
-      std::fprintf(stderr, "capture_face_lips_fit_sweep: --seeds: '%s' is not a whole number\n",
-                   s.c_str());
-      return 2;
-    }
-    seed_list.push_back(seed);
-  }
+  if (!sweep_tool::ParseSeeds("capture_face_lips_fit_sweep", seeds, &seed_list)) return 2;
   const std::vector<std::string> files = Split(heads, ',');
   if (files.empty() || seed_list.empty()) {
     std::fprintf(stderr, "capture_face_lips_fit_sweep: --heads and --seeds need an item each\n");
