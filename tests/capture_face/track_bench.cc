@@ -197,7 +197,7 @@ void FeaturesAndFitWithCorrectives(benchmark::State& state) {
   for (auto _ : state) {
     const RgbdFrame& frame = f.frames[i++ % f.frames.size()];
     f.corrected->ProjectLandmarks(r.x, &start);
-    f.regressor->Predict(frame.color, start, &marks);
+    f.regressor->Predict(frame.color, start, &marks, LipStart::kTracked);  // As FindLips.
     f.corrected->Track(frame, &marks, &r);
     benchmark::DoNotOptimize(r.x.data());
   }
@@ -216,7 +216,7 @@ void FeaturesAndFit(benchmark::State& state) {
   for (auto _ : state) {
     const RgbdFrame& frame = f.frames[i++ % f.frames.size()];
     f.tracker->ProjectLandmarks(r.x, &start);
-    f.regressor->Predict(frame.color, start, &marks);
+    f.regressor->Predict(frame.color, start, &marks, LipStart::kTracked);  // As FindLips.
     f.tracker->Track(frame, &marks, &r);
     benchmark::DoNotOptimize(r.x.data());
   }
