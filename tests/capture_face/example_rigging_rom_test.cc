@@ -14,16 +14,19 @@ void CheckRom(const char* file, std::uint64_t seed) {
     GTEST_SKIP() << "FACECAST_ASSETS_REF or " << file << " absent";
   const HeadFigures fig = MeasureHead(file, seed, "alex_rom_3.csv", 10.0, 1344);
   ASSERT_TRUE(fig.ok);
-  // Measured, each example's pose locked on its rest (and each rest a neutral example): RMSE 0.289
-  // -> 0.123 (plain), 0.294 -> 0.110 (mit), mean correlation over the 20 channels 0.24 -> 0.80,
-  // 0.25 -> 0.83 (the rests as poses alone: 0.126 / 0.79, 0.109 / 0.83); the true rig 0.147 /
-  // 0.69 on both (before the rests the refined read 0.182 / 0.68, 0.149 / 0.73). The issue's
-  // goals (0.08, 0.85) are not reached on this take, nor by the true rig; the refined model is
-  // now past it. Bounds with a margin.
+  // Measured with each example's pose locked on its rest (and each rest a neutral example) and the
+  // tracker's normals following the expression (TrackerOptions::sample_normals, the default):
+  // RMSE 0.291 -> 0.1125 (plain), 0.294 -> 0.1063 (mit), mean correlation over the 20 channels
+  // 0.23 -> 0.836, 0.25 -> 0.847; the true rig 0.0884 / 0.873, 0.0906 / 0.869. With the neutral's
+  // normals the refined read 0.123 / 0.80, 0.110 / 0.83 and the true rig 0.147 / 0.69, which the
+  // refined model then passed: it learnt part of the tracker's linearisation error (before the
+  // rests the refined read 0.182 / 0.68, 0.149 / 0.73). The goals (0.08, 0.85) are not
+  // reached on this take, nor by the true rig. Bounds with a margin; the refined model within
+  // 0.06 of the true rig's correlation (measured 0.037 / 0.022 below it).
   EXPECT_LT(fig.model[1].score.rmse, 0.5 * fig.model[0].score.rmse);
-  EXPECT_LT(fig.model[1].score.rmse, 0.15);
-  EXPECT_GT(fig.model[1].score.correlation, 0.75);
-  EXPECT_GT(fig.model[1].score.correlation, fig.model[2].score.correlation + 0.05);
+  EXPECT_LT(fig.model[1].score.rmse, 0.13);
+  EXPECT_GT(fig.model[1].score.correlation, 0.79);
+  EXPECT_GT(fig.model[1].score.correlation, fig.model[2].score.correlation - 0.06);
 }
 
 TEST(ExampleRiggingRealHead, FacecapPlainRangeOfMotion) { CheckRom("facecap_plain.glb", 5); }
