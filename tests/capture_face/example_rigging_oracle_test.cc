@@ -100,17 +100,15 @@ struct Head {
 Head LoadHead(const char* file, std::uint64_t seed) {
   Head h;
   Result<FaceModel> rig = LoadFaceModelAny(AssetsRef() / "gltf/facecap" / file);
-  Result<ArkitCurves> curves = LoadArkitCurves(AssetsRef() / "curves/livelinkface/facial.csv");
-  EXPECT_TRUE(rig.ok() && curves.ok());
-  if (!rig.ok() || !curves.ok()) return h;
+  EXPECT_TRUE(rig.ok()) << rig.message();
+  h.performance = LiveLinkTake("facial.csv", 30.0, 300);
+  if (!rig.ok() || h.performance.empty()) return h;
   h.rig = std::move(*rig);
   cv::Mat unused;
   Result<PersonalizeResult> personal = PersonalizeThroughHeadset(h.rig, seed, &unused, &h.rig_pose);
   EXPECT_TRUE(personal.ok()) << personal.message();
   if (!personal.ok()) return h;
   h.personal = std::move(*personal);
-  h.performance.resize(300);
-  for (int f = 0; f < 300; ++f) curves->Sample(f / 30.0, &h.performance[f]);
   h.ok = true;
   return h;
 }

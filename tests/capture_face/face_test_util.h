@@ -16,6 +16,7 @@
 #include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/synthetic_camera.h"
 #include "facecast/capture/face/tracker.h"
+#include "facecast/shared/arkit_curves.h"
 #include "facecast/shared/channels.h"
 
 namespace facecast::capture::face {
@@ -25,6 +26,18 @@ namespace facecast::capture::face {
 inline std::filesystem::path AssetsRef() {
   const char* ref = std::getenv("FACECAST_ASSETS_REF");
   return ref != nullptr ? std::filesystem::path(ref) : std::filesystem::path();
+}
+
+// `frames` weights of a Live Link take in AssetsRef()/curves/livelinkface sampled at `fps` from its
+// start; empty (and a test failure naming the file) when it does not load.
+inline std::vector<std::array<float, kChannelCount>> LiveLinkTake(const char* take, double fps,
+                                                                  int frames) {
+  Result<ArkitCurves> curves = LoadArkitCurves(AssetsRef() / "curves/livelinkface" / take);
+  EXPECT_TRUE(curves.ok()) << curves.message();
+  if (!curves.ok()) return {};
+  std::vector<std::array<float, kChannelCount>> w(frames);
+  for (int f = 0; f < frames; ++f) curves->Sample(f / fps, &w[f]);
+  return w;
 }
 
 // A head-mounted camera as a headset seats it: its body hides the face above the rim, and each

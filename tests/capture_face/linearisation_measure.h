@@ -11,6 +11,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <memory>
 #include <string>
 #include <vector>
@@ -162,6 +163,21 @@ inline std::vector<VariantFigures> TrackVariants(const FaceModel& rig,
                          }) / static_cast<double>(neutral[i].size());
   }
   return out;
+}
+
+// One line of figures per variant (the ROM test and the normals sweep tool print the same).
+inline void PrintVariant(const char* file, std::uint64_t seed, const char* take, const Variant& v,
+                         const VariantFigures& fig) {
+  std::printf(
+      "%s seed %llu %s [%s]: RMSE %.4f, correlation %.3f over %d, residual %.3f mm, pose error "
+      "%.2f mm %.2f deg; normals "
+      "turned p50/p90/p99/max %.1f/%.1f/%.1f/%.1f deg (%.1f %% over 10), linear model off by "
+      "%.2f/%.2f/%.2f/%.1f deg\n",
+      file, static_cast<unsigned long long>(seed), take, v.name.c_str(), fig.score.rmse,
+      fig.score.correlation, fig.score.moving, 1000.0 * fig.residual_m, fig.pose_mm, fig.pose_deg,
+      fig.turn.neutral_p50, fig.turn.neutral_p90, fig.turn.neutral_p99, fig.turn.neutral_max,
+      100.0 * fig.turn.over_10deg, fig.turn.linear_p50, fig.turn.linear_p90, fig.turn.linear_p99,
+      fig.turn.linear_max);
 }
 
 }  // namespace facecast::capture::face::linearisation_test

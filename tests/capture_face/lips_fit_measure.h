@@ -385,12 +385,7 @@ inline void Print(const char* head, const Variant& v) {
 }
 
 inline std::vector<Weights> FacialTake(int frames = 300) {
-  std::vector<Weights> performance(frames);
-  Result<ArkitCurves> curves = LoadArkitCurves(AssetsRef() / "curves/livelinkface/facial.csv");
-  EXPECT_TRUE(curves.ok()) << curves.message();
-  if (!curves.ok()) return {};
-  for (int f = 0; f < frames; ++f) curves->Sample(f / 30.0, &performance[f]);
-  return performance;
+  return LiveLinkTake("facial.csv", 30.0, frames);
 }
 
 }  // namespace facecast::capture::face::lipsfit

@@ -19,35 +19,6 @@
 #include "linearisation_measure.h"
 #include "sweep_tool.h"
 
-namespace facecast::capture::face::linearisation_test {
-namespace {
-
-std::vector<Weights> Take(const char* take, double fps, int frames) {
-  Result<ArkitCurves> curves = LoadArkitCurves(AssetsRef() / "curves/livelinkface" / take);
-  EXPECT_TRUE(curves.ok()) << curves.message();
-  if (!curves.ok()) return {};
-  std::vector<Weights> w(frames);
-  for (int f = 0; f < frames; ++f) curves->Sample(f / fps, &w[f]);
-  return w;
-}
-
-void Print(const char* file, std::uint64_t seed, const char* take, const Variant& v,
-           const VariantFigures& fig) {
-  std::printf(
-      "%s seed %llu %s [%s]: RMSE %.4f, correlation %.3f over %d, residual %.3f mm, pose error "
-      "%.2f mm %.2f deg; normals "
-      "turned p50/p90/p99/max %.1f/%.1f/%.1f/%.1f deg (%.1f %% over 10), linear model off by "
-      "%.2f/%.2f/%.2f/%.1f deg\n",
-      file, static_cast<unsigned long long>(seed), take, v.name.c_str(), fig.score.rmse,
-      fig.score.correlation, fig.score.moving, 1000.0 * fig.residual_m, fig.pose_mm, fig.pose_deg,
-      fig.turn.neutral_p50, fig.turn.neutral_p90, fig.turn.neutral_p99, fig.turn.neutral_max,
-      100.0 * fig.turn.over_10deg, fig.turn.linear_p50, fig.turn.linear_p90, fig.turn.linear_p99,
-      fig.turn.linear_max);
-}
-
-}  // namespace
-}  // namespace facecast::capture::face::linearisation_test
-
 int main(int argc, char** argv) {
   using namespace facecast;
   using namespace facecast::capture::face;
@@ -125,9 +96,9 @@ int main(int argc, char** argv) {
   const int frames = frames_flag > 0 ? static_cast<int>(frames_flag) : rom ? 1344 : 300;
   // "neutral": 60 frames of the neutral face, scored by the largest channel's mean.
   const bool still = take == "neutral";
-  const std::vector<Weights> w =
-      still ? std::vector<Weights>(60, Weights{}) : Take(take.c_str(), rom ? 10.0 : 30.0, frames);
-  if (w.empty()) return 1;  // Take() said why.
+  const std::vector<Weights> w = still ? std::vector<Weights>(60, Weights{})
+                                       : LiveLinkTake(take.c_str(), rom ? 10.0 : 30.0, frames);
+  if (w.empty()) return 1;  // LiveLinkTake() said why.
   for (const std::string& file : Split(heads, ',')) {
     const bool ours = file.rfind("avatar", 0) == 0;
     Result<FaceModel> rig =
@@ -146,7 +117,7 @@ int main(int argc, char** argv) {
       const std::vector<Weights>& truth_all = ours ? own : w;
       const std::vector<VariantFigures> fig = TrackVariants(*rig, truth_all, s, variants, true);
       for (std::size_t i = 0; i < fig.size(); ++i) {
-        Print(file.c_str(), s, take.c_str(), variants[i], fig[i]);
+        PrintVariant(file.c_str(), s, take.c_str(), variants[i], fig[i]);
         if (!still) continue;
         double largest = 0.0;
         for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {

@@ -20,29 +20,6 @@
 namespace facecast::capture::face::linearisation_test {
 namespace {
 
-std::vector<Weights> Take(const char* take, double fps, int frames) {
-  Result<ArkitCurves> curves = LoadArkitCurves(AssetsRef() / "curves/livelinkface" / take);
-  EXPECT_TRUE(curves.ok()) << curves.message();
-  if (!curves.ok()) return {};
-  std::vector<Weights> w(frames);
-  for (int f = 0; f < frames; ++f) curves->Sample(f / fps, &w[f]);
-  return w;
-}
-
-void Print(const char* file, std::uint64_t seed, const char* take, const Variant& v,
-           const VariantFigures& fig) {
-  std::printf(
-      "%s seed %llu %s [%s]: RMSE %.4f, correlation %.3f over %d, residual %.3f mm, pose error "
-      "%.2f mm %.2f deg; normals "
-      "turned p50/p90/p99/max %.1f/%.1f/%.1f/%.1f deg (%.1f %% over 10), linear model off by "
-      "%.2f/%.2f/%.2f/%.1f deg\n",
-      file, static_cast<unsigned long long>(seed), take, v.name.c_str(), fig.score.rmse,
-      fig.score.correlation, fig.score.moving, 1000.0 * fig.residual_m, fig.pose_mm, fig.pose_deg,
-      fig.turn.neutral_p50, fig.turn.neutral_p90, fig.turn.neutral_p99, fig.turn.neutral_max,
-      100.0 * fig.turn.over_10deg, fig.turn.linear_p50, fig.turn.linear_p90, fig.turn.linear_p99,
-      fig.turn.linear_max);
-}
-
 // The whole take, the default (linear normals) against the neutral's normals. Measured over three
 // wearings per head (README "Measured"): plain 0.1411 / 0.710 -> 0.0889 / 0.869, mit 0.1438 /
 // 0.703 -> 0.0925 / 0.865 (RMSE / mean correlation over the 20 channels).
@@ -50,7 +27,7 @@ void CheckWholeTake(const char* file, std::uint64_t seed) {
   Result<FaceModel> rig = LoadFaceModelAny(AssetsRef() / "gltf/facecap" / file);
   if (!rig.ok() || !std::filesystem::exists(AssetsRef() / "curves/livelinkface/alex_rom_3.csv"))
     GTEST_SKIP() << "FACECAST_ASSETS_REF: " << file << " or alex_rom_3.csv missing";
-  const std::vector<Weights> w = Take("alex_rom_3.csv", 10.0, 1344);
+  const std::vector<Weights> w = LiveLinkTake("alex_rom_3.csv", 10.0, 1344);
   ASSERT_FALSE(w.empty());
   std::vector<Variant> variants(2);
   variants[0].name = "default";
@@ -59,7 +36,7 @@ void CheckWholeTake(const char* file, std::uint64_t seed) {
   const std::vector<VariantFigures> fig = TrackVariants(*rig, w, seed, variants, true);
   ASSERT_EQ(fig.size(), 2u);
   for (std::size_t i = 0; i < fig.size(); ++i)
-    Print(file, seed, "alex_rom_3.csv", variants[i], fig[i]);
+    PrintVariant(file, seed, "alex_rom_3.csv", variants[i], fig[i]);
   EXPECT_LT(fig[0].score.rmse, 0.10);
   EXPECT_GT(fig[0].score.correlation, 0.85);
   EXPECT_LT(fig[0].score.rmse, fig[1].score.rmse - 0.03);
