@@ -80,79 +80,31 @@ Fixture& Get() {
   return *f;
 }
 
-void LipFeatures(benchmark::State& state) {
+bool HaveRegressor(benchmark::State& state) {
+  if (Get().regressor) return true;
+  state.SkipWithError("assets/face/facecast_lips.sdm not found (set FACECAST_SOURCE_DIR)");
+  return false;
+}
+
+// The lip regressor from the neutral's landmarks, as a start of `from`.
+void LipFeaturesFrom(benchmark::State& state, LipStart from) {
   Fixture& f = Get();
-  if (!f.regressor) {
-    state.SkipWithError("assets/face/facecast_lips.sdm not found (set FACECAST_SOURCE_DIR)");
-    return;
-  }
+  if (!HaveRegressor(state)) return;
   std::vector<Eigen::Vector2f> start, out;
   f.tracker->ProjectLandmarks(TrackedWeights::Zero(), &start);
   std::size_t i = 0;
   for (auto _ : state) {
-    f.regressor->Predict(f.frames[i++ % f.frames.size()].color, start, &out);
+    f.regressor->Predict(f.frames[i++ % f.frames.size()].color, start, &out, from);
     benchmark::DoNotOptimize(out.data());
   }
 }
-
+// The full cascade (a new face, a lost track; personalize).
+void LipFeatures(benchmark::State& state) { LipFeaturesFrom(state, LipStart::kUnknown); }
 // The same from a tracked start (LipStart::kTracked, what FindLips asks for): the near cascade,
 // against LipFeatures' full cascade in the same process.
-void LipFeaturesTracked(benchmark::State& state) {
-  Fixture& f = Get();
-  if (!f.regressor) {
-    state.SkipWithError("assets/face/facecast_lips.sdm not found (set FACECAST_SOURCE_DIR)");
-    return;
-  }
-  std::vector<Eigen::Vector2f> start, out;
-  f.tracker->ProjectLandmarks(TrackedWeights::Zero(), &start);
-  std::size_t i = 0;
-  for (auto _ : state) {
-    f.regressor->Predict(f.frames[i++ % f.frames.size()].color, start, &out, LipStart::kTracked);
-    benchmark::DoNotOptimize(out.data());
-  }
-}
+void LipFeaturesTracked(benchmark::State& state) { LipFeaturesFrom(state, LipStart::kTracked); }
 
-void BlendshapeFit(benchmark::State& state) {
-  Fixture& f = Get();
-  std::vector<Eigen::Vector2f> marks;
-  f.tracker->ProjectLandmarks(TrackedWeights::Zero(), &marks);
-  TrackResult r;
-  std::size_t i = 0;
-  for (auto _ : state) {
-    f.tracker->Track(f.frames[i++ % f.frames.size()], &marks, &r);
-    benchmark::DoNotOptimize(r.x.data());
-  }
-}
-
-// The same fit with the pose locked for good (no per-frame pose refinement): the baseline.
-void BlendshapeFitPoseLocked(benchmark::State& state) {
-  Fixture& f = Get();
-  std::vector<Eigen::Vector2f> marks;
-  f.locked_for_good->ProjectLandmarks(TrackedWeights::Zero(), &marks);
-  TrackResult r;
-  std::size_t i = 0;
-  for (auto _ : state) {
-    f.locked_for_good->Track(f.frames[i++ % f.frames.size()], &marks, &r);
-    benchmark::DoNotOptimize(r.x.data());
-  }
-}
-
-// The same fit without the output filter: what the temporal model costs.
-void BlendshapeFitUnfiltered(benchmark::State& state) {
-  Fixture& f = Get();
-  std::vector<Eigen::Vector2f> marks;
-  f.unfiltered->ProjectLandmarks(TrackedWeights::Zero(), &marks);
-  TrackResult r;
-  std::size_t i = 0;
-  for (auto _ : state) {
-    f.unfiltered->Track(f.frames[i++ % f.frames.size()], &marks, &r);
-    benchmark::DoNotOptimize(r.x.data());
-  }
-}
-
-// The same fit with the neutral's normals at any weights (TrackerOptions::sample_normals
-// "neutral", before issue 9's linearisation fix) and with the posed mesh's normals recomputed every
-// step ("exact"): what the default linear normals cost, against BlendshapeFit in the same process.
+// The per-frame fit of `tracker` on depth with the neutral's landmarks.
 void FitWith(benchmark::State& state, FaceTracker* tracker) {
   std::vector<Eigen::Vector2f> marks;
   tracker->ProjectLandmarks(TrackedWeights::Zero(), &marks);
@@ -163,99 +115,65 @@ void FitWith(benchmark::State& state, FaceTracker* tracker) {
     benchmark::DoNotOptimize(r.x.data());
   }
 }
+void BlendshapeFit(benchmark::State& state) { FitWith(state, Get().tracker.get()); }
+// The same fit with the pose locked for good (no per-frame pose refinement): the baseline.
+void BlendshapeFitPoseLocked(benchmark::State& state) {
+  FitWith(state, Get().locked_for_good.get());
+}
+// The same fit without the output filter: what the temporal model costs.
+void BlendshapeFitUnfiltered(benchmark::State& state) { FitWith(state, Get().unfiltered.get()); }
+// The same fit with the neutral's normals at any weights (TrackerOptions::sample_normals
+// "neutral", before issue 9's linearisation fix) and with the posed mesh's normals recomputed every
+// step ("exact"): what the default linear normals cost, against BlendshapeFit in the same process.
 void BlendshapeFitNeutralNormals(benchmark::State& state) {
   FitWith(state, Get().neutral_normals.get());
 }
 void BlendshapeFitExactNormals(benchmark::State& state) {
   FitWith(state, Get().exact_normals.get());
 }
-
 // The same fit with on-the-fly correctives learning every frame and applied every 5th
 // (TrackerOptions::correctives): what they cost, against BlendshapeFit in the same process.
 void BlendshapeFitWithCorrectives(benchmark::State& state) {
-  Fixture& f = Get();
-  std::vector<Eigen::Vector2f> marks;
-  f.corrected->ProjectLandmarks(TrackedWeights::Zero(), &marks);
-  TrackResult r;
-  std::size_t i = 0;
-  for (auto _ : state) {
-    f.corrected->Track(f.frames[i++ % f.frames.size()], &marks, &r);
-    benchmark::DoNotOptimize(r.x.data());
-  }
+  FitWith(state, Get().corrected.get());
 }
 
-// Lip features and the fit with correctives: the per-frame total with them on.
-void FeaturesAndFitWithCorrectives(benchmark::State& state) {
+// Lip features and the fit, per frame as the tracker runs them: the lips from the last frame's
+// weights through the near cascade (FindLips), then Track.
+void FeaturesAndFitWith(benchmark::State& state, FaceTracker* tracker) {
   Fixture& f = Get();
-  if (!f.regressor) {
-    state.SkipWithError("assets/face/facecast_lips.sdm not found (set FACECAST_SOURCE_DIR)");
-    return;
-  }
+  if (!HaveRegressor(state)) return;
   std::vector<Eigen::Vector2f> start, marks;
   TrackResult r;
   std::size_t i = 0;
   for (auto _ : state) {
     const RgbdFrame& frame = f.frames[i++ % f.frames.size()];
-    f.corrected->ProjectLandmarks(r.x, &start);
-    f.regressor->Predict(frame.color, start, &marks, LipStart::kTracked);  // As FindLips.
-    f.corrected->Track(frame, &marks, &r);
+    tracker->ProjectLandmarks(r.x, &start);
+    f.regressor->Predict(frame.color, start, &marks, LipStart::kTracked);
+    tracker->Track(frame, &marks, &r);
     benchmark::DoNotOptimize(r.x.data());
   }
 }
-
 void FeaturesAndFit(benchmark::State& state) {
-  Fixture& f = Get();
-  if (!f.regressor) {
-    state.SkipWithError("assets/face/facecast_lips.sdm not found (set FACECAST_SOURCE_DIR)");
-    return;
-  }
-  std::vector<Eigen::Vector2f> start, marks;
-  TrackResult r;
-  f.tracker->Reset();
-  std::size_t i = 0;
-  for (auto _ : state) {
-    const RgbdFrame& frame = f.frames[i++ % f.frames.size()];
-    f.tracker->ProjectLandmarks(r.x, &start);
-    f.regressor->Predict(frame.color, start, &marks, LipStart::kTracked);  // As FindLips.
-    f.tracker->Track(frame, &marks, &r);
-    benchmark::DoNotOptimize(r.x.data());
-  }
+  Get().tracker->Reset();
+  FeaturesAndFitWith(state, Get().tracker.get());
+}
+// The per-frame total with the correctives on.
+void FeaturesAndFitWithCorrectives(benchmark::State& state) {
+  FeaturesAndFitWith(state, Get().corrected.get());
 }
 
-BENCHMARK(LipFeatures)->Unit(benchmark::kMicrosecond)->Repetitions(9)->ReportAggregatesOnly(true);
-BENCHMARK(LipFeaturesTracked)
-    ->Unit(benchmark::kMicrosecond)
-    ->Repetitions(9)
-    ->ReportAggregatesOnly(true);
-BENCHMARK(BlendshapeFit)->Unit(benchmark::kMicrosecond)->Repetitions(9)->ReportAggregatesOnly(true);
-BENCHMARK(BlendshapeFitPoseLocked)
-    ->Unit(benchmark::kMicrosecond)
-    ->Repetitions(9)
-    ->ReportAggregatesOnly(true);
-BENCHMARK(BlendshapeFitUnfiltered)
-    ->Unit(benchmark::kMicrosecond)
-    ->Repetitions(9)
-    ->ReportAggregatesOnly(true);
-BENCHMARK(BlendshapeFitNeutralNormals)
-    ->Unit(benchmark::kMicrosecond)
-    ->Repetitions(9)
-    ->ReportAggregatesOnly(true);
-BENCHMARK(BlendshapeFitExactNormals)
-    ->Unit(benchmark::kMicrosecond)
-    ->Repetitions(9)
-    ->ReportAggregatesOnly(true);
-BENCHMARK(BlendshapeFitWithCorrectives)
-    ->Unit(benchmark::kMicrosecond)
-    ->Repetitions(9)
-    ->ReportAggregatesOnly(true);
-BENCHMARK(FeaturesAndFit)
-    ->Unit(benchmark::kMicrosecond)
-    ->Repetitions(9)
-    ->ReportAggregatesOnly(true);
-BENCHMARK(FeaturesAndFitWithCorrectives)
-    ->Unit(benchmark::kMicrosecond)
-    ->Repetitions(9)
-    ->ReportAggregatesOnly(true);
+#define FACECAST_FACE_BENCH(name) \
+  BENCHMARK(name)->Unit(benchmark::kMicrosecond)->Repetitions(9)->ReportAggregatesOnly(true)
+FACECAST_FACE_BENCH(LipFeatures);
+FACECAST_FACE_BENCH(LipFeaturesTracked);
+FACECAST_FACE_BENCH(BlendshapeFit);
+FACECAST_FACE_BENCH(BlendshapeFitPoseLocked);
+FACECAST_FACE_BENCH(BlendshapeFitUnfiltered);
+FACECAST_FACE_BENCH(BlendshapeFitNeutralNormals);
+FACECAST_FACE_BENCH(BlendshapeFitExactNormals);
+FACECAST_FACE_BENCH(BlendshapeFitWithCorrectives);
+FACECAST_FACE_BENCH(FeaturesAndFit);
+FACECAST_FACE_BENCH(FeaturesAndFitWithCorrectives);
 
 }  // namespace
 }  // namespace facecast::capture::face
