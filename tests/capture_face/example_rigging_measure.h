@@ -93,6 +93,30 @@ inline RiggingExample NeutralExample(const cv::Mat& depth) {
   return e;
 }
 
+// Our own generated person 5001 (its expressions the generic ones transferred: the truth is in the
+// model's span) as a user meets the rigging: personalised from 10 neutral frames through the
+// headset, then the simulated enrolment (seed 5002) with the personalisation's neutral as its last
+// example (performed: all zero).
+struct OwnPersonEnrolment {
+  FaceModel person;
+  PersonalizeResult personal;
+  std::vector<RiggingExample> examples;
+  std::vector<Weights> performed;
+  CameraIntrinsics k;
+};
+inline Result<OwnPersonEnrolment> PersonaliseAndEnrolOwnPerson() {
+  OwnPersonEnrolment out;
+  out.person = MakeAvatar(Generic(), 5001, /*transfer_expressions=*/true);
+  cv::Mat neutral_depth;
+  Result<PersonalizeResult> personal = PersonalizeThroughHeadset(out.person, 5001, &neutral_depth);
+  if (!personal.ok()) return Status::Error(personal.message());
+  out.personal = std::move(*personal);
+  out.examples = Enrol(out.person, 5002, &out.performed, &out.k);
+  out.examples.push_back(NeutralExample(neutral_depth));
+  out.performed.push_back(Weights{});
+  return out;
+}
+
 // Tracks `weights` rendered of `rig` (wearing `seed`) with each of `faces` at once, depth alone.
 inline std::vector<std::vector<Weights>> TrackAll(const FaceModel& rig,
                                                   const std::vector<const PersonalFace*>& faces,

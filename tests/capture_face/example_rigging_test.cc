@@ -160,15 +160,13 @@ TEST(ExampleRigging, TheScaleStepGrowsAShrunkModelTowardTheTruth) {
 // in the model's span), personalised from 10 neutral frames through the headset as a user is, then
 // refined from the simulated enrolment; a random performance in another wearing tracked with both.
 TEST(ExampleRigging, OwnPersonPersonalisedThroughTheHeadset) {
-  const FaceModel person = MakeAvatar(Generic(), 5001, /*transfer_expressions=*/true);
-  cv::Mat neutral_depth;
-  Result<PersonalizeResult> personal = PersonalizeThroughHeadset(person, 5001, &neutral_depth);
-  ASSERT_TRUE(personal.ok()) << personal.message();
-  std::vector<Weights> performed;
-  CameraIntrinsics k;
-  std::vector<RiggingExample> examples = Enrol(person, 5002, &performed, &k);
-  examples.push_back(NeutralExample(neutral_depth));
-  performed.push_back(Weights{});
+  Result<OwnPersonEnrolment> own = PersonaliseAndEnrolOwnPerson();
+  ASSERT_TRUE(own.ok()) << own.message();
+  const FaceModel& person = own->person;
+  const PersonalizeResult* personal = &own->personal;
+  const std::vector<RiggingExample>& examples = own->examples;
+  const std::vector<Weights>& performed = own->performed;
+  const CameraIntrinsics& k = own->k;
   PersonalFace refined = personal->face;
   const ExampleRiggingOptions options;
   Result<ExampleRiggingResult> rig =
@@ -197,9 +195,11 @@ TEST(ExampleRigging, OwnPersonPersonalisedThroughTheHeadset) {
       exact.correlation);
   EXPECT_LT(weight_error, prompt_error);
   // On our own faces the transferred expressions are the truth (tracking with them reads as the
-  // true model does), so the refinement can only add its own noise: measured RMSE 0.119 -> 0.139,
-  // correlation 0.899 -> 0.856 (before the tighter weights prior and the scale step 0.126 /
-  // 0.883; capture/face/README.md). An honest bound with a margin, so that a regression shows.
+  // true model does), so the refinement can only add its own noise: measured RMSE 0.1113 ->
+  // 0.1312, correlation 0.915 -> 0.876, the true model 0.1084 / 0.919 (with the rests and the
+  // normals following the expression; earlier 0.119 -> 0.139, 0.899 -> 0.856). Issue 9's "our own
+  // faces no worse" is not met by the default; an honest bound with a margin, so that a
+  // regression shows.
   EXPECT_LT(after.rmse, before.rmse + 0.03);
   EXPECT_GT(after.correlation, before.correlation - 0.06);
 }
@@ -214,10 +214,11 @@ void CheckFacial(const char* file, std::uint64_t seed) {
   EXPECT_LT(fig.residual_after, 0.75 * fig.residual_before);
   // Each example's pose locked on its rest, and every rest a neutral example too
   // (RiggingExample::rest_depth; before, the pose was locked and refined on the expression itself,
-  // 0.9-1.3 mm off: example_rigging_oracle_test). Measured (plain / mit): RMSE 0.046 / 0.044
-  // (goal 0.08), mean correlation 0.877 / 0.876 over the 11 channels that move (0.931 / 0.908 over
-  // the 9 with sd > 0.02; the true rig 0.883 / 0.918; the oracle test's other enrolment 0.868 /
-  // 0.861), neutral 0.035 / 0.032 (mouthPucker): the issue's goals, asserted (before the rests:
+  // 0.9-1.3 mm off: example_rigging_oracle_test). Measured (plain / mit): RMSE 0.0475 / 0.0449
+  // (goal 0.08), mean correlation 0.875 / 0.876 over the 11 channels that move (0.929 / 0.909 over
+  // the 9 with sd > 0.02; the true rig 0.890 / 0.918), neutral 0.031 / 0.031 (with the normals
+  // following the expression; with the neutral's 0.046 / 0.044, 0.877 / 0.876, 0.035 / 0.032; the
+  // oracle test's other enrolment 0.868 / 0.861): the issue's goals, asserted (before the rests:
   // correlation 0.707 / 0.806, bound 0.58; capture/face/README.md, "Where the correlation goes").
   EXPECT_LE(refined.score.rmse, 0.08);
   EXPECT_LT(refined.score.rmse, 0.6 * transferred.score.rmse);

@@ -214,18 +214,17 @@ TEST(ExampleRiggingTruth, ASmoothErrorIsLearntAndTheExactChannelsStay) {
 // Our own person personalised through the headset as a user is (example_rigging_test's "own
 // person"), refined with the evidence test: a random performance in another wearing tracks no
 // worse than with the transferred expressions, which on our faces are (nearly) the truth. Measured
-// RMSE 0.1163 -> 0.1170, correlation 0.903 -> 0.901 with 2 bands (the true model 0.1147 / 0.904;
-// the one-factor test 0.1186 / 0.898, 4 bands 0.1176 / 0.900), within the tracker's own +-0.005;
-// without the test (the default) 0.1312 / 0.869 (example_rigging_test).
+// RMSE 0.1113 -> 0.1148, correlation 0.915 -> 0.911 with 2 bands and the rests (the true model
+// 0.1084 / 0.919; without the test, the default, 0.1312 / 0.876: example_rigging_test). Before the
+// rests and the normals following the expression: 0.1163 -> 0.1170, 0.903 -> 0.901 (the
+// one-factor test 0.1186 / 0.898, 4 bands 0.1176 / 0.900), within the tracker's own +-0.005.
 TEST(ExampleRiggingTruth, OwnPersonWithTheEvidenceTestTracksNoWorse) {
-  const FaceModel person = MakeAvatar(Generic(), 5001, /*transfer_expressions=*/true);
-  cv::Mat neutral_depth;
-  Result<PersonalizeResult> personal = PersonalizeThroughHeadset(person, 5001, &neutral_depth);
-  ASSERT_TRUE(personal.ok()) << personal.message();
-  std::vector<Weights> performed;
-  CameraIntrinsics k;
-  std::vector<RiggingExample> examples = Enrol(person, 5002, &performed, &k);
-  examples.push_back(NeutralExample(neutral_depth));
+  Result<OwnPersonEnrolment> own = PersonaliseAndEnrolOwnPerson();
+  ASSERT_TRUE(own.ok()) << own.message();
+  const FaceModel& person = own->person;
+  const PersonalizeResult* personal = &own->personal;
+  const std::vector<RiggingExample>& examples = own->examples;
+  const CameraIntrinsics& k = own->k;
   PersonalFace refined = personal->face;
   ExampleRiggingOptions options;
   options.shrink_to_evidence = true;
