@@ -167,6 +167,41 @@ std::string TinyFile(std::uint32_t version) {
   return std::move(w).Finish();
 }
 
+// VerifierError probes the verifier at any shape (lip_confidence_sweep's peaked-response
+// candidate): at Predict's result, sized by its start, it is Predict's own prediction, through the
+// verifier of the cascade asked for (the committed file has one per cascade), and moving the shape
+// off the lips raises it.
+TEST(LipRegressor, TheVerifierProbedAtTheResultIsPredictsOwn) {
+  Result<std::unique_ptr<LipRegressor>> reg = LipRegressor::Load(
+      std::filesystem::path(FACECAST_TEST_SOURCE_DIR) / "assets/face/facecast_lips.sdm");
+  ASSERT_TRUE(reg.ok()) << reg.message();
+  ASSERT_GT((*reg)->near_stage_count(), 0);
+  LipDataOptions o;
+  o.images = 12;
+  o.first_identity = 930000;
+  o.starts_per_image = 1;
+  o.near_start_fraction = 0.5;
+  std::vector<Eigen::Vector2f> out, moved;
+  double here = 0.0, off = 0.0;
+  int differ = 0;
+  for (const auto& s : RenderLipTrainingSamples(Generic(), o)) {
+    for (LipStart from : {LipStart::kUnknown, LipStart::kTracked}) {
+      (*reg)->Predict(s.color, s.start, &out, from);
+      const float predicted = (*reg)->predicted_error_px();
+      EXPECT_FLOAT_EQ((*reg)->VerifierError(s.color, out, from, &s.start), predicted);
+      const LipStart other = from == LipStart::kTracked ? LipStart::kUnknown : LipStart::kTracked;
+      differ += (*reg)->VerifierError(s.color, out, other, &s.start) != predicted ? 1 : 0;
+      EXPECT_EQ((*reg)->predicted_error_px(), predicted) << "VerifierError left it alone";
+      moved = out;
+      for (auto& p : moved) p.y() += 0.5f * LipRegressor::ShapeSize(out);
+      here += predicted;
+      off += (*reg)->VerifierError(s.color, moved, from, &s.start);
+    }
+  }
+  EXPECT_EQ(differ, 24) << "each cascade has a verifier of its own";
+  EXPECT_GT(off, here + 24 * 2.0) << "half a mouth off the lips predicts over 2 px more";
+}
+
 TEST(LipRegressor, OlderFilesLoadAndNewerOnesSayWhich) {
   const auto path = std::filesystem::temp_directory_path() /
                     ("facecast_lips_versions_" + std::to_string(::getpid()) + ".sdm");

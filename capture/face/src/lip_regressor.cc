@@ -439,6 +439,23 @@ float LipRegressor::Predict(const cv::Mat& bgr, const std::vector<Eigen::Vector2
   return std::clamp((bad_px_ - predicted_error_px_) / (bad_px_ - good_px_), 0.0f, 1.0f);
 }
 
+float LipRegressor::VerifierError(const cv::Mat& bgr, const std::vector<Eigen::Vector2f>& shape,
+                                  LipStart from, const std::vector<Eigen::Vector2f>* size_from) {
+  FACECAST_CHECK(static_cast<int>(shape.size()) == landmarks_);
+  const bool near =
+      from == LipStart::kTracked && !near_stages_.empty() && near_verifier_.size() > 0;
+  const Eigen::VectorXf& verifier = near ? near_verifier_ : verifier_;
+  if (verifier.size() == 0) return 0.0f;
+  const float scale =
+      reference_size_px_ > 0.0f
+          ? ShapeSize(size_from != nullptr ? *size_from : shape) / reference_size_px_
+          : 1.0f;
+  StageFeatures(bgr, shape, stages_.empty() ? 1.0f : stages_.back().patch_scale, scale,
+                phi_.data());
+  const int dims = static_cast<int>(phi_.size());
+  return verifier.head(dims).dot(phi_) + verifier[dims];
+}
+
 Status LipRegressor::Save(const std::filesystem::path& path) const {
   BinaryWriter w(kFormat);
   w.Pod(static_cast<std::uint32_t>(landmarks_));

@@ -107,6 +107,15 @@ class LipRegressor {
                 std::vector<Eigen::Vector2f>* out, LipStart from = LipStart::kUnknown);
   // The verifier's predicted mean landmark error of the last Predict(), pixels (0 without one).
   float predicted_error_px() const { return predicted_error_px_; }
+  // The descriptor verifier's predicted error (px) with the landmarks at `shape`, no descent: the
+  // verifier of the cascade `from` calls for (0 without one), its patches scaled by the size of
+  // `size_from` (Predict's start; null: `shape` itself), so at Predict's result and start it is
+  // Predict's own prediction (without an edge verifier). Lets a caller probe the verifier's
+  // response around a result (capture/face/README.md, "What ranks fits on real lips").
+  // Allocation-free.
+  float VerifierError(const cv::Mat& bgr, const std::vector<Eigen::Vector2f>& shape,
+                      LipStart from = LipStart::kUnknown,
+                      const std::vector<Eigen::Vector2f>* size_from = nullptr);
   bool has_verifier() const { return verifier_.size() > 0; }
   bool has_edge_verifier() const { return edge_verifier_.size() > 0; }
 
