@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "face_test_util.h"
+#include "facecast/capture/face/lip_landmarks.h"
 #include "facecast/capture/face/lip_regressor.h"
 #include "facecast/shared/flags.h"
 #include "facecast/shared/log.h"
@@ -440,16 +441,38 @@ int Main(int argc, char** argv) {
       const lipsfit::Head h = lipsfit::BuildHead(file, seed);
       if (!h.ok) return 1;
       const std::vector<lipsfit::Weights> take = lipsfit::FacialTake();
-      for (int personal = 1; personal >= 0; --personal) {
+      // The personal model with its landmarks as personalisation leaves them, the same model with
+      // its landmarks defined on its own mesh (FindLipLandmarks, as on the true rig), the true rig.
+      PersonalFace defined = h.refined;
+      Result<LipLandmarks> own = FindLipLandmarks(defined.model);
+      if (!own.ok()) {
+        std::fprintf(stderr, "%s: %s personal model: %s\n", kTool, file, own.message().c_str());
+        return 1;
+      }
+      defined.model.landmarks = own->vertices;
+      // Mesh or pose: the same offset at the personalisation's own pose, the neutral in its wearing
+      // (OracleOffsets is the truth less the model; sign flipped to model less truth, as below).
+      for (const PersonalFace* face : std::vector<const PersonalFace*>{&h.refined, &defined}) {
+        std::printf("\n%s, %s: model less truth at the personalisation's pose (x, y px):", file,
+                    face == &h.refined ? "landmarks as personalised" : "landmarks defined on it");
+        const std::vector<Eigen::Vector2f> o = lipsfit::OracleOffsets(h, *face);
+        for (std::size_t k = 0; k < o.size(); ++k)
+          std::printf(" %zu:(%.1f,%.1f)", k, -o[k].x(), -o[k].y());
+        std::printf("\n");
+      }
+      FaceModel truth = h.rig;
+      truth.landmarks = h.truth_vertices;
+      for (int model = 0; model < 3; ++model) {
         Set set;
         set.near = true;
-        set.name = std::string(file) + (personal ? ", tracking, personal model"
-                                                 : ", tracking, true rig and its landmarks");
-        FaceModel truth = h.rig;
-        truth.landmarks = h.truth_vertices;
+        const bool personal = model < 2;
+        set.name = std::string(file) + (model == 0   ? ", tracking, personal model"
+                                        : model == 1 ? ", tracking, personal model, landmarks "
+                                                       "defined on its mesh"
+                                                     : ", tracking, true rig and its landmarks");
+        const PersonalFace& face = model == 0 ? h.refined : defined;
         const Scores s =
-            personal ? MeasureTracking(**reg, h, h.refined.model, h.refined.camera_from_model, seed,
-                                       take)
+            personal ? MeasureTracking(**reg, h, face.model, face.camera_from_model, seed, take)
                      : MeasureTracking(**reg, h, truth, NominalCameraFromModel(h.rig), seed, take);
         Report(set, s);
         std::printf(
@@ -463,8 +486,8 @@ int Main(int argc, char** argv) {
         std::printf("\n");
         if (gate_effect) {
           if (personal)
-            GateEffect(**reg, h, h.refined.model, h.refined.camera_from_model, seed, take,
-                       "personal");
+            GateEffect(**reg, h, face.model, face.camera_from_model, seed, take,
+                       model == 0 ? "personal" : "personal, defined");
           else
             GateEffect(**reg, h, truth, NominalCameraFromModel(h.rig), seed, take, "true rig");
         }
