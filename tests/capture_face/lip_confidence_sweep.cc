@@ -41,21 +41,11 @@ struct Set {
 struct Scores {
   std::vector<double> error, debiased;
   std::vector<std::vector<double>> score;  // Per candidate.
-  // The systematic part: per landmark sqrt of the two halves' mean errors' dot product (noise in
-  // either half does not inflate it), averaged over the landmarks, px.
-  double held_px = 0.0;
+  double held_px = 0.0;                    // The systematic part (HeldOffsetPx), px.
   // Tracking only: the same for the start (the model's landmarks at the previous frame's weights).
   double start_px = 0.0, start_debiased_px = 0.0, start_held_px = 0.0;
   std::vector<Eigen::Vector2d> start_offsets;  // Per landmark, the start's mean error (px).
 };
-
-double HeldPx(const std::vector<Eigen::Vector2d>& a, int na, const std::vector<Eigen::Vector2d>& b,
-              int nb) {
-  double sum = 0.0;
-  for (std::size_t k = 0; k < a.size(); ++k)
-    sum += std::sqrt(std::max(0.0, (a[k] / std::max(1, na)).dot(b[k] / std::max(1, nb))));
-  return a.empty() ? 0.0 : sum / a.size();
-}
 
 const char* kCandidates[] = {
     "confidence (committed)",    "-verifier error", "verifier peak (shift 0.15 size)",
@@ -78,18 +68,46 @@ double Auc(const std::vector<double>& error, const std::vector<double>& score, d
   return RocAuc(good, bad);
 }
 
+// Candidates 0-5 of a fit `result` from `start` (Predict's confidence `c` and prediction).
+void AddCandidates(LipRegressor& reg, const cv::Mat& color,
+                   const std::vector<Eigen::Vector2f>& start,
+                   const std::vector<Eigen::Vector2f>& result, LipStart from, float c,
+                   float predicted, Scores* out) {
+  out->score[0].push_back(c);
+  out->score[1].push_back(-predicted);
+  // How much worse the verifier finds the shape moved a little each way: a peaked response.
+  const float step = 0.15f * LipRegressor::ShapeSize(result);
+  const float here = reg.VerifierError(color, result, from, &start);
+  double around = 0.0;
+  std::vector<Eigen::Vector2f> shifted, again;
+  for (const Eigen::Vector2f& d : {Eigen::Vector2f(step, 0), Eigen::Vector2f(-step, 0),
+                                   Eigen::Vector2f(0, step), Eigen::Vector2f(0, -step)}) {
+    shifted = result;
+    for (auto& p : shifted) p += d;
+    around += 0.25 * reg.VerifierError(color, shifted, from, &start);
+  }
+  out->score[2].push_back(around - here);
+  out->score[3].push_back(-MeanLandmarkError(result, start));
+  float edge[LipRegressor::kEdgeFeatureCount];
+  LipRegressor::EdgeFeatures(
+      color, result,
+      reg.reference_size_px() > 0 ? LipRegressor::ShapeSize(start) / reg.reference_size_px() : 1.0f,
+      edge);
+  out->score[4].push_back(-(edge[0] + edge[1]));
+  reg.Predict(color, result, &again, LipStart::kTracked);
+  out->score[5].push_back(-MeanLandmarkError(again, result));
+}
+
 Scores Measure(LipRegressor& reg, const Set& set) {
   Scores out;
   out.score.assign(kCandidateCount, {});
   const LipStart from = set.near ? LipStart::kTracked : LipStart::kUnknown;
-  std::vector<Eigen::Vector2f> result, shifted, again;
+  std::vector<Eigen::Vector2f> result;
   std::vector<std::vector<Eigen::Vector2f>> residual, start_residual;  // result - truth / - start
-  std::vector<const LipTrainingSample*> visible;
   for (const LipTrainingSample& s : set.samples) {
     if (s.lips_hidden) continue;
     const float c = reg.Predict(s.color, s.start, &result, from);
     const float predicted = reg.predicted_error_px();
-    visible.push_back(&s);
     residual.emplace_back(result.size());
     start_residual.emplace_back(result.size());
     for (std::size_t k = 0; k < result.size(); ++k) {
@@ -97,27 +115,7 @@ Scores Measure(LipRegressor& reg, const Set& set) {
       start_residual.back()[k] = result[k] - s.start[k];
     }
     out.error.push_back(MeanLandmarkError(result, s.truth));
-    out.score[0].push_back(c);
-    out.score[1].push_back(-predicted);
-    // How much worse the verifier finds the shape moved a little each way: a peaked response.
-    const float step = 0.15f * LipRegressor::ShapeSize(result);
-    const float here = reg.VerifierError(s.color, result, from);
-    double around = 0.0;
-    for (const Eigen::Vector2f& d : {Eigen::Vector2f(step, 0), Eigen::Vector2f(-step, 0),
-                                     Eigen::Vector2f(0, step), Eigen::Vector2f(0, -step)}) {
-      shifted = result;
-      for (auto& p : shifted) p += d;
-      around += 0.25 * reg.VerifierError(s.color, shifted, from);
-    }
-    out.score[2].push_back(around - here);
-    out.score[3].push_back(-MeanLandmarkError(result, s.start));
-    const float size = LipRegressor::ShapeSize(s.start);
-    float edge[LipRegressor::kEdgeFeatureCount];
-    LipRegressor::EdgeFeatures(
-        s.color, result, reg.reference_size_px() > 0 ? size / reg.reference_size_px() : 1.0f, edge);
-    out.score[4].push_back(-(edge[0] + edge[1]));
-    reg.Predict(s.color, result, &again, LipStart::kTracked);
-    out.score[5].push_back(-MeanLandmarkError(again, result));
+    AddCandidates(reg, s.color, s.start, result, from, c, predicted, &out);
   }
   // Per landmark offsets from the other half (even / odd samples): the labels' systematic part,
   // and the same for the result's offset from the start (what a running bias removes in tracking).
@@ -135,7 +133,7 @@ Scores Measure(LipRegressor& reg, const Set& set) {
     }
     ++count[i % 2];
   }
-  out.held_px = HeldPx(bias[0], count[0], bias[1], count[1]);
+  out.held_px = HeldOffsetPx(residual);
   for (std::size_t i = 0; i < n; ++i) {
     const int other = 1 - static_cast<int>(i % 2);
     double e = 0.0, d = 0.0;
@@ -171,7 +169,7 @@ Scores MeasureTracking(LipRegressor& reg, const lipsfit::Head& h, const FaceMode
   }
   RgbdFrame frame;
   TrackResult r;
-  std::vector<Eigen::Vector2f> start, result, shifted, again, truth;
+  std::vector<Eigen::Vector2f> start, result, truth;
   std::vector<std::vector<Eigen::Vector2f>> residual, start_residual;
   std::vector<Eigen::Vector2d> running;  // Running mean of result - start, per landmark.
   int runs = 0;
@@ -200,28 +198,7 @@ Scores MeasureTracking(LipRegressor& reg, const lipsfit::Head& h, const FaceMode
       }
       out.start_px += MeanLandmarkError(start, truth);
       out.error.push_back(MeanLandmarkError(result, truth));
-      out.score[0].push_back(c);
-      out.score[1].push_back(-predicted);
-      const float step = 0.15f * LipRegressor::ShapeSize(result);
-      const float here = reg.VerifierError(frame.color, result, LipStart::kTracked);
-      double around = 0.0;
-      for (const Eigen::Vector2f& dv : {Eigen::Vector2f(step, 0), Eigen::Vector2f(-step, 0),
-                                        Eigen::Vector2f(0, step), Eigen::Vector2f(0, -step)}) {
-        shifted = result;
-        for (auto& p : shifted) p += dv;
-        around += 0.25 * reg.VerifierError(frame.color, shifted, LipStart::kTracked);
-      }
-      out.score[2].push_back(around - here);
-      out.score[3].push_back(-MeanLandmarkError(result, start));
-      float edge[LipRegressor::kEdgeFeatureCount];
-      LipRegressor::EdgeFeatures(frame.color, result,
-                                 reg.reference_size_px() > 0
-                                     ? LipRegressor::ShapeSize(start) / reg.reference_size_px()
-                                     : 1.0f,
-                                 edge);
-      out.score[4].push_back(-(edge[0] + edge[1]));
-      reg.Predict(frame.color, result, &again, LipStart::kTracked);
-      out.score[5].push_back(-MeanLandmarkError(again, result));
+      AddCandidates(reg, frame.color, start, result, LipStart::kTracked, c, predicted, &out);
       out.score[6].push_back(runs > 0 ? -d : 0.0);
     }
     // The running mean over every frame so far (a held offset is what it is after).
@@ -238,7 +215,7 @@ Scores MeasureTracking(LipRegressor& reg, const lipsfit::Head& h, const FaceMode
     for (std::size_t k = 0; k < l; ++k) bias[i % 2][k] += residual[i][k].cast<double>();
     ++count[i % 2];
   }
-  out.held_px = HeldPx(bias[0], count[0], bias[1], count[1]);
+  out.held_px = HeldOffsetPx(residual);
   for (std::size_t i = 0; i < n; ++i) {
     const int other = 1 - static_cast<int>(i % 2);
     double e = 0.0;
@@ -250,7 +227,7 @@ Scores MeasureTracking(LipRegressor& reg, const lipsfit::Head& h, const FaceMode
   for (int half = 0; half < 2; ++half) start_bias[half].assign(l, Eigen::Vector2d::Zero());
   for (std::size_t i = 0; i < n; ++i)
     for (std::size_t k = 0; k < l; ++k) start_bias[i % 2][k] += start_residual[i][k].cast<double>();
-  out.start_held_px = HeldPx(start_bias[0], count[0], start_bias[1], count[1]);
+  out.start_held_px = HeldOffsetPx(start_residual);
   for (std::size_t i = 0; i < n; ++i) {
     const int other = 1 - static_cast<int>(i % 2);
     for (std::size_t k = 0; k < l; ++k)
@@ -458,7 +435,18 @@ int Main(int argc, char** argv) {
         const std::vector<Eigen::Vector2f> o = lipsfit::OracleOffsets(h, *face);
         for (std::size_t k = 0; k < o.size(); ++k)
           std::printf(" %zu:(%.1f,%.1f)", k, -o[k].x(), -o[k].y());
-        std::printf("\n");
+        // Could the regressor calibrate it? Its offsets on the same frames (the full cascade
+        // twice from the model's projection, the confident frames' mean, as AdaptLandmarks).
+        const std::vector<Eigen::Vector2f> r = lipsfit::RegressorOffsets(h, *face, **reg);
+        double size = 0.0, left = 0.0;
+        for (std::size_t k = 0; k < o.size() && k < r.size(); ++k) {
+          size += o[k].norm() / o.size();
+          left += (o[k] - r[k]).norm() / o.size();
+        }
+        std::printf(
+            "\n  the offset's mean length %.2f px; the regressor's own offsets on those frames "
+            "leave %.2f px of it\n",
+            size, left);
       }
       FaceModel truth = h.rig;
       truth.landmarks = h.truth_vertices;
@@ -522,6 +510,14 @@ int Main(int argc, char** argv) {
           set.samples = RenderLipHeadSamples(*head, o);
         }
         Report(set, Measure(**reg, set));
+        // train-lips' `bias` (the length of each landmark's mean error over the whole set) against
+        // the held offset above, on the first 40 renders as the session-6 table had and on all.
+        std::vector<LipTrainingSample> first(
+            set.samples.begin(),
+            set.samples.begin() + std::min<std::size_t>(40, set.samples.size()));
+        std::printf("  train-lips' bias: %.2f px on 40 renders, %.2f px on %zu\n",
+                    EvaluateLipRegressor(**reg, first).bias_px,
+                    EvaluateLipRegressor(**reg, set.samples).bias_px, set.samples.size());
         std::fflush(stdout);
       }
     }

@@ -7,9 +7,11 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <opencv2/imgproc.hpp>
+#include <random>
 #include <string>
 #include <string_view>
 
@@ -200,6 +202,47 @@ TEST(LipRegressor, TheVerifierProbedAtTheResultIsPredictsOwn) {
   }
   EXPECT_EQ(differ, 24) << "each cascade has a verifier of its own";
   EXPECT_GT(off, here + 24 * 2.0) << "half a mouth off the lips predicts over 2 px more";
+}
+
+// HeldOffsetPx against a known held offset under noise: every landmark 1 px off in its own
+// direction plus 5 px of noise per coordinate over 40 samples (as on the real heads' far starts),
+// and no offset at all. The plain length of each landmark's mean, what train-lips' bias was
+// until session 8, reads the noise as offset.
+TEST(LipRegressor, TheHeldOffsetIsMeasuredWithoutTheNoise) {
+  std::mt19937_64 rng(7);
+  std::normal_distribution<float> noise(0.0f, 5.0f);
+  std::uniform_real_distribution<float> angle(0.0f, 6.2831853f);
+  for (float held : {1.0f, 0.0f}) {
+    double estimate = 0.0, plain = 0.0;
+    const int trials = 20, samples = 40, landmarks = 18;
+    for (int t = 0; t < trials; ++t) {
+      std::vector<Eigen::Vector2f> offset(landmarks);
+      for (auto& o : offset) {
+        const float a = angle(rng);
+        o = held * Eigen::Vector2f(std::cos(a), std::sin(a));
+      }
+      std::vector<std::vector<Eigen::Vector2f>> residuals(samples);
+      std::vector<Eigen::Vector2f> mean(landmarks, Eigen::Vector2f::Zero());
+      for (auto& r : residuals) {
+        for (int k = 0; k < landmarks; ++k) {
+          r.push_back(offset[k] + Eigen::Vector2f(noise(rng), noise(rng)));
+          mean[k] += r.back() / samples;
+        }
+      }
+      estimate += HeldOffsetPx(residuals) / trials;
+      for (const auto& m : mean) plain += m.norm() / (landmarks * trials);
+    }
+    std::printf("held %.1f px: HeldOffsetPx %.2f px, the means' length %.2f px\n", held, estimate,
+                plain);
+    // Measured 0.97 / 0.25 px against the means' 1.33 / 0.96 (with none held, the noise's
+    // positive part is what is left of it).
+    EXPECT_NEAR(estimate, held, 0.3);
+    EXPECT_GT(plain - held, 2.0 * std::abs(estimate - held))
+        << "the plain mean's length counts the noise";
+  }
+  EXPECT_EQ(HeldOffsetPx({}), 0.0);
+  EXPECT_EQ(HeldOffsetPx({{Eigen::Vector2f(3, 4)}}), 0.0) << "one sample: no second half";
+  EXPECT_NEAR(HeldOffsetPx({{Eigen::Vector2f(3, 4)}, {Eigen::Vector2f(3, 4)}}), 5.0, 1e-6);
 }
 
 TEST(LipRegressor, OlderFilesLoadAndNewerOnesSayWhich) {

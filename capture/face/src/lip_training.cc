@@ -496,6 +496,23 @@ double RocAuc(const std::vector<double>& positives, const std::vector<double>& n
   return (rank_sum - np * (np + 1.0) / 2.0) / (np * nn);
 }
 
+double HeldOffsetPx(const std::vector<std::vector<Eigen::Vector2f>>& residuals) {
+  if (residuals.size() < 2) return 0.0;
+  const std::size_t l = residuals[0].size();
+  if (l == 0) return 0.0;
+  std::vector<Eigen::Vector2d> mean[2] = {std::vector<Eigen::Vector2d>(l, Eigen::Vector2d::Zero()),
+                                          std::vector<Eigen::Vector2d>(l, Eigen::Vector2d::Zero())};
+  double count[2] = {0.0, 0.0};
+  for (std::size_t i = 0; i < residuals.size(); ++i) {
+    FACECAST_CHECK(residuals[i].size() == l);
+    for (std::size_t k = 0; k < l; ++k) mean[i % 2][k] += residuals[i][k].cast<double>();
+    ++count[i % 2];
+  }
+  double dot = 0.0;
+  for (std::size_t k = 0; k < l; ++k) dot += (mean[0][k] / count[0]).dot(mean[1][k] / count[1]);
+  return std::sqrt(std::max(0.0, dot / static_cast<double>(l)));
+}
+
 LipEvaluation EvaluateLipRegressor(LipRegressor& regressor,
                                    const std::vector<LipTrainingSample>& samples,
                                    double good_fit_px) {
@@ -547,10 +564,8 @@ LipEvaluation EvaluateLipRegressor(LipRegressor& regressor,
     // Nearest-rank 90th percentile.
     const std::size_t rank = static_cast<std::size_t>(std::ceil(0.9 * sorted.size()));
     e.p90_px = sorted[std::max<std::size_t>(rank, 1) - 1];
-    for (auto& d : signed_error) {
-      d /= e.samples;
-      e.bias_px += d.norm() / signed_error.size();
-    }
+    for (auto& d : signed_error) d /= e.samples;
+    e.bias_px = HeldOffsetPx(residuals);
     for (const auto& r : residuals) {
       for (std::size_t k = 0; k < r.size(); ++k)
         e.debiased_px += (r[k].cast<double>() - signed_error[k]).norm() / (r.size() * e.samples);

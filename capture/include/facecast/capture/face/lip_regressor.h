@@ -287,9 +287,9 @@ struct LipEvaluation {
   double fit_auc = 0.0;
   double hidden_auc = 0.0;
   double good_fit_px = 4.0;
-  // The systematic part of the error: per landmark the length of the mean signed error over the
-  // visible samples, averaged over the landmarks (a landmark the regressor always puts 3 px left
-  // of the truth counts 3 px here, however noisy it is otherwise).
+  // The systematic part of the error: HeldOffsetPx of the visible samples' signed errors (a
+  // landmark the regressor always puts 3 px left of the truth counts 3 px here, however noisy it is
+  // otherwise; the noise does not count, however few the samples).
   double bias_px = 0.0;
   // The mean error once each landmark's mean signed error is subtracted: what is left when the
   // landmarks' definitions differ by a constant offset (personalize re-picks the landmark
@@ -299,6 +299,15 @@ struct LipEvaluation {
 LipEvaluation EvaluateLipRegressor(LipRegressor& regressor,
                                    const std::vector<LipTrainingSample>& samples,
                                    double good_fit_px = 4.0);
+
+// The held (systematic) part of per-sample landmark errors `residuals` (each sample's result less
+// its truth, one vector per landmark; all the same size): the RMS over the landmarks of each
+// one's mean error, estimated without the noise. The length of a mean over n samples is inflated
+// by the noise (its square by 2 sigma^2 / n per landmark: 2.2 px where 0.7 px is held on 40 real
+// renders, capture/face/README.md "What ranks fits on real lips"); the dot product of the means of
+// two halves (even and odd samples), whose noise is independent, is not. 0 with fewer than two
+// samples or a held part the noise hides entirely.
+double HeldOffsetPx(const std::vector<std::vector<Eigen::Vector2f>>& residuals);
 
 // The probability that a random positive scores above a random negative (ties count a half): the
 // area under the ROC curve; NaN when either set is empty.
