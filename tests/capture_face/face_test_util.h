@@ -14,6 +14,7 @@
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/face_model.h"
 #include "facecast/capture/face/lip_regressor.h"
+#include "facecast/capture/face/personalize.h"
 #include "facecast/capture/face/synthetic_camera.h"
 #include "facecast/capture/face/tracker.h"
 #include "facecast/shared/arkit_curves.h"
@@ -86,6 +87,19 @@ inline std::vector<std::array<float, kChannelCount>> TrackThroughHeadset(
 inline const FaceModel& Generic() {
   static const FaceModel model = GenerateFaceModel();
   return model;
+}
+
+// Our own held-out person: identity 31337 of the generated model with the generic expressions
+// transferred onto their face, whom the lip regressor never saw.
+inline FaceModel OurPerson31337() { return MakeAvatar(Generic(), 31337, true); }
+
+// The generic model personalised to `frames` neutral frames of `camera` (rendered at 30 fps from
+// t = 0, the camera's noise drawn on from there), as a user's first session does.
+inline Result<PersonalizeResult> PersonaliseFromNeutral(SyntheticCamera& camera, int frames = 5) {
+  std::vector<RgbdFrame> neutral(frames);
+  for (int f = 0; f < frames; ++f)
+    camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &neutral[f]);
+  return Personalize(Generic(), DepthPoints(neutral, camera.intrinsics()), PersonalizeOptions{});
 }
 
 inline SyntheticCameraOptions Clean() {

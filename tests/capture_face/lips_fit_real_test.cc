@@ -3,7 +3,8 @@
 // rigged from the simulated enrolment), its landmark vertices as personalisation leaves them, the
 // committed regressor's lips at TrackerOptions' 6 px, least squares (the default) and the robust
 // landmark term (TrackerOptions::landmark_robust_px): neither may make the model track worse than
-// depth alone, and the true rig with its own landmarks loses nothing.
+// depth alone, the true rig with its own landmarks loses nothing, and depth alone does not depend
+// on which vertices are the landmarks.
 #include <gtest/gtest.h>
 
 #include "lips_fit_measure.h"
@@ -38,6 +39,14 @@ void CheckRobustLips(const char* file, std::uint64_t seed) {
       v.push_back(x);
     }
   }
+  // The landmark vertices re-picked where the regressor finds the lips in the personalisation
+  // frames (AdaptLandmarks, what `personalize` does): depth alone must not see the difference.
+  PersonalFace adapted = h.refined;
+  const LandmarkAdaptation repicked = AdaptLandmarks(**regressor, h.neutral_frames, h.k, &adapted);
+  Variant depth_adapted = v[0];
+  depth_adapted.model = &adapted.model;
+  depth_adapted.name = "personal depth alone, adapted";
+  v.push_back(depth_adapted);
   Run(h, FacialTake(), seed, regressor->get(), &v);
   for (const Variant& x : v) Print(file, x);
   const LipsScore &depth = v[0].score, &squares = v[1].score, &robust = v[2].score;
@@ -58,6 +67,13 @@ void CheckRobustLips(const char* file, std::uint64_t seed) {
   // The true rig (its own landmarks, which the regressor finds to 1-2.5 px from its starts) loses
   // nothing to it: measured 0.0266 -> 0.0266 / 0.0256 -> 0.0251.
   EXPECT_LT(v[5].score.all.rmse, v[4].score.all.rmse + 0.001);
+  // Depth alone is the same, frame by frame, whichever vertices are the landmarks (the head
+  // frame's origin is the mouth's corners in the mesh, not the landmark corners: before, mit 15
+  // read correlation 0.876 as personalised and 0.883 adapted, and the neutral 0.031 / 0.017).
+  std::printf("%s: AdaptLandmarks moved %d of 18 landmark vertices\n", file, repicked.moved);
+  EXPECT_GT(repicked.moved, 0);
+  EXPECT_TRUE(v[6].still == v[0].still) << "the neutral";
+  EXPECT_TRUE(v[6].moving == v[0].moving) << "the take";
 }
 
 TEST(LipsFitReal, FacecapPlainTheLipsDoNotDragThePersonalModel) {

@@ -71,20 +71,17 @@ TEST(LandmarkTerm, TheRobustTermKeepsFarOffLandmarksFromDraggingTheWeights) {
 // Our own held-out person (31337, personalised from 5 neutral frames; tracking_test's end-to-end
 // case), 90 frames with the committed regressor's lips at 6 px: least squares gains on depth alone
 // (our renders' lips are found to ~2 px), and the robust term is no worse than depth alone, though
-// at 4 px it keeps little of that gain (measured: depth 0.0360, least squares 0.0335, robust 4 px
-// 0.0356, 6 px 0.0345, 8 px 0.0341): the price of the real heads' protection.
+// at 4 px it keeps little of that gain: the price of the real heads' protection (measured on
+// merged main: depth 0.0646, least squares 0.0484, robust 4 px 0.0499; when this test was written
+// 0.0360, 0.0335, 0.0356, and 0.0345 / 0.0341 at 6 / 8 px).
 TEST(LandmarkTerm, OurOwnPersonWithTheRobustTermIsNoWorseThanDepthAlone) {
   const std::filesystem::path sdm =
       std::filesystem::path(FACECAST_TEST_SOURCE_DIR) / "assets/face/facecast_lips.sdm";
   Result<std::unique_ptr<LipRegressor>> regressor = LipRegressor::Load(sdm);
   ASSERT_TRUE(regressor.ok()) << regressor.message();
-  const FaceModel person = MakeAvatar(Generic(), 31337, true);
+  const FaceModel person = OurPerson31337();
   SyntheticCamera camera(person, SyntheticCameraOptions{});
-  std::vector<RgbdFrame> neutral(5);
-  for (int f = 0; f < 5; ++f)
-    camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &neutral[f]);
-  Result<PersonalizeResult> personal =
-      Personalize(Generic(), DepthPoints(neutral, camera.intrinsics()), PersonalizeOptions{});
+  Result<PersonalizeResult> personal = PersonaliseFromNeutral(camera);
   ASSERT_TRUE(personal.ok()) << personal.message();
   const int frames = 90;
   const auto performance = RandomPerformance(31337, frames, 30.0);

@@ -128,14 +128,17 @@ void CheckRealHead(const char* file, std::uint64_t seed) {
   // (capture/face/README.md has the figures and why); these bounds are what the personal model
   // gives now, with a margin, so that a regression shows. With the generator's expressions before
   // they were rebuilt from ARKit's definitions the neutral read 0.10-0.14. Measured now (plain /
-  // mit): neutral 0.039 / 0.017, RMSE 0.111 / 0.129, correlation 0.41 / 0.50 over the 11 channels
-  // with truth sd > 0.01 (0.47 / 0.60 over the 9 with sd > 0.02). Example rigging
-  // (example_rigging_test) is what brings these to RMSE 0.053.
+  // mit, the head frame's origin at the mouth's corners): neutral 0.030 / 0.025, RMSE 0.113 /
+  // 0.130, correlation 0.47 / 0.46 over the 11 channels with truth sd > 0.01 (0.60 / 0.59 over the
+  // 9 with sd > 0.02); with the lips' motion centroid as the rigs' origin before: 0.042 / 0.023,
+  // 0.104 / 0.137, 0.47 / 0.48 (another wearing, in effect). Example rigging
+  // (example_rigging_test) is what brings these to RMSE 0.05.
   EXPECT_LT(fig.neutral_max, 0.09);
   if (fig.lips_neutral_max >= 0.0) {
-    // Measured 0.126 / 0.046 with the regressor trained on the widened appearance (issue 9 point
-    // 3; 0.107 / 0.056 with the one before; the command line, other wearings: 0.056 / 0.048): the
-    // regressor's 5-7 px on real lips, at 6 px; 0.24 / 0.25 at 2 px.
+    // Measured 0.024 / 0.024 (0.054 / 0.018 before the origin moved; 0.126 / 0.046 when the
+    // regressor was first trained on the widened appearance, issue 9 point 3; the command line,
+    // other wearings: 0.056 / 0.048): the regressor's 5-7 px on real lips, at 6 px; 0.24 / 0.25 at
+    // 2 px.
     EXPECT_LT(fig.lips_neutral_max, 0.15);
   }
   EXPECT_LT(fig.rmse, 0.17);

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "facecast/capture/face/face_generator.h"
+#include "facecast/capture/face/head_frame.h"
 #include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/synthetic_camera.h"
 #include "facecast/capture/face/tracker.h"
@@ -162,6 +163,24 @@ void FeaturesAndFitWithCorrectives(benchmark::State& state) {
   FeaturesAndFitWith(state, Get().corrected.get());
 }
 
+// Not per frame but per camera and tracker made (and per training image of the lip regressor, one
+// SyntheticCamera each): the head frame of the held-out person, its origin found in the mesh (the
+// mouth opening's corners), against the same model with no triangles, which leaves the targets'
+// part alone (the axes and the lips' motion centroid: what the frame cost before the origin came
+// from the mesh).
+void HeadFrameOrigin(benchmark::State& state) {
+  static const FaceModel person = MakeAvatar(GenerateFaceModel(), 4242, true);
+  for (auto _ : state) benchmark::DoNotOptimize(FindHeadFrame(person).model_from_head.data());
+}
+void HeadFrameTargetsOnly(benchmark::State& state) {
+  static const FaceModel bare = [] {
+    FaceModel m = MakeAvatar(GenerateFaceModel(), 4242, true);
+    m.neutral.indices.clear();
+    return m;
+  }();
+  for (auto _ : state) benchmark::DoNotOptimize(FindHeadFrame(bare).model_from_head.data());
+}
+
 #define FACECAST_FACE_BENCH(name) \
   BENCHMARK(name)->Unit(benchmark::kMicrosecond)->Repetitions(9)->ReportAggregatesOnly(true)
 FACECAST_FACE_BENCH(LipFeatures);
@@ -174,6 +193,8 @@ FACECAST_FACE_BENCH(BlendshapeFitExactNormals);
 FACECAST_FACE_BENCH(BlendshapeFitWithCorrectives);
 FACECAST_FACE_BENCH(FeaturesAndFit);
 FACECAST_FACE_BENCH(FeaturesAndFitWithCorrectives);
+FACECAST_FACE_BENCH(HeadFrameOrigin);
+FACECAST_FACE_BENCH(HeadFrameTargetsOnly);
 
 }  // namespace
 }  // namespace facecast::capture::face

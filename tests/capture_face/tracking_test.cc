@@ -241,13 +241,9 @@ TEST(Tracking, EndToEndOnAHeldOutPersonWithPersonalisationAndTheCommittedRegress
   if (!std::filesystem::exists(sdm)) GTEST_SKIP() << sdm << " not found";
   Result<std::unique_ptr<LipRegressor>> regressor = LipRegressor::Load(sdm);
   ASSERT_TRUE(regressor.ok()) << regressor.message();
-  const FaceModel person = MakeAvatar(Generic(), 31337, true);
+  const FaceModel person = OurPerson31337();
   SyntheticCamera camera(person, SyntheticCameraOptions{});
-  std::vector<RgbdFrame> neutral(5);
-  for (int f = 0; f < 5; ++f)
-    camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &neutral[f]);
-  Result<PersonalizeResult> personal =
-      Personalize(Generic(), DepthPoints(neutral, camera.intrinsics()), PersonalizeOptions{});
+  Result<PersonalizeResult> personal = PersonaliseFromNeutral(camera);
   ASSERT_TRUE(personal.ok()) << personal.message();
   auto tracker = FaceTracker::Create(personal->face.model, camera.intrinsics(),
                                      personal->face.camera_from_model, TrackerOptions{});

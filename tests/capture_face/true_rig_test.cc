@@ -18,6 +18,7 @@
 #include "facecast/capture/face/gltf_avatar.h"
 #include "facecast/capture/face/head_frame.h"
 #include "facecast/capture/face/landmark_transfer.h"
+#include "facecast/capture/face/lip_landmarks.h"
 #include "facecast/capture/face/synthetic_camera.h"
 #include "facecast/capture/face/tracker.h"
 #include "facecast/shared/arkit_curves.h"
@@ -67,6 +68,185 @@ TEST(HeadFrame, FollowsTheHeadWhereverTheFilePutsIt) {
   const Eigen::Isometry3f got = NominalCameraFromModel(moved);
   EXPECT_LT((got.translation() - expected.translation()).norm(), 1e-4f);
   EXPECT_LT(AngleDeg(got.linear(), expected.linear()), 0.5f);
+}
+
+TEST(HeadFrame, TheOriginIsTheMouthsCornersInTheMeshNeverTheLandmarkVertices) {
+  // Independent truth: the generator builds the mouth's corners as its landmarks 0 and 1, so on
+  // our faces the origin found in the mesh (the lip line's ends) is exactly their midpoint ...
+  for (std::uint64_t identity : {0u, 3u, 12u, 31337u}) {
+    const FaceModel person = identity == 0 ? Generic() : MakeAvatar(Generic(), identity, true);
+    const HeadFrame frame = FindHeadFrame(person);
+    EXPECT_EQ(frame.origin, HeadOrigin::kMouthCorners) << "identity " << identity;
+    const std::vector<Eigen::Vector3f>& p = person.neutral.positions;
+    const Eigen::Vector3f corners = 0.5f * (p[person.landmarks[0]] + p[person.landmarks[1]]);
+    EXPECT_LT((frame.model_from_head.translation() - corners).norm(), 1e-6f)
+        << "identity " << identity;
+    EXPECT_LT((MouthCentre(person) - corners).norm(), 1e-6f);
+    // ... and it moves with no landmark vertex: other vertices as the landmarks, or none at all.
+    FaceModel moved = person, none = person;
+    for (std::int32_t& l : moved.landmarks) l = (l + 37) % person.neutral.vertex_count();
+    none.landmarks.clear();
+    for (const FaceModel* m : {&moved, &none}) {
+      const HeadFrame other = FindHeadFrame(*m);
+      EXPECT_TRUE(other.model_from_head.matrix() == frame.model_from_head.matrix())
+          << "identity " << identity;
+      EXPECT_TRUE(other.nose_tip_head == frame.nose_tip_head);
+      EXPECT_EQ(other.rim_up_m, frame.rim_up_m);
+    }
+  }
+  // A deformation that moves the lip line's coincident copies apart (each vertex pushed 0.5 mm
+  // along its normal around the corners, where the two lips' normals differ) keeps the corners:
+  // the lips' inner edge is found by the mesh's topology around the mouth's interior.
+  FaceModel pushed = Generic();
+  const std::vector<Eigen::Vector3f>& g = Generic().neutral.positions;
+  const int l0 = Generic().landmarks[0], l1 = Generic().landmarks[1];
+  std::vector<int> band;  // Within 1 cm (in x) of either corner.
+  for (int v = 0; v < pushed.neutral.vertex_count(); ++v) {
+    if (std::min(std::abs(g[v].x() - g[l0].x()), std::abs(g[v].x() - g[l1].x())) > 0.01f) continue;
+    band.push_back(v);
+    pushed.neutral.positions[v] += 0.0005f * pushed.neutral.normals[v];
+  }
+  auto coincident = [&](const std::vector<Eigen::Vector3f>& x) {
+    int pairs = 0;
+    for (std::size_t i = 0; i < band.size(); ++i)
+      for (std::size_t j = i + 1; j < band.size(); ++j)
+        pairs += (x[band[i]] - x[band[j]]).norm() < 1e-5f;
+    return pairs;
+  };
+  const std::vector<Eigen::Vector3f>& q = pushed.neutral.positions;
+  const int before = coincident(g), after = coincident(q);
+  EXPECT_GT(before, 4) << "the lip line's copies coincide near the corners";
+  EXPECT_LT(after, before / 2) << "and the push moves them apart";
+  EXPECT_LT((FindHeadFrame(pushed).model_from_head.translation() - 0.5f * (q[l0] + q[l1])).norm(),
+            1e-6f);
+  // Without a lip line (the mouth's triangles and its twins gone) the lips' motion centroid;
+  // without lip targets either, the mesh's centroid.
+  FaceModel closed = Generic();
+  closed.neutral.indices.clear();
+  EXPECT_EQ(FindHeadFrame(closed).origin, HeadOrigin::kLipMotion);
+  for (const char* name : {"mouthFunnel", "mouthPucker", "mouthRollLower", "mouthRollUpper"})
+    closed.has_expression[*ChannelIndex(name)] = false;
+  const HeadFrame centroid = FindHeadFrame(closed);
+  EXPECT_EQ(centroid.origin, HeadOrigin::kMeshCentroid);
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const Eigen::Vector3f& c : closed.neutral.positions) mean += c.cast<double>();
+  mean /= static_cast<double>(closed.neutral.positions.size());
+  EXPECT_LT((centroid.model_from_head.translation().cast<double>() - mean).norm(), 1e-6);
+}
+
+// The same definition on the real rigs, which model their lips apart (a boundary loop, not our
+// slit): the origin is the opening's ends' midpoint, the lip landmarks' corners (lip_landmarks.h)
+// share it, and it lies on the face's plane of symmetry, which nothing in the definition looks for:
+// the neutral mirrored about the head frame's x = 0 lands on itself around the mouth.
+TEST(HeadFrame, OnTheFacecapHeadsTheOriginIsTheMouthOpeningsCornersOnTheMidline) {
+  for (const char* file : {"facecap_plain.glb", "facecap_head_generic_mit.glb"}) {
+    const fs::path path = AssetsRef() / "gltf/facecap" / file;
+    if (AssetsRef().empty() || !fs::exists(path)) GTEST_SKIP() << path << " absent";
+    Result<FaceModel> head = LoadFaceModelAny(path);
+    ASSERT_TRUE(head.ok()) << head.message();
+    const HeadFrame frame = FindHeadFrame(*head);
+    EXPECT_EQ(frame.origin, HeadOrigin::kMouthCorners) << file;
+    Result<LipLandmarks> marks = FindLipLandmarks(*head);
+    ASSERT_TRUE(marks.ok()) << marks.message();
+    const std::vector<Eigen::Vector3f>& p = head->neutral.positions;
+    const Eigen::Vector3f corners = 0.5f * (p[marks->vertices[0]] + p[marks->vertices[1]]);
+    EXPECT_LT((frame.model_from_head.translation() - corners).norm(), 1e-6f) << file;
+    // Mirrored about x = 0, the vertices within 3 cm of the origin land on the mesh's vertices
+    // (the heads are not exactly symmetric: measured 0.07 / 0.09 mm on average).
+    const Eigen::Isometry3f head_from_model = frame.model_from_head.inverse();
+    std::vector<Eigen::Vector3f> h;
+    for (const Eigen::Vector3f& q : p) h.push_back(head_from_model * q);
+    double mean_mm = 0.0;
+    int n = 0;
+    for (const Eigen::Vector3f& q : h) {
+      if (q.norm() > 0.03f) continue;
+      const Eigen::Vector3f mirrored(-q.x(), q.y(), q.z());
+      float best = 1e9f;
+      for (const Eigen::Vector3f& r : h) best = std::min(best, (r - mirrored).squaredNorm());
+      mean_mm += 1000.0 * std::sqrt(best);
+      ++n;
+    }
+    mean_mm /= std::max(n, 1);
+    // How far the origin moved from the lips' motion centroid, the origin of a rig without
+    // landmarks before (what render --avatar aimed at).
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    double weight = 0.0;
+    for (const char* name : {"mouthFunnel", "mouthPucker", "mouthRollLower", "mouthRollUpper"}) {
+      const int c = *ChannelIndex(name);
+      for (std::size_t v = 0; head->has_expression[c] && v < p.size(); ++v) {
+        const double w = head->expressions[c][v].squaredNorm();
+        sum += w * p[v].cast<double>(), weight += w;
+      }
+    }
+    const Eigen::Vector3f shift = head_from_model.linear() * (frame.model_from_head.translation() -
+                                                              (sum / weight).cast<float>());
+    std::printf(
+        "%s: origin at the mouth opening's corners, %d vertices within 3 cm mirror onto the mesh "
+        "to "
+        "%.3f mm on average; from the lips' motion centroid (head frame) %+.2f / %+.2f / %+.2f "
+        "mm\n",
+        file, n, mean_mm, 1000 * shift.x(), 1000 * shift.y(), 1000 * shift.z());
+    EXPECT_GT(n, 100);
+    EXPECT_LT(mean_mm, 0.5) << file;
+  }
+}
+
+// Depth-only tracking must not depend on which vertices the lip regressor uses: it once did, when
+// the origin was the landmark corners' midpoint and the pose lock's coarse search turned about it
+// (facecap mit, wearing 15: correlation 0.806 with the landmarks as personalised, 0.750 with
+// AdaptLandmarks'). Our person 31337, personalised, through the headset: with its landmarks moved
+// to vertices 2-4 mm away (the corners and the others that have one facing forward), the same
+// estimates, frame by frame.
+TEST(PoseLock, DepthOnlyTrackingDoesNotDependOnTheLandmarkVertices) {
+  const FaceModel person = OurPerson31337();
+  SyntheticCamera camera(person, SyntheticCameraOptions{});
+  Result<PersonalizeResult> personal = PersonaliseFromNeutral(camera);
+  ASSERT_TRUE(personal.ok()) << personal.message();
+  const FaceModel& model = personal->face.model;
+  FaceModel repicked = model;
+  const std::vector<Eigen::Vector3f>& p = model.neutral.positions;
+  // The personal model keeps the generator's corner vertices (and so its nominal headset pose).
+  EXPECT_LT((MouthCentre(model) - 0.5f * (p[model.landmarks[0]] + p[model.landmarks[1]])).norm(),
+            1e-6f);
+  int repicked_count = 0;
+  for (std::int32_t& l : repicked.landmarks) {
+    int best = l;
+    float best_d = 1e9f;
+    for (int v = 0; v < model.neutral.vertex_count(); ++v) {
+      const float d = (p[v] - p[l]).norm();
+      if (model.parts[v] != model.parts[l] || model.neutral.normals[v].z() < 0.3f || d < 0.002f ||
+          d > 0.004f)
+        continue;
+      if (std::abs(d - 0.003f) < best_d) best_d = std::abs(d - 0.003f), best = v;
+    }
+    repicked_count += best != l;
+    l = best;
+  }
+  EXPECT_NE(repicked.landmarks[0], model.landmarks[0]);
+  EXPECT_NE(repicked.landmarks[1], model.landmarks[1]);
+  EXPECT_GE(repicked_count, 12);
+  const float corners_moved_mm =
+      1000.0f * (0.5f * (p[repicked.landmarks[0]] + p[repicked.landmarks[1]]) -
+                 0.5f * (p[model.landmarks[0]] + p[model.landmarks[1]]))
+                    .norm();
+  EXPECT_GT(corners_moved_mm, 1.0f) << "the landmark corners' midpoint moves";
+  const auto performance = RandomPerformance(7, 45, 30.0);
+  const auto as_personalised =
+      TrackThroughHeadset(person, model, personal->face.camera_from_model, performance, 41);
+  const auto moved =
+      TrackThroughHeadset(person, repicked, personal->face.camera_from_model, performance, 41);
+  ASSERT_EQ(moved.size(), as_personalised.size());
+  int differ = 0;
+  for (std::size_t f = 0; f < moved.size(); ++f) differ += moved[f] != as_personalised[f];
+  const LowerFaceScore score = ScoreLowerFace(performance, as_personalised, 0.01),
+                       score_moved = ScoreLowerFace(performance, moved, 0.01);
+  std::printf(
+      "our person 31337 through the headset, depth only: %d of %zu landmarks re-picked, their "
+      "corners' midpoint moved %.2f mm; %d of %zu frames differ; RMSE / correlation %.4f / %.3f "
+      "as personalised, %.4f / %.3f re-picked\n",
+      repicked_count, repicked.landmarks.size(), corners_moved_mm, differ, moved.size(), score.rmse,
+      score.correlation, score_moved.rmse, score_moved.correlation);
+  EXPECT_EQ(differ, 0);
 }
 
 TEST(SyntheticCamera, TheHeadsetHidesTheFaceAboveItsRimAndNothingBelow) {
@@ -262,10 +442,10 @@ TEST(PoseLock, SaysWhenItIsUnsureAndFlagsTheFrames) {
 TEST(LandmarkTransfer, FindsTheGeneratedLandmarksOnAnotherPersonsFace) {
   // Independent truth: a generated person has the generator's landmarks; stripped of them, the
   // transfer from the mean face must find points near them on their geometry (measured: mean 2.5
-  // and 4.3 mm, worst 6.2 / 7.5 mm: identity 12's upper lip outline lands 6-7 mm low; the lips are
+  // and 4.3 mm, worst 6.2 / 7.4 mm: identity 12's upper lip outline lands 6-7 mm low; the lips are
   // about 10 mm tall). With the generator's lip channels confined to the lip red it was 2.0 / 3.5,
-  // worst 4.8: the mouth centre both frames start from is the lips' motion centroid, and ARKit's
-  // lip channels (rolls, press, funnel) move the skin 2-4 cm around the lips too.
+  // worst 4.8, when both frames started from the lips' motion centroid (now the mouth's corners):
+  // ARKit's lip channels (rolls, press, funnel) move the skin 2-4 cm around the lips too.
   for (std::uint64_t identity : {3u, 12u}) {
     FaceModel person = MakeAvatar(Generic(), identity, true);
     const std::vector<std::int32_t> truth = person.landmarks;

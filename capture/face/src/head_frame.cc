@@ -3,8 +3,8 @@
 #include <Eigen/Geometry>
 #include <cmath>
 
-#include "facecast/capture/face/synthetic_camera.h"
 #include "facecast/shared/channels.h"
+#include "lip_line.h"
 
 namespace facecast::capture::face {
 namespace {
@@ -28,11 +28,36 @@ bool ChannelCentroid(const FaceModel& model, const char* name, Eigen::Vector3d* 
   return true;
 }
 
+// Where the lips are roughly, to look for the lip line from: the centroid of what the lip channels
+// (funnel, pucker, rolls) move, weighted by the squared displacement; without them the mesh's
+// centroid.
+Eigen::Vector3f RoughMouth(const FaceModel& model, HeadOrigin* source) {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  double weight = 0.0;
+  for (const char* name : {"mouthFunnel", "mouthPucker", "mouthRollLower", "mouthRollUpper"}) {
+    const int c = *ChannelIndex(name);
+    if (!model.has_expression[c]) continue;
+    for (std::size_t v = 0; v < model.neutral.positions.size(); ++v) {
+      const double w = model.expressions[c][v].squaredNorm();
+      sum += w * model.neutral.positions[v].cast<double>();
+      weight += w;
+    }
+  }
+  if (weight > 0.0) {
+    *source = HeadOrigin::kLipMotion;
+    return (sum / weight).cast<float>();
+  }
+  *source = HeadOrigin::kMeshCentroid;
+  sum.setZero();
+  for (const auto& p : model.neutral.positions) sum += p.cast<double>();
+  if (model.neutral.positions.empty()) return Eigen::Vector3f::Zero();
+  return (sum / static_cast<double>(model.neutral.positions.size())).cast<float>();
+}
+
 }  // namespace
 
 HeadFrame FindHeadFrame(const FaceModel& model) {
   HeadFrame frame;
-  const Eigen::Vector3f origin = MouthCentre(model);
   Eigen::Vector3d left = Eigen::Vector3d::UnitX();
   Eigen::Vector3d cl, ml, cr, mr;
   if (ChannelCentroid(model, "mouthSmileLeft", &cl, &ml) &&
@@ -76,7 +101,26 @@ HeadFrame FindHeadFrame(const FaceModel& model) {
   axes.col(1) = up.cast<float>();
   axes.col(2) = forward.cast<float>();
   frame.model_from_head.linear() = axes;
-  frame.model_from_head.translation() = origin;
+
+  // The origin: the midpoint of the mouth's corners, the ends of the lip line found in the mesh
+  // (lip_line.h), looked for from the lips' rough position. It is the mesh's own geometry, never
+  // the landmark vertices a lip regressor happens to use, and it means the same on every head.
+  frame.model_from_head.translation() = RoughMouth(model, &frame.origin);
+  const std::size_t nv = model.neutral.positions.size();
+  if (model.neutral.normals.size() == nv && nv > 0) {
+    const Eigen::Isometry3f rough_from_model = frame.model_from_head.inverse();
+    std::vector<Eigen::Vector3f> h(nv), n(nv);
+    for (std::size_t v = 0; v < nv; ++v) {
+      h[v] = rough_from_model * model.neutral.positions[v];
+      n[v] = rough_from_model.linear() * model.neutral.normals[v];
+    }
+    int left_corner = -1, right_corner = -1;
+    if (FindMouthCorners(h, n, model, &left_corner, &right_corner)) {
+      frame.model_from_head.translation() =
+          0.5f * (model.neutral.positions[left_corner] + model.neutral.positions[right_corner]);
+      frame.origin = HeadOrigin::kMouthCorners;
+    }
+  }
 
   // Nose tip: the most forward vertex within 1.5 cm of the midline, 0.8-7 cm above the mouth.
   const Eigen::Isometry3f head_from_model = frame.model_from_head.inverse();
@@ -90,6 +134,10 @@ HeadFrame FindHeadFrame(const FaceModel& model) {
   frame.rim_up_m = std::isnan(model.headset_rim_up_m) ? frame.nose_tip_head.y() + kRimAboveNoseTipM
                                                       : model.headset_rim_up_m;
   return frame;
+}
+
+Eigen::Vector3f MouthCentre(const FaceModel& model) {
+  return FindHeadFrame(model).model_from_head.translation();
 }
 
 }  // namespace facecast::capture::face

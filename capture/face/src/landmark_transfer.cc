@@ -43,17 +43,10 @@ Result<std::vector<std::int32_t>> TransferLipLandmarks(const FaceModel& referenc
   if (!(ref_width > 1e-3f) || !(head_width > 1e-3f))
     return Status::Error("landmark transfer: the smile targets do not separate left and right");
   // 1. A similarity from the reference's head frame to the head's: mouth centre to mouth centre,
-  //    axes to axes, scaled by the ratio of the smile regions' separation.
-  //    Both frames come from the targets alone (the mouth centre as the lips' motion centroid,
-  //    MouthCentre), never from landmarks one of them has: the two origins then mean the same thing
-  //    on both faces, however far the lip channels reach beyond the lip red.
-  auto frame_from_targets = [](const FaceModel& model) {
-    if (model.landmarks.empty()) return FindHeadFrame(model);
-    FaceModel bare = model;
-    bare.landmarks.clear();
-    return FindHeadFrame(bare);
-  };
-  const HeadFrame ref_frame = frame_from_targets(reference), head_frame = frame_from_targets(head);
+  //    axes to axes, scaled by the ratio of the smile regions' separation. Both origins are the
+  //    midpoint of the mouth's corners in each mesh (FindHeadFrame), never landmarks one of them
+  //    has: they mean the same point on both faces.
+  const HeadFrame ref_frame = FindHeadFrame(reference), head_frame = FindHeadFrame(head);
   const float scale = head_width / ref_width;
   const Eigen::Isometry3f ref_from_model = ref_frame.model_from_head.inverse();
   auto place = [&](const Eigen::Vector3f& p) {

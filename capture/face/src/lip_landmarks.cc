@@ -3,26 +3,15 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <map>
 #include <opencv2/core.hpp>
 #include <utility>
 
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/head_frame.h"
-#include "mesh_smoothness.h"
+#include "lip_line.h"
 
 namespace facecast::capture::face {
 namespace {
-
-// The lip line's two rows in the head frame, each ordered by x, and the corners.
-struct LipLine {
-  std::vector<int> upper, lower;
-  int left = -1, right = -1;  // Corner vertices (+x, -x).
-  bool from_opening = false;
-};
-
-// Only what lies within this of the mouth centre counts as the mouth.
-constexpr float kMouthRadiusM = 0.03f;
 
 SurfacePoint Vertex(int v) {
   SurfacePoint s;
@@ -48,138 +37,6 @@ SurfacePoint RowAt(const std::vector<Eigen::Vector3f>& h, const std::vector<int>
       return Between(row[i], row[i + 1], b.x() > a.x() ? (x - a.x()) / (b.x() - a.x()) : 0.0f);
   }
   return Vertex(row.back());
-}
-
-// The mouth's opening as a boundary loop: among the loops of edges with one triangle, the most
-// forward one that crosses the midline near the mouth centre; split at its extreme x.
-bool OpeningLine(const std::vector<Eigen::Vector3f>& h, const std::vector<std::uint32_t>& indices,
-                 LipLine* line) {
-  std::map<std::pair<int, int>, int> edges;
-  for (std::size_t t = 0; t + 2 < indices.size(); t += 3) {
-    for (int e = 0; e < 3; ++e) {
-      const int a = static_cast<int>(indices[t + e]),
-                b = static_cast<int>(indices[t + (e + 1) % 3]);
-      ++edges[{std::min(a, b), std::max(a, b)}];
-    }
-  }
-  std::map<int, std::vector<int>> boundary;
-  for (const auto& [e, count] : edges) {
-    if (count != 1) continue;
-    boundary[e.first].push_back(e.second);
-    boundary[e.second].push_back(e.first);
-  }
-  std::map<int, bool> seen;
-  std::vector<int> best;
-  float best_z = -std::numeric_limits<float>::max();
-  for (const auto& [start, unused] : boundary) {
-    if (seen[start]) continue;
-    // Walk the loop in order; a vertex with other than two boundary edges ends the walk (not a
-    // simple loop: not taken).
-    std::vector<int> loop;
-    bool simple = true;
-    int prev = -1, at = start;
-    while (true) {
-      seen[at] = true;
-      loop.push_back(at);
-      const std::vector<int>& next = boundary[at];
-      if (next.size() != 2) {
-        simple = false;
-        break;
-      }
-      const int go = next[0] != prev ? next[0] : next[1];
-      prev = at;
-      at = go;
-      if (at == start) break;
-      if (seen[at]) {
-        simple = false;
-        break;
-      }
-    }
-    if (!simple || loop.size() < 6) continue;
-    Eigen::Vector3f centre = Eigen::Vector3f::Zero();
-    float lo = 1e9f, hi = -1e9f;
-    for (int v : loop) {
-      centre += h[v] / static_cast<float>(loop.size());
-      lo = std::min(lo, h[v].x());
-      hi = std::max(hi, h[v].x());
-    }
-    if (!(lo < 0.0f && hi > 0.0f) || centre.norm() > kMouthRadiusM) continue;
-    if (centre.z() > best_z) best_z = centre.z(), best = loop;
-  }
-  if (best.empty()) return false;
-  const auto by_x = [&](int a, int b) { return h[a].x() < h[b].x(); };
-  const std::size_t n = best.size();
-  const std::size_t l = std::max_element(best.begin(), best.end(), by_x) - best.begin();
-  const std::size_t r = std::min_element(best.begin(), best.end(), by_x) - best.begin();
-  std::vector<int> a, b;  // l -> r one way round, and the other.
-  for (std::size_t i = (l + 1) % n; i != r; i = (i + 1) % n) a.push_back(best[i]);
-  for (std::size_t i = (r + 1) % n; i != l; i = (i + 1) % n) b.push_back(best[i]);
-  if (a.empty() || b.empty()) return false;
-  auto mean_y = [&](const std::vector<int>& row) {
-    float s = 0.0f;
-    for (int v : row) s += h[v].y() / static_cast<float>(row.size());
-    return s;
-  };
-  line->upper = mean_y(a) >= mean_y(b) ? a : b;
-  line->lower = mean_y(a) >= mean_y(b) ? b : a;
-  for (std::vector<int>* row : {&line->upper, &line->lower})
-    std::sort(row->begin(), row->end(), by_x);
-  line->left = best[l];
-  line->right = best[r];
-  line->from_opening = true;
-  return true;
-}
-
-// The mouth's slit as coincident vertex pairs: of each pair near the mouth, the copy whose other
-// neighbours lie higher is the upper lip's; the corners are the forward-facing vertices the
-// outermost pairs' two copies share.
-bool SlitLine(const std::vector<Eigen::Vector3f>& h, const std::vector<Eigen::Vector3f>& n,
-              const MeshSmoothness& mesh, LipLine* line) {
-  // The mesh's twins (mesh_smoothness.h) in the mesh and near the mouth.
-  std::vector<std::pair<int, int>> twins;
-  std::vector<char> twin(h.size(), 0);
-  for (const auto& [a, b] : mesh.twins) {
-    if (h[a].norm() > kMouthRadiusM || mesh.neighbours[a].empty() || mesh.neighbours[b].empty())
-      continue;
-    twins.emplace_back(a, b);
-    twin[a] = twin[b] = 1;
-  }
-  auto neighbour_y = [&](int v) {
-    float s = 0.0f;
-    int k = 0;
-    for (int u : mesh.neighbours[v]) {
-      if (twin[u]) continue;
-      s += h[u].y();
-      ++k;
-    }
-    return k > 0 ? s / k : h[v].y();
-  };
-  std::vector<std::pair<int, int>> pairs;  // (upper, lower)
-  pairs.reserve(twins.size());
-  for (const auto& [u, v] : twins)
-    pairs.push_back(neighbour_y(u) >= neighbour_y(v) ? std::pair(u, v) : std::pair(v, u));
-  if (pairs.size() < 3) return false;
-  std::sort(pairs.begin(), pairs.end(),
-            [&](const auto& a, const auto& b) { return h[a.first].x() < h[b.first].x(); });
-  if (!(h[pairs.front().first].x() < 0.0f && h[pairs.back().first].x() > 0.0f)) return false;
-  line->upper.clear();
-  line->lower.clear();
-  for (const auto& [u, v] : pairs) line->upper.push_back(u), line->lower.push_back(v);
-  auto corner = [&](const std::pair<int, int>& end, float side) {
-    int best = end.first;
-    float best_x = side * h[end.first].x();
-    for (int c : mesh.neighbours[end.first]) {
-      if (twin[c] || n[c].z() <= 0.0f) continue;
-      const auto& other = mesh.neighbours[end.second];
-      if (std::find(other.begin(), other.end(), c) == other.end()) continue;
-      if (side * h[c].x() > best_x) best_x = side * h[c].x(), best = c;
-    }
-    return best;
-  };
-  line->left = corner(pairs.back(), 1.0f);
-  line->right = corner(pairs.front(), -1.0f);
-  line->from_opening = false;
-  return true;
 }
 
 // One vertical section x = x0 of the mesh on one side of the lip line (`side` +1 above, -1
@@ -397,13 +254,8 @@ Result<LipLandmarks> FindLipLandmarks(const FaceModel& head, const cv::Mat& text
   const int nv = head.neutral.vertex_count();
   if (nv == 0 || head.neutral.normals.size() != head.neutral.positions.size())
     return Status::Error("lip landmarks: the head has no mesh with normals");
-  FaceModel bare;  // The frame from the targets alone (FindHeadFrame prefers landmarks).
-  bare.neutral = head.neutral;
-  bare.expressions = head.expressions;
-  bare.has_expression = head.has_expression;
-  bare.parts = head.parts;
-  bare.headset_rim_up_m = head.headset_rim_up_m;
-  const HeadFrame frame = FindHeadFrame(bare);
+  // The frame never reads landmarks (its origin is the lip line's corners, found as below).
+  const HeadFrame frame = FindHeadFrame(head);
   const Eigen::Isometry3f head_from_model = frame.model_from_head.inverse();
   std::vector<Eigen::Vector3f> h(nv), n(nv);
   for (int v = 0; v < nv; ++v) {
@@ -411,8 +263,7 @@ Result<LipLandmarks> FindLipLandmarks(const FaceModel& head, const cv::Mat& text
     n[v] = head_from_model.linear() * head.neutral.normals[v];
   }
   LipLine line;
-  const MeshSmoothness mesh = BuildMeshSmoothness(head.neutral.positions, head.neutral.indices);
-  if (!OpeningLine(h, head.neutral.indices, &line) && !SlitLine(h, n, mesh, &line))
+  if (!FindLipLine(h, n, head.neutral.positions, head.neutral.indices, &line))
     return Status::Error(
         "lip landmarks: no mouth opening found (neither a boundary loop of the mesh nor a row of "
         "coincident vertex pairs crossing the midline within 3 cm of the mouth centre)");

@@ -40,30 +40,6 @@ bool SyntheticCameraOptions::IsValid(std::string* why) const {
   return true;
 }
 
-Eigen::Vector3f MouthCentre(const FaceModel& model) {
-  if (model.landmarks.size() >= 2) {
-    // The generator's first two landmarks are the mouth corners.
-    return 0.5f * (model.neutral.positions[model.landmarks[0]] +
-                   model.neutral.positions[model.landmarks[1]]);
-  }
-  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-  double weight = 0.0;
-  for (const char* name : {"mouthFunnel", "mouthPucker", "mouthRollLower", "mouthRollUpper"}) {
-    const int c = *ChannelIndex(name);
-    if (!model.has_expression[c]) continue;
-    for (std::size_t v = 0; v < model.neutral.positions.size(); ++v) {
-      const double w = model.expressions[c][v].squaredNorm();
-      sum += w * model.neutral.positions[v].cast<double>();
-      weight += w;
-    }
-  }
-  if (weight == 0.0) {
-    for (const auto& p : model.neutral.positions) sum += p.cast<double>();
-    return (sum / static_cast<double>(model.neutral.positions.size())).cast<float>();
-  }
-  return (sum / weight).cast<float>();
-}
-
 std::vector<std::array<float, kChannelCount>> RandomPerformance(std::uint64_t seed, int frames,
                                                                 double fps, double activity) {
   std::vector<std::array<float, kChannelCount>> out(frames);

@@ -111,8 +111,4 @@ class SyntheticCamera {
 std::vector<std::array<float, kChannelCount>> RandomPerformance(std::uint64_t seed, int frames,
                                                                 double fps, double activity = 0.35);
 
-// The mouth centre of a model (mean of its lip-line landmarks, or of the front-most vertices'
-// neighbourhood for a model without landmarks), where the camera aims.
-Eigen::Vector3f MouthCentre(const FaceModel& model);
-
 }  // namespace facecast::capture::face
