@@ -51,8 +51,11 @@ void CheckRobustLips(const char* file, std::uint64_t seed) {
   for (const Variant& x : v) Print(file, x);
   const LipsScore &depth = v[0].score, &squares = v[1].score, &robust = v[2].score;
   // Measured (RMSE / correlation / neutral; depth alone -> least squares -> robust), plain 25 /
-  // mit 35: 0.0465 / 0.893 / 0.026 -> 0.0468 / 0.892 / 0.030 -> 0.0468 / 0.886 / 0.027; 0.0501 /
-  // 0.903 / 0.034 -> 0.0508 / 0.905 / 0.034 -> 0.0506 / 0.904 / 0.034. The lips land 7-10 px from
+  // mit 35: 0.0387 / 0.885 / 0.032 -> 0.0397 / 0.886 / 0.031 -> 0.0394 / 0.890 / 0.033; 0.0355 /
+  // 0.891 / 0.031 -> 0.0365 / 0.903 / 0.025 -> 0.0366 / 0.903 / 0.025 (with the lips' motion
+  // centroid as the rigs' head-frame origin, before: 0.0465 / 0.893 / 0.026 -> 0.0468 / 0.892 /
+  // 0.030 -> 0.0468 / 0.886 / 0.027; 0.0501 / 0.903 / 0.034 -> 0.0508 / 0.905 / 0.034 -> 0.0506 /
+  // 0.904 / 0.034). The lips land 7-10 px from
   // the true landmarks on the personal model (mostly a held bias), yet neither term drags it any
   // more: before the examples' poses were locked on their rests and the regressor had its near
   // cascade, least squares cost plain 25 RMSE 0.0546 -> 0.0602 and its neutral 0.066 -> 0.136,
@@ -65,7 +68,8 @@ void CheckRobustLips(const char* file, std::uint64_t seed) {
     EXPECT_LT(lips->neutral_max, depth.neutral_max + 0.02);
   }
   // The true rig (its own landmarks, which the regressor finds to 1-2.5 px from its starts) loses
-  // nothing to it: measured 0.0266 -> 0.0266 / 0.0256 -> 0.0251.
+  // nothing to the robust term: RMSE with least squares -> robust, measured 0.0275 -> 0.0276 /
+  // 0.0251 -> 0.0254 (0.0265 -> 0.0265 / 0.0250 -> 0.0255 before the origin moved).
   EXPECT_LT(v[5].score.all.rmse, v[4].score.all.rmse + 0.001);
   // Depth alone is the same, frame by frame, whichever vertices are the landmarks (the head
   // frame's origin is the mouth's corners in the mesh, not the landmark corners: before, mit 15
