@@ -10,13 +10,15 @@
 // axes (+X left, +Y up, +Z forward).
 //
 // The origin is the mouth centre (MouthCentre): the midpoint of the mouth's two corners, the ends
-// of the lip line found in the neutral mesh itself -- the mouth's opening (a boundary loop of the
-// mesh, as the facecap heads model it) or its slit (coincident vertex pairs, as the generator
-// does), looked for within 3 cm of the lips' motion centroid. It never reads the model's landmark
-// vertices, so re-picking them (AdaptLandmarks) moves neither the frame nor depth-only tracking,
-// and it means the same point on our generated faces (the generator's own corner vertices) and on
-// any rig. A mesh without a lip line falls back to the lips' motion centroid, and a model without
-// lip targets to the mesh's centroid (`origin` says which).
+// of its opening found in the neutral mesh itself (lip_line.h): a boundary loop of the mesh (the
+// facecap heads model their lips apart); for a mouth that opens onto an interior
+// (VertexPart::kMouthInterior, our generated faces) the loop of the lips' inner edge without the
+// interior's triangles; else a slit of coincident vertex pairs. It is looked for within 3 cm of the
+// lips' motion centroid. It never reads the model's landmark vertices, so re-picking them
+// (AdaptLandmarks) moves neither the frame nor depth-only tracking, and it means the same point on
+// our generated faces (the generator's own corner vertices) and on any rig. A mesh without a mouth
+// opening falls back to the lips' motion centroid, and a model without lip targets to the mesh's
+// centroid (`origin` says which).
 //
 // The nose tip is the most forward vertex near the midline above the mouth; the headset's lower rim
 // is the model's own decision when it has one (FaceModel::headset_rim_up_m: personalisation stores
