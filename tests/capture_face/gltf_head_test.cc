@@ -14,6 +14,7 @@
 
 #include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/gltf_avatar.h"
+#include "facecast/capture/face/head_frame.h"
 #include "facecast/capture/face/lip_landmarks.h"
 #include "facecast/shared/files.h"
 
@@ -210,6 +211,14 @@ TEST(GltfHead, ASkinnedHeadIsReadThroughItsSkinAndItsTextureIsDecoded) {
   ASSERT_TRUE(lips.ok()) << lips.message();
   for (int l : {0, 1, 12, 13, 14, 15, 16, 17})
     EXPECT_EQ(lips->vertices[l], face.landmarks[l]) << "landmark " << l;
+  // So is its head frame's origin (head_frame.h): read with no landmarks and no vertex parts, the
+  // mouth's corners are still the generator's, as on the generated model itself.
+  const HeadFrame frame = FindHeadFrame(m);
+  EXPECT_EQ(frame.origin, HeadOrigin::kMouthCorners);
+  const Eigen::Vector3f corners = 0.5f * (face.neutral.positions[face.landmarks[0]] +
+                                          face.neutral.positions[face.landmarks[1]]);
+  EXPECT_LT((frame.model_from_head.translation() - corners).norm(), 2e-6f);
+  EXPECT_LT((frame.model_from_head.translation() - MouthCentre(face)).norm(), 2e-6f);
   fs::remove(path);
 }
 
