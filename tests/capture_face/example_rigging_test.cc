@@ -220,6 +220,9 @@ void CheckFacial(const char* file, std::uint64_t seed) {
   // following the expression; with the neutral's 0.046 / 0.044, 0.877 / 0.876, 0.035 / 0.032; the
   // oracle test's other enrolment 0.868 / 0.861): the goals, asserted (before the rests:
   // correlation 0.707 / 0.806, bound 0.58; capture/face/README.md, "Where the correlation goes").
+  // Since the head frame's origin is the mouth's corners (head_frame.h; it moves these renders'
+  // camera): RMSE 0.0417 / 0.0452, correlation 0.884 / 0.880 (0.918 / 0.910 over 9), neutral
+  // 0.041 / 0.036, the true rig 0.902 / 0.927.
   EXPECT_LE(refined.score.rmse, 0.08);
   EXPECT_LT(refined.score.rmse, 0.6 * transferred.score.rmse);
   EXPECT_LE(refined.neutral_max, 0.05);
