@@ -95,25 +95,38 @@ inline RiggingExample NeutralExample(const cv::Mat& depth) {
 
 // Our own generated person 5001 (its expressions the generic ones transferred: the truth is in the
 // model's span) as a user meets the rigging: personalised from 10 neutral frames through the
-// headset, then the simulated enrolment (seed 5002) with the personalisation's neutral as its last
-// example (performed: all zero).
+// headset, then the simulated enrolment (`enrol_seed`, 5002 in the tests) with the
+// personalisation's neutral as its last example (performed: all zero). `true_poses`: the renderer's
+// pose of each example in the personal model's frame (the oracle of the pose lock).
 struct OwnPersonEnrolment {
   FaceModel person;
   PersonalizeResult personal;
   std::vector<RiggingExample> examples;
   std::vector<Weights> performed;
   CameraIntrinsics k;
+  std::vector<Eigen::Isometry3f> true_poses;
 };
-inline Result<OwnPersonEnrolment> PersonaliseAndEnrolOwnPerson() {
+inline Result<OwnPersonEnrolment> PersonaliseAndEnrolOwnPerson(std::uint64_t enrol_seed = 5002,
+                                                               bool noise_free = false) {
   OwnPersonEnrolment out;
   out.person = MakeAvatar(Generic(), 5001, /*transfer_expressions=*/true);
   cv::Mat neutral_depth;
-  Result<PersonalizeResult> personal = PersonalizeThroughHeadset(out.person, 5001, &neutral_depth);
+  Eigen::Isometry3f person_pose;
+  Result<PersonalizeResult> personal =
+      PersonalizeThroughHeadset(out.person, 5001, &neutral_depth, &person_pose);
   if (!personal.ok()) return Status::Error(personal.message());
   out.personal = std::move(*personal);
-  out.examples = Enrol(out.person, 5002, &out.performed, &out.k);
+  out.examples = Enrol(out.person, enrol_seed, &out.performed, &out.k, 3, noise_free);
+  const Eigen::Isometry3f person_to_personal =
+      person_pose.inverse() * out.personal.face.camera_from_model;
+  for (std::size_t e = 0; e < out.examples.size(); ++e) {
+    out.true_poses.push_back(
+        SyntheticCamera(out.person, Headset(enrol_seed + 1000 + e)).CameraFromModel() *
+        person_to_personal);
+  }
   out.examples.push_back(NeutralExample(neutral_depth));
   out.performed.push_back(Weights{});
+  out.true_poses.push_back(out.personal.face.camera_from_model);
   return out;
 }
 
@@ -270,7 +283,7 @@ struct HeadFigures {
 };
 
 inline HeadFigures MeasureHead(const char* file, std::uint64_t seed, const char* take, double fps,
-                               int frames) {
+                               int frames, const ExampleRiggingOptions& options = {}) {
   HeadFigures fig;
   Result<FaceModel> rig = LoadFaceModelAny(AssetsRef() / "gltf/facecap" / file);
   Result<ArkitCurves> curves = LoadArkitCurves(AssetsRef() / "curves/livelinkface" / take);
@@ -293,8 +306,8 @@ inline HeadFigures MeasureHead(const char* file, std::uint64_t seed, const char*
   performed.push_back(Weights{});
   PersonalFace refined = personal->face;
   const std::clock_t start = std::clock();
-  Result<ExampleRiggingResult> rigged = RigFromExamples(k, examples, refined.camera_from_model,
-                                                        ExampleRiggingOptions{}, &refined.model);
+  Result<ExampleRiggingResult> rigged =
+      RigFromExamples(k, examples, refined.camera_from_model, options, &refined.model);
   const double cpu_s = static_cast<double>(std::clock() - start) / CLOCKS_PER_SEC;
   EXPECT_TRUE(rigged.ok()) << rigged.message();
   if (!rigged.ok()) return fig;

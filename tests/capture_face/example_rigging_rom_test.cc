@@ -22,7 +22,8 @@ void CheckRom(const char* file, std::uint64_t seed) {
   // refined model then passed: it learnt part of the tracker's linearisation error (before the
   // rests the refined read 0.182 / 0.68, 0.149 / 0.73). The goals (0.08, 0.85) are not
   // reached on this take, nor by the true rig. Bounds with a margin; the refined model within
-  // 0.06 of the true rig's correlation (measured 0.037 / 0.022 below it).
+  // 0.06 of the true rig's correlation (measured 0.037 / 0.022 below it). With the evidence test
+  // on (the default since session 8): 0.1174 / 0.837 (plain), 0.1095 / 0.850 (mit).
   EXPECT_LT(fig.model[1].score.rmse, 0.5 * fig.model[0].score.rmse);
   EXPECT_LT(fig.model[1].score.rmse, 0.13);
   EXPECT_GT(fig.model[1].score.correlation, 0.79);

@@ -194,14 +194,25 @@ TEST(ExampleRigging, OwnPersonPersonalisedThroughTheHeadset) {
       before.rmse, before.correlation, after.rmse, after.correlation, exact.rmse,
       exact.correlation);
   EXPECT_LT(weight_error, prompt_error);
-  // On our own faces the transferred expressions are the truth (tracking with them reads as the
-  // true model does), so the refinement can only add its own noise: measured RMSE 0.1113 ->
-  // 0.1312, correlation 0.915 -> 0.876, the true model 0.1084 / 0.919 (with the rests and the
-  // normals following the expression; earlier 0.119 -> 0.139, 0.899 -> 0.856). Issue 9's "our own
-  // faces no worse" is not met by the default; an honest bound with a margin, so that a
-  // regression shows.
-  EXPECT_LT(after.rmse, before.rmse + 0.03);
-  EXPECT_GT(after.correlation, before.correlation - 0.06);
+  double kept = 0.0;
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c)
+    kept += rig->correction_kept[c] / kLowerChannelCount;
+  std::printf(
+      "evidence test: floor %.3f mm, channels' corrections kept %.2f on average, b0's %.2f\n",
+      1000 * rig->floor_m, kept, rig->neutral_correction_kept);
+  EXPECT_GT(rig->floor_m, 0.0);
+  EXPECT_LT(kept, 0.6);  // Little of what the floor alone would give is kept (measured 0.25).
+  // On our own faces the transferred expressions are (nearly) the truth, so all the refinement can
+  // learn is each example's own error (its noise, depth steps and pose). The evidence test (on by
+  // default, the floor the neutral examples' median) keeps little of that: measured RMSE 0.1113 ->
+  // 0.1109, correlation 0.915 -> 0.917 (the true model 0.1084 / 0.919; with every correction kept
+  // whole, the default before, 0.1312 / 0.876). The margin is the spread of one enrolment: over
+  // enrolments 5002 / 5012 / 5022 the rigged minus unrigged difference reads -0.0004, +0.0013,
+  // +0.0044 RMSE (sd 0.0024) and +0.002, +0.004, -0.009 correlation (sd 0.007); two sd of each
+  // are allowed (the corrections kept whole read +0.0199 / -0.039 here, +0.0226 and +0.0154 at
+  // the other two: 8 sd worse).
+  EXPECT_LT(after.rmse, before.rmse + 0.005);
+  EXPECT_GT(after.correlation, before.correlation - 0.014);
 }
 
 void CheckFacial(const char* file, std::uint64_t seed) {
@@ -214,12 +225,14 @@ void CheckFacial(const char* file, std::uint64_t seed) {
   EXPECT_LT(fig.residual_after, 0.75 * fig.residual_before);
   // Each example's pose locked on its rest, and every rest a neutral example too
   // (RiggingExample::rest_depth; before, the pose was locked and refined on the expression itself,
-  // 0.9-1.3 mm off: example_rigging_oracle_test). Measured (plain / mit): RMSE 0.0475 / 0.0449
-  // (goal 0.08), mean correlation 0.875 / 0.876 over the 11 channels that move (0.929 / 0.909 over
-  // the 9 with sd > 0.02; the true rig 0.890 / 0.918), neutral 0.031 / 0.031 (with the normals
-  // following the expression; with the neutral's 0.046 / 0.044, 0.877 / 0.876, 0.035 / 0.032; the
-  // oracle test's other enrolment 0.868 / 0.861): the issue's goals, asserted (before the rests:
-  // correlation 0.707 / 0.806, bound 0.58; capture/face/README.md, "Where the correlation goes").
+  // 0.9-1.3 mm off: example_rigging_oracle_test), and the evidence test on (the default since
+  // session 8). Measured (plain / mit): RMSE 0.0477 / 0.0463 (goal 0.08), mean correlation 0.858 /
+  // 0.880 over the 11 channels that move (0.923 / 0.908 over the 9 with sd > 0.02; the true rig
+  // 0.890 / 0.918), neutral 0.033 / 0.026; wearings 25 / 35: 0.885 / 0.885. Every correction kept
+  // whole (the default before) read 0.0475 / 0.0449, 0.875 / 0.876, neutral 0.031 / 0.031: the
+  // issue's goals, asserted, hold either way (before the rests: correlation 0.707 / 0.806, bound
+  // 0.58; capture/face/README.md, "Where the correlation goes", "Keeping corrections band by
+  // band").
   EXPECT_LE(refined.score.rmse, 0.08);
   EXPECT_LT(refined.score.rmse, 0.6 * transferred.score.rmse);
   EXPECT_LE(refined.neutral_max, 0.05);

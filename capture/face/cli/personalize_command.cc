@@ -26,7 +26,7 @@ struct PersonalizeFlags {
   std::int64_t rig_iterations = ExampleRiggingOptions{}.iterations;
   double rig_smoothness = 0.0;  // 0: ExampleRiggingOptions' (or enrol's, from outside).
   std::int64_t frames = 10, refine_rounds = PersonalizeOptions{}.refine.rounds;
-  bool rigid_only = false, no_transfer = false, keep_landmarks = false, rig_evidence = false;
+  bool rigid_only = false, no_transfer = false, keep_landmarks = false, rig_keep_all = false;
   double refine_smoothness = PersonalizeOptions{}.refine.smoothness_last;
   double rim_margin_mm = PersonalizeOptions{}.rim_margin_m * 1000.0;
   std::int64_t first_frame = 0;
@@ -83,11 +83,11 @@ std::optional<int> ParsePersonalizeFlags(int argc, char** argv, PersonalizeFlags
                   "--examples: weight of the corrections' Laplacian regulariser (default 3, "
                   "with --outside-camera-cm enrol's 30; lower follows the examples closer, and "
                   "their noise)");
-  flags.AddBool("rig-evidence", &f->rig_evidence,
-                "--examples: keep each correction, band by band of smoothness, only as far as it "
-                "explains more than fitting the examples' noise would (keeps a model that is "
-                "already right; measured better on our own faces, worse in correlation on the "
-                "facecap heads)");
+  flags.AddBool("rig-keep-all", &f->rig_keep_all,
+                "--examples: keep every correction whole (the evidence test off: each correction "
+                "is otherwise kept, band by band of smoothness, only as far as it explains more "
+                "than fitting the examples' noise would; off, a model that is already right "
+                "learns that noise)");
   flags.AddInt("first-frame", &f->first_frame, "N",
                "the neutral frames start at frame N of the sequence (default 0)");
   flags.AddDouble("outside-camera-cm", &f->outside_cm, "CM",
@@ -244,7 +244,7 @@ Status RigToExamples(const PersonalizeFlags& f, const std::vector<RgbdFrame>& ne
   ExampleRiggingOptions options;
   options.iterations = static_cast<int>(f.rig_iterations);
   options.smoothness = f.rig_smoothness;
-  options.shrink_to_evidence = f.rig_evidence;
+  options.shrink_to_evidence = !f.rig_keep_all;
   // enrol's camera sees the whole face: its prompts' upper face is held (live::RigEnrolment).
   options.hold_upper_at_prompt = outside_camera_from_model != nullptr;
   Result<ExampleRiggingResult> rig = RigFromExamples(

@@ -377,6 +377,10 @@ bool ExampleRiggingOptions::IsValid(std::string* why) const {
         "and floor_m >= 0";
     return false;
   }
+  if (!(floor_quantile >= 0.0 && floor_quantile <= 1.0)) {
+    *why = "floor_quantile must be in [0, 1]";
+    return false;
+  }
   if (free_rings < 0 || free_rings > 20 || !(min_weight >= 0 && min_weight < 1) ||
       prompted_alternations < 0) {
     *why = "free_rings must be in [0, 20], min_weight in [0, 1), prompted_alternations >= 0";
@@ -598,17 +602,25 @@ Result<ExampleRiggingResult> Rig(const CameraIntrinsics& k,
       result.free_vertices = static_cast<int>(std::count(any.begin(), any.end(), 1));
     }
 
-    // The examples' floor (their noise and depth steps, what no model explains): the largest
-    // weighted mean square residual of a neutral example (prompt all 0), whose b0 personalize
-    // fitted at the sensor's noise (the largest: the personalisation's own neutral, fitted and
-    // often held longer, reads lower than a hold in another wearing). Without one, o.floor_m.
+    // The examples' floor (their noise and depth steps, what no model explains): the median
+    // (floor_quantile) of the neutral examples' weighted mean square residuals (prompt all 0;
+    // b0 is personalize's, fitted at the sensor's noise). Each is the floor plus that wearing's
+    // own misfit (its pose, b0 there): the largest of the ~28 a rested enrolment has is an
+    // extreme of them and grows with their number, the median is the typical example's and does
+    // not. Without a neutral example, o.floor_m.
     double floor2 = o.floor_m * o.floor_m;
     if (o.shrink_to_evidence && o.floor_m <= 0.0) {
+      std::vector<double> neutral_ms;  // Each neutral example's weighted mean square residual.
       for (int e = 0; e < ne; ++e) {
         if (!is_neutral[e]) continue;
         double wr = 0.0, w = 0.0;
         for (const Match& mt : matches[e]) wr += mt.w * mt.r * mt.r, w += mt.w;
-        if (w > 0.0) floor2 = std::max(floor2, wr / w);
+        if (w > 0.0) neutral_ms.push_back(wr / w);
+      }
+      if (!neutral_ms.empty()) {
+        std::sort(neutral_ms.begin(), neutral_ms.end());
+        floor2 = neutral_ms[static_cast<std::size_t>(
+            std::lround(o.floor_quantile * static_cast<double>(neutral_ms.size() - 1)))];
       }
     }
     result.floor_m = std::sqrt(floor2);

@@ -124,18 +124,22 @@ struct ExampleRiggingOptions {
   // term M and n_j the same band's energy when every residual is the floor f alone (the mean over
   // evidence_probes random-sign probes through the same solves). One band: the whole correction
   // scaled as one (the first version of this test). Without it a model that is already right
-  // learns the examples' noise and depth steps: from our own person's exact model, B ends 0.19 of
-  // itself off along the normals after 5 alternations, 0.06 with 2 bands. Off by default: on the
-  // facecap heads it lowers mit's correlation and the range-of-motion take's (capture/face/
+  // learns the examples' per-example errors (noise, depth steps, the locks' pose error): from our
+  // own person's exact model, B ends 0.19 of itself off along the normals after 5 alternations.
+  // On by default since the rests lock the poses: our own person tracks no worse than unrigged
+  // (without it 0.015-0.023 RMSE worse), the facecap heads keep their goals (capture/face/
   // README.md, "Keeping corrections band by band").
-  bool shrink_to_evidence = false;
+  bool shrink_to_evidence = true;
   int evidence_probes = 8;
   int evidence_bands = 2;  // Measured best of 1, 2 and 4 on our own faces (and the cheapest).
   double evidence_band_ratio = 10.0;
-  // The floor f (point-to-plane, metres); 0: per alternation, the largest weighted RMS residual
-  // of a neutral example (prompt all 0 on the lower face; b0 is personalize's, fitted at the
-  // sensor's noise); no neutral example and 0: no evidence test.
+  // The floor f (point-to-plane, metres); 0: per alternation, the floor_quantile of the neutral
+  // examples' weighted RMS residuals (prompt all 0 on the lower face; b0 is personalize's, fitted
+  // at the sensor's noise); no neutral example and 0: no evidence test.
   double floor_m = 0.0;
+  // 0.5: the median (each rest is a neutral example, so an enrolment has ~28 of them, and their
+  // largest is an extreme that grows with their number); 1: the largest (before session 8).
+  double floor_quantile = 0.5;
   TrackerOptions lock;  // The pose lock per example (FaceTracker::LockPose).
   // Each example's rest (RiggingExample::rest_depth) also rigged as a neutral example of its own
   // (its pose locked on itself): b0 seen at rest in every wearing, as well as in the expressions.
