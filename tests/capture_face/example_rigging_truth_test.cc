@@ -176,9 +176,10 @@ TEST(ExampleRiggingTruth, AnExactModelStaysNearlyExact) {
 // The same enrolment with one expression of the start model wrong in a known, smooth way: the
 // person's mouthSmileLeft at (1 - 0.8 g) of itself, g a Gaussian (sigma 15 mm) about the middle of
 // what it moves. The evidence test should keep what the examples show beyond their floor: that
-// channel's error falls, and the exact channels stay nearly exact. Measured (2 bands): along the
-// normals 0.264 -> 0.201 of itself, the other channels 0.06 on average; without the test 0.264 ->
-// 0.253 and the others 0.19 (the floor learnt), so the bound on the channel is with a margin.
+// channel's error falls, and the exact channels stay nearly exact. Measured (2 bands, the floor
+// the neutral examples' median): along the normals 0.264 -> 0.167 of itself, all 20 channels
+// 0.067 on average (with the largest as floor 0.201 and the others 0.06; without the test 0.264
+// -> 0.253 and the others 0.19: the floor learnt), so the bound on the channel is with a margin.
 TEST(ExampleRiggingTruth, ASmoothErrorIsLearntAndTheExactChannelsStay) {
   const FaceModel person = MakeAvatar(Generic(), 5001, /*transfer_expressions=*/true);
   const int smile = *ChannelIndex("mouthSmileLeft");
