@@ -7,9 +7,12 @@
 //  - The simulated enrolment without the real-time wait: our own avatar 7 (the project's own face,
 //    expressions transferred: known synthetic truth, not a real person), rendered by the outside
 //    camera as `enrol --rgbd synthetic:7` renders it, performing the script as `simulate --live
-//    --enrolment` does; personalised from its neutral frames as enrol does, rigged from the holds;
-//    then a held-out performance through the headset tracked with the unrigged and the rigged
-//    FACE.model.
+//    --enrolment` does, its head moving in front of the camera as a seated person's does
+//    (SeatedHeadMotion); personalised from its neutral frames as enrol does, rigged from the holds
+//    (each with its rest, the countdown before it, as the start and prior of its pose); then a
+//    held-out performance through the headset tracked with the unrigged and the rigged FACE.model;
+//    and each hold's pose against the renderer's, rigged as enrol does and with the rest's pose
+//    held (the headset's handling, wrong here).
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -67,6 +70,7 @@ TEST(EnrolRigging, CollectorKeepsEachHoldsSteadyFramesAndTheirMedian) {
   const auto schedule = strain::EnrolmentSchedule(ShortTiming());
   HoldExampleOptions options;
   options.max_frames = 5;
+  options.rest_frames = 4;  // Of the 6 frames of each countdown (0.2 s at 30 fps): the last 4.
   HoldExampleCollector collector(schedule, options);
   // 30 fps; every frame's depth is its number + 100 (so the median of a range is known), and the
   // frames of step 3's window are left out after its first two (a camera that stalls: the example
@@ -93,6 +97,24 @@ TEST(EnrolRigging, CollectorKeepsEachHoldsSteadyFramesAndTheirMedian) {
     EXPECT_EQ(
         h.example.name,
         strain::EnrolmentExpressions()[static_cast<std::size_t>(schedule[i].expression)].name);
+    // The rest: the countdown's last 4 frames, their median, before the hold's.
+    EXPECT_EQ(h.rest_last - h.rest_first + 1, options.rest_frames) << i;
+    EXPECT_LT(h.rest_last, h.first_frame) << i;
+    ASSERT_FALSE(h.example.rest_depth.empty()) << i;
+    EXPECT_EQ(h.example.rest_depth.at<std::uint16_t>(10, 10), 100 + h.rest_first + 2) << i;
+    if (i <= 3) {  // Numbers are still k / 30 s: the last one is the countdown's last frame.
+      EXPECT_LT(h.rest_last / 30.0, schedule[i].hold_start_s) << i;
+      EXPECT_GE((h.rest_last + 1) / 30.0, schedule[i].hold_start_s - 1e-9) << i;
+      EXPECT_GE(h.rest_first / 30.0, schedule[i].countdown_start_s - 1e-9) << i;
+    }
+  }
+  // rest_frames 0: no rests.
+  options.rest_frames = 0;
+  HoldExampleCollector without(schedule, options);
+  for (int k = 0; k / 30.0 < end; ++k) without.Add(Flat(100 + k), k / 30.0, k);
+  for (const HoldExample& h : without.Finish()) {
+    EXPECT_EQ(h.rest_first, -1);
+    EXPECT_TRUE(h.example.rest_depth.empty());
   }
   // Frames of a window: the first one is at or after its start (numbers equal k before the stall).
   EXPECT_GE(examples[1].first_frame / 30.0, HoldExampleWindow(schedule[1], options).first - 1e-9);
@@ -147,6 +169,11 @@ TEST(EnrolRigging, PromptsCsvReadsBackAsTheSameExamples) {
     for (int c = 0; c < kChannelCount; ++c)
       EXPECT_EQ((*loaded)[i].prompt[c], held[i].example.prompt[c]) << i << " " << c;
     EXPECT_EQ(cv::norm((*loaded)[i].depth, held[i].example.depth, cv::NORM_INF), 0.0) << i;
+    // And its rest (prompts.csv's rest_first,rest_last), the same frames' median.
+    ASSERT_FALSE(held[i].example.rest_depth.empty()) << i;
+    ASSERT_FALSE((*loaded)[i].rest_depth.empty()) << i;
+    EXPECT_EQ(cv::norm((*loaded)[i].rest_depth, held[i].example.rest_depth, cv::NORM_INF), 0.0)
+        << i;
   }
   fs::remove_all(dir);
 }
@@ -168,6 +195,45 @@ TEST(EnrolRigging, RiggedFromTheOutsideCameraTracksAHeldOutPerformanceNoWorse) {
   EXPECT_LT(m.residual_after, m.residual_before);
   EXPECT_LT(m.rigged.rmse, m.unrigged.rmse + 0.005);
   EXPECT_LT(m.rigged.neutral_max, m.unrigged.neutral_max + 0.03);
+  // The head moved between each rest and its hold (SeatedHeadMotion: 1.94 mm RMS here), and each
+  // hold's pose still follows it: 0.19 mm from the renderer's.
+  EXPECT_GT(m.rest_to_hold_mm, 1.0);
+  EXPECT_LT(m.hold_pose_mm, 0.4);
+}
+
+// The headset's handling of a rest (its pose held for the hold: RiggingExample::rest_depth with
+// rest_prior_* 0) is wrong in front of the outside camera, where the head moves between the two:
+// each hold's pose is then off by the motion (1.87 mm, the motion 1.94 mm), against 0.19 mm with
+// the rest as the start and prior of the hold's own pose (the test above). The poses are set in
+// the first alternation's weight steps: no alternation of B is needed to see it.
+TEST(EnrolRigging, HoldingTheRestsPoseWhenTheHeadMovesIsOffByTheMotion) {
+  const std::uint64_t seed = 7;
+  const face::FaceModel person =
+      face::MakeAvatar(face::GenerateFaceModel(), seed, /*transfer_expressions=*/true);
+  std::vector<Weights> performance(30, Weights{});
+  rigging_test::EnrolmentRigVariant held;
+  held.rest_prior_deg = held.rest_prior_mm = 0;
+  held.iterations = 0;
+  rigging_test::EnrolmentRigVariant enrol;
+  enrol.iterations = 0;
+  // A prior far tighter than the data (1e-3 degrees and mm) holds the pose at the rest's: the
+  // prior's own terms (their signs and Jacobian) pull where they should.
+  rigging_test::EnrolmentRigVariant tight = enrol;
+  tight.rest_prior_deg = tight.rest_prior_mm = 1e-3;
+  const rigging_test::PreparedEnrolment prepared =
+      rigging_test::PrepareEnrolment(person, seed * 1000003 + 11, true, true);
+  auto rig = [&](const rigging_test::EnrolmentRigVariant& v) {
+    return rigging_test::RigPreparedEnrolment(person, prepared, performance, seed + 200, false, v);
+  };
+  const EnrolmentRig a = rig(held), b = rig(enrol), c = rig(tight);
+  ASSERT_TRUE(a.ok && b.ok && c.ok);
+  std::printf(
+      "the holds' poses: %.3f mm held at the rest's, %.3f mm started and steadied there, "
+      "%.3f mm with a prior of 1e-3 (the head moved %.3f mm)\n",
+      a.hold_pose_mm, b.hold_pose_mm, c.hold_pose_mm, a.rest_to_hold_mm);
+  EXPECT_GT(a.hold_pose_mm, 0.7 * a.rest_to_hold_mm);
+  EXPECT_LT(b.hold_pose_mm, 0.3 * a.hold_pose_mm);
+  EXPECT_NEAR(c.hold_pose_mm, a.hold_pose_mm, 0.1 * a.hold_pose_mm);
 }
 
 }  // namespace

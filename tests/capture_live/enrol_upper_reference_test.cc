@@ -85,8 +85,7 @@ std::array<UpperScore, 3> Measure(const char* who, const face::FaceModel& person
   std::vector<face::RiggingExample> examples;
   examples.reserve(held.size());
   for (const HoldExample& h : held) examples.push_back(h.example);
-  face::ExampleRiggingOptions ro;  // As enrol rigs.
-  ro.smoothness = kOutsideRigSmoothness;
+  const face::ExampleRiggingOptions ro = OutsideRiggingOptions();  // As enrol rigs.
   auto rigged = RigEnrolment(*personal, examples, neutral_depth, k, ro);
   EXPECT_TRUE(rigged.ok()) << rigged.message();
   if (!rigged.ok()) return score;

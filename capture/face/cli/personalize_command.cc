@@ -241,12 +241,13 @@ Status RigToExamples(const PersonalizeFlags& f, const std::vector<RgbdFrame>& ne
                  "personalize: the neutral sequence has other intrinsics than the examples: not "
                  "used as an example\n");
   }
-  ExampleRiggingOptions options;
+  // enrol's camera sees the whole face and the head moves in front of it: as enrol rigs (its
+  // prompts' upper face held, each rest the start and prior of its hold's pose).
+  ExampleRiggingOptions options =
+      outside_camera_from_model ? live::OutsideRiggingOptions() : ExampleRiggingOptions{};
   options.iterations = static_cast<int>(f.rig_iterations);
   options.smoothness = f.rig_smoothness;
   options.shrink_to_evidence = f.rig_evidence;
-  // enrol's camera sees the whole face: its prompts' upper face is held (live::RigEnrolment).
-  options.hold_upper_at_prompt = outside_camera_from_model != nullptr;
   Result<ExampleRiggingResult> rig = RigFromExamples(
       k, *examples,
       outside_camera_from_model ? *outside_camera_from_model : face->camera_from_model, options,

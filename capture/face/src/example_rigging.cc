@@ -150,11 +150,42 @@ class Associator {
   RasterOutput raster_;
 };
 
-// b0 + sum of the lower channels at `x` (with `upper`, of all channels).
-void Deform(const FaceModel& m, const ChannelWeights& x, std::vector<Eigen::Vector3f>* out,
-            bool upper = false) {
+// The channels the rigging rigs (ExampleRiggingOptions::rigged_channels): the channel of each of
+// the weights step's unknowns (-1: none), and which channels they are.
+struct RiggedChannels {
+  std::array<int, kLowerChannelCount> unknown{};
+  std::array<char, kChannelCount> rigged{};
+  // Deform's order: the held channels (ascending), then the rigged ones in their order.
+  std::array<int, kChannelCount> deform_order{};
+  int held_count = 0;
+  std::vector<int> list;  // The rigged ones, in their order.
+};
+RiggedChannels MakeRiggedChannels(const std::vector<int>& channels) {
+  RiggedChannels r;
+  r.unknown.fill(-1);
+  if (channels.empty()) {
+    for (int c = kFirstLowerChannel; c < kChannelCount; ++c) r.list.push_back(c);
+  } else {
+    r.list = channels;
+  }
+  for (std::size_t i = 0; i < r.list.size(); ++i) {
+    r.unknown[i] = r.list[i];
+    r.rigged[r.list[i]] = 1;
+  }
+  int k = 0;
+  for (int c = 0; c < kChannelCount; ++c)
+    if (!r.rigged[c]) r.deform_order[k++] = c;
+  r.held_count = k;
+  for (int c : r.list) r.deform_order[k++] = c;
+  return r;
+}
+
+// b0 + sum of the rigged channels at `x` (with `held`, of all channels: the held ones first).
+void Deform(const FaceModel& m, const RiggedChannels& channels, const ChannelWeights& x,
+            std::vector<Eigen::Vector3f>* out, bool held = false) {
   *out = m.neutral.positions;
-  for (int c = upper ? 0 : kFirstLowerChannel; c < kChannelCount; ++c) {
+  for (int i = held ? 0 : channels.held_count; i < kChannelCount; ++i) {
+    const int c = channels.deform_order[i];
     if (x[c] == 0.0f || !m.has_expression[c]) continue;
     const std::vector<Eigen::Vector3f>& b = m.expressions[c];
     for (std::size_t v = 0; v < out->size(); ++v) (*out)[v] += x[c] * b[v];
@@ -165,19 +196,32 @@ constexpr int kUnknowns = kLowerChannelCount + 6;
 // What the tracker counts as moved by a channel (tracker.cc): 0.2 mm.
 constexpr float kMoved = 2e-4f;
 
+// A Gaussian prior on an example's pose (ExampleRiggingOptions::rest_prior_deg / _mm): toward
+// `pose` (the rest's), its rotation with sigma `rotation_rad` and the model point `centre`'s
+// position with sigma `centre_m`.
+struct PosePrior {
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  double rotation_rad = 0.0;
+  double centre_m = 0.0;
+};
+
 // One Gauss-Newton step of an example's lower weights (bounded, toward the prompt) and pose; the
-// pose alone when !estimate_weights.
-void WeightStep(const FaceModel& m, const std::vector<Match>& matches, const ChannelWeights& prompt,
+// pose alone when !estimate_weights; with `prior` (may be null), the pose drawn toward it.
+void WeightStep(const FaceModel& m, const RiggedChannels& channels,
+                const std::vector<Match>& matches, const ChannelWeights& prompt,
                 const ExampleRiggingOptions& o, bool estimate_weights, bool estimate_pose,
-                ChannelWeights* x, Eigen::Isometry3d* pose) {
+                ChannelWeights* x, Eigen::Isometry3d* pose, const PosePrior* prior = nullptr) {
   BoxQpMatrix<kUnknowns> h = BoxQpMatrix<kUnknowns>::Zero();
   BoxQpVector<kUnknowns> g = BoxQpVector<kUnknowns>::Zero();
   const double wd = 1.0 / (o.depth_sigma_m * o.depth_sigma_m);
   BoxQpVector<kUnknowns> j;
   for (const Match& mt : matches) {
     for (int c = 0; c < kLowerChannelCount; ++c) {
-      const int ch = kFirstLowerChannel + c;
-      j[c] = m.has_expression[ch] ? mt.n_model.dot(m.expressions[ch][mt.v].cast<double>()) : 0.0;
+      const int ch = channels.unknown[c];
+      j[c] = ch >= 0 && m.has_expression[ch]
+                 ? mt.n_model.dot(m.expressions[ch][mt.v].cast<double>())
+                 : 0.0;
     }
     j.segment<3>(kLowerChannelCount) = mt.p_camera.cross(mt.n_camera);
     j.segment<3>(kLowerChannelCount + 3) = mt.n_camera;
@@ -186,7 +230,12 @@ void WeightStep(const FaceModel& m, const std::vector<Match>& matches, const Cha
   }
   BoxQpVector<kUnknowns> lower, upper, step = BoxQpVector<kUnknowns>::Zero();
   for (int c = 0; c < kLowerChannelCount; ++c) {
-    const int ch = kFirstLowerChannel + c;
+    const int ch = channels.unknown[c];
+    if (ch < 0) {  // No channel: held at 0 (its column of the Jacobian is 0).
+      h(c, c) += 1.0;
+      lower[c] = upper[c] = 0.0;
+      continue;
+    }
     const double sigma = prompt[ch] > 0.0f ? o.prompt_sigma : o.unprompted_sigma;
     const double wp = 1.0 / (sigma * sigma);
     h(c, c) += wp;
@@ -195,6 +244,23 @@ void WeightStep(const FaceModel& m, const std::vector<Match>& matches, const Cha
     upper[c] = m.has_expression[ch] ? 1.0 - (*x)[ch] : -(*x)[ch];
     if (!estimate_weights) lower[c] = upper[c] = 0.0;  // Held at the prompt.
   }
+  if (prior && estimate_pose) {
+    // The step (omega, t) moves the pose to exp(omega) * pose + t: the rotation's deviation from
+    // the prior's goes to log(R R_p^T) + omega, the centre's x = pose * c to x + omega x x + t.
+    const Eigen::AngleAxisd turned(pose->linear() * prior->pose.linear().transpose());
+    const Eigen::Vector3d d_rotation = turned.angle() * turned.axis();
+    const Eigen::Vector3d at = *pose * prior->centre;
+    const Eigen::Vector3d d_centre = at - prior->pose * prior->centre;
+    Eigen::Matrix<double, 3, 6> jc;
+    jc.leftCols<3>() << 0.0, at.z(), -at.y(), -at.z(), 0.0, at.x(), at.y(), -at.x(), 0.0;
+    jc.rightCols<3>().setIdentity();
+    const double wr = 1.0 / (prior->rotation_rad * prior->rotation_rad);
+    const double wc = 1.0 / (prior->centre_m * prior->centre_m);
+    h.block<6, 6>(kLowerChannelCount, kLowerChannelCount).noalias() += wc * jc.transpose() * jc;
+    h.block<3, 3>(kLowerChannelCount, kLowerChannelCount).diagonal().array() += wr;
+    g.segment<6>(kLowerChannelCount).noalias() += wc * jc.transpose() * d_centre;
+    g.segment<3>(kLowerChannelCount) += wr * d_rotation;
+  }
   for (int i = kLowerChannelCount; i < kUnknowns; ++i) {
     h(i, i) += 1e-6 * wd;  // A whisper of damping: the pose is well determined by the face.
     lower[i] = estimate_pose ? -0.05 : 0.0;
@@ -202,7 +268,8 @@ void WeightStep(const FaceModel& m, const std::vector<Match>& matches, const Cha
   }
   SolveBoxQpActiveSet<kUnknowns>(h, -g, lower, upper, &step);
   for (int c = 0; c < kLowerChannelCount; ++c) {
-    const int ch = kFirstLowerChannel + c;
+    const int ch = channels.unknown[c];
+    if (ch < 0) continue;
     (*x)[ch] = std::clamp(static_cast<float>((*x)[ch] + step[c]), 0.0f, 1.0f);
   }
   const Eigen::Vector3d omega = step.segment<3>(kLowerChannelCount);
@@ -219,9 +286,10 @@ void WeightStep(const FaceModel& m, const std::vector<Match>& matches, const Cha
 // along that valley exactly: the data terms do not change.
 // The corrections' reference (the transferred B) is scaled with it: the prompts set a channel's
 // magnitude, the Laplacian regulariser its shape.
-void FixScale(const std::vector<RiggingExample>& examples, std::vector<ChannelWeights>* weights,
-              FaceModel* m, std::array<std::vector<Eigen::Vector3f>, kChannelCount>* reference) {
-  for (int ch = kFirstLowerChannel; ch < kChannelCount; ++ch) {
+void FixScale(const std::vector<RiggingExample>& examples, const RiggedChannels& channels,
+              std::vector<ChannelWeights>* weights, FaceModel* m,
+              std::array<std::vector<Eigen::Vector3f>, kChannelCount>* reference) {
+  for (int ch : channels.list) {
     if (!m->has_expression[ch]) continue;
     double xp = 0.0, xx = 0.0;
     for (std::size_t e = 0; e < examples.size(); ++e) {
@@ -370,6 +438,24 @@ bool ExampleRiggingOptions::IsValid(std::string* why) const {
     *why = "smoothness and anchor must be positive";
     return false;
   }
+  if (rigged_channels.size() > static_cast<std::size_t>(kLowerChannelCount)) {
+    *why = "rigged_channels: at most " + std::to_string(kLowerChannelCount) + " channels";
+    return false;
+  }
+  std::array<char, kChannelCount> seen{};
+  for (int c : rigged_channels) {
+    if (c < 0 || c >= kChannelCount || seen[c]) {
+      *why = "rigged_channels: each a channel index in [0, " + std::to_string(kChannelCount) +
+             "), once";
+      return false;
+    }
+    seen[c] = 1;
+  }
+  if (!(rest_prior_deg >= 0) || !(rest_prior_mm >= 0) ||
+      (rest_prior_deg > 0) != (rest_prior_mm > 0)) {
+    *why = "rest_prior_deg and rest_prior_mm must be both 0 (rests held) or both positive";
+    return false;
+  }
   if (evidence_probes < 1 || evidence_probes > 1000 || !(floor_m >= 0) || evidence_bands < 1 ||
       evidence_bands > 8 || !(evidence_band_ratio > 1)) {
     *why =
@@ -441,6 +527,7 @@ Result<ExampleRiggingResult> Rig(const CameraIntrinsics& k,
     }
   }
   FaceModel& m = *model;
+  const RiggedChannels channels = MakeRiggedChannels(o.rigged_channels);
   const int nv = m.neutral.vertex_count();
   const int ne = static_cast<int>(examples.size());
   std::vector<char> usable(nv, 0);
@@ -452,6 +539,20 @@ Result<ExampleRiggingResult> Rig(const CameraIntrinsics& k,
   result.weights.resize(ne);
   result.poses.resize(ne);
   std::vector<Eigen::Isometry3d> pose(ne);
+  // With rest_prior_*: each rested example's pose prior (the lock on its rest), about the centroid
+  // of the vertices the rigging uses.
+  const bool rest_prior = o.rest_prior_deg > 0.0;
+  std::vector<PosePrior> prior(rest_prior ? ne : 0);
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  if (rest_prior) {
+    int used = 0;
+    for (int v = 0; v < nv; ++v) {
+      if (!usable[v]) continue;
+      centre += m.neutral.positions[v].cast<double>();
+      ++used;
+    }
+    centre /= std::max(used, 1);
+  }
   // The pose lock per example (each may be its own wearing), with the model as it is.
   {
     TrackerOptions lock = o.lock;
@@ -474,7 +575,14 @@ Result<ExampleRiggingResult> Rig(const CameraIntrinsics& k,
       }
       pose[e] = (*tracker)->camera_from_model().cast<double>();
       if (!o.held_poses.empty()) pose[e] = o.held_poses[e].cast<double>();
-      for (int c = o.hold_upper_at_prompt ? 0 : kFirstLowerChannel; c < kChannelCount; ++c) {
+      if (rest_prior) {
+        prior[e].pose = pose[e];
+        prior[e].centre = centre;
+        prior[e].rotation_rad = o.rest_prior_deg * 3.14159265358979323846 / 180.0;
+        prior[e].centre_m = 1e-3 * o.rest_prior_mm;
+      }
+      for (int c = 0; c < kChannelCount; ++c) {
+        if (!o.hold_upper_at_prompt && !channels.rigged[c]) continue;
         result.weights[e][c] =
             m.has_expression[c] ? std::clamp(examples[e].prompt[c], 0.0f, 1.0f) : 0.0f;
       }
@@ -504,7 +612,7 @@ Result<ExampleRiggingResult> Rig(const CameraIntrinsics& k,
   // The neutral examples (prompt all 0), which alone correct b0 when there are any.
   std::vector<char> is_neutral(ne, 1);
   for (int e = 0; e < ne; ++e)
-    for (int c = kFirstLowerChannel; c < kChannelCount; ++c)
+    for (int c : channels.list)
       if (examples[e].prompt[c] > 0.0f) is_neutral[e] = 0;
   const bool neutral_only =
       o.neutral_from_neutral_examples && std::count(is_neutral.begin(), is_neutral.end(), 1) > 0;
@@ -515,7 +623,7 @@ Result<ExampleRiggingResult> Rig(const CameraIntrinsics& k,
     std::size_t count = 0;
     for (int e = 0; e < ne; ++e) {
       for (int s = 0; s <= o.weight_steps; ++s) {
-        Deform(m, result.weights[e], &positions, o.hold_upper_at_prompt);
+        Deform(m, channels, result.weights[e], &positions, o.hold_upper_at_prompt);
         ComputeNormals(positions, m.neutral.indices, &normals);
         const double sq = associator.Associate(examples[e].depth, pose[e], positions, normals,
                                                usable, m.neutral.indices, &matches[e]);
@@ -525,13 +633,14 @@ Result<ExampleRiggingResult> Rig(const CameraIntrinsics& k,
           break;
         }
         const bool estimate_weights = it >= o.prompted_alternations;
-        if (!o.held_poses.empty() || !examples[e].rest_depth.empty()) {  // Poses held.
-          WeightStep(m, matches[e], examples[e].prompt, o, estimate_weights, false,
+        const bool rested = !examples[e].rest_depth.empty();
+        if (!o.held_poses.empty() || (rested && !rest_prior)) {  // Poses held.
+          WeightStep(m, channels, matches[e], examples[e].prompt, o, estimate_weights, false,
                      &result.weights[e], &pose[e]);
           continue;
         }
-        WeightStep(m, matches[e], examples[e].prompt, o, estimate_weights, true, &result.weights[e],
-                   &pose[e]);
+        WeightStep(m, channels, matches[e], examples[e].prompt, o, estimate_weights, true,
+                   &result.weights[e], &pose[e], rested ? &prior[e] : nullptr);
       }
     }
     if (count == 0) return Status::Error("example rigging: no example overlaps the face model");
@@ -550,7 +659,7 @@ Result<ExampleRiggingResult> Rig(const CameraIntrinsics& k,
       o.on_alternation(a);
     }
     if (it == o.iterations) break;
-    if (o.scale_from_prompts) FixScale(examples, &result.weights, &m, &transferred);
+    if (o.scale_from_prompts) FixScale(examples, channels, &result.weights, &m, &transferred);
 
     if (it == 0) {
       // The corrections' support per channel: what the channel moves (as transferred), grown by
@@ -562,7 +671,7 @@ Result<ExampleRiggingResult> Rig(const CameraIntrinsics& k,
       for (const std::vector<Match>& ms : matches)
         for (const Match& mt : ms) seen[mt.v] = 1;
       for (int v = 0; v < nv; ++v) {
-        for (int ch = kFirstLowerChannel; ch < kChannelCount; ++ch)
+        for (int ch : channels.list)
           moved_any[v] = moved_any[v] || (m.has_expression[ch] && original[ch][v].norm() >= kMoved);
       }
       auto grow = [&](std::vector<char>* in) {
@@ -577,7 +686,8 @@ Result<ExampleRiggingResult> Rig(const CameraIntrinsics& k,
       };
       grow(&seen);
       std::vector<char> any(nv, 0);
-      for (int slot = kFirstLowerChannel; slot <= kNeutralSlot; ++slot) {
+      for (int slot = 0; slot <= kNeutralSlot; ++slot) {
+        if (slot < kChannelCount && !channels.rigged[slot]) continue;
         std::vector<char> in(nv, 0);
         if (slot == kNeutralSlot) {
           in = seen;
@@ -618,8 +728,8 @@ Result<ExampleRiggingResult> Rig(const CameraIntrinsics& k,
     // B (and b0) given the weights: one slot at a time, b0 first, the matches held (their
     // residuals updated as each correction lands). An example's coefficient of a channel is its
     // weight, of b0 one.
-    for (int step = 0; step <= kLowerChannelCount; ++step) {
-      const int slot = step == 0 ? kNeutralSlot : kFirstLowerChannel + step - 1;
+    for (int step = 0; step <= static_cast<int>(channels.list.size()); ++step) {
+      const int slot = step == 0 ? kNeutralSlot : channels.list[step - 1];
       if (slot != kNeutralSlot && !m.has_expression[slot]) continue;
       if (free_vertices[slot].empty()) continue;
       std::vector<Eigen::Vector3f>& field =
@@ -762,7 +872,7 @@ Result<ExampleRiggingResult> Rig(const CameraIntrinsics& k,
   ComputeNormals(m.neutral.positions, m.neutral.indices, &m.neutral.normals);
 
   for (int e = 0; e < ne; ++e) result.poses[e] = pose[e].cast<float>();
-  for (int ch = kFirstLowerChannel; ch < kChannelCount; ++ch) {
+  for (int ch : channels.list) {
     if (!m.has_expression[ch] || free_vertices[ch].empty()) continue;
     double dd = 0.0, before = 0.0, after = 0.0;
     for (int v : free_vertices[ch]) {

@@ -346,7 +346,7 @@ int RunEnrol(int argc, char** argv) {
                  "enrol: rigging the face to you from %zu held expressions and the neutral "
                  "(example-based rigging, %lld alternations; about 10 s)...\n",
                  examples.size(), static_cast<long long>(rig_iterations));
-    face::ExampleRiggingOptions rig_options;
+    face::ExampleRiggingOptions rig_options = live::OutsideRiggingOptions();
     rig_options.iterations = static_cast<int>(rig_iterations);
     rig_options.smoothness = rig_smoothness;
     auto result = live::RigEnrolment(face, std::move(examples), capture.neutral_depth,
@@ -375,7 +375,7 @@ int RunEnrol(int argc, char** argv) {
     for (const live::HoldExample& h : capture.examples) examples.push_back(h.example);
     std::fprintf(stderr,
                  "enrol: rigging the upper face too (its expressions refined from the holds)...\n");
-    face::ExampleRiggingOptions rig_options;
+    face::ExampleRiggingOptions rig_options = live::OutsideRiggingOptions();
     rig_options.iterations = static_cast<int>(rig_iterations);
     rig_options.smoothness = rig_smoothness;
     face::ExampleRiggingResult details;

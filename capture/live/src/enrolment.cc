@@ -100,6 +100,10 @@ bool HoldExampleOptions::IsValid(std::string* why) const {
     *why = "max_frames must be in [1, 300]";
     return false;
   }
+  if (rest_frames < 0 || rest_frames > 300) {
+    *why = "rest_frames must be in [0, 300]";
+    return false;
+  }
   return true;
 }
 
@@ -107,6 +111,10 @@ std::pair<double, double> HoldExampleWindow(const strain::EnrolmentStep& step,
                                             const HoldExampleOptions& options) {
   return {step.hold_start_s + options.settle_fraction * (step.hold_end_s - step.hold_start_s),
           step.hold_end_s};
+}
+
+std::pair<double, double> RestExampleWindow(const strain::EnrolmentStep& step) {
+  return {step.countdown_start_s, step.hold_start_s};
 }
 
 HoldExampleCollector::HoldExampleCollector(std::vector<strain::EnrolmentStep> schedule,
@@ -125,16 +133,47 @@ void HoldExampleCollector::Close() {
     h.example.name = prompt.name;
     h.example.prompt = prompt.weights;
     h.example.depth = face::MedianDepthImage(frames_);
+    if (rest_depth_step_ == step_ && !rest_depth_.empty()) {
+      h.example.rest_depth = rest_depth_;
+      h.rest_first = rest_depth_first_;
+      h.rest_last = rest_depth_last_;
+    }
     done_.push_back(std::move(h));
   }
   frames_.clear();
 }
 
+// The countdown's frames so far as step `step`'s rest (their median), when its hold begins.
+void HoldExampleCollector::TakeRest(int step) {
+  if (rest_step_ != step || rest_frames_.empty()) return;
+  rest_depth_ = face::MedianDepthImage({rest_frames_.begin(), rest_frames_.end()});
+  rest_depth_step_ = step;
+  rest_depth_last_ = rest_last_;
+  rest_depth_first_ = rest_last_ - static_cast<int>(rest_frames_.size()) + 1;
+  rest_frames_.clear();
+  rest_step_ = -1;
+}
+
 void HoldExampleCollector::Add(const cv::Mat& depth, double clock_s, int frame_number) {
-  int in = -1;
+  int in = -1, rest = -1;
   for (std::size_t i = 0; i < schedule_.size(); ++i) {
     const auto [from, to] = HoldExampleWindow(schedule_[i], options_);
     if (clock_s >= from && clock_s < to) in = static_cast<int>(i);
+    const auto [rest_from, rest_to] = RestExampleWindow(schedule_[i]);
+    if (clock_s >= rest_from && clock_s < rest_to) rest = static_cast<int>(i);
+  }
+  if (options_.rest_frames > 0) {
+    if (rest >= 0) {
+      // The countdown: its last rest_frames consecutive frames (a gap starts them again).
+      if (rest != rest_step_ || (!rest_frames_.empty() && frame_number != rest_last_ + 1))
+        rest_frames_.clear();
+      rest_step_ = rest;
+      rest_last_ = frame_number;
+      rest_frames_.push_back(face::RgbdFrame{depth.clone(), cv::Mat(), clock_s});
+      if (static_cast<int>(rest_frames_.size()) > options_.rest_frames) rest_frames_.pop_front();
+    } else if (rest_step_ >= 0) {
+      TakeRest(rest_step_);  // The countdown is over: its hold (if any frame of it comes) follows.
+    }
   }
   if (in != step_ || (!frames_.empty() && frame_number != last_frame_ + 1)) {
     // A new hold, the end of one, or a gap in the frames: the example so far is complete (after a
@@ -159,9 +198,23 @@ Status SaveHoldPrompts(const std::filesystem::path& path,
                        const std::vector<HoldExample>& examples) {
   std::vector<face::PromptedFrames> rows;
   rows.reserve(examples.size());
-  for (const HoldExample& h : examples)
-    rows.push_back({h.first_frame, h.last_frame, {h.example.name, h.example.prompt}});
+  for (const HoldExample& h : examples) {
+    rows.push_back({h.first_frame,
+                    h.last_frame,
+                    {h.example.name, h.example.prompt},
+                    h.rest_first,
+                    h.rest_last});
+  }
   return face::SavePromptsCsv(path, rows);
+}
+
+face::ExampleRiggingOptions OutsideRiggingOptions() {
+  face::ExampleRiggingOptions o;
+  o.smoothness = kOutsideRigSmoothness;
+  o.hold_upper_at_prompt = true;
+  o.rest_prior_deg = kOutsideRestPriorDeg;
+  o.rest_prior_mm = kOutsideRestPriorMm;
+  return o;
 }
 
 namespace {
@@ -588,48 +641,24 @@ Result<face::FaceModel> RigUpperFace(const OutsideFace& face, const RiggedEnrolm
     return Status::Error("upper-face rigging: the first pass estimated " +
                          std::to_string(rigged.details.weights.size()) + " examples' weights, " +
                          std::to_string(examples.size()) + " examples given");
-  // Slot of channel c in the swapped model (and back: the swap is its own inverse).
-  auto slot = [](int c) {
-    if (c < kUpperChannelCount) return c + kFirstLowerChannel;
-    if (c < kFirstLowerChannel + kUpperChannelCount) return c - kFirstLowerChannel;
-    return c;
-  };
-  face::FaceModel swapped = rigged.face.model;
-  for (int u = 0; u < kUpperChannelCount; ++u) {
-    std::swap(swapped.expressions[u], swapped.expressions[slot(u)]);
-    std::swap(swapped.has_expression[u], swapped.has_expression[slot(u)]);
-  }
+  // The upper channels rigged, and the lower ones but the first 8 in kChannels order (jawOpen,
+  // mouthClose, ...), which are held where the first pass found them performed: RigFromExamples
+  // estimates at most kLowerChannelCount weights per example.
+  face::ExampleRiggingOptions second = options;
+  second.rigged_channels.clear();
+  for (int c = 0; c < kChannelCount; ++c)
+    if (c < kUpperChannelCount || c >= kFirstLowerChannel + kUpperChannelCount)
+      second.rigged_channels.push_back(c);
   for (std::size_t e = 0; e < examples.size(); ++e) {
-    face::ChannelWeights prompt{};
-    for (int c = 0; c < kChannelCount; ++c) {
-      // The swapped-out lower channels are held where the first pass found them performed.
-      const bool held_lower = c >= kFirstLowerChannel && slot(c) < kUpperChannelCount;
-      prompt[slot(c)] = held_lower ? rigged.details.weights[e][c] : examples[e].prompt[c];
-    }
-    examples[e].prompt = prompt;
+    for (int c = kFirstLowerChannel; c < kFirstLowerChannel + kUpperChannelCount; ++c)
+      examples[e].prompt[c] = rigged.details.weights[e][c];
   }
-  options.hold_upper_at_prompt = true;
+  second.hold_upper_at_prompt = true;
+  face::FaceModel out = rigged.face.model;
   Result<face::ExampleRiggingResult> rig =
-      face::RigFromExamples(k, examples, face.outside_camera_from_model, options, &swapped);
+      face::RigFromExamples(k, examples, face.outside_camera_from_model, second, &out);
   if (!rig.ok()) return Status::Error("upper-face rigging: " + rig.message());
-  face::FaceModel out = std::move(swapped);
-  for (int u = 0; u < kUpperChannelCount; ++u) {
-    std::swap(out.expressions[u], out.expressions[slot(u)]);
-    std::swap(out.has_expression[u], out.has_expression[slot(u)]);
-  }
-  if (details) {
-    *details = std::move(*rig);
-    for (face::ChannelWeights& w : details->weights) {
-      face::ChannelWeights back{};
-      for (int c = 0; c < kChannelCount; ++c) back[c] = w[slot(c)];
-      w = back;
-    }
-    for (auto* per_channel : {&details->correction_rms_m, &details->magnitude_ratio}) {
-      auto back = *per_channel;
-      for (int c = 0; c < kChannelCount; ++c) back[c] = (*per_channel)[slot(c)];
-      *per_channel = back;
-    }
-  }
+  if (details) *details = std::move(*rig);
   return out;
 }
 

@@ -1,9 +1,12 @@
 #include "facecast/capture/live/sources.h"
 
+#include <algorithm>
 #include <atomic>
 #include <cctype>
 #include <charconv>
+#include <cmath>
 #include <filesystem>
+#include <random>
 #include <thread>
 
 #include "facecast/capture/face/face_generator.h"
@@ -264,6 +267,47 @@ face::SyntheticCameraOptions OutsideCameraOptions(std::uint64_t seed) {
   o.seat_deg = 3.0;
   o.seed = seed;
   return o;
+}
+
+SeatedHeadMotion::SeatedHeadMotion(const face::HeadFrame& head, std::uint64_t seed,
+                                   const SeatedHeadMotionOptions& options)
+    : model_from_head_(head.model_from_head), options_(options) {
+  constexpr double kPi = 3.14159265358979323846;
+  std::mt19937_64 rng(seed * 0x9E3779B97F4A7C15ull + 0x5EA7);
+  std::uniform_real_distribution<double> period(8.0, 40.0), phase(0.0, 2 * kPi), unit(-1.0, 1.0);
+  for (int k = 0; k < 2; ++k) {
+    for (int a = 0; a < 6; ++a) {
+      period_s_[k][a] = period(rng);
+      phase_[k][a] = phase(rng);
+    }
+  }
+  for (auto& twist : gesture_) {
+    for (int a = 0; a < 6; ++a) {
+      twist[a] = unit(rng) * (a < 3 ? options.gesture_deg * kPi / 180 : options.gesture_mm * 1e-3);
+    }
+  }
+}
+
+Eigen::Isometry3f SeatedHeadMotion::At(double t,
+                                       const std::array<float, kChannelCount>& weights) const {
+  constexpr double kPi = 3.14159265358979323846;
+  std::array<double, 6> x{};
+  for (int a = 0; a < 6; ++a) {
+    const double amplitude = a < 3 ? options_.drift_deg * kPi / 180 : options_.drift_mm * 1e-3;
+    // Two sinusoids, each half the amplitude: their sum stays within it.
+    for (int k = 0; k < 2; ++k)
+      x[a] += 0.5 * amplitude * std::sin(2 * kPi * t / period_s_[k][a] + phase_[k][a]);
+    for (int c = 0; c < kChannelCount; ++c)
+      x[a] += static_cast<double>(std::clamp(weights[c], 0.0f, 1.0f)) * gesture_[c][a];
+  }
+  const Eigen::Vector3d omega(x[0], x[1], x[2]);
+  Eigen::Isometry3d head = Eigen::Isometry3d::Identity();
+  if (omega.norm() > 0)
+    head.linear() = Eigen::AngleAxisd(omega.norm(), omega.normalized()).toRotationMatrix();
+  const Eigen::Vector3d pivot(0.0, 0.0, -0.09);  // 9 cm behind the mouth: the neck's turn.
+  head.translation() = pivot - head.linear() * pivot + Eigen::Vector3d(x[3], x[4], x[5]);
+  const Eigen::Isometry3d m = model_from_head_.cast<double>();
+  return (m * head * m.inverse()).cast<float>();
 }
 
 Result<RgbdSpec> ParseRgbdSpec(const std::string& text) {

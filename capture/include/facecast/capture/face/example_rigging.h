@@ -79,7 +79,9 @@ struct RiggingExample {
   // itself the pose cannot be told from the expression's unknown shape (on the facecap heads the
   // examples' poses, locked and refined on the expression, ended 0.9-1.3 mm from the renderer's,
   // B learnt that, and the correlation of a take fell from 0.86-0.89 to 0.62-0.81;
-  // capture/face/README.md, "Where the correlation goes").
+  // capture/face/README.md, "Where the correlation goes"). Where the head may move between the
+  // rest and the hold (a camera not on the head: enrol's), the rest's pose is instead the start
+  // and prior of the example's own (ExampleRiggingOptions::rest_prior_deg / rest_prior_mm).
   cv::Mat rest_depth;
 };
 // The per-pixel median of the frames' depth (holes where most frames have none).
@@ -142,6 +144,15 @@ struct ExampleRiggingOptions {
   // Measured on the facecap heads (facial.csv): the neutral 0.055 / 0.051 -> 0.035 / 0.032,
   // correlation 0.866 / 0.861 -> 0.877 / 0.876 (capture/face/README.md).
   bool rests_as_neutral_examples = true;
+  // How an example's rest (RiggingExample::rest_depth) sets its pose. Both 0 (the default: the
+  // headset's camera, which sits on the head, so a rest and its hold share one pose): the pose is
+  // locked on the rest and held there. Both > 0 (a camera the head moves in front of: enrol's,
+  // outside the headset): the pose locked on the rest is where the example's own pose starts, and
+  // it is refined on the expression with a Gaussian prior toward the rest's, of these sigmas: the
+  // rotation (degrees) and the displacement of the face's centre (the centroid of the vertices
+  // the rigging uses, mm): how far a head moves between a rest and its hold.
+  double rest_prior_deg = 0.0;
+  double rest_prior_mm = 0.0;
   // For measurement against known truth (tests): every example's camera_from_model held at this
   // (one per example), not locked nor refined; empty: locked and refined.
   std::vector<Eigen::Isometry3f> held_poses;
@@ -150,6 +161,14 @@ struct ExampleRiggingOptions {
   // model is also deformed by each prompt's upper-face weights, held at the prompt (not estimated,
   // not refined), so that motion is not learnt into b0 and the lower channels.
   bool hold_upper_at_prompt = false;
+  // The channels rigged: their weights estimated per example (around the prompt) and their
+  // expressions refined, in this order (kChannels indices, each once, at most kLowerChannelCount
+  // of them); empty (the default): the 20 lower channels. The others are not refined: with
+  // hold_upper_at_prompt they deform the model at each example's prompt (so a caller holds them at
+  // given weights by prompting those), without it they are left out. ExampleRiggingResult's
+  // per-channel figures are the rigged channels'. (enrol's second pass, live::RigUpperFace, rigs
+  // the 8 upper channels and the lower ones but the 8 it holds at the first pass's weights.)
+  std::vector<int> rigged_channels;
   // Called once per alternation after its weights step (0: against the model as given), with the
   // model as it then is and the examples' weights and poses: for measuring the refinement against
   // a known truth (tests); empty: not called.

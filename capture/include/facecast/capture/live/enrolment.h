@@ -24,6 +24,7 @@
 #include <atomic>
 #include <cstdint>
 #include <cstdio>
+#include <deque>
 #include <filesystem>
 #include <memory>
 #include <opencv2/core.hpp>
@@ -88,23 +89,37 @@ face::ExamplePrompt EnrolmentRigPrompt(const strain::EnrolmentExpression& expres
 struct HoldExampleOptions {
   double settle_fraction = 0.5;  // Of each hold, left out at its start (the face getting there).
   int max_frames = 15;           // Consecutive frames per example at most (then their median).
+  // The last this many consecutive frames of the countdown before each hold (the face relaxed,
+  // a second or so before the expression: RestExampleWindow) make the example's rest
+  // (RiggingExample::rest_depth, their median), which starts and steadies the hold's pose lock
+  // (UseOutsideCameraRigging); 0: no rests.
+  int rest_frames = 15;
   bool IsValid(std::string* why) const;
 };
 // The part of a step's hold whose frames make its example, on the strain clock: [first, second).
 std::pair<double, double> HoldExampleWindow(const strain::EnrolmentStep& step,
                                             const HoldExampleOptions& options);
+// The part of a step whose frames make its rest: its countdown, [countdown_start_s, hold_start_s)
+// (the script has the person neutral there; the previous expression was released before it).
+std::pair<double, double> RestExampleWindow(const strain::EnrolmentStep& step);
 
 struct HoldExample {
   int step = 0;         // Index into the schedule.
   int first_frame = 0;  // Camera frame numbers (from 0: the recording's, `--record`), inclusive.
   int last_frame = 0;
-  face::RiggingExample example;  // The expression's name, EnrolmentRigPrompt, the median depth.
+  int rest_first = -1;  // The rest's frames (inclusive); -1: no rest (example.rest_depth empty).
+  int rest_last = -1;
+  // The expression's name, EnrolmentRigPrompt, the median depth, and its rest's median depth.
+  face::RiggingExample example;
 };
 
 // Each hold's example from the camera's frames as they come: up to max_frames consecutive frames
 // from the start of its window are copied (bounded memory: one example's frames at a time), and
 // their per-pixel median (face::MedianDepthImage) is taken as soon as the window is over. Frame
 // numbers must be consecutive for one example's frames to be one range; a gap closes the example.
+// The rest: the last rest_frames consecutive frames of the countdown before the hold (a gap starts
+// it again), their median taken when the hold's first frame comes (so at most max_frames +
+// rest_frames frames are held at once).
 class HoldExampleCollector {
  public:
   HoldExampleCollector(std::vector<strain::EnrolmentStep> schedule, HoldExampleOptions options);
@@ -115,10 +130,15 @@ class HoldExampleCollector {
 
  private:
   void Close();
+  void TakeRest(int step);
   std::vector<strain::EnrolmentStep> schedule_;
   HoldExampleOptions options_;
   std::vector<face::RgbdFrame> frames_;  // Of the hold in progress.
   int step_ = -1, first_frame_ = 0, last_frame_ = 0;
+  std::deque<face::RgbdFrame> rest_frames_;  // Of the countdown in progress (the last ones).
+  int rest_step_ = -1, rest_last_ = -1;
+  cv::Mat rest_depth_;  // The hold in progress's rest (its median), and its frames.
+  int rest_depth_step_ = -1, rest_depth_first_ = -1, rest_depth_last_ = -1;
   std::vector<HoldExample> done_;
 };
 
@@ -132,6 +152,15 @@ Status SaveHoldPrompts(const std::filesystem::path& path, const std::vector<Hold
 // rigging, at 30 0.087 -> 0.088, while a facecap head gains as much (0.121 -> 0.087) at both
 // (capture/live/README.md, "Rigging from the holds").
 inline constexpr double kOutsideRigSmoothness = 30.0;
+
+// How enrol rigs (RigEnrolment, RigUpperFace; `personalize --outside-camera-cm --examples`): the
+// smoothness above, the prompts' upper face held (hold_upper_at_prompt), and each hold's rest (the
+// countdown before it, HoldExampleOptions::rest_frames) the start and prior of the hold's own
+// pose (rest_prior_deg / rest_prior_mm): the person sits in front of the camera and may move
+// between the rest and the hold, so the rest's pose cannot simply be held (as the headset's is).
+inline constexpr double kOutsideRestPriorDeg = 1.0;
+inline constexpr double kOutsideRestPriorMm = 1.0;
+face::ExampleRiggingOptions OutsideRiggingOptions();
 
 struct RiggedEnrolment {
   face::PersonalFace face;  // Rigged; camera_from_model the head-mounted nominal one, as before.
@@ -271,11 +300,12 @@ class EnrolmentSession {
 // (hold_upper_at_prompt), so their expressions stay the generic ones transferred, which on a real
 // head do not follow its own (browInnerUp read 0.00 where the head performs 1: capture/live/
 // README.md, "The upper face's reference"). RigUpperFace is a second pass of the same rigging with
-// the upper channels refined: each upper channel u is swapped into lower slot u + 8 (whose channel
-// goes to slot u, held there at the weight the first pass estimated for it), so RigFromExamples
-// estimates the upper weights around the prompt and corrects their expressions from the holds;
-// then the slots are swapped back. The first pass's face (`rigged`) is the start; `details` gets
-// the second pass's figures (its weights in the channels' own order).
+// the upper channels refined: RigFromExamples rigs the 8 upper channels and the lower ones but the
+// first 8 (ExampleRiggingOptions::rigged_channels: at most 20 weights per example), which are held
+// at the weights the first pass estimated for them, so it estimates the upper weights around the
+// prompt and corrects their expressions from the holds. The first pass's face (`rigged`) is the
+// start; `details` gets the second pass's figures. (It swapped the model's upper and lower slots
+// before rigged_channels existed: the same result, bit for bit.)
 Result<face::FaceModel> RigUpperFace(const OutsideFace& face, const RiggedEnrolment& rigged,
                                      std::vector<face::RiggingExample> examples,
                                      const cv::Mat& neutral_depth,

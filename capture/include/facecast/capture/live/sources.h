@@ -8,14 +8,18 @@
 // Each source is owned by one thread of the loop; Receive/Next block for at most their timeout.
 #pragma once
 
+#include <Eigen/Geometry>
+#include <array>
 #include <chrono>
 #include <cstdint>
 #include <filesystem>
 #include <memory>
 #include <string>
 
+#include "facecast/capture/face/head_frame.h"
 #include "facecast/capture/face/sequence.h"
 #include "facecast/capture/face/synthetic_camera.h"
+#include "facecast/shared/channels.h"
 #include "facecast/shared/frame.h"
 #include "facecast/shared/status.h"
 
@@ -84,6 +88,40 @@ struct RgbdOpenOptions {
 // the person sitting up to 5 mm and 3 degrees off the nominal place (drawn from `seed`).
 inline constexpr double kOutsideCameraDistanceM = 0.45;
 face::SyntheticCameraOptions OutsideCameraOptions(std::uint64_t seed);
+// A person sitting in front of the outside camera does not hold the head still (only the
+// head-mounted camera moves with it): how the simulated person's head moves there, for the
+// simulated enrolment. Two parts, both in the head frame (face/head_frame.h) and rotating about
+// a pivot 9 cm behind the mouth (about where the head turns on the neck):
+//  - a slow postural drift: per axis two sinusoids of random period (8-40 s) and phase, up to
+//    drift_mm / drift_deg per axis (so between a rest and the hold after it, a second or two
+//    later, the head has drifted up to about a millimetre);
+//  - the head moving with the face: per channel a random rigid twist of up to gesture_mm /
+//    gesture_deg per axis at full weight, weighted by the channel's weight (people lift the head
+//    with the brows, pull it back in disgust): a hold's pose differs from its rest's by about
+//    1-2 mm and 1-2 degrees, in a direction of its own.
+// These are assumed figures (of the size a seated person's head sways and moves with
+// expressions), not measured on people. Deterministic for a seed; thread-safe (const).
+struct SeatedHeadMotionOptions {
+  double drift_mm = 2.0;
+  double drift_deg = 1.5;
+  double gesture_mm = 0.8;
+  double gesture_deg = 0.8;
+};
+class SeatedHeadMotion {
+ public:
+  SeatedHeadMotion(const face::HeadFrame& head, std::uint64_t seed,
+                   const SeatedHeadMotionOptions& options = {});
+  // The head's displacement (model frame, SyntheticCamera::Render's head_motion) at `time_s`
+  // while the face makes `weights`.
+  Eigen::Isometry3f At(double time_s, const std::array<float, kChannelCount>& weights) const;
+
+ private:
+  Eigen::Isometry3f model_from_head_;
+  std::array<std::array<double, 6>, 2> period_s_{}, phase_{};   // Per axis: rx ry rz tx ty tz.
+  std::array<std::array<double, 6>, kChannelCount> gesture_{};  // Radians / metres.
+  SeatedHeadMotionOptions options_;
+};
+
 // The synthetic camera on a glTF head, head-mounted: as `render --avatar HEAD.glb` places it, with
 // the headset body's occlusion above its rim and the headset seated up to 3 mm / 3 degrees off
 // its nominal place (drawn from `seed`). (On avatar SEED the head-mounted camera stays as it has
