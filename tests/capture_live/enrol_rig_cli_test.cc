@@ -79,18 +79,22 @@ TEST_F(EnrolCli, HoldsRigTheFaceAndPersonalizeRedoesItFromTheRecording) {
   EXPECT_NE(report.find("example rigging: "), std::string::npos) << report;
   EXPECT_NE(report.find("rigged; per alternation (mm):"), std::string::npos) << report;
   // prompts.csv: one row per hold that had frames, in the script's order, on the recording's frame
-  // numbers.
+  // numbers, each with its rest (the countdown's frames before it).
   auto prompts = CsvTable::Load(dir_ / "rec/rgbd/prompts.csv");
   ASSERT_TRUE(prompts.ok()) << prompts.message();
   EXPECT_GE(prompts->row_count(), 18u);
-  EXPECT_EQ(prompts->column_count(), 3u + kChannelCount);
+  EXPECT_EQ(prompts->column_count(), 5u + kChannelCount);
   const auto first = prompts->Column("first_frame"), last = prompts->Column("last_frame"),
-             name = prompts->Column("name");
-  ASSERT_TRUE(first && last && name);
+             name = prompts->Column("name"), rest_first = prompts->Column("rest_first"),
+             rest_last = prompts->Column("rest_last");
+  ASSERT_TRUE(first && last && name && rest_first && rest_last);
   double previous = -1;
   for (std::size_t r = 0; r < prompts->row_count(); ++r) {
     const double a = *prompts->Number(r, *first), b = *prompts->Number(r, *last);
-    EXPECT_GT(a, previous);
+    const double ra = *prompts->Number(r, *rest_first), rb = *prompts->Number(r, *rest_last);
+    EXPECT_GT(ra, previous) << r;
+    EXPECT_LE(ra, rb) << r;
+    EXPECT_LT(rb, a) << r;
     EXPECT_LE(a, b);
     previous = b;
   }

@@ -272,6 +272,47 @@ TEST(Rgbd, TheSyntheticCameraRunsLiveOnItsOwn) {
   EXPECT_GT(valid, 1000);  // The face fills part of the image.
 }
 
+// The simulated seated head (SeatedHeadMotion): its drift within its amplitude, turning about the
+// pivot 9 cm behind the mouth, the expression's twist on top, deterministic for a seed.
+TEST(SeatedHead, DriftsWithinItsAmplitudeAboutTheNeckAndMovesWithTheFace) {
+  face::HeadFrame head;  // The head frame at the model's origin, turned: any frame will do.
+  head.model_from_head.linear() =
+      Eigen::AngleAxisf(0.3f, Eigen::Vector3f(0.2f, 1.0f, 0.1f).normalized()).toRotationMatrix();
+  head.model_from_head.translation() = Eigen::Vector3f(0.01f, -0.02f, 0.03f);
+  const std::array<float, kChannelCount> still{};
+  std::array<float, kChannelCount> all{};
+  all.fill(1.0f);
+  SeatedHeadMotionOptions turn_only;
+  turn_only.drift_mm = 0;
+  const SeatedHeadMotion a(head, 3), b(head, 3), other(head, 4), turning(head, 3, turn_only);
+  const Eigen::Vector3f pivot = head.model_from_head * Eigen::Vector3f(0.0f, 0.0f, -0.09f);
+  const float kDeg = 3.14159265f / 180;
+  float largest = 0, apart = 0;
+  for (int k = 0; k <= 600; ++k) {
+    const double t = k * 0.1;
+    const Eigen::Isometry3f m = a.At(t, still);
+    EXPECT_TRUE(m.isApprox(b.At(t, still))) << t;
+    apart = std::max(apart, (m.translation() - other.At(t, still).translation()).norm());
+    const float angle = Eigen::AngleAxisf(m.linear()).angle();
+    largest = std::max(largest, angle);
+    // Each axis within 1.5 degrees: the angle within sqrt(3) of that.
+    EXPECT_LE(angle, std::sqrt(3.0f) * 1.5f * kDeg + 1e-6f) << t;
+    // Without the translation drift, the pivot stays where it is.
+    EXPECT_LT((turning.At(t, still) * pivot - pivot).norm(), 1e-6f) << t;
+    // The rest of it: the pivot moves by the translation drift alone, 2 mm per axis of the head
+    // frame at most.
+    const Eigen::Vector3f drift = head.model_from_head.linear().transpose() * (m * pivot - pivot);
+    EXPECT_LE(drift.cwiseAbs().maxCoeff(), 0.002f + 1e-6f) << t;
+  }
+  EXPECT_GT(largest, 0.3f * kDeg);  // It does move.
+  EXPECT_GT(apart, 1e-4f);          // Another seed, another drift.
+  // The expression's twist: at every channel's full weight, up to 0.8 degrees per axis each.
+  const float moved =
+      Eigen::AngleAxisf(a.At(1.0, all).linear() * a.At(1.0, still).linear().inverse()).angle();
+  EXPECT_GT(moved, 0.1f * kDeg);
+  EXPECT_LE(moved, std::sqrt(3.0f) * 28 * 0.8f * kDeg);
+}
+
 TEST(Scene, RoundTripAndEveryMalformation) {
   SceneDatagram scene;
   scene.sequence = 0xdeadbeef;
