@@ -88,6 +88,24 @@ TEST(ExampleRigging, RefusesBadInput) {
   RiggingExample blank = small;
   blank.depth = cv::Mat(k.height, k.width, CV_16UC1, cv::Scalar(0));
   EXPECT_FALSE(RigFromExamples(k, {blank}, guess, bad, &model).ok());
+  // The rest prior: both sigmas or neither; the channels rigged: at most 20, each once, in range.
+  auto refused = [&](const ExampleRiggingOptions& o, const char* what) {
+    Result<ExampleRiggingResult> r = RigFromExamples(k, {blank}, guess, o, &model);
+    ASSERT_FALSE(r.ok()) << what;
+    EXPECT_NE(r.message().find(what), std::string::npos) << r.message();
+  };
+  ExampleRiggingOptions one_sigma;
+  one_sigma.rest_prior_deg = 1.0;
+  refused(one_sigma, "rest_prior_deg and rest_prior_mm");
+  ExampleRiggingOptions too_many;
+  for (int c = 0; c < kLowerChannelCount + 1; ++c) too_many.rigged_channels.push_back(c);
+  refused(too_many, "rigged_channels: at most 20");
+  ExampleRiggingOptions twice;
+  twice.rigged_channels = {kFirstLowerChannel, kFirstLowerChannel};
+  refused(twice, "rigged_channels: each a channel index");
+  ExampleRiggingOptions outside;
+  outside.rigged_channels = {kChannelCount};
+  refused(outside, "rigged_channels: each a channel index");
   // A depth with nothing of the face in it.
   Result<ExampleRiggingResult> empty = RigFromExamples(k, {blank}, guess, {}, &model);
   EXPECT_FALSE(empty.ok());
