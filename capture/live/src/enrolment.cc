@@ -654,6 +654,11 @@ Result<face::FaceModel> RigUpperFace(const OutsideFace& face, const RiggedEnrolm
       examples[e].prompt[c] = rigged.details.weights[e][c];
   }
   second.hold_upper_at_prompt = true;
+  // The rests start and steady the holds' poses here too, but are not rigged as neutral examples
+  // again: the first pass's b0 has them, and as a second pass's neutral examples they held the
+  // upper expressions' reference back (facecap_plain's range of motion: upper RMSE 0.1083 without,
+  // 0.1268 with; capture/live/README.md, "The rests").
+  second.rests_as_neutral_examples = false;
   face::FaceModel out = rigged.face.model;
   Result<face::ExampleRiggingResult> rig =
       face::RigFromExamples(k, examples, face.outside_camera_from_model, second, &out);

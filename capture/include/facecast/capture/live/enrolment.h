@@ -303,9 +303,10 @@ class EnrolmentSession {
 // the upper channels refined: RigFromExamples rigs the 8 upper channels and the lower ones but the
 // first 8 (ExampleRiggingOptions::rigged_channels: at most 20 weights per example), which are held
 // at the weights the first pass estimated for them, so it estimates the upper weights around the
-// prompt and corrects their expressions from the holds. The first pass's face (`rigged`) is the
-// start; `details` gets the second pass's figures. (It swapped the model's upper and lower slots
-// before rigged_channels existed: the same result, bit for bit.)
+// prompt and corrects their expressions from the holds (the holds' rests start and steady their
+// poses, but are not rigged as neutral examples again: measured better without). The first pass's
+// face (`rigged`) is the start; `details` gets the second pass's figures. (It swapped the model's
+// upper and lower slots before rigged_channels existed: the same result, bit for bit.)
 Result<face::FaceModel> RigUpperFace(const OutsideFace& face, const RiggedEnrolment& rigged,
                                      std::vector<face::RiggingExample> examples,
                                      const cv::Mat& neutral_depth,
