@@ -118,8 +118,8 @@ struct HoldExample {
 // their per-pixel median (face::MedianDepthImage) is taken as soon as the window is over. Frame
 // numbers must be consecutive for one example's frames to be one range; a gap closes the example.
 // The rest: the last rest_frames consecutive frames of the countdown before the hold (a gap starts
-// it again), their median taken when the hold's first frame comes (so at most max_frames +
-// rest_frames frames are held at once).
+// them again), their median taken when the countdown is over and its frames freed then (so at most
+// max(max_frames, rest_frames) frames and one rest's median are held at once).
 class HoldExampleCollector {
  public:
   HoldExampleCollector(std::vector<strain::EnrolmentStep> schedule, HoldExampleOptions options);
