@@ -644,7 +644,7 @@ Result<face::FaceModel> RigUpperFace(const OutsideFace& face, const RiggedEnrolm
   // The upper channels rigged, and the lower ones but the first 8 in kChannels order (jawOpen,
   // mouthClose, ...), which are held where the first pass found them performed: RigFromExamples
   // estimates at most kLowerChannelCount weights per example.
-  face::ExampleRiggingOptions second = options;
+  face::ExampleRiggingOptions second = std::move(options);
   second.rigged_channels.clear();
   for (int c = 0; c < kChannelCount; ++c)
     if (c < kUpperChannelCount || c >= kFirstLowerChannel + kUpperChannelCount)
