@@ -30,7 +30,8 @@ facecast_add_gtest(NAME capture_live_enrol_cli_test LABEL integration TIMEOUT 24
 add_dependencies(capture_live_enrol_cli_test facecast-capture facecast-server facecast-token)
 # The enrolment's holds as example-based rigging examples (live/enrolment.h), and the rigged face
 # against the unrigged one on a held-out performance (our own avatar 7). 23 s of CPU for the longest
-# case, 48 s of wall clock at load 8 and over 60 s at load 13: a longer timeout.
+# case, 48 s of wall clock at load 8 and over 60 s at load 13 (71 s with the rests, at load 3-5; the
+# rests' pose case 26 s there, 105 s at load 10): a longer timeout.
 facecast_add_gtest(NAME capture_live_enrol_rigging_test LABEL integration TIMEOUT 180
   SOURCES enrol_rigging_test.cc
   LIBS facecast::capture_live)
