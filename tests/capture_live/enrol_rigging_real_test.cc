@@ -44,6 +44,11 @@ TEST(EnrolRigging, ARealHeadRiggedFromTheOutsideCamera) {
   EXPECT_LT(m.rigged.rmse, m.unrigged.rmse - 0.01);
   // The neutral reads higher rigged (as through the headset: capture/face/README.md), but bounded.
   EXPECT_LT(m.rigged.neutral_max, 0.2);
+  // The head moved between each rest and its hold (2.19 mm here), and the holds' poses follow it
+  // (0.645 mm from the renderer's; with the rest's pose held, 2.11 mm: capture/live/README.md,
+  // "The rests").
+  EXPECT_GT(m.rest_to_hold_mm, 1.0);
+  EXPECT_LT(m.hold_pose_mm, 1.0);
 }
 
 }  // namespace
