@@ -231,8 +231,10 @@ Status CalibrateLive(const RunFlags& f, const strain::UserModel& model, live::Li
 bool FollowSession(const RunFlags& f, client::Client& session, client::ConnectionWatch& watch,
                    std::chrono::steady_clock::time_point start) {
   client::Event event;
-  while (!g_stop.load()) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  // The events are said before the stop is looked at: a SIGINT during the set-up still reports
+  // the join that happened before it.
+  for (bool first = true;; first = false) {
+    if (!first) std::this_thread::sleep_for(std::chrono::milliseconds(50));
     while (session.PollEvent(&event)) {
       watch.OnEvent(event);
       if (!f.quiet)
@@ -243,6 +245,7 @@ bool FollowSession(const RunFlags& f, client::Client& session, client::Connectio
     std::string problem;
     if (watch.TakeNewProblem(&problem)) std::fprintf(stderr, "run: %s\n", problem.c_str());
     if (watch.fatal()) return true;
+    if (g_stop.load()) break;
     if (f.seconds > 0 &&
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() >=
             f.seconds)
@@ -270,6 +273,10 @@ void PrintRunSummary(const live::LiveSummary& s, const client::EngineStats& stat
 int RunRun(int argc, char** argv) {
   RunFlags f;
   if (auto exit = ParseRunFlags(argc, argv, &f)) return *exit;
+  // From the start: a SIGINT while the sensors open or the session joins must leave cleanly too
+  // (the session is left, the summary printed), not kill the process half-joined.
+  std::signal(SIGINT, StopRun);
+  std::signal(SIGTERM, StopRun);
   std::unique_ptr<live::VrchatForward> vrchat;
   if (!f.vrchat_out.empty()) {
     auto forward = live::VrchatForward::Open(f.vrchat_out);
@@ -304,8 +311,6 @@ int RunRun(int argc, char** argv) {
   auto started = live::LiveSession::Start(std::move(in), options);
   if (!started.ok()) return Fail(argv[0], started.message());
   live::LiveSession& loop = **started;
-  std::signal(SIGINT, StopRun);
-  std::signal(SIGTERM, StopRun);
   const auto start = std::chrono::steady_clock::now();
   if (f.calibrate) {
     if (Status s = CalibrateLive(f, model_copy, loop); !s.ok()) return Fail(argv[0], s.message());
