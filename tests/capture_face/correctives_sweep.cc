@@ -115,9 +115,7 @@ int main(int argc, char** argv) {
                "frames of the take (default: facial.csv 300, alex_rom_3.csv 1344, otherwise the "
                "whole take)");
   flags.AddBool("channels", &channels, "also print each variant's per-channel table");
-  flags.AddString("assets", &assets, "DIR",
-                  "the reference assets (default $FACECAST_ASSETS_REF, else the build's "
-                  "../shared/assets-ref)");
+  sweep_tool::AddAssetsFlag(&flags, &assets);
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   facecast::SetLogLevel(facecast::LogLevel::kWarning);
 

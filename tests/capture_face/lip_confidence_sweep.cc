@@ -373,9 +373,7 @@ int Main(int argc, char** argv) {
       "gate", &gate_effect,
       "track sets: also track with the lips through the jump gate (JumpGate) against "
       "depth alone and the lips ungated: RMSE, correlation, the neutral's largest channel");
-  flags.AddString("assets", &assets, "DIR",
-                  "the reference assets (default $FACECAST_ASSETS_REF, else the build's "
-                  "../shared/assets-ref)");
+  sweep_tool::AddAssetsFlag(&flags, &assets);
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   facecast::SetLogLevel(facecast::LogLevel::kWarning);
   if (images < 4) {

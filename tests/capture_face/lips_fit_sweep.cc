@@ -245,9 +245,7 @@ int main(int argc, char** argv) {
                   "the variants: all (default), offsets, motion, robust, robust2 (the regressor at "
                   "the sigmas and robust scales worth a default) or precision (the true rig: white "
                   "noise against a held per-landmark bias, and the regressor calibrated)");
-  flags.AddString("assets", &assets, "DIR",
-                  "the reference assets (default $FACECAST_ASSETS_REF, else the build's "
-                  "../shared/assets-ref)");
+  sweep_tool::AddAssetsFlag(&flags, &assets);
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   facecast::SetLogLevel(facecast::LogLevel::kWarning);
   static const char* const kSets[] = {"all", "offsets", "motion", "robust", "robust2", "precision"};

@@ -54,9 +54,7 @@ int main(int argc, char** argv) {
   flags.AddInt("frames", &frames_flag, "N", "frames (default 1344 for the ROM take, else 300)");
   flags.AddDouble("activity", &activity, "A", "avatarK's random take's activity (default 0.35)");
   flags.AddBool("windows", &windows, "also print each 100-frame window's RMSE per variant");
-  flags.AddString("assets", &assets, "DIR",
-                  "the reference assets (default $FACECAST_ASSETS_REF, else the build's "
-                  "../shared/assets-ref)");
+  sweep_tool::AddAssetsFlag(&flags, &assets);
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   facecast::SetLogLevel(facecast::LogLevel::kWarning);
   if (!sweep_tool::FindAssets("capture_face_normals_sweep", FACECAST_DEFAULT_ASSETS_REF, &assets))

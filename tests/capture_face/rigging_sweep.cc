@@ -183,9 +183,7 @@ int main(int argc, char** argv) {
   flags.AddString("heads", &heads, "LIST",
                   "comma-separated: own, or .glb files in ASSETS/gltf/facecap (default own)");
   flags.AddString("seeds", &seeds, "LIST", "comma-separated seeds (default 5002)");
-  flags.AddString("assets", &assets, "DIR",
-                  "the reference assets (default $FACECAST_ASSETS_REF, else the build's "
-                  "../shared/assets-ref)");
+  sweep_tool::AddAssetsFlag(&flags, &assets);
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   facecast::SetLogLevel(facecast::LogLevel::kWarning);
   std::vector<std::uint64_t> seed_list;

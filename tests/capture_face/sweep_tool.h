@@ -1,5 +1,5 @@
-// What the development sweep tools (correctives_sweep.cc, lips_fit_sweep.cc) share: their list
-// arguments and where the reference assets are. Each prints its own figures.
+// What the development sweep tools (tests/capture_face/*_sweep.cc) share: their list arguments and
+// where the reference assets are. Each prints its own figures.
 #pragma once
 
 #include <algorithm>
@@ -10,6 +10,8 @@
 #include <filesystem>
 #include <string>
 #include <vector>
+
+#include "facecast/shared/flags.h"
 
 namespace facecast::capture::face::sweep_tool {
 
@@ -38,6 +40,13 @@ inline bool ParseSeeds(const char* tool, const std::string& list, std::vector<st
     out->push_back(seed);
   }
   return true;
+}
+
+// --assets DIR, which FindAssets reads.
+inline void AddAssetsFlag(FlagParser* flags, std::string* assets) {
+  flags->AddString("assets", assets, "DIR",
+                   "the reference assets (default $FACECAST_ASSETS_REF, else the build's "
+                   "../shared/assets-ref)");
 }
 
 // The assets folder: --assets, else $FACECAST_ASSETS_REF, else the build's default; exported as
