@@ -24,9 +24,9 @@ void CheckRom(const char* file, std::uint64_t seed) {
   // reached on this take, nor by the true rig. Bounds with a margin; the refined model within
   // 0.06 of the true rig's correlation (measured 0.037 / 0.022 below it). Since the head frame's
   // origin is the mouth's corners (head_frame.h; it moves these renders' camera): refined 0.0955 /
-  // 0.873, 0.1032 / 0.852, the true rig 0.0892 / 0.872, 0.0916 / 0.868.
-  // 0.06 of the true rig's correlation (measured 0.037 / 0.022 below it). With the evidence test
-  // on (the default since session 8): 0.1174 / 0.837 (plain), 0.1095 / 0.850 (mit).
+  // 0.873, 0.1032 / 0.852, the true rig 0.0892 / 0.872, 0.0916 / 0.868. With the evidence test on
+  // (the default since session 8), before the origin moved: 0.1174 / 0.837, 0.1095 / 0.850; both,
+  // merged main: 0.1043 / 0.873, 0.1062 / 0.859.
   EXPECT_LT(fig.model[1].score.rmse, 0.5 * fig.model[0].score.rmse);
   EXPECT_LT(fig.model[1].score.rmse, 0.13);
   EXPECT_GT(fig.model[1].score.correlation, 0.79);

@@ -243,23 +243,15 @@ void CheckFacial(const char* file, std::uint64_t seed) {
   EXPECT_LT(fig.residual_after, 0.75 * fig.residual_before);
   // Each example's pose locked on its rest, and every rest a neutral example too
   // (RiggingExample::rest_depth; before, the pose was locked and refined on the expression itself,
-  // 0.9-1.3 mm off: example_rigging_oracle_test). Measured (plain / mit): RMSE 0.0475 / 0.0449
-  // (goal 0.08), mean correlation 0.875 / 0.876 over the 11 channels that move (0.929 / 0.909 over
-  // the 9 with sd > 0.02; the true rig 0.890 / 0.918), neutral 0.031 / 0.031 (with the normals
-  // following the expression; with the neutral's 0.046 / 0.044, 0.877 / 0.876, 0.035 / 0.032; the
-  // oracle test's other enrolment 0.868 / 0.861): the issue's goals, asserted (before the rests:
-  // correlation 0.707 / 0.806, bound 0.58; capture/face/README.md, "Where the correlation goes").
-  // Since the head frame's origin is the mouth's corners (head_frame.h; it moves these renders'
-  // camera): RMSE 0.0417 / 0.0452, correlation 0.884 / 0.880 (0.918 / 0.910 over 9), neutral
-  // 0.041 / 0.036, the true rig 0.902 / 0.927.
-  // 0.9-1.3 mm off: example_rigging_oracle_test), and the evidence test on (the default since
-  // session 8). Measured (plain / mit): RMSE 0.0477 / 0.0463 (goal 0.08), mean correlation 0.858 /
-  // 0.880 over the 11 channels that move (0.923 / 0.908 over the 9 with sd > 0.02; the true rig
-  // 0.890 / 0.918), neutral 0.033 / 0.026; wearings 25 / 35: 0.885 / 0.885. Every correction kept
-  // whole (the default before) read 0.0475 / 0.0449, 0.875 / 0.876, neutral 0.031 / 0.031: the
-  // issue's goals, asserted, hold either way (before the rests: correlation 0.707 / 0.806, bound
-  // 0.58; capture/face/README.md, "Where the correlation goes", "Keeping corrections band by
-  // band").
+  // 0.9-1.3 mm off: example_rigging_oracle_test), the evidence test on (the default since session
+  // 8) and the head frame's origin the mouth's corners in the mesh (head_frame.h; it moves these
+  // renders' camera, so the figures are in effect another wearing). Measured on merged main
+  // (plain / mit): RMSE 0.0486 / 0.0476 (goal 0.08), mean correlation 0.862 / 0.895 over the 11
+  // channels that move (0.908 / 0.910 over the 9 with sd > 0.02; the true rig 0.902 / 0.927),
+  // neutral 0.030 / 0.033. Before the origin moved: with the evidence test 0.858 / 0.880 (wearings
+  // 25 / 35: 0.885 / 0.885), every correction kept whole 0.875 / 0.876. The issue's goals,
+  // asserted (before the rests: correlation 0.707 / 0.806, bound 0.58; capture/face/README.md,
+  // "Where the correlation goes", "Keeping corrections band by band").
   EXPECT_LE(refined.score.rmse, 0.08);
   EXPECT_LT(refined.score.rmse, 0.6 * transferred.score.rmse);
   EXPECT_LE(refined.neutral_max, 0.05);
