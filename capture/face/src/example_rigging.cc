@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <limits>
 #include <memory>
+#include <numbers>
 #include <optional>
 #include <random>
 #include <string_view>
@@ -582,7 +583,7 @@ Result<ExampleRiggingResult> Rig(const CameraIntrinsics& k,
       if (rest_prior) {
         prior[e].pose = pose[e];
         prior[e].centre = centre;
-        prior[e].rotation_rad = o.rest_prior_deg * 3.14159265358979323846 / 180.0;
+        prior[e].rotation_rad = o.rest_prior_deg * std::numbers::pi / 180.0;
         prior[e].centre_m = 1e-3 * o.rest_prior_mm;
       }
       for (int c = 0; c < kChannelCount; ++c) {
