@@ -362,9 +362,6 @@ inline HeadFigures MeasureHead(const char* file, std::uint64_t seed, const char*
   return fig;
 }
 
-inline bool HaveAssets(const char* file, const char* take) {
-  return !AssetsRef().empty() && fs::exists(AssetsRef() / "gltf/facecap" / file) &&
-         fs::exists(AssetsRef() / "curves/livelinkface" / take);
-}
+using face::HaveAssets;  // face_test_util.h
 
 }  // namespace facecast::capture::face::rigging_test

@@ -29,6 +29,13 @@ inline std::filesystem::path AssetsRef() {
   return ref != nullptr ? std::filesystem::path(ref) : std::filesystem::path();
 }
 
+// Whether the facecap head `file` (gltf/facecap) and the Live Link take `take`
+// (curves/livelinkface) are in AssetsRef(): the real-head tests skip without them.
+inline bool HaveAssets(const char* file, const char* take) {
+  return !AssetsRef().empty() && std::filesystem::exists(AssetsRef() / "gltf/facecap" / file) &&
+         std::filesystem::exists(AssetsRef() / "curves/livelinkface" / take);
+}
+
 // `frames` weights of a Live Link take in AssetsRef()/curves/livelinkface sampled at `fps` from its
 // start; empty (and a test failure naming the file) when it does not load.
 inline std::vector<std::array<float, kChannelCount>> LiveLinkTake(const char* take, double fps,

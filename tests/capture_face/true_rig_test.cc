@@ -552,13 +552,11 @@ void TrackTrueRig(const FaceModel& head, const std::vector<std::array<float, kCh
 }
 
 void CheckTrueRig(const char* file, std::uint64_t seed) {
-  const fs::path head_path = AssetsRef() / "gltf/facecap" / file;
-  const fs::path curves_path = AssetsRef() / "curves/livelinkface/facial.csv";
-  if (!fs::exists(head_path) || !fs::exists(curves_path))
-    GTEST_SKIP() << "FACECAST_ASSETS_REF: " << head_path << " or " << curves_path << " missing";
-  Result<FaceModel> head = LoadFaceModelAny(head_path);
+  if (!HaveAssets(file, "facial.csv"))
+    GTEST_SKIP() << "FACECAST_ASSETS_REF or " << file << " or facial.csv absent";
+  Result<FaceModel> head = LoadFaceModelAny(AssetsRef() / "gltf/facecap" / file);
   ASSERT_TRUE(head.ok()) << head.message();
-  Result<ArkitCurves> curves = LoadArkitCurves(curves_path);
+  Result<ArkitCurves> curves = LoadArkitCurves(AssetsRef() / "curves/livelinkface/facial.csv");
   ASSERT_TRUE(curves.ok()) << curves.message();
   TrueRigFigures fig;
   std::vector<std::array<float, kChannelCount>> estimates;
@@ -639,13 +637,11 @@ TEST(TrueRig, FacecapGenericMitTracksNearExactlyFromTheLowerFace) {
 // along the wrong direction once the surface turns (measured: plain RMSE 0.27 there against 0.07,
 // README "Measured").
 void CheckLargeMotion(const char* file, std::uint64_t seed) {
-  const fs::path head_path = AssetsRef() / "gltf/facecap" / file;
-  const fs::path curves_path = AssetsRef() / "curves/livelinkface/alex_rom_3.csv";
-  if (!fs::exists(head_path) || !fs::exists(curves_path))
-    GTEST_SKIP() << "FACECAST_ASSETS_REF: " << head_path << " or " << curves_path << " missing";
-  Result<FaceModel> head = LoadFaceModelAny(head_path);
+  if (!HaveAssets(file, "alex_rom_3.csv"))
+    GTEST_SKIP() << "FACECAST_ASSETS_REF or " << file << " or alex_rom_3.csv absent";
+  Result<FaceModel> head = LoadFaceModelAny(AssetsRef() / "gltf/facecap" / file);
   ASSERT_TRUE(head.ok()) << head.message();
-  Result<ArkitCurves> curves = LoadArkitCurves(curves_path);
+  Result<ArkitCurves> curves = LoadArkitCurves(AssetsRef() / "curves/livelinkface/alex_rom_3.csv");
   ASSERT_TRUE(curves.ok()) << curves.message();
   constexpr int kFirst = 790, kSettle = 10, kFrames = 110;
   std::vector<std::array<float, kChannelCount>> w(kFrames);
