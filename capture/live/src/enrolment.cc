@@ -119,10 +119,30 @@ std::pair<double, double> RestExampleWindow(const strain::EnrolmentStep& step) {
 
 HoldExampleCollector::HoldExampleCollector(std::vector<strain::EnrolmentStep> schedule,
                                            HoldExampleOptions options)
-    : schedule_(std::move(schedule)), options_(options) {}
+    : schedule_(std::move(schedule)),
+      options_(options),
+      frames_(static_cast<std::size_t>(std::max(options.max_frames, 0))),
+      rest_ring_(static_cast<std::size_t>(std::max(options.rest_frames, 0))) {}
+
+namespace {
+
+// `frame`'s depth into `slot`, in the buffer the slot already has (a camera frame allocates
+// nothing once every slot has held one).
+void Keep(const cv::Mat& depth, double clock_s, face::RgbdFrame* slot) {
+  depth.copyTo(slot->depth);
+  slot->time_s = clock_s;
+}
+
+// The per-pixel median of `frames`' first `count` (their order does not matter to it).
+cv::Mat MedianOfFirst(const std::vector<face::RgbdFrame>& frames, int count) {
+  if (count == static_cast<int>(frames.size())) return face::MedianDepthImage(frames);
+  return face::MedianDepthImage({frames.begin(), frames.begin() + count});
+}
+
+}  // namespace
 
 void HoldExampleCollector::Close() {
-  if (step_ >= 0 && !frames_.empty()) {
+  if (step_ >= 0 && held_ > 0) {
     HoldExample h;
     h.step = step_;
     h.first_frame = first_frame_;
@@ -132,7 +152,7 @@ void HoldExampleCollector::Close() {
     const face::ExamplePrompt prompt = EnrolmentRigPrompt(expression);
     h.example.name = prompt.name;
     h.example.prompt = prompt.weights;
-    h.example.depth = face::MedianDepthImage(frames_);
+    h.example.depth = MedianOfFirst(frames_, held_);
     if (rest_depth_step_ == step_ && !rest_depth_.empty()) {
       h.example.rest_depth = rest_depth_;
       h.rest_first = rest_depth_first_;
@@ -140,17 +160,18 @@ void HoldExampleCollector::Close() {
     }
     done_.push_back(std::move(h));
   }
-  frames_.clear();
+  held_ = 0;
 }
 
 // The countdown's frames so far as step `step`'s rest (their median), when its hold begins.
 void HoldExampleCollector::TakeRest(int step) {
-  if (rest_step_ != step || rest_frames_.empty()) return;
-  rest_depth_ = face::MedianDepthImage({rest_frames_.begin(), rest_frames_.end()});
+  if (rest_step_ != step || rest_count_ == 0) return;
+  const int n = std::min(rest_count_, options_.rest_frames);
+  rest_depth_ = MedianOfFirst(rest_ring_, n);
   rest_depth_step_ = step;
   rest_depth_last_ = rest_last_;
-  rest_depth_first_ = rest_last_ - static_cast<int>(rest_frames_.size()) + 1;
-  rest_frames_.clear();
+  rest_depth_first_ = rest_last_ - n + 1;
+  rest_count_ = 0;
   rest_step_ = -1;
 }
 
@@ -165,27 +186,29 @@ void HoldExampleCollector::Add(const cv::Mat& depth, double clock_s, int frame_n
   if (options_.rest_frames > 0) {
     if (rest >= 0) {
       // The countdown: its last rest_frames consecutive frames (a gap starts them again).
-      if (rest != rest_step_ || (!rest_frames_.empty() && frame_number != rest_last_ + 1))
-        rest_frames_.clear();
+      // The ring's slots are overwritten oldest first.
+      if (rest != rest_step_ || (rest_count_ > 0 && frame_number != rest_last_ + 1))
+        rest_count_ = 0;
       rest_step_ = rest;
       rest_last_ = frame_number;
-      rest_frames_.push_back(face::RgbdFrame{depth.clone(), cv::Mat(), clock_s});
-      if (static_cast<int>(rest_frames_.size()) > options_.rest_frames) rest_frames_.pop_front();
+      Keep(depth, clock_s,
+           &rest_ring_[static_cast<std::size_t>(rest_count_ % options_.rest_frames)]);
+      ++rest_count_;
     } else if (rest_step_ >= 0) {
       TakeRest(rest_step_);  // The countdown is over: its hold (if any frame of it comes) follows.
     }
   }
-  if (in != step_ || (!frames_.empty() && frame_number != last_frame_ + 1)) {
+  if (in != step_ || (held_ > 0 && frame_number != last_frame_ + 1)) {
     // A new hold, the end of one, or a gap in the frames: the example so far is complete (after a
     // gap, the hold's example is what came before it: one range of frames).
     Close();
     step_ = in;
   }
-  if (step_ < 0 || static_cast<int>(frames_.size()) >= options_.max_frames) return;
+  if (step_ < 0 || held_ >= options_.max_frames) return;
   if (!done_.empty() && done_.back().step == step_) return;  // This hold's example is done.
-  if (frames_.empty()) first_frame_ = frame_number;
+  if (held_ == 0) first_frame_ = frame_number;
   last_frame_ = frame_number;
-  frames_.push_back(face::RgbdFrame{depth.clone(), cv::Mat(), clock_s});
+  Keep(depth, clock_s, &frames_[static_cast<std::size_t>(held_++)]);
 }
 
 std::vector<HoldExample> HoldExampleCollector::Finish() {

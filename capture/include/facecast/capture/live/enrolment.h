@@ -24,7 +24,6 @@
 #include <atomic>
 #include <cstdint>
 #include <cstdio>
-#include <deque>
 #include <filesystem>
 #include <memory>
 #include <opencv2/core.hpp>
@@ -114,12 +113,12 @@ struct HoldExample {
 };
 
 // Each hold's example from the camera's frames as they come: up to max_frames consecutive frames
-// from the start of its window are copied (bounded memory: one example's frames at a time), and
-// their per-pixel median (face::MedianDepthImage) is taken as soon as the window is over. Frame
-// numbers must be consecutive for one example's frames to be one range; a gap closes the example.
-// The rest: the last rest_frames consecutive frames of the countdown before the hold (a gap starts
-// them again), their median taken when the countdown is over and its frames freed then (so at most
-// max(max_frames, rest_frames) frames and one rest's median are held at once).
+// from the start of its window are copied, and their per-pixel median (face::MedianDepthImage) is
+// taken as soon as the window is over. Frame numbers must be consecutive for one example's frames
+// to be one range; a gap closes the example. The rest: the last rest_frames consecutive frames of
+// the countdown before the hold (a gap starts them again), their median taken when the countdown
+// is over. Bounded memory, and no allocation per camera frame: max_frames + rest_frames frame
+// buffers, each reused once it has held a frame, and one rest's median.
 class HoldExampleCollector {
  public:
   HoldExampleCollector(std::vector<strain::EnrolmentStep> schedule, HoldExampleOptions options);
@@ -133,9 +132,12 @@ class HoldExampleCollector {
   void TakeRest(int step);
   std::vector<strain::EnrolmentStep> schedule_;
   HoldExampleOptions options_;
-  std::vector<face::RgbdFrame> frames_;  // Of the hold in progress.
+  std::vector<face::RgbdFrame> frames_;  // max_frames slots; the hold in progress's first held_.
+  int held_ = 0;
   int step_ = -1, first_frame_ = 0, last_frame_ = 0;
-  std::deque<face::RgbdFrame> rest_frames_;  // Of the countdown in progress (the last ones).
+  // rest_frames slots, a ring: the countdown in progress's last min(rest_count_, rest_frames).
+  std::vector<face::RgbdFrame> rest_ring_;
+  int rest_count_ = 0;
   int rest_step_ = -1, rest_last_ = -1;
   cv::Mat rest_depth_;  // The hold in progress's rest (its median), and its frames.
   int rest_depth_step_ = -1, rest_depth_first_ = -1, rest_depth_last_ = -1;
