@@ -68,7 +68,11 @@ TEST_F(EnrolCli, EnrolledModelsGoLiveAndMatchTheTruth) {
   // simulator's truth (the first second, the personalisation's neutral, left out). Upper RMSE
   // 0.060-0.063 in three runs at load 10-14 with each camera frame timed at its stamp; main's build
   // before that, paired with them: 0.076-0.107 (frames late by their rendering, more so with load;
-  // 0.144 was seen at 13 fps). The bound is the old one, for a machine slower still.
+  // 0.144 was seen at 13 fps). The bound is the old one, for a machine slower still. Since the
+  // simulated head moves in front of the camera (SeatedHeadMotion, capture/live/README.md "The
+  // simulated head moves in enrol too"): 0.084-0.102 / 0.039-0.043 with the outside tracker's
+  // one-frame pose memory (0.255-0.258 / 0.116-0.117 with the headset's 100 frames: over the
+  // bound; with the head still 0.056-0.058 / 0.026-0.029).
   const Errors reference = Compare(dir_ / "me/enrolment.csv", dir_ / "enrol_truth.csv", 1.0);
   std::printf("enrolment reference (full-face tracking): upper RMSE %.4f, lower MAE %.4f over %d\n",
               reference.upper_rmse, reference.lower_mae, reference.rows);
@@ -142,7 +146,8 @@ TEST_F(EnrolCli, AStrainSourceThatStopsSays) {
   EXPECT_FALSE(fs::exists(dir_ / "me")) << "a failed enrolment leaves nothing behind";
 }
 
-// The rigging's flags are checked before anything is opened, and so are personalize's offline ones.
+// The rigging's flags (and --still-head with a real camera) are checked before anything is opened,
+// and so are personalize's offline ones.
 TEST_F(EnrolCli, BadRiggingFlagsSay) {
   EXPECT_EQ(Sh(Capture("enrol --strain udp://127.0.0.1:1 --rgbd synthetic --out me "
                        "--rig-smoothness 0 >enrol.out 2>enrol.err")),
@@ -153,6 +158,12 @@ TEST_F(EnrolCli, BadRiggingFlagsSay) {
                        "--rig-iterations 99 >enrol.out 2>enrol.err")),
             1);
   EXPECT_NE(Slurp(dir_ / "enrol.err").find("--rig-iterations must be in [0, 50]"),
+            std::string::npos)
+      << Slurp(dir_ / "enrol.err");
+  EXPECT_EQ(Sh(Capture("enrol --strain udp://127.0.0.1:1 --rgbd sequence:rec/rgbd --out me "
+                       "--still-head >enrol.out 2>enrol.err")),
+            1);
+  EXPECT_NE(Slurp(dir_ / "enrol.err").find("--still-head is for --rgbd synthetic"),
             std::string::npos)
       << Slurp(dir_ / "enrol.err");
   EXPECT_EQ(Sh(Capture("personalize --sequence nowhere --out f.model --outside-camera-cm 5 "

@@ -16,7 +16,9 @@
 #include <random>
 #include <thread>
 
+#include "facecast/capture/face/face_generator.h"
 #include "facecast/capture/face/sequence.h"
+#include "facecast/capture/face/synthetic_camera.h"
 #include "facecast/capture/live/scene.h"
 #include "facecast/capture/live/seqlock.h"
 #include "facecast/capture/live/sources.h"
@@ -311,6 +313,81 @@ TEST(SeatedHead, DriftsWithinItsAmplitudeAboutTheNeckAndMovesWithTheFace) {
       Eigen::AngleAxisf(a.At(1.0, all).linear() * a.At(1.0, still).linear().inverse()).angle();
   EXPECT_GT(moved, 0.1f * kDeg);
   EXPECT_LE(moved, std::sqrt(3.0f) * 28 * 0.8f * kDeg);
+}
+
+// The outside camera (enrol's) shows the head moving as SeatedHeadMotion moves it, at the scene's
+// performance time and seeded as the camera: each frame's depth is what the rigging harness
+// renders (enrol_rigging_measure.h: the same model, seed, time and weights), pixel for pixel; with
+// still_head, the head at rest; the head-mounted camera never moves it.
+TEST(Rgbd, TheOutsideCameraShowsTheSeatedHeadMovingUnlessHeldStill) {
+  const std::uint64_t avatar = 7, seed = avatar * 1000003 + 11;  // As `render --seed` seeds.
+  const face::FaceModel person =
+      face::MakeAvatar(face::GenerateFaceModel(), avatar, /*transfer_expressions=*/true);
+  std::array<float, kChannelCount> smile{};
+  smile[*ChannelIndex("mouthSmileLeft")] = smile[*ChannelIndex("mouthSmileRight")] = 0.8f;
+  const std::uint64_t times_us[] = {3'000'000, 17'250'000};
+  // The harness's renders: a fresh camera per source (the noise is drawn frame by frame).
+  auto reference = [&](bool outside, bool moving, std::vector<cv::Mat>* depth) {
+    face::SyntheticCameraOptions options;
+    options.seed = seed;
+    if (outside) options = OutsideCameraOptions(seed);
+    face::SyntheticCamera camera(person, options);
+    const SeatedHeadMotion motion(camera.head_frame(), seed);
+    face::RgbdFrame frame;
+    for (const std::uint64_t t : times_us) {
+      const Eigen::Isometry3f head =
+          moving ? motion.At(static_cast<double>(t) * 1e-6, smile) : Eigen::Isometry3f::Identity();
+      camera.Render(smile, head, 0.0, &frame);
+      depth->push_back(frame.depth.clone());
+    }
+  };
+  std::vector<cv::Mat> moving, still, fixed_to_head;
+  reference(true, true, &moving);
+  reference(true, false, &still);
+  reference(false, false, &fixed_to_head);
+  auto live = [&](bool outside, bool still_head, std::vector<cv::Mat>* depth) {
+    const int port = FreeUdpPort();
+    ASSERT_GT(port, 0);
+    RgbdOpenOptions options;
+    options.outside = outside;
+    options.still_head = still_head;
+    auto source = OpenRgbdSource(*ParseRgbdSpec("synthetic:" + std::to_string(avatar) +
+                                                "@127.0.0.1:" + std::to_string(port)),
+                                 options);
+    ASSERT_TRUE(source.ok()) << source.message();
+    auto sender = SceneSender::Open("127.0.0.1:" + std::to_string(port));
+    ASSERT_TRUE(sender.ok()) << sender.message();
+    for (const std::uint64_t t : times_us) {
+      ASSERT_TRUE((*sender)->Send(t, smile, HeadPose{}).ok());
+      face::RgbdFrame frame;
+      bool end = true;
+      ASSERT_TRUE((*source)->Next(&frame, &end).ok());
+      ASSERT_FALSE(end);
+      depth->push_back(frame.depth.clone());
+    }
+  };
+  std::vector<cv::Mat> by_default, held, head_mounted;
+  live(true, false, &by_default);
+  live(true, true, &held);
+  live(false, false, &head_mounted);
+  ASSERT_EQ(by_default.size(), 2u);
+  ASSERT_EQ(held.size(), 2u);
+  for (std::size_t i = 0; i < 2; ++i) {
+    const int valid = cv::countNonZero(by_default[i]);
+    const int from_still = cv::countNonZero(moving[i] != still[i]);
+    std::printf("t = %.2f s: %d depth pixels, %d of them moved by the seated head\n",
+                static_cast<double>(times_us[i]) * 1e-6, valid, from_still);
+    EXPECT_GT(valid, 5000);  // The face at 45 cm: about 6900 of 320x240.
+    EXPECT_EQ(cv::countNonZero(by_default[i] != moving[i]), 0) << i;
+    EXPECT_EQ(cv::countNonZero(held[i] != still[i]), 0) << i;
+    EXPECT_GT(from_still, valid / 4) << i;  // The head did move (not a pixel or two).
+  }
+  // The two moments: the head elsewhere (its drift), the face the same.
+  EXPECT_GT(cv::countNonZero(moving[0] != moving[1]), cv::countNonZero(by_default[0]) / 4);
+  // The head-mounted camera rides on the head: at both moments the face where it always is.
+  ASSERT_EQ(head_mounted.size(), 2u);
+  for (std::size_t i = 0; i < 2; ++i)
+    EXPECT_EQ(cv::countNonZero(head_mounted[i] != fixed_to_head[i]), 0) << i;
 }
 
 TEST(Scene, RoundTripAndEveryMalformation) {

@@ -156,7 +156,7 @@ int RunEnrol(int argc, char** argv) {
   double sequence_seconds = 27.5, distance_cm = 45, wait_seconds = 30, stall_seconds = 2;
   double rig_smoothness = live::kOutsideRigSmoothness;
   std::int64_t neutral_frames = 10, rig_iterations = face::ExampleRiggingOptions{}.iterations;
-  bool quiet = false, no_rig = false;
+  bool quiet = false, no_rig = false, still_head = false;
   FlagParser flags(
       argv[0],
       "--strain udp://HOST:PORT | serial:/dev/ttyACM0[@BAUD]\n"
@@ -197,6 +197,10 @@ int RunEnrol(int argc, char** argv) {
   flags.AddDouble("rig-smoothness", &rig_smoothness, "W",
                   "weight of the rigging corrections' Laplacian regulariser, default 30 (the "
                   "outside camera's depth is coarser than the headset's: capture/live/README.md)");
+  flags.AddBool("still-head", &still_head,
+                "with --rgbd synthetic: the simulated person holds the head still in front of "
+                "the camera (by default it sways up to 2 mm / 1.5 degrees per axis and moves with "
+                "the expressions, as a seated person's does: capture/live/README.md)");
   flags.AddBool("quiet", &quiet, "no status line every 5 s");
   flags.AddString("face", &face_path, "GENERIC.fcface",
                   "the generic face model to personalise (default: generated)");
@@ -224,6 +228,10 @@ int RunEnrol(int argc, char** argv) {
   if (rig_iterations < 0 || rig_iterations > 50)
     return Fail(argv[0], "--rig-iterations must be in [0, 50]");
   if (!(rig_smoothness > 0)) return Fail(argv[0], "--rig-smoothness must be positive");
+  if (still_head && rgbd_text.rfind("synthetic", 0) != 0)
+    return Fail(argv[0],
+                "--still-head is for --rgbd synthetic (a real camera shows a real person's head, "
+                "which no flag holds still)");
   const fs::path out = out_dir;
   const auto schedule = strain::EnrolmentSchedule(timing);
   const double script_end = schedule.back().end_s;
@@ -243,10 +251,12 @@ int RunEnrol(int argc, char** argv) {
   auto rgbd_spec = live::ParseRgbdSpec(rgbd_text);
   if (!rgbd_spec.ok()) return Fail(argv[0], rgbd_spec.message());
   if (rgbd_spec->kind == live::RgbdSpec::Kind::kSynthetic)
-    std::fprintf(stderr, "enrol: preparing the synthetic camera (%s, outside the headset)\n",
-                 live::SyntheticPerson(*rgbd_spec).c_str());
+    std::fprintf(stderr, "enrol: preparing the synthetic camera (%s, outside the headset, %s)\n",
+                 live::SyntheticPerson(*rgbd_spec).c_str(),
+                 still_head ? "the head held still" : "the head moving as a seated person's");
   live::RgbdOpenOptions rgbd_options;
   rgbd_options.outside = true;
+  rgbd_options.still_head = still_head;
   auto rgbd = live::OpenRgbdSource(*rgbd_spec, rgbd_options);
   if (!rgbd.ok()) return Fail(argv[0], rgbd.message());
   const face::CameraIntrinsics face_intrinsics = (*rgbd)->intrinsics();

@@ -270,6 +270,13 @@ Result<RiggedEnrolment> RigEnrolment(const OutsideFace& face,
   return out;
 }
 
+face::TrackerOptions OutsideTrackerOptions() {
+  face::TrackerOptions o;
+  o.full_face = true;
+  o.pose_memory_frames = kOutsidePoseMemoryFrames;
+  return o;
+}
+
 // ---- The live capture ---------------------------------------------------------------------------
 
 namespace {

@@ -6,6 +6,7 @@
 #include <charconv>
 #include <cmath>
 #include <filesystem>
+#include <optional>
 #include <random>
 #include <thread>
 
@@ -122,12 +123,12 @@ Result<SyntheticSubject> LoadSyntheticSubject(const RgbdSpec& spec) {
 // performance at a fixed rate.
 class SyntheticLive final : public face::RgbdSource {
  public:
-  SyntheticLive(const RgbdSpec& spec, const SyntheticSubject& subject, double fps, bool outside,
-                std::unique_ptr<SceneReceiver> scene)
+  SyntheticLive(const RgbdSpec& spec, const SyntheticSubject& subject, double fps,
+                const RgbdOpenOptions& open, std::unique_ptr<SceneReceiver> scene)
       : scene_(std::move(scene)), period_(1.0 / fps) {
     const std::uint64_t seed = spec.seed * 1000003 + 11;  // As `render --seed` does.
     face::SyntheticCameraOptions options;
-    if (outside) {
+    if (open.outside) {
       options = OutsideCameraOptions(seed);
     } else if (!spec.head.empty()) {
       options = HeadMountedHeadOptions(seed);
@@ -135,13 +136,17 @@ class SyntheticLive final : public face::RgbdSource {
     options.seed = seed;
     camera_ = std::make_unique<face::SyntheticCamera>(subject.model, options);
     if (!subject.texture.empty()) camera_->SetTexture(subject.texture);
+    // In front of the outside camera the head moves (sources.h); the same model and seed as the
+    // enrolment-rigging tests render with (tests/capture_live/enrol_rigging_measure.h).
+    if (open.outside && !open.still_head) motion_.emplace(camera_->head_frame(), seed);
     if (!scene_) performance_ = face::RandomPerformance(spec.seed, static_cast<int>(30 * fps), fps);
   }
   const face::CameraIntrinsics& intrinsics() const override { return camera_->intrinsics(); }
   Status Next(face::RgbdFrame* frame, bool* end) override {
     *end = false;
     std::array<float, kChannelCount> weights{};
-    double exposure_s = 0;  // When the face was as rendered: the frame's stamp.
+    double exposure_s = 0;     // When the face was as rendered: the frame's stamp.
+    double performance_s = 0;  // The same moment on the performance's clock: the head's motion.
     if (scene_) {
       SceneDatagram scene;
       std::int64_t arrival_ns = 0;
@@ -155,6 +160,7 @@ class SyntheticLive final : public face::RgbdSource {
       }
       weights = scene.weights;
       exposure_s = static_cast<double>(arrival_ns) * 1e-9;
+      performance_s = static_cast<double>(scene.time_us) * 1e-6;
     } else {
       if (!started_) {
         start_ = std::chrono::steady_clock::now();
@@ -172,17 +178,21 @@ class SyntheticLive final : public face::RgbdSource {
       }
       std::this_thread::sleep_until(due);
       weights = performance_[frame_ % performance_.size()];
+      performance_s = period_.count() * static_cast<double>(frame_);
       ++frame_;
       exposure_s = std::chrono::duration<double>(due.time_since_epoch()).count();
     }
-    // The camera is fixed to the head: head motion does not move the face in the image.
-    camera_->Render(weights, Eigen::Isometry3f::Identity(), exposure_s, frame);
+    // A head-mounted camera is fixed to the head: head motion does not move the face in its image.
+    const Eigen::Isometry3f head =
+        motion_ ? motion_->At(performance_s, weights) : Eigen::Isometry3f::Identity();
+    camera_->Render(weights, head, exposure_s, frame);
     return Status::Ok();
   }
 
  private:
   std::unique_ptr<SceneReceiver> scene_;
   std::unique_ptr<face::SyntheticCamera> camera_;
+  std::optional<SeatedHeadMotion> motion_;  // Outside, unless the head is held still.
   std::vector<std::array<float, kChannelCount>> performance_;
   std::chrono::duration<double> period_;
   bool started_ = false;
@@ -402,7 +412,7 @@ Result<std::unique_ptr<face::RgbdSource>> OpenRgbdSource(const RgbdSpec& spec,
         scene = std::move(*opened);
       }
       return std::unique_ptr<face::RgbdSource>(std::make_unique<SyntheticLive>(
-          spec, *subject, options.synthetic_fps, options.outside, std::move(scene)));
+          spec, *subject, options.synthetic_fps, options, std::move(scene)));
     }
   }
   return Status::Error("--rgbd: unknown source");

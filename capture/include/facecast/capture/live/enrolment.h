@@ -184,6 +184,18 @@ Result<RiggedEnrolment> RigEnrolment(const OutsideFace& face,
 
 // ---- The live capture ---------------------------------------------------------------------------
 
+// The full-face tracker's options in front of the outside camera (EnrolmentSessionOptions::tracker,
+// hence RetrackReference in enrol): the pose refined from each frame alone (pose_memory_frames 1)
+// instead of the headset's 100 frames. A headset is fixed to the head and its pose is one constant
+// worth averaging; a seated person's head moves in front of the camera, slowly (drift) and with
+// each expression, and a 100-frame memory lagged it by millimetres: with the simulated head moving
+// (SeatedHeadMotion) EnrolCli's reference was 0.255-0.258 upper RMSE / 0.116-0.117 lower MAE at
+// 100 frames, 0.172 at 10, 0.153 at 5, 0.130-0.132 at 3, 0.084-0.102 at 1 (against 0.056 with the
+// head still); with the head still, 1 frame reads 0.058 / 0.029 (100: 0.056 / 0.026).
+// capture/live/README.md, "The simulated head moves in enrol too".
+inline constexpr int kOutsidePoseMemoryFrames = 1;
+face::TrackerOptions OutsideTrackerOptions();
+
 struct EnrolmentSessionOptions {
   // The neutral pose's window on the strain clock (s since the first strain sample): its camera
   // frames personalise the face. Frames before the window are kept for tracking too.
@@ -191,7 +203,7 @@ struct EnrolmentSessionOptions {
   double neutral_end_s = 0;
   int neutral_frames = 10;  // Taken from the window (at least 3 are needed).
   OutsidePersonalizeOptions outside;
-  face::TrackerOptions tracker;           // full_face is forced on.
+  face::TrackerOptions tracker = OutsideTrackerOptions();  // full_face is forced on.
   std::size_t max_buffered_frames = 900;  // Frames held while personalising (30 s at 30 fps).
   // Once personalised, the frames buffered meanwhile are tracked this many (at least 2) per new
   // camera frame, the camera being read between them; what is left when the session stops is

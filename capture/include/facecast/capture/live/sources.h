@@ -76,7 +76,12 @@ struct RgbdOpenOptions {
   double synthetic_fps = 30;   // synthetic without a scene stream
   bool loop_sequence = false;  // sequence: start again at the end
   // synthetic: the enrolment placement (OutsideCameraOptions) instead of the head-mounted one.
+  // There the person's head moves in front of the camera as a seated person's does
+  // (SeatedHeadMotion, seeded as the camera is, at the performance's time: the scene datagram's
+  // or the camera's own performance's), unless `still_head`. The head-mounted camera rides on the
+  // head: the head's motion never moves the face in its image, so it has none.
   bool outside = false;
+  bool still_head = false;  // outside: the head held still (enrol --still-head).
 };
 
 // The synthetic camera as `enrol` uses it: outside the headset, on a stand in front of the face,
