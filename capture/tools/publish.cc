@@ -186,13 +186,15 @@ int RunPublish(int argc, char** argv) {
   }
   int exit_code = 0;
   const auto wait_start = std::chrono::steady_clock::now();
+  // Before the token is waited for: a Ctrl-C then ends the wait with a message.
+  std::signal(SIGINT, RequestStop);
+  std::signal(SIGTERM, RequestStop);
+  f.token.stop = &g_stop;
   std::optional<PublishSession> opened =
       OpenPublishSession(argv[0], "publish", f.token, f.server, f.engine, &exit_code);
   if (!opened) return exit_code;
   client::Client& session = *opened->client;
   Follower follower{argv[0], f.quiet, session, *opened->watch};
-  std::signal(SIGINT, RequestStop);
-  std::signal(SIGTERM, RequestStop);
   if (auto exit = WaitUntilConnected(follower, f.seconds, wait_start)) return *exit;
   const PublishCounts counts = PublishRecording(f, *curves, follower);
   client::EngineStats stats = session.stats();

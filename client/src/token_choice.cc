@@ -55,6 +55,7 @@ Status ResolveTokenChoice(const TokenChoice& choice, protocol::Role role, const 
   source->url = choice.url;
   source->participant_id = static_cast<std::uint32_t>(choice.participant);
   source->role = role;
+  source->stop = choice.stop;
   const double wait = std::isnan(choice.wait_s) ? TokenSource{}.wait_s : choice.wait_s;
   if (!(wait >= 0.0 && wait <= 86400.0))
     return Status::Error("--token-wait: expected 0..86400 seconds");

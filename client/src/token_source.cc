@@ -178,9 +178,21 @@ Result<protocol::ConnectToken> WaitForToken(const TokenSource& source) {
   std::minstd_rand random(std::random_device{}());
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   FetchFailure said = FetchFailure::kNone;
+  const auto stopped = [&] { return source.stop != nullptr && source.stop->load(); };
+  std::string last = "nothing asked yet";
+  const auto interrupted = [&](int requests) {
+    const double waited = std::chrono::duration<double>(Clock::now() - start).count();
+    return Status::Error("token service at " + source.url +
+                         ": interrupted while waiting for the first token (" +
+                         std::to_string(requests) + (requests == 1 ? " request" : " requests") +
+                         " in " + Seconds(waited) + "; the last: " + last + ")");
+  };
   for (int failed = 1;; ++failed) {
+    if (stopped()) return interrupted(failed - 1);
     FetchAttempt attempt = TryFetchToken(source);
     if (!Retryable(attempt.failure)) return std::move(attempt.token);
+    last = attempt.reason;
+    if (stopped()) return interrupted(failed);
     const Clock::time_point now = Clock::now();
     const double left = std::chrono::duration<double>(deadline - now).count();
     const std::string head = "token service at " + source.url + ": " + attempt.reason;
@@ -208,7 +220,13 @@ Result<protocol::ConnectToken> WaitForToken(const TokenSource& source) {
       }
       said = attempt.failure;
     }
-    std::this_thread::sleep_for(std::chrono::duration<double>(std::min(delay, left)));
+    // In slices, so that a stop is seen within 50 ms rather than after up to 2 s (a Retry-After:
+    // any length).
+    const Clock::time_point wake = now + std::chrono::duration_cast<Clock::duration>(
+                                             std::chrono::duration<double>(std::min(delay, left)));
+    while (!stopped() && Clock::now() < wake)
+      std::this_thread::sleep_for(
+          std::min<Clock::duration>(wake - Clock::now(), std::chrono::milliseconds(50)));
   }
 }
 

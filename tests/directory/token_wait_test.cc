@@ -565,6 +565,57 @@ class ToolTokenWait : public ToolTest {
   }
 };
 
+// Ctrl-C while the tool waits for its first token: it stops asking at once (not after the
+// --token-wait of 60 s) and says so, and exits 1 as it does whenever it leaves without having
+// published or connected (before, `run` waited the 60 s out; publish and the bridges died of the
+// signal, without a word). A real SIGINT to the real process, whose asks find nothing listening.
+TEST_F(ToolTokenWait, CtrlCStopsTheWaitForTheTokenPromptly) {
+  const fs::path csv = dir_ / "curves.csv";
+  std::ofstream(csv) << "t,x.jawOpen\n0,0\n0.5,1\n1,0\n";
+  for (const std::string what : {"run", "publish", "bridge"}) {
+    const std::string url = "http://127.0.0.1:" + std::to_string(FreePort(SOCK_STREAM)) +
+                            "/v1/sessions/" + what + "/tokens";
+    std::vector<std::string> args = {Bin("facecast-capture"),
+                                     "publish",
+                                     "--token-url",
+                                     url,
+                                     "--participant",
+                                     "1",
+                                     "--play",
+                                     csv.string(),
+                                     "--quiet",
+                                     "--token-wait",
+                                     "60"};
+    if (what == "run") args = Run(url, "1", {"--token-wait", "60", "--quiet"});
+    if (what == "bridge") args = Bridge(url, "5", {"--token-wait", "60"});
+    const fs::path log = dir_ / (what + "_interrupted.log");
+    Child tool(args, log);
+    ASSERT_TRUE(
+        WaitUntil([&] { return ReadText(log).find("cannot connect") != std::string::npos; }, 30000))
+        << ReadText(log);
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));  // Well into the retries.
+    const auto signalled = Clock::now();
+    tool.Signal(SIGINT);
+    const int status = tool.Wait(20000);
+    const double took = SecondsSince(signalled);
+    const std::string text = ReadText(log);
+    std::printf("%s: exited %.3f s after the SIGINT\n", what.c_str(), took);
+    // The wait's pauses are sliced at 50 ms and nothing listens (each ask fails at once): well
+    // under a second here; 5 s against the 60 s it waited before, for a loaded machine.
+    EXPECT_LT(took, 5.0) << text;
+    ASSERT_TRUE(WIFEXITED(status)) << text;
+    EXPECT_EQ(WEXITSTATUS(status), 1) << text;
+    const std::string program = what == "bridge" ? "facecast-bridge vrchat-out"
+                                : what == "run"  ? "facecast-capture run"
+                                                 : "publish";
+    EXPECT_NE(text.find(program + ": token service at " + url +
+                        ": interrupted while waiting for the first token ("),
+              std::string::npos)
+        << text;
+    EXPECT_NE(text.find("; the last: cannot connect"), std::string::npos) << text;
+  }
+}
+
 TEST_F(ToolTokenWait, RunJoinsWhenTheTokenServiceStartsAfterIt) {
   Cluster cluster("facecast_token_wait_run", 1, 3000, false);
   if (!cluster.Ready()) return;

@@ -140,6 +140,7 @@ std::optional<int> ParseRunFlags(int argc, char** argv, RunFlags* f) {
     return Fail(argv[0], "--calibration and --calibrate exclude each other");
   if (!f->save_path.empty() && !f->calibrate) return Fail(argv[0], "--save needs --calibrate");
   f->token.limit_s = f->seconds;
+  f->token.stop = &g_stop;  // A Ctrl-C while waiting for the first token ends the wait.
   return std::nullopt;
 }
 

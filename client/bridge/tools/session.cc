@@ -41,8 +41,13 @@ std::optional<Session> Join(const char* program, const client::TokenChoice& choi
     bool usage_error = false;
     const protocol::Role wanted =
         role == Role::kPublish ? protocol::Role::kPublish : protocol::Role::kSubscribe;
+    // A Ctrl-C while waiting for the first token ends the wait, with a message (not the default
+    // action's silent death).
+    InstallStopHandler();
+    client::TokenChoice stoppable = choice;
+    stoppable.stop = &g_stop;
     if (Status s =
-            client::ResolveTokenChoice(choice, wanted, program, &options, &source, &usage_error);
+            client::ResolveTokenChoice(stoppable, wanted, program, &options, &source, &usage_error);
         !s.ok()) {
       *exit_code = Fail(program, s.message(), usage_error ? 2 : 1);
       return std::nullopt;

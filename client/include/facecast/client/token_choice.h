@@ -5,6 +5,7 @@
 // Thread-safety: none needed (command-line parsing).
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <limits>
 #include <string>
@@ -25,6 +26,9 @@ struct TokenChoice {
   double wait_s = std::numeric_limits<double>::quiet_NaN();
   // The tool's own time limit (--seconds) when it has one: the wait never outlasts it.
   double limit_s = 0.0;
+  // The tool's stop flag (its SIGINT/SIGTERM handler sets it), or null: a Ctrl-C during the wait
+  // for the first token ends the wait at once (TokenSource::stop).
+  const std::atomic<bool>* stop = nullptr;
   // The flag that gives `participant` (a tool whose --participant means something else, such as
   // the -out bridges' "whom to follow", uses another name).
   std::string participant_flag = "participant";

@@ -15,6 +15,7 @@
 // WaitForToken up to wait_s plus one timeout_ms.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <string>
 
@@ -33,6 +34,10 @@ struct TokenSource {
   // How long WaitForToken keeps asking while the service cannot give a token yet (the tools'
   // --token-wait); 0: one request.
   double wait_s = 10.0;
+  // A tool's stop flag (set by its SIGINT/SIGTERM handler), or null: once it is true WaitForToken
+  // asks no more and returns "interrupted", within 50 ms of a pause between requests or as the
+  // request in flight ends (at most timeout_ms). Must outlive the wait.
+  const std::atomic<bool>* stop = nullptr;
   bool empty() const { return url.empty(); }
   // The URL's form, the participant id, the timeouts; errors say what was expected.
   Status Validate() const;
@@ -76,7 +81,9 @@ double TokenRetryDelay(int failed, double unit_random);
 // source.wait_s has passed. Each time the kind of failure changes it logs one warning such as
 // "token service at URL: no server registered yet (HTTP 503: ...); retrying for up to 10 s". A
 // 429's Retry-After is honoured (and fails at once when it is beyond the wait). The final error
-// names the URL, the last reason, how long it waited, and what to check.
+// names the URL, the last reason, how long it waited, and what to check. source.stop set stops
+// it: "token service at URL: interrupted while waiting for the first token (N requests in S s; the
+// last: REASON)".
 Result<protocol::ConnectToken> WaitForToken(const TokenSource& source);
 
 // Waits for the first token (WaitForToken) into `options` and turns on refresh_token_on_loss: what
