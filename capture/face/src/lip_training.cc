@@ -103,10 +103,9 @@ cv::Mat SkinTexture(std::mt19937_64& rng) {
 
 // A stubble shadow: below the nose, around the mouth and over the chin, not on the lips; darker
 // and bluer in proportion to `strength`, speckled per vertex.
-void StubbleShadow(const FaceModel& generic, float strength, std::mt19937_64& rng,
-                   FaceModel* avatar) {
+void StubbleShadow(const FaceModel& generic, const HeadFrame& frame, float strength,
+                   std::mt19937_64& rng, FaceModel* avatar) {
   std::uniform_real_distribution<float> u(0.0f, 1.0f);
-  const HeadFrame frame = FindHeadFrame(generic);
   const Eigen::Isometry3f head_from_model = frame.model_from_head.inverse();
   auto smooth = [](float a, float b, float x) {
     const float t = std::clamp((x - a) / (b - a), 0.0f, 1.0f);
@@ -171,9 +170,8 @@ LipShape RandomLipShape(std::mt19937_64& rng) {
 }
 
 // Warps `avatar`'s neutral (positions, then normals) by `shape` around its mouth; its expressions
-// stay displacements of the same vertices.
-void WarpLips(const FaceModel& generic, const LipShape& shape, FaceModel* avatar) {
-  const HeadFrame frame = FindHeadFrame(generic);
+// stay displacements of the same vertices. `frame` is the generic face's (FindHeadFrame).
+void WarpLips(const HeadFrame& frame, const LipShape& shape, FaceModel* avatar) {
   const Eigen::Isometry3f head_from_model = frame.model_from_head.inverse();
   std::vector<Eigen::Vector3f> marks;
   for (std::int32_t v : avatar->landmarks)
@@ -208,12 +206,13 @@ void WarpLips(const FaceModel& generic, const LipShape& shape, FaceModel* avatar
 }
 
 // The generated person's own appearance for one image (see LipDataOptions::vary_appearance).
-cv::Mat VaryAppearance(const FaceModel& generic, std::mt19937_64& rng, FaceModel* avatar) {
+cv::Mat VaryAppearance(const FaceModel& generic, const HeadFrame& generic_frame,
+                       std::mt19937_64& rng, FaceModel* avatar) {
   std::uniform_real_distribution<float> u(0.0f, 1.0f);
   const Eigen::Vector3f skin = FitzpatrickSkin(rng);
   const Eigen::Vector3f lip = LipAlbedo(skin, rng);
   avatar->neutral.colors = VertexColors(generic, skin.cwiseMin(1.0f), lip.cwiseMin(1.0f));
-  if (u(rng) < 0.25f) StubbleShadow(generic, 0.15f + 0.35f * u(rng), rng, avatar);
+  if (u(rng) < 0.25f) StubbleShadow(generic, generic_frame, 0.15f + 0.35f * u(rng), rng, avatar);
   if (u(rng) < 0.5f) Teeth(generic, rng, avatar);
   return SkinTexture(rng);
 }
@@ -397,12 +396,15 @@ std::vector<LipTrainingSample> RenderLipTrainingSamples(const FaceModel& generic
                                                         const LipDataOptions& o) {
   std::vector<LipTrainingSample> samples;
   std::mt19937_64 rng(o.first_identity * 31 + 7);
+  // The generic face's head frame, for the lip warp and the stubble (about 2.6 ms each time: the
+  // mesh's lip-line search); it depends on nothing drawn per image.
+  const HeadFrame generic_frame = FindHeadFrame(generic);
   for (int i = 0; i < o.images; ++i) {
     FaceModel avatar = MakeAvatar(generic, o.first_identity + static_cast<std::uint64_t>(i));
     // Drawn only when asked for, so that the default data stay what they were.
     if (o.lip_shape_fraction > 0.0) {
       std::uniform_real_distribution<double> v(0.0, 1.0);
-      if (v(rng) < o.lip_shape_fraction) WarpLips(generic, RandomLipShape(rng), &avatar);
+      if (v(rng) < o.lip_shape_fraction) WarpLips(generic_frame, RandomLipShape(rng), &avatar);
     }
     if (o.max_expression_scale > 1.0) {
       std::uniform_real_distribution<float> v(0.0f, 1.0f);
@@ -416,7 +418,7 @@ std::vector<LipTrainingSample> RenderLipTrainingSamples(const FaceModel& generic
     cv::Mat texture;
     std::uniform_real_distribution<double> u(0.0, 1.0);
     if (o.vary_appearance && (o.varied_fraction >= 1.0 || u(rng) < o.varied_fraction)) {
-      texture = VaryAppearance(generic, rng, &avatar);
+      texture = VaryAppearance(generic, generic_frame, rng, &avatar);
       VaryCamera(rng, &camera_options);
     }
     RenderSamples(avatar, texture, camera_options, o, rng, &samples);
