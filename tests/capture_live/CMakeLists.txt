@@ -23,10 +23,22 @@ facecast_add_gtest(NAME capture_live_enrolment_data_test LABEL unit
 facecast_add_gtest(NAME capture_live_enrolment_session_test LABEL integration TIMEOUT 120
   SOURCES enrolment_session_test.cc
   LIBS facecast::capture_live)
-# `enrol` end to end on the simulated headset, then its models live in `run`.
+# `enrol` end to end on the simulated headset, then its models live in `run`: two tests, the
+# enrolment (EnrolCli.EnrolsThePerson..., a ctest fixture's set-up: it leaves the models in
+# enrol_cli_enrolled/) and their live session (EnrolCli.EnrolledModelsGoLive..., which requires
+# it; ctest runs the set-up first, also when only the live test is asked for).
 facecast_add_gtest(NAME capture_live_enrol_cli_test LABEL integration TIMEOUT 240
   SOURCES enrol_cli_test.cc
-  LIBS facecast::capture_live)
+  LIBS facecast::capture_live
+  FILTER "-EnrolCli.EnrolsThePerson*:EnrolCli.EnrolledModelsGoLive*")
+target_compile_definitions(capture_live_enrol_cli_test PRIVATE
+  FACECAST_TEST_ENROLLED_DIR="${CMAKE_CURRENT_BINARY_DIR}/enrol_cli_enrolled")
+gtest_discover_tests(capture_live_enrol_cli_test TEST_FILTER "EnrolCli.EnrolsThePerson*"
+  DISCOVERY_TIMEOUT 60
+  PROPERTIES LABELS integration TIMEOUT 240 FIXTURES_SETUP capture_live_enrolled)
+gtest_discover_tests(capture_live_enrol_cli_test TEST_FILTER "EnrolCli.EnrolledModelsGoLive*"
+  DISCOVERY_TIMEOUT 60
+  PROPERTIES LABELS integration TIMEOUT 240 FIXTURES_REQUIRED capture_live_enrolled)
 add_dependencies(capture_live_enrol_cli_test facecast-capture facecast-server facecast-token)
 # The enrolment's holds as example-based rigging examples (live/enrolment.h), and the rigged face
 # against the unrigged one on a held-out performance (our own avatar 7). 23 s of CPU for the longest

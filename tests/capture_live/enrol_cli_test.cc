@@ -2,10 +2,11 @@
 // real UDP on loopback. The simulated person (subject 0, training wearing) performs the enrolment
 // (`simulate --live --enrolment`, a shortened timing so that the test stays well under a minute)
 // in front of the camera outside the headset; enrol writes ME.model, FACE.model and the report.
-// Then those models go live: `run` against a real server on a new wearing (calibrated offline)
-// and its published coefficients are compared with the simulator's truth, and with the same
-// model's offline figure (`map` of the wearing with the simulator's b). Bad input: no camera
-// frames, a strain source that stops, a person who does not move, no strain at all.
+// Then (a second test, with this one's models: a ctest fixture) those models go live: `run` against
+// a real server on a new wearing (calibrated offline) and its published coefficients are compared
+// with the simulator's truth, and with the same model's offline figure (`map` of the wearing with
+// the simulator's b). Bad input: no camera frames, a strain source that stops, a person who does
+// not move, no strain at all.
 #include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
@@ -39,7 +40,12 @@ using cli_testing::Slurp;
 using enrol_testing::EnrolCli;
 using enrol_testing::kTiming;
 
-TEST_F(EnrolCli, EnrolledModelsGoLiveAndMatchTheTruth) {
+// Where EnrolsThePersonFromTheOutsideCamera leaves its models for EnrolledModelsGoLive... (a ctest
+// fixture, tests/capture_live/CMakeLists.txt): the two were one test of 50-60 s.
+fs::path Enrolled() { return FACECAST_TEST_ENROLLED_DIR; }
+
+TEST_F(EnrolCli, EnrolsThePersonFromTheOutsideCamera) {
+  fs::remove_all(Enrolled());  // A failed enrolment leaves none for the live test.
   ASSERT_EQ(Enrol(std::string("--out me --quiet --rig-iterations 1") + kTiming,
                   std::string("--enrolment --truth enrol_truth.csv --ramp 0.25") + kTiming),
             0)
@@ -79,6 +85,25 @@ TEST_F(EnrolCli, EnrolledModelsGoLiveAndMatchTheTruth) {
   EXPECT_GT(reference.rows, 1000);
   EXPECT_LT(reference.upper_rmse, 0.2);
   EXPECT_LT(reference.lower_mae, 0.12);
+  if (HasFailure()) return;
+  // The models for the live test, the marker last.
+  fs::create_directories(Enrolled());
+  for (const char* file : {"ME.model", "FACE.model"})
+    fs::copy_file(dir_ / "me" / file, Enrolled() / file, fs::copy_options::overwrite_existing);
+  std::ofstream(Enrolled() / "complete") << "EnrolCli.EnrolsThePersonFromTheOutsideCamera\n";
+}
+
+// The enrolled models in `run` on a new wearing, against the truth and the same session offline.
+TEST_F(EnrolCli, EnrolledModelsGoLiveAndMatchTheTruth) {
+  ASSERT_TRUE(fs::exists(Enrolled() / "complete"))
+      << "no enrolment in " << Enrolled()
+      << ": EnrolCli.EnrolsThePersonFromTheOutsideCamera makes it (ctest runs it first: it is "
+         "this test's fixture, capture_live_enrolled)";
+  fs::create_directories(dir_ / "me");
+  for (const char* file : {"ME.model", "FACE.model"})
+    fs::copy_file(Enrolled() / file, dir_ / "me" / file);
+  auto model = strain::LoadUserModel(dir_ / "me/ME.model");
+  ASSERT_TRUE(model.ok()) << model.message();
 
   // A new wearing, calibrated offline.
   ASSERT_EQ(Sh(Capture("simulate --out w1 --subject 0 --wearing 1 --duration 5 >/dev/null 2>&1")),

@@ -37,12 +37,30 @@ struct Score {
   double rmse = 0, neutral_max = 0;
 };
 
-// Tracks `weights` rendered of `person` through the headset (wearing `seed`) with `face`, depth
-// alone; RMSE over the 20 lower channels.
-inline Score TrackHeldOut(const face::FaceModel& person, const face::PersonalFace& face,
-                          const std::vector<Weights>& weights, std::uint64_t seed) {
+// `weights` rendered of `person` through the headset (wearing `seed`): the depth of each frame
+// (what depth-only tracking reads), rendered once for every face tracked on it (the camera's noise
+// is drawn frame by frame from its seed: a fresh camera per face gave these same frames).
+struct HeldOutFrames {
+  face::CameraIntrinsics intrinsics;
+  std::vector<cv::Mat> depth;
+};
+inline HeldOutFrames RenderHeldOut(const face::FaceModel& person,
+                                   const std::vector<Weights>& weights, std::uint64_t seed) {
   face::SyntheticCamera camera(person, Headset(seed));
-  auto tracker = face::FaceTracker::Create(face.model, camera.intrinsics(), face.camera_from_model,
+  HeldOutFrames out;
+  out.intrinsics = camera.intrinsics();
+  face::RgbdFrame frame;
+  for (std::size_t f = 0; f < weights.size(); ++f) {
+    camera.Render(weights[f], Eigen::Isometry3f::Identity(), f / 30.0, &frame);
+    out.depth.push_back(frame.depth.clone());
+  }
+  return out;
+}
+
+// Tracks the held-out frames with `face`, depth alone; RMSE over the 20 lower channels.
+inline Score TrackHeldOut(const face::PersonalFace& face, const HeldOutFrames& frames,
+                          const std::vector<Weights>& weights) {
+  auto tracker = face::FaceTracker::Create(face.model, frames.intrinsics, face.camera_from_model,
                                            face::TrackerOptions{});
   EXPECT_TRUE(tracker.ok()) << tracker.message();
   Score s;
@@ -53,7 +71,8 @@ inline Score TrackHeldOut(const face::FaceModel& person, const face::PersonalFac
   int n = 0;
   std::array<double, kChannelCount> still{};
   for (std::size_t f = 0; f < weights.size(); ++f) {
-    camera.Render(weights[f], Eigen::Isometry3f::Identity(), f / 30.0, &frame);
+    frame.depth = frames.depth[f];
+    frame.time_s = f / 30.0;
     if (f == 0) (*tracker)->LockPose(frame);
     (*tracker)->Track(frame, nullptr, &r);
     const bool neutral = f < 30;  // The first second is the neutral face.
@@ -244,13 +263,14 @@ inline EnrolmentRig RigPreparedEnrolment(const face::FaceModel& person,
   }
   out.hold_pose_mm = 1000 * std::sqrt(pose2 / static_cast<double>(held.size()));
   out.rest_to_hold_mm = 1000 * std::sqrt(moved2 / static_cast<double>(held.size()));
-  out.unrigged = TrackHeldOut(person, personal.face, performance, headset_seed);
-  out.rigged = TrackHeldOut(person, rigged->face, performance, headset_seed);
+  const HeldOutFrames held_out = RenderHeldOut(person, performance, headset_seed);
+  out.unrigged = TrackHeldOut(personal.face, held_out, performance);
+  out.rigged = TrackHeldOut(rigged->face, held_out, performance);
   if (with_true_rig) {
     face::PersonalFace truth;
     truth.model = person;
     truth.camera_from_model = face::NominalCameraFromModel(person);
-    out.true_rig = TrackHeldOut(person, truth, performance, headset_seed);
+    out.true_rig = TrackHeldOut(truth, held_out, performance);
   }
   out.ok = true;
   return out;

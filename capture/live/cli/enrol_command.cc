@@ -150,6 +150,54 @@ Status WritePoses(const fs::path& path, const std::vector<live::PoseRecord>& pos
   return csv.Save(path);
 }
 
+// The rigging from the holds (capture/live/README.md, "Rigging from the holds"): the lower face for
+// FACE.model, then the upper face too for the reference's re-tracking. Run as soon as the holds'
+// examples are complete (EnrolmentSession::CompleteExamples: during the calibration sequence), or
+// after the session when they were not by then.
+struct Rigging {
+  std::optional<live::RiggedEnrolment> rigged;  // Empty: the rigging failed (`problem`).
+  std::string problem;
+  std::optional<face::FaceModel> upper;  // The second pass's face; empty: `upper_problem`.
+  face::ExampleRiggingResult upper_details;
+  std::string upper_problem;
+};
+Rigging RigTheFace(const live::EnrolmentExamples& in, const face::CameraIntrinsics& k,
+                   int iterations, double smoothness) {
+  Rigging out;
+  auto examples = [&] {
+    std::vector<face::RiggingExample> e;
+    e.reserve(in.examples.size());
+    for (const live::HoldExample& h : in.examples) e.push_back(h.example);
+    return e;
+  };
+  std::fprintf(stderr,
+               "enrol: rigging the face to you from %zu held expressions and the neutral "
+               "(example-based rigging, %d alternations; about 10 s)...\n",
+               in.examples.size(), iterations);
+  face::ExampleRiggingOptions rig_options = live::OutsideRiggingOptions();
+  rig_options.iterations = iterations;
+  rig_options.smoothness = smoothness;
+  auto result = live::RigEnrolment(in.face, examples(), in.neutral_depth, k, rig_options);
+  if (!result.ok()) {
+    // The enrolment itself is good: keep it, with the transferred expressions, and say why.
+    out.problem = result.message();
+    std::fprintf(stderr, "enrol: %s: FACE.model keeps the transferred expressions\n",
+                 out.problem.c_str());
+    return out;
+  }
+  out.rigged = std::move(*result);
+  std::fprintf(stderr,
+               "enrol: rigging the upper face too (its expressions refined from the holds)...\n");
+  auto upper = live::RigUpperFace(in.face, *out.rigged, examples(), in.neutral_depth, k,
+                                  rig_options, &out.upper_details);
+  if (upper.ok()) {
+    out.upper = std::move(*upper);
+  } else {
+    out.upper_problem = upper.message();
+  }
+  return out;
+}
+
 int RunEnrol(int argc, char** argv) {
   std::string strain_text, rgbd_text, pose_text, out_dir, record_dir, face_path;
   strain::EnrolmentTiming timing;
@@ -166,11 +214,11 @@ int RunEnrol(int argc, char** argv) {
       "camera outside the headset in front of you (about 45 cm, seeing the whole face), you\n"
       "make the 20 FACS-based expressions as the terminal prompts them, then the calibration\n"
       "sequence; strain is recorded meanwhile. The face is personalised from the neutral pose\n"
-      "and the camera tracks all 28 channels. At the end the face's expressions are rigged to\n"
-      "you from the depth of each held expression (example-based rigging: the lower face for\n"
-      "FACE.model, then the upper face too; --no-rig skips it), the camera's frames are tracked\n"
-      "again with that face (the upper face's reference), and the per-user model is trained on\n"
-      "it with cross-validation.\n"
+      "and the camera tracks all 28 channels. During the sequence the face's expressions are\n"
+      "rigged to you from the depth of each held expression (example-based rigging: the lower\n"
+      "face for FACE.model, then the upper face too; --no-rig skips it); at the end the\n"
+      "camera's frames are tracked again with that face (the upper face's reference), and the\n"
+      "per-user model is trained on it with cross-validation.\n"
       "Writes DIR/ME.model, DIR/FACE.model (for `run`), DIR/report.txt with PNG plots of the\n"
       "training fit and of the rigging's residual (DIR/rig_residual.png), and the data it\n"
       "trained on (DIR/enrolment.csv, DIR/sequence.csv, DIR/pose.csv); --record DIR2 also keeps\n"
@@ -301,7 +349,20 @@ int RunEnrol(int argc, char** argv) {
   }
   std::string shown;
   double next_status = 5;
+  // The rigging starts with the calibration sequence (the holds are over; 10-15 s of CPU that
+  // would otherwise follow it); joined before RunEnrol returns, however it returns.
+  std::optional<Rigging> rigging;
+  std::jthread rigging_thread;
   for (double t = session.Clock(); t < total; t = session.Clock()) {
+    if (!no_rig && !rigging_thread.joinable() && t >= script_end) {
+      if (std::optional<live::EnrolmentExamples> complete = session.CompleteExamples()) {
+        rigging_thread = std::jthread([&rigging, examples = std::move(*complete), &face_intrinsics,
+                                       rig_iterations, rig_smoothness] {
+          rigging = RigTheFace(examples, face_intrinsics, static_cast<int>(rig_iterations),
+                               rig_smoothness);
+        });
+      }
+    }
     if (g_stop.load()) return Fail(argv[0], "interrupted: nothing written");
     if (session.StrainSilence() > stall_seconds) {
       char line[200];
@@ -347,64 +408,42 @@ int RunEnrol(int argc, char** argv) {
         !p.ok())
       return Fail(argv[0], "recording the prompts: " + p.message());
   }
+  if (rigging_thread.joinable()) {
+    rigging_thread.join();  // Started with the calibration sequence.
+  } else if (!no_rig) {
+    rigging = RigTheFace({face, capture.examples, capture.neutral_depth}, face_intrinsics,
+                         static_cast<int>(rig_iterations), rig_smoothness);
+  }
   std::optional<live::RiggedEnrolment> rigged;
   std::string rig_problem;
-  if (!no_rig) {
-    std::vector<face::RiggingExample> examples;
-    for (const live::HoldExample& h : capture.examples) examples.push_back(h.example);
-    std::fprintf(stderr,
-                 "enrol: rigging the face to you from %zu held expressions and the neutral "
-                 "(example-based rigging, %lld alternations; about 10 s)...\n",
-                 examples.size(), static_cast<long long>(rig_iterations));
-    face::ExampleRiggingOptions rig_options = live::OutsideRiggingOptions();
-    rig_options.iterations = static_cast<int>(rig_iterations);
-    rig_options.smoothness = rig_smoothness;
-    auto result = live::RigEnrolment(face, std::move(examples), capture.neutral_depth,
-                                     face_intrinsics, rig_options);
-    if (result.ok()) {
-      rigged = std::move(*result);
-    } else {
-      // The enrolment itself is good: keep it, with the transferred expressions, and say why.
-      rig_problem = result.message();
-      std::fprintf(stderr, "enrol: %s: FACE.model keeps the transferred expressions\n",
-                   rig_problem.c_str());
-    }
+  if (rigging) {
+    rigged = std::move(rigging->rigged);
+    rig_problem = rigging->problem;
   }
 
   // The upper face's reference (capture/live/README.md, "The upper face's reference"): the live
   // tracking's upper channels are the transferred generic expressions'; with the rigging done, its
-  // second pass refines the upper expressions from the holds too, and the kept frames are tracked
+  // second pass refined the upper expressions from the holds too, and the kept frames are tracked
   // again with that face. Without the rigging, or when either step fails, the live tracking's
   // reference is trained on, as the report says.
   std::string reference_note;
   std::optional<face::ExampleRiggingResult> upper_rig;
   std::size_t live_frames = capture.frames.size();
   if (rigged) {
-    std::vector<face::RiggingExample> examples;
-    examples.reserve(capture.examples.size());
-    for (const live::HoldExample& h : capture.examples) examples.push_back(h.example);
-    std::fprintf(stderr,
-                 "enrol: rigging the upper face too (its expressions refined from the holds)...\n");
-    face::ExampleRiggingOptions rig_options = live::OutsideRiggingOptions();
-    rig_options.iterations = static_cast<int>(rig_iterations);
-    rig_options.smoothness = rig_smoothness;
-    face::ExampleRiggingResult details;
-    auto upper_face = live::RigUpperFace(face, *rigged, std::move(examples), capture.neutral_depth,
-                                         face_intrinsics, rig_options, &details);
-    if (!upper_face.ok()) {
-      reference_note = upper_face.message();
+    if (!rigging->upper) {
+      reference_note = rigging->upper_problem;
     } else {
       std::fprintf(stderr,
                    "enrol: re-tracking %zu camera frames (full face) with the rigged face for the "
                    "upper face's reference...\n",
                    capture.reference_frames.size());
-      auto retracked = live::RetrackReference(capture.reference_frames, *upper_face,
+      auto retracked = live::RetrackReference(capture.reference_frames, *rigging->upper,
                                               face_intrinsics, face.outside_camera_from_model,
                                               capture.neutral_depth, options.tracker, stderr);
       if (!retracked.ok()) {
         reference_note = retracked.message();
       } else {
-        upper_rig = std::move(details);
+        upper_rig = std::move(rigging->upper_details);
         capture.frames = std::move(*retracked);
       }
     }

@@ -337,6 +337,10 @@ struct EnrolmentSession::Impl {
   std::vector<face::RgbdFrame> neutral;
   int neutral_first_frame = -1;
   std::unique_ptr<HoldExampleCollector> examples;  // Null: no example kept.
+  // The examples were handed over when the script ended (CompleteExamples): `capture` has them
+  // (`examples_complete`, under the mutex, says so to other threads).
+  bool examples_taken = false;
+  bool examples_complete = false;
   std::thread worker;
   std::atomic<bool> worker_done{false};
   Result<OutsideFace> personalised = Status::Error("not yet");
@@ -355,6 +359,8 @@ struct EnrolmentSession::Impl {
 
   void StrainLoop();
   void CameraLoop();
+  void TakeExamples();  // The camera thread, once the script is over (examples_taken).
+
   void PoseLoop();
 };
 
@@ -541,7 +547,12 @@ void EnrolmentSession::Impl::CameraLoop() {
       ++capture.camera_frames;
     }
     ++frame_number;
-    if (examples) examples->Add(frame.depth, clock_s, frame_number);
+    if (examples && !examples_taken) {
+      examples->Add(frame.depth, clock_s, frame_number);
+      // After the script no frame falls in a hold or its countdown: the examples are what they
+      // will be at the end, and the rigging need not wait for the calibration sequence.
+      if (tracker && clock_s >= options.example_schedule.back().end_s) TakeExamples();
+    }
     if (writer) {
       face::RgbdFrame stamped = frame;
       stamped.time_s = clock_s;
@@ -569,11 +580,14 @@ void EnrolmentSession::Impl::CameraLoop() {
   if (writer) {
     if (Status w = writer->Finish(); !w.ok()) Problem("recording the camera: " + w.message());
   }
-  std::vector<HoldExample> held = examples ? examples->Finish() : std::vector<HoldExample>{};
-  cv::Mat neutral_depth = face::MedianDepthImage(neutral);
+  std::vector<HoldExample> held =
+      examples && !examples_taken ? examples->Finish() : std::vector<HoldExample>{};
+  cv::Mat neutral_depth = examples_taken ? cv::Mat() : face::MedianDepthImage(neutral);
   std::lock_guard<std::mutex> lock(mutex);
-  capture.examples = std::move(held);
-  capture.neutral_depth = std::move(neutral_depth);
+  if (!examples_taken) {
+    capture.examples = std::move(held);
+    capture.neutral_depth = std::move(neutral_depth);
+  }
   capture.neutral_first_frame = neutral_first_frame;
   capture.neutral_frame_count = static_cast<int>(neutral.size());
   const std::size_t n = capture.frames.size();
@@ -583,6 +597,16 @@ void EnrolmentSession::Impl::CameraLoop() {
                           ? "no camera frame arrived (" + std::to_string(errors) + " errors)"
                           : "the face was never personalised: the neutral pose was not seen";
   }
+}
+
+void EnrolmentSession::Impl::TakeExamples() {
+  std::vector<HoldExample> held = examples->Finish();
+  cv::Mat neutral_depth = face::MedianDepthImage(neutral);
+  examples_taken = true;
+  std::lock_guard<std::mutex> lock(mutex);
+  capture.examples = std::move(held);
+  capture.neutral_depth = std::move(neutral_depth);
+  examples_complete = true;
 }
 
 void EnrolmentSession::Impl::PoseLoop() {
@@ -647,6 +671,13 @@ bool EnrolmentSession::personalised() const { return impl_->is_personalised.load
 std::string EnrolmentSession::camera_problem() const {
   std::lock_guard<std::mutex> lock(impl_->mutex);
   return impl_->capture.problem;
+}
+
+std::optional<EnrolmentExamples> EnrolmentSession::CompleteExamples() const {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  if (!impl_->examples_complete || !impl_->capture.face) return std::nullopt;
+  return EnrolmentExamples{*impl_->capture.face, impl_->capture.examples,
+                           impl_->capture.neutral_depth};
 }
 
 EnrolmentCapture EnrolmentSession::Finish() {

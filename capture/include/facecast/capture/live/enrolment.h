@@ -282,6 +282,15 @@ struct EnrolmentCapture {
   cv::Rect face_box;  // The personalised face's projection in the outside camera, with a margin.
 };
 
+// What the rigging needs of an enrolment (RigEnrolment, RigUpperFace), as soon as the script's
+// last hold is over and the face is personalised: `enrol` rigs during the calibration sequence
+// instead of after it. The same examples, neutral depth and face Finish() hands over then.
+struct EnrolmentExamples {
+  OutsideFace face;
+  std::vector<HoldExample> examples;
+  cv::Mat neutral_depth;
+};
+
 class EnrolmentSession {
  public:
   static Result<std::unique_ptr<EnrolmentSession>> Start(EnrolmentInputs inputs,
@@ -298,6 +307,10 @@ class EnrolmentSession {
   std::uint64_t tracked_frames() const;
   bool personalised() const;
   std::string camera_problem() const;
+  // The holds' examples once complete (EnrolmentSessionOptions::example_schedule's last step over,
+  // a camera frame after it) and the face personalised; empty before, or without a schedule.
+  // Thread-safe.
+  std::optional<EnrolmentExamples> CompleteExamples() const;
   // Stops every thread and hands over the capture (call once): first it waits for a personalisation
   // still running and tracks the frames buffered meanwhile.
   EnrolmentCapture Finish();
