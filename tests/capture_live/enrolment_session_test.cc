@@ -16,6 +16,7 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 #include <utility>
@@ -192,6 +193,57 @@ void ExpectEveryFrameKeptInTheFaceBox(const EnrolmentCapture& capture) {
     ASSERT_EQ(r.depth.size(), box.size());
     ASSERT_GT(cv::countNonZero(r.depth), box.area() / 3) << "frame " << i;
   }
+}
+
+// The holds' examples are handed over as soon as the script is over and the face personalised
+// (CompleteExamples: `enrol` rigs during the calibration sequence), and they are what Finish()
+// hands over at the end, frame for frame and pixel for pixel; none before.
+TEST(EnrolmentSession, TheExamplesAreCompleteWhenTheScriptEndsAsAtTheEnd) {
+  EnrolmentSessionOptions options = Options();
+  strain::EnrolmentTiming timing;
+  // Long countdowns: the face is personalised (3-6 s here) well before the last hold starts, so
+  // the examples are handed over at the script's end, not merely once personalised after it.
+  timing.countdown_s = 5.0;
+  timing.hold_s = 0.6;
+  timing.rest_s = 0.3;
+  options.example_schedule = strain::EnrolmentSchedule(timing);
+  options.example_schedule.resize(3);  // A script of 17.7 s.
+  const double script_end = options.example_schedule.back().end_s;
+  Started<WatchedCamera> s = StartSession(options);
+  ASSERT_TRUE(s.session);
+  EXPECT_FALSE(s.session->CompleteExamples().has_value());
+  std::optional<EnrolmentExamples> early;
+  ASSERT_TRUE(WaitUntil(
+      [&] {
+        const bool before_the_end = s.session->Clock() < script_end;
+        early = s.session->CompleteExamples();
+        if (before_the_end) {
+          EXPECT_FALSE(early.has_value());
+        }
+        return early.has_value();
+      },
+      60));
+  EXPECT_GE(s.session->Clock(), script_end);
+  EXPECT_LT(s.session->Clock(), script_end + 1.0);              // At the end, not later.
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // Frames after the script.
+  const EnrolmentCapture capture = s.session->Finish();
+  ASSERT_TRUE(capture.face.has_value()) << capture.problem;
+  ASSERT_EQ(early->examples.size(), 3u);
+  ASSERT_EQ(capture.examples.size(), early->examples.size());
+  for (std::size_t i = 0; i < early->examples.size(); ++i) {
+    const HoldExample &a = early->examples[i], &b = capture.examples[i];
+    EXPECT_EQ(a.step, b.step);
+    EXPECT_EQ(a.first_frame, b.first_frame) << i;
+    EXPECT_EQ(a.last_frame, b.last_frame) << i;
+    EXPECT_EQ(a.rest_first, b.rest_first) << i;
+    EXPECT_GT(a.last_frame, a.first_frame) << i;
+    EXPECT_EQ(cv::norm(a.example.depth, b.example.depth, cv::NORM_INF), 0.0) << i;
+    ASSERT_FALSE(a.example.rest_depth.empty()) << i;
+    EXPECT_EQ(cv::norm(a.example.rest_depth, b.example.rest_depth, cv::NORM_INF), 0.0) << i;
+  }
+  EXPECT_EQ(cv::norm(early->neutral_depth, capture.neutral_depth, cv::NORM_INF), 0.0);
+  EXPECT_TRUE(early->face.outside_camera_from_model.isApprox(
+      capture.face->outside_camera_from_model, 0.0f));
 }
 
 TEST(EnrolmentSession, TheBacklogIsTrackedAFewFramesAtATimeWhileTheCameraIsReadOn) {
