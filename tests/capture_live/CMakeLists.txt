@@ -41,9 +41,10 @@ gtest_discover_tests(capture_live_enrol_cli_test TEST_FILTER "EnrolCli.EnrolledM
   PROPERTIES LABELS integration TIMEOUT 240 FIXTURES_REQUIRED capture_live_enrolled)
 add_dependencies(capture_live_enrol_cli_test facecast-capture facecast-server facecast-token)
 # The enrolment's holds as example-based rigging examples (live/enrolment.h), and the rigged face
-# against the unrigged one on a held-out performance (our own avatar 7). 23 s of CPU for the longest
-# case, 48 s of wall clock at load 8 and over 60 s at load 13 (71 s with the rests, at load 3-5; the
-# rests' pose case 26 s there, 105 s at load 10): a longer timeout.
+# against the unrigged one on a held-out performance (our own avatar 7). The longest case is 37.6 s
+# of CPU (40.0-40.4 s before its held-out frames were rendered once for every face; 22.6 s of it the
+# rigging), 40 s of wall clock at load 0.3-1.5, 42-62 s at load 3-4 (71 s with the rests, at load
+# 3-5; the rests' pose case 26 s at load 1, 105 s at load 10): a longer timeout.
 facecast_add_gtest(NAME capture_live_enrol_rigging_test LABEL integration TIMEOUT 180
   SOURCES enrol_rigging_test.cc
   LIBS facecast::capture_live)
