@@ -37,6 +37,7 @@ TEST(Seqlock, ReadersNeverSeeATornValue) {
   std::atomic<long> reads{0}, torn{0};
   std::atomic<int> started{0};
   std::vector<std::thread> readers;
+  readers.reserve(2);
   for (int r = 0; r < 2; ++r) {
     readers.emplace_back([&] {
       ++started;
@@ -197,7 +198,7 @@ TEST(Rgbd, TheSyntheticCameraStampsTheSceneItShowsNotItsReadingOrRendering) {
     std::array<float, kChannelCount> w{};
     w[kFirstLowerChannel] = 0.1f * static_cast<float>(i);
     // Two scenes, the camera shows the newer: its arrival (right after the send) is the stamp.
-    ASSERT_TRUE((*sender)->Send(2 * i, w, HeadPose{}).ok());
+    ASSERT_TRUE((*sender)->Send(2 * static_cast<std::uint64_t>(i), w, HeadPose{}).ok());
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
     const double before_s = NowSeconds();
     ASSERT_TRUE((*sender)->Send(2 * i + 1, w, HeadPose{}).ok());

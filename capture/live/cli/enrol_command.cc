@@ -363,7 +363,13 @@ int RunEnrol(int argc, char** argv) {
         });
       }
     }
-    if (g_stop.load()) return Fail(argv[0], "interrupted: nothing written");
+    if (g_stop.load()) {
+      // The rigging cannot be stopped half way: it ends (its 10-15 s at most) before enrol does.
+      return Fail(argv[0], rigging_thread.joinable()
+                               ? "interrupted: nothing written (ending once the rigging running "
+                                 "meanwhile is done)"
+                               : "interrupted: nothing written");
+    }
     if (session.StrainSilence() > stall_seconds) {
       char line[200];
       std::snprintf(line, sizeof line,
