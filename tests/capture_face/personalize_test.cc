@@ -197,6 +197,10 @@ TEST(Personalize, RefinementOptionsAreChecked) {
   o.refine.rounds = 3;
   o.refine.smoothness_last = 0.0;
   EXPECT_FALSE(o.IsValid(&why));
+  PersonalizeOptions scaled;
+  scaled.scale_prior_sd = 0.0;
+  EXPECT_FALSE(scaled.IsValid(&why));
+  EXPECT_NE(why.find("scale_prior_sd"), std::string::npos) << why;
 }
 
 }  // namespace

@@ -5,6 +5,10 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
+#include <Eigen/QR>
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -12,6 +16,7 @@
 
 #include "face_test_util.h"
 #include "facecast/capture/face/face_generator.h"
+#include "facecast/capture/face/head_frame.h"
 #include "facecast/capture/face/synthetic_camera.h"
 
 namespace facecast::capture::face {
@@ -126,10 +131,110 @@ TEST(RigComparison, CarryRigTargetsPutsTheRigsOwnTargetsOnAModel) {
   EXPECT_LT(std::sqrt(err / ref), 0.5);  // Unseen vertices keep ours' half.
 }
 
+// `m` made `s` times larger about its model origin: neutral, targets and rim.
+FaceModel ScaledCopy(FaceModel m, float s) {
+  for (Eigen::Vector3f& p : m.neutral.positions) p *= s;
+  for (auto& e : m.expressions)
+    for (Eigen::Vector3f& d : e) d *= s;
+  if (std::isfinite(m.headset_rim_up_m)) m.headset_rim_up_m *= s;
+  return m;
+}
+
+// jawOpen as a rigid motion (Kabsch) of the vertices it moves by at least 0.6 of its largest
+// displacement: the distance of its rotation axis from the mouth centre (MouthCentre), metres. How
+// far the chin swings is that distance times the angle, so it is what a transfer must scale.
+double JawHingeDistance(const FaceModel& m) {
+  const int jaw = *ChannelIndex("jawOpen");
+  float most = 0.0f;
+  for (const Eigen::Vector3f& d : m.expressions[jaw]) most = std::max(most, d.norm());
+  std::vector<int> moved;
+  for (int v = 0; v < m.neutral.vertex_count(); ++v)
+    if (m.expressions[jaw][v].norm() >= 0.6f * most) moved.push_back(v);
+  Eigen::Matrix3Xd from(3, moved.size()), to(3, moved.size());
+  for (std::size_t i = 0; i < moved.size(); ++i) {
+    from.col(i) = m.neutral.positions[moved[i]].cast<double>();
+    to.col(i) = (m.neutral.positions[moved[i]] + m.expressions[jaw][moved[i]]).cast<double>();
+  }
+  const Eigen::Matrix4d t = Eigen::umeyama(from, to, false);
+  const Eigen::Matrix3d r = t.topLeftCorner<3, 3>();
+  // A point h of the axis: (I - R) h = translation (least squares; I - R is singular along it).
+  const Eigen::Vector3d h = (Eigen::Matrix3d::Identity() - r)
+                                .completeOrthogonalDecomposition()
+                                .solve(Eigen::Vector3d(t.topRightCorner<3, 1>()));
+  const Eigen::Vector3d axis = Eigen::AngleAxisd(r).axis();
+  const Eigen::Vector3d d = MouthCentre(m).cast<double>() - h;
+  return (d - axis.dot(d) * axis).norm();
+}
+
+// The scale of the best similarity (Umeyama) taking `from` to `to`, vertex by vertex.
+double SimilarityScale(const std::vector<Eigen::Vector3f>& from,
+                       const std::vector<Eigen::Vector3f>& to) {
+  Eigen::Matrix3Xd a(3, from.size()), b(3, to.size());
+  for (std::size_t v = 0; v < from.size(); ++v) {
+    a.col(v) = from[v].cast<double>();
+    b.col(v) = to[v].cast<double>();
+  }
+  return std::cbrt(Eigen::umeyama(a, b, true).topLeftCorner<3, 3>().determinant());
+}
+
+// Our avatar 7 made 0.85x and 1.27x larger (1.27: facecap_head_generic_mit against facecap_plain)
+// through compare-rig's path: the transfer must grow with the head. Known truth: b0 is the scaled
+// avatar vertex for vertex, its targets the scaled avatar's. Measured (Debian 12, this build),
+// without the scale / with it: b0 against the truth's similarity scale 1.046 / 0.992 (0.85) and
+// 0.942 / 1.002 (1.27) over all vertices, 1.00 over the seen ones; ours/rig 0.97-1.00 / 0.97-1.03
+// on every channel; the jaw's hinge within 1 % of the truth's (108.1 and 161.5 mm from the mouth
+// centre). So on our own faces the size components follow the head without a scale (at 0.85:
+// -2.25 -2.28 -2.08 sd, at 1.27: 3.8 6.1 3.0 sd for width, lower face, depth), and with one they
+// stay at the unscaled avatar's and the scale carries the size: 0.836 / 1.023 / 1.292 (ratios
+// 0.817 and 1.263).
+TEST(RigComparison, OurAvatarScaledByAKnownFactorTransfersAtThatScale) {
+  FaceModel avatar = MakeAvatar(Generic(), 7, /*transfer_expressions=*/true);
+  avatar.identity.clear();
+  const double truth_hinge = JawHingeDistance(avatar);
+  double base_scale = 0.0;
+  for (bool fit_scale : {false, true}) {
+    RigComparisonOptions options;
+    options.personalize.fit_scale = fit_scale;
+    for (float s : {1.0f, 0.85f, 1.27f}) {
+      SCOPED_TRACE("scale " + std::to_string(s) + (fit_scale ? ", fitted" : ", not fitted"));
+      const FaceModel rig = ScaledCopy(avatar, s);
+      Result<RigComparison> r = CompareWithRig(Generic(), rig, options);
+      ASSERT_TRUE(r.ok()) << r.message();
+      const double b0_scale =
+          SimilarityScale(rig.neutral.positions, r->personal.model.neutral.positions);
+      const double hinge = JawHingeDistance(r->personal.model);
+      double lo = 9.0, hi = 0.0, mean_ratio = 0.0;
+      for (const ChannelComparison& c : r->channels) {
+        lo = std::min(lo, c.ours_rms_m / c.rig_rms_m);
+        hi = std::max(hi, c.ours_rms_m / c.rig_rms_m);
+        mean_ratio += c.error_rms_m / c.rig_rms_m / kLowerChannelCount;
+      }
+      std::printf(
+          "avatar 7 x %.2f, scale %s: fitted %.4f; b0 vs truth similarity %.3f; ours/rig "
+          "%.3f-%.3f, error/rig %.3f; jaw hinge %.1f mm (truth %.1f)\n",
+          s, fit_scale ? "fitted" : "not fitted", r->fitted_scale, b0_scale, lo, hi, mean_ratio,
+          1000 * hinge, 1000 * s * truth_hinge);
+      EXPECT_NEAR(b0_scale, 1.0, fit_scale ? 0.02 : 0.07);
+      EXPECT_GT(lo, 0.94);
+      EXPECT_LT(hi, 1.06);
+      EXPECT_LT(mean_ratio, 0.06);
+      EXPECT_NEAR(hinge, s * truth_hinge, 0.02 * s * truth_hinge);
+      if (!fit_scale) {
+        EXPECT_EQ(r->fitted_scale, 1.0);
+      } else if (s == 1.0f) {
+        base_scale = r->fitted_scale;
+      } else {
+        EXPECT_NEAR(r->fitted_scale / base_scale, s, 0.05 * s);
+      }
+    }
+  }
+}
+
 TEST(RigComparison, RealFacecapHeads) {
   const char* ref = std::getenv("FACECAST_ASSETS_REF");
   if (ref == nullptr) GTEST_SKIP() << "FACECAST_ASSETS_REF not set";
   const std::filesystem::path dir = std::filesystem::path(ref) / "gltf/facecap";
+  double hinge[2] = {0.0, 0.0};
   for (const char* head : {"facecap_plain.glb", "facecap_head_generic_mit.glb"}) {
     if (!std::filesystem::exists(dir / head)) GTEST_SKIP() << (dir / head) << " not available";
     Result<FaceModel> rig = LoadFaceModelAny(dir / head);
@@ -170,7 +275,42 @@ TEST(RigComparison, RealFacecapHeads) {
     }
     EXPECT_LT(mean_ratio, larger ? 0.72 : 0.58);
     EXPECT_GT(mean_cosine, larger ? 0.74 : 0.80);
+    // Where the magnitude goes (the README's figures): the rig's jaw hinge against b0's, and
+    // b0's mouth centre against the rig's, camera frame (y down, z away from the camera).
+    SyntheticCameraOptions camera_options;
+    camera_options.seed = RigComparisonOptions{}.seed;
+    const SyntheticCamera camera(*rig, camera_options);
+    const Eigen::Vector3d offset =
+        r->personal.camera_from_model.cast<double>() *
+            MouthCentre(r->personal.model).cast<double>() -
+        camera.CameraFromModel().cast<double>() * MouthCentre(*rig).cast<double>();
+    hinge[larger] = JawHingeDistance(*rig);
+    std::printf(
+        "%s: jaw hinge %.1f mm from the mouth centre, b0's %.1f mm; b0's mouth centre - the rig's "
+        "%.1f %.1f %.1f mm; identity",
+        head, 1000 * hinge[larger], 1000 * JawHingeDistance(r->personal.model), 1000 * offset.x(),
+        1000 * offset.y(), 1000 * offset.z());
+    for (double a : r->personal.identity) std::printf(" %.2f", a);
+    std::printf("\n");
+    RigComparisonOptions scaled;
+    scaled.personalize.fit_scale = true;
+    Result<RigComparison> with_scale = CompareWithRig(Generic(), *rig, scaled);
+    ASSERT_TRUE(with_scale.ok()) << with_scale.message();
+    double lo = 9.0, hi = 0.0, ratio = 0.0, cosine = 0.0;
+    for (const ChannelComparison& c : with_scale->channels) {
+      lo = std::min(lo, c.ours_rms_m / c.rig_rms_m);
+      hi = std::max(hi, c.ours_rms_m / c.rig_rms_m);
+      ratio += c.error_rms_m / c.rig_rms_m / kLowerChannelCount;
+      cosine += c.cosine / kLowerChannelCount;
+    }
+    std::printf(
+        "%s with --fit-scale: scale %.4f, b0's jaw hinge %.1f mm; ours/rig %.2f-%.2f, error/rig "
+        "%.2f, cosine %.2f\n",
+        head, with_scale->fitted_scale, 1000 * JawHingeDistance(with_scale->personal.model), lo, hi,
+        ratio, cosine);
   }
+  // The measure on the heads' known relation: mit is plain 1.27x larger.
+  EXPECT_NEAR(hinge[1] / hinge[0], 1.27, 0.02);
 }
 
 }  // namespace

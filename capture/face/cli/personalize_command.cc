@@ -27,6 +27,7 @@ struct PersonalizeFlags {
   double rig_smoothness = 0.0;  // 0: ExampleRiggingOptions' (or enrol's, from outside).
   std::int64_t frames = 10, refine_rounds = PersonalizeOptions{}.refine.rounds;
   bool rigid_only = false, no_transfer = false, keep_landmarks = false, rig_keep_all = false;
+  bool fit_scale = false;
   double refine_smoothness = PersonalizeOptions{}.refine.smoothness_last;
   double rim_margin_mm = PersonalizeOptions{}.rim_margin_m * 1000.0;
   std::int64_t first_frame = 0;
@@ -54,6 +55,9 @@ std::optional<int> ParsePersonalizeFlags(int argc, char** argv, PersonalizeFlags
                   "generic model with identity basis (default: generated)");
   flags.AddInt("frames", &f->frames, "N", "frames to take the median depth of (default 10)");
   flags.AddBool("rigid-only", &f->rigid_only, "only the ICP (no identity fit, no transfer)");
+  flags.AddBool("fit-scale", &f->fit_scale,
+                "also fit a global scale of the face with the identity (printed; off by default, "
+                "capture/face/README.md says why)");
   flags.AddInt("refine-rounds", &f->refine_rounds, "N",
                "non-rigid refinement rounds of b0 to the depth after the identity fit (default 5; "
                "0 = none)");
@@ -147,7 +151,7 @@ void ReportPersonalize(const PersonalizeResult& result, const PersonalizeOptions
   std::fprintf(stderr, "personalize: ICP fitness %.3f, inlier RMSE %.3f mm; identity",
                result.icp.fitness, result.icp.inlier_rmse * 1000.0);
   for (double a : result.face.identity) std::fprintf(stderr, " %.2f", a);
-  std::fprintf(stderr, "\n");
+  std::fprintf(stderr, "; scale %.4f\n", result.scale);
   std::printf(
       "neutral residual %.3f mm (identity fit %.3f mm, refined over %d vertices; the median "
       "depth's own noise %.3f mm)\n",
@@ -306,6 +310,7 @@ int RunPersonalize(int argc, char** argv) {
   PersonalizeOptions options;
   options.fit_identity = !f.rigid_only && !generic.identity.empty();
   options.transfer_expressions = !f.no_transfer;
+  options.fit_scale = f.fit_scale;
   options.refine.rounds = static_cast<int>(f.refine_rounds);
   options.refine.smoothness_last = f.refine_smoothness;
   options.rim_margin_m = f.rim_margin_mm < 0.0 ? -1.0 : f.rim_margin_mm * 0.001;

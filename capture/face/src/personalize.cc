@@ -11,6 +11,7 @@
 #include <string_view>
 
 #include "closest_point.h"
+#include "facecast/capture/face/head_frame.h"
 #include "facecast/capture/face/lip_regressor.h"
 #include "facecast/capture/face/tracker.h"
 #include "facecast/shared/binary_io.h"
@@ -95,6 +96,10 @@ bool PersonalizeOptions::IsValid(std::string* why) const {
   }
   if (!(depth_sigma_m > 0)) {
     *why = "depth_sigma_m must be positive";
+    return false;
+  }
+  if (!(scale_prior_sd > 0)) {
+    *why = "scale_prior_sd must be positive";
     return false;
   }
   if (!refine.IsValid(why)) return false;
@@ -485,52 +490,148 @@ Result<PersonalizeResult> Personalize(const FaceModel& generic,
   model_from_camera = result.icp.transformation;
   FACECAST_LOG_INFO("personalize: ICP fitness %.3f, inlier RMSE %.2f mm after %d iterations",
                     result.icp.fitness, result.icp.inlier_rmse * 1000.0, result.icp.iterations);
-  // ... then Gauss-Newton on pose and identity together (the global shape components - width,
-  // length, depth - trade off against the pose, so fitting them in turn converges slowly):
-  // residuals n^T (mean + U a - exp(w, t) T q), unknowns (a, w, t), prior ||a||^2, correspondences
-  // renewed per round.
+  // ... then pose and identity together (the global shape components - width, length, depth -
+  // trade off against the pose, so fitting them in turn converges slowly) and, with fit_scale, a
+  // global scale. The shape is c + s (mean - c) + U b, c the generic mouth centre (where the camera
+  // looks, so that s trades little against the translation); a = b / s are the identity
+  // coefficients of the face before it is scaled, b0 = c + s (mean + U a - c). Linear in (s, b),
+  // so the valley where s and the size components trade against each other is straight (with s
+  // multiplying U a instead, Gauss-Newton crept along it for 40 rounds). Residuals
+  // n^T (shape - exp(w, t) T q), unknowns (b, s, w, t), priors ||b / s||^2 (s held per round) and
+  // ((s - 1) / scale_prior_sd)^2, correspondences renewed per round.
   const double w = 1.0 / (options.depth_sigma_m * options.depth_sigma_m);
-  const int unknowns = kc + 6;
-  for (int round = 0; round < options.rounds && kc > 0; ++round) {
-    FrontTargets(generic, shape, &points, &normals, &vertex);
-    PointToPlaneIcp nearest(points, normals, options.icp.max_correspondence_distance_m);
-    Eigen::MatrixXd jtj = Eigen::MatrixXd::Zero(unknowns, unknowns);
-    Eigen::VectorXd jtr = Eigen::VectorXd::Zero(unknowns);
-    jtj.topLeftCorner(kc, kc).setIdentity();
-    jtr.head(kc) = a;  // Gradient of the prior 1/2 ||a||^2.
-    Eigen::VectorXd j(unknowns);
-    double sum = 0.0;
-    int count = 0;
-    for (const Eigen::Vector3d& p : depth) {
-      const Eigen::Vector3d q = model_from_camera * p;
-      const int t = nearest.Nearest(q, options.icp.max_correspondence_distance_m);
-      if (t < 0) continue;
-      const int v = vertex[t];
-      const Eigen::Vector3d& n = normals[t];
-      for (int c = 0; c < kc; ++c) j[c] = n.dot(generic.identity[c][v].cast<double>());
-      j.segment<3>(kc) = -q.cross(n);
-      j.segment<3>(kc + 3) = -n;
-      const double r = n.dot(points[t] - q);
-      jtj.noalias() += w * j * j.transpose();
-      jtr.noalias() += w * j * r;
-      sum += r * r;
-      ++count;
+  const bool fit_scale = kc > 0 && options.fit_scale;
+  const Eigen::Vector3d centre = MouthCentre(generic).cast<double>();
+  double scale = 1.0;
+  Eigen::VectorXd b = Eigen::VectorXd::Zero(kc);
+  auto shape_of = [&](const Eigen::VectorXd& coefficients, double s) {
+    std::vector<Eigen::Vector3f> out(generic.neutral.positions.size());
+    for (std::size_t v = 0; v < out.size(); ++v) {
+      Eigen::Vector3d p = centre + s * (generic.neutral.positions[v].cast<double>() - centre);
+      for (int c = 0; c < kc; ++c) p += coefficients[c] * generic.identity[c][v].cast<double>();
+      out[v] = p.cast<float>();
     }
-    if (count < unknowns) return Status::Error("too few correspondences for the identity fit");
-    const Eigen::VectorXd step = jtj.ldlt().solve(-jtr);
-    a += step.head(kc);
-    Eigen::Isometry3d update = Eigen::Isometry3d::Identity();
-    const Eigen::Vector3d omega = step.segment<3>(kc);
-    if (omega.norm() > 0.0)
-      update.linear() = Eigen::AngleAxisd(omega.norm(), omega.normalized()).toRotationMatrix();
-    update.translation() = step.segment<3>(kc + 3);
-    model_from_camera = update * model_from_camera;
-    std::vector<double> coefficients(a.data(), a.data() + kc);
-    shape = IdentityShape(generic, coefficients);
-    result.fit_rmse_m.push_back(std::sqrt(sum / count));
-    FACECAST_LOG_INFO("personalize: round %d: point-to-plane RMSE %.3f mm over %d points",
-                      round + 1, 1000.0 * result.fit_rmse_m.back(), count);
+    return out;
+  };
+  // The data term of a state, with its own correspondences: a depth point with no surface within
+  // the correspondence distance costs that distance squared (truncated, so that a step cannot look
+  // good by losing points). Sum of w r^2; `count` the matched points, `sum` their r^2.
+  const double reach = options.icp.max_correspondence_distance_m;
+  struct Targets {
+    std::vector<Eigen::Vector3d> points, normals;
+    std::vector<int> vertex;
+    std::unique_ptr<PointToPlaneIcp> nearest;
+  };
+  auto targets_of = [&](const std::vector<Eigen::Vector3f>& of) {
+    Targets t;
+    FrontTargets(generic, of, &t.points, &t.normals, &t.vertex);
+    t.nearest = std::make_unique<PointToPlaneIcp>(t.points, t.normals, reach);
+    return t;
+  };
+  auto data_cost = [&](const Targets& t, const Eigen::Isometry3d& pose) {
+    double cost = 0.0;
+    for (const Eigen::Vector3d& p : depth) {
+      const Eigen::Vector3d q = pose * p;
+      const int i = t.nearest->Nearest(q, reach);
+      const double r = i < 0 ? reach : std::min(reach, std::abs(t.normals[i].dot(t.points[i] - q)));
+      cost += w * r * r;
+    }
+    return cost;
+  };
+  const double scale_prior =
+      fit_scale ? 1.0 / (options.scale_prior_sd * options.scale_prior_sd) : 0.0;
+  auto prior_cost = [&](const Eigen::VectorXd& coefficients, double s) {
+    return coefficients.squaredNorm() / (s * s) + scale_prior * (s - 1.0) * (s - 1.0);
+  };
+  // With the scale, Levenberg-Marquardt: the Gauss-Newton step (damping 0) is taken when it lowers
+  // the cost, otherwise the damping grows until a step does; undamped, the scale ran off from
+  // facecap_plain's poor rigid start (3.2 mm): 1.18, 1.6, 3.3 in three rounds. Without it, every
+  // Gauss-Newton step is taken, as before the scale existed: damping alone, with the same
+  // coefficients to 0.01, moved facecap_plain's tracked correlation 0.862 -> 0.842 (its margin
+  // over 0.85 is that thin).
+  if (kc > 0) {
+    const int kb = kc, ks = fit_scale ? 1 : 0;
+    const bool with_scale = fit_scale;
+    const int unknowns = kb + ks + 6;
+    Targets current = targets_of(shape);
+    double current_cost =
+        with_scale ? data_cost(current, model_from_camera) + prior_cost(b, scale) : 0.0;
+    double damping = 0.0;
+    for (int round = 0; round < options.rounds; ++round) {
+      Eigen::MatrixXd jtj = Eigen::MatrixXd::Zero(unknowns, unknowns);
+      Eigen::VectorXd jtr = Eigen::VectorXd::Zero(unknowns);
+      // The prior 1/2 ||b / s||^2 with s held, and 1/2 prior (s - 1)^2.
+      jtj.topLeftCorner(kb, kb).diagonal().setConstant(1.0 / (scale * scale));
+      jtr.head(kb) = b.head(kb) / (scale * scale);
+      if (with_scale) {
+        jtj(kb, kb) = scale_prior;
+        jtr[kb] = scale_prior * (scale - 1.0);
+      }
+      Eigen::VectorXd j(unknowns);
+      double sum = 0.0;
+      int count = 0;
+      for (const Eigen::Vector3d& p : depth) {
+        const Eigen::Vector3d q = model_from_camera * p;
+        const int t = current.nearest->Nearest(q, reach);
+        if (t < 0) continue;
+        const int v = current.vertex[t];
+        const Eigen::Vector3d& n = current.normals[t];
+        for (int c = 0; c < kb; ++c) j[c] = n.dot(generic.identity[c][v].cast<double>());
+        if (with_scale) j[kb] = n.dot(generic.neutral.positions[v].cast<double>() - centre);
+        j.segment<3>(kb + ks) = -q.cross(n);
+        j.segment<3>(kb + ks + 3) = -n;
+        const double r = n.dot(current.points[t] - q);
+        jtj.noalias() += w * j * j.transpose();
+        jtr.noalias() += w * j * r;
+        sum += r * r;
+        ++count;
+      }
+      if (count < unknowns) return Status::Error("too few correspondences for the identity fit");
+      result.fit_rmse_m.push_back(std::sqrt(sum / count));
+      bool accepted = false;
+      for (int attempt = 0; attempt < 8 && !accepted; ++attempt) {
+        Eigen::MatrixXd damped = jtj;
+        damped.diagonal() += damping * jtj.diagonal();
+        const Eigen::VectorXd step = damped.ldlt().solve(-jtr);
+        Eigen::VectorXd b_try = b;
+        b_try.head(kb) += step.head(kb);
+        const double scale_try = with_scale ? std::max(0.5, scale + step[kb]) : scale;
+        Eigen::Isometry3d update = Eigen::Isometry3d::Identity();
+        const Eigen::Vector3d omega = step.segment<3>(kb + ks);
+        if (omega.norm() > 0.0)
+          update.linear() = Eigen::AngleAxisd(omega.norm(), omega.normalized()).toRotationMatrix();
+        update.translation() = step.segment<3>(kb + ks + 3);
+        const Eigen::Isometry3d pose_try = update * model_from_camera;
+        // Without the scale, b = a and the shape is IdentityShape's, as it always was.
+        std::vector<Eigen::Vector3f> shape_try =
+            with_scale ? shape_of(b_try, scale_try)
+                       : IdentityShape(generic, std::vector<double>(b_try.data(),
+                                                                    b_try.data() + b_try.size()));
+        Targets try_targets = targets_of(shape_try);
+        const double cost =
+            with_scale ? data_cost(try_targets, pose_try) + prior_cost(b_try, scale_try) : 0.0;
+        if (!with_scale || cost <= current_cost) {
+          accepted = true;
+          b = b_try;
+          scale = scale_try;
+          model_from_camera = pose_try;
+          shape = std::move(shape_try);
+          current = std::move(try_targets);
+          current_cost = cost;
+          damping = damping < 4e-4 ? 0.0 : damping / 4.0;
+        } else {
+          damping = damping == 0.0 ? 1e-3 : damping * 8.0;
+        }
+      }
+      FACECAST_LOG_INFO(
+          "personalize: round %d: point-to-plane RMSE %.3f mm over %d points, scale %.4f%s",
+          round + 1, 1000.0 * result.fit_rmse_m.back(), count, scale,
+          accepted ? "" : " (no step lowers the cost: converged)");
+      if (!accepted) break;
+    }
   }
+  result.scale = scale;
+  a = b / scale;
   if (kc > 0) {
     FrontTargets(generic, shape, &points, &normals, &vertex);
     PointToPlaneIcp icp(points, normals, options.icp.max_correspondence_distance_m);

@@ -115,7 +115,11 @@ Result<RigComparison> CompareWithRig(const FaceModel& generic, const FaceModel& 
   Result<RigComparison> out = CompareModelWithRig(
       personal->face.model, personal->face.camera_from_model.cast<double>(), rig,
       camera.CameraFromModel().cast<double>(), camera.intrinsics(), options);
-  if (out.ok()) out->neutral_residual_m = personal->neutral_residual_m;
+  if (out.ok()) {
+    out->neutral_residual_m = personal->neutral_residual_m;
+    out->fitted_scale = personal->scale;
+    out->personal = std::move(personal->face);
+  }
   return out;
 }
 
@@ -198,6 +202,10 @@ std::string FormatRigComparison(const RigComparison& comparison) {
                 1000 * comparison.neutral_residual_m, 1000 * comparison.neutral_error_rms_m,
                 comparison.vertices);
   s += line;
+  if (comparison.fitted_scale != 1.0) {
+    std::snprintf(line, sizeof line, "fitted scale %.4f\n", comparison.fitted_scale);
+    s += line;
+  }
   s += "channel               rig mm  ours mm  error mm  max mm  error/rig  cosine\n";
   double sum_ratio = 0.0, sum_cos = 0.0;
   int n = 0;

@@ -3,7 +3,7 @@
 //      nominal headset pose;
 //   2. fit of the identity model: b0 = mean + U a, minimising point-to-plane distances to the
 //      depth points plus ||a||^2 (regularised least squares, a ~ N(0, I)), jointly with the pose
-//      (Gauss-Newton rounds with renewed correspondences);
+//      and optionally a global scale (Levenberg-Marquardt rounds with renewed correspondences);
 //   3. non-rigid refinement of b0 to the depth points (Li et al. 2013 after their morphable-model
 //      fit): per-vertex displacements minimising point-to-plane distances plus a bi-Laplacian
 //      (||L d||^2) smoothness term, over the vertices the camera sees (RefineNeutral);
@@ -78,6 +78,14 @@ struct PersonalizeOptions {
   IcpOptions icp;                // Per round.
   double depth_sigma_m = 0.001;  // Point-to-plane noise in the identity fit.
   bool fit_identity = true;
+  // A global scale s fitted with the identity, about the generic mouth centre c (MouthCentre):
+  // b0 before its refinement is c + s (mean + U a - c), with a Gaussian prior of this standard
+  // deviation on s - 1. Off by default: on our own faces scaled by 0.85 and 1.27 the size
+  // components already follow the head (the transferred targets 0.97-1.02 of the truth's, with or
+  // without s), and on the facecap heads s does not move what is wrong (the README's "Expressions
+  // against real rigs" has the figures).
+  bool fit_scale = false;
+  double scale_prior_sd = 0.2;
   RefineOptions refine;  // refine.rounds = 0 keeps b0 in the identity model's span.
   bool transfer_expressions =
       true;  // Deformation transfer onto b0; false keeps the generic deltas.
@@ -94,6 +102,8 @@ struct PersonalizeResult {
   PersonalFace face;
   IcpResult icp;                   // The last alignment.
   std::vector<double> fit_rmse_m;  // Point-to-plane RMSE after each round's identity fit.
+  double scale = 1.0;  // The fitted global scale s (PersonalizeOptions::fit_scale), else 1;
+                       // face.identity is then a = b / s, the coefficients before scaling.
   // b0's RMS point-to-plane distance to the depth points after the identity fit and after the
   // refinement (equal when there is none): what the tracker will see on a neutral frame.
   double identity_residual_m = 0.0;

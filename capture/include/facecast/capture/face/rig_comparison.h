@@ -46,6 +46,9 @@ struct RigComparison {
   double neutral_error_rms_m = 0.0;  // b0 against the rig's neutral surface (compared vertices).
   int vertices = 0;                  // Vertices of b0 compared.
   std::vector<ChannelComparison> channels;  // The 20 lower-face channels, kChannels order.
+  // CompareWithRig only: the personalisation compared (b0, B, its pose) and its fitted scale.
+  PersonalFace personal;
+  double fitted_scale = 1.0;
 };
 
 // `generic` is the project's model with an identity basis (GenerateFaceModel()).
