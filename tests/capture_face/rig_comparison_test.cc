@@ -70,6 +70,7 @@ TEST(RigComparison, AModelAgainstItselfAndAgainstAHalvedCopy) {
   EXPECT_LT(same->neutral_error_rms_m, 1e-6);
   for (const ChannelComparison& c : same->channels) {
     ASSERT_GT(c.rig_rms_m, 0.0) << kChannels[c.channel].name;
+    EXPECT_NEAR(c.best_scale, 1.0, 1e-6) << kChannels[c.channel].name;
     EXPECT_LT(c.error_rms_m, 1e-3 * c.rig_rms_m) << kChannels[c.channel].name;
     EXPECT_LT(c.normal_error_rms_m, 1e-3 * c.rig_rms_m) << kChannels[c.channel].name;
     EXPECT_NEAR(c.cosine, 1.0, 1e-6) << kChannels[c.channel].name;
@@ -86,6 +87,18 @@ TEST(RigComparison, AModelAgainstItselfAndAgainstAHalvedCopy) {
   EXPECT_NEAR(j.normal_ours_rms_m, 0.5 * j.normal_rig_rms_m, 1e-3 * j.normal_rig_rms_m);
   EXPECT_NEAR(j.normal_error_rms_m, 0.5 * j.normal_rig_rms_m, 1e-3 * j.normal_rig_rms_m);
   EXPECT_NEAR(j.cosine, 1.0, 1e-6);
+  // All of that error is magnitude: twice ours is the rig's, and nothing is left after it.
+  EXPECT_NEAR(j.best_scale, 2.0, 1e-3);
+  EXPECT_LT(j.scaled_error_rms_m, 1e-3 * j.rig_rms_m);
+  // A turned target (mouthSmileLeft replaced by mouthSmileRight's) is shape: no factor fixes it.
+  FaceModel other = rig;
+  other.expressions[smile] = rig.expressions[*ChannelIndex("mouthSmileRight")];
+  Result<RigComparison> turned =
+      CompareModelWithRig(other, pose, rig, pose, camera.intrinsics(), RigComparisonOptions{});
+  ASSERT_TRUE(turned.ok()) << turned.message();
+  const ChannelComparison& t = turned->channels[smile - kFirstLowerChannel];
+  EXPECT_NEAR(t.scaled_error_rms_m / t.rig_rms_m, std::sqrt(1.0 - t.cosine * t.cosine), 1e-6);
+  EXPECT_GT(t.scaled_error_rms_m, 0.5 * t.rig_rms_m);
 }
 
 // CarryRigTargets on known truth: a copy of the rig whose mouthSmileLeft is halved and another

@@ -161,6 +161,9 @@ Result<RigComparison> CompareModelWithRig(const FaceModel& ours, const Eigen::Is
     row.ours_rms_m = std::sqrt(ours2 / n);
     row.error_rms_m = std::sqrt(err2 / n);
     row.cosine = rig2 > 0 && ours2 > 0 ? dot / std::sqrt(rig2 * ours2) : 0.0;
+    row.best_scale = ours2 > 0 ? dot / ours2 : 0.0;
+    row.scaled_error_rms_m =
+        std::sqrt(std::max(0.0, rig2 - (ours2 > 0 ? dot * dot / ours2 : 0.0)) / n);
     row.normal_rig_rms_m = std::sqrt(nrig2 / n);
     row.normal_ours_rms_m = std::sqrt(nours2 / n);
     row.normal_error_rms_m = std::sqrt(nerr2 / n);
@@ -206,26 +209,30 @@ std::string FormatRigComparison(const RigComparison& comparison) {
     std::snprintf(line, sizeof line, "fitted scale %.4f\n", comparison.fitted_scale);
     s += line;
   }
-  s += "channel               rig mm  ours mm  error mm  max mm  error/rig  cosine\n";
-  double sum_ratio = 0.0, sum_cos = 0.0;
+  s += "channel               rig mm  ours mm  error mm  max mm  error/rig  cosine  best k  "
+       "scaled error/rig\n";
+  double sum_ratio = 0.0, sum_cos = 0.0, sum_scaled = 0.0;
   int n = 0;
   for (const ChannelComparison& c : comparison.channels) {
     const double ratio = c.rig_rms_m > 0 ? c.error_rms_m / c.rig_rms_m : 0.0;
-    std::snprintf(line, sizeof line, "%-20s %7.2f %8.2f %9.2f %7.2f %10.2f %7.2f%s\n",
+    const double scaled = c.rig_rms_m > 0 ? c.scaled_error_rms_m / c.rig_rms_m : 0.0;
+    std::snprintf(line, sizeof line, "%-20s %7.2f %8.2f %9.2f %7.2f %10.2f %7.2f %7.2f %17.2f%s\n",
                   std::string(kChannels[c.channel].name).c_str(), 1000 * c.rig_rms_m,
                   1000 * c.ours_rms_m, 1000 * c.error_rms_m, 1000 * c.error_max_m, ratio, c.cosine,
-                  c.rig_has ? "" : "  (rig has no target)");
+                  c.best_scale, scaled, c.rig_has ? "" : "  (rig has no target)");
     s += line;
     if (c.rig_has && c.rig_rms_m > 0) {
       sum_ratio += ratio;
       sum_cos += c.cosine;
+      sum_scaled += c.scaled_error_rms_m / c.rig_rms_m;
       ++n;
     }
   }
   if (n > 0) {
     std::snprintf(line, sizeof line,
-                  "mean over %d channels the rig has: error/rig %.2f, cosine %.2f\n", n,
-                  sum_ratio / n, sum_cos / n);
+                  "mean over %d channels the rig has: error/rig %.2f, cosine %.2f, scaled "
+                  "error/rig %.2f\n",
+                  n, sum_ratio / n, sum_cos / n, sum_scaled / n);
     s += line;
   }
   return s;

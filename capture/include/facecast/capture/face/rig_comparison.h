@@ -34,6 +34,11 @@ struct ChannelComparison {
   double error_rms_m = 0.0;  // RMS length of (ours - rig's).
   double error_max_m = 0.0;  // Largest vertex error.
   double cosine = 0.0;       // <ours, rig> / (|ours| |rig|) over all compared coordinates.
+  // Magnitude apart from shape: the single factor k minimising |k ours - rig| over the compared
+  // vertices (<ours, rig> / |ours|^2), and the error left after it (|rig| sqrt(1 - cosine^2)): what
+  // no scaling of our target can remove.
+  double best_scale = 0.0;
+  double scaled_error_rms_m = 0.0;
   // The same along b0's normal at each vertex: the part of the motion a depth camera sees
   // (point-to-plane), without the tangential part it cannot.
   double normal_rig_rms_m = 0.0;
