@@ -26,8 +26,9 @@ int RunCompareRig(int argc, char** argv) {
       "channels, the rig's own target with the transferred one over the vertices the camera sees:\n"
       "RMS displacement of the rig and of ours, RMS and largest vertex error, error / rig, and "
       "the\n"
-      "cosine between the two displacement fields (1 = same direction). Millimetres, camera "
-      "frame.");
+      "cosine between the two displacement fields (1 = same direction), the single factor k that\n"
+      "brings ours closest to the rig's and the error/rig left after it (shape, not magnitude).\n"
+      "Millimetres, camera frame.");
   flags.AddString("rig", &rig_path, "HEAD.glb", "the rig (.glb/.gltf or .fcface)",
                   FlagParser::kRequired);
   flags.AddString("face", &face_path, "GENERIC.fcface",
