@@ -194,7 +194,7 @@ double SimilarityScale(const std::vector<Eigen::Vector3f>& from,
 // through compare-rig's path: the transfer must grow with the head. Known truth: b0 is the scaled
 // avatar vertex for vertex, its targets the scaled avatar's. Measured (Debian 12, this build),
 // without the scale / with it: b0 against the truth's similarity scale 1.046 / 0.992 (0.85) and
-// 0.942 / 1.002 (1.27) over all vertices, 1.00 over the seen ones; ours/rig 0.97-1.00 / 0.97-1.03
+// 0.940 / 1.002 (1.27) over all vertices, 1.00 over the seen ones; ours/rig 0.97-1.01 / 0.97-1.02
 // on every channel; the jaw's hinge within 1 % of the truth's (108.1 and 161.5 mm from the mouth
 // centre). So on our own faces the size components follow the head without a scale (at 0.85:
 // -2.25 -2.28 -2.08 sd, at 1.27: 3.8 6.1 3.0 sd for width, lower face, depth), and with one they
