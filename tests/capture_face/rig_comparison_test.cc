@@ -321,6 +321,16 @@ TEST(RigComparison, RealFacecapHeads) {
         "%.2f, cosine %.2f\n",
         head, with_scale->fitted_scale, 1000 * JawHingeDistance(with_scale->personal.model), lo, hi,
         ratio, cosine);
+    // Through the headset, as tracking personalises (the upper face hidden): printed.
+    RigComparisonOptions headset;
+    headset.headset = true;
+    Result<RigComparison> hidden = CompareWithRig(Generic(), *rig, headset);
+    ASSERT_TRUE(hidden.ok()) << hidden.message();
+    std::printf("%s through the headset:\n%s", head, FormatRigComparison(*hidden).c_str());
+    std::printf("%s through the headset: b0's jaw hinge %.1f mm; identity", head,
+                1000 * JawHingeDistance(hidden->personal.model));
+    for (double a : hidden->personal.identity) std::printf(" %.2f", a);
+    std::printf("\n");
   }
   // The measure on the heads' known relation: mit is plain 1.27x larger.
   EXPECT_NEAR(hinge[1] / hinge[0], 1.27, 0.02);

@@ -15,10 +15,11 @@ namespace {
 int RunCompareRig(int argc, char** argv) {
   std::string rig_path, face_path, out;
   std::int64_t frames = 10;
-  bool fit_scale = false;
+  bool fit_scale = false, headset = false;
   FlagParser flags(
       argv[0],
-      "--rig HEAD.glb [--face GENERIC.fcface] [--frames N] [--fit-scale] [--out TABLE.txt]",
+      "--rig HEAD.glb [--face GENERIC.fcface] [--frames N] [--fit-scale] [--headset] [--out "
+      "TABLE.txt]",
       "Treats an ARKit rig (any glTF head with ARKit-named morph targets, e.g. facecap) as a\n"
       "user: renders its neutral with the synthetic camera, personalises the generic model to it\n"
       "(identity fit, refinement, deformation transfer) and compares, for each of the 20 "
@@ -36,6 +37,9 @@ int RunCompareRig(int argc, char** argv) {
   flags.AddInt("frames", &frames, "N", "neutral frames rendered (default 10)");
   flags.AddBool("fit-scale", &fit_scale,
                 "personalise with a global scale fitted too (personalize --fit-scale)");
+  flags.AddBool("headset", &headset,
+                "render the neutral through the headset body (hidden above its rim, as a headset "
+                "camera sees it) instead of the whole face");
   flags.AddString("out", &out, "TABLE.txt", "also write the table here (atomically)");
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   if (frames < 1 || frames > 1000) return Fail(argv[0], "--frames: expected 1 to 1000");
@@ -54,6 +58,7 @@ int RunCompareRig(int argc, char** argv) {
   RigComparisonOptions options;
   options.frames = static_cast<int>(frames);
   options.personalize.fit_scale = fit_scale;
+  options.headset = headset;
   Result<RigComparison> comparison = CompareWithRig(generic, *rig, options);
   if (!comparison.ok()) return Fail(argv[0], rig_path + ": " + comparison.message());
   const std::string table = FormatRigComparison(*comparison);

@@ -105,6 +105,7 @@ Result<RigComparison> CompareWithRig(const FaceModel& generic, const FaceModel& 
   if (options.frames < 1) return Status::Error("rig comparison: frames must be positive");
   SyntheticCameraOptions camera_options;
   camera_options.seed = options.seed;
+  camera_options.hmd = options.headset;
   SyntheticCamera camera(rig, camera_options);
   std::vector<RgbdFrame> frames(options.frames);
   for (int f = 0; f < options.frames; ++f)

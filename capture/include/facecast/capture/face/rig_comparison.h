@@ -19,10 +19,13 @@
 namespace facecast::capture::face {
 
 struct RigComparisonOptions {
-  int frames = 10;                 // Neutral frames rendered for the personalisation.
-  std::uint64_t seed = 1000014;    // Camera noise seed (what `render --face` uses by default).
-  double max_distance_m = 0.003;   // Our vertex to the rig's surface, to be compared.
-  double min_view_cos = 0.2;       // |normal . ray| below this: not seen (a hole for the camera).
+  int frames = 10;                // Neutral frames rendered for the personalisation.
+  std::uint64_t seed = 1000014;   // Camera noise seed (what `render --face` uses by default).
+  double max_distance_m = 0.003;  // Our vertex to the rig's surface, to be compared.
+  double min_view_cos = 0.2;      // |normal . ray| below this: not seen (a hole for the camera).
+  // Render the neutral through the headset body (SyntheticCameraOptions::hmd, nominal seat), as a
+  // headset camera sees it and as the tracking tests personalise; false shows the whole face.
+  bool headset = false;
   PersonalizeOptions personalize;  // As `personalize` runs it.
 };
 
