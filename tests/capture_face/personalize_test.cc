@@ -201,6 +201,10 @@ TEST(Personalize, RefinementOptionsAreChecked) {
   scaled.scale_prior_sd = 0.0;
   EXPECT_FALSE(scaled.IsValid(&why));
   EXPECT_NE(why.find("scale_prior_sd"), std::string::npos) << why;
+  PersonalizeOptions boxed;
+  boxed.identity_limit_sd = -1.0;
+  EXPECT_FALSE(boxed.IsValid(&why));
+  EXPECT_NE(why.find("identity_limit_sd"), std::string::npos) << why;
 }
 
 }  // namespace

@@ -305,6 +305,19 @@ TEST(RigComparison, RealFacecapHeads) {
         1000 * offset.y(), 1000 * offset.z());
     for (double a : r->personal.identity) std::printf(" %.2f", a);
     std::printf("\n");
+  }
+  // The measure on the heads' known relation: mit is plain 1.27x larger.
+  EXPECT_NEAR(hinge[1] / hinge[0], 1.27, 0.02);
+}
+
+// The other fits of the same heads, printed for the README ("Why the transfer does not grow with
+// mit"): with a fitted scale, with the identity held within 4 sd, and through the headset.
+TEST(RigComparison, RealFacecapHeadsOtherFits) {
+  if (AssetsRef().empty()) GTEST_SKIP() << "FACECAST_ASSETS_REF not set";
+  for (const char* head : {"facecap_plain.glb", "facecap_head_generic_mit.glb"}) {
+    if (!HaveAssets(head, "facial.csv")) GTEST_SKIP() << head << " not available";
+    Result<FaceModel> rig = LoadFaceModelAny(AssetsRef() / "gltf/facecap" / head);
+    ASSERT_TRUE(rig.ok()) << rig.message();
     RigComparisonOptions scaled;
     scaled.personalize.fit_scale = true;
     Result<RigComparison> with_scale = CompareWithRig(Generic(), *rig, scaled);
@@ -321,6 +334,28 @@ TEST(RigComparison, RealFacecapHeads) {
         "%.2f, cosine %.2f\n",
         head, with_scale->fitted_scale, 1000 * JawHingeDistance(with_scale->personal.model), lo, hi,
         ratio, cosine);
+    // With the identity held within 4 sd (PersonalizeOptions::identity_limit_sd): printed, and
+    // the box holds.
+    RigComparisonOptions boxed;
+    boxed.personalize.identity_limit_sd = 4.0;
+    for (bool through_headset : {false, true}) {
+      boxed.headset = through_headset;
+      Result<RigComparison> b = CompareWithRig(Generic(), *rig, boxed);
+      ASSERT_TRUE(b.ok()) << b.message();
+      double b_lo = 9.0, b_hi = 0.0, b_ratio = 0.0, b_cosine = 0.0;
+      for (const ChannelComparison& c : b->channels) {
+        b_lo = std::min(b_lo, c.ours_rms_m / c.rig_rms_m);
+        b_hi = std::max(b_hi, c.ours_rms_m / c.rig_rms_m);
+        b_ratio += c.error_rms_m / c.rig_rms_m / kLowerChannelCount;
+        b_cosine += c.cosine / kLowerChannelCount;
+      }
+      std::printf(
+          "%s, identity within 4 sd%s: b0's jaw hinge %.1f mm; ours/rig %.2f-%.2f, error/rig "
+          "%.3f, cosine %.3f\n",
+          head, through_headset ? ", through the headset" : "",
+          1000 * JawHingeDistance(b->personal.model), b_lo, b_hi, b_ratio, b_cosine);
+      for (double a : b->personal.identity) EXPECT_LE(std::abs(a), 4.0 + 1e-9);
+    }
     // Through the headset, as tracking personalises (the upper face hidden): printed.
     RigComparisonOptions headset;
     headset.headset = true;
@@ -332,8 +367,6 @@ TEST(RigComparison, RealFacecapHeads) {
     for (double a : hidden->personal.identity) std::printf(" %.2f", a);
     std::printf("\n");
   }
-  // The measure on the heads' known relation: mit is plain 1.27x larger.
-  EXPECT_NEAR(hinge[1] / hinge[0], 1.27, 0.02);
 }
 
 }  // namespace

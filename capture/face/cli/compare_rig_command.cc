@@ -16,6 +16,7 @@ int RunCompareRig(int argc, char** argv) {
   std::string rig_path, face_path, out;
   std::int64_t frames = 10;
   bool fit_scale = false, headset = false;
+  double identity_limit_sd = 0.0;
   FlagParser flags(
       argv[0],
       "--rig HEAD.glb [--face GENERIC.fcface] [--frames N] [--fit-scale] [--headset] [--out "
@@ -37,6 +38,9 @@ int RunCompareRig(int argc, char** argv) {
   flags.AddInt("frames", &frames, "N", "neutral frames rendered (default 10)");
   flags.AddBool("fit-scale", &fit_scale,
                 "personalise with a global scale fitted too (personalize --fit-scale)");
+  flags.AddDouble("identity-limit-sd", &identity_limit_sd, "K",
+                  "personalise with every identity coefficient held within K sd (personalize "
+                  "--identity-limit-sd; default 0 = none)");
   flags.AddBool("headset", &headset,
                 "render the neutral through the headset body (hidden above its rim, as a headset "
                 "camera sees it) instead of the whole face");
@@ -59,6 +63,7 @@ int RunCompareRig(int argc, char** argv) {
   options.frames = static_cast<int>(frames);
   options.personalize.fit_scale = fit_scale;
   options.headset = headset;
+  options.personalize.identity_limit_sd = identity_limit_sd;
   Result<RigComparison> comparison = CompareWithRig(generic, *rig, options);
   if (!comparison.ok()) return Fail(argv[0], rig_path + ": " + comparison.message());
   const std::string table = FormatRigComparison(*comparison);

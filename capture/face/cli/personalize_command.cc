@@ -28,6 +28,7 @@ struct PersonalizeFlags {
   std::int64_t frames = 10, refine_rounds = PersonalizeOptions{}.refine.rounds;
   bool rigid_only = false, no_transfer = false, keep_landmarks = false, rig_keep_all = false;
   bool fit_scale = false;
+  double identity_limit_sd = 0.0;
   double refine_smoothness = PersonalizeOptions{}.refine.smoothness_last;
   double rim_margin_mm = PersonalizeOptions{}.rim_margin_m * 1000.0;
   std::int64_t first_frame = 0;
@@ -58,6 +59,9 @@ std::optional<int> ParsePersonalizeFlags(int argc, char** argv, PersonalizeFlags
   flags.AddBool("fit-scale", &f->fit_scale,
                 "also fit a global scale of the face with the identity (printed; off by default, "
                 "capture/face/README.md says why)");
+  flags.AddDouble("identity-limit-sd", &f->identity_limit_sd, "K",
+                  "hold every identity coefficient within K standard deviations (default 0 = "
+                  "none; capture/face/README.md has what 4 does on real heads)");
   flags.AddInt("refine-rounds", &f->refine_rounds, "N",
                "non-rigid refinement rounds of b0 to the depth after the identity fit (default 5; "
                "0 = none)");
@@ -311,6 +315,7 @@ int RunPersonalize(int argc, char** argv) {
   options.fit_identity = !f.rigid_only && !generic.identity.empty();
   options.transfer_expressions = !f.no_transfer;
   options.fit_scale = f.fit_scale;
+  options.identity_limit_sd = f.identity_limit_sd;
   options.refine.rounds = static_cast<int>(f.refine_rounds);
   options.refine.smoothness_last = f.refine_smoothness;
   options.rim_margin_m = f.rim_margin_mm < 0.0 ? -1.0 : f.rim_margin_mm * 0.001;

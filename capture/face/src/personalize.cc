@@ -102,6 +102,10 @@ bool PersonalizeOptions::IsValid(std::string* why) const {
     *why = "scale_prior_sd must be positive";
     return false;
   }
+  if (!(identity_limit_sd >= 0)) {
+    *why = "identity_limit_sd must be 0 (none) or positive";
+    return false;
+  }
   if (!refine.IsValid(why)) return false;
   return icp.IsValid(why);
 }
@@ -592,7 +596,32 @@ Result<PersonalizeResult> Personalize(const FaceModel& generic,
       for (int attempt = 0; attempt < 8 && !accepted; ++attempt) {
         Eigen::MatrixXd damped = jtj;
         damped.diagonal() += damping * jtj.diagonal();
-        const Eigen::VectorXd step = damped.ldlt().solve(-jtr);
+        Eigen::VectorXd step = damped.ldlt().solve(-jtr);
+        // identity_limit_sd: a coefficient the step takes past the limit is held at it and the
+        // others solved again (an active set; a plain clamp leaves the pose's step inconsistent).
+        if (options.identity_limit_sd > 0.0) {
+          const double limit = options.identity_limit_sd * scale;
+          std::vector<char> held(kb, 0);
+          for (int pass = 0; pass < kb; ++pass) {
+            bool added = false;
+            for (int c = 0; c < kb; ++c) {
+              if (!held[c] && std::abs(b[c] + step[c]) > limit + 1e-12) held[c] = 1, added = true;
+            }
+            if (!added) break;
+            Eigen::MatrixXd a_held = damped;
+            Eigen::VectorXd r_held = -jtr;
+            for (int c = 0; c < kb; ++c) {
+              if (!held[c]) continue;
+              const double fixed = std::clamp(b[c] + step[c], -limit, limit) - b[c];
+              r_held -= a_held.col(c) * fixed;
+              a_held.row(c).setZero();
+              a_held.col(c).setZero();
+              a_held(c, c) = 1.0;
+              r_held[c] = fixed;
+            }
+            step = a_held.ldlt().solve(r_held);
+          }
+        }
         Eigen::VectorXd b_try = b;
         b_try.head(kb) += step.head(kb);
         const double scale_try = with_scale ? std::max(0.5, scale + step[kb]) : scale;

@@ -86,6 +86,9 @@ struct PersonalizeOptions {
   // against real rigs" has the figures).
   bool fit_scale = false;
   double scale_prior_sd = 0.2;
+  // > 0: no identity coefficient beyond this many standard deviations (a box on a, held by an
+  // active set in each step). 0 = none, the default.
+  double identity_limit_sd = 0.0;
   RefineOptions refine;  // refine.rounds = 0 keeps b0 in the identity model's span.
   bool transfer_expressions =
       true;  // Deformation transfer onto b0; false keeps the generic deltas.
