@@ -517,9 +517,9 @@ Result<PersonalizeResult> Personalize(const FaceModel& generic,
     }
     return out;
   };
-  // The data term of a state, with its own correspondences: a depth point with no surface within
-  // the correspondence distance costs that distance squared (truncated, so that a step cannot look
-  // good by losing points). Sum of w r^2; `count` the matched points, `sum` their r^2.
+  // The data term of a state, with its own correspondences: sum of w r^2, a depth point with no
+  // surface within the correspondence distance costing that distance squared (truncated, so that a
+  // step cannot look good by losing points).
   const double reach = options.icp.max_correspondence_distance_m;
   struct Targets {
     std::vector<Eigen::Vector3d> points, normals;
