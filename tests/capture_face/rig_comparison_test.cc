@@ -243,6 +243,23 @@ TEST(RigComparison, OurAvatarScaledByAKnownFactorTransfersAtThatScale) {
   }
 }
 
+// identity_limit_sd on known truth: avatar 7 made 1.27x larger needs its lower-face coefficient at
+// 6.1 sd without a scale (above); held within 4 sd, that coefficient sits on the bound, none is
+// beyond it, and the fit still lays b0 on the face (the refinement takes the rest).
+TEST(RigComparison, TheIdentityLimitHoldsEveryCoefficient) {
+  FaceModel avatar = MakeAvatar(Generic(), 7, /*transfer_expressions=*/true);
+  avatar.identity.clear();
+  RigComparisonOptions options;
+  options.personalize.identity_limit_sd = 4.0;
+  Result<RigComparison> r = CompareWithRig(Generic(), ScaledCopy(avatar, 1.27f), options);
+  ASSERT_TRUE(r.ok()) << r.message();
+  double largest = 0.0;
+  for (double a : r->personal.identity) largest = std::max(largest, std::abs(a));
+  EXPECT_LE(largest, 4.0 + 1e-9);
+  EXPECT_GE(largest, 4.0 - 1e-6);
+  EXPECT_LT(r->neutral_error_rms_m, 0.001);
+}
+
 TEST(RigComparison, RealFacecapHeads) {
   const char* ref = std::getenv("FACECAST_ASSETS_REF");
   if (ref == nullptr) GTEST_SKIP() << "FACECAST_ASSETS_REF not set";
