@@ -197,6 +197,14 @@ TEST(Personalize, RefinementOptionsAreChecked) {
   o.refine.rounds = 3;
   o.refine.smoothness_last = 0.0;
   EXPECT_FALSE(o.IsValid(&why));
+  PersonalizeOptions scaled;
+  scaled.scale_prior_sd = 0.0;
+  EXPECT_FALSE(scaled.IsValid(&why));
+  EXPECT_NE(why.find("scale_prior_sd"), std::string::npos) << why;
+  PersonalizeOptions boxed;
+  boxed.identity_limit_sd = -1.0;
+  EXPECT_FALSE(boxed.IsValid(&why));
+  EXPECT_NE(why.find("identity_limit_sd"), std::string::npos) << why;
 }
 
 }  // namespace

@@ -19,10 +19,13 @@
 namespace facecast::capture::face {
 
 struct RigComparisonOptions {
-  int frames = 10;                 // Neutral frames rendered for the personalisation.
-  std::uint64_t seed = 1000014;    // Camera noise seed (what `render --face` uses by default).
-  double max_distance_m = 0.003;   // Our vertex to the rig's surface, to be compared.
-  double min_view_cos = 0.2;       // |normal . ray| below this: not seen (a hole for the camera).
+  int frames = 10;                // Neutral frames rendered for the personalisation.
+  std::uint64_t seed = 1000014;   // Camera noise seed (what `render --face` uses by default).
+  double max_distance_m = 0.003;  // Our vertex to the rig's surface, to be compared.
+  double min_view_cos = 0.2;      // |normal . ray| below this: not seen (a hole for the camera).
+  // Render the neutral through the headset body (SyntheticCameraOptions::hmd, nominal seat), as a
+  // headset camera sees it and as the tracking tests personalise; false shows the whole face.
+  bool headset = false;
   PersonalizeOptions personalize;  // As `personalize` runs it.
 };
 
@@ -34,6 +37,11 @@ struct ChannelComparison {
   double error_rms_m = 0.0;  // RMS length of (ours - rig's).
   double error_max_m = 0.0;  // Largest vertex error.
   double cosine = 0.0;       // <ours, rig> / (|ours| |rig|) over all compared coordinates.
+  // Magnitude apart from shape: the single factor k minimising |k ours - rig| over the compared
+  // vertices (<ours, rig> / |ours|^2), and the error left after it (|rig| sqrt(1 - cosine^2)): what
+  // no scaling of our target can remove.
+  double best_scale = 0.0;
+  double scaled_error_rms_m = 0.0;
   // The same along b0's normal at each vertex: the part of the motion a depth camera sees
   // (point-to-plane), without the tangential part it cannot.
   double normal_rig_rms_m = 0.0;
@@ -46,6 +54,9 @@ struct RigComparison {
   double neutral_error_rms_m = 0.0;  // b0 against the rig's neutral surface (compared vertices).
   int vertices = 0;                  // Vertices of b0 compared.
   std::vector<ChannelComparison> channels;  // The 20 lower-face channels, kChannels order.
+  // CompareWithRig only: the personalisation compared (b0, B, its pose) and its fitted scale.
+  PersonalFace personal;
+  double fitted_scale = 1.0;
 };
 
 // `generic` is the project's model with an identity basis (GenerateFaceModel()).
