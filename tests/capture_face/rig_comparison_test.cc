@@ -190,6 +190,22 @@ double SimilarityScale(const std::vector<Eigen::Vector3f>& from,
   return std::cbrt(Eigen::umeyama(a, b, true).topLeftCorner<3, 3>().determinant());
 }
 
+// Over the 20 channels: the smallest and largest ours/rig RMS, and the means of error/rig and of
+// the cosine.
+struct ChannelSpread {
+  double lo = 9.0, hi = 0.0, error_ratio = 0.0, cosine = 0.0;
+};
+ChannelSpread Spread(const RigComparison& r) {
+  ChannelSpread s;
+  for (const ChannelComparison& c : r.channels) {
+    s.lo = std::min(s.lo, c.ours_rms_m / c.rig_rms_m);
+    s.hi = std::max(s.hi, c.ours_rms_m / c.rig_rms_m);
+    s.error_ratio += c.error_rms_m / c.rig_rms_m / kLowerChannelCount;
+    s.cosine += c.cosine / kLowerChannelCount;
+  }
+  return s;
+}
+
 // Our avatar 7 made 0.85x and 1.27x larger (1.27: facecap_head_generic_mit against facecap_plain)
 // through compare-rig's path: the transfer must grow with the head. Known truth: b0 is the scaled
 // avatar vertex for vertex, its targets the scaled avatar's. Measured (Debian 12, this build),
@@ -216,12 +232,7 @@ TEST(RigComparison, OurAvatarScaledByAKnownFactorTransfersAtThatScale) {
       const double b0_scale =
           SimilarityScale(rig.neutral.positions, r->personal.model.neutral.positions);
       const double hinge = JawHingeDistance(r->personal.model);
-      double lo = 9.0, hi = 0.0, mean_ratio = 0.0;
-      for (const ChannelComparison& c : r->channels) {
-        lo = std::min(lo, c.ours_rms_m / c.rig_rms_m);
-        hi = std::max(hi, c.ours_rms_m / c.rig_rms_m);
-        mean_ratio += c.error_rms_m / c.rig_rms_m / kLowerChannelCount;
-      }
+      const auto [lo, hi, mean_ratio, cosine] = Spread(*r);
       std::printf(
           "avatar 7 x %.2f, scale %s: fitted %.4f; b0 vs truth similarity %.3f; ours/rig "
           "%.3f-%.3f, error/rig %.3f; jaw hinge %.1f mm (truth %.1f)\n",
@@ -339,13 +350,7 @@ TEST(RigComparison, RealFacecapHeadsOtherFits) {
     scaled.personalize.fit_scale = true;
     Result<RigComparison> with_scale = CompareWithRig(Generic(), *rig, scaled);
     ASSERT_TRUE(with_scale.ok()) << with_scale.message();
-    double lo = 9.0, hi = 0.0, ratio = 0.0, cosine = 0.0;
-    for (const ChannelComparison& c : with_scale->channels) {
-      lo = std::min(lo, c.ours_rms_m / c.rig_rms_m);
-      hi = std::max(hi, c.ours_rms_m / c.rig_rms_m);
-      ratio += c.error_rms_m / c.rig_rms_m / kLowerChannelCount;
-      cosine += c.cosine / kLowerChannelCount;
-    }
+    const auto [lo, hi, ratio, cosine] = Spread(*with_scale);
     std::printf(
         "%s with --fit-scale: scale %.4f, b0's jaw hinge %.1f mm; ours/rig %.2f-%.2f, error/rig "
         "%.2f, cosine %.2f\n",
@@ -359,13 +364,7 @@ TEST(RigComparison, RealFacecapHeadsOtherFits) {
       boxed.headset = through_headset;
       Result<RigComparison> b = CompareWithRig(Generic(), *rig, boxed);
       ASSERT_TRUE(b.ok()) << b.message();
-      double b_lo = 9.0, b_hi = 0.0, b_ratio = 0.0, b_cosine = 0.0;
-      for (const ChannelComparison& c : b->channels) {
-        b_lo = std::min(b_lo, c.ours_rms_m / c.rig_rms_m);
-        b_hi = std::max(b_hi, c.ours_rms_m / c.rig_rms_m);
-        b_ratio += c.error_rms_m / c.rig_rms_m / kLowerChannelCount;
-        b_cosine += c.cosine / kLowerChannelCount;
-      }
+      const auto [b_lo, b_hi, b_ratio, b_cosine] = Spread(*b);
       std::printf(
           "%s, identity within 4 sd%s: b0's jaw hinge %.1f mm; ours/rig %.2f-%.2f, error/rig "
           "%.3f, cosine %.3f\n",
