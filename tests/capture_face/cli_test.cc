@@ -63,6 +63,10 @@ TEST_F(CaptureFaceCli, RenderPersonalizeTrackWithACorruptFrame) {
   CliRun r = Capture("personalize --sequence " + neutral + " --out " + model);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.err.find("fitness"), std::string::npos);
+  // With a lip regressor (the landmarks re-picked) b0's lip line was refined with it too.
+  EXPECT_EQ(r.err.find("personalize: lip line: lips found in") != std::string::npos,
+            r.err.find("landmark vertices re-picked") != std::string::npos)
+      << r.err;
   r = Capture("render --out " + seq + " --seed 77 --frames 12");
   ASSERT_EQ(r.code, 0) << r.err;
   ASSERT_TRUE(facecast::WriteFileAtomically(dir_ / "seq/depth/000005.png", "garbage").ok());

@@ -1,6 +1,7 @@
 // facecast-capture personalize: neutral capture -> FACE.model (b0, B, headset pose).
 #include <algorithm>
 #include <cstdio>
+#include <memory>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <optional>
@@ -27,6 +28,7 @@ struct PersonalizeFlags {
   double rig_smoothness = 0.0;  // 0: ExampleRiggingOptions' (or enrol's, from outside).
   std::int64_t frames = 10, refine_rounds = PersonalizeOptions{}.refine.rounds;
   bool rigid_only = false, no_transfer = false, keep_landmarks = false, rig_keep_all = false;
+  bool no_lip_line = false;
   double refine_smoothness = PersonalizeOptions{}.refine.smoothness_last;
   double rim_margin_mm = PersonalizeOptions{}.rim_margin_m * 1000.0;
   std::int64_t first_frame = 0;
@@ -68,6 +70,10 @@ std::optional<int> ParsePersonalizeFlags(int argc, char** argv, PersonalizeFlags
   flags.AddBool("keep-landmarks", &f->keep_landmarks,
                 "keep the generic model's lip landmark vertices (by default they are re-picked "
                 "where the lip regressor finds the lips in the neutral frames)");
+  flags.AddBool("no-lip-line", &f->no_lip_line,
+                "refine b0 to the depth alone (by default its lip line is also pulled to where the "
+                "lip regressor finds the lips in the neutral frames, before the expressions are "
+                "transferred: depth hardly shows where the lips meet)");
   flags.AddString("regressor", &f->regressor_path, "LIPS.sdm",
                   "the lip regressor for the landmarks (default: $FACECAST_LIPS or the committed "
                   "assets/face/facecast_lips.sdm)");
@@ -159,17 +165,22 @@ void ReportPersonalize(const PersonalizeResult& result, const PersonalizeOptions
       result.neutral_robust_residual_m * 1000.0, result.identity_robust_residual_m * 1000.0);
 }
 
-// The landmark vertices re-picked where the lip regressor finds the lips in the neutral frames.
-Status AdaptToLips(PersonalizeFlags& f, const std::vector<RgbdFrame>& neutral,
-                   const CameraIntrinsics& intrinsics, PersonalFace* face) {
+// The lip regressor of --regressor (or the default one); null when there is none.
+Result<std::unique_ptr<LipRegressor>> LoadLips(PersonalizeFlags& f) {
   if (f.regressor_path.empty()) f.regressor_path = DefaultLipRegressorPath();
-  if (f.regressor_path.empty()) {
+  if (f.regressor_path.empty()) return std::unique_ptr<LipRegressor>();
+  return LipRegressor::Load(f.regressor_path);
+}
+
+// The landmark vertices re-picked where the lip regressor finds the lips in the neutral frames.
+Status AdaptToLips(PersonalizeFlags& f, LipRegressor* regressor,
+                   const std::vector<RgbdFrame>& neutral, const CameraIntrinsics& intrinsics,
+                   PersonalFace* face) {
+  if (regressor == nullptr) {
     std::fprintf(stderr, "personalize: no lip regressor found: landmark vertices kept\n");
     return Status::Ok();
   }
-  Result<std::unique_ptr<LipRegressor>> regressor = LipRegressor::Load(f.regressor_path);
-  if (!regressor.ok()) return regressor.status();
-  const LandmarkAdaptation a = AdaptLandmarks(**regressor, neutral, intrinsics, face);
+  const LandmarkAdaptation a = AdaptLandmarks(*regressor, neutral, intrinsics, face);
   std::fprintf(stderr,
                "personalize: lips (%s) found in %d of %zu frames; %d of %zu landmark vertices "
                "re-picked, %.2f px -> %.2f px from the lips\n",
@@ -309,6 +320,19 @@ int RunPersonalize(int argc, char** argv) {
   options.refine.rounds = static_cast<int>(f.refine_rounds);
   options.refine.smoothness_last = f.refine_smoothness;
   options.rim_margin_m = f.rim_margin_mm < 0.0 ? -1.0 : f.rim_margin_mm * 0.001;
+  // The lip regressor: b0's lip line (unless --no-lip-line) and the landmark vertices (unless
+  // --keep-landmarks). From outside, enrol uses neither.
+  std::unique_ptr<LipRegressor> lips;
+  if (f.outside_cm <= 0.0 && (!f.no_lip_line || !f.keep_landmarks)) {
+    Result<std::unique_ptr<LipRegressor>> loaded = LoadLips(f);
+    if (!loaded.ok()) return Fail(argv[0], loaded.message());
+    lips = std::move(*loaded);
+  }
+  if (lips != nullptr && !f.no_lip_line) {
+    options.lips.regressor = lips.get();
+    options.lips.frames = &*neutral;
+    options.lips.k = (*reader)->intrinsics();
+  }
   std::optional<Eigen::Isometry3f> outside;
   Result<PersonalizeResult> result = Status::Error("not personalised");
   if (f.outside_cm > 0.0) {
@@ -329,8 +353,22 @@ int RunPersonalize(int argc, char** argv) {
   if (!result.ok()) return Fail(argv[0], result.message());
   ReportPersonalize(*result, options, points.size(),
                     MedianDepthNoise(*neutral, (*reader)->intrinsics()));
+  if (options.lips.regressor != nullptr) {
+    if (result->lip_frames > 0) {
+      std::fprintf(stderr,
+                   "personalize: lip line: lips found in %d of %zu frames; b0's landmarks %.2f px "
+                   "-> %.2f px from them\n",
+                   result->lip_frames, neutral->size(), result->lip_before_px,
+                   result->lip_after_px);
+    } else {
+      std::fprintf(stderr,
+                   "personalize: lip line: the lips were not found in the neutral frames (fewer "
+                   "than %d confident): b0 refined to the depth alone\n",
+                   options.lips.min_frames);
+    }
+  }
   if (!f.keep_landmarks && !result->face.model.landmarks.empty()) {
-    Status s = AdaptToLips(f, *neutral, (*reader)->intrinsics(), &result->face);
+    Status s = AdaptToLips(f, lips.get(), *neutral, (*reader)->intrinsics(), &result->face);
     if (!s.ok()) return Fail(argv[0], s.message());
   }
   if (!f.examples.empty()) {

@@ -16,6 +16,7 @@
 #include "facecast/shared/binary_io.h"
 #include "facecast/shared/files.h"
 #include "facecast/shared/log.h"
+#include "lip_line_fit.h"
 #include "mesh_smoothness.h"
 
 namespace facecast::capture::face {
@@ -112,6 +113,11 @@ bool RefineOptions::IsValid(std::string* why) const {
   }
   if (!(max_distance_m > 0)) {
     *why = "refine max_distance_m must be positive";
+    return false;
+  }
+  if (!(lip_weight >= 0) || !(lip_deadband_px >= 0) || !(lip_depth_deadband_m >= 0) ||
+      !(lip_depth_reach_m >= 0)) {
+    *why = "refine lip_weight, lip_deadband_px and the lip depth bounds must not be negative";
     return false;
   }
   return true;
@@ -301,12 +307,19 @@ double PointToPlaneRms(const FaceModel& m, const std::vector<Eigen::Vector3f>& p
   return *count > 0 ? std::sqrt(sum / *count) : 0.0;
 }
 
+// 0 within `half_width` of the mouth's centre, 1 beyond twice that, smooth in between.
+double LipAnchorRamp(const Eigen::Vector3f& p, const Eigen::Vector3f& mouth, float half_width) {
+  if (!(half_width > 0.0f)) return 1.0;
+  const double t = std::clamp(((p - mouth).norm() - half_width) / half_width, 0.0f, 1.0f);
+  return t * t * (3.0 - 2.0 * t);
+}
+
 }  // namespace
 
 NeutralRefinement RefineNeutral(const FaceModel& model, const std::vector<Eigen::Vector3f>& shape,
                                 const Eigen::Isometry3d& model_from_camera,
                                 const std::vector<Eigen::Vector3d>& depth_points,
-                                const RefineOptions& options) {
+                                const RefineOptions& options, const LipLineTargets* lips) {
   const int nv = static_cast<int>(shape.size());
   FACECAST_CHECK(nv == model.neutral.vertex_count());
   NeutralRefinement out;
@@ -320,7 +333,22 @@ NeutralRefinement RefineNeutral(const FaceModel& model, const std::vector<Eigen:
   out.robust_after_m = out.robust_before_m;
   out.rmse_after_m = out.rmse_before_m;
   out.correspondences = count;
+  const bool lip_line =
+      lips != nullptr && !lips->pixels.empty() && lips->pixels.size() == model.landmarks.size();
+  const Eigen::Isometry3d camera_from_model = model_from_camera.inverse();
+  if (lip_line) {
+    out.lip_before_px = LipLineDistancePx(*lips, model.landmarks, shape, camera_from_model);
+    out.lip_after_px = out.lip_before_px;
+  }
   if (options.rounds == 0 || nv == 0) return out;
+  Eigen::Vector3f mouth = Eigen::Vector3f::Zero();
+  float half_width = 0.0f;
+  if (lip_line) {
+    const Eigen::Vector3f& a = shape[model.landmarks[0]];
+    const Eigen::Vector3f& c = shape[model.landmarks[1]];
+    mouth = 0.5f * (a + c);
+    half_width = 0.5f * (a - c).norm();
+  }
 
   // The regulariser is ||L d||^2 per coordinate; the twins (the lip line's two copies of one point
   // of the generic neutral) move together, or the refinement would open the mouth where only one
@@ -337,6 +365,7 @@ NeutralRefinement RefineNeutral(const FaceModel& model, const std::vector<Eigen:
     Eigen::Vector3d normal;
   };
   std::vector<Term> terms;
+  std::vector<std::pair<int, Eigen::Matrix3d>> lip_blocks;
   // The unknowns: the vertices that see depth in the first round and kFreeRings rings around them;
   // the rest keep d = 0 and are the boundary condition of the smoothness term (which keeps the
   // system small: a few thousand vertices instead of the whole head).
@@ -366,6 +395,12 @@ NeutralRefinement RefineNeutral(const FaceModel& model, const std::vector<Eigen:
       }
       terms.push_back({hit.vertex, hit.weight, hit.normal});
     }
+    lip_blocks.clear();
+    if (lip_line) {
+      AddLipLineTerms(*lips, model.landmarks, shape, out.positions, camera_from_model,
+                      options.lip_weight, options.lip_deadband_px, options.lip_depth_deadband_m,
+                      options.lip_depth_reach_m, &lip_blocks, &b);
+    }
     if (round == 0) {
       std::vector<char> in(nv, 0);
       for (int v = 0; v < nv; ++v) in[v] = seen[v];
@@ -373,8 +408,10 @@ NeutralRefinement RefineNeutral(const FaceModel& model, const std::vector<Eigen:
         std::vector<char> grown = in;
         for (int v = 0; v < nv; ++v) {
           if (!in[v]) continue;
+          // With the lip-line term the mouth's inside is free too: it follows the lips (no depth
+          // sees it) instead of holding them where they were.
           for (int u : neighbours[v]) {
-            if (model.parts[u] != VertexPart::kMouthInterior) grown[u] = 1;
+            if (lip_line || model.parts[u] != VertexPart::kMouthInterior) grown[u] = 1;
           }
         }
         in.swap(grown);
@@ -387,11 +424,21 @@ NeutralRefinement RefineNeutral(const FaceModel& model, const std::vector<Eigen:
       if (free_vertices.empty()) return out;
     }
     const int nf = static_cast<int>(free_vertices.size());
+    // Point-to-plane lets the surface slide along itself for free, and the smoothness term prefers
+    // a translation of the whole free region to a local one: with the lip line pulling, the anchor
+    // is stiff (lip_anchor) beyond the mouth, from one half-width of the mouth off its centre to
+    // twice that, so that the pull moves the mouth and not the whole lower face along itself (a
+    // 1.5 mm pull slid the chin 2-4 mm with the weak anchor everywhere, about a third of the
+    // lip line's other vertices followed with the stiff one everywhere).
     triplets.clear();
     out.vertices_seen = 0;
     for (int i = 0; i < nf; ++i) {
       if (seen[free_vertices[i]]) ++out.vertices_seen;
-      for (int r = 0; r < 3; ++r) triplets.emplace_back(3 * i + r, 3 * i + r, options.anchor);
+      const double anchor =
+          lip_line ? options.anchor + (options.lip_anchor - options.anchor) *
+                                          LipAnchorRamp(shape[free_vertices[i]], mouth, half_width)
+                   : options.anchor;
+      for (int r = 0; r < 3; ++r) triplets.emplace_back(3 * i + r, 3 * i + r, anchor);
     }
     for (const Term& t : terms) {
       const Eigen::Matrix3d nn = t.normal * t.normal.transpose();
@@ -407,6 +454,13 @@ NeutralRefinement RefineNeutral(const FaceModel& model, const std::vector<Eigen:
             for (int c = 0; c < 3; ++c) triplets.emplace_back(3 * fi + r, 3 * fj + c, w * nn(r, c));
           }
         }
+      }
+    }
+    for (const auto& [v, block] : lip_blocks) {
+      const int fv = free_index[v];
+      if (fv < 0) continue;
+      for (int r = 0; r < 3; ++r) {
+        for (int c = 0; c < 3; ++c) triplets.emplace_back(3 * fv + r, 3 * fv + c, block(r, c));
       }
     }
     AddBilaplacianTerms(mesh.bilaplacian, free_index, lambda, &triplets);
@@ -425,6 +479,9 @@ NeutralRefinement RefineNeutral(const FaceModel& model, const std::vector<Eigen:
     out.rmse_after_m = PointToPlaneRms(model, out.positions, q, options.max_distance_m, &count,
                                        &out.robust_after_m);
     out.correspondences = count;
+    if (lip_line)
+      out.lip_after_px =
+          LipLineDistancePx(*lips, model.landmarks, out.positions, camera_from_model);
     FACECAST_LOG_INFO(
         "personalize: refinement round %d (smoothness %.3g, %d free vertices): %.3f mm over %d "
         "points",
@@ -541,8 +598,16 @@ Result<PersonalizeResult> Personalize(const FaceModel& generic,
   }
 
   {
+    // Where the lips are in the neutral images (PersonalizeOptions::lips), from b0 as the identity
+    // fit leaves it: the refinement's lip-line term.
+    LipLineTargets lips;
+    result.lip_frames =
+        FindNeutralLips(options.lips, generic, shape, model_from_camera.inverse(), &lips);
     NeutralRefinement refined =
-        RefineNeutral(generic, shape, model_from_camera, depth, options.refine);
+        RefineNeutral(generic, shape, model_from_camera, depth, options.refine, &lips);
+    result.lip_before_px = refined.lip_before_px;
+    result.lip_after_px = refined.lip_after_px;
+    if (lips.pixels.empty()) result.lip_frames = 0;
     result.identity_residual_m = refined.rmse_before_m;
     result.neutral_residual_m = refined.rmse_after_m;
     result.identity_robust_residual_m = refined.robust_before_m;

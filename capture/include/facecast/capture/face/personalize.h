@@ -48,7 +48,29 @@ struct RefineOptions {
   double smoothness_last = 1.0;
   double anchor = 1e-4;  // Weight of ||d||^2 per vertex: keeps what the camera never sees in place.
   double max_distance_m = 0.006;  // Depth point to the surface, for a correspondence.
+  // The lip-line term (with LipLineTargets): weight of each landmark's image-plane distance (in
+  // metres at its depth, per axis) to its lips' ray, in depth points (each point-to-plane term
+  // weighs 1). Depth hardly sees where the lip line is; the image does.
+  double lip_weight = 50.0;
+  // A landmark within this of its lips (px) is not pulled (the regressor's own error on a neutral
+  // is about a pixel; depth decides there); one beyond is pulled by the excess.
+  double lip_deadband_px = 1.0;
+  // The same along the ray (metres): the depth at a landmark's pixel pulls its vertex beyond this,
+  // unless the two are over lip_depth_reach_m apart (the pixel then sees past the lips).
+  double lip_depth_deadband_m = 0.0005;
+  double lip_depth_reach_m = 0.005;
+  double lip_anchor = 1e-2;  // The anchor beyond the mouth while the lip line pulls.
   bool IsValid(std::string* why) const;
+};
+
+// Where the lips are in the neutral images, for the refinement's lip-line term: per landmark of
+// the model (FaceModel::landmarks order), the pixel its vertex should project to (NaN: not seen).
+struct LipLineTargets {
+  CameraIntrinsics k;
+  std::vector<Eigen::Vector2f> pixels;
+  // The camera z of the face at each pixel (metres; NaN: none), what the lip line's vertex should
+  // have there: the image places the lip line across the face, the depth at it along the ray.
+  std::vector<float> depth_m;
 };
 
 struct NeutralRefinement {
@@ -61,17 +83,34 @@ struct NeutralRefinement {
   double robust_after_m = 0.0;
   int correspondences = 0;  // Depth points matched to the refined shape.
   int vertices_seen = 0;    // Vertices with at least one depth point.
+  // With LipLineTargets: the landmarks' mean distance from their targets (px), before and after.
+  double lip_before_px = 0.0;
+  double lip_after_px = 0.0;
 };
 
 // Refines `shape` (the vertices of `model`'s mesh; parts and triangles from `model`) so that the
 // depth points, mapped by `model_from_camera`, lie on it: Gauss-Newton rounds of point-to-plane
 // (the closest point on the triangles around the nearest front-facing, non-interior vertex, the
 // triangle's normal, barycentric weights) plus smoothness of the displacement field; vertices that
-// are the same point in `model.neutral` (the lip line) stay together.
+// are the same point in `model.neutral` (the lip line) stay together. With `lips`, the landmark
+// vertices are also pulled onto the rays of their pixels (options.lip_weight), the mouth's inside
+// then free to follow the lips.
 NeutralRefinement RefineNeutral(const FaceModel& model, const std::vector<Eigen::Vector3f>& shape,
                                 const Eigen::Isometry3d& model_from_camera,
                                 const std::vector<Eigen::Vector3d>& depth_points,
-                                const RefineOptions& options);
+                                const RefineOptions& options, const LipLineTargets* lips = nullptr);
+
+// The neutral frames and the regressor that find the lips for the refinement's lip-line term
+// (PersonalizeOptions::lips). The regressor runs on every frame from b0's landmarks as the
+// identity fit projects them (LipStart::kUnknown, twice, as AdaptLandmarks); the targets are the
+// per-landmark medians over the frames at or above kMinLipConfidence.
+class LipRegressor;
+struct NeutralLips {
+  LipRegressor* regressor = nullptr;  // Null: no lip-line term.
+  const std::vector<RgbdFrame>* frames = nullptr;
+  CameraIntrinsics k;
+  int min_frames = 3;  // Fewer confident frames: no lip-line term.
+};
 
 struct PersonalizeOptions {
   int rounds = 12;               // Joint pose + identity Gauss-Newton rounds after the ICP.
@@ -87,6 +126,10 @@ struct PersonalizeOptions {
   // less this margin, is the headset's inside, not face, and is dropped before any fit. No rim in
   // the depth (no headset body in view) drops nothing; negative never drops.
   double rim_margin_m = 0.003;
+  // The lips in the neutral frames: b0's lip line is refined to where the image puts it (before
+  // the expressions are transferred, so they follow). Without, b0's mouth sits where depth alone
+  // leaves it: 5.6 / 6.3 mm from the real corners and lip line on facecap plain / mit.
+  NeutralLips lips;
   bool IsValid(std::string* why) const;
 };
 
@@ -104,6 +147,11 @@ struct PersonalizeResult {
   int above_rim_points = 0;     // Depth points dropped as the headset body (rim_margin_m).
   bool rim_from_depth = false;  // A headset rim was found in the depth (and the points dropped).
   double rim_y_m = 0.0;         // Its camera y (metres, y down).
+  // The lip-line term (PersonalizeOptions::lips): the frames whose lips were found (0: no term),
+  // and b0's landmarks' mean distance from the lips found, before and after the refinement (px).
+  int lip_frames = 0;
+  double lip_before_px = 0.0;
+  double lip_after_px = 0.0;
 };
 
 // Depth points (camera frame, metres) of the valid pixels of `frames`, per-pixel median over the
@@ -136,7 +184,6 @@ Result<PersonalizeResult> Personalize(const FaceModel& generic,
 // vertices put it; without this the tracker explains the difference with expressions. Frames whose
 // confidence is below kMinLipConfidence are left out. Returns the landmarks moved (0 when no frame
 // found the lips).
-class LipRegressor;
 struct LandmarkAdaptation {
   int frames_used = 0;
   int moved = 0;
