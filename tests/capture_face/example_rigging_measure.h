@@ -70,18 +70,44 @@ inline std::vector<RiggingExample> Enrol(const FaceModel& person, std::uint64_t 
   return examples;
 }
 
-// Personalize() from 10 neutral frames of `person` through the headset (wearing `seed`).
+// The committed lip regressor (assets/face/facecast_lips.sdm), loaded once; null (and a test
+// failure) when it does not load.
+inline LipRegressor* CommittedLips() {
+  static const std::unique_ptr<LipRegressor> lips = [] {
+    Result<std::unique_ptr<LipRegressor>> r = LipRegressor::Load(
+        std::filesystem::path(FACECAST_TEST_SOURCE_DIR) / "assets/face/facecast_lips.sdm");
+    EXPECT_TRUE(r.ok()) << r.message();
+    return r.ok() ? std::move(*r) : nullptr;
+  }();
+  return lips.get();
+}
+
+// Personalize() from 10 neutral frames of `person` through the headset (wearing `seed`); with
+// `lip_line`, b0's lip line refined to where the committed regressor finds the lips in them (what
+// `personalize` does), else to the depth alone.
 inline Result<PersonalizeResult> PersonalizeThroughHeadset(const FaceModel& person,
                                                            std::uint64_t seed,
                                                            cv::Mat* neutral_depth = nullptr,
-                                                           Eigen::Isometry3f* true_pose = nullptr) {
+                                                           Eigen::Isometry3f* true_pose = nullptr,
+                                                           bool lip_line = false) {
   SyntheticCamera camera(person, Headset(seed));
   if (true_pose != nullptr) *true_pose = camera.CameraFromModel();
   std::vector<RgbdFrame> frames(10);
   for (std::size_t f = 0; f < frames.size(); ++f)
     camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &frames[f]);
   if (neutral_depth != nullptr) *neutral_depth = MedianDepthImage(frames);
-  return Personalize(Generic(), DepthPoints(frames, camera.intrinsics()), PersonalizeOptions{});
+  PersonalizeOptions options;
+  if (lip_line) {
+    options.lips.regressor = CommittedLips();
+    options.lips.frames = &frames;
+    options.lips.k = camera.intrinsics();
+  }
+  Result<PersonalizeResult> r =
+      Personalize(Generic(), DepthPoints(frames, camera.intrinsics()), options);
+  if (r.ok() && lip_line)
+    std::printf("personalised: lip line from %d frames, b0's landmarks %.2f -> %.2f px from them\n",
+                r->lip_frames, r->lip_before_px, r->lip_after_px);
+  return r;
 }
 
 // The personalisation's own neutral frames as one more example (prompt 0), as
@@ -107,13 +133,14 @@ struct OwnPersonEnrolment {
   std::vector<Eigen::Isometry3f> true_poses;
 };
 inline Result<OwnPersonEnrolment> PersonaliseAndEnrolOwnPerson(std::uint64_t enrol_seed = 5002,
-                                                               bool noise_free = false) {
+                                                               bool noise_free = false,
+                                                               bool lip_line = false) {
   OwnPersonEnrolment out;
   out.person = MakeAvatar(Generic(), 5001, /*transfer_expressions=*/true);
   cv::Mat neutral_depth;
   Eigen::Isometry3f person_pose;
   Result<PersonalizeResult> personal =
-      PersonalizeThroughHeadset(out.person, 5001, &neutral_depth, &person_pose);
+      PersonalizeThroughHeadset(out.person, 5001, &neutral_depth, &person_pose, lip_line);
   if (!personal.ok()) return Status::Error(personal.message());
   out.personal = std::move(*personal);
   out.examples = Enrol(out.person, enrol_seed, &out.performed, &out.k, 3, noise_free);
@@ -283,7 +310,8 @@ struct HeadFigures {
 };
 
 inline HeadFigures MeasureHead(const char* file, std::uint64_t seed, const char* take, double fps,
-                               int frames, const ExampleRiggingOptions& options = {}) {
+                               int frames, const ExampleRiggingOptions& options = {},
+                               bool lip_line = false) {
   HeadFigures fig;
   Result<FaceModel> rig = LoadFaceModelAny(AssetsRef() / "gltf/facecap" / file);
   Result<ArkitCurves> curves = LoadArkitCurves(AssetsRef() / "curves/livelinkface" / take);
@@ -293,7 +321,7 @@ inline HeadFigures MeasureHead(const char* file, std::uint64_t seed, const char*
   cv::Mat neutral_depth;
   Eigen::Isometry3f rig_pose;
   Result<PersonalizeResult> personal =
-      PersonalizeThroughHeadset(*rig, seed, &neutral_depth, &rig_pose);
+      PersonalizeThroughHeadset(*rig, seed, &neutral_depth, &rig_pose, lip_line);
   EXPECT_TRUE(personal.ok()) << personal.message();
   if (!personal.ok()) return fig;
 

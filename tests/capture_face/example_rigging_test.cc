@@ -175,10 +175,12 @@ TEST(ExampleRigging, TheScaleStepGrowsAShrunkModelTowardTheTruth) {
 }
 
 // Our own generated person (avatar 5001, its expressions the generic ones transferred: the truth is
-// in the model's span), personalised from 10 neutral frames through the headset as a user is, then
-// refined from the simulated enrolment; a random performance in another wearing tracked with both.
+// in the model's span), personalised from 10 neutral frames through the headset as a user is (b0's
+// lip line to the regressor's lips, as `personalize` does), then refined from the simulated
+// enrolment; a random performance in another wearing tracked with both.
 TEST(ExampleRigging, OwnPersonPersonalisedThroughTheHeadset) {
-  Result<OwnPersonEnrolment> own = PersonaliseAndEnrolOwnPerson();
+  Result<OwnPersonEnrolment> own =
+      PersonaliseAndEnrolOwnPerson(5002, /*noise_free=*/false, /*lip_line=*/true);
   ASSERT_TRUE(own.ok()) << own.message();
   const FaceModel& person = own->person;
   const PersonalizeResult* personal = &own->personal;
@@ -222,9 +224,10 @@ TEST(ExampleRigging, OwnPersonPersonalisedThroughTheHeadset) {
   EXPECT_LT(kept, 0.6);  // Little of what the floor alone would give is kept (measured 0.25).
   // On our own faces the transferred expressions are (nearly) the truth, so all the refinement can
   // learn is each example's own error (its noise, depth steps and pose). The evidence test (on by
-  // default, the floor the neutral examples' median) keeps little of that: measured RMSE 0.1113 ->
-  // 0.1109, correlation 0.915 -> 0.917 (the true model 0.1084 / 0.919; with every correction kept
-  // whole, the default before, 0.1312 / 0.876). The margin is the spread of one enrolment: over
+  // default, the floor the neutral examples' median) keeps little of that: measured RMSE 0.1092 ->
+  // 0.1115, correlation 0.917 -> 0.911 with b0's lip line from the lips (depth alone: 0.1113 ->
+  // 0.1109, 0.915 -> 0.917; the true model 0.1084 / 0.919; with every correction kept whole, the
+  // default before, 0.1312 / 0.876). The margin is the spread of one enrolment: over
   // enrolments 5002 / 5012 / 5022 the rigged minus unrigged difference reads -0.0004, +0.0013,
   // +0.0044 RMSE (sd 0.0024) and +0.002, +0.004, -0.009 correlation (sd 0.007); two sd of each
   // are allowed (the corrections kept whole read +0.0199 / -0.039 here, +0.0226 and +0.0154 at
@@ -236,7 +239,8 @@ TEST(ExampleRigging, OwnPersonPersonalisedThroughTheHeadset) {
 void CheckFacial(const char* file, std::uint64_t seed) {
   if (!HaveAssets(file, "facial.csv"))
     GTEST_SKIP() << "FACECAST_ASSETS_REF or " << file << " absent";
-  const HeadFigures fig = MeasureHead(file, seed, "facial.csv", 30.0, 300);
+  // Personalised as `personalize` does: b0's lip line where the regressor finds the lips.
+  const HeadFigures fig = MeasureHead(file, seed, "facial.csv", 30.0, 300, {}, /*lip_line=*/true);
   ASSERT_TRUE(fig.ok);
   const Score& transferred = fig.model[0];
   const Score& refined = fig.model[1];
@@ -245,13 +249,15 @@ void CheckFacial(const char* file, std::uint64_t seed) {
   // (RiggingExample::rest_depth; before, the pose was locked and refined on the expression itself,
   // 0.9-1.3 mm off: example_rigging_oracle_test), the evidence test on (the default since session
   // 8) and the head frame's origin the mouth's corners in the mesh (head_frame.h; it moves these
-  // renders' camera, so the figures are in effect another wearing). Measured on merged main
-  // (plain / mit): RMSE 0.0486 / 0.0476 (goal 0.08), mean correlation 0.862 / 0.895 over the 11
-  // channels that move (0.908 / 0.910 over the 9 with sd > 0.02; the true rig 0.902 / 0.927),
-  // neutral 0.030 / 0.033. Before the origin moved: with the evidence test 0.858 / 0.880 (wearings
-  // 25 / 35: 0.885 / 0.885), every correction kept whole 0.875 / 0.876. The goals,
-  // asserted (before the rests: correlation 0.707 / 0.806, bound 0.58; capture/face/README.md,
-  // "Where the correlation goes", "Keeping corrections band by band").
+  // renders' camera, so the figures are in effect another wearing) and b0's lip line refined to the
+  // regressor's lips (PersonalizeOptions::lips, the default of `personalize`). Measured (plain /
+  // mit): RMSE 0.0440 / 0.0531 (goal 0.08), mean correlation 0.899 / 0.914 over the 11 channels
+  // that move (0.911 / 0.914 over the 9 with sd > 0.02; the true rig 0.902 / 0.927), neutral 0.026
+  // / 0.016. b0 refined to depth alone (merged main before): 0.0486 / 0.0476, 0.862 / 0.895 (0.908
+  // / 0.910), neutral 0.030 / 0.033. Before the origin moved: with the evidence test 0.858 / 0.880
+  // (wearings 25 / 35: 0.885 / 0.885), every correction kept whole 0.875 / 0.876. The issue's
+  // goals, asserted (before the rests: correlation 0.707 / 0.806, bound 0.58;
+  // capture/face/README.md, "Where the correlation goes", "Keeping corrections band by band").
   EXPECT_LE(refined.score.rmse, 0.08);
   EXPECT_LT(refined.score.rmse, 0.6 * transferred.score.rmse);
   EXPECT_LE(refined.neutral_max, 0.05);

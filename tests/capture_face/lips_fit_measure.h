@@ -119,9 +119,10 @@ struct Head {
   bool ok = false;
 };
 
-// Personalised and rigged exactly as rigging_test::MeasureHead does (same seeds); with
-// `personal_model` false only the rig and its landmarks (for the true rig alone).
-inline Head BuildHead(const char* file, std::uint64_t seed, bool personal_model = true) {
+// Personalised and rigged exactly as rigging_test::MeasureHead does (same seeds; `lip_line` as
+// there); with `personal_model` false only the rig and its landmarks (for the true rig alone).
+inline Head BuildHead(const char* file, std::uint64_t seed, bool personal_model = true,
+                      bool lip_line = false) {
   Head h;
   Result<FaceModel> rig = LoadFaceModelAny(AssetsRef() / "gltf/facecap" / file);
   EXPECT_TRUE(rig.ok()) << rig.message();
@@ -145,7 +146,7 @@ inline Head BuildHead(const char* file, std::uint64_t seed, bool personal_model 
   }
   cv::Mat neutral_depth;
   Result<PersonalizeResult> personal =
-      rigging_test::PersonalizeThroughHeadset(h.rig, seed, &neutral_depth);
+      rigging_test::PersonalizeThroughHeadset(h.rig, seed, &neutral_depth, nullptr, lip_line);
   EXPECT_TRUE(personal.ok()) << personal.message();
   if (!personal.ok()) return h;
   h.personal = personal->face;

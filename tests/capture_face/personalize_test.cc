@@ -197,6 +197,10 @@ TEST(Personalize, RefinementOptionsAreChecked) {
   o.refine.rounds = 3;
   o.refine.smoothness_last = 0.0;
   EXPECT_FALSE(o.IsValid(&why));
+  o.refine.smoothness_last = 1.0;
+  o.refine.lip_deadband_px = -1.0;
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_NE(why.find("lip_deadband_px"), std::string::npos) << why;
 }
 
 }  // namespace

@@ -343,7 +343,9 @@ NeutralRefinement RefineNeutral(const FaceModel& model, const std::vector<Eigen:
   if (options.rounds == 0 || nv == 0) return out;
   Eigen::Vector3f mouth = Eigen::Vector3f::Zero();
   float half_width = 0.0f;
+  std::vector<Eigen::Vector3f> shape_normals;
   if (lip_line) {
+    ComputeNormals(shape, model.neutral.indices, &shape_normals);
     const Eigen::Vector3f& a = shape[model.landmarks[0]];
     const Eigen::Vector3f& c = shape[model.landmarks[1]];
     mouth = 0.5f * (a + c);
@@ -425,20 +427,28 @@ NeutralRefinement RefineNeutral(const FaceModel& model, const std::vector<Eigen:
     }
     const int nf = static_cast<int>(free_vertices.size());
     // Point-to-plane lets the surface slide along itself for free, and the smoothness term prefers
-    // a translation of the whole free region to a local one: with the lip line pulling, the anchor
-    // is stiff (lip_anchor) beyond the mouth, from one half-width of the mouth off its centre to
-    // twice that, so that the pull moves the mouth and not the whole lower face along itself (a
-    // 1.5 mm pull slid the chin 2-4 mm with the weak anchor everywhere, about a third of the
-    // lip line's other vertices followed with the stiff one everywhere).
+    // a translation of the whole free region to a local one: with the lip line pulling, sliding
+    // along the surface (d less its part along the shape's normal) is stiff (lip_anchor) beyond
+    // the mouth, from one half-width of the mouth off its centre to twice that, so that the pull
+    // moves the mouth and not the whole lower face along itself (a 1.5 mm pull slid the chin 2-4 mm
+    // with the weak anchor alone; a stiff anchor everywhere held the lip line's other vertices to
+    // a third of the landmarks' motion). Along the normal the depth decides, as without the lips.
     triplets.clear();
     out.vertices_seen = 0;
     for (int i = 0; i < nf; ++i) {
-      if (seen[free_vertices[i]]) ++out.vertices_seen;
-      const double anchor =
-          lip_line ? options.anchor + (options.lip_anchor - options.anchor) *
-                                          LipAnchorRamp(shape[free_vertices[i]], mouth, half_width)
-                   : options.anchor;
-      for (int r = 0; r < 3; ++r) triplets.emplace_back(3 * i + r, 3 * i + r, anchor);
+      const int v = free_vertices[i];
+      if (seen[v]) ++out.vertices_seen;
+      Eigen::Matrix3d anchor = options.anchor * Eigen::Matrix3d::Identity();
+      if (lip_line) {
+        const Eigen::Vector3d n = shape_normals[v].cast<double>();
+        anchor += (options.lip_anchor * LipAnchorRamp(shape[v], mouth, half_width)) *
+                  (Eigen::Matrix3d::Identity() - n * n.transpose());
+      }
+      for (int r = 0; r < 3; ++r) {
+        for (int c = 0; c < 3; ++c) {
+          if (anchor(r, c) != 0.0) triplets.emplace_back(3 * i + r, 3 * i + c, anchor(r, c));
+        }
+      }
     }
     for (const Term& t : terms) {
       const Eigen::Matrix3d nn = t.normal * t.normal.transpose();

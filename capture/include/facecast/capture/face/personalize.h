@@ -59,7 +59,8 @@ struct RefineOptions {
   // unless the two are over lip_depth_reach_m apart (the pixel then sees past the lips).
   double lip_depth_deadband_m = 0.0005;
   double lip_depth_reach_m = 0.005;
-  double lip_anchor = 1e-2;  // The anchor beyond the mouth while the lip line pulls.
+  // While the lip line pulls: the weight of sliding along the surface beyond the mouth.
+  double lip_anchor = 1e-2;
   bool IsValid(std::string* why) const;
 };
 
