@@ -62,8 +62,22 @@ Figures Measure(const char* file, std::uint64_t seed) {
   std::vector<RgbdFrame> frames(10);
   for (std::size_t f = 0; f < frames.size(); ++f)
     camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &frames[f]);
+  // The committed lip regressor, when the source tree is known: b0's lip line where it finds the
+  // lips (what `personalize` does by default), and below the landmark vertices re-picked there.
+  const char* source = std::getenv("FACECAST_SOURCE_DIR");
+  const fs::path sdm = fs::path(source != nullptr ? source : "") / "assets/face/facecast_lips.sdm";
+  std::unique_ptr<LipRegressor> lips;
+  if (source != nullptr && fs::exists(sdm)) {
+    Result<std::unique_ptr<LipRegressor>> loaded = LipRegressor::Load(sdm);
+    EXPECT_TRUE(loaded.ok()) << loaded.message();
+    if (loaded.ok()) lips = std::move(*loaded);
+  }
+  PersonalizeOptions options;
+  options.lips.regressor = lips.get();
+  options.lips.frames = &frames;
+  options.lips.k = camera.intrinsics();
   Result<PersonalizeResult> personal =
-      Personalize(Generic(), DepthPoints(frames, camera.intrinsics()), PersonalizeOptions{});
+      Personalize(Generic(), DepthPoints(frames, camera.intrinsics()), options);
   EXPECT_TRUE(personal.ok()) << personal.message();
   if (!personal.ok()) return fig;
 
@@ -77,15 +91,11 @@ Figures Measure(const char* file, std::uint64_t seed) {
   }
   // The same neutral with the committed lip regressor, the landmark vertices re-picked where it
   // finds the lips in the personalisation frames (what `personalize` does by default).
-  const char* source = std::getenv("FACECAST_SOURCE_DIR");
-  const fs::path sdm = fs::path(source != nullptr ? source : "") / "assets/face/facecast_lips.sdm";
-  if (source != nullptr && fs::exists(sdm)) {
-    Result<std::unique_ptr<LipRegressor>> lips = LipRegressor::Load(sdm);
-    EXPECT_TRUE(lips.ok()) << lips.message();
-    if (lips.ok()) {
+  {
+    if (lips != nullptr) {
       PersonalFace adapted = personal->face;
-      AdaptLandmarks(**lips, frames, camera.intrinsics(), &adapted);
-      const std::vector<Weights> seen = Track(*rig, adapted, neutral, seed, lips->get());
+      AdaptLandmarks(*lips, frames, camera.intrinsics(), &adapted);
+      const std::vector<Weights> seen = Track(*rig, adapted, neutral, seed, lips.get());
       fig.lips_neutral_max = 0.0;
       for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
         double mean = 0.0;
@@ -108,10 +118,11 @@ Figures Measure(const char* file, std::uint64_t seed) {
   fig.correlation_02 = score_02.correlation;
   fig.moving_02 = score_02.moving;
   std::printf(
-      "personalised %s (through the headset, depth only): neutral residual %.3f mm; neutral "
+      "personalised %s (through the headset, lip line from %d frames; tracked on depth only): "
+      "neutral residual %.3f mm; neutral "
       "largest channel %s %.3f (with the lip regressor %.3f); performance RMSE %.4f, mean "
       "correlation %.3f over %d moving channels (sd > 0.01), %.3f over %d (sd > 0.02)\n",
-      file, 1000 * personal->neutral_residual_m,
+      file, personal->lip_frames, 1000 * personal->neutral_residual_m,
       std::string(kChannels[fig.neutral_channel].name).c_str(), fig.neutral_max,
       fig.lips_neutral_max, fig.rmse, fig.correlation, fig.moving, fig.correlation_02,
       fig.moving_02);
@@ -131,8 +142,11 @@ void CheckRealHead(const char* file, std::uint64_t seed) {
   // mit, the head frame's origin at the mouth's corners): neutral 0.030 / 0.025, RMSE 0.113 /
   // 0.130, correlation 0.47 / 0.46 over the 11 channels with truth sd > 0.01 (0.60 / 0.59 over the
   // 9 with sd > 0.02); with the lips' motion centroid as the rigs' origin before: 0.042 / 0.023,
-  // 0.104 / 0.137, 0.47 / 0.48 (another wearing, in effect). Example rigging
-  // (example_rigging_test) is what brings these to RMSE 0.05.
+  // 0.104 / 0.137, 0.47 / 0.48 (another wearing, in effect). With b0's lip line from the lips
+  // (the default since session 9): neutral 0.019 / 0.030 (with the lip regressor 0.017 / 0.029),
+  // RMSE 0.119 / 0.139, correlation 0.44 / 0.42 (0.56 / 0.55): the transferred expressions alone
+  // track a little worse on the moved mouth, the rigged ones better (example_rigging_test). Example
+  // rigging (example_rigging_test) is what brings these to RMSE 0.05.
   EXPECT_LT(fig.neutral_max, 0.09);
   if (fig.lips_neutral_max >= 0.0) {
     // Measured 0.024 / 0.024 (0.054 / 0.018 before the origin moved; 0.126 / 0.046 when the
