@@ -6,7 +6,9 @@
 //      (Gauss-Newton rounds with renewed correspondences);
 //   3. non-rigid refinement of b0 to the depth points (Li et al. 2013 after their morphable-model
 //      fit): per-vertex displacements minimising point-to-plane distances plus a bi-Laplacian
-//      (||L d||^2) smoothness term, over the vertices the camera sees (RefineNeutral);
+//      (||L d||^2) smoothness term, over the vertices the camera sees (RefineNeutral); with the
+//      neutral colour frames and a lip regressor (PersonalizeOptions::lips), b0's lip landmark
+//      vertices are also pulled to where the lips are in the images (LipLineTargets);
 //   4. deformation transfer (Sumner & Popovic 2004) of the generic expressions onto b0 (B).
 // The result is saved per user as FACE.model (format in capture/face/README.md), atomically.
 #pragma once
