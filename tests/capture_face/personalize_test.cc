@@ -205,6 +205,10 @@ TEST(Personalize, RefinementOptionsAreChecked) {
   boxed.identity_limit_sd = -1.0;
   EXPECT_FALSE(boxed.IsValid(&why));
   EXPECT_NE(why.find("identity_limit_sd"), std::string::npos) << why;
+  o.refine.smoothness_last = 1.0;
+  o.refine.lip_deadband_px = -1.0;
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_NE(why.find("lip_deadband_px"), std::string::npos) << why;
 }
 
 }  // namespace
