@@ -7,6 +7,7 @@
 // run as a test (it asserts nothing): the README's session-8 table was taken with it.
 //
 //   capture_face_rigging_sweep [--variants LIST] [--heads LIST] [--seeds LIST] [--assets DIR]
+#include <algorithm>
 #include <charconv>
 #include <cstdio>
 #include <cstdlib>
@@ -15,6 +16,7 @@
 #include <vector>
 
 #include "example_rigging_measure.h"
+#include "facecast/shared/files.h"
 #include "facecast/shared/flags.h"
 #include "facecast/shared/log.h"
 #include "sweep_tool.h"
@@ -28,9 +30,10 @@ using namespace facecast::capture::face::rigging_test;
 struct Variant {
   std::string name;
   ExampleRiggingOptions options;
-  bool held_poses = false;  // Oracle: every example's pose held at the renderer's.
-  bool performed = false;   // Oracle: the weights held at the performed ones.
-  bool noise_free = false;  // Oracle: no depth noise nor dropout (the 1 mm steps remain).
+  PersonalizeOptions personalize;  // limit_sd: identity_limit_sd (the facecap heads only).
+  bool held_poses = false;         // Oracle: every example's pose held at the renderer's.
+  bool performed = false;          // Oracle: the weights held at the performed ones.
+  bool noise_free = false;         // Oracle: no depth noise nor dropout (the 1 mm steps remain).
 };
 
 bool Number(const std::string& text, double* out) {
@@ -78,6 +81,8 @@ bool ParseVariant(const std::string& item, Variant* v, std::string* why) {
       o.rests_as_neutral_examples = x != 0.0;
     } else if (key == "quantile") {
       o.floor_quantile = x;
+    } else if (key == "limit_sd") {
+      v->personalize.identity_limit_sd = x;
     } else if (key == "held") {
       v->held_poses = x != 0.0;
     } else if (key == "performed") {
@@ -89,7 +94,7 @@ bool ParseVariant(const std::string& item, Variant* v, std::string* why) {
       return false;
     }
   }
-  return v->options.IsValid(why);
+  return v->options.IsValid(why) && v->personalize.IsValid(why);
 }
 
 void RunOwn(std::uint64_t seed, const Variant& v) {
@@ -142,9 +147,255 @@ void RunOwn(std::uint64_t seed, const Variant& v) {
   std::fflush(stdout);
 }
 
+// --- mouthLowerDown diagnosis (--lowerdown): why a b0 nearer the rig tracks it worse ---------
+
+// The vertices of `m` a depth camera at `camera_from_model` sees: facing it (normal . ray <= -0.2)
+// and projecting inside the image. The headset's rim is not applied: the lower face is below it.
+std::vector<int> SeenVertices(const FaceModel& m, const Eigen::Isometry3f& camera_from_model,
+                              const CameraIntrinsics& k) {
+  std::vector<int> seen;
+  for (int v = 0; v < m.neutral.vertex_count(); ++v) {
+    const Eigen::Vector3f p = camera_from_model * m.neutral.positions[v];
+    const Eigen::Vector3f n = camera_from_model.linear() * m.neutral.normals[v];
+    if (p.z() <= 0.0f || n.dot(p.normalized()) > -0.2f) continue;
+    const double u = k.fx * p.x() / p.z() + k.cx, w = k.fy * p.y() / p.z() + k.cy;
+    if (u < 0 || w < 0 || u > k.width - 1 || w > k.height - 1) continue;
+    seen.push_back(v);
+  }
+  return seen;
+}
+
+// Channel c's displacements along b0's normals over `seen`: what point-to-plane residuals see.
+Eigen::VectorXd NormalField(const FaceModel& m, const std::vector<int>& seen, int c) {
+  Eigen::VectorXd f(static_cast<Eigen::Index>(seen.size()));
+  for (std::size_t i = 0; i < seen.size(); ++i)
+    f[static_cast<Eigen::Index>(i)] =
+        m.neutral.normals[seen[i]].cast<double>().dot(m.expressions[c][seen[i]].cast<double>());
+  return f;
+}
+
+// How collinear mouthLowerDownLeft's target is with the others in `m`, as the tracker sees them:
+// cosines with the channels it could trade weight with, and the part of it no combination of the
+// other 19 lower channels explains (|residual| / |field| of the least-squares fit; 0 = in their
+// span, 1 = orthogonal to it) with the three largest coefficients of that fit.
+void PrintBasis(const char* what, const FaceModel& m, const Eigen::Isometry3f& camera_from_model,
+                const CameraIntrinsics& k) {
+  const std::vector<int> seen = SeenVertices(m, camera_from_model, k);
+  const int ld = *ChannelIndex("mouthLowerDownLeft");
+  const Eigen::VectorXd d = NormalField(m, seen, ld);
+  std::printf(
+      "  basis %-11s (%zu seen vertices): |lowerDownL| along normals %.2f mm RMS; cosine with",
+      what, seen.size(), 1000 * d.norm() / std::sqrt(std::max<double>(1, d.size())));
+  const char* partners[] = {"mouthLowerDownRight", "jawOpen",          "mouthClose",
+                            "mouthRollLower",      "mouthStretchLeft", "mouthFrownLeft",
+                            "mouthPressLeft",      "mouthFunnel",      "mouthUpperUpLeft"};
+  for (const char* name : partners) {
+    const Eigen::VectorXd f = NormalField(m, seen, *ChannelIndex(name));
+    const double den = d.norm() * f.norm();
+    std::printf(" %s %+.2f", name, den > 0 ? d.dot(f) / den : 0.0);
+  }
+  Eigen::MatrixXd others(d.size(), kLowerChannelCount - 1);
+  std::vector<int> columns;
+  for (int c = kFirstLowerChannel; c < kChannelCount; ++c) {
+    if (c == ld) continue;
+    others.col(static_cast<Eigen::Index>(columns.size())) = NormalField(m, seen, c);
+    columns.push_back(c);
+  }
+  const Eigen::VectorXd x = others.colPivHouseholderQr().solve(d);
+  const double left = (d - others * x).norm() / std::max(1e-12, d.norm());
+  std::vector<int> order(columns.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
+  std::sort(order.begin(), order.end(),
+            [&](int a, int b) { return std::abs(x[a]) > std::abs(x[b]); });
+  std::printf("; outside the others' span %.2f (fit", left);
+  for (int i = 0; i < 3; ++i)
+    std::printf(" %+.2f %s", x[order[i]], std::string(kChannels[columns[order[i]]].name).c_str());
+  std::printf(")\n");
+}
+
+// Per tracked model, mouthLowerDown L/R against the truth: bias, RMSE, correlation, gain (slope of
+// the estimate on the truth), the neutral's reading, and the performed channel its error follows
+// most (correlation of the error with that channel's truth).
+void PrintTracking(const char* what, const std::vector<Weights>& truth,
+                   const std::vector<Weights>& estimate, const std::vector<Weights>& still) {
+  for (const char* name : {"mouthLowerDownLeft", "mouthLowerDownRight"}) {
+    const int c = *ChannelIndex(name);
+    const std::size_t n = truth.size();
+    auto corr = [&](auto a, auto b) {
+      double ma = 0, mb = 0;
+      for (std::size_t f = 0; f < n; ++f) ma += a(f) / n, mb += b(f) / n;
+      double va = 0, vb = 0, cov = 0;
+      for (std::size_t f = 0; f < n; ++f)
+        va += (a(f) - ma) * (a(f) - ma), vb += (b(f) - mb) * (b(f) - mb),
+            cov += (a(f) - ma) * (b(f) - mb);
+      return std::array<double, 3>{va > 0 && vb > 0 ? cov / std::sqrt(va * vb) : 0.0,
+                                   va > 0 ? cov / va : 0.0, mb - ma};
+    };
+    const auto t = [&](std::size_t f) { return static_cast<double>(truth[f][c]); };
+    const auto e = [&](std::size_t f) { return static_cast<double>(estimate[f][c]); };
+    const auto err = [&](std::size_t f) { return e(f) - t(f); };
+    double rmse = 0.0, neutral = 0.0, at_zero = 0.0;
+    for (std::size_t f = 0; f < n; ++f) at_zero += (e(f) < 1e-3 ? 1.0 : 0.0) / n;
+    for (std::size_t f = 0; f < n; ++f) rmse += err(f) * err(f) / n;
+    for (const Weights& w : still) neutral += w[c] / still.size();
+    const auto te = corr(t, e);
+    int follows = c;
+    double best = 0.0;
+    for (int o = kFirstLowerChannel; o < kChannelCount; ++o) {
+      double mo = 0.0, vo = 0.0;
+      for (std::size_t f = 0; f < n; ++f) mo += truth[f][o] / n;
+      for (std::size_t f = 0; f < n; ++f) vo += (truth[f][o] - mo) * (truth[f][o] - mo) / n;
+      if (o == c || std::sqrt(vo) <= 0.01) continue;  // Only the channels that move.
+      const auto r = corr([&](std::size_t f) { return static_cast<double>(truth[f][o]); }, err);
+      if (std::abs(r[0]) > std::abs(best)) best = r[0], follows = o;
+    }
+    const auto own = corr(t, err);
+    std::printf(
+        "  track %-11s %s: bias %+.3f RMSE %.3f corr %.2f gain %.2f, at 0 in %.0f%% of frames; "
+        "neutral %.3f; error vs own truth %+.2f, vs %s truth %+.2f\n",
+        what, name, te[2], std::sqrt(rmse), te[0], te[1], 100 * at_zero, neutral, own[0],
+        std::string(kChannels[follows].name).c_str(), best);
+  }
+}
+
+// MeasureHead (example_rigging_measure.h) with the variant's PersonalizeOptions, and the
+// diagnosis above; writes the traces of lowerDown L/R and jawOpen to `trace` when given.
+void RunHeadLowerDown(const std::string& file, std::uint64_t seed, const Variant& v,
+                      const std::string& trace) {
+  Result<FaceModel> rig = LoadFaceModelAny(AssetsRef() / "gltf/facecap" / file);
+  Result<ArkitCurves> curves = LoadArkitCurves(AssetsRef() / "curves/livelinkface/facial.csv");
+  if (!rig.ok() || !curves.ok()) {
+    std::fprintf(stderr, "%s: %s\n", file.c_str(),
+                 (rig.ok() ? curves.message() : rig.message()).c_str());
+    return;
+  }
+  SyntheticCamera camera(*rig, Headset(seed));
+  const Eigen::Isometry3f rig_pose = camera.CameraFromModel();
+  std::vector<RgbdFrame> frames(10);
+  for (std::size_t f = 0; f < frames.size(); ++f)
+    camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &frames[f]);
+  const cv::Mat neutral_depth = MedianDepthImage(frames);
+  Result<PersonalizeResult> personal =
+      Personalize(Generic(), DepthPoints(frames, camera.intrinsics()), v.personalize);
+  if (!personal.ok()) {
+    std::fprintf(stderr, "%s: %s\n", file.c_str(), personal.message().c_str());
+    return;
+  }
+  std::vector<Weights> performed;
+  CameraIntrinsics k;
+  std::vector<RiggingExample> examples = Enrol(*rig, seed + 500, &performed, &k);
+  examples.push_back(NeutralExample(neutral_depth));
+  PersonalFace refined = personal->face;
+  Result<ExampleRiggingResult> rigged =
+      RigFromExamples(k, examples, refined.camera_from_model, v.options, &refined.model);
+  if (!rigged.ok()) {
+    std::fprintf(stderr, "%s: %s\n", file.c_str(), rigged.message().c_str());
+    return;
+  }
+  double max_sd = 0.0;
+  for (double a : personal->face.identity) max_sd = std::max(max_sd, std::abs(a));
+  std::printf("%s seed %llu [%s]: identity largest |a| %.1f sd;", file.c_str(),
+              static_cast<unsigned long long>(seed), v.name.c_str(), max_sd);
+  for (double a : personal->face.identity) std::printf(" %+.1f", a);
+  std::printf("\n");
+  PrintAgainstRig(*rig, rig_pose, k, personal->face, refined);
+  PersonalFace true_rig;
+  true_rig.model = *rig;
+  true_rig.camera_from_model = NominalCameraFromModel(*rig);
+  PrintBasis("transferred", personal->face.model, personal->face.camera_from_model, k);
+  PrintBasis("refined", refined.model, refined.camera_from_model, k);
+  PrintBasis("true rig", *rig, rig_pose, k);
+  const std::vector<const PersonalFace*> faces = {&personal->face, &refined, &true_rig};
+  const auto still = TrackAll(*rig, faces, std::vector<Weights>(30, Weights{}), seed);
+  std::vector<Weights> performance(300);
+  for (std::size_t f = 0; f < performance.size(); ++f) curves->Sample(f / 30.0, &performance[f]);
+  const auto estimates = TrackAll(*rig, faces, performance, seed + 1);
+  if (still.size() != 3 || estimates.size() != 3) return;
+  const char* names[] = {"transferred", "refined", "true rig"};
+  PrintWeightRecovery(examples, performed, *rigged);
+  std::printf("  rigging: magnitude refined/transferred lowerDown L/R %.2f / %.2f, jawOpen %.2f\n",
+              rigged->magnitude_ratio[*ChannelIndex("mouthLowerDownLeft")],
+              rigged->magnitude_ratio[*ChannelIndex("mouthLowerDownRight")],
+              rigged->magnitude_ratio[*ChannelIndex("jawOpen")]);
+  // Isolated probes, the rig rendered in the take's wearing: lowerDown L+R alone from 0 to 0.4,
+  // and jawOpen alone from 0 to 0.3 (40 frames each): the slope of each model's lowerDown L and
+  // jawOpen estimates on the stimulus separates a target the tracker cannot read from weight the
+  // jaw takes.
+  for (const char* stimulus : {"mouthLowerDownLeft", "jawOpen"}) {
+    const bool lower = std::string(stimulus) != "jawOpen";
+    std::vector<Weights> probe(40, Weights{});
+    for (std::size_t f = 0; f < probe.size(); ++f) {
+      const float x = (lower ? 0.4f : 0.3f) * f / (probe.size() - 1);
+      if (lower) {
+        probe[f][*ChannelIndex("mouthLowerDownLeft")] = x;
+        probe[f][*ChannelIndex("mouthLowerDownRight")] = x;
+      } else {
+        probe[f][*ChannelIndex("jawOpen")] = x;
+      }
+    }
+    const auto read = TrackAll(*rig, faces, probe, seed + 1);
+    if (read.size() != 3) return;
+    std::printf("  probe %s%s alone:", stimulus, lower ? "+Right" : "");
+    const int sc = *ChannelIndex(stimulus);
+    for (int i = 0; i < 3; ++i) {
+      std::printf(" %s", names[i]);
+      for (const char* out : {"mouthLowerDownLeft", "jawOpen", "mouthRollLower", "mouthClose"}) {
+        const int oc = *ChannelIndex(out);
+        double mx = 0, my = 0, sxx = 0, sxy = 0;
+        for (std::size_t f = 0; f < probe.size(); ++f)
+          mx += probe[f][sc] / probe.size(), my += read[i][f][oc] / probe.size();
+        for (std::size_t f = 0; f < probe.size(); ++f)
+          sxx += (probe[f][sc] - mx) * (probe[f][sc] - mx),
+              sxy += (probe[f][sc] - mx) * (read[i][f][oc] - my);
+        std::printf(" %s %+.2f", out, sxy / sxx);
+      }
+      std::printf(";");
+    }
+    std::printf("\n");
+  }
+  for (int i = 0; i < 3; ++i) {
+    const LowerFaceScore s = ScoreLowerFace(performance, estimates[i], 0.01);
+    std::printf("  %-11s RMSE %.4f, mean correlation %.3f over %d\n", names[i], s.rmse,
+                s.correlation, s.moving);
+    PrintTracking(names[i], performance, estimates[i], still[i]);
+  }
+  PrintChannels("refined", performance, estimates[1]);
+  PrintChannels("transferred", performance, estimates[0]);
+  if (trace.empty()) return;
+  std::string csv = "frame";
+  for (const char* ch : {"mouthLowerDownLeft", "mouthLowerDownRight", "jawOpen"})
+    for (const char* m : {"truth", "transferred", "refined", "true_rig"})
+      csv += std::string(",") + ch + "." + m;
+  csv += "\n";
+  for (std::size_t f = 0; f < performance.size(); ++f) {
+    csv += std::to_string(f);
+    for (const char* ch : {"mouthLowerDownLeft", "mouthLowerDownRight", "jawOpen"}) {
+      const int c = *ChannelIndex(ch);
+      char cell[64];
+      std::snprintf(cell, sizeof cell, ",%.4f,%.4f,%.4f,%.4f", performance[f][c],
+                    estimates[0][f][c], estimates[1][f][c], estimates[2][f][c]);
+      csv += cell;
+    }
+    csv += "\n";
+  }
+  const fs::path out = fs::path(trace) /
+                       (fs::path(file).stem().string() + "_seed" + std::to_string(seed) + "_limit" +
+                        std::to_string(static_cast<int>(v.personalize.identity_limit_sd)) + ".csv");
+  if (Status s = WriteFileAtomically(out, csv); !s.ok())
+    std::fprintf(stderr, "%s: %s\n", out.string().c_str(), s.message().c_str());
+  else
+    std::printf("  trace: %s\n", out.string().c_str());
+  std::fflush(stdout);
+}
+
 void RunHead(const std::string& file, std::uint64_t seed, const Variant& v) {
   if (v.held_poses || v.performed || v.noise_free) {
     std::fprintf(stderr, "%s: the oracles are for the own person only; skipped\n", file.c_str());
+    return;
+  }
+  if (v.personalize.identity_limit_sd != 0.0) {
+    std::fprintf(stderr, "%s [%s]: limit_sd is measured with --lowerdown only; skipped\n",
+                 file.c_str(), v.name.c_str());
     return;
   }
   const HeadFigures fig = MeasureHead(file.c_str(), seed, "facial.csv", 30.0, 300, v.options);
@@ -162,27 +413,38 @@ void RunHead(const std::string& file, std::uint64_t seed, const Variant& v) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string variant_spec = "default;shrink=0", heads = "own", seeds = "5002", assets;
+  std::string variant_spec = "default;shrink=0", heads = "own", seeds = "5002", assets, trace;
+  bool lowerdown = false;
   facecast::FlagParser flags(
       "capture_face_rigging_sweep",
-      "[--variants LIST] [--heads LIST] [--seeds LIST] [--assets DIR]",
+      "[--variants LIST] [--heads LIST] [--seeds LIST] [--assets DIR] [--lowerdown [--trace DIR]]",
       "Example rigging's options and oracles: each variant rigs our person 5001 ('own': "
       "personalised through the headset, enrolled with seed SEED, a held-out random performance "
       "tracked) or a facecap head (personalised in wearing SEED, enrolled with SEED + 500, "
       "facial.csv in wearing SEED + 1), and prints RMSE / mean correlation of the unrigged, "
       "rigged and true model. Skips the facecap heads (with a message) when the assets folder is "
-      "absent.");
+      "absent. --lowerdown diagnoses mouthLowerDown on the facecap heads instead (README, \"Why "
+      "the transfer does not grow with mit\"): the identity fit, each model's lowerDown target "
+      "against the others' as the camera sees them (cosines, the part outside their span), and "
+      "its tracking (bias, gain, the neutral, the channel its error follows).");
   flags.AddString(
       "variants", &variant_spec, "LIST",
       "';'-separated variants, each 'default' or comma-separated key=number: shrink, "
       "bands, ratio, probes, floor_mm, smooth, anchor, free_scale, rings, min_weight, "
-      "iterations, rests_neutral, quantile (ExampleRiggingOptions), and for 'own' the oracles "
+      "iterations, rests_neutral, quantile (ExampleRiggingOptions), limit_sd (with --lowerdown: "
+      "PersonalizeOptions::identity_limit_sd), and for 'own' the oracles "
       "held (the renderer's poses), performed (the performed weights), clean "
       "(noise-free enrolment); default 'default;shrink=0' (the evidence test on, the "
       "default, and off)");
   flags.AddString("heads", &heads, "LIST",
                   "comma-separated: own, or .glb files in ASSETS/gltf/facecap (default own)");
   flags.AddString("seeds", &seeds, "LIST", "comma-separated seeds (default 5002)");
+  flags.AddBool("lowerdown", &lowerdown,
+                "the mouthLowerDown diagnosis on the facecap heads (variants may set limit_sd, "
+                "PersonalizeOptions::identity_limit_sd)");
+  flags.AddString("trace", &trace, "DIR",
+                  "with --lowerdown: write DIR/HEAD_seedS_limitK.csv, the lowerDown L/R and "
+                  "jawOpen traces (truth, transferred, refined, true rig)");
   sweep_tool::AddAssetsFlag(&flags, &assets);
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   facecast::SetLogLevel(facecast::LogLevel::kWarning);
@@ -215,7 +477,14 @@ int main(int argc, char** argv) {
   for (const std::string& head : head_list) {
     if (head != "own" && !have_assets) continue;
     for (const std::uint64_t seed : seed_list)
-      for (const Variant& v : variants) head == "own" ? RunOwn(seed, v) : RunHead(head, seed, v);
+      for (const Variant& v : variants) {
+        if (head == "own")
+          RunOwn(seed, v);
+        else if (lowerdown)
+          RunHeadLowerDown(head, seed, v, trace);
+        else
+          RunHead(head, seed, v);
+      }
   }
   return 0;
 }
