@@ -9,6 +9,7 @@
 //   capture_face_rigging_sweep [--variants LIST] [--heads LIST] [--seeds LIST] [--assets DIR]
 #include <algorithm>
 #include <charconv>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <ctime>
@@ -260,10 +261,15 @@ void PrintTracking(const char* what, const std::vector<Weights>& truth,
 
 // MeasureHead (example_rigging_measure.h) with the variant's PersonalizeOptions, and the
 // diagnosis above; writes the traces of lowerDown L/R and jawOpen to `trace` when given.
+struct Take {
+  std::string file = "facial.csv";
+  double start_s = 0.0, fps = 30.0;
+  std::int64_t frames = 300;
+};
 void RunHeadLowerDown(const std::string& file, std::uint64_t seed, const Variant& v,
-                      const std::string& trace) {
+                      const Take& take, const std::string& trace) {
   Result<FaceModel> rig = LoadFaceModelAny(AssetsRef() / "gltf/facecap" / file);
-  Result<ArkitCurves> curves = LoadArkitCurves(AssetsRef() / "curves/livelinkface/facial.csv");
+  Result<ArkitCurves> curves = LoadArkitCurves(AssetsRef() / "curves/livelinkface" / take.file);
   if (!rig.ok() || !curves.ok()) {
     std::fprintf(stderr, "%s: %s\n", file.c_str(),
                  (rig.ok() ? curves.message() : rig.message()).c_str());
@@ -307,8 +313,11 @@ void RunHeadLowerDown(const std::string& file, std::uint64_t seed, const Variant
   PrintBasis("true rig", *rig, rig_pose, k);
   const std::vector<const PersonalFace*> faces = {&personal->face, &refined, &true_rig};
   const auto still = TrackAll(*rig, faces, std::vector<Weights>(30, Weights{}), seed);
-  std::vector<Weights> performance(300);
-  for (std::size_t f = 0; f < performance.size(); ++f) curves->Sample(f / 30.0, &performance[f]);
+  std::vector<Weights> performance(static_cast<std::size_t>(take.frames));
+  for (std::size_t f = 0; f < performance.size(); ++f)
+    curves->Sample(take.start_s + f / take.fps, &performance[f]);
+  std::printf("  take %s from %.1f s, %lld frames at %.0f fps\n", take.file.c_str(), take.start_s,
+              static_cast<long long>(take.frames), take.fps);
   const auto estimates = TrackAll(*rig, faces, performance, seed + 1);
   if (still.size() != 3 || estimates.size() != 3) return;
   const char* names[] = {"transferred", "refined", "true rig"};
@@ -349,6 +358,12 @@ void RunHeadLowerDown(const std::string& file, std::uint64_t seed, const Variant
               sxy += (probe[f][sc] - mx) * (read[i][f][oc] - my);
         std::printf(" %s %+.2f", out, sxy / sxx);
       }
+      // Where the stimulus first reads: a dead zone says the model wants the channel below its
+      // 0 bound at rest.
+      double onset = NAN;
+      for (std::size_t f = 0; f < probe.size() && std::isnan(onset); ++f)
+        if (read[i][f][sc] >= 0.02f) onset = probe[f][sc];
+      std::printf(", reads >= 0.02 from %.2f", onset);
       std::printf(";");
     }
     std::printf("\n");
@@ -379,7 +394,8 @@ void RunHeadLowerDown(const std::string& file, std::uint64_t seed, const Variant
     csv += "\n";
   }
   const fs::path out = fs::path(trace) /
-                       (fs::path(file).stem().string() + "_seed" + std::to_string(seed) + "_limit" +
+                       (fs::path(file).stem().string() + "_" + fs::path(take.file).stem().string() +
+                        "_seed" + std::to_string(seed) + "_limit" +
                         std::to_string(static_cast<int>(v.personalize.identity_limit_sd)) + ".csv");
   if (Status s = WriteFileAtomically(out, csv); !s.ok())
     std::fprintf(stderr, "%s: %s\n", out.string().c_str(), s.message().c_str());
@@ -415,6 +431,7 @@ void RunHead(const std::string& file, std::uint64_t seed, const Variant& v) {
 int main(int argc, char** argv) {
   std::string variant_spec = "default;shrink=0", heads = "own", seeds = "5002", assets, trace;
   bool lowerdown = false;
+  Take take;
   facecast::FlagParser flags(
       "capture_face_rigging_sweep",
       "[--variants LIST] [--heads LIST] [--seeds LIST] [--assets DIR] [--lowerdown [--trace DIR]]",
@@ -445,6 +462,12 @@ int main(int argc, char** argv) {
   flags.AddString("trace", &trace, "DIR",
                   "with --lowerdown: write DIR/HEAD_seedS_limitK.csv, the lowerDown L/R and "
                   "jawOpen traces (truth, transferred, refined, true rig)");
+  flags.AddString("take", &take.file, "CSV",
+                  "with --lowerdown: the Live Link take in ASSETS/curves/livelinkface (default "
+                  "facial.csv)");
+  flags.AddDouble("start-s", &take.start_s, "S", "with --lowerdown: the take's first second (0)");
+  flags.AddDouble("fps", &take.fps, "FPS", "with --lowerdown: frames per second of the take (30)");
+  flags.AddInt("frames", &take.frames, "N", "with --lowerdown: frames tracked (300)");
   sweep_tool::AddAssetsFlag(&flags, &assets);
   if (auto exit = flags.Parse(argc, argv)) return *exit;
   facecast::SetLogLevel(facecast::LogLevel::kWarning);
@@ -481,7 +504,7 @@ int main(int argc, char** argv) {
         if (head == "own")
           RunOwn(seed, v);
         else if (lowerdown)
-          RunHeadLowerDown(head, seed, v, trace);
+          RunHeadLowerDown(head, seed, v, take, trace);
         else
           RunHead(head, seed, v);
       }
