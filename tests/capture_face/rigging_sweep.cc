@@ -7,6 +7,16 @@
 // run as a test (it asserts nothing): the README's session-8 table was taken with it.
 //
 //   capture_face_rigging_sweep [--variants LIST] [--heads LIST] [--seeds LIST] [--assets DIR]
+//
+// --lowerdown (why a b0 nearer the rig tracks mouthLowerDown worse; measured on facecap_plain,
+// wearing 25, `--lowerdown --heads facecap_plain.glb --seeds 25 --variants
+// "default;limit_sd=4"`): in facial.csv's 300 frames lowerDown is the jaw's copy (correlation
+// 1.00, 0.043-0.32, 86% of frames under 0.07). The default rigged model reads a jawOpen-only
+// render as lowerDownL 2.50 x the jaw (true rig 0.00): its 0.97 is that leak. Within 4 sd the
+// leak is 0.28, but the model wants lowerDown below its 0 bound at rest: a lowerDown-only render
+// reads from 0.06 on (default 0.01, true rig 0.00), so the take's lowerDown reads 0 in 97% of
+// frames (0.68). The targets are no nearer collinear (the part of lowerDownL outside the other 19
+// as the camera sees them 0.59 -> 0.63).
 #include <algorithm>
 #include <charconv>
 #include <cmath>
