@@ -271,6 +271,9 @@ void PrintTracking(const char* what, const std::vector<Weights>& truth,
 
 // MeasureHead (example_rigging_measure.h) with the variant's PersonalizeOptions, and the
 // diagnosis above; writes the traces of lowerDown L/R and jawOpen to `trace` when given.
+void PrintProbes(const FaceModel& rig, const std::vector<const PersonalFace*>& faces,
+                 const std::vector<std::string>& names, std::uint64_t seed);
+
 struct Take {
   std::string file = "facial.csv";
   double start_s = 0.0, fps = 30.0;
@@ -336,48 +339,7 @@ void RunHeadLowerDown(const std::string& file, std::uint64_t seed, const Variant
               rigged->magnitude_ratio[*ChannelIndex("mouthLowerDownLeft")],
               rigged->magnitude_ratio[*ChannelIndex("mouthLowerDownRight")],
               rigged->magnitude_ratio[*ChannelIndex("jawOpen")]);
-  // Isolated probes, the rig rendered in the take's wearing: lowerDown L+R alone from 0 to 0.4,
-  // and jawOpen alone from 0 to 0.3 (40 frames each): the slope of each model's lowerDown L and
-  // jawOpen estimates on the stimulus separates a target the tracker cannot read from weight the
-  // jaw takes.
-  for (const char* stimulus : {"mouthLowerDownLeft", "jawOpen"}) {
-    const bool lower = std::string(stimulus) != "jawOpen";
-    std::vector<Weights> probe(40, Weights{});
-    for (std::size_t f = 0; f < probe.size(); ++f) {
-      const float x = (lower ? 0.4f : 0.3f) * f / (probe.size() - 1);
-      if (lower) {
-        probe[f][*ChannelIndex("mouthLowerDownLeft")] = x;
-        probe[f][*ChannelIndex("mouthLowerDownRight")] = x;
-      } else {
-        probe[f][*ChannelIndex("jawOpen")] = x;
-      }
-    }
-    const auto read = TrackAll(*rig, faces, probe, seed + 1);
-    if (read.size() != 3) return;
-    std::printf("  probe %s%s alone:", stimulus, lower ? "+Right" : "");
-    const int sc = *ChannelIndex(stimulus);
-    for (int i = 0; i < 3; ++i) {
-      std::printf(" %s", names[i]);
-      for (const char* out : {"mouthLowerDownLeft", "jawOpen", "mouthRollLower", "mouthClose"}) {
-        const int oc = *ChannelIndex(out);
-        double mx = 0, my = 0, sxx = 0, sxy = 0;
-        for (std::size_t f = 0; f < probe.size(); ++f)
-          mx += probe[f][sc] / probe.size(), my += read[i][f][oc] / probe.size();
-        for (std::size_t f = 0; f < probe.size(); ++f)
-          sxx += (probe[f][sc] - mx) * (probe[f][sc] - mx),
-              sxy += (probe[f][sc] - mx) * (read[i][f][oc] - my);
-        std::printf(" %s %+.2f", out, sxy / sxx);
-      }
-      // Where the stimulus first reads: a dead zone says the model wants the channel below its
-      // 0 bound at rest.
-      double onset = NAN;
-      for (std::size_t f = 0; f < probe.size() && std::isnan(onset); ++f)
-        if (read[i][f][sc] >= 0.02f) onset = probe[f][sc];
-      std::printf(", reads >= 0.02 from %.2f", onset);
-      std::printf(";");
-    }
-    std::printf("\n");
-  }
+  PrintProbes(*rig, faces, {names[0], names[1], names[2]}, seed + 1);
   for (int i = 0; i < 3; ++i) {
     const LowerFaceScore s = ScoreLowerFace(performance, estimates[i], 0.01);
     std::printf("  %-11s RMSE %.4f, mean correlation %.3f over %d\n", names[i], s.rmse,
@@ -414,6 +376,107 @@ void RunHeadLowerDown(const std::string& file, std::uint64_t seed, const Variant
   std::fflush(stdout);
 }
 
+// Isolated probes of `faces`, the rig rendered in wearing `seed`.
+void PrintProbes(const FaceModel& rig, const std::vector<const PersonalFace*>& faces,
+                 const std::vector<std::string>& names, std::uint64_t seed) {
+  // Isolated probes, lowerDown L+R alone from 0 to 0.4,
+  // and jawOpen alone from 0 to 0.3 (40 frames each): the slope of each model's lowerDown L and
+  // jawOpen estimates on the stimulus separates a target the tracker cannot read from weight the
+  // jaw takes.
+  for (const char* stimulus : {"mouthLowerDownLeft", "jawOpen"}) {
+    const bool lower = std::string(stimulus) != "jawOpen";
+    std::vector<Weights> probe(40, Weights{});
+    for (std::size_t f = 0; f < probe.size(); ++f) {
+      const float x = (lower ? 0.4f : 0.3f) * f / (probe.size() - 1);
+      if (lower) {
+        probe[f][*ChannelIndex("mouthLowerDownLeft")] = x;
+        probe[f][*ChannelIndex("mouthLowerDownRight")] = x;
+      } else {
+        probe[f][*ChannelIndex("jawOpen")] = x;
+      }
+    }
+    const auto read = TrackAll(rig, faces, probe, seed);
+    if (read.size() != faces.size()) return;
+    std::printf("  probe %s%s alone:", stimulus, lower ? "+Right" : "");
+    const int sc = *ChannelIndex(stimulus);
+    for (std::size_t i = 0; i < faces.size(); ++i) {
+      std::printf(" %s", names[i].c_str());
+      for (const char* out : {"mouthLowerDownLeft", "jawOpen", "mouthRollLower", "mouthClose"}) {
+        const int oc = *ChannelIndex(out);
+        double mx = 0, my = 0, sxx = 0, sxy = 0;
+        for (std::size_t f = 0; f < probe.size(); ++f)
+          mx += probe[f][sc] / probe.size(), my += read[i][f][oc] / probe.size();
+        for (std::size_t f = 0; f < probe.size(); ++f)
+          sxx += (probe[f][sc] - mx) * (probe[f][sc] - mx),
+              sxy += (probe[f][sc] - mx) * (read[i][f][oc] - my);
+        std::printf(" %s %+.2f", out, sxy / sxx);
+      }
+      // Where the stimulus first reads: a dead zone says the model wants the channel below its
+      // 0 bound at rest.
+      double onset = NAN;
+      for (std::size_t f = 0; f < probe.size() && std::isnan(onset); ++f)
+        if (read[i][f][sc] >= 0.02f) onset = probe[f][sc];
+      std::printf(", reads >= 0.02 from %.2f", onset);
+      std::printf(";");
+    }
+    std::printf("\n");
+  }
+}
+
+// Which half of the within-4-sd model makes the dead zone: b0 or B. Both personalisations
+// (default and identity_limit_sd 4) rigged as the variant says, then the hybrids (the two share
+// the generic topology): limited b0 with the default's B, and the default's b0 with the limited B
+// (each hybrid in its b0's pose), probed and tracked on the take.
+void RunHybrid(const std::string& file, std::uint64_t seed, const Variant& v, const Take& take) {
+  Result<FaceModel> rig = LoadFaceModelAny(AssetsRef() / "gltf/facecap" / file);
+  Result<ArkitCurves> curves = LoadArkitCurves(AssetsRef() / "curves/livelinkface" / take.file);
+  if (!rig.ok() || !curves.ok()) return;
+  SyntheticCamera camera(*rig, Headset(seed));
+  std::vector<RgbdFrame> frames(10);
+  for (std::size_t f = 0; f < frames.size(); ++f)
+    camera.Render({}, Eigen::Isometry3f::Identity(), f / 30.0, &frames[f]);
+  const cv::Mat neutral_depth = MedianDepthImage(frames);
+  std::array<PersonalFace, 2> rigged_faces;
+  for (int l = 0; l < 2; ++l) {
+    PersonalizeOptions po = v.personalize;
+    po.identity_limit_sd = l == 0 ? 0.0 : 4.0;
+    Result<PersonalizeResult> personal =
+        Personalize(Generic(), DepthPoints(frames, camera.intrinsics()), po);
+    if (!personal.ok()) return;
+    std::vector<Weights> performed;
+    CameraIntrinsics k;
+    std::vector<RiggingExample> examples = Enrol(*rig, seed + 500, &performed, &k);
+    examples.push_back(NeutralExample(neutral_depth));
+    rigged_faces[l] = personal->face;
+    Result<ExampleRiggingResult> r = RigFromExamples(k, examples, rigged_faces[l].camera_from_model,
+                                                     v.options, &rigged_faces[l].model);
+    if (!r.ok()) return;
+  }
+  PersonalFace b0_limited = rigged_faces[1], b0_default = rigged_faces[0];
+  b0_limited.model.expressions = rigged_faces[0].model.expressions;
+  b0_default.model.expressions = rigged_faces[1].model.expressions;
+  const std::vector<const PersonalFace*> faces = {&rigged_faces[0], &rigged_faces[1], &b0_limited,
+                                                  &b0_default};
+  const std::vector<std::string> names = {"default", "limit4", "b0-limit4+B-default",
+                                          "b0-default+B-limit4"};
+  std::printf("%s seed %llu hybrids [%s]:\n", file.c_str(), static_cast<unsigned long long>(seed),
+              v.name.c_str());
+  PrintProbes(*rig, faces, names, seed + 1);
+  const auto still = TrackAll(*rig, faces, std::vector<Weights>(30, Weights{}), seed);
+  std::vector<Weights> performance(static_cast<std::size_t>(take.frames));
+  for (std::size_t f = 0; f < performance.size(); ++f)
+    curves->Sample(take.start_s + f / take.fps, &performance[f]);
+  const auto estimates = TrackAll(*rig, faces, performance, seed + 1);
+  if (still.size() != faces.size() || estimates.size() != faces.size()) return;
+  for (std::size_t i = 0; i < faces.size(); ++i) {
+    const LowerFaceScore s = ScoreLowerFace(performance, estimates[i], 0.01);
+    std::printf("  %-20s RMSE %.4f, mean correlation %.3f over %d\n", names[i].c_str(), s.rmse,
+                s.correlation, s.moving);
+    PrintTracking(names[i].c_str(), performance, estimates[i], still[i]);
+  }
+  std::fflush(stdout);
+}
+
 void RunHead(const std::string& file, std::uint64_t seed, const Variant& v) {
   if (v.held_poses || v.performed || v.noise_free) {
     std::fprintf(stderr, "%s: the oracles are for the own person only; skipped\n", file.c_str());
@@ -440,7 +503,7 @@ void RunHead(const std::string& file, std::uint64_t seed, const Variant& v) {
 
 int main(int argc, char** argv) {
   std::string variant_spec = "default;shrink=0", heads = "own", seeds = "5002", assets, trace;
-  bool lowerdown = false;
+  bool lowerdown = false, hybrid = false;
   Take take;
   facecast::FlagParser flags(
       "capture_face_rigging_sweep",
@@ -469,6 +532,9 @@ int main(int argc, char** argv) {
   flags.AddBool("lowerdown", &lowerdown,
                 "the mouthLowerDown diagnosis on the facecap heads (variants may set limit_sd, "
                 "PersonalizeOptions::identity_limit_sd)");
+  flags.AddBool("hybrid", &hybrid,
+                "with --lowerdown: instead, swap b0 and B between the default and the within-4-sd "
+                "model (which half makes lowerDown's dead zone)");
   flags.AddString("trace", &trace, "DIR",
                   "with --lowerdown: write DIR/HEAD_seedS_limitK.csv, the lowerDown L/R and "
                   "jawOpen traces (truth, transferred, refined, true rig)");
@@ -514,7 +580,7 @@ int main(int argc, char** argv) {
         if (head == "own")
           RunOwn(seed, v);
         else if (lowerdown)
-          RunHeadLowerDown(head, seed, v, take, trace);
+          hybrid ? RunHybrid(head, seed, v, take) : RunHeadLowerDown(head, seed, v, take, trace);
         else
           RunHead(head, seed, v);
       }
