@@ -8,15 +8,17 @@
 //
 //   capture_face_rigging_sweep [--variants LIST] [--heads LIST] [--seeds LIST] [--assets DIR]
 //
-// --lowerdown (why a b0 nearer the rig tracks mouthLowerDown worse; measured on facecap_plain,
-// wearing 25, `--lowerdown --heads facecap_plain.glb --seeds 25 --variants
-// "default;limit_sd=4"`): in facial.csv's 300 frames lowerDown is the jaw's copy (correlation
-// 1.00, 0.043-0.32, 86% of frames under 0.07). The default rigged model reads a jawOpen-only
-// render as lowerDownL 2.50 x the jaw (true rig 0.00): its 0.97 is that leak. Within 4 sd the
-// leak is 0.28, but the model wants lowerDown below its 0 bound at rest: a lowerDown-only render
-// reads from 0.06 on (default 0.01, true rig 0.00), so the take's lowerDown reads 0 in 97% of
-// frames (0.68). The targets are no nearer collinear (the part of lowerDownL outside the other 19
-// as the camera sees them 0.59 -> 0.63).
+// --lowerdown (why a b0 nearer the rig tracks mouthLowerDown worse; `--lowerdown --heads
+// facecap_plain.glb --seeds 25 --variants "default;limit_sd=4"`, plain 25 / plain 35 / mit 25,
+// default -> identity_limit_sd 4): in facial.csv's 300 frames lowerDown is the jaw's copy
+// (correlation 1.00; 0.043-0.32, one jaw opening). The default rigged model reads a jawOpen-only
+// render as lowerDownL 2.50 / 2.18 / 1.08 x the jaw (true rig 0.00-0.02), within 4 sd 0.28 /
+// 0.45 / 0.63: the default's lowerDown correlation (0.97 / 0.98 / 0.94; the true rig's
+// 0.84 / 0.90 / 0.94) is mostly that leak. Within 4 sd it reads as the true rig does, mostly 0
+// (97% / 74% / 50% of frames; true rig 56% / 55% / 43%). A lowerDown-only render reads with
+// slope 0.92-1.04 in every model; the targets are no nearer collinear. On alex_rom_3 (90-120 s,
+// lowerDown 0.55 with the jaw), plain 25: lowerDownL 0.72 -> 0.53 (true rig 0.69); at jaw < 0.1
+// 0.82 -> 0.51 (0.71), at jaw >= 0.1 0.48 -> 0.65 (0.69).
 #include <algorithm>
 #include <charconv>
 #include <cmath>
