@@ -16,9 +16,12 @@
 // 0.45 / 0.63: the default's lowerDown correlation (0.97 / 0.98 / 0.94; the true rig's
 // 0.84 / 0.90 / 0.94) is mostly that leak. Within 4 sd it reads as the true rig does, mostly 0
 // (97% / 74% / 50% of frames; true rig 56% / 55% / 43%). A lowerDown-only render reads with
-// slope 0.92-1.04 in every model; the targets are no nearer collinear. On alex_rom_3 (90-120 s,
-// lowerDown 0.55 with the jaw), plain 25: lowerDownL 0.72 -> 0.53 (true rig 0.69); at jaw < 0.1
-// 0.82 -> 0.51 (0.71), at jaw >= 0.1 0.48 -> 0.65 (0.69).
+// slope 0.92-1.04 in every model; the targets are no nearer collinear. On the whole alex_rom_3
+// (`--take alex_rom_3.csv --fps 10 --frames 1344`, lowerDown apart from the jaw), plain 25:
+// lowerDown L/R 0.52 / 0.52 -> 0.51 / 0.48 (true rig 0.62), RMSE 0.1109 -> 0.1105, but mean
+// correlation 0.843 -> 0.765: rollLower 0.56 -> 0.14, stretchLeft 0.96 -> 0.71, funnel 0.86 ->
+// 0.68, rollUpper 0.86 -> 0.68, frowns 0.92 / 0.93 -> 0.81 / 0.81. (A window from 90 s starts the
+// lock on an open mouth: its figures are not comparable.)
 #include <algorithm>
 #include <charconv>
 #include <cmath>
